@@ -149,6 +149,35 @@ def flush_publishers(node: Node, timeout: float = 2.0) -> bool:
 NodeT = TypeVar("NodeT", bound=Node)
 
 
+def check_parameter_files(argv: list[str]) -> str | None:
+    """Read every ``--params-file`` of ``argv`` with the project's reader before rcl does.
+
+    rcl's own parser answers a malformed file with a traceback out of
+    ``rclpy.init`` (and an empty file with nothing at all); read first, a bad
+    file is one line naming the file and the key.  Returns that line, or None.
+    """
+    from tirebench_plant import node_parameters
+    from tirebench_plant.parameter_file import ParameterFileError, read_parameter_file, ros_args_parameter_files
+
+    files = ros_args_parameter_files(argv)
+    node_parameters.parameter_files[:] = files
+    for path in files:
+        try:
+            read_parameter_file(path)
+        except ParameterFileError as error:
+            return str(error)
+    return None
+
+
+def one_line(error: ValueError) -> str:
+    """A start-up error as one line (the last line of the node's stderr)."""
+    from tirebench_plant.parameters import ParameterError
+
+    if isinstance(error, ParameterError) and hasattr(error, "one_line"):
+        return error.one_line()
+    return " ".join(str(error).split())
+
+
 def run_node(program: str, argv: list[str] | None, make_node: Callable[[], NodeT],
              hot_subscriptions: Callable[[NodeT], Sequence[Subscription]],
              loop: Callable[[NodeT, MessageWaiter], None],
@@ -162,11 +191,15 @@ def run_node(program: str, argv: list[str] | None, make_node: Callable[[], NodeT
     reliable publishers (a slow recorder still gets the last samples) and
     shuts down.
     """
-    init(argv if argv is not None else sys.argv)
+    argv = list(argv if argv is not None else sys.argv)
+    if (problem := check_parameter_files(argv)) is not None:
+        print(f"{program}: {problem}", file=sys.stderr)
+        return 2
+    init(argv)
     try:
         node = make_node()
     except ValueError as error:
-        print(f"{program}: invalid parameters: {error}", file=sys.stderr)
+        print(f"{program}: {one_line(error)}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     executor = SingleThreadedExecutor()

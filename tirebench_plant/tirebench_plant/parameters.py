@@ -38,7 +38,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
-import yaml
 
 #: Models of MODEL.md §3, grouped by the parameter family they read.
 LUGRE_MODELS = ("lugre_lumped", "lugre_lumped_rolling", "lugre_distributed")
@@ -61,6 +60,11 @@ class ParameterError(ValueError):
         self.source = source
         where = f" in {source}" if source else ""
         super().__init__(f"invalid parameters{where}:\n  " + "\n  ".join(self.problems))
+
+    def one_line(self) -> str:
+        """The error as one line: where, then every problem (for a CLI's or a node's last line)."""
+        where = f"{self.source}: " if self.source else ""
+        return f"invalid parameters: {where}" + "; ".join(self.problems)
 
 
 class ParameterWarning(UserWarning):
@@ -332,6 +336,18 @@ class BenchParameters:
         roller_mass: m2 [kg], reference only.
         quarter_vehicle_mass: m_eq [kg], reference only (F_n = m_eq·g/4 in the thesis).
         gravity: g [m/s²], reference only.
+        tire_speed_rating: ω1_rated, the highest tire speed the bench is built for
+            [rad/s]; no over-speed trip may be set above it (default 250 rad/s:
+            30 m/s at R1 = 0.12 m, above the 200 rad/s trip the nodes default to).
+        roller_speed_rating: ω2_rated, likewise for the roller [rad/s] (default
+            80 rad/s, above the 70 rad/s trip).
+        driver_current_rating: i_rated, the motor driver's continuous current
+            rating [A]; current_limit and the over-current trip may not exceed it
+            (default 5 A, above the 3 A trip of `bench`).
+        driver_voltage_rating: V_rated, the motor driver's voltage rating [V];
+            supply_voltage may not exceed it (default 48 V, twice `bench`'s 24 V).
+        The four ratings are optional keys of a set (the defaults above when left
+        out); set them from the hardware's data sheets.
     """
 
     name: str
@@ -356,6 +372,10 @@ class BenchParameters:
     roller_mass: float
     quarter_vehicle_mass: float
     gravity: float
+    tire_speed_rating: float = 250.0
+    roller_speed_rating: float = 80.0
+    driver_current_rating: float = 5.0
+    driver_voltage_rating: float = 48.0
 
     RANGES: ClassVar[dict[str, _Range]] = {
         "tire_radius": _positive("R1", "m"),
@@ -378,10 +398,20 @@ class BenchParameters:
         "roller_mass": _non_negative("m2", "kg"),
         "quarter_vehicle_mass": _non_negative("m_eq", "kg"),
         "gravity": _positive("g", "m/s²"),
+        "tire_speed_rating": _positive("ω1_rated", "rad/s"),
+        "roller_speed_rating": _positive("ω2_rated", "rad/s"),
+        "driver_current_rating": _positive("i_rated", "A"),
+        "driver_voltage_rating": _positive("V_rated", "V"),
     }
 
     def __post_init__(self) -> None:
         problems = _check_fields(self, self.RANGES, "")
+        for value_key, rating_key in (("supply_voltage", "driver_voltage_rating"),
+                                      ("current_limit", "driver_current_rating")):
+            value, rating = getattr(self, value_key), getattr(self, rating_key)
+            if not problems and value > rating:
+                problems.append(f"'{value_key}' = {value!r} is above '{rating_key}' = {rating!r}: the "
+                                f"driver is not rated for it (raise '{rating_key}' only from its data sheet)")
         if not isinstance(self.name, str) or not self.name:
             problems.append(f"'name' must be a non-empty string, got {self.name!r}")
         if not isinstance(self.friction, FrictionParameters):
@@ -404,6 +434,9 @@ class BenchParameters:
 
 
 _BENCH_SCALAR_KEYS = tuple(f.name for f in dataclasses.fields(BenchParameters) if f.name != "friction")
+#: Keys a set may leave out: the documented defaults of :class:`BenchParameters` (the ratings).
+_OPTIONAL_KEYS = {f.name: f.default for f in dataclasses.fields(BenchParameters)
+                  if f.default is not dataclasses.MISSING}
 _FAMILY_KEYS: dict[type, tuple[str, ...]] = {
     family: tuple(f.name for f in dataclasses.fields(family)) for family in _FAMILY_FIELD
 }
@@ -495,6 +528,8 @@ def _collect_values(
             values[key] = value
     problems.extend(_value_problems(values, ranges, prefix))
     for key in keys:
+        if key not in values and prefix == "" and key in _OPTIONAL_KEYS:
+            continue
         if key not in values and not any(p.startswith(f"'{prefix}{key}'") for p in problems):
             allowed = ranges.get(key)
             detail = f" ({allowed.symbol}, {allowed.describe()})" if allowed else ""
@@ -520,10 +555,10 @@ def _friction_preset_text(preset: str, base_directory: Path | None) -> tuple[str
 
 
 def _read_yaml(text: str, source: str) -> Any:
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ParameterError([f"not valid YAML: {error}"], source) from error
+    """YAML read with rcl's scalar rules (:mod:`tirebench_plant.parameter_file`), as the nodes read it."""
+    from tirebench_plant.parameter_file import load_yaml_text
+
+    return load_yaml_text(text, source)
 
 
 def friction_parameters_from_mapping(
@@ -643,46 +678,22 @@ def parameters_to_mapping(params: BenchParameters) -> dict[str, Any]:
 # files
 
 
-def _ros_parameters(document: Any, source: str) -> Mapping[str, Any]:
-    """The ``ros__parameters`` block of a ROS 2 parameter file."""
-    if not isinstance(document, dict) or not document:
-        raise ParameterError(["a parameter file must map a node name (e.g. '/**') to 'ros__parameters'"], source)
-    node = "/**" if "/**" in document else next(iter(document))
-    if len(document) > 1 and "/**" not in document:
-        raise ParameterError(
-            [f"a parameter file for the bench must have one node entry or '/**', found {sorted(document)}"], source
-        )
-    block = document[node]
-    if not isinstance(block, dict) or "ros__parameters" not in block:
-        raise ParameterError([f"'{node}' must contain 'ros__parameters'"], source)
-    if set(block) != {"ros__parameters"}:
-        extra = sorted(set(block) - {"ros__parameters"})
-        raise ParameterError([f"unknown entries {extra} next to 'ros__parameters' under '{node}'"], source)
-    parameters = block["ros__parameters"]
-    if not isinstance(parameters, dict):
-        raise ParameterError(["'ros__parameters' must be a mapping"], source)
-    return parameters
-
-
 def load_parameter_set(name_or_path: str | Path) -> BenchParameters:
-    """Load a bench parameter set by name (see :func:`available_parameter_sets`) or YAML path."""
-    text, source, directory = _parameter_set_text(name_or_path)
-    document = _read_yaml(text, source)
-    return parameters_from_mapping(_ros_parameters(document, source), base_directory=directory, source=source)
+    """Load a bench parameter set by name (see :func:`available_parameter_sets`) or YAML path.
 
+    The file is read by :func:`tirebench_plant.parameter_file.read_parameter_file`
+    (rcl's value rules; one-line errors naming the file and the key).
+    """
+    from tirebench_plant.parameter_file import read_parameter_file
 
-def _parameter_set_text(name_or_path: str | Path) -> tuple[str, str, Path | None]:
-    candidate = Path(name_or_path)
-    if isinstance(name_or_path, Path) or candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1:
-        if not candidate.is_file():
-            raise ParameterError([f"no such parameter file: {candidate}"])
-        return candidate.read_text(encoding="utf-8"), str(candidate), candidate.resolve().parent
-    resource = _parameter_sets_root().joinpath(f"{name_or_path}.yaml")
-    if not resource.is_file():
+    path = parameter_set_file(name_or_path)
+    source = str(path)
+    read = read_parameter_file(path)
+    if len(read.nodes) > 1 and "/**" not in read.nodes:
         raise ParameterError(
-            [f"unknown parameter set {name_or_path!r} (available: {', '.join(available_parameter_sets())})"]
-        )
-    return resource.read_text(encoding="utf-8"), f"parameter set {name_or_path!r}", None
+            [f"a parameter file for the bench must have one node entry or '/**', found {sorted(read.nodes)}"], source)
+    block = read.nodes.get("/**", next(iter(read.nodes.values())))
+    return parameters_from_mapping(block, base_directory=path.parent, source=source)
 
 
 def parameter_set_path(name: str) -> Path:
@@ -702,7 +713,7 @@ def parameter_set_file(name_or_path: str | Path) -> Path:
         ParameterError: no such file, or no shipped set of that name.
     """
     candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1:
+    if isinstance(name_or_path, Path) or candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1:
         if not candidate.is_file():
             raise ParameterError([f"no such parameter file: {candidate}"])
         return candidate.resolve()

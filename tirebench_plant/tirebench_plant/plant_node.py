@@ -39,11 +39,23 @@ Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
         steady-state map directly (no friction state).
     autostart (bool): start at rest (all zero) without waiting for a reset.
 
+Every one is declared with its effective value, unit and range
+(:func:`plant_parameters`); the bench set's keys are declared read-only.  At run
+time ``command_timeout`` and the three trips may change (``ros2 param set``):
+the change is checked as at start and applies from the next step (announced on
+``parameter_changes`` with that step's bench time).  A trip may be tightened
+during a run, never loosened (refused with the reason), and never set above
+its rating (``over_current_limit`` ≤ ``driver_current_rating``,
+``tire_speed_limit`` ≤ ``tire_speed_rating``, ``roller_speed_limit`` ≤
+``roller_speed_rating``, keys of the parameter set): at start a higher value is
+warned about and held at the rating, at run time it is refused.
+
 Services: ``reset`` (ResetBench), ``emergency_stop`` (SetEmergencyStop).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -52,13 +64,24 @@ import numpy as np
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_plant import node_runtime, topics
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
-from tirebench_plant.node_parameters import bench_parameters, declare, declare_mode_and_period
+from tirebench_plant.node_parameters import (
+    ChangeAnnouncer,
+    NodeParameter,
+    bench_parameters,
+    check_overrides_used,
+    declare_mode_and_period,
+    declare_parameter,
+    install_validator,
+    overrides,
+)
+from tirebench_plant.parameters import BenchParameters, _Range
 from tirebench_plant.plant_report import plant_diagnostic_status, plant_state_message
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
 from tirebench_plant.simulator import BenchSimulator
@@ -66,6 +89,48 @@ from tirebench_plant.timing import LatencyRing
 
 OWN_PARAMETERS = ("mode", "control_period", "command_timeout", "over_current_limit",
                   "tire_speed_limit", "roller_speed_limit", "stateless_friction", "autostart")
+#: The safety limits a run may tighten (never loosen) and the rating each is bounded by.
+SAFETY_LIMITS = {"over_current_limit": "driver_current_rating", "tire_speed_limit": "tire_speed_rating",
+                 "roller_speed_limit": "roller_speed_rating"}
+
+
+def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[str, NodeParameter]:
+    """The plant's own parameters: defaults, meaning, allowed values (the one validator)."""
+    return {spec.name: spec for spec in (
+        NodeParameter("command_timeout", 0.5 if mode == "lockstep" else 5 * period,
+                      "a command older than this no longer counts: 0 V [s] (lockstep: wall clock)",
+                      _Range("t_out", "s", low=0.0, high=60.0, low_open=True), read_only=False),
+        NodeParameter("over_current_limit", 1.2 * params.current_limit,
+                      "over-current trip |i| [A] (default 1.2 × current_limit; 0 at start = that default)",
+                      _Range("i_trip", "A", low=0.0, high=params.driver_current_rating, low_open=True),
+                      read_only=False),
+        NodeParameter("tire_speed_limit", 200.0, "over-speed trip |ω1| [rad/s]",
+                      _Range("ω1_trip", "rad/s", low=0.0, high=params.tire_speed_rating, low_open=True),
+                      read_only=False),
+        NodeParameter("roller_speed_limit", 70.0, "over-speed trip |ω2| [rad/s]",
+                      _Range("ω2_trip", "rad/s", low=0.0, high=params.roller_speed_rating, low_open=True),
+                      read_only=False),
+        NodeParameter("stateless_friction", False,
+                      "the plant uses the friction model's steady-state map (no friction state)"),
+        NodeParameter("autostart", False, "start at rest (all zero) without waiting for a reset"),
+    )}
+
+
+def declare_limit(node: Node, spec: NodeParameter, rating_key: str, params: BenchParameters) -> float:
+    """A safety limit: declared as given, but never above its rating (warned about, held at it)."""
+    given = overrides(node).get(spec.name)
+    if spec.name == "over_current_limit" and given == 0:
+        given = None  # the documented "0 = 1.2 × current_limit"
+    rating = float(getattr(params, rating_key))
+    value = spec.default if given is None else given
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) \
+            and value > rating:
+        node.get_logger().warn(
+            f"'{spec.name}' = {value!r} is above '{rating_key}' = {rating:g}: the trip is held at the "
+            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data sheet")
+        value = rating
+    node._parameter_overrides[spec.name] = Parameter(spec.name, value=spec.coerce(value))
+    return float(declare_parameter(node, spec))
 
 
 class PlantNode(Node):
@@ -73,29 +138,28 @@ class PlantNode(Node):
 
     def __init__(self) -> None:
         super().__init__("plant", namespace=topics.NAMESPACE,
-                         automatically_declare_parameters_from_overrides=True)
+                         automatically_declare_parameters_from_overrides=False)
         self.mode, self.period = declare_mode_and_period(self)
-        default_timeout = 0.5 if self.mode == "lockstep" else 5 * self.period
-        timeout = float(declare(self, "command_timeout", default_timeout,
-                                "a command older than this is ignored: 0 V [s]"))
         self.params = bench_parameters(self, OWN_PARAMETERS)
-        over_current = float(declare(self, "over_current_limit", 0.0,
-                                     "over-current trip [A]; 0 = 1.2 x current_limit"))
-        if over_current == 0.0:
-            over_current = 1.2 * self.params.current_limit
+        self.specs = plant_parameters(self.params, self.mode, self.period)
+        timeout = float(declare_parameter(self, self.specs["command_timeout"]))
+        limits = {name: declare_limit(self, self.specs[name], rating, self.params)
+                  for name, rating in SAFETY_LIMITS.items()}
         self.supervisor = SafetySupervisor(SafetyLimits(
             supply_voltage=self.params.supply_voltage,
-            current_limit=over_current,
-            tire_speed_limit=float(declare(self, "tire_speed_limit", 200.0, "trip [rad/s]")),
-            roller_speed_limit=float(declare(self, "roller_speed_limit", 70.0, "trip [rad/s]")),
+            current_limit=limits["over_current_limit"],
+            tire_speed_limit=limits["tire_speed_limit"],
+            roller_speed_limit=limits["roller_speed_limit"],
             command_timeout=timeout,
         ))
         self.simulator = BenchSimulator(
-            self.params,
-            stateless_friction=bool(declare(self, "stateless_friction", False,
-                                            "use the friction model's steady-state map")),
-        )
-        self.autostart = bool(declare(self, "autostart", False, "start at rest without a reset"))
+            self.params, stateless_friction=bool(declare_parameter(self, self.specs["stateless_friction"])))
+        self.autostart = bool(declare_parameter(self, self.specs["autostart"]))
+        check_overrides_used(self)
+        # Runtime changes: checked now, applied at the next step boundary (publish_state).
+        self.pending_changes: list[Parameter] = []
+        self.announcer = ChangeAnnouncer(self)
+        install_validator(self, self._check_change, self.pending_changes.extend)
 
         self.state_publisher = self.create_publisher(PlantState, topics.PLANT_STATE, topics.BENCH_QOS)
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
@@ -205,8 +269,43 @@ class PlantNode(Node):
             self.get_logger().info(response.message)
         return response
 
+    # -- runtime parameters -------------------------------------------------
+    def _check_change(self, parameter: Parameter) -> str | None:
+        """The start-up check, plus: no safety limit loosened while a run goes on."""
+        spec = self.specs.get(parameter.name)
+        if spec is None or spec.read_only:
+            return f"'{parameter.name}' is read-only: restart the plant to change it"
+        problem = spec.problem(parameter.value)
+        if problem is not None:
+            return problem
+        if parameter.name in SAFETY_LIMITS and self.running:
+            current = self._limit_value(parameter.name)
+            if float(parameter.value) > current:
+                return (f"'{parameter.name}' = {parameter.value!r} would loosen the limit "
+                        f"({current:g}) during a run: refused (tightening is allowed; loosen "
+                        "between runs)")
+        return None
+
+    def _limit_value(self, name: str) -> float:
+        limits = self.supervisor.limits
+        return {"over_current_limit": limits.current_limit, "tire_speed_limit": limits.tire_speed_limit,
+                "roller_speed_limit": limits.roller_speed_limit,
+                "command_timeout": limits.command_timeout}[name]
+
+    def apply_pending_changes(self) -> None:
+        """Apply accepted changes at this step boundary and announce the step they hold from."""
+        if not self.pending_changes:
+            return
+        changes, self.pending_changes[:] = list(self.pending_changes), []
+        fields = {"over_current_limit": "current_limit", "tire_speed_limit": "tire_speed_limit",
+                  "roller_speed_limit": "roller_speed_limit", "command_timeout": "command_timeout"}
+        values = {fields[p.name]: float(p.value) for p in changes if p.name in fields}
+        self.supervisor.limits = dataclasses.replace(self.supervisor.limits, **values)
+        self.announcer.announce(changes, self.step, self.bench_time(self.step))
+
     # -- one step ----------------------------------------------------------
     def publish_state(self) -> None:
+        self.apply_pending_changes()
         t = self.bench_time(self.step)
         state = self.simulator.state
         self.supervisor.check_measurements(state.current, state.tire_speed, state.roller_speed)
@@ -269,7 +368,6 @@ def timing_values(name: str, ring: LatencyRing) -> dict[str, str]:
 
 def run_lockstep(node: PlantNode, waiter: MessageWaiter) -> None:
     """The lockstep loop: publish step k, wait for its command (or time out), integrate."""
-    timeout = node.supervisor.limits.command_timeout
     while node_runtime.running():
         if not node.running:
             node.take_commands()
@@ -279,7 +377,7 @@ def run_lockstep(node: PlantNode, waiter: MessageWaiter) -> None:
         node.supervisor.forget_command()  # only an answer to this step counts
         node.publish_state()
         step = node.step
-        deadline = time.monotonic() + timeout
+        deadline = time.monotonic() + node.supervisor.limits.command_timeout
         while node_runtime.running() and not node.reset_pending:
             node.take_commands()
             if node.answered_step == step:

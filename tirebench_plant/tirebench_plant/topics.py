@@ -21,6 +21,7 @@ PLANT_STATE = "plant_state"
 REFERENCE = "reference"
 MOTOR_COMMAND = "motor_command"
 CONTROLLER_STATE = "controller_state"
+PARAMETER_CHANGES = "parameter_changes"
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 
@@ -35,6 +36,9 @@ TOPIC_TYPES = {
     REFERENCE: "tirebench_msgs/msg/Reference",
     MOTOR_COMMAND: "tirebench_msgs/msg/MotorCommand",
     CONTROLLER_STATE: "tirebench_msgs/msg/ControllerState",
+    # Accepted runtime parameter changes of every node, stamped with the bench time t_k of
+    # the step k from which each applies (tirebench_plant.node_parameters.ChangeAnnouncer).
+    PARAMETER_CHANGES: "rcl_interfaces/msg/ParameterEvent",
 }
 
 BENCH_QOS = QoSProfile(
