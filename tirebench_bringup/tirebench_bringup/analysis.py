@@ -41,7 +41,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from tirebench_bringup.bag import Bag, BagError, MissingTopicError, TopicData, load_bag
 
@@ -221,7 +220,8 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
     Raises:
         AnalysisError: neither is available or valid.
     """
-    from tirebench_plant.parameters import ParameterError, load_parameter_set, parameters_from_mapping
+    from tirebench_plant.parameter_file import parameter_set_from_text
+    from tirebench_plant.parameters import ParameterError, load_parameter_set
 
     if override:
         try:
@@ -231,11 +231,8 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
     run = bag.run
     if run is not None and run.parameter_set_yaml:
         try:
-            document = yaml.safe_load(run.parameter_set_yaml)
-            node = "/**" if "/**" in document else next(iter(document))
-            return parameters_from_mapping(document[node]["ros__parameters"],
-                                           source=f"parameter set stored in {bag.path}")
-        except (ParameterError, KeyError, TypeError, StopIteration, yaml.YAMLError) as error:
+            return parameter_set_from_text(run.parameter_set_yaml, f"parameter set stored in {bag.path}")
+        except ParameterError as error:
             stored_error = error
         else:
             stored_error = None

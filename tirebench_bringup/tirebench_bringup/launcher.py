@@ -116,7 +116,23 @@ def parameter_file(parameter_set: str) -> Path:
     try:
         return parameter_set_file(parameter_set)
     except ParameterError as error:
-        raise LaunchError(f"--params {parameter_set!r}: {error}", EXIT_USAGE) from None
+        raise LaunchError(f"--params {parameter_set!r}: {error.one_line()}", EXIT_USAGE) from None
+
+
+def checked_parameter_set(parameter_set: str):
+    """The parameter set, read and validated as the nodes will read it, before any node starts.
+
+    One reader (:mod:`tirebench_plant.parameter_file`, rcl's value rules): a
+    file the nodes would refuse, or read differently, stops the launch with exit
+    status 2 and one line naming the file and the key.
+    """
+    from tirebench_plant.parameters import ParameterError, load_parameter_set
+
+    path = parameter_file(parameter_set)
+    try:
+        return load_parameter_set(path)
+    except ParameterError as error:
+        raise LaunchError(f"--params {parameter_set!r}: {error.one_line()}", EXIT_USAGE) from None
 
 
 class Launch:
@@ -261,11 +277,10 @@ class Launch:
     def start_run(self) -> None:
         from tirebench_msgs.srv import ResetBench, StartManeuver
         from tirebench_plant import topics
-        from tirebench_plant.parameters import load_parameter_set
         from tirebench_trajectory.initial_state import initial_bench_state
         from tirebench_trajectory.maneuver_presets import load_maneuver
 
-        params = load_parameter_set(parameter_file(self.config.parameter_set))
+        params = checked_parameter_set(self.config.parameter_set)
         maneuver = load_maneuver(self.config.maneuver, params, self.config.maneuver_set)
         initial = initial_bench_state(maneuver, params, cold=self.config.cold_start)
         from std_srvs.srv import Trigger
@@ -391,6 +406,8 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_signal)
     try:
+        if not config.attach:
+            checked_parameter_set(config.parameter_set)
         launch.prepare_environment()
         launch.start_nodes()
         launch.wait_for_graph()
@@ -412,7 +429,15 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
 
 
 def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
-    """``plant.substeps:=4`` → {"plant": ["substeps:=4"]}."""
+    """``plant.substeps:=4`` → {"plant": ["substeps:=4"]}.
+
+    Each value is read here as the node will read it
+    (:func:`tirebench_plant.parameter_file.parse_assignment`, rcl's rules:
+    ``1e9`` is a number, ``'1e9'`` a string); one that cannot be a parameter
+    value stops the launch (exit 2) before any node starts.
+    """
+    from tirebench_plant.parameter_file import ParameterFileError, parse_assignment
+
     result: dict[str, list[str]] = {}
     for value in values:
         node, sep, assignment = value.partition(".")
@@ -420,6 +445,10 @@ def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
                                                              "recorder"):
             raise LaunchError(f"--set {value!r}: expected NODE.NAME:=VALUE with NODE one of "
                               "plant, trajectory, controller, recorder", EXIT_USAGE)
+        try:
+            parse_assignment(assignment, source=f"--set {value}")
+        except ParameterFileError as error:
+            raise LaunchError(str(error), EXIT_USAGE) from None
         result.setdefault(node, []).append(assignment)
     return result
 
@@ -478,6 +507,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         config = config_from_args(args)
+        if not config.attach:
+            checked_parameter_set(config.parameter_set)  # bad input: stderr, exit 2, no node started
     except LaunchError as error:
         print(f"tirebench launch: {error}", file=sys.stderr)
         return error.exit_code

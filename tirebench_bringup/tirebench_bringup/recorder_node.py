@@ -130,7 +130,8 @@ from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "recorder"
 NAMESPACE = "/tirebench"
-DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "/clock", "/diagnostics"]
+DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "parameter_changes",
+                  "/clock", "/diagnostics"]
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
 _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
@@ -156,10 +157,12 @@ def parameter_set_text(name_or_path: str) -> str:
 
 def _set_name(parameter_yaml: str) -> str:
     """The ``name`` a ROS parameter file gives its set ('' if none)."""
+    from tirebench_plant.parameter_file import bench_block, read_parameter_data
+    from tirebench_plant.parameters import ParameterError
+
     try:
-        document = yaml.safe_load(parameter_yaml)
-        return str(document["/**"]["ros__parameters"]["name"])
-    except (yaml.YAMLError, KeyError, TypeError):
+        return str(bench_block(read_parameter_data(parameter_yaml, "parameter set")).get("name", ""))
+    except ParameterError:
         return ""
 
 

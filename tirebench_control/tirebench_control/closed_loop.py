@@ -187,6 +187,7 @@ def run_closed_loop(
     brake_torque: Callable[[float], float] | float = 0.0,
     steps: int | None = None,
     track_energy: bool = False,
+    controller_schedule: Sequence[tuple[int, Controller]] = (),
 ) -> ClosedLoopResult:
     """Run the closed loop over the reference's step grid (module docstring).
 
@@ -211,6 +212,11 @@ def run_closed_loop(
         track_energy: also integrate the energy terms inside the plant's
             integrator (``ClosedLoopResult.plant_energy``), a second account
             of the balance next to the one from the samples.
+        controller_schedule: ``(k, controller)`` pairs: from step k on the loop
+            runs that controller (same kind, other gains), which takes over the
+            running one's state (:func:`tirebench_control.controller_factory.retune`)
+            — what the controller node does when a gain is changed mid-run and
+            applied from the announced step k.
 
     Raises:
         ValueError: bad period, reference grid or controller period.
@@ -246,6 +252,14 @@ def run_closed_loop(
             raise ValueError(f"kick at step {kick.step} is outside the run's steps 0…{periods}")
         kick_at.setdefault(kick.step, []).append(kick)
     brake = brake_torque if callable(brake_torque) else (lambda _t, value=float(brake_torque): value)
+    switch_at: dict[int, Controller] = {}
+    for step, scheduled in controller_schedule:
+        if not 0 <= step <= periods or step in switch_at:
+            raise ValueError(f"controller schedule step {step} is outside the run's steps 0…{periods} "
+                             "or given twice")
+        if scheduled.kind != controller.kind:
+            raise ValueError(f"the schedule switches a {controller.kind} controller to a {scheduled.kind} one")
+        switch_at[step] = scheduled
 
     sim = BenchSimulator(
         params, plant_friction, stateless_friction=stateless_friction, integrator=integrator, track_energy=track_energy
@@ -261,6 +275,11 @@ def run_closed_loop(
     columns = {name: ref[name][:samples].tolist() for name in REFERENCE_FIELDS}
     out = {name: np.empty(samples) for name in SERIES_UNITS}
     for k in range(samples):
+        if k in switch_at:
+            from tirebench_control.controller_factory import retune
+
+            retune(controller, switch_at[k])
+            controller = switch_at[k]
         for kick in kick_at.get(k, ()):
             sim.current += kick.current
             sim.tire_speed += kick.tire_speed
@@ -308,6 +327,9 @@ def run_closed_loop(
             "state kicks at steps " + ", ".join(str(k.step) for k in kicks) + ": the energy balance residual "
             "includes the kicks' energy"
         )
+    if switch_at:
+        notes.append("controller retuned at steps " + ", ".join(str(k) for k in sorted(switch_at))
+                     + "; the description gives the last gains")
     friction_map = getattr(controller, "friction_map", None)
     return ClosedLoopResult(
         parameters=params,

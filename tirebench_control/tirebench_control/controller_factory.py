@@ -43,3 +43,19 @@ def build_controller(kind: str, params: BenchParameters, friction_map: FrictionM
         return CascadedPIController(params, parsed, friction_map)
     assert isinstance(parsed, BacksteppingGains)
     return BacksteppingController(params, friction_map, parsed)
+
+
+def retune(old: BacksteppingController | CascadedPIController,
+           new: BacksteppingController | CascadedPIController) -> None:
+    """Hand the running state of ``old`` to ``new`` (same kind, new gains) for a change mid-run.
+
+    The PI integrators carry over (their values, not their gains: the loop goes
+    on from where it was); the backstepping law keeps only a root finder's warm
+    start, which changes no result beyond its tolerance, so ``new`` starts fresh.
+    The node and :func:`tirebench_control.closed_loop.run_closed_loop` (its
+    controller schedule) both retune through here, so a change mid-run is the
+    same online and offline.
+    """
+    if isinstance(old, CascadedPIController) and isinstance(new, CascadedPIController):
+        new.slip_integrator = old.slip_integrator
+        new.current_integrator = old.current_integrator

@@ -45,56 +45,118 @@ Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
 from collections import OrderedDict
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from tirebench_control.controller_factory import CONTROLLER_KINDS, build_controller
+from tirebench_control.controller_factory import CONTROLLER_KINDS, build_controller, retune
+from tirebench_control.gains import GainError
 from tirebench_control.input_guard import GuardedController
 from tirebench_control.signals import Measurement, ReferencePoint, interpolate_reference, reference_point
 from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
 from tirebench_plant import node_runtime, topics
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.friction import make_friction_model
-from tirebench_plant.node_parameters import bench_parameters, declare, declare_mode_and_period
-from tirebench_plant.parameters import friction_parameters_from_mapping
+from tirebench_plant.node_parameters import (
+    ChangeAnnouncer,
+    NodeParameter,
+    bench_parameters,
+    check_overrides_used,
+    declare_friction_map,
+    declare_mode_and_period,
+    declare_parameter,
+    descriptor,
+    install_validator,
+    overrides,
+)
+from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
 
 OWN_PREFIXES = ("gains.", "friction_map.")
 OWN_PARAMETERS = ("mode", "controller", "reference_wait", "max_input_age", "control_period")
+
+#: Symbol, unit and allowed range of each gain (the rules of :mod:`tirebench_control.gains`).
+GAIN_DESCRIPTIONS: dict[str, tuple[str, _Range | None]] = {
+    "slip_gain": ("f, slip error decay rate [1/s]", _Range("f", "1/s", low=0.0, low_open=True)),
+    "current_gain": ("β, current error decay rate [1/s]", _Range("β", "1/s", low=0.0, low_open=True)),
+    "lyapunov_weight": ("γ2, weight of s̃² in W [A²·s²/m²]",
+                        _Range("γ2", "A²·s²/m²", low=0.0, low_open=True)),
+    "roller_speed_gain": ("k_ω, roller-speed feedback through the slip reference [1/s] (0 = thesis)",
+                          _Range("k_ω", "1/s", low=0.0)),
+    "thesis_form": ("drop the cross term γ2·c7·s̃ (thesis (4.53)); set by the controller kind", None),
+    "voltage_limit": ("V_lim, saturation of the commanded voltage [V] (default V_s)",
+                      _Range("V_lim", "V", low=0.0, low_open=True)),
+    "slip_bandwidth": ("ω_s, crossover of the slip loop [rad/s]", _Range("ω_s", "rad/s", low=0.0, low_open=True)),
+    "current_bandwidth": ("ω_i, bandwidth of the current loop [rad/s]",
+                          _Range("ω_i", "rad/s", low=0.0, low_open=True)),
+    "slip_integral_ratio": ("ω_I/ω_s, integral corner of the slip PI over its bandwidth [-]",
+                            _Range("ω_I/ω_s", "", low=0.0, low_open=True)),
+    "control_period": ("T, the PI integrators' step [s] (the node's control_period)",
+                       _Range("T", "s", low=0.0, low_open=True)),
+}
+#: Gains that cannot change during a run: the kind's form and the integrators' step.
+FIXED_GAINS = ("thesis_form", "control_period")
 
 
 def seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def effective_gains(law) -> dict[str, Any]:
+    """Every gain the law uses, voltage limit included (its V_s default made explicit)."""
+    values = dataclasses.asdict(law.gains)
+    values["voltage_limit"] = float(law.voltage_limit)
+    return values
+
+
 class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller", namespace=topics.NAMESPACE,
-                         automatically_declare_parameters_from_overrides=True)
+                         automatically_declare_parameters_from_overrides=False)
         self.mode, self.period = declare_mode_and_period(self)
-        kind = declare(self, "controller", "backstepping", " | ".join(CONTROLLER_KINDS))
-        self.reference_wait = float(declare(self, "reference_wait", 0.4,
-                                            "lockstep: wait this long for a state's reference [s]"))
-        max_age = float(declare(self, "max_input_age", 0.005, "realtime: oldest usable reference [s]"))
-        own_names = [name for name in self._parameters
-                     if name.startswith(OWN_PREFIXES)] + list(OWN_PARAMETERS)
+        kind = declare_parameter(self, NodeParameter(
+            "controller", "backstepping", "control law (MODEL.md §5)", CONTROLLER_KINDS))
+        self.specs = {spec.name: spec for spec in (
+            NodeParameter("reference_wait", 0.4, "lockstep: wait this long for a state's reference "
+                          "[s] (wall clock)", _Range("t_ref", "s", low=0.0, high=60.0, low_open=True),
+                          read_only=False),
+            NodeParameter("max_input_age", 0.005, "realtime: oldest usable state or reference [s]",
+                          _Range("t_age", "s", low=0.0, high=60.0, low_open=True), read_only=False),
+        )}
+        self.reference_wait = float(declare_parameter(self, self.specs["reference_wait"]))
+        max_age = float(declare_parameter(self, self.specs["max_input_age"]))
+        given = overrides(self)
+        own_names = [name for name in given if name.startswith(OWN_PREFIXES)] + list(OWN_PARAMETERS)
         self.params = bench_parameters(self, own_names)
-        gains = {name[len("gains."):]: self.get_parameter(name).value
-                 for name in self._parameters if name.startswith("gains.")}
-        map_keys = {name[len("friction_map."):]: self.get_parameter(name).value
-                    for name in self._parameters if name.startswith("friction_map.")}
-        friction_map = make_friction_model(
-            self.params, friction_parameters_from_mapping(map_keys) if map_keys else None)
+        gains = {name[len("gains."):]: value for name, value in given.items() if name.startswith("gains.")}
+        map_keys = {name[len("friction_map."):]: value for name, value in given.items()
+                    if name.startswith("friction_map.")}
+        map_parameters = friction_parameters_from_mapping(map_keys) if map_keys else self.params.friction
+        friction_map = make_friction_model(self.params, map_parameters)
+        self.friction_map = friction_map
         if kind == "pi":
             gains.setdefault("control_period", self.period)  # its integrators step once a period
         self.law = build_controller(kind, self.params, friction_map, gains)
         self.guard = GuardedController(self.law, lockstep=self.mode == "lockstep", max_age=max_age)
         self.kind = kind
+        self.gains = effective_gains(self.law)
+        for name, value in self.gains.items():
+            text, allowed = GAIN_DESCRIPTIONS.get(name, ("", None))
+            read_only = name in FIXED_GAINS
+            self.declare_parameter(f"gains.{name}", value,
+                                   descriptor(text, allowed, read_only=read_only), ignore_override=True)
+        declare_friction_map(self, "friction_map.", map_parameters)
+        check_overrides_used(self)
+        self.pending_changes: list[Parameter] = []
+        self.announcer = ChangeAnnouncer(self)
+        install_validator(self, self._check_change, self.pending_changes.extend)
 
         self.command_publisher = self.create_publisher(MotorCommand, topics.MOTOR_COMMAND,
                                                        topics.BENCH_QOS)
@@ -119,6 +181,43 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"controller ready: {kind}, mode {self.mode}, map {friction_map.name}, parameter set "
             f"{self.params.name!r}")
+
+    # -- runtime parameters -------------------------------------------------
+    def _check_change(self, parameter: Parameter) -> str | None:
+        """The start-up checks: timing by its range, gains by building the law with them."""
+        if parameter.name in self.specs:
+            return self.specs[parameter.name].problem(parameter.value)
+        if not parameter.name.startswith("gains."):
+            return f"'{parameter.name}' is read-only: restart the controller to change it"
+        name = parameter.name[len("gains."):]
+        if name in FIXED_GAINS:
+            return f"'{parameter.name}' is fixed by the controller kind and period: read-only"
+        staged = {**self.gains, **{p.name[len("gains."):]: p.value for p in self.pending_changes
+                                   if p.name.startswith("gains.")}, name: parameter.value}
+        try:
+            build_controller(self.kind, self.params, self.friction_map, staged)
+        except GainError as error:
+            return "; ".join(error.problems)
+        return None
+
+    def apply_pending_changes(self, step: int, bench_time: float) -> None:
+        """At a step boundary (before answering ``step``): the accepted changes take effect."""
+        if not self.pending_changes:
+            return
+        changes, self.pending_changes[:] = list(self.pending_changes), []
+        for parameter in changes:
+            name = parameter.name
+            if name == "reference_wait":
+                self.reference_wait = float(parameter.value)
+            elif name == "max_input_age":
+                self.guard.max_age = float(parameter.value)
+            elif name.startswith("gains."):
+                self.gains[name[len("gains."):]] = parameter.value
+        if any(p.name.startswith("gains.") for p in changes):
+            law = build_controller(self.kind, self.params, self.friction_map, self.gains)
+            retune(self.law, law)
+            self.law = self.guard.controller = law
+        self.announcer.announce(changes, step, bench_time)
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response):
         """Start of a run: forget steps, references and the law's state (PI integrators)."""
@@ -178,6 +277,7 @@ class ControllerNode(Node):
 
     def _answer(self, state: PlantState, give_up: bool = False) -> None:
         self.pending = None
+        self.apply_pending_changes(state.step, seconds(state.header.stamp))
         reference, reference_step = (None, None) if give_up and state.step not in self.references \
             else self._reference_for(state)
         measurement = Measurement(tire_speed=state.tire_speed, roller_speed=state.roller_speed,

@@ -49,7 +49,7 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from tirebench_plant.parameter_file import read_parameter_file
+from tirebench_plant.parameter_file import bench_block, read_parameter_file
 from tirebench_plant.parameters import (
     ROS_BUILTIN_PARAMETERS,
     BenchParameters,
@@ -191,9 +191,7 @@ def _raw_parameter_set(name_or_path: str) -> tuple[dict[str, Any], Path]:
         path = parameter_set_file(name_or_path)
     except ParameterError as error:
         raise ParameterError([f"'{PARAMETER_SET}': {problem}" for problem in error.problems]) from None
-    read = read_parameter_file(path)
-    block = read.nodes.get("/**", next(iter(read.nodes.values())))
-    return dict(block), path.resolve().parent
+    return bench_block(read_parameter_file(path)), path.resolve().parent
 
 
 def bench_parameters(node: Node, own_parameters: Iterable[str]) -> BenchParameters:

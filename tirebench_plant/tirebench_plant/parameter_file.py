@@ -294,6 +294,15 @@ def read_parameter_file(path: str | Path) -> ParameterFile:
         raise ParameterFileError(path, "(file)", "is a directory, not a parameter file") from None
     except OSError as error:
         raise ParameterFileError(path, "(file)", f"cannot be read: {error.strerror}") from None
+    return read_parameter_data(data, path)
+
+
+def read_parameter_data(data: bytes | str, path: str | Path) -> ParameterFile:
+    """:func:`read_parameter_file` of a file's content (e.g. a set stored in a bag); ``path``
+    names it in errors."""
+    path = Path(path)
+    if isinstance(data, str):
+        data = data.encode("utf-8")
     if b"\0" in data:
         raise ParameterFileError(path, "(file)", "binary data (a NUL byte), not a YAML text")
     try:
@@ -310,6 +319,21 @@ def read_parameter_file(path: str | Path) -> ParameterFile:
     nodes: dict[str, dict[str, Any]] = {}
     _node_entries(document, path, "", nodes)
     return ParameterFile(path=path, nodes=nodes)
+
+
+def bench_block(read: ParameterFile) -> dict[str, Any]:
+    """The one node entry of a bench parameter set (``/**``, or its only entry)."""
+    if len(read.nodes) > 1 and "/**" not in read.nodes:
+        raise ParameterFileError(read.path, "(top level)", "a bench parameter set has one node entry "
+                                 f"or '/**', found {', '.join(sorted(read.nodes))}")
+    return dict(read.nodes.get("/**", next(iter(read.nodes.values()))))
+
+
+def parameter_set_from_text(text: str, source: str):
+    """A bench parameter set from the text of its file (e.g. the copy a bag keeps)."""
+    from tirebench_plant.parameters import parameters_from_mapping
+
+    return parameters_from_mapping(bench_block(read_parameter_data(text, source)), source=source)
 
 
 def ros_args_parameter_files(argv: list[str]) -> list[str]:

@@ -58,13 +58,13 @@ class ParameterError(ValueError):
     def __init__(self, problems: list[str], source: str = "") -> None:
         self.problems = list(problems)
         self.source = source
-        where = f" in {source}" if source else ""
-        super().__init__(f"invalid parameters{where}:\n  " + "\n  ".join(self.problems))
+        super().__init__(self.one_line())
 
     def one_line(self) -> str:
-        """The error as one line: where, then every problem (for a CLI's or a node's last line)."""
-        where = f"{self.source}: " if self.source else ""
-        return f"invalid parameters: {where}" + "; ".join(self.problems)
+        """The error as one line — where, then every problem — so that a CLI's or a node's
+        last line of stderr names the file and the key."""
+        where = f" in {self.source}" if self.source else ""
+        return f"invalid parameters{where}: " + "; ".join(self.problems)
 
 
 class ParameterWarning(UserWarning):
@@ -684,16 +684,11 @@ def load_parameter_set(name_or_path: str | Path) -> BenchParameters:
     The file is read by :func:`tirebench_plant.parameter_file.read_parameter_file`
     (rcl's value rules; one-line errors naming the file and the key).
     """
-    from tirebench_plant.parameter_file import read_parameter_file
+    from tirebench_plant.parameter_file import bench_block, read_parameter_file
 
     path = parameter_set_file(name_or_path)
-    source = str(path)
-    read = read_parameter_file(path)
-    if len(read.nodes) > 1 and "/**" not in read.nodes:
-        raise ParameterError(
-            [f"a parameter file for the bench must have one node entry or '/**', found {sorted(read.nodes)}"], source)
-    block = read.nodes.get("/**", next(iter(read.nodes.values())))
-    return parameters_from_mapping(block, base_directory=path.parent, source=source)
+    block = bench_block(read_parameter_file(path))
+    return parameters_from_mapping(block, base_directory=path.parent, source=str(path))
 
 
 def parameter_set_path(name: str) -> Path:

@@ -43,8 +43,16 @@ from tirebench_msgs.msg import Reference
 from tirebench_msgs.srv import StartManeuver
 from tirebench_plant import node_runtime, topics
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
-from tirebench_plant.node_parameters import bench_parameters, declare, declare_mode_and_period
-from tirebench_plant.parameters import friction_parameters_from_mapping
+from tirebench_plant.node_parameters import (
+    NodeParameter,
+    bench_parameters,
+    check_overrides_used,
+    declare_friction_map,
+    declare_mode_and_period,
+    declare_parameter,
+    overrides,
+)
+from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
 from tirebench_plant.plant_report import stamp_from_seconds
 from tirebench_trajectory.feasibility import check_feasibility
 from tirebench_trajectory.maneuver_presets import load_maneuver
@@ -59,16 +67,24 @@ REFERENCE_FIELDS = tuple(name for name in Reference.get_fields_and_field_types()
 class TrajectoryNode(Node):
     def __init__(self) -> None:
         super().__init__("trajectory", namespace=topics.NAMESPACE,
-                         automatically_declare_parameters_from_overrides=True)
+                         automatically_declare_parameters_from_overrides=False)
         self.mode, self.period = declare_mode_and_period(self)
-        lookahead = int(declare(self, "lookahead_steps", 0, "samples kept ahead of the bench; 0 = default"))
+        lookahead = int(declare_parameter(self, NodeParameter(
+            "lookahead_steps", 0, "samples published ahead of the bench clock; 0 = the mode's "
+            f"default ({DEFAULT_LOOKAHEAD})", _Range("n_ahead", "", low=0, high=100000, integer=True))))
         self.lookahead = lookahead if lookahead > 0 else DEFAULT_LOOKAHEAD[self.mode]
-        maneuver_name = declare(self, "maneuver", "ramp", "maneuver preset")
-        maneuver_set = declare(self, "maneuver_set", "", "maneuver set name or file; '' = default")
-        map_names = [name for name in self._parameters if name.startswith("friction_map.")]
+        maneuver_name = declare_parameter(self, NodeParameter(
+            "maneuver", "ramp", "maneuver preset of the maneuver set"))
+        maneuver_set = declare_parameter(self, NodeParameter(
+            "maneuver_set", "", "maneuver set name or YAML file; '' = the parameter set's own"))
+        given = overrides(self)
+        map_names = [name for name in given if name.startswith("friction_map.")]
         self.params = bench_parameters(self, list(OWN_PARAMETERS) + map_names)
-        map_keys = {name[len("friction_map."):]: self.get_parameter(name).value for name in map_names}
+        map_keys = {name[len("friction_map."):]: given[name] for name in map_names}
         friction_map = friction_parameters_from_mapping(map_keys) if map_keys else None
+        declare_friction_map(self, "friction_map.", friction_map or self.params.friction)
+        check_overrides_used(self)
+        # Nothing here can change mid-maneuver: every parameter is read-only.
 
         self.maneuver = load_maneuver(maneuver_name, self.params, maneuver_set or None)
         self.trajectory = self.maneuver.trajectory(self.params, friction_map)
