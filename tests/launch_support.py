@@ -18,18 +18,22 @@ class CollectedRun:
     controller_states: dict[int, object] = field(default_factory=dict)
     references: dict[int, object] = field(default_factory=dict)
     commands: dict[int, object] = field(default_factory=dict)
+    parameter_changes: list = field(default_factory=list)  # rcl_interfaces/ParameterEvent, in order
     exit_code: int | None = None
     output: str = ""
 
 
 def launch_and_collect(graph, node_launcher, run_dir: Path, *launch_args: str,
-                       timeout: float = 600.0, name: str = "launch") -> CollectedRun:
+                       timeout: float = 600.0, name: str = "launch", during=None) -> CollectedRun:
     """Start ``tirebench launch ARGS --run-dir RUN_DIR`` and keep every tirebench message.
 
     The subscriptions are reliable and KEEP_ALL like the bench's own, taken by
     hand (no executor overhead, so this process keeps up), and the launcher
     waits for them before it starts the run (``--extra-subscribers 1``).
+    ``during(run)``, if given, is called after each batch of messages (e.g. to
+    change a parameter mid-run); the graph's executor is spun meanwhile.
     """
+    from rcl_interfaces.msg import ParameterEvent
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
     from tirebench_plant import topics
     from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
@@ -46,7 +50,9 @@ def launch_and_collect(graph, node_launcher, run_dir: Path, *launch_args: str,
         subscription = graph.node.create_subscription(message_type, ns + topic, lambda _m: None,
                                                       topics.BENCH_QOS, callback_group=hand_taken)
         targets[subscription] = into
-    waiter = MessageWaiter(graph.node, list(targets), graph.executor)
+    changes = graph.node.create_subscription(ParameterEvent, ns + topics.PARAMETER_CHANGES, lambda _m: None,
+                                             topics.BENCH_QOS, callback_group=hand_taken)
+    waiter = MessageWaiter(graph.node, [*targets, changes], graph.executor)
 
     def drain() -> int:
         taken = 0
@@ -54,6 +60,11 @@ def launch_and_collect(graph, node_launcher, run_dir: Path, *launch_args: str,
             while (message := waiter.take(subscription)) is not None:
                 into[message.step] = message
                 taken += 1
+        while (event := waiter.take(changes)) is not None:
+            run.parameter_changes.append(event)
+            taken += 1
+        if during is not None:
+            during(run)
         return taken
 
     tirebench = find_executable("tirebench_bringup", "tirebench")
@@ -71,7 +82,7 @@ def launch_and_collect(graph, node_launcher, run_dir: Path, *launch_args: str,
                 quiet_since = time.monotonic()
             waiter.wait(0.05)
     finally:
-        for subscription in targets:
+        for subscription in [*targets, changes]:
             graph.node.destroy_subscription(subscription)
         waiter.destroy()
     run.exit_code = process.wait(timeout=1.0)

@@ -134,6 +134,8 @@ DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state
                   "/clock", "/diagnostics"]
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
+#: MCAP metadata record listing the accepted runtime parameter changes (``changes``: a YAML list).
+PARAMETER_CHANGES_RECORD = "tirebench_parameter_changes"
 _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 
 
@@ -351,6 +353,8 @@ class Recorder:
         self._fetch_state = "idle"
         self._fetch_clients: tuple[Any, Any] | None = None
         self._fetch_future: Any = None
+        self.parameter_changes: list[bytes] = []  # serialized ParameterEvents of parameter_changes
+        self.step_grid: list[tuple[int, int] | None] = [None, None]  # (step, stamp ns) first / newest
         self._fetch_names: list[str] = []
         self.discover()
 
@@ -507,6 +511,48 @@ class Recorder:
                                              type_hash=type_hash, definition=topic.definition)
 
     def _recorder_for(self, topic: _Topic) -> Callable[[bytes], None]:
+        record = self._plain_recorder_for(topic)
+        if topic.type_name == "rcl_interfaces/msg/ParameterEvent" and topic.name.endswith("/parameter_changes"):
+            def record_change(data: bytes, record=record) -> None:
+                record(data)
+                self.parameter_changes.append(data)
+            return record_change
+        if topic.type_name == "tirebench_msgs/msg/PlantState" and topic.step and topic.stamp:
+            read_stamp, read_step = topic.stamp, topic.step
+
+            def record_state(data: bytes, record=record) -> None:
+                record(data)
+                # (step, bench time) of the first and newest state: the bench's step grid, to
+                # give each announced parameter change the step its stamp stands for.
+                pair = (read_step(data), read_stamp(data))
+                if self.step_grid[0] is None:
+                    self.step_grid[0] = pair
+                self.step_grid[1] = pair
+            return record_state
+        return record
+
+    def parameter_change_lines(self) -> list[str]:
+        """``step K: NODE NAME = VALUE`` for every change announced on parameter_changes."""
+        from rcl_interfaces.msg import ParameterEvent
+        from rclpy.parameter import parameter_value_to_python
+        from rclpy.serialization import deserialize_message
+
+        first, last = self.step_grid
+        lines = []
+        for data in self.parameter_changes:
+            event = deserialize_message(bytes(data), ParameterEvent)
+            stamp = event.stamp.sec * 1_000_000_000 + event.stamp.nanosec
+            if first is not None and last is not None and last[0] != first[0]:
+                period = (last[1] - first[1]) / (last[0] - first[0])
+                where = f"step {first[0] + round((stamp - first[1]) / period)}"
+            else:
+                where = f"t = {stamp * 1e-9:.9g} s"
+            for parameter in event.changed_parameters:
+                value = parameter_value_to_python(parameter.value)
+                lines.append(f"{where}: {event.node} {parameter.name} = {value!r}")
+        return lines
+
+    def _plain_recorder_for(self, topic: _Topic) -> Callable[[bytes], None]:
         write = self.writer.write
         counts = self.counts.topic(topic.name)
         read_stamp, read_step = topic.stamp, topic.step
@@ -571,6 +617,11 @@ class Recorder:
             self._last_flush = now
 
     def close(self) -> None:
+        changes = self.parameter_change_lines()
+        self.writer.add_file_metadata(PARAMETER_CHANGES_RECORD, {"changes": yaml.safe_dump(changes)})
+        self.writer.set_custom_data("tirebench.parameter_changes", yaml.safe_dump(changes, width=1 << 16))
+        for line in changes:
+            self.node.get_logger().info(f"parameter change recorded: {line}")
         record = self.counts.to_record()
         self.writer.add_file_metadata(COUNTS_RECORD, record)
         for key, value in to_custom_data(record).items():

@@ -152,6 +152,19 @@ def write_signals_csv(run: RunAnalysis, path: Path) -> Path:
     return path
 
 
+def parameter_changes(run: RunAnalysis) -> list[str] | None:
+    """The accepted runtime changes the recorder listed (``step K: NODE NAME = VALUE``), None if
+    the bag has no such list."""
+    import yaml
+
+    info = run.bag.info
+    text = info.custom_data.get("tirebench.parameter_changes") if info is not None else None
+    if text is None:
+        return None
+    changes = yaml.safe_load(text)
+    return [str(change) for change in changes] if isinstance(changes, list) else None
+
+
 def write_report(runs: Sequence[RunAnalysis], out: Path, *, figures: bool = True, csv: bool = True) -> Path:
     """Write ``report.md`` (and figures, CSV) for one or several runs into ``out``; returns the report path."""
     from tirebench_bringup.figures import PANELS, draw_figure_set
@@ -169,6 +182,16 @@ def write_report(runs: Sequence[RunAnalysis], out: Path, *, figures: bool = True
             lines += [f"> **Warning ({run.label}):** {warning}", ""]
     lines += ["## Run", ""]
     lines += _table(["", runs[0].label], metadata_rows(runs[0])) if single else _side_by_side(runs, metadata_rows)
+    lines += ["", "## Parameter changes during the run", ""]
+    for run in runs:
+        changes = parameter_changes(run)
+        prefix = "" if single else f"{run.label}: "
+        if changes is None:
+            lines.append(f"- {prefix}n/a: the bag does not list them (recorded before they were recorded)")
+        elif not changes:
+            lines.append(f"- {prefix}none: the start values held for the whole run")
+        else:
+            lines += [f"- {prefix}{change}" for change in changes]
     lines += ["", "## Metrics (MODEL.md §6)", ""]
     lines += _table(["metric", runs[0].label], metric_rows(runs[0])) if single else _side_by_side(runs, metric_rows)
     statements = [(run, what, thesis, ours(run)) for run in runs for kind in [_maneuver_kind(run)] if kind
