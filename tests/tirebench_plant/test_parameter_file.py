@@ -16,27 +16,7 @@ from tirebench_plant.parameter_file import (
 )
 from tirebench_plant.parameters import ParameterError, load_parameter_set, parameter_set_path
 
-#: Malformed parameter files: (name, content, the key the error must name).
-MALFORMED = {
-    "not_yaml": (b"/**:\n  ros__parameters:\n    tire_radius: [0.12,\n    name: : x\n", "line "),
-    "binary": (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "(file)"),
-    "latin1": ("/**:\n  ros__parameters:\n    name: caf\xe9\n".encode("latin-1"), "(file)"),
-    "list": (b"- tire_radius: 0.12\n- name: bench\n", "(top level)"),
-    "empty": (b"# nothing but a comment\n", "(file)"),
-    "no_ros_parameters": (b"/**:\n  tire_radius: 0.12\n", "/**"),
-    "null_value": (b"/**:\n  ros__parameters:\n    supply_voltage:\n", "supply_voltage"),
-    "mixed_list": (b"/**:\n  ros__parameters:\n    topics: [a, 1]\n", "topics"),
-}
-
-
-def write_malformed(directory: Path) -> dict[str, tuple[Path, str]]:
-    files = {}
-    for name, (content, key) in MALFORMED.items():
-        path = directory / f"{name}.yaml"
-        path.write_bytes(content)
-        files[name] = (path, key)
-    return files
-
+from parameter_file_support import MALFORMED, write_malformed
 
 @pytest.mark.parametrize("text,expected", [
     ("1e9", 1e9), ("5e-5", 5e-5), ("1.4589e-4", 1.4589e-4), ("42", 42), ("-7", -7), ("0x1F", 31),

@@ -697,6 +697,11 @@ def main(argv: list[str] | None = None) -> int:
         args_list, ros_args = args_list[:index], args_list[index:]
     ros_args = _quote_parameters(ros_args)
     args = build_parser().parse_args(args_list)
+    from tirebench_plant.node_runtime import check_parameter_files
+
+    if (problem := check_parameter_files(ros_args)) is not None:  # before rcl reads them
+        print(f"recorder_node: {problem}", file=sys.stderr)
+        return 2
     overrides = [Parameter(name, value=value) for name, value in _overrides(args)]
 
     # Our own signal handlers: SIGINT and SIGTERM must close the bag, and the
