@@ -351,7 +351,7 @@ class Recorder:
         self._hand_taken = ManualTakeGroup()
         self._last_flush = time.monotonic()
         self._fetch_state = "idle"
-        self._fetch_clients: tuple[Any, Any] | None = None
+        self._fetch_client: Any = None  # rclpy.parameter_client.AsyncParameterClient of gains_from
         self._fetch_future: Any = None
         self.parameter_changes: list[bytes] = []  # serialized ParameterEvents of parameter_changes
         self.step_grid: list[tuple[int, int] | None] = [None, None]  # (step, stamp ns) first / newest
@@ -404,36 +404,31 @@ class Recorder:
                 self._subscribe(name, types[name][0], publishers)
 
     def _fetch_controller_parameters(self) -> None:
-        """Ask the controller node for its type and gains (non-blocking; advanced by each discovery tick)."""
+        """Ask the controller node for its kind, gains and map through rclpy's parameter client
+        (non-blocking: each discovery tick looks whether the answer is in)."""
         target = self.settings.gains_from
         if not target or self._fetch_state == "done":
             return
-        from rcl_interfaces.srv import GetParameters, ListParameters
+        from rclpy.parameter import parameter_value_to_python
+        from rclpy.parameter_client import AsyncParameterClient
 
-        if self._fetch_state == "idle":
-            self._fetch_clients = (self.node.create_client(ListParameters, f"{target}/list_parameters"),
-                                   self.node.create_client(GetParameters, f"{target}/get_parameters"))
-            self._fetch_state = "waiting"
-        assert self._fetch_clients is not None
-        lister, getter = self._fetch_clients
-        if self._fetch_state == "waiting" and lister.service_is_ready() and getter.service_is_ready():
-            self._fetch_future = lister.call_async(ListParameters.Request())
-            self._fetch_state = "listing"
-        elif self._fetch_state == "listing" and self._fetch_future.done():
-            names = [n for n in self._fetch_future.result().result.names
-                     if n == "controller" or n.startswith(("gains.", "friction_map."))]
-            self._fetch_names = names
-            self._fetch_future = getter.call_async(GetParameters.Request(names=names))
-            self._fetch_state = "getting"
-        elif self._fetch_state == "getting" and self._fetch_future.done():
-            from rclpy.parameter import parameter_value_to_python
-
-            values = {name: parameter_value_to_python(value)
-                      for name, value in zip(self._fetch_names, self._fetch_future.result().values)}
-            self._fetch_state = "done"
-            for client in self._fetch_clients:
-                self.node.destroy_client(client)
-            self._note_controller(target, values)
+        if self._fetch_client is None:
+            self._fetch_client = AsyncParameterClient(self.node, target)
+        client = self._fetch_client
+        if self._fetch_future is None:
+            if client.services_are_ready():
+                self._fetch_future = client.list_parameters(prefixes=["gains", "friction_map"], depth=0)
+            return
+        if not self._fetch_future.done():
+            return
+        answer = self._fetch_future.result()
+        if not self._fetch_names:  # the list came: now the values, "controller" included
+            self._fetch_names = ["controller", *answer.result.names]
+            self._fetch_future = client.get_parameters(self._fetch_names)
+            return
+        values = {name: parameter_value_to_python(value) for name, value in zip(self._fetch_names, answer.values)}
+        self._fetch_state = "done"
+        self._note_controller(target, values)
 
     def _note_controller(self, source: str, values: dict[str, Any]) -> None:
         run = self.settings.run
