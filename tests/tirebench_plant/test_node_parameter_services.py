@@ -175,7 +175,8 @@ def test_a_dump_restarts_the_node_identically(running_nodes, tmp_path):
         assert again[name] == values[name] or (isinstance(values[name], float) and math.isnan(values[name])), name
 
 
-MALFORMED_CASES = ["not_yaml", "binary", "list", "empty", "null_value"]
+# The cases (binary, null and the rest are the same reader: test_parameter_file, the CLI tests).
+MALFORMED_CASES = ["not_yaml", "list", "empty"]
 
 
 @pytest.mark.parametrize("case", MALFORMED_CASES)

@@ -429,7 +429,7 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
 
 
 def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
-    """``plant.substeps:=4`` → {"plant": ["substeps:=4"]}.
+    """``plant.command_timeout:=0.2`` → {"plant": ["command_timeout:=0.2"]}.
 
     Each value is read here as the node will read it
     (:func:`tirebench_plant.parameter_file.parse_assignment`, rcl's rules:
@@ -476,7 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="cold start: i = 0, friction state 0 (default: steady rolling)")
     parser.add_argument("--timeout", type=float, default=600.0, help="give up after this many seconds")
     parser.add_argument("--set", action="append", default=[], metavar="NODE.NAME:=VALUE",
-                        help="extra node parameter, e.g. plant.substeps:=8 (repeatable)")
+                        help="extra node parameter, e.g. plant.command_timeout:=0.2 (repeatable; a name the node does not have stops it)")
     parser.add_argument("--attach", action="store_true",
                         help="start no nodes: reset, start and follow nodes already running "
                              "(started by hand); needs their ROS_DOMAIN_ID in the environment")

@@ -15,7 +15,7 @@ Parameters:
         default ``tirebench_<YYYY_MM_DD-HH_MM_SS>`` in the working directory.
     topics (str[]): topics to record; relative names resolve in the node's
         namespace.  Default: plant_state, reference, motor_command,
-        controller_state, /clock, /diagnostics.
+        controller_state, parameter_changes, /clock, /diagnostics.
     all_topics (bool, false): record every topic that appears instead
         (except ``exclude_topics``).
     exclude_topics (str[]): with all_topics; default /rosout, /parameter_events.
@@ -57,6 +57,9 @@ Parameters:
     notes (str or str[]): free-form notes, ``key=value`` (tire, surface,
         operator, ...) or plain text (kept under ``note``).
 
+Every one is declared read-only (it is read once, when recording starts),
+with the description above.
+
 What it writes: see :mod:`tirebench_bringup.bag.writer` and docs/recording.md.
 The tirebench topics (and /clock, /diagnostics), whose types are known, are
 subscribed at start — before anything is published, so a launcher can wait
@@ -94,6 +97,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import re
 import signal
 import struct
 import sys
@@ -251,6 +255,23 @@ class RecorderSettings:
         return found
 
 
+def _parameter_descriptions() -> dict[str, str]:
+    """Each parameter's entry of the module docstring (its description, unit and default)."""
+    text = (__doc__ or "").split("Parameters:\n", 1)[1].split("\n\n", 1)[0]
+    found: dict[str, str] = {}
+    names: list[str] = []
+    for line in text.splitlines():
+        if line.startswith("    ") and not line.startswith("     ") and "): " in line:
+            head, rest = line.strip().split("): ", 1)
+            names = re.findall(r"(\w+) \(", head)
+            for name in names:
+                found[name] = rest
+        elif names:
+            for name in names:
+                found[name] += " " + line.strip()
+    return {name: " ".join(value.split()) for name, value in found.items()}
+
+
 def declare_settings(node: Any) -> RecorderSettings:
     """Declare the recorder's parameters on ``node`` and read them.
 
@@ -259,19 +280,25 @@ def declare_settings(node: Any) -> RecorderSettings:
     """
     from rcl_interfaces.msg import ParameterDescriptor
 
+    descriptions = _parameter_descriptions()
+
+    def described(name: str, dynamic: bool = False) -> Any:
+        return ParameterDescriptor(description=descriptions.get(name, ""), read_only=True,
+                                   dynamic_typing=dynamic)
+
     def get(name: str, default: Any) -> Any:
-        return node.declare_parameter(name, default).value
+        return node.declare_parameter(name, default, described(name)).value
 
     def seconds(name: str, default: float) -> float:
         # -p flush_period:=1 arrives as an integer: accept it for a duration.
-        value = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+        value = node.declare_parameter(name, default, described(name, dynamic=True)).value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{name} must be a number of seconds, got {value!r}")
         return float(value)
 
     # Notes may come as one string or a string array (-p notes:=tire=slick or
     # -p notes:="['tire=slick', 'operator=ana']"): dynamically typed.
-    raw_notes = node.declare_parameter("notes", None, ParameterDescriptor(dynamic_typing=True)).value
+    raw_notes = node.declare_parameter("notes", None, described("notes", dynamic=True)).value
     notes = [raw_notes] if isinstance(raw_notes, str) else [str(n) for n in (raw_notes or [])]
     parameter_set = get("parameter_set", "")
     parameter_file = get("parameter_file", "")

@@ -64,7 +64,7 @@ from tirebench_plant.hardware.driver_core import DriverCore, DriverSettings, Pla
 from tirebench_plant.hardware.link import DeviceLink
 from tirebench_plant.hardware.link_supervisor import LinkSupervisor
 from tirebench_plant.hardware.protocol import Fault
-from tirebench_plant.node_parameters import bench_parameters, check_overrides_used, declare
+from tirebench_plant.node_parameters import bench_parameters, check_overrides_used, declare, hold_at_rating
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import ParameterError
 from tirebench_plant.plant_report import plant_diagnostic_status, plant_state_message
@@ -86,6 +86,11 @@ class DriverNode(Node):
     def __init__(self) -> None:
         super().__init__("driver", namespace=topics.NAMESPACE,
                          automatically_declare_parameters_from_overrides=False)
+        self.params = bench_parameters(self, OWN_PARAMETERS)
+        for name, default, rating in (("tire_speed_limit", 200.0, "tire_speed_rating"),
+                                      ("roller_speed_limit", 70.0, "roller_speed_rating"),
+                                      ("over_current_limit", 0.0, "driver_current_rating")):
+            hold_at_rating(self, name, default, rating, self.params)
         d = lambda name, default, text: declare(self, name, default, text)  # noqa: E731
         device = str(d("device", str(default_link_path()), "serial device or symlink"))
         baudrate = int(d("baudrate", 921600, "line rate (ignored by USB CDC and ptys)"))
@@ -117,7 +122,6 @@ class DriverNode(Node):
         reconnect_interval = float(d("reconnect_interval", 0.2, "[s]"))
         link_timeout = float(d("link_timeout", 1.0, "[s]"))
         self.publish_clock = bool(d("publish_clock", True, "publish /clock with the bench time"))
-        self.params = bench_parameters(self, OWN_PARAMETERS)
         check_overrides_used(self)  # every parameter is declared (read-only): a misspelt -p stops here
 
         self.state_publisher = self.create_publisher(PlantState, topics.PLANT_STATE, topics.BENCH_QOS)

@@ -203,13 +203,14 @@ def bench_parameters(node: Node, own_parameters: Iterable[str]) -> BenchParamete
     identically.
 
     Args:
-        node: created without automatic declaration of overrides.
+        node: created without automatic declaration of overrides (with it, the
+            overrides are read the same way but keep the descriptors rclpy gave them).
         own_parameters: the node's own parameter names (not bench keys).
     """
     own = set(own_parameters) | {PARAMETER_SET}
     given: dict[str, Any] = {}
     for name, value in overrides(node).items():
-        if name in own or name.split(".")[0] in ROS_BUILTIN_PARAMETERS or node.has_parameter(name):
+        if name in own or name.split(".")[0] in ROS_BUILTIN_PARAMETERS:
             continue
         given[name] = value
     set_name = declare(node, PARAMETER_SET, "bench",
@@ -320,6 +321,23 @@ def check_overrides_used(node: Node) -> None:
             hint = f"; did you mean '{close[0]}'?" if close else ""
             problems.append(f"unknown parameter '{name}' for {node.get_name()}{hint}")
         raise ParameterError(problems, _source(node))
+
+
+def hold_at_rating(node: Node, name: str, default: float, rating_key: str, params: BenchParameters) -> None:
+    """A safety trip given (or defaulting) above its rating is warned about and held at the rating.
+
+    Rewrites the node's override of ``name`` so that what is then declared —
+    and shown by ``ros2 param get`` — is the trip the node enforces.
+    """
+    given = overrides(node).get(name)
+    value = default if given is None else given
+    rating = float(getattr(params, rating_key))
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) \
+            and value > rating:
+        node.get_logger().warn(
+            f"'{name}' = {value!r} is above '{rating_key}' = {rating:g}: the trip is held at the "
+            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data sheet")
+        node._parameter_overrides[name] = Parameter(name, value=rating)
 
 
 MODE = NodeParameter("mode", "lockstep", "lockstep: the plant owns simulated time; realtime: "

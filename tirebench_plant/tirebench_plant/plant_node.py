@@ -78,6 +78,7 @@ from tirebench_plant.node_parameters import (
     check_overrides_used,
     declare_mode_and_period,
     declare_parameter,
+    hold_at_rating,
     install_validator,
     overrides,
 )
@@ -118,18 +119,9 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
 
 def declare_limit(node: Node, spec: NodeParameter, rating_key: str, params: BenchParameters) -> float:
     """A safety limit: declared as given, but never above its rating (warned about, held at it)."""
-    given = overrides(node).get(spec.name)
-    if spec.name == "over_current_limit" and given == 0:
-        given = None  # the documented "0 = 1.2 × current_limit"
-    rating = float(getattr(params, rating_key))
-    value = spec.default if given is None else given
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) \
-            and value > rating:
-        node.get_logger().warn(
-            f"'{spec.name}' = {value!r} is above '{rating_key}' = {rating:g}: the trip is held at the "
-            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data sheet")
-        value = rating
-    node._parameter_overrides[spec.name] = Parameter(spec.name, value=spec.coerce(value))
+    if spec.name == "over_current_limit" and overrides(node).get(spec.name) == 0:
+        node._parameter_overrides.pop(spec.name)  # the documented "0 = 1.2 × current_limit"
+    hold_at_rating(node, spec.name, spec.default, rating_key, params)
     return float(declare_parameter(node, spec))
 
 
