@@ -195,17 +195,20 @@ def messages_of(result, period: float = 1e-3) -> list[tuple[str, str, int, dict]
     return out
 
 
-def run_metadata(kind: str):
+def run_metadata(kind: str, run_id: str = "0123456789abcdef"):
     from tirebench_bringup.bag.run_metadata import RunMetadata
 
     return RunMetadata(parameter_set="bench", parameter_set_yaml=BENCH_YAML.read_text(), controller=kind,
                        gains={"slip_gain": 50.0}, maneuver="short_ramp", software_version="test",
-                       start_time_ns=1_700_000_000_000_000_000, notes={"tire": "slick", "operator": "test"})
+                       start_time_ns=1_700_000_000_000_000_000, notes={"tire": "slick", "operator": "test"},
+                       run_id=run_id)
 
 
 def write_closed_loop_bag(result, path: Path, kind: str, skip_topics: tuple[str, ...] = (),
-                          edit: Callable[[str, dict], dict] | None = None) -> Path:
-    """The run as a bag; ``edit(topic, values)`` may change a message's values first."""
+                          edit: Callable[[str, dict], dict] | None = None, run_id: str = "0123456789abcdef",
+                          **writer_options) -> Path:
+    """The run as a bag; ``edit(topic, values)`` may change a message's values first; ``writer_options``
+    go to BagWriter (e.g. a small ``chunk_size`` for many chunks)."""
     import importlib
 
     from rclpy.serialization import serialize_message
@@ -213,8 +216,8 @@ def write_closed_loop_bag(result, path: Path, kind: str, skip_topics: tuple[str,
     from tirebench_bringup.bag import BagWriter
     from tirebench_bringup.bag.run_metadata import RUN_RECORD, to_custom_data
 
-    run = run_metadata(kind)
-    with BagWriter(path, custom_data=to_custom_data(run.to_record())) as writer:
+    run = run_metadata(kind, run_id)
+    with BagWriter(path, custom_data=to_custom_data(run.to_record()), **writer_options) as writer:
         writer.add_file_metadata(RUN_RECORD, run.to_record())
         ids: dict[str, int] = {}
         for index, (topic, type_name, ns, values) in enumerate(messages_of(result)):

@@ -156,8 +156,12 @@ def test_split_by_size_and_duration(synthetic_bag, stream_messages):
         got = [bytes(raw) for _, _, raw in reader.messages()]
     assert got == [data for *_, data in synthetic_bag.written[by_size]]
 
-    # 1500 steps at 1 ms of log time each, split every 0.4 s: 4 files.
-    by_time = synthetic_bag("timed", steps=1500, max_file_duration=0.4)
+    # 1500 steps at 1 ms of log time each, split every 0.4 s: 4 files, each carrying the run identity
+    # (the loader reads a multi-file bag only if its files show they are one run).
+    from tirebench_bringup.bag import RunMetadata
+
+    by_time = synthetic_bag("timed", steps=1500, max_file_duration=0.4,
+                            run=RunMetadata(parameter_set="bench", run_id="00c0ffee00c0ffee"))
     info = yaml.safe_load((by_time / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert len(info["files"]) == 4
     assert all(f["duration"]["nanoseconds"] < 400_000_000 for f in info["files"])

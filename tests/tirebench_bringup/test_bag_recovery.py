@@ -111,10 +111,10 @@ def test_recover_in_place_and_refusals(long_bag, tmp_path, capsys):
     assert recover.main([str(killed), "--in-place"]) == 0
     assert sorted(p.name for p in killed.iterdir()) == ["inplace_0.mcap", "metadata.yaml"]
     assert load_bag(killed).complete
-    assert recover.main([str(tmp_path / "nothing")]) == 1
+    assert recover.main([str(tmp_path / "nothing")]) == 2
     assert "no bag at" in capsys.readouterr().err
     shutil.copytree(long_bag, tmp_path / "copy")
     (tmp_path / "copy_recovered").mkdir()
     (tmp_path / "copy_recovered" / "x").write_text("")
-    assert recover.main([str(tmp_path / "copy")]) == 1
+    assert recover.main([str(tmp_path / "copy")]) == 2
     assert "already exists" in capsys.readouterr().err

@@ -26,8 +26,9 @@ voltage held over [t_k, t_k+1) — what the offline loop records at k — is
 ``PlantState[k+1].applied_voltage``; for the last step it is the last
 command clipped to ±V_s, as the offline loop computes it.
 
-Exit status: 0 done; 1 a bag cannot be read or lacks a needed topic (the
-message names it); 2 bad arguments.
+Exit status: 0 done; 1 a bag lacks a needed topic or holds nothing to
+analyse (the message names it); 2 bad arguments or a bad bag: unreadable,
+damaged (``--skip-damaged`` analyses its intact chunks), files of several runs.
 """
 
 from __future__ import annotations
@@ -132,6 +133,17 @@ def _by_step(topic: TopicData, steps: np.ndarray, names: tuple[str, ...]) -> tup
     return out, present
 
 
+def step_ranges(steps: np.ndarray, limit: int = 8) -> str:
+    """``3-7, 12, 20-25`` for sorted steps (at most ``limit`` ranges shown)."""
+    if steps.size == 0:
+        return "none"
+    breaks = np.flatnonzero(np.diff(steps) != 1)
+    starts = np.r_[steps[0], steps[breaks + 1]]
+    ends = np.r_[steps[breaks], steps[-1]]
+    parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts.tolist(), ends.tolist())]
+    return ", ".join(parts[:limit]) + (f", ... ({len(parts)} ranges)" if len(parts) > limit else "")
+
+
 def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     """Join the bag's tirebench topics by step over the maneuver (module docstring).
 
@@ -152,8 +164,10 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     first = int(ref_steps.min())
     last = int(ref_steps[done].min()) if done.any() else int(ref_steps.max())
     if not done.any():
+        cause = "the reference marked done was in a damaged chunk?" if bag.damage else \
+            "was the run or the recording cut short?"
         notes.append(f"no reference sample carries 'done': the maneuver is analysed up to step {last}, "
-                     "the last reference in the bag (was the run or the recording cut short?)")
+                     f"the last reference in the bag ({cause})")
     plant_steps = plant["step"].astype(np.int64)
     controller_steps = controller["step"].astype(np.int64)
     if plant_steps.size and plant_steps.min() < first and bag.counts is not None:
@@ -170,7 +184,11 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     steps = span[keep]
     missing = len(span) - len(steps)
     if missing:
-        notes.append(f"{missing} of the maneuver's {len(span)} steps lack a plant or controller state in the bag")
+        lacking = f"{missing} of the maneuver's {len(span)} steps lack a plant or controller state in the bag"
+        if bag.damage:
+            lacking += (f" (steps {step_ranges(span[~keep])}: they were in damaged chunks; every series and "
+                        "metric covers the other steps only)")
+        notes.append(lacking)
     # Steps the controller answered with an input fault (0 V, no errors): at the
     # start they are not part of the controlled run (typically: the plant's
     # first state came before the first reference); later they are faults.
@@ -226,8 +244,8 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
     if override:
         try:
             return load_parameter_set(override)
-        except ParameterError as error:
-            raise AnalysisError(f"parameter set {override!r}: {error}") from error
+        except (ParameterError, OSError, UnicodeDecodeError, yaml.YAMLError, ValueError, TypeError) as error:
+            raise AnalysisError(f"parameter set {override!r}: {one_line(error)}") from error
     run = bag.run
     if run is not None and run.parameter_set_yaml:
         try:
@@ -235,7 +253,8 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
             node = "/**" if "/**" in document else next(iter(document))
             return parameters_from_mapping(document[node]["ros__parameters"],
                                            source=f"parameter set stored in {bag.path}")
-        except (ParameterError, KeyError, TypeError, StopIteration, yaml.YAMLError) as error:
+        except (ParameterError, KeyError, TypeError, StopIteration, yaml.YAMLError, AttributeError,
+                ValueError) as error:
             stored_error = error
         else:
             stored_error = None
@@ -332,16 +351,20 @@ def motor_note(params: Any) -> str | None:
 
 
 def analyze_bag(path: str | Path, *, label: str | None = None, params: str | None = None,
-                namespace: str = DEFAULT_NAMESPACE) -> RunAnalysis:
+                namespace: str = DEFAULT_NAMESPACE, damaged: str = "refuse") -> RunAnalysis:
     """Load, join and measure one bag (steps 1–3 of the module docstring).
 
+    ``damaged="skip"``: a bag with damaged chunks is analysed on its intact chunks (the
+    warnings name the damage and the steps it removed); by default it is refused.
+
     Raises:
-        BagError, MissingTopicError, AnalysisError: unreadable bag, missing topic, nothing to analyse.
+        BagError, MissingTopicError, AnalysisError: unreadable or damaged bag, missing topic,
+            nothing to analyse.
     """
     path = Path(path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # kept in bag.warnings and reported
-        bag = load_bag(path)
+        bag = load_bag(path, damaged=damaged)
     signals = run_signals(bag, namespace)
     bench = bench_parameters_of(bag, params)
     series = closed_loop_series(signals, bench)
@@ -350,6 +373,11 @@ def analyze_bag(path: str | Path, *, label: str | None = None, params: str | Non
     metrics = compute_metrics(bench, series, signals.control_period)
     notes = [n for n in (motor_note(bench),) if n]
     return RunAnalysis(label or default_label(bag, path), bag, signals, series, metrics, bench, notes)
+
+
+def one_line(error: BaseException) -> str:
+    """An error as one line (a message that spans lines is joined)."""
+    return " ".join(str(error).split()) or type(error).__name__
 
 
 def default_label(bag: Bag, path: Path) -> str:
@@ -371,6 +399,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="namespace of the tirebench topics")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
     parser.add_argument("--no-csv", action="store_true", help="skip the CSV export")
+    parser.add_argument("--skip-damaged", action="store_true",
+                        help="analyse a damaged bag (chunks failing their CRC) on its intact chunks, with a "
+                             "warning naming the missing steps (default: refuse it)")
     args = parser.parse_args(argv)
     if args.label and len(args.label) != len(args.bags):
         parser.error(f"give one --label per bag ({len(args.bags)} bags, {len(args.label)} labels)")
@@ -380,10 +411,14 @@ def main(argv: list[str] | None = None) -> int:
     for index, path in enumerate(args.bags):
         try:
             analyses.append(analyze_bag(path, label=args.label[index] if args.label else None,
-                                        params=args.params, namespace=args.namespace))
-        except (BagError, AnalysisError, OSError) as error:
-            print(f"tirebench analyze: {error}", file=sys.stderr)
+                                        params=args.params, namespace=args.namespace,
+                                        damaged="skip" if args.skip_damaged else "refuse"))
+        except (MissingTopicError, AnalysisError) as error:
+            print(f"tirebench analyze: {one_line(error)}", file=sys.stderr)
             return 1
+        except (BagError, OSError) as error:
+            print(f"tirebench analyze: {one_line(error)}", file=sys.stderr)
+            return 2
         for warning in analyses[-1].warnings:
             print(f"tirebench analyze: warning: {warning}", file=sys.stderr)
     out = args.out or args.bags[0].with_name(args.bags[0].name + "_report")

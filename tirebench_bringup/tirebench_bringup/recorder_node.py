@@ -94,6 +94,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import secrets
 import signal
 import struct
 import sys
@@ -336,6 +337,10 @@ class Recorder:
         self.done_step: int | None = None
         self.done_time: float | None = None
         self.last_progress = 0.0  # monotonic time of the last step-numbered message
+        if not settings.run.run_id:
+            # No run identity given: this recording is its own (its split files still show they belong
+            # together; the loader refuses files without one beside others).
+            settings.run.run_id = secrets.token_hex(8)
         self.writer = BagWriter(
             settings.output, compression=settings.compression, chunk_size=settings.chunk_size,
             max_file_duration=settings.max_bag_duration or None, max_file_size=settings.max_bag_size or None,

@@ -3,10 +3,17 @@
 A recorder killed with SIGKILL leaves MCAP files without summary and no
 ``metadata.yaml``; rosbag2's indexed readers, ``rosbags`` and ``mcap``'s
 ``make_reader`` then read nothing.  This command keeps every message of every
-complete chunk and writes them into a complete bag (summary, indexes,
+complete chunk that passes its CRC — past damaged chunks to every later
+intact one — and writes them into a complete bag (summary, indexes,
 ``rosbag2`` record, ``metadata.yaml``) — by default next to the original as
-``<BAG>_recovered``, or in place with ``--in-place``.  See
+``<BAG>_recovered``, or in place with ``--in-place`` (refused when the result
+would hold fewer messages than the input's intact chunks; a damaged
+original is kept in ``<BAG>.damaged-original/``).  See
 :mod:`tirebench_bringup.bag.recovery`.
+
+Exit status: 0 recovered (what was lost is printed as warnings and stored in
+the new bag); 2 bad input: no bag, nothing recoverable (e.g. a 0-byte file),
+an output that exists, a refused in-place recovery.
 """
 
 from __future__ import annotations
@@ -30,11 +37,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = recover_bag(args.bag, args.output, in_place=args.in_place, compression=args.compression)
     except (BagError, OSError) as error:
-        print(f"tirebench recover: {error}", file=sys.stderr)
-        return 1
+        print(f"tirebench recover: {' '.join(str(error).split())}", file=sys.stderr)
+        return 2
     print(result.describe())
-    if result.was_complete:
-        print("(the bag was already complete; the copy is identical in content)")
+    for warning in result.warnings:
+        print(f"tirebench recover: warning: {' '.join(warning.split())}", file=sys.stderr)
     return 0
 
 

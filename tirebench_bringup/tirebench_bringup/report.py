@@ -98,11 +98,24 @@ def metadata_rows(run: RunAnalysis) -> list[tuple[str, str]]:
     rows.append(("bench parameters used", run.params.name))
     rows.append(("steps analysed", f"{int(run.signals.step[0])}..{int(run.signals.step[-1])} "
                                    f"({len(run.signals)} samples, T = {run.signals.control_period * 1e3:g} ms)"))
+    read = bag.message_count
+    rows.append(("messages read from the bag", str(read)))
     if bag.counts is not None:
-        rows.append(("messages received / missed (by step)", f"{bag.counts.received} / {bag.counts.missed}"))
+        received = f"{bag.counts.received} / {bag.counts.missed}"
+        if read < bag.counts.received:
+            received += f" (the bag holds {bag.counts.received - read} fewer than the recorder received)"
+        rows.append(("received / missed by the recorder (by step)", received))
     if bag.info is not None:
         rows.append(("recording ended by", bag.info.custom_data.get("tirebench.closed_by", "?")))
-    rows.append(("bag state", "complete" if bag.complete else "cut short — recovered up to its last complete chunk"))
+    if bag.damage:
+        state = (f"damaged — {len(bag.damage)} damaged part(s) left out, only the intact chunks are analysed "
+                 "(see the warnings)")
+    elif bag.complete:
+        state = "complete, every checksum verified" if all(
+            f.data_crc == "verified" or f.summary_crc == "verified" for f in bag.files) else "complete"
+    else:
+        state = "cut short — recovered up to its last complete chunk"
+    rows.append(("bag state", state))
     return rows
 
 

@@ -17,15 +17,24 @@ See ``docs/recording.md`` for the layout and how conformance is checked.
 
 from __future__ import annotations
 
-from .errors import BagError, MissingTopicError, TruncatedBagWarning
+from .errors import (
+    BagError,
+    DamagedBagError,
+    DamagedBagWarning,
+    MissingTopicError,
+    MixedRunsError,
+    TruncatedBagWarning,
+)
 from .loader import Bag, RawBag, TopicData, load_bag, read_raw
+from .reader import Damage
 from .metadata import BagInfo, FileInfo, TopicInfo
 from .recovery import RecoveryResult, recover_bag
 from .run_metadata import ReceptionCounts, RunMetadata, TopicCounts
 from .writer import BagWriter
 
 __all__ = [
-    "Bag", "BagError", "BagInfo", "BagWriter", "FileInfo", "MissingTopicError", "RawBag", "ReceptionCounts",
+    "Bag", "BagError", "BagInfo", "BagWriter", "Damage", "DamagedBagError", "DamagedBagWarning", "FileInfo",
+    "MissingTopicError", "MixedRunsError", "RawBag", "ReceptionCounts",
     "RecoveryResult", "RunMetadata", "TopicCounts", "TopicData", "TopicInfo", "TruncatedBagWarning",
     "load_bag", "read_raw", "recover_bag",
 ]

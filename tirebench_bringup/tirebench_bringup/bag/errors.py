@@ -25,3 +25,23 @@ class MissingTopicError(BagError):
 
 class TruncatedBagWarning(UserWarning):
     """A bag was cut short (recorder killed): only its complete chunks were read."""
+
+
+class DamagedBagError(BagError):
+    """A bag holds records that fail their checksum (or structure); by default nothing of it is used.
+
+    Attributes:
+        damage: the damaged parts (:class:`.reader.Damage`).
+    """
+
+    def __init__(self, message: str, damage: list) -> None:
+        self.damage = list(damage)
+        super().__init__(message)
+
+
+class MixedRunsError(BagError):
+    """The files of one bag directory belong to different runs (or one has no run identity)."""
+
+
+class DamagedBagWarning(UserWarning):
+    """A damaged bag was read on its intact chunks only (asked for), or a record without data failed its CRC."""

@@ -13,6 +13,23 @@ summary) is read up to its last complete chunk; the load then warns
 (:class:`TruncatedBagWarning`) with how much was recovered and the command
 that rewrites the bag as a complete one (``tirebench recover``).
 
+Every checksum is verified (:mod:`.reader`).  A bag with a damaged chunk or
+record is refused (:class:`DamagedBagError`, one line naming the file, chunk,
+log-time range and messages lost) unless ``damaged="skip"``: then only the
+intact chunks are read, with a :class:`DamagedBagWarning`.  This module is
+the one place every tool reads bags through (analysis, replay, recovery,
+fit/calibrate/compare, ``tirebench info``).
+
+One run per bag: the files of a directory must carry one run identity
+(``run_id`` of their ``tirebench_run`` records); files of different runs, or a
+file without an identity beside another file, are refused
+(:class:`MixedRunsError`).  A single file without an identity is read.
+
+The run metadata and counts come from the CRC-checked MCAP records (the
+latest of each), ``metadata.yaml``'s custom_data only when a bag has none:
+that file carries no checksum.  An unreadable ``metadata.yaml`` is a warning,
+and the ``.mcap`` files of the directory are read instead.
+
 No rclpy here.
 """
 
@@ -28,14 +45,29 @@ from typing import Any
 import numpy as np
 
 from .cdr import UnsupportedLayout, decode_block, merge_pieces
-from .errors import BagError, MissingTopicError, TruncatedBagWarning
+from .errors import (
+    BagError,
+    DamagedBagError,
+    DamagedBagWarning,
+    MissingTopicError,
+    MixedRunsError,
+    TruncatedBagWarning,
+)
 from .message_definitions import normalize_type_name, parse_schema
 from .metadata import METADATA_FILE, BagInfo
 from .qos import parse_qos_profiles
-from .reader import ChannelInfo, FileScan, MessageTable, scan_mcap
-from .run_metadata import COUNTS_RECORD, RUN_RECORD, ReceptionCounts, RunMetadata, from_custom_data
+from .reader import ChannelInfo, Damage, FileScan, MessageTable, scan_mcap
+from .run_metadata import (
+    COUNTS_RECORD,
+    RECOVERY_RECORD,
+    RUN_RECORD,
+    ReceptionCounts,
+    RunMetadata,
+    from_custom_data,
+)
 
 _INDEX_SUFFIX = re.compile(r"_(\d+)\.(mcap|db3)$")
+DAMAGE_POLICIES = ("refuse", "skip")
 
 
 @dataclass
@@ -95,6 +127,17 @@ class FileReport:
     bytes_read: int
     size: int
     error: str | None = None
+    damage: list[Damage] = field(default_factory=list)
+    data_crc: str = "absent"
+    summary_crc: str = "absent"
+    messages_expected: int | None = None
+    run_id: str = ""
+
+    @classmethod
+    def of(cls, scan: FileScan, run_id: str = "") -> FileReport:
+        return cls(scan.path.name, scan.complete, scan.chunks, scan.message_count, scan.bytes_read, scan.size,
+                   scan.error, list(scan.damage), scan.data_crc, scan.summary_crc, scan.messages_expected,
+                   run_id)
 
 
 @dataclass
@@ -110,6 +153,7 @@ class Bag:
         counts: the recorder's reception counts (None when it did not finish).
         files: how each file was read.
         warnings: what the load warned about.
+        damage: the damaged parts that lost data (read with ``damaged="skip"``; else the load refuses).
     """
 
     path: Path
@@ -120,6 +164,11 @@ class Bag:
     counts: ReceptionCounts | None
     files: list[FileReport]
     warnings: list[str] = field(default_factory=list)
+    damage: list[Damage] = field(default_factory=list)
+
+    @property
+    def damaged(self) -> bool:
+        return bool(self.damage)
 
     @property
     def complete(self) -> bool:
@@ -151,8 +200,36 @@ def _index_key(path: Path) -> tuple[int, str]:
     return (int(match.group(1)) if match else -1, path.name)
 
 
-def bag_storage(path: str | Path) -> tuple[Path, list[Path], BagInfo | None, str]:
+def read_bag_info(directory: Path) -> tuple[BagInfo | None, str | None]:
+    """``metadata.yaml`` of a bag directory: (info, None), or (None, why it cannot be used)."""
+    import yaml
+
+    try:
+        return BagInfo.read(directory), None
+    except (OSError, UnicodeDecodeError) as error:
+        return None, f"its {METADATA_FILE} cannot be read ({type(error).__name__}: {error})"
+    except yaml.YAMLError as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        return None, f"its {METADATA_FILE} is not valid YAML ({first})"
+    except (ValueError, KeyError, TypeError, AttributeError, IndexError) as error:
+        detail = f"missing key {error}" if isinstance(error, KeyError) else str(error) or type(error).__name__
+        return None, f"its {METADATA_FILE} is not a rosbag2 metadata document ({detail})"
+
+
+def _listed_files(path: Path, info: BagInfo) -> list[Path] | str:
+    files = []
+    for name in info.relative_file_paths:
+        if not isinstance(name, str) or not name or "\0" in name:
+            return f"its {METADATA_FILE} lists a file name that is not a path: {name!r}"
+        files.append(path / Path(name).name if not (path / name).exists() else path / name)
+    return files
+
+
+def bag_storage(path: str | Path, notes: list[str] | None = None) -> tuple[Path, list[Path], BagInfo | None, str]:
     """(bag directory, storage files in order, metadata or None, storage id).
+
+    ``notes`` collects warnings (an unusable ``metadata.yaml``: the directory's
+    ``.mcap`` files are read instead).
 
     Raises:
         BagError: nothing that looks like a bag at ``path``.
@@ -166,12 +243,20 @@ def bag_storage(path: str | Path) -> tuple[Path, list[Path], BagInfo | None, str
         raise BagError(f"no bag at {path} (no such file or directory)")
     info: BagInfo | None = None
     if (path / METADATA_FILE).is_file():
-        info = BagInfo.read(path)
-        files = [path / Path(p).name if not (path / p).exists() else path / p for p in info.relative_file_paths]
-        missing = [str(f) for f in files if not f.exists()]
-        if missing:
-            raise BagError(f"bag {path}: metadata.yaml lists files that are missing: {', '.join(missing)}")
-        return path, files, info, info.storage_identifier or "mcap"
+        info, problem = read_bag_info(path)
+        listed = _listed_files(path, info) if info is not None else []
+        if isinstance(listed, str):
+            info, problem = None, listed
+        if info is not None and isinstance(listed, list):
+            missing = [str(f) for f in listed if not f.exists()]
+            if missing:
+                raise BagError(f"bag {path}: metadata.yaml lists files that are missing: {', '.join(missing)}")
+            storage = info.storage_identifier or "mcap"
+            if storage not in ("mcap", "sqlite3"):
+                raise BagError(f"bag {path}: metadata.yaml names storage {storage!r} (mcap and sqlite3 are read)")
+            return path, listed, info, storage
+        if notes is not None:
+            notes.append(f"bag {path}: {problem}; it is ignored and the directory's .mcap files are read")
     mcaps = sorted(path.glob("*.mcap"), key=_index_key)
     if mcaps:
         return path, mcaps, None, "mcap"
@@ -361,7 +446,7 @@ def recovery_message(path: Path, reports: list[FileReport], has_metadata: bool) 
     broken = [r for r in reports if not r.complete]
     parts = []
     if not has_metadata:
-        parts.append("has no metadata.yaml (the recorder did not close it)")
+        parts.append("has no usable metadata.yaml (the recorder did not close it, or it is unreadable)")
     for report in broken:
         parts.append(f"file {report.name} ends without a summary: read {report.chunks} complete chunks, "
                      f"{report.bytes_read} of {report.size} bytes; the chunk being written when it stopped is lost")
@@ -369,28 +454,114 @@ def recovery_message(path: Path, reports: list[FileReport], has_metadata: bool) 
             f"Rewrite it as a complete bag with: tirebench recover {path}")
 
 
-def load_bag(path: str | Path, topics: Iterable[str] | None = None, require: Iterable[str] = ()) -> Bag:
+def _file_run_id(scan: FileScan) -> str:
+    runs = [record for name, record in scan.metadata if name == RUN_RECORD]
+    return runs[-1].get("run_id", "") if runs else ""
+
+
+def check_one_run(directory: Path, scans: list[FileScan]) -> list[str]:
+    """Run identity of each file; one run per bag (module docstring).
+
+    Raises:
+        MixedRunsError: several files that do not all carry one and the same run identity.
+    """
+    ids = [_file_run_id(scan) for scan in scans]
+    if len(scans) > 1:
+        without = [scan.path.name for scan, run_id in zip(scans, ids) if not run_id]
+        if without:
+            raise MixedRunsError(
+                f"bag {directory}: {len(scans)} files, and {', '.join(without)} carries no run identity "
+                "(no run_id in its tirebench_run record: another tool's or an older recording), so the files "
+                "cannot be shown to be one run; read each file on its own (give its .mcap path)")
+        runs: dict[str, list[str]] = {}
+        for scan, run_id in zip(scans, ids):
+            runs.setdefault(run_id, []).append(scan.path.name)
+        if len(runs) > 1:
+            listing = "; ".join(f"run {run_id}: {', '.join(names)}" for run_id, names in runs.items())
+            raise MixedRunsError(f"bag {directory} mixes files of {len(runs)} runs ({listing}); "
+                                 "a bag holds one run: move each run's files into a directory of its own")
+    return ids
+
+
+def damage_message(path: Path, damage: list[Damage], reports: list[FileReport]) -> str:
+    """One line: what is damaged, what was lost, how to go on."""
+    shown = "; ".join(d.describe() for d in damage[:3])
+    more = f"; and {len(damage) - 3} more damaged part(s)" if len(damage) > 3 else ""
+    read = sum(r.messages for r in reports)
+    expected = [r.messages_expected for r in reports]
+    total = (f" {sum(r.messages_expected for r in reports if r.messages_expected is not None)} messages per "
+             "the verified summaries," if all(e is not None for e in expected) else "")
+    return (f"bag {path} is damaged (checksum or structure): {shown}{more}.{total} {read} messages are in the "
+            "intact chunks")
+
+
+def read_mcap_files(directory: Path, files: list[Path], wanted: set[str] | None, damaged: str,
+                    notes: list[str], whole_directory: bool = True
+                    ) -> tuple[list[FileScan], list[FileReport], list[Damage]]:
+    """Scan the files, check one run per bag and apply the damage policy.
+
+    ``whole_directory``: a bag directory was given (not one file of it): every ``.mcap`` file in it
+    counts for the one-run check, listed in metadata.yaml or not.
+
+    Returns (scans, reports, the damage that lost data).
+
+    Raises:
+        DamagedBagError: damage and ``damaged == "refuse"``.
+        MixedRunsError: files of several runs.
+    """
+    if damaged not in DAMAGE_POLICIES:
+        raise BagError(f"damaged must be one of {', '.join(DAMAGE_POLICIES)}, got {damaged!r}")
+    scans = [scan_mcap(f, wanted) for f in files]
+    # .mcap files in the directory that metadata.yaml does not list: one run per directory still holds.
+    listed = {f.resolve() for f in files}
+    extras = [f for f in sorted(directory.glob("*.mcap"), key=_index_key)
+              if f.resolve() not in listed] if whole_directory else []
+    check_one_run(directory, scans + [scan_mcap(f, ()) for f in extras])
+    ids = [_file_run_id(scan) for scan in scans]
+    if all(scan.size == 0 for scan in scans):
+        raise BagError(f"bag {directory} holds no data: {', '.join(f'{s.path.name} is empty (0 bytes)' for s in scans)}")
+    reports = [FileReport.of(scan, run_id) for scan, run_id in zip(scans, ids)]
+    lost = [d for scan in scans for d in scan.content_damage]
+    benign = [d for scan in scans for d in scan.damage if not d.content]
+    for damage in benign:
+        notes.append(f"bag {directory}: {damage.describe()}; the data read is intact")
+    if lost:
+        message = damage_message(directory, lost, reports)
+        if damaged == "refuse":
+            raise DamagedBagError(
+                f"{message}; nothing of it is used. Read the intact chunks only with --skip-damaged "
+                f"(damaged=\"skip\"), or keep them in a new bag with: tirebench recover {directory}", lost)
+        notes.append(f"{message}: only they are read, every number comes from them")
+    return scans, reports, lost
+
+
+def load_bag(path: str | Path, topics: Iterable[str] | None = None, require: Iterable[str] = (), *,
+             damaged: str = "refuse") -> Bag:
     """Load a bag (see module docstring).
 
     Args:
         path: bag directory or ``.mcap`` file.
         topics: load only these topics (None: all).
         require: topics that must be present.
+        damaged: ``refuse`` (default) a bag with a damaged chunk or record, or ``skip`` the damaged
+            parts and read the intact chunks (the bag's ``damage`` and ``warnings`` say what is missing).
 
     Raises:
         BagError: no bag at ``path``, or unreadable.
+        DamagedBagError: damaged, and ``damaged="refuse"``.
+        MixedRunsError: files of different runs in one directory.
         MissingTopicError: a required topic is not in the bag.
     """
-    directory, files, info, storage = bag_storage(path)
+    notes: list[str] = []
+    directory, files, info, storage = bag_storage(path, notes)
     wanted = None if topics is None else set(topics) | set(require)
     scans: list[FileScan] = []
+    lost: list[Damage] = []
     if storage == "sqlite3":
         gathered, reports = _load_sqlite(directory, files, wanted)
     elif storage == "mcap":
-        scans = [scan_mcap(f, wanted) for f in files]
+        scans, reports, lost = read_mcap_files(directory, files, wanted, damaged, notes, Path(path).is_dir())
         gathered = _gather(scans)
-        reports = [FileReport(s.path.name, s.complete, s.chunks, s.message_count, s.bytes_read, s.size, s.error)
-                   for s in scans]
     else:
         raise BagError(f"bag {directory}: storage {storage!r} is not supported (mcap, sqlite3 are)")
     available = {name: normalize_type_name(g.channel.schema_name) for name, g in gathered.items()}
@@ -400,20 +571,52 @@ def load_bag(path: str | Path, topics: Iterable[str] | None = None, require: Ite
     loaded = {name: _topic_data(name, g) for name, g in gathered.items() if wanted is None or name in wanted}
 
     custom = from_custom_data(info.custom_data) if info is not None else {}
-    run_records = _records(scans, RUN_RECORD)
-    run = RunMetadata.from_record(custom) if "parameter_set" in custom else (
-        RunMetadata.from_record(run_records[-1]) if run_records else None)
-    count_records = _records(scans, COUNTS_RECORD)
-    counts = ReceptionCounts.from_record(custom) if "counts" in custom else (
-        ReceptionCounts.from_record(count_records[-1]) if count_records else None)
+    run, counts = run_and_counts(directory, scans, custom, notes)
 
     bag = Bag(path=Path(path), topics=loaded, available_topics=available, info=info, run=run, counts=counts,
-              files=reports)
+              files=reports, damage=lost)
     if not bag.complete and storage == "mcap":
         message = recovery_message(Path(path), reports, info is not None)
         bag.warnings.append(message)
         warnings.warn(message, TruncatedBagWarning, stacklevel=2)
+    for note in notes:
+        bag.warnings.append(note)
+        warnings.warn(note, DamagedBagWarning if (lost or "damaged" in note or "CRC" in note) else UserWarning,
+                      stacklevel=2)
     return bag
+
+
+def run_and_counts(directory: Path, scans: list[FileScan], custom: dict[str, str],
+                   notes: list[str]) -> tuple[RunMetadata | None, ReceptionCounts | None]:
+    """The run metadata and counts: the latest MCAP record of each (CRC-checked), else custom_data.
+
+    A record that does not parse is a warning, not an error (the messages are still good).
+    """
+    run_records = _records(scans, RUN_RECORD)
+    count_records = _records(scans, COUNTS_RECORD)
+    for record in _records(scans, RECOVERY_RECORD)[-1:]:
+        notes.append(f"bag {directory} was recovered from the damaged bag {record.get('recovered_from', '?')}, "
+                     f"which lost {record.get('messages_lost', 'unknown')} messages: "
+                     f"{record.get('damage', '?')}")
+    run: RunMetadata | None = None
+    counts: ReceptionCounts | None = None
+    for source, record in ((f"its {RUN_RECORD} record", run_records[-1] if run_records else None),
+                           ("its metadata.yaml custom_data", custom if "parameter_set" in custom else None)):
+        if record is None or run is not None:
+            continue
+        try:
+            run = RunMetadata.from_record(record)
+        except (ValueError, TypeError, AttributeError) as error:
+            notes.append(f"bag {directory}: the run metadata of {source} does not parse ({error}); not used")
+    for source, record in ((f"its {COUNTS_RECORD} record", count_records[-1] if count_records else None),
+                           ("its metadata.yaml custom_data", custom if "counts" in custom else None)):
+        if record is None or counts is not None:
+            continue
+        try:
+            counts = ReceptionCounts.from_record(record)
+        except (ValueError, TypeError, KeyError, AttributeError) as error:
+            notes.append(f"bag {directory}: the reception counts of {source} do not parse ({error}); not used")
+    return run, counts
 
 
 @dataclass
@@ -437,18 +640,30 @@ class RawBag:
     messages: list[RawMessage]
     metadata_records: list[tuple[str, dict[str, str]]]
     files: list[FileReport]
+    warnings: list[str] = field(default_factory=list)
+    damage: list[Damage] = field(default_factory=list)
+
+    @property
+    def complete(self) -> bool:
+        """Closed cleanly: metadata.yaml present, every file intact and undamaged."""
+        return self.info is not None and all(f.complete for f in self.files) and not self.damage
 
     def __iter__(self) -> Iterator[RawMessage]:
         return iter(self.messages)
 
 
-def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> RawBag:
-    """Every message (or those of ``topics``) undecoded, in log-time order; MCAP bags only."""
-    directory, files, info, storage = bag_storage(path)
+def read_raw(path: str | Path, topics: Iterable[str] | None = None, *, damaged: str = "refuse") -> RawBag:
+    """Every message (or those of ``topics``) undecoded, in log-time order; MCAP bags only.
+
+    Checksums, damage policy and one run per bag as :func:`load_bag`; ``warnings`` and ``damage``
+    of the result say what was skipped.
+    """
+    notes: list[str] = []
+    directory, files, info, storage = bag_storage(path, notes)
     if storage != "mcap":
         raise BagError(f"bag {directory}: raw reading needs MCAP storage, this bag is {storage!r}")
     wanted = None if topics is None else set(topics)
-    scans = [scan_mcap(f, wanted) for f in files]
+    scans, reports, lost = read_mcap_files(directory, files, wanted, damaged, notes, Path(path).is_dir())
     channels: dict[str, ChannelInfo] = {}
     messages: list[RawMessage] = []
     for scan in scans:
@@ -461,6 +676,7 @@ def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> RawBag:
             messages.append(RawMessage(topic_of[cid], log, pub, seq, scan.payload(index)))
     if any(b.log_time < a.log_time for a, b in zip(messages, messages[1:])):
         messages.sort(key=lambda m: m.log_time)
-    reports = [FileReport(s.path.name, s.complete, s.chunks, s.message_count, s.bytes_read, s.size, s.error)
-               for s in scans]
-    return RawBag(directory, info, channels, messages, [r for s in scans for r in s.metadata], reports)
+    if not all(r.complete for r in reports) or info is None:
+        notes.append(recovery_message(directory, reports, info is not None))
+    return RawBag(directory, info, channels, messages, [r for s in scans for r in s.metadata], reports,
+                  notes, lost)

@@ -29,6 +29,7 @@ from .message_definitions import normalize_type_name, parse_schema
 
 RUN_RECORD = "tirebench_run"
 COUNTS_RECORD = "tirebench_counts"
+RECOVERY_RECORD = "tirebench_recovery"  # what a recovery of a damaged bag lost (bag.recovery)
 CUSTOM_PREFIX = "tirebench."
 PACKAGES = ("tirebench_bringup", "tirebench_plant", "tirebench_trajectory", "tirebench_control", "tirebench_msgs")
 
@@ -90,6 +91,7 @@ class RunMetadata:
         software_version: versions of the tirebench packages.
         start_time_ns: wall-clock start of the recording [ns since the epoch].
         notes: free-form key/value notes (tire, surface, operator, ...).
+        run_id: the run identity, 16 lowercase hex digits ('' when unknown); one bag holds one run.
     """
 
     parameter_set: str = ""
@@ -100,10 +102,14 @@ class RunMetadata:
     software_version: str = ""
     start_time_ns: int = 0
     notes: dict[str, str] = field(default_factory=dict)
+    run_id: str = ""
 
     @property
     def start_time_iso(self) -> str:
-        return _dt.datetime.fromtimestamp(self.start_time_ns / 1e9, tz=_dt.timezone.utc).isoformat()
+        try:
+            return _dt.datetime.fromtimestamp(self.start_time_ns / 1e9, tz=_dt.timezone.utc).isoformat()
+        except (OverflowError, OSError, ValueError):
+            return f"n/a (start_time_ns {self.start_time_ns} is not a time)"
 
     def to_record(self) -> dict[str, str]:
         """As a string map (MCAP metadata record ``tirebench_run``; unprefixed keys)."""
@@ -117,6 +123,7 @@ class RunMetadata:
             "start_time_ns": str(self.start_time_ns),
             "start_time": self.start_time_iso,
             "notes": _dump(self.notes) if self.notes else "",
+            "run_id": self.run_id,
         }
 
     @classmethod
@@ -131,6 +138,7 @@ class RunMetadata:
             software_version=record.get("software_version", ""),
             start_time_ns=int(record.get("start_time_ns", "0") or 0),
             notes={str(k): str(v) for k, v in _load_mapping(record.get("notes", ""), "notes").items()},
+            run_id=record.get("run_id", ""),
         )
 
 

@@ -46,6 +46,7 @@ from .errors import BagError
 from .message_definitions import full_definition_text, normalize_type_name, type_description_hash
 from .metadata import BagInfo, FileInfo, TopicInfo
 from .qos import dump_qos_profiles, qos_to_dict
+from .reader import RECORD_CRC_KEY, record_checksum
 
 COMPRESSIONS = ("lz4", "zstd", "none")
 LIBRARY = "tirebench_bringup bag writer (mcap-python)"
@@ -256,9 +257,16 @@ class BagWriter:
         raise KeyError(name)
 
     def add_file_metadata(self, name: str, record: Mapping[str, str]) -> None:
-        """An MCAP metadata record written now and at the start of every later file."""
+        """An MCAP metadata record written now and at the start of every later file.
+
+        tirebench's own records (names ``tirebench*``) get a ``record_crc32`` entry
+        (:func:`.reader.record_checksum`): no chunk CRC covers metadata records, and a file cut
+        short has no data-section CRC, so this is what lets a reader trust them.
+        """
         self._check_open()
-        entry = (name, {str(k): str(v) for k, v in record.items()})
+        entry = (name, {str(k): str(v) for k, v in record.items() if k != RECORD_CRC_KEY})
+        if name.startswith("tirebench"):
+            entry[1][RECORD_CRC_KEY] = record_checksum(name, entry[1])
         self._file_records.append(entry)
         assert self._current is not None
         self._current.writer.add_metadata(*entry)
@@ -352,8 +360,9 @@ class BagWriter:
         index = len(self._files)
         path = self.path / f"{self.path.name}_{index}.mcap"
         stream = _UnbufferedFile(path)
+        # Data-section CRC on: it is the only checksum over the records outside chunks.
         writer = _FastMessageWriter(stream, chunk_size=self._chunk_size, compression=self._compression,
-                                    fast=self._fast)
+                                    fast=self._fast, enable_data_crcs=True)
         writer.start(profile="ros2", library=LIBRARY)
         current = _OpenFile(path=path, stream=stream, writer=writer)
         for name, record in self._file_records:
