@@ -11,7 +11,10 @@ Two clocks to pace by:
     messages), paced by that simulated time at ``--rate``; the bag's
     ``/clock`` goes out with them, so nodes with ``use_sim_time`` follow the
     recorded bench time.  A bag without ``/clock`` gets one synthesised from
-    the stamps (``--no-clock`` to leave it out).
+    the stamps (``--no-clock`` to leave it out).  Topics whose stamps are not
+    bench time (``/diagnostics`` is stamped with the wall clock) are placed by
+    their receive time: each goes out with the bench-time message received
+    closest to it (``--foreign-stamps drop`` leaves them out, with a note).
 
 The bytes published are the recorded CDR bytes, unchanged.  Each topic is
 published with the QoS its recorded publishers offered (reliability and
@@ -24,8 +27,15 @@ until every publisher but ``/clock``'s has N subscribers (nothing is lost to
 discovery);
 ``--loop`` repeats until interrupted.
 
+A bag cut short is replayed with a warning; a damaged bag (a chunk failing
+its CRC) is refused unless ``--skip-damaged`` (then its intact chunks go out,
+with a warning).  SIGINT and SIGTERM stop a replay within a fraction of a
+second in every state (waiting for subscribers, between messages, however
+far apart): no sleep is longer than 50 ms.
+
 Node name ``/tirebench/replay``.  Exit status: 0 done; 1 the bag cannot be
-read; 2 bad arguments; 3 subscribers never came.
+read; 2 bad arguments or a bad bag (damaged, files of several runs); 3
+subscribers never came; 130 / 143 stopped by SIGINT / SIGTERM.
 """
 
 from __future__ import annotations
@@ -34,7 +44,8 @@ import argparse
 import signal
 import sys
 import time
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +55,7 @@ from tirebench_bringup.bag.message_definitions import message_class, normalize_t
 from tirebench_bringup.bag.qos import parse_qos_profiles
 
 CLOCK_TOPIC = "/clock"
+STOP_SLICE = 0.05  # [s] longest sleep between looks at the stop flag
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 
 
@@ -54,6 +66,12 @@ class ReplayPlan:
     topics: dict[str, tuple[str, list[dict[str, Any]]]]  # output topic -> (type, offered profiles)
     messages: list[tuple[float, str, bytes | memoryview]]  # (offset [s], output topic, data)
     clock_topic: str | None = None  # the output name of /clock, if it is published
+    notes: list[str] = field(default_factory=list)  # what the plan changed (foreign stamps, ...)
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first message to the last, before the rate."""
+        return self.messages[-1][0] if self.messages else 0.0
 
 
 def _clock_bytes(nanoseconds: int) -> bytes:
@@ -62,15 +80,47 @@ def _clock_bytes(nanoseconds: int) -> bytes:
     return b"\x00\x01\x00\x00" + sec.to_bytes(4, "little", signed=True) + nanosec.to_bytes(4, "little")
 
 
+def bench_time_topics(bag: RawBag, topics: set[str]) -> tuple[set[str], set[str]]:
+    """(topics stamped in bench time, topics that are not) among ``topics``.
+
+    The bench timeline is ``/clock``'s stamps (else the stamps of the topic with the most messages);
+    a topic whose stamps mostly fall outside it (by more than a second) is stamped by another clock.
+    """
+    import numpy as np
+
+    stamps: dict[str, list[int]] = {}
+    for message in bag.messages:
+        if message.topic in topics or message.topic == CLOCK_TOPIC:
+            stamps.setdefault(message.topic, []).append(message.publish_time)
+    if not stamps:
+        return set(topics), set()
+    base = CLOCK_TOPIC if CLOCK_TOPIC in stamps else max(stamps, key=lambda t: len(stamps[t]))
+    low, high = min(stamps[base]) - 1_000_000_000, max(stamps[base]) + 1_000_000_000
+    foreign = set()
+    for topic in topics:
+        values = np.asarray(stamps.get(topic, []), dtype=np.int64)
+        if values.size and np.mean((values < low) | (values > high)) > 0.5:
+            foreign.add(topic)
+    return set(topics) - foreign, foreign
+
+
 def plan_replay(bag: RawBag, *, clock: str = "log", topics: list[str] | None = None,
-                remap: dict[str, str] | None = None, synthesize_clock: bool = True) -> ReplayPlan:
+                remap: dict[str, str] | None = None, synthesize_clock: bool = True,
+                foreign_stamps: str = "log") -> ReplayPlan:
     """Order and time the bag's messages for :func:`replay` (see module docstring).
+
+    ``foreign_stamps`` (``--clock sim``): ``log`` places messages stamped by another clock by their
+    receive time, ``drop`` leaves them out; either way the plan's notes say so.
 
     Raises:
         BagError: an unknown topic is asked for, or a bad clock mode.
     """
+    import numpy as np
+
     if clock not in ("log", "sim"):
         raise BagError(f"clock must be 'log' or 'sim', got {clock!r}")
+    if foreign_stamps not in ("log", "drop"):
+        raise BagError(f"foreign_stamps must be 'log' or 'drop', got {foreign_stamps!r}")
     remap = remap or {}
     available = set(bag.channels)
     wanted = set(topics) if topics else set(available)
@@ -87,21 +137,50 @@ def plan_replay(bag: RawBag, *, clock: str = "log", topics: list[str] | None = N
         start = selected[0].log_time if selected else 0
         timed = [((m.log_time - start) * 1e-9, remap.get(m.topic, m.topic), m.data) for m in selected]
         return ReplayPlan(plan_topics, timed, remap.get(CLOCK_TOPIC, CLOCK_TOPIC) if CLOCK_TOPIC in wanted else None)
+    _, foreign = bench_time_topics(bag, wanted)
+    notes: list[str] = []
+    stamps: dict[int, int] = {}  # id(message) -> the bench time it goes out at, for foreign-stamped ones
     ordered = sorted(selected, key=lambda m: m.publish_time)  # stable: equal stamps keep receive order
+    if foreign:
+        bench = [m for m in selected if m.topic not in foreign]
+        others = [m for m in selected if m.topic in foreign]
+        if foreign_stamps == "drop" or not bench:
+            notes.append(f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. wall "
+                         f"time); {len(others)} messages left out of the --clock sim replay")
+            ordered = sorted(bench, key=lambda m: m.publish_time)
+            for topic in foreign:
+                plan_topics.pop(remap.get(topic, topic), None)
+        else:
+            # Each goes out with the bench-time message received closest before it.
+            log_times = np.asarray([m.log_time for m in bench], dtype=np.int64)
+            order = np.argsort(log_times, kind="stable")
+            position = np.searchsorted(log_times[order], [m.log_time for m in others], side="right") - 1
+            anchor = [bench[order[max(p, 0)]].publish_time for p in position.tolist()]
+            notes.append(f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. wall "
+                         f"time); its {len(others)} messages are placed by their receive time")
+            keyed = [(m.publish_time, 0, m) for m in bench] + [(a, 1, m) for a, m in zip(anchor, others)]
+            keyed.sort(key=lambda item: (item[0], item[1]))
+            ordered = [m for *_, m in keyed]
+            stamps = {id(m): a for a, kind, m in keyed if kind == 1}
+
+    def stamp_of(message) -> int:
+        return stamps.get(id(message), message.publish_time)
+
     messages: list[tuple[float, str, bytes | memoryview]] = []
-    start = ordered[0].publish_time if ordered else 0
+    start = stamp_of(ordered[0]) if ordered else 0
     make_clock = synthesize_clock and CLOCK_TOPIC not in bag.channels
     if make_clock:
         plan_topics[remap.get(CLOCK_TOPIC, CLOCK_TOPIC)] = (CLOCK_TYPE, [])
     last_stamp = None
     for message in ordered:
-        offset = (message.publish_time - start) * 1e-9
-        if make_clock and message.publish_time != last_stamp:
-            messages.append((offset, remap.get(CLOCK_TOPIC, CLOCK_TOPIC), _clock_bytes(message.publish_time)))
-            last_stamp = message.publish_time
+        stamp = stamp_of(message)
+        offset = (stamp - start) * 1e-9
+        if make_clock and stamp != last_stamp:
+            messages.append((offset, remap.get(CLOCK_TOPIC, CLOCK_TOPIC), _clock_bytes(stamp)))
+            last_stamp = stamp
         messages.append((offset, remap.get(message.topic, message.topic), message.data))
     has_clock = make_clock or CLOCK_TOPIC in wanted
-    return ReplayPlan(plan_topics, messages, remap.get(CLOCK_TOPIC, CLOCK_TOPIC) if has_clock else None)
+    return ReplayPlan(plan_topics, messages, remap.get(CLOCK_TOPIC, CLOCK_TOPIC) if has_clock else None, notes)
 
 
 def _qos(profiles: list[dict[str, Any]]):
@@ -139,7 +218,7 @@ def replay(plan: ReplayPlan, *, rate: float = 1.0, loop: bool = False, wait_subs
             deadline = time.monotonic() + wait_timeout
             while any(p.get_subscription_count() < wait_subscribers for p in awaited.values()):
                 if stop:
-                    return 0
+                    return 128 + int(stop[0])
                 if time.monotonic() > deadline:
                     lacking = [t for t, p in awaited.items() if p.get_subscription_count() < wait_subscribers]
                     log(f"tirebench replay: no {wait_subscribers} subscriber(s) on {', '.join(lacking)} "
@@ -153,17 +232,27 @@ def replay(plan: ReplayPlan, *, rate: float = 1.0, loop: bool = False, wait_subs
             for offset, topic, data in plan.messages:
                 if stop:
                     break
-                wait = begin + offset / rate - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
+                due = begin + offset / rate
+                # Sleep in short slices: a signal sets ``stop`` and is seen within one slice.
+                while not stop:
+                    wait = due - time.monotonic()
+                    if wait <= 0:
+                        break
+                    time.sleep(min(wait, STOP_SLICE))
+                if stop:
+                    break
                 publishers[topic].publish(bytes(data))
                 published += 1
             if stop or not loop:
                 break
+        deadline = time.monotonic() + 5.0
         for publisher in publishers.values():
-            publisher.wait_for_all_acked(Duration(seconds=5.0))
-        log(f"tirebench replay: published {published} messages in {time.monotonic() - started:.3f} s")
-        return 0
+            while not stop and time.monotonic() < deadline and not publisher.wait_for_all_acked(
+                    Duration(seconds=STOP_SLICE)):
+                pass
+        log(f"tirebench replay: published {published} messages in {time.monotonic() - started:.3f} s"
+            + (f" (stopped by {signal.Signals(stop[0]).name})" if stop else ""))
+        return 128 + int(stop[0]) if stop else 0
     finally:
         node.destroy_node()
 
@@ -191,36 +280,55 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                         help="start once every topic has N subscribers")
     parser.add_argument("--wait-timeout", type=float, default=30.0)
+    parser.add_argument("--skip-damaged", action="store_true",
+                        help="replay a damaged bag's intact chunks (default: refuse a damaged bag)")
+    parser.add_argument("--foreign-stamps", choices=("log", "drop"), default="log",
+                        help="--clock sim: topics not stamped in bench time (/diagnostics) are placed by receive "
+                             "time (log) or left out (drop)")
     args = parser.parse_args(argv)
-    if not args.rate > 0:
-        parser.error(f"--rate must be > 0, got {args.rate}")
+    if not args.rate > 0 or args.rate != args.rate or args.rate == float("inf"):
+        parser.error(f"--rate must be a finite number > 0, got {args.rate}")
+    stop: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, _f: stop.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _run(args, stop)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _run(args: argparse.Namespace, stop: list[int]) -> int:
+    from tirebench_bringup.bag.errors import DamagedBagError, MixedRunsError
+
     try:
         remap = _remaps(args.remap)
         wanted = None if not args.topics else list(args.topics) + (
             [CLOCK_TOPIC] if args.clock == "sim" and not args.no_clock else [])
-        bag = read_raw(args.bag, wanted)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # printed below, one line each
+            bag = read_raw(args.bag, wanted, damaged="skip" if args.skip_damaged else "refuse")
         plan = plan_replay(bag, clock=args.clock, topics=args.topics, remap=remap,
-                           synthesize_clock=not args.no_clock)
-    except ValueError as error:
-        print(f"tirebench replay: {error}", file=sys.stderr)
+                           synthesize_clock=not args.no_clock, foreign_stamps=args.foreign_stamps)
+    except (ValueError, DamagedBagError, MixedRunsError) as error:
+        print(f"tirebench replay: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
     except (BagError, OSError) as error:
-        print(f"tirebench replay: {error}", file=sys.stderr)
+        print(f"tirebench replay: {' '.join(str(error).split())}", file=sys.stderr)
         return 1
+    for note in [*bag.warnings, *plan.notes]:
+        print(f"tirebench replay: warning: {' '.join(note.split())}", file=sys.stderr, flush=True)
+    if stop:
+        return 128 + int(stop[0])
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     # Explicit arguments: this command's own options (--remap A:=B) are not ROS arguments.
     rclpy.init(args=["tirebench_replay"], signal_handler_options=SignalHandlerOptions.NO)
-    stop: list[int] = []
-    previous = {s: signal.signal(s, lambda signum, _f: stop.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         return replay(plan, rate=args.rate, loop=args.loop, wait_subscribers=args.wait_subscribers,
                       wait_timeout=args.wait_timeout, stop=stop, log=lambda text: print(text, flush=True))
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
         rclpy.try_shutdown()
 
 

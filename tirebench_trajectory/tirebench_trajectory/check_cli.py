@@ -91,6 +91,13 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, ManeuverError, TrajectoryError) as error:
         print(f"tirebench check: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except UnicodeDecodeError as error:  # a binary file given as a parameter set or maneuver set
+        print(f"tirebench check: {args.params if args.params else 'a file'} is not a text (UTF-8) YAML file "
+              f"({error.reason} at byte {error.start}); give a parameter set name or a YAML file", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as error:
+        print(f"tirebench check: {error.filename or args.params}: {error.strerror or error}", file=sys.stderr)
+        return EXIT_USAGE
     print(json.dumps(report.as_dict(), indent=2, ensure_ascii=False) if args.json else report.format())
     return EXIT_FEASIBLE if report.feasible else EXIT_INFEASIBLE
 

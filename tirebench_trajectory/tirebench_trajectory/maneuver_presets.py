@@ -152,7 +152,31 @@ class Maneuver:
         )
 
 
+# A maneuver is sampled on the 1 ms grid (the feasibility probe and the reference samples: 17
+# float64 series each, plus the probe's own): past an hour that is gigabytes of memory.
+MAX_DURATION = 3600.0  # [s]
+GRID_PERIOD = 1e-3  # [s] the sampling grid the memory estimate assumes (the bench's control period)
+BYTES_PER_SAMPLE = 8 * (17 + 4)
+
+
+def _check_duration(duration: float, where: str) -> None:
+    if duration > MAX_DURATION:
+        samples = duration / GRID_PERIOD
+        raise ManeuverError(
+            f"{where}: {duration:g} s is too long: sampled every {GRID_PERIOD * 1e3:g} ms it is {samples:.3g} "
+            f"samples, ≈ {samples * BYTES_PER_SAMPLE / 2**30:.3g} GiB of memory; at most {MAX_DURATION:g} s "
+            f"(≈ {MAX_DURATION / GRID_PERIOD * BYTES_PER_SAMPLE / 2**30:.2g} GiB)")
+
+
 def _number(value: Any, where: str, *, positive: bool = False, non_negative: bool = False) -> float:
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            pass
+        else:  # YAML 1.1 (PyYAML) reads 1e6 as text: say so instead of "not a number"
+            raise ManeuverError(f"{where}: must be a number, got the text {value!r} (YAML reads an exponent "
+                                f"without a decimal point as text: write {float(value)!r})")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ManeuverError(f"{where}: must be a number, got {value!r}")
     number = float(value)
@@ -253,6 +277,7 @@ def maneuver_from_mapping(
     if "duration" not in spec:
         raise ManeuverError(f"{where}: 'duration' [s] is required")
     duration = _number(spec["duration"], f"{where}.duration", positive=True)
+    _check_duration(duration, f"{where}.duration")
     description = spec.get("description", "")
     if not isinstance(description, str):
         raise ManeuverError(f"{where}.description: must be text, got {description!r}")
