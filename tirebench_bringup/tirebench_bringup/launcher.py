@@ -101,6 +101,7 @@ PLANTS = ("simulated", "driver")
 TRAJECTORY = NodeSpec("trajectory", "tirebench_trajectory", "trajectory_node")
 CONTROLLER = NodeSpec("controller", "tirebench_control", "controller_node")
 RECORDER = NodeSpec("recorder", "tirebench_bringup", "recorder_node")
+RECORDER_WRITE_FAILED = 5  # recorder_node.EXIT_WRITE_FAILED: disk full or I/O error
 
 
 def yaml_string(text: str) -> str:
@@ -201,6 +202,15 @@ class Launch:
     def check_processes(self) -> None:
         for name, process in self.processes.items():
             if not process.is_running():
+                if name == RECORDER.name and process.returncode == RECORDER_WRITE_FAILED:
+                    # The recorder's own cause (disk full, I/O error) is its last error line.
+                    cause = next((line.split("recorder: ", 1)[1] for line in reversed(process.log_text().splitlines())
+                                  if "recorder: " in line and ("ENOSPC" in line or "writing" in line)),
+                                 "the bag could not be written")
+                    raise LaunchError(f"recorder could not write the bag ({cause}); the run is invalid: its "
+                                      f"recording stops there; the bag {self.config.record} is recoverable up to "
+                                      f"that point with: tirebench recover {self.config.record}", EXIT_NODE_FAILED,
+                                      node=name)
                 tail = "\n".join(process.log_text().splitlines()[-15:])
                 raise LaunchError(f"node '{name}' exited with status {process.returncode}; "
                                   f"last lines of {process.log_path}:\n{tail}", EXIT_NODE_FAILED,

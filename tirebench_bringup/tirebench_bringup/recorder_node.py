@@ -88,6 +88,17 @@ graph may not have matched the writer yet).
 
 SIGINT and SIGTERM close the bag properly (summary, ``metadata.yaml``);
 ``tirebench.closed_by`` says how the recording ended.
+
+A write that fails (a full disk: ENOSPC; an I/O error) ends the recording:
+the MCAP file keeps every record written before (it ends on a record
+boundary), a 64 KiB reserve file is given back so that ``metadata.yaml`` can
+still be written, with ``tirebench.closed_by: write error`` and
+``tirebench.write_error`` naming the cause, the counts of what was received,
+and the log line ``recorder: disk full (ENOSPC) ...``; the exit status is
+:data:`EXIT_WRITE_FAILED` (5).  ``tirebench recover`` completes the bag.
+
+Exit status: 0 closed normally; 2 bad settings; 5 the bag could not be
+written (disk full or I/O error).
 """
 
 from __future__ import annotations
@@ -126,7 +137,7 @@ from tirebench_bringup.bag.run_metadata import (
     step_reader,
     to_custom_data,
 )
-from tirebench_bringup.bag.writer import COMPRESSIONS, BagWriter
+from tirebench_bringup.bag.writer import COMPRESSIONS, BagWriter, BagWriteError
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "recorder"
@@ -135,6 +146,10 @@ DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
 _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+
+
+EXIT_WRITE_FAILED = 5  # the bag could not be written (disk full, I/O error)
+WRITE_RESERVE = 64 * 1024  # [bytes] given back on a failed write, for metadata.yaml
 
 
 def default_output() -> str:
@@ -344,7 +359,7 @@ class Recorder:
         self.writer = BagWriter(
             settings.output, compression=settings.compression, chunk_size=settings.chunk_size,
             max_file_duration=settings.max_bag_duration or None, max_file_size=settings.max_bag_size or None,
-            custom_data=to_custom_data(settings.run.to_record()))
+            custom_data=to_custom_data(settings.run.to_record()), reserve=WRITE_RESERVE)
         self.writer.add_file_metadata(RUN_RECORD, settings.run.to_record())
         self.wanted = [self._resolve(t) for t in settings.topics]
         self.known_types = self._known_types()
@@ -574,11 +589,24 @@ class Recorder:
 
     def close(self) -> None:
         record = self.counts.to_record()
-        self.writer.add_file_metadata(COUNTS_RECORD, record)
+        if self.writer.failure is None:
+            try:
+                self.writer.add_file_metadata(COUNTS_RECORD, record)
+            except BagWriteError as error:
+                self.node.get_logger().error(f"recorder: {error}")
+                self.closed_by = "write error"
         for key, value in to_custom_data(record).items():
             self.writer.set_custom_data(key, value)
         self.writer.set_custom_data("tirebench.closed_by", self.closed_by)
         info = self.writer.close()
+        if self.writer.failure is not None:
+            written = (Path(self.settings.output) / "metadata.yaml").exists()
+            self.node.get_logger().error(
+                f"recorder: the bag {self.settings.output} is incomplete ({self.writer.failure}); "
+                f"{self.counts.received} messages were received, "
+                + ("metadata.yaml written with tirebench.write_error" if written else
+                   "metadata.yaml could not be written either"))
+            return
         self.node.get_logger().info(
             f"closed bag {self.settings.output}: {info.message_count} messages, "
             f"{self.counts.missed} missed by step number ({self.closed_by})")
@@ -685,6 +713,11 @@ def main(argv: list[str] | None = None) -> int:
         if stop:
             recorder.closed_by = stop[0]
             _drain(waiter, recorder)
+    except BagWriteError as error:
+        node.get_logger().error(f"recorder: {error}")
+        assert recorder is not None
+        recorder.closed_by = "write error"
+        code = EXIT_WRITE_FAILED
     except (ValueError, BagError, ParameterException) as error:
         node.get_logger().error(f"recorder: {error}")
         code = 2

@@ -571,6 +571,8 @@ def load_bag(path: str | Path, topics: Iterable[str] | None = None, require: Ite
     loaded = {name: _topic_data(name, g) for name, g in gathered.items() if wanted is None or name in wanted}
 
     custom = from_custom_data(info.custom_data) if info is not None else {}
+    if "write_error" in custom:
+        notes.append(f"the recorder could not write the whole bag: {custom['write_error']}")
     run, counts = run_and_counts(directory, scans, custom, notes)
 
     bag = Bag(path=Path(path), topics=loaded, available_topics=available, info=info, run=run, counts=counts,

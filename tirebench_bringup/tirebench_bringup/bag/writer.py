@@ -61,9 +61,18 @@ class _UnbufferedFile:
 
     def write(self, data: bytes | bytearray | memoryview) -> int:
         view = memoryview(data)
-        while view:
-            written = os.write(self._fd, view)
-            view = view[written:]
+        try:
+            while view:
+                written = os.write(self._fd, view)
+                view = view[written:]
+        except OSError:
+            # Each write is whole records: cut the partial one off, so the file ends on a record
+            # boundary (a reader then sees a file cut short, not a damaged record).
+            try:
+                os.ftruncate(self._fd, self._position)
+            except OSError:
+                pass
+            raise
         self._position += len(data)
         return len(data)
 
@@ -173,6 +182,21 @@ class _OpenFile:
     last_time: int | None = None
 
 
+class BagWriteError(BagError):
+    """The bag could not be written (disk full, I/O error): what was written before is kept.
+
+    Attributes:
+        errno: the OS error number (``errno.ENOSPC`` for a full disk).
+    """
+
+    def __init__(self, message: str, errno: int | None) -> None:
+        self.errno = errno
+        super().__init__(message)
+
+
+RESERVE_FILE = ".tirebench-reserve"
+
+
 class BagWriter:
     """A rosbag2 bag directory being written (see module docstring).
 
@@ -185,6 +209,13 @@ class BagWriter:
         custom_data: initial ``metadata.yaml`` custom_data entries.
         ros_distro: ``ros_distro`` of the metadata.
         fast_messages: use the fast message path (False: the ``mcap`` library's own).
+        reserve: bytes kept on disk in a placeholder file, given back when a write fails (a full
+            disk), so that ``metadata.yaml`` can still be written at :meth:`close`.
+
+    A write that fails (``OSError``: ENOSPC, EIO, ...) raises :class:`BagWriteError`; the file then
+    ends at its last complete record (what was written before stays readable), later writes are
+    refused, and :meth:`close` writes ``metadata.yaml`` with ``tirebench.write_error`` saying what
+    happened (the MCAP file is left without summary: ``tirebench recover`` completes it).
 
     Raises:
         BagError: the directory exists and is not empty, or an option is invalid.
@@ -193,7 +224,7 @@ class BagWriter:
     def __init__(self, path: str | Path, *, compression: str = "lz4", chunk_size: int = 1 << 20,
                  max_file_duration: float | None = None, max_file_size: int | None = None,
                  custom_data: Mapping[str, str] | None = None, ros_distro: str = "jazzy",
-                 fast_messages: bool = True) -> None:
+                 fast_messages: bool = True, reserve: int = 0) -> None:
         self.path = Path(path)
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
             raise BagError(f"bag directory {self.path} already exists and is not empty; choose a new output")
@@ -216,8 +247,19 @@ class BagWriter:
         self._files: list[FileInfo] = []
         self._current: _OpenFile | None = None
         self._closed = False
+        self.failure: BagWriteError | None = None
         self.path.mkdir(parents=True, exist_ok=True)
-        self._open_file()
+        self._reserve = self.path / RESERVE_FILE if reserve > 0 else None
+        try:
+            if self._reserve is not None:
+                with open(self._reserve, "wb") as stream:
+                    stream.write(b"\0" * reserve)
+                    stream.flush()
+                    os.fsync(stream.fileno())
+            self._open_file()
+        except OSError as error:
+            self._release_reserve()
+            raise BagWriteError(f"bag {self.path} cannot be created: {error.strerror or error}", error.errno) from None
 
     # -- topics and metadata ------------------------------------------------
     def add_topic(self, name: str, type_name: str, *, offered_qos_profiles: Iterable[Any] = (),
@@ -233,6 +275,7 @@ class BagWriter:
             definition: ``ros2msg`` schema text; default: built from the installed ``.msg`` files.
         """
         self._check_open()
+        self._check_writable()
         type_name = normalize_type_name(type_name)
         if any(t.info.name == name for t in self._topics):
             raise BagError(f"topic {name} is already in the bag")
@@ -247,7 +290,10 @@ class BagWriter:
         self._topics.append(topic)
         topic_id = len(self._topics) - 1
         assert self._current is not None
-        self._register(self._current, topic_id)
+        try:
+            self._register(self._current, topic_id)
+        except OSError as error:
+            raise self._failed(error) from None
         return topic_id
 
     def topic_id(self, name: str) -> int:
@@ -255,6 +301,39 @@ class BagWriter:
             if topic.info.name == name:
                 return index
         raise KeyError(name)
+
+    # -- write failures ------------------------------------------------------
+    def _release_reserve(self) -> None:
+        if self._reserve is not None:
+            try:
+                self._reserve.unlink()
+            except OSError:
+                pass
+            self._reserve = None
+
+    def _failed(self, error: OSError) -> BagWriteError:
+        """Note a failed write: the file keeps its complete records, the reserve is given back."""
+        import errno as errno_codes
+
+        current = self._current
+        name = current.path.name if current is not None else self.path.name
+        kept = current.stream.tell() if current is not None else 0
+        cause = "disk full (ENOSPC)" if error.errno == errno_codes.ENOSPC else \
+            f"{errno_codes.errorcode.get(error.errno or 0, 'error')}: {error.strerror or error}"
+        self.failure = BagWriteError(
+            f"bag {self.path}: {cause} writing {name}; the bag keeps the {kept} bytes written before "
+            f"(its complete chunks), later messages are not recorded; complete it with: tirebench recover "
+            f"{self.path}", error.errno)
+        self._release_reserve()
+        if current is not None:
+            current.stream.close()
+            self._files.append(self._file_info(current))
+            self._current = None
+        return self.failure
+
+    def _check_writable(self) -> None:
+        if self.failure is not None:
+            raise self.failure
 
     def add_file_metadata(self, name: str, record: Mapping[str, str]) -> None:
         """An MCAP metadata record written now and at the start of every later file.
@@ -264,12 +343,16 @@ class BagWriter:
         short has no data-section CRC, so this is what lets a reader trust them.
         """
         self._check_open()
+        self._check_writable()
         entry = (name, {str(k): str(v) for k, v in record.items() if k != RECORD_CRC_KEY})
         if name.startswith("tirebench"):
             entry[1][RECORD_CRC_KEY] = record_checksum(name, entry[1])
         self._file_records.append(entry)
         assert self._current is not None
-        self._current.writer.add_metadata(*entry)
+        try:
+            self._current.writer.add_metadata(*entry)
+        except OSError as error:
+            raise self._failed(error) from None
 
     def set_custom_data(self, key: str, value: str) -> None:
         """A ``metadata.yaml`` custom_data entry (also in each file's ``rosbag2`` record)."""
@@ -278,19 +361,27 @@ class BagWriter:
     # -- messages -----------------------------------------------------------
     def write(self, topic_id: int, data: bytes | memoryview, log_time: int, publish_time: int | None = None,
               sequence: int = 0) -> None:
-        """Append one serialized message (times in ns since the epoch)."""
+        """Append one serialized message (times in ns since the epoch).
+
+        Raises:
+            BagWriteError: the file cannot be written (see the class docstring).
+        """
         current = self._current
         if current is None:
+            self._check_writable()
             raise BagError(f"bag {self.path} is closed")
-        if self._splits and current.first_time is not None and (
-                (self._max_duration_ns is not None and log_time - current.first_time >= self._max_duration_ns)
-                or (self._max_size is not None
-                    and current.stream.tell() + current.writer.pending_bytes >= self._max_size)):
-            self._split()
-            current = self._current
-            assert current is not None
-        current.writer.add_message(current.channels[topic_id], log_time, data,
-                                   log_time if publish_time is None else publish_time, sequence)
+        try:
+            if self._splits and current.first_time is not None and (
+                    (self._max_duration_ns is not None and log_time - current.first_time >= self._max_duration_ns)
+                    or (self._max_size is not None
+                        and current.stream.tell() + current.writer.pending_bytes >= self._max_size)):
+                self._split()
+                current = self._current
+                assert current is not None
+            current.writer.add_message(current.channels[topic_id], log_time, data,
+                                       log_time if publish_time is None else publish_time, sequence)
+        except OSError as error:
+            raise self._failed(error) from None
         if current.first_time is None or log_time < current.first_time:
             current.first_time = log_time
         if current.last_time is None or log_time > current.last_time:
@@ -301,7 +392,10 @@ class BagWriter:
     def flush(self) -> None:
         """Close the chunk being filled and hand it to the OS (a crash loses nothing before this)."""
         if self._current is not None:
-            self._current.writer.flush()
+            try:
+                self._current.writer.flush()
+            except OSError as error:
+                raise self._failed(error) from None
 
     # -- state --------------------------------------------------------------
     @property
@@ -336,12 +430,23 @@ class BagWriter:
     def close(self) -> BagInfo:
         """Finish the current file and write ``metadata.yaml``; returns the metadata."""
         if self._closed:
-            return BagInfo.read(self.path)
+            return BagInfo.read(self.path) if (self.path / "metadata.yaml").exists() else self.info()
         if self._current is not None:
-            self._finish_file(self._current)
-            self._current = None
+            try:
+                self._finish_file(self._current)
+                self._current = None
+            except OSError as error:
+                self._failed(error)
         self._closed = True
+        self._release_reserve()
         info = self.info()
+        if self.failure is not None:
+            info.custom_data["tirebench.write_error"] = str(self.failure)
+            try:
+                info.write(self.path)
+            except OSError:
+                (self.path / "metadata.yaml.tmp").unlink(missing_ok=True)
+            return info
         info.write(self.path)
         return info
 
