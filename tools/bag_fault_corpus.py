@@ -323,7 +323,6 @@ def check_analysis(case: Case, intact_analysis, work: Path) -> list[Outcome]:
         out.append(Outcome(case.name, "analyze", "refused" if code else ("warned" if ": warning: " in stderr
                                                                           else "ok"), errors[0] if code else ""))
     # The numbers: analysed on the intact chunks, every per-step value is the intact bag's.
-    result, _, error = _capture(analysis.analyze_bag, case.path)
     for tool, damaged in (("analyze_bag", "refuse"), ("analyze_bag[skip]", "skip")):
         result, stderr, error = _capture(lambda: analysis.analyze_bag(case.path, damaged=damaged))
         if error is not None:

@@ -109,7 +109,7 @@ def _time(ns: int | None) -> str:
         return "?"
     import datetime as _dt
     try:
-        return _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.timezone.utc).strftime("%H:%M:%S.%f")[:-3]
+        return _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S.%f")
     except (OverflowError, OSError, ValueError):
         return f"{ns} ns"
 
