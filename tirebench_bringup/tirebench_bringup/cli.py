@@ -71,7 +71,11 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         raise
-    return int(module.main([*leading, *rest]) or 0)
+    try:
+        return int(module.main([*leading, *rest]) or 0)
+    except KeyboardInterrupt:  # Ctrl-C before the command installed its own handler: no traceback
+        print(f"tirebench {name}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
