@@ -208,6 +208,8 @@ def replay(plan: ReplayPlan, *, rate: float = 1.0, loop: bool = False, wait_subs
     from rclpy.node import Node
 
     stop = stop if stop is not None else []
+    if stop:  # a signal while rclpy started
+        return 128 + int(stop[0])
     node = Node("replay", namespace="/tirebench", enable_rosout=False)
     try:
         publishers = {topic: node.create_publisher(message_class(type_name), topic, _qos(profiles))
