@@ -92,6 +92,7 @@ def verify_part(directory: Path, repeat: int) -> dict:
 def corpus_part(directory: Path, truncations: int, seeds: int) -> dict:
     corpus = _module("bag_fault_corpus", ROOT / "tools" / "bag_fault_corpus.py")
     conftest = _module("bringup_conftest", ROOT / "tests" / "tirebench_bringup" / "conftest.py")
+    directory.mkdir(parents=True)
     maneuvers = directory / "short.yaml"
     maneuvers.write_text(conftest.SHORT_MANEUVERS)
     first = conftest.write_closed_loop_bag(conftest._offline_run("backstepping", maneuvers), directory / "first",  # noqa: SLF001
@@ -114,6 +115,7 @@ def corpus_part(directory: Path, truncations: int, seeds: int) -> dict:
 def replay_stop_part(directory: Path, stops: int, seed: int) -> dict:
     from tirebench_bringup.ros_environment import claim_domain_id, ros_environment
 
+    directory.mkdir(parents=True)
     tests = _module("replay_robustness", ROOT / "tests" / "tirebench_bringup" / "test_replay_robustness.py")
     conftest = _module("bringup_conftest", ROOT / "tests" / "tirebench_bringup" / "conftest.py")
     stream = conftest._load_stream_module()  # noqa: SLF001

@@ -88,3 +88,24 @@ def test_recording_into_a_full_disk_names_it_and_keeps_what_was_written(node_lau
     finally:
         import shutil
         shutil.rmtree(out, ignore_errors=True)
+
+
+def test_a_launch_whose_recording_fills_the_disk_names_it(node_launcher, small_disk, tmp_path):
+    from tirebench_bringup.node_process import find_executable
+
+    bag = small_disk / "ramp"
+    tirebench = find_executable("tirebench_bringup", "tirebench")
+    # The ramp maneuver (10 s at 1 kHz, five topics) is several MiB of bag: the disk fills mid-run.
+    launch = node_launcher.run_command("launch", [str(tirebench), "launch", "--maneuver", "ramp", "--record",
+                                                  str(bag), "--run-dir", str(tmp_path / "run")])
+    assert launch.wait(300) is not None, launch.log_text()
+    output = launch.log_text()
+    assert launch.returncode == 1, output
+    assert "recorder could not write the bag (" in output and "disk full (ENOSPC)" in output, output
+    assert "the run is invalid" in output and f"tirebench recover {bag}" in output, output
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loaded = load_bag(bag)
+    assert loaded.info is not None and "disk full" in loaded.info.custom_data["tirebench.write_error"]
+    steps = loaded.topic("/tirebench/plant_state")["step"].tolist()
+    assert len(steps) > 100 and steps == list(range(steps[0], steps[0] + len(steps)))
