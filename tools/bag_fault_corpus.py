@@ -323,7 +323,8 @@ def check_analysis(case: Case, intact_analysis, work: Path) -> list[Outcome]:
         out.append(Outcome(case.name, "analyze", "refused" if code else ("warned" if ": warning: " in stderr
                                                                           else "ok"), errors[0] if code else ""))
     # The numbers: analysed on the intact chunks, every per-step value is the intact bag's.
-    for tool, damaged in (("analyze_bag", "refuse"), ("analyze_bag[skip]", "skip")):
+    # (The default, refusing policy is what analyze's main ran above.)
+    for tool, damaged in (("analyze_bag[skip]", "skip"),):
         result, stderr, error = _capture(lambda: analysis.analyze_bag(case.path, damaged=damaged))
         if error is not None:
             if isinstance(error, (BagError, analysis.AnalysisError)) and "\n" not in str(error):

@@ -21,7 +21,7 @@ from mcap.records import Message
 from mcap.stream_reader import breakup_chunk
 
 from tirebench_bringup import analysis, recover
-from tirebench_bringup.bag import DamagedBagError, MixedRunsError, load_bag
+from tirebench_bringup.bag import DamagedBagError, DamagedBagWarning, MixedRunsError, load_bag
 from tirebench_bringup.bag.recovery import recover_bag
 
 CORPUS_SCRIPT = Path(__file__).resolve().parents[2] / "tools" / "bag_fault_corpus.py"
@@ -148,9 +148,9 @@ def test_recover_keeps_every_message_of_the_intact_chunks_of_a_20_flip_bag(fault
         assert not missing, f"intact chunk {number}: {len(missing)} of its {len(messages)} messages lost"
     everything = {(channels[c], t, d) for chunk in intact_chunks(original, original)[0] for c, t, d in chunk}
     assert got <= everything  # nothing that was not in the original
-    loaded = load_bag(out, damaged="refuse")  # the new bag is intact ...
-    assert loaded.complete and any("recovered from the damaged bag" in w for w in loaded.warnings)  # ... says so
-    assert "identical in content" not in capsys_text(out)
+    with pytest.warns(DamagedBagWarning, match="recovered from the damaged bag"):  # it says so ...
+        loaded = load_bag(out, damaged="refuse")
+    assert loaded.complete and not loaded.damage  # ... and is intact itself
 
     # In place: the damaged original is kept beside the result, byte for byte.
     copy = tmp_path / bag.name
@@ -160,11 +160,6 @@ def test_recover_keeps_every_message_of_the_intact_chunks_of_a_20_flip_bag(fault
     assert result.kept_original == copy.with_name(copy.name + ".damaged-original")
     assert {p.name: p.read_bytes() for p in result.kept_original.iterdir()} == before
     assert recovered_messages(copy) == got
-
-
-def capsys_text(out: Path) -> str:
-    """What recover printed is not captured here; the output's metadata must not claim identity either."""
-    return (out / "metadata.yaml").read_text()
 
 
 def test_recover_says_identical_only_for_a_verified_bag(fault_bags, fault_corpus, tmp_path, capsys):
@@ -282,7 +277,7 @@ def test_one_run_per_bag(fault_bags, fault_corpus, synthetic_bag, capsys, tmp_pa
         load_bag(lone)
 
 
-def test_recovered_bag_keeps_the_latest_run_metadata(synthetic_bag, tmp_path):
+def test_recovered_bag_keeps_the_latest_run_metadata(tmp_path):
     from tirebench_bringup.bag import BagWriter, RunMetadata
     from tirebench_bringup.bag.run_metadata import RUN_RECORD
 
@@ -311,7 +306,7 @@ def test_recovered_bag_keeps_the_latest_run_metadata(synthetic_bag, tmp_path):
 
 
 def test_report_does_not_show_the_recorder_count_as_read(fault_bags, tmp_path):
-    from tirebench_bringup.bag.run_metadata import COUNTS_RECORD, ReceptionCounts
+    from tirebench_bringup.bag.run_metadata import ReceptionCounts
     from tirebench_bringup.report import metadata_rows
 
     counts = ReceptionCounts()
@@ -324,4 +319,3 @@ def test_report_does_not_show_the_recorder_count_as_read(fault_bags, tmp_path):
     rows = dict(metadata_rows(run))
     assert rows["messages read from the bag"] == str(run.bag.message_count)
     assert "fewer than the recorder received" in rows["received / missed by the recorder (by step)"]
-    assert COUNTS_RECORD  # the record name the recorder writes these under
