@@ -319,3 +319,28 @@ def test_report_does_not_show_the_recorder_count_as_read(fault_bags, tmp_path):
     rows = dict(metadata_rows(run))
     assert rows["messages read from the bag"] == str(run.bag.message_count)
     assert "fewer than the recorder received" in rows["received / missed by the recorder (by step)"]
+
+
+@pytest.mark.parametrize("bit", [0, 1, 2, 3, 4])
+def test_a_chunk_with_a_damaged_opcode_is_reported_not_skipped_silently(fault_bags, tmp_path, bit):
+    # 0x06 (chunk) becomes 0x07 (message index), 0x04 (channel), 0x02 (footer), 0x0e, 0x16: the chunk
+    # must be reported as lost, whatever the record now claims to be.
+    source = mcap_of(fault_bags[0])
+    with open(source, "rb") as stream:
+        index = make_reader(stream).get_summary().chunk_indexes[30]
+    data = bytearray(source.read_bytes())
+    assert data[index.chunk_start_offset] == 0x06
+    data[index.chunk_start_offset] ^= 1 << bit
+    bag = tmp_path / "opcode"
+    shutil.copytree(fault_bags[0], bag)
+    mcap_of(bag).write_bytes(bytes(data))
+    with pytest.raises(DamagedBagError, match="chunk 30"):
+        load_bag(bag)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        skipped = load_bag(bag, damaged="skip")
+        intact = load_bag(fault_bags[0])
+    lost = len(chunk_messages(source.read_bytes(), index.chunk_start_offset,
+                              index.chunk_start_offset + index.chunk_length))
+    assert intact.message_count - skipped.message_count == lost
+    assert _corpus_module().compare_with_intact(skipped, intact) is None

@@ -627,8 +627,11 @@ class _Walk:
             self.lost_here = None
             return False
         if opcode == _MESSAGE_INDEX:
+            (records_length,) = struct.unpack_from("<I", body, 2)
+            if records_length + 6 != len(body) or records_length % 16:
+                # Not a message index (a damaged opcode, e.g. a chunk's 0x06 turned 0x07): resynchronise.
+                raise ValueError("its length fields disagree")
             if self.lost_here is not None:
-                (records_length,) = struct.unpack_from("<I", body, 2)
                 self.lost_here.messages_lost = (self.lost_here.messages_lost or 0) + records_length // 16
             return False
         self.lost_here = None
@@ -644,7 +647,7 @@ class _Walk:
                 scan.data_crc = "verified" if zlib.crc32(self.view[:position]) == crc else "failed"
             return True
         if opcode in (_SCHEMA, _CHANNEL):
-            if self.loose:
+            if self.loose and not self.chunk_number:
                 scanner.messages(0, scan.buffers[0], self.loose)
                 self.loose = []
             scanner.unverified_records += 1
@@ -653,7 +656,27 @@ class _Walk:
 
     def finish(self) -> None:
         scan, summary = self.scan, self.summary
-        self.scanner.messages(0, scan.buffers[0], self.loose)
+        if self.loose and self.chunk_number:
+            # A chunked file keeps its messages in chunks (ours and rosbag2's do): a message record
+            # outside them is a damaged opcode, not data.
+            scan.messages_read -= len(self.loose)
+            self.damaged("records", f"{len(self.loose)} message records outside chunks in a chunked file (damaged "
+                         "opcodes): not used", self.loose[0], self.loose[-1], messages_lost=0)
+            self.loose = []
+        try:
+            self.scanner.messages(0, scan.buffers[0], self.loose)
+        except (IndexError, ValueError) as error:
+            self.damaged("records", f"message records outside chunks do not parse ({error}): not used",
+                         self.loose[0], self.loose[-1])
+        if summary is not None and summary.crc == "verified":
+            covered = [(d.start, d.end) for d in scan.damage]
+            for number, index in enumerate(summary.chunks):
+                offset = index.chunk_start_offset
+                if offset in scan.chunk_messages or any(a <= offset < max(b, a + 1) for a, b in covered):
+                    continue
+                self.damaged("chunk", "listed in the verified summary but not found in the data section (its "
+                             "record header is damaged)", offset, offset + index.chunk_length, chunk=number,
+                             log_start=index.message_start_time, log_end=index.message_end_time)
         if scan.data_crc == "failed":
             own = not self.scanner.unverified_records
             explained = bool(scan.content_damage)
