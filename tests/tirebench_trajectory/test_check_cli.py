@@ -39,3 +39,12 @@ def test_list_and_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
     assert "has no maneuver 'cruise'" in capsys.readouterr().err
     assert main(["ramp", "--params", "no_such_set"]) == 2
     assert main([]) == 2
+
+
+def test_a_binary_params_file_is_a_one_line_error(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    binary = tmp_path / "params.yaml"
+    binary.write_bytes(bytes(range(256)) * 8)
+    assert main(["ramp", "--params", str(binary)]) == 2
+    error = capsys.readouterr().err.strip()
+    # One line naming the file (the wording is the parameter-file reader's once it handles binary input).
+    assert error.count("\n") == 0 and str(binary) in error and "Traceback" not in error

@@ -71,6 +71,12 @@ def test_flattened_ros_parameters_equal_the_nested_form(bench) -> None:
         ({"duration": 1.0, "speed": {"type": "constant", "value": 8.0, "slope": 1}}, "unknown key\\(s\\) slope"),
         ({"duration": 1.0, "speed": {"type": "constant", "value": "fast"}}, "speed.value: must be a number"),
         ({"duration": -1.0, "speed": {"type": "constant", "value": 8.0}}, "duration: must be > 0"),
+        ({"duration": 1000000.0, "speed": {"type": "constant", "value": 8.0}},
+         "duration: 1e\\+06 s is too long: sampled every 1 ms it is 1e\\+09 samples, ≈ 156 GiB of memory; "
+         "at most 3600 s"),
+        ({"duration": "1e6", "speed": {"type": "constant", "value": 8.0}},
+         "duration: must be a number, got the text '1e6' \\(YAML reads an exponent without a decimal point as "
+         "text: write 1000000.0\\)"),
         ({"duration": 1.0, "speed": {"type": "ramp", "start": 4, "end": 8, "start_time": 1}},
          "exactly one of 'acceleration' or 'rate'"),
         ({"duration": 1.0, "speed": {"type": "ramp", "start": 4, "end": 8, "acceleration": -1, "start_time": 1}},
