@@ -113,6 +113,8 @@ def metadata_rows(run: RunAnalysis) -> list[tuple[str, str]]:
     elif bag.complete:
         state = "complete, every checksum verified" if all(
             f.data_crc == "verified" or f.summary_crc == "verified" for f in bag.files) else "complete"
+    elif all(f.complete for f in bag.files):
+        state = "files complete; no usable metadata.yaml (see the warnings)"
     else:
         state = "cut short — recovered up to its last complete chunk"
     rows.append(("bag state", state))

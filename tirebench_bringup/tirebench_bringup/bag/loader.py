@@ -132,12 +132,13 @@ class FileReport:
     summary_crc: str = "absent"
     messages_expected: int | None = None
     run_id: str = ""
+    messages_intact: int = 0  # messages of every topic in the intact chunks
 
     @classmethod
     def of(cls, scan: FileScan, run_id: str = "") -> FileReport:
         return cls(scan.path.name, scan.complete, scan.chunks, scan.message_count, scan.bytes_read, scan.size,
                    scan.error, list(scan.damage), scan.data_crc, scan.summary_crc, scan.messages_expected,
-                   run_id)
+                   run_id, scan.messages_read)
 
 
 @dataclass
@@ -487,7 +488,7 @@ def damage_message(path: Path, damage: list[Damage], reports: list[FileReport]) 
     """One line: what is damaged, what was lost, how to go on."""
     shown = "; ".join(d.describe() for d in damage[:3])
     more = f"; and {len(damage) - 3} more damaged part(s)" if len(damage) > 3 else ""
-    read = sum(r.messages for r in reports)
+    read = sum(r.messages_intact for r in reports)
     expected = [r.messages_expected for r in reports]
     total = (f" {sum(r.messages_expected for r in reports if r.messages_expected is not None)} messages per "
              "the verified summaries," if all(e is not None for e in expected) else "")
@@ -529,8 +530,9 @@ def read_mcap_files(directory: Path, files: list[Path], wanted: set[str] | None,
         message = damage_message(directory, lost, reports)
         if damaged == "refuse":
             raise DamagedBagError(
-                f"{message}; nothing of it is used. Read the intact chunks only with --skip-damaged "
-                f"(damaged=\"skip\"), or keep them in a new bag with: tirebench recover {directory}", lost)
+                f"{message}; nothing of it is used. tirebench analyze and replay read the intact chunks with "
+                f"--skip-damaged (load_bag: damaged=\"skip\"); tirebench recover {directory} keeps them in a new "
+                "bag", lost)
         notes.append(f"{message}: only they are read, every number comes from them")
     return scans, reports, lost
 
