@@ -16,7 +16,8 @@ from setuptools import find_packages, setup
 
 PACKAGE = "tirebench_bringup"
 # ros2 run tirebench_bringup <executable>  ->  module whose main() runs the node
-EXECUTABLES = {"recorder_node": "tirebench_bringup.recorder_node", "tirebench": "tirebench_bringup.cli"}
+EXECUTABLES = {"recorder_node": "tirebench_bringup.recorder_node", "live_view_node": "tirebench_bringup.live_view_node",
+               "tirebench": "tirebench_bringup.cli"}
 HERE = Path(__file__).resolve().parent
 
 
@@ -43,6 +44,8 @@ _building_wheel = "bdist_wheel" in sys.argv
 data_files = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
     (f"share/{PACKAGE}", ["package.xml"]),
+    # The Foxglove layout of the live view and of bags (README, "Watching a run live").
+    (f"share/{PACKAGE}/layouts", [f"{PACKAGE}/layouts/tirebench_live.json"]),
 ]
 if _building_wheel:
     data_files.append((f"lib/{PACKAGE}", _wheel_node_launchers()))
@@ -54,7 +57,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "tests"]),
-    package_data={PACKAGE: ["**/*.yaml", "**/*.csv", "**/*.msg"]},
+    package_data={PACKAGE: ["**/*.yaml", "**/*.csv", "**/*.msg", "layouts/*.json"]},
     data_files=data_files,
     install_requires=["setuptools"],
     zip_safe=False,

@@ -19,7 +19,7 @@ NODES = {
     "tirebench_plant": ["plant_node", "driver_node"],
     "tirebench_trajectory": ["trajectory_node"],
     "tirebench_control": ["controller_node"],
-    "tirebench_bringup": ["recorder_node"],
+    "tirebench_bringup": ["recorder_node", "live_view_node"],
 }
 VENV = Path(sys.prefix)
 

@@ -1,7 +1,8 @@
 """``tirebench launch``: run one maneuver on the bench with every node its own process.
 
     tirebench launch --maneuver ramp --params bench --controller backstepping \\
-        [--mode lockstep|realtime] [--record DIR] [--notes "tire A, dry"] [--run-dir DIR]
+        [--mode lockstep|realtime] [--record DIR] [--notes "tire A, dry"] [--run-dir DIR] \\
+        [--live [HOST:]PORT [--live-rate HZ] [--live-wait S]]
 
 What it does, in order:
 
@@ -9,12 +10,15 @@ What it does, in order:
    environment if set (so other shells can watch), else one it claims for
    itself (printed).
 2. Starts the plant, trajectory and controller nodes (and the recorder with
-   ``--record``), each as its own process group, with
+   ``--record``, the live view with ``--live``), each as its own process group, with
    ``ros2 run <pkg> <exe> --ros-args --params-file <set> -p ...`` when the
    ros2 CLI is on PATH, otherwise the same installed executables directly.
    Each node's output goes to ``<run-dir>/logs/<node>.log``.
 3. Waits until the graph is up: every tirebench topic has its publishers and
    subscribers, and the reset and start services answer.
+   With ``--live``, says where the live view serves (``ws://HOST:PORT``, for
+   the Foxglove app) and, with ``--live-wait S``, waits up to S seconds for a
+   viewer to subscribe before the run starts (a lockstep run is over in seconds).
 4. Computes the run's initial state from the trajectory library (MODEL.md §4
    start: steady rolling on the reference, or cold), sets it through the
    plant's ``reset`` service after resetting the controller and calling the
@@ -86,6 +90,9 @@ class LaunchConfig:
     plant: str = "simulated"  # or "driver": the hardware driver node instead of the simulator
     device: str | None = None  # the driver's serial device (default: the driver's own)
     node_parameters: dict[str, list[str]] = field(default_factory=dict)  # node -> ["k:=v", ...]
+    live: tuple[str, int] | None = None  # (host, port) of the live view; None = no live view
+    live_rate: float = 0.0  # [Hz] decimation of the live view; 0 = full rate
+    live_wait: float = 0.0  # [s] wait this long for a viewer before the run starts
 
 
 @dataclass(frozen=True)
@@ -101,6 +108,7 @@ PLANTS = ("simulated", "driver")
 TRAJECTORY = NodeSpec("trajectory", "tirebench_trajectory", "trajectory_node")
 CONTROLLER = NodeSpec("controller", "tirebench_control", "controller_node")
 RECORDER = NodeSpec("recorder", "tirebench_bringup", "recorder_node")
+LIVE_VIEW = NodeSpec("live_view", "tirebench_bringup", "live_view_node")
 
 
 def yaml_string(text: str) -> str:
@@ -163,7 +171,8 @@ class Launch:
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
         c = self.config
-        args = ["--params-file", str(params_file)]
+        # The live view serves topics: it takes no bench parameter set.
+        args = [] if spec is LIVE_VIEW else ["--params-file", str(params_file)]
         period = f"control_period:={c.control_period!r}"
         if spec is DRIVER:  # the device paces the run; its own parameters only
             return args + (["-p", f"device:={yaml_string(c.device)}"] if c.device else []) + \
@@ -176,18 +185,22 @@ class Launch:
             RECORDER.name: [f"output:={c.record}", f"maneuver:={c.maneuver}",
                             f"controller:={c.controller}", f"parameter_file:={params_file}",
                             f"notes:={yaml_string(c.notes)}"],
+            LIVE_VIEW.name: ([f"host:={yaml_string(c.live[0])}", f"port:={c.live[1]}",
+                              f"rate:={float(c.live_rate)!r}"] if c.live else []),
         }[spec.name]
         for assignment in own + c.node_parameters.get(spec.name, []):
             args += ["-p", assignment]
         return args
 
     def start_nodes(self) -> None:
+        params_file = parameter_file(self.config.parameter_set)
+        live = [LIVE_VIEW] if self.config.live else []
         if self.config.attach:
             self.say("attaching to nodes already running on this graph")
-            return
-        params_file = parameter_file(self.config.parameter_set)
-        plant = DRIVER if self.config.plant == "driver" else PLANT
-        specs = [plant, TRAJECTORY, CONTROLLER] + ([RECORDER] if self.config.record else [])
+            specs = live  # a viewer, not a bench node: started for this launch all the same
+        else:
+            plant = DRIVER if self.config.plant == "driver" else PLANT
+            specs = [plant, TRAJECTORY, CONTROLLER] + ([RECORDER] if self.config.record else []) + live
         # The recorder first: it must be subscribed before anything is published.
         for spec in sorted(specs, key=lambda s: s is not RECORDER):
             command = node_command(spec.package, spec.executable,
@@ -212,7 +225,8 @@ class Launch:
 
         self.observer = GraphObserver("tirebench_launcher")
         ns = "/" + topics.NAMESPACE + "/"
-        others = (1 if self.config.record else 0) + self.config.extra_subscribers
+        others = (1 if self.config.record else 0) + (1 if self.config.live else 0) + \
+            self.config.extra_subscribers
         expected = {  # topic -> (publishers, subscribers other than this launcher)
             ns + topics.PLANT_STATE: (1, 1 + others),
             ns + topics.REFERENCE: (1, 1 + others),
@@ -236,6 +250,39 @@ class Launch:
         self.observer.spin(self.config.discovery_settle)
         self.say("graph is up: " + ", ".join(
             f"{t} ({p} pub / {s} sub)" for t, (p, s) in expected.items()))
+
+    def announce_live_view(self, timeout: float = 15.0) -> None:
+        """Say where the live view serves; with --live-wait, wait for a viewer to subscribe."""
+        from tirebench_bringup.live_view_node import SERVING_LINE
+
+        process = self.processes.get(LIVE_VIEW.name)
+        if process is None:
+            return
+        deadline = time.monotonic() + timeout
+        while (line := _log_line(process.log_text(), SERVING_LINE)) is None:
+            self.check_processes()
+            if time.monotonic() > deadline:
+                raise LaunchError(f"live view did not start serving within {timeout:g} s "
+                                  f"(see {process.log_path})", EXIT_NODE_FAILED, node=LIVE_VIEW.name)
+            time.sleep(0.05)
+        url = line.split(SERVING_LINE, 1)[1].split()[0]
+        self.say(f"live view: {url} (Foxglove: Open connection -> Foxglove WebSocket -> {url}; "
+                 "layout share/tirebench_bringup/layouts/tirebench_live.json)")
+        wait = self.config.live_wait
+        if wait <= 0:
+            return
+        self.say(f"waiting up to {wait:g} s for a viewer to subscribe")
+        deadline = time.monotonic() + wait
+        while " subscribed to " not in process.log_text():
+            self.check_processes()
+            if time.monotonic() > deadline:
+                self.say(f"no viewer subscribed within {wait:g} s: starting anyway")
+                return
+            if self.observer is not None:
+                self.observer.spin(0.1)
+            else:
+                time.sleep(0.1)
+        self.say("a viewer subscribed: starting")
 
     def call(self, service_type, name: str, request, timeout: float = 10.0):
         client = self.observer.node.create_client(service_type, name)
@@ -375,9 +422,21 @@ class Launch:
         for name in [n for n in self.processes if n != RECORDER.name] + \
                 [n for n in self.processes if n == RECORDER.name]:
             codes[name] = self.processes[name].stop()
+        if LIVE_VIEW.name in self.processes:
+            from tirebench_bringup.live_view_node import SUMMARY_LINE
+
+            summary = _log_line(self.processes[LIVE_VIEW.name].log_text(), SUMMARY_LINE)
+            self.say("live view: " + (summary.split(SUMMARY_LINE, 1)[1].strip() if summary else
+                                      "n/a (the live view wrote no summary; see its log)"))
         if self.claim is not None:
             self.claim.release()
         return codes
+
+
+def _log_line(text: str, marker: str) -> str | None:
+    """The last line of a node's log that contains ``marker``."""
+    found = [line for line in text.splitlines() if marker in line]
+    return found[-1] if found else None
 
 
 def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
@@ -394,6 +453,7 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
         launch.prepare_environment()
         launch.start_nodes()
         launch.wait_for_graph()
+        launch.announce_live_view()
         launch.start_run()
         launch.follow_run()
         return EXIT_OK
@@ -417,9 +477,9 @@ def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
     for value in values:
         node, sep, assignment = value.partition(".")
         if not sep or ":=" not in assignment or node not in ("plant", "trajectory", "controller",
-                                                             "recorder"):
+                                                             "recorder", "live_view"):
             raise LaunchError(f"--set {value!r}: expected NODE.NAME:=VALUE with NODE one of "
-                              "plant, trajectory, controller, recorder", EXIT_USAGE)
+                              "plant, trajectory, controller, recorder, live_view", EXIT_USAGE)
         result.setdefault(node, []).append(assignment)
     return result
 
@@ -457,12 +517,37 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--discovery-range", choices=("localhost", "subnet"), default="localhost",
                         help="DDS discovery: loopback only (default), or the subnet for a bench "
                              "whose nodes run on several hosts of its own network")
+    parser.add_argument("--live", metavar="[HOST:]PORT",
+                        help="serve the run live to Foxglove (WebSocket) on PORT, bound to HOST "
+                             "(default 127.0.0.1, this machine only); PORT 0 = any free port")
+    parser.add_argument("--live-rate", type=float, default=0.0, metavar="HZ",
+                        help="with --live: at most HZ messages per topic per second of bench time "
+                             "(default 0 = every message)")
+    parser.add_argument("--live-wait", type=float, default=0.0, metavar="S",
+                        help="with --live: wait up to S seconds for a viewer to subscribe before "
+                             "the run starts")
     parser.add_argument("--no-ros2-cli", action="store_true",
                         help="run the installed executables directly even if ros2 is on PATH")
     return parser
 
 
+def _live_options(args: argparse.Namespace) -> tuple[tuple[str, int] | None, float]:
+    from tirebench_bringup.live_server import LiveViewError, check_rate, parse_address
+
+    try:
+        if args.live is None:
+            if args.live_rate or args.live_wait:
+                raise LiveViewError("--live-rate and --live-wait need --live [HOST:]PORT")
+            return None, 0.0
+        if not args.live_wait >= 0:
+            raise LiveViewError(f"--live-wait must be >= 0 s, got {args.live_wait}")
+        return parse_address(args.live), check_rate(args.live_rate)
+    except LiveViewError as error:
+        raise LaunchError(str(error), EXIT_USAGE) from None
+
+
 def config_from_args(args: argparse.Namespace) -> LaunchConfig:
+    live, live_rate = _live_options(args)
     return LaunchConfig(
         maneuver=args.maneuver, maneuver_set=args.maneuver_set, parameter_set=args.params,
         controller=args.controller, mode=args.mode, control_period=args.period, plant=args.plant,
@@ -471,7 +556,8 @@ def config_from_args(args: argparse.Namespace) -> LaunchConfig:
         notes=args.notes, cold_start=args.cold, timeout=args.timeout,
         use_ros2_cli=False if args.no_ros2_cli else None, attach=args.attach,
         extra_subscribers=args.extra_subscribers, discovery_range=args.discovery_range,
-        node_parameters=parse_node_parameters(args.set))
+        node_parameters=parse_node_parameters(args.set), live=live, live_rate=live_rate,
+        live_wait=args.live_wait)
 
 
 def main(argv: list[str] | None = None) -> int:
