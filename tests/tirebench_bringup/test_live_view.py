@@ -176,3 +176,36 @@ def test_a_viewer_that_stops_reading_does_not_change_the_run(runs):
         counts = _live_counts(run_a, topic)
         assert counts["served"] >= 0.9 * len(with_viewer.topic(topic)), (topic, counts)
     assert re.search(r"live view: served \d+ of \d+ messages", output)
+
+
+def test_replay_serves_the_bag_with_its_schemas_and_bytes(node_launcher, synthetic_bag):
+    """``tirebench replay --live``: a viewer gets the recorded bytes, decimated by bench time."""
+    import sys
+
+    bag = synthetic_bag(steps=300)  # 1 ms steps
+    process = node_launcher.run_command("replay_live", [
+        sys.executable, "-m", "tirebench_bringup.cli", "replay", str(bag), "--clock", "sim", "--rate", "2",
+        "--live", "127.0.0.1:0", "--live-rate", "100", "--live-wait", "30"])
+    deadline = time.monotonic() + 30
+    url = None
+    while url is None and time.monotonic() < deadline:
+        found = re.search(r"live view on (ws://127\.0\.0\.1:\d+)", process.log_text())
+        url = found.group(1) if found else None
+        time.sleep(0.05)
+    assert url is not None, process.log_text()
+    viewer = FoxgloveViewer(url, topics=[PLANT_STATE, "/tirebench/reference"]).start()
+    try:
+        assert viewer.wait_subscribed(20) and viewer.error is None, viewer.error
+        assert _wait_exit(process, 60) == 0, process.log_text()
+        time.sleep(0.3)
+    finally:
+        viewer.stop()
+    written = synthetic_bag.written[bag]
+    for topic in (PLANT_STATE, "/tirebench/reference"):
+        # the bag's schema text, as recorded
+        from tirebench_bringup.bag.loader import read_raw
+
+        assert viewer.channels[topic]["schema"] == read_raw(bag, [topic]).channels[topic].schema_text
+        expected = [data for t, step, _, data in written if t == topic and step % 10 == 0]  # 100 Hz of 1 kHz
+        assert [m.data for m in viewer.messages if m.topic == topic] == expected, topic
+    assert re.search(r"live view served 60 of \d+ messages", process.log_text()), process.log_text()[-1000:]

@@ -24,6 +24,11 @@ until every publisher but ``/clock``'s has N subscribers (nothing is lost to
 discovery);
 ``--loop`` repeats until interrupted.
 
+``--live [HOST:]PORT`` also serves what is replayed to Foxglove through the live
+view's WebSocket server (:mod:`tirebench_bringup.live_server`), with the bag's
+own ``ros2msg`` schemas and CDR bytes; ``--live-rate HZ`` decimates it,
+``--live-wait S`` waits up to S seconds for a viewer before the first message.
+
 Node name ``/tirebench/replay``.  Exit status: 0 done; 1 the bag cannot be
 read; 2 bad arguments; 3 subscribers never came.
 """
@@ -122,9 +127,25 @@ def _qos(profiles: list[dict[str, Any]]):
     )
 
 
+def live_topics(live: Any, bag: RawBag, plan: ReplayPlan, remap: dict[str, str]) -> dict[str, Any]:
+    """Advertise every planned topic on a :class:`~tirebench_bringup.live_server.LiveServer`, with
+    the bag's schema text (a synthesised /clock: the installed definition)."""
+    from tirebench_bringup.bag.message_definitions import full_definition_text
+
+    source = {remap.get(name, name): name for name in bag.channels}
+    served = {}
+    for topic, (type_name, _) in plan.topics.items():
+        channel = bag.channels.get(source.get(topic, topic))
+        definition = channel.schema_text if channel is not None else full_definition_text(type_name)
+        served[topic] = live.add_topic(topic, type_name, definition)
+    return served
+
+
 def replay(plan: ReplayPlan, *, rate: float = 1.0, loop: bool = False, wait_subscribers: int = 0,
-           wait_timeout: float = 30.0, stop: list | None = None, log=print) -> int:
-    """Publish a plan; returns the exit status (module docstring)."""
+           wait_timeout: float = 30.0, stop: list | None = None, log=print,
+           live: dict[str, Any] | None = None) -> int:
+    """Publish a plan; returns the exit status (module docstring).  ``live``: output topic →
+    :class:`~tirebench_bringup.live_server.LiveTopic` that gets each message too."""
     from rclpy.duration import Duration
     from rclpy.node import Node
 
@@ -156,7 +177,10 @@ def replay(plan: ReplayPlan, *, rate: float = 1.0, loop: bool = False, wait_subs
                 wait = begin + offset / rate - time.monotonic()
                 if wait > 0:
                     time.sleep(wait)
-                publishers[topic].publish(bytes(data))
+                payload = bytes(data)
+                publishers[topic].publish(payload)
+                if live is not None:
+                    live[topic].offer(payload)
                 published += 1
             if stop or not loop:
                 break
@@ -191,9 +215,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                         help="start once every topic has N subscribers")
     parser.add_argument("--wait-timeout", type=float, default=30.0)
+    parser.add_argument("--live", metavar="[HOST:]PORT",
+                        help="also serve the replay to Foxglove (WebSocket) on PORT, bound to HOST "
+                             "(default 127.0.0.1); PORT 0 = any free port")
+    parser.add_argument("--live-rate", type=float, default=0.0, metavar="HZ",
+                        help="with --live: at most HZ messages per topic per second of bench time (0 = all)")
+    parser.add_argument("--live-wait", type=float, default=0.0, metavar="S",
+                        help="with --live: wait up to S seconds for a viewer before the first message")
     args = parser.parse_args(argv)
     if not args.rate > 0:
         parser.error(f"--rate must be > 0, got {args.rate}")
+    if args.live is None and (args.live_rate or args.live_wait):
+        parser.error("--live-rate and --live-wait need --live [HOST:]PORT")
     try:
         remap = _remaps(args.remap)
         wanted = None if not args.topics else list(args.topics) + (
@@ -208,6 +241,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tirebench replay: {error}", file=sys.stderr)
         return 1
 
+    live = None
+    if args.live is not None:
+        from tirebench_bringup.live_server import LiveServer, LiveViewError, check_rate, parse_address
+
+        try:
+            host, port = parse_address(args.live)
+            live = LiveServer(host, port, rate=check_rate(args.live_rate))
+            served = live_topics(live, bag, plan, remap)
+        except LiveViewError as error:
+            print(f"tirebench replay: {error}", file=sys.stderr)
+            return 2
+        print(f"tirebench replay: live view on {live.url} (Foxglove: Open connection -> "
+              f"Foxglove WebSocket -> {live.url})", flush=True)
+        deadline = time.monotonic() + max(args.live_wait, 0.0)
+        while live.viewers() == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -217,8 +267,12 @@ def main(argv: list[str] | None = None) -> int:
     previous = {s: signal.signal(s, lambda signum, _f: stop.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         return replay(plan, rate=args.rate, loop=args.loop, wait_subscribers=args.wait_subscribers,
-                      wait_timeout=args.wait_timeout, stop=stop, log=lambda text: print(text, flush=True))
+                      wait_timeout=args.wait_timeout, stop=stop, log=lambda text: print(text, flush=True),
+                      live=served if live is not None else None)
     finally:
+        if live is not None:
+            print(f"tirebench replay: live view {live.summary()}", flush=True)
+            live.stop()
         for signum, handler in previous.items():
             signal.signal(signum, handler)
         rclpy.try_shutdown()
