@@ -182,3 +182,22 @@ def test_the_shipped_layout_plots_fields_that_exist():
             "/tirebench/plant_state.clipped_commands", "/tirebench/plant_state.rejected_commands"} <= plotted
     mu_lambda = layout["configById"]["Plot!mu_lambda"]
     assert mu_lambda["xAxisVal"] == "custom" and mu_lambda["xAxisPath"]["value"].endswith(".slip_ratio")
+
+
+def test_launch_options_for_the_live_view(capsys, tmp_path):
+    from tirebench_bringup import launcher
+
+    for argv, message in ((["--live", "nope"], "expected [HOST:]PORT"),
+                          (["--live-rate", "5"], "need --live"),
+                          (["--live", "9000", "--live-rate", "-2"], "rate"),
+                          (["--live", "9000", "--live-wait", "-1"], "--live-wait")):
+        assert launcher.main(argv) == launcher.EXIT_USAGE, argv
+        error = capsys.readouterr().err.strip()
+        assert message in error and len(error.splitlines()) == 1, (argv, error)
+    config = launcher.config_from_args(launcher.build_parser().parse_args(
+        ["--live", "9000", "--live-rate", "50", "--set", "live_view.backlog:=64"]))
+    assert (config.live, config.live_rate) == (("127.0.0.1", 9000), 50.0)
+    arguments = launcher.Launch(config).node_arguments(launcher.LIVE_VIEW, tmp_path / "unused.yaml")
+    assert "--params-file" not in arguments  # the live view takes no bench parameter set
+    assert [arguments[i + 1] for i in range(0, len(arguments), 2)] == [
+        "host:='127.0.0.1'", "port:=9000", "rate:=50.0", "backlog:=64"]

@@ -46,6 +46,7 @@ subscriptions are logged as they happen (``viewer N subscribed to TOPIC``):
 
 from __future__ import annotations
 
+import resource
 import sys
 import time
 from typing import Any
@@ -162,7 +163,9 @@ class LiveViewNode(Node):
     def close(self) -> None:
         for event in self.server.listener.take_events():
             self.get_logger().info(event)
-        self.get_logger().info(f"{SUMMARY_LINE} {self.server.summary()}")
+        usage = resource.getrusage(resource.RUSAGE_SELF)  # this process: the node and the SDK's threads
+        self.get_logger().info(f"{SUMMARY_LINE} {self.server.summary()}; live view process CPU "
+                               f"{usage.ru_utime + usage.ru_stime:.2f} s")
         for _, live in self.served:
             self.get_logger().info(f"  {live.name}: " + ", ".join(f"{k} {v}" for k, v in live.counts.as_dict().items()))
         self.server.stop()
