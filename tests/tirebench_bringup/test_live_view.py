@@ -209,3 +209,28 @@ def test_replay_serves_the_bag_with_its_schemas_and_bytes(node_launcher, synthet
         expected = [data for t, step, _, data in written if t == topic and step % 10 == 0]  # 100 Hz of 1 kHz
         assert [m.data for m in viewer.messages if m.topic == topic] == expected, topic
     assert re.search(r"live view served 60 of \d+ messages", process.log_text()), process.log_text()[-1000:]
+
+
+def test_the_live_view_reports_its_counts_on_diagnostics(runs):
+    """The recorder kept /diagnostics: the live view's status names its address and counts."""
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
+    from tirebench_bringup.bag.loader import read_raw
+    from tirebench_bringup.live_view_node import DIAGNOSTIC_NAME
+
+    run_a, output, _, _, _ = runs
+    url = re.search(r"live view: (ws://127\.0\.0\.1:\d+)", output).group(1)
+    raw = read_raw(run_a / "bag", ["/diagnostics"])
+    channel = raw.channels["/diagnostics"]
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(channel.schema_text, channel.schema_name))
+    reports = [{kv.key: kv.value for kv in status.values}
+               for message in raw.messages
+               for status in store.deserialize_cdr(bytes(message.data), channel.schema_name).status
+               if status.name == DIAGNOSTIC_NAME]
+    assert reports, "no live view status in the recorded /diagnostics"
+    for values in reports:
+        assert values["url"] == url
+        counts = {key: int(values[key]) for key in ("received", "served", "decimated", "unwatched", "missed",
+                                                    "viewer_overflows", "viewers")}
+        assert counts["received"] == counts["served"] + counts["decimated"] + counts["unwatched"]
