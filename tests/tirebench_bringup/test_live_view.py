@@ -234,3 +234,55 @@ def test_the_live_view_reports_its_counts_on_diagnostics(runs):
         counts = {key: int(values[key]) for key in ("received", "served", "decimated", "unwatched", "missed",
                                                     "viewer_overflows", "viewers")}
         assert counts["received"] == counts["served"] + counts["decimated"] + counts["unwatched"]
+
+
+def test_a_stopped_live_view_never_holds_up_a_reliable_publisher(node_launcher, graph):
+    """The live view's reader is best effort: frozen (SIGSTOP), it neither blocks nor delays the bench's
+    RELIABLE + KEEP_ALL publisher, and what it lost meanwhile is counted as missed."""
+    import signal
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.duration import Duration
+
+    from tirebench_bringup.live_view_node import DIAGNOSTIC_NAME
+    from tirebench_msgs.msg import PlantState
+    from tirebench_plant.topics import BENCH_QOS
+
+    node = node_launcher.run_node("tirebench_bringup", "live_view_node", "-p", "port:=0",
+                                  "-p", "queue_depth:=100", "-p", "topics:=[plant_state]")
+    received = []
+    graph.node.create_subscription(DiagnosticArray, "/diagnostics", lambda array: received.extend(
+        {kv.key: kv.value for kv in s.values} for s in array.status if s.name == DIAGNOSTIC_NAME), 10)
+    publisher = graph.node.create_publisher(PlantState, PLANT_STATE, BENCH_QOS)
+    assert graph.wait_for(lambda: publisher.get_subscription_count() >= 1, 30), node.log_text()
+    # Steps until the live view has taken some (its 1 Hz report says so): reader and writer have matched.
+    step, deadline = 0, time.monotonic() + 30
+    while not any(int(r["received"]) >= 1 for r in received):
+        assert time.monotonic() < deadline, node.log_text()
+        publisher.publish(PlantState(step=step))
+        step += 1
+        graph.spin(0.01)
+    before = step
+    node.signal_group(signal.SIGSTOP)
+    try:
+        for step in range(before, before + 3000):
+            publisher.publish(PlantState(step=step))
+        # Nothing waits for the frozen reader: every sample is acknowledged by all reliable readers (none).
+        assert publisher.wait_for_all_acked(Duration(seconds=2.0))
+    finally:
+        node.signal_group(signal.SIGCONT)
+    graph.spin(0.5)
+    # A frozen reader's transport keeps the oldest of what came and drops the rest; step gaps are
+    # counted when a later step arrives, as the next steps of a running bench do.
+    for step in range(before + 3000, before + 3010):
+        publisher.publish(PlantState(step=step))
+        graph.spin(0.02)
+    graph.spin(1.0)
+    assert node.stop() == 0
+    counts = re.search(re.escape(PLANT_STATE) + r": received (\d+), served 0, decimated 0, unwatched (\d+), "
+                       r"missed (\d+)", node.log_text())
+    assert counts is not None, node.log_text()
+    taken, unwatched, missed = map(int, counts.groups())
+    # Every step from the first one it took to the last one is either taken or counted as missed.
+    assert taken == unwatched and 3000 <= taken + missed <= before + 3010, (taken, missed, before)
+    assert missed >= 2000, (taken, missed)  # of 3000 sent while it was frozen

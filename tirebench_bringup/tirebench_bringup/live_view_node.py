@@ -57,7 +57,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tirebench_bringup.bag.message_definitions import DefinitionNotFound, full_definition_text, message_class
-from tirebench_bringup.live_server import DEFAULT_BACKLOG, DEFAULT_HOST, LiveServer, LiveTopic, LiveViewError, check_rate
+from tirebench_bringup.live_server import (DEFAULT_BACKLOG, DEFAULT_HOST, LiveServer, LiveTopic, LiveViewError,
+                                          check_rate)
 from tirebench_plant import node_runtime, topics
 from tirebench_plant.node_parameters import declare
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
