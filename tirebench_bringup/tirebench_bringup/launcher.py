@@ -267,7 +267,7 @@ class Launch:
             time.sleep(0.05)
         url = line.split(SERVING_LINE, 1)[1].split()[0]
         self.say(f"live view: {url} (Foxglove: Open connection -> Foxglove WebSocket -> {url}; "
-                 "layout share/tirebench_bringup/layouts/tirebench_live.json)")
+                 f"layout {_layout_path()})")
         wait = self.config.live_wait
         if wait <= 0:
             return
@@ -431,6 +431,16 @@ class Launch:
         if self.claim is not None:
             self.claim.release()
         return codes
+
+
+def _layout_path() -> str:
+    """The installed Foxglove layout of the live view (README, "Watching a run live")."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return str(Path(get_package_share_directory("tirebench_bringup")) / "layouts" / "tirebench_live.json")
+    except (ImportError, LookupError):  # PackageNotFoundError is a KeyError
+        return "share/tirebench_bringup/layouts/tirebench_live.json"
 
 
 def _log_line(text: str, marker: str) -> str | None:
