@@ -117,7 +117,8 @@ def test_addresses_and_rates():
     assert parse_address("8765") == ("127.0.0.1", 8765)
     assert parse_address("0.0.0.0:9000") == ("0.0.0.0", 9000)
     assert parse_address("[::1]:9000") == ("::1", 9000)
-    for bad in ("", "port", "127.0.0.1:", "1:99999", "host:-1"):
+    assert parse_address("localhost:8765") == ("localhost", 8765)
+    for bad in ("", "port", "127.0.0.1:", "1:99999", "host:-1", "1:2:3", "bad_host!:80"):
         with pytest.raises(LiveViewError, match="live view"):
             parse_address(bad)
     assert check_rate(0) == 0.0 and check_rate("50") == 50.0

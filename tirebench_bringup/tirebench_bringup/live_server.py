@@ -34,7 +34,9 @@ one; :attr:`LiveServer.url` says which.
 
 from __future__ import annotations
 
+import ipaddress
 import logging
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -47,6 +49,7 @@ DEFAULT_HOST = "127.0.0.1"
 DEFAULT_BACKLOG = 1024  # messages queued per viewer before its oldest is dropped (the SDK's default)
 _SDK_LOGGER = "foxglove"
 _OVERFLOW_LOGGER = "foxglove.websocket.connected_client.send_lossy"
+_HOSTNAME = re.compile(r"[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?)*")
 
 
 class LiveViewError(ValueError):
@@ -63,6 +66,12 @@ def parse_address(text: str) -> tuple[str, int]:
     if not sep:
         host = DEFAULT_HOST
     host = host.strip("[]") or DEFAULT_HOST
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        if not _HOSTNAME.fullmatch(host):
+            raise LiveViewError(f"live view address {text!r}: {host!r} is neither an IP address nor a host "
+                                "name (IPv6 goes in brackets: [::1]:8765)") from None
     try:
         port = int(port_text)
     except ValueError:
