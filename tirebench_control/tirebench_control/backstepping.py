@@ -32,17 +32,25 @@ every rate predicted by the model at the *measured* state and μ̂:
 
 No measurement is ever differenced.  μ̂ is the controller's steady-state
 friction map μ̂_ss(s, ω2) at the measured s and ω2; it may differ from the
-plant's friction (model mismatch, dynamic friction).  I1 is the tire-axis
+plant's friction (model mismatch, dynamic friction).
+
+With a friction-state observer (MODEL.md §5.1,
+:mod:`tirebench_control.friction_observer`) μ̂ is the observer's
+σ0·⟨ẑ⟩ + σ1·⟨F⟩ + σ2·s instead, and dμ̂/dt = D0 + Ds·ds/dt + Dω·dω1/dt comes
+from the observer's own equations (with ds/dt, dω1/dt predicted as above);
+the map then serves only the trajectory and the k_ω reference.  I1 is the tire-axis
 inertia I1 + J_m (see :mod:`tirebench_control.slip_dynamics`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters
 
+from tirebench_control.friction_observer import FrictionStateObserver, ObserverEstimate, ObserverSettings
 from tirebench_control.gains import BacksteppingGains
 from tirebench_control.map_access import scalar_map_partials
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint, reference_point
@@ -61,6 +69,7 @@ class BacksteppingTerms:
         model_roller_acceleration: dω2/dt predicted likewise [rad/s²].
         current_reference_rate: di*/dt [A/s].
         slip_reference: s_ref and its derivatives.
+        observer: the observer's estimate (None without an observer).
     """
 
     slip_velocity: float
@@ -69,6 +78,7 @@ class BacksteppingTerms:
     model_roller_acceleration: float
     current_reference_rate: float
     slip_reference: SlipReference
+    observer: ObserverEstimate | None = None
 
 
 class BacksteppingController:
@@ -83,6 +93,10 @@ class BacksteppingController:
         friction_map: μ̂, the controller's friction model; only its
             steady-state map and partials are used.
         gains: f, β, γ2, k_ω, thesis_form, voltage limit.
+        observer: the friction-state observer's settings (MODEL.md §5.1);
+            default none (μ̂ from the map).
+        observer_model: the observer's friction model (default: ``friction_map``,
+            which must then be a LuGre model).
     """
 
     kind = "backstepping"
@@ -92,6 +106,8 @@ class BacksteppingController:
         params: BenchParameters,
         friction_map: FrictionModel,
         gains: BacksteppingGains | None = None,
+        observer: ObserverSettings | None = None,
+        observer_model: FrictionModel | None = None,
     ) -> None:
         self.params = params
         self.friction_map = friction_map
@@ -106,6 +122,12 @@ class BacksteppingController:
         self._beta = float(self.gains.current_gain)
         self._gamma2 = float(self.gains.lyapunov_weight)
         self._cross = 0.0 if self.gains.thesis_form else 1.0
+        self.observer_settings = observer if observer is not None else ObserverSettings()
+        self.observer: FrictionStateObserver | None = (
+            FrictionStateObserver(params, observer_model if observer_model is not None else friction_map,
+                                  self.observer_settings)
+            if self.observer_settings.enabled else None
+        )
 
     @classmethod
     def from_parameters(
@@ -131,9 +153,17 @@ class BacksteppingController:
         )
         return cls(params, friction_map, gains)
 
-    def reset(self) -> None:
-        """Start of a run: clears the k_ω root finder's warm start (the law itself has no state)."""
+    def reset(self, start_mode: str = "steady") -> None:
+        """Start of a run: clears the k_ω root finder's warm start and the observer.
+
+        ``start_mode`` (``steady`` | ``cold``, MODEL.md §4) sets the observer's
+        start state (§5.1): the steady state for the first measurement, or 0.
+        """
         self.slip_reference.reset()
+        if self.observer is not None:
+            self.observer.reset(start_mode)
+        elif start_mode not in ("steady", "cold"):
+            raise ValueError(f"start mode must be steady or cold, got {start_mode!r}")
 
     def compute(self, measurement: Measurement, reference: ReferencePoint) -> ControlOutput:
         """The voltage command for one measurement and one reference sample."""
@@ -141,9 +171,13 @@ class BacksteppingController:
         return output
 
     def evaluate(
-        self, measurement: Measurement, reference: ReferencePoint
+        self, measurement: Measurement, reference: ReferencePoint, *, advance: bool = True
     ) -> tuple[ControlOutput, BacksteppingTerms]:
-        """:meth:`compute`, also returning the law's intermediate terms."""
+        """:meth:`compute`, also returning the law's intermediate terms.
+
+        ``advance=False`` evaluates the law at the observer's current state
+        without integrating it (a probe: nothing is changed).
+        """
         if not isinstance(reference, ReferencePoint):
             reference = reference_point(reference)
         dyn = self.dynamics
@@ -153,7 +187,12 @@ class BacksteppingController:
         f = self._f
 
         s = dyn.roller_radius * w2 - dyn.tire_radius * w1
-        mu_hat, mu_s, mu_w, _, _, _ = self._map(s, w2)
+        estimate = None
+        if self.observer is not None:
+            estimate = self.observer.update(s, w1, w2, measurement.time, advance=advance)
+            mu_hat = estimate.friction
+        else:
+            mu_hat, mu_s, mu_w, _, _, _ = self._map(s, w2)
 
         load, d_load, _ = dyn.load_per_inertia(w2)
         w2_dot = -dyn.roller_friction_gain * mu_hat - load
@@ -161,7 +200,10 @@ class BacksteppingController:
             dyn.torque_constant * i - dyn.tire_viscous_friction * w1 + mu_hat * dyn.normal_load * dyn.tire_radius
         ) / dyn.tire_axis_inertia
         s_dot = dyn.roller_radius * w2_dot - dyn.tire_radius * w1_dot
-        mu_hat_dot = mu_s * s_dot + mu_w * w2_dot
+        if estimate is not None:
+            mu_hat_dot = estimate.rate_constant + estimate.rate_slip * s_dot + estimate.rate_tire_speed * w1_dot
+        else:
+            mu_hat_dot = mu_s * s_dot + mu_w * w2_dot
         w2_ddot = -dyn.roller_friction_gain * mu_hat_dot - d_load * w2_dot
 
         ref = self.slip_reference.evaluate(reference, w2, w2_dot, w2_ddot)
@@ -205,6 +247,8 @@ class BacksteppingController:
             current_reference_rate=i_star_dot,
             lyapunov=0.5 * self._gamma2 * slip_error * slip_error + 0.5 * current_error * current_error,
             estimated_friction=mu_hat,
+            friction_state_estimate=math.nan if estimate is None else estimate.state,
+            friction_innovation=math.nan if estimate is None else estimate.innovation,
         )
         terms = BacksteppingTerms(
             slip_velocity=s,
@@ -213,6 +257,7 @@ class BacksteppingController:
             model_roller_acceleration=w2_dot,
             current_reference_rate=i_star_dot,
             slip_reference=ref,
+            observer=estimate,
         )
         return output, terms
 

@@ -67,6 +67,8 @@ SERIES_UNITS: dict[str, str] = {
     "current_reference_rate": "A/s",
     "lyapunov": "A^2",
     "estimated_friction": "-",
+    "friction_state_estimate": "m",
+    "friction_innovation": "-",
 }
 
 #: Note carried by every result made with K_f ≠ K_m.
@@ -164,12 +166,27 @@ class ClosedLoopResult:
         return "\n".join(lines)
 
 
+def reset_controller(controller: Controller, start_mode: str = "steady") -> None:
+    """Reset for a run starting ``steady`` or ``cold``; controllers without a start-dependent state ignore it."""
+    if getattr(controller, "observer", None) is not None or hasattr(controller, "controller"):
+        controller.reset(start_mode)  # type: ignore[call-arg]
+    else:
+        controller.reset()
+
+
 def describe_controller(controller: Controller) -> str:
     """One line naming the controller type and its gains."""
     gains = getattr(controller, "gains", None)
     if gains is None:
         return controller.kind
     fields = ", ".join(f"{k}={v}" for k, v in vars(gains).items())
+    settings = getattr(controller, "observer_settings", None)
+    if settings is not None and settings.enabled:
+        observer = getattr(controller, "observer")
+        fields += (f"; observer {settings.kind} ({observer.model.name}"
+                   + (f", N={observer.model.cell_count}" if observer.distributed else "")
+                   + (f", L_o={settings.injection_gain:g}, tau={settings.innovation_time_constant:g} s"
+                      if settings.kind == "injection" else "") + ")")
     return f"{controller.kind} ({fields})"
 
 
@@ -187,6 +204,7 @@ def run_closed_loop(
     brake_torque: Callable[[float], float] | float = 0.0,
     steps: int | None = None,
     track_energy: bool = False,
+    start_mode: str | None = None,
 ) -> ClosedLoopResult:
     """Run the closed loop over the reference's step grid (module docstring).
 
@@ -211,6 +229,9 @@ def run_closed_loop(
         track_energy: also integrate the energy terms inside the plant's
             integrator (``ClosedLoopResult.plant_energy``), a second account
             of the balance next to the one from the samples.
+        start_mode: ``steady`` | ``cold``, told to the controller at reset (its
+            friction-state observer starts from it, MODEL.md §5.1); default:
+            ``cold`` when ``initial`` carries an all-zero friction state, else ``steady``.
 
     Raises:
         ValueError: bad period, reference grid or controller period.
@@ -256,7 +277,10 @@ def run_closed_loop(
         roller_speed=initial.roller_speed,
         friction_state=initial.friction_state,
     )
-    controller.reset()
+    if start_mode is None:
+        state0 = initial.friction_state
+        start_mode = "cold" if state0 is not None and not np.any(np.asarray(state0)) else "steady"
+    reset_controller(controller, start_mode)
 
     columns = {name: ref[name][:samples].tolist() for name in REFERENCE_FIELDS}
     out = {name: np.empty(samples) for name in SERIES_UNITS}
@@ -289,6 +313,8 @@ def run_closed_loop(
         out["current_reference_rate"][k] = command.current_reference_rate
         out["lyapunov"][k] = command.lyapunov
         out["estimated_friction"][k] = command.estimated_friction
+        out["friction_state_estimate"][k] = command.friction_state_estimate
+        out["friction_innovation"][k] = command.friction_innovation
         out["brake_torque"][k] = float(brake(t))
         if k < periods:
             sim.brake_torque = out["brake_torque"][k]

@@ -24,6 +24,7 @@ model's steady-state map used as μ (``stateless``).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 from collections.abc import Sequence
@@ -32,13 +33,14 @@ from dataclasses import dataclass, field
 
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters, load_parameter_set
+from tirebench_plant.parameters import BenchParameters, friction_parameters_from_mapping, load_parameter_set
 from tirebench_trajectory.initial_state import StartCondition, initial_bench_state
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
 
 from tirebench_control.closed_loop import ClosedLoopResult, StateKick, initial_state_with_errors, run_closed_loop
 from tirebench_control.controller_factory import build_controller
+from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.map_fitting import fit_steady_map
 
 CONTROLLER_MAPS = ("plant", "burckhardt_fit", "magic_formula_fit")
@@ -66,6 +68,15 @@ class RunSpec:
         slip_error: initial s̃(0) [m/s] (relative to s_d).
         current_error: initial z̃(0) [A].
         slip_kicks: (time [s], Δs [m/s]) kicks of the slip through the tire speed.
+        observer: ``none`` | ``model`` | ``injection`` (MODEL.md §5.1).
+        observer_gain: L_o [1/s] (injection).
+        observer_filter: τ_ν [s], low-pass on the innovation (injection).
+        observer_friction: overrides of the observer's friction model relative to
+            the controller map's model, as (key, value) pairs of friction keys
+            (e.g. ``(("model", "lugre_lumped_rolling"),)`` or ``(("cell_count", 20),)``);
+            ``preset`` may name another preset.
+        plant_overrides: the same for the plant's friction model (model mismatch),
+            e.g. ``(("bristle_stiffness", 48.0),)``.
         label: a short name for tables.
     """
 
@@ -83,6 +94,11 @@ class RunSpec:
     slip_error: float = 0.0
     current_error: float = 0.0
     slip_kicks: tuple[tuple[float, float], ...] = ()
+    observer: str = "none"
+    observer_gain: float = 10.0
+    observer_filter: float = 0.0
+    observer_friction: tuple[tuple[str, object], ...] = ()
+    plant_overrides: tuple[tuple[str, object], ...] = ()
     label: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -93,9 +109,15 @@ class RunSpec:
 
     def describe(self) -> str:
         gains = ", ".join(f"{k}={v}" for k, v in self.gains)
+        observer = ""
+        if self.observer != "none":
+            extra = ", ".join(f"{k}={v}" for k, v in self.observer_friction)
+            observer = f", observer {self.observer}" + (f" (L_o={self.observer_gain:g})" if self.observer == "injection" else "")
+            observer += f" [{extra}]" if extra else ""
+        plant = ", ".join(f"{k}={v}" for k, v in self.plant_overrides)
         return (
             f"{self.maneuver}: {self.controller}{' (' + gains + ')' if gains else ''}, map {self.controller_map}, "
-            f"plant {self.plant_friction}, set {self.parameter_set}"
+            f"plant {self.plant_friction}{' [' + plant + ']' if plant else ''}, set {self.parameter_set}{observer}"
         )
 
 
@@ -124,6 +146,24 @@ def reference_samples(parameter_set_name: str, maneuver_set: str, maneuver: str,
     return trajectory.sample_steps(period)
 
 
+@functools.lru_cache(maxsize=32)
+def friction_variant(parameter_set_name: str, overrides: tuple[tuple[str, object], ...]) -> FrictionModel:
+    """The parameter set's friction model with friction keys overridden (``preset`` resolves a preset first)."""
+    params = parameter_set(parameter_set_name)
+    if not overrides:
+        return make_friction_model(params)
+    changes = dict(overrides)
+    if "preset" in changes:
+        base: dict[str, object] = {"preset": changes.pop("preset"), "model": params.friction.model}
+        if params.friction.model == "lugre_distributed":
+            base["cell_count"] = params.friction.values.cell_count
+    else:
+        base = {"model": params.friction.model, **{
+            f.name: getattr(params.friction.values, f.name) for f in dataclasses.fields(params.friction.values)}}
+    base.update(changes)
+    return make_friction_model(params, friction_parameters_from_mapping(base))
+
+
 def execute(spec: RunSpec) -> ClosedLoopResult:
     """Build and run one experiment."""
     params = parameter_set(spec.parameter_set)
@@ -132,7 +172,13 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
     gains = dict(spec.gains)
     if spec.controller == "pi":
         gains.setdefault("control_period", spec.control_period)
-    controller = build_controller(spec.controller, params, mu_hat, gains)
+    observer = ObserverSettings(spec.observer, spec.observer_gain, spec.observer_filter)
+    observer_model = None
+    if observer.enabled:
+        observer_model = (friction_variant(spec.parameter_set, spec.observer_friction)
+                          if spec.observer_friction or spec.controller_map != "plant" else mu_hat)
+    controller = build_controller(spec.controller, params, mu_hat, gains, observer, observer_model)
+    plant = friction_variant(spec.parameter_set, spec.plant_overrides)
     if spec.slip_error or spec.current_error:
         if spec.speed_offset:
             raise ValueError("a run starts either with s̃(0)/z̃(0) errors or with a speed offset, not both")
@@ -144,7 +190,7 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
             reference,
             params,
             StartCondition(mode=spec.start_mode, speed_offset=spec.speed_offset),
-            friction_state_size=make_friction_model(params).state_size,
+            friction_state_size=plant.state_size,
         )
     steps = None if spec.duration is None else max(1, round(spec.duration / spec.control_period))
     kicks = [StateKick.slip(round(t / spec.control_period), ds, params) for t, ds in spec.slip_kicks]
@@ -154,7 +200,7 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
         controller,
         control_period=spec.control_period,
         initial=initial,
-        plant_friction=make_friction_model(params),
+        plant_friction=plant,
         stateless_friction=spec.plant_friction == "stateless",
         kicks=kicks,
         steps=steps,

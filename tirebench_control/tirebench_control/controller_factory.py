@@ -17,6 +17,7 @@ from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters
 
 from tirebench_control.backstepping import BacksteppingController
+from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.gains import BacksteppingGains, GainError, PIGains, gains_from_mapping
 from tirebench_control.pi_baseline import CascadedPIController
 
@@ -24,12 +25,18 @@ CONTROLLER_KINDS = ("backstepping", "thesis_form", "pi")
 
 
 def build_controller(kind: str, params: BenchParameters, friction_map: FrictionModel,
-                     gains: Mapping[str, Any] | None = None
+                     gains: Mapping[str, Any] | None = None,
+                     observer: ObserverSettings | None = None,
+                     observer_model: FrictionModel | None = None,
                      ) -> BacksteppingController | CascadedPIController:
     """The controller ``kind`` with ``gains`` (names of :mod:`tirebench_control.gains`).
 
+    ``observer`` / ``observer_model``: the friction-state observer of MODEL.md
+    §5.1 and its friction model (default: ``friction_map``); backstepping only.
+
     Raises:
-        GainError: unknown kind, unknown gain or invalid value.
+        GainError: unknown kind, unknown gain or invalid value; an observer
+            with the PI baseline or with a static friction model.
     """
     values = dict(gains or {})
     if kind not in CONTROLLER_KINDS:
@@ -40,6 +47,9 @@ def build_controller(kind: str, params: BenchParameters, friction_map: FrictionM
         values["thesis_form"] = True
     _, parsed = gains_from_mapping({"type": "pi" if kind == "pi" else "backstepping", **values})
     if isinstance(parsed, PIGains):
+        if observer is not None and observer.enabled:
+            raise GainError([f"the friction-state observer ({observer.kind!r}) needs the backstepping law; "
+                             "controller 'pi' takes observer = none"])
         return CascadedPIController(params, parsed, friction_map)
     assert isinstance(parsed, BacksteppingGains)
-    return BacksteppingController(params, friction_map, parsed)
+    return BacksteppingController(params, friction_map, parsed, observer, observer_model)

@@ -91,12 +91,15 @@ class GuardedController:
         self.last_time: float | None = None
         self.faults = 0
 
-    def reset(self) -> None:
-        """Forget the last accepted step and reset the controller."""
+    def reset(self, start_mode: str = "steady") -> None:
+        """Forget the last accepted step and reset the controller (for a ``steady`` or ``cold`` start)."""
         self.last_step = None
         self.last_time = None
         self.faults = 0
-        self.controller.reset()
+        if getattr(self.controller, "observer", None) is not None:
+            self.controller.reset(start_mode)  # type: ignore[call-arg]
+        else:
+            self.controller.reset()
 
     def compute(
         self,

@@ -136,6 +136,10 @@ class ControlOutput:
             the law does not use it, e.g. the PI baseline).
         lyapunov: W = ½·γ2·s̃² + ½·z̃² [A²].
         estimated_friction: μ̂ at the measured state [-].
+        friction_state_estimate: the observer's patch-weighted ẑ [m] (NaN without
+            an observer, MODEL.md §5.1).
+        friction_innovation: the observer's innovation μ_m − μ̂ [-] (NaN without
+            an observer).
     """
 
     voltage: float
@@ -149,6 +153,8 @@ class ControlOutput:
     current_reference_rate: float
     lyapunov: float
     estimated_friction: float
+    friction_state_estimate: float = math.nan
+    friction_innovation: float = math.nan
 
 
 def interpolate_reference(before: ReferencePoint, after: ReferencePoint, time: float) -> ReferencePoint:
