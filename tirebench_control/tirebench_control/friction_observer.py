@@ -234,12 +234,28 @@ class FrictionStateObserver:
             return np.empty(0)
         return np.atleast_1d(np.array(self._z, dtype=float))
 
-    def set_state(self, state: FloatArray | float) -> None:
-        """Put ẑ to a given value (tests of the analysis along the flow)."""
+    def set_state(self, state: FloatArray | float, innovation: float = 0.0) -> None:
+        """Put ẑ (and the held innovation ν) to given values (tests of the analysis along the flow)."""
         values = np.atleast_1d(np.asarray(state, dtype=float)).copy()
         if values.size != self._n:
             raise ValueError(f"observer state must have {self._n} value(s), got {values.size}")
         self._z = values if self.distributed else float(values[0])
+        self._innovation = float(innovation)
+
+    def rate(self, slip_velocity: float, tire_speed: float) -> FloatArray:
+        """dẑ/dt = F + ℓ·ν at the current ẑ and held ν, the observer's continuous-time equation."""
+        if self._z is None:
+            raise ValueError("the observer has no state yet (no measurement since reset)")
+        s, w1 = float(slip_velocity), float(tire_speed)
+        beta = self._sigma0 * abs(s) / self._stribeck(s)
+        inject = self.injection_scale(s, w1) * self._innovation
+        z = np.atleast_1d(np.asarray(self._z, dtype=float))
+        if self.distributed:
+            c = self._r1 * abs(w1) / self._dzeta
+            upwind = np.diff(z, prepend=0.0)
+            return s - beta * z - c * upwind + inject
+        a = beta + self._kappa * self._r1 * abs(w1)
+        return s - a * z + inject
 
     def injection_scale(self, slip_velocity: float, tire_speed: float) -> float:
         """ℓ = L_o·(σ0 − σ1·a)/σ0²·φ(r·T) at (s, ω1) [m] (0 for the model copy).
