@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MotorCommand.msg"
   "msg/ControllerState.msg"
   "srv/ResetBench.srv"
+  "srv/ResetController.srv"
   "srv/SetEmergencyStop.srv"
   "srv/StartManeuver.srv"
   DEPENDENCIES std_msgs builtin_interfaces

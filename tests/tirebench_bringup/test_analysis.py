@@ -135,7 +135,8 @@ def test_report_figures_and_csv(runs, bagkit, tmp_path):
     figures = sorted(p.name for p in (out / "figures").iterdir())
     assert figures == sorted([f"{name}.png" for name in ("v_d", "v_d_dot", "omega2", "omega2_error", "slip",
                                                           "slip_error", "mu", "mu_lambda", "current",
-                                                          "current_error", "voltage", "overview")])
+                                                          "current_error", "voltage", "friction_estimate",
+                                                          "bristle_state", "overview")])
     from PIL import Image
     with Image.open(out / "figures" / "overview.png") as image:
         assert image.size[0] > 1000 and np.unique(np.asarray(image.convert("L"))).size > 10  # drawn, not blank

@@ -120,3 +120,65 @@ def test_two_runs_are_identical(lockstep_runs, offline):
     for k in range(steps):
         assert first.plant_states[k] == second.plant_states[k], k
         assert first.controller_states[k] == second.controller_states[k], k
+
+
+# -- with the friction-state observer (issue 19) ------------------------------------
+
+OBSERVER_CASES = {"model_steady": ("model", False), "injection_cold": ("injection", True)}
+OBSERVER_FIELDS = [("voltage", "voltage_command"), ("slip_velocity_error", "slip_velocity_error"),
+                   ("current_error", "current_error"), ("lyapunov", "lyapunov"),
+                   ("estimated_friction_coefficient", "estimated_friction"),
+                   ("friction_state_estimate", "friction_state_estimate"),
+                   ("friction_innovation", "friction_innovation")]
+
+
+@pytest.fixture(scope="module", params=list(OBSERVER_CASES))
+def observer_case(request, short_maneuver_file, tmp_path_factory, ros_env):
+    """(offline closed loop, lockstep run) of the short ramp with an observer, steady or cold start.
+
+    The cold case also checks that the launcher tells the controller the run's start
+    (controller/reset_run): a controller that started its observer steady would differ.
+    """
+    from tirebench_bringup.graph import GraphObserver
+    from tirebench_control.closed_loop import run_closed_loop
+    from tirebench_control.controller_factory import build_controller
+    from tirebench_control.friction_observer import ObserverSettings
+    from tirebench_plant.friction import make_friction_model
+    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_trajectory.initial_state import initial_bench_state
+    from tirebench_trajectory.maneuver_presets import load_maneuver
+
+    from conftest import NodeLauncher
+
+    kind, cold = OBSERVER_CASES[request.param]
+    params = load_parameter_set("bench")
+    trajectory = load_maneuver("short_ramp", params, short_maneuver_file).trajectory(params)
+    start = initial_bench_state(trajectory, params, cold=cold)
+    controller = build_controller("backstepping", params, make_friction_model(params), None,
+                                  ObserverSettings(kind, injection_gain=10.0))
+    offline = run_closed_loop(params, trajectory.sample_steps(PERIOD), controller, control_period=PERIOD,
+                              initial=start.as_initial_state())
+    with GraphObserver(f"lockstep_observer_{request.param}") as graph:
+        launcher = NodeLauncher(ros_env, tmp_path_factory.mktemp(f"logs_{request.param}"))
+        try:
+            run = launch_and_collect(
+                graph, launcher, tmp_path_factory.mktemp(f"run_{request.param}"), "--maneuver", "short_ramp",
+                "--maneuver-set", str(short_maneuver_file), "--params", "bench", "--controller", "backstepping",
+                "--mode", "lockstep", "--set", f"controller.observer:={kind}",
+                "--set", "controller.observer_injection_gain:=10.0", *(["--cold"] if cold else []),
+                name=f"launch_{request.param}")
+        finally:
+            launcher.stop_all()
+    return offline, run
+
+
+def test_lockstep_with_the_observer_equals_offline(observer_case):
+    offline, run = observer_case
+    assert run.exit_code == 0, run.output[-2000:]
+    steps = offline.series["time"].size
+    for field in ("tire_speed", "roller_speed", "current", "friction_coefficient"):
+        assert np.max(np.abs(series(run.plant_states, steps, field) - offline.series[field])) < 1e-9, field
+    for message_field, offline_field in OBSERVER_FIELDS:
+        over_dds = series(run.controller_states, steps, message_field)
+        assert np.all(np.isfinite(over_dds)), message_field
+        assert np.max(np.abs(over_dds - offline.series[offline_field])) < 1e-9, message_field

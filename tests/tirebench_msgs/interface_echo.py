@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from interface_echo_support import QOS  # noqa: E402
 
 MESSAGE_TYPES = (msg.PlantState, msg.Reference, msg.MotorCommand, msg.ControllerState)
-SERVICE_TYPES = (srv.ResetBench, srv.SetEmergencyStop, srv.StartManeuver)
+SERVICE_TYPES = (srv.ResetBench, srv.SetEmergencyStop, srv.StartManeuver, srv.ResetController)
 
 
 def fields_as_json(message) -> str:

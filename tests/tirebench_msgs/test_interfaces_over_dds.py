@@ -42,7 +42,7 @@ def test_message_round_trip(echo_process, graph, message_type):
 
 
 @pytest.mark.parametrize("service_type", [srv.ResetBench, srv.SetEmergencyStop,
-                                          srv.StartManeuver], ids=lambda t: t.__name__)
+                                          srv.StartManeuver, srv.ResetController], ids=lambda t: t.__name__)
 def test_service_round_trip(echo_process, graph, service_type):
     client = graph.node.create_client(service_type, f"/roundtrip/{service_type.__name__}")
     assert graph.wait_for(lambda: client.service_is_ready(), timeout=10)

@@ -64,7 +64,7 @@ REFERENCE_FIELDS = ("roller_surface_speed", "roller_surface_acceleration", "roll
                     "voltage")
 CONTROLLER_FIELDS = ("roller_speed_error", "slip_velocity_error", "virtual_current", "current_error",
                      "lyapunov", "estimated_friction_coefficient", "unsaturated_voltage", "voltage",
-                     "saturated", "input_fault")
+                     "saturated", "input_fault", "friction_state_estimate", "friction_innovation")
 
 
 class AnalysisError(RuntimeError):
@@ -291,6 +291,8 @@ def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray
         "current_error": c["current_error"],
         "lyapunov": c["lyapunov"],
         "estimated_friction": c["estimated_friction_coefficient"],
+        # bags recorded before the observer fields existed carry neither: NaN (setdefault below)
+        **{name: c[name] for name in ("friction_state_estimate", "friction_innovation") if name in c},
         "brake_torque": np.zeros(len(signals)),
     }
     for name in SERIES_UNITS:

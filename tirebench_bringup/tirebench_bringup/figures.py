@@ -58,6 +58,11 @@ def _ctrl(name: str) -> Callable[[RunAnalysis], np.ndarray]:
     return lambda run: run.signals.controller[name]
 
 
+def _ctrl_optional(name: str) -> Callable[[RunAnalysis], np.ndarray]:
+    """A controller field that older bags lack (the observer's): NaN there, so nothing is drawn."""
+    return lambda run: run.signals.controller.get(name, np.full(len(run.signals), np.nan))
+
+
 PANELS: tuple[Panel, ...] = (
     Panel("v_d", "desired roller surface speed v_d (and v)", "m/s",
           (Trace("v_d", _ref("roller_surface_speed"), True), Trace("v", _plant("roller_surface_speed")))),
@@ -80,6 +85,14 @@ PANELS: tuple[Panel, ...] = (
     Panel("voltage", "armature voltage V (commanded, applied)", "V",
           (Trace("V commanded", _ctrl("unsaturated_voltage"), True),
            Trace("V applied", lambda run: run.series["voltage_applied"]))),
+    # MODEL.md §5.1: the friction the law used, the plant's, and the observer's innovation
+    Panel("friction_estimate", "friction μ, estimate μ̂, innovation μ_m − μ̂", "-",
+          (Trace("μ", _plant("friction_coefficient")),
+           Trace("μ̂", _ctrl("estimated_friction_coefficient"), True),
+           Trace("μ_m − μ̂", _ctrl_optional("friction_innovation")))),
+    Panel("bristle_state", "bristle state: plant mean z, observer ⟨ẑ⟩ (patch-weighted)", "m",
+          (Trace("z (plant mean)", _plant("mean_bristle_deflection")),
+           Trace("⟨ẑ⟩", _ctrl_optional("friction_state_estimate"), True))),
 )
 
 
@@ -144,12 +157,13 @@ def draw_figure_set(runs: Sequence[RunAnalysis], directory: Path, *, dpi: int = 
     from PIL import Image
 
     directory.mkdir(parents=True, exist_ok=True)
-    figure = Figure(figsize=(15.0, 11.0), dpi=dpi)
+    rows = -(-len(PANELS) // 3)
+    figure = Figure(figsize=(15.0, 2.75 * rows), dpi=dpi)
     # Fixed margins: a layout engine would re-measure every label.
     figure.subplots_adjust(left=0.05, right=0.99, bottom=0.05, top=0.93, wspace=0.28, hspace=0.5)
     axes_list = []
     for index, panel in enumerate(PANELS):
-        axes = figure.add_subplot(4, 3, index + 1)
+        axes = figure.add_subplot(rows, 3, index + 1)
         _draw(axes, panel, runs)
         axes_list.append(axes)
     title = runs[0].label if len(runs) == 1 else " vs ".join(r.label for r in runs)

@@ -259,7 +259,7 @@ class Launch:
 
     # -- the run -------------------------------------------------------------
     def start_run(self) -> None:
-        from tirebench_msgs.srv import ResetBench, StartManeuver
+        from tirebench_msgs.srv import ResetBench, ResetController, StartManeuver
         from tirebench_plant import topics
         from tirebench_plant.parameters import load_parameter_set
         from tirebench_trajectory.initial_state import initial_bench_state
@@ -268,13 +268,14 @@ class Launch:
         params = load_parameter_set(parameter_file(self.config.parameter_set))
         maneuver = load_maneuver(self.config.maneuver, params, self.config.maneuver_set)
         initial = initial_bench_state(maneuver, params, cold=self.config.cold_start)
-        from std_srvs.srv import Trigger
 
         ns = "/" + topics.NAMESPACE + "/"
         # Order: the controller forgets any earlier run, the trajectory publishes its
         # first samples, and only then does the plant publish step 0 — so the
         # controller already has the reference of every state it is asked about.
-        response = self.call(Trigger, ns + topics.CONTROLLER_RESET_SERVICE, Trigger.Request())
+        # The run's start tells the controller's friction-state observer where to start (MODEL.md §5.1).
+        response = self.call(ResetController, ns + topics.CONTROLLER_RESET_RUN_SERVICE, ResetController.Request(
+            friction_at_steady_state=initial.friction_at_steady_state))
         if not response.success:
             raise LaunchError(f"controller refused the reset: {response.message}", EXIT_NODE_FAILED)
         response = self.call(StartManeuver, ns + topics.START_SERVICE,

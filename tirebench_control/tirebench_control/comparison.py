@@ -24,7 +24,6 @@ model's steady-state map used as μ (``stateless``).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import os
 from collections.abc import Sequence
@@ -33,13 +32,13 @@ from dataclasses import dataclass, field
 
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters, friction_parameters_from_mapping, load_parameter_set
+from tirebench_plant.parameters import BenchParameters, load_parameter_set
 from tirebench_trajectory.initial_state import StartCondition, initial_bench_state
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
 
 from tirebench_control.closed_loop import ClosedLoopResult, StateKick, initial_state_with_errors, run_closed_loop
-from tirebench_control.controller_factory import build_controller
+from tirebench_control.controller_factory import build_controller, friction_model_variant
 from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.map_fitting import fit_steady_map
 
@@ -150,18 +149,7 @@ def reference_samples(parameter_set_name: str, maneuver_set: str, maneuver: str,
 def friction_variant(parameter_set_name: str, overrides: tuple[tuple[str, object], ...]) -> FrictionModel:
     """The parameter set's friction model with friction keys overridden (``preset`` resolves a preset first)."""
     params = parameter_set(parameter_set_name)
-    if not overrides:
-        return make_friction_model(params)
-    changes = dict(overrides)
-    if "preset" in changes:
-        base: dict[str, object] = {"preset": changes.pop("preset"), "model": params.friction.model}
-        if params.friction.model == "lugre_distributed":
-            base["cell_count"] = params.friction.values.cell_count
-    else:
-        base = {"model": params.friction.model, **{
-            f.name: getattr(params.friction.values, f.name) for f in dataclasses.fields(params.friction.values)}}
-    base.update(changes)
-    return make_friction_model(params, friction_parameters_from_mapping(base))
+    return friction_model_variant(params, params.friction, dict(overrides))
 
 
 def execute(spec: RunSpec) -> ClosedLoopResult:

@@ -10,11 +10,13 @@ same law with the same gains.  Names:
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
+from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
+from tirebench_plant.parameters import BenchParameters, FrictionParameters, friction_parameters_from_mapping
 
 from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.friction_observer import ObserverSettings
@@ -22,6 +24,31 @@ from tirebench_control.gains import BacksteppingGains, GainError, PIGains, gains
 from tirebench_control.pi_baseline import CascadedPIController
 
 CONTROLLER_KINDS = ("backstepping", "thesis_form", "pi")
+
+
+def friction_model_variant(params: BenchParameters, base: FrictionParameters,
+                           overrides: Mapping[str, Any]) -> FrictionModel:
+    """``base`` with friction keys overridden, bound to the bench (the observer's model, a mismatched plant).
+
+    ``overrides`` may change the model (``model: lugre_lumped_rolling``), any value
+    (``cell_count: 20``, ``bristle_stiffness: 48``) or name another ``preset``, whose
+    values then replace base's (the model and, for the distributed model, N stay).
+
+    Raises:
+        ParameterError: an unknown key or an invalid value (one line each).
+    """
+    changes = dict(overrides)
+    if not changes:
+        return make_friction_model(params, base)
+    mapping: dict[str, Any] = {"model": base.model}
+    if "preset" in changes:
+        mapping["preset"] = changes.pop("preset")
+        if base.model == "lugre_distributed":
+            mapping["cell_count"] = base.values.cell_count
+    else:
+        mapping.update({f.name: getattr(base.values, f.name) for f in dataclasses.fields(base.values)})
+    mapping.update(changes)
+    return make_friction_model(params, friction_parameters_from_mapping(mapping))
 
 
 def build_controller(kind: str, params: BenchParameters, friction_map: FrictionModel,

@@ -23,8 +23,11 @@ Any state or reference that is non-finite, stale or out of order gives a
 (throttled) and a count on ``/diagnostics`` — never a wild command.
 
 Service ``controller/reset`` (std_srvs/Trigger): forget the previous run
-(its last step, references, PI integrators); the launcher calls it before
-each run.
+(its last step, references, PI integrators, observer state) for a steady start.
+Service ``controller/reset_run`` (tirebench_msgs/ResetController): the same
+with the run's start, ``friction_at_steady_state`` true (steady) or false
+(cold), which the friction-state observer starts from (MODEL.md §5.1); the
+launcher calls it before each run.
 
 Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
     mode (str): lockstep | realtime.
@@ -37,6 +40,13 @@ Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
         follow ``friction_map.``.
     control_period (float, s): 1e-3 (the PI integrators' step; the grid of
         reference stamps in real time).
+    observer (str): none | model | injection — the friction-state observer of
+        MODEL.md §5.1 (backstepping only; default none: μ̂ from the map).
+    observer_injection_gain (float, 1/s): L_o, 10.
+    observer_innovation_filter (float, s): τ_ν, low-pass on μ_m − μ̂, 0.
+    observer_friction.<key>: the observer's friction model relative to the
+        controller's map (``observer_friction.model``, ``observer_friction.cell_count``,
+        any friction key or ``observer_friction.preset``).
     reference_wait (float, s): lockstep only, 0.4 — below the plant's 0.5 s command
         timeout, so a state whose reference never comes is answered (0 V, flagged)
         before the plant gives up on it; long enough for a loaded machine.
@@ -54,18 +64,21 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from tirebench_control.controller_factory import CONTROLLER_KINDS, build_controller
+from tirebench_control.controller_factory import CONTROLLER_KINDS, build_controller, friction_model_variant
+from tirebench_control.friction_observer import OBSERVER_KINDS, ObserverSettings
 from tirebench_control.input_guard import GuardedController
 from tirebench_control.signals import Measurement, ReferencePoint, interpolate_reference, reference_point
 from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
+from tirebench_msgs.srv import ResetController
 from tirebench_plant import node_runtime, topics
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.node_parameters import bench_parameters, declare, declare_mode_and_period
 from tirebench_plant.parameters import friction_parameters_from_mapping
 
-OWN_PREFIXES = ("gains.", "friction_map.")
-OWN_PARAMETERS = ("mode", "controller", "reference_wait", "max_input_age", "control_period")
+OWN_PREFIXES = ("gains.", "friction_map.", "observer_friction.")
+OWN_PARAMETERS = ("mode", "controller", "reference_wait", "max_input_age", "control_period",
+                  "observer", "observer_injection_gain", "observer_innovation_filter")
 
 
 def seconds(stamp) -> float:
@@ -81,6 +94,10 @@ class ControllerNode(Node):
         self.reference_wait = float(declare(self, "reference_wait", 0.4,
                                             "lockstep: wait this long for a state's reference [s]"))
         max_age = float(declare(self, "max_input_age", 0.005, "realtime: oldest usable reference [s]"))
+        observer_kind = str(declare(self, "observer", "none", " | ".join(OBSERVER_KINDS)))
+        injection_gain = float(declare(self, "observer_injection_gain", 10.0, "L_o [1/s], MODEL.md §5.1"))
+        innovation_filter = float(declare(self, "observer_innovation_filter", 0.0,
+                                          "tau_nu: low-pass on mu_m - mu_hat [s]"))
         own_names = [name for name in self._parameters
                      if name.startswith(OWN_PREFIXES)] + list(OWN_PARAMETERS)
         self.params = bench_parameters(self, own_names)
@@ -88,11 +105,16 @@ class ControllerNode(Node):
                  for name in self._parameters if name.startswith("gains.")}
         map_keys = {name[len("friction_map."):]: self.get_parameter(name).value
                     for name in self._parameters if name.startswith("friction_map.")}
-        friction_map = make_friction_model(
-            self.params, friction_parameters_from_mapping(map_keys) if map_keys else None)
+        map_parameters = friction_parameters_from_mapping(map_keys) if map_keys else self.params.friction
+        friction_map = make_friction_model(self.params, map_parameters)
         if kind == "pi":
             gains.setdefault("control_period", self.period)  # its integrators step once a period
-        self.law = build_controller(kind, self.params, friction_map, gains)
+        observer = ObserverSettings(observer_kind, injection_gain, innovation_filter)
+        observer_keys = {name[len("observer_friction."):]: self.get_parameter(name).value
+                         for name in self._parameters if name.startswith("observer_friction.")}
+        observer_model = (friction_model_variant(self.params, map_parameters, observer_keys)
+                          if observer.enabled and observer_keys else None)
+        self.law = build_controller(kind, self.params, friction_map, gains, observer, observer_model)
         self.guard = GuardedController(self.law, lockstep=self.mode == "lockstep", max_age=max_age)
         self.kind = kind
 
@@ -111,22 +133,34 @@ class ControllerNode(Node):
             callback_group=hand_taken)
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_service(Trigger, topics.CONTROLLER_RESET_SERVICE, self._on_reset)
+        self.create_service(ResetController, topics.CONTROLLER_RESET_RUN_SERVICE, self._on_reset_run)
 
         self.references: OrderedDict[int, ReferencePoint] = OrderedDict()
         self.pending: tuple[PlantState, float] | None = None  # (state, wall time received)
         self.answered = 0
         self.last_fault = ""
+        observer_model_name = getattr(getattr(self.law, "observer", None), "model", None)
         self.get_logger().info(
-            f"controller ready: {kind}, mode {self.mode}, map {friction_map.name}, parameter set "
-            f"{self.params.name!r}")
+            f"controller ready: {kind}, mode {self.mode}, map {friction_map.name}, observer {observer.kind}"
+            + (f" ({observer_model_name.name})" if observer_model_name is not None else "")
+            + f", parameter set {self.params.name!r}")
 
-    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response):
-        """Start of a run: forget steps, references and the law's state (PI integrators)."""
-        self.guard.reset()
+    def _reset(self, start_mode: str) -> str:
+        self.guard.reset(start_mode)
         self.references.clear()
         self.pending = None
+        return f"{self.kind} controller reset ({start_mode} start)"
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response):
+        """Start of a run from steady rolling: forget steps, references and the law's state."""
+        response.message = self._reset("steady")
         response.success = True
-        response.message = f"{self.kind} controller reset"
+        return response
+
+    def _on_reset_run(self, request: ResetController.Request, response: ResetController.Response):
+        """Start of a run, steady or cold (the observer's start state, MODEL.md §5.1)."""
+        response.message = self._reset("steady" if request.friction_at_steady_state else "cold")
+        response.success = True
         return response
 
     # -- inputs --------------------------------------------------------------
@@ -197,7 +231,9 @@ class ControllerNode(Node):
             current_error=out.current_error, lyapunov=out.lyapunov,
             estimated_friction_coefficient=out.estimated_friction,
             unsaturated_voltage=out.voltage_unsaturated, voltage=out.voltage,
-            saturated=out.saturated, input_fault=guarded.input_fault)
+            saturated=out.saturated, input_fault=guarded.input_fault,
+            friction_state_estimate=out.friction_state_estimate,
+            friction_innovation=out.friction_innovation)
         report.header.stamp = state.header.stamp
         self.state_publisher.publish(report)
         self.answered += 1
