@@ -10,7 +10,10 @@ figure is the best of several blocks (other processes on the machine only
 ever make a block slower); process CPU time and wall time are both given.
 
 Also reported: the cost of one evaluation of the controller's friction map
-and its partials (the dominant part of the backstepping law), per map.
+and its partials (the dominant part of the backstepping law), per map; and the
+step of the backstepping law with each friction-state observer of MODEL.md
+§5.1 (issue 19: distributed N = 50 and lumped with rolling, model copy and
+output injection; goal: under 10 % of the period).
 
 Run: PYTHONPATH=tirebench_plant:tirebench_trajectory:tirebench_control python bench/bench_controller.py [--quick]
 """
@@ -37,6 +40,14 @@ CONTROLLERS = {
     "pi": ("pi", {"control_period": PERIOD}),
 }
 MAPS = ("plant", "burckhardt_fit")
+OBSERVER_GOAL_FRACTION = 0.10
+#: name → (observer kind, observer friction overrides of the `bench` distributed model)
+OBSERVERS = {
+    "model_distributed_N50": ("model", {}),
+    "injection_distributed_N50": ("injection", {}),
+    "model_lumped_rolling": ("model", {"model": "lugre_lumped_rolling"}),
+    "injection_lumped_rolling": ("injection", {"model": "lugre_lumped_rolling"}),
+}
 
 
 def recorded_inputs(samples: int) -> tuple[list[Measurement], list[ReferencePoint], str]:
@@ -54,7 +65,7 @@ def recorded_inputs(samples: int) -> tuple[list[Measurement], list[ReferencePoin
     return measurements, references, spec.describe()
 
 
-def step_cost(controller, measurements, references, blocks: int) -> dict[str, float]:  # noqa: ANN001
+def step_cost(controller, measurements, references, blocks: int, goal: float = GOAL_FRACTION) -> dict[str, float]:  # noqa: ANN001
     best_cpu = best_wall = math.inf
     pairs = list(zip(measurements, references))
     for _ in range(blocks):
@@ -68,7 +79,7 @@ def step_cost(controller, measurements, references, blocks: int) -> dict[str, fl
         "cpu_per_step_us": best_cpu * 1e6,
         "wall_per_step_us": best_wall * 1e6,
         "percent_of_1ms_period": 100.0 * best_cpu / PERIOD,
-        "meets_goal": best_cpu / PERIOD < GOAL_FRACTION,
+        "meets_goal": best_cpu / PERIOD < goal,
     }
 
 
@@ -99,6 +110,15 @@ def main(argv: list[str] | None = None) -> int:
             for name, (kind, gains) in CONTROLLERS.items()
         }
         results[map_kind]["map_and_partials_us"] = map_cost(mu_hat, measurements, params, blocks)  # type: ignore[assignment]
+    from tirebench_control.controller_factory import friction_model_variant
+    from tirebench_control.friction_observer import ObserverSettings
+
+    observers = {}
+    for name, (kind, overrides) in OBSERVERS.items():
+        model = friction_model_variant(params, params.friction, overrides)
+        controller = build_controller("backstepping", params, controller_map("bench", "plant"), {},
+                                      ObserverSettings(kind, injection_gain=10.0), model)
+        observers[name] = step_cost(controller, measurements, references, blocks, OBSERVER_GOAL_FRACTION)
     report = {
         "benchmark": "tirebench_control controller step",
         "parameter_set": params.name,
@@ -109,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         "python": platform.python_version(),
         "machine": platform.machine(),
         "per_controller_map": results,
+        "observer_goal_percent_of_period": 100.0 * OBSERVER_GOAL_FRACTION,
+        "backstepping_with_observer": observers,
     }
     print(json.dumps(report, indent=2))
     return 0

@@ -26,6 +26,8 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "thesis-comparison": ("tirebench_control.thesis_comparison", (),
                           "offline closed-loop runs of every controller on the thesis maneuvers: "
                           "figures and tables (docs/thesis_comparison.md)"),
+    "observer-robustness": ("tirebench_control.observer_robustness", (),
+                            "the friction-state observer's robustness table (docs/observer_robustness.md)"),
     "record": ("tirebench_bringup.recorder_node", (),
                "record tirebench topics to an MCAP bag (rosbag2 layout)"),
     "replay": ("tirebench_bringup.replay", (), "republish a recorded bag"),

@@ -40,6 +40,7 @@ from tirebench_trajectory.reference_samples import ReferenceSamples
 from tirebench_control.closed_loop import ClosedLoopResult, StateKick, initial_state_with_errors, run_closed_loop
 from tirebench_control.controller_factory import build_controller, friction_model_variant
 from tirebench_control.friction_observer import ObserverSettings
+from tirebench_control.sensed_measurement import SensedController, SensorSuite
 from tirebench_control.map_fitting import fit_steady_map
 
 CONTROLLER_MAPS = ("plant", "burckhardt_fit", "magic_formula_fit")
@@ -76,6 +77,9 @@ class RunSpec:
             ``preset`` may name another preset.
         plant_overrides: the same for the plant's friction model (model mismatch),
             e.g. ``(("bristle_stiffness", 48.0),)``.
+        sensors: the controller reads the bench through the device simulator's
+            sensor models (:mod:`tirebench_control.sensed_measurement`), seeded
+            with ``sensor_seed``.
         label: a short name for tables.
     """
 
@@ -98,6 +102,8 @@ class RunSpec:
     observer_filter: float = 0.0
     observer_friction: tuple[tuple[str, object], ...] = ()
     plant_overrides: tuple[tuple[str, object], ...] = ()
+    sensors: bool = False
+    sensor_seed: int = 0
     label: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -117,6 +123,7 @@ class RunSpec:
         return (
             f"{self.maneuver}: {self.controller}{' (' + gains + ')' if gains else ''}, map {self.controller_map}, "
             f"plant {self.plant_friction}{' [' + plant + ']' if plant else ''}, set {self.parameter_set}{observer}"
+            + (f", device-simulator sensors (seed {self.sensor_seed})" if self.sensors else "")
         )
 
 
@@ -167,6 +174,8 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
                           if spec.observer_friction or spec.controller_map != "plant" else mu_hat)
     controller = build_controller(spec.controller, params, mu_hat, gains, observer, observer_model)
     plant = friction_variant(spec.parameter_set, spec.plant_overrides)
+    if spec.sensors:
+        controller = SensedController(controller, SensorSuite(seed=spec.sensor_seed), spec.control_period)
     if spec.slip_error or spec.current_error:
         if spec.speed_offset:
             raise ValueError("a run starts either with s̃(0)/z̃(0) errors or with a speed offset, not both")

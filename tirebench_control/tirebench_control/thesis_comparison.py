@@ -12,6 +12,8 @@ electrical figure is printed with that note):
   T = 1 ms and 0.5 ms, for the Lyapunov floor;
 * the k_ω comparison from a 0.2 m/s roller-speed offset, and the 0.02 m/s
   slip kick at 8 m/s cruise;
+* the corrected law with the friction-state observer (MODEL.md §5.1, model
+  copy of the plant's model) on each maneuver and on the slip kick;
 
 saves the MODEL.md §6 figures under ``--output`` (PNG, matplotlib's Agg
 backend) and prints the tables (Markdown) that docs/thesis_comparison.md
@@ -34,6 +36,8 @@ from tirebench_control.rate_estimates import roller_speed_error_decay_rate, slip
 
 MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 CONTROLLERS = (("backstepping", "corrected law"), ("thesis_form", "thesis_form"), ("pi", "PI baseline"))
+#: The corrected law with the friction-state observer (model copy), a row of the controllers table.
+OBSERVER_ROW = ("backstepping_observer", "corrected law + observer (model copy)")
 FITTED = (("burckhardt_fit", "Burckhardt fit"), ("magic_formula_fit", "Magic Formula fit"))
 SPEED_OFFSET, K_OMEGA = 0.2, 4.0
 KICK_TIME, KICK_SLIP = 0.1, 0.02
@@ -46,6 +50,7 @@ def experiment_specs(quick: bool = False) -> dict[tuple[str, ...], RunSpec]:
     for m in MANEUVERS:
         for kind, _ in CONTROLLERS:
             specs["controller", m, kind] = RunSpec(m, controller=kind, duration=duration)
+        specs["controller", m, OBSERVER_ROW[0]] = RunSpec(m, observer="model", duration=duration)
         for mu, _ in FITTED:
             specs["mismatch", m, mu] = RunSpec(m, controller_map=mu, duration=duration)
         for period in (1e-3, 5e-4):
@@ -60,6 +65,9 @@ def experiment_specs(quick: bool = False) -> dict[tuple[str, ...], RunSpec]:
         )
     specs["kick", "none"] = RunSpec("constant", duration=0.4)
     specs["kick", "slip"] = RunSpec("constant", duration=0.4, slip_kicks=((KICK_TIME, KICK_SLIP),))
+    specs["kick", "none", "observer"] = RunSpec("constant", duration=0.4, observer="model")
+    specs["kick", "slip", "observer"] = RunSpec("constant", duration=0.4, observer="model",
+                                                slip_kicks=((KICK_TIME, KICK_SLIP),))
     return specs
 
 
@@ -171,7 +179,24 @@ def rates_table(results: dict[tuple[str, ...], ClosedLoopResult]) -> str:
         f"| s̃ decay after a +{KICK_SLIP} m/s slip kick at 8 m/s (lugre_distributed, 30–200 ms) "
         f"| {estimate:.3f} (f = 50) | {fitted:.3f} | – |"
     )
+    lines.append(observer_kick_row(results["kick", "none", "observer"], results["kick", "slip", "observer"]))
     return "\n".join(lines)
+
+
+def observer_kick_row(base: ClosedLoopResult, kicked: ClosedLoopResult) -> str:
+    """The slip kick with the observer: rate fitted while |Δs̃| falls from 80 % to 5 % of the kick."""
+    difference = kicked.slip_velocity_error - base.slip_velocity_error
+    after = kicked.time - KICK_TIME
+    start = int(np.argmin(np.abs(after)))
+    chosen = []
+    for k in range(start, difference.size):
+        if abs(difference[k]) < 0.05 * KICK_SLIP:
+            break
+        if abs(difference[k]) <= 0.8 * KICK_SLIP:
+            chosen.append(k)
+    fitted = -np.polyfit(after[chosen], np.log(np.abs(difference[chosen])), 1)[0]
+    return (f"| s̃ decay after the same kick with the friction-state observer (model copy, MODEL.md §5.1; "
+            f"fitted while |Δs̃| falls from 80 % to 5 % of the kick) | 50.5 (design, μ̂ = μ) | {fitted:.3f} | – |")
 
 
 def fits_table() -> str:
@@ -332,7 +357,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{params.torque_constant:g} N·m/A — the motor model is not energy-conserving; "
           "∫V·i dt is not an efficiency figure.\n")
     print("## Controllers (plant lugre_distributed, μ̂ = its steady-state map)\n")
-    print(metrics_table(results, "controller", [(k, label) for k, label in CONTROLLERS]))
+    print(metrics_table(results, "controller", [(k, label) for k, label in CONTROLLERS] + [OBSERVER_ROW]))
     print("\n## Model mismatch (corrected law, μ̂ fitted)\n")
     print(fits_table() + "\n")
     print(metrics_table(results, "mismatch", list(FITTED)))
