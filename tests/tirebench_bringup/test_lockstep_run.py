@@ -114,12 +114,23 @@ def test_references_equal_the_library(lockstep_runs, offline):
         assert np.array_equal(series(lockstep_runs[0].references, steps, name), values), name
 
 
+def _same_message(a, b) -> bool:
+    """Field-by-field equality where NaN equals NaN (ControllerState's observer fields are NaN without one)."""
+    for name in a.get_fields_and_field_types():
+        x, y = getattr(a, name), getattr(b, name)
+        if isinstance(x, float) and isinstance(y, float) and np.isnan(x) and np.isnan(y):
+            continue
+        if x != y:
+            return False
+    return True
+
+
 def test_two_runs_are_identical(lockstep_runs, offline):
     first, second = lockstep_runs
     steps = offline.series["time"].size
     for k in range(steps):
         assert first.plant_states[k] == second.plant_states[k], k
-        assert first.controller_states[k] == second.controller_states[k], k
+        assert _same_message(first.controller_states[k], second.controller_states[k]), k
 
 
 # -- with the friction-state observer (issue 19) ------------------------------------

@@ -95,7 +95,6 @@ FloatArray = NDArray[np.float64]
 OBSERVER_KINDS = ("none", "model", "injection")
 #: Start modes of a run (MODEL.md §4) the observer's start state follows.
 START_MODES = ("steady", "cold")
-MIDPOINT = True
 
 
 @dataclass(frozen=True)
@@ -300,7 +299,7 @@ class FrictionStateObserver:
             if dt > 0.0:
                 self._dt = dt
                 _, s0, w10, _, _ = self._last
-                s_mid, w1_mid = (0.5 * (s0 + s), 0.5 * (w10 + w1)) if MIDPOINT else (s0, w10)
+                s_mid, w1_mid = 0.5 * (s0 + s), 0.5 * (w10 + w1)
                 forcing = s_mid + self.injection_scale(s_mid, w1_mid) * self._innovation
                 self._advance(s_mid, w1_mid, forcing, dt)
         terms = self._evaluate(s, w1)
