@@ -38,7 +38,9 @@ from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
 
 from tirebench_control.closed_loop import ClosedLoopResult, StateKick, initial_state_with_errors, run_closed_loop
-from tirebench_control.controller_factory import build_controller
+from tirebench_control.controller_factory import build_controller, friction_model_variant
+from tirebench_control.friction_observer import ObserverSettings
+from tirebench_control.sensed_measurement import SensedController, SensorSuite
 from tirebench_control.map_fitting import fit_steady_map
 
 CONTROLLER_MAPS = ("plant", "burckhardt_fit", "magic_formula_fit")
@@ -66,6 +68,18 @@ class RunSpec:
         slip_error: initial s̃(0) [m/s] (relative to s_d).
         current_error: initial z̃(0) [A].
         slip_kicks: (time [s], Δs [m/s]) kicks of the slip through the tire speed.
+        observer: ``none`` | ``model`` | ``injection`` (MODEL.md §5.1).
+        observer_gain: L_o [1/s] (injection).
+        observer_filter: τ_ν [s], low-pass on the innovation (injection).
+        observer_friction: overrides of the observer's friction model relative to
+            the controller map's model, as (key, value) pairs of friction keys
+            (e.g. ``(("model", "lugre_lumped_rolling"),)`` or ``(("cell_count", 20),)``);
+            ``preset`` may name another preset.
+        plant_overrides: the same for the plant's friction model (model mismatch),
+            e.g. ``(("bristle_stiffness", 48.0),)``.
+        sensors: the controller reads the bench through the device simulator's
+            sensor models (:mod:`tirebench_control.sensed_measurement`), seeded
+            with ``sensor_seed``.
         label: a short name for tables.
     """
 
@@ -83,6 +97,13 @@ class RunSpec:
     slip_error: float = 0.0
     current_error: float = 0.0
     slip_kicks: tuple[tuple[float, float], ...] = ()
+    observer: str = "none"
+    observer_gain: float = 10.0
+    observer_filter: float = 0.0
+    observer_friction: tuple[tuple[str, object], ...] = ()
+    plant_overrides: tuple[tuple[str, object], ...] = ()
+    sensors: bool = False
+    sensor_seed: int = 0
     label: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -93,9 +114,16 @@ class RunSpec:
 
     def describe(self) -> str:
         gains = ", ".join(f"{k}={v}" for k, v in self.gains)
+        observer = ""
+        if self.observer != "none":
+            extra = ", ".join(f"{k}={v}" for k, v in self.observer_friction)
+            observer = f", observer {self.observer}" + (f" (L_o={self.observer_gain:g})" if self.observer == "injection" else "")
+            observer += f" [{extra}]" if extra else ""
+        plant = ", ".join(f"{k}={v}" for k, v in self.plant_overrides)
         return (
             f"{self.maneuver}: {self.controller}{' (' + gains + ')' if gains else ''}, map {self.controller_map}, "
-            f"plant {self.plant_friction}, set {self.parameter_set}"
+            f"plant {self.plant_friction}{' [' + plant + ']' if plant else ''}, set {self.parameter_set}{observer}"
+            + (f", device-simulator sensors (seed {self.sensor_seed})" if self.sensors else "")
         )
 
 
@@ -124,6 +152,13 @@ def reference_samples(parameter_set_name: str, maneuver_set: str, maneuver: str,
     return trajectory.sample_steps(period)
 
 
+@functools.lru_cache(maxsize=32)
+def friction_variant(parameter_set_name: str, overrides: tuple[tuple[str, object], ...]) -> FrictionModel:
+    """The parameter set's friction model with friction keys overridden (``preset`` resolves a preset first)."""
+    params = parameter_set(parameter_set_name)
+    return friction_model_variant(params, params.friction, dict(overrides))
+
+
 def execute(spec: RunSpec) -> ClosedLoopResult:
     """Build and run one experiment."""
     params = parameter_set(spec.parameter_set)
@@ -132,7 +167,15 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
     gains = dict(spec.gains)
     if spec.controller == "pi":
         gains.setdefault("control_period", spec.control_period)
-    controller = build_controller(spec.controller, params, mu_hat, gains)
+    observer = ObserverSettings(spec.observer, spec.observer_gain, spec.observer_filter)
+    observer_model = None
+    if observer.enabled:
+        observer_model = (friction_variant(spec.parameter_set, spec.observer_friction)
+                          if spec.observer_friction or spec.controller_map != "plant" else mu_hat)
+    controller = build_controller(spec.controller, params, mu_hat, gains, observer, observer_model)
+    plant = friction_variant(spec.parameter_set, spec.plant_overrides)
+    if spec.sensors:
+        controller = SensedController(controller, SensorSuite(seed=spec.sensor_seed), spec.control_period)
     if spec.slip_error or spec.current_error:
         if spec.speed_offset:
             raise ValueError("a run starts either with s̃(0)/z̃(0) errors or with a speed offset, not both")
@@ -144,7 +187,7 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
             reference,
             params,
             StartCondition(mode=spec.start_mode, speed_offset=spec.speed_offset),
-            friction_state_size=make_friction_model(params).state_size,
+            friction_state_size=plant.state_size,
         )
     steps = None if spec.duration is None else max(1, round(spec.duration / spec.control_period))
     kicks = [StateKick.slip(round(t / spec.control_period), ds, params) for t, ds in spec.slip_kicks]
@@ -154,7 +197,7 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
         controller,
         control_period=spec.control_period,
         initial=initial,
-        plant_friction=make_friction_model(params),
+        plant_friction=plant,
         stateless_friction=spec.plant_friction == "stateless",
         kicks=kicks,
         steps=steps,
