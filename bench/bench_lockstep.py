@@ -53,7 +53,8 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
         publisher = node.create_publisher(MotorCommand, "/bench_pingpong/command", BENCH_QOS)
         subscription = node.create_subscription(
             PlantState, "/bench_pingpong/state",
-            lambda m: publisher.publish(MotorCommand(step=m.step, voltage=1.0)) if not by_hand
+            lambda m: publisher.publish(MotorCommand(step=m.step, run_id=m.run_id, voltage=1.0,
+                                                     sample_token=m.sample_token)) if not by_hand
             else None, BENCH_QOS, callback_group=group)
     else:
         publisher = node.create_publisher(PlantState, "/bench_pingpong/state", BENCH_QOS)
@@ -70,7 +71,8 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
         while time.monotonic() < end:
             if by_hand:
                 while (message := waiter.take(subscription)) is not None:
-                    publisher.publish(MotorCommand(step=message.step, voltage=1.0))
+                    publisher.publish(MotorCommand(step=message.step, run_id=message.run_id,
+                                                   voltage=1.0, sample_token=message.sample_token))
                 waiter.wait(0.05)
             else:
                 executor.spin_once(timeout_sec=0.05)

@@ -32,9 +32,15 @@ class FakeController:
             f"no PlantState for step {step}; got {[s.step for s in self.states[-5:]]}"
         return next(s for s in self.states if s.step == step)
 
+    def command(self, step: int, voltage: float, **identity):
+        """The answer to the state of ``step``, echoing its run_id and sample_token (or ``identity``)."""
+        state = self.wait_for_state(step)
+        fields = {"run_id": state.run_id, "sample_token": state.sample_token, **identity}
+        return self.MotorCommand(step=step, voltage=voltage, **fields)
+
     def answer(self, step: int, voltage: float):
         """Command ``voltage`` for ``step``; returns the next state (step + 1)."""
-        self.publisher.publish(self.MotorCommand(step=step, voltage=voltage))
+        self.publisher.publish(self.command(step, voltage))
         return self.wait_for_state(step + 1)
 
     def call(self, service_type, name: str, request):

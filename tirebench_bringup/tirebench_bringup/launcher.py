@@ -7,26 +7,37 @@ What it does, in order:
 
 1. Joins an isolated, loopback-only ROS graph: the ROS_DOMAIN_ID of the
    environment if set (so other shells can watch), else one it claims for
-   itself (printed).
+   itself (printed).  Picks the run's id (random, 64 bits, printed as
+   ``run <16 hex digits>``), starts its heartbeat on ``/tirebench/lifeline``
+   and listens ``domain_check`` seconds (1.5) for another run on the domain:
+   another launcher's heartbeat or tirebench nodes reporting on
+   ``/diagnostics`` (:mod:`tirebench_bringup.run_guard`).  If there is one it
+   refuses (exit 2) naming that run and its nodes.  With ``--attach``, nodes
+   started by hand (no lifeline) are what it runs on; nodes of another
+   launcher still make it refuse.
 2. Starts the plant, trajectory and controller nodes (and the recorder with
    ``--record``), each as its own process group, with
    ``ros2 run <pkg> <exe> --ros-args --params-file <set> -p ...`` when the
    ros2 CLI is on PATH, otherwise the same installed executables directly.
-   Each node's output goes to ``<run-dir>/logs/<node>.log``.
+   Each node's output goes to ``<run-dir>/logs/<node>.log``.  Each gets
+   ``-p lifeline:=<run id>``: it stops by itself within 2 s once the
+   launcher's heartbeat is gone, however the launcher ended (SIGKILL too).
 3. Waits until the graph is up: every tirebench topic has its publishers and
    subscribers, and the reset and start services answer.
 4. Computes the run's initial state from the trajectory library (MODEL.md §4
    start: steady rolling on the reference, or cold), sets it through the
    plant's ``reset`` service after resetting the controller and calling the
-   trajectory's ``start``.
+   trajectory's ``start``; both requests carry the run id.
 5. Shows progress; the run ends when the plant has answered the reference
    sample that carries ``done``.
 6. Stops every process (SIGINT to each process group, then SIGTERM, SIGKILL)
    — also on Ctrl-C, when a node dies, or on ``--timeout`` — and exits
    non-zero naming the culprit.
 
-Exit status: 0 finished; 1 a node failed (named); 2 bad arguments or an
-infeasible maneuver; 3 timed out; 130 interrupted.
+Exit status: 0 finished; 1 a node failed (named); 2 bad arguments, an
+infeasible maneuver, or another run on the domain; 3 timed out; 4 the run is
+invalid (the plant rejected foreign or duplicate commands: a second command
+source); 129 SIGHUP; 130 interrupted (SIGINT); 143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -42,6 +53,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tirebench_bringup.node_process import NodeProcess, node_command
+from tirebench_bringup.run_guard import Heartbeat, RunScout, new_run_id, run_hex
 from tirebench_bringup.ros_environment import (
     DomainClaim,
     check_loopback_only,
@@ -53,6 +65,7 @@ CONTROLLERS = ("backstepping", "thesis_form", "pi")
 MODES = ("lockstep", "realtime")
 
 EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_TIMEOUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_INVALID = 4
 
 
 class LaunchError(RuntimeError):
@@ -82,6 +95,7 @@ class LaunchConfig:
     attach: bool = False  # the nodes run already (started by hand): only reset, start, follow
     extra_subscribers: int = 0  # also wait for this many more subscribers on each bench topic
     discovery_settle: float = 2.0  # [s] after the graph is up, before the reset
+    domain_check: float = 1.5  # [s] listening for another run on the domain before starting
     discovery_range: str = "localhost"  # "subnet" only for a bench spread over its own hosts
     plant: str = "simulated"  # or "driver": the hardware driver node instead of the simulator
     device: str | None = None  # the driver's serial device (default: the driver's own)
@@ -135,6 +149,9 @@ class Launch:
         self.observer = None
         self.last_step: int | None = None
         self.final_state = None
+        self.run_id = new_run_id()
+        self.heartbeat: Heartbeat | None = None
+        self.scout: RunScout | None = None
 
     def say(self, message: str) -> None:
         print(f"[launch] {message}", file=self.out, flush=True)
@@ -160,6 +177,25 @@ class Launch:
                 os.environ.pop(key, None)
         where = "loopback only" if self.config.discovery_range == "localhost" else "the subnet"
         self.say(f"ROS_DOMAIN_ID={domain_id}, discovery on {where}; run directory {self.run_dir}")
+        self.say(f"run {run_hex(self.run_id)}")
+
+    def claim_domain(self) -> None:
+        """Start the heartbeat; refuse (exit 2) if another run is heard on the domain."""
+        from tirebench_bringup.graph import GraphObserver
+
+        self.observer = GraphObserver(f"tirebench_launcher_{run_hex(self.run_id)}")
+        self.heartbeat = Heartbeat(self.observer.node, self.run_id)
+        self.scout = RunScout(self.observer.node, self.run_id)
+        self.refuse_other_runs(self.config.domain_check)
+
+    def refuse_other_runs(self, listen: float) -> None:
+        found = self.scout.listen(self.observer.spin, listen, allow_hand_started=self.config.attach)
+        if found:
+            advice = ("stop it, or use another ROS_DOMAIN_ID" if self.config.attach else
+                      "stop it, use another ROS_DOMAIN_ID, or --attach to run on nodes started by hand")
+            raise LaunchError(f"another tirebench run is on ROS_DOMAIN_ID="
+                              f"{os.environ.get('ROS_DOMAIN_ID')}: {found.describe()}; {advice}",
+                              EXIT_USAGE)
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
         c = self.config
@@ -167,6 +203,7 @@ class Launch:
         period = f"control_period:={c.control_period!r}"
         if spec is DRIVER:  # the device paces the run; its own parameters only
             return args + (["-p", f"device:={yaml_string(c.device)}"] if c.device else []) + \
+                ["-p", f"lifeline:={yaml_string(run_hex(self.run_id))}"] + \
                 [a for extra in c.node_parameters.get(spec.name, []) for a in ("-p", extra)]
         own = {
             PLANT.name: [f"mode:={c.mode}", period],
@@ -175,8 +212,10 @@ class Launch:
             CONTROLLER.name: [f"mode:={c.mode}", f"controller:={c.controller}", period],
             RECORDER.name: [f"output:={c.record}", f"maneuver:={c.maneuver}",
                             f"controller:={c.controller}", f"parameter_file:={params_file}",
-                            f"notes:={yaml_string(c.notes)}"],
+                            f"notes:={yaml_string(c.notes)}",
+                            f"run_id:={yaml_string(run_hex(self.run_id))}"],
         }[spec.name]
+        own.append(f"lifeline:={yaml_string(run_hex(self.run_id))}")
         for assignment in own + c.node_parameters.get(spec.name, []):
             args += ["-p", assignment]
         return args
@@ -207,10 +246,8 @@ class Launch:
                                   node=name)
 
     def wait_for_graph(self) -> None:
-        from tirebench_bringup.graph import GraphObserver
         from tirebench_plant import topics
 
-        self.observer = GraphObserver("tirebench_launcher")
         ns = "/" + topics.NAMESPACE + "/"
         others = (1 if self.config.record else 0) + self.config.extra_subscribers
         expected = {  # topic -> (publishers, subscribers other than this launcher)
@@ -233,7 +270,9 @@ class Launch:
         # mean every publisher has matched it yet, and a VOLATILE sample published
         # before the match is not delivered to it (measured: ~0.3 s of a run lost by a
         # monitoring subscriber without this pause, none with it).
-        self.observer.spin(self.config.discovery_settle)
+        # Another run that came up while this one started (or was heard only now) is refused
+        # before this launch resets anything.
+        self.refuse_other_runs(self.config.discovery_settle)
         self.say("graph is up: " + ", ".join(
             f"{t} ({p} pub / {s} sub)" for t, (p, s) in expected.items()))
 
@@ -278,7 +317,8 @@ class Launch:
         if not response.success:
             raise LaunchError(f"controller refused the reset: {response.message}", EXIT_NODE_FAILED)
         response = self.call(StartManeuver, ns + topics.START_SERVICE,
-                             StartManeuver.Request(maneuver=self.config.maneuver, first_step=0))
+                             StartManeuver.Request(maneuver=self.config.maneuver, first_step=0,
+                                                   run_id=self.run_id))
         if not response.success:
             raise LaunchError(f"trajectory refused to start: {response.message}", EXIT_USAGE)
         self.last_step = response.last_step
@@ -287,7 +327,7 @@ class Launch:
         response = self.call(ResetBench, ns + topics.RESET_SERVICE, ResetBench.Request(
             tire_speed=initial.tire_speed, roller_speed=initial.roller_speed,
             current=initial.current, friction_at_steady_state=initial.friction_at_steady_state,
-            step=0, time=0.0))
+            step=0, time=0.0, run_id=self.run_id))
         if not response.success:
             raise LaunchError(f"plant refused the reset: {response.message}", EXIT_NODE_FAILED)
         self.say(response.message)
@@ -328,7 +368,8 @@ class Launch:
                     raise
                 now = time.monotonic()
                 state = latest[0] if latest else None
-                if state is not None and state.step > self.last_step:
+                if state is not None and state.step > self.last_step and \
+                        state.run_id == self.run_id:
                     self.final_state = state
                     break
                 if now - started > self.config.timeout:
@@ -343,13 +384,35 @@ class Launch:
                              f"({state.step / elapsed:,.0f} steps/s)  v = "
                              f"{state.roller_surface_speed:.3f} m/s  s = {state.slip_velocity:+.4f} "
                              f"m/s  i = {state.current:.3f} A")
+            elapsed = time.monotonic() - started
+            # A second source's answer to the last steps can come after them: the newest counters.
+            self.observer.spin(0.2)
+            take_newest()
+            if latest and latest[0].run_id == self.run_id:
+                self.final_state = latest[0]
         finally:
             self.observer.node.destroy_subscription(subscription)
-        elapsed = time.monotonic() - started
+        final = self.final_state
         self.say(f"run finished: {self.last_step + 1} steps in {elapsed:.2f} s "
                  f"({(self.last_step + 1) / elapsed:,.0f} steps/s); timeouts "
-                 f"{self.final_state.timed_out_steps}, clipped {self.final_state.clipped_commands}, "
-                 f"rejected {self.final_state.rejected_commands}")
+                 f"{final.timed_out_steps}, clipped {final.clipped_commands}, "
+                 f"rejected {final.rejected_commands}, foreign {final.foreign_commands}, "
+                 f"duplicate {final.duplicate_commands}")
+        self.check_command_sources(final)
+
+    def check_command_sources(self, final) -> None:
+        """Exit 4 when the plant rejected commands of another run or second answers for a step."""
+        from tirebench_plant import topics
+
+        if not (final.foreign_commands or final.duplicate_commands):
+            return
+        publishers = sorted({f"{p.node_namespace.rstrip('/')}/{p.node_name}" for p in
+                             self.observer.publishers(f"/{topics.NAMESPACE}/{topics.MOTOR_COMMAND}")})
+        raise LaunchError(
+            f"run {run_hex(self.run_id)} is invalid: a second command source — the plant rejected "
+            f"{final.duplicate_commands} duplicate answers (a node echoing this run's identity) and "
+            f"{final.foreign_commands} commands of another run; none was applied. Publishers of "
+            f"motor_command: {', '.join(publishers) or 'none seen'}", EXIT_INVALID)
 
     def observe_fail_safe(self, latest: list, take_newest: Callable[[], None],
                           wait: float = 3.0) -> None:
@@ -369,6 +432,9 @@ class Launch:
     def stop(self) -> dict[str, int]:
         """Stop every process; the recorder last, so it sees every message."""
         codes = {}
+        if self.heartbeat is not None:
+            self.heartbeat.stop()
+            self.heartbeat = None
         if self.observer is not None:
             self.observer.close()
             self.observer = None
@@ -389,9 +455,10 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
         interrupted.append(signum)
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, on_signal)
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
         launch.prepare_environment()
+        launch.claim_domain()
         launch.start_nodes()
         launch.wait_for_graph()
         launch.start_run()
@@ -402,10 +469,11 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
         return error.exit_code
     except KeyboardInterrupt:
         launch.say("interrupted: stopping every node")
-        return EXIT_INTERRUPTED
+        return 128 + interrupted[0] if interrupted else EXIT_INTERRUPTED
     finally:
         codes = launch.stop()
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         if codes:
             launch.say("stopped: " + ", ".join(f"{n} ({c})" for n, c in codes.items())
                        + f"; logs in {launch.run_dir / 'logs'}")

@@ -56,6 +56,15 @@ Parameters:
         value; the recorder passes such values on as strings.
     notes (str or str[]): free-form notes, ``key=value`` (tire, surface,
         operator, ...) or plain text (kept under ``note``).
+    run_id (str): the run identity, 16 hex digits (the launcher passes it);
+        '' = take it from the first PlantState with a nonzero ``run_id``.
+        Written as ``run_id`` in the run metadata of every file; messages
+        whose ``run_id`` differs are counted ``foreign_run`` per topic and
+        kept out of the step counting.
+    lifeline, lifeline_timeout: as every node the launcher starts
+        (:class:`tirebench_plant.node_runtime.Lifeline`): without the
+        launcher's heartbeat the recorder closes the bag (``closed_by``
+        ``lifeline lost``) and exits.
 
 What it writes: see :mod:`tirebench_bringup.bag.writer` and docs/recording.md.
 The tirebench topics (and /clock, /diagnostics), whose types are known, are
@@ -122,10 +131,12 @@ from tirebench_bringup.bag.run_metadata import (
     RunMetadata,
     parse_notes,
     software_version,
+    run_id_reader,
     step_reader,
     to_custom_data,
 )
 from tirebench_bringup.bag.writer import COMPRESSIONS, BagWriter
+from tirebench_plant import node_runtime
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "recorder"
@@ -133,6 +144,7 @@ NAMESPACE = "/tirebench"
 DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "/clock", "/diagnostics"]
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
+PLANT_STATE_TYPE = "tirebench_msgs/msg/PlantState"
 _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 
 
@@ -184,6 +196,11 @@ def parse_gains(text: str) -> dict[str, Any]:
             raise ValueError(f"gains {text!r} must be a YAML mapping ({{slip_gain: 50}}) or key=value pairs")
         pairs[key.strip()] = yaml.safe_load(raw)
     return pairs
+
+
+def _run_hex(text: str) -> str:
+    """The ``run_id`` parameter as 16 lowercase hex digits ('' stays '')."""
+    return f"{node_runtime.parse_run_id(text):016x}" if text.strip() else ""
 
 
 def _stamp_reader(type_name: str, definition: str) -> Callable[[bytes], int] | None:
@@ -282,6 +299,7 @@ def declare_settings(node: Any) -> RecorderSettings:
         software_version=software_version(),
         start_time_ns=time.time_ns(),
         notes=parse_notes([n for n in notes if n]),
+        run_id=_run_hex(str(get("run_id", ""))),
     )
     return RecorderSettings(
         output=get("output", "") or default_output(),
@@ -306,7 +324,7 @@ class _Topic:
     """One recorded topic: its bag id (None until it is in the bag) and its field readers."""
 
     __slots__ = ("name", "type_name", "bag_id", "definition", "stamp", "step", "subscription", "done",
-                 "matched", "record")
+                 "matched", "record", "run")
 
     def __init__(self, name: str, type_name: str, bag_id: int | None, definition: str) -> None:
         self.name = name
@@ -315,6 +333,7 @@ class _Topic:
         self.definition = definition
         self.stamp: Callable[[bytes], int] | None = None
         self.step: Callable[[bytes], int | None] | None = None
+        self.run: Callable[[bytes], int | None] | None = None
         self.done: FieldReader | None = None
         self.subscription: Any = None
         self.matched = 0
@@ -336,6 +355,7 @@ class Recorder:
         self.done_step: int | None = None
         self.done_time: float | None = None
         self.last_progress = 0.0  # monotonic time of the last step-numbered message
+        self.run_id = int(settings.run.run_id, 16) if settings.run.run_id else None
         self.writer = BagWriter(
             settings.output, compression=settings.compression, chunk_size=settings.chunk_size,
             max_file_duration=settings.max_bag_duration or None, max_file_size=settings.max_bag_size or None,
@@ -484,6 +504,7 @@ class Recorder:
             topic.done = FieldReader(parse_schema(type_name, definition), type_name, ("step", "done"))
         topic.stamp = _stamp_reader(type_name, definition)
         topic.step = step_reader(type_name, definition)
+        topic.run = run_id_reader(type_name, definition)
         if publishers:
             self._add_to_bag(topic, publishers)
         self.counts.topic(name)
@@ -506,7 +527,8 @@ class Recorder:
     def _recorder_for(self, topic: _Topic) -> Callable[[bytes], None]:
         write = self.writer.write
         counts = self.counts.topic(topic.name)
-        read_stamp, read_step = topic.stamp, topic.step
+        read_stamp, read_step, read_run = topic.stamp, topic.step, topic.run
+        learns_run = normalize_type_name(topic.type_name) == PLANT_STATE_TYPE
         clock = time.time_ns
 
         def record(data: bytes) -> None:
@@ -514,6 +536,14 @@ class Recorder:
             if topic.bag_id is None:  # first message of an eagerly subscribed topic
                 self._add_to_bag(topic, self.node.get_publishers_info_by_topic(topic.name))
             write(topic.bag_id, data, received, read_stamp(data) if read_stamp else received)
+            if read_run is not None:
+                run = read_run(data)
+                if self.run_id is None and learns_run and run:
+                    self._learn_run(run)
+                if self.run_id is not None and run != self.run_id:
+                    counts.received += 1
+                    counts.foreign_run += 1
+                    return
             counts.add(read_step(data) if read_step else None)
             if read_step is not None:
                 self.last_progress = time.monotonic()
@@ -524,6 +554,17 @@ class Recorder:
                     self.done_time = time.monotonic()
 
         return record
+
+    def _learn_run(self, run_id: int) -> None:
+        """No run_id parameter: the run is the plant's (its first nonzero run_id)."""
+        self.run_id = run_id
+        run = self.settings.run
+        run.run_id = f"{run_id:016x}"
+        record = run.to_record()
+        self.writer.add_file_metadata(RUN_RECORD, record)  # the loader takes the last one
+        for key, value in to_custom_data(record).items():
+            self.writer.set_custom_data(key, value)
+        self.node.get_logger().info(f"recording run {run.run_id} (from the plant's state)")
 
     @property
     def subscriptions(self) -> list[Any]:
@@ -666,10 +707,11 @@ def main(argv: list[str] | None = None) -> int:
         problems = settings.problems()
         if problems:
             raise ValueError("; ".join(problems))
+        lifeline = node_runtime.Lifeline.from_parameters(node)
         recorder = Recorder(node, settings)
         node.create_timer(0.1, recorder.discover)
         waiter = MessageWaiter(node, recorder.subscriptions, executor)
-        while not stop and rclpy.ok():
+        while not stop and rclpy.ok() and not node_runtime.lifeline_lost():
             recorder.take_messages()
             waiter.watch(recorder.subscriptions)
             waiter.wait(0.05)
@@ -680,6 +722,12 @@ def main(argv: list[str] | None = None) -> int:
         if stop:
             recorder.closed_by = stop[0]
             _drain(waiter, recorder)
+        elif node_runtime.lifeline_lost():
+            assert lifeline is not None
+            recorder.closed_by = "lifeline lost"
+            node.get_logger().error(f"lifeline of launcher run {lifeline.run_hex} lost: closing the bag")
+            _drain(waiter, recorder, limit=0.3)
+            code = 1
     except (ValueError, BagError, ParameterException) as error:
         node.get_logger().error(f"recorder: {error}")
         code = 2

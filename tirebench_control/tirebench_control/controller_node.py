@@ -22,6 +22,12 @@ Any state or reference that is non-finite, stale or out of order gives a
 0 V command with ``input_fault`` set in ``ControllerState``, a warning
 (throttled) and a count on ``/diagnostics`` — never a wild command.
 
+Run identity: every ``MotorCommand`` and ``ControllerState`` carries the
+``run_id`` (and the command the ``sample_token``) of the ``PlantState`` it
+answers, so the plant can tell this run's answers from any other's; a
+``Reference`` of another run than the state's is not used (the state is
+answered with 0 V and an input fault, as for a missing reference).
+
 Service ``controller/reset`` (std_srvs/Trigger): forget the previous run
 (its last step, references, PI integrators); the launcher calls it before
 each run.
@@ -65,7 +71,8 @@ from tirebench_plant.node_parameters import bench_parameters, declare, declare_m
 from tirebench_plant.parameters import friction_parameters_from_mapping
 
 OWN_PREFIXES = ("gains.", "friction_map.")
-OWN_PARAMETERS = ("mode", "controller", "reference_wait", "max_input_age", "control_period")
+OWN_PARAMETERS = ("mode", "controller", "reference_wait", "max_input_age",
+                  "control_period") + node_runtime.LIFELINE_PARAMETERS
 
 
 def seconds(stamp) -> float:
@@ -113,6 +120,8 @@ class ControllerNode(Node):
         self.create_service(Trigger, topics.CONTROLLER_RESET_SERVICE, self._on_reset)
 
         self.references: OrderedDict[int, ReferencePoint] = OrderedDict()
+        self.reference_runs: dict[int, int] = {}  # step -> run_id of its reference
+        self.foreign_references = 0  # states answered without a reference: it was of another run
         self.pending: tuple[PlantState, float] | None = None  # (state, wall time received)
         self.answered = 0
         self.last_fault = ""
@@ -124,6 +133,7 @@ class ControllerNode(Node):
         """Start of a run: forget steps, references and the law's state (PI integrators)."""
         self.guard.reset()
         self.references.clear()
+        self.reference_runs.clear()
         self.pending = None
         response.success = True
         response.message = f"{self.kind} controller reset"
@@ -142,8 +152,9 @@ class ControllerNode(Node):
 
     def _on_reference(self, message: Reference) -> None:
         self.references[message.step] = reference_point(message, time=seconds(message.header.stamp))
+        self.reference_runs[message.step] = message.run_id
         while len(self.references) > 4096:
-            self.references.popitem(last=False)
+            self.reference_runs.pop(self.references.popitem(last=False)[0], None)
         if self.pending is not None and self.pending[0].step == message.step:
             self._answer(self.pending[0])
 
@@ -180,6 +191,10 @@ class ControllerNode(Node):
         self.pending = None
         reference, reference_step = (None, None) if give_up and state.step not in self.references \
             else self._reference_for(state)
+        if reference is not None and self.reference_runs.get(
+                state.step if reference_step is None else reference_step, state.run_id) != state.run_id:
+            reference, reference_step = None, None  # a reference of another run
+            self.foreign_references += 1
         measurement = Measurement(tire_speed=state.tire_speed, roller_speed=state.roller_speed,
                                   current=state.current, time=seconds(state.header.stamp))
         guarded = self.guard.compute(measurement, state.step, reference, reference_step,
@@ -188,11 +203,12 @@ class ControllerNode(Node):
         if guarded.fault is not None:
             self.last_fault = guarded.fault
             self.get_logger().warn(f"0 V: {guarded.fault}", throttle_duration_sec=1.0)
-        command = MotorCommand(step=state.step, voltage=out.voltage)
+        command = MotorCommand(step=state.step, run_id=state.run_id, voltage=out.voltage,
+                               sample_token=state.sample_token)
         command.header.stamp = state.header.stamp
         self.command_publisher.publish(command)
         report = ControllerState(
-            step=state.step, roller_speed_error=out.roller_speed_error,
+            step=state.step, run_id=state.run_id, roller_speed_error=out.roller_speed_error,
             slip_velocity_error=out.slip_velocity_error, virtual_current=out.current_reference,
             current_error=out.current_error, lyapunov=out.lyapunov,
             estimated_friction_coefficient=out.estimated_friction,
@@ -202,7 +218,7 @@ class ControllerNode(Node):
         self.state_publisher.publish(report)
         self.answered += 1
         while self.references and next(iter(self.references)) < state.step - 2:
-            self.references.popitem(last=False)
+            self.reference_runs.pop(self.references.popitem(last=False)[0], None)
 
     def _publish_diagnostics(self) -> None:
         faults = self.guard.faults
@@ -214,7 +230,8 @@ class ControllerNode(Node):
             hardware_id="controller",
             values=[KeyValue(key=k, value=str(v)) for k, v in {
                 "controller": self.kind, "mode": self.mode, "answered": self.answered,
-                "input_faults": faults}.items()])
+                "input_faults": faults, "foreign_references": self.foreign_references,
+                **node_runtime.lifeline_values()}.items()])
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)

@@ -3,6 +3,7 @@
 
 std_msgs/Header header                  # stamp = bench time of the PlantState the controller answered
 uint64 step                             # that PlantState's step
+uint64 run_id                           # that PlantState's run_id
 
 float64 roller_speed_error              # omega2 - omega2d [rad/s]
 float64 slip_velocity_error             # s - s_d [m/s]

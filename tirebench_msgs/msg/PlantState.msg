@@ -4,6 +4,8 @@
 
 std_msgs/Header header          # stamp = bench time (simulated time in lockstep mode)
 uint64 step                     # plant step k; the MotorCommand answering this sample carries the same k
+uint64 run_id                   # the run (set by the reset; 0 = no run); answers must carry the same
+uint32 sample_token             # random per sample; the MotorCommand answering it echoes it (proves it was computed from this sample)
 
 float64 tire_speed              # omega1, tire angular speed [rad/s]
 float64 roller_speed            # omega2, roller angular speed [rad/s]
@@ -30,8 +32,11 @@ bool voltage_clipped            # the command exceeded +-V_s and was clipped
 bool command_rejected           # the command was not finite: 0 V applied
 bool over_current_tripped       # |i| exceeded the current limit: 0 V latched until reset
 bool over_speed_tripped         # a speed exceeded its limit: 0 V latched until reset
+bool command_conflict           # since the last sample a foreign or duplicate command came (rejected; see the counters)
 
 # Counters since the last reset (never decrease within a run).
 uint64 clipped_commands
 uint64 rejected_commands
 uint64 timed_out_steps
+uint64 foreign_commands         # rejected: another run_id, or no sample of this run with that step and token
+uint64 duplicate_commands       # rejected: a second answer for a step already answered (a second command source)

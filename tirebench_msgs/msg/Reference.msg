@@ -3,6 +3,7 @@
 
 std_msgs/Header header                  # stamp = bench time the sample is for
 uint64 step                             # the plant step this reference belongs to
+uint64 run_id                           # the run (StartManeuver.run_id); 0 = no run
 
 float64 roller_surface_speed            # v_d [m/s]
 float64 roller_surface_acceleration     # dv_d/dt [m/s^2]

@@ -76,7 +76,7 @@ OWN_PARAMETERS = (
     "load_cell.offset", "torque_sensor.gain", "torque_sensor.offset", "over_current_limit",
     "tire_speed_limit", "roller_speed_limit", "reset_speed_tolerance", "reconnect_interval",
     "link_timeout", "autostart", "publish_clock",
-)
+) + node_runtime.LIFELINE_PARAMETERS
 LINK_DIAGNOSTIC_NAME = "tirebench: device link"
 
 
@@ -118,6 +118,9 @@ class DriverNode(Node):
         link_timeout = float(d("link_timeout", 1.0, "[s]"))
         self.publish_clock = bool(d("publish_clock", True, "publish /clock with the bench time"))
         self.params = bench_parameters(self, OWN_PARAMETERS)
+        self.run_id = 0  # of the last reset (0 = no run)
+        self.foreign_commands = 0
+        self.command_conflict = False
 
         self.state_publisher = self.create_publisher(PlantState, topics.PLANT_STATE, topics.BENCH_QOS)
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
@@ -163,6 +166,11 @@ class DriverNode(Node):
             friction_coefficient=sample.friction_coefficient, friction_source=int(sample.friction_source),
             normal_load=sample.normal_load)
         message.command_timeout = sample.command_timeout
+        # Run identity: the run of the last reset; commands of another run are dropped in
+        # _on_command (the driver checks the run only, not the per-sample token).
+        message.run_id = self.run_id
+        message.foreign_commands = self.foreign_commands
+        message.command_conflict, self.command_conflict = self.command_conflict, False
         self.state_publisher.publish(message)
         # After the state, as the plant does: the controller's answer is on the critical path.
         if self.publish_clock:
@@ -181,12 +189,19 @@ class DriverNode(Node):
 
     # -- main thread -----------------------------------------------------------------
     def _on_command(self, command: MotorCommand) -> None:
+        if command.run_id != self.run_id:
+            self.foreign_commands += 1
+            self.command_conflict = True
+            return
         self.core.on_command(int(command.step), float(command.voltage))
 
     def _on_reset(self, request: ResetBench.Request, response: ResetBench.Response) -> ResetBench.Response:
         response.success, response.message = self.core.reset(
             tire_speed=request.tire_speed, roller_speed=request.roller_speed, current=request.current,
             steady=request.friction_at_steady_state, step=int(request.step), time_=request.time)
+        if response.success:
+            self.run_id = int(request.run_id)
+            self.foreign_commands = 0
         # rclpy wants one severity per call site: two calls, not one with a chosen method.
         if response.success:
             self.get_logger().info(response.message)
@@ -215,6 +230,8 @@ class DriverNode(Node):
             driver = core.counters
             info = core.info
             plant_values = {
+                "run_id": f"{self.run_id:016x}", "foreign_commands": self.foreign_commands,
+                **node_runtime.lifeline_values(),
                 "mode": "hardware", "step": core.last_step if core.last_step is not None else 0,
                 "steps_run": driver.samples_published,
                 "clipped_commands": counters.clipped_commands,

@@ -19,10 +19,21 @@ then (``spin_once(timeout_sec=0)``).
 The subscriptions a :class:`MessageWaiter` takes from are created in a
 :class:`ManualTakeGroup`, so that the executor never takes (and drops) their
 messages when it spins.
+
+Dying with the launcher: a node started by ``tirebench launch`` gets the
+parameter ``lifeline`` (the run's id, 16 hex digits) and watches the
+launcher's heartbeat on ``/tirebench/lifeline`` (:class:`Lifeline`); when no
+heartbeat of that id came for ``lifeline_timeout`` seconds, :func:`running`
+turns false and the node stops as on SIGTERM (the plant first goes to 0 V).
+A heartbeat topic rather than a parent-death signal or an inherited pipe:
+it reaches nodes started through ``ros2 run`` (which does not forward every
+signal) and through a remote prefix (``ssh HOST``, ``ip netns exec NS``).
+A node started by hand has no ``lifeline`` and no deadline.
 """
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import time
@@ -42,6 +53,14 @@ from rclpy.utilities import timeout_sec_to_nsec
 
 
 _stop_requested = False
+_lifeline_deadline = math.inf  # monotonic time after which the launcher counts as gone
+_lifeline: Lifeline | None = None
+
+LIFELINE_PARAMETERS = ("lifeline", "lifeline_timeout")
+LIFELINE_TOPIC = "/tirebench/lifeline"
+LIFELINE_PERIOD = 0.1  # s between the launcher's heartbeats
+DEFAULT_LIFELINE_TIMEOUT = 1.0  # s: 10 heartbeats; with the stop, within the 2 s the README promises
+STARTUP_GRACE = 10.0  # s for the first heartbeat after the node starts (discovery, a loaded machine)
 
 
 def _request_stop(signum: int, _frame: object) -> None:
@@ -57,8 +76,77 @@ def init(argv: list[str]) -> None:
 
 
 def running() -> bool:
-    """False once a stop was requested or the context is shut down."""
-    return not _stop_requested and rclpy.ok()
+    """False once a stop was requested, the launcher's lifeline is lost or the context is shut down."""
+    return not _stop_requested and time.monotonic() < _lifeline_deadline and rclpy.ok()
+
+
+def lifeline_lost() -> bool:
+    return _lifeline is not None and time.monotonic() >= _lifeline_deadline
+
+
+def lifeline_values() -> dict[str, str]:
+    """For a node's /diagnostics: whose lifeline it watches ('' = started by hand)."""
+    return {"lifeline": _lifeline.run_hex if _lifeline is not None else ""}
+
+
+def parse_run_id(text: str) -> int:
+    """A run id as written by the launcher: 16 hex digits (optionally 0x-prefixed).
+
+    Raises:
+        ValueError: not a hexadecimal 64-bit number.
+    """
+    try:
+        value = int(str(text).strip(), 16)
+    except ValueError:
+        raise ValueError(f"run id {text!r} is not a hexadecimal number (16 hex digits)") from None
+    if not 0 <= value < 1 << 64:
+        raise ValueError(f"run id {text!r} is outside 64 bits")
+    return value
+
+
+class Lifeline:
+    """Watch the launcher's heartbeat (module docstring); created by :func:`run_node`.
+
+    Parameters of the node: ``lifeline`` ('' = none: started by hand, no
+    deadline) and ``lifeline_timeout`` [s].  The first heartbeat may take
+    up to ``STARTUP_GRACE`` s (the node starts before it has discovered the
+    launcher); after that each must follow the last within the timeout.
+    """
+
+    def __init__(self, node: Node, run_id: int, timeout: float) -> None:
+        from std_msgs.msg import UInt64
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        global _lifeline, _lifeline_deadline
+        self.run_id = run_id
+        self.run_hex = f"{run_id:016x}"
+        self.timeout = timeout
+        self.heartbeats = 0
+        _lifeline = self
+        _lifeline_deadline = time.monotonic() + max(STARTUP_GRACE, timeout)
+        self.subscription = node.create_subscription(
+            UInt64, LIFELINE_TOPIC, self._on_heartbeat,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+
+    def _on_heartbeat(self, message: Any) -> None:
+        global _lifeline_deadline
+        if message.data == self.run_id:
+            self.heartbeats += 1
+            _lifeline_deadline = time.monotonic() + self.timeout
+
+    @classmethod
+    def from_parameters(cls, node: Node) -> Lifeline | None:
+        from tirebench_plant.node_parameters import declare
+
+        text = str(declare(node, "lifeline", "", "run id of the launcher whose heartbeat this node "
+                                                  "watches; '' = none (started by hand)"))
+        timeout = float(declare(node, "lifeline_timeout", DEFAULT_LIFELINE_TIMEOUT,
+                                "stop when the launcher's heartbeat is missing this long [s]"))
+        if not text:
+            return None
+        if not (math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"'lifeline_timeout' = {timeout!r} s must be a positive number of seconds")
+        return cls(node, parse_run_id(text), timeout)
 
 
 class ManualTakeGroup(CallbackGroup):
@@ -165,6 +253,7 @@ def run_node(program: str, argv: list[str] | None, make_node: Callable[[], NodeT
     init(argv if argv is not None else sys.argv)
     try:
         node = make_node()
+        Lifeline.from_parameters(node)
     except ValueError as error:
         print(f"{program}: invalid parameters: {error}", file=sys.stderr)
         rclpy.try_shutdown()
@@ -177,11 +266,16 @@ def run_node(program: str, argv: list[str] | None, make_node: Callable[[], NodeT
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        lost = lifeline_lost()
+        if lost:
+            print(f"{program}: lifeline of launcher run {_lifeline.run_hex} lost (no heartbeat "
+                  f"for {_lifeline.timeout:g} s): stopping", file=sys.stderr, flush=True)
         if on_stop is not None:
             on_stop(node)
-        flush_publishers(node)
+        # Without the launcher a reliable subscriber may be gone too: do not wait long for it.
+        flush_publishers(node, timeout=0.2 if lost else 2.0)
         waiter.destroy()
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return 1 if lost else 0

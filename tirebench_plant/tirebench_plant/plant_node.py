@@ -38,6 +38,17 @@ Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
     stateless_friction (bool): the plant uses the friction model's
         steady-state map directly (no friction state).
     autostart (bool): start at rest (all zero) without waiting for a reset.
+    identity_check (bool): true (default) applies only commands of this run
+        that answer a published sample, first answer only
+        (:mod:`tirebench_plant.command_admission`); false is for the
+        benchmark's A/B of its cost only.
+    lifeline, lifeline_timeout: see :class:`tirebench_plant.node_runtime.Lifeline`.
+
+Run identity: the reset's ``run_id`` is stamped on every ``PlantState``
+with a fresh random ``sample_token``; a command of another run (or with a
+step/token pair this plant never published) counts in ``foreign_commands``,
+a second answer for one step in ``duplicate_commands``; either sets
+``command_conflict`` on the next sample and is never applied.
 
 Services: ``reset`` (ResetBench), ``emergency_stop`` (SetEmergencyStop).
 """
@@ -57,6 +68,7 @@ from rosgraph_msgs.msg import Clock
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_plant import node_runtime, topics
+from tirebench_plant.command_admission import Admission, CommandAdmission
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.node_parameters import bench_parameters, declare, declare_mode_and_period
 from tirebench_plant.plant_report import plant_diagnostic_status, plant_state_message
@@ -65,7 +77,8 @@ from tirebench_plant.simulator import BenchSimulator
 from tirebench_plant.timing import LatencyRing
 
 OWN_PARAMETERS = ("mode", "control_period", "command_timeout", "over_current_limit",
-                  "tire_speed_limit", "roller_speed_limit", "stateless_friction", "autostart")
+                  "tire_speed_limit", "roller_speed_limit", "stateless_friction", "autostart",
+                  "identity_check") + node_runtime.LIFELINE_PARAMETERS
 
 
 class PlantNode(Node):
@@ -96,6 +109,10 @@ class PlantNode(Node):
                                             "use the friction model's steady-state map")),
         )
         self.autostart = bool(declare(self, "autostart", False, "start at rest without a reset"))
+        self.admission = CommandAdmission(check_identity=bool(declare(
+            self, "identity_check", True,
+            "apply only this run's first answer to each sample (false: benchmark A/B only)")))
+        self.run_id = 0
 
         self.state_publisher = self.create_publisher(PlantState, topics.PLANT_STATE, topics.BENCH_QOS)
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
@@ -143,17 +160,23 @@ class PlantNode(Node):
     def _on_command(self, command: MotorCommand) -> None:
         if not self.running:
             return
+        lockstep = self.mode == "lockstep"
+        admission = self.admission.admit(command.run_id, command.step, command.sample_token,
+                                         self.step, lockstep)
+        if admission is not Admission.ACCEPTED:
+            if admission is not Admission.LATE:
+                self.get_logger().warn(
+                    f"{admission.value} command rejected (step {command.step}, run "
+                    f"{command.run_id:016x}; this run {self.run_id:016x}, step {self.step})",
+                    throttle_duration_sec=1.0)
+            return
         if command.step == self.published_at[0]:
             self.round_trip.add(time.monotonic() - self.published_at[1])
-        if self.mode == "lockstep":
-            if command.step != self.step:
-                return  # an answer to another step (stale or from before a reset)
+        if lockstep:
             self.supervisor.receive_command(command.voltage, self.bench_time(self.step))
             self.answered_step = command.step
             self.awaiting_first_command = False
         else:
-            if command.step > self.step:
-                return  # answers no state this plant published (e.g. from before a reset)
             if command.step < self.step:
                 self.late_commands += 1
             self.supervisor.receive_command(command.voltage, time.monotonic())
@@ -168,9 +191,10 @@ class PlantNode(Node):
             return response
         self._reset_to(request.tire_speed, request.roller_speed, request.current,
                        steady=request.friction_at_steady_state, step=request.step,
-                       time_=request.time)
+                       time_=request.time, run_id=request.run_id)
         response.success = True
-        response.message = (f"bench reset at step {request.step}, t = {request.time} s: "
+        response.message = (f"bench reset for run {request.run_id:016x} at step {request.step}, "
+                            f"t = {request.time} s: "
                             f"omega1 = {request.tire_speed} rad/s, omega2 = {request.roller_speed} "
                             f"rad/s, i = {request.current} A, friction "
                             + ("at steady state" if request.friction_at_steady_state else "zero"))
@@ -178,11 +202,13 @@ class PlantNode(Node):
         return response
 
     def _reset_to(self, tire_speed: float, roller_speed: float, current: float, *, steady: bool,
-                  step: int, time_: float) -> None:
+                  step: int, time_: float, run_id: int = 0) -> None:
         cold = None if steady else np.zeros(self.simulator.dynamics.state_size)
         self.simulator.reset(tire_speed=tire_speed, roller_speed=roller_speed, current=current,
                              friction_state=cold, time=time_)
         self.supervisor.reset()
+        self.run_id = int(run_id)
+        self.admission.reset(self.run_id)
         self.tick_lateness.clear()
         self.round_trip.clear()
         self.deadline_misses = self.late_commands = 0
@@ -222,6 +248,12 @@ class PlantNode(Node):
             friction_source=PlantState.FRICTION_SIMULATED, normal_load=self.params.normal_load,
             mean_bristle_deflection=float(np.mean(state.friction_state))
             if state.friction_state.size else 0.0)
+        admission = self.admission
+        message.run_id = self.run_id
+        message.sample_token = admission.published(self.step)
+        message.command_conflict = admission.take_conflict()
+        message.foreign_commands = admission.foreign_commands
+        message.duplicate_commands = admission.duplicate_commands
         self.published_at = (self.step, time.monotonic())
         self.state_publisher.publish(message)
         # After the state: the controller's answer is on the critical path, the clock is not.
@@ -246,6 +278,10 @@ class PlantNode(Node):
             "rejected_commands": counters.rejected_commands,
             "timed_out_steps": counters.timed_out_steps,
             "deadline_misses": self.deadline_misses, "late_commands": self.late_commands,
+            "run_id": f"{self.run_id:016x}",
+            "foreign_commands": self.admission.foreign_commands,
+            "duplicate_commands": self.admission.duplicate_commands,
+            **node_runtime.lifeline_values(),
             **timing_values("tick_lateness", self.tick_lateness),
             **timing_values("round_trip", self.round_trip),
             "parameter_set": self.params.name,

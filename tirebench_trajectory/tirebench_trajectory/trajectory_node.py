@@ -10,7 +10,8 @@ infeasible maneuver is refused at the ``start`` service with the report.
 
 The ``start`` service (StartManeuver) names the plant step of the maneuver's
 t = 0 (``first_step``); sample j of the maneuver is published as step
-``first_step + j``, and the last one carries ``done``.
+``first_step + j``, and the last one carries ``done``; every sample carries
+the request's ``run_id`` (the run identity, README *Run identity*).
 
 Lookahead: the node keeps ``lookahead_steps`` samples ahead of the bench so a
 controller never waits for its reference.  It follows the bench clock,
@@ -50,10 +51,12 @@ from tirebench_trajectory.feasibility import check_feasibility
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
 
-OWN_PARAMETERS = ("mode", "maneuver", "maneuver_set", "control_period", "lookahead_steps")
+OWN_PARAMETERS = ("mode", "maneuver", "maneuver_set", "control_period",
+                  "lookahead_steps") + node_runtime.LIFELINE_PARAMETERS
 DEFAULT_LOOKAHEAD = {"lockstep": 20, "realtime": 50}
 REFERENCE_FIELDS = tuple(name for name in Reference.get_fields_and_field_types()
-                         if name not in ("header", "step", "feasible", "tightest_margin", "done"))
+                         if name not in ("header", "step", "run_id", "feasible", "tightest_margin",
+                                         "done"))
 
 
 class TrajectoryNode(Node):
@@ -92,6 +95,7 @@ class TrajectoryNode(Node):
 
         self.samples: ReferenceSamples | None = None
         self.first_step = 0
+        self.run_id = 0
         self.published = 0  # samples of the maneuver published so far
         self.following = False  # the bench clock has reached this maneuver's steps
 
@@ -108,6 +112,7 @@ class TrajectoryNode(Node):
             return response
         self.samples = self.trajectory.sample_steps(self.period)
         self.first_step = int(request.first_step)
+        self.run_id = int(request.run_id)
         self.published = 0
         self.following = False
         self.publish_through(self.first_step + self.lookahead)
@@ -152,7 +157,7 @@ class TrajectoryNode(Node):
         while self.published <= last_index:
             j = self.published
             plant_step = self.first_step + j
-            message = Reference(step=plant_step, feasible=feasible, tightest_margin=margin,
+            message = Reference(step=plant_step, run_id=self.run_id, feasible=feasible, tightest_margin=margin,
                                 done=j == self.step_count - 1)
             for name, column in zip(REFERENCE_FIELDS, columns):
                 setattr(message, name, float(column[j]))
@@ -175,7 +180,8 @@ class TrajectoryNode(Node):
             values=[KeyValue(key=k, value=str(v)) for k, v in {
                 "maneuver": self.maneuver.name, "mode": self.mode, "steps": self.step_count,
                 "published": self.published, "tightest_margin": self.report.tightest_margin,
-                "lookahead_steps": self.lookahead}.items()])
+                "lookahead_steps": self.lookahead, "run_id": f"{self.run_id:016x}",
+                **node_runtime.lifeline_values()}.items()])
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)

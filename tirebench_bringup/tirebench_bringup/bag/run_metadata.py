@@ -90,6 +90,7 @@ class RunMetadata:
         software_version: versions of the tirebench packages.
         start_time_ns: wall-clock start of the recording [ns since the epoch].
         notes: free-form key/value notes (tire, surface, operator, ...).
+        run_id: the run identity (16 lowercase hex digits; "" when unknown).
     """
 
     parameter_set: str = ""
@@ -100,6 +101,7 @@ class RunMetadata:
     software_version: str = ""
     start_time_ns: int = 0
     notes: dict[str, str] = field(default_factory=dict)
+    run_id: str = ""
 
     @property
     def start_time_iso(self) -> str:
@@ -117,6 +119,7 @@ class RunMetadata:
             "start_time_ns": str(self.start_time_ns),
             "start_time": self.start_time_iso,
             "notes": _dump(self.notes) if self.notes else "",
+            "run_id": self.run_id,
         }
 
     @classmethod
@@ -131,35 +134,77 @@ class RunMetadata:
             software_version=record.get("software_version", ""),
             start_time_ns=int(record.get("start_time_ns", "0") or 0),
             notes={str(k): str(v) for k, v in _load_mapping(record.get("notes", ""), "notes").items()},
+            run_id=record.get("run_id", ""),
         )
 
 
 @dataclass
 class TopicCounts:
-    """Reception counts of one topic, from the ``step`` numbers of its messages."""
+    """Reception counts of one topic, from the ``step`` numbers of its messages.
+
+    A jump ahead counts its gap as missed at once.  If the stream then goes
+    on from *before* the jump — two consecutive steps below it — the jump
+    was a bogus step (``MotorCommand(step=2**64-1)``, a node of another
+    bench): its gap is taken back, it counts as ``out_of_range`` and the
+    sequence continues from where it was, so real gaps are still counted.  A
+    single late step inside a gap stays ``out_of_order`` (never "un-missed":
+    a lockstep stream that reorders is itself a fault worth seeing); a step
+    equal to the previous one is ``repeated`` (a second answer for a step);
+    a message of another run (``run_id``, when the recorder knows its run) is
+    ``foreign_run`` and not sequenced at all.
+    """
 
     received: int = 0
     missed: int = 0
     out_of_order: int = 0
     first_step: int | None = None
     last_step: int | None = None
+    out_of_range: int = 0
+    repeated: int = 0
+    foreign_run: int = 0
+    _jump: tuple[int, int] | None = field(default=None, repr=False, compare=False)  # (from, to)
+    _below: int | None = field(default=None, repr=False, compare=False)  # newest step under it
 
     def add(self, step: int | None) -> None:
         """Count one received message with its step (``None``: type without a step)."""
         self.received += 1
         if step is None:
             return
-        if self.last_step is None:
+        last = self.last_step
+        if last is None:
             self.first_step = self.last_step = step
-        elif step == self.last_step + 1:
+            return
+        jump = self._jump
+        if jump is not None:
+            if jump[0] < step < jump[1]:
+                if self._below is not None and step == self._below + 1:
+                    self._undo_jump(jump, self._below)
+                    self.last_step = step
+                else:
+                    self.out_of_order += 1  # tentatively: a late step inside the gap
+                    self._below = step
+                return
+            if step > jump[1]:
+                self._jump = self._below = None  # the stream went on after the jump: a real gap
+        if step == last + 1:
             self.last_step = step
-        elif step > self.last_step + 1:
-            self.missed += step - self.last_step - 1
+        elif step > last + 1:
+            self.missed += step - last - 1
             self.last_step = step
+            self._jump, self._below = (last, step), None
+        elif step == last:
+            self.repeated += 1
         else:
-            # A repeated or late step: counted, never "un-missed", since a
-            # lockstep stream that reorders is itself a fault worth seeing.
             self.out_of_order += 1
+
+    def _undo_jump(self, jump: tuple[int, int], below: int) -> None:
+        """The jump to ``jump[1]`` was bogus: the stream continues from ``jump[0]`` through ``below``."""
+        before, bogus = jump
+        self.missed -= bogus - before - 1
+        self.out_of_order -= 1  # ``below`` was in sequence after all
+        self.out_of_range += 1
+        self.missed += below - before - 1
+        self._jump = self._below = None
 
 
 @dataclass
@@ -181,7 +226,9 @@ class ReceptionCounts:
 
     def to_record(self) -> dict[str, str]:
         table = {name: {"received": c.received, "missed": c.missed, "out_of_order": c.out_of_order,
-                        "first_step": c.first_step, "last_step": c.last_step}
+                        "first_step": c.first_step, "last_step": c.last_step,
+                        "out_of_range": c.out_of_range, "repeated": c.repeated,
+                        "foreign_run": c.foreign_run}
                  for name, c in sorted(self.topics.items())}
         return {"messages_received": str(self.received), "messages_missed": str(self.missed),
                 "counts": _dump(table)}
@@ -190,7 +237,9 @@ class ReceptionCounts:
     def from_record(cls, record: Mapping[str, str]) -> ReceptionCounts:
         table = _load_mapping(record.get("counts", ""), "counts")
         return cls({name: TopicCounts(int(v["received"]), int(v["missed"]), int(v["out_of_order"]),
-                                      v.get("first_step"), v.get("last_step"))
+                                      v.get("first_step"), v.get("last_step"),
+                                      int(v.get("out_of_range", 0)), int(v.get("repeated", 0)),
+                                      int(v.get("foreign_run", 0)))
                     for name, v in table.items()})
 
 
@@ -202,6 +251,24 @@ def to_custom_data(record: Mapping[str, str]) -> dict[str, str]:
 def from_custom_data(custom_data: Mapping[str, str]) -> dict[str, str]:
     """The ``tirebench.*`` entries of custom_data, prefix removed."""
     return {key[len(CUSTOM_PREFIX):]: value for key, value in custom_data.items() if key.startswith(CUSTOM_PREFIX)}
+
+
+def run_id_reader(type_name: str, definition: str) -> Callable[[bytes | memoryview], int | None] | None:
+    """A function reading the top-level ``uint64 run_id`` of a serialized message, if the type has one."""
+    try:
+        definitions = parse_schema(type_name, definition)
+    except ValueError:
+        return None
+    root = definitions[normalize_type_name(type_name)]
+    if not any(f.name == "run_id" and f.type_name == "uint64" and f.array is None for f in root.fields):
+        return None
+    reader = FieldReader(definitions, type_name, ("run_id",))
+
+    def read(data: bytes | memoryview) -> int | None:
+        values = reader.read(data)
+        return None if values is None else int(values[0])
+
+    return read
 
 
 def step_reader(type_name: str, definition: str) -> Callable[[bytes | memoryview], int | None] | None:

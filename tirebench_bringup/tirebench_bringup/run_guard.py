@@ -1,0 +1,158 @@
+"""The launcher's side of the run identity: a run id, the heartbeat its nodes live on, one run per domain.
+
+- :func:`new_run_id`: a random nonzero 64-bit id per launch (``secrets``),
+  written as 16 lowercase hex digits (the form in the bag's ``run_id``, the
+  nodes' ``lifeline`` parameter and every message here).
+- :class:`Heartbeat`: a thread that publishes the run id on
+  ``/tirebench/lifeline`` every ``LIFELINE_PERIOD`` (0.1 s).  Every node the
+  launcher starts watches it (:class:`tirebench_plant.node_runtime.Lifeline`)
+  and stops when it has been missing for ``lifeline_timeout`` (1 s): however
+  the launcher ends — SIGKILL, SIGHUP, a crash — its nodes are gone within
+  2 s.  A thread, so that the beat goes on while the launcher computes (the
+  start state) or waits on a service.
+- :class:`RunScout`: what else of tirebench lives on this domain.  Live
+  nodes say so once a second on ``/diagnostics`` (the status names
+  ``tirebench: plant|controller|trajectory``, with the ``lifeline`` they
+  watch and the ``run_id`` they run), launchers by their heartbeat.
+  Listening rather than listing the graph: a process killed with SIGKILL
+  stays in the DDS graph until its lease expires (20 s), but says nothing.
+"""
+
+from __future__ import annotations
+
+import secrets
+import threading
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+from tirebench_plant.node_runtime import LIFELINE_PERIOD, LIFELINE_TOPIC
+
+BENCH_STATUS_PREFIX = "tirebench: "
+
+
+def new_run_id() -> int:
+    """A random run id, never 0 (0 means "no run")."""
+    while True:
+        value = secrets.randbits(64)
+        if value:
+            return value
+
+
+def run_hex(run_id: int) -> str:
+    return f"{run_id:016x}"
+
+
+class Heartbeat:
+    """Publish ``run_id`` on the lifeline topic from a thread until :meth:`stop`."""
+
+    def __init__(self, node: Any, run_id: int, period: float = LIFELINE_PERIOD) -> None:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import UInt64
+
+        self._publisher = node.create_publisher(
+            UInt64, LIFELINE_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._message = UInt64(data=run_id)
+        self._period = period
+        self._stopped = threading.Event()
+        self._thread = threading.Thread(target=self._beat, name="lifeline", daemon=True)
+        self._thread.start()
+
+    def _beat(self) -> None:
+        while not self._stopped.is_set():
+            try:
+                self._publisher.publish(self._message)
+            except Exception:  # noqa: BLE001 (the context is going down: the beat ends)
+                return
+            self._stopped.wait(self._period)
+
+    def stop(self) -> None:
+        self._stopped.set()
+        self._thread.join(timeout=1.0)
+
+
+@dataclass
+class Sighting:
+    """Something of another tirebench run seen on the domain."""
+
+    runs: set[str] = field(default_factory=set)  # run ids of launchers heard
+    nodes: dict[str, str] = field(default_factory=dict)  # "plant" -> "lifeline X, run Y"
+
+    def __bool__(self) -> bool:
+        return bool(self.runs or self.nodes)
+
+    def describe(self) -> str:
+        parts = [f"run {run} (its launcher's heartbeat)" for run in sorted(self.runs)]
+        parts += [f"node {name} ({what})" for name, what in sorted(self.nodes.items())]
+        return "; ".join(parts)
+
+
+class RunScout:
+    """Listen to the lifeline topic and /diagnostics for other runs' launchers and nodes.
+
+    Args:
+        node: the launcher's rclpy node (its executor is spun by the caller).
+        own_run: this launch's run id (its own nodes are not "other").
+    """
+
+    def __init__(self, node: Any, own_run: int) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import UInt64
+
+        self.node = node
+        self.own = run_hex(own_run)
+        self.launchers: set[str] = set()
+        self.nodes: dict[str, tuple[str, str]] = {}  # name -> (lifeline, run_id)
+        self._subscriptions = [
+            node.create_subscription(UInt64, LIFELINE_TOPIC, self._on_heartbeat,
+                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)),
+            node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
+                                     QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)),
+        ]
+
+    def _on_heartbeat(self, message: Any) -> None:
+        hex_id = run_hex(message.data)
+        if hex_id != self.own:
+            self.launchers.add(hex_id)
+
+    def _on_diagnostics(self, array: Any) -> None:
+        for status in array.status:
+            if not status.name.startswith(BENCH_STATUS_PREFIX) or "lifeline" not in \
+                    {kv.key for kv in status.values}:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            name = status.name[len(BENCH_STATUS_PREFIX):]
+            lifeline = values.get("lifeline", "")
+            if lifeline != self.own:
+                self.nodes[name] = (lifeline, values.get("run_id", ""))
+
+    def others(self, allow_hand_started: bool = False) -> Sighting:
+        """What was heard of other runs; with ``allow_hand_started`` (``--attach``), nodes
+        without a lifeline (started by hand) do not count."""
+        sighting = Sighting(runs=set(self.launchers))
+        for name, (lifeline, run_id) in self.nodes.items():
+            if allow_hand_started and not lifeline:
+                continue
+            who = f"lifeline of run {lifeline}" if lifeline else "started by hand, no lifeline"
+            if run_id and set(run_id) != {"0"}:
+                who += f", running run {run_id}"
+            sighting.nodes[f"/tirebench/{name}"] = who
+        return sighting
+
+    def listen(self, spin: Any, seconds: float, allow_hand_started: bool = False) -> Sighting:
+        """Spin (``spin(dt)``) up to ``seconds``; return early once another run is heard."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            spin(0.05)
+            found = self.others(allow_hand_started)
+            if found:
+                spin(0.3)  # the rest of that run's nodes, for a complete message
+                return self.others(allow_hand_started)
+        return self.others(allow_hand_started)
+
+    def close(self, subscriptions: Iterable[Any] | None = None) -> None:
+        for subscription in self._subscriptions:
+            self.node.destroy_subscription(subscription)
+        self._subscriptions = []
