@@ -74,6 +74,8 @@ def main() -> int:
     parser.add_argument("--namespace", default="/tirebench")
     parser.add_argument("--frame-id", default="")
     parser.add_argument("--skip", type=int, action="append", default=[])
+    parser.add_argument("--bogus-command-after", type=int, action="append", default=[],
+                        help="after step K also publish MotorCommand(step=2**64-1) (a bogus step)")
     parser.add_argument("--wait-subscribers", type=int, default=1)
     parser.add_argument("--hold", action="store_true")
     parser.add_argument("--no-clock", action="store_true")
@@ -142,6 +144,8 @@ def main() -> int:
                 message.step = k
                 _fill(message, values)
                 publishers[key].publish(message)
+            if k in args.bogus_command_after and "command" in publishers:
+                publishers["command"].publish(MotorCommand(step=2**64 - 1, voltage=1e9))
         for publisher in publishers.values():
             publisher.wait_for_all_acked(Duration(seconds=10.0))
         print(f"published {args.steps} steps in {time.monotonic() - start:.3f} s", flush=True)

@@ -67,7 +67,8 @@ def test_recorded_stream_is_complete_ordered_and_equal(node_launcher, graph, tmp
     assert info["message_count"] == 5 * published
     for topic in STEPPED:
         assert counts[topic] == {"received": published, "missed": len(skipped), "out_of_order": 0,
-                                 "first_step": 0, "last_step": steps - 1}
+                                 "first_step": 0, "last_step": steps - 1, "out_of_range": 0,
+                                 "repeated": 0, "foreign_run": 0}
     assert custom["tirebench.messages_missed"] == str(4 * len(skipped))
     assert custom["tirebench.closed_by"] == "SIGINT"
     assert custom["tirebench.parameter_set"] == "bench"
@@ -200,3 +201,42 @@ def test_parameter_values_rcl_would_refuse_are_passed_as_strings():
     assert parse_gains("{slip_gain: 40}") == {"slip_gain": 40} == parse_gains("slip_gain=40")
     with pytest.raises(ValueError, match="YAML mapping"):
         parse_gains("slip gain 40")
+
+
+def test_a_bogus_step_leaves_the_real_missed_count_correct(node_launcher, graph, tmp_path):
+    bag = tmp_path / "run"
+    steps, skipped = 600, (200, 201, 450)
+    publisher = start_publisher(node_launcher, "--steps", str(steps), "--rate", "2000", "--hold",
+                                "--bogus-command-after", "300",
+                                *[a for k in skipped for a in ("--skip", str(k))])
+    assert graph.wait_for_topic("/tirebench/plant_state", "tirebench_msgs/msg/PlantState", timeout=20)
+    recorder = start_recorder(node_launcher, bag, "-p", "run_id:='00000000000000ab'")
+    assert wait_until(lambda: "published" in publisher.log_text().split("publishing", 1)[-1], 60), \
+        publisher.log_text()
+    assert recorder.stop() == 0, recorder.log_text()
+    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert custom["tirebench.run_id"] == "00000000000000ab"
+    counts = yaml.safe_load(custom["tirebench.counts"])
+    # The stream's messages carry run 0, not this recorder's run: all foreign, none sequenced.
+    assert counts["/tirebench/plant_state"]["foreign_run"] == steps - len(skipped)
+    assert counts["/tirebench/motor_command"]["foreign_run"] == steps - len(skipped) + 1
+
+
+def test_a_bogus_step_in_a_recorded_run_is_out_of_range_not_missed(node_launcher, graph, tmp_path):
+    bag = tmp_path / "run"
+    steps, skipped = 600, (200, 201, 450)
+    publisher = start_publisher(node_launcher, "--steps", str(steps), "--rate", "2000", "--hold",
+                                "--bogus-command-after", "300",
+                                *[a for k in skipped for a in ("--skip", str(k))])
+    assert graph.wait_for_topic("/tirebench/plant_state", "tirebench_msgs/msg/PlantState", timeout=20)
+    recorder = start_recorder(node_launcher, bag)
+    assert wait_until(lambda: "published" in publisher.log_text().split("publishing", 1)[-1], 60), \
+        publisher.log_text()
+    assert recorder.stop() == 0, recorder.log_text()
+    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    counts = yaml.safe_load(custom["tirebench.counts"])
+    assert counts["/tirebench/motor_command"] == {
+        "received": steps - len(skipped) + 1, "missed": len(skipped), "out_of_order": 0,
+        "first_step": 0, "last_step": steps - 1, "out_of_range": 1, "repeated": 0, "foreign_run": 0}
+    assert counts["/tirebench/plant_state"]["missed"] == len(skipped)
+    assert custom["tirebench.messages_missed"] == str(4 * len(skipped))

@@ -127,3 +127,52 @@ def test_over_speed_trips(plant):
     state = reset(plant, tire_speed=250.0, roller_speed=80.0)
     assert state.over_speed_tripped
     assert plant.answer(0, 5.0).applied_voltage == 0.0
+
+
+def test_only_the_first_answer_of_this_run_to_a_published_sample_is_applied(plant):
+    reset(plant)
+    state = plant.wait_for_state(0)
+    assert state.run_id == 0 and not state.command_conflict  # a reset without a run: run 0
+    # Another run's answer, then this run's: only the latter counts.
+    plant.publisher.publish(plant.command(0, 20.0, run_id=state.run_id ^ 0xDEAD))
+    state = plant.answer(0, 6.0)
+    assert state.applied_voltage == 6.0 and state.foreign_commands == 1 and state.command_conflict
+    # Two answers for step 1 (a second source echoing the run): the first is applied, the
+    # second rejected and counted — it shows on the sample after it was taken.
+    first, second = plant.command(1, 3.0), plant.command(1, 9.0)
+    plant.publisher.publish(first)
+    plant.publisher.publish(second)
+    state = plant.wait_for_state(2)
+    assert state.applied_voltage == 3.0
+    # A command for step 3 sent before sample 3 exists (here: right behind the answer to
+    # step 2, so it arrives just after the plant moved to step 3) cannot carry sample 3's
+    # token: it is foreign, never the answer of step 3.
+    early = plant.MotorCommand(step=3, run_id=state.run_id, voltage=20.0,
+                               sample_token=state.sample_token)  # a guess: sample 2's token
+    plant.publisher.publish(plant.command(2, 4.0))
+    plant.publisher.publish(early)
+    state = plant.wait_for_state(3)
+    assert state.applied_voltage == 4.0
+    state = plant.answer(3, 5.0)
+    assert state.applied_voltage == 5.0
+    assert (state.duplicate_commands, state.foreign_commands) == (1, 2)
+    states = {s.step: s for s in plant.states}
+    assert any(states[k].command_conflict for k in (2, 3))  # the duplicate's flag
+    assert any(states[k].command_conflict for k in (3, 4))  # the early command's flag
+
+
+def test_a_new_run_starts_with_its_own_identity(plant):
+    from tirebench_msgs.srv import ResetBench
+    from tirebench_plant import topics
+
+    reset(plant)
+    plant.answer(0, 6.0)
+    response = plant.call(ResetBench, topics.RESET_SERVICE, ResetBench.Request(
+        friction_at_steady_state=True, step=10, time=0.01, run_id=0x0123456789ABCDEF))
+    assert response.success and "0123456789abcdef" in response.message
+    state = plant.wait_for_state(10)
+    assert state.run_id == 0x0123456789ABCDEF and state.foreign_commands == 0
+    # An answer of the previous run (run 0) is foreign now; this run's is applied.
+    plant.publisher.publish(plant.command(10, 20.0, run_id=0))
+    state = plant.answer(10, 2.0)
+    assert state.applied_voltage == 2.0 and state.foreign_commands == 1

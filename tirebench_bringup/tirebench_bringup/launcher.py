@@ -432,15 +432,16 @@ class Launch:
     def stop(self) -> dict[str, int]:
         """Stop every process; the recorder last, so it sees every message."""
         codes = {}
+        for name in [n for n in self.processes if n != RECORDER.name] + \
+                [n for n in self.processes if n == RECORDER.name]:
+            codes[name] = self.processes[name].stop()
+        # The heartbeat only now: a node still stopping must not see its lifeline lost.
         if self.heartbeat is not None:
             self.heartbeat.stop()
             self.heartbeat = None
         if self.observer is not None:
             self.observer.close()
             self.observer = None
-        for name in [n for n in self.processes if n != RECORDER.name] + \
-                [n for n in self.processes if n == RECORDER.name]:
-            codes[name] = self.processes[name].stop()
         if self.claim is not None:
             self.claim.release()
         return codes

@@ -734,6 +734,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if recorder is not None:
             recorder.close()
+        if node_runtime.lifeline_lost():
+            import os
+            os._exit(1)  # orphaned, the bag closed: be gone at once (as the bench nodes)
         if waiter is not None:
             waiter.destroy()
         executor.shutdown()

@@ -6,7 +6,7 @@
 - :class:`Heartbeat`: a thread that publishes the run id on
   ``/tirebench/lifeline`` every ``LIFELINE_PERIOD`` (0.1 s).  Every node the
   launcher starts watches it (:class:`tirebench_plant.node_runtime.Lifeline`)
-  and stops when it has been missing for ``lifeline_timeout`` (1 s): however
+  and stops when it has been missing for ``lifeline_timeout`` (0.75 s): however
   the launcher ends — SIGKILL, SIGHUP, a crash — its nodes are gone within
   2 s.  A thread, so that the beat goes on while the launcher computes (the
   start state) or waits on a service.
@@ -148,7 +148,7 @@ class RunScout:
             spin(0.05)
             found = self.others(allow_hand_started)
             if found:
-                spin(0.3)  # the rest of that run's nodes, for a complete message
+                spin(1.2)  # the rest of that run (nodes report once a second), for a complete message
                 return self.others(allow_hand_started)
         return self.others(allow_hand_started)
 

@@ -34,6 +34,7 @@ A node started by hand has no ``lifeline`` and no deadline.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import sys
 import time
@@ -55,11 +56,13 @@ from rclpy.utilities import timeout_sec_to_nsec
 _stop_requested = False
 _lifeline_deadline = math.inf  # monotonic time after which the launcher counts as gone
 _lifeline: Lifeline | None = None
+_lifeline_poll_at = math.inf  # monotonic time of the next look at the heartbeat subscription
+LIFELINE_POLL = 0.05  # s between looks (taken by hand: a busy loop never starves it)
 
 LIFELINE_PARAMETERS = ("lifeline", "lifeline_timeout")
 LIFELINE_TOPIC = "/tirebench/lifeline"
 LIFELINE_PERIOD = 0.1  # s between the launcher's heartbeats
-DEFAULT_LIFELINE_TIMEOUT = 1.0  # s: 10 heartbeats; with the stop, within the 2 s the README promises
+DEFAULT_LIFELINE_TIMEOUT = 0.75  # s: 7 heartbeats missed; with the stop (≈ 0.5 s measured) within 2 s
 STARTUP_GRACE = 10.0  # s for the first heartbeat after the node starts (discovery, a loaded machine)
 
 
@@ -77,11 +80,19 @@ def init(argv: list[str]) -> None:
 
 def running() -> bool:
     """False once a stop was requested, the launcher's lifeline is lost or the context is shut down."""
-    return not _stop_requested and time.monotonic() < _lifeline_deadline and rclpy.ok()
+    now = time.monotonic()
+    if now >= _lifeline_poll_at:
+        _lifeline.poll(now)  # type: ignore[union-attr]
+    return not _stop_requested and now < _lifeline_deadline and rclpy.ok()
 
 
 def lifeline_lost() -> bool:
-    return _lifeline is not None and time.monotonic() >= _lifeline_deadline
+    if _lifeline is None:
+        return False
+    now = time.monotonic()
+    if now >= _lifeline_poll_at:
+        _lifeline.poll(now)
+    return now >= _lifeline_deadline
 
 
 def lifeline_values() -> dict[str, str]:
@@ -117,22 +128,29 @@ class Lifeline:
         from std_msgs.msg import UInt64
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-        global _lifeline, _lifeline_deadline
+        global _lifeline, _lifeline_deadline, _lifeline_poll_at
         self.run_id = run_id
         self.run_hex = f"{run_id:016x}"
         self.timeout = timeout
         self.heartbeats = 0
+        # Taken by hand from :func:`running`, not by the executor: a node whose loop never
+        # waits (commands always ready) spins its executor rarely.
+        self.subscription = node.create_subscription(
+            UInt64, LIFELINE_TOPIC, lambda _m: None,
+            QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT),
+            callback_group=ManualTakeGroup())
         _lifeline = self
         _lifeline_deadline = time.monotonic() + max(STARTUP_GRACE, timeout)
-        self.subscription = node.create_subscription(
-            UInt64, LIFELINE_TOPIC, self._on_heartbeat,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        _lifeline_poll_at = time.monotonic()
 
-    def _on_heartbeat(self, message: Any) -> None:
-        global _lifeline_deadline
-        if message.data == self.run_id:
-            self.heartbeats += 1
-            _lifeline_deadline = time.monotonic() + self.timeout
+    def poll(self, now: float) -> None:
+        """Take the heartbeats that arrived; each of this run moves the deadline."""
+        global _lifeline_deadline, _lifeline_poll_at
+        _lifeline_poll_at = now + LIFELINE_POLL
+        while (message := MessageWaiter.take(self.subscription)) is not None:
+            if message.data == self.run_id:
+                self.heartbeats += 1
+                _lifeline_deadline = now + self.timeout
 
     @classmethod
     def from_parameters(cls, node: Node) -> Lifeline | None:
@@ -272,8 +290,13 @@ def run_node(program: str, argv: list[str] | None, make_node: Callable[[], NodeT
                   f"for {_lifeline.timeout:g} s): stopping", file=sys.stderr, flush=True)
         if on_stop is not None:
             on_stop(node)
-        # Without the launcher a reliable subscriber may be gone too: do not wait long for it.
-        flush_publishers(node, timeout=0.2 if lost else 2.0)
+        if lost:
+            # Orphaned: be gone at once (the launcher's promise is 2 s; an orderly rclpy
+            # teardown took longer than that on a loaded machine).  Peers drop this
+            # participant when its DDS lease expires.
+            sys.stdout.flush()
+            os._exit(1)
+        flush_publishers(node)
         waiter.destroy()
         executor.shutdown()
         node.destroy_node()

@@ -1,0 +1,166 @@
+"""One bench per domain (issue 13): run identity, a second command source, nodes that die with their launcher."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tirebench_bringup.node_process import find_executable, wait_until
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from launch_support import launch_and_collect  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+ROGUE = Path(__file__).resolve().parent / "rogue_commander.py"
+SHORT_RUN = ("--maneuver", "constant", "--period", "0.005")  # 2 000 steps
+FAKE_ROS2 = '''#!{python}
+"""`ros2 run PKG EXE ARGS` as the ros2 CLI does it: the executable as a child, waited for."""
+import subprocess, sys
+from tirebench_bringup.node_process import find_executable
+assert sys.argv[1] == "run", sys.argv
+child = subprocess.Popen([str(find_executable(sys.argv[2], sys.argv[3])), *sys.argv[4:]])
+sys.exit(child.wait())
+'''
+
+
+def descendants(pid: int) -> set[int]:
+    """``pid`` and every process below it (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(entry.name))
+    found, todo = set(), [pid]
+    while todo:
+        current = todo.pop()
+        found.add(current)
+        todo += children.get(current, [])
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has exited; only its parent's wait is missing
+
+
+def started_pids(log: str) -> dict[str, int]:
+    return {name: int(pid) for name, pid in re.findall(r"started (\w+): .* \(pid (\d+)\)", log)}
+
+
+def launch_process(node_launcher, tmp_path: Path, name: str, *args: str, env=None):
+    tirebench = find_executable("tirebench_bringup", "tirebench")
+    command = [str(tirebench), "launch", *args, "--run-dir", str(tmp_path / name)]
+    return node_launcher.run_command(name, command, env=env)
+
+
+def kill_launcher_and_check_nodes(graph, launch, children: bool = False) -> None:
+    """SIGKILL the launcher mid-run; within 2 s every process it started (and their children) is gone."""
+    from tirebench_msgs.msg import PlantState
+    from tirebench_plant import topics
+
+    states: list = []
+    subscription = graph.node.create_subscription(PlantState, "/tirebench/" + topics.PLANT_STATE,
+                                                  states.append, topics.BENCH_QOS)
+    assert graph.wait_for(lambda: len(states) > 200 or not launch.is_running(), timeout=120), \
+        launch.log_text()
+    assert launch.is_running(), launch.log_text()
+    pids = started_pids(launch.log_text())
+    assert set(pids) == {"plant", "trajectory", "controller"}, launch.log_text()
+    tree = set().union(*(descendants(pid) for pid in pids.values()))
+    assert all(alive(pid) for pid in tree)
+    assert len(tree) == (6 if children else 3), tree  # through `ros2 run`: each node is its child
+    os.kill(launch.process.pid, signal.SIGKILL)
+    killed = time.monotonic()
+    gone = wait_until(lambda: not any(alive(pid) for pid in tree), timeout=2.0, interval=0.05)
+    took = time.monotonic() - killed
+    graph.node.destroy_subscription(subscription)
+    assert gone, f"alive 2 s after the launcher's SIGKILL: {[p for p in tree if alive(p)]}"
+    print(f"every node gone {took:.2f} s after the launcher's SIGKILL")
+
+
+def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launcher, graph, tmp_path):
+    first = launch_process(node_launcher, tmp_path, "first", "--maneuver", "ramp")
+    assert wait_until(lambda: "graph is up" in first.log_text() or not first.is_running(), 120), \
+        first.log_text()
+    run_id = re.search(r"\[launch\] run ([0-9a-f]{16})", first.log_text()).group(1)
+
+    second = launch_process(node_launcher, tmp_path, "second", "--maneuver", "constant")
+    assert second.wait(timeout=60) == 2, second.log_text()
+    refusal = second.log_text()
+    assert f"another tirebench run is on ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}" in refusal
+    assert f"run {run_id}" in refusal, refusal
+    assert "started plant" not in refusal  # refused before starting anything
+    assert "/tirebench/plant" in refusal
+
+    kill_launcher_and_check_nodes(graph, first)
+    logs = (tmp_path / "first" / "logs" / "plant.log").read_text()
+    assert f"lifeline of launcher run {run_id} lost" in logs
+
+
+def test_nodes_started_through_ros2_run_die_with_a_killed_launcher(node_launcher, graph, tmp_path):
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "ros2").write_text(FAKE_ROS2.format(python=sys.executable))
+    (bin_dir / "ros2").chmod(0o755)
+    env = dict(node_launcher.env, PATH=f"{bin_dir}:{os.environ['PATH']}")
+    launch = launch_process(node_launcher, tmp_path, "launch", "--maneuver", "ramp", env=env)
+    kill_launcher_and_check_nodes(graph, launch, children=True)
+    assert f"started plant: {bin_dir / 'ros2'} run tirebench_plant" in launch.log_text()
+
+
+def rogue_run(node_launcher, graph, tmp_path, mode: str):
+    rogue = node_launcher.run_command(f"rogue_{mode}", [sys.executable, str(ROGUE), mode])
+    assert graph.wait_for_endpoints("/tirebench/motor_command", publishers=1, timeout=30)
+    run = launch_and_collect(graph, node_launcher, tmp_path / "run", *SHORT_RUN, timeout=300)
+    assert rogue.is_running(), rogue.log_text()
+    return run
+
+
+def applied_against_controller(run):
+    """Steps whose applied voltage (PlantState k+1) differs from the controller's own output for k."""
+    return [k for k, report in run.controller_states.items()
+            if k + 1 in run.plant_states and not run.plant_states[k + 1].command_timeout
+            and run.plant_states[k + 1].applied_voltage != report.voltage]
+
+
+def test_commands_of_another_run_change_no_applied_voltage(node_launcher, graph, tmp_path):
+    run = rogue_run(node_launcher, graph, tmp_path, "foreign")
+    final = run.plant_states[max(run.plant_states)]
+    assert final.foreign_commands > 1000 and final.duplicate_commands == 0
+    assert len(run.controller_states) >= 2000
+    assert applied_against_controller(run) == []  # never the rogue's +24 V
+    assert run.exit_code == 4, run.output
+    assert "is invalid: a second command source" in run.output
+    assert "/rogue_commander" in run.output
+
+
+def test_a_second_source_echoing_the_run_makes_it_invalid(node_launcher, graph, tmp_path):
+    run = rogue_run(node_launcher, graph, tmp_path, "echo")
+    final = run.plant_states[max(run.plant_states)]
+    assert final.duplicate_commands > 1000 and final.foreign_commands == 0
+    assert any(s.command_conflict for s in run.plant_states.values())
+    assert run.exit_code == 4, run.output
+    assert "is invalid: a second command source" in run.output
+    # One command per step: each step ran at exactly one of its two answers, the rogue's
+    # (1e9 V, clipped to +24 V) or the controller's — and the rogue's won some of them.
+    rogue_won = 0
+    for k, report in run.controller_states.items():
+        state = run.plant_states.get(k + 1)
+        if state is None or state.command_timeout:
+            continue
+        assert state.applied_voltage in (report.voltage, 24.0), (k, state.applied_voltage)
+        rogue_won += state.applied_voltage == 24.0 != report.voltage
+    print(f"the rogue's answer was applied on {rogue_won} of {len(run.controller_states)} steps")
