@@ -10,11 +10,17 @@ noisy machine:
 - ``lockstep``: ``tirebench launch`` of a maneuver with the `bench` plant
   (lugre_distributed, N = 50) — control steps per second — and the same with
   the recorder on (``--record``) when the recorder is installed;
+- ``identity_check``: the cost of the run-identity check (issue 13): pairs
+  of lockstep launches, one with the plant's check on (the default) and one
+  with ``--set plant.identity_check:=false`` (the step-only rule; the
+  messages still carry run_id and the token field), interleaved on/off/on/off
+  so the machine's load drifts over both alike; the figure is 1 − (steps/s
+  with the check) / (steps/s without), over the summed steps and seconds;
 - ``realtime``: the same maneuver in real-time mode at 1 kHz — tick lateness
   and command round trip (p50/p99, from the plant's /diagnostics), share of
   late commands and of timed-out steps.
 
-Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3]
+Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3] [--identity-pairs 2]
 """
 
 from __future__ import annotations
@@ -123,6 +129,27 @@ def launch(env: dict[str, str], run_dir: Path, *args: str) -> dict:
             "timed_out_steps": int(match.group(4))}
 
 
+def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int) -> dict:
+    """Lockstep with the plant's identity check on and off, interleaved (module docstring)."""
+    runs: dict[str, list[dict]] = {"on": [], "off": []}
+    for index in range(pairs):
+        for side in ("on", "off") if index % 2 == 0 else ("off", "on"):
+            extra = [] if side == "on" else ["--set", "plant.identity_check:=false"]
+            runs[side].append(launch(env, Path(tmp, f"identity-{side}-{index}"), "--maneuver",
+                                     maneuver, *extra))
+    result: dict = {"pairs": pairs, "runs": runs}
+    if any("error" in r for side in runs.values() for r in side):
+        result["cost"] = "n/a: a run failed (see runs)"
+        return result
+    rate = {side: sum(r["steps"] for r in side_runs) / sum(r["seconds"] for r in side_runs)
+            for side, side_runs in runs.items()}
+    result.update({"steps_per_second_with_check": rate["on"],
+                   "steps_per_second_without_check": rate["off"],
+                   "with_over_without": rate["on"] / rate["off"],
+                   "cost": 1.0 - rate["on"] / rate["off"], "goal": "< 0.05"})
+    return result
+
+
 def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
     """A real-time run; the plant's timing figures from its last /diagnostics."""
     from diagnostic_msgs.msg import DiagnosticArray
@@ -166,6 +193,8 @@ def main() -> int:
     parser.add_argument("--role", choices=("ping", "pong"), help=argparse.SUPPRESS)
     parser.add_argument("--by-hand", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--skip-realtime", action="store_true")
+    parser.add_argument("--identity-pairs", type=int, default=2,
+                        help="on/off pairs of the identity-check A/B (0 = skip it)")
     args = parser.parse_args()
     if args.role:
         ping_pong_role(args.role, args.pingpong_seconds, args.by_hand)
@@ -186,6 +215,8 @@ def main() -> int:
                                                    args.maneuver, "--record", str(Path(tmp, "bag")))
         except Exception as error:  # noqa: BLE001 (reported, not hidden)
             results["lockstep_recording"] = {"error": str(error)}
+        if args.identity_pairs > 0:
+            results["identity_check"] = identity_check_cost(env, tmp, args.maneuver, args.identity_pairs)
         if not args.skip_realtime:
             results["realtime"] = realtime(env, Path(tmp, "realtime"), args.maneuver)
     lockstep = results["lockstep"].get("steps_per_second")

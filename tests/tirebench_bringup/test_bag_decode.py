@@ -121,3 +121,23 @@ def test_probe_refuses_truncated_and_foreign_encapsulations():
         probe_layout(definitions, name, raw[:20])
     with pytest.raises(UnsupportedLayout, match="encapsulation"):
         probe_layout(definitions, name, b"\x00\x0a" + raw[2:])
+
+
+def test_counts_survive_a_bogus_step_and_still_find_real_gaps():
+    counts = TopicCounts()
+    for step in [0, 1, 2, 2**64 - 1, 3, 4, 7, 8, 8, 5, 9]:
+        counts.add(step)
+    # 2**64-1 was bogus (the stream went on from 2): out of range, its gap taken back;
+    # 5 and 6 missing when 7 came, the late 5 out of order, the second 8 repeated.
+    assert (counts.received, counts.missed, counts.out_of_order, counts.out_of_range, counts.repeated,
+            counts.first_step, counts.last_step) == (11, 2, 1, 1, 1, 0, 9)
+    # A bogus step followed by a real gap: the gap after the bogus step still counts.
+    counts = TopicCounts()
+    for step in [0, 1, 2**64 - 1, 5, 6]:
+        counts.add(step)
+    assert (counts.missed, counts.out_of_order, counts.out_of_range, counts.last_step) == (3, 0, 1, 6)
+    # A regressing bogus step is out of order, nothing else.
+    counts = TopicCounts()
+    for step in [10, 11, 0, 12]:
+        counts.add(step)
+    assert (counts.missed, counts.out_of_order, counts.last_step) == (0, 1, 12)

@@ -117,6 +117,21 @@ def test_references_equal_the_library(lockstep_runs, offline):
 def test_two_runs_are_identical(lockstep_runs, offline):
     first, second = lockstep_runs
     steps = offline.series["time"].size
+    # Equal but for the identity: each launch is its own run, each sample has its own token.
+    assert first.plant_states[0].run_id != second.plant_states[0].run_id
+    assert all(m.run_id == first.plant_states[0].run_id for m in first.controller_states.values())
     for k in range(steps):
-        assert first.plant_states[k] == second.plant_states[k], k
-        assert first.controller_states[k] == second.controller_states[k], k
+        assert without_identity(first.plant_states[k]) == without_identity(second.plant_states[k]), k
+        assert without_identity(first.controller_states[k]) == \
+            without_identity(second.controller_states[k]), k
+
+
+def without_identity(message):
+    """A copy of ``message`` with run_id and sample_token zeroed."""
+    import copy
+
+    message = copy.copy(message)
+    message.run_id = 0
+    if hasattr(message, "sample_token"):
+        message.sample_token = 0
+    return message
