@@ -1,8 +1,8 @@
 """A second command source for the run-identity tests (started by the test).
 
-Answers every PlantState with MotorCommand(voltage=1e9), either under another
-run's identity (``--foreign``: run_id flipped) or echoing the state's run_id
-and sample_token (``--echo``: a second controller of this run).
+Answers every PlantState with a MotorCommand, either under another run's
+identity (``foreign``: run_id flipped, −1e9 V) or, with +1e9 V, echoing the state's run_id
+and sample_token (``echo``: a second controller of this run).
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ def main() -> None:
     flip = 1 if args.mode == "foreign" else 0
 
     def answer(state: PlantState) -> None:
-        publisher.publish(MotorCommand(step=state.step, run_id=state.run_id ^ flip, voltage=1e9,
-                                       sample_token=state.sample_token))
+        publisher.publish(MotorCommand(step=state.step, run_id=state.run_id ^ flip,
+                                       voltage=-1e9 if flip else 1e9, sample_token=state.sample_token))
 
     node.create_subscription(PlantState, "/tirebench/" + topics.PLANT_STATE, answer, topics.BENCH_QOS)
     try:

@@ -203,40 +203,38 @@ def test_parameter_values_rcl_would_refuse_are_passed_as_strings():
         parse_gains("slip gain 40")
 
 
-def test_a_bogus_step_leaves_the_real_missed_count_correct(node_launcher, graph, tmp_path):
-    bag = tmp_path / "run"
-    steps, skipped = 600, (200, 201, 450)
-    publisher = start_publisher(node_launcher, "--steps", str(steps), "--rate", "2000", "--hold",
-                                "--bogus-command-after", "300",
-                                *[a for k in skipped for a in ("--skip", str(k))])
-    assert graph.wait_for_topic("/tirebench/plant_state", "tirebench_msgs/msg/PlantState", timeout=20)
-    recorder = start_recorder(node_launcher, bag, "-p", "run_id:='00000000000000ab'")
-    assert wait_until(lambda: "published" in publisher.log_text().split("publishing", 1)[-1], 60), \
-        publisher.log_text()
-    assert recorder.stop() == 0, recorder.log_text()
-    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
-    assert custom["tirebench.run_id"] == "00000000000000ab"
-    counts = yaml.safe_load(custom["tirebench.counts"])
-    # The stream's messages carry run 0, not this recorder's run: all foreign, none sequenced.
-    assert counts["/tirebench/plant_state"]["foreign_run"] == steps - len(skipped)
-    assert counts["/tirebench/motor_command"]["foreign_run"] == steps - len(skipped) + 1
-
-
 def test_a_bogus_step_in_a_recorded_run_is_out_of_range_not_missed(node_launcher, graph, tmp_path):
-    bag = tmp_path / "run"
+    """Two recorders of one stream with a MotorCommand(step=2**64-1) in it: one that learns
+    no run (the stream is run 0), one told another run's id (everything is foreign to it)."""
     steps, skipped = 600, (200, 201, 450)
     publisher = start_publisher(node_launcher, "--steps", str(steps), "--rate", "2000", "--hold",
-                                "--bogus-command-after", "300",
+                                "--wait-subscribers", "2", "--bogus-command-after", "300",
                                 *[a for k in skipped for a in ("--skip", str(k))])
     assert graph.wait_for_topic("/tirebench/plant_state", "tirebench_msgs/msg/PlantState", timeout=20)
-    recorder = start_recorder(node_launcher, bag)
+    plain = start_recorder(node_launcher, tmp_path / "plain", name="plain")
+    other_run = start_recorder(node_launcher, tmp_path / "other", "-p", "run_id:='00000000000000ab'",
+                               name="other_run")
     assert wait_until(lambda: "published" in publisher.log_text().split("publishing", 1)[-1], 60), \
         publisher.log_text()
-    assert recorder.stop() == 0, recorder.log_text()
-    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert plain.stop() == 0, plain.log_text()
+    assert other_run.stop() == 0, other_run.log_text()
+
+    def custom_data(bag: Path) -> dict:
+        return yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+
+    custom = custom_data(tmp_path / "plain")
     counts = yaml.safe_load(custom["tirebench.counts"])
     assert counts["/tirebench/motor_command"] == {
         "received": steps - len(skipped) + 1, "missed": len(skipped), "out_of_order": 0,
         "first_step": 0, "last_step": steps - 1, "out_of_range": 1, "repeated": 0, "foreign_run": 0}
     assert counts["/tirebench/plant_state"]["missed"] == len(skipped)
     assert custom["tirebench.messages_missed"] == str(4 * len(skipped))
+    assert custom["tirebench.run_id"] == ""  # the stream's run 0: no run to name
+
+    custom = custom_data(tmp_path / "other")
+    assert custom["tirebench.run_id"] == "00000000000000ab"
+    counts = yaml.safe_load(custom["tirebench.counts"])
+    # The stream's messages carry run 0, not this recorder's run: all foreign, none sequenced.
+    assert counts["/tirebench/plant_state"]["foreign_run"] == steps - len(skipped)
+    assert counts["/tirebench/motor_command"]["foreign_run"] == steps - len(skipped) + 1
+    assert counts["/tirebench/motor_command"]["missed"] == 0

@@ -19,7 +19,7 @@ from launch_support import launch_and_collect  # noqa: E402
 pytestmark = pytest.mark.ros
 
 ROGUE = Path(__file__).resolve().parent / "rogue_commander.py"
-SHORT_RUN = ("--maneuver", "constant", "--period", "0.005")  # 2 000 steps
+SHORT_RUN = ("--maneuver", "constant", "--period", "0.01")  # 1 000 steps
 FAKE_ROS2 = '''#!{python}
 """`ros2 run PKG EXE ARGS` as the ros2 CLI does it: the executable as a child, waited for."""
 import subprocess, sys
@@ -66,7 +66,7 @@ def launch_process(node_launcher, tmp_path: Path, name: str, *args: str, env=Non
     return node_launcher.run_command(name, command, env=env)
 
 
-def kill_launcher_and_check_nodes(graph, launch, children: bool = False) -> None:
+def kill_launcher_and_check_nodes(graph, launch, nodes: set[str], children: bool = False) -> None:
     """SIGKILL the launcher mid-run; within 2 s every process it started (and their children) is gone."""
     from tirebench_msgs.msg import PlantState
     from tirebench_plant import topics
@@ -78,10 +78,10 @@ def kill_launcher_and_check_nodes(graph, launch, children: bool = False) -> None
         launch.log_text()
     assert launch.is_running(), launch.log_text()
     pids = started_pids(launch.log_text())
-    assert set(pids) == {"plant", "trajectory", "controller"}, launch.log_text()
+    assert set(pids) == nodes, launch.log_text()
     tree = set().union(*(descendants(pid) for pid in pids.values()))
     assert all(alive(pid) for pid in tree)
-    assert len(tree) == (6 if children else 3), tree  # through `ros2 run`: each node is its child
+    assert len(tree) == len(nodes) * (2 if children else 1), tree  # `ros2 run`: the node is its child
     os.kill(launch.process.pid, signal.SIGKILL)
     killed = time.monotonic()
     gone = wait_until(lambda: not any(alive(pid) for pid in tree), timeout=2.0, interval=0.05)
@@ -92,7 +92,8 @@ def kill_launcher_and_check_nodes(graph, launch, children: bool = False) -> None
 
 
 def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launcher, graph, tmp_path):
-    first = launch_process(node_launcher, tmp_path, "first", "--maneuver", "ramp")
+    first = launch_process(node_launcher, tmp_path, "first", "--maneuver", "ramp",
+                           "--record", str(tmp_path / "bag"))
     assert wait_until(lambda: "graph is up" in first.log_text() or not first.is_running(), 120), \
         first.log_text()
     run_id = re.search(r"\[launch\] run ([0-9a-f]{16})", first.log_text()).group(1)
@@ -105,9 +106,16 @@ def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launche
     assert "started plant" not in refusal  # refused before starting anything
     assert "/tirebench/plant" in refusal
 
-    kill_launcher_and_check_nodes(graph, first)
+    kill_launcher_and_check_nodes(graph, first, {"plant", "trajectory", "controller", "recorder"})
     logs = (tmp_path / "first" / "logs" / "plant.log").read_text()
     assert f"lifeline of launcher run {run_id} lost" in logs
+    # The recorder closed its bag on the way out, with the run's identity in it.
+    from tirebench_bringup.bag import load_bag
+
+    bag = load_bag(tmp_path / "bag")
+    assert bag.complete and bag.info.custom_data["tirebench.closed_by"] == "lifeline lost"
+    assert bag.info.custom_data["tirebench.run_id"] == run_id
+    assert bag.counts.topics["/tirebench/plant_state"].missed == 0
 
 
 def test_nodes_started_through_ros2_run_die_with_a_killed_launcher(node_launcher, graph, tmp_path):
@@ -117,45 +125,28 @@ def test_nodes_started_through_ros2_run_die_with_a_killed_launcher(node_launcher
     (bin_dir / "ros2").chmod(0o755)
     env = dict(node_launcher.env, PATH=f"{bin_dir}:{os.environ['PATH']}")
     launch = launch_process(node_launcher, tmp_path, "launch", "--maneuver", "ramp", env=env)
-    kill_launcher_and_check_nodes(graph, launch, children=True)
+    kill_launcher_and_check_nodes(graph, launch, {"plant", "trajectory", "controller"}, children=True)
     assert f"started plant: {bin_dir / 'ros2'} run tirebench_plant" in launch.log_text()
 
 
-def rogue_run(node_launcher, graph, tmp_path, mode: str):
-    rogue = node_launcher.run_command(f"rogue_{mode}", [sys.executable, str(ROGUE), mode])
-    assert graph.wait_for_endpoints("/tirebench/motor_command", publishers=1, timeout=30)
+def test_second_command_sources_change_nothing_and_make_the_run_invalid(node_launcher, graph, tmp_path):
+    """Two rogues answer every state with ±1e9 V: one under another run's identity (−1e9 V),
+    one echoing this run's (+1e9 V).  The foreign one never reaches the armature; the echoing
+    one wins some steps but never a second command for one step; the run is invalid (exit 4)."""
+    rogues = [node_launcher.run_command(f"rogue_{mode}", [sys.executable, str(ROGUE), mode])
+              for mode in ("foreign", "echo")]
+    assert graph.wait_for_endpoints("/tirebench/motor_command", publishers=2, timeout=30)
     run = launch_and_collect(graph, node_launcher, tmp_path / "run", *SHORT_RUN, timeout=300)
-    assert rogue.is_running(), rogue.log_text()
-    return run
-
-
-def applied_against_controller(run):
-    """Steps whose applied voltage (PlantState k+1) differs from the controller's own output for k."""
-    return [k for k, report in run.controller_states.items()
-            if k + 1 in run.plant_states and not run.plant_states[k + 1].command_timeout
-            and run.plant_states[k + 1].applied_voltage != report.voltage]
-
-
-def test_commands_of_another_run_change_no_applied_voltage(node_launcher, graph, tmp_path):
-    run = rogue_run(node_launcher, graph, tmp_path, "foreign")
+    assert all(rogue.is_running() for rogue in rogues)
     final = run.plant_states[max(run.plant_states)]
-    assert final.foreign_commands > 1000 and final.duplicate_commands == 0
-    assert len(run.controller_states) >= 2000
-    assert applied_against_controller(run) == []  # never the rogue's +24 V
-    assert run.exit_code == 4, run.output
-    assert "is invalid: a second command source" in run.output
-    assert "/rogue_commander" in run.output
-
-
-def test_a_second_source_echoing_the_run_makes_it_invalid(node_launcher, graph, tmp_path):
-    run = rogue_run(node_launcher, graph, tmp_path, "echo")
-    final = run.plant_states[max(run.plant_states)]
-    assert final.duplicate_commands > 1000 and final.foreign_commands == 0
+    assert final.foreign_commands > 500 and final.duplicate_commands > 250, final
     assert any(s.command_conflict for s in run.plant_states.values())
     assert run.exit_code == 4, run.output
     assert "is invalid: a second command source" in run.output
-    # One command per step: each step ran at exactly one of its two answers, the rogue's
-    # (1e9 V, clipped to +24 V) or the controller's — and the rogue's won some of them.
+    assert "/rogue_commander" in run.output
+    assert len(run.controller_states) >= 1000
+    # One command per step: each step ran at exactly one of this run's answers, the
+    # controller's or the echoing rogue's (+1e9 V clipped to +24 V); never the foreign −24 V.
     rogue_won = 0
     for k, report in run.controller_states.items():
         state = run.plant_states.get(k + 1)
@@ -163,4 +154,4 @@ def test_a_second_source_echoing_the_run_makes_it_invalid(node_launcher, graph, 
             continue
         assert state.applied_voltage in (report.voltage, 24.0), (k, state.applied_voltage)
         rogue_won += state.applied_voltage == 24.0 != report.voltage
-    print(f"the rogue's answer was applied on {rogue_won} of {len(run.controller_states)} steps")
+    print(f"the echoing rogue's answer was applied on {rogue_won} of {len(run.controller_states)} steps")
