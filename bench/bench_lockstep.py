@@ -16,6 +16,9 @@ noisy machine:
   messages still carry run_id and the token field), interleaved on/off/on/off
   so the machine's load drifts over both alike; the figure is 1 − (steps/s
   with the check) / (steps/s without), over the summed steps and seconds;
+  next to it the check's own CPU time per step, measured in this process
+  (``CommandAdmission``: token, admission, flag — with and without the
+  check), which a loaded machine's run-to-run noise cannot hide;
 - ``realtime``: the same maneuver in real-time mode at 1 kHz — tick lateness
   and command round trip (p50/p99, from the plant's /diagnostics), share of
   late commands and of timed-out steps.
@@ -129,6 +132,24 @@ def launch(env: dict[str, str], run_dir: Path, *args: str) -> dict:
             "timed_out_steps": int(match.group(4))}
 
 
+def admission_cpu_per_step(steps: int = 200_000) -> dict:
+    """CPU time per lockstep step of the plant's admission work, with and without the check."""
+    from tirebench_plant.command_admission import CommandAdmission
+
+    figures = {}
+    for check in (True, False):
+        admission = CommandAdmission(check_identity=check)
+        admission.reset(0x1234)
+        start = time.process_time()
+        for k in range(steps):
+            token = admission.published(k)
+            admission.take_conflict()
+            admission.admit(0x1234, k, token, k, True)
+        figures[f"admission_cpu_us_per_step_{'with' if check else 'without'}_check"] = \
+            (time.process_time() - start) / steps * 1e6
+    return figures
+
+
 def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int) -> dict:
     """Lockstep with the plant's identity check on and off, interleaved (module docstring)."""
     runs: dict[str, list[dict]] = {"on": [], "off": []}
@@ -137,7 +158,7 @@ def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int
             extra = [] if side == "on" else ["--set", "plant.identity_check:=false"]
             runs[side].append(launch(env, Path(tmp, f"identity-{side}-{index}"), "--maneuver",
                                      maneuver, *extra))
-    result: dict = {"pairs": pairs, "runs": runs}
+    result: dict = {"pairs": pairs, "runs": runs, **admission_cpu_per_step()}
     if any("error" in r for side in runs.values() for r in side):
         result["cost"] = "n/a: a run failed (see runs)"
         return result
@@ -195,6 +216,8 @@ def main() -> int:
     parser.add_argument("--skip-realtime", action="store_true")
     parser.add_argument("--identity-pairs", type=int, default=2,
                         help="on/off pairs of the identity-check A/B (0 = skip it)")
+    parser.add_argument("--identity-only", action="store_true",
+                        help="only the identity-check A/B (no ping-pong, plain, recording, real time)")
     args = parser.parse_args()
     if args.role:
         ping_pong_role(args.role, args.pingpong_seconds, args.by_hand)
@@ -206,6 +229,13 @@ def main() -> int:
                      "parameter_set": "bench (K_f != K_m: motor model not energy-conserving)",
                      "cpu_count": os.cpu_count(), "load_average_at_start": os.getloadavg()}
     with tempfile.TemporaryDirectory() as tmp:
+        if args.identity_only:
+            results["identity_check"] = identity_check_cost(env, tmp, args.maneuver,
+                                                            max(args.identity_pairs, 1))
+            results["load_average_at_end"] = os.getloadavg()
+            claim.release()
+            print(json.dumps(results, indent=2))
+            return 0
         results["ping_pong_executor_round_trips_per_second"] = ping_pong(env, args.pingpong_seconds, False)
         results["ping_pong_by_hand_round_trips_per_second"] = ping_pong(env, args.pingpong_seconds, True)
         results["lockstep"] = launch(env, Path(tmp, "lockstep"), "--maneuver", args.maneuver)

@@ -410,8 +410,9 @@ class Launch:
                              self.observer.publishers(f"/{topics.NAMESPACE}/{topics.MOTOR_COMMAND}")})
         raise LaunchError(
             f"run {run_hex(self.run_id)} is invalid: a second command source — the plant rejected "
-            f"{final.duplicate_commands} duplicate answers (a node echoing this run's identity) and "
-            f"{final.foreign_commands} commands of another run; none was applied. Publishers of "
+            f"{final.duplicate_commands} second answers for a step (a node echoing this run's "
+            f"identity: the first answer of each step was applied, whichever node sent it) and "
+            f"{final.foreign_commands} commands of another run (none applied). Publishers of "
             f"motor_command: {', '.join(publishers) or 'none seen'}", EXIT_INVALID)
 
     def observe_fail_safe(self, latest: list, take_newest: Callable[[], None],
