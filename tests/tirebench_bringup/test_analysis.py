@@ -60,8 +60,9 @@ def write_with_rosbags(result, path: Path, bagkit, storage: str = "MCAP") -> Pat
                     fields[field] = 0
                 else:
                     fields[field] = False if field.endswith(("tripped", "latched", "clipped", "rejected",
-                                                              "timeout", "fault")) else 0.0
-            for counter in ("clipped_commands", "rejected_commands", "timed_out_steps"):
+                                                              "timeout", "fault", "conflict")) else 0.0
+            for counter in ("clipped_commands", "rejected_commands", "timed_out_steps", "foreign_commands",
+                            "duplicate_commands", "run_id", "sample_token"):
                 if counter in fields:
                     fields[counter] = 0
             if "step" in fields:

@@ -9,7 +9,8 @@ What it does, in order:
    environment if set (so other shells can watch), else one it claims for
    itself (printed).  Picks the run's id (random, 64 bits, printed as
    ``run <16 hex digits>``), starts its heartbeat on ``/tirebench/lifeline``
-   and listens ``domain_check`` seconds (1.0) for another run on the domain:
+   and listens ``domain_check`` seconds (1.5; up to 3 s more while the graph
+   lists tirebench nodes it has not heard yet) for another run on the domain:
    another launcher's heartbeat or tirebench nodes reporting on
    ``/diagnostics`` (:mod:`tirebench_bringup.run_guard`).  If there is one it
    refuses (exit 2) naming that run and its nodes.  With ``--attach``, nodes
@@ -95,7 +96,7 @@ class LaunchConfig:
     attach: bool = False  # the nodes run already (started by hand): only reset, start, follow
     extra_subscribers: int = 0  # also wait for this many more subscribers on each bench topic
     discovery_settle: float = 2.0  # [s] after the graph is up, before the reset
-    domain_check: float = 1.0  # [s] listening for another run on the domain before starting
+    domain_check: float = 1.5  # [s] listening for another run on the domain before starting
     discovery_range: str = "localhost"  # "subnet" only for a bench spread over its own hosts
     plant: str = "simulated"  # or "driver": the hardware driver node instead of the simulator
     device: str | None = None  # the driver's serial device (default: the driver's own)
@@ -186,10 +187,11 @@ class Launch:
         self.observer = GraphObserver(f"tirebench_launcher_{run_hex(self.run_id)}")
         self.heartbeat = Heartbeat(self.observer.node, self.run_id)
         self.scout = RunScout(self.observer.node, self.run_id)
-        self.refuse_other_runs(self.config.domain_check)
+        self.refuse_other_runs(self.config.domain_check, graph_grace=3.0)
 
-    def refuse_other_runs(self, listen: float) -> None:
-        found = self.scout.listen(self.observer.spin, listen, allow_hand_started=self.config.attach)
+    def refuse_other_runs(self, listen: float, graph_grace: float = 0.0) -> None:
+        found = self.scout.listen(self.observer.spin, listen, allow_hand_started=self.config.attach,
+                                  graph_grace=graph_grace)
         if found:
             advice = ("stop it, or use another ROS_DOMAIN_ID" if self.config.attach else
                       "stop it, use another ROS_DOMAIN_ID, or --attach to run on nodes started by hand")

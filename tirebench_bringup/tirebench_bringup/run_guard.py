@@ -141,16 +141,35 @@ class RunScout:
             sighting.nodes[f"/tirebench/{name}"] = who
         return sighting
 
-    def listen(self, spin: Any, seconds: float, allow_hand_started: bool = False) -> Sighting:
-        """Spin (``spin(dt)``) up to ``seconds``; return early once another run is heard."""
-        deadline = time.monotonic() + seconds
+    def listen(self, spin: Any, seconds: float, allow_hand_started: bool = False,
+               graph_grace: float = 0.0) -> Sighting:
+        """Spin (``spin(dt)``) up to ``seconds``; return early once another run is heard.
+
+        With ``graph_grace`` > 0 (before this launch has nodes of its own): while the DDS
+        graph lists a tirebench node or launcher, listen until ``graph_grace`` seconds after
+        it first showed — a live one is heard by then (heartbeats 10 a second, diagnostics
+        once a second), one that stays silent is a dead process the graph still lists.
+        On a loaded machine discovery alone can take longer than ``seconds``.
+        """
+        start = time.monotonic()
+        deadline = start + seconds
+        listed_since: float | None = None
         while time.monotonic() < deadline:
             spin(0.05)
             found = self.others(allow_hand_started)
             if found:
                 spin(1.2)  # the rest of that run (nodes report once a second), for a complete message
                 return self.others(allow_hand_started)
+            if graph_grace > 0 and listed_since is None and self.bench_nodes_listed():
+                listed_since = time.monotonic()
+                deadline = max(deadline, listed_since + graph_grace)
         return self.others(allow_hand_started)
+
+    def bench_nodes_listed(self) -> bool:
+        """Whether the graph lists a node of the tirebench namespace or another launcher."""
+        own = f"tirebench_launcher_{self.own}"
+        return any(namespace == "/tirebench" or (name.startswith("tirebench_launcher_") and name != own)
+                   for name, namespace in self.node.get_node_names_and_namespaces())
 
     def close(self, subscriptions: Iterable[Any] | None = None) -> None:
         for subscription in self._subscriptions:

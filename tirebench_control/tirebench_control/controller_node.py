@@ -26,7 +26,9 @@ Run identity: every ``MotorCommand`` and ``ControllerState`` carries the
 ``run_id`` (and the command the ``sample_token``) of the ``PlantState`` it
 answers, so the plant can tell this run's answers from any other's; a
 ``Reference`` of another run than the state's is not used (the state is
-answered with 0 V and an input fault, as for a missing reference).
+answered with 0 V and an input fault, as for a missing reference).  A
+controller started by a launcher (``lifeline``) answers only states of that
+launcher's run: it never answers another bench's plant on the domain.
 
 Service ``controller/reset`` (std_srvs/Trigger): forget the previous run
 (its last step, references, PI integrators); the launcher calls it before
@@ -122,6 +124,7 @@ class ControllerNode(Node):
         self.references: OrderedDict[int, ReferencePoint] = OrderedDict()
         self.reference_runs: dict[int, int] = {}  # step -> run_id of its reference
         self.foreign_references = 0  # states answered without a reference: it was of another run
+        self.foreign_states = 0  # states of another run than this node's launcher's, not answered
         self.pending: tuple[PlantState, float] | None = None  # (state, wall time received)
         self.answered = 0
         self.last_fault = ""
@@ -159,6 +162,10 @@ class ControllerNode(Node):
             self._answer(self.pending[0])
 
     def _on_state(self, message: PlantState) -> None:
+        own_run = node_runtime.lifeline_run()
+        if own_run is not None and message.run_id != own_run:
+            self.foreign_states += 1  # another run's plant: not this launcher's to answer
+            return
         if self.pending is not None:  # superseded before its reference came
             self._answer(self.pending[0], give_up=True)
         if self.mode == "lockstep" and message.step not in self.references:
@@ -231,6 +238,7 @@ class ControllerNode(Node):
             values=[KeyValue(key=k, value=str(v)) for k, v in {
                 "controller": self.kind, "mode": self.mode, "answered": self.answered,
                 "input_faults": faults, "foreign_references": self.foreign_references,
+                "foreign_states": self.foreign_states,
                 **node_runtime.lifeline_values()}.items()])
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()

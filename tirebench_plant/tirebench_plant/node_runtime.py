@@ -95,6 +95,12 @@ def lifeline_lost() -> bool:
     return now >= _lifeline_deadline
 
 
+def lifeline_run() -> int | None:
+    """The run id of the launcher this node lives on (None: started by hand).  Such a node
+    serves that run only: a second launcher on the domain cannot take it over."""
+    return _lifeline.run_id if _lifeline is not None else None
+
+
 def lifeline_values() -> dict[str, str]:
     """For a node's /diagnostics: whose lifeline it watches ('' = started by hand)."""
     return {"lifeline": _lifeline.run_hex if _lifeline is not None else ""}

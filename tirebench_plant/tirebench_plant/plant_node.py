@@ -48,7 +48,9 @@ Run identity: the reset's ``run_id`` is stamped on every ``PlantState``
 with a fresh random ``sample_token``; a command of another run (or with a
 step/token pair this plant never published) counts in ``foreign_commands``,
 a second answer for one step in ``duplicate_commands``; either sets
-``command_conflict`` on the next sample and is never applied.
+``command_conflict`` on the next sample and is never applied.  A plant
+started by a launcher (``lifeline``) accepts a reset of that launcher's run
+only.
 
 Services: ``reset`` (ResetBench), ``emergency_stop`` (SetEmergencyStop).
 """
@@ -188,6 +190,12 @@ class PlantNode(Node):
         if not all(math.isfinite(v) for v in values):
             response.success = False
             response.message = f"reset refused: non-finite value in {values}"
+            return response
+        own_run = node_runtime.lifeline_run()
+        if own_run is not None and request.run_id != own_run:
+            response.success = False
+            response.message = (f"reset refused: this plant belongs to run {own_run:016x} (its "
+                                f"launcher's lifeline), not {request.run_id:016x}")
             return response
         self._reset_to(request.tire_speed, request.roller_speed, request.current,
                        steady=request.friction_at_steady_state, step=request.step,
