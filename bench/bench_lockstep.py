@@ -10,11 +10,20 @@ noisy machine:
 - ``lockstep``: ``tirebench launch`` of a maneuver with the `bench` plant
   (lugre_distributed, N = 50) — control steps per second — and the same with
   the recorder on (``--record``) when the recorder is installed;
+- ``identity_check``: the cost of the run-identity check (issue 13): pairs
+  of lockstep launches, one with the plant's check on (the default) and one
+  with ``--set plant.identity_check:=false`` (the step-only rule; the
+  messages still carry run_id and the token field), interleaved on/off/on/off
+  so the machine's load drifts over both alike; the figure is 1 − (steps/s
+  with the check) / (steps/s without), over the summed steps and seconds;
+  next to it the check's own CPU time per step, measured in this process
+  (``CommandAdmission``: token, admission, flag — with and without the
+  check), which a loaded machine's run-to-run noise cannot hide;
 - ``realtime``: the same maneuver in real-time mode at 1 kHz — tick lateness
   and command round trip (p50/p99, from the plant's /diagnostics), share of
   late commands and of timed-out steps.
 
-Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3]
+Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3] [--identity-pairs 2]
 """
 
 from __future__ import annotations
@@ -53,7 +62,8 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
         publisher = node.create_publisher(MotorCommand, "/bench_pingpong/command", BENCH_QOS)
         subscription = node.create_subscription(
             PlantState, "/bench_pingpong/state",
-            lambda m: publisher.publish(MotorCommand(step=m.step, voltage=1.0)) if not by_hand
+            lambda m: publisher.publish(MotorCommand(step=m.step, run_id=m.run_id, voltage=1.0,
+                                                     sample_token=m.sample_token)) if not by_hand
             else None, BENCH_QOS, callback_group=group)
     else:
         publisher = node.create_publisher(PlantState, "/bench_pingpong/state", BENCH_QOS)
@@ -70,7 +80,8 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
         while time.monotonic() < end:
             if by_hand:
                 while (message := waiter.take(subscription)) is not None:
-                    publisher.publish(MotorCommand(step=message.step, voltage=1.0))
+                    publisher.publish(MotorCommand(step=message.step, run_id=message.run_id,
+                                                   voltage=1.0, sample_token=message.sample_token))
                 waiter.wait(0.05)
             else:
                 executor.spin_once(timeout_sec=0.05)
@@ -121,6 +132,45 @@ def launch(env: dict[str, str], run_dir: Path, *args: str) -> dict:
             "timed_out_steps": int(match.group(4))}
 
 
+def admission_cpu_per_step(steps: int = 200_000) -> dict:
+    """CPU time per lockstep step of the plant's admission work, with and without the check."""
+    from tirebench_plant.command_admission import CommandAdmission
+
+    figures = {}
+    for check in (True, False):
+        admission = CommandAdmission(check_identity=check)
+        admission.reset(0x1234)
+        start = time.process_time()
+        for k in range(steps):
+            token = admission.published(k)
+            admission.take_conflict()
+            admission.admit(0x1234, k, token, k, True)
+        figures[f"admission_cpu_us_per_step_{'with' if check else 'without'}_check"] = \
+            (time.process_time() - start) / steps * 1e6
+    return figures
+
+
+def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int) -> dict:
+    """Lockstep with the plant's identity check on and off, interleaved (module docstring)."""
+    runs: dict[str, list[dict]] = {"on": [], "off": []}
+    for index in range(pairs):
+        for side in ("on", "off") if index % 2 == 0 else ("off", "on"):
+            extra = [] if side == "on" else ["--set", "plant.identity_check:=false"]
+            runs[side].append(launch(env, Path(tmp, f"identity-{side}-{index}"), "--maneuver",
+                                     maneuver, *extra))
+    result: dict = {"pairs": pairs, "runs": runs, **admission_cpu_per_step()}
+    if any("error" in r for side in runs.values() for r in side):
+        result["cost"] = "n/a: a run failed (see runs)"
+        return result
+    rate = {side: sum(r["steps"] for r in side_runs) / sum(r["seconds"] for r in side_runs)
+            for side, side_runs in runs.items()}
+    result.update({"steps_per_second_with_check": rate["on"],
+                   "steps_per_second_without_check": rate["off"],
+                   "with_over_without": rate["on"] / rate["off"],
+                   "cost": 1.0 - rate["on"] / rate["off"], "goal": "< 0.05"})
+    return result
+
+
 def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
     """A real-time run; the plant's timing figures from its last /diagnostics."""
     from diagnostic_msgs.msg import DiagnosticArray
@@ -164,6 +214,10 @@ def main() -> int:
     parser.add_argument("--role", choices=("ping", "pong"), help=argparse.SUPPRESS)
     parser.add_argument("--by-hand", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--skip-realtime", action="store_true")
+    parser.add_argument("--identity-pairs", type=int, default=2,
+                        help="on/off pairs of the identity-check A/B (0 = skip it)")
+    parser.add_argument("--identity-only", action="store_true",
+                        help="only the identity-check A/B (no ping-pong, plain, recording, real time)")
     args = parser.parse_args()
     if args.role:
         ping_pong_role(args.role, args.pingpong_seconds, args.by_hand)
@@ -175,6 +229,13 @@ def main() -> int:
                      "parameter_set": "bench (K_f != K_m: motor model not energy-conserving)",
                      "cpu_count": os.cpu_count(), "load_average_at_start": os.getloadavg()}
     with tempfile.TemporaryDirectory() as tmp:
+        if args.identity_only:
+            results["identity_check"] = identity_check_cost(env, tmp, args.maneuver,
+                                                            max(args.identity_pairs, 1))
+            results["load_average_at_end"] = os.getloadavg()
+            claim.release()
+            print(json.dumps(results, indent=2))
+            return 0
         results["ping_pong_executor_round_trips_per_second"] = ping_pong(env, args.pingpong_seconds, False)
         results["ping_pong_by_hand_round_trips_per_second"] = ping_pong(env, args.pingpong_seconds, True)
         results["lockstep"] = launch(env, Path(tmp, "lockstep"), "--maneuver", args.maneuver)
@@ -184,6 +245,8 @@ def main() -> int:
                                                    args.maneuver, "--record", str(Path(tmp, "bag")))
         except Exception as error:  # noqa: BLE001 (reported, not hidden)
             results["lockstep_recording"] = {"error": str(error)}
+        if args.identity_pairs > 0:
+            results["identity_check"] = identity_check_cost(env, tmp, args.maneuver, args.identity_pairs)
         if not args.skip_realtime:
             results["realtime"] = realtime(env, Path(tmp, "realtime"), args.maneuver)
     lockstep = results["lockstep"].get("steps_per_second")

@@ -128,9 +128,13 @@ def _same_message(a, b) -> bool:
 def test_two_runs_are_identical(lockstep_runs, offline):
     first, second = lockstep_runs
     steps = offline.series["time"].size
+    # Equal but for the identity: each launch is its own run, each sample has its own token.
+    assert first.plant_states[0].run_id != second.plant_states[0].run_id
+    assert all(m.run_id == first.plant_states[0].run_id for m in first.controller_states.values())
     for k in range(steps):
-        assert first.plant_states[k] == second.plant_states[k], k
-        assert _same_message(first.controller_states[k], second.controller_states[k]), k
+        assert without_identity(first.plant_states[k]) == without_identity(second.plant_states[k]), k
+        assert _same_message(without_identity(first.controller_states[k]),
+                             without_identity(second.controller_states[k])), k
 
 
 # -- with the friction-state observer (issue 19) ------------------------------------
@@ -193,3 +197,14 @@ def test_lockstep_with_the_observer_equals_offline(observer_case):
         over_dds = series(run.controller_states, steps, message_field)
         assert np.all(np.isfinite(over_dds)), message_field
         assert np.max(np.abs(over_dds - offline.series[offline_field])) < 1e-9, message_field
+
+
+def without_identity(message):
+    """A copy of ``message`` with run_id and sample_token zeroed."""
+    import copy
+
+    message = copy.copy(message)
+    message.run_id = 0
+    if hasattr(message, "sample_token"):
+        message.sample_token = 0
+    return message

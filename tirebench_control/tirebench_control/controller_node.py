@@ -22,6 +22,14 @@ Any state or reference that is non-finite, stale or out of order gives a
 0 V command with ``input_fault`` set in ``ControllerState``, a warning
 (throttled) and a count on ``/diagnostics`` — never a wild command.
 
+Run identity: every ``MotorCommand`` and ``ControllerState`` carries the
+``run_id`` (and the command the ``sample_token``) of the ``PlantState`` it
+answers, so the plant can tell this run's answers from any other's; a
+``Reference`` of another run than the state's is not used (the state is
+answered with 0 V and an input fault, as for a missing reference).  A
+controller started by a launcher (``lifeline``) answers only states of that
+launcher's run: it never answers another bench's plant on the domain.
+
 Service ``controller/reset`` (std_srvs/Trigger): forget the previous run
 (its last step, references, PI integrators, observer state) for a steady start.
 Service ``controller/reset_run`` (tirebench_msgs/ResetController): the same
@@ -98,7 +106,8 @@ from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
 
 OWN_PREFIXES = ("gains.", "friction_map.", "observer_friction.")
 OWN_PARAMETERS = ("mode", "controller", "reference_wait", "max_input_age", "control_period",
-                  "observer", "observer_injection_gain", "observer_innovation_filter")
+                  "observer", "observer_injection_gain",
+                  "observer_innovation_filter") + node_runtime.LIFELINE_PARAMETERS
 
 #: Symbol, unit and allowed range of each gain (the rules of :mod:`tirebench_control.gains`).
 GAIN_DESCRIPTIONS: dict[str, tuple[str, _Range | None]] = {
@@ -215,6 +224,9 @@ class ControllerNode(Node):
         self.create_service(ResetController, topics.CONTROLLER_RESET_RUN_SERVICE, self._on_reset_run)
 
         self.references: OrderedDict[int, ReferencePoint] = OrderedDict()
+        self.reference_runs: dict[int, int] = {}  # step -> run_id of its reference
+        self.foreign_references = 0  # states answered without a reference: it was of another run
+        self.foreign_states = 0  # states of another run than this node's launcher's, not answered
         self.pending: tuple[PlantState, float] | None = None  # (state, wall time received)
         self.answered = 0
         self.last_fault = ""
@@ -269,6 +281,7 @@ class ControllerNode(Node):
     def _reset(self, start_mode: str) -> str:
         self.guard.reset(start_mode)
         self.references.clear()
+        self.reference_runs.clear()
         self.pending = None
         return f"{self.kind} controller reset ({start_mode} start)"
 
@@ -297,12 +310,17 @@ class ControllerNode(Node):
 
     def _on_reference(self, message: Reference) -> None:
         self.references[message.step] = reference_point(message, time=seconds(message.header.stamp))
+        self.reference_runs[message.step] = message.run_id
         while len(self.references) > 4096:
-            self.references.popitem(last=False)
+            self.reference_runs.pop(self.references.popitem(last=False)[0], None)
         if self.pending is not None and self.pending[0].step == message.step:
             self._answer(self.pending[0])
 
     def _on_state(self, message: PlantState) -> None:
+        own_run = node_runtime.lifeline_run()
+        if own_run is not None and message.run_id != own_run:
+            self.foreign_states += 1  # another run's plant: not this launcher's to answer
+            return
         if self.pending is not None:  # superseded before its reference came
             self._answer(self.pending[0], give_up=True)
         if self.mode == "lockstep" and message.step not in self.references:
@@ -336,6 +354,10 @@ class ControllerNode(Node):
         self.apply_pending_changes(state.step, seconds(state.header.stamp))
         reference, reference_step = (None, None) if give_up and state.step not in self.references \
             else self._reference_for(state)
+        if reference is not None and self.reference_runs.get(
+                state.step if reference_step is None else reference_step, state.run_id) != state.run_id:
+            reference, reference_step = None, None  # a reference of another run
+            self.foreign_references += 1
         measurement = Measurement(tire_speed=state.tire_speed, roller_speed=state.roller_speed,
                                   current=state.current, time=seconds(state.header.stamp))
         guarded = self.guard.compute(measurement, state.step, reference, reference_step,
@@ -344,11 +366,12 @@ class ControllerNode(Node):
         if guarded.fault is not None:
             self.last_fault = guarded.fault
             self.get_logger().warn(f"0 V: {guarded.fault}", throttle_duration_sec=1.0)
-        command = MotorCommand(step=state.step, voltage=out.voltage)
+        command = MotorCommand(step=state.step, run_id=state.run_id, voltage=out.voltage,
+                               sample_token=state.sample_token)
         command.header.stamp = state.header.stamp
         self.command_publisher.publish(command)
         report = ControllerState(
-            step=state.step, roller_speed_error=out.roller_speed_error,
+            step=state.step, run_id=state.run_id, roller_speed_error=out.roller_speed_error,
             slip_velocity_error=out.slip_velocity_error, virtual_current=out.current_reference,
             current_error=out.current_error, lyapunov=out.lyapunov,
             estimated_friction_coefficient=out.estimated_friction,
@@ -360,7 +383,7 @@ class ControllerNode(Node):
         self.state_publisher.publish(report)
         self.answered += 1
         while self.references and next(iter(self.references)) < state.step - 2:
-            self.references.popitem(last=False)
+            self.reference_runs.pop(self.references.popitem(last=False)[0], None)
 
     def _publish_diagnostics(self) -> None:
         faults = self.guard.faults
@@ -372,7 +395,9 @@ class ControllerNode(Node):
             hardware_id="controller",
             values=[KeyValue(key=k, value=str(v)) for k, v in {
                 "controller": self.kind, "mode": self.mode, "answered": self.answered,
-                "input_faults": faults}.items()])
+                "input_faults": faults, "foreign_references": self.foreign_references,
+                "foreign_states": self.foreign_states,
+                **node_runtime.lifeline_values()}.items()])
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)

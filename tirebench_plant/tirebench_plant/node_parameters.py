@@ -311,7 +311,10 @@ def declare_friction_map(node: Node, prefix: str, friction: Any) -> None:
 
 def check_overrides_used(node: Node) -> None:
     """Every override names a declared parameter (a misspelt ``-p`` stops the node)."""
-    declared = set(node._parameters)
+    # The lifeline's two are declared by node_runtime.run_node once the node is built.
+    from tirebench_plant.node_runtime import LIFELINE_PARAMETERS
+
+    declared = set(node._parameters) | set(LIFELINE_PARAMETERS)
     unknown = [name for name in overrides(node)
                if name not in declared and name.split(".")[0] not in ROS_BUILTIN_PARAMETERS]
     if unknown:

@@ -19,10 +19,22 @@ then (``spin_once(timeout_sec=0)``).
 The subscriptions a :class:`MessageWaiter` takes from are created in a
 :class:`ManualTakeGroup`, so that the executor never takes (and drops) their
 messages when it spins.
+
+Dying with the launcher: a node started by ``tirebench launch`` gets the
+parameter ``lifeline`` (the run's id, 16 hex digits) and watches the
+launcher's heartbeat on ``/tirebench/lifeline`` (:class:`Lifeline`); when no
+heartbeat of that id came for ``lifeline_timeout`` seconds, :func:`running`
+turns false and the node stops as on SIGTERM (the plant first goes to 0 V).
+A heartbeat topic rather than a parent-death signal or an inherited pipe:
+it reaches nodes started through ``ros2 run`` (which does not forward every
+signal) and through a remote prefix (``ssh HOST``, ``ip netns exec NS``).
+A node started by hand has no ``lifeline`` and no deadline.
 """
 
 from __future__ import annotations
 
+import math
+import os
 import signal
 import sys
 import time
@@ -42,6 +54,16 @@ from rclpy.utilities import timeout_sec_to_nsec
 
 
 _stop_requested = False
+_lifeline_deadline = math.inf  # monotonic time after which the launcher counts as gone
+_lifeline: Lifeline | None = None
+_lifeline_poll_at = math.inf  # monotonic time of the next look at the heartbeat subscription
+LIFELINE_POLL = 0.05  # s between looks (taken by hand: a busy loop never starves it)
+
+LIFELINE_PARAMETERS = ("lifeline", "lifeline_timeout")
+LIFELINE_TOPIC = "/tirebench/lifeline"
+LIFELINE_PERIOD = 0.1  # s between the launcher's heartbeats
+DEFAULT_LIFELINE_TIMEOUT = 0.75  # s: 7 heartbeats missed; with the stop (≈ 0.5 s measured) within 2 s
+STARTUP_GRACE = 10.0  # s for the first heartbeat after the node starts (discovery, a loaded machine)
 
 
 def _request_stop(signum: int, _frame: object) -> None:
@@ -57,8 +79,98 @@ def init(argv: list[str]) -> None:
 
 
 def running() -> bool:
-    """False once a stop was requested or the context is shut down."""
-    return not _stop_requested and rclpy.ok()
+    """False once a stop was requested, the launcher's lifeline is lost or the context is shut down."""
+    now = time.monotonic()
+    if now >= _lifeline_poll_at:
+        _lifeline.poll(now)  # type: ignore[union-attr]
+    return not _stop_requested and now < _lifeline_deadline and rclpy.ok()
+
+
+def lifeline_lost() -> bool:
+    if _lifeline is None:
+        return False
+    now = time.monotonic()
+    if now >= _lifeline_poll_at:
+        _lifeline.poll(now)
+    return now >= _lifeline_deadline
+
+
+def lifeline_run() -> int | None:
+    """The run id of the launcher this node lives on (None: started by hand).  Such a node
+    serves that run only: a second launcher on the domain cannot take it over."""
+    return _lifeline.run_id if _lifeline is not None else None
+
+
+def lifeline_values() -> dict[str, str]:
+    """For a node's /diagnostics: whose lifeline it watches ('' = started by hand)."""
+    return {"lifeline": _lifeline.run_hex if _lifeline is not None else ""}
+
+
+def parse_run_id(text: str) -> int:
+    """A run id as written by the launcher: 16 hex digits (optionally 0x-prefixed).
+
+    Raises:
+        ValueError: not a hexadecimal 64-bit number.
+    """
+    try:
+        value = int(str(text).strip(), 16)
+    except ValueError:
+        raise ValueError(f"run id {text!r} is not a hexadecimal number (16 hex digits)") from None
+    if not 0 <= value < 1 << 64:
+        raise ValueError(f"run id {text!r} is outside 64 bits")
+    return value
+
+
+class Lifeline:
+    """Watch the launcher's heartbeat (module docstring); created by :func:`run_node`.
+
+    Parameters of the node: ``lifeline`` ('' = none: started by hand, no
+    deadline) and ``lifeline_timeout`` [s].  The first heartbeat may take
+    up to ``STARTUP_GRACE`` s (the node starts before it has discovered the
+    launcher); after that each must follow the last within the timeout.
+    """
+
+    def __init__(self, node: Node, run_id: int, timeout: float) -> None:
+        from std_msgs.msg import UInt64
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        global _lifeline, _lifeline_deadline, _lifeline_poll_at
+        self.run_id = run_id
+        self.run_hex = f"{run_id:016x}"
+        self.timeout = timeout
+        self.heartbeats = 0
+        # Taken by hand from :func:`running`, not by the executor: a node whose loop never
+        # waits (commands always ready) spins its executor rarely.
+        self.subscription = node.create_subscription(
+            UInt64, LIFELINE_TOPIC, lambda _m: None,
+            QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT),
+            callback_group=ManualTakeGroup())
+        _lifeline = self
+        _lifeline_deadline = time.monotonic() + max(STARTUP_GRACE, timeout)
+        _lifeline_poll_at = time.monotonic()
+
+    def poll(self, now: float) -> None:
+        """Take the heartbeats that arrived; each of this run moves the deadline."""
+        global _lifeline_deadline, _lifeline_poll_at
+        _lifeline_poll_at = now + LIFELINE_POLL
+        while (message := MessageWaiter.take(self.subscription)) is not None:
+            if message.data == self.run_id:
+                self.heartbeats += 1
+                _lifeline_deadline = now + self.timeout
+
+    @classmethod
+    def from_parameters(cls, node: Node) -> Lifeline | None:
+        from tirebench_plant.node_parameters import declare
+
+        text = str(declare(node, "lifeline", "", "run id of the launcher whose heartbeat this node "
+                                                  "watches; '' = none (started by hand)"))
+        timeout = float(declare(node, "lifeline_timeout", DEFAULT_LIFELINE_TIMEOUT,
+                                "stop when the launcher's heartbeat is missing this long [s]"))
+        if not text:
+            return None
+        if not (math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"'lifeline_timeout' = {timeout!r} s must be a positive number of seconds")
+        return cls(node, parse_run_id(text), timeout)
 
 
 class ManualTakeGroup(CallbackGroup):
@@ -198,6 +310,7 @@ def run_node(program: str, argv: list[str] | None, make_node: Callable[[], NodeT
     init(argv)
     try:
         node = make_node()
+        Lifeline.from_parameters(node)
     except ValueError as error:
         print(f"{program}: {one_line(error)}", file=sys.stderr)
         rclpy.try_shutdown()
@@ -210,11 +323,21 @@ def run_node(program: str, argv: list[str] | None, make_node: Callable[[], NodeT
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        lost = lifeline_lost()
+        if lost:
+            print(f"{program}: lifeline of launcher run {_lifeline.run_hex} lost (no heartbeat "
+                  f"for {_lifeline.timeout:g} s): stopping", file=sys.stderr, flush=True)
         if on_stop is not None:
             on_stop(node)
+        if lost:
+            # Orphaned: be gone at once (the launcher's promise is 2 s; an orderly rclpy
+            # teardown took longer than that on a loaded machine).  Peers drop this
+            # participant when its DDS lease expires.
+            sys.stdout.flush()
+            os._exit(1)
         flush_publishers(node)
         waiter.destroy()
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return 1 if lost else 0
