@@ -116,8 +116,9 @@ def test_killing_the_controller_mid_run(graph, node_launcher, tmp_path):
     graph.spin(0.2)
     graph.node.destroy_subscription(subscription)
     output = launch.log_text()
-    assert launch.returncode == 1, output
+    assert launch.returncode == 4, output  # a node lost mid-run: the run is invalid
     assert "node 'controller' exited with status -9" in output
+    assert "run INVALID:" in output and "node_died at step" in output
     assert "plant fail-safe: no command within its timeout, 0 V applied" in output
     # The first step the dead controller can leave unanswered is the last one seen
     # here; the state after it is the first that can carry the flag.
@@ -156,7 +157,10 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
     assert graph.wait_for(lambda: not launch.is_running(), timeout=150)
     for subscription in subscriptions:
         graph.node.destroy_subscription(subscription)
-    assert launch.returncode == 0, launch.log_text()
+    output = launch.log_text()
+    # Valid (exit 0) or invalid by the verdict's policy (exit 4), never a launch failure;
+    # which one depends on the machine's load: the verdict must agree with the states below.
+    assert launch.returncode in (0, 4), output
     # The plant ran on its wall-clock ticks (it records their lateness only in real time).
     assert plant_status.get("mode") == "realtime", plant_status
     assert int(plant_status["tick_lateness_samples"]) > 1000
@@ -167,6 +171,10 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
     # Every step the plant ran at 0 V for want of a fresh command is flagged and counted.
     flagged = [s for s in steps.values() if s.command_timeout]
     assert final.timed_out_steps == len(flagged)
+    if flagged:  # any timed-out step makes the run invalid, and the summary says from which step
+        assert launch.returncode == 4 and f"command_timeout at step {flagged[0].step}" in output, output
+    elif launch.returncode == 4:  # late commands or deadline misses above the share
+        assert re.search(r"run INVALID: .*(late_command|deadline_miss|command_timeout) at step", output), output
     assert all(s.applied_voltage == 0.0 for s in flagged)
     # Whatever the jitter, the plant integrated exactly one period per tick with the
     # voltage it reports: the library's simulator fed the reported voltages retraces

@@ -305,9 +305,31 @@ def run_metrics(signals: RunSignals, params: Any) -> Any:
     return compute_metrics(params, closed_loop_series(signals, params), signals.control_period)
 
 
+def valid_part(signals: RunSignals, end_step: int) -> RunSignals | None:
+    """The signals of the steps before ``end_step`` (the first invalidating event); None if none are."""
+    keep = signals.step < end_step
+    if keep.sum() < 2:  # a metric over time needs two samples
+        return None
+    if keep.all():
+        return signals
+
+    def cut(values: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {name: array[keep] for name, array in values.items()}
+
+    return RunSignals(step=signals.step[keep], time=signals.time[keep], control_period=signals.control_period,
+                      plant=cut(signals.plant), reference=cut(signals.reference),
+                      controller=cut(signals.controller), command=cut(signals.command),
+                      applied_next=signals.applied_next[keep], warnings=list(signals.warnings))
+
+
 @dataclass
 class RunAnalysis:
-    """Everything the report of one bag needs."""
+    """Everything the report of one bag needs.
+
+    ``metrics`` are those of the valid part of the run only (``metric_steps``;
+    None when no step of it is valid, ``metrics_unavailable`` says why);
+    ``signals``/``series`` are the whole maneuver (the figures show what happened).
+    """
 
     label: str
     bag: Bag
@@ -316,6 +338,14 @@ class RunAnalysis:
     metrics: Any
     params: Any
     notes: list[str]
+    verdict: Any = None
+    metric_steps: tuple[int, int] | None = None  # first, last step the metrics cover
+    metrics_unavailable: str = ""
+
+    @property
+    def valid(self) -> bool | None:
+        """The bag's verdict: True/False, None when the bag has none."""
+        return None if self.verdict is None else bool(self.verdict.valid)
 
     @property
     def warnings(self) -> list[str]:
@@ -347,9 +377,26 @@ def analyze_bag(path: str | Path, *, label: str | None = None, params: str | Non
     series = closed_loop_series(signals, bench)
     from tirebench_control.closed_loop import compute_metrics
 
-    metrics = compute_metrics(bench, series, signals.control_period)
+    # Metrics over the valid part only: the steps before the first invalidating event.
+    verdict = bag.verdict
+    measured: RunSignals | None = signals
+    unavailable = ""
+    if verdict is not None and not verdict.valid:
+        end = verdict.first_invalid_step
+        if end is None:
+            measured, unavailable = None, ("the run is invalid (" + ", ".join(verdict.invalidating) +
+                                           ") and its verdict does not say from which step")
+        else:
+            measured = valid_part(signals, end)
+            if measured is None:
+                unavailable = (f"fewer than two steps of the maneuver come before the first invalidating "
+                               f"event (step {end})")
+    metrics = compute_metrics(bench, closed_loop_series(measured, bench), measured.control_period) \
+        if measured is not None else None
+    metric_steps = (int(measured.step[0]), int(measured.step[-1])) if measured is not None else None
     notes = [n for n in (motor_note(bench),) if n]
-    return RunAnalysis(label or default_label(bag, path), bag, signals, series, metrics, bench, notes)
+    return RunAnalysis(label or default_label(bag, path), bag, signals, series, metrics, bench, notes,
+                       verdict=verdict, metric_steps=metric_steps, metrics_unavailable=unavailable)
 
 
 def default_label(bag: Bag, path: Path) -> str:

@@ -29,6 +29,7 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "record": ("tirebench_bringup.recorder_node", (),
                "record tirebench topics to an MCAP bag (rosbag2 layout)"),
     "replay": ("tirebench_bringup.replay", (), "republish a recorded bag"),
+    "info": ("tirebench_bringup.info", (), "run metadata, recorder counts and verdict of a bag"),
     "analyze": ("tirebench_bringup.analysis", (), "metrics, figures and report of recorded bags"),
     "recover": ("tirebench_bringup.recover", (),
                 "rewrite a bag cut short (no summary) as a complete bag"),

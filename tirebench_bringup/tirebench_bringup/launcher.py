@@ -25,8 +25,16 @@ What it does, in order:
    — also on Ctrl-C, when a node dies, or on ``--timeout`` — and exits
    non-zero naming the culprit.
 
-Exit status: 0 finished; 1 a node failed (named); 2 bad arguments or an
-infeasible maneuver; 3 timed out; 130 interrupted.
+7. Judges the run (:mod:`tirebench_bringup.verdict`): every fail-safe event
+   with its cause and first step — from each PlantState and ControllerState,
+   the plant's or driver's diagnostics, the processes and the recorder's
+   counts — hands the verdict to the recorder (topic ``run_verdict``) and
+   prints it.  A dead or silent node, or a lost device, ends the run within
+   2 s with that cause.
+
+Exit status: 0 finished and valid; 1 a node failed before the run started
+(named); 2 bad arguments or an infeasible maneuver; 3 timed out; 4 the run is
+invalid (its verdict names the causes); 130 interrupted (SIGINT); 143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -37,7 +45,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,11 +56,13 @@ from tirebench_bringup.ros_environment import (
     claim_domain_id,
     ros_environment,
 )
+from tirebench_bringup.verdict import DEFAULT_MAX_SHARE, RunEvent, Verdict, judge
 
 CONTROLLERS = ("backstepping", "thesis_form", "pi")
 MODES = ("lockstep", "realtime")
 
-EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_TIMEOUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_TIMEOUT, EXIT_INVALID = 0, 1, 2, 3, 4
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
 
 
 class LaunchError(RuntimeError):
@@ -60,6 +70,14 @@ class LaunchError(RuntimeError):
         super().__init__(message)
         self.exit_code = exit_code
         self.node = node  # the node that failed, if one did
+
+
+class RunAborted(LaunchError):
+    """The run was cut short by a fail-safe event (a node died, the device was lost): invalid."""
+
+    def __init__(self, message: str, event: RunEvent, node: str | None = None) -> None:
+        super().__init__(message, EXIT_INVALID, node)
+        self.event = event
 
 
 @dataclass
@@ -86,6 +104,7 @@ class LaunchConfig:
     plant: str = "simulated"  # or "driver": the hardware driver node instead of the simulator
     device: str | None = None  # the driver's serial device (default: the driver's own)
     node_parameters: dict[str, list[str]] = field(default_factory=dict)  # node -> ["k:=v", ...]
+    max_share: float = DEFAULT_MAX_SHARE  # late/clipped commands above this share of steps: invalid
 
 
 @dataclass(frozen=True)
@@ -133,6 +152,7 @@ class Launch:
         self.run_dir = (config.run_dir or Path("runs") / f"{stamp}-{config.maneuver}").resolve()
         self.env: dict[str, str] = {}
         self.observer = None
+        self.monitor = None  # RunMonitor, once the graph is up
         self.last_step: int | None = None
         self.final_state = None
 
@@ -229,6 +249,11 @@ class Launch:
                         f"{len(self.observer.publishers(topic))} publishers / "
                         f"{len(self.observer.subscribers(topic))} subscribers, expected "
                         f"{publishers} / {subscribers}", EXIT_NODE_FAILED)
+        # The launcher's own subscriptions (every state, for the verdict) after the counts
+        # above, which must not include them; they match during the pause below.
+        from tirebench_bringup.run_monitor import RunMonitor
+
+        self.monitor = RunMonitor(self.observer.node)
         # DDS discovery is per participant: that this process sees a subscriber does not
         # mean every publisher has matched it yet, and a VOLATILE sample published
         # before the match is not delivered to it (measured: ~0.3 s of a run lost by a
@@ -284,6 +309,7 @@ class Launch:
         self.last_step = response.last_step
         self.say(f"maneuver {self.config.maneuver!r} started: {response.duration:g} s, "
                  f"{response.last_step + 1} steps")
+        self.monitor.discard()
         response = self.call(ResetBench, ns + topics.RESET_SERVICE, ResetBench.Request(
             tire_speed=initial.tire_speed, roller_speed=initial.roller_speed,
             current=initial.current, friction_at_steady_state=initial.friction_at_steady_state,
@@ -293,71 +319,59 @@ class Launch:
         self.say(response.message)
 
     def follow_run(self) -> None:
-        from tirebench_msgs.msg import PlantState
-        from tirebench_plant import topics
-        from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+        """Follow the run to its last step; every step's flags go to the verdict (RunMonitor).
 
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-        latest: list[PlantState] = []
-        # The launcher only watches progress: best effort, newest sample only, so the
-        # plant never waits for it (its publisher is reliable; the two are compatible).
-        # It takes that sample by hand every poll instead of running a callback for
-        # each of the plant's 1000 states a second: on two cores that wake-up per step
-        # took CPU from the plant and controller (bench/bench_lockstep.py measures it).
-        watch_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        subscription = self.observer.node.create_subscription(
-            PlantState, "/" + topics.NAMESPACE + "/" + topics.PLANT_STATE, lambda _m: None,
-            watch_qos, callback_group=ManualTakeGroup())
-
-        def take_newest() -> None:
-            while (message := MessageWaiter.take(subscription)) is not None:
-                latest[:] = [message]
-
+        Ends early, within 2 s, when a node dies or stops publishing or the device link is lost
+        (:class:`RunAborted`)."""
+        monitor = self.monitor
+        monitor.begin(self.last_step)
         started = time.monotonic()
         last_report = started
-        try:
-            while True:
-                self.observer.spin(self.POLL_PERIOD)
-                take_newest()
-                try:
-                    self.check_processes()
-                except LaunchError as error:
-                    if error.node not in (None, PLANT.name) and PLANT.name in self.processes:
-                        self.observe_fail_safe(latest, take_newest)
-                    raise
-                now = time.monotonic()
-                state = latest[0] if latest else None
-                if state is not None and state.step > self.last_step:
-                    self.final_state = state
-                    break
-                if now - started > self.config.timeout:
-                    step = state.step if state is not None else "none"
-                    raise LaunchError(f"run timed out after {self.config.timeout} s at step "
-                                      f"{step} of {self.last_step}", EXIT_TIMEOUT)
-                if now - last_report >= 1.0 and state is not None:
-                    last_report = now
-                    elapsed = now - started
-                    stamp = state.header.stamp.sec + state.header.stamp.nanosec * 1e-9
-                    self.say(f"t = {stamp:7.3f} s  step {state.step}/{self.last_step}  "
-                             f"({state.step / elapsed:,.0f} steps/s)  v = "
-                             f"{state.roller_surface_speed:.3f} m/s  s = {state.slip_velocity:+.4f} "
-                             f"m/s  i = {state.current:.3f} A")
-        finally:
-            self.observer.node.destroy_subscription(subscription)
+        while True:
+            self.observer.spin(self.POLL_PERIOD)
+            monitor.poll()
+            try:
+                self.check_processes()
+            except LaunchError as error:
+                monitor.poll()
+                if error.node not in (None, PLANT.name) and PLANT.name in self.processes:
+                    self.observe_fail_safe()
+                step = monitor.newest.step if monitor.newest is not None else None
+                raise RunAborted(str(error), RunEvent("node_died", step, detail=str(error).splitlines()[0]),
+                                 node=error.node) from None
+            reason = monitor.stop_reason()
+            if reason is not None:
+                raise RunAborted(f"run stopped at step {reason.first_step}: {reason.detail}", reason)
+            now = time.monotonic()
+            state = monitor.newest
+            if state is not None and state.step > self.last_step:
+                self.final_state = state
+                break
+            if now - started > self.config.timeout:
+                step = state.step if state is not None else "none"
+                raise LaunchError(f"run timed out after {self.config.timeout} s at step "
+                                  f"{step} of {self.last_step}", EXIT_TIMEOUT)
+            if now - last_report >= 1.0 and state is not None:
+                last_report = now
+                elapsed = now - started
+                stamp = state.header.stamp.sec + state.header.stamp.nanosec * 1e-9
+                self.say(f"t = {stamp:7.3f} s  step {state.step}/{self.last_step}  "
+                         f"({state.step / elapsed:,.0f} steps/s)  v = "
+                         f"{state.roller_surface_speed:.3f} m/s  s = {state.slip_velocity:+.4f} "
+                         f"m/s  i = {state.current:.3f} A")
+        monitor.wait_for_final_diagnostics(self.observer.spin)
         elapsed = time.monotonic() - started
         self.say(f"run finished: {self.last_step + 1} steps in {elapsed:.2f} s "
                  f"({(self.last_step + 1) / elapsed:,.0f} steps/s); timeouts "
                  f"{self.final_state.timed_out_steps}, clipped {self.final_state.clipped_commands}, "
                  f"rejected {self.final_state.rejected_commands}")
 
-    def observe_fail_safe(self, latest: list, take_newest: Callable[[], None],
-                          wait: float = 3.0) -> None:
+    def observe_fail_safe(self, wait: float = 1.0) -> None:
         """After a node died mid-run: report whether the plant went to 0 V (its timeout)."""
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
-            take_newest()
-            state = latest[0] if latest else None
+            self.monitor.poll()
+            state = self.monitor.newest
             if state is not None and state.command_timeout and state.applied_voltage == 0.0:
                 self.say(f"plant fail-safe: no command within its timeout, 0 V applied from step "
                          f"{state.step} ({state.timed_out_steps} steps timed out so far)")
@@ -365,10 +379,47 @@ class Launch:
             self.observer.spin(self.POLL_PERIOD)
         self.say(f"plant did not report a command timeout within {wait} s")
 
+    # -- the verdict ---------------------------------------------------------
+    def judge(self, extra: list[RunEvent]) -> Verdict:
+        """The launcher's verdict from what it saw (and ``extra`` events: an abort, an incomplete run)."""
+        events = (self.monitor.events() if self.monitor is not None else []) + extra
+        steps = (self.last_step + 1) if self.last_step is not None else 0
+        return judge(events, steps, self.config.max_share, source="launcher")
+
+    def hand_verdict_to_recorder(self, verdict: Verdict) -> None:
+        if self.monitor is None:
+            return
+        delivered = self.monitor.publish_verdict(verdict)
+        if self.config.record and not delivered:
+            self.say("warning: the recorder did not acknowledge the run verdict; "
+                     "the bag's verdict has the recorder's counts only")
+
+    def bag_verdict(self) -> Verdict | None:
+        """The verdict the recorder wrote into the bag when it closed (it adds its own counts)."""
+        if not self.config.record:
+            return None
+        metadata = Path(self.config.record) / "metadata.yaml"
+        try:
+            import yaml
+
+            document = yaml.safe_load(metadata.read_text())
+            custom = document["rosbag2_bagfile_information"].get("custom_data") or {}
+            return Verdict.from_custom_data(custom)
+        except (OSError, KeyError, TypeError, ValueError, AttributeError) as error:
+            self.say(f"warning: no verdict in {metadata} ({error})")
+            return None
+
+    def report_verdict(self, verdict: Verdict) -> None:
+        for line in verdict.summary_lines():
+            self.say(line)
+
     # -- tear-down -----------------------------------------------------------
     def stop(self) -> dict[str, int]:
         """Stop every process; the recorder last, so it sees every message."""
         codes = {}
+        if self.monitor is not None:
+            self.monitor.close()
+            self.monitor = None
         if self.observer is not None:
             self.observer.close()
             self.observer = None
@@ -381,34 +432,73 @@ class Launch:
 
 
 def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
-    """Run one launch to the end; the exit status of ``tirebench launch``."""
+    """Run one launch to the end; the exit status of ``tirebench launch``.
+
+    Once the run has started, whatever ends it, the launcher judges it (:mod:`.verdict`), hands
+    the verdict to the recorder, prints it and exits 4 if it is invalid (a timeout, Ctrl-C
+    and SIGTERM keep their own statuses 3, 130, 143)."""
     launch = Launch(config, out)
-    interrupted = []
+    interrupted: list[int] = []
 
     def on_signal(signum, _frame):
         interrupted.append(signum)
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, on_signal)
+    code = EXIT_OK
+    extra: list[RunEvent] = []
+    run_started = False
     try:
         launch.prepare_environment()
         launch.start_nodes()
         launch.wait_for_graph()
         launch.start_run()
+        run_started = True
         launch.follow_run()
-        return EXIT_OK
+    except RunAborted as error:
+        launch.say(f"error: {error}")
+        extra.append(error.event)
+        code = EXIT_INVALID
     except LaunchError as error:
         launch.say(f"error: {error}")
-        return error.exit_code
+        code = error.exit_code
+        if run_started:
+            extra.append(RunEvent("run_incomplete", _newest_step(launch), detail=str(error).splitlines()[0]))
     except KeyboardInterrupt:
-        launch.say("interrupted: stopping every node")
-        return EXIT_INTERRUPTED
+        code = EXIT_TERMINATED if interrupted and interrupted[0] == signal.SIGTERM else EXIT_INTERRUPTED
+        launch.say(("terminated" if code == EXIT_TERMINATED else "interrupted") + ": stopping every node")
+        if run_started:
+            extra.append(RunEvent("run_incomplete", _newest_step(launch),
+                                  detail="SIGTERM" if code == EXIT_TERMINATED else "interrupted"))
+    verdict = None
+    try:
+        if run_started:
+            try:
+                verdict = launch.judge(extra)
+                launch.hand_verdict_to_recorder(verdict)
+            except Exception as error:  # noqa: BLE001 (the nodes must be stopped whatever happens)
+                launch.say(f"error: judging the run failed: {error!r}")
+                code = code or EXIT_NODE_FAILED
     finally:
         codes = launch.stop()
         signal.signal(signal.SIGTERM, previous)
         if codes:
             launch.say("stopped: " + ", ".join(f"{n} ({c})" for n, c in codes.items())
                        + f"; logs in {launch.run_dir / 'logs'}")
+    if verdict is not None:
+        recorded = launch.bag_verdict()
+        if recorded is not None:
+            verdict = recorded  # the launcher's events and the recorder's counts, judged together
+            launch.say(f"verdict written to the bag {config.record}")
+        launch.report_verdict(verdict)
+        if code == EXIT_OK and not verdict.valid:
+            code = EXIT_INVALID
+    return code
+
+
+def _newest_step(launch: Launch) -> int | None:
+    monitor = launch.monitor
+    return monitor.newest.step if monitor is not None and monitor.newest is not None else None
 
 
 def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
@@ -422,6 +512,16 @@ def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
                               "plant, trajectory, controller, recorder", EXIT_USAGE)
         result.setdefault(node, []).append(assignment)
     return result
+
+
+def _share(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a share: a number in [0, 1], e.g. 0.01")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -457,6 +557,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--discovery-range", choices=("localhost", "subnet"), default="localhost",
                         help="DDS discovery: loopback only (default), or the subnet for a bench "
                              "whose nodes run on several hosts of its own network")
+    parser.add_argument("--max-share", type=_share, default=DEFAULT_MAX_SHARE, metavar="FRACTION",
+                        help="clipped and late commands and deadline misses make the run invalid "
+                             f"above this share of its steps (default {DEFAULT_MAX_SHARE:g}); every "
+                             "trip, e-stop, timed-out step, input fault, device fault or missed "
+                             "message always does")
     parser.add_argument("--no-ros2-cli", action="store_true",
                         help="run the installed executables directly even if ros2 is on PATH")
     return parser
@@ -471,7 +576,7 @@ def config_from_args(args: argparse.Namespace) -> LaunchConfig:
         notes=args.notes, cold_start=args.cold, timeout=args.timeout,
         use_ros2_cli=False if args.no_ros2_cli else None, attach=args.attach,
         extra_subscribers=args.extra_subscribers, discovery_range=args.discovery_range,
-        node_parameters=parse_node_parameters(args.set))
+        node_parameters=parse_node_parameters(args.set), max_share=args.max_share)
 
 
 def main(argv: list[str] | None = None) -> int:

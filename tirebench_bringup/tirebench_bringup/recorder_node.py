@@ -130,7 +130,9 @@ from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "recorder"
 NAMESPACE = "/tirebench"
-DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "/clock", "/diagnostics"]
+DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "/clock", "/diagnostics",
+                  "run_verdict"]
+VERDICT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
 _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
@@ -335,6 +337,7 @@ class Recorder:
         self.closed_by = "end"
         self.done_step: int | None = None
         self.done_time: float | None = None
+        self.launcher_verdict: Any = None  # the Verdict the launcher sent on run_verdict, if any
         self.last_progress = 0.0  # monotonic time of the last step-numbered message
         self.writer = BagWriter(
             settings.output, compression=settings.compression, chunk_size=settings.chunk_size,
@@ -354,7 +357,8 @@ class Recorder:
     # -- topics -------------------------------------------------------------
     def _known_types(self) -> dict[str, str]:
         """Topic → type for the tirebench graph's topics (subscribed before any publisher exists)."""
-        known = {"/clock": "rosgraph_msgs/msg/Clock", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+        known = {"/clock": "rosgraph_msgs/msg/Clock", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+                 self._resolve("run_verdict"): VERDICT_TYPE}
         try:
             from tirebench_plant.topics import TOPIC_TYPES
         except ImportError:
@@ -508,6 +512,7 @@ class Recorder:
         counts = self.counts.topic(topic.name)
         read_stamp, read_step = topic.stamp, topic.step
         clock = time.time_ns
+        verdict_topic = self._resolve("run_verdict")
 
         def record(data: bytes) -> None:
             received = clock()
@@ -517,6 +522,8 @@ class Recorder:
             counts.add(read_step(data) if read_step else None)
             if read_step is not None:
                 self.last_progress = time.monotonic()
+            if topic.name == verdict_topic:
+                self._on_verdict(data)
             if topic.done is not None:
                 values = topic.done.read(data)
                 if values is not None and values[1]:
@@ -567,7 +574,57 @@ class Recorder:
             self.writer.flush()
             self._last_flush = now
 
+    # -- the run verdict (tirebench_bringup.verdict) ---------------------------
+    def _on_verdict(self, data: bytes) -> None:
+        """The launcher's verdict: into the bag at once (a recorder killed later keeps it)."""
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from rclpy.serialization import deserialize_message
+
+        from tirebench_bringup.verdict import Verdict
+
+        try:
+            self.launcher_verdict = Verdict.from_record(
+                {kv.key: kv.value for kv in deserialize_message(bytes(data), DiagnosticStatus).values})
+        except (ValueError, KeyError, TypeError) as error:
+            self.node.get_logger().error(f"run_verdict message is not a verdict: {error}")
+            return
+        self._write_verdict(self.launcher_verdict)
+        self.node.get_logger().info(f"run verdict from the launcher: {self.launcher_verdict.headline()}")
+
+    def _write_verdict(self, verdict: Any) -> None:
+        from tirebench_bringup.verdict import VERDICT_RECORD
+
+        self.writer.add_file_metadata(VERDICT_RECORD, verdict.to_record())  # the loader takes the last one
+        for key, value in verdict.to_custom_data().items():
+            self.writer.set_custom_data(key, value)
+
+    def reception_events(self) -> list[Any]:
+        """The recorder's own events: messages missed by step number, steps out of order."""
+        from tirebench_bringup.verdict import RunEvent
+
+        events = []
+        for name, counts in sorted(self.counts.topics.items()):
+            if counts.missed:
+                events.append(RunEvent("missed_message", counts.first_missed, counts.missed, detail=name))
+            if counts.out_of_order:
+                events.append(RunEvent("out_of_order", None, counts.out_of_order, detail=name))
+        return events
+
+    def final_verdict(self) -> Any:
+        """The verdict the bag keeps: the launcher's with the recorder's counts, judged by the same policy;
+        without a launcher (``tirebench record``), the recorder's counts alone, and it says so."""
+        from tirebench_bringup.verdict import judge, rejudge
+
+        events = self.reception_events()
+        if self.launcher_verdict is not None:
+            return rejudge(self.launcher_verdict, events, source="launcher + recorder counts")
+        plant = self.counts.topics.get(self._resolve("plant_state"))
+        steps = (plant.last_step - plant.first_step + 1) if plant is not None and plant.first_step is not None \
+            else 0
+        return judge(events, steps, source="recorder only (no launcher verdict): reception counts")
+
     def close(self) -> None:
+        self._write_verdict(self.final_verdict())
         record = self.counts.to_record()
         self.writer.add_file_metadata(COUNTS_RECORD, record)
         for key, value in to_custom_data(record).items():

@@ -48,15 +48,55 @@ def _seconds(value: float) -> str:
     return "never (still outside the band at the end)" if math.isinf(value) else f"{value:.3f} s"
 
 
+NOT_COMPUTABLE = "n/a (non-finite samples in its series: steps without a state, or input faults)"
+
+
 def _number(value: float, digits: int = 4) -> str:
     if isinstance(value, float) and math.isinf(value):
         return "∞ (not settled)"
+    if isinstance(value, float) and math.isnan(value):
+        return NOT_COMPUTABLE
     return f"{value:.{digits}g}"
 
 
+METRIC_NAMES = (
+    "ω̃2 RMS [rad/s]", "ω̃2 peak [rad/s]", "ω̃2 settling time [s]", "s̃ RMS [m/s]", "s̃ peak [m/s]",
+    "s̃ settling time [s]", "z̃ RMS [A]", "z̃ peak [A]", "peak current [A]",
+    "peak voltage, commanded by the law [V]", "peak voltage, applied [V]", "time saturated [s]",
+    "electrical energy ∫V·i dt [J]", "motor shaft work ∫K_m·i·ω1 dt [J]",
+    "energy the motor model creates ∫(K_m−K_f)·i·ω1 dt [J]", "resistive loss ∫R·i² dt [J]",
+    "contact dissipation ∫μ·F_n·s dt [J]", "roller load work ∫T_load·ω2 dt [J]", "stored energy change [J]",
+    "energy balance residual [J]")
+
+
+def verdict_lines(run: RunAnalysis) -> list[str]:
+    """The report's opening: the run's verdict and what the metrics cover."""
+    verdict = run.verdict
+    span = (f"steps {run.metric_steps[0]}..{run.metric_steps[1]}" if run.metric_steps else "no step")
+    if verdict is None:
+        return [f"**{run.label}: no verdict in the bag** (recorded before verdicts, or by another tool): "
+                f"nothing says whether the run had fail-safe events. Metrics over {span}."]
+    lines = [f"**{run.label}: {verdict.headline()}** (judged by {verdict.source or '?'})", ""]
+    lines += [f"- {event.describe()}" + (" — invalidates" if event.cause in verdict.invalidating else "")
+              for event in verdict.events]
+    if verdict.events:
+        lines.append("")
+    if verdict.valid:
+        lines.append(f"Metrics over the whole maneuver ({span}).")
+    elif run.metrics is None:
+        lines.append(f"No metric is computed: {run.metrics_unavailable}.")
+    else:
+        lines.append(f"Metrics over the valid part only: {span}, before the first invalidating event "
+                     f"(step {verdict.first_invalid_step}); nothing after it is measured. The comparison "
+                     "with the thesis is left out.")
+    return lines
+
+
 def metric_rows(run: RunAnalysis) -> list[tuple[str, str]]:
-    """(metric, value with unit) rows of MODEL.md §6."""
+    """(metric, value with unit) rows of MODEL.md §6 ("n/a" and why when one cannot be computed)."""
     m = run.metrics
+    if m is None:
+        return [(name, f"n/a ({run.metrics_unavailable})") for name in METRIC_NAMES]
     e = m.energy
     return [
         ("ω̃2 RMS [rad/s]", _number(m.roller_speed_error.rms)),
@@ -98,6 +138,9 @@ def metadata_rows(run: RunAnalysis) -> list[tuple[str, str]]:
     rows.append(("bench parameters used", run.params.name))
     rows.append(("steps analysed", f"{int(run.signals.step[0])}..{int(run.signals.step[-1])} "
                                    f"({len(run.signals)} samples, T = {run.signals.control_period * 1e3:g} ms)"))
+    rows.append(("verdict", run.verdict.headline() if run.verdict is not None else "none in the bag"))
+    rows.append(("steps the metrics cover", f"{run.metric_steps[0]}..{run.metric_steps[1]}"
+                 if run.metric_steps else f"none ({run.metrics_unavailable})"))
     if bag.counts is not None:
         rows.append(("messages received / missed (by step)", f"{bag.counts.received} / {bag.counts.missed}"))
     if bag.info is not None:
@@ -160,7 +203,9 @@ def write_report(runs: Sequence[RunAnalysis], out: Path, *, figures: bool = True
     single = len(runs) == 1
     title = f"tirebench run: {runs[0].label}" if single else "tirebench runs compared: " + \
         " vs ".join(r.label for r in runs)
-    lines = [f"# {title}", ""]
+    lines = [f"# {title}", "", "## Verdict", ""]
+    for run in runs:
+        lines += verdict_lines(run) + [""]
     notes = sorted({note for run in runs for note in run.notes})
     for note in notes:
         lines += [f"> **Note:** {note}.", ""]
@@ -171,7 +216,9 @@ def write_report(runs: Sequence[RunAnalysis], out: Path, *, figures: bool = True
     lines += _table(["", runs[0].label], metadata_rows(runs[0])) if single else _side_by_side(runs, metadata_rows)
     lines += ["", "## Metrics (MODEL.md §6)", ""]
     lines += _table(["metric", runs[0].label], metric_rows(runs[0])) if single else _side_by_side(runs, metric_rows)
-    statements = [(run, what, thesis, ours(run)) for run in runs for kind in [_maneuver_kind(run)] if kind
+    # Only a valid run is set against the thesis (an invalid one has no honest number for it).
+    statements = [(run, what, thesis, ours(run)) for run in runs for kind in [_maneuver_kind(run)]
+                  if kind and run.valid is not False
                   for what, thesis, ours in THESIS_STATEMENTS[kind]]
     if statements:
         lines += ["", "## Against the thesis (Chapter 5)", ""]

@@ -67,7 +67,7 @@ from tirebench_plant.hardware.protocol import Fault
 from tirebench_plant.node_parameters import bench_parameters, declare
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import ParameterError
-from tirebench_plant.plant_report import plant_diagnostic_status, plant_state_message
+from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 
 OWN_PARAMETERS = (
     "device", "baudrate", "command_timeout", "device_watchdog_timeout", "velocity_estimator",
@@ -124,6 +124,7 @@ class DriverNode(Node):
         self.diagnostics_publisher = self.create_publisher(
             DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
 
+        self.first_fault_step: int | None = None
         self.link = DeviceLink(device, baudrate=baudrate)
         self.core = DriverCore(self.params, settings, send=self.link.send, on_event=self._on_event)
         self.supervisor = LinkSupervisor(self.link, self.core, on_sample=self._publish_sample,
@@ -176,6 +177,8 @@ class DriverNode(Node):
             logger.warn(message)
         else:
             logger.info(message)
+        if kind == "device_fault" and self.first_fault_step is None:
+            self.first_fault_step = self.core.last_step  # the run verdict's first step of the fault
         if kind in ("connected", "disconnected", "device_fault"):
             self._publish_diagnostics()
 
@@ -189,6 +192,7 @@ class DriverNode(Node):
             steady=request.friction_at_steady_state, step=int(request.step), time_=request.time)
         # rclpy wants one severity per call site: two calls, not one with a chosen method.
         if response.success:
+            self.first_fault_step = None  # the reset cleared the device's faults: a new run
             self.get_logger().info(response.message)
         else:
             self.get_logger().error(response.message)
@@ -223,6 +227,7 @@ class DriverNode(Node):
                 "deadline_misses": driver.lost_samples, "late_commands": driver.late_commands,
                 "parameter_set": self.params.name,
                 "motor_energy_conserving": self.params.is_motor_conservative,
+                **limit_values(supervisor.limits),
             }
             plant = plant_diagnostic_status(
                 running=core.running and core.connected,
@@ -244,7 +249,10 @@ class DriverNode(Node):
                 "implausible_samples": driver.implausible_samples,
                 "commands_forwarded": driver.commands_forwarded, "stale_commands": driver.stale_commands,
                 "unexpected_commands": driver.unexpected_commands, "ignored_commands": driver.ignored_commands,
-                "device_faults": repr(Fault(core.device_faults)), "device_rx_errors": core.device_rx_errors,
+                "device_faults": repr(Fault(core.device_faults)),
+                "device_fault_bits": str(int(core.device_faults)),
+                "first_device_fault_step": "" if self.first_fault_step is None else str(self.first_fault_step),
+                "device_rx_errors": core.device_rx_errors,
                 "firmware": f"{info.firmware_version >> 8}.{info.firmware_version & 0xFF}" if info else "",
                 "host_paced": core.host_paced, "control_period": core.period,
             }

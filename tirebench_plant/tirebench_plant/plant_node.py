@@ -59,7 +59,7 @@ from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_plant import node_runtime, topics
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.node_parameters import bench_parameters, declare, declare_mode_and_period
-from tirebench_plant.plant_report import plant_diagnostic_status, plant_state_message
+from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
 from tirebench_plant.simulator import BenchSimulator
 from tirebench_plant.timing import LatencyRing
@@ -117,6 +117,8 @@ class PlantNode(Node):
         self.answered_step: int | None = None  # step of the latest valid command received
         self.deadline_misses = 0
         self.late_commands = 0
+        self.first_deadline_miss_step: int | None = None  # plant step of the first miss since the reset
+        self.first_late_command_step: int | None = None
         self.steps_run = 0
         self.tick_lateness = LatencyRing()  # realtime: tick time minus its schedule
         self.round_trip = LatencyRing()  # PlantState k published -> MotorCommand k taken
@@ -156,6 +158,8 @@ class PlantNode(Node):
                 return  # answers no state this plant published (e.g. from before a reset)
             if command.step < self.step:
                 self.late_commands += 1
+                if self.first_late_command_step is None:
+                    self.first_late_command_step = self.step
             self.supervisor.receive_command(command.voltage, time.monotonic())
             self.answered_step = command.step
             self.awaiting_first_command = False
@@ -186,6 +190,7 @@ class PlantNode(Node):
         self.tick_lateness.clear()
         self.round_trip.clear()
         self.deadline_misses = self.late_commands = 0
+        self.first_deadline_miss_step = self.first_late_command_step = None
         self.step = step
         self.start_step = step
         self.start_time = time_
@@ -209,7 +214,12 @@ class PlantNode(Node):
     def publish_state(self) -> None:
         t = self.bench_time(self.step)
         state = self.simulator.state
+        was_tripped = (self.supervisor.over_current_tripped, self.supervisor.over_speed_tripped)
         self.supervisor.check_measurements(state.current, state.tire_speed, state.roller_speed)
+        if (self.supervisor.over_current_tripped, self.supervisor.over_speed_tripped) != was_tripped:
+            # Each trip once, with its cause, value and limit (the run's verdict names it too).
+            self.get_logger().error(f"trip at step {self.step}: {self.supervisor.trip_reason}; "
+                                    "0 V until a reset")
         status = self.last_status
         message = plant_state_message(
             params=self.params, step=self.step, time=t, tire_speed=state.tire_speed,
@@ -246,6 +256,9 @@ class PlantNode(Node):
             "rejected_commands": counters.rejected_commands,
             "timed_out_steps": counters.timed_out_steps,
             "deadline_misses": self.deadline_misses, "late_commands": self.late_commands,
+            "first_deadline_miss_step": _step_text(self.first_deadline_miss_step),
+            "first_late_command_step": _step_text(self.first_late_command_step),
+            **limit_values(self.supervisor.limits),
             **timing_values("tick_lateness", self.tick_lateness),
             **timing_values("round_trip", self.round_trip),
             "parameter_set": self.params.name,
@@ -259,6 +272,10 @@ class PlantNode(Node):
             hardware_id="simulated bench")])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
+
+
+def _step_text(step: int | None) -> str:
+    return "" if step is None else str(step)
 
 
 def timing_values(name: str, ring: LatencyRing) -> dict[str, str]:
@@ -329,6 +346,8 @@ def run_realtime(node: PlantNode, waiter: MessageWaiter) -> None:
         node.tick_lateness.add(now - next_tick)
         if now - next_tick > node.period:
             node.deadline_misses += 1
+            if node.first_deadline_miss_step is None:
+                node.first_deadline_miss_step = node.step
         node.advance(now)
         node.publish_state()
         next_tick += node.period

@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from tirebench_msgs.msg import PlantState
 from tirebench_plant.kinematics import slip_ratio
 from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.safety import SafetyCounters, SafetyStatus
+from tirebench_plant.safety import SafetyCounters, SafetyLimits, SafetyStatus
 
 PLANT_DIAGNOSTIC_NAME = "tirebench: plant"
 
@@ -67,6 +67,13 @@ def plant_state_message(*, params: BenchParameters, step: int, time: float, tire
     )
     message.header.stamp = stamp_from_seconds(time)
     return message
+
+
+def limit_values(limits: SafetyLimits) -> dict[str, str]:
+    """The trip limits in force (diagnostic values): the run verdict reports value against limit."""
+    return {"over_current_limit": repr(limits.current_limit),
+            "tire_speed_limit": repr(limits.tire_speed_limit),
+            "roller_speed_limit": repr(limits.roller_speed_limit)}
 
 
 def plant_diagnostic_status(*, running: bool, emergency_stop_latched: bool, tripped: bool, trip_reason: str,

@@ -21,6 +21,7 @@ PLANT_STATE = "plant_state"
 REFERENCE = "reference"
 MOTOR_COMMAND = "motor_command"
 CONTROLLER_STATE = "controller_state"
+RUN_VERDICT = "run_verdict"  # the launcher's verdict of the run (tirebench_bringup.verdict), for the recorder
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 
@@ -46,3 +47,10 @@ BENCH_QOS = QoSProfile(
 # ROS time source subscribing best effort (rclpy's TimeSource) is compatible.
 CLOCK_QOS = BENCH_QOS
 DIAGNOSTICS_QOS = QoSProfile(depth=10)
+# The run verdict: one message per run, latched so that a recorder joining late still gets it.
+VERDICT_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)

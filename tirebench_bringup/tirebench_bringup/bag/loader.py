@@ -120,6 +120,7 @@ class Bag:
     counts: ReceptionCounts | None
     files: list[FileReport]
     warnings: list[str] = field(default_factory=list)
+    verdict: Any = None  # tirebench_bringup.verdict.Verdict, None when the bag has none
 
     @property
     def complete(self) -> bool:
@@ -351,6 +352,22 @@ def _load_sqlite(directory: Path, files: list[Path],
     return by_topic, reports
 
 
+def _verdict(info: BagInfo | None, scans: list[FileScan]) -> Any:
+    """The run verdict: metadata.yaml custom_data (final), else the last ``tirebench_verdict`` record."""
+    from tirebench_bringup.verdict import VERDICT_RECORD, Verdict
+
+    try:
+        if info is not None:
+            verdict = Verdict.from_custom_data(info.custom_data)
+            if verdict is not None:
+                return verdict
+        records = _records(scans, VERDICT_RECORD)
+        return Verdict.from_record(records[-1]) if records else None
+    except ValueError as error:
+        warnings.warn(f"the bag's run verdict cannot be read: {error}", stacklevel=3)
+        return None
+
+
 def _records(scans: list[FileScan], name: str) -> list[dict[str, str]]:
     return [record for scan in scans for record_name, record in scan.metadata if record_name == name]
 
@@ -408,7 +425,7 @@ def load_bag(path: str | Path, topics: Iterable[str] | None = None, require: Ite
         ReceptionCounts.from_record(count_records[-1]) if count_records else None)
 
     bag = Bag(path=Path(path), topics=loaded, available_topics=available, info=info, run=run, counts=counts,
-              files=reports)
+              files=reports, verdict=_verdict(info, scans))
     if not bag.complete and storage == "mcap":
         message = recovery_message(Path(path), reports, info is not None)
         bag.warnings.append(message)

@@ -143,6 +143,7 @@ class TopicCounts:
     out_of_order: int = 0
     first_step: int | None = None
     last_step: int | None = None
+    first_missed: int | None = None  # the first step missing (the run verdict's first step)
 
     def add(self, step: int | None) -> None:
         """Count one received message with its step (``None``: type without a step)."""
@@ -154,6 +155,8 @@ class TopicCounts:
         elif step == self.last_step + 1:
             self.last_step = step
         elif step > self.last_step + 1:
+            if self.first_missed is None:
+                self.first_missed = self.last_step + 1
             self.missed += step - self.last_step - 1
             self.last_step = step
         else:

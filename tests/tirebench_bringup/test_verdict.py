@@ -1,0 +1,84 @@
+"""The run verdict's policy (tirebench_bringup.verdict), without ROS: rules, shares, records, first steps."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+
+from tirebench_bringup.verdict import POLICY, EventCollector, RunEvent, Verdict, judge
+
+
+def plant(step: int, **flags) -> SimpleNamespace:
+    values = dict(step=step, current=0.5, tire_speed=50.0, roller_speed=16.0, over_current_tripped=False,
+                  over_speed_tripped=False, emergency_stop_latched=False, command_timeout=False,
+                  voltage_clipped=False, command_rejected=False, timed_out_steps=0, clipped_commands=0,
+                  rejected_commands=0)
+    values.update(flags)
+    return SimpleNamespace(**values)
+
+
+def test_every_invalidating_cause_alone_makes_a_run_invalid_and_counted_ones_do_not():
+    for cause, rule in POLICY.items():
+        verdict = judge([RunEvent(cause, 10, 1)], steps=1000)
+        assert verdict.valid is (rule.kind != "invalidates"), cause
+        assert verdict.first_invalid_step == (10 if rule.kind == "invalidates" else None)
+
+
+def test_share_causes_invalidate_only_above_the_share():
+    steps = 1000
+    assert judge([RunEvent("clipped_command", 5, 10)], steps, max_share=0.01).valid  # exactly 1 %
+    late = judge([RunEvent("late_command", 5, 11)], steps, max_share=0.01)
+    assert not late.valid and late.invalidating == ("late_command",) and late.first_invalid_step == 5
+    assert judge([RunEvent("late_command", 5, 11)], steps, max_share=0.02).valid
+    with pytest.raises(ValueError, match="max_share"):
+        judge([], steps, max_share=1.5)
+    with pytest.raises(ValueError, match="unknown run event cause"):
+        RunEvent("gremlins")
+
+
+def test_the_record_round_trips_and_the_custom_data_says_valid():
+    verdict = judge([RunEvent("over_current_trip", 3083, 17, value=0.93, limit=0.9),
+                     RunEvent("clipped_command", 12, 2)], steps=10_000, source="test")
+    again = Verdict.from_record(verdict.to_record())
+    assert again == verdict
+    custom = verdict.to_custom_data()
+    assert custom["tirebench.verdict"] == "false"
+    assert Verdict.from_custom_data(custom) == verdict
+    assert verdict.headline() == "run INVALID: over_current_trip at step 3083"
+    with pytest.raises(ValueError):
+        Verdict.from_record({"valid": "maybe"})
+
+
+def test_two_sources_of_one_cause_merge_to_the_earliest_step():
+    verdict = judge([RunEvent("node_died", 40, 1, detail="controller"), RunEvent("node_died", 35, 1)], 100)
+    (event,) = verdict.events
+    assert event.first_step == 35 and event.count == 1
+
+
+def test_the_collector_finds_first_steps_values_and_limits():
+    collector = EventCollector(last_step=99)
+    collector.set_limits(over_current_limit=0.9, tire_speed_limit=200.0, roller_speed_limit=17.0)
+    for k in range(0, 30):
+        collector.plant_state(plant(k))
+    collector.plant_state(plant(30, voltage_clipped=True, clipped_commands=1))
+    collector.plant_state(plant(31, clipped_commands=1))
+    # A state missed by the collector (32) does not lose the count: the counters are cumulative.
+    collector.plant_state(plant(33, command_timeout=True, timed_out_steps=2, clipped_commands=1))
+    collector.plant_state(plant(40, over_speed_tripped=True, roller_speed=17.25, timed_out_steps=2,
+                                clipped_commands=1))
+    collector.plant_state(plant(41, over_speed_tripped=True, roller_speed=17.1, timed_out_steps=2,
+                                clipped_commands=1))
+    collector.plant_state(plant(150, emergency_stop_latched=True))  # after the run: not its event
+    collector.controller_state(SimpleNamespace(step=45, input_fault=True))
+    collector.controller_state(SimpleNamespace(step=120, input_fault=True))
+    events = {e.cause: e for e in collector.events()}
+    assert set(events) == {"clipped_command", "command_timeout", "over_speed_trip", "input_fault"}
+    assert (events["clipped_command"].first_step, events["clipped_command"].count) == (30, 1)
+    assert (events["command_timeout"].first_step, events["command_timeout"].count) == (33, 2)
+    trip = events["over_speed_trip"]
+    assert (trip.first_step, trip.count, trip.value, trip.limit) == (40, 2, 17.25, 17.0)
+    assert (events["input_fault"].first_step, events["input_fault"].count) == (45, 1)
+    verdict = collector.verdict(max_share=0.01)
+    assert not verdict.valid and verdict.first_invalid_step == 33
+    assert set(verdict.invalidating) == {"command_timeout", "over_speed_trip", "input_fault"}

@@ -1,0 +1,219 @@
+"""What the launcher watches during a run, for its verdict (:mod:`tirebench_bringup.verdict`).
+
+:class:`RunMonitor` subscribes, on the launcher's graph node, to
+
+- every ``PlantState`` and ``ControllerState`` (RELIABLE, KEEP_ALL, taken by
+  hand once per launcher poll — no wake-up per step): flags and counters of
+  each step give the exact first step of every trip, e-stop, timeout,
+  rejected or clipped command, and each controller input fault;
+- ``/diagnostics``: the plant's (or driver's) status — trip limits, real-time
+  deadline misses and late commands with their first step — and the driver's
+  device link (state, device faults);
+
+and notices when the run cannot go on: the plant or the controller silent for
+:data:`SILENCE` seconds (a node that died without the launcher owning its
+process, e.g. with ``--attach``), or the driver's device link lost.  It
+publishes the verdict on ``/tirebench/run_verdict`` (a latched
+``diagnostic_msgs/DiagnosticStatus`` whose values are the verdict record) for
+the recorder.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from tirebench_bringup.verdict import EventCollector, RunEvent, Verdict
+
+#: A bench node silent this long mid-run is taken for dead [s] (the plant's lockstep
+#: command timeout is 0.5 s, so a live plant publishes at least twice in this time).
+SILENCE = 1.5
+PLANT_DIAGNOSTIC = "tirebench: plant"
+LINK_DIAGNOSTIC = "tirebench: device link"
+VERDICT_STATUS_NAME = "tirebench: run verdict"
+
+
+def _int(values: dict[str, str], key: str) -> int:
+    try:
+        return int(values.get(key, "") or 0)
+    except ValueError:
+        return 0
+
+
+def _optional_int(values: dict[str, str], key: str) -> int | None:
+    text = values.get(key, "")
+    try:
+        return int(text) if text not in ("", "None") else None
+    except ValueError:
+        return None
+
+
+class RunMonitor:
+    """The launcher's view of one run (module docstring)."""
+
+    def __init__(self, node: Any) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+        from tirebench_msgs.msg import ControllerState, PlantState
+        from tirebench_plant import topics
+        from tirebench_plant.node_runtime import ManualTakeGroup
+
+        ns = "/" + topics.NAMESPACE + "/"
+        group = ManualTakeGroup()
+        self.node = node
+        self.plant_subscription = node.create_subscription(
+            PlantState, ns + topics.PLANT_STATE, lambda _m: None, topics.BENCH_QOS, callback_group=group)
+        self.controller_subscription = node.create_subscription(
+            ControllerState, ns + topics.CONTROLLER_STATE, lambda _m: None, topics.BENCH_QOS,
+            callback_group=group)
+        self.diagnostics_subscription = node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS, lambda _m: None, topics.DIAGNOSTICS_QOS,
+            callback_group=group)
+        self.verdict_publisher = node.create_publisher(DiagnosticStatus, ns + topics.RUN_VERDICT,
+                                                       topics.VERDICT_QOS)
+        self.collector: EventCollector | None = None
+        self.newest: Any = None  # newest PlantState of the run
+        self.plant_values: dict[str, str] = {}
+        self.link_values: dict[str, str] = {}
+        self.link_level = 0
+        self.link_message = ""
+        self.last_plant_arrival = 0.0
+        self.last_controller_arrival = 0.0
+        self.controller_seen = False
+        self.run_started = False
+
+    def close(self) -> None:
+        for subscription in (self.plant_subscription, self.controller_subscription,
+                             self.diagnostics_subscription):
+            self.node.destroy_subscription(subscription)
+
+    # -- the run -----------------------------------------------------------
+    def discard(self) -> None:
+        """Drop what arrived before the run (an earlier run of attached nodes, autostart)."""
+        from tirebench_plant.node_runtime import MessageWaiter
+
+        for subscription in (self.plant_subscription, self.controller_subscription):
+            while MessageWaiter.take(subscription) is not None:
+                pass
+
+    def begin(self, last_step: int) -> None:
+        self.collector = EventCollector(last_step=last_step)
+        self._apply_limits()
+        now = time.monotonic()
+        self.last_plant_arrival = self.last_controller_arrival = now
+        self.run_started = True
+
+    def poll(self) -> None:
+        """Take everything that has arrived."""
+        from tirebench_plant.node_runtime import MessageWaiter
+
+        now = time.monotonic()
+        while (message := MessageWaiter.take(self.diagnostics_subscription)) is not None:
+            self._on_diagnostics(message)
+        while (state := MessageWaiter.take(self.plant_subscription)) is not None:
+            self.last_plant_arrival = now
+            if self.collector is not None:
+                self.collector.plant_state(state)
+                if state.step <= self.collector.last_step + 1 and \
+                        (self.newest is None or state.step >= self.newest.step):
+                    self.newest = state
+        while (state := MessageWaiter.take(self.controller_subscription)) is not None:
+            self.last_controller_arrival = now
+            self.controller_seen = True
+            if self.collector is not None:
+                self.collector.controller_state(state)
+
+    def _on_diagnostics(self, array: Any) -> None:
+        for status in array.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name == PLANT_DIAGNOSTIC:
+                self.plant_values = values
+                self._apply_limits()
+            elif status.name == LINK_DIAGNOSTIC:
+                self.link_values = values
+                self.link_level = int.from_bytes(status.level, "little") if isinstance(status.level, bytes) \
+                    else int(status.level)
+                self.link_message = status.message
+
+    def _apply_limits(self) -> None:
+        if self.collector is None:
+            return
+        limits = {}
+        for key in ("over_current_limit", "tire_speed_limit", "roller_speed_limit"):
+            try:
+                limits[key] = float(self.plant_values[key])
+            except (KeyError, ValueError):
+                pass
+        self.collector.set_limits(**limits)
+
+    def stop_reason(self) -> RunEvent | None:
+        """Why the run cannot go on (a node silent, the device lost), or None."""
+        if not self.run_started:
+            return None
+        now = time.monotonic()
+        step = self.newest.step if self.newest is not None else None
+        if now - self.last_plant_arrival > SILENCE:
+            return RunEvent("node_died", step, detail=f"the plant published no state for {SILENCE} s")
+        if self.controller_seen and now - self.last_controller_arrival > SILENCE:
+            return RunEvent("node_died", step,
+                            detail=f"the controller published no state for {SILENCE} s")
+        if self.link_values and self.link_values.get("state", "connected") != "connected":
+            return RunEvent("link_lost", step, detail=f"device link {self.link_values.get('state')}: "
+                                                      f"{self.link_message}")
+        return None
+
+    def wait_for_final_diagnostics(self, spin, limit: float = 1.5) -> None:
+        """In real time and on hardware the counts that PlantState does not carry (late commands,
+        deadline misses) come with the 1 Hz diagnostics: wait for one from after the run's end."""
+        if self.collector is None or self.plant_values.get("mode", "lockstep") == "lockstep":
+            return
+        deadline = time.monotonic() + limit
+        while time.monotonic() < deadline and _int(self.plant_values, "step") <= self.collector.last_step:
+            spin(0.05)
+            self.poll()
+
+    # -- the verdict -------------------------------------------------------
+    def diagnostic_events(self) -> list[RunEvent]:
+        """Events only the diagnostics report: deadline misses, late commands, device faults, link."""
+        if self.collector is None:
+            return []
+        last = self.collector.last_step
+        events = []
+        values = self.plant_values
+        for key, first_key, cause in (("deadline_misses", "first_deadline_miss_step", "deadline_miss"),
+                                      ("late_commands", "first_late_command_step", "late_command")):
+            count = _int(values, key)
+            first = _optional_int(values, first_key)
+            if count and (first is None or first <= last):
+                events.append(RunEvent(cause, first, count, detail="from the plant's diagnostics"))
+        link = self.link_values
+        if link:
+            bits = _int(link, "device_fault_bits")
+            first = _optional_int(link, "first_device_fault_step")
+            if bits and (first is None or first <= last):
+                events.append(RunEvent("device_fault", first, 1, detail=link.get("device_faults", "")))
+            reconnects = _int(link, "reconnects_during_run")
+            if reconnects:
+                events.append(RunEvent("link_lost", None, reconnects, detail="device reconnected during the run"))
+        return events
+
+    def events(self) -> list[RunEvent]:
+        return (self.collector.events() if self.collector is not None else []) + self.diagnostic_events()
+
+    def publish_verdict(self, verdict: Verdict, timeout: float = 2.0) -> bool:
+        """Send the verdict to the recorder; True once every matched subscriber has it."""
+        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK if verdict.valid else DiagnosticStatus.ERROR,
+            name=VERDICT_STATUS_NAME, message=verdict.headline(),
+            values=[KeyValue(key=k, value=v) for k, v in verdict.to_record().items()])
+        self.verdict_publisher.publish(status)
+        if self.verdict_publisher.get_subscription_count() == 0:
+            return False
+        return bool(self.verdict_publisher.wait_for_all_acked(
+            __import__("rclpy").duration.Duration(seconds=timeout)))
+
+
+def verdict_from_status(status: Any) -> Verdict:
+    """The verdict a ``run_verdict`` message carries."""
+    return Verdict.from_record({kv.key: kv.value for kv in status.values})
