@@ -166,3 +166,36 @@ def test_an_invalid_run_says_so_everywhere(cause, graph, node_launcher, short_ma
     assert shown == pytest.approx(peak_current(watched, last), rel=1e-3)
     if cause == "over_current_trip":
         assert shown <= 0.8 < peak_current(watched, first)
+
+
+def test_a_device_that_stops_answering_ends_the_run_within_two_seconds(graph, node_launcher, short_maneuver_file,
+                                                                      tmp_path, ros_env):
+    """The driver against `tirebench device-sim` (host-paced); the simulator is frozen (SIGSTOP) mid-run."""
+    link = tmp_path / "device"
+    tirebench_exe = str(find_executable("tirebench_bringup", "tirebench"))
+    simulator = node_launcher.run_command("device-sim", [tirebench_exe, "device-sim", "--link", str(link),
+                                                         "--pacing", "host"])
+    deadline = time.monotonic() + 30
+    while not link.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert link.exists(), simulator.log_text()
+    bag = tmp_path / "bag"
+    watched = Watched(graph, node_launcher, tmp_path / "run", [
+        "--plant", "driver", "--device", str(link), "--maneuver", "short_ramp",
+        "--maneuver-set", str(short_maneuver_file), "--record", str(bag)])
+    stopped_at: list[int] = []
+
+    def freeze():
+        stopped_at.append(max(watched.states))
+        os.kill(simulator.process.pid, signal.SIGSTOP)
+
+    try:
+        code, output = watched.run(at_step=200, action=freeze)
+    finally:
+        os.kill(simulator.process.pid, signal.SIGCONT)
+    assert code == 4, output
+    assert watched.ended_at is not None and watched.ended_at - watched.acted_at < 2.0, output
+    step = int(re.search(r"run INVALID: .*link_lost at step (\d+)", output).group(1))
+    assert stopped_at[0] <= step <= max(watched.states), (stopped_at, step)
+    assert "device link" in output
+    check_bag_and_report(bag, "link_lost", step, tmp_path, ros_env, exact_end=False)
