@@ -229,6 +229,21 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
         except ParameterError as error:
             raise AnalysisError(f"parameter set {override!r}: {error}") from error
     run = bag.run
+    configured = run.effective_configuration.get("nodes", {}).get("plant") if run is not None else None
+    if configured:
+        # The plant's effective parameters (after --set overrides), as the launcher recorded them.
+        import dataclasses
+
+        from tirebench_plant.parameters import BenchParameters
+
+        bench_keys = {f.name for f in dataclasses.fields(BenchParameters)} - {"friction"}
+        try:
+            return parameters_from_mapping(
+                {k: v for k, v in configured.items() if k in bench_keys or k.startswith("friction.")},
+                source=f"effective plant parameters stored in {bag.path}")
+        except ParameterError as error:
+            raise AnalysisError(f"bag {bag.path}: its effective plant parameters are not valid ({error}); "
+                                "give a set with --params") from error
     if run is not None and run.parameter_set_yaml:
         try:
             document = yaml.safe_load(run.parameter_set_yaml)

@@ -48,6 +48,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from tirebench_bringup.node_process import NodeProcess, node_command
 from tirebench_bringup.ros_environment import (
@@ -138,6 +139,105 @@ def parameter_file(parameter_set: str) -> Path:
         raise LaunchError(f"--params {parameter_set!r}: {error}", EXIT_USAGE) from None
 
 
+def launcher_assignments(c: LaunchConfig, node: str, params_file: Path) -> list[str]:
+    """The ``name:=value`` parameters the launcher itself gives ``node`` (before ``--set``)."""
+    period = f"control_period:={c.control_period!r}"
+    if node == "driver":
+        return [f"device:={yaml_string(c.device)}"] if c.device else []
+    return {
+        PLANT.name: [f"mode:={c.mode}", period],
+        TRAJECTORY.name: [f"mode:={c.mode}", f"maneuver:={c.maneuver}", period]
+        + ([f"maneuver_set:={yaml_string(c.maneuver_set)}"] if c.maneuver_set else []),
+        CONTROLLER.name: [f"mode:={c.mode}", f"controller:={c.controller}", period],
+        RECORDER.name: [f"output:={c.record}", f"maneuver:={c.maneuver}",
+                        f"controller:={c.controller}", f"parameter_file:={params_file}",
+                        f"notes:={yaml_string(c.notes)}"],
+    }[node]
+
+
+def effective_parameters(config: LaunchConfig, node: str) -> dict[str, Any]:
+    """The parameters ``node`` runs with, flat (``friction.preset``), as the launcher starts it: the
+    parameter set's file, then the launcher's own ``-p`` values, then ``--set`` — in that order, as
+    rcl applies them (``-p`` values are YAML).  The one place that knows this: the start state,
+    the bag's configuration and the report use it.
+
+    Raises:
+        LaunchError: the parameter file cannot be read.
+    """
+    import yaml
+
+    from tirebench_plant.parameters import flatten_mapping
+
+    params_file = parameter_file(config.parameter_set)
+    try:
+        document = yaml.safe_load(params_file.read_text(encoding="utf-8"))
+        block = document["/**"]["ros__parameters"] if "/**" in document else \
+            next(iter(document.values()))["ros__parameters"]
+    except (OSError, yaml.YAMLError, TypeError, KeyError, StopIteration) as error:
+        raise LaunchError(f"--params {config.parameter_set!r}: {params_file} is not a ROS 2 "
+                          f"parameter file ({error})", EXIT_USAGE) from None
+    values = flatten_mapping(block)
+    spec_name = "driver" if node == PLANT.name and config.plant == "driver" else node
+    assignments = launcher_assignments(config, spec_name, params_file) + config.node_parameters.get(node, [])
+    for assignment in assignments:
+        name, _, text = assignment.partition(":=")
+        try:
+            value = yaml.safe_load(text) if text else ""
+        except yaml.YAMLError:
+            value = text
+        if name in ("friction.preset", "friction.model"):
+            # Another friction model: the set's own friction values no longer apply (as the nodes do).
+            values = {k: v for k, v in values.items() if not k.startswith("friction.")}
+        values[name] = value
+    return values
+
+
+def bench_parameters_of_node(values: dict[str, Any]) -> Any:
+    """BenchParameters from a node's effective parameters (its own, non-bench keys left out)."""
+    import dataclasses
+
+    from tirebench_plant.parameters import BenchParameters, ParameterError, parameters_from_mapping
+
+    bench_keys = {f.name for f in dataclasses.fields(BenchParameters)} - {"friction"}
+    mapping = {k: v for k, v in values.items() if k in bench_keys or k.startswith("friction.")}
+    try:
+        return parameters_from_mapping(mapping, source="effective parameters")
+    except ParameterError as error:
+        raise LaunchError(f"effective parameters: {error}", EXIT_USAGE) from None
+
+
+def effective_configuration(config: LaunchConfig) -> dict[str, Any]:
+    """What runs, for the bag: mode, period, plant kind and device, every node's effective parameters,
+    the maneuver's definition (its YAML entry and the content of any CSV it reads)."""
+    import yaml
+
+    from tirebench_trajectory.maneuver_presets import maneuver_set_path
+
+    plant_kind = {"kind": config.plant}
+    if config.plant == "driver":
+        plant_kind["device"] = config.device or "(the driver's default)"
+    nodes = {name: effective_parameters(config, name) for name in (PLANT.name, TRAJECTORY.name, CONTROLLER.name)}
+    maneuver: dict[str, Any] = {"name": config.maneuver}
+    set_name = nodes[TRAJECTORY.name].get("maneuver_set") or config.maneuver_set or \
+        nodes[TRAJECTORY.name].get("name", "bench")
+    try:
+        path = maneuver_set_path(str(set_name))
+        document = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        entry = (document.get("maneuvers") or {}).get(config.maneuver)
+        maneuver.update(set=str(path), definition=entry)
+        files = {}
+        for section in (entry or {}).values():
+            if isinstance(section, dict) and section.get("type") == "csv" and "file" in section:
+                csv_path = (path.parent / str(section["file"]))
+                files[str(section["file"])] = csv_path.read_text(encoding="utf-8")
+        if files:
+            maneuver["csv"] = files
+    except Exception as error:  # noqa: BLE001 (the node refuses a bad maneuver; here: say what we could not read)
+        maneuver["error"] = f"maneuver definition not read: {error}"
+    return {"mode": config.mode, "control_period": config.control_period, "plant": plant_kind,
+            "parameter_set": config.parameter_set, "nodes": nodes, "maneuver": maneuver}
+
+
 class Launch:
     """One running launch: processes, graph observer, the run protocol."""
 
@@ -182,22 +282,13 @@ class Launch:
         self.say(f"ROS_DOMAIN_ID={domain_id}, discovery on {where}; run directory {self.run_dir}")
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
-        c = self.config
         args = ["--params-file", str(params_file)]
-        period = f"control_period:={c.control_period!r}"
         if spec is DRIVER:  # the device paces the run; its own parameters only
-            return args + (["-p", f"device:={yaml_string(c.device)}"] if c.device else []) + \
-                [a for extra in c.node_parameters.get(spec.name, []) for a in ("-p", extra)]
-        own = {
-            PLANT.name: [f"mode:={c.mode}", period],
-            TRAJECTORY.name: [f"mode:={c.mode}", f"maneuver:={c.maneuver}", period]
-            + ([f"maneuver_set:={yaml_string(c.maneuver_set)}"] if c.maneuver_set else []),
-            CONTROLLER.name: [f"mode:={c.mode}", f"controller:={c.controller}", period],
-            RECORDER.name: [f"output:={c.record}", f"maneuver:={c.maneuver}",
-                            f"controller:={c.controller}", f"parameter_file:={params_file}",
-                            f"notes:={yaml_string(c.notes)}"],
-        }[spec.name]
-        for assignment in own + c.node_parameters.get(spec.name, []):
+            spec_name = "driver"
+        else:
+            spec_name = spec.name
+        for assignment in launcher_assignments(self.config, spec_name, params_file) + \
+                self.config.node_parameters.get(spec.name, []):
             args += ["-p", assignment]
         return args
 
@@ -206,6 +297,14 @@ class Launch:
             self.say("attaching to nodes already running on this graph")
             return
         params_file = parameter_file(self.config.parameter_set)
+        if self.config.record:
+            import yaml
+
+            configuration = self.run_dir / "effective_configuration.yaml"
+            configuration.parent.mkdir(parents=True, exist_ok=True)
+            configuration.write_text(yaml.safe_dump(effective_configuration(self.config), sort_keys=False))
+            self.config.node_parameters.setdefault(RECORDER.name, []).insert(
+                0, f"configuration_file:={yaml_string(str(configuration))}")
         plant = DRIVER if self.config.plant == "driver" else PLANT
         specs = [plant, TRAJECTORY, CONTROLLER] + ([RECORDER] if self.config.record else [])
         # The recorder first: it must be subscribed before anything is published.
@@ -286,12 +385,15 @@ class Launch:
     def start_run(self) -> None:
         from tirebench_msgs.srv import ResetBench, StartManeuver
         from tirebench_plant import topics
-        from tirebench_plant.parameters import load_parameter_set
         from tirebench_trajectory.initial_state import initial_bench_state
         from tirebench_trajectory.maneuver_presets import load_maneuver
 
-        params = load_parameter_set(parameter_file(self.config.parameter_set))
-        maneuver = load_maneuver(self.config.maneuver, params, self.config.maneuver_set)
+        # The start state from the effective parameters: the reference is the trajectory node's
+        # (its bench parameters after --set), so steady rolling on it is ω1d(0), i_ad(0) of those.
+        trajectory = effective_parameters(self.config, TRAJECTORY.name)
+        params = bench_parameters_of_node(trajectory)
+        maneuver = load_maneuver(self.config.maneuver, params,
+                                 trajectory.get("maneuver_set") or self.config.maneuver_set)
         initial = initial_bench_state(maneuver, params, cold=self.config.cold_start)
         from std_srvs.srv import Trigger
 

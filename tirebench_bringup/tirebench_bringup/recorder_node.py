@@ -46,6 +46,9 @@ Parameters:
         '' = do not ask.
     parameter_set (str): bench parameter set name or file; its full YAML
         text goes into the bag.
+    configuration_file (str): a YAML file with the run's effective configuration (mode,
+        period, plant kind, every node's parameters after overrides, the maneuver's
+        definition); the launcher writes it; its text goes into the run metadata.
     parameter_file (str): the parameter file the nodes were started with
         (the launcher passes it); its text goes into the bag and, when
         parameter_set is not given, its ``name`` names the set.
@@ -272,6 +275,11 @@ def declare_settings(node: Any) -> RecorderSettings:
     notes = [raw_notes] if isinstance(raw_notes, str) else [str(n) for n in (raw_notes or [])]
     parameter_set = get("parameter_set", "")
     parameter_file = get("parameter_file", "")
+    configuration_file = get("configuration_file", "")
+    try:
+        configuration = Path(configuration_file).read_text(encoding="utf-8") if configuration_file else ""
+    except OSError as error:
+        raise ValueError(f"configuration_file {configuration_file!r} cannot be read: {error}") from None
     parameter_yaml = parameter_set_text(parameter_file or parameter_set)
     if not parameter_set and parameter_yaml:
         parameter_set = _set_name(parameter_yaml) or parameter_file
@@ -284,6 +292,7 @@ def declare_settings(node: Any) -> RecorderSettings:
         software_version=software_version(),
         start_time_ns=time.time_ns(),
         notes=parse_notes([n for n in notes if n]),
+        configuration=configuration,
     )
     return RecorderSettings(
         output=get("output", "") or default_output(),

@@ -100,6 +100,14 @@ class RunMetadata:
     software_version: str = ""
     start_time_ns: int = 0
     notes: dict[str, str] = field(default_factory=dict)
+    # What ran (issue 12): mode, period, plant kind and device, every node's effective
+    # parameters after --set, the maneuver's definition; YAML text ("" when not known).
+    configuration: str = ""
+
+    @property
+    def effective_configuration(self) -> dict[str, Any]:
+        """:attr:`configuration` parsed ({} when not recorded)."""
+        return _load_mapping(self.configuration, "configuration")
 
     @property
     def start_time_iso(self) -> str:
@@ -117,6 +125,7 @@ class RunMetadata:
             "start_time_ns": str(self.start_time_ns),
             "start_time": self.start_time_iso,
             "notes": _dump(self.notes) if self.notes else "",
+            "configuration": self.configuration,
         }
 
     @classmethod
@@ -131,6 +140,7 @@ class RunMetadata:
             software_version=record.get("software_version", ""),
             start_time_ns=int(record.get("start_time_ns", "0") or 0),
             notes={str(k): str(v) for k, v in _load_mapping(record.get("notes", ""), "notes").items()},
+            configuration=record.get("configuration", ""),
         )
 
 

@@ -1,0 +1,68 @@
+"""The effective configuration is what runs and what the bag says (issue 12): `--set` friction presets
+for plant, trajectory and controller and a gain override, over DDS."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from launch_support import launch_and_collect
+
+pytestmark = pytest.mark.ros
+
+CRUISE = """
+maneuvers:
+  short_cruise:
+    description: "test: 8 m/s for 0.6 s"
+    duration: 0.6
+    speed: {type: constant, value: 8.0}
+"""
+
+
+def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(graph, node_launcher, tmp_path):
+    from tirebench_bringup.analysis import bench_parameters_of
+    from tirebench_bringup.bag import load_bag
+    from tirebench_plant.parameters import load_friction_preset, load_parameter_set
+    from tirebench_trajectory.initial_state import initial_bench_state
+    from tirebench_trajectory.maneuver_presets import load_maneuver
+
+    short_maneuver_file = tmp_path / "cruise.yaml"
+    short_maneuver_file.write_text(CRUISE)
+    bag = tmp_path / "bag"
+    run = launch_and_collect(
+        graph, node_launcher, tmp_path / "run", "--maneuver", "short_cruise", "--maneuver-set",
+        str(short_maneuver_file), "--record", str(bag),
+        "--set", "plant.friction.preset:=cdw2003", "--set", "trajectory.friction.preset:=cdw2003",
+        "--set", "controller.friction.preset:=cdw2003", "--set", "controller.gains.slip_gain:=80.0",
+        timeout=180)
+    assert run.exit_code == 0, run.output
+
+    configuration = load_bag(bag, topics=[]).run.effective_configuration
+    nodes = configuration["nodes"]
+    for node in ("plant", "trajectory", "controller"):
+        assert nodes[node]["friction.preset"] == "cdw2003", node
+        assert not any(k.startswith("friction.") and k != "friction.preset" for k in nodes[node]), node
+    assert nodes["controller"]["gains.slip_gain"] == 80.0
+    assert (configuration["mode"], configuration["control_period"]) == ("lockstep", 0.001)
+    assert configuration["plant"] == {"kind": "simulated"}
+    assert configuration["maneuver"]["definition"]["duration"] == 0.6  # the maneuver file's own entry
+    # The analysis takes the effective plant parameters from the bag (no --params).
+    assert bench_parameters_of(load_bag(bag, topics=[])).friction == load_friction_preset("cdw2003")
+
+    # Independently: the bench set with the cdw2003 preset, and the same maneuver, inverted here.
+    effective = dataclasses.replace(load_parameter_set("bench"), friction=load_friction_preset("cdw2003"))
+    start = initial_bench_state(load_maneuver("short_cruise", effective, short_maneuver_file), effective)
+    default = initial_bench_state(load_maneuver("short_cruise", load_parameter_set("bench"), short_maneuver_file),
+                                  load_parameter_set("bench"))
+    assert abs(start.tire_speed - default.tire_speed) > 1e-6  # the preset changes ω1d(0): the test can fail
+    state0, reference0 = run.plant_states[0], run.references[0]
+    assert state0.tire_speed == pytest.approx(reference0.tire_speed, abs=1e-9)
+    assert state0.tire_speed == pytest.approx(start.tire_speed, abs=1e-9)
+    # Steady rolling on the reference from the start: the current follows i_ad within 1 % for 0.5 s.
+    steps = [k for k in range(0, 501) if k in run.plant_states and k in run.references]
+    assert len(steps) == 501
+    current = np.array([run.plant_states[k].current for k in steps])
+    desired = np.array([run.references[k].current for k in steps])
+    assert np.max(np.abs(current - desired) / np.abs(desired)) <= 0.01
