@@ -49,6 +49,18 @@ def info_lines(path: Path) -> list[str]:
             "  notes: " + ("; ".join(f"{k}: {v}" for k, v in run.notes.items()) or "-"),
             f"  software: {run.software_version or '?'}",
         ]
+        configuration = run.effective_configuration
+        if configuration:
+            plant = configuration.get("plant", {})
+            lines.append(f"  mode: {configuration.get('mode', '?')}, period {configuration.get('control_period', '?')} s, "
+                         f"plant {plant.get('kind', '?')}" + (f" on {plant['device']}" if plant.get("device") else ""))
+            for node, values in (configuration.get("nodes") or {}).items():
+                lines.append(f"  {node} parameters: " + ", ".join(f"{k} = {v}" for k, v in values.items()))
+            maneuver = configuration.get("maneuver") or {}
+            lines.append(f"  maneuver definition ({maneuver.get('set', '?')}): {maneuver.get('definition')}"
+                         + (f"; CSV files {', '.join(maneuver['csv'])}" if maneuver.get("csv") else ""))
+        else:
+            lines.append("  effective configuration: not recorded")
     if bag.counts is not None:
         lines.append(f"recorder counts: {bag.counts.received} received, {bag.counts.missed} missed by step")
         for name, counts in sorted(bag.counts.topics.items()):
