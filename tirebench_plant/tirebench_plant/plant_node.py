@@ -37,7 +37,10 @@ Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
     tire_speed_limit, roller_speed_limit (float, rad/s): over-speed trips.
     stateless_friction (bool): the plant uses the friction model's
         steady-state map directly (no friction state).
-    autostart (bool): start at rest (all zero) without waiting for a reset.
+    autostart (bool): start at rest (all zero) without waiting for a reset, once a
+        subscriber of the state and a publisher of commands are matched (a VOLATILE
+        state published before that would be lost); state 0 is published again
+        every second until the first command answers it.
 
 Services: ``reset`` (ResetBench), ``emergency_stop`` (SetEmergencyStop).
 """
@@ -124,8 +127,10 @@ class PlantNode(Node):
         self.round_trip = LatencyRing()  # PlantState k published -> MotorCommand k taken
         self.published_at: tuple[int, float] = (-1, 0.0)
         self.reset_pending = False
+        self.hold_for_match = False  # autostart: publish nothing until a controller is matched
         if self.autostart:
             self._reset_to(0.0, 0.0, 0.0, steady=False, step=0, time_=0.0)
+            self.hold_for_match = True
         self.get_logger().info(
             f"plant ready: mode {self.mode}, period {self.period * 1e3:g} ms, parameter set "
             f"{self.params.name!r}, friction {self.params.friction.model}"
@@ -173,6 +178,7 @@ class PlantNode(Node):
         self._reset_to(request.tire_speed, request.roller_speed, request.current,
                        steady=request.friction_at_steady_state, step=request.step,
                        time_=request.time)
+        self.hold_for_match = False  # a reset starts the run: whoever called it is ready
         response.success = True
         response.message = (f"bench reset at step {request.step}, t = {request.time} s: "
                             f"omega1 = {request.tire_speed} rad/s, omega2 = {request.roller_speed} "
@@ -209,6 +215,16 @@ class PlantNode(Node):
         self.get_logger().warn(response.message) if request.engage else \
             self.get_logger().info(response.message)
         return response
+
+    def wait_for_controller(self, waiter: MessageWaiter) -> None:
+        """Autostart: hold the first state until a controller can hear it and answer it."""
+        while node_runtime.running() and self.hold_for_match:
+            if self.state_publisher.get_subscription_count() > 0 and \
+                    self.command_subscription.get_publisher_count() > 0:
+                self.get_logger().info("autostart: a controller is matched, starting")
+                break
+            waiter.wait(0.1)
+        self.hold_for_match = False
 
     # -- one step ----------------------------------------------------------
     def publish_state(self) -> None:
@@ -292,16 +308,21 @@ def run_lockstep(node: PlantNode, waiter: MessageWaiter) -> None:
             node.take_commands()
             waiter.wait(0.1)
             continue
+        node.wait_for_controller(waiter)
         node.reset_pending = False
         node.supervisor.forget_command()  # only an answer to this step counts
         node.publish_state()
         step = node.step
         deadline = time.monotonic() + timeout
+        republish = time.monotonic() + 1.0
         while node_runtime.running() and not node.reset_pending:
             node.take_commands()
             if node.answered_step == step:
                 break
             if node.awaiting_first_command:
+                if node.autostart and time.monotonic() > republish:
+                    node.publish_state()  # until answered: a match seen here may not be complete
+                    republish = time.monotonic() + 1.0
                 waiter.wait(0.1)
                 continue
             remaining = deadline - time.monotonic()
@@ -327,10 +348,15 @@ def run_realtime(node: PlantNode, waiter: MessageWaiter) -> None:
             waiter.wait(0.1)
             continue
         if node.reset_pending:
+            node.wait_for_controller(waiter)
             node.reset_pending = False
             node.publish_state()
+            republish = time.monotonic() + 1.0
             while node_runtime.running() and node.awaiting_first_command and not node.reset_pending:
                 node.take_commands()
+                if node.autostart and time.monotonic() > republish:
+                    node.publish_state()
+                    republish = time.monotonic() + 1.0
                 waiter.wait(0.1)
             next_tick = time.monotonic() + node.period
             continue
