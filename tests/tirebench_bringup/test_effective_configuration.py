@@ -66,3 +66,41 @@ def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(graph, no
     current = np.array([run.plant_states[k].current for k in steps])
     desired = np.array([run.references[k].current for k in steps])
     assert np.max(np.abs(current - desired) / np.abs(desired)) <= 0.01
+
+
+def test_a_bag_recorded_by_hand_needs_no_params(graph, node_launcher, short_maneuver_file, tmp_path, ros_env):
+    """`tirebench record` next to nodes started by hand: the recorder reads the nodes' parameters."""
+    import subprocess
+    import time
+
+    from tirebench_bringup.analysis import bench_parameters_of
+    from tirebench_bringup.bag import load_bag
+    from tirebench_bringup.node_process import find_executable
+    from tirebench_plant.parameters import load_friction_preset
+
+    preset = ("-p", "friction.preset:=cdw2003")
+    node_launcher.run_node("tirebench_plant", "plant_node", "-p", "parameter_set:=bench", *preset)
+    node_launcher.run_node("tirebench_trajectory", "trajectory_node", "-p", "maneuver:=short_ramp",
+                           "-p", f"maneuver_set:={short_maneuver_file}", *preset)
+    node_launcher.run_node("tirebench_control", "controller_node", *preset)
+    tirebench = str(find_executable("tirebench_bringup", "tirebench"))
+    bag = tmp_path / "bag"
+    recorder = node_launcher.run_command("record", [tirebench, "record", "-o", str(bag), "--stop-on-done"])
+    deadline = time.monotonic() + 60
+    while "run configuration: parameters of" not in recorder.log_text() or \
+            recorder.log_text().count("run configuration: parameters of") < 3:
+        assert time.monotonic() < deadline, recorder.log_text()
+        time.sleep(0.2)
+    launch = node_launcher.run_command("attach", [tirebench, "launch", "--attach", "--maneuver", "short_ramp",
+                                                  "--maneuver-set", str(short_maneuver_file),
+                                                  "--extra-subscribers", "1", "--run-dir", str(tmp_path / "run"),
+                                                  "--timeout", "120"])
+    assert launch.wait(timeout=150) == 0, launch.log_text()
+    assert recorder.wait(timeout=30) == 0, recorder.log_text()
+    loaded = load_bag(bag, topics=[])
+    assert loaded.run.effective_configuration["nodes"]["plant"]["friction.preset"] == "cdw2003"
+    assert bench_parameters_of(loaded).friction == load_friction_preset("cdw2003")
+    assert loaded.verdict is not None and loaded.verdict.valid and "launcher" in loaded.verdict.source
+    analysis = subprocess.run([tirebench, "analyze", str(bag), "--out", str(tmp_path / "report"), "--no-figures",
+                               "--no-csv"], capture_output=True, text=True, timeout=120, env=ros_env)
+    assert analysis.returncode == 0, analysis.stderr

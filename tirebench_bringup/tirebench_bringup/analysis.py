@@ -215,6 +215,27 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
                       applied_next=applied_next_values, warnings=notes)
 
 
+def _bench_values(configured: dict[str, Any]) -> dict[str, Any]:
+    """The bench keys of a node's effective parameters; a node started with ``parameter_set`` and
+    single overrides (no params file) holds only those, so they go over that set's values, as the
+    node itself applies them (tirebench_plant.node_parameters)."""
+    import dataclasses
+
+    from tirebench_plant.parameters import BenchParameters, flatten_mapping, parameter_set_file
+
+    keys = {f.name for f in dataclasses.fields(BenchParameters)} - {"friction"}
+    values = {k: v for k, v in configured.items() if k in keys or k.startswith("friction.")}
+    if "name" in values:
+        return values
+    document = yaml.safe_load(parameter_set_file(str(configured.get("parameter_set") or "bench")).read_text())
+    base = flatten_mapping(document["/**"]["ros__parameters"] if "/**" in document else
+                           next(iter(document.values()))["ros__parameters"])
+    if "friction.preset" in values or "friction.model" in values:
+        base = {k: v for k, v in base.items() if not k.startswith("friction.")}
+    base.update(values)
+    return base
+
+
 def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
     """The run's BenchParameters: ``override`` (set name or file), else the set stored in the bag.
 
@@ -231,17 +252,12 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
     run = bag.run
     configured = run.effective_configuration.get("nodes", {}).get("plant") if run is not None else None
     if configured:
-        # The plant's effective parameters (after --set overrides), as the launcher recorded them.
-        import dataclasses
-
-        from tirebench_plant.parameters import BenchParameters
-
-        bench_keys = {f.name for f in dataclasses.fields(BenchParameters)} - {"friction"}
+        # The plant's effective parameters: recorded by the launcher (after --set overrides), or
+        # read from the plant node by the recorder (`tirebench record`).
         try:
-            return parameters_from_mapping(
-                {k: v for k, v in configured.items() if k in bench_keys or k.startswith("friction.")},
-                source=f"effective plant parameters stored in {bag.path}")
-        except ParameterError as error:
+            return parameters_from_mapping(_bench_values(configured),
+                                           source=f"effective plant parameters stored in {bag.path}")
+        except (ParameterError, KeyError, TypeError, StopIteration, OSError, yaml.YAMLError) as error:
             raise AnalysisError(f"bag {bag.path}: its effective plant parameters are not valid ({error}); "
                                 "give a set with --params") from error
     if run is not None and run.parameter_set_yaml:

@@ -392,9 +392,14 @@ class Launch:
         # (its bench parameters after --set), so steady rolling on it is ω1d(0), i_ad(0) of those.
         trajectory = effective_parameters(self.config, TRAJECTORY.name)
         params = bench_parameters_of_node(trajectory)
-        maneuver = load_maneuver(self.config.maneuver, params,
-                                 trajectory.get("maneuver_set") or self.config.maneuver_set)
-        initial = initial_bench_state(maneuver, params, cold=self.config.cold_start)
+        from tirebench_trajectory.maneuver_presets import ManeuverError
+
+        try:
+            maneuver = load_maneuver(self.config.maneuver, params,
+                                     trajectory.get("maneuver_set") or self.config.maneuver_set)
+            initial = initial_bench_state(maneuver, params, cold=self.config.cold_start)
+        except ManeuverError as error:
+            raise LaunchError(f"--maneuver {self.config.maneuver!r}: {error}", EXIT_USAGE) from None
         from std_srvs.srv import Trigger
 
         ns = "/" + topics.NAMESPACE + "/"

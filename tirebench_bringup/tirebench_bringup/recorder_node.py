@@ -313,6 +313,51 @@ def declare_settings(node: Any) -> RecorderSettings:
     )
 
 
+class NodeParameterFetch:
+    """Every parameter of one node, read through its parameter services without blocking
+    (:meth:`step` once per discovery tick; ``values`` is set when done)."""
+
+    def __init__(self, node: Any, target: str) -> None:
+        from rcl_interfaces.srv import GetParameters, ListParameters
+
+        self.node, self.target = node, target
+        self.lister = node.create_client(ListParameters, f"{target}/list_parameters")
+        self.getter = node.create_client(GetParameters, f"{target}/get_parameters")
+        self.future: Any = None
+        self.sent = 0.0
+        self.names: list[str] = []
+        self.values: dict[str, Any] | None = None
+
+    #: A request unanswered this long is sent again [s]: a server that has matched the
+    #: request but not yet the response channel drops its answer (DDS discovery per endpoint).
+    RETRY = 2.0
+
+    def step(self) -> bool:
+        """Advance; True once the values are in (the clients are then destroyed)."""
+        from rcl_interfaces.srv import GetParameters, ListParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        if self.values is not None:
+            return True
+        now = time.monotonic()
+        if self.future is not None and not self.future.done() and now - self.sent > self.RETRY:
+            self.future.cancel()
+            self.future, self.names = None, []
+        if self.future is None:
+            if self.lister.service_is_ready() and self.getter.service_is_ready():
+                self.future, self.sent = self.lister.call_async(ListParameters.Request()), now
+        elif not self.names and self.future.done():
+            self.names = list(self.future.result().result.names) or ["use_sim_time"]
+            self.future, self.sent = self.getter.call_async(GetParameters.Request(names=self.names)), now
+        elif self.names and self.future.done():
+            self.values = {name: parameter_value_to_python(value)
+                           for name, value in zip(self.names, self.future.result().values)}
+            self.node.destroy_client(self.lister)
+            self.node.destroy_client(self.getter)
+            return True
+        return False
+
+
 class _Topic:
     """One recorded topic: its bag id (None until it is in the bag) and its field readers."""
 
@@ -361,6 +406,10 @@ class Recorder:
         self._fetch_clients: tuple[Any, Any] | None = None
         self._fetch_future: Any = None
         self._fetch_names: list[str] = []
+        # Without a configuration from the launcher (`tirebench record`), the bench nodes'
+        # own parameters are the effective configuration: read them when they appear.
+        self._configuration_fetches = [] if settings.run.configuration else [
+            NodeParameterFetch(node, f"{NAMESPACE}/{name}") for name in ("plant", "driver", "trajectory", "controller")]
         self.discover()
 
     # -- topics -------------------------------------------------------------
@@ -393,6 +442,7 @@ class Recorder:
                 topic.matched = matched
                 self.node.get_logger().info(f"{topic.name}: {matched} publisher(s) matched")
         self._fetch_controller_parameters()
+        self._fetch_configuration()
         types = dict(self.node.get_topic_names_and_types())
         if self.settings.all_topics:
             candidates = [t for t in types if t not in self.settings.exclude_topics]
@@ -408,6 +458,36 @@ class Recorder:
             publishers = self.node.get_publishers_info_by_topic(name) if name in types else []
             if publishers:
                 self._subscribe(name, types[name][0], publishers)
+
+    def _fetch_configuration(self) -> None:
+        """Record the nodes' parameters as the run's configuration, each as it comes in."""
+        done = [f for f in self._configuration_fetches if f.step()]
+        if not done:
+            return
+        self._configuration_fetches = [f for f in self._configuration_fetches if f not in done]
+        run = self.settings.run
+        configuration = run.effective_configuration or {
+            "source": "read from the bench nodes' parameter services by the recorder", "nodes": {}}
+        for fetch in done:
+            name = fetch.target.rsplit("/", 1)[1]
+            values = {k: v for k, v in sorted(fetch.values.items())}
+            key = "plant" if name == "driver" else name
+            configuration["nodes"][key] = values
+            if key == "plant":
+                configuration["plant"] = {"kind": "driver" if name == "driver" else "simulated",
+                                          **({"device": values.get("device")} if name == "driver" else {})}
+                configuration["mode"] = values.get("mode", "hardware" if name == "driver" else "?")
+                configuration["control_period"] = values.get("control_period")
+            if key == "trajectory":
+                configuration["maneuver"] = {"name": values.get("maneuver"), "set": values.get("maneuver_set", "")}
+        run.configuration = yaml.safe_dump(configuration, sort_keys=False)
+        if not run.parameter_set and "plant" in configuration["nodes"]:
+            run.parameter_set = str(configuration["nodes"]["plant"].get("name", ""))
+        record = run.to_record()
+        self.writer.add_file_metadata(RUN_RECORD, record)  # the loader takes the last one
+        for key, value in to_custom_data(record).items():
+            self.writer.set_custom_data(key, value)
+        self.node.get_logger().info("run configuration: parameters of " + ", ".join(f.target for f in done))
 
     def _fetch_controller_parameters(self) -> None:
         """Ask the controller node for its type and gains (non-blocking; advanced by each discovery tick)."""
