@@ -136,6 +136,11 @@ NAMESPACE = "/tirebench"
 DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "/clock", "/diagnostics",
                   "run_verdict"]
 VERDICT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+PLANT_TYPE = "tirebench_msgs/msg/PlantState"
+CONTROLLER_TYPE = "tirebench_msgs/msg/ControllerState"
+PLANT_EVENT_FIELDS = ("step", "current", "tire_speed", "roller_speed", "over_current_tripped",
+                      "over_speed_tripped", "emergency_stop_latched", "command_timeout", "voltage_clipped",
+                      "command_rejected", "timed_out_steps", "clipped_commands", "rejected_commands")
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
 _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
@@ -362,7 +367,7 @@ class _Topic:
     """One recorded topic: its bag id (None until it is in the bag) and its field readers."""
 
     __slots__ = ("name", "type_name", "bag_id", "definition", "stamp", "step", "subscription", "done",
-                 "matched", "record")
+                 "matched", "record", "events")
 
     def __init__(self, name: str, type_name: str, bag_id: int | None, definition: str) -> None:
         self.name = name
@@ -375,6 +380,7 @@ class _Topic:
         self.subscription: Any = None
         self.matched = 0
         self.record: Callable[[bytes], None] | None = None
+        self.events: Callable[[bytes], None] | None = None  # feeds the recorder's own verdict
 
 
 class Recorder:
@@ -392,6 +398,10 @@ class Recorder:
         self.done_step: int | None = None
         self.done_time: float | None = None
         self.launcher_verdict: Any = None  # the Verdict the launcher sent on run_verdict, if any
+        from tirebench_bringup.verdict import EventCollector
+
+        # Without a launcher's verdict the recorder judges from what it recorded (same policy).
+        self.collector = EventCollector(last_step=2**63 - 2)
         self.last_progress = 0.0  # monotonic time of the last step-numbered message
         self.writer = BagWriter(
             settings.output, compression=settings.compression, chunk_size=settings.chunk_size,
@@ -575,6 +585,7 @@ class Recorder:
         topic = _Topic(name, type_name, None, definition=definition)
         if normalize_type_name(type_name) == REFERENCE_TYPE:
             topic.done = FieldReader(parse_schema(type_name, definition), type_name, ("step", "done"))
+        topic.events = self._event_reader(type_name, definition)
         topic.stamp = _stamp_reader(type_name, definition)
         topic.step = step_reader(type_name, definition)
         if publishers:
@@ -587,6 +598,25 @@ class Recorder:
         self.node.get_logger().info(
             f"recording {name} [{type_name}] ({'reliable' if reliable else 'best effort'}, "
             f"{'keep all' if depth == 0 else f'keep last {depth}'})")
+
+    def _event_reader(self, type_name: str, definition: str) -> Callable[[bytes], None] | None:
+        """For PlantState and ControllerState: read the verdict's flags and counters of each message
+        (a few fields by layout, not a full deserialization) into the recorder's EventCollector."""
+        from types import SimpleNamespace
+
+        fields = {PLANT_TYPE: PLANT_EVENT_FIELDS, CONTROLLER_TYPE: ("step", "input_fault")}.get(
+            normalize_type_name(type_name))
+        if fields is None:
+            return None
+        reader = FieldReader(parse_schema(type_name, definition), type_name, fields)
+        feed = self.collector.plant_state if fields is PLANT_EVENT_FIELDS else self.collector.controller_state
+
+        def read(data: bytes) -> None:
+            values = reader.read(data)
+            if values is not None:
+                feed(SimpleNamespace(**dict(zip(fields, values))))
+
+        return read
 
     def _add_to_bag(self, topic: _Topic, publishers: list[Any]) -> None:
         """Register the topic in the bag with the QoS and type hash its publishers offer."""
@@ -613,11 +643,14 @@ class Recorder:
                 self.last_progress = time.monotonic()
             if topic.name == verdict_topic:
                 self._on_verdict(data)
+            if topic.events is not None:
+                topic.events(data)
             if topic.done is not None:
                 values = topic.done.read(data)
                 if values is not None and values[1]:
                     self.done_step = int(values[0])
                     self.done_time = time.monotonic()
+                    self.collector.last_step = self.done_step  # the run ends there
 
         return record
 
@@ -708,9 +741,11 @@ class Recorder:
         if self.launcher_verdict is not None:
             return rejudge(self.launcher_verdict, events, source="launcher + recorder counts")
         plant = self.counts.topics.get(self._resolve("plant_state"))
-        steps = (plant.last_step - plant.first_step + 1) if plant is not None and plant.first_step is not None \
-            else 0
-        return judge(events, steps, source="recorder only (no launcher verdict): reception counts")
+        last = self.done_step if self.done_step is not None else (plant.last_step if plant is not None else None)
+        steps = (last - plant.first_step + 1) if plant is not None and plant.first_step is not None \
+            and last is not None else 0
+        return judge(events + self.collector.events(), steps,
+                     source="recorder only (no launcher verdict): the recorded states and reception counts")
 
     def close(self) -> None:
         self._write_verdict(self.final_verdict())
