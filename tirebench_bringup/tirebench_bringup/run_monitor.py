@@ -21,6 +21,7 @@ the recorder.
 from __future__ import annotations
 
 import time
+from types import SimpleNamespace
 from typing import Any
 
 from tirebench_bringup.verdict import EventCollector, RunEvent, Verdict
@@ -31,6 +32,37 @@ SILENCE = 1.5
 PLANT_DIAGNOSTIC = "tirebench: plant"
 LINK_DIAGNOSTIC = "tirebench: device link"
 VERDICT_STATUS_NAME = "tirebench: run verdict"
+
+
+#: The PlantState fields the launcher reads: the verdict's flags and counters, and its progress line.
+PLANT_FIELDS = ("step", "header.stamp.sec", "header.stamp.nanosec", "current", "tire_speed", "roller_speed",
+                "roller_surface_speed", "slip_velocity", "applied_voltage", "over_current_tripped",
+                "over_speed_tripped", "emergency_stop_latched", "command_timeout", "voltage_clipped",
+                "command_rejected", "timed_out_steps", "clipped_commands", "rejected_commands")
+
+
+class _Fields(SimpleNamespace):
+    """The fields read from one message, by name (``header.stamp.sec`` as ``header.stamp.sec``)."""
+
+
+def _fields_reader(type_name: str, fields: tuple[str, ...]):
+    from tirebench_bringup.bag.cdr import FieldReader
+    from tirebench_bringup.bag.message_definitions import full_definition_text, parse_schema
+
+    reader = FieldReader(parse_schema(type_name, full_definition_text(type_name)), type_name, fields)
+
+    def read(data: bytes) -> Any:
+        values = reader.read(data)
+        if values is None:
+            return None
+        named = dict(zip(fields, values))
+        message = _Fields(**{k: v for k, v in named.items() if "." not in k})
+        if "header.stamp.sec" in named:
+            message.header = SimpleNamespace(stamp=SimpleNamespace(sec=named["header.stamp.sec"],
+                                                                   nanosec=named["header.stamp.nanosec"]))
+        return message
+
+    return read
 
 
 def _int(values: dict[str, str], key: str) -> int:
@@ -53,6 +85,7 @@ class RunMonitor:
 
     def __init__(self, node: Any) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
         from tirebench_msgs.msg import ControllerState, PlantState
         from tirebench_plant import topics
         from tirebench_plant.node_runtime import ManualTakeGroup
@@ -60,11 +93,16 @@ class RunMonitor:
         ns = "/" + topics.NAMESPACE + "/"
         group = ManualTakeGroup()
         self.node = node
+        # Raw CDR, a few fields read by layout (bag.cdr.FieldReader, 8 µs a state against 44 µs
+        # for a full deserialization in rclpy): the launcher shares the bench's two cores.
         self.plant_subscription = node.create_subscription(
-            PlantState, ns + topics.PLANT_STATE, lambda _m: None, topics.BENCH_QOS, callback_group=group)
+            PlantState, ns + topics.PLANT_STATE, lambda _m: None, topics.BENCH_QOS, callback_group=group,
+            raw=True)
         self.controller_subscription = node.create_subscription(
             ControllerState, ns + topics.CONTROLLER_STATE, lambda _m: None, topics.BENCH_QOS,
-            callback_group=group)
+            callback_group=group, raw=True)
+        self.read_plant = _fields_reader("tirebench_msgs/msg/PlantState", PLANT_FIELDS)
+        self.read_controller = _fields_reader("tirebench_msgs/msg/ControllerState", ("step", "input_fault"))
         self.diagnostics_subscription = node.create_subscription(
             DiagnosticArray, topics.DIAGNOSTICS, lambda _m: None, topics.DIAGNOSTICS_QOS,
             callback_group=group)
@@ -109,17 +147,21 @@ class RunMonitor:
         now = time.monotonic()
         while (message := MessageWaiter.take(self.diagnostics_subscription)) is not None:
             self._on_diagnostics(message)
-        while (state := MessageWaiter.take(self.plant_subscription)) is not None:
+        while (data := MessageWaiter.take(self.plant_subscription)) is not None:
+            state = self.read_plant(data)
             self.last_plant_arrival = now
+            if state is None:
+                continue
             if self.collector is not None:
                 self.collector.plant_state(state)
                 if state.step <= self.collector.last_step + 1 and \
                         (self.newest is None or state.step >= self.newest.step):
                     self.newest = state
-        while (state := MessageWaiter.take(self.controller_subscription)) is not None:
+        while (data := MessageWaiter.take(self.controller_subscription)) is not None:
+            state = self.read_controller(data)
             self.last_controller_arrival = now
             self.controller_seen = True
-            if self.collector is not None:
+            if self.collector is not None and state is not None:
                 self.collector.controller_state(state)
 
     def _on_diagnostics(self, array: Any) -> None:
