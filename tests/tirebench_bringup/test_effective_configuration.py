@@ -87,8 +87,9 @@ def test_a_bag_recorded_by_hand_needs_no_params(graph, node_launcher, short_mane
     bag = tmp_path / "bag"
     recorder = node_launcher.run_command("record", [tirebench, "record", "-o", str(bag), "--stop-on-done"])
     deadline = time.monotonic() + 60
-    while "run configuration: parameters of" not in recorder.log_text() or \
-            recorder.log_text().count("run configuration: parameters of") < 3:
+    while not all(f"/tirebench/{node}" in "".join(line for line in recorder.log_text().splitlines()
+                                                  if "run configuration: parameters of" in line)
+                  for node in ("plant", "trajectory", "controller")):
         assert time.monotonic() < deadline, recorder.log_text()
         time.sleep(0.2)
     launch = node_launcher.run_command("attach", [tirebench, "launch", "--attach", "--maneuver", "short_ramp",

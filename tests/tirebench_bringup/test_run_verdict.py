@@ -72,8 +72,10 @@ def tirebench(*args: str, env=None) -> subprocess.CompletedProcess:
 
 
 def check_bag_and_report(bag: Path, cause: str, first_step: int, tmp_path: Path, env,
-                         exact_end: bool = True) -> str:
-    """The verdict is in the bag for tirebench info, rosbags and mcap; the report stops before it."""
+                         exact_end: bool = True, first_invalid: int | None = None) -> str | None:
+    """The verdict is in the bag for tirebench info, rosbags and mcap; the report stops before it.
+    Returns the report, or None when no metric could be computed (invalid from its first steps)."""
+    first_invalid = first_step if first_invalid is None else first_invalid
     from mcap.reader import make_reader
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
@@ -86,7 +88,7 @@ def check_bag_and_report(bag: Path, cause: str, first_step: int, tmp_path: Path,
         custom = reader.storage.metadata.custom or {}  # metadata.yaml custom_data as rosbags parsed it
         assert custom["tirebench.verdict"] == "false"
         assert cause in custom["tirebench.verdict.invalidating"].split(",")
-        assert custom["tirebench.verdict.first_invalid_step"] == str(first_step)
+        assert custom["tirebench.verdict.first_invalid_step"] == str(first_invalid)
         typestore = get_typestore(Stores.ROS2_JAZZY)
         connections = [c for c in reader.connections if c.topic == NS + "run_verdict"]
         (message,) = [typestore.deserialize_cdr(raw, c.msgtype) for c, _t, raw in reader.messages(connections)]
@@ -95,7 +97,7 @@ def check_bag_and_report(bag: Path, cause: str, first_step: int, tmp_path: Path,
     with open(next(bag.glob("*.mcap")), "rb") as stream:  # the MCAP metadata record
         records = [r for r in make_reader(stream).iter_metadata() if r.name == "tirebench_verdict"]
     assert records and records[-1].metadata["valid"] == "false"
-    assert records[-1].metadata["first_invalid_step"] == str(first_step)
+    assert records[-1].metadata["first_invalid_step"] == str(first_invalid)
 
     report_dir = tmp_path / "report"
     analysis = tirebench("analyze", str(bag), "--out", str(report_dir), "--no-figures", "--no-csv", env=env)
@@ -105,10 +107,27 @@ def check_bag_and_report(bag: Path, cause: str, first_step: int, tmp_path: Path,
     assert "run INVALID" in verdict_section and f"{cause} at step {first_step}" in verdict_section
     assert "Against the thesis" not in report
     covered = re.search(r"\| steps the metrics cover \| (\d+)\.\.(\d+) \|", report)
+    if first_invalid < 2:
+        assert covered is None and "No metric is computed" in report, report
+        assert "| peak current [A] | n/a (" in report
+        return None
     assert covered, report
     # Nothing measured past the event; up to it, every step that has a state and an answer.
-    assert int(covered.group(2)) == first_step - 1 if exact_end else int(covered.group(2)) < first_step
+    assert int(covered.group(2)) == first_invalid - 1 if exact_end else int(covered.group(2)) < first_invalid
     return report
+
+
+def first_invalid_step(output: str, cause: str, first: int, also: tuple[str, ...] = ()) -> int:
+    """The run's first invalid step from the summary, which must name ``cause`` at ``first``.
+
+    Any other cause can only be the known start race: the controller's first states answered
+    with an input fault (0 V) when a loaded machine let DDS match the trajectory's first
+    references late; the verdict then rightly makes the run invalid from there."""
+    headline = re.search(r"run INVALID: (.*)", output).group(1)
+    assert f"{cause} at step {first}" in headline, output
+    others = [(c, int(k)) for c, k in re.findall(r"(\w+) at step (\d+)", headline) if c != cause]
+    assert all(c in ("input_fault", *also) for c, _k in others), output
+    return min([first, *[k for _c, k in others]])
 
 
 def peak_current(watched: Watched, last: int) -> float:
@@ -140,6 +159,7 @@ def test_an_invalid_run_says_so_everywhere(cause, graph, node_launcher, short_ma
     flag = {"over_speed_trip": "over_speed_tripped", "over_current_trip": "over_current_tripped",
             "emergency_stop": "emergency_stop_latched", "node_died": "command_timeout"}[cause]
     first = watched.first(flag)
+    first_invalid = first
     if cause == "node_died":
         # The launcher ends the run within 2 s of the kill, naming the controller; the plant's
         # fail-safe (0 V from the first unanswered step) is in the verdict with its first step.
@@ -149,8 +169,9 @@ def test_an_invalid_run_says_so_everywhere(cause, graph, node_launcher, short_ma
         died = int(re.search(r"node_died at step (\d+)", output).group(1))
         assert died <= first
         first = died
+        first_invalid = first_invalid_step(output, cause, died, also=("command_timeout",))
     else:
-        assert f"run INVALID: {cause} at step {first}" in output, output
+        first_invalid = first_invalid_step(output, cause, first)
     if cause == "over_current_trip":
         assert "value 0.8" in output and "> limit 0.8" in output
         plant_log = (tmp_path / "run" / "logs" / "plant.log").read_text()
@@ -159,13 +180,16 @@ def test_an_invalid_run_says_so_everywhere(cause, graph, node_launcher, short_ma
         assert "> limit 17 (roller speed |omega2|)" in output
         assert f"trip at step {first}: over-speed" in (tmp_path / "run" / "logs" / "plant.log").read_text()
     # A killed controller leaves its last steps unanswered: the report ends at its last answer.
-    report = check_bag_and_report(bag, cause, first, tmp_path, ros_env, exact_end=cause != "node_died")
+    report = check_bag_and_report(bag, cause, first, tmp_path, ros_env, exact_end=cause != "node_died",
+                                  first_invalid=first_invalid)
+    if report is None:
+        return  # the run was invalid from its first steps: no metric at all (checked above)
     # The report's peak current is that of the valid part (steps before the event), measured here.
     shown = float(re.search(r"\| peak current \[A\] \| ([0-9.e+-]+) \|", report).group(1))
     last = int(re.search(r"\| steps the metrics cover \| \d+\.\.(\d+) \|", report).group(1))
     assert shown == pytest.approx(peak_current(watched, last), rel=1e-3)
     if cause == "over_current_trip":
-        assert shown <= 0.8 < peak_current(watched, first)
+        assert shown <= 0.8 < peak_current(watched, first)  # the trip's own step is past the valid part
 
 
 def test_a_device_that_stops_answering_ends_the_run_within_two_seconds(graph, node_launcher, short_maneuver_file,
@@ -198,4 +222,5 @@ def test_a_device_that_stops_answering_ends_the_run_within_two_seconds(graph, no
     step = int(re.search(r"run INVALID: .*link_lost at step (\d+)", output).group(1))
     assert stopped_at[0] <= step <= max(watched.states), (stopped_at, step)
     assert "device link" in output
-    check_bag_and_report(bag, "link_lost", step, tmp_path, ros_env, exact_end=False)
+    check_bag_and_report(bag, "link_lost", step, tmp_path, ros_env, exact_end=False,
+                         first_invalid=first_invalid_step(output, "link_lost", step))

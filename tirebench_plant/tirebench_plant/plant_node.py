@@ -74,6 +74,8 @@ OWN_PARAMETERS = ("mode", "control_period", "command_timeout", "over_current_lim
 class PlantNode(Node):
     """ROS face of the simulated bench; the physics is the library's."""
 
+    AUTOSTART_SETTLE = 1.0  # [s] after the first controller match, before an autostart publishes
+
     def __init__(self) -> None:
         super().__init__("plant", namespace=topics.NAMESPACE,
                          automatically_declare_parameters_from_overrides=True)
@@ -221,6 +223,11 @@ class PlantNode(Node):
         while node_runtime.running() and self.hold_for_match:
             if self.state_publisher.get_subscription_count() > 0 and \
                     self.command_subscription.get_publisher_count() > 0:
+                # Matching is per pair of endpoints: give the others discovered with it (a
+                # recorder, the controller's own reader) a moment, as the launcher does.
+                settle = time.monotonic() + self.AUTOSTART_SETTLE
+                while node_runtime.running() and self.hold_for_match and time.monotonic() < settle:
+                    waiter.wait(0.1)
                 self.get_logger().info("autostart: a controller is matched, starting")
                 break
             waiter.wait(0.1)
