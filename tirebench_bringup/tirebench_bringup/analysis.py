@@ -233,6 +233,27 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
                       applied_next=applied_next_values, warnings=notes)
 
 
+def _bench_values(configured: dict[str, Any]) -> dict[str, Any]:
+    """The bench keys of a node's effective parameters; a node started with ``parameter_set`` and
+    single overrides (no params file) holds only those, so they go over that set's values, as the
+    node itself applies them (tirebench_plant.node_parameters)."""
+    import dataclasses
+
+    from tirebench_plant.parameters import BenchParameters, flatten_mapping, parameter_set_file
+
+    keys = {f.name for f in dataclasses.fields(BenchParameters)} - {"friction"}
+    values = {k: v for k, v in configured.items() if k in keys or k.startswith("friction.")}
+    if "name" in values:
+        return values
+    document = yaml.safe_load(parameter_set_file(str(configured.get("parameter_set") or "bench")).read_text())
+    base = flatten_mapping(document["/**"]["ros__parameters"] if "/**" in document else
+                           next(iter(document.values()))["ros__parameters"])
+    if "friction.preset" in values or "friction.model" in values:
+        base = {k: v for k, v in base.items() if not k.startswith("friction.")}
+    base.update(values)
+    return base
+
+
 def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
     """The run's BenchParameters: ``override`` (set name or file), else the set stored in the bag.
 
@@ -240,7 +261,7 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
         AnalysisError: neither is available or valid.
     """
     from tirebench_plant.parameter_file import parameter_set_from_text
-    from tirebench_plant.parameters import ParameterError, load_parameter_set
+    from tirebench_plant.parameters import ParameterError, load_parameter_set, parameters_from_mapping
 
     if override:
         try:
@@ -248,6 +269,20 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
         except (ParameterError, OSError, UnicodeDecodeError, yaml.YAMLError, ValueError, TypeError) as error:
             raise AnalysisError(f"parameter set {override!r}: {one_line(error)}") from error
     run = bag.run
+    try:
+        configured = run.effective_configuration.get("nodes", {}).get("plant") if run is not None else None
+    except (ValueError, AttributeError, yaml.YAMLError) as error:
+        raise AnalysisError(f"bag {bag.path}: its recorded configuration is not readable ({one_line(error)}); "
+                            "give a set with --params") from error
+    if configured:
+        # The plant's effective parameters: recorded by the launcher (after --set overrides), or
+        # read from the plant node by the recorder (`tirebench record`).
+        try:
+            return parameters_from_mapping(_bench_values(configured),
+                                           source=f"effective plant parameters stored in {bag.path}")
+        except (ParameterError, KeyError, TypeError, StopIteration, OSError, yaml.YAMLError) as error:
+            raise AnalysisError(f"bag {bag.path}: its effective plant parameters are not valid ({error}); "
+                                "give a set with --params") from error
     if run is not None and run.parameter_set_yaml:
         try:
             return parameter_set_from_text(run.parameter_set_yaml, f"parameter set stored in {bag.path}")
@@ -323,9 +358,31 @@ def run_metrics(signals: RunSignals, params: Any) -> Any:
     return compute_metrics(params, closed_loop_series(signals, params), signals.control_period)
 
 
+def valid_part(signals: RunSignals, end_step: int) -> RunSignals | None:
+    """The signals of the steps before ``end_step`` (the first invalidating event); None if none are."""
+    keep = signals.step < end_step
+    if keep.sum() < 2:  # a metric over time needs two samples
+        return None
+    if keep.all():
+        return signals
+
+    def cut(values: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {name: array[keep] for name, array in values.items()}
+
+    return RunSignals(step=signals.step[keep], time=signals.time[keep], control_period=signals.control_period,
+                      plant=cut(signals.plant), reference=cut(signals.reference),
+                      controller=cut(signals.controller), command=cut(signals.command),
+                      applied_next=signals.applied_next[keep], warnings=list(signals.warnings))
+
+
 @dataclass
 class RunAnalysis:
-    """Everything the report of one bag needs."""
+    """Everything the report of one bag needs.
+
+    ``metrics`` are those of the valid part of the run only (``metric_steps``;
+    None when no step of it is valid, ``metrics_unavailable`` says why);
+    ``signals``/``series`` are the whole maneuver (the figures show what happened).
+    """
 
     label: str
     bag: Bag
@@ -334,6 +391,14 @@ class RunAnalysis:
     metrics: Any
     params: Any
     notes: list[str]
+    verdict: Any = None
+    metric_steps: tuple[int, int] | None = None  # first, last step the metrics cover
+    metrics_unavailable: str = ""
+
+    @property
+    def valid(self) -> bool | None:
+        """The bag's verdict: True/False, None when the bag has none."""
+        return None if self.verdict is None else bool(self.verdict.valid)
 
     @property
     def warnings(self) -> list[str]:
@@ -369,9 +434,26 @@ def analyze_bag(path: str | Path, *, label: str | None = None, params: str | Non
     series = closed_loop_series(signals, bench)
     from tirebench_control.closed_loop import compute_metrics
 
-    metrics = compute_metrics(bench, series, signals.control_period)
+    # Metrics over the valid part only: the steps before the first invalidating event.
+    verdict = bag.verdict
+    measured: RunSignals | None = signals
+    unavailable = ""
+    if verdict is not None and not verdict.valid:
+        end = verdict.first_invalid_step
+        if end is None:
+            measured, unavailable = None, ("the run is invalid (" + ", ".join(verdict.invalidating) +
+                                           ") and its verdict does not say from which step")
+        else:
+            measured = valid_part(signals, end)
+            if measured is None:
+                unavailable = (f"fewer than two steps of the maneuver come before the first invalidating "
+                               f"event (step {end})")
+    metrics = compute_metrics(bench, closed_loop_series(measured, bench), measured.control_period) \
+        if measured is not None else None
+    metric_steps = (int(measured.step[0]), int(measured.step[-1])) if measured is not None else None
     notes = [n for n in (motor_note(bench),) if n]
-    return RunAnalysis(label or default_label(bag, path), bag, signals, series, metrics, bench, notes)
+    return RunAnalysis(label or default_label(bag, path), bag, signals, series, metrics, bench, notes,
+                       verdict=verdict, metric_steps=metric_steps, metrics_unavailable=unavailable)
 
 
 def one_line(error: BaseException) -> str:

@@ -39,10 +39,18 @@ What it does, in order:
    — also on Ctrl-C, when a node dies, or on ``--timeout`` — and exits
    non-zero naming the culprit.
 
-Exit status: 0 finished; 1 a node failed (named); 2 bad arguments, an
-infeasible maneuver, or another run on the domain; 3 timed out; 4 the run is
-invalid (the plant rejected foreign or duplicate commands: a second command
-source); 129 SIGHUP; 130 interrupted (SIGINT); 143 SIGTERM.
+7. Judges the run (:mod:`tirebench_bringup.verdict`): every fail-safe event
+   with its cause and first step — from each PlantState and ControllerState
+   of this run (its ``run_id``), the plant's or driver's diagnostics, the
+   processes and the recorder's counts — hands the verdict to the recorder
+   (topic ``run_verdict``) and prints it.  A dead or silent node, or a lost
+   device, ends the run within 2 s with that cause.
+
+Exit status: 0 finished and valid; 1 a node failed before the run started
+(named); 2 bad arguments, an infeasible maneuver, or another run on the
+domain; 3 timed out; 4 the run is invalid (its verdict names the causes: a
+trip, a timed-out step, a second command source, ...); 129 SIGHUP; 130
+interrupted (SIGINT); 143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -53,9 +61,10 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from tirebench_bringup.node_process import NodeProcess, node_command
 from tirebench_bringup.run_guard import Heartbeat, RunScout, new_run_id, run_hex
@@ -65,12 +74,13 @@ from tirebench_bringup.ros_environment import (
     claim_domain_id,
     ros_environment,
 )
+from tirebench_bringup.verdict import DEFAULT_MAX_SHARE, RunEvent, Verdict, judge
 
 CONTROLLERS = ("backstepping", "thesis_form", "pi")
 MODES = ("lockstep", "realtime")
 
-EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_TIMEOUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-EXIT_INVALID = 4
+EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_TIMEOUT, EXIT_INVALID = 0, 1, 2, 3, 4
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # 128 + the signal, as for SIGHUP (129)
 
 
 class LaunchError(RuntimeError):
@@ -78,6 +88,14 @@ class LaunchError(RuntimeError):
         super().__init__(message)
         self.exit_code = exit_code
         self.node = node  # the node that failed, if one did
+
+
+class RunAborted(LaunchError):
+    """The run was cut short by a fail-safe event (a node died, the device was lost): invalid."""
+
+    def __init__(self, message: str, event: RunEvent, node: str | None = None) -> None:
+        super().__init__(message, EXIT_INVALID, node)
+        self.event = event
 
 
 @dataclass
@@ -108,6 +126,7 @@ class LaunchConfig:
     live: tuple[str, int] | None = None  # (host, port) of the live view; None = no live view
     live_rate: float = 0.0  # [Hz] decimation of the live view; 0 = full rate
     live_wait: float = 0.0  # [s] wait this long for a viewer before the run starts
+    max_share: float = DEFAULT_MAX_SHARE  # late/clipped commands above this share of steps: invalid
 
 
 @dataclass(frozen=True)
@@ -159,6 +178,98 @@ def checked_parameter_set(parameter_set: str):
         raise LaunchError(f"--params {parameter_set!r}: {error.one_line()}", EXIT_USAGE) from None
 
 
+def launcher_assignments(c: LaunchConfig, node: str, params_file: Path) -> list[str]:
+    """The ``name:=value`` parameters the launcher itself gives ``node`` (before ``--set``)."""
+    period = f"control_period:={c.control_period!r}"
+    if node == "driver":
+        return [f"device:={yaml_string(c.device)}"] if c.device else []
+    return {
+        PLANT.name: [f"mode:={c.mode}", period],
+        TRAJECTORY.name: [f"mode:={c.mode}", f"maneuver:={c.maneuver}", period]
+        + ([f"maneuver_set:={yaml_string(c.maneuver_set)}"] if c.maneuver_set else []),
+        CONTROLLER.name: [f"mode:={c.mode}", f"controller:={c.controller}", period],
+        RECORDER.name: [f"output:={c.record}", f"maneuver:={c.maneuver}",
+                        f"controller:={c.controller}", f"parameter_file:={params_file}",
+                        f"notes:={yaml_string(c.notes)}"],
+    }[node]
+
+
+def effective_parameters(config: LaunchConfig, node: str) -> dict[str, Any]:
+    """The parameters ``node`` runs with, flat (``friction.preset``), as the launcher starts it: the
+    parameter set's file, then the launcher's own ``-p`` values, then ``--set`` — in that order, as
+    rcl applies them (``-p`` values are YAML).  The one place that knows this: the start state,
+    the bag's configuration and the report use it.
+
+    Raises:
+        LaunchError: the parameter file cannot be read.
+    """
+    from tirebench_plant.parameter_file import ParameterFileError, bench_block, parse_assignment, read_parameter_file
+
+    params_file = parameter_file(config.parameter_set)
+    try:  # the one reader, rcl's value rules (tirebench_plant.parameter_file)
+        values = bench_block(read_parameter_file(params_file))
+    except ParameterFileError as error:
+        raise LaunchError(f"--params {config.parameter_set!r}: {error}", EXIT_USAGE) from None
+    spec_name = "driver" if node == PLANT.name and config.plant == "driver" else node
+    assignments = launcher_assignments(config, spec_name, params_file) + config.node_parameters.get(node, [])
+    for assignment in assignments:
+        try:
+            name, value = parse_assignment(assignment, source=f"parameters of {node}")
+        except ParameterFileError as error:
+            raise LaunchError(str(error), EXIT_USAGE) from None
+        if name in ("friction.preset", "friction.model"):
+            # Another friction model: the set's own friction values no longer apply (as the nodes do).
+            values = {k: v for k, v in values.items() if not k.startswith("friction.")}
+        values[name] = value
+    return values
+
+
+def bench_parameters_of_node(values: dict[str, Any]) -> Any:
+    """BenchParameters from a node's effective parameters (its own, non-bench keys left out)."""
+    import dataclasses
+
+    from tirebench_plant.parameters import BenchParameters, ParameterError, parameters_from_mapping
+
+    bench_keys = {f.name for f in dataclasses.fields(BenchParameters)} - {"friction"}
+    mapping = {k: v for k, v in values.items() if k in bench_keys or k.startswith("friction.")}
+    try:
+        return parameters_from_mapping(mapping, source="effective parameters")
+    except ParameterError as error:
+        raise LaunchError(f"effective parameters: {error}", EXIT_USAGE) from None
+
+
+def effective_configuration(config: LaunchConfig) -> dict[str, Any]:
+    """What runs, for the bag: mode, period, plant kind and device, every node's effective parameters,
+    the maneuver's definition (its YAML entry and the content of any CSV it reads)."""
+    import yaml
+
+    from tirebench_trajectory.maneuver_presets import maneuver_set_path
+
+    plant_kind = {"kind": config.plant}
+    if config.plant == "driver":
+        plant_kind["device"] = config.device or "(the driver's default)"
+    nodes = {name: effective_parameters(config, name) for name in (PLANT.name, TRAJECTORY.name, CONTROLLER.name)}
+    maneuver: dict[str, Any] = {"name": config.maneuver}
+    set_name = nodes[TRAJECTORY.name].get("maneuver_set") or config.maneuver_set or \
+        nodes[TRAJECTORY.name].get("name", "bench")
+    try:
+        path = maneuver_set_path(str(set_name))
+        document = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        entry = (document.get("maneuvers") or {}).get(config.maneuver)
+        maneuver.update(set=str(path), definition=entry)
+        files = {}
+        for section in (entry or {}).values():
+            if isinstance(section, dict) and section.get("type") == "csv" and "file" in section:
+                csv_path = (path.parent / str(section["file"]))
+                files[str(section["file"])] = csv_path.read_text(encoding="utf-8")
+        if files:
+            maneuver["csv"] = files
+    except Exception as error:  # noqa: BLE001 (the node refuses a bad maneuver; here: say what we could not read)
+        maneuver["error"] = f"maneuver definition not read: {error}"
+    return {"mode": config.mode, "control_period": config.control_period, "plant": plant_kind,
+            "parameter_set": config.parameter_set, "nodes": nodes, "maneuver": maneuver}
+
+
 class Launch:
     """One running launch: processes, graph observer, the run protocol."""
 
@@ -173,6 +284,7 @@ class Launch:
         self.run_dir = (config.run_dir or Path("runs") / f"{stamp}-{config.maneuver}").resolve()
         self.env: dict[str, str] = {}
         self.observer = None
+        self.monitor = None  # RunMonitor, once the graph is up
         self.last_step: int | None = None
         self.final_state = None
         self.run_id = new_run_id()
@@ -225,28 +337,14 @@ class Launch:
                               EXIT_USAGE)
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
-        c = self.config
         # The live view serves topics: it takes no bench parameter set.
         args = [] if spec is LIVE_VIEW else ["--params-file", str(params_file)]
-        period = f"control_period:={c.control_period!r}"
-        if spec is DRIVER:  # the device paces the run; its own parameters only
-            return args + (["-p", f"device:={yaml_string(c.device)}"] if c.device else []) + \
-                ["-p", f"lifeline:={yaml_string(run_hex(self.run_id))}"] + \
-                [a for extra in c.node_parameters.get(spec.name, []) for a in ("-p", extra)]
-        own = {
-            PLANT.name: [f"mode:={c.mode}", period],
-            TRAJECTORY.name: [f"mode:={c.mode}", f"maneuver:={c.maneuver}", period]
-            + ([f"maneuver_set:={yaml_string(c.maneuver_set)}"] if c.maneuver_set else []),
-            CONTROLLER.name: [f"mode:={c.mode}", f"controller:={c.controller}", period],
-            RECORDER.name: [f"output:={c.record}", f"maneuver:={c.maneuver}",
-                            f"controller:={c.controller}", f"parameter_file:={params_file}",
-                            f"notes:={yaml_string(c.notes)}",
-                            f"run_id:={yaml_string(run_hex(self.run_id))}"],
-            LIVE_VIEW.name: ([f"host:={yaml_string(c.live[0])}", f"port:={c.live[1]}",
-                              f"rate:={float(c.live_rate)!r}"] if c.live else []),
-        }[spec.name]
+        spec_name = "driver" if spec is DRIVER else spec.name
+        own = launcher_assignments(self.config, spec_name, params_file)
+        if spec is RECORDER:
+            own.append(f"run_id:={yaml_string(run_hex(self.run_id))}")
         own.append(f"lifeline:={yaml_string(run_hex(self.run_id))}")
-        for assignment in own + c.node_parameters.get(spec.name, []):
+        for assignment in own + self.config.node_parameters.get(spec.name, []):
             args += ["-p", assignment]
         return args
 
@@ -257,6 +355,15 @@ class Launch:
             self.say("attaching to nodes already running on this graph")
             specs = live  # a viewer, not a bench node: started for this launch all the same
         else:
+            if self.config.record:
+                import yaml
+
+                configuration = self.run_dir / "effective_configuration.yaml"
+                configuration.parent.mkdir(parents=True, exist_ok=True)
+                configuration.write_text(yaml.safe_dump(effective_configuration(self.config),
+                                                        sort_keys=False))
+                self.config.node_parameters.setdefault(RECORDER.name, []).insert(
+                    0, f"configuration_file:={yaml_string(str(configuration))}")
             plant = DRIVER if self.config.plant == "driver" else PLANT
             specs = [plant, TRAJECTORY, CONTROLLER] + ([RECORDER] if self.config.record else []) + live
         # The recorder first: it must be subscribed before anything is published.
@@ -308,6 +415,11 @@ class Launch:
                         f"{len(self.observer.publishers(topic))} publishers / "
                         f"{len(self.observer.subscribers(topic))} subscribers, expected "
                         f"{publishers} / {subscribers}", EXIT_NODE_FAILED)
+        # The launcher's own subscriptions (every state, for the verdict) after the counts
+        # above, which must not include them; they match during the pause below.
+        from tirebench_bringup.run_monitor import RunMonitor
+
+        self.monitor = RunMonitor(self.observer.node)
         # DDS discovery is per participant: that this process sees a subscriber does not
         # mean every publisher has matched it yet, and a VOLATILE sample published
         # before the match is not delivered to it (measured: ~0.3 s of a run lost by a
@@ -378,9 +490,18 @@ class Launch:
         from tirebench_trajectory.initial_state import initial_bench_state
         from tirebench_trajectory.maneuver_presets import load_maneuver
 
-        params = checked_parameter_set(self.config.parameter_set)
-        maneuver = load_maneuver(self.config.maneuver, params, self.config.maneuver_set)
-        initial = initial_bench_state(maneuver, params, cold=self.config.cold_start)
+        # The start state from the effective parameters: the reference is the trajectory node's
+        # (its bench parameters after --set), so steady rolling on it is ω1d(0), i_ad(0) of those.
+        trajectory = effective_parameters(self.config, TRAJECTORY.name)
+        params = bench_parameters_of_node(trajectory)
+        from tirebench_trajectory.maneuver_presets import ManeuverError
+
+        try:
+            maneuver = load_maneuver(self.config.maneuver, params,
+                                     trajectory.get("maneuver_set") or self.config.maneuver_set)
+            initial = initial_bench_state(maneuver, params, cold=self.config.cold_start)
+        except ManeuverError as error:
+            raise LaunchError(f"--maneuver {self.config.maneuver!r}: {error}", EXIT_USAGE) from None
 
         ns = "/" + topics.NAMESPACE + "/"
         # Order: the controller forgets any earlier run, the trajectory publishes its
@@ -399,6 +520,7 @@ class Launch:
         self.last_step = response.last_step
         self.say(f"maneuver {self.config.maneuver!r} started: {response.duration:g} s, "
                  f"{response.last_step + 1} steps")
+        self.monitor.discard()
         response = self.call(ResetBench, ns + topics.RESET_SERVICE, ResetBench.Request(
             tire_speed=initial.tire_speed, roller_speed=initial.roller_speed,
             current=initial.current, friction_at_steady_state=initial.friction_at_steady_state,
@@ -408,95 +530,79 @@ class Launch:
         self.say(response.message)
 
     def follow_run(self) -> None:
-        from tirebench_msgs.msg import PlantState
-        from tirebench_plant import topics
-        from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+        """Follow the run to its last step; every step's flags go to the verdict (RunMonitor).
 
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-        latest: list[PlantState] = []
-        # The launcher only watches progress: best effort, newest sample only, so the
-        # plant never waits for it (its publisher is reliable; the two are compatible).
-        # It takes that sample by hand every poll instead of running a callback for
-        # each of the plant's 1000 states a second: on two cores that wake-up per step
-        # took CPU from the plant and controller (bench/bench_lockstep.py measures it).
-        watch_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        subscription = self.observer.node.create_subscription(
-            PlantState, "/" + topics.NAMESPACE + "/" + topics.PLANT_STATE, lambda _m: None,
-            watch_qos, callback_group=ManualTakeGroup())
-
-        def take_newest() -> None:
-            while (message := MessageWaiter.take(subscription)) is not None:
-                latest[:] = [message]
-
+        Ends early, within 2 s, when a node dies or stops publishing or the device link is lost
+        (:class:`RunAborted`)."""
+        monitor = self.monitor
+        monitor.begin(self.last_step, self.run_id)  # states of another run are not this run's
         started = time.monotonic()
         last_report = started
-        try:
-            while True:
-                self.observer.spin(self.POLL_PERIOD)
-                take_newest()
-                try:
-                    self.check_processes()
-                except LaunchError as error:
-                    if error.node not in (None, PLANT.name) and PLANT.name in self.processes:
-                        self.observe_fail_safe(latest, take_newest)
-                    raise
-                now = time.monotonic()
-                state = latest[0] if latest else None
-                if state is not None and state.step > self.last_step and \
-                        state.run_id == self.run_id:
-                    self.final_state = state
-                    break
-                if now - started > self.config.timeout:
-                    step = state.step if state is not None else "none"
-                    raise LaunchError(f"run timed out after {self.config.timeout} s at step "
-                                      f"{step} of {self.last_step}", EXIT_TIMEOUT)
-                if now - last_report >= 1.0 and state is not None:
-                    last_report = now
-                    elapsed = now - started
-                    stamp = state.header.stamp.sec + state.header.stamp.nanosec * 1e-9
-                    self.say(f"t = {stamp:7.3f} s  step {state.step}/{self.last_step}  "
-                             f"({state.step / elapsed:,.0f} steps/s)  v = "
-                             f"{state.roller_surface_speed:.3f} m/s  s = {state.slip_velocity:+.4f} "
-                             f"m/s  i = {state.current:.3f} A")
-            elapsed = time.monotonic() - started
-            # A second source's answer to the last steps can come after them: the newest counters.
-            self.observer.spin(0.2)
-            take_newest()
-            if latest and latest[0].run_id == self.run_id:
-                self.final_state = latest[0]
-        finally:
-            self.observer.node.destroy_subscription(subscription)
-        final = self.final_state
+        while True:
+            self.observer.spin(self.POLL_PERIOD)
+            monitor.poll()
+            try:
+                self.check_processes()
+            except LaunchError as error:
+                monitor.poll()
+                if error.node not in (None, PLANT.name) and PLANT.name in self.processes:
+                    self.observe_fail_safe()
+                step = monitor.newest.step if monitor.newest is not None else None
+                raise RunAborted(str(error), RunEvent("node_died", step, detail=str(error).splitlines()[0]),
+                                 node=error.node) from None
+            reason = monitor.stop_reason()
+            if reason is not None:
+                raise RunAborted(f"run stopped at step {reason.first_step}: {reason.detail}", reason)
+            now = time.monotonic()
+            state = monitor.newest
+            if state is not None and state.step > self.last_step:
+                self.final_state = state
+                break
+            if now - started > self.config.timeout:
+                step = state.step if state is not None else "none"
+                raise LaunchError(f"run timed out after {self.config.timeout} s at step "
+                                  f"{step} of {self.last_step}", EXIT_TIMEOUT)
+            if now - last_report >= 1.0 and state is not None:
+                last_report = now
+                elapsed = now - started
+                stamp = state.header.stamp.sec + state.header.stamp.nanosec * 1e-9
+                self.say(f"t = {stamp:7.3f} s  step {state.step}/{self.last_step}  "
+                         f"({state.step / elapsed:,.0f} steps/s)  v = "
+                         f"{state.roller_surface_speed:.3f} m/s  s = {state.slip_velocity:+.4f} "
+                         f"m/s  i = {state.current:.3f} A")
+        monitor.wait_for_final_diagnostics(self.observer.spin)
+        elapsed = time.monotonic() - started
+        # A second source's answer to the last steps can come after them: the newest counters.
+        final = self.final_state = monitor.newest
         self.say(f"run finished: {self.last_step + 1} steps in {elapsed:.2f} s "
                  f"({(self.last_step + 1) / elapsed:,.0f} steps/s); timeouts "
                  f"{final.timed_out_steps}, clipped {final.clipped_commands}, "
                  f"rejected {final.rejected_commands}, foreign {final.foreign_commands}, "
                  f"duplicate {final.duplicate_commands}")
-        self.check_command_sources(final)
+        self.report_command_sources(final)
 
-    def check_command_sources(self, final) -> None:
-        """Exit 4 when the plant rejected commands of another run or second answers for a step."""
+    def report_command_sources(self, final) -> None:
+        """Name the command publishers when the plant rejected commands of another run or second
+        answers for a step (the verdict's foreign_command / duplicate_command: exit 4)."""
         from tirebench_plant import topics
 
         if not (final.foreign_commands or final.duplicate_commands):
             return
         publishers = sorted({f"{p.node_namespace.rstrip('/')}/{p.node_name}" for p in
                              self.observer.publishers(f"/{topics.NAMESPACE}/{topics.MOTOR_COMMAND}")})
-        raise LaunchError(
+        self.say(
             f"run {run_hex(self.run_id)} is invalid: a second command source — the plant rejected "
             f"{final.duplicate_commands} second answers for a step (a node echoing this run's "
             f"identity: the first answer of each step was applied, whichever node sent it) and "
             f"{final.foreign_commands} commands of another run (none applied). Publishers of "
-            f"motor_command: {', '.join(publishers) or 'none seen'}", EXIT_INVALID)
+            f"motor_command: {', '.join(publishers) or 'none seen'}")
 
-    def observe_fail_safe(self, latest: list, take_newest: Callable[[], None],
-                          wait: float = 3.0) -> None:
+    def observe_fail_safe(self, wait: float = 1.0) -> None:
         """After a node died mid-run: report whether the plant went to 0 V (its timeout)."""
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
-            take_newest()
-            state = latest[0] if latest else None
+            self.monitor.poll()
+            state = self.monitor.newest
             if state is not None and state.command_timeout and state.applied_voltage == 0.0:
                 self.say(f"plant fail-safe: no command within its timeout, 0 V applied from step "
                          f"{state.step} ({state.timed_out_steps} steps timed out so far)")
@@ -504,10 +610,47 @@ class Launch:
             self.observer.spin(self.POLL_PERIOD)
         self.say(f"plant did not report a command timeout within {wait} s")
 
+    # -- the verdict ---------------------------------------------------------
+    def judge(self, extra: list[RunEvent]) -> Verdict:
+        """The launcher's verdict from what it saw (and ``extra`` events: an abort, an incomplete run)."""
+        events = (self.monitor.events() if self.monitor is not None else []) + extra
+        steps = (self.last_step + 1) if self.last_step is not None else 0
+        return judge(events, steps, self.config.max_share, source="launcher")
+
+    def hand_verdict_to_recorder(self, verdict: Verdict) -> None:
+        if self.monitor is None:
+            return
+        delivered = self.monitor.publish_verdict(verdict)
+        if self.config.record and not delivered:
+            self.say("warning: the recorder did not acknowledge the run verdict; "
+                     "the bag's verdict has the recorder's counts only")
+
+    def bag_verdict(self) -> Verdict | None:
+        """The verdict the recorder wrote into the bag when it closed (it adds its own counts)."""
+        if not self.config.record:
+            return None
+        metadata = Path(self.config.record) / "metadata.yaml"
+        try:
+            import yaml
+
+            document = yaml.safe_load(metadata.read_text())
+            custom = document["rosbag2_bagfile_information"].get("custom_data") or {}
+            return Verdict.from_custom_data(custom)
+        except (OSError, KeyError, TypeError, ValueError, AttributeError) as error:
+            self.say(f"warning: no verdict in {metadata} ({error})")
+            return None
+
+    def report_verdict(self, verdict: Verdict) -> None:
+        for line in verdict.summary_lines():
+            self.say(line)
+
     # -- tear-down -----------------------------------------------------------
     def stop(self) -> dict[str, int]:
         """Stop every process; the recorder last, so it sees every message."""
         codes = {}
+        if self.monitor is not None:
+            self.monitor.close()
+            self.monitor = None
         for name in [n for n in self.processes if n != RECORDER.name] + \
                 [n for n in self.processes if n == RECORDER.name]:
             codes[name] = self.processes[name].stop()
@@ -546,15 +689,22 @@ def _log_line(text: str, marker: str) -> str | None:
 
 
 def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
-    """Run one launch to the end; the exit status of ``tirebench launch``."""
+    """Run one launch to the end; the exit status of ``tirebench launch``.
+
+    Once the run has started, whatever ends it, the launcher judges it (:mod:`.verdict`), hands
+    the verdict to the recorder, prints it and exits 4 if it is invalid (a timeout, Ctrl-C
+    and SIGTERM keep their own statuses 3, 130, 143)."""
     launch = Launch(config, out)
-    interrupted = []
+    interrupted: list[int] = []
 
     def on_signal(signum, _frame):
         interrupted.append(signum)
         raise KeyboardInterrupt
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
+    code = EXIT_OK
+    extra: list[RunEvent] = []
+    run_started = False
     try:
         if not config.attach:
             checked_parameter_set(config.parameter_set)
@@ -564,14 +714,32 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
         launch.wait_for_graph()
         launch.announce_live_view()
         launch.start_run()
+        run_started = True
         launch.follow_run()
-        return EXIT_OK
+    except RunAborted as error:
+        launch.say(f"error: {error}")
+        extra.append(error.event)
+        code = EXIT_INVALID
     except LaunchError as error:
         launch.say(f"error: {error}")
-        return error.exit_code
+        code = error.exit_code
+        if run_started:
+            extra.append(RunEvent("run_incomplete", _newest_step(launch), detail=str(error).splitlines()[0]))
     except KeyboardInterrupt:
-        launch.say("interrupted: stopping every node")
-        return 128 + interrupted[0] if interrupted else EXIT_INTERRUPTED
+        code = 128 + interrupted[0] if interrupted else EXIT_INTERRUPTED
+        name = {EXIT_TERMINATED: "SIGTERM", 128 + signal.SIGHUP: "SIGHUP"}.get(code, "interrupted")
+        launch.say(("terminated" if interrupted else "interrupted") + f" ({name}): stopping every node")
+        if run_started:
+            extra.append(RunEvent("run_incomplete", _newest_step(launch), detail=name))
+    verdict = None
+    try:
+        if run_started:
+            try:
+                verdict = launch.judge(extra)
+                launch.hand_verdict_to_recorder(verdict)
+            except Exception as error:  # noqa: BLE001 (the nodes must be stopped whatever happens)
+                launch.say(f"error: judging the run failed: {error!r}")
+                code = code or EXIT_NODE_FAILED
     finally:
         codes = launch.stop()
         for signum, handler in previous.items():
@@ -579,6 +747,20 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
         if codes:
             launch.say("stopped: " + ", ".join(f"{n} ({c})" for n, c in codes.items())
                        + f"; logs in {launch.run_dir / 'logs'}")
+    if verdict is not None:
+        recorded = launch.bag_verdict()
+        if recorded is not None:
+            verdict = recorded  # the launcher's events and the recorder's counts, judged together
+            launch.say(f"verdict written to the bag {config.record}")
+        launch.report_verdict(verdict)
+        if code == EXIT_OK and not verdict.valid:
+            code = EXIT_INVALID
+    return code
+
+
+def _newest_step(launch: Launch) -> int | None:
+    monitor = launch.monitor
+    return monitor.newest.step if monitor is not None and monitor.newest is not None else None
 
 
 def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
@@ -604,6 +786,16 @@ def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
             raise LaunchError(str(error), EXIT_USAGE) from None
         result.setdefault(node, []).append(assignment)
     return result
+
+
+def _share(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a share: a number in [0, 1], e.g. 0.01")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -648,6 +840,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--live-wait", type=float, default=0.0, metavar="S",
                         help="with --live: wait up to S seconds for a viewer to subscribe before "
                              "the run starts")
+    parser.add_argument("--max-share", type=_share, default=DEFAULT_MAX_SHARE, metavar="FRACTION",
+                        help="clipped and late commands and deadline misses make the run invalid "
+                             f"above this share of its steps (default {DEFAULT_MAX_SHARE:g}); every "
+                             "trip, e-stop, timed-out step, input fault, device fault or missed "
+                             "message always does")
     parser.add_argument("--no-ros2-cli", action="store_true",
                         help="run the installed executables directly even if ros2 is on PATH")
     return parser
@@ -679,7 +876,7 @@ def config_from_args(args: argparse.Namespace) -> LaunchConfig:
         use_ros2_cli=False if args.no_ros2_cli else None, attach=args.attach,
         extra_subscribers=args.extra_subscribers, discovery_range=args.discovery_range,
         node_parameters=parse_node_parameters(args.set), live=live, live_rate=live_rate,
-        live_wait=args.live_wait)
+        live_wait=args.live_wait, max_share=args.max_share)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -46,6 +46,9 @@ Parameters:
         '' = do not ask.
     parameter_set (str): bench parameter set name or file; its full YAML
         text goes into the bag.
+    configuration_file (str): a YAML file with the run's effective configuration (mode,
+        period, plant kind, every node's parameters after overrides, the maneuver's
+        definition); the launcher writes it; its text goes into the run metadata.
     parameter_file (str): the parameter file the nodes were started with
         (the launcher passes it); its text goes into the bag and, when
         parameter_set is not given, its ``name`` names the set.
@@ -157,8 +160,15 @@ from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "recorder"
 NAMESPACE = "/tirebench"
-DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "parameter_changes",
-                  "/clock", "/diagnostics"]
+DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "/clock", "/diagnostics",
+                  "run_verdict"]
+VERDICT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+PLANT_TYPE = "tirebench_msgs/msg/PlantState"
+CONTROLLER_TYPE = "tirebench_msgs/msg/ControllerState"
+PLANT_EVENT_FIELDS = ("step", "current", "tire_speed", "roller_speed", "over_current_tripped",
+                      "over_speed_tripped", "emergency_stop_latched", "command_timeout", "voltage_clipped",
+                      "command_rejected", "timed_out_steps", "clipped_commands", "rejected_commands",
+                      "foreign_commands", "duplicate_commands")
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
 #: MCAP metadata record listing the accepted runtime parameter changes (``changes``: a YAML list).
@@ -335,6 +345,11 @@ def declare_settings(node: Any) -> RecorderSettings:
     notes = [raw_notes] if isinstance(raw_notes, str) else [str(n) for n in (raw_notes or [])]
     parameter_set = get("parameter_set", "")
     parameter_file = get("parameter_file", "")
+    configuration_file = get("configuration_file", "")
+    try:
+        configuration = Path(configuration_file).read_text(encoding="utf-8") if configuration_file else ""
+    except OSError as error:
+        raise ValueError(f"configuration_file {configuration_file!r} cannot be read: {error}") from None
     parameter_yaml = parameter_set_text(parameter_file or parameter_set)
     if not parameter_set and parameter_yaml:
         parameter_set = _set_name(parameter_yaml) or parameter_file
@@ -348,6 +363,7 @@ def declare_settings(node: Any) -> RecorderSettings:
         start_time_ns=time.time_ns(),
         notes=parse_notes([n for n in notes if n]),
         run_id=_run_hex(str(get("run_id", ""))),
+        configuration=configuration,
     )
     return RecorderSettings(
         output=get("output", "") or default_output(),
@@ -368,11 +384,56 @@ def declare_settings(node: Any) -> RecorderSettings:
     )
 
 
+class NodeParameterFetch:
+    """Every parameter of one node, read through its parameter services without blocking
+    (:meth:`step` once per discovery tick; ``values`` is set when done)."""
+
+    def __init__(self, node: Any, target: str) -> None:
+        from rcl_interfaces.srv import GetParameters, ListParameters
+
+        self.node, self.target = node, target
+        self.lister = node.create_client(ListParameters, f"{target}/list_parameters")
+        self.getter = node.create_client(GetParameters, f"{target}/get_parameters")
+        self.future: Any = None
+        self.sent = 0.0
+        self.names: list[str] = []
+        self.values: dict[str, Any] | None = None
+
+    #: A request unanswered this long is sent again [s]: a server that has matched the
+    #: request but not yet the response channel drops its answer (DDS discovery per endpoint).
+    RETRY = 2.0
+
+    def step(self) -> bool:
+        """Advance; True once the values are in (the clients are then destroyed)."""
+        from rcl_interfaces.srv import GetParameters, ListParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        if self.values is not None:
+            return True
+        now = time.monotonic()
+        if self.future is not None and not self.future.done() and now - self.sent > self.RETRY:
+            self.future.cancel()
+            self.future, self.names = None, []
+        if self.future is None:
+            if self.lister.service_is_ready() and self.getter.service_is_ready():
+                self.future, self.sent = self.lister.call_async(ListParameters.Request()), now
+        elif not self.names and self.future.done():
+            self.names = list(self.future.result().result.names) or ["use_sim_time"]
+            self.future, self.sent = self.getter.call_async(GetParameters.Request(names=self.names)), now
+        elif self.names and self.future.done():
+            self.values = {name: parameter_value_to_python(value)
+                           for name, value in zip(self.names, self.future.result().values)}
+            self.node.destroy_client(self.lister)
+            self.node.destroy_client(self.getter)
+            return True
+        return False
+
+
 class _Topic:
     """One recorded topic: its bag id (None until it is in the bag) and its field readers."""
 
     __slots__ = ("name", "type_name", "bag_id", "definition", "stamp", "step", "subscription", "done",
-                 "matched", "record", "run")
+                 "matched", "record", "run", "events")
 
     def __init__(self, name: str, type_name: str, bag_id: int | None, definition: str) -> None:
         self.name = name
@@ -386,6 +447,7 @@ class _Topic:
         self.subscription: Any = None
         self.matched = 0
         self.record: Callable[[bytes], None] | None = None
+        self.events: Callable[[bytes], None] | None = None  # feeds the recorder's own verdict
 
 
 class Recorder:
@@ -402,6 +464,11 @@ class Recorder:
         self.closed_by = "end"
         self.done_step: int | None = None
         self.done_time: float | None = None
+        self.launcher_verdict: Any = None  # the Verdict the launcher sent on run_verdict, if any
+        from tirebench_bringup.verdict import EventCollector
+
+        # Without a launcher's verdict the recorder judges from what it recorded (same policy).
+        self.collector = EventCollector(last_step=2**63 - 2)
         self.last_progress = 0.0  # monotonic time of the last step-numbered message
         self.run_id = int(settings.run.run_id, 16) if settings.run.run_id else None
         if not settings.run.run_id:
@@ -424,12 +491,17 @@ class Recorder:
         self.parameter_changes: list[bytes] = []  # serialized ParameterEvents of parameter_changes
         self.step_grid: list[tuple[int, int] | None] = [None, None]  # (step, stamp ns) first / newest
         self._fetch_names: list[str] = []
+        # Without a configuration from the launcher (`tirebench record`), the bench nodes'
+        # own parameters are the effective configuration: read them when they appear.
+        self._configuration_fetches = [] if settings.run.configuration else [
+            NodeParameterFetch(node, f"{NAMESPACE}/{name}") for name in ("plant", "driver", "trajectory", "controller")]
         self.discover()
 
     # -- topics -------------------------------------------------------------
     def _known_types(self) -> dict[str, str]:
         """Topic → type for the tirebench graph's topics (subscribed before any publisher exists)."""
-        known = {"/clock": "rosgraph_msgs/msg/Clock", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+        known = {"/clock": "rosgraph_msgs/msg/Clock", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+                 self._resolve("run_verdict"): VERDICT_TYPE}
         try:
             from tirebench_plant.topics import TOPIC_TYPES
         except ImportError:
@@ -455,6 +527,7 @@ class Recorder:
                 topic.matched = matched
                 self.node.get_logger().info(f"{topic.name}: {matched} publisher(s) matched")
         self._fetch_controller_parameters()
+        self._fetch_configuration()
         types = dict(self.node.get_topic_names_and_types())
         if self.settings.all_topics:
             candidates = [t for t in types if t not in self.settings.exclude_topics]
@@ -470,6 +543,36 @@ class Recorder:
             publishers = self.node.get_publishers_info_by_topic(name) if name in types else []
             if publishers:
                 self._subscribe(name, types[name][0], publishers)
+
+    def _fetch_configuration(self) -> None:
+        """Record the nodes' parameters as the run's configuration, each as it comes in."""
+        done = [f for f in self._configuration_fetches if f.step()]
+        if not done:
+            return
+        self._configuration_fetches = [f for f in self._configuration_fetches if f not in done]
+        run = self.settings.run
+        configuration = run.effective_configuration or {
+            "source": "read from the bench nodes' parameter services by the recorder", "nodes": {}}
+        for fetch in done:
+            name = fetch.target.rsplit("/", 1)[1]
+            values = {k: v for k, v in sorted(fetch.values.items())}
+            key = "plant" if name == "driver" else name
+            configuration["nodes"][key] = values
+            if key == "plant":
+                configuration["plant"] = {"kind": "driver" if name == "driver" else "simulated",
+                                          **({"device": values.get("device")} if name == "driver" else {})}
+                configuration["mode"] = values.get("mode", "hardware" if name == "driver" else "?")
+                configuration["control_period"] = values.get("control_period")
+            if key == "trajectory":
+                configuration["maneuver"] = {"name": values.get("maneuver"), "set": values.get("maneuver_set", "")}
+        run.configuration = yaml.safe_dump(configuration, sort_keys=False)
+        if not run.parameter_set and "plant" in configuration["nodes"]:
+            run.parameter_set = str(configuration["nodes"]["plant"].get("name", ""))
+        record = run.to_record()
+        self.writer.add_file_metadata(RUN_RECORD, record)  # the loader takes the last one
+        for key, value in to_custom_data(record).items():
+            self.writer.set_custom_data(key, value)
+        self.node.get_logger().info("run configuration: parameters of " + ", ".join(f.target for f in done))
 
     def _fetch_controller_parameters(self) -> None:
         """Ask the controller node for its kind, gains and map through rclpy's parameter client
@@ -552,6 +655,7 @@ class Recorder:
         topic = _Topic(name, type_name, None, definition=definition)
         if normalize_type_name(type_name) == REFERENCE_TYPE:
             topic.done = FieldReader(parse_schema(type_name, definition), type_name, ("step", "done"))
+        topic.events = self._event_reader(type_name, definition)
         topic.stamp = _stamp_reader(type_name, definition)
         topic.step = step_reader(type_name, definition)
         topic.run = run_id_reader(type_name, definition)
@@ -565,6 +669,25 @@ class Recorder:
         self.node.get_logger().info(
             f"recording {name} [{type_name}] ({'reliable' if reliable else 'best effort'}, "
             f"{'keep all' if depth == 0 else f'keep last {depth}'})")
+
+    def _event_reader(self, type_name: str, definition: str) -> Callable[[bytes], None] | None:
+        """For PlantState and ControllerState: read the verdict's flags and counters of each message
+        (a few fields by layout, not a full deserialization) into the recorder's EventCollector."""
+        from types import SimpleNamespace
+
+        fields = {PLANT_TYPE: PLANT_EVENT_FIELDS, CONTROLLER_TYPE: ("step", "input_fault")}.get(
+            normalize_type_name(type_name))
+        if fields is None:
+            return None
+        reader = FieldReader(parse_schema(type_name, definition), type_name, fields)
+        feed = self.collector.plant_state if fields is PLANT_EVENT_FIELDS else self.collector.controller_state
+
+        def read(data: bytes) -> None:
+            values = reader.read(data)
+            if values is not None:
+                feed(SimpleNamespace(**dict(zip(fields, values))))
+
+        return read
 
     def _add_to_bag(self, topic: _Topic, publishers: list[Any]) -> None:
         """Register the topic in the bag with the QoS and type hash its publishers offer."""
@@ -622,6 +745,7 @@ class Recorder:
         read_stamp, read_step, read_run = topic.stamp, topic.step, topic.run
         learns_run = normalize_type_name(topic.type_name) == PLANT_STATE_TYPE
         clock = time.time_ns
+        verdict_topic = self._resolve("run_verdict")
 
         def record(data: bytes) -> None:
             received = clock()
@@ -639,11 +763,16 @@ class Recorder:
             counts.add(read_step(data) if read_step else None)
             if read_step is not None:
                 self.last_progress = time.monotonic()
+            if topic.name == verdict_topic:
+                self._on_verdict(data)
+            if topic.events is not None:
+                topic.events(data)
             if topic.done is not None:
                 values = topic.done.read(data)
                 if values is not None and values[1]:
                     self.done_step = int(values[0])
                     self.done_time = time.monotonic()
+                    self.collector.last_step = self.done_step  # the run ends there
 
         return record
 
@@ -700,11 +829,74 @@ class Recorder:
             self.writer.flush()
             self._last_flush = now
 
+    # -- the run verdict (tirebench_bringup.verdict) ---------------------------
+    def _on_verdict(self, data: bytes) -> None:
+        """The launcher's verdict: into the bag at once (a recorder killed later keeps it)."""
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from rclpy.serialization import deserialize_message
+
+        from tirebench_bringup.verdict import Verdict
+
+        try:
+            self.launcher_verdict = Verdict.from_record(
+                {kv.key: kv.value for kv in deserialize_message(bytes(data), DiagnosticStatus).values})
+        except (ValueError, KeyError, TypeError) as error:
+            self.node.get_logger().error(f"run_verdict message is not a verdict: {error}")
+            return
+        self._write_verdict(self.launcher_verdict)
+        self.node.get_logger().info(f"run verdict from the launcher: {self.launcher_verdict.headline()}")
+
+    def _write_verdict(self, verdict: Any) -> None:
+        from tirebench_bringup.verdict import VERDICT_RECORD
+
+        self.writer.add_file_metadata(VERDICT_RECORD, verdict.to_record())  # the loader takes the last one
+        for key, value in verdict.to_custom_data().items():
+            self.writer.set_custom_data(key, value)
+
+    def reception_events(self) -> list[Any]:
+        """The recorder's own events: messages missed by step number, steps out of order."""
+        from tirebench_bringup.verdict import RunEvent
+
+        events = []
+        for name, counts in sorted(self.counts.topics.items()):
+            if counts.missed:
+                events.append(RunEvent("missed_message", counts.first_missed, counts.missed, detail=name))
+            if counts.out_of_order:
+                events.append(RunEvent("out_of_order", None, counts.out_of_order, detail=name))
+        if self.writer.failure is not None:
+            events.append(RunEvent("recorder_write_error", None, 1, detail=str(self.writer.failure)))
+        return events
+
+    def final_verdict(self) -> Any:
+        """The verdict the bag keeps: the launcher's with the recorder's counts, judged by the same policy;
+        without a launcher (``tirebench record``), the recorder's counts alone, and it says so."""
+        from tirebench_bringup.verdict import judge, rejudge
+
+        events = self.reception_events()
+        if self.launcher_verdict is not None:
+            return rejudge(self.launcher_verdict, events, source="launcher + recorder counts")
+        plant = self.counts.topics.get(self._resolve("plant_state"))
+        last = self.done_step if self.done_step is not None else (plant.last_step if plant is not None else None)
+        steps = (last - plant.first_step + 1) if plant is not None and plant.first_step is not None \
+            and last is not None else 0
+        return judge(events + self.collector.events(), steps,
+                     source="recorder only (no launcher verdict): the recorded states and reception counts")
+
     def close(self) -> None:
         changes = self.parameter_change_lines()
         self.writer.set_custom_data("tirebench.parameter_changes", yaml.safe_dump(changes, width=1 << 16))
         for line in changes:
             self.node.get_logger().info(f"parameter change recorded: {line}")
+        verdict = self.final_verdict()
+        if self.writer.failure is None:
+            try:
+                self._write_verdict(verdict)
+            except BagWriteError as error:
+                self.node.get_logger().error(f"recorder: {error}")
+                self.closed_by = "write error"
+        if self.writer.failure is not None:  # at least metadata.yaml keeps it (the writer's reserve)
+            for key, value in verdict.to_custom_data().items():
+                self.writer.set_custom_data(key, value)
         record = self.counts.to_record()
         if self.writer.failure is None:
             try:

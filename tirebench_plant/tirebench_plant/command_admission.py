@@ -74,8 +74,12 @@ class CommandAdmission:
         """Note that sample ``step`` is being published; its token (PlantState.sample_token)."""
         if not self.check_identity:
             return 0
+        slot = step % self.window
+        held = self._samples[slot]
+        if held is not None and held[0] == step:
+            return held[1]  # the same sample again (an autostart plant republishes state 0)
         token = self._random.getrandbits(32)
-        self._samples[step % self.window] = (step, token)
+        self._samples[slot] = (step, token)
         return token
 
     def take_conflict(self) -> bool:

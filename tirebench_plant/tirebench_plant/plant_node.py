@@ -37,7 +37,10 @@ Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
     tire_speed_limit, roller_speed_limit (float, rad/s): over-speed trips.
     stateless_friction (bool): the plant uses the friction model's
         steady-state map directly (no friction state).
-    autostart (bool): start at rest (all zero) without waiting for a reset.
+    autostart (bool): start at rest (all zero) without waiting for a reset, once a
+        subscriber of the state and a publisher of commands are matched (a VOLATILE
+        state published before that would be lost); state 0 is published again
+        every second until the first command answers it.
     identity_check (bool): true (default) applies only commands of this run
         that answer a published sample, first answer only
         (:mod:`tirebench_plant.command_admission`); false is for the
@@ -97,7 +100,7 @@ from tirebench_plant.node_parameters import (
     overrides,
 )
 from tirebench_plant.parameters import BenchParameters, _Range
-from tirebench_plant.plant_report import plant_diagnostic_status, plant_state_message
+from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
 from tirebench_plant.simulator import BenchSimulator
 from tirebench_plant.timing import LatencyRing
@@ -144,6 +147,8 @@ def declare_limit(node: Node, spec: NodeParameter, rating_key: str, params: Benc
 
 class PlantNode(Node):
     """ROS face of the simulated bench; the physics is the library's."""
+
+    AUTOSTART_SETTLE = 1.0  # [s] after the first controller match, before an autostart publishes
 
     def __init__(self) -> None:
         super().__init__("plant", namespace=topics.NAMESPACE,
@@ -193,13 +198,17 @@ class PlantNode(Node):
         self.answered_step: int | None = None  # step of the latest valid command received
         self.deadline_misses = 0
         self.late_commands = 0
+        self.first_deadline_miss_step: int | None = None  # plant step of the first miss since the reset
+        self.first_late_command_step: int | None = None
         self.steps_run = 0
         self.tick_lateness = LatencyRing()  # realtime: tick time minus its schedule
         self.round_trip = LatencyRing()  # PlantState k published -> MotorCommand k taken
         self.published_at: tuple[int, float] = (-1, 0.0)
         self.reset_pending = False
+        self.hold_for_match = False  # autostart: publish nothing until a controller is matched
         if self.autostart:
             self._reset_to(0.0, 0.0, 0.0, steady=False, step=0, time_=0.0)
+            self.hold_for_match = True
         self.get_logger().info(
             f"plant ready: mode {self.mode}, period {self.period * 1e3:g} ms, parameter set "
             f"{self.params.name!r}, friction {self.params.friction.model}"
@@ -238,6 +247,8 @@ class PlantNode(Node):
         else:
             if command.step < self.step:
                 self.late_commands += 1
+                if self.first_late_command_step is None:
+                    self.first_late_command_step = self.step
             self.supervisor.receive_command(command.voltage, time.monotonic())
             self.answered_step = command.step
             self.awaiting_first_command = False
@@ -257,6 +268,7 @@ class PlantNode(Node):
         self._reset_to(request.tire_speed, request.roller_speed, request.current,
                        steady=request.friction_at_steady_state, step=request.step,
                        time_=request.time, run_id=request.run_id)
+        self.hold_for_match = False  # a reset starts the run: whoever called it is ready
         response.success = True
         response.message = (f"bench reset for run {request.run_id:016x} at step {request.step}, "
                             f"t = {request.time} s: "
@@ -277,6 +289,7 @@ class PlantNode(Node):
         self.tick_lateness.clear()
         self.round_trip.clear()
         self.deadline_misses = self.late_commands = 0
+        self.first_deadline_miss_step = self.first_late_command_step = None
         self.step = step
         self.start_step = step
         self.start_time = time_
@@ -330,12 +343,32 @@ class PlantNode(Node):
         self.supervisor.limits = dataclasses.replace(self.supervisor.limits, **values)
         self.announcer.announce(changes, self.step, self.bench_time(self.step))
 
+    def wait_for_controller(self, waiter: MessageWaiter) -> None:
+        """Autostart: hold the first state until a controller can hear it and answer it."""
+        while node_runtime.running() and self.hold_for_match:
+            if self.state_publisher.get_subscription_count() > 0 and \
+                    self.command_subscription.get_publisher_count() > 0:
+                # Matching is per pair of endpoints: give the others discovered with it (a
+                # recorder, the controller's own reader) a moment, as the launcher does.
+                settle = time.monotonic() + self.AUTOSTART_SETTLE
+                while node_runtime.running() and self.hold_for_match and time.monotonic() < settle:
+                    waiter.wait(0.1)
+                self.get_logger().info("autostart: a controller is matched, starting")
+                break
+            waiter.wait(0.1)
+        self.hold_for_match = False
+
     # -- one step ----------------------------------------------------------
     def publish_state(self) -> None:
         self.apply_pending_changes()
         t = self.bench_time(self.step)
         state = self.simulator.state
+        was_tripped = (self.supervisor.over_current_tripped, self.supervisor.over_speed_tripped)
         self.supervisor.check_measurements(state.current, state.tire_speed, state.roller_speed)
+        if (self.supervisor.over_current_tripped, self.supervisor.over_speed_tripped) != was_tripped:
+            # Each trip once, with its cause, value and limit (the run's verdict names it too).
+            self.get_logger().error(f"trip at step {self.step}: {self.supervisor.trip_reason}; "
+                                    "0 V until a reset")
         status = self.last_status
         message = plant_state_message(
             params=self.params, step=self.step, time=t, tire_speed=state.tire_speed,
@@ -382,6 +415,9 @@ class PlantNode(Node):
             "foreign_commands": self.admission.foreign_commands,
             "duplicate_commands": self.admission.duplicate_commands,
             **node_runtime.lifeline_values(),
+            "first_deadline_miss_step": _step_text(self.first_deadline_miss_step),
+            "first_late_command_step": _step_text(self.first_late_command_step),
+            **limit_values(self.supervisor.limits),
             **timing_values("tick_lateness", self.tick_lateness),
             **timing_values("round_trip", self.round_trip),
             "parameter_set": self.params.name,
@@ -397,6 +433,10 @@ class PlantNode(Node):
         self.diagnostics_publisher.publish(array)
 
 
+def _step_text(step: int | None) -> str:
+    return "" if step is None else str(step)
+
+
 def timing_values(name: str, ring: LatencyRing) -> dict[str, str]:
     p50, p99 = ring.percentiles_us(50, 99)
     return {f"{name}_p50_us": f"{p50:.1f}", f"{name}_p99_us": f"{p99:.1f}",
@@ -410,16 +450,21 @@ def run_lockstep(node: PlantNode, waiter: MessageWaiter) -> None:
             node.take_commands()
             waiter.wait(0.1)
             continue
+        node.wait_for_controller(waiter)
         node.reset_pending = False
         node.supervisor.forget_command()  # only an answer to this step counts
         node.publish_state()
         step = node.step
         deadline = time.monotonic() + node.supervisor.limits.command_timeout
+        republish = time.monotonic() + 1.0
         while node_runtime.running() and not node.reset_pending:
             node.take_commands()
             if node.answered_step == step:
                 break
             if node.awaiting_first_command:
+                if node.autostart and time.monotonic() > republish:
+                    node.publish_state()  # until answered: a match seen here may not be complete
+                    republish = time.monotonic() + 1.0
                 waiter.wait(0.1)
                 continue
             remaining = deadline - time.monotonic()
@@ -445,10 +490,15 @@ def run_realtime(node: PlantNode, waiter: MessageWaiter) -> None:
             waiter.wait(0.1)
             continue
         if node.reset_pending:
+            node.wait_for_controller(waiter)
             node.reset_pending = False
             node.publish_state()
+            republish = time.monotonic() + 1.0
             while node_runtime.running() and node.awaiting_first_command and not node.reset_pending:
                 node.take_commands()
+                if node.autostart and time.monotonic() > republish:
+                    node.publish_state()
+                    republish = time.monotonic() + 1.0
                 waiter.wait(0.1)
             next_tick = time.monotonic() + node.period
             continue
@@ -464,6 +514,8 @@ def run_realtime(node: PlantNode, waiter: MessageWaiter) -> None:
         node.tick_lateness.add(now - next_tick)
         if now - next_tick > node.period:
             node.deadline_misses += 1
+            if node.first_deadline_miss_step is None:
+                node.first_deadline_miss_step = node.step
         node.advance(now)
         node.publish_state()
         next_tick += node.period

@@ -103,6 +103,14 @@ class RunMetadata:
     start_time_ns: int = 0
     notes: dict[str, str] = field(default_factory=dict)
     run_id: str = ""
+    # What ran (issue 12): mode, period, plant kind and device, every node's effective
+    # parameters after --set, the maneuver's definition; YAML text ("" when not known).
+    configuration: str = ""
+
+    @property
+    def effective_configuration(self) -> dict[str, Any]:
+        """:attr:`configuration` parsed ({} when not recorded)."""
+        return _load_mapping(self.configuration, "configuration")
 
     @property
     def start_time_iso(self) -> str:
@@ -124,6 +132,7 @@ class RunMetadata:
             "start_time": self.start_time_iso,
             "notes": _dump(self.notes) if self.notes else "",
             "run_id": self.run_id,
+            "configuration": self.configuration,
         }
 
     @classmethod
@@ -139,6 +148,7 @@ class RunMetadata:
             start_time_ns=int(record.get("start_time_ns", "0") or 0),
             notes={str(k): str(v) for k, v in _load_mapping(record.get("notes", ""), "notes").items()},
             run_id=record.get("run_id", ""),
+            configuration=record.get("configuration", ""),
         )
 
 
@@ -166,8 +176,10 @@ class TopicCounts:
     out_of_range: int = 0
     repeated: int = 0
     foreign_run: int = 0
+    first_missed: int | None = None  # the first step missing (the run verdict's first step)
     _jump: tuple[int, int] | None = field(default=None, repr=False, compare=False)  # (from, to)
     _below: int | None = field(default=None, repr=False, compare=False)  # newest step under it
+    _first_missed_before_jump: int | None = field(default=None, repr=False, compare=False)
 
     def add(self, step: int | None) -> None:
         """Count one received message with its step (``None``: type without a step)."""
@@ -193,6 +205,9 @@ class TopicCounts:
         if step == last + 1:
             self.last_step = step
         elif step > last + 1:
+            self._first_missed_before_jump = self.first_missed
+            if self.first_missed is None:
+                self.first_missed = last + 1
             self.missed += step - last - 1
             self.last_step = step
             self._jump, self._below = (last, step), None
@@ -208,6 +223,8 @@ class TopicCounts:
         self.out_of_order -= 1  # ``below`` was in sequence after all
         self.out_of_range += 1
         self.missed += below - before - 1
+        if below == before + 1:  # nothing was missing after all: the first miss is the earlier one
+            self.first_missed = self._first_missed_before_jump
         self._jump = self._below = None
 
 
