@@ -364,12 +364,16 @@ def install_validator(node: Node, check: Callable[[Parameter], str | None],
     hand an accepted batch to ``accept`` (which stages it for the next step)."""
 
     def on_set(parameters: list[Parameter]) -> SetParametersResult:
-        for parameter in parameters:
+        # rclpy runs this for declarations too (before the parameter exists): a parameter
+        # declared after the validator (the lifeline's, by node_runtime.run_node) is not a change.
+        changes = [p for p in parameters if node.has_parameter(p.name)]
+        for parameter in changes:
             problem = check(parameter)
             if problem is not None:
                 node.get_logger().warn(f"parameter change refused: {problem}")
                 return SetParametersResult(successful=False, reason=problem)
-        accept(parameters)
+        if changes:
+            accept(changes)
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
