@@ -104,7 +104,9 @@ def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launche
     assert f"another tirebench run is on ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}" in refusal
     assert f"run {run_id}" in refusal, refusal
     assert "started plant" not in refusal  # refused before starting anything
-    assert "/tirebench/plant" in refusal
+    # Its nodes are named as they are heard (each reports once a second; a busy plant's
+    # diagnostics can come later than the others'): at least one of them.
+    assert re.search(rf"node /tirebench/\w+ \(lifeline of run {run_id}", refusal), refusal
 
     kill_launcher_and_check_nodes(graph, first, {"plant", "trajectory", "controller", "recorder"})
     logs = (tmp_path / "first" / "logs" / "plant.log").read_text()
