@@ -176,3 +176,20 @@ def test_a_new_run_starts_with_its_own_identity(plant):
     plant.publisher.publish(plant.command(10, 20.0, run_id=0))
     state = plant.answer(10, 2.0)
     assert state.applied_voltage == 2.0 and state.foreign_commands == 1
+
+
+def test_a_plant_of_a_launcher_accepts_only_that_runs_reset(node_launcher, graph):
+    """A plant started with a lifeline serves that launcher's run: another run id's reset is refused."""
+    from tirebench_msgs.srv import ResetBench
+    from tirebench_plant import topics
+
+    # No heartbeat comes from this test: the plant lives through its first-heartbeat grace (10 s).
+    node_launcher.run_node("tirebench_plant", "plant_node", "-p", "lifeline:='00000000000000aa'")
+    assert graph.wait_for_endpoints(NS + topics.PLANT_STATE, publishers=1, timeout=30)
+    other = graph.call_service(ResetBench, NS + topics.RESET_SERVICE,
+                               ResetBench.Request(friction_at_steady_state=True, run_id=0xBB))
+    assert not other.success
+    assert "belongs to run 00000000000000aa" in other.message and "00000000000000bb" in other.message
+    own = graph.call_service(ResetBench, NS + topics.RESET_SERVICE,
+                             ResetBench.Request(friction_at_steady_state=True, run_id=0xAA))
+    assert own.success, own.message
