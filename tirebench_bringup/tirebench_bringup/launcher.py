@@ -74,7 +74,7 @@ from tirebench_bringup.ros_environment import (
     claim_domain_id,
     ros_environment,
 )
-from tirebench_bringup.verdict import DEFAULT_MAX_SHARE, RunEvent, Verdict, judge
+from tirebench_bringup.verdict import DEFAULT_MAX_SHARE, RunEvent, Verdict, judge, rejudge
 
 CONTROLLERS = ("backstepping", "thesis_form", "pi")
 MODES = ("lockstep", "realtime")
@@ -191,6 +191,8 @@ def launcher_assignments(c: LaunchConfig, node: str, params_file: Path) -> list[
         RECORDER.name: [f"output:={c.record}", f"maneuver:={c.maneuver}",
                         f"controller:={c.controller}", f"parameter_file:={params_file}",
                         f"notes:={yaml_string(c.notes)}"],
+        LIVE_VIEW.name: ([f"host:={yaml_string(c.live[0])}", f"port:={c.live[1]}",
+                          f"rate:={float(c.live_rate)!r}"] if c.live else []),
     }[node]
 
 
@@ -544,6 +546,11 @@ class Launch:
             try:
                 self.check_processes()
             except LaunchError as error:
+                if error.node == LIVE_VIEW.name:
+                    # A viewer is no part of the measurement: the run goes on without it.
+                    self.say(f"warning: the live view stopped, the run goes on: {str(error).splitlines()[0]}")
+                    self.processes.pop(LIVE_VIEW.name)
+                    continue
                 monitor.poll()
                 if error.node not in (None, PLANT.name) and PLANT.name in self.processes:
                     self.observe_fail_safe()
@@ -636,7 +643,7 @@ class Launch:
             document = yaml.safe_load(metadata.read_text())
             custom = document["rosbag2_bagfile_information"].get("custom_data") or {}
             return Verdict.from_custom_data(custom)
-        except (OSError, KeyError, TypeError, ValueError, AttributeError) as error:
+        except (OSError, KeyError, TypeError, ValueError, AttributeError, yaml.YAMLError) as error:
             self.say(f"warning: no verdict in {metadata} ({error})")
             return None
 
@@ -705,34 +712,35 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
     code = EXIT_OK
     extra: list[RunEvent] = []
     run_started = False
-    try:
-        if not config.attach:
-            checked_parameter_set(config.parameter_set)
-        launch.prepare_environment()
-        launch.claim_domain()
-        launch.start_nodes()
-        launch.wait_for_graph()
-        launch.announce_live_view()
-        launch.start_run()
-        run_started = True
-        launch.follow_run()
-    except RunAborted as error:
-        launch.say(f"error: {error}")
-        extra.append(error.event)
-        code = EXIT_INVALID
-    except LaunchError as error:
-        launch.say(f"error: {error}")
-        code = error.exit_code
-        if run_started:
-            extra.append(RunEvent("run_incomplete", _newest_step(launch), detail=str(error).splitlines()[0]))
-    except KeyboardInterrupt:
-        code = 128 + interrupted[0] if interrupted else EXIT_INTERRUPTED
-        name = {EXIT_TERMINATED: "SIGTERM", 128 + signal.SIGHUP: "SIGHUP"}.get(code, "interrupted")
-        launch.say(("terminated" if interrupted else "interrupted") + f" ({name}): stopping every node")
-        if run_started:
-            extra.append(RunEvent("run_incomplete", _newest_step(launch), detail=name))
     verdict = None
-    try:
+    try:  # whatever happens inside, every node is stopped (finally)
+        try:
+            if not config.attach:
+                checked_parameter_set(config.parameter_set)
+            launch.prepare_environment()
+            launch.claim_domain()
+            launch.start_nodes()
+            launch.wait_for_graph()
+            launch.announce_live_view()
+            launch.start_run()
+            run_started = True
+            launch.follow_run()
+        except RunAborted as error:
+            launch.say(f"error: {error}")
+            extra.append(error.event)
+            code = EXIT_INVALID
+        except LaunchError as error:
+            launch.say(f"error: {error}")
+            code = error.exit_code
+            if run_started:
+                extra.append(RunEvent("run_incomplete", _newest_step(launch),
+                                      detail=str(error).splitlines()[0]))
+        except KeyboardInterrupt:
+            code = 128 + interrupted[0] if interrupted else EXIT_INTERRUPTED
+            name = {EXIT_TERMINATED: "SIGTERM", 128 + signal.SIGHUP: "SIGHUP"}.get(code, "interrupted")
+            launch.say(("terminated" if interrupted else "interrupted") + f" ({name}): stopping every node")
+            if run_started:
+                extra.append(RunEvent("run_incomplete", _newest_step(launch), detail=name))
         if run_started:
             try:
                 verdict = launch.judge(extra)
@@ -749,9 +757,15 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
                        + f"; logs in {launch.run_dir / 'logs'}")
     if verdict is not None:
         recorded = launch.bag_verdict()
-        if recorded is not None:
+        if recorded is not None and recorded.source.startswith("launcher"):
             verdict = recorded  # the launcher's events and the recorder's counts, judged together
             launch.say(f"verdict written to the bag {config.record}")
+        elif recorded is not None:
+            # The recorder never got the launcher's verdict (it judged alone): both together here;
+            # the bag keeps the recorder's own.
+            verdict = rejudge(verdict, recorded.events, source="launcher + the bag's recorder-only verdict")
+            launch.say(f"warning: the bag {config.record} holds the recorder's own verdict only "
+                       f"({recorded.headline()}); the launcher's events were not recorded in it")
         launch.report_verdict(verdict)
         if code == EXIT_OK and not verdict.valid:
             code = EXIT_INVALID

@@ -160,8 +160,8 @@ from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "recorder"
 NAMESPACE = "/tirebench"
-DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "/clock", "/diagnostics",
-                  "run_verdict"]
+DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "parameter_changes",
+                  "/clock", "/diagnostics", "run_verdict"]
 VERDICT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 PLANT_TYPE = "tirebench_msgs/msg/PlantState"
 CONTROLLER_TYPE = "tirebench_msgs/msg/ControllerState"
@@ -870,9 +870,14 @@ class Recorder:
     def final_verdict(self) -> Any:
         """The verdict the bag keeps: the launcher's with the recorder's counts, judged by the same policy;
         without a launcher (``tirebench record``), the recorder's counts alone, and it says so."""
-        from tirebench_bringup.verdict import judge, rejudge
+        from tirebench_bringup.verdict import RunEvent, judge, rejudge
 
         events = self.reception_events()
+        plant = self.counts.topics.get(self._resolve("plant_state"))
+        if self.closed_by == "lifeline lost":
+            # The launcher is gone before it could judge: the run was cut short.
+            events.append(RunEvent("run_incomplete", plant.last_step if plant is not None else None,
+                                   detail="the launcher's lifeline was lost"))
         if self.launcher_verdict is not None:
             return rejudge(self.launcher_verdict, events, source="launcher + recorder counts")
         plant = self.counts.topics.get(self._resolve("plant_state"))
@@ -1038,8 +1043,8 @@ def main(argv: list[str] | None = None) -> int:
             code = 1
     except BagWriteError as error:
         node.get_logger().error(f"recorder: {error}")
-        assert recorder is not None
-        recorder.closed_by = "write error"
+        if recorder is not None:  # None: the bag could not even be created
+            recorder.closed_by = "write error"
         code = EXIT_WRITE_FAILED
     except (ValueError, BagError, ParameterException) as error:
         node.get_logger().error(f"recorder: {error}")
