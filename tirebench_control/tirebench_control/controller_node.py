@@ -228,6 +228,7 @@ class ControllerNode(Node):
         self.foreign_references = 0  # states answered without a reference: it was of another run
         self.foreign_states = 0  # states of another run than this node's launcher's, not answered
         self.pending: tuple[PlantState, float] | None = None  # (state, wall time received)
+        self.last_sample: tuple[int, int, int] | None = None  # (run_id, step, sample_token) last taken
         self.answered = 0
         self.last_fault = ""
         observer_model_name = getattr(getattr(self.law, "observer", None), "model", None)
@@ -280,6 +281,7 @@ class ControllerNode(Node):
 
     def _reset(self, start_mode: str) -> str:
         self.guard.reset(start_mode)
+        self.last_sample = None
         self.references.clear()
         self.reference_runs.clear()
         self.pending = None
@@ -321,6 +323,10 @@ class ControllerNode(Node):
         if own_run is not None and message.run_id != own_run:
             self.foreign_states += 1  # another run's plant: not this launcher's to answer
             return
+        sample = (message.run_id, message.step, message.sample_token)
+        if sample == self.last_sample:
+            return  # the same sample again (an autostart plant republishes its first state)
+        self.last_sample = sample
         if self.pending is not None:  # superseded before its reference came
             self._answer(self.pending[0], give_up=True)
         if self.mode == "lockstep" and message.step not in self.references:
