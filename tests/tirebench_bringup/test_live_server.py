@@ -198,7 +198,10 @@ def test_launch_options_for_the_live_view(capsys, tmp_path):
     config = launcher.config_from_args(launcher.build_parser().parse_args(
         ["--live", "9000", "--live-rate", "50", "--set", "live_view.backlog:=64"]))
     assert (config.live, config.live_rate) == (("127.0.0.1", 9000), 50.0)
-    arguments = launcher.Launch(config).node_arguments(launcher.LIVE_VIEW, tmp_path / "unused.yaml")
+    launch = launcher.Launch(config)
+    arguments = launch.node_arguments(launcher.LIVE_VIEW, tmp_path / "unused.yaml")
     assert "--params-file" not in arguments  # the live view takes no bench parameter set
+    # It dies with its launcher like every node it starts (the lifeline, README "Run identity").
     assert [arguments[i + 1] for i in range(0, len(arguments), 2)] == [
-        "host:='127.0.0.1'", "port:=9000", "rate:=50.0", "backlog:=64"]
+        "host:='127.0.0.1'", "port:=9000", "rate:=50.0", f"lifeline:='{launcher.run_hex(launch.run_id)}'",
+        "backlog:=64"]

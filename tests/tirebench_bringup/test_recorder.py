@@ -229,7 +229,8 @@ def test_a_bogus_step_in_a_recorded_run_is_out_of_range_not_missed(node_launcher
         "first_step": 0, "last_step": steps - 1, "out_of_range": 1, "repeated": 0, "foreign_run": 0}
     assert counts["/tirebench/plant_state"]["missed"] == len(skipped)
     assert custom["tirebench.messages_missed"] == str(4 * len(skipped))
-    assert custom["tirebench.run_id"] == ""  # the stream's run 0: no run to name
+    # The stream's run 0 names no run: the bag carries the recording's own identity (one run per bag).
+    assert len(custom["tirebench.run_id"]) == 16 and int(custom["tirebench.run_id"], 16) != 0
 
     custom = custom_data(tmp_path / "other")
     assert custom["tirebench.run_id"] == "00000000000000ab"

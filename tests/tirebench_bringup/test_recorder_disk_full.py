@@ -100,9 +100,10 @@ def test_a_launch_whose_recording_fills_the_disk_names_it(node_launcher, small_d
                                                   str(bag), "--run-dir", str(tmp_path / "run")])
     assert launch.wait(300) is not None, launch.log_text()
     output = launch.log_text()
-    assert launch.returncode == 1, output
+    assert launch.returncode == 4, output  # an invalid run (README, the run verdict)
     assert "recorder could not write the bag (" in output and "disk full (ENOSPC)" in output, output
     assert "the run is invalid" in output and f"tirebench recover {bag}" in output, output
+    assert "recorder_write_error" in output, output
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         loaded = load_bag(bag)

@@ -23,10 +23,11 @@ def test_an_autostarted_plant_runs_with_a_controller_already_running(node_launch
 
     # Nodes started by hand: the controller, and the trajectory started at step 0 (it follows
     # the plant's /clock), so the controller has a reference for every state.
-    # reference_wait 0: a state whose reference was lost to discovery (nodes started by hand
-    # match in any order) is answered at once with 0 V and an input fault, not after 0.4 s.
+    # reference_wait 1 ms (its smallest sensible value; 0 is out of range): a state whose
+    # reference was lost to discovery (nodes started by hand match in any order) is answered
+    # at once with 0 V and an input fault, not after 0.4 s.
     node_launcher.run_node("tirebench_control", "controller_node", "-p", "mode:=lockstep",
-                           "-p", "reference_wait:=0.0")
+                           "-p", "reference_wait:=0.001")
     node_launcher.run_node("tirebench_trajectory", "trajectory_node", "-p", "mode:=lockstep",
                            "-p", "maneuver:=constant")
     assert graph.wait_for_nodes(["/tirebench/controller", "/tirebench/trajectory"], timeout=30)

@@ -552,8 +552,8 @@ class Launch:
                     self.processes.pop(LIVE_VIEW.name)
                     continue
                 monitor.poll()
-                if error.node not in (None, PLANT.name) and PLANT.name in self.processes:
-                    self.observe_fail_safe()
+                if error.node in (CONTROLLER.name, TRAJECTORY.name) and PLANT.name in self.processes:
+                    self.observe_fail_safe()  # the plant should go to 0 V by its timeout
                 step = monitor.newest.step if monitor.newest is not None else None
                 raise RunAborted(str(error), RunEvent("node_died", step, detail=str(error).splitlines()[0]),
                                  node=error.node) from None
