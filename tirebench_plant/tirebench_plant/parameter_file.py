@@ -336,26 +336,8 @@ def parameter_set_from_text(text: str, source: str):
     return parameters_from_mapping(bench_block(read_parameter_data(text, source)), source=source)
 
 
-def ros_args_parameter_files(argv: list[str]) -> list[str]:
-    """The files named by ``--params-file`` inside ``--ros-args`` sections of ``argv``."""
-    files: list[str] = []
-    in_ros_args = False
-    index = 0
-    while index < len(argv):
-        argument = argv[index]
-        if argument == "--ros-args":
-            in_ros_args = True
-        elif argument == "--" and in_ros_args:
-            in_ros_args = False
-        elif in_ros_args and argument == "--params-file" and index + 1 < len(argv):
-            files.append(argv[index + 1])
-            index += 1
-        index += 1
-    return files
-
-
-def ros_args_assignments(argv: list[str]) -> list[str]:
-    """The ``name:=value`` of every ``-p``/``--param`` inside ``--ros-args`` sections."""
+def _ros_args_values(argv: list[str], flags: tuple[str, ...]) -> list[str]:
+    """The value after each of ``flags`` inside ``--ros-args`` sections of ``argv``."""
     found: list[str] = []
     in_ros_args = False
     index = 0
@@ -365,8 +347,18 @@ def ros_args_assignments(argv: list[str]) -> list[str]:
             in_ros_args = True
         elif argument == "--" and in_ros_args:
             in_ros_args = False
-        elif in_ros_args and argument in ("-p", "--param") and index + 1 < len(argv):
+        elif in_ros_args and argument in flags and index + 1 < len(argv):
             found.append(argv[index + 1])
             index += 1
         index += 1
     return found
+
+
+def ros_args_parameter_files(argv: list[str]) -> list[str]:
+    """The files named by ``--params-file`` inside ``--ros-args`` sections of ``argv``."""
+    return _ros_args_values(argv, ("--params-file",))
+
+
+def ros_args_assignments(argv: list[str]) -> list[str]:
+    """The ``name:=value`` of every ``-p``/``--param`` inside ``--ros-args`` sections."""
+    return _ros_args_values(argv, ("-p", "--param"))
