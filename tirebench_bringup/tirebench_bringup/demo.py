@@ -18,7 +18,7 @@ import datetime as _dt
 import sys
 from pathlib import Path
 
-from tirebench_bringup.launcher import CONTROLLERS, LaunchConfig, run_launch
+from tirebench_bringup.launcher import CONTROLLERS, EXIT_INVALID, LaunchConfig, run_launch
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,15 +34,18 @@ def main(argv: list[str] | None = None) -> int:
     code = run_launch(LaunchConfig(
         maneuver=args.maneuver, parameter_set=args.params, controller=args.controller,
         run_dir=run_dir, record=bag, notes="tirebench demo: simulated bench"))
-    if code != 0:
+    if code not in (0, EXIT_INVALID):
         print(f"[demo] the run failed (exit {code}); logs in {run_dir / 'logs'}", file=sys.stderr)
         return code
     from tirebench_bringup.analysis import main as analyze
 
-    code = analyze([str(bag), "--out", str(run_dir / "report")])
-    if code == 0:
+    # An invalid run is still a measurement: its report opens with the verdict.
+    analysed = analyze([str(bag), "--out", str(run_dir / "report")])
+    if analysed == 0:
         print(f"[demo] report: {run_dir / 'report' / 'report.md'}")
-    return code
+    if code == EXIT_INVALID:
+        print(f"[demo] the run is invalid (exit {code}): see the verdict in the report", file=sys.stderr)
+    return code or analysed
 
 
 if __name__ == "__main__":
