@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError  # EndOfFile: a record whose length field lies
 from mcap.records import Channel, Header, Metadata, Schema
 
 from .errors import BagError
@@ -365,7 +366,7 @@ class _Scanner:
         tables, buffers = len(self.tables), len(self.scan.buffers)
         try:
             return self._chunk_records(payload)
-        except (struct.error, ValueError, IndexError, KeyError, UnicodeDecodeError, EOFError) as error:
+        except (struct.error, ValueError, IndexError, KeyError, UnicodeDecodeError, EOFError, McapError) as error:
             # Only a chunk without a CRC can get here with bad records: roll its messages back.
             del self.tables[tables:]
             del self.scan.buffers[buffers:]
@@ -496,7 +497,7 @@ def _read_summary(data: bytes, view: memoryview, path: Path) -> _Summary | None:
             elif opcode in (_SCHEMA, _CHANNEL):
                 summary.definitions.append((opcode, view[position + 9:position + 9 + length]))
             position += 9 + length
-    except (struct.error, ValueError, EOFError, UnicodeDecodeError):
+    except (struct.error, ValueError, EOFError, UnicodeDecodeError, McapError):
         return _Summary(start=summary_start, crc="failed")  # a summary that verifies yet does not parse
     summary.chunks.sort(key=lambda c: c.chunk_start_offset)
     return summary
@@ -597,7 +598,7 @@ class _Walk:
                     return
             except _DamagedRecord as error:
                 self.damaged("metadata", str(error), position, end)
-            except (struct.error, ValueError, EOFError, UnicodeDecodeError, IndexError) as error:
+            except (struct.error, ValueError, EOFError, UnicodeDecodeError, IndexError, McapError) as error:
                 resumed = self.skip(position, f"record 0x{opcode:02x} at byte {position} does not parse "
                                               f"({type(error).__name__}: {error})")
                 if resumed is None:
@@ -755,7 +756,7 @@ def scan_mcap(path: str | Path, topics: Container[str] | None = None) -> FileSca
     walk = _Walk(scan, scanner, data, summary)
     try:
         walk.run()
-    except (EOFError, struct.error, ValueError, RuntimeError, OSError, BagError) as error:
+    except (EOFError, struct.error, ValueError, RuntimeError, OSError, BagError, McapError) as error:
         scan.error = f"{type(error).__name__}: {error}"
     walk.finish()
     scan.messages = MessageTable.concatenate(scanner.tables)
