@@ -173,28 +173,43 @@ def observer_case(request, short_maneuver_file, tmp_path_factory, ros_env):
                                   ObserverSettings(kind, injection_gain=10.0))
     offline = run_closed_loop(params, trajectory.sample_steps(PERIOD), controller, control_period=PERIOD,
                               initial=start.as_initial_state())
+    run_dir = tmp_path_factory.mktemp(f"run_{request.param}")
     with GraphObserver(f"lockstep_observer_{request.param}") as graph:
         launcher = NodeLauncher(ros_env, tmp_path_factory.mktemp(f"logs_{request.param}"))
         try:
+            # Recorded: the recorder is the subscriber the launcher starts first and waits for, so
+            # the bag has every step even when this process's fresh subscriptions match late.
             run = launch_and_collect(
-                graph, launcher, tmp_path_factory.mktemp(f"run_{request.param}"), "--maneuver", "short_ramp",
+                graph, launcher, run_dir, "--maneuver", "short_ramp",
                 "--maneuver-set", str(short_maneuver_file), "--params", "bench", "--controller", "backstepping",
                 "--mode", "lockstep", "--set", f"controller.observer:={kind}",
                 "--set", "controller.observer_injection_gain:=10.0", *(["--cold"] if cold else []),
-                name=f"launch_{request.param}")
+                "--record", str(run_dir / "bag"), name=f"launch_{request.param}")
         finally:
             launcher.stop_all()
-    return offline, run
+    return offline, run, run_dir / "bag"
+
+
+def _by_step(bag, topic: str, field: str, steps: int) -> np.ndarray:
+    """``field`` of ``topic`` in the bag for steps 0..steps-1 (every step must be there)."""
+    data = bag.topic(topic)
+    index = {int(k): i for i, k in enumerate(data["step"])}
+    assert set(range(steps)) <= set(index), (topic, "steps missing from the bag")
+    return np.asarray(data[field])[[index[k] for k in range(steps)]]
 
 
 def test_lockstep_with_the_observer_equals_offline(observer_case):
-    offline, run = observer_case
+    from tirebench_bringup.bag import load_bag
+
+    offline, run, bag_path = observer_case
     assert run.exit_code == 0, run.output[-2000:]
+    bag = load_bag(bag_path)
     steps = offline.series["time"].size
     for field in ("tire_speed", "roller_speed", "current", "friction_coefficient"):
-        assert np.max(np.abs(series(run.plant_states, steps, field) - offline.series[field])) < 1e-9, field
+        recorded = _by_step(bag, "/tirebench/plant_state", field, steps)
+        assert np.max(np.abs(recorded - offline.series[field])) < 1e-9, field
     for message_field, offline_field in OBSERVER_FIELDS:
-        over_dds = series(run.controller_states, steps, message_field)
+        over_dds = _by_step(bag, "/tirebench/controller_state", message_field, steps)
         assert np.all(np.isfinite(over_dds)), message_field
         assert np.max(np.abs(over_dds - offline.series[offline_field])) < 1e-9, message_field
 

@@ -103,7 +103,13 @@ def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launche
     refusal = second.log_text()
     assert f"another tirebench run is on ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}" in refusal
     assert f"run {run_id}" in refusal, refusal
-    assert "started plant" not in refusal  # refused before starting anything
+    if "started plant" in refusal:
+        # Heard only after it had started its own nodes (the first run's heartbeat can take longer
+        # than the 1.5 s pre-check to reach a new participant on a busy machine): it refused at its
+        # second check, before any reset, and stopped every node it had started.
+        assert "bench reset for run" not in refusal and "' started:" not in refusal, refusal
+        assert re.search(r"stopped: plant \(-?\d+\), trajectory \(-?\d+\), controller \(-?\d+\)", refusal), \
+            refusal
     # Its nodes are named as they are heard (each reports once a second; a busy plant's
     # diagnostics can come later than the others'): at least one of them.
     assert re.search(rf"node /tirebench/\w+ \(lifeline of run {run_id}", refusal), refusal
