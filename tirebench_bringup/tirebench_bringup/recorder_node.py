@@ -751,16 +751,22 @@ class Recorder:
             received = clock()
             if topic.bag_id is None:  # first message of an eagerly subscribed topic
                 self._add_to_bag(topic, self.node.get_publishers_info_by_topic(topic.name))
-            write(topic.bag_id, data, received, read_stamp(data) if read_stamp else received)
+            foreign = False
             if read_run is not None:
                 run = read_run(data)
                 if self.run_id is None and learns_run and run:
                     self._learn_run(run)
-                if self.run_id is not None and run != self.run_id:
-                    counts.received += 1
-                    counts.foreign_run += 1
-                    return
-            counts.add(read_step(data) if read_step else None)
+                foreign = self.run_id is not None and run != self.run_id
+            # Counted before it is written: a write that fails (disk full) after the message went
+            # into the bag's last chunk must not leave the bag holding more than was received.
+            if foreign:
+                counts.received += 1
+                counts.foreign_run += 1
+            else:
+                counts.add(read_step(data) if read_step else None)
+            write(topic.bag_id, data, received, read_stamp(data) if read_stamp else received)
+            if foreign:
+                return
             if read_step is not None:
                 self.last_progress = time.monotonic()
             if topic.name == verdict_topic:
