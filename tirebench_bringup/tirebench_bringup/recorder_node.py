@@ -886,7 +886,6 @@ class Recorder:
                                    detail="the launcher's lifeline was lost"))
         if self.launcher_verdict is not None:
             return rejudge(self.launcher_verdict, events, source="launcher + recorder counts")
-        plant = self.counts.topics.get(self._resolve("plant_state"))
         last = self.done_step if self.done_step is not None else (plant.last_step if plant is not None else None)
         steps = (last - plant.first_step + 1) if plant is not None and plant.first_step is not None \
             and last is not None else 0
