@@ -38,21 +38,40 @@ def write_bag(path: Path, steps: int) -> int:
     from tirebench_plant.parameters import parameter_set_path
     from tirebench_plant.topics import BENCH_QOS, CLOCK_QOS
 
-    run = RunMetadata(parameter_set="bench", parameter_set_yaml=Path(parameter_set_path("bench")).read_text(),
-                      controller="backstepping", maneuver="sinusoid", start_time_ns=time.time_ns())
+    run = RunMetadata(
+        parameter_set="bench",
+        parameter_set_yaml=Path(parameter_set_path("bench")).read_text(),
+        controller="backstepping",
+        maneuver="sinusoid",
+        start_time_ns=time.time_ns(),
+    )
     count = 0
     with BagWriter(path, custom_data=to_custom_data(run.to_record())) as writer:
         writer.add_file_metadata(RUN_RECORD, run.to_record())
         ids = {
-            "clock": writer.add_topic("/clock", "rosgraph_msgs/msg/Clock", offered_qos_profiles=[CLOCK_QOS]),
-            "plant": writer.add_topic("/tirebench/plant_state", "tirebench_msgs/msg/PlantState",
-                                      offered_qos_profiles=[BENCH_QOS]),
-            "reference": writer.add_topic("/tirebench/reference", "tirebench_msgs/msg/Reference",
-                                          offered_qos_profiles=[BENCH_QOS]),
-            "command": writer.add_topic("/tirebench/motor_command", "tirebench_msgs/msg/MotorCommand",
-                                        offered_qos_profiles=[BENCH_QOS]),
-            "controller": writer.add_topic("/tirebench/controller_state", "tirebench_msgs/msg/ControllerState",
-                                           offered_qos_profiles=[BENCH_QOS]),
+            "clock": writer.add_topic(
+                "/clock", "rosgraph_msgs/msg/Clock", offered_qos_profiles=[CLOCK_QOS]
+            ),
+            "plant": writer.add_topic(
+                "/tirebench/plant_state",
+                "tirebench_msgs/msg/PlantState",
+                offered_qos_profiles=[BENCH_QOS],
+            ),
+            "reference": writer.add_topic(
+                "/tirebench/reference",
+                "tirebench_msgs/msg/Reference",
+                offered_qos_profiles=[BENCH_QOS],
+            ),
+            "command": writer.add_topic(
+                "/tirebench/motor_command",
+                "tirebench_msgs/msg/MotorCommand",
+                offered_qos_profiles=[BENCH_QOS],
+            ),
+            "controller": writer.add_topic(
+                "/tirebench/controller_state",
+                "tirebench_msgs/msg/ControllerState",
+                offered_qos_profiles=[BENCH_QOS],
+            ),
         }
         log = time.time_ns()
         for k in range(steps):
@@ -64,21 +83,53 @@ def write_bag(path: Path, steps: int) -> int:
             s = -0.2 - 0.05 * math.sin(2 * math.pi * 0.2 * t)
             w1 = (v - s) / 0.12
             i = 0.6 + 0.2 * math.sin(2 * math.pi * 0.2 * t)
-            plant = PlantState(step=k, tire_speed=w1, roller_speed=w2, current=i, commanded_voltage=7.0,
-                               applied_voltage=7.0, roller_surface_speed=v, slip_velocity=s,
-                               slip_ratio=s / max(v, 0.12 * w1), friction_coefficient=-0.1 + 0.01 * math.sin(t),
-                               normal_load=42.92)
-            reference = Reference(step=k, roller_surface_speed=v, roller_surface_acceleration=0.8 * math.cos(t),
-                                  roller_speed=w2, friction_coefficient=-0.1, slip_velocity=s, tire_speed=w1,
-                                  current=i, voltage=7.0, feasible=True, done=k == steps - 1)
+            plant = PlantState(
+                step=k,
+                tire_speed=w1,
+                roller_speed=w2,
+                current=i,
+                commanded_voltage=7.0,
+                applied_voltage=7.0,
+                roller_surface_speed=v,
+                slip_velocity=s,
+                slip_ratio=s / max(v, 0.12 * w1),
+                friction_coefficient=-0.1 + 0.01 * math.sin(t),
+                normal_load=42.92,
+            )
+            reference = Reference(
+                step=k,
+                roller_surface_speed=v,
+                roller_surface_acceleration=0.8 * math.cos(t),
+                roller_speed=w2,
+                friction_coefficient=-0.1,
+                slip_velocity=s,
+                tire_speed=w1,
+                current=i,
+                voltage=7.0,
+                feasible=True,
+                done=k == steps - 1,
+            )
             command = MotorCommand(step=k, voltage=7.0 + 0.1 * math.sin(t))
-            controller = ControllerState(step=k, roller_speed_error=1e-3 * math.exp(-t), slip_velocity_error=1e-4,
-                                         virtual_current=i, current_error=1e-6, lyapunov=1e-8,
-                                         estimated_friction_coefficient=-0.1, unsaturated_voltage=7.0, voltage=7.0)
+            controller = ControllerState(
+                step=k,
+                roller_speed_error=1e-3 * math.exp(-t),
+                slip_velocity_error=1e-4,
+                virtual_current=i,
+                current_error=1e-6,
+                lyapunov=1e-8,
+                estimated_friction_coefficient=-0.1,
+                unsaturated_voltage=7.0,
+                voltage=7.0,
+            )
             for message in (plant, reference, command, controller):
                 message.header.stamp = stamp
-            for key, message in (("clock", Clock(clock=stamp)), ("plant", plant), ("reference", reference),
-                                 ("command", command), ("controller", controller)):
+            for key, message in (
+                ("clock", Clock(clock=stamp)),
+                ("plant", plant),
+                ("reference", reference),
+                ("command", command),
+                ("controller", controller),
+            ):
                 log += 200_000
                 writer.write(ids[key], serialize_message(message), log, ns)
                 count += 1
@@ -120,27 +171,48 @@ def main() -> int:
             load_s, loaded = best(args.repeat, lambda: load_bag(bag))
         join_s, signals = best(args.repeat, lambda: run_signals(loaded))
         params = bench_parameters_of(loaded)
-        metrics_s, _ = best(args.repeat, lambda: compute_metrics(params, closed_loop_series(signals, params),
-                                                                 signals.control_period))
+        metrics_s, _ = best(
+            args.repeat,
+            lambda: compute_metrics(
+                params, closed_loop_series(signals, params), signals.control_period
+            ),
+        )
         from tirebench_bringup.analysis import analyze_bag
 
         analysis = analyze_bag(bag)
-        figures_s, _ = best(args.repeat, lambda: draw_figure_set([analysis], Path(scratch) / "figures"))
+        figures_s, _ = best(
+            args.repeat, lambda: draw_figure_set([analysis], Path(scratch) / "figures")
+        )
         csv_s, _ = best(1, lambda: write_signals_csv(analysis, Path(scratch) / "signals.csv"))
         full_s, _ = best(1, lambda: write_report([analyze_bag(bag)], Path(scratch) / "report"))
     core = load_s + join_s + metrics_s + figures_s
-    print(json.dumps({
-        "benchmark": "analysis of a recorded run",
-        "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
-        "run": {"seconds": args.seconds, "steps": steps, "messages": messages, "bag_bytes": size,
-                "bag_write_seconds": round(write_seconds, 2)},
-        "seconds": {"load": round(load_s, 3), "join_by_step": round(join_s, 3), "metrics": round(metrics_s, 3),
-                    "figures": round(figures_s, 3), "csv": round(csv_s, 3),
-                    "whole_report_including_csv": round(full_s, 3)},
-        "load_metrics_figures_seconds": round(core, 3),
-        "goal_seconds": 5.0,
-        "goal_met": core < 5.0,
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "benchmark": "analysis of a recorded run",
+                "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
+                "run": {
+                    "seconds": args.seconds,
+                    "steps": steps,
+                    "messages": messages,
+                    "bag_bytes": size,
+                    "bag_write_seconds": round(write_seconds, 2),
+                },
+                "seconds": {
+                    "load": round(load_s, 3),
+                    "join_by_step": round(join_s, 3),
+                    "metrics": round(metrics_s, 3),
+                    "figures": round(figures_s, 3),
+                    "csv": round(csv_s, 3),
+                    "whole_report_including_csv": round(full_s, 3),
+                },
+                "load_metrics_figures_seconds": round(core, 3),
+                "goal_seconds": 5.0,
+                "goal_met": core < 5.0,
+            },
+            indent=2,
+        )
+    )
     return 0
 
 

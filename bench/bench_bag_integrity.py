@@ -83,10 +83,16 @@ def verify_part(directory: Path, repeat: int) -> dict:
             zlib.crc32(chunk)
         zlib.crc32(data)
         crcs.append(time.perf_counter() - started)
-    return {"messages": messages, "file_bytes": len(data), "chunks": len(chunks),
-            "load_s": round(min(loads), 4), "crc_work_s": round(min(crcs), 4),
-            "crc_share_of_load": round(min(crcs) / min(loads), 4),
-            "data_crc": loaded.files[0].data_crc, "summary_crc": loaded.files[0].summary_crc}
+    return {
+        "messages": messages,
+        "file_bytes": len(data),
+        "chunks": len(chunks),
+        "load_s": round(min(loads), 4),
+        "crc_work_s": round(min(crcs), 4),
+        "crc_share_of_load": round(min(crcs) / min(loads), 4),
+        "data_crc": loaded.files[0].data_crc,
+        "summary_crc": loaded.files[0].summary_crc,
+    }
 
 
 def corpus_part(directory: Path, truncations: int, seeds: int) -> dict:
@@ -95,41 +101,80 @@ def corpus_part(directory: Path, truncations: int, seeds: int) -> dict:
     directory.mkdir(parents=True)
     maneuvers = directory / "short.yaml"
     maneuvers.write_text(conftest.SHORT_MANEUVERS)
-    first = conftest.write_closed_loop_bag(conftest._offline_run("backstepping", maneuvers), directory / "first",  # noqa: SLF001
-                                           "backstepping", run_id="0123456789abcdef", chunk_size=8000)
-    second = conftest.write_closed_loop_bag(conftest._offline_run("pi", maneuvers), directory / "second", "pi",  # noqa: SLF001
-                                            run_id="fedcba9876543210", chunk_size=8000)
+    first = conftest.write_closed_loop_bag(
+        conftest._offline_run("backstepping", maneuvers),
+        directory / "first",  # noqa: SLF001
+        "backstepping",
+        run_id="0123456789abcdef",
+        chunk_size=8000,
+    )
+    second = conftest.write_closed_loop_bag(
+        conftest._offline_run("pi", maneuvers),
+        directory / "second",
+        "pi",  # noqa: SLF001
+        run_id="fedcba9876543210",
+        chunk_size=8000,
+    )
     started = time.perf_counter()
-    cases = corpus.generate(first, directory / "cases", other=second, truncations=truncations, seeds=seeds,
-                            index_flips=seeds)
+    cases = corpus.generate(
+        first,
+        directory / "cases",
+        other=second,
+        truncations=truncations,
+        seeds=seeds,
+        index_flips=seeds,
+    )
     outcomes = corpus.run_corpus(cases, first, directory / "work")
     elapsed = time.perf_counter() - started
     table: dict[str, dict[str, int]] = {}
     for (tool, result), count in sorted(Counter((o.tool, o.result) for o in outcomes).items()):
         table.setdefault(tool, {})[result] = count
     failures = [f"{o.case} / {o.tool}: {o.detail[:300]}" for o in outcomes if o.result == "FAIL"]
-    return {"cases": len(cases), "kinds": dict(Counter(c.kind for c in cases)), "seconds": round(elapsed, 1),
-            "outcomes": table, "failures": failures, "goal_met": not failures}
+    return {
+        "cases": len(cases),
+        "kinds": dict(Counter(c.kind for c in cases)),
+        "seconds": round(elapsed, 1),
+        "outcomes": table,
+        "failures": failures,
+        "goal_met": not failures,
+    }
 
 
 def replay_stop_part(directory: Path, stops: int, seed: int) -> dict:
     from tirebench_bringup.ros_environment import claim_domain_id, ros_environment
 
     directory.mkdir(parents=True)
-    tests = _module("replay_robustness", ROOT / "tests" / "tirebench_bringup" / "test_replay_robustness.py")
+    tests = _module(
+        "replay_robustness", ROOT / "tests" / "tirebench_bringup" / "test_replay_robustness.py"
+    )
     conftest = _module("bringup_conftest", ROOT / "tests" / "tirebench_bringup" / "conftest.py")
     stream = conftest._load_stream_module()  # noqa: SLF001
-    bag = tests.bag_with_diagnostics(directory / "pause", conftest.stream_messages(stream, 600), gap_after=300,
-                                     gap_s=1000.0)
+    bag = tests.bag_with_diagnostics(
+        directory / "pause", conftest.stream_messages(stream, 600), gap_after=300, gap_s=1000.0
+    )
     claim = claim_domain_id()
     env = ros_environment(claim.domain_id, os.environ)
     rng = random.Random(seed)
     latencies = []
     try:
         for _ in range(stops):
-            process = subprocess.Popen([sys.executable, "-m", "tirebench_bringup.cli", "replay", str(bag),
-                                        "--clock", "sim", "--rate", "0.5"], env=env, stdout=subprocess.DEVNULL,
-                                       stderr=subprocess.DEVNULL, start_new_session=True)
+            process = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "tirebench_bringup.cli",
+                    "replay",
+                    str(bag),
+                    "--clock",
+                    "sim",
+                    "--rate",
+                    "0.5",
+                ],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
             time.sleep(rng.uniform(0.0, 4.0))  # start-up, pacing (0.6 s), then the pause
             sent = time.monotonic()
             os.killpg(process.pid, signal.SIGINT)
@@ -144,8 +189,14 @@ def replay_stop_part(directory: Path, stops: int, seed: int) -> dict:
     finally:
         claim.release()
     latencies.sort()
-    return {"stops": stops, "p50_s": round(latencies[len(latencies) // 2], 3), "max_s": round(latencies[-1], 3),
-            "all_s": [round(x, 3) for x in latencies], "goal_s": 0.5, "goal_met": latencies[-1] < 0.5}
+    return {
+        "stops": stops,
+        "p50_s": round(latencies[len(latencies) // 2], 3),
+        "max_s": round(latencies[-1], 3),
+        "all_s": [round(x, 3) for x in latencies],
+        "goal_s": 0.5,
+        "goal_met": latencies[-1] < 0.5,
+    }
 
 
 def main() -> int:
@@ -156,12 +207,18 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=30)
     parser.add_argument("--stops", type=int, default=12)
     parser.add_argument("--seed", type=int, default=15)
-    parser.add_argument("--quick", action="store_true", help="a corpus of 50 truncations and 10 seeds")
+    parser.add_argument(
+        "--quick", action="store_true", help="a corpus of 50 truncations and 10 seeds"
+    )
     args = parser.parse_args()
     if args.quick:
         args.truncations, args.seeds, args.stops = 50, 10, 5
-    result = {"benchmark": "bag_integrity", "machine": platform.platform(), "cpus": os.cpu_count(),
-              "load_average": os.getloadavg()}
+    result = {
+        "benchmark": "bag_integrity",
+        "machine": platform.platform(),
+        "cpus": os.cpu_count(),
+        "load_average": os.getloadavg(),
+    }
     with tempfile.TemporaryDirectory() as scratch:
         directory = Path(scratch)
         if "verify" in args.parts:

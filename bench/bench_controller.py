@@ -26,10 +26,16 @@ import math
 import platform
 import time
 
-from tirebench_control.comparison import RunSpec, controller_map, execute, parameter_set, reference_samples
+from tirebench_control.comparison import (
+    RunSpec,
+    controller_map,
+    execute,
+    parameter_set,
+    reference_samples,
+)
 from tirebench_control.controller_factory import build_controller
 from tirebench_control.map_access import scalar_map_partials
-from tirebench_control.signals import Measurement, ReferencePoint, REFERENCE_FIELDS
+from tirebench_control.signals import REFERENCE_FIELDS, Measurement, ReferencePoint
 
 PERIOD = 1e-3
 GOAL_FRACTION = 0.05
@@ -57,15 +63,25 @@ def recorded_inputs(samples: int) -> tuple[list[Measurement], list[ReferencePoin
     ref = reference_samples("bench", "", "ramp", "plant", PERIOD)
     s = result.series
     measurements = [
-        Measurement(float(s["tire_speed"][k]), float(s["roller_speed"][k]), float(s["current"][k]), float(s["time"][k]))
+        Measurement(
+            float(s["tire_speed"][k]),
+            float(s["roller_speed"][k]),
+            float(s["current"][k]),
+            float(s["time"][k]),
+        )
         for k in range(s["time"].size)
     ]
     columns = {name: getattr(ref, name).tolist() for name in REFERENCE_FIELDS}
-    references = [ReferencePoint(*(columns[name][k] for name in REFERENCE_FIELDS)) for k in range(s["time"].size)]
+    references = [
+        ReferencePoint(*(columns[name][k] for name in REFERENCE_FIELDS))
+        for k in range(s["time"].size)
+    ]
     return measurements, references, spec.describe()
 
 
-def step_cost(controller, measurements, references, blocks: int, goal: float = GOAL_FRACTION) -> dict[str, float]:  # noqa: ANN001
+def step_cost(
+    controller, measurements, references, blocks: int, goal: float = GOAL_FRACTION
+) -> dict[str, float]:  # noqa: ANN001
     best_cpu = best_wall = math.inf
     pairs = list(zip(measurements, references))
     for _ in range(blocks):
@@ -85,7 +101,10 @@ def step_cost(controller, measurements, references, blocks: int, goal: float = G
 
 def map_cost(friction_map, measurements, params, blocks: int) -> float:  # noqa: ANN001
     evaluate = scalar_map_partials(friction_map)
-    points = [(params.roller_radius * m.roller_speed - params.tire_radius * m.tire_speed, m.roller_speed) for m in measurements]
+    points = [
+        (params.roller_radius * m.roller_speed - params.tire_radius * m.tire_speed, m.roller_speed)
+        for m in measurements
+    ]
     best = math.inf
     for _ in range(blocks):
         cpu = time.process_time()
@@ -97,7 +116,9 @@ def map_cost(friction_map, measurements, params, blocks: int) -> float:  # noqa:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer samples and repetitions (a smoke run)")
+    parser.add_argument(
+        "--quick", action="store_true", help="fewer samples and repetitions (a smoke run)"
+    )
     args = parser.parse_args(argv)
     samples, blocks = (500, 2) if args.quick else (5000, 5)
     params = parameter_set("bench")
@@ -106,7 +127,9 @@ def main(argv: list[str] | None = None) -> int:
     for map_kind in MAPS:
         mu_hat = controller_map("bench", map_kind)
         results[map_kind] = {
-            name: step_cost(build_controller(kind, params, mu_hat, gains), measurements, references, blocks)
+            name: step_cost(
+                build_controller(kind, params, mu_hat, gains), measurements, references, blocks
+            )
             for name, (kind, gains) in CONTROLLERS.items()
         }
         results[map_kind]["map_and_partials_us"] = map_cost(mu_hat, measurements, params, blocks)  # type: ignore[assignment]
@@ -116,9 +139,17 @@ def main(argv: list[str] | None = None) -> int:
     observers = {}
     for name, (kind, overrides) in OBSERVERS.items():
         model = friction_model_variant(params, params.friction, overrides)
-        controller = build_controller("backstepping", params, controller_map("bench", "plant"), {},
-                                      ObserverSettings(kind, injection_gain=10.0), model)
-        observers[name] = step_cost(controller, measurements, references, blocks, OBSERVER_GOAL_FRACTION)
+        controller = build_controller(
+            "backstepping",
+            params,
+            controller_map("bench", "plant"),
+            {},
+            ObserverSettings(kind, injection_gain=10.0),
+            model,
+        )
+        observers[name] = step_cost(
+            controller, measurements, references, blocks, OBSERVER_GOAL_FRACTION
+        )
     report = {
         "benchmark": "tirebench_control controller step",
         "parameter_set": params.name,

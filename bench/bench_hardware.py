@@ -49,15 +49,19 @@ def framing(repeat: int, count: int) -> dict:
         return (time.perf_counter() - start) / count
 
     per_round_trip = best_of(repeat, run)
-    return {"seconds_per_round_trip": per_round_trip, "round_trips_per_s": 1.0 / per_round_trip,
-            "fraction_of_period": per_round_trip / PERIOD, "goal_fraction": 0.05,
-            "meets_goal": per_round_trip / PERIOD < 0.05}
+    return {
+        "seconds_per_round_trip": per_round_trip,
+        "round_trips_per_s": 1.0 / per_round_trip,
+        "fraction_of_period": per_round_trip / PERIOD,
+        "goal_fraction": 0.05,
+        "meets_goal": per_round_trip / PERIOD < 0.05,
+    }
 
 
 def firmware_and_driver(repeat: int, count: int) -> tuple[dict, dict]:
+    from tirebench_plant.hardware import protocol as P
     from tirebench_plant.hardware.device_firmware import DeviceConfig
     from tirebench_plant.hardware.loopback import LoopbackBench
-    from tirebench_plant.hardware import protocol as P
     from tirebench_plant.parameters import load_parameter_set
 
     params = load_parameter_set("bench")
@@ -84,7 +88,7 @@ def firmware_and_driver(repeat: int, count: int) -> tuple[dict, dict]:
         hil.now += PERIOD
         packets.append(hil.firmware.state_packet())
     core = hil.core
-    chunks = [packets[i * count:(i + 1) * count] for i in range(repeat)]
+    chunks = [packets[i * count : (i + 1) * count] for i in range(repeat)]
 
     def driver_run(chunk: Iterator[list] = iter(chunks)) -> float:
         batch = next(chunk)
@@ -96,10 +100,20 @@ def firmware_and_driver(repeat: int, count: int) -> tuple[dict, dict]:
 
     driver_cost = best_of(repeat, driver_run)
     assert isinstance(packets[0], P.StatePacket)
-    return ({"seconds_per_period": firmware_cost, "fraction_of_period": firmware_cost / PERIOD,
-             "goal_fraction": 0.5, "meets_goal": firmware_cost / PERIOD < 0.5},
-            {"seconds_per_sample": driver_cost, "fraction_of_period": driver_cost / PERIOD,
-             "goal_fraction": 0.2, "meets_goal": driver_cost / PERIOD < 0.2})
+    return (
+        {
+            "seconds_per_period": firmware_cost,
+            "fraction_of_period": firmware_cost / PERIOD,
+            "goal_fraction": 0.5,
+            "meets_goal": firmware_cost / PERIOD < 0.5,
+        },
+        {
+            "seconds_per_sample": driver_cost,
+            "fraction_of_period": driver_cost / PERIOD,
+            "goal_fraction": 0.2,
+            "meets_goal": driver_cost / PERIOD < 0.2,
+        },
+    )
 
 
 def loopback_closed_loop(steps: int) -> dict:
@@ -124,11 +138,18 @@ def loopback_closed_loop(steps: int) -> dict:
     for _ in range(steps):
         sample = published[-1]
         point = reference_point(reference, index=sample.step, time=sample.time)
-        output = law.compute(Measurement(sample.tire_speed, sample.roller_speed, sample.current, sample.time), point)
+        output = law.compute(
+            Measurement(sample.tire_speed, sample.roller_speed, sample.current, sample.time), point
+        )
         hil.command(sample.step, output.voltage)
         published = hil.advance()
     elapsed = time.perf_counter() - wall
-    return {"steps": steps, "wall_s": elapsed, "steps_per_s": steps / elapsed, "real_time_factor": steps * PERIOD / elapsed}
+    return {
+        "steps": steps,
+        "wall_s": elapsed,
+        "steps_per_s": steps / elapsed,
+        "real_time_factor": steps * PERIOD / elapsed,
+    }
 
 
 def main() -> None:

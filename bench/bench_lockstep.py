@@ -61,18 +61,30 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
     if role == "pong":
         publisher = node.create_publisher(MotorCommand, "/bench_pingpong/command", BENCH_QOS)
         subscription = node.create_subscription(
-            PlantState, "/bench_pingpong/state",
-            lambda m: publisher.publish(MotorCommand(step=m.step, run_id=m.run_id, voltage=1.0,
-                                                     sample_token=m.sample_token)) if not by_hand
-            else None, BENCH_QOS, callback_group=group)
+            PlantState,
+            "/bench_pingpong/state",
+            lambda m: (
+                publisher.publish(
+                    MotorCommand(
+                        step=m.step, run_id=m.run_id, voltage=1.0, sample_token=m.sample_token
+                    )
+                )
+                if not by_hand
+                else None
+            ),
+            BENCH_QOS,
+            callback_group=group,
+        )
     else:
         publisher = node.create_publisher(PlantState, "/bench_pingpong/state", BENCH_QOS)
-        subscription = node.create_subscription(MotorCommand, "/bench_pingpong/command",
-                                                inbox.append, BENCH_QOS, callback_group=group)
+        subscription = node.create_subscription(
+            MotorCommand, "/bench_pingpong/command", inbox.append, BENCH_QOS, callback_group=group
+        )
     waiter = MessageWaiter(node, [subscription], executor if by_hand else None)
     deadline = time.monotonic() + 30
-    while (publisher.get_subscription_count() < 1 or subscription.handle is None) \
-            and time.monotonic() < deadline:
+    while (
+        publisher.get_subscription_count() < 1 or subscription.handle is None
+    ) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
     time.sleep(1.0)  # let both sides match
     if role == "pong":
@@ -80,8 +92,14 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
         while time.monotonic() < end:
             if by_hand:
                 while (message := waiter.take(subscription)) is not None:
-                    publisher.publish(MotorCommand(step=message.step, run_id=message.run_id,
-                                                   voltage=1.0, sample_token=message.sample_token))
+                    publisher.publish(
+                        MotorCommand(
+                            step=message.step,
+                            run_id=message.run_id,
+                            voltage=1.0,
+                            sample_token=message.sample_token,
+                        )
+                    )
                 waiter.wait(0.05)
             else:
                 executor.spin_once(timeout_sec=0.05)
@@ -108,11 +126,20 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
 def ping_pong(env: dict[str, str], seconds: float, by_hand: bool) -> float:
     args = [sys.executable, __file__, "--role"]
     flag = ["--by-hand"] if by_hand else []
-    pong = subprocess.Popen(args + ["pong", "--pingpong-seconds", str(seconds), *flag], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    pong = subprocess.Popen(
+        args + ["pong", "--pingpong-seconds", str(seconds), *flag],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
-        ping = subprocess.run(args + ["ping", "--pingpong-seconds", str(seconds), *flag], env=env,
-                              capture_output=True, text=True, timeout=120)
+        ping = subprocess.run(
+            args + ["ping", "--pingpong-seconds", str(seconds), *flag],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     finally:
         pong.kill()
         pong.wait()
@@ -121,15 +148,25 @@ def ping_pong(env: dict[str, str], seconds: float, by_hand: bool) -> float:
 
 def launch(env: dict[str, str], run_dir: Path, *args: str) -> dict:
     tirebench = find_executable("tirebench_bringup", "tirebench", env)
-    result = subprocess.run([str(tirebench), "launch", *args, "--run-dir", str(run_dir)],
-                            env=env, capture_output=True, text=True, timeout=900)
-    match = re.search(r"run finished: (\d+) steps in ([\d.]+) s \(([\d,]+) steps/s\); timeouts (\d+)",
-                      result.stdout)
+    result = subprocess.run(
+        [str(tirebench), "launch", *args, "--run-dir", str(run_dir)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    match = re.search(
+        r"run finished: (\d+) steps in ([\d.]+) s \(([\d,]+) steps/s\); timeouts (\d+)",
+        result.stdout,
+    )
     if result.returncode != 0 or match is None:
         return {"error": f"launch exited {result.returncode}", "output": result.stdout[-1500:]}
-    return {"steps": int(match.group(1)), "seconds": float(match.group(2)),
-            "steps_per_second": int(match.group(1)) / float(match.group(2)),
-            "timed_out_steps": int(match.group(4))}
+    return {
+        "steps": int(match.group(1)),
+        "seconds": float(match.group(2)),
+        "steps_per_second": int(match.group(1)) / float(match.group(2)),
+        "timed_out_steps": int(match.group(4)),
+    }
 
 
 def admission_cpu_per_step(steps: int = 200_000) -> dict:
@@ -145,8 +182,9 @@ def admission_cpu_per_step(steps: int = 200_000) -> dict:
             token = admission.published(k)
             admission.take_conflict()
             admission.admit(0x1234, k, token, k, True)
-        figures[f"admission_cpu_us_per_step_{'with' if check else 'without'}_check"] = \
+        figures[f"admission_cpu_us_per_step_{'with' if check else 'without'}_check"] = (
             (time.process_time() - start) / steps * 1e6
+        )
     return figures
 
 
@@ -156,18 +194,26 @@ def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int
     for index in range(pairs):
         for side in ("on", "off") if index % 2 == 0 else ("off", "on"):
             extra = [] if side == "on" else ["--set", "plant.identity_check:=false"]
-            runs[side].append(launch(env, Path(tmp, f"identity-{side}-{index}"), "--maneuver",
-                                     maneuver, *extra))
+            runs[side].append(
+                launch(env, Path(tmp, f"identity-{side}-{index}"), "--maneuver", maneuver, *extra)
+            )
     result: dict = {"pairs": pairs, "runs": runs, **admission_cpu_per_step()}
     if any("error" in r for side in runs.values() for r in side):
         result["cost"] = "n/a: a run failed (see runs)"
         return result
-    rate = {side: sum(r["steps"] for r in side_runs) / sum(r["seconds"] for r in side_runs)
-            for side, side_runs in runs.items()}
-    result.update({"steps_per_second_with_check": rate["on"],
-                   "steps_per_second_without_check": rate["off"],
-                   "with_over_without": rate["on"] / rate["off"],
-                   "cost": 1.0 - rate["on"] / rate["off"], "goal": "< 0.05"})
+    rate = {
+        side: sum(r["steps"] for r in side_runs) / sum(r["seconds"] for r in side_runs)
+        for side, side_runs in runs.items()
+    }
+    result.update(
+        {
+            "steps_per_second_with_check": rate["on"],
+            "steps_per_second_without_check": rate["off"],
+            "with_over_without": rate["on"] / rate["off"],
+            "cost": 1.0 - rate["on"] / rate["off"],
+            "goal": "< 0.05",
+        }
+    )
     return result
 
 
@@ -182,12 +228,31 @@ def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
     plant_values: dict[str, str] = {}
     with GraphObserver("bench_lockstep_observer") as graph:
         graph.node.create_subscription(
-            DiagnosticArray, "/diagnostics",
-            lambda a: [plant_values.update({kv.key: kv.value for kv in s.values})
-                       for s in a.status if s.name == "tirebench: plant"], 10)
-        process = subprocess.Popen([str(tirebench), "launch", "--mode", "realtime", "--maneuver",
-                                    maneuver, "--run-dir", str(run_dir)], env=env,
-                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            DiagnosticArray,
+            "/diagnostics",
+            lambda a: [
+                plant_values.update({kv.key: kv.value for kv in s.values})
+                for s in a.status
+                if s.name == "tirebench: plant"
+            ],
+            10,
+        )
+        process = subprocess.Popen(
+            [
+                str(tirebench),
+                "launch",
+                "--mode",
+                "realtime",
+                "--maneuver",
+                maneuver,
+                "--run-dir",
+                str(run_dir),
+            ],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         while process.poll() is None:
             graph.spin(0.1)
         output = process.stdout.read()
@@ -214,10 +279,17 @@ def main() -> int:
     parser.add_argument("--role", choices=("ping", "pong"), help=argparse.SUPPRESS)
     parser.add_argument("--by-hand", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--skip-realtime", action="store_true")
-    parser.add_argument("--identity-pairs", type=int, default=2,
-                        help="on/off pairs of the identity-check A/B (0 = skip it)")
-    parser.add_argument("--identity-only", action="store_true",
-                        help="only the identity-check A/B (no ping-pong, plain, recording, real time)")
+    parser.add_argument(
+        "--identity-pairs",
+        type=int,
+        default=2,
+        help="on/off pairs of the identity-check A/B (0 = skip it)",
+    )
+    parser.add_argument(
+        "--identity-only",
+        action="store_true",
+        help="only the identity-check A/B (no ping-pong, plain, recording, real time)",
+    )
     args = parser.parse_args()
     if args.role:
         ping_pong_role(args.role, args.pingpong_seconds, args.by_hand)
@@ -225,33 +297,52 @@ def main() -> int:
 
     claim = claim_domain_id()
     env = ros_environment(claim.domain_id)
-    results: dict = {"benchmark": "lockstep and real-time bench over DDS", "maneuver": args.maneuver,
-                     "parameter_set": "bench (K_f != K_m: motor model not energy-conserving)",
-                     "cpu_count": os.cpu_count(), "load_average_at_start": os.getloadavg()}
+    results: dict = {
+        "benchmark": "lockstep and real-time bench over DDS",
+        "maneuver": args.maneuver,
+        "parameter_set": "bench (K_f != K_m: motor model not energy-conserving)",
+        "cpu_count": os.cpu_count(),
+        "load_average_at_start": os.getloadavg(),
+    }
     with tempfile.TemporaryDirectory() as tmp:
         if args.identity_only:
-            results["identity_check"] = identity_check_cost(env, tmp, args.maneuver,
-                                                            max(args.identity_pairs, 1))
+            results["identity_check"] = identity_check_cost(
+                env, tmp, args.maneuver, max(args.identity_pairs, 1)
+            )
             results["load_average_at_end"] = os.getloadavg()
             claim.release()
             print(json.dumps(results, indent=2))
             return 0
-        results["ping_pong_executor_round_trips_per_second"] = ping_pong(env, args.pingpong_seconds, False)
-        results["ping_pong_by_hand_round_trips_per_second"] = ping_pong(env, args.pingpong_seconds, True)
+        results["ping_pong_executor_round_trips_per_second"] = ping_pong(
+            env, args.pingpong_seconds, False
+        )
+        results["ping_pong_by_hand_round_trips_per_second"] = ping_pong(
+            env, args.pingpong_seconds, True
+        )
         results["lockstep"] = launch(env, Path(tmp, "lockstep"), "--maneuver", args.maneuver)
         try:
             find_executable("tirebench_bringup", "recorder_node", env)
-            results["lockstep_recording"] = launch(env, Path(tmp, "recording"), "--maneuver",
-                                                   args.maneuver, "--record", str(Path(tmp, "bag")))
+            results["lockstep_recording"] = launch(
+                env,
+                Path(tmp, "recording"),
+                "--maneuver",
+                args.maneuver,
+                "--record",
+                str(Path(tmp, "bag")),
+            )
         except Exception as error:  # noqa: BLE001 (reported, not hidden)
             results["lockstep_recording"] = {"error": str(error)}
         if args.identity_pairs > 0:
-            results["identity_check"] = identity_check_cost(env, tmp, args.maneuver, args.identity_pairs)
+            results["identity_check"] = identity_check_cost(
+                env, tmp, args.maneuver, args.identity_pairs
+            )
         if not args.skip_realtime:
             results["realtime"] = realtime(env, Path(tmp, "realtime"), args.maneuver)
     lockstep = results["lockstep"].get("steps_per_second")
     if lockstep:
-        results["lockstep_over_ping_pong"] = lockstep / results["ping_pong_executor_round_trips_per_second"]
+        results["lockstep_over_ping_pong"] = (
+            lockstep / results["ping_pong_executor_round_trips_per_second"]
+        )
     results["load_average_at_end"] = os.getloadavg()
     claim.release()
     print(json.dumps(results, indent=2))

@@ -70,7 +70,13 @@ def real_time_factor(params, integrator: str, duration: float) -> dict[str, floa
     point = operating_point(params, 8.0)
     initial = InitialState(point.current, point.tire_speed, point.roller_speed)
     wall = time.perf_counter()
-    simulate_open_loop(params, lambda t: _voltage(t, point.voltage), duration, initial=initial, integrator=integrator)
+    simulate_open_loop(
+        params,
+        lambda t: _voltage(t, point.voltage),
+        duration,
+        initial=initial,
+        integrator=integrator,
+    )
     elapsed = time.perf_counter() - wall
     return {"simulated_s": duration, "wall_s": elapsed, "real_time_factor": duration / elapsed}
 

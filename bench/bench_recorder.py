@@ -38,15 +38,24 @@ import tempfile
 import time
 from pathlib import Path
 
-TOPICS = {"plant_state": "PlantState", "reference": "Reference", "motor_command": "MotorCommand",
-          "controller_state": "ControllerState"}
+TOPICS = {
+    "plant_state": "PlantState",
+    "reference": "Reference",
+    "motor_command": "MotorCommand",
+    "controller_state": "ControllerState",
+}
 NAMESPACE = "/tirebench"
 
 
 def _qos():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=100,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 def publisher(rate: float, duration: float, subscribers: int) -> int:
@@ -69,7 +78,9 @@ def publisher(rate: float, duration: float, subscribers: int) -> int:
         publishers.append(node.create_publisher(cls, topic, qos))
         raw = serialize_message(cls())
         full = f"tirebench_msgs/msg/{type_name}"
-        offset, _ = probe_layout(parse_schema(full, full_definition_text(full)), full, raw).offset_of("step")
+        offset, _ = probe_layout(
+            parse_schema(full, full_definition_text(full)), full, raw
+        ).offset_of("step")
         templates.append(bytearray(raw))
         step_offsets.append(offset)
     deadline = time.monotonic() + 30
@@ -90,7 +101,7 @@ def publisher(rate: float, duration: float, subscribers: int) -> int:
         while sent < due:
             index = sent % len(publishers)
             template = templates[index]
-            template[step_offsets[index]:step_offsets[index] + 8] = step.to_bytes(8, "little")
+            template[step_offsets[index] : step_offsets[index] + 8] = step.to_bytes(8, "little")
             publishers[index].publish(bytes(template))
             sent += 1
             if index == len(publishers) - 1:
@@ -100,8 +111,12 @@ def publisher(rate: float, duration: float, subscribers: int) -> int:
     cpu = time.process_time() - cpu
     for p in publishers:
         p.wait_for_all_acked(Duration(seconds=5.0))
-    print(json.dumps({"published": sent, "seconds": elapsed, "rate": sent / elapsed, "cpu": cpu / elapsed}),
-          flush=True)
+    print(
+        json.dumps(
+            {"published": sent, "seconds": elapsed, "rate": sent / elapsed, "cpu": cpu / elapsed}
+        ),
+        flush=True,
+    )
     node.destroy_node()
     rclpy.shutdown()
     return 0
@@ -139,15 +154,23 @@ def plain_subscriber() -> int:
     start = time.monotonic()
     while not stop:
         executor.spin_once(timeout_sec=0.05)
-    print(json.dumps({"received": sum(c["received"] for c in counts.values()),
-                      "missed": sum(c["missed"] for c in counts.values()),
-                      "cpu": (time.process_time() - cpu) / (time.monotonic() - start)}), flush=True)
+    print(
+        json.dumps(
+            {
+                "received": sum(c["received"] for c in counts.values()),
+                "missed": sum(c["missed"] for c in counts.values()),
+                "cpu": (time.process_time() - cpu) / (time.monotonic() - start),
+            }
+        ),
+        flush=True,
+    )
     return 0
 
 
 def _spawn(argv: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
-    return subprocess.Popen(argv, env=env, stdout=open(log, "wb"), stderr=subprocess.STDOUT,
-                            start_new_session=True)
+    return subprocess.Popen(
+        argv, env=env, stdout=open(log, "wb"), stderr=subprocess.STDOUT, start_new_session=True
+    )
 
 
 def _stop(process: subprocess.Popen) -> None:
@@ -167,7 +190,9 @@ def _last_json(log: Path) -> dict:
     raise RuntimeError(f"no result in {log}:\n{log.read_text(errors='replace')[-2000:]}")
 
 
-def run_rate(rate: float, duration: float, env: dict[str, str], work: Path, subscriber: str) -> dict:
+def run_rate(
+    rate: float, duration: float, env: dict[str, str], work: Path, subscriber: str
+) -> dict:
     """One trial: the publisher at ``rate`` with one subscriber, the recorder or the plain loop."""
     from tirebench_bringup.bag import load_bag
     from tirebench_bringup.node_process import node_command
@@ -176,8 +201,12 @@ def run_rate(rate: float, duration: float, env: dict[str, str], work: Path, subs
     bag = work / f"bag_{int(rate)}"
     log = work / f"{tag}.log"
     if subscriber == "recorder":
-        argv = node_command("tirebench_bringup", "recorder_node",
-                            ["-p", f"output:={bag}", "-p", "topics:=" + json.dumps(list(TOPICS))], env=env)
+        argv = node_command(
+            "tirebench_bringup",
+            "recorder_node",
+            ["-p", f"output:={bag}", "-p", "topics:=" + json.dumps(list(TOPICS))],
+            env=env,
+        )
     else:
         argv = [sys.executable, __file__, "--role", "plain"]
     process = _spawn(argv, env, log)
@@ -186,8 +215,22 @@ def run_rate(rate: float, duration: float, env: dict[str, str], work: Path, subs
     # publisher's own busy loop cannot starve an asynchronous send thread
     # (whose KEEP_LAST history would then drop samples before sending them).
     pub_env = dict(env, RMW_FASTRTPS_PUBLICATION_MODE="SYNCHRONOUS")
-    pub = _spawn([sys.executable, __file__, "--role", "publisher", "--rate", str(rate), "--duration",
-                  str(duration), "--subscribers", "1"], pub_env, pub_log)
+    pub = _spawn(
+        [
+            sys.executable,
+            __file__,
+            "--role",
+            "publisher",
+            "--rate",
+            str(rate),
+            "--duration",
+            str(duration),
+            "--subscribers",
+            "1",
+        ],
+        pub_env,
+        pub_log,
+    )
     cpu_before = None
     deadline = time.monotonic() + 60
     while cpu_before is None and time.monotonic() < deadline:  # CPU from the first message on
@@ -205,13 +248,20 @@ def run_rate(rate: float, duration: float, env: dict[str, str], work: Path, subs
         loaded = load_bag(bag)
         received, missed = loaded.counts.received, loaded.counts.missed
         if loaded.message_count != received:
-            raise RuntimeError(f"bag holds {loaded.message_count} messages, recorder counted {received}")
+            raise RuntimeError(
+                f"bag holds {loaded.message_count} messages, recorder counted {received}"
+            )
     else:
         result = _last_json(log)
         received, missed = result["received"], result["missed"]
-    return {"received": received, "missed": missed, "lost": published["published"] - received,
-            "cpu_fraction": round(cpu / published["seconds"], 2), "published": published["published"],
-            "publish_rate": round(published["rate"])}
+    return {
+        "received": received,
+        "missed": missed,
+        "lost": published["published"] - received,
+        "cpu_fraction": round(cpu / published["seconds"], 2),
+        "published": published["published"],
+        "publish_rate": round(published["rate"]),
+    }
 
 
 def _process_cpu(pid: int) -> float:
@@ -229,8 +279,9 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=0.0)
     parser.add_argument("--duration", type=float, default=3.0)
     parser.add_argument("--subscribers", type=int, default=2)
-    parser.add_argument("--rates", type=float, nargs="+",
-                        default=[4000, 6000, 8000, 10000, 12000, 15000, 20000])
+    parser.add_argument(
+        "--rates", type=float, nargs="+", default=[4000, 6000, 8000, 10000, 12000, 15000, 20000]
+    )
     parser.add_argument("--quick", action="store_true", help="two rates, 2 s each")
     args = parser.parse_args()
     if args.role == "publisher":
@@ -238,7 +289,11 @@ def main() -> int:
     if args.role == "plain":
         return plain_subscriber()
 
-    from tirebench_bringup.ros_environment import check_loopback_only, claim_domain_id, ros_environment
+    from tirebench_bringup.ros_environment import (
+        check_loopback_only,
+        claim_domain_id,
+        ros_environment,
+    )
 
     claim = claim_domain_id()
     env = ros_environment(claim.domain_id)
@@ -250,9 +305,13 @@ def main() -> int:
     try:
         with tempfile.TemporaryDirectory(prefix="bench_recorder_") as scratch:
             for rate in rates:
-                results.append({"target_rate": rate,
-                                "recorder": run_rate(rate, duration, env, Path(scratch), "recorder"),
-                                "plain_rclpy_loop": run_rate(rate, duration, env, Path(scratch), "plain")})
+                results.append(
+                    {
+                        "target_rate": rate,
+                        "recorder": run_rate(rate, duration, env, Path(scratch), "recorder"),
+                        "plain_rclpy_loop": run_rate(rate, duration, env, Path(scratch), "plain"),
+                    }
+                )
     finally:
         claim.release()
 
@@ -260,17 +319,22 @@ def main() -> int:
         ok = [r["target_rate"] for r in results if r[kind]["lost"] == 0 and r[kind]["missed"] == 0]
         return max(ok) if ok else 0
 
-    print(json.dumps({
-        "benchmark": "recorder sustained message rate",
-        "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
-        "duration_per_rate_s": duration,
-        "publisher_qos": "RELIABLE, KEEP_LAST 100 (a lagging subscriber loses samples)",
-        "method": "per rate: publisher + recorder, then publisher + plain rclpy loop (same stream)",
-        "results": results,
-        "recorder_highest_lossless_rate": highest("recorder"),
-        "plain_loop_highest_lossless_rate": highest("plain_rclpy_loop"),
-        "goal_msgs_per_s": 10000,
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "benchmark": "recorder sustained message rate",
+                "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
+                "duration_per_rate_s": duration,
+                "publisher_qos": "RELIABLE, KEEP_LAST 100 (a lagging subscriber loses samples)",
+                "method": "per rate: publisher + recorder, then publisher + plain rclpy loop (same stream)",
+                "results": results,
+                "recorder_highest_lossless_rate": highest("recorder"),
+                "plain_loop_highest_lossless_rate": highest("plain_rclpy_loop"),
+                "goal_msgs_per_s": 10000,
+            },
+            indent=2,
+        )
+    )
     return 0
 
 

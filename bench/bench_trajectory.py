@@ -89,7 +89,10 @@ def main() -> int:
 
     speed_factors = [v["real_time_factor"] for v in sampling.values() if v["command"] == "speed"]
     report = {
-        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
+        "machine": {
+            "python": platform.python_version(),
+            "processor": platform.processor() or platform.machine(),
+        },
         "parameter_set": params.name,
         "friction_model": params.friction.model,
         "note": "bench keeps the thesis's K_f != K_m: its motor model is not energy-conserving",

@@ -34,9 +34,11 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_report_header(config: pytest.Config) -> str:
-    return (f"ROS graph: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
-            f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}; "
-            f"venv {VENV}")
+    return (
+        f"ROS graph: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
+        f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}; "
+        f"venv {VENV}"
+    )
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
@@ -58,17 +60,25 @@ class NodeLauncher:
         self.log_dir = log_dir
         self.processes: list[NodeProcess] = []
 
-    def run_node(self, package: str, executable: str, *ros_args: str,
-                 env: dict[str, str] | None = None, name: str | None = None) -> NodeProcess:
+    def run_node(
+        self,
+        package: str,
+        executable: str,
+        *ros_args: str,
+        env: dict[str, str] | None = None,
+        name: str | None = None,
+    ) -> NodeProcess:
         """Start ``<package> <executable> --ros-args ...`` as ``ros2 run`` would."""
         run_env = env if env is not None else self.env
         command = node_command(package, executable, list(ros_args), env=run_env)
         return self.run_command(name or executable, command, env=run_env)
 
-    def run_command(self, name: str, command: list[str],
-                    env: dict[str, str] | None = None) -> NodeProcess:
-        process = NodeProcess.start(name, command, self.log_dir / f"{name}.log",
-                                    env=env if env is not None else self.env)
+    def run_command(
+        self, name: str, command: list[str], env: dict[str, str] | None = None
+    ) -> NodeProcess:
+        process = NodeProcess.start(
+            name, command, self.log_dir / f"{name}.log", env=env if env is not None else self.env
+        )
         self.processes.append(process)
         return process
 
@@ -78,8 +88,9 @@ class NodeLauncher:
 
 
 @pytest.fixture
-def node_launcher(ros_env: dict[str, str], tmp_path: Path,
-                  request: pytest.FixtureRequest) -> Iterator[NodeLauncher]:
+def node_launcher(
+    ros_env: dict[str, str], tmp_path: Path, request: pytest.FixtureRequest
+) -> Iterator[NodeLauncher]:
     """Start node processes; they are reaped when the test ends, whatever happens.
 
     On failure the logs of every process are printed with the report.
@@ -104,7 +115,7 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
 
 
 @pytest.fixture
-def graph() -> Iterator["GraphObserver"]:
+def graph() -> Iterator[GraphObserver]:
     """A GraphObserver on this session's graph (introspection and message collection)."""
     from tirebench_bringup.graph import GraphObserver
 

@@ -76,7 +76,9 @@ class FoxgloveViewer:
         while True:
             sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
             if not self.read:
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # before connect: the window
+                sock.setsockopt(
+                    socket.SOL_SOCKET, socket.SO_RCVBUF, 4096
+                )  # before connect: the window
             try:
                 sock.connect((address.hostname, address.port))
                 return sock
@@ -90,9 +92,15 @@ class FoxgloveViewer:
         import websockets
 
         sock = self._socket()
-        async with websockets.connect(self.url, subprotocols=SUBPROTOCOLS, sock=sock, max_size=None,
-                                      max_queue=None if self.read else 1, compression=None,
-                                      close_timeout=1) as ws:
+        async with websockets.connect(
+            self.url,
+            subprotocols=SUBPROTOCOLS,
+            sock=sock,
+            max_size=None,
+            max_queue=None if self.read else 1,
+            compression=None,
+            close_timeout=1,
+        ) as ws:
             self.subprotocol = ws.subprotocol
             wanted = None if self.topics is None else set(self.topics)
             while True:
@@ -102,13 +110,26 @@ class FoxgloveViewer:
                 elif message.get("op") == "advertise":
                     for channel in message["channels"]:
                         self.channels[channel["topic"]] = channel
-                if self.server_info and (wanted is None and self.channels or
-                                         wanted is not None and wanted <= set(self.channels)):
+                if self.server_info and (
+                    wanted is None
+                    and self.channels
+                    or wanted is not None
+                    and wanted <= set(self.channels)
+                ):
                     break
             chosen = [self.channels[t] for t in (wanted or self.channels)]
             by_subscription = {index: channel["topic"] for index, channel in enumerate(chosen)}
-            await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                {"id": index, "channelId": channel["id"]} for index, channel in enumerate(chosen)]}))
+            await ws.send(
+                json.dumps(
+                    {
+                        "op": "subscribe",
+                        "subscriptions": [
+                            {"id": index, "channelId": channel["id"]}
+                            for index, channel in enumerate(chosen)
+                        ],
+                    }
+                )
+            )
             self.subscribed.set()
             while not self._stop.is_set():
                 if not self.read:
@@ -116,8 +137,10 @@ class FoxgloveViewer:
                     continue
                 try:
                     frame = await asyncio.wait_for(ws.recv(), 0.1)
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     continue
                 if isinstance(frame, bytes) and frame[0] == MESSAGE_DATA:
                     subscription, log_time = struct.unpack_from("<IQ", frame, 1)
-                    self.messages.append(Received(by_subscription[subscription], log_time, frame[13:]))
+                    self.messages.append(
+                        Received(by_subscription[subscription], log_time, frame[13:])
+                    )

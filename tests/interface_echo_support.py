@@ -8,8 +8,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 # Reliable and transient-local: a message published before the echo's
 # subscription matched is still delivered.
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+QOS = QoSProfile(
+    depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 
 
 def filled_message(message_type, seed: int):
@@ -31,7 +32,7 @@ def _value(current, type_name: str, rng: random.Random):
         return rng.randrange(1, 2 ** min(bits, 63))
     if type_name.startswith("int"):
         bits = int(type_name[3:])
-        return rng.randrange(-2 ** (bits - 1) + 1, 2 ** (bits - 1))
+        return rng.randrange(-(2 ** (bits - 1)) + 1, 2 ** (bits - 1))
     if type_name == "string":
         return f"value-{rng.randrange(10**6)}"
     if hasattr(current, "get_fields_and_field_types"):  # nested message

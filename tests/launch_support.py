@@ -23,8 +23,15 @@ class CollectedRun:
     output: str = ""
 
 
-def launch_and_collect(graph, node_launcher, run_dir: Path, *launch_args: str,
-                       timeout: float = 600.0, name: str = "launch", during=None) -> CollectedRun:
+def launch_and_collect(
+    graph,
+    node_launcher,
+    run_dir: Path,
+    *launch_args: str,
+    timeout: float = 600.0,
+    name: str = "launch",
+    during=None,
+) -> CollectedRun:
     """Start ``tirebench launch ARGS --run-dir RUN_DIR`` and keep every tirebench message.
 
     The subscriptions are reliable and KEEP_ALL like the bench's own, taken by
@@ -34,6 +41,7 @@ def launch_and_collect(graph, node_launcher, run_dir: Path, *launch_args: str,
     change a parameter mid-run); the graph's executor is spun meanwhile.
     """
     from rcl_interfaces.msg import ParameterEvent
+
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
     from tirebench_plant import topics
     from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
@@ -43,15 +51,22 @@ def launch_and_collect(graph, node_launcher, run_dir: Path, *launch_args: str,
     hand_taken = ManualTakeGroup()
     targets = {}
     for message_type, topic, into in (
-            (PlantState, topics.PLANT_STATE, run.plant_states),
-            (ControllerState, topics.CONTROLLER_STATE, run.controller_states),
-            (Reference, topics.REFERENCE, run.references),
-            (MotorCommand, topics.MOTOR_COMMAND, run.commands)):
-        subscription = graph.node.create_subscription(message_type, ns + topic, lambda _m: None,
-                                                      topics.BENCH_QOS, callback_group=hand_taken)
+        (PlantState, topics.PLANT_STATE, run.plant_states),
+        (ControllerState, topics.CONTROLLER_STATE, run.controller_states),
+        (Reference, topics.REFERENCE, run.references),
+        (MotorCommand, topics.MOTOR_COMMAND, run.commands),
+    ):
+        subscription = graph.node.create_subscription(
+            message_type, ns + topic, lambda _m: None, topics.BENCH_QOS, callback_group=hand_taken
+        )
         targets[subscription] = into
-    changes = graph.node.create_subscription(ParameterEvent, ns + topics.PARAMETER_CHANGES, lambda _m: None,
-                                             topics.BENCH_QOS, callback_group=hand_taken)
+    changes = graph.node.create_subscription(
+        ParameterEvent,
+        ns + topics.PARAMETER_CHANGES,
+        lambda _m: None,
+        topics.BENCH_QOS,
+        callback_group=hand_taken,
+    )
     waiter = MessageWaiter(graph.node, [*targets, changes], graph.executor)
 
     def drain() -> int:
@@ -69,8 +84,17 @@ def launch_and_collect(graph, node_launcher, run_dir: Path, *launch_args: str,
 
     tirebench = find_executable("tirebench_bringup", "tirebench")
     process: NodeProcess = node_launcher.run_command(
-        name, [str(tirebench), "launch", *launch_args, "--run-dir", str(run_dir),
-               "--extra-subscribers", "1"])
+        name,
+        [
+            str(tirebench),
+            "launch",
+            *launch_args,
+            "--run-dir",
+            str(run_dir),
+            "--extra-subscribers",
+            "1",
+        ],
+    )
     deadline = time.monotonic() + timeout
     try:
         while process.is_running() and time.monotonic() < deadline:

@@ -16,8 +16,11 @@ from setuptools import find_packages, setup
 
 PACKAGE = "tirebench_bringup"
 # ros2 run tirebench_bringup <executable>  ->  module whose main() runs the node
-EXECUTABLES = {"recorder_node": "tirebench_bringup.recorder_node", "live_view_node": "tirebench_bringup.live_view_node",
-               "tirebench": "tirebench_bringup.cli"}
+EXECUTABLES = {
+    "recorder_node": "tirebench_bringup.recorder_node",
+    "live_view_node": "tirebench_bringup.live_view_node",
+    "tirebench": "tirebench_bringup.cli",
+}
 HERE = Path(__file__).resolve().parent
 
 

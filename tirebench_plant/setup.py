@@ -16,7 +16,10 @@ from setuptools import find_packages, setup
 
 PACKAGE = "tirebench_plant"
 # ros2 run tirebench_plant <executable>  ->  module whose main() runs the node
-EXECUTABLES = {"plant_node": "tirebench_plant.plant_node", "driver_node": "tirebench_plant.driver_node"}
+EXECUTABLES = {
+    "plant_node": "tirebench_plant.plant_node",
+    "driver_node": "tirebench_plant.driver_node",
+}
 HERE = Path(__file__).resolve().parent
 
 
@@ -43,8 +46,19 @@ _building_wheel = "bdist_wheel" in sys.argv
 data_files = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
     (f"share/{PACKAGE}", ["package.xml"]),
-    (f"share/{PACKAGE}/parameter_sets", sorted(str(p.relative_to(HERE)) for p in (HERE / PACKAGE / "parameter_sets").glob("*.yaml"))),
-    (f"share/{PACKAGE}/parameter_sets/friction", sorted(str(p.relative_to(HERE)) for p in (HERE / PACKAGE / "parameter_sets" / "friction").glob("*.yaml"))),
+    (
+        f"share/{PACKAGE}/parameter_sets",
+        sorted(
+            str(p.relative_to(HERE)) for p in (HERE / PACKAGE / "parameter_sets").glob("*.yaml")
+        ),
+    ),
+    (
+        f"share/{PACKAGE}/parameter_sets/friction",
+        sorted(
+            str(p.relative_to(HERE))
+            for p in (HERE / PACKAGE / "parameter_sets" / "friction").glob("*.yaml")
+        ),
+    ),
 ]
 if _building_wheel:
     data_files.append((f"lib/{PACKAGE}", _wheel_node_launchers()))

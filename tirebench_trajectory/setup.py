@@ -43,7 +43,10 @@ _building_wheel = "bdist_wheel" in sys.argv
 data_files = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
     (f"share/{PACKAGE}", ["package.xml"]),
-    (f"share/{PACKAGE}/maneuvers", sorted(str(p.relative_to(HERE)) for p in (HERE / PACKAGE / "maneuvers").glob("*.yaml"))),
+    (
+        f"share/{PACKAGE}/maneuvers",
+        sorted(str(p.relative_to(HERE)) for p in (HERE / PACKAGE / "maneuvers").glob("*.yaml")),
+    ),
 ]
 if _building_wheel:
     data_files.append((f"lib/{PACKAGE}", _wheel_node_launchers()))

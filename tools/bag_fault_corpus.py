@@ -82,10 +82,12 @@ def truncation_offsets(size: int, count: int, rng: random.Random) -> list[int]:
     """``count`` cut offsets: every one of the first bytes (magic, header), then spread over the file."""
     head = list(range(0, min(24, size)))
     spread = sorted(rng.sample(range(24, size), min(max(count - len(head), 0), size - 24)))
-    return sorted(set(head + spread))[:max(count, 50)]
+    return sorted(set(head + spread))[: max(count, 50)]
 
 
-def flip_bits(data: bytes, flips: int, rng: random.Random, ranges: list[tuple[int, int]] | None = None) -> bytes:
+def flip_bits(
+    data: bytes, flips: int, rng: random.Random, ranges: list[tuple[int, int]] | None = None
+) -> bytes:
     out = bytearray(data)
     for _ in range(flips):
         if ranges:
@@ -103,18 +105,31 @@ GARBAGE_METADATA = {
     "empty": b"",
     "a_list": b"- 1\n- 2\n",
     "no_top_key": b"version: 9\nstorage_identifier: mcap\n",
-    "wrong_types": (b"rosbag2_bagfile_information:\n  version: nine\n  storage_identifier: mcap\n"
-                    b"  duration: {nanoseconds: x}\n  starting_time: {nanoseconds_since_epoch: 0}\n"
-                    b"  message_count: -1\n  relative_file_paths: 7\n  files: 3\n"),
-    "files_not_paths": (b"rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"
-                        b"  duration: {nanoseconds: 0}\n  starting_time: {nanoseconds_since_epoch: 0}\n"
-                        b"  message_count: 0\n  relative_file_paths: [[1, 2], {a: b}]\n"),
+    "wrong_types": (
+        b"rosbag2_bagfile_information:\n  version: nine\n  storage_identifier: mcap\n"
+        b"  duration: {nanoseconds: x}\n  starting_time: {nanoseconds_since_epoch: 0}\n"
+        b"  message_count: -1\n  relative_file_paths: 7\n  files: 3\n"
+    ),
+    "files_not_paths": (
+        b"rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"
+        b"  duration: {nanoseconds: 0}\n  starting_time: {nanoseconds_since_epoch: 0}\n"
+        b"  message_count: 0\n  relative_file_paths: [[1, 2], {a: b}]\n"
+    ),
     "custom_data_garbage": None,  # the real document with custom_data that does not parse (built below)
 }
 
 
-def generate(bag: Path, out: Path, *, other: Path | None = None, seed: int = 20261216, truncations: int = 50,
-             flip_counts: tuple[int, ...] = (1, 20, 200), seeds: int = 10, index_flips: int = 5) -> list[Case]:
+def generate(
+    bag: Path,
+    out: Path,
+    *,
+    other: Path | None = None,
+    seed: int = 20261216,
+    truncations: int = 50,
+    flip_counts: tuple[int, ...] = (1, 20, 200),
+    seeds: int = 10,
+    index_flips: int = 5,
+) -> list[Case]:
     """Write the corpus (module docstring) under ``out`` (must not exist); returns its cases."""
     rng = random.Random(seed)
     out.mkdir(parents=True)
@@ -135,13 +150,19 @@ def generate(bag: Path, out: Path, *, other: Path | None = None, seed: int = 202
         name = f"index_flip_seed{index}"
         damaged = flip_bits(data, 10, random.Random(seed + 7 * index), ranges)
         path = _copy_bag(bag, out / name, damaged)
-        cases.append(Case(name, "index_flip", str(path), "10 bit flips inside message index records"))
+        cases.append(
+            Case(name, "index_flip", str(path), "10 bit flips inside message index records")
+        )
     for label, text in GARBAGE_METADATA.items():
         name = f"metadata_{label}"
         path = _copy_bag(bag, out / name, metadata=False)
         if text is None:
-            original = (bag / "metadata.yaml").read_text().replace(_mcap(bag).name, f"{name}_0.mcap")
-            text = original.replace("tirebench.gains: ", "tirebench.gains: '[unclosed {' #", 1).encode()
+            original = (
+                (bag / "metadata.yaml").read_text().replace(_mcap(bag).name, f"{name}_0.mcap")
+            )
+            text = original.replace(
+                "tirebench.gains: ", "tirebench.gains: '[unclosed {' #", 1
+            ).encode()
             text = text.replace(b"tirebench.start_time_ns: '", b"tirebench.start_time_ns: 'x", 1)
         (path / "metadata.yaml").write_bytes(text)
         cases.append(Case(name, "metadata", str(path), f"metadata.yaml: {label}"))
@@ -153,9 +174,12 @@ def generate(bag: Path, out: Path, *, other: Path | None = None, seed: int = 202
             shutil.copy(_mcap(bag), path / f"{name}_0.mcap")
             shutil.copy(_mcap(other), path / f"{name}_1.mcap")
             if with_metadata:
-                text = (bag / "metadata.yaml").read_text().replace(
-                    f"- {_mcap(bag).name}", f"- {name}_0.mcap\n  - {name}_1.mcap").replace(
-                    f"path: {_mcap(bag).name}", f"path: {name}_0.mcap")
+                text = (
+                    (bag / "metadata.yaml")
+                    .read_text()
+                    .replace(f"- {_mcap(bag).name}", f"- {name}_0.mcap\n  - {name}_1.mcap")
+                    .replace(f"path: {_mcap(bag).name}", f"path: {name}_0.mcap")
+                )
                 (path / "metadata.yaml").write_text(text)
             cases.append(Case(name, "mixed", str(path), "the files of two runs in one directory"))
     name = "empty_file"
@@ -168,7 +192,11 @@ def generate(bag: Path, out: Path, *, other: Path | None = None, seed: int = 202
     path.mkdir()
     shutil.copy(_mcap(bag), path / f"{name}_0.mcap")
     (path / f"{name}_1.mcap").write_bytes(b"")
-    cases.append(Case(name, "mixed", str(path), "an intact file and a 0-byte file (no run identity) beside it"))
+    cases.append(
+        Case(
+            name, "mixed", str(path), "an intact file and a 0-byte file (no run identity) beside it"
+        )
+    )
     bare = out / "bare_empty.mcap"
     bare.write_bytes(b"")
     cases.append(Case("bare_empty", "empty", str(bare), "a 0-byte .mcap file given directly"))
@@ -223,7 +251,9 @@ def compare_with_intact(bag, intact) -> str | None:
         reference = intact.topics[name]
         rows = np.searchsorted(reference.log_time, topic.log_time)
         rows = np.clip(rows, 0, max(len(reference) - 1, 0))
-        if len(topic) and (len(reference) == 0 or not np.array_equal(reference.log_time[rows], topic.log_time)):
+        if len(topic) and (
+            len(reference) == 0 or not np.array_equal(reference.log_time[rows], topic.log_time)
+        ):
             return f"{name}: messages with log times the intact bag does not have"
         for field_name, values in topic.fields.items():
             if field_name not in reference.fields:
@@ -240,7 +270,11 @@ def _capture(function, *args):
     import warnings
 
     stream = io.StringIO()
-    with contextlib.redirect_stderr(stream), contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+    with (
+        contextlib.redirect_stderr(stream),
+        contextlib.redirect_stdout(io.StringIO()),
+        warnings.catch_warnings(),
+    ):
         warnings.simplefilter("ignore")
         try:
             return function(*args), stream.getvalue(), None
@@ -248,6 +282,7 @@ def _capture(function, *args):
             return error.code, stream.getvalue(), None
         except Exception as error:  # noqa: BLE001 - a traceback is what the corpus looks for
             import traceback
+
             return None, stream.getvalue() + traceback.format_exc(), error
 
 
@@ -269,8 +304,14 @@ def check_loader(case: Case, intact) -> list[Outcome]:
                 bag = load_bag(case.path, damaged=policy)
             except BagError as error:
                 text = str(error)
-                out.append(Outcome(case.name, tool, "refused" if "\n" not in text else "FAIL",
-                                   text if "\n" not in text else f"multi-line error: {text!r}"))
+                out.append(
+                    Outcome(
+                        case.name,
+                        tool,
+                        "refused" if "\n" not in text else "FAIL",
+                        text if "\n" not in text else f"multi-line error: {text!r}",
+                    )
+                )
                 continue
             except Exception as error:  # noqa: BLE001
                 out.append(Outcome(case.name, tool, "FAIL", f"{type(error).__name__}: {error}"))
@@ -279,10 +320,19 @@ def check_loader(case: Case, intact) -> list[Outcome]:
         if problem:
             out.append(Outcome(case.name, tool, "FAIL", problem))
         elif policy == "refuse" and bag.damage:
-            out.append(Outcome(case.name, tool, "FAIL", "damaged bag read although refuse was asked"))
+            out.append(
+                Outcome(case.name, tool, "FAIL", "damaged bag read although refuse was asked")
+            )
         elif not bag.warnings and bag.message_count != intact.message_count:
-            out.append(Outcome(case.name, tool, "FAIL", f"{bag.message_count} messages without a warning, "
-                                                        f"the intact bag has {intact.message_count}"))
+            out.append(
+                Outcome(
+                    case.name,
+                    tool,
+                    "FAIL",
+                    f"{bag.message_count} messages without a warning, "
+                    f"the intact bag has {intact.message_count}",
+                )
+            )
         else:
             out.append(Outcome(case.name, tool, "warned" if bag.warnings else "ok"))
     return out
@@ -312,16 +362,26 @@ def check_analysis(case: Case, intact_analysis, work: Path) -> list[Outcome]:
     from tirebench_bringup.bag import BagError
 
     out = []
-    code, stderr, error = _capture(analysis.main, [case.path, "--out", str(work / f"{case.name}_report"),
-                                                   "--no-figures", "--no-csv"])
+    code, stderr, error = _capture(
+        analysis.main,
+        [case.path, "--out", str(work / f"{case.name}_report"), "--no-figures", "--no-csv"],
+    )
     errors = _error_lines(stderr)
     if error is not None or code not in (0, 1, 2):
         out.append(Outcome(case.name, "analyze", "FAIL", f"exit {code}: {stderr[-600:]}"))
     elif code != 0 and len(errors) != 1:
-        out.append(Outcome(case.name, "analyze", "FAIL", f"exit {code} without one error line: {stderr!r}"))
+        out.append(
+            Outcome(case.name, "analyze", "FAIL", f"exit {code} without one error line: {stderr!r}")
+        )
     else:
-        out.append(Outcome(case.name, "analyze", "refused" if code else ("warned" if ": warning: " in stderr
-                                                                          else "ok"), errors[0] if code else ""))
+        out.append(
+            Outcome(
+                case.name,
+                "analyze",
+                "refused" if code else ("warned" if ": warning: " in stderr else "ok"),
+                errors[0] if code else "",
+            )
+        )
     # The numbers: analysed on the intact chunks, every per-step value is the intact bag's.
     # (The default, refusing policy is what analyze's main ran above.)
     for tool, damaged in (("analyze_bag[skip]", "skip"),):
@@ -334,17 +394,35 @@ def check_analysis(case: Case, intact_analysis, work: Path) -> list[Outcome]:
             continue
         signals, reference = result.signals, intact_analysis.signals
         rows = np.searchsorted(reference.step, signals.step)
-        if np.any(rows >= len(reference.step)) or not np.array_equal(reference.step[np.minimum(rows, len(reference.step) - 1)], signals.step):
-            out.append(Outcome(case.name, tool, "FAIL", "steps the intact bag's analysis does not have"))
+        if np.any(rows >= len(reference.step)) or not np.array_equal(
+            reference.step[np.minimum(rows, len(reference.step) - 1)], signals.step
+        ):
+            out.append(
+                Outcome(case.name, tool, "FAIL", "steps the intact bag's analysis does not have")
+            )
             continue
-        bad = [f"{group}.{name}" for group in ("plant", "reference", "controller", "command")
-               for name, values in getattr(signals, group).items()
-               if not _covered_equal(values, getattr(reference, group)[name][rows], bool(result.warnings))]
+        bad = [
+            f"{group}.{name}"
+            for group in ("plant", "reference", "controller", "command")
+            for name, values in getattr(signals, group).items()
+            if not _covered_equal(
+                values, getattr(reference, group)[name][rows], bool(result.warnings)
+            )
+        ]
         if bad:
-            out.append(Outcome(case.name, tool, "FAIL", f"values differ from the intact bag's: {bad[:4]}"))
+            out.append(
+                Outcome(case.name, tool, "FAIL", f"values differ from the intact bag's: {bad[:4]}")
+            )
             continue
         if not result.warnings and not _metrics_equal(result.metrics, intact_analysis.metrics):
-            out.append(Outcome(case.name, tool, "FAIL", "metrics differ from the intact bag's without a warning"))
+            out.append(
+                Outcome(
+                    case.name,
+                    tool,
+                    "FAIL",
+                    "metrics differ from the intact bag's without a warning",
+                )
+            )
             continue
         if not result.warnings and result.params.name != intact_analysis.params.name:
             out.append(Outcome(case.name, tool, "FAIL", "another parameter set without a warning"))
@@ -365,18 +443,24 @@ def check_recover(case: Case, intact, work: Path) -> list[Outcome]:
         return [Outcome(case.name, "recover", "FAIL", f"exit {code}: {stderr[-600:]}")]
     if code:
         errors = _error_lines(stderr)
-        return [Outcome(case.name, "recover", "refused" if len(errors) == 1 else "FAIL", stderr.strip())]
+        return [
+            Outcome(case.name, "recover", "refused" if len(errors) == 1 else "FAIL", stderr.strip())
+        ]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
             bag = load_bag(target)
         except Exception as problem:  # noqa: BLE001
-            return [Outcome(case.name, "recover", "FAIL", f"the recovered bag does not load: {problem}")]
+            return [
+                Outcome(case.name, "recover", "FAIL", f"the recovered bag does not load: {problem}")
+            ]
     difference = compare_with_intact(bag, intact)
     if difference:
         return [Outcome(case.name, "recover", "FAIL", f"recovered bag: {difference}")]
     if not bag.complete or bag.damage:
-        return [Outcome(case.name, "recover", "FAIL", "the recovered bag is not complete and intact")]
+        return [
+            Outcome(case.name, "recover", "FAIL", "the recovered bag is not complete and intact")
+        ]
     return [Outcome(case.name, "recover", "warned" if "warning" in stderr else "ok")]
 
 
@@ -391,17 +475,24 @@ def check_replay(case: Case) -> list[Outcome]:
             tool = f"replay[{clock},{damaged}]"
             try:
                 import warnings
+
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     raw = read_raw(case.path, damaged=damaged)
                 plan = replay.plan_replay(raw, clock=clock)
                 offsets = [m[0] for m in plan.messages]
                 if offsets and (min(offsets) < 0 or max(offsets) > 3600):
-                    out.append(Outcome(case.name, tool, "FAIL", f"replay would last {max(offsets):.0f} s"))
+                    out.append(
+                        Outcome(case.name, tool, "FAIL", f"replay would last {max(offsets):.0f} s")
+                    )
                     continue
                 out.append(Outcome(case.name, tool, "warned" if raw.warnings else "ok"))
             except BagError as error:
-                out.append(Outcome(case.name, tool, "refused" if "\n" not in str(error) else "FAIL", str(error)))
+                out.append(
+                    Outcome(
+                        case.name, tool, "refused" if "\n" not in str(error) else "FAIL", str(error)
+                    )
+                )
             except Exception as error:  # noqa: BLE001
                 out.append(Outcome(case.name, tool, "FAIL", f"{type(error).__name__}: {error}"))
     return out
@@ -419,21 +510,36 @@ def check_fit(case: Case, intact_run) -> list[Outcome]:
             return [Outcome(case.name, "fit", "FAIL", stderr[-600:])]
         code, stderr, error = _capture(fit_cli.main, [case.path, "--model", "burckhardt"])
         if error is not None or code != 2 or len(_error_lines(stderr)) != 1:
-            return [Outcome(case.name, "fit", "FAIL", f"load_run refused, fit exit {code}: {stderr[-600:]}")]
+            return [
+                Outcome(
+                    case.name, "fit", "FAIL", f"load_run refused, fit exit {code}: {stderr[-600:]}"
+                )
+            ]
         return [Outcome(case.name, "fit", "refused", _error_lines(stderr)[0])]
     speeds = intact_run.tire_speed
     starts = np.flatnonzero(speeds == run.tire_speed[0])
     for start in starts:
         end = start + len(run.tire_speed)
-        if end <= len(speeds) and all(_fields_equal(getattr(run, name), getattr(intact_run, name)[start:end])
-                                      for name in ("tire_speed", "roller_speed", "current", "slip_velocity",
-                                                   "friction_coefficient")):
+        if end <= len(speeds) and all(
+            _fields_equal(getattr(run, name), getattr(intact_run, name)[start:end])
+            for name in (
+                "tire_speed",
+                "roller_speed",
+                "current",
+                "slip_velocity",
+                "friction_coefficient",
+            )
+        ):
             return [Outcome(case.name, "fit", "ok" if end - start == len(speeds) else "warned")]
     return [Outcome(case.name, "fit", "FAIL", "the run's samples are not the intact bag's")]
 
 
-def run_corpus(cases: list[Case], intact_bag: Path, work: Path,
-               tools: tuple[str, ...] = ("loader", "analyze", "recover", "replay", "fit")) -> list[Outcome]:
+def run_corpus(
+    cases: list[Case],
+    intact_bag: Path,
+    work: Path,
+    tools: tuple[str, ...] = ("loader", "analyze", "recover", "replay", "fit"),
+) -> list[Outcome]:
     """Every case through every tool (see :class:`Outcome`)."""
     import warnings
 

@@ -65,8 +65,12 @@ def say(message: str) -> None:
     print(f"[setup] {message}", flush=True)
 
 
-def run(command: Sequence[str | os.PathLike[str]], log: Path, env: dict[str, str] | None = None,
-        cwd: Path | None = None) -> None:
+def run(
+    command: Sequence[str | os.PathLike[str]],
+    log: Path,
+    env: dict[str, str] | None = None,
+    cwd: Path | None = None,
+) -> None:
     """Run a command, appending its output to ``log``; raise SetupError on failure."""
     log.parent.mkdir(parents=True, exist_ok=True)
     with log.open("a") as out:
@@ -74,8 +78,12 @@ def run(command: Sequence[str | os.PathLike[str]], log: Path, env: dict[str, str
         out.flush()
         try:
             result = subprocess.run(
-                [str(c) for c in command], stdout=out, stderr=subprocess.STDOUT,
-                env=env, cwd=cwd, check=False,
+                [str(c) for c in command],
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                env=env,
+                cwd=cwd,
+                check=False,
             )
         except FileNotFoundError as error:
             raise SetupError(f"cannot run {command[0]}: {error}") from error
@@ -91,12 +99,17 @@ def tree_hash(paths: Iterable[Path], extra: str = "") -> str:
     """Content hash of files (recursively) under ``paths``, build products excluded."""
     digest = hashlib.sha256(extra.encode())
     for base in paths:
-        files = [base] if base.is_file() else sorted(
-            p for p in base.rglob("*")
-            if p.is_file()
-            and not _IGNORED_SOURCE_PARTS.intersection(p.relative_to(base).parts)
-            and not any(part.endswith(".egg-info") for part in p.relative_to(base).parts)
-            and p.suffix != ".pyc"
+        files = (
+            [base]
+            if base.is_file()
+            else sorted(
+                p
+                for p in base.rglob("*")
+                if p.is_file()
+                and not _IGNORED_SOURCE_PARTS.intersection(p.relative_to(base).parts)
+                and not any(part.endswith(".egg-info") for part in p.relative_to(base).parts)
+                and p.suffix != ".pyc"
+            )
         )
         for file in files:
             digest.update(str(file.relative_to(ROOT)).encode())
@@ -151,7 +164,8 @@ class Workspace:
             missing.append("a C++ compiler (c++/g++/clang++)")
         if missing:
             raise SetupError(
-                "missing build tools: " + ", ".join(missing)
+                "missing build tools: "
+                + ", ".join(missing)
                 + " (rosidl generates C/C++ type support for tirebench_msgs); on Debian: "
                 "apt-get install cmake build-essential"
             )
@@ -170,15 +184,21 @@ class Workspace:
             say("wheels: requirements/venv.lock unchanged, nothing to install")
             return
         say("wheels: installing requirements/venv.lock (ROS 2 Jazzy wheels and libraries)")
-        run([self.python, "-m", "pip", "install", "--quiet", "-r", LOCK_FILE],
-            self.log_dir / "wheels.log", env=self.venv_env())
+        run(
+            [self.python, "-m", "pip", "install", "--quiet", "-r", LOCK_FILE],
+            self.log_dir / "wheels.log",
+            env=self.venv_env(),
+        )
         self.mark_done("wheels", digest)
 
     def fix_cmake_paths(self) -> None:
         python_include = sysconfig.get_paths()["include"]
         numpy_include = subprocess.run(
             [self.python, "-c", "import numpy; print(numpy.get_include())"],
-            capture_output=True, text=True, check=False, env=self.venv_env(),
+            capture_output=True,
+            text=True,
+            check=False,
+            env=self.venv_env(),
         )
         if numpy_include.returncode != 0:
             raise SetupError(f"numpy is not importable in the venv: {numpy_include.stderr.strip()}")
@@ -197,9 +217,11 @@ class Workspace:
                 cmake_file.write_text(fixed)
                 changed.append(cmake_file)
         if changed:
-            say(f"cmake-paths: rewrote {len(changed)} exported CMake files of the ROS wheels: "
+            say(
+                f"cmake-paths: rewrote {len(changed)} exported CMake files of the ROS wheels: "
                 f"{WHEEL_BUILDER_PYTHON_INCLUDE} -> {python_include}, "
-                f"{WHEEL_BUILDER_NUMPY_INCLUDE} -> {replacements[WHEEL_BUILDER_NUMPY_INCLUDE]}")
+                f"{WHEEL_BUILDER_NUMPY_INCLUDE} -> {replacements[WHEEL_BUILDER_NUMPY_INCLUDE]}"
+            )
         else:
             say("cmake-paths: the wheels' CMake exports already point at this machine")
 
@@ -213,11 +235,26 @@ class Workspace:
         log = self.log_dir / "messages.log"
         log.unlink(missing_ok=True)
         env = self.venv_env()
-        run(["cmake", "-S", MESSAGE_PACKAGE, "-B", self.build_dir,
-             f"-DCMAKE_PREFIX_PATH={self.venv}", f"-DCMAKE_INSTALL_PREFIX={self.venv}",
-             f"-DPython3_EXECUTABLE={self.python}", "-DBUILD_TESTING=OFF"], log, env=env)
-        run(["cmake", "--build", self.build_dir, "--parallel", str(os.cpu_count() or 2)],
-            log, env=env)
+        run(
+            [
+                "cmake",
+                "-S",
+                MESSAGE_PACKAGE,
+                "-B",
+                self.build_dir,
+                f"-DCMAKE_PREFIX_PATH={self.venv}",
+                f"-DCMAKE_INSTALL_PREFIX={self.venv}",
+                f"-DPython3_EXECUTABLE={self.python}",
+                "-DBUILD_TESTING=OFF",
+            ],
+            log,
+            env=env,
+        )
+        run(
+            ["cmake", "--build", self.build_dir, "--parallel", str(os.cpu_count() or 2)],
+            log,
+            env=env,
+        )
         run(["cmake", "--install", self.build_dir], log, env=env)
         self.mark_done("messages", digest)
 
@@ -239,8 +276,21 @@ class Workspace:
                 shutil.rmtree(egg_info, ignore_errors=True)
         log = self.log_dir / "packages.log"
         log.unlink(missing_ok=True)
-        run([self.python, "-m", "pip", "install", "--quiet", "--no-deps",
-             "--no-build-isolation", "--force-reinstall", *sources], log, env=self.venv_env())
+        run(
+            [
+                self.python,
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--no-deps",
+                "--no-build-isolation",
+                "--force-reinstall",
+                *sources,
+            ],
+            log,
+            env=self.venv_env(),
+        )
         for source in sources:
             shutil.rmtree(source / "build", ignore_errors=True)
         self.mark_done("packages", digest)
@@ -258,8 +308,12 @@ STEPS = (
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--venv", type=Path, default=ROOT / ".venv",
-                        help="virtual environment to create or update (default: .venv)")
+    parser.add_argument(
+        "--venv",
+        type=Path,
+        default=ROOT / ".venv",
+        help="virtual environment to create or update (default: .venv)",
+    )
     args = parser.parse_args(argv)
     workspace = Workspace(args.venv.resolve())
     for name, step in STEPS:

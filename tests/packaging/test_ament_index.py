@@ -12,8 +12,14 @@ from ament_index_python.packages import get_package_share_directory, get_package
 
 from tirebench_bringup.node_process import NodeProcess, find_executable
 
-PACKAGES = ("tirebench_msgs", "tirebench_plant", "tirebench_trajectory",
-            "tirebench_control", "tirebench_bringup", "tirebench_identification")
+PACKAGES = (
+    "tirebench_msgs",
+    "tirebench_plant",
+    "tirebench_trajectory",
+    "tirebench_control",
+    "tirebench_bringup",
+    "tirebench_identification",
+)
 # package -> ROS node executables (ros2 run <package> <executable>)
 NODES = {
     "tirebench_plant": ["plant_node", "driver_node"],
@@ -54,22 +60,30 @@ def poisoned_path(tmp_path: Path) -> str:
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("package,executable",
-                         [(p, e) for p, exes in NODES.items() for e in exes])
-def test_node_executable_runs_the_venv_interpreter(package, executable, poisoned_path,
-                                                   ros_env, graph, tmp_path):
+@pytest.mark.parametrize("package,executable", [(p, e) for p, exes in NODES.items() for e in exes])
+def test_node_executable_runs_the_venv_interpreter(
+    package, executable, poisoned_path, ros_env, graph, tmp_path
+):
     path = find_executable(package, executable)
     assert path == VENV / "lib" / package / executable
     env = dict(ros_env, PATH=poisoned_path)
     env.pop("VIRTUAL_ENV", None)
     # cwd: a node that writes files by default (the recorder's bag) writes them here.
-    process = NodeProcess.start(executable, [str(path)], tmp_path / f"{executable}.log", env=env,
-                                cwd=tmp_path)
+    process = NodeProcess.start(
+        executable, [str(path)], tmp_path / f"{executable}.log", env=env, cwd=tmp_path
+    )
     try:
-        assert graph.wait_for(lambda: any(name.endswith("/" + executable.removesuffix("_node"))
-                                          or name.endswith("/" + executable)
-                                          for name in graph.node_names())
-                              or not process.is_running(), timeout=30)
+        assert graph.wait_for(
+            lambda: (
+                any(
+                    name.endswith("/" + executable.removesuffix("_node"))
+                    or name.endswith("/" + executable)
+                    for name in graph.node_names()
+                )
+                or not process.is_running()
+            ),
+            timeout=30,
+        )
         assert process.is_running(), process.log_text()
         interpreter = Path(os.readlink(f"/proc/{process.process.pid}/exe"))
         cmdline = Path(f"/proc/{process.process.pid}/cmdline").read_bytes().split(b"\0")
@@ -82,8 +96,12 @@ def test_node_executable_runs_the_venv_interpreter(package, executable, poisoned
 
 def test_tirebench_command_runs_with_a_poisoned_path(poisoned_path):
     path = find_executable("tirebench_bringup", "tirebench")
-    result = subprocess.run([str(path), "--help"], capture_output=True, text=True,
-                            env={"PATH": poisoned_path, "HOME": os.environ.get("HOME", "/")},
-                            timeout=60)
+    result = subprocess.run(
+        [str(path), "--help"],
+        capture_output=True,
+        text=True,
+        env={"PATH": poisoned_path, "HOME": os.environ.get("HOME", "/")},
+        timeout=60,
+    )
     assert result.returncode == 0, result.stderr
     assert "usage: tirebench" in result.stdout

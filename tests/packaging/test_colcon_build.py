@@ -21,8 +21,14 @@ from tirebench_bringup.node_process import NodeProcess
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(sys.prefix)
-PACKAGES = ("tirebench_msgs", "tirebench_plant", "tirebench_trajectory",
-            "tirebench_control", "tirebench_bringup", "tirebench_identification")
+PACKAGES = (
+    "tirebench_msgs",
+    "tirebench_plant",
+    "tirebench_trajectory",
+    "tirebench_control",
+    "tirebench_bringup",
+    "tirebench_identification",
+)
 NODES = {
     "tirebench_plant": "plant_node",
     "tirebench_trajectory": "trajectory_node",
@@ -40,16 +46,40 @@ def colcon_install(tmp_path_factory) -> Path:
     src = workspace / "src"
     src.mkdir()
     for package in PACKAGES:
-        shutil.copytree(REPO_ROOT / package, src / package,
-                        ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
-    env = dict(os.environ, AMENT_PREFIX_PATH=str(VENV), CMAKE_PREFIX_PATH=str(VENV),
-               PATH=f"{VENV / 'bin'}:{os.environ['PATH']}")
+        shutil.copytree(
+            REPO_ROOT / package,
+            src / package,
+            ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"),
+        )
+    env = dict(
+        os.environ,
+        AMENT_PREFIX_PATH=str(VENV),
+        CMAKE_PREFIX_PATH=str(VENV),
+        PATH=f"{VENV / 'bin'}:{os.environ['PATH']}",
+    )
     result = subprocess.run(
-        [str(colcon), "--log-base", str(workspace / "log"), "build",
-         "--base-paths", str(src), "--build-base", str(workspace / "build"),
-         "--install-base", str(workspace / "install"), "--event-handlers", "console_direct-",
-         "--cmake-args", f"-DPython3_EXECUTABLE={VENV / 'bin' / 'python'}", "-DBUILD_TESTING=OFF"],
-        cwd=workspace, env=env, capture_output=True, text=True, timeout=900,
+        [
+            str(colcon),
+            "--log-base",
+            str(workspace / "log"),
+            "build",
+            "--base-paths",
+            str(src),
+            "--build-base",
+            str(workspace / "build"),
+            "--install-base",
+            str(workspace / "install"),
+            "--event-handlers",
+            "console_direct-",
+            "--cmake-args",
+            f"-DPython3_EXECUTABLE={VENV / 'bin' / 'python'}",
+            "-DBUILD_TESTING=OFF",
+        ],
+        cwd=workspace,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     for package in PACKAGES:
@@ -69,7 +99,9 @@ def install_env(install: Path, base: dict[str, str]) -> dict[str, str]:
 def test_packages_and_executables_in_the_install_space(colcon_install):
     for package in PACKAGES:
         prefix = colcon_install / package
-        assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
+        assert (
+            prefix / "share" / "ament_index" / "resource_index" / "packages" / package
+        ).is_file()
         assert (prefix / "share" / package / "package.xml").is_file()
     for package, executable in NODES.items():
         path = colcon_install / package / "lib" / package / executable
@@ -86,12 +118,19 @@ def test_install_space_resolves_and_runs(colcon_install, ros_env, graph, tmp_pat
     for package in PACKAGES:
         assert str(colcon_install / package) in prefixes
     probe = subprocess.run(
-        [str(VENV / "bin" / "python"), "-c",
-         "import tirebench_msgs.msg as m, tirebench_plant, rclpy.serialization as s;"
-         "from ament_index_python.packages import get_package_prefix as p;"
-         "print(m.__file__); print(tirebench_plant.__file__); print(p('tirebench_plant'));"
-         "print(len(s.serialize_message(m.PlantState(step=3))))"],
-        env=env, capture_output=True, text=True, timeout=60)
+        [
+            str(VENV / "bin" / "python"),
+            "-c",
+            "import tirebench_msgs.msg as m, tirebench_plant, rclpy.serialization as s;"
+            "from ament_index_python.packages import get_package_prefix as p;"
+            "print(m.__file__); print(tirebench_plant.__file__); print(p('tirebench_plant'));"
+            "print(len(s.serialize_message(m.PlantState(step=3))))",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert probe.returncode == 0, probe.stderr
     msgs_file, plant_file, plant_prefix, size = probe.stdout.split()
     assert msgs_file.startswith(str(colcon_install / "tirebench_msgs"))
@@ -102,8 +141,9 @@ def test_install_space_resolves_and_runs(colcon_install, ros_env, graph, tmp_pat
     executable = colcon_install / "tirebench_plant" / "lib" / "tirebench_plant" / "plant_node"
     process = NodeProcess.start("plant_node", [str(executable)], tmp_path / "plant.log", env=env)
     try:
-        assert graph.wait_for(lambda: "/tirebench/plant" in graph.node_names()
-                              or not process.is_running(), timeout=30)
+        assert graph.wait_for(
+            lambda: "/tirebench/plant" in graph.node_names() or not process.is_running(), timeout=30
+        )
         assert process.is_running(), process.log_text()
     finally:
         process.stop()

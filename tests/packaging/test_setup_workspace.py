@@ -26,8 +26,14 @@ def snapshot(root: Path) -> dict[str, tuple[int, int]]:
 
 
 def run_setup(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(BASE_PYTHON), str(SETUP), *args], capture_output=True, text=True,
-                          env=env, timeout=900, cwd=REPO_ROOT)
+    return subprocess.run(
+        [str(BASE_PYTHON), str(SETUP), *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+        cwd=REPO_ROOT,
+    )
 
 
 def test_second_run_changes_nothing():

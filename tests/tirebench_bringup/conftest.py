@@ -40,8 +40,9 @@ def stream() -> ModuleType:
     return _load_stream_module()
 
 
-def stream_messages(stream: ModuleType, steps: int, first: int = 0, frame_id: str = "",
-                    skip: tuple[int, ...] = ()) -> list[tuple[str, int, int, bytes]]:
+def stream_messages(
+    stream: ModuleType, steps: int, first: int = 0, frame_id: str = "", skip: tuple[int, ...] = ()
+) -> list[tuple[str, int, int, bytes]]:
     """(topic, step, stamp ns, CDR bytes) of the stream, in publishing order."""
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
@@ -58,10 +59,11 @@ def stream_messages(stream: ModuleType, steps: int, first: int = 0, frame_id: st
         stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
         out.append(("/clock", k, ns, serialize_message(Clock(clock=stamp))))
         for topic, message, values in (
-                ("/tirebench/plant_state", PlantState(), stream.plant_values(k)),
-                ("/tirebench/reference", Reference(), stream.reference_values(k, last)),
-                ("/tirebench/motor_command", MotorCommand(), stream.command_values(k)),
-                ("/tirebench/controller_state", ControllerState(), stream.controller_values(k))):
+            ("/tirebench/plant_state", PlantState(), stream.plant_values(k)),
+            ("/tirebench/reference", Reference(), stream.reference_values(k, last)),
+            ("/tirebench/motor_command", MotorCommand(), stream.command_values(k)),
+            ("/tirebench/controller_state", ControllerState(), stream.controller_values(k)),
+        ):
             message.header.stamp = stamp
             message.header.frame_id = frame_id
             message.step = k
@@ -90,8 +92,15 @@ class SyntheticBags:
         self.stream = stream
         self.written: dict[Path, list[tuple[str, int, int, bytes]]] = {}
 
-    def __call__(self, name: str = "bag", steps: int = 500, log_start: int = 1_700_000_000_000_000_000,
-                 log_period: int = 1_000_000, run=None, **writer_options) -> Path:
+    def __call__(
+        self,
+        name: str = "bag",
+        steps: int = 500,
+        log_start: int = 1_700_000_000_000_000_000,
+        log_period: int = 1_000_000,
+        run=None,
+        **writer_options,
+    ) -> Path:
         from tirebench_bringup.bag import BagWriter
         from tirebench_bringup.bag.run_metadata import RUN_RECORD, to_custom_data
         from tirebench_plant.topics import BENCH_QOS, CLOCK_QOS
@@ -102,9 +111,14 @@ class SyntheticBags:
             if run is not None:  # as the recorder does: first thing in the file, and custom_data
                 writer.add_file_metadata(RUN_RECORD, run.to_record())
                 writer.custom_data.update(to_custom_data(run.to_record()))
-            ids = {topic: writer.add_topic(topic, type_name,
-                                           offered_qos_profiles=[CLOCK_QOS if topic == "/clock" else BENCH_QOS])
-                   for topic, type_name in TOPIC_TYPES.items()}
+            ids = {
+                topic: writer.add_topic(
+                    topic,
+                    type_name,
+                    offered_qos_profiles=[CLOCK_QOS if topic == "/clock" else BENCH_QOS],
+                )
+                for topic, type_name in TOPIC_TYPES.items()
+            }
             for index, (topic, _step, stamp, data) in enumerate(messages):
                 writer.write(ids[topic], data, log_start + index * log_period // 5, stamp)
         self.written[path] = messages
@@ -134,7 +148,9 @@ def short_maneuver_file(tmp_path_factory) -> Path:
     return path
 
 
-def _offline_run(kind: str, maneuver_file: Path, maneuver: str = "short_ramp", period: float = 1e-3):
+def _offline_run(
+    kind: str, maneuver_file: Path, maneuver: str = "short_ramp", period: float = 1e-3
+):
     """The offline closed loop of a maneuver, built the way the nodes build it."""
     from tirebench_control.closed_loop import run_closed_loop
     from tirebench_control.controller_factory import build_controller
@@ -147,8 +163,13 @@ def _offline_run(kind: str, maneuver_file: Path, maneuver: str = "short_ramp", p
     trajectory = load_maneuver(maneuver, params, maneuver_file).trajectory(params)
     start = initial_bench_state(trajectory, params)
     controller = build_controller(kind, params, make_friction_model(params))
-    return run_closed_loop(params, trajectory.sample_steps(period), controller, control_period=period,
-                           initial=start.as_initial_state())
+    return run_closed_loop(
+        params,
+        trajectory.sample_steps(period),
+        controller,
+        control_period=period,
+        initial=start.as_initial_state(),
+    )
 
 
 @pytest.fixture(scope="session")
@@ -157,7 +178,9 @@ def offline_run() -> Callable[..., object]:
     return _offline_run
 
 
-BENCH_YAML = HERE.parents[1] / "tirebench_plant" / "tirebench_plant" / "parameter_sets" / "bench.yaml"
+BENCH_YAML = (
+    HERE.parents[1] / "tirebench_plant" / "tirebench_plant" / "parameter_sets" / "bench.yaml"
+)
 
 
 def messages_of(result, period: float = 1e-3) -> list[tuple[str, str, int, dict]]:
@@ -172,41 +195,95 @@ def messages_of(result, period: float = 1e-3) -> list[tuple[str, str, int, dict]
     for k in range(count):
         ns = round(k * period * 1e9)
         out.append(("/clock", "rosgraph_msgs/msg/Clock", ns, {}))
-        out.append(("/tirebench/plant_state", "tirebench_msgs/msg/PlantState", ns, {
-            "step": k, "tire_speed": s["tire_speed"][k], "roller_speed": s["roller_speed"][k],
-            "current": s["current"][k],
-            "commanded_voltage": s["voltage_command"][k - 1] if k else 0.0,
-            "applied_voltage": s["voltage_applied"][k - 1] if k else 0.0,
-            "roller_surface_speed": s["roller_surface_speed"][k], "slip_velocity": s["slip_velocity"][k],
-            "slip_ratio": s["slip_ratio"][k], "friction_coefficient": s["friction_coefficient"][k],
-            "normal_load": result.parameters.normal_load}))
-        out.append(("/tirebench/reference", "tirebench_msgs/msg/Reference", ns, {
-            "step": k, "feasible": True, "tightest_margin": 0.5, "done": k == count - 1,
-            **{name: float(ref[name][k]) for name in REFERENCE_FIELDS}}))
-        out.append(("/tirebench/controller_state", "tirebench_msgs/msg/ControllerState", ns, {
-            "step": k, "roller_speed_error": s["roller_speed_error"][k],
-            "slip_velocity_error": s["slip_velocity_error"][k], "virtual_current": s["current_reference"][k],
-            "current_error": s["current_error"][k], "lyapunov": s["lyapunov"][k],
-            "estimated_friction_coefficient": s["estimated_friction"][k],
-            "unsaturated_voltage": s["voltage_unsaturated"][k], "voltage": s["voltage_command"][k],
-            "saturated": bool(s["saturated"][k])}))
-        out.append(("/tirebench/motor_command", "tirebench_msgs/msg/MotorCommand", ns, {
-            "step": k, "voltage": s["voltage_command"][k]}))
+        out.append(
+            (
+                "/tirebench/plant_state",
+                "tirebench_msgs/msg/PlantState",
+                ns,
+                {
+                    "step": k,
+                    "tire_speed": s["tire_speed"][k],
+                    "roller_speed": s["roller_speed"][k],
+                    "current": s["current"][k],
+                    "commanded_voltage": s["voltage_command"][k - 1] if k else 0.0,
+                    "applied_voltage": s["voltage_applied"][k - 1] if k else 0.0,
+                    "roller_surface_speed": s["roller_surface_speed"][k],
+                    "slip_velocity": s["slip_velocity"][k],
+                    "slip_ratio": s["slip_ratio"][k],
+                    "friction_coefficient": s["friction_coefficient"][k],
+                    "normal_load": result.parameters.normal_load,
+                },
+            )
+        )
+        out.append(
+            (
+                "/tirebench/reference",
+                "tirebench_msgs/msg/Reference",
+                ns,
+                {
+                    "step": k,
+                    "feasible": True,
+                    "tightest_margin": 0.5,
+                    "done": k == count - 1,
+                    **{name: float(ref[name][k]) for name in REFERENCE_FIELDS},
+                },
+            )
+        )
+        out.append(
+            (
+                "/tirebench/controller_state",
+                "tirebench_msgs/msg/ControllerState",
+                ns,
+                {
+                    "step": k,
+                    "roller_speed_error": s["roller_speed_error"][k],
+                    "slip_velocity_error": s["slip_velocity_error"][k],
+                    "virtual_current": s["current_reference"][k],
+                    "current_error": s["current_error"][k],
+                    "lyapunov": s["lyapunov"][k],
+                    "estimated_friction_coefficient": s["estimated_friction"][k],
+                    "unsaturated_voltage": s["voltage_unsaturated"][k],
+                    "voltage": s["voltage_command"][k],
+                    "saturated": bool(s["saturated"][k]),
+                },
+            )
+        )
+        out.append(
+            (
+                "/tirebench/motor_command",
+                "tirebench_msgs/msg/MotorCommand",
+                ns,
+                {"step": k, "voltage": s["voltage_command"][k]},
+            )
+        )
     return out
 
 
 def run_metadata(kind: str, run_id: str = "0123456789abcdef"):
     from tirebench_bringup.bag.run_metadata import RunMetadata
 
-    return RunMetadata(parameter_set="bench", parameter_set_yaml=BENCH_YAML.read_text(), controller=kind,
-                       gains={"slip_gain": 50.0}, maneuver="short_ramp", software_version="test",
-                       start_time_ns=1_700_000_000_000_000_000, notes={"tire": "slick", "operator": "test"},
-                       run_id=run_id)
+    return RunMetadata(
+        parameter_set="bench",
+        parameter_set_yaml=BENCH_YAML.read_text(),
+        controller=kind,
+        gains={"slip_gain": 50.0},
+        maneuver="short_ramp",
+        software_version="test",
+        start_time_ns=1_700_000_000_000_000_000,
+        notes={"tire": "slick", "operator": "test"},
+        run_id=run_id,
+    )
 
 
-def write_closed_loop_bag(result, path: Path, kind: str, skip_topics: tuple[str, ...] = (),
-                          edit: Callable[[str, dict], dict] | None = None, run_id: str = "0123456789abcdef",
-                          **writer_options) -> Path:
+def write_closed_loop_bag(
+    result,
+    path: Path,
+    kind: str,
+    skip_topics: tuple[str, ...] = (),
+    edit: Callable[[str, dict], dict] | None = None,
+    run_id: str = "0123456789abcdef",
+    **writer_options,
+) -> Path:
     """The run as a bag; ``edit(topic, values)`` may change a message's values first; ``writer_options``
     go to BagWriter (e.g. a small ``chunk_size`` for many chunks)."""
     import importlib
@@ -235,13 +312,17 @@ def write_closed_loop_bag(result, path: Path, kind: str, skip_topics: tuple[str,
                     setattr(message, field, type(getattr(message, field))(value))
             if topic not in ids:
                 ids[topic] = writer.add_topic(topic, type_name)
-            writer.write(ids[topic], serialize_message(message), 1_700_000_000_000_000_000 + index * 1000, ns)
+            writer.write(
+                ids[topic], serialize_message(message), 1_700_000_000_000_000_000 + index * 1000, ns
+            )
     return path
-
 
 
 @pytest.fixture(scope="session")
 def bagkit() -> SimpleNamespace:
     """Helpers writing offline closed-loop runs as bags: messages_of, run_metadata, write_closed_loop_bag."""
-    return SimpleNamespace(messages_of=messages_of, run_metadata=run_metadata,
-                           write_closed_loop_bag=write_closed_loop_bag)
+    return SimpleNamespace(
+        messages_of=messages_of,
+        run_metadata=run_metadata,
+        write_closed_loop_bag=write_closed_loop_bag,
+    )

@@ -23,14 +23,24 @@ def main() -> None:
     args = parser.parse_args()
     rclpy.init()
     node = Node("rogue_commander")
-    publisher = node.create_publisher(MotorCommand, "/tirebench/" + topics.MOTOR_COMMAND, topics.BENCH_QOS)
+    publisher = node.create_publisher(
+        MotorCommand, "/tirebench/" + topics.MOTOR_COMMAND, topics.BENCH_QOS
+    )
     flip = 1 if args.mode == "foreign" else 0
 
     def answer(state: PlantState) -> None:
-        publisher.publish(MotorCommand(step=state.step, run_id=state.run_id ^ flip,
-                                       voltage=-1e9 if flip else 1e9, sample_token=state.sample_token))
+        publisher.publish(
+            MotorCommand(
+                step=state.step,
+                run_id=state.run_id ^ flip,
+                voltage=-1e9 if flip else 1e9,
+                sample_token=state.sample_token,
+            )
+        )
 
-    node.create_subscription(PlantState, "/tirebench/" + topics.PLANT_STATE, answer, topics.BENCH_QOS)
+    node.create_subscription(
+        PlantState, "/tirebench/" + topics.PLANT_STATE, answer, topics.BENCH_QOS
+    )
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

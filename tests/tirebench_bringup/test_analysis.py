@@ -24,7 +24,9 @@ from tirebench_bringup.bag.run_metadata import RUN_RECORD, to_custom_data
 
 @pytest.fixture(scope="module")
 def runs(short_maneuver_file, offline_run):
-    return {kind: offline_run(kind, short_maneuver_file) for kind in ("backstepping", "thesis_form")}
+    return {
+        kind: offline_run(kind, short_maneuver_file) for kind in ("backstepping", "thesis_form")
+    }
 
 
 def write_with_rosbags(result, path: Path, bagkit, storage: str = "MCAP") -> Path:
@@ -53,24 +55,49 @@ def write_with_rosbags(result, path: Path, bagkit, storage: str = "MCAP") -> Pat
             for field in cls.__dataclass_fields__:
                 if field == "header":
                     sec, nanosec = divmod(ns, 1_000_000_000)
-                    fields[field] = header_type(stamp=time_type(sec=sec, nanosec=nanosec), frame_id="")
+                    fields[field] = header_type(
+                        stamp=time_type(sec=sec, nanosec=nanosec), frame_id=""
+                    )
                 elif field in values:
                     fields[field] = values[field]
                 elif field == "friction_source":
                     fields[field] = 0
                 else:
-                    fields[field] = False if field.endswith(("tripped", "latched", "clipped", "rejected",
-                                                              "timeout", "fault", "conflict")) else 0.0
-            for counter in ("clipped_commands", "rejected_commands", "timed_out_steps", "foreign_commands",
-                            "duplicate_commands", "run_id", "sample_token"):
+                    fields[field] = (
+                        False
+                        if field.endswith(
+                            (
+                                "tripped",
+                                "latched",
+                                "clipped",
+                                "rejected",
+                                "timeout",
+                                "fault",
+                                "conflict",
+                            )
+                        )
+                        else 0.0
+                    )
+            for counter in (
+                "clipped_commands",
+                "rejected_commands",
+                "timed_out_steps",
+                "foreign_commands",
+                "duplicate_commands",
+                "run_id",
+                "sample_token",
+            ):
                 if counter in fields:
                     fields[counter] = 0
             if "step" in fields:
                 fields["step"] = int(fields["step"])
             if topic not in connections:
                 connections[topic] = writer.add_connection(topic, type_name, typestore=store)
-            writer.write(connections[topic], 1_700_000_000_000_000_000 + index * 1000,
-                         store.serialize_cdr(cls(**fields), type_name))
+            writer.write(
+                connections[topic],
+                1_700_000_000_000_000_000 + index * 1000,
+                store.serialize_cdr(cls(**fields), type_name),
+            )
     return path
 
 
@@ -107,7 +134,9 @@ def test_metrics_of_a_bag_equal_the_offline_closed_loop(runs, bagkit, tmp_path):
     np.testing.assert_array_equal(run.series["voltage_applied"], result.series["voltage_applied"])
     np.testing.assert_array_equal(run.series["time"], result.series["time"])
     for name in ("current", "slip_velocity", "slip_reference", "current_error", "load_torque"):
-        np.testing.assert_allclose(run.series[name], result.series[name], rtol=1e-13, atol=1e-16, err_msg=name)
+        np.testing.assert_allclose(
+            run.series[name], result.series[name], rtol=1e-13, atol=1e-16, err_msg=name
+        )
     assert_metrics_equal(run.metrics, result.metrics)
     assert run.signals.warnings == [] and run.bag.complete
     assert run.notes == result.notes  # bench: the non-conservative motor statement
@@ -134,13 +163,33 @@ def test_report_figures_and_csv(runs, bagkit, tmp_path):
     assert f"| s̃ RMS [m/s] | {m.slip_velocity_error.rms:.4g} |" in text
     assert f"| peak current [A] | {m.peak_current:.4g} |" in text
     figures = sorted(p.name for p in (out / "figures").iterdir())
-    assert figures == sorted([f"{name}.png" for name in ("v_d", "v_d_dot", "omega2", "omega2_error", "slip",
-                                                          "slip_error", "mu", "mu_lambda", "current",
-                                                          "current_error", "voltage", "friction_estimate",
-                                                          "bristle_state", "overview")])
+    assert figures == sorted(
+        [
+            f"{name}.png"
+            for name in (
+                "v_d",
+                "v_d_dot",
+                "omega2",
+                "omega2_error",
+                "slip",
+                "slip_error",
+                "mu",
+                "mu_lambda",
+                "current",
+                "current_error",
+                "voltage",
+                "friction_estimate",
+                "bristle_state",
+                "overview",
+            )
+        ]
+    )
     from PIL import Image
+
     with Image.open(out / "figures" / "overview.png") as image:
-        assert image.size[0] > 1000 and np.unique(np.asarray(image.convert("L"))).size > 10  # drawn, not blank
+        assert (
+            image.size[0] > 1000 and np.unique(np.asarray(image.convert("L"))).size > 10
+        )  # drawn, not blank
     header = (out / "signals.csv").read_text().splitlines()[0].split(",")
     table = np.loadtxt(out / "signals.csv", delimiter=",", skiprows=1)
     assert table.shape == (len(runs["backstepping"].series["time"]), len(header))
@@ -149,22 +198,39 @@ def test_report_figures_and_csv(runs, bagkit, tmp_path):
 
 
 def test_several_bags_are_compared_side_by_side(runs, bagkit, tmp_path):
-    bags = [bagkit.write_closed_loop_bag(runs[kind], tmp_path / kind, kind) for kind in ("backstepping", "thesis_form")]
+    bags = [
+        bagkit.write_closed_loop_bag(runs[kind], tmp_path / kind, kind)
+        for kind in ("backstepping", "thesis_form")
+    ]
     out = tmp_path / "compare"
-    assert analysis.main([str(b) for b in bags] + ["--out", str(out), "--label", "corrected", "--label",
-                                                   "thesis form", "--no-csv"]) == 0
+    assert (
+        analysis.main(
+            [str(b) for b in bags]
+            + ["--out", str(out), "--label", "corrected", "--label", "thesis form", "--no-csv"]
+        )
+        == 0
+    )
     text = (out / "report.md").read_text()
     assert "tirebench runs compared: corrected vs thesis form" in text
     row = next(line for line in text.splitlines() if line.startswith("| z̃ RMS [A] |"))
-    assert row == (f"| z̃ RMS [A] | {runs['backstepping'].metrics.current_error.rms:.4g} | "
-                   f"{runs['thesis_form'].metrics.current_error.rms:.4g} |")
-    assert runs["backstepping"].metrics.current_error.rms != runs["thesis_form"].metrics.current_error.rms
+    assert row == (
+        f"| z̃ RMS [A] | {runs['backstepping'].metrics.current_error.rms:.4g} | "
+        f"{runs['thesis_form'].metrics.current_error.rms:.4g} |"
+    )
+    assert (
+        runs["backstepping"].metrics.current_error.rms
+        != runs["thesis_form"].metrics.current_error.rms
+    )
     assert (out / "figures" / "overview.png").is_file()
 
 
 def test_a_bag_lacking_a_needed_topic_fails_naming_it(runs, bagkit, tmp_path, capsys):
-    bag = bagkit.write_closed_loop_bag(runs["backstepping"], tmp_path / "bag", "backstepping",
-                               skip_topics=("/tirebench/controller_state",))
+    bag = bagkit.write_closed_loop_bag(
+        runs["backstepping"],
+        tmp_path / "bag",
+        "backstepping",
+        skip_topics=("/tirebench/controller_state",),
+    )
     assert analysis.main([str(bag), "--out", str(tmp_path / "r")]) == 1
     error = capsys.readouterr().err
     assert "/tirebench/controller_state" in error and "tirebench_msgs/msg/ControllerState" in error
@@ -176,6 +242,7 @@ def test_a_truncated_bag_is_analysed_with_a_warning(runs, bagkit, tmp_path):
     bag = bagkit.write_closed_loop_bag(result, tmp_path / "bag", "backstepping")
     # Rewrite with small chunks, then cut: as a SIGKILLed recorder leaves it.
     from tirebench_bringup.bag import read_raw
+
     raw = read_raw(bag)
     cut_dir = tmp_path / "cut"
     with BagWriter(cut_dir, chunk_size=8_000) as writer:
@@ -198,24 +265,45 @@ def test_a_truncated_bag_is_analysed_with_a_warning(runs, bagkit, tmp_path):
 def test_steps_answered_with_an_input_fault(runs, bagkit, tmp_path):
     """The controller's first answer a fault (the plant's first state before the first reference):
     the analysis starts after it; a fault later is reported and leaves NaN where it poisons."""
+
     def fault_at(*steps):
         def edit(topic, values):
             if topic == "/tirebench/controller_state" and values["step"] in steps:
-                values.update(input_fault=True, voltage=0.0, unsaturated_voltage=0.0, **{
-                    name: math.nan for name in ("roller_speed_error", "slip_velocity_error", "virtual_current",
-                                                "current_error", "lyapunov")})
+                values.update(
+                    input_fault=True,
+                    voltage=0.0,
+                    unsaturated_voltage=0.0,
+                    **{
+                        name: math.nan
+                        for name in (
+                            "roller_speed_error",
+                            "slip_velocity_error",
+                            "virtual_current",
+                            "current_error",
+                            "lyapunov",
+                        )
+                    },
+                )
             return values
+
         return edit
 
     result = runs["backstepping"]
-    first = analysis.analyze_bag(bagkit.write_closed_loop_bag(result, tmp_path / "a", "backstepping",
-                                                              edit=fault_at(0)))
+    first = analysis.analyze_bag(
+        bagkit.write_closed_loop_bag(result, tmp_path / "a", "backstepping", edit=fault_at(0))
+    )
     assert first.signals.step[0] == 1 and len(first.signals) == len(result.series["time"]) - 1
     assert any("first 1 step(s) with an input fault" in w for w in first.warnings)
     assert math.isfinite(first.metrics.slip_velocity_error.rms)
     assert first.metrics.slip_velocity_error.rms == pytest.approx(
-        float(np.sqrt(np.mean(result.series["slip_velocity_error"][1:] ** 2))), rel=1e-12)
-    later = analysis.analyze_bag(bagkit.write_closed_loop_bag(result, tmp_path / "b", "backstepping",
-                                                              edit=fault_at(100, 101)))
-    assert any("2 steps (first: 100) were answered with an input fault" in w for w in later.warnings)
+        float(np.sqrt(np.mean(result.series["slip_velocity_error"][1:] ** 2))), rel=1e-12
+    )
+    later = analysis.analyze_bag(
+        bagkit.write_closed_loop_bag(
+            result, tmp_path / "b", "backstepping", edit=fault_at(100, 101)
+        )
+    )
+    assert any(
+        "2 steps (first: 100) were answered with an input fault" in w for w in later.warnings
+    )
     assert math.isnan(later.metrics.slip_velocity_error.rms)

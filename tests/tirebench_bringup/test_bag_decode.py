@@ -27,13 +27,15 @@ def _random_message(message_class, rng: np.random.Generator, frame_id: str):
             setattr(message, name, int(rng.integers(0, 2**63)))
         elif kind == "uint8":
             setattr(message, name, int(rng.integers(0, 256)))
-    message.header.stamp.sec = int(rng.integers(-2**31, 2**31))
+    message.header.stamp.sec = int(rng.integers(-(2**31), 2**31))
     message.header.stamp.nanosec = int(rng.integers(0, 10**9))
     message.header.frame_id = frame_id
     return message
 
 
-@pytest.mark.parametrize("type_name", ["PlantState", "Reference", "MotorCommand", "ControllerState"])
+@pytest.mark.parametrize(
+    "type_name", ["PlantState", "Reference", "MotorCommand", "ControllerState"]
+)
 def test_tirebench_types_decode_like_rclpy(type_name):
     import tirebench_msgs.msg as msgs
 
@@ -42,10 +44,14 @@ def test_tirebench_types_decode_like_rclpy(type_name):
     # Mixed frame ids: different lengths, and equal lengths with different
     # string lengths (padding), so several layouts share a byte length.
     frame_ids = ["", "a", "map", "base_link", "ab", "", "odom", "a" * 7]
-    messages = [_random_message(message_class, rng, frame_ids[i % len(frame_ids)]) for i in range(64)]
+    messages = [
+        _random_message(message_class, rng, frame_ids[i % len(frame_ids)]) for i in range(64)
+    ]
     data = [serialize_message(m) for m in messages]
     full_name = f"tirebench_msgs/msg/{type_name}"
-    columns = decode_messages(parse_schema(full_name, full_definition_text(full_name)), full_name, data)
+    columns = decode_messages(
+        parse_schema(full_name, full_definition_text(full_name)), full_name, data
+    )
     for index, raw in enumerate(data):
         expected = deserialize_message(raw, message_class)
         assert columns["header.stamp.sec"][index] == expected.header.stamp.sec
@@ -54,7 +60,10 @@ def test_tirebench_types_decode_like_rclpy(type_name):
         for name in _fields(message_class):
             if name != "header":
                 assert columns[name][index] == getattr(expected, name), f"{name} of message {index}"
-    assert columns["step"].dtype == np.uint64 and columns["tire_speed" if type_name == "PlantState" else "step"].size == 64
+    assert (
+        columns["step"].dtype == np.uint64
+        and columns["tire_speed" if type_name == "PlantState" else "step"].size == 64
+    )
 
 
 def test_nested_sequences_decode_and_match_the_per_message_fallback():
@@ -64,8 +73,14 @@ def test_nested_sequences_decode_and_match_the_per_message_fallback():
     for k in range(6):
         array = DiagnosticArray()
         array.header.stamp.sec = k
-        array.status = [DiagnosticStatus(level=bytes([k % 3]), name=f"status {k}", message="ok" * k,
-                                         values=[KeyValue(key="step", value=str(k))] * (k % 2 + 1))]
+        array.status = [
+            DiagnosticStatus(
+                level=bytes([k % 3]),
+                name=f"status {k}",
+                message="ok" * k,
+                values=[KeyValue(key="step", value=str(k))] * (k % 2 + 1),
+            )
+        ]
         arrays.append(serialize_message(array))
     name = "diagnostic_msgs/msg/DiagnosticArray"
     text = full_definition_text(name)
@@ -75,14 +90,22 @@ def test_nested_sequences_decode_and_match_the_per_message_fallback():
     assert by_layout["status[0].level"].tolist() == [k % 3 for k in range(6)]
     assert by_layout["status[0].values[1].value"].tolist() == ["", "1", "", "3", "", "5"]
     generic = _decode_generic(name, text, [memoryview(a) for a in arrays])
-    for field in ("header.stamp.sec", "status[0].name", "status[0].message", "status[0].values[0].key"):
+    for field in (
+        "header.stamp.sec",
+        "status[0].name",
+        "status[0].message",
+        "status[0].values[0].key",
+    ):
         assert generic[field].tolist() == by_layout[field].tolist(), field
 
 
 def test_sequences_of_primitives_decode_with_their_lengths():
     from std_msgs.msg import Float64MultiArray
 
-    data = [serialize_message(Float64MultiArray(data=[float(i) * j for i in range(j)])) for j in (3, 3, 5, 0)]
+    data = [
+        serialize_message(Float64MultiArray(data=[float(i) * j for i in range(j)]))
+        for j in (3, 3, 5, 0)
+    ]
     name = "std_msgs/msg/Float64MultiArray"
     columns = decode_messages(parse_schema(name, full_definition_text(name)), name, data)
     assert columns["data[0]"][:3].tolist() == [0.0, 0.0, 0.0]
@@ -97,7 +120,10 @@ def test_field_reader_and_step_counts():
     text = full_definition_text(name)
     read_step = step_reader(name, text)
     assert read_step is not None
-    assert step_reader("rosgraph_msgs/msg/Clock", full_definition_text("rosgraph_msgs/msg/Clock")) is None
+    assert (
+        step_reader("rosgraph_msgs/msg/Clock", full_definition_text("rosgraph_msgs/msg/Clock"))
+        is None
+    )
     reader = FieldReader(parse_schema(name, text), name, ("step", "current"))
     counts = TopicCounts()
     for step, frame_id in [(0, ""), (1, "x"), (2, "xyz"), (5, ""), (4, "ab"), (6, "")]:
@@ -106,8 +132,13 @@ def test_field_reader_and_step_counts():
         raw = serialize_message(message)
         assert reader.read(raw) == (step, step * 0.5)
         counts.add(read_step(raw))
-    assert (counts.received, counts.missed, counts.out_of_order, counts.first_step, counts.last_step) == \
-        (6, 2, 1, 0, 6)  # 3 and 4 missing when 5 came; the late 4 is out of order, not un-missed
+    assert (
+        counts.received,
+        counts.missed,
+        counts.out_of_order,
+        counts.first_step,
+        counts.last_step,
+    ) == (6, 2, 1, 0, 6)  # 3 and 4 missing when 5 came; the late 4 is out of order, not un-missed
 
 
 def test_probe_refuses_truncated_and_foreign_encapsulations():
@@ -129,13 +160,25 @@ def test_counts_survive_a_bogus_step_and_still_find_real_gaps():
         counts.add(step)
     # 2**64-1 was bogus (the stream went on from 2): out of range, its gap taken back;
     # 5 and 6 missing when 7 came, the late 5 out of order, the second 8 repeated.
-    assert (counts.received, counts.missed, counts.out_of_order, counts.out_of_range, counts.repeated,
-            counts.first_step, counts.last_step) == (11, 2, 1, 1, 1, 0, 9)
+    assert (
+        counts.received,
+        counts.missed,
+        counts.out_of_order,
+        counts.out_of_range,
+        counts.repeated,
+        counts.first_step,
+        counts.last_step,
+    ) == (11, 2, 1, 1, 1, 0, 9)
     # A bogus step followed by a real gap: the gap after the bogus step still counts.
     counts = TopicCounts()
     for step in [0, 1, 2**64 - 1, 5, 6]:
         counts.add(step)
-    assert (counts.missed, counts.out_of_order, counts.out_of_range, counts.last_step) == (3, 0, 1, 6)
+    assert (counts.missed, counts.out_of_order, counts.out_of_range, counts.last_step) == (
+        3,
+        0,
+        1,
+        6,
+    )
     # A regressing bogus step is out of order, nothing else.
     counts = TopicCounts()
     for step in [10, 11, 0, 12]:

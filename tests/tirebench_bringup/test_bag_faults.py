@@ -46,10 +46,20 @@ def corpus() -> ModuleType:
 def fault_bags(tmp_path_factory, short_maneuver_file, offline_run, bagkit):
     """Two intact bags of two runs (backstepping and PI, different run identities)."""
     root = tmp_path_factory.mktemp("fault_bags")
-    first = bagkit.write_closed_loop_bag(offline_run("backstepping", short_maneuver_file), root / "first",
-                                         "backstepping", run_id="0123456789abcdef", chunk_size=CHUNK)
-    second = bagkit.write_closed_loop_bag(offline_run("pi", short_maneuver_file), root / "second", "pi",
-                                          run_id="fedcba9876543210", chunk_size=CHUNK)
+    first = bagkit.write_closed_loop_bag(
+        offline_run("backstepping", short_maneuver_file),
+        root / "first",
+        "backstepping",
+        run_id="0123456789abcdef",
+        chunk_size=CHUNK,
+    )
+    second = bagkit.write_closed_loop_bag(
+        offline_run("pi", short_maneuver_file),
+        root / "second",
+        "pi",
+        run_id="fedcba9876543210",
+        chunk_size=CHUNK,
+    )
     return first, second
 
 
@@ -63,11 +73,15 @@ def mcap_of(bag: Path) -> Path:
     return next(bag.glob("*.mcap"))
 
 
-def test_fault_corpus_every_case_is_correct_warned_or_refused(fault_bags, fault_corpus, corpus, tmp_path):
+def test_fault_corpus_every_case_is_correct_warned_or_refused(
+    fault_bags, fault_corpus, corpus, tmp_path
+):
     kinds = {c.kind for c in fault_corpus}
     assert kinds == {"truncated", "flip", "index_flip", "metadata", "mixed", "empty"}
     assert sum(c.kind == "truncated" for c in fault_corpus) >= 50
-    assert any(c.kind == "truncated" and int(c.name.split("_")[1]) < 8 for c in fault_corpus)  # in the magic
+    assert any(
+        c.kind == "truncated" and int(c.name.split("_")[1]) < 8 for c in fault_corpus
+    )  # in the magic
     assert sum(c.kind == "flip" for c in fault_corpus) == 30
     outcomes = corpus.run_corpus(fault_corpus, fault_bags[0], tmp_path / "work")
     failures = [f"{o.case} / {o.tool}: {o.detail}" for o in outcomes if o.result == "FAIL"]
@@ -80,9 +94,14 @@ def test_fault_corpus_every_case_is_correct_warned_or_refused(fault_bags, fault_
         if case.kind == "metadata":
             # An unusable metadata.yaml is a warning: the MCAP files carry everything, checksummed.
             assert strict.result == "warned" and by[(case.name, "analyze")].result == "warned", case
-            assert by[(case.name, "fit")].result == "ok" and by[(case.name, "recover")].result != "refused"
+            assert (
+                by[(case.name, "fit")].result == "ok"
+                and by[(case.name, "recover")].result != "refused"
+            )
         if case.kind == "empty":
-            assert strict.result == "refused" and by[(case.name, "recover")].result == "refused", case
+            assert strict.result == "refused" and by[(case.name, "recover")].result == "refused", (
+                case
+            )
     # Bit flips are caught: with 20 or 200 flips every bag is damaged, and refused unless asked.
     for case in fault_corpus:
         if case.kind == "flip" and not case.name.startswith("flip1_"):
@@ -97,8 +116,14 @@ def chunk_messages(data: bytes, start: int, end: int) -> list[tuple[int, int, by
 
     from mcap.stream_reader import StreamReader
 
-    chunk = next(iter(StreamReader(BytesIO(data[start:end]), skip_magic=True, emit_chunks=True).records))
-    return [(m.channel_id, m.log_time, bytes(m.data)) for m in breakup_chunk(chunk) if isinstance(m, Message)]
+    chunk = next(
+        iter(StreamReader(BytesIO(data[start:end]), skip_magic=True, emit_chunks=True).records)
+    )
+    return [
+        (m.channel_id, m.log_time, bytes(m.data))
+        for m in breakup_chunk(chunk)
+        if isinstance(m, Message)
+    ]
 
 
 def intact_chunks(original: Path, damaged: Path) -> tuple[list[list[tuple[int, int, bytes]]], int]:
@@ -120,16 +145,22 @@ def intact_chunks(original: Path, damaged: Path) -> tuple[list[list[tuple[int, i
 def recovered_messages(bag: Path) -> set[tuple[str, int, bytes]]:
     with open(mcap_of(bag), "rb") as stream:
         reader = make_reader(stream)
-        return {(channel.topic, message.log_time, bytes(message.data))
-                for _, channel, message in reader.iter_messages(log_time_order=False)}
+        return {
+            (channel.topic, message.log_time, bytes(message.data))
+            for _, channel, message in reader.iter_messages(log_time_order=False)
+        }
 
 
-def test_recover_keeps_every_message_of_the_intact_chunks_of_a_20_flip_bag(fault_bags, fault_corpus, tmp_path):
+def test_recover_keeps_every_message_of_the_intact_chunks_of_a_20_flip_bag(
+    fault_bags, fault_corpus, tmp_path
+):
     original = mcap_of(fault_bags[0])
     with open(original, "rb") as stream:
         channels = {c.id: c.topic for c in make_reader(stream).get_summary().channels.values()}
     with open(original, "rb") as stream:
-        first = min(make_reader(stream).get_summary().chunk_indexes, key=lambda i: i.chunk_start_offset)
+        first = min(
+            make_reader(stream).get_summary().chunk_indexes, key=lambda i: i.chunk_start_offset
+        )
     source = original.read_bytes()
     first_bytes = slice(first.chunk_start_offset, first.chunk_start_offset + first.chunk_length)
 
@@ -156,8 +187,12 @@ def test_recover_keeps_every_message_of_the_intact_chunks_of_a_20_flip_bag(fault
     got = recovered_messages(out)
     for number, messages in enumerate(kept):
         missing = [m for m in messages if (channels[m[0]], m[1], m[2]) not in got]
-        assert not missing, f"intact chunk {number}: {len(missing)} of its {len(messages)} messages lost"
-    everything = {(channels[c], t, d) for chunk in intact_chunks(original, original)[0] for c, t, d in chunk}
+        assert not missing, (
+            f"intact chunk {number}: {len(missing)} of its {len(messages)} messages lost"
+        )
+    everything = {
+        (channels[c], t, d) for chunk in intact_chunks(original, original)[0] for c, t, d in chunk
+    }
     assert got <= everything  # nothing that was not in the original
     with pytest.warns(DamagedBagWarning, match="recovered from the damaged bag"):  # it says so ...
         loaded = load_bag(out, damaged="refuse")
@@ -200,7 +235,9 @@ def test_in_place_recovery_refuses_a_result_with_fewer_messages(fault_bags, tmp_
         return raw
 
     monkeypatch.setattr(recovery, "read_raw", losing)
-    with pytest.raises(BagError, match="refused: the new bag would hold .* fewer than the .* intact chunks"):
+    with pytest.raises(
+        BagError, match="refused: the new bag would hold .* fewer than the .* intact chunks"
+    ):
         recover_bag(bag, in_place=True)
     assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
 
@@ -218,8 +255,9 @@ def one_flip_in_chunk(bag: Path, target: Path, number: int) -> tuple[int, int, i
     data[position] ^= 0x10
     shutil.copytree(bag, target)
     mcap_of(target).write_bytes(bytes(data))
-    messages = chunk_messages(source.read_bytes(), index.chunk_start_offset,
-                              index.chunk_start_offset + index.chunk_length)
+    messages = chunk_messages(
+        source.read_bytes(), index.chunk_start_offset, index.chunk_start_offset + index.chunk_length
+    )
     return len(messages), index.message_start_time, index.message_end_time, count
 
 
@@ -238,8 +276,12 @@ def test_a_damaged_chunk_is_named_and_analysis_refuses_or_skips_it(fault_bags, t
     error = capsys.readouterr().err.strip()
     assert error.count("\n") == 0 and "chunk 20" in error and "--skip-damaged" in error
 
-    assert analysis.main([str(bag), "--out", str(tmp_path / "r2"), "--no-figures", "--no-csv",
-                          "--skip-damaged"]) == 0
+    assert (
+        analysis.main(
+            [str(bag), "--out", str(tmp_path / "r2"), "--no-figures", "--no-csv", "--skip-damaged"]
+        )
+        == 0
+    )
     report = (tmp_path / "r2" / "report.md").read_text()
     assert "damaged" in report and "chunk 20" in report
     with warnings.catch_warnings():
@@ -252,8 +294,11 @@ def test_a_damaged_chunk_is_named_and_analysis_refuses_or_skips_it(fault_bags, t
     assert f"steps {missing[0]}-{missing[-1]}" in note or f"steps {missing[0]}" in note
     # Values of the steps that are left are the intact bag's.
     import numpy as np
+
     rows = np.searchsorted(intact.signals.step, skipped.signals.step)
-    assert np.array_equal(skipped.signals.plant["tire_speed"], intact.signals.plant["tire_speed"][rows])
+    assert np.array_equal(
+        skipped.signals.plant["tire_speed"], intact.signals.plant["tire_speed"][rows]
+    )
 
 
 def test_a_damaged_run_record_is_not_used(fault_bags, tmp_path):
@@ -294,8 +339,12 @@ def test_recovered_bag_keeps_the_latest_run_metadata(tmp_path):
 
     bag = tmp_path / "two_records"
     first = RunMetadata(parameter_set="bench", controller="backstepping", run_id="00000000000000aa")
-    later = RunMetadata(parameter_set="bench", controller="backstepping", gains={"slip_gain": 42.0},
-                        run_id="00000000000000aa")
+    later = RunMetadata(
+        parameter_set="bench",
+        controller="backstepping",
+        gains={"slip_gain": 42.0},
+        run_id="00000000000000aa",
+    )
     writer = BagWriter(bag, chunk_size=4000)
     writer.add_file_metadata(RUN_RECORD, first.to_record())
     topic = writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
@@ -307,7 +356,9 @@ def test_recovered_bag_keeps_the_latest_run_metadata(tmp_path):
     path = mcap_of(bag)
     cut = tmp_path / "cut"
     cut.mkdir()
-    (cut / "cut_0.mcap").write_bytes(path.read_bytes()[:path.stat().st_size // 2])  # killed: no summary
+    (cut / "cut_0.mcap").write_bytes(
+        path.read_bytes()[: path.stat().st_size // 2]
+    )  # killed: no summary
     assert recover.main([str(cut)]) == 0
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -351,7 +402,12 @@ def test_a_chunk_with_a_damaged_opcode_is_reported_not_skipped_silently(fault_ba
         warnings.simplefilter("ignore")
         skipped = load_bag(bag, damaged="skip")
         intact = load_bag(fault_bags[0])
-    lost = len(chunk_messages(source.read_bytes(), index.chunk_start_offset,
-                              index.chunk_start_offset + index.chunk_length))
+    lost = len(
+        chunk_messages(
+            source.read_bytes(),
+            index.chunk_start_offset,
+            index.chunk_start_offset + index.chunk_length,
+        )
+    )
     assert intact.message_count - skipped.message_count == lost
     assert _corpus_module().compare_with_intact(skipped, intact) is None

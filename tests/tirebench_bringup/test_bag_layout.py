@@ -19,12 +19,26 @@ from mcap.reader import make_reader
 from tirebench_bringup.bag import BagError, BagWriter, load_bag
 
 REQUIRED_V9 = {  # field -> type, as rosbag2's YAML decoder reads a version-9 metadata.yaml
-    "version": int, "storage_identifier": str, "duration": dict, "starting_time": dict, "message_count": int,
-    "topics_with_message_count": list, "relative_file_paths": list, "compression_format": str,
-    "compression_mode": str, "files": list, "custom_data": dict, "ros_distro": str,
+    "version": int,
+    "storage_identifier": str,
+    "duration": dict,
+    "starting_time": dict,
+    "message_count": int,
+    "topics_with_message_count": list,
+    "relative_file_paths": list,
+    "compression_format": str,
+    "compression_mode": str,
+    "files": list,
+    "custom_data": dict,
+    "ros_distro": str,
 }
-TOPIC_FIELDS = {"name": str, "type": str, "serialization_format": str, "offered_qos_profiles": list,
-                "type_description_hash": str}
+TOPIC_FIELDS = {
+    "name": str,
+    "type": str,
+    "serialization_format": str,
+    "offered_qos_profiles": list,
+    "type_description_hash": str,
+}
 QOS_NAMES = {  # rmw_qos_*_policy_to_str
     "history": {"system_default", "keep_last", "keep_all", "unknown"},
     "reliability": {"system_default", "reliable", "best_effort", "best_available", "unknown"},
@@ -36,6 +50,7 @@ DELIMITER = "=" * 80 + "\n"
 
 def share_text(package: str, name: str) -> str:
     import sys
+
     return (Path(sys.prefix) / "share" / package / "msg" / f"{name}.msg").read_text()
 
 
@@ -45,7 +60,11 @@ def test_metadata_yaml_has_every_field_rosbag2_reads(synthetic_bag, stream_messa
     info = document["rosbag2_bagfile_information"]
     for key, kind in REQUIRED_V9.items():
         assert isinstance(info[key], kind), f"{key} should be {kind.__name__}, is {info[key]!r}"
-    assert info["version"] == 9 and info["storage_identifier"] == "mcap" and info["ros_distro"] == "jazzy"
+    assert (
+        info["version"] == 9
+        and info["storage_identifier"] == "mcap"
+        and info["ros_distro"] == "jazzy"
+    )
     assert isinstance(info["duration"]["nanoseconds"], int)
     assert isinstance(info["starting_time"]["nanoseconds_since_epoch"], int)
     # MCAP compresses chunks itself: rosbag2 then leaves the bag-level compression empty.
@@ -63,7 +82,9 @@ def test_metadata_yaml_has_every_field_rosbag2_reads(synthetic_bag, stream_messa
     counts = {}
     for topic, *_ in messages:
         counts[topic] = counts.get(topic, 0) + 1
-    assert {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]} == counts
+    assert {
+        t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]
+    } == counts
     for entry in info["topics_with_message_count"]:
         meta = entry["topic_metadata"]
         for key, kind in TOPIC_FIELDS.items():
@@ -93,19 +114,38 @@ def test_mcap_records_are_those_rosbag2_writes(synthetic_bag):
         assert plant.encoding == "ros2msg"
         # The message definition with its dependencies, as message_definition_cache.cpp builds it.
         assert plant.data.decode() == (
-            share_text("tirebench_msgs", "PlantState") + "\n" + DELIMITER + "MSG: std_msgs/Header\n"
-            + share_text("std_msgs", "Header") + "\n" + DELIMITER + "MSG: builtin_interfaces/Time\n"
-            + share_text("builtin_interfaces", "Time"))
+            share_text("tirebench_msgs", "PlantState")
+            + "\n"
+            + DELIMITER
+            + "MSG: std_msgs/Header\n"
+            + share_text("std_msgs", "Header")
+            + "\n"
+            + DELIMITER
+            + "MSG: builtin_interfaces/Time\n"
+            + share_text("builtin_interfaces", "Time")
+        )
         assert schemas["rosgraph_msgs/msg/Clock"].data.decode() == (
-            share_text("rosgraph_msgs", "Clock") + "\n" + DELIMITER + "MSG: builtin_interfaces/Time\n"
-            + share_text("builtin_interfaces", "Time"))
-        stored = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in info["topics_with_message_count"]}
+            share_text("rosgraph_msgs", "Clock")
+            + "\n"
+            + DELIMITER
+            + "MSG: builtin_interfaces/Time\n"
+            + share_text("builtin_interfaces", "Time")
+        )
+        stored = {
+            t["topic_metadata"]["name"]: t["topic_metadata"]
+            for t in info["topics_with_message_count"]
+        }
         for channel in summary.channels.values():
             assert channel.message_encoding == "cdr"
             assert set(channel.metadata) == {"offered_qos_profiles", "topic_type_hash"}
-            assert yaml.safe_load(channel.metadata["offered_qos_profiles"]) == \
-                stored[channel.topic]["offered_qos_profiles"]
-            assert channel.metadata["topic_type_hash"] == stored[channel.topic]["type_description_hash"]
+            assert (
+                yaml.safe_load(channel.metadata["offered_qos_profiles"])
+                == stored[channel.topic]["offered_qos_profiles"]
+            )
+            assert (
+                channel.metadata["topic_type_hash"]
+                == stored[channel.topic]["type_description_hash"]
+            )
             assert summary.schemas[channel.schema_id].name == stored[channel.topic]["type"]
         records = {m.name: m.metadata for m in reader.iter_metadata()}
         assert yaml.safe_load(records["rosbag2"]["serialized_metadata"]) == info
@@ -115,8 +155,10 @@ def test_mcap_library_reads_every_message_in_order(synthetic_bag, stream_message
     bag = synthetic_bag(steps=400)
     expected = synthetic_bag.written[bag]
     with open(bag / "bag_0.mcap", "rb") as stream:
-        got = [(channel.topic, message.publish_time, bytes(message.data))
-               for _, channel, message in make_reader(stream).iter_messages(log_time_order=True)]
+        got = [
+            (channel.topic, message.publish_time, bytes(message.data))
+            for _, channel, message in make_reader(stream).iter_messages(log_time_order=True)
+        ]
     assert got == [(topic, stamp, data) for topic, _, stamp, data in expected]
 
 
@@ -126,8 +168,11 @@ def test_rosbags_reads_the_bag_with_equal_values(synthetic_bag, stream):
 
     bag = synthetic_bag(steps=200)
     with AnyReader([bag]) as reader:
-        plant = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
-                 if c.topic == "/tirebench/plant_state"]
+        plant = [
+            reader.deserialize(raw, c.msgtype)
+            for c, _, raw in reader.messages()
+            if c.topic == "/tirebench/plant_state"
+        ]
         qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
     assert [m.step for m in plant] == list(range(200))
     for message in plant:
@@ -145,7 +190,9 @@ def test_split_by_size_and_duration(synthetic_bag, stream_messages):
     by_size = synthetic_bag("sized", steps=1500, chunk_size=16_000, max_file_size=60_000)
     info = yaml.safe_load((by_size / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert len(info["relative_file_paths"]) >= 3
-    assert info["relative_file_paths"] == [f"sized_{i}.mcap" for i in range(len(info["relative_file_paths"]))]
+    assert info["relative_file_paths"] == [
+        f"sized_{i}.mcap" for i in range(len(info["relative_file_paths"]))
+    ]
     assert sum(f["message_count"] for f in info["files"]) == info["message_count"] == 5 * 1500
     for name in info["relative_file_paths"]:
         with open(by_size / name, "rb") as stream:
@@ -160,8 +207,12 @@ def test_split_by_size_and_duration(synthetic_bag, stream_messages):
     # (the loader reads a multi-file bag only if its files show they are one run).
     from tirebench_bringup.bag import RunMetadata
 
-    by_time = synthetic_bag("timed", steps=1500, max_file_duration=0.4,
-                            run=RunMetadata(parameter_set="bench", run_id="00c0ffee00c0ffee"))
+    by_time = synthetic_bag(
+        "timed",
+        steps=1500,
+        max_file_duration=0.4,
+        run=RunMetadata(parameter_set="bench", run_id="00c0ffee00c0ffee"),
+    )
     info = yaml.safe_load((by_time / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert len(info["files"]) == 4
     assert all(f["duration"]["nanoseconds"] < 400_000_000 for f in info["files"])
@@ -183,26 +234,57 @@ def test_metadata_of_older_rosbag2_versions_is_read():
     """A version-8 document (Iron): offered_qos_profiles as a YAML string with numeric policies."""
     from tirebench_bringup.bag import BagInfo
 
-    profiles = ("- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n"
-                "    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n"
-                "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n"
-                "  avoid_ros_namespace_conventions: false")
+    profiles = (
+        "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n"
+        "    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n"
+        "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n"
+        "  avoid_ros_namespace_conventions: false"
+    )
     document = {
-        "version": 8, "storage_identifier": "mcap", "duration": {"nanoseconds": 5},
-        "starting_time": {"nanoseconds_since_epoch": 7}, "message_count": 3,
-        "topics_with_message_count": [{"topic_metadata": {
-            "name": "/chatter", "type": "std_msgs/msg/String", "serialization_format": "cdr",
-            "offered_qos_profiles": profiles, "type_description_hash": "RIHS01_" + "0" * 64}, "message_count": 3}],
-        "compression_format": "", "compression_mode": "", "relative_file_paths": ["b_0.mcap"],
-        "files": [{"path": "b_0.mcap", "starting_time": {"nanoseconds_since_epoch": 7},
-                   "duration": {"nanoseconds": 5}, "message_count": 3}],
-        "custom_data": None, "ros_distro": "iron"}
+        "version": 8,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": 5},
+        "starting_time": {"nanoseconds_since_epoch": 7},
+        "message_count": 3,
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": "/chatter",
+                    "type": "std_msgs/msg/String",
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": profiles,
+                    "type_description_hash": "RIHS01_" + "0" * 64,
+                },
+                "message_count": 3,
+            }
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": ["b_0.mcap"],
+        "files": [
+            {
+                "path": "b_0.mcap",
+                "starting_time": {"nanoseconds_since_epoch": 7},
+                "duration": {"nanoseconds": 5},
+                "message_count": 3,
+            }
+        ],
+        "custom_data": None,
+        "ros_distro": "iron",
+    }
     info = BagInfo.from_yaml(document)
     (profile,) = info.topics[0].offered_qos_profiles
-    assert (profile["history"], profile["reliability"], profile["durability"], profile["liveliness"]) == \
-        ("keep_last", "reliable", "volatile", "automatic")
+    assert (
+        profile["history"],
+        profile["reliability"],
+        profile["durability"],
+        profile["liveliness"],
+    ) == ("keep_last", "reliable", "volatile", "automatic")
     assert profile["deadline"] == {"sec": 9223372036, "nsec": 854775807}
     assert info.custom_data == {} and info.files[0].message_count == 3 and info.version == 8
     # Written back, it is a version-9 document with the sequence form rosbag2 Jazzy reads.
     again = BagInfo.from_yaml(yaml.safe_load(info.serialized()))
-    assert again.version == 9 and again.topics[0].offered_qos_profiles == info.topics[0].offered_qos_profiles
+    assert (
+        again.version == 9
+        and again.topics[0].offered_qos_profiles == info.topics[0].offered_qos_profiles
+    )

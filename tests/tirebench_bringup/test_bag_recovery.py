@@ -40,9 +40,14 @@ def killed_copy(bag: Path, destination: Path, cut: int) -> Path:
 
 @pytest.fixture
 def long_bag(synthetic_bag):
-    run = RunMetadata(parameter_set="bench", controller="backstepping", gains={"slip_gain": 50.0},
-                      maneuver="constant_8", start_time_ns=1_700_000_000_000_000_000,
-                      notes={"tire": "slick", "operator": "ana"})
+    run = RunMetadata(
+        parameter_set="bench",
+        controller="backstepping",
+        gains={"slip_gain": 50.0},
+        maneuver="constant_8",
+        start_time_ns=1_700_000_000_000_000_000,
+        notes={"tire": "slick", "operator": "ana"},
+    )
     return synthetic_bag("full", steps=1200, chunk_size=24_000, run=run)
 
 
@@ -50,7 +55,9 @@ def test_truncated_bag_keeps_exactly_the_complete_chunks(long_bag, tmp_path):
     ends = chunk_ends(long_bag / "full_0.mcap")
     assert len(ends) > 8
     size = (long_bag / "full_0.mcap").stat().st_size
-    for number, cut in enumerate([ends[2][0] + 5, ends[5][0], (ends[6][0] + ends[7][0]) // 2, size - 40]):
+    for number, cut in enumerate(
+        [ends[2][0] + 5, ends[5][0], (ends[6][0] + ends[7][0]) // 2, size - 40]
+    ):
         bag = killed_copy(long_bag, tmp_path / f"killed{number}", cut)
         complete = sum(n for end, n in ends if end <= cut)
         with pytest.warns(TruncatedBagWarning, match=rf"tirebench recover .*killed{number}"):
@@ -61,7 +68,9 @@ def test_truncated_bag_keeps_exactly_the_complete_chunks(long_bag, tmp_path):
         with open(bag / f"{bag.name}_0.mcap", "rb") as stream:
             independent = []
             try:
-                for _, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
+                for _, channel, message in NonSeekingReader(stream).iter_messages(
+                    log_time_order=False
+                ):
                     independent.append(bytes(message.data))
             except Exception:  # noqa: BLE001 (it raises at the cut, by design)
                 pass
@@ -70,8 +79,7 @@ def test_truncated_bag_keeps_exactly_the_complete_chunks(long_bag, tmp_path):
         # The recovered plant states are the first ones published, in order, with their values.
         steps = plant["step"].tolist()
         assert steps == list(range(len(steps)))
-        assert plant["tire_speed"].tolist() == [e for e in
-                                                 (66.0 + 1e-3 * k for k in steps)]
+        assert plant["tire_speed"].tolist() == [e for e in (66.0 + 1e-3 * k for k in steps)]
         assert loaded.run is not None and loaded.run.notes == {"tire": "slick", "operator": "ana"}
         assert loaded.counts is None and not loaded.complete
         assert f"Recovered {complete} messages" in loaded.warnings[0]
@@ -102,7 +110,11 @@ def test_recover_command_writes_a_complete_bag(long_bag, synthetic_bag, tmp_path
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a recovered bag is complete: no warning
         loaded = load_bag(repaired)
-    assert loaded.complete and loaded.run.gains == {"slip_gain": 50.0} and loaded.run.maneuver == "constant_8"
+    assert (
+        loaded.complete
+        and loaded.run.gains == {"slip_gain": 50.0}
+        and loaded.run.maneuver == "constant_8"
+    )
 
 
 def test_recover_in_place_and_refusals(long_bag, tmp_path, capsys):

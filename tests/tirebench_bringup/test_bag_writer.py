@@ -13,18 +13,34 @@ def test_fast_message_path_is_byte_identical_to_the_library(tmp_path, stream_mes
     files = []
     for fast in (True, False):
         path = tmp_path / ("fast" if fast else "library") / "bag"
-        with BagWriter(path, compression=compression, chunk_size=10_000, fast_messages=fast) as writer:
+        with BagWriter(
+            path, compression=compression, chunk_size=10_000, fast_messages=fast
+        ) as writer:
             writer.add_file_metadata("tirebench_run", {"parameter_set": "bench"})
             ids = {}
             for index, (topic, _step, stamp, data) in enumerate(messages):
                 if topic not in ids:
-                    ids[topic] = writer.add_topic(topic, {
-                        "/clock": "rosgraph_msgs/msg/Clock"}.get(topic, "tirebench_msgs/msg/" + {
-                            "/tirebench/plant_state": "PlantState", "/tirebench/reference": "Reference",
-                            "/tirebench/motor_command": "MotorCommand",
-                            "/tirebench/controller_state": "ControllerState"}.get(topic, "")))
+                    ids[topic] = writer.add_topic(
+                        topic,
+                        {"/clock": "rosgraph_msgs/msg/Clock"}.get(
+                            topic,
+                            "tirebench_msgs/msg/"
+                            + {
+                                "/tirebench/plant_state": "PlantState",
+                                "/tirebench/reference": "Reference",
+                                "/tirebench/motor_command": "MotorCommand",
+                                "/tirebench/controller_state": "ControllerState",
+                            }.get(topic, ""),
+                        ),
+                    )
                 # Out-of-order log times and explicit sequence numbers exercise the statistics.
-                writer.write(ids[topic], data, 10_000 + index * 1000 - (index % 7) * 300, stamp, sequence=index)
+                writer.write(
+                    ids[topic],
+                    data,
+                    10_000 + index * 1000 - (index % 7) * 300,
+                    stamp,
+                    sequence=index,
+                )
                 if index % 500 == 499:
                     writer.flush()
         files.append(((path / "bag_0.mcap").read_bytes(), (path / "metadata.yaml").read_text()))

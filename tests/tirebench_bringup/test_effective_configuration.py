@@ -7,7 +7,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from launch_support import launch_and_collect
 
 pytestmark = pytest.mark.ros
@@ -21,7 +20,9 @@ maneuvers:
 """
 
 
-def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(graph, node_launcher, tmp_path):
+def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(
+    graph, node_launcher, tmp_path
+):
     from tirebench_bringup.analysis import bench_parameters_of
     from tirebench_bringup.bag import load_bag
     from tirebench_plant.parameters import load_friction_preset, load_parameter_set
@@ -32,31 +33,57 @@ def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(graph, no
     short_maneuver_file.write_text(CRUISE)
     bag = tmp_path / "bag"
     run = launch_and_collect(
-        graph, node_launcher, tmp_path / "run", "--maneuver", "short_cruise", "--maneuver-set",
-        str(short_maneuver_file), "--record", str(bag),
-        "--set", "plant.friction.preset:=cdw2003", "--set", "trajectory.friction.preset:=cdw2003",
-        "--set", "controller.friction.preset:=cdw2003", "--set", "controller.gains.slip_gain:=80.0",
-        timeout=180)
+        graph,
+        node_launcher,
+        tmp_path / "run",
+        "--maneuver",
+        "short_cruise",
+        "--maneuver-set",
+        str(short_maneuver_file),
+        "--record",
+        str(bag),
+        "--set",
+        "plant.friction.preset:=cdw2003",
+        "--set",
+        "trajectory.friction.preset:=cdw2003",
+        "--set",
+        "controller.friction.preset:=cdw2003",
+        "--set",
+        "controller.gains.slip_gain:=80.0",
+        timeout=180,
+    )
     assert run.exit_code == 0, run.output
 
     configuration = load_bag(bag, topics=[]).run.effective_configuration
     nodes = configuration["nodes"]
     for node in ("plant", "trajectory", "controller"):
         assert nodes[node]["friction.preset"] == "cdw2003", node
-        assert not any(k.startswith("friction.") and k != "friction.preset" for k in nodes[node]), node
+        assert not any(k.startswith("friction.") and k != "friction.preset" for k in nodes[node]), (
+            node
+        )
     assert nodes["controller"]["gains.slip_gain"] == 80.0
     assert (configuration["mode"], configuration["control_period"]) == ("lockstep", 0.001)
     assert configuration["plant"] == {"kind": "simulated"}
-    assert configuration["maneuver"]["definition"]["duration"] == 0.6  # the maneuver file's own entry
+    assert (
+        configuration["maneuver"]["definition"]["duration"] == 0.6
+    )  # the maneuver file's own entry
     # The analysis takes the effective plant parameters from the bag (no --params).
     assert bench_parameters_of(load_bag(bag, topics=[])).friction == load_friction_preset("cdw2003")
 
     # Independently: the bench set with the cdw2003 preset, and the same maneuver, inverted here.
-    effective = dataclasses.replace(load_parameter_set("bench"), friction=load_friction_preset("cdw2003"))
-    start = initial_bench_state(load_maneuver("short_cruise", effective, short_maneuver_file), effective)
-    default = initial_bench_state(load_maneuver("short_cruise", load_parameter_set("bench"), short_maneuver_file),
-                                  load_parameter_set("bench"))
-    assert abs(start.tire_speed - default.tire_speed) > 1e-6  # the preset changes ω1d(0): the test can fail
+    effective = dataclasses.replace(
+        load_parameter_set("bench"), friction=load_friction_preset("cdw2003")
+    )
+    start = initial_bench_state(
+        load_maneuver("short_cruise", effective, short_maneuver_file), effective
+    )
+    default = initial_bench_state(
+        load_maneuver("short_cruise", load_parameter_set("bench"), short_maneuver_file),
+        load_parameter_set("bench"),
+    )
+    assert (
+        abs(start.tire_speed - default.tire_speed) > 1e-6
+    )  # the preset changes ω1d(0): the test can fail
     state0, reference0 = run.plant_states[0], run.references[0]
     assert state0.tire_speed == pytest.approx(reference0.tire_speed, abs=1e-9)
     assert state0.tire_speed == pytest.approx(start.tire_speed, abs=1e-9)
@@ -68,7 +95,9 @@ def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(graph, no
     assert np.max(np.abs(current - desired) / np.abs(desired)) <= 0.01
 
 
-def test_a_bag_recorded_by_hand_needs_no_params(graph, node_launcher, short_maneuver_file, tmp_path, ros_env):
+def test_a_bag_recorded_by_hand_needs_no_params(
+    graph, node_launcher, short_maneuver_file, tmp_path, ros_env
+):
     """`tirebench record` next to nodes started by hand: the recorder reads the nodes' parameters."""
     import subprocess
     import time
@@ -80,28 +109,72 @@ def test_a_bag_recorded_by_hand_needs_no_params(graph, node_launcher, short_mane
 
     preset = ("-p", "friction.preset:=cdw2003")
     node_launcher.run_node("tirebench_plant", "plant_node", "-p", "parameter_set:=bench", *preset)
-    node_launcher.run_node("tirebench_trajectory", "trajectory_node", "-p", "maneuver:=short_ramp",
-                           "-p", f"maneuver_set:={short_maneuver_file}", *preset)
+    node_launcher.run_node(
+        "tirebench_trajectory",
+        "trajectory_node",
+        "-p",
+        "maneuver:=short_ramp",
+        "-p",
+        f"maneuver_set:={short_maneuver_file}",
+        *preset,
+    )
     node_launcher.run_node("tirebench_control", "controller_node", *preset)
     tirebench = str(find_executable("tirebench_bringup", "tirebench"))
     bag = tmp_path / "bag"
-    recorder = node_launcher.run_command("record", [tirebench, "record", "-o", str(bag), "--stop-on-done"])
+    recorder = node_launcher.run_command(
+        "record", [tirebench, "record", "-o", str(bag), "--stop-on-done"]
+    )
     deadline = time.monotonic() + 60
-    while not all(f"/tirebench/{node}" in "".join(line for line in recorder.log_text().splitlines()
-                                                  if "run configuration: parameters of" in line)
-                  for node in ("plant", "trajectory", "controller")):
+    while not all(
+        f"/tirebench/{node}"
+        in "".join(
+            line
+            for line in recorder.log_text().splitlines()
+            if "run configuration: parameters of" in line
+        )
+        for node in ("plant", "trajectory", "controller")
+    ):
         assert time.monotonic() < deadline, recorder.log_text()
         time.sleep(0.2)
-    launch = node_launcher.run_command("attach", [tirebench, "launch", "--attach", "--maneuver", "short_ramp",
-                                                  "--maneuver-set", str(short_maneuver_file),
-                                                  "--extra-subscribers", "1", "--run-dir", str(tmp_path / "run"),
-                                                  "--timeout", "120"])
+    launch = node_launcher.run_command(
+        "attach",
+        [
+            tirebench,
+            "launch",
+            "--attach",
+            "--maneuver",
+            "short_ramp",
+            "--maneuver-set",
+            str(short_maneuver_file),
+            "--extra-subscribers",
+            "1",
+            "--run-dir",
+            str(tmp_path / "run"),
+            "--timeout",
+            "120",
+        ],
+    )
     assert launch.wait(timeout=150) == 0, launch.log_text()
     assert recorder.wait(timeout=30) == 0, recorder.log_text()
     loaded = load_bag(bag, topics=[])
     assert loaded.run.effective_configuration["nodes"]["plant"]["friction.preset"] == "cdw2003"
     assert bench_parameters_of(loaded).friction == load_friction_preset("cdw2003")
-    assert loaded.verdict is not None and loaded.verdict.valid and "launcher" in loaded.verdict.source
-    analysis = subprocess.run([tirebench, "analyze", str(bag), "--out", str(tmp_path / "report"), "--no-figures",
-                               "--no-csv"], capture_output=True, text=True, timeout=120, env=ros_env)
+    assert (
+        loaded.verdict is not None and loaded.verdict.valid and "launcher" in loaded.verdict.source
+    )
+    analysis = subprocess.run(
+        [
+            tirebench,
+            "analyze",
+            str(bag),
+            "--out",
+            str(tmp_path / "report"),
+            "--no-figures",
+            "--no-csv",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=ros_env,
+    )
     assert analysis.returncode == 0, analysis.stderr

@@ -26,8 +26,11 @@ TOPICS = {
     NS + "motor_command": ("tirebench_msgs/msg/MotorCommand", {"controller"}, {"plant"}),
     NS + "controller_state": ("tirebench_msgs/msg/ControllerState", {"controller"}, set()),
     "/clock": ("rosgraph_msgs/msg/Clock", {"plant"}, {"trajectory"}),
-    "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", {"plant", "trajectory", "controller"},
-                     set()),
+    "/diagnostics": (
+        "diagnostic_msgs/msg/DiagnosticArray",
+        {"plant", "trajectory", "controller"},
+        set(),
+    ),
 }
 SERVICES = {
     NS + "reset": "tirebench_msgs/srv/ResetBench",
@@ -38,12 +41,20 @@ SERVICES = {
 
 
 def start_bench_nodes(node_launcher, mode: str, period: float = 1e-3):
-    for package, executable in (("tirebench_plant", "plant_node"),
-                                ("tirebench_trajectory", "trajectory_node"),
-                                ("tirebench_control", "controller_node")):
-        node_launcher.run_node(package, executable, "-p", f"mode:={mode}",
-                               "-p", f"control_period:={period!r}",
-                               *(["-p", "maneuver:=constant"] if "trajectory" in executable else []))
+    for package, executable in (
+        ("tirebench_plant", "plant_node"),
+        ("tirebench_trajectory", "trajectory_node"),
+        ("tirebench_control", "controller_node"),
+    ):
+        node_launcher.run_node(
+            package,
+            executable,
+            "-p",
+            f"mode:={mode}",
+            "-p",
+            f"control_period:={period!r}",
+            *(["-p", "maneuver:=constant"] if "trajectory" in executable else []),
+        )
 
 
 def test_graph_is_as_documented(node_launcher, graph):
@@ -54,13 +65,17 @@ def test_graph_is_as_documented(node_launcher, graph):
     def ours(infos):
         # Endpoints of the bench's nodes only: a process of an earlier test that was
         # killed stays in the DDS graph until its lease expires.
-        return {i.node_name for i in infos if i.node_name in bench and i.node_namespace == "/tirebench"}
+        return {
+            i.node_name for i in infos if i.node_name in bench and i.node_namespace == "/tirebench"
+        }
 
     for topic, (type_name, publishers, subscribers) in TOPICS.items():
         assert graph.wait_for(
-            lambda t=topic, p=publishers, s=subscribers:
-            ours(graph.publishers(t)) == p and ours(graph.subscribers(t)) == s, timeout=10), \
-            (topic, ours(graph.publishers(topic)), ours(graph.subscribers(topic)))
+            lambda t=topic, p=publishers, s=subscribers: (
+                ours(graph.publishers(t)) == p and ours(graph.subscribers(t)) == s
+            ),
+            timeout=10,
+        ), (topic, ours(graph.publishers(topic)), ours(graph.subscribers(topic)))
         assert graph.topic_types()[topic] == [type_name]
         for info in graph.publishers(topic):
             if topic.startswith(NS) and info.node_name in bench:
@@ -79,8 +94,9 @@ def test_graph_is_as_documented(node_launcher, graph):
     env = dict(node_launcher.env)
 
     def graph_cli(*args: str) -> str:
-        result = subprocess.run([tirebench, "graph", *args], capture_output=True, text=True,
-                                env=env, timeout=60)
+        result = subprocess.run(
+            [tirebench, "graph", *args], capture_output=True, text=True, env=env, timeout=60
+        )
         assert result.returncode == 0, result.stderr
         return result.stdout
 
@@ -102,13 +118,17 @@ def test_killing_the_controller_mid_run(graph, node_launcher, tmp_path):
     from tirebench_plant import topics
 
     states: list[PlantState] = []
-    subscription = graph.node.create_subscription(PlantState, NS + topics.PLANT_STATE,
-                                                  states.append, topics.BENCH_QOS)
+    subscription = graph.node.create_subscription(
+        PlantState, NS + topics.PLANT_STATE, states.append, topics.BENCH_QOS
+    )
     tirebench = find_executable("tirebench_bringup", "tirebench")
-    launch = node_launcher.run_command("launch", [str(tirebench), "launch", "--maneuver", "ramp",
-                                                  "--run-dir", str(tmp_path / "run")])
-    assert graph.wait_for(lambda: len(states) > 300 or not launch.is_running(), timeout=120), \
+    launch = node_launcher.run_command(
+        "launch",
+        [str(tirebench), "launch", "--maneuver", "ramp", "--run-dir", str(tmp_path / "run")],
+    )
+    assert graph.wait_for(lambda: len(states) > 300 or not launch.is_running(), timeout=120), (
         launch.log_text()
+    )
     pid = int(re.search(r"started controller: .* \(pid (\d+)\)", launch.log_text()).group(1))
     killed_at = states[-1].step
     os.kill(pid, signal.SIGKILL)
@@ -144,16 +164,39 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
     states: list[PlantState] = []
     plant_status: dict[str, str] = {}
     subscriptions = [
-        graph.node.create_subscription(PlantState, NS + topics.PLANT_STATE, states.append,
-                                       topics.BENCH_QOS),
         graph.node.create_subscription(
-            DiagnosticArray, "/diagnostics",
-            lambda a: [plant_status.update({kv.key: kv.value for kv in s.values})
-                       for s in a.status if s.name == "tirebench: plant"], 10)]
+            PlantState, NS + topics.PLANT_STATE, states.append, topics.BENCH_QOS
+        ),
+        graph.node.create_subscription(
+            DiagnosticArray,
+            "/diagnostics",
+            lambda a: [
+                plant_status.update({kv.key: kv.value for kv in s.values})
+                for s in a.status
+                if s.name == "tirebench: plant"
+            ],
+            10,
+        ),
+    ]
     tirebench = find_executable("tirebench_bringup", "tirebench")
-    launch = node_launcher.run_command("attach", [
-        str(tirebench), "launch", "--attach", "--mode", "realtime", "--maneuver", "constant",
-        "--period", repr(period), "--run-dir", str(tmp_path / "run"), "--timeout", "120"])
+    launch = node_launcher.run_command(
+        "attach",
+        [
+            str(tirebench),
+            "launch",
+            "--attach",
+            "--mode",
+            "realtime",
+            "--maneuver",
+            "constant",
+            "--period",
+            repr(period),
+            "--run-dir",
+            str(tmp_path / "run"),
+            "--timeout",
+            "120",
+        ],
+    )
     assert graph.wait_for(lambda: not launch.is_running(), timeout=150)
     for subscription in subscriptions:
         graph.node.destroy_subscription(subscription)
@@ -172,23 +215,31 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
     flagged = [s for s in steps.values() if s.command_timeout]
     assert final.timed_out_steps == len(flagged)
     if flagged:  # any timed-out step makes the run invalid, and the summary says from which step
-        assert launch.returncode == 4 and f"command_timeout at step {flagged[0].step}" in output, output
+        assert launch.returncode == 4 and f"command_timeout at step {flagged[0].step}" in output, (
+            output
+        )
     elif launch.returncode == 4:  # late commands or deadline misses above the share
-        assert re.search(r"run INVALID: .*(late_command|deadline_miss|command_timeout) at step", output), output
+        assert re.search(
+            r"run INVALID: .*(late_command|deadline_miss|command_timeout) at step", output
+        ), output
     assert all(s.applied_voltage == 0.0 for s in flagged)
     # Whatever the jitter, the plant integrated exactly one period per tick with the
     # voltage it reports: the library's simulator fed the reported voltages retraces
     # every state.
     simulator = BenchSimulator(load_parameter_set("bench"))
     first = steps[0]
-    simulator.reset(tire_speed=first.tire_speed, roller_speed=first.roller_speed,
-                    current=first.current)
+    simulator.reset(
+        tire_speed=first.tire_speed, roller_speed=first.roller_speed, current=first.current
+    )
     for step in range(1, last_step + 1):
         simulator.step(steps[step].applied_voltage, period)
         replayed = simulator.state
-        assert np.allclose([replayed.tire_speed, replayed.roller_speed, replayed.current],
-                           [steps[step].tire_speed, steps[step].roller_speed,
-                            steps[step].current], rtol=1e-12, atol=1e-12), step
+        assert np.allclose(
+            [replayed.tire_speed, replayed.roller_speed, replayed.current],
+            [steps[step].tire_speed, steps[step].roller_speed, steps[step].current],
+            rtol=1e-12,
+            atol=1e-12,
+        ), step
     # Tracking at 8 m/s despite jitter (the plant holds each command one period).  It
     # is asserted for a run the machine let the controller keep up with; when the
     # controller was starved (fail-safe on 1 % of the steps or more: a loaded CI
@@ -199,5 +250,7 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
         assert np.median(errors) < 0.01, np.median(errors)
         assert abs(final.current - 0.7512) < 0.05
     else:
-        warnings.warn(f"real-time tracking not checked: the fail-safe ran {len(flagged)} of "
-                      f"{len(steps)} steps at 0 V (median error {np.median(errors):.3f} m/s)")
+        warnings.warn(
+            f"real-time tracking not checked: the fail-safe ran {len(flagged)} of "
+            f"{len(steps)} steps at 0 V (median error {np.median(errors):.3f} m/s)"
+        )

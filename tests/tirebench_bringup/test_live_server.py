@@ -13,8 +13,8 @@ import time
 from pathlib import Path
 
 import pytest
-
 from foxglove_viewer import FoxgloveViewer
+
 from tirebench_bringup.live_server import LiveServer, LiveViewError, check_rate, parse_address
 
 PLANT_STATE = "/tirebench/plant_state"
@@ -60,7 +60,7 @@ def _wait_until(predicate, timeout: float = 10.0) -> bool:
 
 
 def test_decimation_keeps_one_message_per_interval_of_bench_time(server):
-    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     live = server(rate=100.0)  # 1 kHz stamps -> every 10th step
     topic = _plant_topic(live)
@@ -81,8 +81,13 @@ def test_decimation_keeps_one_message_per_interval_of_bench_time(server):
     steps = [int(store.deserialize_cdr(m.data, PLANT_TYPE).step) for m in viewer.messages]
     # Step 0 opened the first 10 ms interval (unwatched); then 10, 20, ..., 990 open the next ones.
     assert steps == list(range(10, 1000, 10))
-    assert topic.counts.as_dict() == {"received": 1000, "served": 99, "decimated": 900, "unwatched": 1,
-                                      "missed": 0}
+    assert topic.counts.as_dict() == {
+        "received": 1000,
+        "served": 99,
+        "decimated": 900,
+        "unwatched": 1,
+        "missed": 0,
+    }
 
 
 def test_step_gaps_are_counted_as_missed(server):
@@ -105,7 +110,9 @@ def test_a_stalled_viewer_loses_its_oldest_messages_and_never_blocks_the_feeder(
         count = 60_000  # ~13 MB: more than the sockets buffer, so the viewer's outbox overflows
         for _ in range(count):
             assert topic.offer(data)  # each call returns: served, whatever the viewer does
-        assert _wait_until(lambda: live.viewer_overflows >= 1), "the SDK never reported a full outbox"
+        assert _wait_until(lambda: live.viewer_overflows >= 1), (
+            "the SDK never reported a full outbox"
+        )
     finally:
         stalled.stop()
     assert topic.counts.served == count
@@ -155,9 +162,16 @@ def test_the_shipped_layout_plots_fields_that_exist():
     from tirebench_bringup.bag.message_definitions import full_definition_text, parse_schema
     from tirebench_plant.topics import TOPIC_TYPES
 
-    installed = Path(get_package_share_directory("tirebench_bringup")) / "layouts" / "tirebench_live.json"
-    source = Path(__file__).resolve().parents[2] / "tirebench_bringup" / "tirebench_bringup" / "layouts" / \
-        "tirebench_live.json"
+    installed = (
+        Path(get_package_share_directory("tirebench_bringup")) / "layouts" / "tirebench_live.json"
+    )
+    source = (
+        Path(__file__).resolve().parents[2]
+        / "tirebench_bringup"
+        / "tirebench_bringup"
+        / "layouts"
+        / "tirebench_live.json"
+    )
     assert installed.read_text() == source.read_text()
     layout = json.loads(installed.read_text())
     assert sorted(_panel_ids(layout["layout"])) == sorted(layout["configById"])
@@ -170,38 +184,60 @@ def test_the_shipped_layout_plots_fields_that_exist():
             definition = definitions[types[topic]]
             for name in filter(None, field_path.split(".")):
                 field = next((f for f in definition.fields if f.name == name), None)
-                assert field is not None, f"{panel}: {path}: no field {name!r} in {definition.type_name}"
+                assert field is not None, (
+                    f"{panel}: {path}: no field {name!r} in {definition.type_name}"
+                )
                 definition = definitions.get(field.type_name, definition)
             plotted.add(path)
     # What the issue asks for: v, v_d, s, s_d, mu, mu_d, i, i*, V commanded/applied, mu-lambda, fail-safe counters.
-    assert {"/tirebench/plant_state.roller_surface_speed", "/tirebench/reference.roller_surface_speed",
-            "/tirebench/plant_state.slip_velocity", "/tirebench/reference.slip_velocity",
-            "/tirebench/plant_state.friction_coefficient", "/tirebench/reference.friction_coefficient",
-            "/tirebench/plant_state.current", "/tirebench/controller_state.virtual_current",
-            "/tirebench/plant_state.commanded_voltage", "/tirebench/plant_state.applied_voltage",
-            "/tirebench/plant_state.slip_ratio", "/tirebench/plant_state.timed_out_steps",
-            "/tirebench/plant_state.clipped_commands", "/tirebench/plant_state.rejected_commands"} <= plotted
+    assert {
+        "/tirebench/plant_state.roller_surface_speed",
+        "/tirebench/reference.roller_surface_speed",
+        "/tirebench/plant_state.slip_velocity",
+        "/tirebench/reference.slip_velocity",
+        "/tirebench/plant_state.friction_coefficient",
+        "/tirebench/reference.friction_coefficient",
+        "/tirebench/plant_state.current",
+        "/tirebench/controller_state.virtual_current",
+        "/tirebench/plant_state.commanded_voltage",
+        "/tirebench/plant_state.applied_voltage",
+        "/tirebench/plant_state.slip_ratio",
+        "/tirebench/plant_state.timed_out_steps",
+        "/tirebench/plant_state.clipped_commands",
+        "/tirebench/plant_state.rejected_commands",
+    } <= plotted
     mu_lambda = layout["configById"]["Plot!mu_lambda"]
-    assert mu_lambda["xAxisVal"] == "custom" and mu_lambda["xAxisPath"]["value"].endswith(".slip_ratio")
+    assert mu_lambda["xAxisVal"] == "custom" and mu_lambda["xAxisPath"]["value"].endswith(
+        ".slip_ratio"
+    )
 
 
 def test_launch_options_for_the_live_view(capsys, tmp_path):
     from tirebench_bringup import launcher
 
-    for argv, message in ((["--live", "nope"], "expected [HOST:]PORT"),
-                          (["--live-rate", "5"], "need --live"),
-                          (["--live", "9000", "--live-rate", "-2"], "rate"),
-                          (["--live", "9000", "--live-wait", "-1"], "--live-wait")):
+    for argv, message in (
+        (["--live", "nope"], "expected [HOST:]PORT"),
+        (["--live-rate", "5"], "need --live"),
+        (["--live", "9000", "--live-rate", "-2"], "rate"),
+        (["--live", "9000", "--live-wait", "-1"], "--live-wait"),
+    ):
         assert launcher.main(argv) == launcher.EXIT_USAGE, argv
         error = capsys.readouterr().err.strip()
         assert message in error and len(error.splitlines()) == 1, (argv, error)
-    config = launcher.config_from_args(launcher.build_parser().parse_args(
-        ["--live", "9000", "--live-rate", "50", "--set", "live_view.backlog:=64"]))
+    config = launcher.config_from_args(
+        launcher.build_parser().parse_args(
+            ["--live", "9000", "--live-rate", "50", "--set", "live_view.backlog:=64"]
+        )
+    )
     assert (config.live, config.live_rate) == (("127.0.0.1", 9000), 50.0)
     launch = launcher.Launch(config)
     arguments = launch.node_arguments(launcher.LIVE_VIEW, tmp_path / "unused.yaml")
     assert "--params-file" not in arguments  # the live view takes no bench parameter set
     # It dies with its launcher like every node it starts (the lifeline, README "Run identity").
     assert [arguments[i + 1] for i in range(0, len(arguments), 2)] == [
-        "host:='127.0.0.1'", "port:=9000", "rate:=50.0", f"lifeline:='{launcher.run_hex(launch.run_id)}'",
-        "backlog:=64"]
+        "host:='127.0.0.1'",
+        "port:=9000",
+        "rate:=50.0",
+        f"lifeline:='{launcher.run_hex(launch.run_id)}'",
+        "backlog:=64",
+    ]

@@ -22,23 +22,43 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from foxglove_viewer import FoxgloveViewer
 
 pytestmark = pytest.mark.ros
 
 PLANT_STATE = "/tirebench/plant_state"
-BENCH_TOPICS = [PLANT_STATE, "/tirebench/reference", "/tirebench/motor_command", "/tirebench/controller_state"]
+BENCH_TOPICS = [
+    PLANT_STATE,
+    "/tirebench/reference",
+    "/tirebench/motor_command",
+    "/tirebench/controller_state",
+]
 
 
 def _launch(node_launcher, short_maneuver_file: Path, run_dir: Path, *extra: str, name: str):
     from tirebench_bringup.node_process import find_executable
 
     tirebench = find_executable("tirebench_bringup", "tirebench")
-    return node_launcher.run_command(name, [
-        str(tirebench), "launch", "--maneuver", "short_ramp", "--maneuver-set", str(short_maneuver_file),
-        "--params", "bench", "--controller", "backstepping", "--record", str(run_dir / "bag"),
-        "--run-dir", str(run_dir), *extra])
+    return node_launcher.run_command(
+        name,
+        [
+            str(tirebench),
+            "launch",
+            "--maneuver",
+            "short_ramp",
+            "--maneuver-set",
+            str(short_maneuver_file),
+            "--params",
+            "bench",
+            "--controller",
+            "backstepping",
+            "--record",
+            str(run_dir / "bag"),
+            "--run-dir",
+            str(run_dir),
+            *extra,
+        ],
+    )
 
 
 def _wait_exit(process, timeout: float = 240.0) -> int:
@@ -60,8 +80,16 @@ def runs(tmp_path_factory, ros_env, short_maneuver_file):
     reading = stalled = None
     try:
         run_a = tmp_path_factory.mktemp("live_run")
-        process = _launch(launcher, short_maneuver_file, run_a, "--live", "127.0.0.1:0",
-                          "--live-wait", "60", name="launch_live")
+        process = _launch(
+            launcher,
+            short_maneuver_file,
+            run_a,
+            "--live",
+            "127.0.0.1:0",
+            "--live-wait",
+            "60",
+            name="launch_live",
+        )
         deadline = time.monotonic() + 90
         url = None
         while url is None and process.is_running() and time.monotonic() < deadline:
@@ -93,10 +121,15 @@ def runs(tmp_path_factory, ros_env, short_maneuver_file):
 def _live_counts(run_dir: Path, topic: str) -> dict[str, int]:
     """The live view's per-topic counts from its exit summary (its log)."""
     text = (run_dir / "logs" / "live_view.log").read_text()
-    match = re.search(re.escape(topic) + r": received (\d+), served (\d+), decimated (\d+), unwatched (\d+), "
-                      r"missed (\d+)", text)
+    match = re.search(
+        re.escape(topic) + r": received (\d+), served (\d+), decimated (\d+), unwatched (\d+), "
+        r"missed (\d+)",
+        text,
+    )
     assert match is not None, text[-2000:]
-    return dict(zip(("received", "served", "decimated", "unwatched", "missed"), map(int, match.groups())))
+    return dict(
+        zip(("received", "served", "decimated", "unwatched", "missed"), map(int, match.groups()))
+    )
 
 
 def test_viewer_speaks_the_sdk_protocol_and_gets_the_ros2_schema(runs):
@@ -107,13 +140,15 @@ def test_viewer_speaks_the_sdk_protocol_and_gets_the_ros2_schema(runs):
     channel = reading.channels[PLANT_STATE]
     assert channel["encoding"] == "cdr" and channel["schemaEncoding"] == "ros2msg"
     assert channel["schemaName"] == "tirebench_msgs/msg/PlantState"
-    assert channel["schema"] == full_definition_text("tirebench_msgs/msg/PlantState")  # the bag's schema text
+    assert channel["schema"] == full_definition_text(
+        "tirebench_msgs/msg/PlantState"
+    )  # the bag's schema text
     assert set(BENCH_TOPICS) <= set(stalled.channels)
     assert "a viewer subscribed: starting" in output
 
 
 def test_live_plant_states_equal_the_bag_step_for_step(runs):
-    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     from tirebench_bringup.bag.loader import load_bag, read_raw
     from tirebench_bringup.bag.run_metadata import step_reader
@@ -138,9 +173,22 @@ def test_live_plant_states_equal_the_bag_step_for_step(runs):
     assert len(steps) - len(set(steps) & set(live)) == counts["missed"]
     assert len(live) >= 0.9 * len(steps), (len(live), len(steps))
     row_of = {int(k): index for index, k in enumerate(steps)}
-    fields = ["tire_speed", "roller_speed", "current", "commanded_voltage", "applied_voltage",
-              "roller_surface_speed", "slip_velocity", "slip_ratio", "friction_coefficient", "normal_load",
-              "mean_bristle_deflection", "timed_out_steps", "clipped_commands", "rejected_commands"]
+    fields = [
+        "tire_speed",
+        "roller_speed",
+        "current",
+        "commanded_voltage",
+        "applied_voltage",
+        "roller_surface_speed",
+        "slip_velocity",
+        "slip_ratio",
+        "friction_coefficient",
+        "normal_load",
+        "mean_bristle_deflection",
+        "timed_out_steps",
+        "clipped_commands",
+        "rejected_commands",
+    ]
     for step, (message, _) in live.items():
         row = row_of[step]
         for name in fields:
@@ -169,7 +217,10 @@ def test_a_viewer_that_stops_reading_does_not_change_the_run(runs):
             if name in ("run_id", "sample_token"):
                 continue  # each launch is a run of its own, each sample has its own token
             # (NaN where a signal is undefined, e.g. the error after the last reference sample)
-            assert np.array_equal(a[name], b[name], equal_nan=a[name].dtype.kind == "f"), (topic, name)
+            assert np.array_equal(a[name], b[name], equal_nan=a[name].dtype.kind == "f"), (
+                topic,
+                name,
+            )
     last = with_viewer.topic(PLANT_STATE)
     assert last["timed_out_steps"][-1] == 0 and last["rejected_commands"][-1] == 0
     assert "run finished" in output and "timeouts 0" in output
@@ -185,9 +236,26 @@ def test_replay_serves_the_bag_with_its_schemas_and_bytes(node_launcher, synthet
     import sys
 
     bag = synthetic_bag(steps=300)  # 1 ms steps
-    process = node_launcher.run_command("replay_live", [
-        sys.executable, "-m", "tirebench_bringup.cli", "replay", str(bag), "--clock", "sim", "--rate", "2",
-        "--live", "127.0.0.1:0", "--live-rate", "100", "--live-wait", "30"])
+    process = node_launcher.run_command(
+        "replay_live",
+        [
+            sys.executable,
+            "-m",
+            "tirebench_bringup.cli",
+            "replay",
+            str(bag),
+            "--clock",
+            "sim",
+            "--rate",
+            "2",
+            "--live",
+            "127.0.0.1:0",
+            "--live-rate",
+            "100",
+            "--live-wait",
+            "30",
+        ],
+    )
     deadline = time.monotonic() + 30
     url = None
     while url is None and time.monotonic() < deadline:
@@ -207,15 +275,21 @@ def test_replay_serves_the_bag_with_its_schemas_and_bytes(node_launcher, synthet
         # the bag's schema text, as recorded
         from tirebench_bringup.bag.loader import read_raw
 
-        assert viewer.channels[topic]["schema"] == read_raw(bag, [topic]).channels[topic].schema_text
-        expected = [data for t, step, _, data in written if t == topic and step % 10 == 0]  # 100 Hz of 1 kHz
+        assert (
+            viewer.channels[topic]["schema"] == read_raw(bag, [topic]).channels[topic].schema_text
+        )
+        expected = [
+            data for t, step, _, data in written if t == topic and step % 10 == 0
+        ]  # 100 Hz of 1 kHz
         assert [m.data for m in viewer.messages if m.topic == topic] == expected, topic
-    assert re.search(r"live view served 60 of \d+ messages", process.log_text()), process.log_text()[-1000:]
+    assert re.search(r"live view served 60 of \d+ messages", process.log_text()), (
+        process.log_text()[-1000:]
+    )
 
 
 def test_the_live_view_reports_its_counts_on_diagnostics(runs):
     """The recorder kept /diagnostics: the live view's status names its address and counts."""
-    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     from tirebench_bringup.bag.loader import read_raw
     from tirebench_bringup.live_view_node import DIAGNOSTIC_NAME
@@ -226,15 +300,27 @@ def test_the_live_view_reports_its_counts_on_diagnostics(runs):
     channel = raw.channels["/diagnostics"]
     store = get_typestore(Stores.EMPTY)
     store.register(get_types_from_msg(channel.schema_text, channel.schema_name))
-    reports = [{kv.key: kv.value for kv in status.values}
-               for message in raw.messages
-               for status in store.deserialize_cdr(bytes(message.data), channel.schema_name).status
-               if status.name == DIAGNOSTIC_NAME]
+    reports = [
+        {kv.key: kv.value for kv in status.values}
+        for message in raw.messages
+        for status in store.deserialize_cdr(bytes(message.data), channel.schema_name).status
+        if status.name == DIAGNOSTIC_NAME
+    ]
     assert reports, "no live view status in the recorded /diagnostics"
     for values in reports:
         assert values["url"] == url
-        counts = {key: int(values[key]) for key in ("received", "served", "decimated", "unwatched", "missed",
-                                                    "viewer_overflows", "viewers")}
+        counts = {
+            key: int(values[key])
+            for key in (
+                "received",
+                "served",
+                "decimated",
+                "unwatched",
+                "missed",
+                "viewer_overflows",
+                "viewers",
+            )
+        }
         assert counts["received"] == counts["served"] + counts["decimated"] + counts["unwatched"]
 
 
@@ -250,11 +336,25 @@ def test_a_stopped_live_view_never_holds_up_a_reliable_publisher(node_launcher, 
     from tirebench_msgs.msg import PlantState
     from tirebench_plant.topics import BENCH_QOS
 
-    node = node_launcher.run_node("tirebench_bringup", "live_view_node", "-p", "port:=0",
-                                  "-p", "queue_depth:=100", "-p", "topics:=[plant_state]")
+    node = node_launcher.run_node(
+        "tirebench_bringup",
+        "live_view_node",
+        "-p",
+        "port:=0",
+        "-p",
+        "queue_depth:=100",
+        "-p",
+        "topics:=[plant_state]",
+    )
     received = []
-    graph.node.create_subscription(DiagnosticArray, "/diagnostics", lambda array: received.extend(
-        {kv.key: kv.value for kv in s.values} for s in array.status if s.name == DIAGNOSTIC_NAME), 10)
+    graph.node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda array: received.extend(
+            {kv.key: kv.value for kv in s.values} for s in array.status if s.name == DIAGNOSTIC_NAME
+        ),
+        10,
+    )
     publisher = graph.node.create_publisher(PlantState, PLANT_STATE, BENCH_QOS)
     assert graph.wait_for(lambda: publisher.get_subscription_count() >= 1, 30), node.log_text()
     # Steps until the live view has taken some (its 1 Hz report says so): reader and writer have matched.
@@ -281,8 +381,11 @@ def test_a_stopped_live_view_never_holds_up_a_reliable_publisher(node_launcher, 
         graph.spin(0.02)
     graph.spin(1.0)
     assert node.stop() == 0
-    counts = re.search(re.escape(PLANT_STATE) + r": received (\d+), served 0, decimated 0, unwatched (\d+), "
-                       r"missed (\d+)", node.log_text())
+    counts = re.search(
+        re.escape(PLANT_STATE) + r": received (\d+), served 0, decimated 0, unwatched (\d+), "
+        r"missed (\d+)",
+        node.log_text(),
+    )
     assert counts is not None, node.log_text()
     taken, unwatched, missed = map(int, counts.groups())
     # Every step from the first one it took to the last one is either taken or counted as missed.

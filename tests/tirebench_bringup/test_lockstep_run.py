@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from launch_support import launch_and_collect
 
 pytestmark = pytest.mark.ros
@@ -34,26 +33,39 @@ def offline():
     reference = trajectory.sample_steps(PERIOD)
     start = initial_bench_state(trajectory, params)
     controller = build_controller("backstepping", params, make_friction_model(params))
-    return run_closed_loop(params, reference, controller, control_period=PERIOD,
-                           initial=start.as_initial_state())
+    return run_closed_loop(
+        params, reference, controller, control_period=PERIOD, initial=start.as_initial_state()
+    )
 
 
 @pytest.fixture(scope="module")
 def lockstep_runs(tmp_path_factory, ros_env):
     """Two lockstep runs of the same maneuver (module scope: they take a while)."""
-    from tirebench_bringup.graph import GraphObserver
-
     from conftest import NodeLauncher
+
+    from tirebench_bringup.graph import GraphObserver
 
     runs = []
     with GraphObserver("lockstep_test_observer") as graph:
         for index in (1, 2):
             launcher = NodeLauncher(ros_env, tmp_path_factory.mktemp(f"logs{index}"))
             try:
-                runs.append(launch_and_collect(
-                    graph, launcher, tmp_path_factory.mktemp(f"run{index}"), "--maneuver", MANEUVER,
-                    "--params", "bench", "--controller", "backstepping", "--mode", "lockstep",
-                    name=f"launch{index}"))
+                runs.append(
+                    launch_and_collect(
+                        graph,
+                        launcher,
+                        tmp_path_factory.mktemp(f"run{index}"),
+                        "--maneuver",
+                        MANEUVER,
+                        "--params",
+                        "bench",
+                        "--controller",
+                        "backstepping",
+                        "--mode",
+                        "lockstep",
+                        name=f"launch{index}",
+                    )
+                )
             finally:
                 launcher.stop_all()
     return runs
@@ -74,12 +86,18 @@ def test_launch_finishes_without_timeouts(lockstep_runs, offline):
         assert run.references[steps - 1].done and not run.references[steps - 2].done
 
 
-@pytest.mark.parametrize("message_field,offline_field", [
-    ("tire_speed", "tire_speed"), ("roller_speed", "roller_speed"), ("current", "current"),
-    ("slip_velocity", "slip_velocity"), ("slip_ratio", "slip_ratio"),
-    ("friction_coefficient", "friction_coefficient"),
-    ("roller_surface_speed", "roller_surface_speed"),
-])
+@pytest.mark.parametrize(
+    "message_field,offline_field",
+    [
+        ("tire_speed", "tire_speed"),
+        ("roller_speed", "roller_speed"),
+        ("current", "current"),
+        ("slip_velocity", "slip_velocity"),
+        ("slip_ratio", "slip_ratio"),
+        ("friction_coefficient", "friction_coefficient"),
+        ("roller_surface_speed", "roller_surface_speed"),
+    ],
+)
 def test_plant_state_equals_offline(lockstep_runs, offline, message_field, offline_field):
     steps = offline.series["time"].size
     over_dds = series(lockstep_runs[0].plant_states, steps, message_field)
@@ -87,12 +105,19 @@ def test_plant_state_equals_offline(lockstep_runs, offline, message_field, offli
     assert np.max(np.abs(over_dds - expected)) < 1e-9
 
 
-@pytest.mark.parametrize("message_field,offline_field", [
-    ("voltage", "voltage_command"), ("unsaturated_voltage", "voltage_unsaturated"),
-    ("slip_velocity_error", "slip_velocity_error"), ("roller_speed_error", "roller_speed_error"),
-    ("virtual_current", "current_reference"), ("current_error", "current_error"),
-    ("lyapunov", "lyapunov"), ("estimated_friction_coefficient", "estimated_friction"),
-])
+@pytest.mark.parametrize(
+    "message_field,offline_field",
+    [
+        ("voltage", "voltage_command"),
+        ("unsaturated_voltage", "voltage_unsaturated"),
+        ("slip_velocity_error", "slip_velocity_error"),
+        ("roller_speed_error", "roller_speed_error"),
+        ("virtual_current", "current_reference"),
+        ("current_error", "current_error"),
+        ("lyapunov", "lyapunov"),
+        ("estimated_friction_coefficient", "estimated_friction"),
+    ],
+)
 def test_controller_state_equals_offline(lockstep_runs, offline, message_field, offline_field):
     steps = offline.series["time"].size
     over_dds = series(lockstep_runs[0].controller_states, steps, message_field)
@@ -132,19 +157,27 @@ def test_two_runs_are_identical(lockstep_runs, offline):
     assert first.plant_states[0].run_id != second.plant_states[0].run_id
     assert all(m.run_id == first.plant_states[0].run_id for m in first.controller_states.values())
     for k in range(steps):
-        assert without_identity(first.plant_states[k]) == without_identity(second.plant_states[k]), k
-        assert _same_message(without_identity(first.controller_states[k]),
-                             without_identity(second.controller_states[k])), k
+        assert without_identity(first.plant_states[k]) == without_identity(
+            second.plant_states[k]
+        ), k
+        assert _same_message(
+            without_identity(first.controller_states[k]),
+            without_identity(second.controller_states[k]),
+        ), k
 
 
 # -- with the friction-state observer (issue 19) ------------------------------------
 
 OBSERVER_CASES = {"model_steady": ("model", False), "injection_cold": ("injection", True)}
-OBSERVER_FIELDS = [("voltage", "voltage_command"), ("slip_velocity_error", "slip_velocity_error"),
-                   ("current_error", "current_error"), ("lyapunov", "lyapunov"),
-                   ("estimated_friction_coefficient", "estimated_friction"),
-                   ("friction_state_estimate", "friction_state_estimate"),
-                   ("friction_innovation", "friction_innovation")]
+OBSERVER_FIELDS = [
+    ("voltage", "voltage_command"),
+    ("slip_velocity_error", "slip_velocity_error"),
+    ("current_error", "current_error"),
+    ("lyapunov", "lyapunov"),
+    ("estimated_friction_coefficient", "estimated_friction"),
+    ("friction_state_estimate", "friction_state_estimate"),
+    ("friction_innovation", "friction_innovation"),
+]
 
 
 @pytest.fixture(scope="module", params=list(OBSERVER_CASES))
@@ -154,6 +187,8 @@ def observer_case(request, short_maneuver_file, tmp_path_factory, ros_env):
     The cold case also checks that the launcher tells the controller the run's start
     (controller/reset_run): a controller that started its observer steady would differ.
     """
+    from conftest import NodeLauncher
+
     from tirebench_bringup.graph import GraphObserver
     from tirebench_control.closed_loop import run_closed_loop
     from tirebench_control.controller_factory import build_controller
@@ -163,16 +198,24 @@ def observer_case(request, short_maneuver_file, tmp_path_factory, ros_env):
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver
 
-    from conftest import NodeLauncher
-
     kind, cold = OBSERVER_CASES[request.param]
     params = load_parameter_set("bench")
     trajectory = load_maneuver("short_ramp", params, short_maneuver_file).trajectory(params)
     start = initial_bench_state(trajectory, params, cold=cold)
-    controller = build_controller("backstepping", params, make_friction_model(params), None,
-                                  ObserverSettings(kind, injection_gain=10.0))
-    offline = run_closed_loop(params, trajectory.sample_steps(PERIOD), controller, control_period=PERIOD,
-                              initial=start.as_initial_state())
+    controller = build_controller(
+        "backstepping",
+        params,
+        make_friction_model(params),
+        None,
+        ObserverSettings(kind, injection_gain=10.0),
+    )
+    offline = run_closed_loop(
+        params,
+        trajectory.sample_steps(PERIOD),
+        controller,
+        control_period=PERIOD,
+        initial=start.as_initial_state(),
+    )
     run_dir = tmp_path_factory.mktemp(f"run_{request.param}")
     with GraphObserver(f"lockstep_observer_{request.param}") as graph:
         launcher = NodeLauncher(ros_env, tmp_path_factory.mktemp(f"logs_{request.param}"))
@@ -180,11 +223,28 @@ def observer_case(request, short_maneuver_file, tmp_path_factory, ros_env):
             # Recorded: the recorder is the subscriber the launcher starts first and waits for, so
             # the bag has every step even when this process's fresh subscriptions match late.
             run = launch_and_collect(
-                graph, launcher, run_dir, "--maneuver", "short_ramp",
-                "--maneuver-set", str(short_maneuver_file), "--params", "bench", "--controller", "backstepping",
-                "--mode", "lockstep", "--set", f"controller.observer:={kind}",
-                "--set", "controller.observer_injection_gain:=10.0", *(["--cold"] if cold else []),
-                "--record", str(run_dir / "bag"), name=f"launch_{request.param}")
+                graph,
+                launcher,
+                run_dir,
+                "--maneuver",
+                "short_ramp",
+                "--maneuver-set",
+                str(short_maneuver_file),
+                "--params",
+                "bench",
+                "--controller",
+                "backstepping",
+                "--mode",
+                "lockstep",
+                "--set",
+                f"controller.observer:={kind}",
+                "--set",
+                "controller.observer_injection_gain:=10.0",
+                *(["--cold"] if cold else []),
+                "--record",
+                str(run_dir / "bag"),
+                name=f"launch_{request.param}",
+            )
         finally:
             launcher.stop_all()
     return offline, run, run_dir / "bag"

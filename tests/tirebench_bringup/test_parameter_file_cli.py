@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from parameter_file_support import MALFORMED, write_malformed
 
 from tirebench_bringup.cli import main as tirebench
@@ -35,10 +34,17 @@ def test_supply_voltage_1e9_is_read_as_the_nodes_read_it(tmp_path, capsys, comma
     from tirebench_plant.parameters import parameter_set_path
 
     path = tmp_path / "huge.yaml"
-    path.write_text(parameter_set_path("bench").read_text().replace("supply_voltage: 24.0", "supply_voltage: 1e9"))
+    path.write_text(
+        parameter_set_path("bench")
+        .read_text()
+        .replace("supply_voltage: 24.0", "supply_voltage: 1e9")
+    )
     assert tirebench(COMMANDS[command](path)) == 2
     last = last_stderr_line(capsys)
-    assert str(path) in last and "'supply_voltage' = 1000000000.0 is above 'driver_voltage_rating'" in last, last
+    assert (
+        str(path) in last
+        and "'supply_voltage' = 1000000000.0 is above 'driver_voltage_rating'" in last
+    ), last
 
 
 def test_launch_refuses_a_set_value_no_node_could_take(capsys):

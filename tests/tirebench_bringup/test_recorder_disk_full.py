@@ -27,12 +27,17 @@ PUBLISHER_SCRIPT = Path(__file__).resolve().parent / "bench_stream_publisher.py"
 def small_disk():
     """A 1 MiB tmpfs in a temporary directory (root only), unmounted afterwards."""
     directory = Path(tempfile.mkdtemp(prefix="tirebench-full-disk-"))
-    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(directory)],
-                             capture_output=True, text=True)
+    mounted = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(directory)],
+        capture_output=True,
+        text=True,
+    )
     if mounted.returncode != 0:
         directory.rmdir()
-        pytest.skip(f"cannot mount a 1 MiB tmpfs here ({mounted.stderr.strip() or 'mount failed'}): "
-                    "the full-disk test needs root and tmpfs")
+        pytest.skip(
+            f"cannot mount a 1 MiB tmpfs here ({mounted.stderr.strip() or 'mount failed'}): "
+            "the full-disk test needs root and tmpfs"
+        )
     try:
         yield directory
     finally:
@@ -40,19 +45,38 @@ def small_disk():
         directory.rmdir()
 
 
-def test_recording_into_a_full_disk_names_it_and_keeps_what_was_written(node_launcher, graph, small_disk, stream):
+def test_recording_into_a_full_disk_names_it_and_keeps_what_was_written(
+    node_launcher, graph, small_disk, stream
+):
     from tirebench_bringup import recover
 
     bag = small_disk / "run"
-    recorder = node_launcher.run_node("tirebench_bringup", "recorder_node", "-p", f"output:={bag}",
-                                      "-p", "flush_period:=0.1", "-p", "chunk_size:=32768",
-                                      "-p", "parameter_set:=bench", name="recorder")
-    for topic in ("/tirebench/plant_state", "/tirebench/reference", "/tirebench/motor_command",
-                  "/tirebench/controller_state"):
-        assert graph.wait_for_endpoints(topic, subscribers=1, timeout=20), f"recorder never subscribed {topic}"
+    recorder = node_launcher.run_node(
+        "tirebench_bringup",
+        "recorder_node",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        "flush_period:=0.1",
+        "-p",
+        "chunk_size:=32768",
+        "-p",
+        "parameter_set:=bench",
+        name="recorder",
+    )
+    for topic in (
+        "/tirebench/plant_state",
+        "/tirebench/reference",
+        "/tirebench/motor_command",
+        "/tirebench/controller_state",
+    ):
+        assert graph.wait_for_endpoints(topic, subscribers=1, timeout=20), (
+            f"recorder never subscribed {topic}"
+        )
     # 20 000 steps x 5 messages is far more than 1 MiB.
-    node_launcher.run_command("publisher", [sys.executable, str(PUBLISHER_SCRIPT), "--steps", "20000",
-                                            "--rate", "4000"])
+    node_launcher.run_command(
+        "publisher", [sys.executable, str(PUBLISHER_SCRIPT), "--steps", "20000", "--rate", "4000"]
+    )
     code = recorder.wait(60)
     log = recorder.log_text()
     assert code == 5, log
@@ -74,7 +98,9 @@ def test_recording_into_a_full_disk_names_it_and_keeps_what_was_written(node_lau
     expected = [stream.plant_values(k)["tire_speed"] for k in steps]
     assert plant["tire_speed"].tolist() == expected
     # The counts are what the recorder received up to the failed write (at least what the bag holds).
-    assert loaded.counts is not None and loaded.counts.topics["/tirebench/plant_state"].received >= len(steps)
+    assert loaded.counts is not None and loaded.counts.topics[
+        "/tirebench/plant_state"
+    ].received >= len(steps)
 
     out = small_disk.parent / (small_disk.name + "-recovered")
     try:
@@ -83,10 +109,15 @@ def test_recording_into_a_full_disk_names_it_and_keeps_what_was_written(node_lau
             warnings.simplefilter("always")
             repaired = load_bag(out)
         # Complete and intact; the one warning left is the recording's own end (the full disk).
-        assert [str(w.message) for w in caught if "could not write the whole bag" not in str(w.message)] == []
-        assert repaired.complete and repaired.topic("/tirebench/plant_state")["step"].tolist() == steps
+        assert [
+            str(w.message) for w in caught if "could not write the whole bag" not in str(w.message)
+        ] == []
+        assert (
+            repaired.complete and repaired.topic("/tirebench/plant_state")["step"].tolist() == steps
+        )
     finally:
         import shutil
+
         shutil.rmtree(out, ignore_errors=True)
 
 
@@ -96,8 +127,19 @@ def test_a_launch_whose_recording_fills_the_disk_names_it(node_launcher, small_d
     bag = small_disk / "ramp"
     tirebench = find_executable("tirebench_bringup", "tirebench")
     # The ramp maneuver (10 s at 1 kHz, five topics) is several MiB of bag: the disk fills mid-run.
-    launch = node_launcher.run_command("launch", [str(tirebench), "launch", "--maneuver", "ramp", "--record",
-                                                  str(bag), "--run-dir", str(tmp_path / "run")])
+    launch = node_launcher.run_command(
+        "launch",
+        [
+            str(tirebench),
+            "launch",
+            "--maneuver",
+            "ramp",
+            "--record",
+            str(bag),
+            "--run-dir",
+            str(tmp_path / "run"),
+        ],
+    )
     assert launch.wait(300) is not None, launch.log_text()
     output = launch.log_text()
     assert launch.returncode == 4, output  # an invalid run (README, the run verdict)
@@ -107,6 +149,8 @@ def test_a_launch_whose_recording_fills_the_disk_names_it(node_launcher, small_d
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         loaded = load_bag(bag)
-    assert loaded.info is not None and "disk full" in loaded.info.custom_data["tirebench.write_error"]
+    assert (
+        loaded.info is not None and "disk full" in loaded.info.custom_data["tirebench.write_error"]
+    )
     steps = loaded.topic("/tirebench/plant_state")["step"].tolist()
     assert len(steps) > 100 and steps == list(range(steps[0], steps[0] + len(steps)))

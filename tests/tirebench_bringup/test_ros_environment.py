@@ -28,8 +28,13 @@ def test_subnet_only_when_asked_and_refused_by_the_loopback_check():
     with pytest.raises(ValueError, match="discovery range"):
         ros_environment(7, base={}, discovery_range="everywhere")
     with pytest.raises(RuntimeError, match="ROS_STATIC_PEERS"):
-        check_loopback_only({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                             "ROS_STATIC_PEERS": "192.0.2.1", "ROS_DOMAIN_ID": "3"})
+        check_loopback_only(
+            {
+                "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                "ROS_STATIC_PEERS": "192.0.2.1",
+                "ROS_DOMAIN_ID": "3",
+            }
+        )
 
 
 def test_claimed_domain_ids_are_exclusive():

@@ -72,16 +72,20 @@ def kill_launcher_and_check_nodes(graph, launch, nodes: set[str], children: bool
     from tirebench_plant import topics
 
     states: list = []
-    subscription = graph.node.create_subscription(PlantState, "/tirebench/" + topics.PLANT_STATE,
-                                                  states.append, topics.BENCH_QOS)
-    assert graph.wait_for(lambda: len(states) > 200 or not launch.is_running(), timeout=120), \
+    subscription = graph.node.create_subscription(
+        PlantState, "/tirebench/" + topics.PLANT_STATE, states.append, topics.BENCH_QOS
+    )
+    assert graph.wait_for(lambda: len(states) > 200 or not launch.is_running(), timeout=120), (
         launch.log_text()
+    )
     assert launch.is_running(), launch.log_text()
     pids = started_pids(launch.log_text())
     assert set(pids) == nodes, launch.log_text()
     tree = set().union(*(descendants(pid) for pid in pids.values()))
     assert all(alive(pid) for pid in tree)
-    assert len(tree) == len(nodes) * (2 if children else 1), tree  # `ros2 run`: the node is its child
+    assert len(tree) == len(nodes) * (2 if children else 1), (
+        tree
+    )  # `ros2 run`: the node is its child
     os.kill(launch.process.pid, signal.SIGKILL)
     killed = time.monotonic()
     gone = wait_until(lambda: not any(alive(pid) for pid in tree), timeout=2.0, interval=0.05)
@@ -92,10 +96,12 @@ def kill_launcher_and_check_nodes(graph, launch, nodes: set[str], children: bool
 
 
 def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launcher, graph, tmp_path):
-    first = launch_process(node_launcher, tmp_path, "first", "--maneuver", "ramp",
-                           "--record", str(tmp_path / "bag"))
-    assert wait_until(lambda: "graph is up" in first.log_text() or not first.is_running(), 120), \
+    first = launch_process(
+        node_launcher, tmp_path, "first", "--maneuver", "ramp", "--record", str(tmp_path / "bag")
+    )
+    assert wait_until(lambda: "graph is up" in first.log_text() or not first.is_running(), 120), (
         first.log_text()
+    )
     run_id = re.search(r"\[launch\] run ([0-9a-f]{16})", first.log_text()).group(1)
 
     second = launch_process(node_launcher, tmp_path, "second", "--maneuver", "constant")
@@ -108,8 +114,9 @@ def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launche
         # than the 1.5 s pre-check to reach a new participant on a busy machine): it refused at its
         # second check, before any reset, and stopped every node it had started.
         assert "bench reset for run" not in refusal and "' started:" not in refusal, refusal
-        assert re.search(r"stopped: plant \(-?\d+\), trajectory \(-?\d+\), controller \(-?\d+\)", refusal), \
-            refusal
+        assert re.search(
+            r"stopped: plant \(-?\d+\), trajectory \(-?\d+\), controller \(-?\d+\)", refusal
+        ), refusal
     # Its nodes are named as they are heard (each reports once a second; a busy plant's
     # diagnostics can come later than the others'): at least one of them.
     assert re.search(rf"node /tirebench/\w+ \(lifeline of run {run_id}", refusal), refusal
@@ -133,16 +140,22 @@ def test_nodes_started_through_ros2_run_die_with_a_killed_launcher(node_launcher
     (bin_dir / "ros2").chmod(0o755)
     env = dict(node_launcher.env, PATH=f"{bin_dir}:{os.environ['PATH']}")
     launch = launch_process(node_launcher, tmp_path, "launch", "--maneuver", "ramp", env=env)
-    kill_launcher_and_check_nodes(graph, launch, {"plant", "trajectory", "controller"}, children=True)
+    kill_launcher_and_check_nodes(
+        graph, launch, {"plant", "trajectory", "controller"}, children=True
+    )
     assert f"started plant: {bin_dir / 'ros2'} run tirebench_plant" in launch.log_text()
 
 
-def test_second_command_sources_change_nothing_and_make_the_run_invalid(node_launcher, graph, tmp_path):
+def test_second_command_sources_change_nothing_and_make_the_run_invalid(
+    node_launcher, graph, tmp_path
+):
     """Two rogues answer every state with ±1e9 V: one under another run's identity (−1e9 V),
     one echoing this run's (+1e9 V).  The foreign one never reaches the armature; the echoing
     one wins some steps but never a second command for one step; the run is invalid (exit 4)."""
-    rogues = [node_launcher.run_command(f"rogue_{mode}", [sys.executable, str(ROGUE), mode])
-              for mode in ("foreign", "echo")]
+    rogues = [
+        node_launcher.run_command(f"rogue_{mode}", [sys.executable, str(ROGUE), mode])
+        for mode in ("foreign", "echo")
+    ]
     assert graph.wait_for_endpoints("/tirebench/motor_command", publishers=2, timeout=30)
     run = launch_and_collect(graph, node_launcher, tmp_path / "run", *SHORT_RUN, timeout=300)
     assert all(rogue.is_running() for rogue in rogues)
@@ -162,4 +175,6 @@ def test_second_command_sources_change_nothing_and_make_the_run_invalid(node_lau
             continue
         assert state.applied_voltage in (report.voltage, 24.0), (k, state.applied_voltage)
         rogue_won += state.applied_voltage == 24.0 != report.voltage
-    print(f"the echoing rogue's answer was applied on {rogue_won} of {len(run.controller_states)} steps")
+    print(
+        f"the echoing rogue's answer was applied on {rogue_won} of {len(run.controller_states)} steps"
+    )

@@ -15,7 +15,6 @@ import subprocess
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from tirebench_bringup.node_process import find_executable
@@ -36,14 +35,24 @@ class Watched:
         self.graph = graph
         self.states: dict[int, PlantState] = {}
         self.subscription = graph.node.create_subscription(
-            PlantState, NS + topics.PLANT_STATE, lambda m: self.states.__setitem__(m.step, m), topics.BENCH_QOS)
+            PlantState,
+            NS + topics.PLANT_STATE,
+            lambda m: self.states.__setitem__(m.step, m),
+            topics.BENCH_QOS,
+        )
         tirebench = find_executable("tirebench_bringup", "tirebench")
-        self.process = node_launcher.run_command("launch", [
-            str(tirebench), "launch", *args, "--run-dir", str(run_dir),
-            "--timeout", "120"])
+        self.process = node_launcher.run_command(
+            "launch",
+            [str(tirebench), "launch", *args, "--run-dir", str(run_dir), "--timeout", "120"],
+        )
 
-    def run(self, at_step: int | None = None, action=None, timeout: float = 150.0,
-            marker: str = "[launch] error:") -> tuple[int, str]:
+    def run(
+        self,
+        at_step: int | None = None,
+        action=None,
+        timeout: float = 150.0,
+        marker: str = "[launch] error:",
+    ) -> tuple[int, str]:
         """Run to the end; ``acted_at``/``ended_at``: when the action was done, when ``marker``
         first appeared in the launcher's output (the run declared over)."""
         deadline = time.monotonic() + timeout
@@ -67,12 +76,24 @@ class Watched:
 
 
 def tirebench(*args: str, env=None) -> subprocess.CompletedProcess:
-    return subprocess.run([str(find_executable("tirebench_bringup", "tirebench")), *args], capture_output=True,
-                          text=True, timeout=120, env=env)
+    return subprocess.run(
+        [str(find_executable("tirebench_bringup", "tirebench")), *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
 
 
-def check_bag_and_report(bag: Path, cause: str, first_step: int, tmp_path: Path, env,
-                         exact_end: bool = True, first_invalid: int | None = None) -> str | None:
+def check_bag_and_report(
+    bag: Path,
+    cause: str,
+    first_step: int,
+    tmp_path: Path,
+    env,
+    exact_end: bool = True,
+    first_invalid: int | None = None,
+) -> str | None:
     """The verdict is in the bag for tirebench info, rosbags and mcap; the report stops before it.
     Returns the report, or None when no metric could be computed (invalid from its first steps)."""
     first_invalid = first_step if first_invalid is None else first_invalid
@@ -82,16 +103,22 @@ def check_bag_and_report(bag: Path, cause: str, first_step: int, tmp_path: Path,
 
     info = tirebench("info", str(bag), env=env)
     assert info.returncode == 0, info.stderr
-    assert "run INVALID" in info.stdout and f"{cause} at step {first_step}" in info.stdout, info.stdout
+    assert "run INVALID" in info.stdout and f"{cause} at step {first_step}" in info.stdout, (
+        info.stdout
+    )
 
     with Reader(bag) as reader:  # metadata.yaml, as rosbag2 would read it
-        custom = reader.storage.metadata.custom or {}  # metadata.yaml custom_data as rosbags parsed it
+        custom = (
+            reader.storage.metadata.custom or {}
+        )  # metadata.yaml custom_data as rosbags parsed it
         assert custom["tirebench.verdict"] == "false"
         assert cause in custom["tirebench.verdict.invalidating"].split(",")
         assert custom["tirebench.verdict.first_invalid_step"] == str(first_invalid)
         typestore = get_typestore(Stores.ROS2_JAZZY)
         connections = [c for c in reader.connections if c.topic == NS + "run_verdict"]
-        (message,) = [typestore.deserialize_cdr(raw, c.msgtype) for c, _t, raw in reader.messages(connections)]
+        (message,) = [
+            typestore.deserialize_cdr(raw, c.msgtype) for c, _t, raw in reader.messages(connections)
+        ]
         values = {kv.key: kv.value for kv in message.values}
         assert values["valid"] == "false" and cause in values["invalidating"]
     with open(next(bag.glob("*.mcap")), "rb") as stream:  # the MCAP metadata record
@@ -100,7 +127,9 @@ def check_bag_and_report(bag: Path, cause: str, first_step: int, tmp_path: Path,
     assert records[-1].metadata["first_invalid_step"] == str(first_invalid)
 
     report_dir = tmp_path / "report"
-    analysis = tirebench("analyze", str(bag), "--out", str(report_dir), "--no-figures", "--no-csv", env=env)
+    analysis = tirebench(
+        "analyze", str(bag), "--out", str(report_dir), "--no-figures", "--no-csv", env=env
+    )
     assert analysis.returncode == 0, analysis.stderr
     report = (report_dir / "report.md").read_text()
     verdict_section = report.split("## Run")[0]
@@ -113,7 +142,11 @@ def check_bag_and_report(bag: Path, cause: str, first_step: int, tmp_path: Path,
         return None
     assert covered, report
     # Nothing measured past the event; up to it, every step that has a state and an answer.
-    assert int(covered.group(2)) == first_invalid - 1 if exact_end else int(covered.group(2)) < first_invalid
+    assert (
+        int(covered.group(2)) == first_invalid - 1
+        if exact_end
+        else int(covered.group(2)) < first_invalid
+    )
     return report
 
 
@@ -134,10 +167,21 @@ def peak_current(watched: Watched, last: int) -> float:
     return max(abs(s.current) for k, s in watched.states.items() if k <= last)
 
 
-@pytest.mark.parametrize("cause", ["over_speed_trip", "over_current_trip", "emergency_stop", "node_died"])
-def test_an_invalid_run_says_so_everywhere(cause, graph, node_launcher, short_maneuver_file, tmp_path, ros_env):
+@pytest.mark.parametrize(
+    "cause", ["over_speed_trip", "over_current_trip", "emergency_stop", "node_died"]
+)
+def test_an_invalid_run_says_so_everywhere(
+    cause, graph, node_launcher, short_maneuver_file, tmp_path, ros_env
+):
     bag = tmp_path / "bag"
-    args = ["--maneuver", "short_ramp", "--maneuver-set", str(short_maneuver_file), "--record", str(bag)]
+    args = [
+        "--maneuver",
+        "short_ramp",
+        "--maneuver-set",
+        str(short_maneuver_file),
+        "--record",
+        str(bag),
+    ]
     # Limits between the run's start and its peak (ω2 16.67 -> 17.22 rad/s, i up to 0.886 A).
     if cause == "over_speed_trip":
         args += ["--set", "plant.roller_speed_limit:=17.0"]
@@ -149,15 +193,28 @@ def test_an_invalid_run_says_so_everywhere(cause, graph, node_launcher, short_ma
         from tirebench_msgs.srv import SetEmergencyStop
 
         def action():
-            graph.call_service(SetEmergencyStop, NS + "emergency_stop", SetEmergencyStop.Request(engage=True))
+            graph.call_service(
+                SetEmergencyStop, NS + "emergency_stop", SetEmergencyStop.Request(engage=True)
+            )
+
     if cause == "node_died":
+
         def action():
-            pid = int(re.search(r"started controller: .* \(pid (\d+)\)", watched.process.log_text()).group(1))
+            pid = int(
+                re.search(
+                    r"started controller: .* \(pid (\d+)\)", watched.process.log_text()
+                ).group(1)
+            )
             os.kill(pid, signal.SIGKILL)
+
     code, output = watched.run(at_step=250, action=action)
     assert code == 4, output
-    flag = {"over_speed_trip": "over_speed_tripped", "over_current_trip": "over_current_tripped",
-            "emergency_stop": "emergency_stop_latched", "node_died": "command_timeout"}[cause]
+    flag = {
+        "over_speed_trip": "over_speed_tripped",
+        "over_current_trip": "over_current_tripped",
+        "emergency_stop": "emergency_stop_latched",
+        "node_died": "command_timeout",
+    }[cause]
     first = watched.first(flag)
     first_invalid = first
     if cause == "node_died":
@@ -178,10 +235,20 @@ def test_an_invalid_run_says_so_everywhere(cause, graph, node_launcher, short_ma
         assert f"trip at step {first}: over-current" in plant_log and "> 0.8 A" in plant_log
     if cause == "over_speed_trip":
         assert "> limit 17 (roller speed |omega2|)" in output
-        assert f"trip at step {first}: over-speed" in (tmp_path / "run" / "logs" / "plant.log").read_text()
+        assert (
+            f"trip at step {first}: over-speed"
+            in (tmp_path / "run" / "logs" / "plant.log").read_text()
+        )
     # A killed controller leaves its last steps unanswered: the report ends at its last answer.
-    report = check_bag_and_report(bag, cause, first, tmp_path, ros_env, exact_end=cause != "node_died",
-                                  first_invalid=first_invalid)
+    report = check_bag_and_report(
+        bag,
+        cause,
+        first,
+        tmp_path,
+        ros_env,
+        exact_end=cause != "node_died",
+        first_invalid=first_invalid,
+    )
     if report is None:
         return  # the run was invalid from its first steps: no metric at all (checked above)
     # The report's peak current is that of the valid part (steps before the event), measured here.
@@ -189,24 +256,42 @@ def test_an_invalid_run_says_so_everywhere(cause, graph, node_launcher, short_ma
     last = int(re.search(r"\| steps the metrics cover \| \d+\.\.(\d+) \|", report).group(1))
     assert shown == pytest.approx(peak_current(watched, last), rel=1e-3)
     if cause == "over_current_trip":
-        assert shown <= 0.8 < peak_current(watched, first)  # the trip's own step is past the valid part
+        assert (
+            shown <= 0.8 < peak_current(watched, first)
+        )  # the trip's own step is past the valid part
 
 
-def test_a_device_that_stops_answering_ends_the_run_within_two_seconds(graph, node_launcher, short_maneuver_file,
-                                                                      tmp_path, ros_env):
+def test_a_device_that_stops_answering_ends_the_run_within_two_seconds(
+    graph, node_launcher, short_maneuver_file, tmp_path, ros_env
+):
     """The driver against `tirebench device-sim` (host-paced); the simulator is frozen (SIGSTOP) mid-run."""
     link = tmp_path / "device"
     tirebench_exe = str(find_executable("tirebench_bringup", "tirebench"))
-    simulator = node_launcher.run_command("device-sim", [tirebench_exe, "device-sim", "--link", str(link),
-                                                         "--pacing", "host"])
+    simulator = node_launcher.run_command(
+        "device-sim", [tirebench_exe, "device-sim", "--link", str(link), "--pacing", "host"]
+    )
     deadline = time.monotonic() + 30
     while not link.exists() and time.monotonic() < deadline:
         time.sleep(0.1)
     assert link.exists(), simulator.log_text()
     bag = tmp_path / "bag"
-    watched = Watched(graph, node_launcher, tmp_path / "run", [
-        "--plant", "driver", "--device", str(link), "--maneuver", "short_ramp",
-        "--maneuver-set", str(short_maneuver_file), "--record", str(bag)])
+    watched = Watched(
+        graph,
+        node_launcher,
+        tmp_path / "run",
+        [
+            "--plant",
+            "driver",
+            "--device",
+            str(link),
+            "--maneuver",
+            "short_ramp",
+            "--maneuver-set",
+            str(short_maneuver_file),
+            "--record",
+            str(bag),
+        ],
+    )
     stopped_at: list[int] = []
 
     def freeze():
@@ -222,5 +307,12 @@ def test_a_device_that_stops_answering_ends_the_run_within_two_seconds(graph, no
     step = int(re.search(r"run INVALID: .*link_lost at step (\d+)", output).group(1))
     assert stopped_at[0] <= step <= max(watched.states), (stopped_at, step)
     assert "device link" in output
-    check_bag_and_report(bag, "link_lost", step, tmp_path, ros_env, exact_end=False,
-                         first_invalid=first_invalid_step(output, "link_lost", step))
+    check_bag_and_report(
+        bag,
+        "link_lost",
+        step,
+        tmp_path,
+        ros_env,
+        exact_end=False,
+        first_invalid=first_invalid_step(output, "link_lost", step),
+    )

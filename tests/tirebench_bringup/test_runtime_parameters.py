@@ -22,7 +22,6 @@ import math
 
 import numpy as np
 import pytest
-
 from launch_support import launch_and_collect
 
 pytestmark = pytest.mark.ros
@@ -66,29 +65,35 @@ class MidRunChanges:
         newest = max(run.plant_states)
         if newest < GAIN_STEP_AFTER:
             return
-        if self.queue[0] == "tighten" and not any("gains.slip_gain" in [p.name for p in e.changed_parameters]
-                                                   for e in run.parameter_changes):
+        if self.queue[0] == "tighten" and not any(
+            "gains.slip_gain" in [p.name for p in e.changed_parameters]
+            for e in run.parameter_changes
+        ):
             return  # the gain change must be announced (applied) before the trip
         self.label = self.queue.pop(0)
         tire_speed = abs(run.plant_states[newest].tire_speed)
         if self.label == "bad_gain":
             self.future = self.controller.set_parameters([Parameter("gains.slip_gain", value=-1.0)])
         elif self.label == "gain":
-            self.future = self.controller.set_parameters([Parameter("gains.slip_gain", value=NEW_SLIP_GAIN)])
+            self.future = self.controller.set_parameters(
+                [Parameter("gains.slip_gain", value=NEW_SLIP_GAIN)]
+            )
         elif self.label == "loosen":
             self.future = self.plant.set_parameters([Parameter("tire_speed_limit", value=240.0)])
         elif self.label == "above_rating":
             self.future = self.plant.set_parameters([Parameter("tire_speed_limit", value=1e9)])
         else:
             self.tightened_to = round(0.5 * tire_speed, 3)
-            self.future = self.plant.set_parameters([Parameter("tire_speed_limit", value=self.tightened_to)])
+            self.future = self.plant.set_parameters(
+                [Parameter("tire_speed_limit", value=self.tightened_to)]
+            )
 
 
 @pytest.fixture(scope="module")
 def changed_run(tmp_path_factory, ros_env):
-    from tirebench_bringup.graph import GraphObserver
-
     from conftest import NodeLauncher
+
+    from tirebench_bringup.graph import GraphObserver
 
     directory = tmp_path_factory.mktemp("runtime_parameters")
     maneuvers = directory / "maneuvers.yaml"
@@ -98,11 +103,26 @@ def changed_run(tmp_path_factory, ros_env):
         with GraphObserver("runtime_parameters_test") as graph:
             changes = MidRunChanges(graph)
             run = launch_and_collect(
-                graph, launcher, directory / "run", "--maneuver", "long_ramp", "--maneuver-set", str(maneuvers),
-                "--params", "bench", "--controller", "backstepping", "--record", str(directory / "bag"),
+                graph,
+                launcher,
+                directory / "run",
+                "--maneuver",
+                "long_ramp",
+                "--maneuver-set",
+                str(maneuvers),
+                "--params",
+                "bench",
+                "--controller",
+                "backstepping",
+                "--record",
+                str(directory / "bag"),
                 # Generous wall-clock waits: a loaded CI machine must not time a step out.
-                "--set", "controller.reference_wait:=5.0", "--set", "plant.command_timeout:=10.0",
-                during=changes)
+                "--set",
+                "controller.reference_wait:=5.0",
+                "--set",
+                "plant.command_timeout:=10.0",
+                during=changes,
+            )
     finally:
         launcher.stop_all()
     return run, changes, directory, maneuvers
@@ -137,9 +157,17 @@ def offline(changed_run):
     def controller(**gains):
         return build_controller("backstepping", params, make_friction_model(params), gains)
 
-    scheduled = run_closed_loop(params, reference, controller(), control_period=PERIOD, initial=start,
-                                controller_schedule=[(gain_step, controller(slip_gain=NEW_SLIP_GAIN))])
-    unchanged = run_closed_loop(params, reference, controller(), control_period=PERIOD, initial=start)
+    scheduled = run_closed_loop(
+        params,
+        reference,
+        controller(),
+        control_period=PERIOD,
+        initial=start,
+        controller_schedule=[(gain_step, controller(slip_gain=NEW_SLIP_GAIN))],
+    )
+    unchanged = run_closed_loop(
+        params, reference, controller(), control_period=PERIOD, initial=start
+    )
     return scheduled, unchanged
 
 
@@ -147,8 +175,11 @@ def test_refusals_carry_their_reasons(changed_run):
     _run, changes, _directory, _maneuvers = changed_run
     results = changes.results
     assert set(results) == {"bad_gain", "gain", "loosen", "above_rating", "tighten"}, results
-    assert not results["bad_gain"].successful and "slip_gain" in results["bad_gain"].reason \
+    assert (
+        not results["bad_gain"].successful
+        and "slip_gain" in results["bad_gain"].reason
         and "outside its allowed range" in results["bad_gain"].reason
+    )
     assert results["gain"].successful
     assert not results["loosen"].successful and "loosen" in results["loosen"].reason
     assert not results["above_rating"].successful and "250" in results["above_rating"].reason
@@ -163,11 +194,18 @@ def test_gain_change_equals_the_offline_schedule(changed_run, offline):
     assert announced.value.double_value == NEW_SLIP_GAIN
     assert GAIN_STEP_AFTER < gain_step < trip_step
     # Exactly one controller change was announced: the refused -1.0 left no trace.
-    assert sum(len(e.changed_parameters) for e in run.parameter_changes if e.node == "/tirebench/controller") == 1
+    assert (
+        sum(
+            len(e.changed_parameters)
+            for e in run.parameter_changes
+            if e.node == "/tirebench/controller"
+        )
+        == 1
+    )
     commands = np.array([run.commands[k].voltage for k in range(trip_step + 1)])
     currents = np.array([run.plant_states[k].current for k in range(trip_step + 1)])
-    assert np.max(np.abs(commands - scheduled.series["voltage_command"][:trip_step + 1])) < 1e-9
-    assert np.max(np.abs(currents - scheduled.series["current"][:trip_step + 1])) < 1e-9
+    assert np.max(np.abs(commands - scheduled.series["voltage_command"][: trip_step + 1])) < 1e-9
+    assert np.max(np.abs(currents - scheduled.series["current"][: trip_step + 1])) < 1e-9
     # Before the announced step the unchanged loop, from it on not.
     before = unchanged.series["voltage_command"][:gain_step]
     assert np.max(np.abs(commands[:gain_step] - before)) < 1e-9

@@ -10,10 +10,21 @@ from tirebench_bringup.verdict import POLICY, EventCollector, RunEvent, Verdict,
 
 
 def plant(step: int, **flags) -> SimpleNamespace:
-    values = dict(step=step, current=0.5, tire_speed=50.0, roller_speed=16.0, over_current_tripped=False,
-                  over_speed_tripped=False, emergency_stop_latched=False, command_timeout=False,
-                  voltage_clipped=False, command_rejected=False, timed_out_steps=0, clipped_commands=0,
-                  rejected_commands=0)
+    values = dict(
+        step=step,
+        current=0.5,
+        tire_speed=50.0,
+        roller_speed=16.0,
+        over_current_tripped=False,
+        over_speed_tripped=False,
+        emergency_stop_latched=False,
+        command_timeout=False,
+        voltage_clipped=False,
+        command_rejected=False,
+        timed_out_steps=0,
+        clipped_commands=0,
+        rejected_commands=0,
+    )
     values.update(flags)
     return SimpleNamespace(**values)
 
@@ -29,7 +40,9 @@ def test_share_causes_invalidate_only_above_the_share():
     steps = 1000
     assert judge([RunEvent("clipped_command", 5, 10)], steps, max_share=0.01).valid  # exactly 1 %
     late = judge([RunEvent("late_command", 5, 11)], steps, max_share=0.01)
-    assert not late.valid and late.invalidating == ("late_command",) and late.first_invalid_step == 5
+    assert (
+        not late.valid and late.invalidating == ("late_command",) and late.first_invalid_step == 5
+    )
     assert judge([RunEvent("late_command", 5, 11)], steps, max_share=0.02).valid
     with pytest.raises(ValueError, match="max_share"):
         judge([], steps, max_share=1.5)
@@ -38,8 +51,14 @@ def test_share_causes_invalidate_only_above_the_share():
 
 
 def test_the_record_round_trips_and_the_custom_data_says_valid():
-    verdict = judge([RunEvent("over_current_trip", 3083, 17, value=0.93, limit=0.9),
-                     RunEvent("clipped_command", 12, 2)], steps=10_000, source="test")
+    verdict = judge(
+        [
+            RunEvent("over_current_trip", 3083, 17, value=0.93, limit=0.9),
+            RunEvent("clipped_command", 12, 2),
+        ],
+        steps=10_000,
+        source="test",
+    )
     again = Verdict.from_record(verdict.to_record())
     assert again == verdict
     custom = verdict.to_custom_data()
@@ -51,7 +70,9 @@ def test_the_record_round_trips_and_the_custom_data_says_valid():
 
 
 def test_two_sources_of_one_cause_merge_to_the_earliest_step():
-    verdict = judge([RunEvent("node_died", 40, 1, detail="controller"), RunEvent("node_died", 35, 1)], 100)
+    verdict = judge(
+        [RunEvent("node_died", 40, 1, detail="controller"), RunEvent("node_died", 35, 1)], 100
+    )
     (event,) = verdict.events
     assert event.first_step == 35 and event.count == 1
 
@@ -65,10 +86,14 @@ def test_the_collector_finds_first_steps_values_and_limits():
     collector.plant_state(plant(31, clipped_commands=1))
     # A state missed by the collector (32) does not lose the count: the counters are cumulative.
     collector.plant_state(plant(33, command_timeout=True, timed_out_steps=2, clipped_commands=1))
-    collector.plant_state(plant(40, over_speed_tripped=True, roller_speed=17.25, timed_out_steps=2,
-                                clipped_commands=1))
-    collector.plant_state(plant(41, over_speed_tripped=True, roller_speed=17.1, timed_out_steps=2,
-                                clipped_commands=1))
+    collector.plant_state(
+        plant(
+            40, over_speed_tripped=True, roller_speed=17.25, timed_out_steps=2, clipped_commands=1
+        )
+    )
+    collector.plant_state(
+        plant(41, over_speed_tripped=True, roller_speed=17.1, timed_out_steps=2, clipped_commands=1)
+    )
     collector.plant_state(plant(150, emergency_stop_latched=True))  # after the run: not its event
     collector.controller_state(SimpleNamespace(step=45, input_fault=True))
     collector.controller_state(SimpleNamespace(step=120, input_fault=True))

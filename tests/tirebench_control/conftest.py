@@ -28,7 +28,9 @@ def bench_map(bench: BenchParameters) -> FrictionModel:
 
 
 @pytest.fixture(scope="session")
-def trajectories(bench: BenchParameters, bench_map: FrictionModel) -> dict[str, ReferenceTrajectory]:
+def trajectories(
+    bench: BenchParameters, bench_map: FrictionModel
+) -> dict[str, ReferenceTrajectory]:
     return {name: load_maneuver(name).trajectory(bench, bench_map) for name in BENCH_MANEUVERS}
 
 

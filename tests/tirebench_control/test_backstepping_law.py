@@ -15,16 +15,15 @@ import math
 import numpy as np
 import pytest
 
+from tirebench_control.backstepping import BacksteppingController
+from tirebench_control.gains import BacksteppingGains
+from tirebench_control.signals import Measurement, reference_point
+from tirebench_control.slip_dynamics import SlipDynamics
 from tirebench_plant.dynamics import BenchDynamics
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.roller_load import roller_load_torque_derivatives
 from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
-
-from tirebench_control.backstepping import BacksteppingController
-from tirebench_control.gains import BacksteppingGains
-from tirebench_control.signals import Measurement, reference_point
-from tirebench_control.slip_dynamics import SlipDynamics
 
 #: The four speed-commanded maneuvers of the `bench` set (MODEL.md §4); conftest builds them.
 BENCH_MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
@@ -50,7 +49,9 @@ def _random_states(
         w1 = (params.roller_radius * w2 - s) / params.tire_radius
         probe = controller.compute(Measurement(w1, w2, 0.0), ref)
         i = probe.current_reference + rng.uniform(-0.1, 0.1)
-        if abs(probe.slip_reference) < 0.08 or math.copysign(1.0, s) != math.copysign(1.0, probe.slip_reference):
+        if abs(probe.slip_reference) < 0.08 or math.copysign(1.0, s) != math.copysign(
+            1.0, probe.slip_reference
+        ):
             continue
         out.append((t, Measurement(w1, w2, i, t)))
     return out
@@ -68,11 +69,15 @@ def _flow_derivative(
     samples = trajectory.sample(np.array([t - FLOW_STEP, t, t + FLOW_STEP]))
     out = controller.compute(x, reference_point(samples, 1))
     assert not out.saturated
-    di, dw1, dw2, _, _ = dynamics.derivatives(x.current, x.tire_speed, x.roller_speed, 0.0, out.voltage, 0.0)
+    di, dw1, dw2, _, _ = dynamics.derivatives(
+        x.current, x.tire_speed, x.roller_speed, 0.0, out.voltage, 0.0
+    )
     values = []
     for sign, index in ((-1.0, 0), (1.0, 2)):
         h = sign * FLOW_STEP
-        moved = Measurement(x.tire_speed + h * dw1, x.roller_speed + h * dw2, x.current + h * di, t + h)
+        moved = Measurement(
+            x.tire_speed + h * dw1, x.roller_speed + h * dw2, x.current + h * di, t + h
+        )
         values.append(getattr(controller.compute(moved, reference_point(samples, index)), quantity))
     return (values[1] - values[0]) / (2.0 * FLOW_STEP), out.voltage, out
 
@@ -80,10 +85,16 @@ def _flow_derivative(
 @pytest.mark.parametrize("maneuver", BENCH_MANEUVERS)
 @pytest.mark.parametrize("roller_speed_gain", [0.0, 3.0])
 def test_lyapunov_identity_along_the_plant_flow(
-    bench: BenchParameters, bench_map: FrictionModel, trajectories: dict, maneuver: str, roller_speed_gain: float
+    bench: BenchParameters,
+    bench_map: FrictionModel,
+    trajectories: dict,
+    maneuver: str,
+    roller_speed_gain: float,
 ) -> None:
     """μ = μ̂, no clipping: dW/dt = −γ2·f·s̃² − β·z̃² (MODEL.md §5), also with the k_ω reference."""
-    gains = BacksteppingGains(roller_speed_gain=roller_speed_gain, lyapunov_weight=2.0, slip_gain=40.0)
+    gains = BacksteppingGains(
+        roller_speed_gain=roller_speed_gain, lyapunov_weight=2.0, slip_gain=40.0
+    )
     controller = BacksteppingController(bench, bench_map, gains)
     dynamics = BenchDynamics(bench, bench_map, stateless_friction=True)
     trajectory = trajectories[maneuver]
@@ -107,7 +118,9 @@ def test_thesis_form_lacks_exactly_the_cross_term(
         s_err, z_err = out.slip_velocity_error, out.current_error
         cross = -c7 * s_err * z_err
         assert abs(cross) > 1e-3 * abs(controller.lyapunov_rate(s_err, z_err))
-        assert rate == pytest.approx(controller.lyapunov_rate(s_err, z_err) + cross, rel=2e-6, abs=1e-9)
+        assert rate == pytest.approx(
+            controller.lyapunov_rate(s_err, z_err) + cross, rel=2e-6, abs=1e-9
+        )
 
 
 @pytest.mark.parametrize("roller_speed_gain", [0.0, 3.0])
@@ -115,7 +128,9 @@ def test_current_reference_rate_is_the_time_derivative_of_i_star(
     bench: BenchParameters, bench_map: FrictionModel, trajectories: dict, roller_speed_gain: float
 ) -> None:
     """di*/dt from the chain rule equals d/dt of i* along the (μ = μ̂) plant flow."""
-    controller = BacksteppingController(bench, bench_map, BacksteppingGains(roller_speed_gain=roller_speed_gain))
+    controller = BacksteppingController(
+        bench, bench_map, BacksteppingGains(roller_speed_gain=roller_speed_gain)
+    )
     dynamics = BenchDynamics(bench, bench_map, stateless_friction=True)
     trajectory = trajectories["ramp"]
     for t, x in _random_states(trajectory, controller, 6, seed=11):
@@ -123,7 +138,9 @@ def test_current_reference_rate_is_the_time_derivative_of_i_star(
         assert rate == pytest.approx(out.current_reference_rate, rel=2e-6, abs=1e-6)
 
 
-def test_closed_form_errors_dynamics(bench: BenchParameters, bench_map: FrictionModel, trajectories: dict) -> None:
+def test_closed_form_errors_dynamics(
+    bench: BenchParameters, bench_map: FrictionModel, trajectories: dict
+) -> None:
     """With μ = μ̂: ds̃/dt = −f·s̃ − c7·z̃ and dz̃/dt = −β·z̃ + γ2·c7·s̃ (the two steps of §5)."""
     gains = BacksteppingGains(slip_gain=30.0, current_gain=300.0, lyapunov_weight=0.5)
     controller = BacksteppingController(bench, bench_map, gains)
@@ -131,8 +148,12 @@ def test_closed_form_errors_dynamics(bench: BenchParameters, bench_map: Friction
     c7 = SlipDynamics(bench).current_gain
     trajectory = trajectories["braking_ramp"]
     for t, x in _random_states(trajectory, controller, 5, seed=3):
-        slip_rate, _, out = _flow_derivative(trajectory, controller, dynamics, t, x, "slip_velocity_error")
-        current_rate, _, _ = _flow_derivative(trajectory, controller, dynamics, t, x, "current_error")
+        slip_rate, _, out = _flow_derivative(
+            trajectory, controller, dynamics, t, x, "slip_velocity_error"
+        )
+        current_rate, _, _ = _flow_derivative(
+            trajectory, controller, dynamics, t, x, "current_error"
+        )
         s_err, z_err = out.slip_velocity_error, out.current_error
         assert slip_rate == pytest.approx(-30.0 * s_err - c7 * z_err, rel=2e-6, abs=1e-7)
         assert current_rate == pytest.approx(-300.0 * z_err + 0.5 * c7 * s_err, rel=2e-6, abs=1e-5)
@@ -151,7 +172,9 @@ def test_on_the_reference_the_law_returns_the_feedforward(
     ref = references[maneuver]
     for k in range(0, len(ref), 977):
         point = reference_point(ref, k)
-        out = controller.compute(Measurement(point.tire_speed, point.roller_speed, point.current), point)
+        out = controller.compute(
+            Measurement(point.tire_speed, point.roller_speed, point.current), point
+        )
         assert out.slip_velocity_error == pytest.approx(0.0, abs=1e-12)
         assert out.current_reference == pytest.approx(point.current, rel=1e-10, abs=1e-12)
         assert out.voltage == pytest.approx(point.voltage, rel=1e-9, abs=1e-9)
@@ -159,7 +182,9 @@ def test_on_the_reference_the_law_returns_the_feedforward(
         assert out.lyapunov == pytest.approx(0.0, abs=1e-24)
 
 
-def test_cruise_current_matches_the_thesis(bench: BenchParameters, bench_map: FrictionModel, references: dict) -> None:
+def test_cruise_current_matches_the_thesis(
+    bench: BenchParameters, bench_map: FrictionModel, references: dict
+) -> None:
     """Thesis ch. 5: i* ≈ 0.752 A in steady state at 8 m/s; `bench` gives 0.7512 A (MODEL.md §6)."""
     point = reference_point(references["constant"], 5000)
     out = BacksteppingController(bench, bench_map).compute(
@@ -168,14 +193,18 @@ def test_cruise_current_matches_the_thesis(bench: BenchParameters, bench_map: Fr
     assert out.current_reference == pytest.approx(0.7512, abs=5e-4)
     # Closed form at steady cruise: K_m·i = −μ_d·F_n·R1 with μ_d = −C_ax·v²/F_n (4.17).
     v = 8.0
-    assert out.current_reference == pytest.approx(bench.load_coefficient * v * v * bench.tire_radius / bench.torque_constant, rel=1e-9)
+    assert out.current_reference == pytest.approx(
+        bench.load_coefficient * v * v * bench.tire_radius / bench.torque_constant, rel=1e-9
+    )
 
 
 def test_slip_dynamics_coefficients(bench: BenchParameters) -> None:
     """c3, c7 and ℓ(ω2) with I1 = I1 + J_m (MODEL.md §5), against the plant's load module."""
     dyn = SlipDynamics(bench)
     i1 = bench.tire_inertia + bench.motor_inertia
-    assert dyn.friction_gain == pytest.approx(bench.normal_load * (0.36**2 / 0.389 + 0.12**2 / i1), rel=1e-14)
+    assert dyn.friction_gain == pytest.approx(
+        bench.normal_load * (0.36**2 / 0.389 + 0.12**2 / i1), rel=1e-14
+    )
     assert dyn.current_gain == pytest.approx(0.12 * 0.92 / i1, rel=1e-14)
     for w2 in (1.5, 22.2, -7.0):
         load = roller_load_torque_derivatives(bench, w2)
@@ -185,17 +214,27 @@ def test_slip_dynamics_coefficients(bench: BenchParameters) -> None:
             assert a == pytest.approx(float(b) / bench.roller_inertia, rel=1e-13)
 
 
-def test_saturation_is_reported_and_clipped(bench: BenchParameters, bench_map: FrictionModel, references: dict) -> None:
+def test_saturation_is_reported_and_clipped(
+    bench: BenchParameters, bench_map: FrictionModel, references: dict
+) -> None:
     """A command beyond the limit is clipped to ±limit and flagged; a non-finite one becomes 0 V."""
     point = reference_point(references["constant"], 0)
     on_reference = Measurement(point.tire_speed, point.roller_speed, point.current)
     free = BacksteppingController(bench, bench_map).compute(on_reference, point)
-    assert not free.saturated and free.voltage == free.voltage_unsaturated == pytest.approx(point.voltage)
+    assert not free.saturated and free.voltage == free.voltage_unsaturated == pytest.approx(
+        point.voltage
+    )
     limited = BacksteppingController(bench, bench_map, BacksteppingGains(voltage_limit=5.0))
     out = limited.compute(on_reference, point)
-    assert out.voltage_unsaturated == pytest.approx(point.voltage) and out.voltage == 5.0 and out.saturated
+    assert (
+        out.voltage_unsaturated == pytest.approx(point.voltage)
+        and out.voltage == 5.0
+        and out.saturated
+    )
     # z̃ = +40 A: V = V_ed − (L·β − R)·z̃ ≈ 7.2 − 0.48·40 V.
-    out = limited.compute(Measurement(point.tire_speed, point.roller_speed, point.current + 40.0), point)
+    out = limited.compute(
+        Measurement(point.tire_speed, point.roller_speed, point.current + 40.0), point
+    )
     assert out.voltage_unsaturated < -5.0 and out.voltage == -5.0 and out.saturated
     out = limited.compute(Measurement(point.tire_speed, point.roller_speed, math.nan), point)
     assert out.voltage == 0.0 and out.saturated
@@ -211,11 +250,15 @@ def test_roller_speed_feedback_reference_solves_the_shifted_demand(
     thesis = BacksteppingController(bench, bench_map).compute(Measurement(w1, w2, 0.7), point)
     assert thesis.slip_reference == point.slip_velocity
     k_omega = 4.0
-    out = BacksteppingController(bench, bench_map, BacksteppingGains(roller_speed_gain=k_omega)).compute(
-        Measurement(w1, w2, 0.7), point
+    out = BacksteppingController(
+        bench, bench_map, BacksteppingGains(roller_speed_gain=k_omega)
+    ).compute(Measurement(w1, w2, 0.7), point)
+    target = point.friction_coefficient + k_omega * bench.roller_inertia * 0.4 / (
+        bench.normal_load * bench.roller_radius
     )
-    target = point.friction_coefficient + k_omega * bench.roller_inertia * 0.4 / (bench.normal_load * bench.roller_radius)
-    assert float(bench_map.steady_map(out.slip_reference, point.roller_speed)) == pytest.approx(target, abs=1e-12)
+    assert float(bench_map.steady_map(out.slip_reference, point.roller_speed)) == pytest.approx(
+        target, abs=1e-12
+    )
     # Faster roller than wanted → less traction → slip reference nearer zero (μ_ref > μ_d, μ_d < 0).
     assert point.slip_velocity < out.slip_reference < 0.0
 
@@ -235,7 +278,9 @@ def test_slip_reference_beyond_the_peak_is_held_at_the_peak(
     assert terms.slip_reference.slip_velocity_rate == 0.0
 
 
-def test_reference_accepts_messages_and_rows(bench: BenchParameters, bench_map: FrictionModel, references: dict) -> None:
+def test_reference_accepts_messages_and_rows(
+    bench: BenchParameters, bench_map: FrictionModel, references: dict
+) -> None:
     """The controller takes a ReferencePoint, a row mapping or a message-like object alike."""
     ref = references["ramp"]
     point = reference_point(ref, 2000)

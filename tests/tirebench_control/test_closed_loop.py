@@ -12,14 +12,16 @@ import math
 import numpy as np
 import pytest
 
-from tirebench_plant.dynamics import BenchDynamics
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import BenchParameters
-
 from tirebench_control.closed_loop import ClosedLoopResult
 from tirebench_control.comparison import RunSpec, controller_map, execute_all
 from tirebench_control.metrics import SETTLING_BAND
-from tirebench_control.rate_estimates import roller_speed_error_decay_rate, slip_error_decay_rate_quasi_static
+from tirebench_control.rate_estimates import (
+    roller_speed_error_decay_rate,
+    slip_error_decay_rate_quasi_static,
+)
+from tirebench_plant.dynamics import BenchDynamics
+from tirebench_plant.friction import make_friction_model
+from tirebench_plant.parameters import BenchParameters
 
 #: The four speed-commanded maneuvers of the `bench` set (MODEL.md §4); conftest builds them.
 BENCH_MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
@@ -50,8 +52,12 @@ SPECS = {
     **{("nominal", m): _nominal(m) for m in BENCH_MANEUVERS},
     ("nominal_half_period", "ramp"): _nominal("ramp", period=5e-4),
     ("undisturbed", "constant"): RunSpec("constant", duration=0.35),
-    ("kicked", "constant"): RunSpec("constant", duration=0.35, slip_kicks=((KICK_TIME, KICK_SLIP),)),
-    ("k_omega_0", "constant"): RunSpec("constant", plant_friction="stateless", speed_offset=SPEED_OFFSET, duration=7.0),
+    ("kicked", "constant"): RunSpec(
+        "constant", duration=0.35, slip_kicks=((KICK_TIME, KICK_SLIP),)
+    ),
+    ("k_omega_0", "constant"): RunSpec(
+        "constant", plant_friction="stateless", speed_offset=SPEED_OFFSET, duration=7.0
+    ),
     ("k_omega", "constant"): RunSpec(
         "constant",
         plant_friction="stateless",
@@ -68,19 +74,29 @@ def runs() -> dict[tuple[str, str], ClosedLoopResult]:
     return dict(zip(keys, execute_all([SPECS[k] for k in keys], workers=2)))
 
 
-def _lyapunov_rate_from_plant(result: ClosedLoopResult, params: BenchParameters) -> tuple[np.ndarray, np.ndarray]:
+def _lyapunov_rate_from_plant(
+    result: ClosedLoopResult, params: BenchParameters
+) -> tuple[np.ndarray, np.ndarray]:
     """(dW/dt from the plant's right-hand side at each sample, −γ2·f·s̃² − β·z̃²)."""
     s = result.series
     dynamics = BenchDynamics(params, make_friction_model(params), stateless_friction=True)
     rate = np.empty(s["time"].size - 1)
     for k in range(rate.size):
         di, dw1, dw2, _, _ = dynamics.derivatives(
-            s["current"][k], s["tire_speed"][k], s["roller_speed"][k], 0.0, s["voltage_applied"][k], 0.0
+            s["current"][k],
+            s["tire_speed"][k],
+            s["roller_speed"][k],
+            0.0,
+            s["voltage_applied"][k],
+            0.0,
         )
         slip_rate = params.roller_radius * dw2 - params.tire_radius * dw1
         slip_error_rate = slip_rate - result.reference["slip_velocity_rate"][k]
         current_error_rate = di - s["current_reference_rate"][k]
-        rate[k] = s["slip_velocity_error"][k] * slip_error_rate + s["current_error"][k] * current_error_rate
+        rate[k] = (
+            s["slip_velocity_error"][k] * slip_error_rate
+            + s["current_error"][k] * current_error_rate
+        )
     design = -50.0 * s["slip_velocity_error"][:-1] ** 2 - 500.0 * s["current_error"][:-1] ** 2
     return rate, design
 
@@ -94,7 +110,9 @@ def _zoh_floor(result: ClosedLoopResult, params: BenchParameters) -> float:
 
 
 @pytest.mark.parametrize("maneuver", BENCH_MANEUVERS)
-def test_nominal_lyapunov_identity_at_every_sample(runs: dict, bench: BenchParameters, maneuver: str) -> None:
+def test_nominal_lyapunov_identity_at_every_sample(
+    runs: dict, bench: BenchParameters, maneuver: str
+) -> None:
     """μ = μ̂, no clipping: dW/dt from the plant's RHS = −γ2·f·s̃² − β·z̃² at every sample."""
     result = runs["nominal", maneuver]
     assert result.voltage_clip_count == 0 and not np.any(result.saturated)
@@ -104,14 +122,20 @@ def test_nominal_lyapunov_identity_at_every_sample(runs: dict, bench: BenchParam
 
 
 @pytest.mark.parametrize("maneuver", BENCH_MANEUVERS)
-def test_nominal_lyapunov_decreases_to_the_zero_order_hold_floor(runs: dict, bench: BenchParameters, maneuver: str) -> None:
+def test_nominal_lyapunov_decreases_to_the_zero_order_hold_floor(
+    runs: dict, bench: BenchParameters, maneuver: str
+) -> None:
     """Sampled W falls monotonically from W(0) until a floor ∝ T² set by the zero-order hold."""
     result = runs["nominal", maneuver]
     w = result.lyapunov
-    assert w[0] == pytest.approx(0.5 * INITIAL_SLIP_ERROR**2 + 0.5 * INITIAL_CURRENT_ERROR**2, rel=1e-9)
+    assert w[0] == pytest.approx(
+        0.5 * INITIAL_SLIP_ERROR**2 + 0.5 * INITIAL_CURRENT_ERROR**2, rel=1e-9
+    )
     rises = np.flatnonzero(np.diff(w) > 0.0)
     first_rise = int(rises[0]) if rises.size else w.size - 1
-    assert first_rise * result.control_period > 0.15  # the decay from the initial errors is monotone
+    assert (
+        first_rise * result.control_period > 0.15
+    )  # the decay from the initial errors is monotone
     floor = _zoh_floor(result, bench)
     # Observed: max W after the first rise = 1.2 × the prediction on the ramps and the sinusoid;
     # ≈ 3·10⁻¹⁴ A² on the constant maneuver (V̇_ed = 0 there, W(0) = 6.25·10⁻³ A²).
@@ -121,16 +145,22 @@ def test_nominal_lyapunov_decreases_to_the_zero_order_hold_floor(runs: dict, ben
         assert np.max(w[first_rise:]) >= 0.5 * floor
 
 
-def test_zero_order_hold_floor_scales_with_the_period_squared(runs: dict, bench: BenchParameters) -> None:
+def test_zero_order_hold_floor_scales_with_the_period_squared(
+    runs: dict, bench: BenchParameters
+) -> None:
     full, half = runs["nominal", "ramp"], runs["nominal_half_period", "ramp"]
+
     def floor(result: ClosedLoopResult) -> float:
         w = result.lyapunov
         return float(np.max(w[result.time >= 0.5]))
+
     ratio = floor(full) / floor(half)
     assert 3.5 < ratio < 4.5  # W ∝ T² (observed 4.0)
 
 
-def test_dynamic_friction_slip_decay_matches_quasi_static_estimate(runs: dict, bench: BenchParameters) -> None:
+def test_dynamic_friction_slip_decay_matches_quasi_static_estimate(
+    runs: dict, bench: BenchParameters
+) -> None:
     """lugre_distributed plant, kick of s by +0.02 m/s at 8 m/s: s̃ decays at f/(1 + c3·σ1·∂μ̂/∂s/σ0)."""
     base, kicked = runs["undisturbed", "constant"], runs["kicked", "constant"]
     difference = kicked.slip_velocity_error - base.slip_velocity_error
@@ -140,8 +170,13 @@ def test_dynamic_friction_slip_decay_matches_quasi_static_estimate(runs: dict, b
     fitted = -np.polyfit(after[window], np.log(np.abs(difference[window])), 1)[0]
     lugre = bench.friction.values
     estimate = slip_error_decay_rate_quasi_static(
-        bench, controller_map("bench", "plant"), 50.0, float(base.reference["slip_velocity"][0]),
-        float(base.reference["roller_speed"][0]), lugre.bristle_stiffness, lugre.bristle_damping,
+        bench,
+        controller_map("bench", "plant"),
+        50.0,
+        float(base.reference["slip_velocity"][0]),
+        float(base.reference["roller_speed"][0]),
+        lugre.bristle_stiffness,
+        lugre.bristle_damping,
     )
     assert estimate == pytest.approx(7.4, abs=0.05)  # MODEL.md §5: ≈ 7.4 1/s instead of f = 50
     assert fitted == pytest.approx(estimate, rel=0.10)  # observed 7.58 vs 7.42 (2 %)
@@ -161,10 +196,15 @@ def test_roller_speed_feedback_shortens_settling(runs: dict, bench: BenchParamet
     rates = {}
     for gain, result in ((0.0, thesis), (ROLLER_SPEED_GAIN, fed_back)):
         estimate = roller_speed_error_decay_rate(bench, mu_hat, s_d, w2d, gain)
-        fitted = _fitted_decay_rate(result.time, result.roller_speed_error, 0.2, min(1.0, 4.0 / estimate) + 0.2)
+        fitted = _fitted_decay_rate(
+            result.time, result.roller_speed_error, 0.2, min(1.0, 4.0 / estimate) + 0.2
+        )
         assert fitted == pytest.approx(estimate, rel=0.05)
         settling = result.metrics.roller_speed_error.settling_time
         assert settling == pytest.approx(math.log(1.0 / SETTLING_BAND) / estimate, rel=0.10)
         rates[gain] = estimate
     assert rates[0.0] == pytest.approx(0.69, abs=0.01)  # MODEL.md §5: time constant ≈ 1.5 s
-    assert fed_back.metrics.roller_speed_error.settling_time < 0.25 * thesis.metrics.roller_speed_error.settling_time
+    assert (
+        fed_back.metrics.roller_speed_error.settling_time
+        < 0.25 * thesis.metrics.roller_speed_error.settling_time
+    )

@@ -26,10 +26,14 @@ def exchange(graph, states, references=()):
     from tirebench_plant import topics
 
     commands, reports = [], []
-    subs = [graph.node.create_subscription(MotorCommand, NS + topics.MOTOR_COMMAND,
-                                           commands.append, topics.BENCH_QOS),
-            graph.node.create_subscription(ControllerState, NS + topics.CONTROLLER_STATE,
-                                           reports.append, topics.BENCH_QOS)]
+    subs = [
+        graph.node.create_subscription(
+            MotorCommand, NS + topics.MOTOR_COMMAND, commands.append, topics.BENCH_QOS
+        ),
+        graph.node.create_subscription(
+            ControllerState, NS + topics.CONTROLLER_STATE, reports.append, topics.BENCH_QOS
+        ),
+    ]
     ref_pub = graph.node.create_publisher(Reference, NS + topics.REFERENCE, topics.BENCH_QOS)
     state_pub = graph.node.create_publisher(PlantState, NS + topics.PLANT_STATE, topics.BENCH_QOS)
     assert graph.wait_for_endpoints(NS + topics.PLANT_STATE, subscribers=1, timeout=10)
@@ -73,16 +77,23 @@ def plant_state(step: int, tire_speed: float, roller_speed: float, current: floa
 
 def test_valid_input_gets_a_command_then_bad_inputs_get_zero_volts(controller):
     references, samples = zip(*(steady_reference(k) for k in range(5)))
-    good = plant_state(0, float(samples[0].tire_speed[0]), float(samples[0].roller_speed[0]),
-                       float(samples[0].current[0]) + 0.05)
+    good = plant_state(
+        0,
+        float(samples[0].tire_speed[0]),
+        float(samples[0].roller_speed[0]),
+        float(samples[0].current[0]) + 0.05,
+    )
     nan_state = plant_state(1, math.nan, 10.0, 0.5)
     out_of_order = plant_state(0, good.tire_speed, good.roller_speed, good.current)
     no_reference = plant_state(7, good.tire_speed, good.roller_speed, good.current)
-    commands, reports = exchange(controller, [good, nan_state, out_of_order, no_reference],
-                                 references)
+    commands, reports = exchange(
+        controller, [good, nan_state, out_of_order, no_reference], references
+    )
     by_step = [(c.step, c.voltage) for c in commands]
     assert len(commands) == 4, by_step
-    assert commands[0].step == 0 and commands[0].voltage != 0.0 and math.isfinite(commands[0].voltage)
+    assert (
+        commands[0].step == 0 and commands[0].voltage != 0.0 and math.isfinite(commands[0].voltage)
+    )
     assert not reports[0].input_fault
     for command, report in zip(commands[1:], reports[1:]):
         assert command.voltage == 0.0, by_step
@@ -94,7 +105,12 @@ def test_diagnostics_report_input_faults(controller):
     from diagnostic_msgs.msg import DiagnosticArray
 
     exchange(controller, [plant_state(3, math.inf, 1.0, 0.0)])
-    arrays = controller.collect("/diagnostics", DiagnosticArray, 5, timeout=5,
-                                until=lambda a: any("input faults" in s.message for s in a.status))
+    arrays = controller.collect(
+        "/diagnostics",
+        DiagnosticArray,
+        5,
+        timeout=5,
+        until=lambda a: any("input faults" in s.message for s in a.status),
+    )
     messages = [s.message for a in arrays for s in a.status if s.name == "tirebench: controller"]
     assert any("1 input faults" in m and "non-finite state" in m for m in messages), messages

@@ -15,14 +15,25 @@ SWITCH = 120
 
 def _run(bench, bench_map, trajectories, references, kind, schedule_gains=None, **gains):
     start = initial_bench_state(trajectories["ramp"], bench).as_initial_state()
-    schedule = [] if schedule_gains is None else [
-        (SWITCH, build_controller(kind, bench, bench_map, schedule_gains))]
-    return run_closed_loop(bench, references["ramp"], build_controller(kind, bench, bench_map, gains),
-                           initial=start, steps=STEPS, controller_schedule=schedule)
+    schedule = (
+        []
+        if schedule_gains is None
+        else [(SWITCH, build_controller(kind, bench, bench_map, schedule_gains))]
+    )
+    return run_closed_loop(
+        bench,
+        references["ramp"],
+        build_controller(kind, bench, bench_map, gains),
+        initial=start,
+        steps=STEPS,
+        controller_schedule=schedule,
+    )
 
 
 @pytest.mark.parametrize("kind,gain", [("backstepping", "slip_gain"), ("pi", "slip_bandwidth")])
-def test_a_scheduled_change_holds_from_its_step(bench, bench_map, trajectories, references, kind, gain):
+def test_a_scheduled_change_holds_from_its_step(
+    bench, bench_map, trajectories, references, kind, gain
+):
     plain = _run(bench, bench_map, trajectories, references, kind)
     same = _run(bench, bench_map, trajectories, references, kind, schedule_gains={})
     changed = _run(bench, bench_map, trajectories, references, kind, schedule_gains={gain: 80.0})
@@ -36,6 +47,11 @@ def test_a_scheduled_change_holds_from_its_step(bench, bench_map, trajectories, 
 def test_a_schedule_may_not_change_the_kind(bench, bench_map, trajectories, references):
     start = initial_bench_state(trajectories["ramp"], bench).as_initial_state()
     with pytest.raises(ValueError, match="switches a backstepping controller to a pi one"):
-        run_closed_loop(bench, references["ramp"], build_controller("backstepping", bench, bench_map),
-                        initial=start, steps=STEPS,
-                        controller_schedule=[(SWITCH, build_controller("pi", bench, bench_map))])
+        run_closed_loop(
+            bench,
+            references["ramp"],
+            build_controller("backstepping", bench, bench_map),
+            initial=start,
+            steps=STEPS,
+            controller_schedule=[(SWITCH, build_controller("pi", bench, bench_map))],
+        )

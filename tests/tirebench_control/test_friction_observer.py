@@ -16,11 +16,6 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from tirebench_plant.dynamics import BenchDynamics
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
-from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
-
 from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.closed_loop import ClosedLoopResult, run_closed_loop
 from tirebench_control.comparison import RunSpec, execute_all, friction_variant, reference_samples
@@ -28,7 +23,11 @@ from tirebench_control.friction_observer import FrictionStateObserver, ObserverS
 from tirebench_control.gains import BacksteppingGains, GainError
 from tirebench_control.signals import Measurement, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
+from tirebench_plant.dynamics import BenchDynamics
+from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.parameters import BenchParameters
 from tirebench_trajectory.initial_state import initial_bench_state
+from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
 
 KICK_TIME, KICK_SLIP = 0.1, 0.02  # as in test_closed_loop [s], [m/s]
 F, BETA = 50.0, 500.0
@@ -40,10 +39,17 @@ FINE_PERIOD = 2.5e-4  # [s], towards the continuous-time limit of the design
 
 SPECS = {
     "base": RunSpec("constant", duration=0.35, observer="model"),
-    "kicked": RunSpec("constant", duration=0.35, observer="model", slip_kicks=((KICK_TIME, KICK_SLIP),)),
+    "kicked": RunSpec(
+        "constant", duration=0.35, observer="model", slip_kicks=((KICK_TIME, KICK_SLIP),)
+    ),
     "base_fine": RunSpec("constant", duration=0.25, observer="model", control_period=FINE_PERIOD),
-    "kicked_fine": RunSpec("constant", duration=0.25, observer="model", control_period=FINE_PERIOD,
-                           slip_kicks=((KICK_TIME, KICK_SLIP),)),
+    "kicked_fine": RunSpec(
+        "constant",
+        duration=0.25,
+        observer="model",
+        control_period=FINE_PERIOD,
+        slip_kicks=((KICK_TIME, KICK_SLIP),),
+    ),
     # one sinusoid period (5 s) after the first second; the ramp to 2 s past its last corner
     "sinusoid_none": RunSpec("sinusoid", duration=6.0),
     "sinusoid_model": RunSpec("sinusoid", observer="model", duration=6.0),
@@ -51,7 +57,11 @@ SPECS = {
     "ramp_model": RunSpec("ramp", observer="model", duration=7.0),
     **{
         f"injection_{gain:g}": RunSpec(
-            "sinusoid", observer="injection", observer_gain=gain, plant_overrides=SIGMA0_UP, duration=3.0
+            "sinusoid",
+            observer="injection",
+            observer_gain=gain,
+            plant_overrides=SIGMA0_UP,
+            duration=3.0,
         )
         for gain in INJECTION_GAINS
     },
@@ -82,7 +92,9 @@ def _decay_window_rate(time: np.ndarray, error: np.ndarray, start: int, kick: fl
     return float(-np.polyfit(time[index], np.log(np.abs(error[index])), 1)[0])
 
 
-def _kick_response(base: ClosedLoopResult, kicked: ClosedLoopResult) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def _kick_response(
+    base: ClosedLoopResult, kicked: ClosedLoopResult
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     k0 = round(KICK_TIME / kicked.control_period)
     slip = kicked.slip_velocity_error - base.slip_velocity_error
     current = kicked.current_error - base.current_error
@@ -105,7 +117,10 @@ def test_slip_kick_decays_at_the_designed_rate(runs: dict, bench: BenchParameter
     assert fitted >= 0.8 * F  # observed 77.5 1/s
     assert current[k0] == pytest.approx(0.45, abs=0.02)  # the friction jump's share (docstring)
     # μ̂ follows μ through the kick: the midpoint update cannot see the jump inside the period (1e-3).
-    assert np.max(np.abs(runs["kicked"].friction_coefficient - runs["kicked"].estimated_friction)) < 2e-3
+    assert (
+        np.max(np.abs(runs["kicked"].friction_coefficient - runs["kicked"].estimated_friction))
+        < 2e-3
+    )
 
     after, slip, current, k0 = _kick_response(runs["base_fine"], runs["kicked_fine"])
     fitted_fine = _decay_window_rate(after, slip, k0, KICK_SLIP)
@@ -120,8 +135,15 @@ def test_slip_kick_decays_at_the_designed_rate(runs: dict, bench: BenchParameter
     coarse_grid = np.arange(0.0, 0.2, runs["kicked"].control_period)
     coarse_prediction = _decay_window_rate(
         coarse_grid,
-        np.array([(expm(design * t) @ np.array([coarse_slip[c0], coarse_current[c0]]))[0] for t in coarse_grid]),
-        0, KICK_SLIP)
+        np.array(
+            [
+                (expm(design * t) @ np.array([coarse_slip[c0], coarse_current[c0]]))[0]
+                for t in coarse_grid
+            ]
+        ),
+        0,
+        KICK_SLIP,
+    )
     assert abs(fitted_fine / prediction - 1.0) < 0.5 * abs(fitted / coarse_prediction - 1.0)
 
 
@@ -145,7 +167,9 @@ def test_ramp_slip_error_is_five_times_smaller_and_settles(runs: dict) -> None:
     assert _rms(s_none) >= 5.0 * _rms(s_model)
     assert np.max(np.abs(s_none)) >= 5.0 * np.max(np.abs(s_model))
     assert np.max(np.abs(s_model[model.time >= LAST_CORNER + 0.5])) <= 1e-3
-    assert np.max(np.abs(s_none[none.time >= LAST_CORNER + 0.5])) > 1e-3  # the goal is not met without it
+    assert (
+        np.max(np.abs(s_none[none.time >= LAST_CORNER + 0.5])) > 1e-3
+    )  # the goal is not met without it
 
 
 def test_injection_converges_for_every_gain_with_sigma0_error(runs: dict) -> None:
@@ -153,7 +177,9 @@ def test_injection_converges_for_every_gain_with_sigma0_error(runs: dict) -> Non
     peaks = []
     for gain in INJECTION_GAINS:
         result = runs[f"injection_{gain:g}"]
-        assert np.all(np.isfinite(result.voltage_command)) and np.all(np.isfinite(result.estimated_friction))
+        assert np.all(np.isfinite(result.voltage_command)) and np.all(
+            np.isfinite(result.estimated_friction)
+        )
         assert result.voltage_clip_count == 0 and not np.any(result.saturated)
         late = result.time >= 2.0
         assert np.max(np.abs(result.friction_innovation[late])) < 0.02
@@ -164,7 +190,9 @@ def test_injection_converges_for_every_gain_with_sigma0_error(runs: dict) -> Non
 
 
 @pytest.mark.parametrize("gain", [0.0, 10.0, 100.0])
-def test_cold_observer_converges_to_the_plant_state(bench: BenchParameters, bench_map: FrictionModel, gain: float) -> None:
+def test_cold_observer_converges_to_the_plant_state(
+    bench: BenchParameters, bench_map: FrictionModel, gain: float
+) -> None:
     """Plant started steady, observer started cold (μ̂ off by ≈ 1): μ̂ → μ.
 
     The model copy of the distributed model forgets its start within one patch
@@ -174,23 +202,31 @@ def test_cold_observer_converges_to_the_plant_state(bench: BenchParameters, benc
     """
     reference = reference_samples("bench", "", "constant", "plant", 1e-3)
     kind = "injection" if gain else "model"
-    controller = BacksteppingController(bench, bench_map, observer=ObserverSettings(kind, injection_gain=gain))
+    controller = BacksteppingController(
+        bench, bench_map, observer=ObserverSettings(kind, injection_gain=gain)
+    )
     initial = initial_bench_state(reference, bench).as_initial_state()
-    result = run_closed_loop(bench, reference, controller, initial=initial, steps=600, start_mode="cold")
+    result = run_closed_loop(
+        bench, reference, controller, initial=initial, steps=600, start_mode="cold"
+    )
     error = np.abs(result.friction_coefficient - result.estimated_friction)
     assert error[0] > 0.5
-    assert np.max(error[(100 if kind == "model" else 450):]) < 1e-5
+    assert np.max(error[(100 if kind == "model" else 450) :]) < 1e-5
     assert np.max(error[550:]) < 1e-7
     assert result.voltage_clip_count == 0
 
 
-def test_observer_start_state_follows_the_run_start(bench: BenchParameters, bench_map: FrictionModel) -> None:
+def test_observer_start_state_follows_the_run_start(
+    bench: BenchParameters, bench_map: FrictionModel
+) -> None:
     reference = reference_samples("bench", "", "constant", "plant", 1e-3)
     for mode in ("steady", "cold"):
         controller = BacksteppingController(bench, bench_map, observer=ObserverSettings("model"))
         initial = initial_bench_state(reference, bench, cold=mode == "cold").as_initial_state()
         result = run_closed_loop(bench, reference, controller, initial=initial, steps=5)
-        assert result.estimated_friction[0] == pytest.approx(result.friction_coefficient[0], abs=1e-12)
+        assert result.estimated_friction[0] == pytest.approx(
+            result.friction_coefficient[0], abs=1e-12
+        )
         assert (result.friction_state_estimate[0] == 0.0) == (mode == "cold")
 
 
@@ -199,7 +235,9 @@ def _upwind_matrix(beta: float, c: float, n: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("slip", [-0.3, 0.0, 0.05])
-def test_distributed_update_is_the_exact_held_input_solution(bench: BenchParameters, slip: float) -> None:
+def test_distributed_update_is_the_exact_held_input_solution(
+    bench: BenchParameters, slip: float
+) -> None:
     """One period with s, ω1 and the forcing held equals expm of the upwind scheme (scipy), also at s = 0."""
     model = friction_variant("bench", (("cell_count", 20),))
     observer = FrictionStateObserver(bench, model, ObserverSettings("model"))
@@ -226,8 +264,13 @@ def test_observer_needs_a_lugre_model_and_the_backstepping_law(bench: BenchParam
     with pytest.raises(GainError, match="dynamic LuGre"):
         BacksteppingController(bench, static, observer=ObserverSettings("model"))
     with pytest.raises(GainError, match="needs the backstepping law"):
-        build_controller("pi", bench, friction_variant("bench", ()), {"control_period": 1e-3},
-                         ObserverSettings("model"))
+        build_controller(
+            "pi",
+            bench,
+            friction_variant("bench", ()),
+            {"control_period": 1e-3},
+            ObserverSettings("model"),
+        )
     with pytest.raises(GainError, match="'observer' = 'kalman'"):
         ObserverSettings("kalman")
     with pytest.raises(GainError, match="injection_gain"):
@@ -235,6 +278,7 @@ def test_observer_needs_a_lugre_model_and_the_backstepping_law(bench: BenchParam
 
 
 # -- the analysis along the continuous flow (docs/observer.md) ----------------------
+
 
 def _states_near(trajectory: ReferenceTrajectory, params: BenchParameters, count: int, seed: int):
     rng = np.random.default_rng(seed)
@@ -251,7 +295,9 @@ def _states_near(trajectory: ReferenceTrajectory, params: BenchParameters, count
     return out
 
 
-def _plant_rates(plant: BenchDynamics, i: float, w1: float, w2: float, z: np.ndarray, voltage: float):
+def _plant_rates(
+    plant: BenchDynamics, i: float, w1: float, w2: float, z: np.ndarray, voltage: float
+):
     """(di/dt, dω1/dt, dω2/dt, μ) as floats (a one-cell state gives one-element arrays)."""
     di, dw1, dw2, _, mu = plant.derivatives(i, w1, w2, z, voltage, 0.0)
     return tuple(float(np.squeeze(v)) for v in (di, dw1, dw2, mu))
@@ -262,8 +308,11 @@ def _law(controller: BacksteppingController, x: Measurement, ref, z_hat, innovat
     return controller.evaluate(x, ref, advance=False)[0]
 
 
-@pytest.mark.parametrize("observer_friction", [(), (("model", "lugre_lumped_rolling"),)],
-                         ids=["distributed", "lumped_rolling"])
+@pytest.mark.parametrize(
+    "observer_friction",
+    [(), (("model", "lugre_lumped_rolling"),)],
+    ids=["distributed", "lumped_rolling"],
+)
 @pytest.mark.parametrize("mismatch", [0.0, 0.05], ids=["converged", "observer_error"])
 @pytest.mark.parametrize("kind", ["model", "injection"])
 def test_lyapunov_identity_with_the_observer_along_the_flow(
@@ -272,14 +321,21 @@ def test_lyapunov_identity_with_the_observer_along_the_flow(
     """dW/dt = −γ2·f·s̃² − β·z̃² − ε·(γ2·c3·s̃ + ψ·z̃), ε = μ − μ̂; ε = 0 when ẑ = z (docs/observer.md)."""
     model = friction_variant("bench", observer_friction)
     gains = BacksteppingGains(slip_gain=40.0, lyapunov_weight=2.0)
-    controller = BacksteppingController(bench, friction_variant("bench", ()), gains,
-                                        ObserverSettings(kind, injection_gain=10.0), model)
+    controller = BacksteppingController(
+        bench,
+        friction_variant("bench", ()),
+        gains,
+        ObserverSettings(kind, injection_gain=10.0),
+        model,
+    )
     plant = BenchDynamics(bench, model)
     dyn = SlipDynamics(bench)
     trajectory = trajectories["sinusoid"]
     for t, w1, w2, z_offset in _states_near(trajectory, bench, 4, seed=5):
         s = bench.roller_radius * w2 - bench.tire_radius * w1
-        z = np.asarray(model.steady_state(s, w1), dtype=float) * 0.97  # off steady: the bristles are moving
+        z = (
+            np.asarray(model.steady_state(s, w1), dtype=float) * 0.97
+        )  # off steady: the bristles are moving
         z_hat = z * (1.0 + mismatch)
         samples = trajectory.sample(np.array([t - FLOW_STEP, t, t + FLOW_STEP]))
         ref = reference_point(samples, 1)
@@ -298,20 +354,31 @@ def test_lyapunov_identity_with_the_observer_along_the_flow(
         for sign, index in ((-1.0, 0), (1.0, 2)):
             h = sign * FLOW_STEP
             moved = Measurement(w1 + h * dw1, w2 + h * dw2, i + h * di, t + h)
-            values.append(_law(controller, moved, reference_point(samples, index), z_hat + h * z_hat_rate,
-                               innovation).lyapunov)
+            values.append(
+                _law(
+                    controller,
+                    moved,
+                    reference_point(samples, index),
+                    z_hat + h * z_hat_rate,
+                    innovation,
+                ).lyapunov
+            )
         rate = (values[1] - values[0]) / (2.0 * FLOW_STEP)
 
         epsilon = mu - out.estimated_friction
         delta = 1e-5
 
         def i_star(d1: float, d2: float) -> float:
-            return _law(controller, Measurement(w1 + d1, w2 + d2, i, t), ref, z_hat, innovation).current_reference
+            return _law(
+                controller, Measurement(w1 + d1, w2 + d2, i, t), ref, z_hat, innovation
+            ).current_reference
 
         d_w1 = (i_star(delta, 0.0) - i_star(-delta, 0.0)) / (2.0 * delta)
         d_w2 = (i_star(0.0, delta) - i_star(0.0, -delta)) / (2.0 * delta)
-        psi = (d_w1 * bench.normal_load * bench.tire_radius / bench.tire_axis_inertia
-               - d_w2 * bench.normal_load * bench.roller_radius / bench.roller_inertia)
+        psi = (
+            d_w1 * bench.normal_load * bench.tire_radius / bench.tire_axis_inertia
+            - d_w2 * bench.normal_load * bench.roller_radius / bench.roller_inertia
+        )
         s_err, z_err = out.slip_velocity_error, out.current_error
         design = controller.lyapunov_rate(s_err, z_err)
         coupling = -epsilon * (2.0 * dyn.friction_gain * s_err + psi * z_err)
@@ -329,16 +396,30 @@ def test_injection_speeds_up_the_lumped_error_as_designed(bench: BenchParameters
     model = friction_variant("bench", (("model", "lugre_lumped_rolling"),))
     lugre = model.parameters
     s, w1 = -0.3, 60.0
-    a = lugre.bristle_stiffness * abs(s) / model.stribeck(s) + lugre.rolling_coefficient * bench.tire_radius * w1
+    a = (
+        lugre.bristle_stiffness * abs(s) / model.stribeck(s)
+        + lugre.rolling_coefficient * bench.tire_radius * w1
+    )
     z = float(model.steady_state(s, w1)[0])
     e = 1e-4
     for gain in (0.0, 1.0, 10.0, 100.0):
-        observer = FrictionStateObserver(bench, model, ObserverSettings("injection", injection_gain=gain))
+        observer = FrictionStateObserver(
+            bench, model, ObserverSettings("injection", injection_gain=gain)
+        )
         nu = (lugre.bristle_stiffness - lugre.bristle_damping * a) * e  # μ − μ̂ for ẑ = z − e
         observer.set_state(z - e, nu)
         z_rate = float(model.state_derivative(np.array([z]), s, w1)[0])
         e_rate = z_rate - float(observer.rate(s, w1)[0])
-        expected = -(a + gain * (lugre.bristle_stiffness - lugre.bristle_damping * a) ** 2
-                     / lugre.bristle_stiffness**2) * e
+        expected = (
+            -(
+                a
+                + gain
+                * (lugre.bristle_stiffness - lugre.bristle_damping * a) ** 2
+                / lugre.bristle_stiffness**2
+            )
+            * e
+        )
         assert e_rate == pytest.approx(expected, rel=1e-9)
-    assert math.isfinite(a) and lugre.bristle_damping * a > lugre.bristle_stiffness  # bench: σ1·a > σ0
+    assert (
+        math.isfinite(a) and lugre.bristle_damping * a > lugre.bristle_stiffness
+    )  # bench: σ1·a > σ0

@@ -7,21 +7,24 @@ import math
 
 import pytest
 
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
-
 from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.controller_factory import build_controller
 from tirebench_control.gains import BacksteppingGains, GainError, PIGains, gains_from_mapping
 from tirebench_control.input_guard import GuardedController
 from tirebench_control.pi_baseline import CascadedPIController
 from tirebench_control.signals import Measurement, interpolate_reference, reference_point
+from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.parameters import BenchParameters
 
 
 @pytest.mark.parametrize(
     ("field", "value", "expected"),
     [
-        ("slip_gain", 0.0, r"'slip_gain' \(f\) = 0.0 is outside its allowed range: a finite number in \(0, inf\) 1/s"),
+        (
+            "slip_gain",
+            0.0,
+            r"'slip_gain' \(f\) = 0.0 is outside its allowed range: a finite number in \(0, inf\) 1/s",
+        ),
         ("current_gain", -5.0, r"'current_gain' \(β\)"),
         ("lyapunov_weight", math.nan, r"'lyapunov_weight' \(γ2\) = nan"),
         ("roller_speed_gain", -1.0, r"'roller_speed_gain' \(k_ω\) = -1.0 .* \[0, inf\)"),
@@ -42,25 +45,38 @@ def test_every_bad_gain_is_named_at_once() -> None:
 
 
 def test_gains_from_ros_parameters(bench: BenchParameters, bench_map: FrictionModel) -> None:
-    kind, gains = gains_from_mapping({"controller.type": "backstepping", "controller.slip_gain": 40.0, "controller.thesis_form": True})
+    kind, gains = gains_from_mapping(
+        {
+            "controller.type": "backstepping",
+            "controller.slip_gain": 40.0,
+            "controller.thesis_form": True,
+        }
+    )
     assert kind == "backstepping" and gains == BacksteppingGains(slip_gain=40.0, thesis_form=True)
     kind, gains = gains_from_mapping({"type": "pi", "current_bandwidth": 300.0})
     assert kind == "pi" and gains == PIGains(current_bandwidth=300.0)
-    with pytest.raises(GainError, match=r"unknown gain 'slip_gian' for controller type 'backstepping' \(allowed: slip_gain"):
+    with pytest.raises(
+        GainError,
+        match=r"unknown gain 'slip_gian' for controller type 'backstepping' \(allowed: slip_gain",
+    ):
         gains_from_mapping({"slip_gian": 1.0})
     with pytest.raises(GainError, match=r"'type' = 'lqr' is not one of \('backstepping', 'pi'\)"):
         gains_from_mapping({"type": "lqr"})
     controller = build_controller("pi", bench, bench_map, {"control_period": 5e-4})
     assert isinstance(controller, CascadedPIController) and controller.control_period == 5e-4
     controller = build_controller("backstepping", bench, bench_map, {"roller_speed_gain": 2.0})
-    assert isinstance(controller, BacksteppingController) and controller.gains.roller_speed_gain == 2.0
+    assert (
+        isinstance(controller, BacksteppingController) and controller.gains.roller_speed_gain == 2.0
+    )
     controller = build_controller("thesis_form", bench, bench_map, {})
     assert controller.gains.thesis_form
     with pytest.raises(GainError, match="unknown gain 'slip_gain' for controller type 'pi'"):
         build_controller("pi", bench, bench_map, {"slip_gain": 50.0})
 
 
-def test_from_parameters_constructors_validate(bench: BenchParameters, bench_map: FrictionModel) -> None:
+def test_from_parameters_constructors_validate(
+    bench: BenchParameters, bench_map: FrictionModel
+) -> None:
     with pytest.raises(GainError, match="current_gain"):
         BacksteppingController.from_parameters(bench, bench_map, current_gain=0.0)
     with pytest.raises(GainError, match="slip_integral_ratio"):
@@ -76,7 +92,9 @@ def _on_reference(point, time: float = 0.01) -> Measurement:  # noqa: ANN001
     return Measurement(point.tire_speed, point.roller_speed, point.current, time)
 
 
-def test_guard_passes_good_lockstep_inputs(bench: BenchParameters, bench_map: FrictionModel, point) -> None:  # noqa: ANN001
+def test_guard_passes_good_lockstep_inputs(
+    bench: BenchParameters, bench_map: FrictionModel, point
+) -> None:  # noqa: ANN001
     guard = GuardedController(BacksteppingController(bench, bench_map), lockstep=True)
     result = guard.compute(_on_reference(point), 10, point, 10)
     assert result.fault is None and result.output.voltage == pytest.approx(point.voltage)
@@ -94,7 +112,11 @@ def test_guard_passes_good_lockstep_inputs(bench: BenchParameters, bench_map: Fr
     ],
 )
 def test_guard_rejects_bad_lockstep_inputs(
-    bench: BenchParameters, bench_map: FrictionModel, point, case: str, message: str  # noqa: ANN001
+    bench: BenchParameters,
+    bench_map: FrictionModel,
+    point,
+    case: str,
+    message: str,  # noqa: ANN001
 ) -> None:
     """A NaN, stale or out-of-order input gives zero volts and a diagnostic (issue 5)."""
     guard = GuardedController(BacksteppingController(bench, bench_map), lockstep=True)
@@ -117,7 +139,9 @@ def test_guard_rejects_bad_lockstep_inputs(
 
 
 def test_guard_real_time_staleness(bench: BenchParameters, bench_map: FrictionModel, point) -> None:  # noqa: ANN001
-    guard = GuardedController(BacksteppingController(bench, bench_map), lockstep=False, max_age=0.005)
+    guard = GuardedController(
+        BacksteppingController(bench, bench_map), lockstep=False, max_age=0.005
+    )
     ref = dataclasses.replace(point, time=1.0)
     assert guard.compute(_on_reference(point, 1.0), 1, ref, now=1.002).fault is None
     late_state = guard.compute(_on_reference(point, 1.001), 2, ref, now=1.0071)
@@ -144,7 +168,9 @@ def test_reference_interpolation_is_linear_in_time(references: dict) -> None:
     ref = references["sinusoid"]
     a, b = reference_point(ref, 100), reference_point(ref, 101)
     mid = interpolate_reference(a, b, 0.5 * (a.time + b.time))
-    assert mid.roller_surface_speed == pytest.approx(0.5 * (a.roller_surface_speed + b.roller_surface_speed), rel=1e-15)
+    assert mid.roller_surface_speed == pytest.approx(
+        0.5 * (a.roller_surface_speed + b.roller_surface_speed), rel=1e-15
+    )
     # The reference is smooth: the midpoint is within O(T²) of the true sample.
     with pytest.raises(ValueError, match="outside the reference samples"):
         interpolate_reference(a, b, b.time + 1e-3)

@@ -48,7 +48,10 @@ def test_corrected_law_converges_with_the_dynamic_plant(runs: dict, maneuver: st
         # After the speed changes: slip error at the discretisation floor of the
         # plant (N = 50 cells, ≈ 1e-3 m/s), roller-speed error small and not growing.
         assert np.max(_window(result, "slip_velocity_error", 8.0)) < 2e-3
-        late, later = np.max(_window(result, "roller_speed_error", 6.0, 8.0)), np.max(_window(result, "roller_speed_error", 8.0))
+        late, later = (
+            np.max(_window(result, "roller_speed_error", 6.0, 8.0)),
+            np.max(_window(result, "roller_speed_error", 8.0)),
+        )
         assert later < 0.06 and later <= late * 1.01
     else:
         # MODEL.md §5: on the sinusoid a persistent s̃ of ≈ ±0.05 m/s remains (dynamic friction lag).

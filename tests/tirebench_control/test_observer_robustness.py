@@ -19,8 +19,11 @@ REGENERATED = "σ1 +20%/model copy"
 
 
 def _table_rows(text: str) -> list[str]:
-    return [line for line in text.splitlines()
-            if line.startswith("| ") and not line.startswith("| case |") and " | " in line]
+    return [
+        line
+        for line in text.splitlines()
+        if line.startswith("| ") and not line.startswith("| case |") and " | " in line
+    ]
 
 
 def test_document_lists_every_case_and_variant_in_order() -> None:
@@ -38,4 +41,7 @@ def test_a_regenerated_row_equals_the_document() -> None:
 def test_unknown_row_is_a_one_line_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert robustness.main(["--rows", "nominal/kalman"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("observer_robustness: no row 'nominal/kalman'; rows: nominal/none") and "\n" not in err
+    assert (
+        err.startswith("observer_robustness: no row 'nominal/kalman'; rows: nominal/none")
+        and "\n" not in err
+    )

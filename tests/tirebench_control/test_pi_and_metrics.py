@@ -8,21 +8,22 @@ import math
 import numpy as np
 import pytest
 
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
-from tirebench_trajectory.initial_state import initial_bench_state
-
 from tirebench_control.closed_loop import run_closed_loop
 from tirebench_control.gains import PIGains
 from tirebench_control.metrics import settling_time
 from tirebench_control.pi_baseline import CascadedPIController
 from tirebench_control.signals import Measurement, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
+from tirebench_plant.friction import make_friction_model
+from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.parameters import BenchParameters
+from tirebench_trajectory.initial_state import initial_bench_state
 
 
 def test_pi_coefficients_follow_the_bandwidths(bench: BenchParameters) -> None:
-    pi = CascadedPIController(bench, PIGains(slip_bandwidth=40.0, current_bandwidth=400.0, slip_integral_ratio=0.5))
+    pi = CascadedPIController(
+        bench, PIGains(slip_bandwidth=40.0, current_bandwidth=400.0, slip_integral_ratio=0.5)
+    )
     c7 = SlipDynamics(bench).current_gain
     assert pi.slip_proportional == pytest.approx(40.0 / c7, rel=1e-15)
     assert pi.slip_integral == pytest.approx(0.5 * 40.0 * 40.0 / c7, rel=1e-15)
@@ -30,14 +31,20 @@ def test_pi_coefficients_follow_the_bandwidths(bench: BenchParameters) -> None:
     assert pi.current_integral == pytest.approx(bench.armature_resistance * 400.0, rel=1e-15)
 
 
-def test_pi_on_the_reference_returns_the_feedforward(bench: BenchParameters, references: dict) -> None:
+def test_pi_on_the_reference_returns_the_feedforward(
+    bench: BenchParameters, references: dict
+) -> None:
     point = reference_point(references["sinusoid"], 3210)
-    out = CascadedPIController(bench).compute(Measurement(point.tire_speed, point.roller_speed, point.current), point)
+    out = CascadedPIController(bench).compute(
+        Measurement(point.tire_speed, point.roller_speed, point.current), point
+    )
     assert out.voltage == pytest.approx(point.voltage, rel=1e-12)
     assert out.current_reference == pytest.approx(point.current, rel=1e-12)
 
 
-def test_pi_current_loop_is_first_order_at_its_bandwidth(bench: BenchParameters, references: dict) -> None:
+def test_pi_current_loop_is_first_order_at_its_bandwidth(
+    bench: BenchParameters, references: dict
+) -> None:
     """The PI zero cancels the armature pole R/L: i follows a step of i_ref as 1 − exp(−β·t).
 
     i_ref is stepped by 0.1 A through the reference's i_ad with V_ed left as
@@ -67,19 +74,25 @@ def test_pi_current_loop_is_first_order_at_its_bandwidth(bench: BenchParameters,
     assert -np.polyfit(t, np.log(errors), 1)[0] == pytest.approx(beta, rel=0.01)
 
 
-def test_pi_anti_windup_freezes_integrators_pushing_into_the_limit(bench: BenchParameters, references: dict) -> None:
+def test_pi_anti_windup_freezes_integrators_pushing_into_the_limit(
+    bench: BenchParameters, references: dict
+) -> None:
     point = reference_point(references["constant"], 0)
     period = 1e-3
     pi = CascadedPIController(bench, PIGains(voltage_limit=8.0, control_period=period))
     # Current far below the reference and slip above it: both loops ask for more voltage.
-    w1 = (bench.roller_radius * point.roller_speed - (point.slip_velocity + 0.05)) / bench.tire_radius
+    w1 = (
+        bench.roller_radius * point.roller_speed - (point.slip_velocity + 0.05)
+    ) / bench.tire_radius
     starved = Measurement(w1, point.roller_speed, point.current - 1.0)
     for _ in range(20):
         out = pi.compute(starved, point)
         assert out.saturated and out.voltage == 8.0
     assert pi.current_integrator == 0.0 and pi.slip_integrator == 0.0
     # Slip below the reference while saturated high: the slip integrator may unwind.
-    w1 = (bench.roller_radius * point.roller_speed - (point.slip_velocity - 0.05)) / bench.tire_radius
+    w1 = (
+        bench.roller_radius * point.roller_speed - (point.slip_velocity - 0.05)
+    ) / bench.tire_radius
     out = pi.compute(Measurement(w1, point.roller_speed, point.current - 1.0), point)
     assert out.saturated
     assert pi.slip_integrator == pytest.approx(pi.slip_integral * (-0.05) * period, rel=1e-9)
@@ -100,7 +113,9 @@ def test_settling_time_of_an_exponential() -> None:
     assert settling_time(t, np.exp(-a * t)) == pytest.approx(expected, abs=1e-12)
     assert settling_time(t, -2.0 * np.exp(-a * t)) == pytest.approx(expected, abs=1e-12)
     # Timed from the maneuver's start, not from the first sample.
-    assert settling_time(t + 1.0, np.exp(-a * t), start_time=0.0) == pytest.approx(expected + 1.0, abs=1e-12)
+    assert settling_time(t + 1.0, np.exp(-a * t), start_time=0.0) == pytest.approx(
+        expected + 1.0, abs=1e-12
+    )
 
 
 def test_settling_time_of_an_oscillation_and_edge_cases() -> None:
@@ -126,8 +141,13 @@ def test_energy_balance_agrees_with_the_plant_integrator(
     ref = references["sinusoid"]
     controller = CascadedPIController(bench, friction_map=bench_map)
     result = run_closed_loop(
-        bench, ref, controller, initial=initial_bench_state(ref, bench), plant_friction=make_friction_model(bench),
-        steps=400, track_energy=True,
+        bench,
+        ref,
+        controller,
+        initial=initial_bench_state(ref, bench),
+        plant_friction=make_friction_model(bench),
+        steps=400,
+        track_energy=True,
     )
     ours, plant = result.metrics.energy, result.plant_energy
     assert ours.electrical_input == pytest.approx(plant.electrical, rel=1e-5)

@@ -14,12 +14,11 @@ import dataclasses
 
 import pytest
 
+from tirebench_identification.procedures import calibration_procedures, identification_procedures
+from tirebench_identification.simulated_runs import simulate_maneuver, simulate_procedure
+from tirebench_identification.simulated_study import TRUE_BENCH, TRUE_FRICTION
 from tirebench_plant.parameters import load_friction_preset, load_parameter_set
 from tirebench_trajectory.maneuver_presets import maneuver_from_mapping
-
-from tirebench_identification.procedures import calibration_procedures, identification_procedures
-from tirebench_identification.simulated_study import TRUE_BENCH, TRUE_FRICTION
-from tirebench_identification.simulated_runs import simulate_maneuver, simulate_procedure
 
 #: The friction the simulated bench really has (cdw1999 with other σ0, σ1, μ_c, μ_s; v_s, α, σ2 as nominal)
 #: and its true motor and roller: those of the shipped simulated study.
@@ -45,10 +44,20 @@ def procedures():
 @pytest.fixture(scope="session")
 def oscillation():
     """One period of the shipped slip oscillation (-0.09 ... +0.04), 5.2 s: a run with hysteresis."""
-    return maneuver_from_mapping({
-        "duration": 5.2, "initial_speed": 8.0,
-        "slip_ratio": {"type": "polyline", "times": [0.5, 1.115, 3.115, 4.731], "values": [0.0, 0.04, -0.09, 0.0],
-                       "blend_time": 0.3}}, "slip_oscillation_short", "test")
+    return maneuver_from_mapping(
+        {
+            "duration": 5.2,
+            "initial_speed": 8.0,
+            "slip_ratio": {
+                "type": "polyline",
+                "times": [0.5, 1.115, 3.115, 4.731],
+                "values": [0.0, 0.04, -0.09, 0.0],
+                "blend_time": 0.3,
+            },
+        },
+        "slip_oscillation_short",
+        "test",
+    )
 
 
 @pytest.fixture(scope="session")
@@ -59,10 +68,14 @@ def distributed_truth(nominal):
 @pytest.fixture(scope="session")
 def distributed_runs(distributed_truth, nominal, procedures, oscillation):
     """Noise-free runs of the true distributed-LuGre bench (controller on the nominal bench)."""
-    return {name: simulate_maneuver(distributed_truth, maneuver, nominal=nominal)
-            for name, maneuver in (("sweep", procedures["sweep_traction_from_8"]),
-                                   ("steps", procedures["slip_steps_and_reversals"]),
-                                   ("oscillation", oscillation))}
+    return {
+        name: simulate_maneuver(distributed_truth, maneuver, nominal=nominal)
+        for name, maneuver in (
+            ("sweep", procedures["sweep_traction_from_8"]),
+            ("steps", procedures["slip_steps_and_reversals"]),
+            ("oscillation", oscillation),
+        )
+    }
 
 
 @pytest.fixture(scope="session")
@@ -77,27 +90,41 @@ def static_map_runs(nominal, procedures):
     runs = {}
     for preset in ("burckhardt_dry_asphalt", "magic_formula_dry"):
         truth = nominal.with_friction(load_friction_preset(preset))
-        runs[preset] = [simulate_maneuver(truth, procedures["sweep_traction_from_8"], nominal=nominal,
-                                          controller_map=truth.friction)]
+        runs[preset] = [
+            simulate_maneuver(
+                truth,
+                procedures["sweep_traction_from_8"],
+                nominal=nominal,
+                controller_map=truth.friction,
+            )
+        ]
     return runs
 
 
 @pytest.fixture(scope="session")
 def calibration_truth(nominal):
     # The calibration never uses the friction model; a static map keeps the simulation cheap.
-    return dataclasses.replace(nominal, **TRUE_BENCH).with_friction(load_friction_preset("burckhardt_dry_asphalt"))
+    return dataclasses.replace(nominal, **TRUE_BENCH).with_friction(
+        load_friction_preset("burckhardt_dry_asphalt")
+    )
 
 
 @pytest.fixture(scope="session")
 def calibration_runs(calibration_truth, nominal):
-    return [simulate_procedure(calibration_truth, procedure, nominal=nominal)
-            for name, procedure in calibration_procedures().items() if not name.endswith("_24v")]
+    return [
+        simulate_procedure(calibration_truth, procedure, nominal=nominal)
+        for name, procedure in calibration_procedures().items()
+        if not name.endswith("_24v")
+    ]
 
 
 #: Lumped-model truths: cdw1999 values with other σ0, σ1, μ_s (and κ for the rolling model).
-TRUE_LUMPED = {"lugre_lumped_rolling": dict(bristle_stiffness=34.0, bristle_damping=5.5, static_friction=0.95,
-                                            rolling_coefficient=5.5),
-               "lugre_lumped": dict(bristle_stiffness=34.0, bristle_damping=5.5, static_friction=0.95)}
+TRUE_LUMPED = {
+    "lugre_lumped_rolling": dict(
+        bristle_stiffness=34.0, bristle_damping=5.5, static_friction=0.95, rolling_coefficient=5.5
+    ),
+    "lugre_lumped": dict(bristle_stiffness=34.0, bristle_damping=5.5, static_friction=0.95),
+}
 
 
 @pytest.fixture(scope="session")
@@ -110,5 +137,8 @@ def lumped_runs(nominal, procedures):
     runs = {}
     for model, values in TRUE_LUMPED.items():
         truth = nominal.with_friction(load_friction_preset("cdw1999", model=model, **values))
-        runs[model] = (truth, [simulate_maneuver(truth, procedures["slip_steps_and_reversals"], nominal=nominal)])
+        runs[model] = (
+            truth,
+            [simulate_maneuver(truth, procedures["slip_steps_and_reversals"], nominal=nominal)],
+        )
     return runs

@@ -25,15 +25,25 @@ from tirebench_identification.calibration_fit import (
 )
 from tirebench_identification.sensors import SensorChain, measure_run
 
-EXCITED = ("armature_resistance", "armature_inductance", "back_emf_constant", "torque_constant",
-           "tire_viscous_friction", "roller_inertia", "load_coefficient", "roller_viscous_friction")
+EXCITED = (
+    "armature_resistance",
+    "armature_inductance",
+    "back_emf_constant",
+    "torque_constant",
+    "tire_viscous_friction",
+    "roller_inertia",
+    "load_coefficient",
+    "roller_viscous_friction",
+)
 
 
 def test_locked_rotor_response_is_the_closed_form():
     time = np.arange(0.0, 0.02, 1e-3)
     voltage = np.full(time.size - 1, 6.0)
     current = locked_rotor_current(time, voltage, 9.57, 0.0201, 0.0)
-    np.testing.assert_allclose(current, 6.0 / 9.57 * (1.0 - np.exp(-9.57 * time / 0.0201)), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        current, 6.0 / 9.57 * (1.0 - np.exp(-9.57 * time / 0.0201)), rtol=1e-12, atol=1e-15
+    )
 
 
 def test_free_spin_response_matches_an_ode_solver():
@@ -46,8 +56,13 @@ def test_free_spin_response_matches_an_ode_solver():
         v = 3.0 if t < 0.2 else -1.0
         return [(v - r * x[0] - kf * x[1]) / l_, (km * x[0] - b * x[1]) / j]
 
-    reference = np.concatenate([solve_ivp(rhs, span, x0, rtol=1e-11, atol=1e-13, t_eval=t_eval).y
-                                for span, x0, t_eval in (((0.0, 0.2), [0.1, 2.0], time[time <= 0.2]),)], axis=1)
+    reference = np.concatenate(
+        [
+            solve_ivp(rhs, span, x0, rtol=1e-11, atol=1e-13, t_eval=t_eval).y
+            for span, x0, t_eval in (((0.0, 0.2), [0.1, 2.0], time[time <= 0.2]),)
+        ],
+        axis=1,
+    )
     np.testing.assert_allclose(i[: reference.shape[1]], reference[0], rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(w[: reference.shape[1]], reference[1], rtol=1e-7, atol=1e-8)
 
@@ -55,13 +70,20 @@ def test_free_spin_response_matches_an_ode_solver():
 def test_noise_free_calibration_recovers_the_bench(calibration_runs, calibration_truth, nominal):
     calibration = calibrate_bench(calibration_runs, nominal)
     for name in EXCITED:
-        assert calibration.value(name).value == pytest.approx(getattr(calibration_truth, name), rel=1e-3), name
-    assert calibration.parameters.roller_inertia == pytest.approx(calibration_truth.roller_inertia, rel=1e-3)
+        assert calibration.value(name).value == pytest.approx(
+            getattr(calibration_truth, name), rel=1e-3
+        ), name
+    assert calibration.parameters.roller_inertia == pytest.approx(
+        calibration_truth.roller_inertia, rel=1e-3
+    )
 
 
 @pytest.fixture(scope="module")
 def measured_calibration(calibration_runs, nominal):
-    runs = [measure_run(run, nominal, SensorChain(seed=31 + k)) for k, run in enumerate(calibration_runs)]
+    runs = [
+        measure_run(run, nominal, SensorChain(seed=31 + k))
+        for k, run in enumerate(calibration_runs)
+    ]
     return calibrate_bench(runs, nominal)
 
 
@@ -71,8 +93,15 @@ def test_calibration_uncertainty_covers_the_truth(measured_calibration, calibrat
         if name == "back_emf_constant":
             continue
         assert math.isfinite(value.standard_error), name
-        assert abs(value.value - getattr(calibration_truth, name)) < 3.0 * value.standard_error, (name, value)
-    for name, limit in (("armature_resistance", 1e-3), ("torque_constant", 2e-3), ("roller_inertia", 1e-2)):
+        assert abs(value.value - getattr(calibration_truth, name)) < 3.0 * value.standard_error, (
+            name,
+            value,
+        )
+    for name, limit in (
+        ("armature_resistance", 1e-3),
+        ("torque_constant", 2e-3),
+        ("roller_inertia", 1e-2),
+    ):
         value = measured_calibration.value(name)
         assert value.standard_error < limit * value.value, name
 

@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import pytest
 
-from tirebench_plant.parameters import load_parameter_set
-
 from tirebench_identification import calibrate_cli, compare_cli, fit_cli
 from tirebench_identification.bag_export import write_run_bag
+from tirebench_plant.parameters import load_parameter_set
 
 
 @pytest.fixture(scope="module")
 def bags(distributed_runs, calibration_runs, tmp_path_factory):
     directory = tmp_path_factory.mktemp("command_bags")
-    friction = {name: write_run_bag(run, directory / name) for name, run in distributed_runs.items()}
+    friction = {
+        name: write_run_bag(run, directory / name) for name, run in distributed_runs.items()
+    }
     calibration = [write_run_bag(run, directory / run.procedure) for run in calibration_runs]
     return friction, calibration
 
@@ -21,8 +22,18 @@ def bags(distributed_runs, calibration_runs, tmp_path_factory):
 def test_fit_writes_the_fitted_bench(bags, tmp_path, capsys, true_values, nominal):
     friction, _ = bags
     out = tmp_path / "fitted.yaml"
-    code = fit_cli.main([str(friction["sweep"]), str(friction["steps"]), "--model", "lugre_distributed",
-                         "--out", str(out), "--name", "bench_identified"])
+    code = fit_cli.main(
+        [
+            str(friction["sweep"]),
+            str(friction["steps"]),
+            "--model",
+            "lugre_distributed",
+            "--out",
+            str(out),
+            "--name",
+            "bench_identified",
+        ]
+    )
     printed = capsys.readouterr().out
     assert code == 0, printed
     fitted = load_parameter_set(out)
@@ -40,15 +51,27 @@ def test_calibrate_writes_the_calibrated_bench(bags, tmp_path, capsys, true_valu
     assert code == 0, capsys.readouterr().err
     calibrated = load_parameter_set(out)
     for name in ("armature_resistance", "torque_constant", "roller_inertia", "load_coefficient"):
-        assert getattr(calibrated, name) == pytest.approx(true_values["bench"][name], rel=1e-3), name
+        assert getattr(calibrated, name) == pytest.approx(true_values["bench"][name], rel=1e-3), (
+            name
+        )
     assert out.read_text(encoding="utf-8").startswith("# Calibrated by: tirebench calibrate")
 
 
 def test_compare_writes_the_report_from_bags(bags, tmp_path, capsys):
     friction, _ = bags
     out = tmp_path / "report"
-    code = compare_cli.main([str(friction["sweep"]), str(friction["steps"]), "--holdout", str(friction["oscillation"]),
-                             "--models", "lugre_distributed,burckhardt", "--out", str(out)])
+    code = compare_cli.main(
+        [
+            str(friction["sweep"]),
+            str(friction["steps"]),
+            "--holdout",
+            str(friction["oscillation"]),
+            "--models",
+            "lugre_distributed,burckhardt",
+            "--out",
+            str(out),
+        ]
+    )
     printed = capsys.readouterr().out
     assert code == 0, printed
     report = (out / "report.md").read_text(encoding="utf-8")
@@ -66,7 +89,12 @@ def test_commands_name_bad_input(bags, tmp_path, capsys):
     assert "nothing" in capsys.readouterr().err
     assert compare_cli.main([str(friction["sweep"]), "--holdout", str(friction["sweep"])]) != 0
     assert "both fitting and validation" in capsys.readouterr().err
-    assert compare_cli.main([str(friction["sweep"]), "--holdout", str(friction["steps"]), "--models", "coulomb"]) == 2
+    assert (
+        compare_cli.main(
+            [str(friction["sweep"]), "--holdout", str(friction["steps"]), "--models", "coulomb"]
+        )
+        == 2
+    )
     assert "unknown coulomb" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         fit_cli.main([str(friction["sweep"])])  # --model is required

@@ -9,27 +9,30 @@ from __future__ import annotations
 
 import pytest
 
-from tirebench_plant.friction import make_friction_model
-
 from tirebench_identification.friction_fit import evaluate_model, fit_friction
 from tirebench_identification.friction_observation import observe_friction
 from tirebench_identification.model_parameters import default_start
 from tirebench_identification.residual_diagnostics import diagnose
 from tirebench_identification.sensors import SensorChain, measure_run
+from tirebench_plant.friction import make_friction_model
 
 
 @pytest.fixture(scope="module")
 def observed(distributed_runs, nominal):
     chain = dict(counts_per_revolution=65536, friction="measured", friction_noise=0.002)
-    return {name: observe_friction(measure_run(run, nominal, SensorChain(seed=20 + k, **chain)))
-            for k, (name, run) in enumerate(distributed_runs.items())}
+    return {
+        name: observe_friction(measure_run(run, nominal, SensorChain(seed=20 + k, **chain)))
+        for k, (name, run) in enumerate(distributed_runs.items())
+    }
 
 
 @pytest.fixture(scope="module")
 def fits(observed, nominal):
     training = [observed["sweep"], observed["steps"]]
-    return {model: fit_friction(training, nominal, default_start(model, nominal.friction))
-            for model in ("lugre_distributed", "lugre_lumped", "burckhardt")}
+    return {
+        model: fit_friction(training, nominal, default_start(model, nominal.friction))
+        for model in ("lugre_distributed", "lugre_lumped", "burckhardt")
+    }
 
 
 def test_the_thesis_lumped_model_cannot_hide_its_misfit(fits):
@@ -48,7 +51,10 @@ def test_a_static_map_misses_the_hysteresis_of_a_held_out_run(fits, observed, no
     for model in ("lugre_distributed", "burckhardt"):
         evaluation = evaluate_model(make_friction_model(nominal, fits[model].friction), held_out)
         results[model] = (evaluation, diagnose([evaluation.error], [held_out.slip_ratio]))
-    (right, right_tests), (static, static_tests) = results["lugre_distributed"], results["burckhardt"]
+    (right, right_tests), (static, static_tests) = (
+        results["lugre_distributed"],
+        results["burckhardt"],
+    )
     assert static.rms > 10.0 * right.rms
     assert static.dynamic_rms > static.quasi_static_rms  # its error is where the slip moves
     assert static_tests.structured and static_tests.lag1_autocorrelation > 0.5

@@ -14,15 +14,20 @@ def test_covariance_of_a_linear_fit_is_the_textbook_one():
     x = np.linspace(-1.0, 2.0, 400)
     y = 0.3 + 1.7 * x + rng.normal(0.0, 0.05, x.size)
     design = np.column_stack([np.ones_like(x), x])
-    result = fit_least_squares(lambda p: design @ p - y, np.zeros(2), np.full(2, -10.0), np.full(2, 10.0))
+    result = fit_least_squares(
+        lambda p: design @ p - y, np.zeros(2), np.full(2, -10.0), np.full(2, 10.0)
+    )
     expected_x, *_ = np.linalg.lstsq(design, y, rcond=None)
     residual = design @ expected_x - y
     s2 = residual @ residual / (x.size - 2)
     np.testing.assert_allclose(result.x, expected_x, rtol=1e-7)
     # White residuals: τ ≈ 1, so the covariance is s²(XᵀX)⁻¹ within τ's sampling noise.
     assert result.autocorrelation_time < 1.3
-    np.testing.assert_allclose(result.covariance / result.autocorrelation_time, s2 * np.linalg.inv(design.T @ design),
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        result.covariance / result.autocorrelation_time,
+        s2 * np.linalg.inv(design.T @ design),
+        rtol=1e-6,
+    )
 
 
 def test_autocorrelation_time_of_an_ar1_sequence():
@@ -33,7 +38,9 @@ def test_autocorrelation_time_of_an_ar1_sequence():
     x[0] = noise[0]
     for k in range(1, n):
         x[k] = phi * x[k - 1] + noise[k]
-    assert integrated_autocorrelation(x, max_lag=200) == pytest.approx((1 + phi) / (1 - phi), rel=0.1)
+    assert integrated_autocorrelation(x, max_lag=200) == pytest.approx(
+        (1 + phi) / (1 - phi), rel=0.1
+    )
 
 
 def test_runs_test_accepts_noise_and_rejects_stretches():

@@ -53,12 +53,17 @@ class InterfaceEcho(Node):
         for message_type in MESSAGE_TYPES:
             name = message_type.__name__
             publisher = self.create_publisher(message_type, f"/roundtrip/{name}/echo", QOS)
-            self._keep.append(self.create_subscription(
-                message_type, f"/roundtrip/{name}", publisher.publish, QOS))
+            self._keep.append(
+                self.create_subscription(message_type, f"/roundtrip/{name}", publisher.publish, QOS)
+            )
         for service_type in SERVICE_TYPES:
-            self._keep.append(self.create_service(
-                service_type, f"/roundtrip/{service_type.__name__}",
-                lambda request, response, t=service_type: answer(t, request)))
+            self._keep.append(
+                self.create_service(
+                    service_type,
+                    f"/roundtrip/{service_type.__name__}",
+                    lambda request, response, t=service_type: answer(t, request),
+                )
+            )
 
 
 def main() -> None:

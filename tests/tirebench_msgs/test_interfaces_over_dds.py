@@ -10,9 +10,9 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from tirebench_msgs import msg, srv  # noqa: E402
-
 from interface_echo_support import QOS, filled_message  # noqa: E402
+
+from tirebench_msgs import msg, srv  # noqa: E402
 
 ECHO_SCRIPT = Path(__file__).with_name("interface_echo.py")
 pytestmark = pytest.mark.ros
@@ -25,8 +25,11 @@ def echo_process(node_launcher, graph):
     return process
 
 
-@pytest.mark.parametrize("message_type", [msg.PlantState, msg.Reference, msg.MotorCommand,
-                                          msg.ControllerState], ids=lambda t: t.__name__)
+@pytest.mark.parametrize(
+    "message_type",
+    [msg.PlantState, msg.Reference, msg.MotorCommand, msg.ControllerState],
+    ids=lambda t: t.__name__,
+)
 def test_message_round_trip(echo_process, graph, message_type):
     name = message_type.__name__
     sent = filled_message(message_type, seed=len(name))
@@ -41,8 +44,11 @@ def test_message_round_trip(echo_process, graph, message_type):
     assert received[0] != message_type()
 
 
-@pytest.mark.parametrize("service_type", [srv.ResetBench, srv.SetEmergencyStop,
-                                          srv.StartManeuver, srv.ResetController], ids=lambda t: t.__name__)
+@pytest.mark.parametrize(
+    "service_type",
+    [srv.ResetBench, srv.SetEmergencyStop, srv.StartManeuver, srv.ResetController],
+    ids=lambda t: t.__name__,
+)
 def test_service_round_trip(echo_process, graph, service_type):
     client = graph.node.create_client(service_type, f"/roundtrip/{service_type.__name__}")
     assert graph.wait_for(lambda: client.service_is_ready(), timeout=10)

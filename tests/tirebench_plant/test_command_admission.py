@@ -12,8 +12,12 @@ def test_lockstep_admits_only_this_runs_first_answer_to_a_published_sample():
     admission.reset(RUN)
     token = admission.published(0)
     assert admission.admit(RUN ^ 1, 0, token, 0, lockstep=True) is Admission.FOREIGN
-    assert admission.admit(RUN, 0, token ^ 1, 0, lockstep=True) is Admission.FOREIGN  # not its token
-    assert admission.admit(RUN, 1, token, 0, lockstep=True) is Admission.FOREIGN  # not yet published
+    assert (
+        admission.admit(RUN, 0, token ^ 1, 0, lockstep=True) is Admission.FOREIGN
+    )  # not its token
+    assert (
+        admission.admit(RUN, 1, token, 0, lockstep=True) is Admission.FOREIGN
+    )  # not yet published
     assert admission.take_conflict() and not admission.take_conflict()
     assert admission.admit(RUN, 0, token, 0, lockstep=True) is Admission.ACCEPTED
     assert admission.admit(RUN, 0, token, 0, lockstep=True) is Admission.DUPLICATE
@@ -44,7 +48,9 @@ def test_realtime_admits_the_newest_answer_once():
     admission = CommandAdmission()
     admission.reset(RUN)
     tokens = {k: admission.published(k) for k in range(4)}
-    assert admission.admit(RUN, 2, tokens[2], 3, lockstep=False) is Admission.ACCEPTED  # late, newest
+    assert (
+        admission.admit(RUN, 2, tokens[2], 3, lockstep=False) is Admission.ACCEPTED
+    )  # late, newest
     assert admission.admit(RUN, 1, tokens[1], 3, lockstep=False) is Admission.LATE  # older than it
     assert admission.admit(RUN, 2, tokens[2], 3, lockstep=False) is Admission.DUPLICATE
     assert admission.admit(RUN, 3, tokens[3], 3, lockstep=False) is Admission.ACCEPTED

@@ -18,11 +18,15 @@ from tirebench_plant.simulator import BenchSimulator
 
 
 def _no_load(params: BenchParameters) -> BenchParameters:
-    return dataclasses.replace(params, load_coefficient=0.0, roller_viscous_friction=0.0, tire_viscous_friction=0.0)
+    return dataclasses.replace(
+        params, load_coefficient=0.0, roller_viscous_friction=0.0, tire_viscous_friction=0.0
+    )
 
 
 @pytest.mark.parametrize("friction", ["cdw1999", "burckhardt_dry_asphalt", "magic_formula_dry"])
-def test_traction_brakes_the_tire_and_drives_the_roller(bench: BenchParameters, friction: str) -> None:
+def test_traction_brakes_the_tire_and_drives_the_roller(
+    bench: BenchParameters, friction: str
+) -> None:
     params = _no_load(bench)
     dynamics = BenchDynamics(params, make_friction_model(params, load_friction_preset(friction)))
     w2 = 8.0 / params.roller_radius
@@ -35,9 +39,15 @@ def test_traction_brakes_the_tire_and_drives_the_roller(bench: BenchParameters, 
         else:
             assert mu > 0.0 and dw1 > 0.0 and dw2 < 0.0  # tire driven, roller braked
         # the friction force −μF_n acts on the tire, +μF_n on the roller (Newton's third law)
-        assert dw1 * params.tire_axis_inertia == pytest.approx(mu * params.normal_load * params.tire_radius, rel=1e-13)
-        assert dw2 * params.roller_inertia == pytest.approx(-mu * params.normal_load * params.roller_radius, rel=1e-13)
-        assert di == pytest.approx(-params.back_emf_constant * w1 / params.armature_inductance, rel=1e-13)
+        assert dw1 * params.tire_axis_inertia == pytest.approx(
+            mu * params.normal_load * params.tire_radius, rel=1e-13
+        )
+        assert dw2 * params.roller_inertia == pytest.approx(
+            -mu * params.normal_load * params.roller_radius, rel=1e-13
+        )
+        assert di == pytest.approx(
+            -params.back_emf_constant * w1 / params.armature_inductance, rel=1e-13
+        )
 
 
 def test_brake_torque_decelerates_the_roller(bench: BenchParameters) -> None:
@@ -75,15 +85,26 @@ def test_voltage_is_clipped_and_non_finite_commands_apply_zero(bench: BenchParam
         sim.reset(friction_state=np.zeros(3))
 
 
-@pytest.mark.parametrize("friction", [("cdw1999", "lugre_lumped_rolling"), ("burckhardt_dry_asphalt", None), ("magic_formula_wet", None)])
-def test_cruise_operating_point_is_an_equilibrium(bench: BenchParameters, friction: tuple[str, str | None]) -> None:
+@pytest.mark.parametrize(
+    "friction",
+    [
+        ("cdw1999", "lugre_lumped_rolling"),
+        ("burckhardt_dry_asphalt", None),
+        ("magic_formula_wet", None),
+    ],
+)
+def test_cruise_operating_point_is_an_equilibrium(
+    bench: BenchParameters, friction: tuple[str, str | None]
+) -> None:
     """The quasi-steady cruise of operating_point holds still in the simulated bench.
 
     (These models' plant equilibria equal their steady-state maps exactly; for
     lugre_distributed the N-cell plant differs from the closed-form map by O(1/N).)
     """
     preset, model_name = friction
-    model = make_friction_model(bench, load_friction_preset(preset, **({"model": model_name} if model_name else {})))
+    model = make_friction_model(
+        bench, load_friction_preset(preset, **({"model": model_name} if model_name else {}))
+    )
     point = operating_point(bench, 8.0, friction_model=model)
     sim = BenchSimulator(bench, model)
     sim.reset(current=point.current, tire_speed=point.tire_speed, roller_speed=point.roller_speed)
@@ -96,14 +117,22 @@ def test_cruise_operating_point_is_an_equilibrium(bench: BenchParameters, fricti
 
 def test_stateless_friction_uses_the_steady_map(bench: BenchParameters) -> None:
     result = simulate_open_loop(
-        bench, lambda t: 7.2 + 4.0 * math.sin(6.0 * t), 0.5, initial=InitialState(0.75, 68.7, 22.2), stateless_friction=True
+        bench,
+        lambda t: 7.2 + 4.0 * math.sin(6.0 * t),
+        0.5,
+        initial=InitialState(0.75, 68.7, 22.2),
+        stateless_friction=True,
     )
     model = make_friction_model(bench)
     expected = model.steady_map(result.slip_velocity, result.roller_speed)
     np.testing.assert_allclose(result.friction_coefficient, expected, rtol=1e-12, atol=1e-15)
     assert result.final_friction_state.shape == (0,)
     with pytest.raises(ValueError, match="lugre_lumped"):
-        BenchDynamics(bench, make_friction_model(bench, load_friction_preset("cdw1999", model="lugre_lumped")), stateless_friction=True)
+        BenchDynamics(
+            bench,
+            make_friction_model(bench, load_friction_preset("cdw1999", model="lugre_lumped")),
+            stateless_friction=True,
+        )
 
 
 def _energy_run(params: BenchParameters, voltage, duration: float, integrator: str):  # noqa: ANN001, ANN202
@@ -119,7 +148,9 @@ def _energy_run(params: BenchParameters, voltage, duration: float, integrator: s
 
 
 @pytest.mark.parametrize("case", ["coast_down", "driven"])
-def test_energy_balance_with_a_conservative_motor(physical_motor: BenchParameters, case: str) -> None:
+def test_energy_balance_with_a_conservative_motor(
+    physical_motor: BenchParameters, case: str
+) -> None:
     """K_f = K_m: electrical energy in = Δ(kinetic + magnetic) + losses, to integration tolerance."""
     voltage = 0.0 if case == "coast_down" else (lambda t: 22.0 * math.sin(2.0 * math.pi * 1.5 * t))
     for integrator, tolerance in (("adaptive", 1e-9), ("fixed_step", 1e-6)):
@@ -130,7 +161,9 @@ def test_energy_balance_with_a_conservative_motor(physical_motor: BenchParameter
         assert abs(ledger.residual) < tolerance * scale, (integrator, ledger)
         assert ledger.brake > 0.0 and ledger.friction > 0.0 and ledger.resistive > 0.0
     if case == "coast_down":
-        assert result.slip_velocity.max() > 0.0  # the tire brakes the roller: braking regime reached
+        assert (
+            result.slip_velocity.max() > 0.0
+        )  # the tire brakes the roller: braking regime reached
 
 
 def test_energy_imbalance_of_the_bench_set_is_the_motor_term(bench: BenchParameters) -> None:
@@ -140,7 +173,14 @@ def test_energy_imbalance_of_the_bench_set_is_the_motor_term(bench: BenchParamet
     assert ledger.imbalance == pytest.approx(ledger.motor_created, rel=1e-9)
     assert ledger.motor_created > 10.0 * abs(ledger.electrical - ledger.resistive)
     # independently: the trapezoid rule over the recorded samples
-    terms = power_terms(bench, result.current, result.tire_speed, result.roller_speed, result.friction_coefficient, result.voltage_applied)
+    terms = power_terms(
+        bench,
+        result.current,
+        result.tire_speed,
+        result.roller_speed,
+        result.friction_coefficient,
+        result.voltage_applied,
+    )
     created = np.trapezoid(terms[-1], result.time)
     assert created == pytest.approx(ledger.motor_created, rel=1e-4)
     report = consistency_report(bench)

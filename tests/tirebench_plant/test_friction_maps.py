@@ -23,7 +23,14 @@ MODEL_CASES = [
     ("cdw1999", {"model": "lugre_distributed"}),
     ("cdw2003", {"model": "lugre_distributed"}),
     ("cdw1999", {"model": "lugre_distributed", "load_distribution": "trapezoidal"}),
-    ("cdw2003", {"model": "lugre_distributed", "load_distribution": "trapezoidal", "trapezoid_ramp_fraction": 0.5}),
+    (
+        "cdw2003",
+        {
+            "model": "lugre_distributed",
+            "load_distribution": "trapezoidal",
+            "trapezoid_ramp_fraction": 0.5,
+        },
+    ),
     ("burckhardt_dry_asphalt", {}),
     ("burckhardt_snow", {}),
     ("burckhardt_dry_cobblestone", {}),
@@ -47,7 +54,9 @@ def _derivative(f, x: float, h: float) -> float:  # noqa: ANN001 - scalar functi
 
 @pytest.mark.parametrize(("preset", "overrides"), MODEL_CASES)
 @pytest.mark.parametrize("speed", [8.0, 2.0])
-def test_partials_match_finite_differences(bench: BenchParameters, preset: str, overrides: dict, speed: float) -> None:
+def test_partials_match_finite_differences(
+    bench: BenchParameters, preset: str, overrides: dict, speed: float
+) -> None:
     model = _model(bench, preset, overrides)
     w2 = speed / R2
     fractions = [f for f in SLIP_FRACTIONS if not (model.name == "lugre_lumped" and abs(f) < 1e-2)]
@@ -63,9 +72,21 @@ def test_partials_match_finite_differences(bench: BenchParameters, preset: str, 
             )
 
         check(float(partials.mu), float(model.steady_map(s, w2)), "μ")
-        check(float(partials.d_slip), _derivative(lambda x: float(model.steady_map(x, w2)), s, hs), "∂μ/∂s")
-        check(float(partials.d_roller_speed), _derivative(lambda x: float(model.steady_map(s, x)), w2, hw), "∂μ/∂ω2")
-        check(float(partials.d_slip_slip), _derivative(lambda x: float(model.steady_map_partials(x, w2).d_slip), s, hs), "∂²μ/∂s²")
+        check(
+            float(partials.d_slip),
+            _derivative(lambda x: float(model.steady_map(x, w2)), s, hs),
+            "∂μ/∂s",
+        )
+        check(
+            float(partials.d_roller_speed),
+            _derivative(lambda x: float(model.steady_map(s, x)), w2, hw),
+            "∂μ/∂ω2",
+        )
+        check(
+            float(partials.d_slip_slip),
+            _derivative(lambda x: float(model.steady_map_partials(x, w2).d_slip), s, hs),
+            "∂²μ/∂s²",
+        )
         check(
             float(partials.d_slip_roller_speed),
             _derivative(lambda x: float(model.steady_map_partials(s, x).d_slip), w2, hw),
@@ -83,8 +104,12 @@ def test_partials_match_finite_differences(bench: BenchParameters, preset: str, 
         )
 
 
-@pytest.mark.parametrize(("preset", "overrides"), [c for c in MODEL_CASES if c[1].get("model") != "lugre_lumped"])
-def test_first_partials_at_zero_slip_are_the_two_sided_limits(bench: BenchParameters, preset: str, overrides: dict) -> None:
+@pytest.mark.parametrize(
+    ("preset", "overrides"), [c for c in MODEL_CASES if c[1].get("model") != "lugre_lumped"]
+)
+def test_first_partials_at_zero_slip_are_the_two_sided_limits(
+    bench: BenchParameters, preset: str, overrides: dict
+) -> None:
     model = _model(bench, preset, overrides)
     w2 = 8.0 / R2
     partials = model.steady_map_partials(0.0, w2)
@@ -110,7 +135,12 @@ def test_vectorised_and_scalar_maps_agree(bench: BenchParameters) -> None:
                 single = model.steady_map_partials(float(slips[k]), w2)
                 assert isinstance(single.d_slip, float)
                 for field in dataclasses.fields(partials):
-                    np.testing.assert_allclose(getattr(single, field.name), getattr(partials, field.name)[k], rtol=1e-12, atol=1e-15)
+                    np.testing.assert_allclose(
+                        getattr(single, field.name),
+                        getattr(partials, field.name)[k],
+                        rtol=1e-12,
+                        atol=1e-15,
+                    )
 
 
 def _stribeck(s: float, lugre) -> float:  # noqa: ANN001
@@ -126,7 +156,9 @@ def test_lugre_maps_equal_their_closed_forms(bench: BenchParameters, preset: str
     lumped = _model(bench, preset, {"model": "lugre_lumped"})
     rolling = _model(bench, preset, {"model": "lugre_lumped_rolling"})
     uniform = _model(bench, preset, {"model": "lugre_distributed"})
-    trapezoid = _model(bench, preset, {"model": "lugre_distributed", "load_distribution": "trapezoidal"})
+    trapezoid = _model(
+        bench, preset, {"model": "lugre_distributed", "load_distribution": "trapezoidal"}
+    )
     ramp = trapezoid.parameters.trapezoid_ramp_fraction * length
     height = 1.0 / (length - ramp)
 
@@ -138,34 +170,60 @@ def test_lugre_maps_equal_their_closed_forms(bench: BenchParameters, preset: str
         for s in (-6.0, -0.3, -0.02, 0.01, 0.5, 0.99 * v):
             g = _stribeck(s, lugre)
             w1 = (R2 * w2 - s) / R1
-            assert float(lumped.steady_map(s, w2)) == pytest.approx(math.copysign(g, s) + sigma2 * s, rel=1e-13)
+            assert float(lumped.steady_map(s, w2)) == pytest.approx(
+                math.copysign(g, s) + sigma2 * s, rel=1e-13
+            )
             z_rolling = s / (sigma0 * abs(s) / g + lugre.rolling_coefficient * R1 * abs(w1))
-            assert float(rolling.steady_map(s, w2)) == pytest.approx(sigma0 * z_rolling + sigma2 * s, rel=1e-12)
+            assert float(rolling.steady_map(s, w2)) == pytest.approx(
+                sigma0 * z_rolling + sigma2 * s, rel=1e-12
+            )
             # MODEL.md §3 item 3, uniform load: Z = R1|ω1|g/(σ0|s|)
             big_z = R1 * abs(w1) * g / (sigma0 * abs(s))
-            closed = math.copysign(g, s) * (1.0 - big_z / length * (1.0 - math.exp(-length / big_z))) + sigma2 * s
+            closed = (
+                math.copysign(g, s) * (1.0 - big_z / length * (1.0 - math.exp(-length / big_z)))
+                + sigma2 * s
+            )
             assert float(uniform.steady_map(s, w2)) == pytest.approx(closed, rel=1e-11)
             # trapezoidal load: the bristle deflection z(ζ) = (s g/(σ0|s|))(1 − e^{−ζ/Z}) integrated numerically
-            integral = quad(lambda zeta: (1.0 - math.exp(-zeta / big_z)) * load(zeta), 0.0, length, points=[ramp, length - ramp], epsabs=1e-14, epsrel=1e-12)[0]
-            assert float(trapezoid.steady_map(s, w2)) == pytest.approx(math.copysign(g, s) * integral + sigma2 * s, rel=1e-9)
+            integral = quad(
+                lambda zeta: (1.0 - math.exp(-zeta / big_z)) * load(zeta),
+                0.0,
+                length,
+                points=[ramp, length - ramp],
+                epsabs=1e-14,
+                epsrel=1e-12,
+            )[0]
+            assert float(trapezoid.steady_map(s, w2)) == pytest.approx(
+                math.copysign(g, s) * integral + sigma2 * s, rel=1e-9
+            )
 
 
-def test_distributed_map_rises_from_zero_with_slope_sigma0_lc_over_2(bench: BenchParameters) -> None:
+def test_distributed_map_rises_from_zero_with_slope_sigma0_lc_over_2(
+    bench: BenchParameters,
+) -> None:
     for preset in ("cdw1999", "cdw2003"):
         for distribution in ("uniform", "trapezoidal"):
-            model = _model(bench, preset, {"model": "lugre_distributed", "load_distribution": distribution})
+            model = _model(
+                bench, preset, {"model": "lugre_distributed", "load_distribution": distribution}
+            )
             lugre = model.parameters
             for v in (8.0, 2.0):
                 # dμ/dλ at λ = 0 is σ0·L_c/2 (+ σ2·v), i.e. ∂μ/∂s = σ0·L_c/(2v) + σ2
                 slope = float(model.steady_map_partials(0.0, v / R2).d_slip)
-                assert slope == pytest.approx(lugre.bristle_stiffness * lugre.patch_length / (2.0 * v) + lugre.viscous_friction, rel=1e-12)
+                assert slope == pytest.approx(
+                    lugre.bristle_stiffness * lugre.patch_length / (2.0 * v)
+                    + lugre.viscous_friction,
+                    rel=1e-12,
+                )
 
 
 def test_distributed_map_at_the_locked_wheel_is_full_sliding(bench: BenchParameters) -> None:
     model = _model(bench, "cdw2003", {"model": "lugre_distributed"})
     lugre = model.parameters
     v = 8.0
-    assert float(model.steady_map(v, v / R2)) == pytest.approx(_stribeck(v, lugre) + lugre.viscous_friction * v, rel=1e-14)
+    assert float(model.steady_map(v, v / R2)) == pytest.approx(
+        _stribeck(v, lugre) + lugre.viscous_friction * v, rel=1e-14
+    )
 
 
 def test_static_maps_equal_their_formulas(bench: BenchParameters) -> None:
@@ -178,11 +236,17 @@ def test_static_maps_equal_their_formulas(bench: BenchParameters) -> None:
         for s in (-4.0, -0.2, 0.1, 0.9 * v):
             w1 = (R2 * w2 - s) / R1
             lam = abs(float(slip_ratio(w1, w2, R1, R2)))
-            expected = math.copysign((c.c1 * (1 - math.exp(-c.c2 * lam)) - c.c3 * lam) * math.exp(-c.c4 * v), s)
+            expected = math.copysign(
+                (c.c1 * (1 - math.exp(-c.c2 * lam)) - c.c3 * lam) * math.exp(-c.c4 * v), s
+            )
             assert float(burckhardt.steady_map(s, w2)) == pytest.approx(expected, rel=1e-13)
             bl = m.stiffness_factor * lam
             expected = math.copysign(
-                m.peak_factor * math.sin(m.shape_factor * math.atan(bl - m.curvature_factor * (bl - math.atan(bl)))), s
+                m.peak_factor
+                * math.sin(
+                    m.shape_factor * math.atan(bl - m.curvature_factor * (bl - math.atan(bl)))
+                ),
+                s,
             )
             assert float(magic.steady_map(s, w2)) == pytest.approx(expected, rel=1e-13)
 
@@ -199,7 +263,11 @@ def test_static_maps_equal_their_formulas(bench: BenchParameters) -> None:
     ],
 )
 def test_distributed_peaks_match_the_spec(
-    bench: BenchParameters, preset: str, direction: int, slip_ratio_expected: float, mu_expected: float | None
+    bench: BenchParameters,
+    preset: str,
+    direction: int,
+    slip_ratio_expected: float,
+    mu_expected: float | None,
 ) -> None:
     model = _model(bench, preset, {"model": "lugre_distributed"})
     w2 = 8.0 / R2
@@ -212,15 +280,21 @@ def test_distributed_peaks_match_the_spec(
         assert abs(peak.friction_coefficient) == pytest.approx(mu_expected, abs=0.06)
 
 
-@pytest.mark.parametrize(("preset", "overrides"), [c for c in MODEL_CASES if c[1].get("model") != "lugre_lumped"])
-def test_peak_is_the_first_local_maximum(bench: BenchParameters, preset: str, overrides: dict) -> None:
+@pytest.mark.parametrize(
+    ("preset", "overrides"), [c for c in MODEL_CASES if c[1].get("model") != "lugre_lumped"]
+)
+def test_peak_is_the_first_local_maximum(
+    bench: BenchParameters, preset: str, overrides: dict
+) -> None:
     model = _model(bench, preset, overrides)
     for v in (8.0, 3.0):
         w2 = v / R2
         for direction in (1, -1):
             peak = model.peak(w2, direction)
             s = peak.slip_velocity
-            assert peak.friction_coefficient == pytest.approx(float(model.steady_map(s, w2)), rel=1e-14)
+            assert peak.friction_coefficient == pytest.approx(
+                float(model.steady_map(s, w2)), rel=1e-14
+            )
             if peak.is_local_maximum:
                 assert abs(float(model.steady_map_partials(s, w2).d_slip)) < 1e-7
                 assert abs(float(model.steady_map(0.99 * s, w2))) < abs(peak.friction_coefficient)

@@ -35,7 +35,9 @@ def test_steady_state_is_at_rest(bench: BenchParameters, name: str) -> None:
         # at rest the σ1·dz/dt term vanishes: μ = σ0·z + σ2·s (lumped: mean of nodes by the weights)
         mu = model.friction_coefficient(z, s, w1)
         if name != "lugre_distributed":
-            assert mu == pytest.approx(float(model.steady_map(s, (s + R1 * w1) / R2)), rel=1e-12, abs=1e-15)
+            assert mu == pytest.approx(
+                float(model.steady_map(s, (s + R1 * w1) / R2)), rel=1e-12, abs=1e-15
+            )
 
 
 @pytest.mark.parametrize("name", DYNAMIC)
@@ -50,7 +52,11 @@ def test_fused_rates_equal_the_interface_methods(bench: BenchParameters, name: s
         # the mu of the interface is σ0·⟨z⟩ + σ1·⟨dz/dt⟩ + σ2·s, written out independently here
         sigma = model.parameters
         weights = model.weights if name == "lugre_distributed" else np.ones(1)
-        expected = sigma.bristle_stiffness * weights @ z + sigma.bristle_damping * weights @ np.atleast_1d(dz) + sigma.viscous_friction * s
+        expected = (
+            sigma.bristle_stiffness * weights @ z
+            + sigma.bristle_damping * weights @ np.atleast_1d(dz)
+            + sigma.viscous_friction * s
+        )
         assert mu == pytest.approx(float(expected), rel=1e-13)
     if model.state_size == 1:
         dz_float, mu_float = model.rates(float(z[0]), -0.25, 68.7)
@@ -69,20 +75,30 @@ def test_distributed_state_relaxes_to_its_steady_state(bench: BenchParameters) -
     n = model.cell_count
     jacobian = diags([np.full(n, -(beta + c)), np.full(n - 1, c)], [0, -1]).tocsc()
     solution = solve_ivp(
-        lambda _t, z: model.state_derivative(z, s, w1), (0.0, 3.0), np.zeros(n), method="Radau", jac=jacobian, rtol=1e-10, atol=1e-14
+        lambda _t, z: model.state_derivative(z, s, w1),
+        (0.0, 3.0),
+        np.zeros(n),
+        method="Radau",
+        jac=jacobian,
+        rtol=1e-10,
+        atol=1e-14,
     )
     assert solution.success
     final = solution.y[:, -1]
     np.testing.assert_allclose(final, model.steady_state(s, w1), rtol=2e-7, atol=1e-12)
 
 
-def test_distributed_model_converges_to_the_closed_form_at_first_order(bench: BenchParameters) -> None:
+def test_distributed_model_converges_to_the_closed_form_at_first_order(
+    bench: BenchParameters,
+) -> None:
     point = operating_point(bench, 8.0)  # the bench's operating slip at the 8 m/s cruise
     s, w1, w2 = point.slip_velocity, point.tire_speed, point.roller_speed
     for distribution in ("uniform", "trapezoidal"):
         errors = []
         for cells in (25, 50, 100, 200):
-            model = _model(bench, "lugre_distributed", cell_count=cells, load_distribution=distribution)
+            model = _model(
+                bench, "lugre_distributed", cell_count=cells, load_distribution=distribution
+            )
             mu = model.friction_coefficient(model.steady_state(s, w1), s, w1)
             errors.append(mu / float(model.steady_map(s, w2)) - 1.0)
         ratios = [errors[k] / errors[k + 1] for k in range(3)]
@@ -96,16 +112,32 @@ def test_lumped_rolling_reaches_its_closed_form_in_time(bench: BenchParameters) 
     model = _model(bench, "lugre_lumped_rolling")
     lugre = model.parameters
     for s, w1 in MOTIONS:
-        solution = solve_ivp(lambda _t, z: model.state_derivative(z, s, w1), (0.0, 5.0), [0.0], method="LSODA", rtol=1e-11, atol=1e-15)
+        solution = solve_ivp(
+            lambda _t, z: model.state_derivative(z, s, w1),
+            (0.0, 5.0),
+            [0.0],
+            method="LSODA",
+            rtol=1e-11,
+            atol=1e-15,
+        )
         g = model.stribeck(s)
-        closed = s / (lugre.bristle_stiffness * abs(s) / g + lugre.rolling_coefficient * R1 * abs(w1))
+        closed = s / (
+            lugre.bristle_stiffness * abs(s) / g + lugre.rolling_coefficient * R1 * abs(w1)
+        )
         assert solution.y[0, -1] == pytest.approx(closed, rel=1e-7, abs=1e-15)
 
 
 def test_lumped_bristle_reaches_g_over_sigma0(bench: BenchParameters) -> None:
     model = _model(bench, "lugre_lumped")
     for s in (-2.0, 0.3):
-        solution = solve_ivp(lambda _t, z: model.state_derivative(z, s, 60.0), (0.0, 5.0), [0.0], method="LSODA", rtol=1e-11, atol=1e-15)
+        solution = solve_ivp(
+            lambda _t, z: model.state_derivative(z, s, 60.0),
+            (0.0, 5.0),
+            [0.0],
+            method="LSODA",
+            rtol=1e-11,
+            atol=1e-15,
+        )
         expected = math.copysign(model.stribeck(s), s) / model.parameters.bristle_stiffness
         assert solution.y[0, -1] == pytest.approx(expected, rel=1e-7)
 
@@ -117,7 +149,10 @@ def test_cold_start_friction_impulse(bench: BenchParameters) -> None:
     mu = model.friction_coefficient(np.zeros(model.state_size), s, 68.7)
     lugre = model.parameters
     # node 0 (z ≡ 0) carries weight W_0 = 1/(2N): the rest of the patch sees dz/dt = s
-    assert mu == pytest.approx((lugre.bristle_damping * (1.0 - 0.5 / model.cell_count) + lugre.viscous_friction) * s, rel=1e-12)
+    assert mu == pytest.approx(
+        (lugre.bristle_damping * (1.0 - 0.5 / model.cell_count) + lugre.viscous_friction) * s,
+        rel=1e-12,
+    )
 
 
 def test_static_maps_have_no_state(bench: BenchParameters) -> None:
@@ -127,4 +162,6 @@ def test_static_maps_have_no_state(bench: BenchParameters) -> None:
     assert model.state_derivative(np.zeros(0), -0.2, 60.0).shape == (0,)
     w1 = 68.0
     s = R2 * 22.2 - R1 * w1
-    assert model.friction_coefficient(np.zeros(0), s, w1) == pytest.approx(float(model.steady_map(s, 22.2)), rel=1e-14)
+    assert model.friction_coefficient(np.zeros(0), s, w1) == pytest.approx(
+        float(model.steady_map(s, 22.2)), rel=1e-14
+    )

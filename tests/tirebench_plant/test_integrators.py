@@ -30,21 +30,39 @@ def _profile(t: float) -> float:
     return 5.0 + 16.0 * math.sin(2.0 * math.pi * 0.3 * t) + 3.0 * math.sin(2.0 * math.pi * 2.3 * t)
 
 
-def _compare(params: BenchParameters, model_name: str | None, preset: str, duration: float) -> dict[str, float]:
-    model = make_friction_model(params, load_friction_preset(preset, **({"model": model_name} if model_name else {})))
+def _compare(
+    params: BenchParameters, model_name: str | None, preset: str, duration: float
+) -> dict[str, float]:
+    model = make_friction_model(
+        params, load_friction_preset(preset, **({"model": model_name} if model_name else {}))
+    )
     point = operating_point(params, 8.0, friction_model=model)
     initial = InitialState(point.current, point.tire_speed, point.roller_speed)
     runs = {
         integrator: simulate_open_loop(
-            params, _profile, duration, initial=initial, friction_model=model, integrator=integrator, track_energy=False
+            params,
+            _profile,
+            duration,
+            initial=initial,
+            friction_model=model,
+            integrator=integrator,
+            track_energy=False,
         )
         for integrator in ("fixed_step", "adaptive")
     }
     fixed, reference = runs["fixed_step"], runs["adaptive"]
     # traction (μ < 0: the tire drives the roller) and braking (μ > 0)
-    assert reference.friction_coefficient.min() < -0.3 and reference.friction_coefficient.max() > 0.15
+    assert (
+        reference.friction_coefficient.min() < -0.3 and reference.friction_coefficient.max() > 0.15
+    )
     np.testing.assert_array_equal(fixed.voltage_applied, reference.voltage_applied)
-    return {name: float(np.max(np.abs(fixed.series[name] - reference.series[name])) / np.ptp(reference.series[name])) for name in SIGNALS}
+    return {
+        name: float(
+            np.max(np.abs(fixed.series[name] - reference.series[name]))
+            / np.ptp(reference.series[name])
+        )
+        for name in SIGNALS
+    }
 
 
 @pytest.mark.slow
@@ -78,7 +96,10 @@ def test_substeps_follow_the_stiffness_and_courant_rules(bench: BenchParameters)
     # slip damping c3·(σ1 + σ2) ≈ 492 1/s dominates R/L ≈ 476 1/s: h ≤ 0.25/492 s → 2 sub-steps per ms
     assert sim.substep_count(1e-3) == 2
     fastest, transport = sim.dynamics.stiffness_rates(point.tire_speed, point.roller_speed)
-    c3 = bench.normal_load * (bench.roller_radius**2 / bench.roller_inertia + bench.tire_radius**2 / bench.tire_axis_inertia)
+    c3 = bench.normal_load * (
+        bench.roller_radius**2 / bench.roller_inertia
+        + bench.tire_radius**2 / bench.tire_axis_inertia
+    )
     assert fastest == pytest.approx(c3 * (4.9487 + 0.0018), rel=1e-12)
     assert transport == pytest.approx(bench.tire_radius * point.tire_speed / (0.25 / 50), rel=1e-12)
     # at a 25 m/s tire surface speed the Courant number limits: R1|ω1|·h/Δζ ≤ 1 → 5 sub-steps

@@ -24,16 +24,47 @@ NODES = {  # name -> (package, executable, extra ROS arguments)
     "trajectory": ("tirebench_trajectory", "trajectory_node", ("-p", "maneuver:=constant")),
     "controller": ("tirebench_control", "controller_node", ()),
 }
-BENCH_KEYS = [name for name in BenchParameters.RANGES] + ["name", "friction.model", "friction.preset",
-                                                          "friction.bristle_stiffness", "friction.cell_count"]
+BENCH_KEYS = [name for name in BenchParameters.RANGES] + [
+    "name",
+    "friction.model",
+    "friction.preset",
+    "friction.bristle_stiffness",
+    "friction.cell_count",
+]
 OWN_KEYS = {
-    "plant": ["mode", "control_period", "command_timeout", "over_current_limit", "tire_speed_limit",
-              "roller_speed_limit", "stateless_friction", "autostart", "parameter_set"],
-    "trajectory": ["mode", "control_period", "maneuver", "maneuver_set", "lookahead_steps",
-                   "friction_map.model", "friction_map.bristle_stiffness"],
-    "controller": ["mode", "control_period", "controller", "reference_wait", "max_input_age",
-                   "gains.slip_gain", "gains.current_gain", "gains.lyapunov_weight", "gains.roller_speed_gain",
-                   "gains.voltage_limit", "friction_map.model"],
+    "plant": [
+        "mode",
+        "control_period",
+        "command_timeout",
+        "over_current_limit",
+        "tire_speed_limit",
+        "roller_speed_limit",
+        "stateless_friction",
+        "autostart",
+        "parameter_set",
+    ],
+    "trajectory": [
+        "mode",
+        "control_period",
+        "maneuver",
+        "maneuver_set",
+        "lookahead_steps",
+        "friction_map.model",
+        "friction_map.bristle_stiffness",
+    ],
+    "controller": [
+        "mode",
+        "control_period",
+        "controller",
+        "reference_wait",
+        "max_input_age",
+        "gains.slip_gain",
+        "gains.current_gain",
+        "gains.lyapunov_weight",
+        "gains.roller_speed_gain",
+        "gains.voltage_limit",
+        "friction_map.model",
+    ],
 }
 
 
@@ -62,19 +93,23 @@ class Client:
         return {name: parameter_value_to_python(value) for name, value in zip(names, values)}
 
     def describe(self, names):
-        return dict(zip(names, wait(self.graph, self.client.describe_parameters(list(names))).descriptors))
+        return dict(
+            zip(names, wait(self.graph, self.client.describe_parameters(list(names))).descriptors)
+        )
 
     def set(self, name, value):
         from rclpy.parameter import Parameter
 
-        return wait(self.graph, self.client.set_parameters([Parameter(name, value=value)])).results[0]
+        return wait(self.graph, self.client.set_parameters([Parameter(name, value=value)])).results[
+            0
+        ]
 
 
 @pytest.fixture(scope="module")
 def running_nodes(tmp_path_factory, ros_env):
-    from tirebench_bringup.graph import GraphObserver
-
     from conftest import NodeLauncher
+
+    from tirebench_bringup.graph import GraphObserver
 
     launcher = NodeLauncher(ros_env, tmp_path_factory.mktemp("parameter_services"))
     graph = GraphObserver("parameter_services_test")
@@ -103,30 +138,53 @@ def test_list_get_describe_show_every_parameter_with_unit_and_range(running_node
     assert values["friction.bristle_stiffness"] == bench.friction.values.bristle_stiffness
     assert values["tire_speed_rating"] == 250.0
     descriptors = client.describe(names)
-    undescribed = [n for n, d in descriptors.items() if not d.description and n != "use_sim_time"
-                   and not n.startswith(("qos_overrides", "start_type_description"))]
+    undescribed = [
+        n
+        for n, d in descriptors.items()
+        if not d.description
+        and n != "use_sim_time"
+        and not n.startswith(("qos_overrides", "start_type_description"))
+    ]
     assert not undescribed, undescribed
-    assert "[m]" in descriptors["tire_radius"].description and "(0, inf) m" in descriptors["tire_radius"].description
+    assert (
+        "[m]" in descriptors["tire_radius"].description
+        and "(0, inf) m" in descriptors["tire_radius"].description
+    )
     assert descriptors["tire_radius"].read_only
     period = descriptors["control_period"]
-    assert period.read_only and period.floating_point_range[0].from_value == 1e-5 \
+    assert (
+        period.read_only
+        and period.floating_point_range[0].from_value == 1e-5
         and period.floating_point_range[0].to_value == 1.0
+    )
     cells = descriptors["friction.cell_count"].integer_range[0]
     assert (cells.from_value, cells.to_value) == (1, 100000)
     if node == "controller":
-        assert values["gains.slip_gain"] == 50.0 and values["gains.voltage_limit"] == bench.supply_voltage
-        assert "1/s" in descriptors["gains.slip_gain"].description and not descriptors["gains.slip_gain"].read_only
+        assert (
+            values["gains.slip_gain"] == 50.0
+            and values["gains.voltage_limit"] == bench.supply_voltage
+        )
+        assert (
+            "1/s" in descriptors["gains.slip_gain"].description
+            and not descriptors["gains.slip_gain"].read_only
+        )
         assert descriptors["controller"].read_only
     if node == "plant":
         assert values["over_current_limit"] == pytest.approx(1.2 * bench.current_limit)
         assert "(0, 250] rad/s" in descriptors["tire_speed_limit"].description
 
 
-@pytest.mark.parametrize("node,name,value", [
-    ("plant", "mode", "realtime"), ("plant", "supply_voltage", 12.0), ("plant", "friction.model", "burckhardt"),
-    ("controller", "controller", "pi"), ("controller", "control_period", 2e-3),
-    ("trajectory", "maneuver", "ramp"),
-])
+@pytest.mark.parametrize(
+    "node,name,value",
+    [
+        ("plant", "mode", "realtime"),
+        ("plant", "supply_voltage", 12.0),
+        ("plant", "friction.model", "burckhardt"),
+        ("controller", "controller", "pi"),
+        ("controller", "control_period", 2e-3),
+        ("trajectory", "maneuver", "ramp"),
+    ],
+)
 def test_read_only_parameters_refuse_a_set_with_a_reason(running_nodes, node, name, value):
     _graph, clients, _launcher = running_nodes
     before = clients[node].get([name])[name]
@@ -135,15 +193,18 @@ def test_read_only_parameters_refuse_a_set_with_a_reason(running_nodes, node, na
     assert clients[node].get([name])[name] == before
 
 
-@pytest.mark.parametrize("node,name,value,reason", [
-    ("controller", "gains.slip_gain", -1.0, "outside its allowed range"),
-    ("controller", "gains.current_gain", 0.0, "outside its allowed range"),
-    ("controller", "reference_wait", -5.0, "outside its allowed range"),
-    ("plant", "command_timeout", -5.0, "outside its allowed range"),
-    ("plant", "tire_speed_limit", 1e9, "(0, 250] rad/s"),
-    ("plant", "over_current_limit", 6.0, "(0, 5] A"),
-    ("controller", "gains.slip_gain", "fast", "type"),
-])
+@pytest.mark.parametrize(
+    "node,name,value,reason",
+    [
+        ("controller", "gains.slip_gain", -1.0, "outside its allowed range"),
+        ("controller", "gains.current_gain", 0.0, "outside its allowed range"),
+        ("controller", "reference_wait", -5.0, "outside its allowed range"),
+        ("plant", "command_timeout", -5.0, "outside its allowed range"),
+        ("plant", "tire_speed_limit", 1e9, "(0, 250] rad/s"),
+        ("plant", "over_current_limit", 6.0, "(0, 5] A"),
+        ("controller", "gains.slip_gain", "fast", "type"),
+    ],
+)
 def test_out_of_range_sets_are_refused_and_change_nothing(running_nodes, node, name, value, reason):
     _graph, clients, _launcher = running_nodes
     before = clients[node].get([name])[name]
@@ -166,13 +227,22 @@ def test_a_dump_restarts_the_node_identically(running_nodes, tmp_path):
         node[leaf] = value
     dump = tmp_path / "controller.yaml"
     dump.write_text(yaml.safe_dump({"/tirebench/controller_copy": {"ros__parameters": nested}}))
-    launcher.run_node("tirebench_control", "controller_node", "--params-file", str(dump),
-                      "-r", "__node:=controller_copy", name="controller_copy")
+    launcher.run_node(
+        "tirebench_control",
+        "controller_node",
+        "--params-file",
+        str(dump),
+        "-r",
+        "__node:=controller_copy",
+        name="controller_copy",
+    )
     copy = Client(graph, "/tirebench/controller_copy")
     assert sorted(copy.names()) == sorted(names)
     again = copy.get(names)
     for name in names:
-        assert again[name] == values[name] or (isinstance(values[name], float) and math.isnan(values[name])), name
+        assert again[name] == values[name] or (
+            isinstance(values[name], float) and math.isnan(values[name])
+        ), name
 
 
 # The cases (binary, null and the rest are the same reader: test_parameter_file, the CLI tests).
@@ -184,7 +254,9 @@ def test_malformed_files_stop_the_plant_with_one_line(node_launcher, tmp_path, c
     from parameter_file_support import write_malformed
 
     path, key = write_malformed(tmp_path)[case]
-    process = node_launcher.run_node("tirebench_plant", "plant_node", "--params-file", str(path), name=case)
+    process = node_launcher.run_node(
+        "tirebench_plant", "plant_node", "--params-file", str(path), name=case
+    )
     assert process.wait(60) == 2, process.log_text()
     log = process.log_text()
     last = log.strip().splitlines()[-1]
@@ -192,15 +264,24 @@ def test_malformed_files_stop_the_plant_with_one_line(node_launcher, tmp_path, c
     assert "Traceback" not in log
 
 
-@pytest.mark.parametrize("package,executable", [
-    ("tirebench_trajectory", "trajectory_node"), ("tirebench_control", "controller_node"),
-    ("tirebench_plant", "driver_node"), ("tirebench_bringup", "recorder_node"),
-])
-def test_every_node_reads_parameter_files_the_same_way(node_launcher, tmp_path, package, executable):
+@pytest.mark.parametrize(
+    "package,executable",
+    [
+        ("tirebench_trajectory", "trajectory_node"),
+        ("tirebench_control", "controller_node"),
+        ("tirebench_plant", "driver_node"),
+        ("tirebench_bringup", "recorder_node"),
+    ],
+)
+def test_every_node_reads_parameter_files_the_same_way(
+    node_launcher, tmp_path, package, executable
+):
     from parameter_file_support import write_malformed
 
     path, key = write_malformed(tmp_path)["list"]
-    process = node_launcher.run_node(package, executable, "--params-file", str(path), name=executable)
+    process = node_launcher.run_node(
+        package, executable, "--params-file", str(path), name=executable
+    )
     assert process.wait(60) == 2, process.log_text()
     log = process.log_text()
     assert str(path) in log.strip().splitlines()[-1] and key in log.strip().splitlines()[-1], log
@@ -211,16 +292,29 @@ def test_supply_voltage_1e9_stops_the_node_naming_file_and_key(node_launcher, tm
     from tirebench_plant.parameters import parameter_set_path
 
     path = tmp_path / "huge.yaml"
-    path.write_text(parameter_set_path("bench").read_text().replace("supply_voltage: 24.0", "supply_voltage: 1e9"))
-    process = node_launcher.run_node("tirebench_plant", "plant_node", "--params-file", str(path), name="huge")
+    path.write_text(
+        parameter_set_path("bench")
+        .read_text()
+        .replace("supply_voltage: 24.0", "supply_voltage: 1e9")
+    )
+    process = node_launcher.run_node(
+        "tirebench_plant", "plant_node", "--params-file", str(path), name="huge"
+    )
     assert process.wait(60) == 2, process.log_text()
     last = process.log_text().strip().splitlines()[-1]
     assert str(path) in last and "'supply_voltage' = 1000000000.0" in last, last
 
 
 def test_speed_limit_above_its_rating_is_warned_and_held_at_the_rating(node_launcher, graph):
-    node_launcher.run_node("tirebench_plant", "plant_node", "-p", "tire_speed_limit:=1e9",
-                           "-r", "__node:=plant_rated", name="plant_rated")
+    node_launcher.run_node(
+        "tirebench_plant",
+        "plant_node",
+        "-p",
+        "tire_speed_limit:=1e9",
+        "-r",
+        "__node:=plant_rated",
+        name="plant_rated",
+    )
     client = Client(graph, "/tirebench/plant_rated")
     assert client.get(["tire_speed_limit"])["tire_speed_limit"] == 250.0
     log = node_launcher.processes[-1].log_text()

@@ -19,8 +19,12 @@ def test_watch_makes_the_waiter_wake_for_a_subscription_made_after_it(graph):
     try:
         publisher = graph.node.create_publisher(UInt64, "/node_runtime_test/late", BENCH_QOS)
         subscription = graph.node.create_subscription(
-            UInt64, "/node_runtime_test/late", lambda _m: None, BENCH_QOS,
-            callback_group=ManualTakeGroup())
+            UInt64,
+            "/node_runtime_test/late",
+            lambda _m: None,
+            BENCH_QOS,
+            callback_group=ManualTakeGroup(),
+        )
         assert graph.wait_for(lambda: publisher.get_subscription_count() == 1, timeout=10)
 
         publisher.publish(UInt64(data=7))

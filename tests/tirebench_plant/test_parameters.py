@@ -28,7 +28,14 @@ from tirebench_plant.parameters import (
 def test_shipped_sets_and_presets_are_listed() -> None:
     assert available_parameter_sets() == ["bench", "bench_physical_motor", "thesis_2008"]
     presets = available_friction_presets()
-    for name in ("cdw1999", "cdw2003", "magic_formula_dry", "magic_formula_wet", "magic_formula_snow", "magic_formula_ice"):
+    for name in (
+        "cdw1999",
+        "cdw2003",
+        "magic_formula_dry",
+        "magic_formula_wet",
+        "magic_formula_snow",
+        "magic_formula_ice",
+    ):
         assert name in presets
     surfaces = [p for p in presets if p.startswith("burckhardt_")]
     assert len(surfaces) == 7
@@ -41,16 +48,30 @@ def test_bench_values_follow_the_spec(bench: BenchParameters) -> None:
     assert bench.friction.model == "lugre_distributed"
     lugre = bench.friction.lugre
     assert isinstance(lugre, LuGreParameters)
-    assert (lugre.bristle_stiffness, lugre.bristle_damping, lugre.viscous_friction) == (40.0, 4.9487, 0.0018)
-    assert (lugre.coulomb_friction, lugre.static_friction, lugre.stribeck_velocity) == (0.5, 0.9, 12.5)
-    assert lugre.patch_length == 0.25 and lugre.cell_count == 50 and lugre.load_distribution == "uniform"
+    assert (lugre.bristle_stiffness, lugre.bristle_damping, lugre.viscous_friction) == (
+        40.0,
+        4.9487,
+        0.0018,
+    )
+    assert (lugre.coulomb_friction, lugre.static_friction, lugre.stribeck_velocity) == (
+        0.5,
+        0.9,
+        12.5,
+    )
+    assert (
+        lugre.patch_length == 0.25
+        and lugre.cell_count == 50
+        and lugre.load_distribution == "uniform"
+    )
     assert bench.load_coefficient == 0.09
     assert bench.tire_axis_inertia == pytest.approx(0.0072 + 5.9e-5, rel=1e-15)
     assert bench.back_emf_constant == 1.4589e-4 and bench.torque_constant == 0.92
     assert not bench.is_motor_conservative
 
 
-def test_physical_motor_differs_from_bench_only_in_back_emf(bench: BenchParameters, physical_motor: BenchParameters) -> None:
+def test_physical_motor_differs_from_bench_only_in_back_emf(
+    bench: BenchParameters, physical_motor: BenchParameters
+) -> None:
     a, b = parameters_to_mapping(bench), parameters_to_mapping(physical_motor)
     differing = {key for key in a if a[key] != b[key]}
     assert differing == {"name", "back_emf_constant"}
@@ -73,7 +94,10 @@ def test_mapping_round_trip_flat_and_nested(bench: BenchParameters) -> None:
     assert "friction.bristle_stiffness" in flat
     assert parameters_from_mapping(flat) == bench
     # the ROS runtime's own parameters are not bench keys and are ignored
-    assert parameters_from_mapping({**flat, "use_sim_time": False, "qos_overrides./x.depth": 3}) == bench
+    assert (
+        parameters_from_mapping({**flat, "use_sim_time": False, "qos_overrides./x.depth": 3})
+        == bench
+    )
 
 
 def test_preset_values_are_overridden_by_the_bench_file(bench: BenchParameters) -> None:
@@ -100,15 +124,31 @@ def _write_set(tmp_path: Path, change) -> Path:  # noqa: ANN001 - a function edi
     ("change", "key", "detail"),
     [
         (lambda m: m.update(tire_inertia=-0.0072), "tire_inertia", "outside its allowed range"),
-        (lambda m: m["friction"].update(coulomb_friction=1.2), "friction.coulomb_friction", "μ_c ≤ μ_s"),
-        (lambda m: m.update(tire_radios=m.pop("tire_radius")), "tire_radios", "did you mean 'tire_radius'"),
+        (
+            lambda m: m["friction"].update(coulomb_friction=1.2),
+            "friction.coulomb_friction",
+            "μ_c ≤ μ_s",
+        ),
+        (
+            lambda m: m.update(tire_radios=m.pop("tire_radius")),
+            "tire_radios",
+            "did you mean 'tire_radius'",
+        ),
         (lambda m: m.update(armature_resistance="9.57"), "armature_resistance", "got str"),
         (lambda m: m.pop("roller_inertia"), "roller_inertia", "missing parameter"),
         (lambda m: m.update(roller_radius=0.0), "roller_radius", "(0, inf)"),
         (lambda m: m["friction"].update(cell_count=2.5), "friction.cell_count", "an integer"),
         (lambda m: m["friction"].update(model="lugre"), "friction.model", "is not one of"),
-        (lambda m: m["friction"].update(preset="no_such_preset"), "friction.preset", "not a known preset"),
-        (lambda m: m["friction"].update(bristle_stifness=40.0), "friction.bristle_stifness", "did you mean"),
+        (
+            lambda m: m["friction"].update(preset="no_such_preset"),
+            "friction.preset",
+            "not a known preset",
+        ),
+        (
+            lambda m: m["friction"].update(bristle_stifness=40.0),
+            "friction.bristle_stifness",
+            "did you mean",
+        ),
     ],
 )
 def test_bad_parameter_files_name_the_key(tmp_path: Path, change, key: str, detail: str) -> None:  # noqa: ANN001
@@ -123,7 +163,10 @@ def test_bad_parameter_files_name_the_key(tmp_path: Path, change, key: str, deta
 
 def test_out_of_range_message_names_value_and_range(tmp_path: Path) -> None:
     path = _write_set(tmp_path, lambda m: m.update(slip_ratio_limit=1.5))
-    with pytest.raises(ParameterError, match=r"'slip_ratio_limit' \(λ_max\) = 1.5 is outside its allowed range: a number in \(0, 1\)"):
+    with pytest.raises(
+        ParameterError,
+        match=r"'slip_ratio_limit' \(λ_max\) = 1.5 is outside its allowed range: a number in \(0, 1\)",
+    ):
         load_parameter_set(path)
 
 
@@ -171,4 +214,9 @@ def test_preset_given_as_a_relative_path(tmp_path: Path) -> None:
 def test_direct_construction_validates() -> None:
     with pytest.raises(ParameterError, match="stribeck_velocity"):
         LuGreParameters(40.0, 4.9, 0.0018, 0.5, 0.9, -1.0, 0.5, 0.25, 4.67, 50, "uniform", 0.25)
-    assert math.isclose(LuGreParameters(40.0, 4.9, 0.0018, 0.5, 0.9, 12.5, 0.5, 0.25, 4.67, 50.0, "uniform", 0.25).cell_count, 50)
+    assert math.isclose(
+        LuGreParameters(
+            40.0, 4.9, 0.0018, 0.5, 0.9, 12.5, 0.5, 0.25, 4.67, 50.0, "uniform", 0.25
+        ).cell_count,
+        50,
+    )

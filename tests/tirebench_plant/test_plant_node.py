@@ -21,15 +21,18 @@ class FakeController:
 
         self.graph = graph
         self.states: list = []
-        self.publisher = graph.node.create_publisher(MotorCommand, NS + topics.MOTOR_COMMAND,
-                                                     topics.BENCH_QOS)
+        self.publisher = graph.node.create_publisher(
+            MotorCommand, NS + topics.MOTOR_COMMAND, topics.BENCH_QOS
+        )
         self.subscription = graph.node.create_subscription(
-            PlantState, NS + topics.PLANT_STATE, self.states.append, topics.BENCH_QOS)
+            PlantState, NS + topics.PLANT_STATE, self.states.append, topics.BENCH_QOS
+        )
         self.MotorCommand = MotorCommand
 
     def wait_for_state(self, step: int, timeout: float = 10.0):
-        assert self.graph.wait_for(lambda: any(s.step == step for s in self.states), timeout), \
+        assert self.graph.wait_for(lambda: any(s.step == step for s in self.states), timeout), (
             f"no PlantState for step {step}; got {[s.step for s in self.states[-5:]]}"
+        )
         return next(s for s in self.states if s.step == step)
 
     def command(self, step: int, voltage: float, **identity):
@@ -54,8 +57,9 @@ def plant(node_launcher, graph):
     # The tests answer each step by hand, with service calls in between; on a loaded
     # machine one exchange can take a good part of a second, so the fail-safe timeout
     # is long enough not to fire unless a test means it to.
-    node_launcher.run_node("tirebench_plant", "plant_node",
-                           "-p", f"command_timeout:={COMMAND_TIMEOUT!r}")
+    node_launcher.run_node(
+        "tirebench_plant", "plant_node", "-p", f"command_timeout:={COMMAND_TIMEOUT!r}"
+    )
     assert graph.wait_for_endpoints(NS + topics.PLANT_STATE, publishers=1, timeout=30)
     controller = FakeController(graph)
     assert graph.wait_for_endpoints(NS + topics.MOTOR_COMMAND, subscribers=1, timeout=10)
@@ -67,9 +71,18 @@ def reset(plant, current=0.0, tire_speed=0.0, roller_speed=0.0, step=0):
     from tirebench_msgs.srv import ResetBench
     from tirebench_plant import topics
 
-    response = plant.call(ResetBench, topics.RESET_SERVICE, ResetBench.Request(
-        tire_speed=tire_speed, roller_speed=roller_speed, current=current,
-        friction_at_steady_state=True, step=step, time=step * 1e-3))
+    response = plant.call(
+        ResetBench,
+        topics.RESET_SERVICE,
+        ResetBench.Request(
+            tire_speed=tire_speed,
+            roller_speed=roller_speed,
+            current=current,
+            friction_at_steady_state=True,
+            step=step,
+            time=step * 1e-3,
+        ),
+    )
     assert response.success, response.message
     return plant.wait_for_state(step)
 
@@ -89,14 +102,16 @@ def test_command_rules_over_dds(plant):
     state = plant.answer(3, -100.0)
     assert state.applied_voltage == -24.0 and state.clipped_commands == 2
 
-    response = plant.call(SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE,
-                          SetEmergencyStop.Request(engage=True))
+    response = plant.call(
+        SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=True)
+    )
     assert response.success and response.latched
     for step in range(4, 8):
         state = plant.answer(step, 5.0)
         assert state.emergency_stop_latched and state.applied_voltage == 0.0
-    response = plant.call(SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE,
-                          SetEmergencyStop.Request(engage=False))
+    response = plant.call(
+        SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=False)
+    )
     assert not response.latched
     state = plant.answer(8, 5.0)
     assert not state.emergency_stop_latched and state.applied_voltage == 5.0
@@ -147,8 +162,9 @@ def test_only_the_first_answer_of_this_run_to_a_published_sample_is_applied(plan
     # A command for step 3 sent before sample 3 exists (here: right behind the answer to
     # step 2, so it arrives just after the plant moved to step 3) cannot carry sample 3's
     # token: it is foreign, never the answer of step 3.
-    early = plant.MotorCommand(step=3, run_id=state.run_id, voltage=20.0,
-                               sample_token=state.sample_token)  # a guess: sample 2's token
+    early = plant.MotorCommand(
+        step=3, run_id=state.run_id, voltage=20.0, sample_token=state.sample_token
+    )  # a guess: sample 2's token
     plant.publisher.publish(plant.command(2, 4.0))
     plant.publisher.publish(early)
     state = plant.wait_for_state(3)
@@ -167,8 +183,13 @@ def test_a_new_run_starts_with_its_own_identity(plant):
 
     reset(plant)
     plant.answer(0, 6.0)
-    response = plant.call(ResetBench, topics.RESET_SERVICE, ResetBench.Request(
-        friction_at_steady_state=True, step=10, time=0.01, run_id=0x0123456789ABCDEF))
+    response = plant.call(
+        ResetBench,
+        topics.RESET_SERVICE,
+        ResetBench.Request(
+            friction_at_steady_state=True, step=10, time=0.01, run_id=0x0123456789ABCDEF
+        ),
+    )
     assert response.success and "0123456789abcdef" in response.message
     state = plant.wait_for_state(10)
     assert state.run_id == 0x0123456789ABCDEF and state.foreign_commands == 0
@@ -186,10 +207,18 @@ def test_a_plant_of_a_launcher_accepts_only_that_runs_reset(node_launcher, graph
     # No heartbeat comes from this test: the plant lives through its first-heartbeat grace (10 s).
     node_launcher.run_node("tirebench_plant", "plant_node", "-p", "lifeline:='00000000000000aa'")
     assert graph.wait_for_endpoints(NS + topics.PLANT_STATE, publishers=1, timeout=30)
-    other = graph.call_service(ResetBench, NS + topics.RESET_SERVICE,
-                               ResetBench.Request(friction_at_steady_state=True, run_id=0xBB))
+    other = graph.call_service(
+        ResetBench,
+        NS + topics.RESET_SERVICE,
+        ResetBench.Request(friction_at_steady_state=True, run_id=0xBB),
+    )
     assert not other.success
-    assert "belongs to run 00000000000000aa" in other.message and "00000000000000bb" in other.message
-    own = graph.call_service(ResetBench, NS + topics.RESET_SERVICE,
-                             ResetBench.Request(friction_at_steady_state=True, run_id=0xAA))
+    assert (
+        "belongs to run 00000000000000aa" in other.message and "00000000000000bb" in other.message
+    )
+    own = graph.call_service(
+        ResetBench,
+        NS + topics.RESET_SERVICE,
+        ResetBench.Request(friction_at_steady_state=True, run_id=0xAA),
+    )
     assert own.success, own.message

@@ -8,15 +8,23 @@ import numpy as np
 import pytest
 
 from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.roller_load import RollerLoad, roller_load_torque, roller_load_torque_derivatives
+from tirebench_plant.roller_load import (
+    RollerLoad,
+    roller_load_torque,
+    roller_load_torque_derivatives,
+)
 
 
 def test_load_is_the_drag_force_times_the_roller_radius(bench: BenchParameters) -> None:
     v = 8.0
     w2 = v / bench.roller_radius
     # F_ax = C_ax·v² acts at the roller surface: T = R2·F_ax
-    assert float(roller_load_torque(bench, w2)) == pytest.approx(bench.roller_radius * bench.load_coefficient * v * v, rel=1e-14)
-    assert float(roller_load_torque(bench, -w2)) == pytest.approx(-bench.roller_radius * bench.load_coefficient * v * v, rel=1e-14)
+    assert float(roller_load_torque(bench, w2)) == pytest.approx(
+        bench.roller_radius * bench.load_coefficient * v * v, rel=1e-14
+    )
+    assert float(roller_load_torque(bench, -w2)) == pytest.approx(
+        -bench.roller_radius * bench.load_coefficient * v * v, rel=1e-14
+    )
 
 
 def test_derivatives_match_finite_differences(bench: BenchParameters) -> None:
@@ -25,7 +33,11 @@ def test_derivatives_match_finite_differences(bench: BenchParameters) -> None:
     load = roller_load_torque_derivatives(params, speeds)
     h = 1e-4
     for order, (value, derivative) in enumerate(
-        ((load.torque, load.d_roller_speed), (load.d_roller_speed, load.d2_roller_speed), (load.d2_roller_speed, load.d3_roller_speed))
+        (
+            (load.torque, load.d_roller_speed),
+            (load.d_roller_speed, load.d2_roller_speed),
+            (load.d2_roller_speed, load.d3_roller_speed),
+        )
     ):
         names = ("torque", "d_roller_speed", "d2_roller_speed")
         ahead = getattr(roller_load_torque_derivatives(params, speeds + h), names[order])
@@ -39,7 +51,10 @@ def test_scalar_and_array_forms_agree(bench: BenchParameters) -> None:
     values = load.torque_derivatives(22.2, order=3)
     assert all(isinstance(v, float) for v in values)
     arrays = roller_load_torque_derivatives(bench, 22.2)
-    assert values == pytest.approx([float(arrays.torque), float(arrays.d_roller_speed), float(arrays.d2_roller_speed), 0.0], rel=1e-15)
+    assert values == pytest.approx(
+        [float(arrays.torque), float(arrays.d_roller_speed), float(arrays.d2_roller_speed), 0.0],
+        rel=1e-15,
+    )
     assert len(load.torque_derivatives(22.2, order=1)) == 2
     with pytest.raises(ValueError, match="order"):
         load.torque_derivatives(1.0, order=4)

@@ -8,8 +8,13 @@ import pytest
 
 from tirebench_plant.safety import SafetyLimits, SafetySupervisor
 
-LIMITS = SafetyLimits(supply_voltage=24.0, current_limit=3.0, tire_speed_limit=200.0,
-                      roller_speed_limit=70.0, command_timeout=0.01)
+LIMITS = SafetyLimits(
+    supply_voltage=24.0,
+    current_limit=3.0,
+    tire_speed_limit=200.0,
+    roller_speed_limit=70.0,
+    command_timeout=0.01,
+)
 
 
 @pytest.fixture
@@ -61,11 +66,16 @@ def test_emergency_stop_latches_until_cleared(supervisor):
     assert supervisor.decide(1.0).applied_voltage == 10.0
 
 
-@pytest.mark.parametrize("current,tire,roller,flag", [
-    (3.5, 0.0, 0.0, "over_current_tripped"), (-3.01, 0.0, 0.0, "over_current_tripped"),
-    (0.0, 250.0, 0.0, "over_speed_tripped"), (0.0, 0.0, -71.0, "over_speed_tripped"),
-    (math.nan, 0.0, 0.0, "over_current_tripped"),
-])
+@pytest.mark.parametrize(
+    "current,tire,roller,flag",
+    [
+        (3.5, 0.0, 0.0, "over_current_tripped"),
+        (-3.01, 0.0, 0.0, "over_current_tripped"),
+        (0.0, 250.0, 0.0, "over_speed_tripped"),
+        (0.0, 0.0, -71.0, "over_speed_tripped"),
+        (math.nan, 0.0, 0.0, "over_current_tripped"),
+    ],
+)
 def test_trips_latch_zero_volts_until_reset(supervisor, current, tire, roller, flag):
     supervisor.check_measurements(current, tire, roller)
     supervisor.check_measurements(0.0, 0.0, 0.0)  # back in range: still tripped

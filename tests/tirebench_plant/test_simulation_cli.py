@@ -17,11 +17,15 @@ from tirebench_plant.simulation import SERIES_UNITS, InitialState, simulate, sim
 
 
 def test_open_loop_run_samples_and_counters(bench: BenchParameters) -> None:
-    result = simulate_open_loop(bench, lambda t: 30.0 if t < 0.01 else math.nan, 0.02, control_period=1e-3)
+    result = simulate_open_loop(
+        bench, lambda t: 30.0 if t < 0.01 else math.nan, 0.02, control_period=1e-3
+    )
     assert result.time.shape == (21,)
     np.testing.assert_allclose(result.time, np.arange(21) * 1e-3, rtol=0, atol=1e-15)
     assert result.voltage_clip_count == 10 and result.non_finite_command_count == 10
-    assert np.all(result.voltage_applied[:10] == 24.0) and np.all(result.voltage_applied[10:] == 0.0)
+    assert np.all(result.voltage_applied[:10] == 24.0) and np.all(
+        result.voltage_applied[10:] == 0.0
+    )
     assert result.slip_velocity[0] == 0.0 and result.current[0] == 0.0
     with pytest.raises(ValueError, match="whole number"):
         simulate_open_loop(bench, 1.0, 0.0105)
@@ -36,7 +40,12 @@ def test_closed_loop_controller_sees_the_measurement(bench: BenchParameters) -> 
         # a proportional roller-speed loop around the cruise voltage
         return point.voltage + 20.0 * (point.roller_speed * 1.1 - measurement.roller_speed)
 
-    result = simulate(bench, speed_controller, 2.0, initial=InitialState(point.current, point.tire_speed, point.roller_speed))
+    result = simulate(
+        bench,
+        speed_controller,
+        2.0,
+        initial=InitialState(point.current, point.tire_speed, point.roller_speed),
+    )
     assert len(seen) == len(result.time)
     assert seen[5].roller_speed == result.roller_speed[5] and seen[5].current == result.current[5]
     assert result.roller_speed[-1] > point.roller_speed  # the loop speeds the roller up
@@ -53,9 +62,26 @@ def test_csv_round_trip(bench: BenchParameters, tmp_path: Path) -> None:
         np.testing.assert_array_equal(data[:, column], result.series[name])
 
 
-def test_cli_simulate_writes_csv_and_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_simulate_writes_csv_and_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     target = tmp_path / "out.csv"
-    assert main(["simulate", "--speed", "8", "--voltage", "7.2", "--duration", "0.05", "--csv", str(target)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--speed",
+                "8",
+                "--voltage",
+                "7.2",
+                "--duration",
+                "0.05",
+                "--csv",
+                str(target),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "parameter set 'bench'" in out and "not energy-conserving" in out
     assert target.is_file()

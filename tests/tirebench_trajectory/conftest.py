@@ -51,5 +51,7 @@ def physical_motor_maneuvers() -> dict[str, Maneuver]:
 
 
 @pytest.fixture(scope="session")
-def bench_trajectories(bench: BenchParameters, bench_maneuvers: dict[str, Maneuver]) -> dict[str, ReferenceTrajectory]:
+def bench_trajectories(
+    bench: BenchParameters, bench_maneuvers: dict[str, Maneuver]
+) -> dict[str, ReferenceTrajectory]:
     return {name: maneuver.trajectory(bench) for name, maneuver in bench_maneuvers.items()}

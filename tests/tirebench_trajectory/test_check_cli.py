@@ -25,8 +25,20 @@ def test_thesis_cruise_is_infeasible(capsys: pytest.CaptureFixture[str]) -> None
 
 
 def test_physical_motor_at_8_m_s_is_voltage_limited(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["constant", "--params", "bench_physical_motor", "--maneuvers", "bench", "--json",
-                 "--no-consistency"]) == 1
+    assert (
+        main(
+            [
+                "constant",
+                "--params",
+                "bench_physical_motor",
+                "--maneuvers",
+                "bench",
+                "--json",
+                "--no-consistency",
+            ]
+        )
+        == 1
+    )
     report = json.loads(capsys.readouterr().out)
     voltage = next(limit for limit in report["limits"] if limit["name"] == "voltage")
     assert not voltage["holds"] and voltage["worst_demand"] == pytest.approx(70.4, abs=0.1)
@@ -41,7 +53,9 @@ def test_list_and_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
     assert main([]) == 2
 
 
-def test_a_binary_params_file_is_a_one_line_error(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_binary_params_file_is_a_one_line_error(
+    tmp_path, capsys: pytest.CaptureFixture[str]
+) -> None:
     binary = tmp_path / "params.yaml"
     binary.write_bytes(bytes(range(256)) * 8)
     assert main(["ramp", "--params", str(binary)]) == 2

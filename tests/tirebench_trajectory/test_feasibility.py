@@ -16,8 +16,13 @@ from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
 
 
 @pytest.fixture(scope="module")
-def bench_reports(bench_trajectories: dict[str, ReferenceTrajectory]) -> dict[str, FeasibilityReport]:
-    return {name: check_feasibility(t, include_consistency=False) for name, t in bench_trajectories.items()}
+def bench_reports(
+    bench_trajectories: dict[str, ReferenceTrajectory],
+) -> dict[str, FeasibilityReport]:
+    return {
+        name: check_feasibility(t, include_consistency=False)
+        for name, t in bench_trajectories.items()
+    }
 
 
 def test_bench_presets_are_feasible(bench_reports) -> None:
@@ -40,13 +45,17 @@ def test_report_numbers_are_the_worst_samples(bench_trajectories, bench_reports)
     current = report.limit("current")
     k = int(np.argmax(np.abs(s.current)))
     assert current.worst_time == s.time[k]
-    assert current.worst_relative_margin == pytest.approx(1.0 - abs(s.current[k]) / p.current_limit, rel=1e-12)
+    assert current.worst_relative_margin == pytest.approx(
+        1.0 - abs(s.current[k]) / p.current_limit, rel=1e-12
+    )
     assert report.tightest_margin == min(c.worst_relative_margin for c in report.limits)
     # The friction worst sample is re-evaluated with the exact peak.
     friction = report.limit("friction")
     k = int(np.flatnonzero(s.time == friction.worst_time)[0])
     direction = -1 if s.friction_coefficient[k] < 0 else 1
-    exact = abs(trajectory.friction_map.peak(float(s.roller_speed[k]), direction).friction_coefficient)
+    exact = abs(
+        trajectory.friction_map.peak(float(s.roller_speed[k]), direction).friction_coefficient
+    )
     assert friction.worst_limit == exact
     assert friction.worst_demand == abs(s.friction_coefficient[k])
 
@@ -60,7 +69,9 @@ def test_bench_reports_the_non_conservative_motor(bench, bench_trajectories, ben
     current = p.load_coefficient * 64.0 * p.tire_radius / p.torque_constant
     tire_speed = (8.0 - s.slip_velocity[0]) / p.tire_radius
     voltage = p.armature_resistance * current + p.back_emf_constant * tire_speed
-    assert finding.values["shaft_power"] == pytest.approx(p.torque_constant * current * tire_speed, rel=1e-12)
+    assert finding.values["shaft_power"] == pytest.approx(
+        p.torque_constant * current * tire_speed, rel=1e-12
+    )
     assert finding.values["electrical_power"] == pytest.approx(voltage * current, rel=1e-12)
     assert finding.values["shaft_power"] == pytest.approx(47.5, abs=0.1)
     assert finding.values["electrical_power"] == pytest.approx(5.41, abs=0.01)
@@ -116,14 +127,19 @@ def test_physical_motor_presets_are_feasible(physical_motor, physical_motor_mane
 def test_friction_violation_window(bench) -> None:
     """A 4 → 8 m/s ramp at 20 m/s² needs |μ_d| > peak only while it accelerates:
     from inside the first corner blend to inside the second."""
-    trajectory = InverseModelTrajectory(ramp_profile(4.0, 8.0, 20.0, 1.0, blend_time=0.1), 2.0, bench, name="violent")
+    trajectory = InverseModelTrajectory(
+        ramp_profile(4.0, 8.0, 20.0, 1.0, blend_time=0.1), 2.0, bench, name="violent"
+    )
     report = check_feasibility(trajectory, include_consistency=False)
     friction = report.limit("friction")
     assert not report.feasible and not friction.holds
     assert 0.95 <= friction.first_violation_time <= 1.05
     assert 1.15 <= friction.last_violation_time <= 1.25
     # Current and voltage are evaluated where a slip reference exists and say so.
-    assert report.limit("current").evaluated and "have no slip reference" in report.limit("current").note
+    assert (
+        report.limit("current").evaluated
+        and "have no slip reference" in report.limit("current").note
+    )
 
 
 def test_zero_crossings_of_the_slip(bench_trajectories, bench_reports) -> None:
@@ -138,7 +154,9 @@ def test_zero_crossings_of_the_slip(bench_trajectories, bench_reports) -> None:
 
     grid = np.linspace(0.0, 10.0, 1001)
     values = np.array([demand(t) for t in grid])
-    expected = [brentq(demand, grid[k], grid[k + 1]) for k in np.flatnonzero(values[:-1] * values[1:] < 0)]
+    expected = [
+        brentq(demand, grid[k], grid[k + 1]) for k in np.flatnonzero(values[:-1] * values[1:] < 0)
+    ]
     finding = bench_reports["sinusoid"].finding("slip_zero_crossings")
     assert finding is not None and finding.values["count"] == len(expected) == 4
     listed = [float(x) for x in finding.message.split("at t = ")[1].split(" s;")[0].split(", ")]
@@ -155,7 +173,9 @@ def test_slip_commanded_friction_limit_is_reported_not_enforced(bench_reports) -
 def test_report_as_plain_data(thesis, bench_maneuvers) -> None:
     import json
 
-    report = check_feasibility(bench_maneuvers["constant"].trajectory(thesis), include_consistency=False)
+    report = check_feasibility(
+        bench_maneuvers["constant"].trajectory(thesis), include_consistency=False
+    )
     data = json.loads(json.dumps(report.as_dict(), allow_nan=False))
     assert data["feasible"] is False and data["tightest_margin"] is None
     assert data["limits"][1]["evaluated"] is False and data["limits"][1]["worst_margin"] is None

@@ -17,11 +17,18 @@ def test_steady_start_is_the_reference_and_stays_on_it(bench, bench_trajectories
     start = initial_bench_state(trajectory, bench)
     assert start.mode == "steady" and start.friction_at_steady_state
     assert (start.current, start.tire_speed, start.roller_speed) == (
-        reference.current[0], reference.tire_speed[0], reference.roller_speed[0])
+        reference.current[0],
+        reference.tire_speed[0],
+        reference.roller_speed[0],
+    )
     assert start.slip_velocity == pytest.approx(reference.slip_velocity[0], abs=1e-15)
     simulator = BenchSimulator(bench)
-    simulator.reset(current=start.current, tire_speed=start.tire_speed, roller_speed=start.roller_speed,
-                    friction_state=start.friction_state)
+    simulator.reset(
+        current=start.current,
+        tire_speed=start.tire_speed,
+        roller_speed=start.roller_speed,
+        friction_state=start.friction_state,
+    )
     for _ in range(1000):
         simulator.step(float(reference.voltage[0]), 1e-3)
     state = simulator.state
@@ -42,10 +49,18 @@ def test_cold_start_has_the_impulsive_friction(bench, bench_trajectories) -> Non
     trajectory = bench_trajectories["constant"]
     start = initial_bench_state(trajectory, bench, cold=True)
     assert start.mode == "cold" and not start.friction_at_steady_state
-    assert start.current == 0.0 and start.friction_state.shape == (50,) and not start.friction_state.any()
+    assert (
+        start.current == 0.0
+        and start.friction_state.shape == (50,)
+        and not start.friction_state.any()
+    )
     simulator = BenchSimulator(bench)
-    simulator.reset(current=start.current, tire_speed=start.tire_speed, roller_speed=start.roller_speed,
-                    friction_state=start.friction_state)
+    simulator.reset(
+        current=start.current,
+        tire_speed=start.tire_speed,
+        roller_speed=start.roller_speed,
+        friction_state=start.friction_state,
+    )
     lugre = bench.friction.lugre
     weight_sum = 1.0 - 1.0 / (2 * lugre.cell_count)
     expected = (lugre.bristle_damping * weight_sum + lugre.viscous_friction) * start.slip_velocity
@@ -53,7 +68,9 @@ def test_cold_start_has_the_impulsive_friction(bench, bench_trajectories) -> Non
     continuum = (lugre.bristle_damping + lugre.viscous_friction) * start.slip_velocity
     assert continuum == pytest.approx(-1.22, abs=0.01)
     # A stateless plant has no friction state to zero.
-    assert initial_bench_state(trajectory, bench, cold=True, friction_state_size=0).friction_state.shape == (0,)
+    assert initial_bench_state(
+        trajectory, bench, cold=True, friction_state_size=0
+    ).friction_state.shape == (0,)
 
 
 def test_speed_offset(bench, bench_trajectories) -> None:
@@ -62,7 +79,9 @@ def test_speed_offset(bench, bench_trajectories) -> None:
     shifted = initial_bench_state(trajectory, bench, StartCondition(speed_offset=0.5))
     assert bench.roller_radius * shifted.roller_speed == pytest.approx(4.5, rel=1e-14)
     assert shifted.slip_velocity == pytest.approx(reference.slip_velocity[0], abs=1e-14)
-    alone = initial_bench_state(trajectory, bench, StartCondition(speed_offset=0.5, tire_follows_offset=False))
+    alone = initial_bench_state(
+        trajectory, bench, StartCondition(speed_offset=0.5, tire_follows_offset=False)
+    )
     assert alone.tire_speed == reference.tire_speed[0]
     assert alone.slip_velocity == pytest.approx(reference.slip_velocity[0] + 0.5, abs=1e-14)
 
@@ -71,7 +90,11 @@ def test_from_a_maneuver_and_into_the_plant_record(bench, bench_maneuvers) -> No
     start = initial_bench_state(bench_maneuvers["sinusoid"], bench)
     record = start.as_initial_state()
     assert (record.current, record.tire_speed, record.roller_speed, record.friction_state) == (
-        start.current, start.tire_speed, start.roller_speed, None)
+        start.current,
+        start.tire_speed,
+        start.roller_speed,
+        None,
+    )
     assert bench.roller_radius * start.roller_speed == pytest.approx(6.0, abs=1e-14)
 
 

@@ -12,7 +12,11 @@ from tirebench_plant.dynamics import BenchDynamics
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.inversion import stable_branch_slip
 from tirebench_plant.parameters import load_friction_preset
-from tirebench_trajectory.errors import DegenerateInversionError, TrajectoryError, UnreachableFrictionError
+from tirebench_trajectory.errors import (
+    DegenerateInversionError,
+    TrajectoryError,
+    UnreachableFrictionError,
+)
 from tirebench_trajectory.friction_peaks import FrictionPeakTable, PeakCache
 from tirebench_trajectory.inverse_model import InverseModelTrajectory
 from tirebench_trajectory.profiles import ConstantProfile, SinusoidProfile, ramp_profile
@@ -31,14 +35,22 @@ def test_cruise_matches_closed_form(bench) -> None:
     np.testing.assert_allclose(s.friction_coefficient, mu, rtol=1e-14)
     current = -mu * p.normal_load * p.tire_radius / p.torque_constant
     np.testing.assert_allclose(s.current, current, rtol=1e-14)
-    assert s.current[0] == pytest.approx(0.7513, abs=1e-4)  # the thesis's i* ≈ 0.752 A (MODEL.md §6)
+    assert s.current[0] == pytest.approx(
+        0.7513, abs=1e-4
+    )  # the thesis's i* ≈ 0.752 A (MODEL.md §6)
     tire_speed = (8.0 - s.slip_velocity) / p.tire_radius
     np.testing.assert_allclose(s.tire_speed, tire_speed, rtol=1e-15)
     np.testing.assert_allclose(
         s.voltage, p.armature_resistance * current + p.back_emf_constant * tire_speed, rtol=1e-14
     )
-    for name in ("slip_velocity_rate", "slip_velocity_acceleration", "current_rate", "tire_acceleration",
-                 "friction_coefficient_rate", "roller_acceleration"):
+    for name in (
+        "slip_velocity_rate",
+        "slip_velocity_acceleration",
+        "current_rate",
+        "tire_acceleration",
+        "friction_coefficient_rate",
+        "roller_acceleration",
+    ):
         np.testing.assert_allclose(getattr(s, name), 0.0, atol=1e-15, err_msg=name)
     # Traction: s < 0, μ < 0 (MODEL.md §1–§2 sign convention).
     assert np.all(s.slip_velocity < 0.0)
@@ -52,12 +64,18 @@ def test_slip_is_the_stable_branch_root(bench_trajectories, name: str) -> None:
     t = np.linspace(0.0, trajectory.duration, 201)
     s = trajectory.sample(t)
     model = trajectory.friction_map
-    np.testing.assert_allclose(model.steady_map(s.slip_velocity, s.roller_speed), s.friction_coefficient,
-                               rtol=0, atol=2e-15)
+    np.testing.assert_allclose(
+        model.steady_map(s.slip_velocity, s.roller_speed),
+        s.friction_coefficient,
+        rtol=0,
+        atol=2e-15,
+    )
     assert np.all(np.sign(s.slip_velocity) == np.sign(s.friction_coefficient))
     assert np.all(model.steady_map_partials(s.slip_velocity, s.roller_speed).d_slip > 0.0)
     for k in range(0, t.size, 20):
-        independent = stable_branch_slip(model, float(s.friction_coefficient[k]), float(s.roller_speed[k]))
+        independent = stable_branch_slip(
+            model, float(s.friction_coefficient[k]), float(s.roller_speed[k])
+        )
         assert independent.feasible
         assert s.slip_velocity[k] == pytest.approx(independent.slip_velocity, rel=1e-11, abs=1e-14)
         peak = independent.peak.slip_velocity
@@ -89,11 +107,16 @@ DERIVATIVE_PAIRS = [
 
 @pytest.mark.parametrize("name", ["ramp", "sinusoid"])
 @pytest.mark.parametrize("derivative, quantity", DERIVATIVE_PAIRS)
-def test_rates_match_finite_differences(bench_trajectories, name: str, derivative: str, quantity: str) -> None:
+def test_rates_match_finite_differences(
+    bench_trajectories, name: str, derivative: str, quantity: str
+) -> None:
     trajectory = bench_trajectories[name]
     # Dense in the ramp's corner blends, where the rates change fastest.
-    t = np.unique(np.concatenate((np.linspace(0.01, 9.99, 400), np.linspace(0.88, 1.12, 60),
-                                  np.linspace(4.88, 5.12, 60))))
+    t = np.unique(
+        np.concatenate(
+            (np.linspace(0.01, 9.99, 400), np.linspace(0.88, 1.12, 60), np.linspace(4.88, 5.12, 60))
+        )
+    )
     keep = _away_from_slip_zero(trajectory, t, H)
     if derivative in ("slip_velocity_acceleration", "current_rate"):
         # These carry s̈_d: they jump where s_d crosses zero (MODEL.md §4).
@@ -177,11 +200,17 @@ def test_speed_below_v_min_is_refused(bench) -> None:
 
 def test_demand_beyond_the_peak_is_unreachable(bench) -> None:
     """A 20 m/s² ramp needs |μ_d| ≈ 1.4 > peak ≈ 0.6 while it accelerates."""
-    trajectory = InverseModelTrajectory(ramp_profile(4.0, 8.0, 20.0, 1.0), 3.0, bench, name="violent")
+    trajectory = InverseModelTrajectory(
+        ramp_profile(4.0, 8.0, 20.0, 1.0), 3.0, bench, name="violent"
+    )
     evaluation = trajectory.evaluate([0.5, 1.1])
     assert evaluation.reachable.tolist() == [True, False]
-    assert math.isnan(evaluation.samples.slip_velocity[1]) and math.isnan(evaluation.samples.voltage[1])
-    with pytest.raises(UnreachableFrictionError, match=r"at t = 1.1 s the friction demand μ_d = -1.4"):
+    assert math.isnan(evaluation.samples.slip_velocity[1]) and math.isnan(
+        evaluation.samples.voltage[1]
+    )
+    with pytest.raises(
+        UnreachableFrictionError, match=r"at t = 1.1 s the friction demand μ_d = -1.4"
+    ):
         trajectory.sample([0.5, 1.1])
 
 
@@ -202,10 +231,15 @@ def test_other_controller_maps_invert(bench, preset: str) -> None:
     assert trajectory.friction_map.name == friction.model
     t = np.linspace(0.05, 5.95, 120)
     s = trajectory.sample(t)
-    np.testing.assert_allclose(trajectory.friction_map.steady_map(s.slip_velocity, s.roller_speed),
-                               s.friction_coefficient, atol=2e-15)
+    np.testing.assert_allclose(
+        trajectory.friction_map.steady_map(s.slip_velocity, s.roller_speed),
+        s.friction_coefficient,
+        atol=2e-15,
+    )
     numeric = _finite_difference(trajectory, t, "slip_velocity")
-    np.testing.assert_allclose(s.slip_velocity_rate, numeric, atol=2e-6 * np.max(np.abs(s.slip_velocity_rate)))
+    np.testing.assert_allclose(
+        s.slip_velocity_rate, numeric, atol=2e-6 * np.max(np.abs(s.slip_velocity_rate))
+    )
 
 
 def test_peak_table_against_exact_peaks(bench) -> None:
@@ -217,9 +251,14 @@ def test_peak_table_against_exact_peaks(bench) -> None:
         approx = table.lookup(speeds, np.full(speeds.size, direction))
         exact = [model.peak(w, direction) for w in speeds]
         # Linear interpolation over 0.05 m/s of a smooth-by-pieces peak.
-        np.testing.assert_allclose(approx.friction_coefficient, [e.friction_coefficient for e in exact], atol=2e-5)
+        np.testing.assert_allclose(
+            approx.friction_coefficient, [e.friction_coefficient for e in exact], atol=2e-5
+        )
     # Off the grid the table answers with the exact peak.
-    assert table.lookup([20.0 / 0.36], [-1]).friction_coefficient[0] == model.peak(20.0 / 0.36, -1).friction_coefficient
+    assert (
+        table.lookup([20.0 / 0.36], [-1]).friction_coefficient[0]
+        == model.peak(20.0 / 0.36, -1).friction_coefficient
+    )
 
 
 def test_table_and_exact_peaks_give_the_same_root(bench) -> None:
@@ -230,10 +269,14 @@ def test_table_and_exact_peaks_give_the_same_root(bench) -> None:
     # Demands from small to 99.9999 % of the peak.
     fraction = np.linspace(0.05, 0.999999, speeds.size)
     demand = np.array([f * p.friction_coefficient for f, p in zip(fraction, peaks)])
-    table = invert_steady_map(model, speeds, demand, FrictionPeakTable(model, 0.36, (speeds[0], speeds[-1])))
+    table = invert_steady_map(
+        model, speeds, demand, FrictionPeakTable(model, 0.36, (speeds[0], speeds[-1]))
+    )
     exact = invert_steady_map(model, speeds, demand, PeakCache(model))
     assert np.all(table.reachable) and np.all(exact.reachable)
     np.testing.assert_allclose(table.slip_velocity, exact.slip_velocity, rtol=1e-12, atol=1e-15)
     # Just beyond the exact peak: unreachable either way.
-    beyond = invert_steady_map(model, speeds[:3], np.array([p.friction_coefficient * 1.000001 for p in peaks[:3]]))
+    beyond = invert_steady_map(
+        model, speeds[:3], np.array([p.friction_coefficient * 1.000001 for p in peaks[:3]])
+    )
     assert not np.any(beyond.reachable)

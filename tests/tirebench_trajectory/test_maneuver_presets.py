@@ -32,12 +32,17 @@ def test_shipped_sets(bench_maneuvers, physical_motor_maneuvers) -> None:
 def test_thesis_maneuvers_are_the_spec_defaults(bench_maneuvers) -> None:
     """MODEL.md §4: 8 m/s; 4 → 8 m/s at 1 m/s² from 1 s; 6 + 2·sin(2π·0.2·t); 8 → 4 at −1; 10 s each."""
     t = np.array([0.0, 1.0 - 0.1, 3.0, 5.0 + 0.1, 9.0])
-    speeds = {name: bench_maneuvers[name].profile.evaluate(t).value for name in bench_maneuvers
-              if bench_maneuvers[name].command == "speed"}
+    speeds = {
+        name: bench_maneuvers[name].profile.evaluate(t).value
+        for name in bench_maneuvers
+        if bench_maneuvers[name].command == "speed"
+    }
     np.testing.assert_allclose(speeds["constant"], 8.0)
     np.testing.assert_allclose(speeds["ramp"], [4.0, 4.0, 6.0, 8.0, 8.0], atol=1e-12)
     np.testing.assert_allclose(speeds["braking_ramp"], [8.0, 8.0, 6.0, 4.0, 4.0], atol=1e-12)
-    np.testing.assert_allclose(speeds["sinusoid"], 6.0 + 2.0 * np.sin(2 * np.pi * 0.2 * t), atol=1e-15)
+    np.testing.assert_allclose(
+        speeds["sinusoid"], 6.0 + 2.0 * np.sin(2 * np.pi * 0.2 * t), atol=1e-15
+    )
     assert all(bench_maneuvers[name].duration == 10.0 for name in speeds)
 
 
@@ -49,14 +54,19 @@ def test_trajectory_kind_follows_the_command(bench, bench_maneuvers) -> None:
 
 
 def test_flattened_ros_parameters_equal_the_nested_form(bench) -> None:
-    nested = {"duration": 6.0, "description": "x",
-              "speed": {"type": "ramp", "start": 4.0, "end": 8.0, "acceleration": 1.0, "start_time": 1.0}}
+    nested = {
+        "duration": 6.0,
+        "description": "x",
+        "speed": {"type": "ramp", "start": 4.0, "end": 8.0, "acceleration": 1.0, "start_time": 1.0},
+    }
     flat = flatten_mapping(nested)
     assert "speed.start_time" in flat
     a, b = maneuver_from_mapping(nested, "r"), maneuver_from_mapping(flat, "r")
     t = np.linspace(0.0, 6.0, 61)
     np.testing.assert_array_equal(a.profile.evaluate(t).value, b.profile.evaluate(t).value)
-    np.testing.assert_array_equal(a.profile.evaluate(t).value, ramp_profile(4.0, 8.0, 1.0, 1.0).evaluate(t).value)
+    np.testing.assert_array_equal(
+        a.profile.evaluate(t).value, ramp_profile(4.0, 8.0, 1.0, 1.0).evaluate(t).value
+    )
 
 
 @pytest.mark.parametrize(
@@ -64,27 +74,67 @@ def test_flattened_ros_parameters_equal_the_nested_form(bench) -> None:
     [
         ({"speed": {"type": "constant", "value": 8.0}}, "'duration' \\[s\\] is required"),
         ({"duration": 1.0}, "give exactly one of speed, slip_ratio, slip_velocity"),
-        ({"duration": 1.0, "speed": {"type": "constant", "value": 8.0},
-          "slip_ratio": {"type": "constant", "value": 0.0}}, "give exactly one of"),
-        ({"duration": 1.0, "speed": {"type": "cosine"}}, "speed.type: must be one of constant, ramp"),
+        (
+            {
+                "duration": 1.0,
+                "speed": {"type": "constant", "value": 8.0},
+                "slip_ratio": {"type": "constant", "value": 0.0},
+            },
+            "give exactly one of",
+        ),
+        (
+            {"duration": 1.0, "speed": {"type": "cosine"}},
+            "speed.type: must be one of constant, ramp",
+        ),
         ({"duration": 1.0, "speed": {"type": "constant"}}, "a constant profile needs value"),
-        ({"duration": 1.0, "speed": {"type": "constant", "value": 8.0, "slope": 1}}, "unknown key\\(s\\) slope"),
-        ({"duration": 1.0, "speed": {"type": "constant", "value": "fast"}}, "speed.value: must be a number"),
+        (
+            {"duration": 1.0, "speed": {"type": "constant", "value": 8.0, "slope": 1}},
+            "unknown key\\(s\\) slope",
+        ),
+        (
+            {"duration": 1.0, "speed": {"type": "constant", "value": "fast"}},
+            "speed.value: must be a number",
+        ),
         ({"duration": -1.0, "speed": {"type": "constant", "value": 8.0}}, "duration: must be > 0"),
-        ({"duration": 1000000.0, "speed": {"type": "constant", "value": 8.0}},
-         "duration: 1e\\+06 s is too long: sampled every 1 ms it is 1e\\+09 samples, ≈ 156 GiB of memory; "
-         "at most 3600 s"),
-        ({"duration": "1e6", "speed": {"type": "constant", "value": 8.0}},
-         "duration: must be a number, got the text '1e6' \\(YAML reads an exponent without a decimal point as "
-         "text: write 1000000.0\\)"),
-        ({"duration": 1.0, "speed": {"type": "ramp", "start": 4, "end": 8, "start_time": 1}},
-         "exactly one of 'acceleration' or 'rate'"),
-        ({"duration": 1.0, "speed": {"type": "ramp", "start": 4, "end": 8, "acceleration": -1, "start_time": 1}},
-         "sign of end − start"),
-        ({"duration": 1.0, "slip_ratio": {"type": "constant", "value": -0.1}}, "needs 'initial_speed'"),
-        ({"duration": 1.0, "initial_speed": 8.0, "speed": {"type": "constant", "value": 8.0}},
-         "'initial_speed' belongs to slip-commanded"),
-        ({"duration": 1.0, "speed": {"type": "constant", "value": 8.0}, "colour": "red"}, "unknown key\\(s\\) colour"),
+        (
+            {"duration": 1000000.0, "speed": {"type": "constant", "value": 8.0}},
+            "duration: 1e\\+06 s is too long: sampled every 1 ms it is 1e\\+09 samples, ≈ 156 GiB of memory; "
+            "at most 3600 s",
+        ),
+        (
+            {"duration": "1e6", "speed": {"type": "constant", "value": 8.0}},
+            "duration: must be a number, got the text '1e6' \\(YAML reads an exponent without a decimal point as "
+            "text: write 1000000.0\\)",
+        ),
+        (
+            {"duration": 1.0, "speed": {"type": "ramp", "start": 4, "end": 8, "start_time": 1}},
+            "exactly one of 'acceleration' or 'rate'",
+        ),
+        (
+            {
+                "duration": 1.0,
+                "speed": {
+                    "type": "ramp",
+                    "start": 4,
+                    "end": 8,
+                    "acceleration": -1,
+                    "start_time": 1,
+                },
+            },
+            "sign of end − start",
+        ),
+        (
+            {"duration": 1.0, "slip_ratio": {"type": "constant", "value": -0.1}},
+            "needs 'initial_speed'",
+        ),
+        (
+            {"duration": 1.0, "initial_speed": 8.0, "speed": {"type": "constant", "value": 8.0}},
+            "'initial_speed' belongs to slip-commanded",
+        ),
+        (
+            {"duration": 1.0, "speed": {"type": "constant", "value": 8.0}, "colour": "red"},
+            "unknown key\\(s\\) colour",
+        ),
     ],
 )
 def test_bad_definitions_name_the_key(spec: dict, message: str) -> None:
@@ -97,7 +147,9 @@ def test_user_file_with_a_csv_profile(tmp_path: Path, bench) -> None:
     samples = tmp_path / "data" / "speed.csv"
     samples.parent.mkdir()
     times = np.arange(0.0, 5.01, 0.05)
-    samples.write_text("time,speed\n" + "".join(f"{t:.2f},{5.0 + 0.5 * np.sin(t):.6f}\n" for t in times))
+    samples.write_text(
+        "time,speed\n" + "".join(f"{t:.2f},{5.0 + 0.5 * np.sin(t):.6f}\n" for t in times)
+    )
     path = tmp_path / "mine.yaml"
     path.write_text(
         "maneuvers:\n"
@@ -107,10 +159,14 @@ def test_user_file_with_a_csv_profile(tmp_path: Path, bench) -> None:
     )
     maneuver = load_maneuver("logged", maneuver_set=path)
     s = maneuver.trajectory(bench).sample([0.0, 2.5, 5.0])
-    np.testing.assert_allclose(s.roller_surface_speed, 5.0 + 0.5 * np.sin([0.0, 2.5, 5.0]), atol=1e-5)
+    np.testing.assert_allclose(
+        s.roller_surface_speed, 5.0 + 0.5 * np.sin([0.0, 2.5, 5.0]), atol=1e-5
+    )
     # A bad row is named through the maneuver file.
     samples.write_text("time,speed\n0,5\n0.1,5\n0.2,0.1\n0.3,5\n0.4,5\n0.5,5\n")
-    with pytest.raises(ManeuverError, match=r"mine.yaml: maneuvers.logged.speed: .*line 4: speed 0.1 m/s is below"):
+    with pytest.raises(
+        ManeuverError, match=r"mine.yaml: maneuvers.logged.speed: .*line 4: speed 0.1 m/s is below"
+    ):
         load_maneuver_set(path)
 
 

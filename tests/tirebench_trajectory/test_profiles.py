@@ -33,7 +33,10 @@ def assert_derivatives_match_finite_differences(profile: SmoothProfile, t: np.nd
     for order in (1, 2, 3):
         scale = max(1.0, float(np.max(np.abs(exact[order]))))
         np.testing.assert_allclose(
-            exact[order], numeric[order - 1], rtol=0, atol=2e-6 * scale,
+            exact[order],
+            numeric[order - 1],
+            rtol=0,
+            atol=2e-6 * scale,
             err_msg=f"derivative of order {order}",
         )
 
@@ -103,9 +106,11 @@ def test_ramp_reaches_its_end_value_at_the_right_time() -> None:
 
 @pytest.mark.parametrize(
     "times, values",
-    [([0.0, 1.0, 2.0], [0.0, 1.0, 0.0]),          # symmetric peak
-     ([0.0, 1.0, 1.5], [0.0, 1.0, -2.0]),         # asymmetric peak: extremum off the knot
-     ([0.0, 0.6, 3.0, 3.4], [1.0, -0.5, 0.3, 0.3])],  # valley, then a rise
+    [
+        ([0.0, 1.0, 2.0], [0.0, 1.0, 0.0]),  # symmetric peak
+        ([0.0, 1.0, 1.5], [0.0, 1.0, -2.0]),  # asymmetric peak: extremum off the knot
+        ([0.0, 0.6, 3.0, 3.4], [1.0, -0.5, 0.3, 0.3]),
+    ],  # valley, then a rise
 )
 def test_value_range_matches_a_dense_scan(times: list[float], values: list[float]) -> None:
     # At a peak corner the blend rounds the profile below the knot value.
@@ -133,7 +138,10 @@ def test_sinusoid_minimum() -> None:
         (lambda: CornerBlendedProfile([0.0], [1.0]), "at least 2 knots"),
         (lambda: CornerBlendedProfile([0.0, 1.0], [1.0, math.nan]), "finite"),
         (lambda: CornerBlendedProfile([1.0, 0.0], [1.0, 2.0]), "strictly increasing"),
-        (lambda: CornerBlendedProfile([0.0, 1.0], [1.0, 2.0], blend_time=0.0), "blend_time must be > 0"),
+        (
+            lambda: CornerBlendedProfile([0.0, 1.0], [1.0, 2.0], blend_time=0.0),
+            "blend_time must be > 0",
+        ),
         (lambda: SinusoidProfile(6.0, -1.0, 0.2), "amplitude must be ≥ 0"),
         (lambda: SinusoidProfile(6.0, 1.0, 0.0), "frequency must be > 0"),
         (lambda: ConstantProfile(math.inf), "must be finite"),
@@ -154,7 +162,9 @@ class TestSmoothingSpline:
     omega = 2.0 * math.pi * 0.2
 
     def test_interpolating_spline_recovers_a_known_signal_and_its_derivatives(self) -> None:
-        spline = SmoothingSplineProfile(self.times, 6.0 + 2.0 * np.sin(self.omega * self.times), 0.0)
+        spline = SmoothingSplineProfile(
+            self.times, 6.0 + 2.0 * np.sin(self.omega * self.times), 0.0
+        )
         t = np.linspace(0.5, 9.5, 901)  # away from the ends, where not-a-knot is least accurate
         d = spline.evaluate(t)
         w = self.omega
@@ -175,7 +185,9 @@ class TestSmoothingSpline:
 
     def test_derivatives_match_finite_differences_and_are_c3_at_knots(self) -> None:
         rng = np.random.default_rng(3)
-        spline = SmoothingSplineProfile(self.times, 5.0 + rng.normal(0.0, 0.05, self.times.size), 0.05)
+        spline = SmoothingSplineProfile(
+            self.times, 5.0 + rng.normal(0.0, 0.05, self.times.size), 0.05
+        )
         assert_derivatives_match_finite_differences(spline, np.linspace(0.1, 9.9, 997))
         knots = spline._derivatives[0].t[6:-6]
         assert knots.size > 0

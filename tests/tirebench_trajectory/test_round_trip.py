@@ -38,13 +38,22 @@ def test_feedforward_voltage_reproduces_the_reference(bench, bench_trajectories,
 
     start = initial_bench_state(reference, bench)
     run = simulate_open_loop(
-        bench, voltage, trajectory.duration, control_period=PERIOD, initial=start.as_initial_state(),
-        friction_model=trajectory.friction_map, stateless_friction=True, integrator="fixed_step",
+        bench,
+        voltage,
+        trajectory.duration,
+        control_period=PERIOD,
+        initial=start.as_initial_state(),
+        friction_model=trajectory.friction_map,
+        stateless_friction=True,
+        integrator="fixed_step",
         track_energy=False,
     )
     series = run.series
     assert run.voltage_clip_count == 0
-    np.testing.assert_allclose(series["roller_surface_speed"], reference.roller_surface_speed,
-                               rtol=0, atol=SPEED_TOLERANCE)
-    np.testing.assert_allclose(series["slip_velocity"], reference.slip_velocity, rtol=0, atol=SLIP_TOLERANCE)
+    np.testing.assert_allclose(
+        series["roller_surface_speed"], reference.roller_surface_speed, rtol=0, atol=SPEED_TOLERANCE
+    )
+    np.testing.assert_allclose(
+        series["slip_velocity"], reference.slip_velocity, rtol=0, atol=SLIP_TOLERANCE
+    )
     np.testing.assert_allclose(series["current"], reference.current, rtol=0, atol=CURRENT_TOLERANCE)

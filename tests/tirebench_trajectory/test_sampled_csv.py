@@ -43,13 +43,25 @@ def test_good_file_with_header_comments_and_blank_lines(tmp_path: Path) -> None:
     "body, line, message",
     [
         # Lines: 1 header, 2.. data.
-        ("time,speed\n0,4\n0.1,4\n0.1,4\n0.3,4\n0.4,4\n0.5,4\n", 4, "not after the previous sample's 0.1 s"),
-        ("time,speed\n0,4\n0.1,4\n0.05,4\n0.3,4\n0.4,4\n0.5,4\n", 4, "times must increase strictly"),
+        (
+            "time,speed\n0,4\n0.1,4\n0.1,4\n0.3,4\n0.4,4\n0.5,4\n",
+            4,
+            "not after the previous sample's 0.1 s",
+        ),
+        (
+            "time,speed\n0,4\n0.1,4\n0.05,4\n0.3,4\n0.4,4\n0.5,4\n",
+            4,
+            "times must increase strictly",
+        ),
         ("time,speed\n0,4\n0.1,nan\n0.2,4\n0.3,4\n0.4,4\n0.5,4\n", 3, "speed is 'nan'"),
         ("time,speed\n0,4\n0.1,4\ninf,4\n0.3,4\n0.4,4\n0.5,4\n", 4, "time is 'inf'"),
         ("time,speed\n0,4\n0.1,\n0.2,4\n0.3,4\n0.4,4\n0.5,4\n", 3, "speed is missing"),
         ("time,speed\n0,4\n0.1,fast\n0.2,4\n0.3,4\n0.4,4\n0.5,4\n", 3, "'fast' is not a number"),
-        ("time,speed\n0,4\n0.1,4\n0.2,0.3\n0.3,4\n0.4,4\n0.5,4\n", 4, "speed 0.3 m/s is below the minimum 0.5"),
+        (
+            "time,speed\n0,4\n0.1,4\n0.2,0.3\n0.3,4\n0.4,4\n0.5,4\n",
+            4,
+            "speed 0.3 m/s is below the minimum 0.5",
+        ),
         ("time,speed\n0,4\n0.1,4\n0.2,4,1\n0.3,4\n0.4,4\n0.5,4\n", 4, "expected 2 columns"),
         ("time,speed\n0,4\n0.1,4\n0.2,4\n2.0,4\n2.1,4\n2.2,4\n", 5, "gap of 1.8 s after line 4"),
         ("speed,time\n0,4\n0.1,4\n0.2,4\n0.3,4\n0.4,4\n0.5,4\n", 1, "header"),
@@ -67,7 +79,9 @@ def test_bad_rows_are_named(tmp_path: Path, body: str, line: int, message: str) 
 def test_explicit_gap_limit(tmp_path: Path) -> None:
     path = write(tmp_path, rows([0, 0.1, 0.2, 0.5, 0.6, 0.7], [4] * 6))
     read_samples_csv(path, max_time_step=0.5)
-    with pytest.raises(SampleFileError, match=r"line 4: gap of 0.3 s after line 3 .* step 0.2 s \(given\)"):
+    with pytest.raises(
+        SampleFileError, match=r"line 4: gap of 0.3 s after line 3 .* step 0.2 s \(given\)"
+    ):
         read_samples_csv(path, max_time_step=0.2)
 
 

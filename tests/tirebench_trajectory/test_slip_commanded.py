@@ -24,10 +24,16 @@ def test_slow_sweep_traces_the_quasi_static_curve(bench_trajectories) -> None:
     t = np.linspace(0.0, sweep.duration, 501)
     s = sweep.sample(t)
     commanded = sweep.slip_profile.evaluate(t).value
-    measured = slip_ratio(s.tire_speed, s.roller_speed, sweep.params.tire_radius, sweep.params.roller_radius)
+    measured = slip_ratio(
+        s.tire_speed, s.roller_speed, sweep.params.tire_radius, sweep.params.roller_radius
+    )
     np.testing.assert_allclose(measured, commanded, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(s.friction_coefficient, sweep.friction_map.steady_map(s.slip_velocity, s.roller_speed),
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        s.friction_coefficient,
+        sweep.friction_map.steady_map(s.slip_velocity, s.roller_speed),
+        rtol=0,
+        atol=1e-15,
+    )
     # The sweep reaches λ = −0.12 and μ follows the rising branch monotonically.
     rising = (t > 1.3) & (t < 20.7)
     assert commanded.min() == pytest.approx(-0.12)
@@ -42,8 +48,13 @@ def test_roller_follows_its_equation(bench, bench_trajectories) -> None:
     p = bench
     t = np.linspace(0.0, sweep.duration, 26)
     s = sweep.sample(t)
-    mu, _, _ = friction_demand(p, s.roller_speed, s.roller_acceleration,
-                               s.roller_surface_jerk / p.roller_radius, s.roller_surface_snap / p.roller_radius)
+    mu, _, _ = friction_demand(
+        p,
+        s.roller_speed,
+        s.roller_acceleration,
+        s.roller_surface_jerk / p.roller_radius,
+        s.roller_surface_snap / p.roller_radius,
+    )
     np.testing.assert_allclose(mu, s.friction_coefficient, rtol=0, atol=1e-14)
 
     def rhs(time: float, y: np.ndarray) -> np.ndarray:
@@ -54,8 +65,15 @@ def test_roller_follows_its_equation(bench, bench_trajectories) -> None:
         load = float(roller_load_torque(p, y[0]))
         return np.array([-(friction * p.normal_load * p.roller_radius + load) / p.roller_inertia])
 
-    other = solve_ivp(rhs, (0.0, sweep.duration), [8.0 / p.roller_radius], method="LSODA",
-                      rtol=1e-10, atol=1e-10, t_eval=t)
+    other = solve_ivp(
+        rhs,
+        (0.0, sweep.duration),
+        [8.0 / p.roller_radius],
+        method="LSODA",
+        rtol=1e-10,
+        atol=1e-10,
+        t_eval=t,
+    )
     np.testing.assert_allclose(s.roller_speed, other.y[0], rtol=1e-7)
 
 
@@ -74,9 +92,13 @@ DERIVATIVE_PAIRS = [
 def test_rates_match_finite_differences(bench_trajectories, derivative: str, quantity: str) -> None:
     steps = bench_trajectories["slip_steps"]
     # Through the 0.2 s transitions of the first two steps and one plateau.
-    t = np.concatenate((np.linspace(0.85, 1.35, 60), np.linspace(2.85, 3.35, 60), np.linspace(4.0, 4.5, 10)))
+    t = np.concatenate(
+        (np.linspace(0.85, 1.35, 60), np.linspace(2.85, 3.35, 60), np.linspace(4.0, 4.5, 10))
+    )
     exact = getattr(steps.sample(t), derivative)
-    numeric = (getattr(steps.sample(t + H), quantity) - getattr(steps.sample(t - H), quantity)) / (2.0 * H)
+    numeric = (getattr(steps.sample(t + H), quantity) - getattr(steps.sample(t - H), quantity)) / (
+        2.0 * H
+    )
     np.testing.assert_allclose(exact, numeric, rtol=0, atol=2e-6 * float(np.max(np.abs(exact))))
 
 
@@ -93,7 +115,9 @@ def test_slip_velocity_command_passes_through(bench) -> None:
 
 def test_roller_stopping_is_refused(bench) -> None:
     with pytest.raises(TrajectoryError, match=r"slows below v_min = 0.5 m/s at t = "):
-        SlipCommandedTrajectory(ConstantProfile(0.5), "slip_velocity", 2.0, 10.0, bench, name="hard brake")
+        SlipCommandedTrajectory(
+            ConstantProfile(0.5), "slip_velocity", 2.0, 10.0, bench, name="hard brake"
+        )
 
 
 def test_slip_ratio_out_of_range_is_refused(bench) -> None:

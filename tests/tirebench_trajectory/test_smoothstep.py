@@ -31,8 +31,10 @@ def test_end_values_and_symmetry() -> None:
 def test_derivatives_match_finite_differences(order: int) -> None:
     lower = smoothstep7 if order == 1 else (lambda u: smoothstep7_derivative(u, order - 1))
     np.testing.assert_allclose(
-        smoothstep7_derivative(INTERIOR, order), central_difference(lower, INTERIOR),
-        rtol=0, atol=1e-6 * 10**order,
+        smoothstep7_derivative(INTERIOR, order),
+        central_difference(lower, INTERIOR),
+        rtol=0,
+        atol=1e-6 * 10**order,
     )
 
 

@@ -29,7 +29,8 @@ def publish_clock(graph, step: int):
     from tirebench_plant import topics
 
     publisher = getattr(graph, "_test_clock", None) or graph.node.create_publisher(
-        Clock, topics.CLOCK, topics.CLOCK_QOS)
+        Clock, topics.CLOCK, topics.CLOCK_QOS
+    )
     graph._test_clock = publisher
     ns = round(step * PERIOD * 1e9)
     publisher.publish(Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)))
@@ -41,11 +42,21 @@ def test_references_follow_the_clock_and_equal_the_library(node_launcher, graph)
     from tirebench_plant.parameters import load_parameter_set
     from tirebench_trajectory.maneuver_presets import load_maneuver
 
-    node_launcher.run_node("tirebench_trajectory", "trajectory_node", "-p", "maneuver:=ramp",
-                           "-p", "lookahead_steps:=5")
+    node_launcher.run_node(
+        "tirebench_trajectory",
+        "trajectory_node",
+        "-p",
+        "maneuver:=ramp",
+        "-p",
+        "lookahead_steps:=5",
+    )
     received: dict[int, Reference] = {}
-    graph.node.create_subscription(Reference, NS + topics.REFERENCE,
-                                   lambda m: received.__setitem__(m.step, m), topics.BENCH_QOS)
+    graph.node.create_subscription(
+        Reference,
+        NS + topics.REFERENCE,
+        lambda m: received.__setitem__(m.step, m),
+        topics.BENCH_QOS,
+    )
     assert graph.wait_for_endpoints(NS + topics.REFERENCE, publishers=1, timeout=30)
     graph.spin(0.5)
     first = 1000  # the maneuver's t = 0 is plant step 1000
@@ -68,10 +79,18 @@ def test_references_follow_the_clock_and_equal_the_library(node_launcher, graph)
     library = load_maneuver("ramp", params).trajectory(params).sample_steps(PERIOD, 0, 106)
     for j in range(106):
         message = received[first + j]
-        assert message.header.stamp.sec * 10**9 + message.header.stamp.nanosec == \
-            round((first + j) * PERIOD * 1e9)
-        for name in ("roller_surface_speed", "roller_surface_snap", "slip_velocity",
-                     "slip_velocity_acceleration", "current", "current_rate", "voltage"):
+        assert message.header.stamp.sec * 10**9 + message.header.stamp.nanosec == round(
+            (first + j) * PERIOD * 1e9
+        )
+        for name in (
+            "roller_surface_speed",
+            "roller_surface_snap",
+            "slip_velocity",
+            "slip_velocity_acceleration",
+            "current",
+            "current_rate",
+            "voltage",
+        ):
             assert getattr(message, name) == getattr(library, name)[j], (j, name)
         assert message.feasible and not message.done
     publish_clock(graph, first + 10_000)
@@ -81,8 +100,14 @@ def test_references_follow_the_clock_and_equal_the_library(node_launcher, graph)
 
 
 def test_infeasible_maneuver_is_refused_with_the_report(node_launcher, graph):
-    node_launcher.run_node("tirebench_trajectory", "trajectory_node",
-                           "-p", "parameter_set:=thesis_2008", "-p", "maneuver:=constant")
+    node_launcher.run_node(
+        "tirebench_trajectory",
+        "trajectory_node",
+        "-p",
+        "parameter_set:=thesis_2008",
+        "-p",
+        "maneuver:=constant",
+    )
     response = call_start(graph, 0)
     assert not response.success
     assert "INFEASIBLE" in response.message.upper()

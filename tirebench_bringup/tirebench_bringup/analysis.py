@@ -51,21 +51,64 @@ REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
 CONTROLLER_TYPE = "tirebench_msgs/msg/ControllerState"
 COMMAND_TYPE = "tirebench_msgs/msg/MotorCommand"
 DEFAULT_NAMESPACE = "/tirebench"
-TOPIC_NAMES = {PLANT_TYPE: "plant_state", REFERENCE_TYPE: "reference", CONTROLLER_TYPE: "controller_state",
-               COMMAND_TYPE: "motor_command"}
+TOPIC_NAMES = {
+    PLANT_TYPE: "plant_state",
+    REFERENCE_TYPE: "reference",
+    CONTROLLER_TYPE: "controller_state",
+    COMMAND_TYPE: "motor_command",
+}
 
-PLANT_FIELDS = ("tire_speed", "roller_speed", "current", "commanded_voltage", "applied_voltage",
-                "roller_surface_speed", "slip_velocity", "slip_ratio", "friction_coefficient",
-                "normal_load", "mean_bristle_deflection", "command_timeout", "voltage_clipped",
-                "command_rejected", "emergency_stop_latched", "over_current_tripped", "over_speed_tripped")
-REFERENCE_FIELDS = ("roller_surface_speed", "roller_surface_acceleration", "roller_surface_jerk",
-                    "roller_surface_snap", "roller_speed", "roller_acceleration", "friction_coefficient",
-                    "friction_coefficient_rate", "slip_velocity", "slip_velocity_rate",
-                    "slip_velocity_acceleration", "tire_speed", "tire_acceleration", "current", "current_rate",
-                    "voltage")
-CONTROLLER_FIELDS = ("roller_speed_error", "slip_velocity_error", "virtual_current", "current_error",
-                     "lyapunov", "estimated_friction_coefficient", "unsaturated_voltage", "voltage",
-                     "saturated", "input_fault", "friction_state_estimate", "friction_innovation")
+PLANT_FIELDS = (
+    "tire_speed",
+    "roller_speed",
+    "current",
+    "commanded_voltage",
+    "applied_voltage",
+    "roller_surface_speed",
+    "slip_velocity",
+    "slip_ratio",
+    "friction_coefficient",
+    "normal_load",
+    "mean_bristle_deflection",
+    "command_timeout",
+    "voltage_clipped",
+    "command_rejected",
+    "emergency_stop_latched",
+    "over_current_tripped",
+    "over_speed_tripped",
+)
+REFERENCE_FIELDS = (
+    "roller_surface_speed",
+    "roller_surface_acceleration",
+    "roller_surface_jerk",
+    "roller_surface_snap",
+    "roller_speed",
+    "roller_acceleration",
+    "friction_coefficient",
+    "friction_coefficient_rate",
+    "slip_velocity",
+    "slip_velocity_rate",
+    "slip_velocity_acceleration",
+    "tire_speed",
+    "tire_acceleration",
+    "current",
+    "current_rate",
+    "voltage",
+)
+CONTROLLER_FIELDS = (
+    "roller_speed_error",
+    "slip_velocity_error",
+    "virtual_current",
+    "current_error",
+    "lyapunov",
+    "estimated_friction_coefficient",
+    "unsaturated_voltage",
+    "voltage",
+    "saturated",
+    "input_fault",
+    "friction_state_estimate",
+    "friction_innovation",
+)
 
 
 class AnalysisError(RuntimeError):
@@ -106,11 +149,15 @@ def _topic(bag: Bag, type_name: str, namespace: str, required: bool = True) -> T
     if len(candidates) == 1 and candidates[0] in bag.topics:
         return bag.topics[candidates[0]]
     if required:
-        raise MissingTopicError(f"{expected} ({type_name})", list(bag.available_topics), str(bag.path))
+        raise MissingTopicError(
+            f"{expected} ({type_name})", list(bag.available_topics), str(bag.path)
+        )
     return None
 
 
-def _by_step(topic: TopicData, steps: np.ndarray, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], np.ndarray]:
+def _by_step(
+    topic: TopicData, steps: np.ndarray, names: tuple[str, ...]
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Fields of ``topic`` at ``steps`` (NaN / False where the topic has no such step) and a presence mask."""
     own = topic["step"].astype(np.int64)
     # A repeated step (a republished sample) counts once: the last one received.
@@ -164,30 +211,41 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     first = int(ref_steps.min())
     last = int(ref_steps[done].min()) if done.any() else int(ref_steps.max())
     if not done.any():
-        cause = "the reference marked done was in a damaged chunk?" if bag.damage else \
-            "was the run or the recording cut short?"
-        notes.append(f"no reference sample carries 'done': the maneuver is analysed up to step {last}, "
-                     f"the last reference in the bag ({cause})")
+        cause = (
+            "the reference marked done was in a damaged chunk?"
+            if bag.damage
+            else "was the run or the recording cut short?"
+        )
+        notes.append(
+            f"no reference sample carries 'done': the maneuver is analysed up to step {last}, "
+            f"the last reference in the bag ({cause})"
+        )
     plant_steps = plant["step"].astype(np.int64)
     controller_steps = controller["step"].astype(np.int64)
     if plant_steps.size and plant_steps.min() < first and bag.counts is not None:
         counts = bag.counts.topics.get(reference.name)
         if counts is not None and counts.first_step == first and first > int(plant_steps.min()):
-            notes.append(f"the recording has plant states from step {int(plant_steps.min())} but references only "
-                         f"from step {first}: the recorder missed the first references (it matched the "
-                         "trajectory's publisher late)")
+            notes.append(
+                f"the recording has plant states from step {int(plant_steps.min())} but references only "
+                f"from step {first}: the recorder missed the first references (it matched the "
+                "trajectory's publisher late)"
+            )
     span = np.arange(first, last + 1, dtype=np.int64)
     keep = np.isin(span, plant_steps) & np.isin(span, controller_steps)
     if not keep.any():
-        raise AnalysisError(f"bag {bag.path}: plant state, reference and controller state share no step "
-                            f"(reference steps {first}..{last})")
+        raise AnalysisError(
+            f"bag {bag.path}: plant state, reference and controller state share no step "
+            f"(reference steps {first}..{last})"
+        )
     steps = span[keep]
     missing = len(span) - len(steps)
     if missing:
         lacking = f"{missing} of the maneuver's {len(span)} steps lack a plant or controller state in the bag"
         if bag.damage:
-            lacking += (f" (steps {step_ranges(span[~keep])}: they were in damaged chunks; every series and "
-                        "metric covers the other steps only)")
+            lacking += (
+                f" (steps {step_ranges(span[~keep])}: they were in damaged chunks; every series and "
+                "metric covers the other steps only)"
+            )
         notes.append(lacking)
     # Steps the controller answered with an input fault (0 V, no errors): at the
     # start they are not part of the controlled run (typically: the plant's
@@ -197,21 +255,29 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
         faulty = fault["input_fault"].astype(bool)
         leading = int(np.argmax(~faulty)) if not faulty.all() else len(steps)
         if leading == len(steps):
-            raise AnalysisError(f"bag {bag.path}: the controller answered every step of the maneuver with an "
-                                "input fault; there is no controlled run to analyse")
+            raise AnalysisError(
+                f"bag {bag.path}: the controller answered every step of the maneuver with an "
+                "input fault; there is no controlled run to analyse"
+            )
         if leading:
-            notes.append(f"the controller answered the first {leading} step(s) with an input fault (0 V; no "
-                         f"reference yet or a stale input): the analysis starts at step {int(steps[leading])}, "
-                         "and the run differs from an offline run from the same start")
+            notes.append(
+                f"the controller answered the first {leading} step(s) with an input fault (0 V; no "
+                f"reference yet or a stale input): the analysis starts at step {int(steps[leading])}, "
+                "and the run differs from an offline run from the same start"
+            )
             steps = steps[leading:]
             faulty = faulty[leading:]
         if faulty.any():
-            notes.append(f"{int(faulty.sum())} steps (first: {int(steps[faulty][0])}) were answered with an input "
-                         "fault (0 V): their errors are NaN, and so are the metrics that use them")
+            notes.append(
+                f"{int(faulty.sum())} steps (first: {int(steps[faulty][0])}) were answered with an input "
+                "fault (0 V): their errors are NaN, and so are the metrics that use them"
+            )
     plant_values, _ = _by_step(plant, steps, PLANT_FIELDS + ("step",))
     reference_values, have_reference = _by_step(reference, steps, REFERENCE_FIELDS + ("done",))
     if not have_reference.all():
-        notes.append(f"{int((~have_reference).sum())} steps have no reference sample (NaN in the reference series)")
+        notes.append(
+            f"{int((~have_reference).sum())} steps have no reference sample (NaN in the reference series)"
+        )
     controller_values, _ = _by_step(controller, steps, CONTROLLER_FIELDS)
     command_values = _by_step(command, steps, ("voltage",))[0] if command is not None else {}
     # Voltage held over [t_k, t_k+1): the applied voltage the *next* plant state reports.
@@ -219,18 +285,36 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     applied_next_values = applied_next["applied_voltage"]
 
     stamp, _ = _by_step(plant, steps, ("header.stamp.sec", "header.stamp.nanosec"))
-    stamp_ns = stamp["header.stamp.sec"].astype(np.int64) * 1_000_000_000 + stamp["header.stamp.nanosec"].astype(np.int64)
-    period_ns = int(np.median(np.diff(stamp_ns) // np.maximum(np.diff(steps), 1))) if len(steps) > 1 else 1_000_000
+    stamp_ns = stamp["header.stamp.sec"].astype(np.int64) * 1_000_000_000 + stamp[
+        "header.stamp.nanosec"
+    ].astype(np.int64)
+    period_ns = (
+        int(np.median(np.diff(stamp_ns) // np.maximum(np.diff(steps), 1)))
+        if len(steps) > 1
+        else 1_000_000
+    )
     period = period_ns / 1e9
     on_grid = np.all(np.abs(stamp_ns - stamp_ns[0] - (steps - steps[0]) * period_ns) <= 1000)
     time = (steps - steps[0]) * period if on_grid else (stamp_ns - stamp_ns[0]) * 1e-9
     if not on_grid:
-        notes.append("plant stamps are not on a fixed step grid (real-time run): times are the stamps")
+        notes.append(
+            "plant stamps are not on a fixed step grid (real-time run): times are the stamps"
+        )
     if not have_next[:-1].all():
-        notes.append("some plant states after a step are missing: the voltage applied over those periods is unknown")
-    return RunSignals(step=steps, time=time, control_period=period, plant=plant_values,
-                      reference=reference_values, controller=controller_values, command=command_values,
-                      applied_next=applied_next_values, warnings=notes)
+        notes.append(
+            "some plant states after a step are missing: the voltage applied over those periods is unknown"
+        )
+    return RunSignals(
+        step=steps,
+        time=time,
+        control_period=period,
+        plant=plant_values,
+        reference=reference_values,
+        controller=controller_values,
+        command=command_values,
+        applied_next=applied_next_values,
+        warnings=notes,
+    )
 
 
 def _bench_values(configured: dict[str, Any]) -> dict[str, Any]:
@@ -245,9 +329,14 @@ def _bench_values(configured: dict[str, Any]) -> dict[str, Any]:
     values = {k: v for k, v in configured.items() if k in keys or k.startswith("friction.")}
     if "name" in values:
         return values
-    document = yaml.safe_load(parameter_set_file(str(configured.get("parameter_set") or "bench")).read_text())
-    base = flatten_mapping(document["/**"]["ros__parameters"] if "/**" in document else
-                           next(iter(document.values()))["ros__parameters"])
+    document = yaml.safe_load(
+        parameter_set_file(str(configured.get("parameter_set") or "bench")).read_text()
+    )
+    base = flatten_mapping(
+        document["/**"]["ros__parameters"]
+        if "/**" in document
+        else next(iter(document.values()))["ros__parameters"]
+    )
     if "friction.preset" in values or "friction.model" in values:
         base = {k: v for k, v in base.items() if not k.startswith("friction.")}
     base.update(values)
@@ -261,31 +350,58 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
         AnalysisError: neither is available or valid.
     """
     from tirebench_plant.parameter_file import parameter_set_from_text
-    from tirebench_plant.parameters import ParameterError, load_parameter_set, parameters_from_mapping
+    from tirebench_plant.parameters import (
+        ParameterError,
+        load_parameter_set,
+        parameters_from_mapping,
+    )
 
     if override:
         try:
             return load_parameter_set(override)
-        except (ParameterError, OSError, UnicodeDecodeError, yaml.YAMLError, ValueError, TypeError) as error:
+        except (
+            ParameterError,
+            OSError,
+            UnicodeDecodeError,
+            yaml.YAMLError,
+            ValueError,
+            TypeError,
+        ) as error:
             raise AnalysisError(f"parameter set {override!r}: {one_line(error)}") from error
     run = bag.run
     try:
-        configured = run.effective_configuration.get("nodes", {}).get("plant") if run is not None else None
+        configured = (
+            run.effective_configuration.get("nodes", {}).get("plant") if run is not None else None
+        )
     except (ValueError, AttributeError, yaml.YAMLError) as error:
-        raise AnalysisError(f"bag {bag.path}: its recorded configuration is not readable ({one_line(error)}); "
-                            "give a set with --params") from error
+        raise AnalysisError(
+            f"bag {bag.path}: its recorded configuration is not readable ({one_line(error)}); "
+            "give a set with --params"
+        ) from error
     if configured:
         # The plant's effective parameters: recorded by the launcher (after --set overrides), or
         # read from the plant node by the recorder (`tirebench record`).
         try:
-            return parameters_from_mapping(_bench_values(configured),
-                                           source=f"effective plant parameters stored in {bag.path}")
-        except (ParameterError, KeyError, TypeError, StopIteration, OSError, yaml.YAMLError) as error:
-            raise AnalysisError(f"bag {bag.path}: its effective plant parameters are not valid ({error}); "
-                                "give a set with --params") from error
+            return parameters_from_mapping(
+                _bench_values(configured), source=f"effective plant parameters stored in {bag.path}"
+            )
+        except (
+            ParameterError,
+            KeyError,
+            TypeError,
+            StopIteration,
+            OSError,
+            yaml.YAMLError,
+        ) as error:
+            raise AnalysisError(
+                f"bag {bag.path}: its effective plant parameters are not valid ({error}); "
+                "give a set with --params"
+            ) from error
     if run is not None and run.parameter_set_yaml:
         try:
-            return parameter_set_from_text(run.parameter_set_yaml, f"parameter set stored in {bag.path}")
+            return parameter_set_from_text(
+                run.parameter_set_yaml, f"parameter set stored in {bag.path}"
+            )
         except ParameterError as error:
             stored_error = error
         else:
@@ -295,14 +411,20 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
                 return load_parameter_set(run.parameter_set)
             except ParameterError:
                 pass
-        raise AnalysisError(f"bag {bag.path}: its stored parameter set cannot be read ({stored_error}); "
-                            "give one with --params")
+        raise AnalysisError(
+            f"bag {bag.path}: its stored parameter set cannot be read ({stored_error}); "
+            "give one with --params"
+        )
     if run is not None and run.parameter_set:
         try:
             return load_parameter_set(run.parameter_set)
         except ParameterError as error:
-            raise AnalysisError(f"bag {bag.path}: parameter set {run.parameter_set!r}: {error}") from error
-    raise AnalysisError(f"bag {bag.path} does not say which bench parameter set it ran with; give one with --params")
+            raise AnalysisError(
+                f"bag {bag.path}: parameter set {run.parameter_set!r}: {error}"
+            ) from error
+    raise AnalysisError(
+        f"bag {bag.path} does not say which bench parameter set it ran with; give one with --params"
+    )
 
 
 def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray]:
@@ -318,7 +440,11 @@ def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray
     p, c = signals.plant, signals.controller
     command = c["voltage"]
     last = command[-1]
-    last_applied = float(np.clip(last, -params.supply_voltage, params.supply_voltage)) if math.isfinite(last) else 0.0
+    last_applied = (
+        float(np.clip(last, -params.supply_voltage, params.supply_voltage))
+        if math.isfinite(last)
+        else 0.0
+    )
     applied = np.concatenate([signals.applied_next[:-1], [last_applied]])
     series = {
         "time": signals.time,
@@ -343,7 +469,11 @@ def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray
         "lyapunov": c["lyapunov"],
         "estimated_friction": c["estimated_friction_coefficient"],
         # bags recorded before the observer fields existed carry neither: NaN (setdefault below)
-        **{name: c[name] for name in ("friction_state_estimate", "friction_innovation") if name in c},
+        **{
+            name: c[name]
+            for name in ("friction_state_estimate", "friction_innovation")
+            if name in c
+        },
         "brake_torque": np.zeros(len(signals)),
     }
     for name in SERIES_UNITS:
@@ -369,10 +499,17 @@ def valid_part(signals: RunSignals, end_step: int) -> RunSignals | None:
     def cut(values: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {name: array[keep] for name, array in values.items()}
 
-    return RunSignals(step=signals.step[keep], time=signals.time[keep], control_period=signals.control_period,
-                      plant=cut(signals.plant), reference=cut(signals.reference),
-                      controller=cut(signals.controller), command=cut(signals.command),
-                      applied_next=signals.applied_next[keep], warnings=list(signals.warnings))
+    return RunSignals(
+        step=signals.step[keep],
+        time=signals.time[keep],
+        control_period=signals.control_period,
+        plant=cut(signals.plant),
+        reference=cut(signals.reference),
+        controller=cut(signals.controller),
+        command=cut(signals.command),
+        applied_next=signals.applied_next[keep],
+        warnings=list(signals.warnings),
+    )
 
 
 @dataclass
@@ -411,11 +548,19 @@ def motor_note(params: Any) -> str | None:
 
     if params.is_motor_conservative:
         return None
-    return NON_CONSERVATIVE_NOTE.format(kf=params.back_emf_constant, km=params.torque_constant, name=params.name)
+    return NON_CONSERVATIVE_NOTE.format(
+        kf=params.back_emf_constant, km=params.torque_constant, name=params.name
+    )
 
 
-def analyze_bag(path: str | Path, *, label: str | None = None, params: str | None = None,
-                namespace: str = DEFAULT_NAMESPACE, damaged: str = "refuse") -> RunAnalysis:
+def analyze_bag(
+    path: str | Path,
+    *,
+    label: str | None = None,
+    params: str | None = None,
+    namespace: str = DEFAULT_NAMESPACE,
+    damaged: str = "refuse",
+) -> RunAnalysis:
     """Load, join and measure one bag (steps 1–3 of the module docstring).
 
     ``damaged="skip"``: a bag with damaged chunks is analysed on its intact chunks (the
@@ -441,19 +586,40 @@ def analyze_bag(path: str | Path, *, label: str | None = None, params: str | Non
     if verdict is not None and not verdict.valid:
         end = verdict.first_invalid_step
         if end is None:
-            measured, unavailable = None, ("the run is invalid (" + ", ".join(verdict.invalidating) +
-                                           ") and its verdict does not say from which step")
+            measured, unavailable = (
+                None,
+                (
+                    "the run is invalid ("
+                    + ", ".join(verdict.invalidating)
+                    + ") and its verdict does not say from which step"
+                ),
+            )
         else:
             measured = valid_part(signals, end)
             if measured is None:
-                unavailable = (f"fewer than two steps of the maneuver come before the first invalidating "
-                               f"event (step {end})")
-    metrics = compute_metrics(bench, closed_loop_series(measured, bench), measured.control_period) \
-        if measured is not None else None
+                unavailable = (
+                    f"fewer than two steps of the maneuver come before the first invalidating "
+                    f"event (step {end})"
+                )
+    metrics = (
+        compute_metrics(bench, closed_loop_series(measured, bench), measured.control_period)
+        if measured is not None
+        else None
+    )
     metric_steps = (int(measured.step[0]), int(measured.step[-1])) if measured is not None else None
     notes = [n for n in (motor_note(bench),) if n]
-    return RunAnalysis(label or default_label(bag, path), bag, signals, series, metrics, bench, notes,
-                       verdict=verdict, metric_steps=metric_steps, metrics_unavailable=unavailable)
+    return RunAnalysis(
+        label or default_label(bag, path),
+        bag,
+        signals,
+        series,
+        metrics,
+        bench,
+        notes,
+        verdict=verdict,
+        metric_steps=metric_steps,
+        metrics_unavailable=unavailable,
+    )
 
 
 def one_line(error: BaseException) -> str:
@@ -472,17 +638,27 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="tirebench analyze",
         description="Metrics (MODEL.md §6), the thesis's Chapter 5 figures, CSV and a one-page report of "
-                    "recorded runs; several bags are overlaid and compared side by side.")
+        "recorded runs; several bags are overlaid and compared side by side.",
+    )
     parser.add_argument("bags", nargs="+", type=Path, help="bag directories (or .mcap files)")
-    parser.add_argument("-o", "--out", type=Path, help="output directory (default: <first bag>_report)")
+    parser.add_argument(
+        "-o", "--out", type=Path, help="output directory (default: <first bag>_report)"
+    )
     parser.add_argument("--label", action="append", default=[], help="label of each bag, in order")
-    parser.add_argument("--params", help="bench parameter set to use instead of the one stored in the bags")
-    parser.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="namespace of the tirebench topics")
+    parser.add_argument(
+        "--params", help="bench parameter set to use instead of the one stored in the bags"
+    )
+    parser.add_argument(
+        "--namespace", default=DEFAULT_NAMESPACE, help="namespace of the tirebench topics"
+    )
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
     parser.add_argument("--no-csv", action="store_true", help="skip the CSV export")
-    parser.add_argument("--skip-damaged", action="store_true",
-                        help="analyse a damaged bag (chunks failing their CRC) on its intact chunks, with a "
-                             "warning naming the missing steps (default: refuse it)")
+    parser.add_argument(
+        "--skip-damaged",
+        action="store_true",
+        help="analyse a damaged bag (chunks failing their CRC) on its intact chunks, with a "
+        "warning naming the missing steps (default: refuse it)",
+    )
     args = parser.parse_args(argv)
     if args.label and len(args.label) != len(args.bags):
         parser.error(f"give one --label per bag ({len(args.bags)} bags, {len(args.label)} labels)")
@@ -491,9 +667,15 @@ def main(argv: list[str] | None = None) -> int:
     analyses = []
     for index, path in enumerate(args.bags):
         try:
-            analyses.append(analyze_bag(path, label=args.label[index] if args.label else None,
-                                        params=args.params, namespace=args.namespace,
-                                        damaged="skip" if args.skip_damaged else "refuse"))
+            analyses.append(
+                analyze_bag(
+                    path,
+                    label=args.label[index] if args.label else None,
+                    params=args.params,
+                    namespace=args.namespace,
+                    damaged="skip" if args.skip_damaged else "refuse",
+                )
+            )
         except (MissingTopicError, AnalysisError) as error:
             print(f"tirebench analyze: {one_line(error)}", file=sys.stderr)
             return 1

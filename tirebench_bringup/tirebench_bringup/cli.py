@@ -13,37 +13,77 @@ import sys
 
 # name -> (module whose main(argv) runs it, arguments put before the user's, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
-    "demo": ("tirebench_bringup.demo", (), "simulated experiment: run a maneuver, record it, analyse it"),
-    "launch": ("tirebench_bringup.launcher", (),
-               "start plant, trajectory and controller nodes for a maneuver"),
-    "check": ("tirebench_trajectory.check_cli", (),
-              "feasibility report of a maneuver for a parameter set"),
+    "demo": (
+        "tirebench_bringup.demo",
+        (),
+        "simulated experiment: run a maneuver, record it, analyse it",
+    ),
+    "launch": (
+        "tirebench_bringup.launcher",
+        (),
+        "start plant, trajectory and controller nodes for a maneuver",
+    ),
+    "check": (
+        "tirebench_trajectory.check_cli",
+        (),
+        "feasibility report of a maneuver for a parameter set",
+    ),
     "simulate": ("tirebench_plant.cli", ("simulate",), "offline bench simulation (open loop)"),
-    "consistency": ("tirebench_plant.cli", ("consistency",),
-                    "consistency report of a parameter set (MODEL.md §4, §7)"),
-    "parameter-sets": ("tirebench_plant.cli", ("parameter-sets",),
-                       "list the shipped parameter sets and friction presets"),
-    "thesis-comparison": ("tirebench_control.thesis_comparison", (),
-                          "offline closed-loop runs of every controller on the thesis maneuvers: "
-                          "figures and tables (docs/thesis_comparison.md)"),
-    "observer-robustness": ("tirebench_control.observer_robustness", (),
-                            "the friction-state observer's robustness table (docs/observer_robustness.md)"),
-    "record": ("tirebench_bringup.recorder_node", (),
-               "record tirebench topics to an MCAP bag (rosbag2 layout)"),
+    "consistency": (
+        "tirebench_plant.cli",
+        ("consistency",),
+        "consistency report of a parameter set (MODEL.md §4, §7)",
+    ),
+    "parameter-sets": (
+        "tirebench_plant.cli",
+        ("parameter-sets",),
+        "list the shipped parameter sets and friction presets",
+    ),
+    "thesis-comparison": (
+        "tirebench_control.thesis_comparison",
+        (),
+        "offline closed-loop runs of every controller on the thesis maneuvers: "
+        "figures and tables (docs/thesis_comparison.md)",
+    ),
+    "observer-robustness": (
+        "tirebench_control.observer_robustness",
+        (),
+        "the friction-state observer's robustness table (docs/observer_robustness.md)",
+    ),
+    "record": (
+        "tirebench_bringup.recorder_node",
+        (),
+        "record tirebench topics to an MCAP bag (rosbag2 layout)",
+    ),
     "replay": ("tirebench_bringup.replay", (), "republish a recorded bag"),
     "info": ("tirebench_bringup.info", (), "run metadata, recorder counts and verdict of a bag"),
     "analyze": ("tirebench_bringup.analysis", (), "metrics, figures and report of recorded bags"),
-    "recover": ("tirebench_bringup.recover", (),
-                "rewrite a bag cut short (no summary) as a complete bag"),
-    "graph": ("tirebench_bringup.introspection", (),
-              "list nodes and topics, echo a topic, measure its rate"),
-    "device-sim": ("tirebench_plant.hardware.device_simulator", (),
-                   "the bench model behind a pseudo-terminal, speaking the hardware protocol"),
+    "recover": (
+        "tirebench_bringup.recover",
+        (),
+        "rewrite a bag cut short (no summary) as a complete bag",
+    ),
+    "graph": (
+        "tirebench_bringup.introspection",
+        (),
+        "list nodes and topics, echo a topic, measure its rate",
+    ),
+    "device-sim": (
+        "tirebench_plant.hardware.device_simulator",
+        (),
+        "the bench model behind a pseudo-terminal, speaking the hardware protocol",
+    ),
     "fit": ("tirebench_identification.fit_cli", (), "fit a friction model to recorded bags"),
-    "calibrate": ("tirebench_identification.calibrate_cli", (),
-                  "bench parameters from coast-down and motor-test bags"),
-    "compare": ("tirebench_identification.compare_cli", (),
-                "fit every friction model, validate on held-out bags, verdict table"),
+    "calibrate": (
+        "tirebench_identification.calibrate_cli",
+        (),
+        "bench parameters from coast-down and motor-test bags",
+    ),
+    "compare": (
+        "tirebench_identification.compare_cli",
+        (),
+        "fit every friction model, validate on held-out bags, verdict table",
+    ),
 }
 
 
@@ -62,16 +102,20 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if args else 2
     name, rest = args[0], args[1:]
     if name not in SUBCOMMANDS:
-        print(f"tirebench: unknown command {name!r}; one of: {', '.join(SUBCOMMANDS)}",
-              file=sys.stderr)
+        print(
+            f"tirebench: unknown command {name!r}; one of: {', '.join(SUBCOMMANDS)}",
+            file=sys.stderr,
+        )
         return 2
     module_name, leading, _ = SUBCOMMANDS[name]
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as error:
         if error.name and module_name.startswith(error.name):
-            print(f"tirebench {name}: not available in this installation ({module_name} is missing)",
-                  file=sys.stderr)
+            print(
+                f"tirebench {name}: not available in this installation ({module_name} is missing)",
+                file=sys.stderr,
+            )
             return 2
         raise
     try:

@@ -31,9 +31,16 @@ def main(argv: list[str] | None = None) -> int:
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = (args.out or Path("runs") / f"demo-{stamp}").resolve()
     bag = run_dir / "bag"
-    code = run_launch(LaunchConfig(
-        maneuver=args.maneuver, parameter_set=args.params, controller=args.controller,
-        run_dir=run_dir, record=bag, notes="tirebench demo: simulated bench"))
+    code = run_launch(
+        LaunchConfig(
+            maneuver=args.maneuver,
+            parameter_set=args.params,
+            controller=args.controller,
+            run_dir=run_dir,
+            record=bag,
+            notes="tirebench demo: simulated bench",
+        )
+    )
     if code not in (0, EXIT_INVALID):
         print(f"[demo] the run failed (exit {code}); logs in {run_dir / 'logs'}", file=sys.stderr)
         return code
@@ -44,7 +51,10 @@ def main(argv: list[str] | None = None) -> int:
     if analysed == 0:
         print(f"[demo] report: {run_dir / 'report' / 'report.md'}")
     if code == EXIT_INVALID:
-        print(f"[demo] the run is invalid (exit {code}): see the verdict in the report", file=sys.stderr)
+        print(
+            f"[demo] the run is invalid (exit {code}): see the verdict in the report",
+            file=sys.stderr,
+        )
     return code or analysed
 
 

@@ -21,7 +21,16 @@ from matplotlib.figure import Figure
 
 from tirebench_bringup.analysis import RunAnalysis
 
-COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:gray")
+COLORS = (
+    "tab:blue",
+    "tab:red",
+    "tab:green",
+    "tab:purple",
+    "tab:orange",
+    "tab:brown",
+    "tab:pink",
+    "tab:gray",
+)
 ENVELOPE_BUCKETS = 1500
 
 
@@ -64,39 +73,101 @@ def _ctrl_optional(name: str) -> Callable[[RunAnalysis], np.ndarray]:
 
 
 PANELS: tuple[Panel, ...] = (
-    Panel("v_d", "desired roller surface speed v_d (and v)", "m/s",
-          (Trace("v_d", _ref("roller_surface_speed"), True), Trace("v", _plant("roller_surface_speed")))),
-    Panel("v_d_dot", "desired acceleration v̇_d", "m/s²",
-          (Trace("v̇_d", _ref("roller_surface_acceleration"), True),)),
-    Panel("omega2", "roller speed ω2d, ω2", "rad/s",
-          (Trace("ω2d", _ref("roller_speed"), True), Trace("ω2", _plant("roller_speed")))),
-    Panel("omega2_error", "roller speed error ω̃2 = ω2 − ω2d", "rad/s",
-          (Trace("ω̃2", _ctrl("roller_speed_error")),)),
-    Panel("slip", "slip velocity s_d, s", "m/s",
-          (Trace("s_d", _ref("slip_velocity"), True), Trace("s", _plant("slip_velocity")))),
-    Panel("slip_error", "slip error s̃ = s − s_d", "m/s", (Trace("s̃", _ctrl("slip_velocity_error")),)),
-    Panel("mu", "friction coefficient μ_d, μ", "-",
-          (Trace("μ_d", _ref("friction_coefficient"), True), Trace("μ", _plant("friction_coefficient")))),
-    Panel("mu_lambda", "μ vs slip ratio λ", "μ [-]", (Trace("μ", _plant("friction_coefficient")),),
-          x=_plant("slip_ratio"), x_label="λ [-]"),
-    Panel("current", "current i*, i", "A",
-          (Trace("i*", _ctrl("virtual_current"), True), Trace("i", _plant("current")))),
+    Panel(
+        "v_d",
+        "desired roller surface speed v_d (and v)",
+        "m/s",
+        (
+            Trace("v_d", _ref("roller_surface_speed"), True),
+            Trace("v", _plant("roller_surface_speed")),
+        ),
+    ),
+    Panel(
+        "v_d_dot",
+        "desired acceleration v̇_d",
+        "m/s²",
+        (Trace("v̇_d", _ref("roller_surface_acceleration"), True),),
+    ),
+    Panel(
+        "omega2",
+        "roller speed ω2d, ω2",
+        "rad/s",
+        (Trace("ω2d", _ref("roller_speed"), True), Trace("ω2", _plant("roller_speed"))),
+    ),
+    Panel(
+        "omega2_error",
+        "roller speed error ω̃2 = ω2 − ω2d",
+        "rad/s",
+        (Trace("ω̃2", _ctrl("roller_speed_error")),),
+    ),
+    Panel(
+        "slip",
+        "slip velocity s_d, s",
+        "m/s",
+        (Trace("s_d", _ref("slip_velocity"), True), Trace("s", _plant("slip_velocity"))),
+    ),
+    Panel(
+        "slip_error", "slip error s̃ = s − s_d", "m/s", (Trace("s̃", _ctrl("slip_velocity_error")),)
+    ),
+    Panel(
+        "mu",
+        "friction coefficient μ_d, μ",
+        "-",
+        (
+            Trace("μ_d", _ref("friction_coefficient"), True),
+            Trace("μ", _plant("friction_coefficient")),
+        ),
+    ),
+    Panel(
+        "mu_lambda",
+        "μ vs slip ratio λ",
+        "μ [-]",
+        (Trace("μ", _plant("friction_coefficient")),),
+        x=_plant("slip_ratio"),
+        x_label="λ [-]",
+    ),
+    Panel(
+        "current",
+        "current i*, i",
+        "A",
+        (Trace("i*", _ctrl("virtual_current"), True), Trace("i", _plant("current"))),
+    ),
     Panel("current_error", "current error z̃ = i − i*", "A", (Trace("z̃", _ctrl("current_error")),)),
-    Panel("voltage", "armature voltage V (commanded, applied)", "V",
-          (Trace("V commanded", _ctrl("unsaturated_voltage"), True),
-           Trace("V applied", lambda run: run.series["voltage_applied"]))),
+    Panel(
+        "voltage",
+        "armature voltage V (commanded, applied)",
+        "V",
+        (
+            Trace("V commanded", _ctrl("unsaturated_voltage"), True),
+            Trace("V applied", lambda run: run.series["voltage_applied"]),
+        ),
+    ),
     # MODEL.md §5.1: the friction the law used, the plant's, and the observer's innovation
-    Panel("friction_estimate", "friction μ, estimate μ̂, innovation μ_m − μ̂", "-",
-          (Trace("μ", _plant("friction_coefficient")),
-           Trace("μ̂", _ctrl("estimated_friction_coefficient"), True),
-           Trace("μ_m − μ̂", _ctrl_optional("friction_innovation")))),
-    Panel("bristle_state", "bristle state: plant mean z, observer ⟨ẑ⟩ (patch-weighted)", "m",
-          (Trace("z (plant mean)", _plant("mean_bristle_deflection")),
-           Trace("⟨ẑ⟩", _ctrl_optional("friction_state_estimate"), True))),
+    Panel(
+        "friction_estimate",
+        "friction μ, estimate μ̂, innovation μ_m − μ̂",
+        "-",
+        (
+            Trace("μ", _plant("friction_coefficient")),
+            Trace("μ̂", _ctrl("estimated_friction_coefficient"), True),
+            Trace("μ_m − μ̂", _ctrl_optional("friction_innovation")),
+        ),
+    ),
+    Panel(
+        "bristle_state",
+        "bristle state: plant mean z, observer ⟨ẑ⟩ (patch-weighted)",
+        "m",
+        (
+            Trace("z (plant mean)", _plant("mean_bristle_deflection")),
+            Trace("⟨ẑ⟩", _ctrl_optional("friction_state_estimate"), True),
+        ),
+    ),
 )
 
 
-def envelope(x: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
+def envelope(
+    x: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS
+) -> tuple[np.ndarray, np.ndarray]:
     """A min/max envelope of (x, y) in ``buckets`` columns (x increasing): every extreme kept."""
     n = len(x)
     if n <= 2 * buckets:
@@ -120,14 +191,24 @@ def _draw(axes, panel: Panel, runs: Sequence[RunAnalysis]) -> None:
             y = trace.values(run)
             if panel.x is not None:
                 x = panel.x(run)
-                axes.plot(x, y, ".", markersize=1.5, color=color, alpha=0.5,
-                          label=f"{run.label}" if many else trace.label, rasterized=True)
+                axes.plot(
+                    x,
+                    y,
+                    ".",
+                    markersize=1.5,
+                    color=color,
+                    alpha=0.5,
+                    label=f"{run.label}" if many else trace.label,
+                    rasterized=True,
+                )
                 continue
             x, y = envelope(run.signals.time, y)
             style = "--" if trace.reference else "-"
             shade = color if many else ("0.35" if trace.reference else COLORS[number % len(COLORS)])
             label = f"{trace.label} ({run.label})" if many else trace.label
-            axes.plot(x, y, style, color=shade, linewidth=1.0 if trace.reference else 1.2, label=label)
+            axes.plot(
+                x, y, style, color=shade, linewidth=1.0 if trace.reference else 1.2, label=label
+            )
     if panel.name == "voltage" and runs:
         limit = runs[0].params.supply_voltage
         for sign in (1, -1):
@@ -146,7 +227,9 @@ def _draw(axes, panel: Panel, runs: Sequence[RunAnalysis]) -> None:
         axes.legend(fontsize=6, loc="upper right")  # "best" scans every point: slow on long runs
 
 
-def draw_figure_set(runs: Sequence[RunAnalysis], directory: Path, *, dpi: int = 110) -> dict[str, Path]:
+def draw_figure_set(
+    runs: Sequence[RunAnalysis], directory: Path, *, dpi: int = 110
+) -> dict[str, Path]:
     """Write ``overview.png`` and ``<name>.png`` per panel; returns name → path.
 
     The sheet is drawn once; each panel's PNG is cut from it (its axes with

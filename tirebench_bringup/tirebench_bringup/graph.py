@@ -26,8 +26,9 @@ class GraphObserver:
     def __init__(self, name: str = "tirebench_graph_observer") -> None:
         self.context = Context()
         rclpy.init(context=self.context)
-        self.node = Node(name, context=self.context,
-                         enable_rosout=False, start_parameter_services=False)
+        self.node = Node(
+            name, context=self.context, enable_rosout=False, start_parameter_services=False
+        )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -70,8 +71,11 @@ class GraphObserver:
         return self.node.get_publishers_info_by_topic(topic)
 
     def subscribers(self, topic: str) -> list[TopicEndpointInfo]:
-        return [info for info in self.node.get_subscriptions_info_by_topic(topic)
-                if info.node_name != self.node.get_name()]
+        return [
+            info
+            for info in self.node.get_subscriptions_info_by_topic(topic)
+            if info.node_name != self.node.get_name()
+        ]
 
     # -- waiting -----------------------------------------------------------
     def wait_for(self, predicate: Callable[[], bool], timeout: float) -> bool:
@@ -87,21 +91,35 @@ class GraphObserver:
         """Wait until ``topic`` exists with type ``type_name`` (e.g. 'tirebench_msgs/msg/PlantState')."""
         return self.wait_for(lambda: type_name in self.topic_types().get(topic, []), timeout)
 
-    def wait_for_endpoints(self, topic: str, publishers: int | None = None,
-                           subscribers: int | None = None, timeout: float = 10.0) -> bool:
+    def wait_for_endpoints(
+        self,
+        topic: str,
+        publishers: int | None = None,
+        subscribers: int | None = None,
+        timeout: float = 10.0,
+    ) -> bool:
         """Wait until ``topic`` has at least the given publisher/subscriber counts."""
+
         def ready() -> bool:
-            return ((publishers is None or len(self.publishers(topic)) >= publishers)
-                    and (subscribers is None or len(self.subscribers(topic)) >= subscribers))
+            return (publishers is None or len(self.publishers(topic)) >= publishers) and (
+                subscribers is None or len(self.subscribers(topic)) >= subscribers
+            )
+
         return self.wait_for(ready, timeout)
 
     def wait_for_nodes(self, names: list[str], timeout: float = 10.0) -> bool:
         return self.wait_for(lambda: set(names) <= set(self.node_names()), timeout)
 
     # -- messages ----------------------------------------------------------
-    def collect(self, topic: str, msg_type: Any, count: int, timeout: float = 10.0,
-                qos: QoSProfile | int = qos_profile_system_default,
-                until: Callable[[Any], bool] | None = None) -> list[Any]:
+    def collect(
+        self,
+        topic: str,
+        msg_type: Any,
+        count: int,
+        timeout: float = 10.0,
+        qos: QoSProfile | int = qos_profile_system_default,
+        until: Callable[[Any], bool] | None = None,
+    ) -> list[Any]:
         """Receive ``count`` messages (or until ``until(msg)`` is true) on ``topic``.
 
         Returns what arrived before ``timeout``; the caller checks the length.
@@ -124,8 +142,9 @@ class GraphObserver:
         return received
 
     # -- services ----------------------------------------------------------
-    def call_service(self, service_type: Any, name: str, request: Any,
-                     timeout: float = 10.0) -> Any:
+    def call_service(
+        self, service_type: Any, name: str, request: Any, timeout: float = 10.0
+    ) -> Any:
         """Call service ``name`` and return its response.
 
         Raises TimeoutError, naming the service, if it is not available within

@@ -28,11 +28,16 @@ def info_lines(path: Path) -> list[str]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         bag = load_bag(path, topics=[])
-    lines = [f"bag: {bag.path}", "state: " + ("complete" if bag.complete else "cut short (see the warning)")]
+    lines = [
+        f"bag: {bag.path}",
+        "state: " + ("complete" if bag.complete else "cut short (see the warning)"),
+    ]
     lines += [f"warning: {w.message}" for w in caught]
     if bag.info is not None:
-        lines.append(f"messages: {bag.info.message_count} in {bag.info.duration_ns / 1e9:.3f} s, "
-                     f"storage {bag.info.storage_identifier}, files {', '.join(bag.info.relative_file_paths)}")
+        lines.append(
+            f"messages: {bag.info.message_count} in {bag.info.duration_ns / 1e9:.3f} s, "
+            f"storage {bag.info.storage_identifier}, files {', '.join(bag.info.relative_file_paths)}"
+        )
         for topic in bag.info.topics:
             lines.append(f"  {topic.name} [{topic.type}]: {topic.message_count}")
     run = bag.run
@@ -44,7 +49,8 @@ def info_lines(path: Path) -> list[str]:
             f"  recorded: {run.start_time_iso if run.start_time_ns else '?'}",
             f"  parameter set: {run.parameter_set or '?'}",
             f"  controller: {run.controller or '?'}",
-            "  gains: " + (", ".join(f"{k} = {v}" for k, v in run.gains.items()) or "(not recorded)"),
+            "  gains: "
+            + (", ".join(f"{k} = {v}" for k, v in run.gains.items()) or "(not recorded)"),
             f"  maneuver: {run.maneuver or '?'}",
             "  notes: " + ("; ".join(f"{k}: {v}" for k, v in run.notes.items()) or "-"),
             f"  software: {run.software_version or '?'}",
@@ -52,35 +58,49 @@ def info_lines(path: Path) -> list[str]:
         configuration = run.effective_configuration
         if configuration:
             plant = configuration.get("plant", {})
-            lines.append(f"  mode: {configuration.get('mode', '?')}, period {configuration.get('control_period', '?')} s, "
-                         f"plant {plant.get('kind', '?')}" + (f" on {plant['device']}" if plant.get("device") else ""))
+            lines.append(
+                f"  mode: {configuration.get('mode', '?')}, period {configuration.get('control_period', '?')} s, "
+                f"plant {plant.get('kind', '?')}"
+                + (f" on {plant['device']}" if plant.get("device") else "")
+            )
             for node, values in (configuration.get("nodes") or {}).items():
-                lines.append(f"  {node} parameters: " + ", ".join(f"{k} = {v}" for k, v in values.items()))
+                lines.append(
+                    f"  {node} parameters: " + ", ".join(f"{k} = {v}" for k, v in values.items())
+                )
             maneuver = configuration.get("maneuver") or {}
-            lines.append(f"  maneuver definition ({maneuver.get('set', '?')}): {maneuver.get('definition')}"
-                         + (f"; CSV files {', '.join(maneuver['csv'])}" if maneuver.get("csv") else ""))
+            lines.append(
+                f"  maneuver definition ({maneuver.get('set', '?')}): {maneuver.get('definition')}"
+                + (f"; CSV files {', '.join(maneuver['csv'])}" if maneuver.get("csv") else "")
+            )
         else:
             lines.append("  effective configuration: not recorded")
     if bag.counts is not None:
-        lines.append(f"recorder counts: {bag.counts.received} received, {bag.counts.missed} missed by step")
+        lines.append(
+            f"recorder counts: {bag.counts.received} received, {bag.counts.missed} missed by step"
+        )
         for name, counts in sorted(bag.counts.topics.items()):
-            lines.append(f"  {name}: {counts.received} received, {counts.missed} missed, "
-                         f"{counts.out_of_order} out of order, steps {counts.first_step}..{counts.last_step}")
+            lines.append(
+                f"  {name}: {counts.received} received, {counts.missed} missed, "
+                f"{counts.out_of_order} out of order, steps {counts.first_step}..{counts.last_step}"
+            )
     if bag.info is not None:
         lines.append(f"recording ended by: {bag.info.custom_data.get('tirebench.closed_by', '?')}")
     verdict = bag.verdict
     if verdict is None:
         lines.append("verdict: none in the bag (recorded before verdicts, or by another tool)")
     else:
-        lines.append(f"verdict ({verdict.source or 'unknown source'}, {verdict.steps} steps, "
-                     f"share limit {verdict.max_share:g}):")
+        lines.append(
+            f"verdict ({verdict.source or 'unknown source'}, {verdict.steps} steps, "
+            f"share limit {verdict.max_share:g}):"
+        )
         lines += ["  " + line for line in verdict.summary_lines()]
     return lines
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="tirebench info",
-                                     description="Run metadata, recorder counts and verdict of bags.")
+    parser = argparse.ArgumentParser(
+        prog="tirebench info", description="Run metadata, recorder counts and verdict of bags."
+    )
     parser.add_argument("bags", nargs="+", type=Path, help="bag directories (or .mcap files)")
     args = parser.parse_args(argv)
     status = 0

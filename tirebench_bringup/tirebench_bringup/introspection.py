@@ -42,8 +42,11 @@ def message_as_yaml(message: Any, indent: str = "") -> str:
         else:
             if hasattr(value, "tolist"):
                 value = value.tolist()
-            lines.append(f"{indent}{field}: {value!r}" if isinstance(value, str)
-                         else f"{indent}{field}: {value}")
+            lines.append(
+                f"{indent}{field}: {value!r}"
+                if isinstance(value, str)
+                else f"{indent}{field}: {value}"
+            )
     return "\n".join(lines)
 
 
@@ -58,9 +61,11 @@ def _qos_text(info: Any) -> str:
 
 def _resolve_topic_type(observer: Any, topic: str, wait: float) -> str:
     if not observer.wait_for(lambda: topic in observer.topic_types(), wait):
-        raise SystemExit(f"topic {topic} is not in the graph (ROS_DOMAIN_ID="
-                         f"{os.environ.get('ROS_DOMAIN_ID')}); known: "
-                         f"{', '.join(sorted(observer.topic_types())) or 'none'}")
+        raise SystemExit(
+            f"topic {topic} is not in the graph (ROS_DOMAIN_ID="
+            f"{os.environ.get('ROS_DOMAIN_ID')}); known: "
+            f"{', '.join(sorted(observer.topic_types())) or 'none'}"
+        )
     return observer.topic_types()[topic][0]
 
 
@@ -80,7 +85,7 @@ def settle(observer: Any, longest: float, quiet: float = 1.0, shortest: float = 
         current = (tuple(observer.node_names()), tuple(sorted(observer.topic_types())))
         if current != snapshot:
             snapshot, unchanged_since = current, now
-        elif (now - started >= shortest and snapshot[0] and now - unchanged_since >= quiet):
+        elif now - started >= shortest and snapshot[0] and now - unchanged_since >= quiet:
             return
 
 
@@ -89,8 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("nodes", help="list nodes")
     topics = sub.add_parser("topics", help="list topics and types")
-    topics.add_argument("-v", "--verbose", action="store_true",
-                        help="publishers and subscribers with their QoS")
+    topics.add_argument(
+        "-v", "--verbose", action="store_true", help="publishers and subscribers with their QoS"
+    )
     echo = sub.add_parser("echo", help="print messages of a topic")
     echo.add_argument("topic")
     echo.add_argument("-n", "--count", type=int, default=1, help="messages to print (default 1)")
@@ -98,8 +104,12 @@ def main(argv: list[str] | None = None) -> int:
     rate = sub.add_parser("rate", help="measure the message rate of a topic")
     rate.add_argument("topic")
     rate.add_argument("-w", "--window", type=float, default=2.0, help="seconds to measure")
-    parser.add_argument("--discovery-wait", type=float, default=10.0,
-                        help="at most this many seconds to let discovery settle (default 10)")
+    parser.add_argument(
+        "--discovery-wait",
+        type=float,
+        default=10.0,
+        help="at most this many seconds to let discovery settle (default 10)",
+    )
     args = parser.parse_args(argv)
 
     check_loopback_only(os.environ)
@@ -115,36 +125,51 @@ def main(argv: list[str] | None = None) -> int:
             for topic, types in sorted(observer.topic_types().items()):
                 print(f"{topic} [{', '.join(types)}]")
                 if args.verbose:
-                    for kind, infos in (("publisher", observer.publishers(topic)),
-                                        ("subscriber", observer.subscribers(topic))):
+                    for kind, infos in (
+                        ("publisher", observer.publishers(topic)),
+                        ("subscriber", observer.subscribers(topic)),
+                    ):
                         for info in infos:
                             node = info.node_namespace.rstrip("/") + "/" + info.node_name
                             print(f"    {kind}: {node} ({_qos_text(info)})")
         elif args.command == "echo":
             type_name = _resolve_topic_type(observer, args.topic, args.timeout)
-            messages = observer.collect(args.topic, installed_message_class(type_name), args.count,
-                                        timeout=args.timeout, qos=BENCH_QOS)
+            messages = observer.collect(
+                args.topic,
+                installed_message_class(type_name),
+                args.count,
+                timeout=args.timeout,
+                qos=BENCH_QOS,
+            )
             for message in messages:
                 print(message_as_yaml(message))
                 print("---")
             if len(messages) < args.count:
-                print(f"only {len(messages)} of {args.count} messages within {args.timeout} s",
-                      file=sys.stderr)
+                print(
+                    f"only {len(messages)} of {args.count} messages within {args.timeout} s",
+                    file=sys.stderr,
+                )
                 return 1
         elif args.command == "rate":
             type_name = _resolve_topic_type(observer, args.topic, 10.0)
             arrivals: list[float] = []
             subscription = observer.node.create_subscription(
-                installed_message_class(type_name), args.topic,
-                lambda _msg: arrivals.append(time.monotonic()), BENCH_QOS, raw=True)
+                installed_message_class(type_name),
+                args.topic,
+                lambda _msg: arrivals.append(time.monotonic()),
+                BENCH_QOS,
+                raw=True,
+            )
             observer.spin(args.window)
             observer.node.destroy_subscription(subscription)
             if len(arrivals) < 2:
                 print(f"{args.topic}: {len(arrivals)} messages in {args.window} s")
                 return 1
             span = arrivals[-1] - arrivals[0]
-            print(f"{args.topic}: {(len(arrivals) - 1) / span:.1f} msg/s "
-                  f"({len(arrivals)} messages over {span:.3f} s)")
+            print(
+                f"{args.topic}: {(len(arrivals) - 1) / span:.1f} msg/s "
+                f"({len(arrivals)} messages over {span:.3f} s)"
+            )
     return 0
 
 

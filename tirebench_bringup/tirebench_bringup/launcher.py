@@ -67,13 +67,13 @@ from pathlib import Path
 from typing import Any
 
 from tirebench_bringup.node_process import NodeProcess, node_command
-from tirebench_bringup.run_guard import Heartbeat, RunScout, new_run_id, run_hex
 from tirebench_bringup.ros_environment import (
     DomainClaim,
     check_loopback_only,
     claim_domain_id,
     ros_environment,
 )
+from tirebench_bringup.run_guard import Heartbeat, RunScout, new_run_id, run_hex
 from tirebench_bringup.verdict import DEFAULT_MAX_SHARE, RunEvent, Verdict, judge, rejudge
 
 CONTROLLERS = ("backstepping", "thesis_form", "pi")
@@ -188,11 +188,22 @@ def launcher_assignments(c: LaunchConfig, node: str, params_file: Path) -> list[
         TRAJECTORY.name: [f"mode:={c.mode}", f"maneuver:={c.maneuver}", period]
         + ([f"maneuver_set:={yaml_string(c.maneuver_set)}"] if c.maneuver_set else []),
         CONTROLLER.name: [f"mode:={c.mode}", f"controller:={c.controller}", period],
-        RECORDER.name: [f"output:={c.record}", f"maneuver:={c.maneuver}",
-                        f"controller:={c.controller}", f"parameter_file:={params_file}",
-                        f"notes:={yaml_string(c.notes)}"],
-        LIVE_VIEW.name: ([f"host:={yaml_string(c.live[0])}", f"port:={c.live[1]}",
-                          f"rate:={float(c.live_rate)!r}"] if c.live else []),
+        RECORDER.name: [
+            f"output:={c.record}",
+            f"maneuver:={c.maneuver}",
+            f"controller:={c.controller}",
+            f"parameter_file:={params_file}",
+            f"notes:={yaml_string(c.notes)}",
+        ],
+        LIVE_VIEW.name: (
+            [
+                f"host:={yaml_string(c.live[0])}",
+                f"port:={c.live[1]}",
+                f"rate:={float(c.live_rate)!r}",
+            ]
+            if c.live
+            else []
+        ),
     }[node]
 
 
@@ -205,7 +216,12 @@ def effective_parameters(config: LaunchConfig, node: str) -> dict[str, Any]:
     Raises:
         LaunchError: the parameter file cannot be read.
     """
-    from tirebench_plant.parameter_file import ParameterFileError, bench_block, parse_assignment, read_parameter_file
+    from tirebench_plant.parameter_file import (
+        ParameterFileError,
+        bench_block,
+        parse_assignment,
+        read_parameter_file,
+    )
 
     params_file = parameter_file(config.parameter_set)
     try:  # the one reader, rcl's value rules (tirebench_plant.parameter_file)
@@ -213,7 +229,9 @@ def effective_parameters(config: LaunchConfig, node: str) -> dict[str, Any]:
     except ParameterFileError as error:
         raise LaunchError(f"--params {config.parameter_set!r}: {error}", EXIT_USAGE) from None
     spec_name = "driver" if node == PLANT.name and config.plant == "driver" else node
-    assignments = launcher_assignments(config, spec_name, params_file) + config.node_parameters.get(node, [])
+    assignments = launcher_assignments(config, spec_name, params_file) + config.node_parameters.get(
+        node, []
+    )
     for assignment in assignments:
         try:
             name, value = parse_assignment(assignment, source=f"parameters of {node}")
@@ -250,10 +268,16 @@ def effective_configuration(config: LaunchConfig) -> dict[str, Any]:
     plant_kind = {"kind": config.plant}
     if config.plant == "driver":
         plant_kind["device"] = config.device or "(the driver's default)"
-    nodes = {name: effective_parameters(config, name) for name in (PLANT.name, TRAJECTORY.name, CONTROLLER.name)}
+    nodes = {
+        name: effective_parameters(config, name)
+        for name in (PLANT.name, TRAJECTORY.name, CONTROLLER.name)
+    }
     maneuver: dict[str, Any] = {"name": config.maneuver}
-    set_name = nodes[TRAJECTORY.name].get("maneuver_set") or config.maneuver_set or \
-        nodes[TRAJECTORY.name].get("name", "bench")
+    set_name = (
+        nodes[TRAJECTORY.name].get("maneuver_set")
+        or config.maneuver_set
+        or nodes[TRAJECTORY.name].get("name", "bench")
+    )
     try:
         path = maneuver_set_path(str(set_name))
         document = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
@@ -262,14 +286,20 @@ def effective_configuration(config: LaunchConfig) -> dict[str, Any]:
         files = {}
         for section in (entry or {}).values():
             if isinstance(section, dict) and section.get("type") == "csv" and "file" in section:
-                csv_path = (path.parent / str(section["file"]))
+                csv_path = path.parent / str(section["file"])
                 files[str(section["file"])] = csv_path.read_text(encoding="utf-8")
         if files:
             maneuver["csv"] = files
     except Exception as error:  # noqa: BLE001 (the node refuses a bad maneuver; here: say what we could not read)
         maneuver["error"] = f"maneuver definition not read: {error}"
-    return {"mode": config.mode, "control_period": config.control_period, "plant": plant_kind,
-            "parameter_set": config.parameter_set, "nodes": nodes, "maneuver": maneuver}
+    return {
+        "mode": config.mode,
+        "control_period": config.control_period,
+        "plant": plant_kind,
+        "parameter_set": config.parameter_set,
+        "nodes": nodes,
+        "maneuver": maneuver,
+    }
 
 
 class Launch:
@@ -299,8 +329,11 @@ class Launch:
     # -- set-up ------------------------------------------------------------
     def prepare_environment(self) -> None:
         if self.config.attach and not os.environ.get("ROS_DOMAIN_ID"):
-            raise LaunchError("--attach needs the nodes' ROS_DOMAIN_ID in the environment "
-                              "(source tools/env.sh in every shell)", EXIT_USAGE)
+            raise LaunchError(
+                "--attach needs the nodes' ROS_DOMAIN_ID in the environment "
+                "(source tools/env.sh in every shell)",
+                EXIT_USAGE,
+            )
         if os.environ.get("ROS_DOMAIN_ID"):
             domain_id = int(os.environ["ROS_DOMAIN_ID"])
         else:
@@ -329,14 +362,23 @@ class Launch:
         self.refuse_other_runs(self.config.domain_check, graph_grace=3.0)
 
     def refuse_other_runs(self, listen: float, graph_grace: float = 0.0) -> None:
-        found = self.scout.listen(self.observer.spin, listen, allow_hand_started=self.config.attach,
-                                  graph_grace=graph_grace)
+        found = self.scout.listen(
+            self.observer.spin,
+            listen,
+            allow_hand_started=self.config.attach,
+            graph_grace=graph_grace,
+        )
         if found:
-            advice = ("stop it, or use another ROS_DOMAIN_ID" if self.config.attach else
-                      "stop it, use another ROS_DOMAIN_ID, or --attach to run on nodes started by hand")
-            raise LaunchError(f"another tirebench run is on ROS_DOMAIN_ID="
-                              f"{os.environ.get('ROS_DOMAIN_ID')}: {found.describe()}; {advice}",
-                              EXIT_USAGE)
+            advice = (
+                "stop it, or use another ROS_DOMAIN_ID"
+                if self.config.attach
+                else "stop it, use another ROS_DOMAIN_ID, or --attach to run on nodes started by hand"
+            )
+            raise LaunchError(
+                f"another tirebench run is on ROS_DOMAIN_ID="
+                f"{os.environ.get('ROS_DOMAIN_ID')}: {found.describe()}; {advice}",
+                EXIT_USAGE,
+            )
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
         # The live view serves topics: it takes no bench parameter set.
@@ -362,45 +404,70 @@ class Launch:
 
                 configuration = self.run_dir / "effective_configuration.yaml"
                 configuration.parent.mkdir(parents=True, exist_ok=True)
-                configuration.write_text(yaml.safe_dump(effective_configuration(self.config),
-                                                        sort_keys=False))
+                configuration.write_text(
+                    yaml.safe_dump(effective_configuration(self.config), sort_keys=False)
+                )
                 self.config.node_parameters.setdefault(RECORDER.name, []).insert(
-                    0, f"configuration_file:={yaml_string(str(configuration))}")
+                    0, f"configuration_file:={yaml_string(str(configuration))}"
+                )
             plant = DRIVER if self.config.plant == "driver" else PLANT
-            specs = [plant, TRAJECTORY, CONTROLLER] + ([RECORDER] if self.config.record else []) + live
+            specs = (
+                [plant, TRAJECTORY, CONTROLLER] + ([RECORDER] if self.config.record else []) + live
+            )
         # The recorder first: it must be subscribed before anything is published.
         for spec in sorted(specs, key=lambda s: s is not RECORDER):
-            command = node_command(spec.package, spec.executable,
-                                   self.node_arguments(spec, params_file), env=self.env,
-                                   use_ros2_cli=self.config.use_ros2_cli)
+            command = node_command(
+                spec.package,
+                spec.executable,
+                self.node_arguments(spec, params_file),
+                env=self.env,
+                use_ros2_cli=self.config.use_ros2_cli,
+            )
             self.processes[spec.name] = NodeProcess.start(
-                spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=self.env)
-            self.say(f"started {spec.name}: {' '.join(command[:3])} ... (pid "
-                     f"{self.processes[spec.name].process.pid})")
+                spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=self.env
+            )
+            self.say(
+                f"started {spec.name}: {' '.join(command[:3])} ... (pid "
+                f"{self.processes[spec.name].process.pid})"
+            )
 
     def check_processes(self) -> None:
         for name, process in self.processes.items():
             if not process.is_running():
                 if name == RECORDER.name and process.returncode == RECORDER_WRITE_FAILED:
                     # The recorder's own cause (disk full, I/O error) is its last error line.
-                    cause = next((line.split("recorder: ", 1)[1] for line in reversed(process.log_text().splitlines())
-                                  if "recorder: " in line and ("ENOSPC" in line or "writing" in line)),
-                                 "the bag could not be written")
-                    raise LaunchError(f"recorder could not write the bag ({cause}); the run is invalid: its "
-                                      f"recording stops there; the bag {self.config.record} is recoverable up to "
-                                      f"that point with: tirebench recover {self.config.record}", EXIT_NODE_FAILED,
-                                      node=name)
+                    cause = next(
+                        (
+                            line.split("recorder: ", 1)[1]
+                            for line in reversed(process.log_text().splitlines())
+                            if "recorder: " in line and ("ENOSPC" in line or "writing" in line)
+                        ),
+                        "the bag could not be written",
+                    )
+                    raise LaunchError(
+                        f"recorder could not write the bag ({cause}); the run is invalid: its "
+                        f"recording stops there; the bag {self.config.record} is recoverable up to "
+                        f"that point with: tirebench recover {self.config.record}",
+                        EXIT_NODE_FAILED,
+                        node=name,
+                    )
                 tail = "\n".join(process.log_text().splitlines()[-15:])
-                raise LaunchError(f"node '{name}' exited with status {process.returncode}; "
-                                  f"last lines of {process.log_path}:\n{tail}", EXIT_NODE_FAILED,
-                                  node=name)
+                raise LaunchError(
+                    f"node '{name}' exited with status {process.returncode}; "
+                    f"last lines of {process.log_path}:\n{tail}",
+                    EXIT_NODE_FAILED,
+                    node=name,
+                )
 
     def wait_for_graph(self) -> None:
         from tirebench_plant import topics
 
         ns = "/" + topics.NAMESPACE + "/"
-        others = (1 if self.config.record else 0) + (1 if self.config.live else 0) + \
-            self.config.extra_subscribers
+        others = (
+            (1 if self.config.record else 0)
+            + (1 if self.config.live else 0)
+            + self.config.extra_subscribers
+        )
         expected = {  # topic -> (publishers, subscribers other than this launcher)
             ns + topics.PLANT_STATE: (1, 1 + others),
             ns + topics.REFERENCE: (1, 1 + others),
@@ -416,7 +483,9 @@ class Launch:
                         f"graph not up after {self.config.graph_timeout} s: {topic} has "
                         f"{len(self.observer.publishers(topic))} publishers / "
                         f"{len(self.observer.subscribers(topic))} subscribers, expected "
-                        f"{publishers} / {subscribers}", EXIT_NODE_FAILED)
+                        f"{publishers} / {subscribers}",
+                        EXIT_NODE_FAILED,
+                    )
         # The launcher's own subscriptions (every state, for the verdict) after the counts
         # above, which must not include them; they match during the pause below.
         from tirebench_bringup.run_monitor import RunMonitor
@@ -429,8 +498,10 @@ class Launch:
         # Another run that came up while this one started (or was heard only now) is refused
         # before this launch resets anything.
         self.refuse_other_runs(self.config.discovery_settle)
-        self.say("graph is up: " + ", ".join(
-            f"{t} ({p} pub / {s} sub)" for t, (p, s) in expected.items()))
+        self.say(
+            "graph is up: "
+            + ", ".join(f"{t} ({p} pub / {s} sub)" for t, (p, s) in expected.items())
+        )
 
     def announce_live_view(self, timeout: float = 15.0) -> None:
         """Say where the live view serves; with --live-wait, wait for a viewer to subscribe."""
@@ -443,12 +514,18 @@ class Launch:
         while (line := _log_line(process.log_text(), SERVING_LINE)) is None:
             self.check_processes()
             if time.monotonic() > deadline:
-                raise LaunchError(f"live view did not start serving within {timeout:g} s "
-                                  f"(see {process.log_path})", EXIT_NODE_FAILED, node=LIVE_VIEW.name)
+                raise LaunchError(
+                    f"live view did not start serving within {timeout:g} s "
+                    f"(see {process.log_path})",
+                    EXIT_NODE_FAILED,
+                    node=LIVE_VIEW.name,
+                )
             time.sleep(0.05)
         url = line.split(SERVING_LINE, 1)[1].split()[0]
-        self.say(f"live view: {url} (Foxglove: Open connection -> Foxglove WebSocket -> {url}; "
-                 f"layout {_layout_path()})")
+        self.say(
+            f"live view: {url} (Foxglove: Open connection -> Foxglove WebSocket -> {url}; "
+            f"layout {_layout_path()})"
+        )
         wait = self.config.live_wait
         if wait <= 0:
             return
@@ -478,8 +555,9 @@ class Launch:
             while not future.done():
                 self.check_processes()
                 if time.monotonic() > deadline:
-                    raise LaunchError(f"service {name} did not answer in {timeout} s",
-                                      EXIT_NODE_FAILED)
+                    raise LaunchError(
+                        f"service {name} did not answer in {timeout} s", EXIT_NODE_FAILED
+                    )
                 self.observer.spin(0.02)
             return future.result()
         finally:
@@ -499,8 +577,11 @@ class Launch:
         from tirebench_trajectory.maneuver_presets import ManeuverError
 
         try:
-            maneuver = load_maneuver(self.config.maneuver, params,
-                                     trajectory.get("maneuver_set") or self.config.maneuver_set)
+            maneuver = load_maneuver(
+                self.config.maneuver,
+                params,
+                trajectory.get("maneuver_set") or self.config.maneuver_set,
+            )
             initial = initial_bench_state(maneuver, params, cold=self.config.cold_start)
         except ManeuverError as error:
             raise LaunchError(f"--maneuver {self.config.maneuver!r}: {error}", EXIT_USAGE) from None
@@ -510,23 +591,39 @@ class Launch:
         # first samples, and only then does the plant publish step 0 — so the
         # controller already has the reference of every state it is asked about.
         # The run's start tells the controller's friction-state observer where to start (MODEL.md §5.1).
-        response = self.call(ResetController, ns + topics.CONTROLLER_RESET_RUN_SERVICE, ResetController.Request(
-            friction_at_steady_state=initial.friction_at_steady_state))
+        response = self.call(
+            ResetController,
+            ns + topics.CONTROLLER_RESET_RUN_SERVICE,
+            ResetController.Request(friction_at_steady_state=initial.friction_at_steady_state),
+        )
         if not response.success:
             raise LaunchError(f"controller refused the reset: {response.message}", EXIT_NODE_FAILED)
-        response = self.call(StartManeuver, ns + topics.START_SERVICE,
-                             StartManeuver.Request(maneuver=self.config.maneuver, first_step=0,
-                                                   run_id=self.run_id))
+        response = self.call(
+            StartManeuver,
+            ns + topics.START_SERVICE,
+            StartManeuver.Request(maneuver=self.config.maneuver, first_step=0, run_id=self.run_id),
+        )
         if not response.success:
             raise LaunchError(f"trajectory refused to start: {response.message}", EXIT_USAGE)
         self.last_step = response.last_step
-        self.say(f"maneuver {self.config.maneuver!r} started: {response.duration:g} s, "
-                 f"{response.last_step + 1} steps")
+        self.say(
+            f"maneuver {self.config.maneuver!r} started: {response.duration:g} s, "
+            f"{response.last_step + 1} steps"
+        )
         self.monitor.discard()
-        response = self.call(ResetBench, ns + topics.RESET_SERVICE, ResetBench.Request(
-            tire_speed=initial.tire_speed, roller_speed=initial.roller_speed,
-            current=initial.current, friction_at_steady_state=initial.friction_at_steady_state,
-            step=0, time=0.0, run_id=self.run_id))
+        response = self.call(
+            ResetBench,
+            ns + topics.RESET_SERVICE,
+            ResetBench.Request(
+                tire_speed=initial.tire_speed,
+                roller_speed=initial.roller_speed,
+                current=initial.current,
+                friction_at_steady_state=initial.friction_at_steady_state,
+                step=0,
+                time=0.0,
+                run_id=self.run_id,
+            ),
+        )
         if not response.success:
             raise LaunchError(f"plant refused the reset: {response.message}", EXIT_NODE_FAILED)
         self.say(response.message)
@@ -548,18 +645,28 @@ class Launch:
             except LaunchError as error:
                 if error.node == LIVE_VIEW.name:
                     # A viewer is no part of the measurement: the run goes on without it.
-                    self.say(f"warning: the live view stopped, the run goes on: {str(error).splitlines()[0]}")
+                    self.say(
+                        f"warning: the live view stopped, the run goes on: {str(error).splitlines()[0]}"
+                    )
                     self.processes.pop(LIVE_VIEW.name)
                     continue
                 monitor.poll()
-                if error.node in (CONTROLLER.name, TRAJECTORY.name) and PLANT.name in self.processes:
+                if (
+                    error.node in (CONTROLLER.name, TRAJECTORY.name)
+                    and PLANT.name in self.processes
+                ):
                     self.observe_fail_safe()  # the plant should go to 0 V by its timeout
                 step = monitor.newest.step if monitor.newest is not None else None
-                raise RunAborted(str(error), RunEvent("node_died", step, detail=str(error).splitlines()[0]),
-                                 node=error.node) from None
+                raise RunAborted(
+                    str(error),
+                    RunEvent("node_died", step, detail=str(error).splitlines()[0]),
+                    node=error.node,
+                ) from None
             reason = monitor.stop_reason()
             if reason is not None:
-                raise RunAborted(f"run stopped at step {reason.first_step}: {reason.detail}", reason)
+                raise RunAborted(
+                    f"run stopped at step {reason.first_step}: {reason.detail}", reason
+                )
             now = time.monotonic()
             state = monitor.newest
             if state is not None and state.step > self.last_step:
@@ -567,25 +674,32 @@ class Launch:
                 break
             if now - started > self.config.timeout:
                 step = state.step if state is not None else "none"
-                raise LaunchError(f"run timed out after {self.config.timeout} s at step "
-                                  f"{step} of {self.last_step}", EXIT_TIMEOUT)
+                raise LaunchError(
+                    f"run timed out after {self.config.timeout} s at step "
+                    f"{step} of {self.last_step}",
+                    EXIT_TIMEOUT,
+                )
             if now - last_report >= 1.0 and state is not None:
                 last_report = now
                 elapsed = now - started
                 stamp = state.header.stamp.sec + state.header.stamp.nanosec * 1e-9
-                self.say(f"t = {stamp:7.3f} s  step {state.step}/{self.last_step}  "
-                         f"({state.step / elapsed:,.0f} steps/s)  v = "
-                         f"{state.roller_surface_speed:.3f} m/s  s = {state.slip_velocity:+.4f} "
-                         f"m/s  i = {state.current:.3f} A")
+                self.say(
+                    f"t = {stamp:7.3f} s  step {state.step}/{self.last_step}  "
+                    f"({state.step / elapsed:,.0f} steps/s)  v = "
+                    f"{state.roller_surface_speed:.3f} m/s  s = {state.slip_velocity:+.4f} "
+                    f"m/s  i = {state.current:.3f} A"
+                )
         monitor.wait_for_final_diagnostics(self.observer.spin)
         elapsed = time.monotonic() - started
         # A second source's answer to the last steps can come after them: the newest counters.
         final = self.final_state = monitor.newest
-        self.say(f"run finished: {self.last_step + 1} steps in {elapsed:.2f} s "
-                 f"({(self.last_step + 1) / elapsed:,.0f} steps/s); timeouts "
-                 f"{final.timed_out_steps}, clipped {final.clipped_commands}, "
-                 f"rejected {final.rejected_commands}, foreign {final.foreign_commands}, "
-                 f"duplicate {final.duplicate_commands}")
+        self.say(
+            f"run finished: {self.last_step + 1} steps in {elapsed:.2f} s "
+            f"({(self.last_step + 1) / elapsed:,.0f} steps/s); timeouts "
+            f"{final.timed_out_steps}, clipped {final.clipped_commands}, "
+            f"rejected {final.rejected_commands}, foreign {final.foreign_commands}, "
+            f"duplicate {final.duplicate_commands}"
+        )
         self.report_command_sources(final)
 
     def report_command_sources(self, final) -> None:
@@ -595,14 +709,19 @@ class Launch:
 
         if not (final.foreign_commands or final.duplicate_commands):
             return
-        publishers = sorted({f"{p.node_namespace.rstrip('/')}/{p.node_name}" for p in
-                             self.observer.publishers(f"/{topics.NAMESPACE}/{topics.MOTOR_COMMAND}")})
+        publishers = sorted(
+            {
+                f"{p.node_namespace.rstrip('/')}/{p.node_name}"
+                for p in self.observer.publishers(f"/{topics.NAMESPACE}/{topics.MOTOR_COMMAND}")
+            }
+        )
         self.say(
             f"run {run_hex(self.run_id)} is invalid: a second command source — the plant rejected "
             f"{final.duplicate_commands} second answers for a step (a node echoing this run's "
             f"identity: the first answer of each step was applied, whichever node sent it) and "
             f"{final.foreign_commands} commands of another run (none applied). Publishers of "
-            f"motor_command: {', '.join(publishers) or 'none seen'}")
+            f"motor_command: {', '.join(publishers) or 'none seen'}"
+        )
 
     def observe_fail_safe(self, wait: float = 1.0) -> None:
         """After a node died mid-run: report whether the plant went to 0 V (its timeout)."""
@@ -611,8 +730,10 @@ class Launch:
             self.monitor.poll()
             state = self.monitor.newest
             if state is not None and state.command_timeout and state.applied_voltage == 0.0:
-                self.say(f"plant fail-safe: no command within its timeout, 0 V applied from step "
-                         f"{state.step} ({state.timed_out_steps} steps timed out so far)")
+                self.say(
+                    f"plant fail-safe: no command within its timeout, 0 V applied from step "
+                    f"{state.step} ({state.timed_out_steps} steps timed out so far)"
+                )
                 return
             self.observer.spin(self.POLL_PERIOD)
         self.say(f"plant did not report a command timeout within {wait} s")
@@ -629,8 +750,10 @@ class Launch:
             return
         delivered = self.monitor.publish_verdict(verdict)
         if self.config.record and not delivered:
-            self.say("warning: the recorder did not acknowledge the run verdict; "
-                     "the bag's verdict has the recorder's counts only")
+            self.say(
+                "warning: the recorder did not acknowledge the run verdict; "
+                "the bag's verdict has the recorder's counts only"
+            )
 
     def bag_verdict(self) -> Verdict | None:
         """The verdict the recorder wrote into the bag when it closed (it adds its own counts)."""
@@ -658,8 +781,9 @@ class Launch:
         if self.monitor is not None:
             self.monitor.close()
             self.monitor = None
-        for name in [n for n in self.processes if n != RECORDER.name] + \
-                [n for n in self.processes if n == RECORDER.name]:
+        for name in [n for n in self.processes if n != RECORDER.name] + [
+            n for n in self.processes if n == RECORDER.name
+        ]:
             codes[name] = self.processes[name].stop()
         # The heartbeat only now: a node still stopping must not see its lifeline lost.
         if self.heartbeat is not None:
@@ -672,8 +796,14 @@ class Launch:
             from tirebench_bringup.live_view_node import SUMMARY_LINE
 
             summary = _log_line(self.processes[LIVE_VIEW.name].log_text(), SUMMARY_LINE)
-            self.say("live view: " + (summary.split(SUMMARY_LINE, 1)[1].strip() if summary else
-                                      "n/a (the live view wrote no summary; see its log)"))
+            self.say(
+                "live view: "
+                + (
+                    summary.split(SUMMARY_LINE, 1)[1].strip()
+                    if summary
+                    else "n/a (the live view wrote no summary; see its log)"
+                )
+            )
         if self.claim is not None:
             self.claim.release()
         return codes
@@ -684,7 +814,11 @@ def _layout_path() -> str:
     try:
         from ament_index_python.packages import get_package_share_directory
 
-        return str(Path(get_package_share_directory("tirebench_bringup")) / "layouts" / "tirebench_live.json")
+        return str(
+            Path(get_package_share_directory("tirebench_bringup"))
+            / "layouts"
+            / "tirebench_live.json"
+        )
     except (ImportError, LookupError):  # PackageNotFoundError is a KeyError
         return "share/tirebench_bringup/layouts/tirebench_live.json"
 
@@ -733,12 +867,19 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
             launch.say(f"error: {error}")
             code = error.exit_code
             if run_started:
-                extra.append(RunEvent("run_incomplete", _newest_step(launch),
-                                      detail=str(error).splitlines()[0]))
+                extra.append(
+                    RunEvent(
+                        "run_incomplete", _newest_step(launch), detail=str(error).splitlines()[0]
+                    )
+                )
         except KeyboardInterrupt:
             code = 128 + interrupted[0] if interrupted else EXIT_INTERRUPTED
-            name = {EXIT_TERMINATED: "SIGTERM", 128 + signal.SIGHUP: "SIGHUP"}.get(code, "interrupted")
-            launch.say(("terminated" if interrupted else "interrupted") + f" ({name}): stopping every node")
+            name = {EXIT_TERMINATED: "SIGTERM", 128 + signal.SIGHUP: "SIGHUP"}.get(
+                code, "interrupted"
+            )
+            launch.say(
+                ("terminated" if interrupted else "interrupted") + f" ({name}): stopping every node"
+            )
             if run_started:
                 extra.append(RunEvent("run_incomplete", _newest_step(launch), detail=name))
         if run_started:
@@ -753,8 +894,11 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
         if codes:
-            launch.say("stopped: " + ", ".join(f"{n} ({c})" for n, c in codes.items())
-                       + f"; logs in {launch.run_dir / 'logs'}")
+            launch.say(
+                "stopped: "
+                + ", ".join(f"{n} ({c})" for n, c in codes.items())
+                + f"; logs in {launch.run_dir / 'logs'}"
+            )
     if verdict is not None:
         recorded = launch.bag_verdict()
         if recorded is not None and recorded.source.startswith("launcher"):
@@ -763,9 +907,13 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
         elif recorded is not None:
             # The recorder never got the launcher's verdict (it judged alone): both together here;
             # the bag keeps the recorder's own.
-            verdict = rejudge(verdict, recorded.events, source="launcher + the bag's recorder-only verdict")
-            launch.say(f"warning: the bag {config.record} holds the recorder's own verdict only "
-                       f"({recorded.headline()}); the launcher's events were not recorded in it")
+            verdict = rejudge(
+                verdict, recorded.events, source="launcher + the bag's recorder-only verdict"
+            )
+            launch.say(
+                f"warning: the bag {config.record} holds the recorder's own verdict only "
+                f"({recorded.headline()}); the launcher's events were not recorded in it"
+            )
         launch.report_verdict(verdict)
         if code == EXIT_OK and not verdict.valid:
             code = EXIT_INVALID
@@ -790,10 +938,16 @@ def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
     result: dict[str, list[str]] = {}
     for value in values:
         node, sep, assignment = value.partition(".")
-        if not sep or ":=" not in assignment or node not in ("plant", "trajectory", "controller",
-                                                             "recorder", "live_view"):
-            raise LaunchError(f"--set {value!r}: expected NODE.NAME:=VALUE with NODE one of "
-                              "plant, trajectory, controller, recorder, live_view", EXIT_USAGE)
+        if (
+            not sep
+            or ":=" not in assignment
+            or node not in ("plant", "trajectory", "controller", "recorder", "live_view")
+        ):
+            raise LaunchError(
+                f"--set {value!r}: expected NODE.NAME:=VALUE with NODE one of "
+                "plant, trajectory, controller, recorder, live_view",
+                EXIT_USAGE,
+            )
         try:
             parse_assignment(assignment, source=f"--set {value}")
         except ParameterFileError as error:
@@ -815,52 +969,109 @@ def _share(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tirebench launch", description=__doc__.split("\n\n")[0])
     parser.add_argument("--maneuver", default="ramp", help="maneuver preset (default ramp)")
-    parser.add_argument("--maneuver-set",
-                        help="maneuver set name or YAML file (default: the parameter set's own, "
-                             "e.g. the identification procedures' YAML)")
-    parser.add_argument("--params", default="bench",
-                        help="parameter set name or YAML file (default bench)")
+    parser.add_argument(
+        "--maneuver-set",
+        help="maneuver set name or YAML file (default: the parameter set's own, "
+        "e.g. the identification procedures' YAML)",
+    )
+    parser.add_argument(
+        "--params", default="bench", help="parameter set name or YAML file (default bench)"
+    )
     parser.add_argument("--controller", default="backstepping", choices=CONTROLLERS)
     parser.add_argument("--mode", default="lockstep", choices=MODES)
-    parser.add_argument("--plant", default="simulated", choices=PLANTS,
-                        help="the simulated bench, or the hardware driver (the real bench or "
-                             "`tirebench device-sim`)")
+    parser.add_argument(
+        "--plant",
+        default="simulated",
+        choices=PLANTS,
+        help="the simulated bench, or the hardware driver (the real bench or "
+        "`tirebench device-sim`)",
+    )
     parser.add_argument("--device", help="with --plant driver: the serial device")
-    parser.add_argument("--period", type=float, default=1e-3,
-                        help="control period [s] of plant, trajectory and controller (default 1e-3)")
+    parser.add_argument(
+        "--period",
+        type=float,
+        default=1e-3,
+        help="control period [s] of plant, trajectory and controller (default 1e-3)",
+    )
     parser.add_argument("--record", type=Path, help="record the run to this bag directory")
-    parser.add_argument("--notes", default="", help="free-form run notes for the bag (tire, surface, ...)")
-    parser.add_argument("--run-dir", type=Path, help="where logs go (default runs/<time>-<maneuver>)")
-    parser.add_argument("--cold", action="store_true",
-                        help="cold start: i = 0, friction state 0 (default: steady rolling)")
-    parser.add_argument("--timeout", type=float, default=600.0, help="give up after this many seconds")
-    parser.add_argument("--set", action="append", default=[], metavar="NODE.NAME:=VALUE",
-                        help="extra node parameter, e.g. plant.command_timeout:=0.2 (repeatable; a name the node does not have stops it)")
-    parser.add_argument("--attach", action="store_true",
-                        help="start no nodes: reset, start and follow nodes already running "
-                             "(started by hand); needs their ROS_DOMAIN_ID in the environment")
-    parser.add_argument("--extra-subscribers", type=int, default=0, metavar="N",
-                        help="before starting, also wait until each bench topic has N more "
-                             "subscribers (your own monitoring or plotting tools)")
-    parser.add_argument("--discovery-range", choices=("localhost", "subnet"), default="localhost",
-                        help="DDS discovery: loopback only (default), or the subnet for a bench "
-                             "whose nodes run on several hosts of its own network")
-    parser.add_argument("--live", metavar="[HOST:]PORT",
-                        help="serve the run live to Foxglove (WebSocket) on PORT, bound to HOST "
-                             "(default 127.0.0.1, this machine only); PORT 0 = any free port")
-    parser.add_argument("--live-rate", type=float, default=0.0, metavar="HZ",
-                        help="with --live: at most HZ messages per topic per second of bench time "
-                             "(default 0 = every message)")
-    parser.add_argument("--live-wait", type=float, default=0.0, metavar="S",
-                        help="with --live: wait up to S seconds for a viewer to subscribe before "
-                             "the run starts")
-    parser.add_argument("--max-share", type=_share, default=DEFAULT_MAX_SHARE, metavar="FRACTION",
-                        help="clipped and late commands and deadline misses make the run invalid "
-                             f"above this share of its steps (default {DEFAULT_MAX_SHARE:g}); every "
-                             "trip, e-stop, timed-out step, input fault, device fault or missed "
-                             "message always does")
-    parser.add_argument("--no-ros2-cli", action="store_true",
-                        help="run the installed executables directly even if ros2 is on PATH")
+    parser.add_argument(
+        "--notes", default="", help="free-form run notes for the bag (tire, surface, ...)"
+    )
+    parser.add_argument(
+        "--run-dir", type=Path, help="where logs go (default runs/<time>-<maneuver>)"
+    )
+    parser.add_argument(
+        "--cold",
+        action="store_true",
+        help="cold start: i = 0, friction state 0 (default: steady rolling)",
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=600.0, help="give up after this many seconds"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NODE.NAME:=VALUE",
+        help="extra node parameter, e.g. plant.command_timeout:=0.2 (repeatable; a name the node does not have stops it)",
+    )
+    parser.add_argument(
+        "--attach",
+        action="store_true",
+        help="start no nodes: reset, start and follow nodes already running "
+        "(started by hand); needs their ROS_DOMAIN_ID in the environment",
+    )
+    parser.add_argument(
+        "--extra-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="before starting, also wait until each bench topic has N more "
+        "subscribers (your own monitoring or plotting tools)",
+    )
+    parser.add_argument(
+        "--discovery-range",
+        choices=("localhost", "subnet"),
+        default="localhost",
+        help="DDS discovery: loopback only (default), or the subnet for a bench "
+        "whose nodes run on several hosts of its own network",
+    )
+    parser.add_argument(
+        "--live",
+        metavar="[HOST:]PORT",
+        help="serve the run live to Foxglove (WebSocket) on PORT, bound to HOST "
+        "(default 127.0.0.1, this machine only); PORT 0 = any free port",
+    )
+    parser.add_argument(
+        "--live-rate",
+        type=float,
+        default=0.0,
+        metavar="HZ",
+        help="with --live: at most HZ messages per topic per second of bench time "
+        "(default 0 = every message)",
+    )
+    parser.add_argument(
+        "--live-wait",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="with --live: wait up to S seconds for a viewer to subscribe before the run starts",
+    )
+    parser.add_argument(
+        "--max-share",
+        type=_share,
+        default=DEFAULT_MAX_SHARE,
+        metavar="FRACTION",
+        help="clipped and late commands and deadline misses make the run invalid "
+        f"above this share of its steps (default {DEFAULT_MAX_SHARE:g}); every "
+        "trip, e-stop, timed-out step, input fault, device fault or missed "
+        "message always does",
+    )
+    parser.add_argument(
+        "--no-ros2-cli",
+        action="store_true",
+        help="run the installed executables directly even if ros2 is on PATH",
+    )
     return parser
 
 
@@ -882,15 +1093,29 @@ def _live_options(args: argparse.Namespace) -> tuple[tuple[str, int] | None, flo
 def config_from_args(args: argparse.Namespace) -> LaunchConfig:
     live, live_rate = _live_options(args)
     return LaunchConfig(
-        maneuver=args.maneuver, maneuver_set=args.maneuver_set, parameter_set=args.params,
-        controller=args.controller, mode=args.mode, control_period=args.period, plant=args.plant,
-        device=args.device, run_dir=args.run_dir,
+        maneuver=args.maneuver,
+        maneuver_set=args.maneuver_set,
+        parameter_set=args.params,
+        controller=args.controller,
+        mode=args.mode,
+        control_period=args.period,
+        plant=args.plant,
+        device=args.device,
+        run_dir=args.run_dir,
         record=args.record.resolve() if args.record else None,
-        notes=args.notes, cold_start=args.cold, timeout=args.timeout,
-        use_ros2_cli=False if args.no_ros2_cli else None, attach=args.attach,
-        extra_subscribers=args.extra_subscribers, discovery_range=args.discovery_range,
-        node_parameters=parse_node_parameters(args.set), live=live, live_rate=live_rate,
-        live_wait=args.live_wait, max_share=args.max_share)
+        notes=args.notes,
+        cold_start=args.cold,
+        timeout=args.timeout,
+        use_ros2_cli=False if args.no_ros2_cli else None,
+        attach=args.attach,
+        extra_subscribers=args.extra_subscribers,
+        discovery_range=args.discovery_range,
+        node_parameters=parse_node_parameters(args.set),
+        live=live,
+        live_rate=live_rate,
+        live_wait=args.live_wait,
+        max_share=args.max_share,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -898,7 +1123,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = config_from_args(args)
         if not config.attach:
-            checked_parameter_set(config.parameter_set)  # bad input: stderr, exit 2, no node started
+            checked_parameter_set(
+                config.parameter_set
+            )  # bad input: stderr, exit 2, no node started
     except LaunchError as error:
         print(f"tirebench launch: {error}", file=sys.stderr)
         return error.exit_code

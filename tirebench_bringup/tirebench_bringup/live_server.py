@@ -46,10 +46,14 @@ from typing import Any
 from tirebench_bringup.bag.run_metadata import TopicCounts, step_reader
 
 DEFAULT_HOST = "127.0.0.1"
-DEFAULT_BACKLOG = 1024  # messages queued per viewer before its oldest is dropped (the SDK's default)
+DEFAULT_BACKLOG = (
+    1024  # messages queued per viewer before its oldest is dropped (the SDK's default)
+)
 _SDK_LOGGER = "foxglove"
 _OVERFLOW_LOGGER = "foxglove.websocket.connected_client.send_lossy"
-_HOSTNAME = re.compile(r"[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?)*")
+_HOSTNAME = re.compile(
+    r"[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?)*"
+)
 
 
 class LiveViewError(ValueError):
@@ -70,13 +74,17 @@ def parse_address(text: str) -> tuple[str, int]:
         ipaddress.ip_address(host)
     except ValueError:
         if not _HOSTNAME.fullmatch(host):
-            raise LiveViewError(f"live view address {text!r}: {host!r} is neither an IP address nor a host "
-                                "name (IPv6 goes in brackets: [::1]:8765)") from None
+            raise LiveViewError(
+                f"live view address {text!r}: {host!r} is neither an IP address nor a host "
+                "name (IPv6 goes in brackets: [::1]:8765)"
+            ) from None
     try:
         port = int(port_text)
     except ValueError:
-        raise LiveViewError(f"live view address {text!r}: expected [HOST:]PORT, e.g. 8765 or "
-                            "127.0.0.1:8765 (PORT 0 = any free port)") from None
+        raise LiveViewError(
+            f"live view address {text!r}: expected [HOST:]PORT, e.g. 8765 or "
+            "127.0.0.1:8765 (PORT 0 = any free port)"
+        ) from None
     if not 0 <= port <= 65535:
         raise LiveViewError(f"live view port {port} is not in 0..65535")
     return host, port
@@ -87,7 +95,9 @@ def check_rate(rate: float) -> float:
     try:
         value = float(rate)
     except (TypeError, ValueError):
-        raise LiveViewError(f"live view rate {rate!r} must be a number of Hz (0 = full rate)") from None
+        raise LiveViewError(
+            f"live view rate {rate!r} must be a number of Hz (0 = full rate)"
+        ) from None
     if not value >= 0 or value == float("inf"):
         raise LiveViewError(f"live view rate {rate!r} must be >= 0 Hz (0 = full rate)")
     return value
@@ -115,14 +125,21 @@ class TopicServeCounts:
         return self.steps.missed
 
     def as_dict(self) -> dict[str, int]:
-        return {"received": self.received, "served": self.served, "decimated": self.decimated,
-                "unwatched": self.unwatched, "missed": self.missed}
+        return {
+            "received": self.received,
+            "served": self.served,
+            "decimated": self.decimated,
+            "unwatched": self.unwatched,
+            "missed": self.missed,
+        }
 
 
 class LiveTopic:
     """One served topic: a Foxglove channel (cdr, ros2msg schema) and its counts."""
 
-    def __init__(self, name: str, type_name: str, definition: str, channel: Any, rate: float) -> None:
+    def __init__(
+        self, name: str, type_name: str, definition: str, channel: Any, rate: float
+    ) -> None:
         self.name = name
         self.type_name = type_name
         self.channel = channel
@@ -206,8 +223,14 @@ class LiveServer:
         LiveViewError: a bad option, or the address cannot be bound.
     """
 
-    def __init__(self, host: str = DEFAULT_HOST, port: int = 8765, rate: float = 0.0,
-                 backlog: int = DEFAULT_BACKLOG, name: str = "tirebench") -> None:
+    def __init__(
+        self,
+        host: str = DEFAULT_HOST,
+        port: int = 8765,
+        rate: float = 0.0,
+        backlog: int = DEFAULT_BACKLOG,
+        name: str = "tirebench",
+    ) -> None:
         import foxglove
 
         self.rate = check_rate(rate)
@@ -224,9 +247,14 @@ class LiveServer:
         # One context per server: its channels are not mixed with another server's in this process.
         self.context = foxglove.Context()
         try:
-            self.server = foxglove.start_server(name=name, host=host, port=int(port),
-                                                server_listener=self.listener,
-                                                message_backlog_size=int(backlog), context=self.context)
+            self.server = foxglove.start_server(
+                name=name,
+                host=host,
+                port=int(port),
+                server_listener=self.listener,
+                message_backlog_size=int(backlog),
+                context=self.context,
+            )
         except (RuntimeError, OSError, ValueError) as error:
             raise LiveViewError(f"live view cannot listen on {host}:{port}: {error}") from None
         self.host = host
@@ -245,8 +273,12 @@ class LiveServer:
         from tirebench_bringup.bag.message_definitions import normalize_type_name
 
         full_type = normalize_type_name(type_name)
-        channel = Channel(name, schema=Schema(name=full_type, encoding="ros2msg", data=definition.encode()),
-                          message_encoding="cdr", context=self.context)
+        channel = Channel(
+            name,
+            schema=Schema(name=full_type, encoding="ros2msg", data=definition.encode()),
+            message_encoding="cdr",
+            context=self.context,
+        )
         topic = LiveTopic(name, full_type, definition, channel, self.rate)
         self.topics[name] = topic
         return topic
@@ -274,9 +306,11 @@ class LiveServer:
     def summary(self) -> str:
         """One line of counts (the node logs it at exit and publishes it on /diagnostics)."""
         t = self.totals()
-        return (f"served {t['served']} of {t['received']} messages ({t['decimated']} decimated, "
-                f"{t['unwatched']} with no viewer subscribed); dropped: {t['missed']} missed before the "
-                f"live view (step gaps), viewer outbox full {t['viewer_overflows']} time(s)")
+        return (
+            f"served {t['served']} of {t['received']} messages ({t['decimated']} decimated, "
+            f"{t['unwatched']} with no viewer subscribed); dropped: {t['missed']} missed before the "
+            f"live view (step gaps), viewer outbox full {t['viewer_overflows']} time(s)"
+        )
 
     def stop(self) -> None:
         self.server.stop()

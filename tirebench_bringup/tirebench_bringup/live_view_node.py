@@ -56,16 +56,31 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from tirebench_bringup.bag.message_definitions import DefinitionNotFound, full_definition_text, message_class
-from tirebench_bringup.live_server import (DEFAULT_BACKLOG, DEFAULT_HOST, LiveServer, LiveTopic, LiveViewError,
-                                          check_rate)
+from tirebench_bringup.bag.message_definitions import (
+    DefinitionNotFound,
+    full_definition_text,
+    message_class,
+)
+from tirebench_bringup.live_server import (
+    DEFAULT_BACKLOG,
+    DEFAULT_HOST,
+    LiveServer,
+    LiveTopic,
+    LiveViewError,
+    check_rate,
+)
 from tirebench_plant import node_runtime, topics
 from tirebench_plant.node_parameters import declare
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "live_view"
-DEFAULT_TOPICS = [topics.PLANT_STATE, topics.REFERENCE, topics.MOTOR_COMMAND, topics.CONTROLLER_STATE,
-                  topics.DIAGNOSTICS]
+DEFAULT_TOPICS = [
+    topics.PLANT_STATE,
+    topics.REFERENCE,
+    topics.MOTOR_COMMAND,
+    topics.CONTROLLER_STATE,
+    topics.DIAGNOSTICS,
+]
 DIAGNOSTIC_NAME = "tirebench: live_view"
 SERVING_LINE = "live view serving"  # the launcher reads the URL off this log line
 SUMMARY_LINE = "live view summary:"
@@ -77,35 +92,56 @@ class LiveViewNode(Node):
         host = str(declare(self, "host", DEFAULT_HOST, "address to listen on (default loopback)"))
         port = int(declare(self, "port", 8765, "TCP port; 0 = any free port"))
         # -p rate:=50 arrives as an integer: accept any number.
-        rate = check_rate(self.declare_parameter(
-            "rate", 0.0, ParameterDescriptor(description="decimation [Hz]; 0 = full rate",
-                                             dynamic_typing=True)).value)
+        rate = check_rate(
+            self.declare_parameter(
+                "rate",
+                0.0,
+                ParameterDescriptor(
+                    description="decimation [Hz]; 0 = full rate", dynamic_typing=True
+                ),
+            ).value
+        )
         backlog = int(declare(self, "backlog", DEFAULT_BACKLOG, "messages queued per viewer"))
         depth = int(declare(self, "queue_depth", 1000, "DDS history per topic (KEEP_LAST)"))
-        self.poll_period = float(self.declare_parameter(
-            "poll_period", 0.02, ParameterDescriptor(description="take queued messages this often [s]",
-                                                     dynamic_typing=True)).value)
+        self.poll_period = float(
+            self.declare_parameter(
+                "poll_period",
+                0.02,
+                ParameterDescriptor(
+                    description="take queued messages this often [s]", dynamic_typing=True
+                ),
+            ).value
+        )
         wanted = [t for t in declare(self, "topics", DEFAULT_TOPICS, "topics to serve") if t]
         if depth < 1:
             raise LiveViewError(f"queue_depth must be >= 1, got {depth}")
         if not 0 < self.poll_period <= 1.0:
             raise LiveViewError(f"poll_period must be in (0, 1] s, got {self.poll_period}")
-        self.qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                              reliability=ReliabilityPolicy.BEST_EFFORT,
-                              durability=DurabilityPolicy.VOLATILE)
+        self.qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=depth,
+            reliability=ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.VOLATILE,
+        )
         self.server = LiveServer(host, port, rate=rate, backlog=backlog)
         self.hand_taken = ManualTakeGroup()
         self.served: list[tuple[Any, LiveTopic]] = []  # (subscription, live topic)
         self.pending = [self._resolve(t) for t in wanted]  # not subscribed yet (type unknown)
-        self.known = {"/clock": "rosgraph_msgs/msg/Clock", topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
-                      **{self._resolve(t): type_name for t, type_name in topics.TOPIC_TYPES.items()}}
-        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                           topics.DIAGNOSTICS_QOS)
+        self.known = {
+            "/clock": "rosgraph_msgs/msg/Clock",
+            topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+            **{self._resolve(t): type_name for t, type_name in topics.TOPIC_TYPES.items()},
+        }
+        self.diagnostics_publisher = self.create_publisher(
+            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
+        )
         self.discover()
         self.create_timer(1.0, self.report)
-        self.get_logger().info(f"{SERVING_LINE} {self.server.url} (rate "
-                               f"{'full' if not rate else f'{rate:g} Hz'}, topics "
-                               f"{', '.join(t.name for _, t in self.served) or 'none yet'})")
+        self.get_logger().info(
+            f"{SERVING_LINE} {self.server.url} (rate "
+            f"{'full' if not rate else f'{rate:g} Hz'}, topics "
+            f"{', '.join(t.name for _, t in self.served) or 'none yet'})"
+        )
 
     def _resolve(self, topic: str) -> str:
         return topic if topic.startswith("/") else f"{self.get_namespace().rstrip('/')}/{topic}"
@@ -124,11 +160,19 @@ class LiveViewNode(Node):
                 message_type = message_class(type_name)
                 definition = full_definition_text(type_name)
             except (ImportError, AttributeError, DefinitionNotFound, ValueError) as error:
-                self.get_logger().error(f"not serving {name}: type {type_name} is not available here ({error})")
+                self.get_logger().error(
+                    f"not serving {name}: type {type_name} is not available here ({error})"
+                )
                 continue
             live = self.server.add_topic(name, type_name, definition)
-            subscription = self.create_subscription(message_type, name, lambda _m: None, self.qos, raw=True,
-                                                    callback_group=self.hand_taken)
+            subscription = self.create_subscription(
+                message_type,
+                name,
+                lambda _m: None,
+                self.qos,
+                raw=True,
+                callback_group=self.hand_taken,
+            )
             self.served.append((subscription, live))
 
     @property
@@ -152,11 +196,16 @@ class LiveViewNode(Node):
         totals = self.server.totals()
         lost = totals["missed"] or totals["viewer_overflows"]
         status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if lost else DiagnosticStatus.OK, name=DIAGNOSTIC_NAME,
-            message=self.server.summary(), hardware_id="live_view",
-            values=[KeyValue(key="url", value=self.server.url),
-                    KeyValue(key="viewers", value=str(self.server.viewers()))]
-            + [KeyValue(key=key, value=str(value)) for key, value in totals.items()])
+            level=DiagnosticStatus.WARN if lost else DiagnosticStatus.OK,
+            name=DIAGNOSTIC_NAME,
+            message=self.server.summary(),
+            hardware_id="live_view",
+            values=[
+                KeyValue(key="url", value=self.server.url),
+                KeyValue(key="viewers", value=str(self.server.viewers())),
+            ]
+            + [KeyValue(key=key, value=str(value)) for key, value in totals.items()],
+        )
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
@@ -164,11 +213,17 @@ class LiveViewNode(Node):
     def close(self) -> None:
         for event in self.server.listener.take_events():
             self.get_logger().info(event)
-        usage = resource.getrusage(resource.RUSAGE_SELF)  # this process: the node and the SDK's threads
-        self.get_logger().info(f"{SUMMARY_LINE} {self.server.summary()}; live view process CPU "
-                               f"{usage.ru_utime + usage.ru_stime:.2f} s")
+        usage = resource.getrusage(
+            resource.RUSAGE_SELF
+        )  # this process: the node and the SDK's threads
+        self.get_logger().info(
+            f"{SUMMARY_LINE} {self.server.summary()}; live view process CPU "
+            f"{usage.ru_utime + usage.ru_stime:.2f} s"
+        )
         for _, live in self.served:
-            self.get_logger().info(f"  {live.name}: " + ", ".join(f"{k} {v}" for k, v in live.counts.as_dict().items()))
+            self.get_logger().info(
+                f"  {live.name}: " + ", ".join(f"{k} {v}" for k, v in live.counts.as_dict().items())
+            )
         self.server.stop()
 
 
@@ -185,8 +240,14 @@ def run(node: LiveViewNode, waiter: MessageWaiter) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_runtime.run_node("live_view_node", argv, LiveViewNode,
-                                 lambda node: node.subscriptions_to_watch, run, on_stop=LiveViewNode.close)
+    return node_runtime.run_node(
+        "live_view_node",
+        argv,
+        LiveViewNode,
+        lambda node: node.subscriptions_to_watch,
+        run,
+        on_stop=LiveViewNode.close,
+    )
 
 
 if __name__ == "__main__":

@@ -27,8 +27,7 @@ class ExecutableNotFound(RuntimeError):
     """The package or its executable is not in the ament index."""
 
 
-def find_executable(package: str, executable: str,
-                    env: Mapping[str, str] | None = None) -> Path:
+def find_executable(package: str, executable: str, env: Mapping[str, str] | None = None) -> Path:
     """``<prefix>/lib/<package>/<executable>`` for the first prefix that has it.
 
     Searches AMENT_PREFIX_PATH like ``ros2 run`` (via ament_index_python).
@@ -40,7 +39,7 @@ def find_executable(package: str, executable: str,
         os.environ["AMENT_PREFIX_PATH"] = env["AMENT_PREFIX_PATH"]
     try:
         prefix = Path(get_package_prefix(package))
-    except (PackageNotFoundError, KeyError, EnvironmentError) as error:
+    except (OSError, PackageNotFoundError, KeyError) as error:
         raise ExecutableNotFound(
             f"package {package!r} is not in the ament index "
             f"(AMENT_PREFIX_PATH={os.environ.get('AMENT_PREFIX_PATH')!r}): {error}"
@@ -56,9 +55,13 @@ def find_executable(package: str, executable: str,
     return path
 
 
-def node_command(package: str, executable: str, ros_args: Sequence[str] = (),
-                 env: Mapping[str, str] | None = None, use_ros2_cli: bool | None = None
-                 ) -> list[str]:
+def node_command(
+    package: str,
+    executable: str,
+    ros_args: Sequence[str] = (),
+    env: Mapping[str, str] | None = None,
+    use_ros2_cli: bool | None = None,
+) -> list[str]:
     """The command line that starts one node, as ``ros2 run`` would."""
     search_path = (env or os.environ).get("PATH")
     ros2 = shutil.which("ros2", path=search_path)
@@ -86,15 +89,26 @@ class NodeProcess:
     _log: IO[bytes] | None = field(default=None, repr=False)
 
     @classmethod
-    def start(cls, name: str, command: Sequence[str], log_path: Path,
-              env: Mapping[str, str] | None = None, cwd: Path | None = None) -> NodeProcess:
+    def start(
+        cls,
+        name: str,
+        command: Sequence[str],
+        log_path: Path,
+        env: Mapping[str, str] | None = None,
+        cwd: Path | None = None,
+    ) -> NodeProcess:
         log_path.parent.mkdir(parents=True, exist_ok=True)
         log = log_path.open("ab")
         log.write(f"$ {' '.join(command)}\n".encode())
         log.flush()
         process = subprocess.Popen(
-            list(command), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            env=dict(env) if env is not None else None, cwd=cwd, start_new_session=True,
+            list(command),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=dict(env) if env is not None else None,
+            cwd=cwd,
+            start_new_session=True,
         )
         return cls(name, list(command), log_path, process, log)
 

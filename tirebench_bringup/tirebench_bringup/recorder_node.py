@@ -133,6 +133,7 @@ from typing import Any
 
 import yaml
 
+from tirebench_bringup.bag.cdr import FieldReader
 from tirebench_bringup.bag.errors import BagError
 from tirebench_bringup.bag.message_definitions import (
     DefinitionNotFound,
@@ -142,33 +143,53 @@ from tirebench_bringup.bag.message_definitions import (
     parse_schema,
     type_description_hash,
 )
-from tirebench_bringup.bag.cdr import FieldReader
 from tirebench_bringup.bag.run_metadata import (
     COUNTS_RECORD,
     RUN_RECORD,
     ReceptionCounts,
     RunMetadata,
     parse_notes,
-    software_version,
     run_id_reader,
+    software_version,
     step_reader,
     to_custom_data,
 )
-from tirebench_bringup.bag.writer import COMPRESSIONS, BagWriter, BagWriteError
+from tirebench_bringup.bag.writer import COMPRESSIONS, BagWriteError, BagWriter
 from tirebench_plant import node_runtime
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "recorder"
 NAMESPACE = "/tirebench"
-DEFAULT_TOPICS = ["plant_state", "reference", "motor_command", "controller_state", "parameter_changes",
-                  "/clock", "/diagnostics", "run_verdict"]
+DEFAULT_TOPICS = [
+    "plant_state",
+    "reference",
+    "motor_command",
+    "controller_state",
+    "parameter_changes",
+    "/clock",
+    "/diagnostics",
+    "run_verdict",
+]
 VERDICT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 PLANT_TYPE = "tirebench_msgs/msg/PlantState"
 CONTROLLER_TYPE = "tirebench_msgs/msg/ControllerState"
-PLANT_EVENT_FIELDS = ("step", "current", "tire_speed", "roller_speed", "over_current_tripped",
-                      "over_speed_tripped", "emergency_stop_latched", "command_timeout", "voltage_clipped",
-                      "command_rejected", "timed_out_steps", "clipped_commands", "rejected_commands",
-                      "foreign_commands", "duplicate_commands")
+PLANT_EVENT_FIELDS = (
+    "step",
+    "current",
+    "tire_speed",
+    "roller_speed",
+    "over_current_tripped",
+    "over_speed_tripped",
+    "emergency_stop_latched",
+    "command_timeout",
+    "voltage_clipped",
+    "command_rejected",
+    "timed_out_steps",
+    "clipped_commands",
+    "rejected_commands",
+    "foreign_commands",
+    "duplicate_commands",
+)
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
 #: MCAP metadata record listing the accepted runtime parameter changes (``changes``: a YAML list).
@@ -194,6 +215,7 @@ def parameter_set_text(name_or_path: str) -> str:
         return path.read_text()
     try:
         from tirebench_plant.parameters import parameter_set_path
+
         return Path(parameter_set_path(name_or_path)).read_text()
     except (ImportError, LookupError, OSError, ValueError):
         return ""
@@ -205,7 +227,9 @@ def _set_name(parameter_yaml: str) -> str:
     from tirebench_plant.parameters import ParameterError
 
     try:
-        return str(bench_block(read_parameter_data(parameter_yaml, "parameter set")).get("name", ""))
+        return str(
+            bench_block(read_parameter_data(parameter_yaml, "parameter set")).get("name", "")
+        )
     except ParameterError:
         return ""
 
@@ -228,7 +252,9 @@ def parse_gains(text: str) -> dict[str, Any]:
     for item in text.split(","):
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
-            raise ValueError(f"gains {text!r} must be a YAML mapping ({{slip_gain: 50}}) or key=value pairs")
+            raise ValueError(
+                f"gains {text!r} must be a YAML mapping ({{slip_gain: 50}}) or key=value pairs"
+            )
         pairs[key.strip()] = yaml.safe_load(raw)
     return pairs
 
@@ -281,18 +307,24 @@ class RecorderSettings:
     def problems(self) -> list[str]:
         found = []
         if self.compression not in COMPRESSIONS:
-            found.append(f"compression {self.compression!r} is not one of {', '.join(COMPRESSIONS)}")
+            found.append(
+                f"compression {self.compression!r} is not one of {', '.join(COMPRESSIONS)}"
+            )
         if self.chunk_size <= 0:
             found.append(f"chunk_size must be > 0 bytes, got {self.chunk_size}")
         for name in ("flush_period", "max_bag_duration", "done_grace"):
             if getattr(self, name) < 0:
                 found.append(f"{name} must be >= 0 s, got {getattr(self, name)}")
         if self.max_bag_size < 0 or 0 < self.max_bag_size <= 1024:
-            found.append(f"max_bag_size must be 0 (no split) or > 1024 bytes, got {self.max_bag_size}")
+            found.append(
+                f"max_bag_size must be 0 (no split) or > 1024 bytes, got {self.max_bag_size}"
+            )
         if self.take_batch < 1:
             found.append(f"take_batch must be >= 1, got {self.take_batch}")
         if self.history_depth < 0:
-            found.append(f"history_depth must be 0 (KEEP_ALL) or a positive depth, got {self.history_depth}")
+            found.append(
+                f"history_depth must be 0 (KEEP_ALL) or a positive depth, got {self.history_depth}"
+            )
         if not self.all_topics and not self.topics:
             found.append("topics is empty and all_topics is false: nothing to record")
         return found
@@ -326,8 +358,9 @@ def declare_settings(node: Any) -> RecorderSettings:
     descriptions = _parameter_descriptions()
 
     def described(name: str, dynamic: bool = False) -> Any:
-        return ParameterDescriptor(description=descriptions.get(name, ""), read_only=True,
-                                   dynamic_typing=dynamic)
+        return ParameterDescriptor(
+            description=descriptions.get(name, ""), read_only=True, dynamic_typing=dynamic
+        )
 
     def get(name: str, default: Any) -> Any:
         return node.declare_parameter(name, default, described(name)).value
@@ -347,9 +380,13 @@ def declare_settings(node: Any) -> RecorderSettings:
     parameter_file = get("parameter_file", "")
     configuration_file = get("configuration_file", "")
     try:
-        configuration = Path(configuration_file).read_text(encoding="utf-8") if configuration_file else ""
+        configuration = (
+            Path(configuration_file).read_text(encoding="utf-8") if configuration_file else ""
+        )
     except OSError as error:
-        raise ValueError(f"configuration_file {configuration_file!r} cannot be read: {error}") from None
+        raise ValueError(
+            f"configuration_file {configuration_file!r} cannot be read: {error}"
+        ) from None
     parameter_yaml = parameter_set_text(parameter_file or parameter_set)
     if not parameter_set and parameter_yaml:
         parameter_set = _set_name(parameter_yaml) or parameter_file
@@ -419,10 +456,15 @@ class NodeParameterFetch:
                 self.future, self.sent = self.lister.call_async(ListParameters.Request()), now
         elif not self.names and self.future.done():
             self.names = list(self.future.result().result.names) or ["use_sim_time"]
-            self.future, self.sent = self.getter.call_async(GetParameters.Request(names=self.names)), now
+            self.future, self.sent = (
+                self.getter.call_async(GetParameters.Request(names=self.names)),
+                now,
+            )
         elif self.names and self.future.done():
-            self.values = {name: parameter_value_to_python(value)
-                           for name, value in zip(self.names, self.future.result().values)}
+            self.values = {
+                name: parameter_value_to_python(value)
+                for name, value in zip(self.names, self.future.result().values)
+            }
             self.node.destroy_client(self.lister)
             self.node.destroy_client(self.getter)
             return True
@@ -432,8 +474,20 @@ class NodeParameterFetch:
 class _Topic:
     """One recorded topic: its bag id (None until it is in the bag) and its field readers."""
 
-    __slots__ = ("name", "type_name", "bag_id", "definition", "stamp", "step", "subscription", "done",
-                 "matched", "record", "run", "events")
+    __slots__ = (
+        "name",
+        "type_name",
+        "bag_id",
+        "definition",
+        "stamp",
+        "step",
+        "subscription",
+        "done",
+        "matched",
+        "record",
+        "run",
+        "events",
+    )
 
     def __init__(self, name: str, type_name: str, bag_id: int | None, definition: str) -> None:
         self.name = name
@@ -477,9 +531,14 @@ class Recorder:
             # refuses files without one beside others).
             settings.run.run_id = secrets.token_hex(8)
         self.writer = BagWriter(
-            settings.output, compression=settings.compression, chunk_size=settings.chunk_size,
-            max_file_duration=settings.max_bag_duration or None, max_file_size=settings.max_bag_size or None,
-            custom_data=to_custom_data(settings.run.to_record()), reserve=WRITE_RESERVE)
+            settings.output,
+            compression=settings.compression,
+            chunk_size=settings.chunk_size,
+            max_file_duration=settings.max_bag_duration or None,
+            max_file_size=settings.max_bag_size or None,
+            custom_data=to_custom_data(settings.run.to_record()),
+            reserve=WRITE_RESERVE,
+        )
         self.writer.add_file_metadata(RUN_RECORD, settings.run.to_record())
         self.wanted = [self._resolve(t) for t in settings.topics]
         self.known_types = self._known_types()
@@ -489,19 +548,31 @@ class Recorder:
         self._fetch_client: Any = None  # rclpy.parameter_client.AsyncParameterClient of gains_from
         self._fetch_future: Any = None
         self.parameter_changes: list[bytes] = []  # serialized ParameterEvents of parameter_changes
-        self.step_grid: list[tuple[int, int] | None] = [None, None]  # (step, stamp ns) first / newest
+        self.step_grid: list[tuple[int, int] | None] = [
+            None,
+            None,
+        ]  # (step, stamp ns) first / newest
         self._fetch_names: list[str] = []
         # Without a configuration from the launcher (`tirebench record`), the bench nodes'
         # own parameters are the effective configuration: read them when they appear.
-        self._configuration_fetches = [] if settings.run.configuration else [
-            NodeParameterFetch(node, f"{NAMESPACE}/{name}") for name in ("plant", "driver", "trajectory", "controller")]
+        self._configuration_fetches = (
+            []
+            if settings.run.configuration
+            else [
+                NodeParameterFetch(node, f"{NAMESPACE}/{name}")
+                for name in ("plant", "driver", "trajectory", "controller")
+            ]
+        )
         self.discover()
 
     # -- topics -------------------------------------------------------------
     def _known_types(self) -> dict[str, str]:
         """Topic → type for the tirebench graph's topics (subscribed before any publisher exists)."""
-        known = {"/clock": "rosgraph_msgs/msg/Clock", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-                 self._resolve("run_verdict"): VERDICT_TYPE}
+        known = {
+            "/clock": "rosgraph_msgs/msg/Clock",
+            "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+            self._resolve("run_verdict"): VERDICT_TYPE,
+        }
         try:
             from tirebench_plant.topics import TOPIC_TYPES
         except ImportError:
@@ -552,19 +623,26 @@ class Recorder:
         self._configuration_fetches = [f for f in self._configuration_fetches if f not in done]
         run = self.settings.run
         configuration = run.effective_configuration or {
-            "source": "read from the bench nodes' parameter services by the recorder", "nodes": {}}
+            "source": "read from the bench nodes' parameter services by the recorder",
+            "nodes": {},
+        }
         for fetch in done:
             name = fetch.target.rsplit("/", 1)[1]
             values = {k: v for k, v in sorted(fetch.values.items())}
             key = "plant" if name == "driver" else name
             configuration["nodes"][key] = values
             if key == "plant":
-                configuration["plant"] = {"kind": "driver" if name == "driver" else "simulated",
-                                          **({"device": values.get("device")} if name == "driver" else {})}
+                configuration["plant"] = {
+                    "kind": "driver" if name == "driver" else "simulated",
+                    **({"device": values.get("device")} if name == "driver" else {}),
+                }
                 configuration["mode"] = values.get("mode", "hardware" if name == "driver" else "?")
                 configuration["control_period"] = values.get("control_period")
             if key == "trajectory":
-                configuration["maneuver"] = {"name": values.get("maneuver"), "set": values.get("maneuver_set", "")}
+                configuration["maneuver"] = {
+                    "name": values.get("maneuver"),
+                    "set": values.get("maneuver_set", ""),
+                }
         run.configuration = yaml.safe_dump(configuration, sort_keys=False)
         if not run.parameter_set and "plant" in configuration["nodes"]:
             run.parameter_set = str(configuration["nodes"]["plant"].get("name", ""))
@@ -572,7 +650,9 @@ class Recorder:
         self.writer.add_file_metadata(RUN_RECORD, record)  # the loader takes the last one
         for key, value in to_custom_data(record).items():
             self.writer.set_custom_data(key, value)
-        self.node.get_logger().info("run configuration: parameters of " + ", ".join(f.target for f in done))
+        self.node.get_logger().info(
+            "run configuration: parameters of " + ", ".join(f.target for f in done)
+        )
 
     def _fetch_controller_parameters(self) -> None:
         """Ask the controller node for its kind, gains and map through rclpy's parameter client
@@ -588,7 +668,9 @@ class Recorder:
         client = self._fetch_client
         if self._fetch_future is None:
             if client.services_are_ready():
-                self._fetch_future = client.list_parameters(prefixes=["gains", "friction_map"], depth=0)
+                self._fetch_future = client.list_parameters(
+                    prefixes=["gains", "friction_map"], depth=0
+                )
             return
         if not self._fetch_future.done():
             return
@@ -597,20 +679,26 @@ class Recorder:
             self._fetch_names = ["controller", *answer.result.names]
             self._fetch_future = client.get_parameters(self._fetch_names)
             return
-        values = {name: parameter_value_to_python(value) for name, value in zip(self._fetch_names, answer.values)}
+        values = {
+            name: parameter_value_to_python(value)
+            for name, value in zip(self._fetch_names, answer.values)
+        }
         self._fetch_state = "done"
         self._note_controller(target, values)
 
     def _note_controller(self, source: str, values: dict[str, Any]) -> None:
         run = self.settings.run
         kind = str(values.get("controller", "") or "")
-        overrides = {k[len("gains."):]: v for k, v in values.items() if k.startswith("gains.")}
-        friction_map = {k[len("friction_map."):]: v for k, v in values.items() if k.startswith("friction_map.")}
+        overrides = {k[len("gains.") :]: v for k, v in values.items() if k.startswith("gains.")}
+        friction_map = {
+            k[len("friction_map.") :]: v for k, v in values.items() if k.startswith("friction_map.")
+        }
         effective: dict[str, Any] = dict(overrides)
         try:
             import dataclasses
 
             from tirebench_control.gains import gains_from_mapping
+
             mapping = {"type": "pi" if kind == "pi" else "backstepping", **overrides}
             if kind == "thesis_form":
                 mapping["thesis_form"] = True
@@ -629,7 +717,9 @@ class Recorder:
             self.writer.add_file_metadata(RUN_RECORD, record)  # the loader takes the last one
             for key, value in to_custom_data(record).items():
                 self.writer.set_custom_data(key, value)
-            self.node.get_logger().info(f"run metadata: controller {run.controller!r}, gains from {source}")
+            self.node.get_logger().info(
+                f"run metadata: controller {run.controller!r}, gains from {source}"
+            )
 
     def _subscribe(self, name: str, type_name: str, publishers: list[Any] | None) -> None:
         """Subscribe ``name``; with ``publishers`` None (a known type, no publisher yet) the QoS is
@@ -639,12 +729,16 @@ class Recorder:
             topic_class = message_class(type_name)
             definition = full_definition_text(type_name)
         except (ImportError, AttributeError, DefinitionNotFound, ValueError) as error:
-            self.node.get_logger().error(f"not recording {name}: type {type_name} is not available here ({error})")
+            self.node.get_logger().error(
+                f"not recording {name}: type {type_name} is not available here ({error})"
+            )
             self.topics[name] = _Topic(name, type_name, None, definition="")
             return
         offered = [p.qos_profile for p in publishers or []]
         reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-        latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+        latched = bool(offered) and all(
+            q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered
+        )
         depth = self.settings.history_depth
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST if depth > 0 else HistoryPolicy.KEEP_ALL,
@@ -654,7 +748,9 @@ class Recorder:
         )
         topic = _Topic(name, type_name, None, definition=definition)
         if normalize_type_name(type_name) == REFERENCE_TYPE:
-            topic.done = FieldReader(parse_schema(type_name, definition), type_name, ("step", "done"))
+            topic.done = FieldReader(
+                parse_schema(type_name, definition), type_name, ("step", "done")
+            )
         topic.events = self._event_reader(type_name, definition)
         topic.stamp = _stamp_reader(type_name, definition)
         topic.step = step_reader(type_name, definition)
@@ -664,11 +760,13 @@ class Recorder:
         self.counts.topic(name)
         topic.record = self._recorder_for(topic)
         topic.subscription = self.node.create_subscription(
-            topic_class, name, topic.record, qos, raw=True, callback_group=self._hand_taken)
+            topic_class, name, topic.record, qos, raw=True, callback_group=self._hand_taken
+        )
         self.topics[name] = topic
         self.node.get_logger().info(
             f"recording {name} [{type_name}] ({'reliable' if reliable else 'best effort'}, "
-            f"{'keep all' if depth == 0 else f'keep last {depth}'})")
+            f"{'keep all' if depth == 0 else f'keep last {depth}'})"
+        )
 
     def _event_reader(self, type_name: str, definition: str) -> Callable[[bytes], None] | None:
         """For PlantState and ControllerState: read the verdict's flags and counters of each message
@@ -676,11 +774,16 @@ class Recorder:
         from types import SimpleNamespace
 
         fields = {PLANT_TYPE: PLANT_EVENT_FIELDS, CONTROLLER_TYPE: ("step", "input_fault")}.get(
-            normalize_type_name(type_name))
+            normalize_type_name(type_name)
+        )
         if fields is None:
             return None
         reader = FieldReader(parse_schema(type_name, definition), type_name, fields)
-        feed = self.collector.plant_state if fields is PLANT_EVENT_FIELDS else self.collector.controller_state
+        feed = (
+            self.collector.plant_state
+            if fields is PLANT_EVENT_FIELDS
+            else self.collector.controller_state
+        )
 
         def read(data: bytes) -> None:
             values = reader.read(data)
@@ -693,16 +796,24 @@ class Recorder:
         """Register the topic in the bag with the QoS and type hash its publishers offer."""
         hashes = {str(p.topic_type_hash) for p in publishers} - {"INVALID"}
         type_hash = hashes.pop() if len(hashes) == 1 else type_description_hash(topic.type_name)
-        topic.bag_id = self.writer.add_topic(topic.name, topic.type_name,
-                                             offered_qos_profiles=[p.qos_profile for p in publishers],
-                                             type_hash=type_hash, definition=topic.definition)
+        topic.bag_id = self.writer.add_topic(
+            topic.name,
+            topic.type_name,
+            offered_qos_profiles=[p.qos_profile for p in publishers],
+            type_hash=type_hash,
+            definition=topic.definition,
+        )
 
     def _recorder_for(self, topic: _Topic) -> Callable[[bytes], None]:
         record = self._plain_recorder_for(topic)
-        if topic.type_name == "rcl_interfaces/msg/ParameterEvent" and topic.name.endswith("/parameter_changes"):
+        if topic.type_name == "rcl_interfaces/msg/ParameterEvent" and topic.name.endswith(
+            "/parameter_changes"
+        ):
+
             def record_change(data: bytes, record=record) -> None:
                 record(data)
                 self.parameter_changes.append(data)
+
             return record_change
         if topic.type_name == "tirebench_msgs/msg/PlantState" and topic.step and topic.stamp:
             read_stamp, read_step = topic.stamp, topic.step
@@ -715,6 +826,7 @@ class Recorder:
                 if self.step_grid[0] is None:
                     self.step_grid[0] = pair
                 self.step_grid[1] = pair
+
             return record_state
         return record
 
@@ -845,17 +957,25 @@ class Recorder:
 
         try:
             self.launcher_verdict = Verdict.from_record(
-                {kv.key: kv.value for kv in deserialize_message(bytes(data), DiagnosticStatus).values})
+                {
+                    kv.key: kv.value
+                    for kv in deserialize_message(bytes(data), DiagnosticStatus).values
+                }
+            )
         except (ValueError, KeyError, TypeError) as error:
             self.node.get_logger().error(f"run_verdict message is not a verdict: {error}")
             return
         self._write_verdict(self.launcher_verdict)
-        self.node.get_logger().info(f"run verdict from the launcher: {self.launcher_verdict.headline()}")
+        self.node.get_logger().info(
+            f"run verdict from the launcher: {self.launcher_verdict.headline()}"
+        )
 
     def _write_verdict(self, verdict: Any) -> None:
         from tirebench_bringup.verdict import VERDICT_RECORD
 
-        self.writer.add_file_metadata(VERDICT_RECORD, verdict.to_record())  # the loader takes the last one
+        self.writer.add_file_metadata(
+            VERDICT_RECORD, verdict.to_record()
+        )  # the loader takes the last one
         for key, value in verdict.to_custom_data().items():
             self.writer.set_custom_data(key, value)
 
@@ -866,11 +986,15 @@ class Recorder:
         events = []
         for name, counts in sorted(self.counts.topics.items()):
             if counts.missed:
-                events.append(RunEvent("missed_message", counts.first_missed, counts.missed, detail=name))
+                events.append(
+                    RunEvent("missed_message", counts.first_missed, counts.missed, detail=name)
+                )
             if counts.out_of_order:
                 events.append(RunEvent("out_of_order", None, counts.out_of_order, detail=name))
         if self.writer.failure is not None:
-            events.append(RunEvent("recorder_write_error", None, 1, detail=str(self.writer.failure)))
+            events.append(
+                RunEvent("recorder_write_error", None, 1, detail=str(self.writer.failure))
+            )
         return events
 
     def final_verdict(self) -> Any:
@@ -882,19 +1006,36 @@ class Recorder:
         plant = self.counts.topics.get(self._resolve("plant_state"))
         if self.closed_by == "lifeline lost":
             # The launcher is gone before it could judge: the run was cut short.
-            events.append(RunEvent("run_incomplete", plant.last_step if plant is not None else None,
-                                   detail="the launcher's lifeline was lost"))
+            events.append(
+                RunEvent(
+                    "run_incomplete",
+                    plant.last_step if plant is not None else None,
+                    detail="the launcher's lifeline was lost",
+                )
+            )
         if self.launcher_verdict is not None:
             return rejudge(self.launcher_verdict, events, source="launcher + recorder counts")
-        last = self.done_step if self.done_step is not None else (plant.last_step if plant is not None else None)
-        steps = (last - plant.first_step + 1) if plant is not None and plant.first_step is not None \
-            and last is not None else 0
-        return judge(events + self.collector.events(), steps,
-                     source="recorder only (no launcher verdict): the recorded states and reception counts")
+        last = (
+            self.done_step
+            if self.done_step is not None
+            else (plant.last_step if plant is not None else None)
+        )
+        steps = (
+            (last - plant.first_step + 1)
+            if plant is not None and plant.first_step is not None and last is not None
+            else 0
+        )
+        return judge(
+            events + self.collector.events(),
+            steps,
+            source="recorder only (no launcher verdict): the recorded states and reception counts",
+        )
 
     def close(self) -> None:
         changes = self.parameter_change_lines()
-        self.writer.set_custom_data("tirebench.parameter_changes", yaml.safe_dump(changes, width=1 << 16))
+        self.writer.set_custom_data(
+            "tirebench.parameter_changes", yaml.safe_dump(changes, width=1 << 16)
+        )
         for line in changes:
             self.node.get_logger().info(f"parameter change recorded: {line}")
         verdict = self.final_verdict()
@@ -904,14 +1045,17 @@ class Recorder:
             except BagWriteError as error:
                 self.node.get_logger().error(f"recorder: {error}")
                 self.closed_by = "write error"
-        if self.writer.failure is not None:  # at least metadata.yaml keeps it (the writer's reserve)
+        if (
+            self.writer.failure is not None
+        ):  # at least metadata.yaml keeps it (the writer's reserve)
             for key, value in verdict.to_custom_data().items():
                 self.writer.set_custom_data(key, value)
         record = self.counts.to_record()
         if self.writer.failure is None:
             try:
-                self.writer.add_file_metadata(PARAMETER_CHANGES_RECORD,
-                                              {"changes": yaml.safe_dump(changes)})
+                self.writer.add_file_metadata(
+                    PARAMETER_CHANGES_RECORD, {"changes": yaml.safe_dump(changes)}
+                )
                 self.writer.add_file_metadata(COUNTS_RECORD, record)
             except BagWriteError as error:
                 self.node.get_logger().error(f"recorder: {error}")
@@ -925,12 +1069,17 @@ class Recorder:
             self.node.get_logger().error(
                 f"recorder: the bag {self.settings.output} is incomplete ({self.writer.failure}); "
                 f"{self.counts.received} messages were received, "
-                + ("metadata.yaml written with tirebench.write_error" if written else
-                   "metadata.yaml could not be written either"))
+                + (
+                    "metadata.yaml written with tirebench.write_error"
+                    if written
+                    else "metadata.yaml could not be written either"
+                )
+            )
             return
         self.node.get_logger().info(
             f"closed bag {self.settings.output}: {info.message_count} messages, "
-            f"{self.counts.missed} missed by step number ({self.closed_by})")
+            f"{self.counts.missed} missed by step number ({self.closed_by})"
+        )
 
 
 def _overrides(args: argparse.Namespace) -> list[tuple[str, Any]]:
@@ -960,25 +1109,42 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench record",
         description="Record tirebench topics into a rosbag2-layout MCAP bag (see recorder_node's docs). "
-                    "ROS arguments may follow --ros-args.")
+        "ROS arguments may follow --ros-args.",
+    )
     parser.add_argument("-o", "--output", help="bag directory to create")
-    parser.add_argument("--topics", nargs="+", help="topics to record (default: the tirebench topics, /clock, /diagnostics)")
+    parser.add_argument(
+        "--topics",
+        nargs="+",
+        help="topics to record (default: the tirebench topics, /clock, /diagnostics)",
+    )
     parser.add_argument("-a", "--all-topics", action="store_true", help="record every topic")
-    parser.add_argument("--exclude-topics", nargs="+", help="with --all-topics: topics to leave out")
+    parser.add_argument(
+        "--exclude-topics", nargs="+", help="with --all-topics: topics to leave out"
+    )
     parser.add_argument("--compression", choices=COMPRESSIONS)
     parser.add_argument("--chunk-size", type=int, help="uncompressed bytes per chunk")
     parser.add_argument("--flush-period", type=float, help="close a chunk at least this often [s]")
     parser.add_argument("--max-bag-duration", type=float, help="split files after this long [s]")
     parser.add_argument("--max-bag-size", type=int, help="split files at this size [bytes]")
     parser.add_argument("--history-depth", type=int, help="0 = KEEP_ALL (default), N = KEEP_LAST N")
-    parser.add_argument("--stop-on-done", action="store_true", help="exit after the maneuver's last sample")
-    parser.add_argument("--done-grace", type=float, help="with --stop-on-done: wait at most this long [s]")
-    parser.add_argument("--parameter-set", dest="parameter_set", help="bench parameter set (name or file)")
+    parser.add_argument(
+        "--stop-on-done", action="store_true", help="exit after the maneuver's last sample"
+    )
+    parser.add_argument(
+        "--done-grace", type=float, help="with --stop-on-done: wait at most this long [s]"
+    )
+    parser.add_argument(
+        "--parameter-set", dest="parameter_set", help="bench parameter set (name or file)"
+    )
     parser.add_argument("--controller", help="controller type, for the run metadata")
     parser.add_argument("--gains", help="controller gains as a YAML mapping")
     parser.add_argument("--maneuver", help="maneuver, for the run metadata")
-    parser.add_argument("--note", action="append", metavar="KEY=VALUE",
-                        help="free-form note (tire=..., surface=..., operator=...); repeatable")
+    parser.add_argument(
+        "--note",
+        action="append",
+        metavar="KEY=VALUE",
+        help="free-form note (tire=..., surface=..., operator=...); repeatable",
+    )
     return parser
 
 
@@ -1013,8 +1179,12 @@ def main(argv: list[str] | None = None) -> int:
         stop.append(signal.Signals(signum).name)
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = Node(NODE_NAME, namespace=NAMESPACE, parameter_overrides=overrides,
-                automatically_declare_parameters_from_overrides=False)
+    node = Node(
+        NODE_NAME,
+        namespace=NAMESPACE,
+        parameter_overrides=overrides,
+        automatically_declare_parameters_from_overrides=False,
+    )
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     recorder: Recorder | None = None
@@ -1043,7 +1213,9 @@ def main(argv: list[str] | None = None) -> int:
         elif node_runtime.lifeline_lost():
             assert lifeline is not None
             recorder.closed_by = "lifeline lost"
-            node.get_logger().error(f"lifeline of launcher run {lifeline.run_hex} lost: closing the bag")
+            node.get_logger().error(
+                f"lifeline of launcher run {lifeline.run_hex} lost: closing the bag"
+            )
             _drain(waiter, recorder, limit=0.3)
             code = 1
     except BagWriteError as error:
@@ -1059,6 +1231,7 @@ def main(argv: list[str] | None = None) -> int:
             recorder.close()
         if node_runtime.lifeline_lost():
             import os
+
             os._exit(1)  # orphaned, the bag closed: be gone at once (as the bench nodes)
         if waiter is not None:
             waiter.destroy()
@@ -1089,8 +1262,9 @@ def _quote_parameters(ros_args: list[str]) -> list[str]:
     return out
 
 
-def _drain(waiter: MessageWaiter, recorder: Recorder, quiet: float = 0.05,
-           limit: float = 2.0) -> None:
+def _drain(
+    waiter: MessageWaiter, recorder: Recorder, quiet: float = 0.05, limit: float = 2.0
+) -> None:
     """Take what is already queued: a stop signal must not cut off samples DDS has delivered.
 
     Stops once ``quiet`` seconds pass without a message, or after ``limit``

@@ -30,12 +30,18 @@ from tirebench_bringup.bag.writer import COMPRESSIONS
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tirebench recover", description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", type=Path, help="bag directory (or .mcap file) to recover")
-    parser.add_argument("-o", "--output", type=Path, help="new bag directory (default: <bag>_recovered)")
-    parser.add_argument("--in-place", action="store_true", help="replace the bag's files by the recovered ones")
+    parser.add_argument(
+        "-o", "--output", type=Path, help="new bag directory (default: <bag>_recovered)"
+    )
+    parser.add_argument(
+        "--in-place", action="store_true", help="replace the bag's files by the recovered ones"
+    )
     parser.add_argument("--compression", choices=COMPRESSIONS, default="lz4")
     args = parser.parse_args(argv)
     try:
-        result = recover_bag(args.bag, args.output, in_place=args.in_place, compression=args.compression)
+        result = recover_bag(
+            args.bag, args.output, in_place=args.in_place, compression=args.compression
+        )
     except (BagError, OSError) as error:
         print(f"tirebench recover: {' '.join(str(error).split())}", file=sys.stderr)
         return 2

@@ -82,7 +82,9 @@ class ReplayPlan:
 def _clock_bytes(nanoseconds: int) -> bytes:
     """A serialized rosgraph_msgs/Clock (CDR little endian) for ``nanoseconds``."""
     sec, nanosec = divmod(nanoseconds, 1_000_000_000)
-    return b"\x00\x01\x00\x00" + sec.to_bytes(4, "little", signed=True) + nanosec.to_bytes(4, "little")
+    return (
+        b"\x00\x01\x00\x00" + sec.to_bytes(4, "little", signed=True) + nanosec.to_bytes(4, "little")
+    )
 
 
 def bench_time_topics(bag: RawBag, topics: set[str]) -> tuple[set[str], set[str]]:
@@ -109,9 +111,15 @@ def bench_time_topics(bag: RawBag, topics: set[str]) -> tuple[set[str], set[str]
     return set(topics) - foreign, foreign
 
 
-def plan_replay(bag: RawBag, *, clock: str = "log", topics: list[str] | None = None,
-                remap: dict[str, str] | None = None, synthesize_clock: bool = True,
-                foreign_stamps: str = "log") -> ReplayPlan:
+def plan_replay(
+    bag: RawBag,
+    *,
+    clock: str = "log",
+    topics: list[str] | None = None,
+    remap: dict[str, str] | None = None,
+    synthesize_clock: bool = True,
+    foreign_stamps: str = "log",
+) -> ReplayPlan:
     """Order and time the bag's messages for :func:`replay` (see module docstring).
 
     ``foreign_stamps`` (``--clock sim``): ``log`` places messages stamped by another clock by their
@@ -131,27 +139,46 @@ def plan_replay(bag: RawBag, *, clock: str = "log", topics: list[str] | None = N
     wanted = set(topics) if topics else set(available)
     missing = sorted(wanted - available)
     if missing:
-        raise BagError(f"bag {bag.directory} has no topic {', '.join(missing)} (it has: {', '.join(sorted(available))})")
+        raise BagError(
+            f"bag {bag.directory} has no topic {', '.join(missing)} (it has: {', '.join(sorted(available))})"
+        )
     if clock == "sim" and synthesize_clock and CLOCK_TOPIC in available:
         wanted.add(CLOCK_TOPIC)  # the bag's own /clock goes out with the messages
     selected = [m for m in bag.messages if m.topic in wanted]
-    plan_topics = {remap.get(t, t): (normalize_type_name(bag.channels[t].schema_name),
-                                     parse_qos_profiles(bag.channels[t].metadata.get("offered_qos_profiles")))
-                   for t in wanted if t in bag.channels}
+    plan_topics = {
+        remap.get(t, t): (
+            normalize_type_name(bag.channels[t].schema_name),
+            parse_qos_profiles(bag.channels[t].metadata.get("offered_qos_profiles")),
+        )
+        for t in wanted
+        if t in bag.channels
+    }
     if clock == "log":
         start = selected[0].log_time if selected else 0
-        timed = [((m.log_time - start) * 1e-9, remap.get(m.topic, m.topic), m.data) for m in selected]
-        return ReplayPlan(plan_topics, timed, remap.get(CLOCK_TOPIC, CLOCK_TOPIC) if CLOCK_TOPIC in wanted else None)
+        timed = [
+            ((m.log_time - start) * 1e-9, remap.get(m.topic, m.topic), m.data) for m in selected
+        ]
+        return ReplayPlan(
+            plan_topics,
+            timed,
+            remap.get(CLOCK_TOPIC, CLOCK_TOPIC) if CLOCK_TOPIC in wanted else None,
+        )
     _, foreign = bench_time_topics(bag, wanted)
     notes: list[str] = []
-    stamps: dict[int, int] = {}  # id(message) -> the bench time it goes out at, for foreign-stamped ones
-    ordered = sorted(selected, key=lambda m: m.publish_time)  # stable: equal stamps keep receive order
+    stamps: dict[
+        int, int
+    ] = {}  # id(message) -> the bench time it goes out at, for foreign-stamped ones
+    ordered = sorted(
+        selected, key=lambda m: m.publish_time
+    )  # stable: equal stamps keep receive order
     if foreign:
         bench = [m for m in selected if m.topic not in foreign]
         others = [m for m in selected if m.topic in foreign]
         if foreign_stamps == "drop" or not bench:
-            notes.append(f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. wall "
-                         f"time); {len(others)} messages left out of the --clock sim replay")
+            notes.append(
+                f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. wall "
+                f"time); {len(others)} messages left out of the --clock sim replay"
+            )
             ordered = sorted(bench, key=lambda m: m.publish_time)
             for topic in foreign:
                 plan_topics.pop(remap.get(topic, topic), None)
@@ -159,11 +186,17 @@ def plan_replay(bag: RawBag, *, clock: str = "log", topics: list[str] | None = N
             # Each goes out with the bench-time message received closest before it.
             log_times = np.asarray([m.log_time for m in bench], dtype=np.int64)
             order = np.argsort(log_times, kind="stable")
-            position = np.searchsorted(log_times[order], [m.log_time for m in others], side="right") - 1
+            position = (
+                np.searchsorted(log_times[order], [m.log_time for m in others], side="right") - 1
+            )
             anchor = [bench[order[max(p, 0)]].publish_time for p in position.tolist()]
-            notes.append(f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. wall "
-                         f"time); its {len(others)} messages are placed by their receive time")
-            keyed = [(m.publish_time, 0, m) for m in bench] + [(a, 1, m) for a, m in zip(anchor, others)]
+            notes.append(
+                f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. wall "
+                f"time); its {len(others)} messages are placed by their receive time"
+            )
+            keyed = [(m.publish_time, 0, m) for m in bench] + [
+                (a, 1, m) for a, m in zip(anchor, others)
+            ]
             keyed.sort(key=lambda item: (item[0], item[1]))
             ordered = [m for *_, m in keyed]
             stamps = {id(m): a for a, kind, m in keyed if kind == 1}
@@ -185,24 +218,35 @@ def plan_replay(bag: RawBag, *, clock: str = "log", topics: list[str] | None = N
             last_stamp = stamp
         messages.append((offset, remap.get(message.topic, message.topic), message.data))
     has_clock = make_clock or CLOCK_TOPIC in wanted
-    return ReplayPlan(plan_topics, messages, remap.get(CLOCK_TOPIC, CLOCK_TOPIC) if has_clock else None, notes)
+    return ReplayPlan(
+        plan_topics, messages, remap.get(CLOCK_TOPIC, CLOCK_TOPIC) if has_clock else None, notes
+    )
 
 
 def _qos(profiles: list[dict[str, Any]]):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     if not profiles:
-        return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_ALL,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
     first = profiles[0]
     keep_last = first["history"] == "keep_last" and first["depth"] > 0
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST if keep_last else HistoryPolicy.KEEP_ALL,
         depth=int(first["depth"]) if keep_last else 1000,
-        reliability=(ReliabilityPolicy.BEST_EFFORT if first["reliability"] == "best_effort"
-                     else ReliabilityPolicy.RELIABLE),
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if first["durability"] == "transient_local"
-                    else DurabilityPolicy.VOLATILE),
+        reliability=(
+            ReliabilityPolicy.BEST_EFFORT
+            if first["reliability"] == "best_effort"
+            else ReliabilityPolicy.RELIABLE
+        ),
+        durability=(
+            DurabilityPolicy.TRANSIENT_LOCAL
+            if first["durability"] == "transient_local"
+            else DurabilityPolicy.VOLATILE
+        ),
     )
 
 
@@ -220,9 +264,17 @@ def live_topics(live: Any, bag: RawBag, plan: ReplayPlan, remap: dict[str, str])
     return served
 
 
-def replay(plan: ReplayPlan, *, rate: float = 1.0, loop: bool = False, wait_subscribers: int = 0,
-           wait_timeout: float = 30.0, stop: list | None = None, log=print,
-           live: dict[str, Any] | None = None) -> int:
+def replay(
+    plan: ReplayPlan,
+    *,
+    rate: float = 1.0,
+    loop: bool = False,
+    wait_subscribers: int = 0,
+    wait_timeout: float = 30.0,
+    stop: list | None = None,
+    log=print,
+    live: dict[str, Any] | None = None,
+) -> int:
     """Publish a plan; returns the exit status (module docstring).  ``live``: output topic →
     :class:`~tirebench_bringup.live_server.LiveTopic` that gets each message too."""
     from rclpy.duration import Duration
@@ -233,8 +285,10 @@ def replay(plan: ReplayPlan, *, rate: float = 1.0, loop: bool = False, wait_subs
         return 128 + int(stop[0])
     node = Node("replay", namespace="/tirebench", enable_rosout=False)
     try:
-        publishers = {topic: node.create_publisher(message_class(type_name), topic, _qos(profiles))
-                      for topic, (type_name, profiles) in plan.topics.items()}
+        publishers = {
+            topic: node.create_publisher(message_class(type_name), topic, _qos(profiles))
+            for topic, (type_name, profiles) in plan.topics.items()
+        }
         if wait_subscribers > 0:
             # /clock is left out: many nodes never subscribe to it.
             awaited = {t: p for t, p in publishers.items() if t != plan.clock_topic} or publishers
@@ -243,9 +297,15 @@ def replay(plan: ReplayPlan, *, rate: float = 1.0, loop: bool = False, wait_subs
                 if stop:
                     return 128 + int(stop[0])
                 if time.monotonic() > deadline:
-                    lacking = [t for t, p in awaited.items() if p.get_subscription_count() < wait_subscribers]
-                    log(f"tirebench replay: no {wait_subscribers} subscriber(s) on {', '.join(lacking)} "
-                        f"after {wait_timeout:g} s")
+                    lacking = [
+                        t
+                        for t, p in awaited.items()
+                        if p.get_subscription_count() < wait_subscribers
+                    ]
+                    log(
+                        f"tirebench replay: no {wait_subscribers} subscriber(s) on {', '.join(lacking)} "
+                        f"after {wait_timeout:g} s"
+                    )
                     return 3
                 time.sleep(0.02)
         published = 0
@@ -273,11 +333,16 @@ def replay(plan: ReplayPlan, *, rate: float = 1.0, loop: bool = False, wait_subs
                 break
         deadline = time.monotonic() + 5.0
         for publisher in publishers.values():
-            while not stop and time.monotonic() < deadline and not publisher.wait_for_all_acked(
-                    Duration(seconds=STOP_SLICE)):
+            while (
+                not stop
+                and time.monotonic() < deadline
+                and not publisher.wait_for_all_acked(Duration(seconds=STOP_SLICE))
+            ):
                 pass
-        log(f"tirebench replay: published {published} messages in {time.monotonic() - started:.3f} s"
-            + (f" (stopped by {signal.Signals(stop[0]).name})" if stop else ""))
+        log(
+            f"tirebench replay: published {published} messages in {time.monotonic() - started:.3f} s"
+            + (f" (stopped by {signal.Signals(stop[0]).name})" if stop else "")
+        )
         return 128 + int(stop[0]) if stop else 0
     finally:
         node.destroy_node()
@@ -288,7 +353,9 @@ def _remaps(items: list[str]) -> dict[str, str]:
     for item in items:
         source, sep, target = item.partition(":=")
         if not sep or not source or not target:
-            raise ValueError(f"remap {item!r} must be FROM:=TO (e.g. /tirebench/plant_state:=/other/plant_state)")
+            raise ValueError(
+                f"remap {item!r} must be FROM:=TO (e.g. /tirebench/plant_state:=/other/plant_state)"
+            )
         out[source] = target
     return out
 
@@ -297,34 +364,68 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tirebench replay", description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", type=Path, help="bag directory (or .mcap file)")
     parser.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
-    parser.add_argument("--clock", choices=("log", "sim"), default="log",
-                        help="pace by receive time (log) or by the messages' bench time with /clock (sim)")
+    parser.add_argument(
+        "--clock",
+        choices=("log", "sim"),
+        default="log",
+        help="pace by receive time (log) or by the messages' bench time with /clock (sim)",
+    )
     parser.add_argument("--topics", nargs="+", help="topics to replay (default: all)")
     parser.add_argument("--remap", action="append", default=[], metavar="FROM:=TO")
     parser.add_argument("--loop", action="store_true", help="repeat until interrupted")
-    parser.add_argument("--no-clock", action="store_true", help="with --clock sim: publish no /clock")
-    parser.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
-                        help="start once every topic has N subscribers")
+    parser.add_argument(
+        "--no-clock", action="store_true", help="with --clock sim: publish no /clock"
+    )
+    parser.add_argument(
+        "--wait-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="start once every topic has N subscribers",
+    )
     parser.add_argument("--wait-timeout", type=float, default=30.0)
-    parser.add_argument("--live", metavar="[HOST:]PORT",
-                        help="also serve the replay to Foxglove (WebSocket) on PORT, bound to HOST "
-                             "(default 127.0.0.1); PORT 0 = any free port")
-    parser.add_argument("--live-rate", type=float, default=0.0, metavar="HZ",
-                        help="with --live: at most HZ messages per topic per second of bench time (0 = all)")
-    parser.add_argument("--live-wait", type=float, default=0.0, metavar="S",
-                        help="with --live: wait up to S seconds for a viewer before the first message")
-    parser.add_argument("--skip-damaged", action="store_true",
-                        help="replay a damaged bag's intact chunks (default: refuse a damaged bag)")
-    parser.add_argument("--foreign-stamps", choices=("log", "drop"), default="log",
-                        help="--clock sim: topics not stamped in bench time (/diagnostics) are placed by receive "
-                             "time (log) or left out (drop)")
+    parser.add_argument(
+        "--live",
+        metavar="[HOST:]PORT",
+        help="also serve the replay to Foxglove (WebSocket) on PORT, bound to HOST "
+        "(default 127.0.0.1); PORT 0 = any free port",
+    )
+    parser.add_argument(
+        "--live-rate",
+        type=float,
+        default=0.0,
+        metavar="HZ",
+        help="with --live: at most HZ messages per topic per second of bench time (0 = all)",
+    )
+    parser.add_argument(
+        "--live-wait",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="with --live: wait up to S seconds for a viewer before the first message",
+    )
+    parser.add_argument(
+        "--skip-damaged",
+        action="store_true",
+        help="replay a damaged bag's intact chunks (default: refuse a damaged bag)",
+    )
+    parser.add_argument(
+        "--foreign-stamps",
+        choices=("log", "drop"),
+        default="log",
+        help="--clock sim: topics not stamped in bench time (/diagnostics) are placed by receive "
+        "time (log) or left out (drop)",
+    )
     args = parser.parse_args(argv)
     if not args.rate > 0 or args.rate != args.rate or args.rate == float("inf"):
         parser.error(f"--rate must be a finite number > 0, got {args.rate}")
     if args.live is None and (args.live_rate or args.live_wait):
         parser.error("--live-rate and --live-wait need --live [HOST:]PORT")
     stop: list[int] = []
-    previous = {s: signal.signal(s, lambda signum, _f: stop.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {
+        s: signal.signal(s, lambda signum, _f: stop.append(signum))
+        for s in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         return _run(args, stop)
     finally:
@@ -337,13 +438,23 @@ def _run(args: argparse.Namespace, stop: list[int]) -> int:
 
     try:
         remap = _remaps(args.remap)
-        wanted = None if not args.topics else list(args.topics) + (
-            [CLOCK_TOPIC] if args.clock == "sim" and not args.no_clock else [])
+        wanted = (
+            None
+            if not args.topics
+            else list(args.topics)
+            + ([CLOCK_TOPIC] if args.clock == "sim" and not args.no_clock else [])
+        )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # printed below, one line each
             bag = read_raw(args.bag, wanted, damaged="skip" if args.skip_damaged else "refuse")
-        plan = plan_replay(bag, clock=args.clock, topics=args.topics, remap=remap,
-                           synthesize_clock=not args.no_clock, foreign_stamps=args.foreign_stamps)
+        plan = plan_replay(
+            bag,
+            clock=args.clock,
+            topics=args.topics,
+            remap=remap,
+            synthesize_clock=not args.no_clock,
+            foreign_stamps=args.foreign_stamps,
+        )
     except (ValueError, DamagedBagError, MixedRunsError) as error:
         print(f"tirebench replay: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
@@ -357,7 +468,12 @@ def _run(args: argparse.Namespace, stop: list[int]) -> int:
 
     live = None
     if args.live is not None:
-        from tirebench_bringup.live_server import LiveServer, LiveViewError, check_rate, parse_address
+        from tirebench_bringup.live_server import (
+            LiveServer,
+            LiveViewError,
+            check_rate,
+            parse_address,
+        )
 
         try:
             host, port = parse_address(args.live)
@@ -366,8 +482,11 @@ def _run(args: argparse.Namespace, stop: list[int]) -> int:
         except LiveViewError as error:
             print(f"tirebench replay: {error}", file=sys.stderr)
             return 2
-        print(f"tirebench replay: live view on {live.url} (Foxglove: Open connection -> "
-              f"Foxglove WebSocket -> {live.url})", flush=True)
+        print(
+            f"tirebench replay: live view on {live.url} (Foxglove: Open connection -> "
+            f"Foxglove WebSocket -> {live.url})",
+            flush=True,
+        )
         deadline = time.monotonic() + max(args.live_wait, 0.0)
         while live.viewers() == 0 and time.monotonic() < deadline and not stop:
             time.sleep(0.05)
@@ -378,9 +497,16 @@ def _run(args: argparse.Namespace, stop: list[int]) -> int:
     # Explicit arguments: this command's own options (--remap A:=B) are not ROS arguments.
     rclpy.init(args=["tirebench_replay"], signal_handler_options=SignalHandlerOptions.NO)
     try:
-        return replay(plan, rate=args.rate, loop=args.loop, wait_subscribers=args.wait_subscribers,
-                      wait_timeout=args.wait_timeout, stop=stop, log=lambda text: print(text, flush=True),
-                      live=served if live is not None else None)
+        return replay(
+            plan,
+            rate=args.rate,
+            loop=args.loop,
+            wait_subscribers=args.wait_subscribers,
+            wait_timeout=args.wait_timeout,
+            stop=stop,
+            log=lambda text: print(text, flush=True),
+            live=served if live is not None else None,
+        )
     finally:
         if live is not None:
             print(f"tirebench replay: live view {live.summary()}", flush=True)

@@ -24,19 +24,41 @@ from tirebench_bringup.analysis import RunAnalysis
 # MODEL.md §6 "Thesis statements to compare against": maneuver → (what, thesis value, ours).
 THESIS_STATEMENTS: dict[str, list[tuple[str, str, Callable[[RunAnalysis], str]]]] = {
     "constant": [
-        ("i* in steady state", "about 0.752 A",
-         lambda run: f"{_tail_mean(run, run.series['current_reference']):.4f} A (mean over the last second)"),
-        ("ω2 reaches its reference", "in about 0.03 s",
-         lambda run: f"ω̃2 settles in {_seconds(run.metrics.roller_speed_error.settling_time)} "
-                     "(not reproducible by this controller structure, MODEL.md §5)"),
+        (
+            "i* in steady state",
+            "about 0.752 A",
+            lambda run: (
+                f"{_tail_mean(run, run.series['current_reference']):.4f} A (mean over the last second)"
+            ),
+        ),
+        (
+            "ω2 reaches its reference",
+            "in about 0.03 s",
+            lambda run: (
+                f"ω̃2 settles in {_seconds(run.metrics.roller_speed_error.settling_time)} "
+                "(not reproducible by this controller structure, MODEL.md §5)"
+            ),
+        ),
     ],
-    "ramp": [("s̃ settles", "in about 1.95 s",
-              lambda run: f"in {_seconds(run.metrics.slip_velocity_error.settling_time)}")],
-    "sinusoid": [("s̃ settles", "in about 1.8 s",
-                  lambda run: f"in {_seconds(run.metrics.slip_velocity_error.settling_time)}")],
+    "ramp": [
+        (
+            "s̃ settles",
+            "in about 1.95 s",
+            lambda run: f"in {_seconds(run.metrics.slip_velocity_error.settling_time)}",
+        )
+    ],
+    "sinusoid": [
+        (
+            "s̃ settles",
+            "in about 1.8 s",
+            lambda run: f"in {_seconds(run.metrics.slip_velocity_error.settling_time)}",
+        )
+    ],
 }
-THESIS_CAVEAT = ("The thesis's own parameter set cannot be inverted (MODEL.md §7), so its numbers have no "
-                 "exact counterpart; ours are reported next to them as they are.")
+THESIS_CAVEAT = (
+    "The thesis's own parameter set cannot be inverted (MODEL.md §7), so its numbers have no "
+    "exact counterpart; ours are reported next to them as they are."
+)
 
 
 def _tail_mean(run: RunAnalysis, values: np.ndarray, seconds: float = 1.0) -> float:
@@ -60,25 +82,43 @@ def _number(value: float, digits: int = 4) -> str:
 
 
 METRIC_NAMES = (
-    "ω̃2 RMS [rad/s]", "ω̃2 peak [rad/s]", "ω̃2 settling time [s]", "s̃ RMS [m/s]", "s̃ peak [m/s]",
-    "s̃ settling time [s]", "z̃ RMS [A]", "z̃ peak [A]", "peak current [A]",
-    "peak voltage, commanded by the law [V]", "peak voltage, applied [V]", "time saturated [s]",
-    "electrical energy ∫V·i dt [J]", "motor shaft work ∫K_m·i·ω1 dt [J]",
-    "energy the motor model creates ∫(K_m−K_f)·i·ω1 dt [J]", "resistive loss ∫R·i² dt [J]",
-    "contact dissipation ∫μ·F_n·s dt [J]", "roller load work ∫T_load·ω2 dt [J]", "stored energy change [J]",
-    "energy balance residual [J]")
+    "ω̃2 RMS [rad/s]",
+    "ω̃2 peak [rad/s]",
+    "ω̃2 settling time [s]",
+    "s̃ RMS [m/s]",
+    "s̃ peak [m/s]",
+    "s̃ settling time [s]",
+    "z̃ RMS [A]",
+    "z̃ peak [A]",
+    "peak current [A]",
+    "peak voltage, commanded by the law [V]",
+    "peak voltage, applied [V]",
+    "time saturated [s]",
+    "electrical energy ∫V·i dt [J]",
+    "motor shaft work ∫K_m·i·ω1 dt [J]",
+    "energy the motor model creates ∫(K_m−K_f)·i·ω1 dt [J]",
+    "resistive loss ∫R·i² dt [J]",
+    "contact dissipation ∫μ·F_n·s dt [J]",
+    "roller load work ∫T_load·ω2 dt [J]",
+    "stored energy change [J]",
+    "energy balance residual [J]",
+)
 
 
 def verdict_lines(run: RunAnalysis) -> list[str]:
     """The report's opening: the run's verdict and what the metrics cover."""
     verdict = run.verdict
-    span = (f"steps {run.metric_steps[0]}..{run.metric_steps[1]}" if run.metric_steps else "no step")
+    span = f"steps {run.metric_steps[0]}..{run.metric_steps[1]}" if run.metric_steps else "no step"
     if verdict is None:
-        return [f"**{run.label}: no verdict in the bag** (recorded before verdicts, or by another tool): "
-                f"nothing says whether the run had fail-safe events. Metrics over {span}."]
+        return [
+            f"**{run.label}: no verdict in the bag** (recorded before verdicts, or by another tool): "
+            f"nothing says whether the run had fail-safe events. Metrics over {span}."
+        ]
     lines = [f"**{run.label}: {verdict.headline()}** (judged by {verdict.source or '?'})", ""]
-    lines += [f"- {event.describe()}" + (" — invalidates" if event.cause in verdict.invalidating else "")
-              for event in verdict.events]
+    lines += [
+        f"- {event.describe()}" + (" — invalidates" if event.cause in verdict.invalidating else "")
+        for event in verdict.events
+    ]
     if verdict.events:
         lines.append("")
     if verdict.valid:
@@ -86,9 +126,11 @@ def verdict_lines(run: RunAnalysis) -> list[str]:
     elif run.metrics is None:
         lines.append(f"No metric is computed: {run.metrics_unavailable}.")
     else:
-        lines.append(f"Metrics over the valid part only: {span}, before the first invalidating event "
-                     f"(step {verdict.first_invalid_step}); nothing after it is measured. The comparison "
-                     "with the thesis is left out.")
+        lines.append(
+            f"Metrics over the valid part only: {span}, before the first invalidating event "
+            f"(step {verdict.first_invalid_step}); nothing after it is measured. The comparison "
+            "with the thesis is left out."
+        )
     return lines
 
 
@@ -126,36 +168,58 @@ def metadata_rows(run: RunAnalysis) -> list[tuple[str, str]]:
     bag, r = run.bag, run.bag.run
     rows = [("bag", str(bag.path))]
     if r is not None:
-        rows += [("recorded", r.start_time_iso if r.start_time_ns else "?"),
-                 ("parameter set", r.parameter_set or "?"),
-                 ("controller", r.controller or "?"),
-                 ("gains", ", ".join(f"{k} = {v}" for k, v in r.gains.items()) or "(defaults)"),
-                 ("maneuver", r.maneuver or "?"),
-                 ("notes", "; ".join(f"{k}: {v}" for k, v in r.notes.items()) or "—"),
-                 ("software", r.software_version or "?")]
+        rows += [
+            ("recorded", r.start_time_iso if r.start_time_ns else "?"),
+            ("parameter set", r.parameter_set or "?"),
+            ("controller", r.controller or "?"),
+            ("gains", ", ".join(f"{k} = {v}" for k, v in r.gains.items()) or "(defaults)"),
+            ("maneuver", r.maneuver or "?"),
+            ("notes", "; ".join(f"{k}: {v}" for k, v in r.notes.items()) or "—"),
+            ("software", r.software_version or "?"),
+        ]
     else:
         rows.append(("run metadata", "none in the bag"))
     rows.append(("bench parameters used", run.params.name))
-    rows.append(("steps analysed", f"{int(run.signals.step[0])}..{int(run.signals.step[-1])} "
-                                   f"({len(run.signals)} samples, T = {run.signals.control_period * 1e3:g} ms)"))
-    rows.append(("verdict", run.verdict.headline() if run.verdict is not None else "none in the bag"))
-    rows.append(("steps the metrics cover", f"{run.metric_steps[0]}..{run.metric_steps[1]}"
-                 if run.metric_steps else f"none ({run.metrics_unavailable})"))
+    rows.append(
+        (
+            "steps analysed",
+            f"{int(run.signals.step[0])}..{int(run.signals.step[-1])} "
+            f"({len(run.signals)} samples, T = {run.signals.control_period * 1e3:g} ms)",
+        )
+    )
+    rows.append(
+        ("verdict", run.verdict.headline() if run.verdict is not None else "none in the bag")
+    )
+    rows.append(
+        (
+            "steps the metrics cover",
+            f"{run.metric_steps[0]}..{run.metric_steps[1]}"
+            if run.metric_steps
+            else f"none ({run.metrics_unavailable})",
+        )
+    )
     read = bag.message_count
     rows.append(("messages read from the bag", str(read)))
     if bag.counts is not None:
         received = f"{bag.counts.received} / {bag.counts.missed}"
         if read < bag.counts.received:
-            received += f" (the bag holds {bag.counts.received - read} fewer than the recorder received)"
+            received += (
+                f" (the bag holds {bag.counts.received - read} fewer than the recorder received)"
+            )
         rows.append(("received / missed by the recorder (by step)", received))
     if bag.info is not None:
         rows.append(("recording ended by", bag.info.custom_data.get("tirebench.closed_by", "?")))
     if bag.damage:
-        state = (f"damaged — {len(bag.damage)} damaged part(s) left out, only the intact chunks are analysed "
-                 "(see the warnings)")
+        state = (
+            f"damaged — {len(bag.damage)} damaged part(s) left out, only the intact chunks are analysed "
+            "(see the warnings)"
+        )
     elif bag.complete:
-        state = "complete, every checksum verified" if all(
-            f.data_crc == "verified" or f.summary_crc == "verified" for f in bag.files) else "complete"
+        state = (
+            "complete, every checksum verified"
+            if all(f.data_crc == "verified" or f.summary_crc == "verified" for f in bag.files)
+            else "complete"
+        )
     elif all(f.complete for f in bag.files):
         state = "files complete; no usable metadata.yaml (see the warnings)"
     else:
@@ -173,13 +237,18 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
     return lines
 
 
-def _side_by_side(runs: Sequence[RunAnalysis], rows_of: Callable[[RunAnalysis], list[tuple[str, str]]]) -> list[str]:
+def _side_by_side(
+    runs: Sequence[RunAnalysis], rows_of: Callable[[RunAnalysis], list[tuple[str, str]]]
+) -> list[str]:
     tables = [rows_of(run) for run in runs]
     names: list[str] = []
     for table in tables:
         names += [name for name, _ in table if name not in names]
     values = [dict(table) for table in tables]
-    return _table(["", *[run.label for run in runs]], [[name, *[v.get(name, "") for v in values]] for name in names])
+    return _table(
+        ["", *[run.label for run in runs]],
+        [[name, *[v.get(name, "") for v in values]] for name in names],
+    )
 
 
 def _maneuver_kind(run: RunAnalysis) -> str | None:
@@ -198,8 +267,12 @@ def write_signals_csv(run: RunAnalysis, path: Path) -> Path:
     """Every joined signal of one run, one row per step."""
     signals = run.signals
     columns: dict[str, np.ndarray] = {"step": signals.step.astype(np.float64), "time": signals.time}
-    for group, values in (("plant", signals.plant), ("reference", signals.reference),
-                          ("controller", signals.controller), ("command", signals.command)):
+    for group, values in (
+        ("plant", signals.plant),
+        ("reference", signals.reference),
+        ("controller", signals.controller),
+        ("command", signals.command),
+    ):
         for name, array in values.items():
             if name != "step":
                 columns[f"{group}.{name}"] = array.astype(np.float64)
@@ -223,14 +296,19 @@ def parameter_changes(run: RunAnalysis) -> list[str] | None:
     return [str(change) for change in changes] if isinstance(changes, list) else None
 
 
-def write_report(runs: Sequence[RunAnalysis], out: Path, *, figures: bool = True, csv: bool = True) -> Path:
+def write_report(
+    runs: Sequence[RunAnalysis], out: Path, *, figures: bool = True, csv: bool = True
+) -> Path:
     """Write ``report.md`` (and figures, CSV) for one or several runs into ``out``; returns the report path."""
     from tirebench_bringup.figures import PANELS, draw_figure_set
 
     out.mkdir(parents=True, exist_ok=True)
     single = len(runs) == 1
-    title = f"tirebench run: {runs[0].label}" if single else "tirebench runs compared: " + \
-        " vs ".join(r.label for r in runs)
+    title = (
+        f"tirebench run: {runs[0].label}"
+        if single
+        else "tirebench runs compared: " + " vs ".join(r.label for r in runs)
+    )
     lines = [f"# {title}", "", "## Verdict", ""]
     for run in runs:
         lines += verdict_lines(run) + [""]
@@ -241,32 +319,54 @@ def write_report(runs: Sequence[RunAnalysis], out: Path, *, figures: bool = True
         for warning in run.warnings:
             lines += [f"> **Warning ({run.label}):** {warning}", ""]
     lines += ["## Run", ""]
-    lines += _table(["", runs[0].label], metadata_rows(runs[0])) if single else _side_by_side(runs, metadata_rows)
+    lines += (
+        _table(["", runs[0].label], metadata_rows(runs[0]))
+        if single
+        else _side_by_side(runs, metadata_rows)
+    )
     lines += ["", "## Parameter changes during the run", ""]
     for run in runs:
         changes = parameter_changes(run)
         prefix = "" if single else f"{run.label}: "
         if changes is None:
-            lines.append(f"- {prefix}n/a: the bag does not list them (recorded before they were recorded)")
+            lines.append(
+                f"- {prefix}n/a: the bag does not list them (recorded before they were recorded)"
+            )
         elif not changes:
             lines.append(f"- {prefix}none: the start values held for the whole run")
         else:
             lines += [f"- {prefix}{change}" for change in changes]
     lines += ["", "## Metrics (MODEL.md §6)", ""]
-    lines += _table(["metric", runs[0].label], metric_rows(runs[0])) if single else _side_by_side(runs, metric_rows)
+    lines += (
+        _table(["metric", runs[0].label], metric_rows(runs[0]))
+        if single
+        else _side_by_side(runs, metric_rows)
+    )
     # Only a valid run is set against the thesis (an invalid one has no honest number for it).
-    statements = [(run, what, thesis, ours(run)) for run in runs for kind in [_maneuver_kind(run)]
-                  if kind and run.valid is not False
-                  for what, thesis, ours in THESIS_STATEMENTS[kind]]
+    statements = [
+        (run, what, thesis, ours(run))
+        for run in runs
+        for kind in [_maneuver_kind(run)]
+        if kind and run.valid is not False
+        for what, thesis, ours in THESIS_STATEMENTS[kind]
+    ]
     if statements:
         lines += ["", "## Against the thesis (Chapter 5)", ""]
-        lines += _table(["run", "statement", "thesis", "this run"],
-                        [[run.label, what, thesis, ours] for run, what, thesis, ours in statements])
+        lines += _table(
+            ["run", "statement", "thesis", "this run"],
+            [[run.label, what, thesis, ours] for run, what, thesis, ours in statements],
+        )
         lines += ["", THESIS_CAVEAT]
     if figures:
         written = draw_figure_set(runs, out / "figures")
-        lines += ["", "## Figures (thesis Chapter 5 set)", "", "![overview](figures/overview.png)", "",
-                  " · ".join(f"[{p.title}](figures/{written[p.name].name})" for p in PANELS)]
+        lines += [
+            "",
+            "## Figures (thesis Chapter 5 set)",
+            "",
+            "![overview](figures/overview.png)",
+            "",
+            " · ".join(f"[{p.title}](figures/{written[p.name].name})" for p in PANELS),
+        ]
     if csv:
         names = []
         for run in runs:

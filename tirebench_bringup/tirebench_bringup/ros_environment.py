@@ -79,8 +79,9 @@ def claim_domain_id() -> DomainClaim:
     )
 
 
-def ros_environment(domain_id: int, base: Mapping[str, str] | None = None,
-                    discovery_range: str = "localhost") -> dict[str, str]:
+def ros_environment(
+    domain_id: int, base: Mapping[str, str] | None = None, discovery_range: str = "localhost"
+) -> dict[str, str]:
     """A process environment for one isolated ROS graph: loopback-only by default.
 
     ``discovery_range="subnet"`` is for a bench whose nodes run on several
@@ -93,7 +94,9 @@ def ros_environment(domain_id: int, base: Mapping[str, str] | None = None,
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
         env.pop("ROS_STATIC_PEERS", None)
     elif discovery_range != "localhost":
-        raise ValueError(f"discovery range must be 'localhost' or 'subnet', got {discovery_range!r}")
+        raise ValueError(
+            f"discovery range must be 'localhost' or 'subnet', got {discovery_range!r}"
+        )
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
     return env

@@ -52,7 +52,8 @@ class Heartbeat:
         from std_msgs.msg import UInt64
 
         self._publisher = node.create_publisher(
-            UInt64, LIFELINE_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            UInt64, LIFELINE_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        )
         self._message = UInt64(data=run_id)
         self._period = period
         self._stopped = threading.Event()
@@ -106,10 +107,18 @@ class RunScout:
         self.launchers: set[str] = set()
         self.nodes: dict[str, tuple[str, str]] = {}  # name -> (lifeline, run_id)
         self._subscriptions = [
-            node.create_subscription(UInt64, LIFELINE_TOPIC, self._on_heartbeat,
-                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)),
-            node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
-                                     QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)),
+            node.create_subscription(
+                UInt64,
+                LIFELINE_TOPIC,
+                self._on_heartbeat,
+                QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+            ),
+            node.create_subscription(
+                DiagnosticArray,
+                "/diagnostics",
+                self._on_diagnostics,
+                QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT),
+            ),
         ]
 
     def _on_heartbeat(self, message: Any) -> None:
@@ -119,11 +128,12 @@ class RunScout:
 
     def _on_diagnostics(self, array: Any) -> None:
         for status in array.status:
-            if not status.name.startswith(BENCH_STATUS_PREFIX) or "lifeline" not in \
-                    {kv.key for kv in status.values}:
+            if not status.name.startswith(BENCH_STATUS_PREFIX) or "lifeline" not in {
+                kv.key for kv in status.values
+            }:
                 continue
             values = {kv.key: kv.value for kv in status.values}
-            name = status.name[len(BENCH_STATUS_PREFIX):]
+            name = status.name[len(BENCH_STATUS_PREFIX) :]
             lifeline = values.get("lifeline", "")
             if lifeline != self.own:
                 self.nodes[name] = (lifeline, values.get("run_id", ""))
@@ -141,8 +151,9 @@ class RunScout:
             sighting.nodes[f"/tirebench/{name}"] = who
         return sighting
 
-    def listen(self, spin: Any, seconds: float, allow_hand_started: bool = False,
-               graph_grace: float = 0.0) -> Sighting:
+    def listen(
+        self, spin: Any, seconds: float, allow_hand_started: bool = False, graph_grace: float = 0.0
+    ) -> Sighting:
         """Spin (``spin(dt)``) up to ``seconds``; return early once another run is heard.
 
         With ``graph_grace`` > 0 (before this launch has nodes of its own): while the DDS
@@ -158,7 +169,9 @@ class RunScout:
             spin(0.05)
             found = self.others(allow_hand_started)
             if found:
-                spin(1.2)  # the rest of that run (nodes report once a second), for a complete message
+                spin(
+                    1.2
+                )  # the rest of that run (nodes report once a second), for a complete message
                 return self.others(allow_hand_started)
             if graph_grace > 0 and listed_since is None and self.bench_nodes_listed():
                 listed_since = time.monotonic()
@@ -168,8 +181,10 @@ class RunScout:
     def bench_nodes_listed(self) -> bool:
         """Whether the graph lists a node of the tirebench namespace or another launcher."""
         own = f"tirebench_launcher_{self.own}"
-        return any(namespace == "/tirebench" or (name.startswith("tirebench_launcher_") and name != own)
-                   for name, namespace in self.node.get_node_names_and_namespaces())
+        return any(
+            namespace == "/tirebench" or (name.startswith("tirebench_launcher_") and name != own)
+            for name, namespace in self.node.get_node_names_and_namespaces()
+        )
 
     def close(self, subscriptions: Iterable[Any] | None = None) -> None:
         for subscription in self._subscriptions:

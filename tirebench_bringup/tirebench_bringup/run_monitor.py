@@ -35,11 +35,29 @@ VERDICT_STATUS_NAME = "tirebench: run verdict"
 
 
 #: The PlantState fields the launcher reads: the verdict's flags and counters, and its progress line.
-PLANT_FIELDS = ("step", "run_id", "header.stamp.sec", "header.stamp.nanosec", "current", "tire_speed", "roller_speed",
-                "roller_surface_speed", "slip_velocity", "applied_voltage", "over_current_tripped",
-                "over_speed_tripped", "emergency_stop_latched", "command_timeout", "voltage_clipped",
-                "command_rejected", "timed_out_steps", "clipped_commands", "rejected_commands",
-                "foreign_commands", "duplicate_commands")
+PLANT_FIELDS = (
+    "step",
+    "run_id",
+    "header.stamp.sec",
+    "header.stamp.nanosec",
+    "current",
+    "tire_speed",
+    "roller_speed",
+    "roller_surface_speed",
+    "slip_velocity",
+    "applied_voltage",
+    "over_current_tripped",
+    "over_speed_tripped",
+    "emergency_stop_latched",
+    "command_timeout",
+    "voltage_clipped",
+    "command_rejected",
+    "timed_out_steps",
+    "clipped_commands",
+    "rejected_commands",
+    "foreign_commands",
+    "duplicate_commands",
+)
 
 
 class _Fields(SimpleNamespace):
@@ -50,7 +68,9 @@ def _fields_reader(type_name: str, fields: tuple[str, ...]):
     from tirebench_bringup.bag.cdr import FieldReader
     from tirebench_bringup.bag.message_definitions import full_definition_text, parse_schema
 
-    reader = FieldReader(parse_schema(type_name, full_definition_text(type_name)), type_name, fields)
+    reader = FieldReader(
+        parse_schema(type_name, full_definition_text(type_name)), type_name, fields
+    )
 
     def read(data: bytes) -> Any:
         values = reader.read(data)
@@ -59,8 +79,11 @@ def _fields_reader(type_name: str, fields: tuple[str, ...]):
         named = dict(zip(fields, values))
         message = _Fields(**{k: v for k, v in named.items() if "." not in k})
         if "header.stamp.sec" in named:
-            message.header = SimpleNamespace(stamp=SimpleNamespace(sec=named["header.stamp.sec"],
-                                                                   nanosec=named["header.stamp.nanosec"]))
+            message.header = SimpleNamespace(
+                stamp=SimpleNamespace(
+                    sec=named["header.stamp.sec"], nanosec=named["header.stamp.nanosec"]
+                )
+            )
         return message
 
     return read
@@ -97,19 +120,35 @@ class RunMonitor:
         # Raw CDR, a few fields read by layout (bag.cdr.FieldReader, 8 µs a state against 44 µs
         # for a full deserialization in rclpy): the launcher shares the bench's two cores.
         self.plant_subscription = node.create_subscription(
-            PlantState, ns + topics.PLANT_STATE, lambda _m: None, topics.BENCH_QOS, callback_group=group,
-            raw=True)
+            PlantState,
+            ns + topics.PLANT_STATE,
+            lambda _m: None,
+            topics.BENCH_QOS,
+            callback_group=group,
+            raw=True,
+        )
         self.controller_subscription = node.create_subscription(
-            ControllerState, ns + topics.CONTROLLER_STATE, lambda _m: None, topics.BENCH_QOS,
-            callback_group=group, raw=True)
+            ControllerState,
+            ns + topics.CONTROLLER_STATE,
+            lambda _m: None,
+            topics.BENCH_QOS,
+            callback_group=group,
+            raw=True,
+        )
         self.read_plant = _fields_reader("tirebench_msgs/msg/PlantState", PLANT_FIELDS)
-        self.read_controller = _fields_reader("tirebench_msgs/msg/ControllerState",
-                                              ("step", "run_id", "input_fault"))
+        self.read_controller = _fields_reader(
+            "tirebench_msgs/msg/ControllerState", ("step", "run_id", "input_fault")
+        )
         self.diagnostics_subscription = node.create_subscription(
-            DiagnosticArray, topics.DIAGNOSTICS, lambda _m: None, topics.DIAGNOSTICS_QOS,
-            callback_group=group)
-        self.verdict_publisher = node.create_publisher(DiagnosticStatus, ns + topics.RUN_VERDICT,
-                                                       topics.VERDICT_QOS)
+            DiagnosticArray,
+            topics.DIAGNOSTICS,
+            lambda _m: None,
+            topics.DIAGNOSTICS_QOS,
+            callback_group=group,
+        )
+        self.verdict_publisher = node.create_publisher(
+            DiagnosticStatus, ns + topics.RUN_VERDICT, topics.VERDICT_QOS
+        )
         self.collector: EventCollector | None = None
         self.newest: Any = None  # newest PlantState of the run
         self.plant_values: dict[str, str] = {}
@@ -120,11 +159,16 @@ class RunMonitor:
         self.last_controller_arrival = 0.0
         self.controller_seen = False
         self.run_started = False
-        self.run_id: int | None = None  # the run's identity: states of any other run are not this run's
+        self.run_id: int | None = (
+            None  # the run's identity: states of any other run are not this run's
+        )
 
     def close(self) -> None:
-        for subscription in (self.plant_subscription, self.controller_subscription,
-                             self.diagnostics_subscription):
+        for subscription in (
+            self.plant_subscription,
+            self.controller_subscription,
+            self.diagnostics_subscription,
+        ):
             self.node.destroy_subscription(subscription)
 
     # -- the run -----------------------------------------------------------
@@ -158,15 +202,19 @@ class RunMonitor:
             self.last_plant_arrival = now
             if self.collector is not None:
                 self.collector.plant_state(state)
-                if state.step <= self.collector.last_step + 1 and \
-                        (self.newest is None or state.step >= self.newest.step):
+                if state.step <= self.collector.last_step + 1 and (
+                    self.newest is None or state.step >= self.newest.step
+                ):
                     self.newest = state
         while (data := MessageWaiter.take(self.controller_subscription)) is not None:
             state = self.read_controller(data)
             self.last_controller_arrival = now
             self.controller_seen = True
-            if self.collector is not None and state is not None and (
-                    self.run_id is None or state.run_id == self.run_id):
+            if (
+                self.collector is not None
+                and state is not None
+                and (self.run_id is None or state.run_id == self.run_id)
+            ):
                 self.collector.controller_state(state)
 
     def _on_diagnostics(self, array: Any) -> None:
@@ -177,8 +225,11 @@ class RunMonitor:
                 self._apply_limits()
             elif status.name == LINK_DIAGNOSTIC:
                 self.link_values = values
-                self.link_level = int.from_bytes(status.level, "little") if isinstance(status.level, bytes) \
+                self.link_level = (
+                    int.from_bytes(status.level, "little")
+                    if isinstance(status.level, bytes)
                     else int(status.level)
+                )
                 self.link_message = status.message
 
     def _apply_limits(self) -> None:
@@ -199,13 +250,19 @@ class RunMonitor:
         now = time.monotonic()
         step = self.newest.step if self.newest is not None else None
         if now - self.last_plant_arrival > SILENCE:
-            return RunEvent("node_died", step, detail=f"the plant published no state for {SILENCE} s")
+            return RunEvent(
+                "node_died", step, detail=f"the plant published no state for {SILENCE} s"
+            )
         if self.controller_seen and now - self.last_controller_arrival > SILENCE:
-            return RunEvent("node_died", step,
-                            detail=f"the controller published no state for {SILENCE} s")
+            return RunEvent(
+                "node_died", step, detail=f"the controller published no state for {SILENCE} s"
+            )
         if self.link_values and self.link_values.get("state", "connected") != "connected":
-            return RunEvent("link_lost", step, detail=f"device link {self.link_values.get('state')}: "
-                                                      f"{self.link_message}")
+            return RunEvent(
+                "link_lost",
+                step,
+                detail=f"device link {self.link_values.get('state')}: {self.link_message}",
+            )
         return None
 
     def wait_for_final_diagnostics(self, spin, limit: float = 1.5) -> None:
@@ -214,7 +271,10 @@ class RunMonitor:
         if self.collector is None or self.plant_values.get("mode", "lockstep") == "lockstep":
             return
         deadline = time.monotonic() + limit
-        while time.monotonic() < deadline and _int(self.plant_values, "step") <= self.collector.last_step:
+        while (
+            time.monotonic() < deadline
+            and _int(self.plant_values, "step") <= self.collector.last_step
+        ):
             spin(0.05)
             self.poll()
 
@@ -226,8 +286,10 @@ class RunMonitor:
         last = self.collector.last_step
         events = []
         values = self.plant_values
-        for key, first_key, cause in (("deadline_misses", "first_deadline_miss_step", "deadline_miss"),
-                                      ("late_commands", "first_late_command_step", "late_command")):
+        for key, first_key, cause in (
+            ("deadline_misses", "first_deadline_miss_step", "deadline_miss"),
+            ("late_commands", "first_late_command_step", "late_command"),
+        ):
             count = _int(values, key)
             first = _optional_int(values, first_key)
             if count and (first is None or first <= last):
@@ -237,14 +299,22 @@ class RunMonitor:
             bits = _int(link, "device_fault_bits")
             first = _optional_int(link, "first_device_fault_step")
             if bits and (first is None or first <= last):
-                events.append(RunEvent("device_fault", first, 1, detail=link.get("device_faults", "")))
+                events.append(
+                    RunEvent("device_fault", first, 1, detail=link.get("device_faults", ""))
+                )
             reconnects = _int(link, "reconnects_during_run")
             if reconnects:
-                events.append(RunEvent("link_lost", None, reconnects, detail="device reconnected during the run"))
+                events.append(
+                    RunEvent(
+                        "link_lost", None, reconnects, detail="device reconnected during the run"
+                    )
+                )
         return events
 
     def events(self) -> list[RunEvent]:
-        return (self.collector.events() if self.collector is not None else []) + self.diagnostic_events()
+        return (
+            self.collector.events() if self.collector is not None else []
+        ) + self.diagnostic_events()
 
     def publish_verdict(self, verdict: Verdict, timeout: float = 2.0) -> bool:
         """Send the verdict to the recorder; True once every matched subscriber has it."""
@@ -252,13 +322,18 @@ class RunMonitor:
 
         status = DiagnosticStatus(
             level=DiagnosticStatus.OK if verdict.valid else DiagnosticStatus.ERROR,
-            name=VERDICT_STATUS_NAME, message=verdict.headline(),
-            values=[KeyValue(key=k, value=v) for k, v in verdict.to_record().items()])
+            name=VERDICT_STATUS_NAME,
+            message=verdict.headline(),
+            values=[KeyValue(key=k, value=v) for k, v in verdict.to_record().items()],
+        )
         self.verdict_publisher.publish(status)
         if self.verdict_publisher.get_subscription_count() == 0:
             return False
-        return bool(self.verdict_publisher.wait_for_all_acked(
-            __import__("rclpy").duration.Duration(seconds=timeout)))
+        return bool(
+            self.verdict_publisher.wait_for_all_acked(
+                __import__("rclpy").duration.Duration(seconds=timeout)
+            )
+        )
 
 
 def verdict_from_status(status: Any) -> Verdict:

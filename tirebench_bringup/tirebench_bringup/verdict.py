@@ -80,14 +80,22 @@ POLICY: dict[str, Rule] = {
     "device_fault": Rule(INVALIDATES, "device faults"),
     "link_lost": Rule(INVALIDATES, "device link lost"),
     "node_died": Rule(INVALIDATES, "a bench node died or stopped answering"),
-    "missed_message": Rule(INVALIDATES, "messages missed by the recorder (gaps in the step numbers)"),
+    "missed_message": Rule(
+        INVALIDATES, "messages missed by the recorder (gaps in the step numbers)"
+    ),
     "run_incomplete": Rule(INVALIDATES, "the run did not reach its last step"),
-    "foreign_command": Rule(INVALIDATES, "commands of another run or answering no published sample "
-                                         "(rejected, never applied)"),
-    "duplicate_command": Rule(INVALIDATES, "a second answer for one step: a second command source "
-                                           "(rejected, never applied)"),
-    "recorder_write_error": Rule(INVALIDATES, "the recorder could not write (disk full or I/O error): "
-                                              "the bag ends where it stopped"),
+    "foreign_command": Rule(
+        INVALIDATES,
+        "commands of another run or answering no published sample (rejected, never applied)",
+    ),
+    "duplicate_command": Rule(
+        INVALIDATES,
+        "a second answer for one step: a second command source (rejected, never applied)",
+    ),
+    "recorder_write_error": Rule(
+        INVALIDATES,
+        "the recorder could not write (disk full or I/O error): the bag ends where it stopped",
+    ),
     "clipped_command": Rule(SHARE, "commands clipped to the supply voltage"),
     "late_command": Rule(SHARE, "late commands (answering an older step)"),
     "deadline_miss": Rule(SHARE, "real-time deadline misses"),
@@ -119,8 +127,11 @@ class RunEvent:
             raise ValueError(f"unknown run event cause {self.cause!r}; one of {', '.join(POLICY)}")
 
     def describe(self) -> str:
-        text = f"{self.cause}: {POLICY[self.cause].description}; first at step " + \
-            (str(self.first_step) if self.first_step is not None else "?") + f", count {self.count}"
+        text = (
+            f"{self.cause}: {POLICY[self.cause].description}; first at step "
+            + (str(self.first_step) if self.first_step is not None else "?")
+            + f", count {self.count}"
+        )
         if self.value is not None and self.limit is not None:
             text += f", value {self.value:.6g} > limit {self.limit:.6g}"
         if self.detail:
@@ -128,7 +139,11 @@ class RunEvent:
         return text
 
     def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"cause": self.cause, "first_step": self.first_step, "count": self.count}
+        out: dict[str, Any] = {
+            "cause": self.cause,
+            "first_step": self.first_step,
+            "count": self.count,
+        }
         if self.detail:
             out["detail"] = self.detail
         if self.value is not None:
@@ -141,9 +156,14 @@ class RunEvent:
     def from_dict(cls, data: Mapping[str, Any]) -> RunEvent:
         value, limit = data.get("value"), data.get("limit")
         first = data.get("first_step")
-        return cls(cause=str(data["cause"]), first_step=None if first is None else int(first),
-                   count=int(data.get("count", 1)), detail=str(data.get("detail", "") or ""),
-                   value=None if value is None else float(value), limit=None if limit is None else float(limit))
+        return cls(
+            cause=str(data["cause"]),
+            first_step=None if first is None else int(first),
+            count=int(data.get("count", 1)),
+            detail=str(data.get("detail", "") or ""),
+            value=None if value is None else float(value),
+            limit=None if limit is None else float(limit),
+        )
 
 
 def merge_events(events: Iterable[RunEvent]) -> list[RunEvent]:
@@ -155,13 +175,20 @@ def merge_events(events: Iterable[RunEvent]) -> list[RunEvent]:
             merged[event.cause] = event
             continue
         firsts = [s for s in (old.first_step, event.first_step) if s is not None]
-        earliest = old if old.first_step is not None and (event.first_step is None
-                                                         or old.first_step <= event.first_step) else event
+        earliest = (
+            old
+            if old.first_step is not None
+            and (event.first_step is None or old.first_step <= event.first_step)
+            else event
+        )
         merged[event.cause] = replace(
-            earliest, first_step=min(firsts) if firsts else None, count=max(old.count, event.count),
+            earliest,
+            first_step=min(firsts) if firsts else None,
+            count=max(old.count, event.count),
             detail=earliest.detail or old.detail or event.detail,
             value=earliest.value if earliest.value is not None else (old.value or event.value),
-            limit=earliest.limit if earliest.limit is not None else (old.limit or event.limit))
+            limit=earliest.limit if earliest.limit is not None else (old.limit or event.limit),
+        )
     return sorted(merged.values(), key=lambda e: (e.first_step is None, e.first_step or 0, e.cause))
 
 
@@ -188,7 +215,11 @@ class Verdict:
     @property
     def first_invalid_step(self) -> int | None:
         """The first step of the earliest invalidating event (None: valid, or not known by step)."""
-        steps = [e.first_step for e in self.events if e.cause in self.invalidating and e.first_step is not None]
+        steps = [
+            e.first_step
+            for e in self.events
+            if e.cause in self.invalidating and e.first_step is not None
+        ]
         return min(steps) if steps else None
 
     def headline(self) -> str:
@@ -197,7 +228,8 @@ class Verdict:
             return "run VALID" + (f" (counted: {counted})" if counted else ": no fail-safe event")
         first = [e for e in self.events if e.cause in self.invalidating]
         return "run INVALID: " + "; ".join(
-            f"{e.cause} at step {e.first_step if e.first_step is not None else '?'}" for e in first)
+            f"{e.cause} at step {e.first_step if e.first_step is not None else '?'}" for e in first
+        )
 
     def summary_lines(self) -> list[str]:
         lines = [self.headline()]
@@ -228,16 +260,22 @@ class Verdict:
             ValueError: not a verdict record.
         """
         if record.get("valid") not in ("true", "false"):
-            raise ValueError(f"verdict record has no valid: true|false (got {record.get('valid')!r})")
+            raise ValueError(
+                f"verdict record has no valid: true|false (got {record.get('valid')!r})"
+            )
         events = yaml.safe_load(record.get("events", "") or "[]") or []
         if not isinstance(events, list):
-            raise ValueError(f"verdict record: events must be a YAML list, got {record.get('events')!r}")
-        return cls(valid=record["valid"] == "true",
-                   events=tuple(RunEvent.from_dict(e) for e in events),
-                   invalidating=tuple(c for c in record.get("invalidating", "").split(",") if c),
-                   steps=int(record.get("steps", "0") or 0),
-                   max_share=float(record.get("max_share", repr(DEFAULT_MAX_SHARE))),
-                   source=record.get("source", ""))
+            raise ValueError(
+                f"verdict record: events must be a YAML list, got {record.get('events')!r}"
+            )
+        return cls(
+            valid=record["valid"] == "true",
+            events=tuple(RunEvent.from_dict(e) for e in events),
+            invalidating=tuple(c for c in record.get("invalidating", "").split(",") if c),
+            steps=int(record.get("steps", "0") or 0),
+            max_share=float(record.get("max_share", repr(DEFAULT_MAX_SHARE))),
+            source=record.get("source", ""),
+        )
 
     def to_custom_data(self) -> dict[str, str]:
         """``metadata.yaml`` custom_data entries: ``tirebench.verdict`` (true|false) and ``tirebench.verdict.*``."""
@@ -249,12 +287,13 @@ class Verdict:
     @classmethod
     def from_custom_data(cls, custom_data: Mapping[str, str]) -> Verdict | None:
         prefix = VERDICT_CUSTOM_PREFIX + "."
-        record = {k[len(prefix):]: v for k, v in custom_data.items() if k.startswith(prefix)}
+        record = {k[len(prefix) :]: v for k, v in custom_data.items() if k.startswith(prefix)}
         return cls.from_record(record) if record else None
 
 
-def judge(events: Iterable[RunEvent], steps: int, max_share: float = DEFAULT_MAX_SHARE,
-          source: str = "") -> Verdict:
+def judge(
+    events: Iterable[RunEvent], steps: int, max_share: float = DEFAULT_MAX_SHARE, source: str = ""
+) -> Verdict:
     """Apply :data:`POLICY` to the events of a run of ``steps`` steps."""
     if not (math.isfinite(max_share) and 0.0 <= max_share <= 1.0):
         raise ValueError(f"max_share must be in [0, 1], got {max_share!r}")
@@ -262,16 +301,28 @@ def judge(events: Iterable[RunEvent], steps: int, max_share: float = DEFAULT_MAX
     invalidating = []
     for event in merged:
         rule = POLICY[event.cause]
-        if rule.kind == INVALIDATES or (rule.kind == SHARE and event.count > max_share * max(steps, 1)):
+        if rule.kind == INVALIDATES or (
+            rule.kind == SHARE and event.count > max_share * max(steps, 1)
+        ):
             invalidating.append(event.cause)
-    return Verdict(valid=not invalidating, events=tuple(merged), invalidating=tuple(invalidating),
-                   steps=steps, max_share=max_share, source=source)
+    return Verdict(
+        valid=not invalidating,
+        events=tuple(merged),
+        invalidating=tuple(invalidating),
+        steps=steps,
+        max_share=max_share,
+        source=source,
+    )
 
 
 def rejudge(verdict: Verdict, more: Iterable[RunEvent], source: str | None = None) -> Verdict:
     """The verdict with more events (e.g. the recorder's counts at close), judged again."""
-    return judge([*verdict.events, *more], verdict.steps, verdict.max_share,
-                 verdict.source if source is None else source)
+    return judge(
+        [*verdict.events, *more],
+        verdict.steps,
+        verdict.max_share,
+        verdict.source if source is None else source,
+    )
 
 
 @dataclass
@@ -313,21 +364,29 @@ class EventCollector:
             self._value["over_current_trip"] = abs(float(state.current))
         if state.over_speed_tripped and "over_speed_trip" not in self._first:
             w1, w2 = abs(float(state.tire_speed)), abs(float(state.roller_speed))
-            l1, l2 = self.limits.get("tire_speed_limit", math.inf), self.limits.get("roller_speed_limit", math.inf)
+            l1, l2 = (
+                self.limits.get("tire_speed_limit", math.inf),
+                self.limits.get("roller_speed_limit", math.inf),
+            )
             # The one that crossed its limit (ω2 when both or neither limit is known).
             self._value["over_speed_trip"] = w1 if (w1 > l1 and not w2 > l2) else w2
-            self._detail["over_speed_trip"] = "tire speed |omega1|" if (w1 > l1 and not w2 > l2) \
-                else "roller speed |omega2|"
-        for flag, cause in (("over_current_tripped", "over_current_trip"),
-                            ("over_speed_tripped", "over_speed_trip"),
-                            ("emergency_stop_latched", "emergency_stop")):
+            self._detail["over_speed_trip"] = (
+                "tire speed |omega1|" if (w1 > l1 and not w2 > l2) else "roller speed |omega2|"
+            )
+        for flag, cause in (
+            ("over_current_tripped", "over_current_trip"),
+            ("over_speed_tripped", "over_speed_trip"),
+            ("emergency_stop_latched", "emergency_stop"),
+        ):
             if getattr(state, flag):
                 self._note(cause, step)
-        for flag, counter, cause in (("command_timeout", "timed_out_steps", "command_timeout"),
-                                     ("voltage_clipped", "clipped_commands", "clipped_command"),
-                                     ("command_rejected", "rejected_commands", "rejected_command"),
-                                     (None, "foreign_commands", "foreign_command"),
-                                     (None, "duplicate_commands", "duplicate_command")):
+        for flag, counter, cause in (
+            ("command_timeout", "timed_out_steps", "command_timeout"),
+            ("voltage_clipped", "clipped_commands", "clipped_command"),
+            ("command_rejected", "rejected_commands", "rejected_command"),
+            (None, "foreign_commands", "foreign_command"),
+            (None, "duplicate_commands", "duplicate_command"),
+        ):
             total = int(getattr(state, counter, 0))
             flagged = bool(getattr(state, flag)) if flag is not None else False
             if flagged or total:
@@ -349,10 +408,21 @@ class EventCollector:
         limit_of = {"over_current_trip": self.limits.get("over_current_limit")}
         if "over_speed_trip" in self._detail:
             limit_of["over_speed_trip"] = self.limits.get(
-                "tire_speed_limit" if self._detail["over_speed_trip"].startswith("tire") else "roller_speed_limit")
+                "tire_speed_limit"
+                if self._detail["over_speed_trip"].startswith("tire")
+                else "roller_speed_limit"
+            )
         for cause, first in self._first.items():
-            out.append(RunEvent(cause, first, self._count.get(cause, 1), detail=self._detail.get(cause, ""),
-                                value=self._value.get(cause), limit=limit_of.get(cause)))
+            out.append(
+                RunEvent(
+                    cause,
+                    first,
+                    self._count.get(cause, 1),
+                    detail=self._detail.get(cause, ""),
+                    value=self._value.get(cause),
+                    limit=limit_of.get(cause),
+                )
+            )
         return out
 
     def verdict(self, max_share: float = DEFAULT_MAX_SHARE, source: str = "launcher") -> Verdict:

@@ -47,15 +47,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
-
-from tirebench_control.friction_observer import FrictionStateObserver, ObserverEstimate, ObserverSettings
+from tirebench_control.friction_observer import (
+    FrictionStateObserver,
+    ObserverEstimate,
+    ObserverSettings,
+)
 from tirebench_control.gains import BacksteppingGains
 from tirebench_control.map_access import scalar_map_partials
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
 from tirebench_control.slip_reference import ModifiedSlipReference, SlipReference
+from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.parameters import BenchParameters
 
 
 @dataclass(frozen=True)
@@ -114,19 +117,27 @@ class BacksteppingController:
         self.gains = gains if gains is not None else BacksteppingGains()
         self.dynamics = SlipDynamics(params)
         self.voltage_limit = (
-            float(params.supply_voltage) if self.gains.voltage_limit is None else float(self.gains.voltage_limit)
+            float(params.supply_voltage)
+            if self.gains.voltage_limit is None
+            else float(self.gains.voltage_limit)
         )
         self._map = scalar_map_partials(friction_map)
-        self.slip_reference = ModifiedSlipReference(self.dynamics, friction_map, self.gains.roller_speed_gain)
+        self.slip_reference = ModifiedSlipReference(
+            self.dynamics, friction_map, self.gains.roller_speed_gain
+        )
         self._f = float(self.gains.slip_gain)
         self._beta = float(self.gains.current_gain)
         self._gamma2 = float(self.gains.lyapunov_weight)
         self._cross = 0.0 if self.gains.thesis_form else 1.0
         self.observer_settings = observer if observer is not None else ObserverSettings()
         self.observer: FrictionStateObserver | None = (
-            FrictionStateObserver(params, observer_model if observer_model is not None else friction_map,
-                                  self.observer_settings)
-            if self.observer_settings.enabled else None
+            FrictionStateObserver(
+                params,
+                observer_model if observer_model is not None else friction_map,
+                self.observer_settings,
+            )
+            if self.observer_settings.enabled
+            else None
         )
 
     @classmethod
@@ -197,11 +208,17 @@ class BacksteppingController:
         load, d_load, _ = dyn.load_per_inertia(w2)
         w2_dot = -dyn.roller_friction_gain * mu_hat - load
         w1_dot = (
-            dyn.torque_constant * i - dyn.tire_viscous_friction * w1 + mu_hat * dyn.normal_load * dyn.tire_radius
+            dyn.torque_constant * i
+            - dyn.tire_viscous_friction * w1
+            + mu_hat * dyn.normal_load * dyn.tire_radius
         ) / dyn.tire_axis_inertia
         s_dot = dyn.roller_radius * w2_dot - dyn.tire_radius * w1_dot
         if estimate is not None:
-            mu_hat_dot = estimate.rate_constant + estimate.rate_slip * s_dot + estimate.rate_tire_speed * w1_dot
+            mu_hat_dot = (
+                estimate.rate_constant
+                + estimate.rate_slip * s_dot
+                + estimate.rate_tire_speed * w1_dot
+            )
         else:
             mu_hat_dot = mu_s * s_dot + mu_w * w2_dot
         w2_ddot = -dyn.roller_friction_gain * mu_hat_dot - d_load * w2_dot
@@ -230,7 +247,11 @@ class BacksteppingController:
 
         voltage = (
             dyn.armature_inductance
-            * (i_star_dot - self._beta * current_error + self._cross * self._gamma2 * c7 * slip_error)
+            * (
+                i_star_dot
+                - self._beta * current_error
+                + self._cross * self._gamma2 * c7 * slip_error
+            )
             + dyn.armature_resistance * i
             + dyn.back_emf_constant * w1
         )
@@ -245,7 +266,8 @@ class BacksteppingController:
             current_reference=i_star,
             current_error=current_error,
             current_reference_rate=i_star_dot,
-            lyapunov=0.5 * self._gamma2 * slip_error * slip_error + 0.5 * current_error * current_error,
+            lyapunov=0.5 * self._gamma2 * slip_error * slip_error
+            + 0.5 * current_error * current_error,
             estimated_friction=mu_hat,
             friction_state_estimate=math.nan if estimate is None else estimate.state,
             friction_innovation=math.nan if estimate is None else estimate.innovation,
@@ -263,5 +285,7 @@ class BacksteppingController:
 
     def lyapunov_rate(self, slip_error: float, current_error: float) -> float:
         """The design value of dW/dt = −γ2·f·s̃² − β·z̃² (MODEL.md §5) [A²/s]."""
-        return -self._gamma2 * self._f * slip_error * slip_error - self._beta * current_error * current_error
-
+        return (
+            -self._gamma2 * self._f * slip_error * slip_error
+            - self._beta * current_error * current_error
+        )

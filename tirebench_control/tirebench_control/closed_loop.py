@@ -29,16 +29,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from tirebench_control.input_guard import Controller
+from tirebench_control.metrics import RunMetrics, energy_balance, error_metrics, peak_magnitude
+from tirebench_control.signals import REFERENCE_FIELDS, Measurement, ReferencePoint
 from tirebench_plant.dynamics import EnergyLedger
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.roller_load import roller_load_torque
 from tirebench_plant.simulation import InitialState
 from tirebench_plant.simulator import BenchSimulator, Integrator
-
-from tirebench_control.input_guard import Controller
-from tirebench_control.metrics import RunMetrics, energy_balance, error_metrics, peak_magnitude
-from tirebench_control.signals import REFERENCE_FIELDS, Measurement, ReferencePoint
 
 FloatArray = NDArray[np.float64]
 
@@ -182,11 +181,17 @@ def describe_controller(controller: Controller) -> str:
     fields = ", ".join(f"{k}={v}" for k, v in vars(gains).items())
     settings = getattr(controller, "observer_settings", None)
     if settings is not None and settings.enabled:
-        observer = getattr(controller, "observer")
-        fields += (f"; observer {settings.kind} ({observer.model.name}"
-                   + (f", N={observer.model.cell_count}" if observer.distributed else "")
-                   + (f", L_o={settings.injection_gain:g}, tau={settings.innovation_time_constant:g} s"
-                      if settings.kind == "injection" else "") + ")")
+        observer = controller.observer
+        fields += (
+            f"; observer {settings.kind} ({observer.model.name}"
+            + (f", N={observer.model.cell_count}" if observer.distributed else "")
+            + (
+                f", L_o={settings.injection_gain:g}, tau={settings.innovation_time_constant:g} s"
+                if settings.kind == "injection"
+                else ""
+            )
+            + ")"
+        )
     return f"{controller.kind} ({fields})"
 
 
@@ -248,7 +253,9 @@ def run_closed_loop(
     count = ref["time"].size
     for name, values in ref.items():
         if values.ndim != 1 or values.size != count:
-            raise ValueError(f"reference field '{name}' must be a 1-D array of {count} samples, got {values.shape}")
+            raise ValueError(
+                f"reference field '{name}' must be a 1-D array of {count} samples, got {values.shape}"
+            )
     if count < 2:
         raise ValueError("the reference needs at least 2 samples (one period)")
     expected = np.arange(count) * control_period
@@ -272,18 +279,28 @@ def run_closed_loop(
         if not 0 <= kick.step <= periods:
             raise ValueError(f"kick at step {kick.step} is outside the run's steps 0…{periods}")
         kick_at.setdefault(kick.step, []).append(kick)
-    brake = brake_torque if callable(brake_torque) else (lambda _t, value=float(brake_torque): value)
+    brake = (
+        brake_torque if callable(brake_torque) else (lambda _t, value=float(brake_torque): value)
+    )
     switch_at: dict[int, Controller] = {}
     for step, scheduled in controller_schedule:
         if not 0 <= step <= periods or step in switch_at:
-            raise ValueError(f"controller schedule step {step} is outside the run's steps 0…{periods} "
-                             "or given twice")
+            raise ValueError(
+                f"controller schedule step {step} is outside the run's steps 0…{periods} "
+                "or given twice"
+            )
         if scheduled.kind != controller.kind:
-            raise ValueError(f"the schedule switches a {controller.kind} controller to a {scheduled.kind} one")
+            raise ValueError(
+                f"the schedule switches a {controller.kind} controller to a {scheduled.kind} one"
+            )
         switch_at[step] = scheduled
 
     sim = BenchSimulator(
-        params, plant_friction, stateless_friction=stateless_friction, integrator=integrator, track_energy=track_energy
+        params,
+        plant_friction,
+        stateless_friction=stateless_friction,
+        integrator=integrator,
+        track_energy=track_energy,
     )
     sim.reset(
         current=initial.current,
@@ -346,16 +363,23 @@ def run_closed_loop(
     notes = []
     if not params.is_motor_conservative:
         notes.append(
-            NON_CONSERVATIVE_NOTE.format(kf=params.back_emf_constant, km=params.torque_constant, name=params.name)
+            NON_CONSERVATIVE_NOTE.format(
+                kf=params.back_emf_constant, km=params.torque_constant, name=params.name
+            )
         )
     if kicks:
         notes.append(
-            "state kicks at steps " + ", ".join(str(k.step) for k in kicks) + ": the energy balance residual "
+            "state kicks at steps "
+            + ", ".join(str(k.step) for k in kicks)
+            + ": the energy balance residual "
             "includes the kicks' energy"
         )
     if switch_at:
-        notes.append("controller retuned at steps " + ", ".join(str(k) for k in sorted(switch_at))
-                     + "; the description gives the last gains")
+        notes.append(
+            "controller retuned at steps "
+            + ", ".join(str(k) for k in sorted(switch_at))
+            + "; the description gives the last gains"
+        )
     friction_map = getattr(controller, "friction_map", None)
     return ClosedLoopResult(
         parameters=params,
@@ -390,6 +414,7 @@ def initial_state_with_errors(
     not depend on i).  The controller is reset afterwards.  With k_ω > 0 the
     slip error is relative to s_d, not to the shifted s_ref.
     """
+
     def first(name: str) -> float:
         return float(np.asarray(_field(reference, name), dtype=float)[0])
 
@@ -400,7 +425,11 @@ def initial_state_with_errors(
     controller.reset()
     probe = controller.compute(Measurement(tire_speed, roller_speed, point.current, 0.0), point)
     controller.reset()
-    return InitialState(current=probe.current_reference + current_error, tire_speed=tire_speed, roller_speed=roller_speed)
+    return InitialState(
+        current=probe.current_reference + current_error,
+        tire_speed=tire_speed,
+        roller_speed=roller_speed,
+    )
 
 
 def _field(source: Mapping[str, Sequence[float]] | object, name: str) -> Sequence[float]:
@@ -413,7 +442,9 @@ def _field(source: Mapping[str, Sequence[float]] | object, name: str) -> Sequenc
     return getattr(source, name)
 
 
-def compute_metrics(params: BenchParameters, series: Mapping[str, FloatArray], control_period: float) -> RunMetrics:
+def compute_metrics(
+    params: BenchParameters, series: Mapping[str, FloatArray], control_period: float
+) -> RunMetrics:
     """MODEL.md §6 per-run figures from a run's series."""
     t = series["time"]
     applied = series["voltage_applied"]
@@ -425,7 +456,11 @@ def compute_metrics(params: BenchParameters, series: Mapping[str, FloatArray], c
         peak_commanded_voltage=peak_magnitude(series["voltage_unsaturated"]),
         peak_applied_voltage=peak_magnitude(applied[:-1]),
         time_saturated=float(np.sum(series["saturated"][:-1])) * control_period,
-        electrical_energy=float(np.sum(applied[:-1] * 0.5 * (series["current"][:-1] + series["current"][1:]) * np.diff(t))),
+        electrical_energy=float(
+            np.sum(
+                applied[:-1] * 0.5 * (series["current"][:-1] + series["current"][1:]) * np.diff(t)
+            )
+        ),
         energy=energy_balance(
             t,
             series["current"],

@@ -30,18 +30,22 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
+from tirebench_control.closed_loop import (
+    ClosedLoopResult,
+    StateKick,
+    initial_state_with_errors,
+    run_closed_loop,
+)
+from tirebench_control.controller_factory import build_controller, friction_model_variant
+from tirebench_control.friction_observer import ObserverSettings
+from tirebench_control.map_fitting import fit_steady_map
+from tirebench_control.sensed_measurement import SensedController, SensorSuite
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters, load_parameter_set
 from tirebench_trajectory.initial_state import StartCondition, initial_bench_state
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
-
-from tirebench_control.closed_loop import ClosedLoopResult, StateKick, initial_state_with_errors, run_closed_loop
-from tirebench_control.controller_factory import build_controller, friction_model_variant
-from tirebench_control.friction_observer import ObserverSettings
-from tirebench_control.sensed_measurement import SensedController, SensorSuite
-from tirebench_control.map_fitting import fit_steady_map
 
 CONTROLLER_MAPS = ("plant", "burckhardt_fit", "magic_formula_fit")
 PLANT_FRICTION = ("dynamic", "stateless")
@@ -108,16 +112,22 @@ class RunSpec:
 
     def __post_init__(self) -> None:
         if self.controller_map not in CONTROLLER_MAPS:
-            raise ValueError(f"controller_map must be one of {CONTROLLER_MAPS}, got {self.controller_map!r}")
+            raise ValueError(
+                f"controller_map must be one of {CONTROLLER_MAPS}, got {self.controller_map!r}"
+            )
         if self.plant_friction not in PLANT_FRICTION:
-            raise ValueError(f"plant_friction must be one of {PLANT_FRICTION}, got {self.plant_friction!r}")
+            raise ValueError(
+                f"plant_friction must be one of {PLANT_FRICTION}, got {self.plant_friction!r}"
+            )
 
     def describe(self) -> str:
         gains = ", ".join(f"{k}={v}" for k, v in self.gains)
         observer = ""
         if self.observer != "none":
             extra = ", ".join(f"{k}={v}" for k, v in self.observer_friction)
-            observer = f", observer {self.observer}" + (f" (L_o={self.observer_gain:g})" if self.observer == "injection" else "")
+            observer = f", observer {self.observer}" + (
+                f" (L_o={self.observer_gain:g})" if self.observer == "injection" else ""
+            )
             observer += f" [{extra}]" if extra else ""
         plant = ", ".join(f"{k}={v}" for k, v in self.plant_overrides)
         return (
@@ -142,7 +152,9 @@ def controller_map(parameter_set_name: str, kind: str) -> FrictionModel:
 
 
 @functools.lru_cache(maxsize=64)
-def reference_samples(parameter_set_name: str, maneuver_set: str, maneuver: str, kind: str, period: float) -> ReferenceSamples:
+def reference_samples(
+    parameter_set_name: str, maneuver_set: str, maneuver: str, kind: str, period: float
+) -> ReferenceSamples:
     """The maneuver's reference on the step grid, generated with the controller's map."""
     params = parameter_set(parameter_set_name)
     chosen = maneuver_set or None  # "" = the parameter set's own maneuvers (else `bench`)
@@ -153,7 +165,9 @@ def reference_samples(parameter_set_name: str, maneuver_set: str, maneuver: str,
 
 
 @functools.lru_cache(maxsize=32)
-def friction_variant(parameter_set_name: str, overrides: tuple[tuple[str, object], ...]) -> FrictionModel:
+def friction_variant(
+    parameter_set_name: str, overrides: tuple[tuple[str, object], ...]
+) -> FrictionModel:
     """The parameter set's friction model with friction keys overridden (``preset`` resolves a preset first)."""
     params = parameter_set(parameter_set_name)
     return friction_model_variant(params, params.friction, dict(overrides))
@@ -163,24 +177,41 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
     """Build and run one experiment."""
     params = parameter_set(spec.parameter_set)
     mu_hat = controller_map(spec.parameter_set, spec.controller_map)
-    reference = reference_samples(spec.parameter_set, spec.maneuver_set, spec.maneuver, spec.controller_map, spec.control_period)
+    reference = reference_samples(
+        spec.parameter_set,
+        spec.maneuver_set,
+        spec.maneuver,
+        spec.controller_map,
+        spec.control_period,
+    )
     gains = dict(spec.gains)
     if spec.controller == "pi":
         gains.setdefault("control_period", spec.control_period)
     observer = ObserverSettings(spec.observer, spec.observer_gain, spec.observer_filter)
     observer_model = None
     if observer.enabled:
-        observer_model = (friction_variant(spec.parameter_set, spec.observer_friction)
-                          if spec.observer_friction or spec.controller_map != "plant" else mu_hat)
+        observer_model = (
+            friction_variant(spec.parameter_set, spec.observer_friction)
+            if spec.observer_friction or spec.controller_map != "plant"
+            else mu_hat
+        )
     controller = build_controller(spec.controller, params, mu_hat, gains, observer, observer_model)
     plant = friction_variant(spec.parameter_set, spec.plant_overrides)
     if spec.sensors:
-        controller = SensedController(controller, SensorSuite(seed=spec.sensor_seed), spec.control_period)
+        controller = SensedController(
+            controller, SensorSuite(seed=spec.sensor_seed), spec.control_period
+        )
     if spec.slip_error or spec.current_error:
         if spec.speed_offset:
-            raise ValueError("a run starts either with s̃(0)/z̃(0) errors or with a speed offset, not both")
+            raise ValueError(
+                "a run starts either with s̃(0)/z̃(0) errors or with a speed offset, not both"
+            )
         initial = initial_state_with_errors(
-            reference, params, controller, slip_error=spec.slip_error, current_error=spec.current_error
+            reference,
+            params,
+            controller,
+            slip_error=spec.slip_error,
+            current_error=spec.current_error,
         )
     else:
         initial = initial_bench_state(
@@ -190,7 +221,9 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
             friction_state_size=plant.state_size,
         )
     steps = None if spec.duration is None else max(1, round(spec.duration / spec.control_period))
-    kicks = [StateKick.slip(round(t / spec.control_period), ds, params) for t, ds in spec.slip_kicks]
+    kicks = [
+        StateKick.slip(round(t / spec.control_period), ds, params) for t, ds in spec.slip_kicks
+    ]
     result = run_closed_loop(
         params,
         reference,

@@ -14,20 +14,24 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters, FrictionParameters, friction_parameters_from_mapping
-
 from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.gains import BacksteppingGains, GainError, PIGains, gains_from_mapping
 from tirebench_control.pi_baseline import CascadedPIController
+from tirebench_plant.friction import make_friction_model
+from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.parameters import (
+    BenchParameters,
+    FrictionParameters,
+    friction_parameters_from_mapping,
+)
 
 CONTROLLER_KINDS = ("backstepping", "thesis_form", "pi")
 
 
-def friction_model_variant(params: BenchParameters, base: FrictionParameters,
-                           overrides: Mapping[str, Any]) -> FrictionModel:
+def friction_model_variant(
+    params: BenchParameters, base: FrictionParameters, overrides: Mapping[str, Any]
+) -> FrictionModel:
     """``base`` with friction keys overridden, bound to the bench (the observer's model, a mismatched plant).
 
     ``overrides`` may change the model (``model: lugre_lumped_rolling``), any value
@@ -46,16 +50,21 @@ def friction_model_variant(params: BenchParameters, base: FrictionParameters,
         if base.model == "lugre_distributed":
             mapping["cell_count"] = base.values.cell_count
     else:
-        mapping.update({f.name: getattr(base.values, f.name) for f in dataclasses.fields(base.values)})
+        mapping.update(
+            {f.name: getattr(base.values, f.name) for f in dataclasses.fields(base.values)}
+        )
     mapping.update(changes)
     return make_friction_model(params, friction_parameters_from_mapping(mapping))
 
 
-def build_controller(kind: str, params: BenchParameters, friction_map: FrictionModel,
-                     gains: Mapping[str, Any] | None = None,
-                     observer: ObserverSettings | None = None,
-                     observer_model: FrictionModel | None = None,
-                     ) -> BacksteppingController | CascadedPIController:
+def build_controller(
+    kind: str,
+    params: BenchParameters,
+    friction_map: FrictionModel,
+    gains: Mapping[str, Any] | None = None,
+    observer: ObserverSettings | None = None,
+    observer_model: FrictionModel | None = None,
+) -> BacksteppingController | CascadedPIController:
     """The controller ``kind`` with ``gains`` (names of :mod:`tirebench_control.gains`).
 
     ``observer`` / ``observer_model``: the friction-state observer of MODEL.md
@@ -75,15 +84,21 @@ def build_controller(kind: str, params: BenchParameters, friction_map: FrictionM
     _, parsed = gains_from_mapping({"type": "pi" if kind == "pi" else "backstepping", **values})
     if isinstance(parsed, PIGains):
         if observer is not None and observer.enabled:
-            raise GainError([f"the friction-state observer ({observer.kind!r}) needs the backstepping law; "
-                             "controller 'pi' takes observer = none"])
+            raise GainError(
+                [
+                    f"the friction-state observer ({observer.kind!r}) needs the backstepping law; "
+                    "controller 'pi' takes observer = none"
+                ]
+            )
         return CascadedPIController(params, parsed, friction_map)
     assert isinstance(parsed, BacksteppingGains)
     return BacksteppingController(params, friction_map, parsed, observer, observer_model)
 
 
-def retune(old: BacksteppingController | CascadedPIController,
-           new: BacksteppingController | CascadedPIController) -> None:
+def retune(
+    old: BacksteppingController | CascadedPIController,
+    new: BacksteppingController | CascadedPIController,
+) -> None:
     """Hand the running state of ``old`` to ``new`` (same kind, new gains) for a change mid-run.
 
     The PI integrators carry over (their values, not their gains: the loop goes
@@ -98,6 +113,10 @@ def retune(old: BacksteppingController | CascadedPIController,
     if isinstance(old, CascadedPIController) and isinstance(new, CascadedPIController):
         new.slip_integrator = old.slip_integrator
         new.current_integrator = old.current_integrator
-    if isinstance(old, BacksteppingController) and isinstance(new, BacksteppingController) \
-            and old.observer is not None and new.observer is not None:
+    if (
+        isinstance(old, BacksteppingController)
+        and isinstance(new, BacksteppingController)
+        and old.observer is not None
+        and new.observer is not None
+    ):
         new.observer = old.observer

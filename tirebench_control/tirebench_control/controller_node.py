@@ -84,11 +84,15 @@ from tirebench_control.controller_factory import (
 from tirebench_control.friction_observer import OBSERVER_KINDS, ObserverSettings
 from tirebench_control.gains import GainError
 from tirebench_control.input_guard import GuardedController
-from tirebench_control.signals import Measurement, ReferencePoint, interpolate_reference, reference_point
+from tirebench_control.signals import (
+    Measurement,
+    ReferencePoint,
+    interpolate_reference,
+    reference_point,
+)
 from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
 from tirebench_msgs.srv import ResetController
 from tirebench_plant import node_runtime, topics
-from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.node_parameters import (
     ChangeAnnouncer,
@@ -102,31 +106,60 @@ from tirebench_plant.node_parameters import (
     install_validator,
     overrides,
 )
+from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
 
 OWN_PREFIXES = ("gains.", "friction_map.", "observer_friction.")
-OWN_PARAMETERS = ("mode", "controller", "reference_wait", "max_input_age", "control_period",
-                  "observer", "observer_injection_gain",
-                  "observer_innovation_filter") + node_runtime.LIFELINE_PARAMETERS
+OWN_PARAMETERS = (
+    "mode",
+    "controller",
+    "reference_wait",
+    "max_input_age",
+    "control_period",
+    "observer",
+    "observer_injection_gain",
+    "observer_innovation_filter",
+) + node_runtime.LIFELINE_PARAMETERS
 
 #: Symbol, unit and allowed range of each gain (the rules of :mod:`tirebench_control.gains`).
 GAIN_DESCRIPTIONS: dict[str, tuple[str, _Range | None]] = {
     "slip_gain": ("f, slip error decay rate [1/s]", _Range("f", "1/s", low=0.0, low_open=True)),
-    "current_gain": ("β, current error decay rate [1/s]", _Range("β", "1/s", low=0.0, low_open=True)),
-    "lyapunov_weight": ("γ2, weight of s̃² in W [A²·s²/m²]",
-                        _Range("γ2", "A²·s²/m²", low=0.0, low_open=True)),
-    "roller_speed_gain": ("k_ω, roller-speed feedback through the slip reference [1/s] (0 = thesis)",
-                          _Range("k_ω", "1/s", low=0.0)),
-    "thesis_form": ("drop the cross term γ2·c7·s̃ (thesis (4.53)); set by the controller kind", None),
-    "voltage_limit": ("V_lim, saturation of the commanded voltage [V] (default V_s)",
-                      _Range("V_lim", "V", low=0.0, low_open=True)),
-    "slip_bandwidth": ("ω_s, crossover of the slip loop [rad/s]", _Range("ω_s", "rad/s", low=0.0, low_open=True)),
-    "current_bandwidth": ("ω_i, bandwidth of the current loop [rad/s]",
-                          _Range("ω_i", "rad/s", low=0.0, low_open=True)),
-    "slip_integral_ratio": ("ω_I/ω_s, integral corner of the slip PI over its bandwidth [-]",
-                            _Range("ω_I/ω_s", "", low=0.0, low_open=True)),
-    "control_period": ("T, the PI integrators' step [s] (the node's control_period)",
-                       _Range("T", "s", low=0.0, low_open=True)),
+    "current_gain": (
+        "β, current error decay rate [1/s]",
+        _Range("β", "1/s", low=0.0, low_open=True),
+    ),
+    "lyapunov_weight": (
+        "γ2, weight of s̃² in W [A²·s²/m²]",
+        _Range("γ2", "A²·s²/m²", low=0.0, low_open=True),
+    ),
+    "roller_speed_gain": (
+        "k_ω, roller-speed feedback through the slip reference [1/s] (0 = thesis)",
+        _Range("k_ω", "1/s", low=0.0),
+    ),
+    "thesis_form": (
+        "drop the cross term γ2·c7·s̃ (thesis (4.53)); set by the controller kind",
+        None,
+    ),
+    "voltage_limit": (
+        "V_lim, saturation of the commanded voltage [V] (default V_s)",
+        _Range("V_lim", "V", low=0.0, low_open=True),
+    ),
+    "slip_bandwidth": (
+        "ω_s, crossover of the slip loop [rad/s]",
+        _Range("ω_s", "rad/s", low=0.0, low_open=True),
+    ),
+    "current_bandwidth": (
+        "ω_i, bandwidth of the current loop [rad/s]",
+        _Range("ω_i", "rad/s", low=0.0, low_open=True),
+    ),
+    "slip_integral_ratio": (
+        "ω_I/ω_s, integral corner of the slip PI over its bandwidth [-]",
+        _Range("ω_I/ω_s", "", low=0.0, low_open=True),
+    ),
+    "control_period": (
+        "T, the PI integrators' step [s] (the node's control_period)",
+        _Range("T", "s", low=0.0, low_open=True),
+    ),
 }
 #: Gains that cannot change during a run: the kind's form and the integrators' step.
 FIXED_GAINS = ("thesis_form", "control_period")
@@ -145,52 +178,115 @@ def effective_gains(law) -> dict[str, Any]:
 
 class ControllerNode(Node):
     def __init__(self) -> None:
-        super().__init__("controller", namespace=topics.NAMESPACE,
-                         automatically_declare_parameters_from_overrides=False)
+        super().__init__(
+            "controller",
+            namespace=topics.NAMESPACE,
+            automatically_declare_parameters_from_overrides=False,
+        )
         self.mode, self.period = declare_mode_and_period(self)
-        kind = declare_parameter(self, NodeParameter(
-            "controller", "backstepping", "control law (MODEL.md §5)", CONTROLLER_KINDS))
-        self.specs = {spec.name: spec for spec in (
-            NodeParameter("reference_wait", 0.4, "lockstep: wait this long for a state's reference "
-                          "[s] (wall clock)", _Range("t_ref", "s", low=0.0, high=60.0, low_open=True),
-                          read_only=False),
-            NodeParameter("max_input_age", 0.005, "realtime: oldest usable state or reference [s]",
-                          _Range("t_age", "s", low=0.0, high=60.0, low_open=True), read_only=False),
-        )}
+        kind = declare_parameter(
+            self,
+            NodeParameter(
+                "controller", "backstepping", "control law (MODEL.md §5)", CONTROLLER_KINDS
+            ),
+        )
+        self.specs = {
+            spec.name: spec
+            for spec in (
+                NodeParameter(
+                    "reference_wait",
+                    0.4,
+                    "lockstep: wait this long for a state's reference [s] (wall clock)",
+                    _Range("t_ref", "s", low=0.0, high=60.0, low_open=True),
+                    read_only=False,
+                ),
+                NodeParameter(
+                    "max_input_age",
+                    0.005,
+                    "realtime: oldest usable state or reference [s]",
+                    _Range("t_age", "s", low=0.0, high=60.0, low_open=True),
+                    read_only=False,
+                ),
+            )
+        }
         self.reference_wait = float(declare_parameter(self, self.specs["reference_wait"]))
         max_age = float(declare_parameter(self, self.specs["max_input_age"]))
-        observer_kind = str(declare_parameter(self, NodeParameter(
-            "observer", "none", "friction-state observer of the backstepping law (MODEL.md §5.1)",
-            OBSERVER_KINDS)))
-        injection_gain = float(declare_parameter(self, NodeParameter(
-            "observer_injection_gain", 10.0,
-            "L_o, output-injection gain of the observer [1/s] (MODEL.md §5.1; injection only)",
-            _Range("L_o", "1/s", low=0.0))))
-        innovation_filter = float(declare_parameter(self, NodeParameter(
-            "observer_innovation_filter", 0.0,
-            "τ_ν, low-pass time constant on the innovation μ_m − μ̂ [s] (0 = none)",
-            _Range("τ_ν", "s", low=0.0))))
+        observer_kind = str(
+            declare_parameter(
+                self,
+                NodeParameter(
+                    "observer",
+                    "none",
+                    "friction-state observer of the backstepping law (MODEL.md §5.1)",
+                    OBSERVER_KINDS,
+                ),
+            )
+        )
+        injection_gain = float(
+            declare_parameter(
+                self,
+                NodeParameter(
+                    "observer_injection_gain",
+                    10.0,
+                    "L_o, output-injection gain of the observer [1/s] (MODEL.md §5.1; injection only)",
+                    _Range("L_o", "1/s", low=0.0),
+                ),
+            )
+        )
+        innovation_filter = float(
+            declare_parameter(
+                self,
+                NodeParameter(
+                    "observer_innovation_filter",
+                    0.0,
+                    "τ_ν, low-pass time constant on the innovation μ_m − μ̂ [s] (0 = none)",
+                    _Range("τ_ν", "s", low=0.0),
+                ),
+            )
+        )
         given = overrides(self)
         own_names = [name for name in given if name.startswith(OWN_PREFIXES)] + list(OWN_PARAMETERS)
         self.params = bench_parameters(self, own_names)
-        gains = {name[len("gains."):]: value for name, value in given.items() if name.startswith("gains.")}
-        map_keys = {name[len("friction_map."):]: value for name, value in given.items()
-                    if name.startswith("friction_map.")}
-        map_parameters = friction_parameters_from_mapping(map_keys) if map_keys else self.params.friction
+        gains = {
+            name[len("gains.") :]: value
+            for name, value in given.items()
+            if name.startswith("gains.")
+        }
+        map_keys = {
+            name[len("friction_map.") :]: value
+            for name, value in given.items()
+            if name.startswith("friction_map.")
+        }
+        map_parameters = (
+            friction_parameters_from_mapping(map_keys) if map_keys else self.params.friction
+        )
         friction_map = make_friction_model(self.params, map_parameters)
         self.friction_map = friction_map
         if kind == "pi":
             gains.setdefault("control_period", self.period)  # its integrators step once a period
         observer = ObserverSettings(observer_kind, injection_gain, innovation_filter)
-        observer_keys = {name[len("observer_friction."):]: value for name, value in given.items()
-                         if name.startswith("observer_friction.")}
+        observer_keys = {
+            name[len("observer_friction.") :]: value
+            for name, value in given.items()
+            if name.startswith("observer_friction.")
+        }
         for name, value in observer_keys.items():  # shown as given: the observer's model differs
-            self.declare_parameter(f"observer_friction.{name}", value, descriptor(
-                f"observer's friction model (MODEL.md §5.1): {name}, overriding the map's",
-                None, read_only=True), ignore_override=True)
+            self.declare_parameter(
+                f"observer_friction.{name}",
+                value,
+                descriptor(
+                    f"observer's friction model (MODEL.md §5.1): {name}, overriding the map's",
+                    None,
+                    read_only=True,
+                ),
+                ignore_override=True,
+            )
         self.observer_settings = observer
-        self.observer_model = (friction_model_variant(self.params, map_parameters, observer_keys)
-                               if observer.enabled and observer_keys else None)
+        self.observer_model = (
+            friction_model_variant(self.params, map_parameters, observer_keys)
+            if observer.enabled and observer_keys
+            else None
+        )
         self.kind = kind
         self.law = self.build_law(gains)
         self.guard = GuardedController(self.law, lockstep=self.mode == "lockstep", max_age=max_age)
@@ -198,49 +294,75 @@ class ControllerNode(Node):
         for name, value in self.gains.items():
             text, allowed = GAIN_DESCRIPTIONS.get(name, ("", None))
             read_only = name in FIXED_GAINS
-            self.declare_parameter(f"gains.{name}", value,
-                                   descriptor(text, allowed, read_only=read_only), ignore_override=True)
+            self.declare_parameter(
+                f"gains.{name}",
+                value,
+                descriptor(text, allowed, read_only=read_only),
+                ignore_override=True,
+            )
         declare_friction_map(self, "friction_map.", map_parameters)
         check_overrides_used(self)
         self.pending_changes: list[Parameter] = []
         self.announcer = ChangeAnnouncer(self)
         install_validator(self, self._check_change, self.pending_changes.extend)
 
-        self.command_publisher = self.create_publisher(MotorCommand, topics.MOTOR_COMMAND,
-                                                       topics.BENCH_QOS)
-        self.state_publisher = self.create_publisher(ControllerState, topics.CONTROLLER_STATE,
-                                                     topics.BENCH_QOS)
-        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                           topics.DIAGNOSTICS_QOS)
+        self.command_publisher = self.create_publisher(
+            MotorCommand, topics.MOTOR_COMMAND, topics.BENCH_QOS
+        )
+        self.state_publisher = self.create_publisher(
+            ControllerState, topics.CONTROLLER_STATE, topics.BENCH_QOS
+        )
+        self.diagnostics_publisher = self.create_publisher(
+            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
+        )
         hand_taken = ManualTakeGroup()
         self.state_subscription = self.create_subscription(
-            PlantState, topics.PLANT_STATE, self._on_state, topics.BENCH_QOS,
-            callback_group=hand_taken)
+            PlantState,
+            topics.PLANT_STATE,
+            self._on_state,
+            topics.BENCH_QOS,
+            callback_group=hand_taken,
+        )
         self.reference_subscription = self.create_subscription(
-            Reference, topics.REFERENCE, self._on_reference, topics.BENCH_QOS,
-            callback_group=hand_taken)
+            Reference,
+            topics.REFERENCE,
+            self._on_reference,
+            topics.BENCH_QOS,
+            callback_group=hand_taken,
+        )
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_service(Trigger, topics.CONTROLLER_RESET_SERVICE, self._on_reset)
-        self.create_service(ResetController, topics.CONTROLLER_RESET_RUN_SERVICE, self._on_reset_run)
+        self.create_service(
+            ResetController, topics.CONTROLLER_RESET_RUN_SERVICE, self._on_reset_run
+        )
 
         self.references: OrderedDict[int, ReferencePoint] = OrderedDict()
         self.reference_runs: dict[int, int] = {}  # step -> run_id of its reference
         self.foreign_references = 0  # states answered without a reference: it was of another run
         self.foreign_states = 0  # states of another run than this node's launcher's, not answered
         self.pending: tuple[PlantState, float] | None = None  # (state, wall time received)
-        self.last_sample: tuple[int, int, int] | None = None  # (run_id, step, sample_token) last taken
+        self.last_sample: tuple[int, int, int] | None = (
+            None  # (run_id, step, sample_token) last taken
+        )
         self.answered = 0
         self.last_fault = ""
         observer_model_name = getattr(getattr(self.law, "observer", None), "model", None)
         self.get_logger().info(
             f"controller ready: {kind}, mode {self.mode}, map {friction_map.name}, observer {observer.kind}"
             + (f" ({observer_model_name.name})" if observer_model_name is not None else "")
-            + f", parameter set {self.params.name!r}")
+            + f", parameter set {self.params.name!r}"
+        )
 
     def build_law(self, gains: dict[str, Any]):
         """The node's law (kind, map, observer) with ``gains``: at start and for a change mid-run."""
-        return build_controller(self.kind, self.params, self.friction_map, gains,
-                                self.observer_settings, self.observer_model)
+        return build_controller(
+            self.kind,
+            self.params,
+            self.friction_map,
+            gains,
+            self.observer_settings,
+            self.observer_model,
+        )
 
     # -- runtime parameters -------------------------------------------------
     def _check_change(self, parameter: Parameter) -> str | None:
@@ -249,11 +371,18 @@ class ControllerNode(Node):
             return self.specs[parameter.name].problem(parameter.value)
         if not parameter.name.startswith("gains."):
             return f"'{parameter.name}' is read-only: restart the controller to change it"
-        name = parameter.name[len("gains."):]
+        name = parameter.name[len("gains.") :]
         if name in FIXED_GAINS:
             return f"'{parameter.name}' is fixed by the controller kind and period: read-only"
-        staged = {**self.gains, **{p.name[len("gains."):]: p.value for p in self.pending_changes
-                                   if p.name.startswith("gains.")}, name: parameter.value}
+        staged = {
+            **self.gains,
+            **{
+                p.name[len("gains.") :]: p.value
+                for p in self.pending_changes
+                if p.name.startswith("gains.")
+            },
+            name: parameter.value,
+        }
         try:
             self.build_law(staged)
         except GainError as error:
@@ -272,7 +401,7 @@ class ControllerNode(Node):
             elif name == "max_input_age":
                 self.guard.max_age = float(parameter.value)
             elif name.startswith("gains."):
-                self.gains[name[len("gains."):]] = parameter.value
+                self.gains[name[len("gains.") :]] = parameter.value
         if any(p.name.startswith("gains.") for p in changes):
             law = self.build_law(self.gains)
             retune(self.law, law)
@@ -341,15 +470,17 @@ class ControllerNode(Node):
     # -- the law ---------------------------------------------------------------
     def _reference_for(self, state: PlantState) -> tuple[ReferencePoint | None, int | None]:
         if self.mode == "lockstep":
-            return self.references.get(state.step), (state.step if state.step in self.references
-                                                     else None)
+            return self.references.get(state.step), (
+                state.step if state.step in self.references else None
+            )
         # Reference k is stamped k·T: the samples around t are those of steps ⌊t/T⌋ and ⌊t/T⌋ + 1.
         t = seconds(state.header.stamp)
         index = math.floor(t / self.period + 1e-9)
         before, after = self.references.get(index), self.references.get(index + 1)
         if before is not None and after is not None:
-            return interpolate_reference(before, after, min(max(t, before.time), after.time)), \
-                state.step
+            return interpolate_reference(
+                before, after, min(max(t, before.time), after.time)
+            ), state.step
         if before is None and self.references:  # the newest sample before t, if any (stale check)
             earlier = [step for step in self.references if step <= index]
             before = self.references[earlier[-1]] if earlier else None
@@ -358,33 +489,57 @@ class ControllerNode(Node):
     def _answer(self, state: PlantState, give_up: bool = False) -> None:
         self.pending = None
         self.apply_pending_changes(state.step, seconds(state.header.stamp))
-        reference, reference_step = (None, None) if give_up and state.step not in self.references \
+        reference, reference_step = (
+            (None, None)
+            if give_up and state.step not in self.references
             else self._reference_for(state)
-        if reference is not None and self.reference_runs.get(
-                state.step if reference_step is None else reference_step, state.run_id) != state.run_id:
+        )
+        if (
+            reference is not None
+            and self.reference_runs.get(
+                state.step if reference_step is None else reference_step, state.run_id
+            )
+            != state.run_id
+        ):
             reference, reference_step = None, None  # a reference of another run
             self.foreign_references += 1
-        measurement = Measurement(tire_speed=state.tire_speed, roller_speed=state.roller_speed,
-                                  current=state.current, time=seconds(state.header.stamp))
-        guarded = self.guard.compute(measurement, state.step, reference, reference_step,
-                                     now=measurement.time)
+        measurement = Measurement(
+            tire_speed=state.tire_speed,
+            roller_speed=state.roller_speed,
+            current=state.current,
+            time=seconds(state.header.stamp),
+        )
+        guarded = self.guard.compute(
+            measurement, state.step, reference, reference_step, now=measurement.time
+        )
         out = guarded.output
         if guarded.fault is not None:
             self.last_fault = guarded.fault
             self.get_logger().warn(f"0 V: {guarded.fault}", throttle_duration_sec=1.0)
-        command = MotorCommand(step=state.step, run_id=state.run_id, voltage=out.voltage,
-                               sample_token=state.sample_token)
+        command = MotorCommand(
+            step=state.step,
+            run_id=state.run_id,
+            voltage=out.voltage,
+            sample_token=state.sample_token,
+        )
         command.header.stamp = state.header.stamp
         self.command_publisher.publish(command)
         report = ControllerState(
-            step=state.step, run_id=state.run_id, roller_speed_error=out.roller_speed_error,
-            slip_velocity_error=out.slip_velocity_error, virtual_current=out.current_reference,
-            current_error=out.current_error, lyapunov=out.lyapunov,
+            step=state.step,
+            run_id=state.run_id,
+            roller_speed_error=out.roller_speed_error,
+            slip_velocity_error=out.slip_velocity_error,
+            virtual_current=out.current_reference,
+            current_error=out.current_error,
+            lyapunov=out.lyapunov,
             estimated_friction_coefficient=out.estimated_friction,
-            unsaturated_voltage=out.voltage_unsaturated, voltage=out.voltage,
-            saturated=out.saturated, input_fault=guarded.input_fault,
+            unsaturated_voltage=out.voltage_unsaturated,
+            voltage=out.voltage,
+            saturated=out.saturated,
+            input_fault=guarded.input_fault,
             friction_state_estimate=out.friction_state_estimate,
-            friction_innovation=out.friction_innovation)
+            friction_innovation=out.friction_innovation,
+        )
         report.header.stamp = state.header.stamp
         self.state_publisher.publish(report)
         self.answered += 1
@@ -396,14 +551,23 @@ class ControllerNode(Node):
         status = DiagnosticStatus(
             level=DiagnosticStatus.WARN if faults else DiagnosticStatus.OK,
             name="tirebench: controller",
-            message=f"{faults} input faults (0 V sent); last: {self.last_fault}" if faults
+            message=f"{faults} input faults (0 V sent); last: {self.last_fault}"
+            if faults
             else "running",
             hardware_id="controller",
-            values=[KeyValue(key=k, value=str(v)) for k, v in {
-                "controller": self.kind, "mode": self.mode, "answered": self.answered,
-                "input_faults": faults, "foreign_references": self.foreign_references,
-                "foreign_states": self.foreign_states,
-                **node_runtime.lifeline_values()}.items()])
+            values=[
+                KeyValue(key=k, value=str(v))
+                for k, v in {
+                    "controller": self.kind,
+                    "mode": self.mode,
+                    "answered": self.answered,
+                    "input_faults": faults,
+                    "foreign_references": self.foreign_references,
+                    "foreign_states": self.foreign_states,
+                    **node_runtime.lifeline_values(),
+                }.items()
+            ],
+        )
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
@@ -417,8 +581,12 @@ def run(node: ControllerNode, waiter: MessageWaiter) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     return node_runtime.run_node(
-        "controller_node", argv, ControllerNode,
-        lambda node: [node.state_subscription, node.reference_subscription], run)
+        "controller_node",
+        argv,
+        ControllerNode,
+        lambda node: [node.state_subscription, node.reference_subscription],
+        run,
+    )
 
 
 if __name__ == "__main__":

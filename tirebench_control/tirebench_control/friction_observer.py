@@ -82,12 +82,16 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import gammainc
 
+from tirebench_control.gains import GainError, _number_problem
 from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.friction.lugre import LuGreDistributed, LuGreLumped, LuGreLumpedRolling, stribeck_curve
+from tirebench_plant.friction.lugre import (
+    LuGreDistributed,
+    LuGreLumped,
+    LuGreLumpedRolling,
+    stribeck_curve,
+)
 from tirebench_plant.friction.ops import FLOAT
 from tirebench_plant.parameters import BenchParameters
-
-from tirebench_control.gains import GainError, _number_problem
 
 FloatArray = NDArray[np.float64]
 
@@ -118,7 +122,9 @@ class ObserverSettings:
             problems.append(f"'observer' = {self.kind!r} is not one of {', '.join(OBSERVER_KINDS)}")
         for problem in (
             _number_problem("injection_gain", "L_o", self.injection_gain, 0.0, False, "1/s"),
-            _number_problem("innovation_time_constant", "τ_ν", self.innovation_time_constant, 0.0, False, "s"),
+            _number_problem(
+                "innovation_time_constant", "τ_ν", self.innovation_time_constant, 0.0, False, "s"
+            ),
         ):
             if problem is not None:
                 problems.append(problem)
@@ -174,11 +180,15 @@ class FrictionStateObserver:
         GainError: the model is not one of the LuGre models.
     """
 
-    def __init__(self, params: BenchParameters, model: FrictionModel, settings: ObserverSettings) -> None:
+    def __init__(
+        self, params: BenchParameters, model: FrictionModel, settings: ObserverSettings
+    ) -> None:
         if not isinstance(model, (LuGreLumped, LuGreLumpedRolling, LuGreDistributed)):
             raise GainError(
-                [f"the observer needs a dynamic LuGre friction model (lugre_lumped, lugre_lumped_rolling, "
-                 f"lugre_distributed), got {getattr(model, 'name', type(model).__name__)!r}"]
+                [
+                    f"the observer needs a dynamic LuGre friction model (lugre_lumped, lugre_lumped_rolling, "
+                    f"lugre_distributed), got {getattr(model, 'name', type(model).__name__)!r}"
+                ]
             )
         self.params = params
         self.model = model
@@ -210,7 +220,11 @@ class FrictionStateObserver:
         else:
             self._n = 1
             self._w_sum = 1.0
-            self._kappa = float(getattr(lugre, "rolling_coefficient", 0.0)) if isinstance(model, LuGreLumpedRolling) else 0.0
+            self._kappa = (
+                float(getattr(lugre, "rolling_coefficient", 0.0))
+                if isinstance(model, LuGreLumpedRolling)
+                else 0.0
+            )
         self.start_mode = "steady"
         self.reset()
 
@@ -218,7 +232,9 @@ class FrictionStateObserver:
     def reset(self, start_mode: str = "steady") -> None:
         """Start of a run: ẑ is set at the first measurement (steady state or 0)."""
         if start_mode not in START_MODES:
-            raise ValueError(f"start mode must be one of {', '.join(START_MODES)}, got {start_mode!r}")
+            raise ValueError(
+                f"start mode must be one of {', '.join(START_MODES)}, got {start_mode!r}"
+            )
         self.start_mode = start_mode
         self._z: float | FloatArray | None = None
         self._last: tuple[float, float, float, float, float] | None = None  # (t, s, ω1, ω2, μ̂)
@@ -279,7 +295,13 @@ class FrictionStateObserver:
 
     # -- one sample -------------------------------------------------------------
     def update(
-        self, slip_velocity: float, tire_speed: float, roller_speed: float, time: float, *, advance: bool = True
+        self,
+        slip_velocity: float,
+        tire_speed: float,
+        roller_speed: float,
+        time: float,
+        *,
+        advance: bool = True,
     ) -> ObserverEstimate:
         """Advance ẑ to this measurement's time and return μ̂ and dμ̂/dt's coefficients.
 
@@ -327,8 +349,12 @@ class FrictionStateObserver:
         return self._estimate(terms, s, w1, innovation, innovation)
 
     def _estimate(
-        self, terms: tuple[float, float, float, float, float, float], s: float, w1: float,
-        injected: float, reported: float,
+        self,
+        terms: tuple[float, float, float, float, float, float],
+        s: float,
+        w1: float,
+        injected: float,
+        reported: float,
     ) -> ObserverEstimate:
         mu_hat, d0_model, d0_per_injection, ds, dw, state = terms
         inject = self.injection_scale(s, w1) * injected

@@ -26,7 +26,9 @@ class GainError(ValueError):
         super().__init__("invalid controller gains:\n  " + "\n  ".join(self.problems))
 
 
-def _number_problem(name: str, symbol: str, value: Any, low: float, low_open: bool, unit: str) -> str | None:
+def _number_problem(
+    name: str, symbol: str, value: Any, low: float, low_open: bool, unit: str
+) -> str | None:
     bound = f"{'(' if low_open else '['}{low:g}, inf)"
     allowed = f"a finite number in {bound}{(' ' + unit) if unit else ''}"
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -66,8 +68,12 @@ class BacksteppingGains:
             for p in (
                 _number_problem("slip_gain", "f", self.slip_gain, 0.0, True, "1/s"),
                 _number_problem("current_gain", "β", self.current_gain, 0.0, True, "1/s"),
-                _number_problem("lyapunov_weight", "γ2", self.lyapunov_weight, 0.0, True, "A²·s²/m²"),
-                _number_problem("roller_speed_gain", "k_ω", self.roller_speed_gain, 0.0, False, "1/s"),
+                _number_problem(
+                    "lyapunov_weight", "γ2", self.lyapunov_weight, 0.0, True, "A²·s²/m²"
+                ),
+                _number_problem(
+                    "roller_speed_gain", "k_ω", self.roller_speed_gain, 0.0, False, "1/s"
+                ),
                 None
                 if self.voltage_limit is None
                 else _number_problem("voltage_limit", "V_lim", self.voltage_limit, 0.0, True, "V"),
@@ -113,10 +119,16 @@ class PIGains:
             p
             for p in (
                 _number_problem("slip_bandwidth", "ω_s", self.slip_bandwidth, 0.0, True, "rad/s"),
-                _number_problem("current_bandwidth", "ω_i", self.current_bandwidth, 0.0, True, "rad/s"),
-                _number_problem("slip_integral_ratio", "ω_I/ω_s", self.slip_integral_ratio, 0.0, True, ""),
+                _number_problem(
+                    "current_bandwidth", "ω_i", self.current_bandwidth, 0.0, True, "rad/s"
+                ),
+                _number_problem(
+                    "slip_integral_ratio", "ω_I/ω_s", self.slip_integral_ratio, 0.0, True, ""
+                ),
                 _number_problem("control_period", "T", self.control_period, 0.0, True, "s"),
-                _number_problem("lyapunov_weight", "γ2", self.lyapunov_weight, 0.0, True, "A²·s²/m²"),
+                _number_problem(
+                    "lyapunov_weight", "γ2", self.lyapunov_weight, 0.0, True, "A²·s²/m²"
+                ),
                 None
                 if self.voltage_limit is None
                 else _number_problem("voltage_limit", "V_lim", self.voltage_limit, 0.0, True, "V"),
@@ -143,7 +155,10 @@ def gains_from_mapping(mapping: Mapping[str, Any]) -> tuple[str, BacksteppingGai
         GainError: unknown type, unknown key (with the allowed keys), or an
             invalid value.
     """
-    flat = {(k[len("controller.") :] if k.startswith("controller.") else k): v for k, v in mapping.items()}
+    flat = {
+        (k[len("controller.") :] if k.startswith("controller.") else k): v
+        for k, v in mapping.items()
+    }
     kind = flat.pop("type", "backstepping")
     if kind not in _GAIN_CLASSES:
         raise GainError([f"'type' = {kind!r} is not one of {CONTROLLER_TYPES}"])
@@ -152,6 +167,9 @@ def gains_from_mapping(mapping: Mapping[str, Any]) -> tuple[str, BacksteppingGai
     unknown = [k for k in flat if k not in allowed]
     if unknown:
         raise GainError(
-            [f"unknown gain '{k}' for controller type {kind!r} (allowed: {', '.join(allowed)})" for k in unknown]
+            [
+                f"unknown gain '{k}' for controller type {kind!r} (allowed: {', '.join(allowed)})"
+                for k in unknown
+            ]
         )
     return kind, cls(**flat)

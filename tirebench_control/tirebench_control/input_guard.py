@@ -81,7 +81,9 @@ class GuardedController:
             reference at ``now`` [s] (> 0).
     """
 
-    def __init__(self, controller: Controller, *, lockstep: bool = True, max_age: float = 0.01) -> None:
+    def __init__(
+        self, controller: Controller, *, lockstep: bool = True, max_age: float = 0.01
+    ) -> None:
         if not (math.isfinite(max_age) and max_age > 0.0):
             raise ValueError(f"max_age must be a positive finite time in s, got {max_age!r}")
         self.controller = controller
@@ -148,11 +150,17 @@ class GuardedController:
         if reference is None:
             return f"no reference received for state step {state_step}"
         if not reference.is_finite():
-            bad = [name for name in ReferencePoint.__dataclass_fields__ if not math.isfinite(getattr(reference, name))]
+            bad = [
+                name
+                for name in ReferencePoint.__dataclass_fields__
+                if not math.isfinite(getattr(reference, name))
+            ]
             return f"non-finite reference: {', '.join(bad)}"
         if self.lockstep:
             if reference_step is None or reference_step != state_step:
-                return f"stale reference: reference step {reference_step} for state step {state_step}"
+                return (
+                    f"stale reference: reference step {reference_step} for state step {state_step}"
+                )
         else:
             if now is None or not math.isfinite(now):
                 return f"real-time check needs the current time, got now={now!r}"

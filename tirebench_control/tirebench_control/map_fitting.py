@@ -87,7 +87,9 @@ class MapFit:
     grid: FitGrid
 
     def describe(self) -> str:
-        values = ", ".join(f"{k} = {v:.5g}" for k, v in dataclasses.asdict(self.friction.values).items())
+        values = ", ".join(
+            f"{k} = {v:.5g}" for k, v in dataclasses.asdict(self.friction.values).items()
+        )
         return (
             f"{self.family} fitted to the plant's steady state over |λ| ≤ {self.grid.slip_ratio_limit:g}, "
             f"v = {self.grid.speed_range[0]:g}–{self.grid.speed_range[1]:g} m/s: {values}; "
@@ -98,7 +100,9 @@ class MapFit:
 def _friction_parameters(family: str, x: FloatArray) -> FrictionParameters:
     if family == "burckhardt":
         return FrictionParameters(
-            model="burckhardt", preset="", burckhardt=BurckhardtParameters(c1=x[0], c2=x[1], c3=x[2], c4=x[3])
+            model="burckhardt",
+            preset="",
+            burckhardt=BurckhardtParameters(c1=x[0], c2=x[1], c3=x[2], c4=x[3]),
         )
     return FrictionParameters(
         model="magic_formula",

@@ -54,7 +54,9 @@ def peak_magnitude(values: ArrayLike) -> float:
     return float(np.max(np.abs(v))) if v.size else math.nan
 
 
-def settling_time(time: ArrayLike, error: ArrayLike, band: float = SETTLING_BAND, start_time: float | None = None) -> float:
+def settling_time(
+    time: ArrayLike, error: ArrayLike, band: float = SETTLING_BAND, start_time: float | None = None
+) -> float:
     """MODEL.md §6 settling time of an error signal [s].
 
     Args:
@@ -71,7 +73,9 @@ def settling_time(time: ArrayLike, error: ArrayLike, band: float = SETTLING_BAND
     t = np.asarray(time, dtype=float)
     e = np.abs(np.asarray(error, dtype=float))
     if t.shape != e.shape or t.ndim != 1 or t.size == 0:
-        raise ValueError(f"time and error must be 1-D arrays of equal non-zero length, got {t.shape} and {e.shape}")
+        raise ValueError(
+            f"time and error must be 1-D arrays of equal non-zero length, got {t.shape} and {e.shape}"
+        )
     if not 0.0 < band < 1.0:
         raise ValueError(f"band must be a fraction in (0, 1), got {band!r}")
     t0 = float(t[0]) if start_time is None else float(start_time)
@@ -168,7 +172,11 @@ def energy_balance(
     brake_series = np.broadcast_to(np.asarray(brake_torque, dtype=float), t.shape)
     brake = float(np.sum(brake_series[:-1] * 0.5 * (w2[:-1] + w2[1:]) * np.diff(t)))
     contact = _trapezoid(mu * normal_load * s, t)
-    stored = 0.5 * armature_inductance * i * i + 0.5 * tire_axis_inertia * w1 * w1 + 0.5 * roller_inertia * w2 * w2
+    stored = (
+        0.5 * armature_inductance * i * i
+        + 0.5 * tire_axis_inertia * w1 * w1
+        + 0.5 * roller_inertia * w2 * w2
+    )
     change = float(stored[-1] - stored[0])
     residual = change - (electrical - resistive + source - viscous - load - brake - contact)
     return EnergyBalance(
@@ -215,6 +223,10 @@ class RunMetrics:
     motor_conservative: bool
 
 
-def error_metrics(time: FloatArray, error: FloatArray, start_time: float | None = None) -> ErrorMetrics:
+def error_metrics(
+    time: FloatArray, error: FloatArray, start_time: float | None = None
+) -> ErrorMetrics:
     """RMS, peak and §6 settling time of one error signal."""
-    return ErrorMetrics(rms(error), peak_magnitude(error), settling_time(time, error, start_time=start_time))
+    return ErrorMetrics(
+        rms(error), peak_magnitude(error), settling_time(time, error, start_time=start_time)
+    )

@@ -59,8 +59,12 @@ class Variant:
 NONE = Variant("none")
 MODEL = Variant("model copy", "model")
 INJECTION = Variant(f"injection L_o={CHOSEN_GAIN:g}", "injection")
-NOISY_INJECTION = Variant(f"injection L_o={NOISY_GAIN:g}, τ_ν={NOISY_FILTER * 1e3:g} ms", "injection",
-                          NOISY_GAIN, NOISY_FILTER)
+NOISY_INJECTION = Variant(
+    f"injection L_o={NOISY_GAIN:g}, τ_ν={NOISY_FILTER * 1e3:g} ms",
+    "injection",
+    NOISY_GAIN,
+    NOISY_FILTER,
+)
 VARIANTS = (NONE, MODEL, INJECTION)
 
 K_OMEGA = (("roller_speed_gain", ROLLER_SPEED_GAIN),)
@@ -68,20 +72,52 @@ CASES: tuple[Case, ...] = (
     Case("nominal", "plant = observer = lugre_distributed N=50 (cdw1999)"),
     Case("nominal ramp", "as nominal, ramp 4→8 m/s", maneuver="ramp"),
     Case("k_ω", f"nominal with k_ω = {ROLLER_SPEED_GAIN:g} 1/s", gains=K_OMEGA),
-    Case("k_ω ramp", f"nominal ramp with k_ω = {ROLLER_SPEED_GAIN:g} 1/s", maneuver="ramp", gains=K_OMEGA),
-    Case("N200/N20", "plant N=200, observer N=20", plant_overrides=(("cell_count", 200),),
-         observer_friction=(("cell_count", 20),)),
-    Case("N200/rolling", "plant N=200, observer lugre_lumped_rolling", plant_overrides=(("cell_count", 200),),
-         observer_friction=(("model", "lugre_lumped_rolling"),)),
-    Case("cdw2003", "plant preset cdw2003, controller (map, trajectory, observer) cdw1999",
-         plant_overrides=(("preset", "cdw2003"),)),
-    Case("σ0 +20%", "plant σ0 = 48 1/m (controller 40)", plant_overrides=(("bristle_stiffness", 48.0),)),
+    Case(
+        "k_ω ramp",
+        f"nominal ramp with k_ω = {ROLLER_SPEED_GAIN:g} 1/s",
+        maneuver="ramp",
+        gains=K_OMEGA,
+    ),
+    Case(
+        "N200/N20",
+        "plant N=200, observer N=20",
+        plant_overrides=(("cell_count", 200),),
+        observer_friction=(("cell_count", 20),),
+    ),
+    Case(
+        "N200/rolling",
+        "plant N=200, observer lugre_lumped_rolling",
+        plant_overrides=(("cell_count", 200),),
+        observer_friction=(("model", "lugre_lumped_rolling"),),
+    ),
+    Case(
+        "cdw2003",
+        "plant preset cdw2003, controller (map, trajectory, observer) cdw1999",
+        plant_overrides=(("preset", "cdw2003"),),
+    ),
+    Case(
+        "σ0 +20%",
+        "plant σ0 = 48 1/m (controller 40)",
+        plant_overrides=(("bristle_stiffness", 48.0),),
+    ),
     Case("σ0 −20%", "plant σ0 = 32 1/m", plant_overrides=(("bristle_stiffness", 32.0),)),
-    Case("σ1 +20%", "plant σ1 = 5.938 s/m (controller 4.949)", plant_overrides=(("bristle_damping", 4.9487 * 1.2),)),
+    Case(
+        "σ1 +20%",
+        "plant σ1 = 5.938 s/m (controller 4.949)",
+        plant_overrides=(("bristle_damping", 4.9487 * 1.2),),
+    ),
     Case("σ1 −20%", "plant σ1 = 3.959 s/m", plant_overrides=(("bristle_damping", 4.9487 * 0.8),)),
-    Case("sensors", "device-simulator encoders (4096/rev, Kalman 150 rad/s) and current ADC (12 bit, 5 mA noise)",
-         sensors=True),
-    Case("sensors k_ω", f"as sensors, with k_ω = {ROLLER_SPEED_GAIN:g} 1/s", sensors=True, gains=K_OMEGA),
+    Case(
+        "sensors",
+        "device-simulator encoders (4096/rev, Kalman 150 rad/s) and current ADC (12 bit, 5 mA noise)",
+        sensors=True,
+    ),
+    Case(
+        "sensors k_ω",
+        f"as sensors, with k_ω = {ROLLER_SPEED_GAIN:g} 1/s",
+        sensors=True,
+        gains=K_OMEGA,
+    ),
 )
 
 
@@ -91,9 +127,15 @@ def variants_of(case: Case) -> tuple[Variant, ...]:
 
 def spec_of(case: Case, variant: Variant) -> RunSpec:
     return RunSpec(
-        case.maneuver, gains=case.gains, observer=variant.observer, observer_gain=variant.gain,
-        observer_filter=variant.filter, observer_friction=case.observer_friction if variant.observer != "none" else (),
-        plant_overrides=case.plant_overrides, sensors=case.sensors, label=f"{case.name}/{variant.name}",
+        case.maneuver,
+        gains=case.gains,
+        observer=variant.observer,
+        observer_gain=variant.gain,
+        observer_filter=variant.filter,
+        observer_friction=case.observer_friction if variant.observer != "none" else (),
+        plant_overrides=case.plant_overrides,
+        sensors=case.sensors,
+        label=f"{case.name}/{variant.name}",
     )
 
 
@@ -113,14 +155,18 @@ class Row:
     time_saturated: float
 
     def markdown(self) -> str:
-        return (f"| {self.case} | {self.variant} | {1e3 * self.slip_rms:.3g} | {1e3 * self.slip_peak:.3g} | "
-                f"{1e3 * self.slip_peak_after_1s:.3g} | {self.roller_rms:.3g} | {self.friction_rms:.3g} | "
-                f"{self.peak_voltage:.3g} | {self.peak_current:.3g} | {self.time_saturated:.3g} |")
+        return (
+            f"| {self.case} | {self.variant} | {1e3 * self.slip_rms:.3g} | {1e3 * self.slip_peak:.3g} | "
+            f"{1e3 * self.slip_peak_after_1s:.3g} | {self.roller_rms:.3g} | {self.friction_rms:.3g} | "
+            f"{self.peak_voltage:.3g} | {self.peak_current:.3g} | {self.time_saturated:.3g} |"
+        )
 
 
-HEADER = ("| case | observer | s̃ RMS [mm/s] | s̃ peak [mm/s] | s̃ peak t≥1 s [mm/s] | ω̃2 RMS [rad/s] | "
-          "RMS(μ−μ_d) | peak V [V] | peak i [A] | saturated [s] |\n"
-          "|---|---|---|---|---|---|---|---|---|---|")
+HEADER = (
+    "| case | observer | s̃ RMS [mm/s] | s̃ peak [mm/s] | s̃ peak t≥1 s [mm/s] | ω̃2 RMS [rad/s] | "
+    "RMS(μ−μ_d) | peak V [V] | peak i [A] | saturated [s] |\n"
+    "|---|---|---|---|---|---|---|---|---|---|"
+)
 
 
 def row_of(case: Case, variant: Variant, result: ClosedLoopResult) -> Row:
@@ -131,7 +177,8 @@ def row_of(case: Case, variant: Variant, result: ClosedLoopResult) -> Row:
     after = s["time"] >= 1.0
     finite = np.all(np.isfinite(slip_error))
     return Row(
-        case.name, variant.name,
+        case.name,
+        variant.name,
         float(np.sqrt(np.mean(slip_error**2))) if finite else math.nan,
         float(np.max(np.abs(slip_error))) if finite else math.nan,
         float(np.max(np.abs(slip_error[after]))) if finite else math.nan,
@@ -172,32 +219,49 @@ def goal_checks(rows: Sequence[Row]) -> list[str]:
     for case in ("σ0 +20%", "σ0 −20%"):
         r = by.get((case, INJECTION.name))
         if r:
-            check(r.slip_peak_after_1s <= 0.01, f"{case}, {INJECTION.name}: sinusoid peak |s̃| after 1 s "
-                  f"{1e3 * r.slip_peak_after_1s:.3g} mm/s ≤ 10 mm/s (model copy: "
-                  f"{1e3 * by[(case, MODEL.name)].slip_peak_after_1s:.3g} mm/s)")
+            check(
+                r.slip_peak_after_1s <= 0.01,
+                f"{case}, {INJECTION.name}: sinusoid peak |s̃| after 1 s "
+                f"{1e3 * r.slip_peak_after_1s:.3g} mm/s ≤ 10 mm/s (model copy: "
+                f"{1e3 * by[(case, MODEL.name)].slip_peak_after_1s:.3g} mm/s)",
+            )
     for case, base in (("k_ω", "nominal"), ("k_ω ramp", "nominal ramp")):
         for variant in (MODEL, INJECTION):
             r, ref = by.get((case, variant.name)), by.get((base, NONE.name))
             if r and ref:
-                slip_ok = (r.slip_peak_after_1s <= 0.01 if case == "k_ω" else
-                           r.slip_rms * 5.0 <= ref.slip_rms and r.slip_peak * 5.0 <= ref.slip_peak)
-                check(r.roller_rms <= ref.roller_rms and slip_ok,
-                      f"{case}, {variant.name}: ω̃2 RMS {r.roller_rms:.3g} rad/s ≤ {ref.roller_rms:.3g} without "
-                      f"observer and k_ω, s̃ goal {'held' if slip_ok else 'NOT held'}")
+                slip_ok = (
+                    r.slip_peak_after_1s <= 0.01
+                    if case == "k_ω"
+                    else r.slip_rms * 5.0 <= ref.slip_rms and r.slip_peak * 5.0 <= ref.slip_peak
+                )
+                check(
+                    r.roller_rms <= ref.roller_rms and slip_ok,
+                    f"{case}, {variant.name}: ω̃2 RMS {r.roller_rms:.3g} rad/s ≤ {ref.roller_rms:.3g} without "
+                    f"observer and k_ω, s̃ goal {'held' if slip_ok else 'NOT held'}",
+                )
     for case in ("sensors", "sensors k_ω"):
         sensor_none = by.get((case, NONE.name))
         for variant in (MODEL, INJECTION, NOISY_INJECTION):
             r = by.get((case, variant.name))
             if r is None or sensor_none is None:
                 continue
-            worse = [name for name, a, b in (
-                ("s̃ RMS", r.slip_rms, sensor_none.slip_rms), ("s̃ peak", r.slip_peak, sensor_none.slip_peak),
-                ("ω̃2 RMS", r.roller_rms, sensor_none.roller_rms),
-                ("RMS(μ−μ_d)", r.friction_rms, sensor_none.friction_rms),
-                ("peak V", r.peak_voltage, sensor_none.peak_voltage),
-                ("peak i", r.peak_current, sensor_none.peak_current)) if not a <= b]
-            check(not worse, f"{case}, {variant.name}: no figure worse than without observer"
-                  + (f" — worse: {', '.join(worse)}" if worse else ""))
+            worse = [
+                name
+                for name, a, b in (
+                    ("s̃ RMS", r.slip_rms, sensor_none.slip_rms),
+                    ("s̃ peak", r.slip_peak, sensor_none.slip_peak),
+                    ("ω̃2 RMS", r.roller_rms, sensor_none.roller_rms),
+                    ("RMS(μ−μ_d)", r.friction_rms, sensor_none.friction_rms),
+                    ("peak V", r.peak_voltage, sensor_none.peak_voltage),
+                    ("peak i", r.peak_current, sensor_none.peak_current),
+                )
+                if not a <= b
+            ]
+            check(
+                not worse,
+                f"{case}, {variant.name}: no figure worse than without observer"
+                + (f" — worse: {', '.join(worse)}" if worse else ""),
+            )
     return out
 
 
@@ -228,7 +292,9 @@ def render(rows: Sequence[Row]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, help="write the document there (default: print it)")
-    parser.add_argument("--rows", nargs="+", metavar="CASE/VARIANT", help="print only these table rows")
+    parser.add_argument(
+        "--rows", nargs="+", metavar="CASE/VARIANT", help="print only these table rows"
+    )
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
     try:

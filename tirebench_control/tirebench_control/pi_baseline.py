@@ -36,13 +36,12 @@ calls the controller once per period, zero-order hold).
 
 from __future__ import annotations
 
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
-
 from tirebench_control.gains import PIGains
 from tirebench_control.map_access import scalar_map_value
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
+from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.parameters import BenchParameters
 
 
 class CascadedPIController:
@@ -58,7 +57,10 @@ class CascadedPIController:
     kind = "pi"
 
     def __init__(
-        self, params: BenchParameters, gains: PIGains | None = None, friction_map: FrictionModel | None = None
+        self,
+        params: BenchParameters,
+        gains: PIGains | None = None,
+        friction_map: FrictionModel | None = None,
     ) -> None:
         self.params = params
         self.gains = gains if gains is not None else PIGains()
@@ -66,7 +68,9 @@ class CascadedPIController:
         self._map = scalar_map_value(friction_map) if friction_map is not None else None
         self.dynamics = SlipDynamics(params)
         self.voltage_limit = (
-            float(params.supply_voltage) if self.gains.voltage_limit is None else float(self.gains.voltage_limit)
+            float(params.supply_voltage)
+            if self.gains.voltage_limit is None
+            else float(self.gains.voltage_limit)
         )
         self.control_period = float(self.gains.control_period)
         c7 = self.dynamics.current_gain
@@ -148,6 +152,7 @@ class CascadedPIController:
             current_reference=i_ref,
             current_error=current_error,
             current_reference_rate=float("nan"),
-            lyapunov=0.5 * self._gamma2 * slip_error * slip_error + 0.5 * current_error * current_error,
+            lyapunov=0.5 * self._gamma2 * slip_error * slip_error
+            + 0.5 * current_error * current_error,
             estimated_friction=mu_hat,
         )

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import math
 
+from tirebench_control.slip_dynamics import SlipDynamics
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters
-
-from tirebench_control.slip_dynamics import SlipDynamics
 
 
 def roller_speed_error_decay_rate(

@@ -23,10 +23,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tirebench_plant.hardware.sensor_models import AnalogSensorModel, EncoderModel, default_current_sensor
-from tirebench_plant.hardware.velocity_estimator import make_velocity_estimator
-
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint
+from tirebench_plant.hardware.sensor_models import (
+    AnalogSensorModel,
+    EncoderModel,
+    default_current_sensor,
+)
+from tirebench_plant.hardware.velocity_estimator import make_velocity_estimator
 
 
 @dataclass(frozen=True)
@@ -73,8 +76,13 @@ class SensedController:
         self._angles: list[float] | None = None
         self._last: Measurement | None = None
         self._estimators = [
-            make_velocity_estimator(self.sensors.velocity_estimator, encoder.counts_per_revolution, self._period,
-                                    bandwidth=self.sensors.velocity_bandwidth, angle_noise=encoder.angle_noise)
+            make_velocity_estimator(
+                self.sensors.velocity_estimator,
+                encoder.counts_per_revolution,
+                self._period,
+                bandwidth=self.sensors.velocity_bandwidth,
+                angle_noise=encoder.angle_noise,
+            )
             for encoder in (self.sensors.tire_encoder, self.sensors.roller_encoder)
         ]
 
@@ -91,10 +99,16 @@ class SensedController:
         self._last = true
         measured = []
         for angle, speed, encoder, estimator in zip(
-                self._angles, speeds, (self.sensors.tire_encoder, self.sensors.roller_encoder), self._estimators):
+            self._angles,
+            speeds,
+            (self.sensors.tire_encoder, self.sensors.roller_encoder),
+            self._estimators,
+        ):
             count = encoder.count(angle, self._rng)
             if not estimator.initialised:
-                estimator.reset(count, speed)  # as if the filter had tracked the steady start before the run
+                estimator.reset(
+                    count, speed
+                )  # as if the filter had tracked the steady start before the run
                 measured.append(speed)
             else:
                 measured.append(estimator.update(count))

@@ -33,7 +33,9 @@ class Measurement:
 
     def is_finite(self) -> bool:
         """True when every field is a finite number."""
-        return all(math.isfinite(v) for v in (self.tire_speed, self.roller_speed, self.current, self.time))
+        return all(
+            math.isfinite(v) for v in (self.tire_speed, self.roller_speed, self.current, self.time)
+        )
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,9 @@ class ReferencePoint:
 REFERENCE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ReferencePoint))
 
 
-def reference_point(source: Any, index: int | None = None, time: float | None = None) -> ReferencePoint:
+def reference_point(
+    source: Any, index: int | None = None, time: float | None = None
+) -> ReferencePoint:
     """A :class:`ReferencePoint` from anything carrying the reference field names.
 
     Args:
@@ -157,7 +161,9 @@ class ControlOutput:
     friction_innovation: float = math.nan
 
 
-def interpolate_reference(before: ReferencePoint, after: ReferencePoint, time: float) -> ReferencePoint:
+def interpolate_reference(
+    before: ReferencePoint, after: ReferencePoint, time: float
+) -> ReferencePoint:
     """Linear interpolation between two reference samples at ``time`` (real-time mode).
 
     ``time`` must lie in [before.time, after.time]; every field is
@@ -174,7 +180,8 @@ def interpolate_reference(before: ReferencePoint, after: ReferencePoint, time: f
         raise ValueError(f"time {time!r} s is outside the reference samples [{t0!r}, {t1!r}] s")
     w = (time - t0) / (t1 - t0)
     values = {
-        name: (1.0 - w) * getattr(before, name) + w * getattr(after, name) for name in REFERENCE_FIELDS
+        name: (1.0 - w) * getattr(before, name) + w * getattr(after, name)
+        for name in REFERENCE_FIELDS
     }
     values["time"] = float(time)
     return ReferencePoint(**values)

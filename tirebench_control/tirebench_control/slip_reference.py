@@ -34,12 +34,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.friction.inversion import stable_branch_slip
-
 from tirebench_control.map_access import PartialsTuple, scalar_map_partials
 from tirebench_control.signals import ReferencePoint
 from tirebench_control.slip_dynamics import SlipDynamics
+from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.friction.inversion import stable_branch_slip
 
 #: Newton steps of the fast path; a warm start from s_d converges in 2–4.
 _FAST_NEWTON_ITERATIONS = 8
@@ -73,9 +72,13 @@ class SlipReference:
 class ModifiedSlipReference:
     """s_ref of MODEL.md §5 for a given k_ω, on the controller's map μ̂."""
 
-    def __init__(self, dynamics: SlipDynamics, friction_map: FrictionModel, roller_speed_gain: float) -> None:
+    def __init__(
+        self, dynamics: SlipDynamics, friction_map: FrictionModel, roller_speed_gain: float
+    ) -> None:
         if not (math.isfinite(roller_speed_gain) and roller_speed_gain >= 0.0):
-            raise ValueError(f"roller_speed_gain (k_ω) must be a finite number >= 0 1/s, got {roller_speed_gain!r}")
+            raise ValueError(
+                f"roller_speed_gain (k_ω) must be a finite number >= 0 1/s, got {roller_speed_gain!r}"
+            )
         self.dynamics = dynamics
         self.friction_map = friction_map
         self._map = scalar_map_partials(friction_map)
@@ -83,7 +86,9 @@ class ModifiedSlipReference:
         self._previous_root: float | None = None
         self.roller_speed_gain = float(roller_speed_gain)
         self.friction_per_roller_speed = (
-            self.roller_speed_gain * dynamics.roller_inertia / (dynamics.normal_load * dynamics.roller_radius)
+            self.roller_speed_gain
+            * dynamics.roller_inertia
+            / (dynamics.normal_load * dynamics.roller_radius)
         )
 
     def reset(self) -> None:
@@ -146,7 +151,9 @@ class ModifiedSlipReference:
         ) / d_s
         return SlipReference(slip, slip_rate, slip_acc, mu_ref)
 
-    def _solve(self, mu_target: float, roller_speed: float, guess: float) -> tuple[float, bool, PartialsTuple]:
+    def _solve(
+        self, mu_target: float, roller_speed: float, guess: float
+    ) -> tuple[float, bool, PartialsTuple]:
         """Root of μ̂_ss(s, ω2) = μ_target on the stable branch: (s, beyond_peak, partials at s).
 
         Fast path: Newton from the warm start (the previous call's root, else
@@ -190,7 +197,9 @@ class ModifiedSlipReference:
     def _stable_bound(self, roller_speed: float, direction: int) -> float:
         """Conservative |s| bound of the stable branch at ω2 (see :meth:`_solve`)."""
         node = math.floor(roller_speed / _PEAK_GRID)
-        return _PEAK_MARGIN * min(self._peak_node(node, direction), self._peak_node(node + 1, direction))
+        return _PEAK_MARGIN * min(
+            self._peak_node(node, direction), self._peak_node(node + 1, direction)
+        )
 
     def _peak_node(self, node: int, direction: int) -> float:
         key = (node, direction)

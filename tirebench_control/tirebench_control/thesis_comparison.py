@@ -32,10 +32,17 @@ import numpy as np
 from tirebench_control.closed_loop import ClosedLoopResult
 from tirebench_control.comparison import RunSpec, controller_map, execute_all, parameter_set
 from tirebench_control.map_fitting import fit_steady_map
-from tirebench_control.rate_estimates import roller_speed_error_decay_rate, slip_error_decay_rate_quasi_static
+from tirebench_control.rate_estimates import (
+    roller_speed_error_decay_rate,
+    slip_error_decay_rate_quasi_static,
+)
 
 MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
-CONTROLLERS = (("backstepping", "corrected law"), ("thesis_form", "thesis_form"), ("pi", "PI baseline"))
+CONTROLLERS = (
+    ("backstepping", "corrected law"),
+    ("thesis_form", "thesis_form"),
+    ("pi", "PI baseline"),
+)
 #: The corrected law with the friction-state observer (model copy), a row of the controllers table.
 OBSERVER_ROW = ("backstepping_observer", "corrected law + observer (model copy)")
 FITTED = (("burckhardt_fit", "Burckhardt fit"), ("magic_formula_fit", "Magic Formula fit"))
@@ -55,19 +62,27 @@ def experiment_specs(quick: bool = False) -> dict[tuple[str, ...], RunSpec]:
             specs["mismatch", m, mu] = RunSpec(m, controller_map=mu, duration=duration)
         for period in (1e-3, 5e-4):
             specs["nominal", m, str(period)] = RunSpec(
-                m, plant_friction="stateless", slip_error=0.05, current_error=0.1, control_period=period,
+                m,
+                plant_friction="stateless",
+                slip_error=0.05,
+                current_error=0.1,
+                control_period=period,
                 duration=2.0 if quick else None,
             )
     for gain in (0.0, K_OMEGA):
         specs["k_omega", str(gain)] = RunSpec(
-            "constant", plant_friction="stateless", speed_offset=SPEED_OFFSET, gains=(("roller_speed_gain", gain),),
+            "constant",
+            plant_friction="stateless",
+            speed_offset=SPEED_OFFSET,
+            gains=(("roller_speed_gain", gain),),
             duration=2.0 if quick else None,
         )
     specs["kick", "none"] = RunSpec("constant", duration=0.4)
     specs["kick", "slip"] = RunSpec("constant", duration=0.4, slip_kicks=((KICK_TIME, KICK_SLIP),))
     specs["kick", "none", "observer"] = RunSpec("constant", duration=0.4, observer="model")
-    specs["kick", "slip", "observer"] = RunSpec("constant", duration=0.4, observer="model",
-                                                slip_kicks=((KICK_TIME, KICK_SLIP),))
+    specs["kick", "slip", "observer"] = RunSpec(
+        "constant", duration=0.4, observer="model", slip_kicks=((KICK_TIME, KICK_SLIP),)
+    )
     return specs
 
 
@@ -77,7 +92,11 @@ def _fmt(value: float, digits: int = 3) -> str:
     return f"{value:.{digits}g}"
 
 
-def metrics_table(results: dict[tuple[str, ...], ClosedLoopResult], group: str, variants: Sequence[tuple[str, str]]) -> str:
+def metrics_table(
+    results: dict[tuple[str, ...], ClosedLoopResult],
+    group: str,
+    variants: Sequence[tuple[str, str]],
+) -> str:
     """One Markdown table: maneuver × variant → the §6 figures."""
     header = (
         "| maneuver | controller | ω̃2 RMS / peak [rad/s] | ω̃2 settling [s] | s̃ RMS / peak [m/s] | s̃ settling [s] "
@@ -137,11 +156,18 @@ def _identity_error(result: ClosedLoopResult) -> tuple[float, float]:
     worst = absolute = 0.0
     for k in range(s["time"].size - 1):
         di, dw1, dw2, _, _ = dynamics.derivatives(
-            s["current"][k], s["tire_speed"][k], s["roller_speed"][k], 0.0, s["voltage_applied"][k], 0.0
+            s["current"][k],
+            s["tire_speed"][k],
+            s["roller_speed"][k],
+            0.0,
+            s["voltage_applied"][k],
+            0.0,
         )
         slip_rate = params.roller_radius * dw2 - params.tire_radius * dw1
         se, ze = s["slip_velocity_error"][k], s["current_error"][k]
-        rate = se * (slip_rate - result.reference["slip_velocity_rate"][k]) + ze * (di - s["current_reference_rate"][k])
+        rate = se * (slip_rate - result.reference["slip_velocity_rate"][k]) + ze * (
+            di - s["current_reference_rate"][k]
+        )
         scale = 50.0 * se * se + 500.0 * ze * ze
         absolute = max(absolute, abs(rate + scale))
         if s["lyapunov"][k] >= 1e-8:
@@ -153,11 +179,18 @@ def rates_table(results: dict[tuple[str, ...], ClosedLoopResult]) -> str:
     """Fitted decay rates next to the §5 estimates."""
     params = parameter_set("bench")
     mu_hat = controller_map("bench", "plant")
-    lines = ["| quantity | §5 estimate [1/s] | fitted [1/s] | settling (2 % band) [s] |", "|---|---|---|---|"]
+    lines = [
+        "| quantity | §5 estimate [1/s] | fitted [1/s] | settling (2 % band) [s] |",
+        "|---|---|---|---|",
+    ]
     for gain in (0.0, K_OMEGA):
         r = results["k_omega", str(gain)]
         estimate = roller_speed_error_decay_rate(
-            params, mu_hat, float(r.reference["slip_velocity"][0]), float(r.reference["roller_speed"][0]), gain
+            params,
+            mu_hat,
+            float(r.reference["slip_velocity"][0]),
+            float(r.reference["roller_speed"][0]),
+            gain,
         )
         window = (r.time >= 0.2) & (r.time <= 0.2 + min(1.0, 4.0 / estimate))
         fitted = -np.polyfit(r.time[window], np.log(np.abs(r.roller_speed_error[window])), 1)[0]
@@ -172,14 +205,21 @@ def rates_table(results: dict[tuple[str, ...], ClosedLoopResult]) -> str:
     fitted = -np.polyfit(after[window], np.log(np.abs(difference[window])), 1)[0]
     lugre = params.friction.values
     estimate = slip_error_decay_rate_quasi_static(
-        params, mu_hat, 50.0, float(base.reference["slip_velocity"][0]), float(base.reference["roller_speed"][0]),
-        lugre.bristle_stiffness, lugre.bristle_damping,
+        params,
+        mu_hat,
+        50.0,
+        float(base.reference["slip_velocity"][0]),
+        float(base.reference["roller_speed"][0]),
+        lugre.bristle_stiffness,
+        lugre.bristle_damping,
     )
     lines.append(
         f"| s̃ decay after a +{KICK_SLIP} m/s slip kick at 8 m/s (lugre_distributed, 30–200 ms) "
         f"| {estimate:.3f} (f = 50) | {fitted:.3f} | – |"
     )
-    lines.append(observer_kick_row(results["kick", "none", "observer"], results["kick", "slip", "observer"]))
+    lines.append(
+        observer_kick_row(results["kick", "none", "observer"], results["kick", "slip", "observer"])
+    )
     return "\n".join(lines)
 
 
@@ -195,13 +235,18 @@ def observer_kick_row(base: ClosedLoopResult, kicked: ClosedLoopResult) -> str:
         if abs(difference[k]) <= 0.8 * KICK_SLIP:
             chosen.append(k)
     fitted = -np.polyfit(after[chosen], np.log(np.abs(difference[chosen])), 1)[0]
-    return (f"| s̃ decay after the same kick with the friction-state observer (model copy, MODEL.md §5.1; "
-            f"fitted while |Δs̃| falls from 80 % to 5 % of the kick) | 50.5 (design, μ̂ = μ) | {fitted:.3f} | – |")
+    return (
+        f"| s̃ decay after the same kick with the friction-state observer (model copy, MODEL.md §5.1; "
+        f"fitted while |Δs̃| falls from 80 % to 5 % of the kick) | 50.5 (design, μ̂ = μ) | {fitted:.3f} | – |"
+    )
 
 
 def fits_table() -> str:
     params = parameter_set("bench")
-    return "\n".join(f"- {fit_steady_map(params, family).describe()}" for family in ("burckhardt", "magic_formula"))
+    return "\n".join(
+        f"- {fit_steady_map(params, family).describe()}"
+        for family in ("burckhardt", "magic_formula")
+    )
 
 
 def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> list[Path]:
@@ -219,19 +264,37 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
         s, ref, t = r.series, r.reference, r.time
         fig, ax = plt.subplots(6, 2, figsize=(12, 17), sharex=False)
         panels = [
-            ("roller surface speed [m/s]", [(ref["roller_surface_speed"], "v_d"), (s["roller_surface_speed"], "v")]),
+            (
+                "roller surface speed [m/s]",
+                [(ref["roller_surface_speed"], "v_d"), (s["roller_surface_speed"], "v")],
+            ),
             ("dv_d/dt [m/s²]", [(ref["roller_surface_acceleration"], "v̇_d")]),
             ("roller speed [rad/s]", [(ref["roller_speed"], "ω2d"), (s["roller_speed"], "ω2")]),
             ("ω̃2 = ω2 − ω2d [rad/s]", [(s["roller_speed_error"], "ω̃2")]),
             ("slip velocity [m/s]", [(ref["slip_velocity"], "s_d"), (s["slip_velocity"], "s")]),
             ("s̃ = s − s_d [m/s]", [(s["slip_velocity_error"], "s̃")]),
-            ("friction coefficient [-]", [(ref["friction_coefficient"], "μ_d"), (s["friction_coefficient"], "μ (plant)"),
-                                         (s["estimated_friction"], "μ̂ (map)")]),
+            (
+                "friction coefficient [-]",
+                [
+                    (ref["friction_coefficient"], "μ_d"),
+                    (s["friction_coefficient"], "μ (plant)"),
+                    (s["estimated_friction"], "μ̂ (map)"),
+                ],
+            ),
             (None, None),
-            ("current [A]", [(s["current_reference"], "i*"), (s["current"], "i"), (ref["current"], "i_ad")]),
+            (
+                "current [A]",
+                [(s["current_reference"], "i*"), (s["current"], "i"), (ref["current"], "i_ad")],
+            ),
             ("z̃ = i − i* [A]", [(s["current_error"], "z̃")]),
-            ("voltage [V]", [(s["voltage_unsaturated"], "V commanded"), (s["voltage_applied"], "V applied"),
-                             (ref["voltage"], "V_ed")]),
+            (
+                "voltage [V]",
+                [
+                    (s["voltage_unsaturated"], "V commanded"),
+                    (s["voltage_applied"], "V applied"),
+                    (ref["voltage"], "V_ed"),
+                ],
+            ),
             ("W = ½γ2·s̃² + ½z̃² [A²]", [(s["lyapunov"], "W")]),
         ]
         for axis, (title, curves) in zip(ax.ravel(), panels):
@@ -239,9 +302,16 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
                 lam = np.linspace(-0.3, 0.3, 400)
                 speed = float(np.median(s["roller_surface_speed"]))
                 slip = np.where(lam > 0.0, lam * speed, lam * speed / (1.0 + lam))
-                axis.plot(lam, mu_hat.steady_map(slip, speed / params.roller_radius), "k-", lw=0.8,
-                          label=f"μ_ss at {speed:.3g} m/s")
-                axis.plot(s["slip_ratio"], s["friction_coefficient"], "C1.", ms=1.5, label="μ vs λ (run)")
+                axis.plot(
+                    lam,
+                    mu_hat.steady_map(slip, speed / params.roller_radius),
+                    "k-",
+                    lw=0.8,
+                    label=f"μ_ss at {speed:.3g} m/s",
+                )
+                axis.plot(
+                    s["slip_ratio"], s["friction_coefficient"], "C1.", ms=1.5, label="μ vs λ (run)"
+                )
                 axis.set_xlabel("slip ratio λ [-]")
                 axis.set_title("μ vs λ")
                 axis.legend(fontsize=7)
@@ -275,12 +345,17 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
             ax[0].plot(rr.time, rr.roller_speed_error, style, lw=1.0, label=label)
             ax[1].plot(rr.time, rr.slip_velocity_error, style, lw=1.0, label=label)
             ax[2].plot(rr.time, rr.voltage_command, style, lw=1.0, label=label)
-        for axis, title in zip(ax, ("ω̃2 [rad/s]", "s̃ [m/s] (relative to each run's own s_d)", "V commanded [V]")):
+        for axis, title in zip(
+            ax, ("ω̃2 [rad/s]", "s̃ [m/s] (relative to each run's own s_d)", "V commanded [V]")
+        ):
             axis.set_title(title, fontsize=9)
             axis.grid(alpha=0.3)
             axis.legend(fontsize=7)
         ax[2].set_xlabel("t [s]")
-        fig.suptitle(f"{m}: controllers and controller maps (plant lugre_distributed, set 'bench')", fontsize=10)
+        fig.suptitle(
+            f"{m}: controllers and controller maps (plant lugre_distributed, set 'bench')",
+            fontsize=10,
+        )
         fig.tight_layout(rect=(0, 0, 1, 0.97))
         path = output / f"{m}_controllers.png"
         fig.savefig(path, dpi=80)
@@ -291,11 +366,19 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
     for i, m in enumerate(MANEUVERS):
         for period, style in ((1e-3, "-"), (5e-4, ":")):
             rr = results["nominal", m, str(period)]
-            ax.semilogy(rr.time, np.maximum(rr.lyapunov, 1e-20), style, color=f"C{i}", lw=1.0,
-                        label=f"{m}, T = {period * 1e3:g} ms")
+            ax.semilogy(
+                rr.time,
+                np.maximum(rr.lyapunov, 1e-20),
+                style,
+                color=f"C{i}",
+                lw=1.0,
+                label=f"{m}, T = {period * 1e3:g} ms",
+            )
     ax.set_xlabel("t [s]")
     ax.set_ylabel("W [A²]")
-    ax.set_title("Nominal case (plant μ = μ̂): sampled W from s̃(0) = 0.05 m/s, z̃(0) = 0.1 A", fontsize=10)
+    ax.set_title(
+        "Nominal case (plant μ = μ̂): sampled W from s̃(0) = 0.05 m/s, z̃(0) = 0.1 A", fontsize=10
+    )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
@@ -315,17 +398,34 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
     base, kicked = results["kick", "none"], results["kick", "slip"]
     after = kicked.time - KICK_TIME
     keep = after >= 0.0
-    ax[1].semilogy(after[keep], np.abs(kicked.slip_velocity_error - base.slip_velocity_error)[keep], label="|Δs̃| (kicked − undisturbed)")
+    ax[1].semilogy(
+        after[keep],
+        np.abs(kicked.slip_velocity_error - base.slip_velocity_error)[keep],
+        label="|Δs̃| (kicked − undisturbed)",
+    )
     lugre = params.friction.values
     estimate = slip_error_decay_rate_quasi_static(
-        params, mu_hat, 50.0, float(base.reference["slip_velocity"][0]), float(base.reference["roller_speed"][0]),
-        lugre.bristle_stiffness, lugre.bristle_damping,
+        params,
+        mu_hat,
+        50.0,
+        float(base.reference["slip_velocity"][0]),
+        float(base.reference["roller_speed"][0]),
+        lugre.bristle_stiffness,
+        lugre.bristle_damping,
     )
-    anchor = np.abs(kicked.slip_velocity_error - base.slip_velocity_error)[np.argmin(np.abs(after - 0.03))]
+    anchor = np.abs(kicked.slip_velocity_error - base.slip_velocity_error)[
+        np.argmin(np.abs(after - 0.03))
+    ]
     guide = after[keep] >= 0.03
-    ax[1].semilogy(after[keep][guide], anchor * np.exp(-estimate * (after[keep][guide] - 0.03)), "k--",
-                   label=f"§5 quasi-static rate {estimate:.2f} 1/s")
-    ax[1].semilogy(after[keep], KICK_SLIP * np.exp(-50.0 * after[keep]), "k:", label="f = 50 1/s (μ = μ̂)")
+    ax[1].semilogy(
+        after[keep][guide],
+        anchor * np.exp(-estimate * (after[keep][guide] - 0.03)),
+        "k--",
+        label=f"§5 quasi-static rate {estimate:.2f} 1/s",
+    )
+    ax[1].semilogy(
+        after[keep], KICK_SLIP * np.exp(-50.0 * after[keep]), "k:", label="f = 50 1/s (μ = μ̂)"
+    )
     ax[1].set_ylim(1e-5, 0.05)
     ax[1].set_title("slip kick +0.02 m/s at 8 m/s, plant lugre_distributed", fontsize=9)
     ax[1].set_xlabel("time after the kick [s]")
@@ -344,7 +444,9 @@ def main(argv: list[str] | None = None) -> int:
         prog="tirebench compare-thesis",
         description="Closed-loop runs of the thesis maneuvers: MODEL.md §6 figures and tables (parameter set 'bench').",
     )
-    parser.add_argument("--output", type=Path, default=Path("docs/figures"), help="directory for the PNG figures")
+    parser.add_argument(
+        "--output", type=Path, default=Path("docs/figures"), help="directory for the PNG figures"
+    )
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")
     parser.add_argument("--quick", action="store_true", help="2 s of each maneuver (a smoke run)")
     parser.add_argument("--no-figures", action="store_true", help="tables only")
@@ -353,11 +455,17 @@ def main(argv: list[str] | None = None) -> int:
     keys = list(specs)
     results = dict(zip(keys, execute_all([specs[k] for k in keys], workers=args.workers)))
     params = parameter_set("bench")
-    print(f"Parameter set '{params.name}': K_f = {params.back_emf_constant:g} V·s/rad ≠ K_m = "
-          f"{params.torque_constant:g} N·m/A — the motor model is not energy-conserving; "
-          "∫V·i dt is not an efficiency figure.\n")
+    print(
+        f"Parameter set '{params.name}': K_f = {params.back_emf_constant:g} V·s/rad ≠ K_m = "
+        f"{params.torque_constant:g} N·m/A — the motor model is not energy-conserving; "
+        "∫V·i dt is not an efficiency figure.\n"
+    )
     print("## Controllers (plant lugre_distributed, μ̂ = its steady-state map)\n")
-    print(metrics_table(results, "controller", [(k, label) for k, label in CONTROLLERS] + [OBSERVER_ROW]))
+    print(
+        metrics_table(
+            results, "controller", [(k, label) for k, label in CONTROLLERS] + [OBSERVER_ROW]
+        )
+    )
     print("\n## Model mismatch (corrected law, μ̂ fitted)\n")
     print(fits_table() + "\n")
     print(metrics_table(results, "mismatch", list(FITTED)))

@@ -28,8 +28,17 @@ import numpy as np
 
 from tirebench_bringup.bag import BagWriter
 from tirebench_bringup.bag.cdr import probe_layout
-from tirebench_bringup.bag.message_definitions import full_definition_text, parse_schema, split_schema
-from tirebench_bringup.bag.run_metadata import RUN_RECORD, RunMetadata, software_version, to_custom_data
+from tirebench_bringup.bag.message_definitions import (
+    full_definition_text,
+    parse_schema,
+    split_schema,
+)
+from tirebench_bringup.bag.run_metadata import (
+    RUN_RECORD,
+    RunMetadata,
+    software_version,
+    to_custom_data,
+)
 
 from .parameter_file import parameter_file_text
 from .run_data import FRICTION_SOURCES, PLANT_STATE_TOPIC, RunRecord
@@ -37,9 +46,15 @@ from .run_data import FRICTION_SOURCES, PLANT_STATE_TOPIC, RunRecord
 PLANT_STATE_TYPE = "tirebench_msgs/msg/PlantState"
 #: The bench QoS of tirebench_plant.topics (RELIABLE, KEEP_ALL, VOLATILE), written out without rclpy.
 BENCH_QOS = {
-    "history": "keep_all", "depth": 0, "reliability": "reliable", "durability": "volatile",
-    "deadline": {"sec": 0, "nsec": 0}, "lifespan": {"sec": 0, "nsec": 0}, "liveliness": "automatic",
-    "liveliness_lease_duration": {"sec": 0, "nsec": 0}, "avoid_ros_namespace_conventions": False,
+    "history": "keep_all",
+    "depth": 0,
+    "reliability": "reliable",
+    "durability": "volatile",
+    "deadline": {"sec": 0, "nsec": 0},
+    "lifespan": {"sec": 0, "nsec": 0},
+    "liveliness": "automatic",
+    "liveliness_lease_duration": {"sec": 0, "nsec": 0},
+    "avoid_ros_namespace_conventions": False,
 }
 _SOURCE_CODES = {name: code for code, name in FRICTION_SOURCES.items()}
 
@@ -56,9 +71,16 @@ class _PlantStateEncoder:
             store.register(get_types_from_msg(text, name))
         cls = store.types[PLANT_STATE_TYPE]
         header = store.types["std_msgs/msg/Header"](
-            stamp=store.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="")
-        booleans = {"command_timeout", "emergency_stop_latched", "voltage_clipped", "command_rejected",
-                    "over_current_tripped", "over_speed_tripped"}
+            stamp=store.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
+        )
+        booleans = {
+            "command_timeout",
+            "emergency_stop_latched",
+            "voltage_clipped",
+            "command_rejected",
+            "over_current_tripped",
+            "over_speed_tripped",
+        }
         values: dict[str, Any] = {}
         for name in cls.__dataclass_fields__:
             if name == "header":
@@ -67,7 +89,9 @@ class _PlantStateEncoder:
                 values[name] = False if name in booleans else (0.0 if name in _FLOAT_FIELDS else 0)
         template = bytes(store.serialize_cdr(cls(**values), PLANT_STATE_TYPE))
         self.template = np.frombuffer(template, dtype=np.uint8)
-        self.layout = probe_layout(parse_schema(PLANT_STATE_TYPE, self.definition), PLANT_STATE_TYPE, template)
+        self.layout = probe_layout(
+            parse_schema(PLANT_STATE_TYPE, self.definition), PLANT_STATE_TYPE, template
+        )
 
     def encode(self, fields: dict[str, np.ndarray]) -> list[bytes]:
         count = len(next(iter(fields.values())))
@@ -76,18 +100,37 @@ class _PlantStateEncoder:
             if path not in fields:
                 continue
             dtype = np.dtype(fmt)
-            column = np.ascontiguousarray(np.asarray(fields[path]).astype(dtype)).view(np.uint8).reshape(count, dtype.itemsize)
-            rows[:, offset:offset + dtype.itemsize] = column
+            column = (
+                np.ascontiguousarray(np.asarray(fields[path]).astype(dtype))
+                .view(np.uint8)
+                .reshape(count, dtype.itemsize)
+            )
+            rows[:, offset : offset + dtype.itemsize] = column
         return [row.tobytes() for row in rows]
 
 
-_FLOAT_FIELDS = {"tire_speed", "roller_speed", "current", "commanded_voltage", "applied_voltage",
-                 "roller_surface_speed", "slip_velocity", "slip_ratio", "friction_coefficient", "normal_load",
-                 "mean_bristle_deflection"}
+_FLOAT_FIELDS = {
+    "tire_speed",
+    "roller_speed",
+    "current",
+    "commanded_voltage",
+    "applied_voltage",
+    "roller_surface_speed",
+    "slip_velocity",
+    "slip_ratio",
+    "friction_coefficient",
+    "normal_load",
+    "mean_bristle_deflection",
+}
 
 
-def write_run_bag(run: RunRecord, path: str | Path, *, controller: str | None = None,
-                  start_time_ns: int | None = None) -> Path:
+def write_run_bag(
+    run: RunRecord,
+    path: str | Path,
+    *,
+    controller: str | None = None,
+    start_time_ns: int | None = None,
+) -> Path:
     """Write ``run`` as a bag directory at ``path`` (must not exist or be empty); returns the path.
 
     The run metadata records ``run.parameters`` (its parameter-file text),
@@ -95,7 +138,9 @@ def write_run_bag(run: RunRecord, path: str | Path, *, controller: str | None = 
     """
     encoder = _PlantStateEncoder()
     n = len(run)
-    t0 = 1.0  # bench time of the first sample [s], as a plant node started at t = 1 s would stamp it
+    t0 = (
+        1.0  # bench time of the first sample [s], as a plant node started at t = 1 s would stamp it
+    )
     stamp_ns = np.round((t0 + run.time) * 1e9).astype(np.int64)
     applied = np.r_[0.0, run.interval_voltage[:-1]]
     r2 = run.parameters.roller_radius if run.parameters is not None else 0.0
@@ -103,10 +148,15 @@ def write_run_bag(run: RunRecord, path: str | Path, *, controller: str | None = 
         "header.stamp.sec": stamp_ns // 1_000_000_000,
         "header.stamp.nanosec": stamp_ns % 1_000_000_000,
         "step": np.arange(n, dtype=np.uint64),
-        "tire_speed": run.tire_speed, "roller_speed": run.roller_speed, "current": run.current,
-        "commanded_voltage": applied, "applied_voltage": applied,
-        "roller_surface_speed": r2 * run.roller_speed, "slip_velocity": run.slip_velocity,
-        "slip_ratio": run.slip_ratio, "friction_coefficient": run.friction_coefficient,
+        "tire_speed": run.tire_speed,
+        "roller_speed": run.roller_speed,
+        "current": run.current,
+        "commanded_voltage": applied,
+        "applied_voltage": applied,
+        "roller_surface_speed": r2 * run.roller_speed,
+        "slip_velocity": run.slip_velocity,
+        "slip_ratio": run.slip_ratio,
+        "friction_coefficient": run.friction_coefficient,
         "friction_source": np.full(n, _SOURCE_CODES[run.friction_source], dtype=np.uint8),
         "normal_load": run.normal_load,
     }
@@ -126,8 +176,12 @@ def write_run_bag(run: RunRecord, path: str | Path, *, controller: str | None = 
     with BagWriter(target) as writer:
         writer.add_file_metadata(RUN_RECORD, metadata.to_record())
         writer.custom_data.update(to_custom_data(metadata.to_record()))
-        topic = writer.add_topic(PLANT_STATE_TOPIC, PLANT_STATE_TYPE, offered_qos_profiles=[BENCH_QOS],
-                                 definition=encoder.definition)
+        topic = writer.add_topic(
+            PLANT_STATE_TOPIC,
+            PLANT_STATE_TYPE,
+            offered_qos_profiles=[BENCH_QOS],
+            definition=encoder.definition,
+        )
         for k, data in enumerate(messages):
             writer.write(topic, data, start + int(stamp_ns[k] - stamp_ns[0]), int(stamp_ns[k]))
     return target

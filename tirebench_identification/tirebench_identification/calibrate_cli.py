@@ -21,9 +21,15 @@ from .parameter_file import write_parameter_file
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tirebench calibrate", description=__doc__.split("\n\n")[0])
-    parser.add_argument("bags", nargs="+", help="bag directories of calibration runs (one per procedure)")
-    parser.add_argument("--params", help="nominal parameter set (name or file); default: the one in the bags")
+    parser = argparse.ArgumentParser(
+        prog="tirebench calibrate", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument(
+        "bags", nargs="+", help="bag directories of calibration runs (one per procedure)"
+    )
+    parser.add_argument(
+        "--params", help="nominal parameter set (name or file); default: the one in the bags"
+    )
     parser.add_argument("--out", default="calibrated_bench.yaml", help="calibrated parameter file")
     parser.add_argument("--name", help="name of the calibrated set (default <nominal>_calibrated)")
     return parser
@@ -40,7 +46,9 @@ def main(argv: list[str] | None = None) -> int:
             raise CommandError(str(error)) from error
         report = calibration.report()
         print(report)
-        header = "\n".join([f"Calibrated by: tirebench calibrate {' '.join(args.bags)}", "", *report.splitlines()])
+        header = "\n".join(
+            [f"Calibrated by: tirebench calibrate {' '.join(args.bags)}", "", *report.splitlines()]
+        )
         path = write_parameter_file(calibration.parameters, args.out, header)
         print(f"calibrated parameter set {calibration.parameters.name!r} written to {path}")
         return EXIT_OK

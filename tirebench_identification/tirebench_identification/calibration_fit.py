@@ -87,10 +87,19 @@ class CalibratedValue:
     procedure: str
 
     def describe(self) -> str:
-        error = f" ± {self.standard_error:.3g}" if math.isfinite(self.standard_error) else " (standard error n/a)"
-        relative = (f" ({100 * self.standard_error / abs(self.value):.2g} %)"
-                    if math.isfinite(self.standard_error) and self.value else "")
-        return f"{self.symbol:>6} = {self.value:.6g}{error} {self.unit}{relative}   [{self.procedure}]"
+        error = (
+            f" ± {self.standard_error:.3g}"
+            if math.isfinite(self.standard_error)
+            else " (standard error n/a)"
+        )
+        relative = (
+            f" ({100 * self.standard_error / abs(self.value):.2g} %)"
+            if math.isfinite(self.standard_error) and self.value
+            else ""
+        )
+        return (
+            f"{self.symbol:>6} = {self.value:.6g}{error} {self.unit}{relative}   [{self.procedure}]"
+        )
 
 
 @dataclass
@@ -114,19 +123,28 @@ class CalibrationStep:
     notes: list[str] = field(default_factory=list)
 
     def report(self) -> str:
-        lines = [f"{self.procedure} (run {self.run.name}, {len(self.run)} samples, {self.run.duration:.3g} s)"]
+        lines = [
+            f"{self.procedure} (run {self.run.name}, {len(self.run)} samples, {self.run.duration:.3g} s)"
+        ]
         lines += ["  " + v.describe() for v in self.values]
-        lines.append("  RMS residual " + ", ".join(f"{k} {v:.3g}" for k, v in self.rms.items())
-                     + f"; residual variance s² = {self.solution.residual_variance:.3g}, τ = "
-                     f"{self.solution.autocorrelation_time:.2f}")
+        lines.append(
+            "  RMS residual "
+            + ", ".join(f"{k} {v:.3g}" for k, v in self.rms.items())
+            + f"; residual variance s² = {self.solution.residual_variance:.3g}, τ = "
+            f"{self.solution.autocorrelation_time:.2f}"
+        )
         lines += ["  note: " + n for n in self.notes]
         return "\n".join(lines)
 
 
-def _values(names: Sequence[tuple[str, str, str]], solution: LeastSquaresResult, procedure: str) -> list[CalibratedValue]:
+def _values(
+    names: Sequence[tuple[str, str, str]], solution: LeastSquaresResult, procedure: str
+) -> list[CalibratedValue]:
     errors = solution.standard_errors
-    return [CalibratedValue(name, symbol, unit, float(solution.x[k]), float(errors[k]), procedure)
-            for k, (name, symbol, unit) in enumerate(names)]
+    return [
+        CalibratedValue(name, symbol, unit, float(solution.x[k]), float(errors[k]), procedure)
+        for k, (name, symbol, unit) in enumerate(names)
+    ]
 
 
 def _noise_level(signal: FloatArray) -> float:
@@ -138,7 +156,9 @@ def _noise_level(signal: FloatArray) -> float:
 def _check_voltage(run: RunRecord) -> FloatArray:
     voltage = run.interval_voltage[:-1]
     if not np.all(np.isfinite(voltage)):
-        raise CalibrationError(f"run {run.name!r}: the applied voltage is missing for some intervals")
+        raise CalibrationError(
+            f"run {run.name!r}: the applied voltage is missing for some intervals"
+        )
     return voltage
 
 
@@ -146,8 +166,13 @@ def _check_voltage(run: RunRecord) -> FloatArray:
 # locked rotor
 
 
-def locked_rotor_current(time: FloatArray, voltage: FloatArray, resistance: float, inductance: float,
-                         initial_current: float) -> FloatArray:
+def locked_rotor_current(
+    time: FloatArray,
+    voltage: FloatArray,
+    resistance: float,
+    inductance: float,
+    initial_current: float,
+) -> FloatArray:
     """i(t_k) of L·di/dt = V − R·i with V held over each interval (exact; ω1 = 0)."""
     h = np.diff(time)
     x = resistance * h / inductance
@@ -162,32 +187,60 @@ def fit_locked_rotor(run: RunRecord, nominal: BenchParameters) -> CalibrationSte
         raise CalibrationError(f"run {run.name!r}: a locked-rotor test needs voltage steps")
     moving = float(np.max(np.abs(run.tire_speed)))
     if moving > 1.0:
-        raise CalibrationError(f"run {run.name!r}: the tire turns (|ω1| up to {moving:.3g} rad/s); "
-                               "a locked-rotor test needs it held")
+        raise CalibrationError(
+            f"run {run.name!r}: the tire turns (|ω1| up to {moving:.3g} rad/s); "
+            "a locked-rotor test needs it held"
+        )
     start = np.array([nominal.armature_resistance, nominal.armature_inductance])
 
     def residual(x: FloatArray) -> FloatArray:
-        return locked_rotor_current(run.time, voltage, x[0], x[1], float(run.current[0])) - run.current
+        return (
+            locked_rotor_current(run.time, voltage, x[0], x[1], float(run.current[0])) - run.current
+        )
 
     solution = fit_least_squares(residual, start, np.array([1e-3, 1e-7]), np.array([1e4, 10.0]))
-    current = locked_rotor_current(run.time, voltage, solution.x[0], solution.x[1], float(run.current[0]))
-    notes = [f"tire speed during the test below {moving:.2g} rad/s: its back-EMF (K_f·ω1) is neglected"]
-    return CalibrationStep("locked_rotor", run,
-                           _values([("armature_resistance", "R", "Ω"), ("armature_inductance", "L", "H")],
-                                   solution, run.name),
-                           solution, {"current [A]": float(np.sqrt(np.mean((current - run.current) ** 2)))}, notes)
+    current = locked_rotor_current(
+        run.time, voltage, solution.x[0], solution.x[1], float(run.current[0])
+    )
+    notes = [
+        f"tire speed during the test below {moving:.2g} rad/s: its back-EMF (K_f·ω1) is neglected"
+    ]
+    return CalibrationStep(
+        "locked_rotor",
+        run,
+        _values(
+            [("armature_resistance", "R", "Ω"), ("armature_inductance", "L", "H")],
+            solution,
+            run.name,
+        ),
+        solution,
+        {"current [A]": float(np.sqrt(np.mean((current - run.current) ** 2)))},
+        notes,
+    )
 
 
 # ---------------------------------------------------------------------------
 # free spin
 
 
-def free_spin_response(time: FloatArray, voltage: FloatArray, resistance: float, inductance: float,
-                       back_emf: float, torque_constant: float, viscous: float, inertia: float,
-                       initial: tuple[float, float]) -> tuple[FloatArray, FloatArray]:
+def free_spin_response(
+    time: FloatArray,
+    voltage: FloatArray,
+    resistance: float,
+    inductance: float,
+    back_emf: float,
+    torque_constant: float,
+    viscous: float,
+    inertia: float,
+    initial: tuple[float, float],
+) -> tuple[FloatArray, FloatArray]:
     """(i(t_k), ω1(t_k)) of the free motor and tire (module docstring), exact for a held voltage."""
-    a = np.array([[-resistance / inductance, -back_emf / inductance],
-                  [torque_constant / inertia, -viscous / inertia]])
+    a = np.array(
+        [
+            [-resistance / inductance, -back_emf / inductance],
+            [torque_constant / inertia, -viscous / inertia],
+        ]
+    )
     b = np.array([1.0 / inductance, 0.0])
     steps = np.diff(time)
     current = np.empty(time.size)
@@ -205,12 +258,17 @@ def free_spin_response(time: FloatArray, voltage: FloatArray, resistance: float,
             transitions[key] = (exponential[:2, :2], exponential[:2, 2])
         phi, gamma = transitions[key]
         v = voltage[k]
-        i, w = (phi[0, 0] * i + phi[0, 1] * w + gamma[0] * v, phi[1, 0] * i + phi[1, 1] * w + gamma[1] * v)
+        i, w = (
+            phi[0, 0] * i + phi[0, 1] * w + gamma[0] * v,
+            phi[1, 0] * i + phi[1, 1] * w + gamma[1] * v,
+        )
         current[k + 1], speed[k + 1] = i, w
     return current, speed
 
 
-def fit_free_spin(run: RunRecord, nominal: BenchParameters, resistance: float, inductance: float) -> CalibrationStep:
+def fit_free_spin(
+    run: RunRecord, nominal: BenchParameters, resistance: float, inductance: float
+) -> CalibrationStep:
     """K_f, K_m and B from a free-spin run, given R, L and ``nominal``'s I1 + J_m (module docstring)."""
     voltage = _check_voltage(run)
     if np.ptp(voltage) <= 0.0:
@@ -220,21 +278,48 @@ def fit_free_spin(run: RunRecord, nominal: BenchParameters, resistance: float, i
     initial = (float(run.current[0]), float(run.tire_speed[0]))
 
     def residual(x: FloatArray) -> FloatArray:
-        i, w = free_spin_response(run.time, voltage, resistance, inductance, x[0], x[1], x[2], inertia, initial)
+        i, w = free_spin_response(
+            run.time, voltage, resistance, inductance, x[0], x[1], x[2], inertia, initial
+        )
         return np.concatenate(((i - run.current) / sigma_i, (w - run.tire_speed) / sigma_w))
 
-    start = np.array([nominal.back_emf_constant, nominal.torque_constant, nominal.tire_viscous_friction])
-    solution = fit_least_squares(residual, start, np.array([-10.0, 1e-6, -10.0]), np.array([100.0, 100.0, 10.0]),
-                                 segments=[len(run), len(run)])
-    i, w = free_spin_response(run.time, voltage, resistance, inductance, *solution.x, inertia, initial)
-    notes = [f"tire-axis inertia I1 + J_m = {inertia:.6g} kg·m² taken as known (parameter set "
-             f"{nominal.name!r}); K_m and B scale with it",
-             f"R = {resistance:.6g} Ω and L = {inductance:.6g} H from the locked-rotor test"]
-    return CalibrationStep("free_spin", run,
-                           _values([("back_emf_constant", "K_f", "V·s/rad"), ("torque_constant", "K_m", "N·m/A"),
-                                    ("tire_viscous_friction", "B", "N·m·s/rad")], solution, run.name),
-                           solution, {"current [A]": float(np.sqrt(np.mean((i - run.current) ** 2))),
-                                      "tire speed [rad/s]": float(np.sqrt(np.mean((w - run.tire_speed) ** 2)))}, notes)
+    start = np.array(
+        [nominal.back_emf_constant, nominal.torque_constant, nominal.tire_viscous_friction]
+    )
+    solution = fit_least_squares(
+        residual,
+        start,
+        np.array([-10.0, 1e-6, -10.0]),
+        np.array([100.0, 100.0, 10.0]),
+        segments=[len(run), len(run)],
+    )
+    i, w = free_spin_response(
+        run.time, voltage, resistance, inductance, *solution.x, inertia, initial
+    )
+    notes = [
+        f"tire-axis inertia I1 + J_m = {inertia:.6g} kg·m² taken as known (parameter set "
+        f"{nominal.name!r}); K_m and B scale with it",
+        f"R = {resistance:.6g} Ω and L = {inductance:.6g} H from the locked-rotor test",
+    ]
+    return CalibrationStep(
+        "free_spin",
+        run,
+        _values(
+            [
+                ("back_emf_constant", "K_f", "V·s/rad"),
+                ("torque_constant", "K_m", "N·m/A"),
+                ("tire_viscous_friction", "B", "N·m·s/rad"),
+            ],
+            solution,
+            run.name,
+        ),
+        solution,
+        {
+            "current [A]": float(np.sqrt(np.mean((i - run.current) ** 2))),
+            "tire speed [rad/s]": float(np.sqrt(np.mean((w - run.tire_speed) ** 2))),
+        },
+        notes,
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -245,8 +330,14 @@ def _interval_mean(x: FloatArray) -> FloatArray:
     return 0.5 * (x[1:] + x[:-1])
 
 
-def fit_coast_down(run: RunRecord, nominal: BenchParameters, torque_constant: float, tire_viscous: float,
-                   *, smoothing_time: float = DEFAULT_COAST_SMOOTHING_TIME) -> CalibrationStep:
+def fit_coast_down(
+    run: RunRecord,
+    nominal: BenchParameters,
+    torque_constant: float,
+    tire_viscous: float,
+    *,
+    smoothing_time: float = DEFAULT_COAST_SMOOTHING_TIME,
+) -> CalibrationStep:
     """I2, C_ax and B2 from a coast-down run, given K_m, B and ``nominal``'s I1 + J_m, R1, R2 (module docstring)."""
     voltage = _check_voltage(run)
     r1, r2, inertia = nominal.tire_radius, nominal.roller_radius, nominal.tire_axis_inertia
@@ -255,23 +346,31 @@ def fit_coast_down(run: RunRecord, nominal: BenchParameters, torque_constant: fl
     width += 1 - width % 2
     kernel = hann_kernel(max(1, width))
     if h.size < 3 * kernel.size:
-        raise CalibrationError(f"run {run.name!r} is too short for a {smoothing_time:g} s smoothing window")
+        raise CalibrationError(
+            f"run {run.name!r} is too short for a {smoothing_time:g} s smoothing window"
+        )
     w1, w2 = run.tire_speed, run.roller_speed
-    contact = inertia * np.diff(w1) / h - torque_constant * _interval_mean(run.current) + tire_viscous * _interval_mean(w1)
+    contact = (
+        inertia * np.diff(w1) / h
+        - torque_constant * _interval_mean(run.current)
+        + tire_viscous * _interval_mean(w1)
+    )
     target = -(r2 / r1) * contact
     columns = [np.diff(w2) / h, r2**3 * _interval_mean(w2 * np.abs(w2)), _interval_mean(w2)]
     switches = np.flatnonzero(np.diff(voltage) != 0.0)
     good = np.ones(h.size, dtype=bool)
     for k in switches:
-        good[max(0, k - 1):k + 4] = False
+        good[max(0, k - 1) : k + 4] = False
 
     def smooth(x: FloatArray) -> FloatArray:
         return np.convolve(x, kernel, mode="valid")
 
     usable = smooth(good.astype(float)) > 1.0 - 1e-9
-    keep = np.flatnonzero(usable)[::kernel.size]
+    keep = np.flatnonzero(usable)[:: kernel.size]
     if keep.size < 10:
-        raise CalibrationError(f"run {run.name!r}: fewer than 10 usable points for the coast-down regression")
+        raise CalibrationError(
+            f"run {run.name!r}: fewer than 10 usable points for the coast-down regression"
+        )
     y = smooth(target)[keep]
     x = np.column_stack([smooth(c)[keep] for c in columns])
     if np.ptp(x[:, 0]) <= 0.0:
@@ -281,15 +380,31 @@ def fit_coast_down(run: RunRecord, nominal: BenchParameters, torque_constant: fl
     def residual(theta: FloatArray) -> FloatArray:
         return (x @ theta - y) / scale
 
-    start = np.array([nominal.roller_inertia, nominal.load_coefficient, nominal.roller_viscous_friction])
+    start = np.array(
+        [nominal.roller_inertia, nominal.load_coefficient, nominal.roller_viscous_friction]
+    )
     infinite = np.full(3, np.inf)
     solution = fit_least_squares(residual, start, -infinite, infinite)
-    notes = [f"contact force from the tire side with K_m = {torque_constant:.6g} N·m/A, B = {tire_viscous:.6g} "
-             f"N·m·s/rad, I1 + J_m = {inertia:.6g} kg·m²; smoothing window {kernel.size} samples"]
-    return CalibrationStep("coast_down", run,
-                           _values([("roller_inertia", "I2", "kg·m²"), ("load_coefficient", "C_ax", "N·s²/m²"),
-                                    ("roller_viscous_friction", "B2", "N·m·s/rad")], solution, run.name),
-                           solution, {"roller torque [N·m]": float(np.sqrt(np.mean((x @ solution.x - y) ** 2)))}, notes)
+    notes = [
+        f"contact force from the tire side with K_m = {torque_constant:.6g} N·m/A, B = {tire_viscous:.6g} "
+        f"N·m·s/rad, I1 + J_m = {inertia:.6g} kg·m²; smoothing window {kernel.size} samples"
+    ]
+    return CalibrationStep(
+        "coast_down",
+        run,
+        _values(
+            [
+                ("roller_inertia", "I2", "kg·m²"),
+                ("load_coefficient", "C_ax", "N·s²/m²"),
+                ("roller_viscous_friction", "B2", "N·m·s/rad"),
+            ],
+            solution,
+            run.name,
+        ),
+        solution,
+        {"roller torque [N·m]": float(np.sqrt(np.mean((x @ solution.x - y) ** 2)))},
+        notes,
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -328,14 +443,20 @@ class BenchCalibration:
 
 _WRITE_RULES = {
     # name: (lower bound allowed in a parameter file, strictly positive?)
-    "armature_resistance": (0.0, True), "armature_inductance": (0.0, True), "back_emf_constant": (0.0, True),
-    "torque_constant": (0.0, True), "tire_viscous_friction": (0.0, False), "roller_inertia": (0.0, True),
-    "load_coefficient": (0.0, False), "roller_viscous_friction": (0.0, False),
+    "armature_resistance": (0.0, True),
+    "armature_inductance": (0.0, True),
+    "back_emf_constant": (0.0, True),
+    "torque_constant": (0.0, True),
+    "tire_viscous_friction": (0.0, False),
+    "roller_inertia": (0.0, True),
+    "load_coefficient": (0.0, False),
+    "roller_viscous_friction": (0.0, False),
 }
 
 
-def calibrated_parameters(nominal: BenchParameters, steps: Sequence[CalibrationStep],
-                          name: str | None = None) -> tuple[BenchParameters, list[str]]:
+def calibrated_parameters(
+    nominal: BenchParameters, steps: Sequence[CalibrationStep], name: str | None = None
+) -> tuple[BenchParameters, list[str]]:
     """``nominal`` with the calibrated values; values outside a parameter's range are replaced, with a note.
 
     A value below zero but within 3 standard errors of it is written as 0 (for
@@ -352,28 +473,42 @@ def calibrated_parameters(nominal: BenchParameters, steps: Sequence[CalibrationS
             low, strict = _WRITE_RULES[v.name]
             determined = math.isfinite(v.standard_error) and v.standard_error < abs(v.value)
             if strict and (v.value <= low or not determined):
-                why = "not positive" if v.value <= low else "not determined by the data (standard error ≥ value)"
-                notes.append(f"{v.symbol} = {v.value:.4g} ± {v.standard_error:.2g} from {v.procedure} is {why}: "
-                             f"kept the nominal {getattr(nominal, v.name):g} {v.unit}")
+                why = (
+                    "not positive"
+                    if v.value <= low
+                    else "not determined by the data (standard error ≥ value)"
+                )
+                notes.append(
+                    f"{v.symbol} = {v.value:.4g} ± {v.standard_error:.2g} from {v.procedure} is {why}: "
+                    f"kept the nominal {getattr(nominal, v.name):g} {v.unit}"
+                )
                 continue
             if not strict and v.value < low:
                 if math.isfinite(v.standard_error) and v.value >= low - 3.0 * v.standard_error:
-                    notes.append(f"{v.symbol} = {v.value:.3g} ± {v.standard_error:.2g} from {v.procedure} is "
-                                 f"consistent with 0: written as 0 {v.unit}")
+                    notes.append(
+                        f"{v.symbol} = {v.value:.3g} ± {v.standard_error:.2g} from {v.procedure} is "
+                        f"consistent with 0: written as 0 {v.unit}"
+                    )
                     values[v.name] = low
                 else:
-                    notes.append(f"{v.symbol} = {v.value:.4g} from {v.procedure} is negative beyond its error: "
-                                 f"kept the nominal {getattr(nominal, v.name):g} {v.unit} (check the run)")
+                    notes.append(
+                        f"{v.symbol} = {v.value:.4g} from {v.procedure} is negative beyond its error: "
+                        f"kept the nominal {getattr(nominal, v.name):g} {v.unit} (check the run)"
+                    )
                 continue
             values[v.name] = v.value
     calibrated = dataclasses.replace(nominal, name=name or f"{nominal.name}_calibrated", **values)
     if not calibrated.is_motor_conservative:
-        notes.append(f"K_f = {calibrated.back_emf_constant:.4g} V·s/rad ≠ K_m = {calibrated.torque_constant:.4g} "
-                     "N·m/A: the motor model is not energy-conserving (MODEL.md §4, §7)")
+        notes.append(
+            f"K_f = {calibrated.back_emf_constant:.4g} V·s/rad ≠ K_m = {calibrated.torque_constant:.4g} "
+            "N·m/A: the motor model is not energy-conserving (MODEL.md §4, §7)"
+        )
     return calibrated, notes
 
 
-def calibrate_bench(runs: Sequence[RunRecord], nominal: BenchParameters, *, name: str | None = None) -> BenchCalibration:
+def calibrate_bench(
+    runs: Sequence[RunRecord], nominal: BenchParameters, *, name: str | None = None
+) -> BenchCalibration:
     """Run the fits of the module docstring on whichever procedures ``runs`` contain (by their procedure name).
 
     Raises:
@@ -387,12 +522,17 @@ def calibrate_bench(runs: Sequence[RunRecord], nominal: BenchParameters, *, name
             unknown.append(f"{run.name} ({run.procedure or 'no procedure name'})")
             continue
         if kind in by_procedure:
-            raise CalibrationError(f"two {kind} runs: {by_procedure[kind].name} and {run.name}; give one of each")
+            raise CalibrationError(
+                f"two {kind} runs: {by_procedure[kind].name} and {run.name}; give one of each"
+            )
         by_procedure[kind] = run
     known = [p for p in ("locked_rotor", "free_spin", "coast_down") if p in by_procedure]
     if not known:
-        raise CalibrationError("no calibration run among " + ", ".join(unknown)
-                               + "; expected procedures locked_rotor, free_spin, coast_down (calibration.yaml)")
+        raise CalibrationError(
+            "no calibration run among "
+            + ", ".join(unknown)
+            + "; expected procedures locked_rotor, free_spin, coast_down (calibration.yaml)"
+        )
     steps: list[CalibrationStep] = []
     notes: list[str] = [f"not a calibration run, ignored: {item}" for item in unknown]
     resistance, inductance = nominal.armature_resistance, nominal.armature_inductance
@@ -402,14 +542,18 @@ def calibrate_bench(runs: Sequence[RunRecord], nominal: BenchParameters, *, name
         steps.append(step)
         resistance, inductance = (float(v.value) for v in step.values)
     elif "free_spin" in by_procedure:
-        notes.append(f"no locked-rotor run: the free-spin fit uses the nominal R = {resistance:g} Ω, L = {inductance:g} H")
+        notes.append(
+            f"no locked-rotor run: the free-spin fit uses the nominal R = {resistance:g} Ω, L = {inductance:g} H"
+        )
     if "free_spin" in by_procedure:
         step = fit_free_spin(by_procedure["free_spin"], nominal, resistance, inductance)
         steps.append(step)
         torque_constant, viscous = step.values[1].value, step.values[2].value
     elif "coast_down" in by_procedure:
-        notes.append(f"no free-spin run: the coast-down fit uses the nominal K_m = {torque_constant:g} N·m/A, "
-                     f"B = {viscous:g} N·m·s/rad")
+        notes.append(
+            f"no free-spin run: the coast-down fit uses the nominal K_m = {torque_constant:g} N·m/A, "
+            f"B = {viscous:g} N·m·s/rad"
+        )
     if "coast_down" in by_procedure:
         steps.append(fit_coast_down(by_procedure["coast_down"], nominal, torque_constant, viscous))
     parameters, write_notes = calibrated_parameters(nominal, steps, name)

@@ -46,8 +46,10 @@ def bench_for(runs: Sequence[RunRecord], given: str | None) -> BenchParameters:
     for run in runs:
         if run.parameters is not None:
             return run.parameters
-    raise CommandError("the bags do not say which bench they were recorded on (no parameter set in their run "
-                       "metadata): give one with --bench")
+    raise CommandError(
+        "the bags do not say which bench they were recorded on (no parameter set in their run "
+        "metadata): give one with --bench"
+    )
 
 
 def fail(prog: str, error: Exception) -> int:

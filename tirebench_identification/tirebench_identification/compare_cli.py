@@ -22,10 +22,18 @@ from .friction_observation import OBSERVATION_METHODS, ObservationError, observe
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tirebench compare", description=__doc__.split("\n\n")[0])
     parser.add_argument("bags", nargs="+", help="bags to fit on")
-    parser.add_argument("--holdout", nargs="+", required=True, help="bags to validate on (not fitted)")
-    parser.add_argument("--models", default=",".join(ALL_MODELS), help="comma-separated models to compare")
-    parser.add_argument("--bench", help="parameter set (name or file); default: the one in the first bag")
-    parser.add_argument("--mu", default="auto", choices=OBSERVATION_METHODS, help="how μ is observed")
+    parser.add_argument(
+        "--holdout", nargs="+", required=True, help="bags to validate on (not fitted)"
+    )
+    parser.add_argument(
+        "--models", default=",".join(ALL_MODELS), help="comma-separated models to compare"
+    )
+    parser.add_argument(
+        "--bench", help="parameter set (name or file); default: the one in the first bag"
+    )
+    parser.add_argument(
+        "--mu", default="auto", choices=OBSERVATION_METHODS, help="how μ is observed"
+    )
     parser.add_argument("--out", default="comparison", help="report directory")
     return parser
 
@@ -36,7 +44,9 @@ def main(argv: list[str] | None = None) -> int:
         models = [m.strip() for m in args.models.split(",") if m.strip()]
         unknown = [m for m in models if m not in ALL_MODELS]
         if unknown or not models:
-            raise CommandError(f"--models: unknown {', '.join(unknown) or '(none given)'}; one of {', '.join(ALL_MODELS)}")
+            raise CommandError(
+                f"--models: unknown {', '.join(unknown) or '(none given)'}; one of {', '.join(ALL_MODELS)}"
+            )
         training_runs = load_runs(args.bags)
         holdout_runs = load_runs(args.holdout)
         bench = bench_for(training_runs, args.bench)

@@ -102,20 +102,30 @@ class ModelComparison:
 
     def table(self) -> str:
         """The verdict table (Markdown)."""
-        header = ("| model | kind | parameters | training RMS | validation RMS | quasi-static RMS | dynamic RMS | "
-                  "peak dynamic error | validation residuals | adequate (all / quasi-static / dynamic) |")
+        header = (
+            "| model | kind | parameters | training RMS | validation RMS | quasi-static RMS | dynamic RMS | "
+            "peak dynamic error | validation residuals | adequate (all / quasi-static / dynamic) |"
+        )
         lines = [header, "|" + "---|" * 10]
         for m in self.models:
             if m.fit is None:
                 lines.append(f"| {m.model} | — | — | fit failed: {m.error} | | | | | | |")
                 continue
             flags = self.adequate[m.model]
-            structure = "structured" if m.diagnostics is not None and m.diagnostics.structured else "noise-like"
+            structure = (
+                "structured"
+                if m.diagnostics is not None and m.diagnostics.structured
+                else "noise-like"
+            )
             lines.append(
                 f"| {m.model} | {'static map' if m.is_static else 'dynamic'} ({m.fit.kind} fit) | {m.parameter_count} | "
                 f"{m.fit.rms:.4f} | {m.rms:.4f} | {_fmt(m.quasi_static_rms)} | {_fmt(m.dynamic_rms)} | "
                 f"{_fmt(m.dynamic_peak)} | {structure} | "
-                + " / ".join("yes" if flags[k] else "no" for k in ("all", "quasi_static", "dynamic")) + " |")
+                + " / ".join(
+                    "yes" if flags[k] else "no" for k in ("all", "quasi_static", "dynamic")
+                )
+                + " |"
+            )
         return "\n".join(lines)
 
 
@@ -131,44 +141,70 @@ def _pooled_rms(parts: Sequence[np.ndarray]) -> float:
 def _adequacy(models: Sequence[ComparedModel], noise: float) -> dict[str, dict[str, bool]]:
     fitted = [m for m in models if m.fit is not None]
     out: dict[str, dict[str, bool]] = {}
-    best = {key: min((getattr(m, attr) for m in fitted if math.isfinite(getattr(m, attr))), default=math.nan)
-            for key, attr in (("all", "rms"), ("quasi_static", "quasi_static_rms"), ("dynamic", "dynamic_rms"))}
+    best = {
+        key: min(
+            (getattr(m, attr) for m in fitted if math.isfinite(getattr(m, attr))), default=math.nan
+        )
+        for key, attr in (
+            ("all", "rms"),
+            ("quasi_static", "quasi_static_rms"),
+            ("dynamic", "dynamic_rms"),
+        )
+    }
     for m in fitted:
         out[m.model] = {}
-        for key, attr in (("all", "rms"), ("quasi_static", "quasi_static_rms"), ("dynamic", "dynamic_rms")):
+        for key, attr in (
+            ("all", "rms"),
+            ("quasi_static", "quasi_static_rms"),
+            ("dynamic", "dynamic_rms"),
+        ):
             value = getattr(m, attr)
             limit = max(ADEQUACY_MARGIN * best[key], noise if math.isfinite(noise) else 0.0)
-            out[m.model][key] = bool(math.isfinite(value) and value <= limit) or not math.isfinite(best[key])
+            out[m.model][key] = bool(math.isfinite(value) and value <= limit) or not math.isfinite(
+                best[key]
+            )
     return out
 
 
-def _verdict(models: Sequence[ComparedModel], adequate: dict[str, dict[str, bool]], noise: float) -> str:
+def _verdict(
+    models: Sequence[ComparedModel], adequate: dict[str, dict[str, bool]], noise: float
+) -> str:
     statics = [m for m in models if m.is_static and m.fit is not None]
     dynamics = [m for m in models if not m.is_static and m.fit is not None]
     if not statics or not dynamics:
-        return "not decided: the comparison needs at least one static map and one dynamic model fitted"
+        return (
+            "not decided: the comparison needs at least one static map and one dynamic model fitted"
+        )
     best_static = min(statics, key=lambda m: m.rms)
     best_dynamic = min(dynamics, key=lambda m: m.rms)
     flags = adequate[best_static.model]
-    numbers = (f"best static map {best_static.model} ({best_static.parameter_count} parameters): validation RMS "
-               f"{best_static.rms:.4f}, quasi-static {_fmt(best_static.quasi_static_rms)}, dynamic "
-               f"{_fmt(best_static.dynamic_rms)}; best dynamic model {best_dynamic.model} "
-               f"({best_dynamic.parameter_count} parameters): {best_dynamic.rms:.4f}, quasi-static "
-               f"{_fmt(best_dynamic.quasi_static_rms)}, dynamic {_fmt(best_dynamic.dynamic_rms)}; "
-               f"measurement noise ≈ {noise:.4f}")
+    numbers = (
+        f"best static map {best_static.model} ({best_static.parameter_count} parameters): validation RMS "
+        f"{best_static.rms:.4f}, quasi-static {_fmt(best_static.quasi_static_rms)}, dynamic "
+        f"{_fmt(best_static.dynamic_rms)}; best dynamic model {best_dynamic.model} "
+        f"({best_dynamic.parameter_count} parameters): {best_dynamic.rms:.4f}, quasi-static "
+        f"{_fmt(best_dynamic.quasi_static_rms)}, dynamic {_fmt(best_dynamic.dynamic_rms)}; "
+        f"measurement noise ≈ {noise:.4f}"
+    )
     if flags["all"] and flags["dynamic"]:
         answer = "SUPPORTED: a static map describes these runs as well as any dynamic model"
     elif flags["quasi_static"]:
-        answer = ("SUPPORTED FOR QUASI-STATIC USE ONLY: a static map matches the quasi-static friction, "
-                  "but in slip transients and fast sweeps a dynamic model is clearly better")
+        answer = (
+            "SUPPORTED FOR QUASI-STATIC USE ONLY: a static map matches the quasi-static friction, "
+            "but in slip transients and fast sweeps a dynamic model is clearly better"
+        )
     else:
         answer = "NOT SUPPORTED: no static map comes within 25 % of the best dynamic model"
     return f"{answer} ({numbers})"
 
 
-def compare_models(training: Sequence[FrictionObservation], holdout: Sequence[FrictionObservation],
-                   bench: BenchParameters, models: Sequence[str] = ALL_MODELS,
-                   starts: dict[str, FrictionParameters] | None = None) -> ModelComparison:
+def compare_models(
+    training: Sequence[FrictionObservation],
+    holdout: Sequence[FrictionObservation],
+    bench: BenchParameters,
+    models: Sequence[str] = ALL_MODELS,
+    starts: dict[str, FrictionParameters] | None = None,
+) -> ModelComparison:
     """Fit every model on ``training``, validate on ``holdout`` (module docstring).
 
     Args:
@@ -182,9 +218,14 @@ def compare_models(training: Sequence[FrictionObservation], holdout: Sequence[Fr
     """
     if not training or not holdout:
         raise ValueError("the comparison needs training runs and held-out runs")
-    shared = {(o.run.source, o.run.name) for o in training} & {(o.run.source, o.run.name) for o in holdout}
+    shared = {(o.run.source, o.run.name) for o in training} & {
+        (o.run.source, o.run.name) for o in holdout
+    }
     if shared:
-        raise ValueError("runs used for both fitting and validation: " + ", ".join(name for _, name in sorted(shared)))
+        raise ValueError(
+            "runs used for both fitting and validation: "
+            + ", ".join(name for _, name in sorted(shared))
+        )
     compared: list[ComparedModel] = []
     for model in models:
         start = (starts or {}).get(model) or default_start(model, bench.friction)
@@ -198,12 +239,20 @@ def compare_models(training: Sequence[FrictionObservation], holdout: Sequence[Fr
         dynamic = [e.error[~e.observation.quasi_static] for e in evaluations]
         quiet = [e.error[e.observation.quasi_static] for e in evaluations]
         peaks = [e.dynamic_peak for e in evaluations if math.isfinite(e.dynamic_peak)]
-        compared.append(ComparedModel(
-            model=model, fit=fit, evaluations=evaluations, rms=_pooled_rms([e.error for e in evaluations]),
-            quasi_static_rms=_pooled_rms(quiet), dynamic_rms=_pooled_rms(dynamic),
-            dynamic_peak=max(peaks) if peaks else math.nan,
-            diagnostics=diagnose([e.error for e in evaluations], [e.observation.slip_ratio for e in evaluations]),
-        ))
+        compared.append(
+            ComparedModel(
+                model=model,
+                fit=fit,
+                evaluations=evaluations,
+                rms=_pooled_rms([e.error for e in evaluations]),
+                quasi_static_rms=_pooled_rms(quiet),
+                dynamic_rms=_pooled_rms(dynamic),
+                dynamic_peak=max(peaks) if peaks else math.nan,
+                diagnostics=diagnose(
+                    [e.error for e in evaluations], [e.observation.slip_ratio for e in evaluations]
+                ),
+            )
+        )
     levels = []
     for o in holdout:
         try:
@@ -212,5 +261,12 @@ def compare_models(training: Sequence[FrictionObservation], holdout: Sequence[Fr
             pass
     noise = float(np.median(levels)) if levels else math.nan
     adequate = _adequacy(compared, noise)
-    return ModelComparison(bench, tuple(training), tuple(holdout), compared, noise, _verdict(compared, adequate, noise),
-                           adequate)
+    return ModelComparison(
+        bench,
+        tuple(training),
+        tuple(holdout),
+        compared,
+        noise,
+        _verdict(compared, adequate, noise),
+        adequate,
+    )

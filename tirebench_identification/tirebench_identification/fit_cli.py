@@ -33,18 +33,36 @@ from .parameter_file import write_parameter_file
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tirebench fit", description=__doc__.split("\n\n")[0])
-    parser.add_argument("bags", nargs="+", help="bag directories (or .mcap files) of identification runs")
+    parser.add_argument(
+        "bags", nargs="+", help="bag directories (or .mcap files) of identification runs"
+    )
     parser.add_argument("--model", required=True, choices=FRICTION_MODELS)
     parser.add_argument("--out", help="fitted parameter file (default fitted_<model>.yaml)")
-    parser.add_argument("--bench", help="parameter set (name or file) for geometry and the roller's calibration; "
-                                        "default: the one recorded in the first bag")
-    parser.add_argument("--start", help="start values: a friction preset name or file (default: the bench's own "
-                                        "values for its model's family, else a shipped preset)")
-    parser.add_argument("--kind", choices=FIT_KINDS, help="static (quasi-static points) or dynamic (time series); "
-                                                          "default dynamic for LuGre models")
-    parser.add_argument("--free", help="comma-separated parameters to fit (default: see docs/identification.md)")
-    parser.add_argument("--mu", default="auto", choices=OBSERVATION_METHODS, help="how μ is observed")
-    parser.add_argument("--name", help="name of the fitted parameter set (default <bench>_<model>_fitted)")
+    parser.add_argument(
+        "--bench",
+        help="parameter set (name or file) for geometry and the roller's calibration; "
+        "default: the one recorded in the first bag",
+    )
+    parser.add_argument(
+        "--start",
+        help="start values: a friction preset name or file (default: the bench's own "
+        "values for its model's family, else a shipped preset)",
+    )
+    parser.add_argument(
+        "--kind",
+        choices=FIT_KINDS,
+        help="static (quasi-static points) or dynamic (time series); "
+        "default dynamic for LuGre models",
+    )
+    parser.add_argument(
+        "--free", help="comma-separated parameters to fit (default: see docs/identification.md)"
+    )
+    parser.add_argument(
+        "--mu", default="auto", choices=OBSERVATION_METHODS, help="how μ is observed"
+    )
+    parser.add_argument(
+        "--name", help="name of the fitted parameter set (default <bench>_<model>_fitted)"
+    )
     return parser
 
 
@@ -54,14 +72,20 @@ def main(argv: list[str] | None = None) -> int:
         runs = load_runs(args.bags)
         bench = bench_for(runs, args.bench)
         try:
-            start = load_friction_preset(args.start, model=args.model) if args.start else default_start(args.model, bench.friction)
+            start = (
+                load_friction_preset(args.start, model=args.model)
+                if args.start
+                else default_start(args.model, bench.friction)
+            )
         except ParameterError as error:
             raise CommandError(f"--start {args.start}: {error}") from error
         try:
             observations = [observe_friction(run, args.mu, roller=bench) for run in runs]
         except ObservationError as error:
             raise CommandError(str(error)) from error
-        free = [name.strip() for name in args.free.split(",") if name.strip()] if args.free else None
+        free = (
+            [name.strip() for name in args.free.split(",") if name.strip()] if args.free else None
+        )
         try:
             fit = fit_friction(observations, bench, start, kind=args.kind, free=free)
         except FitSetupError as error:
@@ -69,8 +93,13 @@ def main(argv: list[str] | None = None) -> int:
         print(fit.report())
         name = args.name or f"{bench.name}_{args.model}_fitted"
         fitted = dataclasses.replace(bench, name=name, friction=fit.friction)
-        header = "\n".join([f"Fitted by: tirebench fit {' '.join(args.bags)} --model {args.model}", "",
-                            *fit.report().splitlines()])
+        header = "\n".join(
+            [
+                f"Fitted by: tirebench fit {' '.join(args.bags)} --model {args.model}",
+                "",
+                *fit.report().splitlines(),
+            ]
+        )
         path = write_parameter_file(fitted, args.out or f"fitted_{args.model}.yaml", header)
         print(f"fitted parameter set {name!r} written to {path}")
         return EXIT_OK

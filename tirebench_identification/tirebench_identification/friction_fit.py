@@ -81,8 +81,11 @@ class ParameterEstimate:
         error = f" ± {self.standard_error:.3g}" if math.isfinite(self.standard_error) else ""
         unit = f" {self.unit}" if self.unit else ""
         status = f"  [{self.status}]" if self.status else ""
-        relative = (f" ({100 * self.standard_error / abs(self.value):.2g} %)"
-                    if math.isfinite(self.standard_error) and self.value else "")
+        relative = (
+            f" ({100 * self.standard_error / abs(self.value):.2g} %)"
+            if math.isfinite(self.standard_error) and self.value
+            else ""
+        )
         return f"{self.symbol:>10} = {self.value:.6g}{error}{unit}{relative}{status}"
 
 
@@ -129,49 +132,81 @@ class FrictionFit:
         for item in self.estimates:
             if item.name == name:
                 return item
-        raise KeyError(f"{name!r} was not fitted; fitted: {', '.join(e.name for e in self.estimates)}")
+        raise KeyError(
+            f"{name!r} was not fitted; fitted: {', '.join(e.name for e in self.estimates)}"
+        )
 
     def report(self) -> str:
-        data = (f"{len(self.points)} quasi-static points" if self.points is not None
-                else f"{sum(len(o) for o in self.observations)} points of {len(self.observations)} time series")
-        lines = [f"{self.model} ({self.kind} fit to {data} from "
-                 f"{', '.join(o.run.name for o in self.observations)}; μ observed: "
-                 f"{', '.join(sorted({o.method for o in self.observations}))})"]
+        data = (
+            f"{len(self.points)} quasi-static points"
+            if self.points is not None
+            else f"{sum(len(o) for o in self.observations)} points of {len(self.observations)} time series"
+        )
+        lines = [
+            f"{self.model} ({self.kind} fit to {data} from "
+            f"{', '.join(o.run.name for o in self.observations)}; μ observed: "
+            f"{', '.join(sorted({o.method for o in self.observations}))})"
+        ]
         lines += ["  " + e.describe() for e in self.estimates]
         correlation = self.solution.correlation
         names = self.parameterization.symbols()
-        strong = [f"{names[i]}–{names[j]} {correlation[i, j]:+.3f}" for i in range(len(names))
-                  for j in range(i + 1, len(names)) if math.isfinite(correlation[i, j]) and abs(correlation[i, j]) > 0.9]
+        strong = [
+            f"{names[i]}–{names[j]} {correlation[i, j]:+.3f}"
+            for i in range(len(names))
+            for j in range(i + 1, len(names))
+            if math.isfinite(correlation[i, j]) and abs(correlation[i, j]) > 0.9
+        ]
         if strong:
             lines.append("  strongly correlated estimates (|r| > 0.9): " + ", ".join(strong))
-        lines.append(f"  RMS residual {self.rms:.4g} in μ; residual variance s² = {self.solution.residual_variance:.3g} "
-                     f"(of the scaled residuals), autocorrelation time τ = {self.solution.autocorrelation_time:.2f}")
+        lines.append(
+            f"  RMS residual {self.rms:.4g} in μ; residual variance s² = {self.solution.residual_variance:.3g} "
+            f"(of the scaled residuals), autocorrelation time τ = {self.solution.autocorrelation_time:.2f}"
+        )
         if math.isfinite(self.lack_of_fit_ratio):
-            lines.append(f"  lack of fit: χ²/(m − p) = {self.lack_of_fit_ratio:.3g} "
-                         f"(p = {self.lack_of_fit_p_value:.2g}; ≈ 1 when the model describes the points within their noise)")
+            lines.append(
+                f"  lack of fit: χ²/(m − p) = {self.lack_of_fit_ratio:.3g} "
+                f"(p = {self.lack_of_fit_p_value:.2g}; ≈ 1 when the model describes the points within their noise)"
+            )
         lines.append("  " + self.diagnostics.describe())
         if self.rms < REPLAY_ACCURACY:
-            lines.append(f"  (the residuals are below the replay's numerical accuracy, ≈ {REPLAY_ACCURACY:g} in μ: "
-                         "their structure is the integration's, not the model's)")
+            lines.append(
+                f"  (the residuals are below the replay's numerical accuracy, ≈ {REPLAY_ACCURACY:g} in μ: "
+                "their structure is the integration's, not the model's)"
+            )
         lines += ["  note: " + note for note in self.notes]
         return "\n".join(lines)
 
 
-def _estimates(parameterization: Parameterization, solution: LeastSquaresResult) -> list[ParameterEstimate]:
+def _estimates(
+    parameterization: Parameterization, solution: LeastSquaresResult
+) -> list[ParameterEstimate]:
     errors = solution.standard_errors
     out = []
     for k, name in enumerate(parameterization.free):
         info = QUANTITIES[name]
-        status = ("at lower bound" if solution.at_lower[k] else "at upper bound" if solution.at_upper[k]
-                  else "not identifiable" if solution.undetermined[k] else "")
-        out.append(ParameterEstimate(name, info.symbol, info.unit, float(solution.x[k]), float(errors[k]), status))
+        status = (
+            "at lower bound"
+            if solution.at_lower[k]
+            else "at upper bound"
+            if solution.at_upper[k]
+            else "not identifiable"
+            if solution.undetermined[k]
+            else ""
+        )
+        out.append(
+            ParameterEstimate(
+                name, info.symbol, info.unit, float(solution.x[k]), float(errors[k]), status
+            )
+        )
     for name, symbol, value, error in parameterization.derived(solution.x, solution.covariance):
         unit = QUANTITIES[name].unit if name in QUANTITIES else ""
         out.append(ParameterEstimate(name, symbol, unit, value, error, "derived"))
     return out
 
 
-def _model(bench: BenchParameters, parameterization: Parameterization, x: FloatArray) -> FrictionModel | None:
+def _model(
+    bench: BenchParameters, parameterization: Parameterization, x: FloatArray
+) -> FrictionModel | None:
     try:
         return make_friction_model(bench, parameterization.friction(x))
     except ParameterError:
@@ -181,20 +216,39 @@ def _model(bench: BenchParameters, parameterization: Parameterization, x: FloatA
 def _fit_notes(parameterization: Parameterization, bench: BenchParameters) -> list[str]:
     notes = []
     base = parameterization.base.values
-    fixed = [name for name in ("viscous_friction", "stribeck_exponent", "patch_length", "rolling_coefficient",
-                               "bristle_damping", "bristle_stiffness")
-             if hasattr(base, name) and name not in parameterization.free]
+    fixed = [
+        name
+        for name in (
+            "viscous_friction",
+            "stribeck_exponent",
+            "patch_length",
+            "rolling_coefficient",
+            "bristle_damping",
+            "bristle_stiffness",
+        )
+        if hasattr(base, name) and name not in parameterization.free
+    ]
     if fixed and parameterization.model.startswith("lugre"):
-        notes.append("held at their start values: " + ", ".join(
-            f"{QUANTITIES[n].symbol} = {getattr(base, n):g}" for n in fixed))
+        notes.append(
+            "held at their start values: "
+            + ", ".join(f"{QUANTITIES[n].symbol} = {getattr(base, n):g}" for n in fixed)
+        )
     if not bench.is_motor_conservative:
-        notes.append(f"bench parameter set {bench.name!r} has K_f = {bench.back_emf_constant:g} V·s/rad ≠ K_m = "
-                     f"{bench.torque_constant:g} N·m/A: its motor model is not energy-conserving (MODEL.md §4, §7)")
+        notes.append(
+            f"bench parameter set {bench.name!r} has K_f = {bench.back_emf_constant:g} V·s/rad ≠ K_m = "
+            f"{bench.torque_constant:g} N·m/A: its motor model is not energy-conserving (MODEL.md §4, §7)"
+        )
     return notes
 
 
-def fit_static(observations: Sequence[FrictionObservation], bench: BenchParameters, start: FrictionParameters,
-               *, free: Sequence[str] | None = None, bin_width: float | None = None) -> FrictionFit:
+def fit_static(
+    observations: Sequence[FrictionObservation],
+    bench: BenchParameters,
+    start: FrictionParameters,
+    *,
+    free: Sequence[str] | None = None,
+    bin_width: float | None = None,
+) -> FrictionFit:
     """Fit ``start.model`` to the quasi-static points of the observed runs (module docstring).
 
     Args:
@@ -205,13 +259,17 @@ def fit_static(observations: Sequence[FrictionObservation], bench: BenchParamete
         bin_width: λ-bin width of the points (default :data:`.quasi_static.DEFAULT_BIN_WIDTH`).
     """
     parameterization = Parameterization.create(start, "static", free)
-    points = quasi_static_points(observations, **({} if bin_width is None else {"bin_width": bin_width}))
+    points = quasi_static_points(
+        observations, **({} if bin_width is None else {"bin_width": bin_width})
+    )
     scale = np.sqrt(points.variance)
     motions = [o.run.motion() for o in observations]
     penalty = np.full(len(points), 1e6)
 
     def model_points(model: FrictionModel) -> FloatArray:
-        return points.model_points([o.observe_series(steady_friction(model, m)) for o, m in zip(observations, motions)])
+        return points.model_points(
+            [o.observe_series(steady_friction(model, m)) for o, m in zip(observations, motions)]
+        )
 
     def residual(x: FloatArray) -> FloatArray:
         model = _model(bench, parameterization, x)
@@ -219,8 +277,12 @@ def fit_static(observations: Sequence[FrictionObservation], bench: BenchParamete
             return penalty
         return (model_points(model) - points.friction) / scale
 
-    solution = fit_least_squares(residual, parameterization.start(), *parameterization.bounds(),
-                                 segments=[int(np.count_nonzero(points.run_index == k)) for k in range(len(observations))])
+    solution = fit_least_squares(
+        residual,
+        parameterization.start(),
+        *parameterization.bounds(),
+        segments=[int(np.count_nonzero(points.run_index == k)) for k in range(len(observations))],
+    )
     friction = parameterization.friction(solution.x)
     fitted = make_friction_model(bench, friction)
     error = model_points(fitted) - points.friction
@@ -228,22 +290,41 @@ def fit_static(observations: Sequence[FrictionObservation], bench: BenchParamete
     chi_square = float(np.sum((error / scale) ** 2))
     by_run = [np.flatnonzero(points.run_index == k) for k in range(len(observations))]
     by_run = [idx for idx in by_run if idx.size]
-    diagnostics = diagnose([error[idx] for idx in by_run], [points.slip_ratio[idx] for idx in by_run],
-                           bins=min(10, max(2, len(points) // 5)))
+    diagnostics = diagnose(
+        [error[idx] for idx in by_run],
+        [points.slip_ratio[idx] for idx in by_run],
+        bins=min(10, max(2, len(points) // 5)),
+    )
     notes = _fit_notes(parameterization, bench)
     one_sided = int(np.count_nonzero(~points.two_sided))
     if one_sided:
-        notes.append(f"{one_sided} of {len(points)} points come from one sweep direction only (lag not cancelled)")
+        notes.append(
+            f"{one_sided} of {len(points)} points come from one sweep direction only (lag not cancelled)"
+        )
     return FrictionFit(
-        model=start.model, kind="static", friction=friction, parameterization=parameterization,
-        estimates=_estimates(parameterization, solution), solution=solution, observations=tuple(observations),
-        points=points, rms=float(np.sqrt(np.mean(error * error))), diagnostics=diagnostics,
-        lack_of_fit_ratio=chi_square / dof, lack_of_fit_p_value=float(stats.chi2.sf(chi_square, dof)), notes=notes,
+        model=start.model,
+        kind="static",
+        friction=friction,
+        parameterization=parameterization,
+        estimates=_estimates(parameterization, solution),
+        solution=solution,
+        observations=tuple(observations),
+        points=points,
+        rms=float(np.sqrt(np.mean(error * error))),
+        diagnostics=diagnostics,
+        lack_of_fit_ratio=chi_square / dof,
+        lack_of_fit_p_value=float(stats.chi2.sf(chi_square, dof)),
+        notes=notes,
     )
 
 
-def fit_dynamic(observations: Sequence[FrictionObservation], bench: BenchParameters, start: FrictionParameters,
-                *, free: Sequence[str] | None = None) -> FrictionFit:
+def fit_dynamic(
+    observations: Sequence[FrictionObservation],
+    bench: BenchParameters,
+    start: FrictionParameters,
+    *,
+    free: Sequence[str] | None = None,
+) -> FrictionFit:
     """Fit the dynamic model ``start.model`` to the observed time series (module docstring).
 
     Args:
@@ -259,7 +340,9 @@ def fit_dynamic(observations: Sequence[FrictionObservation], bench: BenchParamet
     penalty = np.full(sum(sizes), 1e6)
 
     def errors(model: FrictionModel) -> list[FloatArray]:
-        return [o.observe(replay_friction(model, m)) - o.values for o, m in zip(observations, motions)]
+        return [
+            o.observe(replay_friction(model, m)) - o.values for o, m in zip(observations, motions)
+        ]
 
     def residual(x: FloatArray) -> FloatArray:
         model = _model(bench, parameterization, x)
@@ -267,23 +350,41 @@ def fit_dynamic(observations: Sequence[FrictionObservation], bench: BenchParamet
             return penalty
         return np.concatenate([e / s for e, s in zip(errors(model), scales)])
 
-    solution = fit_least_squares(residual, parameterization.start(), *parameterization.bounds(), segments=sizes)
+    solution = fit_least_squares(
+        residual, parameterization.start(), *parameterization.bounds(), segments=sizes
+    )
     friction = parameterization.friction(solution.x)
     error = errors(make_friction_model(bench, friction))
     pooled = np.concatenate(error)
     diagnostics = diagnose(error, [o.slip_ratio for o in observations])
     notes = _fit_notes(parameterization, bench)
-    notes.append("noise levels of the runs (μ RMS): " + ", ".join(
-        f"{o.run.name} {s:.2g}" for o, s in zip(observations, scales)))
+    notes.append(
+        "noise levels of the runs (μ RMS): "
+        + ", ".join(f"{o.run.name} {s:.2g}" for o, s in zip(observations, scales))
+    )
     return FrictionFit(
-        model=start.model, kind="dynamic", friction=friction, parameterization=parameterization,
-        estimates=_estimates(parameterization, solution), solution=solution, observations=tuple(observations),
-        points=None, rms=float(np.sqrt(np.mean(pooled * pooled))), diagnostics=diagnostics, notes=notes,
+        model=start.model,
+        kind="dynamic",
+        friction=friction,
+        parameterization=parameterization,
+        estimates=_estimates(parameterization, solution),
+        solution=solution,
+        observations=tuple(observations),
+        points=None,
+        rms=float(np.sqrt(np.mean(pooled * pooled))),
+        diagnostics=diagnostics,
+        notes=notes,
     )
 
 
-def fit_friction(observations: Sequence[FrictionObservation], bench: BenchParameters, start: FrictionParameters,
-                 *, kind: str | None = None, free: Sequence[str] | None = None) -> FrictionFit:
+def fit_friction(
+    observations: Sequence[FrictionObservation],
+    bench: BenchParameters,
+    start: FrictionParameters,
+    *,
+    kind: str | None = None,
+    free: Sequence[str] | None = None,
+) -> FrictionFit:
     """The fit the command line runs: static maps to quasi-static points; dynamic models to the time series,
     starting from the given values or from a fit to the quasi-static points, whichever fits the series better.
 
@@ -304,8 +405,11 @@ def fit_friction(observations: Sequence[FrictionObservation], bench: BenchParame
     return fit_dynamic(observations, bench, initial, free=free)
 
 
-def dynamic_cost(observations: Sequence[FrictionObservation], bench: BenchParameters,
-                 friction: FrictionParameters) -> float:
+def dynamic_cost(
+    observations: Sequence[FrictionObservation],
+    bench: BenchParameters,
+    friction: FrictionParameters,
+) -> float:
     """Σ over runs of the mean squared error of the model's observed μ, each run divided by its noise level."""
     model = make_friction_model(bench, friction)
     total = 0.0
@@ -348,7 +452,11 @@ def evaluate_model(model: FrictionModel, observation: FrictionObservation) -> Mo
     error = predicted - observation.values
     dynamic = ~observation.quasi_static
     return ModelEvaluation(
-        observation=observation, predicted=predicted, error=error, rms=_rms(error),
-        quasi_static_rms=_rms(error[~dynamic]), dynamic_rms=_rms(error[dynamic]),
+        observation=observation,
+        predicted=predicted,
+        error=error,
+        rms=_rms(error),
+        quasi_static_rms=_rms(error[~dynamic]),
+        dynamic_rms=_rms(error[dynamic]),
         dynamic_peak=float(np.max(np.abs(error[dynamic]))) if np.any(dynamic) else math.nan,
     )

@@ -79,7 +79,9 @@ class ObservationError(ValueError):
 def hann_kernel(samples: int) -> FloatArray:
     """A Hann window of odd length ``samples`` normalised to sum 1 (without its zero end points)."""
     if samples < 1 or samples % 2 == 0:
-        raise ObservationError(f"smoothing window must be an odd number of samples >= 1, got {samples}")
+        raise ObservationError(
+            f"smoothing window must be an odd number of samples >= 1, got {samples}"
+        )
     if samples == 1:
         return np.ones(1)
     window = np.hanning(samples + 2)[1:-1]
@@ -151,7 +153,9 @@ class FrictionObservation:
     @property
     def series_quasi_static(self) -> NDArray[np.bool_]:
         """Outside transients and |dλ/dt| ≤ :data:`DEFAULT_MAX_SLIP_RATIO_RATE` (module docstring)."""
-        return ~self.series_transient & (np.abs(self.series_slip_ratio_rate) <= DEFAULT_MAX_SLIP_RATIO_RATE)
+        return ~self.series_transient & (
+            np.abs(self.series_slip_ratio_rate) <= DEFAULT_MAX_SLIP_RATIO_RATE
+        )
 
     @property
     def quasi_static(self) -> NDArray[np.bool_]:
@@ -182,9 +186,13 @@ def _roller_interval_friction(run: RunRecord, params: BenchParameters) -> FloatA
     h = np.diff(run.time)
     normal = 0.5 * (run.normal_load[1:] + run.normal_load[:-1])
     if np.any(~(normal > 0.0)):
-        raise ObservationError(f"run {run.name!r}: the normal load must be > 0 N at every sample to "
-                               "estimate μ from the roller")
-    return -(params.roller_inertia * np.diff(w2) / h + 0.5 * (load[1:] + load[:-1])) / (normal * params.roller_radius)
+        raise ObservationError(
+            f"run {run.name!r}: the normal load must be > 0 N at every sample to "
+            "estimate μ from the roller"
+        )
+    return -(params.roller_inertia * np.diff(w2) / h + 0.5 * (load[1:] + load[:-1])) / (
+        normal * params.roller_radius
+    )
 
 
 def _smoothed_rate(time: FloatArray, values: FloatArray, smoothing_time: float) -> FloatArray:
@@ -194,12 +202,20 @@ def _smoothed_rate(time: FloatArray, values: FloatArray, smoothing_time: float) 
     width = max(1, width + 1 - width % 2)
     if width > 1 and values.size > width:
         half = width // 2
-        padded = np.concatenate((2 * values[0] - values[half:0:-1], values, 2 * values[-1] - values[-2:-half - 2:-1]))
+        padded = np.concatenate(
+            (
+                2 * values[0] - values[half:0:-1],
+                values,
+                2 * values[-1] - values[-2 : -half - 2 : -1],
+            )
+        )
         values = np.convolve(padded, hann_kernel(width), mode="valid")
     return np.gradient(values, time)
 
 
-def _transient_mask(time: FloatArray, rate: FloatArray, threshold: float, hold: float) -> NDArray[np.bool_]:
+def _transient_mask(
+    time: FloatArray, rate: FloatArray, threshold: float, hold: float
+) -> NDArray[np.bool_]:
     fast = np.abs(rate) > threshold
     if not np.any(fast):
         return fast
@@ -240,31 +256,47 @@ def observe_friction(
         ObservationError: unknown method, no roller calibration, or too short a run.
     """
     if method not in OBSERVATION_METHODS:
-        raise ObservationError(f"observation method must be one of {OBSERVATION_METHODS}, got {method!r}")
+        raise ObservationError(
+            f"observation method must be one of {OBSERVATION_METHODS}, got {method!r}"
+        )
     if method == "auto":
         method = "roller" if run.friction_source == "estimated" else "recorded"
     if smoothing_time is None:
-        smoothing_time = 0.0 if (method == "recorded" and run.friction_source == "simulated") else DEFAULT_SMOOTHING_TIME
+        smoothing_time = (
+            0.0
+            if (method == "recorded" and run.friction_source == "simulated")
+            else DEFAULT_SMOOTHING_TIME
+        )
     if not (np.isfinite(smoothing_time) and smoothing_time >= 0.0):
-        raise ObservationError(f"smoothing_time must be a finite number >= 0 s, got {smoothing_time!r}")
+        raise ObservationError(
+            f"smoothing_time must be a finite number >= 0 s, got {smoothing_time!r}"
+        )
     kernel = None
     if smoothing_time > 0.0:
         width = int(round(smoothing_time / run.sample_period))
         width += 1 - width % 2
         kernel = hann_kernel(max(1, width))
         if len(run) < kernel.size + 3:
-            raise ObservationError(f"run {run.name!r} is shorter than the smoothing window ({kernel.size} samples)")
+            raise ObservationError(
+                f"run {run.name!r} is shorter than the smoothing window ({kernel.size} samples)"
+            )
     if method == "roller":
         params = roller or run.parameters
         if params is None:
-            raise ObservationError(f"run {run.name!r}: μ from the roller needs the roller's calibration "
-                                   "(I2, C_ax, B2): give a parameter file (e.g. from 'tirebench calibrate')")
+            raise ObservationError(
+                f"run {run.name!r}: μ from the roller needs the roller's calibration "
+                "(I2, C_ax, B2): give a parameter file (e.g. from 'tirebench calibrate')"
+            )
         if kernel is None:
             kernel = hann_kernel(1)
         values = np.convolve(_roller_interval_friction(run, params), kernel, mode="valid")
     else:
         values = _operate(kernel, run.friction_coefficient)
-    default_step = kernel.size if kernel is not None and kernel.size > 1 else max(1, int(round(0.01 / run.sample_period)))
+    default_step = (
+        kernel.size
+        if kernel is not None and kernel.size > 1
+        else max(1, int(round(0.01 / run.sample_period)))
+    )
     step = default_step if decimation is None else int(decimation)
     if step < 1:
         raise ObservationError(f"decimation must be >= 1, got {decimation!r}")
@@ -276,12 +308,21 @@ def observe_friction(
     ratio = _operate(kernel, run.slip_ratio)
     ratio_rate = _smoothed_rate(times, ratio, rate_smoothing_time)
     return FrictionObservation(
-        run=run, method=method, kernel=kernel, series_values=values, series_times=times,
-        series_slip_velocity=slip, series_roller_speed=_operate(kernel, run.roller_speed),
-        series_slip_ratio=ratio, series_slip_rate=slip_rate,
+        run=run,
+        method=method,
+        kernel=kernel,
+        series_values=values,
+        series_times=times,
+        series_slip_velocity=slip,
+        series_roller_speed=_operate(kernel, run.roller_speed),
+        series_slip_ratio=ratio,
+        series_slip_rate=slip_rate,
         series_slip_ratio_rate=ratio_rate,
-        series_transient=_transient_mask(times, ratio_rate, transient_slip_ratio_rate, transient_hold),
-        keep=np.arange(0, values.size, step))
+        series_transient=_transient_mask(
+            times, ratio_rate, transient_slip_ratio_rate, transient_hold
+        ),
+        keep=np.arange(0, values.size, step),
+    )
 
 
 def noise_level(observation: FrictionObservation, chunk_time: float = 0.05) -> float:
@@ -310,6 +351,8 @@ def noise_level(observation: FrictionObservation, chunk_time: float = 0.05) -> f
         squares += float(residual @ residual)
         dof += members.size - 3
     if dof <= 0:
-        raise ObservationError(f"run {observation.run.name!r}: no quiet stretch of {chunk_time:g} s to estimate "
-                               "the measurement noise from")
+        raise ObservationError(
+            f"run {observation.run.name!r}: no quiet stretch of {chunk_time:g} s to estimate "
+            "the measurement noise from"
+        )
     return float(np.sqrt(squares / dof))

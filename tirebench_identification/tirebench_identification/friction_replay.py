@@ -52,7 +52,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tirebench_plant.friction import FrictionModel, LuGreDistributed, LuGreLumped, LuGreLumpedRolling
+from tirebench_plant.friction import (
+    FrictionModel,
+    LuGreDistributed,
+    LuGreLumped,
+    LuGreLumpedRolling,
+)
 from tirebench_plant.friction.lugre import stribeck_curve
 
 from .linear_recurrence import DecayingRecurrence
@@ -86,7 +91,9 @@ class ContactMotion:
             object.__setattr__(self, name, value)
         sizes = {name: value.size for name, value in arrays.items()}
         if len(set(sizes.values())) != 1:
-            raise ValueError(f"contact motion: every signal needs one value per sample, got {sizes}")
+            raise ValueError(
+                f"contact motion: every signal needs one value per sample, got {sizes}"
+            )
         if arrays["time"].size < 2:
             raise ValueError("contact motion: at least 2 samples are needed")
         if np.any(np.diff(arrays["time"]) <= 0.0):
@@ -97,8 +104,12 @@ class ContactMotion:
 
     def select(self, index: slice | NDArray[np.bool_] | NDArray[np.int64]) -> ContactMotion:
         """The samples at ``index`` (a contiguous slice for a replay)."""
-        return ContactMotion(self.time[index], self.slip_velocity[index], self.tire_speed[index],
-                             self.roller_speed[index])
+        return ContactMotion(
+            self.time[index],
+            self.slip_velocity[index],
+            self.tire_speed[index],
+            self.roller_speed[index],
+        )
 
 
 def is_dynamic(model: FrictionModel) -> bool:
@@ -114,7 +125,10 @@ _MAX_ORDER = 5
 
 def _series_coefficients(order: int) -> FloatArray:
     """J_m(x) = Σ_n (−x)^n·m!/(m + n + 1)!, highest power first (for numpy's polyval)."""
-    coefficients = [(-1.0) ** n * math.factorial(order) / math.factorial(order + n + 1) for n in range(_SERIES_TERMS)]
+    coefficients = [
+        (-1.0) ** n * math.factorial(order) / math.factorial(order + n + 1)
+        for n in range(_SERIES_TERMS)
+    ]
     return np.array(coefficients[::-1])
 
 
@@ -144,9 +158,15 @@ def exponential_moments(exponent: FloatArray, max_order: int = _MAX_ORDER) -> li
 
 
 # Cubic Hermite basis on θ ∈ [0, 1] (coefficients of θ⁰…θ³): value at 0, slope at 0, value at 1, slope at 1.
-_HERMITE = (np.array([1.0, 0.0, -3.0, 2.0]), np.array([0.0, 1.0, -2.0, 1.0]),
-            np.array([0.0, 0.0, 3.0, -2.0]), np.array([0.0, 0.0, -1.0, 1.0]))
-_HERMITE_RATE_CORRECTION = tuple(np.polynomial.polynomial.polymul(basis, [1.0, -2.0, 1.0]) for basis in _HERMITE)
+_HERMITE = (
+    np.array([1.0, 0.0, -3.0, 2.0]),
+    np.array([0.0, 1.0, -2.0, 1.0]),
+    np.array([0.0, 0.0, 3.0, -2.0]),
+    np.array([0.0, 0.0, -1.0, 1.0]),
+)
+_HERMITE_RATE_CORRECTION = tuple(
+    np.polynomial.polynomial.polymul(basis, [1.0, -2.0, 1.0]) for basis in _HERMITE
+)
 
 
 def _forcing_weights(end_exponent: FloatArray, rate_change: FloatArray) -> tuple[FloatArray, ...]:
@@ -160,8 +180,10 @@ def _forcing_weights(end_exponent: FloatArray, rate_change: FloatArray) -> tuple
     def integral(polynomial: FloatArray) -> FloatArray:
         return sum(c * moments[m] for m, c in enumerate(polynomial) if c)
 
-    return tuple(integral(basis) + rate_change * integral(corrected)
-                 for basis, corrected in zip(_HERMITE, _HERMITE_RATE_CORRECTION))
+    return tuple(
+        integral(basis) + rate_change * integral(corrected)
+        for basis, corrected in zip(_HERMITE, _HERMITE_RATE_CORRECTION)
+    )
 
 
 def _time_derivative(values: FloatArray, time: FloatArray) -> FloatArray:
@@ -169,8 +191,9 @@ def _time_derivative(values: FloatArray, time: FloatArray) -> FloatArray:
     return np.gradient(values, time, edge_order=2)
 
 
-def replay_friction(model: FrictionModel, motion: ContactMotion,
-                    initial_state: ArrayLike | None = None) -> FloatArray:
+def replay_friction(
+    model: FrictionModel, motion: ContactMotion, initial_state: ArrayLike | None = None
+) -> FloatArray:
     """μ at every sample of ``motion`` for ``model`` (module docstring).
 
     Args:
@@ -194,12 +217,15 @@ def replay_friction(model: FrictionModel, motion: ContactMotion,
     rate = rate + transport
     step = np.diff(time)
     exponent = 0.5 * (rate[:-1] + rate[1:]) * step
-    w00, w10, w01, w11 = (step * w for w in _forcing_weights(rate[1:] * step, 0.5 * (rate[1:] - rate[:-1]) * step))
+    w00, w10, w01, w11 = (
+        step * w for w in _forcing_weights(rate[1:] * step, 0.5 * (rate[1:] - rate[:-1]) * step)
+    )
     w10, w11 = w10 * step, w11 * step
     recurrence = DecayingRecurrence(exponent)
     if initial_state is None:
-        start = np.asarray(model.steady_state(float(s[0]), float(time.size and motion.tire_speed[0])),
-                           dtype=float).reshape(-1)
+        start = np.asarray(
+            model.steady_state(float(s[0]), float(time.size and motion.tire_speed[0])), dtype=float
+        ).reshape(-1)
     else:
         start = np.asarray(initial_state, dtype=float).reshape(-1)
         if start.size != model.state_size:
@@ -235,7 +261,11 @@ def replay_friction(model: FrictionModel, motion: ContactMotion,
     else:
         deflection = states[0]
         deflection_rate = s - rate * deflection
-    return lugre.bristle_stiffness * deflection + lugre.bristle_damping * deflection_rate + lugre.viscous_friction * s
+    return (
+        lugre.bristle_stiffness * deflection
+        + lugre.bristle_damping * deflection_rate
+        + lugre.viscous_friction * s
+    )
 
 
 def _patch_fill(weights: FloatArray, decay: FloatArray) -> FloatArray:
@@ -252,13 +282,20 @@ def _patch_fill(weights: FloatArray, decay: FloatArray) -> FloatArray:
         finite = np.isfinite(decay) & (decay > 0.0)
         ell = np.where(finite, decay, 1.0)
         # ρ(1 − ρ^{N−1})/(1 − ρ) = e^{−ℓ}·expm1(−(N−1)ℓ)/expm1(−ℓ); → N − 1 as ℓ → 0, → 0 as ℓ → ∞.
-        geometric = np.where(finite, np.exp(-ell) * np.expm1(-(n - 1) * ell) / np.expm1(-ell),
-                             np.where(decay > 0.0, 0.0, n - 1.0))
-        last = np.where(np.isfinite(decay), -np.expm1(-n * np.where(np.isfinite(decay), decay, 0.0)), 1.0)
+        geometric = np.where(
+            finite,
+            np.exp(-ell) * np.expm1(-(n - 1) * ell) / np.expm1(-ell),
+            np.where(decay > 0.0, 0.0, n - 1.0),
+        )
+        last = np.where(
+            np.isfinite(decay), -np.expm1(-n * np.where(np.isfinite(decay), decay, 0.0)), 1.0
+        )
         return ((n - 1) - geometric) / n + 0.5 * last / n
     cells = np.arange(1, n + 1)
     finite = np.isfinite(decay)
-    powers = np.where(finite[:, None], -np.expm1(-np.outer(np.where(finite, decay, 0.0), cells)), 1.0)
+    powers = np.where(
+        finite[:, None], -np.expm1(-np.outer(np.where(finite, decay, 0.0), cells)), 1.0
+    )
     return powers @ weights
 
 

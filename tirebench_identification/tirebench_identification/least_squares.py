@@ -39,8 +39,9 @@ FloatArray = NDArray[np.float64]
 RANK_TOLERANCE = 1e-10
 
 
-def integrated_autocorrelation(residuals: FloatArray, segments: Sequence[int] | None = None,
-                               max_lag: int | None = None) -> float:
+def integrated_autocorrelation(
+    residuals: FloatArray, segments: Sequence[int] | None = None, max_lag: int | None = None
+) -> float:
     """τ = 1 + 2·Σ ρ_k over the initial positive sequence of the pooled autocorrelation (module docstring).
 
     Args:
@@ -51,11 +52,13 @@ def integrated_autocorrelation(residuals: FloatArray, segments: Sequence[int] | 
     r = np.asarray(residuals, dtype=float)
     lengths = [r.size] if segments is None else [int(n) for n in segments]
     if sum(lengths) != r.size:
-        raise ValueError(f"segment lengths sum to {sum(lengths)}, the residual vector has {r.size} values")
+        raise ValueError(
+            f"segment lengths sum to {sum(lengths)}, the residual vector has {r.size} values"
+        )
     parts = []
     start = 0
     for length in lengths:
-        part = r[start:start + length]
+        part = r[start : start + length]
         start += length
         if part.size >= 2:
             parts.append(part - part.mean())
@@ -118,8 +121,9 @@ class LeastSquaresResult:
             return self.covariance / np.outer(se, se)
 
 
-def covariance_from_jacobian(jacobian: FloatArray, residual_variance: float,
-                             inflation: float = 1.0) -> tuple[FloatArray, NDArray[np.bool_]]:
+def covariance_from_jacobian(
+    jacobian: FloatArray, residual_variance: float, inflation: float = 1.0
+) -> tuple[FloatArray, NDArray[np.bool_]]:
     """s²·τ·(JᵀJ)⁺ and the parameters touched by undetermined directions."""
     j = np.asarray(jacobian, dtype=float)
     p = j.shape[1]
@@ -161,8 +165,18 @@ def fit_least_squares(
     """
     x0 = np.asarray(start, dtype=float)
     lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    result = least_squares(residual, x0, bounds=(lo, hi), method="trf", x_scale="jac", diff_step=relative_step,
-                           max_nfev=max_evaluations, xtol=1e-8, ftol=1e-8, gtol=1e-8)
+    result = least_squares(
+        residual,
+        x0,
+        bounds=(lo, hi),
+        method="trf",
+        x_scale="jac",
+        diff_step=relative_step,
+        max_nfev=max_evaluations,
+        xtol=1e-8,
+        ftol=1e-8,
+        gtol=1e-8,
+    )
     r = np.asarray(result.fun, dtype=float)
     m, p = r.size, x0.size
     dof = m - p
@@ -176,12 +190,23 @@ def fit_least_squares(
     covariance = np.full((p, p), np.nan)
     undetermined = np.zeros(p, dtype=bool)
     if np.any(free) and dof > 0:
-        sub, sub_undetermined = covariance_from_jacobian(result.jac[:, free], variance, max(1.0, tau))
+        sub, sub_undetermined = covariance_from_jacobian(
+            result.jac[:, free], variance, max(1.0, tau)
+        )
         covariance[np.ix_(free, free)] = sub
         undetermined[free] = sub_undetermined
     return LeastSquaresResult(
-        x=result.x.copy(), covariance=covariance, residuals=r, residual_variance=variance,
-        autocorrelation_time=tau, dof=dof, at_lower=at_lower, at_upper=at_upper, undetermined=undetermined,
-        success=bool(result.success), message=str(result.message), evaluations=int(result.nfev),
+        x=result.x.copy(),
+        covariance=covariance,
+        residuals=r,
+        residual_variance=variance,
+        autocorrelation_time=tau,
+        dof=dof,
+        at_lower=at_lower,
+        at_upper=at_upper,
+        undetermined=undetermined,
+        success=bool(result.success),
+        message=str(result.message),
+        evaluations=int(result.nfev),
         jacobian=np.asarray(result.jac, dtype=float),
     )

@@ -59,18 +59,24 @@ class DecayingRecurrence:
         self.steps = x.size
         x = np.minimum(x, FORGET_EXPONENT)
         largest = float(x.max())
-        self.row_length = int(min(self.steps, max(1, math.floor(ROW_SPAN / largest)) if largest > 0 else self.steps))
+        self.row_length = int(
+            min(self.steps, max(1, math.floor(ROW_SPAN / largest)) if largest > 0 else self.steps)
+        )
         rows = -(-self.steps // self.row_length)
         padded = np.zeros(rows * self.row_length)
         padded[: self.steps] = x
-        growth = np.cumsum(padded.reshape(rows, self.row_length), axis=1)  # L within each row, after q steps
+        growth = np.cumsum(
+            padded.reshape(rows, self.row_length), axis=1
+        )  # L within each row, after q steps
         self._rows = rows
         self._growth_weights = np.exp(growth)  # e^{L_q}, q = 1…M
         self._decay = np.exp(-growth)  # e^{−L_q}
         self._row_decay = self._decay[:, -1].tolist()
         self._buffer = np.zeros((rows, self.row_length))
 
-    def solve(self, forcing: ArrayLike, initial: float, out: FloatArray | None = None) -> FloatArray:
+    def solve(
+        self, forcing: ArrayLike, initial: float, out: FloatArray | None = None
+    ) -> FloatArray:
         """States z_0 … z_n for z_0 = ``initial`` and the forcings b_0 … b_{n−1}.
 
         ``out`` (n + 1 values) receives the states if given (saves an allocation per call).
@@ -81,7 +87,7 @@ class DecayingRecurrence:
         buffer = self._buffer
         flat = buffer.reshape(-1)
         flat[: self.steps] = b
-        flat[self.steps:] = 0.0
+        flat[self.steps :] = 0.0
         np.multiply(buffer, self._growth_weights, out=buffer)
         np.cumsum(buffer, axis=1, out=buffer)
         starts = np.empty((self._rows, 1))
@@ -98,6 +104,8 @@ class DecayingRecurrence:
         return result
 
 
-def solve_decaying_recurrence(decay_exponent: ArrayLike, forcing: ArrayLike, initial: float) -> FloatArray:
+def solve_decaying_recurrence(
+    decay_exponent: ArrayLike, forcing: ArrayLike, initial: float
+) -> FloatArray:
     """z_0 = ``initial``, z_{k+1} = e^{−x_k}·z_k + b_k: all n + 1 states (module docstring)."""
     return DecayingRecurrence(decay_exponent).solve(forcing, initial)

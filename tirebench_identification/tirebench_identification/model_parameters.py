@@ -87,10 +87,20 @@ DEFAULT_FREE: dict[tuple[str, str], tuple[str, ...]] = {
     ("lugre_lumped_rolling", "static"): ("bristle_stiffness", *_STRIBECK),
     ("lugre_distributed", "static"): ("bristle_stiffness", *_STRIBECK),
     ("lugre_lumped", "dynamic"): ("bristle_stiffness", "bristle_damping", *_STRIBECK),
-    ("lugre_lumped_rolling", "dynamic"): ("bristle_stiffness", "bristle_damping", "rolling_coefficient", *_STRIBECK),
+    ("lugre_lumped_rolling", "dynamic"): (
+        "bristle_stiffness",
+        "bristle_damping",
+        "rolling_coefficient",
+        *_STRIBECK,
+    ),
     ("lugre_distributed", "dynamic"): ("bristle_stiffness", "bristle_damping", *_STRIBECK),
     ("burckhardt", "static"): ("c1", "c2", "c3", "c4"),
-    ("magic_formula", "static"): ("stiffness_factor", "shape_factor", "peak_factor", "curvature_factor"),
+    ("magic_formula", "static"): (
+        "stiffness_factor",
+        "shape_factor",
+        "peak_factor",
+        "curvature_factor",
+    ),
 }
 #: Quantities that do not enter the steady-state map of a model (cannot be fitted to quasi-static points).
 _NOT_IN_STEADY_STATE = {
@@ -110,12 +120,16 @@ def _family_values(friction: FrictionParameters) -> dict[str, float]:
         lugre = friction.values
         excess = lugre.static_friction - lugre.coulomb_friction
         values[STATIC_EXCESS] = excess
-        values["stribeck_slope"] = excess * lugre.stribeck_velocity ** -lugre.stribeck_exponent
-        values["stribeck_curvature"] = excess * lugre.stribeck_velocity ** (-2.0 * lugre.stribeck_exponent)
+        values["stribeck_slope"] = excess * lugre.stribeck_velocity**-lugre.stribeck_exponent
+        values["stribeck_curvature"] = excess * lugre.stribeck_velocity ** (
+            -2.0 * lugre.stribeck_exponent
+        )
     return values
 
 
-def _stribeck_from_coordinates(static: float, slope: float, curvature: float, exponent: float) -> tuple[float, float, float]:
+def _stribeck_from_coordinates(
+    static: float, slope: float, curvature: float, exponent: float
+) -> tuple[float, float, float]:
     """(μ_c, Δμ, v_s) from (μ_s, a, b) (module docstring)."""
     excess = slope * slope / curvature
     return static - excess, excess, (slope / curvature) ** (1.0 / exponent)
@@ -142,30 +156,39 @@ class Parameterization:
     free: tuple[str, ...]
 
     @classmethod
-    def create(cls, base: FrictionParameters, kind: str | None = None,
-               free: Sequence[str] | None = None) -> Parameterization:
+    def create(
+        cls, base: FrictionParameters, kind: str | None = None, free: Sequence[str] | None = None
+    ) -> Parameterization:
         model = base.model
         chosen_kind = default_kind(model) if kind is None else kind
         if chosen_kind not in FIT_KINDS:
             raise FitSetupError(f"fit kind must be one of {FIT_KINDS}, got {chosen_kind!r}")
         if (model, chosen_kind) not in DEFAULT_FREE:
-            raise FitSetupError(f"model {model!r} has no internal state: it is fitted as a static map "
-                                "(quasi-static points), not as a dynamic model")
+            raise FitSetupError(
+                f"model {model!r} has no internal state: it is fitted as a static map "
+                "(quasi-static points), not as a dynamic model"
+            )
         names = tuple(DEFAULT_FREE[(model, chosen_kind)] if free is None else free)
         allowed = set(_family_values(base)) & set(QUANTITIES)
         unknown = [name for name in names if name not in allowed]
         if unknown:
-            raise FitSetupError(f"cannot fit {', '.join(unknown)} for model {model!r}; fittable: "
-                                f"{', '.join(sorted(allowed))}")
+            raise FitSetupError(
+                f"cannot fit {', '.join(unknown)} for model {model!r}; fittable: "
+                f"{', '.join(sorted(allowed))}"
+            )
         if len(set(names)) != len(names) or not names:
-            raise FitSetupError(f"free parameters must be distinct and at least one, got {list(names)}")
+            raise FitSetupError(
+                f"free parameters must be distinct and at least one, got {list(names)}"
+            )
         if "static_friction" in names:
             raise FitSetupError("fit μ_s as 'static_excess' (μ_s − μ_c ≥ 0), not 'static_friction'")
         if chosen_kind == "static":
             hidden = sorted(set(names) & _NOT_IN_STEADY_STATE.get(model, set()))
             if hidden:
-                raise FitSetupError(f"{', '.join(hidden)} do(es) not enter the steady state of {model!r}: "
-                                    "it cannot be fitted to quasi-static points (use a dynamic fit)")
+                raise FitSetupError(
+                    f"{', '.join(hidden)} do(es) not enter the steady state of {model!r}: "
+                    "it cannot be fitted to quasi-static points (use a dynamic fit)"
+                )
         return cls(base, chosen_kind, names)
 
     @property
@@ -184,7 +207,10 @@ class Parameterization:
         return np.clip(x, lower + 1e-6 * span, upper - 1e-6 * span)
 
     def bounds(self) -> tuple[FloatArray, FloatArray]:
-        return (np.array([QUANTITIES[n].lower for n in self.free]), np.array([QUANTITIES[n].upper for n in self.free]))
+        return (
+            np.array([QUANTITIES[n].lower for n in self.free]),
+            np.array([QUANTITIES[n].upper for n in self.free]),
+        )
 
     def friction(self, x: Sequence[float]) -> FrictionParameters:
         """The full friction parameters for the vector ``x`` (validated by the plant library).
@@ -201,9 +227,13 @@ class Parameterization:
             record = LuGreParameters(**{k: v for k, v in values.items() if k in _LUGRE_FIELDS})
             return FrictionParameters(model=self.model, preset="", lugre=record)
         if isinstance(family, BurckhardtParameters):
-            return FrictionParameters(model=self.model, preset="", burckhardt=BurckhardtParameters(**values))
+            return FrictionParameters(
+                model=self.model, preset="", burckhardt=BurckhardtParameters(**values)
+            )
         assert isinstance(family, MagicFormulaParameters)
-        return FrictionParameters(model=self.model, preset="", magic_formula=MagicFormulaParameters(**values))
+        return FrictionParameters(
+            model=self.model, preset="", magic_formula=MagicFormulaParameters(**values)
+        )
 
     def derived(self, x: FloatArray, covariance: FloatArray) -> list[tuple[str, str, float, float]]:
         """Derived quantities (name, symbol, value, standard error): μ_s from μ_c and μ_s − μ_c."""
@@ -217,8 +247,14 @@ class Parameterization:
         if "coulomb_friction" in self.free:
             gradient[self.free.index("coulomb_friction")] = 1.0
         variance = float(gradient @ covariance @ gradient)
-        return [("static_friction", "μ_s", values["coulomb_friction"] + values[STATIC_EXCESS],
-                 float(np.sqrt(variance)) if variance >= 0.0 else float("nan"))]
+        return [
+            (
+                "static_friction",
+                "μ_s",
+                values["coulomb_friction"] + values[STATIC_EXCESS],
+                float(np.sqrt(variance)) if variance >= 0.0 else float("nan"),
+            )
+        ]
 
 
 _LUGRE_FIELDS = {f.name for f in dataclasses.fields(LuGreParameters)}
@@ -227,7 +263,9 @@ _LUGRE_FIELDS = {f.name for f in dataclasses.fields(LuGreParameters)}
 def true_vector(parameterization: Parameterization, friction: FrictionParameters) -> FloatArray:
     """The free quantities' values in another parameter record of the same model (e.g. the truth)."""
     if friction.model != parameterization.model:
-        raise FitSetupError(f"model {friction.model!r} is not the fitted model {parameterization.model!r}")
+        raise FitSetupError(
+            f"model {friction.model!r} is not the fitted model {parameterization.model!r}"
+        )
     values = _family_values(friction)
     return np.array([float(values[name]) for name in parameterization.free])
 
@@ -238,7 +276,11 @@ def check_model(model: str) -> None:
 
 
 #: Presets a fit starts from when the bench's own friction is another family (MODEL.md §7).
-START_PRESETS = {"lugre": "cdw1999", "burckhardt": "burckhardt_dry_asphalt", "magic_formula": "magic_formula_dry"}
+START_PRESETS = {
+    "lugre": "cdw1999",
+    "burckhardt": "burckhardt_dry_asphalt",
+    "magic_formula": "magic_formula_dry",
+}
 
 
 def default_start(model: str, bench_friction: FrictionParameters) -> FrictionParameters:

@@ -42,7 +42,9 @@ def parameter_file_text(params: BenchParameters, header: str = "") -> str:
     """``params`` as a ROS 2 parameter file, with ``header`` as comment lines on top."""
     document = {"/**": {"ros__parameters": _plain(parameters_to_mapping(params))}}
     comment = "".join(f"# {line}\n" if line else "#\n" for line in header.splitlines())
-    return comment + yaml.safe_dump(document, sort_keys=False, default_flow_style=False, allow_unicode=True)
+    return comment + yaml.safe_dump(
+        document, sort_keys=False, default_flow_style=False, allow_unicode=True
+    )
 
 
 def write_parameter_file(params: BenchParameters, path: str | Path, header: str = "") -> Path:
@@ -52,5 +54,7 @@ def write_parameter_file(params: BenchParameters, path: str | Path, header: str 
     target.write_text(parameter_file_text(params, header), encoding="utf-8")
     loaded = load_parameter_set(target)
     if loaded != params:
-        raise RuntimeError(f"{target} does not load back to the parameters written (a value does not round-trip)")
+        raise RuntimeError(
+            f"{target} does not load back to the parameters written (a value does not round-trip)"
+        )
     return target

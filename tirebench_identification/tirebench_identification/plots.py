@@ -24,25 +24,43 @@ def _pyplot():
     return plt
 
 
-def steady_curve(bench: BenchParameters, fit: FrictionFit, slip_ratio: np.ndarray, speed: float) -> np.ndarray:
+def steady_curve(
+    bench: BenchParameters, fit: FrictionFit, slip_ratio: np.ndarray, speed: float
+) -> np.ndarray:
     """A fitted model's quasi-static μ over ``slip_ratio`` at roller surface speed ``speed`` [m/s]."""
     model = make_friction_model(bench, fit.friction)
     lam = np.asarray(slip_ratio, dtype=float)
     slip = np.where(lam < 0.0, lam * speed / (1.0 + lam), lam * speed)
     roller = np.full(lam.shape, speed / bench.roller_radius)
     tire = (speed - slip) / bench.tire_radius
-    return steady_friction(model, ContactMotion(np.arange(lam.size, dtype=float), slip, tire, roller))
+    return steady_friction(
+        model, ContactMotion(np.arange(lam.size, dtype=float), slip, tire, roller)
+    )
 
 
-def plot_friction_curves(points: QuasiStaticPoints, fits: Sequence[FrictionFit], bench: BenchParameters,
-                         path: Path, title: str = "") -> Path:
+def plot_friction_curves(
+    points: QuasiStaticPoints,
+    fits: Sequence[FrictionFit],
+    bench: BenchParameters,
+    path: Path,
+    title: str = "",
+) -> Path:
     """The quasi-static points (with 2σ bars) and every fitted model's μ–λ curve at the points' median speed."""
     plt = _pyplot()
     speed = float(np.median(points.roller_speed) * bench.roller_radius)
-    lam = np.linspace(min(points.slip_ratio.min(), 0.0) - 0.01, max(points.slip_ratio.max(), 0.0) + 0.01, 300)
+    lam = np.linspace(
+        min(points.slip_ratio.min(), 0.0) - 0.01, max(points.slip_ratio.max(), 0.0) + 0.01, 300
+    )
     fig, ax = plt.subplots(figsize=(7.5, 5))
-    ax.errorbar(points.slip_ratio, points.friction, yerr=2.0 * points.standard_error, fmt="o", ms=3, color="k",
-                label="quasi-static points (±2σ)")
+    ax.errorbar(
+        points.slip_ratio,
+        points.friction,
+        yerr=2.0 * points.standard_error,
+        fmt="o",
+        ms=3,
+        color="k",
+        label="quasi-static points (±2σ)",
+    )
     for fit in fits:
         ax.plot(lam, steady_curve(bench, fit, lam, speed), label=f"{fit.model} ({fit.kind} fit)")
     ax.set_xlabel("slip ratio λ [-]")
@@ -56,11 +74,19 @@ def plot_friction_curves(points: QuasiStaticPoints, fits: Sequence[FrictionFit],
     return path
 
 
-def plot_time_series(times: np.ndarray, observed: np.ndarray, predictions: dict[str, np.ndarray],
-                     dynamic: np.ndarray, path: Path, title: str) -> Path:
+def plot_time_series(
+    times: np.ndarray,
+    observed: np.ndarray,
+    predictions: dict[str, np.ndarray],
+    dynamic: np.ndarray,
+    path: Path,
+    title: str,
+) -> Path:
     """Observed μ(t) and each model's (dynamic points shaded), with the errors below."""
     plt = _pyplot()
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    fig, (top, bottom) = plt.subplots(
+        2, 1, figsize=(9, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]}
+    )
     for axis in (top, bottom):
         edges = np.flatnonzero(np.diff(np.r_[0, dynamic.astype(int), 0]))
         for start, end in zip(edges[::2], edges[1::2]):
@@ -82,12 +108,15 @@ def plot_time_series(times: np.ndarray, observed: np.ndarray, predictions: dict[
     return path
 
 
-def plot_residuals_vs_slip(slip_ratio: dict[str, np.ndarray], residuals: dict[str, np.ndarray], path: Path,
-                           title: str) -> Path:
+def plot_residuals_vs_slip(
+    slip_ratio: dict[str, np.ndarray], residuals: dict[str, np.ndarray], path: Path, title: str
+) -> Path:
     """Validation residuals against λ, one panel per model."""
     plt = _pyplot()
     names = list(residuals)
-    fig, axes = plt.subplots(len(names), 1, figsize=(7.5, 1.8 * len(names) + 1), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(
+        len(names), 1, figsize=(7.5, 1.8 * len(names) + 1), sharex=True, squeeze=False
+    )
     for axis, name in zip(axes[:, 0], names):
         axis.plot(slip_ratio[name], residuals[name], ".", ms=2)
         axis.axhline(0.0, color="k", lw=0.8)

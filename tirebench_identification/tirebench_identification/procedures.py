@@ -104,18 +104,29 @@ class CalibrationProcedure:
     def __post_init__(self) -> None:
         where = f"calibration procedure {self.name!r}"
         if self.configuration not in CONFIGURATIONS:
-            raise ProcedureError(f"{where}: configuration must be one of {CONFIGURATIONS}, got {self.configuration!r}")
+            raise ProcedureError(
+                f"{where}: configuration must be one of {CONFIGURATIONS}, got {self.configuration!r}"
+            )
         if not (math.isfinite(self.duration) and self.duration > 0.0):
             raise ProcedureError(f"{where}: duration must be > 0 s, got {self.duration!r}")
         if len(self.switch_times) != len(self.switch_voltages) or not self.switch_times:
             raise ProcedureError(f"{where}: voltage needs as many times as values (at least one)")
         times = np.asarray(self.switch_times, dtype=float)
-        if np.any(~np.isfinite(times)) or np.any(np.diff(times) <= 0.0) or times[0] < 0.0 or times[-1] >= self.duration:
-            raise ProcedureError(f"{where}: voltage times must increase within [0, duration), got {list(self.switch_times)}")
+        if (
+            np.any(~np.isfinite(times))
+            or np.any(np.diff(times) <= 0.0)
+            or times[0] < 0.0
+            or times[-1] >= self.duration
+        ):
+            raise ProcedureError(
+                f"{where}: voltage times must increase within [0, duration), got {list(self.switch_times)}"
+            )
         if not all(math.isfinite(v) for v in self.switch_voltages):
             raise ProcedureError(f"{where}: voltage values must be finite numbers of volts")
         if self.configuration != "contact" and self.initial_roller_speed != 0.0:
-            raise ProcedureError(f"{where}: an initial roller speed needs the tire on the roller (configuration contact)")
+            raise ProcedureError(
+                f"{where}: an initial roller speed needs the tire on the roller (configuration contact)"
+            )
 
     def voltage(self, time: float) -> float:
         """The commanded voltage at t [s]."""
@@ -127,12 +138,17 @@ class CalibrationProcedure:
         if self.configuration == "tire_clamped":
             # Nothing moves, so the contact carries nothing that matters; without its load the
             # simulation also avoids the friction maps' unbounded slope at standstill.
-            return dataclasses.replace(params, name=f"{params.name} (tire clamped)",
-                                       tire_inertia=params.tire_inertia * CLAMP_INERTIA_FACTOR,
-                                       motor_inertia=params.motor_inertia * CLAMP_INERTIA_FACTOR,
-                                       normal_load=LIFTED_NORMAL_LOAD)
+            return dataclasses.replace(
+                params,
+                name=f"{params.name} (tire clamped)",
+                tire_inertia=params.tire_inertia * CLAMP_INERTIA_FACTOR,
+                motor_inertia=params.motor_inertia * CLAMP_INERTIA_FACTOR,
+                normal_load=LIFTED_NORMAL_LOAD,
+            )
         if self.configuration == "tire_lifted":
-            return dataclasses.replace(params, name=f"{params.name} (tire lifted)", normal_load=LIFTED_NORMAL_LOAD)
+            return dataclasses.replace(
+                params, name=f"{params.name} (tire lifted)", normal_load=LIFTED_NORMAL_LOAD
+            )
         return params
 
     def max_abs_voltage(self) -> float:
@@ -146,13 +162,19 @@ def _procedure(name: str, spec: Any, source: str) -> CalibrationProcedure:
     allowed = {"description", "configuration", "duration", "voltage", "initial_roller_speed"}
     unknown = sorted(set(spec) - allowed)
     if unknown:
-        raise ProcedureError(f"{where}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(allowed))})")
+        raise ProcedureError(
+            f"{where}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(allowed))})"
+        )
     voltage = spec.get("voltage")
     if not isinstance(voltage, Mapping) or set(voltage) != {"times", "values"}:
-        raise ProcedureError(f"{where}.voltage: must be a mapping with 'times' and 'values', got {voltage!r}")
+        raise ProcedureError(
+            f"{where}.voltage: must be a mapping with 'times' and 'values', got {voltage!r}"
+        )
     try:
         return CalibrationProcedure(
-            name=name, description=str(spec.get("description", "")), configuration=str(spec.get("configuration")),
+            name=name,
+            description=str(spec.get("description", "")),
+            configuration=str(spec.get("configuration")),
             duration=float(spec.get("duration", math.nan)),
             switch_times=tuple(float(t) for t in voltage["times"]),
             switch_voltages=tuple(float(v) for v in voltage["values"]),
@@ -171,6 +193,15 @@ def calibration_procedures(path: str | Path | None = None) -> dict[str, Calibrat
         document = yaml.safe_load(file.read_text(encoding="utf-8"))
     except (OSError, yaml.YAMLError) as error:
         raise ProcedureError(f"{file}: cannot read: {error}") from error
-    if not isinstance(document, Mapping) or not isinstance(document.get("procedures"), Mapping) or len(document) != 1:
-        raise ProcedureError(f"{file}: must hold exactly one mapping 'procedures:' of named procedures")
-    return {str(name): _procedure(str(name), spec, str(file)) for name, spec in document["procedures"].items()}
+    if (
+        not isinstance(document, Mapping)
+        or not isinstance(document.get("procedures"), Mapping)
+        or len(document) != 1
+    ):
+        raise ProcedureError(
+            f"{file}: must hold exactly one mapping 'procedures:' of named procedures"
+        )
+    return {
+        str(name): _procedure(str(name), spec, str(file))
+        for name, spec in document["procedures"].items()
+    }

@@ -96,11 +96,18 @@ class QuasiStaticPoints:
     def model_points(self, observed_series: Sequence[FloatArray]) -> FloatArray:
         """A model's points: its observed μ series (one per observation) averaged like the data."""
         if len(observed_series) != len(self.observations):
-            raise ValueError(f"{len(observed_series)} series for {len(self.observations)} observations")
+            raise ValueError(
+                f"{len(observed_series)} series for {len(self.observations)} observations"
+            )
         out = np.empty(len(self._points))
         for k, point in enumerate(self._points):
             series = observed_series[point.observation]
-            out[k] = float(sum(w * series[members].mean() for w, members in zip(point.weights, point.directions)))
+            out[k] = float(
+                sum(
+                    w * series[members].mean()
+                    for w, members in zip(point.weights, point.directions)
+                )
+            )
         return out
 
     def for_runs(self, indices: Sequence[int]) -> NDArray[np.bool_]:
@@ -115,7 +122,9 @@ def _contiguous(indices: NDArray[np.int64]) -> list[NDArray[np.int64]]:
     return np.split(indices, breaks)
 
 
-def _scatter(observation: FrictionObservation, groups: list[NDArray[np.int64]]) -> tuple[float, float]:
+def _scatter(
+    observation: FrictionObservation, groups: list[NDArray[np.int64]]
+) -> tuple[float, float]:
     """(σ, τ): the observed μ's scatter about a line in time within each contiguous pass, pooled."""
     deviations, lengths, dof = [], [], 0
     for members in groups:
@@ -135,10 +144,14 @@ def _scatter(observation: FrictionObservation, groups: list[NDArray[np.int64]]) 
     return sigma, integrated_autocorrelation(pooled, lengths)
 
 
-def quasi_static_points(observations: Sequence[FrictionObservation], *, bin_width: float = DEFAULT_BIN_WIDTH,
-                        minimum_samples: int = MINIMUM_BIN_SAMPLES,
-                        max_slip_ratio_rate: float = DEFAULT_MAX_SLIP_RATIO_RATE,
-                        steady_slip_ratio_rate: float = DEFAULT_STEADY_SLIP_RATIO_RATE) -> QuasiStaticPoints:
+def quasi_static_points(
+    observations: Sequence[FrictionObservation],
+    *,
+    bin_width: float = DEFAULT_BIN_WIDTH,
+    minimum_samples: int = MINIMUM_BIN_SAMPLES,
+    max_slip_ratio_rate: float = DEFAULT_MAX_SLIP_RATIO_RATE,
+    steady_slip_ratio_rate: float = DEFAULT_STEADY_SLIP_RATIO_RATE,
+) -> QuasiStaticPoints:
     """Bin the quasi-static parts of the observed runs (module docstring).
 
     Raises:
@@ -148,10 +161,14 @@ def quasi_static_points(observations: Sequence[FrictionObservation], *, bin_widt
         raise ValueError(f"bin_width must be a positive slip ratio, got {bin_width!r}")
     points: list[_Point] = []
     noise: list[tuple[float, float]] = []
-    columns: dict[str, list[float]] = {k: [] for k in ("lam", "s", "w2", "mu", "var", "n", "two", "hyst", "run")}
+    columns: dict[str, list[float]] = {
+        k: [] for k in ("lam", "s", "w2", "mu", "var", "n", "two", "hyst", "run")
+    }
     for index, observation in enumerate(observations):
         ratio_rate = observation.series_slip_ratio_rate
-        quiet = np.flatnonzero(~observation.series_transient & (np.abs(ratio_rate) <= max_slip_ratio_rate))
+        quiet = np.flatnonzero(
+            ~observation.series_transient & (np.abs(ratio_rate) <= max_slip_ratio_rate)
+        )
         lam = observation.series_slip_ratio
         bins = np.floor(lam[quiet] / bin_width).astype(np.int64)
         rising = ratio_rate[quiet] >= 0.0
@@ -176,8 +193,22 @@ def quasi_static_points(observations: Sequence[FrictionObservation], *, bin_widt
             variances = [sigma * sigma * tau / m.size for m in present]
             points.append(_Point(index, tuple(present), tuple(weights)))
             columns["lam"].append(float(sum(w * lam[m].mean() for w, m in zip(weights, present))))
-            columns["s"].append(float(sum(w * observation.series_slip_velocity[m].mean() for w, m in zip(weights, present))))
-            columns["w2"].append(float(sum(w * observation.series_roller_speed[m].mean() for w, m in zip(weights, present))))
+            columns["s"].append(
+                float(
+                    sum(
+                        w * observation.series_slip_velocity[m].mean()
+                        for w, m in zip(weights, present)
+                    )
+                )
+            )
+            columns["w2"].append(
+                float(
+                    sum(
+                        w * observation.series_roller_speed[m].mean()
+                        for w, m in zip(weights, present)
+                    )
+                )
+            )
             columns["mu"].append(float(sum(w * mu for w, mu in zip(weights, means))))
             columns["var"].append(float(sum(w * w * v for w, v in zip(weights, variances))))
             columns["n"].append(sum(m.size for m in present))
@@ -185,13 +216,22 @@ def quasi_static_points(observations: Sequence[FrictionObservation], *, bin_widt
             columns["hyst"].append(0.5 * (means[1] - means[0]) if len(present) == 2 else math.nan)
             columns["run"].append(index)
     if not points:
-        raise ValueError("no quasi-static points: every sample is in a transient or sweeps faster than "
-                         f"|dλ/dt| = {max_slip_ratio_rate:g} 1/s, or no λ-bin has {minimum_samples} samples "
-                         "(record slower sweeps)")
+        raise ValueError(
+            "no quasi-static points: every sample is in a transient or sweeps faster than "
+            f"|dλ/dt| = {max_slip_ratio_rate:g} 1/s, or no λ-bin has {minimum_samples} samples "
+            "(record slower sweeps)"
+        )
     return QuasiStaticPoints(
-        observations=tuple(observations), run_index=np.array(columns["run"], dtype=np.int64),
-        slip_ratio=np.array(columns["lam"]), slip_velocity=np.array(columns["s"]),
-        roller_speed=np.array(columns["w2"]), friction=np.array(columns["mu"]), variance=np.array(columns["var"]),
-        counts=np.array(columns["n"], dtype=np.int64), two_sided=np.array(columns["two"], dtype=bool),
-        hysteresis=np.array(columns["hyst"]), noise=tuple(noise), _points=tuple(points),
+        observations=tuple(observations),
+        run_index=np.array(columns["run"], dtype=np.int64),
+        slip_ratio=np.array(columns["lam"]),
+        slip_velocity=np.array(columns["s"]),
+        roller_speed=np.array(columns["w2"]),
+        friction=np.array(columns["mu"]),
+        variance=np.array(columns["var"]),
+        counts=np.array(columns["n"], dtype=np.int64),
+        two_sided=np.array(columns["two"], dtype=bool),
+        hysteresis=np.array(columns["hyst"]),
+        noise=tuple(noise),
+        _points=tuple(points),
     )

@@ -92,8 +92,12 @@ class ResidualDiagnostics:
 
     @property
     def p_values(self) -> dict[str, float]:
-        return {"binned means vs λ": self.binned.p_value, "runs test": self.runs_p_value,
-                "lag-1 autocorrelation": self.lag1_p_value, "Ljung–Box": self.ljung_box_p_value}
+        return {
+            "binned means vs λ": self.binned.p_value,
+            "runs test": self.runs_p_value,
+            "lag-1 autocorrelation": self.lag1_p_value,
+            "Ljung–Box": self.ljung_box_p_value,
+        }
 
     @property
     def structured(self) -> bool:
@@ -102,13 +106,19 @@ class ResidualDiagnostics:
 
     def describe(self) -> str:
         worst = max(self.binned.z, key=abs) if self.binned.z.size else float("nan")
-        verdict = "STRUCTURED (the model misses something)" if self.structured else "consistent with noise"
-        return (f"residuals: {verdict}; RMS {self.rms:.4g} over {self.count} points; binned means vs λ: "
-                f"χ² = {self.binned.chi_square:.1f} over {self.binned.z.size} bins (p = {self.binned.p_value:.2g}, "
-                f"largest |z| = {abs(worst):.1f}); runs {self.runs} vs {self.expected_runs:.1f} expected "
-                f"(p = {self.runs_p_value:.2g}); lag-1 autocorrelation {self.lag1_autocorrelation:+.2f} "
-                f"(p = {self.lag1_p_value:.2g}); Ljung–Box Q = {self.ljung_box:.1f} (p = {self.ljung_box_p_value:.2g}); "
-                f"τ = {self.autocorrelation_time:.2f}")
+        verdict = (
+            "STRUCTURED (the model misses something)"
+            if self.structured
+            else "consistent with noise"
+        )
+        return (
+            f"residuals: {verdict}; RMS {self.rms:.4g} over {self.count} points; binned means vs λ: "
+            f"χ² = {self.binned.chi_square:.1f} over {self.binned.z.size} bins (p = {self.binned.p_value:.2g}, "
+            f"largest |z| = {abs(worst):.1f}); runs {self.runs} vs {self.expected_runs:.1f} expected "
+            f"(p = {self.runs_p_value:.2g}); lag-1 autocorrelation {self.lag1_autocorrelation:+.2f} "
+            f"(p = {self.lag1_p_value:.2g}); Ljung–Box Q = {self.ljung_box:.1f} (p = {self.ljung_box_p_value:.2g}); "
+            f"τ = {self.autocorrelation_time:.2f}"
+        )
 
 
 def runs_test(signs_in_order: Sequence[FloatArray]) -> tuple[int, float, float]:
@@ -125,14 +135,18 @@ def runs_test(signs_in_order: Sequence[FloatArray]) -> tuple[int, float, float]:
             continue
         runs += 1 + int(np.sum(np.sign(v[1:]) != np.sign(v[:-1])))
         mean += 1.0 + 2.0 * positive * negative / n
-        variance += (2.0 * positive * negative * (2.0 * positive * negative - n)) / (n * n * (n - 1.0))
+        variance += (2.0 * positive * negative * (2.0 * positive * negative - n)) / (
+            n * n * (n - 1.0)
+        )
     if variance <= 0.0:
         return runs, mean, float("nan")
     z = (runs - mean) / math.sqrt(variance)
     return runs, mean, float(2.0 * stats.norm.sf(abs(z)))
 
 
-def binned_means(residuals: FloatArray, slip_ratio: FloatArray, bins: int, autocorrelation_time: float) -> BinnedResiduals:
+def binned_means(
+    residuals: FloatArray, slip_ratio: FloatArray, bins: int, autocorrelation_time: float
+) -> BinnedResiduals:
     """Residual means in ``bins`` equal-count bins of λ (module docstring)."""
     r = np.asarray(residuals, dtype=float)
     lam = np.asarray(slip_ratio, dtype=float)
@@ -154,12 +168,25 @@ def binned_means(residuals: FloatArray, slip_ratio: FloatArray, bins: int, autoc
         z = np.where(errors_a > 0.0, means_a / errors_a, 0.0)
     chi_square = float(np.sum(z * z))
     p = float(stats.chi2.sf(chi_square, z.size)) if z.size else float("nan")
-    return BinnedResiduals(edges, np.array(centres), means_a, errors_a, np.array(counts, dtype=np.int64), z,
-                           chi_square, p)
+    return BinnedResiduals(
+        edges,
+        np.array(centres),
+        means_a,
+        errors_a,
+        np.array(counts, dtype=np.int64),
+        z,
+        chi_square,
+        p,
+    )
 
 
-def diagnose(residuals: Sequence[FloatArray], slip_ratios: Sequence[FloatArray], *, bins: int = 10,
-             ljung_box_lags: int = 10) -> ResidualDiagnostics:
+def diagnose(
+    residuals: Sequence[FloatArray],
+    slip_ratios: Sequence[FloatArray],
+    *,
+    bins: int = 10,
+    ljung_box_lags: int = 10,
+) -> ResidualDiagnostics:
     """The tests of the module docstring on residuals given per segment (run), in time order.
 
     Args:
@@ -177,7 +204,9 @@ def diagnose(residuals: Sequence[FloatArray], slip_ratios: Sequence[FloatArray],
         raise ValueError(f"residual diagnostics need at least 4 residuals, got {pooled.size}")
     tau = integrated_autocorrelation(pooled, [p.size for p in parts])
     binned = binned_means(pooled, np.concatenate(ratios), bins, tau)
-    runs, expected, runs_p = runs_test([p[np.argsort(x, kind="stable")] for p, x in zip(parts, ratios)])
+    runs, expected, runs_p = runs_test(
+        [p[np.argsort(x, kind="stable")] for p, x in zip(parts, ratios)]
+    )
     centred = [p - p.mean() for p in parts if p.size > 2]
     total = sum(float(c @ c) for c in centred)
     m = sum(c.size for c in centred)
@@ -192,9 +221,21 @@ def diagnose(residuals: Sequence[FloatArray], slip_ratios: Sequence[FloatArray],
             rho1 = rho
         q += rho * rho / max(1, m - lag)
     q *= m * (m + 2.0)
-    lag1_p = float(2.0 * stats.norm.sf(abs(rho1) * math.sqrt(m))) if math.isfinite(rho1) else float("nan")
+    lag1_p = (
+        float(2.0 * stats.norm.sf(abs(rho1) * math.sqrt(m)))
+        if math.isfinite(rho1)
+        else float("nan")
+    )
     return ResidualDiagnostics(
-        count=int(pooled.size), rms=float(np.sqrt(np.mean(pooled * pooled))), binned=binned, runs=runs,
-        expected_runs=expected, runs_p_value=runs_p, lag1_autocorrelation=rho1, lag1_p_value=lag1_p,
-        ljung_box=float(q), ljung_box_p_value=float(stats.chi2.sf(q, ljung_box_lags)), autocorrelation_time=tau,
+        count=int(pooled.size),
+        rms=float(np.sqrt(np.mean(pooled * pooled))),
+        binned=binned,
+        runs=runs,
+        expected_runs=expected,
+        runs_p_value=runs_p,
+        lag1_autocorrelation=rho1,
+        lag1_p_value=lag1_p,
+        ljung_box=float(q),
+        ljung_box_p_value=float(stats.chi2.sf(q, ljung_box_lags)),
+        autocorrelation_time=tau,
     )

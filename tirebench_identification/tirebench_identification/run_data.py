@@ -84,19 +84,32 @@ class RunRecord:
 
     def __post_init__(self) -> None:
         n = np.asarray(self.time).size
-        for name in ("time", "tire_speed", "roller_speed", "current", "interval_voltage", "slip_velocity",
-                     "slip_ratio", "friction_coefficient", "normal_load"):
+        for name in (
+            "time",
+            "tire_speed",
+            "roller_speed",
+            "current",
+            "interval_voltage",
+            "slip_velocity",
+            "slip_ratio",
+            "friction_coefficient",
+            "normal_load",
+        ):
             value = np.asarray(getattr(self, name), dtype=float).reshape(-1)
             if value.size != n:
-                raise RunDataError(f"run {self.name!r}: '{name}' has {value.size} samples, time has {n}")
+                raise RunDataError(
+                    f"run {self.name!r}: '{name}' has {value.size} samples, time has {n}"
+                )
             setattr(self, name, value)
         if n < 3:
             raise RunDataError(f"run {self.name!r}: {n} samples; at least 3 are needed")
         if np.any(np.diff(self.time) <= 0.0):
             raise RunDataError(f"run {self.name!r}: sample times must increase strictly")
         if self.friction_source not in FRICTION_SOURCES.values():
-            raise RunDataError(f"run {self.name!r}: friction source {self.friction_source!r} is not one of "
-                               f"{', '.join(FRICTION_SOURCES.values())}")
+            raise RunDataError(
+                f"run {self.name!r}: friction source {self.friction_source!r} is not one of "
+                f"{', '.join(FRICTION_SOURCES.values())}"
+            )
 
     def __len__(self) -> int:
         return int(self.time.size)
@@ -119,11 +132,29 @@ class RunRecord:
         keep = (self.time >= start) & (self.time <= end)
         if np.count_nonzero(keep) < 3:
             raise RunDataError(f"run {self.name!r}: fewer than 3 samples in [{start:g}, {end:g}] s")
-        values = {name: getattr(self, name)[keep] for name in (
-            "time", "tire_speed", "roller_speed", "current", "interval_voltage", "slip_velocity", "slip_ratio",
-            "friction_coefficient", "normal_load")}
-        return RunRecord(name=self.name, friction_source=self.friction_source, procedure=self.procedure,
-                         parameters=self.parameters, notes=dict(self.notes), source=self.source, **values)
+        values = {
+            name: getattr(self, name)[keep]
+            for name in (
+                "time",
+                "tire_speed",
+                "roller_speed",
+                "current",
+                "interval_voltage",
+                "slip_velocity",
+                "slip_ratio",
+                "friction_coefficient",
+                "normal_load",
+            )
+        }
+        return RunRecord(
+            name=self.name,
+            friction_source=self.friction_source,
+            procedure=self.procedure,
+            parameters=self.parameters,
+            notes=dict(self.notes),
+            source=self.source,
+            **values,
+        )
 
 
 def parameters_from_yaml_text(text: str, source: str) -> BenchParameters | None:
@@ -136,7 +167,9 @@ def parameters_from_yaml_text(text: str, source: str) -> BenchParameters | None:
         try:
             return load_parameter_set(path)
         except ParameterError as error:
-            raise RunDataError(f"{source}: the run's parameter set does not load: {error}") from error
+            raise RunDataError(
+                f"{source}: the run's parameter set does not load: {error}"
+            ) from error
 
 
 def load_run(path: str | Path) -> RunRecord:
@@ -164,8 +197,10 @@ def load_run(path: str | Path) -> RunRecord:
     unique_steps = steps_sorted[last]
     if unique_steps.size and np.any(np.diff(unique_steps) != 1):
         gaps = int(np.sum(np.diff(unique_steps) - 1))
-        raise RunDataError(f"{bag_path}: {gaps} plant steps are missing between steps {unique_steps[0]} and "
-                           f"{unique_steps[-1]}; a run with gaps cannot be replayed (record it again)")
+        raise RunDataError(
+            f"{bag_path}: {gaps} plant steps are missing between steps {unique_steps[0]} and "
+            f"{unique_steps[-1]}; a run with gaps cannot be replayed (record it again)"
+        )
 
     def column(name: str) -> FloatArray:
         return np.asarray(states[name], dtype=float)[index]
@@ -175,10 +210,16 @@ def load_run(path: str | Path) -> RunRecord:
     source_codes = np.asarray(states["friction_source"], dtype=int)[index]
     codes = sorted(set(source_codes.tolist()))
     if len(codes) != 1 or codes[0] not in FRICTION_SOURCES:
-        raise RunDataError(f"{bag_path}: friction_source must be one value of {FRICTION_SOURCES} over the run, "
-                           f"got {codes}")
+        raise RunDataError(
+            f"{bag_path}: friction_source must be one value of {FRICTION_SOURCES} over the run, "
+            f"got {codes}"
+        )
     run = bag.run
-    parameters = parameters_from_yaml_text(run.parameter_set_yaml, str(bag_path)) if run is not None else None
+    parameters = (
+        parameters_from_yaml_text(run.parameter_set_yaml, str(bag_path))
+        if run is not None
+        else None
+    )
     return RunRecord(
         name=bag_path.name if bag_path.is_dir() else bag_path.stem,
         time=stamp - stamp[0],

@@ -71,9 +71,13 @@ class SensorChain:
 
     def __post_init__(self) -> None:
         if self.velocity_estimator not in VELOCITY_ESTIMATORS:
-            raise ValueError(f"velocity_estimator must be one of {VELOCITY_ESTIMATORS}, got {self.velocity_estimator!r}")
+            raise ValueError(
+                f"velocity_estimator must be one of {VELOCITY_ESTIMATORS}, got {self.velocity_estimator!r}"
+            )
         if self.friction not in FRICTION_MEASUREMENTS:
-            raise ValueError(f"friction must be one of {FRICTION_MEASUREMENTS}, got {self.friction!r}")
+            raise ValueError(
+                f"friction must be one of {FRICTION_MEASUREMENTS}, got {self.friction!r}"
+            )
         for name in ("current_noise", "friction_noise"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -81,29 +85,48 @@ class SensorChain:
         EncoderModel(self.counts_per_revolution)  # validates the resolution
 
     def describe(self) -> str:
-        estimator = (f"Kalman ω_b = {self.velocity_bandwidth:g} rad/s" if self.velocity_estimator == "kalman"
-                     else f"difference over {self.difference_window} periods")
-        friction = {"estimated": f"estimated from the roller (dω2/dt filter ω_b = {self.acceleration_bandwidth:g} rad/s)",
-                    "measured": f"measured with {self.friction_noise:g} RMS noise",
-                    "simulated": "the simulated truth"}[self.friction]
-        return (f"encoders {self.counts_per_revolution} counts/rev, speeds by {estimator}; current ADC "
-                f"2.44 mA/count with {self.current_noise * 1e3:g} mA noise; μ {friction}; seed {self.seed}")
+        estimator = (
+            f"Kalman ω_b = {self.velocity_bandwidth:g} rad/s"
+            if self.velocity_estimator == "kalman"
+            else f"difference over {self.difference_window} periods"
+        )
+        friction = {
+            "estimated": f"estimated from the roller (dω2/dt filter ω_b = {self.acceleration_bandwidth:g} rad/s)",
+            "measured": f"measured with {self.friction_noise:g} RMS noise",
+            "simulated": "the simulated truth",
+        }[self.friction]
+        return (
+            f"encoders {self.counts_per_revolution} counts/rev, speeds by {estimator}; current ADC "
+            f"2.44 mA/count with {self.current_noise * 1e3:g} mA noise; μ {friction}; seed {self.seed}"
+        )
 
 
-def _encoder_speeds(speed: np.ndarray, time: np.ndarray, chain: SensorChain, rng: np.random.Generator,
-                    acceleration_bandwidth: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _encoder_speeds(
+    speed: np.ndarray,
+    time: np.ndarray,
+    chain: SensorChain,
+    rng: np.random.Generator,
+    acceleration_bandwidth: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """(estimated ω, estimated dω/dt of a slower filter if asked) from the true sampled ω."""
     period = float(np.median(np.diff(time)))
     increments = 0.5 * (speed[1:] + speed[:-1]) * np.diff(time)
     angle = rng.uniform(0.0, 2.0 * math.pi) + np.concatenate(([0.0], np.cumsum(increments)))
     encoder = EncoderModel(chain.counts_per_revolution)
     counts = [encoder.count(float(a), rng) for a in angle]
-    fast = make_velocity_estimator(chain.velocity_estimator, chain.counts_per_revolution, period,
-                                   bandwidth=chain.velocity_bandwidth, window=chain.difference_window)
+    fast = make_velocity_estimator(
+        chain.velocity_estimator,
+        chain.counts_per_revolution,
+        period,
+        bandwidth=chain.velocity_bandwidth,
+        window=chain.difference_window,
+    )
     fast.reset(counts[0], float(speed[0]))
     slow = None
     if acceleration_bandwidth is not None:
-        slow = make_velocity_estimator("kalman", chain.counts_per_revolution, period, bandwidth=acceleration_bandwidth)
+        slow = make_velocity_estimator(
+            "kalman", chain.counts_per_revolution, period, bandwidth=acceleration_bandwidth
+        )
         slow.reset(counts[0], float(speed[0]))
     estimate = np.empty_like(speed)
     acceleration = np.zeros_like(speed)
@@ -120,11 +143,17 @@ def _adc_current(current: np.ndarray, noise: float, rng: np.random.Generator) ->
     """The current as the driver reads it: (i + noise) through the default sensor's ADC and back."""
     sensor = dataclasses.replace(default_current_sensor(), noise=noise)
     noisy = current + (rng.normal(0.0, noise, current.size) if noise else 0.0)
-    codes = np.clip(np.round(np.asarray(sensor.calibration.to_raw(noisy), dtype=float)), sensor.raw_min, sensor.raw_max)
+    codes = np.clip(
+        np.round(np.asarray(sensor.calibration.to_raw(noisy), dtype=float)),
+        sensor.raw_min,
+        sensor.raw_max,
+    )
     return np.asarray(sensor.calibration.to_value(codes), dtype=float)
 
 
-def measure_run(truth: RunRecord, params: BenchParameters, chain: SensorChain | None = None) -> RunRecord:
+def measure_run(
+    truth: RunRecord, params: BenchParameters, chain: SensorChain | None = None
+) -> RunRecord:
     """The run as the bench's sensors and driver would have recorded it (module docstring).
 
     Args:
@@ -137,15 +166,23 @@ def measure_run(truth: RunRecord, params: BenchParameters, chain: SensorChain | 
     needs_acceleration = chain.friction == "estimated"
     tire_speed, _ = _encoder_speeds(truth.tire_speed, truth.time, chain, rng)
     roller_speed, roller_acceleration = _encoder_speeds(
-        truth.roller_speed, truth.time, chain, rng, chain.acceleration_bandwidth if needs_acceleration else None)
+        truth.roller_speed,
+        truth.time,
+        chain,
+        rng,
+        chain.acceleration_bandwidth if needs_acceleration else None,
+    )
     current = _adc_current(truth.current, chain.current_noise, rng)
     r1, r2 = params.tire_radius, params.roller_radius
     if chain.friction == "estimated":
         # friction_from_roller (the driver's formula), for all samples at once.
-        friction = -(params.roller_inertia * roller_acceleration + roller_load_torque(params, roller_speed)) / (
-            truth.normal_load * params.roller_radius)
+        friction = -(
+            params.roller_inertia * roller_acceleration + roller_load_torque(params, roller_speed)
+        ) / (truth.normal_load * params.roller_radius)
     elif chain.friction == "measured":
-        friction = truth.friction_coefficient + rng.normal(0.0, chain.friction_noise, truth.friction_coefficient.size)
+        friction = truth.friction_coefficient + rng.normal(
+            0.0, chain.friction_noise, truth.friction_coefficient.size
+        )
     else:
         friction = truth.friction_coefficient.copy()
     notes = dict(truth.notes)

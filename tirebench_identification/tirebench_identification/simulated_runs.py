@@ -69,13 +69,26 @@ def simulate_maneuver(
     friction_map = make_friction_model(nominal, controller_map)
     trajectory = maneuver.trajectory(nominal, friction_map)
     reference = trajectory.sample_steps(control_period)
-    start = initial_bench_state(trajectory, nominal, friction_state_size=make_friction_model(true_bench).state_size)
-    law = build_controller(controller, nominal, friction_map, {"control_period": control_period} if controller == "pi" else None)
-    result = run_closed_loop(true_bench, reference, law, control_period=control_period,
-                             initial=start.as_initial_state())
-    return _simulated_run(result.series, name=name or maneuver.name, normal_load=true_bench.normal_load,
-                          procedure=maneuver.name, parameters=nominal,
-                          notes={"controller": controller, "controller_map": friction_map.name})
+    start = initial_bench_state(
+        trajectory, nominal, friction_state_size=make_friction_model(true_bench).state_size
+    )
+    law = build_controller(
+        controller,
+        nominal,
+        friction_map,
+        {"control_period": control_period} if controller == "pi" else None,
+    )
+    result = run_closed_loop(
+        true_bench, reference, law, control_period=control_period, initial=start.as_initial_state()
+    )
+    return _simulated_run(
+        result.series,
+        name=name or maneuver.name,
+        normal_load=true_bench.normal_load,
+        procedure=maneuver.name,
+        parameters=nominal,
+        notes={"controller": controller, "controller_map": friction_map.name},
+    )
 
 
 def simulate_procedure(
@@ -89,17 +102,37 @@ def simulate_procedure(
     """Run a calibration procedure open loop on the simulated bench (module docstring)."""
     bench = procedure.configured_bench(true_bench)
     v0 = procedure.initial_roller_speed
-    initial = InitialState(current=0.0, tire_speed=v0 / bench.tire_radius, roller_speed=v0 / bench.roller_radius)
+    initial = InitialState(
+        current=0.0, tire_speed=v0 / bench.tire_radius, roller_speed=v0 / bench.roller_radius
+    )
     duration = control_period * round(procedure.duration / control_period)
-    result = simulate_open_loop(bench, procedure.voltage, duration, control_period=control_period, initial=initial,
-                                track_energy=False)
-    return _simulated_run(result.series, name=name or procedure.name, normal_load=bench.normal_load,
-                          procedure=procedure.name, parameters=nominal or true_bench,
-                          notes={"configuration": procedure.configuration, "controller": "open_loop"})
+    result = simulate_open_loop(
+        bench,
+        procedure.voltage,
+        duration,
+        control_period=control_period,
+        initial=initial,
+        track_energy=False,
+    )
+    return _simulated_run(
+        result.series,
+        name=name or procedure.name,
+        normal_load=bench.normal_load,
+        procedure=procedure.name,
+        parameters=nominal or true_bench,
+        notes={"configuration": procedure.configuration, "controller": "open_loop"},
+    )
 
 
-def _simulated_run(series: dict[str, np.ndarray], *, name: str, normal_load: float, procedure: str,
-                   parameters: BenchParameters, notes: dict[str, str]) -> RunRecord:
+def _simulated_run(
+    series: dict[str, np.ndarray],
+    *,
+    name: str,
+    normal_load: float,
+    procedure: str,
+    parameters: BenchParameters,
+    notes: dict[str, str],
+) -> RunRecord:
     """The RunRecord of a simulated run's series: exact states, the true μ (source ``simulated``)."""
     s = series
     return RunRecord(

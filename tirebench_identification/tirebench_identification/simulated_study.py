@@ -33,9 +33,19 @@ from .sensors import SensorChain, measure_run
 from .simulated_runs import simulate_maneuver, simulate_procedure
 
 #: The simulated bench's friction (cdw1999 with other σ0, σ1, μ_c, μ_s) and motor/roller (nominal: bench).
-TRUE_FRICTION = dict(bristle_stiffness=46.0, bristle_damping=4.0, coulomb_friction=0.55, static_friction=0.97)
-TRUE_BENCH = dict(armature_resistance=10.2, armature_inductance=0.018, torque_constant=0.95, back_emf_constant=1.5e-4,
-                  tire_viscous_friction=1e-4, roller_inertia=0.40, load_coefficient=0.10, roller_viscous_friction=0.002)
+TRUE_FRICTION = dict(
+    bristle_stiffness=46.0, bristle_damping=4.0, coulomb_friction=0.55, static_friction=0.97
+)
+TRUE_BENCH = dict(
+    armature_resistance=10.2,
+    armature_inductance=0.018,
+    torque_constant=0.95,
+    back_emf_constant=1.5e-4,
+    tire_viscous_friction=1e-4,
+    roller_inertia=0.40,
+    load_coefficient=0.10,
+    roller_viscous_friction=0.002,
+)
 SENSOR_CHOICES = {
     "default": dict(),
     "fine": dict(counts_per_revolution=65536, friction="measured", friction_noise=0.002),
@@ -45,12 +55,20 @@ SENSOR_CHOICES = {
 
 def true_bench(nominal: BenchParameters) -> BenchParameters:
     """The simulated bench: the nominal set with :data:`TRUE_BENCH` and :data:`TRUE_FRICTION`."""
-    return dataclasses.replace(nominal, name=f"{nominal.name}_simulated_truth", **TRUE_BENCH,
-                               friction=dataclasses.replace(load_friction_preset("cdw1999", **TRUE_FRICTION), preset=""))
+    return dataclasses.replace(
+        nominal,
+        name=f"{nominal.name}_simulated_truth",
+        **TRUE_BENCH,
+        friction=dataclasses.replace(load_friction_preset("cdw1999", **TRUE_FRICTION), preset=""),
+    )
 
 
-def write_study(directory: str | Path, sensors: str = "default", seed: int = 0,
-                procedures: list[str] | None = None) -> list[Path]:
+def write_study(
+    directory: str | Path,
+    sensors: str = "default",
+    seed: int = 0,
+    procedures: list[str] | None = None,
+) -> list[Path]:
     """Simulate and write the bags (module docstring); returns their paths."""
     if sensors not in SENSOR_CHOICES:
         raise ValueError(f"sensors must be one of {', '.join(SENSOR_CHOICES)}, got {sensors!r}")
@@ -58,23 +76,36 @@ def write_study(directory: str | Path, sensors: str = "default", seed: int = 0,
     out.mkdir(parents=True, exist_ok=True)
     nominal = load_parameter_set("bench")
     truth = true_bench(nominal)
-    write_parameter_file(truth, out / "truth.yaml", "The simulated bench's true parameters (not in the bags).")
-    runs = [simulate_maneuver(truth, maneuver, nominal=nominal)
-            for name, maneuver in identification_procedures().items() if procedures is None or name in procedures]
-    runs += [simulate_procedure(truth, procedure, nominal=nominal)
-             for name, procedure in calibration_procedures().items()
-             if not name.endswith("_24v") and (procedures is None or name in procedures)]
+    write_parameter_file(
+        truth, out / "truth.yaml", "The simulated bench's true parameters (not in the bags)."
+    )
+    runs = [
+        simulate_maneuver(truth, maneuver, nominal=nominal)
+        for name, maneuver in identification_procedures().items()
+        if procedures is None or name in procedures
+    ]
+    runs += [
+        simulate_procedure(truth, procedure, nominal=nominal)
+        for name, procedure in calibration_procedures().items()
+        if not name.endswith("_24v") and (procedures is None or name in procedures)
+    ]
     paths = []
     for k, run in enumerate(runs):
         choice = SENSOR_CHOICES[sensors]
-        recorded = run if choice is None else measure_run(run, nominal, SensorChain(seed=seed + k, **choice))
+        recorded = (
+            run
+            if choice is None
+            else measure_run(run, nominal, SensorChain(seed=seed + k, **choice))
+        )
         paths.append(write_run_bag(recorded, out / run.procedure))
     return paths
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m tirebench_identification.simulated_study",
-                                     description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m tirebench_identification.simulated_study",
+        description=__doc__.split("\n\n")[0],
+    )
     parser.add_argument("out", help="directory for the bags (created)")
     parser.add_argument("--sensors", default="default", choices=list(SENSOR_CHOICES))
     parser.add_argument("--seed", type=int, default=0)

@@ -43,7 +43,9 @@ def _parameters(args: argparse.Namespace) -> BenchParameters:
         if preset:
             params = params.with_friction(load_friction_preset(preset, **overrides))
         else:
-            raise ParameterError(["--friction-model needs a preset (--friction) when the set has none"])
+            raise ParameterError(
+                ["--friction-model needs a preset (--friction) when the set has none"]
+            )
     return params
 
 
@@ -75,7 +77,9 @@ def _read_voltage_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
                 rows.append((float(row[0]), float(row[1])))
             except (ValueError, IndexError):
                 if rows or number > 1:
-                    raise ValueError(f"{path}:{number}: expected 'time, voltage' numbers, got {row!r}") from None
+                    raise ValueError(
+                        f"{path}:{number}: expected 'time, voltage' numbers, got {row!r}"
+                    ) from None
     if not rows:
         raise ValueError(f"{path}: no 'time, voltage' rows")
     data = np.array(rows)
@@ -115,7 +119,9 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _consistency(args: argparse.Namespace) -> int:
-    report = consistency_report(_parameters(args), reference_speed=args.speed, reference_acceleration=args.acceleration)
+    report = consistency_report(
+        _parameters(args), reference_speed=args.speed, reference_acceleration=args.acceleration
+    )
     print(report.format())
     return 0
 
@@ -128,36 +134,77 @@ def _list(_args: argparse.Namespace) -> int:
 
 
 def build_parser(prog: str = "tirebench-model") -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description="Tire–roller bench model: offline runs and checks.")
+    parser = argparse.ArgumentParser(
+        prog=prog, description="Tire–roller bench model: offline runs and checks."
+    )
     commands = parser.add_subparsers(dest="command", required=True)
 
     def parameter_options(sub: argparse.ArgumentParser) -> None:
-        sub.add_argument("--parameters", "-p", default="bench", help="parameter set name or YAML path (default: bench)")
-        sub.add_argument("--friction", help="friction preset replacing the set's (e.g. cdw2003, burckhardt_dry_asphalt)")
-        sub.add_argument("--friction-model", choices=FRICTION_MODELS, help="friction model for the preset")
+        sub.add_argument(
+            "--parameters",
+            "-p",
+            default="bench",
+            help="parameter set name or YAML path (default: bench)",
+        )
+        sub.add_argument(
+            "--friction",
+            help="friction preset replacing the set's (e.g. cdw2003, burckhardt_dry_asphalt)",
+        )
+        sub.add_argument(
+            "--friction-model", choices=FRICTION_MODELS, help="friction model for the preset"
+        )
 
     sim = commands.add_parser("simulate", help="run the bench open loop for a voltage profile")
     parameter_options(sim)
     profile = sim.add_mutually_exclusive_group()
     profile.add_argument("--voltage", type=float, default=0.0, help="constant voltage command [V]")
-    profile.add_argument("--sine", type=float, nargs=3, metavar=("OFFSET", "AMPLITUDE", "FREQUENCY"), help="V(t) = offset + amplitude·sin(2π·f·t)")
-    profile.add_argument("--voltage-csv", help="CSV of 'time, voltage' rows, each held until the next")
+    profile.add_argument(
+        "--sine",
+        type=float,
+        nargs=3,
+        metavar=("OFFSET", "AMPLITUDE", "FREQUENCY"),
+        help="V(t) = offset + amplitude·sin(2π·f·t)",
+    )
+    profile.add_argument(
+        "--voltage-csv", help="CSV of 'time, voltage' rows, each held until the next"
+    )
     sim.add_argument("--duration", type=float, default=10.0, help="run length [s] (default 10)")
     sim.add_argument("--period", type=float, default=1e-3, help="control period [s] (default 1e-3)")
-    sim.add_argument("--speed", type=float, help="start in steady rolling at this roller surface speed [m/s] (default: at rest)")
+    sim.add_argument(
+        "--speed",
+        type=float,
+        help="start in steady rolling at this roller surface speed [m/s] (default: at rest)",
+    )
     sim.add_argument("--integrator", choices=("fixed_step", "adaptive"), default="fixed_step")
-    sim.add_argument("--stateless", action="store_true", help="use the friction model's steady-state map (no friction state)")
-    sim.add_argument("--brake-torque", type=float, default=0.0, help="constant roller brake torque [N·m]")
+    sim.add_argument(
+        "--stateless",
+        action="store_true",
+        help="use the friction model's steady-state map (no friction state)",
+    )
+    sim.add_argument(
+        "--brake-torque", type=float, default=0.0, help="constant roller brake torque [N·m]"
+    )
     sim.add_argument("--csv", help="write the time series to this CSV file")
     sim.set_defaults(handler=_simulate)
 
-    check = commands.add_parser("consistency", help="consistency report of a parameter set (MODEL.md §4, §7)")
+    check = commands.add_parser(
+        "consistency", help="consistency report of a parameter set (MODEL.md §4, §7)"
+    )
     parameter_options(check)
-    check.add_argument("--speed", type=float, default=8.0, help="reference cruise speed [m/s] (default 8)")
-    check.add_argument("--acceleration", type=float, default=1.0, help="acceleration for the speed limit [m/s²] (default 1)")
+    check.add_argument(
+        "--speed", type=float, default=8.0, help="reference cruise speed [m/s] (default 8)"
+    )
+    check.add_argument(
+        "--acceleration",
+        type=float,
+        default=1.0,
+        help="acceleration for the speed limit [m/s²] (default 1)",
+    )
     check.set_defaults(handler=_consistency)
 
-    listing = commands.add_parser("parameter-sets", help="list parameter sets, friction presets and models")
+    listing = commands.add_parser(
+        "parameter-sets", help="list parameter sets, friction presets and models"
+    )
     listing.set_defaults(handler=_list)
     return parser
 

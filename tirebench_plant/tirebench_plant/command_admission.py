@@ -38,9 +38,9 @@ import random
 
 class Admission(enum.Enum):
     ACCEPTED = "accepted"
-    FOREIGN = "foreign"      # another run, or not an answer to a sample of this run
+    FOREIGN = "foreign"  # another run, or not an answer to a sample of this run
     DUPLICATE = "duplicate"  # a second answer for a step already answered
-    LATE = "late"            # a valid answer that comes too late to be applied (not a fault)
+    LATE = "late"  # a valid answer that comes too late to be applied (not a fault)
 
 
 class CommandAdmission:
@@ -87,7 +87,9 @@ class CommandAdmission:
         conflict, self._conflict = self._conflict, False
         return conflict
 
-    def admit(self, run_id: int, step: int, token: int, current_step: int, lockstep: bool) -> Admission:
+    def admit(
+        self, run_id: int, step: int, token: int, current_step: int, lockstep: bool
+    ) -> Admission:
         """Decide about one command; ``current_step`` is the newest sample published."""
         if not self.check_identity:
             if step == current_step if lockstep else step <= current_step:

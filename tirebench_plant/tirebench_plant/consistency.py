@@ -106,7 +106,13 @@ def consistency_report(
     rolling_speed = v / p.tire_radius
     created_per_ampere = (p.torque_constant - p.back_emf_constant) * rolling_speed
     if p.is_motor_conservative:
-        findings.append(Finding("motor_conservative", "info", f"K_f = K_m = {p.torque_constant:g}: the motor model conserves energy"))
+        findings.append(
+            Finding(
+                "motor_conservative",
+                "info",
+                f"K_f = K_m = {p.torque_constant:g}: the motor model conserves energy",
+            )
+        )
     else:
         values = {
             "torque_constant": p.torque_constant,
@@ -135,7 +141,11 @@ def consistency_report(
     # Friction for the reference cruise.
     needed = abs(cruise.friction_coefficient)
     reach = abs(cruise.friction_peak.friction_coefficient)
-    values = {"friction_needed": needed, "friction_peak": reach, "peak_slip": cruise.friction_peak.slip_velocity}
+    values = {
+        "friction_needed": needed,
+        "friction_peak": reach,
+        "peak_slip": cruise.friction_peak.slip_velocity,
+    }
     if cruise.friction_feasible:
         findings.append(
             Finding(
@@ -185,7 +195,11 @@ def consistency_report(
 
     # Supply and current at the cruise, and the speed limits.
     if cruise.friction_feasible:
-        severity: Severity = "error" if abs(cruise.voltage) > p.supply_voltage or abs(cruise.current) > p.current_limit else "info"
+        severity: Severity = (
+            "error"
+            if abs(cruise.voltage) > p.supply_voltage or abs(cruise.current) > p.current_limit
+            else "info"
+        )
         findings.append(
             Finding(
                 "cruise_supply",
@@ -196,7 +210,9 @@ def consistency_report(
             )
         )
     cruise_limit, cruise_reason = speed_limit(p, friction_model=model)
-    accel_limit, accel_reason = speed_limit(p, roller_surface_acceleration=reference_acceleration, friction_model=model)
+    accel_limit, accel_reason = speed_limit(
+        p, roller_surface_acceleration=reference_acceleration, friction_model=model
+    )
     findings.append(
         Finding(
             "speed_limit",
@@ -209,9 +225,24 @@ def consistency_report(
 
     # Reference masses.
     for code, value, expected, text in (
-        ("tire_inertia_vs_mass", p.tire_inertia, 0.5 * p.tire_mass * p.tire_radius**2, "I1 vs ½·m1·R1²"),
-        ("roller_inertia_vs_mass", p.roller_inertia, 0.5 * p.roller_mass * p.roller_radius**2, "I2 vs ½·m2·R2²"),
-        ("normal_load_vs_mass", p.normal_load, p.quarter_vehicle_mass * p.gravity / 4.0, "F_n vs m_eq·g/4"),
+        (
+            "tire_inertia_vs_mass",
+            p.tire_inertia,
+            0.5 * p.tire_mass * p.tire_radius**2,
+            "I1 vs ½·m1·R1²",
+        ),
+        (
+            "roller_inertia_vs_mass",
+            p.roller_inertia,
+            0.5 * p.roller_mass * p.roller_radius**2,
+            "I2 vs ½·m2·R2²",
+        ),
+        (
+            "normal_load_vs_mass",
+            p.normal_load,
+            p.quarter_vehicle_mass * p.gravity / 4.0,
+            "F_n vs m_eq·g/4",
+        ),
     ):
         if expected > 0.0:
             mismatch = value / expected - 1.0
@@ -227,9 +258,13 @@ def consistency_report(
     # Time scales.
     sim = BenchSimulator(p, model)
     if cruise.friction_feasible:
-        sim.reset(current=cruise.current, tire_speed=cruise.tire_speed, roller_speed=cruise.roller_speed)
+        sim.reset(
+            current=cruise.current, tire_speed=cruise.tire_speed, roller_speed=cruise.roller_speed
+        )
         substeps = sim.substep_count(1e-3)
-        step_text = f"; the fixed-step integrator takes {substeps} sub-step(s) per 1 ms at the cruise"
+        step_text = (
+            f"; the fixed-step integrator takes {substeps} sub-step(s) per 1 ms at the cruise"
+        )
     else:
         substeps, step_text = math.nan, ""
     findings.append(
@@ -237,7 +272,10 @@ def consistency_report(
             "time_scales",
             "info",
             f"electrical time constant L/R = {p.armature_inductance / p.armature_resistance * 1e3:.3g} ms{step_text}",
-            {"electrical_time_constant": p.armature_inductance / p.armature_resistance, "substeps_per_ms": substeps},
+            {
+                "electrical_time_constant": p.armature_inductance / p.armature_resistance,
+                "substeps_per_ms": substeps,
+            },
         )
     )
     return ConsistencyReport(

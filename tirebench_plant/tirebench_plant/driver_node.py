@@ -64,18 +64,41 @@ from tirebench_plant.hardware.driver_core import DriverCore, DriverSettings, Pla
 from tirebench_plant.hardware.link import DeviceLink
 from tirebench_plant.hardware.link_supervisor import LinkSupervisor
 from tirebench_plant.hardware.protocol import Fault
-from tirebench_plant.node_parameters import bench_parameters, check_overrides_used, declare, hold_at_rating
+from tirebench_plant.node_parameters import (
+    bench_parameters,
+    check_overrides_used,
+    declare,
+    hold_at_rating,
+)
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import ParameterError
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 
 OWN_PARAMETERS = (
-    "device", "baudrate", "command_timeout", "device_watchdog_timeout", "velocity_estimator",
-    "velocity_bandwidth", "difference_window", "acceleration_bandwidth", "tire_counts_per_revolution",
-    "roller_counts_per_revolution", "current_sensor.gain", "current_sensor.offset", "load_cell.gain",
-    "load_cell.offset", "torque_sensor.gain", "torque_sensor.offset", "over_current_limit",
-    "tire_speed_limit", "roller_speed_limit", "reset_speed_tolerance", "reconnect_interval",
-    "link_timeout", "autostart", "publish_clock",
+    "device",
+    "baudrate",
+    "command_timeout",
+    "device_watchdog_timeout",
+    "velocity_estimator",
+    "velocity_bandwidth",
+    "difference_window",
+    "acceleration_bandwidth",
+    "tire_counts_per_revolution",
+    "roller_counts_per_revolution",
+    "current_sensor.gain",
+    "current_sensor.offset",
+    "load_cell.gain",
+    "load_cell.offset",
+    "torque_sensor.gain",
+    "torque_sensor.offset",
+    "over_current_limit",
+    "tire_speed_limit",
+    "roller_speed_limit",
+    "reset_speed_tolerance",
+    "reconnect_interval",
+    "link_timeout",
+    "autostart",
+    "publish_clock",
 ) + node_runtime.LIFELINE_PARAMETERS
 LINK_DIAGNOSTIC_NAME = "tirebench: device link"
 
@@ -84,12 +107,17 @@ class DriverNode(Node):
     """ROS face of the hardware bench; the logic is :class:`DriverCore`'s."""
 
     def __init__(self) -> None:
-        super().__init__("driver", namespace=topics.NAMESPACE,
-                         automatically_declare_parameters_from_overrides=False)
+        super().__init__(
+            "driver",
+            namespace=topics.NAMESPACE,
+            automatically_declare_parameters_from_overrides=False,
+        )
         self.params = bench_parameters(self, OWN_PARAMETERS)
-        for name, default, rating in (("tire_speed_limit", 200.0, "tire_speed_rating"),
-                                      ("roller_speed_limit", 70.0, "roller_speed_rating"),
-                                      ("over_current_limit", 0.0, "driver_current_rating")):
+        for name, default, rating in (
+            ("tire_speed_limit", 200.0, "tire_speed_rating"),
+            ("roller_speed_limit", 70.0, "roller_speed_rating"),
+            ("over_current_limit", 0.0, "driver_current_rating"),
+        ):
             hold_at_rating(self, name, default, rating, self.params)
         d = lambda name, default, text: declare(self, name, default, text)  # noqa: E731
         device = str(d("device", str(default_link_path()), "serial device or symlink"))
@@ -99,19 +127,37 @@ class DriverNode(Node):
                 command_timeout=float(d("command_timeout", 0.0, "0 = auto [s]")),
                 device_watchdog_timeout=float(d("device_watchdog_timeout", 0.0, "0 = auto [s]")),
                 velocity_estimator=str(d("velocity_estimator", "kalman", "kalman | difference")),
-                velocity_bandwidth=float(d("velocity_bandwidth", 150.0, "Kalman bandwidth [rad/s]")),
+                velocity_bandwidth=float(
+                    d("velocity_bandwidth", 150.0, "Kalman bandwidth [rad/s]")
+                ),
                 difference_window=int(d("difference_window", 8, "difference window [periods]")),
-                acceleration_bandwidth=float(d("acceleration_bandwidth", 20.0, "mu filters [rad/s]")),
-                tire_counts_per_revolution=int(d("tire_counts_per_revolution", 0, "0 = the device's")),
-                roller_counts_per_revolution=int(d("roller_counts_per_revolution", 0, "0 = the device's")),
+                acceleration_bandwidth=float(
+                    d("acceleration_bandwidth", 20.0, "mu filters [rad/s]")
+                ),
+                tire_counts_per_revolution=int(
+                    d("tire_counts_per_revolution", 0, "0 = the device's")
+                ),
+                roller_counts_per_revolution=int(
+                    d("roller_counts_per_revolution", 0, "0 = the device's")
+                ),
                 current_calibration=LinearCalibration(
                     float(d("current_sensor.gain", 10.0 / 4096.0, "[A/count]")),
-                    float(d("current_sensor.offset", 2048.0, "[counts]")), "A"),
-                load_calibration=LinearCalibration(float(d("load_cell.gain", 1e-3, "[N/count]")),
-                                                   float(d("load_cell.offset", 0.0, "[counts]")), "N"),
-                torque_calibration=LinearCalibration(float(d("torque_sensor.gain", 1e-5, "[N m/count]")),
-                                                     float(d("torque_sensor.offset", 0.0, "[counts]")), "N m"),
-                over_current_limit=float(d("over_current_limit", 0.0, "0 = 1.2 x current_limit [A]")),
+                    float(d("current_sensor.offset", 2048.0, "[counts]")),
+                    "A",
+                ),
+                load_calibration=LinearCalibration(
+                    float(d("load_cell.gain", 1e-3, "[N/count]")),
+                    float(d("load_cell.offset", 0.0, "[counts]")),
+                    "N",
+                ),
+                torque_calibration=LinearCalibration(
+                    float(d("torque_sensor.gain", 1e-5, "[N m/count]")),
+                    float(d("torque_sensor.offset", 0.0, "[counts]")),
+                    "N m",
+                ),
+                over_current_limit=float(
+                    d("over_current_limit", 0.0, "0 = 1.2 x current_limit [A]")
+                ),
                 tire_speed_limit=float(d("tire_speed_limit", 200.0, "trip [rad/s]")),
                 roller_speed_limit=float(d("roller_speed_limit", 70.0, "trip [rad/s]")),
                 reset_speed_tolerance=float(d("reset_speed_tolerance", 0.5, "[rad/s]")),
@@ -122,34 +168,55 @@ class DriverNode(Node):
         reconnect_interval = float(d("reconnect_interval", 0.2, "[s]"))
         link_timeout = float(d("link_timeout", 1.0, "[s]"))
         self.publish_clock = bool(d("publish_clock", True, "publish /clock with the bench time"))
-        check_overrides_used(self)  # every parameter is declared (read-only): a misspelt -p stops here
+        check_overrides_used(
+            self
+        )  # every parameter is declared (read-only): a misspelt -p stops here
         self.run_id = 0  # of the last reset (0 = no run)
         self.foreign_commands = 0
         self.command_conflict = False
 
-        self.state_publisher = self.create_publisher(PlantState, topics.PLANT_STATE, topics.BENCH_QOS)
+        self.state_publisher = self.create_publisher(
+            PlantState, topics.PLANT_STATE, topics.BENCH_QOS
+        )
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
         self.diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
+        )
 
         self.first_fault_step: int | None = None
         self.link = DeviceLink(device, baudrate=baudrate)
         self.core = DriverCore(self.params, settings, send=self.link.send, on_event=self._on_event)
-        self.supervisor = LinkSupervisor(self.link, self.core, on_sample=self._publish_sample,
-                                         on_event=self._on_event, reconnect_interval=reconnect_interval,
-                                         link_timeout=link_timeout)
+        self.supervisor = LinkSupervisor(
+            self.link,
+            self.core,
+            on_sample=self._publish_sample,
+            on_event=self._on_event,
+            reconnect_interval=reconnect_interval,
+            link_timeout=link_timeout,
+        )
         # Commands are the hot path: the main loop takes them by hand (node_runtime), the
         # executor only serves the services and the diagnostics timer.
         self.command_subscription = self.create_subscription(
-            MotorCommand, topics.MOTOR_COMMAND, self._on_command, topics.BENCH_QOS,
-            callback_group=ManualTakeGroup())
+            MotorCommand,
+            topics.MOTOR_COMMAND,
+            self._on_command,
+            topics.BENCH_QOS,
+            callback_group=ManualTakeGroup(),
+        )
         self.create_service(ResetBench, topics.RESET_SERVICE, self._on_reset)
-        self.create_service(SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop)
+        self.create_service(
+            SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop
+        )
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"driver ready: device {device}, parameter set {self.params.name!r}, estimator "
-            f"{settings.velocity_estimator}" + ("" if self.params.is_motor_conservative else
-                                               " (K_f != K_m: the motor model is not energy-conserving)"))
+            f"{settings.velocity_estimator}"
+            + (
+                ""
+                if self.params.is_motor_conservative
+                else " (K_f != K_m: the motor model is not energy-conserving)"
+            )
+        )
         self.supervisor.start()
 
     def shutdown(self) -> None:
@@ -164,13 +231,22 @@ class DriverNode(Node):
     # -- link thread -----------------------------------------------------------------
     def _publish_sample(self, sample: PlantSample) -> None:
         message = plant_state_message(
-            params=self.params, step=sample.step, time=sample.time, tire_speed=sample.tire_speed,
-            roller_speed=sample.roller_speed, current=sample.current, status=sample.status,
-            applied_voltage=sample.applied_voltage, counters=sample.counters,
+            params=self.params,
+            step=sample.step,
+            time=sample.time,
+            tire_speed=sample.tire_speed,
+            roller_speed=sample.roller_speed,
+            current=sample.current,
+            status=sample.status,
+            applied_voltage=sample.applied_voltage,
+            counters=sample.counters,
             emergency_stop_latched=sample.emergency_stop_latched,
-            over_current_tripped=sample.over_current_tripped, over_speed_tripped=sample.over_speed_tripped,
-            friction_coefficient=sample.friction_coefficient, friction_source=int(sample.friction_source),
-            normal_load=sample.normal_load)
+            over_current_tripped=sample.over_current_tripped,
+            over_speed_tripped=sample.over_speed_tripped,
+            friction_coefficient=sample.friction_coefficient,
+            friction_source=int(sample.friction_source),
+            normal_load=sample.normal_load,
+        )
         message.command_timeout = sample.command_timeout
         # Run identity: the run of the last reset; commands of another run are dropped in
         # _on_command (the driver checks the run only, not the per-sample token).
@@ -203,10 +279,17 @@ class DriverNode(Node):
             return
         self.core.on_command(int(command.step), float(command.voltage))
 
-    def _on_reset(self, request: ResetBench.Request, response: ResetBench.Response) -> ResetBench.Response:
+    def _on_reset(
+        self, request: ResetBench.Request, response: ResetBench.Response
+    ) -> ResetBench.Response:
         response.success, response.message = self.core.reset(
-            tire_speed=request.tire_speed, roller_speed=request.roller_speed, current=request.current,
-            steady=request.friction_at_steady_state, step=int(request.step), time_=request.time)
+            tire_speed=request.tire_speed,
+            roller_speed=request.roller_speed,
+            current=request.current,
+            steady=request.friction_at_steady_state,
+            step=int(request.step),
+            time_=request.time,
+        )
         if response.success:
             self.run_id = int(request.run_id)
             self.foreign_commands = 0
@@ -218,12 +301,15 @@ class DriverNode(Node):
             self.get_logger().error(response.message)
         return response
 
-    def _on_emergency_stop(self, request: SetEmergencyStop.Request,
-                           response: SetEmergencyStop.Response) -> SetEmergencyStop.Response:
+    def _on_emergency_stop(
+        self, request: SetEmergencyStop.Request, response: SetEmergencyStop.Response
+    ) -> SetEmergencyStop.Response:
         self.core.set_emergency_stop(request.engage)
         response.success = True
         response.latched = self.core.supervisor.emergency_stop_latched
-        response.message = "e-stop latched: 0 V until cleared" if request.engage else "e-stop cleared"
+        response.message = (
+            "e-stop latched: 0 V until cleared" if request.engage else "e-stop cleared"
+        )
         if request.engage:
             self.get_logger().warn(response.message)
         else:
@@ -239,54 +325,80 @@ class DriverNode(Node):
             driver = core.counters
             info = core.info
             plant_values = {
-                "run_id": f"{self.run_id:016x}", "foreign_commands": self.foreign_commands,
+                "run_id": f"{self.run_id:016x}",
+                "foreign_commands": self.foreign_commands,
                 **node_runtime.lifeline_values(),
-                "mode": "hardware", "step": core.last_step if core.last_step is not None else 0,
+                "mode": "hardware",
+                "step": core.last_step if core.last_step is not None else 0,
                 "steps_run": driver.samples_published,
                 "clipped_commands": counters.clipped_commands,
                 "rejected_commands": counters.rejected_commands,
                 "timed_out_steps": counters.timed_out_steps,
-                "deadline_misses": driver.lost_samples, "late_commands": driver.late_commands,
+                "deadline_misses": driver.lost_samples,
+                "late_commands": driver.late_commands,
                 "parameter_set": self.params.name,
                 "motor_energy_conserving": self.params.is_motor_conservative,
                 **limit_values(supervisor.limits),
             }
             plant = plant_diagnostic_status(
                 running=core.running and core.connected,
-                emergency_stop_latched=supervisor.emergency_stop_latched, tripped=supervisor.tripped,
+                emergency_stop_latched=supervisor.emergency_stop_latched,
+                tripped=supervisor.tripped,
                 trip_reason=supervisor.trip_reason,
-                command_timeout=core.last_status.command_timeout or bool(core.device_faults & Fault.WATCHDOG),
-                awaiting_first_command=core.awaiting_first_command, values=plant_values,
-                hardware_id=f"hardware bench on {link.path}")
+                command_timeout=core.last_status.command_timeout
+                or bool(core.device_faults & Fault.WATCHDOG),
+                awaiting_first_command=core.awaiting_first_command,
+                values=plant_values,
+                hardware_id=f"hardware bench on {link.path}",
+            )
             decoder = link.decoder.counters
             link_values = {
-                "state": self.supervisor.state, "device": link.path,
-                "connects": link.counters.connects, "disconnects": link.counters.disconnects,
+                "state": self.supervisor.state,
+                "device": link.path,
+                "connects": link.counters.connects,
+                "disconnects": link.counters.disconnects,
                 "reconnects_during_run": driver.reconnects,
-                "frames_accepted": decoder.frames_accepted, "frames_rejected": decoder.frames_rejected,
+                "frames_accepted": decoder.frames_accepted,
+                "frames_rejected": decoder.frames_rejected,
                 **{f"rejected_{reason}": count for reason, count in decoder.rejected.items()},
-                "samples_received": driver.samples_received, "samples_published": driver.samples_published,
-                "lost_samples": driver.lost_samples, "out_of_order_samples": driver.out_of_order_samples,
+                "samples_received": driver.samples_received,
+                "samples_published": driver.samples_published,
+                "lost_samples": driver.lost_samples,
+                "out_of_order_samples": driver.out_of_order_samples,
                 "republished_samples": driver.republished_samples,
                 "implausible_samples": driver.implausible_samples,
-                "commands_forwarded": driver.commands_forwarded, "stale_commands": driver.stale_commands,
-                "unexpected_commands": driver.unexpected_commands, "ignored_commands": driver.ignored_commands,
+                "commands_forwarded": driver.commands_forwarded,
+                "stale_commands": driver.stale_commands,
+                "unexpected_commands": driver.unexpected_commands,
+                "ignored_commands": driver.ignored_commands,
                 "device_faults": repr(Fault(core.device_faults)),
                 "device_fault_bits": str(int(core.device_faults)),
-                "first_device_fault_step": "" if self.first_fault_step is None else str(self.first_fault_step),
+                "first_device_fault_step": ""
+                if self.first_fault_step is None
+                else str(self.first_fault_step),
                 "device_rx_errors": core.device_rx_errors,
-                "firmware": f"{info.firmware_version >> 8}.{info.firmware_version & 0xFF}" if info else "",
-                "host_paced": core.host_paced, "control_period": core.period,
+                "firmware": f"{info.firmware_version >> 8}.{info.firmware_version & 0xFF}"
+                if info
+                else "",
+                "host_paced": core.host_paced,
+                "control_period": core.period,
             }
         level = DiagnosticStatus.OK
         message = self.supervisor.state_message
         if self.supervisor.state != "connected":
             level = DiagnosticStatus.ERROR
         elif core.device_faults:
-            level, message = DiagnosticStatus.WARN, f"device faults latched: {Fault(core.device_faults)!r}"
-        link_status = DiagnosticStatus(level=level, name=LINK_DIAGNOSTIC_NAME, message=message,
-                                       hardware_id=link.path,
-                                       values=[KeyValue(key=k, value=str(v)) for k, v in link_values.items()])
+            level, message = (
+                DiagnosticStatus.WARN,
+                f"device faults latched: {Fault(core.device_faults)!r}",
+            )
+        link_status = DiagnosticStatus(
+            level=level,
+            name=LINK_DIAGNOSTIC_NAME,
+            message=message,
+            hardware_id=link.path,
+            values=[KeyValue(key=k, value=str(v)) for k, v in link_values.items()],
+        )
         array = DiagnosticArray(status=[plant, link_status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
@@ -299,9 +411,14 @@ def run(node: DriverNode, waiter: MessageWaiter) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_runtime.run_node("driver_node", argv, DriverNode,
-                                 lambda node: [node.command_subscription], run,
-                                 on_stop=DriverNode.shutdown)
+    return node_runtime.run_node(
+        "driver_node",
+        argv,
+        DriverNode,
+        lambda node: [node.command_subscription],
+        run,
+        on_stop=DriverNode.shutdown,
+    )
 
 
 if __name__ == "__main__":

@@ -93,10 +93,16 @@ class BenchDynamics:
     """
 
     def __init__(
-        self, params: BenchParameters, friction_model: FrictionModel | None = None, *, stateless_friction: bool = False
+        self,
+        params: BenchParameters,
+        friction_model: FrictionModel | None = None,
+        *,
+        stateless_friction: bool = False,
     ) -> None:
         self.params = params
-        self.friction_model = make_friction_model(params) if friction_model is None else friction_model
+        self.friction_model = (
+            make_friction_model(params) if friction_model is None else friction_model
+        )
         self.stateless_friction = bool(stateless_friction)
         if self.stateless_friction and isinstance(self.friction_model, LuGreLumped):
             raise ValueError(
@@ -111,7 +117,9 @@ class BenchDynamics:
         model = self.friction_model
         self.state_size = 0 if self.stateless_friction else model.state_size
         if self.stateless_friction:
-            steady = getattr(model, "steady_map_scalar", None) or (lambda s, w2: float(model.steady_map(s, w2)))
+            steady = getattr(model, "steady_map_scalar", None) or (
+                lambda s, w2: float(model.steady_map(s, w2))
+            )
             r1, r2 = p.tire_radius, p.roller_radius
             self._friction = lambda z, s, w1: (0.0, steady(s, (s + r1 * w1) / r2))
         else:
@@ -144,19 +152,37 @@ class BenchDynamics:
 
     # -- the equations ---------------------------------------------------------------
     def derivatives(
-        self, current: float, tire_speed: float, roller_speed: float, friction_state: Any, voltage: float, brake_torque: float
+        self,
+        current: float,
+        tire_speed: float,
+        roller_speed: float,
+        friction_state: Any,
+        voltage: float,
+        brake_torque: float,
     ) -> tuple[float, float, float, Any, float]:
         """(di/dt, dω1/dt, dω2/dt, d(friction state)/dt, μ) — MODEL.md §2."""
         p = self.params
         s = self.roller_radius * roller_speed - self.tire_radius * tire_speed
         dz, mu = self._friction(friction_state, s, tire_speed)
         normal_friction = mu * p.normal_load
-        di = (voltage - p.armature_resistance * current - p.back_emf_constant * tire_speed) / p.armature_inductance
-        dw1 = (p.torque_constant * current - p.tire_viscous_friction * tire_speed + normal_friction * self.tire_radius) / self._tire_inertia
-        dw2 = (-normal_friction * self.roller_radius - self.roller_load.torque(roller_speed) - brake_torque) / p.roller_inertia
+        di = (
+            voltage - p.armature_resistance * current - p.back_emf_constant * tire_speed
+        ) / p.armature_inductance
+        dw1 = (
+            p.torque_constant * current
+            - p.tire_viscous_friction * tire_speed
+            + normal_friction * self.tire_radius
+        ) / self._tire_inertia
+        dw2 = (
+            -normal_friction * self.roller_radius
+            - self.roller_load.torque(roller_speed)
+            - brake_torque
+        ) / p.roller_inertia
         return di, dw1, dw2, dz, mu
 
-    def friction_coefficient(self, tire_speed: float, roller_speed: float, friction_state: Any) -> float:
+    def friction_coefficient(
+        self, tire_speed: float, roller_speed: float, friction_state: Any
+    ) -> float:
         s = self.roller_radius * roller_speed - self.tire_radius * tire_speed
         return float(self._friction(friction_state, s, tire_speed)[1])
 
@@ -173,7 +199,9 @@ class BenchDynamics:
         one its slope; a dynamic one nothing).
         """
         p = self.params
-        c3 = p.normal_load * (p.roller_radius**2 / p.roller_inertia + p.tire_radius**2 / self._tire_inertia)
+        c3 = p.normal_load * (
+            p.roller_radius**2 / p.roller_inertia + p.tire_radius**2 / self._tire_inertia
+        )
         s = self.roller_radius * roller_speed - self.tire_radius * tire_speed
         model = self.friction_model
         transport = 0.0
@@ -195,7 +223,14 @@ class BenchDynamics:
                 transport = self.tire_radius * abs(tire_speed) / model.cell_length
         return max(p.armature_resistance / p.armature_inductance, fastest), transport
 
-    def state(self, time: float, current: float, tire_speed: float, roller_speed: float, friction_state: Any) -> BenchState:
+    def state(
+        self,
+        time: float,
+        current: float,
+        tire_speed: float,
+        roller_speed: float,
+        friction_state: Any,
+    ) -> BenchState:
         s = self.roller_radius * roller_speed - self.tire_radius * tire_speed
         return BenchState(
             time=float(time),
@@ -204,14 +239,26 @@ class BenchDynamics:
             roller_speed=float(roller_speed),
             friction_state=self.external_friction_state(friction_state),
             slip_velocity=float(s),
-            slip_ratio=float(slip_ratio(tire_speed, roller_speed, self.tire_radius, self.roller_radius)),
-            friction_coefficient=self.friction_coefficient(tire_speed, roller_speed, friction_state),
+            slip_ratio=float(
+                slip_ratio(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
+            ),
+            friction_coefficient=self.friction_coefficient(
+                tire_speed, roller_speed, friction_state
+            ),
             roller_surface_speed=float(self.roller_radius * roller_speed),
         )
 
 
 #: Energy terms of the balance, in the order :func:`power_terms` returns them.
-ENERGY_TERMS = ("electrical", "resistive", "tire_viscous", "roller_load", "brake", "friction", "motor_created")
+ENERGY_TERMS = (
+    "electrical",
+    "resistive",
+    "tire_viscous",
+    "roller_load",
+    "brake",
+    "friction",
+    "motor_created",
+)
 
 
 def power_terms(
@@ -281,14 +328,24 @@ class EnergyLedger:
         return self.imbalance - self.motor_created
 
 
-def stored_energy(params: BenchParameters, current: FloatArray, tire_speed: FloatArray, roller_speed: FloatArray) -> FloatArray:
+def stored_energy(
+    params: BenchParameters, current: FloatArray, tire_speed: FloatArray, roller_speed: FloatArray
+) -> FloatArray:
     """½L·i² + ½(I1+J_m)·ω1² + ½I2·ω2² [J] (magnetic + kinetic)."""
     i = np.asarray(current, dtype=float)
     w1 = np.asarray(tire_speed, dtype=float)
     w2 = np.asarray(roller_speed, dtype=float)
-    return 0.5 * (params.armature_inductance * i * i + params.tire_axis_inertia * w1 * w1 + params.roller_inertia * w2 * w2)
+    return 0.5 * (
+        params.armature_inductance * i * i
+        + params.tire_axis_inertia * w1 * w1
+        + params.roller_inertia * w2 * w2
+    )
 
 
 def is_finite_number(value: object) -> bool:
     """True for a real, finite number (bools excluded)."""
-    return isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool) and math.isfinite(value)
+    return (
+        isinstance(value, (int, float, np.floating, np.integer))
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+    )

@@ -18,14 +18,22 @@ FloatArray = NDArray[np.float64]
 SLIP_RATIO_SPEED_FLOOR = 0.01
 
 
-def slip_velocity(tire_speed: ArrayLike, roller_speed: ArrayLike, tire_radius: float, roller_radius: float) -> FloatArray:
+def slip_velocity(
+    tire_speed: ArrayLike, roller_speed: ArrayLike, tire_radius: float, roller_radius: float
+) -> FloatArray:
     """s = R2·ω2 − R1·ω1 [m/s] from ω1, ω2 [rad/s] (MODEL.md §1, thesis (2.9))."""
-    return roller_radius * np.asarray(roller_speed, dtype=float) - tire_radius * np.asarray(tire_speed, dtype=float)
+    return roller_radius * np.asarray(roller_speed, dtype=float) - tire_radius * np.asarray(
+        tire_speed, dtype=float
+    )
 
 
-def slip_ratio(tire_speed: ArrayLike, roller_speed: ArrayLike, tire_radius: float, roller_radius: float) -> FloatArray:
+def slip_ratio(
+    tire_speed: ArrayLike, roller_speed: ArrayLike, tire_radius: float, roller_radius: float
+) -> FloatArray:
     """Signed slip ratio λ [-] from ω1, ω2 [rad/s] (MODEL.md §1)."""
     tire_surface = tire_radius * np.asarray(tire_speed, dtype=float)
     roller_surface = roller_radius * np.asarray(roller_speed, dtype=float)
-    scale = np.maximum(np.maximum(np.abs(roller_surface), np.abs(tire_surface)), SLIP_RATIO_SPEED_FLOOR)
+    scale = np.maximum(
+        np.maximum(np.abs(roller_surface), np.abs(tire_surface)), SLIP_RATIO_SPEED_FLOOR
+    )
     return (roller_surface - tire_surface) / scale

@@ -91,7 +91,11 @@ class NodeParameter:
 
     def coerce(self, value: Any) -> Any:
         """An integer where a double is expected is that double (``-p period:=1`` is 1.0)."""
-        if isinstance(self.default, float) and isinstance(value, int) and not isinstance(value, bool):
+        if (
+            isinstance(self.default, float)
+            and isinstance(value, int)
+            and not isinstance(value, bool)
+        ):
             return float(value)
         return value
 
@@ -99,12 +103,21 @@ class NodeParameter:
         """Why ``value`` is not allowed (None if it is): the one check, at start and at run time."""
         value = self.coerce(value)
         kind = type(self.default)
-        if kind is float and not isinstance(value, float) or kind is not float and type(value) is not kind:
-            return (f"'{self.name}' must be {_type_name(kind)}, got {_type_name(type(value))} {value!r}")
+        if (
+            kind is float
+            and not isinstance(value, float)
+            or kind is not float
+            and type(value) is not kind
+        ):
+            return (
+                f"'{self.name}' must be {_type_name(kind)}, got {_type_name(type(value))} {value!r}"
+            )
         if isinstance(self.allowed, _Range):
             if not self.allowed.contains(float(value)):
-                return (f"'{self.name}' ({self.allowed.symbol}) = {value!r} is outside its allowed "
-                        f"range: {self.allowed.describe()}")
+                return (
+                    f"'{self.name}' ({self.allowed.symbol}) = {value!r} is outside its allowed "
+                    f"range: {self.allowed.describe()}"
+                )
         elif isinstance(self.allowed, tuple) and value not in self.allowed:
             return f"'{self.name}' = {value!r} is not one of {', '.join(self.allowed)}"
         if self.rule is not None:
@@ -116,12 +129,18 @@ class NodeParameter:
 
 
 def _type_name(kind: type) -> str:
-    return {float: "a double", int: "an integer", bool: "a bool (true/false)", str: "a string",
-            list: "a list"}.get(kind, kind.__name__)
+    return {
+        float: "a double",
+        int: "an integer",
+        bool: "a bool (true/false)",
+        str: "a string",
+        list: "a list",
+    }.get(kind, kind.__name__)
 
 
-def descriptor(description: str, allowed: _Range | tuple[str, ...] | None, read_only: bool
-               ) -> ParameterDescriptor:
+def descriptor(
+    description: str, allowed: _Range | tuple[str, ...] | None, read_only: bool
+) -> ParameterDescriptor:
     """A descriptor whose description always carries the full rule, and a range when one
     closed pair of bounds expresses it (an open bound like "> 0" is in the description only)."""
     rule = ""
@@ -136,8 +155,11 @@ def descriptor(description: str, allowed: _Range | tuple[str, ...] | None, read_
                 high = int(min(allowed.high, (1 << 63) - 1))
                 result.integer_range = [IntegerRange(from_value=low, to_value=high, step=0)]
             else:
-                result.floating_point_range = [FloatingPointRange(
-                    from_value=float(allowed.low), to_value=float(allowed.high), step=0.0)]
+                result.floating_point_range = [
+                    FloatingPointRange(
+                        from_value=float(allowed.low), to_value=float(allowed.high), step=0.0
+                    )
+                ]
     elif isinstance(allowed, tuple):
         rule = "one of " + " | ".join(allowed)
     result.description = f"{description}; allowed: {rule}" if rule else description
@@ -152,8 +174,11 @@ def descriptor(description: str, allowed: _Range | tuple[str, ...] | None, read_
 
 def overrides(node: Node) -> dict[str, Any]:
     """The values the command line and the params files give this node (not yet declared)."""
-    return {name: parameter.value for name, parameter in node._parameter_overrides.items()
-            if parameter.type_ != Parameter.Type.NOT_SET}
+    return {
+        name: parameter.value
+        for name, parameter in node._parameter_overrides.items()
+        if parameter.type_ != Parameter.Type.NOT_SET
+    }
 
 
 def declare_parameter(node: Node, spec: NodeParameter, value: Any = None) -> Any:
@@ -172,8 +197,15 @@ def declare_parameter(node: Node, spec: NodeParameter, value: Any = None) -> Any
     return chosen
 
 
-def declare(node: Node, name: str, default: Any, description: str = "", *,
-            allowed: _Range | tuple[str, ...] | None = None, read_only: bool = True) -> Any:
+def declare(
+    node: Node,
+    name: str,
+    default: Any,
+    description: str = "",
+    *,
+    allowed: _Range | tuple[str, ...] | None = None,
+    read_only: bool = True,
+) -> Any:
     """Declare a read-only node parameter (or return it if already declared)."""
     if node.has_parameter(name):
         return node.get_parameter(name).value
@@ -190,7 +222,9 @@ def _raw_parameter_set(name_or_path: str) -> tuple[dict[str, Any], Path]:
     try:
         path = parameter_set_file(name_or_path)
     except ParameterError as error:
-        raise ParameterError([f"'{PARAMETER_SET}': {problem}" for problem in error.problems]) from None
+        raise ParameterError(
+            [f"'{PARAMETER_SET}': {problem}" for problem in error.problems]
+        ) from None
     return bench_block(read_parameter_file(path)), path.resolve().parent
 
 
@@ -213,9 +247,13 @@ def bench_parameters(node: Node, own_parameters: Iterable[str]) -> BenchParamete
         if name in own or name.split(".")[0] in ROS_BUILTIN_PARAMETERS:
             continue
         given[name] = value
-    set_name = declare(node, PARAMETER_SET, "bench",
-                       "bench parameter set: a shipped name or a YAML path; "
-                       "ignored when a complete set comes with --params-file")
+    set_name = declare(
+        node,
+        PARAMETER_SET,
+        "bench",
+        "bench parameter set: a shipped name or a YAML path; "
+        "ignored when a complete set comes with --params-file",
+    )
     if "name" in given:
         params = parameters_from_mapping(given, source=_source(node))
     else:
@@ -224,9 +262,11 @@ def bench_parameters(node: Node, own_parameters: Iterable[str]) -> BenchParamete
             # Another friction model: the set's own friction values do not apply to it.
             base = {key: value for key, value in base.items() if not key.startswith("friction.")}
         base.update(given)
-        params = parameters_from_mapping(base, base_directory=directory,
-                                         source=f"parameter set {set_name!r} with the overrides of "
-                                         + _source(node))
+        params = parameters_from_mapping(
+            base,
+            base_directory=directory,
+            source=f"parameter set {set_name!r} with the overrides of " + _source(node),
+        )
     declare_bench(node, params)
     return params
 
@@ -245,7 +285,10 @@ def bench_descriptions() -> dict[str, tuple[str, _Range | tuple[str, ...] | None
         "name": ("the parameter set's name", None),
         "friction.model": ("friction model of MODEL.md §3", FRICTION_MODELS),
         "friction.preset": ("friction preset the values were resolved from (MODEL.md §7)", None),
-        "friction.load_distribution": ("normal-load distribution w(ζ) over the patch", LOAD_DISTRIBUTIONS),
+        "friction.load_distribution": (
+            "normal-load distribution w(ζ) over the patch",
+            LOAD_DISTRIBUTIONS,
+        ),
     }
     docs = {**_attribute_docs(BenchParameters)}
     for name, allowed in BenchParameters.RANGES.items():
@@ -253,7 +296,10 @@ def bench_descriptions() -> dict[str, tuple[str, _Range | tuple[str, ...] | None
     for family in (LuGreParameters, BurckhardtParameters, MagicFormulaParameters):
         docs = _attribute_docs(family)
         for name, allowed in family.RANGES.items():
-            found[f"friction.{name}"] = (docs.get(name, f"{allowed.symbol} [{allowed.unit}]"), allowed)
+            found[f"friction.{name}"] = (
+                docs.get(name, f"{allowed.symbol} [{allowed.unit}]"),
+                allowed,
+            )
     return found
 
 
@@ -264,7 +310,12 @@ def _attribute_docs(cls: type) -> dict[str, str]:
     for line in (cls.__doc__ or "").splitlines():
         stripped = line.strip()
         head, sep, rest = stripped.partition(": ")
-        if sep and head.isidentifier() and line.startswith(" " * 8) and not line.startswith(" " * 12):
+        if (
+            sep
+            and head.isidentifier()
+            and line.startswith(" " * 8)
+            and not line.startswith(" " * 12)
+        ):
             current = head
             docs[head] = rest
         elif current and stripped and line.startswith(" " * 12):
@@ -281,11 +332,15 @@ def declare_bench(node: Node, params: BenchParameters, prefix: str = "") -> None
         if node.has_parameter(prefix + name):
             continue
         text, allowed = described.get(name, ("", None))
-        if isinstance(value, int) and not isinstance(value, bool) and not (
-                isinstance(allowed, _Range) and allowed.integer):
+        if (
+            isinstance(value, int)
+            and not isinstance(value, bool)
+            and not (isinstance(allowed, _Range) and allowed.integer)
+        ):
             value = float(value)
-        node.declare_parameter(prefix + name, value, descriptor(text, allowed, read_only=True),
-                               ignore_override=True)
+        node.declare_parameter(
+            prefix + name, value, descriptor(text, allowed, read_only=True), ignore_override=True
+        )
 
 
 def declare_friction_map(node: Node, prefix: str, friction: Any) -> None:
@@ -301,12 +356,18 @@ def declare_friction_map(node: Node, prefix: str, friction: Any) -> None:
         if node.has_parameter(prefix + name):
             continue
         text, allowed = described.get(f"friction.{name}", ("", None))
-        if isinstance(value, int) and not isinstance(value, bool) and not (
-                isinstance(allowed, _Range) and allowed.integer):
+        if (
+            isinstance(value, int)
+            and not isinstance(value, bool)
+            and not (isinstance(allowed, _Range) and allowed.integer)
+        ):
             value = float(value)
-        node.declare_parameter(prefix + name, value,
-                               descriptor(f"controller's map μ̂: {text}", allowed, read_only=True),
-                               ignore_override=True)
+        node.declare_parameter(
+            prefix + name,
+            value,
+            descriptor(f"controller's map μ̂: {text}", allowed, read_only=True),
+            ignore_override=True,
+        )
 
 
 def check_overrides_used(node: Node) -> None:
@@ -315,8 +376,11 @@ def check_overrides_used(node: Node) -> None:
     from tirebench_plant.node_runtime import LIFELINE_PARAMETERS
 
     declared = set(node._parameters) | set(LIFELINE_PARAMETERS)
-    unknown = [name for name in overrides(node)
-               if name not in declared and name.split(".")[0] not in ROS_BUILTIN_PARAMETERS]
+    unknown = [
+        name
+        for name in overrides(node)
+        if name not in declared and name.split(".")[0] not in ROS_BUILTIN_PARAMETERS
+    ]
     if unknown:
         problems = []
         for name in unknown:
@@ -326,7 +390,9 @@ def check_overrides_used(node: Node) -> None:
         raise ParameterError(problems, _source(node))
 
 
-def hold_at_rating(node: Node, name: str, default: float, rating_key: str, params: BenchParameters) -> None:
+def hold_at_rating(
+    node: Node, name: str, default: float, rating_key: str, params: BenchParameters
+) -> None:
     """A safety trip given (or defaulting) above its rating is warned about and held at the rating.
 
     Rewrites the node's override of ``name`` so that what is then declared —
@@ -335,18 +401,28 @@ def hold_at_rating(node: Node, name: str, default: float, rating_key: str, param
     given = overrides(node).get(name)
     value = default if given is None else given
     rating = float(getattr(params, rating_key))
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) \
-            and value > rating:
+    if (
+        isinstance(value, (int, float))
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+        and value > rating
+    ):
         node.get_logger().warn(
             f"'{name}' = {value!r} is above '{rating_key}' = {rating:g}: the trip is held at the "
-            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data sheet")
+            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data sheet"
+        )
         node._parameter_overrides[name] = Parameter(name, value=rating)
 
 
-MODE = NodeParameter("mode", "lockstep", "lockstep: the plant owns simulated time; realtime: "
-                     "a wall-clock period", MODES)
-CONTROL_PERIOD = NodeParameter("control_period", 1e-3, "T, control period [s]",
-                               _Range("T", "s", low=1e-5, high=1.0))
+MODE = NodeParameter(
+    "mode",
+    "lockstep",
+    "lockstep: the plant owns simulated time; realtime: a wall-clock period",
+    MODES,
+)
+CONTROL_PERIOD = NodeParameter(
+    "control_period", 1e-3, "T, control period [s]", _Range("T", "s", low=1e-5, high=1.0)
+)
 
 
 def declare_mode_and_period(node: Node) -> tuple[str, float]:
@@ -358,8 +434,11 @@ def declare_mode_and_period(node: Node) -> tuple[str, float]:
 # run time
 
 
-def install_validator(node: Node, check: Callable[[Parameter], str | None],
-                      accept: Callable[[Sequence[Parameter]], None]) -> None:
+def install_validator(
+    node: Node,
+    check: Callable[[Parameter], str | None],
+    accept: Callable[[Sequence[Parameter]], None],
+) -> None:
     """Refuse a change ``check`` finds a problem with (the reason goes back to the caller);
     hand an accepted batch to ``accept`` (which stages it for the next step)."""
 
@@ -406,17 +485,22 @@ class ChangeAnnouncer:
         from tirebench_plant import topics
 
         self.node = node
-        self.publisher = node.create_publisher(ParameterEvent, topics.PARAMETER_CHANGES, topics.BENCH_QOS)
+        self.publisher = node.create_publisher(
+            ParameterEvent, topics.PARAMETER_CHANGES, topics.BENCH_QOS
+        )
 
     def announce(self, parameters: Sequence[Parameter], step: int, bench_time: float) -> None:
         from rcl_interfaces.msg import ParameterEvent
 
         from tirebench_plant.plant_report import stamp_from_seconds
 
-        event = ParameterEvent(node=self.node.get_fully_qualified_name(),
-                               changed_parameters=[p.to_parameter_msg() for p in parameters])
+        event = ParameterEvent(
+            node=self.node.get_fully_qualified_name(),
+            changed_parameters=[p.to_parameter_msg() for p in parameters],
+        )
         event.stamp = stamp_from_seconds(bench_time)
         self.publisher.publish(event)
         text = ", ".join(f"{p.name} = {p.value!r}" for p in parameters)
-        self.node.get_logger().info(f"parameter change applies from step {step} "
-                                    f"(t = {bench_time:.6g} s): {text}")
+        self.node.get_logger().info(
+            f"parameter change applies from step {step} (t = {bench_time:.6g} s): {text}"
+        )

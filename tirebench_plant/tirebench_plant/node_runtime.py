@@ -42,7 +42,6 @@ from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 import rclpy
-
 from rclpy.callback_groups import CallbackGroup
 from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -51,7 +50,6 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
-
 
 _stop_requested = False
 _lifeline_deadline = math.inf  # monotonic time after which the launcher counts as gone
@@ -62,8 +60,12 @@ LIFELINE_POLL = 0.05  # s between looks (taken by hand: a busy loop never starve
 LIFELINE_PARAMETERS = ("lifeline", "lifeline_timeout")
 LIFELINE_TOPIC = "/tirebench/lifeline"
 LIFELINE_PERIOD = 0.1  # s between the launcher's heartbeats
-DEFAULT_LIFELINE_TIMEOUT = 0.75  # s: 7 heartbeats missed; with the stop (≈ 0.5 s measured) within 2 s
-STARTUP_GRACE = 10.0  # s for the first heartbeat after the node starts (discovery, a loaded machine)
+DEFAULT_LIFELINE_TIMEOUT = (
+    0.75  # s: 7 heartbeats missed; with the stop (≈ 0.5 s measured) within 2 s
+)
+STARTUP_GRACE = (
+    10.0  # s for the first heartbeat after the node starts (discovery, a loaded machine)
+)
 
 
 def _request_stop(signum: int, _frame: object) -> None:
@@ -131,8 +133,8 @@ class Lifeline:
     """
 
     def __init__(self, node: Node, run_id: int, timeout: float) -> None:
-        from std_msgs.msg import UInt64
         from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import UInt64
 
         global _lifeline, _lifeline_deadline, _lifeline_poll_at
         self.run_id = run_id
@@ -142,9 +144,12 @@ class Lifeline:
         # Taken by hand from :func:`running`, not by the executor: a node whose loop never
         # waits (commands always ready) spins its executor rarely.
         self.subscription = node.create_subscription(
-            UInt64, LIFELINE_TOPIC, lambda _m: None,
+            UInt64,
+            LIFELINE_TOPIC,
+            lambda _m: None,
             QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT),
-            callback_group=ManualTakeGroup())
+            callback_group=ManualTakeGroup(),
+        )
         _lifeline = self
         _lifeline_deadline = time.monotonic() + max(STARTUP_GRACE, timeout)
         _lifeline_poll_at = time.monotonic()
@@ -162,14 +167,29 @@ class Lifeline:
     def from_parameters(cls, node: Node) -> Lifeline | None:
         from tirebench_plant.node_parameters import declare
 
-        text = str(declare(node, "lifeline", "", "run id of the launcher whose heartbeat this node "
-                                                  "watches; '' = none (started by hand)"))
-        timeout = float(declare(node, "lifeline_timeout", DEFAULT_LIFELINE_TIMEOUT,
-                                "stop when the launcher's heartbeat is missing this long [s]"))
+        text = str(
+            declare(
+                node,
+                "lifeline",
+                "",
+                "run id of the launcher whose heartbeat this node "
+                "watches; '' = none (started by hand)",
+            )
+        )
+        timeout = float(
+            declare(
+                node,
+                "lifeline_timeout",
+                DEFAULT_LIFELINE_TIMEOUT,
+                "stop when the launcher's heartbeat is missing this long [s]",
+            )
+        )
         if not text:
             return None
         if not (math.isfinite(timeout) and timeout > 0):
-            raise ValueError(f"'lifeline_timeout' = {timeout!r} s must be a positive number of seconds")
+            raise ValueError(
+                f"'lifeline_timeout' = {timeout!r} s must be a positive number of seconds"
+            )
         return cls(node, parse_run_id(text), timeout)
 
 
@@ -197,23 +217,30 @@ class MessageWaiter:
             parameter services.
     """
 
-    def __init__(self, node: Node, subscriptions: Sequence[Subscription],
-                 executor: Executor | None = None, service_period: float = 0.02) -> None:
+    def __init__(
+        self,
+        node: Node,
+        subscriptions: Sequence[Subscription],
+        executor: Executor | None = None,
+        service_period: float = 0.02,
+    ) -> None:
         self.subscriptions = list(subscriptions)
         self.executor = executor
         self.service_period = service_period
         self._next_service = 0.0
         self._context = node.context
-        self._wait_set = _rclpy.WaitSet(len(self.subscriptions), 1, 0, 0, 0, 0,
-                                        self._context.handle)
+        self._wait_set = _rclpy.WaitSet(
+            len(self.subscriptions), 1, 0, 0, 0, 0, self._context.handle
+        )
         self._sigint = SignalHandlerGuardCondition(context=self._context)
 
     def watch(self, subscriptions: Sequence[Subscription]) -> None:
         """Wait on ``subscriptions`` from now on (for a node that subscribes as topics appear)."""
         if list(subscriptions) != self.subscriptions:
             self.subscriptions = list(subscriptions)
-            self._wait_set = _rclpy.WaitSet(len(self.subscriptions), 1, 0, 0, 0, 0,
-                                            self._context.handle)
+            self._wait_set = _rclpy.WaitSet(
+                len(self.subscriptions), 1, 0, 0, 0, 0, self._context.handle
+            )
 
     @staticmethod
     def take(subscription: Subscription) -> Any | None:
@@ -269,7 +296,11 @@ def check_parameter_files(argv: list[str]) -> str | None:
     file is one line naming the file and the key.  Returns that line, or None.
     """
     from tirebench_plant import node_parameters
-    from tirebench_plant.parameter_file import ParameterFileError, read_parameter_file, ros_args_parameter_files
+    from tirebench_plant.parameter_file import (
+        ParameterFileError,
+        read_parameter_file,
+        ros_args_parameter_files,
+    )
 
     files = ros_args_parameter_files(argv)
     node_parameters.parameter_files[:] = files
@@ -290,10 +321,14 @@ def one_line(error: ValueError) -> str:
     return " ".join(str(error).split())
 
 
-def run_node(program: str, argv: list[str] | None, make_node: Callable[[], NodeT],
-             hot_subscriptions: Callable[[NodeT], Sequence[Subscription]],
-             loop: Callable[[NodeT, MessageWaiter], None],
-             on_stop: Callable[[NodeT], None] | None = None) -> int:
+def run_node(
+    program: str,
+    argv: list[str] | None,
+    make_node: Callable[[], NodeT],
+    hot_subscriptions: Callable[[NodeT], Sequence[Subscription]],
+    loop: Callable[[NodeT, MessageWaiter], None],
+    on_stop: Callable[[NodeT], None] | None = None,
+) -> int:
     """The whole life of a tirebench node process; its ``main`` returns this.
 
     Starts rclpy (:func:`init`), builds the node — a ValueError (bad parameter,
@@ -325,8 +360,12 @@ def run_node(program: str, argv: list[str] | None, make_node: Callable[[], NodeT
     finally:
         lost = lifeline_lost()
         if lost:
-            print(f"{program}: lifeline of launcher run {_lifeline.run_hex} lost (no heartbeat "
-                  f"for {_lifeline.timeout:g} s): stopping", file=sys.stderr, flush=True)
+            print(
+                f"{program}: lifeline of launcher run {_lifeline.run_hex} lost (no heartbeat "
+                f"for {_lifeline.timeout:g} s): stopping",
+                file=sys.stderr,
+                flush=True,
+            )
         if on_stop is not None:
             on_stop(node)
         if lost:

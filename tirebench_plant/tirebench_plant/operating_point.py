@@ -75,17 +75,25 @@ def operating_point(
 ) -> OperatingPoint:
     """The quasi-steady operating point at v [m/s] and a [m/s²] (module docstring)."""
     if not (math.isfinite(roller_surface_speed) and roller_surface_speed != 0.0):
-        raise ValueError(f"roller surface speed must be finite and non-zero, got {roller_surface_speed!r}")
+        raise ValueError(
+            f"roller surface speed must be finite and non-zero, got {roller_surface_speed!r}"
+        )
     model = make_friction_model(params) if friction_model is None else friction_model
     p = params
     w2 = roller_surface_speed / p.roller_radius
     w2_rate = roller_surface_acceleration / p.roller_radius
-    mu = -(p.roller_inertia * w2_rate + float(roller_load_torque(p, w2)) + brake_torque) / (p.normal_load * p.roller_radius)
+    mu = -(p.roller_inertia * w2_rate + float(roller_load_torque(p, w2)) + brake_torque) / (
+        p.normal_load * p.roller_radius
+    )
     inversion = stable_branch_slip(model, mu, w2)
     s = inversion.slip_velocity
     w1 = (p.roller_radius * w2 - s) / p.tire_radius
     w1_rate = p.roller_radius * w2_rate / p.tire_radius
-    i = (p.tire_axis_inertia * w1_rate + p.tire_viscous_friction * w1 - mu * p.normal_load * p.tire_radius) / p.torque_constant
+    i = (
+        p.tire_axis_inertia * w1_rate
+        + p.tire_viscous_friction * w1
+        - mu * p.normal_load * p.tire_radius
+    ) / p.torque_constant
     voltage = p.armature_resistance * i + p.back_emf_constant * w1
     scale = max(abs(roller_surface_speed), abs(p.tire_radius * w1), SLIP_RATIO_SPEED_FLOOR)
     return OperatingPoint(
@@ -128,12 +136,21 @@ def speed_limit(
     model = make_friction_model(params) if friction_model is None else friction_model
 
     def margins(v: float) -> dict[str, float]:
-        point = operating_point(params, v, roller_surface_acceleration=roller_surface_acceleration, friction_model=model)
+        point = operating_point(
+            params, v, roller_surface_acceleration=roller_surface_acceleration, friction_model=model
+        )
         if not point.friction_feasible:
-            friction_margin = abs(point.friction_peak.friction_coefficient) - abs(point.friction_coefficient)
-            return {"friction": friction_margin, "supply_voltage": math.inf, "current_limit": math.inf}
+            friction_margin = abs(point.friction_peak.friction_coefficient) - abs(
+                point.friction_coefficient
+            )
+            return {
+                "friction": friction_margin,
+                "supply_voltage": math.inf,
+                "current_limit": math.inf,
+            }
         return {
-            "friction": abs(point.friction_peak.friction_coefficient) - abs(point.friction_coefficient),
+            "friction": abs(point.friction_peak.friction_coefficient)
+            - abs(point.friction_coefficient),
             "supply_voltage": params.supply_voltage - abs(point.voltage),
             "current_limit": params.current_limit - abs(point.current),
         }
@@ -149,7 +166,9 @@ def speed_limit(
             return math.nan, violated[0]
         limits = []
         for name in violated:
-            crossing = brentq(lambda speed, name=name: margins(speed)[name], previous, float(v), xtol=1e-9)
+            crossing = brentq(
+                lambda speed, name=name: margins(speed)[name], previous, float(v), xtol=1e-9
+            )
             limits.append((crossing, name))
         return min(limits)
     return float(highest_speed), "none"

@@ -44,17 +44,29 @@ from tirebench_plant.parameters import ParameterError
 
 #: rcl's bool spellings (rcl_yaml_param_parser/src/parse.c, ``get_value``).
 TRUE_WORDS = frozenset({"Y", "y", "yes", "Yes", "YES", "true", "True", "TRUE", "on", "On", "ON"})
-FALSE_WORDS = frozenset({"N", "n", "no", "No", "NO", "false", "False", "FALSE", "off", "Off", "OFF"})
-_SPECIAL_FLOATS = {".nan": math.nan, ".NaN": math.nan, ".NAN": math.nan,
-                   ".inf": math.inf, ".Inf": math.inf, ".INF": math.inf,
-                   "-.inf": -math.inf, "-.Inf": -math.inf, "-.INF": -math.inf}
+FALSE_WORDS = frozenset(
+    {"N", "n", "no", "No", "NO", "false", "False", "FALSE", "off", "Off", "OFF"}
+)
+_SPECIAL_FLOATS = {
+    ".nan": math.nan,
+    ".NaN": math.nan,
+    ".NAN": math.nan,
+    ".inf": math.inf,
+    ".Inf": math.inf,
+    ".INF": math.inf,
+    "-.inf": -math.inf,
+    "-.Inf": -math.inf,
+    "-.INF": -math.inf,
+}
 # What C's strtoll(value, &end, 0) consumes entirely: optional space and sign, then hex,
 # octal (leading 0) or decimal digits.
 _INTEGER = re.compile(r"[ \t\n\v\f\r]*([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)")
 # What C's strtod consumes entirely (decimal and hex floats, inf/infinity/nan).
 _DECIMAL_FLOAT = re.compile(r"[ \t\n\v\f\r]*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
-_HEX_FLOAT = re.compile(r"[ \t\n\v\f\r]*[+-]?0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)"
-                        r"(?:[pP][+-]?[0-9]+)?")
+_HEX_FLOAT = re.compile(
+    r"[ \t\n\v\f\r]*[+-]?0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)"
+    r"(?:[pP][+-]?[0-9]+)?"
+)
 _WORD_FLOAT = re.compile(r"[ \t\n\v\f\r]*[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
 _INT64 = (-(1 << 63), (1 << 63) - 1)
 
@@ -114,8 +126,9 @@ def parse_assignment(assignment: str, source: str = "--set") -> tuple[str, Any]:
         raise ParameterFileError(source, assignment, "expected NAME:=VALUE")
     document = _load(text, source, name)
     if isinstance(document, Mapping):
-        raise ParameterFileError(source, name, f"value {text!r} is a mapping; a parameter takes "
-                                 "a single value or a list")
+        raise ParameterFileError(
+            source, name, f"value {text!r} is a mapping; a parameter takes a single value or a list"
+        )
     return name, _leaf(document, source, name)
 
 
@@ -134,9 +147,12 @@ class _Loader(yaml.SafeLoader):
 
 
 def _construct_scalar(loader: _Loader, node: yaml.ScalarNode) -> _Scalar | None:
-    if node.tag not in ("tag:yaml.org,2002:str", "?") and not node.tag.startswith("tag:yaml.org,2002:"):
-        raise yaml.constructor.ConstructorError(None, None, f"tag {node.tag} is not allowed",
-                                                node.start_mark)
+    if node.tag not in ("tag:yaml.org,2002:str", "?") and not node.tag.startswith(
+        "tag:yaml.org,2002:"
+    ):
+        raise yaml.constructor.ConstructorError(
+            None, None, f"tag {node.tag} is not allowed", node.start_mark
+        )
     if node.style is None and node.value in ("", "~", "null", "Null", "NULL"):
         return None
     scalar = _Scalar(node.value)
@@ -146,8 +162,14 @@ def _construct_scalar(loader: _Loader, node: yaml.ScalarNode) -> _Scalar | None:
 
 # Every scalar, whatever YAML 1.1 would resolve it to, goes through one constructor.
 _Loader.yaml_implicit_resolvers = {}
-for _tag in ("tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
-             "tag:yaml.org,2002:bool", "tag:yaml.org,2002:null", "tag:yaml.org,2002:timestamp"):
+for _tag in (
+    "tag:yaml.org,2002:str",
+    "tag:yaml.org,2002:int",
+    "tag:yaml.org,2002:float",
+    "tag:yaml.org,2002:bool",
+    "tag:yaml.org,2002:null",
+    "tag:yaml.org,2002:timestamp",
+):
     _Loader.add_constructor(_tag, _construct_scalar)
 
 
@@ -190,18 +212,26 @@ def _leaf(value: Any, path: str | Path, key: str) -> Any:
         items = []
         for index, item in enumerate(value):
             if isinstance(item, (list, Mapping)) or item is None:
-                raise ParameterFileError(path, f"{key}[{index}]",
-                                         "a list item must be a single value")
+                raise ParameterFileError(
+                    path, f"{key}[{index}]", "a list item must be a single value"
+                )
             items.append(_leaf(item, path, key))
         if not items:
             raise ParameterFileError(path, key, "an empty list has no type; leave the key out")
         kinds = {type(item) for item in items}
         if kinds == {int, float}:
-            raise ParameterFileError(path, key, "a list mixes integers and doubles; write every "
-                                     "item with a decimal point")
+            raise ParameterFileError(
+                path,
+                key,
+                "a list mixes integers and doubles; write every item with a decimal point",
+            )
         if len(kinds) > 1:
-            raise ParameterFileError(path, key, "a list must hold values of one type, got "
-                                     + ", ".join(sorted(k.__name__ for k in kinds)))
+            raise ParameterFileError(
+                path,
+                key,
+                "a list must hold values of one type, got "
+                + ", ".join(sorted(k.__name__ for k in kinds)),
+            )
         return items
     raise ParameterFileError(path, key, f"unexpected value {value!r}")
 
@@ -237,7 +267,9 @@ class ParameterFile:
         return unflatten_mapping(self.parameters())
 
 
-def _flatten(block: Mapping[str, Any], path: Path, key: str, out: dict[str, Any], prefix: str) -> None:
+def _flatten(
+    block: Mapping[str, Any], path: Path, key: str, out: dict[str, Any], prefix: str
+) -> None:
     for name, value in block.items():
         full = f"{prefix}{name}"
         where = f"{key}.{full}"
@@ -251,26 +283,37 @@ def _flatten(block: Mapping[str, Any], path: Path, key: str, out: dict[str, Any]
             out[full] = _leaf(value, path, where)
 
 
-def _node_entries(document: Mapping[str, Any], path: Path, prefix: str,
-                  nodes: dict[str, dict[str, Any]]) -> None:
+def _node_entries(
+    document: Mapping[str, Any], path: Path, prefix: str, nodes: dict[str, dict[str, Any]]
+) -> None:
     for name, entry in document.items():
         key = f"{prefix}{name}"
         if not isinstance(entry, Mapping):
-            raise ParameterFileError(path, key, "a node entry must map 'ros__parameters' to the "
-                                     f"node's parameters, got {type(entry).__name__ if entry is not None else 'nothing'}")
+            raise ParameterFileError(
+                path,
+                key,
+                "a node entry must map 'ros__parameters' to the "
+                f"node's parameters, got {type(entry).__name__ if entry is not None else 'nothing'}",
+            )
         if "ros__parameters" in entry:
             extra = sorted(str(k) for k in entry if k != "ros__parameters")
             if extra:
-                raise ParameterFileError(path, key, f"unknown entries {extra} next to 'ros__parameters'")
+                raise ParameterFileError(
+                    path, key, f"unknown entries {extra} next to 'ros__parameters'"
+                )
             block = entry["ros__parameters"]
             where = f"{key}.ros__parameters"
             if not isinstance(block, Mapping):
-                raise ParameterFileError(path, where, "must be a mapping of parameter names to values")
+                raise ParameterFileError(
+                    path, where, "must be a mapping of parameter names to values"
+                )
             values: dict[str, Any] = {}
             _flatten(block, path, where, values, "")
             nodes[key] = values
         elif entry and all(isinstance(v, Mapping) for v in entry.values()):
-            _node_entries(entry, path, f"{key}/", nodes)  # a namespace level: ns: node: ros__parameters
+            _node_entries(
+                entry, path, f"{key}/", nodes
+            )  # a namespace level: ns: node: ros__parameters
         else:
             found = ", ".join(repr(str(k)) for k in entry) or "nothing"
             raise ParameterFileError(path, key, f"has no 'ros__parameters' (found {found})")
@@ -311,11 +354,16 @@ def read_parameter_data(data: bytes | str, path: str | Path) -> ParameterFile:
         raise ParameterFileError(path, "(file)", f"not UTF-8 text (byte {error.start})") from None
     document = _load(text, path)
     if document is None:
-        raise ParameterFileError(path, "(file)", "empty: no node entry such as '/**: {ros__parameters: ...}'")
+        raise ParameterFileError(
+            path, "(file)", "empty: no node entry such as '/**: {ros__parameters: ...}'"
+        )
     if not isinstance(document, Mapping):
         kind = "a list" if isinstance(document, list) else f"a single value {str(document)!r}"
-        raise ParameterFileError(path, "(top level)", f"is {kind}; a parameter file maps node names "
-                                 "(e.g. '/**') to 'ros__parameters'")
+        raise ParameterFileError(
+            path,
+            "(top level)",
+            f"is {kind}; a parameter file maps node names (e.g. '/**') to 'ros__parameters'",
+        )
     nodes: dict[str, dict[str, Any]] = {}
     _node_entries(document, path, "", nodes)
     return ParameterFile(path=path, nodes=nodes)
@@ -324,8 +372,12 @@ def read_parameter_data(data: bytes | str, path: str | Path) -> ParameterFile:
 def bench_block(read: ParameterFile) -> dict[str, Any]:
     """The one node entry of a bench parameter set (``/**``, or its only entry)."""
     if len(read.nodes) > 1 and "/**" not in read.nodes:
-        raise ParameterFileError(read.path, "(top level)", "a bench parameter set has one node entry "
-                                 f"or '/**', found {', '.join(sorted(read.nodes))}")
+        raise ParameterFileError(
+            read.path,
+            "(top level)",
+            "a bench parameter set has one node entry "
+            f"or '/**', found {', '.join(sorted(read.nodes))}",
+        )
     return dict(read.nodes.get("/**", next(iter(read.nodes.values()))))
 
 

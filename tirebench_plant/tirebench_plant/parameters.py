@@ -38,7 +38,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
-
 #: Models of MODEL.md §3, grouped by the parameter family they read.
 LUGRE_MODELS = ("lugre_lumped", "lugre_lumped_rolling", "lugre_distributed")
 FRICTION_MODELS = (*LUGRE_MODELS, "burckhardt", "magic_formula")
@@ -46,6 +45,7 @@ LOAD_DISTRIBUTIONS = ("uniform", "trapezoidal")
 
 #: Parameters the ROS 2 runtime adds to every node; never part of a bench set.
 ROS_BUILTIN_PARAMETERS = ("use_sim_time", "qos_overrides", "start_type_description_service")
+
 
 def _parameter_sets_root() -> Any:
     """The shipped ``parameter_sets`` data directory (package data, not a module)."""
@@ -106,7 +106,9 @@ def _non_negative(symbol: str, unit: str) -> _Range:
     return _Range(symbol, unit, low=0.0)
 
 
-def _check_values(values: Mapping[str, Any], ranges: Mapping[str, _Range], prefix: str) -> list[str]:
+def _check_values(
+    values: Mapping[str, Any], ranges: Mapping[str, _Range], prefix: str
+) -> list[str]:
     """Type and range problems of the numeric ``values`` that ``ranges`` knows."""
     problems = []
     for key, value in values.items():
@@ -119,7 +121,9 @@ def _check_values(values: Mapping[str, Any], ranges: Mapping[str, _Range], prefi
                 f"got {type(value).__name__} {value!r}"
             )
         elif allowed.integer and not float(value).is_integer():
-            problems.append(f"'{prefix}{key}' ({allowed.symbol}) = {value!r} must be {allowed.describe()}")
+            problems.append(
+                f"'{prefix}{key}' ({allowed.symbol}) = {value!r} must be {allowed.describe()}"
+            )
         elif not allowed.contains(float(value)):
             problems.append(
                 f"'{prefix}{key}' ({allowed.symbol}) = {value!r} is outside its allowed range: "
@@ -273,7 +277,11 @@ _FAMILY_OF_MODEL: dict[str, type] = {
     "burckhardt": BurckhardtParameters,
     "magic_formula": MagicFormulaParameters,
 }
-_FAMILY_FIELD = {LuGreParameters: "lugre", BurckhardtParameters: "burckhardt", MagicFormulaParameters: "magic_formula"}
+_FAMILY_FIELD = {
+    LuGreParameters: "lugre",
+    BurckhardtParameters: "burckhardt",
+    MagicFormulaParameters: "magic_formula",
+}
 
 
 @dataclass(frozen=True)
@@ -295,7 +303,9 @@ class FrictionParameters:
 
     def __post_init__(self) -> None:
         if self.model not in FRICTION_MODELS:
-            raise ParameterError([f"'friction.model' = {self.model!r} is not one of {FRICTION_MODELS}"])
+            raise ParameterError(
+                [f"'friction.model' = {self.model!r} is not one of {FRICTION_MODELS}"]
+            )
         wanted = _FAMILY_FIELD[_FAMILY_OF_MODEL[self.model]]
         for field in _FAMILY_FIELD.values():
             present = getattr(self, field) is not None
@@ -406,16 +416,22 @@ class BenchParameters:
 
     def __post_init__(self) -> None:
         problems = _check_fields(self, self.RANGES, "")
-        for value_key, rating_key in (("supply_voltage", "driver_voltage_rating"),
-                                      ("current_limit", "driver_current_rating")):
+        for value_key, rating_key in (
+            ("supply_voltage", "driver_voltage_rating"),
+            ("current_limit", "driver_current_rating"),
+        ):
             value, rating = getattr(self, value_key), getattr(self, rating_key)
             if not problems and value > rating:
-                problems.append(f"'{value_key}' = {value!r} is above '{rating_key}' = {rating!r}: the "
-                                f"driver is not rated for it (raise '{rating_key}' only from its data sheet)")
+                problems.append(
+                    f"'{value_key}' = {value!r} is above '{rating_key}' = {rating!r}: the "
+                    f"driver is not rated for it (raise '{rating_key}' only from its data sheet)"
+                )
         if not isinstance(self.name, str) or not self.name:
             problems.append(f"'name' must be a non-empty string, got {self.name!r}")
         if not isinstance(self.friction, FrictionParameters):
-            problems.append(f"'friction' must be FrictionParameters, got {type(self.friction).__name__}")
+            problems.append(
+                f"'friction' must be FrictionParameters, got {type(self.friction).__name__}"
+            )
         _raise_if(problems)
 
     @property
@@ -433,10 +449,15 @@ class BenchParameters:
         return dataclasses.replace(self, friction=friction)
 
 
-_BENCH_SCALAR_KEYS = tuple(f.name for f in dataclasses.fields(BenchParameters) if f.name != "friction")
+_BENCH_SCALAR_KEYS = tuple(
+    f.name for f in dataclasses.fields(BenchParameters) if f.name != "friction"
+)
 #: Keys a set may leave out: the documented defaults of :class:`BenchParameters` (the ratings).
-_OPTIONAL_KEYS = {f.name: f.default for f in dataclasses.fields(BenchParameters)
-                  if f.default is not dataclasses.MISSING}
+_OPTIONAL_KEYS = {
+    f.name: f.default
+    for f in dataclasses.fields(BenchParameters)
+    if f.default is not dataclasses.MISSING
+}
 _FAMILY_KEYS: dict[type, tuple[str, ...]] = {
     family: tuple(f.name for f in dataclasses.fields(family)) for family in _FAMILY_FIELD
 }
@@ -463,7 +484,9 @@ def unflatten_mapping(mapping: Mapping[str, Any]) -> dict[str, Any]:
         for depth, part in enumerate(parts[:-1]):
             child = node.setdefault(part, {})
             if not isinstance(child, dict):
-                raise ParameterError([f"'{'.'.join(parts[: depth + 1])}' is both a value and a group"])
+                raise ParameterError(
+                    [f"'{'.'.join(parts[: depth + 1])}' is both a value and a group"]
+                )
             node = child
         leaf = parts[-1]
         if isinstance(value, Mapping):
@@ -497,12 +520,16 @@ def _unknown_key_message(key: str, allowed: tuple[str, ...], prefix: str) -> str
     return f"unknown parameter '{prefix}{key}'{hint} (allowed: {', '.join(allowed)})"
 
 
-def _value_problems(values: Mapping[str, Any], ranges: Mapping[str, _Range], prefix: str) -> list[str]:
+def _value_problems(
+    values: Mapping[str, Any], ranges: Mapping[str, _Range], prefix: str
+) -> list[str]:
     """Type and range problems of raw values (strings are never read as numbers)."""
     problems = _check_values(values, ranges, prefix)
     for key in _STRING_KEYS.intersection(values):
         if not isinstance(values[key], str):
-            problems.append(f"'{prefix}{key}' must be a string, got {type(values[key]).__name__} {values[key]!r}")
+            problems.append(
+                f"'{prefix}{key}' must be a string, got {type(values[key]).__name__} {values[key]!r}"
+            )
     return problems
 
 
@@ -549,7 +576,9 @@ def _friction_preset_text(preset: str, base_directory: Path | None) -> tuple[str
     resource = _parameter_sets_root().joinpath("friction", f"{preset}.yaml")
     if not resource.is_file():
         raise ParameterError(
-            [f"'friction.preset' = {preset!r} is not a known preset (allowed: {', '.join(available_friction_presets())})"]
+            [
+                f"'friction.preset' = {preset!r} is not a known preset (allowed: {', '.join(available_friction_presets())})"
+            ]
         )
     return resource.read_text(encoding="utf-8"), f"friction preset {preset!r}"
 
@@ -576,7 +605,9 @@ def friction_parameters_from_mapping(
     overrides = unflatten_mapping(mapping)
     preset = overrides.pop("preset", "")
     if not isinstance(preset, str):
-        raise ParameterError([f"'{prefix}preset' must be a string, got {type(preset).__name__} {preset!r}"])
+        raise ParameterError(
+            [f"'{prefix}preset' must be a string, got {type(preset).__name__} {preset!r}"]
+        )
     resolved: dict[str, Any] = {}
     if preset:
         text, source = _friction_preset_text(preset, base_directory)
@@ -637,7 +668,9 @@ def parameters_from_mapping(
     """
     nested = {key: value for key, value in unflatten_mapping(mapping).items() if key not in ignore}
     friction_block = nested.pop("friction", None)
-    values, problems = _collect_values(nested, _BENCH_SCALAR_KEYS, BenchParameters.RANGES, "", also_allowed=("friction",))
+    values, problems = _collect_values(
+        nested, _BENCH_SCALAR_KEYS, BenchParameters.RANGES, "", also_allowed=("friction",)
+    )
     if friction_block is None:
         problems.append("missing parameter group 'friction' (preset and/or model values)")
     elif not isinstance(friction_block, Mapping):
@@ -646,7 +679,9 @@ def parameters_from_mapping(
     friction = None
     if friction_block is not None:
         try:
-            friction = friction_parameters_from_mapping(friction_block, base_directory=base_directory)
+            friction = friction_parameters_from_mapping(
+                friction_block, base_directory=base_directory
+            )
         except ParameterError as error:
             problems.extend(error.problems)
     _raise_if(problems, source)
@@ -695,7 +730,9 @@ def parameter_set_path(name: str) -> Path:
     """Filesystem path of a shipped parameter set (for ``--params-file``)."""
     resource = _parameter_sets_root().joinpath(f"{name}.yaml")
     if not resource.is_file():
-        raise ParameterError([f"unknown parameter set {name!r} (available: {', '.join(available_parameter_sets())})"])
+        raise ParameterError(
+            [f"unknown parameter set {name!r} (available: {', '.join(available_parameter_sets())})"]
+        )
     return Path(str(resource))
 
 
@@ -708,7 +745,11 @@ def parameter_set_file(name_or_path: str | Path) -> Path:
         ParameterError: no such file, or no shipped set of that name.
     """
     candidate = Path(name_or_path)
-    if isinstance(name_or_path, Path) or candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1:
+    if (
+        isinstance(name_or_path, Path)
+        or candidate.suffix in (".yaml", ".yml")
+        or len(candidate.parts) > 1
+    ):
         if not candidate.is_file():
             raise ParameterError([f"no such parameter file: {candidate}"])
         return candidate.resolve()

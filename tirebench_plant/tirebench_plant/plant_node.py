@@ -77,7 +77,6 @@ import sys
 import time
 
 import numpy as np
-
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -87,7 +86,6 @@ from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_plant import node_runtime, topics
 from tirebench_plant.command_admission import Admission, CommandAdmission
-from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.node_parameters import (
     ChangeAnnouncer,
     NodeParameter,
@@ -99,45 +97,86 @@ from tirebench_plant.node_parameters import (
     install_validator,
     overrides,
 )
+from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import BenchParameters, _Range
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
 from tirebench_plant.simulator import BenchSimulator
 from tirebench_plant.timing import LatencyRing
 
-OWN_PARAMETERS = ("mode", "control_period", "command_timeout", "over_current_limit",
-                  "tire_speed_limit", "roller_speed_limit", "stateless_friction", "autostart",
-                  "identity_check") + node_runtime.LIFELINE_PARAMETERS
+OWN_PARAMETERS = (
+    "mode",
+    "control_period",
+    "command_timeout",
+    "over_current_limit",
+    "tire_speed_limit",
+    "roller_speed_limit",
+    "stateless_friction",
+    "autostart",
+    "identity_check",
+) + node_runtime.LIFELINE_PARAMETERS
 #: The safety limits a run may tighten (never loosen) and the rating each is bounded by.
-SAFETY_LIMITS = {"over_current_limit": "driver_current_rating", "tire_speed_limit": "tire_speed_rating",
-                 "roller_speed_limit": "roller_speed_rating"}
+SAFETY_LIMITS = {
+    "over_current_limit": "driver_current_rating",
+    "tire_speed_limit": "tire_speed_rating",
+    "roller_speed_limit": "roller_speed_rating",
+}
 
 
 def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[str, NodeParameter]:
     """The plant's own parameters: defaults, meaning, allowed values (the one validator)."""
-    return {spec.name: spec for spec in (
-        NodeParameter("command_timeout", 0.5 if mode == "lockstep" else 5 * period,
-                      "a command older than this no longer counts: 0 V [s] (lockstep: wall clock)",
-                      _Range("t_out", "s", low=0.0, high=60.0, low_open=True), read_only=False),
-        NodeParameter("over_current_limit", 1.2 * params.current_limit,
-                      "over-current trip |i| [A] (default 1.2 × current_limit; 0 at start = that default)",
-                      _Range("i_trip", "A", low=0.0, high=params.driver_current_rating, low_open=True),
-                      read_only=False),
-        NodeParameter("tire_speed_limit", 200.0, "over-speed trip |ω1| [rad/s]",
-                      _Range("ω1_trip", "rad/s", low=0.0, high=params.tire_speed_rating, low_open=True),
-                      read_only=False),
-        NodeParameter("roller_speed_limit", 70.0, "over-speed trip |ω2| [rad/s]",
-                      _Range("ω2_trip", "rad/s", low=0.0, high=params.roller_speed_rating, low_open=True),
-                      read_only=False),
-        NodeParameter("stateless_friction", False,
-                      "the plant uses the friction model's steady-state map (no friction state)"),
-        NodeParameter("autostart", False, "start at rest (all zero) without waiting for a reset"),
-        NodeParameter("identity_check", True, "apply only this run's first answer to each sample "
-                      "(false: for the benchmark's A/B of its cost only)"),
-    )}
+    return {
+        spec.name: spec
+        for spec in (
+            NodeParameter(
+                "command_timeout",
+                0.5 if mode == "lockstep" else 5 * period,
+                "a command older than this no longer counts: 0 V [s] (lockstep: wall clock)",
+                _Range("t_out", "s", low=0.0, high=60.0, low_open=True),
+                read_only=False,
+            ),
+            NodeParameter(
+                "over_current_limit",
+                1.2 * params.current_limit,
+                "over-current trip |i| [A] (default 1.2 × current_limit; 0 at start = that default)",
+                _Range("i_trip", "A", low=0.0, high=params.driver_current_rating, low_open=True),
+                read_only=False,
+            ),
+            NodeParameter(
+                "tire_speed_limit",
+                200.0,
+                "over-speed trip |ω1| [rad/s]",
+                _Range("ω1_trip", "rad/s", low=0.0, high=params.tire_speed_rating, low_open=True),
+                read_only=False,
+            ),
+            NodeParameter(
+                "roller_speed_limit",
+                70.0,
+                "over-speed trip |ω2| [rad/s]",
+                _Range("ω2_trip", "rad/s", low=0.0, high=params.roller_speed_rating, low_open=True),
+                read_only=False,
+            ),
+            NodeParameter(
+                "stateless_friction",
+                False,
+                "the plant uses the friction model's steady-state map (no friction state)",
+            ),
+            NodeParameter(
+                "autostart", False, "start at rest (all zero) without waiting for a reset"
+            ),
+            NodeParameter(
+                "identity_check",
+                True,
+                "apply only this run's first answer to each sample "
+                "(false: for the benchmark's A/B of its cost only)",
+            ),
+        )
+    }
 
 
-def declare_limit(node: Node, spec: NodeParameter, rating_key: str, params: BenchParameters) -> float:
+def declare_limit(
+    node: Node, spec: NodeParameter, rating_key: str, params: BenchParameters
+) -> float:
     """A safety limit: declared as given, but never above its rating (warned about, held at it)."""
     if spec.name == "over_current_limit" and overrides(node).get(spec.name) == 0:
         node._parameter_overrides.pop(spec.name)  # the documented "0 = 1.2 × current_limit"
@@ -151,26 +190,36 @@ class PlantNode(Node):
     AUTOSTART_SETTLE = 1.0  # [s] after the first controller match, before an autostart publishes
 
     def __init__(self) -> None:
-        super().__init__("plant", namespace=topics.NAMESPACE,
-                         automatically_declare_parameters_from_overrides=False)
+        super().__init__(
+            "plant",
+            namespace=topics.NAMESPACE,
+            automatically_declare_parameters_from_overrides=False,
+        )
         self.mode, self.period = declare_mode_and_period(self)
         self.params = bench_parameters(self, OWN_PARAMETERS)
         self.specs = plant_parameters(self.params, self.mode, self.period)
         timeout = float(declare_parameter(self, self.specs["command_timeout"]))
-        limits = {name: declare_limit(self, self.specs[name], rating, self.params)
-                  for name, rating in SAFETY_LIMITS.items()}
-        self.supervisor = SafetySupervisor(SafetyLimits(
-            supply_voltage=self.params.supply_voltage,
-            current_limit=limits["over_current_limit"],
-            tire_speed_limit=limits["tire_speed_limit"],
-            roller_speed_limit=limits["roller_speed_limit"],
-            command_timeout=timeout,
-        ))
+        limits = {
+            name: declare_limit(self, self.specs[name], rating, self.params)
+            for name, rating in SAFETY_LIMITS.items()
+        }
+        self.supervisor = SafetySupervisor(
+            SafetyLimits(
+                supply_voltage=self.params.supply_voltage,
+                current_limit=limits["over_current_limit"],
+                tire_speed_limit=limits["tire_speed_limit"],
+                roller_speed_limit=limits["roller_speed_limit"],
+                command_timeout=timeout,
+            )
+        )
         self.simulator = BenchSimulator(
-            self.params, stateless_friction=bool(declare_parameter(self, self.specs["stateless_friction"])))
+            self.params,
+            stateless_friction=bool(declare_parameter(self, self.specs["stateless_friction"])),
+        )
         self.autostart = bool(declare_parameter(self, self.specs["autostart"]))
         self.admission = CommandAdmission(
-            check_identity=bool(declare_parameter(self, self.specs["identity_check"])))
+            check_identity=bool(declare_parameter(self, self.specs["identity_check"]))
+        )
         self.run_id = 0
         check_overrides_used(self)
         # Runtime changes: checked now, applied at the next step boundary (publish_state).
@@ -178,15 +227,24 @@ class PlantNode(Node):
         self.announcer = ChangeAnnouncer(self)
         install_validator(self, self._check_change, self.pending_changes.extend)
 
-        self.state_publisher = self.create_publisher(PlantState, topics.PLANT_STATE, topics.BENCH_QOS)
+        self.state_publisher = self.create_publisher(
+            PlantState, topics.PLANT_STATE, topics.BENCH_QOS
+        )
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
         self.diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
+        )
         self.command_subscription = self.create_subscription(
-            MotorCommand, topics.MOTOR_COMMAND, self._on_command, topics.BENCH_QOS,
-            callback_group=ManualTakeGroup())
+            MotorCommand,
+            topics.MOTOR_COMMAND,
+            self._on_command,
+            topics.BENCH_QOS,
+            callback_group=ManualTakeGroup(),
+        )
         self.create_service(ResetBench, topics.RESET_SERVICE, self._on_reset)
-        self.create_service(SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop)
+        self.create_service(
+            SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop
+        )
         self.create_timer(1.0, self._publish_diagnostics)
 
         self.step = 0
@@ -198,7 +256,9 @@ class PlantNode(Node):
         self.answered_step: int | None = None  # step of the latest valid command received
         self.deadline_misses = 0
         self.late_commands = 0
-        self.first_deadline_miss_step: int | None = None  # plant step of the first miss since the reset
+        self.first_deadline_miss_step: int | None = (
+            None  # plant step of the first miss since the reset
+        )
         self.first_late_command_step: int | None = None
         self.steps_run = 0
         self.tick_lateness = LatencyRing()  # realtime: tick time minus its schedule
@@ -212,8 +272,12 @@ class PlantNode(Node):
         self.get_logger().info(
             f"plant ready: mode {self.mode}, period {self.period * 1e3:g} ms, parameter set "
             f"{self.params.name!r}, friction {self.params.friction.model}"
-            + ("" if self.params.is_motor_conservative else
-               " (K_f != K_m: the motor model is not energy-conserving)"))
+            + (
+                ""
+                if self.params.is_motor_conservative
+                else " (K_f != K_m: the motor model is not energy-conserving)"
+            )
+        )
 
     # -- time ------------------------------------------------------------
     def bench_time(self, step: int) -> float:
@@ -229,14 +293,16 @@ class PlantNode(Node):
         if not self.running:
             return
         lockstep = self.mode == "lockstep"
-        admission = self.admission.admit(command.run_id, command.step, command.sample_token,
-                                         self.step, lockstep)
+        admission = self.admission.admit(
+            command.run_id, command.step, command.sample_token, self.step, lockstep
+        )
         if admission is not Admission.ACCEPTED:
             if admission is not Admission.LATE:
                 self.get_logger().warn(
                     f"{admission.value} command rejected (step {command.step}, run "
                     f"{command.run_id:016x}; this run {self.run_id:016x}, step {self.step})",
-                    throttle_duration_sec=1.0)
+                    throttle_duration_sec=1.0,
+                )
             return
         if command.step == self.published_at[0]:
             self.round_trip.add(time.monotonic() - self.published_at[1])
@@ -262,27 +328,51 @@ class PlantNode(Node):
         own_run = node_runtime.lifeline_run()
         if own_run is not None and request.run_id != own_run:
             response.success = False
-            response.message = (f"reset refused: this plant belongs to run {own_run:016x} (its "
-                                f"launcher's lifeline), not {request.run_id:016x}")
+            response.message = (
+                f"reset refused: this plant belongs to run {own_run:016x} (its "
+                f"launcher's lifeline), not {request.run_id:016x}"
+            )
             return response
-        self._reset_to(request.tire_speed, request.roller_speed, request.current,
-                       steady=request.friction_at_steady_state, step=request.step,
-                       time_=request.time, run_id=request.run_id)
+        self._reset_to(
+            request.tire_speed,
+            request.roller_speed,
+            request.current,
+            steady=request.friction_at_steady_state,
+            step=request.step,
+            time_=request.time,
+            run_id=request.run_id,
+        )
         self.hold_for_match = False  # a reset starts the run: whoever called it is ready
         response.success = True
-        response.message = (f"bench reset for run {request.run_id:016x} at step {request.step}, "
-                            f"t = {request.time} s: "
-                            f"omega1 = {request.tire_speed} rad/s, omega2 = {request.roller_speed} "
-                            f"rad/s, i = {request.current} A, friction "
-                            + ("at steady state" if request.friction_at_steady_state else "zero"))
+        response.message = (
+            f"bench reset for run {request.run_id:016x} at step {request.step}, "
+            f"t = {request.time} s: "
+            f"omega1 = {request.tire_speed} rad/s, omega2 = {request.roller_speed} "
+            f"rad/s, i = {request.current} A, friction "
+            + ("at steady state" if request.friction_at_steady_state else "zero")
+        )
         self.get_logger().info(response.message)
         return response
 
-    def _reset_to(self, tire_speed: float, roller_speed: float, current: float, *, steady: bool,
-                  step: int, time_: float, run_id: int = 0) -> None:
+    def _reset_to(
+        self,
+        tire_speed: float,
+        roller_speed: float,
+        current: float,
+        *,
+        steady: bool,
+        step: int,
+        time_: float,
+        run_id: int = 0,
+    ) -> None:
         cold = None if steady else np.zeros(self.simulator.dynamics.state_size)
-        self.simulator.reset(tire_speed=tire_speed, roller_speed=roller_speed, current=current,
-                             friction_state=cold, time=time_)
+        self.simulator.reset(
+            tire_speed=tire_speed,
+            roller_speed=roller_speed,
+            current=current,
+            friction_state=cold,
+            time=time_,
+        )
         self.supervisor.reset()
         self.run_id = int(run_id)
         self.admission.reset(self.run_id)
@@ -293,20 +383,26 @@ class PlantNode(Node):
         self.step = step
         self.start_step = step
         self.start_time = time_
-        self.last_status = SafetyStatus(emergency_stop_latched=self.supervisor.emergency_stop_latched)
+        self.last_status = SafetyStatus(
+            emergency_stop_latched=self.supervisor.emergency_stop_latched
+        )
         self.answered_step = None
         self.running = True
         self.awaiting_first_command = True
         self.reset_pending = True
 
-    def _on_emergency_stop(self, request: SetEmergencyStop.Request,
-                           response: SetEmergencyStop.Response):
+    def _on_emergency_stop(
+        self, request: SetEmergencyStop.Request, response: SetEmergencyStop.Response
+    ):
         self.supervisor.set_emergency_stop(request.engage)
         response.success = True
         response.latched = self.supervisor.emergency_stop_latched
-        response.message = "e-stop latched: 0 V until cleared" if request.engage else "e-stop cleared"
-        self.get_logger().warn(response.message) if request.engage else \
-            self.get_logger().info(response.message)
+        response.message = (
+            "e-stop latched: 0 V until cleared" if request.engage else "e-stop cleared"
+        )
+        self.get_logger().warn(response.message) if request.engage else self.get_logger().info(
+            response.message
+        )
         return response
 
     # -- runtime parameters -------------------------------------------------
@@ -321,24 +417,33 @@ class PlantNode(Node):
         if parameter.name in SAFETY_LIMITS and self.running:
             current = self._limit_value(parameter.name)
             if float(parameter.value) > current:
-                return (f"'{parameter.name}' = {parameter.value!r} would loosen the limit "
-                        f"({current:g}) during a run: refused (tightening is allowed; loosen "
-                        "between runs)")
+                return (
+                    f"'{parameter.name}' = {parameter.value!r} would loosen the limit "
+                    f"({current:g}) during a run: refused (tightening is allowed; loosen "
+                    "between runs)"
+                )
         return None
 
     def _limit_value(self, name: str) -> float:
         limits = self.supervisor.limits
-        return {"over_current_limit": limits.current_limit, "tire_speed_limit": limits.tire_speed_limit,
-                "roller_speed_limit": limits.roller_speed_limit,
-                "command_timeout": limits.command_timeout}[name]
+        return {
+            "over_current_limit": limits.current_limit,
+            "tire_speed_limit": limits.tire_speed_limit,
+            "roller_speed_limit": limits.roller_speed_limit,
+            "command_timeout": limits.command_timeout,
+        }[name]
 
     def apply_pending_changes(self) -> None:
         """Apply accepted changes at this step boundary and announce the step they hold from."""
         if not self.pending_changes:
             return
         changes, self.pending_changes[:] = list(self.pending_changes), []
-        fields = {"over_current_limit": "current_limit", "tire_speed_limit": "tire_speed_limit",
-                  "roller_speed_limit": "roller_speed_limit", "command_timeout": "command_timeout"}
+        fields = {
+            "over_current_limit": "current_limit",
+            "tire_speed_limit": "tire_speed_limit",
+            "roller_speed_limit": "roller_speed_limit",
+            "command_timeout": "command_timeout",
+        }
         values = {fields[p.name]: float(p.value) for p in changes if p.name in fields}
         self.supervisor.limits = dataclasses.replace(self.supervisor.limits, **values)
         self.announcer.announce(changes, self.step, self.bench_time(self.step))
@@ -346,8 +451,10 @@ class PlantNode(Node):
     def wait_for_controller(self, waiter: MessageWaiter) -> None:
         """Autostart: hold the first state until a controller can hear it and answer it."""
         while node_runtime.running() and self.hold_for_match:
-            if self.state_publisher.get_subscription_count() > 0 and \
-                    self.command_subscription.get_publisher_count() > 0:
+            if (
+                self.state_publisher.get_subscription_count() > 0
+                and self.command_subscription.get_publisher_count() > 0
+            ):
                 # Matching is per pair of endpoints: give the others discovered with it (a
                 # recorder, the controller's own reader) a moment, as the launcher does.
                 settle = time.monotonic() + self.AUTOSTART_SETTLE
@@ -365,22 +472,35 @@ class PlantNode(Node):
         state = self.simulator.state
         was_tripped = (self.supervisor.over_current_tripped, self.supervisor.over_speed_tripped)
         self.supervisor.check_measurements(state.current, state.tire_speed, state.roller_speed)
-        if (self.supervisor.over_current_tripped, self.supervisor.over_speed_tripped) != was_tripped:
+        if (
+            self.supervisor.over_current_tripped,
+            self.supervisor.over_speed_tripped,
+        ) != was_tripped:
             # Each trip once, with its cause, value and limit (the run's verdict names it too).
-            self.get_logger().error(f"trip at step {self.step}: {self.supervisor.trip_reason}; "
-                                    "0 V until a reset")
+            self.get_logger().error(
+                f"trip at step {self.step}: {self.supervisor.trip_reason}; 0 V until a reset"
+            )
         status = self.last_status
         message = plant_state_message(
-            params=self.params, step=self.step, time=t, tire_speed=state.tire_speed,
-            roller_speed=state.roller_speed, current=state.current, status=status,
-            applied_voltage=status.applied_voltage, counters=self.supervisor.counters,
+            params=self.params,
+            step=self.step,
+            time=t,
+            tire_speed=state.tire_speed,
+            roller_speed=state.roller_speed,
+            current=state.current,
+            status=status,
+            applied_voltage=status.applied_voltage,
+            counters=self.supervisor.counters,
             emergency_stop_latched=self.supervisor.emergency_stop_latched,
             over_current_tripped=self.supervisor.over_current_tripped,
             over_speed_tripped=self.supervisor.over_speed_tripped,
             friction_coefficient=state.friction_coefficient,
-            friction_source=PlantState.FRICTION_SIMULATED, normal_load=self.params.normal_load,
+            friction_source=PlantState.FRICTION_SIMULATED,
+            normal_load=self.params.normal_load,
             mean_bristle_deflection=float(np.mean(state.friction_state))
-            if state.friction_state.size else 0.0)
+            if state.friction_state.size
+            else 0.0,
+        )
         admission = self.admission
         message.run_id = self.run_id
         message.sample_token = admission.published(self.step)
@@ -406,11 +526,14 @@ class PlantNode(Node):
     def _publish_diagnostics(self) -> None:
         counters = self.supervisor.counters
         values = {
-            "mode": self.mode, "step": self.step, "steps_run": self.steps_run,
+            "mode": self.mode,
+            "step": self.step,
+            "steps_run": self.steps_run,
             "clipped_commands": counters.clipped_commands,
             "rejected_commands": counters.rejected_commands,
             "timed_out_steps": counters.timed_out_steps,
-            "deadline_misses": self.deadline_misses, "late_commands": self.late_commands,
+            "deadline_misses": self.deadline_misses,
+            "late_commands": self.late_commands,
             "run_id": f"{self.run_id:016x}",
             "foreign_commands": self.admission.foreign_commands,
             "duplicate_commands": self.admission.duplicate_commands,
@@ -423,12 +546,20 @@ class PlantNode(Node):
             "parameter_set": self.params.name,
             "motor_energy_conserving": self.params.is_motor_conservative,
         }
-        array = DiagnosticArray(status=[plant_diagnostic_status(
-            running=self.running, emergency_stop_latched=self.supervisor.emergency_stop_latched,
-            tripped=self.supervisor.tripped, trip_reason=self.supervisor.trip_reason,
-            command_timeout=self.last_status.command_timeout,
-            awaiting_first_command=self.awaiting_first_command, values=values,
-            hardware_id="simulated bench")])
+        array = DiagnosticArray(
+            status=[
+                plant_diagnostic_status(
+                    running=self.running,
+                    emergency_stop_latched=self.supervisor.emergency_stop_latched,
+                    tripped=self.supervisor.tripped,
+                    trip_reason=self.supervisor.trip_reason,
+                    command_timeout=self.last_status.command_timeout,
+                    awaiting_first_command=self.awaiting_first_command,
+                    values=values,
+                    hardware_id="simulated bench",
+                )
+            ]
+        )
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
 
@@ -439,8 +570,11 @@ def _step_text(step: int | None) -> str:
 
 def timing_values(name: str, ring: LatencyRing) -> dict[str, str]:
     p50, p99 = ring.percentiles_us(50, 99)
-    return {f"{name}_p50_us": f"{p50:.1f}", f"{name}_p99_us": f"{p99:.1f}",
-            f"{name}_samples": str(len(ring))}
+    return {
+        f"{name}_p50_us": f"{p50:.1f}",
+        f"{name}_p99_us": f"{p99:.1f}",
+        f"{name}_samples": str(len(ring)),
+    }
 
 
 def run_lockstep(node: PlantNode, waiter: MessageWaiter) -> None:
@@ -525,8 +659,14 @@ def run_realtime(node: PlantNode, waiter: MessageWaiter) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     return node_runtime.run_node(
-        "plant_node", argv, PlantNode, lambda node: [node.command_subscription],
-        lambda node, waiter: (run_lockstep if node.mode == "lockstep" else run_realtime)(node, waiter))
+        "plant_node",
+        argv,
+        PlantNode,
+        lambda node: [node.command_subscription],
+        lambda node, waiter: (run_lockstep if node.mode == "lockstep" else run_realtime)(
+            node, waiter
+        ),
+    )
 
 
 if __name__ == "__main__":

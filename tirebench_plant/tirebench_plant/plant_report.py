@@ -28,12 +28,25 @@ def stamp_from_seconds(seconds: float) -> Time:
     return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
-def plant_state_message(*, params: BenchParameters, step: int, time: float, tire_speed: float,
-                        roller_speed: float, current: float, status: SafetyStatus,
-                        applied_voltage: float, counters: SafetyCounters, emergency_stop_latched: bool,
-                        over_current_tripped: bool, over_speed_tripped: bool,
-                        friction_coefficient: float, friction_source: int, normal_load: float,
-                        mean_bristle_deflection: float = 0.0) -> PlantState:
+def plant_state_message(
+    *,
+    params: BenchParameters,
+    step: int,
+    time: float,
+    tire_speed: float,
+    roller_speed: float,
+    current: float,
+    status: SafetyStatus,
+    applied_voltage: float,
+    counters: SafetyCounters,
+    emergency_stop_latched: bool,
+    over_current_tripped: bool,
+    over_speed_tripped: bool,
+    friction_coefficient: float,
+    friction_source: int,
+    normal_load: float,
+    mean_bristle_deflection: float = 0.0,
+) -> PlantState:
     """A ``PlantState`` with v = R2·ω2, s = R2·ω2 − R1·ω1 and λ (MODEL.md §1) derived from the speeds.
 
     ``status`` is the safety decision in force over the period that ended
@@ -71,14 +84,24 @@ def plant_state_message(*, params: BenchParameters, step: int, time: float, tire
 
 def limit_values(limits: SafetyLimits) -> dict[str, str]:
     """The trip limits in force (diagnostic values): the run verdict reports value against limit."""
-    return {"over_current_limit": repr(limits.current_limit),
-            "tire_speed_limit": repr(limits.tire_speed_limit),
-            "roller_speed_limit": repr(limits.roller_speed_limit)}
+    return {
+        "over_current_limit": repr(limits.current_limit),
+        "tire_speed_limit": repr(limits.tire_speed_limit),
+        "roller_speed_limit": repr(limits.roller_speed_limit),
+    }
 
 
-def plant_diagnostic_status(*, running: bool, emergency_stop_latched: bool, tripped: bool, trip_reason: str,
-                            command_timeout: bool, awaiting_first_command: bool, values: Mapping[str, Any],
-                            hardware_id: str) -> DiagnosticStatus:
+def plant_diagnostic_status(
+    *,
+    running: bool,
+    emergency_stop_latched: bool,
+    tripped: bool,
+    trip_reason: str,
+    command_timeout: bool,
+    awaiting_first_command: bool,
+    values: Mapping[str, Any],
+    hardware_id: str,
+) -> DiagnosticStatus:
     """The "tirebench: plant" status: OK running / waiting, WARN e-stop or no command, ERROR tripped."""
     level = DiagnosticStatus.OK
     message = "running" if running else "waiting for reset"
@@ -88,5 +111,10 @@ def plant_diagnostic_status(*, running: bool, emergency_stop_latched: bool, trip
         level, message = DiagnosticStatus.ERROR, f"tripped, 0 V until reset: {trip_reason}"
     elif command_timeout and running and not awaiting_first_command:
         level, message = DiagnosticStatus.WARN, "no valid command within the timeout: 0 V"
-    return DiagnosticStatus(level=level, name=PLANT_DIAGNOSTIC_NAME, message=message, hardware_id=hardware_id,
-                            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+    return DiagnosticStatus(
+        level=level,
+        name=PLANT_DIAGNOSTIC_NAME,
+        message=message,
+        hardware_id=hardware_id,
+        values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+    )

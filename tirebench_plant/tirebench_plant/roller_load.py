@@ -60,7 +60,10 @@ class RollerLoad:
 
     def torque(self, roller_speed: Any) -> Any:
         """T_load [N·m] for ω2 [rad/s] (float in, float out; array in, array out)."""
-        return self._quadratic * roller_speed * abs(roller_speed) + self.roller_viscous_friction * roller_speed
+        return (
+            self._quadratic * roller_speed * abs(roller_speed)
+            + self.roller_viscous_friction * roller_speed
+        )
 
     def torque_derivatives(self, roller_speed: Any, order: int = 3) -> tuple[Any, ...]:
         """(T, T', …) up to the ``order``-th derivative in ω2 (order 0…3)."""
@@ -103,7 +106,9 @@ def roller_load_torque(params: BenchParameters, roller_speed: ArrayLike) -> Floa
     return RollerLoad.from_parameters(params).torque(np.asarray(roller_speed, dtype=float))
 
 
-def roller_load_torque_derivatives(params: BenchParameters, roller_speed: ArrayLike) -> RollerLoadTorque:
+def roller_load_torque_derivatives(
+    params: BenchParameters, roller_speed: ArrayLike
+) -> RollerLoadTorque:
     """T_load(ω2) and its first three derivatives in ω2, as arrays."""
     load = RollerLoad.from_parameters(params)
     values = load.torque_derivatives(np.asarray(roller_speed, dtype=float), 3)

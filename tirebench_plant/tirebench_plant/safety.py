@@ -47,11 +47,18 @@ class SafetyLimits:
     command_timeout: float
 
     def __post_init__(self) -> None:
-        for name in ("supply_voltage", "current_limit", "tire_speed_limit",
-                     "roller_speed_limit", "command_timeout"):
+        for name in (
+            "supply_voltage",
+            "current_limit",
+            "tire_speed_limit",
+            "roller_speed_limit",
+            "command_timeout",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"safety limit {name} must be a positive finite number, got {value!r}")
+                raise ValueError(
+                    f"safety limit {name} must be a positive finite number, got {value!r}"
+                )
 
 
 @dataclass
@@ -120,16 +127,20 @@ class SafetySupervisor:
         """Trip (latched) on over-current or over-speed, or on non-finite measurements."""
         if not (abs(current) <= self.limits.current_limit):
             if not self._over_current:
-                self._trip_reason = (f"over-current: |i| = {abs(current):.3f} A > "
-                                     f"{self.limits.current_limit} A")
+                self._trip_reason = (
+                    f"over-current: |i| = {abs(current):.3f} A > {self.limits.current_limit} A"
+                )
             self._over_current = True
-        if not (abs(tire_speed) <= self.limits.tire_speed_limit
-                and abs(roller_speed) <= self.limits.roller_speed_limit):
+        if not (
+            abs(tire_speed) <= self.limits.tire_speed_limit
+            and abs(roller_speed) <= self.limits.roller_speed_limit
+        ):
             if not self._over_speed:
                 self._trip_reason = (
                     f"over-speed: |omega1| = {abs(tire_speed):.2f} rad/s "
                     f"(limit {self.limits.tire_speed_limit}), |omega2| = {abs(roller_speed):.2f} "
-                    f"rad/s (limit {self.limits.roller_speed_limit})")
+                    f"rad/s (limit {self.limits.roller_speed_limit})"
+                )
             self._over_speed = True
 
     @property
@@ -165,7 +176,9 @@ class SafetySupervisor:
     # -- decision --------------------------------------------------------
     def decide(self, now: float) -> SafetyStatus:
         """The voltage to apply from ``now`` on, with the flags explaining it."""
-        fresh = self._command is not None and now - self._command_time <= self.limits.command_timeout
+        fresh = (
+            self._command is not None and now - self._command_time <= self.limits.command_timeout
+        )
         commanded = self._command if self._command is not None else 0.0
         status = SafetyStatus(
             commanded_voltage=commanded,

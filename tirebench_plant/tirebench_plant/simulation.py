@@ -184,9 +184,15 @@ def simulate(
         raise ValueError(
             f"duration {duration} s is not a whole number of control periods of {control_period} s"
         )
-    brake = brake_torque if callable(brake_torque) else (lambda _t, value=float(brake_torque): value)
+    brake = (
+        brake_torque if callable(brake_torque) else (lambda _t, value=float(brake_torque): value)
+    )
     sim = BenchSimulator(
-        params, friction_model, stateless_friction=stateless_friction, integrator=integrator, track_energy=track_energy
+        params,
+        friction_model,
+        stateless_friction=stateless_friction,
+        integrator=integrator,
+        track_energy=track_energy,
     )
     start = initial or InitialState()
     sim.reset(

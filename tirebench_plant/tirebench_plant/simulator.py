@@ -115,11 +115,16 @@ class BenchSimulator:
         if integrator not in ("fixed_step", "adaptive"):
             raise ValueError(f"integrator must be 'fixed_step' or 'adaptive', got {integrator!r}")
         # RK4 is stable for real decay up to λh ≈ 2.78 and for upwind transport up to ν ≈ 1.39.
-        for name, value, limit in (("rate_step_limit", rate_step_limit, 2.5), ("courant_limit", courant_limit, 1.35)):
+        for name, value, limit in (
+            ("rate_step_limit", rate_step_limit, 2.5),
+            ("courant_limit", courant_limit, 1.35),
+        ):
             if not (is_finite_number(value) and 0.0 < value <= limit):
                 raise ValueError(f"{name} must be in (0, {limit}] (RK4 stability), got {value!r}")
         if not (is_finite_number(relative_tolerance) and 1e-14 <= relative_tolerance <= 1e-2):
-            raise ValueError(f"relative_tolerance must be in [1e-14, 1e-2], got {relative_tolerance!r}")
+            raise ValueError(
+                f"relative_tolerance must be in [1e-14, 1e-2], got {relative_tolerance!r}"
+            )
         self.params = params
         self.dynamics = BenchDynamics(params, friction_model, stateless_friction=stateless_friction)
         self.friction_model = self.dynamics.friction_model
@@ -147,7 +152,12 @@ class BenchSimulator:
         ``friction_state=None`` starts the friction model at its steady state
         for the initial (s, ω1) — steady rolling, the usual start of a run.
         """
-        for name, value in (("current", current), ("tire_speed", tire_speed), ("roller_speed", roller_speed), ("time", time)):
+        for name, value in (
+            ("current", current),
+            ("tire_speed", tire_speed),
+            ("roller_speed", roller_speed),
+            ("time", time),
+        ):
             if not is_finite_number(value):
                 raise ValueError(f"reset: {name} must be a finite number, got {value!r}")
         self.time = float(time)
@@ -155,7 +165,10 @@ class BenchSimulator:
         self.tire_speed = float(tire_speed)
         self.roller_speed = float(roller_speed)
         if friction_state is None:
-            s = self.params.roller_radius * self.roller_speed - self.params.tire_radius * self.tire_speed
+            s = (
+                self.params.roller_radius * self.roller_speed
+                - self.params.tire_radius * self.tire_speed
+            )
             friction_state = self.dynamics.steady_friction_state(s, self.tire_speed)
         elif not np.all(np.isfinite(np.asarray(friction_state, dtype=float))):
             raise ValueError("reset: friction_state must be finite")
@@ -165,7 +178,9 @@ class BenchSimulator:
         self.applied_voltage = 0.0
         self.last_substep_count = 0
         self._energy = [0.0] * len(ENERGY_TERMS)
-        self._initial_stored_energy = float(stored_energy(self.params, self.current, self.tire_speed, self.roller_speed))
+        self._initial_stored_energy = float(
+            stored_energy(self.params, self.current, self.tire_speed, self.roller_speed)
+        )
 
     @property
     def friction_state(self) -> FloatArray:
@@ -173,14 +188,21 @@ class BenchSimulator:
 
     @property
     def state(self) -> BenchState:
-        return self.dynamics.state(self.time, self.current, self.tire_speed, self.roller_speed, self._friction_state)
+        return self.dynamics.state(
+            self.time, self.current, self.tire_speed, self.roller_speed, self._friction_state
+        )
 
     def energy_ledger(self) -> EnergyLedger:
         """Energy terms since :meth:`reset` (requires ``track_energy=True``)."""
         if not self.track_energy:
-            raise RuntimeError("energy is tracked only by a BenchSimulator made with track_energy=True")
+            raise RuntimeError(
+                "energy is tracked only by a BenchSimulator made with track_energy=True"
+            )
         stored = float(stored_energy(self.params, self.current, self.tire_speed, self.roller_speed))
-        return EnergyLedger(**dict(zip(ENERGY_TERMS, self._energy)), stored_change=stored - self._initial_stored_energy)
+        return EnergyLedger(
+            **dict(zip(ENERGY_TERMS, self._energy)),
+            stored_change=stored - self._initial_stored_energy,
+        )
 
     def measurement(self) -> BenchMeasurement:
         """What the bench's sensors read now: ω1, ω2, i."""
@@ -189,7 +211,9 @@ class BenchSimulator:
     # -- voltage --------------------------------------------------------------------
     def applied_voltage_for(self, voltage_command: float) -> float:
         """The voltage the bench applies for a command, counting clips and non-finite commands."""
-        voltage, clipped, non_finite = clip_voltage_command(voltage_command, self.params.supply_voltage)
+        voltage, clipped, non_finite = clip_voltage_command(
+            voltage_command, self.params.supply_voltage
+        )
         self.voltage_clip_count += clipped
         self.non_finite_command_count += non_finite
         return voltage
@@ -268,16 +292,31 @@ class BenchSimulator:
             if size:
                 out[3 : 3 + size] = dz
             if energies:
-                out[3 + size :] = power_terms(params, y[0], y[1], y[2], mu, voltage, brake, roller_load=dynamics.roller_load)
+                out[3 + size :] = power_terms(
+                    params, y[0], y[1], y[2], mu, voltage, brake, roller_load=dynamics.roller_load
+                )
             return out
 
-        y0 = np.concatenate(([self.current, self.tire_speed, self.roller_speed], self.friction_state, np.zeros(energies)))
+        y0 = np.concatenate(
+            (
+                [self.current, self.tire_speed, self.roller_speed],
+                self.friction_state,
+                np.zeros(energies),
+            )
+        )
         scale = np.concatenate(([1.0, 1.0, 1.0], np.full(size, 1e-3), np.ones(energies)))
         solution = solve_ivp(
-            rhs, (0.0, duration), y0, method="DOP853", rtol=self.relative_tolerance, atol=self.relative_tolerance * scale
+            rhs,
+            (0.0, duration),
+            y0,
+            method="DOP853",
+            rtol=self.relative_tolerance,
+            atol=self.relative_tolerance * scale,
         )
         if not solution.success:
-            raise FloatingPointError(f"adaptive integrator failed at t = {self.time:.6g} s: {solution.message}")
+            raise FloatingPointError(
+                f"adaptive integrator failed at t = {self.time:.6g} s: {solution.message}"
+            )
         y = solution.y[:, -1]
         self.current, self.tire_speed, self.roller_speed = float(y[0]), float(y[1]), float(y[2])
         self._friction_state = dynamics.internal_friction_state(y[3 : 3 + size])

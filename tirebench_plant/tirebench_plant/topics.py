@@ -22,7 +22,9 @@ REFERENCE = "reference"
 MOTOR_COMMAND = "motor_command"
 CONTROLLER_STATE = "controller_state"
 PARAMETER_CHANGES = "parameter_changes"
-RUN_VERDICT = "run_verdict"  # the launcher's verdict of the run (tirebench_bringup.verdict), for the recorder
+RUN_VERDICT = (
+    "run_verdict"  # the launcher's verdict of the run (tirebench_bringup.verdict), for the recorder
+)
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 

@@ -99,15 +99,21 @@ class LimitCheck:
         unit = f" {self.unit}" if self.unit else ""
         if not self.evaluated:
             return f"  {self.name:<9} not evaluated: {self.note}"
-        verdict = "ok" if self.violated_samples == 0 else ("VIOLATED" if self.enforced else "exceeded (not enforced)")
+        verdict = (
+            "ok"
+            if self.violated_samples == 0
+            else ("VIOLATED" if self.enforced else "exceeded (not enforced)")
+        )
         text = (
             f"  {self.name:<9} {verdict:<8} {self.description}: worst at t = {self.worst_time:.4g} s, "
             f"demand {self.worst_demand:.4g}{unit} vs limit {self.worst_limit:.4g}{unit}, "
             f"margin {self.worst_margin:+.4g}{unit} ({self.worst_relative_margin * 100:+.1f} %)"
         )
         if self.violated_samples:
-            text += (f"; broken on {self.violated_samples} samples, t = {self.first_violation_time:.4g}"
-                     f"…{self.last_violation_time:.4g} s")
+            text += (
+                f"; broken on {self.violated_samples} samples, t = {self.first_violation_time:.4g}"
+                f"…{self.last_violation_time:.4g} s"
+            )
         if self.note:
             text += f" [{self.note}]"
         return text
@@ -156,7 +162,9 @@ class FeasibilityReport:
         raise KeyError(f"no limit named {name!r}; limits are {[c.name for c in self.limits]}")
 
     def finding(self, code: str) -> Finding | None:
-        return next((f for f in (*self.findings, *self.consistency_findings) if f.code == code), None)
+        return next(
+            (f for f in (*self.findings, *self.consistency_findings) if f.code == code), None
+        )
 
     def format(self) -> str:
         verdict = "FEASIBLE" if self.feasible else "INFEASIBLE"
@@ -165,8 +173,11 @@ class FeasibilityReport:
             f"  {self.description}",
             f"  controller map {self.controller_friction_model}, plant friction {self.plant_friction_model}; "
             f"{self.sample_count} samples at {self.period * 1e3:g} ms; tightest margin "
-            + (f"{self.tightest_margin * 100:+.1f} %" if math.isfinite(self.tightest_margin)
-               else "none (limits not evaluable)"),
+            + (
+                f"{self.tightest_margin * 100:+.1f} %"
+                if math.isfinite(self.tightest_margin)
+                else "none (limits not evaluable)"
+            ),
             "limits:",
             *(check.format() for check in self.limits),
         ]
@@ -175,11 +186,14 @@ class FeasibilityReport:
             lines.extend(f"  [{f.severity.upper()}] {f.code}: {f.message}" for f in self.findings)
         if self.consistency_findings:
             lines.append(f"parameter set {self.parameter_set!r} (consistency, context only):")
-            lines.extend(f"  [{f.severity.upper()}] {f.code}: {f.message}" for f in self.consistency_findings)
+            lines.extend(
+                f"  [{f.severity.upper()}] {f.code}: {f.message}" for f in self.consistency_findings
+            )
         return "\n".join(lines)
 
     def as_dict(self) -> dict[str, Any]:
         """Plain data for JSON; non-finite numbers (not evaluated, −∞ margins) become None."""
+
         def finding(f: Finding) -> dict[str, Any]:
             values = {k: _plain(v) for k, v in f.values.items()}
             return {"code": f.code, "severity": f.severity, "message": f.message, "values": values}
@@ -196,7 +210,8 @@ class FeasibilityReport:
             "feasible": self.feasible,
             "tightest_margin": _plain(self.tightest_margin),
             "limits": [
-                {k: _plain(getattr(c, k)) for k in c.__dataclass_fields__} | {"holds": c.holds} for c in self.limits
+                {k: _plain(getattr(c, k)) for k in c.__dataclass_fields__} | {"holds": c.holds}
+                for c in self.limits
             ],
             "findings": [finding(f) for f in self.findings],
             "consistency_findings": [finding(f) for f in self.consistency_findings],
@@ -221,7 +236,9 @@ def _limit(
     note: str = "",
 ) -> LimitCheck:
     if not np.any(valid):
-        return LimitCheck(name, description, unit, enforced, False, note=note or "no sample could be evaluated")
+        return LimitCheck(
+            name, description, unit, enforced, False, note=note or "no sample could be evaluated"
+        )
     margin = np.where(valid, limit - demand, np.inf)
     worst = int(np.argmin(margin))
     broken = np.flatnonzero(valid & (margin < 0.0))
@@ -247,25 +264,40 @@ def _limit(
     )
 
 
-def _friction_limit(trajectory: ReferenceTrajectory, evaluation: TrajectoryEvaluation) -> LimitCheck:
+def _friction_limit(
+    trajectory: ReferenceTrajectory, evaluation: TrajectoryEvaluation
+) -> LimitCheck:
     s = evaluation.samples
     demand = np.abs(s.friction_coefficient)
     capacity = np.abs(evaluation.peak_friction).copy()
     worst = int(np.argmin(capacity - demand))
     # The table interpolates between exact peaks; the worst sample gets the exact one.
     direction = -1 if s.friction_coefficient[worst] < 0.0 else 1
-    capacity[worst] = abs(trajectory.friction_map.peak(float(s.roller_speed[worst]), direction).friction_coefficient)
+    capacity[worst] = abs(
+        trajectory.friction_map.peak(float(s.roller_speed[worst]), direction).friction_coefficient
+    )
     enforced = evaluation.friction_limit_applies
-    note = "" if enforced else "slip-commanded: the slip is commanded, the unstable branch is allowed"
+    note = (
+        "" if enforced else "slip-commanded: the slip is commanded, the unstable branch is allowed"
+    )
     if np.any(evaluation.degenerate):
         note = "the map's peak is its jump at s = 0⁺ (degenerate inversion)"
     return _limit(
-        "friction", "|μ_d| ≤ peak |μ̂_ss(·, ω2d)|", "", enforced, s.time, demand, capacity,
-        np.ones(demand.shape, dtype=bool), note,
+        "friction",
+        "|μ_d| ≤ peak |μ̂_ss(·, ω2d)|",
+        "",
+        enforced,
+        s.time,
+        demand,
+        capacity,
+        np.ones(demand.shape, dtype=bool),
+        note,
     )
 
 
-def _motor_finding(trajectory: ReferenceTrajectory, evaluation: TrajectoryEvaluation) -> Finding | None:
+def _motor_finding(
+    trajectory: ReferenceTrajectory, evaluation: TrajectoryEvaluation
+) -> Finding | None:
     p = trajectory.params
     if p.is_motor_conservative:
         return None
@@ -275,12 +307,17 @@ def _motor_finding(trajectory: ReferenceTrajectory, evaluation: TrajectoryEvalua
         f"K_f = {p.back_emf_constant:g} V·s/rad ≠ K_m = {p.torque_constant:g} N·m/A: the motor model is not "
         "energy-conserving (MODEL.md §4, §7)"
     )
-    values: dict[str, float] = {"torque_constant": p.torque_constant, "back_emf_constant": p.back_emf_constant}
+    values: dict[str, float] = {
+        "torque_constant": p.torque_constant,
+        "back_emf_constant": p.back_emf_constant,
+    }
     if np.any(valid):
         shaft = np.where(valid, p.torque_constant * s.current * s.tire_speed, 0.0)
         k = int(np.argmax(np.abs(shaft)))
         electrical = float(s.voltage[k] * s.current[k])
-        values.update(time=float(s.time[k]), shaft_power=float(shaft[k]), electrical_power=electrical)
+        values.update(
+            time=float(s.time[k]), shaft_power=float(shaft[k]), electrical_power=electrical
+        )
         text += (
             f"; at t = {s.time[k]:.4g} s (v_d = {s.roller_surface_speed[k]:.4g} m/s, i_ad = {s.current[k]:.4g} A) "
             f"it delivers {shaft[k]:.4g} W of shaft power from {electrical:.4g} W of electrical input. "
@@ -289,7 +326,9 @@ def _motor_finding(trajectory: ReferenceTrajectory, evaluation: TrajectoryEvalua
     return Finding("motor_not_conservative", "warning", text, values)
 
 
-def _zero_crossing_finding(trajectory: ReferenceTrajectory, evaluation: TrajectoryEvaluation) -> Finding | None:
+def _zero_crossing_finding(
+    trajectory: ReferenceTrajectory, evaluation: TrajectoryEvaluation
+) -> Finding | None:
     """Where s_d changes sign the map is only C¹: V_ed jumps there (MODEL.md §4).
 
     A crossing is a strict sign change of s_d between neighbouring samples,
@@ -310,10 +349,17 @@ def _zero_crossing_finding(trajectory: ReferenceTrajectory, evaluation: Trajecto
     for k in crossings[:MAX_REFINED_CROSSINGS]:
         t0, t1 = float(s.time[k]), float(s.time[k + 1])
         try:
-            t_cross = brentq(lambda t: float(trajectory.slip_sign_indicator(np.array([t]))[0]), t0, t1, xtol=1e-12)
+            t_cross = brentq(
+                lambda t: float(trajectory.slip_sign_indicator(np.array([t]))[0]),
+                t0,
+                t1,
+                xtol=1e-12,
+            )
         except ValueError:
             t_cross = 0.5 * (t0 + t1)
-        probe = np.clip([t_cross - CROSSING_PROBE, t_cross + CROSSING_PROBE], 0.0, trajectory.duration)
+        probe = np.clip(
+            [t_cross - CROSSING_PROBE, t_cross + CROSSING_PROBE], 0.0, trajectory.duration
+        )
         voltage = trajectory.evaluate(probe).samples.voltage
         times.append(t_cross)
         jumps.append(float(voltage[1] - voltage[0]))
@@ -329,7 +375,9 @@ def _zero_crossing_finding(trajectory: ReferenceTrajectory, evaluation: Trajecto
 
 
 def check_feasibility(
-    trajectory: ReferenceTrajectory, period: float = DEFAULT_PERIOD, include_consistency: bool = True
+    trajectory: ReferenceTrajectory,
+    period: float = DEFAULT_PERIOD,
+    include_consistency: bool = True,
 ) -> FeasibilityReport:
     """The feasibility report of ``trajectory`` on its step grid (module docstring)."""
     p = trajectory.params
@@ -338,36 +386,70 @@ def check_feasibility(
     valid = evaluation.reachable & np.isfinite(s.voltage) & np.isfinite(s.current)
     limits: list[LimitCheck] = [_friction_limit(trajectory, evaluation)]
     degenerate = bool(np.any(evaluation.degenerate))
-    no_numbers = "the inversion is degenerate: no slip reference, so no current or voltage" if degenerate else ""
-    limits.append(_limit(
-        "voltage", "|V_ed| ≤ V_s", "V", True, s.time, np.abs(s.voltage), np.full(s.time.shape, p.supply_voltage),
-        valid & ~evaluation.degenerate, no_numbers,
-    ))
-    limits.append(_limit(
-        "current", "|i_ad| ≤ i_max", "A", True, s.time, np.abs(s.current), np.full(s.time.shape, p.current_limit),
-        valid & ~evaluation.degenerate, no_numbers,
-    ))
+    no_numbers = (
+        "the inversion is degenerate: no slip reference, so no current or voltage"
+        if degenerate
+        else ""
+    )
+    limits.append(
+        _limit(
+            "voltage",
+            "|V_ed| ≤ V_s",
+            "V",
+            True,
+            s.time,
+            np.abs(s.voltage),
+            np.full(s.time.shape, p.supply_voltage),
+            valid & ~evaluation.degenerate,
+            no_numbers,
+        )
+    )
+    limits.append(
+        _limit(
+            "current",
+            "|i_ad| ≤ i_max",
+            "A",
+            True,
+            s.time,
+            np.abs(s.current),
+            np.full(s.time.shape, p.current_limit),
+            valid & ~evaluation.degenerate,
+            no_numbers,
+        )
+    )
 
     findings: list[Finding] = []
     if degenerate:
-        findings.append(Finding(
-            "degenerate_slip_inversion", "error", degenerate_explanation(trajectory.friction_map, evaluation),
-            {"jump": float(np.max(evaluation.jump_height))},
-        ))
-    for extra in (_motor_finding(trajectory, evaluation), _zero_crossing_finding(trajectory, evaluation)):
+        findings.append(
+            Finding(
+                "degenerate_slip_inversion",
+                "error",
+                degenerate_explanation(trajectory.friction_map, evaluation),
+                {"jump": float(np.max(evaluation.jump_height))},
+            )
+        )
+    for extra in (
+        _motor_finding(trajectory, evaluation),
+        _zero_crossing_finding(trajectory, evaluation),
+    ):
         if extra is not None:
             findings.append(extra)
     plant_model = p.friction.model
     if trajectory.friction_map.name != plant_model:
-        findings.append(Finding(
-            "controller_map_differs", "info",
-            f"the controller's map is {trajectory.friction_map.name}, the plant's friction model {plant_model}: "
-            "the references are exact for the map, not for the plant",
-        ))
+        findings.append(
+            Finding(
+                "controller_map_differs",
+                "info",
+                f"the controller's map is {trajectory.friction_map.name}, the plant's friction model {plant_model}: "
+                "the references are exact for the map, not for the plant",
+            )
+        )
     consistency: tuple[Finding, ...] = ()
     if include_consistency:
         top_speed = float(np.max(s.roller_surface_speed))
-        report = consistency_report(p, reference_speed=top_speed, friction_model=make_friction_model(p))
+        report = consistency_report(
+            p, reference_speed=top_speed, friction_model=make_friction_model(p)
+        )
         own = {f.code for f in findings}
         consistency = tuple(f for f in report.findings if f.code not in own)
     return FeasibilityReport(
@@ -385,7 +467,9 @@ def check_feasibility(
     )
 
 
-def require_feasible(trajectory: ReferenceTrajectory, period: float = DEFAULT_PERIOD) -> FeasibilityReport:
+def require_feasible(
+    trajectory: ReferenceTrajectory, period: float = DEFAULT_PERIOD
+) -> FeasibilityReport:
     """The report, or :class:`InfeasibleManeuverError` carrying it."""
     report = check_feasibility(trajectory, period)
     if not report.feasible:

@@ -74,7 +74,9 @@ class PeakCache:
 
     def lookup(self, roller_speed: ArrayLike, direction: ArrayLike) -> PeakValues:
         """Exact peaks at each (ω2, direction ±1)."""
-        omega2, sign = np.broadcast_arrays(np.asarray(roller_speed, dtype=float), np.asarray(direction, dtype=int))
+        omega2, sign = np.broadcast_arrays(
+            np.asarray(roller_speed, dtype=float), np.asarray(direction, dtype=int)
+        )
         peaks = [self.exact(float(w), int(d)) for w, d in zip(omega2.ravel(), sign.ravel())]
         return PeakValues(
             np.array([p.slip_velocity for p in peaks], dtype=float).reshape(omega2.shape),
@@ -103,7 +105,9 @@ class FrictionPeakTable:
     ) -> None:
         low, high = (float(x) for x in roller_speed_range)
         if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
-            raise ValueError(f"peak table: roller speed range must satisfy 0 < low ≤ high, got {roller_speed_range!r}")
+            raise ValueError(
+                f"peak table: roller speed range must satisfy 0 < low ≤ high, got {roller_speed_range!r}"
+            )
         if not speed_step > 0.0:
             raise ValueError(f"peak table: speed_step must be > 0 m/s, got {speed_step!r}")
         self.friction_map = friction_map
@@ -131,7 +135,9 @@ class FrictionPeakTable:
 
     def lookup(self, roller_speed: ArrayLike, direction: ArrayLike) -> PeakValues:
         """Peaks at each (ω2, direction ±1): interpolated on the grid, exact off it."""
-        omega2, sign = np.broadcast_arrays(np.asarray(roller_speed, dtype=float), np.asarray(direction, dtype=int))
+        omega2, sign = np.broadcast_arrays(
+            np.asarray(roller_speed, dtype=float), np.asarray(direction, dtype=int)
+        )
         slip = np.empty(omega2.shape)
         mu = np.empty(omega2.shape)
         local = np.empty(omega2.shape, dtype=bool)
@@ -145,7 +151,10 @@ class FrictionPeakTable:
             w = omega2[chosen]
             if nodes.size == 1:
                 slip[chosen], mu[chosen], local[chosen] = (
-                    table.slip_velocity[0], table.friction_coefficient[0], table.is_local_maximum[0])
+                    table.slip_velocity[0],
+                    table.friction_coefficient[0],
+                    table.is_local_maximum[0],
+                )
                 continue
             slip[chosen] = np.interp(w, nodes, table.slip_velocity)
             mu[chosen] = np.interp(w, nodes, table.friction_coefficient)
@@ -153,5 +162,9 @@ class FrictionPeakTable:
             local[chosen] = table.is_local_maximum[right - 1] & table.is_local_maximum[right]
         for index in zip(*np.nonzero(~on_grid)):
             peak = self.exact(float(omega2[index]), int(sign[index]))
-            slip[index], mu[index], local[index] = peak.slip_velocity, peak.friction_coefficient, peak.is_local_maximum
+            slip[index], mu[index], local[index] = (
+                peak.slip_velocity,
+                peak.friction_coefficient,
+                peak.is_local_maximum,
+            )
         return PeakValues(slip, mu, local)

@@ -59,9 +59,13 @@ class StartCondition:
 
     def __post_init__(self) -> None:
         if self.mode not in START_MODES:
-            raise ValueError(f"start mode must be one of {', '.join(START_MODES)}, got {self.mode!r}")
+            raise ValueError(
+                f"start mode must be one of {', '.join(START_MODES)}, got {self.mode!r}"
+            )
         if not math.isfinite(self.speed_offset):
-            raise ValueError(f"speed_offset must be a finite number of m/s, got {self.speed_offset!r}")
+            raise ValueError(
+                f"speed_offset must be a finite number of m/s, got {self.speed_offset!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -121,7 +125,9 @@ def initial_bench_state(
     """
     if start is None:
         start = StartCondition(mode="cold" if cold else "steady", speed_offset=speed_offset)
-    if not isinstance(source, (ReferenceTrajectory, ReferenceSamples)) and hasattr(source, "trajectory"):
+    if not isinstance(source, (ReferenceTrajectory, ReferenceSamples)) and hasattr(
+        source, "trajectory"
+    ):
         source = source.trajectory(params)
     reference = source.sample([0.0]) if isinstance(source, ReferenceTrajectory) else source
     if len(reference) == 0:
@@ -129,11 +135,17 @@ def initial_bench_state(
     first = reference.row(0)
     offset = start.speed_offset
     roller_speed = first["roller_speed"] + offset / params.roller_radius
-    tire_speed = first["tire_speed"] + (offset / params.tire_radius if start.tire_follows_offset else 0.0)
+    tire_speed = first["tire_speed"] + (
+        offset / params.tire_radius if start.tire_follows_offset else 0.0
+    )
     slip = params.roller_radius * roller_speed - params.tire_radius * tire_speed
     if start.mode == "steady":
         return BenchStart(first["current"], tire_speed, roller_speed, None, slip, "steady")
-    size = make_friction_model(params).state_size if friction_state_size is None else int(friction_state_size)
+    size = (
+        make_friction_model(params).state_size
+        if friction_state_size is None
+        else int(friction_state_size)
+    )
     if size < 0:
         raise ValueError(f"friction_state_size must be ≥ 0, got {friction_state_size!r}")
     return BenchStart(0.0, tire_speed, roller_speed, np.zeros(size), slip, "cold")

@@ -73,9 +73,14 @@ def friction_demand(
     inertia = params.roller_inertia
     mu = -(inertia * roller_acceleration + load.torque) / scale
     mu_rate = -(inertia * roller_jerk + load.d_roller_speed * roller_acceleration) / scale
-    mu_acceleration = -(
-        inertia * roller_snap + load.d2_roller_speed * roller_acceleration**2 + load.d_roller_speed * roller_jerk
-    ) / scale
+    mu_acceleration = (
+        -(
+            inertia * roller_snap
+            + load.d2_roller_speed * roller_acceleration**2
+            + load.d_roller_speed * roller_jerk
+        )
+        / scale
+    )
     return mu, mu_rate, mu_acceleration
 
 
@@ -128,7 +133,9 @@ def tire_and_motor_references(
     tire_acceleration = (r2 * roller_acceleration - slip_rate) / r1
     tire_jerk = (r2 * roller_jerk - slip_acceleration) / r1
     current = (inertia * tire_acceleration + damping * tire_speed - friction * traction) / km
-    current_rate = (inertia * tire_jerk + damping * tire_acceleration - friction_rate * traction) / km
+    current_rate = (
+        inertia * tire_jerk + damping * tire_acceleration - friction_rate * traction
+    ) / km
     voltage = (
         params.armature_inductance * current_rate
         + params.armature_resistance * current
@@ -209,8 +216,13 @@ class InverseModelTrajectory(ReferenceTrajectory):
         """μ_d(t): zero exactly where s_d is (the maps pass through the origin)."""
         r2 = self.params.roller_radius
         profile = self.speed_profile.evaluate(self._times(time))
-        return friction_demand(self.params, profile.value / r2, profile.first / r2, profile.second / r2,
-                               profile.third / r2)[0]
+        return friction_demand(
+            self.params,
+            profile.value / r2,
+            profile.first / r2,
+            profile.second / r2,
+            profile.third / r2,
+        )[0]
 
     def _evaluate(self, time: FloatArray) -> TrajectoryEvaluation:
         params = self.params
@@ -219,16 +231,30 @@ class InverseModelTrajectory(ReferenceTrajectory):
         self._check_minimum_speed(time, profile.value)
         omega2, omega2_rate = profile.value / r2, profile.first / r2
         omega2_jerk, omega2_snap = profile.second / r2, profile.third / r2
-        mu, mu_rate, mu_acceleration = friction_demand(params, omega2, omega2_rate, omega2_jerk, omega2_snap)
+        mu, mu_rate, mu_acceleration = friction_demand(
+            params, omega2, omega2_rate, omega2_jerk, omega2_snap
+        )
         inversion = invert_steady_map(self.friction_map, omega2, mu, self.peaks)
         slip = inversion.slip_velocity
-        partials = self.friction_map.steady_map_partials(np.where(inversion.reachable, slip, 0.0), omega2)
-        slip_rate, slip_acceleration = implicit_slip_rates(partials, mu_rate, mu_acceleration, omega2_rate, omega2_jerk)
+        partials = self.friction_map.steady_map_partials(
+            np.where(inversion.reachable, slip, 0.0), omega2
+        )
+        slip_rate, slip_acceleration = implicit_slip_rates(
+            partials, mu_rate, mu_acceleration, omega2_rate, omega2_jerk
+        )
         unreachable = ~inversion.reachable
         slip_rate = np.where(unreachable, np.nan, slip_rate)
         slip_acceleration = np.where(unreachable, np.nan, slip_acceleration)
         tire_speed, tire_acceleration, current, current_rate, voltage = tire_and_motor_references(
-            params, omega2, omega2_rate, omega2_jerk, mu, mu_rate, slip, slip_rate, slip_acceleration
+            params,
+            omega2,
+            omega2_rate,
+            omega2_jerk,
+            mu,
+            mu_rate,
+            slip,
+            slip_rate,
+            slip_acceleration,
         )
         samples = ReferenceSamples(
             time=time,
@@ -260,5 +286,7 @@ class InverseModelTrajectory(ReferenceTrajectory):
         )
 
     def describe(self) -> str:
-        return (f"{self.name}: roller surface speed v_d [m/s] = {self.speed_profile.describe()}, "
-                f"for {self.duration:g} s")
+        return (
+            f"{self.name}: roller surface speed v_d [m/s] = {self.speed_profile.describe()}, "
+            f"for {self.duration:g} s"
+        )

@@ -143,12 +143,23 @@ class Maneuver:
         """Bind to a bench and the controller's map (default: the plant's model)."""
         if self.command == "speed":
             return InverseModelTrajectory(
-                self.profile, self.duration, params, friction_map, name=self.name, minimum_speed=minimum_speed
+                self.profile,
+                self.duration,
+                params,
+                friction_map,
+                name=self.name,
+                minimum_speed=minimum_speed,
             )
         assert self.initial_speed is not None
         return SlipCommandedTrajectory(
-            self.profile, self.command, self.initial_speed, self.duration, params, friction_map,
-            name=self.name, minimum_speed=minimum_speed,
+            self.profile,
+            self.command,
+            self.initial_speed,
+            self.duration,
+            params,
+            friction_map,
+            name=self.name,
+            minimum_speed=minimum_speed,
         )
 
 
@@ -165,7 +176,8 @@ def _check_duration(duration: float, where: str) -> None:
         raise ManeuverError(
             f"{where}: {duration:g} s is too long: sampled every {GRID_PERIOD * 1e3:g} ms it is {samples:.3g} "
             f"samples, ≈ {samples * BYTES_PER_SAMPLE / 2**30:.3g} GiB of memory; at most {MAX_DURATION:g} s "
-            f"(≈ {MAX_DURATION / GRID_PERIOD * BYTES_PER_SAMPLE / 2**30:.2g} GiB)")
+            f"(≈ {MAX_DURATION / GRID_PERIOD * BYTES_PER_SAMPLE / 2**30:.2g} GiB)"
+        )
 
 
 def _number(value: Any, where: str, *, positive: bool = False, non_negative: bool = False) -> float:
@@ -175,8 +187,10 @@ def _number(value: Any, where: str, *, positive: bool = False, non_negative: boo
         except ValueError:
             pass
         else:  # YAML 1.1 (PyYAML) reads 1e6 as text: say so instead of "not a number"
-            raise ManeuverError(f"{where}: must be a number, got the text {value!r} (YAML reads an exponent "
-                                f"without a decimal point as text: write {float(value)!r})")
+            raise ManeuverError(
+                f"{where}: must be a number, got the text {value!r} (YAML reads an exponent "
+                f"without a decimal point as text: write {float(value)!r})"
+            )
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ManeuverError(f"{where}: must be a number, got {value!r}")
     number = float(value)
@@ -195,14 +209,14 @@ def _numbers(value: Any, where: str) -> list[float]:
     return [_number(item, f"{where}[{k}]") for k, item in enumerate(value)]
 
 
-def _profile(
-    spec: Any, where: str, command: str, base_directory: Path | None
-) -> SmoothProfile:
+def _profile(spec: Any, where: str, command: str, base_directory: Path | None) -> SmoothProfile:
     if not isinstance(spec, Mapping):
         raise ManeuverError(f"{where}: must be a mapping with a 'type' key, got {spec!r}")
     kind = spec.get("type")
     if kind not in _PROFILE_KEYS:
-        raise ManeuverError(f"{where}.type: must be one of {', '.join(_PROFILE_KEYS)}, got {kind!r}")
+        raise ManeuverError(
+            f"{where}.type: must be one of {', '.join(_PROFILE_KEYS)}, got {kind!r}"
+        )
     required, optional = _PROFILE_KEYS[kind]
     keys = set(spec) - {"type"}
     missing = sorted(required - keys)
@@ -211,15 +225,21 @@ def _profile(
         raise ManeuverError(f"{where}: a {kind} profile needs {', '.join(missing)}")
     if unknown:
         allowed = ", ".join(sorted(required | optional))
-        raise ManeuverError(f"{where}: unknown key(s) {', '.join(unknown)} for a {kind} profile (allowed: {allowed})")
-    blend = _number(spec.get("blend_time", DEFAULT_BLEND_TIME), f"{where}.blend_time", positive=True)
+        raise ManeuverError(
+            f"{where}: unknown key(s) {', '.join(unknown)} for a {kind} profile (allowed: {allowed})"
+        )
+    blend = _number(
+        spec.get("blend_time", DEFAULT_BLEND_TIME), f"{where}.blend_time", positive=True
+    )
     minimum = MINIMUM_SPEED if command == "speed" else None
     try:
         if kind == "constant":
             return ConstantProfile(_number(spec["value"], f"{where}.value"))
         if kind == "ramp":
             if ("acceleration" in spec) == ("rate" in spec):
-                raise ManeuverError(f"{where}: a ramp needs exactly one of 'acceleration' or 'rate' (its signed slope)")
+                raise ManeuverError(
+                    f"{where}: a ramp needs exactly one of 'acceleration' or 'rate' (its signed slope)"
+                )
             rate_key = "acceleration" if "acceleration" in spec else "rate"
             return ramp_profile(
                 _number(spec["start"], f"{where}.start"),
@@ -229,8 +249,11 @@ def _profile(
                 blend,
             )
         if kind == "polyline":
-            return CornerBlendedProfile(_numbers(spec["times"], f"{where}.times"),
-                                        _numbers(spec["values"], f"{where}.values"), blend)
+            return CornerBlendedProfile(
+                _numbers(spec["times"], f"{where}.times"),
+                _numbers(spec["values"], f"{where}.values"),
+                blend,
+            )
         if kind == "sinusoid":
             return SinusoidProfile(
                 _number(spec["mean"], f"{where}.mean"),
@@ -249,10 +272,15 @@ def _profile(
         return SmoothingSplineProfile.from_csv(
             path,
             value_name="speed" if command == "speed" else command,
-            smoothing_rms=_number(spec.get("smoothing_rms", DEFAULT_SMOOTHING_RMS), f"{where}.smoothing_rms",
-                                  non_negative=True),
+            smoothing_rms=_number(
+                spec.get("smoothing_rms", DEFAULT_SMOOTHING_RMS),
+                f"{where}.smoothing_rms",
+                non_negative=True,
+            ),
             minimum_value=minimum,
-            max_time_step=None if step is None else _number(step, f"{where}.max_time_step", positive=True),
+            max_time_step=None
+            if step is None
+            else _number(step, f"{where}.max_time_step", positive=True),
             value_unit=_UNITS[command],
         )
     except ManeuverError:
@@ -262,17 +290,24 @@ def _profile(
 
 
 def maneuver_from_mapping(
-    mapping: Mapping[str, Any], name: str = "maneuver", source: str = "mapping", base_directory: Path | None = None
+    mapping: Mapping[str, Any],
+    name: str = "maneuver",
+    source: str = "mapping",
+    base_directory: Path | None = None,
 ) -> Maneuver:
     """One maneuver from its keys (nested, or flattened ``"speed.type"`` as ROS parameters hold them)."""
     spec = unflatten_mapping(mapping) if any("." in str(k) for k in mapping) else dict(mapping)
     where = f"{source}: maneuvers.{name}"
     unknown = sorted(set(spec) - _MANEUVER_KEYS)
     if unknown:
-        raise ManeuverError(f"{where}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(_MANEUVER_KEYS))})")
+        raise ManeuverError(
+            f"{where}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(_MANEUVER_KEYS))})"
+        )
     commands = [c for c in COMMANDS if c in spec]
     if len(commands) != 1:
-        raise ManeuverError(f"{where}: give exactly one of {', '.join(COMMANDS)}, got {commands or 'none'}")
+        raise ManeuverError(
+            f"{where}: give exactly one of {', '.join(COMMANDS)}, got {commands or 'none'}"
+        )
     command = commands[0]
     if "duration" not in spec:
         raise ManeuverError(f"{where}: 'duration' [s] is required")
@@ -284,10 +319,14 @@ def maneuver_from_mapping(
     initial_speed = None
     if command == "speed":
         if "initial_speed" in spec:
-            raise ManeuverError(f"{where}: 'initial_speed' belongs to slip-commanded maneuvers; a speed profile sets v_d(0)")
+            raise ManeuverError(
+                f"{where}: 'initial_speed' belongs to slip-commanded maneuvers; a speed profile sets v_d(0)"
+            )
     else:
         if "initial_speed" not in spec:
-            raise ManeuverError(f"{where}: a slip-commanded maneuver needs 'initial_speed' (v_d(0) [m/s])")
+            raise ManeuverError(
+                f"{where}: a slip-commanded maneuver needs 'initial_speed' (v_d(0) [m/s])"
+            )
         initial_speed = _number(spec["initial_speed"], f"{where}.initial_speed", positive=True)
     profile = _profile(spec[command], f"{where}.{command}", command, base_directory)
     return Maneuver(name, description, duration, command, profile, initial_speed, source)
@@ -299,8 +338,11 @@ def _maneuver_sets_root() -> Any:
 
 def available_maneuver_sets() -> list[str]:
     """Names of the shipped maneuver sets."""
-    return sorted(entry.name[: -len(".yaml")] for entry in _maneuver_sets_root().iterdir()
-                  if entry.name.endswith(".yaml"))
+    return sorted(
+        entry.name[: -len(".yaml")]
+        for entry in _maneuver_sets_root().iterdir()
+        if entry.name.endswith(".yaml")
+    )
 
 
 def maneuver_set_path(name_or_path: str | Path) -> Path:
@@ -337,7 +379,9 @@ def load_maneuver_set(name_or_path: str | Path) -> dict[str, Maneuver]:
         raise ManeuverError(f"{source}: must hold a mapping 'maneuvers:' of named maneuvers")
     extra = sorted(set(document) - {"maneuvers"})
     if extra:
-        raise ManeuverError(f"{source}: unknown top-level key(s) {', '.join(extra)} (only 'maneuvers')")
+        raise ManeuverError(
+            f"{source}: unknown top-level key(s) {', '.join(extra)} (only 'maneuvers')"
+        )
     maneuvers: dict[str, Maneuver] = {}
     for name, spec in document["maneuvers"].items():
         if not isinstance(spec, Mapping):
@@ -357,8 +401,11 @@ def load_maneuver(
             (:func:`default_maneuver_set` of ``params.name``).
         maneuver_set: a set name or file path; overrides the default.
     """
-    chosen = maneuver_set if maneuver_set is not None else (
-        default_maneuver_set(params.name) if params is not None else DEFAULT_MANEUVER_SET)
+    chosen = (
+        maneuver_set
+        if maneuver_set is not None
+        else (default_maneuver_set(params.name) if params is not None else DEFAULT_MANEUVER_SET)
+    )
     maneuvers = load_maneuver_set(chosen)
     if name not in maneuvers:
         raise ManeuverError(

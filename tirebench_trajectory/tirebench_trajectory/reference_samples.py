@@ -66,7 +66,9 @@ class ReferenceSamples:
         for field in dataclasses.fields(self):
             value = np.asarray(getattr(self, field.name), dtype=float)
             if value.ndim != 1:
-                raise ValueError(f"ReferenceSamples.{field.name} must be 1-D, got shape {value.shape}")
+                raise ValueError(
+                    f"ReferenceSamples.{field.name} must be 1-D, got shape {value.shape}"
+                )
             if length is None:
                 length = value.size
             elif value.size != length:
@@ -84,7 +86,9 @@ class ReferenceSamples:
 
     def take(self, indices: slice | Sequence[int] | NDArray[np.integer]) -> ReferenceSamples:
         """The samples at ``indices`` (a slice or index array)."""
-        return ReferenceSamples(**{name: np.atleast_1d(getattr(self, name)[indices]) for name in REFERENCE_FIELDS})
+        return ReferenceSamples(
+            **{name: np.atleast_1d(getattr(self, name)[indices]) for name in REFERENCE_FIELDS}
+        )
 
     def as_dict(self) -> dict[str, FloatArray]:
         """{field name: array}, in message field order."""
@@ -95,7 +99,9 @@ class ReferenceSamples:
         """Join consecutive blocks of samples."""
         if not parts:
             raise ValueError("ReferenceSamples.concatenate needs at least one block")
-        return cls(**{name: np.concatenate([getattr(p, name) for p in parts]) for name in REFERENCE_FIELDS})
+        return cls(
+            **{name: np.concatenate([getattr(p, name) for p in parts]) for name in REFERENCE_FIELDS}
+        )
 
 
 #: Field names in message order.

@@ -69,7 +69,9 @@ class ReferenceTrajectory(abc.ABC):
     #: "speed" (v_d commanded, model inverted) or "slip" (s_d/λ_d commanded).
     command: str
 
-    def __init__(self, name: str, duration: float, params: BenchParameters, friction_map: FrictionModel) -> None:
+    def __init__(
+        self, name: str, duration: float, params: BenchParameters, friction_map: FrictionModel
+    ) -> None:
         if not (math.isfinite(duration) and duration > 0.0):
             raise TrajectoryError(f"maneuver {name!r}: duration must be > 0 s, got {duration!r}")
         self.name = name
@@ -141,7 +143,9 @@ class ReferenceTrajectory(abc.ABC):
         # The relative slack makes 10 s / 1 ms give K = 10000, not 9999.
         return int(math.floor(self.duration / period * (1.0 + 1e-12))) + 1
 
-    def step_times(self, period: float, first_step: int = 0, count: int | None = None) -> FloatArray:
+    def step_times(
+        self, period: float, first_step: int = 0, count: int | None = None
+    ) -> FloatArray:
         """t_k = k·period for k = first_step … first_step + count − 1 (default: to K)."""
         total = self.step_count(period)
         if count is None:
@@ -153,7 +157,9 @@ class ReferenceTrajectory(abc.ABC):
             )
         return np.arange(first_step, first_step + count, dtype=float) * period
 
-    def sample_steps(self, period: float, first_step: int = 0, count: int | None = None) -> ReferenceSamples:
+    def sample_steps(
+        self, period: float, first_step: int = 0, count: int | None = None
+    ) -> ReferenceSamples:
         """References on the step grid (a block; equal to one-by-one evaluation)."""
         return self.sample(self.step_times(period, first_step, count))
 

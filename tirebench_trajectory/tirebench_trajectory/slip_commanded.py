@@ -118,7 +118,11 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
         self.quantity = quantity
         self.initial_speed = float(initial_speed)
         self.minimum_speed = float(minimum_speed)
-        jump = abs(float(self.friction_map.steady_map(JUMP_PROBE_SLIP, initial_speed / params.roller_radius)))
+        jump = abs(
+            float(
+                self.friction_map.steady_map(JUMP_PROBE_SLIP, initial_speed / params.roller_radius)
+            )
+        )
         if jump > JUMP_THRESHOLD:
             raise DegenerateInversionError(
                 f"maneuver {name!r}: the '{self.friction_map.name}' map jumps at s = 0 (μ_ss(0±) = ±μ_s); "
@@ -132,7 +136,9 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
         speeds = self._solution.sol(probe)[0]
         r2 = params.roller_radius
         self.peaks = FrictionPeakTable(
-            self.friction_map, r2, (max(speeds.min() - 0.05 / r2, minimum_speed / r2), speeds.max() + 0.05 / r2)
+            self.friction_map,
+            r2,
+            (max(speeds.min() - 0.05 / r2, minimum_speed / r2), speeds.max() + 0.05 / r2),
         )
 
     # -- the forward model -----------------------------------------------------
@@ -187,8 +193,14 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
 
         too_slow.terminal = True  # type: ignore[attr-defined]
         solution = solve_ivp(
-            rhs, (0.0, self.duration), [self.initial_speed / r2], method="DOP853",
-            rtol=INTEGRATION_RTOL, atol=INTEGRATION_ATOL, dense_output=True, events=too_slow,
+            rhs,
+            (0.0, self.duration),
+            [self.initial_speed / r2],
+            method="DOP853",
+            rtol=INTEGRATION_RTOL,
+            atol=INTEGRATION_ATOL,
+            dense_output=True,
+            events=too_slow,
         )
         if solution.status == 1:
             t_low = float(solution.t_events[0][0])
@@ -198,7 +210,9 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
                 "command less braking or shorten the maneuver"
             )
         if not solution.success:
-            raise TrajectoryError(f"maneuver {self.name!r}: the roller model could not be integrated: {solution.message}")
+            raise TrajectoryError(
+                f"maneuver {self.name!r}: the roller model could not be integrated: {solution.message}"
+            )
         return solution
 
     def _check_range(self, time: FloatArray) -> None:
@@ -243,7 +257,10 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
             slip_acceleration = accel_in
         else:
             slip_acceleration = (
-                s_ll * rate_in**2 + 2.0 * s_lw * rate_in * omega2_rate + s_l * accel_in + s_w * omega2_jerk
+                s_ll * rate_in**2
+                + 2.0 * s_lw * rate_in * omega2_rate
+                + s_l * accel_in
+                + s_w * omega2_jerk
             )
         mu_acceleration = (
             partials.d_slip_slip * slip_rate**2
@@ -252,9 +269,14 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
             + partials.d_slip * slip_acceleration
             + partials.d_roller_speed * omega2_jerk
         )
-        omega2_snap = -(
-            mu_acceleration * scale + load.d2_roller_speed * omega2_rate**2 + load.d_roller_speed * omega2_jerk
-        ) / inertia
+        omega2_snap = (
+            -(
+                mu_acceleration * scale
+                + load.d2_roller_speed * omega2_rate**2
+                + load.d_roller_speed * omega2_jerk
+            )
+            / inertia
+        )
         tire_speed, tire_acceleration, current, current_rate, voltage = tire_and_motor_references(
             p, omega2, omega2_rate, omega2_jerk, mu, mu_rate, slip, slip_rate, slip_acceleration
         )
@@ -292,5 +314,7 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
 
     def describe(self) -> str:
         what = "slip ratio λ_d" if self.quantity == "slip_ratio" else "slip velocity s_d [m/s]"
-        return (f"{self.name}: {what} = {self.slip_profile.describe()}, roller from "
-                f"{self.initial_speed:g} m/s, for {self.duration:g} s")
+        return (
+            f"{self.name}: {what} = {self.slip_profile.describe()}, roller from "
+            f"{self.initial_speed:g} m/s, for {self.duration:g} s"
+        )

@@ -78,7 +78,12 @@ class SlipInversion:
 
 #: Chandrupatla to full double precision: the implicit-function derivatives
 #: and the round trip through the plant compare s_d at the 1e-12 level.
-ROOT_TOLERANCES = {"xatol": 1e-15, "xrtol": 4 * float(np.finfo(float).eps), "fatol": 0.0, "frtol": 0.0}
+ROOT_TOLERANCES = {
+    "xatol": 1e-15,
+    "xrtol": 4 * float(np.finfo(float).eps),
+    "fatol": 0.0,
+    "frtol": 0.0,
+}
 
 
 def invert_steady_map(
@@ -100,7 +105,8 @@ def invert_steady_map(
     if peaks is None:
         peaks = PeakCache(friction_map)
     omega2, mu_d = np.broadcast_arrays(
-        np.atleast_1d(np.asarray(roller_speed, dtype=float)), np.atleast_1d(np.asarray(friction_demand, dtype=float))
+        np.atleast_1d(np.asarray(roller_speed, dtype=float)),
+        np.atleast_1d(np.asarray(friction_demand, dtype=float)),
     )
     omega2, mu_d = omega2.ravel(), mu_d.ravel()
     # μ_d = 0 has its root at s = 0 in either direction; braking is looked up
@@ -111,14 +117,20 @@ def invert_steady_map(
     peak_mu = peak.friction_coefficient.copy()
     peak_local = peak.is_local_maximum.copy()
 
-    jump = np.abs(np.asarray(friction_map.steady_map(direction * JUMP_PROBE_SLIP, omega2), dtype=float))
+    jump = np.abs(
+        np.asarray(friction_map.steady_map(direction * JUMP_PROBE_SLIP, omega2), dtype=float)
+    )
     degenerate = jump > JUMP_THRESHOLD
     demand = np.abs(mu_d)
     at_bracket_end = direction * np.asarray(friction_map.steady_map(peak_slip, omega2), dtype=float)
     bracketed = at_bracket_end >= demand
     for k in np.flatnonzero(~bracketed & ~degenerate):
         exact = peaks.exact(float(omega2[k]), int(direction[k]))
-        peak_slip[k], peak_mu[k], peak_local[k] = exact.slip_velocity, exact.friction_coefficient, exact.is_local_maximum
+        peak_slip[k], peak_mu[k], peak_local[k] = (
+            exact.slip_velocity,
+            exact.friction_coefficient,
+            exact.is_local_maximum,
+        )
         at_bracket_end[k] = direction[k] * exact.friction_coefficient
         bracketed[k] = at_bracket_end[k] >= demand[k]
     reachable = bracketed & ~degenerate
@@ -135,7 +147,10 @@ def invert_steady_map(
             return np.asarray(friction_map.steady_map(s, omega), dtype=float) - wanted
 
         result = elementwise.find_root(
-            residual, (np.minimum(0.0, end), np.maximum(0.0, end)), args=(w, target), tolerances=ROOT_TOLERANCES
+            residual,
+            (np.minimum(0.0, end), np.maximum(0.0, end)),
+            args=(w, target),
+            tolerances=ROOT_TOLERANCES,
         )
         if not np.all(result.success):
             bad = int(np.flatnonzero(~result.success)[0])

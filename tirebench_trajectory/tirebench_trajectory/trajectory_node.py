@@ -43,7 +43,6 @@ from rosgraph_msgs.msg import Clock
 from tirebench_msgs.msg import Reference
 from tirebench_msgs.srv import StartManeuver
 from tirebench_plant import node_runtime, topics
-from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.node_parameters import (
     NodeParameter,
     bench_parameters,
@@ -53,37 +52,62 @@ from tirebench_plant.node_parameters import (
     declare_parameter,
     overrides,
 )
+from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
 from tirebench_plant.plant_report import stamp_from_seconds
 from tirebench_trajectory.feasibility import check_feasibility
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
 
-OWN_PARAMETERS = ("mode", "maneuver", "maneuver_set", "control_period",
-                  "lookahead_steps") + node_runtime.LIFELINE_PARAMETERS
+OWN_PARAMETERS = (
+    "mode",
+    "maneuver",
+    "maneuver_set",
+    "control_period",
+    "lookahead_steps",
+) + node_runtime.LIFELINE_PARAMETERS
 DEFAULT_LOOKAHEAD = {"lockstep": 20, "realtime": 50}
-REFERENCE_FIELDS = tuple(name for name in Reference.get_fields_and_field_types()
-                         if name not in ("header", "step", "run_id", "feasible", "tightest_margin",
-                                         "done"))
+REFERENCE_FIELDS = tuple(
+    name
+    for name in Reference.get_fields_and_field_types()
+    if name not in ("header", "step", "run_id", "feasible", "tightest_margin", "done")
+)
 
 
 class TrajectoryNode(Node):
     def __init__(self) -> None:
-        super().__init__("trajectory", namespace=topics.NAMESPACE,
-                         automatically_declare_parameters_from_overrides=False)
+        super().__init__(
+            "trajectory",
+            namespace=topics.NAMESPACE,
+            automatically_declare_parameters_from_overrides=False,
+        )
         self.mode, self.period = declare_mode_and_period(self)
-        lookahead = int(declare_parameter(self, NodeParameter(
-            "lookahead_steps", 0, "samples published ahead of the bench clock; 0 = the mode's "
-            f"default ({DEFAULT_LOOKAHEAD})", _Range("n_ahead", "", low=0, high=100000, integer=True))))
+        lookahead = int(
+            declare_parameter(
+                self,
+                NodeParameter(
+                    "lookahead_steps",
+                    0,
+                    "samples published ahead of the bench clock; 0 = the mode's "
+                    f"default ({DEFAULT_LOOKAHEAD})",
+                    _Range("n_ahead", "", low=0, high=100000, integer=True),
+                ),
+            )
+        )
         self.lookahead = lookahead if lookahead > 0 else DEFAULT_LOOKAHEAD[self.mode]
-        maneuver_name = declare_parameter(self, NodeParameter(
-            "maneuver", "ramp", "maneuver preset of the maneuver set"))
-        maneuver_set = declare_parameter(self, NodeParameter(
-            "maneuver_set", "", "maneuver set name or YAML file; '' = the parameter set's own"))
+        maneuver_name = declare_parameter(
+            self, NodeParameter("maneuver", "ramp", "maneuver preset of the maneuver set")
+        )
+        maneuver_set = declare_parameter(
+            self,
+            NodeParameter(
+                "maneuver_set", "", "maneuver set name or YAML file; '' = the parameter set's own"
+            ),
+        )
         given = overrides(self)
         map_names = [name for name in given if name.startswith("friction_map.")]
         self.params = bench_parameters(self, list(OWN_PARAMETERS) + map_names)
-        map_keys = {name[len("friction_map."):]: given[name] for name in map_names}
+        map_keys = {name[len("friction_map.") :]: given[name] for name in map_names}
         friction_map = friction_parameters_from_mapping(map_keys) if map_keys else None
         declare_friction_map(self, "friction_map.", friction_map or self.params.friction)
         check_overrides_used(self)
@@ -96,17 +120,22 @@ class TrajectoryNode(Node):
         if self.report.feasible:
             self.get_logger().info(
                 f"maneuver {maneuver_name!r} feasible ({self.step_count} steps, tightest margin "
-                f"{self.report.tightest_margin:.3g})")
+                f"{self.report.tightest_margin:.3g})"
+            )
         else:
-            self.get_logger().error(f"maneuver {maneuver_name!r} is infeasible; start will be "
-                                    f"refused:\n{self.report.format()}")
+            self.get_logger().error(
+                f"maneuver {maneuver_name!r} is infeasible; start will be "
+                f"refused:\n{self.report.format()}"
+            )
 
         self.publisher = self.create_publisher(Reference, topics.REFERENCE, topics.BENCH_QOS)
-        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                           topics.DIAGNOSTICS_QOS)
+        self.diagnostics_publisher = self.create_publisher(
+            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
+        )
         self.create_service(StartManeuver, topics.START_SERVICE, self._on_start)
         self.clock_subscription = self.create_subscription(
-            Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS, callback_group=ManualTakeGroup())
+            Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS, callback_group=ManualTakeGroup()
+        )
         self.create_timer(1.0, self._publish_diagnostics)
 
         self.samples: ReferenceSamples | None = None
@@ -119,8 +148,10 @@ class TrajectoryNode(Node):
     def _on_start(self, request: StartManeuver.Request, response: StartManeuver.Response):
         if request.maneuver and request.maneuver != self.maneuver.name:
             response.success = False
-            response.message = (f"this node runs maneuver {self.maneuver.name!r}; restart it with "
-                                f"-p maneuver:={request.maneuver} to run another")
+            response.message = (
+                f"this node runs maneuver {self.maneuver.name!r}; restart it with "
+                f"-p maneuver:={request.maneuver} to run another"
+            )
             return response
         if not self.report.feasible:
             response.success = False
@@ -135,8 +166,9 @@ class TrajectoryNode(Node):
         response.success = True
         response.duration = float(self.trajectory.duration)
         response.last_step = self.first_step + self.step_count - 1
-        response.message = (f"maneuver {self.maneuver.name!r}: steps {self.first_step}.."
-                            f"{response.last_step}")
+        response.message = (
+            f"maneuver {self.maneuver.name!r}: steps {self.first_step}..{response.last_step}"
+        )
         self.get_logger().info(response.message)
         return response
 
@@ -173,31 +205,48 @@ class TrajectoryNode(Node):
         while self.published <= last_index:
             j = self.published
             plant_step = self.first_step + j
-            message = Reference(step=plant_step, run_id=self.run_id, feasible=feasible, tightest_margin=margin,
-                                done=j == self.step_count - 1)
+            message = Reference(
+                step=plant_step,
+                run_id=self.run_id,
+                feasible=feasible,
+                tightest_margin=margin,
+                done=j == self.step_count - 1,
+            )
             for name, column in zip(REFERENCE_FIELDS, columns):
                 setattr(message, name, float(column[j]))
             message.header.stamp = stamp_from_seconds(plant_step * self.period)
             self.publisher.publish(message)
             self.published += 1
         if self.published == self.step_count and self.samples is not None:
-            self.get_logger().info(f"maneuver {self.maneuver.name!r} published to its last step "
-                                   f"{self.first_step + self.step_count - 1}")
+            self.get_logger().info(
+                f"maneuver {self.maneuver.name!r} published to its last step "
+                f"{self.first_step + self.step_count - 1}"
+            )
             self.samples = None
 
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(
             level=DiagnosticStatus.OK if self.report.feasible else DiagnosticStatus.ERROR,
             name="tirebench: trajectory",
-            message=("publishing" if self.samples is not None else "idle") if self.report.feasible
-            else "maneuver infeasible: " + "; ".join(
-                limit.format() for limit in self.report.limits if not limit.holds),
+            message=("publishing" if self.samples is not None else "idle")
+            if self.report.feasible
+            else "maneuver infeasible: "
+            + "; ".join(limit.format() for limit in self.report.limits if not limit.holds),
             hardware_id="trajectory",
-            values=[KeyValue(key=k, value=str(v)) for k, v in {
-                "maneuver": self.maneuver.name, "mode": self.mode, "steps": self.step_count,
-                "published": self.published, "tightest_margin": self.report.tightest_margin,
-                "lookahead_steps": self.lookahead, "run_id": f"{self.run_id:016x}",
-                **node_runtime.lifeline_values()}.items()])
+            values=[
+                KeyValue(key=k, value=str(v))
+                for k, v in {
+                    "maneuver": self.maneuver.name,
+                    "mode": self.mode,
+                    "steps": self.step_count,
+                    "published": self.published,
+                    "tightest_margin": self.report.tightest_margin,
+                    "lookahead_steps": self.lookahead,
+                    "run_id": f"{self.run_id:016x}",
+                    **node_runtime.lifeline_values(),
+                }.items()
+            ],
+        )
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
@@ -210,8 +259,9 @@ def run(node: TrajectoryNode, waiter: MessageWaiter) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_runtime.run_node("trajectory_node", argv, TrajectoryNode,
-                                 lambda node: [node.clock_subscription], run)
+    return node_runtime.run_node(
+        "trajectory_node", argv, TrajectoryNode, lambda node: [node.clock_subscription], run
+    )
 
 
 if __name__ == "__main__":

@@ -28,7 +28,9 @@ def start_driver(node_launcher) -> Callable[..., NodeProcess]:
             find_executable("tirebench_plant", "driver_node", node_launcher.env)
         except ExecutableNotFound:
             return node_launcher.run_command(
-                "driver", [sys.executable, "-m", "tirebench_plant.driver_node", "--ros-args", *ros_args])
+                "driver",
+                [sys.executable, "-m", "tirebench_plant.driver_node", "--ros-args", *ros_args],
+            )
         return node_launcher.run_node("tirebench_plant", "driver_node", *ros_args, name="driver")
 
     return start

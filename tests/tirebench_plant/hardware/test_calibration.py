@@ -7,8 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from tirebench_plant.hardware.calibration import LinearCalibration, fit_linear_calibration, zero_offset
-from tirebench_plant.hardware.sensor_models import AnalogSensorModel, EncoderModel, default_current_sensor
+from tirebench_plant.hardware.calibration import (
+    LinearCalibration,
+    fit_linear_calibration,
+    zero_offset,
+)
+from tirebench_plant.hardware.sensor_models import (
+    AnalogSensorModel,
+    EncoderModel,
+    default_current_sensor,
+)
 
 
 def test_value_and_raw_are_inverse() -> None:
@@ -43,15 +51,18 @@ def test_zero_offset_is_the_mean_reading_at_zero() -> None:
     assert zero_offset(readings) == pytest.approx(2048.0, abs=0.2)
 
 
-@pytest.mark.parametrize("call, match", [
-    (lambda: LinearCalibration(0.0, 0.0), "non-zero"),
-    (lambda: LinearCalibration(math.nan, 0.0), "finite"),
-    (lambda: LinearCalibration(1.0, math.inf), "offset"),
-    (lambda: zero_offset([]), "at least one"),
-    (lambda: fit_linear_calibration([1, 1, 1], [0, 1, 2]), "two or more distinct"),
-    (lambda: fit_linear_calibration([1, 2], [0, 1, 2]), "2 raw readings but 3"),
-    (lambda: fit_linear_calibration([1, 2, 3], [5, 5, 5]), "zero gain"),
-])
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: LinearCalibration(0.0, 0.0), "non-zero"),
+        (lambda: LinearCalibration(math.nan, 0.0), "finite"),
+        (lambda: LinearCalibration(1.0, math.inf), "offset"),
+        (lambda: zero_offset([]), "at least one"),
+        (lambda: fit_linear_calibration([1, 1, 1], [0, 1, 2]), "two or more distinct"),
+        (lambda: fit_linear_calibration([1, 2], [0, 1, 2]), "2 raw readings but 3"),
+        (lambda: fit_linear_calibration([1, 2, 3], [5, 5, 5]), "zero gain"),
+    ],
+)
 def test_bad_calibration_input_is_refused(call, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         call()

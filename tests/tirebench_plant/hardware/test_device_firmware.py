@@ -52,8 +52,9 @@ class Harness:
         assert ack.result == P.AckResult.OK
         return info
 
-    def command(self, value: float, mode: P.CommandMode = P.CommandMode.VOLTAGE,
-                answered: int | None = None) -> None:
+    def command(
+        self, value: float, mode: P.CommandMode = P.CommandMode.VOLTAGE, answered: int | None = None
+    ) -> None:
         self.seq += 1
         sample = self.firmware.sample if answered is None else answered
         self.send(P.CommandPacket(self.seq, sample % 2**32, int(mode), value))
@@ -156,7 +157,9 @@ def test_commands_from_damaged_frames_are_never_applied(bench) -> None:
         h.firmware.receive(corrupt(frame), h.now)
         state = h.tick()[0]
         assert state.applied_voltage == 5.0, k
-    assert h.firmware.decoder.counters.frames_rejected - rejected_before >= corruption.damaged == 300
+    assert (
+        h.firmware.decoder.counters.frames_rejected - rejected_before >= corruption.damaged == 300
+    )
     assert h.firmware.decoder.counters.rejected["version"] == corruption.counts["wrong_version"]
     # The device reports its rejections in every STATE, and still obeys a good command.
     assert state.rx_errors == h.firmware.decoder.counters.frames_rejected % 2**16 > 0
@@ -177,11 +180,15 @@ def test_duplicate_and_old_sequence_numbers_are_ignored(bench) -> None:
     assert h.tick()[0].applied_voltage == 4.0
 
 
-@pytest.mark.parametrize("packet", [
-    P.CommandPacket(1, 0, int(P.CommandMode.VOLTAGE), math.nan),
-    P.CommandPacket(1, 0, int(P.CommandMode.VOLTAGE), math.inf),
-    P.CommandPacket(1, 0, 7, 1.0),
-], ids=["nan", "inf", "unknown-mode"])
+@pytest.mark.parametrize(
+    "packet",
+    [
+        P.CommandPacket(1, 0, int(P.CommandMode.VOLTAGE), math.nan),
+        P.CommandPacket(1, 0, int(P.CommandMode.VOLTAGE), math.inf),
+        P.CommandPacket(1, 0, 7, 1.0),
+    ],
+    ids=["nan", "inf", "unknown-mode"],
+)
 def test_an_invalid_command_latches_a_fault_and_stops(bench, packet: P.CommandPacket) -> None:
     h = Harness(bench)
     h.start()
@@ -208,7 +215,9 @@ def test_set_state_takes_effect_at_the_acknowledged_sample(bench) -> None:
     h = Harness(bench)
     h.start()
     h.tick(3)
-    (ack,) = h.send(P.SetStatePacket(5, 50.0, 16.0, 0.4, int(P.SetStateFlags.FRICTION_AT_STEADY_STATE)))
+    (ack,) = h.send(
+        P.SetStatePacket(5, 50.0, 16.0, 0.4, int(P.SetStateFlags.FRICTION_AT_STEADY_STATE))
+    )
     assert ack.result == P.AckResult.OK
     (state,) = h.tick()
     assert state.sample == ack.sample
@@ -218,7 +227,9 @@ def test_set_state_takes_effect_at_the_acknowledged_sample(bench) -> None:
     # distributed model's first-order discretisation error (≈ 0.3 % at N = 50, MODEL.md §3).
     model = h.firmware.simulator.friction_model
     slip = bench.roller_radius * 16.0 - bench.tire_radius * 50.0
-    assert record.friction_coefficient == pytest.approx(float(model.steady_map(slip, 16.0)), rel=5e-3)
+    assert record.friction_coefficient == pytest.approx(
+        float(model.steady_map(slip, 16.0)), rel=5e-3
+    )
 
 
 def test_set_state_is_refused_by_firmware_that_cannot_and_checked_when_it_can(bench) -> None:
@@ -265,13 +276,19 @@ def test_torque_sensor_reads_the_shaft_torque_of_the_model(bench) -> None:
     h.firmware.simulator.reset(tire_speed=40.0, roller_speed=13.0, current=0.2)
     h.command(12.0)
     states = h.tick(60)
-    records = list(h.firmware.records)[-len(states):]
+    records = list(h.firmware.records)[-len(states) :]
     p = bench
     for k in range(20, 59):
         acceleration = (records[k + 1].tire_speed - records[k - 1].tire_speed) / (2 * T)
-        tire_side = p.tire_inertia * acceleration - records[k].friction_coefficient * p.normal_load * p.tire_radius
-        motor_side = p.torque_constant * records[k].current - p.tire_viscous_friction * records[k].tire_speed \
+        tire_side = (
+            p.tire_inertia * acceleration
+            - records[k].friction_coefficient * p.normal_load * p.tire_radius
+        )
+        motor_side = (
+            p.torque_constant * records[k].current
+            - p.tire_viscous_friction * records[k].tire_speed
             - p.motor_inertia * acceleration
+        )
         reading = states[k].torque_raw * 1e-6
         assert reading == pytest.approx(tire_side, abs=2e-5)
         assert reading == pytest.approx(motor_side, abs=2e-5)
@@ -306,7 +323,9 @@ def test_host_pacing_waits_for_the_answer_then_for_the_watchdog(bench) -> None:
     (ack,) = h.send(P.SetStatePacket(8, 20.0, 7.0, 0.0, 1))
     assert h.firmware.answer_ready  # a SET_STATE runs at once ...
     h.tick()
-    assert h.firmware.holding and h.firmware.awaiting_host(h.now + 100.0)  # ... then holds, no timeout
+    assert h.firmware.holding and h.firmware.awaiting_host(
+        h.now + 100.0
+    )  # ... then holds, no timeout
     h.command(1.0)
     assert not h.firmware.holding and h.firmware.answer_ready
 

@@ -79,15 +79,20 @@ def test_the_link_is_a_symlink_to_a_pty_streaming_in_real_time(bench, tmp_path: 
         finally:
             client.close()
     # Consecutive samples, about one per period of wall time (a loaded machine may lag).
-    assert [s.sample for s in states] == list(range(states[0].sample, states[0].sample + len(states)))
+    assert [s.sample for s in states] == list(
+        range(states[0].sample, states[0].sample + len(states))
+    )
     assert 0.4 * elapsed / 5e-3 < len(states) < 1.2 * elapsed / 5e-3 + 2
     assert not link.exists()  # stop() removes the link
 
 
-def test_host_pacing_advances_one_period_per_answer_and_runs_on_when_the_host_stops(bench, tmp_path: Path) -> None:
+def test_host_pacing_advances_one_period_per_answer_and_runs_on_when_the_host_stops(
+    bench, tmp_path: Path
+) -> None:
     link = tmp_path / "device"
-    simulator = DeviceSimulator(bench, DeviceConfig(pacing="host", watchdog_timeout=1.0), link_path=link,
-                                record=True)
+    simulator = DeviceSimulator(
+        bench, DeviceConfig(pacing="host", watchdog_timeout=1.0), link_path=link, record=True
+    )
     with simulator:
         client = Client(link)
         try:
@@ -107,7 +112,9 @@ def test_host_pacing_advances_one_period_per_answer_and_runs_on_when_the_host_st
                 client.command(state.sample, 2.0)
             assert samples == list(range(ack.sample, ack.sample + 31))
             # Applied over the period of the sample it answers (no delay in host pacing).
-            answered = [r for r in simulator.call(lambda fw: list(fw.records)) if r.sample > ack.sample]
+            answered = [
+                r for r in simulator.call(lambda fw: list(fw.records)) if r.sample > ack.sample
+            ]
             assert [r.applied_voltage for r in answered[:30]] == [2.0] * 30
             # The host goes quiet: after the watchdog the device trips and runs on in real time.
             fault = client.wait_for(P.FaultPacket, seconds=3.0)
@@ -118,7 +125,9 @@ def test_host_pacing_advances_one_period_per_answer_and_runs_on_when_the_host_st
             client.close()
 
 
-def test_unplug_fails_the_port_and_replug_brings_a_new_pty_behind_the_same_link(bench, tmp_path: Path) -> None:
+def test_unplug_fails_the_port_and_replug_brings_a_new_pty_behind_the_same_link(
+    bench, tmp_path: Path
+) -> None:
     link = tmp_path / "device"
     simulator = DeviceSimulator(bench, DeviceConfig(control_period=2e-3), link_path=link)
     with simulator:
@@ -147,7 +156,9 @@ def test_unplug_fails_the_port_and_replug_brings_a_new_pty_behind_the_same_link(
 
 def test_watchdog_trips_in_real_time_when_the_client_stops_sending(bench, tmp_path: Path) -> None:
     link = tmp_path / "device"
-    simulator = DeviceSimulator(bench, DeviceConfig(control_period=2e-3), link_path=link, record=True)
+    simulator = DeviceSimulator(
+        bench, DeviceConfig(control_period=2e-3), link_path=link, record=True
+    )
     with simulator:
         client = Client(link)
         try:
@@ -174,14 +185,25 @@ def test_damaged_input_is_counted_in_the_state_rx_errors(bench, tmp_path: Path) 
         try:
             client.start(watchdog_ms=1000)
             client.port.write(b"\x11\x22\x33\x00" + P.encode_frame(P.HeartbeatPacket(1), version=9))
-            assert wait_until(lambda: any(isinstance(p, P.StatePacket) and p.rx_errors == 2
-                                          for p in client.read(0.05)), 2.0)
+            assert wait_until(
+                lambda: any(
+                    isinstance(p, P.StatePacket) and p.rx_errors == 2 for p in client.read(0.05)
+                ),
+                2.0,
+            )
         finally:
             client.close()
 
 
 def _cli(node_launcher, link: Path, *args: str):
-    command = [sys.executable, "-m", "tirebench_plant.hardware.device_simulator", "--link", str(link), *args]
+    command = [
+        sys.executable,
+        "-m",
+        "tirebench_plant.hardware.device_simulator",
+        "--link",
+        str(link),
+        *args,
+    ]
     return node_launcher.run_command("device_sim", command)
 
 
@@ -201,14 +223,19 @@ def test_cli_runs_toggles_on_sigusr1_and_stops_on_sigint(node_launcher, tmp_path
     process.process.send_signal(signal.SIGINT)
     assert process.wait(10.0) == 0
     assert "stopped after" in process.log_text()
-    assert "not energy-conserving" in process.log_text()  # the bench set's K_f != K_m, said at start
+    assert (
+        "not energy-conserving" in process.log_text()
+    )  # the bench set's K_f != K_m, said at start
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--params", "no_such_set"], "unknown parameter set"),
-    (["--period", "5"], "control_period must be in"),
-    (["--tire-cpr", "0"], "counts_per_revolution must be an integer"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--params", "no_such_set"], "unknown parameter set"),
+        (["--period", "5"], "control_period must be in"),
+        (["--tire-cpr", "0"], "counts_per_revolution must be an integer"),
+    ],
+)
 def test_cli_refuses_bad_arguments(tmp_path: Path, capsys, args: list[str], message: str) -> None:
     assert device_simulator.main(["--link", str(tmp_path / "x"), *args]) == 2
     assert message in capsys.readouterr().err

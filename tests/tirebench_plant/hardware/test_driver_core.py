@@ -18,7 +18,10 @@ from tirebench_plant.hardware.device_firmware import DeviceConfig
 from tirebench_plant.hardware.driver_core import DeviceMismatch, DriverSettings, FrictionSource
 from tirebench_plant.hardware.fault_injection import FrameCorruption
 from tirebench_plant.hardware.loopback import LoopbackBench
-from tirebench_plant.hardware.velocity_estimator import make_velocity_estimator, quantisation_angle_noise
+from tirebench_plant.hardware.velocity_estimator import (
+    make_velocity_estimator,
+    quantisation_angle_noise,
+)
 from tirebench_plant.parameters import load_parameter_set
 
 T = 1e-3
@@ -29,8 +32,14 @@ def bench():
     return load_parameter_set("bench")
 
 
-def started(params, *, device: DeviceConfig | None = None, settings: DriverSettings | None = None,
-            state=(60.0, 20.0, 0.3), **kwargs) -> LoopbackBench:
+def started(
+    params,
+    *,
+    device: DeviceConfig | None = None,
+    settings: DriverSettings | None = None,
+    state=(60.0, 20.0, 0.3),
+    **kwargs,
+) -> LoopbackBench:
     """Connected, reset to ``state`` (ω1, ω2, i) at step 0; the first sample published."""
     hil = LoopbackBench(params, device or DeviceConfig(pacing="host"), settings, **kwargs)
     hil.connect()
@@ -54,11 +63,19 @@ def test_the_reset_sample_is_step_zero_at_the_requested_state(bench) -> None:
     record = hil.firmware.records[-1]
     assert (first.step, first.time) == (0, 0.0)
     assert (record.tire_speed, record.roller_speed, record.current) == (60.0, 20.0, 0.3)
-    assert first.tire_speed == pytest.approx(60.0, abs=1e-9) and first.roller_speed == pytest.approx(20.0, abs=1e-9)
+    assert first.tire_speed == pytest.approx(
+        60.0, abs=1e-9
+    ) and first.roller_speed == pytest.approx(20.0, abs=1e-9)
     assert first.current == pytest.approx(0.3, abs=0.03)  # 5 mA noise, 2.4 mA steps
-    assert first.friction_source is FrictionSource.ESTIMATED and first.normal_load == bench.normal_load
-    assert "state set by the device simulator" in hil.core.reset(
-        tire_speed=1, roller_speed=1, current=0, steady=True, step=5, time_=0.0, timeout=0)[1]
+    assert (
+        first.friction_source is FrictionSource.ESTIMATED and first.normal_load == bench.normal_load
+    )
+    assert (
+        "state set by the device simulator"
+        in hil.core.reset(
+            tire_speed=1, roller_speed=1, current=0, steady=True, step=5, time_=0.0, timeout=0
+        )[1]
+    )
 
 
 def test_published_speeds_and_current_track_the_truth_within_the_computed_noise(bench) -> None:
@@ -95,8 +112,14 @@ def test_commands_pass_through_the_plant_safety_rules(bench) -> None:
     s1, s2, s3 = hil.samples[1:4]
     assert s1.applied_voltage == bench.supply_voltage and s1.status.voltage_clipped
     assert s1.status.commanded_voltage == bench.supply_voltage and s1.counters.clipped_commands == 1
-    assert s2.applied_voltage == 0.0 and s2.status.command_rejected and s2.counters.rejected_commands == 1
-    assert s3.applied_voltage == -5.0 and not (s3.status.voltage_clipped or s3.status.command_rejected)
+    assert (
+        s2.applied_voltage == 0.0
+        and s2.status.command_rejected
+        and s2.counters.rejected_commands == 1
+    )
+    assert s3.applied_voltage == -5.0 and not (
+        s3.status.voltage_clipped or s3.status.command_rejected
+    )
     # The firmware never saw a non-finite value: the driver sent the supervisor's 0 V.
     assert all(math.isfinite(c.value) for c in hil.firmware.accepted_commands)
     assert hil.firmware.counters.commands_invalid == 0
@@ -107,13 +130,18 @@ def test_no_command_within_the_timeout_is_answered_with_zero_volts(bench) -> Non
     # Host-paced device after a reset: the first command is awaited without timeout.
     hil.now += 5.0
     hil.core.poll(hil.now)
-    assert hil.core.counters.commands_forwarded == 0 and hil.core.supervisor.counters.timed_out_steps == 0
+    assert (
+        hil.core.counters.commands_forwarded == 0
+        and hil.core.supervisor.counters.timed_out_steps == 0
+    )
     run(hil, 4.0, 3)
     hil.now += 0.25  # the controller is silent for longer than the timeout
     hil.core.poll(hil.now)
     hil.advance()
     late = hil.samples[-1]
-    assert late.applied_voltage == 0.0 and late.command_timeout and late.counters.timed_out_steps == 1
+    assert (
+        late.applied_voltage == 0.0 and late.command_timeout and late.counters.timed_out_steps == 1
+    )
 
 
 def test_a_real_time_device_gets_zero_volts_every_sample_once_commands_are_stale(bench) -> None:
@@ -158,7 +186,9 @@ def test_over_speed_trips_on_the_estimated_speeds(bench) -> None:
     hil = started(bench, settings=DriverSettings(tire_speed_limit=61.0), state=(60.0, 20.0, 0.3))
     run(hil, 24.0, 200)  # accelerates the tire past 61 rad/s
     tripped = [s for s in hil.samples if s.over_speed_tripped]
-    assert tripped and tripped[0].tire_speed > 61.0  # the first sample whose estimate exceeds the limit
+    assert (
+        tripped and tripped[0].tire_speed > 61.0
+    )  # the first sample whose estimate exceeds the limit
     assert all(s.applied_voltage == 0.0 for s in tripped[2:])
     assert "over-speed" in hil.core.supervisor.trip_reason
 
@@ -226,7 +256,11 @@ def test_hardware_without_set_state_resets_only_where_it_is(bench) -> None:
     for _ in range(5):
         hil.advance()
     ok, message = hil.reset(60.0, 20.0, 0.3)
-    assert not ok and "cannot be set to a state" in message and "bring the bench there first" in message
+    assert (
+        not ok
+        and "cannot be set to a state" in message
+        and "bring the bench there first" in message
+    )
     ok, message = hil.reset(0.1, 0.0, 0.0)
     assert ok and "state as measured" in message
     hil.advance()
@@ -250,17 +284,23 @@ def test_friction_is_estimated_from_the_roller_without_sensors(bench) -> None:
     hil = _cruise(bench, DeviceConfig(pacing="host"), 1500)
     samples, truth = hil.samples[-800:], list(hil.firmware.records)[-800:]
     assert all(s.friction_source is FrictionSource.ESTIMATED for s in samples)
-    error = np.array([s.friction_coefficient - r.friction_coefficient for s, r in zip(samples, truth)])
+    error = np.array(
+        [s.friction_coefficient - r.friction_coefficient for s, r in zip(samples, truth)]
+    )
     mu = np.array([r.friction_coefficient for r in truth])
     assert np.mean(np.abs(mu)) > 0.05  # a real traction demand
     assert np.sqrt(np.mean(error**2)) < 0.01
 
 
 def test_friction_is_measured_with_torque_sensor_and_load_cell(bench) -> None:
-    hil = _cruise(bench, DeviceConfig.with_sensors(load_cell=True, torque_sensor=True, pacing="host"), 1500)
+    hil = _cruise(
+        bench, DeviceConfig.with_sensors(load_cell=True, torque_sensor=True, pacing="host"), 1500
+    )
     samples, truth = hil.samples[-800:], list(hil.firmware.records)[-800:]
     assert all(s.friction_source is FrictionSource.MEASURED for s in samples)
-    error = np.array([s.friction_coefficient - r.friction_coefficient for s, r in zip(samples, truth)])
+    error = np.array(
+        [s.friction_coefficient - r.friction_coefficient for s, r in zip(samples, truth)]
+    )
     assert np.sqrt(np.mean(error**2)) < 0.005
     assert np.mean([s.normal_load for s in samples]) == pytest.approx(bench.normal_load, abs=0.05)
 
@@ -268,8 +308,13 @@ def test_friction_is_measured_with_torque_sensor_and_load_cell(bench) -> None:
 def test_damaged_frames_never_become_samples_and_never_apply_a_command(bench) -> None:
     corruption = FrameCorruption(flip=0.1, truncate=0.1, garbage=0.1, wrong_version=0.1, seed=11)
     inbound = FrameCorruption(flip=0.1, truncate=0.1, garbage=0.1, wrong_version=0.1, seed=12)
-    hil = LoopbackBench(bench, DeviceConfig(pacing="host"), DriverSettings(command_timeout=0.2),
-                        corrupt_output=corruption, corrupt_input=inbound)
+    hil = LoopbackBench(
+        bench,
+        DeviceConfig(pacing="host"),
+        DriverSettings(command_timeout=0.2),
+        corrupt_output=corruption,
+        corrupt_input=inbound,
+    )
     hil.connect()  # the handshake is not damaged: the injectors count the run's frames
     ok = False
     while not ok:  # the reset's own frames may be damaged: retry, as an operator would
@@ -318,8 +363,13 @@ def test_a_crc_valid_but_impossible_sample_is_dropped(bench) -> None:
     hil = started(bench)
     last = hil.samples[-1]
     good = hil.firmware.state_packet()
-    jump = P.StatePacket(**{**good.__dict__, "sample": (last.sample + 1) % 2**32,
-                            "tire_count": (good.tire_count + 2**30) % 2**32})
+    jump = P.StatePacket(
+        **{
+            **good.__dict__,
+            "sample": (last.sample + 1) % 2**32,
+            "tire_count": (good.tire_count + 2**30) % 2**32,
+        }
+    )
     assert hil.core.on_packet(jump, hil.now) is None and hil.core.counters.implausible_samples == 1
     old = P.StatePacket(**{**good.__dict__, "sample": (last.sample - 3) % 2**32})
     assert hil.core.on_packet(old, hil.now) is None and hil.core.counters.out_of_order_samples == 1
@@ -327,16 +377,21 @@ def test_a_crc_valid_but_impossible_sample_is_dropped(bench) -> None:
 
 def test_the_device_must_have_the_configured_encoders(bench) -> None:
     hil = LoopbackBench(bench, DeviceConfig(), DriverSettings(tire_counts_per_revolution=1024))
-    with pytest.raises(DeviceMismatch, match="'tire_counts_per_revolution' is 1024 but the device reports 4096"):
+    with pytest.raises(
+        DeviceMismatch, match="'tire_counts_per_revolution' is 1024 but the device reports 4096"
+    ):
         hil.connect()
 
 
-@pytest.mark.parametrize("values, match", [
-    ({"command_timeout": -1.0}, "command_timeout"),
-    ({"velocity_estimator": "median"}, "velocity_estimator"),
-    ({"command_timeout": 0.5, "device_watchdog_timeout": 0.1}, "must exceed"),
-    ({"difference_window": 0}, "difference_window"),
-])
+@pytest.mark.parametrize(
+    "values, match",
+    [
+        ({"command_timeout": -1.0}, "command_timeout"),
+        ({"velocity_estimator": "median"}, "velocity_estimator"),
+        ({"command_timeout": 0.5, "device_watchdog_timeout": 0.1}, "must exceed"),
+        ({"difference_window": 0}, "difference_window"),
+    ],
+)
 def test_bad_driver_settings_name_the_parameter_and_the_allowed_values(values, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         DriverSettings(**values)

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_plant import topics
@@ -48,10 +48,15 @@ class Bench:
         self.states: list[PlantState] = []
         self.diagnostics: list[DiagnosticArray] = []
         self.answer = answer
-        self.commands = self.node.create_publisher(MotorCommand, NS + topics.MOTOR_COMMAND, topics.BENCH_QOS)
-        self.node.create_subscription(PlantState, NS + topics.PLANT_STATE, self._on_state, topics.BENCH_QOS)
-        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append,
-                                      topics.DIAGNOSTICS_QOS)
+        self.commands = self.node.create_publisher(
+            MotorCommand, NS + topics.MOTOR_COMMAND, topics.BENCH_QOS
+        )
+        self.node.create_subscription(
+            PlantState, NS + topics.PLANT_STATE, self._on_state, topics.BENCH_QOS
+        )
+        self.node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append, topics.DIAGNOSTICS_QOS
+        )
 
     def _on_state(self, state: PlantState) -> None:
         self.states.append(state)
@@ -72,13 +77,28 @@ class Bench:
     def call(self, service_type, name: str, request, timeout: float = 10.0):
         return self.graph.call_service(service_type, NS + name, request, timeout)
 
-    def reset(self, tire_speed: float = 60.0, roller_speed: float = 20.0, current: float = 0.3, step: int = 0):
+    def reset(
+        self,
+        tire_speed: float = 60.0,
+        roller_speed: float = 20.0,
+        current: float = 0.3,
+        step: int = 0,
+    ):
         # The device must be connected: the driver connects within its reconnect interval.
         deadline = time.monotonic() + 15.0
         while True:
-            response = self.call(ResetBench, topics.RESET_SERVICE, ResetBench.Request(
-                tire_speed=tire_speed, roller_speed=roller_speed, current=current,
-                friction_at_steady_state=True, step=step, time=step * PERIOD))
+            response = self.call(
+                ResetBench,
+                topics.RESET_SERVICE,
+                ResetBench.Request(
+                    tire_speed=tire_speed,
+                    roller_speed=roller_speed,
+                    current=current,
+                    friction_at_steady_state=True,
+                    step=step,
+                    time=step * PERIOD,
+                ),
+            )
             if response.success or time.monotonic() > deadline:
                 return response
             self.graph.spin(0.2)
@@ -90,7 +110,9 @@ class Bench:
                     return status
         return None
 
-    def wait_status(self, name: str, predicate: Callable[[DiagnosticStatus], bool], timeout: float) -> DiagnosticStatus:
+    def wait_status(
+        self, name: str, predicate: Callable[[DiagnosticStatus], bool], timeout: float
+    ) -> DiagnosticStatus:
         found: list[DiagnosticStatus] = []
 
         def check() -> bool:
@@ -100,7 +122,9 @@ class Bench:
                 return True
             return False
 
-        assert self.graph.wait_for(check, timeout), f"no matching {name!r} diagnostic; last: {self.status(name)}"
+        assert self.graph.wait_for(check, timeout), (
+            f"no matching {name!r} diagnostic; last: {self.status(name)}"
+        )
         return found[0]
 
 
@@ -113,9 +137,12 @@ def device_truth(simulator: DeviceSimulator) -> dict[int, object]:
 
 
 def test_driver_publishes_plant_state_applies_commands_and_obeys_the_emergency_stop(
-        bench, start_driver, graph, tmp_path: Path) -> None:
+    bench, start_driver, graph, tmp_path: Path
+) -> None:
     link = tmp_path / "device"
-    simulator = DeviceSimulator(bench, DeviceConfig(control_period=PERIOD), link_path=link, record=True)
+    simulator = DeviceSimulator(
+        bench, DeviceConfig(control_period=PERIOD), link_path=link, record=True
+    )
     with simulator:
         driver = start_driver(link, *TIMEOUTS)
         side = Bench(graph, answer=lambda state: 3.0)
@@ -128,17 +155,31 @@ def test_driver_publishes_plant_state_applies_commands_and_obeys_the_emergency_s
         truth = device_truth(simulator)
         states = list(side.states)
         # The e-stop: 0 V at once and on every sample while latched, whatever is commanded.
-        response = side.call(SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=True))
+        response = side.call(
+            SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=True)
+        )
         assert response.success and response.latched
-        assert graph.wait_for(lambda: side.states[-1].emergency_stop_latched
-                              and side.states[-1].applied_voltage == 0.0, 5.0)
+        assert graph.wait_for(
+            lambda: (
+                side.states[-1].emergency_stop_latched and side.states[-1].applied_voltage == 0.0
+            ),
+            5.0,
+        )
         count = len(side.states)
         assert graph.wait_for(lambda: len(side.states) > count + 40, 10.0)
-        assert all(s.applied_voltage == 0.0 and s.commanded_voltage == 3.0 for s in side.states[count + 2:])
+        assert all(
+            s.applied_voltage == 0.0 and s.commanded_voltage == 3.0
+            for s in side.states[count + 2 :]
+        )
         estop = side.wait_status("tirebench: plant", lambda s: "e-stop" in s.message, 5.0)
-        side.call(SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=False))
+        side.call(
+            SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=False)
+        )
         assert graph.wait_for(lambda: side.states[-1].applied_voltage == 3.0, 5.0), (
-            side.states[-1], simulator.call(lambda fw: (fw.faults, fw.held)), side.status("tirebench: device link"))
+            side.states[-1],
+            simulator.call(lambda fw: (fw.faults, fw.held)),
+            side.status("tirebench: device link"),
+        )
         # An orderly stop of the driver leaves the device at 0 V, not at its last command.
         assert simulator.call(lambda fw: fw.held.value) == 3.0
         assert driver.stop() == 0
@@ -147,13 +188,18 @@ def test_driver_publishes_plant_state_applies_commands_and_obeys_the_emergency_s
         last_driven = max(i for i, r in enumerate(records) if r.applied_voltage == 3.0)
         # 0 V by command right after the last 3 V period, before any watchdog trip (which
         # follows later, the driver being gone).
-        assert records[last_driven + 2].applied_voltage == 0.0 and not records[last_driven + 2].faults
+        assert (
+            records[last_driven + 2].applied_voltage == 0.0 and not records[last_driven + 2].faults
+        )
     assert estop.level == DiagnosticStatus.WARN
     steps = [s.step for s in states]
     assert steps[0] == 0 and steps == list(range(len(steps)))  # every sample, in order, none lost
-    assert [round(s.header.stamp.sec + s.header.stamp.nanosec * 1e-9, 6) for s in states[:5]] == \
-        [round(k * PERIOD, 6) for k in range(5)]
-    reset_sample = next(r.sample for r in truth.values() if r.tire_speed == 60.0 and r.roller_speed == 20.0)
+    assert [round(s.header.stamp.sec + s.header.stamp.nanosec * 1e-9, 6) for s in states[:5]] == [
+        round(k * PERIOD, 6) for k in range(5)
+    ]
+    reset_sample = next(
+        r.sample for r in truth.values() if r.tire_speed == 60.0 and r.roller_speed == 20.0
+    )
     for state in states[10:]:
         record = truth[reset_sample + state.step]
         assert state.tire_speed == pytest.approx(record.tire_speed, abs=0.5)
@@ -161,13 +207,18 @@ def test_driver_publishes_plant_state_applies_commands_and_obeys_the_emergency_s
         assert state.current == pytest.approx(record.current, abs=0.05)
         assert state.applied_voltage == record.applied_voltage
         assert state.slip_velocity == pytest.approx(
-            bench.roller_radius * state.roller_speed - bench.tire_radius * state.tire_speed)
+            bench.roller_radius * state.roller_speed - bench.tire_radius * state.tire_speed
+        )
         assert state.friction_source == PlantState.FRICTION_ESTIMATED
     # The driver answers each sample; in real time the device applies it from the next period.
     applied = [truth[reset_sample + s.step].applied_voltage for s in states[20:]]
     assert applied.count(3.0) > 0.9 * len(applied)
-    assert values(plant)["mode"] == "hardware" and values(plant)["motor_energy_conserving"] == "False"
-    assert link_status.level == DiagnosticStatus.OK and values(link_status)["frames_rejected"] == "0"
+    assert (
+        values(plant)["mode"] == "hardware" and values(plant)["motor_energy_conserving"] == "False"
+    )
+    assert (
+        link_status.level == DiagnosticStatus.OK and values(link_status)["frames_rejected"] == "0"
+    )
 
 
 class RecordingCorruption(FrameCorruption):
@@ -186,13 +237,21 @@ class RecordingCorruption(FrameCorruption):
         return out
 
 
-def test_corrupted_input_is_rejected_counted_and_never_applied(bench, start_driver, graph, tmp_path: Path) -> None:
+def test_corrupted_input_is_rejected_counted_and_never_applied(
+    bench, start_driver, graph, tmp_path: Path
+) -> None:
     link = tmp_path / "device"
     # Clean until the run is set up (a damaged reset ACK would only cost a retry), then 20 % damaged.
     outbound = RecordingCorruption(seed=21)
     inbound = FrameCorruption(seed=22)
-    simulator = DeviceSimulator(bench, DeviceConfig(control_period=PERIOD), link_path=link, record=True,
-                                corrupt_output=outbound, corrupt_input=inbound)
+    simulator = DeviceSimulator(
+        bench,
+        DeviceConfig(control_period=PERIOD),
+        link_path=link,
+        record=True,
+        corrupt_output=outbound,
+        corrupt_input=inbound,
+    )
     commanded: set[float] = {0.0}
 
     def answer(state: PlantState) -> float:
@@ -206,10 +265,13 @@ def test_corrupted_input_is_rejected_counted_and_never_applied(bench, start_driv
         side.wait_ready(driver)
         assert side.reset().success
         for corruption in (outbound, inbound):
-            corruption.flip = corruption.truncate = corruption.garbage = corruption.wrong_version = 0.05
+            corruption.flip = corruption.truncate = corruption.garbage = (
+                corruption.wrong_version
+            ) = 0.05
         assert graph.wait_for(lambda: len(side.states) >= 250, 30.0), driver.log_text()[-3000:]
-        link_status = side.wait_status("tirebench: device link",
-                                       lambda s: int(values(s)["rejected_version"]) > 0, 5.0)
+        link_status = side.wait_status(
+            "tirebench: device link", lambda s: int(values(s)["rejected_version"]) > 0, 5.0
+        )
         truth = device_truth(simulator)
         device_rejected = simulator.call(lambda fw: dict(fw.decoder.counters.rejected))
     assert driver.is_running()
@@ -218,32 +280,48 @@ def test_corrupted_input_is_rejected_counted_and_never_applied(bench, start_driv
     assert int(counts["frames_rejected"]) > 0 and int(counts["lost_samples"]) > 0
     # The driver's rejections by reason cover the kinds injected.
     assert int(counts["rejected_version"]) <= outbound.counts["wrong_version"]
-    assert int(counts["rejected_crc"]) + int(counts["rejected_cobs"]) + int(counts["rejected_length"]) + \
-        int(counts["rejected_too_short"]) > 0
+    assert (
+        int(counts["rejected_crc"])
+        + int(counts["rejected_cobs"])
+        + int(counts["rejected_length"])
+        + int(counts["rejected_too_short"])
+        > 0
+    )
     # Every published sample came from an intact frame, and carries a physical state.
-    reset_sample = next(r.sample for r in truth.values() if r.tire_speed == 60.0 and r.roller_speed == 20.0)
+    reset_sample = next(
+        r.sample for r in truth.values() if r.tire_speed == 60.0 and r.roller_speed == 20.0
+    )
     for state in side.states:
         assert reset_sample + state.step in outbound.intact_samples
-        assert abs(state.tire_speed) < 200 and abs(state.roller_speed) < 70 and math.isfinite(state.current)
+        assert (
+            abs(state.tire_speed) < 200
+            and abs(state.roller_speed) < 70
+            and math.isfinite(state.current)
+        )
     # The device applied only voltages the test commanded (or 0 V), never one from a damaged frame.
     applied = {r.applied_voltage for r in truth.values()}
     assert applied <= commanded, applied - commanded
     assert device_rejected["version"] == inbound.counts["wrong_version"] > 0
 
 
-def test_unplug_is_reported_and_replug_resumes_at_zero_volts(bench, start_driver, graph, tmp_path: Path) -> None:
+def test_unplug_is_reported_and_replug_resumes_at_zero_volts(
+    bench, start_driver, graph, tmp_path: Path
+) -> None:
     link = tmp_path / "device"
-    simulator = DeviceSimulator(bench, DeviceConfig(control_period=PERIOD), link_path=link, record=True)
+    simulator = DeviceSimulator(
+        bench, DeviceConfig(control_period=PERIOD), link_path=link, record=True
+    )
     answering = [True]
     with simulator:
-        driver = start_driver(link, *TIMEOUTS,
-                              "reconnect_interval:=0.1")
+        driver = start_driver(link, *TIMEOUTS, "reconnect_interval:=0.1")
         side = Bench(graph, answer=lambda state: 4.0 if answering[0] else None)
         side.wait_ready(driver)
         assert side.reset().success
         assert graph.wait_for(lambda: len(side.states) >= 60, 20.0)
         simulator.unplug()
-        lost = side.wait_status("tirebench: device link", lambda s: s.level == DiagnosticStatus.ERROR, 5.0)
+        lost = side.wait_status(
+            "tirebench: device link", lambda s: s.level == DiagnosticStatus.ERROR, 5.0
+        )
         before = side.states[-1]
         answering[0] = False
         count = len(side.states)
@@ -251,31 +329,46 @@ def test_unplug_is_reported_and_replug_resumes_at_zero_volts(bench, start_driver
         assert len(side.states) <= count + 1  # no samples while the device is away
         side.command(before.step, 4.0)  # a late answer to a pre-unplug step: must not be applied
         simulator.plug()
-        assert graph.wait_for(lambda: len(side.states) > count + 40, 20.0), driver.log_text()[-3000:]
+        assert graph.wait_for(lambda: len(side.states) > count + 40, 20.0), driver.log_text()[
+            -3000:
+        ]
         resumed = [s for s in side.states if s.step > before.step]
         side.command(resumed[-1].step, 4.0)  # a fresh answer
         answering[0] = True
         assert graph.wait_for(lambda: side.states[-1].applied_voltage == 4.0, 5.0)
-        back = side.wait_status("tirebench: device link", lambda s: s.level != DiagnosticStatus.ERROR, 5.0)
+        back = side.wait_status(
+            "tirebench: device link", lambda s: s.level != DiagnosticStatus.ERROR, 5.0
+        )
         truth = device_truth(simulator)
     # Reported at once ("lost: read failed"), then while retrying ("not available").
     assert str(link) in lost.message and ("lost" in lost.message or "not available" in lost.message)
     assert f"device {link} lost: " in driver.log_text()
     assert values(back)["connects"] == "2"
     # After the reconnect: 0 V on every sample until the fresh command, on the device too.
-    fresh_step = next(s.step for s in side.states if s.step > before.step and s.applied_voltage == 4.0)
+    fresh_step = next(
+        s.step for s in side.states if s.step > before.step and s.applied_voltage == 4.0
+    )
     quiet = [s for s in resumed if s.step < fresh_step - 1]
     assert quiet and all(s.applied_voltage == 0.0 for s in quiet)
-    reset_sample = next(r.sample for r in truth.values() if r.tire_speed == 60.0 and r.roller_speed == 20.0)
-    assert all(truth[reset_sample + s.step].applied_voltage == 0.0 for s in quiet if reset_sample + s.step in truth)
+    reset_sample = next(
+        r.sample for r in truth.values() if r.tire_speed == 60.0 and r.roller_speed == 20.0
+    )
+    assert all(
+        truth[reset_sample + s.step].applied_voltage == 0.0
+        for s in quiet
+        if reset_sample + s.step in truth
+    )
     assert resumed[0].step > before.step + 0.3 / PERIOD  # steps kept counting through the gap
 
 
 def test_device_watchdog_trips_when_the_driver_stops_and_reset_clears_it(
-        bench, start_driver, graph, tmp_path: Path) -> None:
+    bench, start_driver, graph, tmp_path: Path
+) -> None:
     link = tmp_path / "device"
     watchdog = 0.5
-    simulator = DeviceSimulator(bench, DeviceConfig(control_period=PERIOD), link_path=link, record=True)
+    simulator = DeviceSimulator(
+        bench, DeviceConfig(control_period=PERIOD), link_path=link, record=True
+    )
     with simulator:
         driver = start_driver(link, "command_timeout:=0.2", f"device_watchdog_timeout:={watchdog}")
         side = Bench(graph, answer=lambda state: 5.0)
@@ -285,20 +378,27 @@ def test_device_watchdog_trips_when_the_driver_stops_and_reset_clears_it(
         assert not simulator.call(lambda fw: fw.faults)
         driver.signal_group(signal.SIGSTOP)
         try:
-            tripped = graph.wait_for(lambda: bool(simulator.call(lambda fw: fw.faults & P.Fault.WATCHDOG)), 5.0)
+            tripped = graph.wait_for(
+                lambda: bool(simulator.call(lambda fw: fw.faults & P.Fault.WATCHDOG)), 5.0
+            )
             observed = time.monotonic()
             last_command = simulator.call(lambda fw: fw.last_command_time)
         finally:
             driver.signal_group(signal.SIGCONT)
         assert tripped
-        after_trip = simulator.call(lambda fw: [r for r in fw.records if r.faults & P.Fault.WATCHDOG])
+        after_trip = simulator.call(
+            lambda fw: [r for r in fw.records if r.faults & P.Fault.WATCHDOG]
+        )
         # The driver sees the latched fault: flagged samples and a WARN on the link.
         fault = side.wait_status("tirebench: device link", lambda s: "WATCHDOG" in s.message, 10.0)
-        assert graph.wait_for(lambda: side.states[-1].command_timeout and side.states[-1].applied_voltage == 0.0,
-                              5.0)
+        assert graph.wait_for(
+            lambda: side.states[-1].command_timeout and side.states[-1].applied_voltage == 0.0, 5.0
+        )
         response = side.reset(step=1000)
         assert response.success, response.message
-        assert graph.wait_for(lambda: side.states[-1].step > 1020 and side.states[-1].applied_voltage == 5.0, 10.0)
+        assert graph.wait_for(
+            lambda: side.states[-1].step > 1020 and side.states[-1].applied_voltage == 5.0, 10.0
+        )
     # Tripped one watchdog timeout after the last command the device accepted (observed by polling).
     assert watchdog <= observed - last_command < watchdog + 0.5
     assert after_trip and all(r.applied_voltage == 0.0 for r in after_trip[1:])
@@ -306,7 +406,9 @@ def test_device_watchdog_trips_when_the_driver_stops_and_reset_clears_it(
     assert not side.states[-1].command_timeout
 
 
-def test_invalid_driver_parameters_fail_at_start_with_the_name(start_driver, tmp_path: Path) -> None:
+def test_invalid_driver_parameters_fail_at_start_with_the_name(
+    start_driver, tmp_path: Path
+) -> None:
     driver = start_driver(tmp_path / "none", "velocity_estimator:=median")
     assert driver.wait(30.0) == 2
     assert "velocity_estimator" in driver.log_text() and "allowed" in driver.log_text()

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import pytest
-
 from diagnostic_msgs.msg import DiagnosticStatus
+
 from tirebench_msgs.msg import PlantState
 from tirebench_plant.hardware.friction_estimate import FrictionSource
 from tirebench_plant.parameters import load_parameter_set
-from tirebench_plant.plant_report import plant_diagnostic_status, plant_state_message, stamp_from_seconds
+from tirebench_plant.plant_report import (
+    plant_diagnostic_status,
+    plant_state_message,
+    stamp_from_seconds,
+)
 from tirebench_plant.safety import SafetyCounters, SafetyStatus
 
 
@@ -22,36 +26,78 @@ def test_plant_state_derives_speed_slip_and_ratio_and_carries_the_flags() -> Non
     params = load_parameter_set("bench")
     status = SafetyStatus(commanded_voltage=30.0, applied_voltage=24.0, voltage_clipped=True)
     message = plant_state_message(
-        params=params, step=7, time=1.2345, tire_speed=70.0, roller_speed=22.0, current=0.8, status=status,
-        applied_voltage=23.9, counters=SafetyCounters(clipped_commands=2, rejected_commands=1, timed_out_steps=3),
-        emergency_stop_latched=False, over_current_tripped=True, over_speed_tripped=False,
-        friction_coefficient=-0.12, friction_source=FrictionSource.MEASURED, normal_load=43.0)
+        params=params,
+        step=7,
+        time=1.2345,
+        tire_speed=70.0,
+        roller_speed=22.0,
+        current=0.8,
+        status=status,
+        applied_voltage=23.9,
+        counters=SafetyCounters(clipped_commands=2, rejected_commands=1, timed_out_steps=3),
+        emergency_stop_latched=False,
+        over_current_tripped=True,
+        over_speed_tripped=False,
+        friction_coefficient=-0.12,
+        friction_source=FrictionSource.MEASURED,
+        normal_load=43.0,
+    )
     v = 0.36 * 22.0
     s = v - 0.12 * 70.0
     assert message.roller_surface_speed == pytest.approx(v)
     assert message.slip_velocity == pytest.approx(s)
-    assert message.slip_ratio == pytest.approx(s / max(v, 0.12 * 70.0))  # MODEL.md §1: traction, s < 0
+    assert message.slip_ratio == pytest.approx(
+        s / max(v, 0.12 * 70.0)
+    )  # MODEL.md §1: traction, s < 0
     assert (message.commanded_voltage, message.applied_voltage) == (30.0, 23.9)
     assert message.voltage_clipped and message.over_current_tripped and not message.command_timeout
-    assert (message.clipped_commands, message.rejected_commands, message.timed_out_steps) == (2, 1, 3)
-    assert message.friction_source == PlantState.FRICTION_MEASURED and message.mean_bristle_deflection == 0.0
+    assert (message.clipped_commands, message.rejected_commands, message.timed_out_steps) == (
+        2,
+        1,
+        3,
+    )
+    assert (
+        message.friction_source == PlantState.FRICTION_MEASURED
+        and message.mean_bristle_deflection == 0.0
+    )
     assert (message.header.stamp.sec, message.header.stamp.nanosec) == (1, 234_500_000)
     assert stamp_from_seconds(2.0000000004).nanosec == 0
 
 
-@pytest.mark.parametrize("state, level, text", [
-    (dict(running=False), DiagnosticStatus.OK, "waiting for reset"),
-    (dict(running=True), DiagnosticStatus.OK, "running"),
-    (dict(running=True, command_timeout=True), DiagnosticStatus.WARN, "no valid command"),
-    (dict(running=True, command_timeout=True, awaiting_first_command=True), DiagnosticStatus.OK, "running"),
-    (dict(running=True, emergency_stop_latched=True), DiagnosticStatus.WARN, "e-stop latched"),
-    (dict(running=True, emergency_stop_latched=True, tripped=True, trip_reason="over-current"),
-     DiagnosticStatus.ERROR, "tripped, 0 V until reset: over-current"),
-])
-def test_plant_diagnostic_level_follows_the_supervisor(state: dict, level: bytes, text: str) -> None:
-    arguments = dict(running=False, emergency_stop_latched=False, tripped=False, trip_reason="",
-                     command_timeout=False, awaiting_first_command=False, values={"mode": "hardware"},
-                     hardware_id="bench")
+@pytest.mark.parametrize(
+    "state, level, text",
+    [
+        (dict(running=False), DiagnosticStatus.OK, "waiting for reset"),
+        (dict(running=True), DiagnosticStatus.OK, "running"),
+        (dict(running=True, command_timeout=True), DiagnosticStatus.WARN, "no valid command"),
+        (
+            dict(running=True, command_timeout=True, awaiting_first_command=True),
+            DiagnosticStatus.OK,
+            "running",
+        ),
+        (dict(running=True, emergency_stop_latched=True), DiagnosticStatus.WARN, "e-stop latched"),
+        (
+            dict(
+                running=True, emergency_stop_latched=True, tripped=True, trip_reason="over-current"
+            ),
+            DiagnosticStatus.ERROR,
+            "tripped, 0 V until reset: over-current",
+        ),
+    ],
+)
+def test_plant_diagnostic_level_follows_the_supervisor(
+    state: dict, level: bytes, text: str
+) -> None:
+    arguments = dict(
+        running=False,
+        emergency_stop_latched=False,
+        tripped=False,
+        trip_reason="",
+        command_timeout=False,
+        awaiting_first_command=False,
+        values={"mode": "hardware"},
+        hardware_id="bench",
+    )
     arguments.update(state)
     status = plant_diagnostic_status(**arguments)
     assert status.level == level and text in status.message and status.name == "tirebench: plant"

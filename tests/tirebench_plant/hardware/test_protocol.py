@@ -16,10 +16,20 @@ from tirebench_plant.hardware.fault_injection import FrameCorruption, StreamCorr
 
 DOC = Path(__file__).resolve().parents[3] / "docs" / "hardware_protocol.md"
 
-STATE = P.StatePacket(sample=123456, device_time_us=4_000_000_123, tire_count=2**32 - 5, roller_count=77,
-                      current_raw=2100, normal_load_raw=-42920, torque_raw=51234, applied_voltage=-3.5,
-                      command_seq=99, status=int(P.Status.MOTOR_ENABLED | P.Status.STREAMING), faults=0,
-                      rx_errors=3)
+STATE = P.StatePacket(
+    sample=123456,
+    device_time_us=4_000_000_123,
+    tire_count=2**32 - 5,
+    roller_count=77,
+    current_raw=2100,
+    normal_load_raw=-42920,
+    torque_raw=51234,
+    applied_voltage=-3.5,
+    command_seq=99,
+    status=int(P.Status.MOTOR_ENABLED | P.Status.STREAMING),
+    faults=0,
+    rx_errors=3,
+)
 
 EXAMPLES: list[P.Packet] = [
     STATE,
@@ -69,8 +79,12 @@ def test_every_packet_round_trips_through_a_frame(packet: P.Packet) -> None:
 
 def test_layout_sizes_match_the_document() -> None:
     text = DOC.read_text(encoding="utf-8")
-    assert P.StatePacket.LAYOUT.size == int(re.search(r"STATE \| see below \((\d+) B\)", text).group(1))
-    assert P.InfoPacket.LAYOUT.size == int(re.search(r"INFO \| see below \((\d+) B\)", text).group(1))
+    assert P.StatePacket.LAYOUT.size == int(
+        re.search(r"STATE \| see below \((\d+) B\)", text).group(1)
+    )
+    assert P.InfoPacket.LAYOUT.size == int(
+        re.search(r"INFO \| see below \((\d+) B\)", text).group(1)
+    )
     assert len(P.encode_frame(STATE)) == int(re.search(r"sends (\d+) B per sample", text).group(1))
     command = P.encode_frame(P.CommandPacket(1, 1, 0, 1.0))
     assert len(command) == int(re.search(r"the host (\d+) B per\s+command", text).group(1))
@@ -95,7 +109,9 @@ def test_decoder_reassembles_frames_split_at_any_byte() -> None:
     for start, end in itertools.pairwise([0, *cuts, len(stream)]):
         got += decoder.feed(stream[start:end])
     assert got == EXAMPLES
-    assert decoder.counters.frames_accepted == len(EXAMPLES) and decoder.counters.frames_rejected == 0
+    assert (
+        decoder.counters.frames_accepted == len(EXAMPLES) and decoder.counters.frames_rejected == 0
+    )
 
 
 def _reasons(decoder: P.FrameDecoder) -> dict[str, int]:
@@ -161,7 +177,7 @@ def test_garbage_without_delimiters_is_dropped_without_growing_the_buffer() -> N
     garbage = bytes(b or 1 for b in rng.integers(0, 256, 10_000, dtype=np.uint8).tobytes())
     decoder = P.FrameDecoder(accept=P.Direction.DEVICE_TO_HOST)
     for start in range(0, len(garbage), 333):
-        assert decoder.feed(garbage[start:start + 333]) == []
+        assert decoder.feed(garbage[start : start + 333]) == []
         assert len(decoder._buffer) <= P.MAX_ENCODED_FRAME_SIZE
     # One oversize run, counted once; the decoder resumes at the next delimiter.
     assert decoder.feed(P.FRAME_DELIMITER + P.encode_frame(STATE)) == [STATE]
@@ -184,7 +200,9 @@ def test_random_damage_is_always_rejected_and_intact_frames_always_pass() -> Non
     # Every damaged frame was rejected (garbage bursts may count as several rejected frames).
     assert decoder.counters.frames_rejected >= corruption.damaged
     assert decoder.counters.rejected["version"] == corruption.counts["wrong_version"]
-    assert all(corruption.counts[kind] > 100 for kind in ("flip", "truncate", "garbage", "wrong_version"))
+    assert all(
+        corruption.counts[kind] > 100 for kind in ("flip", "truncate", "garbage", "wrong_version")
+    )
 
 
 def test_sequence_and_counter_arithmetic_wrap_at_two_to_the_32() -> None:

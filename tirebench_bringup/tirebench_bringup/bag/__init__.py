@@ -26,15 +26,32 @@ from .errors import (
     TruncatedBagWarning,
 )
 from .loader import Bag, RawBag, TopicData, load_bag, read_raw
-from .reader import Damage
 from .metadata import BagInfo, FileInfo, TopicInfo
+from .reader import Damage
 from .recovery import RecoveryResult, recover_bag
 from .run_metadata import ReceptionCounts, RunMetadata, TopicCounts
 from .writer import BagWriter
 
 __all__ = [
-    "Bag", "BagError", "BagInfo", "BagWriter", "Damage", "DamagedBagError", "DamagedBagWarning", "FileInfo",
-    "MissingTopicError", "MixedRunsError", "RawBag", "ReceptionCounts",
-    "RecoveryResult", "RunMetadata", "TopicCounts", "TopicData", "TopicInfo", "TruncatedBagWarning",
-    "load_bag", "read_raw", "recover_bag",
+    "Bag",
+    "BagError",
+    "BagInfo",
+    "BagWriter",
+    "Damage",
+    "DamagedBagError",
+    "DamagedBagWarning",
+    "FileInfo",
+    "MissingTopicError",
+    "MixedRunsError",
+    "RawBag",
+    "ReceptionCounts",
+    "RecoveryResult",
+    "RunMetadata",
+    "TopicCounts",
+    "TopicData",
+    "TopicInfo",
+    "TruncatedBagWarning",
+    "load_bag",
+    "read_raw",
+    "recover_bag",
 ]

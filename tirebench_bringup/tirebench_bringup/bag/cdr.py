@@ -31,9 +31,19 @@ import numpy as np
 from .message_definitions import MessageDefinition, normalize_type_name
 
 _PRIMITIVES: dict[str, tuple[str, int]] = {
-    "bool": ("?", 1), "byte": ("u1", 1), "char": ("u1", 1), "int8": ("i1", 1), "uint8": ("u1", 1),
-    "int16": ("i2", 2), "uint16": ("u2", 2), "int32": ("i4", 4), "uint32": ("u4", 4),
-    "int64": ("i8", 8), "uint64": ("u8", 8), "float32": ("f4", 4), "float64": ("f8", 8),
+    "bool": ("?", 1),
+    "byte": ("u1", 1),
+    "char": ("u1", 1),
+    "int8": ("i1", 1),
+    "uint8": ("u1", 1),
+    "int16": ("i2", 2),
+    "uint16": ("u2", 2),
+    "int32": ("i4", 4),
+    "uint32": ("u4", 4),
+    "int64": ("i8", 8),
+    "uint64": ("u8", 8),
+    "float32": ("f4", 4),
+    "float64": ("f8", 8),
 }
 _HEADER_SIZE = 4
 # Encapsulation kinds (second byte of the header): (little endian, largest alignment).
@@ -75,10 +85,15 @@ class CdrLayout:
         if len(data) != self.length or bytes(data[:2]) != self.encapsulation:
             return False
         order = "<" if _ENCAPSULATIONS[self.encapsulation[1]][0] else ">"
-        return all(struct.unpack_from(order + "I", data, offset)[0] == value for offset, value in self.counts)
+        return all(
+            struct.unpack_from(order + "I", data, offset)[0] == value
+            for offset, value in self.counts
+        )
 
 
-def probe_layout(definitions: dict[str, MessageDefinition], type_name: str, data: bytes | memoryview) -> CdrLayout:
+def probe_layout(
+    definitions: dict[str, MessageDefinition], type_name: str, data: bytes | memoryview
+) -> CdrLayout:
     """The layout of one serialized message of ``type_name``.
 
     Raises:
@@ -162,7 +177,9 @@ def _structured_dtype(layout: CdrLayout) -> np.dtype:
             names.append(name)
             formats.append(f"S{length}")
             offsets.append(offset)
-    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": layout.length})
+    return np.dtype(
+        {"names": names, "formats": formats, "offsets": offsets, "itemsize": layout.length}
+    )
 
 
 def _group_values(layout: CdrLayout, rows: np.ndarray) -> dict[str, np.ndarray]:
@@ -183,13 +200,14 @@ def _rows_matching(layout: CdrLayout, rows: np.ndarray) -> np.ndarray:
     ok = np.all(rows[:, :2] == np.frombuffer(layout.encapsulation, np.uint8), axis=1)
     order = "<" if _ENCAPSULATIONS[layout.encapsulation[1]][0] else ">"
     for offset, value in layout.counts:
-        field = np.ascontiguousarray(rows[:, offset:offset + 4]).view(order + "u4").reshape(-1)
+        field = np.ascontiguousarray(rows[:, offset : offset + 4]).view(order + "u4").reshape(-1)
         ok &= field == value
     return ok
 
 
-def decode_block(definitions: dict[str, MessageDefinition], type_name: str,
-                 block: np.ndarray) -> list[tuple[np.ndarray, dict[str, np.ndarray]]]:
+def decode_block(
+    definitions: dict[str, MessageDefinition], type_name: str, block: np.ndarray
+) -> list[tuple[np.ndarray, dict[str, np.ndarray]]]:
     """Decode an (n, length) uint8 block of messages of one byte length.
 
     Returns (row indices, field arrays) per layout found in the block.
@@ -207,7 +225,9 @@ def decode_block(definitions: dict[str, MessageDefinition], type_name: str,
     return pieces
 
 
-def merge_pieces(count: int, pieces: list[tuple[np.ndarray, dict[str, np.ndarray]]]) -> dict[str, np.ndarray]:
+def merge_pieces(
+    count: int, pieces: list[tuple[np.ndarray, dict[str, np.ndarray]]]
+) -> dict[str, np.ndarray]:
     """One array per field over ``count`` messages from decoded pieces (indices into 0..count-1).
 
     A field present in some messages only (sequences of varying length) is
@@ -238,8 +258,11 @@ def merge_pieces(count: int, pieces: list[tuple[np.ndarray, dict[str, np.ndarray
     return result
 
 
-def decode_messages(definitions: dict[str, MessageDefinition], type_name: str,
-                    messages: Sequence[bytes | memoryview]) -> dict[str, np.ndarray]:
+def decode_messages(
+    definitions: dict[str, MessageDefinition],
+    type_name: str,
+    messages: Sequence[bytes | memoryview],
+) -> dict[str, np.ndarray]:
     """Every field of every message, as one array per field path (``header.stamp.sec``, ...).
 
     Arrays keep the message order (see :func:`merge_pieces` for fields some
@@ -255,8 +278,12 @@ def decode_messages(definitions: dict[str, MessageDefinition], type_name: str,
     pieces: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
     for length in np.unique(lengths):
         indices = np.flatnonzero(lengths == length)
-        block = np.frombuffer(b"".join(messages[i] for i in indices), dtype=np.uint8).reshape(len(indices), int(length))
-        pieces += [(indices[rows], values) for rows, values in decode_block(definitions, type_name, block)]
+        block = np.frombuffer(b"".join(messages[i] for i in indices), dtype=np.uint8).reshape(
+            len(indices), int(length)
+        )
+        pieces += [
+            (indices[rows], values) for rows, values in decode_block(definitions, type_name, block)
+        ]
     return merge_pieces(count, pieces)
 
 
@@ -268,7 +295,9 @@ class FieldReader:
     message's length fields differ.
     """
 
-    def __init__(self, definitions: dict[str, MessageDefinition], type_name: str, paths: Sequence[str]) -> None:
+    def __init__(
+        self, definitions: dict[str, MessageDefinition], type_name: str, paths: Sequence[str]
+    ) -> None:
         self.definitions = definitions
         self.type_name = type_name
         self.paths = tuple(paths)
@@ -290,6 +319,17 @@ class FieldReader:
 
 def _struct_format(numpy_format: str) -> str:
     order = {"<": "<", ">": ">", "|": "<"}[numpy_format[0]]
-    code = {"?": "?", "u1": "B", "i1": "b", "i2": "h", "u2": "H", "i4": "i", "u4": "I", "i8": "q",
-            "u8": "Q", "f4": "f", "f8": "d"}[numpy_format[1:]]
+    code = {
+        "?": "?",
+        "u1": "B",
+        "i1": "b",
+        "i2": "h",
+        "u2": "H",
+        "i4": "i",
+        "u4": "I",
+        "i8": "q",
+        "u8": "Q",
+        "f4": "f",
+        "f8": "d",
+    }[numpy_format[1:]]
     return order + code

@@ -101,8 +101,10 @@ class TopicData:
         try:
             return self.fields[path]
         except KeyError:
-            raise KeyError(f"topic {self.name} ({self.type_name}) has no field {path!r}; "
-                           f"it has: {', '.join(self.fields)}") from None
+            raise KeyError(
+                f"topic {self.name} ({self.type_name}) has no field {path!r}; "
+                f"it has: {', '.join(self.fields)}"
+            ) from None
 
     def __contains__(self, path: str) -> bool:
         return path in self.fields
@@ -112,7 +114,10 @@ class TopicData:
         """``header.stamp`` (or a Clock's ``clock``) in seconds, float64."""
         for prefix in ("header.stamp", "clock"):
             if f"{prefix}.sec" in self.fields:
-                return self.fields[f"{prefix}.sec"].astype(np.float64) + self.fields[f"{prefix}.nanosec"] * 1e-9
+                return (
+                    self.fields[f"{prefix}.sec"].astype(np.float64)
+                    + self.fields[f"{prefix}.nanosec"] * 1e-9
+                )
         raise KeyError(f"topic {self.name} ({self.type_name}) has no header stamp")
 
 
@@ -136,9 +141,21 @@ class FileReport:
 
     @classmethod
     def of(cls, scan: FileScan, run_id: str = "") -> FileReport:
-        return cls(scan.path.name, scan.complete, scan.chunks, scan.message_count, scan.bytes_read, scan.size,
-                   scan.error, list(scan.damage), scan.data_crc, scan.summary_crc, scan.messages_expected,
-                   run_id, scan.messages_read)
+        return cls(
+            scan.path.name,
+            scan.complete,
+            scan.chunks,
+            scan.message_count,
+            scan.bytes_read,
+            scan.size,
+            scan.error,
+            list(scan.damage),
+            scan.data_crc,
+            scan.summary_crc,
+            scan.messages_expected,
+            run_id,
+            scan.messages_read,
+        )
 
 
 @dataclass
@@ -214,7 +231,11 @@ def read_bag_info(directory: Path) -> tuple[BagInfo | None, str | None]:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         return None, f"its {METADATA_FILE} is not valid YAML ({first})"
     except (ValueError, KeyError, TypeError, AttributeError, IndexError) as error:
-        detail = f"missing key {error}" if isinstance(error, KeyError) else str(error) or type(error).__name__
+        detail = (
+            f"missing key {error}"
+            if isinstance(error, KeyError)
+            else str(error) or type(error).__name__
+        )
         return None, f"its {METADATA_FILE} is not a rosbag2 metadata document ({detail})"
 
 
@@ -227,7 +248,9 @@ def _listed_files(path: Path, info: BagInfo) -> list[Path] | str:
     return files
 
 
-def bag_storage(path: str | Path, notes: list[str] | None = None) -> tuple[Path, list[Path], BagInfo | None, str]:
+def bag_storage(
+    path: str | Path, notes: list[str] | None = None
+) -> tuple[Path, list[Path], BagInfo | None, str]:
     """(bag directory, storage files in order, metadata or None, storage id).
 
     ``notes`` collects warnings (an unusable ``metadata.yaml``: the directory's
@@ -252,13 +275,19 @@ def bag_storage(path: str | Path, notes: list[str] | None = None) -> tuple[Path,
         if info is not None and isinstance(listed, list):
             missing = [str(f) for f in listed if not f.exists()]
             if missing:
-                raise BagError(f"bag {path}: metadata.yaml lists files that are missing: {', '.join(missing)}")
+                raise BagError(
+                    f"bag {path}: metadata.yaml lists files that are missing: {', '.join(missing)}"
+                )
             storage = info.storage_identifier or "mcap"
             if storage not in ("mcap", "sqlite3"):
-                raise BagError(f"bag {path}: metadata.yaml names storage {storage!r} (mcap and sqlite3 are read)")
+                raise BagError(
+                    f"bag {path}: metadata.yaml names storage {storage!r} (mcap and sqlite3 are read)"
+                )
             return path, listed, info, storage
         if notes is not None:
-            notes.append(f"bag {path}: {problem}; it is ignored and the directory's .mcap files are read")
+            notes.append(
+                f"bag {path}: {problem}; it is ignored and the directory's .mcap files are read"
+            )
     mcaps = sorted(path.glob("*.mcap"), key=_index_key)
     if mcaps:
         return path, mcaps, None, "mcap"
@@ -280,7 +309,9 @@ def _flatten(value: Any, prefix: str, out: dict[str, Any]) -> None:
         out[prefix[:-1]] = value
 
 
-def _decode_generic(type_name: str, definition: str, messages: list[memoryview]) -> dict[str, np.ndarray]:
+def _decode_generic(
+    type_name: str, definition: str, messages: list[memoryview]
+) -> dict[str, np.ndarray]:
     """Per-message decoding through ``rosbags`` (messages that are not of fixed layout)."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -304,7 +335,9 @@ def _decode_generic(type_name: str, definition: str, messages: list[memoryview])
         elif all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in values):
             columns[name] = np.array(values, dtype=np.int64)
         else:
-            columns[name] = np.array([np.nan if v is None or isinstance(v, str) else float(v) for v in values])
+            columns[name] = np.array(
+                [np.nan if v is None or isinstance(v, str) else float(v) for v in values]
+            )
     return columns
 
 
@@ -319,13 +352,19 @@ class _Gathered:
         return sum(len(table) for _, table in self.pieces)
 
     def column(self, name: str) -> np.ndarray:
-        return np.concatenate([getattr(t, name) for _, t in self.pieces]) if self.pieces else np.zeros(0, np.int64)
+        return (
+            np.concatenate([getattr(t, name) for _, t in self.pieces])
+            if self.pieces
+            else np.zeros(0, np.int64)
+        )
 
     def payloads(self) -> list[memoryview]:
         out = []
         for scan, table in self.pieces:
-            for buffer, offset, length in zip(table.buffer.tolist(), table.offset.tolist(), table.length.tolist()):
-                out.append(memoryview(scan.buffers[buffer])[offset:offset + length])
+            for buffer, offset, length in zip(
+                table.buffer.tolist(), table.offset.tolist(), table.length.tolist()
+            ):
+                out.append(memoryview(scan.buffers[buffer])[offset : offset + length])
         return out
 
     def blocks(self) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -340,7 +379,12 @@ class _Gathered:
                     rows = selected[table.buffer[selected] == buffer]
                     gather = table.offset[rows][:, None] + np.arange(int(length))
                     parts.append((rows, scan.buffers[int(buffer)][gather]))
-                out.append((base + np.concatenate([r for r, _ in parts]), np.concatenate([b for _, b in parts])))
+                out.append(
+                    (
+                        base + np.concatenate([r for r, _ in parts]),
+                        np.concatenate([b for _, b in parts]),
+                    )
+                )
             base += len(table)
         return out
 
@@ -352,13 +396,18 @@ def _decode_fields(gathered: _Gathered) -> dict[str, np.ndarray]:
     if count == 0:
         return {}
     if channel.schema_encoding != "ros2msg":
-        raise BagError(f"type {type_name}: schema encoding {channel.schema_encoding!r} is not supported "
-                       "(ros2msg is)")
+        raise BagError(
+            f"type {type_name}: schema encoding {channel.schema_encoding!r} is not supported "
+            "(ros2msg is)"
+        )
     try:
         definitions = parse_schema(type_name, channel.schema_text)
         pieces = []
         for indices, block in gathered.blocks():
-            pieces += [(indices[rows], values) for rows, values in decode_block(definitions, type_name, block)]
+            pieces += [
+                (indices[rows], values)
+                for rows, values in decode_block(definitions, type_name, block)
+            ]
         return merge_pieces(count, pieces)
     except (UnsupportedLayout, ValueError):
         return _decode_generic(type_name, channel.schema_text, gathered.payloads())
@@ -388,27 +437,46 @@ def _topic_data(name: str, gathered: _Gathered) -> TopicData:
         order = np.argsort(log_time, kind="stable")
         log_time, publish_time = log_time[order], publish_time[order]
         fields = {k: v[order] for k, v in fields.items()}
-    return TopicData(name=name, type_name=type_name, log_time=log_time, publish_time=publish_time, fields=fields,
-                     offered_qos_profiles=parse_qos_profiles(channel.metadata.get("offered_qos_profiles")),
-                     type_hash=channel.metadata.get("topic_type_hash", ""), definition=channel.schema_text)
+    return TopicData(
+        name=name,
+        type_name=type_name,
+        log_time=log_time,
+        publish_time=publish_time,
+        fields=fields,
+        offered_qos_profiles=parse_qos_profiles(channel.metadata.get("offered_qos_profiles")),
+        type_hash=channel.metadata.get("topic_type_hash", ""),
+        definition=channel.schema_text,
+    )
 
 
-def _scan_of_messages(path: Path, channel: ChannelInfo, datas: list[bytes], times: list[int]) -> FileScan:
+def _scan_of_messages(
+    path: Path, channel: ChannelInfo, datas: list[bytes], times: list[int]
+) -> FileScan:
     """A FileScan holding messages that come from elsewhere (a SQLite bag read by rosbags)."""
     joined = b"".join(datas)
     lengths = np.fromiter((len(d) for d in datas), dtype=np.int64, count=len(datas))
-    offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64) if len(datas) else lengths
+    offsets = (
+        np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64) if len(datas) else lengths
+    )
     scan = FileScan(path=path, complete=True, size=len(joined))
     scan.buffers = [np.frombuffer(joined, dtype=np.uint8)]
     scan.channels = {channel.id: channel}
     stamp = np.array(times, dtype=np.int64)
-    scan.messages = MessageTable(np.full(len(datas), channel.id, dtype=np.uint16), np.zeros(len(datas), np.uint32),
-                                 stamp, stamp.copy(), np.zeros(len(datas), np.int32), offsets, lengths)
+    scan.messages = MessageTable(
+        np.full(len(datas), channel.id, dtype=np.uint16),
+        np.zeros(len(datas), np.uint32),
+        stamp,
+        stamp.copy(),
+        np.zeros(len(datas), np.int32),
+        offsets,
+        lengths,
+    )
     return scan
 
 
-def _load_sqlite(directory: Path, files: list[Path],
-                 topics: set[str] | None) -> tuple[dict[str, _Gathered], list[FileReport]]:
+def _load_sqlite(
+    directory: Path, files: list[Path], topics: set[str] | None
+) -> tuple[dict[str, _Gathered], list[FileReport]]:
     from rosbags.rosbag2 import Reader
 
     by_topic: dict[str, _Gathered] = {}
@@ -417,10 +485,14 @@ def _load_sqlite(directory: Path, files: list[Path],
         channels: dict[int, ChannelInfo] = {}
         for connection in reader.connections:
             channels[connection.id] = ChannelInfo(
-                id=connection.id, topic=connection.topic, message_encoding="cdr",
-                metadata={"topic_type_hash": connection.digest or ""}, schema_name=connection.msgtype,
+                id=connection.id,
+                topic=connection.topic,
+                message_encoding="cdr",
+                metadata={"topic_type_hash": connection.digest or ""},
+                schema_name=connection.msgtype,
                 schema_encoding="ros2msg" if connection.msgdef.format.name == "MSG" else "ros2idl",
-                schema_text=connection.msgdef.data)
+                schema_text=connection.msgdef.data,
+            )
             by_topic.setdefault(connection.topic, _Gathered(channels[connection.id]))
             received[connection.id] = ([], [])
         wanted = [c for c in reader.connections if topics is None or c.topic in topics]
@@ -433,8 +505,12 @@ def _load_sqlite(directory: Path, files: list[Path],
                 scan = _scan_of_messages(directory, channel, datas, times)
                 by_topic[channel.topic].pieces.append((scan, scan.messages))
         count = sum(len(g) for g in by_topic.values())
-        reports = [FileReport(p.name, True, 0, count if index == 0 else 0, p.stat().st_size, p.stat().st_size)
-                   for index, p in enumerate(files)]
+        reports = [
+            FileReport(
+                p.name, True, 0, count if index == 0 else 0, p.stat().st_size, p.stat().st_size
+            )
+            for index, p in enumerate(files)
+        ]
     return by_topic, reports
 
 
@@ -455,7 +531,9 @@ def _verdict(info: BagInfo | None, scans: list[FileScan]) -> Any:
 
 
 def _records(scans: list[FileScan], name: str) -> list[dict[str, str]]:
-    return [record for scan in scans for record_name, record in scan.metadata if record_name == name]
+    return [
+        record for scan in scans for record_name, record in scan.metadata if record_name == name
+    ]
 
 
 def recovery_message(path: Path, reports: list[FileReport], has_metadata: bool) -> str:
@@ -464,12 +542,18 @@ def recovery_message(path: Path, reports: list[FileReport], has_metadata: bool) 
     broken = [r for r in reports if not r.complete]
     parts = []
     if not has_metadata:
-        parts.append("has no usable metadata.yaml (the recorder did not close it, or it is unreadable)")
+        parts.append(
+            "has no usable metadata.yaml (the recorder did not close it, or it is unreadable)"
+        )
     for report in broken:
-        parts.append(f"file {report.name} ends without a summary: read {report.chunks} complete chunks, "
-                     f"{report.bytes_read} of {report.size} bytes; the chunk being written when it stopped is lost")
-    return (f"bag {path} was cut short: it {'; '.join(parts)}. Recovered {recovered} messages. "
-            f"Rewrite it as a complete bag with: tirebench recover {path}")
+        parts.append(
+            f"file {report.name} ends without a summary: read {report.chunks} complete chunks, "
+            f"{report.bytes_read} of {report.size} bytes; the chunk being written when it stopped is lost"
+        )
+    return (
+        f"bag {path} was cut short: it {'; '.join(parts)}. Recovered {recovered} messages. "
+        f"Rewrite it as a complete bag with: tirebench recover {path}"
+    )
 
 
 def _file_run_id(scan: FileScan) -> str:
@@ -490,14 +574,19 @@ def check_one_run(directory: Path, scans: list[FileScan]) -> list[str]:
             raise MixedRunsError(
                 f"bag {directory}: {len(scans)} files, and {', '.join(without)} carries no run identity "
                 "(no run_id in its tirebench_run record: another tool's or an older recording), so the files "
-                "cannot be shown to be one run; read each file on its own (give its .mcap path)")
+                "cannot be shown to be one run; read each file on its own (give its .mcap path)"
+            )
         runs: dict[str, list[str]] = {}
         for scan, run_id in zip(scans, ids):
             runs.setdefault(run_id, []).append(scan.path.name)
         if len(runs) > 1:
-            listing = "; ".join(f"run {run_id}: {', '.join(names)}" for run_id, names in runs.items())
-            raise MixedRunsError(f"bag {directory} mixes files of {len(runs)} runs ({listing}); "
-                                 "a bag holds one run: move each run's files into a directory of its own")
+            listing = "; ".join(
+                f"run {run_id}: {', '.join(names)}" for run_id, names in runs.items()
+            )
+            raise MixedRunsError(
+                f"bag {directory} mixes files of {len(runs)} runs ({listing}); "
+                "a bag holds one run: move each run's files into a directory of its own"
+            )
     return ids
 
 
@@ -507,15 +596,26 @@ def damage_message(path: Path, damage: list[Damage], reports: list[FileReport]) 
     more = f"; and {len(damage) - 3} more damaged part(s)" if len(damage) > 3 else ""
     read = sum(r.messages_intact for r in reports)
     expected = [r.messages_expected for r in reports]
-    total = (f" {sum(r.messages_expected for r in reports if r.messages_expected is not None)} messages per "
-             "the verified summaries," if all(e is not None for e in expected) else "")
-    return (f"bag {path} is damaged (checksum or structure): {shown}{more}.{total} {read} messages are in the "
-            "intact chunks")
+    total = (
+        f" {sum(r.messages_expected for r in reports if r.messages_expected is not None)} messages per "
+        "the verified summaries,"
+        if all(e is not None for e in expected)
+        else ""
+    )
+    return (
+        f"bag {path} is damaged (checksum or structure): {shown}{more}.{total} {read} messages are in the "
+        "intact chunks"
+    )
 
 
-def read_mcap_files(directory: Path, files: list[Path], wanted: set[str] | None, damaged: str,
-                    notes: list[str], whole_directory: bool = True
-                    ) -> tuple[list[FileScan], list[FileReport], list[Damage]]:
+def read_mcap_files(
+    directory: Path,
+    files: list[Path],
+    wanted: set[str] | None,
+    damaged: str,
+    notes: list[str],
+    whole_directory: bool = True,
+) -> tuple[list[FileScan], list[FileReport], list[Damage]]:
     """Scan the files, check one run per bag and apply the damage policy.
 
     ``whole_directory``: a bag directory was given (not one file of it): every ``.mcap`` file in it
@@ -532,12 +632,17 @@ def read_mcap_files(directory: Path, files: list[Path], wanted: set[str] | None,
     scans = [scan_mcap(f, wanted) for f in files]
     # .mcap files in the directory that metadata.yaml does not list: one run per directory still holds.
     listed = {f.resolve() for f in files}
-    extras = [f for f in sorted(directory.glob("*.mcap"), key=_index_key)
-              if f.resolve() not in listed] if whole_directory else []
+    extras = (
+        [f for f in sorted(directory.glob("*.mcap"), key=_index_key) if f.resolve() not in listed]
+        if whole_directory
+        else []
+    )
     check_one_run(directory, scans + [scan_mcap(f, ()) for f in extras])
     ids = [_file_run_id(scan) for scan in scans]
     if all(scan.size == 0 for scan in scans):
-        raise BagError(f"bag {directory} holds no data: {', '.join(f'{s.path.name} is empty (0 bytes)' for s in scans)}")
+        raise BagError(
+            f"bag {directory} holds no data: {', '.join(f'{s.path.name} is empty (0 bytes)' for s in scans)}"
+        )
     reports = [FileReport.of(scan, run_id) for scan, run_id in zip(scans, ids)]
     lost = [d for scan in scans for d in scan.content_damage]
     benign = [d for scan in scans for d in scan.damage if not d.content]
@@ -548,14 +653,21 @@ def read_mcap_files(directory: Path, files: list[Path], wanted: set[str] | None,
         if damaged == "refuse":
             raise DamagedBagError(
                 f"{message}; nothing of it is used. tirebench analyze and replay read the intact chunks with "
-                f"--skip-damaged (load_bag: damaged=\"skip\"); tirebench recover {directory} keeps them in a new "
-                "bag", lost)
+                f'--skip-damaged (load_bag: damaged="skip"); tirebench recover {directory} keeps them in a new '
+                "bag",
+                lost,
+            )
         notes.append(f"{message}: only they are read, every number comes from them")
     return scans, reports, lost
 
 
-def load_bag(path: str | Path, topics: Iterable[str] | None = None, require: Iterable[str] = (), *,
-             damaged: str = "refuse") -> Bag:
+def load_bag(
+    path: str | Path,
+    topics: Iterable[str] | None = None,
+    require: Iterable[str] = (),
+    *,
+    damaged: str = "refuse",
+) -> Bag:
     """Load a bag (see module docstring).
 
     Args:
@@ -579,7 +691,9 @@ def load_bag(path: str | Path, topics: Iterable[str] | None = None, require: Ite
     if storage == "sqlite3":
         gathered, reports = _load_sqlite(directory, files, wanted)
     elif storage == "mcap":
-        scans, reports, lost = read_mcap_files(directory, files, wanted, damaged, notes, Path(path).is_dir())
+        scans, reports, lost = read_mcap_files(
+            directory, files, wanted, damaged, notes, Path(path).is_dir()
+        )
         gathered = _gather(scans)
     else:
         raise BagError(f"bag {directory}: storage {storage!r} is not supported (mcap, sqlite3 are)")
@@ -587,28 +701,45 @@ def load_bag(path: str | Path, topics: Iterable[str] | None = None, require: Ite
     for name in require:
         if name not in gathered:
             raise MissingTopicError(name, list(available), str(directory))
-    loaded = {name: _topic_data(name, g) for name, g in gathered.items() if wanted is None or name in wanted}
+    loaded = {
+        name: _topic_data(name, g)
+        for name, g in gathered.items()
+        if wanted is None or name in wanted
+    }
 
     custom = from_custom_data(info.custom_data) if info is not None else {}
     if "write_error" in custom:
         notes.append(f"the recorder could not write the whole bag: {custom['write_error']}")
     run, counts = run_and_counts(directory, scans, custom, notes)
 
-    bag = Bag(path=Path(path), topics=loaded, available_topics=available, info=info, run=run, counts=counts,
-              files=reports, damage=lost, verdict=_verdict(info, scans))
+    bag = Bag(
+        path=Path(path),
+        topics=loaded,
+        available_topics=available,
+        info=info,
+        run=run,
+        counts=counts,
+        files=reports,
+        damage=lost,
+        verdict=_verdict(info, scans),
+    )
     if not bag.complete and storage == "mcap":
         message = recovery_message(Path(path), reports, info is not None)
         bag.warnings.append(message)
         warnings.warn(message, TruncatedBagWarning, stacklevel=2)
     for note in notes:
         bag.warnings.append(note)
-        warnings.warn(note, DamagedBagWarning if (lost or "damaged" in note or "CRC" in note) else UserWarning,
-                      stacklevel=2)
+        warnings.warn(
+            note,
+            DamagedBagWarning if (lost or "damaged" in note or "CRC" in note) else UserWarning,
+            stacklevel=2,
+        )
     return bag
 
 
-def run_and_counts(directory: Path, scans: list[FileScan], custom: dict[str, str],
-                   notes: list[str]) -> tuple[RunMetadata | None, ReceptionCounts | None]:
+def run_and_counts(
+    directory: Path, scans: list[FileScan], custom: dict[str, str], notes: list[str]
+) -> tuple[RunMetadata | None, ReceptionCounts | None]:
     """The run metadata and counts: the latest MCAP record of each (CRC-checked), else custom_data.
 
     A record that does not parse is a warning, not an error (the messages are still good).
@@ -616,27 +747,37 @@ def run_and_counts(directory: Path, scans: list[FileScan], custom: dict[str, str
     run_records = _records(scans, RUN_RECORD)
     count_records = _records(scans, COUNTS_RECORD)
     for record in _records(scans, RECOVERY_RECORD)[-1:]:
-        notes.append(f"bag {directory} was recovered from the damaged bag {record.get('recovered_from', '?')}, "
-                     f"which lost {record.get('messages_lost', 'unknown')} messages: "
-                     f"{record.get('damage', '?')}")
+        notes.append(
+            f"bag {directory} was recovered from the damaged bag {record.get('recovered_from', '?')}, "
+            f"which lost {record.get('messages_lost', 'unknown')} messages: "
+            f"{record.get('damage', '?')}"
+        )
     run: RunMetadata | None = None
     counts: ReceptionCounts | None = None
-    for source, record in ((f"its {RUN_RECORD} record", run_records[-1] if run_records else None),
-                           ("its metadata.yaml custom_data", custom if "parameter_set" in custom else None)):
+    for source, record in (
+        (f"its {RUN_RECORD} record", run_records[-1] if run_records else None),
+        ("its metadata.yaml custom_data", custom if "parameter_set" in custom else None),
+    ):
         if record is None or run is not None:
             continue
         try:
             run = RunMetadata.from_record(record)
         except (ValueError, TypeError, AttributeError) as error:
-            notes.append(f"bag {directory}: the run metadata of {source} does not parse ({error}); not used")
-    for source, record in ((f"its {COUNTS_RECORD} record", count_records[-1] if count_records else None),
-                           ("its metadata.yaml custom_data", custom if "counts" in custom else None)):
+            notes.append(
+                f"bag {directory}: the run metadata of {source} does not parse ({error}); not used"
+            )
+    for source, record in (
+        (f"its {COUNTS_RECORD} record", count_records[-1] if count_records else None),
+        ("its metadata.yaml custom_data", custom if "counts" in custom else None),
+    ):
         if record is None or counts is not None:
             continue
         try:
             counts = ReceptionCounts.from_record(record)
         except (ValueError, TypeError, KeyError, AttributeError) as error:
-            notes.append(f"bag {directory}: the reception counts of {source} do not parse ({error}); not used")
+            notes.append(
+                f"bag {directory}: the reception counts of {source} do not parse ({error}); not used"
+            )
     return run, counts
 
 
@@ -673,7 +814,9 @@ class RawBag:
         return iter(self.messages)
 
 
-def read_raw(path: str | Path, topics: Iterable[str] | None = None, *, damaged: str = "refuse") -> RawBag:
+def read_raw(
+    path: str | Path, topics: Iterable[str] | None = None, *, damaged: str = "refuse"
+) -> RawBag:
     """Every message (or those of ``topics``) undecoded, in log-time order; MCAP bags only.
 
     Checksums, damage policy and one run per bag as :func:`load_bag`; ``warnings`` and ``damage``
@@ -684,7 +827,9 @@ def read_raw(path: str | Path, topics: Iterable[str] | None = None, *, damaged: 
     if storage != "mcap":
         raise BagError(f"bag {directory}: raw reading needs MCAP storage, this bag is {storage!r}")
     wanted = None if topics is None else set(topics)
-    scans, reports, lost = read_mcap_files(directory, files, wanted, damaged, notes, Path(path).is_dir())
+    scans, reports, lost = read_mcap_files(
+        directory, files, wanted, damaged, notes, Path(path).is_dir()
+    )
     channels: dict[str, ChannelInfo] = {}
     messages: list[RawMessage] = []
     for scan in scans:
@@ -692,12 +837,26 @@ def read_raw(path: str | Path, topics: Iterable[str] | None = None, *, damaged: 
             channels.setdefault(channel.topic, channel)
         table = scan.messages
         topic_of = {cid: c.topic for cid, c in scan.channels.items()}
-        for index, (cid, log, pub, seq) in enumerate(zip(table.channel.tolist(), table.log_time.tolist(),
-                                                         table.publish_time.tolist(), table.sequence.tolist())):
+        for index, (cid, log, pub, seq) in enumerate(
+            zip(
+                table.channel.tolist(),
+                table.log_time.tolist(),
+                table.publish_time.tolist(),
+                table.sequence.tolist(),
+            )
+        ):
             messages.append(RawMessage(topic_of[cid], log, pub, seq, scan.payload(index)))
     if any(b.log_time < a.log_time for a, b in zip(messages, messages[1:])):
         messages.sort(key=lambda m: m.log_time)
     if not all(r.complete for r in reports) or info is None:
         notes.append(recovery_message(directory, reports, info is not None))
-    return RawBag(directory, info, channels, messages, [r for s in scans for r in s.metadata], reports,
-                  notes, lost)
+    return RawBag(
+        directory,
+        info,
+        channels,
+        messages,
+        [r for s in scans for r in s.metadata],
+        reports,
+        notes,
+        lost,
+    )

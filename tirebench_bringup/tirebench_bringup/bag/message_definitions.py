@@ -26,10 +26,25 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-PRIMITIVE_TYPES = frozenset({
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-    "int32", "uint32", "int64", "uint64", "string", "wstring",
-})
+PRIMITIVE_TYPES = frozenset(
+    {
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+        "wstring",
+    }
+)
 DELIMITER = "=" * 80 + "\n"
 
 # rosbag2_storage_mcap's patterns (message_definition_cache.cpp), kept identical
@@ -93,7 +108,8 @@ def _interface_file(type_name: str, suffix: str) -> Path:
             return path
     raise DefinitionNotFound(
         f"no {name}{suffix} for {type_name} in any share/{package}/{namespace}/ "
-        f"(searched {', '.join(str(s) for s in share_directories())})")
+        f"(searched {', '.join(str(s) for s in share_directories())})"
+    )
 
 
 def message_text(type_name: str) -> str:
@@ -224,7 +240,7 @@ def split_schema(root_type: str, text: str) -> dict[str, str]:
     sections[normalize_type_name(root_type)] = text[:root_end]
     for index, match in enumerate(matches):
         end = matches[index + 1].start() if index + 1 < len(matches) else len(text)
-        sections.setdefault(normalize_type_name(match.group(1)), text[match.end():end])
+        sections.setdefault(normalize_type_name(match.group(1)), text[match.end() : end])
     return sections
 
 
@@ -234,7 +250,9 @@ def parse_schema(root_type: str, text: str) -> dict[str, MessageDefinition]:
     Raises:
         ValueError: the text does not parse, or a referenced type has no section.
     """
-    definitions = {name: parse_msg(section, name) for name, section in split_schema(root_type, text).items()}
+    definitions = {
+        name: parse_msg(section, name) for name, section in split_schema(root_type, text).items()
+    }
     for definition in definitions.values():
         for field in definition.fields:
             if not field.is_primitive and field.type_name not in definitions:
@@ -243,14 +261,19 @@ def parse_schema(root_type: str, text: str) -> dict[str, MessageDefinition]:
                     continue
                 raise ValueError(
                     f"schema of {root_type} uses {field.type_name} (field {definition.type_name}."
-                    f"{field.name}) but has no definition for it")
+                    f"{field.name}) but has no definition for it"
+                )
     return definitions
 
 
 # Types so basic that a writer may leave them out of a schema.
 BUILTIN_DEFINITIONS: dict[str, MessageDefinition] = {
     "builtin_interfaces/msg/Time": MessageDefinition(
-        "builtin_interfaces/msg/Time", (MessageField("sec", "int32"), MessageField("nanosec", "uint32"))),
+        "builtin_interfaces/msg/Time",
+        (MessageField("sec", "int32"), MessageField("nanosec", "uint32")),
+    ),
     "builtin_interfaces/msg/Duration": MessageDefinition(
-        "builtin_interfaces/msg/Duration", (MessageField("sec", "int32"), MessageField("nanosec", "uint32"))),
+        "builtin_interfaces/msg/Duration",
+        (MessageField("sec", "int32"), MessageField("nanosec", "uint32")),
+    ),
 }

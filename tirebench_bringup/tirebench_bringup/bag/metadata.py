@@ -115,14 +115,17 @@ class BagInfo:
 
     def serialized(self) -> str:
         """The YAML text of :meth:`to_yaml` (the MCAP ``rosbag2`` record's ``serialized_metadata``)."""
-        return yaml.safe_dump(self.to_yaml(), sort_keys=False, default_flow_style=False, allow_unicode=True)
+        return yaml.safe_dump(
+            self.to_yaml(), sort_keys=False, default_flow_style=False, allow_unicode=True
+        )
 
     def write(self, directory: Path) -> Path:
         """Write ``directory/metadata.yaml`` atomically (a reader never sees half a file)."""
         path = Path(directory) / METADATA_FILE
         temporary = path.with_name(METADATA_FILE + ".tmp")
-        text = yaml.safe_dump({TOP_KEY: self.to_yaml()}, sort_keys=False, default_flow_style=False,
-                              allow_unicode=True)
+        text = yaml.safe_dump(
+            {TOP_KEY: self.to_yaml()}, sort_keys=False, default_flow_style=False, allow_unicode=True
+        )
         with open(temporary, "w", encoding="utf-8") as stream:
             stream.write(text)
             stream.flush()
@@ -137,22 +140,30 @@ class BagInfo:
         topics = []
         for entry in document.get("topics_with_message_count") or []:
             meta = entry["topic_metadata"]
-            topics.append(TopicInfo(
-                name=meta["name"], type=meta["type"],
-                serialization_format=meta.get("serialization_format", "cdr"),
-                offered_qos_profiles=parse_qos_profiles(meta.get("offered_qos_profiles")),
-                type_description_hash=meta.get("type_description_hash", "") or "",
-                message_count=int(entry.get("message_count", 0)),
-            ))
-        files = [FileInfo(path=f["path"],
-                          starting_time_ns=int(f["starting_time"]["nanoseconds_since_epoch"]),
-                          duration_ns=int(f["duration"]["nanoseconds"]),
-                          message_count=int(f["message_count"]))
-                 for f in document.get("files") or []]
+            topics.append(
+                TopicInfo(
+                    name=meta["name"],
+                    type=meta["type"],
+                    serialization_format=meta.get("serialization_format", "cdr"),
+                    offered_qos_profiles=parse_qos_profiles(meta.get("offered_qos_profiles")),
+                    type_description_hash=meta.get("type_description_hash", "") or "",
+                    message_count=int(entry.get("message_count", 0)),
+                )
+            )
+        files = [
+            FileInfo(
+                path=f["path"],
+                starting_time_ns=int(f["starting_time"]["nanoseconds_since_epoch"]),
+                duration_ns=int(f["duration"]["nanoseconds"]),
+                message_count=int(f["message_count"]),
+            )
+            for f in document.get("files") or []
+        ]
         if not files:
             files = [FileInfo(path=p) for p in document.get("relative_file_paths") or []]
         return cls(
-            topics=topics, files=files,
+            topics=topics,
+            files=files,
             starting_time_ns=int(document["starting_time"]["nanoseconds_since_epoch"]),
             duration_ns=int(document["duration"]["nanoseconds"]),
             message_count=int(document["message_count"]),

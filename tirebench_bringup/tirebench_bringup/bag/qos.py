@@ -22,13 +22,40 @@ import yaml
 
 # rmw enum value -> the name rmw_qos_*_policy_to_str gives (rmw/types.h order).
 HISTORY_NAMES = {0: "system_default", 1: "keep_last", 2: "keep_all", 3: "unknown"}
-RELIABILITY_NAMES = {0: "system_default", 1: "reliable", 2: "best_effort", 3: "unknown", 4: "best_available"}
-DURABILITY_NAMES = {0: "system_default", 1: "transient_local", 2: "volatile", 3: "unknown", 4: "best_available"}
-LIVELINESS_NAMES = {0: "system_default", 1: "automatic", 3: "manual_by_topic", 4: "unknown", 5: "best_available"}
+RELIABILITY_NAMES = {
+    0: "system_default",
+    1: "reliable",
+    2: "best_effort",
+    3: "unknown",
+    4: "best_available",
+}
+DURABILITY_NAMES = {
+    0: "system_default",
+    1: "transient_local",
+    2: "volatile",
+    3: "unknown",
+    4: "best_available",
+}
+LIVELINESS_NAMES = {
+    0: "system_default",
+    1: "automatic",
+    3: "manual_by_topic",
+    4: "unknown",
+    5: "best_available",
+}
 INFINITE_NANOSECONDS = 9_223_372_036_854_775_807
 INFINITE = {"sec": 9_223_372_036, "nsec": 854_775_807}
-POLICY_KEYS = ("history", "depth", "reliability", "durability", "deadline", "lifespan", "liveliness",
-               "liveliness_lease_duration", "avoid_ros_namespace_conventions")
+POLICY_KEYS = (
+    "history",
+    "depth",
+    "reliability",
+    "durability",
+    "deadline",
+    "lifespan",
+    "liveliness",
+    "liveliness_lease_duration",
+    "avoid_ros_namespace_conventions",
+)
 
 
 def _duration(value: Any) -> dict[str, int]:
@@ -43,7 +70,9 @@ def _duration(value: Any) -> dict[str, int]:
 def _policy_name(value: Any, names: Mapping[int, str]) -> str:
     if isinstance(value, str):
         if value not in names.values():
-            raise ValueError(f"QoS policy value {value!r} is not one of {sorted(set(names.values()))}")
+            raise ValueError(
+                f"QoS policy value {value!r} is not one of {sorted(set(names.values()))}"
+            )
         return value
     return names.get(int(value), "unknown")
 
@@ -78,7 +107,9 @@ def parse_qos_profiles(value: str | list[Any] | None) -> list[dict[str, Any]]:
         return []
     items = yaml.safe_load(value) if isinstance(value, str) else value
     if not isinstance(items, list):
-        raise ValueError(f"offered_qos_profiles must be a YAML sequence, got {type(items).__name__}")
+        raise ValueError(
+            f"offered_qos_profiles must be a YAML sequence, got {type(items).__name__}"
+        )
     return [qos_to_dict(item) for item in items]
 
 

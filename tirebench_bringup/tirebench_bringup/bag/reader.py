@@ -52,11 +52,38 @@ from mcap.records import Channel, Header, Metadata, Schema
 from .errors import BagError
 
 MAGIC = b"\x89MCAP0\r\n"
-_HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK, _MESSAGE_INDEX = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x07
-_CHUNK_INDEX, _ATTACHMENT, _STATISTICS, _METADATA, _METADATA_INDEX, _DATA_END = 0x08, 0x09, 0x0B, 0x0C, 0x0D, 0x0F
-_DATA_SECTION = {_HEADER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK, _MESSAGE_INDEX, _ATTACHMENT, _METADATA, _DATA_END}
+_HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK, _MESSAGE_INDEX = (
+    0x01,
+    0x02,
+    0x03,
+    0x04,
+    0x05,
+    0x06,
+    0x07,
+)
+_CHUNK_INDEX, _ATTACHMENT, _STATISTICS, _METADATA, _METADATA_INDEX, _DATA_END = (
+    0x08,
+    0x09,
+    0x0B,
+    0x0C,
+    0x0D,
+    0x0F,
+)
+_DATA_SECTION = {
+    _HEADER,
+    _SCHEMA,
+    _CHANNEL,
+    _MESSAGE,
+    _CHUNK,
+    _MESSAGE_INDEX,
+    _ATTACHMENT,
+    _METADATA,
+    _DATA_END,
+}
 _SYNC = re.compile(rb"[\x06\x07\x0c\x0f]")  # opcodes a resynchronisation may land on
-_FOOTER_RECORD = struct.Struct("<BQQQI")  # opcode, length (20), summary start, summary offset start, summary crc
+_FOOTER_RECORD = struct.Struct(
+    "<BQQQI"
+)  # opcode, length (20), summary start, summary offset start, summary crc
 RECORD_CRC_KEY = "record_crc32"
 _LENGTH = struct.Struct("<Q")
 _CHUNK_PREFIX = struct.Struct("<QQQI")  # start time, end time, uncompressed size, uncompressed crc
@@ -65,6 +92,7 @@ _CHUNK_PREFIX = struct.Struct("<QQQI")  # start time, end time, uncompressed siz
 def _zstd_decompress(data: bytes, size: int) -> bytes:
     try:
         import zstandard
+
         return zstandard.decompress(data, size)
     except ImportError:
         pass
@@ -85,6 +113,7 @@ def decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
         return bytes(data)
     if compression == "lz4":
         import lz4.frame
+
         return lz4.frame.decompress(data)
     if compression == "zstd":
         return _zstd_decompress(bytes(data), size)
@@ -109,8 +138,11 @@ def _time(ns: int | None) -> str:
     if ns is None:
         return "?"
     import datetime as _dt
+
     try:
-        return _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S.%f")
+        return _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.UTC).strftime(
+            "%Y-%m-%d %H:%M:%S.%f"
+        )
     except (OverflowError, OSError, ValueError):
         return f"{ns} ns"
 
@@ -152,8 +184,11 @@ class Damage:
             where = f"{self.file} {self.what} (bytes {self.start}-{self.end})"
         lost = ""
         if self.content:
-            lost = (f"; {self.messages_lost} messages lost" if self.messages_lost is not None
-                    else "; messages lost: unknown")
+            lost = (
+                f"; {self.messages_lost} messages lost"
+                if self.messages_lost is not None
+                else "; messages lost: unknown"
+            )
         return f"{where}: {self.reason}{lost}"
 
 
@@ -188,8 +223,12 @@ class MessageTable:
 
     @classmethod
     def empty(cls) -> MessageTable:
-        return cls(*(np.zeros(0, dtype=d) for d in (np.uint16, np.uint32, np.int64, np.int64, np.int32,
-                                                    np.int64, np.int64)))
+        return cls(
+            *(
+                np.zeros(0, dtype=d)
+                for d in (np.uint16, np.uint32, np.int64, np.int64, np.int32, np.int64, np.int64)
+            )
+        )
 
     def __len__(self) -> int:
         return len(self.channel)
@@ -201,7 +240,9 @@ class MessageTable:
     def concatenate(cls, tables: list[MessageTable]) -> MessageTable:
         if not tables:
             return cls.empty()
-        return cls(*(np.concatenate([getattr(t, f) for t in tables]) for f in cls.__dataclass_fields__))
+        return cls(
+            *(np.concatenate([getattr(t, f) for t in tables]) for f in cls.__dataclass_fields__)
+        )
 
 
 @dataclass
@@ -260,7 +301,7 @@ class FileScan:
         """The CDR bytes of message ``index`` of :attr:`messages`."""
         m = self.messages
         start = int(m.offset[index])
-        return memoryview(self.buffers[int(m.buffer[index])])[start:start + int(m.length[index])]
+        return memoryview(self.buffers[int(m.buffer[index])])[start : start + int(m.length[index])]
 
 
 def _gather(buffer: np.ndarray, offsets: np.ndarray, dtype: str) -> np.ndarray:
@@ -291,7 +332,9 @@ class _Scanner:
                 record = dict(metadata.metadata)
                 stored = record.pop(RECORD_CRC_KEY, None)
                 if stored is not None and stored != record_checksum(metadata.name, record):
-                    raise _DamagedRecord(f"metadata record {metadata.name!r} fails its record_crc32: dropped")
+                    raise _DamagedRecord(
+                        f"metadata record {metadata.name!r} fails its record_crc32: dropped"
+                    )
                 if stored is None and metadata.name.startswith("tirebench"):
                     self.unverified_records += 1
                 self.scan.metadata.append((metadata.name, record))
@@ -305,10 +348,14 @@ class _Scanner:
         if schema is None and channel.schema_id != 0:
             return  # its schema was in a damaged chunk: its messages cannot be decoded (counted as orphans)
         self.scan.channels[channel.id] = ChannelInfo(
-            id=channel.id, topic=channel.topic, message_encoding=channel.message_encoding,
+            id=channel.id,
+            topic=channel.topic,
+            message_encoding=channel.message_encoding,
             metadata=dict(channel.metadata),
-            schema_name=schema.name if schema else "", schema_encoding=schema.encoding if schema else "",
-            schema_text=bytes(schema.data).decode("utf-8", errors="replace") if schema else "")
+            schema_name=schema.name if schema else "",
+            schema_encoding=schema.encoding if schema else "",
+            schema_text=bytes(schema.data).decode("utf-8", errors="replace") if schema else "",
+        )
         if self.topics is None or channel.topic in self.topics:
             self.wanted.add(channel.id)
 
@@ -319,20 +366,24 @@ class _Scanner:
         start = np.asarray(positions, dtype=np.int64)
         length = _gather(buffer, start + 1, "<u8").astype(np.int64)
         channel = _gather(buffer, start + 9, "<u2")
-        self.orphans += int(np.count_nonzero(~np.isin(channel, np.fromiter(self.scan.channels, np.uint16))))
+        self.orphans += int(
+            np.count_nonzero(~np.isin(channel, np.fromiter(self.scan.channels, np.uint16)))
+        )
         keep = np.isin(channel, np.fromiter(self.wanted, dtype=np.uint16, count=len(self.wanted)))
         if not keep.any():
             return
         start, length, channel = start[keep], length[keep], channel[keep]
-        self.tables.append(MessageTable(
-            channel=channel,
-            sequence=_gather(buffer, start + 11, "<u4"),
-            log_time=_gather(buffer, start + 15, "<u8").astype(np.int64),
-            publish_time=_gather(buffer, start + 23, "<u8").astype(np.int64),
-            buffer=np.full(len(start), buffer_index, dtype=np.int32),
-            offset=start + 31,
-            length=length - 22,
-        ))
+        self.tables.append(
+            MessageTable(
+                channel=channel,
+                sequence=_gather(buffer, start + 11, "<u4"),
+                log_time=_gather(buffer, start + 15, "<u8").astype(np.int64),
+                publish_time=_gather(buffer, start + 23, "<u8").astype(np.int64),
+                buffer=np.full(len(start), buffer_index, dtype=np.int32),
+                offset=start + 31,
+                length=length - 22,
+            )
+        )
 
     def chunk(self, body: memoryview, crc_expected: bool) -> int:
         """Read a chunk; returns its message count (all topics).
@@ -343,7 +394,7 @@ class _Scanner:
         _, _, size, crc = _CHUNK_PREFIX.unpack_from(body, 0)
         (name_length,) = struct.unpack_from("<I", body, 28)
         try:
-            compression = bytes(body[32:32 + name_length]).decode()
+            compression = bytes(body[32 : 32 + name_length]).decode()
         except UnicodeDecodeError:
             raise _DamagedRecord("its compression name is not text") from None
         (records_length,) = _LENGTH.unpack_from(body, 32 + name_length)
@@ -351,26 +402,42 @@ class _Scanner:
         if records_start + records_length != len(body):
             raise _DamagedRecord("its length fields disagree")
         try:
-            payload = decompress(compression, body[records_start:records_start + records_length], size)
+            payload = decompress(
+                compression, body[records_start : records_start + records_length], size
+            )
         except BagError as error:
             raise _DamagedRecord(str(error)) from None
         except Exception as error:  # noqa: BLE001 - lz4/zstd raise their own types on a damaged frame
-            raise _DamagedRecord(f"it does not decompress ({type(error).__name__}: {error})") from None
+            raise _DamagedRecord(
+                f"it does not decompress ({type(error).__name__}: {error})"
+            ) from None
         if len(payload) != size:
             raise _DamagedRecord(f"it decompresses to {len(payload)} bytes, its header says {size}")
         if crc == 0:
             if crc_expected:
-                raise _DamagedRecord("its CRC is 0 (not computed) while the file's other chunks have one")
+                raise _DamagedRecord(
+                    "its CRC is 0 (not computed) while the file's other chunks have one"
+                )
         elif zlib.crc32(payload) != crc:
             raise _DamagedRecord("CRC mismatch over its uncompressed records")
         tables, buffers = len(self.tables), len(self.scan.buffers)
         try:
             return self._chunk_records(payload)
-        except (struct.error, ValueError, IndexError, KeyError, UnicodeDecodeError, EOFError, McapError) as error:
+        except (
+            struct.error,
+            ValueError,
+            IndexError,
+            KeyError,
+            UnicodeDecodeError,
+            EOFError,
+            McapError,
+        ) as error:
             # Only a chunk without a CRC can get here with bad records: roll its messages back.
             del self.tables[tables:]
             del self.scan.buffers[buffers:]
-            raise _DamagedRecord(f"its records do not parse ({type(error).__name__}: {error})") from None
+            raise _DamagedRecord(
+                f"its records do not parse ({type(error).__name__}: {error})"
+            ) from None
 
     def _chunk_records(self, payload: bytes) -> int:
         buffer = np.frombuffer(payload, dtype=np.uint8)
@@ -395,7 +462,7 @@ class _Scanner:
                 self.messages(buffer_index, buffer, positions)
                 positions = []
                 append = positions.append
-                self.record(opcode, view[position + 9:position + 9 + length])
+                self.record(opcode, view[position + 9 : position + 9 + length])
             position += 9 + length
         self.messages(buffer_index, buffer, positions)
         return count
@@ -420,7 +487,11 @@ def _plausible(data: bytes, view: memoryview, position: int, limit: int) -> bool
         if length < 40:
             return False
         (name_length,) = struct.unpack_from("<I", view, body + 28)
-        if name_length > 4 or bytes(view[body + 32:body + 32 + name_length]) not in (b"", b"lz4", b"zstd"):
+        if name_length > 4 or bytes(view[body + 32 : body + 32 + name_length]) not in (
+            b"",
+            b"lz4",
+            b"zstd",
+        ):
             return False
         (records_length,) = _LENGTH.unpack_from(view, body + 32 + name_length)
         return 40 + name_length + records_length == length
@@ -457,7 +528,9 @@ class _Summary:
     start: int  # summary section start (the data section ends before it); 0: no summary
     crc: str  # verified / failed / absent
     chunks: list[Any] = field(default_factory=list)  # mcap ChunkIndex records, by offset
-    definitions: list[tuple[int, memoryview]] = field(default_factory=list)  # schema/channel records
+    definitions: list[tuple[int, memoryview]] = field(
+        default_factory=list
+    )  # schema/channel records
     metadata_offsets: list[int] = field(default_factory=list)  # where the metadata records start
     message_count: int | None = None
 
@@ -468,7 +541,7 @@ def _read_summary(data: bytes, view: memoryview, path: Path) -> _Summary | None:
     from mcap.records import ChunkIndex, Statistics
 
     footer = len(data) - len(MAGIC) - _FOOTER_RECORD.size
-    if footer < len(MAGIC) or data[-len(MAGIC):] != MAGIC:
+    if footer < len(MAGIC) or data[-len(MAGIC) :] != MAGIC:
         return None
     opcode, length, summary_start, _offsets, crc = _FOOTER_RECORD.unpack_from(view, footer)
     if opcode != _FOOTER or length != 20 or summary_start > footer:
@@ -477,7 +550,11 @@ def _read_summary(data: bytes, view: memoryview, path: Path) -> _Summary | None:
     if crc == 0:
         state = "absent"
     else:
-        state = "verified" if zlib.crc32(view[covered_from:footer + _FOOTER_RECORD.size - 4]) == crc else "failed"
+        state = (
+            "verified"
+            if zlib.crc32(view[covered_from : footer + _FOOTER_RECORD.size - 4]) == crc
+            else "failed"
+        )
     summary = _Summary(start=summary_start, crc=state)
     if state != "verified" or not summary_start:
         return summary
@@ -486,7 +563,7 @@ def _read_summary(data: bytes, view: memoryview, path: Path) -> _Summary | None:
         while position < footer:
             opcode = data[position]
             (length,) = _LENGTH.unpack_from(view, position + 1)
-            record = ReadDataStream(BytesIO(bytes(view[position + 9:position + 9 + length])))
+            record = ReadDataStream(BytesIO(bytes(view[position + 9 : position + 9 + length])))
             if opcode == _CHUNK_INDEX:
                 summary.chunks.append(ChunkIndex.read(record))
             elif opcode == _STATISTICS:
@@ -495,13 +572,14 @@ def _read_summary(data: bytes, view: memoryview, path: Path) -> _Summary | None:
                 (offset,) = _LENGTH.unpack_from(view, position + 9)
                 summary.metadata_offsets.append(offset)
             elif opcode in (_SCHEMA, _CHANNEL):
-                summary.definitions.append((opcode, view[position + 9:position + 9 + length]))
+                summary.definitions.append((opcode, view[position + 9 : position + 9 + length]))
             position += 9 + length
     except (struct.error, ValueError, EOFError, UnicodeDecodeError, McapError):
-        return _Summary(start=summary_start, crc="failed")  # a summary that verifies yet does not parse
+        return _Summary(
+            start=summary_start, crc="failed"
+        )  # a summary that verifies yet does not parse
     summary.chunks.sort(key=lambda c: c.chunk_start_offset)
     return summary
-
 
 
 def _magic_damaged(data: bytes) -> bool:
@@ -509,19 +587,23 @@ def _magic_damaged(data: bytes) -> bool:
     magic, not another kind of file."""
     if len(data) < len(MAGIC) + 9 or data[len(MAGIC)] != _HEADER:
         return False
-    return sum(bin(a ^ b).count("1") for a, b in zip(data[:len(MAGIC)], MAGIC)) <= 4
+    return sum(bin(a ^ b).count("1") for a, b in zip(data[: len(MAGIC)], MAGIC)) <= 4
 
 
 class _Walk:
     """The front-to-back walk of one file's data section (see :func:`scan_mcap`)."""
 
-    def __init__(self, scan: FileScan, scanner: _Scanner, data: bytes, summary: _Summary | None) -> None:
+    def __init__(
+        self, scan: FileScan, scanner: _Scanner, data: bytes, summary: _Summary | None
+    ) -> None:
         self.scan, self.scanner, self.data, self.summary = scan, scanner, data, summary
         self.view = memoryview(data)
         self.name = scan.path.name
         verified = summary is not None and summary.crc == "verified"
         self.limit = summary.start if verified and summary.start else len(data)
-        self.chunk_numbers = {c.chunk_start_offset: i for i, c in enumerate(summary.chunks)} if verified else {}
+        self.chunk_numbers = (
+            {c.chunk_start_offset: i for i, c in enumerate(summary.chunks)} if verified else {}
+        )
         self.chunk_number = 0
         self.crc_expected = False
         self.lost_here: Damage | None = None  # the damaged chunk whose message indexes follow
@@ -551,8 +633,13 @@ class _Walk:
                 raise EOFError(reason)
             hint = self.summary.start if self.summary is not None else 0
             in_summary = bool(hint) and position >= hint
-            self.damaged("records", f"{reason}; nothing readable follows up to the end of the data section",
-                         position, self.limit, content=not in_summary)
+            self.damaged(
+                "records",
+                f"{reason}; nothing readable follows up to the end of the data section",
+                position,
+                self.limit,
+                content=not in_summary,
+            )
             return None
         self.damaged("records", f"{reason}; skipped to the next intact record", position, sync)
         return sync
@@ -563,7 +650,7 @@ class _Walk:
             return False
         probe = _Scanner(FileScan(path=self.scan.path), None)
         try:
-            probe.chunk(self.view[position + 9:position + 9 + length], True)
+            probe.chunk(self.view[position + 9 : position + 9 + length], True)
         except _DamagedRecord:
             return False
         return True
@@ -574,33 +661,53 @@ class _Walk:
         while True:
             if position + 9 > self.limit:
                 if self.limit < len(data):
-                    self.damaged("records", "the data section ends without a Data End record", position,
-                                 self.limit, content=False)
+                    self.damaged(
+                        "records",
+                        "the data section ends without a Data End record",
+                        position,
+                        self.limit,
+                        content=False,
+                    )
                     return
                 if position == len(data):
                     raise EOFError(f"file ends at byte {len(data)}, after its last complete record")
-                raise EOFError(f"file ends at byte {len(data)}, inside a record header at {position}")
+                raise EOFError(
+                    f"file ends at byte {len(data)}, inside a record header at {position}"
+                )
             opcode = data[position]
             (length,) = _LENGTH.unpack_from(view, position + 1)
             end = position + 9 + length
             if opcode not in _DATA_SECTION or end > self.limit:
                 strict = opcode in _DATA_SECTION and end > len(data) and self.summary is None
-                reason = (f"file ends at byte {len(data)}, inside a record ending at {end}" if strict else
-                          f"record at byte {position} has a damaged opcode (0x{opcode:02x}) or length ({length})")
+                reason = (
+                    f"file ends at byte {len(data)}, inside a record ending at {end}"
+                    if strict
+                    else f"record at byte {position} has a damaged opcode (0x{opcode:02x}) or length ({length})"
+                )
                 resumed = self.skip(position, reason, strict)
                 if resumed is None:
                     return
                 position = resumed
                 continue
-            body = view[position + 9:end]
+            body = view[position + 9 : end]
             try:
                 if self.record(opcode, position, end, body):
                     return
             except _DamagedRecord as error:
                 self.damaged("metadata", str(error), position, end)
-            except (struct.error, ValueError, EOFError, UnicodeDecodeError, IndexError, McapError) as error:
-                resumed = self.skip(position, f"record 0x{opcode:02x} at byte {position} does not parse "
-                                              f"({type(error).__name__}: {error})")
+            except (
+                struct.error,
+                ValueError,
+                EOFError,
+                UnicodeDecodeError,
+                IndexError,
+                McapError,
+            ) as error:
+                resumed = self.skip(
+                    position,
+                    f"record 0x{opcode:02x} at byte {position} does not parse "
+                    f"({type(error).__name__}: {error})",
+                )
                 if resumed is None:
                     return
                 position = resumed
@@ -619,8 +726,15 @@ class _Walk:
             try:
                 count = scanner.chunk(body, self.crc_expected)
             except (_DamagedRecord, struct.error) as error:
-                self.lost_here = self.damaged("chunk", str(error), position, end, chunk=number,
-                                              log_start=start_time, log_end=end_time)
+                self.lost_here = self.damaged(
+                    "chunk",
+                    str(error),
+                    position,
+                    end,
+                    chunk=number,
+                    log_start=start_time,
+                    log_end=end_time,
+                )
                 return False
             scan.chunks += 1
             scan.messages_read += count
@@ -633,7 +747,9 @@ class _Walk:
                 # Not a message index (a damaged opcode, e.g. a chunk's 0x06 turned 0x07): resynchronise.
                 raise ValueError("its length fields disagree")
             if self.lost_here is not None:
-                self.lost_here.messages_lost = (self.lost_here.messages_lost or 0) + records_length // 16
+                self.lost_here.messages_lost = (
+                    self.lost_here.messages_lost or 0
+                ) + records_length // 16
             return False
         self.lost_here = None
         if opcode == _MESSAGE:
@@ -661,60 +777,110 @@ class _Walk:
             # A chunked file keeps its messages in chunks (ours and rosbag2's do): a message record
             # outside them is a damaged opcode, not data.
             scan.messages_read -= len(self.loose)
-            self.damaged("records", f"{len(self.loose)} message records outside chunks in a chunked file (damaged "
-                         "opcodes): not used", self.loose[0], self.loose[-1], messages_lost=0)
+            self.damaged(
+                "records",
+                f"{len(self.loose)} message records outside chunks in a chunked file (damaged "
+                "opcodes): not used",
+                self.loose[0],
+                self.loose[-1],
+                messages_lost=0,
+            )
             self.loose = []
         try:
             self.scanner.messages(0, scan.buffers[0], self.loose)
         except (IndexError, ValueError) as error:
-            self.damaged("records", f"message records outside chunks do not parse ({error}): not used",
-                         self.loose[0], self.loose[-1])
+            self.damaged(
+                "records",
+                f"message records outside chunks do not parse ({error}): not used",
+                self.loose[0],
+                self.loose[-1],
+            )
         if summary is not None and summary.crc == "verified":
             covered = [(d.start, d.end) for d in scan.damage]
             for number, index in enumerate(summary.chunks):
                 offset = index.chunk_start_offset
-                if offset in scan.chunk_messages or any(a <= offset < max(b, a + 1) for a, b in covered):
+                if offset in scan.chunk_messages or any(
+                    a <= offset < max(b, a + 1) for a, b in covered
+                ):
                     continue
-                self.damaged("chunk", "listed in the verified summary but not found in the data section (its "
-                             "record header is damaged)", offset, offset + index.chunk_length, chunk=number,
-                             log_start=index.message_start_time, log_end=index.message_end_time)
+                self.damaged(
+                    "chunk",
+                    "listed in the verified summary but not found in the data section (its "
+                    "record header is damaged)",
+                    offset,
+                    offset + index.chunk_length,
+                    chunk=number,
+                    log_start=index.message_start_time,
+                    log_end=index.message_end_time,
+                )
         if scan.data_crc == "failed":
             own = not self.scanner.unverified_records
             explained = bool(scan.content_damage)
-            self.damaged("data section", "data-section CRC mismatch" + (
-                " (the damage above, and perhaps records that carry no data)" if own and explained else
-                ": every chunk and tirebench record verifies on its own, so the damage is in records that "
-                "carry no data (message indexes, ...)" if own else
-                f": {self.scanner.unverified_records} records outside chunks have no checksum of their own "
-                "and may be damaged"), 0, self.data_end or 0, content=not own)
+            self.damaged(
+                "data section",
+                "data-section CRC mismatch"
+                + (
+                    " (the damage above, and perhaps records that carry no data)"
+                    if own and explained
+                    else ": every chunk and tirebench record verifies on its own, so the damage is in records that "
+                    "carry no data (message indexes, ...)"
+                    if own
+                    else f": {self.scanner.unverified_records} records outside chunks have no checksum of their own "
+                    "and may be damaged"
+                ),
+                0,
+                self.data_end or 0,
+                content=not own,
+            )
         if summary is not None:
             scan.summary_crc = summary.crc
             if summary.crc == "failed":
-                self.damaged("summary", "summary CRC mismatch (the summary is not used: the tools read the "
-                             "data section)", summary.start, scan.size, content=False)
+                self.damaged(
+                    "summary",
+                    "summary CRC mismatch (the summary is not used: the tools read the "
+                    "data section)",
+                    summary.start,
+                    scan.size,
+                    content=False,
+                )
             if summary.crc == "verified":
                 scan.messages_expected = summary.message_count
                 for damage in scan.damage:
                     if damage.what != "records":
                         continue
-                    inside = [(i, c) for i, c in enumerate(summary.chunks)
-                              if damage.start <= c.chunk_start_offset < damage.end]
-                    metadata = [o for o in summary.metadata_offsets if damage.start <= o < damage.end]
+                    inside = [
+                        (i, c)
+                        for i, c in enumerate(summary.chunks)
+                        if damage.start <= c.chunk_start_offset < damage.end
+                    ]
+                    metadata = [
+                        o for o in summary.metadata_offsets if damage.start <= o < damage.end
+                    ]
                     if not inside and not metadata:
                         damage.content = False
-                        damage.reason += " (per the verified summary it held no chunk and no metadata record)"
+                        damage.reason += (
+                            " (per the verified summary it held no chunk and no metadata record)"
+                        )
                     if inside:
                         damage.chunk = inside[0][0]
                         damage.log_start = min(c.message_start_time for _, c in inside)
                         damage.log_end = max(c.message_end_time for _, c in inside)
-                        damage.reason += (f" (it held chunk {inside[0][0]}" if len(inside) == 1 else
-                                          f" (it held chunks {inside[0][0]}-{inside[-1][0]}") + " of the summary)"
+                        damage.reason += (
+                            f" (it held chunk {inside[0][0]}"
+                            if len(inside) == 1
+                            else f" (it held chunks {inside[0][0]}-{inside[-1][0]}"
+                        ) + " of the summary)"
         # A Data End without an intact footer: cut short while the summary was written (or a damaged
         # footer); not complete, and the truncation warning says so.
         if self.scanner.orphans:
-            self.damaged("channels", f"{self.scanner.orphans} messages of intact chunks belong to channels whose "
-                         "definition was in a damaged chunk: they cannot be decoded", 0, 0,
-                         messages_lost=self.scanner.orphans)
+            self.damaged(
+                "channels",
+                f"{self.scanner.orphans} messages of intact chunks belong to channels whose "
+                "definition was in a damaged chunk: they cannot be decoded",
+                0,
+                0,
+                messages_lost=self.scanner.orphans,
+            )
         scan.complete = self.data_end is not None and summary is not None
         if scan.messages_expected is not None and scan.content_damage:
             lost = scan.messages_expected - scan.messages_read
@@ -742,8 +908,9 @@ def scan_mcap(path: str | Path, topics: Container[str] | None = None) -> FileSca
     if len(data) >= len(MAGIC) and not data.startswith(MAGIC):
         if not _magic_damaged(data):
             raise BagError(f"{path} is not an MCAP file (it does not start with the MCAP magic)")
-        scan.damage.append(Damage(path.name, "magic", "the opening magic is damaged", 0, len(MAGIC),
-                                  content=False))
+        scan.damage.append(
+            Damage(path.name, "magic", "the opening magic is damaged", 0, len(MAGIC), content=False)
+        )
     scanner = _Scanner(scan, topics)
     scan.buffers.append(np.frombuffer(data, dtype=np.uint8))  # buffer 0: messages outside chunks
     view = memoryview(data)
@@ -756,7 +923,15 @@ def scan_mcap(path: str | Path, topics: Container[str] | None = None) -> FileSca
     walk = _Walk(scan, scanner, data, summary)
     try:
         walk.run()
-    except (EOFError, struct.error, ValueError, RuntimeError, OSError, BagError, McapError) as error:
+    except (
+        EOFError,
+        struct.error,
+        ValueError,
+        RuntimeError,
+        OSError,
+        BagError,
+        McapError,
+    ) as error:
         scan.error = f"{type(error).__name__}: {error}"
     walk.finish()
     scan.messages = MessageTable.concatenate(scanner.tables)

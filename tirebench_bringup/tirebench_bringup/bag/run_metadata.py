@@ -31,7 +31,13 @@ RUN_RECORD = "tirebench_run"
 COUNTS_RECORD = "tirebench_counts"
 RECOVERY_RECORD = "tirebench_recovery"  # what a recovery of a damaged bag lost (bag.recovery)
 CUSTOM_PREFIX = "tirebench."
-PACKAGES = ("tirebench_bringup", "tirebench_plant", "tirebench_trajectory", "tirebench_control", "tirebench_msgs")
+PACKAGES = (
+    "tirebench_bringup",
+    "tirebench_plant",
+    "tirebench_trajectory",
+    "tirebench_control",
+    "tirebench_msgs",
+)
 
 
 def _dump(value: Any) -> str:
@@ -115,7 +121,9 @@ class RunMetadata:
     @property
     def start_time_iso(self) -> str:
         try:
-            return _dt.datetime.fromtimestamp(self.start_time_ns / 1e9, tz=_dt.timezone.utc).isoformat()
+            return _dt.datetime.fromtimestamp(
+                self.start_time_ns / 1e9, tz=_dt.UTC
+            ).isoformat()
         except (OverflowError, OSError, ValueError):
             return f"n/a (start_time_ns {self.start_time_ns} is not a time)"
 
@@ -146,7 +154,9 @@ class RunMetadata:
             maneuver=record.get("maneuver", ""),
             software_version=record.get("software_version", ""),
             start_time_ns=int(record.get("start_time_ns", "0") or 0),
-            notes={str(k): str(v) for k, v in _load_mapping(record.get("notes", ""), "notes").items()},
+            notes={
+                str(k): str(v) for k, v in _load_mapping(record.get("notes", ""), "notes").items()
+            },
             run_id=record.get("run_id", ""),
             configuration=record.get("configuration", ""),
         )
@@ -246,22 +256,43 @@ class ReceptionCounts:
         return sum(c.missed for c in self.topics.values())
 
     def to_record(self) -> dict[str, str]:
-        table = {name: {"received": c.received, "missed": c.missed, "out_of_order": c.out_of_order,
-                        "first_step": c.first_step, "last_step": c.last_step,
-                        "out_of_range": c.out_of_range, "repeated": c.repeated,
-                        "foreign_run": c.foreign_run}
-                 for name, c in sorted(self.topics.items())}
-        return {"messages_received": str(self.received), "messages_missed": str(self.missed),
-                "counts": _dump(table)}
+        table = {
+            name: {
+                "received": c.received,
+                "missed": c.missed,
+                "out_of_order": c.out_of_order,
+                "first_step": c.first_step,
+                "last_step": c.last_step,
+                "out_of_range": c.out_of_range,
+                "repeated": c.repeated,
+                "foreign_run": c.foreign_run,
+            }
+            for name, c in sorted(self.topics.items())
+        }
+        return {
+            "messages_received": str(self.received),
+            "messages_missed": str(self.missed),
+            "counts": _dump(table),
+        }
 
     @classmethod
     def from_record(cls, record: Mapping[str, str]) -> ReceptionCounts:
         table = _load_mapping(record.get("counts", ""), "counts")
-        return cls({name: TopicCounts(int(v["received"]), int(v["missed"]), int(v["out_of_order"]),
-                                      v.get("first_step"), v.get("last_step"),
-                                      int(v.get("out_of_range", 0)), int(v.get("repeated", 0)),
-                                      int(v.get("foreign_run", 0)))
-                    for name, v in table.items()})
+        return cls(
+            {
+                name: TopicCounts(
+                    int(v["received"]),
+                    int(v["missed"]),
+                    int(v["out_of_order"]),
+                    v.get("first_step"),
+                    v.get("last_step"),
+                    int(v.get("out_of_range", 0)),
+                    int(v.get("repeated", 0)),
+                    int(v.get("foreign_run", 0)),
+                )
+                for name, v in table.items()
+            }
+        )
 
 
 def to_custom_data(record: Mapping[str, str]) -> dict[str, str]:
@@ -271,17 +302,25 @@ def to_custom_data(record: Mapping[str, str]) -> dict[str, str]:
 
 def from_custom_data(custom_data: Mapping[str, str]) -> dict[str, str]:
     """The ``tirebench.*`` entries of custom_data, prefix removed."""
-    return {key[len(CUSTOM_PREFIX):]: value for key, value in custom_data.items() if key.startswith(CUSTOM_PREFIX)}
+    return {
+        key[len(CUSTOM_PREFIX) :]: value
+        for key, value in custom_data.items()
+        if key.startswith(CUSTOM_PREFIX)
+    }
 
 
-def run_id_reader(type_name: str, definition: str) -> Callable[[bytes | memoryview], int | None] | None:
+def run_id_reader(
+    type_name: str, definition: str
+) -> Callable[[bytes | memoryview], int | None] | None:
     """A function reading the top-level ``uint64 run_id`` of a serialized message, if the type has one."""
     try:
         definitions = parse_schema(type_name, definition)
     except ValueError:
         return None
     root = definitions[normalize_type_name(type_name)]
-    if not any(f.name == "run_id" and f.type_name == "uint64" and f.array is None for f in root.fields):
+    if not any(
+        f.name == "run_id" and f.type_name == "uint64" and f.array is None for f in root.fields
+    ):
         return None
     reader = FieldReader(definitions, type_name, ("run_id",))
 
@@ -292,7 +331,9 @@ def run_id_reader(type_name: str, definition: str) -> Callable[[bytes | memoryvi
     return read
 
 
-def step_reader(type_name: str, definition: str) -> Callable[[bytes | memoryview], int | None] | None:
+def step_reader(
+    type_name: str, definition: str
+) -> Callable[[bytes | memoryview], int | None] | None:
     """A function reading the top-level ``uint64 step`` of a serialized message, if the type has one.
 
     The tirebench messages carry the plant step they belong to; reception
@@ -303,7 +344,9 @@ def step_reader(type_name: str, definition: str) -> Callable[[bytes | memoryview
     except ValueError:
         return None
     root = definitions[normalize_type_name(type_name)]
-    if not any(f.name == "step" and f.type_name == "uint64" and f.array is None for f in root.fields):
+    if not any(
+        f.name == "step" and f.type_name == "uint64" and f.array is None for f in root.fields
+    ):
         return None
     reader = FieldReader(definitions, type_name, ("step",))
 

@@ -98,8 +98,10 @@ def _compression(name: str) -> CompressionType:
         try:
             import zstandard  # noqa: F401  (the mcap writer's zstd backend)
         except ImportError as error:
-            raise BagError("zstd chunk compression needs the 'zstandard' package, which is not "
-                           "installed here; use compression lz4 (default) or none") from error
+            raise BagError(
+                "zstd chunk compression needs the 'zstandard' package, which is not "
+                "installed here; use compression lz4 (default) or none"
+            ) from error
         return CompressionType.ZSTD
     return CompressionType.LZ4 if name == "lz4" else CompressionType.NONE
 
@@ -118,24 +120,39 @@ class _FastMessageWriter(Writer):
     files.
     """
 
-    _PREFIX = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log time, publish time
+    _PREFIX = struct.Struct(
+        "<BQHIQQ"
+    )  # opcode, record length, channel, sequence, log time, publish time
 
     def __init__(self, *args: Any, fast: bool = True, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self._chunk = getattr(self, "_Writer__chunk_builder", None)
         self._stats = getattr(self, "_Writer__statistics", None)
         self._limit = getattr(self, "_Writer__chunk_size", None)
-        self._fast = (fast and self._chunk is not None and self._stats is not None and self._limit is not None
-                      and isinstance(getattr(getattr(self._chunk, "record_writer", None), "_buffer", None), BytesIO)
-                      and hasattr(self, "_Writer__maybe_finalize_chunk"))
+        self._fast = (
+            fast
+            and self._chunk is not None
+            and self._stats is not None
+            and self._limit is not None
+            and isinstance(
+                getattr(getattr(self._chunk, "record_writer", None), "_buffer", None), BytesIO
+            )
+            and hasattr(self, "_Writer__maybe_finalize_chunk")
+        )
 
     @property
     def pending_bytes(self) -> int:
         """Bytes of the chunk being filled (not yet in the file, before compression)."""
         return self._chunk.count if self._chunk is not None else 0
 
-    def add_message(self, channel_id: int, log_time: int, data: bytes | memoryview, publish_time: int,
-                    sequence: int = 0) -> None:
+    def add_message(
+        self,
+        channel_id: int,
+        log_time: int,
+        data: bytes | memoryview,
+        publish_time: int,
+        sequence: int = 0,
+    ) -> None:
         if not self._fast:
             super().add_message(channel_id, log_time, data, publish_time, sequence)
             return
@@ -152,12 +169,16 @@ class _FastMessageWriter(Writer):
             chunk.message_end_time = log_time
         index = chunk.message_indices.get(channel_id)
         if index is None:
-            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+            index = chunk.message_indices[channel_id] = MessageIndex(
+                channel_id=channel_id, records=[]
+            )
         buffer = chunk.record_writer._buffer
         offset = buffer.tell()
         index.records.append((log_time, offset))
         chunk.num_messages += 1
-        buffer.write(self._PREFIX.pack(0x05, 22 + len(data), channel_id, sequence, log_time, publish_time))
+        buffer.write(
+            self._PREFIX.pack(0x05, 22 + len(data), channel_id, sequence, log_time, publish_time)
+        )
         buffer.write(data)
         if offset + 31 + len(data) > self._limit:
             self._Writer__maybe_finalize_chunk()
@@ -221,13 +242,24 @@ class BagWriter:
         BagError: the directory exists and is not empty, or an option is invalid.
     """
 
-    def __init__(self, path: str | Path, *, compression: str = "lz4", chunk_size: int = 1 << 20,
-                 max_file_duration: float | None = None, max_file_size: int | None = None,
-                 custom_data: Mapping[str, str] | None = None, ros_distro: str = "jazzy",
-                 fast_messages: bool = True, reserve: int = 0) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        compression: str = "lz4",
+        chunk_size: int = 1 << 20,
+        max_file_duration: float | None = None,
+        max_file_size: int | None = None,
+        custom_data: Mapping[str, str] | None = None,
+        ros_distro: str = "jazzy",
+        fast_messages: bool = True,
+        reserve: int = 0,
+    ) -> None:
         self.path = Path(path)
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
-            raise BagError(f"bag directory {self.path} already exists and is not empty; choose a new output")
+            raise BagError(
+                f"bag directory {self.path} already exists and is not empty; choose a new output"
+            )
         if chunk_size <= 0:
             raise BagError(f"chunk_size must be a positive number of bytes, got {chunk_size}")
         if max_file_duration is not None and max_file_duration <= 0:
@@ -259,12 +291,21 @@ class BagWriter:
             self._open_file()
         except OSError as error:
             self._release_reserve()
-            raise BagWriteError(f"bag {self.path} cannot be created: {error.strerror or error}", error.errno) from None
+            raise BagWriteError(
+                f"bag {self.path} cannot be created: {error.strerror or error}", error.errno
+            ) from None
 
     # -- topics and metadata ------------------------------------------------
-    def add_topic(self, name: str, type_name: str, *, offered_qos_profiles: Iterable[Any] = (),
-                  type_hash: str | None = None, definition: str | None = None,
-                  serialization_format: str = "cdr") -> int:
+    def add_topic(
+        self,
+        name: str,
+        type_name: str,
+        *,
+        offered_qos_profiles: Iterable[Any] = (),
+        type_hash: str | None = None,
+        definition: str | None = None,
+        serialization_format: str = "cdr",
+    ) -> int:
         """Register a topic; returns its id for :meth:`write`.
 
         Args:
@@ -281,9 +322,15 @@ class BagWriter:
             raise BagError(f"topic {name} is already in the bag")
         profiles = [qos_to_dict(p) for p in offered_qos_profiles]
         topic = _Topic(
-            info=TopicInfo(name=name, type=type_name, serialization_format=serialization_format,
-                           offered_qos_profiles=profiles,
-                           type_description_hash=type_description_hash(type_name) if type_hash is None else type_hash),
+            info=TopicInfo(
+                name=name,
+                type=type_name,
+                serialization_format=serialization_format,
+                offered_qos_profiles=profiles,
+                type_description_hash=type_description_hash(type_name)
+                if type_hash is None
+                else type_hash,
+            ),
             definition=full_definition_text(type_name) if definition is None else definition,
             qos_text=dump_qos_profiles(profiles),
         )
@@ -318,12 +365,17 @@ class BagWriter:
         current = self._current
         name = current.path.name if current is not None else self.path.name
         kept = current.stream.tell() if current is not None else 0
-        cause = "disk full (ENOSPC)" if error.errno == errno_codes.ENOSPC else \
-            f"{errno_codes.errorcode.get(error.errno or 0, 'error')}: {error.strerror or error}"
+        cause = (
+            "disk full (ENOSPC)"
+            if error.errno == errno_codes.ENOSPC
+            else f"{errno_codes.errorcode.get(error.errno or 0, 'error')}: {error.strerror or error}"
+        )
         self.failure = BagWriteError(
             f"bag {self.path}: {cause} writing {name}; the bag keeps the {kept} bytes written before "
             f"(its complete chunks), later messages are not recorded; complete it with: tirebench recover "
-            f"{self.path}", error.errno)
+            f"{self.path}",
+            error.errno,
+        )
         self._release_reserve()
         if current is not None:
             current.stream.close()
@@ -359,8 +411,14 @@ class BagWriter:
         self.custom_data[str(key)] = str(value)
 
     # -- messages -----------------------------------------------------------
-    def write(self, topic_id: int, data: bytes | memoryview, log_time: int, publish_time: int | None = None,
-              sequence: int = 0) -> None:
+    def write(
+        self,
+        topic_id: int,
+        data: bytes | memoryview,
+        log_time: int,
+        publish_time: int | None = None,
+        sequence: int = 0,
+    ) -> None:
         """Append one serialized message (times in ns since the epoch).
 
         Raises:
@@ -371,15 +429,30 @@ class BagWriter:
             self._check_writable()
             raise BagError(f"bag {self.path} is closed")
         try:
-            if self._splits and current.first_time is not None and (
-                    (self._max_duration_ns is not None and log_time - current.first_time >= self._max_duration_ns)
-                    or (self._max_size is not None
-                        and current.stream.tell() + current.writer.pending_bytes >= self._max_size)):
+            if (
+                self._splits
+                and current.first_time is not None
+                and (
+                    (
+                        self._max_duration_ns is not None
+                        and log_time - current.first_time >= self._max_duration_ns
+                    )
+                    or (
+                        self._max_size is not None
+                        and current.stream.tell() + current.writer.pending_bytes >= self._max_size
+                    )
+                )
+            ):
                 self._split()
                 current = self._current
                 assert current is not None
-            current.writer.add_message(current.channels[topic_id], log_time, data,
-                                       log_time if publish_time is None else publish_time, sequence)
+            current.writer.add_message(
+                current.channels[topic_id],
+                log_time,
+                data,
+                log_time if publish_time is None else publish_time,
+                sequence,
+            )
         except OSError as error:
             raise self._failed(error) from None
         if current.first_time is None or log_time < current.first_time:
@@ -430,7 +503,9 @@ class BagWriter:
     def close(self) -> BagInfo:
         """Finish the current file and write ``metadata.yaml``; returns the metadata."""
         if self._closed:
-            return BagInfo.read(self.path) if (self.path / "metadata.yaml").exists() else self.info()
+            return (
+                BagInfo.read(self.path) if (self.path / "metadata.yaml").exists() else self.info()
+            )
         if self._current is not None:
             try:
                 self._finish_file(self._current)
@@ -466,8 +541,13 @@ class BagWriter:
         path = self.path / f"{self.path.name}_{index}.mcap"
         stream = _UnbufferedFile(path)
         # Data-section CRC on: it is the only checksum over the records outside chunks.
-        writer = _FastMessageWriter(stream, chunk_size=self._chunk_size, compression=self._compression,
-                                    fast=self._fast, enable_data_crcs=True)
+        writer = _FastMessageWriter(
+            stream,
+            chunk_size=self._chunk_size,
+            compression=self._compression,
+            fast=self._fast,
+            enable_data_crcs=True,
+        )
         writer.start(profile="ros2", library=LIBRARY)
         current = _OpenFile(path=path, stream=stream, writer=writer)
         for name, record in self._file_records:
@@ -480,11 +560,19 @@ class BagWriter:
         topic = self._topics[topic_id]
         schema = current.schemas.get(topic.info.type)
         if schema is None:
-            schema = current.writer.register_schema(topic.info.type, "ros2msg", topic.definition.encode())
+            schema = current.writer.register_schema(
+                topic.info.type, "ros2msg", topic.definition.encode()
+            )
             current.schemas[topic.info.type] = schema
         current.channels[topic_id] = current.writer.register_channel(
-            topic.info.name, topic.info.serialization_format, schema,
-            {"offered_qos_profiles": topic.qos_text, "topic_type_hash": topic.info.type_description_hash})
+            topic.info.name,
+            topic.info.serialization_format,
+            schema,
+            {
+                "offered_qos_profiles": topic.qos_text,
+                "topic_type_hash": topic.info.type_description_hash,
+            },
+        )
 
     @staticmethod
     def _file_info(current: _OpenFile) -> FileInfo:

@@ -19,11 +19,14 @@ from .lugre import LuGreDistributed, LuGreLumped, LuGreLumpedRolling, stribeck_c
 from .static_maps import Burckhardt, MagicFormula
 
 _MODEL_CLASSES: dict[str, type[FrictionModel]] = {
-    cls.name: cls for cls in (LuGreLumped, LuGreLumpedRolling, LuGreDistributed, Burckhardt, MagicFormula)
+    cls.name: cls
+    for cls in (LuGreLumped, LuGreLumpedRolling, LuGreDistributed, Burckhardt, MagicFormula)
 }
 
 
-def make_friction_model(params: BenchParameters, friction: FrictionParameters | None = None) -> FrictionModel:
+def make_friction_model(
+    params: BenchParameters, friction: FrictionParameters | None = None
+) -> FrictionModel:
     """The friction model ``friction`` (default: ``params.friction``) bound to the bench geometry.
 
     The geometry (R1, R2) and the traction search bound λ_max of the peak come

@@ -94,7 +94,9 @@ class FrictionModel(abc.ABC):
     ) -> float:
         """μ for the given internal state and motion."""
 
-    def rates(self, state: FloatArray, slip_velocity: float, tire_speed: float) -> tuple[FloatArray, float]:
+    def rates(
+        self, state: FloatArray, slip_velocity: float, tire_speed: float
+    ) -> tuple[FloatArray, float]:
         """(d(state)/dt, μ) in one evaluation: the plant's hot path.
 
         The default composes :meth:`state_derivative` and
@@ -111,9 +113,7 @@ class FrictionModel(abc.ABC):
         """μ_ss(s [m/s], ω2 [rad/s]), vectorised."""
 
     @abc.abstractmethod
-    def steady_map_partials(
-        self, slip_velocity: ArrayLike, roller_speed: ArrayLike
-    ) -> MapPartials:
+    def steady_map_partials(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> MapPartials:
         """μ_ss and its analytic first and second partials, vectorised."""
 
     @abc.abstractmethod

@@ -87,23 +87,31 @@ class ContactPatch:
         ramp_fraction: ρ, each ramp's length as a fraction of L_c (trapezoidal only).
     """
 
-    def __init__(self, length: float, distribution: str = "uniform", ramp_fraction: float = 0.25) -> None:
+    def __init__(
+        self, length: float, distribution: str = "uniform", ramp_fraction: float = 0.25
+    ) -> None:
         if not length > 0.0:
             raise ValueError(f"patch length must be > 0 m, got {length!r}")
         if distribution == "uniform":
             ramp = 0.0
         elif distribution == "trapezoidal":
             if not 0.0 < ramp_fraction <= 0.5:
-                raise ValueError(f"trapezoid ramp fraction must be in (0, 0.5], got {ramp_fraction!r}")
+                raise ValueError(
+                    f"trapezoid ramp fraction must be in (0, 0.5], got {ramp_fraction!r}"
+                )
             ramp = float(ramp_fraction)
         else:
-            raise ValueError(f"load distribution must be 'uniform' or 'trapezoidal', got {distribution!r}")
+            raise ValueError(
+                f"load distribution must be 'uniform' or 'trapezoidal', got {distribution!r}"
+            )
         self.length = float(length)
         self.distribution = distribution
         self.ramp_fraction = ramp
         # E(x) = ψ(ρx)ψ((1−ρ)x) as a series; φ2(x)/x² = (1 − E − x/2)/x² is then
         # the series −Σ_{k≥2} e_k x^(k−2), free of the cancellation in 1 − E − x/2.
-        product = np.convolve(_psi_coefficients(ramp), _psi_coefficients(1.0 - ramp))[:_SERIES_TERMS]
+        product = np.convolve(_psi_coefficients(ramp), _psi_coefficients(1.0 - ramp))[
+            :_SERIES_TERMS
+        ]
         remainder = (-product[2:])[::-1]
         self._remainder_series = _poly(remainder)
         self._remainder_series_d1 = _poly(np.polyder(remainder))
@@ -147,7 +155,9 @@ class ContactPatch:
             ops.poly(self._remainder_series_d2, x),
         )
 
-    def transform_in_length(self, relaxation_length: Any, ops: SimpleNamespace = ARRAY) -> tuple[Any, Any, Any]:
+    def transform_in_length(
+        self, relaxation_length: Any, ops: SimpleNamespace = ARRAY
+    ) -> tuple[Any, Any, Any]:
         """E(Z) and dE/dZ [1/m], d²E/dZ² [1/m²] for Z ≤ L_c (x ≥ 1), including Z = 0."""
         z = relaxation_length
         value, d1, d2 = self._box_factor((1.0 - self.ramp_fraction) * self.length, z, ops)
@@ -157,7 +167,9 @@ class ContactPatch:
         return v1 * value, a1 * value + v1 * d1, b1 * value + 2.0 * a1 * d1 + v1 * d2
 
     @staticmethod
-    def _box_factor(box: float, relaxation_length: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _box_factor(
+        box: float, relaxation_length: Any, ops: SimpleNamespace
+    ) -> tuple[Any, Any, Any]:
         """ψ(c/Z) and its Z-derivatives for a box of length c (c > 0)."""
         z = relaxation_length
         positive = z > 0.0

@@ -34,7 +34,9 @@ class SlipInversion:
     degenerate: bool
 
 
-def stable_branch_slip(model: FrictionModel, friction_coefficient: float, roller_speed: float) -> SlipInversion:
+def stable_branch_slip(
+    model: FrictionModel, friction_coefficient: float, roller_speed: float
+) -> SlipInversion:
     """The s with μ_ss(s, ω2) = μ between s = 0 and the peak in the direction of sgn(μ)."""
     if not math.isfinite(friction_coefficient):
         raise ValueError(f"friction coefficient must be finite, got {friction_coefficient!r}")

@@ -45,7 +45,9 @@ from .ops import ARRAY, FLOAT, is_scalar_pair
 from .peak import find_peak
 
 
-def stribeck_curve(slip_speed: Any, lugre: LuGreParameters, ops: SimpleNamespace = ARRAY) -> tuple[Any, Any, Any]:
+def stribeck_curve(
+    slip_speed: Any, lugre: LuGreParameters, ops: SimpleNamespace = ARRAY
+) -> tuple[Any, Any, Any]:
     """g(a), A = a·dg/da and A2 = a²·d²g/da² at a = |s| ≥ 0 (thesis (3.11)).
 
     With u = (a/v_s)^α: g = μ_c + Δ·e^{−u}, A = −Δ·α·u·e^{−u},
@@ -70,7 +72,12 @@ class _PatchPartials(NamedTuple):
 
 
 def _map_from_patch(
-    patch: _PatchPartials, slip: Any, tire_direction: Any, roller_radius: float, viscous: float, ops: SimpleNamespace
+    patch: _PatchPartials,
+    slip: Any,
+    tire_direction: Any,
+    roller_radius: float,
+    viscous: float,
+    ops: SimpleNamespace,
 ) -> MapPartials:
     """μ_ss = σ·G(|s|, |R2ω2 − s|) + σ2·s and its partials in (s, ω2).
 
@@ -97,7 +104,11 @@ class _LuGreModel(FrictionModel):
     """Shared geometry, Stribeck curve and steady-state map machinery."""
 
     def __init__(
-        self, lugre: LuGreParameters, tire_radius: float, roller_radius: float, slip_ratio_limit: float = 0.95
+        self,
+        lugre: LuGreParameters,
+        tire_radius: float,
+        roller_radius: float,
+        slip_ratio_limit: float = 0.95,
     ) -> None:
         self.parameters = lugre
         self.tire_radius = float(tire_radius)
@@ -113,7 +124,9 @@ class _LuGreModel(FrictionModel):
 
     def stribeck(self, slip_velocity: float) -> float:
         """g(s) for one slip value (the plant's hot path uses math, not numpy)."""
-        return self._mu_c + self._delta * math.exp(-((abs(slip_velocity) * self._inv_vs) ** self._alpha))
+        return self._mu_c + self._delta * math.exp(
+            -((abs(slip_velocity) * self._inv_vs) ** self._alpha)
+        )
 
     def steady_map(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> FloatArray:
         """μ_ss(s, ω2); a float for a single (s, ω2), an array otherwise."""
@@ -123,7 +136,9 @@ class _LuGreModel(FrictionModel):
             if s == 0.0:
                 return 0.0
             return math.copysign(self._patch_value(abs(s), r, FLOAT), s) + self._sigma2 * s
-        s, w2 = np.broadcast_arrays(np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float))
+        s, w2 = np.broadcast_arrays(
+            np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
+        )
         a, r = np.abs(s), np.abs(self.roller_radius * w2 - s)
         with np.errstate(divide="ignore", invalid="ignore"):
             value = self._patch_value(a, r, ARRAY)
@@ -140,16 +155,24 @@ class _LuGreModel(FrictionModel):
             tire_surface = self.roller_radius * float(roller_speed) - s
             a, r = abs(s), abs(tire_surface)
             patch = _NAN_PARTIALS if (a == 0.0 and r == 0.0) else self._patch_partials(a, r, FLOAT)
-            return _map_from_patch(patch, s, FLOAT.sign(tire_surface), self.roller_radius, self._sigma2, FLOAT)
-        s, w2 = np.broadcast_arrays(np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float))
+            return _map_from_patch(
+                patch, s, FLOAT.sign(tire_surface), self.roller_radius, self._sigma2, FLOAT
+            )
+        s, w2 = np.broadcast_arrays(
+            np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
+        )
         tire_surface = self.roller_radius * w2 - s
         a, r = np.abs(s), np.abs(tire_surface)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             patch = self._patch_partials(a, r, ARRAY)
             standstill = (a == 0.0) & (r == 0.0)
             if np.any(standstill):
-                patch = _PatchPartials._make(np.where(standstill, math.nan, field) for field in patch)
-        return _map_from_patch(patch, s, np.sign(tire_surface), self.roller_radius, self._sigma2, ARRAY)
+                patch = _PatchPartials._make(
+                    np.where(standstill, math.nan, field) for field in patch
+                )
+        return _map_from_patch(
+            patch, s, np.sign(tire_surface), self.roller_radius, self._sigma2, ARRAY
+        )
 
     def peak(self, roller_speed: float, direction: int) -> FrictionPeak:
         return find_peak(self, roller_speed, direction)
@@ -158,13 +181,23 @@ class _LuGreModel(FrictionModel):
         """The state as :meth:`rates` takes it fastest: a float for one-value states."""
         z = np.asarray(state, dtype=float).reshape(-1)
         if z.size != self.state_size:
-            raise ValueError(f"{self.name} state must have {self.state_size} value(s), got {z.size}")
+            raise ValueError(
+                f"{self.name} state must have {self.state_size} value(s), got {z.size}"
+            )
         return float(z[0]) if self.state_size == 1 else z
 
-    def state_derivative(self, state: FloatArray, slip_velocity: float, tire_speed: float) -> FloatArray:
-        return np.atleast_1d(np.asarray(self.rates(self._hot_state(state), slip_velocity, tire_speed)[0], dtype=float))
+    def state_derivative(
+        self, state: FloatArray, slip_velocity: float, tire_speed: float
+    ) -> FloatArray:
+        return np.atleast_1d(
+            np.asarray(
+                self.rates(self._hot_state(state), slip_velocity, tire_speed)[0], dtype=float
+            )
+        )
 
-    def friction_coefficient(self, state: FloatArray, slip_velocity: float, tire_speed: float) -> float:
+    def friction_coefficient(
+        self, state: FloatArray, slip_velocity: float, tire_speed: float
+    ) -> float:
         return float(self.rates(self._hot_state(state), slip_velocity, tire_speed)[1])
 
     def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
@@ -228,7 +261,13 @@ class LuGreLumpedRolling(_LuGreModel):
 
     name = "lugre_lumped_rolling"
 
-    def __init__(self, lugre: LuGreParameters, tire_radius: float, roller_radius: float, slip_ratio_limit: float = 0.95) -> None:
+    def __init__(
+        self,
+        lugre: LuGreParameters,
+        tire_radius: float,
+        roller_radius: float,
+        slip_ratio_limit: float = 0.95,
+    ) -> None:
         super().__init__(lugre, tire_radius, roller_radius, slip_ratio_limit)
         self._kappa = lugre.rolling_coefficient
 
@@ -241,12 +280,16 @@ class LuGreLumpedRolling(_LuGreModel):
         if s == 0.0:
             return np.array([0.0])
         g = self.stribeck(s)
-        return np.array([s * g / (self._sigma0 * abs(s) + self._kappa * self.tire_radius * abs(tire_speed) * g)])
+        return np.array(
+            [s * g / (self._sigma0 * abs(s) + self._kappa * self.tire_radius * abs(tire_speed) * g)]
+        )
 
     def rates(self, state, slip_velocity: float, tire_speed: float):  # noqa: ANN001, ANN201 - float or array
         """(dz/dt, μ) for z given as a float or a one-element array (same type back)."""
         s = slip_velocity
-        relaxation = self._sigma0 * abs(s) / self.stribeck(s) + self._kappa * self.tire_radius * abs(tire_speed)
+        relaxation = self._sigma0 * abs(s) / self.stribeck(
+            s
+        ) + self._kappa * self.tire_radius * abs(tire_speed)
         dz = s - relaxation * state
         return dz, self._sigma0 * state + self._sigma1 * dz + self._sigma2 * s
 
@@ -292,9 +335,17 @@ class LuGreDistributed(_LuGreModel):
 
     name = "lugre_distributed"
 
-    def __init__(self, lugre: LuGreParameters, tire_radius: float, roller_radius: float, slip_ratio_limit: float = 0.95) -> None:
+    def __init__(
+        self,
+        lugre: LuGreParameters,
+        tire_radius: float,
+        roller_radius: float,
+        slip_ratio_limit: float = 0.95,
+    ) -> None:
         super().__init__(lugre, tire_radius, roller_radius, slip_ratio_limit)
-        self.patch = ContactPatch(lugre.patch_length, lugre.load_distribution, lugre.trapezoid_ramp_fraction)
+        self.patch = ContactPatch(
+            lugre.patch_length, lugre.load_distribution, lugre.trapezoid_ramp_fraction
+        )
         self.cell_count = lugre.cell_count
         self.cell_length = lugre.patch_length / lugre.cell_count
         self.node_positions = np.arange(1, self.cell_count + 1) * self.cell_length
@@ -321,7 +372,9 @@ class LuGreDistributed(_LuGreModel):
         j = np.arange(1, self.cell_count + 1)
         return (s / beta) * -np.expm1(-j * math.log1p(beta / c))
 
-    def rates(self, state: FloatArray, slip_velocity: float, tire_speed: float) -> tuple[FloatArray, float]:
+    def rates(
+        self, state: FloatArray, slip_velocity: float, tire_speed: float
+    ) -> tuple[FloatArray, float]:
         """(dz/dt, μ) for the nodal deflections (semi-discrete upwind scheme)."""
         s = slip_velocity
         beta = self._sigma0 * abs(s) / self.stribeck(s)
@@ -331,7 +384,11 @@ class LuGreDistributed(_LuGreModel):
         np.subtract(state[1:], state[:-1], out=upwind[1:])
         dz = (s - beta * state) - c * upwind
         weights = self.weights
-        mu = self._sigma0 * float(weights @ state) + self._sigma1 * float(weights @ dz) + self._sigma2 * s
+        mu = (
+            self._sigma0 * float(weights @ state)
+            + self._sigma1 * float(weights @ dz)
+            + self._sigma2 * s
+        )
         return dz, mu
 
     def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
@@ -405,4 +462,6 @@ class LuGreDistributed(_LuGreModel):
             ),
             rr=k * a / r_l**3 + g * (rem_d2 * x * x + 2.0 * x * rem_d1) / (r_l * r_l),
         )
-        return _PatchPartials._make(ops.where(short, x_short, x_long) for x_short, x_long in zip(short_patch, long_patch))
+        return _PatchPartials._make(
+            ops.where(short, x_short, x_long) for x_short, x_long in zip(short_patch, long_patch)
+        )

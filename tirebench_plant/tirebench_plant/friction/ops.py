@@ -58,4 +58,9 @@ FLOAT = SimpleNamespace(
 
 def is_scalar_pair(first: Any, second: Any) -> bool:
     """True when both arguments are single numbers (not arrays of any size)."""
-    return np.ndim(first) == 0 and np.ndim(second) == 0 and not isinstance(first, np.ndarray) and not isinstance(second, np.ndarray)
+    return (
+        np.ndim(first) == 0
+        and np.ndim(second) == 0
+        and not isinstance(first, np.ndarray)
+        and not isinstance(second, np.ndarray)
+    )

@@ -20,12 +20,16 @@ if TYPE_CHECKING:
     from .base import FrictionModel
 
 # Geometric spacing resolves the steep rise at small slip, linear the rest.
-_SEARCH_GRID = np.concatenate((np.geomspace(1e-7, 1e-2, 48, endpoint=False), np.linspace(1e-2, 1.0, 208)))
+_SEARCH_GRID = np.concatenate(
+    (np.geomspace(1e-7, 1e-2, 48, endpoint=False), np.linspace(1e-2, 1.0, 208))
+)
 #: Distance from s = 0 at which a peak "at the origin" is evaluated (Coulomb-like maps).
 _ORIGIN_OFFSET = 1e-12
 
 
-def slip_search_bound(roller_surface_speed: float, direction: int, slip_ratio_limit: float) -> float:
+def slip_search_bound(
+    roller_surface_speed: float, direction: int, slip_ratio_limit: float
+) -> float:
     """|s| at the end of the peak search for v = R2·ω2 > 0 [m/s].
 
     Braking (direction +1): the locked wheel, s = v.  Traction (−1): |λ| =
@@ -46,12 +50,18 @@ def find_peak(model: FrictionModel, roller_speed: float, direction: int) -> Fric
     For ω2 < 0 the map's odd symmetry μ_ss(−s, −ω2) = −μ_ss(s, ω2) is used.
     """
     if direction not in (1, -1):
-        raise ValueError(f"direction must be +1 (braking, s > 0) or -1 (traction, s < 0), got {direction!r}")
+        raise ValueError(
+            f"direction must be +1 (braking, s > 0) or -1 (traction, s < 0), got {direction!r}"
+        )
     if not math.isfinite(roller_speed) or roller_speed == 0.0:
-        raise ValueError(f"roller speed must be finite and non-zero to bound the peak search, got {roller_speed!r}")
+        raise ValueError(
+            f"roller speed must be finite and non-zero to bound the peak search, got {roller_speed!r}"
+        )
     if roller_speed < 0.0:
         mirrored = find_peak(model, -roller_speed, -direction)
-        return FrictionPeak(-mirrored.slip_velocity, -mirrored.friction_coefficient, mirrored.is_local_maximum)
+        return FrictionPeak(
+            -mirrored.slip_velocity, -mirrored.friction_coefficient, mirrored.is_local_maximum
+        )
 
     bound = slip_search_bound(model.roller_radius * roller_speed, direction, model.slip_ratio_limit)
     # The map has a kink at the locked wheel (ω1 changes sign there); the slope
@@ -71,5 +81,9 @@ def find_peak(model: FrictionModel, roller_speed: float, direction: int) -> Fric
     if first == 0:
         mu = float(model.steady_map(direction * _ORIGIN_OFFSET, roller_speed))
         return FrictionPeak(0.0, mu, True)
-    t_peak = brentq(outward_slope, distance[first - 1], distance[first], xtol=1e-12 * bound, rtol=1e-12)
-    return FrictionPeak(direction * t_peak, float(model.steady_map(direction * t_peak, roller_speed)), True)
+    t_peak = brentq(
+        outward_slope, distance[first - 1], distance[first], xtol=1e-12 * bound, rtol=1e-12
+    )
+    return FrictionPeak(
+        direction * t_peak, float(model.steady_map(direction * t_peak, roller_speed)), True
+    )

@@ -34,7 +34,9 @@ _EMPTY = np.zeros(0)
 class _SlipRatioMap(FrictionModel):
     """μ = sgn(s)·f(|λ|)·h(R2|ω2|), shared chain rule and plant interface."""
 
-    def __init__(self, tire_radius: float, roller_radius: float, slip_ratio_limit: float = 0.95) -> None:
+    def __init__(
+        self, tire_radius: float, roller_radius: float, slip_ratio_limit: float = 0.95
+    ) -> None:
         self.tire_radius = float(tire_radius)
         self.roller_radius = float(roller_radius)
         self.slip_ratio_limit = float(slip_ratio_limit)
@@ -56,16 +58,22 @@ class _SlipRatioMap(FrictionModel):
     def steady_state(self, slip_velocity: float, tire_speed: float) -> FloatArray:
         return _EMPTY.copy()
 
-    def state_derivative(self, state: FloatArray, slip_velocity: float, tire_speed: float) -> FloatArray:
+    def state_derivative(
+        self, state: FloatArray, slip_velocity: float, tire_speed: float
+    ) -> FloatArray:
         return _EMPTY.copy()
 
-    def friction_coefficient(self, state: FloatArray, slip_velocity: float, tire_speed: float) -> float:
+    def friction_coefficient(
+        self, state: FloatArray, slip_velocity: float, tire_speed: float
+    ) -> float:
         return self.rates(0.0, slip_velocity, tire_speed)[1]
 
     def rates(self, state, slip_velocity: float, tire_speed: float):  # noqa: ANN001, ANN201 - no state
         """(0, μ) in plain floats: the plant's hot path."""
         s = float(slip_velocity)
-        return 0.0 * state, self._value(s, (s + self.tire_radius * float(tire_speed)) / self.roller_radius, FLOAT)
+        return 0.0 * state, self._value(
+            s, (s + self.tire_radius * float(tire_speed)) / self.roller_radius, FLOAT
+        )
 
     def steady_map_scalar(self, slip_velocity: float, roller_speed: float) -> float:
         """μ_ss for one (s, ω2) as a float."""
@@ -82,7 +90,9 @@ class _SlipRatioMap(FrictionModel):
         use_tire = (r > v) & (r >= SLIP_RATIO_SPEED_FLOOR)
         d = ops.where(use_roller, v, ops.where(use_tire, r, SLIP_RATIO_SPEED_FLOOR))
         d_s = ops.where(use_tire, -tire_direction, 0.0)
-        d_w = ops.where(use_roller, r2 * ops.sign(w2), ops.where(use_tire, r2 * tire_direction, 0.0))
+        d_w = ops.where(
+            use_roller, r2 * ops.sign(w2), ops.where(use_tire, r2 * tire_direction, 0.0)
+        )
         return abs(s), v, ops.sign(w2), d, d_s, d_w
 
     def _value(self, s: Any, w2: Any, ops: SimpleNamespace) -> Any:
@@ -93,14 +103,18 @@ class _SlipRatioMap(FrictionModel):
         """μ_ss(s, ω2); a float for a single (s, ω2), an array otherwise."""
         if is_scalar_pair(slip_velocity, roller_speed):
             return self._value(float(slip_velocity), float(roller_speed), FLOAT)
-        s, w2 = np.broadcast_arrays(np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float))
+        s, w2 = np.broadcast_arrays(
+            np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
+        )
         return self._value(s, w2, ARRAY)
 
     def steady_map_partials(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> MapPartials:
         """μ_ss and its partials; floats for a single (s, ω2), arrays otherwise."""
         if is_scalar_pair(slip_velocity, roller_speed):
             return self._partials(float(slip_velocity), float(roller_speed), FLOAT)
-        s, w2 = np.broadcast_arrays(np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float))
+        s, w2 = np.broadcast_arrays(
+            np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
+        )
         return self._partials(s, w2, ARRAY)
 
     def _partials(self, s: Any, w2: Any, ops: SimpleNamespace) -> MapPartials:
@@ -122,8 +136,10 @@ class _SlipRatioMap(FrictionModel):
             d_slip=h * f1 * signed_l_s,
             d_roller_speed=sign * (h * f1 * l_w + f * h_w),
             d_slip_slip=h * (sign * f2 * signed_l_s**2 + f1 * signed_l_ss),
-            d_slip_roller_speed=h_w * f1 * signed_l_s + h * (f2 * signed_l_s * l_w + f1 * signed_l_sw),
-            d_roller_speed_roller_speed=sign * (h * (f2 * l_w * l_w + f1 * l_ww) + 2.0 * f1 * l_w * h_w + f * h_ww),
+            d_slip_roller_speed=h_w * f1 * signed_l_s
+            + h * (f2 * signed_l_s * l_w + f1 * signed_l_sw),
+            d_roller_speed_roller_speed=sign
+            * (h * (f2 * l_w * l_w + f1 * l_ww) + 2.0 * f1 * l_w * h_w + f * h_ww),
         )
 
     def peak(self, roller_speed: float, direction: int) -> FrictionPeak:
@@ -135,14 +151,24 @@ class Burckhardt(_SlipRatioMap):
 
     name = "burckhardt"
 
-    def __init__(self, coefficients: BurckhardtParameters, tire_radius: float, roller_radius: float, slip_ratio_limit: float = 0.95) -> None:
+    def __init__(
+        self,
+        coefficients: BurckhardtParameters,
+        tire_radius: float,
+        roller_radius: float,
+        slip_ratio_limit: float = 0.95,
+    ) -> None:
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 
     def _curve(self, ratio: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
         c = self.parameters
         e = ops.exp(-c.c2 * ratio)
-        return -c.c1 * ops.expm1(-c.c2 * ratio) - c.c3 * ratio, c.c1 * c.c2 * e - c.c3, -c.c1 * c.c2 * c.c2 * e
+        return (
+            -c.c1 * ops.expm1(-c.c2 * ratio) - c.c3 * ratio,
+            c.c1 * c.c2 * e - c.c3,
+            -c.c1 * c.c2 * c.c2 * e,
+        )
 
     def _speed_factor(self, speed: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
         c4 = self.parameters.c4
@@ -155,7 +181,13 @@ class MagicFormula(_SlipRatioMap):
 
     name = "magic_formula"
 
-    def __init__(self, coefficients: MagicFormulaParameters, tire_radius: float, roller_radius: float, slip_ratio_limit: float = 0.95) -> None:
+    def __init__(
+        self,
+        coefficients: MagicFormulaParameters,
+        tire_radius: float,
+        roller_radius: float,
+        slip_ratio_limit: float = 0.95,
+    ) -> None:
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 

@@ -43,10 +43,14 @@ class LinearCalibration:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.gain) and self.gain != 0.0):
-            raise ValueError(f"calibration gain must be a finite non-zero number of {self.unit or 'SI units'}"
-                             f" per count, got {self.gain!r}")
+            raise ValueError(
+                f"calibration gain must be a finite non-zero number of {self.unit or 'SI units'}"
+                f" per count, got {self.gain!r}"
+            )
         if not math.isfinite(self.offset):
-            raise ValueError(f"calibration offset must be a finite number of counts, got {self.offset!r}")
+            raise ValueError(
+                f"calibration offset must be a finite number of counts, got {self.offset!r}"
+            )
 
     def to_value(self, raw: ArrayLike) -> np.ndarray | float:
         """SI value of raw codes."""
@@ -97,7 +101,9 @@ def fit_linear_calibration(raw: ArrayLike, reference: ArrayLike, unit: str = "")
     x = np.asarray(raw, dtype=float).ravel()
     y = np.asarray(reference, dtype=float).ravel()
     if x.shape != y.shape:
-        raise ValueError(f"fit_linear_calibration: {x.size} raw readings but {y.size} reference values")
+        raise ValueError(
+            f"fit_linear_calibration: {x.size} raw readings but {y.size} reference values"
+        )
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
         raise ValueError("fit_linear_calibration: readings and references must be finite")
     if np.unique(x).size < 2:
@@ -105,7 +111,9 @@ def fit_linear_calibration(raw: ArrayLike, reference: ArrayLike, unit: str = "")
     intercept, slope = np.polynomial.polynomial.polyfit(x, y, 1)
     # A slope whose effect over the readings' span is rounding error is no slope.
     if abs(slope) * float(np.ptp(x)) <= 1e-12 * max(float(np.max(np.abs(y))), 1e-300):
-        raise ValueError("fit_linear_calibration: the references do not change with the raw code (zero gain)")
+        raise ValueError(
+            "fit_linear_calibration: the references do not change with the raw code (zero gain)"
+        )
     calibration = LinearCalibration(gain=float(slope), offset=float(-intercept / slope), unit=unit)
     residual = y - (slope * x + intercept)
     return CalibrationFit(calibration, float(np.sqrt(np.mean(residual**2))), int(x.size))

@@ -42,6 +42,7 @@ from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.simulator import BenchSimulator
 
 from .protocol import (
+    STOPPING_FAULTS,
     UINT32_MODULUS,
     AckPacket,
     AckResult,
@@ -64,7 +65,6 @@ from .protocol import (
     SetStatePacket,
     StatePacket,
     Status,
-    STOPPING_FAULTS,
     encode_frame,
     sequence_is_newer,
 )
@@ -114,23 +114,37 @@ class DeviceConfig:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.control_period) and 1e-4 <= self.control_period <= 0.1):
-            raise ValueError(f"device control_period must be in [1e-4, 0.1] s, got {self.control_period!r}")
+            raise ValueError(
+                f"device control_period must be in [1e-4, 0.1] s, got {self.control_period!r}"
+            )
         low, high = WATCHDOG_RANGE_MS
-        if not (math.isfinite(self.watchdog_timeout) and low <= self.watchdog_timeout * 1e3 <= high):
-            raise ValueError(f"device watchdog_timeout must be in [{low / 1e3}, {high / 1e3}] s, "
-                             f"got {self.watchdog_timeout!r}")
+        if not (
+            math.isfinite(self.watchdog_timeout) and low <= self.watchdog_timeout * 1e3 <= high
+        ):
+            raise ValueError(
+                f"device watchdog_timeout must be in [{low / 1e3}, {high / 1e3}] s, "
+                f"got {self.watchdog_timeout!r}"
+            )
         if self.pacing not in PACINGS:
             raise ValueError(f"device pacing {self.pacing!r} is not one of {PACINGS}")
-        if self.over_current_trip is not None and not (math.isfinite(self.over_current_trip)
-                                                       and self.over_current_trip > 0):
-            raise ValueError(f"over_current_trip must be a positive number of amperes, got "
-                             f"{self.over_current_trip!r}")
+        if self.over_current_trip is not None and not (
+            math.isfinite(self.over_current_trip) and self.over_current_trip > 0
+        ):
+            raise ValueError(
+                f"over_current_trip must be a positive number of amperes, got "
+                f"{self.over_current_trip!r}"
+            )
 
     @classmethod
-    def with_sensors(cls, load_cell: bool = False, torque_sensor: bool = False, **values) -> DeviceConfig:
+    def with_sensors(
+        cls, load_cell: bool = False, torque_sensor: bool = False, **values
+    ) -> DeviceConfig:
         """A config with the default load cell and/or torque sensor fitted."""
-        return cls(load_cell=default_load_cell() if load_cell else None,
-                   torque_sensor=default_torque_sensor() if torque_sensor else None, **values)
+        return cls(
+            load_cell=default_load_cell() if load_cell else None,
+            torque_sensor=default_torque_sensor() if torque_sensor else None,
+            **values,
+        )
 
 
 @dataclass(frozen=True)
@@ -162,8 +176,8 @@ class SampleRecord:
 @dataclass
 class FirmwareCounters:
     commands_accepted: int = 0
-    commands_duplicate: int = 0    # seq not newer than the last accepted
-    commands_invalid: int = 0      # non-finite value or unknown mode (latches COMMAND_INVALID)
+    commands_duplicate: int = 0  # seq not newer than the last accepted
+    commands_invalid: int = 0  # non-finite value or unknown mode (latches COMMAND_INVALID)
     watchdog_trips: int = 0
     over_current_trips: int = 0
     set_states: int = 0
@@ -180,8 +194,14 @@ class DeviceFirmware:
         record_limit: most records kept (oldest dropped).
     """
 
-    def __init__(self, params: BenchParameters, config: DeviceConfig | None = None, *,
-                 record: bool = False, record_limit: int = 1_000_000) -> None:
+    def __init__(
+        self,
+        params: BenchParameters,
+        config: DeviceConfig | None = None,
+        *,
+        record: bool = False,
+        record_limit: int = 1_000_000,
+    ) -> None:
         self.params = params
         self.config = config if config is not None else DeviceConfig()
         self.rng = np.random.default_rng(self.config.seed)
@@ -190,8 +210,11 @@ class DeviceFirmware:
         self.counters = FirmwareCounters()
         self.boot_id = random.Random(self.config.seed).getrandbits(32)
         self.period = self.config.control_period
-        self.over_current_trip = (self.config.over_current_trip if self.config.over_current_trip is not None
-                                  else 2.0 * params.current_limit)
+        self.over_current_trip = (
+            self.config.over_current_trip
+            if self.config.over_current_trip is not None
+            else 2.0 * params.current_limit
+        )
         self.watchdog_timeout = self.config.watchdog_timeout
         self.sample = 0
         self.time = 0.0
@@ -202,7 +225,9 @@ class DeviceFirmware:
         self.applied_voltage = 0.0
         self.applied_seq: int | None = None
         self.records: deque[SampleRecord] | None = deque(maxlen=record_limit) if record else None
-        self.accepted_commands: deque[CommandPacket] | None = deque(maxlen=record_limit) if record else None
+        self.accepted_commands: deque[CommandPacket] | None = (
+            deque(maxlen=record_limit) if record else None
+        )
         self._outbox: list[bytes] = []
         self._start_session()
         self._pending_state: SetStatePacket | None = None
@@ -239,14 +264,21 @@ class DeviceFirmware:
 
     def info_packet(self) -> InfoPacket:
         return InfoPacket(
-            firmware_version=FIRMWARE_VERSION, capabilities=int(self.capabilities),
+            firmware_version=FIRMWARE_VERSION,
+            capabilities=int(self.capabilities),
             control_period_us=round(self.period * 1e6),
             tire_counts_per_revolution=self.config.tire_encoder.counts_per_revolution,
             roller_counts_per_revolution=self.config.roller_encoder.counts_per_revolution,
             supply_voltage=self.params.supply_voltage,
-            watchdog_timeout_ms=round(self.watchdog_timeout * 1e3), boot_id=self.boot_id,
-            current_adc_bits=int(math.log2(self.config.current_sensor.raw_max - self.config.current_sensor.raw_min + 1)),
-            sample=self.sample % UINT32_MODULUS)
+            watchdog_timeout_ms=round(self.watchdog_timeout * 1e3),
+            boot_id=self.boot_id,
+            current_adc_bits=int(
+                math.log2(
+                    self.config.current_sensor.raw_max - self.config.current_sensor.raw_min + 1
+                )
+            ),
+            sample=self.sample % UINT32_MODULUS,
+        )
 
     # -- receiving -----------------------------------------------------------------
     def receive(self, data: bytes, now: float) -> None:
@@ -258,7 +290,9 @@ class DeviceFirmware:
         self._outbox.append(encode_frame(packet))
 
     def _ack(self, request: Packet, seq: int, result: AckResult) -> None:
-        self._send(AckPacket(int(request.TYPE), seq, int(result), (self.sample + 1) % UINT32_MODULUS))
+        self._send(
+            AckPacket(int(request.TYPE), seq, int(result), (self.sample + 1) % UINT32_MODULUS)
+        )
 
     def _handle(self, packet: Packet, now: float) -> None:
         if isinstance(packet, CommandPacket):
@@ -300,7 +334,9 @@ class DeviceFirmware:
             self.counters.commands_duplicate += 1
             return
         self.last_seq = command.seq
-        if command.mode not in (CommandMode.VOLTAGE, CommandMode.DUTY) or not math.isfinite(command.value):
+        if command.mode not in (CommandMode.VOLTAGE, CommandMode.DUTY) or not math.isfinite(
+            command.value
+        ):
             # A host that sends this is broken: stop and latch.
             self.counters.commands_invalid += 1
             self._raise(Fault.COMMAND_INVALID)
@@ -331,7 +367,11 @@ class DeviceFirmware:
             return True
         if self._pending_state is not None or self.faults:
             return False
-        return self.armed and not self.answered and now - self.last_command_time <= self.watchdog_timeout
+        return (
+            self.armed
+            and not self.answered
+            and now - self.last_command_time <= self.watchdog_timeout
+        )
 
     @property
     def answer_ready(self) -> bool:
@@ -355,7 +395,11 @@ class DeviceFirmware:
 
     def advance(self, now: float) -> None:
         """Run period k (see module docstring) and move to sample k+1."""
-        if self.armed and not self.faults & Fault.WATCHDOG and now - self.last_command_time > self.watchdog_timeout:
+        if (
+            self.armed
+            and not self.faults & Fault.WATCHDOG
+            and now - self.last_command_time > self.watchdog_timeout
+        ):
             self.counters.watchdog_trips += 1
             self.armed = False
             self._raise(Fault.WATCHDOG)
@@ -366,8 +410,13 @@ class DeviceFirmware:
         if pending is not None:
             self._pending_state = None
             steady = bool(pending.flags & SetStateFlags.FRICTION_AT_STEADY_STATE)
-            sim.reset(tire_speed=pending.tire_speed, roller_speed=pending.roller_speed, current=pending.current,
-                      friction_state=None if steady else np.zeros(sim.dynamics.state_size), time=sim.time)
+            sim.reset(
+                tire_speed=pending.tire_speed,
+                roller_speed=pending.roller_speed,
+                current=pending.current,
+                friction_state=None if steady else np.zeros(sim.dynamics.state_size),
+                time=sim.time,
+            )
             self.counters.set_states += 1
             voltage, self.applied_seq = 0.0, None
             self.holding = self.config.pacing == "host"
@@ -398,8 +447,9 @@ class DeviceFirmware:
         p = self.params
         mu = state.friction_coefficient
         contact = mu * p.normal_load * p.tire_radius
-        tire_acceleration = (p.torque_constant * state.current - p.tire_viscous_friction * state.tire_speed
-                             + contact) / p.tire_axis_inertia
+        tire_acceleration = (
+            p.torque_constant * state.current - p.tire_viscous_friction * state.tire_speed + contact
+        ) / p.tire_axis_inertia
         return p.tire_inertia * tire_acceleration - contact
 
     def state_packet(self) -> StatePacket:
@@ -420,21 +470,37 @@ class DeviceFirmware:
         if config.torque_sensor is not None:
             torque_raw = config.torque_sensor.raw(self._shaft_torque(state), rng)
             status |= Status.TORQUE_VALID
-        if self.records is not None and not (self.records and self.records[-1].sample == self.sample):
-            self.records.append(SampleRecord(
-                self.sample, self.time, state.tire_speed, state.roller_speed, state.current,
-                state.slip_velocity, state.friction_coefficient, self.applied_voltage, self.applied_seq,
-                int(self.faults)))
+        if self.records is not None and not (
+            self.records and self.records[-1].sample == self.sample
+        ):
+            self.records.append(
+                SampleRecord(
+                    self.sample,
+                    self.time,
+                    state.tire_speed,
+                    state.roller_speed,
+                    state.current,
+                    state.slip_velocity,
+                    state.friction_coefficient,
+                    self.applied_voltage,
+                    self.applied_seq,
+                    int(self.faults),
+                )
+            )
         return StatePacket(
-            sample=self.sample % UINT32_MODULUS, device_time_us=self._time_us(),
+            sample=self.sample % UINT32_MODULUS,
+            device_time_us=self._time_us(),
             tire_count=config.tire_encoder.count(self.tire_angle, rng),
             roller_count=config.roller_encoder.count(self.roller_angle, rng),
             current_raw=config.current_sensor.raw(state.current, rng),
-            normal_load_raw=load_raw, torque_raw=torque_raw,
+            normal_load_raw=load_raw,
+            torque_raw=torque_raw,
             applied_voltage=self.applied_voltage,
             command_seq=(self.last_seq or 0) % UINT32_MODULUS,
-            status=int(status), faults=int(self.faults),
-            rx_errors=self.decoder.counters.frames_rejected % (1 << 16))
+            status=int(status),
+            faults=int(self.faults),
+            rx_errors=self.decoder.counters.frames_rejected % (1 << 16),
+        )
 
     def report_sample(self) -> None:
         """Queue the current sample's STATE (when the host has turned streaming on)."""

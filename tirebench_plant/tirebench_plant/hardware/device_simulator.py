@@ -175,15 +175,23 @@ class DeviceSimulator:
             at steady state; default at rest.
     """
 
-    def __init__(self, params: BenchParameters, config: DeviceConfig | None = None, *,
-                 link_path: Path | str | None = None, record: bool = False,
-                 corrupt_output: FrameCorruption | None = None,
-                 corrupt_input: FrameCorruption | None = None,
-                 initial_state: tuple[float, float, float] | None = None) -> None:
+    def __init__(
+        self,
+        params: BenchParameters,
+        config: DeviceConfig | None = None,
+        *,
+        link_path: Path | str | None = None,
+        record: bool = False,
+        corrupt_output: FrameCorruption | None = None,
+        corrupt_input: FrameCorruption | None = None,
+        initial_state: tuple[float, float, float] | None = None,
+    ) -> None:
         self.firmware = DeviceFirmware(params, config, record=record)
         if initial_state is not None:
             tire_speed, roller_speed, current = initial_state
-            self.firmware.simulator.reset(tire_speed=tire_speed, roller_speed=roller_speed, current=current)
+            self.firmware.simulator.reset(
+                tire_speed=tire_speed, roller_speed=roller_speed, current=current
+            )
         self.config = self.firmware.config
         self.link_path = Path(link_path) if link_path is not None else default_link_path()
         self.port = PseudoTerminal(self.link_path)
@@ -207,7 +215,9 @@ class DeviceSimulator:
         if self._thread is not None:
             raise RuntimeError("device simulator already started")
         self.port.open()
-        self._thread = threading.Thread(target=self._run_guarded, name="device-simulator", daemon=True)
+        self._thread = threading.Thread(
+            target=self._run_guarded, name="device-simulator", daemon=True
+        )
         self._thread.start()
         return self
 
@@ -337,7 +347,9 @@ class DeviceSimulator:
                     self._report(now)
                 self._receive(min(deadline - now, 0.05) if math.isfinite(deadline) else 0.05)
                 with self._lock:
-                    gave_up = not (firmware.answer_ready or firmware.awaiting_host(time.monotonic()))
+                    gave_up = not (
+                        firmware.answer_ready or firmware.awaiting_host(time.monotonic())
+                    )
                 if gave_up:  # the watchdog ran out: real time from now on
                     next_tick = time.monotonic()
                 continue
@@ -373,35 +385,69 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench device-sim",
         description="Simulate the bench's microcontroller behind a pseudo-terminal "
-                    "(docs/hardware_protocol.md). SIGUSR1 unplugs/replugs it.")
-    parser.add_argument("--link", type=Path, default=None,
-                        help=f"symlink to the pty the driver opens (default {default_link_path()})")
-    parser.add_argument("--params", default="bench", help="bench parameter set name or YAML file (default bench)")
-    parser.add_argument("--period", type=float, default=1e-3, help="control period [s] (default 1e-3)")
-    parser.add_argument("--pacing", choices=PACINGS, default="realtime",
-                        help="realtime (like firmware) or host (waits for each answer: HIL on simulated time)")
-    parser.add_argument("--tire-cpr", type=int, default=4096, help="tire encoder counts/rev (default 4096)")
-    parser.add_argument("--roller-cpr", type=int, default=4096, help="roller encoder counts/rev (default 4096)")
-    parser.add_argument("--encoder-noise", type=float, default=0.0, help="encoder angle noise [rad RMS]")
-    parser.add_argument("--current-noise", type=float, default=0.005, help="current sensor noise [A RMS]")
-    parser.add_argument("--current-gain", type=float, default=10.0 / 4096.0,
-                        help="current sensor: amperes per ADC count (12-bit ADC)")
-    parser.add_argument("--current-offset", type=float, default=2048.0, help="current sensor: ADC code at 0 A")
+        "(docs/hardware_protocol.md). SIGUSR1 unplugs/replugs it.",
+    )
+    parser.add_argument(
+        "--link",
+        type=Path,
+        default=None,
+        help=f"symlink to the pty the driver opens (default {default_link_path()})",
+    )
+    parser.add_argument(
+        "--params", default="bench", help="bench parameter set name or YAML file (default bench)"
+    )
+    parser.add_argument(
+        "--period", type=float, default=1e-3, help="control period [s] (default 1e-3)"
+    )
+    parser.add_argument(
+        "--pacing",
+        choices=PACINGS,
+        default="realtime",
+        help="realtime (like firmware) or host (waits for each answer: HIL on simulated time)",
+    )
+    parser.add_argument(
+        "--tire-cpr", type=int, default=4096, help="tire encoder counts/rev (default 4096)"
+    )
+    parser.add_argument(
+        "--roller-cpr", type=int, default=4096, help="roller encoder counts/rev (default 4096)"
+    )
+    parser.add_argument(
+        "--encoder-noise", type=float, default=0.0, help="encoder angle noise [rad RMS]"
+    )
+    parser.add_argument(
+        "--current-noise", type=float, default=0.005, help="current sensor noise [A RMS]"
+    )
+    parser.add_argument(
+        "--current-gain",
+        type=float,
+        default=10.0 / 4096.0,
+        help="current sensor: amperes per ADC count (12-bit ADC)",
+    )
+    parser.add_argument(
+        "--current-offset", type=float, default=2048.0, help="current sensor: ADC code at 0 A"
+    )
     parser.add_argument("--load-cell", action="store_true", help="fit a load cell (normal load)")
     parser.add_argument("--torque-sensor", action="store_true", help="fit a shaft torque sensor")
     parser.add_argument("--watchdog", type=float, default=0.05, help="initial watchdog timeout [s]")
-    parser.add_argument("--no-set-state", action="store_true",
-                        help="refuse SET_STATE, like real firmware")
-    parser.add_argument("--initial", type=float, nargs=3, metavar=("OMEGA1", "OMEGA2", "CURRENT"),
-                        help="initial tire speed, roller speed [rad/s] and current [A] (default at rest)")
+    parser.add_argument(
+        "--no-set-state", action="store_true", help="refuse SET_STATE, like real firmware"
+    )
+    parser.add_argument(
+        "--initial",
+        type=float,
+        nargs=3,
+        metavar=("OMEGA1", "OMEGA2", "CURRENT"),
+        help="initial tire speed, roller speed [rad/s] and current [A] (default at rest)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     parser.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     return parser
 
 
 def config_from_args(args: argparse.Namespace) -> DeviceConfig:
-    current = AnalogSensorModel(LinearCalibration(args.current_gain, args.current_offset, "A"),
-                                args.current_noise, 0, 4095)
+    current = AnalogSensorModel(
+        LinearCalibration(args.current_gain, args.current_offset, "A"), args.current_noise, 0, 4095
+    )
     return DeviceConfig(
         control_period=args.period,
         tire_encoder=EncoderModel(args.tire_cpr, args.encoder_noise),
@@ -409,8 +455,11 @@ def config_from_args(args: argparse.Namespace) -> DeviceConfig:
         current_sensor=current,
         load_cell=default_load_cell() if args.load_cell else None,
         torque_sensor=default_torque_sensor() if args.torque_sensor else None,
-        watchdog_timeout=args.watchdog, pacing=args.pacing,
-        supports_set_state=not args.no_set_state, seed=args.seed)
+        watchdog_timeout=args.watchdog,
+        pacing=args.pacing,
+        supports_set_state=not args.no_set_state,
+        seed=args.seed,
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -422,8 +471,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ParameterError, ValueError) as error:
         print(f"device-sim: {error}", file=sys.stderr)
         return 2
-    simulator = DeviceSimulator(params, config, link_path=args.link,
-                                initial_state=tuple(args.initial) if args.initial else None)
+    simulator = DeviceSimulator(
+        params,
+        config,
+        link_path=args.link,
+        initial_state=tuple(args.initial) if args.initial else None,
+    )
 
     def on_stop(signum: int, _frame: object) -> None:
         simulator._stop.set()
@@ -432,13 +485,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_stop)
     signal.signal(signal.SIGTERM, on_stop)
     signal.signal(signal.SIGUSR1, lambda *_: simulator.toggle_plug())
-    print(f"device-sim: bench {params.name!r}, {config.pacing} pacing, period {config.control_period * 1e3:g} ms, "
-          f"encoders {config.tire_encoder.counts_per_revolution}/{config.roller_encoder.counts_per_revolution} "
-          f"counts/rev; link {simulator.link_path}"
-          + ("" if params.is_motor_conservative else "; K_f != K_m: the motor model is not energy-conserving"),
-          flush=True)
+    print(
+        f"device-sim: bench {params.name!r}, {config.pacing} pacing, period {config.control_period * 1e3:g} ms, "
+        f"encoders {config.tire_encoder.counts_per_revolution}/{config.roller_encoder.counts_per_revolution} "
+        f"counts/rev; link {simulator.link_path}"
+        + (
+            ""
+            if params.is_motor_conservative
+            else "; K_f != K_m: the motor model is not energy-conserving"
+        ),
+        flush=True,
+    )
     simulator.run_in_foreground(args.duration)
-    print(f"device-sim: stopped after {simulator.ticks} ticks ({simulator.overruns} overruns)", flush=True)
+    print(
+        f"device-sim: stopped after {simulator.ticks} ticks ({simulator.overruns} overruns)",
+        flush=True,
+    )
     return 0
 
 

@@ -64,6 +64,7 @@ from .calibration import LinearCalibration
 from .friction_estimate import FrictionSource, friction_from_roller, friction_from_shaft_torque
 from .link import LinkError
 from .protocol import (
+    STOPPING_FAULTS,
     UINT32_MODULUS,
     AckPacket,
     AckResult,
@@ -79,7 +80,6 @@ from .protocol import (
     SetStatePacket,
     StatePacket,
     Status,
-    STOPPING_FAULTS,
     counter_delta,
 )
 from .velocity_estimator import VELOCITY_ESTIMATORS, VelocityEstimator, make_velocity_estimator
@@ -149,34 +149,72 @@ class DriverSettings:
                 found.append(f"'{name}' = {getattr(self, name)!r}: allowed {allowed}")
 
         finite = math.isfinite
-        check("command_timeout", finite(self.command_timeout) and 0.0 <= self.command_timeout <= 10.0,
-              "0 (auto) or a timeout in (0, 10] s")
-        check("device_watchdog_timeout", finite(self.device_watchdog_timeout) and (
-            self.device_watchdog_timeout == 0.0
-            or WATCHDOG_LIMITS[0] <= self.device_watchdog_timeout <= WATCHDOG_LIMITS[1]),
-            f"0 (auto) or [{WATCHDOG_LIMITS[0]}, {WATCHDOG_LIMITS[1]}] s")
-        check("velocity_estimator", self.velocity_estimator in VELOCITY_ESTIMATORS,
-              f"one of {VELOCITY_ESTIMATORS}")
-        check("velocity_bandwidth", finite(self.velocity_bandwidth) and self.velocity_bandwidth > 0,
-              "a bandwidth > 0 rad/s (at most 2/T)")
-        check("difference_window", isinstance(self.difference_window, int) and 1 <= self.difference_window <= 100_000,
-              "an integer number of periods in [1, 100000]")
-        check("acceleration_bandwidth", finite(self.acceleration_bandwidth) and self.acceleration_bandwidth > 0,
-              "a bandwidth > 0 rad/s (at most 2/T)")
+        check(
+            "command_timeout",
+            finite(self.command_timeout) and 0.0 <= self.command_timeout <= 10.0,
+            "0 (auto) or a timeout in (0, 10] s",
+        )
+        check(
+            "device_watchdog_timeout",
+            finite(self.device_watchdog_timeout)
+            and (
+                self.device_watchdog_timeout == 0.0
+                or WATCHDOG_LIMITS[0] <= self.device_watchdog_timeout <= WATCHDOG_LIMITS[1]
+            ),
+            f"0 (auto) or [{WATCHDOG_LIMITS[0]}, {WATCHDOG_LIMITS[1]}] s",
+        )
+        check(
+            "velocity_estimator",
+            self.velocity_estimator in VELOCITY_ESTIMATORS,
+            f"one of {VELOCITY_ESTIMATORS}",
+        )
+        check(
+            "velocity_bandwidth",
+            finite(self.velocity_bandwidth) and self.velocity_bandwidth > 0,
+            "a bandwidth > 0 rad/s (at most 2/T)",
+        )
+        check(
+            "difference_window",
+            isinstance(self.difference_window, int) and 1 <= self.difference_window <= 100_000,
+            "an integer number of periods in [1, 100000]",
+        )
+        check(
+            "acceleration_bandwidth",
+            finite(self.acceleration_bandwidth) and self.acceleration_bandwidth > 0,
+            "a bandwidth > 0 rad/s (at most 2/T)",
+        )
         for name in ("tire_counts_per_revolution", "roller_counts_per_revolution"):
             value = getattr(self, name)
-            check(name, isinstance(value, int) and 0 <= value <= 1 << 31, "0 (the device's) or counts in [1, 2^31]")
-        check("over_current_limit", finite(self.over_current_limit) and self.over_current_limit >= 0,
-              "0 (1.2 x current_limit) or a current > 0 A")
+            check(
+                name,
+                isinstance(value, int) and 0 <= value <= 1 << 31,
+                "0 (the device's) or counts in [1, 2^31]",
+            )
+        check(
+            "over_current_limit",
+            finite(self.over_current_limit) and self.over_current_limit >= 0,
+            "0 (1.2 x current_limit) or a current > 0 A",
+        )
         for name in ("tire_speed_limit", "roller_speed_limit"):
-            check(name, finite(getattr(self, name)) and getattr(self, name) > 0, "a speed > 0 rad/s")
-        check("reset_speed_tolerance", finite(self.reset_speed_tolerance) and self.reset_speed_tolerance >= 0,
-              "a speed >= 0 rad/s")
-        if finite(self.command_timeout) and finite(self.device_watchdog_timeout) and \
-                self.command_timeout > 0 and self.device_watchdog_timeout > 0 and \
-                self.device_watchdog_timeout <= self.command_timeout:
-            found.append(f"'device_watchdog_timeout' = {self.device_watchdog_timeout} s must exceed "
-                         f"'command_timeout' = {self.command_timeout} s (the driver answers 0 V itself first)")
+            check(
+                name, finite(getattr(self, name)) and getattr(self, name) > 0, "a speed > 0 rad/s"
+            )
+        check(
+            "reset_speed_tolerance",
+            finite(self.reset_speed_tolerance) and self.reset_speed_tolerance >= 0,
+            "a speed >= 0 rad/s",
+        )
+        if (
+            finite(self.command_timeout)
+            and finite(self.device_watchdog_timeout)
+            and self.command_timeout > 0
+            and self.device_watchdog_timeout > 0
+            and self.device_watchdog_timeout <= self.command_timeout
+        ):
+            found.append(
+                f"'device_watchdog_timeout' = {self.device_watchdog_timeout} s must exceed "
+                f"'command_timeout' = {self.command_timeout} s (the driver answers 0 V itself first)"
+            )
         return found
 
     def __post_init__(self) -> None:
@@ -231,16 +269,16 @@ class PlantSample:
 class DriverCounters:
     samples_received: int = 0
     samples_published: int = 0
-    lost_samples: int = 0          # gaps in the sample counter (frames lost or rejected)
+    lost_samples: int = 0  # gaps in the sample counter (frames lost or rejected)
     out_of_order_samples: int = 0  # a sample counter not newer than the last
-    republished_samples: int = 0   # the first sample after a reset, unanswered, published again
-    implausible_samples: int = 0   # counts implying impossible speeds
-    warmup_samples: int = 0        # not published while the estimators settle after a reconnect
+    republished_samples: int = 0  # the first sample after a reset, unanswered, published again
+    implausible_samples: int = 0  # counts implying impossible speeds
+    warmup_samples: int = 0  # not published while the estimators settle after a reconnect
     commands_forwarded: int = 0
-    ignored_commands: int = 0      # not running or not connected
-    stale_commands: int = 0        # for a step before the last reset/reconnect, or already answered
-    unexpected_commands: int = 0   # for a step not published yet
-    late_commands: int = 0         # answered an older step than the last published
+    ignored_commands: int = 0  # not running or not connected
+    stale_commands: int = 0  # for a step before the last reset/reconnect, or already answered
+    unexpected_commands: int = 0  # for a step not published yet
+    late_commands: int = 0  # answered an older step than the last published
     send_failures: int = 0
     device_fault_events: int = 0
     reconnects: int = 0
@@ -278,9 +316,15 @@ class DriverCore:
         clock: monotonic wall clock [s].
     """
 
-    def __init__(self, params: BenchParameters, settings: DriverSettings | None = None, *,
-                 send: Callable[[Packet], None], on_event: Callable[[str, str], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        params: BenchParameters,
+        settings: DriverSettings | None = None,
+        *,
+        send: Callable[[Packet], None],
+        on_event: Callable[[str, str], None] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.params = params
         self.settings = settings if settings is not None else DriverSettings()
         self._send_packet = send
@@ -288,10 +332,15 @@ class DriverCore:
         self.clock = clock
         s = self.settings
         over_current = s.over_current_limit or 1.2 * params.current_limit
-        self.supervisor = SafetySupervisor(SafetyLimits(
-            supply_voltage=params.supply_voltage, current_limit=over_current,
-            tire_speed_limit=s.tire_speed_limit, roller_speed_limit=s.roller_speed_limit,
-            command_timeout=s.command_timeout or REALTIME_TIMEOUT_PERIODS * 1e-3))
+        self.supervisor = SafetySupervisor(
+            SafetyLimits(
+                supply_voltage=params.supply_voltage,
+                current_limit=over_current,
+                tire_speed_limit=s.tire_speed_limit,
+                roller_speed_limit=s.roller_speed_limit,
+                command_timeout=s.command_timeout or REALTIME_TIMEOUT_PERIODS * 1e-3,
+            )
+        )
         self.counters = DriverCounters()
         self.lock = threading.RLock()
         self.info: InfoPacket | None = None
@@ -340,15 +389,19 @@ class DriverCore:
         """
         s = self.settings
         problems = []
-        for name, reported in (("tire_counts_per_revolution", info.tire_counts_per_revolution),
-                               ("roller_counts_per_revolution", info.roller_counts_per_revolution)):
+        for name, reported in (
+            ("tire_counts_per_revolution", info.tire_counts_per_revolution),
+            ("roller_counts_per_revolution", info.roller_counts_per_revolution),
+        ):
             wanted = getattr(s, name)
             if reported < 1:
                 problems.append(f"device reports {name} = {reported}")
             elif wanted and wanted != reported:
                 problems.append(f"'{name}' is {wanted} but the device reports {reported}")
         if not 100 <= info.control_period_us <= 100_000:
-            problems.append(f"device control period {info.control_period_us} µs is outside [100, 100000] µs")
+            problems.append(
+                f"device control period {info.control_period_us} µs is outside [100, 100000] µs"
+            )
         if problems:
             raise DeviceMismatch("refusing the device: " + "; ".join(problems))
         period = info.control_period_us * 1e-6
@@ -357,7 +410,9 @@ class DriverCore:
         watchdog = s.device_watchdog_timeout or max(0.05, 2.0 * timeout)
         watchdog = min(max(watchdog, WATCHDOG_LIMITS[0]), WATCHDOG_LIMITS[1])
         if watchdog <= timeout:
-            raise DeviceMismatch(f"device watchdog {watchdog} s must exceed the command timeout {timeout} s")
+            raise DeviceMismatch(
+                f"device watchdog {watchdog} s must exceed the command timeout {timeout} s"
+            )
         return round(watchdog * 1e3)
 
     def _command_timeout(self, period: float, host_paced: bool) -> float:
@@ -372,8 +427,12 @@ class DriverCore:
         self._estimators = {
             "tire": make_velocity_estimator(s.velocity_estimator, tire, period, **fast),
             "roller": make_velocity_estimator(s.velocity_estimator, roller, period, **fast),
-            "tire_slow": make_velocity_estimator("kalman", tire, period, bandwidth=s.acceleration_bandwidth),
-            "roller_slow": make_velocity_estimator("kalman", roller, period, bandwidth=s.acceleration_bandwidth),
+            "tire_slow": make_velocity_estimator(
+                "kalman", tire, period, bandwidth=s.acceleration_bandwidth
+            ),
+            "roller_slow": make_velocity_estimator(
+                "kalman", roller, period, bandwidth=s.acceleration_bandwidth
+            ),
         }
 
     @property
@@ -396,7 +455,9 @@ class DriverCore:
             self.period = info.control_period_us * 1e-6
             self.host_paced = bool(info.capabilities & Capability.HOST_PACED)
             self.supervisor.limits = dataclasses.replace(
-                self.supervisor.limits, command_timeout=self._command_timeout(self.period, self.host_paced))
+                self.supervisor.limits,
+                command_timeout=self._command_timeout(self.period, self.host_paced),
+            )
             self._make_estimators(info)
             self.supervisor.forget_command()
             self._command_seq = 0  # HELLO started a new session on the device
@@ -413,7 +474,9 @@ class DriverCore:
                 self.counters.reconnects += 1
             elif self.settings.autostart:
                 # Step 0 once the estimators have settled on the samples before it.
-                self._rebase = _Rebase((info.sample + self.warmup_samples) % UINT32_MODULUS, 0, 0.0, None)
+                self._rebase = _Rebase(
+                    (info.sample + self.warmup_samples) % UINT32_MODULUS, 0, 0.0, None
+                )
                 self.running = True
             self.connected = True
 
@@ -440,19 +503,28 @@ class DriverCore:
                 self._on_ack(packet)
             elif isinstance(packet, FaultPacket):
                 self.counters.device_fault_events += 1
-                self._on_event("device_fault", f"device raised {Fault(packet.raised)!r} at sample "
-                                               f"{packet.sample}; latched: {Fault(packet.faults)!r}")
+                self._on_event(
+                    "device_fault",
+                    f"device raised {Fault(packet.raised)!r} at sample "
+                    f"{packet.sample}; latched: {Fault(packet.faults)!r}",
+                )
         return None
 
     def _plausible(self, packet: StatePacket, samples: int) -> bool:
         tire, roller = self._estimators["tire"], self._estimators["roller"]
-        for estimator, raw, limit in ((tire, packet.tire_count, self.settings.tire_speed_limit),
-                                      (roller, packet.roller_count, self.settings.roller_speed_limit)):
+        for estimator, raw, limit in (
+            (tire, packet.tire_count, self.settings.tire_speed_limit),
+            (roller, packet.roller_count, self.settings.roller_speed_limit),
+        ):
             previous = estimator.last_count
             if previous is None:
                 continue
-            speed = abs(counter_delta(raw, previous)) * 2.0 * math.pi / (
-                estimator.counts_per_revolution * samples * self.period)
+            speed = (
+                abs(counter_delta(raw, previous))
+                * 2.0
+                * math.pi
+                / (estimator.counts_per_revolution * samples * self.period)
+            )
             if speed > PLAUSIBLE_SPEED_FACTOR * limit:
                 return False
         return True
@@ -483,9 +555,16 @@ class DriverCore:
         self.device_faults = packet.faults
         self.device_rx_errors = packet.rx_errors
         if new_faults:
-            self._on_event("device_fault", f"device reports {Fault(new_faults)!r} (latched {Fault(packet.faults)!r})")
-        for name, raw in (("tire", packet.tire_count), ("roller", packet.roller_count),
-                          ("tire_slow", packet.tire_count), ("roller_slow", packet.roller_count)):
+            self._on_event(
+                "device_fault",
+                f"device reports {Fault(new_faults)!r} (latched {Fault(packet.faults)!r})",
+            )
+        for name, raw in (
+            ("tire", packet.tire_count),
+            ("roller", packet.roller_count),
+            ("tire_slow", packet.tire_count),
+            ("roller_slow", packet.roller_count),
+        ):
             estimator = self._estimators[name]
             if first or not estimator.initialised:
                 estimator.reset(raw)
@@ -512,15 +591,23 @@ class DriverCore:
         current = float(s.current_calibration.to_value(packet.current_raw))
         load_valid = bool(packet.status & Status.LOAD_VALID)
         torque_valid = bool(packet.status & Status.TORQUE_VALID)
-        normal_load = float(s.load_calibration.to_value(packet.normal_load_raw)) if load_valid else p.normal_load
+        normal_load = (
+            float(s.load_calibration.to_value(packet.normal_load_raw))
+            if load_valid
+            else p.normal_load
+        )
         if not (math.isfinite(normal_load) and normal_load > 0.0):
             normal_load, load_valid = p.normal_load, False
         if torque_valid:
             torque = float(s.torque_calibration.to_value(packet.torque_raw))
-            mu = friction_from_shaft_torque(p, estimators["tire_slow"].acceleration, torque, normal_load)
+            mu = friction_from_shaft_torque(
+                p, estimators["tire_slow"].acceleration, torque, normal_load
+            )
             source = FrictionSource.MEASURED if load_valid else FrictionSource.ESTIMATED
         else:
-            mu = friction_from_roller(p, roller_speed, estimators["roller_slow"].acceleration, normal_load)
+            mu = friction_from_roller(
+                p, roller_speed, estimators["roller_slow"].acceleration, normal_load
+            )
             source = FrictionSource.ESTIMATED
 
         self.supervisor.check_measurements(current, tire_speed, roller_speed)
@@ -529,15 +616,24 @@ class DriverCore:
             self._fresh_from_step = step
             self._fresh_pending = False
         sample = PlantSample(
-            step=step, time=self._base_time + (step - self._base_step) * self.period, sample=packet.sample,
-            tire_speed=tire_speed, roller_speed=roller_speed, current=current,
-            applied_voltage=float(packet.applied_voltage), status=self.last_status,
+            step=step,
+            time=self._base_time + (step - self._base_step) * self.period,
+            sample=packet.sample,
+            tire_speed=tire_speed,
+            roller_speed=roller_speed,
+            current=current,
+            applied_voltage=float(packet.applied_voltage),
+            status=self.last_status,
             emergency_stop_latched=self.supervisor.emergency_stop_latched,
-            over_current_tripped=self.supervisor.over_current_tripped or bool(packet.faults & Fault.OVER_CURRENT),
+            over_current_tripped=self.supervisor.over_current_tripped
+            or bool(packet.faults & Fault.OVER_CURRENT),
             over_speed_tripped=self.supervisor.over_speed_tripped,
             counters=dataclasses.replace(self.supervisor.counters),
-            friction_coefficient=mu, friction_source=source, normal_load=normal_load,
-            device_faults=packet.faults)
+            friction_coefficient=mu,
+            friction_source=source,
+            normal_load=normal_load,
+            device_faults=packet.faults,
+        )
         self.last_step = step
         self._pending_step = step
         self.counters.samples_published += 1
@@ -547,9 +643,13 @@ class DriverCore:
         return sample
 
     def _first_sample_unanswered(self, now: float) -> bool:
-        return (self.host_paced and self.awaiting_first_command and self._last_published is not None
-                and self._last_published.sample == self._last_sample
-                and now - self._first_sample_time >= FIRST_SAMPLE_REPUBLISH_INTERVAL)
+        return (
+            self.host_paced
+            and self.awaiting_first_command
+            and self._last_published is not None
+            and self._last_published.sample == self._last_sample
+            and now - self._first_sample_time >= FIRST_SAMPLE_REPUBLISH_INTERVAL
+        )
 
     def _apply_rebase(self, rebase: _Rebase, packet: StatePacket) -> None:
         """The reset (or autostart) takes effect at this sample: it maps to the requested step."""
@@ -564,10 +664,12 @@ class DriverCore:
         self.last_step = None
         if rebase.warm_speeds is not None:
             # The device jumped to the requested speeds (SET_STATE): start the filters there.
-            for name, raw, speed in (("tire", packet.tire_count, rebase.warm_speeds[0]),
-                                     ("roller", packet.roller_count, rebase.warm_speeds[1]),
-                                     ("tire_slow", packet.tire_count, rebase.warm_speeds[0]),
-                                     ("roller_slow", packet.roller_count, rebase.warm_speeds[1])):
+            for name, raw, speed in (
+                ("tire", packet.tire_count, rebase.warm_speeds[0]),
+                ("roller", packet.roller_count, rebase.warm_speeds[1]),
+                ("tire_slow", packet.tire_count, rebase.warm_speeds[0]),
+                ("roller_slow", packet.roller_count, rebase.warm_speeds[1]),
+            ):
                 self._estimators[name].reset(raw, speed)
             self._warmup_remaining = 0
 
@@ -595,8 +697,12 @@ class DriverCore:
 
     def _send_decision(self, step: int, status: SafetyStatus) -> None:
         self._command_seq = (self._command_seq + 1) % UINT32_MODULUS
-        packet = CommandPacket(self._command_seq, self._sample_of(step), int(CommandMode.VOLTAGE),
-                               status.applied_voltage)
+        packet = CommandPacket(
+            self._command_seq,
+            self._sample_of(step),
+            int(CommandMode.VOLTAGE),
+            status.applied_voltage,
+        )
         self.last_status = status
         self._last_sent_voltage = status.applied_voltage
         try:
@@ -612,8 +718,9 @@ class DriverCore:
             if not (self.connected and self.running) or self.last_step is None:
                 c.ignored_commands += 1
                 return False
-            if step < self._fresh_from_step or (self._last_answered_step is not None
-                                                 and step <= self._last_answered_step):
+            if step < self._fresh_from_step or (
+                self._last_answered_step is not None and step <= self._last_answered_step
+            ):
                 c.stale_commands += 1
                 return False
             if step > self.last_step:
@@ -662,8 +769,17 @@ class DriverCore:
         self.poll()
 
     # -- reset -----------------------------------------------------------------------
-    def reset(self, *, tire_speed: float, roller_speed: float, current: float, steady: bool,
-              step: int, time_: float, timeout: float = 2.0) -> tuple[bool, str]:
+    def reset(
+        self,
+        *,
+        tire_speed: float,
+        roller_speed: float,
+        current: float,
+        steady: bool,
+        step: int,
+        time_: float,
+        timeout: float = 2.0,
+    ) -> tuple[bool, str]:
         """Reset the bench for a run starting at ``step``, ``time_`` (module docstring)."""
         values = (tire_speed, roller_speed, current, time_)
         if not all(math.isfinite(v) for v in values):
@@ -682,16 +798,23 @@ class DriverCore:
                         f"reset refused: this device cannot be set to a state (no SET_STATE) and the bench "
                         f"runs at omega1 = {measured[0]:.3f}, omega2 = {measured[1]:.3f} rad/s, not the "
                         f"requested {tire_speed:.3f}, {roller_speed:.3f} rad/s (tolerance "
-                        f"{self.settings.reset_speed_tolerance} rad/s): bring the bench there first")
+                        f"{self.settings.reset_speed_tolerance} rad/s): bring the bench there first"
+                    )
             operation = _ResetOperation(
-                clear_seq=self.next_request_seq(), set_seq=self.next_request_seq() if settable else None,
-                step=step, time=time_, warm_speeds=(tire_speed, roller_speed) if settable else None)
+                clear_seq=self.next_request_seq(),
+                set_seq=self.next_request_seq() if settable else None,
+                step=step,
+                time=time_,
+                warm_speeds=(tire_speed, roller_speed) if settable else None,
+            )
             self._reset_operation = operation
         try:
             self._send_packet(ClearFaultsPacket(operation.clear_seq, int(STOPPING_FAULTS)))
             if operation.set_seq is not None:
                 flags = SetStateFlags.FRICTION_AT_STEADY_STATE if steady else SetStateFlags(0)
-                self._send_packet(SetStatePacket(operation.set_seq, tire_speed, roller_speed, current, int(flags)))
+                self._send_packet(
+                    SetStatePacket(operation.set_seq, tire_speed, roller_speed, current, int(flags))
+                )
         except LinkError as error:
             with self.lock:
                 self._reset_operation = None
@@ -712,7 +835,9 @@ class DriverCore:
             return
         if ack.result != AckResult.OK:
             self._reset_operation = None
-            operation.message = f"reset failed: the device answered {AckResult(ack.result).name} to seq {ack.seq}"
+            operation.message = (
+                f"reset failed: the device answered {AckResult(ack.result).name} to seq {ack.seq}"
+            )
             operation.done.set()
             return
         if ack.seq != final_seq:
@@ -723,10 +848,18 @@ class DriverCore:
         self.running = True
         self.awaiting_first_command = self.host_paced
         self._last_published = None
-        self.last_status = SafetyStatus(emergency_stop_latched=self.supervisor.emergency_stop_latched)
+        self.last_status = SafetyStatus(
+            emergency_stop_latched=self.supervisor.emergency_stop_latched
+        )
         self._last_sent_voltage = None
         operation.success = True
-        operation.message = (f"bench reset at step {operation.step}, t = {operation.time} s from device sample "
-                             f"{ack.sample}: " + ("state set by the device simulator" if operation.warm_speeds
-                                                  else "trips and faults cleared (hardware: state as measured)"))
+        operation.message = (
+            f"bench reset at step {operation.step}, t = {operation.time} s from device sample "
+            f"{ack.sample}: "
+            + (
+                "state set by the device simulator"
+                if operation.warm_speeds
+                else "trips and faults cleared (hardware: state as measured)"
+            )
+        )
         operation.done.set()

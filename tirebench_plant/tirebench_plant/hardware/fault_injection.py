@@ -78,7 +78,9 @@ class FrameCorruption:
 
     def _flip(self, frame: bytes) -> bytes:
         body = bytearray(frame[:-1])
-        positions = self._rng.choice(len(body) * 8, size=int(self._rng.integers(1, 4)), replace=False)
+        positions = self._rng.choice(
+            len(body) * 8, size=int(self._rng.integers(1, 4)), replace=False
+        )
         for position in positions:
             body[position // 8] ^= 1 << (position % 8)
         return bytes(body) + FRAME_DELIMITER
@@ -88,13 +90,15 @@ class FrameCorruption:
         return frame[:keep] + FRAME_DELIMITER
 
     def _garbage(self, frame: bytes) -> bytes:
-        burst = self._rng.integers(0, 256, size=int(self._rng.integers(1, 40)), dtype=np.uint8).tobytes()
+        burst = self._rng.integers(
+            0, 256, size=int(self._rng.integers(1, 40)), dtype=np.uint8
+        ).tobytes()
         return burst + FRAME_DELIMITER + frame
 
     def _wrong_version(self, frame: bytes) -> bytes:
         payload = bytearray(cobs.decode(frame[:-1]))
         payload[0] = (PROTOCOL_VERSION + 1 + int(self._rng.integers(0, 254))) % 256 or 2
-        content = bytes(payload[:-CRC.size])
+        content = bytes(payload[: -CRC.size])
         assert len(content) >= HEADER.size
         return cobs.encode(content + CRC.pack(crc16(content))) + FRAME_DELIMITER
 
@@ -113,7 +117,7 @@ class StreamCorruptor:
             end = self._partial.find(FRAME_DELIMITER)
             if end < 0:
                 break
-            frame = bytes(self._partial[:end + 1])
-            del self._partial[:end + 1]
+            frame = bytes(self._partial[: end + 1])
+            del self._partial[: end + 1]
             out += self.corruption.corrupt(frame) if end > 0 else frame
         return bytes(out)

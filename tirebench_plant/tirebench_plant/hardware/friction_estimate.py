@@ -42,16 +42,22 @@ def _check_load(normal_load: float) -> None:
         raise ValueError(f"normal load F_n must be a finite number > 0 N, got {normal_load!r}")
 
 
-def friction_from_shaft_torque(params: BenchParameters, tire_acceleration: float, shaft_torque: float,
-                               normal_load: float) -> float:
+def friction_from_shaft_torque(
+    params: BenchParameters, tire_acceleration: float, shaft_torque: float, normal_load: float
+) -> float:
     """μ = (I1·dω1/dt − T_s)/(F_n·R1) (module docstring); dω1/dt [rad/s²], T_s [N·m], F_n [N]."""
     _check_load(normal_load)
-    return (params.tire_inertia * tire_acceleration - shaft_torque) / (normal_load * params.tire_radius)
+    return (params.tire_inertia * tire_acceleration - shaft_torque) / (
+        normal_load * params.tire_radius
+    )
 
 
-def friction_from_roller(params: BenchParameters, roller_speed: float, roller_acceleration: float,
-                         normal_load: float) -> float:
+def friction_from_roller(
+    params: BenchParameters, roller_speed: float, roller_acceleration: float, normal_load: float
+) -> float:
     """μ = −(I2·dω2/dt + T_load(ω2))/(F_n·R2) (module docstring); ω2 [rad/s], dω2/dt [rad/s²], F_n [N]."""
     _check_load(normal_load)
     load = float(roller_load_torque(params, roller_speed))
-    return -(params.roller_inertia * roller_acceleration + load) / (normal_load * params.roller_radius)
+    return -(params.roller_inertia * roller_acceleration + load) / (
+        normal_load * params.roller_radius
+    )

@@ -58,8 +58,14 @@ class DeviceLink:
         handshake_timeout: longest wait for each handshake answer [s].
     """
 
-    def __init__(self, path: str, *, baudrate: int = 921600, read_timeout: float = 0.002,
-                 handshake_timeout: float = 0.5) -> None:
+    def __init__(
+        self,
+        path: str,
+        *,
+        baudrate: int = 921600,
+        read_timeout: float = 0.002,
+        handshake_timeout: float = 0.5,
+    ) -> None:
         self.path = str(path)
         self.baudrate = int(baudrate)
         self.read_timeout = float(read_timeout)
@@ -86,8 +92,13 @@ class DeviceLink:
         """
         self.close()
         try:
-            port = serial.Serial(self.path, self.baudrate, timeout=self.read_timeout,
-                                 write_timeout=1.0, exclusive=True)
+            port = serial.Serial(
+                self.path,
+                self.baudrate,
+                timeout=self.read_timeout,
+                write_timeout=1.0,
+                exclusive=True,
+            )
         except (serial.SerialException, OSError, ValueError) as error:
             raise LinkError(f"cannot open {self.path}: {error}") from error
         self._port = port
@@ -100,8 +111,10 @@ class DeviceLink:
         self.send(HelloPacket(PROTOCOL_VERSION, nonce))
         info = self.wait_for(lambda p: isinstance(p, InfoPacket), self.handshake_timeout)
         if info is None:
-            self._fail(f"{self.path}: no INFO answer to HELLO within {self.handshake_timeout} s "
-                       f"(rejected frames: {self.decoder.counters.frames_rejected})")
+            self._fail(
+                f"{self.path}: no INFO answer to HELLO within {self.handshake_timeout} s "
+                f"(rejected frames: {self.decoder.counters.frames_rejected})"
+            )
         assert isinstance(info, InfoPacket)
         self.info = info
         self.counters.connects += 1
@@ -114,13 +127,19 @@ class DeviceLink:
             LinkError: no ACK in time, or the device refused (result ≠ OK).
         """
         self.send(packet)
-        ack = self.wait_for(lambda p: isinstance(p, AckPacket) and p.request_type == packet.TYPE and p.seq == seq,
-                            self.handshake_timeout if timeout is None else timeout)
+        ack = self.wait_for(
+            lambda p: isinstance(p, AckPacket) and p.request_type == packet.TYPE and p.seq == seq,
+            self.handshake_timeout if timeout is None else timeout,
+        )
         if ack is None:
-            self._fail(f"{self.path}: no ACK to {packet.TYPE.name} within {self.handshake_timeout} s")
+            self._fail(
+                f"{self.path}: no ACK to {packet.TYPE.name} within {self.handshake_timeout} s"
+            )
         assert isinstance(ack, AckPacket)
         if ack.result != AckResult.OK:
-            self._fail(f"{self.path}: device refused {packet.TYPE.name}: {AckResult(ack.result).name}")
+            self._fail(
+                f"{self.path}: device refused {packet.TYPE.name}: {AckResult(ack.result).name}"
+            )
         return ack
 
     def wait_for(self, predicate: Callable[[Packet], bool], timeout: float) -> Packet | None:
@@ -179,4 +198,6 @@ class DeviceLink:
 
 
 def is_ack_for(packet: Packet, request_type: PacketType, seq: int) -> bool:
-    return isinstance(packet, AckPacket) and packet.request_type == request_type and packet.seq == seq
+    return (
+        isinstance(packet, AckPacket) and packet.request_type == request_type and packet.seq == seq
+    )

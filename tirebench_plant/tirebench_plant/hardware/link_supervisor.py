@@ -35,13 +35,22 @@ from .protocol import ClearFaultsPacket, ConfigureFlags, ConfigurePacket, Fault,
 class LinkSupervisor:
     """See the module docstring."""
 
-    def __init__(self, link: DeviceLink, core: DriverCore, *,
-                 on_sample: Callable[[PlantSample], None],
-                 on_event: Callable[[str, str], None] | None = None,
-                 reconnect_interval: float = 0.2, link_timeout: float = 1.0,
-                 heartbeat_interval: float = 0.1) -> None:
-        for name, value in (("reconnect_interval", reconnect_interval), ("link_timeout", link_timeout),
-                            ("heartbeat_interval", heartbeat_interval)):
+    def __init__(
+        self,
+        link: DeviceLink,
+        core: DriverCore,
+        *,
+        on_sample: Callable[[PlantSample], None],
+        on_event: Callable[[str, str], None] | None = None,
+        reconnect_interval: float = 0.2,
+        link_timeout: float = 1.0,
+        heartbeat_interval: float = 0.1,
+    ) -> None:
+        for name, value in (
+            ("reconnect_interval", reconnect_interval),
+            ("link_timeout", link_timeout),
+            ("heartbeat_interval", heartbeat_interval),
+        ):
             if not (value > 0 and value < 3600):
                 raise ValueError(f"{name} must be in (0, 3600) s, got {value!r}")
         self.link = link
@@ -80,14 +89,18 @@ class LinkSupervisor:
             self.state_since = time.monotonic()
             try:
                 self.on_event(state, message)
-            except Exception as error:  # a reporting failure (e.g. ROS shutting down) must not stop the link
+            except (
+                Exception
+            ) as error:  # a reporting failure (e.g. ROS shutting down) must not stop the link
                 self.error = error
 
     def _run_guarded(self) -> None:
         while not self._stop.is_set():
             try:
                 self._run()
-            except Exception as error:  # never let the link thread die: report, drop the link, go on
+            except (
+                Exception
+            ) as error:  # never let the link thread die: report, drop the link, go on
                 self.error = error
                 self.link.close()
                 self.core.on_disconnected()
@@ -105,21 +118,30 @@ class LinkSupervisor:
             link.request(ClearFaultsPacket(seq, int(Fault.WATCHDOG)), seq)
         except LinkError as error:
             link.close()
-            self._set_state("disconnected", f"device {link.path} not available: {error}; "
-                                            f"retrying every {self.reconnect_interval:g} s")
+            self._set_state(
+                "disconnected",
+                f"device {link.path} not available: {error}; "
+                f"retrying every {self.reconnect_interval:g} s",
+            )
             return False
         core.on_connected(info)
-        self._set_state("connected", (
-            f"connected to {link.path}: firmware {info.firmware_version >> 8}.{info.firmware_version & 0xFF}, "
-            f"period {info.control_period_us} us, encoders {info.tire_counts_per_revolution}/"
-            f"{info.roller_counts_per_revolution} counts/rev, watchdog {watchdog_ms} ms; 0 V until commanded afresh"))
+        self._set_state(
+            "connected",
+            (
+                f"connected to {link.path}: firmware {info.firmware_version >> 8}.{info.firmware_version & 0xFF}, "
+                f"period {info.control_period_us} us, encoders {info.tire_counts_per_revolution}/"
+                f"{info.roller_counts_per_revolution} counts/rev, watchdog {watchdog_ms} ms; 0 V until commanded afresh"
+            ),
+        )
         return True
 
     def _lost(self, reason: str) -> None:
         self.link.close()
         self.core.on_disconnected()
-        self._set_state("disconnected", f"device {self.link.path} lost: {reason}; "
-                                        f"retrying every {self.reconnect_interval:g} s")
+        self._set_state(
+            "disconnected",
+            f"device {self.link.path} lost: {reason}; retrying every {self.reconnect_interval:g} s",
+        )
 
     def _run(self) -> None:
         link, core = self.link, self.core

@@ -21,6 +21,7 @@ from .driver_core import DriverCore, DriverSettings, PlantSample
 from .fault_injection import FrameCorruption, StreamCorruptor
 from .link import LinkError
 from .protocol import (
+    PROTOCOL_VERSION,
     AckPacket,
     ClearFaultsPacket,
     ConfigureFlags,
@@ -31,7 +32,6 @@ from .protocol import (
     HelloPacket,
     InfoPacket,
     Packet,
-    PROTOCOL_VERSION,
     encode_frame,
 )
 
@@ -48,14 +48,26 @@ class LoopbackBench:
         record: keep the firmware's per-sample truth.
     """
 
-    def __init__(self, params: BenchParameters, device: DeviceConfig | None = None,
-                 settings: DriverSettings | None = None, *, corrupt_output: FrameCorruption | None = None,
-                 corrupt_input: FrameCorruption | None = None, record: bool = True) -> None:
+    def __init__(
+        self,
+        params: BenchParameters,
+        device: DeviceConfig | None = None,
+        settings: DriverSettings | None = None,
+        *,
+        corrupt_output: FrameCorruption | None = None,
+        corrupt_input: FrameCorruption | None = None,
+        record: bool = True,
+    ) -> None:
         self.firmware = DeviceFirmware(params, device, record=record)
         self.now = 0.0
         self.events: list[tuple[str, str]] = []
-        self.core = DriverCore(params, settings, send=self._send, clock=lambda: self.now,
-                               on_event=lambda kind, message: self.events.append((kind, message)))
+        self.core = DriverCore(
+            params,
+            settings,
+            send=self._send,
+            clock=lambda: self.now,
+            on_event=lambda kind, message: self.events.append((kind, message)),
+        )
         self.decoder = FrameDecoder(accept=Direction.DEVICE_TO_HOST)
         self.corrupt_output = StreamCorruptor(corrupt_output) if corrupt_output else None
         self.corrupt_input = StreamCorruptor(corrupt_input) if corrupt_input else None
@@ -110,8 +122,12 @@ class LoopbackBench:
         info = self._request(HelloPacket(PROTOCOL_VERSION, 1), InfoPacket)
         assert isinstance(info, InfoPacket)
         watchdog_ms = self.core.session_watchdog_ms(info)
-        for packet in (ConfigurePacket(self.core.next_request_seq(), watchdog_ms, int(ConfigureFlags.STREAMING)),
-                       ClearFaultsPacket(self.core.next_request_seq(), int(Fault.WATCHDOG))):
+        for packet in (
+            ConfigurePacket(
+                self.core.next_request_seq(), watchdog_ms, int(ConfigureFlags.STREAMING)
+            ),
+            ClearFaultsPacket(self.core.next_request_seq(), int(Fault.WATCHDOG)),
+        ):
             ack = self._request(packet, AckPacket)
             assert isinstance(ack, AckPacket) and ack.result == 0, ack
         self.core.on_connected(info)
@@ -125,10 +141,25 @@ class LoopbackBench:
         self.core.on_disconnected()
         self.decoder.reset()
 
-    def reset(self, tire_speed: float, roller_speed: float, current: float, *, steady: bool = True,
-              step: int = 0, time: float = 0.0) -> tuple[bool, str]:
-        return self.core.reset(tire_speed=tire_speed, roller_speed=roller_speed, current=current,
-                               steady=steady, step=step, time_=time, timeout=0.0)
+    def reset(
+        self,
+        tire_speed: float,
+        roller_speed: float,
+        current: float,
+        *,
+        steady: bool = True,
+        step: int = 0,
+        time: float = 0.0,
+    ) -> tuple[bool, str]:
+        return self.core.reset(
+            tire_speed=tire_speed,
+            roller_speed=roller_speed,
+            current=current,
+            steady=steady,
+            step=step,
+            time_=time,
+            timeout=0.0,
+        )
 
     # -- time --------------------------------------------------------------------------
     def report(self) -> list[PlantSample]:

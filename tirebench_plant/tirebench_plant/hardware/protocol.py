@@ -80,42 +80,48 @@ def direction_of(packet_type: int) -> Direction:
 class Capability(enum.IntFlag):
     """INFO.capabilities: what the device has and does."""
 
-    LOAD_CELL = 0x0001        # normal-load readings in STATE are valid
-    TORQUE_SENSOR = 0x0002    # shaft-torque readings in STATE are valid
-    SET_STATE = 0x0004        # accepts SET_STATE (simulators only)
-    HOST_PACED = 0x0008       # a simulator that waits for the answer to each sample
-    DUTY_COMMANDS = 0x0010    # accepts COMMAND mode DUTY
+    LOAD_CELL = 0x0001  # normal-load readings in STATE are valid
+    TORQUE_SENSOR = 0x0002  # shaft-torque readings in STATE are valid
+    SET_STATE = 0x0004  # accepts SET_STATE (simulators only)
+    HOST_PACED = 0x0008  # a simulator that waits for the answer to each sample
+    DUTY_COMMANDS = 0x0010  # accepts COMMAND mode DUTY
 
 
 class Status(enum.IntFlag):
     """STATE.status: the device's operating state for this sample."""
 
-    MOTOR_ENABLED = 0x0001    # the last period applied a host command (not a stop)
+    MOTOR_ENABLED = 0x0001  # the last period applied a host command (not a stop)
     LOAD_VALID = 0x0002
     TORQUE_VALID = 0x0004
     STREAMING = 0x0008
-    HOLDING = 0x0010          # host-paced simulator frozen after SET_STATE until commanded
+    HOLDING = 0x0010  # host-paced simulator frozen after SET_STATE until commanded
 
 
 class Fault(enum.IntFlag):
     """STATE.faults / FAULT.faults: latched faults; each stops the motor until cleared."""
 
-    WATCHDOG = 0x0001         # no valid COMMAND within the watchdog timeout
-    OVER_CURRENT = 0x0002     # hardware current comparator
-    UNDER_VOLTAGE = 0x0004    # motor supply below its minimum
-    ENCODER = 0x0008          # encoder signal error (illegal quadrature transition)
+    WATCHDOG = 0x0001  # no valid COMMAND within the watchdog timeout
+    OVER_CURRENT = 0x0002  # hardware current comparator
+    UNDER_VOLTAGE = 0x0004  # motor supply below its minimum
+    ENCODER = 0x0008  # encoder signal error (illegal quadrature transition)
     COMMAND_INVALID = 0x0010  # a COMMAND value was not finite or had an unknown mode
     OVER_TEMPERATURE = 0x0020
 
 
 #: Faults that stop the motor (all of them) and the one a reconnect clears.
-STOPPING_FAULTS = Fault.WATCHDOG | Fault.OVER_CURRENT | Fault.UNDER_VOLTAGE | Fault.ENCODER | \
-    Fault.COMMAND_INVALID | Fault.OVER_TEMPERATURE
+STOPPING_FAULTS = (
+    Fault.WATCHDOG
+    | Fault.OVER_CURRENT
+    | Fault.UNDER_VOLTAGE
+    | Fault.ENCODER
+    | Fault.COMMAND_INVALID
+    | Fault.OVER_TEMPERATURE
+)
 
 
 class CommandMode(enum.IntEnum):
-    VOLTAGE = 0   # value in volts
-    DUTY = 1      # value in [-1, 1] of the supply voltage
+    VOLTAGE = 0  # value in volts
+    DUTY = 1  # value in [-1, 1] of the supply voltage
 
 
 class AckResult(enum.IntEnum):
@@ -136,14 +142,14 @@ class SetStateFlags(enum.IntFlag):
 class RejectReason(str, enum.Enum):
     """Why a received frame was not accepted (one counter each)."""
 
-    COBS = "cobs"                   # not valid COBS
-    TOO_SHORT = "too_short"         # shorter than header + CRC
-    OVERSIZE = "oversize"           # longer than MAX_ENCODED_FRAME_SIZE without a delimiter
-    CRC = "crc"                     # checksum mismatch
-    VERSION = "version"             # another protocol version
-    UNKNOWN_TYPE = "unknown_type"   # a type this version does not define
+    COBS = "cobs"  # not valid COBS
+    TOO_SHORT = "too_short"  # shorter than header + CRC
+    OVERSIZE = "oversize"  # longer than MAX_ENCODED_FRAME_SIZE without a delimiter
+    CRC = "crc"  # checksum mismatch
+    VERSION = "version"  # another protocol version
+    UNKNOWN_TYPE = "unknown_type"  # a type this version does not define
     WRONG_DIRECTION = "wrong_direction"  # a type the other end sends
-    LENGTH = "length"               # body length differs from the type's layout
+    LENGTH = "length"  # body length differs from the type's layout
 
 
 class FrameError(ValueError):
@@ -176,14 +182,19 @@ class Packet:
         try:
             return self.LAYOUT.pack(*values)
         except (struct.error, OverflowError) as error:
-            raise ValueError(f"{type(self).__name__} {values} does not fit layout "
-                             f"{self.LAYOUT.format!r}: {error}") from error
+            raise ValueError(
+                f"{type(self).__name__} {values} does not fit layout "
+                f"{self.LAYOUT.format!r}: {error}"
+            ) from error
 
     @classmethod
     def from_body(cls, body: bytes) -> Packet:
         if len(body) != cls.LAYOUT.size:
-            raise FrameError(RejectReason.LENGTH, f"{cls.TYPE.name} body is {len(body)} bytes, "
-                                                  f"layout v{PROTOCOL_VERSION} has {cls.LAYOUT.size}")
+            raise FrameError(
+                RejectReason.LENGTH,
+                f"{cls.TYPE.name} body is {len(body)} bytes, "
+                f"layout v{PROTOCOL_VERSION} has {cls.LAYOUT.size}",
+            )
         return cls(*cls.LAYOUT.unpack(body))
 
 
@@ -379,9 +390,20 @@ class SetStatePacket(Packet):
 
 
 PACKET_CLASSES: dict[int, type[Packet]] = {
-    cls.TYPE: cls for cls in (StatePacket, InfoPacket, FaultPacket, AckPacket, HeartbeatReplyPacket,
-                              CommandPacket, HelloPacket, HeartbeatPacket, ConfigurePacket,
-                              ClearFaultsPacket, SetStatePacket)
+    cls.TYPE: cls
+    for cls in (
+        StatePacket,
+        InfoPacket,
+        FaultPacket,
+        AckPacket,
+        HeartbeatReplyPacket,
+        CommandPacket,
+        HelloPacket,
+        HeartbeatPacket,
+        ConfigurePacket,
+        ClearFaultsPacket,
+        SetStatePacket,
+    )
 }
 
 
@@ -408,21 +430,26 @@ def decode_payload(payload: bytes, accept: Direction | None = None) -> Packet:
     """The packet in a COBS-decoded frame; :class:`FrameError` names the failed check."""
     if len(payload) < HEADER.size + CRC.size:
         raise FrameError(RejectReason.TOO_SHORT, f"{len(payload)} bytes")
-    content, (received_crc,) = payload[:-CRC.size], CRC.unpack(payload[-CRC.size:])
+    content, (received_crc,) = payload[: -CRC.size], CRC.unpack(payload[-CRC.size :])
     computed = crc16(content)
     if computed != received_crc:
-        raise FrameError(RejectReason.CRC, f"received 0x{received_crc:04x}, computed 0x{computed:04x}")
-    version, packet_type = HEADER.unpack(content[:HEADER.size])
+        raise FrameError(
+            RejectReason.CRC, f"received 0x{received_crc:04x}, computed 0x{computed:04x}"
+        )
+    version, packet_type = HEADER.unpack(content[: HEADER.size])
     if version != PROTOCOL_VERSION:
-        raise FrameError(RejectReason.VERSION,
-                         f"frame version {version}, this host speaks {PROTOCOL_VERSION}")
+        raise FrameError(
+            RejectReason.VERSION, f"frame version {version}, this host speaks {PROTOCOL_VERSION}"
+        )
     cls = PACKET_CLASSES.get(packet_type)
     if cls is None:
         raise FrameError(RejectReason.UNKNOWN_TYPE, f"type 0x{packet_type:02x}")
     if accept is not None and direction_of(packet_type) is not accept:
-        raise FrameError(RejectReason.WRONG_DIRECTION,
-                         f"{cls.TYPE.name} travels {direction_of(packet_type).value}")
-    return cls.from_body(content[HEADER.size:])
+        raise FrameError(
+            RejectReason.WRONG_DIRECTION,
+            f"{cls.TYPE.name} travels {direction_of(packet_type).value}",
+        )
+    return cls.from_body(content[HEADER.size :])
 
 
 def decode_frame(frame: bytes, accept: Direction | None = None) -> Packet:
@@ -490,8 +517,12 @@ class FrameDecoder:
             if not self._discarding:
                 self._buffer += chunk
                 if len(self._buffer) > MAX_ENCODED_FRAME_SIZE:
-                    self._reject(FrameError(RejectReason.OVERSIZE,
-                                            f"more than {MAX_ENCODED_FRAME_SIZE} bytes without a delimiter"))
+                    self._reject(
+                        FrameError(
+                            RejectReason.OVERSIZE,
+                            f"more than {MAX_ENCODED_FRAME_SIZE} bytes without a delimiter",
+                        )
+                    )
                     self._buffer.clear()
                     self._discarding = True
             if end < 0:

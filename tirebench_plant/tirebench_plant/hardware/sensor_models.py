@@ -38,9 +38,13 @@ class EncoderModel:
     def __post_init__(self) -> None:
         n = self.counts_per_revolution
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 1 << 31:
-            raise ValueError(f"encoder counts_per_revolution must be an integer in [1, 2^31], got {n!r}")
+            raise ValueError(
+                f"encoder counts_per_revolution must be an integer in [1, 2^31], got {n!r}"
+            )
         if not (math.isfinite(self.angle_noise) and self.angle_noise >= 0.0):
-            raise ValueError(f"encoder angle_noise must be a finite number >= 0 rad, got {self.angle_noise!r}")
+            raise ValueError(
+                f"encoder angle_noise must be a finite number >= 0 rad, got {self.angle_noise!r}"
+            )
 
     def count(self, angle: float, rng: np.random.Generator) -> int:
         """The raw (mod 2³²) count at shaft angle θ [rad]."""
@@ -79,22 +83,28 @@ class AnalogSensorModel:
     @property
     def value_range(self) -> tuple[float, float]:
         """The values the ADC can represent (ordered)."""
-        ends = sorted((self.calibration.to_value(self.raw_min), self.calibration.to_value(self.raw_max)))
+        ends = sorted(
+            (self.calibration.to_value(self.raw_min), self.calibration.to_value(self.raw_max))
+        )
         return ends[0], ends[1]
 
 
 def default_current_sensor(noise: float = 0.005) -> AnalogSensorModel:
     """A ±5 A Hall sensor on a 12-bit ADC: 2.44 mA/count, zero at mid-scale."""
-    return AnalogSensorModel(LinearCalibration(gain=10.0 / 4096.0, offset=2048.0, unit="A"), noise, 0, 4095)
+    return AnalogSensorModel(
+        LinearCalibration(gain=10.0 / 4096.0, offset=2048.0, unit="A"), noise, 0, 4095
+    )
 
 
 def default_load_cell(noise: float = 0.1) -> AnalogSensorModel:
     """A load cell on a 24-bit ADC: 0.001 N/count, ±8.4 kN span."""
-    return AnalogSensorModel(LinearCalibration(gain=1e-3, offset=0.0, unit="N"), noise,
-                             -(1 << 23), (1 << 23) - 1)
+    return AnalogSensorModel(
+        LinearCalibration(gain=1e-3, offset=0.0, unit="N"), noise, -(1 << 23), (1 << 23) - 1
+    )
 
 
 def default_torque_sensor(noise: float = 0.002) -> AnalogSensorModel:
     """A shaft torque sensor on a 24-bit ADC: 1e-5 N·m/count, ±84 N·m span."""
-    return AnalogSensorModel(LinearCalibration(gain=1e-5, offset=0.0, unit="N·m"), noise,
-                             -(1 << 23), (1 << 23) - 1)
+    return AnalogSensorModel(
+        LinearCalibration(gain=1e-5, offset=0.0, unit="N·m"), noise, -(1 << 23), (1 << 23) - 1
+    )

@@ -70,9 +70,14 @@ def quantisation_angle_noise(counts_per_revolution: int, angle_noise: float = 0.
 
 
 def _check_resolution(counts_per_revolution: int) -> None:
-    if isinstance(counts_per_revolution, bool) or not isinstance(counts_per_revolution, (int, np.integer)) \
-            or not 1 <= counts_per_revolution <= 1 << 31:
-        raise ValueError(f"counts_per_revolution must be an integer in [1, 2^31], got {counts_per_revolution!r}")
+    if (
+        isinstance(counts_per_revolution, bool)
+        or not isinstance(counts_per_revolution, (int, np.integer))
+        or not 1 <= counts_per_revolution <= 1 << 31
+    ):
+        raise ValueError(
+            f"counts_per_revolution must be an integer in [1, 2^31], got {counts_per_revolution!r}"
+        )
 
 
 def _check_period(period: float) -> None:
@@ -170,8 +175,14 @@ class FiniteDifferenceEstimator(VelocityEstimator):
 
     def __init__(self, counts_per_revolution: int, period: float, window: int = 8) -> None:
         super().__init__(counts_per_revolution, period)
-        if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or not 1 <= window <= 100_000:
-            raise ValueError(f"difference window must be an integer in [1, 100000] periods, got {window!r}")
+        if (
+            isinstance(window, bool)
+            or not isinstance(window, (int, np.integer))
+            or not 1 <= window <= 100_000
+        ):
+            raise ValueError(
+                f"difference window must be an integer in [1, 100000] periods, got {window!r}"
+            )
         self.window = int(window)
         self._history: deque[tuple[int, float]] = deque()  # (sample index, unwrapped count)
         self._index = 0
@@ -185,8 +196,10 @@ class FiniteDifferenceEstimator(VelocityEstimator):
     def _restart(self, speed_counts: float, total: int) -> None:
         # A history consistent with the given speed, so the first outputs are not a transient.
         n = self.window
-        self._history = deque(((-j, total - j * speed_counts * self.period) for j in range(2 * n, -1, -1)),
-                              maxlen=2 * n + 1)
+        self._history = deque(
+            ((-j, total - j * speed_counts * self.period) for j in range(2 * n, -1, -1)),
+            maxlen=2 * n + 1,
+        )
         self._index = 0
         self._speed = speed_counts
         self._acceleration = 0.0
@@ -243,7 +256,9 @@ def constant_acceleration_transition(period: float) -> np.ndarray:
     return np.array([[1.0, t, 0.5 * t * t], [0.0, 1.0, t], [0.0, 0.0, 1.0]])
 
 
-def kalman_gains(period: float, bandwidth: float, measurement_variance: float = 1.0 / 12.0) -> KalmanGains:
+def kalman_gains(
+    period: float, bandwidth: float, measurement_variance: float = 1.0 / 12.0
+) -> KalmanGains:
     """Steady-state gain and noise gain of the constant-acceleration filter (module docstring).
 
     Args:
@@ -253,8 +268,10 @@ def kalman_gains(period: float, bandwidth: float, measurement_variance: float = 
     """
     _check_period(period)
     if not (math.isfinite(bandwidth) and 0.0 < bandwidth * period <= 2.0):
-        raise ValueError(f"estimator bandwidth must be in (0, {2.0 / period:g}] rad/s "
-                         f"(ω_b·T ≤ 2 at T = {period} s), got {bandwidth!r}")
+        raise ValueError(
+            f"estimator bandwidth must be in (0, {2.0 / period:g}] rad/s "
+            f"(ω_b·T ≤ 2 at T = {period} s), got {bandwidth!r}"
+        )
     if not (math.isfinite(measurement_variance) and measurement_variance > 0.0):
         raise ValueError(f"measurement_variance must be > 0 counts², got {measurement_variance!r}")
     t = period
@@ -264,17 +281,26 @@ def kalman_gains(period: float, bandwidth: float, measurement_variance: float = 
     # lose their precision.
     scale = np.array([1.0, t, t * t])
     unit_transition = constant_acceleration_transition(1.0)
-    unit_process = (bandwidth * t) ** 6 * measurement_variance * np.array(
-        [[1 / 20, 1 / 8, 1 / 6], [1 / 8, 1 / 3, 1 / 2], [1 / 6, 1 / 2, 1.0]])
+    unit_process = (
+        (bandwidth * t) ** 6
+        * measurement_variance
+        * np.array([[1 / 20, 1 / 8, 1 / 6], [1 / 8, 1 / 3, 1 / 2], [1 / 6, 1 / 2, 1.0]])
+    )
     h = np.array([[1.0, 0.0, 0.0]])
-    prior = linalg.solve_discrete_are(unit_transition.T, h.T, unit_process,
-                                      np.array([[measurement_variance]]))
+    prior = linalg.solve_discrete_are(
+        unit_transition.T, h.T, unit_process, np.array([[measurement_variance]])
+    )
     unit_gain = (prior @ h.T / (h @ prior @ h.T + measurement_variance)).ravel()
     error_dynamics = (np.eye(3) - np.outer(unit_gain, h)) @ unit_transition
     # Unit-variance white measurement noise through the filter: the noise gain.
     noise = linalg.solve_discrete_lyapunov(error_dynamics, np.outer(unit_gain, unit_gain))
-    return KalmanGains(constant_acceleration_transition(t), unit_gain / scale, float(jerk_density),
-                       float(math.sqrt(noise[1, 1])) / t, float(math.sqrt(noise[2, 2])) / (t * t))
+    return KalmanGains(
+        constant_acceleration_transition(t),
+        unit_gain / scale,
+        float(jerk_density),
+        float(math.sqrt(noise[1, 1])) / t,
+        float(math.sqrt(noise[2, 2])) / (t * t),
+    )
 
 
 class KalmanTrackingEstimator(VelocityEstimator):
@@ -286,10 +312,17 @@ class KalmanTrackingEstimator(VelocityEstimator):
             quantisation variance in the filter's R.
     """
 
-    def __init__(self, counts_per_revolution: int, period: float, bandwidth: float = 150.0,
-                 angle_noise: float = 0.0) -> None:
+    def __init__(
+        self,
+        counts_per_revolution: int,
+        period: float,
+        bandwidth: float = 150.0,
+        angle_noise: float = 0.0,
+    ) -> None:
         super().__init__(counts_per_revolution, period)
-        sigma = quantisation_angle_noise(counts_per_revolution, angle_noise) / self._radians_per_count
+        sigma = (
+            quantisation_angle_noise(counts_per_revolution, angle_noise) / self._radians_per_count
+        )
         self.bandwidth = float(bandwidth)
         self.gains = kalman_gains(period, bandwidth, sigma**2)
         # angle [counts, relative to _base], speed [counts/s], acceleration [counts/s²]; plain floats:
@@ -333,9 +366,15 @@ class KalmanTrackingEstimator(VelocityEstimator):
         return self._acceleration
 
 
-def make_velocity_estimator(kind: str, counts_per_revolution: int, period: float, *,
-                            bandwidth: float = 150.0, window: int = 8,
-                            angle_noise: float = 0.0) -> VelocityEstimator:
+def make_velocity_estimator(
+    kind: str,
+    counts_per_revolution: int,
+    period: float,
+    *,
+    bandwidth: float = 150.0,
+    window: int = 8,
+    angle_noise: float = 0.0,
+) -> VelocityEstimator:
     """An estimator by name: ``kalman`` (bandwidth ω_b [rad/s]) or ``difference`` (window n)."""
     if kind == "kalman":
         return KalmanTrackingEstimator(counts_per_revolution, period, bandwidth, angle_noise)
@@ -363,9 +402,15 @@ class SlipResolution:
     speed: float
 
 
-def slip_noise(params: BenchParameters, tire: VelocityEstimator, roller: VelocityEstimator, *,
-               speed: float = 8.0, tire_angle_noise: float = 0.0,
-               roller_angle_noise: float = 0.0) -> SlipResolution:
+def slip_noise(
+    params: BenchParameters,
+    tire: VelocityEstimator,
+    roller: VelocityEstimator,
+    *,
+    speed: float = 8.0,
+    tire_angle_noise: float = 0.0,
+    roller_angle_noise: float = 0.0,
+) -> SlipResolution:
     """σ_s of s = R2·ω2 − R1·ω1 from the two estimators' noise gains (module docstring).
 
     The white-quantisation prediction (module docstring): exact on average
@@ -374,17 +419,32 @@ def slip_noise(params: BenchParameters, tire: VelocityEstimator, roller: Velocit
     """
     if not (math.isfinite(speed) and speed > 0.0):
         raise ValueError(f"speed must be a finite number > 0 m/s, got {speed!r}")
-    tire_noise = tire.noise_gain * quantisation_angle_noise(tire.counts_per_revolution, tire_angle_noise)
-    roller_noise = roller.noise_gain * quantisation_angle_noise(roller.counts_per_revolution, roller_angle_noise)
+    tire_noise = tire.noise_gain * quantisation_angle_noise(
+        tire.counts_per_revolution, tire_angle_noise
+    )
+    roller_noise = roller.noise_gain * quantisation_angle_noise(
+        roller.counts_per_revolution, roller_angle_noise
+    )
     slip = math.hypot(params.tire_radius * tire_noise, params.roller_radius * roller_noise)
     return SlipResolution(tire_noise, roller_noise, slip, slip / speed, speed)
 
 
-def single_period_slip_quantum(params: BenchParameters, tire_counts_per_revolution: int,
-                               roller_counts_per_revolution: int, period: float) -> float:
+def single_period_slip_quantum(
+    params: BenchParameters,
+    tire_counts_per_revolution: int,
+    roller_counts_per_revolution: int,
+    period: float,
+) -> float:
     """Δs [m/s]: the slip step of one count on each encoder over one period, 2π(R1/N1 + R2/N2)/T."""
     _check_resolution(tire_counts_per_revolution)
     _check_resolution(roller_counts_per_revolution)
     _check_period(period)
-    return 2.0 * math.pi * (params.tire_radius / tire_counts_per_revolution
-                            + params.roller_radius / roller_counts_per_revolution) / period
+    return (
+        2.0
+        * math.pi
+        * (
+            params.tire_radius / tire_counts_per_revolution
+            + params.roller_radius / roller_counts_per_revolution
+        )
+        / period
+    )

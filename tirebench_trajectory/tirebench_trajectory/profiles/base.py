@@ -69,7 +69,5 @@ def as_time_array(time: ArrayLike) -> FloatArray:
     bad = ~np.isfinite(t)
     if np.any(bad):
         first = int(np.flatnonzero(bad.ravel())[0])
-        raise ValueError(
-            f"time must be finite; entry {first} is {t.ravel()[first]!r}"
-        )
+        raise ValueError(f"time must be finite; entry {first} is {t.ravel()[first]!r}")
     return t

@@ -68,7 +68,9 @@ class CornerBlendedProfile(SmoothProfile):
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values))):
             raise ValueError("corner-blended profile: knot times and values must be finite")
         if not (math.isfinite(blend_time) and blend_time > 0.0):
-            raise ValueError(f"corner-blended profile: blend_time must be > 0 s, got {blend_time!r}")
+            raise ValueError(
+                f"corner-blended profile: blend_time must be > 0 s, got {blend_time!r}"
+            )
         spacing = np.diff(times)
         # Relative slack: knots written as 1.0 and 1.2 are 0.19999999999999996 apart.
         too_close = np.flatnonzero(spacing < blend_time * (1.0 - 1e-9))
@@ -111,7 +113,9 @@ class CornerBlendedProfile(SmoothProfile):
         at S(u*) = −a⁻/Δa, which is solved for (S is invertible on [0, 1]).
         """
         w = self.blend_time
-        slopes_before = np.concatenate(([0.0], np.diff(self.knot_values) / np.diff(self.knot_times)))
+        slopes_before = np.concatenate(
+            ([0.0], np.diff(self.knot_values) / np.diff(self.knot_times))
+        )
         probes = [self.knot_times - 0.5 * w, self.knot_times + 0.5 * w]
         for knot_time, before, change in zip(self.knot_times, slopes_before, self.slope_changes):
             after = before + change
@@ -143,22 +147,29 @@ def ramp_profile(
     reaches ``end_value``, then held.  MODEL.md §4: e.g. the 4 → 8 m/s ramp at
     1 m/s² from t = 1 s, or the braking ramp 8 → 4 m/s at −1 m/s².
     """
-    for label, value in (("start", start_value), ("end", end_value), ("rate", rate),
-                         ("start_time", start_time)):
+    for label, value in (
+        ("start", start_value),
+        ("end", end_value),
+        ("rate", rate),
+        ("start_time", start_time),
+    ):
         if not math.isfinite(value):
             raise ValueError(f"ramp profile: {label} must be finite, got {value!r}")
     change = end_value - start_value
     if change == 0.0:
-        raise ValueError(f"ramp profile: start and end are both {start_value:g}; use a constant profile")
+        raise ValueError(
+            f"ramp profile: start and end are both {start_value:g}; use a constant profile"
+        )
     if rate == 0.0 or math.copysign(1.0, rate) != math.copysign(1.0, change):
         raise ValueError(
             f"ramp profile: rate {rate:g}/s must be non-zero and have the sign of "
             f"end − start = {change:g} (ramp {start_value:g} → {end_value:g})"
         )
     duration = change / rate
-    label = (f"ramp {start_value:g} → {end_value:g} at {rate:g}/s from t = {start_time:g} s, "
-             f"corners blended over {blend_time:g} s")
+    label = (
+        f"ramp {start_value:g} → {end_value:g} at {rate:g}/s from t = {start_time:g} s, "
+        f"corners blended over {blend_time:g} s"
+    )
     return CornerBlendedProfile(
         [start_time, start_time + duration], [start_value, end_value], blend_time, label
     )
-

@@ -78,7 +78,11 @@ def read_samples_csv(
     if rows and not _is_number(rows[0][1][0]):
         line_number, header = rows.pop(0)
         names = [name.lower() for name in header]
-        if len(names) != 2 or not names[0].startswith("time") or not names[1].startswith(value_name):
+        if (
+            len(names) != 2
+            or not names[0].startswith("time")
+            or not names[1].startswith(value_name)
+        ):
             raise SampleFileError(
                 f"{path}, line {line_number}: header {header!r} must name two columns, "
                 f"'time' then '{value_name}'"
@@ -120,7 +124,9 @@ def read_samples_csv(
     gaps = np.flatnonzero(steps > limit * (1.0 + 1e-12))
     if gaps.size:
         k = int(gaps[0])
-        origin = "given" if max_time_step is not None else f"{DEFAULT_GAP_FACTOR:g} × the median step"
+        origin = (
+            "given" if max_time_step is not None else f"{DEFAULT_GAP_FACTOR:g} × the median step"
+        )
         raise SampleFileError(
             f"{path}, line {lines[k + 1]}: gap of {steps[k]:g} s after line {lines[k]} "
             f"(t = {t[k]:g} s) exceeds the largest allowed step {limit:g} s ({origin})"
@@ -189,7 +195,10 @@ class SmoothingSplineProfile(SmoothProfile):
         self.sample_values = x
         spline = make_splrep(t, x, k=SPLINE_DEGREE, s=t.size * smoothing_rms**2)
         self._derivatives: tuple[BSpline, ...] = (
-            spline, spline.derivative(1), spline.derivative(2), spline.derivative(3)
+            spline,
+            spline.derivative(1),
+            spline.derivative(2),
+            spline.derivative(3),
         )
         if minimum_value is not None:
             # 20 probes per sample interval resolve an undershoot of the
@@ -216,7 +225,9 @@ class SmoothingSplineProfile(SmoothProfile):
     ) -> SmoothingSplineProfile:
         """Read ``path`` (validated as described in the module) and fit it."""
         times, values = read_samples_csv(path, value_name, minimum_value, max_time_step, value_unit)
-        return cls(times, values, smoothing_rms, minimum_value, source=str(path), value_unit=value_unit)
+        return cls(
+            times, values, smoothing_rms, minimum_value, source=str(path), value_unit=value_unit
+        )
 
     def time_domain(self) -> tuple[float, float]:
         return float(self.sample_times[0]), float(self.sample_times[-1])
@@ -235,5 +246,7 @@ class SmoothingSplineProfile(SmoothProfile):
 
     def describe(self) -> str:
         start, end = self.time_domain()
-        return (f"quintic smoothing spline through {self.sample_times.size} samples of "
-                f"{self.source} (t = {start:g}…{end:g} s, RMS residual ≤ {self.smoothing_rms:g})")
+        return (
+            f"quintic smoothing spline through {self.sample_times.size} samples of "
+            f"{self.source} (t = {start:g}…{end:g} s, RMS residual ≤ {self.smoothing_rms:g})"
+        )

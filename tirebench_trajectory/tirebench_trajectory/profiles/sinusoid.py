@@ -21,8 +21,12 @@ class SinusoidProfile(SmoothProfile):
     kind = "sinusoid"
 
     def __init__(self, mean: float, amplitude: float, frequency: float, phase: float = 0.0) -> None:
-        for label, value in (("mean", mean), ("amplitude", amplitude),
-                             ("frequency", frequency), ("phase", phase)):
+        for label, value in (
+            ("mean", mean),
+            ("amplitude", amplitude),
+            ("frequency", frequency),
+            ("phase", phase),
+        ):
             if not math.isfinite(value):
                 raise ValueError(f"sinusoid profile: {label} must be finite, got {value!r}")
         if amplitude < 0.0:
@@ -53,4 +57,4 @@ class SinusoidProfile(SmoothProfile):
 
     def describe(self) -> str:
         phase = f" + {self.phase:g} rad" if self.phase else ""
-        return (f"sinusoid {self.mean:g} + {self.amplitude:g}·sin(2π·{self.frequency:g} Hz·t{phase})")
+        return f"sinusoid {self.mean:g} + {self.amplitude:g}·sin(2π·{self.frequency:g} Hz·t{phase})"
