@@ -32,8 +32,8 @@ def write_bag(path: Path, steps: int) -> int:
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
 
-    from tirebench_bringup.bag import BagWriter
-    from tirebench_bringup.bag.run_metadata import RUN_RECORD, RunMetadata, to_custom_data
+    from tirebench_bag import BagWriter
+    from tirebench_bag.run_metadata import RUN_RECORD, RunMetadata, to_custom_data
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
     from tirebench_plant.parameters import parameter_set_path
     from tirebench_plant.topics import BENCH_QOS, CLOCK_QOS
@@ -152,8 +152,8 @@ def main() -> int:
     args = parser.parse_args()
     import warnings
 
+    from tirebench_bag import load_bag
     from tirebench_bringup.analysis import bench_parameters_of, closed_loop_series, run_signals
-    from tirebench_bringup.bag import load_bag
     from tirebench_bringup.figures import draw_figure_set
     from tirebench_bringup.report import write_report, write_signals_csv
     from tirebench_control.closed_loop import compute_metrics

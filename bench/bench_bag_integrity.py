@@ -55,8 +55,8 @@ def _module(name: str, path: Path):
 def verify_part(directory: Path, repeat: int) -> dict:
     from mcap.stream_reader import StreamReader
 
-    from tirebench_bringup.bag import load_bag
-    from tirebench_bringup.bag.reader import decompress
+    from tirebench_bag import load_bag
+    from tirebench_bag.reader import decompress
 
     analysis_bench = _module("bench_analysis", ROOT / "bench" / "bench_analysis.py")
     bag = directory / "sixty"

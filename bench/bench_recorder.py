@@ -66,8 +66,8 @@ def publisher(rate: float, duration: float, subscribers: int) -> int:
     from rclpy.serialization import serialize_message
 
     import tirebench_msgs.msg as msgs
-    from tirebench_bringup.bag.cdr import probe_layout
-    from tirebench_bringup.bag.message_definitions import full_definition_text, parse_schema
+    from tirebench_bag.cdr import probe_layout
+    from tirebench_bag.message_definitions import full_definition_text, parse_schema
 
     rclpy.init()
     node = Node("bench_recorder_publisher", namespace=NAMESPACE)
@@ -194,7 +194,7 @@ def run_rate(
     rate: float, duration: float, env: dict[str, str], work: Path, subscriber: str
 ) -> dict:
     """One trial: the publisher at ``rate`` with one subscriber, the recorder or the plain loop."""
-    from tirebench_bringup.bag import load_bag
+    from tirebench_bag import load_bag
     from tirebench_bringup.node_process import node_command
 
     tag = f"{subscriber}_{int(rate)}"

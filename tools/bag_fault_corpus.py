@@ -293,7 +293,7 @@ def _error_lines(stderr: str) -> list[str]:
 def check_loader(case: Case, intact) -> list[Outcome]:
     import warnings
 
-    from tirebench_bringup.bag import BagError, load_bag
+    from tirebench_bag import BagError, load_bag
 
     out = []
     for policy in ("refuse", "skip"):
@@ -358,8 +358,8 @@ def _metrics_equal(a, b) -> bool:
 def check_analysis(case: Case, intact_analysis, work: Path) -> list[Outcome]:
     import numpy as np
 
+    from tirebench_bag import BagError
     from tirebench_bringup import analysis
-    from tirebench_bringup.bag import BagError
 
     out = []
     code, stderr, error = _capture(
@@ -434,8 +434,8 @@ def check_analysis(case: Case, intact_analysis, work: Path) -> list[Outcome]:
 def check_recover(case: Case, intact, work: Path) -> list[Outcome]:
     import warnings
 
+    from tirebench_bag import load_bag
     from tirebench_bringup import recover
-    from tirebench_bringup.bag import load_bag
 
     target = work / f"{case.name}_recovered"
     code, stderr, error = _capture(recover.main, [case.path, "-o", str(target)])
@@ -465,9 +465,9 @@ def check_recover(case: Case, intact, work: Path) -> list[Outcome]:
 
 
 def check_replay(case: Case) -> list[Outcome]:
+    from tirebench_bag import BagError
+    from tirebench_bag.loader import read_raw
     from tirebench_bringup import replay
-    from tirebench_bringup.bag import BagError
-    from tirebench_bringup.bag.loader import read_raw
 
     out = []
     for damaged in ("refuse", "skip"):
@@ -543,8 +543,8 @@ def run_corpus(
     """Every case through every tool (see :class:`Outcome`)."""
     import warnings
 
+    from tirebench_bag import load_bag
     from tirebench_bringup import analysis
-    from tirebench_bringup.bag import load_bag
     from tirebench_identification.run_data import load_run
 
     with warnings.catch_warnings():

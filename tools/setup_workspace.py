@@ -40,6 +40,7 @@ ROOT = Path(__file__).resolve().parent.parent
 LOCK_FILE = ROOT / "requirements" / "venv.lock"
 MESSAGE_PACKAGE = ROOT / "tirebench_msgs"
 PYTHON_PACKAGES = (
+    "tirebench_bag",
     "tirebench_plant",
     "tirebench_trajectory",
     "tirebench_control",

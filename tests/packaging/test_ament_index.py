@@ -14,6 +14,7 @@ from tirebench_bringup.node_process import NodeProcess, find_executable
 
 PACKAGES = (
     "tirebench_msgs",
+    "tirebench_bag",
     "tirebench_plant",
     "tirebench_trajectory",
     "tirebench_control",

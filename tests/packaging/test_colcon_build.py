@@ -2,7 +2,7 @@
 
 This stands in for a real Jazzy install (not available on these machines):
 the same colcon-core / colcon-ros / colcon-cmake code a Jazzy user runs builds
-tirebench_msgs (ament_cmake + rosidl) and the four ament_python packages into
+tirebench_msgs (ament_cmake + rosidl) and the ament_python packages into
 an install space in a temporary folder, and the packages, their messages and
 their node executables are found there the way `ros2 run` finds them.
 """
@@ -23,6 +23,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(sys.prefix)
 PACKAGES = (
     "tirebench_msgs",
+    "tirebench_bag",
     "tirebench_plant",
     "tirebench_trajectory",
     "tirebench_control",

@@ -101,8 +101,8 @@ class SyntheticBags:
         run=None,
         **writer_options,
     ) -> Path:
-        from tirebench_bringup.bag import BagWriter
-        from tirebench_bringup.bag.run_metadata import RUN_RECORD, to_custom_data
+        from tirebench_bag import BagWriter
+        from tirebench_bag.run_metadata import RUN_RECORD, to_custom_data
         from tirebench_plant.topics import BENCH_QOS, CLOCK_QOS
 
         path = self.directory / name
@@ -260,7 +260,7 @@ def messages_of(result, period: float = 1e-3) -> list[tuple[str, str, int, dict]
 
 
 def run_metadata(kind: str, run_id: str = "0123456789abcdef"):
-    from tirebench_bringup.bag.run_metadata import RunMetadata
+    from tirebench_bag.run_metadata import RunMetadata
 
     return RunMetadata(
         parameter_set="bench",
@@ -290,8 +290,8 @@ def write_closed_loop_bag(
 
     from rclpy.serialization import serialize_message
 
-    from tirebench_bringup.bag import BagWriter
-    from tirebench_bringup.bag.run_metadata import RUN_RECORD, to_custom_data
+    from tirebench_bag import BagWriter
+    from tirebench_bag.run_metadata import RUN_RECORD, to_custom_data
 
     run = run_metadata(kind, run_id)
     with BagWriter(path, custom_data=to_custom_data(run.to_record()), **writer_options) as writer:

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tirebench_bag import BagWriter
+from tirebench_bag.run_metadata import RUN_RECORD, to_custom_data
 from tirebench_bringup import analysis
-from tirebench_bringup.bag import BagWriter
-from tirebench_bringup.bag.run_metadata import RUN_RECORD, to_custom_data
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +33,7 @@ def write_with_rosbags(result, path: Path, bagkit, storage: str = "MCAP") -> Pat
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    from tirebench_bringup.bag.message_definitions import full_definition_text
+    from tirebench_bag.message_definitions import full_definition_text
 
     store = get_typestore(Stores.ROS2_JAZZY)
     for name in ("PlantState", "Reference", "ControllerState", "MotorCommand"):
@@ -241,7 +241,7 @@ def test_a_truncated_bag_is_analysed_with_a_warning(runs, bagkit, tmp_path):
     result = runs["backstepping"]
     bag = bagkit.write_closed_loop_bag(result, tmp_path / "bag", "backstepping")
     # Rewrite with small chunks, then cut: as a SIGKILLed recorder leaves it.
-    from tirebench_bringup.bag import read_raw
+    from tirebench_bag import read_raw
 
     raw = read_raw(bag)
     cut_dir = tmp_path / "cut"

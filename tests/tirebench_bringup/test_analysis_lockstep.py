@@ -14,8 +14,8 @@ import math
 
 import pytest
 
+from tirebench_bag import load_bag
 from tirebench_bringup import analysis
-from tirebench_bringup.bag import load_bag
 from tirebench_bringup.node_process import wait_until
 
 pytestmark = pytest.mark.ros

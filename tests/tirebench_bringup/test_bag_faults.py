@@ -20,9 +20,9 @@ from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import breakup_chunk
 
+from tirebench_bag import DamagedBagError, DamagedBagWarning, MixedRunsError, load_bag
+from tirebench_bag.recovery import recover_bag
 from tirebench_bringup import analysis, recover
-from tirebench_bringup.bag import DamagedBagError, DamagedBagWarning, MixedRunsError, load_bag
-from tirebench_bringup.bag.recovery import recover_bag
 
 CORPUS_SCRIPT = Path(__file__).resolve().parents[2] / "tools" / "bag_fault_corpus.py"
 CHUNK = 8000  # bytes per chunk before compression: ~60 chunks per bag
@@ -221,8 +221,8 @@ def test_recover_says_identical_only_for_a_verified_bag(fault_bags, fault_corpus
 
 
 def test_in_place_recovery_refuses_a_result_with_fewer_messages(fault_bags, tmp_path, monkeypatch):
-    from tirebench_bringup.bag import recovery
-    from tirebench_bringup.bag.errors import BagError
+    from tirebench_bag import recovery
+    from tirebench_bag.errors import BagError
 
     bag = tmp_path / "bag"
     shutil.copytree(fault_bags[0], bag)
@@ -262,7 +262,7 @@ def one_flip_in_chunk(bag: Path, target: Path, number: int) -> tuple[int, int, i
 
 
 def test_a_damaged_chunk_is_named_and_analysis_refuses_or_skips_it(fault_bags, tmp_path, capsys):
-    from tirebench_bringup.bag.reader import _time
+    from tirebench_bag.reader import _time
 
     bag = tmp_path / "damaged"
     lost, start, end, chunks = one_flip_in_chunk(fault_bags[0], bag, 20)
@@ -334,8 +334,8 @@ def test_one_run_per_bag(fault_bags, fault_corpus, synthetic_bag, capsys, tmp_pa
 
 
 def test_recovered_bag_keeps_the_latest_run_metadata(tmp_path):
-    from tirebench_bringup.bag import BagWriter, RunMetadata
-    from tirebench_bringup.bag.run_metadata import RUN_RECORD
+    from tirebench_bag import BagWriter, RunMetadata
+    from tirebench_bag.run_metadata import RUN_RECORD
 
     bag = tmp_path / "two_records"
     first = RunMetadata(parameter_set="bench", controller="backstepping", run_id="00000000000000aa")
@@ -368,7 +368,7 @@ def test_recovered_bag_keeps_the_latest_run_metadata(tmp_path):
 
 
 def test_report_does_not_show_the_recorder_count_as_read(fault_bags, tmp_path):
-    from tirebench_bringup.bag.run_metadata import ReceptionCounts
+    from tirebench_bag.run_metadata import ReceptionCounts
     from tirebench_bringup.report import metadata_rows
 
     counts = ReceptionCounts()

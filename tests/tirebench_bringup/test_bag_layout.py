@@ -16,7 +16,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from tirebench_bringup.bag import BagError, BagWriter, load_bag
+from tirebench_bag import BagError, BagWriter, load_bag
 
 REQUIRED_V9 = {  # field -> type, as rosbag2's YAML decoder reads a version-9 metadata.yaml
     "version": int,
@@ -205,7 +205,7 @@ def test_split_by_size_and_duration(synthetic_bag, stream_messages):
 
     # 1500 steps at 1 ms of log time each, split every 0.4 s: 4 files, each carrying the run identity
     # (the loader reads a multi-file bag only if its files show they are one run).
-    from tirebench_bringup.bag import RunMetadata
+    from tirebench_bag import RunMetadata
 
     by_time = synthetic_bag(
         "timed",
@@ -232,7 +232,7 @@ def test_writer_refuses_bad_options(tmp_path):
 
 def test_metadata_of_older_rosbag2_versions_is_read():
     """A version-8 document (Iron): offered_qos_profiles as a YAML string with numeric policies."""
-    from tirebench_bringup.bag import BagInfo
+    from tirebench_bag import BagInfo
 
     profiles = (
         "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n"

@@ -12,9 +12,9 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from tirebench_bag import TruncatedBagWarning, load_bag
+from tirebench_bag.run_metadata import RUN_RECORD, RunMetadata
 from tirebench_bringup import recover
-from tirebench_bringup.bag import TruncatedBagWarning, load_bag
-from tirebench_bringup.bag.run_metadata import RUN_RECORD, RunMetadata
 
 
 def chunk_ends(path: Path) -> list[tuple[int, int]]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tirebench_bringup.bag import BagWriter, load_bag
+from tirebench_bag import BagWriter, load_bag
 
 
 @pytest.mark.parametrize("compression", ["none", "lz4"])

@@ -23,8 +23,8 @@ maneuvers:
 def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(
     graph, node_launcher, tmp_path
 ):
+    from tirebench_bag import load_bag
     from tirebench_bringup.analysis import bench_parameters_of
-    from tirebench_bringup.bag import load_bag
     from tirebench_plant.parameters import load_friction_preset, load_parameter_set
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver
@@ -102,8 +102,8 @@ def test_a_bag_recorded_by_hand_needs_no_params(
     import subprocess
     import time
 
+    from tirebench_bag import load_bag
     from tirebench_bringup.analysis import bench_parameters_of
-    from tirebench_bringup.bag import load_bag
     from tirebench_bringup.node_process import find_executable
     from tirebench_plant.parameters import load_friction_preset
 

@@ -45,7 +45,7 @@ def server():
 
 
 def _plant_topic(live: LiveServer):
-    from tirebench_bringup.bag.message_definitions import full_definition_text
+    from tirebench_bag.message_definitions import full_definition_text
 
     return live.add_topic(PLANT_STATE, PLANT_TYPE, full_definition_text(PLANT_TYPE))
 
@@ -159,7 +159,7 @@ def test_the_shipped_layout_plots_fields_that_exist():
     """Every message path of the layout names a field of the type its topic carries."""
     from ament_index_python.packages import get_package_share_directory
 
-    from tirebench_bringup.bag.message_definitions import full_definition_text, parse_schema
+    from tirebench_bag.message_definitions import full_definition_text, parse_schema
     from tirebench_plant.topics import TOPIC_TYPES
 
     installed = (

@@ -133,7 +133,7 @@ def _live_counts(run_dir: Path, topic: str) -> dict[str, int]:
 
 
 def test_viewer_speaks_the_sdk_protocol_and_gets_the_ros2_schema(runs):
-    from tirebench_bringup.bag.message_definitions import full_definition_text
+    from tirebench_bag.message_definitions import full_definition_text
 
     _, output, reading, stalled, _ = runs
     assert reading.subprotocol == "foxglove.sdk.v1"
@@ -150,8 +150,8 @@ def test_viewer_speaks_the_sdk_protocol_and_gets_the_ros2_schema(runs):
 def test_live_plant_states_equal_the_bag_step_for_step(runs):
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    from tirebench_bringup.bag.loader import load_bag, read_raw
-    from tirebench_bringup.bag.run_metadata import step_reader
+    from tirebench_bag.loader import load_bag, read_raw
+    from tirebench_bag.run_metadata import step_reader
 
     run_a, _, reading, _, _ = runs
     channel = reading.channels[PLANT_STATE]
@@ -204,7 +204,7 @@ def test_live_plant_states_equal_the_bag_step_for_step(runs):
 
 
 def test_a_viewer_that_stops_reading_does_not_change_the_run(runs):
-    from tirebench_bringup.bag.loader import load_bag
+    from tirebench_bag.loader import load_bag
 
     run_a, output, _, stalled, run_b = runs
     assert not stalled.messages  # it never read a message
@@ -273,7 +273,7 @@ def test_replay_serves_the_bag_with_its_schemas_and_bytes(node_launcher, synthet
     written = synthetic_bag.written[bag]
     for topic in (PLANT_STATE, "/tirebench/reference"):
         # the bag's schema text, as recorded
-        from tirebench_bringup.bag.loader import read_raw
+        from tirebench_bag.loader import read_raw
 
         assert (
             viewer.channels[topic]["schema"] == read_raw(bag, [topic]).channels[topic].schema_text
@@ -291,7 +291,7 @@ def test_the_live_view_reports_its_counts_on_diagnostics(runs):
     """The recorder kept /diagnostics: the live view's status names its address and counts."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    from tirebench_bringup.bag.loader import read_raw
+    from tirebench_bag.loader import read_raw
     from tirebench_bringup.live_view_node import DIAGNOSTIC_NAME
 
     run_a, output, _, _, _ = runs

@@ -259,7 +259,7 @@ def _by_step(bag, topic: str, field: str, steps: int) -> np.ndarray:
 
 
 def test_lockstep_with_the_observer_equals_offline(observer_case):
-    from tirebench_bringup.bag import load_bag
+    from tirebench_bag import load_bag
 
     offline, run, bag_path = observer_case
     assert run.exit_code == 0, run.output[-2000:]

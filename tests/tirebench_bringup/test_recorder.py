@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from tirebench_bringup.bag import TruncatedBagWarning, load_bag
+from tirebench_bag import TruncatedBagWarning, load_bag
 from tirebench_bringup.node_process import wait_until
 
 pytestmark = pytest.mark.ros

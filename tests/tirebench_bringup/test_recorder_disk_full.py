@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from tirebench_bringup.bag import load_bag
+from tirebench_bag import load_bag
 
 pytestmark = pytest.mark.ros
 

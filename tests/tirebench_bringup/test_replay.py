@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from tirebench_bringup.bag.loader import read_raw
+from tirebench_bag.loader import read_raw
 from tirebench_bringup.replay import plan_replay
 
 pytestmark = pytest.mark.ros

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tirebench_bringup.bag.loader import read_raw
+from tirebench_bag.loader import read_raw
 from tirebench_bringup.replay import plan_replay
 
 WALL_START = (
@@ -33,8 +33,8 @@ def bag_with_diagnostics(
 ) -> Path:
     """The synthetic stream (bench time from 1 s, 1 ms a step) with /diagnostics every 250 steps, stamped
     with the wall clock (as nodes stamp it); ``gap_after``: a pause of ``gap_s`` bench seconds after that step."""
-    from tirebench_bringup.bag import BagWriter, RunMetadata
-    from tirebench_bringup.bag.run_metadata import RUN_RECORD
+    from tirebench_bag import BagWriter, RunMetadata
+    from tirebench_bag.run_metadata import RUN_RECORD
 
     types = {
         "/clock": "rosgraph_msgs/msg/Clock",

@@ -125,7 +125,7 @@ def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launche
     logs = (tmp_path / "first" / "logs" / "plant.log").read_text()
     assert f"lifeline of launcher run {run_id} lost" in logs
     # The recorder closed its bag on the way out, with the run's identity in it.
-    from tirebench_bringup.bag import load_bag
+    from tirebench_bag import load_bag
 
     bag = load_bag(tmp_path / "bag")
     assert bag.complete and bag.info.custom_data["tirebench.closed_by"] == "lifeline lost"

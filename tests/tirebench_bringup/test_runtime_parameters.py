@@ -224,8 +224,8 @@ def test_tightened_limit_trips_from_its_step(changed_run):
 
 
 def test_bag_and_report_list_the_changes(changed_run, tmp_path):
+    from tirebench_bag import load_bag
     from tirebench_bringup import analysis
-    from tirebench_bringup.bag import load_bag
 
     run, _changes, directory, _maneuvers = changed_run
     gain_step, _ = change_step(run, "/tirebench/controller", "gains.slip_gain")

@@ -79,7 +79,7 @@ def test_a_bag_with_missing_steps_is_refused(distributed_runs, tmp_path):
     )
     path = write_run_bag(gappy, tmp_path / "gappy")
     # write_run_bag numbers the steps 0..n-1; re-number them with a gap by rewriting through the raw reader.
-    from tirebench_bringup.bag import BagWriter, read_raw
+    from tirebench_bag import BagWriter, read_raw
 
     raw = read_raw(path)
     channel = raw.channels["/tirebench/plant_state"]
@@ -96,7 +96,7 @@ def test_a_bag_with_missing_steps_is_refused(distributed_runs, tmp_path):
 
 
 def test_a_bag_without_plant_states_is_refused(tmp_path):
-    from tirebench_bringup.bag import BagWriter
+    from tirebench_bag import BagWriter
 
     with BagWriter(tmp_path / "empty") as writer:
         writer.add_topic("/tirebench/motor_command", "tirebench_msgs/msg/MotorCommand")

@@ -15,7 +15,7 @@ def test_an_autostarted_plant_runs_with_a_controller_already_running(
 ):
     """…and `tirebench record` alone (no launcher) judges the run from what it recorded: an e-stop
     latched through the service at step 500 or later makes it invalid from the first latched state."""
-    from tirebench_bringup.bag import load_bag
+    from tirebench_bag import load_bag
     from tirebench_bringup.node_process import find_executable
     from tirebench_msgs.msg import PlantState
     from tirebench_msgs.srv import StartManeuver

@@ -2,7 +2,7 @@
 
 For each bag:
 
-1. load it into numpy arrays per topic and field (:func:`tirebench_bringup.bag.load_bag`;
+1. load it into numpy arrays per topic and field (:func:`tirebench_bag.load_bag`;
    a bag cut short is read up to its last complete chunk, with a warning);
 2. join ``PlantState``, ``Reference``, ``ControllerState`` (and
    ``MotorCommand``) by plant step over the maneuver — the steps from the
@@ -37,14 +37,14 @@ import argparse
 import math
 import sys
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
-from tirebench_bringup.bag import Bag, BagError, MissingTopicError, TopicData, load_bag
+from tirebench_bag import Bag, BagError, MissingTopicError, TopicData, load_bag
+from tirebench_bringup.run_analysis import RunAnalysis, RunSignals
 
 PLANT_TYPE = "tirebench_msgs/msg/PlantState"
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
@@ -113,32 +113,6 @@ CONTROLLER_FIELDS = (
 
 class AnalysisError(RuntimeError):
     """A bag cannot be analysed; the message says why."""
-
-
-@dataclass
-class RunSignals:
-    """One run's signals joined by plant step (arrays of equal length).
-
-    Attributes:
-        step: plant steps k of the analysed span.
-        time: t_k − t_first [s] (on the step grid when the stamps are).
-        control_period: T [s].
-        plant / reference / controller / command: field → array (message field names).
-        warnings: what did not line up (missing steps, late recorder, ...).
-    """
-
-    step: np.ndarray
-    time: np.ndarray
-    control_period: float
-    plant: dict[str, np.ndarray]
-    reference: dict[str, np.ndarray]
-    controller: dict[str, np.ndarray]
-    command: dict[str, np.ndarray]
-    applied_next: np.ndarray
-    warnings: list[str] = field(default_factory=list)
-
-    def __len__(self) -> int:
-        return len(self.step)
 
 
 def _topic(bag: Bag, type_name: str, namespace: str, required: bool = True) -> TopicData | None:
@@ -510,36 +484,6 @@ def valid_part(signals: RunSignals, end_step: int) -> RunSignals | None:
         applied_next=signals.applied_next[keep],
         warnings=list(signals.warnings),
     )
-
-
-@dataclass
-class RunAnalysis:
-    """Everything the report of one bag needs.
-
-    ``metrics`` are those of the valid part of the run only (``metric_steps``;
-    None when no step of it is valid, ``metrics_unavailable`` says why);
-    ``signals``/``series`` are the whole maneuver (the figures show what happened).
-    """
-
-    label: str
-    bag: Bag
-    signals: RunSignals
-    series: dict[str, np.ndarray]
-    metrics: Any
-    params: Any
-    notes: list[str]
-    verdict: Any = None
-    metric_steps: tuple[int, int] | None = None  # first, last step the metrics cover
-    metrics_unavailable: str = ""
-
-    @property
-    def valid(self) -> bool | None:
-        """The bag's verdict: True/False, None when the bag has none."""
-        return None if self.verdict is None else bool(self.verdict.valid)
-
-    @property
-    def warnings(self) -> list[str]:
-        return [*self.bag.warnings, *self.signals.warnings]
 
 
 def motor_note(params: Any) -> str | None:

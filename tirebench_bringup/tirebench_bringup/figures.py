@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from tirebench_bringup.analysis import RunAnalysis
+from tirebench_bringup.run_analysis import RunAnalysis
 
 COLORS = (
     "tab:blue",

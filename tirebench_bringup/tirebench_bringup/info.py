@@ -16,7 +16,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from tirebench_bringup.bag import BagError, load_bag
+from tirebench_bag import BagError, load_bag
 
 
 def info_lines(path: Path) -> list[str]:

@@ -19,7 +19,7 @@ import sys
 import time
 from typing import Any
 
-from tirebench_bringup.bag.message_definitions import message_class
+from tirebench_bag.message_definitions import message_class
 from tirebench_bringup.ros_environment import check_loopback_only
 
 

@@ -3,7 +3,7 @@
 One :class:`LiveServer` is a Foxglove SDK WebSocket server (``foxglove.start_server``)
 with one channel per topic: message encoding ``cdr`` and a ``ros2msg`` schema —
 the same schema text the recorder writes into a bag (``.msg`` text with its
-dependencies, :func:`tirebench_bringup.bag.message_definitions.full_definition_text`)
+dependencies, :func:`tirebench_bag.message_definitions.full_definition_text`)
 — so Foxglove decodes a live topic exactly as it decodes that topic in a bag.  The
 CDR bytes are passed through unchanged: nothing is deserialized here.
 
@@ -43,7 +43,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from tirebench_bringup.bag.run_metadata import TopicCounts, step_reader
+from tirebench_bag.run_metadata import TopicCounts, step_reader
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_BACKLOG = (
@@ -270,7 +270,7 @@ class LiveServer:
         """Advertise ``name`` with its ros2msg schema text (from the installed .msg files or a bag)."""
         from foxglove import Channel, Schema
 
-        from tirebench_bringup.bag.message_definitions import normalize_type_name
+        from tirebench_bag.message_definitions import normalize_type_name
 
         full_type = normalize_type_name(type_name)
         channel = Channel(

@@ -56,7 +56,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from tirebench_bringup.bag.message_definitions import (
+from tirebench_bag.message_definitions import (
     DefinitionNotFound,
     full_definition_text,
     message_class,

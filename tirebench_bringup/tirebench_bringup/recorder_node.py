@@ -72,7 +72,7 @@ Parameters:
 Every one is declared read-only (it is read once, when recording starts),
 with the description above.
 
-What it writes: see :mod:`tirebench_bringup.bag.writer` and docs/recording.md.
+What it writes: see :mod:`tirebench_bag.writer` and docs/recording.md.
 The tirebench topics (and /clock, /diagnostics), whose types are known, are
 subscribed at start — before anything is published, so a launcher can wait
 for the recorder's subscriptions and lose nothing — with RELIABLE, VOLATILE,
@@ -133,9 +133,9 @@ from typing import Any
 
 import yaml
 
-from tirebench_bringup.bag.cdr import FieldReader
-from tirebench_bringup.bag.errors import BagError
-from tirebench_bringup.bag.message_definitions import (
+from tirebench_bag.cdr import FieldReader
+from tirebench_bag.errors import BagError
+from tirebench_bag.message_definitions import (
     DefinitionNotFound,
     full_definition_text,
     message_class,
@@ -143,7 +143,7 @@ from tirebench_bringup.bag.message_definitions import (
     parse_schema,
     type_description_hash,
 )
-from tirebench_bringup.bag.run_metadata import (
+from tirebench_bag.run_metadata import (
     COUNTS_RECORD,
     RUN_RECORD,
     ReceptionCounts,
@@ -154,7 +154,7 @@ from tirebench_bringup.bag.run_metadata import (
     step_reader,
     to_custom_data,
 )
-from tirebench_bringup.bag.writer import COMPRESSIONS, BagWriteError, BagWriter
+from tirebench_bag.writer import COMPRESSIONS, BagWriteError, BagWriter
 from tirebench_plant import node_runtime
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 

@@ -9,7 +9,7 @@ intact one — and writes them into a complete bag (summary, indexes,
 ``<BAG>_recovered``, or in place with ``--in-place`` (refused when the result
 would hold fewer messages than the input's intact chunks; a damaged
 original is kept in ``<BAG>.damaged-original/``).  See
-:mod:`tirebench_bringup.bag.recovery`.
+:mod:`tirebench_bag.recovery`.
 
 Exit status: 0 recovered (what was lost is printed as warnings and stored in
 the new bag); 2 bad input: no bag, nothing recoverable (e.g. a 0-byte file),
@@ -22,9 +22,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from tirebench_bringup.bag.errors import BagError
-from tirebench_bringup.bag.recovery import recover_bag
-from tirebench_bringup.bag.writer import COMPRESSIONS
+from tirebench_bag.errors import BagError
+from tirebench_bag.recovery import recover_bag
+from tirebench_bag.writer import COMPRESSIONS
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -54,10 +54,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tirebench_bringup.bag.errors import BagError
-from tirebench_bringup.bag.loader import RawBag, read_raw
-from tirebench_bringup.bag.message_definitions import message_class, normalize_type_name
-from tirebench_bringup.bag.qos import parse_qos_profiles
+from tirebench_bag.errors import BagError
+from tirebench_bag.loader import RawBag, read_raw
+from tirebench_bag.message_definitions import message_class, normalize_type_name
+from tirebench_bag.qos import parse_qos_profiles
 
 CLOCK_TOPIC = "/clock"
 STOP_SLICE = 0.05  # [s] longest sleep between looks at the stop flag
@@ -253,7 +253,7 @@ def _qos(profiles: list[dict[str, Any]]):
 def live_topics(live: Any, bag: RawBag, plan: ReplayPlan, remap: dict[str, str]) -> dict[str, Any]:
     """Advertise every planned topic on a :class:`~tirebench_bringup.live_server.LiveServer`, with
     the bag's schema text (a synthesised /clock: the installed definition)."""
-    from tirebench_bringup.bag.message_definitions import full_definition_text
+    from tirebench_bag.message_definitions import full_definition_text
 
     source = {remap.get(name, name): name for name in bag.channels}
     served = {}
@@ -434,7 +434,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace, stop: list[int]) -> int:
-    from tirebench_bringup.bag.errors import DamagedBagError, MixedRunsError
+    from tirebench_bag.errors import DamagedBagError, MixedRunsError
 
     try:
         remap = _remaps(args.remap)

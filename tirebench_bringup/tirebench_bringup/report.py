@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tirebench_bringup.analysis import RunAnalysis
+from tirebench_bringup.run_analysis import RunAnalysis
 
 # MODEL.md §6 "Thesis statements to compare against": maneuver → (what, thesis value, ours).
 THESIS_STATEMENTS: dict[str, list[tuple[str, str, Callable[[RunAnalysis], str]]]] = {

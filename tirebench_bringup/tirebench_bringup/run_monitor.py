@@ -65,8 +65,8 @@ class _Fields(SimpleNamespace):
 
 
 def _fields_reader(type_name: str, fields: tuple[str, ...]):
-    from tirebench_bringup.bag.cdr import FieldReader
-    from tirebench_bringup.bag.message_definitions import full_definition_text, parse_schema
+    from tirebench_bag.cdr import FieldReader
+    from tirebench_bag.message_definitions import full_definition_text, parse_schema
 
     reader = FieldReader(
         parse_schema(type_name, full_definition_text(type_name)), type_name, fields

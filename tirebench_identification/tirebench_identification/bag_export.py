@@ -2,7 +2,7 @@
 
 For simulated runs (tests, examples, the documentation's numbers) that did not
 go through the ROS graph.  The bag is written with the recording package's own
-:class:`tirebench_bringup.bag.BagWriter` (rosbag2 layout, MCAP, the schema
+:class:`tirebench_bag.BagWriter` (rosbag2 layout, MCAP, the schema
 text and type hash of the installed ``tirebench_msgs``), with the
 ``tirebench_run`` metadata record and ``metadata.yaml`` custom_data the
 recorder writes, so :func:`.run_data.load_run` cannot tell the difference —
@@ -10,7 +10,7 @@ and neither can ``ros2 bag info`` or any MCAP reader.
 
 Messages are encoded in bulk: one PlantState is serialised with ``rosbags``
 (no rclpy), its byte layout read back with the recording package's CDR prober
-(:func:`tirebench_bringup.bag.cdr.probe_layout`), and every sample's fields
+(:func:`tirebench_bag.probe_layout`), and every sample's fields
 are written into copies of that template at their offsets.  The layout is
 fixed because ``header.frame_id`` is the same (empty) string in every sample.
 
@@ -26,16 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from tirebench_bringup.bag import BagWriter
-from tirebench_bringup.bag.cdr import probe_layout
-from tirebench_bringup.bag.message_definitions import (
-    full_definition_text,
-    parse_schema,
-    split_schema,
-)
-from tirebench_bringup.bag.run_metadata import (
+from tirebench_bag import (
     RUN_RECORD,
+    BagWriter,
     RunMetadata,
+    full_definition_text,
+    message_typestore,
+    parse_schema,
+    probe_layout,
     software_version,
     to_custom_data,
 )
@@ -63,12 +61,8 @@ class _PlantStateEncoder:
     """Bulk CDR encoder for PlantState with an empty frame_id (module docstring)."""
 
     def __init__(self) -> None:
-        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
         self.definition = full_definition_text(PLANT_STATE_TYPE)
-        store = get_typestore(Stores.EMPTY)
-        for name, text in split_schema(PLANT_STATE_TYPE, self.definition).items():
-            store.register(get_types_from_msg(text, name))
+        store = message_typestore(PLANT_STATE_TYPE, self.definition)
         cls = store.types[PLANT_STATE_TYPE]
         header = store.types["std_msgs/msg/Header"](
             stamp=store.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""

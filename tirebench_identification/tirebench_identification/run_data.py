@@ -178,7 +178,7 @@ def load_run(path: str | Path) -> RunRecord:
     Raises:
         RunDataError: no plant states, missing steps, or a parameter set that does not load.
     """
-    from tirebench_bringup.bag import BagError, MissingTopicError, load_bag
+    from tirebench_bag import BagError, MissingTopicError, load_bag
 
     bag_path = Path(path)
     try:

@@ -10,7 +10,9 @@ visited depth first in sorted order, each once — from the ``.msg`` files the
 installed interface packages ship in ``share/<package>/msg/``.
 
 :func:`parse_schema` turns such a text (ours, rosbag2's or ``rosbags``') back
-into :class:`MessageDefinition`\\ s for the CDR decoder.
+into :class:`MessageDefinition`\\ s for the CDR decoder; the ``.msg`` syntax
+itself is parsed by ``rosbags.typesys`` (:func:`schema_types`), and
+:func:`message_typestore` gives the same types as a ``rosbags`` typestore.
 
 No rclpy here: reading bags must work without a ROS graph.
 """
@@ -24,7 +26,14 @@ import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+from rosbags.interfaces import Nodetype
+from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
+
+if TYPE_CHECKING:
+    from rosbags.interfaces.typing import BaseDesc, FieldDesc, NameDesc, Typesdict
+    from rosbags.typesys.store import Typestore
 
 PRIMITIVE_TYPES = frozenset(
     {
@@ -52,7 +61,6 @@ DELIMITER = "=" * 80 + "\n"
 _MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _PACKAGE_TYPENAME = re.compile(r"^([a-zA-Z][a-zA-Z0-9_]*)/((?:msg|srv)/)?([a-zA-Z][a-zA-Z0-9_]*)$")
 _SCHEMA_SECTION = re.compile(r"^={80}\nMSG: (\S+)\n", re.MULTILINE)
-_ARRAY_SUFFIX = re.compile(r"^(?P<base>[^\[]+)(?:\[(?P<bound><=)?(?P<size>\d*)\])?$")
 
 
 class DefinitionNotFound(LookupError):
@@ -195,41 +203,24 @@ class MessageDefinition:
     fields: tuple[MessageField, ...]
 
 
-def parse_msg(text: str, type_name: str) -> MessageDefinition:
-    """Parse one ``.msg`` text (no dependency sections) into its fields.
+def _field(name: str, description: FieldDesc) -> MessageField:
+    """One field of a rosbags field description (``Nodetype`` tag, payload)."""
+    kind, payload = description
+    if kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+        element, length = payload
+        array = "fixed" if kind == Nodetype.ARRAY else "sequence"
+        return MessageField(name, _element_type(element), array, int(length))
+    return MessageField(name, _element_type(description))
 
-    Raises:
-        ValueError: a line is not a field, a constant or a comment.
-    """
-    full_name = normalize_type_name(type_name)
-    package = full_name.split("/")[0]
-    fields: list[MessageField] = []
-    for number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if not line or line.startswith("#"):
-            continue
-        parts = line.split(None, 2)
-        if len(parts) < 2:
-            raise ValueError(f"{full_name} line {number}: {raw!r} is not 'type name'")
-        type_token, name_token = parts[0], parts[1]
-        rest = parts[2] if len(parts) > 2 else ""
-        if "=" in name_token or rest.startswith("="):
-            continue  # a constant, not part of the serialized data
-        name = name_token.split("#", 1)[0]
-        match = _ARRAY_SUFFIX.match(type_token)
-        if match is None:
-            raise ValueError(f"{full_name} line {number}: cannot read type {type_token!r}")
-        base = match.group("base")
-        if base.startswith(("string<=", "wstring<=")):
-            base = base.split("<=", 1)[0]  # bounded strings serialize like strings
-        element = base if base in PRIMITIVE_TYPES else normalize_type_name(base, package)
-        if "[" not in type_token:
-            fields.append(MessageField(name, element))
-        elif match.group("bound") or not match.group("size"):
-            fields.append(MessageField(name, element, "sequence", int(match.group("size") or 0)))
-        else:
-            fields.append(MessageField(name, element, "fixed", int(match.group("size"))))
-    return MessageDefinition(full_name, tuple(fields))
+
+def _element_type(description: FieldDesc | BaseDesc | NameDesc) -> str:
+    kind, payload = description
+    if kind == Nodetype.BASE:
+        base, _bound = payload  # bounded strings serialize like strings
+        return str(base)
+    if kind == Nodetype.NAME:
+        return normalize_type_name(str(payload))
+    raise ValueError(f"nested array types are not ROS 2 message fields: {description!r}")
 
 
 def split_schema(root_type: str, text: str) -> dict[str, str]:
@@ -244,16 +235,54 @@ def split_schema(root_type: str, text: str) -> dict[str, str]:
     return sections
 
 
+def schema_types(root_type: str, text: str) -> Typesdict:
+    """The rosbags type descriptions of every type in a ``ros2msg`` schema text.
+
+    What :func:`parse_schema` reads and what a ``rosbags`` typestore registers
+    (:func:`message_typestore`).  Each section is parsed on its own, the first
+    one of a type kept, as rosbag2's reader does with a repeated section.
+
+    Raises:
+        ValueError: a section does not parse as a ``.msg`` text.
+    """
+    types: Typesdict = {}
+    for name, section in split_schema(root_type, text).items():
+        try:
+            parsed = get_types_from_msg(section, name)
+        except TypesysError as error:
+            raise ValueError(
+                f"schema of {root_type}: section {name} does not parse: {error}"
+            ) from error
+        types.setdefault(name, parsed[name])
+    return types
+
+
+def message_typestore(root_type: str, text: str) -> Typestore:
+    """A ``rosbags`` typestore holding every type of a ``ros2msg`` schema (to serialize with).
+
+    Raises:
+        ValueError: the text does not parse.
+    """
+    store = get_typestore(Stores.EMPTY)
+    store.register(schema_types(root_type, text))
+    return store
+
+
 def parse_schema(root_type: str, text: str) -> dict[str, MessageDefinition]:
     """All definitions in a ``ros2msg`` schema text, by normalized type name.
+
+    The ``.msg`` syntax is parsed by ``rosbags.typesys`` (constants, bounds,
+    comments, ``Header``); this keeps the fields in the form the CDR decoder
+    walks.
 
     Raises:
         ValueError: the text does not parse, or a referenced type has no section.
     """
     definitions = {
-        name: parse_msg(section, name) for name, section in split_schema(root_type, text).items()
+        name: MessageDefinition(name, tuple(_field(f, d) for f, d in fields))
+        for name, (_constants, fields) in schema_types(root_type, text).items()
     }
-    for definition in definitions.values():
+    for definition in list(definitions.values()):
         for field in definition.fields:
             if not field.is_primitive and field.type_name not in definitions:
                 if field.type_name in BUILTIN_DEFINITIONS:

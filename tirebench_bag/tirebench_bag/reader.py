@@ -140,9 +140,7 @@ def _time(ns: int | None) -> str:
     import datetime as _dt
 
     try:
-        return _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.UTC).strftime(
-            "%Y-%m-%d %H:%M:%S.%f"
-        )
+        return _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.UTC).strftime("%Y-%m-%d %H:%M:%S.%f")
     except (OverflowError, OSError, ValueError):
         return f"{ns} ns"
 

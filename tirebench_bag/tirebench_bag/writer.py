@@ -49,7 +49,7 @@ from .qos import dump_qos_profiles, qos_to_dict
 from .reader import RECORD_CRC_KEY, record_checksum
 
 COMPRESSIONS = ("lz4", "zstd", "none")
-LIBRARY = "tirebench_bringup bag writer (mcap-python)"
+LIBRARY = "tirebench_bag writer (mcap-python)"
 
 
 class _UnbufferedFile:

@@ -33,6 +33,7 @@ RECOVERY_RECORD = "tirebench_recovery"  # what a recovery of a damaged bag lost 
 CUSTOM_PREFIX = "tirebench."
 PACKAGES = (
     "tirebench_bringup",
+    "tirebench_bag",
     "tirebench_plant",
     "tirebench_trajectory",
     "tirebench_control",
@@ -121,9 +122,7 @@ class RunMetadata:
     @property
     def start_time_iso(self) -> str:
         try:
-            return _dt.datetime.fromtimestamp(
-                self.start_time_ns / 1e9, tz=_dt.UTC
-            ).isoformat()
+            return _dt.datetime.fromtimestamp(self.start_time_ns / 1e9, tz=_dt.UTC).isoformat()
         except (OverflowError, OSError, ValueError):
             return f"n/a (start_time_ns {self.start_time_ns} is not a time)"
 

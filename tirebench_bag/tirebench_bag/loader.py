@@ -53,7 +53,7 @@ from .errors import (
     MixedRunsError,
     TruncatedBagWarning,
 )
-from .message_definitions import normalize_type_name, parse_schema
+from .message_definitions import message_typestore, normalize_type_name, parse_schema
 from .metadata import METADATA_FILE, BagInfo
 from .qos import parse_qos_profiles
 from .reader import ChannelInfo, Damage, FileScan, MessageTable, scan_mcap
@@ -183,7 +183,7 @@ class Bag:
     files: list[FileReport]
     warnings: list[str] = field(default_factory=list)
     damage: list[Damage] = field(default_factory=list)
-    verdict: Any = None  # tirebench_bringup.verdict.Verdict, None when the bag has none
+    verdict: Any = None  # tirebench_bringup.verdict.Verdict; None: none in the bag (see _verdict)
 
     @property
     def damaged(self) -> bool:
@@ -313,10 +313,7 @@ def _decode_generic(
     type_name: str, definition: str, messages: list[memoryview]
 ) -> dict[str, np.ndarray]:
     """Per-message decoding through ``rosbags`` (messages that are not of fixed layout)."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    store = get_typestore(Stores.EMPTY)
-    store.register(get_types_from_msg(definition, type_name))
+    store = message_typestore(type_name, definition)
     rows: list[dict[str, Any]] = []
     for data in messages:
         row: dict[str, Any] = {}
@@ -515,8 +512,17 @@ def _load_sqlite(
 
 
 def _verdict(info: BagInfo | None, scans: list[FileScan]) -> Any:
-    """The run verdict: metadata.yaml custom_data (final), else the last ``tirebench_verdict`` record."""
-    from tirebench_bringup.verdict import VERDICT_RECORD, Verdict
+    """The run verdict: metadata.yaml custom_data (final), else the last ``tirebench_verdict`` record.
+
+    The verdict's record format and policy belong to the launcher
+    (:mod:`tirebench_bringup.verdict`), so it is imported here, lazily: this
+    library imports and reads bags without tirebench_bringup, and a bag read
+    where tirebench_bringup is not installed has ``verdict`` None.
+    """
+    try:
+        from tirebench_bringup.verdict import VERDICT_RECORD, Verdict
+    except ImportError:
+        return None
 
     try:
         if info is not None:

@@ -1,0 +1,17 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tirebench_bag</name>
+  <version>0.1.0</version>
+  <description>Bags in rosbag2 layout with MCAP storage, without rclpy: writing, reading, loading as numpy arrays, recovery, run metadata.</description>
+  <maintainer email="tirebench@example.com">tirebench developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

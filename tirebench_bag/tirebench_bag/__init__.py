@@ -1,0 +1,120 @@
+"""tirebench_bag: bags in rosbag2 layout with MCAP storage, without rclpy.
+
+Writing, reading, loading as numpy arrays, recovery and the run records a
+tirebench bag carries.  Nothing here imports rclpy: bags are read and written
+without a ROS graph (the ROS side — recorder, replay, live view — lives in
+tirebench_bringup and uses this package).  The public API is what
+:data:`__all__` lists; the modules behind it:
+
+- :mod:`.writer` — :class:`BagWriter`, the rosbag2-layout MCAP writer.
+- :mod:`.loader` — :func:`load_bag` (a bag as numpy arrays per topic and field),
+  :func:`read_raw` (every message's bytes, for replay and recovery).
+- :mod:`.recovery` — :func:`recover_bag`: rewrite a cut-short bag as a complete one.
+- :mod:`.run_metadata` — the run record (:class:`RunMetadata`), the recorder's
+  reception counts (:class:`ReceptionCounts`), their ``metadata.yaml`` form.
+- :mod:`.message_definitions` — the ``ros2msg`` schema text rosbag2 writes
+  (:func:`full_definition_text`), parsed through ``rosbags.typesys``
+  (:func:`parse_schema`, :func:`message_typestore`).
+- :mod:`.cdr` — bulk CDR decoding of fixed-layout messages (:func:`probe_layout`,
+  :class:`FieldReader`).
+- :mod:`.metadata` — ``metadata.yaml`` (version 9); :mod:`.qos` — QoS profiles
+  as rosbag2 stores them; :mod:`.reader` — record-by-record MCAP reading that
+  survives truncation; :mod:`.errors` — what goes wrong.
+
+The run verdict a bag may carry is decoded by tirebench_bringup's verdict module
+when that package is installed (:attr:`Bag.verdict`; see ``loader._verdict``).
+
+See ``docs/recording.md`` for the layout and how conformance is checked.
+"""
+
+from __future__ import annotations
+
+from .cdr import CdrLayout, FieldReader, UnsupportedLayout, decode_messages, probe_layout
+from .errors import (
+    BagError,
+    DamagedBagError,
+    DamagedBagWarning,
+    MissingTopicError,
+    MixedRunsError,
+    TruncatedBagWarning,
+)
+from .loader import Bag, RawBag, RawMessage, TopicData, load_bag, read_raw
+from .message_definitions import (
+    DefinitionNotFound,
+    MessageDefinition,
+    MessageField,
+    full_definition_text,
+    message_class,
+    message_typestore,
+    normalize_type_name,
+    parse_schema,
+)
+from .metadata import BagInfo, FileInfo, TopicInfo
+from .qos import parse_qos_profiles, qos_profile_kwargs
+from .reader import Damage
+from .recovery import RecoveryResult, recover_bag
+from .run_metadata import (
+    RUN_RECORD,
+    ReceptionCounts,
+    RunMetadata,
+    TopicCounts,
+    parse_notes,
+    software_version,
+    step_reader,
+    to_custom_data,
+)
+from .writer import COMPRESSIONS, BagWriteError, BagWriter
+
+__all__ = [
+    # writing
+    "BagWriter",
+    "BagWriteError",
+    "COMPRESSIONS",
+    # reading and loading
+    "Bag",
+    "RawBag",
+    "RawMessage",
+    "TopicData",
+    "BagInfo",
+    "FileInfo",
+    "TopicInfo",
+    "Damage",
+    "load_bag",
+    "read_raw",
+    # recovery
+    "RecoveryResult",
+    "recover_bag",
+    # run records
+    "RUN_RECORD",
+    "RunMetadata",
+    "ReceptionCounts",
+    "TopicCounts",
+    "parse_notes",
+    "software_version",
+    "step_reader",
+    "to_custom_data",
+    # message definitions and CDR
+    "CdrLayout",
+    "DefinitionNotFound",
+    "FieldReader",
+    "MessageDefinition",
+    "MessageField",
+    "UnsupportedLayout",
+    "decode_messages",
+    "full_definition_text",
+    "message_class",
+    "message_typestore",
+    "normalize_type_name",
+    "parse_schema",
+    "probe_layout",
+    # QoS as stored
+    "parse_qos_profiles",
+    "qos_profile_kwargs",
+    # errors
+    "BagError",
+    "DamagedBagError",
+    "DamagedBagWarning",
+    "MissingTopicError",
+    "MixedRunsError",
+    "TruncatedBagWarning",
+]
