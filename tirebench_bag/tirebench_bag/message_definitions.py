@@ -19,6 +19,7 @@ No rclpy here: reading bags must work without a ROS graph.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import json
 import os
@@ -204,23 +205,21 @@ class MessageDefinition:
 
 
 def _field(name: str, description: FieldDesc) -> MessageField:
-    """One field of a rosbags field description (``Nodetype`` tag, payload)."""
+    """One field of a rosbags field description: (``Nodetype``, payload)."""
     kind, payload = description
-    if kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
-        element, length = payload
-        array = "fixed" if kind == Nodetype.ARRAY else "sequence"
-        return MessageField(name, _element_type(element), array, int(length))
-    return MessageField(name, _element_type(description))
+    if isinstance(payload, str):  # NAME: a message type
+        return MessageField(name, normalize_type_name(payload))
+    first, length = payload
+    if isinstance(first, str):  # BASE: (primitive, string bound); bounded strings read as strings
+        return MessageField(name, first)
+    # ARRAY or SEQUENCE: (element, N); a sequence's N is its bound (0: unbounded)
+    array = "fixed" if kind == Nodetype.ARRAY else "sequence"
+    return MessageField(name, _element_type(first), array, int(length))
 
 
-def _element_type(description: FieldDesc | BaseDesc | NameDesc) -> str:
-    kind, payload = description
-    if kind == Nodetype.BASE:
-        base, _bound = payload  # bounded strings serialize like strings
-        return str(base)
-    if kind == Nodetype.NAME:
-        return normalize_type_name(str(payload))
-    raise ValueError(f"nested array types are not ROS 2 message fields: {description!r}")
+def _element_type(element: BaseDesc | NameDesc) -> str:
+    _kind, payload = element
+    return normalize_type_name(payload) if isinstance(payload, str) else payload[0]
 
 
 def split_schema(root_type: str, text: str) -> dict[str, str]:
@@ -240,11 +239,20 @@ def schema_types(root_type: str, text: str) -> Typesdict:
 
     What :func:`parse_schema` reads and what a ``rosbags`` typestore registers
     (:func:`message_typestore`).  Each section is parsed on its own, the first
-    one of a type kept, as rosbag2's reader does with a repeated section.
+    one of a type kept (as the hand-written parser it replaced did).
 
     Raises:
         ValueError: a section does not parse as a ``.msg`` text.
     """
+    return dict(_schema_types(root_type, text))
+
+
+@functools.lru_cache(maxsize=256)
+def _schema_types(root_type: str, text: str) -> Typesdict:
+    # rosbags' PEG parser takes tens of milliseconds for PlantState's schema
+    # (the hand-written parser it replaced, a fraction of one); every channel,
+    # file and field reader of a run parses the same few schemas, so each text
+    # is parsed once.  Callers get a copy of the mapping; its values are tuples.
     types: Typesdict = {}
     for name, section in split_schema(root_type, text).items():
         try:

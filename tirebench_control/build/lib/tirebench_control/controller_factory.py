@@ -1,0 +1,122 @@
+"""Build a controller by name from a bench, a friction map and gain values.
+
+One place for the node and the offline closed loop, so that both run the
+same law with the same gains.  Names:
+
+- ``backstepping``: MODEL.md §5 corrected law (with the cross term γ2·c7·s̃);
+- ``thesis_form``: the same without the cross term (thesis (4.53), signs fixed);
+- ``pi``: the cascaded PI baseline.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+from tirebench_control.backstepping import BacksteppingController
+from tirebench_control.friction_observer import ObserverSettings
+from tirebench_control.gains import BacksteppingGains, GainError, PIGains, gains_from_mapping
+from tirebench_control.pi_baseline import CascadedPIController
+from tirebench_plant.friction import make_friction_model
+from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.parameters import (
+    BenchParameters,
+    FrictionParameters,
+    friction_parameters_from_mapping,
+)
+
+CONTROLLER_KINDS = ("backstepping", "thesis_form", "pi")
+
+
+def friction_model_variant(
+    params: BenchParameters, base: FrictionParameters, overrides: Mapping[str, Any]
+) -> FrictionModel:
+    """``base`` with friction keys overridden, bound to the bench (the observer's model, a mismatched plant).
+
+    ``overrides`` may change the model (``model: lugre_lumped_rolling``), any value
+    (``cell_count: 20``, ``bristle_stiffness: 48``) or name another ``preset``, whose
+    values then replace base's (the model and, for the distributed model, N stay).
+
+    Raises:
+        ParameterError: an unknown key or an invalid value (one line each).
+    """
+    changes = dict(overrides)
+    if not changes:
+        return make_friction_model(params, base)
+    mapping: dict[str, Any] = {"model": base.model}
+    if "preset" in changes:
+        mapping["preset"] = changes.pop("preset")
+        if base.model == "lugre_distributed":
+            mapping["cell_count"] = base.values.cell_count
+    else:
+        mapping.update(
+            {f.name: getattr(base.values, f.name) for f in dataclasses.fields(base.values)}
+        )
+    mapping.update(changes)
+    return make_friction_model(params, friction_parameters_from_mapping(mapping))
+
+
+def build_controller(
+    kind: str,
+    params: BenchParameters,
+    friction_map: FrictionModel,
+    gains: Mapping[str, Any] | None = None,
+    observer: ObserverSettings | None = None,
+    observer_model: FrictionModel | None = None,
+) -> BacksteppingController | CascadedPIController:
+    """The controller ``kind`` with ``gains`` (names of :mod:`tirebench_control.gains`).
+
+    ``observer`` / ``observer_model``: the friction-state observer of MODEL.md
+    §5.1 and its friction model (default: ``friction_map``); backstepping only.
+
+    Raises:
+        GainError: unknown kind, unknown gain or invalid value; an observer
+            with the PI baseline or with a static friction model.
+    """
+    values = dict(gains or {})
+    if kind not in CONTROLLER_KINDS:
+        raise GainError([f"controller {kind!r} is not one of {CONTROLLER_KINDS}"])
+    if kind == "thesis_form":
+        if values.get("thesis_form", True) is not True:
+            raise GainError(["controller 'thesis_form' cannot take thesis_form = false"])
+        values["thesis_form"] = True
+    _, parsed = gains_from_mapping({"type": "pi" if kind == "pi" else "backstepping", **values})
+    if isinstance(parsed, PIGains):
+        if observer is not None and observer.enabled:
+            raise GainError(
+                [
+                    f"the friction-state observer ({observer.kind!r}) needs the backstepping law; "
+                    "controller 'pi' takes observer = none"
+                ]
+            )
+        return CascadedPIController(params, parsed, friction_map)
+    assert isinstance(parsed, BacksteppingGains)
+    return BacksteppingController(params, friction_map, parsed, observer, observer_model)
+
+
+def retune(
+    old: BacksteppingController | CascadedPIController,
+    new: BacksteppingController | CascadedPIController,
+) -> None:
+    """Hand the running state of ``old`` to ``new`` (same kind, new gains) for a change mid-run.
+
+    The PI integrators carry over (their values, not their gains: the loop goes
+    on from where it was); the backstepping law keeps only a root finder's warm
+    start, which changes no result beyond its tolerance, so ``new`` starts fresh —
+    but for its friction-state observer (MODEL.md §5.1), whose state ẑ is the
+    running estimate and carries over when both laws have one.
+    The node and :func:`tirebench_control.closed_loop.run_closed_loop` (its
+    controller schedule) both retune through here, so a change mid-run is the
+    same online and offline.
+    """
+    if isinstance(old, CascadedPIController) and isinstance(new, CascadedPIController):
+        new.slip_integrator = old.slip_integrator
+        new.current_integrator = old.current_integrator
+    if (
+        isinstance(old, BacksteppingController)
+        and isinstance(new, BacksteppingController)
+        and old.observer is not None
+        and new.observer is not None
+    ):
+        new.observer = old.observer

@@ -1,0 +1,164 @@
+"""Controller maps fitted to the plant's steady state (issue 5, model mismatch).
+
+The controller's friction map μ̂ need not be the plant's model.  The mismatch
+case of issue 5: the plant is ``lugre_distributed`` and the controller uses a
+Burckhardt (thesis (1.1)) or Magic Formula map fitted by least squares to the
+plant's steady-state map μ_ss over |λ| ≤ 0.3 and roller surface speeds
+2–10 m/s.
+
+The fit grid is uniform in the signed slip ratio λ (MODEL.md §1) and the
+surface speed v = R2·ω2.  λ is turned into the slip velocity through its
+definition: braking (λ > 0) λ = s/v, so s = λ·v; traction (λ < 0)
+λ = s/(R1·ω1) = s/(v − s), so s = λ·v/(1 + λ).  The residual is
+μ̂_ss(s, ω2) − μ_ss(s, ω2) at every grid point, minimised with
+``scipy.optimize.least_squares`` (trust-region reflective, within the
+parameter ranges the friction parameter records accept).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from tirebench_plant.friction import make_friction_model
+from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.parameters import (
+    BenchParameters,
+    BurckhardtParameters,
+    FrictionParameters,
+    MagicFormulaParameters,
+)
+
+FloatArray = NDArray[np.float64]
+
+#: Families a map can be fitted with.
+FIT_FAMILIES = ("burckhardt", "magic_formula")
+
+
+@dataclass(frozen=True)
+class FitGrid:
+    """Where the fit compares the maps.
+
+    Attributes:
+        slip_ratio_limit: fit over |λ| ≤ this [-].
+        speed_range: (v_min, v_max) roller surface speeds [m/s].
+        slip_ratio_points: λ samples (both signs, λ = 0 excluded).
+        speed_points: speed samples.
+    """
+
+    slip_ratio_limit: float = 0.3
+    speed_range: tuple[float, float] = (2.0, 10.0)
+    slip_ratio_points: int = 61
+    speed_points: int = 9
+
+    def points(self, roller_radius: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(λ, s [m/s], ω2 [rad/s]) of the grid, flattened."""
+        lam = np.linspace(-self.slip_ratio_limit, self.slip_ratio_limit, self.slip_ratio_points)
+        lam = lam[lam != 0.0]
+        speed = np.linspace(*self.speed_range, self.speed_points)
+        lam_grid, v_grid = np.meshgrid(lam, speed)
+        lam_flat, v_flat = lam_grid.ravel(), v_grid.ravel()
+        slip = np.where(lam_flat > 0.0, lam_flat * v_flat, lam_flat * v_flat / (1.0 + lam_flat))
+        return lam_flat, slip, v_flat / roller_radius
+
+
+@dataclass(frozen=True)
+class MapFit:
+    """A fitted controller map and how well it matches.
+
+    Attributes:
+        family: ``"burckhardt"`` or ``"magic_formula"``.
+        friction: the fitted parameters, ready for ``make_friction_model``.
+        model: the fitted map bound to the bench.
+        rms_error: RMS of μ̂_ss − μ_ss over the grid [-].
+        max_error: largest |μ̂_ss − μ_ss| over the grid [-].
+        grid: the fit grid.
+    """
+
+    family: str
+    friction: FrictionParameters
+    model: FrictionModel
+    rms_error: float
+    max_error: float
+    grid: FitGrid
+
+    def describe(self) -> str:
+        values = ", ".join(
+            f"{k} = {v:.5g}" for k, v in dataclasses.asdict(self.friction.values).items()
+        )
+        return (
+            f"{self.family} fitted to the plant's steady state over |λ| ≤ {self.grid.slip_ratio_limit:g}, "
+            f"v = {self.grid.speed_range[0]:g}–{self.grid.speed_range[1]:g} m/s: {values}; "
+            f"RMS error {self.rms_error:.3g}, max {self.max_error:.3g}"
+        )
+
+
+def _friction_parameters(family: str, x: FloatArray) -> FrictionParameters:
+    if family == "burckhardt":
+        return FrictionParameters(
+            model="burckhardt",
+            preset="",
+            burckhardt=BurckhardtParameters(c1=x[0], c2=x[1], c3=x[2], c4=x[3]),
+        )
+    return FrictionParameters(
+        model="magic_formula",
+        preset="",
+        magic_formula=MagicFormulaParameters(
+            stiffness_factor=x[0], shape_factor=x[1], peak_factor=x[2], curvature_factor=x[3]
+        ),
+    )
+
+
+#: Initial guesses (dry-road presets, MODEL.md §7) and bounds of the fit.
+#: The Magic Formula's shape factor is kept in [1, 2]: over |λ| ≤ 0.3 the
+#: plant's map (cdw1999 values) is still rising, and with C free the fit
+#: drifts to C → 0, D → ∞ (only the product C·D is then determined).
+_START = {"burckhardt": [1.2801, 23.99, 0.52, 0.02], "magic_formula": [10.0, 1.9, 1.0, 0.97]}
+_BOUNDS = {
+    "burckhardt": ([1e-6, 1e-6, 0.0, 0.0], [10.0, 1e3, 10.0, 1.0]),
+    "magic_formula": ([1e-6, 1.0, 1e-6, -50.0], [1e3, 2.0, 10.0, 1.0]),
+}
+
+
+def fit_steady_map(
+    params: BenchParameters,
+    family: str,
+    plant_map: FrictionModel | None = None,
+    grid: FitGrid | None = None,
+) -> MapFit:
+    """Fit a ``family`` map to ``plant_map``'s steady state (default: the plant model of ``params``).
+
+    Raises:
+        ValueError: unknown family.
+        RuntimeError: the optimiser did not converge.
+    """
+    if family not in FIT_FAMILIES:
+        raise ValueError(f"fit family must be one of {FIT_FAMILIES}, got {family!r}")
+    grid = grid or FitGrid()
+    target_model = plant_map if plant_map is not None else make_friction_model(params)
+    _, slip, roller_speed = grid.points(params.roller_radius)
+    target = np.asarray(target_model.steady_map(slip, roller_speed), dtype=float)
+
+    def residual(x: FloatArray) -> FloatArray:
+        model = make_friction_model(params, _friction_parameters(family, x))
+        return np.asarray(model.steady_map(slip, roller_speed), dtype=float) - target
+
+    low, high = _BOUNDS[family]
+    start = np.clip(_START[family], low, high)
+    result = least_squares(residual, start, bounds=(low, high), x_scale="jac", max_nfev=5000)
+    if not result.success:
+        raise RuntimeError(f"{family} fit did not converge: {result.message}")
+    friction = _friction_parameters(family, result.x)
+    error = residual(result.x)
+    return MapFit(
+        family=family,
+        friction=friction,
+        model=make_friction_model(params, friction),
+        rms_error=float(np.sqrt(np.mean(error * error))),
+        max_error=float(np.max(np.abs(error))),
+        grid=grid,
+    )

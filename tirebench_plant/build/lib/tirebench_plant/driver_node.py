@@ -1,0 +1,425 @@
+"""The real bench as a ROS node: ``ros2 run tirebench_plant driver_node``.
+
+The hardware half of the plant: it talks to the bench's microcontroller
+over a serial line (docs/hardware_protocol.md; the device simulator,
+``tirebench device-sim``, stands in for it) and offers exactly the simulated
+plant's interface — ``PlantState`` on every device sample, ``MotorCommand``
+applied through the same safety rules (:mod:`tirebench_plant.safety`), the
+``reset`` and ``emergency_stop`` services, ``/clock`` and the
+"tirebench: plant" diagnostic — so the trajectory, controller, recorder and
+analysis run unchanged on hardware.  The logic is ROS-free
+(:mod:`tirebench_plant.hardware.driver_core`,
+:mod:`tirebench_plant.hardware.link_supervisor`); this module is its ROS face.
+
+Differences from the simulated plant, all visible in the messages:
+- ω1, ω2 are estimates from encoder counts (``velocity_estimator``), i a
+  calibrated ADC reading; μ is measured with a torque sensor and load cell
+  (``FRICTION_MEASURED``) or estimated from the roller's deceleration and
+  the load model (``FRICTION_ESTIMATED``); ``mean_bristle_deflection`` is
+  not observable and is 0.
+- ``applied_voltage`` is what the device reports it applied; a device
+  watchdog trip also sets ``command_timeout``, a device over-current fault
+  ``over_current_tripped``.
+- Time is the device's: the bench time of step k is t_0 + (k − k_0)·T;
+  ``/clock`` carries it (``publish_clock``).
+- A second diagnostic, "tirebench: device link", reports the connection
+  (ERROR while the device is away), the frames rejected by reason, lost and
+  dropped samples and the device's faults.  It is published at once when
+  the connection changes.
+
+Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
+    device (str): serial device or symlink (default: the device simulator's
+        default link; on hardware e.g. /dev/serial/by-id/usb-...).
+    baudrate (int): 921600 (ignored by USB CDC and ptys).
+    command_timeout (float, s): 0 = 5 periods (real-time device) or 0.5 s (host-paced simulator).
+    device_watchdog_timeout (float, s): 0 = max(0.05, 2 × command_timeout).
+    velocity_estimator (str): kalman | difference.
+    velocity_bandwidth (float, rad/s): 150.   difference_window (int): 8.
+    acceleration_bandwidth (float, rad/s): 20 (the μ estimate's filters).
+    tire_counts_per_revolution, roller_counts_per_revolution (int): 0 = the device's.
+    current_sensor.gain (A/count), current_sensor.offset (counts): 10/4096, 2048.
+    load_cell.gain (N/count), load_cell.offset; torque_sensor.gain (N·m/count), torque_sensor.offset.
+    over_current_limit (float, A): 0 = 1.2 × current_limit.
+    tire_speed_limit, roller_speed_limit (float, rad/s): 200, 70.
+    reset_speed_tolerance (float, rad/s): 0.5.
+    reconnect_interval (float, s): 0.2.   link_timeout (float, s): 1.0.
+    autostart (bool): publish from the first connection without a reset.
+    publish_clock (bool): true.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from tirebench_msgs.msg import MotorCommand, PlantState
+from tirebench_msgs.srv import ResetBench, SetEmergencyStop
+from tirebench_plant import node_runtime, topics
+from tirebench_plant.hardware.calibration import LinearCalibration
+from tirebench_plant.hardware.device_simulator import default_link_path
+from tirebench_plant.hardware.driver_core import DriverCore, DriverSettings, PlantSample
+from tirebench_plant.hardware.link import DeviceLink
+from tirebench_plant.hardware.link_supervisor import LinkSupervisor
+from tirebench_plant.hardware.protocol import Fault
+from tirebench_plant.node_parameters import (
+    bench_parameters,
+    check_overrides_used,
+    declare,
+    hold_at_rating,
+)
+from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_plant.parameters import ParameterError
+from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
+
+OWN_PARAMETERS = (
+    "device",
+    "baudrate",
+    "command_timeout",
+    "device_watchdog_timeout",
+    "velocity_estimator",
+    "velocity_bandwidth",
+    "difference_window",
+    "acceleration_bandwidth",
+    "tire_counts_per_revolution",
+    "roller_counts_per_revolution",
+    "current_sensor.gain",
+    "current_sensor.offset",
+    "load_cell.gain",
+    "load_cell.offset",
+    "torque_sensor.gain",
+    "torque_sensor.offset",
+    "over_current_limit",
+    "tire_speed_limit",
+    "roller_speed_limit",
+    "reset_speed_tolerance",
+    "reconnect_interval",
+    "link_timeout",
+    "autostart",
+    "publish_clock",
+) + node_runtime.LIFELINE_PARAMETERS
+LINK_DIAGNOSTIC_NAME = "tirebench: device link"
+
+
+class DriverNode(Node):
+    """ROS face of the hardware bench; the logic is :class:`DriverCore`'s."""
+
+    def __init__(self) -> None:
+        super().__init__(
+            "driver",
+            namespace=topics.NAMESPACE,
+            automatically_declare_parameters_from_overrides=False,
+        )
+        self.params = bench_parameters(self, OWN_PARAMETERS)
+        for name, default, rating in (
+            ("tire_speed_limit", 200.0, "tire_speed_rating"),
+            ("roller_speed_limit", 70.0, "roller_speed_rating"),
+            ("over_current_limit", 0.0, "driver_current_rating"),
+        ):
+            hold_at_rating(self, name, default, rating, self.params)
+        d = lambda name, default, text: declare(self, name, default, text)  # noqa: E731
+        device = str(d("device", str(default_link_path()), "serial device or symlink"))
+        baudrate = int(d("baudrate", 921600, "line rate (ignored by USB CDC and ptys)"))
+        try:
+            settings = DriverSettings(
+                command_timeout=float(d("command_timeout", 0.0, "0 = auto [s]")),
+                device_watchdog_timeout=float(d("device_watchdog_timeout", 0.0, "0 = auto [s]")),
+                velocity_estimator=str(d("velocity_estimator", "kalman", "kalman | difference")),
+                velocity_bandwidth=float(
+                    d("velocity_bandwidth", 150.0, "Kalman bandwidth [rad/s]")
+                ),
+                difference_window=int(d("difference_window", 8, "difference window [periods]")),
+                acceleration_bandwidth=float(
+                    d("acceleration_bandwidth", 20.0, "mu filters [rad/s]")
+                ),
+                tire_counts_per_revolution=int(
+                    d("tire_counts_per_revolution", 0, "0 = the device's")
+                ),
+                roller_counts_per_revolution=int(
+                    d("roller_counts_per_revolution", 0, "0 = the device's")
+                ),
+                current_calibration=LinearCalibration(
+                    float(d("current_sensor.gain", 10.0 / 4096.0, "[A/count]")),
+                    float(d("current_sensor.offset", 2048.0, "[counts]")),
+                    "A",
+                ),
+                load_calibration=LinearCalibration(
+                    float(d("load_cell.gain", 1e-3, "[N/count]")),
+                    float(d("load_cell.offset", 0.0, "[counts]")),
+                    "N",
+                ),
+                torque_calibration=LinearCalibration(
+                    float(d("torque_sensor.gain", 1e-5, "[N m/count]")),
+                    float(d("torque_sensor.offset", 0.0, "[counts]")),
+                    "N m",
+                ),
+                over_current_limit=float(
+                    d("over_current_limit", 0.0, "0 = 1.2 x current_limit [A]")
+                ),
+                tire_speed_limit=float(d("tire_speed_limit", 200.0, "trip [rad/s]")),
+                roller_speed_limit=float(d("roller_speed_limit", 70.0, "trip [rad/s]")),
+                reset_speed_tolerance=float(d("reset_speed_tolerance", 0.5, "[rad/s]")),
+                autostart=bool(d("autostart", False, "publish without a reset")),
+            )
+        except ValueError as error:
+            raise ParameterError([str(error)]) from error
+        reconnect_interval = float(d("reconnect_interval", 0.2, "[s]"))
+        link_timeout = float(d("link_timeout", 1.0, "[s]"))
+        self.publish_clock = bool(d("publish_clock", True, "publish /clock with the bench time"))
+        check_overrides_used(
+            self
+        )  # every parameter is declared (read-only): a misspelt -p stops here
+        self.run_id = 0  # of the last reset (0 = no run)
+        self.foreign_commands = 0
+        self.command_conflict = False
+
+        self.state_publisher = self.create_publisher(
+            PlantState, topics.PLANT_STATE, topics.BENCH_QOS
+        )
+        self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
+        self.diagnostics_publisher = self.create_publisher(
+            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
+        )
+
+        self.first_fault_step: int | None = None
+        self.link = DeviceLink(device, baudrate=baudrate)
+        self.core = DriverCore(self.params, settings, send=self.link.send, on_event=self._on_event)
+        self.supervisor = LinkSupervisor(
+            self.link,
+            self.core,
+            on_sample=self._publish_sample,
+            on_event=self._on_event,
+            reconnect_interval=reconnect_interval,
+            link_timeout=link_timeout,
+        )
+        # Commands are the hot path: the main loop takes them by hand (node_runtime), the
+        # executor only serves the services and the diagnostics timer.
+        self.command_subscription = self.create_subscription(
+            MotorCommand,
+            topics.MOTOR_COMMAND,
+            self._on_command,
+            topics.BENCH_QOS,
+            callback_group=ManualTakeGroup(),
+        )
+        self.create_service(ResetBench, topics.RESET_SERVICE, self._on_reset)
+        self.create_service(
+            SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop
+        )
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(
+            f"driver ready: device {device}, parameter set {self.params.name!r}, estimator "
+            f"{settings.velocity_estimator}"
+            + (
+                ""
+                if self.params.is_motor_conservative
+                else " (K_f != K_m: the motor model is not energy-conserving)"
+            )
+        )
+        self.supervisor.start()
+
+    def shutdown(self) -> None:
+        """Stop the link thread; the device gets 0 V at once rather than after its watchdog."""
+        self.supervisor.stop()
+
+    def take_commands(self) -> None:
+        """Handle every MotorCommand that has arrived."""
+        while (command := MessageWaiter.take(self.command_subscription)) is not None:
+            self._on_command(command)
+
+    # -- link thread -----------------------------------------------------------------
+    def _publish_sample(self, sample: PlantSample) -> None:
+        message = plant_state_message(
+            params=self.params,
+            step=sample.step,
+            time=sample.time,
+            tire_speed=sample.tire_speed,
+            roller_speed=sample.roller_speed,
+            current=sample.current,
+            status=sample.status,
+            applied_voltage=sample.applied_voltage,
+            counters=sample.counters,
+            emergency_stop_latched=sample.emergency_stop_latched,
+            over_current_tripped=sample.over_current_tripped,
+            over_speed_tripped=sample.over_speed_tripped,
+            friction_coefficient=sample.friction_coefficient,
+            friction_source=int(sample.friction_source),
+            normal_load=sample.normal_load,
+        )
+        message.command_timeout = sample.command_timeout
+        # Run identity: the run of the last reset; commands of another run are dropped in
+        # _on_command (the driver checks the run only, not the per-sample token).
+        message.run_id = self.run_id
+        message.foreign_commands = self.foreign_commands
+        message.command_conflict, self.command_conflict = self.command_conflict, False
+        self.state_publisher.publish(message)
+        # After the state, as the plant does: the controller's answer is on the critical path.
+        if self.publish_clock:
+            self.clock_publisher.publish(Clock(clock=message.header.stamp))
+
+    def _on_event(self, kind: str, message: str) -> None:
+        logger = self.get_logger()
+        if kind == "disconnected":
+            logger.error(message)
+        elif kind == "device_fault":
+            logger.warn(message)
+        else:
+            logger.info(message)
+        if kind == "device_fault" and self.first_fault_step is None:
+            self.first_fault_step = self.core.last_step  # the run verdict's first step of the fault
+        if kind in ("connected", "disconnected", "device_fault"):
+            self._publish_diagnostics()
+
+    # -- main thread -----------------------------------------------------------------
+    def _on_command(self, command: MotorCommand) -> None:
+        if command.run_id != self.run_id:
+            self.foreign_commands += 1
+            self.command_conflict = True
+            return
+        self.core.on_command(int(command.step), float(command.voltage))
+
+    def _on_reset(
+        self, request: ResetBench.Request, response: ResetBench.Response
+    ) -> ResetBench.Response:
+        response.success, response.message = self.core.reset(
+            tire_speed=request.tire_speed,
+            roller_speed=request.roller_speed,
+            current=request.current,
+            steady=request.friction_at_steady_state,
+            step=int(request.step),
+            time_=request.time,
+        )
+        if response.success:
+            self.run_id = int(request.run_id)
+            self.foreign_commands = 0
+        # rclpy wants one severity per call site: two calls, not one with a chosen method.
+        if response.success:
+            self.first_fault_step = None  # the reset cleared the device's faults: a new run
+            self.get_logger().info(response.message)
+        else:
+            self.get_logger().error(response.message)
+        return response
+
+    def _on_emergency_stop(
+        self, request: SetEmergencyStop.Request, response: SetEmergencyStop.Response
+    ) -> SetEmergencyStop.Response:
+        self.core.set_emergency_stop(request.engage)
+        response.success = True
+        response.latched = self.core.supervisor.emergency_stop_latched
+        response.message = (
+            "e-stop latched: 0 V until cleared" if request.engage else "e-stop cleared"
+        )
+        if request.engage:
+            self.get_logger().warn(response.message)
+        else:
+            self.get_logger().info(response.message)
+        return response
+
+    # -- diagnostics -------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        core, link = self.core, self.link
+        with core.lock:
+            supervisor = core.supervisor
+            counters = supervisor.counters
+            driver = core.counters
+            info = core.info
+            plant_values = {
+                "run_id": f"{self.run_id:016x}",
+                "foreign_commands": self.foreign_commands,
+                **node_runtime.lifeline_values(),
+                "mode": "hardware",
+                "step": core.last_step if core.last_step is not None else 0,
+                "steps_run": driver.samples_published,
+                "clipped_commands": counters.clipped_commands,
+                "rejected_commands": counters.rejected_commands,
+                "timed_out_steps": counters.timed_out_steps,
+                "deadline_misses": driver.lost_samples,
+                "late_commands": driver.late_commands,
+                "parameter_set": self.params.name,
+                "motor_energy_conserving": self.params.is_motor_conservative,
+                **limit_values(supervisor.limits),
+            }
+            plant = plant_diagnostic_status(
+                running=core.running and core.connected,
+                emergency_stop_latched=supervisor.emergency_stop_latched,
+                tripped=supervisor.tripped,
+                trip_reason=supervisor.trip_reason,
+                command_timeout=core.last_status.command_timeout
+                or bool(core.device_faults & Fault.WATCHDOG),
+                awaiting_first_command=core.awaiting_first_command,
+                values=plant_values,
+                hardware_id=f"hardware bench on {link.path}",
+            )
+            decoder = link.decoder.counters
+            link_values = {
+                "state": self.supervisor.state,
+                "device": link.path,
+                "connects": link.counters.connects,
+                "disconnects": link.counters.disconnects,
+                "reconnects_during_run": driver.reconnects,
+                "frames_accepted": decoder.frames_accepted,
+                "frames_rejected": decoder.frames_rejected,
+                **{f"rejected_{reason}": count for reason, count in decoder.rejected.items()},
+                "samples_received": driver.samples_received,
+                "samples_published": driver.samples_published,
+                "lost_samples": driver.lost_samples,
+                "out_of_order_samples": driver.out_of_order_samples,
+                "republished_samples": driver.republished_samples,
+                "implausible_samples": driver.implausible_samples,
+                "commands_forwarded": driver.commands_forwarded,
+                "stale_commands": driver.stale_commands,
+                "unexpected_commands": driver.unexpected_commands,
+                "ignored_commands": driver.ignored_commands,
+                "device_faults": repr(Fault(core.device_faults)),
+                "device_fault_bits": str(int(core.device_faults)),
+                "first_device_fault_step": ""
+                if self.first_fault_step is None
+                else str(self.first_fault_step),
+                "device_rx_errors": core.device_rx_errors,
+                "firmware": f"{info.firmware_version >> 8}.{info.firmware_version & 0xFF}"
+                if info
+                else "",
+                "host_paced": core.host_paced,
+                "control_period": core.period,
+            }
+        level = DiagnosticStatus.OK
+        message = self.supervisor.state_message
+        if self.supervisor.state != "connected":
+            level = DiagnosticStatus.ERROR
+        elif core.device_faults:
+            level, message = (
+                DiagnosticStatus.WARN,
+                f"device faults latched: {Fault(core.device_faults)!r}",
+            )
+        link_status = DiagnosticStatus(
+            level=level,
+            name=LINK_DIAGNOSTIC_NAME,
+            message=message,
+            hardware_id=link.path,
+            values=[KeyValue(key=k, value=str(v)) for k, v in link_values.items()],
+        )
+        array = DiagnosticArray(status=[plant, link_status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_publisher.publish(array)
+
+
+def run(node: DriverNode, waiter: MessageWaiter) -> None:
+    while node_runtime.running():
+        node.take_commands()
+        waiter.wait(0.05)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return node_runtime.run_node(
+        "driver_node",
+        argv,
+        DriverNode,
+        lambda node: [node.command_subscription],
+        run,
+        on_stop=DriverNode.shutdown,
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,382 @@
+"""How the tirebench nodes run: their own stop signal, hand-taken messages, a flush on exit.
+
+Stopping: :func:`init` starts rclpy without its signal handlers and turns
+SIGINT and SIGTERM into a stop request (:func:`running` turns false).  rclpy's
+own handler would shut the context down at once, and a node could then no
+longer wait for its reliable subscribers to acknowledge its last samples
+(:func:`flush_publishers`) — a recorder would lose the end of a run.
+
+Waiting: an rclpy executor rebuilds its wait set from every entity of its nodes
+on each ``spin_once`` — a few hundred microseconds of Python per wake-up
+(measured here: ≈ 0.37 ms per ``spin_once`` on a loaded 2-core machine), paid
+several times per step by the lockstep exchange.  The nodes' hot loops
+instead keep one rcl wait set holding only the subscriptions they wait for
+(as :func:`rclpy.wait_for_message.wait_for_message` does for one message,
+reused here across waits) and take messages themselves; services, timers and
+parameter services stay with an ordinary executor that the loop spins now and
+then (``spin_once(timeout_sec=0)``).
+
+The subscriptions a :class:`MessageWaiter` takes from are created in a
+:class:`ManualTakeGroup`, so that the executor never takes (and drops) their
+messages when it spins.
+
+Dying with the launcher: a node started by ``tirebench launch`` gets the
+parameter ``lifeline`` (the run's id, 16 hex digits) and watches the
+launcher's heartbeat on ``/tirebench/lifeline`` (:class:`Lifeline`); when no
+heartbeat of that id came for ``lifeline_timeout`` seconds, :func:`running`
+turns false and the node stops as on SIGTERM (the plant first goes to 0 V).
+A heartbeat topic rather than a parent-death signal or an inherited pipe:
+it reaches nodes started through ``ros2 run`` (which does not forward every
+signal) and through a remote prefix (``ssh HOST``, ``ip netns exec NS``).
+A node started by hand has no ``lifeline`` and no deadline.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
+
+import rclpy
+from rclpy.callback_groups import CallbackGroup
+from rclpy.duration import Duration
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
+from rclpy.subscription import Subscription
+from rclpy.utilities import timeout_sec_to_nsec
+
+_stop_requested = False
+_lifeline_deadline = math.inf  # monotonic time after which the launcher counts as gone
+_lifeline: Lifeline | None = None
+_lifeline_poll_at = math.inf  # monotonic time of the next look at the heartbeat subscription
+LIFELINE_POLL = 0.05  # s between looks (taken by hand: a busy loop never starves it)
+
+LIFELINE_PARAMETERS = ("lifeline", "lifeline_timeout")
+LIFELINE_TOPIC = "/tirebench/lifeline"
+LIFELINE_PERIOD = 0.1  # s between the launcher's heartbeats
+DEFAULT_LIFELINE_TIMEOUT = (
+    0.75  # s: 7 heartbeats missed; with the stop (≈ 0.5 s measured) within 2 s
+)
+STARTUP_GRACE = (
+    10.0  # s for the first heartbeat after the node starts (discovery, a loaded machine)
+)
+
+
+def _request_stop(signum: int, _frame: object) -> None:
+    global _stop_requested
+    _stop_requested = True
+
+
+def init(argv: list[str]) -> None:
+    """rclpy.init for a node process whose loops stop on SIGINT/SIGTERM (module docstring)."""
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
+
+
+def running() -> bool:
+    """False once a stop was requested, the launcher's lifeline is lost or the context is shut down."""
+    now = time.monotonic()
+    if now >= _lifeline_poll_at:
+        _lifeline.poll(now)  # type: ignore[union-attr]
+    return not _stop_requested and now < _lifeline_deadline and rclpy.ok()
+
+
+def lifeline_lost() -> bool:
+    if _lifeline is None:
+        return False
+    now = time.monotonic()
+    if now >= _lifeline_poll_at:
+        _lifeline.poll(now)
+    return now >= _lifeline_deadline
+
+
+def lifeline_run() -> int | None:
+    """The run id of the launcher this node lives on (None: started by hand).  Such a node
+    serves that run only: a second launcher on the domain cannot take it over."""
+    return _lifeline.run_id if _lifeline is not None else None
+
+
+def lifeline_values() -> dict[str, str]:
+    """For a node's /diagnostics: whose lifeline it watches ('' = started by hand)."""
+    return {"lifeline": _lifeline.run_hex if _lifeline is not None else ""}
+
+
+def parse_run_id(text: str) -> int:
+    """A run id as written by the launcher: 16 hex digits (optionally 0x-prefixed).
+
+    Raises:
+        ValueError: not a hexadecimal 64-bit number.
+    """
+    try:
+        value = int(str(text).strip(), 16)
+    except ValueError:
+        raise ValueError(f"run id {text!r} is not a hexadecimal number (16 hex digits)") from None
+    if not 0 <= value < 1 << 64:
+        raise ValueError(f"run id {text!r} is outside 64 bits")
+    return value
+
+
+class Lifeline:
+    """Watch the launcher's heartbeat (module docstring); created by :func:`run_node`.
+
+    Parameters of the node: ``lifeline`` ('' = none: started by hand, no
+    deadline) and ``lifeline_timeout`` [s].  The first heartbeat may take
+    up to ``STARTUP_GRACE`` s (the node starts before it has discovered the
+    launcher); after that each must follow the last within the timeout.
+    """
+
+    def __init__(self, node: Node, run_id: int, timeout: float) -> None:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import UInt64
+
+        global _lifeline, _lifeline_deadline, _lifeline_poll_at
+        self.run_id = run_id
+        self.run_hex = f"{run_id:016x}"
+        self.timeout = timeout
+        self.heartbeats = 0
+        # Taken by hand from :func:`running`, not by the executor: a node whose loop never
+        # waits (commands always ready) spins its executor rarely.
+        self.subscription = node.create_subscription(
+            UInt64,
+            LIFELINE_TOPIC,
+            lambda _m: None,
+            QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT),
+            callback_group=ManualTakeGroup(),
+        )
+        _lifeline = self
+        _lifeline_deadline = time.monotonic() + max(STARTUP_GRACE, timeout)
+        _lifeline_poll_at = time.monotonic()
+
+    def poll(self, now: float) -> None:
+        """Take the heartbeats that arrived; each of this run moves the deadline."""
+        global _lifeline_deadline, _lifeline_poll_at
+        _lifeline_poll_at = now + LIFELINE_POLL
+        while (message := MessageWaiter.take(self.subscription)) is not None:
+            if message.data == self.run_id:
+                self.heartbeats += 1
+                _lifeline_deadline = now + self.timeout
+
+    @classmethod
+    def from_parameters(cls, node: Node) -> Lifeline | None:
+        from tirebench_plant.node_parameters import declare
+
+        text = str(
+            declare(
+                node,
+                "lifeline",
+                "",
+                "run id of the launcher whose heartbeat this node "
+                "watches; '' = none (started by hand)",
+            )
+        )
+        timeout = float(
+            declare(
+                node,
+                "lifeline_timeout",
+                DEFAULT_LIFELINE_TIMEOUT,
+                "stop when the launcher's heartbeat is missing this long [s]",
+            )
+        )
+        if not text:
+            return None
+        if not (math.isfinite(timeout) and timeout > 0):
+            raise ValueError(
+                f"'lifeline_timeout' = {timeout!r} s must be a positive number of seconds"
+            )
+        return cls(node, parse_run_id(text), timeout)
+
+
+class ManualTakeGroup(CallbackGroup):
+    """A callback group the executor never executes: its messages are taken by hand."""
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
+
+
+class MessageWaiter:
+    """Waits until any of ``subscriptions`` has a message; takes them one by one.
+
+    Args:
+        node: the node owning the subscriptions (created in a ManualTakeGroup).
+        subscriptions: what to wait for.
+        executor: spun (without blocking) at least every ``service_period``
+            seconds while waiting, for the node's services, timers and
+            parameter services.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        subscriptions: Sequence[Subscription],
+        executor: Executor | None = None,
+        service_period: float = 0.02,
+    ) -> None:
+        self.subscriptions = list(subscriptions)
+        self.executor = executor
+        self.service_period = service_period
+        self._next_service = 0.0
+        self._context = node.context
+        self._wait_set = _rclpy.WaitSet(
+            len(self.subscriptions), 1, 0, 0, 0, 0, self._context.handle
+        )
+        self._sigint = SignalHandlerGuardCondition(context=self._context)
+
+    def watch(self, subscriptions: Sequence[Subscription]) -> None:
+        """Wait on ``subscriptions`` from now on (for a node that subscribes as topics appear)."""
+        if list(subscriptions) != self.subscriptions:
+            self.subscriptions = list(subscriptions)
+            self._wait_set = _rclpy.WaitSet(
+                len(self.subscriptions), 1, 0, 0, 0, 0, self._context.handle
+            )
+
+    @staticmethod
+    def take(subscription: Subscription) -> Any | None:
+        """The next message of ``subscription``, or None if there is none now."""
+        with subscription.handle:
+            taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        return None if taken is None else taken[0]
+
+    def wait(self, timeout_sec: float) -> None:
+        """Block until a message is ready, ``timeout_sec`` passes, a signal comes, or the
+        executor is due (then it is spun once without blocking)."""
+        if self.executor is not None:
+            now = time.monotonic()
+            if now >= self._next_service:
+                self._next_service = now + self.service_period
+                self.executor.spin_once(timeout_sec=0.0)
+                return
+            timeout_sec = min(timeout_sec, self._next_service - now)
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for subscription in self.subscriptions:
+            wait_set.add_subscription(subscription.handle)
+        wait_set.add_guard_condition(self._sigint.handle)
+        wait_set.wait(timeout_sec_to_nsec(max(timeout_sec, 0.0)))
+
+    def destroy(self) -> None:
+        self._sigint.destroy()
+
+
+def flush_publishers(node: Node, timeout: float = 2.0) -> bool:
+    """Wait until every reliable subscriber has acknowledged what ``node`` published.
+
+    A node stopped right after its last publication would otherwise take the
+    samples a slow reliable subscriber (the recorder) has not received yet with
+    it.  Returns False if some publisher was still waiting after ``timeout``.
+    """
+    deadline = time.monotonic() + timeout
+    acked = True
+    for publisher in list(node.publishers):
+        remaining = max(deadline - time.monotonic(), 0.0)
+        acked = publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) and acked
+    return acked
+
+
+NodeT = TypeVar("NodeT", bound=Node)
+
+
+def check_parameter_files(argv: list[str]) -> str | None:
+    """Read every ``--params-file`` of ``argv`` with the project's reader before rcl does.
+
+    rcl's own parser answers a malformed file with a traceback out of
+    ``rclpy.init`` (and an empty file with nothing at all); read first, a bad
+    file is one line naming the file and the key.  Returns that line, or None.
+    """
+    from tirebench_plant import node_parameters
+    from tirebench_plant.parameter_file import (
+        ParameterFileError,
+        read_parameter_file,
+        ros_args_parameter_files,
+    )
+
+    files = ros_args_parameter_files(argv)
+    node_parameters.parameter_files[:] = files
+    for path in files:
+        try:
+            read_parameter_file(path)
+        except ParameterFileError as error:
+            return str(error)
+    return None
+
+
+def one_line(error: ValueError) -> str:
+    """A start-up error as one line (the last line of the node's stderr)."""
+    from tirebench_plant.parameters import ParameterError
+
+    if isinstance(error, ParameterError) and hasattr(error, "one_line"):
+        return error.one_line()
+    return " ".join(str(error).split())
+
+
+def run_node(
+    program: str,
+    argv: list[str] | None,
+    make_node: Callable[[], NodeT],
+    hot_subscriptions: Callable[[NodeT], Sequence[Subscription]],
+    loop: Callable[[NodeT, MessageWaiter], None],
+    on_stop: Callable[[NodeT], None] | None = None,
+) -> int:
+    """The whole life of a tirebench node process; its ``main`` returns this.
+
+    Starts rclpy (:func:`init`), builds the node — a ValueError (bad parameter,
+    gain or maneuver) is printed and gives exit status 2 —, runs ``loop`` with
+    a :class:`MessageWaiter` on the node's hot subscriptions (its executor
+    serving the rest), and on the way out calls ``on_stop``, flushes the
+    reliable publishers (a slow recorder still gets the last samples) and
+    shuts down.
+    """
+    argv = list(argv if argv is not None else sys.argv)
+    if (problem := check_parameter_files(argv)) is not None:
+        print(f"{program}: {problem}", file=sys.stderr)
+        return 2
+    init(argv)
+    try:
+        node = make_node()
+        Lifeline.from_parameters(node)
+    except ValueError as error:
+        print(f"{program}: {one_line(error)}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    waiter = MessageWaiter(node, hot_subscriptions(node), executor)
+    try:
+        loop(node, waiter)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        lost = lifeline_lost()
+        if lost:
+            print(
+                f"{program}: lifeline of launcher run {_lifeline.run_hex} lost (no heartbeat "
+                f"for {_lifeline.timeout:g} s): stopping",
+                file=sys.stderr,
+                flush=True,
+            )
+        if on_stop is not None:
+            on_stop(node)
+        if lost:
+            # Orphaned: be gone at once (the launcher's promise is 2 s; an orderly rclpy
+            # teardown took longer than that on a loaded machine).  Peers drop this
+            # participant when its DDS lease expires.
+            sys.stdout.flush()
+            os._exit(1)
+        flush_publishers(node)
+        waiter.destroy()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 1 if lost else 0
