@@ -118,7 +118,7 @@ def test_parse_schema_gives_the_fields_written_out_by_hand():
     ("text", "wanted"),
     [
         ("float64 x\nNoSuch y\n", "demo_msgs/msg/NoSuch"),  # a type without a section
-        ("float64 x y z w\n", "does not parse"),  # not a field line
+        ("float64 x\nfloat64\n", "section demo_msgs/msg/Thing is not .msg text"),  # no name
     ],
 )
 def test_parse_schema_says_what_is_wrong(text, wanted):

@@ -259,7 +259,8 @@ def _schema_types(root_type: str, text: str) -> Typesdict:
             parsed = get_types_from_msg(section, name)
         except TypesysError as error:
             raise ValueError(
-                f"schema of {root_type}: section {name} does not parse: {error}"
+                f"schema of {root_type}: section {name} is not .msg text "
+                f"(rosbags: {' '.join(str(error).split())})"
             ) from error
         types.setdefault(name, parsed[name])
     return types
