@@ -8,8 +8,8 @@ controller library's ``compute_metrics``), the Chapter 5 figure set, and —
 outside the goal — CSV and the Markdown report.  Goal: load + metrics +
 figures under 5 s.  Each stage is the best of ``--repeat`` runs.
 
-Run: PYTHONPATH=tirebench_bringup:tirebench_plant:tirebench_trajectory:tirebench_control \\
-     python bench/bench_analysis.py [--seconds 60] [--repeat 2]
+Run: P=tirebench_bag:tirebench_bringup:tirebench_plant:tirebench_trajectory:tirebench_control
+     PYTHONPATH=$P python bench/bench_analysis.py [--seconds 60] [--repeat 2]
 """
 
 from __future__ import annotations

@@ -22,7 +22,8 @@ bench's ≈ 4 000 msg/s in lockstep).
 Every process runs on loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
 with a ROS_DOMAIN_ID claimed for this run.
 
-Run: PYTHONPATH=tirebench_bringup:tirebench_plant python bench/bench_recorder.py [--quick]
+Run: PYTHONPATH=tirebench_bag:tirebench_bringup:tirebench_plant \\
+     python bench/bench_recorder.py [--quick]
 """
 
 from __future__ import annotations
