@@ -36,6 +36,7 @@ from tirebench_control.comparison import (
 from tirebench_control.controller_factory import build_controller
 from tirebench_control.map_access import scalar_map_partials
 from tirebench_control.signals import REFERENCE_FIELDS, Measurement, ReferencePoint
+from tirebench_plant.kinematics import slip_velocity
 
 PERIOD = 1e-3
 GOAL_FRACTION = 0.05
@@ -102,7 +103,10 @@ def step_cost(
 def map_cost(friction_map, measurements, params, blocks: int) -> float:  # noqa: ANN001
     evaluate = scalar_map_partials(friction_map)
     points = [
-        (params.roller_radius * m.roller_speed - params.tire_radius * m.tire_speed, m.roller_speed)
+        (
+            slip_velocity(m.tire_speed, m.roller_speed, params.tire_radius, params.roller_radius),
+            m.roller_speed,
+        )
         for m in measurements
     ]
     best = math.inf

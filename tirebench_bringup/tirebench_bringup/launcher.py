@@ -75,8 +75,9 @@ from tirebench_bringup.ros_environment import (
 )
 from tirebench_bringup.run_guard import Heartbeat, RunScout, new_run_id, run_hex
 from tirebench_bringup.verdict import DEFAULT_MAX_SHARE, RunEvent, Verdict, judge, rejudge
+from tirebench_control.controller_registry import controller_kinds
 
-CONTROLLERS = ("backstepping", "thesis_form", "pi")
+CONTROLLERS = controller_kinds()  # tirebench_control.controller_registry
 MODES = ("lockstep", "realtime")
 
 EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_TIMEOUT, EXIT_INVALID = 0, 1, 2, 3, 4

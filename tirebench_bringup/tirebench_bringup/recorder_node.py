@@ -697,12 +697,11 @@ class Recorder:
         try:
             import dataclasses
 
-            from tirebench_control.gains import gains_from_mapping
+            from tirebench_control.controller_registry import controller_kinds, gains_for
 
-            mapping = {"type": "pi" if kind == "pi" else "backstepping", **overrides}
-            if kind == "thesis_form":
-                mapping["thesis_form"] = True
-            effective = dataclasses.asdict(gains_from_mapping(mapping)[1])
+            # a kind the node did not name reads as the backstepping law's gains
+            known = kind if kind in controller_kinds() else "backstepping"
+            effective = dataclasses.asdict(gains_for(known, overrides))
         except Exception:  # noqa: BLE001 (metadata only: keep what the node said)
             pass
         if friction_map:

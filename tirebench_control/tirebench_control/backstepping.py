@@ -58,6 +58,7 @@ from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint
 from tirebench_control.slip_dynamics import SlipDynamics
 from tirebench_control.slip_reference import ModifiedSlipReference, SlipReference
 from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.kinematics import slip_velocity
 from tirebench_plant.parameters import BenchParameters
 
 
@@ -197,7 +198,7 @@ class BacksteppingController:
         i = measurement.current
         f = self._f
 
-        s = dyn.roller_radius * w2 - dyn.tire_radius * w1
+        s = slip_velocity(w1, w2, dyn.tire_radius, dyn.roller_radius)
         estimate = None
         if self.observer is not None:
             estimate = self.observer.update(s, w1, w2, measurement.time, advance=advance)

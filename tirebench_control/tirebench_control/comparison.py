@@ -37,8 +37,9 @@ from tirebench_control.closed_loop import (
     run_closed_loop,
 )
 from tirebench_control.controller_factory import build_controller, friction_model_variant
+from tirebench_control.controller_registry import controller_kind
 from tirebench_control.friction_observer import ObserverSettings
-from tirebench_control.map_fitting import fit_steady_map
+from tirebench_control.map_fitting import FIT_FAMILIES, fit_steady_map
 from tirebench_control.sensed_measurement import SensedController, SensorSuite
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.base import FrictionModel
@@ -47,7 +48,8 @@ from tirebench_trajectory.initial_state import StartCondition, initial_bench_sta
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
 
-CONTROLLER_MAPS = ("plant", "burckhardt_fit", "magic_formula_fit")
+#: The controller's map μ̂: the plant's own, or a family of the friction registry fitted to it.
+CONTROLLER_MAPS = ("plant", *(f"{family}_fit" for family in FIT_FAMILIES))
 PLANT_FRICTION = ("dynamic", "stateless")
 
 
@@ -185,7 +187,7 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
         spec.control_period,
     )
     gains = dict(spec.gains)
-    if spec.controller == "pi":
+    if controller_kind(spec.controller).steps_per_period:  # its integrators step once a period
         gains.setdefault("control_period", spec.control_period)
     observer = ObserverSettings(spec.observer, spec.observer_gain, spec.observer_filter)
     observer_model = None

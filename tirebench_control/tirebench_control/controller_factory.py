@@ -1,11 +1,8 @@
 """Build a controller by name from a bench, a friction map and gain values.
 
 One place for the node and the offline closed loop, so that both run the
-same law with the same gains.  Names:
-
-- ``backstepping``: MODEL.md §5 corrected law (with the cross term γ2·c7·s̃);
-- ``thesis_form``: the same without the cross term (thesis (4.53), signs fixed);
-- ``pi``: the cascaded PI baseline.
+same law with the same gains.  The names (``backstepping``, ``thesis_form``,
+``pi``) and what each builds are those of :mod:`tirebench_control.controller_registry`.
 """
 
 from __future__ import annotations
@@ -15,8 +12,9 @@ from collections.abc import Mapping
 from typing import Any
 
 from tirebench_control.backstepping import BacksteppingController
+from tirebench_control.controller_registry import controller_kind, controller_kinds, gains_for
 from tirebench_control.friction_observer import ObserverSettings
-from tirebench_control.gains import BacksteppingGains, GainError, PIGains, gains_from_mapping
+from tirebench_control.gains import GainError
 from tirebench_control.pi_baseline import CascadedPIController
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.base import FrictionModel
@@ -26,7 +24,7 @@ from tirebench_plant.parameters import (
     friction_parameters_from_mapping,
 )
 
-CONTROLLER_KINDS = ("backstepping", "thesis_form", "pi")
+CONTROLLER_KINDS = controller_kinds()
 
 
 def friction_model_variant(
@@ -74,25 +72,16 @@ def build_controller(
         GainError: unknown kind, unknown gain or invalid value; an observer
             with the PI baseline or with a static friction model.
     """
-    values = dict(gains or {})
-    if kind not in CONTROLLER_KINDS:
-        raise GainError([f"controller {kind!r} is not one of {CONTROLLER_KINDS}"])
-    if kind == "thesis_form":
-        if values.get("thesis_form", True) is not True:
-            raise GainError(["controller 'thesis_form' cannot take thesis_form = false"])
-        values["thesis_form"] = True
-    _, parsed = gains_from_mapping({"type": "pi" if kind == "pi" else "backstepping", **values})
-    if isinstance(parsed, PIGains):
-        if observer is not None and observer.enabled:
-            raise GainError(
-                [
-                    f"the friction-state observer ({observer.kind!r}) needs the backstepping law; "
-                    "controller 'pi' takes observer = none"
-                ]
-            )
-        return CascadedPIController(params, parsed, friction_map)
-    assert isinstance(parsed, BacksteppingGains)
-    return BacksteppingController(params, friction_map, parsed, observer, observer_model)
+    registered = controller_kind(kind)
+    parsed = gains_for(kind, gains)
+    if not registered.takes_observer and observer is not None and observer.enabled:
+        raise GainError(
+            [
+                f"the friction-state observer ({observer.kind!r}) needs the backstepping law; "
+                f"controller {kind!r} takes observer = none"
+            ]
+        )
+    return registered.build(params, friction_map, parsed, observer, observer_model)
 
 
 def retune(

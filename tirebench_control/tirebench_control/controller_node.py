@@ -81,6 +81,7 @@ from tirebench_control.controller_factory import (
     friction_model_variant,
     retune,
 )
+from tirebench_control.controller_registry import controller_kind
 from tirebench_control.friction_observer import OBSERVER_KINDS, ObserverSettings
 from tirebench_control.gains import GainError
 from tirebench_control.input_guard import GuardedController
@@ -262,7 +263,7 @@ class ControllerNode(Node):
         )
         friction_map = make_friction_model(self.params, map_parameters)
         self.friction_map = friction_map
-        if kind == "pi":
+        if controller_kind(kind).steps_per_period:
             gains.setdefault("control_period", self.period)  # its integrators step once a period
         observer = ObserverSettings(observer_kind, injection_gain, innovation_filter)
         observer_keys = {

@@ -92,6 +92,7 @@ from tirebench_plant.friction.lugre import (
 )
 from tirebench_plant.friction.ops import FLOAT
 from tirebench_plant.parameters import BenchParameters
+from tirebench_plant.roller_load import RollerLoad
 
 FloatArray = NDArray[np.float64]
 
@@ -202,8 +203,7 @@ class FrictionStateObserver:
         self._r2 = float(params.roller_radius)
         self._i2 = float(params.roller_inertia)
         self._fn = float(params.normal_load)
-        self._quadratic_load = float(params.load_coefficient) * self._r2**3
-        self._roller_viscous = float(params.roller_viscous_friction)
+        self._roller_load = RollerLoad.from_parameters(params)  # T_load(ω2), MODEL.md §2
         self._gain = float(settings.effective_injection_gain)
         self._tau = float(settings.innovation_time_constant)
         self.distributed = isinstance(model, LuGreDistributed)
@@ -373,7 +373,7 @@ class FrictionStateObserver:
         return self.model.stribeck(s)
 
     def _load_torque(self, w2: float) -> float:
-        return self._quadratic_load * w2 * abs(w2) + self._roller_viscous * w2
+        return self._roller_load.torque(w2)  # type: ignore[no-any-return]
 
     def _start_state(self, s: float, w1: float) -> float | FloatArray:
         if self.start_mode == "cold":

@@ -25,18 +25,15 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from tirebench_plant.friction import make_friction_model
+from tirebench_plant.friction import registry as friction_registry
 from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import (
-    BenchParameters,
-    BurckhardtParameters,
-    FrictionParameters,
-    MagicFormulaParameters,
-)
+from tirebench_plant.parameters import BenchParameters, FrictionParameters
 
 FloatArray = NDArray[np.float64]
 
-#: Families a map can be fitted with.
-FIT_FAMILIES = ("burckhardt", "magic_formula")
+#: Families a map can be fitted with: those whose registration gives a ``map_fit``
+#: (start and bounds, :mod:`tirebench_plant.friction.registry`); each has one model.
+FIT_FAMILIES = friction_registry.map_fit_families()
 
 
 @dataclass(frozen=True)
@@ -98,30 +95,18 @@ class MapFit:
 
 
 def _friction_parameters(family: str, x: FloatArray) -> FrictionParameters:
-    if family == "burckhardt":
-        return FrictionParameters(
-            model="burckhardt",
-            preset="",
-            burckhardt=BurckhardtParameters(c1=x[0], c2=x[1], c3=x[2], c4=x[3]),
-        )
-    return FrictionParameters(
-        model="magic_formula",
-        preset="",
-        magic_formula=MagicFormulaParameters(
-            stiffness_factor=x[0], shape_factor=x[1], peak_factor=x[2], curvature_factor=x[3]
-        ),
-    )
+    """The family's record with its fields, in declaration order, set from ``x``."""
+    registered = next(f for f in friction_registry.families() if f.name == family)
+    (model,) = registered.models
+    values = dict(zip(registered.field_names, x, strict=True))
+    return FrictionParameters(model=model, preset="", values=registered.record(**values))
 
 
-#: Initial guesses (dry-road presets, MODEL.md §7) and bounds of the fit.
-#: The Magic Formula's shape factor is kept in [1, 2]: over |λ| ≤ 0.3 the
-#: plant's map (cdw1999 values) is still rising, and with C free the fit
-#: drifts to C → 0, D → ∞ (only the product C·D is then determined).
-_START = {"burckhardt": [1.2801, 23.99, 0.52, 0.02], "magic_formula": [10.0, 1.9, 1.0, 0.97]}
-_BOUNDS = {
-    "burckhardt": ([1e-6, 1e-6, 0.0, 0.0], [10.0, 1e3, 10.0, 1.0]),
-    "magic_formula": ([1e-6, 1.0, 1e-6, -50.0], [1e3, 2.0, 10.0, 1.0]),
-}
+def _start_and_bounds(family: str) -> tuple[list[float], tuple[list[float], list[float]]]:
+    """Initial guess and bounds of the fit (the family's registration; MODEL.md §7 presets)."""
+    setup = next(f for f in friction_registry.families() if f.name == family).map_fit
+    assert setup is not None
+    return list(setup.start), (list(setup.lower), list(setup.upper))
 
 
 def fit_steady_map(
@@ -147,8 +132,8 @@ def fit_steady_map(
         model = make_friction_model(params, _friction_parameters(family, x))
         return np.asarray(model.steady_map(slip, roller_speed), dtype=float) - target
 
-    low, high = _BOUNDS[family]
-    start = np.clip(_START[family], low, high)
+    start_values, (low, high) = _start_and_bounds(family)
+    start = np.clip(start_values, low, high)
     result = least_squares(residual, start, bounds=(low, high), x_scale="jac", max_nfev=5000)
     if not result.success:
         raise RuntimeError(f"{family} fit did not converge: {result.message}")

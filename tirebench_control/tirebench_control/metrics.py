@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tirebench_plant.kinematics import slip_velocity
+
 FloatArray = NDArray[np.float64]
 
 #: MODEL.md §6 settling band, as a fraction of the error's peak magnitude.
@@ -160,7 +162,7 @@ def energy_balance(
     v = np.asarray(applied_voltage, dtype=float)
     mu = np.asarray(friction_coefficient, dtype=float)
     tl = np.asarray(load_torque, dtype=float)
-    s = roller_radius * w2 - tire_radius * w1
+    s = slip_velocity(w1, w2, tire_radius, roller_radius)
     # V is held over each period [t_k, t_k+1) (zero-order hold): integrate
     # V_k times the trapezoid of i, not a trapezoid of V·i across the jumps.
     electrical = float(np.sum(v[:-1] * 0.5 * (i[:-1] + i[1:]) * np.diff(t)))

@@ -41,6 +41,7 @@ from tirebench_control.map_access import scalar_map_value
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
 from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.kinematics import slip_velocity
 from tirebench_plant.parameters import BenchParameters
 
 
@@ -121,7 +122,7 @@ class CascadedPIController:
         w1 = measurement.tire_speed
         w2 = measurement.roller_speed
         i = measurement.current
-        s = dyn.roller_radius * w2 - dyn.tire_radius * w1
+        s = slip_velocity(w1, w2, dyn.tire_radius, dyn.roller_radius)
         slip_error = s - reference.slip_velocity
 
         i_ref = reference.current + self.slip_proportional * slip_error + self.slip_integrator

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 
 from tirebench_plant.parameters import BenchParameters
+from tirebench_plant.roller_load import RollerLoad
 
 
 class SlipDynamics:
@@ -54,11 +55,9 @@ class SlipDynamics:
         self.armature_inductance = float(params.armature_inductance)
         self.back_emf_constant = float(params.back_emf_constant)
         self.supply_voltage = float(params.supply_voltage)
-        # T_load = C_ax·R2³·ω2·|ω2| + B2·ω2 (tirebench_plant.roller_load), inlined as
-        # float arithmetic: the controller evaluates it every period and numpy's
-        # per-call overhead on scalars would dominate its budget.
-        self._quadratic_load = float(params.load_coefficient) * self.roller_radius**3
-        self._roller_viscous = float(params.roller_viscous_friction)
+        # T_load = C_ax·R2³·ω2·|ω2| + B2·ω2, the plant's own (tirebench_plant.roller_load);
+        # floats in, floats out: the controller evaluates it every period.
+        self._roller_load = RollerLoad.from_parameters(params)
 
         r1, r2 = self.tire_radius, self.roller_radius
         i1, i2 = self.tire_axis_inertia, self.roller_inertia
@@ -73,12 +72,8 @@ class SlipDynamics:
         T_load of MODEL.md §2 as in :func:`tirebench_plant.roller_load.roller_load_torque_derivatives`
         (T'' jumps at ω2 = 0; references keep v ≥ v_min > 0).
         """
-        q = self._quadratic_load
-        magnitude = abs(roller_speed)
         inv_i2 = 1.0 / self.roller_inertia
-        torque = q * roller_speed * magnitude + self._roller_viscous * roller_speed
-        d_torque = 2.0 * q * magnitude + self._roller_viscous
-        d2_torque = 2.0 * q * (1.0 if roller_speed > 0.0 else (-1.0 if roller_speed < 0.0 else 0.0))
+        torque, d_torque, d2_torque = self._roller_load.torque_derivatives(roller_speed, 2)
         return torque * inv_i2, d_torque * inv_i2, d2_torque * inv_i2
 
     def saturate(self, voltage: float, limit: float) -> tuple[float, bool]:

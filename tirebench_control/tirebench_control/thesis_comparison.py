@@ -31,6 +31,7 @@ import numpy as np
 
 from tirebench_control.closed_loop import ClosedLoopResult
 from tirebench_control.comparison import RunSpec, controller_map, execute_all, parameter_set
+from tirebench_control.controller_registry import labels as controller_labels
 from tirebench_control.map_fitting import fit_steady_map
 from tirebench_control.rate_estimates import (
     roller_speed_error_decay_rate,
@@ -38,11 +39,8 @@ from tirebench_control.rate_estimates import (
 )
 
 MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
-CONTROLLERS = (
-    ("backstepping", "corrected law"),
-    ("thesis_form", "thesis_form"),
-    ("pi", "PI baseline"),
-)
+#: (kind, label) of every registered controller (:mod:`tirebench_control.controller_registry`).
+CONTROLLERS = controller_labels()
 #: The corrected law with the friction-state observer (model copy), a row of the controllers table.
 OBSERVER_ROW = ("backstepping_observer", "corrected law + observer (model copy)")
 FITTED = (("burckhardt_fit", "Burckhardt fit"), ("magic_formula_fit", "Magic Formula fit"))
@@ -149,6 +147,7 @@ def _identity_error(result: ClosedLoopResult) -> tuple[float, float]:
     """
     from tirebench_plant.dynamics import BenchDynamics
     from tirebench_plant.friction import make_friction_model
+    from tirebench_plant.kinematics import slip_velocity
 
     params = result.parameters
     s = result.series
@@ -163,7 +162,7 @@ def _identity_error(result: ClosedLoopResult) -> tuple[float, float]:
             s["voltage_applied"][k],
             0.0,
         )
-        slip_rate = params.roller_radius * dw2 - params.tire_radius * dw1
+        slip_rate = slip_velocity(dw1, dw2, params.tire_radius, params.roller_radius)
         se, ze = s["slip_velocity_error"][k], s["current_error"][k]
         rate = se * (slip_rate - result.reference["slip_velocity_rate"][k]) + ze * (
             di - s["current_reference_rate"][k]

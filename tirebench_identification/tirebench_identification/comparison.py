@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tirebench_plant.friction import make_friction_model
+from tirebench_plant.friction import registry as friction_registry
 from tirebench_plant.parameters import BenchParameters, FrictionParameters
 
 from .friction_fit import FrictionFit, ModelEvaluation, evaluate_model, fit_friction
@@ -44,8 +45,9 @@ from .model_parameters import default_start
 from .residual_diagnostics import ResidualDiagnostics, diagnose
 
 ADEQUACY_MARGIN = 1.25
-STATIC_MODELS = ("burckhardt", "magic_formula")
-DYNAMIC_MODELS = ("lugre_lumped", "lugre_lumped_rolling", "lugre_distributed")
+#: The models compared, from the friction registry (:mod:`tirebench_plant.friction.registry`).
+STATIC_MODELS = friction_registry.static_models()
+DYNAMIC_MODELS = friction_registry.dynamic_models()
 ALL_MODELS = (*DYNAMIC_MODELS, *STATIC_MODELS)
 
 

@@ -36,77 +36,37 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from tirebench_plant.friction import registry
+from tirebench_plant.friction.lugre import STATIC_EXCESS as STATIC_EXCESS
+from tirebench_plant.friction.registry import FitQuantity
 from tirebench_plant.parameters import (
     FRICTION_MODELS,
-    BurckhardtParameters,
     FrictionParameters,
     LuGreParameters,
-    MagicFormulaParameters,
     ParameterError,
 )
 
 FloatArray = NDArray[np.float64]
 
 FIT_KINDS = ("static", "dynamic")
-STATIC_EXCESS = "static_excess"
 
-
-@dataclass(frozen=True)
-class QuantityInfo:
-    """A fittable quantity: its symbol, unit and allowed interval in a fit."""
-
-    symbol: str
-    unit: str
-    lower: float
-    upper: float
-
+#: A fittable quantity: its symbol, unit and allowed interval in a fit (each
+#: family declares its own in :mod:`tirebench_plant.friction.registry`).
+QuantityInfo = FitQuantity
 
 QUANTITIES: dict[str, QuantityInfo] = {
-    "bristle_stiffness": QuantityInfo("σ0", "1/m", 1e-2, 1e5),
-    "bristle_damping": QuantityInfo("σ1", "s/m", 0.0, 1e3),
-    "viscous_friction": QuantityInfo("σ2", "s/m", -1.0, 1.0),
-    "coulomb_friction": QuantityInfo("μ_c", "", 0.0, 5.0),
-    STATIC_EXCESS: QuantityInfo("μ_s − μ_c", "", 0.0, 5.0),
-    "stribeck_velocity": QuantityInfo("v_s", "m/s", 1e-3, 1e3),
-    "stribeck_exponent": QuantityInfo("α", "", 0.05, 2.0),
-    "patch_length": QuantityInfo("L_c", "m", 1e-3, 10.0),
-    "rolling_coefficient": QuantityInfo("κ", "1/m", 0.0, 1e4),
-    "c1": QuantityInfo("C1", "", 1e-6, 10.0),
-    "c2": QuantityInfo("C2", "", 1e-6, 1e3),
-    "c3": QuantityInfo("C3", "", 0.0, 10.0),
-    "c4": QuantityInfo("C4", "s/m", 0.0, 1.0),
-    "stiffness_factor": QuantityInfo("B", "", 1e-6, 1e3),
-    "shape_factor": QuantityInfo("C", "", 1e-3, 3.0),
-    "peak_factor": QuantityInfo("D", "", 1e-6, 10.0),
-    "curvature_factor": QuantityInfo("E", "", -50.0, 1.0),
+    name: quantity
+    for family in registry.families()
+    for name, quantity in family.fit.quantities.items()
 }
-
-_STRIBECK = ("coulomb_friction", STATIC_EXCESS)
 DEFAULT_FREE: dict[tuple[str, str], tuple[str, ...]] = {
-    ("lugre_lumped", "static"): _STRIBECK,
-    ("lugre_lumped_rolling", "static"): ("bristle_stiffness", *_STRIBECK),
-    ("lugre_distributed", "static"): ("bristle_stiffness", *_STRIBECK),
-    ("lugre_lumped", "dynamic"): ("bristle_stiffness", "bristle_damping", *_STRIBECK),
-    ("lugre_lumped_rolling", "dynamic"): (
-        "bristle_stiffness",
-        "bristle_damping",
-        "rolling_coefficient",
-        *_STRIBECK,
-    ),
-    ("lugre_distributed", "dynamic"): ("bristle_stiffness", "bristle_damping", *_STRIBECK),
-    ("burckhardt", "static"): ("c1", "c2", "c3", "c4"),
-    ("magic_formula", "static"): (
-        "stiffness_factor",
-        "shape_factor",
-        "peak_factor",
-        "curvature_factor",
-    ),
+    key: free for family in registry.families() for key, free in family.fit.default_free.items()
 }
 #: Quantities that do not enter the steady-state map of a model (cannot be fitted to quasi-static points).
-_NOT_IN_STEADY_STATE = {
-    "lugre_lumped": {"bristle_stiffness", "bristle_damping", "rolling_coefficient", "patch_length"},
-    "lugre_lumped_rolling": {"bristle_damping", "patch_length"},
-    "lugre_distributed": {"bristle_damping", "rolling_coefficient"},
+_NOT_IN_STEADY_STATE: dict[str, frozenset[str]] = {
+    model: hidden
+    for family in registry.families()
+    for model, hidden in family.fit.not_in_steady_state.items()
 }
 
 
@@ -115,16 +75,11 @@ class FitSetupError(ValueError):
 
 
 def _family_values(friction: FrictionParameters) -> dict[str, float]:
-    values = dataclasses.asdict(friction.values)
-    if isinstance(friction.values, LuGreParameters):
-        lugre = friction.values
-        excess = lugre.static_friction - lugre.coulomb_friction
-        values[STATIC_EXCESS] = excess
-        values["stribeck_slope"] = excess * lugre.stribeck_velocity**-lugre.stribeck_exponent
-        values["stribeck_curvature"] = excess * lugre.stribeck_velocity ** (
-            -2.0 * lugre.stribeck_exponent
-        )
-    return values
+    """The record's values in its family's fit coordinates (LuGre: with μ_s − μ_c)."""
+    to_fit = registry.family_of(friction.model).fit.to_fit_values
+    if to_fit is not None:
+        return to_fit(friction.values)
+    return dict(dataclasses.asdict(friction.values))
 
 
 def _stribeck_from_coordinates(
@@ -136,8 +91,8 @@ def _stribeck_from_coordinates(
 
 
 def default_kind(model: str) -> str:
-    """``dynamic`` for the LuGre models (they have a state), ``static`` for the maps."""
-    return "dynamic" if model.startswith("lugre") else "static"
+    """``dynamic`` for the models with a state (the LuGre family), ``static`` for the maps."""
+    return "dynamic" if registry.family_of(model).dynamic else "static"
 
 
 @dataclass(frozen=True)
@@ -221,19 +176,12 @@ class Parameterization:
         values = _family_values(self.base)
         for name, value in zip(self.free, x):
             values[name] = float(value)
-        family = self.base.values
-        if isinstance(family, LuGreParameters):
-            values["static_friction"] = values["coulomb_friction"] + values[STATIC_EXCESS]
-            record = LuGreParameters(**{k: v for k, v in values.items() if k in _LUGRE_FIELDS})
-            return FrictionParameters(model=self.model, preset="", lugre=record)
-        if isinstance(family, BurckhardtParameters):
-            return FrictionParameters(
-                model=self.model, preset="", burckhardt=BurckhardtParameters(**values)
-            )
-        assert isinstance(family, MagicFormulaParameters)
-        return FrictionParameters(
-            model=self.model, preset="", magic_formula=MagicFormulaParameters(**values)
-        )
+        family = registry.family_of(self.model)
+        if family.fit.from_fit_values is not None:
+            record = family.fit.from_fit_values(values)
+        else:
+            record = family.record(**values)
+        return FrictionParameters(model=self.model, preset="", values=record)
 
     def derived(self, x: FloatArray, covariance: FloatArray) -> list[tuple[str, str, float, float]]:
         """Derived quantities (name, symbol, value, standard error): μ_s from μ_c and μ_s − μ_c."""
@@ -257,9 +205,6 @@ class Parameterization:
         ]
 
 
-_LUGRE_FIELDS = {f.name for f in dataclasses.fields(LuGreParameters)}
-
-
 def true_vector(parameterization: Parameterization, friction: FrictionParameters) -> FloatArray:
     """The free quantities' values in another parameter record of the same model (e.g. the truth)."""
     if friction.model != parameterization.model:
@@ -276,11 +221,7 @@ def check_model(model: str) -> None:
 
 
 #: Presets a fit starts from when the bench's own friction is another family (MODEL.md §7).
-START_PRESETS = {
-    "lugre": "cdw1999",
-    "burckhardt": "burckhardt_dry_asphalt",
-    "magic_formula": "magic_formula_dry",
-}
+START_PRESETS = {family.name: family.fit.start_preset for family in registry.families()}
 
 
 def default_start(model: str, bench_friction: FrictionParameters) -> FrictionParameters:
@@ -291,8 +232,7 @@ def default_start(model: str, bench_friction: FrictionParameters) -> FrictionPar
     check_model(model)
     if bench_friction.model == model:
         return bench_friction
-    if model.startswith("lugre"):
-        if isinstance(bench_friction.values, LuGreParameters):
-            return FrictionParameters(model=model, preset="", lugre=bench_friction.values)
-        return load_friction_preset(START_PRESETS["lugre"], model=model)
-    return load_friction_preset(START_PRESETS[model])
+    family = registry.family_of(model)
+    if registry.family_of(bench_friction.model) is family:
+        return FrictionParameters(model=model, preset="", values=bench_friction.values)
+    return load_friction_preset(family.fit.start_preset, model=model)

@@ -34,7 +34,7 @@ import numpy as np
 
 from tirebench_plant.hardware.sensor_models import EncoderModel, default_current_sensor
 from tirebench_plant.hardware.velocity_estimator import VELOCITY_ESTIMATORS, make_velocity_estimator
-from tirebench_plant.kinematics import slip_ratio
+from tirebench_plant.kinematics import slip_ratio, slip_velocity
 from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.roller_load import roller_load_torque
 
@@ -194,7 +194,7 @@ def measure_run(
         roller_speed=roller_speed,
         current=current,
         interval_voltage=truth.interval_voltage.copy(),
-        slip_velocity=r2 * roller_speed - r1 * tire_speed,
+        slip_velocity=slip_velocity(tire_speed, roller_speed, r1, r2),
         slip_ratio=np.asarray(slip_ratio(tire_speed, roller_speed, r1, r2), dtype=float),
         friction_coefficient=friction,
         friction_source=chain.friction,

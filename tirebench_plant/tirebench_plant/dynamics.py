@@ -35,9 +35,10 @@ from typing import Any
 
 import numpy as np
 
-from .friction import FrictionModel, LuGreLumped, make_friction_model
+from .friction import FrictionModel, make_friction_model
+from .friction import registry as friction_registry
 from .friction.base import FloatArray
-from .kinematics import SLIP_RATIO_SPEED_FLOOR, slip_ratio
+from .kinematics import SLIP_RATIO_SPEED_FLOOR, slip_ratio, slip_velocity
 from .parameters import BenchParameters, LuGreParameters
 from .roller_load import RollerLoad
 
@@ -104,10 +105,11 @@ class BenchDynamics:
             make_friction_model(params) if friction_model is None else friction_model
         )
         self.stateless_friction = bool(stateless_friction)
-        if self.stateless_friction and isinstance(self.friction_model, LuGreLumped):
+        if self.stateless_friction and not self.friction_model.continuous_map:
+            continuous = friction_registry.listing(friction_registry.continuous_map_models())
             raise ValueError(
-                "stateless friction needs a continuous steady-state map; lugre_lumped's map jumps at s = 0 "
-                "(use lugre_lumped_rolling, lugre_distributed, burckhardt or magic_formula)"
+                "stateless friction needs a continuous steady-state map; "
+                f"{self.friction_model.name}'s map jumps at s = 0 (use {continuous})"
             )
         p = params
         self.tire_radius = p.tire_radius
@@ -162,7 +164,7 @@ class BenchDynamics:
     ) -> tuple[float, float, float, Any, float]:
         """(di/dt, dω1/dt, dω2/dt, d(friction state)/dt, μ) — MODEL.md §2."""
         p = self.params
-        s = self.roller_radius * roller_speed - self.tire_radius * tire_speed
+        s = slip_velocity(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
         dz, mu = self._friction(friction_state, s, tire_speed)
         normal_friction = mu * p.normal_load
         di = (
@@ -183,7 +185,7 @@ class BenchDynamics:
     def friction_coefficient(
         self, tire_speed: float, roller_speed: float, friction_state: Any
     ) -> float:
-        s = self.roller_radius * roller_speed - self.tire_radius * tire_speed
+        s = slip_velocity(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
         return float(self._friction(friction_state, s, tire_speed)[1])
 
     def stiffness_rates(self, tire_speed: float, roller_speed: float) -> tuple[float, float]:
@@ -202,7 +204,7 @@ class BenchDynamics:
         c3 = p.normal_load * (
             p.roller_radius**2 / p.roller_inertia + p.tire_radius**2 / self._tire_inertia
         )
-        s = self.roller_radius * roller_speed - self.tire_radius * tire_speed
+        s = slip_velocity(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
         model = self.friction_model
         transport = 0.0
         fastest = 0.0
@@ -231,7 +233,7 @@ class BenchDynamics:
         roller_speed: float,
         friction_state: Any,
     ) -> BenchState:
-        s = self.roller_radius * roller_speed - self.tire_radius * tire_speed
+        s = slip_velocity(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
         return BenchState(
             time=float(time),
             current=float(current),
@@ -280,7 +282,7 @@ def power_terms(
     ``roller_load`` may pass the bench's :class:`RollerLoad` (saves building it).
     """
     p = params
-    s = p.roller_radius * roller_speed - p.tire_radius * tire_speed
+    s = slip_velocity(tire_speed, roller_speed, p.tire_radius, p.roller_radius)
     load = (roller_load or RollerLoad.from_parameters(p)).torque(roller_speed)
     return (
         voltage * current,

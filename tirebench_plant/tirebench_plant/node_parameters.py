@@ -273,12 +273,10 @@ def bench_parameters(node: Node, own_parameters: Iterable[str]) -> BenchParamete
 
 def bench_descriptions() -> dict[str, tuple[str, _Range | tuple[str, ...] | None]]:
     """Description and allowed values of every bench key (flattened name)."""
+    from tirebench_plant.friction import registry
     from tirebench_plant.parameters import (
         FRICTION_MODELS,
         LOAD_DISTRIBUTIONS,
-        BurckhardtParameters,
-        LuGreParameters,
-        MagicFormulaParameters,
     )
 
     found: dict[str, tuple[str, _Range | tuple[str, ...] | None]] = {
@@ -293,7 +291,7 @@ def bench_descriptions() -> dict[str, tuple[str, _Range | tuple[str, ...] | None
     docs = {**_attribute_docs(BenchParameters)}
     for name, allowed in BenchParameters.RANGES.items():
         found[name] = (docs.get(name, f"{allowed.symbol} [{allowed.unit}]"), allowed)
-    for family in (LuGreParameters, BurckhardtParameters, MagicFormulaParameters):
+    for family in (registered.record for registered in registry.families()):
         docs = _attribute_docs(family)
         for name, allowed in family.RANGES.items():
             found[f"friction.{name}"] = (

@@ -31,17 +31,33 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
-#: Models of MODEL.md §3, grouped by the parameter family they read.
-LUGRE_MODELS = ("lugre_lumped", "lugre_lumped_rolling", "lugre_distributed")
-FRICTION_MODELS = (*LUGRE_MODELS, "burckhardt", "magic_formula")
-LOAD_DISTRIBUTIONS = ("uniform", "trapezoidal")
+from .friction import registry
+
+# The family records live with their models; re-exported here, where callers import them.
+from .friction.lugre import LOAD_DISTRIBUTIONS as LOAD_DISTRIBUTIONS
+from .friction.lugre import LuGreParameters as LuGreParameters
+from .friction.registry import FrictionRecord
+from .friction.static_maps import BurckhardtParameters as BurckhardtParameters
+from .friction.static_maps import MagicFormulaParameters as MagicFormulaParameters
+from .parameter_ranges import ParameterError as ParameterError
+from .parameter_ranges import ParameterWarning as ParameterWarning
+from .parameter_ranges import Range as _Range
+from .parameter_ranges import check_fields as _check_fields
+from .parameter_ranges import check_values as _check_values
+from .parameter_ranges import non_negative as _non_negative
+from .parameter_ranges import positive as _positive
+from .parameter_ranges import raise_if as _raise_if
+
+#: Models of MODEL.md §3, family by family, as the friction registry holds them
+#: (:mod:`tirebench_plant.friction.registry`; each model's module registers itself).
+FRICTION_MODELS = registry.model_names()
+LUGRE_MODELS = tuple(registry.family_of("lugre_lumped").models)
 
 #: Parameters the ROS 2 runtime adds to every node; never part of a bench set.
 ROS_BUILTIN_PARAMETERS = ("use_sim_time", "qos_overrides", "start_type_description_service")
@@ -52,271 +68,73 @@ def _parameter_sets_root() -> Any:
     return resources.files("tirebench_plant").joinpath("parameter_sets")
 
 
-class ParameterError(ValueError):
-    """A parameter set is invalid.  ``problems`` lists one message per key."""
-
-    def __init__(self, problems: list[str], source: str = "") -> None:
-        self.problems = list(problems)
-        self.source = source
-        super().__init__(self.one_line())
-
-    def one_line(self) -> str:
-        """The error as one line — where, then every problem — so that a CLI's or a node's
-        last line of stderr names the file and the key."""
-        where = f" in {self.source}" if self.source else ""
-        return f"invalid parameters{where}: " + "; ".join(self.problems)
-
-
-class ParameterWarning(UserWarning):
-    """A parameter is physically questionable but kept (e.g. σ2 < 0)."""
-
-
-@dataclass(frozen=True)
-class _Range:
-    """Allowed interval of a numeric parameter, with its symbol and unit for messages."""
-
-    symbol: str
-    unit: str
-    low: float = -math.inf
-    high: float = math.inf
-    low_open: bool = False
-    high_open: bool = False
-    integer: bool = False
-
-    def contains(self, value: float) -> bool:
-        if not math.isfinite(value):
-            return False
-        above = value > self.low if self.low_open else value >= self.low
-        below = value < self.high if self.high_open else value <= self.high
-        return above and below
-
-    def describe(self) -> str:
-        left = "(" if self.low_open or self.low == -math.inf else "["
-        right = ")" if self.high_open or self.high == math.inf else "]"
-        kind = "an integer" if self.integer else "a number"
-        unit = f" {self.unit}" if self.unit else ""
-        return f"{kind} in {left}{self.low:g}, {self.high:g}{right}{unit}"
-
-
-def _positive(symbol: str, unit: str) -> _Range:
-    return _Range(symbol, unit, low=0.0, low_open=True)
-
-
-def _non_negative(symbol: str, unit: str) -> _Range:
-    return _Range(symbol, unit, low=0.0)
-
-
-def _check_values(
-    values: Mapping[str, Any], ranges: Mapping[str, _Range], prefix: str
-) -> list[str]:
-    """Type and range problems of the numeric ``values`` that ``ranges`` knows."""
-    problems = []
-    for key, value in values.items():
-        allowed = ranges.get(key)
-        if allowed is None:
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            problems.append(
-                f"'{prefix}{key}' ({allowed.symbol}) must be {allowed.describe()}, "
-                f"got {type(value).__name__} {value!r}"
-            )
-        elif allowed.integer and not float(value).is_integer():
-            problems.append(
-                f"'{prefix}{key}' ({allowed.symbol}) = {value!r} must be {allowed.describe()}"
-            )
-        elif not allowed.contains(float(value)):
-            problems.append(
-                f"'{prefix}{key}' ({allowed.symbol}) = {value!r} is outside its allowed range: "
-                f"{allowed.describe()}"
-            )
-    return problems
-
-
-def _check_fields(record: object, ranges: Mapping[str, _Range], prefix: str) -> list[str]:
-    return _check_values({key: getattr(record, key) for key in ranges}, ranges, prefix)
-
-
-def _raise_if(problems: list[str], source: str = "") -> None:
-    if problems:
-        raise ParameterError(problems, source)
-
-
-@dataclass(frozen=True)
-class LuGreParameters:
-    """LuGre friction parameters, MODEL.md §3 (thesis Table 3.1, (3.9)–(3.11)).
-
-    Attributes:
-        bristle_stiffness: σ0, normalised bristle stiffness [1/m].
-        bristle_damping: σ1, normalised bristle damping [s/m].
-        viscous_friction: σ2, normalised viscous friction [s/m] (< 0 warns).
-        coulomb_friction: μ_c, Coulomb (sliding) friction coefficient [-].
-        static_friction: μ_s, static friction coefficient [-], μ_s ≥ μ_c.
-        stribeck_velocity: v_s, Stribeck velocity [m/s].
-        stribeck_exponent: α, exponent of the Stribeck curve g(s) [-].
-        patch_length: L_c, contact patch length [m] (distributed model).
-        rolling_coefficient: κ, rolling term of the lumped-rolling model [1/m]
-            (usual value 7/(6·L_c)).
-        cell_count: N, number of contact patch cells (distributed model).
-        load_distribution: normal-load distribution w(ζ) over the patch,
-            ``"uniform"`` or ``"trapezoidal"``.
-        trapezoid_ramp_fraction: length of each linear ramp of the
-            trapezoidal distribution as a fraction of L_c (0.5 = triangle).
-    """
-
-    bristle_stiffness: float
-    bristle_damping: float
-    viscous_friction: float
-    coulomb_friction: float
-    static_friction: float
-    stribeck_velocity: float
-    stribeck_exponent: float
-    patch_length: float
-    rolling_coefficient: float
-    cell_count: int
-    load_distribution: str
-    trapezoid_ramp_fraction: float
-
-    RANGES: ClassVar[dict[str, _Range]] = {
-        "bristle_stiffness": _positive("σ0", "1/m"),
-        "bristle_damping": _non_negative("σ1", "s/m"),
-        "viscous_friction": _Range("σ2", "s/m"),
-        "coulomb_friction": _non_negative("μ_c", ""),
-        "static_friction": _positive("μ_s", ""),
-        "stribeck_velocity": _positive("v_s", "m/s"),
-        "stribeck_exponent": _Range("α", "", low=0.0, high=2.0, low_open=True),
-        "patch_length": _positive("L_c", "m"),
-        "rolling_coefficient": _non_negative("κ", "1/m"),
-        "cell_count": _Range("N", "", low=1, high=100000, integer=True),
-        "trapezoid_ramp_fraction": _Range("ramp fraction", "", low=0.0, high=0.5, low_open=True),
-    }
-
-    def problems(self, prefix: str = "friction.") -> list[str]:
-        found = _check_fields(self, self.RANGES, prefix)
-        if self.load_distribution not in LOAD_DISTRIBUTIONS:
-            found.append(
-                f"'{prefix}load_distribution' = {self.load_distribution!r} is not one of {LOAD_DISTRIBUTIONS}"
-            )
-        if not found and self.coulomb_friction > self.static_friction:
-            found.append(
-                f"'{prefix}coulomb_friction' (μ_c) = {self.coulomb_friction!r} exceeds "
-                f"'{prefix}static_friction' (μ_s) = {self.static_friction!r}; allowed: μ_c ≤ μ_s"
-            )
-        return found
-
-    def __post_init__(self) -> None:
-        _raise_if(self.problems())
-        object.__setattr__(self, "cell_count", int(self.cell_count))
-
-
-@dataclass(frozen=True)
-class BurckhardtParameters:
-    """Burckhardt's pseudo-static map, MODEL.md §3 item 4, thesis (1.1).
-
-    μ = sgn(s)·(c1·(1 − exp(−c2·|λ|)) − c3·|λ|)·exp(−c4·v).
-
-    Attributes:
-        c1: C1, maximum of the curve [-].
-        c2: C2, shape of the rising branch [-].
-        c3: C3, fall of the curve beyond the peak [-].
-        c4: C4, speed (wetness) factor [s/m].
-    """
-
-    c1: float
-    c2: float
-    c3: float
-    c4: float
-
-    RANGES: ClassVar[dict[str, _Range]] = {
-        "c1": _positive("C1", ""),
-        "c2": _positive("C2", ""),
-        "c3": _non_negative("C3", ""),
-        "c4": _non_negative("C4", "s/m"),
-    }
-
-    def problems(self, prefix: str = "friction.") -> list[str]:
-        return _check_fields(self, self.RANGES, prefix)
-
-    def __post_init__(self) -> None:
-        _raise_if(self.problems())
-
-
-@dataclass(frozen=True)
-class MagicFormulaParameters:
-    """Pacejka's Magic Formula, MODEL.md §3 item 5.
-
-    μ = sgn(s)·D·sin(C·atan(B|λ| − E·(B|λ| − atan(B|λ|)))).
-
-    Attributes:
-        stiffness_factor: B [-].
-        shape_factor: C [-].
-        peak_factor: D [-].
-        curvature_factor: E [-], E ≤ 1.
-    """
-
-    stiffness_factor: float
-    shape_factor: float
-    peak_factor: float
-    curvature_factor: float
-
-    RANGES: ClassVar[dict[str, _Range]] = {
-        "stiffness_factor": _positive("B", ""),
-        "shape_factor": _Range("C", "", low=0.0, high=3.0, low_open=True),
-        "peak_factor": _positive("D", ""),
-        "curvature_factor": _Range("E", "", high=1.0),
-    }
-
-    def problems(self, prefix: str = "friction.") -> list[str]:
-        return _check_fields(self, self.RANGES, prefix)
-
-    def __post_init__(self) -> None:
-        _raise_if(self.problems())
-
-
-_FAMILY_OF_MODEL: dict[str, type] = {
-    **{model: LuGreParameters for model in LUGRE_MODELS},
-    "burckhardt": BurckhardtParameters,
-    "magic_formula": MagicFormulaParameters,
-}
-_FAMILY_FIELD = {
-    LuGreParameters: "lugre",
-    BurckhardtParameters: "burckhardt",
-    MagicFormulaParameters: "magic_formula",
-}
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class FrictionParameters:
     """Which friction model of MODEL.md §3 to use, and its values.
+
+    Built as ``FrictionParameters(model, preset, values)`` or with the record
+    under its family's name, ``FrictionParameters(model="burckhardt",
+    burckhardt=record)``; the families are those of the friction registry
+    (:mod:`tirebench_plant.friction.registry`).
 
     Attributes:
         model: one of :data:`FRICTION_MODELS`.
         preset: name of the preset the values were resolved from ("" if none).
-        lugre / burckhardt / magic_formula: the values of the model's family;
-            exactly the one ``model`` needs is set.
+        values: the parameter record of the model's family.
+        lugre / burckhardt / magic_formula / …: read-only, one per registered
+            family: ``values`` for the model's family, None for the others.
     """
 
     model: str
-    preset: str = ""
-    lugre: LuGreParameters | None = None
-    burckhardt: BurckhardtParameters | None = None
-    magic_formula: MagicFormulaParameters | None = None
+    preset: str
+    values: FrictionRecord
 
-    def __post_init__(self) -> None:
-        if self.model not in FRICTION_MODELS:
-            raise ParameterError(
-                [f"'friction.model' = {self.model!r} is not one of {FRICTION_MODELS}"]
+    def __init__(
+        self,
+        model: str,
+        preset: str = "",
+        values: FrictionRecord | None = None,
+        **by_family: FrictionRecord | None,
+    ) -> None:
+        names = {family.name for family in registry.families()}
+        unknown = sorted(set(by_family) - names)
+        if unknown:
+            raise TypeError(
+                f"FrictionParameters got unexpected keyword argument(s) {', '.join(unknown)} "
+                f"(families: {', '.join(sorted(names))})"
             )
-        wanted = _FAMILY_FIELD[_FAMILY_OF_MODEL[self.model]]
-        for field in _FAMILY_FIELD.values():
-            present = getattr(self, field) is not None
-            if present != (field == wanted):
-                need = "needs" if field == wanted else "does not use"
-                raise ParameterError([f"friction model {self.model!r} {need} '{field}' parameters"])
+        if model not in FRICTION_MODELS:
+            raise ParameterError([f"'friction.model' = {model!r} is not one of {FRICTION_MODELS}"])
+        wanted = registry.family_of(model)
+        for name, record in by_family.items():
+            if record is not None and name != wanted.name:
+                raise ParameterError([f"friction model {model!r} does not use '{name}' parameters"])
+        named = by_family.get(wanted.name)
+        if values is not None and named is not None and named is not values:
+            raise ParameterError(
+                [f"friction model {model!r}: give its values once ('values' or '{wanted.name}')"]
+            )
+        record = values if values is not None else named
+        if record is None:
+            raise ParameterError([f"friction model {model!r} needs '{wanted.name}' parameters"])
+        if not isinstance(record, wanted.record):
+            raise ParameterError(
+                [
+                    f"friction model {model!r} needs '{wanted.name}' parameters "
+                    f"({wanted.record.__name__}), got {type(record).__name__}"
+                ]
+            )
+        object.__setattr__(self, "model", model)
+        object.__setattr__(self, "preset", preset)
+        object.__setattr__(self, "values", record)
 
-    @property
-    def values(self) -> LuGreParameters | BurckhardtParameters | MagicFormulaParameters:
-        """The parameter record of the selected model's family."""
-        return getattr(self, _FAMILY_FIELD[_FAMILY_OF_MODEL[self.model]])
+    def __getattr__(self, name: str) -> FrictionRecord | None:
+        """``lugre``, ``burckhardt``, …: the record if the model is of that family, else None."""
+        if name.startswith("__") or name in ("model", "preset", "values"):
+            raise AttributeError(name)
+        if any(family.name == name for family in registry.families()):
+            return self.values if registry.family_of(self.model).name == name else None
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -458,11 +276,15 @@ _OPTIONAL_KEYS = {
     for f in dataclasses.fields(BenchParameters)
     if f.default is not dataclasses.MISSING
 }
-_FAMILY_KEYS: dict[type, tuple[str, ...]] = {
-    family: tuple(f.name for f in dataclasses.fields(family)) for family in _FAMILY_FIELD
-}
 _FRICTION_CONTROL_KEYS = ("preset", "model")
-_STRING_KEYS = {"name", "load_distribution"}
+#: Keys whose values are strings (never read as numbers): the set's name and every
+#: ``str`` field of a friction record (the LuGre load distribution).
+_STRING_KEYS = {"name"} | {
+    f.name
+    for family in registry.families()
+    for f in dataclasses.fields(family.record)
+    if f.type in ("str", str)
+}
 
 
 # ---------------------------------------------------------------------------
@@ -624,25 +446,20 @@ def friction_parameters_from_mapping(
         raise ParameterError([f"missing parameter '{prefix}model' (one of {FRICTION_MODELS})"])
     if model not in FRICTION_MODELS:
         raise ParameterError([f"'{prefix}model' = {model!r} is not one of {FRICTION_MODELS}"])
-    family = _FAMILY_OF_MODEL[model]
+    family = registry.family_of(model)
     values, problems = _collect_values(
         resolved,
-        _FAMILY_KEYS[family],
-        family.RANGES,
+        family.field_names,
+        family.record.RANGES,
         prefix,
         also_allowed=_FRICTION_CONTROL_KEYS,
         missing_suffix=f" for model {model!r}",
     )
     _raise_if(problems)
-    record = family(**values)
-    if isinstance(record, LuGreParameters) and record.viscous_friction < 0.0:
-        warnings.warn(
-            f"'{prefix}viscous_friction' (σ2) = {record.viscous_friction} < 0: viscous friction that "
-            "falls with slip (the thesis's sign slip, MODEL.md §3); kept as given",
-            ParameterWarning,
-            stacklevel=3,
-        )
-    return FrictionParameters(model=model, preset=preset, **{_FAMILY_FIELD[family]: record})
+    record = family.record(**values)
+    if family.validate is not None:
+        family.validate(record, prefix)
+    return FrictionParameters(model=model, preset=preset, values=record)
 
 
 def parameters_from_mapping(

@@ -16,7 +16,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
 from tirebench_msgs.msg import PlantState
-from tirebench_plant.kinematics import slip_ratio
+from tirebench_plant.kinematics import slip_ratio, slip_velocity
 from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.safety import SafetyCounters, SafetyLimits, SafetyStatus
 
@@ -62,7 +62,7 @@ def plant_state_message(
         commanded_voltage=float(status.commanded_voltage),
         applied_voltage=float(applied_voltage),
         roller_surface_speed=r2 * float(roller_speed),
-        slip_velocity=r2 * float(roller_speed) - r1 * float(tire_speed),
+        slip_velocity=slip_velocity(float(tire_speed), float(roller_speed), r1, r2),
         slip_ratio=float(slip_ratio(tire_speed, roller_speed, r1, r2)),
         friction_coefficient=float(friction_coefficient),
         friction_source=int(friction_source),

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tirebench_plant.friction import make_friction_model
+from tirebench_plant.kinematics import slip_velocity
 from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.simulation import InitialState
 
@@ -138,7 +139,7 @@ def initial_bench_state(
     tire_speed = first["tire_speed"] + (
         offset / params.tire_radius if start.tire_follows_offset else 0.0
     )
-    slip = params.roller_radius * roller_speed - params.tire_radius * tire_speed
+    slip = slip_velocity(tire_speed, roller_speed, params.tire_radius, params.roller_radius)
     if start.mode == "steady":
         return BenchStart(first["current"], tire_speed, roller_speed, None, slip, "steady")
     size = (

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tirebench_plant.friction import registry as friction_registry
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters
 
@@ -177,6 +178,7 @@ def degenerate_explanation(friction_map: FrictionModel, evaluation: TrajectoryEv
         f"−{height:.4g} to +{height:.4g} (a Coulomb-like step: μ_ss = sgn(s)·g(s) + σ2·s). "
         f"Every friction demand |μ_d| < {height:.4g} is then met by s_d = 0 and larger ones by no slip "
         "at all, so the slip reference s_d (thesis (4.18)) carries no information and the inversion is "
-        "degenerate. Use a map that rises continuously from μ = 0 at s = 0 — lugre_distributed, "
-        "lugre_lumped_rolling, burckhardt or magic_formula — as the controller's friction map."
+        "degenerate. Use a map that rises continuously from μ = 0 at s = 0 — "
+        f"{friction_registry.listing(friction_registry.continuous_map_models())} — as the "
+        "controller's friction map."
     )

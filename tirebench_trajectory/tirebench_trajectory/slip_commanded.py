@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from tirebench_plant.friction import registry as friction_registry
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters, FrictionParameters
 from tirebench_plant.roller_load import roller_load_torque_derivatives
@@ -127,8 +128,8 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
             raise DegenerateInversionError(
                 f"maneuver {name!r}: the '{self.friction_map.name}' map jumps at s = 0 (μ_ss(0±) = ±μ_s); "
                 "a slip-commanded maneuver through it has a friction step at every sign change of the slip "
-                "and no smooth reference. Use a map continuous at s = 0 (lugre_distributed, "
-                "lugre_lumped_rolling, burckhardt, magic_formula)."
+                "and no smooth reference. Use a map continuous at s = 0 "
+                f"({', '.join(friction_registry.continuous_map_models())})."
             )
         self._solution = self._integrate()
         probe = np.linspace(0.0, self.duration, max(2001, int(math.ceil(self.duration / 1e-3)) + 1))

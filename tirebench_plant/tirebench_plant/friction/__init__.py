@@ -9,19 +9,30 @@ name                        model                                        state
 ``burckhardt``              Burckhardt μ(λ, v), thesis (1.1)             none
 ``magic_formula``           Pacejka Magic Formula μ(λ)                   none
 ==========================  ===========================================  =========
+
+Each model's module owns its parameter record and registers its family
+(:mod:`.registry`); every module of this package is imported here, so a new
+model needs only its module (and a preset YAML).
 """
 
 from __future__ import annotations
 
-from ..parameters import BenchParameters, FrictionParameters
+import importlib
+import pkgutil
+from typing import TYPE_CHECKING
+
+from . import registry
 from .base import FrictionModel, FrictionPeak, MapPartials
 from .lugre import LuGreDistributed, LuGreLumped, LuGreLumpedRolling, stribeck_curve
 from .static_maps import Burckhardt, MagicFormula
 
-_MODEL_CLASSES: dict[str, type[FrictionModel]] = {
-    cls.name: cls
-    for cls in (LuGreLumped, LuGreLumpedRolling, LuGreDistributed, Burckhardt, MagicFormula)
-}
+if TYPE_CHECKING:
+    from ..parameters import BenchParameters, FrictionParameters
+
+# The shipped families first (their order is that of the table above), then any
+# other module of the package: a module that registers a family needs no line here.
+for _module in pkgutil.iter_modules(__path__):
+    importlib.import_module(f"{__name__}.{_module.name}")
 
 
 def make_friction_model(
@@ -33,7 +44,7 @@ def make_friction_model(
     from ``params``; the model and its values from ``friction``.
     """
     chosen = params.friction if friction is None else friction
-    cls = _MODEL_CLASSES[chosen.model]
+    cls = registry.model_class(chosen.model)
     return cls(chosen.values, params.tire_radius, params.roller_radius, params.slip_ratio_limit)
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,8 +71,11 @@ class FrictionPeak:
 class FrictionModel(abc.ABC):
     """A friction model of MODEL.md §3 bound to the bench geometry (R1, R2)."""
 
-    #: Registry name, e.g. ``"lugre_distributed"``.
+    #: Registry name, e.g. ``"lugre_distributed"`` (:mod:`.registry`).
     name: str
+    #: False when the steady-state map jumps at s = 0 (``lugre_lumped``): such a map
+    #: cannot serve the slip inversion of MODEL.md §4 or a stateless plant.
+    continuous_map: ClassVar[bool] = True
 
     @property
     @abc.abstractmethod

@@ -31,18 +31,99 @@ differentiable; their partials there are NaN.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import warnings
+from dataclasses import dataclass
 from types import SimpleNamespace
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..parameters import LuGreParameters
+from ..parameter_ranges import (
+    ParameterWarning,
+    Range,
+    check_fields,
+    non_negative,
+    positive,
+    raise_if,
+)
+from . import registry
 from .base import FloatArray, FrictionModel, FrictionPeak, MapPartials
 from .contact_patch import ContactPatch
 from .ops import ARRAY, FLOAT, is_scalar_pair
 from .peak import find_peak
+
+#: Normal-load distributions w(ζ) over the contact patch (distributed model).
+LOAD_DISTRIBUTIONS = ("uniform", "trapezoidal")
+
+
+@dataclass(frozen=True)
+class LuGreParameters:
+    """LuGre friction parameters, MODEL.md §3 (thesis Table 3.1, (3.9)–(3.11)).
+
+    Attributes:
+        bristle_stiffness: σ0, normalised bristle stiffness [1/m].
+        bristle_damping: σ1, normalised bristle damping [s/m].
+        viscous_friction: σ2, normalised viscous friction [s/m] (< 0 warns).
+        coulomb_friction: μ_c, Coulomb (sliding) friction coefficient [-].
+        static_friction: μ_s, static friction coefficient [-], μ_s ≥ μ_c.
+        stribeck_velocity: v_s, Stribeck velocity [m/s].
+        stribeck_exponent: α, exponent of the Stribeck curve g(s) [-].
+        patch_length: L_c, contact patch length [m] (distributed model).
+        rolling_coefficient: κ, rolling term of the lumped-rolling model [1/m]
+            (usual value 7/(6·L_c)).
+        cell_count: N, number of contact patch cells (distributed model).
+        load_distribution: normal-load distribution w(ζ) over the patch,
+            ``"uniform"`` or ``"trapezoidal"``.
+        trapezoid_ramp_fraction: length of each linear ramp of the
+            trapezoidal distribution as a fraction of L_c (0.5 = triangle).
+    """
+
+    bristle_stiffness: float
+    bristle_damping: float
+    viscous_friction: float
+    coulomb_friction: float
+    static_friction: float
+    stribeck_velocity: float
+    stribeck_exponent: float
+    patch_length: float
+    rolling_coefficient: float
+    cell_count: int
+    load_distribution: str
+    trapezoid_ramp_fraction: float
+
+    RANGES: ClassVar[dict[str, Range]] = {
+        "bristle_stiffness": positive("σ0", "1/m"),
+        "bristle_damping": non_negative("σ1", "s/m"),
+        "viscous_friction": Range("σ2", "s/m"),
+        "coulomb_friction": non_negative("μ_c", ""),
+        "static_friction": positive("μ_s", ""),
+        "stribeck_velocity": positive("v_s", "m/s"),
+        "stribeck_exponent": Range("α", "", low=0.0, high=2.0, low_open=True),
+        "patch_length": positive("L_c", "m"),
+        "rolling_coefficient": non_negative("κ", "1/m"),
+        "cell_count": Range("N", "", low=1, high=100000, integer=True),
+        "trapezoid_ramp_fraction": Range("ramp fraction", "", low=0.0, high=0.5, low_open=True),
+    }
+
+    def problems(self, prefix: str = "friction.") -> list[str]:
+        found = check_fields(self, self.RANGES, prefix)
+        if self.load_distribution not in LOAD_DISTRIBUTIONS:
+            found.append(
+                f"'{prefix}load_distribution' = {self.load_distribution!r} is not one of {LOAD_DISTRIBUTIONS}"
+            )
+        if not found and self.coulomb_friction > self.static_friction:
+            found.append(
+                f"'{prefix}coulomb_friction' (μ_c) = {self.coulomb_friction!r} exceeds "
+                f"'{prefix}static_friction' (μ_s) = {self.static_friction!r}; allowed: μ_c ≤ μ_s"
+            )
+        return found
+
+    def __post_init__(self) -> None:
+        raise_if(self.problems())
+        object.__setattr__(self, "cell_count", int(self.cell_count))
 
 
 def stribeck_curve(
@@ -222,6 +303,7 @@ class LuGreLumped(_LuGreModel):
     """
 
     name = "lugre_lumped"
+    continuous_map = False
 
     @property
     def state_size(self) -> int:
@@ -465,3 +547,100 @@ class LuGreDistributed(_LuGreModel):
         return _PatchPartials._make(
             ops.where(short, x_short, x_long) for x_short, x_long in zip(short_patch, long_patch)
         )
+
+
+# ---------------------------------------------------------------------------
+# registration (:mod:`.registry`)
+
+#: The Stribeck level and slope every LuGre model's map determines (μ_c, μ_s − μ_c).
+STATIC_EXCESS = "static_excess"
+_STRIBECK = ("coulomb_friction", STATIC_EXCESS)
+
+
+def _fit_values(record: registry.FrictionRecord) -> dict[str, float]:
+    """The record's fields plus the fit coordinates of the Stribeck curve.
+
+    μ_s ≥ μ_c becomes a box bound by fitting the excess Δμ = μ_s − μ_c ≥ 0
+    (identification's ``model_parameters``); slope and curvature of g are
+    reported beside it.
+    """
+    assert isinstance(record, LuGreParameters)
+    values: dict[str, float] = dataclasses.asdict(record)
+    excess = record.static_friction - record.coulomb_friction
+    values[STATIC_EXCESS] = excess
+    values["stribeck_slope"] = excess * record.stribeck_velocity**-record.stribeck_exponent
+    values["stribeck_curvature"] = excess * record.stribeck_velocity ** (
+        -2.0 * record.stribeck_exponent
+    )
+    return values
+
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(LuGreParameters))
+
+
+def _from_fit_values(values: dict[str, float]) -> LuGreParameters:
+    """The record for fit coordinates (μ_s = μ_c + Δμ)."""
+    values = {**values, "static_friction": values["coulomb_friction"] + values[STATIC_EXCESS]}
+    return LuGreParameters(**{k: v for k, v in values.items() if k in _FIELDS})  # type: ignore[arg-type]
+
+
+def _warn_if_questionable(record: registry.FrictionRecord, prefix: str) -> None:
+    assert isinstance(record, LuGreParameters)
+    if record.viscous_friction < 0.0:
+        warnings.warn(
+            f"'{prefix}viscous_friction' (σ2) = {record.viscous_friction} < 0: viscous friction that "
+            "falls with slip (the thesis's sign slip, MODEL.md §3); kept as given",
+            ParameterWarning,
+            stacklevel=4,
+        )
+
+
+registry.register(
+    registry.FrictionFamily(
+        name="lugre",
+        record=LuGreParameters,
+        models={cls.name: cls for cls in (LuGreLumped, LuGreLumpedRolling, LuGreDistributed)},
+        dynamic=True,
+        validate=_warn_if_questionable,
+        fit=registry.FitSetup(
+            quantities={
+                "bristle_stiffness": registry.FitQuantity("σ0", "1/m", 1e-2, 1e5),
+                "bristle_damping": registry.FitQuantity("σ1", "s/m", 0.0, 1e3),
+                "viscous_friction": registry.FitQuantity("σ2", "s/m", -1.0, 1.0),
+                "coulomb_friction": registry.FitQuantity("μ_c", "", 0.0, 5.0),
+                STATIC_EXCESS: registry.FitQuantity("μ_s − μ_c", "", 0.0, 5.0),
+                "stribeck_velocity": registry.FitQuantity("v_s", "m/s", 1e-3, 1e3),
+                "stribeck_exponent": registry.FitQuantity("α", "", 0.05, 2.0),
+                "patch_length": registry.FitQuantity("L_c", "m", 1e-3, 10.0),
+                "rolling_coefficient": registry.FitQuantity("κ", "1/m", 0.0, 1e4),
+            },
+            default_free={
+                ("lugre_lumped", "static"): _STRIBECK,
+                ("lugre_lumped_rolling", "static"): ("bristle_stiffness", *_STRIBECK),
+                ("lugre_distributed", "static"): ("bristle_stiffness", *_STRIBECK),
+                ("lugre_lumped", "dynamic"): ("bristle_stiffness", "bristle_damping", *_STRIBECK),
+                ("lugre_lumped_rolling", "dynamic"): (
+                    "bristle_stiffness",
+                    "bristle_damping",
+                    "rolling_coefficient",
+                    *_STRIBECK,
+                ),
+                ("lugre_distributed", "dynamic"): (
+                    "bristle_stiffness",
+                    "bristle_damping",
+                    *_STRIBECK,
+                ),
+            },
+            not_in_steady_state={
+                "lugre_lumped": frozenset(
+                    {"bristle_stiffness", "bristle_damping", "rolling_coefficient", "patch_length"}
+                ),
+                "lugre_lumped_rolling": frozenset({"bristle_damping", "patch_length"}),
+                "lugre_distributed": frozenset({"bristle_damping", "rolling_coefficient"}),
+            },
+            start_preset="cdw1999",
+            to_fit_values=_fit_values,
+            from_fit_values=_from_fit_values,
+        ),
+    )
+)

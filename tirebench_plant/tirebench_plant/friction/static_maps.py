@@ -16,19 +16,85 @@ maps are C¹ at s = 0 (both pieces have ∂l/∂s = 1/v there) and C² elsewhere
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..kinematics import SLIP_RATIO_SPEED_FLOOR
-from ..parameters import BurckhardtParameters, MagicFormulaParameters
+from ..parameter_ranges import Range, check_fields, non_negative, positive, raise_if
+from . import registry
 from .base import FloatArray, FrictionModel, FrictionPeak, MapPartials
 from .ops import ARRAY, FLOAT, is_scalar_pair
 from .peak import find_peak
 
 _EMPTY = np.zeros(0)
+
+
+@dataclass(frozen=True)
+class BurckhardtParameters:
+    """Burckhardt's pseudo-static map, MODEL.md §3 item 4, thesis (1.1).
+
+    μ = sgn(s)·(c1·(1 − exp(−c2·|λ|)) − c3·|λ|)·exp(−c4·v).
+
+    Attributes:
+        c1: C1, maximum of the curve [-].
+        c2: C2, shape of the rising branch [-].
+        c3: C3, fall of the curve beyond the peak [-].
+        c4: C4, speed (wetness) factor [s/m].
+    """
+
+    c1: float
+    c2: float
+    c3: float
+    c4: float
+
+    RANGES: ClassVar[dict[str, Range]] = {
+        "c1": positive("C1", ""),
+        "c2": positive("C2", ""),
+        "c3": non_negative("C3", ""),
+        "c4": non_negative("C4", "s/m"),
+    }
+
+    def problems(self, prefix: str = "friction.") -> list[str]:
+        return check_fields(self, self.RANGES, prefix)
+
+    def __post_init__(self) -> None:
+        raise_if(self.problems())
+
+
+@dataclass(frozen=True)
+class MagicFormulaParameters:
+    """Pacejka's Magic Formula, MODEL.md §3 item 5.
+
+    μ = sgn(s)·D·sin(C·atan(B|λ| − E·(B|λ| − atan(B|λ|)))).
+
+    Attributes:
+        stiffness_factor: B [-].
+        shape_factor: C [-].
+        peak_factor: D [-].
+        curvature_factor: E [-], E ≤ 1.
+    """
+
+    stiffness_factor: float
+    shape_factor: float
+    peak_factor: float
+    curvature_factor: float
+
+    RANGES: ClassVar[dict[str, Range]] = {
+        "stiffness_factor": positive("B", ""),
+        "shape_factor": Range("C", "", low=0.0, high=3.0, low_open=True),
+        "peak_factor": positive("D", ""),
+        "curvature_factor": Range("E", "", high=1.0),
+    }
+
+    def problems(self, prefix: str = "friction.") -> list[str]:
+        return check_fields(self, self.RANGES, prefix)
+
+    def __post_init__(self) -> None:
+        raise_if(self.problems())
 
 
 class _SlipRatioMap(FrictionModel):
@@ -205,3 +271,65 @@ class MagicFormula(_SlipRatioMap):
         angle2 = c * (theta2 / t - 2.0 * theta * theta1 * theta1 / (t * t))
         sin, cos = ops.sin(angle), ops.cos(angle)
         return d * sin, d * cos * angle1, d * (cos * angle2 - sin * angle1 * angle1)
+
+
+# ---------------------------------------------------------------------------
+# registration (:mod:`.registry`): every coefficient is fitted, from the dry-road
+# presets (MODEL.md §7).  As a controller map μ̂ (issue 5) the Magic Formula's
+# shape factor is kept in [1, 2]: over |λ| ≤ 0.3 the plant's map (cdw1999 values)
+# is still rising, and with C free the fit drifts to C → 0, D → ∞ (only the
+# product C·D is then determined).
+
+registry.register(
+    registry.FrictionFamily(
+        name="burckhardt",
+        record=BurckhardtParameters,
+        models={Burckhardt.name: Burckhardt},
+        dynamic=False,
+        fit=registry.FitSetup(
+            quantities={
+                "c1": registry.FitQuantity("C1", "", 1e-6, 10.0),
+                "c2": registry.FitQuantity("C2", "", 1e-6, 1e3),
+                "c3": registry.FitQuantity("C3", "", 0.0, 10.0),
+                "c4": registry.FitQuantity("C4", "s/m", 0.0, 1.0),
+            },
+            default_free={("burckhardt", "static"): ("c1", "c2", "c3", "c4")},
+            start_preset="burckhardt_dry_asphalt",
+        ),
+        map_fit=registry.MapFitSetup(
+            start=(1.2801, 23.99, 0.52, 0.02),
+            lower=(1e-6, 1e-6, 0.0, 0.0),
+            upper=(10.0, 1e3, 10.0, 1.0),
+        ),
+    )
+)
+registry.register(
+    registry.FrictionFamily(
+        name="magic_formula",
+        record=MagicFormulaParameters,
+        models={MagicFormula.name: MagicFormula},
+        dynamic=False,
+        fit=registry.FitSetup(
+            quantities={
+                "stiffness_factor": registry.FitQuantity("B", "", 1e-6, 1e3),
+                "shape_factor": registry.FitQuantity("C", "", 1e-3, 3.0),
+                "peak_factor": registry.FitQuantity("D", "", 1e-6, 10.0),
+                "curvature_factor": registry.FitQuantity("E", "", -50.0, 1.0),
+            },
+            default_free={
+                ("magic_formula", "static"): (
+                    "stiffness_factor",
+                    "shape_factor",
+                    "peak_factor",
+                    "curvature_factor",
+                )
+            },
+            start_preset="magic_formula_dry",
+        ),
+        map_fit=registry.MapFitSetup(
+            start=(10.0, 1.9, 1.0, 0.97),
+            lower=(1e-6, 1.0, 1e-6, -50.0),
+            upper=(1e3, 2.0, 10.0, 1.0),
+        ),
+    )
+)
