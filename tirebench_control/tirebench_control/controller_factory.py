@@ -12,7 +12,12 @@ from collections.abc import Mapping
 from typing import Any
 
 from tirebench_control.backstepping import BacksteppingController
-from tirebench_control.controller_registry import controller_kind, controller_kinds, gains_for
+from tirebench_control.controller_registry import (
+    Controller,
+    controller_kind,
+    controller_kinds,
+    gains_for,
+)
 from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.gains import GainError
 from tirebench_control.pi_baseline import CascadedPIController
@@ -62,7 +67,7 @@ def build_controller(
     gains: Mapping[str, Any] | None = None,
     observer: ObserverSettings | None = None,
     observer_model: FrictionModel | None = None,
-) -> BacksteppingController | CascadedPIController:
+) -> Controller:
     """The controller ``kind`` with ``gains`` (names of :mod:`tirebench_control.gains`).
 
     ``observer`` / ``observer_model``: the friction-state observer of MODEL.md
