@@ -73,7 +73,7 @@ class SlipDynamics:
         (T'' jumps at ω2 = 0; references keep v ≥ v_min > 0).
         """
         inv_i2 = 1.0 / self.roller_inertia
-        torque, d_torque, d2_torque = self._roller_load.torque_derivatives(roller_speed, 2)
+        torque, d_torque, d2_torque = self._roller_load.scalar_torque_derivatives(roller_speed)
         return torque * inv_i2, d_torque * inv_i2, d2_torque * inv_i2
 
     def saturate(self, voltage: float, limit: float) -> tuple[float, bool]:

@@ -65,6 +65,19 @@ class RollerLoad:
             + self.roller_viscous_friction * roller_speed
         )
 
+    def scalar_torque_derivatives(self, roller_speed: float) -> tuple[float, float, float]:
+        """(T, T', T'') for one ω2 [rad/s] in plain floats: the controller's per-period path,
+        where the order check and tuple slicing of :meth:`torque_derivatives` would dominate."""
+        quadratic = self._quadratic
+        magnitude = abs(roller_speed)
+        viscous = self.roller_viscous_friction
+        sign = 1.0 if roller_speed > 0.0 else (-1.0 if roller_speed < 0.0 else 0.0)
+        return (
+            quadratic * roller_speed * magnitude + viscous * roller_speed,
+            2.0 * quadratic * magnitude + viscous,
+            2.0 * quadratic * sign,
+        )
+
     def torque_derivatives(self, roller_speed: Any, order: int = 3) -> tuple[Any, ...]:
         """(T, T', …) up to the ``order``-th derivative in ω2 (order 0…3)."""
         if order not in (0, 1, 2, 3):
