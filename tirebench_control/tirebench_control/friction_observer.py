@@ -203,7 +203,8 @@ class FrictionStateObserver:
         self._r2 = float(params.roller_radius)
         self._i2 = float(params.roller_inertia)
         self._fn = float(params.normal_load)
-        self._roller_load = RollerLoad.from_parameters(params)  # T_load(ω2), MODEL.md §2
+        # T_load(ω2) of MODEL.md §2, the plant's own; bound once (called twice a step)
+        self._load_torque = RollerLoad.from_parameters(params).torque
         self._gain = float(settings.effective_injection_gain)
         self._tau = float(settings.innovation_time_constant)
         self.distributed = isinstance(model, LuGreDistributed)
@@ -371,9 +372,6 @@ class FrictionStateObserver:
     # -- the model ----------------------------------------------------------------
     def _stribeck(self, s: float) -> float:
         return self.model.stribeck(s)
-
-    def _load_torque(self, w2: float) -> float:
-        return self._roller_load.torque(w2)  # type: ignore[no-any-return]
 
     def _start_state(self, s: float, w1: float) -> float | FloatArray:
         if self.start_mode == "cold":
