@@ -92,6 +92,7 @@ from tirebench_plant.friction.lugre import (
 )
 from tirebench_plant.friction.ops import FLOAT
 from tirebench_plant.parameters import BenchParameters
+from tirebench_plant.roller_load import RollerLoad
 
 FloatArray = NDArray[np.float64]
 
@@ -202,8 +203,8 @@ class FrictionStateObserver:
         self._r2 = float(params.roller_radius)
         self._i2 = float(params.roller_inertia)
         self._fn = float(params.normal_load)
-        self._quadratic_load = float(params.load_coefficient) * self._r2**3
-        self._roller_viscous = float(params.roller_viscous_friction)
+        # T_load(ω2) of MODEL.md §2, the plant's own; bound once (called twice a step)
+        self._load_torque = RollerLoad.from_parameters(params).torque
         self._gain = float(settings.effective_injection_gain)
         self._tau = float(settings.innovation_time_constant)
         self.distributed = isinstance(model, LuGreDistributed)
@@ -371,9 +372,6 @@ class FrictionStateObserver:
     # -- the model ----------------------------------------------------------------
     def _stribeck(self, s: float) -> float:
         return self.model.stribeck(s)
-
-    def _load_torque(self, w2: float) -> float:
-        return self._quadratic_load * w2 * abs(w2) + self._roller_viscous * w2
 
     def _start_state(self, s: float, w1: float) -> float | FloatArray:
         if self.start_mode == "cold":
