@@ -49,8 +49,8 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
     from rclpy.node import Node
 
     from tirebench_msgs.msg import MotorCommand, PlantState
-    from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
-    from tirebench_plant.topics import BENCH_QOS
+    from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+    from tirebench_node.topics import BENCH_QOS
 
     rclpy.init()
     node = Node(f"pingpong_{role}")

@@ -43,8 +43,8 @@ def launch_and_collect(
     from rcl_interfaces.msg import ParameterEvent
 
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
-    from tirebench_plant import topics
-    from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+    from tirebench_node import topics
+    from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 
     run = CollectedRun()
     ns = "/" + topics.NAMESPACE + "/"

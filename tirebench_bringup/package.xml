@@ -14,6 +14,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>tirebench_msgs</exec_depend>
   <exec_depend>tirebench_plant</exec_depend>
+  <exec_depend>tirebench_node</exec_depend>
   <exec_depend>tirebench_trajectory</exec_depend>
   <exec_depend>tirebench_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

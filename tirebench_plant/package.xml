@@ -12,6 +12,9 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>tirebench_msgs</exec_depend>
+  <!-- plant_node and driver_node also run on tirebench_node (the node layer), which is not
+       declared here: tirebench_node depends on this package's parameter library, and colcon
+       refuses a dependency cycle.  The libraries of this package never import it. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -41,6 +41,7 @@ LOCK_FILE = ROOT / "requirements" / "venv.lock"
 MESSAGE_PACKAGE = ROOT / "tirebench_msgs"
 PYTHON_PACKAGES = (
     "tirebench_plant",
+    "tirebench_node",
     "tirebench_trajectory",
     "tirebench_control",
     "tirebench_bringup",

@@ -15,6 +15,7 @@ from tirebench_bringup.node_process import NodeProcess, find_executable
 PACKAGES = (
     "tirebench_msgs",
     "tirebench_plant",
+    "tirebench_node",
     "tirebench_trajectory",
     "tirebench_control",
     "tirebench_bringup",

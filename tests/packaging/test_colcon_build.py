@@ -24,6 +24,7 @@ VENV = Path(sys.prefix)
 PACKAGES = (
     "tirebench_msgs",
     "tirebench_plant",
+    "tirebench_node",
     "tirebench_trajectory",
     "tirebench_control",
     "tirebench_bringup",

@@ -123,7 +123,7 @@ def main() -> int:
     from rosgraph_msgs.msg import Clock
 
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     rclpy.init()
     node = Node("bench_stream_publisher", namespace=args.namespace)

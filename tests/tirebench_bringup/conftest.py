@@ -103,7 +103,7 @@ class SyntheticBags:
     ) -> Path:
         from tirebench_bringup.bag import BagWriter
         from tirebench_bringup.bag.run_metadata import RUN_RECORD, to_custom_data
-        from tirebench_plant.topics import BENCH_QOS, CLOCK_QOS
+        from tirebench_node.topics import BENCH_QOS, CLOCK_QOS
 
         path = self.directory / name
         messages = stream_messages(self.stream, steps)

@@ -14,7 +14,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from tirebench_msgs.msg import MotorCommand, PlantState
-from tirebench_plant import topics
+from tirebench_node import topics
 
 
 def main() -> None:

@@ -115,7 +115,7 @@ def test_graph_is_as_documented(node_launcher, graph):
 
 def test_killing_the_controller_mid_run(graph, node_launcher, tmp_path):
     from tirebench_msgs.msg import PlantState
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     states: list[PlantState] = []
     subscription = graph.node.create_subscription(
@@ -153,7 +153,7 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray
 
     from tirebench_msgs.msg import PlantState
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     # 200 Hz: the three nodes, the launcher and this test share two cores in CI, with
     # whatever else the machine runs; at 500 Hz a doubly loaded CI machine starved the

@@ -160,7 +160,7 @@ def test_the_shipped_layout_plots_fields_that_exist():
     from ament_index_python.packages import get_package_share_directory
 
     from tirebench_bringup.bag.message_definitions import full_definition_text, parse_schema
-    from tirebench_plant.topics import TOPIC_TYPES
+    from tirebench_node.topics import TOPIC_TYPES
 
     installed = (
         Path(get_package_share_directory("tirebench_bringup")) / "layouts" / "tirebench_live.json"

@@ -334,7 +334,7 @@ def test_a_stopped_live_view_never_holds_up_a_reliable_publisher(node_launcher, 
 
     from tirebench_bringup.live_view_node import DIAGNOSTIC_NAME
     from tirebench_msgs.msg import PlantState
-    from tirebench_plant.topics import BENCH_QOS
+    from tirebench_node.topics import BENCH_QOS
 
     node = node_launcher.run_node(
         "tirebench_bringup",

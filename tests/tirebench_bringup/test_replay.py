@@ -23,7 +23,7 @@ def start_replay(node_launcher, bag, *args: str):
 def subscribe_raw(graph, topics: dict[str, str]) -> dict[str, list[bytes]]:
     import importlib
 
-    from tirebench_plant.topics import BENCH_QOS
+    from tirebench_node.topics import BENCH_QOS
 
     received: dict[str, list[bytes]] = {topic: [] for topic in topics}
     for topic, type_name in topics.items():
@@ -120,7 +120,7 @@ def test_a_replayed_plant_stream_drives_a_controller_node(
     controller node: its answers are the recorded run's, step for step."""
     from tirebench_msgs.msg import ControllerState
     from tirebench_plant.parameters import parameter_set_path
-    from tirebench_plant.topics import BENCH_QOS
+    from tirebench_node.topics import BENCH_QOS
 
     result = offline_run("backstepping", short_maneuver_file)
     bag = bagkit.write_closed_loop_bag(result, tmp_path / "bag", "backstepping")

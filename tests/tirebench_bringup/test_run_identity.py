@@ -69,7 +69,7 @@ def launch_process(node_launcher, tmp_path: Path, name: str, *args: str, env=Non
 def kill_launcher_and_check_nodes(graph, launch, nodes: set[str], children: bool = False) -> None:
     """SIGKILL the launcher mid-run; within 2 s every process it started (and their children) is gone."""
     from tirebench_msgs.msg import PlantState
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     states: list = []
     subscription = graph.node.create_subscription(

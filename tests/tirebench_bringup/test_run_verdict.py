@@ -30,7 +30,7 @@ class Watched:
 
     def __init__(self, graph, node_launcher, run_dir: Path, args: list[str]) -> None:
         from tirebench_msgs.msg import PlantState
-        from tirebench_plant import topics
+        from tirebench_node import topics
 
         self.graph = graph
         self.states: dict[int, PlantState] = {}

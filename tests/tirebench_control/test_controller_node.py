@@ -13,7 +13,7 @@ NS = "/tirebench/"
 
 @pytest.fixture
 def controller(node_launcher, graph):
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     node_launcher.run_node("tirebench_control", "controller_node", "-p", "reference_wait:=0.05")
     assert graph.wait_for_endpoints(NS + topics.MOTOR_COMMAND, publishers=1, timeout=30)
@@ -23,7 +23,7 @@ def controller(node_launcher, graph):
 def exchange(graph, states, references=()):
     """Publish references then states; return the commands and controller states received."""
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     commands, reports = [], []
     subs = [

@@ -135,7 +135,7 @@ def test_fitted_file_is_a_complete_set_for_the_nodes(fitted_file):
     from rclpy.node import Node
 
     from tirebench_control.controller_node import OWN_PARAMETERS as CONTROLLER_OWN
-    from tirebench_plant.node_parameters import bench_parameters
+    from tirebench_node.node_parameters import bench_parameters
     from tirebench_plant.plant_node import OWN_PARAMETERS as PLANT_OWN
 
     fitted, path = fitted_file

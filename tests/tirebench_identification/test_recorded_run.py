@@ -25,7 +25,7 @@ PROCEDURE = """maneuvers:
 
 def test_a_run_recorded_by_the_recorder_is_fitted(node_launcher, graph, tmp_path, nominal):
     from tirebench_msgs.srv import ResetBench, StartManeuver
-    from tirebench_plant import topics
+    from tirebench_node import topics
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver_set
 

@@ -19,7 +19,7 @@ def test_an_autostarted_plant_runs_with_a_controller_already_running(
     from tirebench_bringup.node_process import find_executable
     from tirebench_msgs.msg import PlantState
     from tirebench_msgs.srv import StartManeuver
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     # Nodes started by hand: the controller, and the trajectory started at step 0 (it follows
     # the plant's /clock), so the controller has a reference for every state.

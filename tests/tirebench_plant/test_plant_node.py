@@ -17,7 +17,7 @@ class FakeController:
 
     def __init__(self, graph) -> None:
         from tirebench_msgs.msg import MotorCommand, PlantState
-        from tirebench_plant import topics
+        from tirebench_node import topics
 
         self.graph = graph
         self.states: list = []
@@ -52,7 +52,7 @@ class FakeController:
 
 @pytest.fixture
 def plant(node_launcher, graph):
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     # The tests answer each step by hand, with service calls in between; on a loaded
     # machine one exchange can take a good part of a second, so the fail-safe timeout
@@ -69,7 +69,7 @@ def plant(node_launcher, graph):
 
 def reset(plant, current=0.0, tire_speed=0.0, roller_speed=0.0, step=0):
     from tirebench_msgs.srv import ResetBench
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     response = plant.call(
         ResetBench,
@@ -89,7 +89,7 @@ def reset(plant, current=0.0, tire_speed=0.0, roller_speed=0.0, step=0):
 
 def test_command_rules_over_dds(plant):
     from tirebench_msgs.srv import SetEmergencyStop
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     reset(plant)
     state = plant.answer(0, 6.0)
@@ -179,7 +179,7 @@ def test_only_the_first_answer_of_this_run_to_a_published_sample_is_applied(plan
 
 def test_a_new_run_starts_with_its_own_identity(plant):
     from tirebench_msgs.srv import ResetBench
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     reset(plant)
     plant.answer(0, 6.0)
@@ -202,7 +202,7 @@ def test_a_new_run_starts_with_its_own_identity(plant):
 def test_a_plant_of_a_launcher_accepts_only_that_runs_reset(node_launcher, graph):
     """A plant started with a lifeline serves that launcher's run: another run id's reset is refused."""
     from tirebench_msgs.srv import ResetBench
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     # No heartbeat comes from this test: the plant lives through its first-heartbeat grace (10 s).
     node_launcher.run_node("tirebench_plant", "plant_node", "-p", "lifeline:='00000000000000aa'")

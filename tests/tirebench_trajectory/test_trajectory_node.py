@@ -26,7 +26,7 @@ def publish_clock(graph, step: int):
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
-    from tirebench_plant import topics
+    from tirebench_node import topics
 
     publisher = getattr(graph, "_test_clock", None) or graph.node.create_publisher(
         Clock, topics.CLOCK, topics.CLOCK_QOS
@@ -38,7 +38,7 @@ def publish_clock(graph, step: int):
 
 def test_references_follow_the_clock_and_equal_the_library(node_launcher, graph):
     from tirebench_msgs.msg import Reference
-    from tirebench_plant import topics
+    from tirebench_node import topics
     from tirebench_plant.parameters import load_parameter_set
     from tirebench_trajectory.maneuver_presets import load_maneuver
 

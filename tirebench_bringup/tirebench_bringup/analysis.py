@@ -320,7 +320,7 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
 def _bench_values(configured: dict[str, Any]) -> dict[str, Any]:
     """The bench keys of a node's effective parameters; a node started with ``parameter_set`` and
     single overrides (no params file) holds only those, so they go over that set's values, as the
-    node itself applies them (tirebench_plant.node_parameters)."""
+    node itself applies them (tirebench_node.node_parameters)."""
     import dataclasses
 
     from tirebench_plant.parameters import BenchParameters, flatten_mapping, parameter_set_file

@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
 
     check_loopback_only(os.environ)
     from tirebench_bringup.graph import GraphObserver
-    from tirebench_plant.topics import BENCH_QOS
+    from tirebench_node.topics import BENCH_QOS
 
     with GraphObserver("tirebench_graph_cli") as observer:
         settle(observer, args.discovery_wait)

@@ -460,7 +460,7 @@ class Launch:
                 )
 
     def wait_for_graph(self) -> None:
-        from tirebench_plant import topics
+        from tirebench_node import topics
 
         ns = "/" + topics.NAMESPACE + "/"
         others = (
@@ -566,7 +566,7 @@ class Launch:
     # -- the run -------------------------------------------------------------
     def start_run(self) -> None:
         from tirebench_msgs.srv import ResetBench, ResetController, StartManeuver
-        from tirebench_plant import topics
+        from tirebench_node import topics
         from tirebench_trajectory.initial_state import initial_bench_state
         from tirebench_trajectory.maneuver_presets import load_maneuver
 
@@ -705,7 +705,7 @@ class Launch:
     def report_command_sources(self, final) -> None:
         """Name the command publishers when the plant rejected commands of another run or second
         answers for a step (the verdict's foreign_command / duplicate_command: exit 4)."""
-        from tirebench_plant import topics
+        from tirebench_node import topics
 
         if not (final.foreign_commands or final.duplicate_commands):
             return

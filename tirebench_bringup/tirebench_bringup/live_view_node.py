@@ -27,9 +27,9 @@ Parameters:
         instead of one per message keeps this node's CPU off the bench's).
 
 How it takes messages — the recorder's way: raw CDR bytes
-(``raw=True`` subscriptions in a :class:`~tirebench_plant.node_runtime.ManualTakeGroup`)
+(``raw=True`` subscriptions in a :class:`~tirebench_node.node_runtime.ManualTakeGroup`)
 taken by hand after waiting on one reused wait set
-(:class:`~tirebench_plant.node_runtime.MessageWaiter`), passed to the server
+(:class:`~tirebench_node.node_runtime.MessageWaiter`), passed to the server
 unchanged.  Unlike the recorder, it subscribes **best effort**: the bench's
 RELIABLE, KEEP_ALL publishers never wait for this reader, so neither the live
 view nor a viewer behind it can slow a lockstep run.  What falls behind is
@@ -69,9 +69,9 @@ from tirebench_bringup.live_server import (
     LiveViewError,
     check_rate,
 )
-from tirebench_plant import node_runtime, topics
-from tirebench_plant.node_parameters import declare
-from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node import node_runtime, topics
+from tirebench_node.node_parameters import declare
+from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "live_view"
 DEFAULT_TOPICS = [

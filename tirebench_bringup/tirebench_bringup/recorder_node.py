@@ -65,7 +65,7 @@ Parameters:
         whose ``run_id`` differs are counted ``foreign_run`` per topic and
         kept out of the step counting.
     lifeline, lifeline_timeout: as every node the launcher starts
-        (:class:`tirebench_plant.node_runtime.Lifeline`): without the
+        (:class:`tirebench_node.node_runtime.Lifeline`): without the
         launcher's heartbeat the recorder closes the bag (``closed_by``
         ``lifeline lost``) and exits.
 
@@ -83,7 +83,7 @@ TRANSIENT_LOCAL if all are, as rosbag2 adapts) and KEEP_ALL history; messages ar
 (raw subscription) and written unchanged with log_time = receive time and
 publish_time = the message's header stamp (or its Clock time; the receive
 time for types without a stamp).  The recorder takes them by hand from one
-reused wait set (:class:`tirebench_plant.node_runtime.MessageWaiter`, as the
+reused wait set (:class:`tirebench_node.node_runtime.MessageWaiter`, as the
 bench nodes do) instead of through the executor, whose per-wake-up cost in
 Python (rebuilding its wait set from every entity) was most of the
 recorder's CPU in a lockstep run, where messages come one at a time.
@@ -122,7 +122,6 @@ import argparse
 import datetime as _dt
 import re
 import secrets
-import signal
 import struct
 import sys
 import time
@@ -132,6 +131,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from rclpy.node import Node
+from rclpy.subscription import Subscription
 
 from tirebench_bringup.bag.cdr import FieldReader
 from tirebench_bringup.bag.errors import BagError
@@ -155,24 +156,15 @@ from tirebench_bringup.bag.run_metadata import (
     to_custom_data,
 )
 from tirebench_bringup.bag.writer import COMPRESSIONS, BagWriteError, BagWriter
-from tirebench_plant import node_runtime
-from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node import node_runtime, topic_names
+from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "recorder"
-NAMESPACE = "/tirebench"
-DEFAULT_TOPICS = [
-    "plant_state",
-    "reference",
-    "motor_command",
-    "controller_state",
-    "parameter_changes",
-    "/clock",
-    "/diagnostics",
-    "run_verdict",
-]
-VERDICT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
-PLANT_TYPE = "tirebench_msgs/msg/PlantState"
-CONTROLLER_TYPE = "tirebench_msgs/msg/ControllerState"
+NAMESPACE = "/" + topic_names.NAMESPACE
+DEFAULT_TOPICS = list(topic_names.RECORDED_TOPICS)
+VERDICT_TYPE = topic_names.RUN_VERDICT_TYPE
+PLANT_TYPE = topic_names.TOPIC_TYPES[topic_names.PLANT_STATE]
+CONTROLLER_TYPE = topic_names.TOPIC_TYPES[topic_names.CONTROLLER_STATE]
 PLANT_EVENT_FIELDS = (
     "step",
     "current",
@@ -191,10 +183,10 @@ PLANT_EVENT_FIELDS = (
     "duplicate_commands",
 )
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
-REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
+REFERENCE_TYPE = topic_names.TOPIC_TYPES[topic_names.REFERENCE]
 #: MCAP metadata record listing the accepted runtime parameter changes (``changes``: a YAML list).
 PARAMETER_CHANGES_RECORD = "tirebench_parameter_changes"
-PLANT_STATE_TYPE = "tirebench_msgs/msg/PlantState"
+PLANT_STATE_TYPE = PLANT_TYPE
 _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 
 
@@ -569,15 +561,11 @@ class Recorder:
     def _known_types(self) -> dict[str, str]:
         """Topic → type for the tirebench graph's topics (subscribed before any publisher exists)."""
         known = {
-            "/clock": "rosgraph_msgs/msg/Clock",
-            "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-            self._resolve("run_verdict"): VERDICT_TYPE,
+            topic_names.CLOCK: topic_names.CLOCK_TYPE,
+            topic_names.DIAGNOSTICS: topic_names.DIAGNOSTICS_TYPE,
+            self._resolve(topic_names.RUN_VERDICT): VERDICT_TYPE,
         }
-        try:
-            from tirebench_plant.topics import TOPIC_TYPES
-        except ImportError:
-            TOPIC_TYPES = {}
-        for topic, type_name in TOPIC_TYPES.items():
+        for topic, type_name in topic_names.TOPIC_TYPES.items():
             known[self._resolve(topic)] = type_name
         return known
 
@@ -857,7 +845,7 @@ class Recorder:
         read_stamp, read_step, read_run = topic.stamp, topic.step, topic.run
         learns_run = normalize_type_name(topic.type_name) == PLANT_STATE_TYPE
         clock = time.time_ns
-        verdict_topic = self._resolve("run_verdict")
+        verdict_topic = self._resolve(topic_names.RUN_VERDICT)
 
         def record(data: bytes) -> None:
             received = clock()
@@ -1003,7 +991,7 @@ class Recorder:
         from tirebench_bringup.verdict import RunEvent, judge, rejudge
 
         events = self.reception_events()
-        plant = self.counts.topics.get(self._resolve("plant_state"))
+        plant = self.counts.topics.get(self._resolve(topic_names.PLANT_STATE))
         if self.closed_by == "lifeline lost":
             # The launcher is gone before it could judge: the run was cut short.
             events.append(
@@ -1149,13 +1137,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import rclpy
-    from rclpy.exceptions import ParameterException
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
-
     args_list = list(sys.argv[1:] if argv is None else argv)
     ros_args: list[str] = []
     if "--ros-args" in args_list:
@@ -1163,84 +1144,103 @@ def main(argv: list[str] | None = None) -> int:
         args_list, ros_args = args_list[:index], args_list[index:]
     ros_args = _quote_parameters(ros_args)
     args = build_parser().parse_args(args_list)
-    from tirebench_plant.node_runtime import check_parameter_files
-
-    if (problem := check_parameter_files(ros_args)) is not None:  # before rcl reads them
-        print(f"recorder_node: {problem}", file=sys.stderr)
-        return 2
-    overrides = [Parameter(name, value=value) for name, value in _overrides(args)]
-
-    # Our own signal handlers: SIGINT and SIGTERM must close the bag, and the
-    # bag should say which one ended the recording.
-    rclpy.init(args=["recorder_node", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    stop: list[str] = []
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop.append(signal.Signals(signum).name)
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = Node(
-        NODE_NAME,
-        namespace=NAMESPACE,
-        parameter_overrides=overrides,
-        automatically_declare_parameters_from_overrides=False,
+    process = _RecorderProcess(args)
+    return node_runtime.run_node(
+        "recorder_node",
+        ["recorder_node", *ros_args],
+        process.make_node,
+        process.subscriptions,
+        process.loop,
+        process.close,
+        start=process.open,
+        startup_errors=process.startup_errors(),
     )
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    recorder: Recorder | None = None
-    waiter: MessageWaiter | None = None
-    code = 0
-    try:
-        settings = declare_settings(node)
-        problems = settings.problems()
+
+
+class _RecorderProcess:
+    """The recorder on the node runtime (:func:`tirebench_node.node_runtime.run_node`):
+    the bag opens once the settings and the lifeline are good, records until the maneuver
+    is done, a signal or the lifeline ends it, and is closed on every way out — the bag
+    says which (``closed_by``)."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        from rclpy.parameter import Parameter
+
+        self.overrides = [Parameter(name, value=value) for name, value in _overrides(args)]
+        self.settings: RecorderSettings | None = None
+        self.recorder: Recorder | None = None
+
+    @staticmethod
+    def startup_errors() -> list[tuple[type[Exception], int]]:
+        from rclpy.exceptions import ParameterException
+
+        # A bag that cannot be written is its own exit status; a bad setting or bag path is 2.
+        return [
+            (BagWriteError, EXIT_WRITE_FAILED),
+            (ValueError, 2),
+            (BagError, 2),
+            (ParameterException, 2),
+        ]
+
+    def make_node(self) -> Node:
+        node = Node(
+            NODE_NAME,
+            namespace=NAMESPACE,
+            parameter_overrides=self.overrides,
+            automatically_declare_parameters_from_overrides=False,
+        )
+        self.settings = declare_settings(node)
+        problems = self.settings.problems()
         if problems:
             raise ValueError("; ".join(problems))
-        lifeline = node_runtime.Lifeline.from_parameters(node)
-        recorder = Recorder(node, settings)
-        node.create_timer(0.1, recorder.discover)
-        waiter = MessageWaiter(node, recorder.subscriptions, executor)
-        while not stop and rclpy.ok() and not node_runtime.lifeline_lost():
-            recorder.take_messages()
-            waiter.watch(recorder.subscriptions)
-            waiter.wait(0.05)
-            recorder.tick()
-            if recorder.finished():
-                recorder.closed_by = "maneuver done"
-                break
-        if stop:
-            recorder.closed_by = stop[0]
-            _drain(waiter, recorder)
-        elif node_runtime.lifeline_lost():
-            assert lifeline is not None
-            recorder.closed_by = "lifeline lost"
-            node.get_logger().error(
-                f"lifeline of launcher run {lifeline.run_hex} lost: closing the bag"
-            )
-            _drain(waiter, recorder, limit=0.3)
-            code = 1
-    except BagWriteError as error:
-        node.get_logger().error(f"recorder: {error}")
-        if recorder is not None:  # None: the bag could not even be created
-            recorder.closed_by = "write error"
-        code = EXIT_WRITE_FAILED
-    except (ValueError, BagError, ParameterException) as error:
-        node.get_logger().error(f"recorder: {error}")
-        code = 2
-    finally:
-        if recorder is not None:
-            recorder.close()
-        if node_runtime.lifeline_lost():
-            import os
+        return node
 
-            os._exit(1)  # orphaned, the bag closed: be gone at once (as the bench nodes)
-        if waiter is not None:
-            waiter.destroy()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
-    return code
+    def open(self, node: Node) -> None:
+        assert self.settings is not None
+        self.recorder = Recorder(node, self.settings)
+        node.create_timer(0.1, self.recorder.discover)
+
+    def subscriptions(self, _node: Node) -> list[Subscription]:
+        assert self.recorder is not None
+        return self.recorder.subscriptions
+
+    def loop(self, node: Node, waiter: MessageWaiter) -> int | None:
+        from rclpy.exceptions import ParameterException
+
+        recorder = self.recorder
+        assert recorder is not None
+        try:
+            while node_runtime.running():
+                recorder.take_messages()
+                waiter.watch(recorder.subscriptions)
+                waiter.wait(0.05)
+                recorder.tick()
+                if recorder.finished():
+                    recorder.closed_by = "maneuver done"
+                    return None
+            if (signal_name := node_runtime.stop_signal()) is not None:
+                recorder.closed_by = signal_name
+                _drain(waiter, recorder)
+            elif node_runtime.lifeline_lost():
+                run = node_runtime.lifeline_run()
+                recorder.closed_by = "lifeline lost"
+                node.get_logger().error(
+                    f"lifeline of launcher run {run or 0:016x} lost: closing the bag"
+                )
+                _drain(waiter, recorder, limit=0.3)
+                return 1
+        except BagWriteError as error:
+            node.get_logger().error(f"recorder: {error}")
+            recorder.closed_by = "write error"
+            return EXIT_WRITE_FAILED
+        except (ValueError, BagError, ParameterException) as error:
+            node.get_logger().error(f"recorder: {error}")
+            return 2
+        return None
+
+    def close(self, _node: Node) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
 
 
 def _quote_parameters(ros_args: list[str]) -> list[str]:

@@ -5,7 +5,7 @@
   nodes' ``lifeline`` parameter and every message here).
 - :class:`Heartbeat`: a thread that publishes the run id on
   ``/tirebench/lifeline`` every ``LIFELINE_PERIOD`` (0.1 s).  Every node the
-  launcher starts watches it (:class:`tirebench_plant.node_runtime.Lifeline`)
+  launcher starts watches it (:class:`tirebench_node.node_runtime.Lifeline`)
   and stops when it has been missing for ``lifeline_timeout`` (0.75 s): however
   the launcher ends — SIGKILL, SIGHUP, a crash — its nodes are gone within
   2 s.  A thread, so that the beat goes on while the launcher computes (the
@@ -27,7 +27,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from tirebench_plant.node_runtime import LIFELINE_PERIOD, LIFELINE_TOPIC
+from tirebench_node.node_runtime import LIFELINE_PERIOD, LIFELINE_TOPIC
 
 BENCH_STATUS_PREFIX = "tirebench: "
 

@@ -111,8 +111,8 @@ class RunMonitor:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
         from tirebench_msgs.msg import ControllerState, PlantState
-        from tirebench_plant import topics
-        from tirebench_plant.node_runtime import ManualTakeGroup
+        from tirebench_node import topics
+        from tirebench_node.node_runtime import ManualTakeGroup
 
         ns = "/" + topics.NAMESPACE + "/"
         group = ManualTakeGroup()
@@ -174,7 +174,7 @@ class RunMonitor:
     # -- the run -----------------------------------------------------------
     def discard(self) -> None:
         """Drop what arrived before the run (an earlier run of attached nodes, autostart)."""
-        from tirebench_plant.node_runtime import MessageWaiter
+        from tirebench_node.node_runtime import MessageWaiter
 
         for subscription in (self.plant_subscription, self.controller_subscription):
             while MessageWaiter.take(subscription) is not None:
@@ -190,7 +190,7 @@ class RunMonitor:
 
     def poll(self) -> None:
         """Take everything that has arrived."""
-        from tirebench_plant.node_runtime import MessageWaiter
+        from tirebench_node.node_runtime import MessageWaiter
 
         now = time.monotonic()
         while (message := MessageWaiter.take(self.diagnostics_subscription)) is not None:

@@ -37,7 +37,7 @@ with the run's start, ``friction_at_steady_state`` true (steady) or false
 (cold), which the friction-state observer starts from (MODEL.md §5.1); the
 launcher calls it before each run.
 
-Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
+Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     mode (str): lockstep | realtime.
     controller (str): backstepping | thesis_form | pi.
     gains.<name>: gains of the chosen controller (see
@@ -92,9 +92,9 @@ from tirebench_control.signals import (
 )
 from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
 from tirebench_msgs.srv import ResetController
-from tirebench_plant import node_runtime, topics
+from tirebench_node import node_runtime, topics
 from tirebench_plant.friction import make_friction_model
-from tirebench_plant.node_parameters import (
+from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     NodeParameter,
     bench_parameters,
@@ -106,7 +106,7 @@ from tirebench_plant.node_parameters import (
     install_validator,
     overrides,
 )
-from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
 
 OWN_PREFIXES = ("gains.", "friction_map.", "observer_friction.")

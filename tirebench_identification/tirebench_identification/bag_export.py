@@ -44,7 +44,7 @@ from .parameter_file import parameter_file_text
 from .run_data import FRICTION_SOURCES, PLANT_STATE_TOPIC, RunRecord
 
 PLANT_STATE_TYPE = "tirebench_msgs/msg/PlantState"
-#: The bench QoS of tirebench_plant.topics (RELIABLE, KEEP_ALL, VOLATILE), written out without rclpy.
+#: The bench QoS of tirebench_node.topics (RELIABLE, KEEP_ALL, VOLATILE), written out without rclpy.
 BENCH_QOS = {
     "history": "keep_all",
     "depth": 0,

@@ -7,7 +7,7 @@ format of :mod:`tirebench_plant.parameters` (``/**: ros__parameters:`` with a
 - :func:`tirebench_plant.parameters.load_parameter_set` loads it, and
 - every node takes it unchanged with ``--ros-args --params-file FILE``: a
   file with a ``name`` key is a complete set, which
-  :func:`tirebench_plant.node_parameters.bench_parameters` uses as it is.
+  :func:`tirebench_node.node_parameters.bench_parameters` uses as it is.
 
 The friction block carries every value of the fitted model (no ``preset``),
 so the file does not depend on the preset files.  A comment header records

@@ -27,7 +27,7 @@ Differences from the simulated plant, all visible in the messages:
   dropped samples and the device's faults.  It is published at once when
   the connection changes.
 
-Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
+Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     device (str): serial device or symlink (default: the device simulator's
         default link; on hardware e.g. /dev/serial/by-id/usb-...).
     baudrate (int): 921600 (ignored by USB CDC and ptys).
@@ -57,20 +57,20 @@ from rosgraph_msgs.msg import Clock
 
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
-from tirebench_plant import node_runtime, topics
+from tirebench_node import node_runtime, topics
 from tirebench_plant.hardware.calibration import LinearCalibration
 from tirebench_plant.hardware.device_simulator import default_link_path
 from tirebench_plant.hardware.driver_core import DriverCore, DriverSettings, PlantSample
 from tirebench_plant.hardware.link import DeviceLink
 from tirebench_plant.hardware.link_supervisor import LinkSupervisor
 from tirebench_plant.hardware.protocol import Fault
-from tirebench_plant.node_parameters import (
+from tirebench_node.node_parameters import (
     bench_parameters,
     check_overrides_used,
     declare,
     hold_at_rating,
 )
-from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import ParameterError
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 

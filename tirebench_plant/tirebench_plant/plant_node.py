@@ -29,7 +29,7 @@ Modes (parameter ``mode``):
 ``PlantState`` k carries the state at t_k and the voltage that was applied
 over the period that ended at t_k.
 
-Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
+Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     mode (str): lockstep | realtime.
     control_period (float, s): 1e-3.
     command_timeout (float, s): lockstep 0.5 (wall clock), realtime 0.005.
@@ -45,7 +45,7 @@ Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
         that answer a published sample, first answer only
         (:mod:`tirebench_plant.command_admission`); false is for the
         benchmark's A/B of its cost only.
-    lifeline, lifeline_timeout: see :class:`tirebench_plant.node_runtime.Lifeline`.
+    lifeline, lifeline_timeout: see :class:`tirebench_node.node_runtime.Lifeline`.
 
 Run identity: the reset's ``run_id`` is stamped on every ``PlantState``
 with a fresh random ``sample_token``; a command of another run (or with a
@@ -84,9 +84,9 @@ from rosgraph_msgs.msg import Clock
 
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
-from tirebench_plant import node_runtime, topics
+from tirebench_node import node_runtime, topics
 from tirebench_plant.command_admission import Admission, CommandAdmission
-from tirebench_plant.node_parameters import (
+from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     NodeParameter,
     bench_parameters,
@@ -97,7 +97,7 @@ from tirebench_plant.node_parameters import (
     install_validator,
     overrides,
 )
-from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import BenchParameters, _Range
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor

@@ -22,7 +22,7 @@ in real time the plant advances it one period per wall-clock tick, so
 following it is following wall time — and when the plant falls behind wall
 time (deadline misses), the references do not run away from it.
 
-Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
+Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     mode (str): lockstep | realtime.
     maneuver (str): preset name (default ``ramp``).
     maneuver_set (str): a set name or YAML file; default: the parameter set's.
@@ -42,8 +42,8 @@ from rosgraph_msgs.msg import Clock
 
 from tirebench_msgs.msg import Reference
 from tirebench_msgs.srv import StartManeuver
-from tirebench_plant import node_runtime, topics
-from tirebench_plant.node_parameters import (
+from tirebench_node import node_runtime, topics
+from tirebench_node.node_parameters import (
     NodeParameter,
     bench_parameters,
     check_overrides_used,
@@ -52,9 +52,9 @@ from tirebench_plant.node_parameters import (
     declare_parameter,
     overrides,
 )
-from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
-from tirebench_plant.plant_report import stamp_from_seconds
+from tirebench_node.stamps import stamp_from_seconds
 from tirebench_trajectory.feasibility import check_feasibility
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples

@@ -32,7 +32,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from tirebench_msgs.msg import PlantState
 from tirebench_msgs.srv import ResetBench, StartManeuver
-from tirebench_plant import topics
+from tirebench_node import topics
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.hardware.device_firmware import DeviceConfig
 from tirebench_plant.hardware.device_simulator import DeviceSimulator

@@ -20,7 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
-from tirebench_plant import topics
+from tirebench_node import topics
 from tirebench_plant.hardware import protocol as P
 from tirebench_plant.hardware.device_firmware import DeviceConfig
 from tirebench_plant.hardware.device_simulator import DeviceSimulator

@@ -64,7 +64,8 @@ from tirebench_plant.parameters import (
 PARAMETER_SET = "parameter_set"
 MODES = ("lockstep", "realtime")
 
-#: The ``--params-file`` files of this process (set by :func:`tirebench_plant.node_runtime.run_node`),
+#: The ``--params-file`` files of this process (set by
+#: :func:`tirebench_node.node_runtime.run_node`),
 #: named in every start-up error.
 parameter_files: list[str] = []
 
@@ -373,7 +374,7 @@ def declare_friction_map(node: Node, prefix: str, friction: Any) -> None:
 def check_overrides_used(node: Node) -> None:
     """Every override names a declared parameter (a misspelt ``-p`` stops the node)."""
     # The lifeline's two are declared by node_runtime.run_node once the node is built.
-    from tirebench_plant.node_runtime import LIFELINE_PARAMETERS
+    from tirebench_node.node_runtime import LIFELINE_PARAMETERS
 
     declared = set(node._parameters) | set(LIFELINE_PARAMETERS)
     unknown = [
@@ -482,7 +483,7 @@ class ChangeAnnouncer:
     def __init__(self, node: Node) -> None:
         from rcl_interfaces.msg import ParameterEvent
 
-        from tirebench_plant import topics
+        from tirebench_node import topics
 
         self.node = node
         self.publisher = node.create_publisher(
@@ -492,7 +493,7 @@ class ChangeAnnouncer:
     def announce(self, parameters: Sequence[Parameter], step: int, bench_time: float) -> None:
         from rcl_interfaces.msg import ParameterEvent
 
-        from tirebench_plant.plant_report import stamp_from_seconds
+        from tirebench_node.stamps import stamp_from_seconds
 
         event = ParameterEvent(
             node=self.node.get_fully_qualified_name(),

@@ -52,6 +52,7 @@ from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
 
 _stop_requested = False
+_stop_signal: str | None = None  # the name of the signal that asked for the stop (SIGINT | SIGTERM)
 _lifeline_deadline = math.inf  # monotonic time after which the launcher counts as gone
 _lifeline: Lifeline | None = None
 _lifeline_poll_at = math.inf  # monotonic time of the next look at the heartbeat subscription
@@ -69,8 +70,15 @@ STARTUP_GRACE = (
 
 
 def _request_stop(signum: int, _frame: object) -> None:
-    global _stop_requested
+    global _stop_requested, _stop_signal
     _stop_requested = True
+    if _stop_signal is None:
+        _stop_signal = signal.Signals(signum).name
+
+
+def stop_signal() -> str | None:
+    """The signal that asked this process to stop (``"SIGINT"`` | ``"SIGTERM"``; None: none)."""
+    return _stop_signal
 
 
 def init(argv: list[str]) -> None:
@@ -165,7 +173,7 @@ class Lifeline:
 
     @classmethod
     def from_parameters(cls, node: Node) -> Lifeline | None:
-        from tirebench_plant.node_parameters import declare
+        from tirebench_node.node_parameters import declare
 
         text = str(
             declare(
@@ -295,7 +303,7 @@ def check_parameter_files(argv: list[str]) -> str | None:
     ``rclpy.init`` (and an empty file with nothing at all); read first, a bad
     file is one line naming the file and the key.  Returns that line, or None.
     """
-    from tirebench_plant import node_parameters
+    from tirebench_node import node_parameters
     from tirebench_plant.parameter_file import (
         ParameterFileError,
         read_parameter_file,
@@ -321,22 +329,32 @@ def one_line(error: ValueError) -> str:
     return " ".join(str(error).split())
 
 
+#: A start-up error a node's ``main`` answers with exit status 2 (bad parameter, gain, maneuver).
+STARTUP_ERRORS: tuple[tuple[type[Exception], int], ...] = ((ValueError, 2),)
+
+
 def run_node(
     program: str,
     argv: list[str] | None,
     make_node: Callable[[], NodeT],
     hot_subscriptions: Callable[[NodeT], Sequence[Subscription]],
-    loop: Callable[[NodeT, MessageWaiter], None],
+    loop: Callable[[NodeT, MessageWaiter], int | None],
     on_stop: Callable[[NodeT], None] | None = None,
+    *,
+    start: Callable[[NodeT], None] | None = None,
+    startup_errors: Sequence[tuple[type[Exception], int]] = STARTUP_ERRORS,
 ) -> int:
     """The whole life of a tirebench node process; its ``main`` returns this.
 
-    Starts rclpy (:func:`init`), builds the node — a ValueError (bad parameter,
-    gain or maneuver) is printed and gives exit status 2 —, runs ``loop`` with
-    a :class:`MessageWaiter` on the node's hot subscriptions (its executor
-    serving the rest), and on the way out calls ``on_stop``, flushes the
-    reliable publishers (a slow recorder still gets the last samples) and
-    shuts down.
+    Starts rclpy (:func:`init`), builds the node and reads its lifeline, then
+    calls ``start`` (what a node does once every parameter is good: the
+    recorder opens its bag) — an error of ``startup_errors`` (by default a
+    ValueError: bad parameter, gain or maneuver) is printed as one line and
+    gives its exit status (2) —, runs ``loop`` with a :class:`MessageWaiter`
+    on the node's hot subscriptions (its executor serving the rest), and on
+    the way out calls ``on_stop``, flushes the reliable publishers (a slow
+    recorder still gets the last samples) and shuts down.  The exit status is
+    what ``loop`` returned (None: 0), or 1 when the lifeline was lost.
     """
     argv = list(argv if argv is not None else sys.argv)
     if (problem := check_parameter_files(argv)) is not None:
@@ -346,15 +364,19 @@ def run_node(
     try:
         node = make_node()
         Lifeline.from_parameters(node)
-    except ValueError as error:
-        print(f"{program}: {one_line(error)}", file=sys.stderr)
+        if start is not None:
+            start(node)
+    except tuple(kind for kind, _ in startup_errors) as error:
+        message = one_line(error) if isinstance(error, ValueError) else " ".join(str(error).split())
+        print(f"{program}: {message}", file=sys.stderr)
         rclpy.try_shutdown()
-        return 2
+        return next(code for kind, code in startup_errors if isinstance(error, kind))
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     waiter = MessageWaiter(node, hot_subscriptions(node), executor)
+    code: int | None = None
     try:
-        loop(node, waiter)
+        code = loop(node, waiter)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -379,4 +401,4 @@ def run_node(
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 1 if lost else 0
+    return 1 if lost else (code or 0)

@@ -1,5 +1,8 @@
 """Topic and service names and QoS of the tirebench graph (one place for all nodes).
 
+The names themselves live in :mod:`tirebench_node.topic_names` (ROS-free); this
+module adds the QoS every node uses with them.
+
 Names are relative, so they follow the node namespace (default ``/tirebench``;
 remap with ``--ros-args -r __ns:=/other``).  ``/clock`` and ``/diagnostics``
 are absolute, as ROS tools expect them.
@@ -15,36 +18,45 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-NAMESPACE = "tirebench"
-
-PLANT_STATE = "plant_state"
-REFERENCE = "reference"
-MOTOR_COMMAND = "motor_command"
-CONTROLLER_STATE = "controller_state"
-PARAMETER_CHANGES = "parameter_changes"
-RUN_VERDICT = (
-    "run_verdict"  # the launcher's verdict of the run (tirebench_bringup.verdict), for the recorder
+from tirebench_node.topic_names import (
+    CLOCK,
+    CONTROLLER_RESET_RUN_SERVICE,
+    CONTROLLER_RESET_SERVICE,
+    CONTROLLER_STATE,
+    DIAGNOSTICS,
+    EMERGENCY_STOP_SERVICE,
+    MOTOR_COMMAND,
+    NAMESPACE,
+    PARAMETER_CHANGES,
+    PLANT_STATE,
+    REFERENCE,
+    RESET_SERVICE,
+    RUN_VERDICT,
+    START_SERVICE,
+    TOPIC_TYPES,
 )
-CLOCK = "/clock"
-DIAGNOSTICS = "/diagnostics"
 
-RESET_SERVICE = "reset"
-EMERGENCY_STOP_SERVICE = "emergency_stop"
-START_SERVICE = "start"
-CONTROLLER_RESET_SERVICE = "controller/reset"
-#: tirebench_msgs/ResetController: the reset with the run's start (steady | cold), MODEL.md §5.1.
-CONTROLLER_RESET_RUN_SERVICE = "controller/reset_run"
-
-# Type names as they appear in the graph.
-TOPIC_TYPES = {
-    PLANT_STATE: "tirebench_msgs/msg/PlantState",
-    REFERENCE: "tirebench_msgs/msg/Reference",
-    MOTOR_COMMAND: "tirebench_msgs/msg/MotorCommand",
-    CONTROLLER_STATE: "tirebench_msgs/msg/ControllerState",
-    # Accepted runtime parameter changes of every node, stamped with the bench time t_k of
-    # the step k from which each applies (tirebench_plant.node_parameters.ChangeAnnouncer).
-    PARAMETER_CHANGES: "rcl_interfaces/msg/ParameterEvent",
-}
+__all__ = [
+    "BENCH_QOS",
+    "CLOCK",
+    "CLOCK_QOS",
+    "CONTROLLER_RESET_RUN_SERVICE",
+    "CONTROLLER_RESET_SERVICE",
+    "CONTROLLER_STATE",
+    "DIAGNOSTICS",
+    "DIAGNOSTICS_QOS",
+    "EMERGENCY_STOP_SERVICE",
+    "MOTOR_COMMAND",
+    "NAMESPACE",
+    "PARAMETER_CHANGES",
+    "PLANT_STATE",
+    "REFERENCE",
+    "RESET_SERVICE",
+    "RUN_VERDICT",
+    "START_SERVICE",
+    "TOPIC_TYPES",
+    "VERDICT_QOS",
+]
 
 BENCH_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_ALL,

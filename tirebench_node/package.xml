@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tirebench_node</name>
+  <version>0.1.0</version>
+  <description>The ROS node layer of the bench: node runtime, topics and QoS, parameter declaration, diagnostics.</description>
+  <maintainer email="tirebench@example.com">tirebench developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- The parameter declaration validates through the bench's one parameter library
+       (tirebench_plant.parameters / parameter_file, ROS-free). -->
+  <exec_depend>tirebench_plant</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,15 @@
+"""tirebench_node: the ROS node layer every tirebench node runs on.
+
+- :mod:`tirebench_node.node_runtime`: the life of a node process (stop signal,
+  hand-taken messages, lifeline, flush on exit);
+- :mod:`tirebench_node.topics`: topic and service names with their QoS
+  (:mod:`tirebench_node.topic_names` holds the names alone, importable
+  without rclpy, for the bag tools);
+- :mod:`tirebench_node.node_parameters`: declaration, validation and runtime
+  change of a node's ROS parameters;
+- :mod:`tirebench_node.diagnostics`: a node's ``/diagnostics`` status.
+
+The physics, trajectory and control libraries stay ROS-free; only the nodes
+import this package.  The package ``__init__`` imports nothing, so that
+``tirebench_node.topic_names`` stays ROS-free.
+"""
