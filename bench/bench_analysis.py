@@ -35,8 +35,8 @@ def write_bag(path: Path, steps: int) -> int:
     from tirebench_bringup.bag import BagWriter
     from tirebench_bringup.bag.run_metadata import RUN_RECORD, RunMetadata, to_custom_data
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
-    from tirebench_plant.parameters import parameter_set_path
     from tirebench_node.topics import BENCH_QOS, CLOCK_QOS
+    from tirebench_plant.parameters import parameter_set_path
 
     run = RunMetadata(
         parameter_set="bench",

@@ -45,38 +45,40 @@ import numpy as np
 import yaml
 
 from tirebench_bringup.bag import Bag, BagError, MissingTopicError, TopicData, load_bag
+from tirebench_bringup.bag.message_definitions import message_text
+from tirebench_node import topic_names
 
-PLANT_TYPE = "tirebench_msgs/msg/PlantState"
-REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
-CONTROLLER_TYPE = "tirebench_msgs/msg/ControllerState"
-COMMAND_TYPE = "tirebench_msgs/msg/MotorCommand"
-DEFAULT_NAMESPACE = "/tirebench"
+#: The tirebench topics the analysis joins, by type (names from the node layer, ROS-free).
 TOPIC_NAMES = {
-    PLANT_TYPE: "plant_state",
-    REFERENCE_TYPE: "reference",
-    CONTROLLER_TYPE: "controller_state",
-    COMMAND_TYPE: "motor_command",
+    topic_names.TOPIC_TYPES[topic]: topic
+    for topic in (
+        topic_names.PLANT_STATE,
+        topic_names.REFERENCE,
+        topic_names.CONTROLLER_STATE,
+        topic_names.MOTOR_COMMAND,
+    )
 }
+PLANT_TYPE, REFERENCE_TYPE, CONTROLLER_TYPE, COMMAND_TYPE = TOPIC_NAMES
+DEFAULT_NAMESPACE = "/" + topic_names.NAMESPACE
 
-PLANT_FIELDS = (
-    "tire_speed",
-    "roller_speed",
-    "current",
-    "commanded_voltage",
-    "applied_voltage",
-    "roller_surface_speed",
-    "slip_velocity",
-    "slip_ratio",
-    "friction_coefficient",
-    "normal_load",
-    "mean_bristle_deflection",
-    "command_timeout",
-    "voltage_clipped",
-    "command_rejected",
-    "emergency_stop_latched",
-    "over_current_tripped",
-    "over_speed_tripped",
-)
+
+def measured_fields(type_name: str) -> tuple[str, ...]:
+    """The measured quantities and status flags of a message type: its scalar ``float64`` and
+    ``bool`` fields in the order of the installed ``.msg`` (read with rosbags).  Steps, ids,
+    enumerations and counters are integers and not series of the run."""
+    from rosbags.interfaces import Nodetype
+    from rosbags.typesys import get_types_from_msg
+
+    _constants, fields = get_types_from_msg(message_text(type_name), type_name)[type_name][:2]
+    return tuple(
+        name
+        for name, (nodetype, description) in fields
+        if nodetype == Nodetype.BASE and description[0] in ("float64", "bool")
+    )
+
+
+#: PlantState's series, from the message definition: a new field there is analysed as it is.
+PLANT_FIELDS = measured_fields(PLANT_TYPE)
 REFERENCE_FIELDS = (
     "roller_surface_speed",
     "roller_surface_acceleration",

@@ -51,7 +51,6 @@ import sys
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -69,7 +68,8 @@ from tirebench_bringup.live_server import (
     LiveViewError,
     check_rate,
 )
-from tirebench_node import node_runtime, topics
+from tirebench_node import diagnostics, node_runtime, topic_names, topics
+from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.node_parameters import declare
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 
@@ -128,13 +128,11 @@ class LiveViewNode(Node):
         self.served: list[tuple[Any, LiveTopic]] = []  # (subscription, live topic)
         self.pending = [self._resolve(t) for t in wanted]  # not subscribed yet (type unknown)
         self.known = {
-            "/clock": "rosgraph_msgs/msg/Clock",
-            topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+            topics.CLOCK: topic_names.CLOCK_TYPE,
+            topics.DIAGNOSTICS: topic_names.DIAGNOSTICS_TYPE,
             **{self._resolve(t): type_name for t, type_name in topics.TOPIC_TYPES.items()},
         }
-        self.diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
-        )
+        self.diagnostics = DiagnosticsPublisher(self)
         self.discover()
         self.create_timer(1.0, self.report)
         self.get_logger().info(
@@ -195,20 +193,14 @@ class LiveViewNode(Node):
         self.discover()
         totals = self.server.totals()
         lost = totals["missed"] or totals["viewer_overflows"]
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if lost else DiagnosticStatus.OK,
+        status = diagnostic_status(
+            level=diagnostics.WARN if lost else diagnostics.OK,
             name=DIAGNOSTIC_NAME,
             message=self.server.summary(),
             hardware_id="live_view",
-            values=[
-                KeyValue(key="url", value=self.server.url),
-                KeyValue(key="viewers", value=str(self.server.viewers())),
-            ]
-            + [KeyValue(key=key, value=str(value)) for key, value in totals.items()],
+            values={"url": self.server.url, "viewers": self.server.viewers(), **totals},
         )
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics_publisher.publish(array)
+        self.diagnostics.publish(status)
 
     def close(self) -> None:
         for event in self.server.listener.take_events():

@@ -70,7 +70,6 @@ import time
 from collections import OrderedDict
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -92,8 +91,8 @@ from tirebench_control.signals import (
 )
 from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
 from tirebench_msgs.srv import ResetController
-from tirebench_node import node_runtime, topics
-from tirebench_plant.friction import make_friction_model
+from tirebench_node import diagnostics, node_runtime, topics
+from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     NodeParameter,
@@ -107,6 +106,7 @@ from tirebench_node.node_parameters import (
     overrides,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_plant.friction import make_friction_model
 from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
 
 OWN_PREFIXES = ("gains.", "friction_map.", "observer_friction.")
@@ -312,9 +312,7 @@ class ControllerNode(Node):
         self.state_publisher = self.create_publisher(
             ControllerState, topics.CONTROLLER_STATE, topics.BENCH_QOS
         )
-        self.diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
-        )
+        self.diagnostics = DiagnosticsPublisher(self)
         hand_taken = ManualTakeGroup()
         self.state_subscription = self.create_subscription(
             PlantState,
@@ -548,29 +546,24 @@ class ControllerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         faults = self.guard.faults
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if faults else DiagnosticStatus.OK,
+        status = diagnostic_status(
+            level=diagnostics.WARN if faults else diagnostics.OK,
             name="tirebench: controller",
             message=f"{faults} input faults (0 V sent); last: {self.last_fault}"
             if faults
             else "running",
             hardware_id="controller",
-            values=[
-                KeyValue(key=k, value=str(v))
-                for k, v in {
-                    "controller": self.kind,
-                    "mode": self.mode,
-                    "answered": self.answered,
-                    "input_faults": faults,
-                    "foreign_references": self.foreign_references,
-                    "foreign_states": self.foreign_states,
-                    **node_runtime.lifeline_values(),
-                }.items()
-            ],
+            values={
+                "controller": self.kind,
+                "mode": self.mode,
+                "answered": self.answered,
+                "input_faults": faults,
+                "foreign_references": self.foreign_references,
+                "foreign_states": self.foreign_states,
+                **node_runtime.lifeline_values(),
+            },
         )
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics_publisher.publish(array)
+        self.diagnostics.publish(status)
 
 
 def run(node: ControllerNode, waiter: MessageWaiter) -> None:

@@ -63,6 +63,7 @@ class _PlantStateEncoder:
     """Bulk CDR encoder for PlantState with an empty frame_id (module docstring)."""
 
     def __init__(self) -> None:
+        from rosbags.interfaces import Nodetype
         from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
         self.definition = full_definition_text(PLANT_STATE_TYPE)
@@ -73,20 +74,16 @@ class _PlantStateEncoder:
         header = store.types["std_msgs/msg/Header"](
             stamp=store.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
         )
-        booleans = {
-            "command_timeout",
-            "emergency_stop_latched",
-            "voltage_clipped",
-            "command_rejected",
-            "over_current_tripped",
-            "over_speed_tripped",
-        }
         values: dict[str, Any] = {}
-        for name in cls.__dataclass_fields__:
+        # Every field from the message definition itself: a float is 0.0, a bool False, an
+        # integer 0 — no list to keep in step with PlantState.msg.
+        for name, (nodetype, description) in store.fielddefs[PLANT_STATE_TYPE][1]:
             if name == "header":
                 values[name] = header
-            elif not name.isupper() and name != "__msgtype__":
-                values[name] = False if name in booleans else (0.0 if name in _FLOAT_FIELDS else 0)
+            elif nodetype == Nodetype.BASE:
+                values[name] = _zero(description[0])
+            else:
+                raise ValueError(f"{PLANT_STATE_TYPE}.{name}: only scalar fields can be exported")
         template = bytes(store.serialize_cdr(cls(**values), PLANT_STATE_TYPE))
         self.template = np.frombuffer(template, dtype=np.uint8)
         self.layout = probe_layout(
@@ -109,19 +106,13 @@ class _PlantStateEncoder:
         return [row.tobytes() for row in rows]
 
 
-_FLOAT_FIELDS = {
-    "tire_speed",
-    "roller_speed",
-    "current",
-    "commanded_voltage",
-    "applied_voltage",
-    "roller_surface_speed",
-    "slip_velocity",
-    "slip_ratio",
-    "friction_coefficient",
-    "normal_load",
-    "mean_bristle_deflection",
-}
+def _zero(base_type: str) -> float | bool | int:
+    """The zero of a ``.msg`` primitive type, of the Python type rosbags serializes it from."""
+    if base_type in ("float32", "float64"):
+        return 0.0
+    if base_type == "bool":
+        return False
+    return 0
 
 
 def write_run_bag(

@@ -51,19 +51,13 @@ from __future__ import annotations
 
 import sys
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
-from tirebench_node import node_runtime, topics
-from tirebench_plant.hardware.calibration import LinearCalibration
-from tirebench_plant.hardware.device_simulator import default_link_path
-from tirebench_plant.hardware.driver_core import DriverCore, DriverSettings, PlantSample
-from tirebench_plant.hardware.link import DeviceLink
-from tirebench_plant.hardware.link_supervisor import LinkSupervisor
-from tirebench_plant.hardware.protocol import Fault
+from tirebench_node import diagnostics, node_runtime, topics
+from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.node_parameters import (
     bench_parameters,
     check_overrides_used,
@@ -71,6 +65,12 @@ from tirebench_node.node_parameters import (
     hold_at_rating,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_plant.hardware.calibration import LinearCalibration
+from tirebench_plant.hardware.device_simulator import default_link_path
+from tirebench_plant.hardware.driver_core import DriverCore, DriverSettings, PlantSample
+from tirebench_plant.hardware.link import DeviceLink
+from tirebench_plant.hardware.link_supervisor import LinkSupervisor
+from tirebench_plant.hardware.protocol import Fault
 from tirebench_plant.parameters import ParameterError
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 
@@ -179,9 +179,7 @@ class DriverNode(Node):
             PlantState, topics.PLANT_STATE, topics.BENCH_QOS
         )
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
-        self.diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
-        )
+        self.diagnostics = DiagnosticsPublisher(self)
 
         self.first_fault_step: int | None = None
         self.link = DeviceLink(device, baudrate=baudrate)
@@ -230,24 +228,7 @@ class DriverNode(Node):
 
     # -- link thread -----------------------------------------------------------------
     def _publish_sample(self, sample: PlantSample) -> None:
-        message = plant_state_message(
-            params=self.params,
-            step=sample.step,
-            time=sample.time,
-            tire_speed=sample.tire_speed,
-            roller_speed=sample.roller_speed,
-            current=sample.current,
-            status=sample.status,
-            applied_voltage=sample.applied_voltage,
-            counters=sample.counters,
-            emergency_stop_latched=sample.emergency_stop_latched,
-            over_current_tripped=sample.over_current_tripped,
-            over_speed_tripped=sample.over_speed_tripped,
-            friction_coefficient=sample.friction_coefficient,
-            friction_source=int(sample.friction_source),
-            normal_load=sample.normal_load,
-        )
-        message.command_timeout = sample.command_timeout
+        message = plant_state_message(sample, self.params)
         # Run identity: the run of the last reset; commands of another run are dropped in
         # _on_command (the driver checks the run only, not the per-sample token).
         message.run_id = self.run_id
@@ -383,25 +364,23 @@ class DriverNode(Node):
                 "host_paced": core.host_paced,
                 "control_period": core.period,
             }
-        level = DiagnosticStatus.OK
+        level = diagnostics.OK
         message = self.supervisor.state_message
         if self.supervisor.state != "connected":
-            level = DiagnosticStatus.ERROR
+            level = diagnostics.ERROR
         elif core.device_faults:
             level, message = (
-                DiagnosticStatus.WARN,
+                diagnostics.WARN,
                 f"device faults latched: {Fault(core.device_faults)!r}",
             )
-        link_status = DiagnosticStatus(
+        link_status = diagnostic_status(
             level=level,
             name=LINK_DIAGNOSTIC_NAME,
             message=message,
             hardware_id=link.path,
-            values=[KeyValue(key=k, value=str(v)) for k, v in link_values.items()],
+            values=link_values,
         )
-        array = DiagnosticArray(status=[plant, link_status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics_publisher.publish(array)
+        self.diagnostics.publish(plant, link_status)
 
 
 def run(node: DriverNode, waiter: MessageWaiter) -> None:

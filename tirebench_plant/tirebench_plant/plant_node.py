@@ -77,7 +77,6 @@ import sys
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -85,7 +84,7 @@ from rosgraph_msgs.msg import Clock
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_node import node_runtime, topics
-from tirebench_plant.command_admission import Admission, CommandAdmission
+from tirebench_node.diagnostics import DiagnosticsPublisher
 from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     NodeParameter,
@@ -98,6 +97,8 @@ from tirebench_node.node_parameters import (
     overrides,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_plant.bench_sample import BenchSample
+from tirebench_plant.command_admission import Admission, CommandAdmission
 from tirebench_plant.parameters import BenchParameters, _Range
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
@@ -231,9 +232,7 @@ class PlantNode(Node):
             PlantState, topics.PLANT_STATE, topics.BENCH_QOS
         )
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
-        self.diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
-        )
+        self.diagnostics = DiagnosticsPublisher(self)
         self.command_subscription = self.create_subscription(
             MotorCommand,
             topics.MOTOR_COMMAND,
@@ -481,19 +480,18 @@ class PlantNode(Node):
                 f"trip at step {self.step}: {self.supervisor.trip_reason}; 0 V until a reset"
             )
         status = self.last_status
-        message = plant_state_message(
-            params=self.params,
+        sample = BenchSample(
             step=self.step,
             time=t,
             tire_speed=state.tire_speed,
             roller_speed=state.roller_speed,
             current=state.current,
-            status=status,
             applied_voltage=status.applied_voltage,
-            counters=self.supervisor.counters,
+            status=status,
             emergency_stop_latched=self.supervisor.emergency_stop_latched,
             over_current_tripped=self.supervisor.over_current_tripped,
             over_speed_tripped=self.supervisor.over_speed_tripped,
+            counters=self.supervisor.counters,
             friction_coefficient=state.friction_coefficient,
             friction_source=PlantState.FRICTION_SIMULATED,
             normal_load=self.params.normal_load,
@@ -501,6 +499,7 @@ class PlantNode(Node):
             if state.friction_state.size
             else 0.0,
         )
+        message = plant_state_message(sample, self.params)
         admission = self.admission
         message.run_id = self.run_id
         message.sample_token = admission.published(self.step)
@@ -546,22 +545,18 @@ class PlantNode(Node):
             "parameter_set": self.params.name,
             "motor_energy_conserving": self.params.is_motor_conservative,
         }
-        array = DiagnosticArray(
-            status=[
-                plant_diagnostic_status(
-                    running=self.running,
-                    emergency_stop_latched=self.supervisor.emergency_stop_latched,
-                    tripped=self.supervisor.tripped,
-                    trip_reason=self.supervisor.trip_reason,
-                    command_timeout=self.last_status.command_timeout,
-                    awaiting_first_command=self.awaiting_first_command,
-                    values=values,
-                    hardware_id="simulated bench",
-                )
-            ]
+        self.diagnostics.publish(
+            plant_diagnostic_status(
+                running=self.running,
+                emergency_stop_latched=self.supervisor.emergency_stop_latched,
+                tripped=self.supervisor.tripped,
+                trip_reason=self.supervisor.trip_reason,
+                command_timeout=self.last_status.command_timeout,
+                awaiting_first_command=self.awaiting_first_command,
+                values=values,
+                hardware_id="simulated bench",
+            )
         )
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics_publisher.publish(array)
 
 
 def _step_text(step: int | None) -> str:

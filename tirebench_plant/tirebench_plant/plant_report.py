@@ -1,4 +1,4 @@
-"""How the bench reports itself on ROS: one ``PlantState`` and one plant diagnostic, for both plants.
+"""How the bench reports itself on ROS: one ``PlantState`` and one plant diagnostic for both.
 
 The simulated plant (:mod:`tirebench_plant.plant_node`) and the hardware
 driver (:mod:`tirebench_plant.driver_node`) publish the same message with the
@@ -12,73 +12,47 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 
 from tirebench_msgs.msg import PlantState
-from tirebench_plant.kinematics import slip_ratio
+from tirebench_node import diagnostics
+from tirebench_node.diagnostics import diagnostic_status
+from tirebench_node.stamps import stamp_from_seconds
+from tirebench_plant.bench_sample import BenchSample, MessageValue
 from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.safety import SafetyCounters, SafetyLimits, SafetyStatus
+from tirebench_plant.safety import SafetyLimits
 
 PLANT_DIAGNOSTIC_NAME = "tirebench: plant"
 
+#: PlantState's field → its ROS type name (``double``, ``boolean``, ``uint64``, ...).
+_FIELD_TYPES: dict[str, str] = PlantState.get_fields_and_field_types()
+_FLOAT_TYPES = {"double", "float"}
 
-def stamp_from_seconds(seconds: float) -> Time:
-    nanoseconds = round(seconds * 1e9)
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+def _as_field(name: str, value: MessageValue) -> MessageValue:
+    """``value`` as the Python type rosidl asserts for PlantState's ``name`` (numpy scalars,
+    enums and ints of a float field converted)."""
+    kind = _FIELD_TYPES.get(name)
+    if kind is None:
+        raise ValueError(
+            f"bench sample field {name!r} is not a PlantState field (fields: "
+            f"{', '.join(_FIELD_TYPES)}); add it to tirebench_msgs/msg/PlantState.msg or mark "
+            "it NOT_IN_MESSAGE in tirebench_plant.bench_sample"
+        )
+    if kind in _FLOAT_TYPES:
+        return float(value)
+    if kind == "boolean":
+        return bool(value)
+    return int(value)
 
 
-def plant_state_message(
-    *,
-    params: BenchParameters,
-    step: int,
-    time: float,
-    tire_speed: float,
-    roller_speed: float,
-    current: float,
-    status: SafetyStatus,
-    applied_voltage: float,
-    counters: SafetyCounters,
-    emergency_stop_latched: bool,
-    over_current_tripped: bool,
-    over_speed_tripped: bool,
-    friction_coefficient: float,
-    friction_source: int,
-    normal_load: float,
-    mean_bristle_deflection: float = 0.0,
-) -> PlantState:
-    """A ``PlantState`` with v = R2·ω2, s = R2·ω2 − R1·ω1 and λ (MODEL.md §1) derived from the speeds.
-
-    ``status`` is the safety decision in force over the period that ended
-    at ``time``; ``applied_voltage`` what reached the armature over it (the
-    simulator's: the decision's; the hardware's: what the device reports).
-    """
-    r1, r2 = params.tire_radius, params.roller_radius
-    message = PlantState(
-        step=int(step),
-        tire_speed=float(tire_speed),
-        roller_speed=float(roller_speed),
-        current=float(current),
-        commanded_voltage=float(status.commanded_voltage),
-        applied_voltage=float(applied_voltage),
-        roller_surface_speed=r2 * float(roller_speed),
-        slip_velocity=r2 * float(roller_speed) - r1 * float(tire_speed),
-        slip_ratio=float(slip_ratio(tire_speed, roller_speed, r1, r2)),
-        friction_coefficient=float(friction_coefficient),
-        friction_source=int(friction_source),
-        normal_load=float(normal_load),
-        mean_bristle_deflection=float(mean_bristle_deflection),
-        command_timeout=bool(status.command_timeout),
-        emergency_stop_latched=bool(emergency_stop_latched),
-        voltage_clipped=bool(status.voltage_clipped),
-        command_rejected=bool(status.command_rejected),
-        over_current_tripped=bool(over_current_tripped),
-        over_speed_tripped=bool(over_speed_tripped),
-        clipped_commands=counters.clipped_commands,
-        rejected_commands=counters.rejected_commands,
-        timed_out_steps=counters.timed_out_steps,
-    )
-    message.header.stamp = stamp_from_seconds(time)
+def plant_state_message(sample: BenchSample, params: BenchParameters) -> PlantState:
+    """The ``PlantState`` of ``sample``: its fields by name, v, s and λ (MODEL.md §1) derived
+    with the bench's radii, the header stamped with t_k.  The run identity and
+    command-admission fields are left to the node."""
+    fields = sample.message_fields(params.tire_radius, params.roller_radius)
+    message = PlantState(**{name: _as_field(name, value) for name, value in fields.items()})
+    message.header.stamp = stamp_from_seconds(sample.time)
     return message
 
 
@@ -103,18 +77,18 @@ def plant_diagnostic_status(
     hardware_id: str,
 ) -> DiagnosticStatus:
     """The "tirebench: plant" status: OK running / waiting, WARN e-stop or no command, ERROR tripped."""
-    level = DiagnosticStatus.OK
+    level = diagnostics.OK
     message = "running" if running else "waiting for reset"
     if emergency_stop_latched:
-        level, message = DiagnosticStatus.WARN, "e-stop latched: 0 V"
+        level, message = diagnostics.WARN, "e-stop latched: 0 V"
     if tripped:
-        level, message = DiagnosticStatus.ERROR, f"tripped, 0 V until reset: {trip_reason}"
+        level, message = diagnostics.ERROR, f"tripped, 0 V until reset: {trip_reason}"
     elif command_timeout and running and not awaiting_first_command:
-        level, message = DiagnosticStatus.WARN, "no valid command within the timeout: 0 V"
-    return DiagnosticStatus(
+        level, message = diagnostics.WARN, "no valid command within the timeout: 0 V"
+    return diagnostic_status(
         level=level,
         name=PLANT_DIAGNOSTIC_NAME,
         message=message,
         hardware_id=hardware_id,
-        values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+        values=values,
     )

@@ -36,13 +36,13 @@ from __future__ import annotations
 
 import sys
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from tirebench_msgs.msg import Reference
 from tirebench_msgs.srv import StartManeuver
-from tirebench_node import node_runtime, topics
+from tirebench_node import diagnostics, node_runtime, topics
+from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.node_parameters import (
     NodeParameter,
     bench_parameters,
@@ -53,8 +53,8 @@ from tirebench_node.node_parameters import (
     overrides,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
-from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
 from tirebench_node.stamps import stamp_from_seconds
+from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
 from tirebench_trajectory.feasibility import check_feasibility
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
@@ -129,9 +129,7 @@ class TrajectoryNode(Node):
             )
 
         self.publisher = self.create_publisher(Reference, topics.REFERENCE, topics.BENCH_QOS)
-        self.diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS
-        )
+        self.diagnostics = DiagnosticsPublisher(self)
         self.create_service(StartManeuver, topics.START_SERVICE, self._on_start)
         self.clock_subscription = self.create_subscription(
             Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS, callback_group=ManualTakeGroup()
@@ -225,31 +223,26 @@ class TrajectoryNode(Node):
             self.samples = None
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.OK if self.report.feasible else DiagnosticStatus.ERROR,
+        status = diagnostic_status(
+            level=diagnostics.OK if self.report.feasible else diagnostics.ERROR,
             name="tirebench: trajectory",
             message=("publishing" if self.samples is not None else "idle")
             if self.report.feasible
             else "maneuver infeasible: "
             + "; ".join(limit.format() for limit in self.report.limits if not limit.holds),
             hardware_id="trajectory",
-            values=[
-                KeyValue(key=k, value=str(v))
-                for k, v in {
-                    "maneuver": self.maneuver.name,
-                    "mode": self.mode,
-                    "steps": self.step_count,
-                    "published": self.published,
-                    "tightest_margin": self.report.tightest_margin,
-                    "lookahead_steps": self.lookahead,
-                    "run_id": f"{self.run_id:016x}",
-                    **node_runtime.lifeline_values(),
-                }.items()
-            ],
+            values={
+                "maneuver": self.maneuver.name,
+                "mode": self.mode,
+                "steps": self.step_count,
+                "published": self.published,
+                "tightest_margin": self.report.tightest_margin,
+                "lookahead_steps": self.lookahead,
+                "run_id": f"{self.run_id:016x}",
+                **node_runtime.lifeline_values(),
+            },
         )
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics_publisher.publish(array)
+        self.diagnostics.publish(status)
 
 
 def run(node: TrajectoryNode, waiter: MessageWaiter) -> None:

@@ -6,13 +6,11 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from tirebench_msgs.msg import PlantState
+from tirebench_node.stamps import stamp_from_seconds
+from tirebench_plant.bench_sample import BenchSample
 from tirebench_plant.hardware.friction_estimate import FrictionSource
 from tirebench_plant.parameters import load_parameter_set
-from tirebench_plant.plant_report import (
-    plant_diagnostic_status,
-    plant_state_message,
-    stamp_from_seconds,
-)
+from tirebench_plant.plant_report import plant_diagnostic_status, plant_state_message
 from tirebench_plant.safety import SafetyCounters, SafetyStatus
 
 
@@ -25,8 +23,7 @@ def test_friction_sources_are_the_message_constants() -> None:
 def test_plant_state_derives_speed_slip_and_ratio_and_carries_the_flags() -> None:
     params = load_parameter_set("bench")
     status = SafetyStatus(commanded_voltage=30.0, applied_voltage=24.0, voltage_clipped=True)
-    message = plant_state_message(
-        params=params,
+    sample = BenchSample(
         step=7,
         time=1.2345,
         tire_speed=70.0,
@@ -42,6 +39,7 @@ def test_plant_state_derives_speed_slip_and_ratio_and_carries_the_flags() -> Non
         friction_source=FrictionSource.MEASURED,
         normal_load=43.0,
     )
+    message = plant_state_message(sample, params)
     v = 0.36 * 22.0
     s = v - 0.12 * 70.0
     assert message.roller_surface_speed == pytest.approx(v)
@@ -102,3 +100,36 @@ def test_plant_diagnostic_level_follows_the_supervisor(
     status = plant_diagnostic_status(**arguments)
     assert status.level == level and text in status.message and status.name == "tirebench: plant"
     assert [(kv.key, kv.value) for kv in status.values] == [("mode", "hardware")]
+
+
+#: PlantState's fields the node sets itself (run identity and command admission, MODEL.md §5.1).
+NODE_FIELDS = {
+    "run_id",
+    "sample_token",
+    "command_conflict",
+    "foreign_commands",
+    "duplicate_commands",
+}
+
+
+def test_every_plant_state_field_comes_from_the_bench_sample_or_the_node() -> None:
+    """A field added to PlantState.msg that no plant fills fails here (it would publish 0)."""
+    sample = BenchSample(
+        step=1,
+        time=0.0,
+        tire_speed=1.0,
+        roller_speed=1.0,
+        current=0.0,
+        applied_voltage=0.0,
+        status=SafetyStatus(),
+        emergency_stop_latched=False,
+        over_current_tripped=False,
+        over_speed_tripped=False,
+        counters=SafetyCounters(),
+        friction_coefficient=0.0,
+        friction_source=FrictionSource.SIMULATED,
+        normal_load=43.0,
+    )
+    carried = set(sample.message_fields(0.12, 0.36))
+    assert carried.isdisjoint(NODE_FIELDS)
+    assert carried | NODE_FIELDS | {"header"} == set(PlantState.get_fields_and_field_types())

@@ -57,8 +57,9 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from tirebench_plant.bench_sample import NOT_IN_MESSAGE, BenchSample
 from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.safety import SafetyCounters, SafetyLimits, SafetyStatus, SafetySupervisor
+from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
 
 from .calibration import LinearCalibration
 from .friction_estimate import FrictionSource, friction_from_roller, friction_from_shaft_torque
@@ -223,41 +224,23 @@ class DriverSettings:
             raise ValueError("invalid driver settings:\n  " + "\n  ".join(found))
 
 
-@dataclass(frozen=True)
-class PlantSample:
-    """One sample as ``PlantState`` carries it (MODEL.md symbols; SI units).
+@dataclass(frozen=True, kw_only=True)
+class PlantSample(BenchSample):
+    """One hardware sample: the :class:`~tirebench_plant.bench_sample.BenchSample` every plant
+    publishes (MODEL.md symbols; SI units), with what only the device has.
+
+    The bench fields as the hardware fills them: ω1, ω2 are encoder estimates;
+    ``applied_voltage`` what the device applied over the period ending at t_k; the two
+    trips include the device's own OVER_CURRENT fault; μ is estimated or measured
+    (``friction_source``); F_n measured (load cell) or the set's.
 
     Attributes:
-        step, time: plant step k and bench time t_k [s].
         sample: the device's sample counter (mod 2³²).
-        tire_speed, roller_speed: ω1, ω2 estimates [rad/s].
-        current: i [A].
-        applied_voltage: what the device applied over the period ending at t_k [V].
-        status: the safety decision in force over that period.
-        emergency_stop_latched, over_current_tripped, over_speed_tripped: latched states at t_k
-            (the two trips include the device's own OVER_CURRENT fault).
-        counters: the supervisor's counters at t_k.
-        friction_coefficient, friction_source: μ and how it was obtained.
-        normal_load: F_n, measured (load cell) or the set's [N].
         device_faults: the device's latched :class:`~.protocol.Fault` bits.
     """
 
-    step: int
-    time: float
-    sample: int
-    tire_speed: float
-    roller_speed: float
-    current: float
-    applied_voltage: float
-    status: SafetyStatus
-    emergency_stop_latched: bool
-    over_current_tripped: bool
-    over_speed_tripped: bool
-    counters: SafetyCounters
-    friction_coefficient: float
-    friction_source: FrictionSource
-    normal_load: float
-    device_faults: int
+    sample: int = field(metadata=NOT_IN_MESSAGE)
+    device_faults: int = field(metadata=NOT_IN_MESSAGE)
 
     @property
     def command_timeout(self) -> bool:

@@ -1,0 +1,95 @@
+"""The physics, trajectory and control libraries import with ROS absent (issue 16).
+
+Only the nodes (and the message side of the plant report) may import rclpy or
+a ROS interface package; every other module of tirebench_plant,
+tirebench_trajectory and tirebench_control is a plain library.  Each is
+imported in a fresh interpreter in which rclpy, rosidl and every
+``*_msgs`` / ``*_interfaces`` package raise ImportError, so a new module that
+reaches for ROS fails here by name.  The ROS-free topic names of the node
+layer are checked the same way (the bag tools import them).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+#: The modules that are ROS on purpose: the nodes and the PlantState / diagnostic builder.
+ROS_SIDE = {
+    "tirebench_plant.plant_node",
+    "tirebench_plant.driver_node",
+    "tirebench_plant.plant_report",
+    "tirebench_trajectory.trajectory_node",
+    "tirebench_control.controller_node",
+}
+LIBRARIES = ("tirebench_plant", "tirebench_trajectory", "tirebench_control")
+EXTRA_MODULES = ("tirebench_node", "tirebench_node.topic_names")
+
+_PROBE = r"""
+import importlib, importlib.abc, json, pkgutil, sys
+
+def blocked(name):
+    top = name.split(".")[0]
+    return top in ("rclpy", "rosidl_runtime_py", "rosidl_parser", "rpyutils") or top.endswith(
+        ("_msgs", "_interfaces", "_srvs")
+    )
+
+class NoRos(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if blocked(name):
+            raise ImportError(f"{name} is blocked: this interpreter stands for one without ROS")
+        return None
+
+sys.meta_path.insert(0, NoRos())
+libraries, ros_side, extra = json.loads(sys.argv[1])
+names = list(extra)
+for library in libraries:
+    package = importlib.import_module(library)
+    names.append(library)
+    names += [m.name for m in pkgutil.walk_packages(package.__path__, library + ".")]
+result = {"imported": [], "failed": {}, "ros_side_failed": []}
+for name in sorted(set(names)):
+    if name in ros_side:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            result["ros_side_failed"].append(name)
+        continue
+    try:
+        importlib.import_module(name)
+        result["imported"].append(name)
+    except Exception as error:
+        result["failed"][name] = f"{type(error).__name__}: {error}"
+result["ros_modules_loaded"] = sorted(n for n in sys.modules if blocked(n))
+print(json.dumps(result))
+"""
+
+
+def test_every_library_module_imports_without_ros() -> None:
+    completed = subprocess.run(
+        [sys.executable, "-c", _PROBE, json.dumps([LIBRARIES, sorted(ROS_SIDE), EXTRA_MODULES])],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert completed.returncode == 0, completed.stderr
+    result = json.loads(completed.stdout.strip().splitlines()[-1])
+    assert result["failed"] == {}, "library modules that need ROS:\n" + "\n".join(
+        f"  {name}: {why}" for name, why in result["failed"].items()
+    )
+    assert result["ros_modules_loaded"] == []
+    # The blocker bites: each ROS-side module fails to import in that interpreter ...
+    assert sorted(result["ros_side_failed"]) == sorted(ROS_SIDE)
+    # ... and the walk reached the libraries' depth (the hardware and friction subpackages).
+    imported = set(result["imported"])
+    assert {
+        "tirebench_plant.dynamics",
+        "tirebench_plant.bench_sample",
+        "tirebench_plant.hardware.driver_core",
+        "tirebench_plant.friction",
+        "tirebench_trajectory.reference_trajectory",
+        "tirebench_control.backstepping",
+        "tirebench_node.topic_names",
+    } <= imported

@@ -1,0 +1,98 @@
+"""One sample of the bench, simulated or hardware: what ``PlantState`` carries (MODEL.md §1).
+
+The simulated plant (:mod:`tirebench_plant.plant_node`) and the hardware
+driver (:class:`tirebench_plant.hardware.driver_core.PlantSample`, a
+:class:`BenchSample` with the device's counters) fill the same record;
+:func:`tirebench_plant.plant_report.plant_state_message` turns it into the
+message in one place.
+
+A field of this record is a field of ``PlantState`` of the same name unless
+its metadata says ``in_message=False`` (the time goes to the header stamp,
+the safety status and counters are spread into their flags and counts).  A
+new measured quantity is therefore one field here, one in the ``.msg`` and
+its value where each plant measures it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from tirebench_plant.kinematics import slip_ratio, slip_velocity
+from tirebench_plant.safety import SafetyCounters, SafetyStatus
+
+#: Metadata of a record field that is not a message field of the same name.
+NOT_IN_MESSAGE = {"in_message": False}
+
+#: The supervisor's status fields a sample carries as PlantState flags (the rest are the
+#: sample's own latched states or its applied voltage).
+STATUS_FIELDS = ("commanded_voltage", "voltage_clipped", "command_rejected")
+#: The supervisor's counters PlantState carries (late commands are the plant's diagnostic).
+COUNTER_FIELDS = ("clipped_commands", "rejected_commands", "timed_out_steps")
+
+MessageValue = float | int | bool
+
+
+@dataclass(frozen=True, kw_only=True)
+class BenchSample:
+    """The bench at t_k, after the period that ended there (MODEL.md symbols; SI units).
+
+    Attributes:
+        step, time: plant step k and bench time t_k [s].
+        tire_speed, roller_speed: ω1, ω2 [rad/s].
+        current: i, armature current [A].
+        applied_voltage: what reached the armature over the period ending at t_k [V]
+            (the simulator's: the decision's; the hardware's: what the device reports).
+        status: the safety decision in force over that period.
+        emergency_stop_latched, over_current_tripped, over_speed_tripped: latched states at t_k.
+        counters: the supervisor's counters at t_k.
+        friction_coefficient, friction_source: μ [-] and how it was obtained
+            (PlantState FRICTION_*).
+        normal_load: F_n [N].
+        mean_bristle_deflection: mean z over the contact patch [m]; 0 for static maps.
+    """
+
+    step: int
+    time: float = field(metadata=NOT_IN_MESSAGE)
+    tire_speed: float
+    roller_speed: float
+    current: float
+    applied_voltage: float
+    status: SafetyStatus = field(metadata=NOT_IN_MESSAGE)
+    emergency_stop_latched: bool
+    over_current_tripped: bool
+    over_speed_tripped: bool
+    counters: SafetyCounters = field(metadata=NOT_IN_MESSAGE)
+    friction_coefficient: float
+    friction_source: int
+    normal_load: float
+    mean_bristle_deflection: float = 0.0
+
+    @property
+    def command_timeout(self) -> bool:
+        """No valid command within the timeout: 0 V applied over the period."""
+        return self.status.command_timeout
+
+    def message_fields(self, tire_radius: float, roller_radius: float) -> dict[str, MessageValue]:
+        """PlantState's measured fields by name, with v = R2·ω2, s = R2·ω2 − R1·ω1 and λ
+        derived from the speeds and the radii R1, R2 [m] (MODEL.md §1).
+
+        The run identity and command-admission fields (run_id, sample_token, command_conflict,
+        foreign/duplicate commands) are the node's, not the bench's, and are not here.
+        """
+        values: dict[str, MessageValue] = {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if f.metadata.get("in_message", True)
+        }
+        values.update({name: getattr(self.status, name) for name in STATUS_FIELDS})
+        values.update({name: getattr(self.counters, name) for name in COUNTER_FIELDS})
+        values["command_timeout"] = self.command_timeout
+        values["roller_surface_speed"] = roller_radius * float(self.roller_speed)
+        values["slip_velocity"] = float(
+            slip_velocity(self.tire_speed, self.roller_speed, tire_radius, roller_radius)
+        )
+        values["slip_ratio"] = float(
+            slip_ratio(self.tire_speed, self.roller_speed, tire_radius, roller_radius)
+        )
+        return values
