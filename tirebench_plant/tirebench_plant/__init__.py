@@ -11,6 +11,12 @@ Modules:
     operating_point  quasi-steady operating points, speed limits
     consistency      the §4/§7 consistency report
     cli              command line (simulate, consistency, parameter-sets)
+    bench_sample     BenchSample: one sample of either plant, as PlantState carries it
+
+The ROS side of this package is its two nodes (plant_node, driver_node) and
+plant_report (BenchSample → PlantState, the plant diagnostic), on the node
+layer of tirebench_node; nothing else here imports rclpy or a message package
+(tests/tirebench_node/test_ros_free_libraries.py).
 """
 
 from __future__ import annotations
