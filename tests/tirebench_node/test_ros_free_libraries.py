@@ -6,7 +6,7 @@ tirebench_trajectory and tirebench_control is a plain library.  Each is
 imported in a fresh interpreter in which rclpy, rosidl and every
 ``*_msgs`` / ``*_interfaces`` package raise ImportError, so a new module that
 reaches for ROS fails here by name.  The ROS-free topic names of the node
-layer are checked the same way (the bag tools import them).
+layer and the bag tools that use them (analysis, export) are checked the same way.
 """
 
 from __future__ import annotations
@@ -24,7 +24,13 @@ ROS_SIDE = {
     "tirebench_control.controller_node",
 }
 LIBRARIES = ("tirebench_plant", "tirebench_trajectory", "tirebench_control")
-EXTRA_MODULES = ("tirebench_node", "tirebench_node.topic_names")
+# The bag tools: analysis and export read bags where no ROS is installed.
+EXTRA_MODULES = (
+    "tirebench_node",
+    "tirebench_node.topic_names",
+    "tirebench_bringup.analysis",
+    "tirebench_identification.bag_export",
+)
 
 _PROBE = r"""
 import importlib, importlib.abc, json, pkgutil, sys
@@ -92,4 +98,5 @@ def test_every_library_module_imports_without_ros() -> None:
         "tirebench_trajectory.reference_trajectory",
         "tirebench_control.backstepping",
         "tirebench_node.topic_names",
+        "tirebench_bringup.analysis",
     } <= imported
