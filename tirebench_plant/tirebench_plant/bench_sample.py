@@ -16,9 +16,10 @@ its value where each plant measures it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
-from tirebench_plant.kinematics import slip_ratio, slip_velocity
+from tirebench_plant.kinematics import slip_ratio
 from tirebench_plant.safety import SafetyCounters, SafetyStatus
 
 #: Metadata of a record field that is not a message field of the same name.
@@ -33,7 +34,7 @@ COUNTER_FIELDS = ("clipped_commands", "rejected_commands", "timed_out_steps")
 MessageValue = float | int | bool
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, slots=True)
 class BenchSample:
     """The bench at t_k, after the period that ended there (MODEL.md symbols; SI units).
 
@@ -80,19 +81,26 @@ class BenchSample:
         The run identity and command-admission fields (run_id, sample_token, command_conflict,
         foreign/duplicate commands) are the node's, not the bench's, and are not here.
         """
+        # Once per plant step: plain attribute reads, the names listed once per record class.
         values: dict[str, MessageValue] = {
-            f.name: getattr(self, f.name)
-            for f in dataclasses.fields(self)
-            if f.metadata.get("in_message", True)
+            name: getattr(self, name) for name in _message_field_names(type(self))
         }
-        values.update({name: getattr(self.status, name) for name in STATUS_FIELDS})
-        values.update({name: getattr(self.counters, name) for name in COUNTER_FIELDS})
+        status, counters = self.status, self.counters
+        for name in STATUS_FIELDS:
+            values[name] = getattr(status, name)
+        for name in COUNTER_FIELDS:
+            values[name] = getattr(counters, name)
         values["command_timeout"] = self.command_timeout
-        values["roller_surface_speed"] = roller_radius * float(self.roller_speed)
-        values["slip_velocity"] = float(
-            slip_velocity(self.tire_speed, self.roller_speed, tire_radius, roller_radius)
-        )
+        tire_speed, roller_speed = float(self.tire_speed), float(self.roller_speed)
+        values["roller_surface_speed"] = roller_radius * roller_speed
+        values["slip_velocity"] = roller_radius * roller_speed - tire_radius * tire_speed
         values["slip_ratio"] = float(
-            slip_ratio(self.tire_speed, self.roller_speed, tire_radius, roller_radius)
+            slip_ratio(tire_speed, roller_speed, tire_radius, roller_radius)
         )
         return values
+
+
+@functools.cache
+def _message_field_names(record: type[BenchSample]) -> tuple[str, ...]:
+    """The fields of ``record`` (BenchSample or a subclass) that are PlantState fields."""
+    return tuple(f.name for f in dataclasses.fields(record) if f.metadata.get("in_message", True))

@@ -24,26 +24,21 @@ from tirebench_plant.safety import SafetyLimits
 
 PLANT_DIAGNOSTIC_NAME = "tirebench: plant"
 
-#: PlantState's field → its ROS type name (``double``, ``boolean``, ``uint64``, ...).
-_FIELD_TYPES: dict[str, str] = PlantState.get_fields_and_field_types()
-_FLOAT_TYPES = {"double", "float"}
+#: PlantState's field → the Python type rosidl asserts for it (numpy scalars, enums and the
+#: ints of a float field are converted), from the message's own field types.
+_FIELD_TYPES: dict[str, type[MessageValue]] = {
+    name: float if kind in ("double", "float") else bool if kind == "boolean" else int
+    for name, kind in PlantState.get_fields_and_field_types().items()
+    if name != "header"
+}
 
 
-def _as_field(name: str, value: MessageValue) -> MessageValue:
-    """``value`` as the Python type rosidl asserts for PlantState's ``name`` (numpy scalars,
-    enums and ints of a float field converted)."""
-    kind = _FIELD_TYPES.get(name)
-    if kind is None:
-        raise ValueError(
-            f"bench sample field {name!r} is not a PlantState field (fields: "
-            f"{', '.join(_FIELD_TYPES)}); add it to tirebench_msgs/msg/PlantState.msg or mark "
-            "it NOT_IN_MESSAGE in tirebench_plant.bench_sample"
-        )
-    if kind in _FLOAT_TYPES:
-        return float(value)
-    if kind == "boolean":
-        return bool(value)
-    return int(value)
+def _not_a_field(name: str) -> ValueError:
+    return ValueError(
+        f"bench sample field {name!r} is not a PlantState field (fields: "
+        f"{', '.join(_FIELD_TYPES)}); add it to tirebench_msgs/msg/PlantState.msg or mark "
+        "it NOT_IN_MESSAGE in tirebench_plant.bench_sample"
+    )
 
 
 def plant_state_message(sample: BenchSample, params: BenchParameters) -> PlantState:
@@ -51,7 +46,11 @@ def plant_state_message(sample: BenchSample, params: BenchParameters) -> PlantSt
     with the bench's radii, the header stamped with t_k.  The run identity and
     command-admission fields are left to the node."""
     fields = sample.message_fields(params.tire_radius, params.roller_radius)
-    message = PlantState(**{name: _as_field(name, value) for name, value in fields.items()})
+    try:
+        converted = {name: _FIELD_TYPES[name](value) for name, value in fields.items()}
+    except KeyError as missing:
+        raise _not_a_field(str(missing.args[0])) from None
+    message = PlantState(**converted)
     message.header.stamp = stamp_from_seconds(sample.time)
     return message
 

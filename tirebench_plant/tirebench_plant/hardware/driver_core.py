@@ -224,7 +224,7 @@ class DriverSettings:
             raise ValueError("invalid driver settings:\n  " + "\n  ".join(found))
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, slots=True)
 class PlantSample(BenchSample):
     """One hardware sample: the :class:`~tirebench_plant.bench_sample.BenchSample` every plant
     publishes (MODEL.md symbols; SI units), with what only the device has.
