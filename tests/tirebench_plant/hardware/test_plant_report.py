@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
@@ -14,6 +16,13 @@ from tirebench_plant.plant_report import plant_diagnostic_status, plant_state_me
 from tirebench_plant.safety import SafetyCounters, SafetyStatus
 
 
+def bench_sample(**given: object) -> BenchSample:
+    """A sample with ``given`` and every other field zero (a field added later is 0 here)."""
+    zeros: dict[str, object] = {f.name: 0 for f in dataclasses.fields(BenchSample)}
+    zeros.update(status=SafetyStatus(), counters=SafetyCounters())
+    return BenchSample(**(zeros | given))  # type: ignore[arg-type]
+
+
 def test_friction_sources_are_the_message_constants() -> None:
     assert FrictionSource.SIMULATED == PlantState.FRICTION_SIMULATED
     assert FrictionSource.ESTIMATED == PlantState.FRICTION_ESTIMATED
@@ -23,7 +32,7 @@ def test_friction_sources_are_the_message_constants() -> None:
 def test_plant_state_derives_speed_slip_and_ratio_and_carries_the_flags() -> None:
     params = load_parameter_set("bench")
     status = SafetyStatus(commanded_voltage=30.0, applied_voltage=24.0, voltage_clipped=True)
-    sample = BenchSample(
+    sample = bench_sample(
         step=7,
         time=1.2345,
         tire_speed=70.0,
@@ -114,22 +123,7 @@ NODE_FIELDS = {
 
 def test_every_plant_state_field_comes_from_the_bench_sample_or_the_node() -> None:
     """A field added to PlantState.msg that no plant fills fails here (it would publish 0)."""
-    sample = BenchSample(
-        step=1,
-        time=0.0,
-        tire_speed=1.0,
-        roller_speed=1.0,
-        current=0.0,
-        applied_voltage=0.0,
-        status=SafetyStatus(),
-        emergency_stop_latched=False,
-        over_current_tripped=False,
-        over_speed_tripped=False,
-        counters=SafetyCounters(),
-        friction_coefficient=0.0,
-        friction_source=FrictionSource.SIMULATED,
-        normal_load=43.0,
-    )
+    sample = bench_sample(step=1, tire_speed=1.0, roller_speed=1.0, normal_load=43.0)
     carried = set(sample.message_fields(0.12, 0.36))
     assert carried.isdisjoint(NODE_FIELDS)
     assert carried | NODE_FIELDS | {"header"} == set(PlantState.get_fields_and_field_types())
