@@ -16,7 +16,6 @@ its value where each plant measures it.
 from __future__ import annotations
 
 import dataclasses
-import functools
 from dataclasses import dataclass, field
 
 from tirebench_plant.kinematics import slip_ratio
@@ -100,7 +99,15 @@ class BenchSample:
         return values
 
 
-@functools.cache
+_MESSAGE_FIELD_NAMES: dict[type[BenchSample], tuple[str, ...]] = {}
+
+
 def _message_field_names(record: type[BenchSample]) -> tuple[str, ...]:
     """The fields of ``record`` (BenchSample or a subclass) that are PlantState fields."""
-    return tuple(f.name for f in dataclasses.fields(record) if f.metadata.get("in_message", True))
+    names = _MESSAGE_FIELD_NAMES.get(record)
+    if names is None:
+        names = tuple(
+            f.name for f in dataclasses.fields(record) if f.metadata.get("in_message", True)
+        )
+        _MESSAGE_FIELD_NAMES[record] = names
+    return names
