@@ -42,6 +42,7 @@ MESSAGE_PACKAGE = ROOT / "tirebench_msgs"
 PYTHON_PACKAGES = (
     "tirebench_bag",
     "tirebench_plant",
+    "tirebench_node",
     "tirebench_trajectory",
     "tirebench_control",
     "tirebench_bringup",

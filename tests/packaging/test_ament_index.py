@@ -16,6 +16,7 @@ PACKAGES = (
     "tirebench_msgs",
     "tirebench_bag",
     "tirebench_plant",
+    "tirebench_node",
     "tirebench_trajectory",
     "tirebench_control",
     "tirebench_bringup",
