@@ -1,69 +1,17 @@
-"""tirebench_node: The ROS node layer of the bench (runtime, topics, parameters, diagnostics).
+"""tirebench_node: setup through the shared ament_python template.
 
-An ament_python package that installs two ways (see README, "Installing"):
-- colcon (a Jazzy install): setup.cfg sends the node console scripts to
-  lib/tirebench_node/, where `ros2 run` looks.
-- pip into a venv whose ROS comes from PyPI: pip ignores setup.cfg's
-  install_scripts, so the wheel carries, as data files, one small launcher per
-  node in lib/tirebench_node/ that starts the interpreter of the environment it is
-  installed in (by a path relative to itself, whatever PATH says).
+ament_python_setup.py is a symbolic link to tools/ament_python_setup.py (one
+text for every package; its docstring says how colcon and pip install them).
+Name, version and description come from package.xml.
 """
 
-import sys
-from pathlib import Path
+try:
+    from ament_python_setup import ament_python_setup
+except ModuleNotFoundError as error:  # a copy of the package that lost the link
+    raise SystemExit(
+        "ament_python_setup.py (a link to tools/ament_python_setup.py) is missing: build from "
+        "the repository, or copy the package with links resolved (cp -rL)"
+    ) from error
 
-from setuptools import find_packages, setup
-
-PACKAGE = "tirebench_node"
-# ros2 run tirebench_node <executable>  ->  module whose main() runs the node
-EXECUTABLES: dict[str, str] = {}  # a library for the nodes of the other packages: none of its own
-HERE = Path(__file__).resolve().parent
-
-
-def _wheel_node_launchers() -> list[str]:
-    """Write the lib/tirebench_node/<executable> launchers a pip install needs."""
-    out = HERE / "build" / "ros_executables"
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for executable, module in EXECUTABLES.items():
-        path = out / executable
-        path.write_text(
-            "#!/bin/sh\n"
-            f"# ros2 run {PACKAGE} {executable} (installed by pip): start the venv's\n"
-            "# interpreter, <prefix>/bin/python, found relative to this file.\n"
-            'here=$(CDPATH= cd -- "$(dirname -- "$0")" && pwd)\n'
-            f'exec "$here/../../bin/python" -m {module} "$@"\n'
-        )
-        path.chmod(0o755)
-        paths.append(str(path.relative_to(HERE)))
-    return paths
-
-
-_building_wheel = "bdist_wheel" in sys.argv
-data_files = [
-    ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
-    (f"share/{PACKAGE}", ["package.xml"]),
-]
-if _building_wheel:
-    data_files.append((f"lib/{PACKAGE}", _wheel_node_launchers()))
-    console_scripts: list[str] = []
-else:
-    console_scripts = [f"{exe} = {module}:main" for exe, module in EXECUTABLES.items()]
-
-setup(
-    name=PACKAGE,
-    version="0.1.0",
-    packages=find_packages(exclude=["test", "tests"]),
-    package_data={PACKAGE: ["**/*.yaml", "**/*.csv", "**/*.msg"]},
-    data_files=data_files,
-    install_requires=["setuptools"],
-    zip_safe=False,
-    maintainer="tirebench developers",
-    maintainer_email="tirebench@example.com",
-    description=(
-        "The ROS node layer of the bench: node runtime, topics and QoS, parameter declaration, "
-        "diagnostics."
-    ),
-    license="Apache-2.0",
-    entry_points={"console_scripts": console_scripts},
-)
+# A library for the nodes of the other packages: no executable of its own.
+ament_python_setup(__file__, executables={})
