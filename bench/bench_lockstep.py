@@ -21,9 +21,15 @@ noisy machine:
   check), which a loaded machine's run-to-run noise cannot hide;
 - ``realtime``: the same maneuver in real-time mode at 1 kHz — tick lateness
   and command round trip (p50/p99, from the plant's /diagnostics), share of
-  late commands and of timed-out steps.
+  late commands and of timed-out steps;
+- ``options``: lockstep and real time again under each set of real-time
+  options (``RT_VARIANTS``: scheduling policy, CPU layout, memory lock, gc
+  mode — issue 18), next to the same run's ``none`` and ping-pong by hand,
+  with what the plant reported as applied.
 
-Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3] [--identity-pairs 2]
+Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3]
+                                       [--identity-pairs 2]
+        python bench/bench_lockstep.py --only-variants [--variants none,fifo,all]
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from tirebench_bringup.node_process import find_executable
@@ -217,7 +224,33 @@ def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int
     return result
 
 
-def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
+# The real-time option sets measured side by side (tirebench_plant.realtime; `tirebench
+# launch --help`).  "none" is the same run's baseline.  On 2 cores the layout puts the plant
+# alone on core 0 and trajectory + controller on core 1 (the recorder, when on, with the plant).
+RT_VARIANTS: dict[str, list[str]] = {
+    "none": [],
+    "fifo": ["--rt-policy", "fifo"],
+    "cpu": ["--cpu", "plant=0,trajectory=1,controller=1,recorder=0,launcher=0"],
+    "fifo_cpu": [
+        "--rt-policy",
+        "fifo",
+        "--cpu",
+        "plant=0,trajectory=1,controller=1,recorder=0,launcher=0",
+    ],
+    "all": [
+        "--rt-policy",
+        "fifo",
+        "--cpu",
+        "plant=0,trajectory=1,controller=1,recorder=0,launcher=0",
+        "--mlock",
+        "--gc",
+        "manual",
+    ],
+}
+APPLIED_KEYS = ("rt_policy", "rt_priority", "rt_cpus", "rt_mlock", "rt_gc", "rt_problems")
+
+
+def realtime(env: dict[str, str], run_dir: Path, maneuver: str, extra: Sequence[str] = ()) -> dict:
     """A real-time run; the plant's timing figures from its last /diagnostics."""
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -247,6 +280,7 @@ def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
                 maneuver,
                 "--run-dir",
                 str(run_dir),
+                *extra,
             ],
             env=env,
             stdout=subprocess.PIPE,
@@ -269,6 +303,7 @@ def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
         "late_command_share": int(plant_values["late_commands"]) / steps,
         "timed_out_step_share": int(plant_values["timed_out_steps"]) / steps,
         "note": "from the plant's last /diagnostics (1 Hz), so the final second may be missing",
+        "plant_applied": {k: plant_values.get(k, "n/a") for k in APPLIED_KEYS},
     }
 
 
@@ -279,6 +314,17 @@ def main() -> int:
     parser.add_argument("--role", choices=("ping", "pong"), help=argparse.SUPPRESS)
     parser.add_argument("--by-hand", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--skip-realtime", action="store_true")
+    parser.add_argument(
+        "--variants",
+        default="none,fifo,cpu,fifo_cpu,all",
+        help=f"real-time option sets to compare (of {', '.join(RT_VARIANTS)}); "
+        "each runs lockstep and real time",
+    )
+    parser.add_argument(
+        "--only-variants",
+        action="store_true",
+        help="only ping-pong by hand and the option variants (no identity A/B, no recording)",
+    )
     parser.add_argument(
         "--identity-pairs",
         type=int,
@@ -320,6 +366,34 @@ def main() -> int:
             env, args.pingpong_seconds, True
         )
         results["lockstep"] = launch(env, Path(tmp, "lockstep"), "--maneuver", args.maneuver)
+        variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+        if unknown := [v for v in variants if v not in RT_VARIANTS]:
+            parser.error(f"--variants {unknown}: allowed are {', '.join(RT_VARIANTS)}")
+        results["options"] = {}
+        for name in variants:
+            lock = launch(
+                env, Path(tmp, f"lockstep-{name}"), "--maneuver", args.maneuver, *RT_VARIANTS[name]
+            )
+            if "steps_per_second" in lock:
+                lock["over_ping_pong_by_hand"] = (
+                    lock["steps_per_second"] / results["ping_pong_by_hand_round_trips_per_second"]
+                )
+            results["options"][name] = {
+                "arguments": " ".join(RT_VARIANTS[name]),
+                "lockstep": lock,
+                "realtime": (
+                    {"skipped": "--skip-realtime"}
+                    if args.skip_realtime
+                    else realtime(
+                        env, Path(tmp, f"realtime-{name}"), args.maneuver, RT_VARIANTS[name]
+                    )
+                ),
+            }
+        if args.only_variants:
+            results["load_average_at_end"] = os.getloadavg()
+            claim.release()
+            print(json.dumps(results, indent=2))
+            return 0
         try:
             find_executable("tirebench_bringup", "recorder_node", env)
             results["lockstep_recording"] = launch(

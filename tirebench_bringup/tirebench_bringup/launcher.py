@@ -127,6 +127,13 @@ class LaunchConfig:
     live_rate: float = 0.0  # [Hz] decimation of the live view; 0 = full rate
     live_wait: float = 0.0  # [s] wait this long for a viewer before the run starts
     max_share: float = DEFAULT_MAX_SHARE  # late/clipped commands above this share of steps: invalid
+    # Real-time options (tirebench_plant.realtime): policy and priority, memory lock and gc
+    # mode for plant, trajectory and controller; cores per role ("launcher" = this process).
+    rt_policy: str = ""  # '' = as started | other | fifo | rr
+    rt_priority: int = 0
+    cpu_layout: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    mlock: bool = False
+    gc_mode: str = "default"
 
 
 @dataclass(frozen=True)
@@ -178,8 +185,31 @@ def checked_parameter_set(parameter_set: str):
         raise LaunchError(f"--params {parameter_set!r}: {error.one_line()}", EXIT_USAGE) from None
 
 
+REALTIME_ROLES = ("plant", "trajectory", "controller")  # the control path: policy, mlock, gc
+
+
+def realtime_assignments(c: LaunchConfig, node: str) -> list[str]:
+    """The real-time parameters (``rt_*``, :mod:`tirebench_plant.realtime`) of ``node``."""
+    role = "plant" if node == "driver" else node
+    own: list[str] = []
+    if role in REALTIME_ROLES:
+        if c.rt_policy:
+            own += [f"rt_policy:={c.rt_policy}", f"rt_priority:={c.rt_priority}"]
+        if c.mlock:
+            own.append("rt_mlock:=true")
+        if c.gc_mode != "default":
+            own.append(f"rt_gc:={c.gc_mode}")
+    if c.cpu_layout.get(role):
+        own.append(f"rt_cpus:={yaml_string('+'.join(map(str, c.cpu_layout[role])))}")
+    return own
+
+
 def launcher_assignments(c: LaunchConfig, node: str, params_file: Path) -> list[str]:
     """The ``name:=value`` parameters the launcher itself gives ``node`` (before ``--set``)."""
+    return _own_assignments(c, node, params_file) + realtime_assignments(c, node)
+
+
+def _own_assignments(c: LaunchConfig, node: str, params_file: Path) -> list[str]:
     period = f"control_period:={c.control_period!r}"
     if node == "driver":
         return [f"device:={yaml_string(c.device)}"] if c.device else []
@@ -430,6 +460,19 @@ class Launch:
                 f"started {spec.name}: {' '.join(command[:3])} ... (pid "
                 f"{self.processes[spec.name].process.pid})"
             )
+        self.apply_own_affinity()
+
+    def apply_own_affinity(self) -> None:
+        """``--cpu launcher=...``: this process only, after its children started (they
+        would inherit it)."""
+        cpus = self.config.cpu_layout.get("launcher")
+        if not cpus:
+            return
+        try:
+            os.sched_setaffinity(0, cpus)
+            self.say(f"launcher runs on CPU {'+'.join(map(str, cpus))}")
+        except OSError as error:
+            self.say(f"launcher CPU affinity {cpus} refused ({error}): kept all cores")
 
     def check_processes(self) -> None:
         for name, process in self.processes.items():
@@ -1068,6 +1111,37 @@ def build_parser() -> argparse.ArgumentParser:
         "message always does",
     )
     parser.add_argument(
+        "--rt-policy",
+        choices=("other", "fifo", "rr"),
+        help="scheduling policy of plant, trajectory and controller (default: as started); "
+        "fifo/rr need root or CAP_SYS_NICE, refused ones are reported on /diagnostics",
+    )
+    parser.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="1-99",
+        help="priority with --rt-policy fifo|rr (default 10)",
+    )
+    parser.add_argument(
+        "--cpu",
+        default="",
+        metavar="ROLE=CPUS,...",
+        help="cores per process, e.g. plant=0,controller=1,trajectory=1,recorder=0 "
+        "(roles plant, trajectory, controller, recorder, live_view, launcher)",
+    )
+    parser.add_argument(
+        "--mlock",
+        action="store_true",
+        help="plant, trajectory and controller lock their memory (mlockall)",
+    )
+    parser.add_argument(
+        "--gc",
+        choices=("default", "manual"),
+        default="default",
+        help="garbage collector of plant, trajectory and controller: manual = start-up "
+        "heap frozen, young collections only off the answer's path (default: Python's own)",
+    )
+    parser.add_argument(
         "--no-ros2-cli",
         action="store_true",
         help="run the installed executables directly even if ros2 is on PATH",
@@ -1090,9 +1164,30 @@ def _live_options(args: argparse.Namespace) -> tuple[tuple[str, int] | None, flo
         raise LaunchError(str(error), EXIT_USAGE) from None
 
 
+def _realtime_options(args: argparse.Namespace) -> tuple[str, int, dict[str, tuple[int, ...]]]:
+    """(policy, priority, cpu layout) checked as the nodes will check them."""
+    from tirebench_plant.realtime import RealtimeOptionError, RealtimeOptions, parse_cpu_layout
+
+    policy = args.rt_policy or ""
+    priority = args.rt_priority
+    if priority is None:
+        priority = 10 if policy in ("fifo", "rr") else 0
+    try:
+        RealtimeOptions(policy=policy, priority=priority)
+        return policy, priority, parse_cpu_layout(args.cpu)
+    except RealtimeOptionError as error:
+        raise LaunchError(str(error), EXIT_USAGE) from None
+
+
 def config_from_args(args: argparse.Namespace) -> LaunchConfig:
     live, live_rate = _live_options(args)
+    rt_policy, rt_priority, cpu_layout = _realtime_options(args)
     return LaunchConfig(
+        rt_policy=rt_policy,
+        rt_priority=rt_priority,
+        cpu_layout=cpu_layout,
+        mlock=args.mlock,
+        gc_mode=args.gc,
         maneuver=args.maneuver,
         maneuver_set=args.maneuver_set,
         parameter_set=args.params,

@@ -1196,6 +1196,7 @@ def main(argv: list[str] | None = None) -> int:
         if problems:
             raise ValueError("; ".join(problems))
         lifeline = node_runtime.Lifeline.from_parameters(node)
+        node_runtime.apply_realtime("recorder_node", node)  # the launcher's --cpu recorder=...
         recorder = Recorder(node, settings)
         node.create_timer(0.1, recorder.discover)
         waiter = MessageWaiter(node, recorder.subscriptions, executor)

@@ -565,6 +565,7 @@ class ControllerNode(Node):
                     "foreign_references": self.foreign_references,
                     "foreign_states": self.foreign_states,
                     **node_runtime.lifeline_values(),
+                    **node_runtime.realtime_values(),
                 }.items()
             ],
         )

@@ -328,6 +328,7 @@ class DriverNode(Node):
                 "run_id": f"{self.run_id:016x}",
                 "foreign_commands": self.foreign_commands,
                 **node_runtime.lifeline_values(),
+                **node_runtime.realtime_values(),
                 "mode": "hardware",
                 "step": core.last_step if core.last_step is not None else 0,
                 "steps_run": driver.samples_published,

@@ -51,6 +51,8 @@ from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
 
+from tirebench_plant import realtime
+
 _stop_requested = False
 _lifeline_deadline = math.inf  # monotonic time after which the launcher counts as gone
 _lifeline: Lifeline | None = None
@@ -106,6 +108,62 @@ def lifeline_run() -> int | None:
 def lifeline_values() -> dict[str, str]:
     """For a node's /diagnostics: whose lifeline it watches ('' = started by hand)."""
     return {"lifeline": _lifeline.run_hex if _lifeline is not None else ""}
+
+
+_realtime_applied: realtime.Applied | None = None
+_gc = realtime.GarbageCollection("default")
+REALTIME_PARAMETERS = ("rt_policy", "rt_priority", "rt_cpus", "rt_mlock", "rt_gc", "rt_busy_wait")
+
+
+def realtime_values() -> dict[str, str]:
+    """For a node's /diagnostics: the real-time options in force (:mod:`.realtime`)."""
+    applied = _realtime_applied or realtime.Applied()
+    values = applied.values()
+    values["rt_gc_collections"] = str(_gc.collections)
+    values["rt_demoted"] = str(realtime.demoted).lower()
+    return values
+
+
+def realtime_options(node: Node) -> realtime.RealtimeOptions:
+    """The node's real-time parameters (one per option of :class:`realtime.RealtimeOptions`)."""
+    from tirebench_plant.node_parameters import declare
+
+    policy = declare(node, "rt_policy", "", "scheduling: '' (as started) | other | fifo | rr")
+    priority = declare(node, "rt_priority", 0, "priority with fifo/rr: 1-99 (0 for other)")
+    cpus = declare(node, "rt_cpus", "", "cores to run on, e.g. 1, 0+2, 2-3 ('' = as started)")
+    mlock = declare(node, "rt_mlock", False, "lock current and future memory (mlockall)")
+    gc_mode = declare(node, "rt_gc", "default", "garbage collector: default | manual")
+    busy = declare(
+        node,
+        "rt_busy_wait",
+        realtime.DEFAULT_BUSY_WAIT,
+        "tick timer: spin this long before a deadline [s], 0-200e-6",
+    )
+    return realtime.RealtimeOptions(
+        policy=str(policy),
+        priority=int(priority),
+        cpus=realtime.parse_cpus(str(cpus)),
+        mlock=bool(mlock),
+        gc_mode=str(gc_mode),
+        busy_wait=float(busy),
+    )
+
+
+def apply_realtime(program: str, node: Node) -> realtime.Applied:
+    """Apply the node's real-time options (refusals are printed, never fatal)."""
+    global _realtime_applied, _gc
+    options = realtime_options(node)
+    _realtime_applied = realtime.apply(options)
+    _gc = realtime.GarbageCollection(options.gc_mode)
+    for problem in _realtime_applied.problems:
+        print(f"{program}: real time: {problem}", file=sys.stderr, flush=True)
+    return _realtime_applied
+
+
+def tick_timer() -> realtime.TickTimer:
+    """A tick timer with the node's ``rt_busy_wait`` (after :func:`apply_realtime`)."""
+    applied = _realtime_applied or realtime.Applied(busy_wait=realtime.DEFAULT_BUSY_WAIT)
+    return realtime.TickTimer(applied.busy_wait)
 
 
 def parse_run_id(text: str) -> int:
@@ -257,6 +315,7 @@ class MessageWaiter:
             if now >= self._next_service:
                 self._next_service = now + self.service_period
                 self.executor.spin_once(timeout_sec=0.0)
+                _gc.collect_if_due()  # off the answer's path: the executor's turn
                 return
             timeout_sec = min(timeout_sec, self._next_service - now)
         wait_set = self._wait_set
@@ -346,6 +405,7 @@ def run_node(
     try:
         node = make_node()
         Lifeline.from_parameters(node)
+        apply_realtime(program, node)
     except ValueError as error:
         print(f"{program}: {one_line(error)}", file=sys.stderr)
         rclpy.try_shutdown()
@@ -353,6 +413,7 @@ def run_node(
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     waiter = MessageWaiter(node, hot_subscriptions(node), executor)
+    _gc.start()
     try:
         loop(node, waiter)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -366,6 +427,7 @@ def run_node(
                 file=sys.stderr,
                 flush=True,
             )
+        _gc.stop()
         if on_stop is not None:
             on_stop(node)
         if lost:

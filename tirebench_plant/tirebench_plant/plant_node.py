@@ -538,6 +538,7 @@ class PlantNode(Node):
             "foreign_commands": self.admission.foreign_commands,
             "duplicate_commands": self.admission.duplicate_commands,
             **node_runtime.lifeline_values(),
+            **node_runtime.realtime_values(),
             "first_deadline_miss_step": _step_text(self.first_deadline_miss_step),
             "first_late_command_step": _step_text(self.first_late_command_step),
             **limit_values(self.supervisor.limits),
@@ -618,6 +619,12 @@ def run_realtime(node: PlantNode, waiter: MessageWaiter) -> None:
     on it ticks on the wall clock, whatever arrives.
     """
     next_tick = 0.0
+    timer = node_runtime.tick_timer()
+
+    def between() -> bool:
+        node.take_commands()
+        return node.reset_pending or not node_runtime.running()
+
     while node_runtime.running():
         if not node.running:
             node.take_commands()
@@ -636,13 +643,10 @@ def run_realtime(node: PlantNode, waiter: MessageWaiter) -> None:
                 waiter.wait(0.1)
             next_tick = time.monotonic() + node.period
             continue
-        while node_runtime.running() and not node.reset_pending:
-            node.take_commands()
-            remaining = next_tick - time.monotonic()
-            if remaining <= 0:
-                break
-            waiter.wait(remaining)
-        if node.reset_pending:
+        # Block until just before the tick, then spin the last ≤ 200 µs (tick_timer):
+        # the wake-up latency of a blocking wait no longer delays the tick.
+        timer.wait_until(next_tick, waiter.wait, between)
+        if node.reset_pending or not node_runtime.running():
             continue
         now = time.monotonic()
         node.tick_lateness.add(now - next_tick)

@@ -244,6 +244,7 @@ class TrajectoryNode(Node):
                     "lookahead_steps": self.lookahead,
                     "run_id": f"{self.run_id:016x}",
                     **node_runtime.lifeline_values(),
+                    **node_runtime.realtime_values(),
                 }.items()
             ],
         )

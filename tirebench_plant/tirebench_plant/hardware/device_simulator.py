@@ -51,6 +51,7 @@ import tty
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from tirebench_plant import realtime
 from tirebench_plant.parameters import BenchParameters, ParameterError, load_parameter_set
 
 from .calibration import LinearCalibration
@@ -199,6 +200,8 @@ class DeviceSimulator:
         self.corrupt_input = StreamCorruptor(corrupt_input) if corrupt_input else None
         self.overruns = 0
         self.ticks = 0
+        #: Realtime pacing: the tick blocks until this long before it, then spins [s].
+        self.busy_wait = realtime.DEFAULT_BUSY_WAIT
         self._last_report = -math.inf
         self.error: BaseException | None = None
         self._lock = threading.RLock()
@@ -354,9 +357,15 @@ class DeviceSimulator:
                     next_tick = time.monotonic()
                 continue
             remaining = next_tick - time.monotonic()
-            if remaining > 0:
-                self._receive(remaining)
+            if remaining > self.busy_wait:
+                self._receive(remaining - self.busy_wait)
                 continue
+            if remaining > 0:
+                # The last ≤ busy_wait (≤ 200 µs) spun, like a timer interrupt: the wake-up
+                # latency of select() no longer delays the tick; then the bytes that came.
+                while time.monotonic() < next_tick:
+                    pass
+                self._receive(0.0)
             now = time.monotonic()
             if now - next_tick > RESYNC_PERIODS * period:
                 self.overruns += 1
@@ -441,7 +450,39 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     parser.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    parser.add_argument(
+        "--rt-policy",
+        choices=("other", "fifo", "rr"),
+        default="",
+        help="scheduling policy (default: as started; fifo/rr need root or CAP_SYS_NICE)",
+    )
+    parser.add_argument(
+        "--rt-priority", type=int, default=None, help="priority with fifo/rr (default 20)"
+    )
+    parser.add_argument("--cpu", default="", help="cores to run on, e.g. 0 or 0+1")
+    parser.add_argument("--mlock", action="store_true", help="lock memory (mlockall)")
+    parser.add_argument(
+        "--busy-wait",
+        type=float,
+        default=realtime.DEFAULT_BUSY_WAIT,
+        help="realtime pacing: spin this long before each tick [s], 0-200e-6 "
+        f"(default {realtime.DEFAULT_BUSY_WAIT:g})",
+    )
     return parser
+
+
+def realtime_options_from_args(args: argparse.Namespace) -> realtime.RealtimeOptions:
+    """The device's real-time options (above the nodes': it stands for the firmware)."""
+    priority = args.rt_priority
+    if priority is None:
+        priority = 20 if args.rt_policy in ("fifo", "rr") else 0
+    return realtime.RealtimeOptions(
+        policy=args.rt_policy,
+        priority=priority,
+        cpus=realtime.parse_cpus(args.cpu),
+        mlock=args.mlock,
+        busy_wait=args.busy_wait,
+    )
 
 
 def config_from_args(args: argparse.Namespace) -> DeviceConfig:
@@ -468,6 +509,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         params = load_parameter_set(args.params)
         config = config_from_args(args)
+        options = realtime_options_from_args(args)
     except (ParameterError, ValueError) as error:
         print(f"device-sim: {error}", file=sys.stderr)
         return 2
@@ -477,6 +519,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         link_path=args.link,
         initial_state=tuple(args.initial) if args.initial else None,
     )
+
+    simulator.busy_wait = options.busy_wait
+    applied = realtime.apply(options)
+    for problem in applied.problems:
+        print(f"device-sim: real time: {problem}", file=sys.stderr, flush=True)
 
     def on_stop(signum: int, _frame: object) -> None:
         simulator._stop.set()
@@ -494,6 +541,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             if params.is_motor_conservative
             else "; K_f != K_m: the motor model is not energy-conserving"
         ),
+        flush=True,
+    )
+    print(
+        f"device-sim: scheduling {applied.policy} {applied.priority}, CPU "
+        f"{'+'.join(map(str, applied.cpus))}, memory {'locked' if applied.mlock else 'not locked'}"
+        f", tick spin {options.busy_wait * 1e6:g} µs",
         flush=True,
     )
     simulator.run_in_foreground(args.duration)
