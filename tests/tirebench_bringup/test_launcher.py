@@ -40,7 +40,8 @@ SERVICES = {
 }
 
 
-def start_bench_nodes(node_launcher, mode: str, period: float = 1e-3):
+def start_bench_nodes(node_launcher, mode: str, period: float = 1e-3, extra=None):
+    extra = extra or {}
     for package, executable in (
         ("tirebench_plant", "plant_node"),
         ("tirebench_trajectory", "trajectory_node"),
@@ -54,7 +55,29 @@ def start_bench_nodes(node_launcher, mode: str, period: float = 1e-3):
             "-p",
             f"control_period:={period!r}",
             *(["-p", "maneuver:=constant"] if "trajectory" in executable else []),
+            *extra.get(executable, []),
         )
+
+
+def realtime_options(cpu: int, gc: str) -> list[str]:
+    """Every real-time option (tirebench_plant.realtime) as node parameters."""
+    return [
+        *("-p", "rt_policy:=fifo", "-p", "rt_priority:=5", "-p", f"rt_cpus:='{cpu}'"),
+        *("-p", "rt_mlock:=true", "-p", f"rt_gc:={gc}"),
+    ]
+
+
+def check_realtime_applied(status: dict[str, str], cpu: int, gc: str) -> None:
+    """What a node reports as in force: what was asked, or why it was refused."""
+    problems = status.get("rt_problems", "")
+    assert status.get("rt_gc") == gc, status
+    if "policy fifo priority 5 refused" in problems:  # no root / CAP_SYS_NICE on this machine
+        assert status["rt_policy"] == "other"
+    else:
+        assert (status["rt_policy"], status["rt_priority"]) == ("fifo", "5"), status
+    if "CPU affinity" not in problems:
+        assert status["rt_cpus"] == str(cpu), status
+    assert status["rt_mlock"] == ("false" if "memory lock refused" in problems else "true")
 
 
 def test_graph_is_as_documented(node_launcher, graph):
@@ -158,11 +181,24 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
     # 200 Hz: the three nodes, the launcher and this test share two cores in CI, with
     # whatever else the machine runs; at 500 Hz a doubly loaded CI machine starved the
     # controller often enough to trip the fail-safe on 8 % of the steps.
+    # With every real-time option (issue 18): plant and controller on separate cores where
+    # there are two, the plant's gc manual, the controller's Python's own.
     period, last_step = 5e-3, 2_000  # the 10 s `constant` maneuver
-    start_bench_nodes(node_launcher, "realtime", period=period)
+    cores = sorted(os.sched_getaffinity(0))
+    plant_cpu, controller_cpu = cores[0], cores[-1]
+    start_bench_nodes(
+        node_launcher,
+        "realtime",
+        period=period,
+        extra={
+            "plant_node": realtime_options(plant_cpu, "manual"),
+            "controller_node": realtime_options(controller_cpu, "default"),
+        },
+    )
     assert graph.wait_for_nodes(sorted(NODES), timeout=30)
     states: list[PlantState] = []
     plant_status: dict[str, str] = {}
+    controller_status: dict[str, str] = {}
     subscriptions = [
         graph.node.create_subscription(
             PlantState, NS + topics.PLANT_STATE, states.append, topics.BENCH_QOS
@@ -170,11 +206,18 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
         graph.node.create_subscription(
             DiagnosticArray,
             "/diagnostics",
-            lambda a: [
-                plant_status.update({kv.key: kv.value for kv in s.values})
-                for s in a.status
-                if s.name == "tirebench: plant"
-            ],
+            lambda a: (
+                [
+                    plant_status.update({kv.key: kv.value for kv in s.values})
+                    for s in a.status
+                    if s.name == "tirebench: plant"
+                ]
+                + [
+                    controller_status.update({kv.key: kv.value for kv in s.values})
+                    for s in a.status
+                    if s.name == "tirebench: controller"
+                ]
+            ),
             10,
         ),
     ]
@@ -207,6 +250,11 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
     # The plant ran on its wall-clock ticks (it records their lateness only in real time).
     assert plant_status.get("mode") == "realtime", plant_status
     assert int(plant_status["tick_lateness_samples"]) > 1000
+    check_realtime_applied(plant_status, plant_cpu, "manual")
+    check_realtime_applied(controller_status, controller_cpu, "default")
+    assert int(plant_status["rt_gc_collections"]) > 0  # collected off the path, during the run
+    assert controller_status["rt_gc_collections"] == "0"
+    assert plant_status["rt_demoted"] == "false"  # no loop overran its real-time budget
     # The attached nodes go on after the maneuver: the run is steps 0..last_step.
     steps = {s.step: s for s in states if s.step <= last_step}
     assert sorted(steps) == list(range(last_step + 1)), "reliable KEEP_ALL: every state arrives"

@@ -186,12 +186,22 @@ def checked_parameter_set(parameter_set: str):
 
 
 REALTIME_ROLES = ("plant", "trajectory", "controller")  # the control path: policy, mlock, gc
+# Under fifo/rr the recorder and the launcher run one priority below the control path: still
+# above every normal task, or the machine's other load starves them (measured: the launcher's
+# heartbeat went missing for 0.75 s and the nodes stopped on their lifeline).
+SUPPORT_ROLES = ("recorder", "launcher")
+
+
+def support_priority(c: LaunchConfig) -> int:
+    return max(c.rt_priority - 1, 1)
 
 
 def realtime_assignments(c: LaunchConfig, node: str) -> list[str]:
     """The real-time parameters (``rt_*``, :mod:`tirebench_plant.realtime`) of ``node``."""
     role = "plant" if node == "driver" else node
     own: list[str] = []
+    if role in SUPPORT_ROLES and c.rt_policy in ("fifo", "rr"):
+        own += [f"rt_policy:={c.rt_policy}", f"rt_priority:={support_priority(c)}"]
     if role in REALTIME_ROLES:
         if c.rt_policy:
             own += [f"rt_policy:={c.rt_policy}", f"rt_priority:={c.rt_priority}"]
@@ -460,19 +470,28 @@ class Launch:
                 f"started {spec.name}: {' '.join(command[:3])} ... (pid "
                 f"{self.processes[spec.name].process.pid})"
             )
-        self.apply_own_affinity()
+        self.apply_own_realtime()
 
-    def apply_own_affinity(self) -> None:
-        """``--cpu launcher=...``: this process only, after its children started (they
-        would inherit it)."""
-        cpus = self.config.cpu_layout.get("launcher")
-        if not cpus:
+    def apply_own_realtime(self) -> None:
+        """``--cpu launcher=...`` and, under fifo/rr, one priority below the control path:
+        this process only, after its children started (they would inherit it)."""
+        from tirebench_plant import realtime
+
+        c = self.config
+        policy = c.rt_policy if c.rt_policy in ("fifo", "rr") else ""
+        options = realtime.RealtimeOptions(
+            policy=policy,
+            priority=support_priority(c) if policy else 0,
+            cpus=c.cpu_layout.get("launcher", ()),
+        )
+        if options == realtime.RealtimeOptions():
             return
-        try:
-            os.sched_setaffinity(0, cpus)
-            self.say(f"launcher runs on CPU {'+'.join(map(str, cpus))}")
-        except OSError as error:
-            self.say(f"launcher CPU affinity {cpus} refused ({error}): kept all cores")
+        applied = realtime.apply(options)
+        self.say(
+            f"launcher: scheduling {applied.policy} {applied.priority}, CPU "
+            f"{'+'.join(map(str, applied.cpus))}"
+            + "".join(f"; {problem}" for problem in applied.problems)
+        )
 
     def check_processes(self) -> None:
         for name, process in self.processes.items():

@@ -119,7 +119,7 @@ OWN_PARAMETERS = (
     "observer",
     "observer_injection_gain",
     "observer_innovation_filter",
-) + node_runtime.LIFELINE_PARAMETERS
+) + node_runtime.RUNTIME_PARAMETERS
 
 #: Symbol, unit and allowed range of each gain (the rules of :mod:`tirebench_control.gains`).
 GAIN_DESCRIPTIONS: dict[str, tuple[str, _Range | None]] = {

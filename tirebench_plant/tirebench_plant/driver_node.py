@@ -99,7 +99,7 @@ OWN_PARAMETERS = (
     "link_timeout",
     "autostart",
     "publish_clock",
-) + node_runtime.LIFELINE_PARAMETERS
+) + node_runtime.RUNTIME_PARAMETERS
 LINK_DIAGNOSTIC_NAME = "tirebench: device link"
 
 

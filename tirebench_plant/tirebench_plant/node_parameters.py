@@ -372,10 +372,10 @@ def declare_friction_map(node: Node, prefix: str, friction: Any) -> None:
 
 def check_overrides_used(node: Node) -> None:
     """Every override names a declared parameter (a misspelt ``-p`` stops the node)."""
-    # The lifeline's two are declared by node_runtime.run_node once the node is built.
-    from tirebench_plant.node_runtime import LIFELINE_PARAMETERS
+    # The lifeline's and real-time ones are declared by node_runtime.run_node once it is built.
+    from tirebench_plant.node_runtime import RUNTIME_PARAMETERS
 
-    declared = set(node._parameters) | set(LIFELINE_PARAMETERS)
+    declared = set(node._parameters) | set(RUNTIME_PARAMETERS)
     unknown = [
         name
         for name in overrides(node)

@@ -113,6 +113,8 @@ def lifeline_values() -> dict[str, str]:
 _realtime_applied: realtime.Applied | None = None
 _gc = realtime.GarbageCollection("default")
 REALTIME_PARAMETERS = ("rt_policy", "rt_priority", "rt_cpus", "rt_mlock", "rt_gc", "rt_busy_wait")
+#: What :func:`run_node` declares on every node once it is built (lifeline, real time).
+RUNTIME_PARAMETERS = LIFELINE_PARAMETERS + REALTIME_PARAMETERS
 
 
 def realtime_values() -> dict[str, str]:

@@ -114,7 +114,7 @@ OWN_PARAMETERS = (
     "stateless_friction",
     "autostart",
     "identity_check",
-) + node_runtime.LIFELINE_PARAMETERS
+) + node_runtime.RUNTIME_PARAMETERS
 #: The safety limits a run may tighten (never loosen) and the rating each is bounded by.
 SAFETY_LIMITS = {
     "over_current_limit": "driver_current_rating",

@@ -65,7 +65,7 @@ OWN_PARAMETERS = (
     "maneuver_set",
     "control_period",
     "lookahead_steps",
-) + node_runtime.LIFELINE_PARAMETERS
+) + node_runtime.RUNTIME_PARAMETERS
 DEFAULT_LOOKAHEAD = {"lockstep": 20, "realtime": 50}
 REFERENCE_FIELDS = tuple(
     name
