@@ -290,21 +290,68 @@ def realtime(env: dict[str, str], run_dir: Path, maneuver: str, extra: Sequence[
         while process.poll() is None:
             graph.spin(0.1)
         output = process.stdout.read()
-    if process.returncode != 0 or not plant_values:
+    if process.returncode not in (0, 4) or not plant_values:  # 4: a run judged invalid
         return {"error": f"launch exited {process.returncode}", "output": output[-1500:]}
     steps = max(int(plant_values.get("steps_run", "0")), 1)
+
+    def figure(key: str) -> float | str:
+        # The hardware driver has no tick of its own (the device's) and no round-trip ring.
+        return float(plant_values[key]) if key in plant_values else "n/a (not reported)"
+
     return {
         "rate_hz": 1000,
-        "tick_lateness_p50_us": float(plant_values["tick_lateness_p50_us"]),
-        "tick_lateness_p99_us": float(plant_values["tick_lateness_p99_us"]),
-        "round_trip_p50_us": float(plant_values["round_trip_p50_us"]),
-        "round_trip_p99_us": float(plant_values["round_trip_p99_us"]),
+        "exit_status": process.returncode,
+        "launcher_summary": [
+            line for line in output.splitlines() if "run finished" in line or "INVALID" in line
+        ],
+        "tick_lateness_p50_us": figure("tick_lateness_p50_us"),
+        "tick_lateness_p99_us": figure("tick_lateness_p99_us"),
+        "round_trip_p50_us": figure("round_trip_p50_us"),
+        "round_trip_p99_us": figure("round_trip_p99_us"),
         "deadline_misses": int(plant_values["deadline_misses"]),
+        "timed_out_steps": int(plant_values["timed_out_steps"]),
+        "late_commands": int(plant_values["late_commands"]),
+        "steps_run": steps,
         "late_command_share": int(plant_values["late_commands"]) / steps,
         "timed_out_step_share": int(plant_values["timed_out_steps"]) / steps,
         "note": "from the plant's last /diagnostics (1 Hz), so the final second may be missing",
         "plant_applied": {k: plant_values.get(k, "n/a") for k in APPLIED_KEYS},
     }
+
+
+def hardware_path(
+    env: dict[str, str], tmp: str, maneuver: str, name: str, device: list[str], extra: list[str]
+) -> dict:
+    """``tirebench device-sim`` (default realtime pacing) + ``launch --plant driver`` at 1 kHz."""
+    tirebench = find_executable("tirebench_bringup", "tirebench", env)
+    link = Path(tmp, f"device-{name}")
+    simulator = subprocess.Popen(
+        [str(tirebench), "device-sim", "--link", str(link), "--duration", "300", *device],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while not link.exists() and time.monotonic() < deadline and simulator.poll() is None:
+            time.sleep(0.1)
+        result = realtime(
+            env,
+            Path(tmp, f"hardware-{name}"),
+            maneuver,
+            ["--plant", "driver", "--device", str(link), *extra],
+        )
+    finally:
+        simulator.terminate()
+        try:
+            out, _ = simulator.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            simulator.kill()
+            out, _ = simulator.communicate()
+    result["device_sim"] = [line for line in out.splitlines() if line.startswith("device-sim")]
+    result["device_arguments"] = " ".join(device)
+    return result
 
 
 def main() -> int:
@@ -319,6 +366,11 @@ def main() -> int:
         default="none,fifo,cpu,fifo_cpu,all",
         help=f"real-time option sets to compare (of {', '.join(RT_VARIANTS)}); "
         "each runs lockstep and real time",
+    )
+    parser.add_argument(
+        "--hardware",
+        action="store_true",
+        help="also the driver + device simulator path in real time, without and with options",
     )
     parser.add_argument(
         "--only-variants",
@@ -387,6 +439,19 @@ def main() -> int:
                     else realtime(
                         env, Path(tmp, f"realtime-{name}"), args.maneuver, RT_VARIANTS[name]
                     )
+                ),
+            }
+        if args.hardware:
+            fifo = RT_VARIANTS["fifo_cpu"]
+            results["hardware_path"] = {
+                "none": hardware_path(env, tmp, args.maneuver, "none", [], []),
+                "fifo_cpu": hardware_path(
+                    env,
+                    tmp,
+                    args.maneuver,
+                    "fifo_cpu",
+                    ["--rt-policy", "fifo", "--cpu", "0"],
+                    list(fifo),
                 ),
             }
         if args.only_variants:

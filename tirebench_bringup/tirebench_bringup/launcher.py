@@ -749,7 +749,8 @@ class Launch:
                     f"t = {stamp:7.3f} s  step {state.step}/{self.last_step}  "
                     f"({state.step / elapsed:,.0f} steps/s)  v = "
                     f"{state.roller_surface_speed:.3f} m/s  s = {state.slip_velocity:+.4f} "
-                    f"m/s  i = {state.current:.3f} A"
+                    f"m/s  i = {state.current:.3f} A  timeouts {state.timed_out_steps}"
+                    + self.realtime_health(state.step)
                 )
         monitor.wait_for_final_diagnostics(self.observer.spin)
         elapsed = time.monotonic() - started
@@ -763,6 +764,17 @@ class Launch:
             f"duplicate {final.duplicate_commands}"
         )
         self.report_command_sources(final)
+
+    def realtime_health(self, step: int) -> str:
+        """In real time, for the progress line: late share and deadline misses so far (from
+        the plant's newest /diagnostics, 1 Hz; n/a before the first)."""
+        if self.config.mode != "realtime" or self.monitor is None:
+            return ""
+        values = self.monitor.plant_values
+        if "late_commands" not in values:
+            return "  late n/a  misses n/a"
+        late = int(values["late_commands"])
+        return f"  late {late / max(step, 1):.1%}  misses {values.get('deadline_misses', 'n/a')}"
 
     def report_command_sources(self, final) -> None:
         """Name the command publishers when the plant rejected commands of another run or second

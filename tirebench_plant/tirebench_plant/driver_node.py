@@ -73,6 +73,7 @@ from tirebench_plant.node_parameters import (
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import ParameterError
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
+from tirebench_plant.timing import LatencyRing
 
 OWN_PARAMETERS = (
     "device",
@@ -383,6 +384,11 @@ class DriverNode(Node):
                 else "",
                 "host_paced": core.host_paced,
                 "control_period": core.period,
+                # Where a sample's time goes on the host (issue 18), µs percentiles.
+                **_timing_values("serial_write", link.write_time),
+                **_timing_values("frame_decode", link.decode_time),
+                **_timing_values("sample_estimate", self.supervisor.estimate_time),
+                **_timing_values("state_publish", self.supervisor.publish_time),
             }
         level = DiagnosticStatus.OK
         message = self.supervisor.state_message
@@ -403,6 +409,11 @@ class DriverNode(Node):
         array = DiagnosticArray(status=[plant, link_status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
+
+
+def _timing_values(name: str, ring: LatencyRing) -> dict[str, str]:
+    p50, p99 = ring.percentiles_us(50, 99)
+    return {f"{name}_p50_us": f"{p50:.1f}", f"{name}_p99_us": f"{p99:.1f}"}
 
 
 def run(node: DriverNode, waiter: MessageWaiter) -> None:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import serial
 
+from tirebench_plant.timing import LatencyRing
+
 from .protocol import (
     PROTOCOL_VERSION,
     AckPacket,
@@ -72,6 +74,9 @@ class DeviceLink:
         self.handshake_timeout = float(handshake_timeout)
         self.decoder = FrameDecoder(accept=Direction.DEVICE_TO_HOST)
         self.counters = LinkCounters()
+        # The serial path's own time (issue 18): one write, one read's decode [s].
+        self.write_time = LatencyRing(2_000)
+        self.decode_time = LatencyRing(2_000)
         self.info: InfoPacket | None = None
         self.last_error = ""
         self.last_receive_time = -float("inf")
@@ -174,7 +179,9 @@ class DeviceLink:
             if port is None:
                 raise LinkError(f"{self.path}: not connected")
             try:
+                began = time.perf_counter()
                 port.write(frame)
+                self.write_time.add(time.perf_counter() - began)
             except (serial.SerialException, OSError) as error:
                 self._fail(f"{self.path}: write failed: {error}")
             self.counters.frames_sent += 1
@@ -191,8 +198,10 @@ class DeviceLink:
         except (serial.SerialException, OSError, TypeError) as error:
             # TypeError: pyserial reading a port closed under it by another thread.
             self._fail(f"{self.path}: read failed (device gone?): {error}")
+        began = time.perf_counter()
         packets = self.decoder.feed(data) if data else []
         if packets:
+            self.decode_time.add(time.perf_counter() - began)
             self.last_receive_time = time.monotonic()
         return packets
 

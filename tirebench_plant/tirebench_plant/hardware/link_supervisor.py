@@ -27,6 +27,8 @@ import threading
 import time
 from collections.abc import Callable
 
+from tirebench_plant.timing import LatencyRing
+
 from .driver_core import DriverCore, PlantSample
 from .link import DeviceLink, LinkError
 from .protocol import ClearFaultsPacket, ConfigureFlags, ConfigurePacket, Fault, HeartbeatPacket
@@ -63,6 +65,9 @@ class LinkSupervisor:
         self.state = "disconnected"
         self.state_message = f"not yet connected to {link.path}"
         self.state_since = time.monotonic()
+        # Per sample (issue 18): the core's work (checks, estimator) and the publication [s].
+        self.estimate_time = LatencyRing(2_000)
+        self.publish_time = LatencyRing(2_000)
         self.error: BaseException | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -157,9 +162,13 @@ class LinkSupervisor:
                 continue
             now = time.monotonic()
             for packet in packets:
+                began = time.perf_counter()
                 sample = core.on_packet(packet, now)
                 if sample is not None:
+                    estimated = time.perf_counter()
+                    self.estimate_time.add(estimated - began)
                     self.on_sample(sample)
+                    self.publish_time.add(time.perf_counter() - estimated)
                     core.poll(now, sample_arrived=True)
             core.poll(time.monotonic())
             if now - link.last_receive_time > self.link_timeout:

@@ -1,0 +1,241 @@
+"""Where one lockstep step's and one real-time period's microseconds go (issue 18); JSON.
+
+The critical path of a lockstep step k, in order (plant → controller → plant):
+
+1. plant: PlantState k built and published, then /clock (after the state: off the path);
+2. controller: waits, takes PlantState k, computes the law, publishes MotorCommand k,
+   then ControllerState k (after the command: off the path);
+3. plant: waits, takes MotorCommand k, integrates one period;
+4. trajectory (in parallel, lookahead): takes /clock, publishes the Reference ahead.
+
+Each piece is timed here on its own, with the real message types, the bench QoS,
+and a subscriber of every topic in another process (so a publication does the
+work it does in a run: serialise, hand to DDS, deliver to a matched reader);
+the law and the integration with the `bench` set as the nodes run them.  The
+wake-ups are the remainder: the same run's ping-pong by hand (two processes,
+a reused wait set, as the nodes wait) minus its two publications and two takes.
+``sum_critical_us`` adds what lies on the path; the lockstep rate it implies
+is next to nothing else: compare it with bench_lockstep.py's measured rate.
+
+Usage: python bench/profile_step.py [--samples 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+TOPICS = ("plant_state", "clock", "motor_command", "controller_state", "reference")
+
+
+def subscriber_role(seconds: float) -> None:
+    """The peer: one subscriber of every topic, taking and dropping what comes."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
+    from tirebench_plant.topics import BENCH_QOS
+
+    rclpy.init()
+    node = Node("profile_step_peer")
+    types = (PlantState, Clock, MotorCommand, ControllerState, Reference)
+    for topic, kind in zip(TOPICS, types, strict=True):
+        node.create_subscription(kind, f"/profile_step/{topic}", lambda _m: None, BENCH_QOS)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+    rclpy.try_shutdown()
+
+
+def per_call_us(function: Callable[[], object], samples: int) -> dict[str, float]:
+    """Median and p99 of ``samples`` calls [µs] (wall clock: what the path waits for)."""
+    times = []
+    for _ in range(samples):
+        began = time.perf_counter()
+        function()
+        times.append((time.perf_counter() - began) * 1e6)
+    times.sort()
+    return {"p50_us": statistics.median(times), "p99_us": times[int(0.99 * (len(times) - 1))]}
+
+
+def profile(samples: int, env: dict[str, str]) -> dict:
+    import rclpy
+    from bench_controller import recorded_inputs
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    from tirebench_control.comparison import controller_map, parameter_set
+    from tirebench_control.controller_factory import build_controller
+    from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
+    from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
+    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_plant.simulator import BenchSimulator
+    from tirebench_plant.topics import BENCH_QOS
+
+    peer = subprocess.Popen(
+        [sys.executable, __file__, "--role", "peer", "--seconds", "120"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        rclpy.init()
+        node = Node("profile_step")
+        types = (PlantState, Clock, MotorCommand, ControllerState, Reference)
+        publishers = {
+            t: node.create_publisher(k, f"/profile_step/{t}", BENCH_QOS)
+            for t, k in zip(TOPICS, types, strict=True)
+        }
+        # This process reads its own states and commands back (a take with a message ready).
+        group = ManualTakeGroup()
+        own = {
+            t: node.create_subscription(
+                k, f"/profile_step/{t}", lambda _m: None, BENCH_QOS, callback_group=group
+            )
+            for t, k in (("plant_state", PlantState), ("motor_command", MotorCommand))
+        }
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and any(
+            p.get_subscription_count() < 1 for p in publishers.values()
+        ):
+            time.sleep(0.05)
+        matched = all(p.get_subscription_count() >= 1 for p in publishers.values())
+        time.sleep(1.0)
+        messages = {
+            "plant_state": PlantState(step=1, tire_speed=68.7, roller_speed=22.2, current=0.75),
+            "clock": Clock(),
+            "motor_command": MotorCommand(step=1, voltage=1.0),
+            "controller_state": ControllerState(step=1),
+            "reference": Reference(step=1),
+        }
+        result: dict = {"peer_matched": matched, "publish": {}, "take": {}}
+        for topic, publisher in publishers.items():
+            message = messages[topic]
+            result["publish"][topic] = per_call_us(
+                lambda p=publisher, m=message: p.publish(m), samples
+            )
+        waiter = MessageWaiter(node, list(own.values()))
+        for topic, subscription in own.items():
+            publisher, message = publishers[topic], messages[topic]
+
+            def take(s=subscription, p=publisher, m=message) -> None:
+                p.publish(m)
+                waiter.wait(0.1)
+                MessageWaiter.take(s)
+
+            both = per_call_us(take, samples)
+            alone = result["publish"][topic]
+            result["take"][topic] = {
+                "publish_wait_take_p50_us": both["p50_us"],
+                "wait_and_take_p50_us": both["p50_us"] - alone["p50_us"],
+            }
+        waiter.destroy()
+        rclpy.try_shutdown()
+    finally:
+        peer.kill()
+        peer.wait()
+    params = load_parameter_set("bench")
+    simulator = BenchSimulator(params)
+    simulator.reset(tire_speed=68.7, roller_speed=22.2, current=0.75)
+    result["plant_integration"] = per_call_us(lambda: simulator.step(1.0, 1e-3), samples)
+    measurements, references, _spec = recorded_inputs(samples)
+    controller = build_controller(
+        "backstepping", parameter_set("bench"), controller_map("bench", "plant")
+    )
+    pairs = iter(list(zip(measurements, references, strict=True)) * 2)
+    result["control_law"] = per_call_us(lambda: controller.compute(*next(pairs)), samples)
+    return result
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--samples", type=int, default=2000)
+    parser.add_argument("--role", choices=("peer",), help=argparse.SUPPRESS)
+    parser.add_argument("--seconds", type=float, default=120, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.role:
+        subscriber_role(args.seconds)
+        return 0
+    from bench_lockstep import ping_pong
+
+    from tirebench_bringup.ros_environment import claim_domain_id, ros_environment
+
+    claim = claim_domain_id()
+    env = ros_environment(claim.domain_id)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    load_start = os.getloadavg()
+    parts = profile(args.samples, env)
+    round_trips = ping_pong(env, 3.0, True)
+    claim.release()
+    publish = {t: v["p50_us"] for t, v in parts["publish"].items()}
+    take = {t: v["wait_and_take_p50_us"] for t, v in parts["take"].items()}
+    ping_pong_us = 1e6 / round_trips
+    # A ping-pong round trip = 2 publications + 2 wait-and-takes (+ its own small loop).
+    wake_remainder = ping_pong_us - publish["plant_state"] - publish["motor_command"]
+    critical = {
+        "plant: publish PlantState": publish["plant_state"],
+        "controller: wait + take PlantState": take["plant_state"],
+        "controller: control law (backstepping)": parts["control_law"]["p50_us"],
+        "controller: publish MotorCommand": publish["motor_command"],
+        "plant: wait + take MotorCommand": take["motor_command"],
+        "plant: integrate one period (bench, lugre_distributed N = 50)": parts["plant_integration"][
+            "p50_us"
+        ],
+    }
+    off_path = {
+        "plant: publish /clock (after the state)": publish["clock"],
+        "controller: publish ControllerState (after the command)": publish["controller_state"],
+        "trajectory: publish Reference (lookahead, in parallel)": publish["reference"],
+    }
+    total = sum(critical.values())
+    print(
+        json.dumps(
+            {
+                "benchmark": "one lockstep step's critical path, piece by piece (median µs)",
+                "parameter_set": "bench (K_f != K_m: motor model not energy-conserving)",
+                "cpu_count": os.cpu_count(),
+                "load_average": [load_start, os.getloadavg()],
+                "note": "a shared 2-core machine: other sessions ran; medians of "
+                f"{args.samples} calls each",
+                "critical_path_us": critical,
+                "sum_critical_us": total,
+                "implied_steps_per_second": 1e6 / total,
+                "off_path_us": off_path,
+                "ping_pong_by_hand_round_trips_per_second": round_trips,
+                "ping_pong_round_trip_us": ping_pong_us,
+                "ping_pong_wake_ups_and_takes_us": wake_remainder,
+                "real_time_period": {
+                    "note": "in real time the same pieces run once per 1 ms tick; the plant's "
+                    "tick spins ≤ rt_busy_wait (100 µs) before the deadline, then publishes "
+                    "PlantState and integrates the next period with the newest command",
+                    "plant_work_per_tick_us": publish["plant_state"]
+                    + publish["clock"]
+                    + take["motor_command"]
+                    + parts["plant_integration"]["p50_us"],
+                    "controller_answer_us": take["plant_state"]
+                    + parts["control_law"]["p50_us"]
+                    + publish["motor_command"],
+                },
+                "raw": parts,
+            },
+            indent=2,
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
