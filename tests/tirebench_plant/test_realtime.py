@@ -255,3 +255,18 @@ def test_manual_gc_freezes_start_up_and_collects_only_when_asked():
         if not was_enabled:
             gc.disable()
     assert gc.isenabled() == was_enabled and gc.get_freeze_count() == 0
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--rt-policy", "fifo", "--rt-priority", "0"], "outside 1–99"),
+        (["--busy-wait", "0.001"], "outside 0–200 µs"),
+        (["--cpu", "x"], "not a core number"),
+    ],
+)
+def test_device_simulator_refuses_bad_real_time_options(capsys, argv, message):
+    from tirebench_plant.hardware.device_simulator import main
+
+    assert main([*argv, "--duration", "0.1"]) == 2  # before any pty is made
+    assert message in capsys.readouterr().err

@@ -152,6 +152,19 @@ def test_driver_publishes_plant_state_applies_commands_and_obeys_the_emergency_s
         assert graph.wait_for(lambda: len(side.states) >= 150, 20.0), driver.log_text()[-3000:]
         plant = side.wait_status("tirebench: plant", lambda s: s.message == "running", 5.0)
         link_status = side.wait_status("tirebench: device link", lambda s: True, 5.0)
+        # The host's serial path is timed (issue 18): once samples and commands went through,
+        # each part has its percentiles (NaN = nothing timed yet).
+        timed = ("serial_write", "frame_decode", "sample_estimate", "state_publish")
+        timing = values(
+            side.wait_status(
+                "tirebench: device link",
+                lambda s: all(values(s).get(f"{n}_p50_us", "nan") != "nan" for n in timed),
+                5.0,
+            )
+        )
+        for name in timed:
+            p50, p99 = float(timing[f"{name}_p50_us"]), float(timing[f"{name}_p99_us"])
+            assert 0.0 < p50 <= p99, (name, p50, p99)
         truth = device_truth(simulator)
         states = list(side.states)
         # The e-stop: 0 V at once and on every sample while latched, whatever is commanded.
