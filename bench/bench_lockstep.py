@@ -130,14 +130,23 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
     rclpy.try_shutdown()
 
 
-def ping_pong(env: dict[str, str], seconds: float, by_hand: bool) -> float:
+def _fifo() -> None:
+    """In the child before exec: SCHED_FIFO 10, the priority the bench variants use."""
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+
+
+def ping_pong(env: dict[str, str], seconds: float, by_hand: bool, fifo: bool = False) -> float:
+    """Round trips per second; ``fifo``: both sides under SCHED_FIFO 10 (the fair baseline
+    of the fifo variants)."""
     args = [sys.executable, __file__, "--role"]
     flag = ["--by-hand"] if by_hand else []
+    before_exec = _fifo if fifo else None
     pong = subprocess.Popen(
         args + ["pong", "--pingpong-seconds", str(seconds), *flag],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        preexec_fn=before_exec,
     )
     try:
         ping = subprocess.run(
@@ -146,6 +155,7 @@ def ping_pong(env: dict[str, str], seconds: float, by_hand: bool) -> float:
             capture_output=True,
             text=True,
             timeout=120,
+            preexec_fn=before_exec,
         )
     finally:
         pong.kill()
@@ -418,6 +428,12 @@ def main() -> int:
             env, args.pingpong_seconds, True
         )
         results["lockstep"] = launch(env, Path(tmp, "lockstep"), "--maneuver", args.maneuver)
+        try:
+            results["ping_pong_by_hand_fifo_round_trips_per_second"] = ping_pong(
+                env, args.pingpong_seconds, True, fifo=True
+            )
+        except (OSError, subprocess.SubprocessError, ValueError) as error:
+            results["ping_pong_by_hand_fifo_round_trips_per_second"] = f"n/a: {error}"
         variants = [v.strip() for v in args.variants.split(",") if v.strip()]
         if unknown := [v for v in variants if v not in RT_VARIANTS]:
             parser.error(f"--variants {unknown}: allowed are {', '.join(RT_VARIANTS)}")
@@ -430,6 +446,9 @@ def main() -> int:
                 lock["over_ping_pong_by_hand"] = (
                     lock["steps_per_second"] / results["ping_pong_by_hand_round_trips_per_second"]
                 )
+                fifo_rate = results["ping_pong_by_hand_fifo_round_trips_per_second"]
+                if isinstance(fifo_rate, float) and "fifo" in RT_VARIANTS[name]:
+                    lock["over_ping_pong_by_hand_fifo"] = lock["steps_per_second"] / fifo_rate
             results["options"][name] = {
                 "arguments": " ".join(RT_VARIANTS[name]),
                 "lockstep": lock,
