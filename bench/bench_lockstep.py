@@ -21,9 +21,15 @@ noisy machine:
   check), which a loaded machine's run-to-run noise cannot hide;
 - ``realtime``: the same maneuver in real-time mode at 1 kHz — tick lateness
   and command round trip (p50/p99, from the plant's /diagnostics), share of
-  late commands and of timed-out steps.
+  late commands and of timed-out steps;
+- ``options``: lockstep and real time again under each set of real-time
+  options (``RT_VARIANTS``: scheduling policy, CPU layout, memory lock, gc
+  mode — issue 18), next to the same run's ``none`` and ping-pong by hand,
+  with what the plant reported as applied.
 
-Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3] [--identity-pairs 2]
+Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3]
+                                       [--identity-pairs 2]
+        python bench/bench_lockstep.py --only-variants [--variants none,fifo,all]
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from tirebench_bringup.node_process import find_executable
@@ -123,14 +130,23 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
     rclpy.try_shutdown()
 
 
-def ping_pong(env: dict[str, str], seconds: float, by_hand: bool) -> float:
+def _fifo() -> None:
+    """In the child before exec: SCHED_FIFO 10, the priority the bench variants use."""
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+
+
+def ping_pong(env: dict[str, str], seconds: float, by_hand: bool, fifo: bool = False) -> float:
+    """Round trips per second; ``fifo``: both sides under SCHED_FIFO 10 (the fair baseline
+    of the fifo variants)."""
     args = [sys.executable, __file__, "--role"]
     flag = ["--by-hand"] if by_hand else []
+    before_exec = _fifo if fifo else None
     pong = subprocess.Popen(
         args + ["pong", "--pingpong-seconds", str(seconds), *flag],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        preexec_fn=before_exec,
     )
     try:
         ping = subprocess.run(
@@ -139,6 +155,7 @@ def ping_pong(env: dict[str, str], seconds: float, by_hand: bool) -> float:
             capture_output=True,
             text=True,
             timeout=120,
+            preexec_fn=before_exec,
         )
     finally:
         pong.kill()
@@ -217,7 +234,33 @@ def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int
     return result
 
 
-def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
+# The real-time option sets measured side by side (tirebench_plant.realtime; `tirebench
+# launch --help`).  "none" is the same run's baseline.  On 2 cores the layout puts the plant
+# alone on core 0 and trajectory + controller on core 1 (the recorder, when on, with the plant).
+RT_VARIANTS: dict[str, list[str]] = {
+    "none": [],
+    "fifo": ["--rt-policy", "fifo"],
+    "cpu": ["--cpu", "plant=0,trajectory=1,controller=1,recorder=0,launcher=0"],
+    "fifo_cpu": [
+        "--rt-policy",
+        "fifo",
+        "--cpu",
+        "plant=0,trajectory=1,controller=1,recorder=0,launcher=0",
+    ],
+    "all": [
+        "--rt-policy",
+        "fifo",
+        "--cpu",
+        "plant=0,trajectory=1,controller=1,recorder=0,launcher=0",
+        "--mlock",
+        "--gc",
+        "manual",
+    ],
+}
+APPLIED_KEYS = ("rt_policy", "rt_priority", "rt_cpus", "rt_mlock", "rt_gc", "rt_problems")
+
+
+def realtime(env: dict[str, str], run_dir: Path, maneuver: str, extra: Sequence[str] = ()) -> dict:
     """A real-time run; the plant's timing figures from its last /diagnostics."""
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -247,6 +290,7 @@ def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
                 maneuver,
                 "--run-dir",
                 str(run_dir),
+                *extra,
             ],
             env=env,
             stdout=subprocess.PIPE,
@@ -256,20 +300,68 @@ def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
         while process.poll() is None:
             graph.spin(0.1)
         output = process.stdout.read()
-    if process.returncode != 0 or not plant_values:
+    if process.returncode not in (0, 4) or not plant_values:  # 4: a run judged invalid
         return {"error": f"launch exited {process.returncode}", "output": output[-1500:]}
     steps = max(int(plant_values.get("steps_run", "0")), 1)
+
+    def figure(key: str) -> float | str:
+        # The hardware driver has no tick of its own (the device's) and no round-trip ring.
+        return float(plant_values[key]) if key in plant_values else "n/a (not reported)"
+
     return {
         "rate_hz": 1000,
-        "tick_lateness_p50_us": float(plant_values["tick_lateness_p50_us"]),
-        "tick_lateness_p99_us": float(plant_values["tick_lateness_p99_us"]),
-        "round_trip_p50_us": float(plant_values["round_trip_p50_us"]),
-        "round_trip_p99_us": float(plant_values["round_trip_p99_us"]),
+        "exit_status": process.returncode,
+        "launcher_summary": [
+            line for line in output.splitlines() if "run finished" in line or "INVALID" in line
+        ],
+        "tick_lateness_p50_us": figure("tick_lateness_p50_us"),
+        "tick_lateness_p99_us": figure("tick_lateness_p99_us"),
+        "round_trip_p50_us": figure("round_trip_p50_us"),
+        "round_trip_p99_us": figure("round_trip_p99_us"),
         "deadline_misses": int(plant_values["deadline_misses"]),
+        "timed_out_steps": int(plant_values["timed_out_steps"]),
+        "late_commands": int(plant_values["late_commands"]),
+        "steps_run": steps,
         "late_command_share": int(plant_values["late_commands"]) / steps,
         "timed_out_step_share": int(plant_values["timed_out_steps"]) / steps,
         "note": "from the plant's last /diagnostics (1 Hz), so the final second may be missing",
+        "plant_applied": {k: plant_values.get(k, "n/a") for k in APPLIED_KEYS},
     }
+
+
+def hardware_path(
+    env: dict[str, str], tmp: str, maneuver: str, name: str, device: list[str], extra: list[str]
+) -> dict:
+    """``tirebench device-sim`` (default realtime pacing) + ``launch --plant driver`` at 1 kHz."""
+    tirebench = find_executable("tirebench_bringup", "tirebench", env)
+    link = Path(tmp, f"device-{name}")
+    simulator = subprocess.Popen(
+        [str(tirebench), "device-sim", "--link", str(link), "--duration", "300", *device],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while not link.exists() and time.monotonic() < deadline and simulator.poll() is None:
+            time.sleep(0.1)
+        result = realtime(
+            env,
+            Path(tmp, f"hardware-{name}"),
+            maneuver,
+            ["--plant", "driver", "--device", str(link), *extra],
+        )
+    finally:
+        simulator.terminate()
+        try:
+            out, _ = simulator.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            simulator.kill()
+            out, _ = simulator.communicate()
+    result["device_sim"] = [line for line in out.splitlines() if line.startswith("device-sim")]
+    result["device_arguments"] = " ".join(device)
+    return result
 
 
 def main() -> int:
@@ -279,6 +371,22 @@ def main() -> int:
     parser.add_argument("--role", choices=("ping", "pong"), help=argparse.SUPPRESS)
     parser.add_argument("--by-hand", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--skip-realtime", action="store_true")
+    parser.add_argument(
+        "--variants",
+        default="none,fifo,cpu,fifo_cpu,all",
+        help=f"real-time option sets to compare (of {', '.join(RT_VARIANTS)}); "
+        "each runs lockstep and real time",
+    )
+    parser.add_argument(
+        "--hardware",
+        action="store_true",
+        help="also the driver + device simulator path in real time, without and with options",
+    )
+    parser.add_argument(
+        "--only-variants",
+        action="store_true",
+        help="only ping-pong by hand and the option variants (no identity A/B, no recording)",
+    )
     parser.add_argument(
         "--identity-pairs",
         type=int,
@@ -320,6 +428,56 @@ def main() -> int:
             env, args.pingpong_seconds, True
         )
         results["lockstep"] = launch(env, Path(tmp, "lockstep"), "--maneuver", args.maneuver)
+        try:
+            results["ping_pong_by_hand_fifo_round_trips_per_second"] = ping_pong(
+                env, args.pingpong_seconds, True, fifo=True
+            )
+        except (OSError, subprocess.SubprocessError, ValueError) as error:
+            results["ping_pong_by_hand_fifo_round_trips_per_second"] = f"n/a: {error}"
+        variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+        if unknown := [v for v in variants if v not in RT_VARIANTS]:
+            parser.error(f"--variants {unknown}: allowed are {', '.join(RT_VARIANTS)}")
+        results["options"] = {}
+        for name in variants:
+            lock = launch(
+                env, Path(tmp, f"lockstep-{name}"), "--maneuver", args.maneuver, *RT_VARIANTS[name]
+            )
+            if "steps_per_second" in lock:
+                lock["over_ping_pong_by_hand"] = (
+                    lock["steps_per_second"] / results["ping_pong_by_hand_round_trips_per_second"]
+                )
+                fifo_rate = results["ping_pong_by_hand_fifo_round_trips_per_second"]
+                if isinstance(fifo_rate, float) and "fifo" in RT_VARIANTS[name]:
+                    lock["over_ping_pong_by_hand_fifo"] = lock["steps_per_second"] / fifo_rate
+            results["options"][name] = {
+                "arguments": " ".join(RT_VARIANTS[name]),
+                "lockstep": lock,
+                "realtime": (
+                    {"skipped": "--skip-realtime"}
+                    if args.skip_realtime
+                    else realtime(
+                        env, Path(tmp, f"realtime-{name}"), args.maneuver, RT_VARIANTS[name]
+                    )
+                ),
+            }
+        if args.hardware:
+            fifo = RT_VARIANTS["fifo_cpu"]
+            results["hardware_path"] = {
+                "none": hardware_path(env, tmp, args.maneuver, "none", [], []),
+                "fifo_cpu": hardware_path(
+                    env,
+                    tmp,
+                    args.maneuver,
+                    "fifo_cpu",
+                    ["--rt-policy", "fifo", "--cpu", "0"],
+                    list(fifo),
+                ),
+            }
+        if args.only_variants:
+            results["load_average_at_end"] = os.getloadavg()
+            claim.release()
+            print(json.dumps(results, indent=2))
+            return 0
         try:
             find_executable("tirebench_bringup", "recorder_node", env)
             results["lockstep_recording"] = launch(

@@ -128,6 +128,13 @@ class LaunchConfig:
     live_rate: float = 0.0  # [Hz] decimation of the live view; 0 = full rate
     live_wait: float = 0.0  # [s] wait this long for a viewer before the run starts
     max_share: float = DEFAULT_MAX_SHARE  # late/clipped commands above this share of steps: invalid
+    # Real-time options (tirebench_plant.realtime): policy and priority, memory lock and gc
+    # mode for plant, trajectory and controller; cores per role ("launcher" = this process).
+    rt_policy: str = ""  # '' = as started | other | fifo | rr
+    rt_priority: int = 0
+    cpu_layout: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    mlock: bool = False
+    gc_mode: str = "default"
 
 
 @dataclass(frozen=True)
@@ -179,8 +186,41 @@ def checked_parameter_set(parameter_set: str):
         raise LaunchError(f"--params {parameter_set!r}: {error.one_line()}", EXIT_USAGE) from None
 
 
+REALTIME_ROLES = ("plant", "trajectory", "controller")  # the control path: policy, mlock, gc
+# Under fifo/rr the recorder and the launcher run one priority below the control path: still
+# above every normal task, or the machine's other load starves them (measured: the launcher's
+# heartbeat went missing for 0.75 s and the nodes stopped on their lifeline).
+SUPPORT_ROLES = ("recorder", "launcher")
+
+
+def support_priority(c: LaunchConfig) -> int:
+    return max(c.rt_priority - 1, 1)
+
+
+def realtime_assignments(c: LaunchConfig, node: str) -> list[str]:
+    """The real-time parameters (``rt_*``, :mod:`tirebench_plant.realtime`) of ``node``."""
+    role = "plant" if node == "driver" else node
+    own: list[str] = []
+    if role in SUPPORT_ROLES and c.rt_policy in ("fifo", "rr"):
+        own += [f"rt_policy:={c.rt_policy}", f"rt_priority:={support_priority(c)}"]
+    if role in REALTIME_ROLES:
+        if c.rt_policy:
+            own += [f"rt_policy:={c.rt_policy}", f"rt_priority:={c.rt_priority}"]
+        if c.mlock:
+            own.append("rt_mlock:=true")
+        if c.gc_mode != "default":
+            own.append(f"rt_gc:={c.gc_mode}")
+    if c.cpu_layout.get(role):
+        own.append(f"rt_cpus:={yaml_string('+'.join(map(str, c.cpu_layout[role])))}")
+    return own
+
+
 def launcher_assignments(c: LaunchConfig, node: str, params_file: Path) -> list[str]:
     """The ``name:=value`` parameters the launcher itself gives ``node`` (before ``--set``)."""
+    return _own_assignments(c, node, params_file) + realtime_assignments(c, node)
+
+
+def _own_assignments(c: LaunchConfig, node: str, params_file: Path) -> list[str]:
     period = f"control_period:={c.control_period!r}"
     if node == "driver":
         return [f"device:={yaml_string(c.device)}"] if c.device else []
@@ -431,6 +471,28 @@ class Launch:
                 f"started {spec.name}: {' '.join(command[:3])} ... (pid "
                 f"{self.processes[spec.name].process.pid})"
             )
+        self.apply_own_realtime()
+
+    def apply_own_realtime(self) -> None:
+        """``--cpu launcher=...`` and, under fifo/rr, one priority below the control path:
+        this process only, after its children started (they would inherit it)."""
+        from tirebench_plant import realtime
+
+        c = self.config
+        policy = c.rt_policy if c.rt_policy in ("fifo", "rr") else ""
+        options = realtime.RealtimeOptions(
+            policy=policy,
+            priority=support_priority(c) if policy else 0,
+            cpus=c.cpu_layout.get("launcher", ()),
+        )
+        if options == realtime.RealtimeOptions():
+            return
+        applied = realtime.apply(options)
+        self.say(
+            f"launcher: scheduling {applied.policy} {applied.priority}, CPU "
+            f"{'+'.join(map(str, applied.cpus))}"
+            + "".join(f"; {problem}" for problem in applied.problems)
+        )
 
     def check_processes(self) -> None:
         for name, process in self.processes.items():
@@ -688,7 +750,8 @@ class Launch:
                     f"t = {stamp:7.3f} s  step {state.step}/{self.last_step}  "
                     f"({state.step / elapsed:,.0f} steps/s)  v = "
                     f"{state.roller_surface_speed:.3f} m/s  s = {state.slip_velocity:+.4f} "
-                    f"m/s  i = {state.current:.3f} A"
+                    f"m/s  i = {state.current:.3f} A  timeouts {state.timed_out_steps}"
+                    + self.realtime_health(state.step)
                 )
         monitor.wait_for_final_diagnostics(self.observer.spin)
         elapsed = time.monotonic() - started
@@ -702,6 +765,17 @@ class Launch:
             f"duplicate {final.duplicate_commands}"
         )
         self.report_command_sources(final)
+
+    def realtime_health(self, step: int) -> str:
+        """In real time, for the progress line: late share and deadline misses so far (from
+        the plant's newest /diagnostics, 1 Hz; n/a before the first)."""
+        if self.config.mode != "realtime" or self.monitor is None:
+            return ""
+        values = self.monitor.plant_values
+        if "late_commands" not in values:
+            return "  late n/a  misses n/a"
+        late = int(values["late_commands"])
+        return f"  late {late / max(step, 1):.1%}  misses {values.get('deadline_misses', 'n/a')}"
 
     def report_command_sources(self, final) -> None:
         """Name the command publishers when the plant rejected commands of another run or second
@@ -1069,6 +1143,37 @@ def build_parser() -> argparse.ArgumentParser:
         "message always does",
     )
     parser.add_argument(
+        "--rt-policy",
+        choices=("other", "fifo", "rr"),
+        help="scheduling policy of plant, trajectory and controller (default: as started); "
+        "fifo/rr need root or CAP_SYS_NICE, refused ones are reported on /diagnostics",
+    )
+    parser.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="1-99",
+        help="priority with --rt-policy fifo|rr (default 10)",
+    )
+    parser.add_argument(
+        "--cpu",
+        default="",
+        metavar="ROLE=CPUS,...",
+        help="cores per process, e.g. plant=0,controller=1,trajectory=1,recorder=0 "
+        "(roles plant, trajectory, controller, recorder, live_view, launcher)",
+    )
+    parser.add_argument(
+        "--mlock",
+        action="store_true",
+        help="plant, trajectory and controller lock their memory (mlockall)",
+    )
+    parser.add_argument(
+        "--gc",
+        choices=("default", "manual"),
+        default="default",
+        help="garbage collector of plant, trajectory and controller: manual = start-up "
+        "heap frozen, young collections only off the answer's path (default: Python's own)",
+    )
+    parser.add_argument(
         "--no-ros2-cli",
         action="store_true",
         help="run the installed executables directly even if ros2 is on PATH",
@@ -1091,9 +1196,30 @@ def _live_options(args: argparse.Namespace) -> tuple[tuple[str, int] | None, flo
         raise LaunchError(str(error), EXIT_USAGE) from None
 
 
+def _realtime_options(args: argparse.Namespace) -> tuple[str, int, dict[str, tuple[int, ...]]]:
+    """(policy, priority, cpu layout) checked as the nodes will check them."""
+    from tirebench_plant.realtime import RealtimeOptionError, RealtimeOptions, parse_cpu_layout
+
+    policy = args.rt_policy or ""
+    priority = args.rt_priority
+    if priority is None:
+        priority = 10 if policy in ("fifo", "rr") else 0
+    try:
+        RealtimeOptions(policy=policy, priority=priority)
+        return policy, priority, parse_cpu_layout(args.cpu)
+    except RealtimeOptionError as error:
+        raise LaunchError(str(error), EXIT_USAGE) from None
+
+
 def config_from_args(args: argparse.Namespace) -> LaunchConfig:
     live, live_rate = _live_options(args)
+    rt_policy, rt_priority, cpu_layout = _realtime_options(args)
     return LaunchConfig(
+        rt_policy=rt_policy,
+        rt_priority=rt_priority,
+        cpu_layout=cpu_layout,
+        mlock=args.mlock,
+        gc_mode=args.gc,
         maneuver=args.maneuver,
         maneuver_set=args.maneuver_set,
         parameter_set=args.params,

@@ -120,7 +120,7 @@ OWN_PARAMETERS = (
     "observer",
     "observer_injection_gain",
     "observer_innovation_filter",
-) + node_runtime.LIFELINE_PARAMETERS
+) + node_runtime.RUNTIME_PARAMETERS
 
 #: Symbol, unit and allowed range of each gain (the rules of :mod:`tirebench_control.gains`).
 GAIN_DESCRIPTIONS: dict[str, tuple[str, _Range | None]] = {
@@ -562,6 +562,7 @@ class ControllerNode(Node):
                 "foreign_references": self.foreign_references,
                 "foreign_states": self.foreign_states,
                 **node_runtime.lifeline_values(),
+                **node_runtime.realtime_values(),
             },
         )
         self.diagnostics.publish(status)

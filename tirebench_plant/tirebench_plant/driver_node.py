@@ -73,6 +73,7 @@ from tirebench_plant.hardware.link_supervisor import LinkSupervisor
 from tirebench_plant.hardware.protocol import Fault
 from tirebench_plant.parameters import ParameterError
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
+from tirebench_plant.timing import LatencyRing
 
 OWN_PARAMETERS = (
     "device",
@@ -99,7 +100,7 @@ OWN_PARAMETERS = (
     "link_timeout",
     "autostart",
     "publish_clock",
-) + node_runtime.LIFELINE_PARAMETERS
+) + node_runtime.RUNTIME_PARAMETERS
 LINK_DIAGNOSTIC_NAME = "tirebench: device link"
 
 
@@ -309,6 +310,7 @@ class DriverNode(Node):
                 "run_id": f"{self.run_id:016x}",
                 "foreign_commands": self.foreign_commands,
                 **node_runtime.lifeline_values(),
+                **node_runtime.realtime_values(),
                 "mode": "hardware",
                 "step": core.last_step if core.last_step is not None else 0,
                 "steps_run": driver.samples_published,
@@ -363,6 +365,11 @@ class DriverNode(Node):
                 else "",
                 "host_paced": core.host_paced,
                 "control_period": core.period,
+                # Where a sample's time goes on the host (issue 18), µs percentiles.
+                **_timing_values("serial_write", link.write_time),
+                **_timing_values("frame_decode", link.decode_time),
+                **_timing_values("sample_estimate", self.supervisor.estimate_time),
+                **_timing_values("state_publish", self.supervisor.publish_time),
             }
         level = diagnostics.OK
         message = self.supervisor.state_message
@@ -381,6 +388,11 @@ class DriverNode(Node):
             values=link_values,
         )
         self.diagnostics.publish(plant, link_status)
+
+
+def _timing_values(name: str, ring: LatencyRing) -> dict[str, str]:
+    p50, p99 = ring.percentiles_us(50, 99)
+    return {f"{name}_p50_us": f"{p50:.1f}", f"{name}_p99_us": f"{p99:.1f}"}
 
 
 def run(node: DriverNode, waiter: MessageWaiter) -> None:

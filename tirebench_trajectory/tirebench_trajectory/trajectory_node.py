@@ -65,7 +65,7 @@ OWN_PARAMETERS = (
     "maneuver_set",
     "control_period",
     "lookahead_steps",
-) + node_runtime.LIFELINE_PARAMETERS
+) + node_runtime.RUNTIME_PARAMETERS
 DEFAULT_LOOKAHEAD = {"lockstep": 20, "realtime": 50}
 REFERENCE_FIELDS = tuple(
     name
@@ -240,6 +240,7 @@ class TrajectoryNode(Node):
                 "lookahead_steps": self.lookahead,
                 "run_id": f"{self.run_id:016x}",
                 **node_runtime.lifeline_values(),
+                **node_runtime.realtime_values(),
             },
         )
         self.diagnostics.publish(status)
