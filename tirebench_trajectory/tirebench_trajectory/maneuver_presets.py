@@ -29,9 +29,20 @@ constant   value
 ramp       start, end, acceleration (or rate), start_time, [blend_time]
 polyline   times, values, [blend_time]
 sinusoid   mean, amplitude, frequency, [phase]
-csv        file (relative to the maneuver file), [smoothing_rms],
-           [max_time_step]
+csv        file (relative to the maneuver file), [fit], [max_time_step],
+           [smoothing_rms], [point_tolerance] (the last two: smoothing spline)
 =========  ==============================================================
+
+A ``csv`` profile reads two columns, time [s] then the value (speed [m/s],
+slip ratio, slip velocity [m/s]), an optional header naming them
+(``time,speed``), ``#`` comments and blank lines skipped; times strictly
+increasing without gaps (no step longer than ``max_time_step``, default 5 ×
+the median step).  ``fit: points`` (default) is the shape-preserving C³
+interpolant: it passes through every sample, never leaves the range of two
+neighbouring samples and holds plateaus exactly; ``fit: smoothing_spline`` (or
+giving ``smoothing_rms``) is the quintic smoothing spline, which warns when it
+leaves a sample by more than ``point_tolerance`` (default 0.001 in the
+value's unit) (:mod:`.profiles.sampled`).
 
 Shipped sets live in this package's ``maneuvers/`` directory, one file per
 set: ``bench`` (the thesis's three maneuvers and the braking ramp, plus
@@ -72,7 +83,14 @@ from .profiles import (
     SmoothProfile,
     ramp_profile,
 )
-from .profiles.sampled import DEFAULT_SMOOTHING_RMS, SampleFileError
+from .profiles.sampled import (
+    DEFAULT_POINT_TOLERANCE,
+    DEFAULT_SMOOTHING_RMS,
+    FITS,
+    SampledHermiteProfile,
+    SampleFileError,
+    read_samples_csv,
+)
 from .reference_trajectory import ReferenceTrajectory
 from .slip_commanded import SlipCommandedTrajectory
 
@@ -102,7 +120,10 @@ _PROFILE_KEYS: dict[str, tuple[set[str], set[str]]] = {
     "ramp": ({"start", "end", "start_time"}, {"acceleration", "rate", "blend_time"}),
     "polyline": ({"times", "values"}, {"blend_time"}),
     "sinusoid": ({"mean", "amplitude", "frequency"}, {"phase"}),
-    "csv": ({"file"}, {"smoothing_rms", "max_time_step"}),
+    "csv": (
+        {"file"},
+        {"fit", "point_tolerance", "smoothing_rms", "max_time_step"},
+    ),
 }
 _MANEUVER_KEYS = {"description", "duration", "initial_speed", *COMMANDS}
 _UNITS = {"speed": "m/s", "slip_ratio": "", "slip_velocity": "m/s"}
@@ -269,19 +290,46 @@ def _profile(spec: Any, where: str, command: str, base_directory: Path | None) -
         if not path.is_absolute() and base_directory is not None:
             path = base_directory / path
         step = spec.get("max_time_step")
-        return SmoothingSplineProfile.from_csv(
+        # A file written for the smoothing spline (smoothing_rms given) keeps it.
+        fit = spec.get("fit", "smoothing_spline" if "smoothing_rms" in spec else "points")
+        if fit not in FITS:
+            raise ManeuverError(f"{where}.fit: {fit!r} is not one of {', '.join(FITS)}")
+        if fit == "points" and ("smoothing_rms" in spec or "point_tolerance" in spec):
+            key = "smoothing_rms" if "smoothing_rms" in spec else "point_tolerance"
+            raise ManeuverError(
+                f"{where}.{key}: only with fit: smoothing_spline (fit: points passes through "
+                "every sample)"
+            )
+        value_name = "speed" if command == "speed" else command
+        tolerance = _number(
+            spec.get("point_tolerance", DEFAULT_POINT_TOLERANCE),
+            f"{where}.point_tolerance",
+            positive=True,
+        )
+        times, values = read_samples_csv(
             path,
-            value_name="speed" if command == "speed" else command,
+            value_name,
+            minimum,
+            None if step is None else _number(step, f"{where}.max_time_step", positive=True),
+            _UNITS[command],
+            minimum_samples=2 if fit == "points" else None,
+        )
+        if fit == "points":
+            return SampledHermiteProfile(
+                times, values, minimum_value=minimum, source=str(path), value_unit=_UNITS[command]
+            )
+        return SmoothingSplineProfile(
+            times,
+            values,
             smoothing_rms=_number(
                 spec.get("smoothing_rms", DEFAULT_SMOOTHING_RMS),
                 f"{where}.smoothing_rms",
                 non_negative=True,
             ),
             minimum_value=minimum,
-            max_time_step=None
-            if step is None
-            else _number(step, f"{where}.max_time_step", positive=True),
+            source=str(path),
             value_unit=_UNITS[command],
+            point_tolerance=tolerance,
         )
     except ManeuverError:
         raise

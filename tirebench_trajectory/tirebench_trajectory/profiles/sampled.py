@@ -1,10 +1,31 @@
-"""A profile fitted to user samples (time, value) from a CSV file (MODEL.md §4).
+"""Profiles through user samples (time, value) from a CSV file (MODEL.md §4).
 
-The samples are fitted by a quintic (degree-5) smoothing spline — FITPACK
-through :func:`scipy.interpolate.make_splrep` — which is C⁴ with simple
-knots, so the analytic derivatives to third order are continuous.  The
-smoothing condition is Σ (g(t_i) − x_i)² ≤ m·ρ², ρ being the RMS residual
-the fit may leave (``smoothing_rms``; 0 interpolates).
+By default (:class:`SampledHermiteProfile`) the samples are **honoured**: the
+profile interpolates them with a shape-preserving piecewise degree-7 Hermite
+curve — on each interval the septic with the samples' values, a slope m_k at
+each sample and zero second and third derivatives there.  That is PCHIP's
+idea (Fritsch–Carlson/Butland slopes: m_k = 0 where the data turn or stay
+flat, a weighted harmonic mean of the neighbouring secants elsewhere) raised
+from C¹ to C³, which MODEL.md §4 needs (the controller uses v⃛_d; scipy's
+PCHIP is only C¹).  The slopes are limited to 35/19 of each neighbouring
+secant, the bound below which a septic Hermite interval with zero second and
+third derivatives at both ends is monotone (computed over the corners of the
+slope box, where p' is smallest, since p' is linear in both slopes), so on
+every interval the curve stays between its two samples: it passes through
+every sample exactly, never overshoots a neighbouring sample, holds a plateau
+exactly (both slopes 0: the interval is constant) and reproduces a straight
+run exactly.  It starts and ends with zero slope (a steady start).  The price
+of x'' = 0 at every sample: on densely sampled curved data the acceleration
+is pulled to 0 at each sample; smooth such data with the spline.
+
+On request (``fit: smoothing_spline``) the samples are fitted by a quintic
+(degree-5) smoothing spline — FITPACK through
+:func:`scipy.interpolate.make_splrep` — which is C⁴ with simple knots.  The
+smoothing condition is Σ (g(t_i) − x_i)² ≤ m·ρ², ρ being the RMS residual the
+fit may leave (``smoothing_rms``; 0 interpolates).  A spline does not keep
+plateaus (it rings and dips on them); when it leaves a sample by more than
+``point_tolerance`` it warns (:class:`SampledProfileWarning`), naming the worst
+sample.
 
 The file is validated row by row before fitting; every error names the line
 of the file (1-based, as an editor shows it):
@@ -28,6 +49,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -38,6 +60,27 @@ from scipy.interpolate import BSpline, make_splrep
 from .base import ProfileDerivatives, SmoothProfile, as_time_array
 
 SPLINE_DEGREE = 5
+#: Default distance the profile may keep from each sample, in the value's unit (1 mm/s).
+DEFAULT_POINT_TOLERANCE = 1e-3
+#: Largest slope, in units of a neighbouring secant, that keeps a septic Hermite interval with
+#: zero second and third derivatives at its ends monotone (module docstring).
+MONOTONE_SLOPE_LIMIT = 35.0 / 19.0
+#: The septic Hermite basis on u ∈ [0, 1]: row j holds the coefficients of u^j in terms of the
+#: end conditions (columns: p(0), p'(0), p''(0), p'''(0), p(1), p'(1), p''(1), p'''(1)).
+_HERMITE7 = np.array(
+    [
+        [1, 0, 0, 0, 0, 0, 0, 0],
+        [0, 1, 0, 0, 0, 0, 0, 0],
+        [0, 0, 0.5, 0, 0, 0, 0, 0],
+        [0, 0, 0, 1 / 6, 0, 0, 0, 0],
+        [-35, -20, -5, -2 / 3, 35, -15, 2.5, -1 / 6],
+        [84, 45, 10, 1, -84, 39, -7, 0.5],
+        [-70, -36, -7.5, -2 / 3, 70, -34, 6.5, -0.5],
+        [20, 10, 2, 1 / 6, -20, 10, -2, 1 / 6],
+    ]
+)
+#: How a CSV profile is built from its samples (module docstring).
+FITS = ("points", "smoothing_spline")
 #: RMS residual the smoothing spline may leave, in the value's unit.  0.01
 #: m/s is an encoder-level speed noise: enough to damp the ringing a quintic
 #: interpolant shows on hand-written samples, small against any maneuver.
@@ -58,8 +101,11 @@ def read_samples_csv(
     minimum_value: float | None = None,
     max_time_step: float | None = None,
     value_unit: str = "m/s",
+    minimum_samples: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Read and validate (time, value) samples; returns (times, values).
+
+    ``minimum_samples``: how many the file must hold (default: the quintic spline's 6).
 
     Raises:
         SampleFileError: naming the file, the line and what is wrong.
@@ -111,10 +157,15 @@ def read_samples_csv(
         times.append(time)
         values.append(value)
         lines.append(line_number)
-    needed = SPLINE_DEGREE + 1
+    needed = SPLINE_DEGREE + 1 if minimum_samples is None else minimum_samples
     if len(times) < needed:
         raise SampleFileError(
-            f"{path}: {len(times)} samples; a quintic spline needs at least {needed}"
+            f"{path}: {len(times)} samples; "
+            + (
+                f"a quintic spline needs at least {needed}"
+                if minimum_samples is None
+                else f"the profile needs at least {needed}"
+            )
         )
     t = np.asarray(times)
     steps = np.diff(t)
@@ -154,6 +205,117 @@ def _finite_number(cell: str, what: str) -> float:
     return number
 
 
+class SampledProfileWarning(UserWarning):
+    """A CSV profile leaves its samples by more than the tolerance."""
+
+
+def monotone_slopes(times: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """m_k at each sample (module docstring): 0 at the ends, where the secants change sign or
+    one is 0; else the Fritsch–Butland weighted harmonic mean of the two secants, limited to
+    :data:`MONOTONE_SLOPE_LIMIT` times the smaller one."""
+    h = np.diff(times)
+    secant = np.diff(values) / h
+    slopes = np.zeros_like(values)
+    left, right = secant[:-1], secant[1:]
+    h1, h2 = h[:-1], h[1:]
+    same = left * right > 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mean = 3.0 * (h1 + h2) / ((2.0 * h2 + h1) / left + (h2 + 2.0 * h1) / right)
+    limit = MONOTONE_SLOPE_LIMIT * np.minimum(np.abs(left), np.abs(right))
+    slopes[1:-1] = np.where(same, np.sign(left) * np.minimum(np.abs(mean), limit), 0.0)
+    return slopes
+
+
+#: d^n/du^n of Σ c_j u^j = Σ c_j · j!/(j−n)! · u^(j−n): the factors, (order, j).
+_FALLING = np.array([[math.perm(j, n) for j in range(8)] for n in range(4)], dtype=float)
+
+
+class SampledHermiteProfile(SmoothProfile):
+    """The shape-preserving C³ interpolant of the samples (module docstring).
+
+    Args:
+        times: strictly increasing sample times [s] (≥ 2 samples).
+        values: sample values.
+        minimum_value: if given, no sample may be below it (the curve never goes below
+            the smaller of two neighbouring samples).
+        source: where the samples came from (for messages).
+    """
+
+    kind = "csv"
+
+    def __init__(
+        self,
+        times: Sequence[float] | np.ndarray,
+        values: Sequence[float] | np.ndarray,
+        minimum_value: float | None = None,
+        source: str = "samples",
+        value_unit: str = "m/s",
+    ) -> None:
+        t = np.asarray(times, dtype=float)
+        x = np.asarray(values, dtype=float)
+        if t.ndim != 1 or t.shape != x.shape:
+            raise ValueError(f"{source}: times and values must be 1-D of equal length")
+        if t.size < 2:
+            raise ValueError(f"{source}: the profile needs at least 2 samples, got {t.size}")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(x))):
+            raise ValueError(f"{source}: times and values must be finite")
+        if np.any(np.diff(t) <= 0.0):
+            raise ValueError(f"{source}: times must increase strictly")
+        if minimum_value is not None and float(x.min()) < minimum_value:
+            k = int(np.argmin(x))
+            raise ValueError(
+                f"{source}: sample {k} ({x[k]:g} {value_unit} at t = {t[k]:g} s) is below the "
+                f"minimum {minimum_value:g} {value_unit}"
+            )
+        self.source = source
+        self.value_unit = value_unit
+        self.sample_times = t
+        self.sample_values = x
+        #: m_k, the slope at each sample [value unit/s].
+        self.slopes = monotone_slopes(t, x)
+        h = np.diff(t)
+        zeros = np.zeros_like(h)
+        # Each interval's end conditions in u = (t − t_k)/h_k (a slope in u is m·h).
+        conditions = np.stack(
+            [x[:-1], self.slopes[:-1] * h, zeros, zeros, x[1:], self.slopes[1:] * h, zeros, zeros],
+            axis=-1,
+        )
+        #: Coefficients of u⁰ … u⁷ on each interval, shape (intervals, 8).
+        self.coefficients = conditions @ _HERMITE7.T
+
+    def evaluate(self, time: ArrayLike) -> ProfileDerivatives:
+        t = as_time_array(time)
+        start, end = self.time_domain()
+        if t.size and (t.min() < start - DOMAIN_TOLERANCE or t.max() > end + DOMAIN_TOLERANCE):
+            raise ValueError(
+                f"{self.source}: the profile is defined for t in [{start:g}, {end:g}] s, "
+                f"asked for t in [{t.min():g}, {t.max():g}] s"
+            )
+        t = np.clip(t, start, end)
+        last = self.coefficients.shape[0] - 1
+        k = np.clip(np.searchsorted(self.sample_times, t, side="right") - 1, 0, last)
+        h = self.sample_times[k + 1] - self.sample_times[k]
+        u = (t - self.sample_times[k]) / h
+        c = self.coefficients[k]
+        powers = u[..., np.newaxis] ** np.arange(8)
+        derivatives = []
+        for order in range(4):
+            # Σ_j c_j · j!/(j−n)! · u^(j−n), divided by h^n for d/dt.
+            weighted = (c * _FALLING[order])[..., order:]
+            derivatives.append(np.sum(weighted * powers[..., : 8 - order], axis=-1) / h**order)
+        return ProfileDerivatives(*derivatives)
+
+    def time_domain(self) -> tuple[float, float]:
+        return float(self.sample_times[0]), float(self.sample_times[-1])
+
+    def describe(self) -> str:
+        start, end = self.time_domain()
+        return (
+            f"shape-preserving C³ interpolant (piecewise septic Hermite) through the "
+            f"{self.sample_times.size} samples of {self.source} (t = {start:g}…{end:g} s)"
+        )
+
+
 class SmoothingSplineProfile(SmoothProfile):
     """Quintic smoothing spline through samples (times, values).
 
@@ -164,6 +326,8 @@ class SmoothingSplineProfile(SmoothProfile):
         minimum_value: if given, the fitted curve must not dip below it
             anywhere between the first and last sample.
         source: where the samples came from (for messages).
+        point_tolerance: a fit that leaves a sample by more than this warns
+            (:class:`SampledProfileWarning`).
     """
 
     kind = "csv"
@@ -176,6 +340,7 @@ class SmoothingSplineProfile(SmoothProfile):
         minimum_value: float | None = None,
         source: str = "samples",
         value_unit: str = "m/s",
+        point_tolerance: float = DEFAULT_POINT_TOLERANCE,
     ) -> None:
         t = np.asarray(times, dtype=float)
         x = np.asarray(values, dtype=float)
@@ -200,6 +365,17 @@ class SmoothingSplineProfile(SmoothProfile):
             spline.derivative(2),
             spline.derivative(3),
         )
+        errors = np.abs(spline(t) - x)
+        worst = int(np.argmax(errors))
+        if errors[worst] > point_tolerance:
+            warnings.warn(
+                f"{source}: the smoothing spline leaves sample {worst} (t = {t[worst]:g} s, "
+                f"{x[worst]:g} {value_unit}) by {errors[worst]:.3g} {value_unit}, more than the "
+                f"tolerance {point_tolerance:g} {value_unit}; the default fit (fit: points) "
+                "interpolates the samples",
+                SampledProfileWarning,
+                stacklevel=2,
+            )
         if minimum_value is not None:
             # 20 probes per sample interval resolve an undershoot of the
             # quintic between samples (its wiggles span a few intervals).
