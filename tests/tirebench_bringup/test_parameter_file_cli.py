@@ -9,7 +9,7 @@ from tirebench_bringup.cli import main as tirebench
 
 COMMANDS = {  # how each command is given a parameter file
     "check": lambda path: ["check", "ramp", "--params", str(path)],
-    "simulate": lambda path: ["simulate", "--parameters", str(path), "--duration", "0.01"],
+    "simulate": lambda path: ["simulate", "--params", str(path), "--duration", "0.01"],
     "launch": lambda path: ["launch", "--params", str(path), "--maneuver", "ramp"],
 }
 

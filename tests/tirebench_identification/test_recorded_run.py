@@ -43,7 +43,7 @@ def test_a_run_recorded_by_the_recorder_is_fitted(node_launcher, graph, tmp_path
             "-o",
             str(bag),
             "--stop-on-done",
-            "--parameter-set",
+            "--params",
             "bench",
             "--maneuver",
             "short_steps",

@@ -31,7 +31,7 @@ def test_physical_motor_at_8_m_s_is_voltage_limited(capsys: pytest.CaptureFixtur
                 "constant",
                 "--params",
                 "bench_physical_motor",
-                "--maneuvers",
+                "--maneuver-set",
                 "bench",
                 "--json",
                 "--no-consistency",

@@ -45,6 +45,7 @@ import numpy as np
 import yaml
 
 from tirebench_bringup.bag import Bag, BagError, MissingTopicError, TopicData, load_bag
+from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option, add_params_option
 
 PLANT_TYPE = "tirebench_msgs/msg/PlantState"
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
@@ -634,19 +635,25 @@ def default_label(bag: Bag, path: Path) -> str:
     return f"{name} ({', '.join(parts)})" if parts else name
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench analyze",
         description="Metrics (MODEL.md §6), the thesis's Chapter 5 figures, CSV and a one-page report of "
         "recorded runs; several bags are overlaid and compared side by side.",
     )
     parser.add_argument("bags", nargs="+", type=Path, help="bag directories (or .mcap files)")
-    parser.add_argument(
-        "-o", "--out", type=Path, help="output directory (default: <first bag>_report)"
+    add_out_option(
+        parser,
+        type=Path,
+        help="output directory (default: <first bag>_report)",
+        deprecated=DEPRECATED_OUT,
     )
     parser.add_argument("--label", action="append", default=[], help="label of each bag, in order")
-    parser.add_argument(
-        "--params", help="bench parameter set to use instead of the one stored in the bags"
+    add_params_option(
+        parser,
+        default=None,
+        help="bench parameter set to use instead of the one stored in the bags",
+        deprecated=("--parameters", "--bench"),
     )
     parser.add_argument(
         "--namespace", default=DEFAULT_NAMESPACE, help="namespace of the tirebench topics"
@@ -659,6 +666,11 @@ def main(argv: list[str] | None = None) -> int:
         help="analyse a damaged bag (chunks failing their CRC) on its intact chunks, with a "
         "warning naming the missing steps (default: refuse it)",
     )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.label and len(args.label) != len(args.bags):
         parser.error(f"give one --label per bag ({len(args.bags)} bags, {len(args.label)} labels)")

@@ -75,6 +75,11 @@ from tirebench_bringup.ros_environment import (
 )
 from tirebench_bringup.run_guard import Heartbeat, RunScout, new_run_id, run_hex
 from tirebench_bringup.verdict import DEFAULT_MAX_SHARE, RunEvent, Verdict, judge, rejudge
+from tirebench_plant.cli_flags import (
+    DEPRECATED_MANEUVER_SET,
+    add_maneuver_set_option,
+    add_params_option,
+)
 
 CONTROLLERS = ("backstepping", "thesis_form", "pi")
 MODES = ("lockstep", "realtime")
@@ -969,14 +974,13 @@ def _share(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tirebench launch", description=__doc__.split("\n\n")[0])
     parser.add_argument("--maneuver", default="ramp", help="maneuver preset (default ramp)")
-    parser.add_argument(
-        "--maneuver-set",
+    add_maneuver_set_option(
+        parser,
         help="maneuver set name or YAML file (default: the parameter set's own, "
         "e.g. the identification procedures' YAML)",
+        deprecated=DEPRECATED_MANEUVER_SET,
     )
-    parser.add_argument(
-        "--params", default="bench", help="parameter set name or YAML file (default bench)"
-    )
+    add_params_option(parser, deprecated=("--parameters", "--parameter-set"))
     parser.add_argument("--controller", default="backstepping", choices=CONTROLLERS)
     parser.add_argument("--mode", default="lockstep", choices=MODES)
     parser.add_argument(

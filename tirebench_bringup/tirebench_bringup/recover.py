@@ -25,22 +25,31 @@ from pathlib import Path
 from tirebench_bringup.bag.errors import BagError
 from tirebench_bringup.bag.recovery import recover_bag
 from tirebench_bringup.bag.writer import COMPRESSIONS
+from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tirebench recover", description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", type=Path, help="bag directory (or .mcap file) to recover")
-    parser.add_argument(
-        "-o", "--output", type=Path, help="new bag directory (default: <bag>_recovered)"
+    add_out_option(
+        parser,
+        type=Path,
+        help="new bag directory (default: <bag>_recovered)",
+        deprecated=DEPRECATED_OUT,
     )
     parser.add_argument(
         "--in-place", action="store_true", help="replace the bag's files by the recovered ones"
     )
     parser.add_argument("--compression", choices=COMPRESSIONS, default="lz4")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
         result = recover_bag(
-            args.bag, args.output, in_place=args.in_place, compression=args.compression
+            args.bag, args.out, in_place=args.in_place, compression=args.compression
         )
     except (BagError, OSError) as error:
         print(f"tirebench recover: {' '.join(str(error).split())}", file=sys.stderr)

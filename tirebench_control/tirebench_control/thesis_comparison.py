@@ -15,7 +15,7 @@ electrical figure is printed with that note):
 * the corrected law with the friction-state observer (MODEL.md §5.1, model
   copy of the plant's model) on each maneuver and on the slip kick;
 
-saves the MODEL.md §6 figures under ``--output`` (PNG, matplotlib's Agg
+saves the MODEL.md §6 figures under ``--out`` (PNG, matplotlib's Agg
 backend) and prints the tables (Markdown) that docs/thesis_comparison.md
 quotes.  matplotlib is needed only here.
 """
@@ -36,6 +36,7 @@ from tirebench_control.rate_estimates import (
     roller_speed_error_decay_rate,
     slip_error_decay_rate_quasi_static,
 )
+from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option
 
 MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 CONTROLLERS = (
@@ -439,17 +440,26 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
     return written
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="tirebench compare-thesis",
+        prog="tirebench thesis-comparison",
         description="Closed-loop runs of the thesis maneuvers: MODEL.md §6 figures and tables (parameter set 'bench').",
     )
-    parser.add_argument(
-        "--output", type=Path, default=Path("docs/figures"), help="directory for the PNG figures"
+    add_out_option(
+        parser,
+        type=Path,
+        default=Path("docs/figures"),
+        help="directory for the PNG figures (default docs/figures)",
+        deprecated=DEPRECATED_OUT,
     )
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")
     parser.add_argument("--quick", action="store_true", help="2 s of each maneuver (a smoke run)")
     parser.add_argument("--no-figures", action="store_true", help="tables only")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     specs = experiment_specs(args.quick)
     keys = list(specs)
@@ -474,7 +484,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\n## Decay rates\n")
     print(rates_table(results))
     if not args.no_figures:
-        written = _figures(results, args.output)
+        written = _figures(results, args.out)
         print("\nfigures: " + ", ".join(str(p) for p in written))
     return 0
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from tirebench_plant.cli_flags import add_out_option, add_params_option
+
 from .calibration_fit import CalibrationError, calibrate_bench
 from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs
 from .parameter_file import write_parameter_file
@@ -27,10 +29,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "bags", nargs="+", help="bag directories of calibration runs (one per procedure)"
     )
-    parser.add_argument(
-        "--params", help="nominal parameter set (name or file); default: the one in the bags"
+    add_params_option(
+        parser,
+        default=None,
+        help="nominal parameter set (name or file); default: the one in the bags",
+        deprecated=("--bench",),
     )
-    parser.add_argument("--out", default="calibrated_bench.yaml", help="calibrated parameter file")
+    add_out_option(parser, default="calibrated_bench.yaml", help="calibrated parameter file")
     parser.add_argument("--name", help="name of the calibrated set (default <nominal>_calibrated)")
     return parser
 

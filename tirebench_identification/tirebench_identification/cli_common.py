@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,18 +23,45 @@ class CommandError(RuntimeError):
 
 
 def load_runs(paths: Sequence[str | Path]) -> list[RunRecord]:
-    """Every bag as a run (names made unique by their position if two bags share a directory name)."""
+    """Every bag as a run; two bags of the same directory name (``runs/a/bag``, ``runs/b/bag``)
+    are told apart by their parent directories (``a_bag``, ``b_bag``): the names become file
+    names of figures, so they are kept to letters, digits, ``-``, ``_`` and ``.``."""
     runs = []
     for path in paths:
         try:
             runs.append(load_run(path))
         except (RunDataError, OSError, ValueError) as error:
             raise CommandError(f"{path}: {error}") from error
-    names = [r.name for r in runs]
-    for k, run in enumerate(runs):
-        if names.count(run.name) > 1:
-            run.name = f"{run.name}#{k}"
+    for run, name in zip(runs, unique_run_names(paths, [r.name for r in runs]), strict=True):
+        run.name = name
     return runs
+
+
+def _file_safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "run"
+
+
+def unique_run_names(paths: Sequence[str | Path], names: Sequence[str]) -> list[str]:
+    """``names`` made unique and file-name safe, by adding as many parent directories of each
+    path as it takes (then the position, for the same path given twice)."""
+    resolved = [Path(p).resolve().parts for p in paths]
+    result = [_file_safe(n) for n in names]
+    for depth in range(1, max((len(p) for p in resolved), default=0)):
+        groups: dict[str, list[int]] = {}
+        for k, name in enumerate(result):
+            groups.setdefault(name, []).append(k)
+        extend = [
+            k
+            for members in groups.values()
+            if len(members) > 1 and len({resolved[k] for k in members}) > 1
+            for k in members
+        ]
+        if not extend:
+            break
+        for k in extend:
+            result[k] = _file_safe("_".join([*resolved[k][-1 - depth : -1], names[k]]))
+    clashing = {name for name in result if result.count(name) > 1}
+    return [f"{name}_{k}" if name in clashing else name for k, name in enumerate(result)]
 
 
 def bench_for(runs: Sequence[RunRecord], given: str | None) -> BenchParameters:
@@ -42,13 +70,13 @@ def bench_for(runs: Sequence[RunRecord], given: str | None) -> BenchParameters:
         try:
             return load_parameter_set(given)
         except ParameterError as error:
-            raise CommandError(f"--bench/--params {given}: {error}") from error
+            raise CommandError(f"--params {given}: {error}") from error
     for run in runs:
         if run.parameters is not None:
             return run.parameters
     raise CommandError(
         "the bags do not say which bench they were recorded on (no parameter set in their run "
-        "metadata): give one with --bench"
+        "metadata): give one with --params"
     )
 
 

@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from tirebench_plant.cli_flags import add_out_option, add_params_option
+
 from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs
 from .comparison import ALL_MODELS, compare_models
 from .comparison_report import write_comparison_report
@@ -28,13 +30,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--models", default=",".join(ALL_MODELS), help="comma-separated models to compare"
     )
-    parser.add_argument(
-        "--bench", help="parameter set (name or file); default: the one in the first bag"
+    add_params_option(
+        parser,
+        default=None,
+        help="parameter set (name or file); default: the one in the first bag",
+        deprecated=("--bench",),
     )
     parser.add_argument(
         "--mu", default="auto", choices=OBSERVATION_METHODS, help="how μ is observed"
     )
-    parser.add_argument("--out", default="comparison", help="report directory")
+    add_out_option(parser, default="comparison", help="report directory")
     return parser
 
 
@@ -49,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         training_runs = load_runs(args.bags)
         holdout_runs = load_runs(args.holdout)
-        bench = bench_for(training_runs, args.bench)
+        bench = bench_for(training_runs, args.params)
         try:
             training = [observe_friction(r, args.mu, roller=bench) for r in training_runs]
             holdout = [observe_friction(r, args.mu, roller=bench) for r in holdout_runs]

@@ -5,7 +5,7 @@ Static maps (burckhardt, magic_formula) are fitted to the runs' quasi-static
 the time series (simulating the model along the recorded s and ω1).  The
 report (parameters with standard errors, correlations, residual
 diagnostics) goes to stdout; the fitted bench — the geometry and motor of
-the bench the runs were recorded with (or ``--bench``), the fitted friction —
+the bench the runs were recorded with (or ``--params``), the fitted friction —
 to ``--out`` as a complete parameter file the nodes load with
 ``--params-file``.
 
@@ -22,6 +22,7 @@ import argparse
 import dataclasses
 import sys
 
+from tirebench_plant.cli_flags import add_out_option, add_params_option
 from tirebench_plant.parameters import FRICTION_MODELS, ParameterError, load_friction_preset
 
 from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs
@@ -37,11 +38,13 @@ def build_parser() -> argparse.ArgumentParser:
         "bags", nargs="+", help="bag directories (or .mcap files) of identification runs"
     )
     parser.add_argument("--model", required=True, choices=FRICTION_MODELS)
-    parser.add_argument("--out", help="fitted parameter file (default fitted_<model>.yaml)")
-    parser.add_argument(
-        "--bench",
+    add_out_option(parser, help="fitted parameter file (default fitted_<model>.yaml)")
+    add_params_option(
+        parser,
+        default=None,
         help="parameter set (name or file) for geometry and the roller's calibration; "
         "default: the one recorded in the first bag",
+        deprecated=("--bench",),
     )
     parser.add_argument(
         "--start",
@@ -70,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         runs = load_runs(args.bags)
-        bench = bench_for(runs, args.bench)
+        bench = bench_for(runs, args.params)
         try:
             start = (
                 load_friction_preset(args.start, model=args.model)

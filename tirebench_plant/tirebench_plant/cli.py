@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cli_flags import add_params_option
 from .consistency import consistency_report
 from .friction import make_friction_model
 from .operating_point import operating_point
@@ -36,7 +37,7 @@ from .simulation import InitialState, simulate_open_loop
 
 
 def _parameters(args: argparse.Namespace) -> BenchParameters:
-    params = load_parameter_set(args.parameters)
+    params = load_parameter_set(args.params)
     if args.friction or args.friction_model:
         overrides = {"model": args.friction_model} if args.friction_model else {}
         preset = args.friction or params.friction.preset
@@ -133,18 +134,17 @@ def _list(_args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser(prog: str = "tirebench-model") -> argparse.ArgumentParser:
+def build_parser(prog: str = "tirebench") -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=prog, description="Tire–roller bench model: offline runs and checks."
     )
     commands = parser.add_subparsers(dest="command", required=True)
 
     def parameter_options(sub: argparse.ArgumentParser) -> None:
-        sub.add_argument(
-            "--parameters",
-            "-p",
-            default="bench",
+        add_params_option(
+            sub,
             help="parameter set name or YAML path (default: bench)",
+            deprecated=("--parameters", "-p"),
         )
         sub.add_argument(
             "--friction",

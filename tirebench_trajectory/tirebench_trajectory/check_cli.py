@@ -9,7 +9,7 @@ Examples::
 
     tirebench check ramp                                   # bench, its thesis ramp
     tirebench check constant --params thesis_2008          # infeasible, degenerate map
-    tirebench check constant --params bench_physical_motor --maneuvers bench   # 8 m/s: voltage-limited
+    tirebench check constant --params bench_physical_motor --maneuver-set bench  # voltage-limited
     tirebench check sinusoid --controller-friction burckhardt_dry_asphalt --json
     tirebench check --list --params bench_physical_motor
 """
@@ -21,6 +21,7 @@ import json
 import sys
 import warnings
 
+from tirebench_plant.cli_flags import DEPRECATED_MANEUVER_SET, add_maneuver_set_option
 from tirebench_plant.parameters import (
     ParameterError,
     available_parameter_sets,
@@ -52,11 +53,11 @@ def _parser() -> argparse.ArgumentParser:
         help=f"parameter set name ({', '.join(available_parameter_sets())}) or YAML path "
         "(default: bench)",
     )
-    parser.add_argument(
-        "--maneuvers",
-        default=None,
+    add_maneuver_set_option(
+        parser,
         help="maneuver set name or YAML path (default: the set named like the parameter set, "
         "else 'bench', the thesis maneuvers)",
+        deprecated=DEPRECATED_MANEUVER_SET,
     )
     parser.add_argument(
         "--controller-friction",
@@ -93,7 +94,9 @@ def main(argv: list[str] | None = None) -> int:
         for warning in caught:
             print(f"warning: {warning.message}", file=sys.stderr)
         maneuver_set = (
-            args.maneuvers if args.maneuvers is not None else default_maneuver_set(params.name)
+            args.maneuver_set
+            if args.maneuver_set is not None
+            else default_maneuver_set(params.name)
         )
         maneuvers = load_maneuver_set(maneuver_set)
         if args.list:
