@@ -190,10 +190,12 @@ def test_report_figures_and_csv(runs, bagkit, tmp_path):
         assert (
             image.size[0] > 1000 and np.unique(np.asarray(image.convert("L"))).size > 10
         )  # drawn, not blank
-    header = (out / "signals.csv").read_text().splitlines()[0].split(",")
+    header = (out / "signals.csv").read_text(encoding="utf-8").splitlines()[0].split(",")
     table = np.loadtxt(out / "signals.csv", delimiter=",", skiprows=1)
     assert table.shape == (len(runs["backstepping"].series["time"]), len(header))
-    column = header.index("plant.current")
+    # units from the message definitions in the bag, in the column names
+    assert {"time [s]", "plant.tire_speed [rad/s]", "plant.slip_ratio [-]"} <= set(header)
+    column = header.index("plant.current [A]")
     np.testing.assert_allclose(table[:, column], runs["backstepping"].series["current"], rtol=1e-9)
 
 

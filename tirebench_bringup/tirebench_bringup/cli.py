@@ -58,6 +58,11 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "replay": ("tirebench_bringup.replay", (), "republish a recorded bag"),
     "info": ("tirebench_bringup.info", (), "run metadata, recorder counts and verdict of a bag"),
     "analyze": ("tirebench_bringup.analysis", (), "metrics, figures and report of recorded bags"),
+    "export": (
+        "tirebench_bringup.dataframes",
+        (),
+        "a bag's topics as CSV, Parquet or MATLAB .mat files, with units",
+    ),
     "recover": (
         "tirebench_bringup.recover",
         (),
@@ -72,6 +77,12 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
         "tirebench_plant.hardware.device_simulator",
         (),
         "the bench model behind a pseudo-terminal, speaking the hardware protocol",
+    ),
+    "simulate-procedures": (
+        "tirebench_identification.simulated_study",
+        (),
+        "bags of every identification and calibration procedure on a simulated bench with "
+        "sensor noise (no bench needed)",
     ),
     "fit": ("tirebench_identification.fit_cli", (), "fit a friction model to recorded bags"),
     "calibrate": (

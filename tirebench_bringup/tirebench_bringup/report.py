@@ -263,10 +263,36 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "run"
 
 
+#: RunSignals group → the message type its fields come from (for their units).
+_GROUP_TYPES = {
+    "plant": "PlantState",
+    "reference": "Reference",
+    "controller": "ControllerState",
+    "command": "MotorCommand",
+}
+
+
+def _group_units(run: RunAnalysis) -> dict[str, dict[str, str]]:
+    """Each group's field units, from the message definitions stored in the bag."""
+    from tirebench_bringup.dataframes import definition_units
+
+    units: dict[str, dict[str, str]] = {}
+    for topic in run.bag.topics.values():
+        for group, type_name in _GROUP_TYPES.items():
+            if topic.type_name.rsplit("/", 1)[-1] == type_name and group not in units:
+                units[group] = definition_units(topic.definition)
+    return units
+
+
 def write_signals_csv(run: RunAnalysis, path: Path) -> Path:
-    """Every joined signal of one run, one row per step."""
+    """Every joined signal of one run, one row per step; each column name ends with its
+    unit in brackets (``plant.tire_speed [rad/s]``) where the message definition gives one."""
     signals = run.signals
-    columns: dict[str, np.ndarray] = {"step": signals.step.astype(np.float64), "time": signals.time}
+    units = _group_units(run)
+    columns: dict[str, np.ndarray] = {
+        "step": signals.step.astype(np.float64),
+        "time [s]": signals.time,
+    }
     for group, values in (
         ("plant", signals.plant),
         ("reference", signals.reference),
@@ -275,11 +301,21 @@ def write_signals_csv(run: RunAnalysis, path: Path) -> Path:
     ):
         for name, array in values.items():
             if name != "step":
-                columns[f"{group}.{name}"] = array.astype(np.float64)
-    columns["voltage_applied_over_period"] = run.series["voltage_applied"]
-    columns["load_torque"] = run.series["load_torque"]
+                unit = units.get(group, {}).get(name, "")
+                label = f"{group}.{name} [{unit}]" if unit else f"{group}.{name}"
+                columns[label] = array.astype(np.float64)
+    columns["voltage_applied_over_period [V]"] = run.series["voltage_applied"]
+    columns["load_torque [N·m]"] = run.series["load_torque"]
     table = np.column_stack(list(columns.values()))
-    np.savetxt(path, table, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
+    np.savetxt(
+        path,
+        table,
+        delimiter=",",
+        header=",".join(columns),
+        comments="",
+        fmt="%.10g",
+        encoding="utf-8",
+    )
     return path
 
 
@@ -294,6 +330,14 @@ def parameter_changes(run: RunAnalysis) -> list[str] | None:
         return None
     changes = yaml.safe_load(text)
     return [str(change) for change in changes] if isinstance(changes, list) else None
+
+
+#: MODEL.md §1 signs, stated in every report (they are the opposite of SAE/ISO practice).
+SIGN_CONVENTION = (
+    "s = R2·ω2 − R1·ω1 and λ = s / max(R2|ω2|, R1|ω1|, 0.01 m/s): in traction (the tire "
+    "driving the roller) λ < 0 and μ < 0, in braking λ > 0 and μ > 0 — the opposite of the "
+    "SAE/ISO convention (positive slip in traction)."
+)
 
 
 def write_report(
@@ -315,6 +359,7 @@ def write_report(
     notes = sorted({note for run in runs for note in run.notes})
     for note in notes:
         lines += [f"> **Note:** {note}.", ""]
+    lines += [f"> **Sign convention:** {SIGN_CONVENTION}", ""]
     for run in runs:
         for warning in run.warnings:
             lines += [f"> **Warning ({run.label}):** {warning}", ""]

@@ -1,0 +1,111 @@
+"""Bags as DataFrames and ``tirebench export``: each format read back by another library.
+
+The reference is the bag loader's own arrays (``load_bag``); the exported files are
+read with pandas (CSV), pyarrow (Parquet) and scipy.io (.mat), never with the code
+that wrote them, and the units are checked against the .msg comments.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+import scipy.io
+
+from tirebench_bringup import dataframes
+from tirebench_bringup.bag import load_bag
+
+PLANT = "/tirebench/plant_state"
+
+
+@pytest.fixture(scope="module")
+def run_result(short_maneuver_file, offline_run):
+    return offline_run("backstepping", short_maneuver_file)
+
+
+@pytest.fixture
+def bag(run_result, bagkit, tmp_path):
+    return bagkit.write_closed_loop_bag(run_result, tmp_path / "bag", "backstepping")
+
+
+def test_units_come_from_the_message_definition() -> None:
+    text = (
+        "std_msgs/Header header  # stamp = bench time\n"
+        "uint8 FRICTION_SIMULATED=0  # mu is the simulated truth [-]\n"
+        "float64 tire_speed  # omega1, tire angular speed [rad/s]\n"
+        "float64 slip_ratio  # lambda = s / max(R2|omega2|, 0.01 m/s) [-]\n"
+        "uint64 step  # plant step k\n"
+        "================================================================================\n"
+        "MSG: std_msgs/Header\nfloat64 other  # [m]\n"
+    )
+    assert dataframes.definition_units(text) == {
+        "header": "",
+        "tire_speed": "rad/s",
+        "slip_ratio": "-",
+        "step": "",
+    }
+
+
+def test_bag_frames_hold_the_loader_arrays_with_units(bag) -> None:
+    loaded = load_bag(bag)
+    frames = dataframes.bag_frames(bag)
+    assert set(frames) == set(loaded.topics)
+    plant = frames[PLANT]
+    topic = loaded.topics[PLANT]
+    for field, values in topic.fields.items():
+        np.testing.assert_array_equal(plant[field].to_numpy(), values)
+    np.testing.assert_array_equal(plant["time"].to_numpy(), topic.stamp)
+    units = plant.attrs["units"]
+    assert units["tire_speed"] == "rad/s" and units["current"] == "A"
+    assert units["applied_voltage"] == "V" and units["time"] == "s" and units["step"] == ""
+
+
+def test_csv_parquet_and_mat_read_back_equal_to_the_loader(bag, tmp_path) -> None:
+    loaded = load_bag(bag)
+    topic = loaded.topics[PLANT]
+
+    # CSV: pandas; the unit in each column name
+    assert dataframes.main([str(bag), "--format", "csv", "-o", str(tmp_path / "csv")]) == 0
+    table = pd.read_csv(tmp_path / "csv" / "plant_state.csv")
+    assert "tire_speed [rad/s]" in table.columns and "step" in table.columns
+    np.testing.assert_array_equal(table["tire_speed [rad/s]"].to_numpy(), topic["tire_speed"])
+    np.testing.assert_array_equal(table["step"].to_numpy(), topic["step"])
+
+    # Parquet: pyarrow; the unit in the field metadata
+    assert dataframes.main([str(bag), "--format", "parquet", "-o", str(tmp_path / "pq")]) == 0
+    parquet = pq.read_table(tmp_path / "pq" / "plant_state.parquet")
+    assert parquet.schema.field("current").metadata == {b"unit": b"A"}
+    assert parquet.schema.metadata[b"topic"] == PLANT.encode()
+    for field in ("tire_speed", "current", "step", "voltage_clipped"):
+        np.testing.assert_array_equal(parquet.column(field).to_numpy(), topic[field])
+
+    # .mat: scipy.io; a struct per topic, a units struct, MATLAB identifiers only
+    assert dataframes.main([str(bag), "--format", "mat", "-o", str(tmp_path / "mat")]) == 0
+    (path,) = (tmp_path / "mat").glob("*.mat")
+    mat = scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)
+    plant = mat["plant_state"]
+    np.testing.assert_array_equal(plant.tire_speed, topic["tire_speed"])
+    np.testing.assert_array_equal(plant.header_stamp_sec, topic["header.stamp.sec"])
+    assert mat["units"].plant_state.tire_speed == "rad/s"
+    assert mat["units"].plant_state.header_stamp_nanosec == "ns"
+    identifier = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
+    names = [k for k in mat if not k.startswith("__")]
+    for name in names:
+        assert identifier.match(name), name
+        assert all(identifier.match(f) for f in mat[name]._fieldnames), name
+
+
+def test_export_refuses_an_unknown_format_and_a_missing_bag(tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit):
+        dataframes.main([str(tmp_path), "--format", "xlsx"])
+    assert dataframes.main([str(tmp_path / "nothing"), "--format", "csv"]) == 2
+    assert "tirebench export:" in capsys.readouterr().err
+
+
+def test_matlab_names() -> None:
+    assert dataframes.matlab_name("header.stamp.sec") == "header_stamp_sec"
+    assert dataframes.matlab_name("2fast") == "x_2fast"
+    assert len(dataframes.matlab_name("a" * 100)) == 63
