@@ -264,6 +264,8 @@ def test_lockstep_with_the_observer_equals_offline(observer_case):
     offline, run, bag_path = observer_case
     assert run.exit_code == 0, run.output[-2000:]
     bag = load_bag(bag_path)
+    # a normal end says so (the launcher stops the recorder with SIGINT after its verdict)
+    assert bag.info.custom_data["tirebench.closed_by"].startswith("run finished"), bag.info
     steps = offline.series["time"].size
     for field in ("tire_speed", "roller_speed", "current", "friction_coefficient"):
         recorded = _by_step(bag, "/tirebench/plant_state", field, steps)

@@ -156,6 +156,7 @@ from tirebench_bringup.bag.run_metadata import (
 )
 from tirebench_bringup.bag.writer import COMPRESSIONS, BagWriteError, BagWriter
 from tirebench_plant import node_runtime
+from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option, add_params_option
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "recorder"
@@ -997,6 +998,17 @@ class Recorder:
             )
         return events
 
+    def stop_reason(self, signal_name: str) -> str:
+        """What ``closed_by`` says for a stop by signal: the launcher ends every normal run by
+        SIGINT to the recorder after handing it the verdict, so a signal after a verdict of a
+        complete run is the run's normal end, not an interruption."""
+        verdict = self.launcher_verdict
+        if verdict is None:
+            return signal_name
+        if any(event.cause == "run_incomplete" for event in verdict.events):
+            return f"run cut short (stopped by the launcher with {signal_name} after its verdict)"
+        return f"run finished (stopped by the launcher with {signal_name} after its verdict)"
+
     def final_verdict(self) -> Any:
         """The verdict the bag keeps: the launcher's with the recorder's counts, judged by the same policy;
         without a launcher (``tirebench record``), the recorder's counts alone, and it says so."""
@@ -1084,9 +1096,17 @@ class Recorder:
 
 def _overrides(args: argparse.Namespace) -> list[tuple[str, Any]]:
     pairs: list[tuple[str, Any]] = []
-    for name in ("output", "compression", "parameter_set", "controller", "gains", "maneuver"):
-        if getattr(args, name) is not None:
-            pairs.append((name, getattr(args, name)))
+    # node parameter <- command-line destination (the flags' names: tirebench_plant.cli_flags)
+    for name, dest in (
+        ("output", "out"),
+        ("compression", "compression"),
+        ("parameter_set", "params"),
+        ("controller", "controller"),
+        ("gains", "gains"),
+        ("maneuver", "maneuver"),
+    ):
+        if getattr(args, dest) is not None:
+            pairs.append((name, getattr(args, dest)))
     for name in ("topics", "exclude_topics"):
         if getattr(args, name):
             pairs.append((name, list(getattr(args, name))))
@@ -1111,7 +1131,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Record tirebench topics into a rosbag2-layout MCAP bag (see recorder_node's docs). "
         "ROS arguments may follow --ros-args.",
     )
-    parser.add_argument("-o", "--output", help="bag directory to create")
+    add_out_option(parser, help="bag directory to create", deprecated=DEPRECATED_OUT)
     parser.add_argument(
         "--topics",
         nargs="+",
@@ -1133,8 +1153,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--done-grace", type=float, help="with --stop-on-done: wait at most this long [s]"
     )
-    parser.add_argument(
-        "--parameter-set", dest="parameter_set", help="bench parameter set (name or file)"
+    add_params_option(
+        parser,
+        default=None,
+        help="bench parameter set (name or file)",
+        deprecated=("--parameter-set",),
     )
     parser.add_argument("--controller", help="controller type, for the run metadata")
     parser.add_argument("--gains", help="controller gains as a YAML mapping")
@@ -1208,7 +1231,7 @@ def main(argv: list[str] | None = None) -> int:
                 recorder.closed_by = "maneuver done"
                 break
         if stop:
-            recorder.closed_by = stop[0]
+            recorder.closed_by = recorder.stop_reason(stop[0])
             _drain(waiter, recorder)
         elif node_runtime.lifeline_lost():
             assert lifeline is not None
