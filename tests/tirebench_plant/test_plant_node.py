@@ -222,3 +222,44 @@ def test_a_plant_of_a_launcher_accepts_only_that_runs_reset(node_launcher, graph
         ResetBench.Request(friction_at_steady_state=True, run_id=0xAA),
     )
     assert own.success, own.message
+
+
+def test_published_sensors_change_what_is_published_not_the_physics(node_launcher, graph):
+    """With sensor keys (tirebench_plant.published_sensors) the published current is read
+    through the Hall sensor's ADC with bias and seeded noise, the same after every reset;
+    the applied voltage and the safety rules are the physics' own."""
+    from tirebench_plant import topics
+
+    node_launcher.run_node(
+        "tirebench_plant",
+        "plant_node",
+        "-p",
+        f"command_timeout:={COMMAND_TIMEOUT!r}",
+        "-p",
+        "sensor_current_noise:=0.01",
+        "-p",
+        "sensor_current_bias:=0.05",
+        "-p",
+        "sensor_seed:=5",
+    )
+    assert graph.wait_for_endpoints(NS + topics.PLANT_STATE, publishers=1, timeout=30)
+    plant = FakeController(graph)
+    assert graph.wait_for_endpoints(NS + topics.MOTOR_COMMAND, subscribers=1, timeout=10)
+    graph.spin(0.5)
+    step = 10.0 / 4096.0  # A per ADC count
+    readings = []
+    for _ in range(2):
+        plant.states.clear()
+        state = reset(plant, current=1.0, tire_speed=10.0, roller_speed=3.0)
+        sequence = [state.current]
+        for k in range(5):
+            state = plant.answer(k, 2.0)
+            assert state.applied_voltage == 2.0  # the command reaches the physics unchanged
+            sequence.append(state.current)
+        readings.append(sequence)
+        assert plant.states[0].tire_speed == 10.0  # no encoders configured: exact speeds
+    first = readings[0][0]
+    assert first != 1.0 and abs(first - 1.05) < 0.06  # bias + noise, not the reset's 1 A
+    for value in readings[0]:
+        assert abs((value + 5.0) / step - round((value + 5.0) / step)) < 1e-6  # on the ADC grid
+    assert readings[0] == readings[1]  # the seed restarts at every reset

@@ -358,6 +358,12 @@ class BenchParameters:
             supply_voltage may not exceed it (default 48 V, twice `bench`'s 24 V).
         The four ratings are optional keys of a set (the defaults above when left
         out); set them from the hardware's data sheets.
+        sensor_encoder_counts, sensor_current_noise [A RMS], sensor_current_bias [A],
+        sensor_friction_noise [-], sensor_seed: what the *simulated* plant node
+            publishes of its exact state (:mod:`tirebench_plant.published_sensors`):
+            encoders of N counts/rev (0: exact speeds), current-sensor noise and
+            bias, μ noise, the noise seed.  Optional; all 0 (the default): the exact
+            state, as before.  The physics never sees them.
     """
 
     name: str
@@ -386,6 +392,12 @@ class BenchParameters:
     roller_speed_rating: float = 80.0
     driver_current_rating: float = 5.0
     driver_voltage_rating: float = 48.0
+    # The simulated plant's published sensors (tirebench_plant.published_sensors); 0 = exact.
+    sensor_encoder_counts: int = 0
+    sensor_current_noise: float = 0.0
+    sensor_current_bias: float = 0.0
+    sensor_friction_noise: float = 0.0
+    sensor_seed: int = 0
 
     RANGES: ClassVar[dict[str, _Range]] = {
         "tire_radius": _positive("R1", "m"),
@@ -412,6 +424,11 @@ class BenchParameters:
         "roller_speed_rating": _positive("ω2_rated", "rad/s"),
         "driver_current_rating": _positive("i_rated", "A"),
         "driver_voltage_rating": _positive("V_rated", "V"),
+        "sensor_encoder_counts": _Range("N_enc", "counts/rev", low=0.0, high=2.0**31, integer=True),
+        "sensor_current_noise": _Range("σ_i", "A", low=0.0, high=1.0),
+        "sensor_current_bias": _Range("b_i", "A", low=-1.0, high=1.0),
+        "sensor_friction_noise": _Range("σ_μ", "", low=0.0, high=0.5),
+        "sensor_seed": _Range("seed", "", low=0.0, high=2.0**63 - 1, integer=True),
     }
 
     def __post_init__(self) -> None:

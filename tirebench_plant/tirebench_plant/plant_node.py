@@ -100,6 +100,7 @@ from tirebench_plant.node_parameters import (
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import BenchParameters, _Range
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
+from tirebench_plant.published_sensors import PublishedSensors, SensorNoise
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
 from tirebench_plant.simulator import BenchSimulator
 from tirebench_plant.timing import LatencyRing
@@ -217,6 +218,7 @@ class PlantNode(Node):
             stateless_friction=bool(declare_parameter(self, self.specs["stateless_friction"])),
         )
         self.autostart = bool(declare_parameter(self, self.specs["autostart"]))
+        self.sensors = PublishedSensors(SensorNoise.from_parameters(self.params), self.period)
         self.admission = CommandAdmission(
             check_identity=bool(declare_parameter(self, self.specs["identity_check"]))
         )
@@ -374,6 +376,7 @@ class PlantNode(Node):
             time=time_,
         )
         self.supervisor.reset()
+        self.sensors.reset()
         self.run_id = int(run_id)
         self.admission.reset(self.run_id)
         self.tick_lateness.clear()
@@ -481,20 +484,28 @@ class PlantNode(Node):
                 f"trip at step {self.step}: {self.supervisor.trip_reason}; 0 V until a reset"
             )
         status = self.last_status
+        # What is published, not the physics: exact unless the set gives sensors.
+        measured = self.sensors.measure(
+            self.step,
+            state.tire_speed,
+            state.roller_speed,
+            state.current,
+            state.friction_coefficient,
+        )
         message = plant_state_message(
             params=self.params,
             step=self.step,
             time=t,
-            tire_speed=state.tire_speed,
-            roller_speed=state.roller_speed,
-            current=state.current,
+            tire_speed=measured.tire_speed,
+            roller_speed=measured.roller_speed,
+            current=measured.current,
             status=status,
             applied_voltage=status.applied_voltage,
             counters=self.supervisor.counters,
             emergency_stop_latched=self.supervisor.emergency_stop_latched,
             over_current_tripped=self.supervisor.over_current_tripped,
             over_speed_tripped=self.supervisor.over_speed_tripped,
-            friction_coefficient=state.friction_coefficient,
+            friction_coefficient=measured.friction_coefficient,
             friction_source=PlantState.FRICTION_SIMULATED,
             normal_load=self.params.normal_load,
             mean_bristle_deflection=float(np.mean(state.friction_state))
