@@ -16,8 +16,13 @@ need a complex dynamic model.  :func:`compare_models` puts it to the data:
 Verdict (the rules, so that a reader can check them):
 
 - a model is *adequate* where its validation RMS is within 25 % of the best
-  model's or below the measurement noise (all points, quasi-static points,
-  dynamic points separately);
+  model's, or where its error beyond the best's, √(RMS² − RMS_best²), is within
+  the noise floor: the measured noise of the held-out runs, never below
+  :data:`MU_RESOLUTION` = 0.001 (all points, quasi-static points, dynamic
+  points separately).  So RMS 0.0004 against a best of 0.0000 on noise-free
+  data is adequate (a difference no bench could measure), and a static map
+  whose transient error exceeds the best dynamic model's by more than the
+  noise is not;
 - the hypothesis is **supported** when the best static map is adequate on all
   points and on the dynamic points; **supported for quasi-static use only**
   when it is adequate on the quasi-static points but not on the dynamic ones;
@@ -44,6 +49,10 @@ from .model_parameters import default_start
 from .residual_diagnostics import ResidualDiagnostics, diagnose
 
 ADEQUACY_MARGIN = 1.25
+#: [-] The smallest μ error that counts as a difference between models when the data show
+#: less noise (noise-free simulations): half the 0.002 RMS of the finest μ measurement the
+#: sensor chain models (a torque sensor, :mod:`.sensors`).
+MU_RESOLUTION = 0.001
 STATIC_MODELS = ("burckhardt", "magic_formula")
 DYNAMIC_MODELS = ("lugre_lumped", "lugre_lumped_rolling", "lugre_distributed")
 ALL_MODELS = (*DYNAMIC_MODELS, *STATIC_MODELS)
@@ -159,11 +168,28 @@ def _adequacy(models: Sequence[ComparedModel], noise: float) -> dict[str, dict[s
             ("dynamic", "dynamic_rms"),
         ):
             value = getattr(m, attr)
-            limit = max(ADEQUACY_MARGIN * best[key], noise if math.isfinite(noise) else 0.0)
-            out[m.model][key] = bool(math.isfinite(value) and value <= limit) or not math.isfinite(
-                best[key]
+            out[m.model][key] = not math.isfinite(best[key]) or bool(
+                math.isfinite(value) and is_adequate(value, best[key], noise)
             )
     return out
+
+
+def noise_floor(noise: float) -> float:
+    """The μ error below which two models cannot be told apart: the measured noise, never
+    below :data:`MU_RESOLUTION` (noise-free simulated data measure a noise of 0)."""
+    return max(noise, MU_RESOLUTION) if math.isfinite(noise) else MU_RESOLUTION
+
+
+def excess_rms(rms: float, best: float) -> float:
+    """A model's error beyond the best model's, in quadrature: √(rms² − best²) (the part of
+    its validation error that the best model does not have, if the two are independent)."""
+    return math.sqrt(max(rms * rms - best * best, 0.0))
+
+
+def is_adequate(rms: float, best: float, noise: float) -> bool:
+    """Adequate: within :data:`ADEQUACY_MARGIN` of the best RMS, or its excess error over the
+    best (:func:`excess_rms`) within the noise floor (:func:`noise_floor`)."""
+    return rms <= ADEQUACY_MARGIN * best or excess_rms(rms, best) <= noise_floor(noise)
 
 
 def _verdict(
@@ -184,7 +210,8 @@ def _verdict(
         f"{_fmt(best_static.dynamic_rms)}; best dynamic model {best_dynamic.model} "
         f"({best_dynamic.parameter_count} parameters): {best_dynamic.rms:.4f}, quasi-static "
         f"{_fmt(best_dynamic.quasi_static_rms)}, dynamic {_fmt(best_dynamic.dynamic_rms)}; "
-        f"measurement noise ≈ {noise:.4f}"
+        f"measurement noise ≈ {noise:.4f}; adequate = RMS within 25 % of the best, or "
+        f"√(RMS² − best²) ≤ the noise floor {noise_floor(noise):.4f}"
     )
     if flags["all"] and flags["dynamic"]:
         answer = "SUPPORTED: a static map describes these runs as well as any dynamic model"
@@ -194,7 +221,10 @@ def _verdict(
             "but in slip transients and fast sweeps a dynamic model is clearly better"
         )
     else:
-        answer = "NOT SUPPORTED: no static map comes within 25 % of the best dynamic model"
+        answer = (
+            "NOT SUPPORTED: no static map comes within 25 % or within the noise floor "
+            f"({noise_floor(noise):.4f}) of the best dynamic model"
+        )
     return f"{answer} ({numbers})"
 
 

@@ -1,6 +1,8 @@
 """A set of simulated bags of every procedure, for trying the tools without a bench (and for the docs' numbers).
 
-    python -m tirebench_identification.simulated_study OUT [--sensors default|fine|none] [--seed N]
+    tirebench simulate-procedures OUT [--sensors default|fine|none] [--seed N] [--procedures ...]
+
+(also ``python -m tirebench_identification.simulated_study``)
 
 writes into OUT one bag per identification procedure (procedures/identification.yaml)
 and per calibration procedure (procedures/calibration.yaml, the `bench` motor's
@@ -103,14 +105,28 @@ def write_study(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m tirebench_identification.simulated_study",
+        prog="tirebench simulate-procedures",
         description=__doc__.split("\n\n")[0],
     )
     parser.add_argument("out", help="directory for the bags (created)")
-    parser.add_argument("--sensors", default="default", choices=list(SENSOR_CHOICES))
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--procedures", nargs="+", help="only these procedures")
+    parser.add_argument(
+        "--sensors",
+        default="default",
+        choices=list(SENSOR_CHOICES),
+        help="the sensor chain the bags are measured through (default: the driver's defaults)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    parser.add_argument(
+        "--procedures",
+        nargs="+",
+        metavar="NAME",
+        help="only these procedures (default: every identification and calibration procedure)",
+    )
     args = parser.parse_args(argv)
+    known = [*identification_procedures(), *calibration_procedures()]
+    unknown = [name for name in args.procedures or () if name not in known]
+    if unknown:
+        parser.error(f"unknown procedure {', '.join(unknown)}; one of: {', '.join(known)}")
     for path in write_study(args.out, args.sensors, args.seed, args.procedures):
         print(path)
     return 0
