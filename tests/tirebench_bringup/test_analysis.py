@@ -309,3 +309,47 @@ def test_steps_answered_with_an_input_fault(runs, bagkit, tmp_path):
         "2 steps (first: 100) were answered with an input fault" in w for w in later.warnings
     )
     assert math.isnan(later.metrics.slip_velocity_error.rms)
+
+
+def test_figure_legends_cover_no_trace_and_the_supply_limits_are_labelled(runs, bagkit, tmp_path):
+    """Every panel's legend box (as rendered) contains no vertex of any drawn line or marker,
+    and the voltage panel's ±V_s lines are in its legend with their value."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from tirebench_bringup import figures
+
+    bag = bagkit.write_closed_loop_bag(runs["backstepping"], tmp_path / "bag", "backstepping")
+    run = analysis.analyze_bag(bag)
+    figure = Figure(figsize=(15.0, 2.75 * -(-len(figures.PANELS) // 3)), dpi=110)
+    figure.subplots_adjust(left=0.05, right=0.99, bottom=0.05, top=0.93, wspace=0.28, hspace=0.5)
+    axes_list = []
+    for index, panel in enumerate(figures.PANELS):
+        axes = figure.add_subplot(-(-len(figures.PANELS) // 3), 3, index + 1)
+        figures._draw(axes, panel, [run])
+        axes_list.append((panel, axes))
+    canvas = FigureCanvasAgg(figure)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    checked = 0
+    for panel, axes in axes_list:
+        legend = axes.get_legend()
+        if legend is None:
+            continue
+        box = legend.get_window_extent(renderer)
+        for line in axes.get_lines():
+            points = line.get_transform().transform(np.asarray(line.get_xydata(), dtype=float))
+            points = points[np.all(np.isfinite(points), axis=1)]
+            inside = (
+                (points[:, 0] >= box.x0)
+                & (points[:, 0] <= box.x1)
+                & (points[:, 1] >= box.y0)
+                & (points[:, 1] <= box.y1)
+            )
+            assert not inside.any(), (panel.name, line.get_label(), int(inside.sum()))
+        checked += 1
+        if panel.name == "voltage":
+            labels = [text.get_text() for text in legend.get_texts()]
+            supply = run.params.supply_voltage
+            assert f"±V_s = ±{supply:g} V" in labels, labels
+    assert checked >= 5

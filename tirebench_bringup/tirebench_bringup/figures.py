@@ -183,6 +183,11 @@ def envelope(
     return xs, ys
 
 
+#: Fraction of the data's y range added above it per legend entry (one line of 6-pt text in a
+#: panel of the sheet is ≈ 4 % of its height; the margin leaves room for the frame).
+LEGEND_HEADROOM_PER_ENTRY = 0.12
+
+
 def _draw(axes, panel: Panel, runs: Sequence[RunAnalysis]) -> None:
     many = len(runs) > 1
     for index, run in enumerate(runs):
@@ -212,7 +217,13 @@ def _draw(axes, panel: Panel, runs: Sequence[RunAnalysis]) -> None:
     if panel.name == "voltage" and runs:
         limit = runs[0].params.supply_voltage
         for sign in (1, -1):
-            axes.axhline(sign * limit, color="0.6", linewidth=0.8, linestyle=":")
+            axes.axhline(
+                sign * limit,
+                color="0.6",
+                linewidth=0.8,
+                linestyle=":",
+                label=f"±V_s = ±{limit:g} V" if sign > 0 else None,
+            )
     axes.set_title(panel.title, fontsize=9)
     axes.set_xlabel(panel.x_label, fontsize=8)
     axes.set_ylabel(panel.unit, fontsize=8)
@@ -223,8 +234,14 @@ def _draw(axes, panel: Panel, runs: Sequence[RunAnalysis]) -> None:
         if hasattr(formatter, "set_useOffset"):
             formatter.set_useOffset(False)
     axes.grid(True, linewidth=0.3)
-    if len(panel.traces) > 1 or many:
-        axes.legend(fontsize=6, loc="upper right")  # "best" scans every point: slow on long runs
+    entries = len(axes.get_legend_handles_labels()[1])
+    if entries > 1 or many:
+        # Room above the data for the legend, so that it never covers a trace ("best" would
+        # scan every point: slow on long runs, and it still covers data when there is no room).
+        low, high = axes.get_ylim()
+        span = (high - low) or 1.0
+        axes.set_ylim(low, high + span * LEGEND_HEADROOM_PER_ENTRY * (entries + 1))
+        axes.legend(fontsize=6, loc="upper right")
 
 
 def draw_figure_set(
