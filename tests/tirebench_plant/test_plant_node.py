@@ -263,3 +263,46 @@ def test_published_sensors_change_what_is_published_not_the_physics(node_launche
     for value in readings[0]:
         assert abs((value + 5.0) / step - round((value + 5.0) / step)) < 1e-6  # on the ADC grid
     assert readings[0] == readings[1]  # the seed restarts at every reset
+
+
+def test_a_perturbed_plant_runs_the_perturbed_bench(node_launcher, graph):
+    """``parameter_perturbation`` > 0: the published states are those of the offline simulator
+    running ``perturb(bench, σ_p, seed)``, not the nominal bench's."""
+    import numpy as np
+
+    from tirebench_plant import topics
+    from tirebench_plant.parameter_perturbation import perturb
+    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_plant.simulator import BenchSimulator
+
+    node_launcher.run_node(
+        "tirebench_plant",
+        "plant_node",
+        "-p",
+        f"command_timeout:={COMMAND_TIMEOUT!r}",
+        "-p",
+        "parameter_perturbation:=0.1",
+        "-p",
+        "perturbation_seed:=3",
+    )
+    assert graph.wait_for_endpoints(NS + topics.PLANT_STATE, publishers=1, timeout=30)
+    plant = FakeController(graph)
+    assert graph.wait_for_endpoints(NS + topics.MOTOR_COMMAND, subscribers=1, timeout=10)
+    graph.spin(0.5)
+    reset(plant, current=0.5, tire_speed=60.0, roller_speed=19.0)
+    published = []
+    for k in range(20):
+        published.append(plant.answer(k, 6.0))
+    nominal = load_parameter_set("bench")
+    expected = {}
+    for name, bench in (("perturbed", perturb(nominal, 0.1, 3)), ("nominal", nominal)):
+        simulator = BenchSimulator(bench)
+        simulator.reset(tire_speed=60.0, roller_speed=19.0, current=0.5, time=0.0)
+        series = []
+        for _ in range(20):
+            simulator.step(6.0, 1e-3)
+            series.append((simulator.state.tire_speed, simulator.state.current))
+        expected[name] = np.array(series)
+    got = np.array([(s.tire_speed, s.current) for s in published])
+    np.testing.assert_allclose(got, expected["perturbed"], rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(got - expected["nominal"])) > 1e-4

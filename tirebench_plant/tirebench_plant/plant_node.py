@@ -100,6 +100,7 @@ from tirebench_plant.node_parameters import (
 from tirebench_plant.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.parameters import BenchParameters, _Range
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
+from tirebench_plant.parameter_perturbation import describe_difference, perturb
 from tirebench_plant.published_sensors import PublishedSensors, SensorNoise
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
 from tirebench_plant.simulator import BenchSimulator
@@ -114,6 +115,8 @@ OWN_PARAMETERS = (
     "roller_speed_limit",
     "stateless_friction",
     "autostart",
+    "parameter_perturbation",
+    "perturbation_seed",
     "identity_check",
 ) + node_runtime.LIFELINE_PARAMETERS
 #: The safety limits a run may tighten (never loosen) and the rating each is bounded by.
@@ -166,6 +169,20 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
                 "autostart", False, "start at rest (all zero) without waiting for a reset"
             ),
             NodeParameter(
+                "parameter_perturbation",
+                0.0,
+                "σ_p: the simulated bench's physical parameters are the set's times exp(σ_p·n), "
+                "n standard normal per parameter (tirebench_plant.parameter_perturbation); 0 = "
+                "exactly the set [-]",
+                _Range("σ_p", "", low=0.0, high=0.5),
+            ),
+            NodeParameter(
+                "perturbation_seed",
+                0,
+                "seed of the parameter perturbation",
+                _Range("seed", "", low=0.0, high=2.0**31 - 1, integer=True),
+            ),
+            NodeParameter(
                 "identity_check",
                 True,
                 "apply only this run's first answer to each sample "
@@ -213,8 +230,19 @@ class PlantNode(Node):
                 command_timeout=timeout,
             )
         )
-        self.simulator = BenchSimulator(
+        # The physics may run a perturbed bench; everything else (and what the node declares,
+        # hence what the recorder stores) keeps the set's values, as on a real bench.
+        self.physics = perturb(
             self.params,
+            float(declare_parameter(self, self.specs["parameter_perturbation"])),
+            int(declare_parameter(self, self.specs["perturbation_seed"])),
+        )
+        if self.physics is not self.params:
+            self.get_logger().info(
+                "perturbed bench: " + describe_difference(self.params, self.physics)
+            )
+        self.simulator = BenchSimulator(
+            self.physics,
             stateless_friction=bool(declare_parameter(self, self.specs["stateless_friction"])),
         )
         self.autostart = bool(declare_parameter(self, self.specs["autostart"]))
