@@ -158,3 +158,14 @@ def test_smoothing_rms_without_the_spline_is_refused(tmp_path: Path, maneuver_fi
 
     with pytest.raises(ManeuverError, match="smoothing_rms: only with fit: smoothing_spline"):
         load_maneuver_set(path)
+
+
+def test_check_names_the_spline_leaving_its_samples_in_one_line(
+    maneuver_file: Path, capsys
+) -> None:
+    from tirebench_trajectory import check_cli
+
+    spline_set = maneuver_file.with_name("spline.yaml")
+    assert check_cli.main(["--maneuver-set", str(spline_set), "--list"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("warning: ") and "leaves sample 3" in err[0], err

@@ -32,6 +32,7 @@ from tirebench_plant.parameters import (
 from .errors import TrajectoryError
 from .feasibility import DEFAULT_PERIOD, check_feasibility
 from .maneuver_presets import ManeuverError, default_maneuver_set, load_maneuver_set
+from .profiles import SampledProfileWarning
 
 EXIT_FEASIBLE = 0
 EXIT_INFEASIBLE = 1
@@ -98,7 +99,11 @@ def main(argv: list[str] | None = None) -> int:
             if args.maneuver_set is not None
             else default_maneuver_set(params.name)
         )
-        maneuvers = load_maneuver_set(maneuver_set)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", SampledProfileWarning)
+            maneuvers = load_maneuver_set(maneuver_set)
+        for warning in caught:  # a smoothing spline leaving its samples: one plain line each
+            print(f"warning: {warning.message}", file=sys.stderr)
         if args.list:
             for name, maneuver in maneuvers.items():
                 print(f"{name}: {maneuver.description or maneuver.command}")
