@@ -136,7 +136,7 @@ def realtime_values() -> dict[str, str]:
 
 def realtime_options(node: Node) -> realtime.RealtimeOptions:
     """The node's real-time parameters (one per option of :class:`realtime.RealtimeOptions`)."""
-    from tirebench_plant.node_parameters import declare
+    from tirebench_node.node_parameters import declare
 
     policy = declare(node, "rt_policy", "", "scheduling: '' (as started) | other | fifo | rr")
     priority = declare(node, "rt_priority", 0, "priority with fifo/rr: 1-99 (0 for other)")

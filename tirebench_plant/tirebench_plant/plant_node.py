@@ -101,6 +101,8 @@ from tirebench_plant.bench_sample import BenchSample
 from tirebench_plant.command_admission import Admission, CommandAdmission
 from tirebench_plant.parameters import BenchParameters, _Range
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
+from tirebench_plant.parameter_perturbation import describe_difference, perturb
+from tirebench_plant.published_sensors import PublishedSensors, SensorNoise
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
 from tirebench_plant.simulator import BenchSimulator
 from tirebench_plant.timing import LatencyRing
@@ -114,6 +116,8 @@ OWN_PARAMETERS = (
     "roller_speed_limit",
     "stateless_friction",
     "autostart",
+    "parameter_perturbation",
+    "perturbation_seed",
     "identity_check",
 ) + node_runtime.RUNTIME_PARAMETERS
 #: The safety limits a run may tighten (never loosen) and the rating each is bounded by.
@@ -166,6 +170,20 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
                 "autostart", False, "start at rest (all zero) without waiting for a reset"
             ),
             NodeParameter(
+                "parameter_perturbation",
+                0.0,
+                "σ_p: the simulated bench's physical parameters are the set's times exp(σ_p·n), "
+                "n standard normal per parameter (tirebench_plant.parameter_perturbation); 0 = "
+                "exactly the set [-]",
+                _Range("σ_p", "", low=0.0, high=0.5),
+            ),
+            NodeParameter(
+                "perturbation_seed",
+                0,
+                "seed of the parameter perturbation",
+                _Range("seed", "", low=0.0, high=2.0**31 - 1, integer=True),
+            ),
+            NodeParameter(
                 "identity_check",
                 True,
                 "apply only this run's first answer to each sample "
@@ -213,11 +231,23 @@ class PlantNode(Node):
                 command_timeout=timeout,
             )
         )
-        self.simulator = BenchSimulator(
+        # The physics may run a perturbed bench; everything else (and what the node declares,
+        # hence what the recorder stores) keeps the set's values, as on a real bench.
+        self.physics = perturb(
             self.params,
+            float(declare_parameter(self, self.specs["parameter_perturbation"])),
+            int(declare_parameter(self, self.specs["perturbation_seed"])),
+        )
+        if self.physics is not self.params:
+            self.get_logger().info(
+                "perturbed bench: " + describe_difference(self.params, self.physics)
+            )
+        self.simulator = BenchSimulator(
+            self.physics,
             stateless_friction=bool(declare_parameter(self, self.specs["stateless_friction"])),
         )
         self.autostart = bool(declare_parameter(self, self.specs["autostart"]))
+        self.sensors = PublishedSensors(SensorNoise.from_parameters(self.params), self.period)
         self.admission = CommandAdmission(
             check_identity=bool(declare_parameter(self, self.specs["identity_check"]))
         )
@@ -373,6 +403,7 @@ class PlantNode(Node):
             time=time_,
         )
         self.supervisor.reset()
+        self.sensors.reset()
         self.run_id = int(run_id)
         self.admission.reset(self.run_id)
         self.tick_lateness.clear()
@@ -480,19 +511,27 @@ class PlantNode(Node):
                 f"trip at step {self.step}: {self.supervisor.trip_reason}; 0 V until a reset"
             )
         status = self.last_status
+        # What is published, not the physics: exact unless the set gives sensors.
+        measured = self.sensors.measure(
+            self.step,
+            state.tire_speed,
+            state.roller_speed,
+            state.current,
+            state.friction_coefficient,
+        )
         sample = BenchSample(
             step=self.step,
             time=t,
-            tire_speed=state.tire_speed,
-            roller_speed=state.roller_speed,
-            current=state.current,
+            tire_speed=measured.tire_speed,
+            roller_speed=measured.roller_speed,
+            current=measured.current,
             applied_voltage=status.applied_voltage,
             status=status,
             emergency_stop_latched=self.supervisor.emergency_stop_latched,
             over_current_tripped=self.supervisor.over_current_tripped,
             over_speed_tripped=self.supervisor.over_speed_tripped,
             counters=self.supervisor.counters,
-            friction_coefficient=state.friction_coefficient,
+            friction_coefficient=measured.friction_coefficient,
             friction_source=PlantState.FRICTION_SIMULATED,
             normal_load=self.params.normal_load,
             mean_bristle_deflection=float(np.mean(state.friction_state))
