@@ -50,6 +50,11 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
         (),
         "the friction-state observer's robustness table (docs/observer_robustness.md)",
     ),
+    "sweep": (
+        "tirebench_bringup.sweep.cli",
+        (),
+        "parameter sweep of offline closed-loop runs (local or Dask cluster): table, report",
+    ),
     "record": (
         "tirebench_bringup.recorder_node",
         (),

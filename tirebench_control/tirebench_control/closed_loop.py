@@ -36,6 +36,7 @@ from tirebench_plant.dynamics import EnergyLedger
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.roller_load import roller_load_torque
+from tirebench_plant.safety import SafetySupervisor
 from tirebench_plant.simulation import InitialState
 from tirebench_plant.simulator import BenchSimulator, Integrator
 
@@ -69,6 +70,20 @@ SERIES_UNITS: dict[str, str] = {
     "friction_state_estimate": "m",
     "friction_innovation": "-",
 }
+
+#: Extra series of a run with a safety supervisor (``run_closed_loop(supervisor=...)``), as the
+#: plant node's ``PlantState`` k carries them: the trip flags after checking sample k, the flags
+#: of the period that ended at t_k and the cumulative counters (counts).
+SAFETY_SERIES: tuple[str, ...] = (
+    "over_current_tripped",
+    "over_speed_tripped",
+    "voltage_clipped",
+    "command_rejected",
+    "command_timeout",
+    "clipped_commands",
+    "rejected_commands",
+    "timed_out_steps",
+)
 
 #: Note carried by every result made with K_f ≠ K_m.
 NON_CONSERVATIVE_NOTE = (
@@ -211,6 +226,7 @@ def run_closed_loop(
     track_energy: bool = False,
     controller_schedule: Sequence[tuple[int, Controller]] = (),
     start_mode: str | None = None,
+    supervisor: SafetySupervisor | None = None,
 ) -> ClosedLoopResult:
     """Run the closed loop over the reference's step grid (module docstring).
 
@@ -243,6 +259,10 @@ def run_closed_loop(
         start_mode: ``steady`` | ``cold``, told to the controller at reset (its
             friction-state observer starts from it, MODEL.md §5.1); default:
             ``cold`` when ``initial`` carries an all-zero friction state, else ``steady``.
+        supervisor: the plant's safety rules (:mod:`tirebench_plant.safety`), applied as the
+            plant node applies them in lockstep: sample k checked (a trip latches 0 V), the
+            command received and decided at t_k; the applied voltage is the supervisor's.  The
+            series then also hold :data:`SAFETY_SERIES`.  Default: none (the plant only clips).
 
     Raises:
         ValueError: bad period, reference grid or controller period.
@@ -315,6 +335,10 @@ def run_closed_loop(
 
     columns = {name: ref[name][:samples].tolist() for name in REFERENCE_FIELDS}
     out = {name: np.empty(samples) for name in SERIES_UNITS}
+    if supervisor is not None:
+        supervisor.reset()
+        out.update({name: np.zeros(samples) for name in SAFETY_SERIES})
+        last_status = None
     for k in range(samples):
         if k in switch_at:
             from tirebench_control.controller_factory import retune
@@ -327,6 +351,17 @@ def run_closed_loop(
             sim.roller_speed += kick.roller_speed
         t = k * control_period
         state = sim.state
+        if supervisor is not None:
+            supervisor.check_measurements(state.current, state.tire_speed, state.roller_speed)
+            out["over_current_tripped"][k] = supervisor.over_current_tripped
+            out["over_speed_tripped"][k] = supervisor.over_speed_tripped
+            if last_status is not None:
+                out["voltage_clipped"][k] = last_status.voltage_clipped
+                out["command_rejected"][k] = last_status.command_rejected
+                out["command_timeout"][k] = last_status.command_timeout
+            out["clipped_commands"][k] = supervisor.counters.clipped_commands
+            out["rejected_commands"][k] = supervisor.counters.rejected_commands
+            out["timed_out_steps"][k] = supervisor.counters.timed_out_steps
         measurement = Measurement(state.tire_speed, state.roller_speed, state.current, t)
         point = ReferencePoint(*(columns[name][k] for name in REFERENCE_FIELDS))
         command = controller.compute(measurement, point)
@@ -354,7 +389,14 @@ def run_closed_loop(
         out["brake_torque"][k] = float(brake(t))
         if k < periods:
             sim.brake_torque = out["brake_torque"][k]
-            out["voltage_applied"][k] = sim.step(command.voltage, control_period)
+            voltage = command.voltage
+            if supervisor is not None:
+                supervisor.receive_command(voltage, t)
+                last_status = supervisor.decide(t)
+                if last_status.command_timeout:
+                    supervisor.count_timeout()
+                voltage = last_status.applied_voltage
+            out["voltage_applied"][k] = sim.step(voltage, control_period)
         else:
             out["voltage_applied"][k] = sim.applied_voltage_for(command.voltage)
     out["load_torque"][:] = roller_load_torque(params, out["roller_speed"])
