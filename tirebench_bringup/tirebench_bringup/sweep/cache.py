@@ -31,8 +31,12 @@ import numpy as np
 
 from tirebench_bringup.sweep.spec import RunSpec
 
-SOURCE_PACKAGES = ("tirebench_plant", "tirebench_trajectory", "tirebench_control",
-                   "tirebench_bringup")
+SOURCE_PACKAGES = (
+    "tirebench_plant",
+    "tirebench_trajectory",
+    "tirebench_control",
+    "tirebench_bringup",
+)
 FILE_AXES = ("maneuver_set", "parameter_set", "plant_friction", "controller_friction")
 
 
@@ -103,7 +107,9 @@ class ResultCache:
             return None  # missing, or cut short by a crash while writing: run it again
         if need_series and row.get("status") == "ok" and not self.series_path(key).is_file():
             return None
-        return {k: (math.nan if v is None and k not in ("feasible",) else v) for k, v in row.items()}
+        return {
+            k: (math.nan if v is None and k not in ("feasible",) else v) for k, v in row.items()
+        }
 
     def series_path(self, key: str) -> Path:
         return self.series / f"{key}.parquet"

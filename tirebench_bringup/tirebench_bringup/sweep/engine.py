@@ -161,14 +161,20 @@ def run_sweep(
                     where = f"scheduler {scheduler}"
             else:
                 where = f"scheduler {client.scheduler.address}"
-            results.update(_run_on(client, pending, spec, keep, cache, bar, computed,
-                                   on_submitted))
+            results.update(_run_on(client, pending, spec, keep, cache, bar, computed, on_submitted))
     rows = []
     for run, key in zip(spec.runs, keys, strict=True):
         row = dict(results[key])
         row.pop("series", None)
-        rows.append({"run": run.index, "run_key": key, **run.axis_values(), **row,
-                     "cached": key in from_cache})
+        rows.append(
+            {
+                "run": run.index,
+                "run_key": key,
+                **run.axis_values(),
+                **row,
+                "cached": key in from_cache,
+            }
+        )
     return SweepOutcome(
         rows=rows,
         computed=len(computed),
@@ -195,8 +201,13 @@ def _run_on(
     futures = {}
     for key, run in pending.items():
         future = client.submit(
-            execute, run, spec.control_period, spec.max_share, keep,
-            key=f"tirebench-sweep-{key}", pure=False,
+            execute,
+            run,
+            spec.control_period,
+            spec.max_share,
+            keep,
+            key=f"tirebench-sweep-{key}",
+            pure=False,
         )
         futures[future] = key
     if on_submitted is not None:
@@ -207,8 +218,12 @@ def _run_on(
         try:
             row = future.result()
         except Exception as error:  # the task was lost with its workers too often (KilledWorker)
-            row = {"status": "failed", "feasible": None, "tightest_margin": math.nan,
-                   "reason": f"not run: {type(error).__name__}: {str(error).splitlines()[0]}"}
+            row = {
+                "status": "failed",
+                "feasible": None,
+                "tightest_margin": math.nan,
+                "reason": f"not run: {type(error).__name__}: {str(error).splitlines()[0]}",
+            }
             out[key] = row
             bar.update(True)
             continue

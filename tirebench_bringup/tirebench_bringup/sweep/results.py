@@ -45,8 +45,13 @@ RESULT_COLUMNS = (
     "steps",
     "metrics_steps",
 )
-TAIL_COLUMNS = ("voltage_clip_count", "controller_description", "notes", "verdict_events",
-                "elapsed_s")
+TAIL_COLUMNS = (
+    "voltage_clip_count",
+    "controller_description",
+    "notes",
+    "verdict_events",
+    "elapsed_s",
+)
 
 
 def table(rows: list[dict[str, Any]], spec: SweepSpec) -> pd.DataFrame:
@@ -164,7 +169,7 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
             paths.append(path)
         if len(axes) == 2:
             first, second = axes
-            for label, group in (ran.groupby(overlay) if overlay else [("", ran)]):
+            for label, group in ran.groupby(overlay) if overlay else [("", ran)]:
                 grid = group.pivot_table(index=first, columns=second, values=metric, aggfunc="mean")
                 fig, ax = plt.subplots(figsize=(6, 4))
                 image = ax.imshow(grid.values, aspect="auto", origin="lower", cmap="viridis")
@@ -191,8 +196,9 @@ def _cell(value: Any) -> str:
     return str(value).replace("|", "/")
 
 
-def report(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path, figure_paths: list[Path],
-           summary: str) -> Path:
+def report(
+    frame: pd.DataFrame, spec: SweepSpec, out_dir: Path, figure_paths: list[Path], summary: str
+) -> Path:
     """``DIR/report.md``: what ran, the verdicts, the table of report metrics, the figures."""
     counts = frame["status"].value_counts().to_dict()
     valid = int(frame["verdict_valid"].fillna(False).sum())

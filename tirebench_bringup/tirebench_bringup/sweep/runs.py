@@ -160,16 +160,16 @@ def build(run: RunSpec, control_period: float) -> dict[str, Any]:
     }
 
 
-def verdict_of(series: dict[str, Any], fault_steps: list[int], limits: dict[str, float],
-               max_share: float) -> Any:
+def verdict_of(
+    series: dict[str, Any], fault_steps: list[int], limits: dict[str, float], max_share: float
+) -> Any:
     """The launcher's verdict of a supervised run from its series (module docstring, step 5).
 
     Only the steps where a flag is set or a counter is non-zero are fed: the collector
     ignores the others, so the verdict is the one of every step.
     """
-    from tirebench_control.closed_loop import SAFETY_SERIES
-
     from tirebench_bringup.verdict import EventCollector
+    from tirebench_control.closed_loop import SAFETY_SERIES
 
     count = len(series["time"])
     collector = EventCollector(last_step=count - 1)
@@ -196,8 +196,9 @@ def verdict_of(series: dict[str, Any], fault_steps: list[int], limits: dict[str,
     return collector.verdict(max_share, source="sweep (offline closed loop + safety rules)")
 
 
-def execute(run: RunSpec, control_period: float, max_share: float,
-            keep_series: bool = False) -> dict[str, Any]:
+def execute(
+    run: RunSpec, control_period: float, max_share: float, keep_series: bool = False
+) -> dict[str, Any]:
     """Run one sweep run; never raises: a failure is a row with its reason.
 
     Returns a plain dict (picklable, for a Dask worker): ``status``, ``reason``,
@@ -205,8 +206,12 @@ def execute(run: RunSpec, control_period: float, max_share: float,
     ``keep_series``, ``series`` (per-sample arrays, closed-loop names).
     """
     started = time.perf_counter()
-    row: dict[str, Any] = {"status": "failed", "reason": "", "feasible": None,
-                           "tightest_margin": math.nan}
+    row: dict[str, Any] = {
+        "status": "failed",
+        "reason": "",
+        "feasible": None,
+        "tightest_margin": math.nan,
+    }
     try:
         row.update(_execute(run, control_period, max_share, keep_series))
     except Exception as error:  # a run that cannot be built or run is a row with its reason

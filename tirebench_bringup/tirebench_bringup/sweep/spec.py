@@ -158,9 +158,7 @@ def _fail(source: str, message: str) -> SweepSpecError:
 
 
 def _is_axis(key: str) -> bool:
-    return key in BASE_AXES or any(
-        key.startswith(p) and len(key) > len(p) for p in AXIS_PREFIXES
-    )
+    return key in BASE_AXES or any(key.startswith(p) and len(key) > len(p) for p in AXIS_PREFIXES)
 
 
 def _check_axis_key(key: Any, where: str, source: str) -> str:
@@ -197,8 +195,9 @@ def load_spec(path: str | Path, metric_names: Sequence[str] | None = None) -> Sw
     except yaml.YAMLError as error:
         first = str(error).splitlines()[0] if str(error) else "invalid YAML"
         raise SweepSpecError(f"sweep spec {file}: not valid YAML ({first})") from None
-    return spec_from_mapping(data, source=str(file), base_directory=file.parent.resolve(),
-                             metric_names=metric_names)
+    return spec_from_mapping(
+        data, source=str(file), base_directory=file.parent.resolve(), metric_names=metric_names
+    )
 
 
 def spec_from_mapping(
@@ -221,13 +220,17 @@ def spec_from_mapping(
             raise _fail(source, f"unknown key {key!r} (allowed: {', '.join(TOP_KEYS)})")
     base = base_directory or Path.cwd()
     period = data.get("control_period", 1e-3)
-    if isinstance(period, bool) or not isinstance(period, (int, float)) or not (
-        math.isfinite(period) and 0 < period <= 0.1
+    if (
+        isinstance(period, bool)
+        or not isinstance(period, (int, float))
+        or not (math.isfinite(period) and 0 < period <= 0.1)
     ):
         raise _fail(source, f"control_period = {period!r} must be a number in (0, 0.1] s")
     max_share = data.get("max_share", 0.01)
-    if isinstance(max_share, bool) or not isinstance(max_share, (int, float)) or not (
-        0.0 <= max_share <= 1.0
+    if (
+        isinstance(max_share, bool)
+        or not isinstance(max_share, (int, float))
+        or not (0.0 <= max_share <= 1.0)
     ):
         raise _fail(source, f"max_share = {max_share!r} must be a number in [0, 1]")
     keep_series = data.get("keep_series", False)
@@ -244,7 +247,9 @@ def spec_from_mapping(
     grid = data.get("grid")
     if grid is not None:
         if not isinstance(grid, Mapping) or not grid:
-            raise _fail(source, f"grid must be a non-empty mapping of axis -> [values], got {grid!r}")
+            raise _fail(
+                source, f"grid must be a non-empty mapping of axis -> [values], got {grid!r}"
+            )
         axes: list[tuple[str, list[Scalar]]] = []
         for key, values in grid.items():
             _check_axis_key(key, "grid", source)
@@ -287,9 +292,7 @@ def spec_from_mapping(
         for key in run.axis_values():
             if key not in columns:
                 columns.append(key)
-    swept = tuple(
-        c for c in columns if len({repr(r.axis_values().get(c)) for r in unique}) > 1
-    )
+    swept = tuple(c for c in columns if len({repr(r.axis_values().get(c)) for r in unique}) > 1)
     metrics = data.get("metrics", list(DEFAULT_REPORT_METRICS))
     if not isinstance(metrics, list) or not metrics or not all(isinstance(m, str) for m in metrics):
         raise _fail(source, f"metrics must be a non-empty list of metric names, got {metrics!r}")
@@ -406,9 +409,8 @@ class _Checker:
         return RunSpec(index, values, gains, limits, params)
 
     def _bench(self, where: str, parameter_set: str, params: dict[str, float]) -> Any:
-        from tirebench_plant.parameters import ParameterError
-
         from tirebench_bringup.sweep.runs import bench_parameters
+        from tirebench_plant.parameters import ParameterError
 
         key = (parameter_set, tuple(sorted(params.items())))
         if key not in self._params:

@@ -82,23 +82,33 @@ def parameter_file(params: Any, path: Path) -> Path:
     return path
 
 
-def launch_arguments(run: RunSpec, parts: dict[str, Any], directory: Path,
-                     spec: SweepSpec) -> list[str]:
+def launch_arguments(
+    run: RunSpec, parts: dict[str, Any], directory: Path, spec: SweepSpec
+) -> list[str]:
     """``tirebench launch`` arguments for a lockstep run of ``run`` (module docstring)."""
     from tirebench_trajectory.maneuver_presets import default_maneuver_set
 
     params = parts["params"]
     v = run.values
     args = [
-        "--maneuver", v["maneuver"],
-        "--maneuver-set", v["maneuver_set"] or default_maneuver_set(params.name),
-        "--params", str(parameter_file(params, directory / "params.yaml")),
-        "--controller", v["controller"],
-        "--mode", "lockstep",
-        "--period", repr(spec.control_period),
-        "--max-share", repr(spec.max_share),
-        "--record", str(directory / "bag"),
-        "--run-dir", str(directory / "logs"),
+        "--maneuver",
+        v["maneuver"],
+        "--maneuver-set",
+        v["maneuver_set"] or default_maneuver_set(params.name),
+        "--params",
+        str(parameter_file(params, directory / "params.yaml")),
+        "--controller",
+        v["controller"],
+        "--mode",
+        "lockstep",
+        "--period",
+        repr(spec.control_period),
+        "--max-share",
+        repr(spec.max_share),
+        "--record",
+        str(directory / "bag"),
+        "--run-dir",
+        str(directory / "logs"),
         "--no-ros2-cli",
     ]
     if v["start"] == "cold":
@@ -121,35 +131,60 @@ def _by_step(bag: Any, topic: str, field: str, steps: int) -> np.ndarray:
     return np.asarray(data[field], dtype=float)[[index[k] for k in range(steps)]]
 
 
-def verify_run(run: RunSpec, spec: SweepSpec, directory: Path,
-               env: dict[str, str] | None = None, timeout: float = 300.0) -> VerifyCheck:
+def verify_run(
+    run: RunSpec,
+    spec: SweepSpec,
+    directory: Path,
+    env: dict[str, str] | None = None,
+    timeout: float = 300.0,
+) -> VerifyCheck:
     """Launch ``run`` in lockstep, read its bag, compare with the offline run (module docstring)."""
     from tirebench_bringup.bag import load_bag
 
     parts = simulate(run, spec.control_period)
     result = parts["result"]
     if result is None:
-        return VerifyCheck(run.index, False, "infeasible: nothing to verify", -1, math.nan,
-                           "n/a", "n/a")
+        return VerifyCheck(
+            run.index, False, "infeasible: nothing to verify", -1, math.nan, "n/a", "n/a"
+        )
     offline = verdict_of(result.series, parts["fault_steps"], parts["limits"], spec.max_share)
     directory.mkdir(parents=True, exist_ok=True)
     environment = dict(os.environ if env is None else env)
     environment["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # DDS never leaves loopback
-    command = [sys.executable, "-m", "tirebench_bringup.launcher",
-               *launch_arguments(run, parts, directory, spec)]
+    command = [
+        sys.executable,
+        "-m",
+        "tirebench_bringup.launcher",
+        *launch_arguments(run, parts, directory, spec),
+    ]
     try:
-        launched = subprocess.run(command, env=environment, capture_output=True, text=True,
-                                  timeout=timeout, check=False)
+        launched = subprocess.run(
+            command, env=environment, capture_output=True, text=True, timeout=timeout, check=False
+        )
     except subprocess.TimeoutExpired:
-        return VerifyCheck(run.index, False, f"launch timed out after {timeout:g} s", -1,
-                           math.nan, offline.headline(), "n/a")
+        return VerifyCheck(
+            run.index,
+            False,
+            f"launch timed out after {timeout:g} s",
+            -1,
+            math.nan,
+            offline.headline(),
+            "n/a",
+        )
     (directory / "launch.log").write_text(launched.stdout + launched.stderr, encoding="utf-8")
     try:
         bag = load_bag(directory / "bag")
     except Exception as error:  # no bag is a failed check, named
         tail = (launched.stdout + launched.stderr).strip().splitlines()[-1:] or [""]
-        return VerifyCheck(run.index, False, f"no bag ({error}); launch: {tail[0]}",
-                           launched.returncode, math.nan, offline.headline(), "n/a")
+        return VerifyCheck(
+            run.index,
+            False,
+            f"no bag ({error}); launch: {tail[0]}",
+            launched.returncode,
+            math.nan,
+            offline.headline(),
+            "n/a",
+        )
     steps = len(result.series["time"])
     problems: list[str] = []
     worst = 0.0
@@ -174,20 +209,34 @@ def verify_run(run: RunSpec, spec: SweepSpec, directory: Path,
         lockstep_text = lockstep.headline()
         if lockstep.valid != offline.valid:
             problems.append(f"verdict valid {lockstep.valid} over DDS, {offline.valid} offline")
-        firsts_dds = {e.cause: e.first_step for e in lockstep.events
-                      if e.cause in lockstep.invalidating}
-        firsts_offline = {e.cause: e.first_step for e in offline.events
-                          if e.cause in offline.invalidating}
+        firsts_dds = {
+            e.cause: e.first_step for e in lockstep.events if e.cause in lockstep.invalidating
+        }
+        firsts_offline = {
+            e.cause: e.first_step for e in offline.events if e.cause in offline.invalidating
+        }
         if firsts_dds != firsts_offline:
             problems.append(
                 f"invalidating causes/first steps {firsts_dds} over DDS, {firsts_offline} offline"
             )
-    return VerifyCheck(run.index, not problems, "; ".join(problems), launched.returncode, worst,
-                       offline.headline(), lockstep_text)
+    return VerifyCheck(
+        run.index,
+        not problems,
+        "; ".join(problems),
+        launched.returncode,
+        worst,
+        offline.headline(),
+        lockstep_text,
+    )
 
 
-def verify_runs(spec: SweepSpec, frame: pd.DataFrame, count: int, directory: Path,
-                env: dict[str, str] | None = None) -> list[VerifyCheck]:
+def verify_runs(
+    spec: SweepSpec,
+    frame: pd.DataFrame,
+    count: int,
+    directory: Path,
+    env: dict[str, str] | None = None,
+) -> list[VerifyCheck]:
     """``--verify K``: :func:`choose` K runs and :func:`verify_run` each, one at a time."""
     by_index = {run.index: run for run in spec.runs}
     return [

@@ -1,0 +1,86 @@
+"""Sweep specs: expansion, and a bad spec is a one-line error naming it before any run (issue 22)."""
+
+from __future__ import annotations
+
+import pytest
+from sweep_support import grid_2x2x2, write_maneuvers, write_spec
+
+from tirebench_bringup.sweep import cli, engine
+from tirebench_bringup.sweep.spec import SweepSpecError, load_spec
+
+
+@pytest.fixture
+def spec_dir(tmp_path):
+    write_maneuvers(tmp_path)
+    return tmp_path
+
+
+def test_grid_expands_to_every_combination(spec_dir):
+    spec = load_spec(write_spec(spec_dir, grid_2x2x2()))
+    assert len(spec.runs) == 8
+    combos = {
+        (r.values["controller"], r.values["plant_friction"], r.values["start"]) for r in spec.runs
+    }
+    assert len(combos) == 8
+    assert set(spec.swept) == {"controller", "plant_friction", "start"}
+    assert all(
+        r.values["maneuver_set"] == str((spec_dir / "maneuvers.yaml").resolve()) for r in spec.runs
+    )
+
+
+def test_a_gain_only_one_controller_has_is_left_out_of_the_other_and_runs_once(spec_dir):
+    data = {
+        "fixed": {"maneuver_set": "maneuvers.yaml", "maneuver": "short_ramp"},
+        "grid": {"controller": ["backstepping", "pi"], "gains.slip_gain": [20, 80]},
+        "runs": [{"controller": "pi", "gains.slip_bandwidth": 30}],
+    }
+    spec = load_spec(write_spec(spec_dir, data))
+    # backstepping × 2 gains, pi once (slip_gain is not a PI gain), and the listed PI run
+    assert len(spec.runs) == 4 and spec.duplicates == 1
+    pi = [r for r in spec.runs if r.values["controller"] == "pi"]
+    assert [r.gains for r in pi] == [{}, {"slip_bandwidth": 30.0}]
+
+
+BAD = [
+    ({"grid": {"controller": ["pi"]}, "colour": 1}, "unknown key 'colour'"),
+    ({"grid": {"surface": ["ice"]}}, "unknown axis 'surface'"),
+    ({"grid": {"plant_friction": ["tarmac"]}}, "unknown friction preset plant_friction = 'tarmac'"),
+    ({"grid": {"controller_friction": ["tarmac"]}}, "controller_friction = 'tarmac'"),
+    ({"grid": {"controller": []}}, "grid axis 'controller' is empty"),
+    ({"grid": {"controller": ["lqr"]}}, "unknown controller 'lqr'"),
+    ({"grid": {"gains.speed_gain": [1]}}, "unknown gain 'speed_gain'"),
+    ({"grid": {"gains.slip_gain": [-1]}}, "slip_gain"),
+    ({"grid": {"maneuver": ["loop"]}}, "has no maneuver 'loop'"),
+    ({"grid": {"parameter_set": ["lab"]}}, "unknown parameter set 'lab'"),
+    ({"grid": {"plant.brake_limit": [1]}}, "unknown plant limit 'brake_limit'"),
+    ({"grid": {"params.wheel_count": [4]}}, "wheel_count"),
+    ({"grid": {"start": ["warm"]}}, "start = 'warm'"),
+    ({"grid": {"controller": ["pi"]}, "metrics": ["fun"]}, "unknown metric 'fun'"),
+    ({}, "names no runs"),
+]
+
+
+@pytest.mark.parametrize("data,named", BAD, ids=[b[1] for b in BAD])
+def test_a_bad_spec_is_one_line_naming_it_and_runs_nothing(
+    spec_dir, data, named, capsys, monkeypatch
+):
+    def no_run(*args, **kwargs):
+        raise AssertionError("a run started for a bad spec")
+
+    monkeypatch.setattr(engine, "execute", no_run)
+    data = {**data, "fixed": {"maneuver_set": "maneuvers.yaml", "maneuver": "short_ramp"}}
+    path = write_spec(spec_dir, data)
+    code = cli.main([str(path), "--out", str(spec_dir / "out"), "--serial"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1, err
+    assert named in err and str(path) in err
+    assert not (spec_dir / "out" / "results.parquet").exists()
+
+
+def test_bad_yaml_and_missing_file_are_one_line(spec_dir):
+    (spec_dir / "broken.yaml").write_text("grid: [unclosed\n")
+    with pytest.raises(SweepSpecError, match="not valid YAML"):
+        load_spec(spec_dir / "broken.yaml")
+    with pytest.raises(SweepSpecError, match="cannot read"):
+        load_spec(spec_dir / "absent.yaml")
