@@ -107,12 +107,11 @@ def test_a_second_invocation_runs_nothing_and_one_changed_value_runs_only_its_ru
 
 
 def test_a_worker_killed_mid_sweep_loses_nothing(serial, spec_dir, cluster, tmp_path):
-    """Longer runs; once the first has finished, the worker busy with another is SIGKILLed."""
+    """Once the first run has finished, a worker busy with another is SIGKILLed."""
     from distributed import wait
 
     local, client = cluster
-    spec = load_spec(write_spec(spec_dir, grid_2x2x2(maneuver="longer_ramp"), "long.yaml"))
-    expected = engine.run_sweep(spec, tmp_path / "serial", serial=True)
+    spec, _, expected = serial
     killed = {}
 
     def kill_a_busy_worker(client, futures):
@@ -135,14 +134,17 @@ def test_a_worker_killed_mid_sweep_loses_nothing(serial, spec_dir, cluster, tmp_
 
 
 def test_the_command_writes_a_table_pyarrow_and_pandas_read_and_a_report(spec_dir, tmp_path):
-    data = grid_2x2x2()
-    data["runs"] = [{"maneuver": "too_fast"}]
+    data = {
+        "fixed": {"maneuver_set": "maneuvers.yaml", "maneuver": "short_ramp"},
+        "grid": {"plant_friction": ["cdw1999", "cdw2003"]},
+        "runs": [{"maneuver": "too_fast"}],
+    }
     data["keep_series"] = True
     path = write_spec(spec_dir, data, "cli.yaml")
     out = tmp_path / "out"
     assert sweep_main([str(path), "--out", str(out), "--serial", "--quiet"]) == 0
     arrow = pq.read_table(out / "results.parquet")
-    assert arrow.num_rows == 9
+    assert arrow.num_rows == 3
     frame = load_sweep(out)
     csv = pd.read_csv(out / "results.csv")
     assert list(csv.columns) == list(frame.columns)

@@ -22,6 +22,11 @@ def one_run(maneuvers, **axes):
     return spec.runs[0]
 
 
+@pytest.fixture(scope="module")
+def plain(maneuvers):
+    return plain_closed_loop(maneuvers)
+
+
 def plain_closed_loop(maneuvers, kind="backstepping"):
     """The run as the lockstep test builds it: no sweep code, no supervisor."""
     from tirebench_control.closed_loop import run_closed_loop
@@ -43,10 +48,9 @@ def plain_closed_loop(maneuvers, kind="backstepping"):
     )
 
 
-def test_a_run_within_the_limits_is_the_plain_closed_loop(maneuvers):
+def test_a_run_within_the_limits_is_the_plain_closed_loop(maneuvers, plain):
     run = one_run(maneuvers)
     supervised = simulate(run, 1e-3)["result"]
-    plain = plain_closed_loop(maneuvers)
     for name in ("current", "tire_speed", "roller_speed", "voltage_command", "voltage_applied"):
         assert np.array_equal(supervised.series[name], plain.series[name]), name
     row = execute(run, 1e-3, 0.01)
@@ -57,21 +61,21 @@ def test_a_run_within_the_limits_is_the_plain_closed_loop(maneuvers):
     assert "not energy-conserving" in row["notes"]  # the bench set's motor constant, said
 
 
-def test_a_run_over_the_current_limit_trips_where_the_current_first_exceeds_it(maneuvers):
-    plain = plain_closed_loop(maneuvers)
+def test_a_run_over_the_current_limit_trips_where_the_current_first_exceeds_it(maneuvers, plain):
     current = np.abs(plain.series["current"])
     limit = float(np.max(current[:150]))  # the ramp's current rises past it later
     assert np.any(current > limit)
     first = int(np.flatnonzero(current > limit)[0])
     assert first >= 150
-    row = execute(one_run(maneuvers, **{"plant.over_current_limit": limit}), 1e-3, 0.01)
+    run = one_run(maneuvers, **{"plant.over_current_limit": limit})
+    row = execute(run, 1e-3, 0.01)
     assert row["status"] == "ok" and row["verdict_valid"] is False
     assert row["invalidating"] == "over_current_trip"
     assert row["first_invalid_step"] == first
     assert "over-current" in row["trip_reason"]
     assert row["metrics_steps"] == first  # the valid part only
     # the supervisor applied 0 V from the trip on
-    parts = simulate(one_run(maneuvers, **{"plant.over_current_limit": limit}), 1e-3)
+    parts = simulate(run, 1e-3)
     applied = parts["result"].series["voltage_applied"]
     assert np.all(applied[first:-1] == 0.0) and np.any(applied[:first] != 0.0)
     assert np.array_equal(

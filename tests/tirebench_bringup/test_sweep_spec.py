@@ -1,4 +1,4 @@
-"""Sweep specs: expansion, and a bad spec is a one-line error naming it before any run (issue 22)."""
+"""Sweep specs: expansion; a bad spec is a one-line error naming it, before any run (issue 22)."""
 
 from __future__ import annotations
 

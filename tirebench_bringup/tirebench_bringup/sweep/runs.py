@@ -146,7 +146,9 @@ def build(run: RunSpec, control_period: float) -> dict[str, Any]:
     friction_map = make_friction_model(params, map_parameters)
     maneuver = load_maneuver(v["maneuver"], params, v["maneuver_set"] or None)
     trajectory = maneuver.trajectory(params)
-    report = check_feasibility(trajectory, control_period)
+    # The consistency findings of the parameter set do not change `feasible` (and cost more
+    # than the maneuver's own check): left to `tirebench consistency`.
+    report = check_feasibility(trajectory, control_period, include_consistency=False)
     gains: dict[str, Any] = dict(run.gains)
     if v["controller"] == "pi":
         gains["control_period"] = control_period

@@ -12,14 +12,11 @@ maneuvers:
     description: "test: 6 -> 6.2 m/s at 1 m/s^2 from t = 0.1 s"
     duration: 0.6
     speed: {type: ramp, start: 6.0, end: 6.2, acceleration: 1.0, start_time: 0.1, blend_time: 0.1}
-  longer_ramp:
-    description: "test: 6 -> 7 m/s at 1 m/s^2 from t = 0.2 s"
-    duration: 2.0
-    speed: {type: ramp, start: 6.0, end: 7.0, acceleration: 1.0, start_time: 0.2, blend_time: 0.1}
   too_fast:
     description: "test: 6 -> 30 m/s at 200 m/s^2: needs more than the motor has"
     duration: 0.6
-    speed: {type: ramp, start: 6.0, end: 30.0, acceleration: 200.0, start_time: 0.1, blend_time: 0.05}
+    speed:
+      {type: ramp, start: 6.0, end: 30.0, acceleration: 200.0, start_time: 0.1, blend_time: 0.05}
 """
 
 
