@@ -86,7 +86,8 @@ def local_cluster(workers: int | None = None, dashboard: bool = False) -> Any:
     """``distributed.LocalCluster`` on 127.0.0.1, processes, one thread per worker."""
     from distributed import LocalCluster
 
-    return LocalCluster(
+    # distributed has no type hints for its cluster, client and as_completed.
+    return LocalCluster(  # type: ignore[no-untyped-call]
         n_workers=workers or os.cpu_count() or 1,
         threads_per_worker=1,
         processes=True,
@@ -154,10 +155,12 @@ def run_sweep(
 
                 if scheduler is None:
                     cluster = stack.enter_context(local_cluster(workers, dashboard))
-                    client = stack.enter_context(Client(cluster))
+                    client = stack.enter_context(Client(cluster))  # type: ignore[no-untyped-call]
                     where = f"local cluster of {len(cluster.workers)} workers"
                 else:
-                    client = stack.enter_context(Client(scheduler, timeout="20s"))
+                    client = stack.enter_context(
+                        Client(scheduler, timeout="20s")  # type: ignore[no-untyped-call]
+                    )
                     where = f"scheduler {scheduler}"
             else:
                 where = f"scheduler {client.scheduler.address}"
@@ -213,7 +216,7 @@ def _run_on(
     if on_submitted is not None:
         on_submitted(client, list(futures))
     out: dict[str, dict[str, Any]] = {}
-    for future in as_completed(list(futures)):
+    for future in as_completed(list(futures)):  # type: ignore[no-untyped-call]
         key = futures[future]
         try:
             row = future.result()

@@ -154,7 +154,7 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
                 other = [a for a in spec.swept if a not in (axis, overlay)]
                 summary = group.groupby(axis)[metric].mean()
                 x = summary.index if _numeric(group[axis]) else [str(v) for v in summary.index]
-                ax.plot(x, summary.values, marker="o", label=str(label) or metric)
+                ax.plot(x, summary.to_numpy(dtype=float), marker="o", label=str(label) or metric)
                 if other:
                     ax.set_title(f"mean over {', '.join(other)}", fontsize=8)
             ax.set_xlabel(axis)
@@ -177,10 +177,10 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
                 ax.set_yticks(range(grid.shape[0]), [str(i) for i in grid.index], fontsize=8)
                 ax.set_xlabel(second)
                 ax.set_ylabel(first)
-                ax.set_title(f"{metric}" + (f" ({overlay} {label})" if label else ""), fontsize=9)
+                ax.set_title(f"{metric}" + (f" ({overlay} {tag})" if tag else ""), fontsize=9)
                 fig.colorbar(image, ax=ax)
                 fig.tight_layout()
-                suffix = f"_{label}" if label else ""
+                suffix = f"_{tag}" if tag else ""
                 path = directory / f"{metric}_heatmap{suffix}.png"
                 fig.savefig(path, dpi=110)
                 plt.close(fig)

@@ -193,8 +193,8 @@ def verdict_of(
                 **{name: int(series[name][k]) for name in SAFETY_SERIES[5:]},
             )
         )
-    for k in fault_steps:
-        collector.controller_state(SimpleNamespace(step=k, input_fault=True))
+    for fault_step in fault_steps:
+        collector.controller_state(SimpleNamespace(step=fault_step, input_fault=True))
     return collector.verdict(max_share, source="sweep (offline closed loop + safety rules)")
 
 

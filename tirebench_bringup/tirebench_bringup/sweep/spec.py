@@ -379,7 +379,7 @@ class _Checker:
         limits: dict[str, float] = {}
         params: dict[str, float] = {}
         available = names.gain_names(values["controller"])
-        for key, value in point.items():
+        for key, raw in point.items():
             if key.startswith("gains."):
                 gain = key[len("gains.") :]
                 if not any(gain in names.gain_names(k) for k in self.kinds):
@@ -389,7 +389,7 @@ class _Checker:
                         f"{', '.join(available)})",
                     )
                 if gain in available:
-                    gains[gain] = float(value)
+                    gains[gain] = float(raw)
             elif key.startswith("plant."):
                 limit = key[len("plant.") :]
                 if limit not in names.PLANT_LIMITS:
@@ -398,11 +398,11 @@ class _Checker:
                         f"{where}: unknown plant limit {limit!r} "
                         f"(allowed: {', '.join(names.PLANT_LIMITS)})",
                     )
-                if not float(value) > 0:
-                    raise _fail(self.source, f"{where}: {key} = {value!r} must be > 0")
-                limits[limit] = float(value)
+                if not float(raw) > 0:
+                    raise _fail(self.source, f"{where}: {key} = {raw!r} must be > 0")
+                limits[limit] = float(raw)
             elif key.startswith("params."):
-                params[key[len("params.") :]] = float(value)
+                params[key[len("params.") :]] = float(raw)
         bench = self._bench(where, values["parameter_set"], params)
         self._maneuver(where, values["maneuver"], values["maneuver_set"], bench)
         self._check_gains(where, values["controller"], gains)
