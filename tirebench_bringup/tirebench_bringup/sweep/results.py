@@ -169,7 +169,8 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
             paths.append(path)
         if len(axes) == 2:
             first, second = axes
-            for label, group in ran.groupby(overlay) if overlay else [("", ran)]:
+            for key, group in ran.groupby(overlay) if overlay else [("", ran)]:
+                tag = str(key)
                 grid = group.pivot_table(index=first, columns=second, values=metric, aggfunc="mean")
                 fig, ax = plt.subplots(figsize=(6, 4))
                 image = ax.imshow(grid.values, aspect="auto", origin="lower", cmap="viridis")
