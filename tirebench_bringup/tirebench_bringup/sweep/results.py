@@ -172,6 +172,9 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
             for key, group in ran.groupby(overlay) if overlay else [("", ran)]:
                 tag = str(key)
                 grid = group.pivot_table(index=first, columns=second, values=metric, aggfunc="mean")
+                grid = grid.dropna(how="all").dropna(axis=1, how="all")
+                if grid.shape[0] < 2 or grid.shape[1] < 2:
+                    continue  # e.g. a gain this controller does not have: no 2-D grid to show
                 fig, ax = plt.subplots(figsize=(6, 4))
                 image = ax.imshow(grid.values, aspect="auto", origin="lower", cmap="viridis")
                 ax.set_xticks(range(grid.shape[1]), [str(c) for c in grid.columns], fontsize=8)
