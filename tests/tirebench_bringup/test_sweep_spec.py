@@ -84,3 +84,44 @@ def test_bad_yaml_and_missing_file_are_one_line(spec_dir):
         load_spec(spec_dir / "broken.yaml")
     with pytest.raises(SweepSpecError, match="cannot read"):
         load_spec(spec_dir / "absent.yaml")
+
+
+def test_the_cache_key_follows_the_installed_sources_and_the_files_a_run_names(
+    spec_dir, tmp_path, monkeypatch
+):
+    """A changed source of a package a run executes, or a changed maneuver file: a new key."""
+    import importlib.util
+    import shutil
+    import types
+
+    from tirebench_bringup.sweep import cache
+
+    spec = load_spec(write_spec(spec_dir, grid_2x2x2()))
+    run = spec.runs[0]
+    copy = tmp_path / "tirebench_control"
+    shutil.copytree(
+        importlib.util.find_spec("tirebench_control").submodule_search_locations[0], copy
+    )
+    real = importlib.util.find_spec
+
+    def find_spec(name, *args):
+        if name == "tirebench_control":
+            return types.SimpleNamespace(submodule_search_locations=[str(copy)])
+        return real(name, *args)
+
+    monkeypatch.setattr(importlib.util, "find_spec", find_spec)
+    cache.source_digest.cache_clear()
+    try:
+        before = cache.run_key(run, 1e-3, 0.01)
+        assert cache.run_key(run, 1e-3, 0.01) == before
+        with open(copy / "backstepping.py", "a") as source:
+            source.write("\n# an edit\n")
+        cache.source_digest.cache_clear()
+        after_source = cache.run_key(run, 1e-3, 0.01)
+        assert after_source != before
+        with open(spec_dir / "maneuvers.yaml", "a") as maneuvers:
+            maneuvers.write("\n# an edit\n")
+        assert cache.run_key(run, 1e-3, 0.01) != after_source
+        assert cache.run_key(run, 2e-3, 0.01) != cache.run_key(run, 1e-3, 0.01)
+    finally:
+        cache.source_digest.cache_clear()

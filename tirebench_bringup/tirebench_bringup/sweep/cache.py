@@ -6,10 +6,13 @@ The key of a run is the SHA-256 of
   period and the verdict's share rule;
 - the content of every file the run names (a maneuver set, parameter set or friction
   preset given as a path);
-- the installed sources and data of the packages a run uses (every file of
-  ``tirebench_plant``, ``tirebench_trajectory``, ``tirebench_control`` and
-  ``tirebench_bringup`` as installed: the version number does not change between commits,
-  the files do — shipped parameter sets and maneuver sets included).
+- the installed sources and data of the code a run executes: every file of
+  ``tirebench_plant``, ``tirebench_trajectory`` and ``tirebench_control`` as installed
+  (the version number does not change between commits, the files do — shipped parameter
+  sets and maneuver sets included), and of ``tirebench_bringup`` the modules a run's row
+  comes from (:data:`BRINGUP_RUN_MODULES`: the verdict policy and the sweep's spec, run
+  and cache modules).  The launcher, the recorder and the sweep's engine, table and
+  report code do not change a run's result, so editing them re-runs nothing.
 
 A result is written (to a temporary name, then renamed) as soon as the engine has it, so
 a sweep stopped at any point keeps every finished run.  Rows of runs that raised are
@@ -31,11 +34,14 @@ import numpy as np
 
 from tirebench_bringup.sweep.spec import RunSpec
 
-SOURCE_PACKAGES = (
-    "tirebench_plant",
-    "tirebench_trajectory",
-    "tirebench_control",
-    "tirebench_bringup",
+SOURCE_PACKAGES = ("tirebench_plant", "tirebench_trajectory", "tirebench_control")
+BRINGUP_RUN_MODULES = (
+    "verdict.py",
+    "sweep/__init__.py",
+    "sweep/names.py",
+    "sweep/spec.py",
+    "sweep/runs.py",
+    "sweep/cache.py",
 )
 FILE_AXES = ("maneuver_set", "parameter_set", "plant_friction", "controller_friction")
 
@@ -55,6 +61,10 @@ def source_digest() -> str:
                 continue
             digest.update(f"{package}/{path.relative_to(root).as_posix()}\0".encode())
             digest.update(hashlib.sha256(path.read_bytes()).digest())
+    bringup = Path(__file__).resolve().parent.parent
+    for name in BRINGUP_RUN_MODULES:
+        digest.update(f"tirebench_bringup/{name}\0".encode())
+        digest.update(hashlib.sha256((bringup / name).read_bytes()).digest())
     return digest.hexdigest()
 
 

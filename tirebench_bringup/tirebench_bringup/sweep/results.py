@@ -153,6 +153,8 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
             for label, group in groups:
                 other = [a for a in spec.swept if a not in (axis, overlay)]
                 summary = group.groupby(axis)[metric].mean()
+                if summary.empty:
+                    continue  # this controller has no such gain
                 x = summary.index if _numeric(group[axis]) else [str(v) for v in summary.index]
                 ax.plot(x, summary.to_numpy(dtype=float), marker="o", label=str(label) or metric)
                 if other:
