@@ -140,6 +140,8 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
 
     directory = out_dir / "figures"
     directory.mkdir(parents=True, exist_ok=True)
+    for stale in directory.glob("*.png"):  # of an earlier invocation: this one draws its own
+        stale.unlink()
     ran = frame[(frame["status"] == "ok") & (frame["metrics_steps"].fillna(0) >= 2)]
     paths: list[Path] = []
     if ran.empty:
