@@ -66,7 +66,7 @@ def on_cluster(spec, workers: int) -> dict:
     started = time.perf_counter()
     cluster = engine.local_cluster(workers=workers)
     client = Client(cluster)
-    client.run(lambda: __import__("tirebench_bringup.sweep.runs"))  # imports warm, as in a sweep
+    client.run(engine.warm_up)  # the workers' imports: start-up, not the runs' rate
     startup = time.perf_counter() - started
     try:
         result = timed_sweep(spec, client=client)
@@ -83,6 +83,7 @@ def main() -> None:
     args = parser.parse_args()
     runs = 4 if args.quick else args.runs
     spec = ramp_spec(runs)
+    engine.warm_up()  # this process's imports, as the workers' are warmed up
     serial = timed_sweep(spec, serial=True)
     one = on_cluster(spec, 1)
     two = on_cluster(spec, 2)
@@ -104,7 +105,7 @@ def main() -> None:
 
         cluster = engine.local_cluster(workers=1)
         client = Client(cluster)
-        client.run(lambda: __import__("tirebench_bringup.sweep.runs"))
+        client.run(engine.warm_up)
         try:
             through_cluster = timed_sweep(short, client=client)
         finally:

@@ -82,6 +82,18 @@ class Progress:
             print(("\r" if self.tty else "") + self.line(), end=end, file=self.stream, flush=True)
 
 
+def warm_up() -> None:
+    """Import what a run uses (on a worker: ``client.run(warm_up)``), so a benchmark can time
+    the cluster's start-up apart from its runs; a sweep need not call it."""
+    import tirebench_bringup.sweep.runs  # noqa: F401
+    import tirebench_bringup.verdict  # noqa: F401
+    import tirebench_control.closed_loop  # noqa: F401
+    import tirebench_control.controller_factory  # noqa: F401
+    import tirebench_trajectory.feasibility  # noqa: F401
+    import tirebench_trajectory.initial_state  # noqa: F401
+    import tirebench_trajectory.maneuver_presets  # noqa: F401
+
+
 def local_cluster(workers: int | None = None, dashboard: bool = False) -> Any:
     """``distributed.LocalCluster`` on 127.0.0.1, processes, one thread per worker."""
     from distributed import LocalCluster
