@@ -138,6 +138,7 @@ def test_the_command_writes_a_table_pyarrow_and_pandas_read_and_a_report(spec_di
         "fixed": {"maneuver_set": "maneuvers.yaml", "maneuver": "short_ramp"},
         "grid": {"plant_friction": ["cdw1999", "cdw2003"]},
         "runs": [{"maneuver": "too_fast"}],
+        "metrics": ["slip_velocity_error_rms"],  # one figure per swept axis: the test stays short
     }
     data["keep_series"] = True
     path = write_spec(spec_dir, data, "cli.yaml")
