@@ -131,6 +131,45 @@ def _by_step(bag: Any, topic: str, field: str, steps: int) -> np.ndarray:
     return np.asarray(data[field], dtype=float)[[index[k] for k in range(steps)]]
 
 
+def compare(series: dict[str, Any], offline: Any, bag: Any) -> tuple[list[str], float, str]:
+    """Differences between a run's offline series and verdict and its recorded bag.
+
+    Returns (problems, the largest |difference| of the compared series, the bag's verdict
+    headline or "n/a"); no problem means equal (module docstring).
+    """
+    steps = len(series["time"])
+    problems: list[str] = []
+    worst = 0.0
+    try:
+        pairs = [("/tirebench/plant_state", f, f) for f in PLANT_FIELDS]
+        pairs.append(("/tirebench/controller_state", "voltage", "voltage_command"))
+        for topic, field, name in pairs:
+            difference = float(np.max(np.abs(_by_step(bag, topic, field, steps) - series[name])))
+            worst = max(worst, difference) if math.isfinite(difference) else math.inf
+            if not difference <= TOLERANCE:
+                problems.append(f"{field} differs by {difference:.3g}")
+    except (ValueError, KeyError) as error:
+        problems.append(str(error))
+        worst = math.nan
+    lockstep = bag.verdict
+    if lockstep is None:
+        problems.append("the bag holds no verdict")
+        return problems, worst, "n/a"
+    if lockstep.valid != offline.valid:
+        problems.append(f"verdict valid {lockstep.valid} over DDS, {offline.valid} offline")
+    firsts_dds = {
+        e.cause: e.first_step for e in lockstep.events if e.cause in lockstep.invalidating
+    }
+    firsts_offline = {
+        e.cause: e.first_step for e in offline.events if e.cause in offline.invalidating
+    }
+    if firsts_dds != firsts_offline:
+        problems.append(
+            f"invalidating causes/first steps {firsts_dds} over DDS, {firsts_offline} offline"
+        )
+    return problems, worst, lockstep.headline()
+
+
 def verify_run(
     run: RunSpec,
     spec: SweepSpec,
@@ -185,40 +224,7 @@ def verify_run(
             offline.headline(),
             "n/a",
         )
-    steps = len(result.series["time"])
-    problems: list[str] = []
-    worst = 0.0
-    try:
-        pairs = [("/tirebench/plant_state", f, f) for f in PLANT_FIELDS]
-        pairs.append(("/tirebench/controller_state", "voltage", "voltage_command"))
-        for topic, field, name in pairs:
-            difference = float(
-                np.max(np.abs(_by_step(bag, topic, field, steps) - result.series[name]))
-            )
-            worst = max(worst, difference) if math.isfinite(difference) else math.inf
-            if not difference <= TOLERANCE:
-                problems.append(f"{field} differs by {difference:.3g}")
-    except (ValueError, KeyError) as error:
-        problems.append(str(error))
-        worst = math.nan
-    lockstep = bag.verdict
-    if lockstep is None:
-        problems.append("the bag holds no verdict")
-        lockstep_text = "n/a"
-    else:
-        lockstep_text = lockstep.headline()
-        if lockstep.valid != offline.valid:
-            problems.append(f"verdict valid {lockstep.valid} over DDS, {offline.valid} offline")
-        firsts_dds = {
-            e.cause: e.first_step for e in lockstep.events if e.cause in lockstep.invalidating
-        }
-        firsts_offline = {
-            e.cause: e.first_step for e in offline.events if e.cause in offline.invalidating
-        }
-        if firsts_dds != firsts_offline:
-            problems.append(
-                f"invalidating causes/first steps {firsts_dds} over DDS, {firsts_offline} offline"
-            )
+    problems, worst, lockstep_text = compare(result.series, offline, bag)
     return VerifyCheck(
         run.index,
         not problems,
