@@ -2,7 +2,8 @@
 
     tirebench launch --maneuver ramp --params bench --controller backstepping \\
         [--mode lockstep|realtime] [--record DIR] [--notes "tire A, dry"] [--run-dir DIR] \\
-        [--live [HOST:]PORT [--live-rate HZ] [--live-wait S]]
+        [--live [HOST:]PORT [--live-rate HZ] [--live-wait S]] \\
+        [--discovery-range subnet [--static-peers 'A;B'] --host NODE=HOST --host-prefix HOST=COMMAND]
 
 What it does, in order:
 
@@ -66,6 +67,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tirebench_bringup.hosts import Placement, PlacementError, lost_link_detail, parse_placement
 from tirebench_bringup.node_process import NodeProcess, node_command
 from tirebench_bringup.ros_environment import (
     DomainClaim,
@@ -127,6 +129,8 @@ class LaunchConfig:
     live_rate: float = 0.0  # [Hz] decimation of the live view; 0 = full rate
     live_wait: float = 0.0  # [s] wait this long for a viewer before the run starts
     max_share: float = DEFAULT_MAX_SHARE  # late/clipped commands above this share of steps: invalid
+    placement: Placement = field(default_factory=Placement)  # nodes on other hosts (hosts.py)
+    static_peers: str = ""  # ROS_STATIC_PEERS with discovery_range "subnet"
 
 
 @dataclass(frozen=True)
@@ -339,7 +343,14 @@ class Launch:
         else:
             self.claim = claim_domain_id()
             domain_id = self.claim.domain_id
-        self.env = ros_environment(domain_id, discovery_range=self.config.discovery_range)
+        try:
+            self.env = ros_environment(
+                domain_id,
+                discovery_range=self.config.discovery_range,
+                static_peers=self.config.static_peers,
+            )
+        except ValueError as error:
+            raise LaunchError(f"--static-peers: {error}", EXIT_USAGE) from None
         if self.config.discovery_range == "localhost":
             check_loopback_only(self.env)
         # This process observes the graph, so it joins it too.
@@ -423,12 +434,17 @@ class Launch:
                 env=self.env,
                 use_ros2_cli=self.config.use_ros2_cli,
             )
+            # On another host: through that host's prefix (ip netns exec, ssh), still this
+            # launcher's process, log and lifeline (tirebench_bringup.hosts).
+            host = self.config.placement.host_of(spec.name)
+            command = self.config.placement.command_on_host(spec.name, command, self.env)
             self.processes[spec.name] = NodeProcess.start(
                 spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=self.env
             )
+            shown = command[: len(self.config.placement.prefixes[host]) + 1] if host else command[:3]
             self.say(
-                f"started {spec.name}: {' '.join(command[:3])} ... (pid "
-                f"{self.processes[spec.name].process.pid})"
+                f"started {spec.name}{f' on host {host}' if host else ''}: "
+                f"{' '.join(shown)} ... (pid {self.processes[spec.name].process.pid})"
             )
 
     def check_processes(self) -> None:
@@ -658,11 +674,11 @@ class Launch:
                     self.observe_fail_safe()  # the plant should go to 0 V by its timeout
                 step = monitor.newest.step if monitor.newest is not None else None
                 raise RunAborted(
-                    str(error),
-                    RunEvent("node_died", step, detail=str(error).splitlines()[0]),
-                    node=error.node,
+                    str(error), self.node_end_event(error, step), node=error.node
                 ) from None
             reason = monitor.stop_reason()
+            if reason is not None and reason.cause == "node_died":
+                reason = self.silence_on_host(reason)
             if reason is not None:
                 raise RunAborted(
                     f"run stopped at step {reason.first_step}: {reason.detail}", reason
@@ -701,6 +717,29 @@ class Launch:
             f"duplicate {final.duplicate_commands}"
         )
         self.report_command_sources(final)
+
+    def node_end_event(self, error: LaunchError, step: int | None) -> RunEvent:
+        """The event of a node that ended mid-run: ``network_link_lost`` naming the host when a
+        node on another host stopped because it no longer heard this launcher, else node_died."""
+        host = self.config.placement.host_of(error.node) if error.node else None
+        if host is not None and error.node in self.processes:
+            detail = lost_link_detail(error.node, host, self.processes[error.node].log_text())
+            if detail is not None:
+                self.say(f"network link lost: {detail}")
+                return RunEvent("network_link_lost", step, detail=detail)
+        return RunEvent("node_died", step, detail=str(error).splitlines()[0])
+
+    def silence_on_host(self, reason: RunEvent) -> RunEvent:
+        """A silent node on another host whose process still runs here: name its host."""
+        for node, host in self.config.placement.node_hosts.items():
+            if f"the {node} published no state" in reason.detail:
+                return RunEvent(
+                    reason.cause,
+                    reason.first_step,
+                    detail=f"{reason.detail} (it runs on host {host!r}: the node or the link "
+                    f"to {host!r} is lost)",
+                )
+        return reason
 
     def report_command_sources(self, final) -> None:
         """Name the command publishers when the plant rejected commands of another run or second
@@ -1037,6 +1076,30 @@ def build_parser() -> argparse.ArgumentParser:
         "whose nodes run on several hosts of its own network",
     )
     parser.add_argument(
+        "--static-peers",
+        default="",
+        metavar="'ADDR;ADDR'",
+        help="with --discovery-range subnet: ROS_STATIC_PEERS, the other hosts' addresses "
+        "(unicast discovery)",
+    )
+    parser.add_argument(
+        "--host",
+        action="append",
+        default=[],
+        metavar="NODE=HOST",
+        help="run NODE (plant, trajectory, controller, recorder, live_view) on HOST "
+        "(repeatable; needs --host-prefix HOST=... and --discovery-range subnet); "
+        "default: this host",
+    )
+    parser.add_argument(
+        "--host-prefix",
+        action="append",
+        default=[],
+        metavar="HOST=COMMAND",
+        help="the command that runs a command on HOST, e.g. lab-pc='ssh lab-pc' or "
+        "ns1='ip netns exec ns1' (repeatable)",
+    )
+    parser.add_argument(
         "--live",
         metavar="[HOST:]PORT",
         help="serve the run live to Foxglove (WebSocket) on PORT, bound to HOST "
@@ -1090,8 +1153,25 @@ def _live_options(args: argparse.Namespace) -> tuple[tuple[str, int] | None, flo
         raise LaunchError(str(error), EXIT_USAGE) from None
 
 
+def _placement(args: argparse.Namespace) -> Placement:
+    try:
+        placement = parse_placement(args.host, args.host_prefix)
+    except PlacementError as error:
+        raise LaunchError(str(error), EXIT_USAGE) from None
+    if placement.node_hosts and args.discovery_range != "subnet":
+        raise LaunchError(
+            "--host: nodes on other hosts need --discovery-range subnet "
+            "(loopback discovery stays on this host)",
+            EXIT_USAGE,
+        )
+    if args.static_peers and args.discovery_range != "subnet":
+        raise LaunchError("--static-peers needs --discovery-range subnet", EXIT_USAGE)
+    return placement
+
+
 def config_from_args(args: argparse.Namespace) -> LaunchConfig:
     live, live_rate = _live_options(args)
+    placement = _placement(args)
     return LaunchConfig(
         maneuver=args.maneuver,
         maneuver_set=args.maneuver_set,
@@ -1115,6 +1195,8 @@ def config_from_args(args: argparse.Namespace) -> LaunchConfig:
         live_rate=live_rate,
         live_wait=args.live_wait,
         max_share=args.max_share,
+        placement=placement,
+        static_peers=args.static_peers,
     )
 
 

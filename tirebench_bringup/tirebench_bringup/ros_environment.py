@@ -80,19 +80,28 @@ def claim_domain_id() -> DomainClaim:
 
 
 def ros_environment(
-    domain_id: int, base: Mapping[str, str] | None = None, discovery_range: str = "localhost"
+    domain_id: int,
+    base: Mapping[str, str] | None = None,
+    discovery_range: str = "localhost",
+    static_peers: str = "",
 ) -> dict[str, str]:
     """A process environment for one isolated ROS graph: loopback-only by default.
 
     ``discovery_range="subnet"`` is for a bench whose nodes run on several
     hosts of its own network (README, "Across machines"); never on these
-    development machines.
+    development machines.  ``static_peers`` (``ROS_STATIC_PEERS``, addresses
+    separated by ``;``) only with it: unicast discovery of the other hosts.
     """
     env = dict(os.environ if base is None else base)
     env.update(LOOPBACK_SETTINGS)
     if discovery_range == "subnet":
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
-        env.pop("ROS_STATIC_PEERS", None)
+        if static_peers:
+            env["ROS_STATIC_PEERS"] = static_peers
+        else:
+            env.pop("ROS_STATIC_PEERS", None)
+    elif static_peers:
+        raise ValueError("static peers need the subnet discovery range (hosts of their own network)")
     elif discovery_range != "localhost":
         raise ValueError(
             f"discovery range must be 'localhost' or 'subnet', got {discovery_range!r}"

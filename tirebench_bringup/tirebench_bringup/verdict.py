@@ -80,6 +80,9 @@ POLICY: dict[str, Rule] = {
     "device_fault": Rule(INVALIDATES, "device faults"),
     "link_lost": Rule(INVALIDATES, "device link lost"),
     "node_died": Rule(INVALIDATES, "a bench node died or stopped answering"),
+    "network_link_lost": Rule(
+        INVALIDATES, "the network link to a node's host was lost (launch --host)"
+    ),
     "missed_message": Rule(
         INVALIDATES, "messages missed by the recorder (gaps in the step numbers)"
     ),
