@@ -23,7 +23,19 @@ noisy machine:
   and command round trip (p50/p99, from the plant's /diagnostics), share of
   late commands and of timed-out steps.
 
-Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3] [--identity-pairs 2]
+With ``--hosts`` (issue 23; root, network namespaces): the same figures across
+a link.  Three hosts of the benchmark's own (``tests/netns_support.py``:
+network namespaces on one veth switch, 198.18.23.0/24, DDS over UDPv4 only,
+unicast discovery): the plant on ``plant``, the controller on ``ctl``, the
+launcher and trajectory on ``rec``.  In one run: the by-hand ping-pong between
+``plant`` and ``ctl`` and on loopback, lockstep steps/s across the link and on
+loopback, and the real-time run across the link (late share, round trip).
+No added delay: this kernel has no netem, and no userspace forwarder was
+written (README, "Across machines").
+
+Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3]
+            [--identity-pairs 2]
+        python bench/bench_lockstep.py --hosts [--maneuver constant]
 """
 
 from __future__ import annotations
@@ -123,18 +135,25 @@ def ping_pong_role(role: str, seconds: float, by_hand: bool) -> None:
     rclpy.try_shutdown()
 
 
-def ping_pong(env: dict[str, str], seconds: float, by_hand: bool) -> float:
+def ping_pong(
+    env: dict[str, str],
+    seconds: float,
+    by_hand: bool,
+    ping_prefix: tuple[str, ...] = (),
+    pong_prefix: tuple[str, ...] = (),
+) -> float:
+    """Round trips per second; each side through its prefix (``ip netns exec``: another host)."""
     args = [sys.executable, __file__, "--role"]
     flag = ["--by-hand"] if by_hand else []
     pong = subprocess.Popen(
-        args + ["pong", "--pingpong-seconds", str(seconds), *flag],
+        [*pong_prefix, *args, "pong", "--pingpong-seconds", str(seconds), *flag],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
     try:
         ping = subprocess.run(
-            args + ["ping", "--pingpong-seconds", str(seconds), *flag],
+            [*ping_prefix, *args, "ping", "--pingpong-seconds", str(seconds), *flag],
             env=env,
             capture_output=True,
             text=True,
@@ -146,10 +165,10 @@ def ping_pong(env: dict[str, str], seconds: float, by_hand: bool) -> float:
     return json.loads(ping.stdout.strip().splitlines()[-1])["round_trips_per_second"]
 
 
-def launch(env: dict[str, str], run_dir: Path, *args: str) -> dict:
+def launch(env: dict[str, str], run_dir: Path, *args: str, prefix: tuple[str, ...] = ()) -> dict:
     tirebench = find_executable("tirebench_bringup", "tirebench", env)
     result = subprocess.run(
-        [str(tirebench), "launch", *args, "--run-dir", str(run_dir)],
+        [*prefix, str(tirebench), "launch", *args, "--run-dir", str(run_dir)],
         env=env,
         capture_output=True,
         text=True,
@@ -217,13 +236,21 @@ def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int
     return result
 
 
-def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
+def realtime(
+    env: dict[str, str], run_dir: Path, maneuver: str, extra: tuple[str, ...] = ()
+) -> dict:
     """A real-time run; the plant's timing figures from its last /diagnostics."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     from tirebench_bringup.graph import GraphObserver
 
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    os.environ.update(
+        {
+            k: env[k]
+            for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS")
+            if k in env
+        }
+    )
     tirebench = find_executable("tirebench_bringup", "tirebench", env)
     plant_values: dict[str, str] = {}
     with GraphObserver("bench_lockstep_observer") as graph:
@@ -247,6 +274,7 @@ def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
                 maneuver,
                 "--run-dir",
                 str(run_dir),
+                *extra,
             ],
             env=env,
             stdout=subprocess.PIPE,
@@ -272,11 +300,104 @@ def realtime(env: dict[str, str], run_dir: Path, maneuver: str) -> dict:
     }
 
 
+def across_hosts(maneuver: str, seconds: float) -> dict:
+    """Ping-pong, lockstep and real time across a link of three hosts of our own, next to the
+    same on loopback, in one run (module docstring)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    import netns_support
+
+    reason = netns_support.unavailable_reason()
+    if reason is not None:
+        return {"error": f"n/a: no hosts of our own here ({reason})"}
+    claim = claim_domain_id()
+    loopback = ros_environment(claim.domain_id)
+    results: dict = {
+        "benchmark": "the bench across a link (three network namespaces, one veth switch)",
+        "maneuver": maneuver,
+        "parameter_set": "bench (K_f != K_m: motor model not energy-conserving)",
+        "cpu_count": os.cpu_count(),
+        "load_average_at_start": os.getloadavg(),
+        "link": "veth pairs to a bridge, UDPv4 only (Fast DDS shared memory off), no added delay",
+    }
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        netns_support.test_hosts(["plant", "ctl", "rec"], Path(tmp)) as hosts,
+    ):
+        env = dict(loopback)
+        env.update(hosts.ros_settings(claim.domain_id))
+        by_name = hosts.hosts
+        placement = (
+            "--discovery-range",
+            "subnet",
+            "--static-peers",
+            hosts.static_peers(),
+            "--host",
+            "plant=plant",
+            "--host",
+            "controller=ctl",
+            "--host-prefix",
+            "plant=" + " ".join(by_name["plant"].prefix),
+            "--host-prefix",
+            "ctl=" + " ".join(by_name["ctl"].prefix),
+        )
+        rec = tuple(by_name["rec"].prefix)
+        results["ping_pong_by_hand_across_link_round_trips_per_second"] = ping_pong(
+            env, seconds, True, tuple(by_name["plant"].prefix), tuple(by_name["ctl"].prefix)
+        )
+        results["ping_pong_by_hand_loopback_round_trips_per_second"] = ping_pong(
+            loopback, seconds, True
+        )
+        before = hosts.counters("ctl")
+        results["lockstep_across_link"] = launch(
+            env, Path(tmp, "hosts"), "--maneuver", maneuver, *placement, prefix=rec
+        )
+        after = hosts.counters("ctl")
+        results["lockstep_across_link"]["controller_link_packets"] = {
+            k: after[k] - before[k] for k in ("rx_packets", "tx_packets")
+        }
+        results["lockstep_loopback"] = launch(
+            loopback, Path(tmp, "loopback"), "--maneuver", maneuver
+        )
+        probe = subprocess.run(
+            [*rec, sys.executable, __file__, "--role", "realtime", "--maneuver", maneuver,
+             "--run-dir", str(Path(tmp, "realtime")), *(f"--launch-arg={a}" for a in placement)],
+            env=env, capture_output=True, text=True, timeout=900,
+        )  # fmt: skip
+        try:
+            results["realtime_across_link"] = json.loads(probe.stdout.strip().splitlines()[-1])
+        except (IndexError, json.JSONDecodeError):
+            results["realtime_across_link"] = {
+                "error": f"n/a: the real-time probe exited {probe.returncode}",
+                "output": (probe.stdout + probe.stderr)[-1500:],
+            }
+    across = results["lockstep_across_link"].get("steps_per_second")
+    local = results["lockstep_loopback"].get("steps_per_second")
+    if across and local:
+        results["lockstep_across_over_loopback"] = across / local
+        results["lockstep_across_over_ping_pong_across"] = (
+            across / results["ping_pong_by_hand_across_link_round_trips_per_second"]
+        )
+        results["ping_pong_across_over_loopback"] = (
+            results["ping_pong_by_hand_across_link_round_trips_per_second"]
+            / results["ping_pong_by_hand_loopback_round_trips_per_second"]
+        )
+    results["load_average_at_end"] = os.getloadavg()
+    claim.release()
+    return results
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--maneuver", default="constant")
     parser.add_argument("--pingpong-seconds", type=float, default=3.0)
-    parser.add_argument("--role", choices=("ping", "pong"), help=argparse.SUPPRESS)
+    parser.add_argument("--role", choices=("ping", "pong", "realtime"), help=argparse.SUPPRESS)
+    parser.add_argument("--run-dir", help=argparse.SUPPRESS)
+    parser.add_argument("--launch-arg", action="append", default=[], help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--hosts",
+        action="store_true",
+        help="across a link of three hosts of our own (network namespaces; root)",
+    )
     parser.add_argument("--by-hand", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--skip-realtime", action="store_true")
     parser.add_argument(
@@ -291,8 +412,15 @@ def main() -> int:
         help="only the identity-check A/B (no ping-pong, plain, recording, real time)",
     )
     args = parser.parse_args()
+    if args.role == "realtime":  # inside a host of --hosts: the launcher's graph is there
+        print(json.dumps(realtime(dict(os.environ), Path(args.run_dir), args.maneuver,
+                                  tuple(args.launch_arg))))  # fmt: skip
+        return 0
     if args.role:
         ping_pong_role(args.role, args.pingpong_seconds, args.by_hand)
+        return 0
+    if args.hosts:
+        print(json.dumps(across_hosts(args.maneuver, args.pingpong_seconds), indent=2))
         return 0
 
     claim = claim_domain_id()

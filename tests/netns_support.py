@@ -41,8 +41,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-BENCHMARK_RANGE = ipaddress.ip_network("198.18.0.0/15")
-SUBNET = ipaddress.ip_network("198.18.23.0/24")
+BENCHMARK_RANGE = ipaddress.IPv4Network("198.18.0.0/15")
+SUBNET = ipaddress.IPv4Network("198.18.23.0/24")
 NAME_PREFIX = "tbh-"  # network namespaces of this module: tbh-<pid>-<host>
 TABLE_PREFIX = "tbh_"  # nftables tables of this module: tbh_<pid>_<what>
 
@@ -298,6 +298,13 @@ table inet {table} {{
         subprocess.run([*host.prefix, "nft", "-f", "-"], input=ruleset, text=True, check=True,
                        capture_output=True, timeout=30)  # fmt: skip
         self._tables.append((host.namespace, table))
+
+    def remove_loss(self, name: str) -> None:
+        """Remove host ``name``'s loss rule."""
+        namespace = self.hosts[name].namespace
+        table = f"{TABLE_PREFIX}{os.getpid()}_loss"
+        _run(["ip", "netns", "exec", namespace, "nft", "delete", "table", "inet", table])
+        self._tables.remove((namespace, table))
 
     def dropped(self, name: str) -> int:
         """Packets the loss rule of host ``name`` dropped so far."""

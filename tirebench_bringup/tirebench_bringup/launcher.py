@@ -3,7 +3,8 @@
     tirebench launch --maneuver ramp --params bench --controller backstepping \\
         [--mode lockstep|realtime] [--record DIR] [--notes "tire A, dry"] [--run-dir DIR] \\
         [--live [HOST:]PORT [--live-rate HZ] [--live-wait S]] \\
-        [--discovery-range subnet [--static-peers 'A;B'] --host NODE=HOST --host-prefix HOST=COMMAND]
+        [--discovery-range subnet [--static-peers 'A;B'] \\
+         --host NODE=HOST --host-prefix HOST=COMMAND]
 
 What it does, in order:
 
@@ -25,6 +26,11 @@ What it does, in order:
    Each node's output goes to ``<run-dir>/logs/<node>.log``.  Each gets
    ``-p lifeline:=<run id>``: it stops by itself within 2 s once the
    launcher's heartbeat is gone, however the launcher ended (SIGKILL too).
+   With ``--host NODE=HOST --host-prefix HOST=COMMAND`` a node runs on
+   another host through that command (``ssh HOST``, ``ip netns exec NS``;
+   :mod:`tirebench_bringup.hosts`): still this launcher's process, log and
+   lifeline; a node there that stops for want of the lifeline mid-run ends
+   the run as ``network_link_lost`` naming the host.
 3. Waits until the graph is up: every tirebench topic has its publishers and
    subscribers, and the reset and start services answer.
    With ``--live``, says where the live view serves (``ws://HOST:PORT``, for
@@ -441,7 +447,9 @@ class Launch:
             self.processes[spec.name] = NodeProcess.start(
                 spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=self.env
             )
-            shown = command[: len(self.config.placement.prefixes[host]) + 1] if host else command[:3]
+            shown = (
+                command[: len(self.config.placement.prefixes[host]) + 1] if host else command[:3]
+            )
             self.say(
                 f"started {spec.name}{f' on host {host}' if host else ''}: "
                 f"{' '.join(shown)} ... (pid {self.processes[spec.name].process.pid})"

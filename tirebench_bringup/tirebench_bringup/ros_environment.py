@@ -101,7 +101,9 @@ def ros_environment(
         else:
             env.pop("ROS_STATIC_PEERS", None)
     elif static_peers:
-        raise ValueError("static peers need the subnet discovery range (hosts of their own network)")
+        raise ValueError(
+            "static peers need the subnet discovery range (hosts of their own network)"
+        )
     elif discovery_range != "localhost":
         raise ValueError(
             f"discovery range must be 'localhost' or 'subnet', got {discovery_range!r}"

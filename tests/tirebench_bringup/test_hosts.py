@@ -1,0 +1,96 @@
+"""Where nodes run (tirebench_bringup.hosts): ``--host``, ``--host-prefix``, the remote command."""
+
+from __future__ import annotations
+
+import shlex
+import subprocess
+
+import pytest
+
+from tirebench_bringup.hosts import PlacementError, lost_link_detail, parse_placement
+from tirebench_bringup.launcher import EXIT_USAGE, LaunchError, build_parser, config_from_args
+
+ENV = {
+    "ROS_DOMAIN_ID": "57",
+    "ROS_STATIC_PEERS": "198.18.23.1;198.18.23.2",
+    "FASTRTPS_DEFAULT_PROFILES_FILE": "/tmp/profile with space.xml",
+    "HOME": "/root",
+}
+
+
+def test_a_node_on_another_host_runs_through_its_prefix_with_the_graph_settings():
+    placement = parse_placement(["controller=ns1"], ["ns1=ip netns exec tbh-1-ctl"])
+    command = placement.command_on_host("controller", ["/venv/lib/x/controller_node", "-p"], ENV)
+    assert command == [
+        "ip",
+        "netns",
+        "exec",
+        "tbh-1-ctl",
+        "env",
+        "FASTRTPS_DEFAULT_PROFILES_FILE=/tmp/profile with space.xml",
+        "ROS_DOMAIN_ID=57",
+        "ROS_STATIC_PEERS=198.18.23.1;198.18.23.2",
+        "/venv/lib/x/controller_node",
+        "-p",
+    ]  # HOME is the remote host's own
+    # A node not placed runs here, unchanged.
+    assert placement.command_on_host("plant", ["plant_node"], ENV) == ["plant_node"]
+
+
+def test_through_ssh_every_word_is_quoted_for_the_remote_shell():
+    placement = parse_placement(["plant=bench"], ["bench=ssh -o BatchMode=yes bench-pc"])
+    command = placement.command_on_host("plant", ["plant_node"], ENV)
+    assert command[:4] == ["ssh", "-o", "BatchMode=yes", "bench-pc"]
+    # The remote shell splits the joined words back into exactly what was meant (';' and ' ').
+    remote = " ".join(command[4:])
+    assert shlex.split(remote) == [
+        "env",
+        "FASTRTPS_DEFAULT_PROFILES_FILE=/tmp/profile with space.xml",
+        "ROS_DOMAIN_ID=57",
+        "ROS_STATIC_PEERS=198.18.23.1;198.18.23.2",
+        "plant_node",
+    ]
+    shell = subprocess.run(["sh", "-c", f"printf '%s\\n' {remote}"], capture_output=True, text=True)
+    assert shell.stdout.splitlines()[2] == "ROS_STATIC_PEERS=198.18.23.1;198.18.23.2"
+
+
+@pytest.mark.parametrize(
+    ("hosts", "prefixes", "message"),
+    [
+        (["controller"], [], "expected NODE=HOST"),
+        (["observer=a"], ["a=ssh a"], "unknown node 'observer'"),
+        (["plant=a", "plant=b"], ["a=ssh a", "b=ssh b"], "plant is already placed on 'a'"),
+        (["plant=a"], [], "no --host-prefix a=COMMAND"),
+        (["plant=a"], ["a="], "expected HOST=COMMAND"),
+        (["plant=a"], ["a=ssh 'a"], "No closing quotation"),
+        (["plant=a"], ["a=ssh a", "b=ssh b"], "'b': no --host places a node there"),
+    ],
+)
+def test_bad_placements_say_what_is_wrong(hosts, prefixes, message):
+    with pytest.raises(PlacementError, match=message):
+        parse_placement(hosts, prefixes)
+
+
+def test_the_launcher_refuses_hosts_without_subnet_discovery():
+    args = build_parser().parse_args(["--host", "plant=a", "--host-prefix", "a=ssh a"])
+    with pytest.raises(LaunchError, match="need --discovery-range subnet") as error:
+        config_from_args(args)
+    assert error.value.exit_code == EXIT_USAGE
+    args = build_parser().parse_args(["--static-peers", "198.18.23.1"])
+    with pytest.raises(LaunchError, match="--static-peers needs --discovery-range subnet"):
+        config_from_args(args)
+    args = build_parser().parse_args(
+        ["--discovery-range", "subnet", "--host", "plant=a", "--host-prefix", "a=ssh a"]
+    )
+    assert config_from_args(args).placement.host_of("plant") == "a"
+
+
+def test_a_lost_lifeline_on_another_host_names_the_link():
+    log = (
+        "[INFO] ...\n"
+        "controller_node: lifeline of launcher run 0123456789abcdef lost (no heartbeat for "
+        "0.75 s): stopping\n"
+    )
+    detail = lost_link_detail("controller", "ctl", log)
+    assert detail is not None and "link to host 'ctl' was lost" in detail
+    assert lost_link_detail("controller", "ctl", "Traceback ...\nValueError: x\n") is None
