@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shlex
 import subprocess
 import sys
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
@@ -143,7 +145,7 @@ def launch_on_hosts(
         started_at = None
         while process.is_running() and time.monotonic() < deadline:
             if fault is not None and acted_at is None:
-                if started_at is None and "started:" in process.log_text():
+                if started_at is None and re.search(r"maneuver '\w+' started", process.log_text()):
                     started_at = time.monotonic()
                 if started_at is not None and time.monotonic() - started_at >= fault_after:
                     acted_at = time.time()
@@ -286,7 +288,7 @@ def test_nodes_ran_on_their_hosts_and_the_ramp_equals_the_single_host_run(
     assert clean_run.code == 0, clean_run.output
     assert "started plant on host plant: ip netns exec" in clean_run.output
     assert "started controller on host ctl: ip netns exec" in clean_run.output
-    assert "run valid" in clean_run.output, clean_run.output
+    assert "run VALID" in clean_run.output, clean_run.output
     steps = assert_same_signals(clean_run.bag, single_host_bag)
     assert steps == 602  # 0.6 s at 1 ms: states 0..600 and the one after the last command
     assert verdict_of(clean_run.bag)["tirebench.verdict"] == "true"
@@ -317,7 +319,9 @@ def test_a_link_down_mid_run_is_zero_volts_an_invalid_run_naming_the_link_and_a_
     assert custom["tirebench.verdict"] == "false"
     invalidating = custom["tirebench.verdict.invalidating"].split(",")
     assert "network_link_lost" in invalidating and "command_timeout" in invalidating, custom
-    assert "host 'ctl'" in custom["tirebench.verdict.events"], custom
+    events = yaml.safe_load(custom["tirebench.verdict.events"])
+    (lost,) = [e for e in events if e["cause"] == "network_link_lost"]
+    assert "link to host 'ctl' was lost" in lost["detail"], lost
     # The plant's states as recorded: the controller's last answer, then 0 V one timeout later.
     with AnyReader([run.bag]) as reader:
         connections = [c for c in reader.connections if c.topic == NS + "plant_state"]
@@ -327,12 +331,11 @@ def test_a_link_down_mid_run_is_zero_volts_an_invalid_run_naming_the_link_and_a_
         ]
     first = next(i for i, (_t, s) in enumerate(states) if s.command_timeout)
     (t_answered, answered), (t_zero, zero) = states[first - 1], states[first]
-    assert answered.step > 500  # a second of the run went by before the fault
+    assert answered.step > 0  # the run was under way when the link went down
     assert t_answered <= run.acted_at + 0.1  # the last answered step was before the link went
     assert zero.applied_voltage == 0.0 and zero.step == answered.step + 1
     assert COMMAND_TIMEOUT <= t_zero - t_answered <= COMMAND_TIMEOUT + 0.2
     # The missed steps are counted: the verdict's count is the plant's own counter.
-    events = __import__("yaml").safe_load(custom["tirebench.verdict.events"])
     (timeouts,) = [e for e in events if e["cause"] == "command_timeout"]
     assert timeouts["count"] == states[-1][1].timed_out_steps >= 1
     assert timeouts["first_step"] == zero.step

@@ -51,7 +51,7 @@ def test_through_ssh_every_word_is_quoted_for_the_remote_shell():
         "plant_node",
     ]
     shell = subprocess.run(["sh", "-c", f"printf '%s\\n' {remote}"], capture_output=True, text=True)
-    assert shell.stdout.splitlines()[2] == "ROS_STATIC_PEERS=198.18.23.1;198.18.23.2"
+    assert shell.stdout.splitlines()[3] == "ROS_STATIC_PEERS=198.18.23.1;198.18.23.2"
 
 
 @pytest.mark.parametrize(
