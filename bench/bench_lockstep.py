@@ -284,7 +284,9 @@ def realtime(
         while process.poll() is None:
             graph.spin(0.1)
         output = process.stdout.read()
-    if process.returncode != 0 or not plant_values:
+    # Exit 4 is a run that finished and was judged invalid (late commands, deadline misses,
+    # timed-out steps): its timing figures are the measurement.
+    if process.returncode not in (0, 4) or not plant_values:
         return {"error": f"launch exited {process.returncode}", "output": output[-1500:]}
     steps = max(int(plant_values.get("steps_run", "0")), 1)
     return {
@@ -297,6 +299,14 @@ def realtime(
         "late_command_share": int(plant_values["late_commands"]) / steps,
         "timed_out_step_share": int(plant_values["timed_out_steps"]) / steps,
         "note": "from the plant's last /diagnostics (1 Hz), so the final second may be missing",
+        "verdict": next(
+            (
+                line.split("[launch] ", 1)[1]
+                for line in output.splitlines()
+                if "run VALID" in line or "run INVALID" in line
+            ),
+            "n/a (no verdict line)",
+        ),  # fmt: skip
     }
 
 
@@ -363,6 +373,7 @@ def across_hosts(maneuver: str, seconds: float) -> dict:
              "--run-dir", str(Path(tmp, "realtime")), *(f"--launch-arg={a}" for a in placement)],
             env=env, capture_output=True, text=True, timeout=900,
         )  # fmt: skip
+        results["realtime_loopback"] = realtime(loopback, Path(tmp, "realtime-loopback"), maneuver)
         try:
             results["realtime_across_link"] = json.loads(probe.stdout.strip().splitlines()[-1])
         except (IndexError, json.JSONDecodeError):
