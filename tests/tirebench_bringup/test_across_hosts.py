@@ -19,20 +19,15 @@ import os
 import re
 import shlex
 import subprocess
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import netns_support
 import pytest
 import yaml
-
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent))
-
-import netns_support  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -334,7 +329,10 @@ def test_a_link_down_mid_run_is_zero_volts_an_invalid_run_naming_the_link_and_a_
     assert answered.step > 0  # the run was under way when the link went down
     assert t_answered <= run.acted_at + 0.1  # the last answered step was before the link went
     assert zero.applied_voltage == 0.0 and zero.step == answered.step + 1
-    assert COMMAND_TIMEOUT <= t_zero - t_answered <= COMMAND_TIMEOUT + 0.2
+    # The plant waited one command timeout for the answer to the last state, then ran 0 V (as
+    # the recorder received them: the delivery of two samples may differ by a few ms either way).
+    waited = t_zero - t_answered
+    assert COMMAND_TIMEOUT - 0.05 <= waited <= COMMAND_TIMEOUT + 0.25, waited
     # The missed steps are counted: the verdict's count is the plant's own counter.
     (timeouts,) = [e for e in events if e["cause"] == "command_timeout"]
     assert timeouts["count"] == states[-1][1].timed_out_steps >= 1
