@@ -34,6 +34,7 @@ input_fault          invalidates  the controller answered with 0 V (bad/stale in
 device_fault         invalidates  the device raised a fault (watchdog, over-current…)
 link_lost            invalidates  the driver lost the device
 node_died            invalidates  a bench node exited or stopped answering mid-run
+network_link_lost    invalidates  a node on another host lost the launcher's lifeline
 missed_message       invalidates  a gap in the step numbers the recorder received
 run_incomplete       invalidates  the run did not reach its last step (timeout, Ctrl-C)
 clipped_command      share        a command beyond ±V_s, clipped
