@@ -35,7 +35,7 @@ written (README, "Across machines").
 
 Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3]
             [--identity-pairs 2]
-        python bench/bench_lockstep.py --hosts [--maneuver constant]
+        python bench/bench_lockstep.py --hosts [--maneuver constant] [--realtime-period 5e-3]
 """
 
 from __future__ import annotations
@@ -237,7 +237,11 @@ def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int
 
 
 def realtime(
-    env: dict[str, str], run_dir: Path, maneuver: str, extra: tuple[str, ...] = ()
+    env: dict[str, str],
+    run_dir: Path,
+    maneuver: str,
+    extra: tuple[str, ...] = (),
+    period: float = 1e-3,
 ) -> dict:
     """A real-time run; the plant's timing figures from its last /diagnostics."""
     from diagnostic_msgs.msg import DiagnosticArray
@@ -274,6 +278,8 @@ def realtime(
                 maneuver,
                 "--run-dir",
                 str(run_dir),
+                "--period",
+                repr(period),
                 *extra,
             ],
             env=env,
@@ -290,7 +296,7 @@ def realtime(
         return {"error": f"launch exited {process.returncode}", "output": output[-1500:]}
     steps = max(int(plant_values.get("steps_run", "0")), 1)
     return {
-        "rate_hz": 1000,
+        "rate_hz": round(1.0 / period),
         "tick_lateness_p50_us": float(plant_values["tick_lateness_p50_us"]),
         "tick_lateness_p99_us": float(plant_values["tick_lateness_p99_us"]),
         "round_trip_p50_us": float(plant_values["round_trip_p50_us"]),
@@ -310,7 +316,7 @@ def realtime(
     }
 
 
-def across_hosts(maneuver: str, seconds: float) -> dict:
+def across_hosts(maneuver: str, seconds: float, realtime_period: float = 1e-3) -> dict:
     """Ping-pong, lockstep and real time across a link of three hosts of our own, next to the
     same on loopback, in one run (module docstring)."""
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
@@ -370,10 +376,13 @@ def across_hosts(maneuver: str, seconds: float) -> dict:
         )
         probe = subprocess.run(
             [*rec, sys.executable, __file__, "--role", "realtime", "--maneuver", maneuver,
-             "--run-dir", str(Path(tmp, "realtime")), *(f"--launch-arg={a}" for a in placement)],
+             "--run-dir", str(Path(tmp, "realtime")), f"--realtime-period={realtime_period!r}",
+             *(f"--launch-arg={a}" for a in placement)],
             env=env, capture_output=True, text=True, timeout=900,
         )  # fmt: skip
-        results["realtime_loopback"] = realtime(loopback, Path(tmp, "realtime-loopback"), maneuver)
+        results["realtime_loopback"] = realtime(
+            loopback, Path(tmp, "realtime-loopback"), maneuver, period=realtime_period
+        )
         try:
             results["realtime_across_link"] = json.loads(probe.stdout.strip().splitlines()[-1])
         except (IndexError, json.JSONDecodeError):
@@ -412,6 +421,12 @@ def main() -> int:
     parser.add_argument("--by-hand", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--skip-realtime", action="store_true")
     parser.add_argument(
+        "--realtime-period",
+        type=float,
+        default=1e-3,
+        help="with --hosts: the real-time runs' control period [s] (default 1e-3: 1 kHz)",
+    )
+    parser.add_argument(
         "--identity-pairs",
         type=int,
         default=2,
@@ -425,13 +440,17 @@ def main() -> int:
     args = parser.parse_args()
     if args.role == "realtime":  # inside a host of --hosts: the launcher's graph is there
         print(json.dumps(realtime(dict(os.environ), Path(args.run_dir), args.maneuver,
-                                  tuple(args.launch_arg))))  # fmt: skip
+                                  tuple(args.launch_arg), args.realtime_period)))  # fmt: skip
         return 0
     if args.role:
         ping_pong_role(args.role, args.pingpong_seconds, args.by_hand)
         return 0
     if args.hosts:
-        print(json.dumps(across_hosts(args.maneuver, args.pingpong_seconds), indent=2))
+        print(
+            json.dumps(
+                across_hosts(args.maneuver, args.pingpong_seconds, args.realtime_period), indent=2
+            )
+        )
         return 0
 
     claim = claim_domain_id()
