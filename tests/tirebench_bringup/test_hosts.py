@@ -94,3 +94,37 @@ def test_a_lost_lifeline_on_another_host_names_the_link():
     detail = lost_link_detail("controller", "ctl", log)
     assert detail is not None and "link to host 'ctl' was lost" in detail
     assert lost_link_detail("controller", "ctl", "Traceback ...\nValueError: x\n") is None
+
+
+def test_a_silent_node_on_another_host_that_stops_on_its_lifeline_is_the_lost_link(tmp_path):
+    import io
+
+    from tirebench_bringup.launcher import Launch, LaunchConfig
+    from tirebench_bringup.node_process import NodeProcess
+    from tirebench_bringup.verdict import RunEvent
+
+    placement = parse_placement(["controller=ctl"], ["ctl=ip netns exec tbh-1-ctl"])
+    launch = Launch(LaunchConfig(placement=placement, run_dir=tmp_path), out=io.StringIO())
+    silence = RunEvent("node_died", 42, detail="the controller published no state for 1.5 s")
+    launch.processes["controller"] = NodeProcess.start(
+        "controller",
+        [
+            "sh",
+            "-c",
+            "sleep 0.2; echo 'controller_node: lifeline of launcher run 0123456789abcdef lost "
+            "(no heartbeat for 0.75 s): stopping' >&2; exit 1",
+        ],
+        tmp_path / "stops.log",
+    )
+    event = launch.silence_on_host(silence)
+    assert event.cause == "network_link_lost" and event.first_step == 42
+    assert "link to host 'ctl' was lost" in event.detail
+    # Still running after the grace: the silence, with its host named.
+    launch.processes["controller"] = NodeProcess.start(
+        "controller", ["sleep", "10"], tmp_path / "runs.log"
+    )
+    try:
+        event = launch.silence_on_host(silence, grace=0.2)
+    finally:
+        launch.processes["controller"].stop()
+    assert event.cause == "node_died" and "it runs on host 'ctl'" in event.detail

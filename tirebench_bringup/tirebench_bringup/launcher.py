@@ -737,10 +737,18 @@ class Launch:
                 return RunEvent("network_link_lost", step, detail=detail)
         return RunEvent("node_died", step, detail=str(error).splitlines()[0])
 
-    def silence_on_host(self, reason: RunEvent) -> RunEvent:
-        """A silent node on another host whose process still runs here: name its host."""
+    def silence_on_host(self, reason: RunEvent, grace: float = 1.0) -> RunEvent:
+        """A silent node on another host: ``network_link_lost`` if it stops within ``grace``
+        seconds saying it lost the lifeline (it does within 2 s of losing it), else the silence
+        with its host named."""
         for node, host in self.config.placement.node_hosts.items():
             if f"the {node} published no state" in reason.detail:
+                process = self.processes.get(node)
+                if process is not None and process.wait(grace) is not None:
+                    detail = lost_link_detail(node, host, process.log_text())
+                    if detail is not None:
+                        self.say(f"network link lost: {detail}")
+                        return RunEvent("network_link_lost", reason.first_step, detail=detail)
                 return RunEvent(
                     reason.cause,
                     reason.first_step,
