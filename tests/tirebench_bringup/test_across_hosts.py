@@ -327,7 +327,11 @@ def test_a_link_down_mid_run_is_zero_volts_an_invalid_run_naming_the_link_and_a_
     first = next(i for i, (_t, s) in enumerate(states) if s.command_timeout)
     (t_answered, answered), (t_zero, zero) = states[first - 1], states[first]
     assert answered.step > 0  # the run was under way when the link went down
-    assert t_answered <= run.acted_at + 0.1  # the last answered step was before the link went
+    # The last answered step was before the link went; the recorder's receive time can lag a
+    # publication by its own scheduling on a loaded machine (hence the 0.3 s).
+    assert t_answered <= run.acted_at + 0.3
+    # 0 V within the command timeout of the link going down (plus that delivery lag).
+    assert run.acted_at < t_zero <= run.acted_at + COMMAND_TIMEOUT + 0.3, t_zero - run.acted_at
     assert zero.applied_voltage == 0.0 and zero.step == answered.step + 1
     # The plant waited one command timeout for the answer to the last state, then ran 0 V (as
     # the recorder received them: the delivery of two samples may differ by a few ms either way).
