@@ -2,7 +2,9 @@
 
     tirebench launch --maneuver ramp --params bench --controller backstepping \\
         [--mode lockstep|realtime] [--record DIR] [--notes "tire A, dry"] [--run-dir DIR] \\
-        [--live [HOST:]PORT [--live-rate HZ] [--live-wait S]]
+        [--live [HOST:]PORT [--live-rate HZ] [--live-wait S]] \\
+        [--discovery-range subnet [--static-peers 'A;B'] \\
+         --host NODE=HOST --host-prefix HOST=COMMAND]
 
 What it does, in order:
 
@@ -24,6 +26,11 @@ What it does, in order:
    Each node's output goes to ``<run-dir>/logs/<node>.log``.  Each gets
    ``-p lifeline:=<run id>``: it stops by itself within 2 s once the
    launcher's heartbeat is gone, however the launcher ended (SIGKILL too).
+   With ``--host NODE=HOST --host-prefix HOST=COMMAND`` a node runs on
+   another host through that command (``ssh HOST``, ``ip netns exec NS``;
+   :mod:`tirebench_bringup.hosts`): still this launcher's process, log and
+   lifeline; a node there that stops for want of the lifeline mid-run ends
+   the run as ``network_link_lost`` naming the host.
 3. Waits until the graph is up: every tirebench topic has its publishers and
    subscribers, and the reset and start services answer.
    With ``--live``, says where the live view serves (``ws://HOST:PORT``, for
@@ -66,6 +73,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tirebench_bringup.hosts import Placement, PlacementError, lost_link_detail, parse_placement
 from tirebench_bringup.node_process import NodeProcess, node_command
 from tirebench_bringup.ros_environment import (
     DomainClaim,
@@ -140,6 +148,8 @@ class LaunchConfig:
     cpu_layout: dict[str, tuple[int, ...]] = field(default_factory=dict)
     mlock: bool = False
     gc_mode: str = "default"
+    placement: Placement = field(default_factory=Placement)  # nodes on other hosts (hosts.py)
+    static_peers: str = ""  # ROS_STATIC_PEERS with discovery_range "subnet"
 
 
 @dataclass(frozen=True)
@@ -385,7 +395,14 @@ class Launch:
         else:
             self.claim = claim_domain_id()
             domain_id = self.claim.domain_id
-        self.env = ros_environment(domain_id, discovery_range=self.config.discovery_range)
+        try:
+            self.env = ros_environment(
+                domain_id,
+                discovery_range=self.config.discovery_range,
+                static_peers=self.config.static_peers,
+            )
+        except ValueError as error:
+            raise LaunchError(f"--static-peers: {error}", EXIT_USAGE) from None
         if self.config.discovery_range == "localhost":
             check_loopback_only(self.env)
         # This process observes the graph, so it joins it too.
@@ -469,12 +486,19 @@ class Launch:
                 env=self.env,
                 use_ros2_cli=self.config.use_ros2_cli,
             )
+            # On another host: through that host's prefix (ip netns exec, ssh), still this
+            # launcher's process, log and lifeline (tirebench_bringup.hosts).
+            host = self.config.placement.host_of(spec.name)
+            command = self.config.placement.command_on_host(spec.name, command, self.env)
             self.processes[spec.name] = NodeProcess.start(
                 spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=self.env
             )
+            shown = (
+                command[: len(self.config.placement.prefixes[host]) + 1] if host else command[:3]
+            )
             self.say(
-                f"started {spec.name}: {' '.join(command[:3])} ... (pid "
-                f"{self.processes[spec.name].process.pid})"
+                f"started {spec.name}{f' on host {host}' if host else ''}: "
+                f"{' '.join(shown)} ... (pid {self.processes[spec.name].process.pid})"
             )
         self.apply_own_realtime()
 
@@ -726,11 +750,11 @@ class Launch:
                     self.observe_fail_safe()  # the plant should go to 0 V by its timeout
                 step = monitor.newest.step if monitor.newest is not None else None
                 raise RunAborted(
-                    str(error),
-                    RunEvent("node_died", step, detail=str(error).splitlines()[0]),
-                    node=error.node,
+                    str(error), self.node_end_event(error, step), node=error.node
                 ) from None
             reason = monitor.stop_reason()
+            if reason is not None and reason.cause == "node_died":
+                reason = self.silence_on_host(reason)
             if reason is not None:
                 raise RunAborted(
                     f"run stopped at step {reason.first_step}: {reason.detail}", reason
@@ -781,6 +805,37 @@ class Launch:
             return "  late n/a  misses n/a"
         late = int(values["late_commands"])
         return f"  late {late / max(step, 1):.1%}  misses {values.get('deadline_misses', 'n/a')}"
+
+    def node_end_event(self, error: LaunchError, step: int | None) -> RunEvent:
+        """The event of a node that ended mid-run: ``network_link_lost`` naming the host when a
+        node on another host stopped because it no longer heard this launcher, else node_died."""
+        host = self.config.placement.host_of(error.node) if error.node else None
+        if host is not None and error.node in self.processes:
+            detail = lost_link_detail(error.node, host, self.processes[error.node].log_text())
+            if detail is not None:
+                self.say(f"network link lost: {detail}")
+                return RunEvent("network_link_lost", step, detail=detail)
+        return RunEvent("node_died", step, detail=str(error).splitlines()[0])
+
+    def silence_on_host(self, reason: RunEvent, grace: float = 1.0) -> RunEvent:
+        """A silent node on another host: ``network_link_lost`` if it stops within ``grace``
+        seconds saying it lost the lifeline (it does within 2 s of losing it), else the silence
+        with its host named."""
+        for node, host in self.config.placement.node_hosts.items():
+            if f"the {node} published no state" in reason.detail:
+                process = self.processes.get(node)
+                if process is not None and process.wait(grace) is not None:
+                    detail = lost_link_detail(node, host, process.log_text())
+                    if detail is not None:
+                        self.say(f"network link lost: {detail}")
+                        return RunEvent("network_link_lost", reason.first_step, detail=detail)
+                return RunEvent(
+                    reason.cause,
+                    reason.first_step,
+                    detail=f"{reason.detail} (it runs on host {host!r}: the node or the link "
+                    f"to {host!r} is lost)",
+                )
+        return reason
 
     def report_command_sources(self, final) -> None:
         """Name the command publishers when the plant rejected commands of another run or second
@@ -1116,6 +1171,30 @@ def build_parser() -> argparse.ArgumentParser:
         "whose nodes run on several hosts of its own network",
     )
     parser.add_argument(
+        "--static-peers",
+        default="",
+        metavar="'ADDR;ADDR'",
+        help="with --discovery-range subnet: ROS_STATIC_PEERS, the other hosts' addresses "
+        "(unicast discovery)",
+    )
+    parser.add_argument(
+        "--host",
+        action="append",
+        default=[],
+        metavar="NODE=HOST",
+        help="run NODE (plant, trajectory, controller, recorder, live_view) on HOST "
+        "(repeatable; needs --host-prefix HOST=... and --discovery-range subnet); "
+        "default: this host",
+    )
+    parser.add_argument(
+        "--host-prefix",
+        action="append",
+        default=[],
+        metavar="HOST=COMMAND",
+        help="the command that runs a command on HOST, e.g. lab-pc='ssh lab-pc' or "
+        "ns1='ip netns exec ns1' (repeatable)",
+    )
+    parser.add_argument(
         "--live",
         metavar="[HOST:]PORT",
         help="serve the run live to Foxglove (WebSocket) on PORT, bound to HOST "
@@ -1215,9 +1294,26 @@ def _realtime_options(args: argparse.Namespace) -> tuple[str, int, dict[str, tup
         raise LaunchError(str(error), EXIT_USAGE) from None
 
 
+def _placement(args: argparse.Namespace) -> Placement:
+    try:
+        placement = parse_placement(args.host, args.host_prefix)
+    except PlacementError as error:
+        raise LaunchError(str(error), EXIT_USAGE) from None
+    if placement.node_hosts and args.discovery_range != "subnet":
+        raise LaunchError(
+            "--host: nodes on other hosts need --discovery-range subnet "
+            "(loopback discovery stays on this host)",
+            EXIT_USAGE,
+        )
+    if args.static_peers and args.discovery_range != "subnet":
+        raise LaunchError("--static-peers needs --discovery-range subnet", EXIT_USAGE)
+    return placement
+
+
 def config_from_args(args: argparse.Namespace) -> LaunchConfig:
     live, live_rate = _live_options(args)
     rt_policy, rt_priority, cpu_layout = _realtime_options(args)
+    placement = _placement(args)
     return LaunchConfig(
         rt_policy=rt_policy,
         rt_priority=rt_priority,
@@ -1246,6 +1342,8 @@ def config_from_args(args: argparse.Namespace) -> LaunchConfig:
         live_rate=live_rate,
         live_wait=args.live_wait,
         max_share=args.max_share,
+        placement=placement,
+        static_peers=args.static_peers,
     )
 
 
