@@ -1,4 +1,5 @@
-"""tirebench_trajectory: Reference trajectories for the bench by model inversion, with a feasibility check, and the trajectory node.
+"""tirebench_trajectory: Reference trajectories for the bench by model inversion, with a
+feasibility check, and the trajectory node.
 
 An ament_python package that installs two ways (see README, "Installing"):
 - colcon (a Jazzy install): setup.cfg sends the node console scripts to
@@ -64,7 +65,8 @@ setup(
     zip_safe=False,
     maintainer="tirebench developers",
     maintainer_email="tirebench@example.com",
-    description="Reference trajectories for the bench by model inversion, with a feasibility check, and the trajectory node.",
+    description="Reference trajectories for the bench by model inversion, with a feasibility "
+    "check, and the trajectory node.",
     license="Apache-2.0",
     entry_points={"console_scripts": console_scripts},
 )

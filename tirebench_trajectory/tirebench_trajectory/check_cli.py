@@ -9,7 +9,8 @@ Examples::
 
     tirebench check ramp                                   # bench, its thesis ramp
     tirebench check constant --params thesis_2008          # infeasible, degenerate map
-    tirebench check constant --params bench_physical_motor --maneuvers bench   # 8 m/s: voltage-limited
+    tirebench check constant --params bench_physical_motor --maneuvers bench   # 8 m/s:
+    voltage-limited
     tirebench check sinusoid --controller-friction burckhardt_dry_asphalt --json
     tirebench check --list --params bench_physical_motor
 """
@@ -106,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_USAGE
         if args.maneuver not in maneuvers:
             print(
-                f"tirebench check: maneuver set {maneuver_set!r} has no maneuver {args.maneuver!r}; "
+                f"tirebench check: maneuver set {maneuver_set!r} has no maneuver "
+                f"{args.maneuver!r}; "
                 f"it has {', '.join(maneuvers)}",
                 file=sys.stderr,
             )
@@ -125,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     except UnicodeDecodeError as error:  # a binary file given as a parameter set or maneuver set
         print(
-            f"tirebench check: {args.params if args.params else 'a file'} is not a text (UTF-8) YAML file "
+            f"tirebench check: {args.params if args.params else 'a file'} is not a text (UTF-8) "
+            "YAML file "
             f"({error.reason} at byte {error.start}); give a parameter set name or a YAML file",
             file=sys.stderr,
         )

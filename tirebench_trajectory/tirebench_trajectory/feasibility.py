@@ -105,7 +105,8 @@ class LimitCheck:
             else ("VIOLATED" if self.enforced else "exceeded (not enforced)")
         )
         text = (
-            f"  {self.name:<9} {verdict:<8} {self.description}: worst at t = {self.worst_time:.4g} s, "
+            f"  {self.name:<9} {verdict:<8} {self.description}: worst at t = {self.worst_time:.4g} "
+            "s, "
             f"demand {self.worst_demand:.4g}{unit} vs limit {self.worst_limit:.4g}{unit}, "
             f"margin {self.worst_margin:+.4g}{unit} ({self.worst_relative_margin * 100:+.1f} %)"
         )
@@ -171,7 +172,8 @@ class FeasibilityReport:
         lines = [
             f"maneuver {self.maneuver!r} on parameter set {self.parameter_set!r}: {verdict}",
             f"  {self.description}",
-            f"  controller map {self.controller_friction_model}, plant friction {self.plant_friction_model}; "
+            f"  controller map {self.controller_friction_model}, plant friction "
+            f"{self.plant_friction_model}; "
             f"{self.sample_count} samples at {self.period * 1e3:g} ms; tightest margin "
             + (
                 f"{self.tightest_margin * 100:+.1f} %"
@@ -244,7 +246,10 @@ def _limit(
     broken = np.flatnonzero(valid & (margin < 0.0))
     if not np.all(valid):
         skipped = int(np.count_nonzero(~valid))
-        extra = f"evaluated on {int(np.count_nonzero(valid))} of {valid.size} samples; the other {skipped} have no slip reference"
+        extra = (
+            f"evaluated on {int(np.count_nonzero(valid))} of {valid.size} samples; "
+            f"the other {skipped} have no slip reference"
+        )
         note = f"{note}; {extra}" if note else extra
     return LimitCheck(
         name=name,
@@ -304,7 +309,8 @@ def _motor_finding(
     s = evaluation.samples
     valid = evaluation.reachable
     text = (
-        f"K_f = {p.back_emf_constant:g} V·s/rad ≠ K_m = {p.torque_constant:g} N·m/A: the motor model is not "
+        f"K_f = {p.back_emf_constant:g} V·s/rad ≠ K_m = {p.torque_constant:g} N·m/A: the motor "
+        "model is not "
         "energy-conserving (MODEL.md §4, §7)"
     )
     values: dict[str, float] = {
@@ -319,8 +325,10 @@ def _motor_finding(
             time=float(s.time[k]), shaft_power=float(shaft[k]), electrical_power=electrical
         )
         text += (
-            f"; at t = {s.time[k]:.4g} s (v_d = {s.roller_surface_speed[k]:.4g} m/s, i_ad = {s.current[k]:.4g} A) "
-            f"it delivers {shaft[k]:.4g} W of shaft power from {electrical:.4g} W of electrical input. "
+            f"; at t = {s.time[k]:.4g} s (v_d = {s.roller_surface_speed[k]:.4g} m/s, i_ad = "
+            f"{s.current[k]:.4g} A) "
+            f"it delivers {shaft[k]:.4g} W of shaft power from {electrical:.4g} W of electrical "
+            "input. "
             "Electrical energy figures of runs on this set are not efficiencies."
         )
     return Finding("motor_not_conservative", "warning", text, values)
@@ -368,8 +376,10 @@ def _zero_crossing_finding(
     return Finding(
         "slip_zero_crossings",
         "info",
-        f"s_d crosses zero (traction ↔ braking) {crossings.size} time(s), at t = {listed} s; the map is only C¹ "
-        f"there, so s̈_d, di_ad/dt and V_ed jump (largest |ΔV_ed| = {largest:.3g} V over the first {len(times)})",
+        f"s_d crosses zero (traction ↔ braking) {crossings.size} time(s), at t = {listed} s; the "
+        "map is only C¹ "
+        f"there, so s̈_d, di_ad/dt and V_ed jump (largest |ΔV_ed| = {largest:.3g} V over the first "
+        f"{len(times)})",
         {"count": float(crossings.size), "largest_voltage_jump": largest},
     )
 
@@ -440,7 +450,8 @@ def check_feasibility(
             Finding(
                 "controller_map_differs",
                 "info",
-                f"the controller's map is {trajectory.friction_map.name}, the plant's friction model {plant_model}: "
+                f"the controller's map is {trajectory.friction_map.name}, the plant's friction "
+                f"model {plant_model}: "
                 "the references are exact for the map, not for the plant",
             )
         )

@@ -106,7 +106,8 @@ class FrictionPeakTable:
         low, high = (float(x) for x in roller_speed_range)
         if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= high):
             raise ValueError(
-                f"peak table: roller speed range must satisfy 0 < low ≤ high, got {roller_speed_range!r}"
+                "peak table: roller speed range must satisfy 0 < low ≤ high, got "
+                f"{roller_speed_range!r}"
             )
         if not speed_step > 0.0:
             raise ValueError(f"peak table: speed_step must be > 0 m/s, got {speed_step!r}")

@@ -91,7 +91,8 @@ class BenchStart:
 
     @property
     def friction_at_steady_state(self) -> bool:
-        """True when the plant should put its friction state at steady state (the reset service's flag)."""
+        """True when the plant should put its friction state at steady state (the reset service's
+        flag)."""
         return self.friction_state is None
 
     def as_initial_state(self) -> InitialState:

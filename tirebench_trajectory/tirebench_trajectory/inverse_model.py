@@ -6,7 +6,8 @@
     ṡ_d = (μ̇_d − ∂μ̂/∂ω2·ω̇2d) / (∂μ̂/∂s)                                 (implicit function theorem)
     s̈_d = (μ̈_d − ∂μ̂/∂ω2·ω̈2d − ∂²μ̂/∂s²·ṡ_d² − 2∂²μ̂/∂s∂ω2·ṡ_d·ω̇2d − ∂²μ̂/∂ω2²·ω̇2d²) / (∂μ̂/∂s)
     ω1d = (R2·ω2d − s_d)/R1,  ω̇1d = (R2·ω̇2d − ṡ_d)/R1                (4.22)
-    i_ad = (I1·ω̇1d + B·ω1d − μ_d·F_n·R1) / K_m                         (4.23),(4.24) [fix: sign, no /I1]
+    i_ad = (I1·ω̇1d + B·ω1d − μ_d·F_n·R1) / K_m                         (4.23),(4.24) [fix: sign,
+    no /I1]
     V_ed = L·di_ad/dt + R·i_ad + K_f·ω1d                               (4.25)
 
 with I1 the tire-axis inertia I1 + J_m.  s̈_d is the second time derivative of
@@ -153,7 +154,8 @@ def controller_friction_map(
     if isinstance(friction, FrictionModel):
         return friction
     raise TypeError(
-        f"friction map must be a FrictionModel, FrictionParameters or None, got {type(friction).__name__}"
+        "friction map must be a FrictionModel, FrictionParameters or None, got "
+        f"{type(friction).__name__}"
     )
 
 
@@ -208,7 +210,8 @@ class InverseModelTrajectory(ReferenceTrajectory):
             k = int(low[0])
             raise TrajectoryError(
                 f"maneuver {self.name!r}: v_d = {speed[k]:.4g} m/s at t = {time[k]:.6g} s is below "
-                f"v_min = {self.minimum_speed:g} m/s (the friction maps' slope grows without bound as "
+                f"v_min = {self.minimum_speed:g} m/s (the friction maps' slope grows without bound "
+                "as "
                 "the speed goes to zero, MODEL.md §4)"
             )
 

@@ -174,8 +174,10 @@ def _check_duration(duration: float, where: str) -> None:
     if duration > MAX_DURATION:
         samples = duration / GRID_PERIOD
         raise ManeuverError(
-            f"{where}: {duration:g} s is too long: sampled every {GRID_PERIOD * 1e3:g} ms it is {samples:.3g} "
-            f"samples, ≈ {samples * BYTES_PER_SAMPLE / 2**30:.3g} GiB of memory; at most {MAX_DURATION:g} s "
+            f"{where}: {duration:g} s is too long: sampled every {GRID_PERIOD * 1e3:g} ms it is "
+            f"{samples:.3g} "
+            f"samples, ≈ {samples * BYTES_PER_SAMPLE / 2**30:.3g} GiB of memory; at most "
+            f"{MAX_DURATION:g} s "
             f"(≈ {MAX_DURATION / GRID_PERIOD * BYTES_PER_SAMPLE / 2**30:.2g} GiB)"
         )
 
@@ -226,7 +228,8 @@ def _profile(spec: Any, where: str, command: str, base_directory: Path | None) -
     if unknown:
         allowed = ", ".join(sorted(required | optional))
         raise ManeuverError(
-            f"{where}: unknown key(s) {', '.join(unknown)} for a {kind} profile (allowed: {allowed})"
+            f"{where}: unknown key(s) {', '.join(unknown)} for a {kind} profile (allowed: "
+            f"{allowed})"
         )
     blend = _number(
         spec.get("blend_time", DEFAULT_BLEND_TIME), f"{where}.blend_time", positive=True
@@ -238,7 +241,8 @@ def _profile(spec: Any, where: str, command: str, base_directory: Path | None) -
         if kind == "ramp":
             if ("acceleration" in spec) == ("rate" in spec):
                 raise ManeuverError(
-                    f"{where}: a ramp needs exactly one of 'acceleration' or 'rate' (its signed slope)"
+                    f"{where}: a ramp needs exactly one of 'acceleration' or 'rate' (its signed "
+                    "slope)"
                 )
             rate_key = "acceleration" if "acceleration" in spec else "rate"
             return ramp_profile(
@@ -295,13 +299,15 @@ def maneuver_from_mapping(
     source: str = "mapping",
     base_directory: Path | None = None,
 ) -> Maneuver:
-    """One maneuver from its keys (nested, or flattened ``"speed.type"`` as ROS parameters hold them)."""
+    """One maneuver from its keys (nested, or flattened ``"speed.type"`` as ROS parameters hold
+    them)."""
     spec = unflatten_mapping(mapping) if any("." in str(k) for k in mapping) else dict(mapping)
     where = f"{source}: maneuvers.{name}"
     unknown = sorted(set(spec) - _MANEUVER_KEYS)
     if unknown:
         raise ManeuverError(
-            f"{where}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(_MANEUVER_KEYS))})"
+            f"{where}: unknown key(s) {', '.join(unknown)} (allowed: "
+            f"{', '.join(sorted(_MANEUVER_KEYS))})"
         )
     commands = [c for c in COMMANDS if c in spec]
     if len(commands) != 1:
@@ -320,7 +326,8 @@ def maneuver_from_mapping(
     if command == "speed":
         if "initial_speed" in spec:
             raise ManeuverError(
-                f"{where}: 'initial_speed' belongs to slip-commanded maneuvers; a speed profile sets v_d(0)"
+                f"{where}: 'initial_speed' belongs to slip-commanded maneuvers; a speed profile "
+                "sets v_d(0)"
             )
     else:
         if "initial_speed" not in spec:

@@ -130,8 +130,10 @@ class ReferenceTrajectory(abc.ABC):
             s = evaluation.samples
             raise UnreachableFrictionError(
                 f"maneuver {self.name!r}: at t = {s.time[k]:.6g} s the friction demand μ_d = "
-                f"{s.friction_coefficient[k]:.4g} is beyond the peak {evaluation.peak_friction[k]:.4g} of "
-                f"the {self.friction_map.name} map at v = {s.roller_surface_speed[k]:.4g} m/s; no slip "
+                f"{s.friction_coefficient[k]:.4g} is beyond the peak "
+                f"{evaluation.peak_friction[k]:.4g} of "
+                f"the {self.friction_map.name} map at v = {s.roller_surface_speed[k]:.4g} m/s; no "
+                "slip "
                 "on the stable branch delivers it (run the feasibility check for the full report)"
             )
         return evaluation.samples
@@ -175,8 +177,10 @@ def degenerate_explanation(friction_map: FrictionModel, evaluation: TrajectoryEv
     return (
         f"the steady-state map of the '{friction_map.name}' friction model jumps at s = 0 from "
         f"−{height:.4g} to +{height:.4g} (a Coulomb-like step: μ_ss = sgn(s)·g(s) + σ2·s). "
-        f"Every friction demand |μ_d| < {height:.4g} is then met by s_d = 0 and larger ones by no slip "
-        "at all, so the slip reference s_d (thesis (4.18)) carries no information and the inversion is "
+        f"Every friction demand |μ_d| < {height:.4g} is then met by s_d = 0 and larger ones by no "
+        "slip "
+        "at all, so the slip reference s_d (thesis (4.18)) carries no information and the "
+        "inversion is "
         "degenerate. Use a map that rises continuously from μ = 0 at s = 0 — lugre_distributed, "
         "lugre_lumped_rolling, burckhardt or magic_formula — as the controller's friction map."
     )

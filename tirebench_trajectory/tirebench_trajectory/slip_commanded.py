@@ -102,11 +102,13 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
         super().__init__(name, duration, params, controller_friction_map(params, friction_map))
         if quantity not in SLIP_QUANTITIES:
             raise TrajectoryError(
-                f"maneuver {name!r}: slip quantity must be one of {', '.join(SLIP_QUANTITIES)}, got {quantity!r}"
+                f"maneuver {name!r}: slip quantity must be one of {', '.join(SLIP_QUANTITIES)}, "
+                f"got {quantity!r}"
             )
         if not (math.isfinite(initial_speed) and initial_speed >= minimum_speed):
             raise TrajectoryError(
-                f"maneuver {name!r}: initial speed must be ≥ v_min = {minimum_speed:g} m/s, got {initial_speed!r}"
+                f"maneuver {name!r}: initial speed must be ≥ v_min = {minimum_speed:g} m/s, got "
+                f"{initial_speed!r}"
             )
         start, end = slip_profile.time_domain()
         if start > 1e-9 or end < self.duration - 1e-9:
@@ -125,8 +127,10 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
         )
         if jump > JUMP_THRESHOLD:
             raise DegenerateInversionError(
-                f"maneuver {name!r}: the '{self.friction_map.name}' map jumps at s = 0 (μ_ss(0±) = ±μ_s); "
-                "a slip-commanded maneuver through it has a friction step at every sign change of the slip "
+                f"maneuver {name!r}: the '{self.friction_map.name}' map jumps at s = 0 (μ_ss(0±) = "
+                "±μ_s); "
+                "a slip-commanded maneuver through it has a friction step at every sign change of "
+                "the slip "
                 "and no smooth reference. Use a map continuous at s = 0 (lugre_distributed, "
                 "lugre_lumped_rolling, burckhardt, magic_formula)."
             )
@@ -205,13 +209,16 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
         if solution.status == 1:
             t_low = float(solution.t_events[0][0])
             raise TrajectoryError(
-                f"maneuver {self.name!r}: the roller slows below v_min = {self.minimum_speed:g} m/s at "
-                f"t = {t_low:.4g} s under the commanded slip (the maps are not defined near v = 0); "
+                f"maneuver {self.name!r}: the roller slows below v_min = {self.minimum_speed:g} "
+                "m/s at "
+                f"t = {t_low:.4g} s under the commanded slip (the maps are not defined near v = "
+                "0); "
                 "command less braking or shorten the maneuver"
             )
         if not solution.success:
             raise TrajectoryError(
-                f"maneuver {self.name!r}: the roller model could not be integrated: {solution.message}"
+                f"maneuver {self.name!r}: the roller model could not be integrated: "
+                f"{solution.message}"
             )
         return solution
 
@@ -228,7 +235,8 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
             k = int(bad[0])
             raise TrajectoryError(
                 f"maneuver {self.name!r}: at t = {time[k]:.4g} s the commanded slip ratio is "
-                f"{ratio[k]:.4g}; allowed is −λ_max = {-limit:g} (traction search bound) to 1 (locked wheel)"
+                f"{ratio[k]:.4g}; allowed is −λ_max = {-limit:g} (traction search bound) to 1 "
+                "(locked wheel)"
             )
 
     def slip_sign_indicator(self, time: FloatArray) -> FloatArray:

@@ -155,7 +155,8 @@ def invert_steady_map(
         if not np.all(result.success):
             bad = int(np.flatnonzero(~result.success)[0])
             raise RuntimeError(
-                f"slip inversion did not converge at ω2 = {w[bad]:.6g} rad/s, μ_d = {target[bad]:.6g} "
+                f"slip inversion did not converge at ω2 = {w[bad]:.6g} rad/s, μ_d = "
+                f"{target[bad]:.6g} "
                 f"(bracket [0, {end[bad]:.6g}] m/s, status {result.status[bad]})"
             )
         slip[solve] = result.x
