@@ -1,4 +1,5 @@
-"""tirebench_control: Backstepping and PI controllers for the bench, closed-loop simulation, and the controller node.
+"""tirebench_control: Backstepping and PI controllers for the bench, closed-loop simulation, and
+the controller node.
 
 An ament_python package that installs two ways (see README, "Installing"):
 - colcon (a Jazzy install): setup.cfg sends the node console scripts to
@@ -60,7 +61,8 @@ setup(
     zip_safe=False,
     maintainer="tirebench developers",
     maintainer_email="tirebench@example.com",
-    description="Backstepping and PI controllers for the bench, closed-loop simulation, and the controller node.",
+    description="Backstepping and PI controllers for the bench, closed-loop simulation, and the "
+    "controller node.",
     license="Apache-2.0",
     entry_points={"console_scripts": console_scripts},
 )

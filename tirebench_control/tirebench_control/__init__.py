@@ -7,7 +7,8 @@ ROS-free library modules (the node is :mod:`tirebench_control.controller_node`):
 - :mod:`~tirebench_control.backstepping` — the corrected backstepping law (and ``thesis_form``).
 - :mod:`~tirebench_control.slip_reference` — s_d, or the k_ω roller-speed-feedback reference s_ref.
 - :mod:`~tirebench_control.pi_baseline` — cascaded PI baseline with anti-windup.
-- :mod:`~tirebench_control.gains` — validated gains; :mod:`~tirebench_control.controller_factory` builds by name.
+- :mod:`~tirebench_control.gains` — validated gains; :mod:`~tirebench_control.controller_factory`
+builds by name.
 - :mod:`~tirebench_control.input_guard` — zero volts on non-finite, stale or out-of-order inputs.
 - :mod:`~tirebench_control.closed_loop` — ``run_closed_loop``, the one closed-loop function.
 - :mod:`~tirebench_control.metrics` — §6 per-run figures (errors, settling, energy balance).

@@ -149,24 +149,31 @@ class ClosedLoopResult:
         m = self.metrics
         lines = [
             f"{self.controller_description}; plant {self.plant_friction}, controller map "
-            f"{self.controller_friction or '-'}, T = {self.control_period * 1e3:g} ms, parameter set "
+            f"{self.controller_friction or '-'}, T = {self.control_period * 1e3:g} ms, parameter "
+            "set "
             f"'{self.parameters.name}'",
-            f"roller speed error: RMS {m.roller_speed_error.rms:.4g} rad/s, peak {m.roller_speed_error.peak:.4g} "
+            f"roller speed error: RMS {m.roller_speed_error.rms:.4g} rad/s, peak "
+            f"{m.roller_speed_error.peak:.4g} "
             f"rad/s, settling {m.roller_speed_error.settling_time:.4g} s",
-            f"slip error: RMS {m.slip_velocity_error.rms:.4g} m/s, peak {m.slip_velocity_error.peak:.4g} m/s, "
+            f"slip error: RMS {m.slip_velocity_error.rms:.4g} m/s, peak "
+            f"{m.slip_velocity_error.peak:.4g} m/s, "
             f"settling {m.slip_velocity_error.settling_time:.4g} s",
             f"current error: RMS {m.current_error.rms:.4g} A, peak {m.current_error.peak:.4g} A",
-            f"peak current {m.peak_current:.4g} A, peak voltage commanded {m.peak_commanded_voltage:.4g} V, "
+            f"peak current {m.peak_current:.4g} A, peak voltage commanded "
+            f"{m.peak_commanded_voltage:.4g} V, "
             f"applied {m.peak_applied_voltage:.4g} V, time saturated {m.time_saturated:.4g} s",
-            f"electrical energy {m.electrical_energy:.5g} J; motor-model source {m.energy.motor_model_source:.5g} J; "
-            f"contact dissipation {m.energy.contact_dissipation:.5g} J; balance residual {m.energy.residual:.3g} J",
+            f"electrical energy {m.electrical_energy:.5g} J; motor-model source "
+            f"{m.energy.motor_model_source:.5g} J; "
+            f"contact dissipation {m.energy.contact_dissipation:.5g} J; balance residual "
+            f"{m.energy.residual:.3g} J",
         ]
         lines.extend(self.notes)
         return "\n".join(lines)
 
 
 def reset_controller(controller: Controller, start_mode: str = "steady") -> None:
-    """Reset for a run starting ``steady`` or ``cold``; controllers without a start-dependent state ignore it."""
+    """Reset for a run starting ``steady`` or ``cold``; controllers without a start-dependent state
+    ignore it."""
     if getattr(controller, "observer", None) is not None or hasattr(controller, "controller"):
         controller.reset(start_mode)  # type: ignore[call-arg]
     else:
@@ -254,20 +261,23 @@ def run_closed_loop(
     for name, values in ref.items():
         if values.ndim != 1 or values.size != count:
             raise ValueError(
-                f"reference field '{name}' must be a 1-D array of {count} samples, got {values.shape}"
+                f"reference field '{name}' must be a 1-D array of {count} samples, got "
+                f"{values.shape}"
             )
     if count < 2:
         raise ValueError("the reference needs at least 2 samples (one period)")
     expected = np.arange(count) * control_period
     if not np.allclose(ref["time"], expected, rtol=0.0, atol=1e-9 * max(1.0, expected[-1])):
         raise ValueError(
-            f"reference times must be the step grid t_k = k*{control_period:g} s starting at 0; got "
+            f"reference times must be the step grid t_k = k*{control_period:g} s starting at 0; "
+            "got "
             f"t_0 = {ref['time'][0]:g} s, t_1 = {ref['time'][1]:g} s"
         )
     own_period = getattr(controller, "control_period", None)
     if own_period is not None and not math.isclose(own_period, control_period, rel_tol=1e-12):
         raise ValueError(
-            f"the {controller.kind} controller integrates with control_period {own_period:g} s but the loop "
+            f"the {controller.kind} controller integrates with control_period {own_period:g} s but "
+            "the loop "
             f"runs at {control_period:g} s; build it with the loop's period"
         )
     periods = count - 1 if steps is None else int(steps)

@@ -131,8 +131,10 @@ class RunSpec:
             observer += f" [{extra}]" if extra else ""
         plant = ", ".join(f"{k}={v}" for k, v in self.plant_overrides)
         return (
-            f"{self.maneuver}: {self.controller}{' (' + gains + ')' if gains else ''}, map {self.controller_map}, "
-            f"plant {self.plant_friction}{' [' + plant + ']' if plant else ''}, set {self.parameter_set}{observer}"
+            f"{self.maneuver}: {self.controller}{' (' + gains + ')' if gains else ''}, map "
+            f"{self.controller_map}, "
+            f"plant {self.plant_friction}{' [' + plant + ']' if plant else ''}, set "
+            f"{self.parameter_set}{observer}"
             + (f", device-simulator sensors (seed {self.sensor_seed})" if self.sensors else "")
         )
 
@@ -168,7 +170,8 @@ def reference_samples(
 def friction_variant(
     parameter_set_name: str, overrides: tuple[tuple[str, object], ...]
 ) -> FrictionModel:
-    """The parameter set's friction model with friction keys overridden (``preset`` resolves a preset first)."""
+    """The parameter set's friction model with friction keys overridden (``preset`` resolves a
+    preset first)."""
     params = parameter_set(parameter_set_name)
     return friction_model_variant(params, params.friction, dict(overrides))
 
@@ -240,7 +243,8 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
 
 
 def execute_all(specs: Sequence[RunSpec], workers: int | None = None) -> list[ClosedLoopResult]:
-    """Run ``specs`` (in order of the results) on ``workers`` processes (default: CPU count, ≤ len)."""
+    """Run ``specs`` (in order of the results) on ``workers`` processes (default: CPU count, ≤
+    len)."""
     if not specs:
         return []
     count = min(len(specs), workers or os.cpu_count() or 1)

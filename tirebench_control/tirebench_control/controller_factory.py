@@ -32,7 +32,8 @@ CONTROLLER_KINDS = ("backstepping", "thesis_form", "pi")
 def friction_model_variant(
     params: BenchParameters, base: FrictionParameters, overrides: Mapping[str, Any]
 ) -> FrictionModel:
-    """``base`` with friction keys overridden, bound to the bench (the observer's model, a mismatched plant).
+    """``base`` with friction keys overridden, bound to the bench (the observer's model, a
+    mismatched plant).
 
     ``overrides`` may change the model (``model: lugre_lumped_rolling``), any value
     (``cell_count: 20``, ``bristle_stiffness: 48``) or name another ``preset``, whose

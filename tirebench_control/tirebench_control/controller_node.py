@@ -228,7 +228,8 @@ class ControllerNode(Node):
                 NodeParameter(
                     "observer_injection_gain",
                     10.0,
-                    "L_o, output-injection gain of the observer [1/s] (MODEL.md §5.1; injection only)",
+                    "L_o, output-injection gain of the observer [1/s] (MODEL.md §5.1; injection "
+                    "only)",
                     _Range("L_o", "1/s", low=0.0),
                 ),
             )
@@ -348,13 +349,15 @@ class ControllerNode(Node):
         self.last_fault = ""
         observer_model_name = getattr(getattr(self.law, "observer", None), "model", None)
         self.get_logger().info(
-            f"controller ready: {kind}, mode {self.mode}, map {friction_map.name}, observer {observer.kind}"
+            f"controller ready: {kind}, mode {self.mode}, map {friction_map.name}, observer "
+            f"{observer.kind}"
             + (f" ({observer_model_name.name})" if observer_model_name is not None else "")
             + f", parameter set {self.params.name!r}"
         )
 
     def build_law(self, gains: dict[str, Any]):
-        """The node's law (kind, map, observer) with ``gains``: at start and for a change mid-run."""
+        """The node's law (kind, map, observer) with ``gains``: at start and for a change
+        mid-run."""
         return build_controller(
             self.kind,
             self.params,

@@ -186,7 +186,8 @@ class FrictionStateObserver:
         if not isinstance(model, (LuGreLumped, LuGreLumpedRolling, LuGreDistributed)):
             raise GainError(
                 [
-                    f"the observer needs a dynamic LuGre friction model (lugre_lumped, lugre_lumped_rolling, "
+                    "the observer needs a dynamic LuGre friction model (lugre_lumped, "
+                    "lugre_lumped_rolling, "
                     f"lugre_distributed), got {getattr(model, 'name', type(model).__name__)!r}"
                 ]
             )
@@ -250,7 +251,8 @@ class FrictionStateObserver:
         return np.atleast_1d(np.array(self._z, dtype=float))
 
     def set_state(self, state: FloatArray | float, innovation: float = 0.0) -> None:
-        """Put ẑ (and the held innovation ν) to given values (tests of the analysis along the flow)."""
+        """Put ẑ (and the held innovation ν) to given values (tests of the analysis along the
+        flow)."""
         values = np.atleast_1d(np.asarray(state, dtype=float)).copy()
         if values.size != self._n:
             raise ValueError(f"observer state must have {self._n} value(s), got {values.size}")

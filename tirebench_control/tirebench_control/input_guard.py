@@ -94,7 +94,8 @@ class GuardedController:
         self.faults = 0
 
     def reset(self, start_mode: str = "steady") -> None:
-        """Forget the last accepted step and reset the controller (for a ``steady`` or ``cold`` start)."""
+        """Forget the last accepted step and reset the controller (for a ``steady`` or ``cold``
+        start)."""
         self.last_step = None
         self.last_time = None
         self.faults = 0
@@ -140,7 +141,8 @@ class GuardedController:
         if not measurement.is_finite():
             return (
                 "non-finite state: "
-                f"tire_speed={measurement.tire_speed!r}, roller_speed={measurement.roller_speed!r}, "
+                f"tire_speed={measurement.tire_speed!r}, "
+                f"roller_speed={measurement.roller_speed!r}, "
                 f"current={measurement.current!r}, time={measurement.time!r}"
             )
         if self.last_step is not None and state_step <= self.last_step:

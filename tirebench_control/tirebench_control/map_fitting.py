@@ -91,7 +91,8 @@ class MapFit:
             f"{k} = {v:.5g}" for k, v in dataclasses.asdict(self.friction.values).items()
         )
         return (
-            f"{self.family} fitted to the plant's steady state over |λ| ≤ {self.grid.slip_ratio_limit:g}, "
+            f"{self.family} fitted to the plant's steady state over |λ| ≤ "
+            f"{self.grid.slip_ratio_limit:g}, "
             f"v = {self.grid.speed_range[0]:g}–{self.grid.speed_range[1]:g} m/s: {values}; "
             f"RMS error {self.rms_error:.3g}, max {self.max_error:.3g}"
         )
@@ -130,7 +131,8 @@ def fit_steady_map(
     plant_map: FrictionModel | None = None,
     grid: FitGrid | None = None,
 ) -> MapFit:
-    """Fit a ``family`` map to ``plant_map``'s steady state (default: the plant model of ``params``).
+    """Fit a ``family`` map to ``plant_map``'s steady state (default: the plant model of
+    ``params``).
 
     Raises:
         ValueError: unknown family.

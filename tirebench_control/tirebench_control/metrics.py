@@ -74,7 +74,8 @@ def settling_time(
     e = np.abs(np.asarray(error, dtype=float))
     if t.shape != e.shape or t.ndim != 1 or t.size == 0:
         raise ValueError(
-            f"time and error must be 1-D arrays of equal non-zero length, got {t.shape} and {e.shape}"
+            f"time and error must be 1-D arrays of equal non-zero length, got {t.shape} and "
+            f"{e.shape}"
         )
     if not 0.0 < band < 1.0:
         raise ValueError(f"band must be a fraction in (0, 1), got {band!r}")

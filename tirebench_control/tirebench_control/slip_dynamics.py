@@ -70,7 +70,8 @@ class SlipDynamics:
     def load_per_inertia(self, roller_speed: float) -> tuple[float, float, float]:
         """ℓ(ω2) = T_load/I2 and its first two derivatives in ω2 [1/s², 1/s, 1/rad].
 
-        T_load of MODEL.md §2 as in :func:`tirebench_plant.roller_load.roller_load_torque_derivatives`
+        T_load of MODEL.md §2 as in
+        :func:`tirebench_plant.roller_load.roller_load_torque_derivatives`
         (T'' jumps at ω2 = 0; references keep v ≥ v_min > 0).
         """
         q = self._quadratic_load

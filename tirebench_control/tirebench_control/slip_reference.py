@@ -77,7 +77,8 @@ class ModifiedSlipReference:
     ) -> None:
         if not (math.isfinite(roller_speed_gain) and roller_speed_gain >= 0.0):
             raise ValueError(
-                f"roller_speed_gain (k_ω) must be a finite number >= 0 1/s, got {roller_speed_gain!r}"
+                "roller_speed_gain (k_ω) must be a finite number >= 0 1/s, got "
+                f"{roller_speed_gain!r}"
             )
         self.dynamics = dynamics
         self.friction_map = friction_map

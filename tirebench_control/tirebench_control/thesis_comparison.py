@@ -99,8 +99,10 @@ def metrics_table(
 ) -> str:
     """One Markdown table: maneuver × variant → the §6 figures."""
     header = (
-        "| maneuver | controller | ω̃2 RMS / peak [rad/s] | ω̃2 settling [s] | s̃ RMS / peak [m/s] | s̃ settling [s] "
-        "| z̃ RMS [A] | peak i [A] | peak V [V] | saturated [s] | ∫V·i dt [J] | motor-model source [J] |"
+        "| maneuver | controller | ω̃2 RMS / peak [rad/s] | ω̃2 settling [s] | s̃ RMS / peak [m/s] "
+        "| s̃ settling [s] "
+        "| z̃ RMS [A] | peak i [A] | peak V [V] | saturated [s] | ∫V·i dt [J] | motor-model source "
+        "[J] |"
     )
     lines = [header, "|" + "---|" * 12]
     for m in MANEUVERS:
@@ -108,11 +110,15 @@ def metrics_table(
             r = results[group, m, key]
             x = r.metrics
             lines.append(
-                f"| {m} | {label} | {_fmt(x.roller_speed_error.rms)} / {_fmt(x.roller_speed_error.peak)} "
-                f"| {_fmt(x.roller_speed_error.settling_time)} | {_fmt(x.slip_velocity_error.rms)} / "
+                f"| {m} | {label} | {_fmt(x.roller_speed_error.rms)} / "
+                f"{_fmt(x.roller_speed_error.peak)} "
+                f"| {_fmt(x.roller_speed_error.settling_time)} | {_fmt(x.slip_velocity_error.rms)} "
+                "/ "
                 f"{_fmt(x.slip_velocity_error.peak)} | {_fmt(x.slip_velocity_error.settling_time)} "
-                f"| {_fmt(x.current_error.rms)} | {_fmt(x.peak_current)} | {_fmt(x.peak_commanded_voltage)} "
-                f"| {_fmt(x.time_saturated)} | {_fmt(x.electrical_energy, 4)} | {_fmt(x.energy.motor_model_source, 4)} |"
+                f"| {_fmt(x.current_error.rms)} | {_fmt(x.peak_current)} | "
+                f"{_fmt(x.peak_commanded_voltage)} "
+                f"| {_fmt(x.time_saturated)} | {_fmt(x.electrical_energy, 4)} | "
+                f"{_fmt(x.energy.motor_model_source, 4)} |"
             )
     return "\n".join(lines)
 
@@ -120,8 +126,10 @@ def metrics_table(
 def nominal_table(results: dict[tuple[str, ...], ClosedLoopResult]) -> str:
     """Where the sampled W first rises, and the floor after that, at T = 1 ms and 0.5 ms."""
     lines = [
-        "| maneuver | T [ms] | W(0) [A²] | W decreasing until [s] | W there [A²] | max W afterwards [A²] "
-        "| predicted floor ½(V̇_ed·T/(2Lβ))² [A²] | s̃ settling [s] | identity error: max relative (W ≥ 1e-8 A²) / max absolute [A²/s] |",
+        "| maneuver | T [ms] | W(0) [A²] | W decreasing until [s] | W there [A²] | max W "
+        "afterwards [A²] "
+        "| predicted floor ½(V̇_ed·T/(2Lβ))² [A²] | s̃ settling [s] | identity error: max relative "
+        "(W ≥ 1e-8 A²) / max absolute [A²/s] |",
         "|" + "---|" * 9,
     ]
     params = parameter_set("bench")
@@ -135,7 +143,8 @@ def nominal_table(results: dict[tuple[str, ...], ClosedLoopResult]) -> str:
             predicted = 0.5 * (v_dot * period / (2.0 * params.armature_inductance * 500.0)) ** 2
             relative, absolute = _identity_error(r)
             lines.append(
-                f"| {m} | {period * 1e3:g} | {w[0]:.3g} | {r.time[k]:.3g} | {w[k]:.2g} | {np.max(w[k:]):.2g} "
+                f"| {m} | {period * 1e3:g} | {w[0]:.3g} | {r.time[k]:.3g} | {w[k]:.2g} | "
+                f"{np.max(w[k:]):.2g} "
                 f"| {predicted:.2g} | {_fmt(r.metrics.slip_velocity_error.settling_time)} "
                 f"| {relative:.1e} / {absolute:.1e} |"
             )
@@ -195,7 +204,8 @@ def rates_table(results: dict[tuple[str, ...], ClosedLoopResult]) -> str:
         window = (r.time >= 0.2) & (r.time <= 0.2 + min(1.0, 4.0 / estimate))
         fitted = -np.polyfit(r.time[window], np.log(np.abs(r.roller_speed_error[window])), 1)[0]
         lines.append(
-            f"| ω̃2 decay, k_ω = {gain:g} 1/s (stateless plant, Δv(0) = {SPEED_OFFSET} m/s) | {estimate:.3f} "
+            f"| ω̃2 decay, k_ω = {gain:g} 1/s (stateless plant, Δv(0) = {SPEED_OFFSET} m/s) | "
+            f"{estimate:.3f} "
             f"| {fitted:.3f} | {_fmt(r.metrics.roller_speed_error.settling_time)} |"
         )
     base, kicked = results["kick", "none"], results["kick", "slip"]
@@ -224,7 +234,8 @@ def rates_table(results: dict[tuple[str, ...], ClosedLoopResult]) -> str:
 
 
 def observer_kick_row(base: ClosedLoopResult, kicked: ClosedLoopResult) -> str:
-    """The slip kick with the observer: rate fitted while |Δs̃| falls from 80 % to 5 % of the kick."""
+    """The slip kick with the observer: rate fitted while |Δs̃| falls from 80 % to 5 % of the
+    kick."""
     difference = kicked.slip_velocity_error - base.slip_velocity_error
     after = kicked.time - KICK_TIME
     start = int(np.argmin(np.abs(after)))
@@ -236,8 +247,10 @@ def observer_kick_row(base: ClosedLoopResult, kicked: ClosedLoopResult) -> str:
             chosen.append(k)
     fitted = -np.polyfit(after[chosen], np.log(np.abs(difference[chosen])), 1)[0]
     return (
-        f"| s̃ decay after the same kick with the friction-state observer (model copy, MODEL.md §5.1; "
-        f"fitted while |Δs̃| falls from 80 % to 5 % of the kick) | 50.5 (design, μ̂ = μ) | {fitted:.3f} | – |"
+        "| s̃ decay after the same kick with the friction-state observer (model copy, MODEL.md "
+        "§5.1; "
+        "fitted while |Δs̃| falls from 80 % to 5 % of the kick) | 50.5 (design, μ̂ = μ) | "
+        f"{fitted:.3f} | – |"
     )
 
 
@@ -328,7 +341,8 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
             axis.legend(fontsize=7)
             axis.set_xlabel("t [s]", fontsize=8)
         fig.suptitle(
-            f"{m}: corrected backstepping, plant lugre_distributed, set 'bench' (K_f ≠ K_m: motor not energy-conserving)",
+            f"{m}: corrected backstepping, plant lugre_distributed, set 'bench' (K_f ≠ K_m: motor "
+            "not energy-conserving)",
             fontsize=10,
         )
         fig.tight_layout(rect=(0, 0, 1, 0.98))
@@ -442,7 +456,8 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="tirebench compare-thesis",
-        description="Closed-loop runs of the thesis maneuvers: MODEL.md §6 figures and tables (parameter set 'bench').",
+        description="Closed-loop runs of the thesis maneuvers: MODEL.md §6 figures and tables "
+        "(parameter set 'bench').",
     )
     parser.add_argument(
         "--output", type=Path, default=Path("docs/figures"), help="directory for the PNG figures"
