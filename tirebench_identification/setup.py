@@ -1,4 +1,5 @@
-"""tirebench_identification: Friction identification and bench calibration from recorded runs, and model comparison.
+"""tirebench_identification: Friction identification and bench calibration from recorded runs, and
+model comparison.
 
 An ament_python package that installs two ways (see README, "Installing"):
 - colcon (a Jazzy install): setup.cfg sends the node console scripts to
@@ -60,7 +61,8 @@ setup(
     zip_safe=False,
     maintainer="tirebench developers",
     maintainer_email="tirebench@example.com",
-    description="Friction identification and bench calibration from recorded runs, and model comparison.",
+    description="Friction identification and bench calibration from recorded runs, and model "
+    "comparison.",
     license="Apache-2.0",
     entry_points={"console_scripts": console_scripts},
 )

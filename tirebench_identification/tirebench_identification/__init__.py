@@ -1,4 +1,5 @@
-"""tirebench_identification: friction identification and bench calibration from recorded runs (issue 9).
+"""tirebench_identification: friction identification and bench calibration from recorded runs
+(issue 9).
 
 The bench exists to test the thesis's hypothesis — a good description of
 tire–road friction does not need a complex dynamic model — and this package

@@ -1,4 +1,5 @@
-"""Write a run into a bag the way the recorder would: PlantState on /tirebench/plant_state + run metadata.
+"""Write a run into a bag the way the recorder would: PlantState on /tirebench/plant_state + run
+metadata.
 
 For simulated runs (tests, examples, the documentation's numbers) that did not
 go through the ROS graph.  The bag is written with the recording package's own
@@ -44,7 +45,8 @@ from .parameter_file import parameter_file_text
 from .run_data import FRICTION_SOURCES, PLANT_STATE_TOPIC, RunRecord
 
 PLANT_STATE_TYPE = "tirebench_msgs/msg/PlantState"
-#: The bench QoS of tirebench_plant.topics (RELIABLE, KEEP_ALL, VOLATILE), written out without rclpy.
+# : The bench QoS of tirebench_plant.topics (RELIABLE, KEEP_ALL, VOLATILE), written out without
+# rclpy.
 BENCH_QOS = {
     "history": "keep_all",
     "depth": 0,

@@ -124,7 +124,8 @@ class CalibrationStep:
 
     def report(self) -> str:
         lines = [
-            f"{self.procedure} (run {self.run.name}, {len(self.run)} samples, {self.run.duration:.3g} s)"
+            f"{self.procedure} (run {self.run.name}, {len(self.run)} samples, "
+            f"{self.run.duration:.3g} s)"
         ]
         lines += ["  " + v.describe() for v in self.values]
         lines.append(
@@ -269,7 +270,8 @@ def free_spin_response(
 def fit_free_spin(
     run: RunRecord, nominal: BenchParameters, resistance: float, inductance: float
 ) -> CalibrationStep:
-    """K_f, K_m and B from a free-spin run, given R, L and ``nominal``'s I1 + J_m (module docstring)."""
+    """K_f, K_m and B from a free-spin run, given R, L and ``nominal``'s I1 + J_m (module
+    docstring)."""
     voltage = _check_voltage(run)
     if np.ptp(voltage) <= 0.0:
         raise CalibrationError(f"run {run.name!r}: a free-spin test needs voltage steps")
@@ -338,7 +340,8 @@ def fit_coast_down(
     *,
     smoothing_time: float = DEFAULT_COAST_SMOOTHING_TIME,
 ) -> CalibrationStep:
-    """I2, C_ax and B2 from a coast-down run, given K_m, B and ``nominal``'s I1 + J_m, R1, R2 (module docstring)."""
+    """I2, C_ax and B2 from a coast-down run, given K_m, B and ``nominal``'s I1 + J_m, R1, R2
+    (module docstring)."""
     voltage = _check_voltage(run)
     r1, r2, inertia = nominal.tire_radius, nominal.roller_radius, nominal.tire_axis_inertia
     h = np.diff(run.time)
@@ -386,7 +389,8 @@ def fit_coast_down(
     infinite = np.full(3, np.inf)
     solution = fit_least_squares(residual, start, -infinite, infinite)
     notes = [
-        f"contact force from the tire side with K_m = {torque_constant:.6g} N·m/A, B = {tire_viscous:.6g} "
+        f"contact force from the tire side with K_m = {torque_constant:.6g} N·m/A, B = "
+        f"{tire_viscous:.6g} "
         f"N·m·s/rad, I1 + J_m = {inertia:.6g} kg·m²; smoothing window {kernel.size} samples"
     ]
     return CalibrationStep(
@@ -416,9 +420,11 @@ class BenchCalibration:
     """The calibration of a bench from its procedure runs.
 
     Attributes:
-        nominal: the parameter set the calibration starts from (and keeps what it does not calibrate).
+        nominal: the parameter set the calibration starts from (and keeps what it does not
+        calibrate).
         steps: the fits, in order.
-        parameters: the calibrated bench (values a parameter file cannot hold replaced, see ``notes``).
+        parameters: the calibrated bench (values a parameter file cannot hold replaced, see
+        ``notes``).
         notes: what was written differently from the estimate, and why.
     """
 
@@ -457,7 +463,8 @@ _WRITE_RULES = {
 def calibrated_parameters(
     nominal: BenchParameters, steps: Sequence[CalibrationStep], name: str | None = None
 ) -> tuple[BenchParameters, list[str]]:
-    """``nominal`` with the calibrated values; values outside a parameter's range are replaced, with a note.
+    """``nominal`` with the calibrated values; values outside a parameter's range are replaced,
+    with a note.
 
     A value below zero but within 3 standard errors of it is written as 0 (for
     parameters allowed to be 0) — the data are consistent with none; a
@@ -479,20 +486,23 @@ def calibrated_parameters(
                     else "not determined by the data (standard error ≥ value)"
                 )
                 notes.append(
-                    f"{v.symbol} = {v.value:.4g} ± {v.standard_error:.2g} from {v.procedure} is {why}: "
+                    f"{v.symbol} = {v.value:.4g} ± {v.standard_error:.2g} from {v.procedure} is "
+                    f"{why}: "
                     f"kept the nominal {getattr(nominal, v.name):g} {v.unit}"
                 )
                 continue
             if not strict and v.value < low:
                 if math.isfinite(v.standard_error) and v.value >= low - 3.0 * v.standard_error:
                     notes.append(
-                        f"{v.symbol} = {v.value:.3g} ± {v.standard_error:.2g} from {v.procedure} is "
+                        f"{v.symbol} = {v.value:.3g} ± {v.standard_error:.2g} from {v.procedure} "
+                        "is "
                         f"consistent with 0: written as 0 {v.unit}"
                     )
                     values[v.name] = low
                 else:
                     notes.append(
-                        f"{v.symbol} = {v.value:.4g} from {v.procedure} is negative beyond its error: "
+                        f"{v.symbol} = {v.value:.4g} from {v.procedure} is negative beyond its "
+                        "error: "
                         f"kept the nominal {getattr(nominal, v.name):g} {v.unit} (check the run)"
                     )
                 continue
@@ -500,7 +510,8 @@ def calibrated_parameters(
     calibrated = dataclasses.replace(nominal, name=name or f"{nominal.name}_calibrated", **values)
     if not calibrated.is_motor_conservative:
         notes.append(
-            f"K_f = {calibrated.back_emf_constant:.4g} V·s/rad ≠ K_m = {calibrated.torque_constant:.4g} "
+            f"K_f = {calibrated.back_emf_constant:.4g} V·s/rad ≠ K_m = "
+            f"{calibrated.torque_constant:.4g} "
             "N·m/A: the motor model is not energy-conserving (MODEL.md §4, §7)"
         )
     return calibrated, notes
@@ -509,7 +520,8 @@ def calibrated_parameters(
 def calibrate_bench(
     runs: Sequence[RunRecord], nominal: BenchParameters, *, name: str | None = None
 ) -> BenchCalibration:
-    """Run the fits of the module docstring on whichever procedures ``runs`` contain (by their procedure name).
+    """Run the fits of the module docstring on whichever procedures ``runs`` contain (by their
+    procedure name).
 
     Raises:
         CalibrationError: a procedure appears twice, or none is recognised.
@@ -543,7 +555,8 @@ def calibrate_bench(
         resistance, inductance = (float(v.value) for v in step.values)
     elif "free_spin" in by_procedure:
         notes.append(
-            f"no locked-rotor run: the free-spin fit uses the nominal R = {resistance:g} Ω, L = {inductance:g} H"
+            f"no locked-rotor run: the free-spin fit uses the nominal R = {resistance:g} Ω, L = "
+            f"{inductance:g} H"
         )
     if "free_spin" in by_procedure:
         step = fit_free_spin(by_procedure["free_spin"], nominal, resistance, inductance)
@@ -551,7 +564,8 @@ def calibrate_bench(
         torque_constant, viscous = step.values[1].value, step.values[2].value
     elif "coast_down" in by_procedure:
         notes.append(
-            f"no free-spin run: the coast-down fit uses the nominal K_m = {torque_constant:g} N·m/A, "
+            f"no free-spin run: the coast-down fit uses the nominal K_m = {torque_constant:g} "
+            "N·m/A, "
             f"B = {viscous:g} N·m·s/rad"
         )
     if "coast_down" in by_procedure:

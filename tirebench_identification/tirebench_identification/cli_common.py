@@ -22,7 +22,8 @@ class CommandError(RuntimeError):
 
 
 def load_runs(paths: Sequence[str | Path]) -> list[RunRecord]:
-    """Every bag as a run (names made unique by their position if two bags share a directory name)."""
+    """Every bag as a run (names made unique by their position if two bags share a directory
+    name)."""
     runs = []
     for path in paths:
         try:

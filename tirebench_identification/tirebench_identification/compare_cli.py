@@ -1,4 +1,5 @@
-"""``tirebench compare BAG... --holdout BAG...``: every friction model fitted and validated, with a verdict.
+"""``tirebench compare BAG... --holdout BAG...``: every friction model fitted and validated, with a
+verdict.
 
 Fits each model (default: all five of MODEL.md §3) on the first group of
 bags, validates on the held-out bags, and writes ``report.md`` with the
@@ -45,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
         unknown = [m for m in models if m not in ALL_MODELS]
         if unknown or not models:
             raise CommandError(
-                f"--models: unknown {', '.join(unknown) or '(none given)'}; one of {', '.join(ALL_MODELS)}"
+                f"--models: unknown {', '.join(unknown) or '(none given)'}; one of "
+                f"{', '.join(ALL_MODELS)}"
             )
         training_runs = load_runs(args.bags)
         holdout_runs = load_runs(args.holdout)

@@ -1,4 +1,5 @@
-"""Model comparison: every model fitted on some runs and validated on others — the thesis's question in numbers.
+"""Model comparison: every model fitted on some runs and validated on others — the thesis's
+question in numbers.
 
 The thesis's hypothesis: a good description of tire–road friction does not
 need a complex dynamic model.  :func:`compare_models` puts it to the data:
@@ -103,7 +104,8 @@ class ModelComparison:
     def table(self) -> str:
         """The verdict table (Markdown)."""
         header = (
-            "| model | kind | parameters | training RMS | validation RMS | quasi-static RMS | dynamic RMS | "
+            "| model | kind | parameters | training RMS | validation RMS | quasi-static RMS | "
+            "dynamic RMS | "
             "peak dynamic error | validation residuals | adequate (all / quasi-static / dynamic) |"
         )
         lines = [header, "|" + "---|" * 10]
@@ -118,8 +120,10 @@ class ModelComparison:
                 else "noise-like"
             )
             lines.append(
-                f"| {m.model} | {'static map' if m.is_static else 'dynamic'} ({m.fit.kind} fit) | {m.parameter_count} | "
-                f"{m.fit.rms:.4f} | {m.rms:.4f} | {_fmt(m.quasi_static_rms)} | {_fmt(m.dynamic_rms)} | "
+                f"| {m.model} | {'static map' if m.is_static else 'dynamic'} ({m.fit.kind} fit) | "
+                f"{m.parameter_count} | "
+                f"{m.fit.rms:.4f} | {m.rms:.4f} | {_fmt(m.quasi_static_rms)} | "
+                f"{_fmt(m.dynamic_rms)} | "
                 f"{_fmt(m.dynamic_peak)} | {structure} | "
                 + " / ".join(
                     "yes" if flags[k] else "no" for k in ("all", "quasi_static", "dynamic")
@@ -179,7 +183,8 @@ def _verdict(
     best_dynamic = min(dynamics, key=lambda m: m.rms)
     flags = adequate[best_static.model]
     numbers = (
-        f"best static map {best_static.model} ({best_static.parameter_count} parameters): validation RMS "
+        f"best static map {best_static.model} ({best_static.parameter_count} parameters): "
+        "validation RMS "
         f"{best_static.rms:.4f}, quasi-static {_fmt(best_static.quasi_static_rms)}, dynamic "
         f"{_fmt(best_static.dynamic_rms)}; best dynamic model {best_dynamic.model} "
         f"({best_dynamic.parameter_count} parameters): {best_dynamic.rms:.4f}, quasi-static "

@@ -27,7 +27,8 @@ def _fit_header(comparison: ModelComparison, model: str) -> str:
 
 
 def write_comparison_report(comparison: ModelComparison, directory: str | Path) -> Path:
-    """Write ``report.md`` (and its figures and parameter files) into ``directory``; returns the report's path."""
+    """Write ``report.md`` (and its figures and parameter files) into ``directory``; returns the
+    report's path."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     bench = comparison.bench
@@ -35,7 +36,8 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
     lines = [
         "# Friction model comparison",
         "",
-        "The thesis's hypothesis: *a good description of tire–road friction does not need a complex dynamic "
+        "The thesis's hypothesis: *a good description of tire–road friction does not need a "
+        "complex dynamic "
         "model.* Every model was fitted on the training runs and replayed along the held-out runs "
         "(docs/identification.md describes the procedure and the rules below).",
         "",
@@ -51,14 +53,17 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
     sources = {o.run.notes.get("bench", "") for o in (*comparison.training, *comparison.holdout)}
     if "simulated" in sources:
         lines += [
-            "**These runs come from the simulated bench** (notes: bench = simulated): the numbers describe the "
+            "**These runs come from the simulated bench** (notes: bench = simulated): the numbers "
+            "describe the "
             "simulation's friction model, not a real tire.",
             "",
         ]
     if not bench.is_motor_conservative:
         lines += [
-            f"Note: parameter set `{bench.name}` has K_f = {bench.back_emf_constant:g} V·s/rad ≠ K_m = "
-            f"{bench.torque_constant:g} N·m/A — its motor model is not energy-conserving (MODEL.md §4, §7). "
+            f"Note: parameter set `{bench.name}` has K_f = {bench.back_emf_constant:g} V·s/rad ≠ "
+            "K_m = "
+            f"{bench.torque_constant:g} N·m/A — its motor model is not energy-conserving (MODEL.md "
+            "§4, §7). "
             "The friction comparison does not depend on it.",
             "",
         ]
@@ -71,7 +76,8 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
         "",
         comparison.table(),
         "",
-        "Adequate: validation RMS within 25 % of the best model's (per column). Validation residuals: "
+        "Adequate: validation RMS within 25 % of the best model's (per column). Validation "
+        "residuals: "
         "`structured` when a residual test rejects noise at p < 10⁻³ (residual_diagnostics).",
         "",
     ]

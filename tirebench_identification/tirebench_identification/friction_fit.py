@@ -52,7 +52,8 @@ from .residual_diagnostics import ResidualDiagnostics, diagnose
 
 FloatArray = NDArray[np.float64]
 
-#: Largest μ error of :func:`.friction_replay.replay_friction` against the plant's own integration on the
+# : Largest μ error of :func:`.friction_replay.replay_friction` against the plant's own integration
+# on the
 #: shipped procedures (tests/tirebench_identification/test_replay_numerics.py): 2·10⁻⁵; with margin.
 REPLAY_ACCURACY = 5e-5
 
@@ -140,7 +141,8 @@ class FrictionFit:
         data = (
             f"{len(self.points)} quasi-static points"
             if self.points is not None
-            else f"{sum(len(o) for o in self.observations)} points of {len(self.observations)} time series"
+            else f"{sum(len(o) for o in self.observations)} points of {len(self.observations)} "
+            "time series"
         )
         lines = [
             f"{self.model} ({self.kind} fit to {data} from "
@@ -159,18 +161,22 @@ class FrictionFit:
         if strong:
             lines.append("  strongly correlated estimates (|r| > 0.9): " + ", ".join(strong))
         lines.append(
-            f"  RMS residual {self.rms:.4g} in μ; residual variance s² = {self.solution.residual_variance:.3g} "
-            f"(of the scaled residuals), autocorrelation time τ = {self.solution.autocorrelation_time:.2f}"
+            f"  RMS residual {self.rms:.4g} in μ; residual variance s² = "
+            f"{self.solution.residual_variance:.3g} "
+            "(of the scaled residuals), autocorrelation time τ = "
+            f"{self.solution.autocorrelation_time:.2f}"
         )
         if math.isfinite(self.lack_of_fit_ratio):
             lines.append(
                 f"  lack of fit: χ²/(m − p) = {self.lack_of_fit_ratio:.3g} "
-                f"(p = {self.lack_of_fit_p_value:.2g}; ≈ 1 when the model describes the points within their noise)"
+                f"(p = {self.lack_of_fit_p_value:.2g}; ≈ 1 when the model describes the points "
+                "within their noise)"
             )
         lines.append("  " + self.diagnostics.describe())
         if self.rms < REPLAY_ACCURACY:
             lines.append(
-                f"  (the residuals are below the replay's numerical accuracy, ≈ {REPLAY_ACCURACY:g} in μ: "
+                "  (the residuals are below the replay's numerical accuracy, ≈ "
+                f"{REPLAY_ACCURACY:g} in μ: "
                 "their structure is the integration's, not the model's)"
             )
         lines += ["  note: " + note for note in self.notes]
@@ -235,8 +241,10 @@ def _fit_notes(parameterization: Parameterization, bench: BenchParameters) -> li
         )
     if not bench.is_motor_conservative:
         notes.append(
-            f"bench parameter set {bench.name!r} has K_f = {bench.back_emf_constant:g} V·s/rad ≠ K_m = "
-            f"{bench.torque_constant:g} N·m/A: its motor model is not energy-conserving (MODEL.md §4, §7)"
+            f"bench parameter set {bench.name!r} has K_f = {bench.back_emf_constant:g} V·s/rad ≠ "
+            "K_m = "
+            f"{bench.torque_constant:g} N·m/A: its motor model is not energy-conserving (MODEL.md "
+            "§4, §7)"
         )
     return notes
 
@@ -299,7 +307,8 @@ def fit_static(
     one_sided = int(np.count_nonzero(~points.two_sided))
     if one_sided:
         notes.append(
-            f"{one_sided} of {len(points)} points come from one sweep direction only (lag not cancelled)"
+            f"{one_sided} of {len(points)} points come from one sweep direction only (lag not "
+            "cancelled)"
         )
     return FrictionFit(
         model=start.model,
@@ -385,8 +394,10 @@ def fit_friction(
     kind: str | None = None,
     free: Sequence[str] | None = None,
 ) -> FrictionFit:
-    """The fit the command line runs: static maps to quasi-static points; dynamic models to the time series,
-    starting from the given values or from a fit to the quasi-static points, whichever fits the series better.
+    """The fit the command line runs: static maps to quasi-static points; dynamic models to the
+    time series,
+    starting from the given values or from a fit to the quasi-static points, whichever fits the
+    series better.
 
     Args:
         kind: ``static`` or ``dynamic``; default ``dynamic`` for LuGre models, ``static`` for maps.
@@ -410,7 +421,8 @@ def dynamic_cost(
     bench: BenchParameters,
     friction: FrictionParameters,
 ) -> float:
-    """Σ over runs of the mean squared error of the model's observed μ, each run divided by its noise level."""
+    """Σ over runs of the mean squared error of the model's observed μ, each run divided by its
+    noise level."""
     model = make_friction_model(bench, friction)
     total = 0.0
     for o in observations:
@@ -447,7 +459,8 @@ def _rms(values: FloatArray) -> float:
 
 
 def evaluate_model(model: FrictionModel, observation: FrictionObservation) -> ModelEvaluation:
-    """Replay ``model`` along the observed run and compare (the model's steady map for static models)."""
+    """Replay ``model`` along the observed run and compare (the model's steady map for static
+    models)."""
     predicted = observation.observe(replay_friction(model, observation.run.motion()))
     error = predicted - observation.values
     dynamic = ~observation.quasi_static

@@ -61,13 +61,16 @@ from .run_data import RunRecord
 FloatArray = NDArray[np.float64]
 
 OBSERVATION_METHODS = ("auto", "recorded", "roller")
-#: Default Hann window of the roller estimate [s]; 101 samples at 1 ms (docs/identification.md: noise vs bandwidth).
+# : Default Hann window of the roller estimate [s]; 101 samples at 1 ms (docs/identification.md:
+# noise vs bandwidth).
 DEFAULT_SMOOTHING_TIME = 0.101
-#: |dλ/dt| [1/s] above which the slip ratio is stepping (a sweep runs at ≈ 0.02 1/s, a 0.1 s step of 0.03 at 0.3).
+# : |dλ/dt| [1/s] above which the slip ratio is stepping (a sweep runs at ≈ 0.02 1/s, a 0.1 s step
+# of 0.03 at 0.3).
 DEFAULT_TRANSIENT_SLIP_RATIO_RATE = 0.1
 DEFAULT_TRANSIENT_HOLD = 0.15
 DEFAULT_RATE_SMOOTHING_TIME = 0.05
-#: Above this slip-ratio rate [1/s] a sample is not quasi-static (the friction's lag shows: MODEL.md §3 models
+# : Above this slip-ratio rate [1/s] a sample is not quasi-static (the friction's lag shows:
+# MODEL.md §3 models
 #: relax over a few patch lengths, ≈ 30 ms at 8 m/s).
 DEFAULT_MAX_SLIP_RATIO_RATE = 0.03
 
@@ -152,7 +155,8 @@ class FrictionObservation:
 
     @property
     def series_quasi_static(self) -> NDArray[np.bool_]:
-        """Outside transients and |dλ/dt| ≤ :data:`DEFAULT_MAX_SLIP_RATIO_RATE` (module docstring)."""
+        """Outside transients and |dλ/dt| ≤ :data:`DEFAULT_MAX_SLIP_RATIO_RATE` (module
+        docstring)."""
         return ~self.series_transient & (
             np.abs(self.series_slip_ratio_rate) <= DEFAULT_MAX_SLIP_RATIO_RATE
         )
@@ -219,7 +223,8 @@ def _transient_mask(
     fast = np.abs(rate) > threshold
     if not np.any(fast):
         return fast
-    # Mark every point within `hold` after a fast one (the friction's relaxation follows the slip's change).
+    # Mark every point within `hold` after a fast one (the friction's relaxation follows the slip's
+    # change).
     last_fast = np.maximum.accumulate(np.where(fast, time, -np.inf))
     return (time - last_fast) <= hold
 

@@ -157,7 +157,8 @@ def exponential_moments(exponent: FloatArray, max_order: int = _MAX_ORDER) -> li
     return moments
 
 
-# Cubic Hermite basis on θ ∈ [0, 1] (coefficients of θ⁰…θ³): value at 0, slope at 0, value at 1, slope at 1.
+# Cubic Hermite basis on θ ∈ [0, 1] (coefficients of θ⁰…θ³): value at 0, slope at 0, value at 1,
+# slope at 1.
 _HERMITE = (
     np.array([1.0, 0.0, -3.0, 2.0]),
     np.array([0.0, 1.0, -2.0, 1.0]),
@@ -232,7 +233,8 @@ def replay_friction(
             raise ValueError(f"{model.name} state has {model.state_size} values, got {start.size}")
     slip_rate = _time_derivative(s, time)
     # The forcing of every cell is F_s + A·z_{j−1,k} + B·ż_{j−1,k} + C·z_{j−1,k+1} + D·ż_{j−1,k+1}
-    # (u_j = s + c·z_{j−1}, u̇_j = ṡ + ċ·z_{j−1} + c·ż_{j−1}): the parts that do not depend on the cell once.
+    # (u_j = s + c·z_{j−1}, u̇_j = ṡ + ċ·z_{j−1} + c·ż_{j−1}): the parts that do not depend on the
+    # cell once.
     slip_forcing = w00 * s[:-1] + w10 * slip_rate[:-1] + w01 * s[1:] + w11 * slip_rate[1:]
     count = model.cell_count if distributed else 1
     states = np.empty((count, s.size))

@@ -42,7 +42,8 @@ RANK_TOLERANCE = 1e-10
 def integrated_autocorrelation(
     residuals: FloatArray, segments: Sequence[int] | None = None, max_lag: int | None = None
 ) -> float:
-    """τ = 1 + 2·Σ ρ_k over the initial positive sequence of the pooled autocorrelation (module docstring).
+    """τ = 1 + 2·Σ ρ_k over the initial positive sequence of the pooled autocorrelation (module
+    docstring).
 
     Args:
         residuals: the residual vector.
@@ -185,7 +186,8 @@ def fit_least_squares(
     span = hi - lo
     at_lower = result.x <= lo + 1e-7 * np.where(np.isfinite(span), span, 1.0)
     at_upper = result.x >= hi - 1e-7 * np.where(np.isfinite(span), span, 1.0)
-    # The free parameters' Jacobian; the active-bound ones are held (their linear error is not a confidence interval).
+    # The free parameters' Jacobian; the active-bound ones are held (their linear error is not a
+    # confidence interval).
     free = ~(at_lower | at_upper)
     covariance = np.full((p, p), np.nan)
     undetermined = np.zeros(p, dtype=bool)

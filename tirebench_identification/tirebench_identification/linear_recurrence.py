@@ -1,4 +1,5 @@
-"""The decaying first-order linear recurrence z_{k+1} = e^{−x_k}·z_k + b_k, solved for all k at once.
+"""The decaying first-order linear recurrence z_{k+1} = e^{−x_k}·z_k + b_k, solved for all k at
+once.
 
 Every friction state the identification replays (the bristle deflection of
 the lumped models, each contact-patch cell of the distributed one) obeys a

@@ -102,7 +102,8 @@ DEFAULT_FREE: dict[tuple[str, str], tuple[str, ...]] = {
         "curvature_factor",
     ),
 }
-#: Quantities that do not enter the steady-state map of a model (cannot be fitted to quasi-static points).
+# : Quantities that do not enter the steady-state map of a model (cannot be fitted to quasi-static
+# points).
 _NOT_IN_STEADY_STATE = {
     "lugre_lumped": {"bristle_stiffness", "bristle_damping", "rolling_coefficient", "patch_length"},
     "lugre_lumped_rolling": {"bristle_damping", "patch_length"},
@@ -261,7 +262,8 @@ _LUGRE_FIELDS = {f.name for f in dataclasses.fields(LuGreParameters)}
 
 
 def true_vector(parameterization: Parameterization, friction: FrictionParameters) -> FloatArray:
-    """The free quantities' values in another parameter record of the same model (e.g. the truth)."""
+    """The free quantities' values in another parameter record of the same model (e.g. the
+    truth)."""
     if friction.model != parameterization.model:
         raise FitSetupError(
             f"model {friction.model!r} is not the fitted model {parameterization.model!r}"
@@ -284,8 +286,10 @@ START_PRESETS = {
 
 
 def default_start(model: str, bench_friction: FrictionParameters) -> FrictionParameters:
-    """Start values for fitting ``model``: the bench's own values when they are of the model's family
-    (a LuGre bench's values start every LuGre model), else the family's preset of :data:`START_PRESETS`."""
+    """Start values for fitting ``model``: the bench's own values when they are of the model's
+    family
+    (a LuGre bench's values start every LuGre model), else the family's preset of
+    :data:`START_PRESETS`."""
     from tirebench_plant.parameters import load_friction_preset
 
     check_model(model)

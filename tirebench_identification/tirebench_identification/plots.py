@@ -27,7 +27,8 @@ def _pyplot():
 def steady_curve(
     bench: BenchParameters, fit: FrictionFit, slip_ratio: np.ndarray, speed: float
 ) -> np.ndarray:
-    """A fitted model's quasi-static μ over ``slip_ratio`` at roller surface speed ``speed`` [m/s]."""
+    """A fitted model's quasi-static μ over ``slip_ratio`` at roller surface speed ``speed``
+    [m/s]."""
     model = make_friction_model(bench, fit.friction)
     lam = np.asarray(slip_ratio, dtype=float)
     slip = np.where(lam < 0.0, lam * speed / (1.0 + lam), lam * speed)
@@ -45,7 +46,8 @@ def plot_friction_curves(
     path: Path,
     title: str = "",
 ) -> Path:
-    """The quasi-static points (with 2σ bars) and every fitted model's μ–λ curve at the points' median speed."""
+    """The quasi-static points (with 2σ bars) and every fitted model's μ–λ curve at the points'
+    median speed."""
     plt = _pyplot()
     speed = float(np.median(points.roller_speed) * bench.roller_radius)
     lam = np.linspace(

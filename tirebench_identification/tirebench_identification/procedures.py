@@ -39,11 +39,14 @@ from tirebench_plant.parameters import BenchParameters
 from tirebench_trajectory.maneuver_presets import Maneuver, load_maneuver_set
 
 CONFIGURATIONS = ("tire_clamped", "tire_lifted", "contact")
-#: The clamp: the tire axis's inertia multiplied by this (the tire then moves < 1e-5 rad/s in a test).
+# : The clamp: the tire axis's inertia multiplied by this (the tire then moves < 1e-5 rad/s in a
+# test).
 CLAMP_INERTIA_FACTOR = 1e6
-#: A lifted tire's normal load [N] (the validator needs F_n > 0; the contact force is then negligible).
+# : A lifted tire's normal load [N] (the validator needs F_n > 0; the contact force is then
+# negligible).
 LIFTED_NORMAL_LOAD = 1e-9
-#: The calibration procedures, in the order their fits use each other; a procedure's name starts with one
+# : The calibration procedures, in the order their fits use each other; a procedure's name starts
+# with one
 #: of these (variants for other motors add a suffix, e.g. ``coast_down_24v``).
 CALIBRATION_PROCEDURES = ("locked_rotor", "free_spin", "coast_down")
 
@@ -105,7 +108,8 @@ class CalibrationProcedure:
         where = f"calibration procedure {self.name!r}"
         if self.configuration not in CONFIGURATIONS:
             raise ProcedureError(
-                f"{where}: configuration must be one of {CONFIGURATIONS}, got {self.configuration!r}"
+                f"{where}: configuration must be one of {CONFIGURATIONS}, got "
+                f"{self.configuration!r}"
             )
         if not (math.isfinite(self.duration) and self.duration > 0.0):
             raise ProcedureError(f"{where}: duration must be > 0 s, got {self.duration!r}")
@@ -119,13 +123,15 @@ class CalibrationProcedure:
             or times[-1] >= self.duration
         ):
             raise ProcedureError(
-                f"{where}: voltage times must increase within [0, duration), got {list(self.switch_times)}"
+                f"{where}: voltage times must increase within [0, duration), got "
+                f"{list(self.switch_times)}"
             )
         if not all(math.isfinite(v) for v in self.switch_voltages):
             raise ProcedureError(f"{where}: voltage values must be finite numbers of volts")
         if self.configuration != "contact" and self.initial_roller_speed != 0.0:
             raise ProcedureError(
-                f"{where}: an initial roller speed needs the tire on the roller (configuration contact)"
+                f"{where}: an initial roller speed needs the tire on the roller (configuration "
+                "contact)"
             )
 
     def voltage(self, time: float) -> float:
@@ -134,7 +140,8 @@ class CalibrationProcedure:
         return float(self.switch_voltages[index]) if index >= 0 else 0.0
 
     def configured_bench(self, params: BenchParameters) -> BenchParameters:
-        """``params`` in this procedure's mechanical configuration (module docstring of the YAML file)."""
+        """``params`` in this procedure's mechanical configuration (module docstring of the YAML
+        file)."""
         if self.configuration == "tire_clamped":
             # Nothing moves, so the contact carries nothing that matters; without its load the
             # simulation also avoids the friction maps' unbounded slope at standstill.

@@ -112,11 +112,16 @@ class ResidualDiagnostics:
             else "consistent with noise"
         )
         return (
-            f"residuals: {verdict}; RMS {self.rms:.4g} over {self.count} points; binned means vs λ: "
-            f"χ² = {self.binned.chi_square:.1f} over {self.binned.z.size} bins (p = {self.binned.p_value:.2g}, "
-            f"largest |z| = {abs(worst):.1f}); runs {self.runs} vs {self.expected_runs:.1f} expected "
-            f"(p = {self.runs_p_value:.2g}); lag-1 autocorrelation {self.lag1_autocorrelation:+.2f} "
-            f"(p = {self.lag1_p_value:.2g}); Ljung–Box Q = {self.ljung_box:.1f} (p = {self.ljung_box_p_value:.2g}); "
+            f"residuals: {verdict}; RMS {self.rms:.4g} over {self.count} points; binned means vs "
+            "λ: "
+            f"χ² = {self.binned.chi_square:.1f} over {self.binned.z.size} bins (p = "
+            f"{self.binned.p_value:.2g}, "
+            f"largest |z| = {abs(worst):.1f}); runs {self.runs} vs {self.expected_runs:.1f} "
+            "expected "
+            f"(p = {self.runs_p_value:.2g}); lag-1 autocorrelation "
+            f"{self.lag1_autocorrelation:+.2f} "
+            f"(p = {self.lag1_p_value:.2g}); Ljung–Box Q = {self.ljung_box:.1f} (p = "
+            f"{self.ljung_box_p_value:.2g}); "
             f"τ = {self.autocorrelation_time:.2f}"
         )
 

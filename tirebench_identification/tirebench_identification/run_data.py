@@ -158,7 +158,8 @@ class RunRecord:
 
 
 def parameters_from_yaml_text(text: str, source: str) -> BenchParameters | None:
-    """The bench of a parameter-file text (run metadata), or None if there is none or it does not load."""
+    """The bench of a parameter-file text (run metadata), or None if there is none or it does not
+    load."""
     if not text.strip():
         return None
     with tempfile.TemporaryDirectory() as directory:

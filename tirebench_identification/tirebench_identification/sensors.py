@@ -72,7 +72,8 @@ class SensorChain:
     def __post_init__(self) -> None:
         if self.velocity_estimator not in VELOCITY_ESTIMATORS:
             raise ValueError(
-                f"velocity_estimator must be one of {VELOCITY_ESTIMATORS}, got {self.velocity_estimator!r}"
+                f"velocity_estimator must be one of {VELOCITY_ESTIMATORS}, got "
+                f"{self.velocity_estimator!r}"
             )
         if self.friction not in FRICTION_MEASUREMENTS:
             raise ValueError(
@@ -91,13 +92,15 @@ class SensorChain:
             else f"difference over {self.difference_window} periods"
         )
         friction = {
-            "estimated": f"estimated from the roller (dω2/dt filter ω_b = {self.acceleration_bandwidth:g} rad/s)",
+            "estimated": "estimated from the roller (dω2/dt filter ω_b = "
+            f"{self.acceleration_bandwidth:g} rad/s)",
             "measured": f"measured with {self.friction_noise:g} RMS noise",
             "simulated": "the simulated truth",
         }[self.friction]
         return (
             f"encoders {self.counts_per_revolution} counts/rev, speeds by {estimator}; current ADC "
-            f"2.44 mA/count with {self.current_noise * 1e3:g} mA noise; μ {friction}; seed {self.seed}"
+            f"2.44 mA/count with {self.current_noise * 1e3:g} mA noise; μ {friction}; seed "
+            f"{self.seed}"
         )
 
 

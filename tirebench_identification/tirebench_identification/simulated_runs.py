@@ -1,4 +1,5 @@
-"""The procedures run on the simulated bench: closed-loop maneuvers and open-loop calibration profiles.
+"""The procedures run on the simulated bench: closed-loop maneuvers and open-loop calibration
+profiles.
 
 Two benches are involved, as on the real one:
 
@@ -133,7 +134,8 @@ def _simulated_run(
     parameters: BenchParameters,
     notes: dict[str, str],
 ) -> RunRecord:
-    """The RunRecord of a simulated run's series: exact states, the true μ (source ``simulated``)."""
+    """The RunRecord of a simulated run's series: exact states, the true μ (source
+    ``simulated``)."""
     s = series
     return RunRecord(
         name=name,

@@ -1,4 +1,5 @@
-"""A set of simulated bags of every procedure, for trying the tools without a bench (and for the docs' numbers).
+"""A set of simulated bags of every procedure, for trying the tools without a bench (and for the
+docs' numbers).
 
     python -m tirebench_identification.simulated_study OUT [--sensors default|fine|none] [--seed N]
 
@@ -32,7 +33,8 @@ from .procedures import calibration_procedures, identification_procedures
 from .sensors import SensorChain, measure_run
 from .simulated_runs import simulate_maneuver, simulate_procedure
 
-#: The simulated bench's friction (cdw1999 with other σ0, σ1, μ_c, μ_s) and motor/roller (nominal: bench).
+# : The simulated bench's friction (cdw1999 with other σ0, σ1, μ_c, μ_s) and motor/roller (nominal:
+# bench).
 TRUE_FRICTION = dict(
     bristle_stiffness=46.0, bristle_damping=4.0, coulomb_friction=0.55, static_friction=0.97
 )
