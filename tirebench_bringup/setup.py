@@ -1,4 +1,5 @@
-"""tirebench_bringup: The tirebench launcher, MCAP recording in rosbag2 layout, replay, analysis and introspection tools.
+"""tirebench_bringup: The tirebench launcher, MCAP recording in rosbag2 layout, replay, analysis
+and introspection tools.
 
 An ament_python package that installs two ways (see README, "Installing"):
 - colcon (a Jazzy install): setup.cfg sends the node console scripts to
@@ -66,7 +67,8 @@ setup(
     zip_safe=False,
     maintainer="tirebench developers",
     maintainer_email="tirebench@example.com",
-    description="The tirebench launcher, MCAP recording in rosbag2 layout, replay, analysis and introspection tools.",
+    description="The tirebench launcher, MCAP recording in rosbag2 layout, replay, analysis and "
+    "introspection tools.",
     license="Apache-2.0",
     entry_points={"console_scripts": console_scripts},
 )

@@ -158,7 +158,8 @@ def _topic(bag: Bag, type_name: str, namespace: str, required: bool = True) -> T
 def _by_step(
     topic: TopicData, steps: np.ndarray, names: tuple[str, ...]
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Fields of ``topic`` at ``steps`` (NaN / False where the topic has no such step) and a presence mask."""
+    """Fields of ``topic`` at ``steps`` (NaN / False where the topic has no such step) and a
+    presence mask."""
     own = topic["step"].astype(np.int64)
     # A repeated step (a republished sample) counts once: the last one received.
     order = np.argsort(own, kind="stable")
@@ -226,7 +227,8 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
         counts = bag.counts.topics.get(reference.name)
         if counts is not None and counts.first_step == first and first > int(plant_steps.min()):
             notes.append(
-                f"the recording has plant states from step {int(plant_steps.min())} but references only "
+                f"the recording has plant states from step {int(plant_steps.min())} but references "
+                "only "
                 f"from step {first}: the recorder missed the first references (it matched the "
                 "trajectory's publisher late)"
             )
@@ -240,10 +242,14 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     steps = span[keep]
     missing = len(span) - len(steps)
     if missing:
-        lacking = f"{missing} of the maneuver's {len(span)} steps lack a plant or controller state in the bag"
+        lacking = (
+            f"{missing} of the maneuver's {len(span)} steps lack a plant or controller state "
+            "in the bag"
+        )
         if bag.damage:
             lacking += (
-                f" (steps {step_ranges(span[~keep])}: they were in damaged chunks; every series and "
+                f" (steps {step_ranges(span[~keep])}: they were in damaged chunks; every series "
+                "and "
                 "metric covers the other steps only)"
             )
         notes.append(lacking)
@@ -262,21 +268,24 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
         if leading:
             notes.append(
                 f"the controller answered the first {leading} step(s) with an input fault (0 V; no "
-                f"reference yet or a stale input): the analysis starts at step {int(steps[leading])}, "
+                "reference yet or a stale input): the analysis starts at step "
+                f"{int(steps[leading])}, "
                 "and the run differs from an offline run from the same start"
             )
             steps = steps[leading:]
             faulty = faulty[leading:]
         if faulty.any():
             notes.append(
-                f"{int(faulty.sum())} steps (first: {int(steps[faulty][0])}) were answered with an input "
+                f"{int(faulty.sum())} steps (first: {int(steps[faulty][0])}) were answered with an "
+                "input "
                 "fault (0 V): their errors are NaN, and so are the metrics that use them"
             )
     plant_values, _ = _by_step(plant, steps, PLANT_FIELDS + ("step",))
     reference_values, have_reference = _by_step(reference, steps, REFERENCE_FIELDS + ("done",))
     if not have_reference.all():
         notes.append(
-            f"{int((~have_reference).sum())} steps have no reference sample (NaN in the reference series)"
+            f"{int((~have_reference).sum())} steps have no reference sample (NaN in the reference "
+            "series)"
         )
     controller_values, _ = _by_step(controller, steps, CONTROLLER_FIELDS)
     command_values = _by_step(command, steps, ("voltage",))[0] if command is not None else {}
@@ -302,7 +311,8 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
         )
     if not have_next[:-1].all():
         notes.append(
-            "some plant states after a step are missing: the voltage applied over those periods is unknown"
+            "some plant states after a step are missing: the voltage applied over those periods is "
+            "unknown"
         )
     return RunSignals(
         step=steps,
@@ -489,7 +499,8 @@ def run_metrics(signals: RunSignals, params: Any) -> Any:
 
 
 def valid_part(signals: RunSignals, end_step: int) -> RunSignals | None:
-    """The signals of the steps before ``end_step`` (the first invalidating event); None if none are."""
+    """The signals of the steps before ``end_step`` (the first invalidating event); None if none
+    are."""
     keep = signals.step < end_step
     if keep.sum() < 2:  # a metric over time needs two samples
         return None
@@ -637,7 +648,8 @@ def default_label(bag: Bag, path: Path) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="tirebench analyze",
-        description="Metrics (MODEL.md §6), the thesis's Chapter 5 figures, CSV and a one-page report of "
+        description="Metrics (MODEL.md §6), the thesis's Chapter 5 figures, CSV and a one-page "
+        "report of "
         "recorded runs; several bags are overlaid and compared side by side.",
     )
     parser.add_argument("bags", nargs="+", type=Path, help="bag directories (or .mcap files)")

@@ -88,7 +88,8 @@ class GraphObserver:
             self.spin(0.05)
 
     def wait_for_topic(self, topic: str, type_name: str, timeout: float = 10.0) -> bool:
-        """Wait until ``topic`` exists with type ``type_name`` (e.g. 'tirebench_msgs/msg/PlantState')."""
+        """Wait until ``topic`` exists with type ``type_name`` (e.g.
+        'tirebench_msgs/msg/PlantState')."""
         return self.wait_for(lambda: type_name in self.topic_types().get(topic, []), timeout)
 
     def wait_for_endpoints(

@@ -36,7 +36,8 @@ def info_lines(path: Path) -> list[str]:
     if bag.info is not None:
         lines.append(
             f"messages: {bag.info.message_count} in {bag.info.duration_ns / 1e9:.3f} s, "
-            f"storage {bag.info.storage_identifier}, files {', '.join(bag.info.relative_file_paths)}"
+            f"storage {bag.info.storage_identifier}, files "
+            f"{', '.join(bag.info.relative_file_paths)}"
         )
         for topic in bag.info.topics:
             lines.append(f"  {topic.name} [{topic.type}]: {topic.message_count}")
@@ -59,7 +60,8 @@ def info_lines(path: Path) -> list[str]:
         if configuration:
             plant = configuration.get("plant", {})
             lines.append(
-                f"  mode: {configuration.get('mode', '?')}, period {configuration.get('control_period', '?')} s, "
+                f"  mode: {configuration.get('mode', '?')}, period "
+                f"{configuration.get('control_period', '?')} s, "
                 f"plant {plant.get('kind', '?')}"
                 + (f" on {plant['device']}" if plant.get("device") else "")
             )

@@ -238,7 +238,8 @@ def effective_parameters(config: LaunchConfig, node: str) -> dict[str, Any]:
         except ParameterFileError as error:
             raise LaunchError(str(error), EXIT_USAGE) from None
         if name in ("friction.preset", "friction.model"):
-            # Another friction model: the set's own friction values no longer apply (as the nodes do).
+            # Another friction model: the set's own friction values no longer apply (as the nodes
+            # do).
             values = {k: v for k, v in values.items() if not k.startswith("friction.")}
         values[name] = value
     return values
@@ -259,7 +260,8 @@ def bench_parameters_of_node(values: dict[str, Any]) -> Any:
 
 
 def effective_configuration(config: LaunchConfig) -> dict[str, Any]:
-    """What runs, for the bag: mode, period, plant kind and device, every node's effective parameters,
+    """What runs, for the bag: mode, period, plant kind and device, every node's effective
+    parameters,
     the maneuver's definition (its YAML entry and the content of any CSV it reads)."""
     import yaml
 
@@ -372,7 +374,8 @@ class Launch:
             advice = (
                 "stop it, or use another ROS_DOMAIN_ID"
                 if self.config.attach
-                else "stop it, use another ROS_DOMAIN_ID, or --attach to run on nodes started by hand"
+                else "stop it, use another ROS_DOMAIN_ID, or --attach to run on nodes started by "
+                "hand"
             )
             raise LaunchError(
                 f"another tirebench run is on ROS_DOMAIN_ID="
@@ -590,7 +593,8 @@ class Launch:
         # Order: the controller forgets any earlier run, the trajectory publishes its
         # first samples, and only then does the plant publish step 0 — so the
         # controller already has the reference of every state it is asked about.
-        # The run's start tells the controller's friction-state observer where to start (MODEL.md §5.1).
+        # The run's start tells the controller's friction-state observer where to start (MODEL.md
+        # §5.1).
         response = self.call(
             ResetController,
             ns + topics.CONTROLLER_RESET_RUN_SERVICE,
@@ -646,7 +650,8 @@ class Launch:
                 if error.node == LIVE_VIEW.name:
                     # A viewer is no part of the measurement: the run goes on without it.
                     self.say(
-                        f"warning: the live view stopped, the run goes on: {str(error).splitlines()[0]}"
+                        "warning: the live view stopped, the run goes on: "
+                        f"{str(error).splitlines()[0]}"
                     )
                     self.processes.pop(LIVE_VIEW.name)
                     continue
@@ -740,7 +745,8 @@ class Launch:
 
     # -- the verdict ---------------------------------------------------------
     def judge(self, extra: list[RunEvent]) -> Verdict:
-        """The launcher's verdict from what it saw (and ``extra`` events: an abort, an incomplete run)."""
+        """The launcher's verdict from what it saw (and ``extra`` events: an abort, an incomplete
+        run)."""
         events = (self.monitor.events() if self.monitor is not None else []) + extra
         steps = (self.last_step + 1) if self.last_step is not None else 0
         return judge(events, steps, self.config.max_share, source="launcher")
@@ -1013,7 +1019,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NODE.NAME:=VALUE",
-        help="extra node parameter, e.g. plant.command_timeout:=0.2 (repeatable; a name the node does not have stops it)",
+        help="extra node parameter, e.g. plant.command_timeout:=0.2 (repeatable; a name the node "
+        "does not have stops it)",
     )
     parser.add_argument(
         "--attach",

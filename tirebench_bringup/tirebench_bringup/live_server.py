@@ -267,7 +267,8 @@ class LiveServer:
         return f"ws://{host}:{self.port}"
 
     def add_topic(self, name: str, type_name: str, definition: str) -> LiveTopic:
-        """Advertise ``name`` with its ros2msg schema text (from the installed .msg files or a bag)."""
+        """Advertise ``name`` with its ros2msg schema text (from the installed .msg files or a
+        bag)."""
         from foxglove import Channel, Schema
 
         from tirebench_bringup.bag.message_definitions import normalize_type_name
@@ -308,7 +309,8 @@ class LiveServer:
         t = self.totals()
         return (
             f"served {t['served']} of {t['received']} messages ({t['decimated']} decimated, "
-            f"{t['unwatched']} with no viewer subscribed); dropped: {t['missed']} missed before the "
+            f"{t['unwatched']} with no viewer subscribed); dropped: {t['missed']} missed before "
+            "the "
             f"live view (step gaps), viewer outbox full {t['viewer_overflows']} time(s)"
         )
 

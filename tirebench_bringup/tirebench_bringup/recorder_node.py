@@ -265,7 +265,8 @@ def _run_hex(text: str) -> str:
 
 
 def _stamp_reader(type_name: str, definition: str) -> Callable[[bytes], int] | None:
-    """ns of the header stamp (or Clock time) of a serialized message, when the type starts with one."""
+    """ns of the header stamp (or Clock time) of a serialized message, when the type starts with
+    one."""
     try:
         root = parse_schema(type_name, definition)[normalize_type_name(type_name)]
     except ValueError:
@@ -567,7 +568,8 @@ class Recorder:
 
     # -- topics -------------------------------------------------------------
     def _known_types(self) -> dict[str, str]:
-        """Topic → type for the tirebench graph's topics (subscribed before any publisher exists)."""
+        """Topic → type for the tirebench graph's topics (subscribed before any publisher
+        exists)."""
         known = {
             "/clock": "rosgraph_msgs/msg/Clock",
             "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
@@ -998,7 +1000,8 @@ class Recorder:
         return events
 
     def final_verdict(self) -> Any:
-        """The verdict the bag keeps: the launcher's with the recorder's counts, judged by the same policy;
+        """The verdict the bag keeps: the launcher's with the recorder's counts, judged by the same
+        policy;
         without a launcher (``tirebench record``), the recorder's counts alone, and it says so."""
         from tirebench_bringup.verdict import RunEvent, judge, rejudge
 
@@ -1108,7 +1111,8 @@ def _overrides(args: argparse.Namespace) -> list[tuple[str, Any]]:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench record",
-        description="Record tirebench topics into a rosbag2-layout MCAP bag (see recorder_node's docs). "
+        description="Record tirebench topics into a rosbag2-layout MCAP bag (see recorder_node's "
+        "docs). "
         "ROS arguments may follow --ros-args.",
     )
     parser.add_argument("-o", "--output", help="bag directory to create")

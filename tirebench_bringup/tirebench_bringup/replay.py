@@ -140,7 +140,8 @@ def plan_replay(
     missing = sorted(wanted - available)
     if missing:
         raise BagError(
-            f"bag {bag.directory} has no topic {', '.join(missing)} (it has: {', '.join(sorted(available))})"
+            f"bag {bag.directory} has no topic {', '.join(missing)} (it has: "
+            f"{', '.join(sorted(available))})"
         )
     if clock == "sim" and synthesize_clock and CLOCK_TOPIC in available:
         wanted.add(CLOCK_TOPIC)  # the bag's own /clock goes out with the messages
@@ -176,7 +177,8 @@ def plan_replay(
         others = [m for m in selected if m.topic in foreign]
         if foreign_stamps == "drop" or not bench:
             notes.append(
-                f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. wall "
+                f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. "
+                "wall "
                 f"time); {len(others)} messages left out of the --clock sim replay"
             )
             ordered = sorted(bench, key=lambda m: m.publish_time)
@@ -191,7 +193,8 @@ def plan_replay(
             )
             anchor = [bench[order[max(p, 0)]].publish_time for p in position.tolist()]
             notes.append(
-                f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. wall "
+                f"{', '.join(sorted(foreign))}: stamped by another clock than the bench's (e.g. "
+                "wall "
                 f"time); its {len(others)} messages are placed by their receive time"
             )
             keyed = [(m.publish_time, 0, m) for m in bench] + [
@@ -303,7 +306,8 @@ def replay(
                         if p.get_subscription_count() < wait_subscribers
                     ]
                     log(
-                        f"tirebench replay: no {wait_subscribers} subscriber(s) on {', '.join(lacking)} "
+                        f"tirebench replay: no {wait_subscribers} subscriber(s) on "
+                        f"{', '.join(lacking)} "
                         f"after {wait_timeout:g} s"
                     )
                     return 3
@@ -340,8 +344,8 @@ def replay(
             ):
                 pass
         log(
-            f"tirebench replay: published {published} messages in {time.monotonic() - started:.3f} s"
-            + (f" (stopped by {signal.Signals(stop[0]).name})" if stop else "")
+            f"tirebench replay: published {published} messages in {time.monotonic() - started:.3f} "
+            "s" + (f" (stopped by {signal.Signals(stop[0]).name})" if stop else "")
         )
         return 128 + int(stop[0]) if stop else 0
     finally:

@@ -28,7 +28,8 @@ THESIS_STATEMENTS: dict[str, list[tuple[str, str, Callable[[RunAnalysis], str]]]
             "i* in steady state",
             "about 0.752 A",
             lambda run: (
-                f"{_tail_mean(run, run.series['current_reference']):.4f} A (mean over the last second)"
+                f"{_tail_mean(run, run.series['current_reference']):.4f} A (mean over the last "
+                "second)"
             ),
         ),
         (
@@ -111,7 +112,8 @@ def verdict_lines(run: RunAnalysis) -> list[str]:
     span = f"steps {run.metric_steps[0]}..{run.metric_steps[1]}" if run.metric_steps else "no step"
     if verdict is None:
         return [
-            f"**{run.label}: no verdict in the bag** (recorded before verdicts, or by another tool): "
+            f"**{run.label}: no verdict in the bag** (recorded before verdicts, or by another "
+            "tool): "
             f"nothing says whether the run had fail-safe events. Metrics over {span}."
         ]
     lines = [f"**{run.label}: {verdict.headline()}** (judged by {verdict.source or '?'})", ""]
@@ -211,7 +213,8 @@ def metadata_rows(run: RunAnalysis) -> list[tuple[str, str]]:
         rows.append(("recording ended by", bag.info.custom_data.get("tirebench.closed_by", "?")))
     if bag.damage:
         state = (
-            f"damaged — {len(bag.damage)} damaged part(s) left out, only the intact chunks are analysed "
+            f"damaged — {len(bag.damage)} damaged part(s) left out, only the intact chunks are "
+            "analysed "
             "(see the warnings)"
         )
     elif bag.complete:
@@ -299,7 +302,8 @@ def parameter_changes(run: RunAnalysis) -> list[str] | None:
 def write_report(
     runs: Sequence[RunAnalysis], out: Path, *, figures: bool = True, csv: bool = True
 ) -> Path:
-    """Write ``report.md`` (and figures, CSV) for one or several runs into ``out``; returns the report path."""
+    """Write ``report.md`` (and figures, CSV) for one or several runs into ``out``; returns the
+    report path."""
     from tirebench_bringup.figures import PANELS, draw_figure_set
 
     out.mkdir(parents=True, exist_ok=True)

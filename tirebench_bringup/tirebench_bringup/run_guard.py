@@ -1,4 +1,5 @@
-"""The launcher's side of the run identity: a run id, the heartbeat its nodes live on, one run per domain.
+"""The launcher's side of the run identity: a run id, the heartbeat its nodes live on, one run per
+domain.
 
 - :func:`new_run_id`: a random nonzero 64-bit id per launch (``secrets``),
   written as 16 lowercase hex digits (the form in the bag's ``run_id``, the

@@ -34,7 +34,8 @@ LINK_DIAGNOSTIC = "tirebench: device link"
 VERDICT_STATUS_NAME = "tirebench: run verdict"
 
 
-#: The PlantState fields the launcher reads: the verdict's flags and counters, and its progress line.
+# : The PlantState fields the launcher reads: the verdict's flags and counters, and its progress
+# line.
 PLANT_FIELDS = (
     "step",
     "run_id",
@@ -280,7 +281,8 @@ class RunMonitor:
 
     # -- the verdict -------------------------------------------------------
     def diagnostic_events(self) -> list[RunEvent]:
-        """Events only the diagnostics report: deadline misses, late commands, device faults, link."""
+        """Events only the diagnostics report: deadline misses, late commands, device faults,
+        link."""
         if self.collector is None:
             return []
         last = self.collector.last_step

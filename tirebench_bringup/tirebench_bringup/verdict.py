@@ -278,7 +278,8 @@ class Verdict:
         )
 
     def to_custom_data(self) -> dict[str, str]:
-        """``metadata.yaml`` custom_data entries: ``tirebench.verdict`` (true|false) and ``tirebench.verdict.*``."""
+        """``metadata.yaml`` custom_data entries: ``tirebench.verdict`` (true|false) and
+        ``tirebench.verdict.*``."""
         record = self.to_record()
         out = {VERDICT_CUSTOM_PREFIX: record["valid"]}
         out.update({f"{VERDICT_CUSTOM_PREFIX}.{key}": value for key, value in record.items()})

@@ -28,7 +28,8 @@ class TruncatedBagWarning(UserWarning):
 
 
 class DamagedBagError(BagError):
-    """A bag holds records that fail their checksum (or structure); by default nothing of it is used.
+    """A bag holds records that fail their checksum (or structure); by default nothing of it is
+    used.
 
     Attributes:
         damage: the damaged parts (:class:`.reader.Damage`).
@@ -44,4 +45,5 @@ class MixedRunsError(BagError):
 
 
 class DamagedBagWarning(UserWarning):
-    """A damaged bag was read on its intact chunks only (asked for), or a record without data failed its CRC."""
+    """A damaged bag was read on its intact chunks only (asked for), or a record without data
+    failed its CRC."""

@@ -171,7 +171,8 @@ class Bag:
         counts: the recorder's reception counts (None when it did not finish).
         files: how each file was read.
         warnings: what the load warned about.
-        damage: the damaged parts that lost data (read with ``damaged="skip"``; else the load refuses).
+        damage: the damaged parts that lost data (read with ``damaged="skip"``; else the load
+        refuses).
     """
 
     path: Path
@@ -281,7 +282,8 @@ def bag_storage(
             storage = info.storage_identifier or "mcap"
             if storage not in ("mcap", "sqlite3"):
                 raise BagError(
-                    f"bag {path}: metadata.yaml names storage {storage!r} (mcap and sqlite3 are read)"
+                    f"bag {path}: metadata.yaml names storage {storage!r} (mcap and sqlite3 are "
+                    "read)"
                 )
             return path, listed, info, storage
         if notes is not None:
@@ -368,7 +370,8 @@ class _Gathered:
         return out
 
     def blocks(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(message indices, (n, length) uint8 rows) per byte length, gathered from the chunk buffers."""
+        """(message indices, (n, length) uint8 rows) per byte length, gathered from the chunk
+        buffers."""
         out: list[tuple[np.ndarray, np.ndarray]] = []
         base = 0
         for scan, table in self.pieces:
@@ -515,7 +518,8 @@ def _load_sqlite(
 
 
 def _verdict(info: BagInfo | None, scans: list[FileScan]) -> Any:
-    """The run verdict: metadata.yaml custom_data (final), else the last ``tirebench_verdict`` record."""
+    """The run verdict: metadata.yaml custom_data (final), else the last ``tirebench_verdict``
+    record."""
     from tirebench_bringup.verdict import VERDICT_RECORD, Verdict
 
     try:
@@ -548,7 +552,8 @@ def recovery_message(path: Path, reports: list[FileReport], has_metadata: bool) 
     for report in broken:
         parts.append(
             f"file {report.name} ends without a summary: read {report.chunks} complete chunks, "
-            f"{report.bytes_read} of {report.size} bytes; the chunk being written when it stopped is lost"
+            f"{report.bytes_read} of {report.size} bytes; the chunk being written when it stopped "
+            "is lost"
         )
     return (
         f"bag {path} was cut short: it {'; '.join(parts)}. Recovered {recovered} messages. "
@@ -572,8 +577,10 @@ def check_one_run(directory: Path, scans: list[FileScan]) -> list[str]:
         without = [scan.path.name for scan, run_id in zip(scans, ids) if not run_id]
         if without:
             raise MixedRunsError(
-                f"bag {directory}: {len(scans)} files, and {', '.join(without)} carries no run identity "
-                "(no run_id in its tirebench_run record: another tool's or an older recording), so the files "
+                f"bag {directory}: {len(scans)} files, and {', '.join(without)} carries no run "
+                "identity "
+                "(no run_id in its tirebench_run record: another tool's or an older recording), so "
+                "the files "
                 "cannot be shown to be one run; read each file on its own (give its .mcap path)"
             )
         runs: dict[str, list[str]] = {}
@@ -597,13 +604,15 @@ def damage_message(path: Path, damage: list[Damage], reports: list[FileReport]) 
     read = sum(r.messages_intact for r in reports)
     expected = [r.messages_expected for r in reports]
     total = (
-        f" {sum(r.messages_expected for r in reports if r.messages_expected is not None)} messages per "
+        f" {sum(r.messages_expected for r in reports if r.messages_expected is not None)} messages "
+        "per "
         "the verified summaries,"
         if all(e is not None for e in expected)
         else ""
     )
     return (
-        f"bag {path} is damaged (checksum or structure): {shown}{more}.{total} {read} messages are in the "
+        f"bag {path} is damaged (checksum or structure): {shown}{more}.{total} {read} messages are "
+        "in the "
         "intact chunks"
     )
 
@@ -630,7 +639,8 @@ def read_mcap_files(
     if damaged not in DAMAGE_POLICIES:
         raise BagError(f"damaged must be one of {', '.join(DAMAGE_POLICIES)}, got {damaged!r}")
     scans = [scan_mcap(f, wanted) for f in files]
-    # .mcap files in the directory that metadata.yaml does not list: one run per directory still holds.
+    # .mcap files in the directory that metadata.yaml does not list: one run per directory still
+    # holds.
     listed = {f.resolve() for f in files}
     extras = (
         [f for f in sorted(directory.glob("*.mcap"), key=_index_key) if f.resolve() not in listed]
@@ -641,7 +651,8 @@ def read_mcap_files(
     ids = [_file_run_id(scan) for scan in scans]
     if all(scan.size == 0 for scan in scans):
         raise BagError(
-            f"bag {directory} holds no data: {', '.join(f'{s.path.name} is empty (0 bytes)' for s in scans)}"
+            f"bag {directory} holds no data: "
+            f"{', '.join(f'{s.path.name} is empty (0 bytes)' for s in scans)}"
         )
     reports = [FileReport.of(scan, run_id) for scan, run_id in zip(scans, ids)]
     lost = [d for scan in scans for d in scan.content_damage]
@@ -652,8 +663,10 @@ def read_mcap_files(
         message = damage_message(directory, lost, reports)
         if damaged == "refuse":
             raise DamagedBagError(
-                f"{message}; nothing of it is used. tirebench analyze and replay read the intact chunks with "
-                f'--skip-damaged (load_bag: damaged="skip"); tirebench recover {directory} keeps them in a new '
+                f"{message}; nothing of it is used. tirebench analyze and replay read the intact "
+                "chunks with "
+                f'--skip-damaged (load_bag: damaged="skip"); tirebench recover {directory} keeps '
+                "them in a new "
                 "bag",
                 lost,
             )
@@ -675,7 +688,8 @@ def load_bag(
         topics: load only these topics (None: all).
         require: topics that must be present.
         damaged: ``refuse`` (default) a bag with a damaged chunk or record, or ``skip`` the damaged
-            parts and read the intact chunks (the bag's ``damage`` and ``warnings`` say what is missing).
+            parts and read the intact chunks (the bag's ``damage`` and ``warnings`` say what is
+            missing).
 
     Raises:
         BagError: no bag at ``path``, or unreadable.
@@ -748,7 +762,8 @@ def run_and_counts(
     count_records = _records(scans, COUNTS_RECORD)
     for record in _records(scans, RECOVERY_RECORD)[-1:]:
         notes.append(
-            f"bag {directory} was recovered from the damaged bag {record.get('recovered_from', '?')}, "
+            f"bag {directory} was recovered from the damaged bag "
+            f"{record.get('recovered_from', '?')}, "
             f"which lost {record.get('messages_lost', 'unknown')} messages: "
             f"{record.get('damage', '?')}"
         )
@@ -776,7 +791,8 @@ def run_and_counts(
             counts = ReceptionCounts.from_record(record)
         except (ValueError, TypeError, KeyError, AttributeError) as error:
             notes.append(
-                f"bag {directory}: the reception counts of {source} do not parse ({error}); not used"
+                f"bag {directory}: the reception counts of {source} do not parse ({error}); not "
+                "used"
             )
     return run, counts
 

@@ -114,7 +114,8 @@ class BagInfo:
         }
 
     def serialized(self) -> str:
-        """The YAML text of :meth:`to_yaml` (the MCAP ``rosbag2`` record's ``serialized_metadata``)."""
+        """The YAML text of :meth:`to_yaml` (the MCAP ``rosbag2`` record's
+        ``serialized_metadata``)."""
         return yaml.safe_dump(
             self.to_yaml(), sort_keys=False, default_flow_style=False, allow_unicode=True
         )

@@ -102,7 +102,8 @@ def dump_qos_profiles(profiles: Iterable[Mapping[str, Any]]) -> str:
 
 
 def parse_qos_profiles(value: str | list[Any] | None) -> list[dict[str, Any]]:
-    """Profiles from a metadata.yaml sequence or a channel-metadata string (v8 numbers or v9 names)."""
+    """Profiles from a metadata.yaml sequence or a channel-metadata string (v8 numbers or v9
+    names)."""
     if not value:
         return []
     items = yaml.safe_load(value) if isinstance(value, str) else value

@@ -140,9 +140,7 @@ def _time(ns: int | None) -> str:
     import datetime as _dt
 
     try:
-        return _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.UTC).strftime(
-            "%Y-%m-%d %H:%M:%S.%f"
-        )
+        return _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.UTC).strftime("%Y-%m-%d %H:%M:%S.%f")
     except (OverflowError, OSError, ValueError):
         return f"{ns} ns"
 
@@ -178,7 +176,8 @@ class Damage:
 
     def describe(self) -> str:
         if self.what == "chunk":
-            where = f"{self.file} chunk {self.chunk if self.chunk is not None else '?'} (bytes {self.start}-{self.end}"
+            chunk = self.chunk if self.chunk is not None else "?"
+            where = f"{self.file} chunk {chunk} (bytes {self.start}-{self.end}"
             where += f", log time {_time(self.log_start)}-{_time(self.log_end)} UTC)"
         else:
             where = f"{self.file} {self.what} (bytes {self.start}-{self.end})"
@@ -346,7 +345,9 @@ class _Scanner:
             return
         schema = self.schemas.get(channel.schema_id)
         if schema is None and channel.schema_id != 0:
-            return  # its schema was in a damaged chunk: its messages cannot be decoded (counted as orphans)
+            # Its schema was in a damaged chunk: its messages cannot be decoded
+            # (counted as orphans).
+            return
         self.scan.channels[channel.id] = ChannelInfo(
             id=channel.id,
             topic=channel.topic,
@@ -389,7 +390,8 @@ class _Scanner:
         """Read a chunk; returns its message count (all topics).
 
         Raises:
-            _DamagedRecord: the chunk fails its CRC, does not decompress, or its records do not parse.
+            _DamagedRecord: the chunk fails its CRC, does not decompress, or its records do not
+            parse.
         """
         _, _, size, crc = _CHUNK_PREFIX.unpack_from(body, 0)
         (name_length,) = struct.unpack_from("<I", body, 28)
@@ -514,7 +516,8 @@ def _plausible(data: bytes, view: memoryview, position: int, limit: int) -> bool
 
 
 def _resync(data: bytes, view: memoryview, position: int, limit: int) -> int | None:
-    """The first plausible record start after ``position`` (None: there is none before ``limit``)."""
+    """The first plausible record start after ``position`` (None: there is none before
+    ``limit``)."""
     for match in _SYNC.finditer(data, position + 1, limit):
         if _plausible(data, view, match.start(), limit):
             return match.start()
@@ -616,7 +619,8 @@ class _Walk:
         return damage
 
     def skip(self, position: int, reason: str, strict: bool = False) -> int | None:
-        """Resynchronise after a damaged record at ``position``; returns where to go on (None: stop).
+        """Resynchronise after a damaged record at ``position``; returns where to go on (None:
+        stop).
 
         ``strict``: the file may simply end inside this record (cut short); then only a later
         chunk whose CRC verifies counts as a resynchronisation point.
@@ -682,7 +686,8 @@ class _Walk:
                 reason = (
                     f"file ends at byte {len(data)}, inside a record ending at {end}"
                     if strict
-                    else f"record at byte {position} has a damaged opcode (0x{opcode:02x}) or length ({length})"
+                    else f"record at byte {position} has a damaged opcode (0x{opcode:02x}) or "
+                    f"length ({length})"
                 )
                 resumed = self.skip(position, reason, strict)
                 if resumed is None:
@@ -744,7 +749,8 @@ class _Walk:
         if opcode == _MESSAGE_INDEX:
             (records_length,) = struct.unpack_from("<I", body, 2)
             if records_length + 6 != len(body) or records_length % 16:
-                # Not a message index (a damaged opcode, e.g. a chunk's 0x06 turned 0x07): resynchronise.
+                # Not a message index (a damaged opcode, e.g. a chunk's 0x06 turned 0x07):
+                # resynchronise.
                 raise ValueError("its length fields disagree")
             if self.lost_here is not None:
                 self.lost_here.messages_lost = (
@@ -822,10 +828,12 @@ class _Walk:
                 + (
                     " (the damage above, and perhaps records that carry no data)"
                     if own and explained
-                    else ": every chunk and tirebench record verifies on its own, so the damage is in records that "
+                    else ": every chunk and tirebench record verifies on its own, so the damage is "
+                    "in records that "
                     "carry no data (message indexes, ...)"
                     if own
-                    else f": {self.scanner.unverified_records} records outside chunks have no checksum of their own "
+                    else f": {self.scanner.unverified_records} records outside chunks have no "
+                    "checksum of their own "
                     "and may be damaged"
                 ),
                 0,

@@ -75,7 +75,8 @@ class RecoveryResult:
                 "complete"
                 if report.complete
                 else (
-                    f"cut short after {report.chunks} complete chunks ({report.bytes_read} of {report.size} bytes)"
+                    f"cut short after {report.chunks} complete chunks ({report.bytes_read} of "
+                    f"{report.size} bytes)"
                 )
             )
             if report.damage:
@@ -87,12 +88,14 @@ class RecoveryResult:
             lines.append(f"  the damaged original files are kept in {self.kept_original}")
         if self.verified:
             lines.append(
-                "(the bag was already complete and every checksum verified; the copy is identical in "
+                "(the bag was already complete and every checksum verified; the copy is identical "
+                "in "
                 "content)"
             )
         elif self.was_complete and not self.damage:
             lines.append(
-                "(the bag was already complete; its chunks verify, but not every part of it could be "
+                "(the bag was already complete; its chunks verify, but not every part of it could "
+                "be "
                 "verified: "
                 + ", ".join(
                     sorted({f"{f.name} data-section CRC {f.data_crc}" for f in self.source_files})
@@ -187,7 +190,8 @@ def _write_recovered(source: Path, output: Path, compression: str) -> RecoveryRe
 
 
 def _intact_messages(source: Path, reports: list[FileReport]) -> int:
-    """Messages (all topics) in the input's intact chunks, counted again from the files themselves."""
+    """Messages (all topics) in the input's intact chunks, counted again from the files
+    themselves."""
     directory = source if source.is_dir() else source.parent
     total = 0
     for report in reports:
@@ -237,14 +241,16 @@ def recover_bag(
         intact = _intact_messages(source, result.source_files)
         if written < intact:
             raise BagError(
-                f"in-place recovery of {source} refused: the new bag would hold {written} messages, "
+                f"in-place recovery of {source} refused: the new bag would hold {written} "
+                "messages, "
                 f"fewer than the {intact} of the input's intact chunks; the original is untouched"
             )
         if result.damage:
             keep = source.with_name(source.name + ".damaged-original")
             if keep.exists():
                 raise BagError(
-                    f"in-place recovery of {source} refused: {keep} (where the damaged original would "
+                    f"in-place recovery of {source} refused: {keep} (where the damaged original "
+                    "would "
                     "be kept) already exists"
                 )
             keep.mkdir()

@@ -121,9 +121,7 @@ class RunMetadata:
     @property
     def start_time_iso(self) -> str:
         try:
-            return _dt.datetime.fromtimestamp(
-                self.start_time_ns / 1e9, tz=_dt.UTC
-            ).isoformat()
+            return _dt.datetime.fromtimestamp(self.start_time_ns / 1e9, tz=_dt.UTC).isoformat()
         except (OverflowError, OSError, ValueError):
             return f"n/a (start_time_ns {self.start_time_ns} is not a time)"
 
@@ -145,7 +143,8 @@ class RunMetadata:
 
     @classmethod
     def from_record(cls, record: Mapping[str, str]) -> RunMetadata:
-        """From :meth:`to_record`'s map (or the ``tirebench.*`` custom_data with the prefix removed)."""
+        """From :meth:`to_record`'s map (or the ``tirebench.*`` custom_data with the prefix
+        removed)."""
         return cls(
             parameter_set=record.get("parameter_set", ""),
             parameter_set_yaml=record.get("parameter_set_yaml", ""),
@@ -227,7 +226,8 @@ class TopicCounts:
             self.out_of_order += 1
 
     def _undo_jump(self, jump: tuple[int, int], below: int) -> None:
-        """The jump to ``jump[1]`` was bogus: the stream continues from ``jump[0]`` through ``below``."""
+        """The jump to ``jump[1]`` was bogus: the stream continues from ``jump[0]`` through
+        ``below``."""
         before, bogus = jump
         self.missed -= bogus - before - 1
         self.out_of_order -= 1  # ``below`` was in sequence after all
@@ -312,7 +312,8 @@ def from_custom_data(custom_data: Mapping[str, str]) -> dict[str, str]:
 def run_id_reader(
     type_name: str, definition: str
 ) -> Callable[[bytes | memoryview], int | None] | None:
-    """A function reading the top-level ``uint64 run_id`` of a serialized message, if the type has one."""
+    """A function reading the top-level ``uint64 run_id`` of a serialized message, if the type has
+    one."""
     try:
         definitions = parse_schema(type_name, definition)
     except ValueError:
@@ -334,7 +335,8 @@ def run_id_reader(
 def step_reader(
     type_name: str, definition: str
 ) -> Callable[[bytes | memoryview], int | None] | None:
-    """A function reading the top-level ``uint64 step`` of a serialized message, if the type has one.
+    """A function reading the top-level ``uint64 step`` of a serialized message, if the type has
+    one.
 
     The tirebench messages carry the plant step they belong to; reception
     counts are kept by it.  Returns None for types without such a field.

@@ -368,11 +368,14 @@ class BagWriter:
         cause = (
             "disk full (ENOSPC)"
             if error.errno == errno_codes.ENOSPC
-            else f"{errno_codes.errorcode.get(error.errno or 0, 'error')}: {error.strerror or error}"
+            else f"{errno_codes.errorcode.get(error.errno or 0, 'error')}: "
+            f"{error.strerror or error}"
         )
         self.failure = BagWriteError(
-            f"bag {self.path}: {cause} writing {name}; the bag keeps the {kept} bytes written before "
-            f"(its complete chunks), later messages are not recorded; complete it with: tirebench recover "
+            f"bag {self.path}: {cause} writing {name}; the bag keeps the {kept} bytes written "
+            "before "
+            "(its complete chunks), later messages are not recorded; complete it with: tirebench "
+            "recover "
             f"{self.path}",
             error.errno,
         )
@@ -463,7 +466,8 @@ class BagWriter:
         self._topics[topic_id].info.message_count += 1
 
     def flush(self) -> None:
-        """Close the chunk being filled and hand it to the OS (a crash loses nothing before this)."""
+        """Close the chunk being filled and hand it to the OS (a crash loses nothing before
+        this)."""
         if self._current is not None:
             try:
                 self._current.writer.flush()
