@@ -1,4 +1,5 @@
-"""tirebench_plant: The tire-roller bench model (friction models, motor, roller), the simulated plant node and the hardware driver.
+"""tirebench_plant: The tire-roller bench model (friction models, motor, roller), the simulated
+plant node and the hardware driver.
 
 An ament_python package that installs two ways (see README, "Installing"):
 - colcon (a Jazzy install): setup.cfg sends the node console scripts to
@@ -76,7 +77,8 @@ setup(
     zip_safe=False,
     maintainer="tirebench developers",
     maintainer_email="tirebench@example.com",
-    description="The tire-roller bench model (friction models, motor, roller), the simulated plant node and the hardware driver.",
+    description="The tire-roller bench model (friction models, motor, roller), the simulated plant "
+    "node and the hardware driver.",
     license="Apache-2.0",
     entry_points={"console_scripts": console_scripts},
 )

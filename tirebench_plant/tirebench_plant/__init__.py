@@ -2,7 +2,8 @@
 
 Modules:
     parameters       parameter sets (YAML, ROS 2 parameter-file format) and their validation
-    friction         friction models of §3 (LuGre lumped/rolling/distributed, Burckhardt, Magic Formula)
+    friction         friction models of §3 (LuGre lumped/rolling/distributed, Burckhardt, Magic
+    Formula)
     roller_load      T_load(ω2) and its derivatives
     kinematics       slip velocity and slip ratio
     dynamics         the bench equations of §2, energy terms

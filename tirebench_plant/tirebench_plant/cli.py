@@ -96,7 +96,8 @@ def _simulate(args: argparse.Namespace) -> int:
         if not point.friction_feasible:
             raise ValueError(
                 f"cannot start in steady rolling at {args.speed} m/s: friction needs |μ| = "
-                f"{abs(point.friction_coefficient):.4g} > peak {abs(point.friction_peak.friction_coefficient):.4g}"
+                f"{abs(point.friction_coefficient):.4g} > peak "
+                f"{abs(point.friction_peak.friction_coefficient):.4g}"
             )
         initial = InitialState(point.current, point.tire_speed, point.roller_speed)
     else:

@@ -1,4 +1,5 @@
-"""Which ``MotorCommand`` a plant may apply: only the first answer of this run's controller to a sample it published.
+"""Which ``MotorCommand`` a plant may apply: only the first answer of this run's controller to a
+sample it published.
 
 The run identity (README, *Run identity*): the launcher picks a random
 nonzero 64-bit ``run_id`` and sets it with the plant's reset; the plant stamps

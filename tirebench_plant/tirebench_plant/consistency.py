@@ -120,8 +120,10 @@ def consistency_report(
             "created_power_per_ampere": created_per_ampere,
         }
         text = (
-            f"K_f = {p.back_emf_constant:g} V·s/rad ≠ K_m = {p.torque_constant:g} N·m/A: the motor model is not "
-            f"energy-conserving; it creates (K_m − K_f)·i·ω1 = {created_per_ampere:.4g} W per ampere at "
+            f"K_f = {p.back_emf_constant:g} V·s/rad ≠ K_m = {p.torque_constant:g} N·m/A: the motor "
+            "model is not "
+            f"energy-conserving; it creates (K_m − K_f)·i·ω1 = {created_per_ampere:.4g} W per "
+            "ampere at "
             f"ω1 = v/R1 = {rolling_speed:.4g} rad/s"
         )
         if cruise.friction_feasible:
@@ -132,9 +134,11 @@ def consistency_report(
                 current=cruise.current,
             )
             text += (
-                f"; the {v:g} m/s cruise (i = {cruise.current:.4g} A) delivers {cruise.shaft_power:.4g} W of shaft "
+                f"; the {v:g} m/s cruise (i = {cruise.current:.4g} A) delivers "
+                f"{cruise.shaft_power:.4g} W of shaft "
                 f"power from {cruise.electrical_power:.4g} W of electrical input (created: "
-                f"{cruise.motor_created_power:.4g} W). Electrical energy is not an efficiency figure."
+                f"{cruise.motor_created_power:.4g} W). Electrical energy is not an efficiency "
+                "figure."
             )
         findings.append(Finding("motor_not_conservative", "warning", text, values))
 
@@ -151,7 +155,8 @@ def consistency_report(
             Finding(
                 "cruise_friction",
                 "info",
-                f"the {v:g} m/s cruise needs |μ_d| = T_load/(F_n·R2) = {needed:.4g} ≤ peak {reach:.4g} "
+                f"the {v:g} m/s cruise needs |μ_d| = T_load/(F_n·R2) = {needed:.4g} ≤ peak "
+                f"{reach:.4g} "
                 f"(slip s = {cruise.slip_velocity:.4g} m/s, λ = {cruise.slip_ratio:.4g})",
                 values,
             )
@@ -161,7 +166,8 @@ def consistency_report(
             Finding(
                 "cruise_friction_infeasible",
                 "error",
-                f"the {v:g} m/s cruise needs |μ_d| = C_ax·v²/F_n + B2·ω2/(F_n·R2) = {needed:.4g} > the peak "
+                f"the {v:g} m/s cruise needs |μ_d| = C_ax·v²/F_n + B2·ω2/(F_n·R2) = {needed:.4g} > "
+                "the peak "
                 f"|μ| = {reach:.4g} of the {model.name} map: the maneuver is infeasible with "
                 f"C_ax = {p.load_coefficient:g} N·s²/m²",
                 values,
@@ -174,8 +180,10 @@ def consistency_report(
             Finding(
                 "degenerate_slip_inversion",
                 "error",
-                f"the {model.name} steady-state map jumps at s = 0 (μ_ss = sgn(s)·g(s) + σ2·s): every "
-                f"|μ_d| < {reach:.4g} gives s_d = 0, so the slip inversion of MODEL.md §4 is degenerate",
+                f"the {model.name} steady-state map jumps at s = 0 (μ_ss = sgn(s)·g(s) + σ2·s): "
+                "every "
+                f"|μ_d| < {reach:.4g} gives s_d = 0, so the slip inversion of MODEL.md §4 is "
+                "degenerate",
                 {"jump": reach},
             )
         )
@@ -204,7 +212,8 @@ def consistency_report(
             Finding(
                 "cruise_supply",
                 severity,
-                f"the {v:g} m/s cruise needs V = R·i + K_f·ω1 = {cruise.voltage:.4g} V (supply ±{p.supply_voltage:g} V) "
+                f"the {v:g} m/s cruise needs V = R·i + K_f·ω1 = {cruise.voltage:.4g} V (supply "
+                f"±{p.supply_voltage:g} V) "
                 f"and i = {cruise.current:.4g} A (limit {p.current_limit:g} A)",
                 {"voltage": cruise.voltage, "current": cruise.current},
             )
@@ -217,8 +226,10 @@ def consistency_report(
         Finding(
             "speed_limit",
             "warning" if cruise_limit < v else "info",
-            f"highest quasi-steady roller surface speed: {cruise_limit:.4g} m/s at cruise (limited by {cruise_reason}), "
-            f"{accel_limit:.4g} m/s while accelerating at {reference_acceleration:g} m/s² (limited by {accel_reason})",
+            f"highest quasi-steady roller surface speed: {cruise_limit:.4g} m/s at cruise (limited "
+            f"by {cruise_reason}), "
+            f"{accel_limit:.4g} m/s while accelerating at {reference_acceleration:g} m/s² (limited "
+            f"by {accel_reason})",
             {"cruise_speed_limit": cruise_limit, "accelerating_speed_limit": accel_limit},
         )
     )
@@ -271,7 +282,8 @@ def consistency_report(
         Finding(
             "time_scales",
             "info",
-            f"electrical time constant L/R = {p.armature_inductance / p.armature_resistance * 1e3:.3g} ms{step_text}",
+            "electrical time constant L/R = "
+            f"{p.armature_inductance / p.armature_resistance * 1e3:.3g} ms{step_text}",
             {
                 "electrical_time_constant": p.armature_inductance / p.armature_resistance,
                 "substeps_per_ms": substeps,

@@ -38,7 +38,8 @@ Parameters (besides the bench set, see :mod:`tirebench_plant.node_parameters`):
     acceleration_bandwidth (float, rad/s): 20 (the μ estimate's filters).
     tire_counts_per_revolution, roller_counts_per_revolution (int): 0 = the device's.
     current_sensor.gain (A/count), current_sensor.offset (counts): 10/4096, 2048.
-    load_cell.gain (N/count), load_cell.offset; torque_sensor.gain (N·m/count), torque_sensor.offset.
+    load_cell.gain (N/count), load_cell.offset; torque_sensor.gain (N·m/count),
+    torque_sensor.offset.
     over_current_limit (float, A): 0 = 1.2 × current_limit.
     tire_speed_limit, roller_speed_limit (float, rad/s): 200, 70.
     reset_speed_tolerance (float, rad/s): 0.5.

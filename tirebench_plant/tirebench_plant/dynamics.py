@@ -106,7 +106,8 @@ class BenchDynamics:
         self.stateless_friction = bool(stateless_friction)
         if self.stateless_friction and isinstance(self.friction_model, LuGreLumped):
             raise ValueError(
-                "stateless friction needs a continuous steady-state map; lugre_lumped's map jumps at s = 0 "
+                "stateless friction needs a continuous steady-state map; lugre_lumped's map jumps "
+                "at s = 0 "
                 "(use lugre_lumped_rolling, lugre_distributed, burckhardt or magic_formula)"
             )
         p = params
@@ -132,7 +133,8 @@ class BenchDynamics:
         if z.size != self.state_size:
             raise ValueError(
                 f"friction state must have {self.state_size} values for "
-                f"{self.friction_model.name}{' (stateless)' if self.stateless_friction else ''}, got {z.size}"
+                f"{self.friction_model.name}{' (stateless)' if self.stateless_friction else ''}, "
+                f"got {z.size}"
             )
         if self.state_size == 0:
             return 0.0

@@ -64,7 +64,8 @@ from tirebench_plant.parameters import (
 PARAMETER_SET = "parameter_set"
 MODES = ("lockstep", "realtime")
 
-#: The ``--params-file`` files of this process (set by :func:`tirebench_plant.node_runtime.run_node`),
+# : The ``--params-file`` files of this process (set by
+# :func:`tirebench_plant.node_runtime.run_node`),
 #: named in every start-up error.
 parameter_files: list[str] = []
 
@@ -409,7 +410,8 @@ def hold_at_rating(
     ):
         node.get_logger().warn(
             f"'{name}' = {value!r} is above '{rating_key}' = {rating:g}: the trip is held at the "
-            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data sheet"
+            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data "
+            "sheet"
         )
         node._parameter_overrides[name] = Parameter(name, value=rating)
 

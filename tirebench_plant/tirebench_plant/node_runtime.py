@@ -81,7 +81,8 @@ def init(argv: list[str]) -> None:
 
 
 def running() -> bool:
-    """False once a stop was requested, the launcher's lifeline is lost or the context is shut down."""
+    """False once a stop was requested, the launcher's lifeline is lost or the context is shut
+    down."""
     now = time.monotonic()
     if now >= _lifeline_poll_at:
         _lifeline.poll(now)  # type: ignore[union-attr]

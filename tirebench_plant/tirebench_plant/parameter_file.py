@@ -292,8 +292,8 @@ def _node_entries(
             raise ParameterFileError(
                 path,
                 key,
-                "a node entry must map 'ros__parameters' to the "
-                f"node's parameters, got {type(entry).__name__ if entry is not None else 'nothing'}",
+                "a node entry must map 'ros__parameters' to the node's parameters, "
+                f"got {type(entry).__name__ if entry is not None else 'nothing'}",
             )
         if "ros__parameters" in entry:
             extra = sorted(str(k) for k in entry if k != "ros__parameters")

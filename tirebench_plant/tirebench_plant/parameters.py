@@ -194,7 +194,8 @@ class LuGreParameters:
         found = _check_fields(self, self.RANGES, prefix)
         if self.load_distribution not in LOAD_DISTRIBUTIONS:
             found.append(
-                f"'{prefix}load_distribution' = {self.load_distribution!r} is not one of {LOAD_DISTRIBUTIONS}"
+                f"'{prefix}load_distribution' = {self.load_distribution!r} is not one of "
+                f"{LOAD_DISTRIBUTIONS}"
             )
         if not found and self.coulomb_friction > self.static_friction:
             found.append(
@@ -528,7 +529,8 @@ def _value_problems(
     for key in _STRING_KEYS.intersection(values):
         if not isinstance(values[key], str):
             problems.append(
-                f"'{prefix}{key}' must be a string, got {type(values[key]).__name__} {values[key]!r}"
+                f"'{prefix}{key}' must be a string, got {type(values[key]).__name__} "
+                f"{values[key]!r}"
             )
     return problems
 
@@ -577,14 +579,16 @@ def _friction_preset_text(preset: str, base_directory: Path | None) -> tuple[str
     if not resource.is_file():
         raise ParameterError(
             [
-                f"'friction.preset' = {preset!r} is not a known preset (allowed: {', '.join(available_friction_presets())})"
+                f"'friction.preset' = {preset!r} is not a known preset (allowed: "
+                f"{', '.join(available_friction_presets())})"
             ]
         )
     return resource.read_text(encoding="utf-8"), f"friction preset {preset!r}"
 
 
 def _read_yaml(text: str, source: str) -> Any:
-    """YAML read with rcl's scalar rules (:mod:`tirebench_plant.parameter_file`), as the nodes read it."""
+    """YAML read with rcl's scalar rules (:mod:`tirebench_plant.parameter_file`), as the nodes read
+    it."""
     from tirebench_plant.parameter_file import load_yaml_text
 
     return load_yaml_text(text, source)
@@ -637,7 +641,8 @@ def friction_parameters_from_mapping(
     record = family(**values)
     if isinstance(record, LuGreParameters) and record.viscous_friction < 0.0:
         warnings.warn(
-            f"'{prefix}viscous_friction' (σ2) = {record.viscous_friction} < 0: viscous friction that "
+            f"'{prefix}viscous_friction' (σ2) = {record.viscous_friction} < 0: viscous friction "
+            "that "
             "falls with slip (the thesis's sign slip, MODEL.md §3); kept as given",
             ParameterWarning,
             stacklevel=3,

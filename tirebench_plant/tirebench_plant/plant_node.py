@@ -138,7 +138,8 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
             NodeParameter(
                 "over_current_limit",
                 1.2 * params.current_limit,
-                "over-current trip |i| [A] (default 1.2 × current_limit; 0 at start = that default)",
+                "over-current trip |i| [A] "
+                "(default 1.2 × current_limit; 0 at start = that default)",
                 _Range("i_trip", "A", low=0.0, high=params.driver_current_rating, low_open=True),
                 read_only=False,
             ),

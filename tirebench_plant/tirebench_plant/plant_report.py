@@ -1,4 +1,5 @@
-"""How the bench reports itself on ROS: one ``PlantState`` and one plant diagnostic, for both plants.
+"""How the bench reports itself on ROS: one ``PlantState`` and one plant diagnostic, for both
+plants.
 
 The simulated plant (:mod:`tirebench_plant.plant_node`) and the hardware
 driver (:mod:`tirebench_plant.driver_node`) publish the same message with the
@@ -47,7 +48,8 @@ def plant_state_message(
     normal_load: float,
     mean_bristle_deflection: float = 0.0,
 ) -> PlantState:
-    """A ``PlantState`` with v = R2·ω2, s = R2·ω2 − R1·ω1 and λ (MODEL.md §1) derived from the speeds.
+    """A ``PlantState`` with v = R2·ω2, s = R2·ω2 − R1·ω1 and λ (MODEL.md §1) derived from the
+    speeds.
 
     ``status`` is the safety decision in force over the period that ended
     at ``time``; ``applied_voltage`` what reached the armature over it (the
@@ -102,7 +104,8 @@ def plant_diagnostic_status(
     values: Mapping[str, Any],
     hardware_id: str,
 ) -> DiagnosticStatus:
-    """The "tirebench: plant" status: OK running / waiting, WARN e-stop or no command, ERROR tripped."""
+    """The "tirebench: plant" status: OK running / waiting, WARN e-stop or no command, ERROR
+    tripped."""
     level = DiagnosticStatus.OK
     message = "running" if running else "waiting for reset"
     if emergency_stop_latched:

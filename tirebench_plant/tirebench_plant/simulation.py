@@ -117,20 +117,28 @@ class SimulationResult:
             + (" (stateless: steady-state map)" if self.stateless_friction else "")
             + f", {self.integrator} integrator, control period {self.control_period * 1e3:g} ms",
             f"duration {s['time'][-1]:.6g} s, {len(s['time'])} samples",
-            f"roller surface speed {s['roller_surface_speed'][0]:.4g} -> {s['roller_surface_speed'][-1]:.4g} m/s "
-            f"(min {s['roller_surface_speed'].min():.4g}, max {s['roller_surface_speed'].max():.4g})",
-            f"slip velocity min {s['slip_velocity'].min():.4g}, max {s['slip_velocity'].max():.4g} m/s; "
+            f"roller surface speed {s['roller_surface_speed'][0]:.4g} -> "
+            f"{s['roller_surface_speed'][-1]:.4g} m/s "
+            f"(min {s['roller_surface_speed'].min():.4g}, max "
+            f"{s['roller_surface_speed'].max():.4g})",
+            f"slip velocity min {s['slip_velocity'].min():.4g}, max {s['slip_velocity'].max():.4g} "
+            "m/s; "
             f"slip ratio min {s['slip_ratio'].min():.4g}, max {s['slip_ratio'].max():.4g}",
-            f"friction coefficient min {s['friction_coefficient'].min():.4g}, max {s['friction_coefficient'].max():.4g}",
-            f"peak |current| {np.abs(s['current']).max():.4g} A, peak |applied voltage| {np.abs(s['voltage_applied']).max():.4g} V",
-            f"voltage commands clipped: {self.voltage_clip_count}, non-finite commands (0 V applied): "
+            f"friction coefficient min {s['friction_coefficient'].min():.4g}, max "
+            f"{s['friction_coefficient'].max():.4g}",
+            f"peak |current| {np.abs(s['current']).max():.4g} A, peak |applied voltage| "
+            f"{np.abs(s['voltage_applied']).max():.4g} V",
+            f"voltage commands clipped: {self.voltage_clip_count}, non-finite commands (0 V "
+            "applied): "
             f"{self.non_finite_command_count}",
         ]
         if self.energy is not None:
             e = self.energy
             lines.append(
-                f"energy: electrical in {e.electrical:.6g} J, stored change {e.stored_change:.6g} J, losses "
-                f"{e.losses:.6g} J (resistive {e.resistive:.4g}, friction {e.friction:.4g}, roller load "
+                f"energy: electrical in {e.electrical:.6g} J, stored change {e.stored_change:.6g} "
+                "J, losses "
+                f"{e.losses:.6g} J (resistive {e.resistive:.4g}, friction {e.friction:.4g}, roller "
+                "load "
                 f"{e.roller_load:.4g}, tire viscous {e.tire_viscous:.4g}, brake {e.brake:.4g})"
             )
             lines.append(
@@ -139,8 +147,10 @@ class SimulationResult:
             )
         if not p.is_motor_conservative:
             lines.append(
-                f"NOTE: K_f = {p.back_emf_constant:g} V*s/rad != K_m = {p.torque_constant:g} N*m/A: the motor "
-                "model is not energy-conserving; electrical energy is not an efficiency figure (MODEL.md §4, §7)"
+                f"NOTE: K_f = {p.back_emf_constant:g} V*s/rad != K_m = {p.torque_constant:g} "
+                "N*m/A: the motor "
+                "model is not energy-conserving; electrical energy is not an efficiency figure "
+                "(MODEL.md §4, §7)"
             )
         lines.extend(self.notes)
         return "\n".join(lines)

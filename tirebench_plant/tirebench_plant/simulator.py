@@ -239,7 +239,8 @@ class BenchSimulator:
         if not math.isfinite(count) or count > MAX_SUBSTEPS:
             raise FloatingPointError(
                 f"fixed-step integrator would need {count:.3g} sub-steps for {duration} s at "
-                f"ω1 = {self.tire_speed:.6g} rad/s, ω2 = {self.roller_speed:.6g} rad/s: the state has run away"
+                f"ω1 = {self.tire_speed:.6g} rad/s, ω2 = {self.roller_speed:.6g} rad/s: the state "
+                "has run away"
             )
         return max(1, math.ceil(count - 1e-9))
 

@@ -55,7 +55,8 @@ def find_peak(model: FrictionModel, roller_speed: float, direction: int) -> Fric
         )
     if not math.isfinite(roller_speed) or roller_speed == 0.0:
         raise ValueError(
-            f"roller speed must be finite and non-zero to bound the peak search, got {roller_speed!r}"
+            "roller speed must be finite and non-zero to bound the peak search, got "
+            f"{roller_speed!r}"
         )
     if roller_speed < 0.0:
         mirrored = find_peak(model, -roller_speed, -direction)

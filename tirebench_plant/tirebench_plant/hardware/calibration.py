@@ -79,7 +79,8 @@ class CalibrationFit:
 
 
 def zero_offset(raw_at_zero: ArrayLike) -> float:
-    """Offset [counts]: the mean raw reading at zero (MODEL-independent; rounding left to the user)."""
+    """Offset [counts]: the mean raw reading at zero (MODEL-independent; rounding left to the
+    user)."""
     readings = np.asarray(raw_at_zero, dtype=float).ravel()
     if readings.size == 0:
         raise ValueError("zero_offset needs at least one raw reading taken at zero")

@@ -486,8 +486,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_stop)
     signal.signal(signal.SIGUSR1, lambda *_: simulator.toggle_plug())
     print(
-        f"device-sim: bench {params.name!r}, {config.pacing} pacing, period {config.control_period * 1e3:g} ms, "
-        f"encoders {config.tire_encoder.counts_per_revolution}/{config.roller_encoder.counts_per_revolution} "
+        f"device-sim: bench {params.name!r}, {config.pacing} pacing, period "
+        f"{config.control_period * 1e3:g} ms, "
+        "encoders "
+        f"{config.tire_encoder.counts_per_revolution}/"
+        f"{config.roller_encoder.counts_per_revolution} "
         f"counts/rev; link {simulator.link_path}"
         + (
             ""

@@ -88,7 +88,8 @@ from .velocity_estimator import VELOCITY_ESTIMATORS, VelocityEstimator, make_vel
 PLAUSIBLE_SPEED_FACTOR = 4.0
 #: Host pacing: the first sample after a reset is published again when unanswered this long [s].
 FIRST_SAMPLE_REPUBLISH_INTERVAL = 1.0
-#: Lockstep-like default command timeout with a host-paced device (the plant's lockstep default) [s].
+# : Lockstep-like default command timeout with a host-paced device (the plant's lockstep default)
+# [s].
 HOST_PACED_COMMAND_TIMEOUT = 0.5
 #: Default command timeout of a real-time device, in control periods (the plant's realtime default).
 REALTIME_TIMEOUT_PERIODS = 5
@@ -213,7 +214,8 @@ class DriverSettings:
         ):
             found.append(
                 f"'device_watchdog_timeout' = {self.device_watchdog_timeout} s must exceed "
-                f"'command_timeout' = {self.command_timeout} s (the driver answers 0 V itself first)"
+                f"'command_timeout' = {self.command_timeout} s (the driver answers 0 V itself "
+                "first)"
             )
         return found
 
@@ -261,7 +263,8 @@ class PlantSample:
 
     @property
     def command_timeout(self) -> bool:
-        """No valid command was fresh (host timeout) or the device's watchdog has stopped the motor."""
+        """No valid command was fresh (host timeout) or the device's watchdog has stopped the
+        motor."""
         return self.status.command_timeout or bool(self.device_faults & Fault.WATCHDOG)
 
 
@@ -738,7 +741,8 @@ class DriverCore:
             return True
 
     def poll(self, now: float | None = None, sample_arrived: bool = False) -> None:
-        """Timeouts and changed decisions: answer with 0 V when no command is fresh (module docstring)."""
+        """Timeouts and changed decisions: answer with 0 V when no command is fresh (module
+        docstring)."""
         now = self.clock() if now is None else now
         with self.lock:
             if not (self.connected and self.running) or self.last_step is None:
@@ -746,7 +750,8 @@ class DriverCore:
             status = self.supervisor.decide(now)
             if status.command_timeout:
                 if self.awaiting_first_command and self.host_paced:
-                    return  # like the plant in lockstep: the first command is awaited without timeout
+                    # Like the plant in lockstep: the first command is awaited without timeout.
+                    return
                 if self._pending_step is not None and (self.host_paced or sample_arrived):
                     self.supervisor.count_timeout()
                     step, self._pending_step = self._pending_step, None
@@ -795,8 +800,10 @@ class DriverCore:
                 off = max(abs(measured[0] - tire_speed), abs(measured[1] - roller_speed))
                 if off > self.settings.reset_speed_tolerance:
                     return False, (
-                        f"reset refused: this device cannot be set to a state (no SET_STATE) and the bench "
-                        f"runs at omega1 = {measured[0]:.3f}, omega2 = {measured[1]:.3f} rad/s, not the "
+                        "reset refused: this device cannot be set to a state (no SET_STATE) and "
+                        "the bench "
+                        f"runs at omega1 = {measured[0]:.3f}, omega2 = {measured[1]:.3f} rad/s, "
+                        "not the "
                         f"requested {tire_speed:.3f}, {roller_speed:.3f} rad/s (tolerance "
                         f"{self.settings.reset_speed_tolerance} rad/s): bring the bench there first"
                     )

@@ -55,7 +55,8 @@ def friction_from_shaft_torque(
 def friction_from_roller(
     params: BenchParameters, roller_speed: float, roller_acceleration: float, normal_load: float
 ) -> float:
-    """μ = −(I2·dω2/dt + T_load(ω2))/(F_n·R2) (module docstring); ω2 [rad/s], dω2/dt [rad/s²], F_n [N]."""
+    """μ = −(I2·dω2/dt + T_load(ω2))/(F_n·R2) (module docstring); ω2 [rad/s], dω2/dt [rad/s²], F_n
+    [N]."""
     _check_load(normal_load)
     load = float(roller_load_torque(params, roller_speed))
     return -(params.roller_inertia * roller_acceleration + load) / (

@@ -143,7 +143,8 @@ class DeviceLink:
         return ack
 
     def wait_for(self, predicate: Callable[[Packet], bool], timeout: float) -> Packet | None:
-        """Read until a packet satisfies ``predicate`` (others are dropped) or ``timeout`` passes."""
+        """Read until a packet satisfies ``predicate`` (others are dropped) or ``timeout``
+        passes."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             for packet in self.read_packets():
@@ -182,7 +183,8 @@ class DeviceLink:
             self.last_send_time = time.monotonic()
 
     def read_packets(self) -> list[Packet]:
-        """Packets decoded from what arrives within ``read_timeout`` (damaged frames counted, dropped)."""
+        """Packets decoded from what arrives within ``read_timeout`` (damaged frames counted,
+        dropped)."""
         port = self._port
         if port is None:
             raise LinkError(f"{self.path}: not connected")

@@ -128,9 +128,11 @@ class LinkSupervisor:
         self._set_state(
             "connected",
             (
-                f"connected to {link.path}: firmware {info.firmware_version >> 8}.{info.firmware_version & 0xFF}, "
+                f"connected to {link.path}: firmware "
+                f"{info.firmware_version >> 8}.{info.firmware_version & 0xFF}, "
                 f"period {info.control_period_us} us, encoders {info.tire_counts_per_revolution}/"
-                f"{info.roller_counts_per_revolution} counts/rev, watchdog {watchdog_ms} ms; 0 V until commanded afresh"
+                f"{info.roller_counts_per_revolution} counts/rev, watchdog {watchdog_ms} ms; 0 V "
+                "until commanded afresh"
             ),
         )
         return True

@@ -172,7 +172,8 @@ class LoopbackBench:
         return self.core.on_command(step, voltage, self.now)
 
     def advance(self, dt: float | None = None) -> list[PlantSample]:
-        """One device period of simulated time (``dt`` [s] of clock first, default none), then its STATE."""
+        """One device period of simulated time (``dt`` [s] of clock first, default none), then its
+        STATE."""
         if dt:
             self.now += dt
             self.core.poll(self.now)

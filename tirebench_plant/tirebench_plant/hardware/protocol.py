@@ -363,7 +363,8 @@ class ConfigurePacket(Packet):
 
 @dataclass(frozen=True)
 class ClearFaultsPacket(Packet):
-    """Host→device: clear the latched faults in ``mask`` (the motor stays at 0 V until commanded)."""
+    """Host→device: clear the latched faults in ``mask`` (the motor stays at 0 V until
+    commanded)."""
 
     TYPE: ClassVar[PacketType] = PacketType.CLEAR_FAULTS
     LAYOUT: ClassVar[struct.Struct] = struct.Struct("<IH")

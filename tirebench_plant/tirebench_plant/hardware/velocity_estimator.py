@@ -122,7 +122,8 @@ class VelocityEstimator(abc.ABC):
         self._restart((speed or 0.0) / self._radians_per_count, 0)
 
     def update(self, raw_count: int, samples: int = 1) -> float:
-        """Take the count of the sample ``samples`` periods after the previous one; returns ω [rad/s]."""
+        """Take the count of the sample ``samples`` periods after the previous one; returns ω
+        [rad/s]."""
         if samples < 1:
             raise ValueError(f"samples since the previous count must be >= 1, got {samples!r}")
         if self._last_raw is None:
@@ -325,7 +326,8 @@ class KalmanTrackingEstimator(VelocityEstimator):
         )
         self.bandwidth = float(bandwidth)
         self.gains = kalman_gains(period, bandwidth, sigma**2)
-        # angle [counts, relative to _base], speed [counts/s], acceleration [counts/s²]; plain floats:
+        # angle [counts, relative to _base], speed [counts/s], acceleration [counts/s²]; plain
+        # floats:
         # a 3-state update in numpy costs more in call overhead than in arithmetic.
         self._angle = self._speed = self._acceleration = 0.0
         self._gain = tuple(float(g) for g in self.gains.gain)
