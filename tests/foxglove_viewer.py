@@ -1,4 +1,5 @@
-"""A Foxglove WebSocket viewer for the tests: what the Foxglove app does, with the `websockets` package.
+"""A Foxglove WebSocket viewer for the tests: what the Foxglove app does, with the `websockets`
+package.
 
 Protocol (Foxglove WebSocket protocol v1, as the pinned foxglove-sdk speaks it:
 subprotocol ``foxglove.sdk.v1``): the server sends a JSON ``serverInfo`` and

@@ -284,7 +284,8 @@ def write_closed_loop_bag(
     run_id: str = "0123456789abcdef",
     **writer_options,
 ) -> Path:
-    """The run as a bag; ``edit(topic, values)`` may change a message's values first; ``writer_options``
+    """The run as a bag; ``edit(topic, values)`` may change a message's values first;
+    ``writer_options``
     go to BagWriter (e.g. a small ``chunk_size`` for many chunks)."""
     import importlib
 
@@ -320,7 +321,8 @@ def write_closed_loop_bag(
 
 @pytest.fixture(scope="session")
 def bagkit() -> SimpleNamespace:
-    """Helpers writing offline closed-loop runs as bags: messages_of, run_metadata, write_closed_loop_bag."""
+    """Helpers writing offline closed-loop runs as bags: messages_of, run_metadata,
+    write_closed_loop_bag."""
     return SimpleNamespace(
         messages_of=messages_of,
         run_metadata=run_metadata,

@@ -1,4 +1,5 @@
-"""Analysis of bags: metrics equal the offline closed loop's, report, figures, CSV, comparisons, failures.
+"""Analysis of bags: metrics equal the offline closed loop's, report, figures, CSV, comparisons,
+failures.
 
 The bags here are written without a ROS graph, from an offline closed-loop
 run, message by message as the nodes publish them (``PlantState`` k: state

@@ -1,4 +1,5 @@
-"""Damaged bags: checksums verified on every read, recovery that keeps every intact chunk, one run per bag.
+"""Damaged bags: checksums verified on every read, recovery that keeps every intact chunk, one run
+per bag.
 
 The bags are offline closed-loop runs written with the recorder's own writer
 (``bagkit.write_closed_loop_bag``, small chunks so a file has ~60 of them);
@@ -111,7 +112,8 @@ def test_fault_corpus_every_case_is_correct_warned_or_refused(
 
 
 def chunk_messages(data: bytes, start: int, end: int) -> list[tuple[int, int, bytes]]:
-    """(channel, log time, data) of the messages of the chunk record at data[start:end], per the mcap library."""
+    """(channel, log time, data) of the messages of the chunk record at data[start:end], per the
+    mcap library."""
     from io import BytesIO
 
     from mcap.stream_reader import StreamReader
@@ -385,7 +387,8 @@ def test_report_does_not_show_the_recorder_count_as_read(fault_bags, tmp_path):
 
 @pytest.mark.parametrize("bit", [0, 1, 2, 3, 4])
 def test_a_chunk_with_a_damaged_opcode_is_reported_not_skipped_silently(fault_bags, tmp_path, bit):
-    # 0x06 (chunk) becomes 0x07 (message index), 0x04 (channel), 0x02 (footer), 0x0e, 0x16: the chunk
+    # 0x06 (chunk) becomes 0x07 (message index), 0x04 (channel), 0x02 (footer), 0x0e, 0x16: the
+    # chunk
     # must be reported as lost, whatever the record now claims to be.
     source = mcap_of(fault_bags[0])
     with open(source, "rb") as stream:

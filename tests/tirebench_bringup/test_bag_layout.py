@@ -203,7 +203,8 @@ def test_split_by_size_and_duration(synthetic_bag, stream_messages):
         got = [bytes(raw) for _, _, raw in reader.messages()]
     assert got == [data for *_, data in synthetic_bag.written[by_size]]
 
-    # 1500 steps at 1 ms of log time each, split every 0.4 s: 4 files, each carrying the run identity
+    # 1500 steps at 1 ms of log time each, split every 0.4 s: 4 files, each carrying the run
+    # identity
     # (the loader reads a multi-file bag only if its files show they are one run).
     from tirebench_bringup.bag import RunMetadata
 
@@ -235,8 +236,10 @@ def test_metadata_of_older_rosbag2_versions_is_read():
     from tirebench_bringup.bag import BagInfo
 
     profiles = (
-        "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n"
-        "    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n"
+        "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: "
+        "9223372036\n"
+        "    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: "
+        "1\n"
         "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n"
         "  avoid_ros_namespace_conventions: false"
     )

@@ -1,4 +1,5 @@
-"""The effective configuration is what runs and what the bag says (issue 12): `--set` friction presets
+"""The effective configuration is what runs and what the bag says (issue 12): `--set` friction
+presets
 for plant, trajectory and controller and a gain override, over DDS."""
 
 from __future__ import annotations
@@ -98,7 +99,8 @@ def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(
 def test_a_bag_recorded_by_hand_needs_no_params(
     graph, node_launcher, short_maneuver_file, tmp_path, ros_env
 ):
-    """`tirebench record` next to nodes started by hand: the recorder reads the nodes' parameters."""
+    """`tirebench record` next to nodes started by hand: the recorder reads the nodes'
+    parameters."""
     import subprocess
     import time
 

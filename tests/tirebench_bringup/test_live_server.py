@@ -1,4 +1,5 @@
-"""The live view's server without a ROS graph: decimation, counts, a stalled viewer, options, the layout.
+"""The live view's server without a ROS graph: decimation, counts, a stalled viewer, options, the
+layout.
 
 A viewer (``foxglove_viewer``, the Foxglove WebSocket protocol over the
 `websockets` package) talks to a :class:`LiveServer` fed with serialized
@@ -189,7 +190,8 @@ def test_the_shipped_layout_plots_fields_that_exist():
                 )
                 definition = definitions.get(field.type_name, definition)
             plotted.add(path)
-    # What the issue asks for: v, v_d, s, s_d, mu, mu_d, i, i*, V commanded/applied, mu-lambda, fail-safe counters.
+    # What the issue asks for: v, v_d, s, s_d, mu, mu_d, i, i*, V commanded/applied, mu-lambda,
+    # fail-safe counters.
     assert {
         "/tirebench/plant_state.roller_surface_speed",
         "/tirebench/reference.roller_surface_speed",

@@ -325,7 +325,8 @@ def test_the_live_view_reports_its_counts_on_diagnostics(runs):
 
 
 def test_a_stopped_live_view_never_holds_up_a_reliable_publisher(node_launcher, graph):
-    """The live view's reader is best effort: frozen (SIGSTOP), it neither blocks nor delays the bench's
+    """The live view's reader is best effort: frozen (SIGSTOP), it neither blocks nor delays the
+    bench's
     RELIABLE + KEEP_ALL publisher, and what it lost meanwhile is counted as missed."""
     import signal
 
@@ -357,7 +358,8 @@ def test_a_stopped_live_view_never_holds_up_a_reliable_publisher(node_launcher, 
     )
     publisher = graph.node.create_publisher(PlantState, PLANT_STATE, BENCH_QOS)
     assert graph.wait_for(lambda: publisher.get_subscription_count() >= 1, 30), node.log_text()
-    # Steps until the live view has taken some (its 1 Hz report says so): reader and writer have matched.
+    # Steps until the live view has taken some (its 1 Hz report says so): reader and writer have
+    # matched.
     step, deadline = 0, time.monotonic() + 30
     while not any(int(r["received"]) >= 1 for r in received):
         assert time.monotonic() < deadline, node.log_text()
@@ -369,7 +371,8 @@ def test_a_stopped_live_view_never_holds_up_a_reliable_publisher(node_launcher, 
     try:
         for step in range(before, before + 3000):
             publisher.publish(PlantState(step=step))
-        # Nothing waits for the frozen reader: every sample is acknowledged by all reliable readers (none).
+        # Nothing waits for the frozen reader: every sample is acknowledged by all reliable readers
+        # (none).
         assert publisher.wait_for_all_acked(Duration(seconds=2.0))
     finally:
         node.signal_group(signal.SIGCONT)

@@ -140,7 +140,8 @@ def test_references_equal_the_library(lockstep_runs, offline):
 
 
 def _same_message(a, b) -> bool:
-    """Field-by-field equality where NaN equals NaN (ControllerState's observer fields are NaN without one)."""
+    """Field-by-field equality where NaN equals NaN (ControllerState's observer fields are NaN
+    without one)."""
     for name in a.get_fields_and_field_types():
         x, y = getattr(a, name), getattr(b, name)
         if isinstance(x, float) and isinstance(y, float) and np.isnan(x) and np.isnan(y):

@@ -1,4 +1,5 @@
-"""The CLI reads parameter files with the nodes' reader: exit 2, one last line naming file and key (issue 14)."""
+"""The CLI reads parameter files with the nodes' reader: exit 2, one last line naming file and key
+(issue 14)."""
 
 from __future__ import annotations
 

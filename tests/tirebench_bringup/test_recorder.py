@@ -135,7 +135,8 @@ def test_recorded_stream_is_complete_ordered_and_equal(node_launcher, graph, tmp
             topics[topic]["type_description_hash"] == hashes[topic]
         )  # as the publisher's endpoint says
         (offered,) = topics[topic]["offered_qos_profiles"]
-        # DDS discovery does not carry the history policy: rmw reports it unknown (as in rosbag2's bags).
+        # DDS discovery does not carry the history policy: rmw reports it unknown (as in rosbag2's
+        # bags).
         assert offered["history"] in ("unknown", "keep_all")
         assert (offered["reliability"], offered["durability"]) == ("reliable", "volatile")
 
@@ -366,7 +367,8 @@ def test_a_bogus_step_in_a_recorded_run_is_out_of_range_not_missed(node_launcher
     }
     assert counts["/tirebench/plant_state"]["missed"] == len(skipped)
     assert custom["tirebench.messages_missed"] == str(4 * len(skipped))
-    # The stream's run 0 names no run: the bag carries the recording's own identity (one run per bag).
+    # The stream's run 0 names no run: the bag carries the recording's own identity (one run per
+    # bag).
     assert len(custom["tirebench.run_id"]) == 16 and int(custom["tirebench.run_id"], 16) != 0
 
     custom = custom_data(tmp_path / "other")

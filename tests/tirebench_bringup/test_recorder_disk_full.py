@@ -97,7 +97,8 @@ def test_recording_into_a_full_disk_names_it_and_keeps_what_was_written(
     assert len(steps) > 200 and steps == list(range(steps[0], steps[0] + len(steps)))
     expected = [stream.plant_values(k)["tire_speed"] for k in steps]
     assert plant["tire_speed"].tolist() == expected
-    # The counts are what the recorder received up to the failed write (at least what the bag holds).
+    # The counts are what the recorder received up to the failed write (at least what the bag
+    # holds).
     assert loaded.counts is not None and loaded.counts.topics[
         "/tirebench/plant_state"
     ].received >= len(steps)

@@ -1,4 +1,5 @@
-"""Replay over DDS: recorded bytes out again, paced by log or bench time, driving a controller node."""
+"""Replay over DDS: recorded bytes out again, paced by log or bench time, driving a controller
+node."""
 
 from __future__ import annotations
 

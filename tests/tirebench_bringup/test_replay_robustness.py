@@ -1,4 +1,5 @@
-"""Replay of real-world bags: wall-stamped /diagnostics under --clock sim, SIGINT in every state, bags cut short."""
+"""Replay of real-world bags: wall-stamped /diagnostics under --clock sim, SIGINT in every state,
+bags cut short."""
 
 from __future__ import annotations
 
@@ -31,8 +32,10 @@ def diagnostics_bytes(stamp_ns: int) -> bytes:
 def bag_with_diagnostics(
     path: Path, messages, *, gap_after: int | None = None, gap_s: float = 0.0
 ) -> Path:
-    """The synthetic stream (bench time from 1 s, 1 ms a step) with /diagnostics every 250 steps, stamped
-    with the wall clock (as nodes stamp it); ``gap_after``: a pause of ``gap_s`` bench seconds after that step."""
+    """The synthetic stream (bench time from 1 s, 1 ms a step) with /diagnostics every 250 steps,
+    stamped
+    with the wall clock (as nodes stamp it); ``gap_after``: a pause of ``gap_s`` bench seconds
+    after that step."""
     from tirebench_bringup.bag import BagWriter, RunMetadata
     from tirebench_bringup.bag.run_metadata import RUN_RECORD
 
@@ -70,7 +73,8 @@ def test_sim_clock_places_wall_stamped_diagnostics_by_receive_time(tmp_path, str
     bag = bag_with_diagnostics(tmp_path / "diag", stream_messages(1000))
     raw = read_raw(bag)
     plan = plan_replay(raw, clock="sim")
-    # The bench run lasts 0.999 s; the wall-stamped diagnostics no longer push the end to decades away.
+    # The bench run lasts 0.999 s; the wall-stamped diagnostics no longer push the end to decades
+    # away.
     assert plan.duration == pytest.approx(0.999, abs=1e-9)
     assert any("/diagnostics" in note and "receive time" in note for note in plan.notes)
     diagnostics = [offset for offset, topic, _ in plan.messages if topic == "/diagnostics"]
@@ -99,7 +103,8 @@ def test_sim_replay_with_diagnostics_completes_and_warns_on_a_cut_short_bag(
 ):
     bag = bag_with_diagnostics(tmp_path / "diag", stream_messages(2000))
     process = start_replay(node_launcher, bag, "--clock", "sim", "--rate", "2")
-    # 2 s of bench time at rate 2: about 1 s; the margin covers process start-up on a loaded machine.
+    # 2 s of bench time at rate 2: about 1 s; the margin covers process start-up on a loaded
+    # machine.
     assert process.wait(60) == 0, process.log_text()
     published = float(
         re.search(r"published \d+ messages in ([0-9.]+) s", process.log_text()).group(1)

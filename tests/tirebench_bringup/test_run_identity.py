@@ -1,4 +1,5 @@
-"""One bench per domain (issue 13): run identity, a second command source, nodes that die with their launcher."""
+"""One bench per domain (issue 13): run identity, a second command source, nodes that die with
+their launcher."""
 
 from __future__ import annotations
 
@@ -67,7 +68,8 @@ def launch_process(node_launcher, tmp_path: Path, name: str, *args: str, env=Non
 
 
 def kill_launcher_and_check_nodes(graph, launch, nodes: set[str], children: bool = False) -> None:
-    """SIGKILL the launcher mid-run; within 2 s every process it started (and their children) is gone."""
+    """SIGKILL the launcher mid-run; within 2 s every process it started (and their children) is
+    gone."""
     from tirebench_msgs.msg import PlantState
     from tirebench_plant import topics
 
@@ -176,5 +178,6 @@ def test_second_command_sources_change_nothing_and_make_the_run_invalid(
         assert state.applied_voltage in (report.voltage, 24.0), (k, state.applied_voltage)
         rogue_won += state.applied_voltage == 24.0 != report.voltage
     print(
-        f"the echoing rogue's answer was applied on {rogue_won} of {len(run.controller_states)} steps"
+        f"the echoing rogue's answer was applied on {rogue_won} of {len(run.controller_states)} "
+        "steps"
     )

@@ -264,7 +264,8 @@ def test_an_invalid_run_says_so_everywhere(
 def test_a_device_that_stops_answering_ends_the_run_within_two_seconds(
     graph, node_launcher, short_maneuver_file, tmp_path, ros_env
 ):
-    """The driver against `tirebench device-sim` (host-paced); the simulator is frozen (SIGSTOP) mid-run."""
+    """The driver against `tirebench device-sim` (host-paced); the simulator is frozen (SIGSTOP)
+    mid-run."""
     link = tmp_path / "device"
     tirebench_exe = str(find_executable("tirebench_bringup", "tirebench"))
     simulator = node_launcher.run_command(

@@ -1,4 +1,5 @@
-"""The run verdict's policy (tirebench_bringup.verdict), without ROS: rules, shares, records, first steps."""
+"""The run verdict's policy (tirebench_bringup.verdict), without ROS: rules, shares, records, first
+steps."""
 
 from __future__ import annotations
 

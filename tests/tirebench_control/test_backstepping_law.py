@@ -243,7 +243,8 @@ def test_saturation_is_reported_and_clipped(
 def test_roller_speed_feedback_reference_solves_the_shifted_demand(
     bench: BenchParameters, bench_map: FrictionModel, references: dict
 ) -> None:
-    """s_ref is the stable-branch root of μ̂_ss(s, ω2d) = μ_d + k_ω·I2·ω̃2/(F_n·R2); k_ω = 0 gives s_d."""
+    """s_ref is the stable-branch root of μ̂_ss(s, ω2d) = μ_d + k_ω·I2·ω̃2/(F_n·R2); k_ω = 0 gives
+    s_d."""
     point = reference_point(references["constant"], 100)
     w2 = point.roller_speed + 0.4
     w1 = (bench.roller_radius * w2 - point.slip_velocity) / bench.tire_radius

@@ -161,7 +161,8 @@ def test_zero_order_hold_floor_scales_with_the_period_squared(
 def test_dynamic_friction_slip_decay_matches_quasi_static_estimate(
     runs: dict, bench: BenchParameters
 ) -> None:
-    """lugre_distributed plant, kick of s by +0.02 m/s at 8 m/s: s̃ decays at f/(1 + c3·σ1·∂μ̂/∂s/σ0)."""
+    """lugre_distributed plant, kick of s by +0.02 m/s at 8 m/s: s̃ decays at f/(1 +
+    c3·σ1·∂μ̂/∂s/σ0)."""
     base, kicked = runs["undisturbed", "constant"], runs["kicked", "constant"]
     difference = kicked.slip_velocity_error - base.slip_velocity_error
     after = kicked.time - KICK_TIME
@@ -188,7 +189,8 @@ def _fitted_decay_rate(time: np.ndarray, error: np.ndarray, start: float, stop: 
 
 
 def test_roller_speed_feedback_shortens_settling(runs: dict, bench: BenchParameters) -> None:
-    """Constant 8 m/s from Δv(0) = 0.2 m/s: ω̃2 decays at ≈ k_ω + ℓ' + (F_n·R2/I2)·∂μ̂/∂ω2 (MODEL.md §5)."""
+    """Constant 8 m/s from Δv(0) = 0.2 m/s: ω̃2 decays at ≈ k_ω + ℓ' + (F_n·R2/I2)·∂μ̂/∂ω2
+    (MODEL.md §5)."""
     thesis, fed_back = runs["k_omega_0", "constant"], runs["k_omega", "constant"]
     mu_hat = controller_map("bench", "plant")
     s_d = float(thesis.reference["slip_velocity"][0])

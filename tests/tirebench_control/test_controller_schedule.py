@@ -1,4 +1,5 @@
-"""The closed loop's controller schedule: a gain change from step k on, as the node applies it (issue 14)."""
+"""The closed loop's controller schedule: a gain change from step k on, as the node applies it
+(issue 14)."""
 
 from __future__ import annotations
 

@@ -116,7 +116,8 @@ def test_slip_kick_decays_at_the_designed_rate(runs: dict, bench: BenchParameter
     fitted = _decay_window_rate(after, slip, k0, KICK_SLIP)
     assert fitted >= 0.8 * F  # observed 77.5 1/s
     assert current[k0] == pytest.approx(0.45, abs=0.02)  # the friction jump's share (docstring)
-    # μ̂ follows μ through the kick: the midpoint update cannot see the jump inside the period (1e-3).
+    # μ̂ follows μ through the kick: the midpoint update cannot see the jump inside the period
+    # (1e-3).
     assert (
         np.max(np.abs(runs["kicked"].friction_coefficient - runs["kicked"].estimated_friction))
         < 2e-3
@@ -173,7 +174,8 @@ def test_ramp_slip_error_is_five_times_smaller_and_settles(runs: dict) -> None:
 
 
 def test_injection_converges_for_every_gain_with_sigma0_error(runs: dict) -> None:
-    """Plant σ0 × 1.2: L_o ∈ {0, 1, 10, 100} neither diverge nor clip, and more gain leaves less s̃."""
+    """Plant σ0 × 1.2: L_o ∈ {0, 1, 10, 100} neither diverge nor clip, and more gain leaves less
+    s̃."""
     peaks = []
     for gain in INJECTION_GAINS:
         result = runs[f"injection_{gain:g}"]
@@ -238,7 +240,8 @@ def _upwind_matrix(beta: float, c: float, n: int) -> np.ndarray:
 def test_distributed_update_is_the_exact_held_input_solution(
     bench: BenchParameters, slip: float
 ) -> None:
-    """One period with s, ω1 and the forcing held equals expm of the upwind scheme (scipy), also at s = 0."""
+    """One period with s, ω1 and the forcing held equals expm of the upwind scheme (scipy), also at
+    s = 0."""
     model = friction_variant("bench", (("cell_count", 20),))
     observer = FrictionStateObserver(bench, model, ObserverSettings("model"))
     rng = np.random.default_rng(3)
@@ -318,7 +321,8 @@ def _law(controller: BacksteppingController, x: Measurement, ref, z_hat, innovat
 def test_lyapunov_identity_with_the_observer_along_the_flow(
     bench: BenchParameters, trajectories: dict, observer_friction, mismatch: float, kind: str
 ) -> None:
-    """dW/dt = −γ2·f·s̃² − β·z̃² − ε·(γ2·c3·s̃ + ψ·z̃), ε = μ − μ̂; ε = 0 when ẑ = z (docs/observer.md)."""
+    """dW/dt = −γ2·f·s̃² − β·z̃² − ε·(γ2·c3·s̃ + ψ·z̃), ε = μ − μ̂; ε = 0 when ẑ = z
+    (docs/observer.md)."""
     model = friction_variant("bench", observer_friction)
     gains = BacksteppingGains(slip_gain=40.0, lyapunov_weight=2.0)
     controller = BacksteppingController(
@@ -392,7 +396,8 @@ def test_lyapunov_identity_with_the_observer_along_the_flow(
 
 
 def test_injection_speeds_up_the_lumped_error_as_designed(bench: BenchParameters) -> None:
-    """Lumped rolling: de/dt = −[a + L_o·(σ0 − σ1·a)²/σ0²]·e for every L_o (continuous-time limit, T → 0)."""
+    """Lumped rolling: de/dt = −[a + L_o·(σ0 − σ1·a)²/σ0²]·e for every L_o (continuous-time limit,
+    T → 0)."""
     model = friction_variant("bench", (("model", "lugre_lumped_rolling"),))
     lugre = model.parameters
     s, w1 = -0.3, 60.0

@@ -23,7 +23,8 @@ from tirebench_plant.parameters import BenchParameters
         (
             "slip_gain",
             0.0,
-            r"'slip_gain' \(f\) = 0.0 is outside its allowed range: a finite number in \(0, inf\) 1/s",
+            r"'slip_gain' \(f\) = 0.0 is outside its allowed range: a finite number in \(0, inf\) "
+            r"1/s",
         ),
         ("current_gain", -5.0, r"'current_gain' \(β\)"),
         ("lyapunov_weight", math.nan, r"'lyapunov_weight' \(γ2\) = nan"),

@@ -133,7 +133,8 @@ def test_settling_time_of_an_oscillation_and_edge_cases() -> None:
 def test_energy_balance_agrees_with_the_plant_integrator(
     bench: BenchParameters, bench_map: FrictionModel, references: dict
 ) -> None:
-    """The §6 balance from the samples vs the plant's own RK4 quadrature (lugre_distributed, sinusoid).
+    """The §6 balance from the samples vs the plant's own RK4 quadrature (lugre_distributed,
+    sinusoid).
 
     The motor-model source (K_m − K_f)·i·ω1 is the energy `bench` creates
     (K_f ≠ K_m): on this run it is ≈ 3.4× the electrical input.

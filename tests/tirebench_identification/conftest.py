@@ -1,4 +1,5 @@
-"""Simulated bench runs shared by the identification tests (session scope: they are the expensive part).
+"""Simulated bench runs shared by the identification tests (session scope: they are the expensive
+part).
 
 The "true" benches differ from the nominal `bench` set the nodes (and the
 bags' run metadata) know: the fits must find the truth, not read it back.
@@ -20,7 +21,8 @@ from tirebench_identification.simulated_study import TRUE_BENCH, TRUE_FRICTION
 from tirebench_plant.parameters import load_friction_preset, load_parameter_set
 from tirebench_trajectory.maneuver_presets import maneuver_from_mapping
 
-#: The friction the simulated bench really has (cdw1999 with other σ0, σ1, μ_c, μ_s; v_s, α, σ2 as nominal)
+# : The friction the simulated bench really has (cdw1999 with other σ0, σ1, μ_c, μ_s; v_s, α, σ2 as
+# nominal)
 #: and its true motor and roller: those of the shipped simulated study.
 TRUE_DISTRIBUTED = TRUE_FRICTION
 
@@ -43,7 +45,8 @@ def procedures():
 
 @pytest.fixture(scope="session")
 def oscillation():
-    """One period of the shipped slip oscillation (-0.09 ... +0.04), 5.2 s: a run with hysteresis."""
+    """One period of the shipped slip oscillation (-0.09 ... +0.04), 5.2 s: a run with
+    hysteresis."""
     return maneuver_from_mapping(
         {
             "duration": 5.2,

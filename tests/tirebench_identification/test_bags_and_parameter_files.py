@@ -42,7 +42,8 @@ def test_a_run_survives_the_bag_unchanged(steps_bag, distributed_runs, nominal):
 
 
 def test_the_bag_is_a_standard_rosbag2_bag(steps_bag, distributed_runs):
-    """An independent reader (rosbags) decodes the same samples, and the applied voltage is the previous interval's."""
+    """An independent reader (rosbags) decodes the same samples, and the applied voltage is the
+    previous interval's."""
     from rosbags.highlevel import AnyReader
 
     with AnyReader([steps_bag]) as reader:
@@ -78,7 +79,8 @@ def test_a_bag_with_missing_steps_is_refused(distributed_runs, tmp_path):
         },
     )
     path = write_run_bag(gappy, tmp_path / "gappy")
-    # write_run_bag numbers the steps 0..n-1; re-number them with a gap by rewriting through the raw reader.
+    # write_run_bag numbers the steps 0..n-1; re-number them with a gap by rewriting through the raw
+    # reader.
     from tirebench_bringup.bag import BagWriter, read_raw
 
     raw = read_raw(path)
@@ -130,7 +132,8 @@ def test_fitted_file_loads_with_the_plant_library(fitted_file):
 
 
 def test_fitted_file_is_a_complete_set_for_the_nodes(fitted_file):
-    """node_parameters semantics: a params file with a `name` is the whole bench, as the plant and controller read it."""
+    """node_parameters semantics: a params file with a `name` is the whole bench, as the plant and
+    controller read it."""
     import rclpy
     from rclpy.node import Node
 

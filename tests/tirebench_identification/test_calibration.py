@@ -1,4 +1,5 @@
-"""Bench calibration from the open-loop procedures: the fits recover the true bench (MODEL.md §1–§2).
+"""Bench calibration from the open-loop procedures: the fits recover the true bench (MODEL.md
+§1–§2).
 
 Tolerances: noise-free runs 0.1 % on every parameter the procedure excites (the
 coast-down's interval-mean equation is exact to the trapezoid rule); through the

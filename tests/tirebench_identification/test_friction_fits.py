@@ -130,7 +130,8 @@ def test_lumped_models_are_recovered(model, lumped_runs, nominal, true_values):
 
 
 def _curve_error(fit, truth, bench, speed):
-    """Largest |μ_fit − μ_true| of the quasi-static curves over the fitted points' λ range at ``speed``."""
+    """Largest |μ_fit − μ_true| of the quasi-static curves over the fitted points' λ range at
+    ``speed``."""
     lam = np.linspace(float(fit.points.slip_ratio.min()), 0.0, 19)
     slip = np.where(lam < 0.0, lam * speed / (1.0 + lam), lam * speed)
     w2 = np.full(lam.size, speed / bench.roller_radius)
@@ -140,8 +141,10 @@ def _curve_error(fit, truth, bench, speed):
 
 @pytest.mark.parametrize("preset", ["burckhardt_dry_asphalt", "magic_formula_dry"])
 def test_static_maps_are_recovered_as_curves(preset, static_map_runs, nominal):
-    """The maps' four parameters are strongly correlated over the reachable slips (the current limit caps
-    |μ| near 0.45: |λ| ≲ 0.03 on these dry-road maps), so what noise-free data must recover is the curve."""
+    """The maps' four parameters are strongly correlated over the reachable slips (the current
+    limit caps
+    |μ| near 0.45: |λ| ≲ 0.03 on these dry-road maps), so what noise-free data must recover is the
+    curve."""
     truth = load_friction_preset(preset)
     start = load_friction_preset(
         preset,
@@ -158,7 +161,8 @@ def test_static_maps_are_recovered_as_curves(preset, static_map_runs, nominal):
 
 
 def test_static_map_uncertainty_covers_the_truth(static_map_runs, nominal):
-    """Burckhardt's C3 (the fall beyond the peak) is out of reach: with it free the fit puts it on its
+    """Burckhardt's C3 (the fall beyond the peak) is out of reach: with it free the fit puts it on
+    its
     bound and says so; with it held, the others' uncertainties cover the truth."""
     truth = load_friction_preset("burckhardt_dry_asphalt")
     observations = [
@@ -175,7 +179,8 @@ def test_static_map_uncertainty_covers_the_truth(static_map_runs, nominal):
     fit = fit_static(observations, nominal, start, free=["c1", "c2", "c4"])
     parameterization = Parameterization.create(truth, "static", ["c1", "c2", "c4"])
     error = np.array([e.value for e in fit.estimates]) - true_vector(parameterization, truth)
-    # The truth's Mahalanobis distance from the estimate: χ² with 3 degrees of freedom, p = 0.001 at 16.3.
+    # The truth's Mahalanobis distance from the estimate: χ² with 3 degrees of freedom, p = 0.001 at
+    # 16.3.
     assert float(error @ np.linalg.inv(fit.solution.covariance) @ error) < 16.3
     assert _curve_error(fit, truth, nominal, 8.0) < 0.01
     assert not fit.diagnostics.structured, fit.diagnostics.describe()

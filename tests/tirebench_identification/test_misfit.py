@@ -2,7 +2,8 @@
 
 Data: the true distributed-LuGre bench through fine sensors (65536-count encoders, torque-sensor μ).
 Even the right model leaves some structure at the 3·10⁻⁴ level there (the slip noise through the
-model, errors-in-variables), so the comparisons are of sizes, not of a bare pass/fail of one p-value.
+model, errors-in-variables), so the comparisons are of sizes, not of a bare pass/fail of one
+p-value.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The test-procedure presets: loadable, described, feasible; the calibration profiles and configurations."""
+"""The test-procedure presets: loadable, described, feasible; the calibration profiles and
+configurations."""
 
 from __future__ import annotations
 
@@ -40,7 +41,8 @@ def test_identification_procedures_say_what_they_need_and_how_long_they_run(proc
     "name", ["sweep_traction_from_4", "slip_plateaus_from_8", "slip_steps_and_reversals"]
 )
 def test_identification_procedures_are_feasible_on_bench(name, procedures, nominal):
-    """The trajectory node refuses an infeasible maneuver at start: every preset must pass its check."""
+    """The trajectory node refuses an infeasible maneuver at start: every preset must pass its
+    check."""
     report = check_feasibility(procedures[name].trajectory(nominal))
     assert report.feasible, report.format()
 
@@ -81,7 +83,8 @@ def test_bad_calibration_files_name_the_problem(tmp_path):
     with pytest.raises(ProcedureError, match="configuration must be one of"):
         calibration_procedures(path)
     path.write_text(
-        "procedures:\n  x:\n    configuration: contact\n    duration: 1\n    voltage: {times: [0.5, 0.2], "
+        "procedures:\n  x:\n    configuration: contact\n    duration: 1\n    voltage: {times: "
+        "[0.5, 0.2], "
         "values: [1.0, 2.0]}\n",
         encoding="utf-8",
     )

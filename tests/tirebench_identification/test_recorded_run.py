@@ -1,5 +1,6 @@
 """The whole chain over ROS: plant, trajectory, controller and recorder nodes run an identification
-procedure; the recorder's bag is fitted back (the bench's own friction, the fit started elsewhere)."""
+procedure; the recorder's bag is fitted back (the bench's own friction, the fit started
+elsewhere)."""
 
 from __future__ import annotations
 
@@ -19,7 +20,9 @@ PROCEDURE = """maneuvers:
     description: "test: one slip step and a reversal from 8 m/s. Needs: slip control. Runs 1.2 s."
     duration: 1.2
     initial_speed: 8.0
-    slip_ratio: {type: polyline, times: [0.1, 0.2, 0.6, 0.7], values: [0.0, -0.05, -0.05, 0.02], blend_time: 0.1}
+    slip_ratio:
+      {type: polyline, times: [0.1, 0.2, 0.6, 0.7], values: [0.0, -0.05, -0.05, 0.02],
+       blend_time: 0.1}
 """
 
 

@@ -1,4 +1,5 @@
-"""The friction replay's numerics against independent references: a loop, quadrature, the plant, a stiff ODE solver."""
+"""The friction replay's numerics against independent references: a loop, quadrature, the plant, a
+stiff ODE solver."""
 
 from __future__ import annotations
 
@@ -58,7 +59,8 @@ def test_exponential_moments_match_quadrature(x):
 
 
 def test_distributed_replay_reproduces_the_plant(distributed_runs, distributed_truth):
-    """The plant integrates its state with RK4 sub-steps; the replay only sees the recorded s and ω1."""
+    """The plant integrates its state with RK4 sub-steps; the replay only sees the recorded s and
+    ω1."""
     model = make_friction_model(distributed_truth)
     for run in distributed_runs.values():
         mu = replay_friction(model, run.motion())

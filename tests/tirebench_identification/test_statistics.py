@@ -56,5 +56,6 @@ def test_diagnostics_tell_noise_from_a_missed_trend():
     assert not diagnose([noise[:300], noise[300:]], [lam[:300], lam[300:]]).structured
     trend = noise + 0.02 * np.cos(40.0 * lam)
     report = diagnose([trend[:300], trend[300:]], [lam[:300], lam[300:]])
-    # The trend also lengthens the residuals' autocorrelation time, which widens the bins' errors: p is still tiny.
+    # The trend also lengthens the residuals' autocorrelation time, which widens the bins' errors: p
+    # is still tiny.
     assert report.structured and report.binned.p_value < 1e-5 and "STRUCTURED" in report.describe()

@@ -151,7 +151,8 @@ def _energy_run(params: BenchParameters, voltage, duration: float, integrator: s
 def test_energy_balance_with_a_conservative_motor(
     physical_motor: BenchParameters, case: str
 ) -> None:
-    """K_f = K_m: electrical energy in = Δ(kinetic + magnetic) + losses, to integration tolerance."""
+    """K_f = K_m: electrical energy in = Δ(kinetic + magnetic) + losses, to integration
+    tolerance."""
     voltage = 0.0 if case == "coast_down" else (lambda t: 22.0 * math.sin(2.0 * math.pi * 1.5 * t))
     for integrator, tolerance in (("adaptive", 1e-9), ("fixed_step", 1e-6)):
         result = _energy_run(physical_motor, voltage, 1.0, integrator)

@@ -37,7 +37,8 @@ MODEL_CASES = [
     ("magic_formula_dry", {}),
     ("magic_formula_wet", {}),
 ]
-#: Slips as fractions of the roller surface speed: traction (< 0), small, braking (> 0, up to near lock).
+# : Slips as fractions of the roller surface speed: traction (< 0), small, braking (> 0, up to near
+# lock).
 SLIP_FRACTIONS = [-3.0, -0.5, -0.05, -1e-3, -1e-5, 1e-5, 1e-3, 0.05, 0.4, 0.95]
 
 
@@ -68,7 +69,8 @@ def test_partials_match_finite_differences(
 
         def check(analytic: float, numeric: float, what: str) -> None:
             assert analytic == pytest.approx(numeric, rel=2e-6, abs=2e-7 * (1.0 + abs(numeric))), (
-                f"{model.name} {what} at s = {s:g}, ω2 = {w2:g}: analytic {analytic!r}, finite difference {numeric!r}"
+                f"{model.name} {what} at s = {s:g}, ω2 = {w2:g}: analytic {analytic!r}, finite "
+                f"difference {numeric!r}"
             )
 
         check(float(partials.mu), float(model.steady_map(s, w2)), "μ")
@@ -184,7 +186,8 @@ def test_lugre_maps_equal_their_closed_forms(bench: BenchParameters, preset: str
                 + sigma2 * s
             )
             assert float(uniform.steady_map(s, w2)) == pytest.approx(closed, rel=1e-11)
-            # trapezoidal load: the bristle deflection z(ζ) = (s g/(σ0|s|))(1 − e^{−ζ/Z}) integrated numerically
+            # trapezoidal load: the bristle deflection z(ζ) = (s g/(σ0|s|))(1 − e^{−ζ/Z}) integrated
+            # numerically
             integral = quad(
                 lambda zeta: (1.0 - math.exp(-zeta / big_z)) * load(zeta),
                 0.0,
@@ -313,7 +316,8 @@ def test_peak_search_bounds_and_symmetry(bench: BenchParameters) -> None:
     assert mirrored.slip_velocity == pytest.approx(-traction.slip_velocity, rel=1e-12)
     assert mirrored.friction_coefficient == pytest.approx(-traction.friction_coefficient, rel=1e-12)
     assert braking.friction_coefficient == pytest.approx(0.1, rel=1e-9)  # Magic Formula peak = D
-    # a map with no maximum below lock peaks at the search bound: burckhardt ice with c3 = 0 keeps rising
+    # a map with no maximum below lock peaks at the search bound: burckhardt ice with c3 = 0 keeps
+    # rising
     ice = _model(bench, "burckhardt_ice", {})
     locked = ice.peak(w2, 1)
     assert not locked.is_local_maximum and locked.slip_velocity == pytest.approx(8.0)

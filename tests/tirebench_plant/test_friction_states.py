@@ -143,7 +143,8 @@ def test_lumped_bristle_reaches_g_over_sigma0(bench: BenchParameters) -> None:
 
 
 def test_cold_start_friction_impulse(bench: BenchParameters) -> None:
-    """With z = 0 the bristles respond to s at once: μ(0) = (σ1 + σ2)·s (MODEL.md §4 'cold' start)."""
+    """With z = 0 the bristles respond to s at once: μ(0) = (σ1 + σ2)·s (MODEL.md §4 'cold'
+    start)."""
     model = _model(bench, "lugre_distributed")
     s = -0.25
     mu = model.friction_coefficient(np.zeros(model.state_size), s, 68.7)

@@ -93,7 +93,8 @@ def test_substeps_follow_the_stiffness_and_courant_rules(bench: BenchParameters)
     sim = BenchSimulator(bench)
     point = operating_point(bench, 8.0)
     sim.reset(current=point.current, tire_speed=point.tire_speed, roller_speed=point.roller_speed)
-    # slip damping c3·(σ1 + σ2) ≈ 492 1/s dominates R/L ≈ 476 1/s: h ≤ 0.25/492 s → 2 sub-steps per ms
+    # slip damping c3·(σ1 + σ2) ≈ 492 1/s dominates R/L ≈ 476 1/s: h ≤ 0.25/492 s → 2 sub-steps per
+    # ms
     assert sim.substep_count(1e-3) == 2
     fastest, transport = sim.dynamics.stiffness_rates(point.tire_speed, point.roller_speed)
     c3 = bench.normal_load * (

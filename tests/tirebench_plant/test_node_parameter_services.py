@@ -245,7 +245,8 @@ def test_a_dump_restarts_the_node_identically(running_nodes, tmp_path):
         ), name
 
 
-# The cases (binary, null and the rest are the same reader: test_parameter_file, the CLI tests).
+# The cases (binary, null and the rest are the same reader: test_parameter_file, the CLI
+# tests).
 MALFORMED_CASES = ["not_yaml", "list", "empty"]
 
 

@@ -165,7 +165,8 @@ def test_out_of_range_message_names_value_and_range(tmp_path: Path) -> None:
     path = _write_set(tmp_path, lambda m: m.update(slip_ratio_limit=1.5))
     with pytest.raises(
         ParameterError,
-        match=r"'slip_ratio_limit' \(λ_max\) = 1.5 is outside its allowed range: a number in \(0, 1\)",
+        match=r"'slip_ratio_limit' \(λ_max\) = 1.5 is outside its allowed range: a number in \(0, "
+        r"1\)",
     ):
         load_parameter_set(path)
 

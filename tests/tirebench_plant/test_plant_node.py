@@ -36,7 +36,8 @@ class FakeController:
         return next(s for s in self.states if s.step == step)
 
     def command(self, step: int, voltage: float, **identity):
-        """The answer to the state of ``step``, echoing its run_id and sample_token (or ``identity``)."""
+        """The answer to the state of ``step``, echoing its run_id and sample_token (or
+        ``identity``)."""
         state = self.wait_for_state(step)
         fields = {"run_id": state.run_id, "sample_token": state.sample_token, **identity}
         return self.MotorCommand(step=step, voltage=voltage, **fields)
@@ -200,7 +201,8 @@ def test_a_new_run_starts_with_its_own_identity(plant):
 
 
 def test_a_plant_of_a_launcher_accepts_only_that_runs_reset(node_launcher, graph):
-    """A plant started with a lifeline serves that launcher's run: another run id's reset is refused."""
+    """A plant started with a lifeline serves that launcher's run: another run id's reset is
+    refused."""
     from tirebench_msgs.srv import ResetBench
     from tirebench_plant import topics
 

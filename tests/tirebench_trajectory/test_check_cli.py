@@ -60,5 +60,6 @@ def test_a_binary_params_file_is_a_one_line_error(
     binary.write_bytes(bytes(range(256)) * 8)
     assert main(["ramp", "--params", str(binary)]) == 2
     error = capsys.readouterr().err.strip()
-    # One line naming the file (the wording is the parameter-file reader's once it handles binary input).
+    # One line naming the file (the wording is the parameter-file reader's once it handles binary
+    # input).
     assert error.count("\n") == 0 and str(binary) in error and "Traceback" not in error

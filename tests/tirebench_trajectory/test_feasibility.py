@@ -61,7 +61,8 @@ def test_report_numbers_are_the_worst_samples(bench_trajectories, bench_reports)
 
 
 def test_bench_reports_the_non_conservative_motor(bench, bench_trajectories, bench_reports) -> None:
-    """MODEL.md §4: at 8 m/s ≈ 47 W of shaft power (K_m·i·ω1) from ≈ 5 W of electrical input (V·i)."""
+    """MODEL.md §4: at 8 m/s ≈ 47 W of shaft power (K_m·i·ω1) from ≈ 5 W of electrical input
+    (V·i)."""
     finding = bench_reports["constant"].finding("motor_not_conservative")
     assert finding is not None and finding.severity == "warning"
     p = bench

@@ -30,7 +30,8 @@ def test_shipped_sets(bench_maneuvers, physical_motor_maneuvers) -> None:
 
 
 def test_thesis_maneuvers_are_the_spec_defaults(bench_maneuvers) -> None:
-    """MODEL.md §4: 8 m/s; 4 → 8 m/s at 1 m/s² from 1 s; 6 + 2·sin(2π·0.2·t); 8 → 4 at −1; 10 s each."""
+    """MODEL.md §4: 8 m/s; 4 → 8 m/s at 1 m/s² from 1 s; 6 + 2·sin(2π·0.2·t); 8 → 4 at −1; 10 s
+    each."""
     t = np.array([0.0, 1.0 - 0.1, 3.0, 5.0 + 0.1, 9.0])
     speeds = {
         name: bench_maneuvers[name].profile.evaluate(t).value
@@ -98,12 +99,14 @@ def test_flattened_ros_parameters_equal_the_nested_form(bench) -> None:
         ({"duration": -1.0, "speed": {"type": "constant", "value": 8.0}}, "duration: must be > 0"),
         (
             {"duration": 1000000.0, "speed": {"type": "constant", "value": 8.0}},
-            "duration: 1e\\+06 s is too long: sampled every 1 ms it is 1e\\+09 samples, ≈ 156 GiB of memory; "
+            "duration: 1e\\+06 s is too long: sampled every 1 ms it is 1e\\+09 samples, ≈ 156 GiB "
+            "of memory; "
             "at most 3600 s",
         ),
         (
             {"duration": "1e6", "speed": {"type": "constant", "value": 8.0}},
-            "duration: must be a number, got the text '1e6' \\(YAML reads an exponent without a decimal point as "
+            "duration: must be a number, got the text '1e6' \\(YAML reads an exponent without a "
+            "decimal point as "
             "text: write 1000000.0\\)",
         ),
         (

@@ -1,4 +1,5 @@
-"""The trajectory node over DDS: library values, lookahead, done flag, refusal of infeasible maneuvers."""
+"""The trajectory node over DDS: library values, lookahead, done flag, refusal of infeasible
+maneuvers."""
 
 from __future__ import annotations
 

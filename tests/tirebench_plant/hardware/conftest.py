@@ -13,7 +13,8 @@ from tirebench_bringup.node_process import ExecutableNotFound, NodeProcess, find
 
 @pytest.fixture
 def start_driver(node_launcher) -> Callable[..., NodeProcess]:
-    """``start_driver(link, "name:=value", ...)``: the driver node on ``link``, reaped with the test.
+    """``start_driver(link, "name:=value", ...)``: the driver node on ``link``, reaped with the
+    test.
 
     ``ros2 run tirebench_plant driver_node`` once the package installs the
     executable; until then the module itself (``python -m``), from the same

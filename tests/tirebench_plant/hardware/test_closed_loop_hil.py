@@ -111,7 +111,8 @@ def test_ramp_tracks_closed_loop_through_the_pty(
             assert ok, "\n".join(p.log_text()[-1500:] for p in processes)
 
         states: list[PlantState] = []
-        # Watching only (as the launcher does): best effort, so the driver never waits for this process.
+        # Watching only (as the launcher does): best effort, so the driver never waits for this
+        # process.
         graph.node.create_subscription(
             PlantState,
             NS + topics.PLANT_STATE,
@@ -158,7 +159,8 @@ def test_ramp_tracks_closed_loop_through_the_pty(
     for process in processes:
         assert process.is_running(), process.log_text()[-2000:]
 
-    # The device's truth for steps 0..K: the reset sample is step 0 (host pacing: one sample per step).
+    # The device's truth for steps 0..K: the reset sample is step 0 (host pacing: one sample per
+    # step).
     first = next(
         i
         for i, r in enumerate(records)
@@ -196,7 +198,8 @@ def test_ramp_tracks_closed_loop_through_the_pty(
         float(np.max(np.abs(ideal_roller_error))),
     )
     print(
-        f"HIL slip error RMS {hil_rms * 1e3:.2f} mm/s (ideal {ideal_rms * 1e3:.2f}, sigma_s {sigma_s * 1e3:.2f}); "
+        f"HIL slip error RMS {hil_rms * 1e3:.2f} mm/s (ideal {ideal_rms * 1e3:.2f}, sigma_s "
+        f"{sigma_s * 1e3:.2f}); "
         f"roller error peak {hil_peak:.4f} rad/s (ideal {ideal_peak:.4f})"
     )
     assert abs(hil_rms - ideal_rms) <= 0.2 * ideal_rms + sigma_s

@@ -1,4 +1,5 @@
-"""The device simulator behind a pseudo-terminal: link path, pacing, unplug/replug, watchdog, CLI."""
+"""The device simulator behind a pseudo-terminal: link path, pacing, unplug/replug, watchdog,
+CLI."""
 
 from __future__ import annotations
 

@@ -241,7 +241,8 @@ def test_corrupted_input_is_rejected_counted_and_never_applied(
     bench, start_driver, graph, tmp_path: Path
 ) -> None:
     link = tmp_path / "device"
-    # Clean until the run is set up (a damaged reset ACK would only cost a retry), then 20 % damaged.
+    # Clean until the run is set up (a damaged reset ACK would only cost a retry), then 20 %
+    # damaged.
     outbound = RecordingCorruption(seed=21)
     inbound = FrameCorruption(seed=22)
     simulator = DeviceSimulator(

@@ -185,7 +185,8 @@ def test_garbage_without_delimiters_is_dropped_without_growing_the_buffer() -> N
 
 
 def test_random_damage_is_always_rejected_and_intact_frames_always_pass() -> None:
-    # The fault injector's four kinds over 3000 frames: the receiver accepts exactly the intact ones.
+    # The fault injector's four kinds over 3000 frames: the receiver accepts exactly the intact
+    # ones.
     corruption = FrameCorruption(flip=0.2, truncate=0.15, garbage=0.15, wrong_version=0.1, seed=4)
     corrupt = StreamCorruptor(corruption)
     decoder = P.FrameDecoder(accept=P.Direction.DEVICE_TO_HOST)

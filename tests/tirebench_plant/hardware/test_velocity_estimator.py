@@ -1,4 +1,5 @@
-"""Counts → speeds: noise gains against Monte Carlo, tracking, wrap-around, and the documented slip resolution."""
+"""Counts → speeds: noise gains against Monte Carlo, tracking, wrap-around, and the documented slip
+resolution."""
 
 from __future__ import annotations
 
@@ -67,7 +68,8 @@ def test_kalman_gain_is_the_riccati_solution_of_the_constant_acceleration_model(
     ids=["kalman", "difference"],
 )
 def test_noise_gain_matches_monte_carlo_on_white_angle_noise(make) -> None:
-    # Large N: the counts are a still shaft plus white noise of σ = 50 counts, quantised to integers.
+    # Large N: the counts are a still shaft plus white noise of σ = 50 counts, quantised to
+    # integers.
     estimator = make()
     rng = np.random.default_rng(5)
     sigma_counts = 50.0
@@ -139,7 +141,8 @@ def _steady_slip_errors(
     samples: int = 2000,
     settle: int = 400,
 ) -> tuple[np.ndarray, float]:
-    """Slip-estimate errors at a steady cruise ``speed`` (slip 0.2 m/s, traction), quantised by the encoder model."""
+    """Slip-estimate errors at a steady cruise ``speed`` (slip 0.2 m/s, traction), quantised by the
+    encoder model."""
     r1, r2 = bench.tire_radius, bench.roller_radius
     roller_speed, tire_speed = speed / r2, (speed + 0.2) / r1
     encoder = EncoderModel(n, angle_noise)
@@ -191,7 +194,8 @@ def test_slip_noise_around_eight_metres_per_second_matches_a_quantised_simulatio
 def test_encoder_noise_of_a_third_of_a_count_makes_the_prediction_hold_at_every_speed(
     bench,
 ) -> None:
-    # 8.3 m/s: the roller advances by almost exactly 15 counts per sample, the worst case without dither.
+    # 8.3 m/s: the roller advances by almost exactly 15 counts per sample, the worst case without
+    # dither.
     rng = np.random.default_rng(7)
     errors, predicted = _steady_slip_errors(bench, 8.3, 4096, rng)
     assert np.sqrt(np.mean(errors**2)) > 2.0 * predicted
