@@ -15,7 +15,8 @@ step of the backstepping law with each friction-state observer of MODEL.md
 §5.1 (issue 19: distributed N = 50 and lumped with rolling, model copy and
 output injection; goal: under 10 % of the period).
 
-Run: PYTHONPATH=tirebench_plant:tirebench_trajectory:tirebench_control python bench/bench_controller.py [--quick]
+Run: PYTHONPATH=tirebench_plant:tirebench_trajectory:tirebench_control python
+bench/bench_controller.py [--quick]
 """
 
 from __future__ import annotations
@@ -153,7 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     report = {
         "benchmark": "tirebench_control controller step",
         "parameter_set": params.name,
-        "motor_note": "bench keeps K_f != K_m (non-conservative motor model); irrelevant to compute time",
+        "motor_note": "bench keeps K_f != K_m (non-conservative motor model); irrelevant to "
+        "compute time",
         "inputs": f"{len(measurements)} recorded samples of {source}",
         "control_period_s": PERIOD,
         "goal_percent_of_period": 100.0 * GOAL_FRACTION,

@@ -1,4 +1,5 @@
-"""Benchmark of the hardware protocol, driver logic and device model (issue 8): prints one JSON document.
+"""Benchmark of the hardware protocol, driver logic and device model (issue 8): prints one JSON
+document.
 
 At the bench's 1 kHz the host must, every millisecond, decode one STATE
 frame, run the driver's per-sample work (four encoder filters, calibration,

@@ -23,7 +23,8 @@ noisy machine:
   and command round trip (p50/p99, from the plant's /diagnostics), share of
   late commands and of timed-out steps.
 
-Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3] [--identity-pairs 2]
+Usage:  python bench/bench_lockstep.py [--maneuver constant] [--pingpong-seconds 3]
+[--identity-pairs 2]
 """
 
 from __future__ import annotations

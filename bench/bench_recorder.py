@@ -59,7 +59,8 @@ def _qos():
 
 
 def publisher(rate: float, duration: float, subscribers: int) -> int:
-    """Publish ``rate`` msg/s for ``duration`` s once ``subscribers`` match every topic; print JSON."""
+    """Publish ``rate`` msg/s for ``duration`` s once ``subscribers`` match every topic; print
+    JSON."""
     import rclpy
     from rclpy.duration import Duration
     from rclpy.node import Node
@@ -326,7 +327,8 @@ def main() -> int:
                 "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
                 "duration_per_rate_s": duration,
                 "publisher_qos": "RELIABLE, KEEP_LAST 100 (a lagging subscriber loses samples)",
-                "method": "per rate: publisher + recorder, then publisher + plain rclpy loop (same stream)",
+                "method": "per rate: publisher + recorder, then publisher + plain rclpy loop (same "
+                "stream)",
                 "results": results,
                 "recorder_highest_lossless_rate": highest("recorder"),
                 "plain_loop_highest_lossless_rate": highest("plain_rclpy_loop"),
