@@ -79,7 +79,8 @@ def message_index_ranges(data: bytes) -> list[tuple[int, int]]:
 
 
 def truncation_offsets(size: int, count: int, rng: random.Random) -> list[int]:
-    """``count`` cut offsets: every one of the first bytes (magic, header), then spread over the file."""
+    """``count`` cut offsets: every one of the first bytes (magic, header), then spread over the
+    file."""
     head = list(range(0, min(24, size)))
     spread = sorted(rng.sample(range(24, size), min(max(count - len(head), 0), size - 24)))
     return sorted(set(head + spread))[: max(count, 50)]
@@ -115,7 +116,8 @@ GARBAGE_METADATA = {
         b"  duration: {nanoseconds: 0}\n  starting_time: {nanoseconds_since_epoch: 0}\n"
         b"  message_count: 0\n  relative_file_paths: [[1, 2], {a: b}]\n"
     ),
-    "custom_data_garbage": None,  # the real document with custom_data that does not parse (built below)
+    # The real document with custom_data that does not parse (built below).
+    "custom_data_garbage": None,
 }
 
 
@@ -241,7 +243,8 @@ def _covered_equal(values, reference, warned: bool) -> bool:
 
 
 def compare_with_intact(bag, intact) -> str | None:
-    """Every message of ``bag`` equals the intact bag's message with the same topic and log time, on every
+    """Every message of ``bag`` equals the intact bag's message with the same topic and log time,
+    on every
     field; returns the first difference (None: none)."""
     import numpy as np
 
