@@ -195,7 +195,7 @@ def row_of(case: Case, variant: Variant, result: ClosedLoopResult) -> Row:
 
 def run_rows(pairs: Sequence[tuple[Case, Variant]], workers: int = 2) -> list[Row]:
     results = execute_all([spec_of(c, v) for c, v in pairs], workers=workers)
-    return [row_of(c, v, r) for (c, v), r in zip(pairs, results)]
+    return [row_of(c, v, r) for (c, v), r in zip(pairs, results, strict=True)]
 
 
 def all_pairs() -> list[tuple[Case, Variant]]:

@@ -95,7 +95,9 @@ class SensedController:
             assert self._last is not None
             dt = true.time - self._last.time
             last = (self._last.tire_speed, self._last.roller_speed)
-            self._angles = [a + 0.5 * dt * (w0 + w) for a, w0, w in zip(self._angles, last, speeds)]
+            self._angles = [
+                a + 0.5 * dt * (w0 + w) for a, w0, w in zip(self._angles, last, speeds, strict=True)
+            ]
         self._last = true
         measured = []
         for angle, speed, encoder, estimator in zip(
@@ -103,6 +105,7 @@ class SensedController:
             speeds,
             (self.sensors.tire_encoder, self.sensors.roller_encoder),
             self._estimators,
+            strict=True,
         ):
             count = encoder.count(angle, self._rng)
             if not estimator.initialised:

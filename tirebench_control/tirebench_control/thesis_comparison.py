@@ -310,7 +310,7 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
             ),
             ("W = ½γ2·s̃² + ½z̃² [A²]", [(s["lyapunov"], "W")]),
         ]
-        for axis, (title, curves) in zip(ax.ravel(), panels):
+        for axis, (title, curves) in zip(ax.ravel(), panels, strict=True):
             if title is None:
                 lam = np.linspace(-0.3, 0.3, 400)
                 speed = float(np.median(s["roller_surface_speed"]))
@@ -360,7 +360,9 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
             ax[1].plot(rr.time, rr.slip_velocity_error, style, lw=1.0, label=label)
             ax[2].plot(rr.time, rr.voltage_command, style, lw=1.0, label=label)
         for axis, title in zip(
-            ax, ("ω̃2 [rad/s]", "s̃ [m/s] (relative to each run's own s_d)", "V commanded [V]")
+            ax,
+            ("ω̃2 [rad/s]", "s̃ [m/s] (relative to each run's own s_d)", "V commanded [V]"),
+            strict=True,
         ):
             axis.set_title(title, fontsize=9)
             axis.grid(alpha=0.3)
@@ -468,7 +470,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     specs = experiment_specs(args.quick)
     keys = list(specs)
-    results = dict(zip(keys, execute_all([specs[k] for k in keys], workers=args.workers)))
+    results = dict(
+        zip(keys, execute_all([specs[k] for k in keys], workers=args.workers), strict=True)
+    )
     params = parameter_set("bench")
     print(
         f"Parameter set '{params.name}': K_f = {params.back_emf_constant:g} V·s/rad ≠ K_m = "

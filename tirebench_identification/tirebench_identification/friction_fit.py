@@ -276,7 +276,10 @@ def fit_static(
 
     def model_points(model: FrictionModel) -> FloatArray:
         return points.model_points(
-            [o.observe_series(steady_friction(model, m)) for o, m in zip(observations, motions)]
+            [
+                o.observe_series(steady_friction(model, m))
+                for o, m in zip(observations, motions, strict=True)
+            ]
         )
 
     def residual(x: FloatArray) -> FloatArray:
@@ -350,14 +353,15 @@ def fit_dynamic(
 
     def errors(model: FrictionModel) -> list[FloatArray]:
         return [
-            o.observe(replay_friction(model, m)) - o.values for o, m in zip(observations, motions)
+            o.observe(replay_friction(model, m)) - o.values
+            for o, m in zip(observations, motions, strict=True)
         ]
 
     def residual(x: FloatArray) -> FloatArray:
         model = _model(bench, parameterization, x)
         if model is None:
             return penalty
-        return np.concatenate([e / s for e, s in zip(errors(model), scales)])
+        return np.concatenate([e / s for e, s in zip(errors(model), scales, strict=True)])
 
     solution = fit_least_squares(
         residual, parameterization.start(), *parameterization.bounds(), segments=sizes
@@ -369,7 +373,7 @@ def fit_dynamic(
     notes = _fit_notes(parameterization, bench)
     notes.append(
         "noise levels of the runs (μ RMS): "
-        + ", ".join(f"{o.run.name} {s:.2g}" for o, s in zip(observations, scales))
+        + ", ".join(f"{o.run.name} {s:.2g}" for o, s in zip(observations, scales, strict=True))
     )
     return FrictionFit(
         model=start.model,

@@ -183,7 +183,7 @@ def _forcing_weights(end_exponent: FloatArray, rate_change: FloatArray) -> tuple
 
     return tuple(
         integral(basis) + rate_change * integral(corrected)
-        for basis, corrected in zip(_HERMITE, _HERMITE_RATE_CORRECTION)
+        for basis, corrected in zip(_HERMITE, _HERMITE_RATE_CORRECTION, strict=True)
     )
 
 

@@ -220,7 +220,7 @@ class Parameterization:
             ParameterError: the values are outside the physical ranges.
         """
         values = _family_values(self.base)
-        for name, value in zip(self.free, x):
+        for name, value in zip(self.free, x, strict=True):
             values[name] = float(value)
         family = self.base.values
         if isinstance(family, LuGreParameters):
@@ -241,7 +241,7 @@ class Parameterization:
         if not isinstance(self.base.values, LuGreParameters) or STATIC_EXCESS not in self.free:
             return []
         values = _family_values(self.base)
-        for name, value in zip(self.free, x):
+        for name, value in zip(self.free, x, strict=True):
             values[name] = float(value)
         gradient = np.zeros(len(self.free))
         gradient[self.free.index(STATIC_EXCESS)] = 1.0

@@ -91,7 +91,7 @@ def plot_time_series(
     )
     for axis in (top, bottom):
         edges = np.flatnonzero(np.diff(np.r_[0, dynamic.astype(int), 0]))
-        for start, end in zip(edges[::2], edges[1::2]):
+        for start, end in zip(edges[::2], edges[1::2], strict=True):
             axis.axvspan(times[start], times[min(end, times.size) - 1], color="0.9", lw=0)
     top.plot(times, observed, "k.", ms=2, label="observed")
     for name, values in predictions.items():
@@ -119,7 +119,7 @@ def plot_residuals_vs_slip(
     fig, axes = plt.subplots(
         len(names), 1, figsize=(7.5, 1.8 * len(names) + 1), sharex=True, squeeze=False
     )
-    for axis, name in zip(axes[:, 0], names):
+    for axis, name in zip(axes[:, 0], names, strict=True):
         axis.plot(slip_ratio[name], residuals[name], ".", ms=2)
         axis.axhline(0.0, color="k", lw=0.8)
         axis.set_ylabel(name, fontsize=8)

@@ -105,7 +105,7 @@ class QuasiStaticPoints:
             out[k] = float(
                 sum(
                     w * series[members].mean()
-                    for w, members in zip(point.weights, point.directions)
+                    for w, members in zip(point.weights, point.directions, strict=True)
                 )
             )
         return out
@@ -192,12 +192,14 @@ def quasi_static_points(
             means = [float(observation.series_values[m].mean()) for m in present]
             variances = [sigma * sigma * tau / m.size for m in present]
             points.append(_Point(index, tuple(present), tuple(weights)))
-            columns["lam"].append(float(sum(w * lam[m].mean() for w, m in zip(weights, present))))
+            columns["lam"].append(
+                float(sum(w * lam[m].mean() for w, m in zip(weights, present, strict=True)))
+            )
             columns["s"].append(
                 float(
                     sum(
                         w * observation.series_slip_velocity[m].mean()
-                        for w, m in zip(weights, present)
+                        for w, m in zip(weights, present, strict=True)
                     )
                 )
             )
@@ -205,12 +207,14 @@ def quasi_static_points(
                 float(
                     sum(
                         w * observation.series_roller_speed[m].mean()
-                        for w, m in zip(weights, present)
+                        for w, m in zip(weights, present, strict=True)
                     )
                 )
             )
-            columns["mu"].append(float(sum(w * mu for w, mu in zip(weights, means))))
-            columns["var"].append(float(sum(w * w * v for w, v in zip(weights, variances))))
+            columns["mu"].append(float(sum(w * mu for w, mu in zip(weights, means, strict=True))))
+            columns["var"].append(
+                float(sum(w * w * v for w, v in zip(weights, variances, strict=True)))
+            )
             columns["n"].append(sum(m.size for m in present))
             columns["two"].append(len(present) == 2)
             columns["hyst"].append(0.5 * (means[1] - means[0]) if len(present) == 2 else math.nan)

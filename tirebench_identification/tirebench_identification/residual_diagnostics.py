@@ -202,7 +202,9 @@ def diagnose(
     """
     parts = [np.asarray(r, dtype=float) for r in residuals]
     ratios = [np.asarray(x, dtype=float) for x in slip_ratios]
-    if len(parts) != len(ratios) or any(p.shape != x.shape for p, x in zip(parts, ratios)):
+    if len(parts) != len(ratios) or any(
+        p.shape != x.shape for p, x in zip(parts, ratios, strict=True)
+    ):
         raise ValueError("every residual needs its slip ratio (same shapes per segment)")
     pooled = np.concatenate(parts) if parts else np.zeros(0)
     if pooled.size < 4:
@@ -210,7 +212,7 @@ def diagnose(
     tau = integrated_autocorrelation(pooled, [p.size for p in parts])
     binned = binned_means(pooled, np.concatenate(ratios), bins, tau)
     runs, expected, runs_p = runs_test(
-        [p[np.argsort(x, kind="stable")] for p, x in zip(parts, ratios)]
+        [p[np.argsort(x, kind="stable")] for p, x in zip(parts, ratios, strict=True)]
     )
     centred = [p - p.mean() for p in parts if p.size > 2]
     total = sum(float(c @ c) for c in centred)

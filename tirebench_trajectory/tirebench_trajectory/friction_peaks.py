@@ -77,7 +77,9 @@ class PeakCache:
         omega2, sign = np.broadcast_arrays(
             np.asarray(roller_speed, dtype=float), np.asarray(direction, dtype=int)
         )
-        peaks = [self.exact(float(w), int(d)) for w, d in zip(omega2.ravel(), sign.ravel())]
+        peaks = [
+            self.exact(float(w), int(d)) for w, d in zip(omega2.ravel(), sign.ravel(), strict=True)
+        ]
         return PeakValues(
             np.array([p.slip_velocity for p in peaks], dtype=float).reshape(omega2.shape),
             np.array([p.friction_coefficient for p in peaks], dtype=float).reshape(omega2.shape),
@@ -161,7 +163,7 @@ class FrictionPeakTable:
             mu[chosen] = np.interp(w, nodes, table.friction_coefficient)
             right = np.clip(np.searchsorted(nodes, w, side="right"), 1, nodes.size - 1)
             local[chosen] = table.is_local_maximum[right - 1] & table.is_local_maximum[right]
-        for index in zip(*np.nonzero(~on_grid)):
+        for index in zip(*np.nonzero(~on_grid), strict=True):
             peak = self.exact(float(omega2[index]), int(sign[index]))
             slip[index], mu[index], local[index] = (
                 peak.slip_velocity,

@@ -212,7 +212,7 @@ class TrajectoryNode(Node):
                 tightest_margin=margin,
                 done=j == self.step_count - 1,
             )
-            for name, column in zip(REFERENCE_FIELDS, columns):
+            for name, column in zip(REFERENCE_FIELDS, columns, strict=True):
                 setattr(message, name, float(column[j]))
             message.header.stamp = stamp_from_seconds(plant_step * self.period)
             self.publisher.publish(message)

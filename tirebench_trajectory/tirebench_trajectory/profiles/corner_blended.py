@@ -117,11 +117,13 @@ class CornerBlendedProfile(SmoothProfile):
             ([0.0], np.diff(self.knot_values) / np.diff(self.knot_times))
         )
         probes = [self.knot_times - 0.5 * w, self.knot_times + 0.5 * w]
-        for knot_time, before, change in zip(self.knot_times, slopes_before, self.slope_changes):
+        for knot_time, before, change in zip(
+            self.knot_times, slopes_before, self.slope_changes, strict=True
+        ):
             after = before + change
             if before * after < 0.0:
                 target = -before / change
-                u_star = brentq(lambda u: float(smoothstep7(u)) - target, 0.0, 1.0, xtol=1e-15)
+                u_star = brentq(lambda u: float(smoothstep7(u)) - target, 0.0, 1.0, xtol=1e-15)  # noqa: B023 (called in this iteration)
                 probes.append(np.array([knot_time + (u_star - 0.5) * w]))
         values = self.evaluate(np.concatenate(probes)).value
         return float(values.min()), float(values.max())
@@ -129,7 +131,9 @@ class CornerBlendedProfile(SmoothProfile):
     def describe(self) -> str:
         if self.label:
             return self.label
-        knots = ", ".join(f"({t:g} s, {x:g})" for t, x in zip(self.knot_times, self.knot_values))
+        knots = ", ".join(
+            f"({t:g} s, {x:g})" for t, x in zip(self.knot_times, self.knot_values, strict=True)
+        )
         return f"polyline through {knots}, corners blended over {self.blend_time:g} s"
 
 
