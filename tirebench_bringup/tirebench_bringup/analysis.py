@@ -188,7 +188,10 @@ def step_ranges(steps: np.ndarray, limit: int = 8) -> str:
     breaks = np.flatnonzero(np.diff(steps) != 1)
     starts = np.r_[steps[0], steps[breaks + 1]]
     ends = np.r_[steps[breaks], steps[-1]]
-    parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts.tolist(), ends.tolist())]
+    parts = [
+        f"{a}" if a == b else f"{a}-{b}"
+        for a, b in zip(starts.tolist(), ends.tolist(), strict=True)
+    ]
     return ", ".join(parts[:limit]) + (f", ... ({len(parts)} ranges)" if len(parts) > limit else "")
 
 

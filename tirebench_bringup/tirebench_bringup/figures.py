@@ -257,7 +257,7 @@ def draw_figure_set(
     image = np.asarray(canvas.buffer_rgba())
     height, width = image.shape[:2]
     written: dict[str, Path] = {}
-    for panel, axes in zip(PANELS, axes_list):
+    for panel, axes in zip(PANELS, axes_list, strict=True):
         box = axes.get_tightbbox(renderer).padded(6)
         x0, x1 = max(int(box.x0), 0), min(int(np.ceil(box.x1)), width)
         y0, y1 = max(int(height - box.y1), 0), min(int(np.ceil(height - box.y0)), height)

@@ -464,7 +464,7 @@ class NodeParameterFetch:
         elif self.names and self.future.done():
             self.values = {
                 name: parameter_value_to_python(value)
-                for name, value in zip(self.names, self.future.result().values)
+                for name, value in zip(self.names, self.future.result().values, strict=True)
             }
             self.node.destroy_client(self.lister)
             self.node.destroy_client(self.getter)
@@ -683,7 +683,7 @@ class Recorder:
             return
         values = {
             name: parameter_value_to_python(value)
-            for name, value in zip(self._fetch_names, answer.values)
+            for name, value in zip(self._fetch_names, answer.values, strict=True)
         }
         self._fetch_state = "done"
         self._note_controller(target, values)
@@ -790,7 +790,7 @@ class Recorder:
         def read(data: bytes) -> None:
             values = reader.read(data)
             if values is not None:
-                feed(SimpleNamespace(**dict(zip(fields, values))))
+                feed(SimpleNamespace(**dict(zip(fields, values, strict=True))))
 
         return read
 

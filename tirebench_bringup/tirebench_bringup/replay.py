@@ -198,7 +198,7 @@ def plan_replay(
                 f"time); its {len(others)} messages are placed by their receive time"
             )
             keyed = [(m.publish_time, 0, m) for m in bench] + [
-                (a, 1, m) for a, m in zip(anchor, others)
+                (a, 1, m) for a, m in zip(anchor, others, strict=True)
             ]
             keyed.sort(key=lambda item: (item[0], item[1]))
             ordered = [m for *_, m in keyed]

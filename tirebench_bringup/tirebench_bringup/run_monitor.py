@@ -77,7 +77,7 @@ def _fields_reader(type_name: str, fields: tuple[str, ...]):
         values = reader.read(data)
         if values is None:
             return None
-        named = dict(zip(fields, values))
+        named = dict(zip(fields, values, strict=True))
         message = _Fields(**{k: v for k, v in named.items() if "." not in k})
         if "header.stamp.sec" in named:
             message.header = SimpleNamespace(

@@ -104,7 +104,7 @@ class SimulationResult:
             writer = csv.writer(handle)
             writer.writerow([f"{name} [{SERIES_UNITS[name]}]" for name in names])
             columns = [self.series[name] for name in names]
-            for row in zip(*columns):
+            for row in zip(*columns, strict=True):
                 writer.writerow([repr(float(value)) for value in row])
         return target
 

@@ -200,7 +200,7 @@ class BenchSimulator:
             )
         stored = float(stored_energy(self.params, self.current, self.tire_speed, self.roller_speed))
         return EnergyLedger(
-            **dict(zip(ENERGY_TERMS, self._energy)),
+            **dict(zip(ENERGY_TERMS, self._energy, strict=True)),
             stored_change=stored - self._initial_stored_energy,
         )
 
@@ -270,7 +270,7 @@ class BenchSimulator:
                     power_terms(params, i_c, w1_c, w2_c, c_mu, voltage, brake, roller_load=load),
                     power_terms(params, i_d, w1_d, w2_d, d_mu, voltage, brake, roller_load=load),
                 )
-                for k, (pa, pb, pc, pd) in enumerate(zip(*stages)):
+                for k, (pa, pb, pc, pd) in enumerate(zip(*stages, strict=True)):
                     self._energy[k] += sixth * (pa + 2.0 * (pb + pc) + pd)
             i += sixth * (a_i + 2.0 * (b_i + c_i) + d_i)
             w1 += sixth * (a_w1 + 2.0 * (b_w1 + c_w1) + d_w1)

@@ -364,7 +364,7 @@ class _Gathered:
         out = []
         for scan, table in self.pieces:
             for buffer, offset, length in zip(
-                table.buffer.tolist(), table.offset.tolist(), table.length.tolist()
+                table.buffer.tolist(), table.offset.tolist(), table.length.tolist(), strict=True
             ):
                 out.append(memoryview(scan.buffers[buffer])[offset : offset + length])
         return out
@@ -574,7 +574,7 @@ def check_one_run(directory: Path, scans: list[FileScan]) -> list[str]:
     """
     ids = [_file_run_id(scan) for scan in scans]
     if len(scans) > 1:
-        without = [scan.path.name for scan, run_id in zip(scans, ids) if not run_id]
+        without = [scan.path.name for scan, run_id in zip(scans, ids, strict=True) if not run_id]
         if without:
             raise MixedRunsError(
                 f"bag {directory}: {len(scans)} files, and {', '.join(without)} carries no run "
@@ -584,7 +584,7 @@ def check_one_run(directory: Path, scans: list[FileScan]) -> list[str]:
                 "cannot be shown to be one run; read each file on its own (give its .mcap path)"
             )
         runs: dict[str, list[str]] = {}
-        for scan, run_id in zip(scans, ids):
+        for scan, run_id in zip(scans, ids, strict=True):
             runs.setdefault(run_id, []).append(scan.path.name)
         if len(runs) > 1:
             listing = "; ".join(
@@ -654,7 +654,7 @@ def read_mcap_files(
             f"bag {directory} holds no data: "
             f"{', '.join(f'{s.path.name} is empty (0 bytes)' for s in scans)}"
         )
-    reports = [FileReport.of(scan, run_id) for scan, run_id in zip(scans, ids)]
+    reports = [FileReport.of(scan, run_id) for scan, run_id in zip(scans, ids, strict=True)]
     lost = [d for scan in scans for d in scan.content_damage]
     benign = [d for scan in scans for d in scan.damage if not d.content]
     for damage in benign:
@@ -859,10 +859,11 @@ def read_raw(
                 table.log_time.tolist(),
                 table.publish_time.tolist(),
                 table.sequence.tolist(),
+                strict=True,
             )
         ):
             messages.append(RawMessage(topic_of[cid], log, pub, seq, scan.payload(index)))
-    if any(b.log_time < a.log_time for a, b in zip(messages, messages[1:])):
+    if any(b.log_time < a.log_time for a, b in zip(messages, messages[1:], strict=False)):
         messages.sort(key=lambda m: m.log_time)
     if not all(r.complete for r in reports) or info is None:
         notes.append(recovery_message(directory, reports, info is not None))

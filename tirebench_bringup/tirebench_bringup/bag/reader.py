@@ -590,7 +590,7 @@ def _magic_damaged(data: bytes) -> bool:
     magic, not another kind of file."""
     if len(data) < len(MAGIC) + 9 or data[len(MAGIC)] != _HEADER:
         return False
-    return sum(bin(a ^ b).count("1") for a, b in zip(data[: len(MAGIC)], MAGIC)) <= 4
+    return sum(bin(a ^ b).count("1") for a, b in zip(data[: len(MAGIC)], MAGIC, strict=True)) <= 4
 
 
 class _Walk:
@@ -660,7 +660,7 @@ class _Walk:
         return True
 
     def run(self) -> None:
-        data, view, scan, scanner = self.data, self.view, self.scan, self.scanner
+        data, view, scan = self.data, self.view, self.scan
         position = len(MAGIC)
         while True:
             if position + 9 > self.limit:

@@ -463,5 +463,6 @@ class LuGreDistributed(_LuGreModel):
             rr=k * a / r_l**3 + g * (rem_d2 * x * x + 2.0 * x * rem_d1) / (r_l * r_l),
         )
         return _PatchPartials._make(
-            ops.where(short, x_short, x_long) for x_short, x_long in zip(short_patch, long_patch)
+            ops.where(short, x_short, x_long)
+            for x_short, x_long in zip(short_patch, long_patch, strict=True)
         )

@@ -46,7 +46,7 @@ class FrameCorruption:
 
     def __post_init__(self) -> None:
         probabilities = [getattr(self, kind) for kind in KINDS]
-        for kind, p in zip(KINDS, probabilities):
+        for kind, p in zip(KINDS, probabilities, strict=True):
             if not (math.isfinite(p) and 0.0 <= p <= 1.0):
                 raise ValueError(f"corruption probability {kind} must be in [0, 1], got {p!r}")
         if sum(probabilities) > 1.0 + 1e-12:

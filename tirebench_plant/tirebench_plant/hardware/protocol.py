@@ -139,7 +139,7 @@ class SetStateFlags(enum.IntFlag):
     FRICTION_AT_STEADY_STATE = 0x01
 
 
-class RejectReason(str, enum.Enum):
+class RejectReason(enum.StrEnum):
     """Why a received frame was not accepted (one counter each)."""
 
     COBS = "cobs"  # not valid COBS
