@@ -84,7 +84,7 @@ def step_cost(
     controller, measurements, references, blocks: int, goal: float = GOAL_FRACTION
 ) -> dict[str, float]:  # noqa: ANN001
     best_cpu = best_wall = math.inf
-    pairs = list(zip(measurements, references))
+    pairs = list(zip(measurements, references, strict=True))
     for _ in range(blocks):
         controller.reset()
         cpu, wall = time.process_time(), time.perf_counter()

@@ -26,7 +26,7 @@ import argparse
 import json
 import platform
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 PERIOD = 1e-3
 
@@ -91,8 +91,10 @@ def firmware_and_driver(repeat: int, count: int) -> tuple[dict, dict]:
     core = hil.core
     chunks = [packets[i * count : (i + 1) * count] for i in range(repeat)]
 
-    def driver_run(chunk: Iterator[list] = iter(chunks)) -> float:
-        batch = next(chunk)
+    remaining = iter(chunks)  # each run takes the next chunk (fresh packets for every run)
+
+    def driver_run() -> float:
+        batch = next(remaining)
         start = time.perf_counter()
         for packet in batch:
             sample = core.on_packet(packet, hil.now)

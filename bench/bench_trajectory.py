@@ -58,9 +58,9 @@ def main() -> int:
 
     sampling: dict[str, dict[str, float]] = {}
     for name, maneuver in maneuvers.items():
-        build = best_cpu_time(lambda: maneuver.trajectory(params), repeats)
+        build = best_cpu_time(lambda: maneuver.trajectory(params), repeats)  # noqa: B023 (called in this iteration)
         # A fresh trajectory each time: its peak table is built lazily on first use.
-        full = best_cpu_time(lambda: maneuver.trajectory(params).sample_steps(PERIOD), repeats)
+        full = best_cpu_time(lambda: maneuver.trajectory(params).sample_steps(PERIOD), repeats)  # noqa: B023 (called in this iteration)
         sampling[name] = {
             "command": maneuver.command,
             "duration_s": maneuver.duration,
@@ -78,7 +78,7 @@ def main() -> int:
 
         def run(size: int = size, count: int = count) -> None:
             for b in range(count):
-                ramp.sample_steps(PERIOD, first + b * size, size)
+                ramp.sample_steps(PERIOD, first + b * size, size)  # noqa: B023 (called in this iteration)
 
         blocks[f"block_{size}"] = best_cpu_time(run, repeats) / (count * size) / PERIOD
 

@@ -12,11 +12,15 @@ import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
 from tirebench_bringup.node_process import NodeProcess, node_command
 from tirebench_bringup.ros_environment import claim_domain_id, ros_environment
+
+if TYPE_CHECKING:  # rclpy is imported only by the fixtures that use it
+    from tirebench_bringup.graph import GraphObserver
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 VENV = Path(sys.prefix)

@@ -388,7 +388,7 @@ def check_analysis(case: Case, intact_analysis, work: Path) -> list[Outcome]:
     # The numbers: analysed on the intact chunks, every per-step value is the intact bag's.
     # (The default, refusing policy is what analyze's main ran above.)
     for tool, damaged in (("analyze_bag[skip]", "skip"),):
-        result, stderr, error = _capture(lambda: analysis.analyze_bag(case.path, damaged=damaged))
+        result, stderr, error = _capture(lambda: analysis.analyze_bag(case.path, damaged=damaged))  # noqa: B023 (called in this iteration)
         if error is not None:
             if isinstance(error, (BagError, analysis.AnalysisError)) and "\n" not in str(error):
                 out.append(Outcome(case.name, tool, "refused", str(error)))

@@ -68,7 +68,7 @@ def test_truncated_bag_keeps_exactly_the_complete_chunks(long_bag, tmp_path):
         with open(bag / f"{bag.name}_0.mcap", "rb") as stream:
             independent = []
             try:
-                for _, channel, message in NonSeekingReader(stream).iter_messages(
+                for _, _channel, message in NonSeekingReader(stream).iter_messages(
                     log_time_order=False
                 ):
                     independent.append(bytes(message.data))

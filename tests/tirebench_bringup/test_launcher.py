@@ -252,5 +252,6 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
     else:
         warnings.warn(
             f"real-time tracking not checked: the fail-safe ran {len(flagged)} of "
-            f"{len(steps)} steps at 0 V (median error {np.median(errors):.3f} m/s)"
+            f"{len(steps)} steps at 0 V (median error {np.median(errors):.3f} m/s)",
+            stacklevel=1,  # the test itself is where the check was skipped
         )

@@ -128,7 +128,11 @@ def _live_counts(run_dir: Path, topic: str) -> dict[str, int]:
     )
     assert match is not None, text[-2000:]
     return dict(
-        zip(("received", "served", "decimated", "unwatched", "missed"), map(int, match.groups()))
+        zip(
+            ("received", "served", "decimated", "unwatched", "missed"),
+            map(int, match.groups()),
+            strict=True,
+        )
     )
 
 

@@ -150,7 +150,7 @@ def test_recorded_stream_is_complete_ordered_and_equal(node_launcher, graph, tmp
     }
     seen = {topic: [] for topic in [*STEPPED, "/clock"]}
     with AnyReader([bag]) as reader:
-        for connection, timestamp, raw in reader.messages():
+        for connection, _timestamp, raw in reader.messages():
             message = reader.deserialize(raw, connection.msgtype)
             if connection.topic == "/clock":
                 seen["/clock"].append(message.clock.sec * 10**9 + message.clock.nanosec)
@@ -177,7 +177,9 @@ def test_recorded_stream_is_complete_ordered_and_equal(node_launcher, graph, tmp
     plant = [r for r in rows if r[0] == "/tirebench/plant_state"]
     assert [p for _, _, p in plant] == [stream.stamp_ns(k) for k in kept]
     assert all(abs(log - time.time_ns()) < 600e9 for _, log, _ in plant)
-    assert all(b[1] >= a[1] for a, b in zip(rows, rows[1:]))  # file order is receive order
+    assert all(
+        b[1] >= a[1] for a, b in zip(rows, rows[1:], strict=False)
+    )  # file order is receive order
     assert start == rows[0][1]
 
 

@@ -210,7 +210,7 @@ def test_slip_dynamics_coefficients(bench: BenchParameters) -> None:
         load = roller_load_torque_derivatives(bench, w2)
         got = dyn.load_per_inertia(w2)
         expected = (load.torque, load.d_roller_speed, load.d2_roller_speed)
-        for a, b in zip(got, expected):
+        for a, b in zip(got, expected, strict=True):
             assert a == pytest.approx(float(b) / bench.roller_inertia, rel=1e-13)
 
 

@@ -71,7 +71,7 @@ SPECS = {
 @pytest.fixture(scope="module")
 def runs() -> dict[tuple[str, str], ClosedLoopResult]:
     keys = list(SPECS)
-    return dict(zip(keys, execute_all([SPECS[k] for k in keys], workers=2)))
+    return dict(zip(keys, execute_all([SPECS[k] for k in keys], workers=2), strict=True))
 
 
 def _lyapunov_rate_from_plant(

@@ -76,7 +76,7 @@ def plant_state(step: int, tire_speed: float, roller_speed: float, current: floa
 
 
 def test_valid_input_gets_a_command_then_bad_inputs_get_zero_volts(controller):
-    references, samples = zip(*(steady_reference(k) for k in range(5)))
+    references, samples = zip(*(steady_reference(k) for k in range(5)), strict=True)
     good = plant_state(
         0,
         float(samples[0].tire_speed[0]),
@@ -95,7 +95,9 @@ def test_valid_input_gets_a_command_then_bad_inputs_get_zero_volts(controller):
         commands[0].step == 0 and commands[0].voltage != 0.0 and math.isfinite(commands[0].voltage)
     )
     assert not reports[0].input_fault
-    for command, report in zip(commands[1:], reports[1:]):
+    # The controller states need not all have arrived when the commands have (exchange waits for
+    # the commands only), so the zip stops at the shorter.
+    for command, report in zip(commands[1:], reports[1:], strict=False):
         assert command.voltage == 0.0, by_step
         assert report.input_fault
     assert [c.step for c in commands] == [0, 1, 0, 7]

@@ -71,7 +71,7 @@ SPECS = {
 @pytest.fixture(scope="module")
 def runs() -> dict[str, ClosedLoopResult]:
     keys = list(SPECS)
-    return dict(zip(keys, execute_all([SPECS[k] for k in keys], workers=2)))
+    return dict(zip(keys, execute_all([SPECS[k] for k in keys], workers=2), strict=True))
 
 
 def _rms(x: np.ndarray) -> float:
@@ -374,7 +374,11 @@ def test_lyapunov_identity_with_the_observer_along_the_flow(
 
         def i_star(d1: float, d2: float) -> float:
             return _law(
-                controller, Measurement(w1 + d1, w2 + d2, i, t), ref, z_hat, innovation
+                controller,
+                Measurement(w1 + d1, w2 + d2, i, t),  # noqa: B023 (called in this iteration)
+                ref,  # noqa: B023 (called in this iteration)
+                z_hat,  # noqa: B023 (called in this iteration)
+                innovation,  # noqa: B023 (called in this iteration)
             ).current_reference
 
         d_w1 = (i_star(delta, 0.0) - i_star(-delta, 0.0)) / (2.0 * delta)

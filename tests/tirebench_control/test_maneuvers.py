@@ -30,7 +30,7 @@ SETTLING_MANEUVERS = ("constant", "ramp", "braking_ramp")
 def runs() -> dict[tuple[str, str], ClosedLoopResult]:
     keys = [(m, mu) for mu in MAPS for m in BENCH_MANEUVERS]
     results = execute_all([RunSpec(m, controller_map=mu) for m, mu in keys], workers=2)
-    return dict(zip(keys, results))
+    return dict(zip(keys, results, strict=True))
 
 
 def _window(result: ClosedLoopResult, name: str, start: float, stop: float = np.inf) -> np.ndarray:

@@ -57,8 +57,8 @@ def test_pi_current_loop_is_first_order_at_its_bandwidth(
     stepped = dataclasses.replace(point, current=point.current + 0.1)
     beta, period = 500.0, 1e-5
     pi = CascadedPIController(bench, PIGains(current_bandwidth=beta, control_period=period))
-    r, l, kf = bench.armature_resistance, bench.armature_inductance, bench.back_emf_constant
-    decay = math.exp(-r * period / l)
+    r, ell, kf = bench.armature_resistance, bench.armature_inductance, bench.back_emf_constant
+    decay = math.exp(-r * period / ell)
     current = point.current
     errors = []
     for _ in range(1000):

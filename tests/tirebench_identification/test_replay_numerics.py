@@ -49,7 +49,7 @@ def test_exponential_moments_match_quadrature(x):
     moments = exponential_moments(np.array([x]))
     for order, value in enumerate(moments):
         reference = quad(
-            lambda theta: math.exp(-x * (1.0 - theta)) * theta**order,
+            lambda theta: math.exp(-x * (1.0 - theta)) * theta**order,  # noqa: B023 (called in this iteration)
             0.0,
             1.0,
             epsabs=0,
@@ -104,7 +104,10 @@ def test_steady_friction_is_the_discretised_patch_at_rest(distribution, nominal)
     mu = steady_friction(
         model, ContactMotion(np.arange(s.size, dtype=float), s, w1, (s + 0.12 * w1) / 0.36)
     )
-    expected = [model.friction_coefficient(model.steady_state(a, b), a, b) for a, b in zip(s, w1)]
+    expected = [
+        model.friction_coefficient(model.steady_state(a, b), a, b)
+        for a, b in zip(s, w1, strict=True)
+    ]
     np.testing.assert_allclose(mu, expected, rtol=1e-12, atol=1e-15)
 
 

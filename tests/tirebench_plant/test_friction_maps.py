@@ -69,7 +69,7 @@ def test_partials_match_finite_differences(
 
         def check(analytic: float, numeric: float, what: str) -> None:
             assert analytic == pytest.approx(numeric, rel=2e-6, abs=2e-7 * (1.0 + abs(numeric))), (
-                f"{model.name} {what} at s = {s:g}, ω2 = {w2:g}: analytic {analytic!r}, finite "
+                f"{model.name} {what} at s = {s:g}, ω2 = {w2:g}: analytic {analytic!r}, finite "  # noqa: B023 (called in this iteration)
                 f"difference {numeric!r}"
             )
 
@@ -81,7 +81,7 @@ def test_partials_match_finite_differences(
         )
         check(
             float(partials.d_roller_speed),
-            _derivative(lambda x: float(model.steady_map(s, x)), w2, hw),
+            _derivative(lambda x: float(model.steady_map(s, x)), w2, hw),  # noqa: B023 (called in this iteration)
             "∂μ/∂ω2",
         )
         check(
@@ -91,7 +91,7 @@ def test_partials_match_finite_differences(
         )
         check(
             float(partials.d_slip_roller_speed),
-            _derivative(lambda x: float(model.steady_map_partials(s, x).d_slip), w2, hw),
+            _derivative(lambda x: float(model.steady_map_partials(s, x).d_slip), w2, hw),  # noqa: B023 (called in this iteration)
             "∂²μ/∂s∂ω2 (via ω2)",
         )
         check(
@@ -101,7 +101,7 @@ def test_partials_match_finite_differences(
         )
         check(
             float(partials.d_roller_speed_roller_speed),
-            _derivative(lambda x: float(model.steady_map_partials(s, x).d_roller_speed), w2, hw),
+            _derivative(lambda x: float(model.steady_map_partials(s, x).d_roller_speed), w2, hw),  # noqa: B023 (called in this iteration)
             "∂²μ/∂ω2²",
         )
 
@@ -189,7 +189,7 @@ def test_lugre_maps_equal_their_closed_forms(bench: BenchParameters, preset: str
             # trapezoidal load: the bristle deflection z(ζ) = (s g/(σ0|s|))(1 − e^{−ζ/Z}) integrated
             # numerically
             integral = quad(
-                lambda zeta: (1.0 - math.exp(-zeta / big_z)) * load(zeta),
+                lambda zeta: (1.0 - math.exp(-zeta / big_z)) * load(zeta),  # noqa: B023 (called in this iteration)
                 0.0,
                 length,
                 points=[ramp, length - ramp],

@@ -113,7 +113,7 @@ def test_lumped_rolling_reaches_its_closed_form_in_time(bench: BenchParameters) 
     lugre = model.parameters
     for s, w1 in MOTIONS:
         solution = solve_ivp(
-            lambda _t, z: model.state_derivative(z, s, w1),
+            lambda _t, z: model.state_derivative(z, s, w1),  # noqa: B023 (called in this iteration)
             (0.0, 5.0),
             [0.0],
             method="LSODA",
@@ -131,7 +131,7 @@ def test_lumped_bristle_reaches_g_over_sigma0(bench: BenchParameters) -> None:
     model = _model(bench, "lugre_lumped")
     for s in (-2.0, 0.3):
         solution = solve_ivp(
-            lambda _t, z: model.state_derivative(z, s, 60.0),
+            lambda _t, z: model.state_derivative(z, s, 60.0),  # noqa: B023 (called in this iteration)
             (0.0, 5.0),
             [0.0],
             method="LSODA",

@@ -90,11 +90,18 @@ class Client:
         from rclpy.parameter import parameter_value_to_python
 
         values = wait(self.graph, self.client.get_parameters(list(names))).values
-        return {name: parameter_value_to_python(value) for name, value in zip(names, values)}
+        return {
+            name: parameter_value_to_python(value)
+            for name, value in zip(names, values, strict=True)
+        }
 
     def describe(self, names):
         return dict(
-            zip(names, wait(self.graph, self.client.describe_parameters(list(names))).descriptors)
+            zip(
+                names,
+                wait(self.graph, self.client.describe_parameters(list(names))).descriptors,
+                strict=True,
+            )
         )
 
     def set(self, name, value):

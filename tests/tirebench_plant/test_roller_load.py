@@ -32,7 +32,7 @@ def test_derivatives_match_finite_differences(bench: BenchParameters) -> None:
     speeds = np.array([-30.0, -2.0, 0.7, 22.2])
     load = roller_load_torque_derivatives(params, speeds)
     h = 1e-4
-    for order, (value, derivative) in enumerate(
+    for order, (_value, derivative) in enumerate(
         (
             (load.torque, load.d_roller_speed),
             (load.d_roller_speed, load.d2_roller_speed),

@@ -268,7 +268,7 @@ def test_table_and_exact_peaks_give_the_same_root(bench) -> None:
     peaks = [model.peak(w, -1) for w in speeds]
     # Demands from small to 99.9999 % of the peak.
     fraction = np.linspace(0.05, 0.999999, speeds.size)
-    demand = np.array([f * p.friction_coefficient for f, p in zip(fraction, peaks)])
+    demand = np.array([f * p.friction_coefficient for f, p in zip(fraction, peaks, strict=True)])
     table = invert_steady_map(
         model, speeds, demand, FrictionPeakTable(model, 0.36, (speeds[0], speeds[-1]))
     )

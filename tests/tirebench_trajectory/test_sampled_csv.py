@@ -19,7 +19,7 @@ def write(tmp_path: Path, text: str) -> Path:
 
 
 def rows(times, speeds) -> str:
-    return "".join(f"{t},{v}\n" for t, v in zip(times, speeds))
+    return "".join(f"{t},{v}\n" for t, v in zip(times, speeds, strict=True))
 
 
 GOOD_TIMES = np.arange(0.0, 2.01, 0.1)

@@ -86,9 +86,13 @@ def test_published_speeds_and_current_track_the_truth_within_the_computed_noise(
     assert [s.sample for s in samples] == [r.sample for r in truth]
     estimator = make_velocity_estimator("kalman", 4096, T, bandwidth=150.0)
     sigma = estimator.noise_gain * quantisation_angle_noise(4096)
-    tire_error = np.array([s.tire_speed - r.tire_speed for s, r in zip(samples, truth)])
-    roller_error = np.array([s.roller_speed - r.roller_speed for s, r in zip(samples, truth)])
-    current_error = np.array([s.current - r.current for s, r in zip(samples, truth)])
+    tire_error = np.array(
+        [s.tire_speed - r.tire_speed for s, r in zip(samples, truth, strict=True)]
+    )
+    roller_error = np.array(
+        [s.roller_speed - r.roller_speed for s, r in zip(samples, truth, strict=True)]
+    )
+    current_error = np.array([s.current - r.current for s, r in zip(samples, truth, strict=True)])
     # White-noise prediction, with room for the steady-speed departure documented in §7.
     assert np.sqrt(np.mean(tire_error**2)) < 2.6 * sigma
     assert np.sqrt(np.mean(roller_error**2)) < 2.6 * sigma
@@ -285,7 +289,10 @@ def test_friction_is_estimated_from_the_roller_without_sensors(bench) -> None:
     samples, truth = hil.samples[-800:], list(hil.firmware.records)[-800:]
     assert all(s.friction_source is FrictionSource.ESTIMATED for s in samples)
     error = np.array(
-        [s.friction_coefficient - r.friction_coefficient for s, r in zip(samples, truth)]
+        [
+            s.friction_coefficient - r.friction_coefficient
+            for s, r in zip(samples, truth, strict=True)
+        ]
     )
     mu = np.array([r.friction_coefficient for r in truth])
     assert np.mean(np.abs(mu)) > 0.05  # a real traction demand
@@ -299,7 +306,10 @@ def test_friction_is_measured_with_torque_sensor_and_load_cell(bench) -> None:
     samples, truth = hil.samples[-800:], list(hil.firmware.records)[-800:]
     assert all(s.friction_source is FrictionSource.MEASURED for s in samples)
     error = np.array(
-        [s.friction_coefficient - r.friction_coefficient for s, r in zip(samples, truth)]
+        [
+            s.friction_coefficient - r.friction_coefficient
+            for s, r in zip(samples, truth, strict=True)
+        ]
     )
     assert np.sqrt(np.mean(error**2)) < 0.005
     assert np.mean([s.normal_load for s in samples]) == pytest.approx(bench.normal_load, abs=0.05)
