@@ -108,7 +108,8 @@ class ReferenceTrajectory(abc.ABC):
                 f"maneuver {self.name!r} is defined for t in [0, {self.duration:g}] s; "
                 f"asked for t in [{t.min():g}, {t.max():g}] s"
             )
-        return np.clip(t, 0.0, self.duration)
+        clipped: FloatArray = np.clip(t, 0.0, self.duration)  # numpy types it Any
+        return clipped
 
     def evaluate(self, time: ArrayLike) -> TrajectoryEvaluation:
         """References and inversion diagnostics at ``time`` [s]; never refuses a

@@ -193,7 +193,7 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
             return np.array([-(scalar_map(slip, omega2) * scale + load) / inertia])
 
         def too_slow(t: float, y: FloatArray) -> float:
-            return y[0] - floor
+            return float(y[0]) - floor
 
         too_slow.terminal = True  # type: ignore[attr-defined]
         solution = solve_ivp(
@@ -207,6 +207,7 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
             events=too_slow,
         )
         if solution.status == 1:
+            assert solution.t_events is not None  # events were given: status 1 is one of them
             t_low = float(solution.t_events[0][0])
             raise TrajectoryError(
                 f"maneuver {self.name!r}: the roller slows below v_min = {self.minimum_speed:g} "

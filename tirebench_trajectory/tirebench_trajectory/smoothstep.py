@@ -19,7 +19,8 @@ FloatArray = NDArray[np.float64]
 
 
 def _unit_interval(u: ArrayLike) -> FloatArray:
-    return np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+    clipped: FloatArray = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)  # numpy types it Any
+    return clipped
 
 
 def smoothstep7(u: ArrayLike) -> FloatArray:

@@ -77,13 +77,11 @@ class SlipInversion:
 
 
 #: Chandrupatla to full double precision: the implicit-function derivatives
-#: and the round trip through the plant compare s_d at the 1e-12 level.
-ROOT_TOLERANCES = {
-    "xatol": 1e-15,
-    "xrtol": 4 * float(np.finfo(float).eps),
-    "fatol": 0.0,
-    "frtol": 0.0,
-}
+#: and the round trip through the plant compare s_d at the 1e-12 level (absolute and relative
+#: slip tolerance; the residual tolerances are 0). Passed to find_root as a literal so that it
+#: takes scipy's tolerance TypedDict.
+ROOT_XATOL = 1e-15
+ROOT_XRTOL = 4 * float(np.finfo(float).eps)
 
 
 def invert_steady_map(
@@ -150,7 +148,7 @@ def invert_steady_map(
             residual,
             (np.minimum(0.0, end), np.maximum(0.0, end)),
             args=(w, target),
-            tolerances=ROOT_TOLERANCES,
+            tolerances={"xatol": ROOT_XATOL, "xrtol": ROOT_XRTOL, "fatol": 0.0, "frtol": 0.0},
         )
         if not np.all(result.success):
             bad = int(np.flatnonzero(~result.success)[0])

@@ -145,7 +145,9 @@ class TrajectoryNode(Node):
         self.following = False  # the bench clock has reached this maneuver's steps
 
     # -- service ---------------------------------------------------------------
-    def _on_start(self, request: StartManeuver.Request, response: StartManeuver.Response):
+    def _on_start(
+        self, request: StartManeuver.Request, response: StartManeuver.Response
+    ) -> StartManeuver.Response:
         if request.maneuver and request.maneuver != self.maneuver.name:
             response.success = False
             response.message = (
