@@ -189,8 +189,8 @@ class BacksteppingController:
         ``advance=False`` evaluates the law at the observer's current state
         without integrating it (a probe: nothing is changed).
         """
-        if not isinstance(reference, ReferencePoint):
-            reference = reference_point(reference)
+        # Callers outside the typed code (tests, the node) may pass a message or samples.
+        reference = reference_point(reference)
         dyn = self.dynamics
         w1 = measurement.tire_speed
         w2 = measurement.roller_speed

@@ -38,6 +38,7 @@ from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.roller_load import roller_load_torque
 from tirebench_plant.simulation import InitialState
 from tirebench_plant.simulator import BenchSimulator, Integrator
+from tirebench_trajectory.initial_state import BenchStart
 
 FloatArray = NDArray[np.float64]
 
@@ -139,7 +140,7 @@ class ClosedLoopResult:
     plant_energy: EnergyLedger | None = None
 
     def __getattr__(self, name: str) -> FloatArray:
-        series = self.__dict__.get("series", {})
+        series: dict[str, FloatArray] = self.__dict__.get("series", {})
         if name in series:
             return series[name]
         raise AttributeError(name)
@@ -188,7 +189,7 @@ def describe_controller(controller: Controller) -> str:
     fields = ", ".join(f"{k}={v}" for k, v in vars(gains).items())
     settings = getattr(controller, "observer_settings", None)
     if settings is not None and settings.enabled:
-        observer = controller.observer
+        observer = getattr(controller, "observer")  # noqa: B009 (only laws with an observer)
         fields += (
             f"; observer {settings.kind} ({observer.model.name}"
             + (f", N={observer.model.cell_count}" if observer.distributed else "")
@@ -208,7 +209,7 @@ def run_closed_loop(
     controller: Controller,
     *,
     control_period: float = 1e-3,
-    initial: InitialState,
+    initial: InitialState | BenchStart,
     plant_friction: FrictionModel | None = None,
     stateless_friction: bool = False,
     integrator: Integrator = "fixed_step",
@@ -284,7 +285,7 @@ def run_closed_loop(
     if not 1 <= periods <= count - 1:
         raise ValueError(f"steps must be in [1, {count - 1}], got {steps!r}")
     samples = periods + 1
-    kick_at = {}
+    kick_at: dict[int, list[StateKick]] = {}
     for kick in kicks:
         if not 0 <= kick.step <= periods:
             raise ValueError(f"kick at step {kick.step} is outside the run's steps 0…{periods}")
@@ -443,13 +444,16 @@ def initial_state_with_errors(
 
 
 def _field(source: Mapping[str, Sequence[float]] | object, name: str) -> Sequence[float]:
+    value: Sequence[float]
     if isinstance(source, Mapping):
         if name not in source:
             raise ValueError(f"reference is missing field '{name}'")
-        return source[name]
+        value = source[name]
+        return value
     if not hasattr(source, name):
         raise ValueError(f"reference is missing field '{name}'")
-    return getattr(source, name)
+    value = getattr(source, name)
+    return value
 
 
 def compute_metrics(

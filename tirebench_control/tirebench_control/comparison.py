@@ -38,12 +38,14 @@ from tirebench_control.closed_loop import (
 )
 from tirebench_control.controller_factory import build_controller, friction_model_variant
 from tirebench_control.friction_observer import ObserverSettings
+from tirebench_control.input_guard import Controller
 from tirebench_control.map_fitting import fit_steady_map
 from tirebench_control.sensed_measurement import SensedController, SensorSuite
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters, load_parameter_set
-from tirebench_trajectory.initial_state import StartCondition, initial_bench_state
+from tirebench_plant.simulation import InitialState
+from tirebench_trajectory.initial_state import BenchStart, StartCondition, initial_bench_state
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
 
@@ -198,7 +200,9 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
             if spec.observer_friction or spec.controller_map != "plant"
             else mu_hat
         )
-    controller = build_controller(spec.controller, params, mu_hat, gains, observer, observer_model)
+    controller: Controller = build_controller(
+        spec.controller, params, mu_hat, gains, observer, observer_model
+    )
     plant = friction_variant(spec.parameter_set, spec.plant_overrides)
     if spec.sensors:
         controller = SensedController(
@@ -209,7 +213,7 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
             raise ValueError(
                 "a run starts either with s̃(0)/z̃(0) errors or with a speed offset, not both"
             )
-        initial = initial_state_with_errors(
+        initial: InitialState | BenchStart = initial_state_with_errors(
             reference,
             params,
             controller,

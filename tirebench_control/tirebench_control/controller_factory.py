@@ -17,12 +17,14 @@ from typing import Any
 from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.gains import BacksteppingGains, GainError, PIGains, gains_from_mapping
+from tirebench_control.input_guard import Controller
 from tirebench_control.pi_baseline import CascadedPIController
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import (
     BenchParameters,
     FrictionParameters,
+    LuGreParameters,
     friction_parameters_from_mapping,
 )
 
@@ -48,7 +50,7 @@ def friction_model_variant(
     mapping: dict[str, Any] = {"model": base.model}
     if "preset" in changes:
         mapping["preset"] = changes.pop("preset")
-        if base.model == "lugre_distributed":
+        if base.model == "lugre_distributed" and isinstance(base.values, LuGreParameters):
             mapping["cell_count"] = base.values.cell_count
     else:
         mapping.update(
@@ -96,10 +98,7 @@ def build_controller(
     return BacksteppingController(params, friction_map, parsed, observer, observer_model)
 
 
-def retune(
-    old: BacksteppingController | CascadedPIController,
-    new: BacksteppingController | CascadedPIController,
-) -> None:
+def retune(old: Controller, new: Controller) -> None:
     """Hand the running state of ``old`` to ``new`` (same kind, new gains) for a change mid-run.
 
     The PI integrators carry over (their values, not their gains: the loop goes

@@ -70,11 +70,13 @@ import time
 from collections import OrderedDict
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
+from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.controller_factory import (
     CONTROLLER_KINDS,
     build_controller,
@@ -84,6 +86,7 @@ from tirebench_control.controller_factory import (
 from tirebench_control.friction_observer import OBSERVER_KINDS, ObserverSettings
 from tirebench_control.gains import GainError
 from tirebench_control.input_guard import GuardedController
+from tirebench_control.pi_baseline import CascadedPIController
 from tirebench_control.signals import (
     Measurement,
     ReferencePoint,
@@ -165,11 +168,11 @@ GAIN_DESCRIPTIONS: dict[str, tuple[str, _Range | None]] = {
 FIXED_GAINS = ("thesis_form", "control_period")
 
 
-def seconds(stamp) -> float:
+def seconds(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def effective_gains(law) -> dict[str, Any]:
+def effective_gains(law: BacksteppingController | CascadedPIController) -> dict[str, Any]:
     """Every gain the law uses, voltage limit included (its V_s default made explicit)."""
     values = dataclasses.asdict(law.gains)
     values["voltage_limit"] = float(law.voltage_limit)
@@ -355,7 +358,7 @@ class ControllerNode(Node):
             + f", parameter set {self.params.name!r}"
         )
 
-    def build_law(self, gains: dict[str, Any]):
+    def build_law(self, gains: dict[str, Any]) -> BacksteppingController | CascadedPIController:
         """The node's law (kind, map, observer) with ``gains``: at start and for a change
         mid-run."""
         return build_controller(
@@ -419,13 +422,15 @@ class ControllerNode(Node):
         self.pending = None
         return f"{self.kind} controller reset ({start_mode} start)"
 
-    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response):
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """Start of a run from steady rolling: forget steps, references and the law's state."""
         response.message = self._reset("steady")
         response.success = True
         return response
 
-    def _on_reset_run(self, request: ResetController.Request, response: ResetController.Response):
+    def _on_reset_run(
+        self, request: ResetController.Request, response: ResetController.Response
+    ) -> ResetController.Response:
         """Start of a run, steady or cold (the observer's start state, MODEL.md §5.1)."""
         response.message = self._reset("steady" if request.friction_at_steady_state else "cold")
         response.success = True

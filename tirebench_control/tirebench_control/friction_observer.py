@@ -208,7 +208,7 @@ class FrictionStateObserver:
         self._gain = float(settings.effective_injection_gain)
         self._tau = float(settings.innovation_time_constant)
         self.distributed = isinstance(model, LuGreDistributed)
-        if self.distributed:
+        if isinstance(model, LuGreDistributed):
             self._n = int(model.cell_count)
             self._dzeta = float(model.cell_length)
             self._w = np.asarray(model.weights, dtype=float)

@@ -80,8 +80,9 @@ class BacksteppingGains:
             )
             if p is not None
         ]
-        if not isinstance(self.thesis_form, bool):
-            problems.append(f"'thesis_form' must be true or false, got {self.thesis_form!r}")
+        thesis_form: object = self.thesis_form  # from YAML: checked, not trusted
+        if not isinstance(thesis_form, bool):
+            problems.append(f"'thesis_form' must be true or false, got {thesis_form!r}")
         if problems:
             raise GainError(problems)
 

@@ -147,7 +147,8 @@ def fit_steady_map(
 
     def residual(x: FloatArray) -> FloatArray:
         model = make_friction_model(params, _friction_parameters(family, x))
-        return np.asarray(model.steady_map(slip, roller_speed), dtype=float) - target
+        misfit: FloatArray = np.asarray(model.steady_map(slip, roller_speed), dtype=float) - target
+        return misfit
 
     low, high = _BOUNDS[family]
     start = np.clip(_START[family], low, high)

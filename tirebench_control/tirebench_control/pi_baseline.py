@@ -115,8 +115,8 @@ class CascadedPIController:
 
     def compute(self, measurement: Measurement, reference: ReferencePoint) -> ControlOutput:
         """The voltage for this period; then advances the integrators by one period."""
-        if not isinstance(reference, ReferencePoint):
-            reference = reference_point(reference)
+        # Callers outside the typed code (tests, the node) may pass a message or samples.
+        reference = reference_point(reference)
         dyn = self.dynamics
         w1 = measurement.tire_speed
         w2 = measurement.roller_speed

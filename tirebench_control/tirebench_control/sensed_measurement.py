@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tirebench_control.input_guard import Controller
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint
 from tirebench_plant.hardware.sensor_models import (
     AnalogSensorModel,
@@ -55,7 +56,7 @@ class SensorSuite:
 class SensedController:
     """A controller that sees the bench through :class:`SensorSuite` (module docstring)."""
 
-    def __init__(self, controller, sensors: SensorSuite, control_period: float) -> None:  # noqa: ANN001
+    def __init__(self, controller: Controller, sensors: SensorSuite, control_period: float) -> None:
         self.controller = controller
         self.sensors = sensors
         self.control_period = None  # the wrapped controller's own period, if any, is checked by it
@@ -64,12 +65,13 @@ class SensedController:
         self.voltage_limit = controller.voltage_limit
         self.reset()
 
-    def __getattr__(self, name: str):  # noqa: ANN204 - gains, friction_map, observer … of the wrapped law
+    # gains, friction_map, observer … of the wrapped law
+    def __getattr__(self, name: str) -> object:
         return getattr(self.__dict__["controller"], name)
 
     def reset(self, start_mode: str = "steady") -> None:
         if getattr(self.controller, "observer", None) is not None:
-            self.controller.reset(start_mode)
+            self.controller.reset(start_mode)  # type: ignore[call-arg]  # laws with an observer
         else:
             self.controller.reset()
         self._rng = np.random.default_rng(self.sensors.seed)

@@ -36,6 +36,7 @@ from tirebench_control.rate_estimates import (
     roller_speed_error_decay_rate,
     slip_error_decay_rate_quasi_static,
 )
+from tirebench_plant.parameters import LuGreParameters
 
 MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 CONTROLLERS = (
@@ -214,6 +215,7 @@ def rates_table(results: dict[tuple[str, ...], ClosedLoopResult]) -> str:
     window = (after >= 0.03 - 1e-9) & (after <= 0.2 + 1e-9)
     fitted = -np.polyfit(after[window], np.log(np.abs(difference[window])), 1)[0]
     lugre = params.friction.values
+    assert isinstance(lugre, LuGreParameters), "the bench parameter set's friction is LuGre"
     estimate = slip_error_decay_rate_quasi_static(
         params,
         mu_hat,
@@ -330,6 +332,7 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
                 axis.legend(fontsize=7)
                 axis.grid(alpha=0.3)
                 continue
+            assert curves is not None  # only the μ–λ panel has none
             for values, label in curves:
                 # W reaches 1e-30 on the exact start; clip for a readable log axis.
                 shown = np.maximum(values, 1e-16) if title.startswith("W") else values
@@ -420,6 +423,7 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
         label="|Δs̃| (kicked − undisturbed)",
     )
     lugre = params.friction.values
+    assert isinstance(lugre, LuGreParameters), "the bench parameter set's friction is LuGre"
     estimate = slip_error_decay_rate_quasi_static(
         params,
         mu_hat,
