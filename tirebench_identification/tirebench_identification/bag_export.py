@@ -84,7 +84,7 @@ class _PlantStateEncoder:
             "over_speed_tripped",
         }
         values: dict[str, Any] = {}
-        for name in cls.__dataclass_fields__:
+        for name in getattr(cls, "__dataclass_fields__"):  # noqa: B009 (rosbags' classes are dataclasses; MsgType does not say so)
             if name == "header":
                 values[name] = header
             elif not name.isupper() and name != "__msgtype__":

@@ -295,8 +295,17 @@ def fit_free_spin(
         np.array([100.0, 100.0, 10.0]),
         segments=[len(run), len(run)],
     )
+    back_emf, torque_constant, viscous = (float(v) for v in solution.x)
     i, w = free_spin_response(
-        run.time, voltage, resistance, inductance, *solution.x, inertia, initial
+        run.time,
+        voltage,
+        resistance,
+        inductance,
+        back_emf,
+        torque_constant,
+        viscous,
+        inertia,
+        initial,
     )
     notes = [
         f"tire-axis inertia I1 + J_m = {inertia:.6g} kg·m² taken as known (parameter set "
@@ -507,7 +516,8 @@ def calibrated_parameters(
                     )
                 continue
             values[v.name] = v.value
-    calibrated = dataclasses.replace(nominal, name=name or f"{nominal.name}_calibrated", **values)
+    # values holds only float fields of BenchParameters (the calibrated quantities' names).
+    calibrated = dataclasses.replace(nominal, name=name or f"{nominal.name}_calibrated", **values)  # type: ignore[arg-type]
     if not calibrated.is_motor_conservative:
         notes.append(
             f"K_f = {calibrated.back_emf_constant:.4g} V·s/rad ≠ K_m = "

@@ -84,7 +84,7 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
     try:
         points = quasi_static_points(comparison.training)
         figure = plot_friction_curves(
-            points, [m.fit for m in fitted], bench, out / "friction_curves.png"
+            points, [m.fit for m in fitted if m.fit is not None], bench, out / "friction_curves.png"
         )
         lines += [
             "## Quasi-static curves",

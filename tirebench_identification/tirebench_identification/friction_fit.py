@@ -267,8 +267,10 @@ def fit_static(
         bin_width: λ-bin width of the points (default :data:`.quasi_static.DEFAULT_BIN_WIDTH`).
     """
     parameterization = Parameterization.create(start, "static", free)
-    points = quasi_static_points(
-        observations, **({} if bin_width is None else {"bin_width": bin_width})
+    points = (
+        quasi_static_points(observations)
+        if bin_width is None
+        else quasi_static_points(observations, bin_width=bin_width)
     )
     scale = np.sqrt(points.variance)
     motions = [o.run.motion() for o in observations]

@@ -88,7 +88,8 @@ def hann_kernel(samples: int) -> FloatArray:
     if samples == 1:
         return np.ones(1)
     window = np.hanning(samples + 2)[1:-1]
-    return window / window.sum()
+    normalized: FloatArray = window / window.sum()
+    return normalized
 
 
 @dataclass(frozen=True)

@@ -48,9 +48,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from typing_extensions import TypeIs
 
 from tirebench_plant.friction import (
     FrictionModel,
@@ -112,7 +116,7 @@ class ContactMotion:
         )
 
 
-def is_dynamic(model: FrictionModel) -> bool:
+def is_dynamic(model: FrictionModel) -> TypeIs[LuGreLumped | LuGreLumpedRolling | LuGreDistributed]:
     """True for the models with an internal state (the LuGre family)."""
     return isinstance(model, (LuGreLumped, LuGreLumpedRolling, LuGreDistributed))
 
@@ -179,7 +183,8 @@ def _forcing_weights(end_exponent: FloatArray, rate_change: FloatArray) -> tuple
     moments = exponential_moments(end_exponent)
 
     def integral(polynomial: FloatArray) -> FloatArray:
-        return sum(c * moments[m] for m, c in enumerate(polynomial) if c)
+        total: FloatArray = sum(c * moments[m] for m, c in enumerate(polynomial) if c)
+        return total
 
     return tuple(
         integral(basis) + rate_change * integral(corrected)
@@ -213,8 +218,7 @@ def replay_friction(
     rate = lugre.bristle_stiffness * np.abs(s) / g
     if isinstance(model, LuGreLumpedRolling):
         rate = rate + lugre.rolling_coefficient * r
-    distributed = isinstance(model, LuGreDistributed)
-    transport = r / model.cell_length if distributed else np.zeros_like(r)
+    transport = r / model.cell_length if isinstance(model, LuGreDistributed) else np.zeros_like(r)
     rate = rate + transport
     step = np.diff(time)
     exponent = 0.5 * (rate[:-1] + rate[1:]) * step
@@ -236,10 +240,10 @@ def replay_friction(
     # (u_j = s + c·z_{j−1}, u̇_j = ṡ + ċ·z_{j−1} + c·ż_{j−1}): the parts that do not depend on the
     # cell once.
     slip_forcing = w00 * s[:-1] + w10 * slip_rate[:-1] + w01 * s[1:] + w11 * slip_rate[1:]
-    count = model.cell_count if distributed else 1
+    count = model.cell_count if isinstance(model, LuGreDistributed) else 1
     states = np.empty((count, s.size))
     recurrence.solve(slip_forcing, start[0], out=states[0])
-    if distributed:
+    if isinstance(model, LuGreDistributed):
         transport_rate = _time_derivative(transport, time)
         a = w00 * transport[:-1] + w10 * transport_rate[:-1]
         b = w10 * transport[:-1]
@@ -263,11 +267,12 @@ def replay_friction(
     else:
         deflection = states[0]
         deflection_rate = s - rate * deflection
-    return (
+    friction: FloatArray = (
         lugre.bristle_stiffness * deflection
         + lugre.bristle_damping * deflection_rate
         + lugre.viscous_friction * s
     )
+    return friction
 
 
 def _patch_fill(weights: FloatArray, decay: FloatArray) -> FloatArray:

@@ -172,7 +172,7 @@ def fit_least_squares(
         bounds=(lo, hi),
         method="trf",
         x_scale="jac",
-        diff_step=relative_step,
+        diff_step=np.full(x0.size, relative_step),  # the same step for every parameter
         max_nfev=max_evaluations,
         xtol=1e-8,
         ftol=1e-8,
@@ -193,7 +193,9 @@ def fit_least_squares(
     undetermined = np.zeros(p, dtype=bool)
     if np.any(free) and dof > 0:
         sub, sub_undetermined = covariance_from_jacobian(
-            result.jac[:, free], variance, max(1.0, tau)
+            np.asarray(result.jac)[:, free],
+            variance,
+            max(1.0, tau),  # dense: finite differences
         )
         covariance[np.ix_(free, free)] = sub
         undetermined[free] = sub_undetermined

@@ -205,7 +205,8 @@ class Parameterization:
         lower, upper = self.bounds()
         x = np.array([float(values[name]) for name in self.free])
         span = upper - lower
-        return np.clip(x, lower + 1e-6 * span, upper - 1e-6 * span)
+        inside: FloatArray = np.clip(x, lower + 1e-6 * span, upper - 1e-6 * span)
+        return inside
 
     def bounds(self) -> tuple[FloatArray, FloatArray]:
         return (
@@ -213,7 +214,7 @@ class Parameterization:
             np.array([QUANTITIES[n].upper for n in self.free]),
         )
 
-    def friction(self, x: Sequence[float]) -> FrictionParameters:
+    def friction(self, x: Sequence[float] | FloatArray) -> FrictionParameters:
         """The full friction parameters for the vector ``x`` (validated by the plant library).
 
         Raises:
@@ -225,7 +226,8 @@ class Parameterization:
         family = self.base.values
         if isinstance(family, LuGreParameters):
             values["static_friction"] = values["coulomb_friction"] + values[STATIC_EXCESS]
-            record = LuGreParameters(**{k: v for k, v in values.items() if k in _LUGRE_FIELDS})
+            # The field set is checked by the dataclass itself (its names and __post_init__).
+            record = LuGreParameters(**{k: v for k, v in values.items() if k in _LUGRE_FIELDS})  # type: ignore[arg-type]
             return FrictionParameters(model=self.model, preset="", lugre=record)
         if isinstance(family, BurckhardtParameters):
             return FrictionParameters(

@@ -97,7 +97,8 @@ def write_study(
         recorded = (
             run
             if choice is None
-            else measure_run(run, nominal, SensorChain(seed=seed + k, **choice))
+            # SENSOR_CHOICES holds SensorChain keyword arguments (a table of named options).
+            else measure_run(run, nominal, SensorChain(seed=seed + k, **choice))  # type: ignore[arg-type]
         )
         paths.append(write_run_bag(recorded, out / run.procedure))
     return paths
