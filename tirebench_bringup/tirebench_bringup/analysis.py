@@ -39,12 +39,17 @@ import sys
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
 
 from tirebench_bringup.bag import Bag, BagError, MissingTopicError, TopicData, load_bag
+
+if TYPE_CHECKING:  # imported where used: the controller and plant libraries load lazily
+    from tirebench_bringup.verdict import Verdict
+    from tirebench_control.metrics import RunMetrics
+    from tirebench_plant.parameters import BenchParameters
 
 PLANT_TYPE = "tirebench_msgs/msg/PlantState"
 REFERENCE_TYPE = "tirebench_msgs/msg/Reference"
@@ -356,7 +361,7 @@ def _bench_values(configured: dict[str, Any]) -> dict[str, Any]:
     return base
 
 
-def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
+def bench_parameters_of(bag: Bag, override: str | None = None) -> BenchParameters:
     """The run's BenchParameters: ``override`` (set name or file), else the set stored in the bag.
 
     Raises:
@@ -417,8 +422,6 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
             )
         except ParameterError as error:
             stored_error = error
-        else:
-            stored_error = None
         if run.parameter_set:
             try:
                 return load_parameter_set(run.parameter_set)
@@ -440,7 +443,7 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
     )
 
 
-def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray]:
+def closed_loop_series(signals: RunSignals, params: BenchParameters) -> dict[str, np.ndarray]:
     """The series of :func:`tirebench_control.closed_loop.run_closed_loop` (``SERIES_UNITS`` names).
 
     ``brake_torque`` is zero: ``PlantState`` carries no brake torque, and the
@@ -459,7 +462,7 @@ def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray
         else 0.0
     )
     applied = np.concatenate([signals.applied_next[:-1], [last_applied]])
-    series = {
+    series: dict[str, np.ndarray] = {
         "time": signals.time,
         "current": p["current"],
         "tire_speed": p["tire_speed"],
@@ -494,7 +497,7 @@ def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray
     return series
 
 
-def run_metrics(signals: RunSignals, params: Any) -> Any:
+def run_metrics(signals: RunSignals, params: BenchParameters) -> RunMetrics:
     """MODEL.md §6 metrics, computed by the controller library (the offline loop's function)."""
     from tirebench_control.closed_loop import compute_metrics
 
@@ -539,10 +542,10 @@ class RunAnalysis:
     bag: Bag
     signals: RunSignals
     series: dict[str, np.ndarray]
-    metrics: Any
-    params: Any
+    metrics: RunMetrics | None
+    params: BenchParameters
     notes: list[str]
-    verdict: Any = None
+    verdict: Verdict | None = None
     metric_steps: tuple[int, int] | None = None  # first, last step the metrics cover
     metrics_unavailable: str = ""
 
@@ -556,7 +559,7 @@ class RunAnalysis:
         return [*self.bag.warnings, *self.signals.warnings]
 
 
-def motor_note(params: Any) -> str | None:
+def motor_note(params: BenchParameters) -> str | None:
     """The statement every report made with K_f ≠ K_m carries (None for a conservative motor)."""
     from tirebench_control.closed_loop import NON_CONSERVATIVE_NOTE
 

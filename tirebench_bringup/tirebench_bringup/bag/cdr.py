@@ -123,7 +123,7 @@ def probe_layout(
         align(4)
         if position + 4 > size:
             raise UnsupportedLayout(f"message ends at byte {size} inside a length field")
-        value = struct.unpack_from(order + "I", data, position)[0]
+        value: int = struct.unpack_from(order + "I", data, position)[0]
         counts.append((position, value))
         position += 4
         return value
@@ -202,7 +202,8 @@ def _rows_matching(layout: CdrLayout, rows: np.ndarray) -> np.ndarray:
     for offset, value in layout.counts:
         field = np.ascontiguousarray(rows[:, offset : offset + 4]).view(order + "u4").reshape(-1)
         ok &= field == value
-    return ok
+    matches: np.ndarray = ok
+    return matches
 
 
 def decode_block(
@@ -278,7 +279,7 @@ def decode_messages(
     pieces: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
     for length in np.unique(lengths):
         indices = np.flatnonzero(lengths == length)
-        block = np.frombuffer(b"".join(messages[i] for i in indices), dtype=np.uint8).reshape(
+        block = np.frombuffer(b"".join(messages[int(i)] for i in indices), dtype=np.uint8).reshape(
             len(indices), int(length)
         )
         pieces += [

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # reader imports this module
+    from .reader import Damage
+
 
 class BagError(RuntimeError):
     """A bag cannot be written or read; the message says which file and why."""
@@ -35,7 +40,7 @@ class DamagedBagError(BagError):
         damage: the damaged parts (:class:`.reader.Damage`).
     """
 
-    def __init__(self, message: str, damage: list) -> None:
+    def __init__(self, message: str, damage: list[Damage]) -> None:
         self.damage = list(damage)
         super().__init__(message)
 

@@ -760,12 +760,12 @@ def run_and_counts(
     """
     run_records = _records(scans, RUN_RECORD)
     count_records = _records(scans, COUNTS_RECORD)
-    for record in _records(scans, RECOVERY_RECORD)[-1:]:
+    for recovery in _records(scans, RECOVERY_RECORD)[-1:]:
         notes.append(
             f"bag {directory} was recovered from the damaged bag "
-            f"{record.get('recovered_from', '?')}, "
-            f"which lost {record.get('messages_lost', 'unknown')} messages: "
-            f"{record.get('damage', '?')}"
+            f"{recovery.get('recovered_from', '?')}, "
+            f"which lost {recovery.get('messages_lost', 'unknown')} messages: "
+            f"{recovery.get('damage', '?')}"
         )
     run: RunMetadata | None = None
     counts: ReceptionCounts | None = None

@@ -15,7 +15,7 @@ module does not import rclpy.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import yaml
@@ -79,7 +79,9 @@ def _policy_name(value: Any, names: Mapping[int, str]) -> str:
 
 def qos_to_dict(profile: Any) -> dict[str, Any]:
     """One offered profile (an rclpy ``QoSProfile`` or a mapping) as rosbag2 v9 writes it."""
-    get = profile.get if isinstance(profile, Mapping) else lambda key: getattr(profile, key)
+    get: Callable[[str], Any] = (
+        profile.get if isinstance(profile, Mapping) else lambda key: getattr(profile, key)
+    )
     return {
         "history": _policy_name(get("history"), HISTORY_NAMES),
         "depth": int(get("depth")),

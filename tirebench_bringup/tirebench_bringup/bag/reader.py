@@ -97,10 +97,11 @@ def _zstd_decompress(data: bytes, size: int) -> bytes:
     except ImportError:
         pass
     try:
-        from compression import zstd  # Python 3.14
+        from compression import zstd  # type: ignore[import-not-found]  # Python 3.14
     except ImportError:
         from backports import zstd
-    return zstd.decompress(data)
+    decompressed: bytes = zstd.decompress(data)
+    return decompressed
 
 
 def decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
@@ -114,7 +115,8 @@ def decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
     if compression == "lz4":
         import lz4.frame
 
-        return lz4.frame.decompress(data)
+        decompressed: bytes = lz4.frame.decompress(data)  # lz4 has no types
+        return decompressed
     if compression == "zstd":
         return _zstd_decompress(bytes(data), size)
     raise BagError(f"chunk compression {compression!r} is not supported (lz4, zstd, none are)")
@@ -300,7 +302,8 @@ class FileScan:
         """The CDR bytes of message ``index`` of :attr:`messages`."""
         m = self.messages
         start = int(m.offset[index])
-        return memoryview(self.buffers[int(m.buffer[index])])[start : start + int(m.length[index])]
+        # ndarray.data: the array's buffer (a memoryview; numpy's 3.11 stubs lack __buffer__).
+        return self.buffers[int(m.buffer[index])].data[start : start + int(m.length[index])]
 
 
 def _gather(buffer: np.ndarray, offsets: np.ndarray, dtype: str) -> np.ndarray:
@@ -496,7 +499,7 @@ def _plausible(data: bytes, view: memoryview, position: int, limit: int) -> bool
         ):
             return False
         (records_length,) = _LENGTH.unpack_from(view, body + 32 + name_length)
-        return 40 + name_length + records_length == length
+        return bool(40 + name_length + records_length == length)
     if opcode == _METADATA:
         if length < 8:
             return False
@@ -504,14 +507,14 @@ def _plausible(data: bytes, view: memoryview, position: int, limit: int) -> bool
         if name_length > 1024 or 8 + name_length > length:
             return False
         (map_length,) = struct.unpack_from("<I", view, body + 4 + name_length)
-        return 8 + name_length + map_length == length
+        return bool(8 + name_length + map_length == length)
     if opcode == _MESSAGE_INDEX:
         if length < 6:
             return False
         (records_length,) = struct.unpack_from("<I", view, body + 2)
-        return records_length + 6 == length and records_length % 16 == 0
+        return bool(records_length + 6 == length and records_length % 16 == 0)
     if opcode == _DATA_END:
-        return length == 4
+        return bool(length == 4)
     return False
 
 
@@ -603,9 +606,11 @@ class _Walk:
         self.view = memoryview(data)
         self.name = scan.path.name
         verified = summary is not None and summary.crc == "verified"
-        self.limit = summary.start if verified and summary.start else len(data)
+        self.limit = summary.start if summary and verified and summary.start else len(data)
         self.chunk_numbers = (
-            {c.chunk_start_offset: i for i, c in enumerate(summary.chunks)} if verified else {}
+            {c.chunk_start_offset: i for i, c in enumerate(summary.chunks)}
+            if summary and verified
+            else {}
         )
         self.chunk_number = 0
         self.crc_expected = False

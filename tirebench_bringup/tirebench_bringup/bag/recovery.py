@@ -177,7 +177,11 @@ def _write_recovered(source: Path, output: Path, compression: str) -> RecoveryRe
             summary = {
                 "recovered_from": str(source),
                 "damage": "; ".join(d.describe() for d in raw.damage),
-                "messages_lost": str(sum(lost)) if all(n is not None for n in lost) else "unknown",
+                "messages_lost": (
+                    str(sum(n for n in lost if n is not None))
+                    if all(n is not None for n in lost)
+                    else "unknown"
+                ),
             }
             writer.add_file_metadata(RECOVERY_RECORD, summary)
             writer.set_custom_data("tirebench.recovery_damage", summary["damage"])

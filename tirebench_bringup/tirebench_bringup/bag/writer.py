@@ -31,16 +31,20 @@ No rclpy here.
 
 from __future__ import annotations
 
+import importlib.metadata
 import os
 import struct
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from mcap.records import MessageIndex
+from mcap.records import MessageIndex, Statistics
 from mcap.writer import CompressionType, Writer
+
+if TYPE_CHECKING:  # a private module: imported at run time by mcap's Writer only
+    from mcap._chunk_builder import ChunkBuilder
 
 from .errors import BagError
 from .message_definitions import full_definition_text, normalize_type_name, type_description_hash
@@ -115,8 +119,9 @@ class _FastMessageWriter(Writer):
     ``struct`` call into the library's own chunk buffer and updates the
     library's own statistics and message index, so chunking, compression,
     indexes and the summary stay the library's.  It uses the writer's private
-    state (``mcap`` 1.6); if that is not there, it falls back to the library's
-    ``add_message``.  ``test_bag_writer.py`` checks the two give byte-identical
+    state, checked against one ``mcap`` release (:data:`FAST_PATH_MCAP_VERSION`, the
+    lock file's pin); with another release, or if that state is not there, it falls back
+    to the library's ``add_message``.  ``test_bag_writer.py`` checks the two give byte-identical
     files.
     """
 
@@ -126,24 +131,41 @@ class _FastMessageWriter(Writer):
 
     def __init__(self, *args: Any, fast: bool = True, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self._chunk = getattr(self, "_Writer__chunk_builder", None)
-        self._stats = getattr(self, "_Writer__statistics", None)
-        self._limit = getattr(self, "_Writer__chunk_size", None)
-        self._fast = (
+        # Name-mangled private state of mcap's Writer (see the class docstring for why).
+        chunk = getattr(self, "_Writer__chunk_builder", None)
+        stats = getattr(self, "_Writer__statistics", None)
+        limit = getattr(self, "_Writer__chunk_size", None)
+        finalize = getattr(self, "_Writer__maybe_finalize_chunk", None)
+        self._chunk: ChunkBuilder | None = chunk
+        buffer = getattr(getattr(chunk, "record_writer", None), "_buffer", None)
+        self._fast: _FastState | None = None
+        if (
             fast
-            and self._chunk is not None
-            and self._stats is not None
-            and self._limit is not None
-            and isinstance(
-                getattr(getattr(self._chunk, "record_writer", None), "_buffer", None), BytesIO
-            )
-            and hasattr(self, "_Writer__maybe_finalize_chunk")
-        )
+            and mcap_version() == FAST_PATH_MCAP_VERSION
+            and chunk is not None
+            and isinstance(stats, Statistics)
+            and isinstance(limit, int)
+            and callable(finalize)
+            and isinstance(buffer, BytesIO)
+        ):
+            self._fast = _FastState(chunk, stats, limit, finalize)
+
+    # mcap leaves these two unannotated: typed here, once.
+    def flush(self) -> None:
+        super().flush()  # type: ignore[no-untyped-call]
+
+    def finish(self) -> None:
+        super().finish()  # type: ignore[no-untyped-call]
+
+    @property
+    def fast(self) -> bool:
+        """Whether messages take the fast path (False: the library's ``add_message``)."""
+        return self._fast is not None
 
     @property
     def pending_bytes(self) -> int:
         """Bytes of the chunk being filled (not yet in the file, before compression)."""
-        return self._chunk.count if self._chunk is not None else 0
+        return int(self._chunk.count) if self._chunk is not None else 0
 
     def add_message(
         self,
@@ -153,10 +175,11 @@ class _FastMessageWriter(Writer):
         publish_time: int,
         sequence: int = 0,
     ) -> None:
-        if not self._fast:
-            super().add_message(channel_id, log_time, data, publish_time, sequence)
+        fast = self._fast
+        if fast is None:
+            super().add_message(channel_id, log_time, bytes(data), publish_time, sequence)
             return
-        stats, chunk = self._stats, self._chunk
+        stats, chunk = fast.statistics, fast.chunk
         if stats.message_count == 0 or log_time < stats.message_start_time:
             stats.message_start_time = log_time
         if log_time > stats.message_end_time:
@@ -180,8 +203,30 @@ class _FastMessageWriter(Writer):
             self._PREFIX.pack(0x05, 22 + len(data), channel_id, sequence, log_time, publish_time)
         )
         buffer.write(data)
-        if offset + 31 + len(data) > self._limit:
-            self._Writer__maybe_finalize_chunk()
+        if offset + 31 + len(data) > fast.chunk_size:
+            fast.finalize_chunk()
+
+
+#: The mcap release whose private Writer state the fast message path was checked against
+#: (byte-identical output, ``tests/tirebench_bringup/test_bag_writer.py``): the pin in
+#: requirements/venv.lock. Another release falls back to the library's own add_message until the
+#: fast path is checked against it and this is changed (the test fails on a pin that differs).
+FAST_PATH_MCAP_VERSION = "1.6.0"
+
+
+def mcap_version() -> str:
+    """The installed ``mcap`` library's version."""
+    return importlib.metadata.version("mcap")
+
+
+@dataclass(frozen=True)
+class _FastState:
+    """The private state of mcap's Writer that the fast path updates (``mcap`` 1.6)."""
+
+    chunk: ChunkBuilder
+    statistics: Statistics
+    chunk_size: int
+    finalize_chunk: Callable[[], None]
 
 
 @dataclass
