@@ -137,13 +137,13 @@ class DeviceConfig:
 
     @classmethod
     def with_sensors(
-        cls, load_cell: bool = False, torque_sensor: bool = False, **values
+        cls, load_cell: bool = False, torque_sensor: bool = False, **values: object
     ) -> DeviceConfig:
         """A config with the default load cell and/or torque sensor fitted."""
         return cls(
             load_cell=default_load_cell() if load_cell else None,
             torque_sensor=default_torque_sensor() if torque_sensor else None,
-            **values,
+            **values,  # type: ignore[arg-type]  # DeviceConfig's own fields: it checks the names
         )
 
 

@@ -262,7 +262,12 @@ class DeviceSimulator:
         """Open the pty and run the device on this thread until :meth:`stop` (or ``duration``)."""
         self.port.open()
         if duration is not None:
-            timer = threading.Timer(duration, lambda: (self._stop.set(), self._wake()))
+
+            def stop_and_wake() -> None:
+                self._stop.set()
+                self._wake()
+
+            timer = threading.Timer(duration, stop_and_wake)
             timer.daemon = True
             timer.start()
         try:

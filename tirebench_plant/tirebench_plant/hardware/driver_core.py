@@ -426,10 +426,14 @@ class DriverCore:
     def _make_estimators(self, info: InfoPacket) -> None:
         s, period = self.settings, self.period
         tire, roller = info.tire_counts_per_revolution, info.roller_counts_per_revolution
-        fast = dict(bandwidth=s.velocity_bandwidth, window=s.difference_window)
+        bandwidth, window = s.velocity_bandwidth, s.difference_window
         self._estimators = {
-            "tire": make_velocity_estimator(s.velocity_estimator, tire, period, **fast),
-            "roller": make_velocity_estimator(s.velocity_estimator, roller, period, **fast),
+            "tire": make_velocity_estimator(
+                s.velocity_estimator, tire, period, bandwidth=bandwidth, window=window
+            ),
+            "roller": make_velocity_estimator(
+                s.velocity_estimator, roller, period, bandwidth=bandwidth, window=window
+            ),
             "tire_slow": make_velocity_estimator(
                 "kalman", tire, period, bandwidth=s.acceleration_bandwidth
             ),
@@ -540,6 +544,7 @@ class DriverCore:
         first = resuming or self._last_sample is None
         samples = 1
         if not first:
+            assert self._last_sample is not None  # first covers None
             samples = counter_delta(packet.sample, self._last_sample)
             if samples == 0 and self._first_sample_unanswered(now):
                 # A host-paced device repeats the sample it holds after a reset; if its PlantState

@@ -21,6 +21,7 @@ which frames a receiver may accept.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,7 +73,8 @@ class FrameCorruption:
             if draw < p:
                 self.counts[kind] += 1
                 self.intact = kind == "garbage"
-                return getattr(self, f"_{kind}")(frame)
+                damage: Callable[[bytes], bytes] = getattr(self, f"_{kind}")
+                return damage(frame)
             draw -= p
         return frame
 
@@ -100,7 +102,8 @@ class FrameCorruption:
         payload[0] = (PROTOCOL_VERSION + 1 + int(self._rng.integers(0, 254))) % 256 or 2
         content = bytes(payload[: -CRC.size])
         assert len(content) >= HEADER.size
-        return cobs.encode(content + CRC.pack(crc16(content))) + FRAME_DELIMITER
+        encoded: bytes = cobs.encode(content + CRC.pack(crc16(content)))  # cobs has no types
+        return encoded + FRAME_DELIMITER
 
 
 class StreamCorruptor:

@@ -178,7 +178,8 @@ class Packet:
     LAYOUT: ClassVar[struct.Struct]
 
     def body(self) -> bytes:
-        values = tuple(getattr(self, name) for name in _field_names(type(self)))
+        # A class hashes by identity; mypy sees the (unhashable) dataclass instances' __hash__.
+        values = tuple(getattr(self, name) for name in _field_names(type(self)))  # type: ignore[arg-type]
         try:
             return self.LAYOUT.pack(*values)
         except (struct.error, OverflowError) as error:
@@ -424,7 +425,8 @@ def encode_frame(packet: Packet, version: int = PROTOCOL_VERSION) -> bytes:
     ``version`` other than :data:`PROTOCOL_VERSION` exists for tests of the
     receiver's version check.
     """
-    return cobs.encode(frame_payload(packet, version)) + FRAME_DELIMITER
+    encoded: bytes = cobs.encode(frame_payload(packet, version))  # cobs has no types
+    return encoded + FRAME_DELIMITER
 
 
 def decode_payload(payload: bytes, accept: Direction | None = None) -> Packet:

@@ -75,7 +75,7 @@ class AnalogSensorModel:
 
     def raw(self, value: float, rng: np.random.Generator) -> int:
         noisy = value + (rng.normal(0.0, self.noise) if self.noise else 0.0)
-        code = self.calibration.to_raw(noisy)
+        code = float(self.calibration.to_raw(noisy))
         if not math.isfinite(code):
             return self.raw_max
         return int(min(max(round(code), self.raw_min), self.raw_max))
@@ -84,7 +84,10 @@ class AnalogSensorModel:
     def value_range(self) -> tuple[float, float]:
         """The values the ADC can represent (ordered)."""
         ends = sorted(
-            (self.calibration.to_value(self.raw_min), self.calibration.to_value(self.raw_max))
+            (
+                float(self.calibration.to_value(self.raw_min)),
+                float(self.calibration.to_value(self.raw_max)),
+            )
         )
         return ends[0], ends[1]
 
