@@ -215,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ParameterWarning)
         try:
-            status = args.handler(args)
+            status = int(args.handler(args))  # argparse's handler: an exit status
         except (ParameterError, ValueError, FloatingPointError) as error:
             status = 2
             failure: Exception | None = error

@@ -272,7 +272,7 @@ def consistency_report(
         sim.reset(
             current=cruise.current, tire_speed=cruise.tire_speed, roller_speed=cruise.roller_speed
         )
-        substeps = sim.substep_count(1e-3)
+        substeps: float = sim.substep_count(1e-3)
         step_text = (
             f"; the fixed-step integrator takes {substeps} sub-step(s) per 1 ms at the cruise"
         )

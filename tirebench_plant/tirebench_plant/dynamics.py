@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .friction import FrictionModel, LuGreLumped, make_friction_model
 from .friction.base import FloatArray
@@ -331,17 +332,18 @@ class EnergyLedger:
 
 
 def stored_energy(
-    params: BenchParameters, current: FloatArray, tire_speed: FloatArray, roller_speed: FloatArray
+    params: BenchParameters, current: ArrayLike, tire_speed: ArrayLike, roller_speed: ArrayLike
 ) -> FloatArray:
     """½L·i² + ½(I1+J_m)·ω1² + ½I2·ω2² [J] (magnetic + kinetic)."""
     i = np.asarray(current, dtype=float)
     w1 = np.asarray(tire_speed, dtype=float)
     w2 = np.asarray(roller_speed, dtype=float)
-    return 0.5 * (
+    energy: FloatArray = 0.5 * (
         params.armature_inductance * i * i
         + params.tire_axis_inertia * w1 * w1
         + params.roller_inertia * w2 * w2
     )
+    return energy
 
 
 def is_finite_number(value: object) -> bool:

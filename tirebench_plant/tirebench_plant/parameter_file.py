@@ -36,7 +36,10 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # parameters imports this module
+    from tirebench_plant.parameters import BenchParameters
 
 import yaml
 
@@ -109,10 +112,10 @@ def parse_value(text: str) -> bool | int | float | str:
     if text in _SPECIAL_FLOATS:
         return _SPECIAL_FLOATS[text]
     if _DECIMAL_FLOAT.fullmatch(text) or _WORD_FLOAT.fullmatch(text):
-        value = float(text.strip())
-        if math.isinf(value) and not _WORD_FLOAT.fullmatch(text):
+        number = float(text.strip())
+        if math.isinf(number) and not _WORD_FLOAT.fullmatch(text):
             return text  # strtod's ERANGE (e.g. 1e999): rcl keeps the text as a string
-        return value
+        return number
     if _HEX_FLOAT.fullmatch(text):
         stripped = text.strip()
         return float.fromhex(stripped if "p" in stripped.lower() else stripped + "p0")
@@ -381,7 +384,7 @@ def bench_block(read: ParameterFile) -> dict[str, Any]:
     return dict(read.nodes.get("/**", next(iter(read.nodes.values()))))
 
 
-def parameter_set_from_text(text: str, source: str):
+def parameter_set_from_text(text: str, source: str) -> BenchParameters:
     """A bench parameter set from the text of its file (e.g. the copy a bag keeps)."""
     from tirebench_plant.parameters import parameters_from_mapping
 

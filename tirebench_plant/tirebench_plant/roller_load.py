@@ -22,7 +22,7 @@ is the array form with named fields.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -45,6 +45,7 @@ class RollerLoad:
     roller_radius: float
     load_coefficient: float
     roller_viscous_friction: float
+    _quadratic: float = field(init=False, repr=False, compare=False)  # C_ax·R2³, set below
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_quadratic", self.load_coefficient * self.roller_radius**3)
@@ -103,7 +104,10 @@ class RollerLoadTorque:
 
 def roller_load_torque(params: BenchParameters, roller_speed: ArrayLike) -> FloatArray:
     """T_load(ω2) [N·m] for ω2 [rad/s] (MODEL.md §2)."""
-    return RollerLoad.from_parameters(params).torque(np.asarray(roller_speed, dtype=float))
+    torque: FloatArray = RollerLoad.from_parameters(params).torque(
+        np.asarray(roller_speed, dtype=float)
+    )
+    return torque
 
 
 def roller_load_torque_derivatives(

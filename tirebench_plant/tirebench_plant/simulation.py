@@ -91,7 +91,7 @@ class SimulationResult:
     notes: list[str] = field(default_factory=list)
 
     def __getattr__(self, name: str) -> FloatArray:
-        series = self.__dict__.get("series", {})
+        series: dict[str, FloatArray] = self.__dict__.get("series", {})
         if name in series:
             return series[name]
         raise AttributeError(name)
