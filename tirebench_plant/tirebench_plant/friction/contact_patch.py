@@ -26,13 +26,12 @@ long relaxation length) and in Z for x ≥ 1 (down to Z = 0, the locked wheel).
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .ops import ARRAY
+from .ops import ARRAY, Ops
 
 FloatArray = NDArray[np.float64]
 
@@ -58,7 +57,7 @@ _PSI_SERIES_D1 = _poly(np.polyder(_PSI_SERIES))
 _PSI_SERIES_D2 = _poly(np.polyder(_PSI_SERIES, 2))
 
 
-def psi(y: Any, ops: SimpleNamespace = ARRAY) -> tuple[Any, Any, Any]:
+def psi(y: Any, ops: Ops = ARRAY) -> tuple[Any, Any, Any]:
     """ψ(y) = (1 − e^{−y})/y and its first two derivatives, for 0 ≤ y ≤ ∞.
 
     Series below y = 1 (the closed forms cancel there), closed forms above;
@@ -143,7 +142,7 @@ class ContactPatch:
         weights[-1] *= 0.5
         return weights[1:] / weights.sum()
 
-    def remainder_series(self, x: Any, ops: SimpleNamespace = ARRAY) -> tuple[Any, Any, Any]:
+    def remainder_series(self, x: Any, ops: Ops = ARRAY) -> tuple[Any, Any, Any]:
         """p(x) = (1 − E(x) − x/2)/x² and p', p'' for 0 ≤ x ≤ 1 (power series).
 
         With φ(x) = 1 − E(x): φ = x/2 + x²·p(x); the linear part is the
@@ -155,9 +154,7 @@ class ContactPatch:
             ops.poly(self._remainder_series_d2, x),
         )
 
-    def transform_in_length(
-        self, relaxation_length: Any, ops: SimpleNamespace = ARRAY
-    ) -> tuple[Any, Any, Any]:
+    def transform_in_length(self, relaxation_length: Any, ops: Ops = ARRAY) -> tuple[Any, Any, Any]:
         """E(Z) and dE/dZ [1/m], d²E/dZ² [1/m²] for Z ≤ L_c (x ≥ 1), including Z = 0."""
         z = relaxation_length
         value, d1, d2 = self._box_factor((1.0 - self.ramp_fraction) * self.length, z, ops)
@@ -167,9 +164,7 @@ class ContactPatch:
         return v1 * value, a1 * value + v1 * d1, b1 * value + 2.0 * a1 * d1 + v1 * d2
 
     @staticmethod
-    def _box_factor(
-        box: float, relaxation_length: Any, ops: SimpleNamespace
-    ) -> tuple[Any, Any, Any]:
+    def _box_factor(box: float, relaxation_length: Any, ops: Ops) -> tuple[Any, Any, Any]:
         """ψ(c/Z) and its Z-derivatives for a box of length c (c > 0)."""
         z = relaxation_length
         positive = z > 0.0

@@ -32,7 +32,6 @@ differentiable; their partials there are NaN.
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -41,12 +40,12 @@ from numpy.typing import ArrayLike
 from ..parameters import LuGreParameters
 from .base import FloatArray, FrictionModel, FrictionPeak, MapPartials
 from .contact_patch import ContactPatch
-from .ops import ARRAY, FLOAT, is_scalar_pair
+from .ops import ARRAY, FLOAT, Ops, is_scalar_pair
 from .peak import find_peak
 
 
 def stribeck_curve(
-    slip_speed: Any, lugre: LuGreParameters, ops: SimpleNamespace = ARRAY
+    slip_speed: Any, lugre: LuGreParameters, ops: Ops = ARRAY
 ) -> tuple[Any, Any, Any]:
     """g(a), A = a·dg/da and A2 = a²·d²g/da² at a = |s| ≥ 0 (thesis (3.11)).
 
@@ -77,7 +76,7 @@ def _map_from_patch(
     tire_direction: Any,
     roller_radius: float,
     viscous: float,
-    ops: SimpleNamespace,
+    ops: Ops,
 ) -> MapPartials:
     """μ_ss = σ·G(|s|, |R2ω2 − s|) + σ2·s and its partials in (s, ω2).
 
@@ -200,11 +199,11 @@ class _LuGreModel(FrictionModel):
     ) -> float:
         return float(self.rates(self._hot_state(state), slip_velocity, tire_speed)[1])
 
-    def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
+    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         """G(a, r) for a > 0 (or r > 0)."""
         raise NotImplementedError
 
-    def _patch_partials(self, a: Any, r: Any, ops: SimpleNamespace) -> _PatchPartials:
+    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
         """G and its partials, away from standstill (a = r = 0)."""
         raise NotImplementedError
 
@@ -238,10 +237,10 @@ class LuGreLumped(_LuGreModel):
         dz = s - self._sigma0 * abs(s) * state / self.stribeck(s)
         return dz, self._sigma0 * state + self._sigma1 * dz + self._sigma2 * s
 
-    def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
+    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         return stribeck_curve(a, self.parameters, ops)[0]
 
-    def _patch_partials(self, a: Any, r: Any, ops: SimpleNamespace) -> _PatchPartials:
+    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
         g, scaled_d1, scaled_d2 = stribeck_curve(a, self.parameters, ops)
         zero = 0.0 * g
         if ops is FLOAT and a == 0.0:  # the jump: no derivative at s = 0 (arrays get 0/0 = NaN too)
@@ -293,11 +292,11 @@ class LuGreLumpedRolling(_LuGreModel):
         dz = s - relaxation * state
         return dz, self._sigma0 * state + self._sigma1 * dz + self._sigma2 * s
 
-    def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
+    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         g = stribeck_curve(a, self.parameters, ops)[0]
         return a / (a / g + (self._kappa / self._sigma0) * r)
 
-    def _patch_partials(self, a: Any, r: Any, ops: SimpleNamespace) -> _PatchPartials:
+    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
         # G = a/D with D = u + c·r, u = a/g, c = κ/σ0.  a·u'' is bounded at a = 0.
         g, scaled_d1, scaled_d2 = stribeck_curve(a, self.parameters, ops)
         c = self._kappa / self._sigma0
@@ -391,7 +390,7 @@ class LuGreDistributed(_LuGreModel):
         )
         return dz, mu
 
-    def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
+    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         # x = k·a/(r·g) = L_c/Z; x ≥ 1: G = g·(1 − E(Z)); x < 1: G = k·a/(2r) + g·x²·p(x).
         g = stribeck_curve(a, self.parameters, ops)[0]
         k = self._k
@@ -403,7 +402,7 @@ class LuGreDistributed(_LuGreModel):
         value_long = k * a / (2.0 * r_l) + g * x * x * self.patch.remainder_series(x, ops)[0]
         return ops.where(short, value_short, value_long)
 
-    def _patch_partials(self, a: Any, r: Any, ops: SimpleNamespace) -> _PatchPartials:
+    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
         g, scaled_d1, scaled_d2 = stribeck_curve(a, self.parameters, ops)
         k, sigma0 = self._k, self._sigma0
         u = a / g

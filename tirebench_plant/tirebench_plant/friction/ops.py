@@ -12,51 +12,114 @@ be divided by).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from types import SimpleNamespace
-from typing import Any
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Protocol, TypeAlias
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+#: What a formula computes with: a Python float (:data:`FLOAT`) or a numpy array (:data:`ARRAY`).
+Value: TypeAlias = float | NDArray[np.float64]
+#: A condition of ``where``: a bool for floats, a boolean array for arrays.
+Condition: TypeAlias = bool | NDArray[np.bool_]
 
 
-def _horner(coefficients: Sequence[float], x: float) -> float:
-    value = 0.0
+class Ops(Protocol):
+    """The elementary functions a friction formula uses, for floats or for arrays.
+
+    Read-only members, so a frozen dataclass of functions (:data:`ARRAY`, :data:`FLOAT`)
+    satisfies it; the functions are looked up once per call like any attribute.
+    """
+
+    @property
+    def where(self) -> Callable[[Condition, Value, Value], Value]: ...
+    @property
+    def exp(self) -> Callable[[Value], Value]: ...
+    @property
+    def expm1(self) -> Callable[[Value], Value]: ...
+    @property
+    def minimum(self) -> Callable[[Value, Value], Value]: ...
+    @property
+    def sign(self) -> Callable[[Value], Value]: ...
+    @property
+    def poly(self) -> Callable[[Sequence[float], Value], Value]: ...
+    @property
+    def atan(self) -> Callable[[Value], Value]: ...
+    @property
+    def sin(self) -> Callable[[Value], Value]: ...
+    @property
+    def cos(self) -> Callable[[Value], Value]: ...
+
+
+@dataclass(frozen=True)
+class ElementaryOps:
+    """One implementation of :class:`Ops` (a table of functions)."""
+
+    where: Callable[[Condition, Value, Value], Value]
+    exp: Callable[[Value], Value]
+    expm1: Callable[[Value], Value]
+    minimum: Callable[[Value, Value], Value]
+    sign: Callable[[Value], Value]
+    poly: Callable[[Sequence[float], Value], Value]
+    atan: Callable[[Value], Value]
+    sin: Callable[[Value], Value]
+    cos: Callable[[Value], Value]
+
+
+# The float implementations are typed on Value so that one table type serves both; FLOAT is
+# only ever called with floats (the models pick it for a scalar pair, is_scalar_pair).
+def _horner(coefficients: Sequence[float], x: Value) -> Value:
+    value: Value = 0.0
     for coefficient in coefficients:
         value = value * x + coefficient
     return value
 
 
-def _sign(x: float) -> float:
+def _sign(x: Value) -> Value:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
+def _pick(condition: Condition, if_true: Value, if_false: Value) -> Value:
+    return if_true if condition else if_false
+
+
+def _smaller(first: Value, second: Value) -> Value:
+    return min(first, second)  # floats only (see above)
+
+
+def _float_function(function: Callable[[float], float]) -> Callable[[Value], Value]:
+    # math's functions take floats; FLOAT passes them floats only (see above).
+    return function  # type: ignore[return-value]
+
+
 #: numpy ufuncs, for arrays (and 0-d arrays).
-ARRAY = SimpleNamespace(
+ARRAY: Ops = ElementaryOps(
     where=np.where,
     exp=np.exp,
     expm1=np.expm1,
     minimum=np.minimum,
     sign=np.sign,
-    poly=np.polyval,
+    poly=np.polyval,  # type: ignore[arg-type]  # numpy's overloads: coefficients as an array
     atan=np.arctan,
     sin=np.sin,
     cos=np.cos,
 )
 #: the math module, for Python floats.
-FLOAT = SimpleNamespace(
-    where=lambda condition, if_true, if_false: if_true if condition else if_false,
-    exp=math.exp,
-    expm1=math.expm1,
-    minimum=min,
+FLOAT: Ops = ElementaryOps(
+    where=_pick,
+    exp=_float_function(math.exp),
+    expm1=_float_function(math.expm1),
+    minimum=_smaller,
     sign=_sign,
     poly=_horner,
-    atan=math.atan,
-    sin=math.sin,
-    cos=math.cos,
+    atan=_float_function(math.atan),
+    sin=_float_function(math.sin),
+    cos=_float_function(math.cos),
 )
 
 
-def is_scalar_pair(first: Any, second: Any) -> bool:
+def is_scalar_pair(first: ArrayLike, second: ArrayLike) -> bool:
     """True when both arguments are single numbers (not arrays of any size)."""
     return (
         np.ndim(first) == 0

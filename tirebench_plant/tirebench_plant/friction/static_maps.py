@@ -16,7 +16,6 @@ maps are C¹ at s = 0 (both pieces have ∂l/∂s = 1/v there) and C² elsewhere
 
 from __future__ import annotations
 
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -25,7 +24,7 @@ from numpy.typing import ArrayLike
 from ..kinematics import SLIP_RATIO_SPEED_FLOOR
 from ..parameters import BurckhardtParameters, MagicFormulaParameters
 from .base import FloatArray, FrictionModel, FrictionPeak, MapPartials
-from .ops import ARRAY, FLOAT, is_scalar_pair
+from .ops import ARRAY, FLOAT, Ops, is_scalar_pair
 from .peak import find_peak
 
 _EMPTY = np.zeros(0)
@@ -42,11 +41,11 @@ class _SlipRatioMap(FrictionModel):
         self.slip_ratio_limit = float(slip_ratio_limit)
 
     # -- the curve: subclasses define f(l) and h(v) ---------------------------------
-    def _curve(self, ratio: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _curve(self, ratio: Any, ops: Ops) -> tuple[Any, Any, Any]:
         """f(l), f'(l), f''(l) for l = |λ| ≥ 0."""
         raise NotImplementedError
 
-    def _speed_factor(self, speed: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _speed_factor(self, speed: Any, ops: Ops) -> tuple[Any, Any, Any]:
         """h(v), h'(v), h''(v) for v = R2|ω2| ≥ 0 (default: no speed dependence)."""
         return 1.0 + 0.0 * speed, 0.0 * speed, 0.0 * speed
 
@@ -79,7 +78,7 @@ class _SlipRatioMap(FrictionModel):
         """μ_ss for one (s, ω2) as a float."""
         return self._value(float(slip_velocity), float(roller_speed), FLOAT)
 
-    def _slip_ratio(self, s: Any, w2: Any, ops: SimpleNamespace):  # noqa: ANN202 - tuple of float/array
+    def _slip_ratio(self, s: Any, w2: Any, ops: Ops):  # noqa: ANN202 - tuple of float/array
         """|s|, v, sgn(ω2), D = max(v, r, v_eps) and ∂D/∂s, ∂D/∂ω2 (D is piecewise linear)."""
         r2 = self.roller_radius
         roller_surface = r2 * w2
@@ -95,7 +94,7 @@ class _SlipRatioMap(FrictionModel):
         )
         return abs(s), v, ops.sign(w2), d, d_s, d_w
 
-    def _value(self, s: Any, w2: Any, ops: SimpleNamespace) -> Any:
+    def _value(self, s: Any, w2: Any, ops: Ops) -> Any:
         a, v, _, d, _, _ = self._slip_ratio(s, w2, ops)
         return ops.sign(s) * self._curve(a / d, ops)[0] * self._speed_factor(v, ops)[0]
 
@@ -117,7 +116,7 @@ class _SlipRatioMap(FrictionModel):
         )
         return self._partials(s, w2, ARRAY)
 
-    def _partials(self, s: Any, w2: Any, ops: SimpleNamespace) -> MapPartials:
+    def _partials(self, s: Any, w2: Any, ops: Ops) -> MapPartials:
         a, v, roller_direction, d, d_s, d_w = self._slip_ratio(s, w2, ops)
         sign = ops.sign(s)
         f, f1, f2 = self._curve(a / d, ops)
@@ -161,7 +160,7 @@ class Burckhardt(_SlipRatioMap):
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 
-    def _curve(self, ratio: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _curve(self, ratio: Any, ops: Ops) -> tuple[Any, Any, Any]:
         c = self.parameters
         e = ops.exp(-c.c2 * ratio)
         return (
@@ -170,7 +169,7 @@ class Burckhardt(_SlipRatioMap):
             -c.c1 * c.c2 * c.c2 * e,
         )
 
-    def _speed_factor(self, speed: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _speed_factor(self, speed: Any, ops: Ops) -> tuple[Any, Any, Any]:
         c4 = self.parameters.c4
         h = ops.exp(-c4 * speed)
         return h, -c4 * h, c4 * c4 * h
@@ -191,7 +190,7 @@ class MagicFormula(_SlipRatioMap):
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 
-    def _curve(self, ratio: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _curve(self, ratio: Any, ops: Ops) -> tuple[Any, Any, Any]:
         p = self.parameters
         b, c, d, e = p.stiffness_factor, p.shape_factor, p.peak_factor, p.curvature_factor
         bl = b * ratio
