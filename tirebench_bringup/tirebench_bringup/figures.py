@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -183,7 +184,7 @@ def envelope(
     return xs, ys
 
 
-def _draw(axes, panel: Panel, runs: Sequence[RunAnalysis]) -> None:
+def _draw(axes: Axes, panel: Panel, runs: Sequence[RunAnalysis]) -> None:
     many = len(runs) > 1
     for index, run in enumerate(runs):
         color = COLORS[index % len(COLORS)]

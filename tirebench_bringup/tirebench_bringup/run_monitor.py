@@ -21,6 +21,7 @@ the recorder.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
@@ -266,7 +267,9 @@ class RunMonitor:
             )
         return None
 
-    def wait_for_final_diagnostics(self, spin, limit: float = 1.5) -> None:
+    def wait_for_final_diagnostics(
+        self, spin: Callable[[float], object], limit: float = 1.5
+    ) -> None:
         """In real time and on hardware the counts that PlantState does not carry (late commands,
         deadline misses) come with the 1 Hz diagnostics: wait for one from after the run's end."""
         if self.collector is None or self.plant_values.get("mode", "lockstep") == "lockstep":

@@ -381,15 +381,16 @@ class EventCollector:
         ):
             if getattr(state, flag):
                 self._note(cause, step)
-        for flag, counter, cause in (
+        counted: tuple[tuple[str | None, str, str], ...] = (
             ("command_timeout", "timed_out_steps", "command_timeout"),
             ("voltage_clipped", "clipped_commands", "clipped_command"),
             ("command_rejected", "rejected_commands", "rejected_command"),
             (None, "foreign_commands", "foreign_command"),
             (None, "duplicate_commands", "duplicate_command"),
-        ):
+        )
+        for counter_flag, counter, cause in counted:
             total = int(getattr(state, counter, 0))
-            flagged = bool(getattr(state, flag)) if flag is not None else False
+            flagged = bool(getattr(state, counter_flag)) if counter_flag is not None else False
             if flagged or total:
                 # The counter is cumulative; the flag may be missed between samples seen.
                 self._first.setdefault(cause, step)
