@@ -135,7 +135,8 @@ def test_recorded_stream_is_complete_ordered_and_equal(node_launcher, graph, tmp
             topics[topic]["type_description_hash"] == hashes[topic]
         )  # as the publisher's endpoint says
         (offered,) = topics[topic]["offered_qos_profiles"]
-        # DDS discovery does not carry the history policy: rmw reports it unknown (as in rosbag2's bags).
+        # DDS discovery does not carry the history policy: rmw reports it unknown (as in rosbag2's
+        # bags).
         assert offered["history"] in ("unknown", "keep_all")
         assert (offered["reliability"], offered["durability"]) == ("reliable", "volatile")
 
@@ -149,7 +150,7 @@ def test_recorded_stream_is_complete_ordered_and_equal(node_launcher, graph, tmp
     }
     seen = {topic: [] for topic in [*STEPPED, "/clock"]}
     with AnyReader([bag]) as reader:
-        for connection, timestamp, raw in reader.messages():
+        for connection, _timestamp, raw in reader.messages():
             message = reader.deserialize(raw, connection.msgtype)
             if connection.topic == "/clock":
                 seen["/clock"].append(message.clock.sec * 10**9 + message.clock.nanosec)
@@ -176,7 +177,9 @@ def test_recorded_stream_is_complete_ordered_and_equal(node_launcher, graph, tmp
     plant = [r for r in rows if r[0] == "/tirebench/plant_state"]
     assert [p for _, _, p in plant] == [stream.stamp_ns(k) for k in kept]
     assert all(abs(log - time.time_ns()) < 600e9 for _, log, _ in plant)
-    assert all(b[1] >= a[1] for a, b in zip(rows, rows[1:]))  # file order is receive order
+    assert all(
+        b[1] >= a[1] for a, b in zip(rows, rows[1:], strict=False)
+    )  # file order is receive order
     assert start == rows[0][1]
 
 
@@ -366,7 +369,8 @@ def test_a_bogus_step_in_a_recorded_run_is_out_of_range_not_missed(node_launcher
     }
     assert counts["/tirebench/plant_state"]["missed"] == len(skipped)
     assert custom["tirebench.messages_missed"] == str(4 * len(skipped))
-    # The stream's run 0 names no run: the bag carries the recording's own identity (one run per bag).
+    # The stream's run 0 names no run: the bag carries the recording's own identity (one run per
+    # bag).
     assert len(custom["tirebench.run_id"]) == 16 and int(custom["tirebench.run_id"], 16) != 0
 
     custom = custom_data(tmp_path / "other")

@@ -57,8 +57,8 @@ def test_pi_current_loop_is_first_order_at_its_bandwidth(
     stepped = dataclasses.replace(point, current=point.current + 0.1)
     beta, period = 500.0, 1e-5
     pi = CascadedPIController(bench, PIGains(current_bandwidth=beta, control_period=period))
-    r, l, kf = bench.armature_resistance, bench.armature_inductance, bench.back_emf_constant
-    decay = math.exp(-r * period / l)
+    r, ell, kf = bench.armature_resistance, bench.armature_inductance, bench.back_emf_constant
+    decay = math.exp(-r * period / ell)
     current = point.current
     errors = []
     for _ in range(1000):
@@ -133,7 +133,8 @@ def test_settling_time_of_an_oscillation_and_edge_cases() -> None:
 def test_energy_balance_agrees_with_the_plant_integrator(
     bench: BenchParameters, bench_map: FrictionModel, references: dict
 ) -> None:
-    """The §6 balance from the samples vs the plant's own RK4 quadrature (lugre_distributed, sinusoid).
+    """The §6 balance from the samples vs the plant's own RK4 quadrature (lugre_distributed,
+    sinusoid).
 
     The motor-model source (K_m − K_f)·i·ω1 is the energy `bench` creates
     (K_f ≠ K_m): on this run it is ≈ 3.4× the electrical input.

@@ -1,4 +1,5 @@
-"""`autostart:=true` (issue 12): the plant starts once a controller is matched, and every step is answered."""
+"""`autostart:=true` (issue 12): the plant starts once a controller is matched, and every step is
+answered."""
 
 from __future__ import annotations
 

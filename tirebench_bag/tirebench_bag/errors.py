@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # reader imports this module
+    from .reader import Damage
+
 
 class BagError(RuntimeError):
     """A bag cannot be written or read; the message says which file and why."""
@@ -28,13 +33,14 @@ class TruncatedBagWarning(UserWarning):
 
 
 class DamagedBagError(BagError):
-    """A bag holds records that fail their checksum (or structure); by default nothing of it is used.
+    """A bag holds records that fail their checksum (or structure); by default nothing of it is
+    used.
 
     Attributes:
         damage: the damaged parts (:class:`.reader.Damage`).
     """
 
-    def __init__(self, message: str, damage: list) -> None:
+    def __init__(self, message: str, damage: list[Damage]) -> None:
         self.damage = list(damage)
         super().__init__(message)
 
@@ -44,4 +50,5 @@ class MixedRunsError(BagError):
 
 
 class DamagedBagWarning(UserWarning):
-    """A damaged bag was read on its intact chunks only (asked for), or a record without data failed its CRC."""
+    """A damaged bag was read on its intact chunks only (asked for), or a record without data
+    failed its CRC."""

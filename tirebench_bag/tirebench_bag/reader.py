@@ -97,10 +97,11 @@ def _zstd_decompress(data: bytes, size: int) -> bytes:
     except ImportError:
         pass
     try:
-        from compression import zstd  # Python 3.14
+        from compression import zstd  # type: ignore[import-not-found]  # Python 3.14
     except ImportError:
         from backports import zstd
-    return zstd.decompress(data)
+    decompressed: bytes = zstd.decompress(data)
+    return decompressed
 
 
 def decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
@@ -114,7 +115,8 @@ def decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
     if compression == "lz4":
         import lz4.frame
 
-        return lz4.frame.decompress(data)
+        decompressed: bytes = lz4.frame.decompress(data)  # lz4 has no types
+        return decompressed
     if compression == "zstd":
         return _zstd_decompress(bytes(data), size)
     raise BagError(f"chunk compression {compression!r} is not supported (lz4, zstd, none are)")
@@ -176,7 +178,8 @@ class Damage:
 
     def describe(self) -> str:
         if self.what == "chunk":
-            where = f"{self.file} chunk {self.chunk if self.chunk is not None else '?'} (bytes {self.start}-{self.end}"
+            chunk = self.chunk if self.chunk is not None else "?"
+            where = f"{self.file} chunk {chunk} (bytes {self.start}-{self.end}"
             where += f", log time {_time(self.log_start)}-{_time(self.log_end)} UTC)"
         else:
             where = f"{self.file} {self.what} (bytes {self.start}-{self.end})"
@@ -299,7 +302,8 @@ class FileScan:
         """The CDR bytes of message ``index`` of :attr:`messages`."""
         m = self.messages
         start = int(m.offset[index])
-        return memoryview(self.buffers[int(m.buffer[index])])[start : start + int(m.length[index])]
+        # ndarray.data: the array's buffer (a memoryview; numpy's 3.11 stubs lack __buffer__).
+        return self.buffers[int(m.buffer[index])].data[start : start + int(m.length[index])]
 
 
 def _gather(buffer: np.ndarray, offsets: np.ndarray, dtype: str) -> np.ndarray:
@@ -344,7 +348,9 @@ class _Scanner:
             return
         schema = self.schemas.get(channel.schema_id)
         if schema is None and channel.schema_id != 0:
-            return  # its schema was in a damaged chunk: its messages cannot be decoded (counted as orphans)
+            # Its schema was in a damaged chunk: its messages cannot be decoded
+            # (counted as orphans).
+            return
         self.scan.channels[channel.id] = ChannelInfo(
             id=channel.id,
             topic=channel.topic,
@@ -387,7 +393,8 @@ class _Scanner:
         """Read a chunk; returns its message count (all topics).
 
         Raises:
-            _DamagedRecord: the chunk fails its CRC, does not decompress, or its records do not parse.
+            _DamagedRecord: the chunk fails its CRC, does not decompress, or its records do not
+            parse.
         """
         _, _, size, crc = _CHUNK_PREFIX.unpack_from(body, 0)
         (name_length,) = struct.unpack_from("<I", body, 28)
@@ -492,7 +499,7 @@ def _plausible(data: bytes, view: memoryview, position: int, limit: int) -> bool
         ):
             return False
         (records_length,) = _LENGTH.unpack_from(view, body + 32 + name_length)
-        return 40 + name_length + records_length == length
+        return bool(40 + name_length + records_length == length)
     if opcode == _METADATA:
         if length < 8:
             return False
@@ -500,19 +507,20 @@ def _plausible(data: bytes, view: memoryview, position: int, limit: int) -> bool
         if name_length > 1024 or 8 + name_length > length:
             return False
         (map_length,) = struct.unpack_from("<I", view, body + 4 + name_length)
-        return 8 + name_length + map_length == length
+        return bool(8 + name_length + map_length == length)
     if opcode == _MESSAGE_INDEX:
         if length < 6:
             return False
         (records_length,) = struct.unpack_from("<I", view, body + 2)
-        return records_length + 6 == length and records_length % 16 == 0
+        return bool(records_length + 6 == length and records_length % 16 == 0)
     if opcode == _DATA_END:
-        return length == 4
+        return bool(length == 4)
     return False
 
 
 def _resync(data: bytes, view: memoryview, position: int, limit: int) -> int | None:
-    """The first plausible record start after ``position`` (None: there is none before ``limit``)."""
+    """The first plausible record start after ``position`` (None: there is none before
+    ``limit``)."""
     for match in _SYNC.finditer(data, position + 1, limit):
         if _plausible(data, view, match.start(), limit):
             return match.start()
@@ -585,7 +593,7 @@ def _magic_damaged(data: bytes) -> bool:
     magic, not another kind of file."""
     if len(data) < len(MAGIC) + 9 or data[len(MAGIC)] != _HEADER:
         return False
-    return sum(bin(a ^ b).count("1") for a, b in zip(data[: len(MAGIC)], MAGIC)) <= 4
+    return sum(bin(a ^ b).count("1") for a, b in zip(data[: len(MAGIC)], MAGIC, strict=True)) <= 4
 
 
 class _Walk:
@@ -598,9 +606,11 @@ class _Walk:
         self.view = memoryview(data)
         self.name = scan.path.name
         verified = summary is not None and summary.crc == "verified"
-        self.limit = summary.start if verified and summary.start else len(data)
+        self.limit = summary.start if summary and verified and summary.start else len(data)
         self.chunk_numbers = (
-            {c.chunk_start_offset: i for i, c in enumerate(summary.chunks)} if verified else {}
+            {c.chunk_start_offset: i for i, c in enumerate(summary.chunks)}
+            if summary and verified
+            else {}
         )
         self.chunk_number = 0
         self.crc_expected = False
@@ -614,7 +624,8 @@ class _Walk:
         return damage
 
     def skip(self, position: int, reason: str, strict: bool = False) -> int | None:
-        """Resynchronise after a damaged record at ``position``; returns where to go on (None: stop).
+        """Resynchronise after a damaged record at ``position``; returns where to go on (None:
+        stop).
 
         ``strict``: the file may simply end inside this record (cut short); then only a later
         chunk whose CRC verifies counts as a resynchronisation point.
@@ -654,7 +665,7 @@ class _Walk:
         return True
 
     def run(self) -> None:
-        data, view, scan, scanner = self.data, self.view, self.scan, self.scanner
+        data, view, scan = self.data, self.view, self.scan
         position = len(MAGIC)
         while True:
             if position + 9 > self.limit:
@@ -680,7 +691,8 @@ class _Walk:
                 reason = (
                     f"file ends at byte {len(data)}, inside a record ending at {end}"
                     if strict
-                    else f"record at byte {position} has a damaged opcode (0x{opcode:02x}) or length ({length})"
+                    else f"record at byte {position} has a damaged opcode (0x{opcode:02x}) or "
+                    f"length ({length})"
                 )
                 resumed = self.skip(position, reason, strict)
                 if resumed is None:
@@ -742,7 +754,8 @@ class _Walk:
         if opcode == _MESSAGE_INDEX:
             (records_length,) = struct.unpack_from("<I", body, 2)
             if records_length + 6 != len(body) or records_length % 16:
-                # Not a message index (a damaged opcode, e.g. a chunk's 0x06 turned 0x07): resynchronise.
+                # Not a message index (a damaged opcode, e.g. a chunk's 0x06 turned 0x07):
+                # resynchronise.
                 raise ValueError("its length fields disagree")
             if self.lost_here is not None:
                 self.lost_here.messages_lost = (
@@ -820,10 +833,12 @@ class _Walk:
                 + (
                     " (the damage above, and perhaps records that carry no data)"
                     if own and explained
-                    else ": every chunk and tirebench record verifies on its own, so the damage is in records that "
+                    else ": every chunk and tirebench record verifies on its own, so the damage is "
+                    "in records that "
                     "carry no data (message indexes, ...)"
                     if own
-                    else f": {self.scanner.unverified_records} records outside chunks have no checksum of their own "
+                    else f": {self.scanner.unverified_records} records outside chunks have no "
+                    "checksum of their own "
                     "and may be damaged"
                 ),
                 0,

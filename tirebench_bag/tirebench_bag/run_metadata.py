@@ -144,7 +144,8 @@ class RunMetadata:
 
     @classmethod
     def from_record(cls, record: Mapping[str, str]) -> RunMetadata:
-        """From :meth:`to_record`'s map (or the ``tirebench.*`` custom_data with the prefix removed)."""
+        """From :meth:`to_record`'s map (or the ``tirebench.*`` custom_data with the prefix
+        removed)."""
         return cls(
             parameter_set=record.get("parameter_set", ""),
             parameter_set_yaml=record.get("parameter_set_yaml", ""),
@@ -226,7 +227,8 @@ class TopicCounts:
             self.out_of_order += 1
 
     def _undo_jump(self, jump: tuple[int, int], below: int) -> None:
-        """The jump to ``jump[1]`` was bogus: the stream continues from ``jump[0]`` through ``below``."""
+        """The jump to ``jump[1]`` was bogus: the stream continues from ``jump[0]`` through
+        ``below``."""
         before, bogus = jump
         self.missed -= bogus - before - 1
         self.out_of_order -= 1  # ``below`` was in sequence after all
@@ -311,7 +313,8 @@ def from_custom_data(custom_data: Mapping[str, str]) -> dict[str, str]:
 def run_id_reader(
     type_name: str, definition: str
 ) -> Callable[[bytes | memoryview], int | None] | None:
-    """A function reading the top-level ``uint64 run_id`` of a serialized message, if the type has one."""
+    """A function reading the top-level ``uint64 run_id`` of a serialized message, if the type has
+    one."""
     try:
         definitions = parse_schema(type_name, definition)
     except ValueError:
@@ -333,7 +336,8 @@ def run_id_reader(
 def step_reader(
     type_name: str, definition: str
 ) -> Callable[[bytes | memoryview], int | None] | None:
-    """A function reading the top-level ``uint64 step`` of a serialized message, if the type has one.
+    """A function reading the top-level ``uint64 step`` of a serialized message, if the type has
+    one.
 
     The tirebench messages carry the plant step they belong to; reception
     counts are kept by it.  Returns None for types without such a field.

@@ -38,7 +38,7 @@ import math
 import sys
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -134,7 +134,8 @@ def _topic(bag: Bag, type_name: str, namespace: str, required: bool = True) -> T
 def _by_step(
     topic: TopicData, steps: np.ndarray, names: tuple[str, ...]
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Fields of ``topic`` at ``steps`` (NaN / False where the topic has no such step) and a presence mask."""
+    """Fields of ``topic`` at ``steps`` (NaN / False where the topic has no such step) and a
+    presence mask."""
     own = topic["step"].astype(np.int64)
     # A repeated step (a republished sample) counts once: the last one received.
     order = np.argsort(own, kind="stable")
@@ -163,7 +164,10 @@ def step_ranges(steps: np.ndarray, limit: int = 8) -> str:
     breaks = np.flatnonzero(np.diff(steps) != 1)
     starts = np.r_[steps[0], steps[breaks + 1]]
     ends = np.r_[steps[breaks], steps[-1]]
-    parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts.tolist(), ends.tolist())]
+    parts = [
+        f"{a}" if a == b else f"{a}-{b}"
+        for a, b in zip(starts.tolist(), ends.tolist(), strict=True)
+    ]
     return ", ".join(parts[:limit]) + (f", ... ({len(parts)} ranges)" if len(parts) > limit else "")
 
 
@@ -202,7 +206,8 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
         counts = bag.counts.topics.get(reference.name)
         if counts is not None and counts.first_step == first and first > int(plant_steps.min()):
             notes.append(
-                f"the recording has plant states from step {int(plant_steps.min())} but references only "
+                f"the recording has plant states from step {int(plant_steps.min())} but references "
+                "only "
                 f"from step {first}: the recorder missed the first references (it matched the "
                 "trajectory's publisher late)"
             )
@@ -216,10 +221,14 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     steps = span[keep]
     missing = len(span) - len(steps)
     if missing:
-        lacking = f"{missing} of the maneuver's {len(span)} steps lack a plant or controller state in the bag"
+        lacking = (
+            f"{missing} of the maneuver's {len(span)} steps lack a plant or controller state "
+            "in the bag"
+        )
         if bag.damage:
             lacking += (
-                f" (steps {step_ranges(span[~keep])}: they were in damaged chunks; every series and "
+                f" (steps {step_ranges(span[~keep])}: they were in damaged chunks; every series "
+                "and "
                 "metric covers the other steps only)"
             )
         notes.append(lacking)
@@ -238,21 +247,24 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
         if leading:
             notes.append(
                 f"the controller answered the first {leading} step(s) with an input fault (0 V; no "
-                f"reference yet or a stale input): the analysis starts at step {int(steps[leading])}, "
+                "reference yet or a stale input): the analysis starts at step "
+                f"{int(steps[leading])}, "
                 "and the run differs from an offline run from the same start"
             )
             steps = steps[leading:]
             faulty = faulty[leading:]
         if faulty.any():
             notes.append(
-                f"{int(faulty.sum())} steps (first: {int(steps[faulty][0])}) were answered with an input "
+                f"{int(faulty.sum())} steps (first: {int(steps[faulty][0])}) were answered with an "
+                "input "
                 "fault (0 V): their errors are NaN, and so are the metrics that use them"
             )
     plant_values, _ = _by_step(plant, steps, PLANT_FIELDS + ("step",))
     reference_values, have_reference = _by_step(reference, steps, REFERENCE_FIELDS + ("done",))
     if not have_reference.all():
         notes.append(
-            f"{int((~have_reference).sum())} steps have no reference sample (NaN in the reference series)"
+            f"{int((~have_reference).sum())} steps have no reference sample (NaN in the reference "
+            "series)"
         )
     controller_values, _ = _by_step(controller, steps, CONTROLLER_FIELDS)
     command_values = _by_step(command, steps, ("voltage",))[0] if command is not None else {}
@@ -278,7 +290,8 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
         )
     if not have_next[:-1].all():
         notes.append(
-            "some plant states after a step are missing: the voltage applied over those periods is unknown"
+            "some plant states after a step are missing: the voltage applied over those periods is "
+            "unknown"
         )
     return RunSignals(
         step=steps,
@@ -319,7 +332,7 @@ def _bench_values(configured: dict[str, Any]) -> dict[str, Any]:
     return base
 
 
-def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
+def bench_parameters_of(bag: Bag, override: str | None = None) -> BenchParameters:
     """The run's BenchParameters: ``override`` (set name or file), else the set stored in the bag.
 
     Raises:
@@ -380,8 +393,6 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
             )
         except ParameterError as error:
             stored_error = error
-        else:
-            stored_error = None
         if run.parameter_set:
             try:
                 return load_parameter_set(run.parameter_set)
@@ -403,7 +414,7 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> Any:
     )
 
 
-def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray]:
+def closed_loop_series(signals: RunSignals, params: BenchParameters) -> dict[str, np.ndarray]:
     """The series of :func:`tirebench_control.closed_loop.run_closed_loop` (``SERIES_UNITS`` names).
 
     ``brake_torque`` is zero: ``PlantState`` carries no brake torque, and the
@@ -422,7 +433,7 @@ def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray
         else 0.0
     )
     applied = np.concatenate([signals.applied_next[:-1], [last_applied]])
-    series = {
+    series: dict[str, np.ndarray] = {
         "time": signals.time,
         "current": p["current"],
         "tire_speed": p["tire_speed"],
@@ -457,7 +468,7 @@ def closed_loop_series(signals: RunSignals, params: Any) -> dict[str, np.ndarray
     return series
 
 
-def run_metrics(signals: RunSignals, params: Any) -> Any:
+def run_metrics(signals: RunSignals, params: BenchParameters) -> RunMetrics:
     """MODEL.md §6 metrics, computed by the controller library (the offline loop's function)."""
     from tirebench_control.closed_loop import compute_metrics
 
@@ -465,7 +476,8 @@ def run_metrics(signals: RunSignals, params: Any) -> Any:
 
 
 def valid_part(signals: RunSignals, end_step: int) -> RunSignals | None:
-    """The signals of the steps before ``end_step`` (the first invalidating event); None if none are."""
+    """The signals of the steps before ``end_step`` (the first invalidating event); None if none
+    are."""
     keep = signals.step < end_step
     if keep.sum() < 2:  # a metric over time needs two samples
         return None
@@ -583,7 +595,8 @@ def default_label(bag: Bag, path: Path) -> str:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench analyze",
-        description="Metrics (MODEL.md §6), the thesis's Chapter 5 figures, CSV and a one-page report of "
+        description="Metrics (MODEL.md §6), the thesis's Chapter 5 figures, CSV and a one-page "
+        "report of "
         "recorded runs; several bags are overlaid and compared side by side.",
     )
     parser.add_argument("bags", nargs="+", type=Path, help="bag directories (or .mcap files)")

@@ -258,7 +258,8 @@ def _run_hex(text: str) -> str:
 
 
 def _stamp_reader(type_name: str, definition: str) -> Callable[[bytes], int] | None:
-    """ns of the header stamp (or Clock time) of a serialized message, when the type starts with one."""
+    """ns of the header stamp (or Clock time) of a serialized message, when the type starts with
+    one."""
     try:
         root = parse_schema(type_name, definition)[normalize_type_name(type_name)]
     except ValueError:
@@ -456,7 +457,7 @@ class NodeParameterFetch:
         elif self.names and self.future.done():
             self.values = {
                 name: parameter_value_to_python(value)
-                for name, value in zip(self.names, self.future.result().values)
+                for name, value in zip(self.names, self.future.result().values, strict=True)
             }
             self.node.destroy_client(self.lister)
             self.node.destroy_client(self.getter)
@@ -560,7 +561,8 @@ class Recorder:
 
     # -- topics -------------------------------------------------------------
     def _known_types(self) -> dict[str, str]:
-        """Topic → type for the tirebench graph's topics (subscribed before any publisher exists)."""
+        """Topic → type for the tirebench graph's topics (subscribed before any publisher
+        exists)."""
         known = {
             topic_names.CLOCK: topic_names.CLOCK_TYPE,
             topic_names.DIAGNOSTICS: topic_names.DIAGNOSTICS_TYPE,
@@ -670,7 +672,7 @@ class Recorder:
             return
         values = {
             name: parameter_value_to_python(value)
-            for name, value in zip(self._fetch_names, answer.values)
+            for name, value in zip(self._fetch_names, answer.values, strict=True)
         }
         self._fetch_state = "done"
         self._note_controller(target, values)
@@ -776,7 +778,7 @@ class Recorder:
         def read(data: bytes) -> None:
             values = reader.read(data)
             if values is not None:
-                feed(SimpleNamespace(**dict(zip(fields, values))))
+                feed(SimpleNamespace(**dict(zip(fields, values, strict=True))))
 
         return read
 
@@ -997,7 +999,8 @@ class Recorder:
         return f"run finished (stopped by the launcher with {signal_name} after its verdict)"
 
     def final_verdict(self) -> Any:
-        """The verdict the bag keeps: the launcher's with the recorder's counts, judged by the same policy;
+        """The verdict the bag keeps: the launcher's with the recorder's counts, judged by the same
+        policy;
         without a launcher (``tirebench record``), the recorder's counts alone, and it says so."""
         from tirebench_bringup.verdict import RunEvent, judge, rejudge
 
@@ -1115,7 +1118,8 @@ def _overrides(args: argparse.Namespace) -> list[tuple[str, Any]]:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench record",
-        description="Record tirebench topics into a rosbag2-layout MCAP bag (see recorder_node's docs). "
+        description="Record tirebench topics into a rosbag2-layout MCAP bag (see recorder_node's "
+        "docs). "
         "ROS arguments may follow --ros-args.",
     )
     add_out_option(parser, help="bag directory to create", deprecated=DEPRECATED_OUT)

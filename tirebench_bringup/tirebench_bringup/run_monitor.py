@@ -21,6 +21,7 @@ the recorder.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
@@ -34,7 +35,8 @@ LINK_DIAGNOSTIC = "tirebench: device link"
 VERDICT_STATUS_NAME = "tirebench: run verdict"
 
 
-#: The PlantState fields the launcher reads: the verdict's flags and counters, and its progress line.
+# : The PlantState fields the launcher reads: the verdict's flags and counters, and its progress
+# line.
 PLANT_FIELDS = (
     "step",
     "run_id",
@@ -76,7 +78,7 @@ def _fields_reader(type_name: str, fields: tuple[str, ...]):
         values = reader.read(data)
         if values is None:
             return None
-        named = dict(zip(fields, values))
+        named = dict(zip(fields, values, strict=True))
         message = _Fields(**{k: v for k, v in named.items() if "." not in k})
         if "header.stamp.sec" in named:
             message.header = SimpleNamespace(
@@ -265,7 +267,9 @@ class RunMonitor:
             )
         return None
 
-    def wait_for_final_diagnostics(self, spin, limit: float = 1.5) -> None:
+    def wait_for_final_diagnostics(
+        self, spin: Callable[[float], object], limit: float = 1.5
+    ) -> None:
         """In real time and on hardware the counts that PlantState does not carry (late commands,
         deadline misses) come with the 1 Hz diagnostics: wait for one from after the run's end."""
         if self.collector is None or self.plant_values.get("mode", "lockstep") == "lockstep":
@@ -280,7 +284,8 @@ class RunMonitor:
 
     # -- the verdict -------------------------------------------------------
     def diagnostic_events(self) -> list[RunEvent]:
-        """Events only the diagnostics report: deadline misses, late commands, device faults, link."""
+        """Events only the diagnostics report: deadline misses, late commands, device faults,
+        link."""
         if self.collector is None:
             return []
         last = self.collector.last_step

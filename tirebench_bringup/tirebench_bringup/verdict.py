@@ -282,7 +282,8 @@ class Verdict:
         )
 
     def to_custom_data(self) -> dict[str, str]:
-        """``metadata.yaml`` custom_data entries: ``tirebench.verdict`` (true|false) and ``tirebench.verdict.*``."""
+        """``metadata.yaml`` custom_data entries: ``tirebench.verdict`` (true|false) and
+        ``tirebench.verdict.*``."""
         record = self.to_record()
         out = {VERDICT_CUSTOM_PREFIX: record["valid"]}
         out.update({f"{VERDICT_CUSTOM_PREFIX}.{key}": value for key, value in record.items()})
@@ -384,15 +385,16 @@ class EventCollector:
         ):
             if getattr(state, flag):
                 self._note(cause, step)
-        for flag, counter, cause in (
+        counted: tuple[tuple[str | None, str, str], ...] = (
             ("command_timeout", "timed_out_steps", "command_timeout"),
             ("voltage_clipped", "clipped_commands", "clipped_command"),
             ("command_rejected", "rejected_commands", "rejected_command"),
             (None, "foreign_commands", "foreign_command"),
             (None, "duplicate_commands", "duplicate_command"),
-        ):
+        )
+        for counter_flag, counter, cause in counted:
             total = int(getattr(state, counter, 0))
-            flagged = bool(getattr(state, flag)) if flag is not None else False
+            flagged = bool(getattr(state, counter_flag)) if counter_flag is not None else False
             if flagged or total:
                 # The counter is cumulative; the flag may be missed between samples seen.
                 self._first.setdefault(cause, step)

@@ -39,6 +39,7 @@ from tirebench_plant.roller_load import roller_load_torque
 from tirebench_plant.safety import SafetySupervisor
 from tirebench_plant.simulation import InitialState
 from tirebench_plant.simulator import BenchSimulator, Integrator
+from tirebench_trajectory.initial_state import BenchStart
 
 FloatArray = NDArray[np.float64]
 
@@ -154,7 +155,7 @@ class ClosedLoopResult:
     plant_energy: EnergyLedger | None = None
 
     def __getattr__(self, name: str) -> FloatArray:
-        series = self.__dict__.get("series", {})
+        series: dict[str, FloatArray] = self.__dict__.get("series", {})
         if name in series:
             return series[name]
         raise AttributeError(name)
@@ -164,24 +165,31 @@ class ClosedLoopResult:
         m = self.metrics
         lines = [
             f"{self.controller_description}; plant {self.plant_friction}, controller map "
-            f"{self.controller_friction or '-'}, T = {self.control_period * 1e3:g} ms, parameter set "
+            f"{self.controller_friction or '-'}, T = {self.control_period * 1e3:g} ms, parameter "
+            "set "
             f"'{self.parameters.name}'",
-            f"roller speed error: RMS {m.roller_speed_error.rms:.4g} rad/s, peak {m.roller_speed_error.peak:.4g} "
+            f"roller speed error: RMS {m.roller_speed_error.rms:.4g} rad/s, peak "
+            f"{m.roller_speed_error.peak:.4g} "
             f"rad/s, settling {m.roller_speed_error.settling_time:.4g} s",
-            f"slip error: RMS {m.slip_velocity_error.rms:.4g} m/s, peak {m.slip_velocity_error.peak:.4g} m/s, "
+            f"slip error: RMS {m.slip_velocity_error.rms:.4g} m/s, peak "
+            f"{m.slip_velocity_error.peak:.4g} m/s, "
             f"settling {m.slip_velocity_error.settling_time:.4g} s",
             f"current error: RMS {m.current_error.rms:.4g} A, peak {m.current_error.peak:.4g} A",
-            f"peak current {m.peak_current:.4g} A, peak voltage commanded {m.peak_commanded_voltage:.4g} V, "
+            f"peak current {m.peak_current:.4g} A, peak voltage commanded "
+            f"{m.peak_commanded_voltage:.4g} V, "
             f"applied {m.peak_applied_voltage:.4g} V, time saturated {m.time_saturated:.4g} s",
-            f"electrical energy {m.electrical_energy:.5g} J; motor-model source {m.energy.motor_model_source:.5g} J; "
-            f"contact dissipation {m.energy.contact_dissipation:.5g} J; balance residual {m.energy.residual:.3g} J",
+            f"electrical energy {m.electrical_energy:.5g} J; motor-model source "
+            f"{m.energy.motor_model_source:.5g} J; "
+            f"contact dissipation {m.energy.contact_dissipation:.5g} J; balance residual "
+            f"{m.energy.residual:.3g} J",
         ]
         lines.extend(self.notes)
         return "\n".join(lines)
 
 
 def reset_controller(controller: Controller, start_mode: str = "steady") -> None:
-    """Reset for a run starting ``steady`` or ``cold``; controllers without a start-dependent state ignore it."""
+    """Reset for a run starting ``steady`` or ``cold``; controllers without a start-dependent state
+    ignore it."""
     if getattr(controller, "observer", None) is not None or hasattr(controller, "controller"):
         controller.reset(start_mode)  # type: ignore[call-arg]
     else:
@@ -196,7 +204,7 @@ def describe_controller(controller: Controller) -> str:
     fields = ", ".join(f"{k}={v}" for k, v in vars(gains).items())
     settings = getattr(controller, "observer_settings", None)
     if settings is not None and settings.enabled:
-        observer = controller.observer
+        observer = getattr(controller, "observer")  # noqa: B009 (only laws with an observer)
         fields += (
             f"; observer {settings.kind} ({observer.model.name}"
             + (f", N={observer.model.cell_count}" if observer.distributed else "")
@@ -216,7 +224,7 @@ def run_closed_loop(
     controller: Controller,
     *,
     control_period: float = 1e-3,
-    initial: InitialState,
+    initial: InitialState | BenchStart,
     plant_friction: FrictionModel | None = None,
     stateless_friction: bool = False,
     integrator: Integrator = "fixed_step",
@@ -274,27 +282,30 @@ def run_closed_loop(
     for name, values in ref.items():
         if values.ndim != 1 or values.size != count:
             raise ValueError(
-                f"reference field '{name}' must be a 1-D array of {count} samples, got {values.shape}"
+                f"reference field '{name}' must be a 1-D array of {count} samples, got "
+                f"{values.shape}"
             )
     if count < 2:
         raise ValueError("the reference needs at least 2 samples (one period)")
     expected = np.arange(count) * control_period
     if not np.allclose(ref["time"], expected, rtol=0.0, atol=1e-9 * max(1.0, expected[-1])):
         raise ValueError(
-            f"reference times must be the step grid t_k = k*{control_period:g} s starting at 0; got "
+            f"reference times must be the step grid t_k = k*{control_period:g} s starting at 0; "
+            "got "
             f"t_0 = {ref['time'][0]:g} s, t_1 = {ref['time'][1]:g} s"
         )
     own_period = getattr(controller, "control_period", None)
     if own_period is not None and not math.isclose(own_period, control_period, rel_tol=1e-12):
         raise ValueError(
-            f"the {controller.kind} controller integrates with control_period {own_period:g} s but the loop "
+            f"the {controller.kind} controller integrates with control_period {own_period:g} s but "
+            "the loop "
             f"runs at {control_period:g} s; build it with the loop's period"
         )
     periods = count - 1 if steps is None else int(steps)
     if not 1 <= periods <= count - 1:
         raise ValueError(f"steps must be in [1, {count - 1}], got {steps!r}")
     samples = periods + 1
-    kick_at = {}
+    kick_at: dict[int, list[StateKick]] = {}
     for kick in kicks:
         if not 0 <= kick.step <= periods:
             raise ValueError(f"kick at step {kick.step} is outside the run's steps 0…{periods}")
@@ -475,13 +486,16 @@ def initial_state_with_errors(
 
 
 def _field(source: Mapping[str, Sequence[float]] | object, name: str) -> Sequence[float]:
+    value: Sequence[float]
     if isinstance(source, Mapping):
         if name not in source:
             raise ValueError(f"reference is missing field '{name}'")
-        return source[name]
+        value = source[name]
+        return value
     if not hasattr(source, name):
         raise ValueError(f"reference is missing field '{name}'")
-    return getattr(source, name)
+    value = getattr(source, name)
+    return value
 
 
 def compute_metrics(

@@ -44,7 +44,8 @@ from tirebench_control.sensed_measurement import SensedController, SensorSuite
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import BenchParameters, load_parameter_set
-from tirebench_trajectory.initial_state import StartCondition, initial_bench_state
+from tirebench_plant.simulation import InitialState
+from tirebench_trajectory.initial_state import BenchStart, StartCondition, initial_bench_state
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
 
@@ -133,8 +134,10 @@ class RunSpec:
             observer += f" [{extra}]" if extra else ""
         plant = ", ".join(f"{k}={v}" for k, v in self.plant_overrides)
         return (
-            f"{self.maneuver}: {self.controller}{' (' + gains + ')' if gains else ''}, map {self.controller_map}, "
-            f"plant {self.plant_friction}{' [' + plant + ']' if plant else ''}, set {self.parameter_set}{observer}"
+            f"{self.maneuver}: {self.controller}{' (' + gains + ')' if gains else ''}, map "
+            f"{self.controller_map}, "
+            f"plant {self.plant_friction}{' [' + plant + ']' if plant else ''}, set "
+            f"{self.parameter_set}{observer}"
             + (f", device-simulator sensors (seed {self.sensor_seed})" if self.sensors else "")
         )
 
@@ -170,7 +173,8 @@ def reference_samples(
 def friction_variant(
     parameter_set_name: str, overrides: tuple[tuple[str, object], ...]
 ) -> FrictionModel:
-    """The parameter set's friction model with friction keys overridden (``preset`` resolves a preset first)."""
+    """The parameter set's friction model with friction keys overridden (``preset`` resolves a
+    preset first)."""
     params = parameter_set(parameter_set_name)
     return friction_model_variant(params, params.friction, dict(overrides))
 
@@ -197,7 +201,9 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
             if spec.observer_friction or spec.controller_map != "plant"
             else mu_hat
         )
-    controller = build_controller(spec.controller, params, mu_hat, gains, observer, observer_model)
+    controller: Controller = build_controller(
+        spec.controller, params, mu_hat, gains, observer, observer_model
+    )
     plant = friction_variant(spec.parameter_set, spec.plant_overrides)
     if spec.sensors:
         controller = SensedController(
@@ -208,7 +214,7 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
             raise ValueError(
                 "a run starts either with s̃(0)/z̃(0) errors or with a speed offset, not both"
             )
-        initial = initial_state_with_errors(
+        initial: InitialState | BenchStart = initial_state_with_errors(
             reference,
             params,
             controller,
@@ -242,7 +248,8 @@ def execute(spec: RunSpec) -> ClosedLoopResult:
 
 
 def execute_all(specs: Sequence[RunSpec], workers: int | None = None) -> list[ClosedLoopResult]:
-    """Run ``specs`` (in order of the results) on ``workers`` processes (default: CPU count, ≤ len)."""
+    """Run ``specs`` (in order of the results) on ``workers`` processes (default: CPU count, ≤
+    len)."""
     if not specs:
         return []
     count = min(len(specs), workers or os.cpu_count() or 1)

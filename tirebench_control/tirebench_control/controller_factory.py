@@ -26,6 +26,7 @@ from tirebench_plant.friction.base import FrictionModel
 from tirebench_plant.parameters import (
     BenchParameters,
     FrictionParameters,
+    LuGreParameters,
     friction_parameters_from_mapping,
 )
 
@@ -35,7 +36,8 @@ CONTROLLER_KINDS = controller_kinds()
 def friction_model_variant(
     params: BenchParameters, base: FrictionParameters, overrides: Mapping[str, Any]
 ) -> FrictionModel:
-    """``base`` with friction keys overridden, bound to the bench (the observer's model, a mismatched plant).
+    """``base`` with friction keys overridden, bound to the bench (the observer's model, a
+    mismatched plant).
 
     ``overrides`` may change the model (``model: lugre_lumped_rolling``), any value
     (``cell_count: 20``, ``bristle_stiffness: 48``) or name another ``preset``, whose
@@ -50,7 +52,7 @@ def friction_model_variant(
     mapping: dict[str, Any] = {"model": base.model}
     if "preset" in changes:
         mapping["preset"] = changes.pop("preset")
-        if base.model == "lugre_distributed":
+        if base.model == "lugre_distributed" and isinstance(base.values, LuGreParameters):
             mapping["cell_count"] = base.values.cell_count
     else:
         mapping.update(
@@ -89,10 +91,7 @@ def build_controller(
     return registered.build(params, friction_map, parsed, observer, observer_model)
 
 
-def retune(
-    old: BacksteppingController | CascadedPIController,
-    new: BacksteppingController | CascadedPIController,
-) -> None:
+def retune(old: Controller, new: Controller) -> None:
     """Hand the running state of ``old`` to ``new`` (same kind, new gains) for a change mid-run.
 
     The PI integrators carry over (their values, not their gains: the loop goes

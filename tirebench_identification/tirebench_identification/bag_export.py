@@ -1,4 +1,5 @@
-"""Write a run into a bag the way the recorder would: PlantState on /tirebench/plant_state + run metadata.
+"""Write a run into a bag the way the recorder would: PlantState on /tirebench/plant_state + run
+metadata.
 
 For simulated runs (tests, examples, the documentation's numbers) that did not
 go through the ROS graph.  The bag is written with the recording package's own

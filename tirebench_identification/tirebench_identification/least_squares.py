@@ -42,7 +42,8 @@ RANK_TOLERANCE = 1e-10
 def integrated_autocorrelation(
     residuals: FloatArray, segments: Sequence[int] | None = None, max_lag: int | None = None
 ) -> float:
-    """τ = 1 + 2·Σ ρ_k over the initial positive sequence of the pooled autocorrelation (module docstring).
+    """τ = 1 + 2·Σ ρ_k over the initial positive sequence of the pooled autocorrelation (module
+    docstring).
 
     Args:
         residuals: the residual vector.
@@ -171,7 +172,7 @@ def fit_least_squares(
         bounds=(lo, hi),
         method="trf",
         x_scale="jac",
-        diff_step=relative_step,
+        diff_step=np.full(x0.size, relative_step),  # the same step for every parameter
         max_nfev=max_evaluations,
         xtol=1e-8,
         ftol=1e-8,
@@ -185,13 +186,16 @@ def fit_least_squares(
     span = hi - lo
     at_lower = result.x <= lo + 1e-7 * np.where(np.isfinite(span), span, 1.0)
     at_upper = result.x >= hi - 1e-7 * np.where(np.isfinite(span), span, 1.0)
-    # The free parameters' Jacobian; the active-bound ones are held (their linear error is not a confidence interval).
+    # The free parameters' Jacobian; the active-bound ones are held (their linear error is not a
+    # confidence interval).
     free = ~(at_lower | at_upper)
     covariance = np.full((p, p), np.nan)
     undetermined = np.zeros(p, dtype=bool)
     if np.any(free) and dof > 0:
         sub, sub_undetermined = covariance_from_jacobian(
-            result.jac[:, free], variance, max(1.0, tau)
+            np.asarray(result.jac)[:, free],
+            variance,
+            max(1.0, tau),  # dense: finite differences
         )
         covariance[np.ix_(free, free)] = sub
         undetermined[free] = sub_undetermined

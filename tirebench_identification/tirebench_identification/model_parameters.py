@@ -159,7 +159,8 @@ class Parameterization:
         lower, upper = self.bounds()
         x = np.array([float(values[name]) for name in self.free])
         span = upper - lower
-        return np.clip(x, lower + 1e-6 * span, upper - 1e-6 * span)
+        inside: FloatArray = np.clip(x, lower + 1e-6 * span, upper - 1e-6 * span)
+        return inside
 
     def bounds(self) -> tuple[FloatArray, FloatArray]:
         return (
@@ -167,14 +168,14 @@ class Parameterization:
             np.array([QUANTITIES[n].upper for n in self.free]),
         )
 
-    def friction(self, x: Sequence[float]) -> FrictionParameters:
+    def friction(self, x: Sequence[float] | FloatArray) -> FrictionParameters:
         """The full friction parameters for the vector ``x`` (validated by the plant library).
 
         Raises:
             ParameterError: the values are outside the physical ranges.
         """
         values = _family_values(self.base)
-        for name, value in zip(self.free, x):
+        for name, value in zip(self.free, x, strict=True):
             values[name] = float(value)
         family = registry.family_of(self.model)
         if family.fit.from_fit_values is not None:
@@ -188,7 +189,7 @@ class Parameterization:
         if not isinstance(self.base.values, LuGreParameters) or STATIC_EXCESS not in self.free:
             return []
         values = _family_values(self.base)
-        for name, value in zip(self.free, x):
+        for name, value in zip(self.free, x, strict=True):
             values[name] = float(value)
         gradient = np.zeros(len(self.free))
         gradient[self.free.index(STATIC_EXCESS)] = 1.0
@@ -206,7 +207,8 @@ class Parameterization:
 
 
 def true_vector(parameterization: Parameterization, friction: FrictionParameters) -> FloatArray:
-    """The free quantities' values in another parameter record of the same model (e.g. the truth)."""
+    """The free quantities' values in another parameter record of the same model (e.g. the
+    truth)."""
     if friction.model != parameterization.model:
         raise FitSetupError(
             f"model {friction.model!r} is not the fitted model {parameterization.model!r}"
@@ -225,8 +227,10 @@ START_PRESETS = {family.name: family.fit.start_preset for family in registry.fam
 
 
 def default_start(model: str, bench_friction: FrictionParameters) -> FrictionParameters:
-    """Start values for fitting ``model``: the bench's own values when they are of the model's family
-    (a LuGre bench's values start every LuGre model), else the family's preset of :data:`START_PRESETS`."""
+    """Start values for fitting ``model``: the bench's own values when they are of the model's
+    family
+    (a LuGre bench's values start every LuGre model), else the family's preset of
+    :data:`START_PRESETS`."""
     from tirebench_plant.parameters import load_friction_preset
 
     check_model(model)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -15,7 +16,7 @@ from .friction_replay import ContactMotion, steady_friction
 from .quasi_static import QuasiStaticPoints
 
 
-def _pyplot():
+def _pyplot() -> ModuleType:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -27,7 +28,8 @@ def _pyplot():
 def steady_curve(
     bench: BenchParameters, fit: FrictionFit, slip_ratio: np.ndarray, speed: float
 ) -> np.ndarray:
-    """A fitted model's quasi-static μ over ``slip_ratio`` at roller surface speed ``speed`` [m/s]."""
+    """A fitted model's quasi-static μ over ``slip_ratio`` at roller surface speed ``speed``
+    [m/s]."""
     model = make_friction_model(bench, fit.friction)
     lam = np.asarray(slip_ratio, dtype=float)
     slip = np.where(lam < 0.0, lam * speed / (1.0 + lam), lam * speed)
@@ -45,7 +47,8 @@ def plot_friction_curves(
     path: Path,
     title: str = "",
 ) -> Path:
-    """The quasi-static points (with 2σ bars) and every fitted model's μ–λ curve at the points' median speed."""
+    """The quasi-static points (with 2σ bars) and every fitted model's μ–λ curve at the points'
+    median speed."""
     plt = _pyplot()
     speed = float(np.median(points.roller_speed) * bench.roller_radius)
     lam = np.linspace(
@@ -89,7 +92,7 @@ def plot_time_series(
     )
     for axis in (top, bottom):
         edges = np.flatnonzero(np.diff(np.r_[0, dynamic.astype(int), 0]))
-        for start, end in zip(edges[::2], edges[1::2]):
+        for start, end in zip(edges[::2], edges[1::2], strict=True):
             axis.axvspan(times[start], times[min(end, times.size) - 1], color="0.9", lw=0)
     top.plot(times, observed, "k.", ms=2, label="observed")
     for name, values in predictions.items():
@@ -117,7 +120,7 @@ def plot_residuals_vs_slip(
     fig, axes = plt.subplots(
         len(names), 1, figsize=(7.5, 1.8 * len(names) + 1), sharex=True, squeeze=False
     )
-    for axis, name in zip(axes[:, 0], names):
+    for axis, name in zip(axes[:, 0], names, strict=True):
         axis.plot(slip_ratio[name], residuals[name], ".", ms=2)
         axis.axhline(0.0, color="k", lw=0.8)
         axis.set_ylabel(name, fontsize=8)

@@ -112,11 +112,16 @@ class ResidualDiagnostics:
             else "consistent with noise"
         )
         return (
-            f"residuals: {verdict}; RMS {self.rms:.4g} over {self.count} points; binned means vs λ: "
-            f"χ² = {self.binned.chi_square:.1f} over {self.binned.z.size} bins (p = {self.binned.p_value:.2g}, "
-            f"largest |z| = {abs(worst):.1f}); runs {self.runs} vs {self.expected_runs:.1f} expected "
-            f"(p = {self.runs_p_value:.2g}); lag-1 autocorrelation {self.lag1_autocorrelation:+.2f} "
-            f"(p = {self.lag1_p_value:.2g}); Ljung–Box Q = {self.ljung_box:.1f} (p = {self.ljung_box_p_value:.2g}); "
+            f"residuals: {verdict}; RMS {self.rms:.4g} over {self.count} points; binned means vs "
+            "λ: "
+            f"χ² = {self.binned.chi_square:.1f} over {self.binned.z.size} bins (p = "
+            f"{self.binned.p_value:.2g}, "
+            f"largest |z| = {abs(worst):.1f}); runs {self.runs} vs {self.expected_runs:.1f} "
+            "expected "
+            f"(p = {self.runs_p_value:.2g}); lag-1 autocorrelation "
+            f"{self.lag1_autocorrelation:+.2f} "
+            f"(p = {self.lag1_p_value:.2g}); Ljung–Box Q = {self.ljung_box:.1f} (p = "
+            f"{self.ljung_box_p_value:.2g}); "
             f"τ = {self.autocorrelation_time:.2f}"
         )
 
@@ -197,7 +202,9 @@ def diagnose(
     """
     parts = [np.asarray(r, dtype=float) for r in residuals]
     ratios = [np.asarray(x, dtype=float) for x in slip_ratios]
-    if len(parts) != len(ratios) or any(p.shape != x.shape for p, x in zip(parts, ratios)):
+    if len(parts) != len(ratios) or any(
+        p.shape != x.shape for p, x in zip(parts, ratios, strict=True)
+    ):
         raise ValueError("every residual needs its slip ratio (same shapes per segment)")
     pooled = np.concatenate(parts) if parts else np.zeros(0)
     if pooled.size < 4:
@@ -205,7 +212,7 @@ def diagnose(
     tau = integrated_autocorrelation(pooled, [p.size for p in parts])
     binned = binned_means(pooled, np.concatenate(ratios), bins, tau)
     runs, expected, runs_p = runs_test(
-        [p[np.argsort(x, kind="stable")] for p, x in zip(parts, ratios)]
+        [p[np.argsort(x, kind="stable")] for p, x in zip(parts, ratios, strict=True)]
     )
     centred = [p - p.mean() for p in parts if p.size > 2]
     total = sum(float(c @ c) for c in centred)

@@ -1,4 +1,5 @@
-"""A set of simulated bags of every procedure, for trying the tools without a bench (and for the docs' numbers).
+"""A set of simulated bags of every procedure, for trying the tools without a bench (and for the
+docs' numbers).
 
     tirebench simulate-procedures OUT [--sensors default|fine|none] [--seed N] [--procedures ...]
 
@@ -34,7 +35,8 @@ from .procedures import calibration_procedures, identification_procedures
 from .sensors import SensorChain, measure_run
 from .simulated_runs import simulate_maneuver, simulate_procedure
 
-#: The simulated bench's friction (cdw1999 with other σ0, σ1, μ_c, μ_s) and motor/roller (nominal: bench).
+# : The simulated bench's friction (cdw1999 with other σ0, σ1, μ_c, μ_s) and motor/roller (nominal:
+# bench).
 TRUE_FRICTION = dict(
     bristle_stiffness=46.0, bristle_damping=4.0, coulomb_friction=0.55, static_friction=0.97
 )
@@ -97,7 +99,8 @@ def write_study(
         recorded = (
             run
             if choice is None
-            else measure_run(run, nominal, SensorChain(seed=seed + k, **choice))
+            # SENSOR_CHOICES holds SensorChain keyword arguments (a table of named options).
+            else measure_run(run, nominal, SensorChain(seed=seed + k, **choice))  # type: ignore[arg-type]
         )
         paths.append(write_run_bag(recorded, out / run.procedure))
     return paths

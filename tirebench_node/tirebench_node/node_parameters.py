@@ -408,7 +408,8 @@ def hold_at_rating(
     ):
         node.get_logger().warn(
             f"'{name}' = {value!r} is above '{rating_key}' = {rating:g}: the trip is held at the "
-            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data sheet"
+            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data "
+            "sheet"
         )
         node._parameter_overrides[name] = Parameter(name, value=rating)
 

@@ -97,7 +97,8 @@ def _simulate(args: argparse.Namespace) -> int:
         if not point.friction_feasible:
             raise ValueError(
                 f"cannot start in steady rolling at {args.speed} m/s: friction needs |μ| = "
-                f"{abs(point.friction_coefficient):.4g} > peak {abs(point.friction_peak.friction_coefficient):.4g}"
+                f"{abs(point.friction_coefficient):.4g} > peak "
+                f"{abs(point.friction_peak.friction_coefficient):.4g}"
             )
         initial = InitialState(point.current, point.tire_speed, point.roller_speed)
     else:
@@ -214,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ParameterWarning)
         try:
-            status = args.handler(args)
+            status = int(args.handler(args))  # argparse's handler: an exit status
         except (ParameterError, ValueError, FloatingPointError) as error:
             status = 2
             failure: Exception | None = error

@@ -367,7 +367,8 @@ def _value_problems(
     for key in _STRING_KEYS.intersection(values):
         if not isinstance(values[key], str):
             problems.append(
-                f"'{prefix}{key}' must be a string, got {type(values[key]).__name__} {values[key]!r}"
+                f"'{prefix}{key}' must be a string, got {type(values[key]).__name__} "
+                f"{values[key]!r}"
             )
     return problems
 
@@ -416,14 +417,16 @@ def _friction_preset_text(preset: str, base_directory: Path | None) -> tuple[str
     if not resource.is_file():
         raise ParameterError(
             [
-                f"'friction.preset' = {preset!r} is not a known preset (allowed: {', '.join(available_friction_presets())})"
+                f"'friction.preset' = {preset!r} is not a known preset (allowed: "
+                f"{', '.join(available_friction_presets())})"
             ]
         )
     return resource.read_text(encoding="utf-8"), f"friction preset {preset!r}"
 
 
 def _read_yaml(text: str, source: str) -> Any:
-    """YAML read with rcl's scalar rules (:mod:`tirebench_plant.parameter_file`), as the nodes read it."""
+    """YAML read with rcl's scalar rules (:mod:`tirebench_plant.parameter_file`), as the nodes read
+    it."""
     from tirebench_plant.parameter_file import load_yaml_text
 
     return load_yaml_text(text, source)

@@ -109,7 +109,8 @@ class ReferenceTrajectory(abc.ABC):
                 f"maneuver {self.name!r} is defined for t in [0, {self.duration:g}] s; "
                 f"asked for t in [{t.min():g}, {t.max():g}] s"
             )
-        return np.clip(t, 0.0, self.duration)
+        clipped: FloatArray = np.clip(t, 0.0, self.duration)  # numpy types it Any
+        return clipped
 
     def evaluate(self, time: ArrayLike) -> TrajectoryEvaluation:
         """References and inversion diagnostics at ``time`` [s]; never refuses a
@@ -131,8 +132,10 @@ class ReferenceTrajectory(abc.ABC):
             s = evaluation.samples
             raise UnreachableFrictionError(
                 f"maneuver {self.name!r}: at t = {s.time[k]:.6g} s the friction demand μ_d = "
-                f"{s.friction_coefficient[k]:.4g} is beyond the peak {evaluation.peak_friction[k]:.4g} of "
-                f"the {self.friction_map.name} map at v = {s.roller_surface_speed[k]:.4g} m/s; no slip "
+                f"{s.friction_coefficient[k]:.4g} is beyond the peak "
+                f"{evaluation.peak_friction[k]:.4g} of "
+                f"the {self.friction_map.name} map at v = {s.roller_surface_speed[k]:.4g} m/s; no "
+                "slip "
                 "on the stable branch delivers it (run the feasibility check for the full report)"
             )
         return evaluation.samples

@@ -143,7 +143,9 @@ class TrajectoryNode(Node):
         self.following = False  # the bench clock has reached this maneuver's steps
 
     # -- service ---------------------------------------------------------------
-    def _on_start(self, request: StartManeuver.Request, response: StartManeuver.Response):
+    def _on_start(
+        self, request: StartManeuver.Request, response: StartManeuver.Response
+    ) -> StartManeuver.Response:
         if request.maneuver and request.maneuver != self.maneuver.name:
             response.success = False
             response.message = (
@@ -210,7 +212,7 @@ class TrajectoryNode(Node):
                 tightest_margin=margin,
                 done=j == self.step_count - 1,
             )
-            for name, column in zip(REFERENCE_FIELDS, columns):
+            for name, column in zip(REFERENCE_FIELDS, columns, strict=True):
                 setattr(message, name, float(column[j]))
             message.header.stamp = stamp_from_seconds(plant_step * self.period)
             self.publisher.publish(message)

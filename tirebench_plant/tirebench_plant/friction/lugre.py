@@ -52,7 +52,7 @@ from ..parameter_ranges import (
 from . import registry
 from .base import FloatArray, FrictionModel, FrictionPeak, MapPartials
 from .contact_patch import ContactPatch
-from .ops import ARRAY, FLOAT, is_scalar_pair
+from .ops import ARRAY, FLOAT, Ops, is_scalar_pair
 from .peak import find_peak
 
 #: Normal-load distributions w(ζ) over the contact patch (distributed model).
@@ -127,7 +127,7 @@ class LuGreParameters:
 
 
 def stribeck_curve(
-    slip_speed: Any, lugre: LuGreParameters, ops: SimpleNamespace = ARRAY
+    slip_speed: Any, lugre: LuGreParameters, ops: Ops = ARRAY
 ) -> tuple[Any, Any, Any]:
     """g(a), A = a·dg/da and A2 = a²·d²g/da² at a = |s| ≥ 0 (thesis (3.11)).
 
@@ -158,7 +158,7 @@ def _map_from_patch(
     tire_direction: Any,
     roller_radius: float,
     viscous: float,
-    ops: SimpleNamespace,
+    ops: Ops,
 ) -> MapPartials:
     """μ_ss = σ·G(|s|, |R2ω2 − s|) + σ2·s and its partials in (s, ω2).
 
@@ -281,11 +281,11 @@ class _LuGreModel(FrictionModel):
     ) -> float:
         return float(self.rates(self._hot_state(state), slip_velocity, tire_speed)[1])
 
-    def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
+    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         """G(a, r) for a > 0 (or r > 0)."""
         raise NotImplementedError
 
-    def _patch_partials(self, a: Any, r: Any, ops: SimpleNamespace) -> _PatchPartials:
+    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
         """G and its partials, away from standstill (a = r = 0)."""
         raise NotImplementedError
 
@@ -320,10 +320,10 @@ class LuGreLumped(_LuGreModel):
         dz = s - self._sigma0 * abs(s) * state / self.stribeck(s)
         return dz, self._sigma0 * state + self._sigma1 * dz + self._sigma2 * s
 
-    def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
+    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         return stribeck_curve(a, self.parameters, ops)[0]
 
-    def _patch_partials(self, a: Any, r: Any, ops: SimpleNamespace) -> _PatchPartials:
+    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
         g, scaled_d1, scaled_d2 = stribeck_curve(a, self.parameters, ops)
         zero = 0.0 * g
         if ops is FLOAT and a == 0.0:  # the jump: no derivative at s = 0 (arrays get 0/0 = NaN too)
@@ -375,11 +375,11 @@ class LuGreLumpedRolling(_LuGreModel):
         dz = s - relaxation * state
         return dz, self._sigma0 * state + self._sigma1 * dz + self._sigma2 * s
 
-    def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
+    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         g = stribeck_curve(a, self.parameters, ops)[0]
         return a / (a / g + (self._kappa / self._sigma0) * r)
 
-    def _patch_partials(self, a: Any, r: Any, ops: SimpleNamespace) -> _PatchPartials:
+    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
         # G = a/D with D = u + c·r, u = a/g, c = κ/σ0.  a·u'' is bounded at a = 0.
         g, scaled_d1, scaled_d2 = stribeck_curve(a, self.parameters, ops)
         c = self._kappa / self._sigma0
@@ -473,7 +473,7 @@ class LuGreDistributed(_LuGreModel):
         )
         return dz, mu
 
-    def _patch_value(self, a: Any, r: Any, ops: SimpleNamespace) -> Any:
+    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         # x = k·a/(r·g) = L_c/Z; x ≥ 1: G = g·(1 − E(Z)); x < 1: G = k·a/(2r) + g·x²·p(x).
         g = stribeck_curve(a, self.parameters, ops)[0]
         k = self._k
@@ -485,7 +485,7 @@ class LuGreDistributed(_LuGreModel):
         value_long = k * a / (2.0 * r_l) + g * x * x * self.patch.remainder_series(x, ops)[0]
         return ops.where(short, value_short, value_long)
 
-    def _patch_partials(self, a: Any, r: Any, ops: SimpleNamespace) -> _PatchPartials:
+    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
         g, scaled_d1, scaled_d2 = stribeck_curve(a, self.parameters, ops)
         k, sigma0 = self._k, self._sigma0
         u = a / g
@@ -545,7 +545,8 @@ class LuGreDistributed(_LuGreModel):
             rr=k * a / r_l**3 + g * (rem_d2 * x * x + 2.0 * x * rem_d1) / (r_l * r_l),
         )
         return _PatchPartials._make(
-            ops.where(short, x_short, x_long) for x_short, x_long in zip(short_patch, long_patch)
+            ops.where(short, x_short, x_long)
+            for x_short, x_long in zip(short_patch, long_patch, strict=True)
         )
 
 

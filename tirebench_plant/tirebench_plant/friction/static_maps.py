@@ -27,7 +27,7 @@ from ..kinematics import SLIP_RATIO_SPEED_FLOOR
 from ..parameter_ranges import Range, check_fields, non_negative, positive, raise_if
 from . import registry
 from .base import FloatArray, FrictionModel, FrictionPeak, MapPartials
-from .ops import ARRAY, FLOAT, is_scalar_pair
+from .ops import ARRAY, FLOAT, Ops, is_scalar_pair
 from .peak import find_peak
 
 _EMPTY = np.zeros(0)
@@ -108,11 +108,11 @@ class _SlipRatioMap(FrictionModel):
         self.slip_ratio_limit = float(slip_ratio_limit)
 
     # -- the curve: subclasses define f(l) and h(v) ---------------------------------
-    def _curve(self, ratio: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _curve(self, ratio: Any, ops: Ops) -> tuple[Any, Any, Any]:
         """f(l), f'(l), f''(l) for l = |λ| ≥ 0."""
         raise NotImplementedError
 
-    def _speed_factor(self, speed: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _speed_factor(self, speed: Any, ops: Ops) -> tuple[Any, Any, Any]:
         """h(v), h'(v), h''(v) for v = R2|ω2| ≥ 0 (default: no speed dependence)."""
         return 1.0 + 0.0 * speed, 0.0 * speed, 0.0 * speed
 
@@ -145,7 +145,7 @@ class _SlipRatioMap(FrictionModel):
         """μ_ss for one (s, ω2) as a float."""
         return self._value(float(slip_velocity), float(roller_speed), FLOAT)
 
-    def _slip_ratio(self, s: Any, w2: Any, ops: SimpleNamespace):  # noqa: ANN202 - tuple of float/array
+    def _slip_ratio(self, s: Any, w2: Any, ops: Ops):  # noqa: ANN202 - tuple of float/array
         """|s|, v, sgn(ω2), D = max(v, r, v_eps) and ∂D/∂s, ∂D/∂ω2 (D is piecewise linear)."""
         r2 = self.roller_radius
         roller_surface = r2 * w2
@@ -161,7 +161,7 @@ class _SlipRatioMap(FrictionModel):
         )
         return abs(s), v, ops.sign(w2), d, d_s, d_w
 
-    def _value(self, s: Any, w2: Any, ops: SimpleNamespace) -> Any:
+    def _value(self, s: Any, w2: Any, ops: Ops) -> Any:
         a, v, _, d, _, _ = self._slip_ratio(s, w2, ops)
         return ops.sign(s) * self._curve(a / d, ops)[0] * self._speed_factor(v, ops)[0]
 
@@ -183,7 +183,7 @@ class _SlipRatioMap(FrictionModel):
         )
         return self._partials(s, w2, ARRAY)
 
-    def _partials(self, s: Any, w2: Any, ops: SimpleNamespace) -> MapPartials:
+    def _partials(self, s: Any, w2: Any, ops: Ops) -> MapPartials:
         a, v, roller_direction, d, d_s, d_w = self._slip_ratio(s, w2, ops)
         sign = ops.sign(s)
         f, f1, f2 = self._curve(a / d, ops)
@@ -227,7 +227,7 @@ class Burckhardt(_SlipRatioMap):
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 
-    def _curve(self, ratio: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _curve(self, ratio: Any, ops: Ops) -> tuple[Any, Any, Any]:
         c = self.parameters
         e = ops.exp(-c.c2 * ratio)
         return (
@@ -236,7 +236,7 @@ class Burckhardt(_SlipRatioMap):
             -c.c1 * c.c2 * c.c2 * e,
         )
 
-    def _speed_factor(self, speed: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _speed_factor(self, speed: Any, ops: Ops) -> tuple[Any, Any, Any]:
         c4 = self.parameters.c4
         h = ops.exp(-c4 * speed)
         return h, -c4 * h, c4 * c4 * h
@@ -257,7 +257,7 @@ class MagicFormula(_SlipRatioMap):
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 
-    def _curve(self, ratio: Any, ops: SimpleNamespace) -> tuple[Any, Any, Any]:
+    def _curve(self, ratio: Any, ops: Ops) -> tuple[Any, Any, Any]:
         p = self.parameters
         b, c, d, e = p.stiffness_factor, p.shape_factor, p.peak_factor, p.curvature_factor
         bl = b * ratio

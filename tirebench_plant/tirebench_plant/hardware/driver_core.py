@@ -89,7 +89,8 @@ from .velocity_estimator import VELOCITY_ESTIMATORS, VelocityEstimator, make_vel
 PLAUSIBLE_SPEED_FACTOR = 4.0
 #: Host pacing: the first sample after a reset is published again when unanswered this long [s].
 FIRST_SAMPLE_REPUBLISH_INTERVAL = 1.0
-#: Lockstep-like default command timeout with a host-paced device (the plant's lockstep default) [s].
+# : Lockstep-like default command timeout with a host-paced device (the plant's lockstep default)
+# [s].
 HOST_PACED_COMMAND_TIMEOUT = 0.5
 #: Default command timeout of a real-time device, in control periods (the plant's realtime default).
 REALTIME_TIMEOUT_PERIODS = 5
@@ -214,7 +215,8 @@ class DriverSettings:
         ):
             found.append(
                 f"'device_watchdog_timeout' = {self.device_watchdog_timeout} s must exceed "
-                f"'command_timeout' = {self.command_timeout} s (the driver answers 0 V itself first)"
+                f"'command_timeout' = {self.command_timeout} s (the driver answers 0 V itself "
+                "first)"
             )
         return found
 
@@ -244,7 +246,8 @@ class PlantSample(BenchSample):
 
     @property
     def command_timeout(self) -> bool:
-        """No valid command was fresh (host timeout) or the device's watchdog has stopped the motor."""
+        """No valid command was fresh (host timeout) or the device's watchdog has stopped the
+        motor."""
         return self.status.command_timeout or bool(self.device_faults & Fault.WATCHDOG)
 
 
@@ -406,10 +409,14 @@ class DriverCore:
     def _make_estimators(self, info: InfoPacket) -> None:
         s, period = self.settings, self.period
         tire, roller = info.tire_counts_per_revolution, info.roller_counts_per_revolution
-        fast = dict(bandwidth=s.velocity_bandwidth, window=s.difference_window)
+        bandwidth, window = s.velocity_bandwidth, s.difference_window
         self._estimators = {
-            "tire": make_velocity_estimator(s.velocity_estimator, tire, period, **fast),
-            "roller": make_velocity_estimator(s.velocity_estimator, roller, period, **fast),
+            "tire": make_velocity_estimator(
+                s.velocity_estimator, tire, period, bandwidth=bandwidth, window=window
+            ),
+            "roller": make_velocity_estimator(
+                s.velocity_estimator, roller, period, bandwidth=bandwidth, window=window
+            ),
             "tire_slow": make_velocity_estimator(
                 "kalman", tire, period, bandwidth=s.acceleration_bandwidth
             ),
@@ -520,6 +527,7 @@ class DriverCore:
         first = resuming or self._last_sample is None
         samples = 1
         if not first:
+            assert self._last_sample is not None  # first covers None
             samples = counter_delta(packet.sample, self._last_sample)
             if samples == 0 and self._first_sample_unanswered(now):
                 # A host-paced device repeats the sample it holds after a reset; if its PlantState
@@ -721,7 +729,8 @@ class DriverCore:
             return True
 
     def poll(self, now: float | None = None, sample_arrived: bool = False) -> None:
-        """Timeouts and changed decisions: answer with 0 V when no command is fresh (module docstring)."""
+        """Timeouts and changed decisions: answer with 0 V when no command is fresh (module
+        docstring)."""
         now = self.clock() if now is None else now
         with self.lock:
             if not (self.connected and self.running) or self.last_step is None:
@@ -729,7 +738,8 @@ class DriverCore:
             status = self.supervisor.decide(now)
             if status.command_timeout:
                 if self.awaiting_first_command and self.host_paced:
-                    return  # like the plant in lockstep: the first command is awaited without timeout
+                    # Like the plant in lockstep: the first command is awaited without timeout.
+                    return
                 if self._pending_step is not None and (self.host_paced or sample_arrived):
                     self.supervisor.count_timeout()
                     step, self._pending_step = self._pending_step, None
@@ -778,8 +788,10 @@ class DriverCore:
                 off = max(abs(measured[0] - tire_speed), abs(measured[1] - roller_speed))
                 if off > self.settings.reset_speed_tolerance:
                     return False, (
-                        f"reset refused: this device cannot be set to a state (no SET_STATE) and the bench "
-                        f"runs at omega1 = {measured[0]:.3f}, omega2 = {measured[1]:.3f} rad/s, not the "
+                        "reset refused: this device cannot be set to a state (no SET_STATE) and "
+                        "the bench "
+                        f"runs at omega1 = {measured[0]:.3f}, omega2 = {measured[1]:.3f} rad/s, "
+                        "not the "
                         f"requested {tire_speed:.3f}, {roller_speed:.3f} rad/s (tolerance "
                         f"{self.settings.reset_speed_tolerance} rad/s): bring the bench there first"
                     )

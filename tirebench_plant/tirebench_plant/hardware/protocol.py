@@ -139,7 +139,7 @@ class SetStateFlags(enum.IntFlag):
     FRICTION_AT_STEADY_STATE = 0x01
 
 
-class RejectReason(str, enum.Enum):
+class RejectReason(enum.StrEnum):
     """Why a received frame was not accepted (one counter each)."""
 
     COBS = "cobs"  # not valid COBS
@@ -178,7 +178,8 @@ class Packet:
     LAYOUT: ClassVar[struct.Struct]
 
     def body(self) -> bytes:
-        values = tuple(getattr(self, name) for name in _field_names(type(self)))
+        # A class hashes by identity; mypy sees the (unhashable) dataclass instances' __hash__.
+        values = tuple(getattr(self, name) for name in _field_names(type(self)))  # type: ignore[arg-type]
         try:
             return self.LAYOUT.pack(*values)
         except (struct.error, OverflowError) as error:
@@ -363,7 +364,8 @@ class ConfigurePacket(Packet):
 
 @dataclass(frozen=True)
 class ClearFaultsPacket(Packet):
-    """Host→device: clear the latched faults in ``mask`` (the motor stays at 0 V until commanded)."""
+    """Host→device: clear the latched faults in ``mask`` (the motor stays at 0 V until
+    commanded)."""
 
     TYPE: ClassVar[PacketType] = PacketType.CLEAR_FAULTS
     LAYOUT: ClassVar[struct.Struct] = struct.Struct("<IH")
@@ -423,7 +425,8 @@ def encode_frame(packet: Packet, version: int = PROTOCOL_VERSION) -> bytes:
     ``version`` other than :data:`PROTOCOL_VERSION` exists for tests of the
     receiver's version check.
     """
-    return cobs.encode(frame_payload(packet, version)) + FRAME_DELIMITER
+    encoded: bytes = cobs.encode(frame_payload(packet, version))  # cobs has no types
+    return encoded + FRAME_DELIMITER
 
 
 def decode_payload(payload: bytes, accept: Direction | None = None) -> Packet:
