@@ -81,9 +81,9 @@ def profile(samples: int, env: dict[str, str]) -> dict:
     from tirebench_control.controller_factory import build_controller
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
     from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+    from tirebench_node.topics import BENCH_QOS
     from tirebench_plant.parameters import load_parameter_set
     from tirebench_plant.simulator import BenchSimulator
-    from tirebench_node.topics import BENCH_QOS
 
     peer = subprocess.Popen(
         [sys.executable, __file__, "--role", "peer", "--seconds", "120"],

@@ -15,8 +15,8 @@ import pyarrow.parquet as pq
 import pytest
 import scipy.io
 
-from tirebench_bringup import dataframes
 from tirebench_bag import load_bag
+from tirebench_bringup import dataframes
 
 PLANT = "/tirebench/plant_state"
 

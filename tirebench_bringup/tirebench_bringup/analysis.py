@@ -48,6 +48,10 @@ from tirebench_bringup.run_analysis import RunAnalysis, RunSignals
 from tirebench_node import topic_names
 from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option, add_params_option
 
+if TYPE_CHECKING:  # imported where used: the controller and plant libraries load lazily
+    from tirebench_control.metrics import RunMetrics
+    from tirebench_plant.parameters import BenchParameters
+
 #: The tirebench topics the analysis joins, by type (names from the node layer, ROS-free).
 TOPIC_NAMES = {
     topic_names.TOPIC_TYPES[topic]: topic

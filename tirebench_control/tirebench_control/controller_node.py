@@ -70,6 +70,7 @@ import time
 from collections import OrderedDict
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger

@@ -38,6 +38,7 @@ from tirebench_control.rate_estimates import (
     slip_error_decay_rate_quasi_static,
 )
 from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option
+from tirebench_plant.friction.lugre import LuGreParameters
 
 MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 #: (kind, label) of every registered controller (:mod:`tirebench_control.controller_registry`).

@@ -92,7 +92,9 @@ class BenchSample:
         values["command_timeout"] = self.command_timeout
         tire_speed, roller_speed = float(self.tire_speed), float(self.roller_speed)
         values["roller_surface_speed"] = roller_radius * roller_speed
-        values["slip_velocity"] = slip_velocity(tire_speed, roller_speed, tire_radius, roller_radius)
+        values["slip_velocity"] = slip_velocity(
+            tire_speed, roller_speed, tire_radius, roller_radius
+        )
         values["slip_ratio"] = float(
             slip_ratio(tire_speed, roller_speed, tire_radius, roller_radius)
         )

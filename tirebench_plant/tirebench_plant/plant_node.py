@@ -99,9 +99,9 @@ from tirebench_node.node_parameters import (
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.bench_sample import BenchSample
 from tirebench_plant.command_admission import Admission, CommandAdmission
+from tirebench_plant.parameter_perturbation import describe_difference, perturb
 from tirebench_plant.parameters import BenchParameters, _Range
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
-from tirebench_plant.parameter_perturbation import describe_difference, perturb
 from tirebench_plant.published_sensors import PublishedSensors, SensorNoise
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
 from tirebench_plant.simulator import BenchSimulator

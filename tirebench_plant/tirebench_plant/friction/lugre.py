@@ -35,7 +35,6 @@ import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np

@@ -17,7 +17,6 @@ maps are C¹ at s = 0 (both pieces have ∂l/∂s = 1/v there) and C² elsewhere
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Any, ClassVar
 
 import numpy as np
