@@ -1,8 +1,9 @@
 """Where the sweep looks up the names it accepts (one place, so a registry can replace it).
 
-Controller kinds, friction presets, parameter sets, gain names and plant safety limits
-come from the packages that define them today; when the controller and friction
-registries land, only this module changes.
+Controller kinds and their gains come from the controller registry
+(:mod:`tirebench_control.controller_registry`), friction models from the friction-family
+registry (:mod:`tirebench_plant.friction.registry`), presets and parameter sets from the
+parameter library; plant safety limits from the plant node's defaults.
 """
 
 from __future__ import annotations
@@ -19,9 +20,9 @@ START_MODES = ("steady", "cold")
 
 def controller_kinds() -> tuple[str, ...]:
     """Controller kinds the offline loop and the controller node build."""
-    from tirebench_control.controller_factory import CONTROLLER_KINDS
+    from tirebench_control.controller_registry import controller_kinds as registered
 
-    return tuple(CONTROLLER_KINDS)
+    return registered()
 
 
 def friction_presets() -> list[str]:
@@ -33,9 +34,9 @@ def friction_presets() -> list[str]:
 
 def friction_models() -> tuple[str, ...]:
     """Friction model names (``friction.model``)."""
-    from tirebench_plant.parameters import FRICTION_MODELS
+    from tirebench_plant.friction import registry
 
-    return tuple(FRICTION_MODELS)
+    return registry.model_names()
 
 
 def parameter_sets() -> list[str]:
@@ -47,9 +48,9 @@ def parameter_sets() -> list[str]:
 
 def gain_names(kind: str) -> tuple[str, ...]:
     """Gain keys the controller ``kind`` takes (``gains.<name>`` of the controller node)."""
-    from tirebench_control.gains import BacksteppingGains, PIGains
+    from tirebench_control.controller_registry import gains_for
 
-    record = PIGains if kind == "pi" else BacksteppingGains
+    record = type(gains_for(kind))
     return tuple(f.name for f in dataclasses.fields(record) if f.name != "control_period")
 
 
