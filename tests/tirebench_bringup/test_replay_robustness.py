@@ -32,8 +32,9 @@ def diagnostics_bytes(stamp_ns: int) -> bytes:
 def bag_with_diagnostics(
     path: Path, messages, *, gap_after: int | None = None, gap_s: float = 0.0
 ) -> Path:
-    """The synthetic stream (bench time from 1 s, 1 ms a step) with /diagnostics every 250 steps, stamped
-    with the wall clock (as nodes stamp it); ``gap_after``: a pause of ``gap_s`` bench seconds after that step."""
+    """The synthetic stream (bench time from 1 s, 1 ms a step) with /diagnostics every 250 steps,
+    stamped with the wall clock (as nodes stamp it); ``gap_after``: a pause of ``gap_s`` bench
+    seconds after that step."""
     from tirebench_bag import BagWriter, RunMetadata
     from tirebench_bag.run_metadata import RUN_RECORD
 

@@ -79,7 +79,8 @@ def test_a_bag_with_missing_steps_is_refused(distributed_runs, tmp_path):
         },
     )
     path = write_run_bag(gappy, tmp_path / "gappy")
-    # write_run_bag numbers the steps 0..n-1; re-number them with a gap by rewriting through the raw reader.
+    # write_run_bag numbers the steps 0..n-1; re-number them with a gap by rewriting through the
+    # raw reader.
     from tirebench_bag import BagWriter, read_raw
 
     raw = read_raw(path)

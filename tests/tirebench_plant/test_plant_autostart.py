@@ -15,7 +15,8 @@ def test_an_autostarted_plant_runs_with_a_controller_already_running(
     node_launcher, graph, tmp_path
 ):
     """…and `tirebench record` alone (no launcher) judges the run from what it recorded: an e-stop
-    latched through the service at step 500 or later makes it invalid from the first latched state."""
+    latched through the service at step 500 or later makes it invalid from the first latched
+    state."""
     from tirebench_bag import load_bag
     from tirebench_bringup.node_process import find_executable
     from tirebench_msgs.msg import PlantState

@@ -515,7 +515,8 @@ def _load_sqlite(
 
 
 def _verdict(info: BagInfo | None, scans: list[FileScan]) -> Any:
-    """The run verdict: metadata.yaml custom_data (final), else the last ``tirebench_verdict`` record.
+    """The run verdict: metadata.yaml custom_data (final), else the last ``tirebench_verdict``
+    record.
 
     The verdict's record format and policy belong to the launcher
     (:mod:`tirebench_bringup.verdict`), so it is imported here, lazily: this

@@ -462,7 +462,10 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench thesis-comparison",
-        description="Closed-loop runs of the thesis maneuvers: MODEL.md §6 figures and tables (parameter set 'bench').",
+        description=(
+            "Closed-loop runs of the thesis maneuvers: MODEL.md §6 figures and tables "
+            "(parameter set 'bench')."
+        ),
     )
     add_out_option(
         parser,

@@ -62,7 +62,8 @@ QUANTITIES: dict[str, QuantityInfo] = {
 DEFAULT_FREE: dict[tuple[str, str], tuple[str, ...]] = {
     key: free for family in registry.families() for key, free in family.fit.default_free.items()
 }
-#: Quantities that do not enter the steady-state map of a model (cannot be fitted to quasi-static points).
+#: Quantities that do not enter the steady-state map of a model (cannot be fitted to quasi-static
+#: points).
 _NOT_IN_STEADY_STATE: dict[str, frozenset[str]] = {
     model: hidden
     for family in registry.families()

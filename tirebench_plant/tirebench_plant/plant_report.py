@@ -75,7 +75,8 @@ def plant_diagnostic_status(
     values: Mapping[str, Any],
     hardware_id: str,
 ) -> DiagnosticStatus:
-    """The "tirebench: plant" status: OK running / waiting, WARN e-stop or no command, ERROR tripped."""
+    """The "tirebench: plant" status: OK running / waiting, WARN e-stop or no command, ERROR
+    tripped."""
     level = diagnostics.OK
     message = "running" if running else "waiting for reset"
     if emergency_stop_latched:

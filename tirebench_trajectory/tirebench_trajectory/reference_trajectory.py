@@ -179,9 +179,9 @@ def degenerate_explanation(friction_map: FrictionModel, evaluation: TrajectoryEv
     return (
         f"the steady-state map of the '{friction_map.name}' friction model jumps at s = 0 from "
         f"−{height:.4g} to +{height:.4g} (a Coulomb-like step: μ_ss = sgn(s)·g(s) + σ2·s). "
-        f"Every friction demand |μ_d| < {height:.4g} is then met by s_d = 0 and larger ones by no slip "
-        "at all, so the slip reference s_d (thesis (4.18)) carries no information and the inversion is "
-        "degenerate. Use a map that rises continuously from μ = 0 at s = 0 — "
+        f"Every friction demand |μ_d| < {height:.4g} is then met by s_d = 0 and larger ones by no "
+        "slip at all, so the slip reference s_d (thesis (4.18)) carries no information and the "
+        "inversion is degenerate. Use a map that rises continuously from μ = 0 at s = 0 — "
         f"{friction_registry.listing(friction_registry.continuous_map_models())} — as the "
         "controller's friction map."
     )

@@ -128,9 +128,10 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
         )
         if jump > JUMP_THRESHOLD:
             raise DegenerateInversionError(
-                f"maneuver {name!r}: the '{self.friction_map.name}' map jumps at s = 0 (μ_ss(0±) = ±μ_s); "
-                "a slip-commanded maneuver through it has a friction step at every sign change of the slip "
-                "and no smooth reference. Use a map continuous at s = 0 "
+                f"maneuver {name!r}: the '{self.friction_map.name}' map jumps at s = 0 "
+                "(μ_ss(0±) = ±μ_s); a slip-commanded maneuver through it has a friction step at "
+                "every sign change of the slip and no smooth reference. Use a map continuous at "
+                "s = 0 "
                 f"({', '.join(friction_registry.continuous_map_models())})."
             )
         self._solution = self._integrate()

@@ -111,7 +111,8 @@ class LuGreParameters:
         found = check_fields(self, self.RANGES, prefix)
         if self.load_distribution not in LOAD_DISTRIBUTIONS:
             found.append(
-                f"'{prefix}load_distribution' = {self.load_distribution!r} is not one of {LOAD_DISTRIBUTIONS}"
+                f"'{prefix}load_distribution' = {self.load_distribution!r} is not one of "
+                f"{LOAD_DISTRIBUTIONS}"
             )
         if not found and self.coulomb_friction > self.static_friction:
             found.append(
@@ -588,8 +589,8 @@ def _warn_if_questionable(record: registry.FrictionRecord, prefix: str) -> None:
     assert isinstance(record, LuGreParameters)
     if record.viscous_friction < 0.0:
         warnings.warn(
-            f"'{prefix}viscous_friction' (σ2) = {record.viscous_friction} < 0: viscous friction that "
-            "falls with slip (the thesis's sign slip, MODEL.md §3); kept as given",
+            f"'{prefix}viscous_friction' (σ2) = {record.viscous_friction} < 0: viscous friction "
+            "that falls with slip (the thesis's sign slip, MODEL.md §3); kept as given",
             ParameterWarning,
             stacklevel=4,
         )
