@@ -111,7 +111,8 @@ from tirebench_node.node_parameters import (
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
+from tirebench_plant.parameter_ranges import Range
+from tirebench_plant.parameters import friction_parameters_from_mapping
 
 OWN_PREFIXES = ("gains.", "friction_map.", "observer_friction.")
 OWN_PARAMETERS = (
@@ -126,19 +127,19 @@ OWN_PARAMETERS = (
 ) + node_runtime.RUNTIME_PARAMETERS
 
 #: Symbol, unit and allowed range of each gain (the rules of :mod:`tirebench_control.gains`).
-GAIN_DESCRIPTIONS: dict[str, tuple[str, _Range | None]] = {
-    "slip_gain": ("f, slip error decay rate [1/s]", _Range("f", "1/s", low=0.0, low_open=True)),
+GAIN_DESCRIPTIONS: dict[str, tuple[str, Range | None]] = {
+    "slip_gain": ("f, slip error decay rate [1/s]", Range("f", "1/s", low=0.0, low_open=True)),
     "current_gain": (
         "β, current error decay rate [1/s]",
-        _Range("β", "1/s", low=0.0, low_open=True),
+        Range("β", "1/s", low=0.0, low_open=True),
     ),
     "lyapunov_weight": (
         "γ2, weight of s̃² in W [A²·s²/m²]",
-        _Range("γ2", "A²·s²/m²", low=0.0, low_open=True),
+        Range("γ2", "A²·s²/m²", low=0.0, low_open=True),
     ),
     "roller_speed_gain": (
         "k_ω, roller-speed feedback through the slip reference [1/s] (0 = thesis)",
-        _Range("k_ω", "1/s", low=0.0),
+        Range("k_ω", "1/s", low=0.0),
     ),
     "thesis_form": (
         "drop the cross term γ2·c7·s̃ (thesis (4.53)); set by the controller kind",
@@ -146,23 +147,23 @@ GAIN_DESCRIPTIONS: dict[str, tuple[str, _Range | None]] = {
     ),
     "voltage_limit": (
         "V_lim, saturation of the commanded voltage [V] (default V_s)",
-        _Range("V_lim", "V", low=0.0, low_open=True),
+        Range("V_lim", "V", low=0.0, low_open=True),
     ),
     "slip_bandwidth": (
         "ω_s, crossover of the slip loop [rad/s]",
-        _Range("ω_s", "rad/s", low=0.0, low_open=True),
+        Range("ω_s", "rad/s", low=0.0, low_open=True),
     ),
     "current_bandwidth": (
         "ω_i, bandwidth of the current loop [rad/s]",
-        _Range("ω_i", "rad/s", low=0.0, low_open=True),
+        Range("ω_i", "rad/s", low=0.0, low_open=True),
     ),
     "slip_integral_ratio": (
         "ω_I/ω_s, integral corner of the slip PI over its bandwidth [-]",
-        _Range("ω_I/ω_s", "", low=0.0, low_open=True),
+        Range("ω_I/ω_s", "", low=0.0, low_open=True),
     ),
     "control_period": (
         "T, the PI integrators' step [s] (the node's control_period)",
-        _Range("T", "s", low=0.0, low_open=True),
+        Range("T", "s", low=0.0, low_open=True),
     ),
 }
 #: Gains that cannot change during a run: the kind's form and the integrators' step.
@@ -201,14 +202,14 @@ class ControllerNode(Node):
                     "reference_wait",
                     0.4,
                     "lockstep: wait this long for a state's reference [s] (wall clock)",
-                    _Range("t_ref", "s", low=0.0, high=60.0, low_open=True),
+                    Range("t_ref", "s", low=0.0, high=60.0, low_open=True),
                     read_only=False,
                 ),
                 NodeParameter(
                     "max_input_age",
                     0.005,
                     "realtime: oldest usable state or reference [s]",
-                    _Range("t_age", "s", low=0.0, high=60.0, low_open=True),
+                    Range("t_age", "s", low=0.0, high=60.0, low_open=True),
                     read_only=False,
                 ),
             )
@@ -234,7 +235,7 @@ class ControllerNode(Node):
                     10.0,
                     "L_o, output-injection gain of the observer [1/s] (MODEL.md §5.1; injection "
                     "only)",
-                    _Range("L_o", "1/s", low=0.0),
+                    Range("L_o", "1/s", low=0.0),
                 ),
             )
         )
@@ -245,7 +246,7 @@ class ControllerNode(Node):
                     "observer_innovation_filter",
                     0.0,
                     "τ_ν, low-pass time constant on the innovation μ_m − μ̂ [s] (0 = none)",
-                    _Range("τ_ν", "s", low=0.0),
+                    Range("τ_ν", "s", low=0.0),
                 ),
             )
         )

@@ -50,11 +50,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from tirebench_plant.parameter_file import bench_block, read_parameter_file
+from tirebench_plant.parameter_ranges import Range
 from tirebench_plant.parameters import (
     ROS_BUILTIN_PARAMETERS,
     BenchParameters,
     ParameterError,
-    _Range,
     flatten_mapping,
     parameter_set_file,
     parameters_from_mapping,
@@ -86,7 +86,7 @@ class NodeParameter:
     name: str
     default: Any
     description: str
-    allowed: _Range | tuple[str, ...] | None = None
+    allowed: Range | tuple[str, ...] | None = None
     read_only: bool = True
     rule: Callable[[Any], str | None] | None = None
 
@@ -113,7 +113,7 @@ class NodeParameter:
             return (
                 f"'{self.name}' must be {_type_name(kind)}, got {_type_name(type(value))} {value!r}"
             )
-        if isinstance(self.allowed, _Range):
+        if isinstance(self.allowed, Range):
             if not self.allowed.contains(float(value)):
                 return (
                     f"'{self.name}' ({self.allowed.symbol}) = {value!r} is outside its allowed "
@@ -140,13 +140,13 @@ def _type_name(kind: type) -> str:
 
 
 def descriptor(
-    description: str, allowed: _Range | tuple[str, ...] | None, read_only: bool
+    description: str, allowed: Range | tuple[str, ...] | None, read_only: bool
 ) -> ParameterDescriptor:
     """A descriptor whose description always carries the full rule, and a range when one
     closed pair of bounds expresses it (an open bound like "> 0" is in the description only)."""
     rule = ""
     result = ParameterDescriptor(read_only=read_only)
-    if isinstance(allowed, _Range):
+    if isinstance(allowed, Range):
         rule = allowed.describe()
         closed_low = not allowed.low_open or allowed.low == -math.inf
         closed_high = not allowed.high_open or allowed.high == math.inf
@@ -204,7 +204,7 @@ def declare(
     default: Any,
     description: str = "",
     *,
-    allowed: _Range | tuple[str, ...] | None = None,
+    allowed: Range | tuple[str, ...] | None = None,
     read_only: bool = True,
 ) -> Any:
     """Declare a read-only node parameter (or return it if already declared)."""
@@ -272,7 +272,7 @@ def bench_parameters(node: Node, own_parameters: Iterable[str]) -> BenchParamete
     return params
 
 
-def bench_descriptions() -> dict[str, tuple[str, _Range | tuple[str, ...] | None]]:
+def bench_descriptions() -> dict[str, tuple[str, Range | tuple[str, ...] | None]]:
     """Description and allowed values of every bench key (flattened name)."""
     from tirebench_plant.friction import registry
     from tirebench_plant.parameters import (
@@ -280,7 +280,7 @@ def bench_descriptions() -> dict[str, tuple[str, _Range | tuple[str, ...] | None
         LOAD_DISTRIBUTIONS,
     )
 
-    found: dict[str, tuple[str, _Range | tuple[str, ...] | None]] = {
+    found: dict[str, tuple[str, Range | tuple[str, ...] | None]] = {
         "name": ("the parameter set's name", None),
         "friction.model": ("friction model of MODEL.md §3", FRICTION_MODELS),
         "friction.preset": ("friction preset the values were resolved from (MODEL.md §7)", None),
@@ -334,7 +334,7 @@ def declare_bench(node: Node, params: BenchParameters, prefix: str = "") -> None
         if (
             isinstance(value, int)
             and not isinstance(value, bool)
-            and not (isinstance(allowed, _Range) and allowed.integer)
+            and not (isinstance(allowed, Range) and allowed.integer)
         ):
             value = float(value)
         node.declare_parameter(
@@ -358,7 +358,7 @@ def declare_friction_map(node: Node, prefix: str, friction: Any) -> None:
         if (
             isinstance(value, int)
             and not isinstance(value, bool)
-            and not (isinstance(allowed, _Range) and allowed.integer)
+            and not (isinstance(allowed, Range) and allowed.integer)
         ):
             value = float(value)
         node.declare_parameter(
@@ -421,7 +421,7 @@ MODE = NodeParameter(
     MODES,
 )
 CONTROL_PERIOD = NodeParameter(
-    "control_period", 1e-3, "T, control period [s]", _Range("T", "s", low=1e-5, high=1.0)
+    "control_period", 1e-3, "T, control period [s]", Range("T", "s", low=1e-5, high=1.0)
 )
 
 

@@ -100,7 +100,8 @@ from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.bench_sample import BenchSample
 from tirebench_plant.command_admission import Admission, CommandAdmission
 from tirebench_plant.parameter_perturbation import describe_difference, perturb
-from tirebench_plant.parameters import BenchParameters, _Range
+from tirebench_plant.parameter_ranges import Range
+from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 from tirebench_plant.published_sensors import PublishedSensors, SensorNoise
 from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
@@ -137,7 +138,7 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
                 "command_timeout",
                 0.5 if mode == "lockstep" else 5 * period,
                 "a command older than this no longer counts: 0 V [s] (lockstep: wall clock)",
-                _Range("t_out", "s", low=0.0, high=60.0, low_open=True),
+                Range("t_out", "s", low=0.0, high=60.0, low_open=True),
                 read_only=False,
             ),
             NodeParameter(
@@ -145,21 +146,21 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
                 1.2 * params.current_limit,
                 "over-current trip |i| [A] "
                 "(default 1.2 × current_limit; 0 at start = that default)",
-                _Range("i_trip", "A", low=0.0, high=params.driver_current_rating, low_open=True),
+                Range("i_trip", "A", low=0.0, high=params.driver_current_rating, low_open=True),
                 read_only=False,
             ),
             NodeParameter(
                 "tire_speed_limit",
                 200.0,
                 "over-speed trip |ω1| [rad/s]",
-                _Range("ω1_trip", "rad/s", low=0.0, high=params.tire_speed_rating, low_open=True),
+                Range("ω1_trip", "rad/s", low=0.0, high=params.tire_speed_rating, low_open=True),
                 read_only=False,
             ),
             NodeParameter(
                 "roller_speed_limit",
                 70.0,
                 "over-speed trip |ω2| [rad/s]",
-                _Range("ω2_trip", "rad/s", low=0.0, high=params.roller_speed_rating, low_open=True),
+                Range("ω2_trip", "rad/s", low=0.0, high=params.roller_speed_rating, low_open=True),
                 read_only=False,
             ),
             NodeParameter(
@@ -176,13 +177,13 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
                 "σ_p: the simulated bench's physical parameters are the set's times exp(σ_p·n), "
                 "n standard normal per parameter (tirebench_plant.parameter_perturbation); 0 = "
                 "exactly the set [-]",
-                _Range("σ_p", "", low=0.0, high=0.5),
+                Range("σ_p", "", low=0.0, high=0.5),
             ),
             NodeParameter(
                 "perturbation_seed",
                 0,
                 "seed of the parameter perturbation",
-                _Range("seed", "", low=0.0, high=2.0**31 - 1, integer=True),
+                Range("seed", "", low=0.0, high=2.0**31 - 1, integer=True),
             ),
             NodeParameter(
                 "identity_check",

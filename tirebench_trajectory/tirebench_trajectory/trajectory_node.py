@@ -54,7 +54,8 @@ from tirebench_node.node_parameters import (
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_node.stamps import stamp_from_seconds
-from tirebench_plant.parameters import _Range, friction_parameters_from_mapping
+from tirebench_plant.parameter_ranges import Range
+from tirebench_plant.parameters import friction_parameters_from_mapping
 from tirebench_trajectory.feasibility import check_feasibility
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
@@ -90,7 +91,7 @@ class TrajectoryNode(Node):
                     0,
                     "samples published ahead of the bench clock; 0 = the mode's "
                     f"default ({DEFAULT_LOOKAHEAD})",
-                    _Range("n_ahead", "", low=0, high=100000, integer=True),
+                    Range("n_ahead", "", low=0, high=100000, integer=True),
                 ),
             )
         )

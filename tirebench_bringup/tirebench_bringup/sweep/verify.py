@@ -178,7 +178,7 @@ def verify_run(
     timeout: float = 300.0,
 ) -> VerifyCheck:
     """Launch ``run`` in lockstep, read its bag, compare with the offline run (module docstring)."""
-    from tirebench_bringup.bag import load_bag
+    from tirebench_bag import load_bag
 
     parts = simulate(run, spec.control_period)
     result = parts["result"]
