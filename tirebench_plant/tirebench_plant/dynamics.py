@@ -30,15 +30,16 @@ motor (`bench_physical_motor`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .friction import FrictionModel, make_friction_model
+from .friction import FrictionModel, LuGreDistributed, LuGreLumped, make_friction_model
 from .friction import registry as friction_registry
-from .friction.base import FloatArray
+from .friction.base import FloatArray, FrictionState
 from .kinematics import SLIP_RATIO_SPEED_FLOOR, slip_ratio, slip_velocity
 from .parameters import BenchParameters, LuGreParameters
 from .roller_load import RollerLoad
@@ -119,6 +120,8 @@ class BenchDynamics:
         self.roller_load = RollerLoad.from_parameters(p)
         model = self.friction_model
         self.state_size = 0 if self.stateless_friction else model.state_size
+        # (friction state, s, ω1) -> (d(state)/dt, μ): FrictionModel.rates, or the steady map.
+        self._friction: Callable[[FrictionState, float, float], tuple[FrictionState, float]]
         if self.stateless_friction:
             steady = getattr(model, "steady_map_scalar", None) or (
                 lambda s, w2: float(model.steady_map(s, w2))
@@ -217,14 +220,17 @@ class BenchDynamics:
             mu_plus = self._friction(0.0, delta, (v - delta) / self.tire_radius)[1]
             mu_minus = self._friction(0.0, -delta, (v + delta) / self.tire_radius)[1]
             fastest = c3 * abs(mu_plus - mu_minus) / (2.0 * delta)
-        elif isinstance(getattr(model, "parameters", None), LuGreParameters):
-            lugre = model.parameters
-            relaxation = lugre.bristle_stiffness * abs(s) / model.stribeck(s)
+        elif isinstance(lugre := getattr(model, "parameters", None), LuGreParameters):
+            # A LuGre model (friction.lugre): its Stribeck curve g(s) and, distributed, its cell
+            # length Δζ (the casts only tell mypy so).
+            relaxation = lugre.bristle_stiffness * abs(s) / cast(LuGreLumped, model).stribeck(s)
             if model.name == "lugre_lumped_rolling":
                 relaxation += lugre.rolling_coefficient * self.tire_radius * abs(tire_speed)
             fastest = max(c3 * abs(lugre.bristle_damping + lugre.viscous_friction), relaxation)
             if model.name == "lugre_distributed":
-                transport = self.tire_radius * abs(tire_speed) / model.cell_length
+                transport = (
+                    self.tire_radius * abs(tire_speed) / cast(LuGreDistributed, model).cell_length
+                )
         return max(p.armature_resistance / p.armature_inductance, fastest), transport
 
     def state(

@@ -263,10 +263,9 @@ class BenchParameters:
                 )
         if not isinstance(self.name, str) or not self.name:
             problems.append(f"'name' must be a non-empty string, got {self.name!r}")
-        if not isinstance(self.friction, FrictionParameters):
-            problems.append(
-                f"'friction' must be FrictionParameters, got {type(self.friction).__name__}"
-            )
+        friction: object = self.friction  # a dataclass does not check its field types
+        if not isinstance(friction, FrictionParameters):
+            problems.append(f"'friction' must be FrictionParameters, got {type(friction).__name__}")
         _raise_if(problems)
 
     @property
@@ -522,6 +521,8 @@ def parameters_from_mapping(
         except ParameterError as error:
             problems.extend(error.problems)
     _raise_if(problems, source)
+    # Every way friction stays None appended a problem, so _raise_if raised.
+    assert friction is not None
     try:
         return BenchParameters(friction=friction, **values)
     except ParameterError as error:

@@ -350,7 +350,9 @@ class PlantNode(Node):
             self.answered_step = command.step
             self.awaiting_first_command = False
 
-    def _on_reset(self, request: ResetBench.Request, response: ResetBench.Response):
+    def _on_reset(
+        self, request: ResetBench.Request, response: ResetBench.Response
+    ) -> ResetBench.Response:
         values = (request.tire_speed, request.roller_speed, request.current, request.time)
         if not all(math.isfinite(v) for v in values):
             response.success = False
@@ -425,7 +427,7 @@ class PlantNode(Node):
 
     def _on_emergency_stop(
         self, request: SetEmergencyStop.Request, response: SetEmergencyStop.Response
-    ):
+    ) -> SetEmergencyStop.Response:
         self.supervisor.set_emergency_stop(request.engage)
         response.success = True
         response.latched = self.supervisor.emergency_stop_latched

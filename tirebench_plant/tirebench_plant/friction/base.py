@@ -21,12 +21,18 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar, TypeAlias, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+if TYPE_CHECKING:
+    from .registry import FrictionRecord
+
 FloatArray = NDArray[np.float64]
+#: A friction state on the plant's hot path: a plain float for one-value states (and the
+#: 0.0 placeholder of static maps), an array otherwise (:meth:`FrictionModel.rates`).
+FrictionState: TypeAlias = float | FloatArray
 
 
 @dataclass(frozen=True)
@@ -76,6 +82,21 @@ class FrictionModel(abc.ABC):
     #: False when the steady-state map jumps at s = 0 (``lugre_lumped``): such a map
     #: cannot serve the slip inversion of MODEL.md §4 or a stateless plant.
     continuous_map: ClassVar[bool] = True
+    #: R1, R2 [m] and the traction search bound λ_max [-] (MODEL.md §4), set by each model.
+    tire_radius: float
+    roller_radius: float
+    slip_ratio_limit: float
+
+    if TYPE_CHECKING:
+        # The constructor every registered model has (friction.make_friction_model calls it
+        # through the registry); declared for the type checker only, each model defines its own.
+        def __init__(
+            self,
+            values: FrictionRecord,
+            tire_radius: float,
+            roller_radius: float,
+            slip_ratio_limit: float = 0.95,
+        ) -> None: ...
 
     @property
     @abc.abstractmethod
@@ -99,22 +120,26 @@ class FrictionModel(abc.ABC):
         """μ for the given internal state and motion."""
 
     def rates(
-        self, state: FloatArray, slip_velocity: float, tire_speed: float
-    ) -> tuple[FloatArray, float]:
+        self, state: FrictionState, slip_velocity: float, tire_speed: float
+    ) -> tuple[FrictionState, float]:
         """(d(state)/dt, μ) in one evaluation: the plant's hot path.
 
         The default composes :meth:`state_derivative` and
         :meth:`friction_coefficient`; the shipped models override it with one
         fused evaluation (one-value states may then be plain floats).
         """
+        # A model that keeps this default gets its state as the plant's hot path carries it
+        # (BenchDynamics.internal_friction_state), unchanged: the cast only tells mypy so.
+        state = cast(FloatArray, state)
         return (
             self.state_derivative(state, slip_velocity, tire_speed),
             self.friction_coefficient(state, slip_velocity, tire_speed),
         )
 
     @abc.abstractmethod
-    def steady_map(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> FloatArray:
-        """μ_ss(s [m/s], ω2 [rad/s]), vectorised."""
+    def steady_map(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> FrictionState:
+        """μ_ss(s [m/s], ω2 [rad/s]), vectorised (a float for a single (s, ω2) in the shipped
+        models)."""
 
     @abc.abstractmethod
     def steady_map_partials(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> MapPartials:

@@ -26,6 +26,7 @@ long relaxation length) and in Z for x ≥ 1 (down to Z = 0, the locked wheel).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -47,7 +48,7 @@ def _psi_coefficients(scale: float) -> FloatArray:
     return np.array([(-scale) ** int(n) / math.factorial(int(n) + 1) for n in k])
 
 
-def _poly(coefficients: FloatArray) -> tuple[float, ...]:
+def _poly(coefficients: Iterable[float]) -> tuple[float, ...]:
     """Highest order first, as plain floats (for numpy's polyval and the float Horner)."""
     return tuple(float(c) for c in coefficients)
 
@@ -140,7 +141,8 @@ class ContactPatch:
         weights = self.load_density(nodes) * (self.length / cell_count)
         weights[0] *= 0.5
         weights[-1] *= 0.5
-        return weights[1:] / weights.sum()
+        normalised: FloatArray = weights[1:] / weights.sum()
+        return normalised
 
     def remainder_series(self, x: Any, ops: Ops = ARRAY) -> tuple[Any, Any, Any]:
         """p(x) = (1 − E(x) − x/2)/x² and p', p'' for 0 ≤ x ≤ 1 (power series).

@@ -35,7 +35,7 @@ import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -49,7 +49,7 @@ from ..parameter_ranges import (
     raise_if,
 )
 from . import registry
-from .base import FloatArray, FrictionModel, FrictionPeak, MapPartials
+from .base import FloatArray, FrictionModel, FrictionPeak, FrictionState, MapPartials
 from .contact_patch import ContactPatch
 from .ops import ARRAY, FLOAT, Ops, is_scalar_pair
 from .peak import find_peak
@@ -209,21 +209,23 @@ class _LuGreModel(FrictionModel):
             -((abs(slip_velocity) * self._inv_vs) ** self._alpha)
         )
 
-    def steady_map(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> FloatArray:
+    def steady_map(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> FrictionState:
         """μ_ss(s, ω2); a float for a single (s, ω2), an array otherwise."""
         if is_scalar_pair(slip_velocity, roller_speed):
-            s = float(slip_velocity)
-            r = abs(self.roller_radius * float(roller_speed) - s)
+            # is_scalar_pair: both are single numbers (the casts only tell mypy so).
+            s = float(cast(float, slip_velocity))
+            r = abs(self.roller_radius * float(cast(float, roller_speed)) - s)
             if s == 0.0:
                 return 0.0
             return math.copysign(self._patch_value(abs(s), r, FLOAT), s) + self._sigma2 * s
-        s, w2 = np.broadcast_arrays(
+        slips, w2 = np.broadcast_arrays(
             np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
         )
-        a, r = np.abs(s), np.abs(self.roller_radius * w2 - s)
+        a, rs = np.abs(slips), np.abs(self.roller_radius * w2 - slips)
         with np.errstate(divide="ignore", invalid="ignore"):
-            value = self._patch_value(a, r, ARRAY)
-        return np.where(a == 0.0, 0.0, np.sign(s) * value) + self._sigma2 * s
+            value = self._patch_value(a, rs, ARRAY)
+        mu: FloatArray = np.where(a == 0.0, 0.0, np.sign(slips) * value) + self._sigma2 * slips
+        return mu
 
     def steady_map_scalar(self, slip_velocity: float, roller_speed: float) -> float:
         """μ_ss for one (s, ω2) as a float (the stateless plant's hot path)."""
@@ -232,33 +234,34 @@ class _LuGreModel(FrictionModel):
     def steady_map_partials(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> MapPartials:
         """μ_ss and its partials; floats for a single (s, ω2), arrays otherwise."""
         if is_scalar_pair(slip_velocity, roller_speed):
-            s = float(slip_velocity)
-            tire_surface = self.roller_radius * float(roller_speed) - s
+            # is_scalar_pair: both are single numbers (the casts only tell mypy so).
+            s = float(cast(float, slip_velocity))
+            tire_surface = self.roller_radius * float(cast(float, roller_speed)) - s
             a, r = abs(s), abs(tire_surface)
             patch = _NAN_PARTIALS if (a == 0.0 and r == 0.0) else self._patch_partials(a, r, FLOAT)
             return _map_from_patch(
                 patch, s, FLOAT.sign(tire_surface), self.roller_radius, self._sigma2, FLOAT
             )
-        s, w2 = np.broadcast_arrays(
+        slips, w2 = np.broadcast_arrays(
             np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
         )
-        tire_surface = self.roller_radius * w2 - s
-        a, r = np.abs(s), np.abs(tire_surface)
+        tire_surfaces = self.roller_radius * w2 - slips
+        abs_slips, abs_tire = np.abs(slips), np.abs(tire_surfaces)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            patch = self._patch_partials(a, r, ARRAY)
-            standstill = (a == 0.0) & (r == 0.0)
+            patch = self._patch_partials(abs_slips, abs_tire, ARRAY)
+            standstill = (abs_slips == 0.0) & (abs_tire == 0.0)
             if np.any(standstill):
                 patch = _PatchPartials._make(
                     np.where(standstill, math.nan, field) for field in patch
                 )
         return _map_from_patch(
-            patch, s, np.sign(tire_surface), self.roller_radius, self._sigma2, ARRAY
+            patch, slips, np.sign(tire_surfaces), self.roller_radius, self._sigma2, ARRAY
         )
 
     def peak(self, roller_speed: float, direction: int) -> FrictionPeak:
         return find_peak(self, roller_speed, direction)
 
-    def _hot_state(self, state: FloatArray):  # noqa: ANN202 - float or array
+    def _hot_state(self, state: FloatArray) -> FrictionState:
         """The state as :meth:`rates` takes it fastest: a float for one-value states."""
         z = np.asarray(state, dtype=float).reshape(-1)
         if z.size != self.state_size:
@@ -314,11 +317,16 @@ class LuGreLumped(_LuGreModel):
         s = slip_velocity
         return np.array([math.copysign(self.stribeck(s), s) / self._sigma0 if s else 0.0])
 
-    def rates(self, state, slip_velocity: float, tire_speed: float):  # noqa: ANN001, ANN201 - float or array
+    def rates(
+        self, state: FrictionState, slip_velocity: float, tire_speed: float
+    ) -> tuple[FrictionState, float]:
         """(dz/dt, μ) for z given as a float or a one-element array (same type back)."""
         s = slip_velocity
         dz = s - self._sigma0 * abs(s) * state / self.stribeck(s)
-        return dz, self._sigma0 * state + self._sigma1 * dz + self._sigma2 * s
+        mu = self._sigma0 * state + self._sigma1 * dz + self._sigma2 * s
+        # μ has z's type: a float from the plant and state_derivative, which pass one-value
+        # states as floats (the cast only tells mypy so).
+        return dz, cast(float, mu)
 
     def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         return stribeck_curve(a, self.parameters, ops)[0]
@@ -366,14 +374,19 @@ class LuGreLumpedRolling(_LuGreModel):
             [s * g / (self._sigma0 * abs(s) + self._kappa * self.tire_radius * abs(tire_speed) * g)]
         )
 
-    def rates(self, state, slip_velocity: float, tire_speed: float):  # noqa: ANN001, ANN201 - float or array
+    def rates(
+        self, state: FrictionState, slip_velocity: float, tire_speed: float
+    ) -> tuple[FrictionState, float]:
         """(dz/dt, μ) for z given as a float or a one-element array (same type back)."""
         s = slip_velocity
         relaxation = self._sigma0 * abs(s) / self.stribeck(
             s
         ) + self._kappa * self.tire_radius * abs(tire_speed)
         dz = s - relaxation * state
-        return dz, self._sigma0 * state + self._sigma1 * dz + self._sigma2 * s
+        mu = self._sigma0 * state + self._sigma1 * dz + self._sigma2 * s
+        # μ has z's type: a float from the plant and state_derivative, which pass one-value
+        # states as floats (the cast only tells mypy so).
+        return dz, cast(float, mu)
 
     def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
         g = stribeck_curve(a, self.parameters, ops)[0]
@@ -452,12 +465,16 @@ class LuGreDistributed(_LuGreModel):
         if c == 0.0:
             return np.full(self.cell_count, s / beta)
         j = np.arange(1, self.cell_count + 1)
-        return (s / beta) * -np.expm1(-j * math.log1p(beta / c))
+        deflections: FloatArray = (s / beta) * -np.expm1(-j * math.log1p(beta / c))
+        return deflections
 
     def rates(
-        self, state: FloatArray, slip_velocity: float, tire_speed: float
-    ) -> tuple[FloatArray, float]:
+        self, state: FrictionState, slip_velocity: float, tire_speed: float
+    ) -> tuple[FrictionState, float]:
         """(dz/dt, μ) for the nodal deflections (semi-discrete upwind scheme)."""
+        # The distributed model's state is its N nodal deflections, an array (the plant passes
+        # arrays for states of more than one value; the cast only tells mypy so).
+        state = cast(FloatArray, state)
         s = slip_velocity
         beta = self._sigma0 * abs(s) / self.stribeck(s)
         c = self.tire_radius * abs(tire_speed) / self.cell_length

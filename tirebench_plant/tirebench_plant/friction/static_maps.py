@@ -17,7 +17,7 @@ maps are C¹ at s = 0 (both pieces have ∂l/∂s = 1/v there) and C² elsewhere
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 from ..kinematics import SLIP_RATIO_SPEED_FLOOR
 from ..parameter_ranges import Range, check_fields, non_negative, positive, raise_if
 from . import registry
-from .base import FloatArray, FrictionModel, FrictionPeak, MapPartials
+from .base import FloatArray, FrictionModel, FrictionPeak, FrictionState, MapPartials
 from .ops import ARRAY, FLOAT, Ops, is_scalar_pair
 from .peak import find_peak
 
@@ -131,9 +131,15 @@ class _SlipRatioMap(FrictionModel):
     def friction_coefficient(
         self, state: FloatArray, slip_velocity: float, tire_speed: float
     ) -> float:
-        return self.rates(0.0, slip_velocity, tire_speed)[1]
+        s = float(slip_velocity)
+        mu: float = self._value(
+            s, (s + self.tire_radius * float(tire_speed)) / self.roller_radius, FLOAT
+        )
+        return mu
 
-    def rates(self, state, slip_velocity: float, tire_speed: float):  # noqa: ANN001, ANN201 - no state
+    def rates(
+        self, state: FrictionState, slip_velocity: float, tire_speed: float
+    ) -> tuple[FrictionState, float]:
         """(0, μ) in plain floats: the plant's hot path."""
         s = float(slip_velocity)
         return 0.0 * state, self._value(
@@ -142,9 +148,11 @@ class _SlipRatioMap(FrictionModel):
 
     def steady_map_scalar(self, slip_velocity: float, roller_speed: float) -> float:
         """μ_ss for one (s, ω2) as a float."""
-        return self._value(float(slip_velocity), float(roller_speed), FLOAT)
+        mu: float = self._value(float(slip_velocity), float(roller_speed), FLOAT)
+        return mu
 
-    def _slip_ratio(self, s: Any, w2: Any, ops: Ops):  # noqa: ANN202 - tuple of float/array
+    # Any: float or array, as ``ops`` computes (the formulas are written once for both).
+    def _slip_ratio(self, s: Any, w2: Any, ops: Ops) -> tuple[Any, Any, Any, Any, Any, Any]:
         """|s|, v, sgn(ω2), D = max(v, r, v_eps) and ∂D/∂s, ∂D/∂ω2 (D is piecewise linear)."""
         r2 = self.roller_radius
         roller_surface = r2 * w2
@@ -164,19 +172,28 @@ class _SlipRatioMap(FrictionModel):
         a, v, _, d, _, _ = self._slip_ratio(s, w2, ops)
         return ops.sign(s) * self._curve(a / d, ops)[0] * self._speed_factor(v, ops)[0]
 
-    def steady_map(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> FloatArray:
+    def steady_map(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> FrictionState:
         """μ_ss(s, ω2); a float for a single (s, ω2), an array otherwise."""
+        mu: FrictionState
         if is_scalar_pair(slip_velocity, roller_speed):
-            return self._value(float(slip_velocity), float(roller_speed), FLOAT)
+            # is_scalar_pair: both are single numbers (the casts only tell mypy so).
+            mu = self._value(
+                float(cast(float, slip_velocity)), float(cast(float, roller_speed)), FLOAT
+            )
+            return mu
         s, w2 = np.broadcast_arrays(
             np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
         )
-        return self._value(s, w2, ARRAY)
+        mu = self._value(s, w2, ARRAY)
+        return mu
 
     def steady_map_partials(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> MapPartials:
         """μ_ss and its partials; floats for a single (s, ω2), arrays otherwise."""
         if is_scalar_pair(slip_velocity, roller_speed):
-            return self._partials(float(slip_velocity), float(roller_speed), FLOAT)
+            # is_scalar_pair: both are single numbers (the casts only tell mypy so).
+            return self._partials(
+                float(cast(float, slip_velocity)), float(cast(float, roller_speed)), FLOAT
+            )
         s, w2 = np.broadcast_arrays(
             np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
         )
