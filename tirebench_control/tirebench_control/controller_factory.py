@@ -91,7 +91,7 @@ def build_controller(
     return registered.build(params, friction_map, parsed, observer, observer_model)
 
 
-def retune(old: Controller, new: Controller) -> None:
+def retune(old: object, new: object) -> None:
     """Hand the running state of ``old`` to ``new`` (same kind, new gains) for a change mid-run.
 
     The PI integrators carry over (their values, not their gains: the loop goes
@@ -101,7 +101,7 @@ def retune(old: Controller, new: Controller) -> None:
     running estimate and carries over when both laws have one.
     The node and :func:`tirebench_control.closed_loop.run_closed_loop` (its
     controller schedule) both retune through here, so a change mid-run is the
-    same online and offline.
+    same online and offline. Any controller may be given: only these two kinds carry state.
     """
     if isinstance(old, CascadedPIController) and isinstance(new, CascadedPIController):
         new.slip_integrator = old.slip_integrator

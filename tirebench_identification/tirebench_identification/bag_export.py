@@ -77,7 +77,11 @@ class _PlantStateEncoder:
             if name == "header":
                 values[name] = header
             elif nodetype == Nodetype.BASE:
-                values[name] = _zero(description[0])
+                type_name = description[0]
+                # A base field's description is (type name, string bound); rosbags' type is the
+                # union over every node type.
+                assert isinstance(type_name, str)
+                values[name] = _zero(type_name)
             else:
                 raise ValueError(f"{PLANT_STATE_TYPE}.{name}: only scalar fields can be exported")
         template = bytes(store.serialize_cdr(cls(**values), PLANT_STATE_TYPE))

@@ -26,6 +26,7 @@ import argparse
 import dataclasses
 import sys
 from pathlib import Path
+from typing import TypedDict
 
 from tirebench_plant.parameters import BenchParameters, load_friction_preset, load_parameter_set
 
@@ -40,7 +41,22 @@ from .simulated_runs import simulate_maneuver, simulate_procedure
 TRUE_FRICTION = dict(
     bristle_stiffness=46.0, bristle_damping=4.0, coulomb_friction=0.55, static_friction=0.97
 )
-TRUE_BENCH = dict(
+
+
+class _BenchValues(TypedDict):
+    """The bench values :data:`TRUE_BENCH` changes (all floats, BenchParameters' fields)."""
+
+    armature_resistance: float
+    armature_inductance: float
+    torque_constant: float
+    back_emf_constant: float
+    tire_viscous_friction: float
+    roller_inertia: float
+    load_coefficient: float
+    roller_viscous_friction: float
+
+
+TRUE_BENCH = _BenchValues(
     armature_resistance=10.2,
     armature_inductance=0.018,
     torque_constant=0.95,
