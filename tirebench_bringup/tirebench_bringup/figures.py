@@ -14,10 +14,14 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 from tirebench_bringup.run_analysis import RunAnalysis
 
@@ -188,7 +192,7 @@ def envelope(
 LEGEND_HEADROOM_PER_ENTRY = 0.12
 
 
-def _draw(axes, panel: Panel, runs: Sequence[RunAnalysis]) -> None:
+def _draw(axes: Axes, panel: Panel, runs: Sequence[RunAnalysis]) -> None:
     many = len(runs) > 1
     for index, run in enumerate(runs):
         color = COLORS[index % len(COLORS)]
@@ -275,7 +279,9 @@ def draw_figure_set(
     height, width = image.shape[:2]
     written: dict[str, Path] = {}
     for panel, axes in zip(PANELS, axes_list, strict=True):
-        box = axes.get_tightbbox(renderer).padded(6)
+        tight = axes.get_tightbbox(renderer)
+        assert tight is not None  # None only for an axes that is not drawn; every panel is
+        box = tight.padded(6)
         x0, x1 = max(int(box.x0), 0), min(int(np.ceil(box.x1)), width)
         y0, y1 = max(int(height - box.y1), 0), min(int(np.ceil(height - box.y0)), height)
         path = directory / f"{panel.name}.png"

@@ -41,9 +41,12 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 from tirebench_bag.run_metadata import TopicCounts, step_reader
+
+if TYPE_CHECKING:
+    from foxglove.websocket import ChannelView, Client, ServerListener
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_BACKLOG = (
@@ -190,12 +193,12 @@ class _ViewerListener:
         self.subscriptions: dict[str, set[int]] = {}
         self.events: list[str] = []
 
-    def on_subscribe(self, client: Any, channel: Any) -> None:
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         with self._lock:
             self.subscriptions.setdefault(channel.topic, set()).add(client.id)
             self.events.append(f"viewer {client.id} subscribed to {channel.topic}")
 
-    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         with self._lock:
             self.subscriptions.get(channel.topic, set()).discard(client.id)
             self.events.append(f"viewer {client.id} unsubscribed from {channel.topic}")
@@ -251,7 +254,9 @@ class LiveServer:
                 name=name,
                 host=host,
                 port=int(port),
-                server_listener=self.listener,
+                # The two callbacks it needs; ServerListener's other methods are no-op
+                # defaults of the Protocol, which mypy's structural check still asks for.
+                server_listener=cast("ServerListener", self.listener),
                 message_backlog_size=int(backlog),
                 context=self.context,
             )
