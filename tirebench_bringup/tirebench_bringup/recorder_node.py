@@ -542,7 +542,7 @@ class Recorder:
         self._fetch_client: Any = None  # rclpy.parameter_client.AsyncParameterClient of gains_from
         self._fetch_future: Any = None
         self.parameter_changes: list[bytes] = []  # serialized ParameterEvents of parameter_changes
-        self.step_grid: list[tuple[int, int] | None] = [
+        self.step_grid: list[tuple[int | None, int] | None] = [
             None,
             None,
         ]  # (step, stamp ns) first / newest
@@ -619,6 +619,7 @@ class Recorder:
         }
         for fetch in done:
             name = fetch.target.rsplit("/", 1)[1]
+            assert fetch.values is not None  # step() returned True: the values are in
             values = {k: v for k, v in sorted(fetch.values.items())}
             key = "plant" if name == "driver" else name
             configuration["nodes"][key] = values
@@ -782,8 +783,8 @@ class Recorder:
 
         return read
 
-    def _add_to_bag(self, topic: _Topic, publishers: list[Any]) -> None:
-        """Register the topic in the bag with the QoS and type hash its publishers offer."""
+    def _add_to_bag(self, topic: _Topic, publishers: list[Any]) -> int:
+        """Register the topic in the bag with the QoS and type hash its publishers offer; its id."""
         hashes = {str(p.topic_type_hash) for p in publishers} - {"INVALID"}
         type_hash = hashes.pop() if len(hashes) == 1 else type_description_hash(topic.type_name)
         topic.bag_id = self.writer.add_topic(
@@ -793,6 +794,7 @@ class Recorder:
             type_hash=type_hash,
             definition=topic.definition,
         )
+        return topic.bag_id
 
     def _recorder_for(self, topic: _Topic) -> Callable[[bytes], None]:
         record = self._plain_recorder_for(topic)
@@ -800,7 +802,7 @@ class Recorder:
             "/parameter_changes"
         ):
 
-            def record_change(data: bytes, record=record) -> None:
+            def record_change(data: bytes, record: Callable[[bytes], None] = record) -> None:
                 record(data)
                 self.parameter_changes.append(data)
 
@@ -808,7 +810,7 @@ class Recorder:
         if topic.type_name == "tirebench_msgs/msg/PlantState" and topic.step and topic.stamp:
             read_stamp, read_step = topic.stamp, topic.step
 
-            def record_state(data: bytes, record=record) -> None:
+            def record_state(data: bytes, record: Callable[[bytes], None] = record) -> None:
                 record(data)
                 # (step, bench time) of the first and newest state: the bench's step grid, to
                 # give each announced parameter change the step its stamp stands for.
@@ -831,9 +833,18 @@ class Recorder:
         for data in self.parameter_changes:
             event = deserialize_message(bytes(data), ParameterEvent)
             stamp = event.stamp.sec * 1_000_000_000 + event.stamp.nanosec
-            if first is not None and last is not None and last[0] != first[0]:
-                period = (last[1] - first[1]) / (last[0] - first[0])
-                where = f"step {first[0] + round((stamp - first[1]) / period)}"
+            # A state without a step field reads as step None: no grid to place the change on.
+            first_step = None if first is None else first[0]
+            last_step = None if last is None else last[0]
+            if (
+                first is not None
+                and last is not None
+                and first_step is not None
+                and last_step is not None
+                and last_step != first_step
+            ):
+                period = (last[1] - first[1]) / (last_step - first_step)
+                where = f"step {first_step + round((stamp - first[1]) / period)}"
             else:
                 where = f"t = {stamp * 1e-9:.9g} s"
             for parameter in event.changed_parameters:
@@ -851,8 +862,9 @@ class Recorder:
 
         def record(data: bytes) -> None:
             received = clock()
-            if topic.bag_id is None:  # first message of an eagerly subscribed topic
-                self._add_to_bag(topic, self.node.get_publishers_info_by_topic(topic.name))
+            bag_id = topic.bag_id
+            if bag_id is None:  # first message of an eagerly subscribed topic
+                bag_id = self._add_to_bag(topic, self.node.get_publishers_info_by_topic(topic.name))
             foreign = False
             if read_run is not None:
                 run = read_run(data)
@@ -866,7 +878,7 @@ class Recorder:
                 counts.foreign_run += 1
             else:
                 counts.add(read_step(data) if read_step else None)
-            write(topic.bag_id, data, received, read_stamp(data) if read_stamp else received)
+            write(bag_id, data, received, read_stamp(data) if read_stamp else received)
             if foreign:
                 return
             if read_step is not None:

@@ -66,7 +66,8 @@ class _Fields(SimpleNamespace):
     """The fields read from one message, by name (``header.stamp.sec`` as ``header.stamp.sec``)."""
 
 
-def _fields_reader(type_name: str, fields: tuple[str, ...]):
+# Any: what it reads stands in for a generated (untyped) message, read by attribute.
+def _fields_reader(type_name: str, fields: tuple[str, ...]) -> Callable[[bytes], Any]:
     from tirebench_bag.cdr import FieldReader
     from tirebench_bag.message_definitions import full_definition_text, parse_schema
 

@@ -445,7 +445,7 @@ def run_node(
         pass
     finally:
         lost = lifeline_lost()
-        if lost:
+        if lost and _lifeline is not None:  # lost implies a lifeline was set up
             print(
                 f"{program}: lifeline of launcher run {_lifeline.run_hex} lost (no heartbeat "
                 f"for {_lifeline.timeout:g} s): stopping",
