@@ -50,14 +50,18 @@ import signal
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tirebench_bag.errors import BagError
-from tirebench_bag.loader import RawBag, read_raw
+from tirebench_bag.loader import RawBag, RawMessage, read_raw
 from tirebench_bag.message_definitions import message_class, normalize_type_name
 from tirebench_bag.qos import parse_qos_profiles
+
+if TYPE_CHECKING:
+    from rclpy.qos import QoSProfile
 
 CLOCK_TOPIC = "/clock"
 STOP_SLICE = 0.05  # [s] longest sleep between looks at the stop flag
@@ -156,7 +160,7 @@ def plan_replay(
     }
     if clock == "log":
         start = selected[0].log_time if selected else 0
-        timed = [
+        timed: list[tuple[float, str, bytes | memoryview]] = [
             ((m.log_time - start) * 1e-9, remap.get(m.topic, m.topic), m.data) for m in selected
         ]
         return ReplayPlan(
@@ -204,7 +208,7 @@ def plan_replay(
             ordered = [m for *_, m in keyed]
             stamps = {id(m): a for a, kind, m in keyed if kind == 1}
 
-    def stamp_of(message) -> int:
+    def stamp_of(message: RawMessage) -> int:
         return stamps.get(id(message), message.publish_time)
 
     messages: list[tuple[float, str, bytes | memoryview]] = []
@@ -226,7 +230,7 @@ def plan_replay(
     )
 
 
-def _qos(profiles: list[dict[str, Any]]):
+def _qos(profiles: list[dict[str, Any]]) -> QoSProfile:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     if not profiles:
@@ -274,8 +278,8 @@ def replay(
     loop: bool = False,
     wait_subscribers: int = 0,
     wait_timeout: float = 30.0,
-    stop: list | None = None,
-    log=print,
+    stop: list[int] | None = None,
+    log: Callable[[str], object] = print,
     live: dict[str, Any] | None = None,
 ) -> int:
     """Publish a plan; returns the exit status (module docstring).  ``live``: output topic →
