@@ -71,7 +71,8 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from types import FrameType
+from typing import TYPE_CHECKING, Any, TextIO
 
 from tirebench_bringup.hosts import Placement, PlacementError, lost_link_detail, parse_placement
 from tirebench_bringup.node_process import NodeProcess, node_command
@@ -89,6 +90,11 @@ from tirebench_plant.cli_flags import (
     add_maneuver_set_option,
     add_params_option,
 )
+
+if TYPE_CHECKING:
+    from tirebench_bringup.graph import GraphObserver
+    from tirebench_bringup.run_monitor import RunMonitor
+    from tirebench_plant.parameters import BenchParameters
 
 CONTROLLERS = controller_kinds()  # tirebench_control.controller_registry
 MODES = ("lockstep", "realtime")
@@ -185,7 +191,7 @@ def parameter_file(parameter_set: str) -> Path:
         raise LaunchError(f"--params {parameter_set!r}: {error.one_line()}", EXIT_USAGE) from None
 
 
-def checked_parameter_set(parameter_set: str):
+def checked_parameter_set(parameter_set: str) -> BenchParameters:
     """The parameter set, read and validated as the nodes will read it, before any node starts.
 
     One reader (:mod:`tirebench_plant.parameter_file`, rcl's value rules): a
@@ -365,7 +371,7 @@ class Launch:
 
     POLL_PERIOD = 0.05  # s between looks at the processes and the plant's newest state
 
-    def __init__(self, config: LaunchConfig, out=sys.stdout) -> None:
+    def __init__(self, config: LaunchConfig, out: TextIO = sys.stdout) -> None:
         self.config = config
         self.out = out
         self.claim: DomainClaim | None = None
@@ -373,13 +379,25 @@ class Launch:
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         self.run_dir = (config.run_dir or Path("runs") / f"{stamp}-{config.maneuver}").resolve()
         self.env: dict[str, str] = {}
-        self.observer = None
-        self.monitor = None  # RunMonitor, once the graph is up
+        self.observer: GraphObserver | None = None
+        self.monitor: RunMonitor | None = None  # once the graph is up
         self.last_step: int | None = None
-        self.final_state = None
+        self.final_state: Any = None  # the newest PlantState (a generated message: untyped)
         self.run_id = new_run_id()
         self.heartbeat: Heartbeat | None = None
         self.scout: RunScout | None = None
+
+    def _graph(self) -> GraphObserver:
+        """The graph observer (made by :meth:`claim_domain`, which every later phase follows)."""
+        if self.observer is None:
+            raise RuntimeError("the launcher has no graph observer: claim_domain() first")
+        return self.observer
+
+    def _run_monitor(self) -> RunMonitor:
+        """The run monitor (made by :meth:`wait_for_graph`, which every later phase follows)."""
+        if self.monitor is None:
+            raise RuntimeError("the launcher has no run monitor: wait_for_graph() first")
+        return self.monitor
 
     def say(self, message: str) -> None:
         print(f"[launch] {message}", file=self.out, flush=True)
@@ -427,8 +445,10 @@ class Launch:
         self.refuse_other_runs(self.config.domain_check, graph_grace=3.0)
 
     def refuse_other_runs(self, listen: float, graph_grace: float = 0.0) -> None:
+        if self.scout is None:
+            raise RuntimeError("the launcher has no run scout: claim_domain() first")
         found = self.scout.listen(
-            self.observer.spin,
+            self._graph().spin,
             listen,
             allow_hand_started=self.config.attach,
             graph_grace=graph_grace,
@@ -571,13 +591,13 @@ class Launch:
         }
         deadline = time.monotonic() + self.config.graph_timeout
         for topic, (publishers, subscribers) in expected.items():
-            while not self.observer.wait_for_endpoints(topic, publishers, subscribers, timeout=0.5):
+            while not self._graph().wait_for_endpoints(topic, publishers, subscribers, timeout=0.5):
                 self.check_processes()
                 if time.monotonic() > deadline:
                     raise LaunchError(
                         f"graph not up after {self.config.graph_timeout} s: {topic} has "
-                        f"{len(self.observer.publishers(topic))} publishers / "
-                        f"{len(self.observer.subscribers(topic))} subscribers, expected "
+                        f"{len(self._graph().publishers(topic))} publishers / "
+                        f"{len(self._graph().subscribers(topic))} subscribers, expected "
                         f"{publishers} / {subscribers}",
                         EXIT_NODE_FAILED,
                     )
@@ -585,7 +605,7 @@ class Launch:
         # above, which must not include them; they match during the pause below.
         from tirebench_bringup.run_monitor import RunMonitor
 
-        self.monitor = RunMonitor(self.observer.node)
+        self.monitor = RunMonitor(self._graph().node)
         # DDS discovery is per participant: that this process sees a subscriber does not
         # mean every publisher has matched it yet, and a VOLATILE sample published
         # before the match is not delivered to it (measured: ~0.3 s of a run lost by a
@@ -637,15 +657,16 @@ class Launch:
                 time.sleep(0.1)
         self.say("a viewer subscribed: starting")
 
-    def call(self, service_type, name: str, request, timeout: float = 10.0):
-        client = self.observer.node.create_client(service_type, name)
+    # Any: rclpy's service types, requests and responses are generated classes without types.
+    def call(self, service_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
+        client = self._graph().node.create_client(service_type, name)
         try:
             deadline = time.monotonic() + timeout
             while not client.service_is_ready():
                 self.check_processes()
                 if time.monotonic() > deadline:
                     raise LaunchError(f"service {name} not available", EXIT_NODE_FAILED)
-                self.observer.spin(0.05)
+                self._graph().spin(0.05)
             future = client.call_async(request)
             while not future.done():
                 self.check_processes()
@@ -653,10 +674,10 @@ class Launch:
                     raise LaunchError(
                         f"service {name} did not answer in {timeout} s", EXIT_NODE_FAILED
                     )
-                self.observer.spin(0.02)
+                self._graph().spin(0.02)
             return future.result()
         finally:
-            self.observer.node.destroy_client(client)
+            self._graph().node.destroy_client(client)
 
     # -- the run -------------------------------------------------------------
     def start_run(self) -> None:
@@ -706,7 +727,7 @@ class Launch:
             f"maneuver {self.config.maneuver!r} started: {response.duration:g} s, "
             f"{response.last_step + 1} steps"
         )
-        self.monitor.discard()
+        self._run_monitor().discard()
         response = self.call(
             ResetBench,
             ns + topics.RESET_SERVICE,
@@ -729,12 +750,15 @@ class Launch:
 
         Ends early, within 2 s, when a node dies or stops publishing or the device link is lost
         (:class:`RunAborted`)."""
-        monitor = self.monitor
-        monitor.begin(self.last_step, self.run_id)  # states of another run are not this run's
+        monitor = self._run_monitor()
+        last_step = self.last_step
+        if last_step is None:
+            raise RuntimeError("the run has no last step: start_run() first")
+        monitor.begin(last_step, self.run_id)  # states of another run are not this run's
         started = time.monotonic()
         last_report = started
         while True:
-            self.observer.spin(self.POLL_PERIOD)
+            self._graph().spin(self.POLL_PERIOD)
             monitor.poll()
             try:
                 self.check_processes()
@@ -787,13 +811,13 @@ class Launch:
                     f"m/s  i = {state.current:.3f} A  timeouts {state.timed_out_steps}"
                     + self.realtime_health(state.step)
                 )
-        monitor.wait_for_final_diagnostics(self.observer.spin)
+        monitor.wait_for_final_diagnostics(self._graph().spin)
         elapsed = time.monotonic() - started
         # A second source's answer to the last steps can come after them: the newest counters.
         final = self.final_state = monitor.newest
         self.say(
-            f"run finished: {self.last_step + 1} steps in {elapsed:.2f} s "
-            f"({(self.last_step + 1) / elapsed:,.0f} steps/s); timeouts "
+            f"run finished: {last_step + 1} steps in {elapsed:.2f} s "
+            f"({(last_step + 1) / elapsed:,.0f} steps/s); timeouts "
             f"{final.timed_out_steps}, clipped {final.clipped_commands}, "
             f"rejected {final.rejected_commands}, foreign {final.foreign_commands}, "
             f"duplicate {final.duplicate_commands}"
@@ -842,7 +866,8 @@ class Launch:
                 )
         return reason
 
-    def report_command_sources(self, final) -> None:
+    # Any: a PlantState (a generated message class without types).
+    def report_command_sources(self, final: Any) -> None:
         """Name the command publishers when the plant rejected commands of another run or second
         answers for a step (the verdict's foreign_command / duplicate_command: exit 4)."""
         from tirebench_node import topics
@@ -852,7 +877,7 @@ class Launch:
         publishers = sorted(
             {
                 f"{p.node_namespace.rstrip('/')}/{p.node_name}"
-                for p in self.observer.publishers(f"/{topics.NAMESPACE}/{topics.MOTOR_COMMAND}")
+                for p in self._graph().publishers(f"/{topics.NAMESPACE}/{topics.MOTOR_COMMAND}")
             }
         )
         self.say(
@@ -867,15 +892,15 @@ class Launch:
         """After a node died mid-run: report whether the plant went to 0 V (its timeout)."""
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
-            self.monitor.poll()
-            state = self.monitor.newest
+            self._run_monitor().poll()
+            state = self._run_monitor().newest
             if state is not None and state.command_timeout and state.applied_voltage == 0.0:
                 self.say(
                     f"plant fail-safe: no command within its timeout, 0 V applied from step "
                     f"{state.step} ({state.timed_out_steps} steps timed out so far)"
                 )
                 return
-            self.observer.spin(self.POLL_PERIOD)
+            self._graph().spin(self.POLL_PERIOD)
         self.say(f"plant did not report a command timeout within {wait} s")
 
     # -- the verdict ---------------------------------------------------------
@@ -970,7 +995,7 @@ def _log_line(text: str, marker: str) -> str | None:
     return found[-1] if found else None
 
 
-def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
+def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
     """Run one launch to the end; the exit status of ``tirebench launch``.
 
     Once the run has started, whatever ends it, the launcher judges it (:mod:`.verdict`), hands
@@ -979,7 +1004,7 @@ def run_launch(config: LaunchConfig, out=sys.stdout) -> int:
     launch = Launch(config, out)
     interrupted: list[int] = []
 
-    def on_signal(signum, _frame):
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
         interrupted.append(signum)
         raise KeyboardInterrupt
 
