@@ -132,7 +132,7 @@ class BenchDynamics:
             self._friction = model.rates
 
     # -- state conversion: one-value friction states travel as floats ---------------
-    def internal_friction_state(self, friction_state: FloatArray) -> Any:
+    def internal_friction_state(self, friction_state: FloatArray) -> FrictionState:
         """The friction state as the hot path carries it (float for sizes 0 and 1)."""
         z = np.asarray(friction_state, dtype=float).reshape(-1)
         if z.size != self.state_size:
@@ -147,7 +147,7 @@ class BenchDynamics:
             return float(z[0])
         return z.copy()
 
-    def external_friction_state(self, internal: Any) -> FloatArray:
+    def external_friction_state(self, internal: FrictionState) -> FloatArray:
         if self.state_size == 0:
             return np.zeros(0)
         return np.array(internal, dtype=float).reshape(-1).copy()
@@ -163,10 +163,10 @@ class BenchDynamics:
         current: float,
         tire_speed: float,
         roller_speed: float,
-        friction_state: Any,
+        friction_state: FrictionState,
         voltage: float,
         brake_torque: float,
-    ) -> tuple[float, float, float, Any, float]:
+    ) -> tuple[float, float, float, FrictionState, float]:
         """(di/dt, dω1/dt, dω2/dt, d(friction state)/dt, μ) — MODEL.md §2."""
         p = self.params
         s = slip_velocity(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
@@ -188,7 +188,7 @@ class BenchDynamics:
         return di, dw1, dw2, dz, mu
 
     def friction_coefficient(
-        self, tire_speed: float, roller_speed: float, friction_state: Any
+        self, tire_speed: float, roller_speed: float, friction_state: FrictionState
     ) -> float:
         s = slip_velocity(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
         return float(self._friction(friction_state, s, tire_speed)[1])
@@ -239,7 +239,7 @@ class BenchDynamics:
         current: float,
         tire_speed: float,
         roller_speed: float,
-        friction_state: Any,
+        friction_state: FrictionState,
     ) -> BenchState:
         s = slip_velocity(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
         return BenchState(
