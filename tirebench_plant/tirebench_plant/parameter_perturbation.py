@@ -73,9 +73,9 @@ def perturb(params: BenchParameters, relative: float, seed: int) -> BenchParamet
         values = {key: getattr(record, key) * factor() for key in keys if hasattr(record, key)}
         if family == "lugre":
             values["static_friction"] = max(values["static_friction"], values["coulomb_friction"])
-        friction = dataclasses.replace(
-            friction, preset="", **{family: dataclasses.replace(record, **values)}
-        )
+        # The set's record replaced whole (FrictionParameters(model, preset, values): a
+        # perturbed bench is no preset any more).
+        friction = FrictionParameters(friction.model, "", dataclasses.replace(record, **values))
     perturbed = dataclasses.replace(
         params, name=f"{params.name}_perturbed", friction=friction, **bench
     )
