@@ -310,27 +310,35 @@ def from_custom_data(custom_data: Mapping[str, str]) -> dict[str, str]:
     }
 
 
-def run_id_reader(
-    type_name: str, definition: str
+def uint64_field_reader(
+    type_name: str, definition: str, field: str
 ) -> Callable[[bytes | memoryview], int | None] | None:
-    """A function reading the top-level ``uint64 run_id`` of a serialized message, if the type has
-    one."""
+    """A function reading the top-level ``uint64 <field>`` of a serialized message, or None
+    when the type has no such field (or its definition does not parse)."""
     try:
         definitions = parse_schema(type_name, definition)
     except ValueError:
         return None
     root = definitions[normalize_type_name(type_name)]
     if not any(
-        f.name == "run_id" and f.type_name == "uint64" and f.array is None for f in root.fields
+        f.name == field and f.type_name == "uint64" and f.array is None for f in root.fields
     ):
         return None
-    reader = FieldReader(definitions, type_name, ("run_id",))
+    reader = FieldReader(definitions, type_name, (field,))
 
     def read(data: bytes | memoryview) -> int | None:
         values = reader.read(data)
         return None if values is None else int(values[0])
 
     return read
+
+
+def run_id_reader(
+    type_name: str, definition: str
+) -> Callable[[bytes | memoryview], int | None] | None:
+    """A function reading the top-level ``uint64 run_id`` of a serialized message, if the type has
+    one."""
+    return uint64_field_reader(type_name, definition, "run_id")
 
 
 def step_reader(
@@ -342,19 +350,4 @@ def step_reader(
     The tirebench messages carry the plant step they belong to; reception
     counts are kept by it.  Returns None for types without such a field.
     """
-    try:
-        definitions = parse_schema(type_name, definition)
-    except ValueError:
-        return None
-    root = definitions[normalize_type_name(type_name)]
-    if not any(
-        f.name == "step" and f.type_name == "uint64" and f.array is None for f in root.fields
-    ):
-        return None
-    reader = FieldReader(definitions, type_name, ("step",))
-
-    def read(data: bytes | memoryview) -> int | None:
-        values = reader.read(data)
-        return None if values is None else int(values[0])
-
-    return read
+    return uint64_field_reader(type_name, definition, "step")
