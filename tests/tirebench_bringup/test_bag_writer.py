@@ -58,7 +58,7 @@ def test_fast_path_is_guarded_by_the_pinned_mcap_version(monkeypatch):
     """The fast path reads mcap's private Writer state, checked against one release: that release
     is the lock file's pin, the path is on with it (else the test above compares the library with
     itself), and any other release falls back to the library's add_message."""
-    from tirebench_bringup.bag import writer as bag_writer
+    from tirebench_bag import writer as bag_writer
 
     lock = (Path(__file__).resolve().parents[2] / "requirements" / "venv.lock").read_text()
     pinned = re.search(r"^mcap==(\S+)$", lock, re.MULTILINE)
