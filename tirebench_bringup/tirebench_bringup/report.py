@@ -391,12 +391,13 @@ def write_report(
         if single
         else _side_by_side(runs, metric_rows)
     )
-    # Only a valid run is set against the thesis (an invalid one has no honest number for it).
+    # Only a valid run with metrics is set against the thesis (an invalid one, or one whose
+    # metrics could not be computed, has no honest number for it).
     statements = [
         (run, what, thesis, ours(run))
         for run in runs
         for kind in [_maneuver_kind(run)]
-        if kind and run.valid is not False
+        if kind and run.valid is not False and run.metrics is not None
         for what, thesis, ours in THESIS_STATEMENTS[kind]
     ]
     if statements:
