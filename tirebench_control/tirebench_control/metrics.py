@@ -154,7 +154,9 @@ def energy_balance(
     """The §6 energy balance from per-sample signals.
 
     ``applied_voltage[k]`` is the voltage held over [t_k, t_k+1); the last
-    entry is not used.  Smooth terms use the trapezoid rule.
+    entry is not used.  Smooth terms use the trapezoid rule.  ``torque_constant``,
+    ``back_emf_constant`` and ``tire_axis_inertia`` are the tire-axis n·K_m, n·K_f and
+    I1 + n²·J_m (``BenchParameters.tire_axis_*``; gear ratio n).
     """
     t = np.asarray(time, dtype=float)
     i = np.asarray(current, dtype=float)

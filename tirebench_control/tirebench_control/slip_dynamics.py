@@ -31,15 +31,16 @@ class SlipDynamics:
     """MODEL.md §2 in the slip coordinates of §5, for scalar evaluation.
 
     Attributes (plain floats, SI):
-        tire_radius R1 [m], roller_radius R2 [m], tire_axis_inertia I1 + J_m
+        tire_radius R1 [m], roller_radius R2 [m], tire_axis_inertia I1 + n²·J_m
         [kg·m²], roller_inertia I2 [kg·m²], normal_load F_n [N],
-        tire_viscous_friction B [N·m·s/rad], torque_constant K_m [N·m/A],
+        tire_viscous_friction B [N·m·s/rad], torque_constant n·K_m [N·m/A],
         armature_resistance R [Ω], armature_inductance L [H],
-        back_emf_constant K_f [V·s/rad], supply_voltage V_s [V],
+        back_emf_constant n·K_f [V·s/rad], supply_voltage V_s [V],
         friction_gain c3 = F_n·(R2²/I2 + R1²/I1) [m/s²],
         current_gain c7 = R1·K_m/I1 [m/(A·s²)],
         roller_friction_gain F_n·R2/I2 [rad/s²],
         tire_damping_gain R1·B/I1 [m/(rad·s)].
+    The motor constants are the tire-axis ones (gear ratio n, ``BenchParameters``).
     """
 
     def __init__(self, params: BenchParameters) -> None:
@@ -50,10 +51,10 @@ class SlipDynamics:
         self.roller_inertia = float(params.roller_inertia)
         self.normal_load = float(params.normal_load)
         self.tire_viscous_friction = float(params.tire_viscous_friction)
-        self.torque_constant = float(params.torque_constant)
+        self.torque_constant = float(params.tire_axis_torque_constant)
         self.armature_resistance = float(params.armature_resistance)
         self.armature_inductance = float(params.armature_inductance)
-        self.back_emf_constant = float(params.back_emf_constant)
+        self.back_emf_constant = float(params.tire_axis_back_emf_constant)
         self.supply_voltage = float(params.supply_voltage)
         # T_load = C_ax·R2³·ω2·|ω2| + B2·ω2, the plant's own (tirebench_plant.roller_load);
         # floats in, floats out: the controller evaluates it every period.

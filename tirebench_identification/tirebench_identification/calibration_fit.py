@@ -285,8 +285,13 @@ def fit_free_spin(
         )
         return np.concatenate(((i - run.current) / sigma_i, (w - run.tire_speed) / sigma_w))
 
+    # The tire-speed data determine the tire-axis constants n·K_f, n·K_m (gear ratio n).
     start = np.array(
-        [nominal.back_emf_constant, nominal.torque_constant, nominal.tire_viscous_friction]
+        [
+            nominal.tire_axis_back_emf_constant,
+            nominal.tire_axis_torque_constant,
+            nominal.tire_viscous_friction,
+        ]
     )
     solution = fit_least_squares(
         residual,
@@ -312,18 +317,25 @@ def fit_free_spin(
         f"{nominal.name!r}); K_m and B scale with it",
         f"R = {resistance:.6g} Ω and L = {inductance:.6g} H from the locked-rotor test",
     ]
+    values = _values(
+        [
+            ("back_emf_constant", "K_f", "V·s/rad"),
+            ("torque_constant", "K_m", "N·m/A"),
+            ("tire_viscous_friction", "B", "N·m·s/rad"),
+        ],
+        solution,
+        run.name,
+    )
+    # Written back as the motor-side K_f, K_m (the parameter-file keys): n·K / n.
+    n = nominal.gear_ratio
+    values[:2] = [
+        dataclasses.replace(v, value=v.value / n, standard_error=v.standard_error / n)
+        for v in values[:2]
+    ]
     return CalibrationStep(
         "free_spin",
         run,
-        _values(
-            [
-                ("back_emf_constant", "K_f", "V·s/rad"),
-                ("torque_constant", "K_m", "N·m/A"),
-                ("tire_viscous_friction", "B", "N·m·s/rad"),
-            ],
-            solution,
-            run.name,
-        ),
+        values,
         solution,
         {
             "current [A]": float(np.sqrt(np.mean((i - run.current) ** 2))),
@@ -349,8 +361,8 @@ def fit_coast_down(
     *,
     smoothing_time: float = DEFAULT_COAST_SMOOTHING_TIME,
 ) -> CalibrationStep:
-    """I2, C_ax and B2 from a coast-down run, given K_m, B and ``nominal``'s I1 + J_m, R1, R2
-    (module docstring)."""
+    """I2, C_ax and B2 from a coast-down run, given the tire-axis n·K_m, B and ``nominal``'s
+    I1 + n²·J_m, R1, R2 (module docstring)."""
     voltage = _check_voltage(run)
     r1, r2, inertia = nominal.tire_radius, nominal.roller_radius, nominal.tire_axis_inertia
     h = np.diff(run.time)
@@ -558,7 +570,8 @@ def calibrate_bench(
     steps: list[CalibrationStep] = []
     notes: list[str] = [f"not a calibration run, ignored: {item}" for item in unknown]
     resistance, inductance = nominal.armature_resistance, nominal.armature_inductance
-    torque_constant, viscous = nominal.torque_constant, nominal.tire_viscous_friction
+    # fit_coast_down takes the tire-axis n·K_m.
+    torque_constant, viscous = nominal.tire_axis_torque_constant, nominal.tire_viscous_friction
     if "locked_rotor" in by_procedure:
         step = fit_locked_rotor(by_procedure["locked_rotor"], nominal)
         steps.append(step)
@@ -571,7 +584,8 @@ def calibrate_bench(
     if "free_spin" in by_procedure:
         step = fit_free_spin(by_procedure["free_spin"], nominal, resistance, inductance)
         steps.append(step)
-        torque_constant, viscous = step.values[1].value, step.values[2].value
+        torque_constant = step.values[1].value * nominal.gear_ratio
+        viscous = step.values[2].value
     elif "coast_down" in by_procedure:
         notes.append(
             f"no free-spin run: the coast-down fit uses the nominal K_m = {torque_constant:g} "

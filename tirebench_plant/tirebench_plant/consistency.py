@@ -104,7 +104,9 @@ def consistency_report(
 
     # Motor energy conservation.
     rolling_speed = v / p.tire_radius
-    created_per_ampere = (p.torque_constant - p.back_emf_constant) * rolling_speed
+    created_per_ampere = (
+        p.tire_axis_torque_constant - p.tire_axis_back_emf_constant
+    ) * rolling_speed
     if p.is_motor_conservative:
         findings.append(
             Finding(

@@ -117,6 +117,9 @@ class BenchDynamics:
         self.tire_radius = p.tire_radius
         self.roller_radius = p.roller_radius
         self._tire_inertia = p.tire_axis_inertia
+        # n·K_m and n·K_f: the motor constants seen on the tire axis (gear ratio n).
+        self._torque_constant = p.tire_axis_torque_constant
+        self._back_emf_constant = p.tire_axis_back_emf_constant
         self.roller_load = RollerLoad.from_parameters(p)
         model = self.friction_model
         self.state_size = 0 if self.stateless_friction else model.state_size
@@ -173,10 +176,10 @@ class BenchDynamics:
         dz, mu = self._friction(friction_state, s, tire_speed)
         normal_friction = mu * p.normal_load
         di = (
-            voltage - p.armature_resistance * current - p.back_emf_constant * tire_speed
+            voltage - p.armature_resistance * current - self._back_emf_constant * tire_speed
         ) / p.armature_inductance
         dw1 = (
-            p.torque_constant * current
+            self._torque_constant * current
             - p.tire_viscous_friction * tire_speed
             + normal_friction * self.tire_radius
         ) / self._tire_inertia
@@ -299,7 +302,7 @@ def power_terms(
         load * roller_speed,
         brake_torque * roller_speed,
         friction_coefficient * p.normal_load * s,
-        (p.torque_constant - p.back_emf_constant) * current * tire_speed,
+        (p.tire_axis_torque_constant - p.tire_axis_back_emf_constant) * current * tire_speed,
     )
 
 

@@ -93,8 +93,8 @@ def operating_point(
         p.tire_axis_inertia * w1_rate
         + p.tire_viscous_friction * w1
         - mu * p.normal_load * p.tire_radius
-    ) / p.torque_constant
-    voltage = p.armature_resistance * i + p.back_emf_constant * w1
+    ) / p.tire_axis_torque_constant
+    voltage = p.armature_resistance * i + p.tire_axis_back_emf_constant * w1
     scale = max(abs(roller_surface_speed), abs(p.tire_radius * w1), SLIP_RATIO_SPEED_FLOOR)
     return OperatingPoint(
         roller_surface_speed=float(roller_surface_speed),
@@ -110,10 +110,10 @@ def operating_point(
         current=i,
         voltage=voltage,
         electrical_power=voltage * i,
-        shaft_power=p.torque_constant * i * w1,
-        back_emf_power=p.back_emf_constant * i * w1,
+        shaft_power=p.tire_axis_torque_constant * i * w1,
+        back_emf_power=p.tire_axis_back_emf_constant * i * w1,
         resistive_power=p.armature_resistance * i * i,
-        motor_created_power=(p.torque_constant - p.back_emf_constant) * i * w1,
+        motor_created_power=(p.tire_axis_torque_constant - p.tire_axis_back_emf_constant) * i * w1,
     )
 
 

@@ -145,7 +145,8 @@ class BenchParameters:
         name: the parameter set's name.
         tire_radius: R1, tire effective radius [m].
         tire_inertia: I1, tire inertia [kg·m²].
-        motor_inertia: J_m, motor rotor inertia [kg·m²] (on the tire axis).
+        motor_inertia: J_m, motor rotor inertia [kg·m²], on the motor shaft; the tire
+            axis sees n²·J_m (MODEL.md §1 lists J_m apart from I1; 0 in `thesis_2008`).
         roller_radius: R2, roller radius [m].
         roller_inertia: I2, roller inertia [kg·m²].
         normal_load: F_n, normal load on the tire [N].
@@ -174,6 +175,10 @@ class BenchParameters:
             (default 5 A, above the 3 A trip of `bench`).
         driver_voltage_rating: V_rated, the motor driver's voltage rating [V];
             supply_voltage may not exceed it (default 48 V, twice `bench`'s 24 V).
+        gear_ratio: n, motor speed over tire speed, ω_m = n·ω1 [-] (optional, default
+            1: the direct drive of MODEL.md §1).  The model, trajectory, controllers
+            and identification read the tire-axis values below (n·K_m, n·K_f,
+            I1 + n²·J_m), never the motor-side constants, so a gearbox is this key.
         The four ratings are optional keys of a set (the defaults above when left
         out); set them from the hardware's data sheets.
         sensor_encoder_counts, sensor_current_noise [A RMS], sensor_current_bias [A],
@@ -210,6 +215,8 @@ class BenchParameters:
     roller_speed_rating: float = 80.0
     driver_current_rating: float = 5.0
     driver_voltage_rating: float = 48.0
+    # Motor speed over tire speed; 1 (direct drive) unless the set says otherwise.
+    gear_ratio: float = 1.0
     # The simulated plant's published sensors (tirebench_plant.published_sensors); 0 = exact.
     sensor_encoder_counts: int = 0
     sensor_current_noise: float = 0.0
@@ -242,6 +249,7 @@ class BenchParameters:
         "roller_speed_rating": _positive("ω2_rated", "rad/s"),
         "driver_current_rating": _positive("i_rated", "A"),
         "driver_voltage_rating": _positive("V_rated", "V"),
+        "gear_ratio": _Range("n", "", low=0.0, high=100.0, low_open=True),
         "sensor_encoder_counts": _Range("N_enc", "counts/rev", low=0.0, high=2.0**31, integer=True),
         "sensor_current_noise": _Range("σ_i", "A", low=0.0, high=1.0),
         "sensor_current_bias": _Range("b_i", "A", low=-1.0, high=1.0),
@@ -270,8 +278,18 @@ class BenchParameters:
 
     @property
     def tire_axis_inertia(self) -> float:
-        """I1 + J_m: inertia on the tire axis [kg·m²] (MODEL.md §1)."""
-        return self.tire_inertia + self.motor_inertia
+        """I1 + n²·J_m: inertia on the tire axis [kg·m²] (MODEL.md §1, rotor reflected)."""
+        return self.tire_inertia + self.gear_ratio * self.gear_ratio * self.motor_inertia
+
+    @property
+    def tire_axis_torque_constant(self) -> float:
+        """n·K_m: tire torque per ampere of armature current [N·m/A] (MODEL.md §2)."""
+        return self.gear_ratio * self.torque_constant
+
+    @property
+    def tire_axis_back_emf_constant(self) -> float:
+        """n·K_f: back-EMF per rad/s of tire speed [V·s/rad] (MODEL.md §2)."""
+        return self.gear_ratio * self.back_emf_constant
 
     @property
     def is_motor_conservative(self) -> bool:

@@ -318,7 +318,7 @@ def _motor_finding(
         "back_emf_constant": p.back_emf_constant,
     }
     if np.any(valid):
-        shaft = np.where(valid, p.torque_constant * s.current * s.tire_speed, 0.0)
+        shaft = np.where(valid, p.tire_axis_torque_constant * s.current * s.tire_speed, 0.0)
         k = int(np.argmax(np.abs(shaft)))
         electrical = float(s.voltage[k] * s.current[k])
         values.update(

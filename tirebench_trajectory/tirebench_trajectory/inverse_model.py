@@ -129,7 +129,7 @@ def tire_and_motor_references(
     inertia = params.tire_axis_inertia
     damping = params.tire_viscous_friction
     traction = params.normal_load * r1
-    km = params.torque_constant
+    km = params.tire_axis_torque_constant  # n·K_m: the motor torque on the tire axis
     tire_speed = (r2 * roller_speed - slip) / r1
     tire_acceleration = (r2 * roller_acceleration - slip_rate) / r1
     tire_jerk = (r2 * roller_jerk - slip_acceleration) / r1
@@ -140,7 +140,7 @@ def tire_and_motor_references(
     voltage = (
         params.armature_inductance * current_rate
         + params.armature_resistance * current
-        + params.back_emf_constant * tire_speed
+        + params.tire_axis_back_emf_constant * tire_speed
     )
     return tire_speed, tire_acceleration, current, current_rate, voltage
 

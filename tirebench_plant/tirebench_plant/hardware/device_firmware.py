@@ -448,7 +448,9 @@ class DeviceFirmware:
         mu = state.friction_coefficient
         contact = mu * p.normal_load * p.tire_radius
         tire_acceleration = (
-            p.torque_constant * state.current - p.tire_viscous_friction * state.tire_speed + contact
+            p.tire_axis_torque_constant * state.current
+            - p.tire_viscous_friction * state.tire_speed
+            + contact
         ) / p.tire_axis_inertia
         return p.tire_inertia * tire_acceleration - contact
 
