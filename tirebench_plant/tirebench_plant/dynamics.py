@@ -4,6 +4,10 @@
     (I1 + J_m)·dω1/dt = K_m·i − B·ω1 + μ·F_n·R1
     I2·dω2/dt        = −μ·F_n·R2 − T_load(ω2) − T_brake
 
+With a gearbox of ratio n (``BenchParameters.gear_ratio``, ω_m = n·ω1) K_m, K_f
+and J_m above stand for the tire-axis n·K_m, n·K_f and n²·J_m
+(``BenchParameters.tire_axis_*``); n = 1, the direct drive of MODEL.md §1, by default.
+
 The friction force on the tire is F_x = −μ·F_n; the roller receives the
 opposite force (Newton's third law).  **[fix]** chapter 4 writes +μ in the
 roller equation (4.14), (4.26), which would make tire and roller both
@@ -313,8 +317,8 @@ class EnergyLedger:
     Attributes:
         electrical: ∫V·i dt, electrical energy in.
         resistive, tire_viscous, roller_load, brake, friction: losses ∫P dt.
-        motor_created: ∫(K_m − K_f)·i·ω1 dt, created by a non-conservative motor model.
-        stored_change: change of ½L·i² + ½(I1+J_m)·ω1² + ½I2·ω2².
+        motor_created: ∫n·(K_m − K_f)·i·ω1 dt, created by a non-conservative motor model.
+        stored_change: change of ½L·i² + ½(I1 + n²·J_m)·ω1² + ½I2·ω2² (gear ratio n).
     """
 
     electrical: float
