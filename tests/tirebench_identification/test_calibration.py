@@ -11,6 +11,7 @@ determined and the parameter file keeps the nominal value.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -24,7 +25,9 @@ from tirebench_identification.calibration_fit import (
     free_spin_response,
     locked_rotor_current,
 )
+from tirebench_identification.procedures import calibration_procedures
 from tirebench_identification.sensors import SensorChain, measure_run
+from tirebench_identification.simulated_runs import simulate_procedure
 
 EXCITED = (
     "armature_resistance",
@@ -122,3 +125,21 @@ def test_calibration_refuses_runs_it_cannot_use(calibration_runs, nominal, distr
     moving = calibration_runs[1]  # the free-spin run: the tire turns
     with pytest.raises(CalibrationError, match="the tire turns"):
         fit_locked_rotor(moving, nominal)
+
+
+def test_geared_calibration_writes_back_the_motor_side_constants(calibration_truth, nominal):
+    """n = 2.5: the fits see the tire-axis n·K_f, n·K_m; the set gets K_f, K_m (÷ n)."""
+    truth = dataclasses.replace(calibration_truth, gear_ratio=2.5)
+    geared_nominal = dataclasses.replace(nominal, gear_ratio=2.5)
+    runs = [
+        simulate_procedure(truth, procedure, nominal=geared_nominal)
+        for name, procedure in calibration_procedures().items()
+        if not name.endswith("_24v")
+    ]
+    calibration = calibrate_bench(runs, geared_nominal)
+    for name in EXCITED:
+        assert calibration.value(name).value == pytest.approx(getattr(truth, name), rel=1e-3), name
+    written = calibration.parameters
+    assert written.gear_ratio == 2.5
+    assert written.torque_constant == pytest.approx(truth.torque_constant, rel=1e-3)
+    assert written.tire_axis_torque_constant == pytest.approx(2.5 * truth.torque_constant, rel=1e-3)
