@@ -4,6 +4,10 @@
     (I1 + J_m)·dω1/dt = K_m·i − B·ω1 + μ·F_n·R1
     I2·dω2/dt        = −μ·F_n·R2 − T_load(ω2) − T_brake
 
+With a gearbox of ratio n (``BenchParameters.gear_ratio``, ω_m = n·ω1) K_m, K_f
+and J_m above stand for the tire-axis n·K_m, n·K_f and n²·J_m
+(``BenchParameters.tire_axis_*``); n = 1, the direct drive of MODEL.md §1, by default.
+
 The friction force on the tire is F_x = −μ·F_n; the roller receives the
 opposite force (Newton's third law).  **[fix]** chapter 4 writes +μ in the
 roller equation (4.14), (4.26), which would make tire and roller both
@@ -117,6 +121,9 @@ class BenchDynamics:
         self.tire_radius = p.tire_radius
         self.roller_radius = p.roller_radius
         self._tire_inertia = p.tire_axis_inertia
+        # n·K_m and n·K_f: the motor constants seen on the tire axis (gear ratio n).
+        self._torque_constant = p.tire_axis_torque_constant
+        self._back_emf_constant = p.tire_axis_back_emf_constant
         self.roller_load = RollerLoad.from_parameters(p)
         model = self.friction_model
         self.state_size = 0 if self.stateless_friction else model.state_size
@@ -173,10 +180,10 @@ class BenchDynamics:
         dz, mu = self._friction(friction_state, s, tire_speed)
         normal_friction = mu * p.normal_load
         di = (
-            voltage - p.armature_resistance * current - p.back_emf_constant * tire_speed
+            voltage - p.armature_resistance * current - self._back_emf_constant * tire_speed
         ) / p.armature_inductance
         dw1 = (
-            p.torque_constant * current
+            self._torque_constant * current
             - p.tire_viscous_friction * tire_speed
             + normal_friction * self.tire_radius
         ) / self._tire_inertia
@@ -299,7 +306,7 @@ def power_terms(
         load * roller_speed,
         brake_torque * roller_speed,
         friction_coefficient * p.normal_load * s,
-        (p.torque_constant - p.back_emf_constant) * current * tire_speed,
+        (p.tire_axis_torque_constant - p.tire_axis_back_emf_constant) * current * tire_speed,
     )
 
 
@@ -310,8 +317,8 @@ class EnergyLedger:
     Attributes:
         electrical: ∫V·i dt, electrical energy in.
         resistive, tire_viscous, roller_load, brake, friction: losses ∫P dt.
-        motor_created: ∫(K_m − K_f)·i·ω1 dt, created by a non-conservative motor model.
-        stored_change: change of ½L·i² + ½(I1+J_m)·ω1² + ½I2·ω2².
+        motor_created: ∫n·(K_m − K_f)·i·ω1 dt, created by a non-conservative motor model.
+        stored_change: change of ½L·i² + ½(I1 + n²·J_m)·ω1² + ½I2·ω2² (gear ratio n).
     """
 
     electrical: float
