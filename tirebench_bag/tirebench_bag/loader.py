@@ -40,7 +40,7 @@ import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, SupportsFloat, SupportsIndex
 
 import numpy as np
 
@@ -55,7 +55,7 @@ from .errors import (
 )
 from .message_definitions import message_typestore, normalize_type_name, parse_schema
 from .metadata import METADATA_FILE, BagInfo
-from .qos import parse_qos_profiles
+from .qos import QosProfileRecord, parse_qos_profiles
 from .reader import ChannelInfo, Damage, FileScan, MessageTable, scan_mcap
 from .run_metadata import (
     COUNTS_RECORD,
@@ -65,6 +65,10 @@ from .run_metadata import (
     RunMetadata,
     from_custom_data,
 )
+
+if TYPE_CHECKING:
+    # Only the type: the verdict format belongs to the launcher, imported lazily in _verdict.
+    from tirebench_bringup.verdict import Verdict
 
 _INDEX_SUFFIX = re.compile(r"_(\d+)\.(mcap|db3)$")
 DAMAGE_POLICIES = ("refuse", "skip")
@@ -90,7 +94,7 @@ class TopicData:
     log_time: np.ndarray
     publish_time: np.ndarray
     fields: dict[str, np.ndarray]
-    offered_qos_profiles: list[dict[str, Any]] = field(default_factory=list)
+    offered_qos_profiles: list[QosProfileRecord] = field(default_factory=list)
     type_hash: str = ""
     definition: str = ""
 
@@ -184,7 +188,7 @@ class Bag:
     files: list[FileReport]
     warnings: list[str] = field(default_factory=list)
     damage: list[Damage] = field(default_factory=list)
-    verdict: Any = None  # tirebench_bringup.verdict.Verdict; None: none in the bag (see _verdict)
+    verdict: Verdict | None = None  # None: none in the bag, or no tirebench_bringup (_verdict)
 
     @property
     def damaged(self) -> bool:
@@ -300,7 +304,7 @@ def bag_storage(
 
 
 # -- decoding ---------------------------------------------------------------------
-def _flatten(value: Any, prefix: str, out: dict[str, Any]) -> None:
+def _flatten(value: object, prefix: str, out: dict[str, object]) -> None:
     if hasattr(value, "__dataclass_fields__"):
         for name in value.__dataclass_fields__:
             _flatten(getattr(value, name), f"{prefix}{name}.", out)
@@ -311,14 +315,22 @@ def _flatten(value: Any, prefix: str, out: dict[str, Any]) -> None:
         out[prefix[:-1]] = value
 
 
+def _real(value: object) -> float:
+    """``float(value)`` for a decoded field, with float's own error for what is not a number."""
+    if isinstance(value, SupportsFloat | SupportsIndex):
+        return float(value)
+    kind = type(value).__name__
+    raise TypeError(f"float() argument must be a string or a real number, not {kind!r}")
+
+
 def _decode_generic(
     type_name: str, definition: str, messages: list[memoryview]
 ) -> dict[str, np.ndarray]:
     """Per-message decoding through ``rosbags`` (messages that are not of fixed layout)."""
     store = message_typestore(type_name, definition)
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, object]] = []
     for data in messages:
-        row: dict[str, Any] = {}
+        row: dict[str, object] = {}
         _flatten(store.deserialize_cdr(bytes(data), type_name), "", row)
         rows.append(row)
     names: list[str] = []
@@ -335,7 +347,7 @@ def _decode_generic(
             columns[name] = np.array(values, dtype=np.int64)
         else:
             columns[name] = np.array(
-                [np.nan if v is None or isinstance(v, str) else float(v) for v in values]
+                [np.nan if v is None or isinstance(v, str) else _real(v) for v in values]
             )
     return columns
 
@@ -514,7 +526,7 @@ def _load_sqlite(
     return by_topic, reports
 
 
-def _verdict(info: BagInfo | None, scans: list[FileScan]) -> Any:
+def _verdict(info: BagInfo | None, scans: list[FileScan]) -> Verdict | None:
     """The run verdict: metadata.yaml custom_data (final), else the last ``tirebench_verdict``
     record.
 

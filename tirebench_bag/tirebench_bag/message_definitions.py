@@ -86,6 +86,7 @@ def normalize_type_name(name: str, package: str | None = None) -> str:
     return f"{match.group(1)}/{(match.group(2) or 'msg/').rstrip('/')}/{match.group(3)}"
 
 
+# Untyped: rosidl-generated message classes carry no type information (no stubs, no py.typed).
 def message_class(type_name: str) -> Any:
     """The generated Python class of a message type (``pkg/msg/Type`` or ``pkg/Type``).
 

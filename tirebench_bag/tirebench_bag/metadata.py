@@ -19,11 +19,11 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import yaml
 
-from .qos import parse_qos_profiles
+from .qos import QosProfileRecord, parse_qos_profiles
+from .yaml_document import YamlMapping
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
@@ -37,11 +37,11 @@ class TopicInfo:
     name: str
     type: str
     serialization_format: str = "cdr"
-    offered_qos_profiles: list[dict[str, Any]] = field(default_factory=list)
+    offered_qos_profiles: list[QosProfileRecord] = field(default_factory=list)
     type_description_hash: str = ""
     message_count: int = 0
 
-    def to_yaml(self) -> dict[str, Any]:
+    def to_yaml(self) -> dict[str, object]:
         return {
             "topic_metadata": {
                 "name": self.name,
@@ -63,7 +63,7 @@ class FileInfo:
     duration_ns: int = 0
     message_count: int = 0
 
-    def to_yaml(self) -> dict[str, Any]:
+    def to_yaml(self) -> dict[str, object]:
         return {
             "path": self.path,
             "starting_time": {"nanoseconds_since_epoch": self.starting_time_ns},
@@ -92,7 +92,7 @@ class BagInfo:
     def relative_file_paths(self) -> list[str]:
         return [f.path for f in self.files]
 
-    def to_yaml(self) -> dict[str, Any]:
+    def to_yaml(self) -> dict[str, object]:
         """The document under ``rosbag2_bagfile_information`` (field order as rosbag2's).
 
         Always version 9: the QoS profiles are written in version 9's form,
@@ -135,7 +135,7 @@ class BagInfo:
         return path
 
     @classmethod
-    def from_yaml(cls, document: dict[str, Any]) -> BagInfo:
+    def from_yaml(cls, document: YamlMapping) -> BagInfo:
         """Parse a ``rosbag2_bagfile_information`` document (versions 5–9)."""
         version = int(document["version"])
         topics = []

@@ -16,7 +16,7 @@ module does not import rclpy.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from typing import SupportsIndex, SupportsInt, TypedDict
 
 import yaml
 
@@ -58,33 +58,61 @@ POLICY_KEYS = (
 )
 
 
-def _duration(value: Any) -> dict[str, int]:
+class Duration(TypedDict):
+    """A QoS duration as rosbag2 stores it: whole seconds and the nanoseconds beyond them."""
+
+    sec: int
+    nsec: int
+
+
+class QosProfileRecord(TypedDict):
+    """One offered profile as rosbag2 v9 writes it (policy names, not rmw numbers)."""
+
+    history: str
+    depth: int
+    reliability: str
+    durability: str
+    deadline: Duration
+    lifespan: Duration
+    liveliness: str
+    liveliness_lease_duration: Duration
+    avoid_ros_namespace_conventions: bool
+
+
+def _duration(value: object) -> Duration:
     if isinstance(value, Mapping):
         return {"sec": int(value["sec"]), "nsec": int(value["nsec"])}
     # rclpy Duration: 0 is "unspecified", RMW_DURATION_INFINITE is what a
     # discovered endpoint reports for "no limit"; both are stored as they are.
-    nanoseconds = min(max(int(getattr(value, "nanoseconds", value)), 0), INFINITE_NANOSECONDS)
+    nanoseconds = min(max(_integer(getattr(value, "nanoseconds", value)), 0), INFINITE_NANOSECONDS)
     return {"sec": nanoseconds // 1_000_000_000, "nsec": nanoseconds % 1_000_000_000}
 
 
-def _policy_name(value: Any, names: Mapping[int, str]) -> str:
+def _integer(value: object) -> int:
+    """``int(value)`` for what YAML or rclpy give (a number or a numeric string)."""
+    if isinstance(value, SupportsInt | SupportsIndex | str | bytes):
+        return int(value)
+    raise TypeError(f"expected a number, got {type(value).__name__} {value!r}")
+
+
+def _policy_name(value: object, names: Mapping[int, str]) -> str:
     if isinstance(value, str):
         if value not in names.values():
             raise ValueError(
                 f"QoS policy value {value!r} is not one of {sorted(set(names.values()))}"
             )
         return value
-    return names.get(int(value), "unknown")
+    return names.get(_integer(value), "unknown")
 
 
-def qos_to_dict(profile: Any) -> dict[str, Any]:
+def qos_to_dict(profile: object) -> QosProfileRecord:
     """One offered profile (an rclpy ``QoSProfile`` or a mapping) as rosbag2 v9 writes it."""
-    get: Callable[[str], Any] = (
+    get: Callable[[str], object] = (
         profile.get if isinstance(profile, Mapping) else lambda key: getattr(profile, key)
     )
     return {
         "history": _policy_name(get("history"), HISTORY_NAMES),
-        "depth": int(get("depth")),
+        "depth": _integer(get("depth")),
         "reliability": _policy_name(get("reliability"), RELIABILITY_NAMES),
         "durability": _policy_name(get("durability"), DURABILITY_NAMES),
         "deadline": _duration(get("deadline")),
@@ -95,7 +123,7 @@ def qos_to_dict(profile: Any) -> dict[str, Any]:
     }
 
 
-def dump_qos_profiles(profiles: Iterable[Mapping[str, Any]]) -> str:
+def dump_qos_profiles(profiles: Iterable[QosProfileRecord]) -> str:
     """The channel-metadata string: the profiles' YAML sequence (empty string for none)."""
     items = [dict(p) for p in profiles]
     if not items:
@@ -103,7 +131,7 @@ def dump_qos_profiles(profiles: Iterable[Mapping[str, Any]]) -> str:
     return yaml.safe_dump(items, sort_keys=False, default_flow_style=False)
 
 
-def parse_qos_profiles(value: str | list[Any] | None) -> list[dict[str, Any]]:
+def parse_qos_profiles(value: str | list[object] | None) -> list[QosProfileRecord]:
     """Profiles from a metadata.yaml sequence or a channel-metadata string (v8 numbers or v9
     names)."""
     if not value:
@@ -116,7 +144,7 @@ def parse_qos_profiles(value: str | list[Any] | None) -> list[dict[str, Any]]:
     return [qos_to_dict(item) for item in items]
 
 
-def qos_profile_kwargs(profile: Mapping[str, Any]) -> dict[str, Any]:
+def qos_profile_kwargs(profile: QosProfileRecord) -> dict[str, int]:
     """Keyword arguments for rclpy's ``QoSProfile`` from a stored profile (used by replay).
 
     Durations are left at their defaults: deadline, lifespan and liveliness do

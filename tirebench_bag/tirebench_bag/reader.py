@@ -42,12 +42,11 @@ from collections.abc import Container, Mapping
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError  # EndOfFile: a record whose length field lies
-from mcap.records import Channel, Header, Metadata, Schema
+from mcap.records import Channel, ChunkIndex, Header, Metadata, Schema
 
 from .errors import BagError
 
@@ -533,7 +532,7 @@ class _Summary:
 
     start: int  # summary section start (the data section ends before it); 0: no summary
     crc: str  # verified / failed / absent
-    chunks: list[Any] = field(default_factory=list)  # mcap ChunkIndex records, by offset
+    chunks: list[ChunkIndex] = field(default_factory=list)  # by offset
     definitions: list[tuple[int, memoryview]] = field(
         default_factory=list
     )  # schema/channel records
@@ -618,8 +617,31 @@ class _Walk:
         self.loose: list[int] = []
         self.data_end: int | None = None
 
-    def damaged(self, what: str, reason: str, start: int, end: int, **extra: Any) -> Damage:
-        damage = Damage(self.name, what, reason, start, end, **extra)
+    def damaged(
+        self,
+        what: str,
+        reason: str,
+        start: int,
+        end: int,
+        *,
+        chunk: int | None = None,
+        log_start: int | None = None,
+        log_end: int | None = None,
+        messages_lost: int | None = None,
+        content: bool = True,
+    ) -> Damage:
+        damage = Damage(
+            self.name,
+            what,
+            reason,
+            start,
+            end,
+            chunk=chunk,
+            log_start=log_start,
+            log_end=log_end,
+            messages_lost=messages_lost,
+            content=content,
+        )
         self.scan.damage.append(damage)
         return damage
 

@@ -20,12 +20,12 @@ import datetime as _dt
 import importlib.metadata
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import yaml
 
 from .cdr import FieldReader
 from .message_definitions import normalize_type_name, parse_schema
+from .yaml_document import YamlMapping
 
 RUN_RECORD = "tirebench_run"
 COUNTS_RECORD = "tirebench_counts"
@@ -41,11 +41,11 @@ PACKAGES = (
 )
 
 
-def _dump(value: Any) -> str:
+def _dump(value: object) -> str:
     return yaml.safe_dump(value, sort_keys=False, default_flow_style=False, allow_unicode=True)
 
 
-def _load_mapping(text: str, key: str) -> dict[str, Any]:
+def _load_mapping(text: str, key: str) -> YamlMapping:
     if not text:
         return {}
     value = yaml.safe_load(text)
@@ -104,7 +104,7 @@ class RunMetadata:
     parameter_set: str = ""
     parameter_set_yaml: str = ""
     controller: str = ""
-    gains: dict[str, Any] = field(default_factory=dict)
+    gains: dict[str, object] = field(default_factory=dict)
     maneuver: str = ""
     software_version: str = ""
     start_time_ns: int = 0
@@ -115,7 +115,7 @@ class RunMetadata:
     configuration: str = ""
 
     @property
-    def effective_configuration(self) -> dict[str, Any]:
+    def effective_configuration(self) -> YamlMapping:
         """:attr:`configuration` parsed ({} when not recorded)."""
         return _load_mapping(self.configuration, "configuration")
 

@@ -346,7 +346,7 @@ class BagWriter:
         name: str,
         type_name: str,
         *,
-        offered_qos_profiles: Iterable[Any] = (),
+        offered_qos_profiles: Iterable[object] = (),
         type_hash: str | None = None,
         definition: str | None = None,
         serialization_format: str = "cdr",

@@ -58,7 +58,7 @@ from typing import TYPE_CHECKING, Any
 from tirebench_bag.errors import BagError
 from tirebench_bag.loader import RawBag, RawMessage, read_raw
 from tirebench_bag.message_definitions import message_class, normalize_type_name
-from tirebench_bag.qos import parse_qos_profiles
+from tirebench_bag.qos import QosProfileRecord, parse_qos_profiles
 
 if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
@@ -72,7 +72,7 @@ CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 class ReplayPlan:
     """What to publish, in order, and when (seconds after the start, before the rate)."""
 
-    topics: dict[str, tuple[str, list[dict[str, Any]]]]  # output topic -> (type, offered profiles)
+    topics: dict[str, tuple[str, list[QosProfileRecord]]]  # output topic -> (type, offered QoS)
     messages: list[tuple[float, str, bytes | memoryview]]  # (offset [s], output topic, data)
     clock_topic: str | None = None  # the output name of /clock, if it is published
     notes: list[str] = field(default_factory=list)  # what the plan changed (foreign stamps, ...)
@@ -230,7 +230,7 @@ def plan_replay(
     )
 
 
-def _qos(profiles: list[dict[str, Any]]) -> QoSProfile:
+def _qos(profiles: list[QosProfileRecord]) -> QoSProfile:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     if not profiles:
