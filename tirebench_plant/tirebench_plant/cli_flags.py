@@ -25,8 +25,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
 
 PARAMS_FLAG = "--params"
 MANEUVER_SET_FLAG = "--maneuver-set"
@@ -40,16 +39,28 @@ DEPRECATED_OUT = ("--output",)
 class _DeprecatedAlias(argparse.Action):
     """Store the value under the new flag's destination and say the new name once."""
 
-    def __init__(self, option_strings: list[str], dest: str, new_flag: str, **kwargs: Any) -> None:
-        # kwargs: argparse's own Action keywords (nargs, type, ...), untyped in its API.
+    def __init__(
+        self,
+        option_strings: list[str],
+        dest: str,
+        new_flag: str,
+        *,
+        default: object = None,
+        type: Callable[[str], object] | None = None,
+        metavar: str | None = None,
+        help: str | None = None,
+    ) -> None:
+        # The keywords _add_with_aliases gives add_argument, which hands them on to the Action.
         self.new_flag = new_flag
-        super().__init__(option_strings, dest, **kwargs)
+        super().__init__(
+            option_strings, dest, default=default, type=type, metavar=metavar, help=help
+        )
 
     def __call__(
         self,
         parser: argparse.ArgumentParser,
         namespace: argparse.Namespace,
-        values: str | Sequence[Any] | None,
+        values: str | Sequence[object] | None,
         option_string: str | None = None,
     ) -> None:
         print(
@@ -65,11 +76,18 @@ def _add_with_aliases(
     names: Sequence[str],
     dest: str,
     deprecated: Sequence[str],
-    **kwargs: Any,
+    *,
+    default: object,
+    help: str,
+    metavar: str | None = None,
+    type: Callable[[str], object] | None = None,
 ) -> None:
-    # kwargs: passed through to argparse's add_argument, which is untyped.
-    parser.add_argument(*names, dest=dest, **kwargs)
-    alias_kwargs = {k: v for k, v in kwargs.items() if k in ("type", "metavar", "choices")}
+    # metavar=None is argparse's own default (the dest's name). add_argument's type takes no
+    # None: without a type the text stays as it is, which str does.
+    conversion: Callable[[str], object] = str if type is None else type
+    parser.add_argument(
+        *names, dest=dest, default=default, help=help, metavar=metavar, type=conversion
+    )
     for old in deprecated:
         parser.add_argument(
             old,
@@ -78,7 +96,8 @@ def _add_with_aliases(
             new_flag=names[-1],
             default=argparse.SUPPRESS,  # never overwrite the new flag's default
             help=argparse.SUPPRESS,
-            **alias_kwargs,
+            type=conversion,
+            metavar=metavar,
         )
 
 
@@ -117,12 +136,11 @@ def add_out_option(
     parser: argparse.ArgumentParser | argparse._ArgumentGroup,
     *,
     help: str,
-    default: Any = None,
-    type: Any = None,
+    default: object = None,
+    type: Callable[[str], object] | None = None,
     deprecated: Sequence[str] = (),
 ) -> None:
     """``-o/--out PATH`` (destination ``out``); ``default``/``type`` as argparse takes them."""
-    kwargs: dict[str, Any] = {"default": default, "help": help}
-    if type is not None:
-        kwargs["type"] = type
-    _add_with_aliases(parser, ("-o", OUT_FLAG), "out", deprecated, **kwargs)
+    _add_with_aliases(
+        parser, ("-o", OUT_FLAG), "out", deprecated, default=default, help=help, type=type
+    )
