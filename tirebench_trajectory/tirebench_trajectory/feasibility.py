@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -193,10 +192,10 @@ class FeasibilityReport:
             )
         return "\n".join(lines)
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> dict[str, object]:
         """Plain data for JSON; non-finite numbers (not evaluated, −∞ margins) become None."""
 
-        def finding(f: Finding) -> dict[str, Any]:
+        def finding(f: Finding) -> dict[str, object]:
             values = {k: _plain(v) for k, v in f.values.items()}
             return {"code": f.code, "severity": f.severity, "message": f.message, "values": values}
 
@@ -220,7 +219,7 @@ class FeasibilityReport:
         }
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: object) -> object:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +42,13 @@ from .reference_trajectory import ReferenceTrajectory
 FloatArray = NDArray[np.float64]
 
 START_MODES = ("steady", "cold")
+
+
+class BindsToBench(Protocol):
+    """A maneuver definition (:class:`~.maneuver_presets.Maneuver`): bound to a bench, a
+    trajectory."""
+
+    def trajectory(self, params: BenchParameters) -> ReferenceTrajectory: ...
 
 
 @dataclass(frozen=True)
@@ -102,7 +109,7 @@ class BenchStart:
 
 
 def initial_bench_state(
-    source: ReferenceTrajectory | ReferenceSamples | Any,
+    source: ReferenceTrajectory | ReferenceSamples | BindsToBench,
     params: BenchParameters,
     start: StartCondition | None = None,
     *,
@@ -127,11 +134,13 @@ def initial_bench_state(
     """
     if start is None:
         start = StartCondition(mode="cold" if cold else "steady", speed_offset=speed_offset)
-    if not isinstance(source, (ReferenceTrajectory, ReferenceSamples)) and hasattr(
-        source, "trajectory"
-    ):
-        source = source.trajectory(params)
-    reference = source.sample([0.0]) if isinstance(source, ReferenceTrajectory) else source
+    if isinstance(source, ReferenceSamples):
+        reference = source
+    else:
+        trajectory = (
+            source if isinstance(source, ReferenceTrajectory) else source.trajectory(params)
+        )
+        reference = trajectory.sample([0.0])
     if len(reference) == 0:
         raise ValueError("initial_bench_state: the reference has no samples")
     first = reference.row(0)

@@ -64,8 +64,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
-from typing import Any
 
 import yaml
 
@@ -203,7 +203,9 @@ def _check_duration(duration: float, where: str) -> None:
         )
 
 
-def _number(value: Any, where: str, *, positive: bool = False, non_negative: bool = False) -> float:
+def _number(
+    value: object, where: str, *, positive: bool = False, non_negative: bool = False
+) -> float:
     if isinstance(value, str):
         try:
             float(value)
@@ -226,13 +228,13 @@ def _number(value: Any, where: str, *, positive: bool = False, non_negative: boo
     return number
 
 
-def _numbers(value: Any, where: str) -> list[float]:
+def _numbers(value: object, where: str) -> list[float]:
     if not isinstance(value, (list, tuple)) or not value:
         raise ManeuverError(f"{where}: must be a non-empty list of numbers, got {value!r}")
     return [_number(item, f"{where}[{k}]") for k, item in enumerate(value)]
 
 
-def _profile(spec: Any, where: str, command: str, base_directory: Path | None) -> SmoothProfile:
+def _profile(spec: object, where: str, command: str, base_directory: Path | None) -> SmoothProfile:
     if not isinstance(spec, Mapping):
         raise ManeuverError(f"{where}: must be a mapping with a 'type' key, got {spec!r}")
     kind = spec.get("type")
@@ -342,7 +344,7 @@ def _profile(spec: Any, where: str, command: str, base_directory: Path | None) -
 
 
 def maneuver_from_mapping(
-    mapping: Mapping[str, Any],
+    mapping: Mapping[str, object],
     name: str = "maneuver",
     source: str = "mapping",
     base_directory: Path | None = None,
@@ -387,7 +389,7 @@ def maneuver_from_mapping(
     return Maneuver(name, description, duration, command, profile, initial_speed, source)
 
 
-def _maneuver_sets_root() -> Any:
+def _maneuver_sets_root() -> Traversable:
     return resources.files("tirebench_trajectory").joinpath("maneuvers")
 
 

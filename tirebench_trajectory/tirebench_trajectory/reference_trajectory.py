@@ -109,7 +109,7 @@ class ReferenceTrajectory(abc.ABC):
                 f"maneuver {self.name!r} is defined for t in [0, {self.duration:g}] s; "
                 f"asked for t in [{t.min():g}, {t.max():g}] s"
             )
-        clipped: FloatArray = np.clip(t, 0.0, self.duration)  # numpy types it Any
+        clipped: FloatArray = np.clip(t, 0.0, self.duration)  # numpy: untyped
         return clipped
 
     def evaluate(self, time: ArrayLike) -> TrajectoryEvaluation:

@@ -19,7 +19,7 @@ FloatArray = NDArray[np.float64]
 
 
 def _unit_interval(u: ArrayLike) -> FloatArray:
-    clipped: FloatArray = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)  # numpy types it Any
+    clipped: FloatArray = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)  # numpy: untyped
     return clipped
 
 
