@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from typing import Any
 
 from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.controller_registry import (
@@ -34,7 +33,7 @@ CONTROLLER_KINDS = controller_kinds()
 
 
 def friction_model_variant(
-    params: BenchParameters, base: FrictionParameters, overrides: Mapping[str, Any]
+    params: BenchParameters, base: FrictionParameters, overrides: Mapping[str, object]
 ) -> FrictionModel:
     """``base`` with friction keys overridden, bound to the bench (the observer's model, a
     mismatched plant).
@@ -49,7 +48,7 @@ def friction_model_variant(
     changes = dict(overrides)
     if not changes:
         return make_friction_model(params, base)
-    mapping: dict[str, Any] = {"model": base.model}
+    mapping: dict[str, object] = {"model": base.model}
     if "preset" in changes:
         mapping["preset"] = changes.pop("preset")
         if base.model == "lugre_distributed" and isinstance(base.values, LuGreParameters):
@@ -66,7 +65,7 @@ def build_controller(
     kind: str,
     params: BenchParameters,
     friction_map: FrictionModel,
-    gains: Mapping[str, Any] | None = None,
+    gains: Mapping[str, object] | None = None,
     observer: ObserverSettings | None = None,
     observer_model: FrictionModel | None = None,
 ) -> Controller:
@@ -101,7 +100,7 @@ def retune(old: object, new: object) -> None:
     running estimate and carries over when both laws have one.
     The node and :func:`tirebench_control.closed_loop.run_closed_loop` (its
     controller schedule) both retune through here, so a change mid-run is the
-    same online and offline. Any controller may be given: only these two kinds carry state.
+    same online and offline. Every controller may be given: only these two kinds carry state.
     """
     if isinstance(old, CascadedPIController) and isinstance(new, CascadedPIController):
         new.slip_integrator = old.slip_integrator

@@ -20,9 +20,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, TypeAlias
+from typing import TYPE_CHECKING, TypeAlias
 
-from tirebench_control.gains import BacksteppingGains, GainError, PIGains, gains_from_mapping
+from tirebench_control.gains import (
+    BacksteppingGains,
+    GainError,
+    GainsRecord,
+    PIGains,
+    gains_from_mapping,
+)
 
 if TYPE_CHECKING:
     # The laws are imported by their builders only: the launcher reads the kinds'
@@ -37,7 +43,13 @@ if TYPE_CHECKING:
 Controller: TypeAlias = "BacksteppingController | CascadedPIController"
 #: builder(params, friction map μ̂, gains record, observer, observer's model) → the law.
 Builder: TypeAlias = Callable[
-    ["BenchParameters", "FrictionModel", Any, "ObserverSettings | None", "FrictionModel | None"],
+    [
+        "BenchParameters",
+        "FrictionModel",
+        GainsRecord,
+        "ObserverSettings | None",
+        "FrictionModel | None",
+    ],
     "Controller",
 ]
 
@@ -62,7 +74,7 @@ class ControllerKind:
     label: str
     gains_type: str
     build: Builder
-    fixed_gains: Mapping[str, Any] = field(default_factory=dict)
+    fixed_gains: Mapping[str, object] = field(default_factory=dict)
     takes_observer: bool = True
     steps_per_period: bool = False
 
@@ -104,7 +116,7 @@ def labels() -> tuple[tuple[str, str], ...]:
     return tuple((kind.name, kind.label) for kind in _KINDS.values())
 
 
-def gains_for(name: str, values: Mapping[str, Any] | None = None) -> Any:
+def gains_for(name: str, values: Mapping[str, object] | None = None) -> GainsRecord:
     """The gains record of kind ``name`` with ``values`` (names of :mod:`tirebench_control.gains`).
 
     Raises:
@@ -124,7 +136,7 @@ def gains_for(name: str, values: Mapping[str, Any] | None = None) -> Any:
 def _backstepping(
     params: BenchParameters,
     friction_map: FrictionModel,
-    gains: Any,
+    gains: GainsRecord,
     observer: ObserverSettings | None,
     observer_model: FrictionModel | None,
 ) -> Controller:
@@ -137,7 +149,7 @@ def _backstepping(
 def _pi(
     params: BenchParameters,
     friction_map: FrictionModel,
-    gains: Any,
+    gains: GainsRecord,
     observer: ObserverSettings | None,
     observer_model: FrictionModel | None,
 ) -> Controller:

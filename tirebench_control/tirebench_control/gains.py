@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TypeAlias
 
 #: Controller types a mapping may name under ``type``.
 CONTROLLER_TYPES = ("backstepping", "pi")
@@ -27,7 +27,7 @@ class GainError(ValueError):
 
 
 def _number_problem(
-    name: str, symbol: str, value: Any, low: float, low_open: bool, unit: str
+    name: str, symbol: str, value: object, low: float, low_open: bool, unit: str
 ) -> str | None:
     bound = f"{'(' if low_open else '['}{low:g}, inf)"
     allowed = f"a finite number in {bound}{(' ' + unit) if unit else ''}"
@@ -140,10 +140,13 @@ class PIGains:
             raise GainError(problems)
 
 
+#: A controller's gains record: what :func:`gains_from_mapping` gives.
+GainsRecord: TypeAlias = BacksteppingGains | PIGains
+
 _GAIN_CLASSES: dict[str, type] = {"backstepping": BacksteppingGains, "pi": PIGains}
 
 
-def gains_from_mapping(mapping: Mapping[str, Any]) -> tuple[str, BacksteppingGains | PIGains]:
+def gains_from_mapping(mapping: Mapping[str, object]) -> tuple[str, GainsRecord]:
     """Controller type and gains from a mapping (ROS parameters of the node).
 
     Accepts ``{"type": "pi", "slip_bandwidth": 40.0, ...}`` or the same under

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
 
 
 @dataclass(frozen=True)
@@ -82,7 +81,7 @@ REFERENCE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ReferencePoint)
 
 
 def reference_point(
-    source: Any, index: int | None = None, time: float | None = None
+    source: object, index: int | None = None, time: float | None = None
 ) -> ReferencePoint:
     """A :class:`ReferencePoint` from anything carrying the reference field names.
 
