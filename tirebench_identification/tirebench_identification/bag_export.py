@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time as _time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,6 +41,9 @@ from tirebench_bag import (
 
 from .parameter_file import parameter_file_text
 from .run_data import FRICTION_SOURCES, PLANT_STATE_TOPIC, RunRecord
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Msgarg  # a message field's value, as rosbags types it
 
 PLANT_STATE_TYPE = "tirebench_msgs/msg/PlantState"
 #: The bench QoS of tirebench_node.topics (RELIABLE, KEEP_ALL, VOLATILE), written out without rclpy.
@@ -70,7 +73,7 @@ class _PlantStateEncoder:
         header = store.types["std_msgs/msg/Header"](
             stamp=store.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
         )
-        values: dict[str, Any] = {}
+        values: dict[str, Msgarg] = {}
         # Every field from the message definition itself: a float is 0.0, a bool False, an
         # integer 0 — no list to keep in step with PlantState.msg.
         for name, (nodetype, description) in store.fielddefs[PLANT_STATE_TYPE][1]:

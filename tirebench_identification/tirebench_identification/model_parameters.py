@@ -22,7 +22,7 @@ What the data can determine (so what is free by default):
   size reaches (|s| ≲ 2 m/s, against v_s = 12.5 m/s for cdw1999) g is
   μ_s − Δμ·(|s|/v_s)^α + …, so v_s and α trade off against Δμ (fits with
   all three free show correlations above 0.99 and do not converge in
-  reasonable time), and σ2·s ≤ 0.004 hides in the curvature of g.  Any of
+  reasonable time), and σ2·s ≤ 0.004 hides in the curvature of g.  Each of
   them can be freed (``free``) when the runs reach slips near v_s.
 - Burckhardt C1…C4 and the Magic Formula's B, C, D, E are all free.
 """

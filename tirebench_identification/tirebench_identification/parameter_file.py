@@ -17,7 +17,6 @@ where the values come from: the runs, the fit and its uncertainties.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import yaml
@@ -25,7 +24,7 @@ import yaml
 from tirebench_plant.parameters import BenchParameters, load_parameter_set, parameters_to_mapping
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: object) -> object:
     """numpy scalars and nested mappings as plain YAML-safe Python values."""
     if isinstance(value, dict):
         return {str(k): _plain(v) for k, v in value.items()}

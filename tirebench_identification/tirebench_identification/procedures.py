@@ -30,7 +30,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import yaml
@@ -162,7 +161,7 @@ class CalibrationProcedure:
         return max(abs(v) for v in self.switch_voltages)
 
 
-def _procedure(name: str, spec: Any, source: str) -> CalibrationProcedure:
+def _procedure(name: str, spec: object, source: str) -> CalibrationProcedure:
     where = f"{source}: procedures.{name}"
     if not isinstance(spec, Mapping):
         raise ProcedureError(f"{where}: must be a mapping, got {spec!r}")
