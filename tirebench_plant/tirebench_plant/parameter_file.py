@@ -23,7 +23,7 @@ behind ``--params-file`` and ``-p name:=value``) reads an unquoted scalar as
 A quoted scalar (``'1e9'``, ``"on"``) is always a string.  A YAML tag, an
 anchor or a null (an empty value) is refused: rcl has no null parameter.
 
-Any problem is a :class:`ParameterFileError`: one line naming the file, the
+Every problem is a :class:`ParameterFileError`: one line naming the file, the
 key (``/**.ros__parameters.supply_voltage``, or ``(file)`` / ``(top level)``
 when the whole file is wrong) and what is wrong.  Never a traceback, never a
 silent default: an empty file is an error, not "the default set".
@@ -36,7 +36,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 if TYPE_CHECKING:  # parameters imports this module
     from tirebench_plant.parameters import BenchParameters
@@ -73,6 +73,10 @@ _HEX_FLOAT = re.compile(
 _WORD_FLOAT = re.compile(r"[ \t\n\v\f\r]*[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
 _INT64 = (-(1 << 63), (1 << 63) - 1)
 
+#: One rcl parameter value: a scalar, or a list of scalars (of one type: _leaf checks that).
+Scalar: TypeAlias = bool | int | float | str
+ParameterValue: TypeAlias = Scalar | list[Scalar]
+
 
 class ParameterFileError(ParameterError):
     """A parameter file (or a ``name:=value``) that cannot be read.  ``str()`` is one line."""
@@ -90,7 +94,7 @@ class ParameterFileError(ParameterError):
         return str(self)
 
 
-def parse_value(text: str) -> bool | int | float | str:
+def parse_value(text: str) -> Scalar:
     """One unquoted scalar read the way rcl reads it (module docstring, rules 1–4)."""
     if text in TRUE_WORDS:
         return True
@@ -122,7 +126,7 @@ def parse_value(text: str) -> bool | int | float | str:
     return text
 
 
-def parse_assignment(assignment: str, source: str = "--set") -> tuple[str, Any]:
+def parse_assignment(assignment: str, source: str = "--set") -> tuple[str, ParameterValue]:
     """``name:=value`` (a ``-p`` / ``--set`` argument) as rcl reads it: the value is YAML."""
     name, separator, text = assignment.partition(":=")
     if not separator or not name:
@@ -181,6 +185,7 @@ def _mark(error: yaml.YAMLError) -> str:
     return f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "(file)"
 
 
+# Untyped: what yaml.load gives (types-PyYAML types it so); the callers check its shape.
 def _load(text: str, path: str | Path, key: str = "(file)") -> Any:
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
@@ -191,11 +196,12 @@ def _load(text: str, path: str | Path, key: str = "(file)") -> Any:
 
 
 def load_yaml_text(text: str, source: str | Path) -> Any:
-    """Any YAML document with rcl's scalars (plain data: dicts, lists, values)."""
+    """A YAML document of whatever shape, with rcl's scalars (plain data: dicts, lists,
+    values)."""
     return _plain(_load(text, source), source, "")
 
 
-def _plain(value: Any, path: str | Path, key: str) -> Any:
+def _plain(value: object, path: str | Path, key: str) -> object:
     if isinstance(value, Mapping):
         return {str(k): _plain(v, path, f"{key}.{k}" if key else str(k)) for k, v in value.items()}
     if isinstance(value, list):
@@ -205,20 +211,22 @@ def _plain(value: Any, path: str | Path, key: str) -> Any:
     return value
 
 
-def _leaf(value: Any, path: str | Path, key: str) -> Any:
+def _leaf(value: object, path: str | Path, key: str) -> ParameterValue:
     """A parameter value: a scalar or a list of scalars of one type (rcl's arrays)."""
     if value is None:
         raise ParameterFileError(path, key, "no value (rcl has no null parameter)")
     if isinstance(value, _Scalar):
         return str(value) if value.quoted else parse_value(str(value))
     if isinstance(value, list):
-        items = []
+        items: list[Scalar] = []
         for index, item in enumerate(value):
             if isinstance(item, (list, Mapping)) or item is None:
                 raise ParameterFileError(
                     path, f"{key}[{index}]", "a list item must be a single value"
                 )
-            items.append(_leaf(item, path, key))
+            leaf = _leaf(item, path, key)
+            assert not isinstance(leaf, list)  # an item is a single value (checked above)
+            items.append(leaf)
         if not items:
             raise ParameterFileError(path, key, "an empty list has no type; leave the key out")
         kinds = {type(item) for item in items}
@@ -254,11 +262,11 @@ class ParameterFile:
     """
 
     path: Path
-    nodes: dict[str, dict[str, Any]]
+    nodes: dict[str, dict[str, ParameterValue]]
 
-    def parameters(self) -> dict[str, Any]:
+    def parameters(self) -> dict[str, ParameterValue]:
         """Every node entry's parameters merged (the bench sets have one entry, ``/**``)."""
-        merged: dict[str, Any] = {}
+        merged: dict[str, ParameterValue] = {}
         for values in self.nodes.values():
             merged.update(values)
         return merged
@@ -271,7 +279,7 @@ class ParameterFile:
 
 
 def _flatten(
-    block: Mapping[str, Any], path: Path, key: str, out: dict[str, Any], prefix: str
+    block: Mapping[str, object], path: Path, key: str, out: dict[str, ParameterValue], prefix: str
 ) -> None:
     for name, value in block.items():
         full = f"{prefix}{name}"
@@ -287,7 +295,10 @@ def _flatten(
 
 
 def _node_entries(
-    document: Mapping[str, Any], path: Path, prefix: str, nodes: dict[str, dict[str, Any]]
+    document: Mapping[str, object],
+    path: Path,
+    prefix: str,
+    nodes: dict[str, dict[str, ParameterValue]],
 ) -> None:
     for name, entry in document.items():
         key = f"{prefix}{name}"
@@ -310,7 +321,7 @@ def _node_entries(
                 raise ParameterFileError(
                     path, where, "must be a mapping of parameter names to values"
                 )
-            values: dict[str, Any] = {}
+            values: dict[str, ParameterValue] = {}
             _flatten(block, path, where, values, "")
             nodes[key] = values
         elif entry and all(isinstance(v, Mapping) for v in entry.values()):
@@ -367,12 +378,12 @@ def read_parameter_data(data: bytes | str, path: str | Path) -> ParameterFile:
             "(top level)",
             f"is {kind}; a parameter file maps node names (e.g. '/**') to 'ros__parameters'",
         )
-    nodes: dict[str, dict[str, Any]] = {}
+    nodes: dict[str, dict[str, ParameterValue]] = {}
     _node_entries(document, path, "", nodes)
     return ParameterFile(path=path, nodes=nodes)
 
 
-def bench_block(read: ParameterFile) -> dict[str, Any]:
+def bench_block(read: ParameterFile) -> dict[str, ParameterValue]:
     """The one node entry of a bench parameter set (``/**``, or its only entry)."""
     if len(read.nodes) > 1 and "/**" not in read.nodes:
         raise ParameterFileError(
