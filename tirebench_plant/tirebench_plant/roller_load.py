@@ -23,13 +23,16 @@ is the array form with named fields.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .friction.base import FloatArray
 from .parameters import BenchParameters
+
+#: ω2 and what is computed from it: a float for a float, an array for an array.
+Speed = TypeVar("Speed", float, FloatArray)
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,7 @@ class RollerLoad:
         """C_ax·R2³ [N·m·s²/rad²]."""
         return self._quadratic
 
-    def torque(self, roller_speed: Any) -> Any:
+    def torque(self, roller_speed: Speed) -> Speed:
         """T_load [N·m] for ω2 [rad/s] (float in, float out; array in, array out)."""
         return (
             self._quadratic * roller_speed * abs(roller_speed)
@@ -79,7 +82,7 @@ class RollerLoad:
             2.0 * quadratic * sign,
         )
 
-    def torque_derivatives(self, roller_speed: Any, order: int = 3) -> tuple[Any, ...]:
+    def torque_derivatives(self, roller_speed: Speed, order: int = 3) -> tuple[Speed, ...]:
         """(T, T', …) up to the ``order``-th derivative in ω2 (order 0…3)."""
         if order not in (0, 1, 2, 3):
             raise ValueError(f"derivative order must be 0, 1, 2 or 3, got {order!r}")

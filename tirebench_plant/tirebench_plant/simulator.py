@@ -42,7 +42,7 @@ Integrators:
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -58,7 +58,7 @@ from .dynamics import (
     stored_energy,
 )
 from .friction import FrictionModel
-from .friction.base import FloatArray
+from .friction.base import FloatArray, FrictionState
 from .parameters import BenchParameters
 
 #: θ: largest (fastest decay rate)·(sub-step) of the fixed-step integrator.
@@ -172,7 +172,7 @@ class BenchSimulator:
             friction_state = self.dynamics.steady_friction_state(s, self.tire_speed)
         elif not np.all(np.isfinite(np.asarray(friction_state, dtype=float))):
             raise ValueError("reset: friction_state must be finite")
-        self._friction_state: Any = self.dynamics.internal_friction_state(friction_state)
+        self._friction_state: FrictionState = self.dynamics.internal_friction_state(friction_state)
         self.voltage_clip_count = 0
         self.non_finite_command_count = 0
         self.applied_voltage = 0.0
