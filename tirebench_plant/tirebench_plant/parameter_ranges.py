@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 
 class ParameterError(ValueError):
@@ -67,7 +66,9 @@ def non_negative(symbol: str, unit: str) -> Range:
     return Range(symbol, unit, low=0.0)
 
 
-def check_values(values: Mapping[str, Any], ranges: Mapping[str, Range], prefix: str) -> list[str]:
+def check_values(
+    values: Mapping[str, object], ranges: Mapping[str, Range], prefix: str
+) -> list[str]:
     """Type and range problems of the numeric ``values`` that ``ranges`` knows."""
     problems = []
     for key, value in values.items():

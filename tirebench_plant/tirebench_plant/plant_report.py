@@ -10,7 +10,6 @@ supervisor's state), so every consumer works unchanged on either.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
@@ -72,7 +71,7 @@ def plant_diagnostic_status(
     trip_reason: str,
     command_timeout: bool,
     awaiting_first_command: bool,
-    values: Mapping[str, Any],
+    values: Mapping[str, object],
     hardware_id: str,
 ) -> DiagnosticStatus:
     """The "tirebench: plant" status: OK running / waiting, WARN e-stop or no command, ERROR

@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 class FrictionRecord(Protocol):
     """A family's parameter record: a frozen dataclass with ``RANGES`` (validated when made)."""
 
-    # Any: the dataclass protocol of typeshed (fields of any type).
+    # typeshed's own dataclass protocol: its fields hold values of every type.
     __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
     #: field name → allowed interval with symbol and unit (MODEL.md §3, §7).
     RANGES: ClassVar[dict[str, Range]]

@@ -4,7 +4,7 @@
 (a USB CDC port, or the device simulator's pty symlink).  It knows nothing of
 the bench: it opens the port, runs the handshake of docs/hardware_protocol.md
 (HELLO → INFO, CONFIGURE → ACK), sends packets and returns the packets it
-decodes.  Any failure of the port (the device unplugged: EIO on read or
+decodes.  Every failure of the port (the device unplugged: EIO on read or
 write, the path gone) raises :class:`LinkError` and closes the port, so the
 owner can reconnect by calling :meth:`DeviceLink.connect` again.
 
