@@ -129,6 +129,8 @@ class _FastMessageWriter(Writer):
         "<BQHIQQ"
     )  # opcode, record length, channel, sequence, log time, publish time
 
+    # Untyped pass-through: the bag writer hands mcap's Writer its own unbuffered file object,
+    # which is no IO[...] to mcap's annotations.
     def __init__(self, *args: Any, fast: bool = True, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         # Name-mangled private state of mcap's Writer (see the class docstring for why).
