@@ -27,12 +27,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .ops import ARRAY, Ops
+from .ops import ARRAY, Ops, Value
 
 FloatArray = NDArray[np.float64]
 
@@ -58,7 +57,7 @@ _PSI_SERIES_D1 = _poly(np.polyder(_PSI_SERIES))
 _PSI_SERIES_D2 = _poly(np.polyder(_PSI_SERIES, 2))
 
 
-def psi(y: Any, ops: Ops = ARRAY) -> tuple[Any, Any, Any]:
+def psi(y: Value, ops: Ops = ARRAY) -> tuple[Value, Value, Value]:
     """ψ(y) = (1 − e^{−y})/y and its first two derivatives, for 0 ≤ y ≤ ∞.
 
     Series below y = 1 (the closed forms cancel there), closed forms above;
@@ -144,7 +143,7 @@ class ContactPatch:
         normalised: FloatArray = weights[1:] / weights.sum()
         return normalised
 
-    def remainder_series(self, x: Any, ops: Ops = ARRAY) -> tuple[Any, Any, Any]:
+    def remainder_series(self, x: Value, ops: Ops = ARRAY) -> tuple[Value, Value, Value]:
         """p(x) = (1 − E(x) − x/2)/x² and p', p'' for 0 ≤ x ≤ 1 (power series).
 
         With φ(x) = 1 − E(x): φ = x/2 + x²·p(x); the linear part is the
@@ -156,7 +155,9 @@ class ContactPatch:
             ops.poly(self._remainder_series_d2, x),
         )
 
-    def transform_in_length(self, relaxation_length: Any, ops: Ops = ARRAY) -> tuple[Any, Any, Any]:
+    def transform_in_length(
+        self, relaxation_length: Value, ops: Ops = ARRAY
+    ) -> tuple[Value, Value, Value]:
         """E(Z) and dE/dZ [1/m], d²E/dZ² [1/m²] for Z ≤ L_c (x ≥ 1), including Z = 0."""
         z = relaxation_length
         value, d1, d2 = self._box_factor((1.0 - self.ramp_fraction) * self.length, z, ops)
@@ -166,7 +167,7 @@ class ContactPatch:
         return v1 * value, a1 * value + v1 * d1, b1 * value + 2.0 * a1 * d1 + v1 * d2
 
     @staticmethod
-    def _box_factor(box: float, relaxation_length: Any, ops: Ops) -> tuple[Any, Any, Any]:
+    def _box_factor(box: float, relaxation_length: Value, ops: Ops) -> tuple[Value, Value, Value]:
         """ψ(c/Z) and its Z-derivatives for a box of length c (c > 0)."""
         z = relaxation_length
         positive = z > 0.0
