@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike
 from .friction import FrictionModel, LuGreDistributed, LuGreLumped, make_friction_model
 from .friction import registry as friction_registry
 from .friction.base import FloatArray, FrictionState
-from .kinematics import SLIP_RATIO_SPEED_FLOOR, slip_ratio, slip_velocity
+from .kinematics import SLIP_RATIO_SPEED_FLOOR, Speed, slip_ratio, slip_velocity
 from .parameters import BenchParameters, LuGreParameters
 from .roller_load import RollerLoad
 
@@ -273,15 +273,15 @@ ENERGY_TERMS = (
 
 def power_terms(
     params: BenchParameters,
-    current: Any,
-    tire_speed: Any,
-    roller_speed: Any,
-    friction_coefficient: Any,
-    voltage: Any,
-    brake_torque: Any = 0.0,
+    current: Speed,
+    tire_speed: Speed,
+    roller_speed: Speed,
+    friction_coefficient: Speed,
+    voltage: float | Speed,
+    brake_torque: float | Speed = 0.0,
     *,
     roller_load: RollerLoad | None = None,
-) -> tuple[Any, ...]:
+) -> tuple[Speed, ...]:
     """The power terms of the energy balance above [W], for floats or arrays.
 
     In :data:`ENERGY_TERMS` order: electrical input V·i, resistive R·i²,
