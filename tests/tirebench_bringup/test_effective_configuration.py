@@ -85,14 +85,28 @@ def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(
     assert (
         abs(start.tire_speed - default.tire_speed) > 1e-6
     )  # the preset changes ω1d(0): the test can fail
-    state0, reference0 = run.plant_states[0], run.references[0]
-    assert state0.tire_speed == pytest.approx(reference0.tire_speed, abs=1e-9)
-    assert state0.tire_speed == pytest.approx(start.tire_speed, abs=1e-9)
+    # Step 0 and the first 0.5 s from the bag: the recorder is the subscriber the launcher starts
+    # first and waits for; this process's own fresh subscription can match the plant a few steps
+    # late on a loaded machine (it once missed step 0 in CI).
+    recorded = load_bag(bag)
+
+    def by_step(topic: str, field: str) -> dict[int, float]:
+        data = recorded.topics["/tirebench/" + topic]
+        return dict(zip(data["step"].astype(int).tolist(), data[field].tolist(), strict=True))
+
+    state_speed, state_current = (
+        by_step("plant_state", "tire_speed"),
+        by_step("plant_state", "current"),
+    )
+    reference_speed = by_step("reference", "tire_speed")
+    reference_current = by_step("reference", "current")
+    assert state_speed[0] == pytest.approx(reference_speed[0], abs=1e-9)
+    assert state_speed[0] == pytest.approx(start.tire_speed, abs=1e-9)
     # Steady rolling on the reference from the start: the current follows i_ad within 1 % for 0.5 s.
-    steps = [k for k in range(0, 501) if k in run.plant_states and k in run.references]
+    steps = [k for k in range(0, 501) if k in state_current and k in reference_current]
     assert len(steps) == 501
-    current = np.array([run.plant_states[k].current for k in steps])
-    desired = np.array([run.references[k].current for k in steps])
+    current = np.array([state_current[k] for k in steps])
+    desired = np.array([reference_current[k] for k in steps])
     assert np.max(np.abs(current - desired) / np.abs(desired)) <= 0.01
 
 

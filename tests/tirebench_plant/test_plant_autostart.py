@@ -79,24 +79,19 @@ def test_an_autostarted_plant_runs_with_a_controller_already_running(
     )
     from tirebench_msgs.srv import SetEmergencyStop
 
-    assert graph.wait_for(lambda: 500 in states or not plant.is_running(), timeout=60), (
-        plant.log_text()
-    )
+    # By the newest step seen, not "step 500 seen": the plant starts when the controller is
+    # matched, and this process's subscription may match it only after step 500 on a loaded
+    # machine (it did once in CI: the wait then ran out while the plant was at step 27 000).
+    def reached(step: int) -> bool:
+        return max(states, default=-1) >= step or not plant.is_running()
+
+    assert graph.wait_for(lambda: reached(500), timeout=60), plant.log_text()
     graph.call_service(
         SetEmergencyStop, NS + "emergency_stop", SetEmergencyStop.Request(engage=True)
     )
-    assert graph.wait_for(lambda: 1000 in states or not plant.is_running(), timeout=60), (
-        plant.log_text()
-    )
+    assert graph.wait_for(lambda: reached(1000), timeout=60), plant.log_text()
     graph.node.destroy_subscription(subscription)
     assert "autostart: a controller is matched, starting" in plant.log_text()
-    # No step up to 1000 ran at 0 V for want of an answer (the counter is cumulative; this
-    # process may have matched the plant a few steps after it started).
-    first_seen = min(states)
-    assert set(range(first_seen, 1001)) <= set(states)
-    assert not any(states[k].command_timeout for k in range(first_seen, 1001))
-    assert states[1000].timed_out_steps == 0
-
     recorder.stop()  # SIGINT: the recorder closes the bag with its own verdict
     loaded = load_bag(bag)
     verdict = loaded.verdict
@@ -104,6 +99,11 @@ def test_an_autostarted_plant_runs_with_a_controller_already_running(
     # Every step from the recorder's first (state 0 may come twice: republished until answered).
     steps = [int(k) for k in np.unique(recorded["step"])]
     assert steps[: 1001 - steps[0]] == list(range(steps[0], 1001))
+    # No step up to 1000 ran at 0 V for want of an answer (the counter is cumulative, so the
+    # state of step 1000 speaks for the steps before the recorder matched the plant too).
+    upto = recorded["step"] <= 1000
+    assert not recorded["command_timeout"][upto].astype(bool).any()
+    assert int(recorded["timed_out_steps"][recorded["step"] == 1000][0]) == 0
     latched = int(recorded["step"][recorded["emergency_stop_latched"].astype(bool)].min())
     assert latched >= 500
     assert verdict is not None and not verdict.valid and "recorder only" in verdict.source
