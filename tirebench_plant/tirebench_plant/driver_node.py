@@ -74,6 +74,7 @@ from tirebench_plant.hardware.link_supervisor import LinkSupervisor
 from tirebench_plant.hardware.protocol import Fault
 from tirebench_plant.parameters import ParameterError
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
+from tirebench_plant.safety import DEFAULT_ROLLER_SPEED_LIMIT, DEFAULT_TIRE_SPEED_LIMIT
 from tirebench_plant.timing import LatencyRing
 
 OWN_PARAMETERS = (
@@ -116,8 +117,8 @@ class DriverNode(Node):
         )
         self.params = bench_parameters(self, OWN_PARAMETERS)
         for name, default, rating in (
-            ("tire_speed_limit", 200.0, "tire_speed_rating"),
-            ("roller_speed_limit", 70.0, "roller_speed_rating"),
+            ("tire_speed_limit", DEFAULT_TIRE_SPEED_LIMIT, "tire_speed_rating"),
+            ("roller_speed_limit", DEFAULT_ROLLER_SPEED_LIMIT, "roller_speed_rating"),
             ("over_current_limit", 0.0, "driver_current_rating"),
         ):
             hold_at_rating(self, name, default, rating, self.params)
@@ -160,8 +161,12 @@ class DriverNode(Node):
                 over_current_limit=float(
                     d("over_current_limit", 0.0, "0 = 1.2 x current_limit [A]")
                 ),
-                tire_speed_limit=float(d("tire_speed_limit", 200.0, "trip [rad/s]")),
-                roller_speed_limit=float(d("roller_speed_limit", 70.0, "trip [rad/s]")),
+                tire_speed_limit=float(
+                    d("tire_speed_limit", DEFAULT_TIRE_SPEED_LIMIT, "trip [rad/s]")
+                ),
+                roller_speed_limit=float(
+                    d("roller_speed_limit", DEFAULT_ROLLER_SPEED_LIMIT, "trip [rad/s]")
+                ),
                 reset_speed_tolerance=float(d("reset_speed_tolerance", 0.5, "[rad/s]")),
                 autostart=bool(d("autostart", False, "publish without a reset")),
             )

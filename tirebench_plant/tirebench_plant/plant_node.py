@@ -104,7 +104,14 @@ from tirebench_plant.parameter_ranges import Range
 from tirebench_plant.parameters import BenchParameters
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 from tirebench_plant.published_sensors import PublishedSensors, SensorNoise
-from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
+from tirebench_plant.safety import (
+    DEFAULT_ROLLER_SPEED_LIMIT,
+    DEFAULT_TIRE_SPEED_LIMIT,
+    SafetyLimits,
+    SafetyStatus,
+    SafetySupervisor,
+    default_over_current_limit,
+)
 from tirebench_plant.simulator import BenchSimulator
 from tirebench_plant.timing import LatencyRing
 
@@ -143,7 +150,7 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
             ),
             NodeParameter(
                 "over_current_limit",
-                1.2 * params.current_limit,
+                default_over_current_limit(params.current_limit),
                 "over-current trip |i| [A] "
                 "(default 1.2 × current_limit; 0 at start = that default)",
                 Range("i_trip", "A", low=0.0, high=params.driver_current_rating, low_open=True),
@@ -151,14 +158,14 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
             ),
             NodeParameter(
                 "tire_speed_limit",
-                200.0,
+                DEFAULT_TIRE_SPEED_LIMIT,
                 "over-speed trip |ω1| [rad/s]",
                 Range("ω1_trip", "rad/s", low=0.0, high=params.tire_speed_rating, low_open=True),
                 read_only=False,
             ),
             NodeParameter(
                 "roller_speed_limit",
-                70.0,
+                DEFAULT_ROLLER_SPEED_LIMIT,
                 "over-speed trip |ω2| [rad/s]",
                 Range("ω2_trip", "rad/s", low=0.0, high=params.roller_speed_rating, low_open=True),
                 read_only=False,

@@ -27,6 +27,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+#: The bench's default trips, shared by the plant node, the hardware driver and the offline
+#: sweeps (a run that would trip on the bench trips there too): |ω1| [rad/s], |ω2| [rad/s], and
+#: the over-current trip as a multiple of the set's current_limit [-].
+DEFAULT_TIRE_SPEED_LIMIT = 200.0
+DEFAULT_ROLLER_SPEED_LIMIT = 70.0
+DEFAULT_OVER_CURRENT_FACTOR = 1.2
+
+
+def default_over_current_limit(current_limit: float) -> float:
+    """The over-current trip a run gets unless it sets one: 1.2 × current_limit [A]."""
+    return DEFAULT_OVER_CURRENT_FACTOR * current_limit
+
 
 @dataclass(frozen=True)
 class SafetyLimits:

@@ -55,9 +55,11 @@ def gain_names(kind: str) -> tuple[str, ...]:
 
 
 def plant_limit_defaults(current_limit: float) -> dict[str, float]:
-    """The plant node's default trips (tirebench_plant.plant_node.plant_parameters)."""
+    """The plant node's default trips (:mod:`tirebench_plant.safety`'s defaults)."""
+    from tirebench_plant import safety
+
     return {
-        "over_current_limit": 1.2 * current_limit,
-        "tire_speed_limit": 200.0,
-        "roller_speed_limit": 70.0,
+        "over_current_limit": safety.default_over_current_limit(current_limit),
+        "tire_speed_limit": safety.DEFAULT_TIRE_SPEED_LIMIT,
+        "roller_speed_limit": safety.DEFAULT_ROLLER_SPEED_LIMIT,
     }

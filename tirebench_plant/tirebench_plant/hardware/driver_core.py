@@ -59,7 +59,12 @@ from dataclasses import dataclass, field
 
 from tirebench_plant.bench_sample import NOT_IN_MESSAGE, BenchSample
 from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.safety import SafetyLimits, SafetyStatus, SafetySupervisor
+from tirebench_plant.safety import (
+    SafetyLimits,
+    SafetyStatus,
+    SafetySupervisor,
+    default_over_current_limit,
+)
 
 from .calibration import LinearCalibration
 from .friction_estimate import FrictionSource, friction_from_roller, friction_from_shaft_torque
@@ -317,7 +322,7 @@ class DriverCore:
         self._on_event = on_event or (lambda kind, message: None)
         self.clock = clock
         s = self.settings
-        over_current = s.over_current_limit or 1.2 * params.current_limit
+        over_current = s.over_current_limit or default_over_current_limit(params.current_limit)
         self.supervisor = SafetySupervisor(
             SafetyLimits(
                 supply_voltage=params.supply_voltage,
