@@ -31,8 +31,12 @@ class GraphObserver:
         )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._clients: dict[tuple[Any, str], Any] = {}
 
     def close(self) -> None:
+        for client in self._clients.values():
+            self.node.destroy_client(client)
+        self._clients.clear()
         self.executor.shutdown()
         self.node.destroy_node()
         if self.context.ok():
@@ -144,20 +148,48 @@ class GraphObserver:
 
     # -- services ----------------------------------------------------------
     def call_service(
-        self, service_type: Any, name: str, request: Any, timeout: float = 10.0
+        self,
+        service_type: Any,
+        name: str,
+        request: Any,
+        timeout: float = 10.0,
+        resend_interval: float = 2.0,
     ) -> Any:
         """Call service ``name`` and return its response.
+
+        The client is kept for the observer's lifetime, so discovery between
+        it and the server happens once.  A response can still be lost on the
+        first call: Fast DDS reports the client ready when the client has
+        matched the server, but the server may not have matched the client's
+        response reader yet, and then drops the response ("failed to send
+        response (timeout)").  So a request without an answer is sent again
+        every ``resend_interval`` seconds; every service of this project sets
+        a state (reset to a given state, set a parameter), so a repeated
+        request is harmless.  The answer returned is the one to the newest
+        request, so none is still pending when this returns (an older answer
+        is used only if the newest gets none within ``resend_interval``).
 
         Raises TimeoutError, naming the service, if it is not available within
         ``timeout`` seconds or does not answer within another ``timeout``.
         """
-        client = self.node.create_client(service_type, name)
-        try:
-            if not self.wait_for(client.service_is_ready, timeout):
-                raise TimeoutError(f"service {name} not available within {timeout} s")
-            future = client.call_async(request)
-            if not self.wait_for(future.done, timeout):
+        key = (service_type, name)
+        client = self._clients.get(key)
+        if client is None:
+            client = self.node.create_client(service_type, name)
+            self._clients[key] = client
+        if not self.wait_for(client.service_is_ready, timeout):
+            raise TimeoutError(f"service {name} not available within {timeout} s")
+        deadline = time.monotonic() + timeout
+        futures = [client.call_async(request)]
+        while True:
+            newest = futures[-1]
+            resend_at = min(deadline, time.monotonic() + resend_interval)
+            self.wait_for(newest.done, max(0.0, resend_at - time.monotonic()))
+            if newest.done():
+                return newest.result()
+            answered = [future for future in futures if future.done()]
+            if answered:
+                return answered[-1].result()
+            if time.monotonic() >= deadline:
                 raise TimeoutError(f"service {name} did not answer within {timeout} s")
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+            futures.append(client.call_async(request))
