@@ -389,6 +389,8 @@ class FrictionStateObserver:
         z = self._z
         sigma0, sigma1, sigma2 = self._sigma0, self._sigma1, self._sigma2
         g, scaled_d1, _ = stribeck_curve(abs(s), self._lugre, FLOAT)
+        # FLOAT computes in Python floats; float() returns them as they are (and tells mypy so).
+        g, scaled_d1 = float(g), float(scaled_d1)
         beta = sigma0 * abs(s) / g
         # dβ/ds = σ0·sgn(s)·(g − a·g'(a))/g²  (a = |s|; A = a·g' is bounded at a = 0)
         beta_s = sigma0 * _sign(s) * (g - scaled_d1) / (g * g)
@@ -416,12 +418,12 @@ class FrictionStateObserver:
         assert isinstance(z, float)
         rolling = self._kappa * self._r1
         a = beta + rolling * abs(w1)
-        f = s - a * z
-        mu_hat = sigma0 * z + sigma1 * f + sigma2 * s
+        f_lumped = s - a * z  # F of the one-value state (the distributed branch's f is per node)
+        mu_hat = sigma0 * z + sigma1 * f_lumped + sigma2 * s
         gain = sigma0 - sigma1 * a
         ds = sigma1 * (1.0 - beta_s * z) + sigma2
         dw = -sigma1 * rolling * _sign(w1) * z
-        return mu_hat, gain * f, gain, ds, dw, z
+        return mu_hat, gain * f_lumped, gain, ds, dw, z
 
     def _advance(self, s: float, w1: float, forcing: float, dt: float) -> None:
         """ẑ(t + dt) for s, ω1 and the forcing u = s + ℓ·ν held (exact for the linear ODE)."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from tirebench_plant.friction.base import FrictionModel
+from tirebench_plant.friction.base import FrictionModel, MapPartials
 
 #: (μ, ∂μ/∂s, ∂μ/∂ω2, ∂²μ/∂s², ∂²μ/∂s∂ω2, ∂²μ/∂ω2²) as floats.
 PartialsTuple = tuple[float, float, float, float, float, float]
@@ -24,14 +24,18 @@ def scalar_map_partials(friction_map: FrictionModel) -> Callable[[float, float],
     fast = getattr(friction_map, "steady_map_partials_scalar", None)
     vectorised = friction_map.steady_map_partials
 
-    def convert(p: object) -> PartialsTuple:
+    def convert(p: MapPartials | tuple[float, ...]) -> PartialsTuple:
         if isinstance(p, tuple):
             mu, d_s, d_w, d_ss, d_sw, d_ww = p
-        else:
-            mu, d_s, d_w = p.mu, p.d_slip, p.d_roller_speed  # type: ignore[attr-defined]
-            d_ss, d_sw = p.d_slip_slip, p.d_slip_roller_speed  # type: ignore[attr-defined]
-            d_ww = p.d_roller_speed_roller_speed  # type: ignore[attr-defined]
-        return float(mu), float(d_s), float(d_w), float(d_ss), float(d_sw), float(d_ww)
+            return float(mu), float(d_s), float(d_w), float(d_ss), float(d_sw), float(d_ww)
+        return (
+            float(p.mu),
+            float(p.d_slip),
+            float(p.d_roller_speed),
+            float(p.d_slip_slip),
+            float(p.d_slip_roller_speed),
+            float(p.d_roller_speed_roller_speed),
+        )
 
     if callable(fast):
         return lambda s, w2: convert(fast(s, w2))

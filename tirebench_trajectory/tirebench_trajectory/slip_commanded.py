@@ -254,7 +254,8 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
         slip, rate_in, accel_in, s_l, s_w, s_ll, s_lw = self._slip_and_partials(time, omega2)
         partials = self.friction_map.steady_map_partials(slip, omega2)
         load = roller_load_torque_derivatives(p, omega2)
-        mu = partials.mu
+        # Arrays in, so the partials are arrays (asarray returns them as they are; tells mypy so).
+        mu = np.asarray(partials.mu)
         omega2_rate = -(mu * scale + load.torque) / inertia
         if self.quantity == "slip_velocity":
             slip_rate = rate_in

@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING, ClassVar, TypeAlias, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .ops import Value
+
 if TYPE_CHECKING:
     from .registry import FrictionRecord
 
@@ -39,7 +41,8 @@ FrictionState: TypeAlias = float | FloatArray
 class MapPartials:
     """The steady-state map and its analytic partials at (s, omega2).
 
-    Each field has the broadcast shape of the inputs.
+    Each field is a float for a single (s, ω2) (the shipped models' scalar path,
+    :func:`.ops.is_scalar_pair`) and an array of the inputs' broadcast shape otherwise.
 
     Attributes:
         mu: μ_ss, friction coefficient [-].
@@ -50,12 +53,12 @@ class MapPartials:
         d_roller_speed_roller_speed: ∂²μ_ss/∂ω2² [s²/rad²].
     """
 
-    mu: FloatArray
-    d_slip: FloatArray
-    d_roller_speed: FloatArray
-    d_slip_slip: FloatArray
-    d_slip_roller_speed: FloatArray
-    d_roller_speed_roller_speed: FloatArray
+    mu: Value
+    d_slip: Value
+    d_roller_speed: Value
+    d_slip_slip: Value
+    d_slip_roller_speed: Value
+    d_roller_speed_roller_speed: Value
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any, ClassVar, NamedTuple, cast
+from typing import ClassVar, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -51,7 +51,7 @@ from ..parameter_ranges import (
 from . import registry
 from .base import FloatArray, FrictionModel, FrictionPeak, FrictionState, MapPartials
 from .contact_patch import ContactPatch
-from .ops import ARRAY, FLOAT, Ops, is_scalar_pair
+from .ops import ARRAY, FLOAT, Ops, Value, is_scalar_pair
 from .peak import find_peak
 
 #: Normal-load distributions w(ζ) over the contact patch (distributed model).
@@ -127,8 +127,8 @@ class LuGreParameters:
 
 
 def stribeck_curve(
-    slip_speed: Any, lugre: LuGreParameters, ops: Ops = ARRAY
-) -> tuple[Any, Any, Any]:
+    slip_speed: Value, lugre: LuGreParameters, ops: Ops = ARRAY
+) -> tuple[Value, Value, Value]:
     """g(a), A = a·dg/da and A2 = a²·d²g/da² at a = |s| ≥ 0 (thesis (3.11)).
 
     With u = (a/v_s)^α: g = μ_c + Δ·e^{−u}, A = −Δ·α·u·e^{−u},
@@ -144,18 +144,18 @@ def stribeck_curve(
 class _PatchPartials(NamedTuple):
     """G(a, r) and its partials in a = |s| [m/s] and r = R1|ω1| [m/s]."""
 
-    value: Any
-    a: Any
-    r: Any
-    aa: Any
-    ar: Any
-    rr: Any
+    value: Value
+    a: Value
+    r: Value
+    aa: Value
+    ar: Value
+    rr: Value
 
 
 def _map_from_patch(
     patch: _PatchPartials,
-    slip: Any,
-    tire_direction: Any,
+    slip: Value,
+    tire_direction: Value,
     roller_radius: float,
     viscous: float,
     ops: Ops,
@@ -284,11 +284,11 @@ class _LuGreModel(FrictionModel):
     ) -> float:
         return float(self.rates(self._hot_state(state), slip_velocity, tire_speed)[1])
 
-    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
+    def _patch_value(self, a: Value, r: Value, ops: Ops) -> Value:
         """G(a, r) for a > 0 (or r > 0)."""
         raise NotImplementedError
 
-    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
+    def _patch_partials(self, a: Value, r: Value, ops: Ops) -> _PatchPartials:
         """G and its partials, away from standstill (a = r = 0)."""
         raise NotImplementedError
 
@@ -313,7 +313,7 @@ class LuGreLumped(_LuGreModel):
         return 1
 
     def steady_state(self, slip_velocity: float, tire_speed: float) -> FloatArray:
-        # Any z is at rest when s = 0; z = 0 is the unloaded bristle.
+        # Every z is at rest when s = 0; z = 0 is the unloaded bristle.
         s = slip_velocity
         return np.array([math.copysign(self.stribeck(s), s) / self._sigma0 if s else 0.0])
 
@@ -328,10 +328,10 @@ class LuGreLumped(_LuGreModel):
         # states as floats (the cast only tells mypy so).
         return dz, cast(float, mu)
 
-    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
+    def _patch_value(self, a: Value, r: Value, ops: Ops) -> Value:
         return stribeck_curve(a, self.parameters, ops)[0]
 
-    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
+    def _patch_partials(self, a: Value, r: Value, ops: Ops) -> _PatchPartials:
         g, scaled_d1, scaled_d2 = stribeck_curve(a, self.parameters, ops)
         zero = 0.0 * g
         if ops is FLOAT and a == 0.0:  # the jump: no derivative at s = 0 (arrays get 0/0 = NaN too)
@@ -388,11 +388,11 @@ class LuGreLumpedRolling(_LuGreModel):
         # states as floats (the cast only tells mypy so).
         return dz, cast(float, mu)
 
-    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
+    def _patch_value(self, a: Value, r: Value, ops: Ops) -> Value:
         g = stribeck_curve(a, self.parameters, ops)[0]
         return a / (a / g + (self._kappa / self._sigma0) * r)
 
-    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
+    def _patch_partials(self, a: Value, r: Value, ops: Ops) -> _PatchPartials:
         # G = a/D with D = u + c·r, u = a/g, c = κ/σ0.  a·u'' is bounded at a = 0.
         g, scaled_d1, scaled_d2 = stribeck_curve(a, self.parameters, ops)
         c = self._kappa / self._sigma0
@@ -490,7 +490,7 @@ class LuGreDistributed(_LuGreModel):
         )
         return dz, mu
 
-    def _patch_value(self, a: Any, r: Any, ops: Ops) -> Any:
+    def _patch_value(self, a: Value, r: Value, ops: Ops) -> Value:
         # x = k·a/(r·g) = L_c/Z; x ≥ 1: G = g·(1 − E(Z)); x < 1: G = k·a/(2r) + g·x²·p(x).
         g = stribeck_curve(a, self.parameters, ops)[0]
         k = self._k
@@ -502,7 +502,7 @@ class LuGreDistributed(_LuGreModel):
         value_long = k * a / (2.0 * r_l) + g * x * x * self.patch.remainder_series(x, ops)[0]
         return ops.where(short, value_short, value_long)
 
-    def _patch_partials(self, a: Any, r: Any, ops: Ops) -> _PatchPartials:
+    def _patch_partials(self, a: Value, r: Value, ops: Ops) -> _PatchPartials:
         g, scaled_d1, scaled_d2 = stribeck_curve(a, self.parameters, ops)
         k, sigma0 = self._k, self._sigma0
         u = a / g

@@ -35,6 +35,8 @@ class Ops(Protocol):
     @property
     def where(self) -> Callable[[Condition, Value, Value], Value]: ...
     @property
+    def absolute(self) -> Callable[[Value], Value]: ...
+    @property
     def exp(self) -> Callable[[Value], Value]: ...
     @property
     def expm1(self) -> Callable[[Value], Value]: ...
@@ -57,6 +59,7 @@ class ElementaryOps:
     """One implementation of :class:`Ops` (a table of functions)."""
 
     where: Callable[[Condition, Value, Value], Value]
+    absolute: Callable[[Value], Value]
     exp: Callable[[Value], Value]
     expm1: Callable[[Value], Value]
     minimum: Callable[[Value, Value], Value]
@@ -89,13 +92,14 @@ def _smaller(first: Value, second: Value) -> Value:
 
 
 def _float_function(function: Callable[[float], float]) -> Callable[[Value], Value]:
-    # math's functions take floats; FLOAT passes them floats only (see above).
+    # math's functions (and abs) take floats; FLOAT passes them floats only (see above).
     return function  # type: ignore[return-value]
 
 
 #: numpy ufuncs, for arrays (and 0-d arrays).
 ARRAY: Ops = ElementaryOps(
     where=np.where,
+    absolute=np.absolute,
     exp=np.exp,
     expm1=np.expm1,
     minimum=np.minimum,
@@ -108,6 +112,7 @@ ARRAY: Ops = ElementaryOps(
 #: the math module, for Python floats.
 FLOAT: Ops = ElementaryOps(
     where=_pick,
+    absolute=_float_function(abs),
     exp=_float_function(math.exp),
     expm1=_float_function(math.expm1),
     minimum=_smaller,

@@ -17,7 +17,7 @@ maps are C¹ at s = 0 (both pieces have ∂l/∂s = 1/v there) and C² elsewhere
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, cast
+from typing import ClassVar, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -26,7 +26,7 @@ from ..kinematics import SLIP_RATIO_SPEED_FLOOR
 from ..parameter_ranges import Range, check_fields, non_negative, positive, raise_if
 from . import registry
 from .base import FloatArray, FrictionModel, FrictionPeak, FrictionState, MapPartials
-from .ops import ARRAY, FLOAT, Ops, is_scalar_pair
+from .ops import ARRAY, FLOAT, Ops, Value, is_scalar_pair
 from .peak import find_peak
 
 _EMPTY = np.zeros(0)
@@ -107,11 +107,11 @@ class _SlipRatioMap(FrictionModel):
         self.slip_ratio_limit = float(slip_ratio_limit)
 
     # -- the curve: subclasses define f(l) and h(v) ---------------------------------
-    def _curve(self, ratio: Any, ops: Ops) -> tuple[Any, Any, Any]:
+    def _curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
         """f(l), f'(l), f''(l) for l = |λ| ≥ 0."""
         raise NotImplementedError
 
-    def _speed_factor(self, speed: Any, ops: Ops) -> tuple[Any, Any, Any]:
+    def _speed_factor(self, speed: Value, ops: Ops) -> tuple[Value, Value, Value]:
         """h(v), h'(v), h''(v) for v = R2|ω2| ≥ 0 (default: no speed dependence)."""
         return 1.0 + 0.0 * speed, 0.0 * speed, 0.0 * speed
 
@@ -132,32 +132,33 @@ class _SlipRatioMap(FrictionModel):
         self, state: FloatArray, slip_velocity: float, tire_speed: float
     ) -> float:
         s = float(slip_velocity)
-        mu: float = self._value(
-            s, (s + self.tire_radius * float(tire_speed)) / self.roller_radius, FLOAT
+        # FLOAT computes in Python floats; float() returns that float as it is (and tells mypy so).
+        return float(
+            self._value(s, (s + self.tire_radius * float(tire_speed)) / self.roller_radius, FLOAT)
         )
-        return mu
 
     def rates(
         self, state: FrictionState, slip_velocity: float, tire_speed: float
     ) -> tuple[FrictionState, float]:
         """(0, μ) in plain floats: the plant's hot path."""
         s = float(slip_velocity)
-        return 0.0 * state, self._value(
-            s, (s + self.tire_radius * float(tire_speed)) / self.roller_radius, FLOAT
+        return 0.0 * state, float(
+            self._value(s, (s + self.tire_radius * float(tire_speed)) / self.roller_radius, FLOAT)
         )
 
     def steady_map_scalar(self, slip_velocity: float, roller_speed: float) -> float:
         """μ_ss for one (s, ω2) as a float."""
-        mu: float = self._value(float(slip_velocity), float(roller_speed), FLOAT)
-        return mu
+        return float(self._value(float(slip_velocity), float(roller_speed), FLOAT))
 
-    # Any: float or array, as ``ops`` computes (the formulas are written once for both).
-    def _slip_ratio(self, s: Any, w2: Any, ops: Ops) -> tuple[Any, Any, Any, Any, Any, Any]:
+    # Value: a float with FLOAT, an array with ARRAY (the formulas are written once for both).
+    def _slip_ratio(
+        self, s: Value, w2: Value, ops: Ops
+    ) -> tuple[Value, Value, Value, Value, Value, Value]:
         """|s|, v, sgn(ω2), D = max(v, r, v_eps) and ∂D/∂s, ∂D/∂ω2 (D is piecewise linear)."""
         r2 = self.roller_radius
         roller_surface = r2 * w2
-        v = abs(roller_surface)
-        r = abs(roller_surface - s)
+        v = ops.absolute(roller_surface)
+        r = ops.absolute(roller_surface - s)
         tire_direction = ops.sign(roller_surface - s)
         use_roller = (v >= r) & (v >= SLIP_RATIO_SPEED_FLOOR)
         use_tire = (r > v) & (r >= SLIP_RATIO_SPEED_FLOOR)
@@ -166,9 +167,9 @@ class _SlipRatioMap(FrictionModel):
         d_w = ops.where(
             use_roller, r2 * ops.sign(w2), ops.where(use_tire, r2 * tire_direction, 0.0)
         )
-        return abs(s), v, ops.sign(w2), d, d_s, d_w
+        return ops.absolute(s), v, ops.sign(w2), d, d_s, d_w
 
-    def _value(self, s: Any, w2: Any, ops: Ops) -> Any:
+    def _value(self, s: Value, w2: Value, ops: Ops) -> Value:
         a, v, _, d, _, _ = self._slip_ratio(s, w2, ops)
         return ops.sign(s) * self._curve(a / d, ops)[0] * self._speed_factor(v, ops)[0]
 
@@ -199,7 +200,7 @@ class _SlipRatioMap(FrictionModel):
         )
         return self._partials(s, w2, ARRAY)
 
-    def _partials(self, s: Any, w2: Any, ops: Ops) -> MapPartials:
+    def _partials(self, s: Value, w2: Value, ops: Ops) -> MapPartials:
         a, v, roller_direction, d, d_s, d_w = self._slip_ratio(s, w2, ops)
         sign = ops.sign(s)
         f, f1, f2 = self._curve(a / d, ops)
@@ -243,7 +244,7 @@ class Burckhardt(_SlipRatioMap):
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 
-    def _curve(self, ratio: Any, ops: Ops) -> tuple[Any, Any, Any]:
+    def _curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
         c = self.parameters
         e = ops.exp(-c.c2 * ratio)
         return (
@@ -252,7 +253,7 @@ class Burckhardt(_SlipRatioMap):
             -c.c1 * c.c2 * c.c2 * e,
         )
 
-    def _speed_factor(self, speed: Any, ops: Ops) -> tuple[Any, Any, Any]:
+    def _speed_factor(self, speed: Value, ops: Ops) -> tuple[Value, Value, Value]:
         c4 = self.parameters.c4
         h = ops.exp(-c4 * speed)
         return h, -c4 * h, c4 * c4 * h
@@ -273,7 +274,7 @@ class MagicFormula(_SlipRatioMap):
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 
-    def _curve(self, ratio: Any, ops: Ops) -> tuple[Any, Any, Any]:
+    def _curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
         p = self.parameters
         b, c, d, e = p.stiffness_factor, p.shape_factor, p.peak_factor, p.curvature_factor
         bl = b * ratio
