@@ -36,7 +36,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeAlias
+from typing import TYPE_CHECKING, TypeAlias
 
 if TYPE_CHECKING:  # parameters imports this module
     from tirebench_plant.parameters import BenchParameters
@@ -185,8 +185,9 @@ def _mark(error: yaml.YAMLError) -> str:
     return f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "(file)"
 
 
-# Untyped: what yaml.load gives (types-PyYAML types it so); the callers check its shape.
-def _load(text: str, path: str | Path, key: str = "(file)") -> Any:
+# The document yaml.load gives, of whatever shape (types-PyYAML leaves it untyped): object, so
+# that every caller checks its shape.
+def _load(text: str, path: str | Path, key: str = "(file)") -> object:
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as error:
@@ -195,7 +196,7 @@ def _load(text: str, path: str | Path, key: str = "(file)") -> Any:
         raise ParameterFileError(path, where, f"not valid YAML: {problem}") from None
 
 
-def load_yaml_text(text: str, source: str | Path) -> Any:
+def load_yaml_text(text: str, source: str | Path) -> object:
     """A YAML document of whatever shape, with rcl's scalars (plain data: dicts, lists,
     values)."""
     return _plain(_load(text, source), source, "")
@@ -271,7 +272,7 @@ class ParameterFile:
             merged.update(values)
         return merged
 
-    def nested(self) -> dict[str, Any]:
+    def nested(self) -> dict[str, object]:
         """:meth:`parameters` as nested groups, as in the file."""
         from tirebench_plant.parameters import unflatten_mapping
 

@@ -34,6 +34,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -63,7 +64,7 @@ LUGRE_MODELS = tuple(registry.family_of("lugre_lumped").models)
 ROS_BUILTIN_PARAMETERS = ("use_sim_time", "qos_overrides", "start_type_description_service")
 
 
-def _parameter_sets_root() -> Any:
+def _parameter_sets_root() -> Traversable:
     """The shipped ``parameter_sets`` data directory (package data, not a module)."""
     return resources.files("tirebench_plant").joinpath("parameter_sets")
 
@@ -325,13 +326,13 @@ _STRING_KEYS = {"name"} | {
 # mappings
 
 
-def unflatten_mapping(mapping: Mapping[str, Any]) -> dict[str, Any]:
+def unflatten_mapping(mapping: Mapping[str, object]) -> dict[str, object]:
     """Turn ``{"a.b": 1, "c": 2}`` (ROS parameter names) into ``{"a": {"b": 1}, "c": 2}``.
 
     Already nested values are merged.  A key that is both a value and a group
     (``"a": 1`` and ``"a.b": 2``) is a :class:`ParameterError`.
     """
-    nested: dict[str, Any] = {}
+    nested: dict[str, object] = {}
     for key, value in mapping.items():
         if not isinstance(key, str):
             raise ParameterError([f"parameter names must be strings, got {key!r}"])
@@ -358,9 +359,9 @@ def unflatten_mapping(mapping: Mapping[str, Any]) -> dict[str, Any]:
     return nested
 
 
-def flatten_mapping(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten_mapping(mapping: Mapping[str, object], prefix: str = "") -> dict[str, object]:
     """Inverse of :func:`unflatten_mapping`: nested groups to ``"a.b.c"`` names."""
-    flat: dict[str, Any] = {}
+    flat: dict[str, object] = {}
     for key, value in mapping.items():
         name = f"{prefix}{key}"
         if isinstance(value, Mapping):
@@ -377,7 +378,7 @@ def _unknown_key_message(key: str, allowed: tuple[str, ...], prefix: str) -> str
 
 
 def _value_problems(
-    values: Mapping[str, Any], ranges: Mapping[str, _Range], prefix: str
+    values: Mapping[str, object], ranges: Mapping[str, _Range], prefix: str
 ) -> list[str]:
     """Type and range problems of raw values (strings are never read as numbers)."""
     problems = _check_values(values, ranges, prefix)
@@ -391,18 +392,18 @@ def _value_problems(
 
 
 def _collect_values(
-    block: Mapping[str, Any],
+    block: Mapping[str, object],
     keys: tuple[str, ...],
     ranges: Mapping[str, _Range],
     prefix: str,
     *,
     also_allowed: tuple[str, ...] = (),
     missing_suffix: str = "",
-) -> tuple[dict[str, Any], list[str]]:
+) -> tuple[dict[str, object], list[str]]:
     """The scalar values of ``block`` for ``keys``, and one problem per unknown,
     grouped, mistyped, out-of-range or missing key."""
     problems: list[str] = []
-    values: dict[str, Any] = {}
+    values: dict[str, object] = {}
     for key, value in block.items():
         if key not in keys:
             problems.append(_unknown_key_message(key, (*also_allowed, *keys), prefix))
@@ -441,7 +442,7 @@ def _friction_preset_text(preset: str, base_directory: Path | None) -> tuple[str
     return resource.read_text(encoding="utf-8"), f"friction preset {preset!r}"
 
 
-def _read_yaml(text: str, source: str) -> Any:
+def _read_yaml(text: str, source: str) -> object:
     """YAML read with rcl's scalar rules (:mod:`tirebench_plant.parameter_file`), as the nodes read
     it."""
     from tirebench_plant.parameter_file import load_yaml_text
@@ -450,7 +451,7 @@ def _read_yaml(text: str, source: str) -> Any:
 
 
 def friction_parameters_from_mapping(
-    mapping: Mapping[str, Any], *, base_directory: Path | None = None
+    mapping: Mapping[str, object], *, base_directory: Path | None = None
 ) -> FrictionParameters:
     """Resolve and validate a friction block: ``preset`` values, then overrides.
 
@@ -467,7 +468,7 @@ def friction_parameters_from_mapping(
         raise ParameterError(
             [f"'{prefix}preset' must be a string, got {type(preset).__name__} {preset!r}"]
         )
-    resolved: dict[str, Any] = {}
+    resolved: dict[str, object] = {}
     if preset:
         text, source = _friction_preset_text(preset, base_directory)
         preset_values = _read_yaml(text, source)
@@ -481,7 +482,7 @@ def friction_parameters_from_mapping(
     model = resolved.pop("model", None)
     if model is None:
         raise ParameterError([f"missing parameter '{prefix}model' (one of {FRICTION_MODELS})"])
-    if model not in FRICTION_MODELS:
+    if not isinstance(model, str) or model not in FRICTION_MODELS:
         raise ParameterError([f"'{prefix}model' = {model!r} is not one of {FRICTION_MODELS}"])
     family = registry.family_of(model)
     values, problems = _collect_values(
@@ -500,7 +501,7 @@ def friction_parameters_from_mapping(
 
 
 def parameters_from_mapping(
-    mapping: Mapping[str, Any],
+    mapping: Mapping[str, object],
     *,
     base_directory: Path | None = None,
     ignore: tuple[str, ...] = ROS_BUILTIN_PARAMETERS,
@@ -541,23 +542,26 @@ def parameters_from_mapping(
     _raise_if(problems, source)
     # Every way friction stays None appended a problem, so _raise_if raised.
     assert friction is not None
+    # Untyped for the ** below: _collect_values checked each value's type and range at run time
+    # (RANGES), a check mypy cannot carry into keyword arguments unpacked from a dict.
+    checked: dict[str, Any] = values
     try:
-        return BenchParameters(friction=friction, **values)
+        return BenchParameters(friction=friction, **checked)
     except ParameterError as error:
         raise ParameterError(error.problems, source) from None
 
 
-def parameters_to_mapping(params: BenchParameters) -> dict[str, Any]:
+def parameters_to_mapping(params: BenchParameters) -> dict[str, object]:
     """Nested mapping that :func:`parameters_from_mapping` turns back into ``params``.
 
     The friction block carries the preset name and every resolved value, so it
     reloads identically even if the preset file changes.
     """
-    out: dict[str, Any] = {}
+    out: dict[str, object] = {}
     for field in dataclasses.fields(BenchParameters):
         if field.name != "friction":
             out[field.name] = getattr(params, field.name)
-    friction: dict[str, Any] = {"model": params.friction.model}
+    friction: dict[str, object] = {"model": params.friction.model}
     if params.friction.preset:
         friction["preset"] = params.friction.preset
     friction.update(dataclasses.asdict(params.friction.values))
@@ -624,6 +628,6 @@ def available_friction_presets() -> list[str]:
     return sorted(p.name[: -len(".yaml")] for p in root.iterdir() if p.name.endswith(".yaml"))
 
 
-def load_friction_preset(name_or_path: str, **overrides: Any) -> FrictionParameters:
+def load_friction_preset(name_or_path: str, **overrides: object) -> FrictionParameters:
     """A friction preset by name or path, optionally with values overridden (``model=...``)."""
     return friction_parameters_from_mapping({"preset": name_or_path, **overrides})
