@@ -33,11 +33,10 @@ so v_d up to its third derivative needs only the map's second partials.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
+from scipy.integrate import OdeSolution, solve_ivp
 
 from tirebench_plant.friction import registry as friction_registry
 from tirebench_plant.friction.base import FrictionModel
@@ -134,10 +133,10 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
                 "s = 0 "
                 f"({', '.join(friction_registry.continuous_map_models())})."
             )
-        self._solution = self._integrate()
+        self._roller_speed = self._integrate()
         probe = np.linspace(0.0, self.duration, max(2001, int(math.ceil(self.duration / 1e-3)) + 1))
         self._check_range(probe)
-        speeds = self._solution.sol(probe)[0]
+        speeds = self._roller_speed(probe)[0]
         r2 = params.roller_radius
         self.peaks = FrictionPeakTable(
             self.friction_map,
@@ -168,7 +167,8 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
         load = roller_load_torque_derivatives(p, omega2).torque
         return -(mu * p.normal_load * p.roller_radius + load) / p.roller_inertia
 
-    def _integrate(self) -> Any:  # scipy's OdeResult (with .sol, the dense output)
+    def _integrate(self) -> OdeSolution:
+        """ω2(t) [rad/s] over the maneuver: the integrator's dense output (MODEL.md §4)."""
         p = self.params
         r2 = p.roller_radius
         floor = self.minimum_speed / r2
@@ -221,11 +221,12 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
                 f"maneuver {self.name!r}: the roller model could not be integrated: "
                 f"{solution.message}"
             )
-        return solution
+        assert solution.sol is not None  # dense_output=True: solve_ivp returns the interpolant
+        return solution.sol
 
     def _check_range(self, time: FloatArray) -> None:
         command = self.slip_profile.evaluate(time).value
-        v = self.params.roller_radius * self._solution.sol(time)[0]
+        v = self.params.roller_radius * self._roller_speed(time)[0]
         limit = self.params.slip_ratio_limit
         if self.quantity == "slip_ratio":
             ratio = command
@@ -243,14 +244,14 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
     def slip_sign_indicator(self, time: FloatArray) -> FloatArray:
         """s_d(t) from the profile and the roller's dense solution (no map evaluation)."""
         t = self._times(time)
-        return self._slip_and_partials(t, self._solution.sol(t)[0])[0]
+        return self._slip_and_partials(t, self._roller_speed(t)[0])[0]
 
     # -- references --------------------------------------------------------------
 
     def _evaluate(self, time: FloatArray) -> TrajectoryEvaluation:
         p = self.params
         r2, scale, inertia = p.roller_radius, p.normal_load * p.roller_radius, p.roller_inertia
-        omega2 = self._solution.sol(time)[0]
+        omega2 = self._roller_speed(time)[0]
         slip, rate_in, accel_in, s_l, s_w, s_ll, s_lw = self._slip_and_partials(time, omega2)
         partials = self.friction_map.steady_map_partials(slip, omega2)
         load = roller_load_torque_derivatives(p, omega2)
