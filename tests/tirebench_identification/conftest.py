@@ -16,7 +16,11 @@ import dataclasses
 import pytest
 
 from tirebench_identification.procedures import calibration_procedures, identification_procedures
-from tirebench_identification.simulated_runs import simulate_maneuver, simulate_procedure
+from tirebench_identification.simulated_runs import (
+    bench_supervisor,
+    simulate_maneuver,
+    simulate_procedure,
+)
 from tirebench_identification.simulated_study import TRUE_BENCH, TRUE_FRICTION
 from tirebench_plant.parameters import load_friction_preset, load_parameter_set
 from tirebench_trajectory.maneuver_presets import maneuver_from_mapping
@@ -79,6 +83,20 @@ def distributed_runs(distributed_truth, nominal, procedures, oscillation):
             ("oscillation", oscillation),
         )
     }
+
+
+@pytest.fixture(scope="session")
+def stribeck_run(distributed_truth, nominal, procedures):
+    """The noise-free Stribeck run-ups on the true distributed-LuGre bench, with the plant node's
+    default safety trips; returns the run and whether a trip fired."""
+    supervisor = bench_supervisor(distributed_truth)
+    run = simulate_maneuver(
+        distributed_truth,
+        procedures["stribeck_run_ups_from_2"],
+        nominal=nominal,
+        supervisor=supervisor,
+    )
+    return run, supervisor.tripped
 
 
 @pytest.fixture(scope="session")

@@ -30,6 +30,7 @@ def test_identification_procedures_say_what_they_need_and_how_long_they_run(proc
         "slip_plateaus_from_8",
         "slip_oscillation_from_8",
         "slip_steps_and_reversals",
+        "stribeck_run_ups_from_2",
     } <= set(procedures)
     for name, maneuver in procedures.items():
         assert maneuver.command == "slip_ratio", name
@@ -38,7 +39,13 @@ def test_identification_procedures_say_what_they_need_and_how_long_they_run(proc
 
 
 @pytest.mark.parametrize(
-    "name", ["sweep_traction_from_4", "slip_plateaus_from_8", "slip_steps_and_reversals"]
+    "name",
+    [
+        "sweep_traction_from_4",
+        "slip_plateaus_from_8",
+        "slip_steps_and_reversals",
+        "stribeck_run_ups_from_2",
+    ],
 )
 def test_identification_procedures_are_feasible_on_bench(name, procedures, nominal):
     """The trajectory node refuses an infeasible maneuver at start: every preset must pass its

@@ -37,6 +37,13 @@ from tirebench_control.closed_loop import run_closed_loop
 from tirebench_control.controller_factory import build_controller
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.parameters import BenchParameters, FrictionParameters
+from tirebench_plant.safety import (
+    DEFAULT_ROLLER_SPEED_LIMIT,
+    DEFAULT_TIRE_SPEED_LIMIT,
+    SafetyLimits,
+    SafetySupervisor,
+    default_over_current_limit,
+)
 from tirebench_plant.simulation import InitialState, simulate_open_loop
 from tirebench_trajectory.initial_state import initial_bench_state
 from tirebench_trajectory.maneuver_presets import Maneuver
@@ -54,6 +61,7 @@ def simulate_maneuver(
     controller: str = "backstepping",
     control_period: float = 1e-3,
     name: str | None = None,
+    supervisor: SafetySupervisor | None = None,
 ) -> RunRecord:
     """Run a (slip-commanded or speed-commanded) maneuver in closed loop (module docstring).
 
@@ -65,6 +73,9 @@ def simulate_maneuver(
         controller: ``backstepping``, ``thesis_form`` or ``pi``.
         control_period: T [s].
         name: the run's label (default: the maneuver's name).
+        supervisor: the plant's safety rules, applied as the plant node applies them (e.g.
+            :func:`bench_supervisor`); afterwards its ``tripped`` says whether the run would have
+            tripped on the bench.  Default: none (the plant only clips the voltage).
     """
     nominal = nominal or true_bench
     friction_map = make_friction_model(nominal, controller_map)
@@ -80,7 +91,12 @@ def simulate_maneuver(
         {"control_period": control_period} if controller == "pi" else None,
     )
     result = run_closed_loop(
-        true_bench, reference, law, control_period=control_period, initial=start.as_initial_state()
+        true_bench,
+        reference,
+        law,
+        control_period=control_period,
+        initial=start.as_initial_state(),
+        supervisor=supervisor,
     )
     return _simulated_run(
         result.series,
@@ -89,6 +105,21 @@ def simulate_maneuver(
         procedure=maneuver.name,
         parameters=nominal,
         notes={"controller": controller, "controller_map": friction_map.name},
+    )
+
+
+def bench_supervisor(bench: BenchParameters, command_timeout: float = 0.5) -> SafetySupervisor:
+    """The plant node's default trips for ``bench`` (:mod:`tirebench_plant.safety`): |V| ≤ V_s,
+    |i| ≤ 1.2·i_max, |ω1| ≤ 200 rad/s, |ω2| ≤ 70 rad/s; ``command_timeout`` [s] (the lockstep
+    sweep's 0.5 s: in a simulated closed loop every command is fresh)."""
+    return SafetySupervisor(
+        SafetyLimits(
+            supply_voltage=bench.supply_voltage,
+            current_limit=default_over_current_limit(bench.current_limit),
+            tire_speed_limit=DEFAULT_TIRE_SPEED_LIMIT,
+            roller_speed_limit=DEFAULT_ROLLER_SPEED_LIMIT,
+            command_timeout=command_timeout,
+        )
     )
 
 

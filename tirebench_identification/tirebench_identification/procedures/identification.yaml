@@ -39,6 +39,29 @@ maneuvers:
     initial_speed: 8.0
     slip_ratio: {type: polyline, times: [0.5, 4.5, 8.5], values: [0.0, -0.09, 0.0], blend_time: 0.4}
 
+  stribeck_run_ups_from_2:
+    description: >-
+      the Stribeck curve g(s) (issue 20): three run-ups at the largest traction
+      slip ratio the current limit allows with margin (lambda = -0.10, ~2.4 A of
+      2.5 A on the simulated bench), each followed by a braking hold at
+      lambda = +0.06 that slows the roller again. At a held slip ratio the
+      bristles' stress sigma0*L_c*|s|/(R1*|omega1|) stays near its largest
+      reachable value (where mu_ss depends on g(s), not only on sigma0) while
+      the roller runs up from ~2-3 to ~12 m/s, so |s| sweeps 0.2 -> 1.2 m/s in
+      traction (~4 s each) and 0.4 -> 0.1 m/s in braking: the widest span of
+      exp(-|s/v_s|^alpha) this bench can reach (|s| ~ v_s = 12.5 m/s would need
+      |mu| ~ 0.6, beyond i_max). The roller's speed changes at <= 6 m/s^2, slow
+      against the contact's relaxation (R1*|omega1|/L_c >= 8 1/s), so the
+      friction stays near its steady state. Needs: slip control, mu measurement;
+      the bench spun to 2 m/s first. Runs 19 s.
+    duration: 19.0
+    initial_speed: 2.0
+    slip_ratio:
+      type: polyline
+      times: [0.3, 1.0, 4.5, 5.0, 6.5, 7.0, 7.5, 11.0, 11.5, 13.0, 13.5, 14.0, 17.5, 18.5]
+      values: [0.0, -0.10, -0.10, 0.06, 0.06, 0.0, -0.10, -0.10, 0.06, 0.06, 0.0, -0.10, -0.10, 0.0]
+      blend_time: 0.2
+
   slip_plateaus_from_8:
     description: >-
       quasi-static mu-lambda, braking and traction: slip-ratio plateaus that
