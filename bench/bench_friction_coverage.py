@@ -22,7 +22,8 @@ which puts the friction near its largest reachable stress over the widest
 span of slip velocity the bench reaches (its description says how).
 
 Per parameter: hits (intervals holding the truth), the widest and the median
-half-width in % of the true value, the largest |error|/σ.  Per procedure: the
+half-width in % of the true value, the largest |error|/σ and the mean signed
+error/σ (a bias).  Per procedure: the
 feasibility check's tightest margin, whether a default trip fired, the peak
 current, the |s| range, and how far the simulated μ is from the steady state
 μ_ss(s, ω2) (quasi-static or not).
@@ -129,6 +130,7 @@ def main() -> int:
         half_widths: dict[str, list[float]] = {p: [] for p in PARAMETERS}
         hits = dict.fromkeys(PARAMETERS, 0)
         worst = dict.fromkeys(PARAMETERS, 0.0)
+        signed: dict[str, list[float]] = {p: [] for p in PARAMETERS}
         fit_started = time.perf_counter()
         for seed in range(args.seeds):
             observations = [
@@ -147,10 +149,9 @@ def main() -> int:
                 half_width = Z95 * estimate.standard_error
                 hits[parameter] += abs(estimate.value - truth[parameter]) <= half_width
                 half_widths[parameter].append(100.0 * half_width / abs(truth[parameter]))
-                worst[parameter] = max(
-                    worst[parameter],
-                    abs(estimate.value - truth[parameter]) / estimate.standard_error,
-                )
+                error = (estimate.value - truth[parameter]) / estimate.standard_error
+                worst[parameter] = max(worst[parameter], abs(error))
+                signed[parameter].append(error)
         results[set_name] = {
             "procedures": list(names),
             "fit_seconds_per_seed": round((time.perf_counter() - fit_started) / args.seeds, 2),
@@ -161,6 +162,8 @@ def main() -> int:
                     "widest_half_width_pct": round(max(half_widths[parameter]), 2),
                     "median_half_width_pct": round(statistics.median(half_widths[parameter]), 2),
                     "largest_error_in_sigmas": round(worst[parameter], 2),
+                    # a bias shows as a mean error away from 0 (± ~0.22 for 20 seeds without one)
+                    "mean_error_in_sigmas": round(statistics.fmean(signed[parameter]), 2),
                     "meets_issue_20": hits[parameter] >= 0.8 * args.seeds
                     and max(half_widths[parameter]) < 10.0,
                 }

@@ -50,8 +50,8 @@ maneuvers:
       the roller runs up from ~2-3 to ~12 m/s, so |s| sweeps 0.2 -> 1.2 m/s in
       traction (~4 s each) and 0.4 -> 0.1 m/s in braking: the widest span of
       exp(-|s/v_s|^alpha) this bench can reach (|s| ~ v_s = 12.5 m/s would need
-      |mu| ~ 0.6, beyond i_max). The roller's speed changes at <= 6 m/s^2, slow
-      against the contact's relaxation (R1*|omega1|/L_c >= 8 1/s), so the
+      |mu| ~ 0.6-0.7, beyond i_max). The roller's speed changes at <= 7 m/s^2,
+      slow against the contact's relaxation (R1*|omega1|/L_c >~ 8 1/s), so the
       friction stays near its steady state. Needs: slip control, mu measurement;
       the bench spun to 2 m/s first. Runs 19 s.
     duration: 19.0
