@@ -33,6 +33,8 @@ bool command_rejected           # the command was not finite: 0 V applied
 bool over_current_tripped       # |i| exceeded the current limit: 0 V latched until reset
 bool over_speed_tripped         # a speed exceeded its limit: 0 V latched until reset
 bool command_conflict           # since the last sample a foreign or duplicate command came (rejected; see the counters)
+bool speed_estimate_reinitialising  # hardware: the encoder speed estimators restarted or were re-referenced (encoder jump, sample stall) and are settling: omega1, omega2 (and mu) are not yet measurements; always false simulated
+bool sample_rate_implausible    # hardware: the device streams far faster than its declared period: speeds from its counts are wrong by that factor
 
 # Counters since the last reset (never decrease within a run).
 uint64 clipped_commands

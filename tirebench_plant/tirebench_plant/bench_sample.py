@@ -50,6 +50,11 @@ class BenchSample:
             (PlantState FRICTION_*).
         normal_load: F_n [N].
         mean_bristle_deflection: mean z over the contact patch [m]; 0 for static maps.
+        speed_estimate_reinitialising: ω1, ω2 come from encoder estimators that restarted or
+            were re-referenced (a jump, a stall) and are still settling (hardware only;
+            :mod:`tirebench_plant.hardware.sample_plausibility`).  Always False simulated.
+        sample_rate_implausible: the device streams far faster than its declared period, so
+            speeds from its counts are wrong by that factor (hardware only).
     """
 
     step: int
@@ -67,6 +72,8 @@ class BenchSample:
     friction_source: int
     normal_load: float
     mean_bristle_deflection: float = 0.0
+    speed_estimate_reinitialising: bool = False
+    sample_rate_implausible: bool = False
 
     @property
     def command_timeout(self) -> bool:

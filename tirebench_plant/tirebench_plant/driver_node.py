@@ -22,6 +22,11 @@ Differences from the simulated plant, all visible in the messages:
   ``over_current_tripped``.
 - Time is the device's: the bench time of step k is t_0 + (k − k_0)·T;
   ``/clock`` carries it (``publish_clock``).
+- Samples the bench cannot have produced are rejected, logged and counted;
+  after an encoder jump or a stall the speed estimators re-initialise and
+  the samples carry ``speed_estimate_reinitialising`` until they settle; a
+  device streaming far above its declared rate sets ``sample_rate_implausible``
+  (:mod:`tirebench_plant.hardware.sample_plausibility`).
 - A second diagnostic, "tirebench: device link", reports the connection
   (ERROR while the device is away), the frames rejected by reason, lost and
   dropped samples and the device's faults.  It is published at once when
@@ -43,6 +48,8 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     over_current_limit (float, A): 0 = 1.2 × current_limit.
     tire_speed_limit, roller_speed_limit (float, rad/s): 200, 70.
     reset_speed_tolerance (float, rad/s): 0.5.
+    encoder_angle_noise (float, rad RMS): 0; the encoders' angle noise the plausibility check
+        of the counts allows for (:mod:`tirebench_plant.hardware.sample_plausibility`).
     reconnect_interval (float, s): 0.2.   link_timeout (float, s): 1.0.
     autostart (bool): publish from the first connection without a reset.
     publish_clock (bool): true.
@@ -98,6 +105,7 @@ OWN_PARAMETERS = (
     "tire_speed_limit",
     "roller_speed_limit",
     "reset_speed_tolerance",
+    "encoder_angle_noise",
     "reconnect_interval",
     "link_timeout",
     "autostart",
@@ -168,6 +176,9 @@ class DriverNode(Node):
                     d("roller_speed_limit", DEFAULT_ROLLER_SPEED_LIMIT, "trip [rad/s]")
                 ),
                 reset_speed_tolerance=float(d("reset_speed_tolerance", 0.5, "[rad/s]")),
+                encoder_angle_noise=float(
+                    d("encoder_angle_noise", 0.0, "encoder angle noise [rad RMS]")
+                ),
                 autostart=bool(d("autostart", False, "publish without a reset")),
             )
         except ValueError as error:
@@ -250,13 +261,13 @@ class DriverNode(Node):
         logger = self.get_logger()
         if kind == "disconnected":
             logger.error(message)
-        elif kind == "device_fault":
+        elif kind in ("device_fault", "implausible"):
             logger.warn(message)
         else:
             logger.info(message)
         if kind == "device_fault" and self.first_fault_step is None:
             self.first_fault_step = self.core.last_step  # the run verdict's first step of the fault
-        if kind in ("connected", "disconnected", "device_fault"):
+        if kind in ("connected", "disconnected", "device_fault", "implausible"):
             self._publish_diagnostics()
 
     # -- main thread -----------------------------------------------------------------
@@ -356,6 +367,11 @@ class DriverNode(Node):
                 "out_of_order_samples": driver.out_of_order_samples,
                 "republished_samples": driver.republished_samples,
                 "implausible_samples": driver.implausible_samples,
+                "encoder_rereferences": driver.encoder_rereferences,
+                "estimator_restarts": driver.estimator_restarts,
+                "reinitialising_samples": driver.reinitialising_samples,
+                "sample_rate_faults": driver.sample_rate_faults,
+                "sample_rate_ratio": f"{core.sample_rate_ratio:.3g}",
                 "commands_forwarded": driver.commands_forwarded,
                 "stale_commands": driver.stale_commands,
                 "unexpected_commands": driver.unexpected_commands,

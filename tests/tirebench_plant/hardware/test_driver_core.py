@@ -405,3 +405,81 @@ def test_the_device_must_have_the_configured_encoders(bench) -> None:
 def test_bad_driver_settings_name_the_parameter_and_the_allowed_values(values, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         DriverSettings(**values)
+
+
+def within_two_percent_or_flagged(hil: LoopbackBench, samples) -> list:
+    """The samples flagged as re-initialising; every other one within 2 % of the device's truth."""
+    truth = {r.sample: r for r in hil.firmware.records}
+    flagged = []
+    for sample in samples:
+        if sample.speed_estimate_reinitialising:
+            flagged.append(sample)
+            continue
+        record = truth[sample.sample]
+        assert sample.tire_speed == pytest.approx(record.tire_speed, rel=0.02), sample.step
+        assert sample.roller_speed == pytest.approx(record.roller_speed, rel=0.02), sample.step
+    return flagged
+
+
+def test_an_encoder_offset_is_rejected_then_re_referenced_and_flagged_not_published_as_motion(
+    bench,
+) -> None:
+    events: list[tuple[str, str]] = []
+    hil = started(bench, device=DeviceConfig())
+    hil.core._on_event = lambda kind, message: events.append((kind, message))
+    run(hil, 3.0, 200)
+    before = len(hil.samples)
+    hil.firmware.inject_encoder_offset(tire=10**6)
+    run(hil, 3.0, 300)
+    c = hil.core.counters
+    assert (c.implausible_samples, c.encoder_rereferences, c.estimator_restarts) == (2, 1, 0)
+    flagged = within_two_percent_or_flagged(hil, hil.samples[before:])
+    assert len(flagged) == c.reinitialising_samples == hil.core.warmup_samples
+    assert [kind for kind, _ in events] == ["implausible", "implausible"]
+    assert "rejected" in events[0][1] and "encoder reference jumped (tire by +" in events[1][1]
+    # Re-referenced within the quantisation of the rate it continues (module docstring).
+    assert abs(hil.core._plausibility.offsets[0] - 10**6) <= 2
+    # The two rejected samples are missing (lost), the rest in order.
+    steps = [s.step for s in hil.samples[before - 1 :]]
+    assert steps == sorted(steps) and steps[-1] - steps[0] == len(steps) - 1 + 2
+
+
+def test_a_stall_restarts_the_estimators_and_flags_instead_of_publishing_a_transient(
+    bench,
+) -> None:
+    events: list[tuple[str, str]] = []
+    # The device's watchdog outlasts the stall (it would stop the motor: another test's topic).
+    settings = DriverSettings(command_timeout=0.5, device_watchdog_timeout=3.0)
+    hil = started(bench, device=DeviceConfig(), settings=settings)
+    hil.core._on_event = lambda kind, message: events.append((kind, message))
+    run(hil, 3.0, 200)
+    before = len(hil.samples)
+    hil.firmware.stall_reports(0.9)
+    for _ in range(900):  # the device runs on, holding the last command, sending nothing
+        assert hil.advance() == []
+    run(hil, 3.0, 300)
+    c = hil.core.counters
+    assert (c.estimator_restarts, c.encoder_rereferences, c.implausible_samples) == (1, 0, 0)
+    assert c.lost_samples >= 899
+    flagged = within_two_percent_or_flagged(hil, hil.samples[before:])
+    assert len(flagged) == hil.core.warmup_samples and flagged[0] is hil.samples[before]
+    implausible = [message for kind, message in events if kind == "implausible"]
+    assert len(implausible) == 1 and "periods since the last accepted sample" in implausible[0]
+
+
+def test_a_device_streaming_ten_times_faster_than_declared_is_flagged_and_counted(bench) -> None:
+    events: list[tuple[str, str]] = []
+    hil = started(bench, device=DeviceConfig())
+    hil.core._on_event = lambda kind, message: events.append((kind, message))
+    run(hil, 3.0, 1200)
+    assert not any(s.sample_rate_implausible for s in hil.samples)
+    for _ in range(3500):  # ten samples per declared period of host time
+        hil.command(hil.samples[-1].step, 3.0)
+        hil.firmware.advance(hil.now)
+        hil.now += T / 10
+        hil.core.poll(hil.now)
+        hil.report()
+    assert hil.samples[-1].sample_rate_implausible
+    assert hil.core.counters.sample_rate_faults == 1
+    # The first window that ends after the change: 0.2 s as declared, 0.3 s at 10x: 6.4x.
+    assert [kind for kind, _ in events] == ["implausible"] and "6.4 x faster" in events[0][1]

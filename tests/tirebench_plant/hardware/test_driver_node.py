@@ -318,6 +318,58 @@ def test_corrupted_input_is_rejected_counted_and_never_applied(
     assert device_rejected["version"] == inbound.counts["wrong_version"] > 0
 
 
+def test_an_encoder_offset_and_a_stall_are_logged_counted_and_flagged_never_published_as_motion(
+    bench, start_driver, graph, tmp_path: Path
+) -> None:
+    """Issue 18: after an offset of 10⁶ counts and after a 0.9 s stall (one launch for both),
+    every published ω1, ω2 is within 2 % of the device's truth or flagged as re-initialising."""
+    link = tmp_path / "device"
+    simulator = DeviceSimulator(
+        bench, DeviceConfig(control_period=PERIOD), link_path=link, record=True
+    )
+    device_link = "tirebench: device link"
+    with simulator:
+        # The link outlasts the stall (a 1 s link timeout would make it a reconnect instead).
+        driver = start_driver(link, *TIMEOUTS, "link_timeout:=3.0")
+        side = Bench(graph, answer=lambda state: 3.0)
+        side.wait_ready(driver)
+        assert side.reset().success
+        assert graph.wait_for(lambda: len(side.states) >= 60, 20.0), driver.log_text()[-3000:]
+        before_jump = side.states[-1].step
+        simulator.call(lambda fw: fw.inject_encoder_offset(tire=10**6))
+        side.wait_status(device_link, lambda s: values(s)["encoder_rereferences"] == "1", 10.0)
+        count = len(side.states)
+        assert graph.wait_for(lambda: len(side.states) >= count + 40, 10.0)
+        before_stall = side.states[-1].step
+        simulator.call(lambda fw: fw.stall_reports(0.9))
+        side.wait_status(device_link, lambda s: values(s)["estimator_restarts"] == "1", 10.0)
+        count = len(side.states)
+        assert graph.wait_for(lambda: len(side.states) >= count + 40, 10.0)
+        counts = values(side.wait_status(device_link, lambda s: True, 5.0))
+        truth = device_truth(simulator)
+    log = driver.log_text()
+    assert "implausible sample" in log and "encoder reference jumped (tire by +" in log, log[-3000:]
+    assert "periods since the last accepted sample" in log
+    assert int(counts["implausible_samples"]) >= 2 and counts["encoder_rereferences"] == "1"
+    assert counts["estimator_restarts"] == "1" and int(counts["reinitialising_samples"]) > 0
+    reset_sample = next(
+        r.sample for r in truth.values() if r.tire_speed == 60.0 and r.roller_speed == 20.0
+    )
+    flagged = {"jump": 0, "stall": 0}
+    for state in side.states[10:]:
+        if state.speed_estimate_reinitialising:
+            flagged["jump" if state.step < before_stall else "stall"] += 1
+            continue
+        record = truth[reset_sample + state.step]
+        assert state.tire_speed == pytest.approx(record.tire_speed, rel=0.02), state.step
+        assert state.roller_speed == pytest.approx(record.roller_speed, rel=0.02), state.step
+    assert flagged["jump"] > 0 and flagged["stall"] > 0, flagged
+    # Nothing flagged before the first fault; the stall left a gap in the steps, not a transient.
+    assert all(not s.speed_estimate_reinitialising for s in side.states if s.step <= before_jump)
+    after = [s.step for s in side.states if s.step >= before_stall]
+    assert max(np.diff(after)) > 0.8 / PERIOD
+
+
 def test_unplug_is_reported_and_replug_resumes_at_zero_volts(
     bench, start_driver, graph, tmp_path: Path
 ) -> None:

@@ -6,6 +6,7 @@ module                      what it is
 ``protocol``                framing (COBS + CRC-16), versioned packet layouts
 ``calibration``             raw ADC codes ↔ SI values; fitting a calibration
 ``velocity_estimator``      encoder counts → speed; the slip resolution it gives
+``sample_plausibility``     counts the bench could have produced: jumps, stalls, rate
 ``friction_estimate``       μ from the shaft torque, or from the roller's deceleration
 ``link``                    the host's serial port: open, handshake, frames
 ``driver_core``             the driver's logic without ROS (samples, commands, safety)

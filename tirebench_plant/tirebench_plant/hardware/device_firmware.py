@@ -232,6 +232,9 @@ class DeviceFirmware:
         self._start_session()
         self._pending_state: SetStatePacket | None = None
         self.holding = False
+        # Sensor faults a test injects (inject_encoder_offset, stall_reports).
+        self.encoder_offsets = (0, 0)
+        self._silent_until = -math.inf
 
     # -- session -----------------------------------------------------------------
     def _start_session(self) -> None:
@@ -492,8 +495,12 @@ class DeviceFirmware:
         return StatePacket(
             sample=self.sample % UINT32_MODULUS,
             device_time_us=self._time_us(),
-            tire_count=config.tire_encoder.count(self.tire_angle, rng),
-            roller_count=config.roller_encoder.count(self.roller_angle, rng),
+            tire_count=(config.tire_encoder.count(self.tire_angle, rng) + self.encoder_offsets[0])
+            % UINT32_MODULUS,
+            roller_count=(
+                config.roller_encoder.count(self.roller_angle, rng) + self.encoder_offsets[1]
+            )
+            % UINT32_MODULUS,
             current_raw=config.current_sensor.raw(state.current, rng),
             normal_load_raw=load_raw,
             torque_raw=torque_raw,
@@ -504,9 +511,20 @@ class DeviceFirmware:
             rx_errors=self.decoder.counters.frames_rejected % (1 << 16),
         )
 
+    # -- fault injection (tests) -----------------------------------------------------
+    def inject_encoder_offset(self, tire: int = 0, roller: int = 0) -> None:
+        """From the next STATE on, the encoder counts are offset by these many counts for good
+        (an encoder that lost its reference: an index reset, a burst of lost edges)."""
+        self.encoder_offsets = (self.encoder_offsets[0] + tire, self.encoder_offsets[1] + roller)
+
+    def stall_reports(self, duration: float) -> None:
+        """Send no STATE for ``duration`` [s] of device time while the bench runs on: the host
+        sees a gap in the sample counter, the counts after it consistent with the motion."""
+        self._silent_until = self.time + duration
+
     def report_sample(self) -> None:
         """Queue the current sample's STATE (when the host has turned streaming on)."""
-        if self.streaming:
+        if self.streaming and self.time >= self._silent_until:
             self._outbox.append(encode_frame(self.state_packet()))
 
     def take_output(self) -> bytes:

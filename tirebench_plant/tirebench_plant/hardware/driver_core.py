@@ -13,9 +13,21 @@ estimated (:mod:`.friction_estimate`), and the safety flags of the decision
 in force over the period that ended at t_k.  The plant step of sample k is
 ``base_step + (k − base_sample)`` and its bench time
 ``base_time + (step − base_step)·T``, as the simulated plant counts.  A
-STATE that is older than the last one, or whose counts imply a speed
-beyond 4× the over-speed limits (a corrupt frame that passed the CRC), is
-dropped and counted; gaps in the sample counter are counted as lost samples.
+STATE that is older than the last one is dropped and counted; gaps in the
+sample counter are counted as lost samples.
+
+Plausibility (:mod:`.sample_plausibility`).  The encoder counts of each
+STATE must be ones the bench could have produced: a count implying a speed
+change beyond what its inertias and largest torques allow in the sample
+interval (MODEL.md §2), or a speed beyond 4× the over-speed limits, is
+rejected, logged (once per episode) and counted (``implausible_samples``).
+A persistent jump of an encoder's reference is re-referenced
+(``encoder_rereferences``); a gap of more than ``STALL_PERIODS`` periods
+restarts the estimators (``estimator_restarts``).  Either way the published
+samples carry ``speed_estimate_reinitialising`` until the estimators have
+settled (:attr:`DriverCore.warmup_samples`), instead of a transient.  A
+real-time device whose counter runs far faster than its declared period
+sets ``sample_rate_implausible`` and is counted (``sample_rate_faults``).
 
 Commands.  The safety rules are the plant's (:class:`~tirebench_plant.safety.SafetySupervisor`):
 a ``MotorCommand`` answering a published step is passed through the
@@ -88,6 +100,14 @@ from .protocol import (
     Status,
     counter_delta,
 )
+from .sample_plausibility import (
+    Judgement,
+    Outcome,
+    SamplePlausibility,
+    SampleRateMonitor,
+    ShaftLimits,
+    acceleration_bounds,
+)
 from .velocity_estimator import VELOCITY_ESTIMATORS, VelocityEstimator, make_velocity_estimator
 
 #: Counts implying more than this multiple of the over-speed limit are a corrupt sample.
@@ -128,6 +148,8 @@ class DriverSettings:
         tire_speed_limit, roller_speed_limit: over-speed trips [rad/s].
         reset_speed_tolerance: largest |measured − requested| speed for a
             reset on hardware that cannot be set [rad/s].
+        encoder_angle_noise: the encoders' angle noise [rad RMS] the plausibility
+            check allows for (0: quantisation only; :mod:`.sample_plausibility`).
         autostart: publish from the first connection (step 0, t = 0) without a reset.
     """
 
@@ -146,6 +168,7 @@ class DriverSettings:
     tire_speed_limit: float = 200.0
     roller_speed_limit: float = 70.0
     reset_speed_tolerance: float = 0.5
+    encoder_angle_noise: float = 0.0
     autostart: bool = False
 
     def problems(self) -> list[str]:
@@ -211,6 +234,11 @@ class DriverSettings:
             finite(self.reset_speed_tolerance) and self.reset_speed_tolerance >= 0,
             "a speed >= 0 rad/s",
         )
+        check(
+            "encoder_angle_noise",
+            finite(self.encoder_angle_noise) and 0.0 <= self.encoder_angle_noise <= 1.0,
+            "an angle noise in [0, 1] rad RMS",
+        )
         if (
             finite(self.command_timeout)
             and finite(self.device_watchdog_timeout)
@@ -263,7 +291,11 @@ class DriverCounters:
     lost_samples: int = 0  # gaps in the sample counter (frames lost or rejected)
     out_of_order_samples: int = 0  # a sample counter not newer than the last
     republished_samples: int = 0  # the first sample after a reset, unanswered, published again
-    implausible_samples: int = 0  # counts implying impossible speeds
+    implausible_samples: int = 0  # counts the bench cannot have produced (sample_plausibility)
+    encoder_rereferences: int = 0  # persistent jumps of an encoder's reference, re-referenced
+    estimator_restarts: int = 0  # gaps of more than STALL_PERIODS: the estimators restarted
+    reinitialising_samples: int = 0  # published with speed_estimate_reinitialising
+    sample_rate_faults: int = 0  # the device's counter ran far faster than declared (episodes)
     warmup_samples: int = 0  # not published while the estimators settle after a reconnect
     commands_forwarded: int = 0
     ignored_commands: int = 0  # not running or not connected
@@ -365,6 +397,10 @@ class DriverCore:
         self.latest_speeds = (0.0, 0.0)
         self._last_published: PlantSample | None = None
         self._first_sample_time = -math.inf
+        self._plausibility: SamplePlausibility | None = None
+        self._rate_monitor = SampleRateMonitor(self.period)
+        self._rejecting = False  # inside a run of rejected samples (logged once)
+        self._settling_remaining = 0  # samples flagged speed_estimate_reinitialising still
 
     # -- session -------------------------------------------------------------------
     def next_request_seq(self) -> int:
@@ -430,6 +466,37 @@ class DriverCore:
             ),
         }
 
+    def _make_plausibility(self, info: InfoPacket) -> None:
+        s, period = self.settings, self.period
+        tire_cap = PLAUSIBLE_SPEED_FACTOR * s.tire_speed_limit
+        roller_cap = PLAUSIBLE_SPEED_FACTOR * s.roller_speed_limit
+        bounds = acceleration_bounds(self.params, tire_cap, roller_cap)
+        self._plausibility = SamplePlausibility(
+            ShaftLimits(
+                info.tire_counts_per_revolution,
+                period,
+                bounds.tire,
+                tire_cap,
+                s.encoder_angle_noise,
+            ),
+            ShaftLimits(
+                info.roller_counts_per_revolution,
+                period,
+                bounds.roller,
+                roller_cap,
+                s.encoder_angle_noise,
+            ),
+        )
+        self._rate_monitor = SampleRateMonitor(period)
+        self._rejecting = False
+        self._settling_remaining = 0
+
+    @property
+    def sample_rate_ratio(self) -> float:
+        """The device's counter advance over host time in the last window, in declared periods
+        (1 = as declared; NaN before a window has passed or with a host-paced device)."""
+        return self._rate_monitor.last_ratio
+
     @property
     def warmup_samples(self) -> int:
         """Samples the speed estimators need to settle from a cold start.
@@ -454,6 +521,7 @@ class DriverCore:
                 command_timeout=self._command_timeout(self.period, self.host_paced),
             )
             self._make_estimators(info)
+            self._make_plausibility(info)
             self.supervisor.forget_command()
             self._command_seq = 0  # HELLO started a new session on the device
             self._pending_step = None
@@ -505,24 +573,51 @@ class DriverCore:
                 )
         return None
 
-    def _plausible(self, packet: StatePacket, samples: int) -> bool:
-        tire, roller = self._estimators["tire"], self._estimators["roller"]
-        for estimator, raw, limit in (
-            (tire, packet.tire_count, self.settings.tire_speed_limit),
-            (roller, packet.roller_count, self.settings.roller_speed_limit),
-        ):
-            previous = estimator.last_count
-            if previous is None:
-                continue
-            speed = (
-                abs(counter_delta(raw, previous))
-                * 2.0
-                * math.pi
-                / (estimator.counts_per_revolution * samples * self.period)
+    def _judge(self, packet: StatePacket, samples: int, restart: bool, now: float) -> Judgement:
+        """The plausibility check of this sample's counts, logging and counting what it found."""
+        plausibility = self._plausibility
+        assert plausibility is not None  # made at connect, before any sample
+        if not self.host_paced and self._rate_monitor.observe(packet.sample, now):
+            monitor = self._rate_monitor
+            if monitor.implausible:
+                self.counters.sample_rate_faults += 1
+                self._on_event(
+                    "implausible",
+                    f"device sample rate implausible: its counter advanced {monitor.last_ratio:.3g}"
+                    f" x faster than its declared period {self.period * 1e3:g} ms over "
+                    f"{monitor.window:g} s; speeds flagged sample_rate_implausible",
+                )
+            else:
+                self._on_event(
+                    "implausible_cleared",
+                    f"device sample rate plausible again ({monitor.last_ratio:.3g} x declared)",
+                )
+        if restart:
+            plausibility.restart()
+        judgement = plausibility.check(packet.tire_count, packet.roller_count, samples)
+        outcome = judgement.outcome
+        if outcome is Outcome.REJECT:
+            self.counters.implausible_samples += 1
+            if not self._rejecting:
+                self._rejecting = True
+                self._on_event(
+                    "implausible",
+                    f"implausible sample {packet.sample} rejected: {judgement.reason}",
+                )
+            return judgement
+        self._rejecting = False
+        if outcome is Outcome.REREFERENCE or outcome is Outcome.RESTART:
+            if outcome is Outcome.REREFERENCE:
+                self.counters.encoder_rereferences += 1
+            else:
+                self.counters.estimator_restarts += 1
+            self._settling_remaining = self.warmup_samples
+            self._on_event(
+                "implausible",
+                f"sample {packet.sample}: {judgement.reason}; published speeds flagged "
+                f"speed_estimate_reinitialising for {self._settling_remaining} samples",
             )
-            if speed > PLAUSIBLE_SPEED_FACTOR * limit:
-                return False
-        return True
+        return judgement
 
     def _on_state(self, packet: StatePacket, now: float) -> PlantSample | None:
         if not self.connected:
@@ -543,9 +638,13 @@ class DriverCore:
             if samples <= 0:
                 self.counters.out_of_order_samples += 1
                 return None
-            if not self._plausible(packet, samples):
-                self.counters.implausible_samples += 1
-                return None
+        rebase = self._rebase
+        rebasing = rebase is not None and counter_delta(packet.sample, rebase.from_sample) >= 0
+        # A reset that set the state (SET_STATE) jumps the speeds: no rate to compare with.
+        judgement = self._judge(packet, samples, first or rebasing, now)
+        if judgement.outcome is Outcome.REJECT:
+            return None
+        if not first:
             self.counters.lost_samples += samples - 1
         new_faults = packet.faults & ~self.device_faults
         self.device_faults = packet.faults
@@ -555,24 +654,38 @@ class DriverCore:
                 "device_fault",
                 f"device reports {Fault(new_faults)!r} (latched {Fault(packet.faults)!r})",
             )
-        for name, raw in (
-            ("tire", packet.tire_count),
-            ("roller", packet.roller_count),
-            ("tire_slow", packet.tire_count),
-            ("roller_slow", packet.roller_count),
+        tire_count, roller_count = judgement.counts
+        restart = judgement.outcome is Outcome.RESTART
+        tire_rate, roller_rate = judgement.start_rates
+        for name, count, rate in (
+            ("tire", tire_count, tire_rate),
+            ("roller", roller_count, roller_rate),
+            ("tire_slow", tire_count, tire_rate),
+            ("roller_slow", roller_count, roller_rate),
         ):
             estimator = self._estimators[name]
             if first or not estimator.initialised:
-                estimator.reset(raw)
+                estimator.reset(count)
+            elif restart:
+                # The gap's mean speed to start from (counts/period → rad/s); None: unknown.
+                estimator.reset(
+                    count,
+                    None
+                    if rate is None
+                    else rate * 2.0 * math.pi / (estimator.counts_per_revolution * self.period),
+                )
             else:
-                estimator.update(raw, samples)
+                estimator.update(count, samples)
         if resuming:
             self._resume(packet, now)
         self._last_sample = packet.sample
         self._last_sample_wall = now
-        rebase = self._rebase
-        if rebase is not None and counter_delta(packet.sample, rebase.from_sample) >= 0:
-            self._apply_rebase(rebase, packet)
+        if rebasing:
+            assert rebase is not None
+            self._apply_rebase(rebase, packet, judgement.counts)
+        settling = self._settling_remaining > 0
+        if settling:
+            self._settling_remaining -= 1
         estimators = self._estimators
         tire_speed, roller_speed = estimators["tire"].speed, estimators["roller"].speed
         self.latest_speeds = (tire_speed, roller_speed)
@@ -582,6 +695,8 @@ class DriverCore:
             self._warmup_remaining -= 1
             self.counters.warmup_samples += 1
             return None
+        if settling:
+            self.counters.reinitialising_samples += 1
 
         s, p = self.settings, self.params
         current = float(s.current_calibration.to_value(packet.current_raw))
@@ -629,6 +744,8 @@ class DriverCore:
             friction_source=source,
             normal_load=normal_load,
             device_faults=packet.faults,
+            speed_estimate_reinitialising=settling,
+            sample_rate_implausible=self._rate_monitor.implausible,
         )
         self.last_step = step
         self._pending_step = step
@@ -647,7 +764,7 @@ class DriverCore:
             and now - self._first_sample_time >= FIRST_SAMPLE_REPUBLISH_INTERVAL
         )
 
-    def _apply_rebase(self, rebase: _Rebase, packet: StatePacket) -> None:
+    def _apply_rebase(self, rebase: _Rebase, packet: StatePacket, counts: tuple[int, int]) -> None:
         """The reset (or autostart) takes effect at this sample: it maps to the requested step."""
         self._rebase = None
         self._base_sample = rebase.from_sample
@@ -661,10 +778,10 @@ class DriverCore:
         if rebase.warm_speeds is not None:
             # The device jumped to the requested speeds (SET_STATE): start the filters there.
             for name, raw, speed in (
-                ("tire", packet.tire_count, rebase.warm_speeds[0]),
-                ("roller", packet.roller_count, rebase.warm_speeds[1]),
-                ("tire_slow", packet.tire_count, rebase.warm_speeds[0]),
-                ("roller_slow", packet.roller_count, rebase.warm_speeds[1]),
+                ("tire", counts[0], rebase.warm_speeds[0]),
+                ("roller", counts[1], rebase.warm_speeds[1]),
+                ("tire_slow", counts[0], rebase.warm_speeds[0]),
+                ("roller_slow", counts[1], rebase.warm_speeds[1]),
             ):
                 self._estimators[name].reset(raw, speed)
             self._warmup_remaining = 0
@@ -845,6 +962,8 @@ class DriverCore:
         self._reset_operation = None
         self.supervisor.reset()
         self._rebase = _Rebase(ack.sample, operation.step, operation.time, operation.warm_speeds)
+        self._rate_monitor.restart()
+        self._settling_remaining = 0
         self.running = True
         self.awaiting_first_command = self.host_paced
         self._last_published = None
