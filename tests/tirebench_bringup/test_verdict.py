@@ -108,3 +108,21 @@ def test_the_collector_finds_first_steps_values_and_limits():
     verdict = collector.verdict(max_share=0.01)
     assert not verdict.valid and verdict.first_invalid_step == 33
     assert set(verdict.invalidating) == {"command_timeout", "over_speed_trip", "input_fault"}
+
+
+def test_the_drivers_plausibility_flags_are_counted_re_initialising_as_a_share():
+    """Hardware PlantState flags (issue 18): a few re-initialising samples are a share, any sample
+    from a device streaming far too fast invalidates the run."""
+    collector = EventCollector(last_step=999)
+    for k in range(1000):
+        collector.plant_state(plant(k, speed_estimate_reinitialising=200 <= k < 205))
+    events = {e.cause: e for e in collector.events()}
+    assert (
+        events["speed_estimate_reinitialising"].first_step,
+        events["speed_estimate_reinitialising"].count,
+    ) == (200, 5)
+    assert collector.verdict(max_share=0.01).valid  # 5 of 1000 < 1 %
+    assert not collector.verdict(max_share=0.004).valid
+    collector.plant_state(plant(600, sample_rate_implausible=True))
+    verdict = collector.verdict(max_share=0.01)
+    assert not verdict.valid and verdict.invalidating == ("sample_rate_implausible",)

@@ -182,6 +182,8 @@ PLANT_EVENT_FIELDS = (
     "rejected_commands",
     "foreign_commands",
     "duplicate_commands",
+    "speed_estimate_reinitialising",
+    "sample_rate_implausible",
 )
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = topic_names.TOPIC_TYPES[topic_names.REFERENCE]

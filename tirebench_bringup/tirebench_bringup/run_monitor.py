@@ -59,6 +59,8 @@ PLANT_FIELDS = (
     "rejected_commands",
     "foreign_commands",
     "duplicate_commands",
+    "speed_estimate_reinitialising",
+    "sample_rate_implausible",
 )
 
 

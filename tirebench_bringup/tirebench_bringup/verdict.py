@@ -100,7 +100,13 @@ POLICY: dict[str, Rule] = {
         INVALIDATES,
         "the recorder could not write (disk full or I/O error): the bag ends where it stopped",
     ),
+    "sample_rate_implausible": Rule(
+        INVALIDATES, "samples from a device streaming far above its declared rate (speeds wrong)"
+    ),
     "clipped_command": Rule(SHARE, "commands clipped to the supply voltage"),
+    "speed_estimate_reinitialising": Rule(
+        SHARE, "samples with re-initialising speed estimates (encoder jump or sample stall)"
+    ),
     "late_command": Rule(SHARE, "late commands (answering an older step)"),
     "deadline_miss": Rule(SHARE, "real-time deadline misses"),
     "out_of_order": Rule(COUNTED, "repeated or late step numbers in the recording"),
@@ -382,8 +388,11 @@ class EventCollector:
             ("over_current_tripped", "over_current_trip"),
             ("over_speed_tripped", "over_speed_trip"),
             ("emergency_stop_latched", "emergency_stop"),
+            # Hardware only (a record without them, e.g. an offline sweep's, has neither).
+            ("speed_estimate_reinitialising", "speed_estimate_reinitialising"),
+            ("sample_rate_implausible", "sample_rate_implausible"),
         ):
-            if getattr(state, flag):
+            if getattr(state, flag, False):
                 self._note(cause, step)
         counted: tuple[tuple[str | None, str, str], ...] = (
             ("command_timeout", "timed_out_steps", "command_timeout"),
