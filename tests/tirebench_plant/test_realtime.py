@@ -231,6 +231,50 @@ def test_a_loop_that_never_blocks_is_dropped_back_to_normal_scheduling():
     assert result.stdout.split() == ["True", "other"]
 
 
+STARVED_MAIN = textwrap.dedent(
+    """
+    import json, os, threading, time
+    from tirebench_plant import realtime
+    # A 50 ms budget, killed at 0.4 s: bounded even if the demotion failed.
+    realtime.RTTIME_SOFT, realtime.RTTIME_HARD = 0.05, 0.4
+    messages = []
+    realtime.on_demoted(messages.append)
+    cpu = min(os.sched_getaffinity(0))
+    options = realtime.RealtimeOptions(policy="fifo", priority=2, cpus=(cpu,))
+    applied = realtime.apply(options)
+    assert not applied.problems, applied.problems
+    result = {}
+
+    def spin():  # the overrunning thread is not the main one (the driver's link thread)
+        start = time.monotonic()
+        while time.monotonic() < start + 0.8 and os.sched_getscheduler(0) != os.SCHED_OTHER:
+            pass
+        result["spun"] = time.monotonic() - start
+        result["policy"] = realtime.POLICY_NAMES[os.sched_getscheduler(0)]
+
+    thread = threading.Thread(target=spin)
+    thread.start()
+    thread.join()  # the main thread blocks: it cannot run a Python SIGXCPU handler
+    print(json.dumps({**result, "demotions": realtime.demotions, "messages": messages}))
+    """
+)
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_FIFO needs root here")
+def test_an_overrun_off_the_main_thread_is_demoted_not_killed_at_the_hard_limit():
+    """One core, SCHED_FIFO, a worker thread that never blocks while the main thread waits: the
+    demoter thread drops the process to SCHED_OTHER at the soft limit; it is not SIGKILLed."""
+    result = subprocess.run(
+        [sys.executable, "-c", STARVED_MAIN], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
+    report = json.loads(result.stdout)
+    assert report["policy"] == "other" and report["demotions"] == 1
+    assert 0.05 <= report["spun"] < 0.4  # at the soft limit (+ one GIL switch), not the hard one
+    (message,) = report["messages"]
+    assert "RLIMIT_RTTIME soft limit" in message and "SCHED_OTHER" in message
+
+
 def test_manual_gc_freezes_start_up_and_collects_only_when_asked():
     class Cycle:
         def __init__(self) -> None:

@@ -158,6 +158,8 @@ class RunMonitor:
         self.newest: Any = None  # newest PlantState of the run
         self.plant_values: dict[str, str] = {}
         self.link_values: dict[str, str] = {}
+        #: Real-time demotions (RLIMIT_RTTIME soft limit) by diagnostic name, of every node.
+        self.realtime_demotions: dict[str, int] = {}
         self.link_level = 0
         self.link_message = ""
         self.last_plant_arrival = 0.0
@@ -225,6 +227,8 @@ class RunMonitor:
     def _on_diagnostics(self, array: Any) -> None:
         for status in array.status:
             values = {kv.key: kv.value for kv in status.values}
+            if _int(values, "rt_demotions"):
+                self.realtime_demotions[status.name] = _int(values, "rt_demotions")
             if status.name == PLANT_DIAGNOSTIC:
                 self.plant_values = values
                 self._apply_limits()
@@ -302,6 +306,10 @@ class RunMonitor:
             first = _optional_int(values, first_key)
             if count and (first is None or first <= last):
                 events.append(RunEvent(cause, first, count, detail="from the plant's diagnostics"))
+        for name, count in sorted(self.realtime_demotions.items()):
+            events.append(
+                RunEvent("realtime_demoted", None, count, detail=f"{name} (from its diagnostics)")
+            )
         link = self.link_values
         if link:
             bits = _int(link, "device_fault_bits")

@@ -80,6 +80,11 @@ POLICY: dict[str, Rule] = {
     "input_fault": Rule(INVALIDATES, "controller input faults (0 V sent)"),
     "device_fault": Rule(INVALIDATES, "device faults"),
     "link_lost": Rule(INVALIDATES, "device link lost"),
+    "realtime_demoted": Rule(
+        INVALIDATES,
+        "a node overran its real-time CPU budget (RLIMIT_RTTIME soft limit) and was moved to "
+        "SCHED_OTHER (the driver commanded 0 V)",
+    ),
     "node_died": Rule(INVALIDATES, "a bench node died or stopped answering"),
     "network_link_lost": Rule(
         INVALIDATES, "the network link to a node's host was lost (launch --host)"

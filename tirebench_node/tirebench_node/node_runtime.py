@@ -132,6 +132,7 @@ def realtime_values() -> dict[str, str]:
     values = applied.values()
     values["rt_gc_collections"] = str(_gc.collections)
     values["rt_demoted"] = str(realtime.demoted).lower()
+    values["rt_demotions"] = str(realtime.demotions)
     return values
 
 
@@ -164,6 +165,9 @@ def apply_realtime(program: str, node: Node) -> realtime.Applied:
     """Apply the node's real-time options (refusals are printed, never fatal)."""
     global _realtime_applied, _gc
     options = realtime_options(node)
+    # Before apply: an overrun right after it is logged too.  The demoter thread calls it; the
+    # process is SCHED_OTHER by then (rclpy's logger is thread-safe).
+    realtime.on_demoted(node.get_logger().error)
     _realtime_applied = realtime.apply(options)
     _gc = realtime.GarbageCollection(options.gc_mode)
     for problem in _realtime_applied.problems:

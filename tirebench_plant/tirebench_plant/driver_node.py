@@ -73,6 +73,7 @@ from tirebench_node.node_parameters import (
     hold_at_rating,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_plant import realtime
 from tirebench_plant.hardware.calibration import LinearCalibration
 from tirebench_plant.hardware.device_simulator import default_link_path
 from tirebench_plant.hardware.driver_core import DriverCore, DriverSettings, PlantSample
@@ -224,6 +225,9 @@ class DriverNode(Node):
             SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop
         )
         self.create_timer(1.0, self._publish_diagnostics)
+        # A real-time overrun (RLIMIT_RTTIME soft limit, realtime.py): the driver could not keep
+        # up, so the motor gets 0 V at once (0 V until a fresh command) and the diagnostics say so.
+        realtime.on_demoted(self._on_realtime_demoted)
         self.get_logger().info(
             f"driver ready: device {device}, parameter set {self.params.name!r}, estimator "
             f"{settings.velocity_estimator}"
@@ -234,6 +238,10 @@ class DriverNode(Node):
             )
         )
         self.supervisor.start()
+
+    def _on_realtime_demoted(self, _message: str) -> None:
+        self.core.stop_motor()
+        self._publish_diagnostics()
 
     def shutdown(self) -> None:
         """Stop the link thread; the device gets 0 V at once rather than after its watchdog."""

@@ -30,6 +30,22 @@ period; a process that applied fifo/rr also gets an RLIMIT_RTTIME
 ``other`` (:func:`apply`), and the kernel's own RT throttling
 (/proc/sys/kernel/sched_rt_runtime_us) stays in force.
 
+Fail safe at the soft limit, not killed at the hard one.  The kernel sends
+SIGXCPU to the thread that overran, whose C-level signal handler only sets a
+flag: a Python handler runs in the *main* thread, and when the overrunning
+thread is another one (the driver's link thread) on the same core at the
+same priority, SCHED_FIFO never lets the main thread run — the hard limit
+(``RTTIME_HARD``) then SIGKILLs the process, which sends no 0 V (seen with
+the whole stack pinned to one core).  So :func:`apply` also starts a
+*demoter* thread one priority above the process's, blocked on the signal
+module's wakeup fd (which the C handler writes in whatever thread took the
+signal); it preempts the overrunning thread, takes the GIL at that thread's
+next switch interval (5 ms), moves every thread to ``other``, counts it
+(:data:`demotions`) and calls the :func:`on_demoted` callbacks (the nodes
+log it and put it on /diagnostics; the driver commands 0 V).  Only a thread
+spinning in C with the GIL held for the remaining
+``RTTIME_HARD − RTTIME_SOFT`` is still killed.
+
 Every option is applied or refused with a message; :class:`Applied` says what
 is in force (the nodes publish it on /diagnostics).
 """
@@ -43,6 +59,7 @@ import gc
 import os
 import resource
 import signal
+import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -61,7 +78,7 @@ MAX_BUSY_WAIT = 200e-6  # s: the most a period may spin (the issue's bound)
 DEFAULT_BUSY_WAIT = 100e-6  # s: measured enough here to absorb the wake-up latency's p50
 GC_INTERVAL = 0.05  # s between young-generation collections in ``manual`` mode
 RTTIME_SOFT = 0.5  # s of real-time CPU without blocking → SIGXCPU → back to ``other``
-RTTIME_HARD = 1.0  # s → the kernel kills the process (its peers see it die, 0 V)
+RTTIME_HARD = 1.0  # s → the kernel kills the process (only if the demoter could not run)
 MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
 
 NODE_ROLES = ("plant", "trajectory", "controller", "recorder", "live_view", "launcher")
@@ -222,18 +239,85 @@ def _reason(error: OSError) -> str:
     return f"{name}: {hint}"
 
 
-def _demote(_signum: int, _frame: object) -> None:
-    """SIGXCPU (RLIMIT_RTTIME soft limit): a loop ran without blocking; back to ``other``."""
-    global demoted
-    demoted = True
-    for tid in _threads():
+def _demote(_signum: int = signal.SIGXCPU, _frame: object = None) -> None:
+    """SIGXCPU (RLIMIT_RTTIME soft limit): a loop ran without blocking; back to ``other``.
+
+    Run by the demoter thread (module docstring) or, whichever comes first, by the Python
+    handler in the main thread; the second finds nothing left to do.
+    """
+    global demoted, demotions
+    with _demote_lock:
+        if os.sched_getscheduler(0) == os.SCHED_OTHER and demoted:
+            return  # already done by the other path
+        for tid in _threads():
+            try:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass  # ended, or not ours to change: the hard limit still bounds it
+        demoted = True
+        demotions += 1
+        callbacks = list(_demoted_callbacks)
+    message = (
+        f"real time: {RTTIME_SOFT:g} s of real-time CPU without blocking (RLIMIT_RTTIME soft "
+        "limit): every thread moved to SCHED_OTHER (the process stays alive; kill at "
+        f"{RTTIME_HARD:g} s avoided)"
+    )
+    for callback in callbacks:
         try:
-            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
-        except OSError:
-            pass  # ended, or not ours to change: the hard limit still bounds it
+            callback(message)
+        except Exception:  # a callback's failure must not stop the others (nor the demoter)
+            pass
 
 
 demoted = False  # set when :func:`_demote` ran (the process overran its real-time budget)
+demotions = 0  # how many times it ran (a process may be promoted again by hand)
+_demote_lock = threading.Lock()
+_demoted_callbacks: list[Callable[[str], None]] = []
+_demoter: threading.Thread | None = None
+
+
+def on_demoted(callback: Callable[[str], None]) -> None:
+    """Call ``callback(message)`` (from the demoter thread) whenever the process is demoted."""
+    _demoted_callbacks.append(callback)
+
+
+def _run_demoter(read_fd: int, priority: int, policy: int) -> None:
+    """The demoter thread: one priority above the process, woken by the signal wakeup fd."""
+    try:
+        os.sched_setscheduler(0, policy, os.sched_param(min(priority + 1, 99)))
+    except OSError:
+        pass  # at the same priority it still runs whenever the overrunning thread is elsewhere
+    while True:
+        try:
+            data = os.read(read_fd, 64)
+        except InterruptedError:
+            continue
+        except OSError:
+            return
+        if not data:
+            return
+        if signal.SIGXCPU in data:  # one byte per signal: its number
+            _demote()
+
+
+def _start_demoter(priority: int, policy: int) -> str:
+    """Route signals to the wakeup fd and start the demoter; '' or why it could not be."""
+    global _demoter
+    if _demoter is not None:
+        return ""
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)  # the C handler must never block
+    try:
+        signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+    except ValueError as error:  # not the main thread
+        os.close(read_fd)
+        os.close(write_fd)
+        return f"no SIGXCPU demoter ({error}): an overrun off the main thread may be killed"
+    _demoter = threading.Thread(
+        target=_run_demoter, args=(read_fd, priority, policy), name="rt-demoter", daemon=True
+    )
+    _demoter.start()
+    return ""
 
 
 def apply(options: RealtimeOptions, calls: OsCalls | None = None) -> Applied:
@@ -262,6 +346,10 @@ def apply(options: RealtimeOptions, calls: OsCalls | None = None) -> Applied:
                     calls.setrlimit(resource.RLIMIT_RTTIME, rttime)
                 except (OSError, ValueError) as error:
                     applied.problems.append(f"RLIMIT_RTTIME not set ({error}): unbounded")
+                else:
+                    problem = _start_demoter(options.priority, POLICIES[options.policy])
+                    if problem:
+                        applied.problems.append(problem)
         except OSError as error:
             applied.problems.append(
                 f"policy {options.policy} priority {options.priority} refused ({_reason(error)});"
