@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -69,6 +70,114 @@ def per_call_us(function: Callable[[], object], samples: int) -> dict[str, float
         times.append((time.perf_counter() - began) * 1e6)
     times.sort()
     return {"p50_us": statistics.median(times), "p99_us": times[int(0.99 * (len(times) - 1))]}
+
+
+def alternating_us(functions: dict[str, Callable[[], object]], samples: int) -> dict:
+    """Median µs of each function, measured in alternating rounds (the same machine load)."""
+    times: dict[str, list[float]] = {name: [] for name in functions}
+    failures = dict.fromkeys(functions, 0)
+    rounds = 10
+    for _ in range(rounds):
+        for name, function in functions.items():
+            for _ in range(max(samples // rounds, 1)):
+                began = time.perf_counter()
+                try:
+                    function()
+                except Exception as error:  # a refused publication: counted, not timed
+                    failures[name] += 1
+                    last_error = f"{type(error).__name__}: {error}"
+                    continue
+                times[name].append((time.perf_counter() - began) * 1e6)
+                # Paced (outside the timed call) at about a 1 kHz loop's rate: back to back, the
+                # peer falls behind and the reliable writer refuses to publish (history full).
+                time.sleep(300e-6)
+    result: dict = {
+        name: statistics.median(values) if values else math.nan for name, values in times.items()
+    }
+    if any(failures.values()):
+        result["failed_calls"] = failures
+        result["last_error"] = last_error
+    return result
+
+
+def message_allocation(samples: int, publishers: dict) -> dict:
+    """Issue 18's pre-allocated messages: build (+ publish) a new message per step against
+    refilling the publisher's one, as the plant, the driver and the controller now do."""
+    from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState
+    from tirebench_plant.bench_sample import BenchSample
+    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_plant.plant_report import plant_state_message
+    from tirebench_plant.safety import SafetyCounters, SafetyStatus
+
+    params = load_parameter_set("bench")
+    sample = BenchSample(
+        step=1,
+        time=0.001,
+        tire_speed=68.7,
+        roller_speed=22.2,
+        current=0.75,
+        applied_voltage=1.0,
+        status=SafetyStatus(),
+        emergency_stop_latched=False,
+        over_current_tripped=False,
+        over_speed_tripped=False,
+        counters=SafetyCounters(),
+        friction_coefficient=-0.1,
+        friction_source=0,
+        normal_load=42.92,
+    )
+    state_values = dict(
+        step=1,
+        run_id=2,
+        roller_speed_error=0.1,
+        slip_velocity_error=0.01,
+        virtual_current=0.7,
+        current_error=0.01,
+        lyapunov=0.001,
+        estimated_friction_coefficient=-0.1,
+        unsaturated_voltage=1.0,
+        voltage=1.0,
+        saturated=False,
+        input_fault=False,
+        friction_state_estimate=0.0,
+        friction_innovation=0.0,
+    )
+    reused_state, reused_command, reused_report = PlantState(), MotorCommand(), ControllerState()
+
+    def controller_new() -> None:
+        publishers["motor_command"].publish(
+            MotorCommand(step=1, run_id=2, voltage=1.0, sample_token=3)
+        )
+        publishers["controller_state"].publish(ControllerState(**state_values))
+
+    def controller_reused() -> None:
+        command = reused_command
+        command.step, command.run_id, command.voltage, command.sample_token = 1, 2, 1.0, 3
+        publishers["motor_command"].publish(command)
+        for name, value in state_values.items():
+            setattr(reused_report, name, value)
+        publishers["controller_state"].publish(reused_report)
+
+    plant = publishers["plant_state"]
+    return {
+        "plant_state_build": alternating_us(
+            {
+                "new": lambda: plant_state_message(sample, params),
+                "reused": lambda: plant_state_message(sample, params, reused_state),
+            },
+            samples,
+        ),
+        "plant_state_build_and_publish": alternating_us(
+            {
+                "new": lambda: plant.publish(plant_state_message(sample, params)),
+                "reused": lambda: plant.publish(plant_state_message(sample, params, reused_state)),
+            },
+            samples,
+        ),
+        "controller_command_and_state_publish": alternating_us(
+            {"new": controller_new, "reused": controller_reused}, samples
+        ),
+    }
 
 
 def profile(samples: int, env: dict[str, str]) -> dict:
@@ -143,6 +252,11 @@ def profile(samples: int, env: dict[str, str]) -> dict:
                 "wait_and_take_p50_us": both["p50_us"] - alone["p50_us"],
             }
         waiter.destroy()
+        # Last, without this process's own readers: never taken here, they would fill up and
+        # the reliable writer refuse to publish (only the peer reads from now on).
+        for subscription in own.values():
+            node.destroy_subscription(subscription)
+        result["message_allocation_p50_us"] = message_allocation(samples, publishers)
         rclpy.try_shutdown()
     finally:
         peer.kill()
@@ -214,6 +328,7 @@ def main() -> int:
                 "sum_critical_us": total,
                 "implied_steps_per_second": 1e6 / total,
                 "off_path_us": off_path,
+                "message_allocation_p50_us": parts["message_allocation_p50_us"],
                 "ping_pong_by_hand_round_trips_per_second": round_trips,
                 "ping_pong_round_trip_us": ping_pong_us,
                 "ping_pong_wake_ups_and_takes_us": wake_remainder,

@@ -318,6 +318,10 @@ class ControllerNode(Node):
         self.state_publisher = self.create_publisher(
             ControllerState, topics.CONTROLLER_STATE, topics.BENCH_QOS
         )
+        # One message per publisher, refilled each answer (rclpy serialises at publish; the loop
+        # and the executor share this thread).
+        self._command_message = MotorCommand()
+        self._state_message = ControllerState()
         self.diagnostics = DiagnosticsPublisher(self)
         hand_taken = ManualTakeGroup()
         self.state_subscription = self.create_subscription(
@@ -524,30 +528,29 @@ class ControllerNode(Node):
         if guarded.fault is not None:
             self.last_fault = guarded.fault
             self.get_logger().warn(f"0 V: {guarded.fault}", throttle_duration_sec=1.0)
-        command = MotorCommand(
-            step=state.step,
-            run_id=state.run_id,
-            voltage=out.voltage,
-            sample_token=state.sample_token,
-        )
+        # The publishers' pre-allocated messages, refilled (rclpy serialises at publish).
+        command = self._command_message
+        command.step = state.step
+        command.run_id = state.run_id
+        command.voltage = out.voltage
+        command.sample_token = state.sample_token
         command.header.stamp = state.header.stamp
         self.command_publisher.publish(command)
-        report = ControllerState(
-            step=state.step,
-            run_id=state.run_id,
-            roller_speed_error=out.roller_speed_error,
-            slip_velocity_error=out.slip_velocity_error,
-            virtual_current=out.current_reference,
-            current_error=out.current_error,
-            lyapunov=out.lyapunov,
-            estimated_friction_coefficient=out.estimated_friction,
-            unsaturated_voltage=out.voltage_unsaturated,
-            voltage=out.voltage,
-            saturated=out.saturated,
-            input_fault=guarded.input_fault,
-            friction_state_estimate=out.friction_state_estimate,
-            friction_innovation=out.friction_innovation,
-        )
+        report = self._state_message
+        report.step = state.step
+        report.run_id = state.run_id
+        report.roller_speed_error = out.roller_speed_error
+        report.slip_velocity_error = out.slip_velocity_error
+        report.virtual_current = out.current_reference
+        report.current_error = out.current_error
+        report.lyapunov = out.lyapunov
+        report.estimated_friction_coefficient = out.estimated_friction
+        report.unsaturated_voltage = out.voltage_unsaturated
+        report.voltage = out.voltage
+        report.saturated = out.saturated
+        report.input_fault = guarded.input_fault
+        report.friction_state_estimate = out.friction_state_estimate
+        report.friction_innovation = out.friction_innovation
         report.header.stamp = state.header.stamp
         self.state_publisher.publish(report)
         self.answered += 1

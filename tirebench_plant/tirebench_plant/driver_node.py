@@ -198,6 +198,10 @@ class DriverNode(Node):
             PlantState, topics.PLANT_STATE, topics.BENCH_QOS
         )
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
+        # One message per publisher, refilled each sample (rclpy serialises at publish; only the
+        # link thread publishes them).
+        self._state_message = PlantState()
+        self._clock_message = Clock()
         self.diagnostics = DiagnosticsPublisher(self)
 
         self.first_fault_step: int | None = None
@@ -254,7 +258,7 @@ class DriverNode(Node):
 
     # -- link thread -----------------------------------------------------------------
     def _publish_sample(self, sample: PlantSample) -> None:
-        message = plant_state_message(sample, self.params)
+        message = plant_state_message(sample, self.params, self._state_message)
         # Run identity: the run of the last reset; commands of another run are dropped in
         # _on_command (the driver checks the run only, not the per-sample token).
         message.run_id = self.run_id
@@ -263,7 +267,9 @@ class DriverNode(Node):
         self.state_publisher.publish(message)
         # After the state, as the plant does: the controller's answer is on the critical path.
         if self.publish_clock:
-            self.clock_publisher.publish(Clock(clock=message.header.stamp))
+            clock = self._clock_message.clock
+            clock.sec, clock.nanosec = message.header.stamp.sec, message.header.stamp.nanosec
+            self.clock_publisher.publish(self._clock_message)
 
     def _on_event(self, kind: str, message: str) -> None:
         logger = self.get_logger()

@@ -271,6 +271,10 @@ class PlantNode(Node):
             PlantState, topics.PLANT_STATE, topics.BENCH_QOS
         )
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
+        # One message per publisher, refilled each step (rclpy serialises at publish; the loop
+        # and the executor share this thread).
+        self._state_message = PlantState()
+        self._clock_message = Clock()
         self.diagnostics = DiagnosticsPublisher(self)
         self.command_subscription = self.create_subscription(
             MotorCommand,
@@ -549,7 +553,7 @@ class PlantNode(Node):
             if state.friction_state.size
             else 0.0,
         )
-        message = plant_state_message(sample, self.params)
+        message = plant_state_message(sample, self.params, self._state_message)
         admission = self.admission
         message.run_id = self.run_id
         message.sample_token = admission.published(self.step)
@@ -559,7 +563,9 @@ class PlantNode(Node):
         self.published_at = (self.step, time.monotonic())
         self.state_publisher.publish(message)
         # After the state: the controller's answer is on the critical path, the clock is not.
-        self.clock_publisher.publish(Clock(clock=message.header.stamp))
+        clock = self._clock_message.clock
+        clock.sec, clock.nanosec = message.header.stamp.sec, message.header.stamp.nanosec
+        self.clock_publisher.publish(self._clock_message)
 
     def advance(self, now: float) -> None:
         """Apply the supervisor's decision for the next period and integrate it."""

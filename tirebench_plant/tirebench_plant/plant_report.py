@@ -40,18 +40,32 @@ def _not_a_field(name: str) -> ValueError:
     )
 
 
-def plant_state_message(sample: BenchSample, params: BenchParameters) -> PlantState:
+def plant_state_message(
+    sample: BenchSample, params: BenchParameters, into: PlantState | None = None
+) -> PlantState:
     """The ``PlantState`` of ``sample``: its fields by name, v, s and λ (MODEL.md §1) derived
     with the bench's radii, the header stamped with t_k.  The run identity and
-    command-admission fields are left to the node."""
+    command-admission fields are left to the node.
+
+    ``into``: a message to fill instead of a new one (a publisher's pre-allocated message:
+    rclpy serialises at ``publish``, so one object per publisher is reused every step).  Every
+    field the sample carries and the stamp are overwritten.
+    """
     fields = sample.message_fields(params.tire_radius, params.roller_radius)
     try:
         converted = {name: _FIELD_TYPES[name](value) for name, value in fields.items()}
     except KeyError as missing:
         raise _not_a_field(str(missing.args[0])) from None
-    message = PlantState(**converted)
-    message.header.stamp = stamp_from_seconds(sample.time)
-    return message
+    if into is None:
+        message = PlantState(**converted)
+        message.header.stamp = stamp_from_seconds(sample.time)
+        return message
+    for name, value in converted.items():
+        setattr(into, name, value)
+    stamp = into.header.stamp
+    nanoseconds = round(sample.time * 1e9)
+    stamp.sec, stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
+    return into
 
 
 def limit_values(limits: SafetyLimits) -> dict[str, str]:

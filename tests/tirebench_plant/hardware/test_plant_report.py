@@ -71,6 +71,30 @@ def test_plant_state_derives_speed_slip_and_ratio_and_carries_the_flags() -> Non
     assert stamp_from_seconds(2.0000000004).nanosec == 0
 
 
+def test_a_reused_message_is_refilled_exactly_as_a_new_one() -> None:
+    """The plant and the driver publish one pre-allocated PlantState per publisher (issue 18)."""
+    params = load_parameter_set("bench")
+    first = bench_sample(
+        step=3,
+        time=0.25,
+        tire_speed=80.0,
+        roller_speed=25.0,
+        over_speed_tripped=True,
+        speed_estimate_reinitialising=True,
+        status=SafetyStatus(command_timeout=True),
+        counters=SafetyCounters(timed_out_steps=9),
+    )
+    second = bench_sample(step=4, time=1.2345, tire_speed=70.0, roller_speed=22.0, current=0.8)
+    reused = PlantState()
+    assert plant_state_message(first, params, reused) is reused
+    assert reused == plant_state_message(first, params)
+    plant_state_message(second, params, reused)
+    fresh = plant_state_message(second, params)
+    assert reused == fresh and not reused.over_speed_tripped and not reused.command_timeout
+    assert not reused.speed_estimate_reinitialising and reused.timed_out_steps == 0
+    assert (reused.header.stamp.sec, reused.header.stamp.nanosec) == (1, 234_500_000)
+
+
 @pytest.mark.parametrize(
     "state, level, text",
     [
