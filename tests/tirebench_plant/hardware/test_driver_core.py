@@ -483,3 +483,18 @@ def test_a_device_streaming_ten_times_faster_than_declared_is_flagged_and_counte
     assert hil.core.counters.sample_rate_faults == 1
     # The first window that ends after the change: 0.2 s as declared, 0.3 s at 10x: 6.4x.
     assert [kind for kind, _ in events] == ["implausible"] and "6.4 x faster" in events[0][1]
+
+
+def test_stop_motor_sends_0_v_at_once_until_a_fresh_command(bench) -> None:
+    """What the driver does on a real-time demotion (realtime.on_demoted) and on exit."""
+    hil = started(bench, device=DeviceConfig())
+    run(hil, 3.0, 20)
+    assert hil.firmware.held is not None and hil.firmware.held.value == pytest.approx(3.0)
+    hil.core.stop_motor()
+    hil.pump()
+    assert hil.firmware.held.value == 0.0  # the device holds 0 V from now on
+    hil.advance()
+    hil.advance()
+    assert hil.firmware.records[-1].applied_voltage == 0.0
+    run(hil, 3.0, 3)  # a fresh command answers a sample published after the stop
+    assert hil.firmware.held.value == pytest.approx(3.0)
