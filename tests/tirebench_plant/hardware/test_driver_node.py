@@ -287,7 +287,9 @@ def test_corrupted_input_is_rejected_counted_and_never_applied(
             "tirebench: device link", lambda s: int(values(s)["rejected_version"]) > 0, 5.0
         )
         truth = device_truth(simulator)
-        device_rejected = simulator.call(lambda fw: dict(fw.decoder.counters.rejected))
+    # After the device's thread stopped: it damages a frame (counted) just before feeding it to
+    # the firmware, so a snapshot while it runs can fall between the two.
+    device_rejected = dict(simulator.firmware.decoder.counters.rejected)
     assert driver.is_running()
     assert "Traceback" not in driver.log_text()
     counts = values(link_status)
