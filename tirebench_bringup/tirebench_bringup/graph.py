@@ -153,24 +153,27 @@ class GraphObserver:
         name: str,
         request: Any,
         timeout: float = 10.0,
-        resend_interval: float = 2.0,
+        resend_after: float | None = 3.0,
     ) -> Any:
         """Call service ``name`` and return its response.
 
         The client is kept for the observer's lifetime, so discovery between
-        it and the server happens once.  A response can still be lost on the
-        first call: Fast DDS reports the client ready when the client has
-        matched the server, but the server may not have matched the client's
-        response reader yet, and then drops the response ("failed to send
-        response (timeout)").  So a request without an answer is sent again
-        every ``resend_interval`` seconds; every service of this project sets
-        a state (reset to a given state, set a parameter), so a repeated
-        request is harmless.  The answer returned is the one to the newest
-        request, so none is still pending when this returns (an older answer
-        is used only if the newest gets none within ``resend_interval``).
+        it and the server happens once.  A response can still be lost on a
+        client's first call: Fast DDS reports the client ready when the client
+        has matched the server, but the server may not yet have matched the
+        client's response reader, and then drops the response ("failed to
+        send response (timeout)").  So a request still unanswered after
+        ``resend_after`` seconds is sent once more (``None``: never).
+
+        The server may then act twice (the project's ResetBench and
+        StartManeuver are not idempotent: a second reset, a restarted
+        reference stream), but both happen before this returns: the answer
+        returned is the one to the newest request, which the server handles
+        after the first.  Only at the deadline, with the newest unanswered,
+        is an older answer returned.
 
         Raises TimeoutError, naming the service, if it is not available within
-        ``timeout`` seconds or does not answer within another ``timeout``.
+        ``timeout`` seconds or no request is answered within another ``timeout``.
         """
         key = (service_type, name)
         client = self._clients.get(key)
@@ -181,15 +184,12 @@ class GraphObserver:
             raise TimeoutError(f"service {name} not available within {timeout} s")
         deadline = time.monotonic() + timeout
         futures = [client.call_async(request)]
-        while True:
-            newest = futures[-1]
-            resend_at = min(deadline, time.monotonic() + resend_interval)
-            self.wait_for(newest.done, max(0.0, resend_at - time.monotonic()))
-            if newest.done():
-                return newest.result()
-            answered = [future for future in futures if future.done()]
-            if answered:
-                return answered[-1].result()
-            if time.monotonic() >= deadline:
-                raise TimeoutError(f"service {name} did not answer within {timeout} s")
-            futures.append(client.call_async(request))
+        if resend_after is not None and resend_after < timeout:
+            if not self.wait_for(futures[0].done, resend_after):
+                futures.append(client.call_async(request))
+        newest = futures[-1]
+        self.wait_for(newest.done, max(0.0, deadline - time.monotonic()))
+        answered = [future for future in futures if future.done()]
+        if not answered:
+            raise TimeoutError(f"service {name} did not answer within {timeout} s")
+        return answered[-1].result()

@@ -57,6 +57,8 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
 
 from __future__ import annotations
 
+import math
+
 import sys
 
 from rclpy.node import Node
@@ -385,7 +387,11 @@ class DriverNode(Node):
                 "estimator_restarts": driver.estimator_restarts,
                 "reinitialising_samples": driver.reinitialising_samples,
                 "sample_rate_faults": driver.sample_rate_faults,
-                "sample_rate_ratio": f"{core.sample_rate_ratio:.3g}",
+                "sample_rate_ratio": (
+                    f"{core.sample_rate_ratio:.3g}"
+                    if math.isfinite(core.sample_rate_ratio)
+                    else "n/a (no 0.5 s window measured yet, or a host-paced device)"
+                ),
                 "commands_forwarded": driver.commands_forwarded,
                 "stale_commands": driver.stale_commands,
                 "unexpected_commands": driver.unexpected_commands,
