@@ -58,7 +58,6 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
 from __future__ import annotations
 
 import math
-
 import sys
 
 from rclpy.node import Node
