@@ -5,9 +5,19 @@ exchange the custom messages over DDS; this test process subscribes to every
 tirebench topic and compares each sample with
 :func:`tirebench_control.closed_loop.run_closed_loop` on the same bench,
 maneuver, controller and start, computed here.
+
+The ramp is launched twice: the first launch runs to its end and every sample is compared with
+the offline loop; the second, the same launch, is interrupted (SIGINT, as Ctrl-C) once its plant
+has passed step ``CUT_STEPS`` + ``CUT_MARGIN``, and its first ``CUT_STEPS`` samples must equal the
+first launch's exactly.  (Running the second launch to the end cost the suite a full ramp.  A
+shorter maneuver would not do for the second launch: the trajectory library's references of a
+shorter maneuver differ from the ramp's in the last bits.)
 """
 
 from __future__ import annotations
+
+import os
+import signal
 
 import numpy as np
 import pytest
@@ -17,6 +27,9 @@ pytestmark = pytest.mark.ros
 
 MANEUVER = "ramp"
 PERIOD = 1e-3
+CUT_STEPS = 2_500  # [steps] compared between the two launches: steady start, blend, ramp
+CUT_MARGIN = 200  # [steps] past CUT_STEPS before the interrupt: every earlier sample was sent
+EXIT_INTERRUPTED = 130  # `tirebench launch` on SIGINT (launcher docstring)
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +53,8 @@ def offline():
 
 @pytest.fixture(scope="module")
 def lockstep_runs(tmp_path_factory, ros_env):
-    """Two lockstep runs of the same maneuver (module scope: they take a while)."""
+    """The ramp in lockstep to its end, then the same launch interrupted at step CUT_STEPS +
+    CUT_MARGIN (module scope: they take a while)."""
     from conftest import NodeLauncher
 
     from tirebench_bringup.graph import GraphObserver
@@ -49,6 +63,14 @@ def lockstep_runs(tmp_path_factory, ros_env):
     with GraphObserver("lockstep_test_observer") as graph:
         for index in (1, 2):
             launcher = NodeLauncher(ros_env, tmp_path_factory.mktemp(f"logs{index}"))
+            interrupted: list[int] = []
+
+            def interrupt_past_the_cut(run, launcher=launcher, interrupted=interrupted):
+                if not interrupted and max(run.plant_states, default=-1) >= CUT_STEPS + CUT_MARGIN:
+                    (launch,) = launcher.processes
+                    os.kill(launch.process.pid, signal.SIGINT)
+                    interrupted.append(max(run.plant_states))
+
             try:
                 runs.append(
                     launch_and_collect(
@@ -64,10 +86,13 @@ def lockstep_runs(tmp_path_factory, ros_env):
                         "--mode",
                         "lockstep",
                         name=f"launch{index}",
+                        during=interrupt_past_the_cut if index == 2 else None,
                     )
                 )
             finally:
                 launcher.stop_all()
+            if index == 2:
+                assert interrupted, "the second launch ended before its cut"
     return runs
 
 
@@ -77,13 +102,20 @@ def series(messages: dict, steps: int, field: str) -> np.ndarray:
 
 def test_launch_finishes_without_timeouts(lockstep_runs, offline):
     steps = offline.series["time"].size
-    for run in lockstep_runs:
-        assert run.exit_code == 0, run.output[-2000:]
-        assert set(range(steps)) <= set(run.plant_states)
-        assert set(range(steps)) <= set(run.controller_states)
-        last = run.plant_states[steps - 1]
-        assert last.timed_out_steps == 0 and last.rejected_commands == 0
-        assert run.references[steps - 1].done and not run.references[steps - 2].done
+    full, cut = lockstep_runs
+    assert full.exit_code == 0, full.output[-2000:]
+    assert set(range(steps)) <= set(full.plant_states)
+    assert set(range(steps)) <= set(full.controller_states)
+    last = full.plant_states[steps - 1]
+    assert last.timed_out_steps == 0 and last.rejected_commands == 0
+    assert full.references[steps - 1].done and not full.references[steps - 2].done
+    # The interrupted launch: stopped by its SIGINT, without a timeout up to the cut.
+    assert cut.exit_code == EXIT_INTERRUPTED, cut.output[-2000:]
+    assert set(range(CUT_STEPS + 1)) <= set(cut.plant_states)
+    assert set(range(CUT_STEPS)) <= set(cut.controller_states)
+    last = cut.plant_states[CUT_STEPS]
+    assert last.timed_out_steps == 0 and last.rejected_commands == 0
+    assert not any(cut.references[k].done for k in range(CUT_STEPS))
 
 
 @pytest.mark.parametrize(
@@ -153,7 +185,8 @@ def _same_message(a, b) -> bool:
 
 def test_two_runs_are_identical(lockstep_runs, offline):
     first, second = lockstep_runs
-    steps = offline.series["time"].size
+    steps = CUT_STEPS  # the second launch was interrupted past this step (module docstring)
+    assert steps < offline.series["time"].size
     # Equal but for the identity: each launch is its own run, each sample has its own token.
     assert first.plant_states[0].run_id != second.plant_states[0].run_id
     assert all(m.run_id == first.plant_states[0].run_id for m in first.controller_states.values())
