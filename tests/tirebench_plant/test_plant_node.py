@@ -51,21 +51,45 @@ class FakeController:
         return self.graph.call_service(service_type, NS + name, request)
 
 
+@pytest.fixture(scope="class")
+def plant_node(ros_env, tmp_path_factory):
+    """One plant node for the tests of its rules (class scope: a node start is seconds).
+
+    Each test begins with its own reset (which clears trips, counters, the held command and the
+    run identity) and gets its own controller (fresh subscription, fresh list of states); the
+    e-stop, which a reset keeps, is released before each test (:func:`plant`).
+    """
+    from conftest import NodeLauncher
+
+    launcher = NodeLauncher(ros_env, tmp_path_factory.mktemp("plant_logs"))
+    try:
+        # The tests answer each step by hand, with service calls in between; on a loaded
+        # machine one exchange can take a good part of a second, so the fail-safe timeout
+        # is long enough not to fire unless a test means it to.
+        yield launcher.run_node(
+            "tirebench_plant", "plant_node", "-p", f"command_timeout:={COMMAND_TIMEOUT!r}"
+        )
+    finally:
+        launcher.stop_all()
+
+
 @pytest.fixture
-def plant(node_launcher, graph):
+def plant(plant_node, graph):
+    from tirebench_msgs.srv import SetEmergencyStop
     from tirebench_node import topics
 
-    # The tests answer each step by hand, with service calls in between; on a loaded
-    # machine one exchange can take a good part of a second, so the fail-safe timeout
-    # is long enough not to fire unless a test means it to.
-    node_launcher.run_node(
-        "tirebench_plant", "plant_node", "-p", f"command_timeout:={COMMAND_TIMEOUT!r}"
-    )
+    assert plant_node.is_running(), plant_node.log_text()
     assert graph.wait_for_endpoints(NS + topics.PLANT_STATE, publishers=1, timeout=30)
     controller = FakeController(graph)
     assert graph.wait_for_endpoints(NS + topics.MOTOR_COMMAND, subscribers=1, timeout=10)
     graph.spin(0.5)  # let the plant's publisher match this process's subscription
-    return controller
+    # The node outlives each test: no test inherits an e-stop another left engaged.
+    released = controller.call(
+        SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=False)
+    )
+    assert released.success and not released.latched
+    yield controller
+    assert plant_node.is_running(), plant_node.log_text()
 
 
 def reset(plant, current=0.0, tire_speed=0.0, roller_speed=0.0, step=0):
@@ -88,116 +112,119 @@ def reset(plant, current=0.0, tire_speed=0.0, roller_speed=0.0, step=0):
     return plant.wait_for_state(step)
 
 
-def test_command_rules_over_dds(plant):
-    from tirebench_msgs.srv import SetEmergencyStop
-    from tirebench_node import topics
+class TestRulesOnOnePlant:
+    """The safety rules, each test on the one plant node of :func:`plant_node` (class scope:
+    the tests below this class start plants of their own, with other parameters)."""
 
-    reset(plant)
-    state = plant.answer(0, 6.0)
-    assert state.applied_voltage == 6.0 and not state.command_timeout
-    state = plant.answer(1, math.nan)  # refused, counted, 0 V (not the last 6 V)
-    assert state.command_rejected and state.applied_voltage == 0.0
-    assert state.rejected_commands == 1
-    state = plant.answer(2, 30.0)  # beyond V_s = 24 V: clipped and counted
-    assert state.voltage_clipped and state.applied_voltage == 24.0 and state.clipped_commands == 1
-    state = plant.answer(3, -100.0)
-    assert state.applied_voltage == -24.0 and state.clipped_commands == 2
+    def test_command_rules_over_dds(self, plant):
+        from tirebench_msgs.srv import SetEmergencyStop
+        from tirebench_node import topics
 
-    response = plant.call(
-        SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=True)
-    )
-    assert response.success and response.latched
-    for step in range(4, 8):
-        state = plant.answer(step, 5.0)
-        assert state.emergency_stop_latched and state.applied_voltage == 0.0
-    response = plant.call(
-        SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=False)
-    )
-    assert not response.latched
-    state = plant.answer(8, 5.0)
-    assert not state.emergency_stop_latched and state.applied_voltage == 5.0
+        reset(plant)
+        state = plant.answer(0, 6.0)
+        assert state.applied_voltage == 6.0 and not state.command_timeout
+        state = plant.answer(1, math.nan)  # refused, counted, 0 V (not the last 6 V)
+        assert state.command_rejected and state.applied_voltage == 0.0
+        assert state.rejected_commands == 1
+        state = plant.answer(2, 30.0)  # beyond V_s = 24 V: clipped and counted
+        assert (
+            state.voltage_clipped and state.applied_voltage == 24.0 and state.clipped_commands == 1
+        )
+        state = plant.answer(3, -100.0)
+        assert state.applied_voltage == -24.0 and state.clipped_commands == 2
 
+        response = plant.call(
+            SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=True)
+        )
+        assert response.success and response.latched
+        for step in range(4, 8):
+            state = plant.answer(step, 5.0)
+            assert state.emergency_stop_latched and state.applied_voltage == 0.0
+        response = plant.call(
+            SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, SetEmergencyStop.Request(engage=False)
+        )
+        assert not response.latched
+        state = plant.answer(8, 5.0)
+        assert not state.emergency_stop_latched and state.applied_voltage == 5.0
 
-def test_missing_command_times_out_to_zero_volts(plant):
-    reset(plant)
-    plant.answer(0, 8.0)
-    # No answer to step 1: after the timeout the step runs at 0 V.
-    state = plant.wait_for_state(2, timeout=COMMAND_TIMEOUT + 10.0)
-    assert state.command_timeout and state.applied_voltage == 0.0 and state.timed_out_steps == 1
-    assert plant.answer(2, 8.0).applied_voltage == 8.0
+    def test_missing_command_times_out_to_zero_volts(self, plant):
+        reset(plant)
+        plant.answer(0, 8.0)
+        # No answer to step 1: after the timeout the step runs at 0 V.
+        state = plant.wait_for_state(2, timeout=COMMAND_TIMEOUT + 10.0)
+        assert state.command_timeout and state.applied_voltage == 0.0 and state.timed_out_steps == 1
+        assert plant.answer(2, 8.0).applied_voltage == 8.0
 
+    def test_over_current_trips_and_latches_until_reset(self, plant):
+        # Trip level 1.2 x current_limit = 3 A on `bench`; start above it.
+        state = reset(plant, current=3.5)
+        assert state.over_current_tripped
+        for step in range(0, 3):
+            state = plant.answer(step, 10.0)
+            assert state.over_current_tripped and state.applied_voltage == 0.0
+        state = reset(plant, current=0.5, step=100)
+        assert not state.over_current_tripped
+        assert plant.answer(100, 10.0).applied_voltage == 10.0
 
-def test_over_current_trips_and_latches_until_reset(plant):
-    # Trip level 1.2 x current_limit = 3 A on `bench`; start above it.
-    state = reset(plant, current=3.5)
-    assert state.over_current_tripped
-    for step in range(0, 3):
-        state = plant.answer(step, 10.0)
-        assert state.over_current_tripped and state.applied_voltage == 0.0
-    state = reset(plant, current=0.5, step=100)
-    assert not state.over_current_tripped
-    assert plant.answer(100, 10.0).applied_voltage == 10.0
+    def test_over_speed_trips(self, plant):
+        state = reset(plant, tire_speed=250.0, roller_speed=80.0)
+        assert state.over_speed_tripped
+        assert plant.answer(0, 5.0).applied_voltage == 0.0
 
+    def test_only_the_first_answer_of_this_run_to_a_published_sample_is_applied(self, plant):
+        reset(plant)
+        state = plant.wait_for_state(0)
+        assert state.run_id == 0 and not state.command_conflict  # a reset without a run: run 0
+        # Another run's answer, then this run's: only the latter counts.
+        plant.publisher.publish(plant.command(0, 20.0, run_id=state.run_id ^ 0xDEAD))
+        state = plant.answer(0, 6.0)
+        assert (
+            state.applied_voltage == 6.0 and state.foreign_commands == 1 and state.command_conflict
+        )
+        # Two answers for step 1 (a second source echoing the run): the first is applied, the
+        # second rejected and counted — it shows on the sample after it was taken.
+        first, second = plant.command(1, 3.0), plant.command(1, 9.0)
+        plant.publisher.publish(first)
+        plant.publisher.publish(second)
+        state = plant.wait_for_state(2)
+        assert state.applied_voltage == 3.0
+        # A command for step 3 sent before sample 3 exists (here: right behind the answer to
+        # step 2, so it arrives just after the plant moved to step 3) cannot carry sample 3's
+        # token: it is foreign, never the answer of step 3.
+        early = plant.MotorCommand(
+            step=3, run_id=state.run_id, voltage=20.0, sample_token=state.sample_token
+        )  # a guess: sample 2's token
+        plant.publisher.publish(plant.command(2, 4.0))
+        plant.publisher.publish(early)
+        state = plant.wait_for_state(3)
+        assert state.applied_voltage == 4.0
+        state = plant.answer(3, 5.0)
+        assert state.applied_voltage == 5.0
+        assert (state.duplicate_commands, state.foreign_commands) == (1, 2)
+        states = {s.step: s for s in plant.states}
+        assert any(states[k].command_conflict for k in (2, 3))  # the duplicate's flag
+        assert any(states[k].command_conflict for k in (3, 4))  # the early command's flag
 
-def test_over_speed_trips(plant):
-    state = reset(plant, tire_speed=250.0, roller_speed=80.0)
-    assert state.over_speed_tripped
-    assert plant.answer(0, 5.0).applied_voltage == 0.0
+    def test_a_new_run_starts_with_its_own_identity(self, plant):
+        from tirebench_msgs.srv import ResetBench
+        from tirebench_node import topics
 
-
-def test_only_the_first_answer_of_this_run_to_a_published_sample_is_applied(plant):
-    reset(plant)
-    state = plant.wait_for_state(0)
-    assert state.run_id == 0 and not state.command_conflict  # a reset without a run: run 0
-    # Another run's answer, then this run's: only the latter counts.
-    plant.publisher.publish(plant.command(0, 20.0, run_id=state.run_id ^ 0xDEAD))
-    state = plant.answer(0, 6.0)
-    assert state.applied_voltage == 6.0 and state.foreign_commands == 1 and state.command_conflict
-    # Two answers for step 1 (a second source echoing the run): the first is applied, the
-    # second rejected and counted — it shows on the sample after it was taken.
-    first, second = plant.command(1, 3.0), plant.command(1, 9.0)
-    plant.publisher.publish(first)
-    plant.publisher.publish(second)
-    state = plant.wait_for_state(2)
-    assert state.applied_voltage == 3.0
-    # A command for step 3 sent before sample 3 exists (here: right behind the answer to
-    # step 2, so it arrives just after the plant moved to step 3) cannot carry sample 3's
-    # token: it is foreign, never the answer of step 3.
-    early = plant.MotorCommand(
-        step=3, run_id=state.run_id, voltage=20.0, sample_token=state.sample_token
-    )  # a guess: sample 2's token
-    plant.publisher.publish(plant.command(2, 4.0))
-    plant.publisher.publish(early)
-    state = plant.wait_for_state(3)
-    assert state.applied_voltage == 4.0
-    state = plant.answer(3, 5.0)
-    assert state.applied_voltage == 5.0
-    assert (state.duplicate_commands, state.foreign_commands) == (1, 2)
-    states = {s.step: s for s in plant.states}
-    assert any(states[k].command_conflict for k in (2, 3))  # the duplicate's flag
-    assert any(states[k].command_conflict for k in (3, 4))  # the early command's flag
-
-
-def test_a_new_run_starts_with_its_own_identity(plant):
-    from tirebench_msgs.srv import ResetBench
-    from tirebench_node import topics
-
-    reset(plant)
-    plant.answer(0, 6.0)
-    response = plant.call(
-        ResetBench,
-        topics.RESET_SERVICE,
-        ResetBench.Request(
-            friction_at_steady_state=True, step=10, time=0.01, run_id=0x0123456789ABCDEF
-        ),
-    )
-    assert response.success and "0123456789abcdef" in response.message
-    state = plant.wait_for_state(10)
-    assert state.run_id == 0x0123456789ABCDEF and state.foreign_commands == 0
-    # An answer of the previous run (run 0) is foreign now; this run's is applied.
-    plant.publisher.publish(plant.command(10, 20.0, run_id=0))
-    state = plant.answer(10, 2.0)
-    assert state.applied_voltage == 2.0 and state.foreign_commands == 1
+        reset(plant)
+        plant.answer(0, 6.0)
+        response = plant.call(
+            ResetBench,
+            topics.RESET_SERVICE,
+            ResetBench.Request(
+                friction_at_steady_state=True, step=10, time=0.01, run_id=0x0123456789ABCDEF
+            ),
+        )
+        assert response.success and "0123456789abcdef" in response.message
+        state = plant.wait_for_state(10)
+        assert state.run_id == 0x0123456789ABCDEF and state.foreign_commands == 0
+        # An answer of the previous run (run 0) is foreign now; this run's is applied.
+        plant.publisher.publish(plant.command(10, 20.0, run_id=0))
+        state = plant.answer(10, 2.0)
+        assert state.applied_voltage == 2.0 and state.foreign_commands == 1
 
 
 def test_a_plant_of_a_launcher_accepts_only_that_runs_reset(node_launcher, graph):
