@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -49,11 +50,10 @@ def test_only_declared_executables_are_installed():
         assert installed == expected
 
 
-@pytest.fixture
-def poisoned_path(tmp_path: Path) -> str:
+@pytest.fixture(scope="module")
+def poisoned_path(tmp_path_factory) -> str:
     """A PATH whose python/python3 are impostors that fail loudly."""
-    fake_bin = tmp_path / "fake-bin"
-    fake_bin.mkdir()
+    fake_bin = tmp_path_factory.mktemp("fake-bin")
     for name in ("python", "python3", "python3.11"):
         impostor = fake_bin / name
         impostor.write_text("#!/bin/sh\necho 'wrong interpreter' >&2\nexit 97\n")
@@ -61,39 +61,85 @@ def poisoned_path(tmp_path: Path) -> str:
     return f"{fake_bin}:/usr/bin:/bin"
 
 
-@pytest.mark.ros
-@pytest.mark.parametrize("package,executable", [(p, e) for p, exes in NODES.items() for e in exes])
-def test_node_executable_runs_the_venv_interpreter(
-    package, executable, poisoned_path, ros_env, graph, tmp_path
-):
-    path = find_executable(package, executable)
-    assert path == VENV / "lib" / package / executable
+EXECUTABLES = [(p, e) for p, exes in NODES.items() for e in exes]
+
+
+@dataclass
+class Started:
+    """What one node executable did when started with the poisoned PATH."""
+
+    path: Path
+    joined: bool  # its node showed in the graph
+    running: bool  # still running once every node had joined (or the wait ended)
+    interpreter: Path | None  # /proc/PID/exe while it ran
+    argv0: Path | None  # /proc/PID/cmdline[0] while it ran, normalised
+    log: str
+
+
+@pytest.fixture(scope="module")
+def started_executables(poisoned_path, ros_env, tmp_path_factory) -> dict[str, Started]:
+    """Every node executable started at once with the poisoned PATH (module scope: one by one,
+    each node's start-up was seconds in turn); what each did is then asserted per executable."""
+    from tirebench_bringup.graph import GraphObserver
+
     env = dict(ros_env, PATH=poisoned_path)
     env.pop("VIRTUAL_ENV", None)
-    # cwd: a node that writes files by default (the recorder's bag) writes them here.
-    process = NodeProcess.start(
-        executable, [str(path)], tmp_path / f"{executable}.log", env=env, cwd=tmp_path
-    )
-    try:
-        assert graph.wait_for(
-            lambda: (
-                any(
-                    name.endswith("/" + executable.removesuffix("_node"))
-                    or name.endswith("/" + executable)
-                    for name in graph.node_names()
-                )
-                or not process.is_running()
-            ),
-            timeout=30,
+    processes: dict[str, tuple[Path, NodeProcess]] = {}
+
+    def joined(executable: str, names: list[str]) -> bool:
+        return any(
+            name.endswith("/" + executable.removesuffix("_node")) or name.endswith("/" + executable)
+            for name in names
         )
-        assert process.is_running(), process.log_text()
-        interpreter = Path(os.readlink(f"/proc/{process.process.pid}/exe"))
-        cmdline = Path(f"/proc/{process.process.pid}/cmdline").read_bytes().split(b"\0")
-        assert Path(os.path.normpath(cmdline[0].decode())) == VENV / "bin" / "python"
-        assert interpreter == (VENV / "bin" / "python").resolve()
-    finally:
-        process.stop()
-    assert "wrong interpreter" not in process.log_text()
+
+    started: dict[str, Started] = {}
+    with GraphObserver("ament_index_probe") as graph:
+        try:
+            for package, executable in EXECUTABLES:
+                path = find_executable(package, executable)
+                # cwd: a node that writes files by default (the recorder's bag) writes them here.
+                cwd = tmp_path_factory.mktemp(executable)
+                process = NodeProcess.start(
+                    executable, [str(path)], cwd / f"{executable}.log", env=env, cwd=cwd
+                )
+                processes[executable] = (path, process)
+            graph.wait_for(
+                lambda: all(
+                    joined(executable, graph.node_names()) or not process.is_running()
+                    for executable, (_path, process) in processes.items()
+                ),
+                timeout=60,
+            )
+            names = graph.node_names()
+            for executable, (path, process) in processes.items():
+                running = process.is_running()
+                interpreter = argv0 = None
+                if running:
+                    pid = process.process.pid
+                    interpreter = Path(os.readlink(f"/proc/{pid}/exe"))
+                    cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+                    argv0 = Path(os.path.normpath(cmdline[0].decode()))
+                started[executable] = Started(
+                    path, joined(executable, names), running, interpreter, argv0, ""
+                )
+        finally:
+            for _path, process in reversed(list(processes.values())):
+                process.stop()
+    for executable, (_path, process) in processes.items():
+        if executable in started:
+            started[executable].log = process.log_text()
+    return started
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("package,executable", EXECUTABLES)
+def test_node_executable_runs_the_venv_interpreter(package, executable, started_executables):
+    started = started_executables[executable]
+    assert started.path == VENV / "lib" / package / executable
+    assert started.joined and started.running, started.log
+    assert started.argv0 == VENV / "bin" / "python"
+    assert started.interpreter == (VENV / "bin" / "python").resolve()
+    assert "wrong interpreter" not in started.log
 
 
 def test_tirebench_command_runs_with_a_poisoned_path(poisoned_path):
