@@ -92,7 +92,10 @@ def lockstep_runs(tmp_path_factory, ros_env):
             finally:
                 launcher.stop_all()
             if index == 2:
-                assert interrupted, "the second launch ended before its cut"
+                # e.g. a node lost on a starved machine: the launcher's output says which
+                assert interrupted, (
+                    "the second launch ended before its cut:\n" + (runs[-1].output[-3000:])
+                )
     return runs
 
 
