@@ -73,7 +73,11 @@ from typing import Any
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
+
+from tirebench_bag.cdr import FieldReader
+from tirebench_bag.message_definitions import full_definition_text, parse_schema
 
 from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.controller_factory import (
@@ -172,6 +176,72 @@ FIXED_GAINS = ("thesis_form", "control_period")
 
 def seconds(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+class _Header:
+    __slots__ = ("stamp",)
+
+    def __init__(self, stamp: Time) -> None:
+        self.stamp = stamp
+
+
+class TakenState:
+    """What the controller reads of a ``PlantState``: its identity, stamp and ω1, ω2, i.
+
+    The attributes are the message's own names, so the node handles this and a full
+    ``PlantState`` alike.
+    """
+
+    __slots__ = (
+        "header",
+        "step",
+        "run_id",
+        "sample_token",
+        "tire_speed",
+        "roller_speed",
+        "current",
+    )
+
+    def __init__(self, values: tuple[float | int, ...]) -> None:
+        sec, nanosec, step, run_id, token, tire_speed, roller_speed, current = values
+        self.header = _Header(Time(sec=int(sec), nanosec=int(nanosec)))
+        self.step, self.run_id, self.sample_token = int(step), int(run_id), int(token)
+        self.tire_speed = float(tire_speed)
+        self.roller_speed = float(roller_speed)
+        self.current = float(current)
+
+
+class PlantStateReader:
+    """A raw (CDR) ``PlantState`` → :class:`TakenState`, by the message's layout.
+
+    On the critical path of every lockstep step (issue 18): rclpy's full deserialisation of
+    the 30-field message costs ≈ 43 µs here (every field through its checked setter), the
+    eight fields by layout ≈ 3 µs (``tirebench_bag.cdr.FieldReader``, as the launcher reads
+    its states).  A sample whose layout the reader cannot follow is deserialised in full.
+    """
+
+    FIELDS = (
+        "header.stamp.sec",
+        "header.stamp.nanosec",
+        "step",
+        "run_id",
+        "sample_token",
+        "tire_speed",
+        "roller_speed",
+        "current",
+    )
+
+    def __init__(self) -> None:
+        type_name = "tirebench_msgs/msg/PlantState"
+        self._reader = FieldReader(
+            parse_schema(type_name, full_definition_text(type_name)), type_name, self.FIELDS
+        )
+
+    def read(self, data: bytes) -> TakenState | PlantState:
+        values = self._reader.read(data)
+        if values is None:
+            return deserialize_message(data, PlantState)
+        return TakenState(values)
 
 
 def effective_gains(law: BacksteppingController | CascadedPIController) -> dict[str, Any]:
@@ -320,12 +390,15 @@ class ControllerNode(Node):
         )
         self.diagnostics = DiagnosticsPublisher(self)
         hand_taken = ManualTakeGroup()
+        # Taken raw and read by layout (PlantStateReader): the take is on the critical path.
+        self.state_reader = PlantStateReader()
         self.state_subscription = self.create_subscription(
             PlantState,
             topics.PLANT_STATE,
-            self._on_state,
+            lambda _data: None,
             topics.BENCH_QOS,
             callback_group=hand_taken,
+            raw=True,
         )
         self.reference_subscription = self.create_subscription(
             Reference,
@@ -344,7 +417,8 @@ class ControllerNode(Node):
         self.reference_runs: dict[int, int] = {}  # step -> run_id of its reference
         self.foreign_references = 0  # states answered without a reference: it was of another run
         self.foreign_states = 0  # states of another run than this node's launcher's, not answered
-        self.pending: tuple[PlantState, float] | None = None  # (state, wall time received)
+        # (state, wall time received)
+        self.pending: tuple[TakenState | PlantState, float] | None = None
         self.last_sample: tuple[int, int, int] | None = (
             None  # (run_id, step, sample_token) last taken
         )
@@ -441,8 +515,8 @@ class ControllerNode(Node):
         """Handle what has arrived: references first, so a state finds its own."""
         while (reference := MessageWaiter.take(self.reference_subscription)) is not None:
             self._on_reference(reference)
-        while (state := MessageWaiter.take(self.state_subscription)) is not None:
-            self._on_state(state)
+        while (data := MessageWaiter.take(self.state_subscription)) is not None:
+            self._on_state(self.state_reader.read(data))
             while (reference := MessageWaiter.take(self.reference_subscription)) is not None:
                 self._on_reference(reference)
         self._answer_overdue_state()
@@ -455,7 +529,7 @@ class ControllerNode(Node):
         if self.pending is not None and self.pending[0].step == message.step:
             self._answer(self.pending[0])
 
-    def _on_state(self, message: PlantState) -> None:
+    def _on_state(self, message: TakenState | PlantState) -> None:
         own_run = node_runtime.lifeline_run()
         if own_run is not None and message.run_id != own_run:
             self.foreign_states += 1  # another run's plant: not this launcher's to answer
@@ -476,7 +550,9 @@ class ControllerNode(Node):
             self._answer(self.pending[0], give_up=True)
 
     # -- the law ---------------------------------------------------------------
-    def _reference_for(self, state: PlantState) -> tuple[ReferencePoint | None, int | None]:
+    def _reference_for(
+        self, state: TakenState | PlantState
+    ) -> tuple[ReferencePoint | None, int | None]:
         if self.mode == "lockstep":
             return self.references.get(state.step), (
                 state.step if state.step in self.references else None
@@ -494,7 +570,7 @@ class ControllerNode(Node):
             before = self.references[earlier[-1]] if earlier else None
         return before, state.step
 
-    def _answer(self, state: PlantState, give_up: bool = False) -> None:
+    def _answer(self, state: TakenState | PlantState, give_up: bool = False) -> None:
         self.pending = None
         self.apply_pending_changes(state.step, seconds(state.header.stamp))
         reference, reference_step = (

@@ -11,6 +11,7 @@ passed interchangeably (:func:`reference_point`).
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, fields
 
 
@@ -74,10 +75,12 @@ class ReferencePoint:
 
     def is_finite(self) -> bool:
         """True when every field is a finite number."""
-        return all(math.isfinite(getattr(self, f.name)) for f in fields(self))
+        # Once per control step: the field values in one C call, not fields() each time.
+        return all(map(math.isfinite, _reference_values(self)))
 
 
 REFERENCE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ReferencePoint))
+_reference_values = operator.attrgetter(*REFERENCE_FIELDS)
 
 
 def reference_point(

@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from tirebench_plant.kinematics import slip_ratio, slip_velocity
+from tirebench_plant.kinematics import slip_ratio_of_floats, slip_velocity
 from tirebench_plant.safety import SafetyCounters, SafetyStatus
 
 #: Metadata of a record field that is not a message field of the same name.
@@ -95,8 +95,8 @@ class BenchSample:
         values["slip_velocity"] = slip_velocity(
             tire_speed, roller_speed, tire_radius, roller_radius
         )
-        values["slip_ratio"] = float(
-            slip_ratio(tire_speed, roller_speed, tire_radius, roller_radius)
+        values["slip_ratio"] = slip_ratio_of_floats(
+            tire_speed, roller_speed, tire_radius, roller_radius
         )
         return values
 

@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike
 from .friction import FrictionModel, LuGreDistributed, LuGreLumped, make_friction_model
 from .friction import registry as friction_registry
 from .friction.base import FloatArray, FrictionState
-from .kinematics import SLIP_RATIO_SPEED_FLOOR, Speed, slip_ratio, slip_velocity
+from .kinematics import SLIP_RATIO_SPEED_FLOOR, Speed, slip_ratio_of_floats, slip_velocity
 from .parameters import BenchParameters, LuGreParameters
 from .roller_load import RollerLoad
 
@@ -137,6 +137,17 @@ class BenchDynamics:
             self._friction = lambda z, s, w1: (0.0, steady(s, (s + r1 * w1) / r2))
         else:
             self._friction = model.rates
+        # What stiffness_rates needs that does not change with the state (it runs every step).
+        self._c3 = p.normal_load * (
+            p.roller_radius**2 / p.roller_inertia + p.tire_radius**2 / self._tire_inertia
+        )
+        self._electrical_rate = p.armature_resistance / p.armature_inductance
+        lugre = getattr(model, "parameters", None)
+        self._lugre = lugre if isinstance(lugre, LuGreParameters) else None
+        self._rolling = model.name == "lugre_lumped_rolling"
+        self._cell_length = (
+            cast(LuGreDistributed, model).cell_length if model.name == "lugre_distributed" else 0.0
+        )
 
     # -- state conversion: one-value friction states travel as floats ---------------
     def internal_friction_state(self, friction_state: FloatArray) -> FrictionState:
@@ -212,12 +223,8 @@ class BenchDynamics:
         from outside this package contributes only what it exposes (a static
         one its slope; a dynamic one nothing).
         """
-        p = self.params
-        c3 = p.normal_load * (
-            p.roller_radius**2 / p.roller_inertia + p.tire_radius**2 / self._tire_inertia
-        )
+        c3 = self._c3
         s = slip_velocity(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
-        model = self.friction_model
         transport = 0.0
         fastest = 0.0
         if self.state_size == 0:
@@ -227,18 +234,17 @@ class BenchDynamics:
             mu_plus = self._friction(0.0, delta, (v - delta) / self.tire_radius)[1]
             mu_minus = self._friction(0.0, -delta, (v + delta) / self.tire_radius)[1]
             fastest = c3 * abs(mu_plus - mu_minus) / (2.0 * delta)
-        elif isinstance(lugre := getattr(model, "parameters", None), LuGreParameters):
+        elif (lugre := self._lugre) is not None:
             # A LuGre model (friction.lugre): its Stribeck curve g(s) and, distributed, its cell
-            # length Δζ (the casts only tell mypy so).
-            relaxation = lugre.bristle_stiffness * abs(s) / cast(LuGreLumped, model).stribeck(s)
-            if model.name == "lugre_lumped_rolling":
+            # length Δζ (the cast only tells mypy so).
+            model = cast(LuGreLumped, self.friction_model)
+            relaxation = lugre.bristle_stiffness * abs(s) / model.stribeck(s)
+            if self._rolling:
                 relaxation += lugre.rolling_coefficient * self.tire_radius * abs(tire_speed)
             fastest = max(c3 * abs(lugre.bristle_damping + lugre.viscous_friction), relaxation)
-            if model.name == "lugre_distributed":
-                transport = (
-                    self.tire_radius * abs(tire_speed) / cast(LuGreDistributed, model).cell_length
-                )
-        return max(p.armature_resistance / p.armature_inductance, fastest), transport
+            if self._cell_length:
+                transport = self.tire_radius * abs(tire_speed) / self._cell_length
+        return max(self._electrical_rate, fastest), transport
 
     def state(
         self,
@@ -256,8 +262,8 @@ class BenchDynamics:
             roller_speed=float(roller_speed),
             friction_state=self.external_friction_state(friction_state),
             slip_velocity=float(s),
-            slip_ratio=float(
-                slip_ratio(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
+            slip_ratio=slip_ratio_of_floats(
+                float(tire_speed), float(roller_speed), self.tire_radius, self.roller_radius
             ),
             friction_coefficient=self.friction_coefficient(
                 tire_speed, roller_speed, friction_state

@@ -47,3 +47,14 @@ def slip_ratio(
         np.maximum(np.abs(roller_surface), np.abs(tire_surface)), SLIP_RATIO_SPEED_FLOOR
     )
     return (roller_surface - tire_surface) / scale
+
+
+def slip_ratio_of_floats(
+    tire_speed: float, roller_speed: float, tire_radius: float, roller_radius: float
+) -> float:
+    """:func:`slip_ratio` for one sample, with the math of floats (the same operations, so the
+    same bits; a NaN speed gives NaN as there): the plant publishes it every step."""
+    tire_surface = tire_radius * tire_speed
+    roller_surface = roller_radius * roller_speed
+    scale = max(abs(roller_surface), abs(tire_surface), SLIP_RATIO_SPEED_FLOOR)
+    return (roller_surface - tire_surface) / scale

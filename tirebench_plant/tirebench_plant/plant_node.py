@@ -510,9 +510,15 @@ class PlantNode(Node):
     def publish_state(self) -> None:
         self.apply_pending_changes()
         t = self.bench_time(self.step)
-        state = self.simulator.state
+        # The simulator's own values, not its BenchState: this is on the critical path.
+        simulator = self.simulator
+        current, tire_speed, roller_speed = (
+            simulator.current,
+            simulator.tire_speed,
+            simulator.roller_speed,
+        )
         was_tripped = (self.supervisor.over_current_tripped, self.supervisor.over_speed_tripped)
-        self.supervisor.check_measurements(state.current, state.tire_speed, state.roller_speed)
+        self.supervisor.check_measurements(current, tire_speed, roller_speed)
         if (
             self.supervisor.over_current_tripped,
             self.supervisor.over_speed_tripped,
@@ -524,11 +530,7 @@ class PlantNode(Node):
         status = self.last_status
         # What is published, not the physics: exact unless the set gives sensors.
         measured = self.sensors.measure(
-            self.step,
-            state.tire_speed,
-            state.roller_speed,
-            state.current,
-            state.friction_coefficient,
+            self.step, tire_speed, roller_speed, current, simulator.friction_coefficient
         )
         sample = BenchSample(
             step=self.step,
@@ -545,9 +547,7 @@ class PlantNode(Node):
             friction_coefficient=measured.friction_coefficient,
             friction_source=PlantState.FRICTION_SIMULATED,
             normal_load=self.params.normal_load,
-            mean_bristle_deflection=float(np.mean(state.friction_state))
-            if state.friction_state.size
-            else 0.0,
+            mean_bristle_deflection=simulator.mean_friction_state,
         )
         message = plant_state_message(sample, self.params)
         admission = self.admission

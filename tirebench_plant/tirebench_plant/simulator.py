@@ -192,6 +192,28 @@ class BenchSimulator:
             self.time, self.current, self.tire_speed, self.roller_speed, self._friction_state
         )
 
+    @property
+    def friction_coefficient(self) -> float:
+        """μ [-] at the current state: ``state.friction_coefficient`` without building the rest
+        of :class:`BenchState` (the plant node publishes it every step)."""
+        return self.dynamics.friction_coefficient(
+            self.tire_speed, self.roller_speed, self._friction_state
+        )
+
+    @property
+    def mean_friction_state(self) -> float:
+        """Mean of the friction state (the mean bristle deflection z [m]); 0 without a state.
+
+        Equal to ``numpy.mean(state.friction_state)``: the same pairwise sum divided by the
+        count, without the copy and numpy's generic mean."""
+        z = self._friction_state
+        size = self.dynamics.state_size
+        if size == 0:
+            return 0.0
+        if size == 1:
+            return float(z)
+        return float(np.add.reduce(z)) / size
+
     def energy_ledger(self) -> EnergyLedger:
         """Energy terms since :meth:`reset` (requires ``track_energy=True``)."""
         if not self.track_energy:
