@@ -73,11 +73,7 @@ from typing import Any
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
-
-from tirebench_bag.cdr import FieldReader
-from tirebench_bag.message_definitions import full_definition_text, parse_schema
 
 from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.controller_factory import (
@@ -113,6 +109,7 @@ from tirebench_node.node_parameters import (
     install_validator,
     overrides,
 )
+from tirebench_node.layout_take import LayoutReader, TakenState
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.parameter_ranges import Range
@@ -176,72 +173,6 @@ FIXED_GAINS = ("thesis_form", "control_period")
 
 def seconds(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
-
-
-class _Header:
-    __slots__ = ("stamp",)
-
-    def __init__(self, stamp: Time) -> None:
-        self.stamp = stamp
-
-
-class TakenState:
-    """What the controller reads of a ``PlantState``: its identity, stamp and ω1, ω2, i.
-
-    The attributes are the message's own names, so the node handles this and a full
-    ``PlantState`` alike.
-    """
-
-    __slots__ = (
-        "header",
-        "step",
-        "run_id",
-        "sample_token",
-        "tire_speed",
-        "roller_speed",
-        "current",
-    )
-
-    def __init__(self, values: tuple[float | int, ...]) -> None:
-        sec, nanosec, step, run_id, token, tire_speed, roller_speed, current = values
-        self.header = _Header(Time(sec=int(sec), nanosec=int(nanosec)))
-        self.step, self.run_id, self.sample_token = int(step), int(run_id), int(token)
-        self.tire_speed = float(tire_speed)
-        self.roller_speed = float(roller_speed)
-        self.current = float(current)
-
-
-class PlantStateReader:
-    """A raw (CDR) ``PlantState`` → :class:`TakenState`, by the message's layout.
-
-    On the critical path of every lockstep step (issue 18): rclpy's full deserialisation of
-    the 30-field message costs ≈ 43 µs here (every field through its checked setter), the
-    eight fields by layout ≈ 3 µs (``tirebench_bag.cdr.FieldReader``, as the launcher reads
-    its states).  A sample whose layout the reader cannot follow is deserialised in full.
-    """
-
-    FIELDS = (
-        "header.stamp.sec",
-        "header.stamp.nanosec",
-        "step",
-        "run_id",
-        "sample_token",
-        "tire_speed",
-        "roller_speed",
-        "current",
-    )
-
-    def __init__(self) -> None:
-        type_name = "tirebench_msgs/msg/PlantState"
-        self._reader = FieldReader(
-            parse_schema(type_name, full_definition_text(type_name)), type_name, self.FIELDS
-        )
-
-    def read(self, data: bytes) -> TakenState | PlantState:
-        values = self._reader.read(data)
-        if values is None:
-            return deserialize_message(data, PlantState)
-        return TakenState(values)
 
 
 def effective_gains(law: BacksteppingController | CascadedPIController) -> dict[str, Any]:
@@ -390,8 +321,10 @@ class ControllerNode(Node):
         )
         self.diagnostics = DiagnosticsPublisher(self)
         hand_taken = ManualTakeGroup()
-        # Taken raw and read by layout (PlantStateReader): the take is on the critical path.
-        self.state_reader = PlantStateReader()
+        # Taken raw, its few fields read by layout: the take is on the critical path.
+        self.state_reader = LayoutReader(
+            PlantState, "tirebench_msgs/msg/PlantState", TakenState, TakenState.FIELDS
+        )
         self.state_subscription = self.create_subscription(
             PlantState,
             topics.PLANT_STATE,

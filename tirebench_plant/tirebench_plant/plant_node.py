@@ -96,6 +96,7 @@ from tirebench_node.node_parameters import (
     install_validator,
     overrides,
 )
+from tirebench_node.layout_take import LayoutReader, TakenCommand
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.bench_sample import BenchSample
 from tirebench_plant.command_admission import Admission, CommandAdmission
@@ -272,12 +273,17 @@ class PlantNode(Node):
         )
         self.clock_publisher = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
         self.diagnostics = DiagnosticsPublisher(self)
+        # Taken raw, its four fields read by layout: the take is on the critical path.
+        self.command_reader = LayoutReader(
+            MotorCommand, "tirebench_msgs/msg/MotorCommand", TakenCommand, TakenCommand.FIELDS
+        )
         self.command_subscription = self.create_subscription(
             MotorCommand,
             topics.MOTOR_COMMAND,
-            self._on_command,
+            lambda _data: None,
             topics.BENCH_QOS,
             callback_group=ManualTakeGroup(),
+            raw=True,
         )
         self.create_service(ResetBench, topics.RESET_SERVICE, self._on_reset)
         self.create_service(
@@ -324,10 +330,10 @@ class PlantNode(Node):
     # -- callbacks -------------------------------------------------------
     def take_commands(self) -> None:
         """Handle every command that has arrived (the loops take them, not the executor)."""
-        while (command := MessageWaiter.take(self.command_subscription)) is not None:
-            self._on_command(command)
+        while (data := MessageWaiter.take(self.command_subscription)) is not None:
+            self._on_command(self.command_reader.read(data))
 
-    def _on_command(self, command: MotorCommand) -> None:
+    def _on_command(self, command: TakenCommand | MotorCommand) -> None:
         if not self.running:
             return
         lockstep = self.mode == "lockstep"

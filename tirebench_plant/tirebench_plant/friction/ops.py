@@ -126,6 +126,8 @@ FLOAT: Ops = ElementaryOps(
 
 def is_scalar_pair(first: ArrayLike, second: ArrayLike) -> bool:
     """True when both arguments are single numbers (not arrays of any size)."""
+    if (type(first), type(second)) == (float, float):
+        return True  # the per-sample callers' case (controller, stateless plant), without ndim
     return (
         np.ndim(first) == 0
         and np.ndim(second) == 0
