@@ -11,7 +11,15 @@ The critical path of a lockstep step k, in order (plant → controller → plant
 Each piece is timed here on its own, with the real message types, the bench QoS,
 and a subscriber of every topic in another process (so a publication does the
 work it does in a run: serialise, hand to DDS, deliver to a matched reader);
-the law and the integration with the `bench` set as the nodes run them.  The
+the law and the integration with the `bench` set as the nodes run them.  A take is
+timed both ways: rclpy's full deserialisation and the nodes' own (raw CDR, the few
+fields they use read by layout, ``tirebench_node.layout_take``; absent on a tree
+before it, then the nodes' way is the full one).  Each node's own work between its
+take and its publication (the plant: admission, safety, integration, sensors, the
+PlantState built; the controller: input checks, law, the MotorCommand built) is
+timed on a real PlantNode and ControllerNode in this process, fed a closed-loop
+``ramp`` step by step with their publishers short-circuited (publications are
+timed above).  The
 wake-ups are the remainder: the same run's ping-pong by hand (two processes,
 a reused wait set, as the nodes wait) minus its two publications and two takes.
 ``sum_critical_us`` adds what lies on the path; the lockstep rate it implies
@@ -71,6 +79,107 @@ def per_call_us(function: Callable[[], object], samples: int) -> dict[str, float
     return {"p50_us": statistics.median(times), "p99_us": times[int(0.99 * (len(times) - 1))]}
 
 
+def layout_readers() -> dict | None:
+    """The nodes' readers of a raw PlantState and MotorCommand (None: a tree without them)."""
+    try:
+        from tirebench_node.layout_take import LayoutReader, TakenCommand, TakenState
+    except ImportError:
+        return None
+    from tirebench_msgs.msg import MotorCommand, PlantState
+
+    return {
+        "plant_state": LayoutReader(
+            PlantState, "tirebench_msgs/msg/PlantState", TakenState, TakenState.FIELDS
+        ),
+        "motor_command": LayoutReader(
+            MotorCommand, "tirebench_msgs/msg/MotorCommand", TakenCommand, TakenCommand.FIELDS
+        ),
+    }
+
+
+def node_work(samples: int) -> dict:
+    """Each node's work between its take and its publication, on the real nodes (docstring).
+
+    The plant: from the taken MotorCommand k to the publish call of PlantState k + 1; the
+    controller: from the taken PlantState k to the publish call of MotorCommand k (its
+    ControllerState is built and published after that, off the path).  Medians [µs].
+    """
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from tirebench_control.comparison import reference_samples
+    from tirebench_control.controller_node import ControllerNode
+    from tirebench_control.signals import REFERENCE_FIELDS
+    from tirebench_msgs.msg import Reference
+    from tirebench_node.stamps import stamp_from_seconds
+    from tirebench_plant.plant_node import PlantNode
+
+    plant, controller = PlantNode(), ControllerNode()
+    sent: dict[str, list] = {"state": [], "command": []}
+    published_at: dict[str, float] = {}
+
+    def capture(kind: str) -> Callable[[object], None]:
+        def publish(message: object) -> None:
+            published_at[kind] = time.perf_counter()
+            sent[kind].append(message)
+
+        return publish
+
+    plant.state_publisher.publish = capture("state")
+    plant.clock_publisher.publish = lambda _m: None
+    controller.command_publisher.publish = capture("command")
+    controller.state_publisher.publish = lambda _m: None
+    # The nodes' own way of reading a taken sample where they have one, else the full one.
+    read_state = getattr(controller, "state_reader", None)
+    read_command = getattr(plant, "command_reader", None)
+    reference = reference_samples("bench", "", "ramp", "plant", 1e-3)
+    fields = [f for f in REFERENCE_FIELDS if f in Reference.get_fields_and_field_types()]
+    columns = {f: getattr(reference, f).tolist() for f in fields}
+    times = reference.time.tolist()
+    run_id = 0x5EED
+    plant._reset_to(
+        columns["tire_speed"][0], columns["roller_speed"][0], columns["current"][0],
+        steady=True, step=0, time_=0.0, run_id=run_id,
+    )  # fmt: skip
+    controller._reset("steady")
+    plant_us, controller_us = [], []
+    plant.supervisor.forget_command()
+    plant.reset_pending = False
+    plant.publish_state()
+    for k in range(min(samples, len(times) - 2)):
+        message = Reference(step=k, run_id=run_id, **{f: columns[f][k] for f in fields})
+        message.header.stamp = stamp_from_seconds(times[k])
+        controller._on_reference(message)  # ahead of the state (lookahead): off the path
+        raw = serialize_message(sent["state"][-1])
+        taken = (
+            read_state.read(raw)
+            if read_state
+            else deserialize_message(raw, type(sent["state"][-1]))
+        )
+        began = time.perf_counter()
+        controller._on_state(taken)
+        controller_us.append((published_at["command"] - began) * 1e6)
+        raw = serialize_message(sent["command"][-1])
+        command = (
+            read_command.read(raw)
+            if read_command
+            else deserialize_message(raw, type(sent["command"][-1]))
+        )
+        began = time.perf_counter()
+        plant._on_command(command)
+        plant.advance(plant.bench_time(k))
+        plant.supervisor.forget_command()
+        plant.publish_state()
+        plant_us.append((published_at["state"] - began) * 1e6)
+    plant.destroy_node()
+    controller.destroy_node()
+    return {
+        "steps": len(plant_us),
+        "plant_command_to_state_p50_us": statistics.median(plant_us),
+        "controller_state_to_command_p50_us": statistics.median(controller_us),
+        "layout_take": read_state is not None,
+    }
+
+
 def profile(samples: int, env: dict[str, str]) -> dict:
     import rclpy
     from bench_controller import recorded_inputs
@@ -121,28 +230,46 @@ def profile(samples: int, env: dict[str, str]) -> dict:
             "controller_state": ControllerState(step=1),
             "reference": Reference(step=1),
         }
-        result: dict = {"peer_matched": matched, "publish": {}, "take": {}}
+        result: dict = {"peer_matched": matched, "publish": {}, "take": {}, "take_by_layout": {}}
         for topic, publisher in publishers.items():
             message = messages[topic]
             result["publish"][topic] = per_call_us(
                 lambda p=publisher, m=message: p.publish(m), samples
             )
-        waiter = MessageWaiter(node, list(own.values()))
-        for topic, subscription in own.items():
-            publisher, message = publishers[topic], messages[topic]
+        kinds = {"plant_state": PlantState, "motor_command": MotorCommand}
+        readers = layout_readers()
+        for way in ("full", "layout"):
+            if way == "layout":
+                if readers is None:
+                    break  # a tree before tirebench_node.layout_take: the full way only
+                for subscription in own.values():
+                    node.destroy_subscription(subscription)
+                own = {
+                    t: node.create_subscription(
+                        k, f"/profile_step/{t}", lambda _m: None, BENCH_QOS,
+                        callback_group=group, raw=True,
+                    )
+                    for t, k in kinds.items()
+                }  # fmt: skip
+                time.sleep(0.5)
+            waiter = MessageWaiter(node, list(own.values()))
+            for topic, subscription in own.items():
+                publisher, message = publishers[topic], messages[topic]
+                read = readers[topic].read if way == "layout" and readers else lambda d: d
 
-            def take(s=subscription, p=publisher, m=message) -> None:
-                p.publish(m)
-                waiter.wait(0.1)
-                MessageWaiter.take(s)
+                def take(s=subscription, p=publisher, m=message, r=read, w=waiter) -> None:
+                    p.publish(m)
+                    w.wait(0.1)
+                    r(MessageWaiter.take(s))
 
-            both = per_call_us(take, samples)
-            alone = result["publish"][topic]
-            result["take"][topic] = {
-                "publish_wait_take_p50_us": both["p50_us"],
-                "wait_and_take_p50_us": both["p50_us"] - alone["p50_us"],
-            }
-        waiter.destroy()
+                both = per_call_us(take, samples)
+                alone = result["publish"][topic]
+                result["take" if way == "full" else "take_by_layout"][topic] = {
+                    "publish_wait_take_p50_us": both["p50_us"],
+                    "wait_and_take_p50_us": both["p50_us"] - alone["p50_us"],
+                }
+            waiter.destroy()
+        result["node_work"] = node_work(samples)
         rclpy.try_shutdown()
     finally:
         peer.kill()
@@ -181,19 +308,32 @@ def main() -> int:
     round_trips = ping_pong(env, 3.0, True)
     claim.release()
     publish = {t: v["p50_us"] for t, v in parts["publish"].items()}
-    take = {t: v["wait_and_take_p50_us"] for t, v in parts["take"].items()}
+    full_take = {t: v["wait_and_take_p50_us"] for t, v in parts["take"].items()}
+    # The nodes take by layout where the tree has it (tirebench_node.layout_take).
+    take = {t: v["wait_and_take_p50_us"] for t, v in parts.get("take_by_layout", {}).items()}
+    take = take or full_take
+    work = parts["node_work"]
     ping_pong_us = 1e6 / round_trips
     # A ping-pong round trip = 2 publications + 2 wait-and-takes (+ its own small loop).
     wake_remainder = ping_pong_us - publish["plant_state"] - publish["motor_command"]
     critical = {
         "plant: publish PlantState": publish["plant_state"],
         "controller: wait + take PlantState": take["plant_state"],
-        "controller: control law (backstepping)": parts["control_law"]["p50_us"],
+        "controller: taken state -> MotorCommand publish call (checks, law, message)": work[
+            "controller_state_to_command_p50_us"
+        ],
         "controller: publish MotorCommand": publish["motor_command"],
         "plant: wait + take MotorCommand": take["motor_command"],
-        "plant: integrate one period (bench, lugre_distributed N = 50)": parts["plant_integration"][
+        "plant: taken command -> PlantState publish call (safety, integration, sensors, "
+        "message)": work["plant_command_to_state_p50_us"],
+    }
+    within = {
+        "controller: control law alone (backstepping)": parts["control_law"]["p50_us"],
+        "plant: integration alone (bench, lugre_distributed N = 50)": parts["plant_integration"][
             "p50_us"
         ],
+        "wait + take with rclpy's full deserialisation": full_take,
+        "nodes take by layout": work["layout_take"],
     }
     off_path = {
         "plant: publish /clock (after the state)": publish["clock"],
@@ -212,6 +352,7 @@ def main() -> int:
                 f"{args.samples} calls each",
                 "critical_path_us": critical,
                 "sum_critical_us": total,
+                "within_the_path_us": within,
                 "implied_steps_per_second": 1e6 / total,
                 "off_path_us": off_path,
                 "ping_pong_by_hand_round_trips_per_second": round_trips,
@@ -224,9 +365,9 @@ def main() -> int:
                     "plant_work_per_tick_us": publish["plant_state"]
                     + publish["clock"]
                     + take["motor_command"]
-                    + parts["plant_integration"]["p50_us"],
+                    + work["plant_command_to_state_p50_us"],
                     "controller_answer_us": take["plant_state"]
-                    + parts["control_law"]["p50_us"]
+                    + work["controller_state_to_command_p50_us"]
                     + publish["motor_command"],
                 },
                 "raw": parts,
