@@ -109,6 +109,7 @@ from tirebench_node.node_parameters import (
     install_validator,
     overrides,
 )
+from tirebench_node.layout_take import LayoutReader, TakenState
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.parameter_ranges import Range
@@ -324,12 +325,17 @@ class ControllerNode(Node):
         self._state_message = ControllerState()
         self.diagnostics = DiagnosticsPublisher(self)
         hand_taken = ManualTakeGroup()
+        # Taken raw, its few fields read by layout: the take is on the critical path.
+        self.state_reader = LayoutReader(
+            PlantState, "tirebench_msgs/msg/PlantState", TakenState, TakenState.FIELDS
+        )
         self.state_subscription = self.create_subscription(
             PlantState,
             topics.PLANT_STATE,
-            self._on_state,
+            lambda _data: None,
             topics.BENCH_QOS,
             callback_group=hand_taken,
+            raw=True,
         )
         self.reference_subscription = self.create_subscription(
             Reference,
@@ -348,7 +354,8 @@ class ControllerNode(Node):
         self.reference_runs: dict[int, int] = {}  # step -> run_id of its reference
         self.foreign_references = 0  # states answered without a reference: it was of another run
         self.foreign_states = 0  # states of another run than this node's launcher's, not answered
-        self.pending: tuple[PlantState, float] | None = None  # (state, wall time received)
+        # (state, wall time received)
+        self.pending: tuple[TakenState | PlantState, float] | None = None
         self.last_sample: tuple[int, int, int] | None = (
             None  # (run_id, step, sample_token) last taken
         )
@@ -445,8 +452,8 @@ class ControllerNode(Node):
         """Handle what has arrived: references first, so a state finds its own."""
         while (reference := MessageWaiter.take(self.reference_subscription)) is not None:
             self._on_reference(reference)
-        while (state := MessageWaiter.take(self.state_subscription)) is not None:
-            self._on_state(state)
+        while (data := MessageWaiter.take(self.state_subscription)) is not None:
+            self._on_state(self.state_reader.read(data))
             while (reference := MessageWaiter.take(self.reference_subscription)) is not None:
                 self._on_reference(reference)
         self._answer_overdue_state()
@@ -459,7 +466,7 @@ class ControllerNode(Node):
         if self.pending is not None and self.pending[0].step == message.step:
             self._answer(self.pending[0])
 
-    def _on_state(self, message: PlantState) -> None:
+    def _on_state(self, message: TakenState | PlantState) -> None:
         own_run = node_runtime.lifeline_run()
         if own_run is not None and message.run_id != own_run:
             self.foreign_states += 1  # another run's plant: not this launcher's to answer
@@ -480,7 +487,9 @@ class ControllerNode(Node):
             self._answer(self.pending[0], give_up=True)
 
     # -- the law ---------------------------------------------------------------
-    def _reference_for(self, state: PlantState) -> tuple[ReferencePoint | None, int | None]:
+    def _reference_for(
+        self, state: TakenState | PlantState
+    ) -> tuple[ReferencePoint | None, int | None]:
         if self.mode == "lockstep":
             return self.references.get(state.step), (
                 state.step if state.step in self.references else None
@@ -498,7 +507,7 @@ class ControllerNode(Node):
             before = self.references[earlier[-1]] if earlier else None
         return before, state.step
 
-    def _answer(self, state: PlantState, give_up: bool = False) -> None:
+    def _answer(self, state: TakenState | PlantState, give_up: bool = False) -> None:
         self.pending = None
         self.apply_pending_changes(state.step, seconds(state.header.stamp))
         reference, reference_step = (

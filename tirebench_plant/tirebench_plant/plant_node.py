@@ -96,6 +96,7 @@ from tirebench_node.node_parameters import (
     install_validator,
     overrides,
 )
+from tirebench_node.layout_take import LayoutReader, TakenCommand
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.bench_sample import BenchSample
 from tirebench_plant.command_admission import Admission, CommandAdmission
@@ -276,12 +277,17 @@ class PlantNode(Node):
         self._state_message = PlantState()
         self._clock_message = Clock()
         self.diagnostics = DiagnosticsPublisher(self)
+        # Taken raw, its four fields read by layout: the take is on the critical path.
+        self.command_reader = LayoutReader(
+            MotorCommand, "tirebench_msgs/msg/MotorCommand", TakenCommand, TakenCommand.FIELDS
+        )
         self.command_subscription = self.create_subscription(
             MotorCommand,
             topics.MOTOR_COMMAND,
-            self._on_command,
+            lambda _data: None,
             topics.BENCH_QOS,
             callback_group=ManualTakeGroup(),
+            raw=True,
         )
         self.create_service(ResetBench, topics.RESET_SERVICE, self._on_reset)
         self.create_service(
@@ -328,10 +334,10 @@ class PlantNode(Node):
     # -- callbacks -------------------------------------------------------
     def take_commands(self) -> None:
         """Handle every command that has arrived (the loops take them, not the executor)."""
-        while (command := MessageWaiter.take(self.command_subscription)) is not None:
-            self._on_command(command)
+        while (data := MessageWaiter.take(self.command_subscription)) is not None:
+            self._on_command(self.command_reader.read(data))
 
-    def _on_command(self, command: MotorCommand) -> None:
+    def _on_command(self, command: TakenCommand | MotorCommand) -> None:
         if not self.running:
             return
         lockstep = self.mode == "lockstep"
@@ -514,9 +520,15 @@ class PlantNode(Node):
     def publish_state(self) -> None:
         self.apply_pending_changes()
         t = self.bench_time(self.step)
-        state = self.simulator.state
+        # The simulator's own values, not its BenchState: this is on the critical path.
+        simulator = self.simulator
+        current, tire_speed, roller_speed = (
+            simulator.current,
+            simulator.tire_speed,
+            simulator.roller_speed,
+        )
         was_tripped = (self.supervisor.over_current_tripped, self.supervisor.over_speed_tripped)
-        self.supervisor.check_measurements(state.current, state.tire_speed, state.roller_speed)
+        self.supervisor.check_measurements(current, tire_speed, roller_speed)
         if (
             self.supervisor.over_current_tripped,
             self.supervisor.over_speed_tripped,
@@ -528,11 +540,7 @@ class PlantNode(Node):
         status = self.last_status
         # What is published, not the physics: exact unless the set gives sensors.
         measured = self.sensors.measure(
-            self.step,
-            state.tire_speed,
-            state.roller_speed,
-            state.current,
-            state.friction_coefficient,
+            self.step, tire_speed, roller_speed, current, simulator.friction_coefficient
         )
         sample = BenchSample(
             step=self.step,
@@ -549,9 +557,7 @@ class PlantNode(Node):
             friction_coefficient=measured.friction_coefficient,
             friction_source=PlantState.FRICTION_SIMULATED,
             normal_load=self.params.normal_load,
-            mean_bristle_deflection=float(np.mean(state.friction_state))
-            if state.friction_state.size
-            else 0.0,
+            mean_bristle_deflection=simulator.mean_friction_state,
         )
         message = plant_state_message(sample, self.params, self._state_message)
         admission = self.admission
