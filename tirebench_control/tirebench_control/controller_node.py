@@ -97,6 +97,7 @@ from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Refere
 from tirebench_msgs.srv import ResetController
 from tirebench_node import diagnostics, node_runtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
+from tirebench_node.layout_take import LayoutReader, TakenState
 from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     NodeParameter,
@@ -109,7 +110,6 @@ from tirebench_node.node_parameters import (
     install_validator,
     overrides,
 )
-from tirebench_node.layout_take import LayoutReader, TakenState
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.parameter_ranges import Range

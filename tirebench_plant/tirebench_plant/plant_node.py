@@ -85,6 +85,7 @@ from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_node import node_runtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher
+from tirebench_node.layout_take import LayoutReader, TakenCommand
 from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     NodeParameter,
@@ -96,7 +97,6 @@ from tirebench_node.node_parameters import (
     install_validator,
     overrides,
 )
-from tirebench_node.layout_take import LayoutReader, TakenCommand
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.bench_sample import BenchSample
 from tirebench_plant.command_admission import Admission, CommandAdmission
