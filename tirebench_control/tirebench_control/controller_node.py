@@ -111,6 +111,7 @@ from tirebench_node.node_parameters import (
     overrides,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_plant import realtime
 from tirebench_plant.friction import make_friction_model
 from tirebench_plant.parameter_ranges import Range
 from tirebench_plant.parameters import friction_parameters_from_mapping
@@ -345,6 +346,9 @@ class ControllerNode(Node):
             callback_group=hand_taken,
         )
         self.create_timer(1.0, self._publish_diagnostics)
+        # A demotion (realtime.py) is published at once, not with the next 1 Hz status, so one
+        # in a run's last second still reaches its verdict.
+        realtime.on_demoted(lambda _message: self._publish_diagnostics())
         self.create_service(Trigger, topics.CONTROLLER_RESET_SERVICE, self._on_reset)
         self.create_service(
             ResetController, topics.CONTROLLER_RESET_RUN_SERVICE, self._on_reset_run

@@ -98,6 +98,7 @@ from tirebench_node.node_parameters import (
     overrides,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_plant import realtime
 from tirebench_plant.bench_sample import BenchSample
 from tirebench_plant.command_admission import Admission, CommandAdmission
 from tirebench_plant.parameter_perturbation import describe_difference, perturb
@@ -294,6 +295,9 @@ class PlantNode(Node):
             SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop
         )
         self.create_timer(1.0, self._publish_diagnostics)
+        # A demotion (realtime.py) is published at once, not with the next 1 Hz status, so one
+        # in a run's last second still reaches its verdict.
+        realtime.on_demoted(lambda _message: self._publish_diagnostics())
 
         self.step = 0
         self.start_time = 0.0

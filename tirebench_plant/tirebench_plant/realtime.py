@@ -247,8 +247,10 @@ def _demote(_signum: int = signal.SIGXCPU, _frame: object = None) -> None:
     """
     global demoted, demotions
     with _demote_lock:
-        if os.sched_getscheduler(0) == os.SCHED_OTHER and demoted:
-            return  # already done by the other path
+        # Done already (by the other path) only if no thread is real-time again: a process
+        # promoted by hand thread by thread may have left this one SCHED_OTHER.
+        if demoted and not any(_is_real_time(tid) for tid in _threads()):
+            return
         for tid in _threads():
             try:
                 os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
@@ -274,6 +276,14 @@ demotions = 0  # how many times it ran (a process may be promoted again by hand)
 _demote_lock = threading.Lock()
 _demoted_callbacks: list[Callable[[str], None]] = []
 _demoter: threading.Thread | None = None
+
+
+def _is_real_time(tid: int) -> bool:
+    """Whether thread ``tid`` runs under SCHED_FIFO or SCHED_RR (False once it has ended)."""
+    try:
+        return os.sched_getscheduler(tid) in (os.SCHED_FIFO, os.SCHED_RR)
+    except OSError:
+        return False
 
 
 def on_demoted(callback: Callable[[str], None]) -> None:

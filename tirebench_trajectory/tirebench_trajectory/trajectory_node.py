@@ -54,6 +54,7 @@ from tirebench_node.node_parameters import (
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_node.stamps import stamp_from_seconds
+from tirebench_plant import realtime
 from tirebench_plant.parameter_ranges import Range
 from tirebench_plant.parameters import friction_parameters_from_mapping
 from tirebench_trajectory.feasibility import check_feasibility
@@ -136,6 +137,9 @@ class TrajectoryNode(Node):
             Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS, callback_group=ManualTakeGroup()
         )
         self.create_timer(1.0, self._publish_diagnostics)
+        # A demotion (realtime.py) is published at once, not with the next 1 Hz status, so one
+        # in a run's last second still reaches its verdict.
+        realtime.on_demoted(lambda _message: self._publish_diagnostics())
 
         self.samples: ReferenceSamples | None = None
         self.first_step = 0
