@@ -367,10 +367,13 @@ class DeviceSimulator:
                 continue
             if remaining > 0:
                 # The last ≤ busy_wait (≤ 200 µs) spun, like a timer interrupt: the wake-up
-                # latency of select() no longer delays the tick; then the bytes that came.
+                # latency of select() no longer delays the tick.
                 while time.monotonic() < next_tick:
                     pass
-                self._receive(0.0)
+            # Then the bytes that came, late ticks included: a device's receive interrupt takes
+            # them as they arrive, so a simulator starved of CPU must not run the period (and
+            # its watchdog check) before the commands already waiting in the pty.
+            self._receive(0.0)
             now = time.monotonic()
             if now - next_tick > RESYNC_PERIODS * period:
                 self.overruns += 1
