@@ -28,6 +28,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 LUMPED = {"friction.model": "lugre_lumped", "friction.preset": "cdw1999"}
 ROLLING = {"friction.model": "lugre_lumped_rolling", "friction.preset": "cdw1999"}
@@ -61,7 +64,7 @@ def run_config(config: str, steps: int) -> dict:
     """One configuration in this process (called in a child per configuration)."""
     import rclpy
     import yaml
-    from rclpy.serialization import deserialize_message, serialize_message
+    from rclpy.serialization import serialize_message
 
     from tirebench_bringup.ros_environment import claim_domain_id, ros_environment
 
@@ -78,14 +81,10 @@ def run_config(config: str, steps: int) -> dict:
     from tirebench_node import node_runtime
 
     node_runtime.init(["node_step_fingerprint", "--ros-args", "--params-file", file.name])
-    from tirebench_control.comparison import reference_samples
-    from tirebench_control.controller_node import ControllerNode
-    from tirebench_control.signals import REFERENCE_FIELDS
-    from tirebench_msgs.msg import Reference
-    from tirebench_node.stamps import stamp_from_seconds
-    from tirebench_plant.plant_node import PlantNode
+    from node_loop import NodeLoop
 
-    plant, controller = PlantNode(), ControllerNode()
+    loop = NodeLoop(run_id=0x1234)
+    plant, controller = loop.plant, loop.controller
     digest = hashlib.sha256()
     sent: dict[str, list] = {"state": [], "command": []}
 
@@ -101,24 +100,11 @@ def run_config(config: str, steps: int) -> dict:
     plant.clock_publisher.publish = publish(None)
     controller.command_publisher.publish = publish("command")
     controller.state_publisher.publish = publish(None)
-    read_state = getattr(controller, "state_reader", None)
-    read_command = getattr(plant, "command_reader", None)
-    reference = reference_samples("bench", "", "ramp", "plant", 1e-3)
-    fields = [f for f in REFERENCE_FIELDS if f in Reference.get_fields_and_field_types()]
-    columns = {f: getattr(reference, f).tolist() for f in fields}
-    times = reference.time.tolist()
-    run_id = 0x1234
-    plant._reset_to(
-        columns["tire_speed"][0], columns["roller_speed"][0], columns["current"][0],
-        steady=True, step=0, time_=0.0, run_id=run_id,
-    )  # fmt: skip
-    controller._reset("steady")
+    loop.reset()
     plant_us, controller_us = [], []
-    count = min(steps, len(times) - 1)
+    count = min(steps, len(loop.times) - 1)
     for k in range(count):
-        message = Reference(step=k, run_id=run_id, **{f: columns[f][k] for f in fields})
-        message.header.stamp = stamp_from_seconds(times[k])
-        controller._on_reference(message)
+        controller._on_reference(loop.reference(k))
         plant.reset_pending = False
         plant.supervisor.forget_command()
         began = time.perf_counter()
@@ -127,15 +113,13 @@ def run_config(config: str, steps: int) -> dict:
         state = sent["state"][-1]
         raw = serialize_message(state)
         began_controller = time.perf_counter()
-        taken = read_state.read(raw) if read_state else deserialize_message(raw, type(state))
+        taken = loop.read_state(raw, type(state))
         controller._on_state(taken)
         answered = time.perf_counter()
         command = sent["command"][-1]
         raw = serialize_message(command)
         began_take = time.perf_counter()
-        plant._on_command(
-            read_command.read(raw) if read_command else deserialize_message(raw, type(command))
-        )
+        plant._on_command(loop.read_command(raw, type(command)))
         if plant.answered_step != k:
             raise RuntimeError(f"{config}: step {k} was not answered")
         plant.advance(plant.bench_time(k))
@@ -143,8 +127,7 @@ def run_config(config: str, steps: int) -> dict:
         if k:
             plant_us.append((published - began + stepped - began_take) * 1e6)
             controller_us.append((answered - began_controller) * 1e6)
-    plant.destroy_node()
-    controller.destroy_node()
+    loop.destroy()
     rclpy.try_shutdown()
     claim.release()
     return {

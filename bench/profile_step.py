@@ -213,16 +213,11 @@ def node_work(samples: int) -> dict:
     controller: from the taken PlantState k to the publish call of MotorCommand k (its
     ControllerState is built and published after that, off the path).  Medians [µs].
     """
-    from rclpy.serialization import deserialize_message, serialize_message
+    from node_loop import NodeLoop
+    from rclpy.serialization import serialize_message
 
-    from tirebench_control.comparison import reference_samples
-    from tirebench_control.controller_node import ControllerNode
-    from tirebench_control.signals import REFERENCE_FIELDS
-    from tirebench_msgs.msg import Reference
-    from tirebench_node.stamps import stamp_from_seconds
-    from tirebench_plant.plant_node import PlantNode
-
-    plant, controller = PlantNode(), ControllerNode()
+    loop = NodeLoop(run_id=0x5EED)
+    plant, controller = loop.plant, loop.controller
     sent: dict[str, list] = {"state": [], "command": []}
     published_at: dict[str, float] = {}
 
@@ -237,55 +232,32 @@ def node_work(samples: int) -> dict:
     plant.clock_publisher.publish = lambda _m: None
     controller.command_publisher.publish = capture("command")
     controller.state_publisher.publish = lambda _m: None
-    # The nodes' own way of reading a taken sample where they have one, else the full one.
-    read_state = getattr(controller, "state_reader", None)
-    read_command = getattr(plant, "command_reader", None)
-    reference = reference_samples("bench", "", "ramp", "plant", 1e-3)
-    fields = [f for f in REFERENCE_FIELDS if f in Reference.get_fields_and_field_types()]
-    columns = {f: getattr(reference, f).tolist() for f in fields}
-    times = reference.time.tolist()
-    run_id = 0x5EED
-    plant._reset_to(
-        columns["tire_speed"][0], columns["roller_speed"][0], columns["current"][0],
-        steady=True, step=0, time_=0.0, run_id=run_id,
-    )  # fmt: skip
-    controller._reset("steady")
+    loop.reset()
     plant_us, controller_us = [], []
     plant.supervisor.forget_command()
     plant.reset_pending = False
     plant.publish_state()
-    for k in range(min(samples, len(times) - 2)):
-        message = Reference(step=k, run_id=run_id, **{f: columns[f][k] for f in fields})
-        message.header.stamp = stamp_from_seconds(times[k])
-        controller._on_reference(message)  # ahead of the state (lookahead): off the path
-        raw = serialize_message(sent["state"][-1])
-        taken = (
-            read_state.read(raw)
-            if read_state
-            else deserialize_message(raw, type(sent["state"][-1]))
-        )
+    for k in range(min(samples, len(loop.times) - 2)):
+        controller._on_reference(loop.reference(k))  # ahead of the state (lookahead): off the path
+        state = sent["state"][-1]
+        taken = loop.read_state(serialize_message(state), type(state))
         began = time.perf_counter()
         controller._on_state(taken)
         controller_us.append((published_at["command"] - began) * 1e6)
-        raw = serialize_message(sent["command"][-1])
-        command = (
-            read_command.read(raw)
-            if read_command
-            else deserialize_message(raw, type(sent["command"][-1]))
-        )
+        answer = sent["command"][-1]
+        command = loop.read_command(serialize_message(answer), type(answer))
         began = time.perf_counter()
         plant._on_command(command)
         plant.advance(plant.bench_time(k))
         plant.supervisor.forget_command()
         plant.publish_state()
         plant_us.append((published_at["state"] - began) * 1e6)
-    plant.destroy_node()
-    controller.destroy_node()
+    loop.destroy()
     return {
         "steps": len(plant_us),
         "plant_command_to_state_p50_us": statistics.median(plant_us),
         "controller_state_to_command_p50_us": statistics.median(controller_us),
-        "layout_take": read_state is not None,
+        "layout_take": loop.layout_take,
     }
 
 
