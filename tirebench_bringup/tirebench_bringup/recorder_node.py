@@ -156,6 +156,7 @@ from tirebench_bag.run_metadata import (
     to_custom_data,
 )
 from tirebench_bag.writer import COMPRESSIONS, BagWriteError, BagWriter
+from tirebench_bringup.verdict import PLANT_STATE_FIELDS, EventCollector
 from tirebench_node import node_runtime, topic_names
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option, add_params_option
@@ -166,25 +167,6 @@ DEFAULT_TOPICS = list(topic_names.RECORDED_TOPICS)
 VERDICT_TYPE = topic_names.RUN_VERDICT_TYPE
 PLANT_TYPE = topic_names.TOPIC_TYPES[topic_names.PLANT_STATE]
 CONTROLLER_TYPE = topic_names.TOPIC_TYPES[topic_names.CONTROLLER_STATE]
-PLANT_EVENT_FIELDS = (
-    "step",
-    "current",
-    "tire_speed",
-    "roller_speed",
-    "over_current_tripped",
-    "over_speed_tripped",
-    "emergency_stop_latched",
-    "command_timeout",
-    "voltage_clipped",
-    "command_rejected",
-    "timed_out_steps",
-    "clipped_commands",
-    "rejected_commands",
-    "foreign_commands",
-    "duplicate_commands",
-    "speed_estimate_reinitialising",
-    "sample_rate_implausible",
-)
 DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
 REFERENCE_TYPE = topic_names.TOPIC_TYPES[topic_names.REFERENCE]
 #: MCAP metadata record listing the accepted runtime parameter changes (``changes``: a YAML list).
@@ -515,8 +497,6 @@ class Recorder:
         self.done_step: int | None = None
         self.done_time: float | None = None
         self.launcher_verdict: Any = None  # the Verdict the launcher sent on run_verdict, if any
-        from tirebench_bringup.verdict import EventCollector
-
         # Without a launcher's verdict the recorder judges from what it recorded (same policy).
         self.collector = EventCollector(last_step=2**63 - 2)
         self.last_progress = 0.0  # monotonic time of the last step-numbered message
@@ -766,7 +746,7 @@ class Recorder:
         (a few fields by layout, not a full deserialization) into the recorder's EventCollector."""
         from types import SimpleNamespace
 
-        fields = {PLANT_TYPE: PLANT_EVENT_FIELDS, CONTROLLER_TYPE: ("step", "input_fault")}.get(
+        fields = {PLANT_TYPE: PLANT_STATE_FIELDS, CONTROLLER_TYPE: ("step", "input_fault")}.get(
             normalize_type_name(type_name)
         )
         if fields is None:
@@ -774,7 +754,7 @@ class Recorder:
         reader = FieldReader(parse_schema(type_name, definition), type_name, fields)
         feed = (
             self.collector.plant_state
-            if fields is PLANT_EVENT_FIELDS
+            if fields is PLANT_STATE_FIELDS
             else self.collector.controller_state
         )
 

@@ -25,7 +25,7 @@ from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
-from tirebench_bringup.verdict import EventCollector, RunEvent, Verdict
+from tirebench_bringup.verdict import PLANT_STATE_FIELDS, EventCollector, RunEvent, Verdict
 
 #: A bench node silent this long mid-run is taken for dead [s] (the plant's lockstep
 #: command timeout is 0.5 s, so a live plant publishes at least twice in this time).
@@ -35,32 +35,15 @@ LINK_DIAGNOSTIC = "tirebench: device link"
 VERDICT_STATUS_NAME = "tirebench: run verdict"
 
 
-# : The PlantState fields the launcher reads: the verdict's flags and counters, and its progress
-# line.
-PLANT_FIELDS = (
-    "step",
+# : The PlantState fields the launcher reads: the verdict's (flags, counters, trip values) and
+# those of its progress line and run identity.
+PLANT_FIELDS = PLANT_STATE_FIELDS + (
     "run_id",
     "header.stamp.sec",
     "header.stamp.nanosec",
-    "current",
-    "tire_speed",
-    "roller_speed",
     "roller_surface_speed",
     "slip_velocity",
     "applied_voltage",
-    "over_current_tripped",
-    "over_speed_tripped",
-    "emergency_stop_latched",
-    "command_timeout",
-    "voltage_clipped",
-    "command_rejected",
-    "timed_out_steps",
-    "clipped_commands",
-    "rejected_commands",
-    "foreign_commands",
-    "duplicate_commands",
-    "speed_estimate_reinitialising",
-    "sample_rate_implausible",
 )
 
 

@@ -341,6 +341,29 @@ def rejudge(verdict: Verdict, more: Iterable[RunEvent], source: str | None = Non
     )
 
 
+#: The PlantState fields :meth:`EventCollector.plant_state` reads (its flags, counters and the
+#: values a trip reports); the recorder and the launcher's monitor read these by layout.
+PLANT_STATE_FIELDS = (
+    "step",
+    "current",
+    "tire_speed",
+    "roller_speed",
+    "over_current_tripped",
+    "over_speed_tripped",
+    "emergency_stop_latched",
+    "command_timeout",
+    "voltage_clipped",
+    "command_rejected",
+    "timed_out_steps",
+    "clipped_commands",
+    "rejected_commands",
+    "foreign_commands",
+    "duplicate_commands",
+    "speed_estimate_reinitialising",
+    "sample_rate_implausible",
+)
+
+
 @dataclass
 class EventCollector:
     """Turns the run's messages into events, step by step (exact first steps).
