@@ -246,10 +246,11 @@ STARVED_MAIN = textwrap.dedent(
     result = {}
 
     def spin():  # the overrunning thread is not the main one (the driver's link thread)
-        start = time.monotonic()
+        start, cpu_start = time.monotonic(), time.thread_time()
         while time.monotonic() < start + 0.8 and os.sched_getscheduler(0) != os.SCHED_OTHER:
             pass
-        result["spun"] = time.monotonic() - start
+        # This thread's CPU time, the quantity RLIMIT_RTTIME limits (not the wall clock).
+        result["spun_cpu"] = time.thread_time() - cpu_start
         result["policy"] = realtime.POLICY_NAMES[os.sched_getscheduler(0)]
 
     thread = threading.Thread(target=spin)
@@ -270,7 +271,8 @@ def test_an_overrun_off_the_main_thread_is_demoted_not_killed_at_the_hard_limit(
     assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
     report = json.loads(result.stdout)
     assert report["policy"] == "other" and report["demotions"] == 1
-    assert 0.05 <= report["spun"] < 0.4  # at the soft limit (+ one GIL switch), not the hard one
+    # Demoted once its real-time CPU reached the soft limit (+ one GIL switch), before the hard one.
+    assert 0.05 <= report["spun_cpu"] < 0.4
     (message,) = report["messages"]
     assert "RLIMIT_RTTIME soft limit" in message and "SCHED_OTHER" in message
 
