@@ -3,7 +3,7 @@
 A 60 s run at 1 kHz with every tirebench topic (PlantState, Reference,
 MotorCommand, ControllerState, /clock: 300 000 messages) is written as a bag
 with the project's writer, then analysed as ``tirebench analyze`` does:
-load (read + bulk CDR decoding), join by step, MODEL.md §6 metrics (the
+load (read + bulk CDR decoding), join by step, docs/model.md §6 metrics (the
 controller library's ``compute_metrics``), the Chapter 5 figure set, and —
 outside the goal — CSV and the Markdown report.  Goal: load + metrics +
 figures under 5 s.  Each stage is the best of ``--repeat`` runs.
@@ -34,9 +34,9 @@ def write_bag(path: Path, steps: int) -> int:
 
     from tirebench_bag import BagWriter
     from tirebench_bag.run_metadata import RUN_RECORD, RunMetadata, to_custom_data
+    from tirebench_model.parameters import parameter_set_path
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
     from tirebench_node.topics import BENCH_QOS, CLOCK_QOS
-    from tirebench_plant.parameters import parameter_set_path
 
     run = RunMetadata(
         parameter_set="bench",

@@ -11,7 +11,7 @@ ever make a block slower); process CPU time and wall time are both given.
 
 Also reported: the cost of one evaluation of the controller's friction map
 and its partials (the dominant part of the backstepping law), per map; and the
-step of the backstepping law with each friction-state observer of MODEL.md
+step of the backstepping law with each friction-state observer of docs/model.md
 §5.1 (issue 19: distributed N = 50 and lumped with rolling, model copy and
 output injection; goal: under 10 % of the period).
 
@@ -37,7 +37,7 @@ from tirebench_control.comparison import (
 from tirebench_control.controller_factory import build_controller
 from tirebench_control.map_access import scalar_map_partials
 from tirebench_control.signals import REFERENCE_FIELDS, Measurement, ReferencePoint
-from tirebench_plant.kinematics import slip_velocity
+from tirebench_model.kinematics import slip_velocity
 
 PERIOD = 1e-3
 GOAL_FRACTION = 0.05

@@ -49,8 +49,8 @@ from tirebench_identification.procedures import identification_procedures
 from tirebench_identification.sensors import SensorChain, measure_run
 from tirebench_identification.simulated_runs import bench_supervisor, simulate_maneuver
 from tirebench_identification.simulated_study import TRUE_FRICTION
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import load_friction_preset, load_parameter_set
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import load_friction_preset, load_parameter_set
 from tirebench_trajectory.feasibility import check_feasibility
 
 FINE_SENSORS = dict(counts_per_revolution=65536, friction="measured", friction_noise=0.002)

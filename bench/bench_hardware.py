@@ -36,7 +36,7 @@ def best_of(repeat: int, function: Callable[[], float]) -> float:
 
 
 def framing(repeat: int, count: int) -> dict:
-    from tirebench_plant.hardware import protocol as P
+    from tirebench_hardware import protocol as P
 
     state = P.StatePacket(1, 2, 3, 4, 2048, 0, 0, 3.5, 5, 9, 0, 0)
     command = P.CommandPacket(1, 1, 0, 3.5)
@@ -60,10 +60,10 @@ def framing(repeat: int, count: int) -> dict:
 
 
 def firmware_and_driver(repeat: int, count: int) -> tuple[dict, dict]:
-    from tirebench_plant.hardware import protocol as P
-    from tirebench_plant.hardware.device_firmware import DeviceConfig
-    from tirebench_plant.hardware.loopback import LoopbackBench
-    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_hardware import protocol as P
+    from tirebench_hardware.device_firmware import DeviceConfig
+    from tirebench_hardware.loopback import LoopbackBench
+    from tirebench_model.parameters import load_parameter_set
 
     params = load_parameter_set("bench")
     hil = LoopbackBench(params, DeviceConfig(pacing="host"))
@@ -122,10 +122,10 @@ def firmware_and_driver(repeat: int, count: int) -> tuple[dict, dict]:
 def loopback_closed_loop(steps: int) -> dict:
     from tirebench_control.controller_factory import build_controller
     from tirebench_control.signals import Measurement, reference_point
-    from tirebench_plant.friction import make_friction_model
-    from tirebench_plant.hardware.device_firmware import DeviceConfig
-    from tirebench_plant.hardware.loopback import LoopbackBench
-    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_hardware.device_firmware import DeviceConfig
+    from tirebench_hardware.loopback import LoopbackBench
+    from tirebench_model.friction import make_friction_model
+    from tirebench_model.parameters import load_parameter_set
     from tirebench_trajectory.maneuver_presets import initial_bench_state, load_maneuver
 
     params = load_parameter_set("bench")

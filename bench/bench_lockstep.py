@@ -206,7 +206,7 @@ def launch(env: dict[str, str], run_dir: Path, *args: str, prefix: tuple[str, ..
 
 def admission_cpu_per_step(steps: int = 200_000) -> dict:
     """CPU time per lockstep step of the plant's admission work, with and without the check."""
-    from tirebench_plant.command_admission import CommandAdmission
+    from tirebench_model.command_admission import CommandAdmission
 
     figures = {}
     for check in (True, False):
@@ -252,7 +252,7 @@ def identity_check_cost(env: dict[str, str], tmp: str, maneuver: str, pairs: int
     return result
 
 
-# The real-time option sets measured side by side (tirebench_plant.realtime; `tirebench
+# The real-time option sets measured side by side (tirebench_node.realtime; `tirebench
 # launch --help`).  "none" is the same run's baseline.  On 2 cores the layout puts the plant
 # alone on core 0 and trajectory + controller on core 1 (the recorder, when on, with the plant).
 RT_VARIANTS: dict[str, list[str]] = {

@@ -22,11 +22,11 @@ import platform
 import time
 import warnings
 
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.operating_point import operating_point
-from tirebench_plant.parameters import ParameterWarning, load_friction_preset, load_parameter_set
-from tirebench_plant.simulation import InitialState, simulate_open_loop
-from tirebench_plant.simulator import BenchSimulator
+from tirebench_model.friction import make_friction_model
+from tirebench_model.operating_point import operating_point
+from tirebench_model.parameters import ParameterWarning, load_friction_preset, load_parameter_set
+from tirebench_model.simulation import InitialState, simulate_open_loop
+from tirebench_model.simulator import BenchSimulator
 
 PERIOD = 1e-3
 CASES = {

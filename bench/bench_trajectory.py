@@ -28,7 +28,7 @@ import time
 import warnings
 from collections.abc import Callable
 
-from tirebench_plant.parameters import load_parameter_set
+from tirebench_model.parameters import load_parameter_set
 from tirebench_trajectory.feasibility import check_feasibility
 from tirebench_trajectory.maneuver_presets import load_maneuver_set
 

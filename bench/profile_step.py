@@ -111,11 +111,11 @@ def alternating_us(functions: dict[str, Callable[[], object]], samples: int) -> 
 def message_allocation(samples: int, publishers: dict) -> dict:
     """Issue 18's pre-allocated messages: build (+ publish) a new message per step against
     refilling the publisher's one, as the plant, the driver and the controller now do."""
+    from tirebench_model.bench_sample import BenchSample
+    from tirebench_model.parameters import load_parameter_set
+    from tirebench_model.safety import SafetyCounters, SafetyStatus
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState
-    from tirebench_plant.bench_sample import BenchSample
-    from tirebench_plant.parameters import load_parameter_set
     from tirebench_plant.plant_report import plant_state_message
-    from tirebench_plant.safety import SafetyCounters, SafetyStatus
 
     params = load_parameter_set("bench")
     sample = BenchSample(
@@ -269,11 +269,11 @@ def profile(samples: int, env: dict[str, str]) -> dict:
 
     from tirebench_control.comparison import controller_map, parameter_set
     from tirebench_control.controller_factory import build_controller
+    from tirebench_model.parameters import load_parameter_set
+    from tirebench_model.simulator import BenchSimulator
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
     from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
     from tirebench_node.topics import BENCH_QOS
-    from tirebench_plant.parameters import load_parameter_set
-    from tirebench_plant.simulator import BenchSimulator
 
     peer = subprocess.Popen(
         [sys.executable, __file__, "--role", "peer", "--seconds", "120"],

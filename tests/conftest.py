@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -18,6 +19,7 @@ import pytest
 
 from tirebench_bringup.node_process import NodeProcess, node_command
 from tirebench_bringup.ros_environment import claim_domain_id, ros_environment
+from tirebench_model.parameters import BenchParameters, ParameterWarning, load_parameter_set
 
 if TYPE_CHECKING:  # rclpy is imported only by the fixtures that use it
     from tirebench_bringup.graph import GraphObserver
@@ -128,3 +130,23 @@ def graph() -> Iterator[GraphObserver]:
         yield observer
     finally:
         observer.close()
+
+
+@pytest.fixture(scope="session")
+def bench() -> BenchParameters:
+    """The default parameter set ``bench`` (the thesis's non-conservative K_f ≠ K_m kept)."""
+    return load_parameter_set("bench")
+
+
+@pytest.fixture(scope="session")
+def physical_motor() -> BenchParameters:
+    """``bench_physical_motor``: the bench with K_f = K_m."""
+    return load_parameter_set("bench_physical_motor")
+
+
+@pytest.fixture(scope="session")
+def thesis() -> BenchParameters:
+    """``thesis_2008``: the printed values (its σ2 < 0 is warned about; the warning is silenced)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ParameterWarning)
+        return load_parameter_set("thesis_2008")

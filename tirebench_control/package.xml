@@ -12,6 +12,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>tirebench_msgs</exec_depend>
+  <exec_depend>tirebench_model</exec_depend>
   <exec_depend>tirebench_plant</exec_depend>
   <exec_depend>tirebench_node</exec_depend>
   <exec_depend>tirebench_trajectory</exec_depend>

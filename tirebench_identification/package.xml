@@ -11,7 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>tirebench_msgs</exec_depend>
-  <exec_depend>tirebench_plant</exec_depend>
+  <exec_depend>tirebench_model</exec_depend>
   <exec_depend>tirebench_trajectory</exec_depend>
   <exec_depend>tirebench_control</exec_depend>
   <exec_depend>tirebench_bag</exec_depend>

@@ -12,10 +12,8 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <!-- The parameter declaration validates through the bench's one parameter library
-       (tirebench_plant.parameters / parameter_file, ROS-free). -->
   <exec_depend>tirebench_bag</exec_depend>
-  <exec_depend>tirebench_plant</exec_depend>
+  <exec_depend>tirebench_params</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

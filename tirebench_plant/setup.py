@@ -19,5 +19,4 @@ ament_python_setup(
         "plant_node": "tirebench_plant.plant_node",
         "driver_node": "tirebench_plant.driver_node",
     },
-    share=["parameter_sets/*.yaml", "parameter_sets/friction/*.yaml"],
 )

@@ -41,8 +41,11 @@ LOCK_FILE = ROOT / "requirements" / "venv.lock"
 MESSAGE_PACKAGE = ROOT / "tirebench_msgs"
 PYTHON_PACKAGES = (
     "tirebench_bag",
-    "tirebench_plant",
+    "tirebench_params",
+    "tirebench_model",
+    "tirebench_hardware",
     "tirebench_node",
+    "tirebench_plant",
     "tirebench_trajectory",
     "tirebench_control",
     "tirebench_bringup",

@@ -16,6 +16,9 @@ from tirebench_bringup.node_process import NodeProcess, find_executable
 PACKAGES = (
     "tirebench_msgs",
     "tirebench_bag",
+    "tirebench_params",
+    "tirebench_model",
+    "tirebench_hardware",
     "tirebench_plant",
     "tirebench_node",
     "tirebench_trajectory",

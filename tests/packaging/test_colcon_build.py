@@ -24,6 +24,9 @@ VENV = Path(sys.prefix)
 PACKAGES = (
     "tirebench_msgs",
     "tirebench_bag",
+    "tirebench_params",
+    "tirebench_model",
+    "tirebench_hardware",
     "tirebench_plant",
     "tirebench_node",
     "tirebench_trajectory",

@@ -154,8 +154,8 @@ def _offline_run(
     """The offline closed loop of a maneuver, built the way the nodes build it."""
     from tirebench_control.closed_loop import run_closed_loop
     from tirebench_control.controller_factory import build_controller
-    from tirebench_plant.friction import make_friction_model
-    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_model.friction import make_friction_model
+    from tirebench_model.parameters import load_parameter_set
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver
 
@@ -179,7 +179,7 @@ def offline_run() -> Callable[..., object]:
 
 
 BENCH_YAML = (
-    HERE.parents[1] / "tirebench_plant" / "tirebench_plant" / "parameter_sets" / "bench.yaml"
+    HERE.parents[1] / "tirebench_model" / "tirebench_model" / "parameter_sets" / "bench.yaml"
 )
 
 

@@ -2,7 +2,7 @@
 
 Plant, trajectory and controller nodes run a 0.6 s maneuver in lockstep
 over DDS while the recorder writes the bag; ``tirebench analyze`` of that
-bag must give the MODEL.md §6 metrics that
+bag must give the docs/model.md §6 metrics that
 :func:`tirebench_control.closed_loop.run_closed_loop` gives for the same
 bench, maneuver, controller and start.
 """
@@ -42,8 +42,8 @@ def _flatten(mapping: dict, prefix: str = "") -> dict:
 def test_recorded_lockstep_run_has_the_offline_metrics(
     node_launcher, graph, tmp_path, short_maneuver_file, offline_run
 ):
+    from tirebench_model.parameters import load_parameter_set, parameter_set_path
     from tirebench_msgs.srv import ResetBench, StartManeuver
-    from tirebench_plant.parameters import load_parameter_set, parameter_set_path
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver
 

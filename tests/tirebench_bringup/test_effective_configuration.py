@@ -26,7 +26,7 @@ def test_set_overrides_are_in_the_bag_and_the_start_state_follows_them(
 ):
     from tirebench_bag import load_bag
     from tirebench_bringup.analysis import bench_parameters_of
-    from tirebench_plant.parameters import load_friction_preset, load_parameter_set
+    from tirebench_model.parameters import load_friction_preset, load_parameter_set
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver
 
@@ -121,7 +121,7 @@ def test_a_bag_recorded_by_hand_needs_no_params(
     from tirebench_bag import load_bag
     from tirebench_bringup.analysis import bench_parameters_of
     from tirebench_bringup.node_process import find_executable
-    from tirebench_plant.parameters import load_friction_preset
+    from tirebench_model.parameters import load_friction_preset
 
     preset = ("-p", "friction.preset:=cdw2003")
     node_launcher.run_node("tirebench_plant", "plant_node", "-p", "parameter_set:=bench", *preset)

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from tirebench_bringup.node_process import find_executable
-from tirebench_plant.parameters import load_parameter_set
-from tirebench_plant.simulator import BenchSimulator
+from tirebench_model.parameters import load_parameter_set
+from tirebench_model.simulator import BenchSimulator
 
 pytestmark = pytest.mark.ros
 
@@ -60,7 +60,7 @@ def start_bench_nodes(node_launcher, mode: str, period: float = 1e-3, extra=None
 
 
 def realtime_options(cpu: int, gc: str) -> list[str]:
-    """Every real-time option (tirebench_plant.realtime) as node parameters."""
+    """Every real-time option (tirebench_node.realtime) as node parameters."""
     return [
         *("-p", "rt_policy:=fifo", "-p", "rt_priority:=5", "-p", f"rt_cpus:='{cpu}'"),
         *("-p", "rt_mlock:=true", "-p", f"rt_gc:={gc}"),

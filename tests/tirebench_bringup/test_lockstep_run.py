@@ -36,8 +36,8 @@ EXIT_INTERRUPTED = 130  # `tirebench launch` on SIGINT (launcher docstring)
 def offline():
     from tirebench_control.closed_loop import run_closed_loop
     from tirebench_control.controller_factory import build_controller
-    from tirebench_plant.friction import make_friction_model
-    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_model.friction import make_friction_model
+    from tirebench_model.parameters import load_parameter_set
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver
 
@@ -230,8 +230,8 @@ def observer_case(request, short_maneuver_file, tmp_path_factory, ros_env):
     from tirebench_control.closed_loop import run_closed_loop
     from tirebench_control.controller_factory import build_controller
     from tirebench_control.friction_observer import ObserverSettings
-    from tirebench_plant.friction import make_friction_model
-    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_model.friction import make_friction_model
+    from tirebench_model.parameters import load_parameter_set
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver
 

@@ -32,7 +32,7 @@ def test_malformed_parameter_files(tmp_path, capsys, command, case):
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
 def test_supply_voltage_1e9_is_read_as_the_nodes_read_it(tmp_path, capsys, command):
-    from tirebench_plant.parameters import parameter_set_path
+    from tirebench_model.parameters import parameter_set_path
 
     path = tmp_path / "huge.yaml"
     path.write_text(

@@ -119,9 +119,9 @@ def test_a_replayed_plant_stream_drives_a_controller_node(
 ):
     """The recorded plant states and references, remapped into another namespace, into a new
     controller node: its answers are the recorded run's, step for step."""
+    from tirebench_model.parameters import parameter_set_path
     from tirebench_msgs.msg import ControllerState
     from tirebench_node.topics import BENCH_QOS
-    from tirebench_plant.parameters import parameter_set_path
 
     result = offline_run("backstepping", short_maneuver_file)
     bag = bagkit.write_closed_loop_bag(result, tmp_path / "bag", "backstepping")

@@ -13,7 +13,7 @@ def status(name: str, **values: str) -> DiagnosticStatus:
 
 
 def test_a_real_time_demotion_of_any_node_is_an_invalidating_event(graph) -> None:
-    """RLIMIT_RTTIME soft limit (tirebench_plant.realtime): the node's diagnostics count it."""
+    """RLIMIT_RTTIME soft limit (tirebench_node.realtime): the node's diagnostics count it."""
     monitor = RunMonitor(graph.node)
     try:
         monitor.begin(last_step=99)

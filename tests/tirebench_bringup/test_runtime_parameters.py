@@ -141,8 +141,8 @@ def change_step(run, node: str, name: str) -> tuple[int, object]:
 def offline(changed_run):
     from tirebench_control.closed_loop import run_closed_loop
     from tirebench_control.controller_factory import build_controller
-    from tirebench_plant.friction import make_friction_model
-    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_model.friction import make_friction_model
+    from tirebench_model.parameters import load_parameter_set
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver
 

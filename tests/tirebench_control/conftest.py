@@ -4,21 +4,16 @@ from __future__ import annotations
 
 import pytest
 
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters, load_parameter_set
+from tirebench_model.friction import make_friction_model
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
 from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
 
-#: The four speed-commanded maneuvers of the `bench` set (MODEL.md §4).
+#: The four speed-commanded maneuvers of the `bench` set (docs/model.md §4).
 BENCH_MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 PERIOD = 1e-3
-
-
-@pytest.fixture(scope="session")
-def bench() -> BenchParameters:
-    return load_parameter_set("bench")
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,4 @@
-"""The backstepping law of MODEL.md §5 checked against independent derivations.
+"""The backstepping law of docs/model.md §5 checked against independent derivations.
 
 The plant here is the bench of §2 with μ = μ̂ (the controller's own
 steady-state map; ``BenchDynamics(stateless_friction=True)``), evaluated at
@@ -19,13 +19,13 @@ from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.gains import BacksteppingGains
 from tirebench_control.signals import Measurement, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
-from tirebench_plant.dynamics import BenchDynamics
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.roller_load import roller_load_torque_derivatives
+from tirebench_model.dynamics import BenchDynamics
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters
+from tirebench_model.roller_load import roller_load_torque_derivatives
 from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
 
-#: The four speed-commanded maneuvers of the `bench` set (MODEL.md §4); conftest builds them.
+#: The four speed-commanded maneuvers of the `bench` set (docs/model.md §4); conftest builds them.
 BENCH_MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 
 #: Time step of the central differences along the flow [s].
@@ -43,7 +43,7 @@ def _random_states(
         t = float(rng.uniform(0.2, trajectory.duration - 0.2))
         ref = reference_point(trajectory.sample(np.array([t])), 0)
         if abs(ref.slip_velocity) < 0.08:
-            continue  # the map is only C¹ at s = 0 (MODEL.md §4): keep s and s_d on one side
+            continue  # the map is only C¹ at s = 0 (docs/model.md §4): keep s and s_d on one side
         w2 = ref.roller_speed + rng.uniform(-0.5, 0.5)
         s = ref.slip_velocity + rng.uniform(-0.05, 0.05)
         w1 = (params.roller_radius * w2 - s) / params.tire_radius
@@ -91,7 +91,9 @@ def test_lyapunov_identity_along_the_plant_flow(
     maneuver: str,
     roller_speed_gain: float,
 ) -> None:
-    """μ = μ̂, no clipping: dW/dt = −γ2·f·s̃² − β·z̃² (MODEL.md §5), also with the k_ω reference."""
+    """μ = μ̂, no clipping: dW/dt = −γ2·f·s̃² − β·z̃² (docs/model.md §5), also with the k_ω
+    reference.
+    """
     gains = BacksteppingGains(
         roller_speed_gain=roller_speed_gain, lyapunov_weight=2.0, slip_gain=40.0
     )
@@ -163,7 +165,7 @@ def test_closed_form_errors_dynamics(
 def test_on_the_reference_the_law_returns_the_feedforward(
     bench: BenchParameters, bench_map: FrictionModel, references: dict, maneuver: str
 ) -> None:
-    """At the reference state, i* = i_ad and V = V_ed of the inverse model (MODEL.md §4 vs §5).
+    """At the reference state, i* = i_ad and V = V_ed of the inverse model (docs/model.md §4 vs §5).
 
     Two independent routes to the same numbers: the trajectory library's
     (4.22)–(4.25) and the law's (4.44), (4.53) with its model-predicted di*/dt.
@@ -185,7 +187,10 @@ def test_on_the_reference_the_law_returns_the_feedforward(
 def test_cruise_current_matches_the_thesis(
     bench: BenchParameters, bench_map: FrictionModel, references: dict
 ) -> None:
-    """Thesis ch. 5: i* ≈ 0.752 A in steady state at 8 m/s; `bench` gives 0.7512 A (MODEL.md §6)."""
+    """Thesis ch. 5: i* ≈ 0.752 A in steady state at 8 m/s.
+
+    `bench` gives 0.7512 A (docs/model.md §6).
+    """
     point = reference_point(references["constant"], 5000)
     out = BacksteppingController(bench, bench_map).compute(
         Measurement(point.tire_speed, point.roller_speed, point.current), point
@@ -199,7 +204,7 @@ def test_cruise_current_matches_the_thesis(
 
 
 def test_slip_dynamics_coefficients(bench: BenchParameters) -> None:
-    """c3, c7 and ℓ(ω2) with I1 = I1 + J_m (MODEL.md §5), against the plant's load module."""
+    """c3, c7 and ℓ(ω2) with I1 = I1 + J_m (docs/model.md §5), against the plant's load module."""
     dyn = SlipDynamics(bench)
     i1 = bench.tire_inertia + bench.motor_inertia
     assert dyn.friction_gain == pytest.approx(

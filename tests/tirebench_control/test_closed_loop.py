@@ -19,11 +19,11 @@ from tirebench_control.rate_estimates import (
     roller_speed_error_decay_rate,
     slip_error_decay_rate_quasi_static,
 )
-from tirebench_plant.dynamics import BenchDynamics
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.dynamics import BenchDynamics
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import BenchParameters
 
-#: The four speed-commanded maneuvers of the `bench` set (MODEL.md §4); conftest builds them.
+#: The four speed-commanded maneuvers of the `bench` set (docs/model.md §4); conftest builds them.
 BENCH_MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 
 #: Length of the nominal runs [s]: past the decay from the initial errors and
@@ -179,7 +179,7 @@ def test_dynamic_friction_slip_decay_matches_quasi_static_estimate(
         lugre.bristle_stiffness,
         lugre.bristle_damping,
     )
-    assert estimate == pytest.approx(7.4, abs=0.05)  # MODEL.md §5: ≈ 7.4 1/s instead of f = 50
+    assert estimate == pytest.approx(7.4, abs=0.05)  # docs/model.md §5: ≈ 7.4 1/s instead of f = 50
     assert fitted == pytest.approx(estimate, rel=0.10)  # observed 7.58 vs 7.42 (2 %)
 
 
@@ -190,7 +190,7 @@ def _fitted_decay_rate(time: np.ndarray, error: np.ndarray, start: float, stop: 
 
 def test_roller_speed_feedback_shortens_settling(runs: dict, bench: BenchParameters) -> None:
     """Constant 8 m/s from Δv(0) = 0.2 m/s: ω̃2 decays at ≈ k_ω + ℓ' + (F_n·R2/I2)·∂μ̂/∂ω2
-    (MODEL.md §5)."""
+    (docs/model.md §5)."""
     thesis, fed_back = runs["k_omega_0", "constant"], runs["k_omega", "constant"]
     mu_hat = controller_map("bench", "plant")
     s_d = float(thesis.reference["slip_velocity"][0])
@@ -205,7 +205,7 @@ def test_roller_speed_feedback_shortens_settling(runs: dict, bench: BenchParamet
         settling = result.metrics.roller_speed_error.settling_time
         assert settling == pytest.approx(math.log(1.0 / SETTLING_BAND) / estimate, rel=0.10)
         rates[gain] = estimate
-    assert rates[0.0] == pytest.approx(0.69, abs=0.01)  # MODEL.md §5: time constant ≈ 1.5 s
+    assert rates[0.0] == pytest.approx(0.69, abs=0.01)  # docs/model.md §5: time constant ≈ 1.5 s
     assert (
         fed_back.metrics.roller_speed_error.settling_time
         < 0.25 * thesis.metrics.roller_speed_error.settling_time

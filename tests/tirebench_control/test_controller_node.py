@@ -53,8 +53,8 @@ def exchange(graph, states, references=()):
 
 def steady_reference(step: int):
     """The `bench` ramp's reference of one step, from the library."""
+    from tirebench_model.parameters import load_parameter_set
     from tirebench_msgs.msg import Reference
-    from tirebench_plant.parameters import load_parameter_set
     from tirebench_trajectory.maneuver_presets import load_maneuver
 
     params = load_parameter_set("bench")

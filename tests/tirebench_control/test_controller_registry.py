@@ -10,8 +10,8 @@ from tirebench_control.controller_registry import controller_kind, gains_for, la
 from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.gains import BacksteppingGains, GainError, PIGains
 from tirebench_control.pi_baseline import CascadedPIController
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import load_parameter_set
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import load_parameter_set
 
 
 def test_kinds_gains_and_laws() -> None:

@@ -1,4 +1,4 @@
-"""Friction-state observer (MODEL.md §5.1, issue 19 "done when").
+"""Friction-state observer (docs/model.md §5.1, issue 19 "done when").
 
 Closed-loop runs on `bench` (lugre_distributed plant, N = 50) are computed once
 per module, two at a time.  The analysis (docs/observer.md) is checked along
@@ -23,9 +23,9 @@ from tirebench_control.friction_observer import FrictionStateObserver, ObserverS
 from tirebench_control.gains import BacksteppingGains, GainError
 from tirebench_control.signals import Measurement, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
-from tirebench_plant.dynamics import BenchDynamics
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.dynamics import BenchDynamics
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters
 from tirebench_trajectory.initial_state import initial_bench_state
 from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
 

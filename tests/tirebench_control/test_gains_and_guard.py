@@ -13,8 +13,8 @@ from tirebench_control.gains import BacksteppingGains, GainError, PIGains, gains
 from tirebench_control.input_guard import GuardedController
 from tirebench_control.pi_baseline import CascadedPIController
 from tirebench_control.signals import Measurement, interpolate_reference, reference_point
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""Backstepping on a bench with a gearbox (gear_ratio n = 2.5, MODEL.md §2, §5).
+"""Backstepping on a bench with a gearbox (gear_ratio n = 2.5, docs/model.md §2, §5).
 
 Trajectory inversion, controller and plant all read the tire-axis constants
 n·K_m, n·K_f, I1 + n²·J_m: from the same initial errors the slip error decays
@@ -19,8 +19,8 @@ from tirebench_control.closed_loop import (
     run_closed_loop,
 )
 from tirebench_control.controller_factory import build_controller
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import BenchParameters
 from tirebench_trajectory.maneuver_presets import load_maneuver
 
 PERIOD, STEPS = 1e-3, 400

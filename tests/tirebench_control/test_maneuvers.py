@@ -18,7 +18,7 @@ from tirebench_control.closed_loop import ClosedLoopResult
 from tirebench_control.comparison import RunSpec, execute_all
 from tirebench_control.map_fitting import fit_steady_map
 
-#: The four speed-commanded maneuvers of the `bench` set (MODEL.md §4); conftest builds them.
+#: The four speed-commanded maneuvers of the `bench` set (docs/model.md §4); conftest builds them.
 BENCH_MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 
 MAPS = ("plant", "burckhardt_fit", "magic_formula_fit")
@@ -54,7 +54,8 @@ def test_corrected_law_converges_with_the_dynamic_plant(runs: dict, maneuver: st
         )
         assert later < 0.06 and later <= late * 1.01
     else:
-        # MODEL.md §5: on the sinusoid a persistent s̃ of ≈ ±0.05 m/s remains (dynamic friction lag).
+        # docs/model.md §5: on the sinusoid a persistent s̃ of ≈ ±0.05 m/s remains (dynamic
+        # friction lag).
         assert 0.03 < np.max(_window(result, "slip_velocity_error", 5.0)) < 0.06
         assert np.max(_window(result, "roller_speed_error", 0.0)) < 0.6
 

@@ -14,9 +14,9 @@ from tirebench_control.metrics import settling_time
 from tirebench_control.pi_baseline import CascadedPIController
 from tirebench_control.signals import Measurement, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.friction import make_friction_model
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters
 from tirebench_trajectory.initial_state import initial_bench_state
 
 

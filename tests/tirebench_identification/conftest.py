@@ -22,7 +22,7 @@ from tirebench_identification.simulated_runs import (
     simulate_procedure,
 )
 from tirebench_identification.simulated_study import TRUE_BENCH, TRUE_FRICTION
-from tirebench_plant.parameters import load_friction_preset, load_parameter_set
+from tirebench_model.parameters import load_friction_preset, load_parameter_set
 from tirebench_trajectory.maneuver_presets import maneuver_from_mapping
 
 # : The friction the simulated bench really has (cdw1999 with other σ0, σ1, μ_c, μ_s; v_s, α, σ2 as
@@ -105,7 +105,7 @@ def static_map_runs(nominal, procedures):
 
     The slip controller runs with the true map (an experimenter's second pass,
     after a first fit): with the nominal bench's much flatter distributed map
-    the realised slip would stay below |λ| ≈ 0.025 (MODEL.md §5: the slip
+    the realised slip would stay below |λ| ≈ 0.025 (docs/model.md §5: the slip
     error settles where the map mismatch balances the feedback).
     """
     runs = {}
@@ -153,7 +153,7 @@ def lumped_runs(nominal, procedures):
     """Noise-free slip steps and reversals on benches whose friction is a lumped LuGre model.
 
     The controller runs the nominal bench's (distributed) map: the lumped
-    model's own map jumps at s = 0 and cannot be inverted (MODEL.md §4).
+    model's own map jumps at s = 0 and cannot be inverted (docs/model.md §4).
     """
     runs = {}
     for model, values in TRUE_LUMPED.items():

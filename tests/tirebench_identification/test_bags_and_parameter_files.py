@@ -10,7 +10,7 @@ import pytest
 from tirebench_identification.bag_export import write_run_bag
 from tirebench_identification.parameter_file import write_parameter_file
 from tirebench_identification.run_data import RunDataError, load_run
-from tirebench_plant.parameters import load_friction_preset, load_parameter_set
+from tirebench_model.parameters import load_friction_preset, load_parameter_set
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +138,7 @@ def test_fitted_file_is_a_complete_set_for_the_nodes(fitted_file):
     from rclpy.node import Node
 
     from tirebench_control.controller_node import OWN_PARAMETERS as CONTROLLER_OWN
-    from tirebench_node.node_parameters import bench_parameters
+    from tirebench_plant.bench_parameters import bench_parameters
     from tirebench_plant.plant_node import OWN_PARAMETERS as PLANT_OWN
 
     fitted, path = fitted_file

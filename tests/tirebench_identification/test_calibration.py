@@ -1,4 +1,4 @@
-"""Bench calibration from the open-loop procedures: the fits recover the true bench (MODEL.md
+"""Bench calibration from the open-loop procedures: the fits recover the true bench (docs/model.md
 §1–§2).
 
 Tolerances: noise-free runs 0.1 % on every parameter the procedure excites (the

@@ -6,7 +6,7 @@ import pytest
 
 from tirebench_identification import calibrate_cli, compare_cli, fit_cli
 from tirebench_identification.bag_export import write_run_bag
-from tirebench_plant.parameters import load_parameter_set
+from tirebench_model.parameters import load_parameter_set
 
 
 @pytest.fixture(scope="module")

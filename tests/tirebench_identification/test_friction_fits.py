@@ -1,4 +1,4 @@
-"""Parameter recovery: runs of a bench with known friction are fitted back (MODEL.md §3 models).
+"""Parameter recovery: runs of a bench with known friction are fitted back (docs/model.md §3).
 
 Tolerances (stated in docs/identification.md):
 
@@ -25,8 +25,8 @@ from tirebench_identification.model_parameters import (
     true_vector,
 )
 from tirebench_identification.sensors import SensorChain, measure_run
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import load_friction_preset
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import load_friction_preset
 
 FINE_SENSORS = dict(counts_per_revolution=65536, friction="measured", friction_noise=0.002)
 

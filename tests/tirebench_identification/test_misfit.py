@@ -15,7 +15,7 @@ from tirebench_identification.friction_observation import observe_friction
 from tirebench_identification.model_parameters import default_start
 from tirebench_identification.residual_diagnostics import diagnose
 from tirebench_identification.sensors import SensorChain, measure_run
-from tirebench_plant.friction import make_friction_model
+from tirebench_model.friction import make_friction_model
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from tirebench_bringup import cli
-from tirebench_plant.parameters import load_parameter_set
+from tirebench_model.parameters import load_parameter_set
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 SHORT = ["locked_rotor", "free_spin", "coast_down", "slip_steps_and_reversals"]

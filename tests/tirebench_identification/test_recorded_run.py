@@ -11,7 +11,7 @@ import pytest
 from tirebench_identification.friction_fit import fit_dynamic
 from tirebench_identification.friction_observation import observe_friction
 from tirebench_identification.run_data import load_run
-from tirebench_plant.parameters import load_friction_preset, parameter_set_path
+from tirebench_model.parameters import load_friction_preset, parameter_set_path
 
 pytestmark = pytest.mark.ros
 

@@ -17,8 +17,8 @@ from tirebench_identification.friction_replay import (
     steady_friction,
 )
 from tirebench_identification.linear_recurrence import DecayingRecurrence, solve_decaying_recurrence
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import load_friction_preset
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import load_friction_preset
 
 
 def test_recurrence_equals_the_loop_over_many_rows():

@@ -15,7 +15,7 @@ import math
 import pytest
 import yaml
 
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.parameters import BenchParameters
 
 pytestmark = pytest.mark.ros
 
@@ -131,7 +131,7 @@ def running_nodes(tmp_path_factory, ros_env):
 
 @pytest.mark.parametrize("node", sorted(NODES))
 def test_list_get_describe_show_every_parameter_with_unit_and_range(running_nodes, node):
-    from tirebench_plant.parameters import load_parameter_set
+    from tirebench_model.parameters import load_parameter_set
 
     _graph, clients, _launcher = running_nodes
     client = clients[node]
@@ -297,7 +297,7 @@ def test_every_node_reads_parameter_files_the_same_way(
 
 
 def test_supply_voltage_1e9_stops_the_node_naming_file_and_key(node_launcher, tmp_path):
-    from tirebench_plant.parameters import parameter_set_path
+    from tirebench_model.parameters import parameter_set_path
 
     path = tmp_path / "huge.yaml"
     path.write_text(

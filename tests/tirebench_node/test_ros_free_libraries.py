@@ -91,10 +91,10 @@ def test_every_library_module_imports_without_ros() -> None:
     # ... and the walk reached the libraries' depth (the hardware and friction subpackages).
     imported = set(result["imported"])
     assert {
-        "tirebench_plant.dynamics",
-        "tirebench_plant.bench_sample",
-        "tirebench_plant.hardware.driver_core",
-        "tirebench_plant.friction",
+        "tirebench_model.dynamics",
+        "tirebench_model.bench_sample",
+        "tirebench_hardware.driver_core",
+        "tirebench_model.friction",
         "tirebench_trajectory.reference_trajectory",
         "tirebench_control.backstepping",
         "tirebench_node.topic_names",

@@ -1,26 +1,37 @@
-"""Shared fixtures of the bench-model tests."""
+"""Fixtures of the plant-package tests: starting the driver node the way ``ros2 run`` would."""
 
 from __future__ import annotations
 
-import warnings
+import sys
+from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
-from tirebench_plant.parameters import BenchParameters, ParameterWarning, load_parameter_set
+from tirebench_bringup.node_process import ExecutableNotFound, NodeProcess, find_executable
 
 
-@pytest.fixture(scope="session")
-def bench() -> BenchParameters:
-    return load_parameter_set("bench")
+@pytest.fixture
+def start_driver(node_launcher) -> Callable[..., NodeProcess]:
+    """``start_driver(link, "name:=value", ...)``: the driver node on ``link``, reaped with the
+    test.
 
+    ``ros2 run tirebench_plant driver_node`` once the package installs the
+    executable; until then the module itself (``python -m``), from the same
+    PYTHONPATH.
+    """
 
-@pytest.fixture(scope="session")
-def physical_motor() -> BenchParameters:
-    return load_parameter_set("bench_physical_motor")
+    def start(link: Path, *parameters: str) -> NodeProcess:
+        ros_args = ["-p", f"device:={link}"]
+        for assignment in parameters:
+            ros_args += ["-p", assignment]
+        try:
+            find_executable("tirebench_plant", "driver_node", node_launcher.env)
+        except ExecutableNotFound:
+            return node_launcher.run_command(
+                "driver",
+                [sys.executable, "-m", "tirebench_plant.driver_node", "--ros-args", *ros_args],
+            )
+        return node_launcher.run_node("tirebench_plant", "driver_node", *ros_args, name="driver")
 
-
-@pytest.fixture(scope="session")
-def thesis() -> BenchParameters:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ParameterWarning)
-        return load_parameter_set("thesis_2008")
+    return start

@@ -254,7 +254,7 @@ def test_a_plant_of_a_launcher_accepts_only_that_runs_reset(node_launcher, graph
 
 
 def test_published_sensors_change_what_is_published_not_the_physics(node_launcher, graph):
-    """With sensor keys (tirebench_plant.published_sensors) the published current is read
+    """With sensor keys (tirebench_model.published_sensors) the published current is read
     through the Hall sensor's ADC with bias and seeded noise, the same after every reset;
     the applied voltage and the safety rules are the physics' own."""
     from tirebench_node import topics
@@ -299,10 +299,10 @@ def test_a_perturbed_plant_runs_the_perturbed_bench(node_launcher, graph):
     running ``perturb(bench, σ_p, seed)``, not the nominal bench's."""
     import numpy as np
 
+    from tirebench_model.parameter_perturbation import perturb
+    from tirebench_model.parameters import load_parameter_set
+    from tirebench_model.simulator import BenchSimulator
     from tirebench_node import topics
-    from tirebench_plant.parameter_perturbation import perturb
-    from tirebench_plant.parameters import load_parameter_set
-    from tirebench_plant.simulator import BenchSimulator
 
     node_launcher.run_node(
         "tirebench_plant",

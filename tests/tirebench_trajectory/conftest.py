@@ -7,37 +7,13 @@ directory well inside its time budget.
 
 from __future__ import annotations
 
-import warnings
-
 import pytest
 
-from tirebench_plant.parameters import BenchParameters, load_parameter_set
+from tirebench_model.parameters import BenchParameters
 from tirebench_trajectory.maneuver_presets import Maneuver, load_maneuver_set
 from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
 
 PERIOD = 1e-3
-
-
-def _load(name: str) -> BenchParameters:
-    with warnings.catch_warnings():
-        # thesis_2008 keeps the printed σ2 < 0 and says so with a warning.
-        warnings.simplefilter("ignore")
-        return load_parameter_set(name)
-
-
-@pytest.fixture(scope="session")
-def bench() -> BenchParameters:
-    return _load("bench")
-
-
-@pytest.fixture(scope="session")
-def physical_motor() -> BenchParameters:
-    return _load("bench_physical_motor")
-
-
-@pytest.fixture(scope="session")
-def thesis() -> BenchParameters:
-    return _load("thesis_2008")
 
 
 @pytest.fixture(scope="session")

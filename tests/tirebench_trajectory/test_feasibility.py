@@ -1,4 +1,4 @@
-"""Feasibility reports (issue 4, MODEL.md §4 and §7 expected findings)."""
+"""Feasibility reports (issue 4, docs/model.md §4 and §7 expected findings)."""
 
 from __future__ import annotations
 
@@ -61,7 +61,7 @@ def test_report_numbers_are_the_worst_samples(bench_trajectories, bench_reports)
 
 
 def test_bench_reports_the_non_conservative_motor(bench, bench_trajectories, bench_reports) -> None:
-    """MODEL.md §4: at 8 m/s ≈ 47 W of shaft power (K_m·i·ω1) from ≈ 5 W of electrical input
+    """docs/model.md §4: at 8 m/s ≈ 47 W of shaft power (K_m·i·ω1) from ≈ 5 W of electrical input
     (V·i)."""
     finding = bench_reports["constant"].finding("motor_not_conservative")
     assert finding is not None and finding.severity == "warning"
@@ -79,7 +79,9 @@ def test_bench_reports_the_non_conservative_motor(bench, bench_trajectories, ben
 
 
 def test_thesis_cruise_is_infeasible_and_degenerate(thesis, bench_maneuvers) -> None:
-    """MODEL.md §7: |μ_d| = C_ax·v²/F_n ≈ 2.24 > μ_s = 0.9, and the lumped map is degenerate."""
+    """docs/model.md §7: |μ_d| = C_ax·v²/F_n ≈ 2.24 > μ_s = 0.9, and the lumped map is
+    degenerate.
+    """
     trajectory = bench_maneuvers["constant"].trajectory(thesis)
     report = check_feasibility(trajectory)
     assert not report.feasible and report.degenerate
@@ -101,7 +103,7 @@ def test_thesis_cruise_is_infeasible_and_degenerate(thesis, bench_maneuvers) -> 
 
 
 def test_physical_motor_cruise_is_voltage_limited(physical_motor, bench_maneuvers) -> None:
-    """MODEL.md §7: with K_f = K_m the 8 m/s cruise needs ≈ 70 V = R·i + K_m·ω1."""
+    """docs/model.md §7: with K_f = K_m the 8 m/s cruise needs ≈ 70 V = R·i + K_m·ω1."""
     p = physical_motor
     report = check_feasibility(bench_maneuvers["constant"].trajectory(p), include_consistency=False)
     assert not report.feasible
@@ -145,7 +147,7 @@ def test_friction_violation_window(bench) -> None:
 
 def test_zero_crossings_of_the_slip(bench_trajectories, bench_reports) -> None:
     """s_d crosses zero where μ_d does: I2·v̇_d/R2 = −R2·C_ax·v_d², solved here
-    from the sinusoid's closed form; V_ed jumps there by ~3e-4 V (MODEL.md §4)."""
+    from the sinusoid's closed form; V_ed jumps there by ~3e-4 V (docs/model.md §4)."""
     p = bench_trajectories["sinusoid"].params
     omega = 2 * math.pi * 0.2
 

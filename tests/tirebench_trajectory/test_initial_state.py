@@ -1,11 +1,11 @@
-"""The start of a run (MODEL.md §4): steady rolling, cold, speed offset."""
+"""The start of a run (docs/model.md §4): steady rolling, cold, speed offset."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from tirebench_plant.simulator import BenchSimulator
+from tirebench_model.simulator import BenchSimulator
 from tirebench_trajectory.initial_state import StartCondition, initial_bench_state
 
 
@@ -33,14 +33,14 @@ def test_steady_start_is_the_reference_and_stays_on_it(bench, bench_trajectories
         simulator.step(float(reference.voltage[0]), 1e-3)
     state = simulator.state
     # The distributed plant (N = 50 cells) differs from the closed-form map by
-    # ≈ 0.3 % in μ (MODEL.md §3), so the steady slip differs slightly.
+    # ≈ 0.3 % in μ (docs/model.md §3), so the steady slip differs slightly.
     assert state.roller_surface_speed == pytest.approx(8.0, abs=2e-3)
     assert state.current == pytest.approx(reference.current[0], rel=1e-5)
     assert state.slip_velocity == pytest.approx(reference.slip_velocity[0], rel=0.02)
 
 
 def test_cold_start_has_the_impulsive_friction(bench, bench_trajectories) -> None:
-    """z = 0 ⇒ μ(0) = (σ1 + σ2)·s_d(0) ≈ −1.2 at 8 m/s on bench (MODEL.md §4).
+    """z = 0 ⇒ μ(0) = (σ1 + σ2)·s_d(0) ≈ −1.2 at 8 m/s on bench (docs/model.md §4).
 
     In the plant's discretisation the patch integral of dz/dt = s is the
     trapezoid weight sum of the cells j = 1…N, 1 − 1/(2N) (node 0 is the

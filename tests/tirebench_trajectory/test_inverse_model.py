@@ -1,4 +1,4 @@
-"""The inverse model of MODEL.md §4 against closed forms, an independent root
+"""The inverse model of docs/model.md §4 against closed forms, an independent root
 finder, finite differences and the bench equations themselves."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from tirebench_plant.dynamics import BenchDynamics
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction.inversion import stable_branch_slip
-from tirebench_plant.parameters import load_friction_preset
+from tirebench_model.dynamics import BenchDynamics
+from tirebench_model.friction import make_friction_model
+from tirebench_model.friction.inversion import stable_branch_slip
+from tirebench_model.parameters import load_friction_preset
 from tirebench_trajectory.errors import (
     DegenerateInversionError,
     TrajectoryError,
@@ -37,7 +37,7 @@ def test_cruise_matches_closed_form(bench) -> None:
     np.testing.assert_allclose(s.current, current, rtol=1e-14)
     assert s.current[0] == pytest.approx(
         0.7513, abs=1e-4
-    )  # the thesis's i* ≈ 0.752 A (MODEL.md §6)
+    )  # the thesis's i* ≈ 0.752 A (docs/model.md §6)
     tire_speed = (8.0 - s.slip_velocity) / p.tire_radius
     np.testing.assert_allclose(s.tire_speed, tire_speed, rtol=1e-15)
     np.testing.assert_allclose(
@@ -52,7 +52,7 @@ def test_cruise_matches_closed_form(bench) -> None:
         "roller_acceleration",
     ):
         np.testing.assert_allclose(getattr(s, name), 0.0, atol=1e-15, err_msg=name)
-    # Traction: s < 0, μ < 0 (MODEL.md §1–§2 sign convention).
+    # Traction: s < 0, μ < 0 (docs/model.md §1–§2 sign convention).
     assert np.all(s.slip_velocity < 0.0)
 
 
@@ -119,7 +119,7 @@ def test_rates_match_finite_differences(
     )
     keep = _away_from_slip_zero(trajectory, t, H)
     if derivative in ("slip_velocity_acceleration", "current_rate"):
-        # These carry s̈_d: they jump where s_d crosses zero (MODEL.md §4).
+        # These carry s̈_d: they jump where s_d crosses zero (docs/model.md §4).
         t = t[keep]
     exact = getattr(trajectory.sample(t), derivative)
     numeric = _finite_difference(trajectory, t, quantity)
@@ -143,7 +143,7 @@ def test_second_slip_derivative_matches_second_difference(bench_trajectories, na
 @pytest.mark.parametrize("name", ["ramp", "sinusoid", "braking_ramp"])
 def test_references_solve_the_bench_equations(bench, bench_trajectories, name: str) -> None:
     """Put the bench on the reference state with V = V_ed and a plant whose μ is
-    the controller's map: its derivatives (MODEL.md §2, evaluated by the plant
+    the controller's map: its derivatives (docs/model.md §2, evaluated by the plant
     library) are the reference's own rates."""
     trajectory = bench_trajectories[name]
     dynamics = BenchDynamics(bench, trajectory.friction_map, stateless_friction=True)

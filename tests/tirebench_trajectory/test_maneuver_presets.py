@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tirebench_plant.parameters import flatten_mapping
+from tirebench_model.parameters import flatten_mapping
 from tirebench_trajectory.inverse_model import InverseModelTrajectory
 from tirebench_trajectory.maneuver_presets import (
     ManeuverError,
@@ -30,7 +30,7 @@ def test_shipped_sets(bench_maneuvers, physical_motor_maneuvers) -> None:
 
 
 def test_thesis_maneuvers_are_the_spec_defaults(bench_maneuvers) -> None:
-    """MODEL.md §4: 8 m/s; 4 → 8 m/s at 1 m/s² from 1 s; 6 + 2·sin(2π·0.2·t); 8 → 4 at −1; 10 s
+    """docs/model.md §4: 8 m/s; 4 → 8 m/s at 1 m/s² from 1 s; 6 + 2·sin(2π·0.2·t); 8 → 4 at −1; 10 s
     each."""
     t = np.array([0.0, 1.0 - 0.1, 3.0, 5.0 + 0.1, 9.0])
     speeds = {

@@ -1,4 +1,4 @@
-"""Speed/slip profiles: analytic derivatives, C³ corners, shapes (MODEL.md §4)."""
+"""Speed/slip profiles: analytic derivatives, C³ corners, shapes (docs/model.md §4)."""
 
 from __future__ import annotations
 

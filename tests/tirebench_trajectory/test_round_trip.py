@@ -1,6 +1,6 @@
 """Round trip (issue 4): V_ed open loop into the bench model reproduces v_d and s_d.
 
-The plant is the plant library's :func:`~tirebench_plant.simulation.simulate`
+The plant is the plant library's :func:`~tirebench_model.simulation.simulate`
 (fixed-step RK4, the real-time integrator) with stateless friction equal to
 the controller's map, started on the reference (steady start).  The voltage
 is held over each 1 ms period (zero-order hold) at its value at the period's
@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tirebench_plant.simulation import simulate_open_loop
+from tirebench_model.simulation import simulate_open_loop
 from tirebench_trajectory.initial_state import initial_bench_state
 
 PERIOD = 1e-3

@@ -1,4 +1,4 @@
-"""CSV speed samples: row-naming validation and the fitted profile (MODEL.md §4)."""
+"""CSV speed samples: row-naming validation and the fitted profile (docs/model.md §4)."""
 
 from __future__ import annotations
 

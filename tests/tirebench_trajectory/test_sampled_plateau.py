@@ -99,7 +99,7 @@ def test_default_fit_honours_the_points(maneuver_file: Path) -> None:
 
 
 def test_default_fit_is_smooth_to_third_order(maneuver_file: Path) -> None:
-    """C³ (MODEL.md §4): value and three derivatives continuous at every sample, and the
+    """C³ (docs/model.md §4): value and three derivatives continuous at every sample, and the
     derivatives are those of the value (finite differences)."""
     profile = _profile(maneuver_file, "plateau")
     inner = profile.sample_times[1:-1]

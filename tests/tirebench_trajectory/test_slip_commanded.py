@@ -1,4 +1,4 @@
-"""Slip-commanded maneuvers (MODEL.md §4): the roller run forward through the model."""
+"""Slip-commanded maneuvers (docs/model.md §4): the roller run forward through the model."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tirebench_plant.kinematics import slip_ratio
-from tirebench_plant.parameters import load_friction_preset
-from tirebench_plant.roller_load import roller_load_torque
+from tirebench_model.kinematics import slip_ratio
+from tirebench_model.parameters import load_friction_preset
+from tirebench_model.roller_load import roller_load_torque
 from tirebench_trajectory.errors import DegenerateInversionError, TrajectoryError
 from tirebench_trajectory.inverse_model import friction_demand
 from tirebench_trajectory.profiles import ConstantProfile, CornerBlendedProfile, SinusoidProfile
@@ -43,7 +43,7 @@ def test_slow_sweep_traces_the_quasi_static_curve(bench_trajectories) -> None:
 
 def test_roller_follows_its_equation(bench, bench_trajectories) -> None:
     """(4.17) holds along the solution, and a second integrator (LSODA, written
-    here from MODEL.md §2) gives the same roller speed."""
+    here from docs/model.md §2) gives the same roller speed."""
     sweep = bench_trajectories["slip_sweep"]
     p = bench
     t = np.linspace(0.0, sweep.duration, 26)

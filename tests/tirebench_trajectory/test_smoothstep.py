@@ -1,4 +1,4 @@
-"""The degree-7 smoothstep against its defining properties (MODEL.md §4)."""
+"""The degree-7 smoothstep against its defining properties (docs/model.md §4)."""
 
 from __future__ import annotations
 

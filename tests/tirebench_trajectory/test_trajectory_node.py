@@ -38,9 +38,9 @@ def publish_clock(graph, step: int):
 
 
 def test_references_follow_the_clock_and_equal_the_library(node_launcher, graph):
+    from tirebench_model.parameters import load_parameter_set
     from tirebench_msgs.msg import Reference
     from tirebench_node import topics
-    from tirebench_plant.parameters import load_parameter_set
     from tirebench_trajectory.maneuver_presets import load_maneuver
 
     node_launcher.run_node(

@@ -8,7 +8,7 @@ For each bag:
    ``MotorCommand``) by plant step over the maneuver — the steps from the
    first reference sample to the one marked ``done`` (:class:`RunSignals`);
 3. turn them into the per-sample series of the offline closed loop
-   (:func:`closed_loop_series`) and compute the MODEL.md §6 metrics with
+   (:func:`closed_loop_series`) and compute the docs/model.md §6 metrics with
    the controller library's own function,
    :func:`tirebench_control.closed_loop.compute_metrics` — the one
    :func:`~tirebench_control.closed_loop.run_closed_loop` uses, so a lockstep
@@ -45,12 +45,12 @@ import yaml
 
 from tirebench_bag import Bag, BagError, MissingTopicError, TopicData, load_bag, message_text
 from tirebench_bringup.run_analysis import RunAnalysis, RunSignals
+from tirebench_model.cli_flags import DEPRECATED_OUT, add_out_option, add_params_option
 from tirebench_node import topic_names
-from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option, add_params_option
 
 if TYPE_CHECKING:  # imported where used: the controller and plant libraries load lazily
     from tirebench_control.metrics import RunMetrics
-    from tirebench_plant.parameters import BenchParameters
+    from tirebench_model.parameters import BenchParameters
 
 #: The tirebench topics the analysis joins, by type (names from the node layer, ROS-free).
 TOPIC_NAMES = {
@@ -316,7 +316,7 @@ def _bench_values(configured: dict[str, Any]) -> dict[str, Any]:
     node itself applies them (tirebench_node.node_parameters)."""
     import dataclasses
 
-    from tirebench_plant.parameters import BenchParameters, flatten_mapping, parameter_set_file
+    from tirebench_model.parameters import BenchParameters, flatten_mapping, parameter_set_file
 
     keys = {f.name for f in dataclasses.fields(BenchParameters)} - {"friction"}
     values = {k: v for k, v in configured.items() if k in keys or k.startswith("friction.")}
@@ -342,10 +342,10 @@ def bench_parameters_of(bag: Bag, override: str | None = None) -> BenchParameter
     Raises:
         AnalysisError: neither is available or valid.
     """
-    from tirebench_plant.parameter_file import parameter_set_from_text
-    from tirebench_plant.parameters import (
+    from tirebench_model.parameters import (
         ParameterError,
         load_parameter_set,
+        parameter_set_from_text,
         parameters_from_mapping,
     )
 
@@ -426,7 +426,7 @@ def closed_loop_series(signals: RunSignals, params: BenchParameters) -> dict[str
     are NaN; the §6 metrics do not use them.
     """
     from tirebench_control.closed_loop import SERIES_UNITS
-    from tirebench_plant.roller_load import roller_load_torque
+    from tirebench_model.roller_load import roller_load_torque
 
     p, c = signals.plant, signals.controller
     command = c["voltage"]
@@ -473,7 +473,9 @@ def closed_loop_series(signals: RunSignals, params: BenchParameters) -> dict[str
 
 
 def run_metrics(signals: RunSignals, params: BenchParameters) -> RunMetrics:
-    """MODEL.md §6 metrics, computed by the controller library (the offline loop's function)."""
+    """docs/model.md §6 metrics, computed by the controller library (the offline loop's
+    function).
+    """
     from tirebench_control.closed_loop import compute_metrics
 
     return compute_metrics(params, closed_loop_series(signals, params), signals.control_period)
@@ -599,9 +601,8 @@ def default_label(bag: Bag, path: Path) -> str:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench analyze",
-        description="Metrics (MODEL.md §6), the thesis's Chapter 5 figures, CSV and a one-page "
-        "report of "
-        "recorded runs; several bags are overlaid and compared side by side.",
+        description="Metrics (docs/model.md §6), the thesis's Chapter 5 figures, CSV and a "
+        "one-page report of recorded runs; several bags are overlaid and compared side by side.",
     )
     parser.add_argument("bags", nargs="+", type=Path, help="bag directories (or .mcap files)")
     add_out_option(

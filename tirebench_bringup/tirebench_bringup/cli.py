@@ -28,14 +28,14 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
         (),
         "feasibility report of a maneuver for a parameter set",
     ),
-    "simulate": ("tirebench_plant.cli", ("simulate",), "offline bench simulation (open loop)"),
+    "simulate": ("tirebench_model.cli", ("simulate",), "offline bench simulation (open loop)"),
     "consistency": (
-        "tirebench_plant.cli",
+        "tirebench_model.cli",
         ("consistency",),
-        "consistency report of a parameter set (MODEL.md §4, §7)",
+        "consistency report of a parameter set (docs/model.md §4, §7)",
     ),
     "parameter-sets": (
-        "tirebench_plant.cli",
+        "tirebench_model.cli",
         ("parameter-sets",),
         "list the shipped parameter sets and friction presets",
     ),
@@ -79,7 +79,7 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
         "list nodes and topics, echo a topic, measure its rate",
     ),
     "device-sim": (
-        "tirebench_plant.hardware.device_simulator",
+        "tirebench_plant.device_simulator",
         (),
         "the bench model behind a pseudo-terminal, speaking the hardware protocol",
     ),

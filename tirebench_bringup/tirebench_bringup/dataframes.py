@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from tirebench_bag import Bag, BagError, TopicData, load_bag
-from tirebench_plant.cli_flags import add_out_option
+from tirebench_model.cli_flags import add_out_option
 
 FORMATS = ("csv", "parquet", "mat")
 #: Units of fields that no tirebench .msg comment states (ROS built-in types).

@@ -2,7 +2,7 @@
 
 Runs one maneuver in lockstep with every node its own process (the
 launcher), records it to an MCAP bag in rosbag2 layout, and analyses the bag:
-metrics of MODEL.md §6, the thesis's Chapter 5 figure set and a one-page
+metrics of docs/model.md §6, the thesis's Chapter 5 figure set and a one-page
 report.  Everything lands in one run directory:
 
     runs/demo-<time>/

@@ -1,6 +1,6 @@
 """The thesis's Chapter 5 figure set, drawn from recorded runs (matplotlib, Agg, PNG).
 
-Per run (MODEL.md §6, "Thesis figures to reproduce"): v_d, v̇_d, ω2d/ω2, ω̃2,
+Per run (docs/model.md §6, "Thesis figures to reproduce"): v_d, v̇_d, ω2d/ω2, ω̃2,
 s_d/s, s̃, μ_d/μ, μ vs λ, i*/i, z̃, V — one PNG each, plus an overview sheet
 with all eleven panels for the one-page report.  Several runs are overlaid
 in one set (one colour per run; references dashed, measurements solid).
@@ -146,7 +146,7 @@ PANELS: tuple[Panel, ...] = (
             Trace("V applied", lambda run: run.series["voltage_applied"]),
         ),
     ),
-    # MODEL.md §5.1: the friction the law used, the plant's, and the observer's innovation
+    # docs/model.md §5.1: the friction the law used, the plant's, and the observer's innovation
     Panel(
         "friction_estimate",
         "friction μ, estimate μ̂, innovation μ_m − μ̂",

@@ -36,7 +36,7 @@ What it does, in order:
    With ``--live``, says where the live view serves (``ws://HOST:PORT``, for
    the Foxglove app) and, with ``--live-wait S``, waits up to S seconds for a
    viewer to subscribe before the run starts (a lockstep run is over in seconds).
-4. Computes the run's initial state from the trajectory library (MODEL.md §4
+4. Computes the run's initial state from the trajectory library (docs/model.md §4
    start: steady rolling on the reference, or cold), sets it through the
    plant's ``reset`` service after resetting the controller and calling the
    trajectory's ``start``; both requests carry the run id.
@@ -85,7 +85,7 @@ from tirebench_bringup.ros_environment import (
 from tirebench_bringup.run_guard import Heartbeat, RunScout, new_run_id, run_hex
 from tirebench_bringup.verdict import DEFAULT_MAX_SHARE, RunEvent, Verdict, judge, rejudge
 from tirebench_control.controller_registry import controller_kinds
-from tirebench_plant.cli_flags import (
+from tirebench_model.cli_flags import (
     DEPRECATED_MANEUVER_SET,
     add_maneuver_set_option,
     add_params_option,
@@ -94,7 +94,7 @@ from tirebench_plant.cli_flags import (
 if TYPE_CHECKING:
     from tirebench_bringup.graph import GraphObserver
     from tirebench_bringup.run_monitor import RunMonitor
-    from tirebench_plant.parameters import BenchParameters
+    from tirebench_model.parameters import BenchParameters
 
 CONTROLLERS = controller_kinds()  # tirebench_control.controller_registry
 MODES = ("lockstep", "realtime")
@@ -147,7 +147,7 @@ class LaunchConfig:
     live_rate: float = 0.0  # [Hz] decimation of the live view; 0 = full rate
     live_wait: float = 0.0  # [s] wait this long for a viewer before the run starts
     max_share: float = DEFAULT_MAX_SHARE  # late/clipped commands above this share of steps: invalid
-    # Real-time options (tirebench_plant.realtime): policy and priority, memory lock and gc
+    # Real-time options (tirebench_node.realtime): policy and priority, memory lock and gc
     # mode for plant, trajectory and controller; cores per role ("launcher" = this process).
     rt_policy: str = ""  # '' = as started | other | fifo | rr
     rt_priority: int = 0
@@ -183,7 +183,7 @@ def yaml_string(text: str) -> str:
 
 def parameter_file(parameter_set: str) -> Path:
     """The YAML file of a shipped set name, or the given path."""
-    from tirebench_plant.parameters import ParameterError, parameter_set_file
+    from tirebench_model.parameters import ParameterError, parameter_set_file
 
     try:
         return parameter_set_file(parameter_set)
@@ -194,11 +194,11 @@ def parameter_file(parameter_set: str) -> Path:
 def checked_parameter_set(parameter_set: str) -> BenchParameters:
     """The parameter set, read and validated as the nodes will read it, before any node starts.
 
-    One reader (:mod:`tirebench_plant.parameter_file`, rcl's value rules): a
+    One reader (:mod:`tirebench_params.parameter_file`, rcl's value rules): a
     file the nodes would refuse, or read differently, stops the launch with exit
     status 2 and one line naming the file and the key.
     """
-    from tirebench_plant.parameters import ParameterError, load_parameter_set
+    from tirebench_model.parameters import ParameterError, load_parameter_set
 
     path = parameter_file(parameter_set)
     try:
@@ -219,7 +219,7 @@ def support_priority(c: LaunchConfig) -> int:
 
 
 def realtime_assignments(c: LaunchConfig, node: str) -> list[str]:
-    """The real-time parameters (``rt_*``, :mod:`tirebench_plant.realtime`) of ``node``."""
+    """The real-time parameters (``rt_*``, :mod:`tirebench_node.realtime`) of ``node``."""
     role = "plant" if node == "driver" else node
     own: list[str] = []
     if role in SUPPORT_ROLES and c.rt_policy in ("fifo", "rr"):
@@ -278,7 +278,7 @@ def effective_parameters(config: LaunchConfig, node: str) -> dict[str, Any]:
     Raises:
         LaunchError: the parameter file cannot be read.
     """
-    from tirebench_plant.parameter_file import (
+    from tirebench_params.parameter_file import (
         ParameterFileError,
         bench_block,
         parse_assignment,
@@ -286,7 +286,7 @@ def effective_parameters(config: LaunchConfig, node: str) -> dict[str, Any]:
     )
 
     params_file = parameter_file(config.parameter_set)
-    try:  # the one reader, rcl's value rules (tirebench_plant.parameter_file)
+    try:  # the one reader, rcl's value rules (tirebench_params.parameter_file)
         values = bench_block(read_parameter_file(params_file))
     except ParameterFileError as error:
         raise LaunchError(f"--params {config.parameter_set!r}: {error}", EXIT_USAGE) from None
@@ -311,7 +311,7 @@ def bench_parameters_of_node(values: dict[str, Any]) -> Any:
     """BenchParameters from a node's effective parameters (its own, non-bench keys left out)."""
     import dataclasses
 
-    from tirebench_plant.parameters import BenchParameters, ParameterError, parameters_from_mapping
+    from tirebench_model.parameters import BenchParameters, ParameterError, parameters_from_mapping
 
     bench_keys = {f.name for f in dataclasses.fields(BenchParameters)} - {"friction"}
     mapping = {k: v for k, v in values.items() if k in bench_keys or k.startswith("friction.")}
@@ -528,7 +528,7 @@ class Launch:
     def apply_own_realtime(self) -> None:
         """``--cpu launcher=...`` and, under fifo/rr, one priority below the control path:
         this process only, after its children started (they would inherit it)."""
-        from tirebench_plant import realtime
+        from tirebench_node import realtime
 
         c = self.config
         policy = c.rt_policy if c.rt_policy in ("fifo", "rr") else ""
@@ -706,7 +706,8 @@ class Launch:
         # Order: the controller forgets any earlier run, the trajectory publishes its
         # first samples, and only then does the plant publish step 0 — so the
         # controller already has the reference of every state it is asked about.
-        # The run's start tells the controller's friction-state observer where to start (MODEL.md
+        # The run's start tells the controller's friction-state observer where to start
+        # (docs/model.md
         # §5.1).
         response = self.call(
             ResetController,
@@ -1095,11 +1096,11 @@ def parse_node_parameters(values: Sequence[str]) -> dict[str, list[str]]:
     """``plant.command_timeout:=0.2`` → {"plant": ["command_timeout:=0.2"]}.
 
     Each value is read here as the node will read it
-    (:func:`tirebench_plant.parameter_file.parse_assignment`, rcl's rules:
+    (:func:`tirebench_params.parameter_file.parse_assignment`, rcl's rules:
     ``1e9`` is a number, ``'1e9'`` a string); one that cannot be a parameter
     value stops the launch (exit 2) before any node starts.
     """
-    from tirebench_plant.parameter_file import ParameterFileError, parse_assignment
+    from tirebench_params.parameter_file import ParameterFileError, parse_assignment
 
     result: dict[str, list[str]] = {}
     for value in values:
@@ -1313,7 +1314,7 @@ def _live_options(args: argparse.Namespace) -> tuple[tuple[str, int] | None, flo
 
 def _realtime_options(args: argparse.Namespace) -> tuple[str, int, dict[str, tuple[int, ...]]]:
     """(policy, priority, cpu layout) checked as the nodes will check them."""
-    from tirebench_plant.realtime import RealtimeOptionError, RealtimeOptions, parse_cpu_layout
+    from tirebench_node.realtime import RealtimeOptionError, RealtimeOptions, parse_cpu_layout
 
     policy = args.rt_policy or ""
     priority = args.rt_priority

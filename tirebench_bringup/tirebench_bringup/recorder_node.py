@@ -157,9 +157,9 @@ from tirebench_bag.run_metadata import (
 )
 from tirebench_bag.writer import COMPRESSIONS, BagWriteError, BagWriter
 from tirebench_bringup.verdict import PLANT_STATE_FIELDS, EventCollector
+from tirebench_model.cli_flags import DEPRECATED_OUT, add_out_option, add_params_option
 from tirebench_node import node_runtime, topic_names
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
-from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option, add_params_option
 
 NODE_NAME = "recorder"
 NAMESPACE = "/" + topic_names.NAMESPACE
@@ -191,7 +191,7 @@ def parameter_set_text(name_or_path: str) -> str:
     if path.suffix in (".yaml", ".yml") and path.is_file():
         return path.read_text()
     try:
-        from tirebench_plant.parameters import parameter_set_path
+        from tirebench_model.parameters import parameter_set_path
 
         return Path(parameter_set_path(name_or_path)).read_text()
     except (ImportError, LookupError, OSError, ValueError):
@@ -200,8 +200,8 @@ def parameter_set_text(name_or_path: str) -> str:
 
 def _set_name(parameter_yaml: str) -> str:
     """The ``name`` a ROS parameter file gives its set ('' if none)."""
-    from tirebench_plant.parameter_file import bench_block, read_parameter_data
-    from tirebench_plant.parameters import ParameterError
+    from tirebench_model.parameters import ParameterError
+    from tirebench_params.parameter_file import bench_block, read_parameter_data
 
     try:
         return str(
@@ -1080,7 +1080,7 @@ class Recorder:
 
 def _overrides(args: argparse.Namespace) -> list[tuple[str, Any]]:
     pairs: list[tuple[str, Any]] = []
-    # node parameter <- command-line destination (the flags' names: tirebench_plant.cli_flags)
+    # node parameter <- command-line destination (the flags' names: tirebench_model.cli_flags)
     for name, dest in (
         ("output", "out"),
         ("compression", "compression"),

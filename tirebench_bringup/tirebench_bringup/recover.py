@@ -25,7 +25,7 @@ from pathlib import Path
 from tirebench_bag.errors import BagError
 from tirebench_bag.recovery import recover_bag
 from tirebench_bag.writer import COMPRESSIONS
-from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option
+from tirebench_model.cli_flags import DEPRECATED_OUT, add_out_option
 
 
 def build_parser() -> argparse.ArgumentParser:

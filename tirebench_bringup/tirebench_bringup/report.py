@@ -2,7 +2,7 @@
 
 ``report.md`` holds, for one run or several side by side: the run metadata
 (bag, start time, parameter set, controller and gains, maneuver, notes,
-software version, recorder counts), the MODEL.md §6 metrics table, the
+software version, recorder counts), the docs/model.md §6 metrics table, the
 thesis's statements next to ours (§6), the warnings of the load (a bag cut
 short, missing steps), the statement that the motor model is not
 energy-conserving whenever K_f ≠ K_m (the `bench` set), and the figures
@@ -21,7 +21,7 @@ import numpy as np
 
 from tirebench_bringup.run_analysis import RunAnalysis
 
-# MODEL.md §6 "Thesis statements to compare against": maneuver → (what, thesis value, ours).
+# docs/model.md §6 "Thesis statements to compare against": maneuver → (what, thesis value, ours).
 THESIS_STATEMENTS: dict[str, list[tuple[str, str, Callable[[RunAnalysis], str]]]] = {
     "constant": [
         (
@@ -37,7 +37,7 @@ THESIS_STATEMENTS: dict[str, list[tuple[str, str, Callable[[RunAnalysis], str]]]
             "in about 0.03 s",
             lambda run: (
                 f"ω̃2 settles in {_seconds(run.metrics.roller_speed_error.settling_time)} "
-                "(not reproducible by this controller structure, MODEL.md §5)"
+                "(not reproducible by this controller structure, docs/model.md §5)"
             ),
         ),
     ],
@@ -57,7 +57,7 @@ THESIS_STATEMENTS: dict[str, list[tuple[str, str, Callable[[RunAnalysis], str]]]
     ],
 }
 THESIS_CAVEAT = (
-    "The thesis's own parameter set cannot be inverted (MODEL.md §7), so its numbers have no "
+    "The thesis's own parameter set cannot be inverted (docs/model.md §7), so its numbers have no "
     "exact counterpart; ours are reported next to them as they are."
 )
 
@@ -137,7 +137,9 @@ def verdict_lines(run: RunAnalysis) -> list[str]:
 
 
 def metric_rows(run: RunAnalysis) -> list[tuple[str, str]]:
-    """(metric, value with unit) rows of MODEL.md §6 ("n/a" and why when one cannot be computed)."""
+    """(metric, value with unit) rows of docs/model.md §6 ("n/a" and why when one cannot be
+    computed).
+    """
     m = run.metrics
     if m is None:
         return [(name, f"n/a ({run.metrics_unavailable})") for name in METRIC_NAMES]
@@ -335,7 +337,7 @@ def parameter_changes(run: RunAnalysis) -> list[str] | None:
     return [str(change) for change in changes] if isinstance(changes, list) else None
 
 
-#: MODEL.md §1 signs, stated in every report (they are the opposite of SAE/ISO practice).
+#: docs/model.md §1 signs, stated in every report (they are the opposite of SAE/ISO practice).
 SIGN_CONVENTION = (
     "s = R2·ω2 − R1·ω1 and λ = s / max(R2|ω2|, R1|ω1|, 0.01 m/s): in traction (the tire "
     "driving the roller) λ < 0 and μ < 0, in braking λ > 0 and μ > 0 — the opposite of the "
@@ -385,7 +387,7 @@ def write_report(
             lines.append(f"- {prefix}none: the start values held for the whole run")
         else:
             lines += [f"- {prefix}{change}" for change in changes]
-    lines += ["", "## Metrics (MODEL.md §6)", ""]
+    lines += ["", "## Metrics (docs/model.md §6)", ""]
     lines += (
         _table(["metric", runs[0].label], metric_rows(runs[0]))
         if single

@@ -1,7 +1,7 @@
 """The run verdict: which fail-safe events a run had, and whether it is a valid measurement.
 
 A bench run is a measurement.  Whatever made the bench leave the controller's
-command (MODEL.md §2 safety rules: 0 V on timeout, trip or e-stop; clipping to
+command (docs/model.md §2 safety rules: 0 V on timeout, trip or e-stop; clipping to
 ±V_s) or lose data is an *event* with a cause, the first plant step it
 happened at, a count and — for the trips — the measured value and the limit.
 The launcher collects them (:class:`EventCollector` fed with every

@@ -1,4 +1,4 @@
-"""tirebench_control: the bench's controllers and the offline closed loop (MODEL.md §5–§6).
+"""tirebench_control: the bench's controllers and the offline closed loop (docs/model.md §5–§6).
 
 ROS-free library modules (the node is :mod:`tirebench_control.controller_node`):
 

@@ -1,9 +1,9 @@
-"""The corrected backstepping law of MODEL.md §5 (thesis §4.4, (4.44), (4.53)).
+"""The corrected backstepping law of docs/model.md §5 (thesis §4.4, (4.44), (4.53)).
 
 Errors: ω̃2 = ω2 − ω2d, s̃ = s − s_ref, z̃ = i − i*, with s_ref = s_d unless
 the roller-speed gain k_ω > 0 (:mod:`tirebench_control.slip_reference`).
 
-Step 1, current as virtual control (MODEL.md §5, thesis (4.44) [fix]):
+Step 1, current as virtual control (docs/model.md §5, thesis (4.44) [fix]):
 
     i* = [ −c3·μ̂ − R2·ℓ(ω2) + (R1·B/I1)·ω1 − ṡ_ref + f·s̃ ] / c7
 
@@ -34,7 +34,7 @@ No measurement is ever differenced.  μ̂ is the controller's steady-state
 friction map μ̂_ss(s, ω2) at the measured s and ω2; it may differ from the
 plant's friction (model mismatch, dynamic friction).
 
-With a friction-state observer (MODEL.md §5.1,
+With a friction-state observer (docs/model.md §5.1,
 :mod:`tirebench_control.friction_observer`) μ̂ is the observer's
 σ0·⟨ẑ⟩ + σ1·⟨F⟩ + σ2·s instead, and dμ̂/dt = D0 + Ds·ds/dt + Dω·dω1/dt comes
 from the observer's own equations (with ds/dt, dω1/dt predicted as above);
@@ -57,9 +57,9 @@ from tirebench_control.map_access import scalar_map_partials
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
 from tirebench_control.slip_reference import ModifiedSlipReference, SlipReference
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.kinematics import slip_velocity
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.kinematics import slip_velocity
+from tirebench_model.parameters import BenchParameters
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ class BacksteppingTerms:
 
 
 class BacksteppingController:
-    """MODEL.md §5 backstepping controller.
+    """docs/model.md §5 backstepping controller.
 
     The law is a function of the current measurement and reference only; the
     one thing kept between calls is the warm start of the k_ω root finder
@@ -97,7 +97,7 @@ class BacksteppingController:
         friction_map: μ̂, the controller's friction model; only its
             steady-state map and partials are used.
         gains: f, β, γ2, k_ω, thesis_form, voltage limit.
-        observer: the friction-state observer's settings (MODEL.md §5.1);
+        observer: the friction-state observer's settings (docs/model.md §5.1);
             default none (μ̂ from the map).
         observer_model: the observer's friction model (default: ``friction_map``,
             which must then be a LuGre model).
@@ -168,7 +168,7 @@ class BacksteppingController:
     def reset(self, start_mode: str = "steady") -> None:
         """Start of a run: clears the k_ω root finder's warm start and the observer.
 
-        ``start_mode`` (``steady`` | ``cold``, MODEL.md §4) sets the observer's
+        ``start_mode`` (``steady`` | ``cold``, docs/model.md §4) sets the observer's
         start state (§5.1): the steady state for the first measurement, or 0.
         """
         self.slip_reference.reset()
@@ -285,7 +285,7 @@ class BacksteppingController:
         return output, terms
 
     def lyapunov_rate(self, slip_error: float, current_error: float) -> float:
-        """The design value of dW/dt = −γ2·f·s̃² − β·z̃² (MODEL.md §5) [A²/s]."""
+        """The design value of dW/dt = −γ2·f·s̃² − β·z̃² (docs/model.md §5) [A²/s]."""
         return (
             -self._gamma2 * self._f * slip_error * slip_error
             - self._beta * current_error * current_error

@@ -14,7 +14,7 @@ That is what the plant, trajectory and controller nodes do in lockstep over
 DDS, so such a run can equal this one sample for sample.  The last command
 (at t_K) is computed and recorded but not applied.
 
-The result holds per-sample series (MODEL.md §6: states, references, μ, λ,
+The result holds per-sample series (docs/model.md §6: states, references, μ, λ,
 commanded and applied voltage, i*, z̃, s̃, ω̃2, W) and the per-run metrics
 (:mod:`tirebench_control.metrics`).  Reports made with a parameter set whose
 motor constants differ (K_f ≠ K_m, the `bench` set) say so.
@@ -32,13 +32,13 @@ from numpy.typing import NDArray
 from tirebench_control.input_guard import Controller
 from tirebench_control.metrics import RunMetrics, energy_balance, error_metrics, peak_magnitude
 from tirebench_control.signals import REFERENCE_FIELDS, Measurement, ReferencePoint
-from tirebench_plant.dynamics import EnergyLedger
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.roller_load import roller_load_torque
-from tirebench_plant.safety import SafetySupervisor
-from tirebench_plant.simulation import InitialState
-from tirebench_plant.simulator import BenchSimulator, Integrator
+from tirebench_model.dynamics import EnergyLedger
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters
+from tirebench_model.roller_load import roller_load_torque
+from tirebench_model.safety import SafetySupervisor
+from tirebench_model.simulation import InitialState
+from tirebench_model.simulator import BenchSimulator, Integrator
 from tirebench_trajectory.initial_state import BenchStart
 
 FloatArray = NDArray[np.float64]
@@ -89,7 +89,7 @@ SAFETY_SERIES: tuple[str, ...] = (
 #: Note carried by every result made with K_f ≠ K_m.
 NON_CONSERVATIVE_NOTE = (
     "motor model not energy-conserving: K_f = {kf:g} V*s/rad != K_m = {km:g} N*m/A "
-    "(parameter set '{name}' keeps the thesis's motor constant, MODEL.md §4, §7); "
+    "(parameter set '{name}' keeps the thesis's motor constant, docs/model.md §4, §7); "
     "electrical energy is not an efficiency figure"
 )
 
@@ -134,7 +134,7 @@ class ClosedLoopResult:
         series: per-sample arrays, see :data:`SERIES_UNITS`.
         reference: the reference samples on the same grid (ReferenceSamples
             field names).
-        metrics: MODEL.md §6 figures.
+        metrics: docs/model.md §6 figures.
         voltage_clip_count / non_finite_command_count: the plant's counters.
         notes: remarks every report must carry (non-conservative motor, ...).
         plant_energy: the plant integrator's own energy ledger (``track_energy``).
@@ -265,9 +265,9 @@ def run_closed_loop(
             — what the controller node does when a gain is changed mid-run and
             applied from the announced step k.
         start_mode: ``steady`` | ``cold``, told to the controller at reset (its
-            friction-state observer starts from it, MODEL.md §5.1); default:
+            friction-state observer starts from it, docs/model.md §5.1); default:
             ``cold`` when ``initial`` carries an all-zero friction state, else ``steady``.
-        supervisor: the plant's safety rules (:mod:`tirebench_plant.safety`), applied as the
+        supervisor: the plant's safety rules (:mod:`tirebench_model.safety`), applied as the
             plant node applies them in lockstep: sample k checked (a trip latches 0 V), the
             command received and decided at t_k; the applied voltage is the supervisor's.  The
             series then also hold :data:`SAFETY_SERIES`.  Default: none (the plant only clips).
@@ -501,7 +501,7 @@ def _field(source: Mapping[str, Sequence[float]] | object, name: str) -> Sequenc
 def compute_metrics(
     params: BenchParameters, series: Mapping[str, FloatArray], control_period: float
 ) -> RunMetrics:
-    """MODEL.md §6 per-run figures from a run's series."""
+    """docs/model.md §6 per-run figures from a run's series."""
     t = series["time"]
     applied = series["voltage_applied"]
     return RunMetrics(

@@ -16,7 +16,7 @@ Controller maps (``controller_map``):
     μ̂ is fitted by least squares to the plant's steady-state map over
     |λ| ≤ 0.3, 2–10 m/s (:mod:`tirebench_control.map_fitting`).
 
-The trajectory is always generated with the controller's map (MODEL.md §4:
+The trajectory is always generated with the controller's map (docs/model.md §4:
 the generator inverts μ̂), and the plant (``plant_friction``) is either the
 parameter set's friction model with its internal state (``dynamic``) or that
 model's steady-state map used as μ (``stateless``).
@@ -42,10 +42,10 @@ from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.input_guard import Controller
 from tirebench_control.map_fitting import FIT_FAMILIES, fit_steady_map
 from tirebench_control.sensed_measurement import SensedController, SensorSuite
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters, load_parameter_set
-from tirebench_plant.simulation import InitialState
+from tirebench_model.friction import make_friction_model
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters, load_parameter_set
+from tirebench_model.simulation import InitialState
 from tirebench_trajectory.initial_state import BenchStart, StartCondition, initial_bench_state
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
@@ -72,11 +72,11 @@ class RunSpec:
         duration: run only the first ``duration`` s (None: the whole maneuver).
         speed_offset: initial roller surface speed offset Δv [m/s] (tire follows: s̃(0) = 0).
         start_mode: ``"steady"`` (on the reference, friction state steady) or
-            ``"cold"`` (i = 0, friction state zero), MODEL.md §4.
+            ``"cold"`` (i = 0, friction state zero), docs/model.md §4.
         slip_error: initial s̃(0) [m/s] (relative to s_d).
         current_error: initial z̃(0) [A].
         slip_kicks: (time [s], Δs [m/s]) kicks of the slip through the tire speed.
-        observer: ``none`` | ``model`` | ``injection`` (MODEL.md §5.1).
+        observer: ``none`` | ``model`` | ``injection`` (docs/model.md §5.1).
         observer_gain: L_o [1/s] (injection).
         observer_filter: τ_ν [s], low-pass on the innovation (injection).
         observer_friction: overrides of the observer's friction model relative to

@@ -20,9 +20,9 @@ from tirebench_control.controller_registry import (
 from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.gains import GainError
 from tirebench_control.pi_baseline import CascadedPIController
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import (
+from tirebench_model.friction import make_friction_model
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import (
     BenchParameters,
     FrictionParameters,
     LuGreParameters,
@@ -71,7 +71,7 @@ def build_controller(
 ) -> Controller:
     """The controller ``kind`` with ``gains`` (names of :mod:`tirebench_control.gains`).
 
-    ``observer`` / ``observer_model``: the friction-state observer of MODEL.md
+    ``observer`` / ``observer_model``: the friction-state observer of docs/model.md
     §5.1 and its friction model (default: ``friction_map``); backstepping only.
 
     Raises:
@@ -96,7 +96,7 @@ def retune(old: object, new: object) -> None:
     The PI integrators carry over (their values, not their gains: the loop goes
     on from where it was); the backstepping law keeps only a root finder's warm
     start, which changes no result beyond its tolerance, so ``new`` starts fresh —
-    but for its friction-state observer (MODEL.md §5.1), whose state ẑ is the
+    but for its friction-state observer (docs/model.md §5.1), whose state ẑ is the
     running estimate and carries over when both laws have one.
     The node and :func:`tirebench_control.closed_loop.run_closed_loop` (its
     controller schedule) both retune through here, so a change mid-run is the

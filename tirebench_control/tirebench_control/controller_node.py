@@ -34,7 +34,7 @@ Service ``controller/reset`` (std_srvs/Trigger): forget the previous run
 (its last step, references, PI integrators, observer state) for a steady start.
 Service ``controller/reset_run`` (tirebench_msgs/ResetController): the same
 with the run's start, ``friction_at_steady_state`` true (steady) or false
-(cold), which the friction-state observer starts from (MODEL.md §5.1); the
+(cold), which the friction-state observer starts from (docs/model.md §5.1); the
 launcher calls it before each run.
 
 Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
@@ -49,7 +49,7 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     control_period (float, s): 1e-3 (the PI integrators' step; the grid of
         reference stamps in real time).
     observer (str): none | model | injection — the friction-state observer of
-        MODEL.md §5.1 (backstepping only; default none: μ̂ from the map).
+        docs/model.md §5.1 (backstepping only; default none: μ̂ from the map).
     observer_injection_gain (float, 1/s): L_o, 10.
     observer_innovation_filter (float, s): τ_ν, low-pass on μ_m − μ̂, 0.
     observer_friction.<key>: the observer's friction model relative to the
@@ -93,17 +93,17 @@ from tirebench_control.signals import (
     interpolate_reference,
     reference_point,
 )
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import friction_parameters_from_mapping
 from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
 from tirebench_msgs.srv import ResetController
-from tirebench_node import diagnostics, node_runtime, topics
+from tirebench_node import diagnostics, node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.layout_take import LayoutReader, TakenState
 from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     NodeParameter,
-    bench_parameters,
     check_overrides_used,
-    declare_friction_map,
     declare_mode_and_period,
     declare_parameter,
     descriptor,
@@ -111,10 +111,8 @@ from tirebench_node.node_parameters import (
     overrides,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
-from tirebench_plant import realtime
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameter_ranges import Range
-from tirebench_plant.parameters import friction_parameters_from_mapping
+from tirebench_params.ranges import Range
+from tirebench_plant.bench_parameters import bench_parameters, declare_friction_map
 
 OWN_PREFIXES = ("gains.", "friction_map.", "observer_friction.")
 OWN_PARAMETERS = (
@@ -194,7 +192,7 @@ class ControllerNode(Node):
         kind = declare_parameter(
             self,
             NodeParameter(
-                "controller", "backstepping", "control law (MODEL.md §5)", CONTROLLER_KINDS
+                "controller", "backstepping", "control law (docs/model.md §5)", CONTROLLER_KINDS
             ),
         )
         self.specs = {
@@ -224,7 +222,7 @@ class ControllerNode(Node):
                 NodeParameter(
                     "observer",
                     "none",
-                    "friction-state observer of the backstepping law (MODEL.md §5.1)",
+                    "friction-state observer of the backstepping law (docs/model.md §5.1)",
                     OBSERVER_KINDS,
                 ),
             )
@@ -235,8 +233,8 @@ class ControllerNode(Node):
                 NodeParameter(
                     "observer_injection_gain",
                     10.0,
-                    "L_o, output-injection gain of the observer [1/s] (MODEL.md §5.1; injection "
-                    "only)",
+                    "L_o, output-injection gain of the observer [1/s] "
+                    "(docs/model.md §5.1; injection only)",
                     Range("L_o", "1/s", low=0.0),
                 ),
             )
@@ -283,7 +281,7 @@ class ControllerNode(Node):
                 f"observer_friction.{name}",
                 value,
                 descriptor(
-                    f"observer's friction model (MODEL.md §5.1): {name}, overriding the map's",
+                    f"observer's friction model (docs/model.md §5.1): {name}, overriding the map's",
                     None,
                     read_only=True,
                 ),
@@ -446,7 +444,7 @@ class ControllerNode(Node):
     def _on_reset_run(
         self, request: ResetController.Request, response: ResetController.Response
     ) -> ResetController.Response:
-        """Start of a run, steady or cold (the observer's start state, MODEL.md §5.1)."""
+        """Start of a run, steady or cold (the observer's start state, docs/model.md §5.1)."""
         response.message = self._reset("steady" if request.friction_at_steady_state else "cold")
         response.success = True
         return response

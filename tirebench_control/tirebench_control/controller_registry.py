@@ -9,7 +9,7 @@ the kind fixes, its builder, and the label reports print.  The node
 run metadata and the thesis comparison read it from here, so a new law is its
 module, its gains record and one :func:`register` call below.
 
-Kinds of MODEL.md §5 (and the baseline):
+Kinds of docs/model.md §5 (and the baseline):
 
 - ``backstepping``: the corrected law (with the cross term γ2·c7·s̃);
 - ``thesis_form``: the same without the cross term (thesis (4.53), signs fixed);
@@ -36,8 +36,8 @@ if TYPE_CHECKING:
     from tirebench_control.backstepping import BacksteppingController
     from tirebench_control.friction_observer import ObserverSettings
     from tirebench_control.pi_baseline import CascadedPIController
-    from tirebench_plant.friction.base import FrictionModel
-    from tirebench_plant.parameters import BenchParameters
+    from tirebench_model.friction.base import FrictionModel
+    from tirebench_model.parameters import BenchParameters
 
 #: A control law as the node and the closed loop drive it.
 Controller: TypeAlias = "BacksteppingController | CascadedPIController"
@@ -65,7 +65,7 @@ class ControllerKind:
         build: makes the law from the bench, μ̂, the gains record and the observer.
         fixed_gains: gains the kind sets itself (``thesis_form = True``); a run may
             repeat them but not change them.
-        takes_observer: whether the friction-state observer of MODEL.md §5.1 can run with it.
+        takes_observer: whether the friction-state observer of docs/model.md §5.1 can run with it.
         steps_per_period: its integrators step once a control period: the gains get
             ``control_period`` from the run's period unless given.
     """

@@ -1,4 +1,4 @@
-"""Friction-state observer of MODEL.md §5.1 (extension, not in the thesis).
+"""Friction-state observer of docs/model.md §5.1 (extension, not in the thesis).
 
 The controller keeps its own copy ẑ of a LuGre friction state (one value for
 ``lugre_lumped`` / ``lugre_lumped_rolling``, the nodal cells ẑ_j of
@@ -44,7 +44,7 @@ overshooting (without it L_o = 100 diverges at T = 1 ms on ``bench``, where
 r·T ≈ 2).  dẑ/dt in dμ̂/dt uses the same scaled ℓ (it is the observer's own
 equation).
 
-Discrete time (the controller runs once per control period T, MODEL.md §5):
+Discrete time (the controller runs once per control period T, docs/model.md §5):
 
 * ω̇2 is estimated by the backward difference of the measured ω2 over the
   last period; it is centred at t_{k−½}, so the innovation compares it with
@@ -83,28 +83,28 @@ from numpy.typing import NDArray
 from scipy.special import gammainc
 
 from tirebench_control.gains import GainError, _number_problem
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.friction.lugre import (
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.friction.lugre import (
     LuGreDistributed,
     LuGreLumped,
     LuGreLumpedRolling,
     stribeck_curve,
 )
-from tirebench_plant.friction.ops import FLOAT
-from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.roller_load import RollerLoad
+from tirebench_model.friction.ops import FLOAT
+from tirebench_model.parameters import BenchParameters
+from tirebench_model.roller_load import RollerLoad
 
 FloatArray = NDArray[np.float64]
 
 #: ``observer`` values: no observer (the map μ̂_ss), model copy, model copy with output injection.
 OBSERVER_KINDS = ("none", "model", "injection")
-#: Start modes of a run (MODEL.md §4) the observer's start state follows.
+#: Start modes of a run (docs/model.md §4) the observer's start state follows.
 START_MODES = ("steady", "cold")
 
 
 @dataclass(frozen=True)
 class ObserverSettings:
-    """Which observer the backstepping law uses, and its gains (MODEL.md §5.1).
+    """Which observer the backstepping law uses, and its gains (docs/model.md §5.1).
 
     Attributes:
         kind: one of :data:`OBSERVER_KINDS`; ``"none"`` keeps the map μ̂_ss.
@@ -169,7 +169,7 @@ def _sign(x: float) -> float:
 
 
 class FrictionStateObserver:
-    """The observer of MODEL.md §5.1 for one LuGre model (module docstring).
+    """The observer of docs/model.md §5.1 for one LuGre model (module docstring).
 
     Args:
         params: the bench the controller is designed for (R1, R2, I2, F_n, load).
@@ -204,7 +204,7 @@ class FrictionStateObserver:
         self._r2 = float(params.roller_radius)
         self._i2 = float(params.roller_inertia)
         self._fn = float(params.normal_load)
-        # T_load(ω2) of MODEL.md §2, the plant's own; bound once (called twice a step)
+        # T_load(ω2) of docs/model.md §2, the plant's own; bound once (called twice a step)
         self._load_torque = RollerLoad.from_parameters(params).torque
         self._gain = float(settings.effective_injection_gain)
         self._tau = float(settings.innovation_time_constant)

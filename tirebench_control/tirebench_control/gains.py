@@ -3,7 +3,7 @@
 Every gain is checked when it is made: a value that is not a finite number
 in its allowed range raises :class:`GainError` naming the gain, its symbol,
 the value and the range (the same rule the bench parameters follow).
-Defaults are those of MODEL.md §5: f = 50 1/s, β = 500 1/s, γ2 = 1
+Defaults are those of docs/model.md §5: f = 50 1/s, β = 500 1/s, γ2 = 1
 A²·s²/m², control period 1 ms, k_ω = 0 (the thesis controller).
 """
 
@@ -41,7 +41,7 @@ def _number_problem(
 
 @dataclass(frozen=True)
 class BacksteppingGains:
-    """Gains of the backstepping law, MODEL.md §5.
+    """Gains of the backstepping law, docs/model.md §5.
 
     Attributes:
         slip_gain: f, slip error decay rate [1/s] (> 0).
@@ -89,7 +89,7 @@ class BacksteppingGains:
 
 @dataclass(frozen=True)
 class PIGains:
-    """Gains of the cascaded PI baseline, MODEL.md §5 last paragraph.
+    """Gains of the cascaded PI baseline, docs/model.md §5 last paragraph.
 
     The loops are specified by their bandwidths; the PI coefficients follow
     from the plant (see :mod:`tirebench_control.pi_baseline`).

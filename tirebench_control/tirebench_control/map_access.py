@@ -4,7 +4,7 @@ The controller evaluates μ̂_ss and its partials at one point per control
 period.  ``FrictionModel.steady_map_partials`` is vectorised (numpy arrays in
 and out), which on a single point costs hundreds of µs of numpy call overhead.
 A model may offer a plain-float path, ``steady_map_partials_scalar(s, ω2)``
-returning a :class:`~tirebench_plant.friction.base.MapPartials` of floats (or
+returning a :class:`~tirebench_model.friction.base.MapPartials` of floats (or
 a 6-tuple in the same order); it is then used, otherwise the vectorised
 method is called and its 0-d results converted.
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from tirebench_plant.friction.base import FrictionModel, MapPartials
+from tirebench_model.friction.base import FrictionModel, MapPartials
 
 #: (μ, ∂μ/∂s, ∂μ/∂ω2, ∂²μ/∂s², ∂²μ/∂s∂ω2, ∂²μ/∂ω2²) as floats.
 PartialsTuple = tuple[float, float, float, float, float, float]

@@ -6,7 +6,7 @@ Burckhardt (thesis (1.1)) or Magic Formula map fitted by least squares to the
 plant's steady-state map μ_ss over |λ| ≤ 0.3 and roller surface speeds
 2–10 m/s.
 
-The fit grid is uniform in the signed slip ratio λ (MODEL.md §1) and the
+The fit grid is uniform in the signed slip ratio λ (docs/model.md §1) and the
 surface speed v = R2·ω2.  λ is turned into the slip velocity through its
 definition: braking (λ > 0) λ = s/v, so s = λ·v; traction (λ < 0)
 λ = s/(R1·ω1) = s/(v − s), so s = λ·v/(1 + λ).  The residual is
@@ -24,15 +24,15 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction import registry as friction_registry
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters, FrictionParameters
+from tirebench_model.friction import make_friction_model
+from tirebench_model.friction import registry as friction_registry
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters, FrictionParameters
 
 FloatArray = NDArray[np.float64]
 
 #: Families a map can be fitted with: those whose registration gives a ``map_fit``
-#: (start and bounds, :mod:`tirebench_plant.friction.registry`); each has one model.
+#: (start and bounds, :mod:`tirebench_model.friction.registry`); each has one model.
 FIT_FAMILIES = friction_registry.map_fit_families()
 
 
@@ -104,7 +104,7 @@ def _friction_parameters(family: str, x: FloatArray) -> FrictionParameters:
 
 
 def _start_and_bounds(family: str) -> tuple[list[float], tuple[list[float], list[float]]]:
-    """Initial guess and bounds of the fit (the family's registration; MODEL.md §7 presets)."""
+    """Initial guess and bounds of the fit (the family's registration; docs/model.md §7 presets)."""
     setup = next(f for f in friction_registry.families() if f.name == family).map_fit
     assert setup is not None
     return list(setup.start), (list(setup.lower), list(setup.upper))

@@ -1,15 +1,15 @@
-"""What a closed-loop run reports per run (MODEL.md §6).
+"""What a closed-loop run reports per run (docs/model.md §6).
 
 Per run: RMS and peak of each tracking error, settling time of ω̃2 and s̃,
 peak current and voltage, time saturated, electrical energy ∫V·i dt and the
 mechanical energy balance.
 
-Settling time (MODEL.md §6): the last exit from a band of 2 % of the error's
+Settling time (docs/model.md §6): the last exit from a band of 2 % of the error's
 peak magnitude, timed from the maneuver's start.  Here that is the time of the
 first sample after the last sample outside the band; if the final sample is
 still outside, the error has not settled and the settling time is ``inf``.
 
-Energy balance (MODEL.md §2 multiplied by i, ω1, ω2 and summed):
+Energy balance (docs/model.md §2 multiplied by i, ω1, ω2 and summed):
 
     d/dt(½L·i² + ½I1·ω1² + ½I2·ω2²)
         = V·i − R·i² + (K_m − K_f)·i·ω1 − B·ω1² − T_load·ω2 − T_brake·ω2 − μ·F_n·s
@@ -17,7 +17,7 @@ Energy balance (MODEL.md §2 multiplied by i, ω1, ω2 and summed):
 μ·F_n·s is the power dissipated in the contact (μ and s share their sign on
 a passive friction model).  (K_m − K_f)·i·ω1 is the power the motor model
 creates: zero for a physical motor, large on `bench`, whose K_f ≠ K_m keeps
-the thesis's non-conservative motor (MODEL.md §4, §7) — so on `bench` the
+the thesis's non-conservative motor (docs/model.md §4, §7) — so on `bench` the
 electrical energy is not an efficiency figure.  The balance is integrated
 with the trapezoid rule on the samples; its residual (stored energy change
 minus the integrated power terms) measures the plant integration and the
@@ -32,11 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tirebench_plant.kinematics import slip_velocity
+from tirebench_model.kinematics import slip_velocity
 
 FloatArray = NDArray[np.float64]
 
-#: MODEL.md §6 settling band, as a fraction of the error's peak magnitude.
+#: docs/model.md §6 settling band, as a fraction of the error's peak magnitude.
 SETTLING_BAND = 0.02
 
 
@@ -59,7 +59,7 @@ def peak_magnitude(values: ArrayLike) -> float:
 def settling_time(
     time: ArrayLike, error: ArrayLike, band: float = SETTLING_BAND, start_time: float | None = None
 ) -> float:
-    """MODEL.md §6 settling time of an error signal [s].
+    """docs/model.md §6 settling time of an error signal [s].
 
     Args:
         time: sample times [s], increasing.
@@ -200,7 +200,7 @@ def energy_balance(
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """The per-run figures of MODEL.md §6.
+    """The per-run figures of docs/model.md §6.
 
     Attributes:
         roller_speed_error: ω̃2 [rad/s] metrics.

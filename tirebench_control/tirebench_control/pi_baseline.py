@@ -1,6 +1,6 @@
-"""Cascaded PI baseline: slip loop around an inner current loop (MODEL.md §5, last paragraph).
+"""Cascaded PI baseline: slip loop around an inner current loop (docs/model.md §5, last paragraph).
 
-Both loops carry the feedforward of MODEL.md §4 (i_ad for the slip loop, V_ed
+Both loops carry the feedforward of docs/model.md §4 (i_ad for the slip loop, V_ed
 for the current loop), so the PI terms only correct deviations from the
 reference.
 
@@ -40,9 +40,9 @@ from tirebench_control.gains import PIGains
 from tirebench_control.map_access import scalar_map_value
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.kinematics import slip_velocity
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.kinematics import slip_velocity
+from tirebench_model.parameters import BenchParameters
 
 
 class CascadedPIController:

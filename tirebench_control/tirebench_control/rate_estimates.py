@@ -1,4 +1,4 @@
-"""Closed-form decay-rate estimates of MODEL.md §5, to compare runs against.
+"""Closed-form decay-rate estimates of docs/model.md §5, to compare runs against.
 
 Both are linearisations about a steady operating point (s, ω2) on the
 controller's map μ̂; tests and the write-up compare them with rates fitted to
@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 
 from tirebench_control.slip_dynamics import SlipDynamics
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters
 
 
 def roller_speed_error_decay_rate(
@@ -21,7 +21,7 @@ def roller_speed_error_decay_rate(
     roller_speed: float,
     roller_speed_gain: float = 0.0,
 ) -> float:
-    """Decay rate of ω̃2 when s tracks its reference [1/s] (MODEL.md §5).
+    """Decay rate of ω̃2 when s tracks its reference [1/s] (docs/model.md §5).
 
         k_ω + ℓ'(ω2) + (F_n·R2/I2)·∂μ̂/∂ω2
 
@@ -45,7 +45,7 @@ def slip_error_decay_rate_quasi_static(
 ) -> float:
     """Decay rate of s̃ with a dynamic-friction plant, quasi-statically [1/s].
 
-    MODEL.md §5: μ − μ̂ ≈ (σ1/σ0)·(∂μ_ss/∂s)·ds/dt, so the law's
+    docs/model.md §5: μ − μ̂ ≈ (σ1/σ0)·(∂μ_ss/∂s)·ds/dt, so the law's
     ds̃/dt = −f·s̃ becomes ds̃/dt ≈ −f·s̃ − c3·(σ1/σ0)·(∂μ̂/∂s)·ds̃/dt, i.e.
 
         f / (1 + c3·σ1·(∂μ̂/∂s)/σ0)

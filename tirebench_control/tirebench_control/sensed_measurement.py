@@ -4,9 +4,9 @@ For robustness studies of the closed loop (docs/observer.md): each true
 measurement (ω1, ω2, i) of :func:`tirebench_control.closed_loop.run_closed_loop`
 is turned into what the hardware path would deliver — the shaft angles
 (integrated from the speeds with the trapezoid rule) read by the encoder
-models of the device simulator (:class:`~tirebench_plant.hardware.sensor_models.EncoderModel`,
+models of the device simulator (:class:`~tirebench_model.sensor_models.EncoderModel`,
 quantisation and angle noise), speeds from the driver's velocity estimator
-(:func:`~tirebench_plant.hardware.velocity_estimator.make_velocity_estimator`,
+(:func:`~tirebench_model.velocity_estimator.make_velocity_estimator`,
 Kalman, 150 rad/s by default), and the current read by the current sensor's
 ADC model (noise, 12-bit quantisation).  Same sensor models, seeded, so a run
 is reproducible.
@@ -25,12 +25,12 @@ import numpy as np
 
 from tirebench_control.input_guard import Controller
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint
-from tirebench_plant.hardware.sensor_models import (
+from tirebench_model.sensor_models import (
     AnalogSensorModel,
     EncoderModel,
     default_current_sensor,
 )
-from tirebench_plant.hardware.velocity_estimator import make_velocity_estimator
+from tirebench_model.velocity_estimator import make_velocity_estimator
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 """What a controller reads and what it returns, one control period at a time.
 
-A controller sees only what the bench measures (MODEL.md §5: tire speed ω1,
+A controller sees only what the bench measures (docs/model.md §5: tire speed ω1,
 roller speed ω2, armature current i) and one sample of the reference of
-MODEL.md §4.  The reference fields carry the names of the ROS message
+docs/model.md §4.  The reference fields carry the names of the ROS message
 ``Reference`` and of ``tirebench_trajectory.inverse_model.ReferenceSamples``,
 so a message, a row of ``ReferenceSamples`` or a :class:`ReferencePoint` can be
 passed interchangeably (:func:`reference_point`).
@@ -40,7 +40,7 @@ class Measurement:
 
 @dataclass(frozen=True)
 class ReferencePoint:
-    """One sample of the reference trajectory (MODEL.md §4), scalar fields.
+    """One sample of the reference trajectory (docs/model.md §4), scalar fields.
 
     Field names are those of the ROS message ``Reference`` and of
     ``ReferenceSamples``; symbols and units:
@@ -143,7 +143,7 @@ class ControlOutput:
         lyapunov: W = ½·γ2·s̃² + ½·z̃² [A²].
         estimated_friction: μ̂ at the measured state [-].
         friction_state_estimate: the observer's patch-weighted ẑ [m] (NaN without
-            an observer, MODEL.md §5.1).
+            an observer, docs/model.md §5.1).
         friction_innovation: the observer's innovation μ_m − μ̂ [-] (NaN without
             an observer).
     """
@@ -169,7 +169,7 @@ def interpolate_reference(
     """Linear interpolation between two reference samples at ``time`` (real-time mode).
 
     ``time`` must lie in [before.time, after.time]; every field is
-    interpolated with the same weight (the reference is smooth, MODEL.md §4,
+    interpolated with the same weight (the reference is smooth, docs/model.md §4,
     so the error is second order in the sample spacing).
 
     Raises:

@@ -1,6 +1,6 @@
-"""The controller's model of the bench in slip coordinates (MODEL.md §5).
+"""The controller's model of the bench in slip coordinates (docs/model.md §5).
 
-Rewriting the bench equations of MODEL.md §2 in terms of the slip velocity
+Rewriting the bench equations of docs/model.md §2 in terms of the slip velocity
 s = R2·ω2 − R1·ω1 gives the two equations the backstepping law is built on:
 
     dω2/dt = −(F_n·R2/I2)·μ − ℓ(ω2),                 ℓ(ω2) = T_load(ω2)/I2
@@ -10,25 +10,25 @@ s = R2·ω2 − R1·ω1 gives the two equations the backstepping law is built on
 Here I1 is the inertia of the whole tire axis, tire plus motor rotor
 (``BenchParameters.tire_axis_inertia`` = I1 + J_m): the spec's §5 writes
 "I1" for the inertia that multiplies dω1/dt in §2, and with the rotor on the
-tire axis that is I1 + J_m (MODEL.md §1).
+tire axis that is I1 + J_m (docs/model.md §1).
 
 :class:`SlipDynamics` holds these coefficients, ℓ(ω2) with its derivatives,
 and the voltage saturation.  The controller evaluates the right-hand sides
 with the *measured* state and its *estimate* μ̂ (inline, as plain float
 arithmetic, for speed), which is how di*/dt is obtained from the model instead
-of from differentiated measurements (MODEL.md §5).
+of from differentiated measurements (docs/model.md §5).
 """
 
 from __future__ import annotations
 
 import math
 
-from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.roller_load import RollerLoad
+from tirebench_model.parameters import BenchParameters
+from tirebench_model.roller_load import RollerLoad
 
 
 class SlipDynamics:
-    """MODEL.md §2 in the slip coordinates of §5, for scalar evaluation.
+    """docs/model.md §2 in the slip coordinates of §5, for scalar evaluation.
 
     Attributes (plain floats, SI):
         tire_radius R1 [m], roller_radius R2 [m], tire_axis_inertia I1 + n²·J_m
@@ -56,7 +56,7 @@ class SlipDynamics:
         self.armature_inductance = float(params.armature_inductance)
         self.back_emf_constant = float(params.tire_axis_back_emf_constant)
         self.supply_voltage = float(params.supply_voltage)
-        # T_load = C_ax·R2³·ω2·|ω2| + B2·ω2, the plant's own (tirebench_plant.roller_load);
+        # T_load = C_ax·R2³·ω2·|ω2| + B2·ω2, the plant's own (tirebench_model.roller_load);
         # floats in, floats out: the controller evaluates it every period.
         self._roller_load = RollerLoad.from_parameters(params)
 
@@ -70,8 +70,8 @@ class SlipDynamics:
     def load_per_inertia(self, roller_speed: float) -> tuple[float, float, float]:
         """ℓ(ω2) = T_load/I2 and its first two derivatives in ω2 [1/s², 1/s, 1/rad].
 
-        T_load of MODEL.md §2 as in
-        :func:`tirebench_plant.roller_load.roller_load_torque_derivatives`
+        T_load of docs/model.md §2 as in
+        :func:`tirebench_model.roller_load.roller_load_torque_derivatives`
         (T'' jumps at ω2 = 0; references keep v ≥ v_min > 0).
         """
         inv_i2 = 1.0 / self.roller_inertia

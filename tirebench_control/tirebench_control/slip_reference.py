@@ -1,6 +1,6 @@
 """The slip the backstepping law tracks: s_d, or the ω2-feedback reference s_ref.
 
-MODEL.md §5 (extension, not in the thesis): roller-speed error is fed back by
+docs/model.md §5 (extension, not in the thesis): roller-speed error is fed back by
 moving the slip reference.  s_ref is the root, on the stable branch, of
 
     μ̂_ss(s_ref, ω2d) = μ_ref,   μ_ref = μ_d + κ·ω̃2,   κ = k_ω·I2/(F_n·R2)
@@ -22,7 +22,7 @@ with dω̃2/dt and d²ω̃2/dt² predicted by the model at the measured state an
 all partials at (s_ref, ω2d).  Because these are exact total derivatives of
 s_ref along the model's flow, the Lyapunov identity of §5 still holds with
 s̃ = s − s_ref when the plant's μ equals μ̂.  Linearised about the reference,
-ω̃2 then decays at ≈ k_ω + ℓ'(ω2) + (F_n·R2/I2)·∂μ̂/∂ω2 (MODEL.md §5).
+ω̃2 then decays at ≈ k_ω + ℓ'(ω2) + (F_n·R2/I2)·∂μ̂/∂ω2 (docs/model.md §5).
 
 When μ_ref lies beyond the peak of μ̂_ss at ω2d there is no root: s_ref is
 held at the peak slip with zero derivatives and the sample is flagged
@@ -37,8 +37,8 @@ from dataclasses import dataclass
 from tirebench_control.map_access import PartialsTuple, scalar_map_partials
 from tirebench_control.signals import ReferencePoint
 from tirebench_control.slip_dynamics import SlipDynamics
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.friction.inversion import stable_branch_slip
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.friction.inversion import stable_branch_slip
 
 #: Newton steps of the fast path; a warm start from s_d converges in 2–4.
 _FAST_NEWTON_ITERATIONS = 8
@@ -70,7 +70,7 @@ class SlipReference:
 
 
 class ModifiedSlipReference:
-    """s_ref of MODEL.md §5 for a given k_ω, on the controller's map μ̂."""
+    """s_ref of docs/model.md §5 for a given k_ω, on the controller's map μ̂."""
 
     def __init__(
         self, dynamics: SlipDynamics, friction_map: FrictionModel, roller_speed_gain: float
@@ -167,7 +167,7 @@ class ModifiedSlipReference:
         memoised peaks.  (Far beyond the peak the σ2·s term makes the map
         rise again; Newton could converge there.)  Otherwise the bracketed
         root finder on [0, s_peak] of the friction package
-        (:func:`tirebench_plant.friction.inversion.stable_branch_slip`, the
+        (:func:`tirebench_model.friction.inversion.stable_branch_slip`, the
         same stable-branch rule as the trajectory's inversion) decides,
         including whether μ_target is beyond the peak.
         """

@@ -12,10 +12,10 @@ electrical figure is printed with that note):
   T = 1 ms and 0.5 ms, for the Lyapunov floor;
 * the k_ω comparison from a 0.2 m/s roller-speed offset, and the 0.02 m/s
   slip kick at 8 m/s cruise;
-* the corrected law with the friction-state observer (MODEL.md §5.1, model
+* the corrected law with the friction-state observer (docs/model.md §5.1, model
   copy of the plant's model) on each maneuver and on the slip kick;
 
-saves the MODEL.md §6 figures under ``--out`` (PNG, matplotlib's Agg
+saves the docs/model.md §6 figures under ``--out`` (PNG, matplotlib's Agg
 backend) and prints the tables (Markdown) that docs/thesis_comparison.md
 quotes.  matplotlib is needed only here.
 """
@@ -37,8 +37,8 @@ from tirebench_control.rate_estimates import (
     roller_speed_error_decay_rate,
     slip_error_decay_rate_quasi_static,
 )
-from tirebench_plant.cli_flags import DEPRECATED_OUT, add_out_option
-from tirebench_plant.friction.lugre import LuGreParameters
+from tirebench_model.cli_flags import DEPRECATED_OUT, add_out_option
+from tirebench_model.friction.lugre import LuGreParameters
 
 MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 #: (kind, label) of every registered controller (:mod:`tirebench_control.controller_registry`).
@@ -156,9 +156,9 @@ def _identity_error(result: ClosedLoopResult) -> tuple[float, float]:
 
     Returns (max relative error where W ≥ 1e-8 A², max absolute error [A²/s]).
     """
-    from tirebench_plant.dynamics import BenchDynamics
-    from tirebench_plant.friction import make_friction_model
-    from tirebench_plant.kinematics import slip_velocity
+    from tirebench_model.dynamics import BenchDynamics
+    from tirebench_model.friction import make_friction_model
+    from tirebench_model.kinematics import slip_velocity
 
     params = result.parameters
     s = result.series
@@ -249,7 +249,7 @@ def observer_kick_row(base: ClosedLoopResult, kicked: ClosedLoopResult) -> str:
             chosen.append(k)
     fitted = -np.polyfit(after[chosen], np.log(np.abs(difference[chosen])), 1)[0]
     return (
-        "| s̃ decay after the same kick with the friction-state observer (model copy, MODEL.md "
+        "| s̃ decay after the same kick with the friction-state observer (model copy, docs/model.md "
         "§5.1; "
         "fitted while |Δs̃| falls from 80 % to 5 % of the kick) | 50.5 (design, μ̂ = μ) | "
         f"{fitted:.3f} | – |"
@@ -463,7 +463,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench thesis-comparison",
         description=(
-            "Closed-loop runs of the thesis maneuvers: MODEL.md §6 figures and tables "
+            "Closed-loop runs of the thesis maneuvers: docs/model.md §6 figures and tables "
             "(parameter set 'bench')."
         ),
     )

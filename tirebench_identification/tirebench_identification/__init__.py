@@ -3,7 +3,7 @@
 
 The bench exists to test the thesis's hypothesis — a good description of
 tire–road friction does not need a complex dynamic model — and this package
-answers it from bags: it fits the friction models of MODEL.md §3 to recorded
+answers it from bags: it fits the friction models of docs/model.md §3 to recorded
 runs, calibrates the bench, and compares the models on held-out runs.
 
 ROS-free library (no rclpy), modules:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tirebench_plant.cli_flags import add_out_option, add_params_option
+from tirebench_model.cli_flags import add_out_option, add_params_option
 
 from .calibration_fit import CalibrationError, calibrate_bench
 from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs

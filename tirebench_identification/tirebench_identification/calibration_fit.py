@@ -2,7 +2,7 @@
 
 Each fit uses one procedure of ``procedures/calibration.yaml`` (recognised
 by the prefix of its name, :func:`.procedures.calibration_kind`) and the
-results of the ones before it (MODEL.md §2 equations throughout):
+results of the ones before it (docs/model.md §2 equations throughout):
 
 ``locked_rotor`` → R, L
     Tire clamped (ω1 = 0, no back-EMF): L·di/dt = V − R·i.  With the voltage
@@ -51,7 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.parameters import BenchParameters
 
 from .friction_observation import hann_kernel
 from .least_squares import LeastSquaresResult, fit_least_squares
@@ -74,7 +74,7 @@ class CalibratedValue:
 
     Attributes:
         name: the parameter-file key (``armature_resistance``, ...).
-        symbol, unit: as in MODEL.md §1.
+        symbol, unit: as in docs/model.md §1.
         value, standard_error: the estimate.
         procedure: the run it comes from.
     """
@@ -534,7 +534,7 @@ def calibrated_parameters(
         notes.append(
             f"K_f = {calibrated.back_emf_constant:.4g} V·s/rad ≠ K_m = "
             f"{calibrated.torque_constant:.4g} "
-            "N·m/A: the motor model is not energy-conserving (MODEL.md §4, §7)"
+            "N·m/A: the motor model is not energy-conserving (docs/model.md §4, §7)"
         )
     return calibrated, notes
 

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from tirebench_plant.parameters import BenchParameters, ParameterError, load_parameter_set
+from tirebench_model.parameters import BenchParameters, ParameterError, load_parameter_set
 
 from .run_data import RunDataError, RunRecord, load_run
 

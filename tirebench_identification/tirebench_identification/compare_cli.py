@@ -1,7 +1,7 @@
 """``tirebench compare BAG... --holdout BAG...``: every friction model fitted and validated, with a
 verdict.
 
-Fits each model (default: all five of MODEL.md §3) on the first group of
+Fits each model (default: all five of docs/model.md §3) on the first group of
 bags, validates on the held-out bags, and writes ``report.md`` with the
 verdict table, the figures and one fitted parameter file per model into
 ``--out`` (docs/identification.md explains the rules of the verdict).
@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tirebench_plant.cli_flags import add_out_option, add_params_option
+from tirebench_model.cli_flags import add_out_option, add_params_option
 
 from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs
 from .comparison import ALL_MODELS, compare_models

@@ -41,9 +41,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction import registry as friction_registry
-from tirebench_plant.parameters import BenchParameters, FrictionParameters
+from tirebench_model.friction import make_friction_model
+from tirebench_model.friction import registry as friction_registry
+from tirebench_model.parameters import BenchParameters, FrictionParameters
 
 from .friction_fit import FrictionFit, ModelEvaluation, evaluate_model, fit_friction
 from .friction_observation import FrictionObservation, ObservationError, noise_level
@@ -55,7 +55,7 @@ ADEQUACY_MARGIN = 1.25
 #: less noise (noise-free simulations): half the 0.002 RMS of the finest μ measurement the
 #: sensor chain models (a torque sensor, :mod:`.sensors`).
 MU_RESOLUTION = 0.001
-#: The models compared, from the friction registry (:mod:`tirebench_plant.friction.registry`).
+#: The models compared, from the friction registry (:mod:`tirebench_model.friction.registry`).
 STATIC_MODELS = friction_registry.static_models()
 DYNAMIC_MODELS = friction_registry.dynamic_models()
 ALL_MODELS = (*DYNAMIC_MODELS, *STATIC_MODELS)

@@ -62,8 +62,8 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
         lines += [
             f"Note: parameter set `{bench.name}` has K_f = {bench.back_emf_constant:g} V·s/rad ≠ "
             "K_m = "
-            f"{bench.torque_constant:g} N·m/A — its motor model is not energy-conserving (MODEL.md "
-            "§4, §7). "
+            f"{bench.torque_constant:g} N·m/A — its motor model is not energy-conserving "
+            "(docs/model.md §4, §7). "
             "The friction comparison does not depend on it.",
             "",
         ]

@@ -22,8 +22,8 @@ import argparse
 import dataclasses
 import sys
 
-from tirebench_plant.cli_flags import add_out_option, add_params_option
-from tirebench_plant.parameters import FRICTION_MODELS, ParameterError, load_friction_preset
+from tirebench_model.cli_flags import add_out_option, add_params_option
+from tirebench_model.parameters import FRICTION_MODELS, ParameterError, load_friction_preset
 
 from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs
 from .friction_fit import fit_friction

@@ -1,4 +1,4 @@
-"""Fitting the friction models of MODEL.md §3 to recorded runs.
+"""Fitting the friction models of docs/model.md §3 to recorded runs.
 
 Two kinds of fit (:mod:`.model_parameters` says which parameters each adjusts):
 
@@ -40,8 +40,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import stats
 
-from tirebench_plant.friction import FrictionModel, make_friction_model
-from tirebench_plant.parameters import BenchParameters, FrictionParameters, ParameterError
+from tirebench_model.friction import FrictionModel, make_friction_model
+from tirebench_model.parameters import BenchParameters, FrictionParameters, ParameterError
 
 from .friction_observation import FrictionObservation, noise_level
 from .friction_replay import replay_friction, steady_friction
@@ -64,7 +64,7 @@ class ParameterEstimate:
 
     Attributes:
         name: the parameter-file key (``static_excess`` for μ_s − μ_c).
-        symbol, unit: as in MODEL.md.
+        symbol, unit: as in docs/model.md.
         value: the estimate.
         standard_error: its linearised standard error (NaN if not available).
         status: "" (free, inside its bounds), "at lower bound", "at upper
@@ -243,8 +243,8 @@ def _fit_notes(parameterization: Parameterization, bench: BenchParameters) -> li
         notes.append(
             f"bench parameter set {bench.name!r} has K_f = {bench.back_emf_constant:g} V·s/rad ≠ "
             "K_m = "
-            f"{bench.torque_constant:g} N·m/A: its motor model is not energy-conserving (MODEL.md "
-            "§4, §7)"
+            f"{bench.torque_constant:g} N·m/A: its motor model is not energy-conserving "
+            "(docs/model.md §4, §7)"
         )
     return notes
 

@@ -19,7 +19,7 @@ Two ways to observe μ:
     The simulated truth is compared sample by sample (no noise, no window).
 
 ``roller``
-    μ from the roller's momentum balance (MODEL.md §2, no brake torque),
+    μ from the roller's momentum balance (docs/model.md §2, no brake torque),
     over each sample interval [t_k, t_{k+1}] of length h_k:
 
         μ_{k+½} = −[I2·(ω2_{k+1} − ω2_k)/h_k + ½(T_load(ω2_k) + T_load(ω2_{k+1}))] / (F_n·R2),
@@ -53,8 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.roller_load import roller_load_torque
+from tirebench_model.parameters import BenchParameters
+from tirebench_model.roller_load import roller_load_torque
 
 from .run_data import RunRecord
 
@@ -70,7 +70,7 @@ DEFAULT_TRANSIENT_SLIP_RATIO_RATE = 0.1
 DEFAULT_TRANSIENT_HOLD = 0.15
 DEFAULT_RATE_SMOOTHING_TIME = 0.05
 # : Above this slip-ratio rate [1/s] a sample is not quasi-static (the friction's lag shows:
-# MODEL.md §3 models
+# docs/model.md §3 models
 #: relax over a few patch lengths, ≈ 30 ms at 8 m/s).
 DEFAULT_MAX_SLIP_RATIO_RATE = 0.03
 

@@ -1,7 +1,7 @@
 """Friction models replayed along a recorded run: μ(t) from the recorded s(t) and ω1(t).
 
 A dynamic friction model's state is driven by the motion of the contact
-only (MODEL.md §3): given the slip velocity s(t) and the tire speed ω1(t)
+only (docs/model.md §3): given the slip velocity s(t) and the tire speed ω1(t)
 of a run, its bristle deflections and μ(t) follow without the rest of the
 bench.  That is how a dynamic model is fitted to a time series: simulate it
 along the recorded s and ω1 and compare its μ with the measured one.
@@ -16,7 +16,7 @@ Every LuGre model of §3 is, per state z_j, a scalar linear ODE
 
 with β = σ0·|s|/g(s) [1/s], r = R1·|ω1| [m/s] and, for the distributed
 model, c = r/Δζ [1/s] — the nodal first-order upwind discretisation the
-plant integrates (MODEL.md §3 "Reference discretisation", the same N and
+plant integrates (docs/model.md §3 "Reference discretisation", the same N and
 load weights), so a replay with the plant's parameters reproduces the
 plant's μ.  The cells depend on each other only downstream, so they are
 solved one after the other, each over the whole run at once
@@ -33,12 +33,12 @@ between u_k and u_{k+1} (first-order hold); the ODE is then solved exactly:
 second order in h for smooth inputs and unconditionally stable (x may be
 large: a fast cell simply follows its input).  μ at each sample is the
 model's output equation, μ = σ0·Σw_j z_j + σ1·Σw_j·dz_j/dt + σ2·s with
-dz_j/dt = u_j − λ·z_j (MODEL.md §3).
+dz_j/dt = u_j − λ·z_j (docs/model.md §3).
 
 The run starts with the friction state at its steady state for the first
 sample's (s, ω1) — the model's own ``steady_state`` (for the distributed
 model the exact steady state of the discretised patch) — as the bench's runs
-do (MODEL.md §4); any error in that start decays within a few relaxation
+do (docs/model.md §4); any error in that start decays within a few relaxation
 lengths.
 
 Static maps (Burckhardt, Magic Formula) have no state: μ = μ_ss(s, ω2).
@@ -56,13 +56,13 @@ from numpy.typing import ArrayLike, NDArray
 if TYPE_CHECKING:
     from typing_extensions import TypeIs
 
-from tirebench_plant.friction import (
+from tirebench_model.friction import (
     FrictionModel,
     LuGreDistributed,
     LuGreLumped,
     LuGreLumpedRolling,
 )
-from tirebench_plant.friction.lugre import stribeck_curve
+from tirebench_model.friction.lugre import stribeck_curve
 
 from .linear_recurrence import DecayingRecurrence
 
@@ -203,7 +203,7 @@ def replay_friction(
     """μ at every sample of ``motion`` for ``model`` (module docstring).
 
     Args:
-        model: any friction model of :func:`tirebench_plant.friction.make_friction_model`.
+        model: any friction model of :func:`tirebench_model.friction.make_friction_model`.
         motion: the recorded contact motion.
         initial_state: the friction state at the first sample (default: steady
             state for the first sample's s and ω1); ignored by static maps.
@@ -312,7 +312,7 @@ def steady_friction(model: FrictionModel, motion: ContactMotion) -> FloatArray:
     The quasi-static μ–λ curve of the model the plant integrates: for the
     distributed model the steady state of the discretised patch,
     μ = σ0·Σ w_j·(s/β)(1 − ρ^j) + σ2·s with ρ = c/(c + β) — which converges
-    to the closed form of MODEL.md §3 at first order in 1/N — and for the
+    to the closed form of docs/model.md §3 at first order in 1/N — and for the
     other models their steady-state map.
     """
     if not isinstance(model, LuGreDistributed):

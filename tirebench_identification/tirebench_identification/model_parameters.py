@@ -1,7 +1,7 @@
 """Which friction parameters a fit adjusts, their bounds, and the vector ↔ parameter-record map.
 
 A fit works on a vector x of free parameters; everything else comes from a
-base :class:`~tirebench_plant.parameters.FrictionParameters` (the run's
+base :class:`~tirebench_model.parameters.FrictionParameters` (the run's
 bench, a preset, or a previous fit).
 
 The LuGre family's μ_s ≥ μ_c constraint (the parameter validator's)
@@ -10,7 +10,7 @@ becomes a box bound by fitting the excess Δμ = μ_s − μ_c ≥ 0 instead of
 
 What the data can determine (so what is free by default):
 
-- quasi-static points (steady-state map, MODEL.md §3): the level and slope
+- quasi-static points (steady-state map, docs/model.md §3): the level and slope
   of the Stribeck curve g (μ_c, Δμ) of every LuGre model; the bristle stiffness σ0 only
   through the map's rise from s = 0 — in the distributed model through
   σ0·L_c (L_c stays fixed), in the lumped-rolling model through κ/σ0 (κ
@@ -36,10 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from tirebench_plant.friction import registry
-from tirebench_plant.friction.lugre import STATIC_EXCESS as STATIC_EXCESS
-from tirebench_plant.friction.registry import FitQuantity
-from tirebench_plant.parameters import (
+from tirebench_model.friction import registry
+from tirebench_model.friction.lugre import STATIC_EXCESS as STATIC_EXCESS
+from tirebench_model.friction.registry import FitQuantity
+from tirebench_model.parameters import (
     FRICTION_MODELS,
     FrictionParameters,
     LuGreParameters,
@@ -51,7 +51,7 @@ FloatArray = NDArray[np.float64]
 FIT_KINDS = ("static", "dynamic")
 
 #: A fittable quantity: its symbol, unit and allowed interval in a fit (each
-#: family declares its own in :mod:`tirebench_plant.friction.registry`).
+#: family declares its own in :mod:`tirebench_model.friction.registry`).
 QuantityInfo = FitQuantity
 
 QUANTITIES: dict[str, QuantityInfo] = {
@@ -223,7 +223,7 @@ def check_model(model: str) -> None:
         raise ParameterError([f"friction model {model!r} is not one of {FRICTION_MODELS}"])
 
 
-#: Presets a fit starts from when the bench's own friction is another family (MODEL.md §7).
+#: Presets a fit starts from when the bench's own friction is another family (docs/model.md §7).
 START_PRESETS = {family.name: family.fit.start_preset for family in registry.families()}
 
 
@@ -232,7 +232,7 @@ def default_start(model: str, bench_friction: FrictionParameters) -> FrictionPar
     family
     (a LuGre bench's values start every LuGre model), else the family's preset of
     :data:`START_PRESETS`."""
-    from tirebench_plant.parameters import load_friction_preset
+    from tirebench_model.parameters import load_friction_preset
 
     check_model(model)
     if bench_friction.model == model:

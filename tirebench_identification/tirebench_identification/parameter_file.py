@@ -1,13 +1,13 @@
 """Fitted and calibrated parameters written as the parameter files the nodes load.
 
 The output is a complete bench parameter set in the ROS 2 parameter-file
-format of :mod:`tirebench_plant.parameters` (``/**: ros__parameters:`` with a
+format of :mod:`tirebench_model.parameters` (``/**: ros__parameters:`` with a
 ``name``), so that
 
-- :func:`tirebench_plant.parameters.load_parameter_set` loads it, and
+- :func:`tirebench_model.parameters.load_parameter_set` loads it, and
 - every node takes it unchanged with ``--ros-args --params-file FILE``: a
   file with a ``name`` key is a complete set, which
-  :func:`tirebench_node.node_parameters.bench_parameters` uses as it is.
+  :func:`tirebench_plant.bench_parameters.bench_parameters` uses as it is.
 
 The friction block carries every value of the fitted model (no ``preset``),
 so the file does not depend on the preset files.  A comment header records
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from tirebench_plant.parameters import BenchParameters, load_parameter_set, parameters_to_mapping
+from tirebench_model.parameters import BenchParameters, load_parameter_set, parameters_to_mapping
 
 
 def _plain(value: object) -> object:

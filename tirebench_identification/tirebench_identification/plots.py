@@ -8,8 +8,8 @@ from types import ModuleType
 
 import numpy as np
 
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import BenchParameters
 
 from .friction_fit import FrictionFit
 from .friction_replay import ContactMotion, steady_friction

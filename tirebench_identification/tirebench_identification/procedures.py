@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.parameters import BenchParameters
 from tirebench_trajectory.maneuver_presets import Maneuver, load_maneuver_set
 
 CONFIGURATIONS = ("tire_clamped", "tire_lifted", "contact")

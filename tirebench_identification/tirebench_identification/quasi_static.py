@@ -1,6 +1,6 @@
 """Quasi-static μ–λ points from slow slip sweeps.
 
-A slow sweep of the slip ratio traces the quasi-static μ–λ curve (MODEL.md
+A slow sweep of the slip ratio traces the quasi-static μ–λ curve (docs/model.md
 §4, slip-commanded maneuvers), but not exactly: a dynamic friction lags
 the slip, so the rising and the falling sweep give slightly different μ at
 the same λ (by ≈ 2·τ·∂μ/∂s·|ds/dt| for a relaxation time τ).  Each point

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from tirebench_plant.parameters import BenchParameters, ParameterError, load_parameter_set
+from tirebench_model.parameters import BenchParameters, ParameterError, load_parameter_set
 
 from .friction_replay import ContactMotion
 
@@ -57,7 +57,7 @@ class RunRecord:
         slip_velocity: s = R2·ω2 − R1·ω1 [m/s] as the bench computed it.
         slip_ratio: λ [-].
         friction_coefficient: μ [-] as recorded.
-        friction_source: ``simulated``, ``estimated`` or ``measured`` (MODEL.md,
+        friction_source: ``simulated``, ``estimated`` or ``measured`` (docs/model.md,
             PlantState FRICTION_*): what the recorded μ is.
         normal_load: F_n [N] per sample.
         procedure: the maneuver or procedure name from the run metadata.

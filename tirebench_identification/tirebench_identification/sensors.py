@@ -4,11 +4,11 @@ The simulated plant publishes its exact state; the hardware driver publishes
 what its sensors resolve (docs/hardware_protocol.md §7).  To test that a fit
 survives real measurements, a simulated run is passed through the same
 measurement chain the driver applies, using the driver's own models
-(:mod:`tirebench_plant.hardware`):
+(:mod:`tirebench_hardware`):
 
 - **speeds**: each shaft's angle (the trapezoid integral of the sampled
   speed, from a random encoder phase) quantised by an incremental encoder
-  (:class:`~tirebench_plant.hardware.sensor_models.EncoderModel`, default
+  (:class:`~tirebench_model.sensor_models.EncoderModel`, default
   4096 counts/rev) and turned into ω by the driver's velocity estimator
   (default: steady-state Kalman filter, ω_b = 150 rad/s); s, λ and v are
   then computed from the estimated speeds, as the driver does;
@@ -32,11 +32,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tirebench_plant.hardware.sensor_models import EncoderModel, default_current_sensor
-from tirebench_plant.hardware.velocity_estimator import VELOCITY_ESTIMATORS, make_velocity_estimator
-from tirebench_plant.kinematics import slip_ratio, slip_velocity
-from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.roller_load import roller_load_torque
+from tirebench_model.kinematics import slip_ratio, slip_velocity
+from tirebench_model.parameters import BenchParameters
+from tirebench_model.roller_load import roller_load_torque
+from tirebench_model.sensor_models import EncoderModel, default_current_sensor
+from tirebench_model.velocity_estimator import VELOCITY_ESTIMATORS, make_velocity_estimator
 
 from .run_data import RunRecord
 

@@ -14,10 +14,10 @@ the nominal bench and its friction map, the controller built by
 :func:`tirebench_control.controller_factory.build_controller` on the nominal
 bench, the plant the true bench, one command per control period
 (:func:`tirebench_control.closed_loop.run_closed_loop`), starting from steady
-rolling on the reference (MODEL.md §4).
+rolling on the reference (docs/model.md §4).
 
 A calibration procedure holds its voltage profile open loop
-(:func:`tirebench_plant.simulation.simulate_open_loop`) on the true bench in
+(:func:`tirebench_model.simulation.simulate_open_loop`) on the true bench in
 the procedure's configuration (:meth:`.procedures.CalibrationProcedure.configured_bench`),
 from rest.
 
@@ -35,16 +35,16 @@ import numpy as np
 
 from tirebench_control.closed_loop import run_closed_loop
 from tirebench_control.controller_factory import build_controller
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.parameters import BenchParameters, FrictionParameters
-from tirebench_plant.safety import (
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import BenchParameters, FrictionParameters
+from tirebench_model.safety import (
     DEFAULT_ROLLER_SPEED_LIMIT,
     DEFAULT_TIRE_SPEED_LIMIT,
     SafetyLimits,
     SafetySupervisor,
     default_over_current_limit,
 )
-from tirebench_plant.simulation import InitialState, simulate_open_loop
+from tirebench_model.simulation import InitialState, simulate_open_loop
 from tirebench_trajectory.initial_state import initial_bench_state
 from tirebench_trajectory.maneuver_presets import Maneuver
 
@@ -109,7 +109,7 @@ def simulate_maneuver(
 
 
 def bench_supervisor(bench: BenchParameters, command_timeout: float = 0.5) -> SafetySupervisor:
-    """The plant node's default trips for ``bench`` (:mod:`tirebench_plant.safety`): |V| ≤ V_s,
+    """The plant node's default trips for ``bench`` (:mod:`tirebench_model.safety`): |V| ≤ V_s,
     |i| ≤ 1.2·i_max, |ω1| ≤ 200 rad/s, |ω2| ≤ 70 rad/s; ``command_timeout`` [s] (the lockstep
     sweep's 0.5 s: in a simulated closed loop every command is fresh)."""
     return SafetySupervisor(

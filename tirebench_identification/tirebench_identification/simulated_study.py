@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 from typing import TypedDict
 
-from tirebench_plant.parameters import BenchParameters, load_friction_preset, load_parameter_set
+from tirebench_model.parameters import BenchParameters, load_friction_preset, load_parameter_set
 
 from .bag_export import write_run_bag
 from .parameter_file import write_parameter_file

@@ -1,4 +1,4 @@
-# Internal signals of the controller for one plant step (MODEL.md §5).
+# Internal signals of the controller for one plant step (docs/model.md §5).
 # The controller's type and gains are ROS parameters (and bag metadata), not fields.
 
 std_msgs/Header header                  # stamp = bench time of the PlantState the controller answered
@@ -10,7 +10,7 @@ float64 slip_velocity_error             # s - s_d [m/s]
 float64 virtual_current                 # i*, virtual control [A]
 float64 current_error                   # z = i - i* [A]
 float64 lyapunov                        # W = gamma2*s_err^2/2 + z^2/2 [A^2]
-float64 estimated_friction_coefficient  # mu_hat the law used: the friction map's, or the observer's (MODEL.md §5.1) [-]
+float64 estimated_friction_coefficient  # mu_hat the law used: the friction map's, or the observer's (docs/model.md §5.1) [-]
 float64 unsaturated_voltage             # control law output before saturation [V]
 float64 voltage                         # commanded voltage after saturation at +-V_s [V]
 bool saturated                          # the law's output was saturated

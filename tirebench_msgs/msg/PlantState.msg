@@ -1,6 +1,6 @@
 # One sample of the bench, published by the plant (simulated bench or hardware
 # driver) once per control period, before the command for that period is applied.
-# Symbols follow MODEL.md: s = R2*omega2 - R1*omega1 (s < 0 in traction).
+# Symbols follow docs/model.md: s = R2*omega2 - R1*omega1 (s < 0 in traction).
 
 std_msgs/Header header          # stamp = bench time (simulated time in lockstep mode)
 uint64 step                     # plant step k; the MotorCommand answering this sample carries the same k

@@ -1,4 +1,4 @@
-# One sample of the reference trajectory (MODEL.md §4) for plant step `step`,
+# One sample of the reference trajectory (docs/model.md §4) for plant step `step`,
 # computed by inverting the model from the desired roller surface speed v_d(t).
 
 std_msgs/Header header                  # stamp = bench time the sample is for

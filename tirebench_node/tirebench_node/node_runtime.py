@@ -51,7 +51,7 @@ from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
 
-from tirebench_plant import realtime
+from tirebench_node import realtime
 
 _stop_requested = False
 _stop_signal: str | None = None  # the name of the signal that asked for the stop (SIGINT | SIGTERM)
@@ -370,7 +370,7 @@ def check_parameter_files(argv: list[str]) -> str | None:
     file is one line naming the file and the key.  Returns that line, or None.
     """
     from tirebench_node import node_parameters
-    from tirebench_plant.parameter_file import (
+    from tirebench_params.parameter_file import (
         ParameterFileError,
         read_parameter_file,
         ros_args_parameter_files,
@@ -388,7 +388,7 @@ def check_parameter_files(argv: list[str]) -> str | None:
 
 def one_line(error: ValueError) -> str:
     """A start-up error as one line (the last line of the node's stderr)."""
-    from tirebench_plant.parameters import ParameterError
+    from tirebench_params.ranges import ParameterError
 
     if isinstance(error, ParameterError) and hasattr(error, "one_line"):
         return error.one_line()

@@ -26,7 +26,8 @@ RESET_SERVICE = "reset"
 EMERGENCY_STOP_SERVICE = "emergency_stop"
 START_SERVICE = "start"
 CONTROLLER_RESET_SERVICE = "controller/reset"
-#: tirebench_msgs/ResetController: the reset with the run's start (steady | cold), MODEL.md §5.1.
+#: tirebench_msgs/ResetController: the reset with the run's start (steady | cold), docs/model.md
+#: §5.1.
 CONTROLLER_RESET_RUN_SERVICE = "controller/reset_run"
 
 # Type names as they appear in the graph.

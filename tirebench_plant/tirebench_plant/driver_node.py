@@ -4,12 +4,12 @@ The hardware half of the plant: it talks to the bench's microcontroller
 over a serial line (docs/hardware_protocol.md; the device simulator,
 ``tirebench device-sim``, stands in for it) and offers exactly the simulated
 plant's interface — ``PlantState`` on every device sample, ``MotorCommand``
-applied through the same safety rules (:mod:`tirebench_plant.safety`), the
+applied through the same safety rules (:mod:`tirebench_model.safety`), the
 ``reset`` and ``emergency_stop`` services, ``/clock`` and the
 "tirebench: plant" diagnostic — so the trajectory, controller, recorder and
 analysis run unchanged on hardware.  The logic is ROS-free
-(:mod:`tirebench_plant.hardware.driver_core`,
-:mod:`tirebench_plant.hardware.link_supervisor`); this module is its ROS face.
+(:mod:`tirebench_hardware.driver_core`,
+:mod:`tirebench_hardware.link_supervisor`); this module is its ROS face.
 
 Differences from the simulated plant, all visible in the messages:
 - ω1, ω2 are estimates from encoder counts (``velocity_estimator``), i a
@@ -26,7 +26,7 @@ Differences from the simulated plant, all visible in the messages:
   after an encoder jump or a stall the speed estimators re-initialise and
   the samples carry ``speed_estimate_reinitialising`` until they settle; a
   device streaming far above its declared rate sets ``sample_rate_implausible``
-  (:mod:`tirebench_plant.hardware.sample_plausibility`).
+  (:mod:`tirebench_hardware.sample_plausibility`).
 - A second diagnostic, "tirebench: device link", reports the connection
   (ERROR while the device is away), the frames rejected by reason, lost and
   dropped samples and the device's faults.  It is published at once when
@@ -49,7 +49,7 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     tire_speed_limit, roller_speed_limit (float, rad/s): 200, 70.
     reset_speed_tolerance (float, rad/s): 0.5.
     encoder_angle_noise (float, rad RMS): 0; the encoders' angle noise the plausibility check
-        of the counts allows for (:mod:`tirebench_plant.hardware.sample_plausibility`).
+        of the counts allows for (:mod:`tirebench_hardware.sample_plausibility`).
     reconnect_interval (float, s): 0.2.   link_timeout (float, s): 1.0.
     autostart (bool): publish from the first connection without a reset.
     publish_clock (bool): true.
@@ -63,28 +63,26 @@ import sys
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from tirebench_hardware.driver_core import DriverCore, DriverSettings, PlantSample
+from tirebench_hardware.link import DeviceLink
+from tirebench_hardware.link_supervisor import LinkSupervisor
+from tirebench_hardware.protocol import Fault
+from tirebench_model.calibration import LinearCalibration
+from tirebench_model.parameters import ParameterError
+from tirebench_model.safety import DEFAULT_ROLLER_SPEED_LIMIT, DEFAULT_TIRE_SPEED_LIMIT
+from tirebench_model.timing import LatencyRing
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
-from tirebench_node import diagnostics, node_runtime, topics
+from tirebench_node import diagnostics, node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.node_parameters import (
-    bench_parameters,
     check_overrides_used,
     declare,
-    hold_at_rating,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
-from tirebench_plant import realtime
-from tirebench_plant.hardware.calibration import LinearCalibration
-from tirebench_plant.hardware.device_simulator import default_link_path
-from tirebench_plant.hardware.driver_core import DriverCore, DriverSettings, PlantSample
-from tirebench_plant.hardware.link import DeviceLink
-from tirebench_plant.hardware.link_supervisor import LinkSupervisor
-from tirebench_plant.hardware.protocol import Fault
-from tirebench_plant.parameters import ParameterError
+from tirebench_plant.bench_parameters import bench_parameters, hold_at_rating
+from tirebench_plant.device_simulator import default_link_path
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
-from tirebench_plant.safety import DEFAULT_ROLLER_SPEED_LIMIT, DEFAULT_TIRE_SPEED_LIMIT
-from tirebench_plant.timing import LatencyRing
 
 OWN_PARAMETERS = (
     "device",

@@ -1,8 +1,8 @@
 """The simulated bench as a ROS node: ``ros2 run tirebench_plant plant_node``.
 
 Publishes ``PlantState`` every control period, applies ``MotorCommand``\\ s
-through the bench's safety rules (:mod:`tirebench_plant.safety`) and
-integrates the bench model (:class:`tirebench_plant.simulator.BenchSimulator`,
+through the bench's safety rules (:mod:`tirebench_model.safety`) and
+integrates the bench model (:class:`tirebench_model.simulator.BenchSimulator`,
 the same code the offline simulations run).
 
 Modes (parameter ``mode``):
@@ -43,7 +43,7 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
         every second until the first command answers it.
     identity_check (bool): true (default) applies only commands of this run
         that answer a published sample, first answer only
-        (:mod:`tirebench_plant.command_admission`); false is for the
+        (:mod:`tirebench_model.command_admission`); false is for the
         benchmark's A/B of its cost only.
     lifeline, lifeline_timeout: see :class:`tirebench_node.node_runtime.Lifeline`.
 
@@ -81,32 +81,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
-from tirebench_msgs.msg import MotorCommand, PlantState
-from tirebench_msgs.srv import ResetBench, SetEmergencyStop
-from tirebench_node import node_runtime, topics
-from tirebench_node.diagnostics import DiagnosticsPublisher
-from tirebench_node.layout_take import LayoutReader, TakenCommand
-from tirebench_node.node_parameters import (
-    ChangeAnnouncer,
-    NodeParameter,
-    bench_parameters,
-    check_overrides_used,
-    declare_mode_and_period,
-    declare_parameter,
-    hold_at_rating,
-    install_validator,
-    overrides,
-)
-from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
-from tirebench_plant import realtime
-from tirebench_plant.bench_sample import BenchSample
-from tirebench_plant.command_admission import Admission, CommandAdmission
-from tirebench_plant.parameter_perturbation import describe_difference, perturb
-from tirebench_plant.parameter_ranges import Range
-from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
-from tirebench_plant.published_sensors import PublishedSensors, SensorNoise
-from tirebench_plant.safety import (
+from tirebench_model.bench_sample import BenchSample
+from tirebench_model.command_admission import Admission, CommandAdmission
+from tirebench_model.parameter_perturbation import describe_difference, perturb
+from tirebench_model.parameters import BenchParameters
+from tirebench_model.published_sensors import PublishedSensors, SensorNoise
+from tirebench_model.safety import (
     DEFAULT_ROLLER_SPEED_LIMIT,
     DEFAULT_TIRE_SPEED_LIMIT,
     SafetyLimits,
@@ -114,8 +94,26 @@ from tirebench_plant.safety import (
     SafetySupervisor,
     default_over_current_limit,
 )
-from tirebench_plant.simulator import BenchSimulator
-from tirebench_plant.timing import LatencyRing
+from tirebench_model.simulator import BenchSimulator
+from tirebench_model.timing import LatencyRing
+from tirebench_msgs.msg import MotorCommand, PlantState
+from tirebench_msgs.srv import ResetBench, SetEmergencyStop
+from tirebench_node import node_runtime, realtime, topics
+from tirebench_node.diagnostics import DiagnosticsPublisher
+from tirebench_node.layout_take import LayoutReader, TakenCommand
+from tirebench_node.node_parameters import (
+    ChangeAnnouncer,
+    NodeParameter,
+    check_overrides_used,
+    declare_mode_and_period,
+    declare_parameter,
+    install_validator,
+    overrides,
+)
+from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_params.ranges import Range
+from tirebench_plant.bench_parameters import bench_parameters, hold_at_rating
+from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 
 OWN_PARAMETERS = (
     "mode",
@@ -184,7 +182,7 @@ def plant_parameters(params: BenchParameters, mode: str, period: float) -> dict[
                 "parameter_perturbation",
                 0.0,
                 "σ_p: the simulated bench's physical parameters are the set's times exp(σ_p·n), "
-                "n standard normal per parameter (tirebench_plant.parameter_perturbation); 0 = "
+                "n standard normal per parameter (tirebench_model.parameter_perturbation); 0 = "
                 "exactly the set [-]",
                 Range("σ_p", "", low=0.0, high=0.5),
             ),

@@ -2,7 +2,7 @@
 
 The simulated plant (:mod:`tirebench_plant.plant_node`) and the hardware
 driver (:mod:`tirebench_plant.driver_node`) publish the same message with the
-same flags, counters and derived quantities (v, s, λ of MODEL.md §1) and the
+same flags, counters and derived quantities (v, s, λ of docs/model.md §1) and the
 same "tirebench: plant" diagnostic (level and message from the safety
 supervisor's state), so every consumer works unchanged on either.
 """
@@ -13,13 +13,13 @@ from collections.abc import Mapping
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
+from tirebench_model.bench_sample import BenchSample, MessageValue
+from tirebench_model.parameters import BenchParameters
+from tirebench_model.safety import SafetyLimits
 from tirebench_msgs.msg import PlantState
 from tirebench_node import diagnostics
 from tirebench_node.diagnostics import diagnostic_status
 from tirebench_node.stamps import stamp_from_seconds
-from tirebench_plant.bench_sample import BenchSample, MessageValue
-from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.safety import SafetyLimits
 
 PLANT_DIAGNOSTIC_NAME = "tirebench: plant"
 
@@ -36,14 +36,14 @@ def _not_a_field(name: str) -> ValueError:
     return ValueError(
         f"bench sample field {name!r} is not a PlantState field (fields: "
         f"{', '.join(_FIELD_TYPES)}); add it to tirebench_msgs/msg/PlantState.msg or mark "
-        "it NOT_IN_MESSAGE in tirebench_plant.bench_sample"
+        "it NOT_IN_MESSAGE in tirebench_model.bench_sample"
     )
 
 
 def plant_state_message(
     sample: BenchSample, params: BenchParameters, into: PlantState | None = None
 ) -> PlantState:
-    """The ``PlantState`` of ``sample``: its fields by name, v, s and λ (MODEL.md §1) derived
+    """The ``PlantState`` of ``sample``: its fields by name, v, s and λ (docs/model.md §1) derived
     with the bench's radii, the header stamped with t_k.  The run identity and
     command-admission fields are left to the node.
 

@@ -1,4 +1,4 @@
-"""tirebench_trajectory: references for the bench by model inversion (MODEL.md §4).
+"""tirebench_trajectory: references for the bench by model inversion (docs/model.md §4).
 
 ROS-free library (the node, :mod:`.trajectory_node`, is the only rclpy user):
 

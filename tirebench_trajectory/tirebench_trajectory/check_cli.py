@@ -1,4 +1,4 @@
-"""``tirebench check <maneuver> --params <set>``: the feasibility report (MODEL.md §4).
+"""``tirebench check <maneuver> --params <set>``: the feasibility report (docs/model.md §4).
 
 Prints the report of :func:`tirebench_trajectory.feasibility.check_feasibility`
 (per limit the worst margin and when; the maneuver's findings; the parameter
@@ -21,8 +21,8 @@ import json
 import sys
 import warnings
 
-from tirebench_plant.cli_flags import DEPRECATED_MANEUVER_SET, add_maneuver_set_option
-from tirebench_plant.parameters import (
+from tirebench_model.cli_flags import DEPRECATED_MANEUVER_SET, add_maneuver_set_option
+from tirebench_model.parameters import (
     ParameterError,
     available_parameter_sets,
     load_friction_preset,
@@ -42,7 +42,7 @@ EXIT_USAGE = 2
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tirebench check",
-        description="Feasibility report of a maneuver on a bench parameter set (MODEL.md §4).",
+        description="Feasibility report of a maneuver on a bench parameter set (docs/model.md §4).",
         epilog="Exit status: 0 feasible, 1 infeasible, 2 bad input.",
     )
     parser.add_argument(

@@ -1,4 +1,4 @@
-"""Errors raised by the trajectory generator (MODEL.md §4).
+"""Errors raised by the trajectory generator (docs/model.md §4).
 
 Every error says what is wrong, where (time, limit, parameter) and what is
 allowed, so that a user can act on it without reading the source.
@@ -19,7 +19,7 @@ class TrajectoryError(ValueError):
 class DegenerateInversionError(TrajectoryError):
     """The controller's steady-state map has no stable branch to invert.
 
-    MODEL.md §4 **[fix]** to (4.18): with the thesis's lumped LuGre model the
+    docs/model.md §4 **[fix]** to (4.18): with the thesis's lumped LuGre model the
     steady-state map jumps at s = 0 from −μ_s to +μ_s, so every demand
     |μ_d| < μ_s is met by s_d = 0 and the slip reference carries no
     information; the generator refuses instead of producing numbers.

@@ -1,4 +1,4 @@
-"""Feasibility of a maneuver before anything runs (MODEL.md §4, last paragraphs).
+"""Feasibility of a maneuver before anything runs (docs/model.md §4, last paragraphs).
 
 Over the whole maneuver, on the control step grid, each limit is checked
 sample by sample and reported with its worst margin and the time it occurs:
@@ -19,7 +19,7 @@ lumped map, explained in plain words), the non-conservative motor (K_f ≠ K_m,
 with the maneuver's own shaft and electrical power), the instants where s_d
 crosses zero (and the size of the jump of V_ed there), a controller map that
 differs from the plant's friction model.  Then the parameter set's
-consistency findings (:func:`tirebench_plant.consistency.consistency_report`
+consistency findings (:func:`tirebench_model.consistency.consistency_report`
 at a cruise of the maneuver's top speed) as context: they describe the set,
 the verdict comes from the maneuver's own samples.
 
@@ -37,15 +37,15 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
-from tirebench_plant.consistency import Finding, consistency_report
-from tirebench_plant.friction import make_friction_model
+from tirebench_model.consistency import Finding, consistency_report
+from tirebench_model.friction import make_friction_model
 
 from .errors import InfeasibleManeuverError
 from .reference_trajectory import ReferenceTrajectory, TrajectoryEvaluation, degenerate_explanation
 
 FloatArray = NDArray[np.float64]
 
-#: The default control period [s] (MODEL.md §5).
+#: The default control period [s] (docs/model.md §5).
 DEFAULT_PERIOD = 1e-3
 #: Half-width [s] of the two-sided look at V_ed where s_d crosses zero.
 CROSSING_PROBE = 1e-7
@@ -310,7 +310,7 @@ def _motor_finding(
     text = (
         f"K_f = {p.back_emf_constant:g} V·s/rad ≠ K_m = {p.torque_constant:g} N·m/A: the motor "
         "model is not "
-        "energy-conserving (MODEL.md §4, §7)"
+        "energy-conserving (docs/model.md §4, §7)"
     )
     values: dict[str, float] = {
         "torque_constant": p.torque_constant,
@@ -336,7 +336,7 @@ def _motor_finding(
 def _zero_crossing_finding(
     trajectory: ReferenceTrajectory, evaluation: TrajectoryEvaluation
 ) -> Finding | None:
-    """Where s_d changes sign the map is only C¹: V_ed jumps there (MODEL.md §4).
+    """Where s_d changes sign the map is only C¹: V_ed jumps there (docs/model.md §4).
 
     A crossing is a strict sign change of s_d between neighbouring samples,
     both clear of zero (a slip held at exactly 0 — a λ_d = 0 plateau — is

@@ -1,4 +1,4 @@
-"""Peaks of the controller's steady-state map along a maneuver (MODEL.md §4).
+"""Peaks of the controller's steady-state map along a maneuver (docs/model.md §4).
 
 The peak of μ̂_ss at a roller speed (:meth:`FrictionModel.peak`: the first
 local maximum of |μ̂_ss| going out from s = 0, or the value at the search
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tirebench_plant.friction.base import FrictionModel, FrictionPeak
+from tirebench_model.friction.base import FrictionModel, FrictionPeak
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

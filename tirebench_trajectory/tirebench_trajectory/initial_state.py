@@ -1,10 +1,10 @@
-"""The bench state a run starts from (MODEL.md §4, "The run starts from steady rolling").
+"""The bench state a run starts from (docs/model.md §4, "The run starts from steady rolling").
 
 ``steady`` (default): on the reference's initial state — ω2 = ω2d(0),
     ω1 = ω1d(0), i = i_ad(0) — with the friction state at its steady state
     for (s_d(0), ω1d(0)).  The friction state is left ``None``, which
-    :meth:`tirebench_plant.simulator.BenchSimulator.reset`,
-    :func:`tirebench_plant.simulation.simulate` and the plant's reset service
+    :meth:`tirebench_model.simulator.BenchSimulator.reset`,
+    :func:`tirebench_model.simulation.simulate` and the plant's reset service
     (``friction_at_steady_state``) read as "the plant's own friction model at
     steady state for the initial (s, ω1)": the plant's model, not the
     controller's map, defines it.
@@ -31,10 +31,10 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.kinematics import slip_velocity
-from tirebench_plant.parameters import BenchParameters
-from tirebench_plant.simulation import InitialState
+from tirebench_model.friction import make_friction_model
+from tirebench_model.kinematics import slip_velocity
+from tirebench_model.parameters import BenchParameters
+from tirebench_model.simulation import InitialState
 
 from .reference_samples import ReferenceSamples
 from .reference_trajectory import ReferenceTrajectory
@@ -78,7 +78,7 @@ class StartCondition:
 
 @dataclass(frozen=True)
 class BenchStart:
-    """The plant's initial state; duck-types :class:`tirebench_plant.simulation.InitialState`.
+    """The plant's initial state; duck-types :class:`tirebench_model.simulation.InitialState`.
 
     Attributes:
         current: i(0) [A].
@@ -104,7 +104,7 @@ class BenchStart:
         return self.friction_state is None
 
     def as_initial_state(self) -> InitialState:
-        """The plant library's own record, for :func:`tirebench_plant.simulation.simulate`."""
+        """The plant library's own record, for :func:`tirebench_model.simulation.simulate`."""
         return InitialState(self.current, self.tire_speed, self.roller_speed, self.friction_state)
 
 

@@ -1,4 +1,4 @@
-"""The inverse model: v_d(t) → ω2d, μ_d, s_d, ω1d, i_ad, V_ed (MODEL.md §4, thesis §4.3).
+"""The inverse model: v_d(t) → ω2d, μ_d, s_d, ω1d, i_ad, V_ed (docs/model.md §4, thesis §4.3).
 
     ω2d = v_d/R2, and its derivatives from the profile's               (4.15)
     μ_d = −(I2·ω̇2d + T_load(ω2d)) / (F_n·R2)                         (4.17) [fix: R2 on the load]
@@ -26,10 +26,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from tirebench_plant.friction import make_friction_model
-from tirebench_plant.friction.base import FrictionModel, MapPartials
-from tirebench_plant.parameters import BenchParameters, FrictionParameters
-from tirebench_plant.roller_load import roller_load_torque_derivatives
+from tirebench_model.friction import make_friction_model
+from tirebench_model.friction.base import FrictionModel, MapPartials
+from tirebench_model.parameters import BenchParameters, FrictionParameters
+from tirebench_model.roller_load import roller_load_torque_derivatives
 
 from .errors import TrajectoryError
 from .friction_peaks import FrictionPeakTable
@@ -40,7 +40,7 @@ from .stable_branch import invert_steady_map
 
 FloatArray = NDArray[np.float64]
 
-#: v_min [m/s]: below it the maps' slope grows without bound (MODEL.md §4).
+#: v_min [m/s]: below it the maps' slope grows without bound (docs/model.md §4).
 MINIMUM_SPEED = 0.5
 
 __all__ = [
@@ -92,7 +92,7 @@ def implicit_slip_rates(
     roller_acceleration: FloatArray,
     roller_jerk: FloatArray,
 ) -> tuple[FloatArray, FloatArray]:
-    """ṡ_d and s̈_d from μ̂_ss(s_d(t), ω2d(t)) = μ_d(t) (MODEL.md §4, implicit function theorem).
+    """ṡ_d and s̈_d from μ̂_ss(s_d(t), ω2d(t)) = μ_d(t) (docs/model.md §4, implicit function theorem).
 
     First derivative:  μ_s·ṡ + μ_ω·ω̇ = μ̇_d.  Second:
     μ_ss·ṡ² + 2μ_sω·ṡ·ω̇ + μ_ωω·ω̇² + μ_s·s̈ + μ_ω·ω̈ = μ̈_d.
@@ -212,7 +212,7 @@ class InverseModelTrajectory(ReferenceTrajectory):
                 f"maneuver {self.name!r}: v_d = {speed[k]:.4g} m/s at t = {time[k]:.6g} s is below "
                 f"v_min = {self.minimum_speed:g} m/s (the friction maps' slope grows without bound "
                 "as "
-                "the speed goes to zero, MODEL.md §4)"
+                "the speed goes to zero, docs/model.md §4)"
             )
 
     def slip_sign_indicator(self, time: FloatArray) -> FloatArray:

@@ -1,4 +1,4 @@
-"""Maneuver presets: data files, not code (MODEL.md §4 "Thesis maneuvers").
+"""Maneuver presets: data files, not code (docs/model.md §4 "Thesis maneuvers").
 
 A maneuver file is YAML with one mapping ``maneuvers:`` of named maneuvers::
 
@@ -69,8 +69,8 @@ from pathlib import Path
 
 import yaml
 
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters, FrictionParameters, unflatten_mapping
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters, FrictionParameters, unflatten_mapping
 
 from .initial_state import BenchStart, StartCondition, initial_bench_state
 from .inverse_model import MINIMUM_SPEED, InverseModelTrajectory

@@ -2,7 +2,7 @@
 
 Field names are those of the ROS message ``Reference`` (agreed across the
 team), so a node fills a message with ``setattr(msg, name, value)`` for
-every name in :data:`REFERENCE_FIELDS`.  Symbols of MODEL.md §4 and units:
+every name in :data:`REFERENCE_FIELDS`.  Symbols of docs/model.md §4 and units:
 
 =============================  =======  ===========
 field                          symbol   unit

@@ -2,7 +2,7 @@
 
 A generator (speed-commanded: :class:`~.inverse_model.InverseModelTrajectory`;
 slip-commanded: :class:`~.slip_commanded.SlipCommandedTrajectory`) turns a
-maneuver into the references of MODEL.md §4 at any array of times in
+maneuver into the references of docs/model.md §4 at any array of times in
 [0, duration].  The trajectory node and the offline closed loop call the same
 functions, on the same *step grid* t_k = k·period, k = 0 … K, with
 K = ⌊duration/period⌋ (so t_K is the last sample, the one the node marks
@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tirebench_plant.friction import registry as friction_registry
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters
+from tirebench_model.friction import registry as friction_registry
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters
 
 from .errors import DegenerateInversionError, TrajectoryError, UnreachableFrictionError
 from .reference_samples import ReferenceSamples
@@ -173,7 +173,7 @@ class ReferenceTrajectory(abc.ABC):
 
 
 def degenerate_explanation(friction_map: FrictionModel, evaluation: TrajectoryEvaluation) -> str:
-    """The plain-words reason the lumped map cannot be inverted (MODEL.md §4)."""
+    """The plain-words reason the lumped map cannot be inverted (docs/model.md §4)."""
     k = int(np.flatnonzero(evaluation.degenerate)[0])
     height = float(evaluation.jump_height[k])
     return (

@@ -1,4 +1,4 @@
-"""Slip-commanded maneuvers: λ_d(t) or s_d(t) given, the roller responds (MODEL.md §4).
+"""Slip-commanded maneuvers: λ_d(t) or s_d(t) given, the roller responds (docs/model.md §4).
 
 A test procedure, not in the thesis: instead of inverting the model from a
 speed profile, the slip is commanded and the roller is left to respond.  The
@@ -10,7 +10,7 @@ and then gives μ_d = μ̂_ss(s_d, ω2d), ω1d, i_ad and V_ed by the same
 (4.22)–(4.25) as the inverse model.  A slow sweep traces the quasi-static
 μ–λ curve; steps expose the friction transient.
 
-Slip ratio to slip velocity (MODEL.md §1, λ = s/max(R2|ω2|, R1|ω1|), ω2 > 0):
+Slip ratio to slip velocity (docs/model.md §1, λ = s/max(R2|ω2|, R1|ω1|), ω2 > 0):
 braking (λ ≥ 0) s = λ·v; traction (λ < 0) the tire is the faster surface,
 λ = s/(v − s), so s = λ·v/(1 + λ).  Both give ∂s/∂λ = v at λ = 0, so s(λ) is
 C¹ there (like the maps themselves).  λ is limited to [−λ_max, 1]: the
@@ -38,10 +38,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import OdeSolution, solve_ivp
 
-from tirebench_plant.friction import registry as friction_registry
-from tirebench_plant.friction.base import FrictionModel
-from tirebench_plant.parameters import BenchParameters, FrictionParameters
-from tirebench_plant.roller_load import roller_load_torque_derivatives
+from tirebench_model.friction import registry as friction_registry
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters, FrictionParameters
+from tirebench_model.roller_load import roller_load_torque_derivatives
 
 from .errors import DegenerateInversionError, TrajectoryError
 from .friction_peaks import FrictionPeakTable
@@ -168,7 +168,7 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
         return -(mu * p.normal_load * p.roller_radius + load) / p.roller_inertia
 
     def _integrate(self) -> OdeSolution:
-        """ω2(t) [rad/s] over the maneuver: the integrator's dense output (MODEL.md §4)."""
+        """ω2(t) [rad/s] over the maneuver: the integrator's dense output (docs/model.md §4)."""
         p = self.params
         r2 = p.roller_radius
         floor = self.minimum_speed / r2

@@ -1,4 +1,4 @@
-"""The degree-7 smoothstep used to blend ramp corners (MODEL.md §4).
+"""The degree-7 smoothstep used to blend ramp corners (docs/model.md §4).
 
 S(u) = 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷ on u ∈ [0, 1], 0 below, 1 above.  Its first
 three derivatives vanish at both ends, so a quantity blended with it is C³

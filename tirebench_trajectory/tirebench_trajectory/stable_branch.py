@@ -1,9 +1,9 @@
-"""The slip reference: root of μ̂_ss(s, ω2) = μ_d on the stable branch (MODEL.md §4).
+"""The slip reference: root of μ̂_ss(s, ω2) = μ_d on the stable branch (docs/model.md §4).
 
 (4.18) **[fix]**: s_d is the root of the implicit equation
 μ̂_ss(s_d, ω2d) = μ_d, taken on the stable branch, i.e. between s = 0 and the
 peak of |μ̂_ss| in the direction sgn(μ_d) (the friction model's
-:meth:`~tirebench_plant.friction.base.FrictionModel.peak`: its first local
+:meth:`~tirebench_model.friction.base.FrictionModel.peak`: its first local
 maximum, searched to the locked wheel in braking and to |λ| = λ_max in
 traction).  On that branch μ̂_ss is monotonic in s, so the root is unique and
 bracketed by [0, s_peak]; it is found with Chandrupatla's bracketing method
@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import elementwise
 
-from tirebench_plant.friction.base import FrictionModel
+from tirebench_model.friction.base import FrictionModel
 
 from .friction_peaks import FrictionPeakTable, PeakCache
 

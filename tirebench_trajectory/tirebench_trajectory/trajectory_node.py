@@ -39,24 +39,22 @@ import sys
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from tirebench_model.parameters import friction_parameters_from_mapping
 from tirebench_msgs.msg import Reference
 from tirebench_msgs.srv import StartManeuver
-from tirebench_node import diagnostics, node_runtime, topics
+from tirebench_node import diagnostics, node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.node_parameters import (
     NodeParameter,
-    bench_parameters,
     check_overrides_used,
-    declare_friction_map,
     declare_mode_and_period,
     declare_parameter,
     overrides,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_node.stamps import stamp_from_seconds
-from tirebench_plant import realtime
-from tirebench_plant.parameter_ranges import Range
-from tirebench_plant.parameters import friction_parameters_from_mapping
+from tirebench_params.ranges import Range
+from tirebench_plant.bench_parameters import bench_parameters, declare_friction_map
 from tirebench_trajectory.feasibility import check_feasibility
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples

@@ -2,7 +2,7 @@
 
 Controller kinds and their gains come from the controller registry
 (:mod:`tirebench_control.controller_registry`), friction models from the friction-family
-registry (:mod:`tirebench_plant.friction.registry`), presets and parameter sets from the
+registry (:mod:`tirebench_model.friction.registry`), presets and parameter sets from the
 parameter library; plant safety limits from the plant node's defaults.
 """
 
@@ -26,22 +26,22 @@ def controller_kinds() -> tuple[str, ...]:
 
 
 def friction_presets() -> list[str]:
-    """Names of the shipped friction presets (MODEL.md §7)."""
-    from tirebench_plant.parameters import available_friction_presets
+    """Names of the shipped friction presets (docs/model.md §7)."""
+    from tirebench_model.parameters import available_friction_presets
 
     return list(available_friction_presets())
 
 
 def friction_models() -> tuple[str, ...]:
     """Friction model names (``friction.model``)."""
-    from tirebench_plant.friction import registry
+    from tirebench_model.friction import registry
 
     return registry.model_names()
 
 
 def parameter_sets() -> list[str]:
     """Names of the shipped bench parameter sets."""
-    from tirebench_plant.parameters import available_parameter_sets
+    from tirebench_model.parameters import available_parameter_sets
 
     return list(available_parameter_sets())
 
@@ -55,8 +55,8 @@ def gain_names(kind: str) -> tuple[str, ...]:
 
 
 def plant_limit_defaults(current_limit: float) -> dict[str, float]:
-    """The plant node's default trips (:mod:`tirebench_plant.safety`'s defaults)."""
-    from tirebench_plant import safety
+    """The plant node's default trips (:mod:`tirebench_model.safety`'s defaults)."""
+    from tirebench_model import safety
 
     return {
         "over_current_limit": safety.default_over_current_limit(current_limit),

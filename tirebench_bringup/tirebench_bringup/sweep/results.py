@@ -11,7 +11,7 @@
 - ``feasible`` and ``tightest_margin`` (the feasibility check);
 - the run verdict: ``verdict_valid``, ``verdict`` (its headline), ``invalidating``,
   ``first_invalid_step``, ``verdict_events`` (YAML), ``trip_reason``;
-- every MODEL.md §6 metric (:func:`tirebench_bringup.sweep.runs.metric_columns`),
+- every docs/model.md §6 metric (:func:`tirebench_bringup.sweep.runs.metric_columns`),
   over ``metrics_steps`` steps (the valid part of an invalid run; 0 and n/a when
   nothing was measured); ``steps``;
 - ``notes`` (the non-conservative motor of ``bench`` among them), ``elapsed_s``.

@@ -1,6 +1,6 @@
 """One run of a sweep: the offline closed loop with the plant's safety rules, judged.
 
-A run is built the way ``tirebench launch`` builds it (MODEL.md §4–§6):
+A run is built the way ``tirebench launch`` builds it (docs/model.md §4–§6):
 
 1. the bench: the parameter set (``params.*`` overriding its values), the plant's
    friction preset if one is named;
@@ -10,7 +10,7 @@ A run is built the way ``tirebench launch`` builds it (MODEL.md §4–§6):
 3. the controller of its kind and gains on its map (``controller_friction``, default
    the plant's), behind the controller node's input guard (0 V on a non-finite input);
 4. :func:`tirebench_control.closed_loop.run_closed_loop` with the plant node's
-   :class:`~tirebench_plant.safety.SafetySupervisor` (its default trips, or the run's
+   :class:`~tirebench_model.safety.SafetySupervisor` (its default trips, or the run's
    ``plant.*``), so a run that would trip on the bench trips here;
 5. the verdict: the supervisor's per-step flags fed to the launcher's
    :class:`~tirebench_bringup.verdict.EventCollector`, judged by its policy.
@@ -43,7 +43,7 @@ STATUSES = ("ok", "infeasible", "failed")
 
 def bench_parameters(parameter_set: str, overrides: dict[str, float] | None = None) -> Any:
     """The parameter set, with bench values overridden (validated by the one loader)."""
-    from tirebench_plant.parameters import (
+    from tirebench_model.parameters import (
         load_parameter_set,
         parameter_set_file,
         parameters_from_mapping,
@@ -128,8 +128,8 @@ def plant_limits(run: RunSpec, params: Any) -> dict[str, float]:
 def build(run: RunSpec, control_period: float) -> dict[str, Any]:
     """Bench, trajectory, feasibility, start and controller of a run (steps 1–3)."""
     from tirebench_control.controller_factory import build_controller
-    from tirebench_plant.friction import make_friction_model
-    from tirebench_plant.parameters import load_friction_preset
+    from tirebench_model.friction import make_friction_model
+    from tirebench_model.parameters import load_friction_preset
     from tirebench_trajectory.feasibility import check_feasibility
     from tirebench_trajectory.initial_state import initial_bench_state
     from tirebench_trajectory.maneuver_presets import load_maneuver
@@ -234,7 +234,7 @@ def simulate(run: RunSpec, control_period: float) -> dict[str, Any]:
     (input faults), ``limits`` (the plant's trips) and ``supervisor``.
     """
     from tirebench_control.closed_loop import run_closed_loop
-    from tirebench_plant.safety import SafetyLimits, SafetySupervisor
+    from tirebench_model.safety import SafetyLimits, SafetySupervisor
 
     parts = build(run, control_period)
     parts.update(result=None, fault_steps=[], limits={}, supervisor=None)

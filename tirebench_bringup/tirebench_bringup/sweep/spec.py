@@ -39,7 +39,7 @@ Axes (a run's key → value):
 ``plant.<limit>``
     a plant safety limit: ``over_current_limit``, ``tire_speed_limit``, ``roller_speed_limit``.
 ``params.<key>``
-    a bench parameter of the set (``params.normal_load``), MODEL.md §7.
+    a bench parameter of the set (``params.normal_load``), docs/model.md §7.
 
 The trajectory is designed on the plant's parameters (the launcher gives the
 trajectory node the run's parameter set): ``controller_friction`` changes the
@@ -410,7 +410,7 @@ class _Checker:
 
     def _bench(self, where: str, parameter_set: str, params: dict[str, float]) -> Any:
         from tirebench_bringup.sweep.runs import bench_parameters
-        from tirebench_plant.parameters import ParameterError
+        from tirebench_model.parameters import ParameterError
 
         key = (parameter_set, tuple(sorted(params.items())))
         if key not in self._params:

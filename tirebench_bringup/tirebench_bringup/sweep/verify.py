@@ -72,7 +72,7 @@ def choose(frame: pd.DataFrame, count: int) -> list[int]:
 
 def parameter_file(params: Any, path: Path) -> Path:
     """The run's bench as a parameter file the nodes read (the one YAML format)."""
-    from tirebench_plant.parameters import parameters_to_mapping
+    from tirebench_model.parameters import parameters_to_mapping
 
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(

@@ -6,7 +6,7 @@
 # / tirebench record).
 #
 # Every procedure commands the slip ratio lambda_d(t) and lets the roller respond
-# (MODEL.md §4, slip-commanded maneuvers): a slip-commanded bench cannot hold the
+# (docs/model.md §4, slip-commanded maneuvers): a slip-commanded bench cannot hold the
 # speed, so "at several speeds" means "starting from several speeds". What limits
 # them on the `bench` set: the current limit i_max = 2.5 A caps |mu| near
 # K_m*i_max/(F_n*R1) = 0.45 (so |lambda| <= 0.09 in traction with cdw1999
@@ -70,7 +70,7 @@ maneuvers:
       traction plateaus make up for the braking so the roller stays between ~3 and
       8 m/s (on `bench` the light roller and its load C_ax*v^2 make a slow braking
       sweep impossible: at 12 m/s the load alone decelerates it at ~4 m/s^2). The
-      slip controller settles a plateau at ~7 1/s (MODEL.md §5), so the last
+      slip controller settles a plateau at ~7 1/s (docs/model.md §5), so the last
       ~0.4 s of each hold is steady. Needs: slip control, mu measurement.
       Runs 10.2 s.
     duration: 10.2
@@ -103,7 +103,7 @@ maneuvers:
       friction transient: slip-ratio steps with 0.1 s smoothstep transitions
       0 -> -0.04 -> -0.07 -> -0.02 -> +0.02 (reversal to braking) -> -0.04
       (reversal to traction), 0.6 s apart, from 8 m/s. The slip controller's
-      own response (MODEL.md §5: ~7 1/s with a dynamic friction) shapes the
+      own response (docs/model.md §5: ~7 1/s with a dynamic friction) shapes the
       recorded slip; the fit uses the recorded slip, not the command.
       Needs: slip control, mu measurement. Runs 3.6 s.
     duration: 3.6

@@ -1,8 +1,8 @@
-# Maneuver set "bench": the thesis's Chapter 5 maneuvers (MODEL.md §4) plus the
+# Maneuver set "bench": the thesis's Chapter 5 maneuvers (docs/model.md §4) plus the
 # braking ramp and two slip-commanded tests. Used by parameter sets without a
 # maneuver set of their own (thesis_2008 runs these and is reported infeasible).
 #
-# The thesis gives no ramp or sinusoid numbers; these are MODEL.md §4's
+# The thesis gives no ramp or sinusoid numbers; these are docs/model.md §4's
 # defaults. 10 s each. Speeds are roller surface speeds v_d [m/s].
 # Format: see tirebench_trajectory/maneuver_presets.py.
 maneuvers:
@@ -12,12 +12,12 @@ maneuvers:
     speed: {type: constant, value: 8.0}
 
   ramp:
-    description: "thesis ch. 5 ramp (MODEL.md default): 4 -> 8 m/s at 1 m/s^2 from t = 1 s"
+    description: "thesis ch. 5 ramp (docs/model.md default): 4 -> 8 m/s at 1 m/s^2 from t = 1 s"
     duration: 10.0
     speed: {type: ramp, start: 4.0, end: 8.0, acceleration: 1.0, start_time: 1.0, blend_time: 0.2}
 
   sinusoid:
-    description: "thesis ch. 5 positive sinusoid (MODEL.md default): 6 + 2 sin(2 pi 0.2 t) m/s"
+    description: "thesis ch. 5 positive sinusoid (docs/model.md default): 6 + 2 sin(2 pi 0.2 t) m/s"
     duration: 10.0
     speed: {type: sinusoid, mean: 6.0, amplitude: 2.0, frequency: 0.2}
 

@@ -1,5 +1,5 @@
 # Maneuver set "bench_physical_motor": the thesis maneuvers scaled to what the
-# bench can do with K_f = K_m and a 24 V supply (MODEL.md §7). The back-EMF
+# bench can do with K_f = K_m and a 24 V supply (docs/model.md §7). The back-EMF
 # K_f*omega1 then dominates the voltage: the 8 m/s cruise would need ~70 V, the
 # cruise speed is capped near 3.0 m/s (~2.4 m/s while accelerating at 1 m/s^2).
 # These keep the same shapes at lower speed and acceleration; each is feasible

@@ -1,6 +1,6 @@
 """Smooth time profiles (C³ or better, analytic derivatives to third order).
 
-MODEL.md §4: constant, ramp with degree-7 smoothstep corners, positive
+docs/model.md §4: constant, ramp with degree-7 smoothstep corners, positive
 sinusoid, and CSV samples: by default their shape-preserving C³ interpolant, on
 request a quintic smoothing spline.
 """

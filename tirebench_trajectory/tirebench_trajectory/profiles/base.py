@@ -1,4 +1,4 @@
-"""The interface of a smooth scalar time profile (MODEL.md §4).
+"""The interface of a smooth scalar time profile (docs/model.md §4).
 
 A profile is a function of time x(t), at least C³, with analytic first,
 second and third derivatives.  The same profiles serve two uses:

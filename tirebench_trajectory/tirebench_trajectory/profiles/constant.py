@@ -1,4 +1,4 @@
-"""A constant profile x(t) = x₀ (MODEL.md §4: the thesis's 8 m/s cruise)."""
+"""A constant profile x(t) = x₀ (docs/model.md §4: the thesis's 8 m/s cruise)."""
 
 from __future__ import annotations
 

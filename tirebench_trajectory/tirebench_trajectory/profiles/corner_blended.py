@@ -1,4 +1,4 @@
-"""Piecewise-linear profiles with smoothstep-blended corners (MODEL.md §4).
+"""Piecewise-linear profiles with smoothstep-blended corners (docs/model.md §4).
 
 The sharp profile is the polyline through knots (t_k, x_k), held constant
 before the first knot and after the last.  At every knot the slope jumps by
@@ -32,7 +32,7 @@ from scipy.optimize import brentq
 from ..smoothstep import smoothstep7, smoothstep7_derivative, smoothstep7_integral
 from .base import ProfileDerivatives, SmoothProfile, as_time_array
 
-#: MODEL.md §4: the acceleration blends over 0.2 s centred on each corner.
+#: docs/model.md §4: the acceleration blends over 0.2 s centred on each corner.
 DEFAULT_BLEND_TIME = 0.2
 
 
@@ -148,7 +148,7 @@ def ramp_profile(
 
     Held at ``start_value`` before ``start_time`` [s], then changes at
     ``rate`` [unit/s] (signed: it must carry the sign of end − start) until it
-    reaches ``end_value``, then held.  MODEL.md §4: e.g. the 4 → 8 m/s ramp at
+    reaches ``end_value``, then held.  docs/model.md §4: e.g. the 4 → 8 m/s ramp at
     1 m/s² from t = 1 s, or the braking ramp 8 → 4 m/s at −1 m/s².
     """
     for label, value in (

@@ -1,4 +1,4 @@
-"""Profiles through user samples (time, value) from a CSV file (MODEL.md §4).
+"""Profiles through user samples (time, value) from a CSV file (docs/model.md §4).
 
 By default (:class:`SampledHermiteProfile`) the samples are **honoured**: the
 profile interpolates them with a shape-preserving piecewise degree-7 Hermite
@@ -6,7 +6,7 @@ curve — on each interval the septic with the samples' values, a slope m_k at
 each sample and zero second and third derivatives there.  That is PCHIP's
 idea (Fritsch–Carlson/Butland slopes: m_k = 0 where the data turn or stay
 flat, a weighted harmonic mean of the neighbouring secants elsewhere) raised
-from C¹ to C³, which MODEL.md §4 needs (the controller uses v⃛_d; scipy's
+from C¹ to C³, which docs/model.md §4 needs (the controller uses v⃛_d; scipy's
 PCHIP is only C¹).  The slopes are limited to 35/19 of each neighbouring
 secant, the bound below which a septic Hermite interval with zero second and
 third derivatives at both ends is monotone (computed over the corners of the

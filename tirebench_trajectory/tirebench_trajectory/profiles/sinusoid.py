@@ -1,4 +1,4 @@
-"""A sinusoid x(t) = mean + amplitude·sin(2π·frequency·t + phase) (MODEL.md §4).
+"""A sinusoid x(t) = mean + amplitude·sin(2π·frequency·t + phase) (docs/model.md §4).
 
 Used for the thesis's positive-sinusoid maneuver v_d = 6 + 2·sin(2π·0.2·t)
 m/s; the speed maneuver additionally requires amplitude < mean (the speed

@@ -1,0 +1,1 @@
+../tools/ament_python_setup.py

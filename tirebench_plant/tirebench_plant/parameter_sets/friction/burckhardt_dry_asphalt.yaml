@@ -1,8 +1,0 @@
-# Friction preset "burckhardt_dry_asphalt": Burckhardt (1993) pseudo-static map, surface "asphalt, dry"
-# (published coefficient table, as reproduced by Kiencke & Nielsen), MODEL.md §3 item 4, §7.
-# mu = sgn(s) (c1 (1 - exp(-c2 |lambda|)) - c3 |lambda|) exp(-c4 v)
-model: burckhardt
-c1: 1.2801
-c2: 23.99
-c3: 0.52
-c4: 0.02       # [s/m], MODEL.md §7

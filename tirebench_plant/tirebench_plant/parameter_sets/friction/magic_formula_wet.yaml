@@ -1,7 +1,0 @@
-# Friction preset "magic_formula_wet": Pacejka Magic Formula, "wet" road (MODEL.md §3 item 5, §7).
-# mu = sgn(s) D sin(C atan(B|lambda| - E (B|lambda| - atan(B|lambda|))))
-model: magic_formula
-stiffness_factor: 12.0    # B
-shape_factor: 2.3        # C
-peak_factor: 0.82         # D
-curvature_factor: 1.0    # E
