@@ -506,15 +506,9 @@ def valid_part(signals: RunSignals, end_step: int) -> RunSignals | None:
     )
 
 
-def motor_note(params: Any) -> str | None:
+def motor_note(params: BenchParameters) -> str | None:
     """The statement every report made with K_f ≠ K_m carries (None for a conservative motor)."""
-    from tirebench_control.closed_loop import NON_CONSERVATIVE_NOTE
-
-    if params.is_motor_conservative:
-        return None
-    return NON_CONSERVATIVE_NOTE.format(
-        kf=params.back_emf_constant, km=params.torque_constant, name=params.name
-    )
+    return params.motor_note()
 
 
 def analyze_bag(

@@ -86,12 +86,6 @@ SAFETY_SERIES: tuple[str, ...] = (
     "timed_out_steps",
 )
 
-#: Note carried by every result made with K_f ≠ K_m.
-NON_CONSERVATIVE_NOTE = (
-    "motor model not energy-conserving: K_f = {kf:g} V*s/rad != K_m = {km:g} N*m/A "
-    "(parameter set '{name}' keeps the thesis's motor constant, docs/model.md §4, §7); "
-    "electrical energy is not an efficiency figure"
-)
 
 
 @dataclass(frozen=True)
@@ -413,13 +407,8 @@ def run_closed_loop(
     out["load_torque"][:] = roller_load_torque(params, out["roller_speed"])
 
     reference_used = {name: ref[name][:samples].copy() for name in REFERENCE_FIELDS}
-    notes = []
-    if not params.is_motor_conservative:
-        notes.append(
-            NON_CONSERVATIVE_NOTE.format(
-                kf=params.back_emf_constant, km=params.torque_constant, name=params.name
-            )
-        )
+    motor_note = params.motor_note()
+    notes = [] if motor_note is None else [motor_note]
     if kicks:
         notes.append(
             "state kicks at steps "

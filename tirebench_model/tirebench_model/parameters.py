@@ -68,6 +68,14 @@ from .friction.static_maps import MagicFormulaParameters as MagicFormulaParamete
 #: Models of docs/model.md §3, family by family, as the friction registry holds them
 #: (:mod:`tirebench_model.friction.registry`; each model's module registers itself).
 FRICTION_MODELS = registry.model_names()
+
+#: The one statement of a non-conservative motor model (K_f ≠ K_m, the ``bench`` set keeps the
+#: thesis's constant): :meth:`BenchParameters.motor_note` fills it in.
+NON_CONSERVATIVE_MOTOR_NOTE = (
+    "motor model not energy-conserving: K_f = {kf:g} V*s/rad != K_m = {km:g} N*m/A "
+    "(parameter set '{name}' keeps the thesis's motor constant, docs/model.md §4, §7); "
+    "electrical energy is not an efficiency figure"
+)
 LUGRE_MODELS = tuple(registry.family_of("lugre_lumped").models)
 
 
@@ -303,6 +311,18 @@ class BenchParameters:
     def is_motor_conservative(self) -> bool:
         """True when K_f = K_m, the SI identity of a DC motor (docs/model.md §7)."""
         return math.isclose(self.back_emf_constant, self.torque_constant, rel_tol=1e-12)
+
+    def motor_note(self) -> str | None:
+        """The statement every result made with K_f ≠ K_m carries; None for a conservative motor.
+
+        The one text of it (:data:`NON_CONSERVATIVE_MOTOR_NOTE`): reports, summaries,
+        diagnostics and logs quote this, and add only their own figures.
+        """
+        if self.is_motor_conservative:
+            return None
+        return NON_CONSERVATIVE_MOTOR_NOTE.format(
+            kf=self.back_emf_constant, km=self.torque_constant, name=self.name
+        )
 
     def with_friction(self, friction: FrictionParameters) -> BenchParameters:
         """A copy with another friction model."""
