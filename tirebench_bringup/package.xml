@@ -20,6 +20,7 @@
   <exec_depend>tirebench_trajectory</exec_depend>
   <exec_depend>tirebench_control</exec_depend>
   <exec_depend>tirebench_bag</exec_depend>
+  <exec_depend>tirebench_identification</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -15,7 +15,6 @@
   <exec_depend>tirebench_trajectory</exec_depend>
   <exec_depend>tirebench_control</exec_depend>
   <exec_depend>tirebench_bag</exec_depend>
-  <exec_depend>tirebench_bringup</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

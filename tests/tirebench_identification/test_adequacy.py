@@ -7,8 +7,13 @@ from types import SimpleNamespace
 
 import pytest
 
-from tirebench_identification import comparison
-from tirebench_identification.comparison import MU_RESOLUTION, excess_rms, is_adequate, noise_floor
+from tirebench_identification import model_comparison as comparison
+from tirebench_identification.model_comparison import (
+    MU_RESOLUTION,
+    excess_rms,
+    is_adequate,
+    noise_floor,
+)
 
 
 def _model(name: str, rms: float, quasi: float, dynamic: float) -> SimpleNamespace:

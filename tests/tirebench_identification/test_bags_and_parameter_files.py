@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tirebench_identification.bag_export import write_run_bag
-from tirebench_identification.parameter_file import write_parameter_file
+from tirebench_identification.parameter_set_writer import write_parameter_file
 from tirebench_identification.run_data import RunDataError, load_run
 from tirebench_model.parameters import load_friction_preset, load_parameter_set
 

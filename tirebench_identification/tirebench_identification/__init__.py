@@ -1,5 +1,4 @@
-"""tirebench_identification: friction identification and bench calibration from recorded runs
-(issue 9).
+"""tirebench_identification: friction identification and bench calibration from recorded runs.
 
 The bench exists to test the thesis's hypothesis — a good description of
 tire–road friction does not need a complex dynamic model — and this package
@@ -19,10 +18,10 @@ ROS-free library (no rclpy), modules:
 ``friction_fit``         static and dynamic fits, validation of a model on a run
 ``residual_diagnostics`` runs test, autocorrelation, binned residual means vs λ
 ``calibration_fit``      R, L; K_f, K_m, B; I2, C_ax, B2 from the procedures
-``comparison``           every model fitted and validated; the verdict
-``comparison_report``    report.md, figures, fitted parameter files
+``model_comparison``     every model fitted and validated; the verdict
+``model_comparison_report`` report.md, figures, fitted parameter files
 ``plots``                the figures
-``parameter_file``       fitted benches as the parameter files the nodes load
+``parameter_set_writer`` fitted benches as the parameter sets the nodes load
 ``procedures``           the test procedures (``procedures/*.yaml``)
 ``simulated_runs``       the procedures on the simulated bench
 ``sensors``              what the real sensors would have recorded of a run

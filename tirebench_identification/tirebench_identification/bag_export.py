@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from rosbags.interfaces import Nodetype
 
 from tirebench_bag import (
     RUN_RECORD,
@@ -39,7 +40,7 @@ from tirebench_bag import (
     to_custom_data,
 )
 
-from .parameter_file import parameter_file_text
+from .parameter_set_writer import parameter_file_text
 from .run_data import FRICTION_SOURCES, PLANT_STATE_TOPIC, RunRecord
 
 if TYPE_CHECKING:
@@ -65,8 +66,6 @@ class _PlantStateEncoder:
     """Bulk CDR encoder for PlantState with an empty frame_id (module docstring)."""
 
     def __init__(self) -> None:
-        from rosbags.interfaces import Nodetype
-
         self.definition = full_definition_text(PLANT_STATE_TYPE)
         store = message_typestore(PLANT_STATE_TYPE, self.definition)
         cls = store.types[PLANT_STATE_TYPE]

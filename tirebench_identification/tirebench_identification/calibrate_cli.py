@@ -19,7 +19,7 @@ from tirebench_model.cli_flags import add_out_option, add_params_option
 
 from .calibration_fit import CalibrationError, calibrate_bench
 from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs
-from .parameter_file import write_parameter_file
+from .parameter_set_writer import write_parameter_file
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -530,12 +530,8 @@ def calibrated_parameters(
             values[v.name] = v.value
     # values holds only float fields of BenchParameters (the calibrated quantities' names).
     calibrated = dataclasses.replace(nominal, name=name or f"{nominal.name}_calibrated", **values)  # type: ignore[arg-type]
-    if not calibrated.is_motor_conservative:
-        notes.append(
-            f"K_f = {calibrated.back_emf_constant:.4g} V·s/rad ≠ K_m = "
-            f"{calibrated.torque_constant:.4g} "
-            "N·m/A: the motor model is not energy-conserving (docs/model.md §4, §7)"
-        )
+    if (motor_note := calibrated.motor_note()) is not None:
+        notes.append(motor_note)
     return calibrated, notes
 
 

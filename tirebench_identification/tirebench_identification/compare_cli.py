@@ -17,9 +17,9 @@ import sys
 from tirebench_model.cli_flags import add_out_option, add_params_option
 
 from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs
-from .comparison import ALL_MODELS, compare_models
-from .comparison_report import write_comparison_report
 from .friction_observation import OBSERVATION_METHODS, ObservationError, observe_friction
+from .model_comparison import ALL_MODELS, compare_models
+from .model_comparison_report import write_comparison_report
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -29,7 +29,7 @@ from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs
 from .friction_fit import fit_friction
 from .friction_observation import OBSERVATION_METHODS, ObservationError, observe_friction
 from .model_parameters import FIT_KINDS, FitSetupError, default_start
-from .parameter_file import write_parameter_file
+from .parameter_set_writer import write_parameter_file
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -239,13 +239,8 @@ def _fit_notes(parameterization: Parameterization, bench: BenchParameters) -> li
             "held at their start values: "
             + ", ".join(f"{QUANTITIES[n].symbol} = {getattr(base, n):g}" for n in fixed)
         )
-    if not bench.is_motor_conservative:
-        notes.append(
-            f"bench parameter set {bench.name!r} has K_f = {bench.back_emf_constant:g} V·s/rad ≠ "
-            "K_m = "
-            f"{bench.torque_constant:g} N·m/A: its motor model is not energy-conserving "
-            "(docs/model.md §4, §7)"
-        )
+    if (motor_note := bench.motor_note()) is not None:
+        notes.append(motor_note)
     return notes
 
 

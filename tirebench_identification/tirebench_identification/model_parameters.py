@@ -44,6 +44,7 @@ from tirebench_model.parameters import (
     FrictionParameters,
     LuGreParameters,
     ParameterError,
+    load_friction_preset,
 )
 
 FloatArray = NDArray[np.float64]
@@ -232,8 +233,6 @@ def default_start(model: str, bench_friction: FrictionParameters) -> FrictionPar
     family
     (a LuGre bench's values start every LuGre model), else the family's preset of
     :data:`START_PRESETS`."""
-    from tirebench_model.parameters import load_friction_preset
-
     check_model(model)
     if bench_friction.model == model:
         return bench_friction

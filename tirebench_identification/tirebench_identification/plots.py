@@ -17,10 +17,10 @@ from .quasi_static import QuasiStaticPoints
 
 
 def _pyplot() -> ModuleType:
-    import matplotlib
+    import matplotlib  # noqa: PLC0415 — matplotlib loads only when a figure is drawn
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 — after the Agg backend is chosen
 
     return plt
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from tirebench_bag import BagError, MissingTopicError, load_bag
 from tirebench_model.parameters import BenchParameters, ParameterError, load_parameter_set
 
 from .friction_replay import ContactMotion
@@ -179,8 +180,6 @@ def load_run(path: str | Path) -> RunRecord:
     Raises:
         RunDataError: no plant states, missing steps, or a parameter set that does not load.
     """
-    from tirebench_bag import BagError, MissingTopicError, load_bag
-
     bag_path = Path(path)
     try:
         bag = load_bag(bag_path, topics=[PLANT_STATE_TOPIC], require=[PLANT_STATE_TOPIC])

@@ -31,7 +31,7 @@ from typing import TypedDict
 from tirebench_model.parameters import BenchParameters, load_friction_preset, load_parameter_set
 
 from .bag_export import write_run_bag
-from .parameter_file import write_parameter_file
+from .parameter_set_writer import write_parameter_file
 from .procedures import calibration_procedures, identification_procedures
 from .sensors import SensorChain, measure_run
 from .simulated_runs import simulate_maneuver, simulate_procedure

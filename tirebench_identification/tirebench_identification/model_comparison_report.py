@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .comparison import ModelComparison
-from .parameter_file import write_parameter_file
+from .model_comparison import ComparedModel, ModelComparison
+from .parameter_set_writer import write_parameter_file
 from .plots import plot_friction_curves, plot_residuals_vs_slip, plot_time_series
 from .quasi_static import quasi_static_points
 
@@ -31,8 +31,22 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
     report's path."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
-    bench = comparison.bench
     fitted = [m for m in comparison.models if m.fit is not None]
+    lines = [
+        *_introduction(comparison),
+        *_verdict(comparison),
+        *_quasi_static_figure(comparison, fitted, out),
+        *_holdout_figures(comparison, fitted, out),
+        *_fits(comparison, out),
+    ]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def _introduction(comparison: ModelComparison) -> list[str]:
+    """The hypothesis, the bench, the runs and where they come from."""
+    bench = comparison.bench
     lines = [
         "# Friction model comparison",
         "",
@@ -58,16 +72,13 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
             "simulation's friction model, not a real tire.",
             "",
         ]
-    if not bench.is_motor_conservative:
-        lines += [
-            f"Note: parameter set `{bench.name}` has K_f = {bench.back_emf_constant:g} V·s/rad ≠ "
-            "K_m = "
-            f"{bench.torque_constant:g} N·m/A — its motor model is not energy-conserving "
-            "(docs/model.md §4, §7). "
-            "The friction comparison does not depend on it.",
-            "",
-        ]
-    lines += [
+    if (motor_note := bench.motor_note()) is not None:
+        lines += [f"Note: {motor_note}. The friction comparison does not depend on it.", ""]
+    return lines
+
+
+def _verdict(comparison: ModelComparison) -> list[str]:
+    return [
         "## Verdict",
         "",
         comparison.verdict,
@@ -81,20 +92,34 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
         "`structured` when a residual test rejects noise at p < 10⁻³ (residual_diagnostics).",
         "",
     ]
+
+
+def _quasi_static_figure(
+    comparison: ModelComparison, fitted: list[ComparedModel], out: Path
+) -> list[str]:
     try:
         points = quasi_static_points(comparison.training)
         figure = plot_friction_curves(
-            points, [m.fit for m in fitted if m.fit is not None], bench, out / "friction_curves.png"
+            points,
+            [m.fit for m in fitted if m.fit is not None],
+            comparison.bench,
+            out / "friction_curves.png",
         )
-        lines += [
-            "## Quasi-static curves",
-            "",
-            f"![quasi-static points and fitted curves]({figure.name})",
-            "",
-        ]
     except ValueError as error:
-        lines += ["## Quasi-static curves", "", f"(no figure: {error})", ""]
-    lines += ["## Held-out runs", ""]
+        return ["## Quasi-static curves", "", f"(no figure: {error})", ""]
+    return [
+        "## Quasi-static curves",
+        "",
+        f"![quasi-static points and fitted curves]({figure.name})",
+        "",
+    ]
+
+
+def _holdout_figures(
+    comparison: ModelComparison, fitted: list[ComparedModel], out: Path
+) -> list[str]:
+    """Each held-out run with every model's prediction, and the validation residuals vs λ."""
+    lines = ["## Held-out runs", ""]
     for k, observation in enumerate(comparison.holdout):
         predictions = {m.model: m.evaluations[k].predicted for m in fitted}
         name = f"holdout_{k}_{observation.run.name}.png"
@@ -116,7 +141,13 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
             ratios, residuals, out / "validation_residuals.png", "validation residuals vs λ"
         )
         lines += ["![validation residuals vs slip ratio](validation_residuals.png)", ""]
-    lines += ["## Fits", ""]
+    return lines
+
+
+def _fits(comparison: ModelComparison, out: Path) -> list[str]:
+    """Every model's fit report, validation diagnostics and fitted parameter file."""
+    bench = comparison.bench
+    lines = ["## Fits", ""]
     for m in comparison.models:
         if m.fit is None:
             lines += [f"### {m.model}", "", f"fit failed: {m.error}", ""]
@@ -140,6 +171,4 @@ def write_comparison_report(comparison: ModelComparison, directory: str | Path) 
             f"parameter file: [{file.name}]({file.name})",
             "",
         ]
-    path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
+    return lines
