@@ -7,9 +7,11 @@ import dataclasses
 import pytest
 
 from tirebench_model.friction import make_friction_model, registry
+from tirebench_model.friction.lugre import LuGreModel
 from tirebench_model.parameters import (
     FRICTION_MODELS,
     FrictionParameters,
+    LuGreParameters,
     ParameterError,
     available_friction_presets,
     load_friction_preset,
@@ -94,3 +96,33 @@ def test_a_name_is_registered_once() -> None:
     with pytest.raises(ValueError, match="already registered"):
         registry.register(dataclasses.replace(family, name="another"))
     assert registry.model_names() == FRICTION_MODELS
+
+
+def test_capabilities_come_from_the_models_not_their_names() -> None:
+    """The LuGre bristle state (observer, replay) is what the LuGre models offer; every family
+    declares what a perturbed bench scales of its record; a dynamic model tells its rates."""
+    assert registry.models_with(LuGreModel) == FRICTION_MODELS[:3]
+    bench = load_parameter_set("bench")
+    for model in FRICTION_MODELS:
+        family = registry.family_of(model)
+        friction_map = make_friction_model(
+            bench, load_friction_preset(family.fit.start_preset, model=model)
+        )
+        bristles = registry.capability(friction_map, LuGreModel)
+        assert (bristles is friction_map) == (model in FRICTION_MODELS[:3])
+        assert family.perturbation.keys
+        assert set(family.perturbation.keys) <= set(family.field_names)
+        stiffness = friction_map.state_stiffness(0.1, 60.0)
+        assert (stiffness is None) == (not family.dynamic)
+    distributed = make_friction_model(bench)
+    assert distributed.name == "lugre_distributed"
+    bristles = registry.capability(distributed, LuGreModel)
+    assert bristles is not None and bristles.cells is not None
+    assert bristles.cells.count == bristles.cell_count == distributed.state_size
+    lugre = bench.friction.values
+    assert isinstance(lugre, LuGreParameters)
+    stiffness = distributed.state_stiffness(0.1, 60.0)
+    assert stiffness is not None
+    assert stiffness.slip_damping == lugre.bristle_damping + lugre.viscous_friction
+    assert stiffness.relaxation == lugre.bristle_stiffness * 0.1 / distributed.stribeck(0.1)
+    assert stiffness.transport == bench.tire_radius * 60.0 / bristles.cells.length

@@ -83,13 +83,9 @@ from numpy.typing import NDArray
 from scipy.special import gammainc
 
 from tirebench_control.gains import GainError, _number_problem
+from tirebench_model.friction import registry as friction_registry
 from tirebench_model.friction.base import FrictionModel
-from tirebench_model.friction.lugre import (
-    LuGreDistributed,
-    LuGreLumped,
-    LuGreLumpedRolling,
-    stribeck_curve,
-)
+from tirebench_model.friction.lugre import LuGreModel, stribeck_curve
 from tirebench_model.friction.ops import FLOAT
 from tirebench_model.parameters import BenchParameters
 from tirebench_model.roller_load import RollerLoad
@@ -184,18 +180,19 @@ class FrictionStateObserver:
     def __init__(
         self, params: BenchParameters, model: FrictionModel, settings: ObserverSettings
     ) -> None:
-        if not isinstance(model, (LuGreLumped, LuGreLumpedRolling, LuGreDistributed)):
+        observed = friction_registry.capability(model, LuGreModel)
+        if observed is None:
+            supported = friction_registry.listing(friction_registry.models_with(LuGreModel))
             raise GainError(
                 [
-                    "the observer needs a dynamic LuGre friction model (lugre_lumped, "
-                    "lugre_lumped_rolling, "
-                    f"lugre_distributed), got {getattr(model, 'name', type(model).__name__)!r}"
+                    f"the observer needs a dynamic LuGre friction model ({supported}), "
+                    f"got {getattr(model, 'name', type(model).__name__)!r}"
                 ]
             )
         self.params = params
-        self.model = model
+        self.model = observed
         self.settings = settings
-        lugre = model.parameters
+        lugre = observed.parameters
         self._lugre = lugre
         self._sigma0 = float(lugre.bristle_stiffness)
         self._sigma1 = float(lugre.bristle_damping)
@@ -208,11 +205,12 @@ class FrictionStateObserver:
         self._load_torque = RollerLoad.from_parameters(params).torque
         self._gain = float(settings.effective_injection_gain)
         self._tau = float(settings.innovation_time_constant)
-        self.distributed = isinstance(model, LuGreDistributed)
-        if isinstance(model, LuGreDistributed):
-            self._n = int(model.cell_count)
-            self._dzeta = float(model.cell_length)
-            self._w = np.asarray(model.weights, dtype=float)
+        cells = observed.cells
+        self.distributed = cells is not None
+        if cells is not None:
+            self._n = int(cells.count)
+            self._dzeta = float(cells.length)
+            self._w = np.asarray(cells.weights, dtype=float)
             self._k = np.arange(self._n, dtype=float)
             self._log_factorial = np.array([math.lgamma(k + 1.0) for k in range(self._n)])
             self._w_sum = float(self._w.sum())
@@ -222,11 +220,7 @@ class FrictionStateObserver:
         else:
             self._n = 1
             self._w_sum = 1.0
-            self._kappa = (
-                float(getattr(lugre, "rolling_coefficient", 0.0))
-                if isinstance(model, LuGreLumpedRolling)
-                else 0.0
-            )
+            self._kappa = float(observed.rolling_coefficient)
         self.start_mode = "steady"
         self.reset()
 

@@ -48,21 +48,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-if TYPE_CHECKING:
-    from typing_extensions import TypeIs
-
-from tirebench_model.friction import (
-    FrictionModel,
-    LuGreDistributed,
-    LuGreLumped,
-    LuGreLumpedRolling,
-)
-from tirebench_model.friction.lugre import stribeck_curve
+from tirebench_model.friction import FrictionModel
+from tirebench_model.friction import registry as friction_registry
+from tirebench_model.friction.lugre import LuGreModel, stribeck_curve
 
 from .linear_recurrence import DecayingRecurrence
 
@@ -114,11 +106,6 @@ class ContactMotion:
             self.tire_speed[index],
             self.roller_speed[index],
         )
-
-
-def is_dynamic(model: FrictionModel) -> TypeIs[LuGreLumped | LuGreLumpedRolling | LuGreDistributed]:
-    """True for the models with an internal state (the LuGre family)."""
-    return isinstance(model, (LuGreLumped, LuGreLumpedRolling, LuGreDistributed))
 
 
 #: Below this exponent the moments are evaluated by their power series (the recurrence cancels).
@@ -209,16 +196,23 @@ def replay_friction(
             state for the first sample's s and ω1); ignored by static maps.
     """
     s = motion.slip_velocity
-    if not is_dynamic(model):
+    bristles = friction_registry.capability(model, LuGreModel)
+    if bristles is None:
+        if friction_registry.family_of(model.name).dynamic:
+            replayable = friction_registry.listing(friction_registry.models_with(LuGreModel))
+            raise ValueError(
+                f"{model.name} has a friction state but no replay (models with one: {replayable})"
+            )
         return np.asarray(model.steady_map(s, motion.roller_speed), dtype=float)
-    lugre = model.parameters
+    lugre = bristles.parameters
+    cells = bristles.cells
     time = motion.time
     r = model.tire_radius * np.abs(motion.tire_speed)
     g = stribeck_curve(np.abs(s), lugre)[0]
     rate = lugre.bristle_stiffness * np.abs(s) / g
-    if isinstance(model, LuGreLumpedRolling):
-        rate = rate + lugre.rolling_coefficient * r
-    transport = r / model.cell_length if isinstance(model, LuGreDistributed) else np.zeros_like(r)
+    if bristles.rolling_coefficient:
+        rate = rate + bristles.rolling_coefficient * r
+    transport = r / cells.length if cells is not None else np.zeros_like(r)
     rate = rate + transport
     step = np.diff(time)
     exponent = 0.5 * (rate[:-1] + rate[1:]) * step
@@ -240,10 +234,10 @@ def replay_friction(
     # (u_j = s + c·z_{j−1}, u̇_j = ṡ + ċ·z_{j−1} + c·ż_{j−1}): the parts that do not depend on the
     # cell once.
     slip_forcing = w00 * s[:-1] + w10 * slip_rate[:-1] + w01 * s[1:] + w11 * slip_rate[1:]
-    count = model.cell_count if isinstance(model, LuGreDistributed) else 1
+    count = bristles.cell_count
     states = np.empty((count, s.size))
     recurrence.solve(slip_forcing, start[0], out=states[0])
-    if isinstance(model, LuGreDistributed):
+    if cells is not None:
         transport_rate = _time_derivative(transport, time)
         a = w00 * transport[:-1] + w10 * transport_rate[:-1]
         b = w10 * transport[:-1]
@@ -260,7 +254,7 @@ def replay_friction(
             forcing += d * upstream_rate[1:]
             z = recurrence.solve(forcing, start[cell], out=states[cell])
             upstream_rate = s + transport * upstream - rate * z
-        weights = model.weights
+        weights = cells.weights
         deflection = weights @ states  # Σ w_j z_j
         upstream_sum = weights[1:] @ states[:-1]  # Σ w_j z_{j−1}
         deflection_rate = weights.sum() * s + transport * upstream_sum - rate * deflection
@@ -315,17 +309,19 @@ def steady_friction(model: FrictionModel, motion: ContactMotion) -> FloatArray:
     to the closed form of docs/model.md §3 at first order in 1/N — and for the
     other models their steady-state map.
     """
-    if not isinstance(model, LuGreDistributed):
+    bristles = friction_registry.capability(model, LuGreModel)
+    cells = None if bristles is None else bristles.cells
+    if bristles is None or cells is None:
         return np.asarray(model.steady_map(motion.slip_velocity, motion.roller_speed), dtype=float)
-    lugre = model.parameters
+    lugre = bristles.parameters
     s = motion.slip_velocity
     a = np.abs(s)
     g = stribeck_curve(a, lugre)[0]
-    c = model.tire_radius * np.abs(motion.tire_speed) / model.cell_length
+    c = model.tire_radius * np.abs(motion.tire_speed) / cells.length
     beta = lugre.bristle_stiffness * a / g
     with np.errstate(divide="ignore", invalid="ignore"):
         # ℓ = −log ρ = log(1 + β/c) ≥ 0; ρ^j = e^{−jℓ}.  No transport (c = 0): every cell at s/β.
         decay = np.where(c > 0.0, np.log1p(beta / np.where(c > 0.0, c, 1.0)), np.inf)
-        filled = _patch_fill(model.weights, decay)
+        filled = _patch_fill(cells.weights, decay)
         deflection = np.where(a > 0.0, np.sign(s) * g / lugre.bristle_stiffness * filled, 0.0)
     return lugre.bristle_stiffness * deflection + lugre.viscous_friction * s

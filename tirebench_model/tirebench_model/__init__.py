@@ -1,9 +1,11 @@
-"""tirebench_plant: the tire–roller bench model (docs/model.md §1–§3, §7), ROS-free.
+"""tirebench_model: the tire–roller bench model (docs/model.md §1–§3, §7), ROS-free.
 
 Modules:
-    parameters       parameter sets (YAML, ROS 2 parameter-file format) and their validation
+    parameters       parameter sets (YAML, ROS 2 parameter-file format) and their validation:
+                     parameter_records (the records), parameter_loading (the loader),
+                     parameter_set_files (the shipped sets and presets)
     friction         friction models of §3 (LuGre lumped/rolling/distributed, Burckhardt, Magic
-    Formula)
+                     Formula) and their registry
     roller_load      T_load(ω2) and its derivatives
     kinematics       slip velocity and slip ratio
     dynamics         the bench equations of §2, energy terms
@@ -14,10 +16,9 @@ Modules:
     cli              command line (simulate, consistency, parameter-sets)
     bench_sample     BenchSample: one sample of either plant, as PlantState carries it
 
-The ROS side of this package is its two nodes (plant_node, driver_node) and
-plant_report (BenchSample → PlantState, the plant diagnostic), on the node
-layer of tirebench_node; nothing else here imports rclpy or a message package
-(tests/tirebench_node/test_ros_free_libraries.py).
+Nothing here imports rclpy or a message package
+(tests/tirebench_node/test_ros_free_libraries.py); the nodes that run this model
+are tirebench_plant's.
 """
 
 from __future__ import annotations

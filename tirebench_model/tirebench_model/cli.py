@@ -21,10 +21,9 @@ import numpy as np
 
 from .cli_flags import add_params_option
 from .consistency import consistency_report
-from .friction import make_friction_model
+from .friction import make_friction_model, registry
 from .operating_point import operating_point
 from .parameters import (
-    FRICTION_MODELS,
     BenchParameters,
     ParameterError,
     ParameterWarning,
@@ -131,7 +130,7 @@ def _consistency(args: argparse.Namespace) -> int:
 def _list(_args: argparse.Namespace) -> int:
     print("parameter sets: " + ", ".join(available_parameter_sets()))
     print("friction presets: " + ", ".join(available_friction_presets()))
-    print("friction models: " + ", ".join(FRICTION_MODELS))
+    print("friction models: " + ", ".join(registry.model_names()))
     return 0
 
 
@@ -152,7 +151,7 @@ def build_parser(prog: str = "tirebench") -> argparse.ArgumentParser:
             help="friction preset replacing the set's (e.g. cdw2003, burckhardt_dry_asphalt)",
         )
         sub.add_argument(
-            "--friction-model", choices=FRICTION_MODELS, help="friction model for the preset"
+            "--friction-model", choices=registry.model_names(), help="friction model for the preset"
         )
 
     sim = commands.add_parser("simulate", help="run the bench open loop for a voltage profile")

@@ -36,16 +36,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .friction import FrictionModel, LuGreDistributed, LuGreLumped, make_friction_model
+from .friction import FrictionModel, make_friction_model
 from .friction import registry as friction_registry
 from .friction.base import FloatArray, FrictionState
 from .kinematics import SLIP_RATIO_SPEED_FLOOR, Speed, slip_ratio_of_floats, slip_velocity
-from .parameters import BenchParameters, LuGreParameters
+from .parameters import BenchParameters
 from .roller_load import RollerLoad
 
 
@@ -142,12 +141,6 @@ class BenchDynamics:
             p.roller_radius**2 / p.roller_inertia + p.tire_radius**2 / self._tire_inertia
         )
         self._electrical_rate = p.armature_resistance / p.armature_inductance
-        lugre = getattr(model, "parameters", None)
-        self._lugre = lugre if isinstance(lugre, LuGreParameters) else None
-        self._rolling = model.name == "lugre_lumped_rolling"
-        self._cell_length = (
-            cast(LuGreDistributed, model).cell_length if model.name == "lugre_distributed" else 0.0
-        )
 
     # -- state conversion: one-value friction states travel as floats ---------------
     def internal_friction_state(self, friction_state: FloatArray) -> FrictionState:
@@ -216,12 +209,12 @@ class BenchDynamics:
 
         The first is the largest of the electrical rate R/L, the slip-damping
         rate c3·∂μ/∂s (the instantaneous dependence of μ on s: σ1 + σ2 for the
-        LuGre models, the map's slope at s = 0 when stateless) and the bristle
-        relaxation rate σ0|s|/g(s) (+ κ·R1|ω1| for the rolling model).  The
-        second, R1|ω1|/Δζ, is the cell transit rate of the distributed model
-        (0 for the others).  c3 = F_n·(R2²/I2 + R1²/(I1 + J_m)).  A friction model
-        from outside this package contributes only what it exposes (a static
-        one its slope; a dynamic one nothing).
+        LuGre models, the map's slope at s = 0 when stateless) and the state's
+        relaxation rate (LuGre: σ0|s|/g(s), + κ·R1|ω1| for the rolling model).
+        The second, R1|ω1|/Δζ, is the cell transit rate of the distributed model
+        (0 for the others).  c3 = F_n·(R2²/I2 + R1²/(I1 + J_m)).  A dynamic
+        model's rates are its own (:meth:`FrictionModel.state_stiffness`); one
+        that tells none contributes nothing.
         """
         c3 = self._c3
         s = slip_velocity(tire_speed, roller_speed, self.tire_radius, self.roller_radius)
@@ -234,16 +227,9 @@ class BenchDynamics:
             mu_plus = self._friction(0.0, delta, (v - delta) / self.tire_radius)[1]
             mu_minus = self._friction(0.0, -delta, (v + delta) / self.tire_radius)[1]
             fastest = c3 * abs(mu_plus - mu_minus) / (2.0 * delta)
-        elif (lugre := self._lugre) is not None:
-            # A LuGre model (friction.lugre): its Stribeck curve g(s) and, distributed, its cell
-            # length Δζ (the cast only tells mypy so).
-            model = cast(LuGreLumped, self.friction_model)
-            relaxation = lugre.bristle_stiffness * abs(s) / model.stribeck(s)
-            if self._rolling:
-                relaxation += lugre.rolling_coefficient * self.tire_radius * abs(tire_speed)
-            fastest = max(c3 * abs(lugre.bristle_damping + lugre.viscous_friction), relaxation)
-            if self._cell_length:
-                transport = self.tire_radius * abs(tire_speed) / self._cell_length
+        elif (stiffness := self.friction_model.state_stiffness(s, tire_speed)) is not None:
+            fastest = max(c3 * abs(stiffness.slip_damping), stiffness.relaxation)
+            transport = stiffness.transport
         return max(self._electrical_rate, fastest), transport
 
     def state(

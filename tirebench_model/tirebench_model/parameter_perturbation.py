@@ -9,13 +9,15 @@ multiplied by exp(σ_p·n), n standard normal (log-normal: a positive value stay
 positive, a zero stays zero; its relative spread is ≈ σ_p for small σ_p), independently, from a
 generator seeded with the seed — the same seed gives the same bench.
 
-Perturbed (docs/model.md §1, §3 symbols): R, L, K_m, K_f, B, I2, C_ax, B2 and, of a
-LuGre friction model, σ0, σ1, μ_c, μ_s (μ_s kept ≥ μ_c); of Burckhardt c1, c2,
-c3; of the Magic Formula B, C, D, E.  Not perturbed: geometry (R1, R2), the
-normal load F_n, the inertia on the tire axis, the limits, ratings and sensors —
-what a bench's drawings and data sheets fix, and what the nodes' safety rules
-use.  The nodes other than the plant keep the nominal set: the controller and
-the trajectory are built for the set, as on a real bench.
+Perturbed (docs/model.md §1, §3 symbols): R, L, K_m, K_f, B, I2, C_ax, B2 and the
+friction record's values that its family declares perturbable
+(:attr:`tirebench_model.friction.registry.FrictionFamily.perturbation`; LuGre:
+σ0, σ1, μ_c, μ_s with μ_s kept ≥ μ_c; Burckhardt: C1, C2, C3; Magic Formula:
+B, C, D, E).  Not perturbed: geometry (R1, R2), the normal load F_n, the
+inertia on the tire axis, the limits, ratings and sensors — what a bench's
+drawings and data sheets fix, and what the nodes' safety rules use.  The nodes
+other than the plant keep the nominal set: the controller and the trajectory
+are built for the set, as on a real bench.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import math
 
 import numpy as np
 
+from .friction import registry as friction_registry
 from .parameters import BenchParameters, FrictionParameters
 
 BENCH_KEYS = (
@@ -37,16 +40,10 @@ BENCH_KEYS = (
     "load_coefficient",
     "roller_viscous_friction",
 )
-#: Friction keys per family record (the ones a fit estimates).
-FRICTION_KEYS = {
-    "lugre": ("bristle_stiffness", "bristle_damping", "coulomb_friction", "static_friction"),
-    "burckhardt": ("c1", "c2", "c3"),
-    "magic_formula": ("stiffness_factor", "shape_factor", "peak_factor", "curvature_factor"),
-}
 
 
 def perturb(params: BenchParameters, relative: float, seed: int) -> BenchParameters:
-    """``params`` with :data:`BENCH_KEYS` and the friction's fitted keys scaled by exp(σ_p·n).
+    """``params`` with :data:`BENCH_KEYS` and the friction's perturbable keys scaled by exp(σ_p·n).
 
     Args:
         relative: σ_p ≥ 0 (0 returns ``params`` itself).
@@ -65,17 +62,14 @@ def perturb(params: BenchParameters, relative: float, seed: int) -> BenchParamet
         return float(math.exp(relative * rng.standard_normal()))
 
     bench = {key: getattr(params, key) * factor() for key in BENCH_KEYS}
-    friction = params.friction
-    for family, keys in FRICTION_KEYS.items():
-        record = getattr(friction, family)
-        if record is None:
-            continue
-        values = {key: getattr(record, key) * factor() for key in keys if hasattr(record, key)}
-        if family == "lugre":
-            values["static_friction"] = max(values["static_friction"], values["coulomb_friction"])
-        # The set's record replaced whole (FrictionParameters(model, preset, values): a
-        # perturbed bench is no preset any more).
-        friction = FrictionParameters(friction.model, "", dataclasses.replace(record, **values))
+    nominal = params.friction
+    perturbation = friction_registry.family_of(nominal.model).perturbation
+    values = {key: getattr(nominal.values, key) * factor() for key in perturbation.keys}
+    if perturbation.keep_valid is not None:
+        values = perturbation.keep_valid(values)
+    # The set's record replaced whole (FrictionParameters(model, preset, values): a
+    # perturbed bench is no preset any more).
+    friction = FrictionParameters(nominal.model, "", dataclasses.replace(nominal.values, **values))
     perturbed = dataclasses.replace(
         params, name=f"{params.name}_perturbed", friction=friction, **bench
     )
@@ -89,13 +83,10 @@ def describe_difference(nominal: BenchParameters, actual: BenchParameters) -> st
         f"{key} {getattr(actual, key):.6g} (nominal {getattr(nominal, key):.6g})"
         for key in BENCH_KEYS
     ]
-    for family, keys in FRICTION_KEYS.items():
-        record, base = getattr(actual.friction, family), getattr(nominal.friction, family)
-        if record is None or base is None:
-            continue
+    record, base = actual.friction.values, nominal.friction.values
+    if isinstance(record, type(base)):
         parts += [
             f"friction.{key} {getattr(record, key):.6g} (nominal {getattr(base, key):.6g})"
-            for key in keys
-            if hasattr(record, key)
+            for key in friction_registry.family_of(actual.friction.model).perturbation.keys
         ]
     return ", ".join(parts)

@@ -32,7 +32,7 @@ Integrators:
     (``bench/bench_model.py``).  Accuracy: on a 10 s open-loop run through
     traction and braking it stays within 1e-5 of each signal's range of the
     adaptive reference (measured ≤ 2e-6); ``lugre_lumped``, whose right-hand
-    side is not smooth at s = 0, within 1e-3 (``tests/tirebench_plant/test_integrators.py``).
+    side is not smooth at s = 0, within 1e-3 (``tests/tirebench_model/test_integrators.py``).
 
 ``adaptive`` (offline reference)
     ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10 by default) over each

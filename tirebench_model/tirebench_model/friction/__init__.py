@@ -19,33 +19,16 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
-from typing import TYPE_CHECKING
 
-from . import registry
 from .base import FrictionModel, FrictionPeak, MapPartials
+from .factory import make_friction_model
 from .lugre import LuGreDistributed, LuGreLumped, LuGreLumpedRolling, stribeck_curve
 from .static_maps import Burckhardt, MagicFormula
-
-if TYPE_CHECKING:
-    from ..parameters import BenchParameters, FrictionParameters
 
 # The shipped families first (their order is that of the table above), then any
 # other module of the package: a module that registers a family needs no line here.
 for _module in pkgutil.iter_modules(__path__):
     importlib.import_module(f"{__name__}.{_module.name}")
-
-
-def make_friction_model(
-    params: BenchParameters, friction: FrictionParameters | None = None
-) -> FrictionModel:
-    """The friction model ``friction`` (default: ``params.friction``) bound to the bench geometry.
-
-    The geometry (R1, R2) and the traction search bound λ_max of the peak come
-    from ``params``; the model and its values from ``friction``.
-    """
-    chosen = params.friction if friction is None else friction
-    cls = registry.model_class(chosen.model)
-    return cls(chosen.values, params.tire_radius, params.roller_radius, params.slip_ratio_limit)
 
 
 __all__ = [

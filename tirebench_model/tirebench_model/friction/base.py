@@ -20,16 +20,16 @@ traction, where ``mu < 0``.
 from __future__ import annotations
 
 import abc
+import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar, TypeAlias, cast
+from typing import TYPE_CHECKING, ClassVar, NamedTuple, Protocol, TypeAlias, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .ops import Value
+from tirebench_params.ranges import Range
 
-if TYPE_CHECKING:
-    from .registry import FrictionRecord
+from .ops import Value
 
 FloatArray = NDArray[np.float64]
 #: A friction state on the plant's hot path: a plain float for one-value states (and the
@@ -37,12 +37,38 @@ FloatArray = NDArray[np.float64]
 FrictionState: TypeAlias = float | FloatArray
 
 
+class FrictionRecord(Protocol):
+    """A family's parameter record: a frozen dataclass with ``RANGES`` (validated when made)."""
+
+    # The dataclass protocol of typeshed, with fields of any value type (object).
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[object]]]
+    #: field name → allowed interval with symbol and unit (docs/model.md §3, §7).
+    RANGES: ClassVar[dict[str, Range]]
+
+
+class StateStiffness(NamedTuple):
+    """How fast a friction state moves at one (s, ω1): what a fixed integration step must resolve.
+
+    Attributes:
+        slip_damping: ∂μ/∂s at a fixed state [s/m], the instantaneous coupling of μ to
+            the slip (σ1 + σ2 for the LuGre models of docs/model.md §3).
+        relaxation: fastest decay rate of the state [1/s] (LuGre: σ0|s|/g(s), plus
+            κ·R1|ω1| with the rolling term).
+        transport: transit rate of the state through the contact-patch cells [1/s]
+            (R1|ω1|/Δζ for ``lugre_distributed``, 0 for a lumped state).
+    """
+
+    slip_damping: float
+    relaxation: float
+    transport: float
+
+
 @dataclass(frozen=True)
 class MapPartials:
     """The steady-state map and its analytic partials at (s, omega2).
 
     Each field is a float for a single (s, ω2) (the shipped models' scalar path,
-    :func:`.ops.is_scalar_pair`) and an array of the inputs' broadcast shape otherwise.
+    :func:`.ops.scalar_pair`) and an array of the inputs' broadcast shape otherwise.
 
     Attributes:
         mu: μ_ss, friction coefficient [-].
@@ -115,6 +141,15 @@ class FrictionModel(abc.ABC):
         self, state: FloatArray, slip_velocity: float, tire_speed: float
     ) -> FloatArray:
         """d(state)/dt for the current motion (empty array for static maps)."""
+
+    def state_stiffness(self, slip_velocity: float, tire_speed: float) -> StateStiffness | None:
+        """The rates of the internal state at (s [m/s], ω1 [rad/s]); None: the model tells none.
+
+        The plant's fixed-step integrator sizes its sub-steps from them
+        (:meth:`tirebench_model.dynamics.BenchDynamics.stiffness_rates`); a dynamic
+        model that returns None is integrated at the rates of the rest of the bench.
+        """
+        return None
 
     @abc.abstractmethod
     def friction_coefficient(

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,6 +76,25 @@ def psi(y: Value, ops: Ops = ARRAY) -> tuple[Value, Value, Value]:
         ops.where(small, ops.poly(_PSI_SERIES_D1, ys), d1_l),
         ops.where(small, ops.poly(_PSI_SERIES_D2, ys), d2_l),
     )
+
+
+@dataclass(frozen=True)
+class PatchCells:
+    """The cells of the reference discretisation of a patch (docs/model.md §3 item 3).
+
+    Nodal first-order upwind: the deflections z_j at ζ_j = j·Δζ, j = 1…N (z_0 = 0 at
+    the leading edge), and the trapezoid rule for the patch integral.
+
+    Attributes:
+        count: N, number of cells [-].
+        length: Δζ = L_c/N, cell length [m]; a state moves through a cell at the
+            rate R1|ω1|/Δζ [1/s].
+        weights: W_j, the nodes' weights in the patch integral (:meth:`ContactPatch.nodal_weights`).
+    """
+
+    count: int
+    length: float
+    weights: FloatArray
 
 
 class ContactPatch:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol, TypeAlias
+from typing import Protocol, SupportsFloat, TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -71,7 +71,7 @@ class ElementaryOps:
 
 
 # The float implementations are typed on Value so that one table type serves both; FLOAT is
-# only ever called with floats (the models pick it for a scalar pair, is_scalar_pair).
+# only ever called with floats (the models pick it for a scalar pair, scalar_pair).
 def _horner(coefficients: Sequence[float], x: Value) -> Value:
     value: Value = 0.0
     for coefficient in coefficients:
@@ -124,13 +124,27 @@ FLOAT: Ops = ElementaryOps(
 )
 
 
-def is_scalar_pair(first: ArrayLike, second: ArrayLike) -> bool:
-    """True when both arguments are single numbers (not arrays of any size)."""
-    if (type(first), type(second)) == (float, float):
-        return True  # the per-sample callers' case (controller, stateless plant), without ndim
-    return (
-        np.ndim(first) == 0
-        and np.ndim(second) == 0
-        and not isinstance(first, np.ndarray)
-        and not isinstance(second, np.ndarray)
-    )
+def _floats(first: object, second: object) -> tuple[float, float] | None:
+    """Both as Python floats when both are floats (the per-sample callers' case)."""
+    if isinstance(first, float) and isinstance(second, float):
+        return float(first), float(second)
+    return None
+
+
+def scalar_pair(first: ArrayLike, second: ArrayLike) -> tuple[float, float] | None:
+    """Both arguments as floats when both are single numbers; None when either is an array.
+
+    A model evaluates a single (s, ω2) with :data:`FLOAT` and anything else with :data:`ARRAY`.
+    """
+    pair = _floats(first, second)
+    if (
+        pair is not None
+        or isinstance(first, np.ndarray)
+        or isinstance(second, np.ndarray)
+        or np.ndim(first) != 0
+        or np.ndim(second) != 0
+    ):
+        return pair
+    if isinstance(first, SupportsFloat) and isinstance(second, SupportsFloat):
+        return float(first), float(second)
+    return None

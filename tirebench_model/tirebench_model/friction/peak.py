@@ -9,15 +9,11 @@ the search bound.  The stable branch of the map runs from s = 0 to it.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import brentq
 
-from .base import FrictionPeak
-
-if TYPE_CHECKING:
-    from .base import FrictionModel
+from .base import FrictionModel, FrictionPeak
 
 # Geometric spacing resolves the steep rise at small slip, linear the rest.
 _SEARCH_GRID = np.concatenate(

@@ -1,13 +1,12 @@
-"""The friction-family registry: every friction model of docs/model.md §3 and what it needs.
+"""The friction-family registry: every friction model of docs/model.md §3 and what it can do.
 
 A *family* is a parameter record (its fields, ranges and units, the record's
 own validation) shared by one or more models; the LuGre family has three
 models, each static map one.  The module that implements a family's models
 owns its :class:`FrictionFamily` and calls :func:`register` at import; the
 package :mod:`tirebench_model.friction` imports every module of its own, so
-a new model is its module plus a preset YAML — the loader
-(:mod:`tirebench_model.parameters`), the identification fits and the
-controller's map fitting read what they need from here:
+a new model is its module with its registration (and a preset YAML to load it by name).
+Whoever needs to know what a model can do asks here, never its name:
 
 - ``record`` and its ``RANGES`` (symbol, unit, allowed interval): loading and
   validating a parameter set, the nodes' parameter descriptions;
@@ -15,9 +14,20 @@ controller's map fitting read what they need from here:
   :func:`tirebench_model.friction.make_friction_model`;
 - ``dynamic``: the model has an internal state (fitted to time series and
   quasi-static points) or is a static map μ(λ) (quasi-static points only);
+  how many values the state has and how fast it moves (what the plant's
+  fixed-step integrator must resolve) the model itself says,
+  :attr:`~.base.FrictionModel.state_size` and
+  :meth:`~.base.FrictionModel.state_stiffness`;
+- ``perturbation``: the record fields a perturbed simulated bench scales
+  (:mod:`tirebench_model.parameter_perturbation`);
 - ``fit``: what identification fits, within which bounds, from which preset;
 - ``map_fit``: start and bounds when the family is fitted as the controller's
-  map μ̂ to the plant's steady state (issue 5), ``None`` when it is not offered.
+  map μ̂ to the plant's steady state (issue 5), ``None`` when it is not offered;
+- :func:`capability`: an interface a consumer needs beyond
+  :class:`~.base.FrictionModel` — the LuGre bristle state
+  (:class:`~.lugre.LuGreModel`) that the friction-state observer of
+  docs/model.md §5.1 estimates and identification's exact replay integrates;
+  :func:`models_with` names the models that offer it.
 
 Nothing here imports the loader, so the families' modules may import it.
 """
@@ -27,21 +37,12 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar, Protocol
+from typing import TypeVar
 
-from tirebench_params.ranges import Range
+from .base import FrictionModel, FrictionRecord
 
-if TYPE_CHECKING:
-    from .base import FrictionModel
-
-
-class FrictionRecord(Protocol):
-    """A family's parameter record: a frozen dataclass with ``RANGES`` (validated when made)."""
-
-    # typeshed's own dataclass protocol: its fields hold values of every type.
-    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
-    #: field name → allowed interval with symbol and unit (docs/model.md §3, §7).
-    RANGES: ClassVar[dict[str, Range]]
+#: An interface some models offer, the class they derive from (:func:`capability`).
+Capability = TypeVar("Capability")
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,21 @@ class MapFitSetup:
 
 
 @dataclass(frozen=True)
+class Perturbation:
+    """What a perturbed simulated bench scales of a family's record (docs/model.md §7).
+
+    Attributes:
+        keys: the record fields scaled, each by its own draw, in this order (the
+            ones the calibration and the friction fits estimate).
+        keep_valid: the scaled values → values the record accepts (LuGre: μ_s
+            raised to μ_c); None when every draw is valid as it is.
+    """
+
+    keys: tuple[str, ...]
+    keep_valid: Callable[[dict[str, float]], dict[str, float]] | None = None
+
+
+@dataclass(frozen=True)
 class FrictionFamily:
     """One parameter family of docs/model.md §3 and its models.
 
@@ -102,6 +118,7 @@ class FrictionFamily:
         models: model name → its :class:`~.base.FrictionModel` class, in table order.
         dynamic: True when the models carry an internal state (LuGre bristles).
         fit: how identification fits it.
+        perturbation: which of its values a perturbed simulated bench scales.
         map_fit: how the controller's map μ̂ is fitted with it (None: not offered).
         validate: extra load-time checks that warn rather than reject (σ2 < 0).
     """
@@ -111,6 +128,7 @@ class FrictionFamily:
     models: Mapping[str, type[FrictionModel]]
     dynamic: bool
     fit: FitSetup
+    perturbation: Perturbation
     map_fit: MapFitSetup | None = None
     validate: Callable[[FrictionRecord, str], None] | None = None
 
@@ -187,6 +205,21 @@ def dynamic_models() -> tuple[str, ...]:
 def static_models() -> tuple[str, ...]:
     """Static maps μ(λ) (no internal state)."""
     return tuple(m for f in _FAMILIES.values() if not f.dynamic for m in f.models)
+
+
+def capability(model: FrictionModel, kind: type[Capability]) -> Capability | None:
+    """``model`` as a ``kind`` when it offers that interface, else None.
+
+    The consumer of an interface asks for it here (the observer and the replay:
+    :class:`~.lugre.LuGreModel`), so any registered model that implements it
+    serves, and any other is refused by what it lacks, not by its name.
+    """
+    return model if isinstance(model, kind) else None
+
+
+def models_with(kind: type[object]) -> tuple[str, ...]:
+    """The registered models whose class offers ``kind`` (:func:`capability`), in table order."""
+    return tuple(model for model in model_names() if issubclass(model_class(model), kind))
 
 
 def map_fit_families() -> tuple[str, ...]:

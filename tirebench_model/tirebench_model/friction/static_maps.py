@@ -17,7 +17,7 @@ maps are C¹ at s = 0 (both pieces have ∂l/∂s = 1/v there) and C² elsewhere
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, cast
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -27,7 +27,7 @@ from tirebench_params.ranges import Range, check_fields, non_negative, positive,
 from ..kinematics import SLIP_RATIO_SPEED_FLOOR
 from . import registry
 from .base import FloatArray, FrictionModel, FrictionPeak, FrictionState, MapPartials
-from .ops import ARRAY, FLOAT, Ops, Value, is_scalar_pair
+from .ops import ARRAY, FLOAT, Ops, Value, scalar_pair
 from .peak import find_peak
 
 _EMPTY = np.zeros(0)
@@ -97,8 +97,13 @@ class MagicFormulaParameters:
         raise_if(self.problems())
 
 
-class _SlipRatioMap(FrictionModel):
-    """μ = sgn(s)·f(|λ|)·h(R2|ω2|), shared chain rule and plant interface."""
+class SlipRatioMap(FrictionModel):
+    """μ = sgn(s)·f(|λ|)·h(R2|ω2|): the chain rule and plant interface every such map shares.
+
+    A map of this form defines :meth:`curve` (f and its derivatives) and, if it
+    depends on the roller surface speed, :meth:`speed_factor` (h); the rest —
+    slip ratio, partials in (s, ω2), peak, the (empty) state — is here.
+    """
 
     def __init__(
         self, tire_radius: float, roller_radius: float, slip_ratio_limit: float = 0.95
@@ -108,11 +113,11 @@ class _SlipRatioMap(FrictionModel):
         self.slip_ratio_limit = float(slip_ratio_limit)
 
     # -- the curve: subclasses define f(l) and h(v) ---------------------------------
-    def _curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
+    def curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
         """f(l), f'(l), f''(l) for l = |λ| ≥ 0."""
         raise NotImplementedError
 
-    def _speed_factor(self, speed: Value, ops: Ops) -> tuple[Value, Value, Value]:
+    def speed_factor(self, speed: Value, ops: Ops) -> tuple[Value, Value, Value]:
         """h(v), h'(v), h''(v) for v = R2|ω2| ≥ 0 (default: no speed dependence)."""
         return 1.0 + 0.0 * speed, 0.0 * speed, 0.0 * speed
 
@@ -172,16 +177,14 @@ class _SlipRatioMap(FrictionModel):
 
     def _value(self, s: Value, w2: Value, ops: Ops) -> Value:
         a, v, _, d, _, _ = self._slip_ratio(s, w2, ops)
-        return ops.sign(s) * self._curve(a / d, ops)[0] * self._speed_factor(v, ops)[0]
+        return ops.sign(s) * self.curve(a / d, ops)[0] * self.speed_factor(v, ops)[0]
 
     def steady_map(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> FrictionState:
         """μ_ss(s, ω2); a float for a single (s, ω2), an array otherwise."""
         mu: FrictionState
-        if is_scalar_pair(slip_velocity, roller_speed):
-            # is_scalar_pair: both are single numbers (the casts only tell mypy so).
-            mu = self._value(
-                float(cast(float, slip_velocity)), float(cast(float, roller_speed)), FLOAT
-            )
+        pair = scalar_pair(slip_velocity, roller_speed)
+        if pair is not None:
+            mu = self._value(*pair, FLOAT)
             return mu
         s, w2 = np.broadcast_arrays(
             np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
@@ -191,11 +194,9 @@ class _SlipRatioMap(FrictionModel):
 
     def steady_map_partials(self, slip_velocity: ArrayLike, roller_speed: ArrayLike) -> MapPartials:
         """μ_ss and its partials; floats for a single (s, ω2), arrays otherwise."""
-        if is_scalar_pair(slip_velocity, roller_speed):
-            # is_scalar_pair: both are single numbers (the casts only tell mypy so).
-            return self._partials(
-                float(cast(float, slip_velocity)), float(cast(float, roller_speed)), FLOAT
-            )
+        pair = scalar_pair(slip_velocity, roller_speed)
+        if pair is not None:
+            return self._partials(*pair, FLOAT)
         s, w2 = np.broadcast_arrays(
             np.asarray(slip_velocity, dtype=float), np.asarray(roller_speed, dtype=float)
         )
@@ -204,8 +205,8 @@ class _SlipRatioMap(FrictionModel):
     def _partials(self, s: Value, w2: Value, ops: Ops) -> MapPartials:
         a, v, roller_direction, d, d_s, d_w = self._slip_ratio(s, w2, ops)
         sign = ops.sign(s)
-        f, f1, f2 = self._curve(a / d, ops)
-        h, h_v, h_vv = self._speed_factor(v, ops)
+        f, f1, f2 = self.curve(a / d, ops)
+        h, h_v, h_vv = self.speed_factor(v, ops)
         h_w = h_v * self.roller_radius * roller_direction
         h_ww = h_vv * self.roller_radius**2
         # l = a/D; "signed" forms σ·∂l/∂s etc. stay finite and correct at s = 0 (σ² = 1).
@@ -230,7 +231,7 @@ class _SlipRatioMap(FrictionModel):
         return find_peak(self, roller_speed, direction)
 
 
-class Burckhardt(_SlipRatioMap):
+class Burckhardt(SlipRatioMap):
     """``burckhardt``: μ = sgn(s)·(C1(1 − e^{−C2|λ|}) − C3|λ|)·e^{−C4·v} (thesis (1.1))."""
 
     name = "burckhardt"
@@ -245,7 +246,7 @@ class Burckhardt(_SlipRatioMap):
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 
-    def _curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
+    def curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
         c = self.parameters
         e = ops.exp(-c.c2 * ratio)
         return (
@@ -254,13 +255,13 @@ class Burckhardt(_SlipRatioMap):
             -c.c1 * c.c2 * c.c2 * e,
         )
 
-    def _speed_factor(self, speed: Value, ops: Ops) -> tuple[Value, Value, Value]:
+    def speed_factor(self, speed: Value, ops: Ops) -> tuple[Value, Value, Value]:
         c4 = self.parameters.c4
         h = ops.exp(-c4 * speed)
         return h, -c4 * h, c4 * c4 * h
 
 
-class MagicFormula(_SlipRatioMap):
+class MagicFormula(SlipRatioMap):
     """``magic_formula``: μ = sgn(s)·D·sin(C·atan(B|λ| − E(B|λ| − atan(B|λ|))))."""
 
     name = "magic_formula"
@@ -275,7 +276,7 @@ class MagicFormula(_SlipRatioMap):
         super().__init__(tire_radius, roller_radius, slip_ratio_limit)
         self.parameters = coefficients
 
-    def _curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
+    def curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
         p = self.parameters
         b, c, d, e = p.stiffness_factor, p.shape_factor, p.peak_factor, p.curvature_factor
         bl = b * ratio
@@ -314,6 +315,7 @@ registry.register(
             default_free={("burckhardt", "static"): ("c1", "c2", "c3", "c4")},
             start_preset="burckhardt_dry_asphalt",
         ),
+        perturbation=registry.Perturbation(keys=("c1", "c2", "c3")),
         map_fit=registry.MapFitSetup(
             start=(1.2801, 23.99, 0.52, 0.02),
             lower=(1e-6, 1e-6, 0.0, 0.0),
@@ -343,6 +345,9 @@ registry.register(
                 )
             },
             start_preset="magic_formula_dry",
+        ),
+        perturbation=registry.Perturbation(
+            keys=("stiffness_factor", "shape_factor", "peak_factor", "curvature_factor")
         ),
         map_fit=registry.MapFitSetup(
             start=(10.0, 1.9, 1.0, 0.97),
