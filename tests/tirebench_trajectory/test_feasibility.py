@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from tirebench_trajectory.errors import InfeasibleManeuverError
-from tirebench_trajectory.feasibility import FeasibilityReport, check_feasibility, require_feasible
+from tirebench_trajectory.feasibility import (
+    FeasibilityReport,
+    InfeasibleManeuverError,
+    check_feasibility,
+    require_feasible,
+)
 from tirebench_trajectory.inverse_model import InverseModelTrajectory
 from tirebench_trajectory.profiles import ramp_profile
 from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
@@ -174,8 +179,6 @@ def test_slip_commanded_friction_limit_is_reported_not_enforced(bench_reports) -
 
 
 def test_report_as_plain_data(thesis, bench_maneuvers) -> None:
-    import json
-
     report = check_feasibility(
         bench_maneuvers["constant"].trajectory(thesis), include_consistency=False
     )

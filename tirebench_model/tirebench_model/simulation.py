@@ -19,6 +19,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypedDict, Unpack
 
 import numpy as np
 
@@ -145,13 +146,9 @@ class SimulationResult:
                 f"energy created by the motor model (K_m - K_f) i w1: {e.motor_created:.6g} J; "
                 f"balance residual {e.residual:.3g} J"
             )
-        if not p.is_motor_conservative:
-            lines.append(
-                f"NOTE: K_f = {p.back_emf_constant:g} V*s/rad != K_m = {p.torque_constant:g} "
-                "N*m/A: the motor "
-                "model is not energy-conserving; electrical energy is not an efficiency figure "
-                "(docs/model.md §4, §7)"
-            )
+        motor_note = p.motor_note()
+        if motor_note is not None:
+            lines.append(f"NOTE: {motor_note}")
         lines.extend(self.notes)
         return "\n".join(lines)
 
@@ -246,8 +243,23 @@ def simulate(
     )
 
 
+class SimulationOptions(TypedDict, total=False):
+    """The keyword options of :func:`simulate` (each documented there)."""
+
+    control_period: float
+    initial: InitialState | None
+    friction_model: FrictionModel | None
+    stateless_friction: bool
+    integrator: Integrator
+    brake_torque: Callable[[float], float] | float
+    track_energy: bool
+
+
 def simulate_open_loop(
-    params: BenchParameters, voltage: VoltageProfile | float, duration: float, **options: object
+    params: BenchParameters,
+    voltage: VoltageProfile | float,
+    duration: float,
+    **options: Unpack[SimulationOptions],
 ) -> SimulationResult:
     """:func:`simulate` with an open-loop voltage profile (callable of t, or a constant)."""
-    return simulate(params, voltage_profile_controller(voltage), duration, **options)  # type: ignore[arg-type]
+    return simulate(params, voltage_profile_controller(voltage), duration, **options)

@@ -1,15 +1,12 @@
 """Errors raised by the trajectory generator (docs/model.md §4).
 
 Every error says what is wrong, where (time, limit, parameter) and what is
-allowed, so that a user can act on it without reading the source.
+allowed, so that a user can act on it without reading the source.  A maneuver
+that breaks a limit raises :class:`.feasibility.InfeasibleManeuverError`, which
+carries the feasibility report.
 """
 
 from __future__ import annotations
-
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from .feasibility import FeasibilityReport
 
 
 class TrajectoryError(ValueError):
@@ -29,10 +26,3 @@ class DegenerateInversionError(TrajectoryError):
 class UnreachableFrictionError(TrajectoryError):
     """A friction demand lies beyond the peak of the steady-state map."""
 
-
-class InfeasibleManeuverError(TrajectoryError):
-    """A maneuver breaks a limit; ``report`` is the full feasibility report."""
-
-    def __init__(self, report: FeasibilityReport) -> None:
-        self.report = report
-        super().__init__(report.format())

@@ -25,7 +25,7 @@ the verdict comes from the maneuver's own samples.
 
 The maneuver is feasible when every enforced limit holds at every sample and
 the inversion is not degenerate; :func:`require_feasible` raises
-:class:`~.errors.InfeasibleManeuverError` carrying the report otherwise.
+:class:`InfeasibleManeuverError` carrying the report otherwise.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from scipy.optimize import brentq
 from tirebench_model.consistency import Finding, consistency_report
 from tirebench_model.friction import make_friction_model
 
-from .errors import InfeasibleManeuverError
+from .errors import TrajectoryError
 from .reference_trajectory import ReferenceTrajectory, TrajectoryEvaluation, degenerate_explanation
 
 FloatArray = NDArray[np.float64]
@@ -219,6 +219,15 @@ class FeasibilityReport:
         }
 
 
+
+class InfeasibleManeuverError(TrajectoryError):
+    """A maneuver breaks a limit; ``report`` is the full feasibility report."""
+
+    def __init__(self, report: FeasibilityReport) -> None:
+        self.report = report
+        super().__init__(report.format())
+
+
 def _plain(value: object) -> object:
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -303,15 +312,11 @@ def _motor_finding(
     trajectory: ReferenceTrajectory, evaluation: TrajectoryEvaluation
 ) -> Finding | None:
     p = trajectory.params
-    if p.is_motor_conservative:
+    text = p.motor_note()
+    if text is None:
         return None
     s = evaluation.samples
     valid = evaluation.reachable
-    text = (
-        f"K_f = {p.back_emf_constant:g} V·s/rad ≠ K_m = {p.torque_constant:g} N·m/A: the motor "
-        "model is not "
-        "energy-conserving (docs/model.md §4, §7)"
-    )
     values: dict[str, float] = {
         "torque_constant": p.torque_constant,
         "back_emf_constant": p.back_emf_constant,
@@ -327,8 +332,7 @@ def _motor_finding(
             f"; at t = {s.time[k]:.4g} s (v_d = {s.roller_surface_speed[k]:.4g} m/s, i_ad = "
             f"{s.current[k]:.4g} A) "
             f"it delivers {shaft[k]:.4g} W of shaft power from {electrical:.4g} W of electrical "
-            "input. "
-            "Electrical energy figures of runs on this set are not efficiencies."
+            "input"
         )
     return Finding("motor_not_conservative", "warning", text, values)
 
