@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tirebench_trajectory.maneuver_presets import load_maneuver_set
+from tirebench_trajectory import check_cli
+from tirebench_trajectory.maneuver_presets import ManeuverError, load_maneuver_set
 from tirebench_trajectory.profiles import (
     SampledHermiteProfile,
     SampledProfileWarning,
@@ -154,8 +155,6 @@ def test_smoothing_rms_without_the_spline_is_refused(tmp_path: Path, maneuver_fi
         "    speed: {type: csv, file: plateau.csv, fit: points, smoothing_rms: 0.01}\n",
         encoding="utf-8",
     )
-    from tirebench_trajectory.maneuver_presets import ManeuverError
-
     with pytest.raises(ManeuverError, match="smoothing_rms: only with fit: smoothing_spline"):
         load_maneuver_set(path)
 
@@ -163,8 +162,6 @@ def test_smoothing_rms_without_the_spline_is_refused(tmp_path: Path, maneuver_fi
 def test_check_names_the_spline_leaving_its_samples_in_one_line(
     maneuver_file: Path, capsys
 ) -> None:
-    from tirebench_trajectory import check_cli
-
     spline_set = maneuver_file.with_name("spline.yaml")
     assert check_cli.main(["--maneuver-set", str(spline_set), "--list"]) == 0
     err = capsys.readouterr().err.splitlines()

@@ -5,6 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
+from rosgraph_msgs.msg import Clock
+
+from tirebench_model.parameters import load_parameter_set
+from tirebench_msgs.msg import Reference
+from tirebench_msgs.srv import StartManeuver
+from tirebench_node import topics
+from tirebench_trajectory.maneuver_presets import load_maneuver
 
 pytestmark = pytest.mark.ros
 
@@ -13,8 +21,6 @@ PERIOD = 1e-3
 
 
 def call_start(graph, first_step: int, maneuver: str = ""):
-    from tirebench_msgs.srv import StartManeuver
-
     client = graph.node.create_client(StartManeuver, NS + "start")
     assert graph.wait_for(client.service_is_ready, 30)
     future = client.call_async(StartManeuver.Request(maneuver=maneuver, first_step=first_step))
@@ -24,11 +30,6 @@ def call_start(graph, first_step: int, maneuver: str = ""):
 
 
 def publish_clock(graph, step: int):
-    from builtin_interfaces.msg import Time
-    from rosgraph_msgs.msg import Clock
-
-    from tirebench_node import topics
-
     publisher = getattr(graph, "_test_clock", None) or graph.node.create_publisher(
         Clock, topics.CLOCK, topics.CLOCK_QOS
     )
@@ -38,11 +39,6 @@ def publish_clock(graph, step: int):
 
 
 def test_references_follow_the_clock_and_equal_the_library(node_launcher, graph):
-    from tirebench_model.parameters import load_parameter_set
-    from tirebench_msgs.msg import Reference
-    from tirebench_node import topics
-    from tirebench_trajectory.maneuver_presets import load_maneuver
-
     node_launcher.run_node(
         "tirebench_trajectory",
         "trajectory_node",
