@@ -41,6 +41,7 @@ import numpy as np
 import pandas as pd
 
 from tirebench_bag import Bag, BagError, TopicData, load_bag
+from tirebench_bringup.message_units import definition_units
 from tirebench_model.cli_flags import add_out_option
 
 FORMATS = ("csv", "parquet", "mat")
@@ -54,33 +55,7 @@ BUILTIN_UNITS = {
     "clock.sec": "s",
     "clock.nanosec": "ns",
 }
-_FIELD_LINE = re.compile(
-    r"^\s*([A-Za-z0-9_/]+(?:\[\d*\])?)\s+([A-Za-z_][A-Za-z0-9_]*)\s*(?:#(.*))?$"
-)
-_UNIT = re.compile(r"\[([^\]\s][^\]]*)\]")
 MATLAB_NAME_LIMIT = 63
-
-
-def definition_units(definition: str) -> dict[str, str]:
-    """Field name → unit of the top-level message of a ``ros2msg`` schema text.
-
-    The unit is the first ``[...]`` in the field's comment (``# omega1 ... [rad/s]``);
-    constants (``NAME=value``) and the dependencies after the first ``===`` line are
-    skipped.
-    """
-    units: dict[str, str] = {}
-    for line in definition.splitlines():
-        if line.startswith("==="):
-            break
-        if "=" in line.split("#", 1)[0]:
-            continue  # a constant
-        match = _FIELD_LINE.match(line)
-        if not match:
-            continue
-        comment = match.group(3) or ""
-        unit = _UNIT.search(comment)
-        units[match.group(2)] = unit.group(1).strip() if unit else ""
-    return units
 
 
 def topic_units(topic: TopicData, columns: Iterable[str]) -> dict[str, str]:
@@ -164,8 +139,8 @@ def write_csv(frames: dict[str, pd.DataFrame], out: Path) -> list[Path]:
 
 
 def write_parquet(frames: dict[str, pd.DataFrame], out: Path) -> list[Path]:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    import pyarrow as pa  # noqa: PLC0415 — pyarrow loads only for a Parquet export
+    import pyarrow.parquet as pq  # noqa: PLC0415 — pyarrow loads only for a Parquet export
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -190,7 +165,7 @@ def _matlab_value(values: pd.Series) -> np.ndarray:
 
 
 def write_mat(frames: dict[str, pd.DataFrame], out: Path, stem: str) -> list[Path]:
-    from scipy.io import savemat
+    from scipy.io import savemat  # noqa: PLC0415 — scipy loads only for a .mat export
 
     out.mkdir(parents=True, exist_ok=True)
     variables: dict[str, dict[str, np.ndarray]] = {}

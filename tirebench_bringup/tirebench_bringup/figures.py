@@ -14,14 +14,12 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-
-if TYPE_CHECKING:
-    from matplotlib.axes import Axes
+from PIL import Image
 
 from tirebench_bringup.run_analysis import RunAnalysis
 
@@ -258,8 +256,6 @@ def draw_figure_set(
     and ticks, so drawing every panel a second time on its own figure would
     double the cost for the same pixels.
     """
-    from PIL import Image
-
     directory.mkdir(parents=True, exist_ok=True)
     rows = -(-len(PANELS) // 3)
     figure = Figure(figsize=(15.0, 2.75 * rows), dpi=dpi)

@@ -5,7 +5,8 @@
 software version, recorder counts), the docs/model.md §6 metrics table, the
 thesis's statements next to ours (§6), the warnings of the load (a bag cut
 short, missing steps), the statement that the motor model is not
-energy-conserving whenever K_f ≠ K_m (the `bench` set), and the figures
+energy-conserving whenever K_f ≠ K_m (``BenchParameters.motor_note()``; the
+`bench` set), and the figures
 (:mod:`.figures`).  ``signals.csv`` (one per run) has every joined signal
 per step.
 """
@@ -18,16 +19,21 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+from tirebench_bringup.message_units import definition_units
 from tirebench_bringup.run_analysis import RunAnalysis
+from tirebench_control.metrics import RunMetrics
 
+#: This run's value of a thesis statement, from its analysis and its metrics.
+Ours = Callable[[RunAnalysis, RunMetrics], str]
 # docs/model.md §6 "Thesis statements to compare against": maneuver → (what, thesis value, ours).
-THESIS_STATEMENTS: dict[str, list[tuple[str, str, Callable[[RunAnalysis], str]]]] = {
+THESIS_STATEMENTS: dict[str, list[tuple[str, str, Ours]]] = {
     "constant": [
         (
             "i* in steady state",
             "about 0.752 A",
-            lambda run: (
+            lambda run, _metrics: (
                 f"{_tail_mean(run, run.series['current_reference']):.4f} A (mean over the last "
                 "second)"
             ),
@@ -35,8 +41,8 @@ THESIS_STATEMENTS: dict[str, list[tuple[str, str, Callable[[RunAnalysis], str]]]
         (
             "ω2 reaches its reference",
             "in about 0.03 s",
-            lambda run: (
-                f"ω̃2 settles in {_seconds(run.metrics.roller_speed_error.settling_time)} "
+            lambda _run, metrics: (
+                f"ω̃2 settles in {_seconds(metrics.roller_speed_error.settling_time)} "
                 "(not reproducible by this controller structure, docs/model.md §5)"
             ),
         ),
@@ -45,14 +51,14 @@ THESIS_STATEMENTS: dict[str, list[tuple[str, str, Callable[[RunAnalysis], str]]]
         (
             "s̃ settles",
             "in about 1.95 s",
-            lambda run: f"in {_seconds(run.metrics.slip_velocity_error.settling_time)}",
+            lambda _run, metrics: f"in {_seconds(metrics.slip_velocity_error.settling_time)}",
         )
     ],
     "sinusoid": [
         (
             "s̃ settles",
             "in about 1.8 s",
-            lambda run: f"in {_seconds(run.metrics.slip_velocity_error.settling_time)}",
+            lambda _run, metrics: f"in {_seconds(metrics.slip_velocity_error.settling_time)}",
         )
     ],
 }
@@ -279,8 +285,6 @@ _GROUP_TYPES = {
 
 def _group_units(run: RunAnalysis) -> dict[str, dict[str, str]]:
     """Each group's field units, from the message definitions stored in the bag."""
-    from tirebench_bringup.dataframes import definition_units
-
     units: dict[str, dict[str, str]] = {}
     for topic in run.bag.topics.values():
         for group, type_name in _GROUP_TYPES.items():
@@ -327,8 +331,6 @@ def write_signals_csv(run: RunAnalysis, path: Path) -> Path:
 def parameter_changes(run: RunAnalysis) -> list[str] | None:
     """The accepted runtime changes the recorder listed (``step K: NODE NAME = VALUE``), None if
     the bag has no such list."""
-    import yaml
-
     info = run.bag.info
     text = info.custom_data.get("tirebench.parameter_changes") if info is not None else None
     if text is None:
@@ -350,7 +352,8 @@ def write_report(
 ) -> Path:
     """Write ``report.md`` (and figures, CSV) for one or several runs into ``out``; returns the
     report path."""
-    from tirebench_bringup.figures import PANELS, draw_figure_set
+    # matplotlib loads only when figures are drawn: `tirebench analyze --no-figures` runs without.
+    from tirebench_bringup.figures import PANELS, draw_figure_set  # noqa: PLC0415 — matplotlib
 
     out.mkdir(parents=True, exist_ok=True)
     single = len(runs) == 1
@@ -396,7 +399,7 @@ def write_report(
     # Only a valid run with metrics is set against the thesis (an invalid one, or one whose
     # metrics could not be computed, has no honest number for it).
     statements = [
-        (run, what, thesis, ours(run))
+        (run, what, thesis, ours(run, run.metrics))
         for run in runs
         for kind in [_maneuver_kind(run)]
         if kind and run.valid is not False and run.metrics is not None

@@ -2,18 +2,29 @@
 
 Kept apart from :mod:`tirebench_bringup.analysis` (which builds it from a bag)
 so that :mod:`.report` and :mod:`.figures`, which read it, do not import the
-analysis that calls them (that was an import cycle analysis → report →
-figures → analysis).
+analysis that calls them.  :class:`AnalysisError` is here too: every step of
+the analysis (joining the topics, finding the bench) raises it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from tirebench_bag import Bag
+from tirebench_bringup.verdict import Verdict
+from tirebench_control.metrics import RunMetrics
+from tirebench_model.parameters import BenchParameters
+
+
+class AnalysisError(RuntimeError):
+    """A bag cannot be analysed; the message says why."""
+
+
+def one_line(error: BaseException) -> str:
+    """An error as one line (a message that spans lines is joined)."""
+    return " ".join(str(error).split()) or type(error).__name__
 
 
 @dataclass
@@ -55,10 +66,10 @@ class RunAnalysis:
     bag: Bag
     signals: RunSignals
     series: dict[str, np.ndarray]
-    metrics: Any
-    params: Any
+    metrics: RunMetrics | None
+    params: BenchParameters
     notes: list[str]
-    verdict: Any = None
+    verdict: Verdict | None = None
     metric_steps: tuple[int, int] | None = None  # first, last step the metrics cover
     metrics_unavailable: str = ""
 
