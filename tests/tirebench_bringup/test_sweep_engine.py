@@ -14,7 +14,7 @@ from sweep_support import grid_2x2x2, write_maneuvers, write_spec
 from tirebench_bringup.sweep import engine, load_sweep
 from tirebench_bringup.sweep.cli import main as sweep_main
 from tirebench_bringup.sweep.results import table
-from tirebench_bringup.sweep.runs import metric_columns
+from tirebench_bringup.sweep.rows import metric_columns
 from tirebench_bringup.sweep.spec import load_spec
 
 VOLATILE = ["elapsed_s", "cached"]

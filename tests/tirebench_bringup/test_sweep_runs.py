@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from sweep_support import write_maneuvers
 
-from tirebench_bringup.sweep.runs import execute, metric_columns, simulate
+from tirebench_bringup.sweep.rows import metric_columns
+from tirebench_bringup.sweep.runs import execute, simulate
 from tirebench_bringup.sweep.spec import spec_from_mapping
 
 

@@ -10,8 +10,8 @@ The key of a run is the SHA-256 of
   ``tirebench_plant``, ``tirebench_trajectory`` and ``tirebench_control`` as installed
   (the version number does not change between commits, the files do — shipped parameter
   sets and maneuver sets included), and of ``tirebench_bringup`` the modules a run's row
-  comes from (:data:`BRINGUP_RUN_MODULES`: the verdict policy and the sweep's spec, run
-  and cache modules).  The launcher, the recorder and the sweep's engine, table and
+  comes from (:data:`BRINGUP_RUN_MODULES`: the verdict policy and the sweep's spec, bench,
+  run, row and cache modules).  The launcher, the recorder and the sweep's engine, table and
   report code do not change a run's result, so editing them re-runs nothing.
 
 A result is written (to a temporary name, then renamed) as soon as the engine has it, so
@@ -28,10 +28,12 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
+from tirebench_bringup.sweep.rows import Row
 from tirebench_bringup.sweep.spec import RunSpec
 
 SOURCE_PACKAGES = ("tirebench_plant", "tirebench_trajectory", "tirebench_control")
@@ -40,7 +42,9 @@ BRINGUP_RUN_MODULES = (
     "sweep/__init__.py",
     "sweep/names.py",
     "sweep/spec.py",
+    "sweep/bench.py",
     "sweep/runs.py",
+    "sweep/rows.py",
     "sweep/cache.py",
 )
 FILE_AXES = ("maneuver_set", "parameter_set", "plant_friction", "controller_friction")
@@ -88,7 +92,8 @@ def run_key(run: RunSpec, control_period: float, max_share: float) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: object) -> object:
+    """``value`` as JSON holds it: numpy scalars as Python ones, NaN as null."""
     if isinstance(value, (np.floating, float)):
         number = float(value)
         return None if math.isnan(number) else number
@@ -109,10 +114,12 @@ class ResultCache:
         self.series = directory / "series"
         self.rows.mkdir(parents=True, exist_ok=True)
 
-    def get(self, key: str, need_series: bool = False) -> dict[str, Any] | None:
+    def get(self, key: str, need_series: bool = False) -> Row | None:
+        """The cached row of ``key`` (NaN where the JSON holds null); None when there is none,
+        or when ``need_series`` and its series were not kept."""
         path = self.rows / f"{key}.json"
         try:
-            row: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+            row: Row = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             return None  # missing, or cut short by a crash while writing: run it again
         if need_series and row.get("status") == "ok" and not self.series_path(key).is_file():
@@ -124,14 +131,13 @@ class ResultCache:
     def series_path(self, key: str) -> Path:
         return self.series / f"{key}.parquet"
 
-    def put(self, key: str, row: dict[str, Any]) -> None:
+    def put(self, key: str, row: Row) -> None:
+        """Write ``row`` (its ``series``, when kept, to their Parquet file), each whole, then
+        renamed into place."""
         series = row.pop("series", None)
-        if series is not None:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-
+        if isinstance(series, dict):
             self.series.mkdir(parents=True, exist_ok=True)
-            table = pa.table({k: np.asarray(v, dtype=float) for k, v in series.items()})
+            table = pa.table({k: pa.array(np.asarray(v, dtype=float)) for k, v in series.items()})
             partial = self.series / f".{key}.parquet.partial"
             pq.write_table(table, partial)
             os.replace(partial, self.series_path(key))

@@ -12,6 +12,12 @@ import json
 import sys
 from pathlib import Path
 
+from tirebench_bringup.sweep.engine import run_sweep
+from tirebench_bringup.sweep.results import figures, report, table, write_table
+from tirebench_bringup.sweep.rows import metric_columns
+from tirebench_bringup.sweep.spec import SweepSpecError, load_spec
+from tirebench_bringup.sweep.verify import verify_runs
+
 EXIT_OK, EXIT_USAGE, EXIT_FAILED_RUNS, EXIT_VERIFY = 0, 2, 3, 5
 
 
@@ -45,11 +51,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from tirebench_bringup.sweep.engine import run_sweep
-    from tirebench_bringup.sweep.results import figures, report, table, write_table
-    from tirebench_bringup.sweep.runs import metric_columns
-    from tirebench_bringup.sweep.spec import SweepSpecError, load_spec
-
     args = build_parser().parse_args(argv)
     if args.workers is not None and args.workers < 1:
         print(f"tirebench sweep: --workers must be >= 1, got {args.workers}", file=sys.stderr)
@@ -110,8 +111,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     code = EXIT_FAILED_RUNS if outcome.failed else EXIT_OK
     if args.verify:
-        from tirebench_bringup.sweep.verify import verify_runs
-
         checks = verify_runs(spec, frame, args.verify, out / "verify")
         for check in checks:
             print(check.line())

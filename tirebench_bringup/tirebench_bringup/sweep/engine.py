@@ -13,6 +13,8 @@ tries it again).
 
 The local cluster (default) is ``distributed.LocalCluster`` on 127.0.0.1: worker
 processes, one thread each, one worker per core, no dashboard unless asked for.
+``distributed`` is imported only where a cluster is used: ``tirebench sweep --serial``
+runs without it.
 """
 
 from __future__ import annotations
@@ -21,22 +23,55 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable
-from contextlib import ExitStack
+from collections.abc import Callable, Sized
+from contextlib import AbstractContextManager, ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Protocol, TextIO
 
 from tirebench_bringup.sweep.cache import ResultCache, run_key
+from tirebench_bringup.sweep.rows import Row
 from tirebench_bringup.sweep.runs import execute
 from tirebench_bringup.sweep.spec import RunSpec, SweepSpec
+
+
+class TaskFuture(Protocol):
+    """What the engine uses of a ``distributed.Future``: one run's row."""
+
+    def result(self) -> Row: ...
+
+    def release(self) -> None: ...
+
+
+class SchedulerHandle(Protocol):
+    """What the engine reads of a client's scheduler: its address, for the summary."""
+
+    address: str
+
+
+class TaskClient(Protocol):
+    """What the engine uses of a ``distributed.Client``."""
+
+    @property
+    def scheduler(self) -> SchedulerHandle: ...
+
+    def submit(
+        self, func: Callable[..., Row], /, *args: object, key: str, pure: bool
+    ) -> TaskFuture: ...
+
+
+class Cluster(AbstractContextManager["Cluster"], Protocol):
+    """What the engine uses of a ``distributed.LocalCluster``: its workers, counted."""
+
+    @property
+    def workers(self) -> Sized: ...
 
 
 @dataclass
 class SweepOutcome:
     """What one invocation did: every row (in run order), and how many ran here."""
 
-    rows: list[dict[str, Any]]
+    rows: list[Row]
     computed: int
     cached: int
     failed: int
@@ -84,22 +119,19 @@ class Progress:
 
 def warm_up() -> None:
     """Import what a run uses (on a worker: ``client.run(warm_up)``), so a benchmark can time
-    the cluster's start-up apart from its runs; a sweep need not call it."""
-    import tirebench_bringup.sweep.runs  # noqa: F401
-    import tirebench_bringup.verdict  # noqa: F401
-    import tirebench_control.closed_loop  # noqa: F401
-    import tirebench_control.controller_factory  # noqa: F401
-    import tirebench_trajectory.feasibility  # noqa: F401
-    import tirebench_trajectory.initial_state  # noqa: F401
-    import tirebench_trajectory.maneuver_presets  # noqa: F401
+    the cluster's start-up apart from its runs; a sweep need not call it.
+
+    The imports are this module's own: a worker that unpickles this function imports this
+    module, and with it :mod:`.runs`, which imports everything a run executes (the verdict,
+    the closed loop, the controllers, the trajectory's feasibility check, start and maneuvers).
+    """
 
 
-def local_cluster(workers: int | None = None, dashboard: bool = False) -> Any:
+def local_cluster(workers: int | None = None, dashboard: bool = False) -> Cluster:
     """``distributed.LocalCluster`` on 127.0.0.1, processes, one thread per worker."""
-    from distributed import LocalCluster
+    from distributed import LocalCluster  # noqa: PLC0415 — a serial sweep runs without Dask
 
-    # distributed has no type hints for its cluster, client and as_completed.
-    return LocalCluster(  # type: ignore[no-untyped-call]
+    return LocalCluster(
         n_workers=workers or os.cpu_count() or 1,
         threads_per_worker=1,
         processes=True,
@@ -115,12 +147,12 @@ def run_sweep(
     *,
     serial: bool = False,
     scheduler: str | None = None,
-    client: Any = None,
+    client: TaskClient | None = None,
     workers: int | None = None,
     dashboard: bool = False,
     keep_series: bool | None = None,
     progress: TextIO | None = None,
-    on_submitted: Callable[[Any, list[Any]], None] | None = None,
+    on_submitted: Callable[[TaskClient, list[TaskFuture]], None] | None = None,
 ) -> SweepOutcome:
     """Run every run of ``spec`` that the cache in ``out_dir`` does not hold.
 
@@ -137,7 +169,7 @@ def run_sweep(
     keep = spec.keep_series if keep_series is None else keep_series
     cache = ResultCache(out_dir)
     keys = [run_key(run, spec.control_period, spec.max_share) for run in spec.runs]
-    results: dict[str, dict[str, Any]] = {}
+    results: dict[str, Row] = {}
     from_cache: set[str] = set()
     pending: dict[str, RunSpec] = {}
     for run, key in zip(spec.runs, keys, strict=True):
@@ -163,17 +195,7 @@ def run_sweep(
     elif pending:
         with ExitStack() as stack:
             if client is None:
-                from distributed import Client
-
-                if scheduler is None:
-                    cluster = stack.enter_context(local_cluster(workers, dashboard))
-                    client = stack.enter_context(Client(cluster))  # type: ignore[no-untyped-call]
-                    where = f"local cluster of {len(cluster.workers)} workers"
-                else:
-                    client = stack.enter_context(
-                        Client(scheduler, timeout="20s")  # type: ignore[no-untyped-call]
-                    )
-                    where = f"scheduler {scheduler}"
+                client, where = _connect(stack, scheduler, workers, dashboard)
             else:
                 where = f"scheduler {client.scheduler.address}"
             results.update(_run_on(client, pending, spec, keep, cache, bar, computed, on_submitted))
@@ -201,19 +223,34 @@ def run_sweep(
     )
 
 
+def _connect(
+    stack: ExitStack, scheduler: str | None, workers: int | None, dashboard: bool
+) -> tuple[TaskClient, str]:
+    """A client of a new local cluster, or of the scheduler at ``scheduler``, closed with
+    ``stack``; and where the runs go, for the summary."""
+    from distributed import Client  # noqa: PLC0415 — a serial sweep runs without Dask
+
+    if scheduler is None:
+        cluster = stack.enter_context(local_cluster(workers, dashboard))
+        client: TaskClient = stack.enter_context(Client(cluster))
+        return client, f"local cluster of {len(cluster.workers)} workers"
+    client = stack.enter_context(Client(scheduler, timeout="20s"))
+    return client, f"scheduler {scheduler}"
+
+
 def _run_on(
-    client: Any,
+    client: TaskClient,
     pending: dict[str, RunSpec],
     spec: SweepSpec,
     keep: bool,
     cache: ResultCache,
     bar: Progress,
     computed: list[str],
-    on_submitted: Callable[[Any, list[Any]], None] | None,
-) -> dict[str, dict[str, Any]]:
-    from distributed import as_completed
+    on_submitted: Callable[[TaskClient, list[TaskFuture]], None] | None,
+) -> dict[str, Row]:
+    from distributed import as_completed  # noqa: PLC0415 — a serial sweep runs without Dask
 
-    futures = {}
+    futures: dict[TaskFuture, str] = {}
     for key, run in pending.items():
         future = client.submit(
             execute,
@@ -227,8 +264,8 @@ def _run_on(
         futures[future] = key
     if on_submitted is not None:
         on_submitted(client, list(futures))
-    out: dict[str, dict[str, Any]] = {}
-    for future in as_completed(list(futures)):  # type: ignore[no-untyped-call]
+    out: dict[str, Row] = {}
+    for future in as_completed(list(futures)):
         key = futures[future]
         try:
             row = future.result()

@@ -10,6 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 
+from tirebench_control import controller_registry
+from tirebench_model import safety
+from tirebench_model.friction import registry as friction_registry
+from tirebench_model.parameters import available_friction_presets, available_parameter_sets
+
 #: The plant node's safety limits a sweep may set (tirebench_plant.plant_node.SAFETY_LIMITS)
 #: and the command timeout; their defaults are the plant node's (see :func:`plant_limit_defaults`).
 PLANT_LIMITS = ("over_current_limit", "tire_speed_limit", "roller_speed_limit")
@@ -20,44 +25,32 @@ START_MODES = ("steady", "cold")
 
 def controller_kinds() -> tuple[str, ...]:
     """Controller kinds the offline loop and the controller node build."""
-    from tirebench_control.controller_registry import controller_kinds as registered
-
-    return registered()
+    return controller_registry.controller_kinds()
 
 
 def friction_presets() -> list[str]:
     """Names of the shipped friction presets (docs/model.md §7)."""
-    from tirebench_model.parameters import available_friction_presets
-
     return list(available_friction_presets())
 
 
 def friction_models() -> tuple[str, ...]:
     """Friction model names (``friction.model``)."""
-    from tirebench_model.friction import registry
-
-    return registry.model_names()
+    return friction_registry.model_names()
 
 
 def parameter_sets() -> list[str]:
     """Names of the shipped bench parameter sets."""
-    from tirebench_model.parameters import available_parameter_sets
-
     return list(available_parameter_sets())
 
 
 def gain_names(kind: str) -> tuple[str, ...]:
     """Gain keys the controller ``kind`` takes (``gains.<name>`` of the controller node)."""
-    from tirebench_control.controller_registry import gains_for
-
-    record = type(gains_for(kind))
+    record = type(controller_registry.gains_for(kind))
     return tuple(f.name for f in dataclasses.fields(record) if f.name != "control_period")
 
 
 def plant_limit_defaults(current_limit: float) -> dict[str, float]:
     """The plant node's default trips (:mod:`tirebench_model.safety`'s defaults)."""
-    from tirebench_model import safety
-
     return {
         "over_current_limit": safety.default_over_current_limit(current_limit),
         "tire_speed_limit": safety.DEFAULT_TIRE_SPEED_LIMIT,

@@ -11,7 +11,7 @@
 - ``feasible`` and ``tightest_margin`` (the feasibility check);
 - the run verdict: ``verdict_valid``, ``verdict`` (its headline), ``invalidating``,
   ``first_invalid_step``, ``verdict_events`` (YAML), ``trip_reason``;
-- every docs/model.md §6 metric (:func:`tirebench_bringup.sweep.runs.metric_columns`),
+- every docs/model.md §6 metric (:func:`tirebench_bringup.sweep.rows.metric_columns`),
   over ``metrics_steps`` steps (the valid part of an invalid run; 0 and n/a when
   nothing was measured); ``steps``;
 - ``notes`` (the non-conservative motor of ``bench`` among them), ``elapsed_s``.
@@ -24,11 +24,10 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 
-from tirebench_bringup.sweep.runs import metric_columns
+from tirebench_bringup.sweep.rows import Row, metric_columns
 from tirebench_bringup.sweep.spec import SweepSpec
 
 TABLE = "results.parquet"
@@ -54,13 +53,14 @@ TAIL_COLUMNS = (
 )
 
 
-def table(rows: list[dict[str, Any]], spec: SweepSpec) -> pd.DataFrame:
+def table(rows: list[Row], spec: SweepSpec) -> pd.DataFrame:
     """The tidy table of a sweep's rows (module docstring), one row per run, in run order."""
     records = []
     for row in rows:
         record = {k: v for k, v in row.items() if k not in ("verdict_record", "cached")}
         verdict = row.get("verdict_record")
-        record["verdict_events"] = verdict.get("events", "") if isinstance(verdict, dict) else ""
+        events = verdict.get("events", "") if isinstance(verdict, dict) else ""
+        record["verdict_events"] = events if isinstance(events, str) else ""
         records.append(record)
     columns = [
         "run",
@@ -133,10 +133,11 @@ def _numeric(series: pd.Series) -> bool:
 def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
     """Each report metric against each swept axis (a line per controller when it is swept),
     and a heatmap per metric when exactly two axes besides the controller are swept."""
-    import matplotlib
+    # matplotlib loads only when figures are drawn: load_sweep and the table go without it.
+    import matplotlib  # noqa: PLC0415 — matplotlib, for the figures only
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 — matplotlib, for the figures only
 
     directory = out_dir / "figures"
     directory.mkdir(parents=True, exist_ok=True)
@@ -196,7 +197,7 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
     return paths
 
 
-def _cell(value: Any) -> str:
+def _cell(value: object) -> str:
     if isinstance(value, float):
         return "n/a" if math.isnan(value) else f"{value:.4g}"
     if value is None or value is pd.NA:

@@ -21,18 +21,38 @@ invalidating event, as ``tirebench analyze`` does); ``metrics_steps`` says how m
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 import traceback
+from collections.abc import Mapping
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
+from numpy.typing import NDArray
 
 from tirebench_bringup.sweep import names
+from tirebench_bringup.sweep.bench import bench_parameters
+from tirebench_bringup.sweep.rows import Row, flatten_metrics, metric_columns
 from tirebench_bringup.sweep.spec import RunSpec
+from tirebench_bringup.verdict import EventCollector, Verdict
+from tirebench_control.closed_loop import (
+    SAFETY_SERIES,
+    ClosedLoopResult,
+    compute_metrics,
+    run_closed_loop,
+)
+from tirebench_control.controller_factory import build_controller
+from tirebench_control.input_guard import Controller, GuardedController
+from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint
+from tirebench_model.friction import make_friction_model
+from tirebench_model.parameters import BenchParameters, load_friction_preset
+from tirebench_model.safety import SafetyLimits, SafetySupervisor
+from tirebench_trajectory.feasibility import FeasibilityReport, check_feasibility
+from tirebench_trajectory.initial_state import BenchStart, initial_bench_state
+from tirebench_trajectory.maneuver_presets import load_maneuver
+from tirebench_trajectory.reference_trajectory import ReferenceTrajectory
 
 #: The lockstep plant's command timeout (plant_node: 0.5 s of wall clock in lockstep).
 LOCKSTEP_COMMAND_TIMEOUT = 0.5
@@ -41,68 +61,46 @@ LOCKSTEP_COMMAND_TIMEOUT = 0.5
 STATUSES = ("ok", "infeasible", "failed")
 
 
-def bench_parameters(parameter_set: str, overrides: dict[str, float] | None = None) -> Any:
-    """The parameter set, with bench values overridden (validated by the one loader)."""
-    from tirebench_model.parameters import (
-        load_parameter_set,
-        parameter_set_file,
-        parameters_from_mapping,
-        parameters_to_mapping,
-    )
+class RunParts(TypedDict):
+    """A run built (steps 1–3 of the module docstring)."""
 
-    params = load_parameter_set(parameter_set)
-    if not overrides:
-        return params
-    mapping = parameters_to_mapping(params)
-    mapping.update(overrides)
-    return parameters_from_mapping(
-        mapping,
-        base_directory=parameter_set_file(parameter_set).parent,
-        source=f"parameter set {params.name!r} with {', '.join(sorted(overrides))} overridden",
-    )
+    params: BenchParameters
+    trajectory: ReferenceTrajectory
+    feasibility: FeasibilityReport
+    start: BenchStart
+    controller: Controller
 
 
-def metric_columns() -> tuple[str, ...]:
-    """The §6 metric columns of a row (:func:`flatten_metrics` of a RunMetrics), in order."""
-    from tirebench_control.metrics import EnergyBalance, ErrorMetrics, RunMetrics
+class SimulatedRun(RunParts):
+    """A run built and run (steps 1–4): ``result`` is None when the maneuver is infeasible.
 
-    out: list[str] = []
-    for f in dataclasses.fields(RunMetrics):
-        if f.name == "energy":
-            out += [f"energy_{g.name}" for g in dataclasses.fields(EnergyBalance)]
-        elif f.name in ("roller_speed_error", "slip_velocity_error", "current_error"):
-            out += [f"{f.name}_{g.name}" for g in dataclasses.fields(ErrorMetrics)]
-        else:
-            out.append(f.name)
-    return tuple(out)
+    Attributes:
+        result: the closed loop's series and notes.
+        fault_steps: the steps the input guard answered with 0 V.
+        limits: the plant's trips (:func:`plant_limits`).
+        supervisor: the plant's safety supervisor, after the run.
+    """
 
-
-def flatten_metrics(metrics: Any) -> dict[str, float]:
-    """A RunMetrics as flat columns (``slip_velocity_error_rms``, ``energy_residual``, ...)."""
-    out: dict[str, float] = {}
-    for f in dataclasses.fields(metrics):
-        value = getattr(metrics, f.name)
-        if dataclasses.is_dataclass(value):
-            prefix = "energy" if f.name == "energy" else f.name
-            for g in dataclasses.fields(value):
-                out[f"{prefix}_{g.name}"] = float(getattr(value, g.name))
-        else:
-            out[f.name] = float(value)
-    return out
+    result: ClosedLoopResult | None
+    fault_steps: list[int]
+    limits: dict[str, float]
+    supervisor: SafetySupervisor | None
 
 
 class _InputGuard:
     """The controller node's input guard in the offline loop (lockstep: step k answers step k)."""
 
-    def __init__(self, controller: Any) -> None:
-        from tirebench_control.input_guard import GuardedController
-
+    def __init__(self, controller: Controller) -> None:
         self.controller = controller
+        self.kind = controller.kind
+        self.voltage_limit = controller.voltage_limit
         self.guard = GuardedController(controller, lockstep=True)
         self.step = 0
         self.fault_steps: list[int] = []
 
-    def __getattr__(self, name: str) -> Any:  # kind, gains, friction_map, control_period, ...
+    def __getattr__(self, name: str) -> object:
+        # The law's own attributes the closed loop looks up by name (gains, friction_map,
+        # control_period, observer, ...): the guarded run is described as the law is.
         return getattr(self.__dict__["controller"], name)
 
     def reset(self, start_mode: str = "steady") -> None:
@@ -110,7 +108,7 @@ class _InputGuard:
         self.step = 0
         self.fault_steps = []
 
-    def compute(self, measurement: Any, reference: Any) -> Any:
+    def compute(self, measurement: Measurement, reference: ReferencePoint) -> ControlOutput:
         guarded = self.guard.compute(measurement, self.step, reference, self.step)
         if guarded.input_fault:
             self.fault_steps.append(self.step)
@@ -118,22 +116,15 @@ class _InputGuard:
         return guarded.output
 
 
-def plant_limits(run: RunSpec, params: Any) -> dict[str, float]:
+def plant_limits(run: RunSpec, params: BenchParameters) -> dict[str, float]:
     """The plant node's trips for this run: its defaults, the run's ``plant.*`` over them."""
     limits = names.plant_limit_defaults(params.current_limit)
     limits.update(run.limits)
     return limits
 
 
-def build(run: RunSpec, control_period: float) -> dict[str, Any]:
+def build(run: RunSpec, control_period: float) -> RunParts:
     """Bench, trajectory, feasibility, start and controller of a run (steps 1–3)."""
-    from tirebench_control.controller_factory import build_controller
-    from tirebench_model.friction import make_friction_model
-    from tirebench_model.parameters import load_friction_preset
-    from tirebench_trajectory.feasibility import check_feasibility
-    from tirebench_trajectory.initial_state import initial_bench_state
-    from tirebench_trajectory.maneuver_presets import load_maneuver
-
     v = run.values
     params = bench_parameters(v["parameter_set"], run.params)
     if v["plant_friction"]:
@@ -163,16 +154,16 @@ def build(run: RunSpec, control_period: float) -> dict[str, Any]:
 
 
 def verdict_of(
-    series: dict[str, Any], fault_steps: list[int], limits: dict[str, float], max_share: float
-) -> Any:
+    series: Mapping[str, NDArray[np.float64]],
+    fault_steps: list[int],
+    limits: dict[str, float],
+    max_share: float,
+) -> Verdict:
     """The launcher's verdict of a supervised run from its series (module docstring, step 5).
 
     Only the steps where a flag is set or a counter is non-zero are fed: the collector
     ignores the others, so the verdict is the one of every step.
     """
-    from tirebench_bringup.verdict import EventCollector
-    from tirebench_control.closed_loop import SAFETY_SERIES
-
     count = len(series["time"])
     collector = EventCollector(last_step=count - 1)
     collector.set_limits(**limits)
@@ -200,15 +191,15 @@ def verdict_of(
 
 def execute(
     run: RunSpec, control_period: float, max_share: float, keep_series: bool = False
-) -> dict[str, Any]:
+) -> Row:
     """Run one sweep run; never raises: a failure is a row with its reason.
 
-    Returns a plain dict (picklable, for a Dask worker): ``status``, ``reason``,
+    Returns the run's row (:mod:`.rows`; picklable, for a Dask worker): ``status``, ``reason``,
     feasibility, verdict, every metric column, ``notes``, ``elapsed_s`` and, with
     ``keep_series``, ``series`` (per-sample arrays, closed-loop names).
     """
     started = time.perf_counter()
-    row: dict[str, Any] = {
+    row: Row = {
         "status": "failed",
         "reason": "",
         "feasible": None,
@@ -227,19 +218,15 @@ def execute(
     return row
 
 
-def simulate(run: RunSpec, control_period: float) -> dict[str, Any]:
+def simulate(run: RunSpec, control_period: float) -> SimulatedRun:
     """Build and run one run (steps 1–4); ``result`` is None when the maneuver is infeasible.
 
     Returns the build's parts plus ``result`` (the ClosedLoopResult), ``fault_steps``
     (input faults), ``limits`` (the plant's trips) and ``supervisor``.
     """
-    from tirebench_control.closed_loop import run_closed_loop
-    from tirebench_model.safety import SafetyLimits, SafetySupervisor
-
     parts = build(run, control_period)
-    parts.update(result=None, fault_steps=[], limits={}, supervisor=None)
     if not parts["feasibility"].feasible:
-        return parts
+        return SimulatedRun(**parts, result=None, fault_steps=[], limits={}, supervisor=None)
     params = parts["params"]
     limits = plant_limits(run, params)
     supervisor = SafetySupervisor(
@@ -252,7 +239,7 @@ def simulate(run: RunSpec, control_period: float) -> dict[str, Any]:
         )
     )
     guard = _InputGuard(parts["controller"])
-    parts["result"] = run_closed_loop(
+    result = run_closed_loop(
         params,
         parts["trajectory"].sample_steps(control_period),
         guard,
@@ -261,18 +248,19 @@ def simulate(run: RunSpec, control_period: float) -> dict[str, Any]:
         start_mode="cold" if run.values["start"] == "cold" else "steady",
         supervisor=supervisor,
     )
-    parts.update(fault_steps=guard.fault_steps, limits=limits, supervisor=supervisor)
-    return parts
+    return SimulatedRun(
+        **parts,
+        result=result,
+        fault_steps=guard.fault_steps,
+        limits=limits,
+        supervisor=supervisor,
+    )
 
 
-def _execute(
-    run: RunSpec, control_period: float, max_share: float, keep_series: bool
-) -> dict[str, Any]:
-    from tirebench_control.closed_loop import compute_metrics
-
+def _execute(run: RunSpec, control_period: float, max_share: float, keep_series: bool) -> Row:
     parts = simulate(run, control_period)
     report = parts["feasibility"]
-    out: dict[str, Any] = {
+    out: Row = {
         "feasible": bool(report.feasible),
         "tightest_margin": float(report.tightest_margin),
     }
@@ -282,6 +270,7 @@ def _execute(
         out.update(status="infeasible", reason=f"maneuver infeasible: {' '.join(reason.split())}")
         return out
     params, result, supervisor = parts["params"], parts["result"], parts["supervisor"]
+    assert supervisor is not None  # a run that ran had its supervisor
     verdict = verdict_of(result.series, parts["fault_steps"], parts["limits"], max_share)
     first = verdict.first_invalid_step
     steps = len(result.series["time"])

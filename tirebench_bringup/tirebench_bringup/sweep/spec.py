@@ -59,6 +59,10 @@ from typing import Any
 import yaml
 
 from tirebench_bringup.sweep import names
+from tirebench_bringup.sweep.bench import bench_parameters
+from tirebench_control.gains import GainError, gains_from_mapping
+from tirebench_model.parameters import BenchParameters, ParameterError
+from tirebench_trajectory.maneuver_presets import ManeuverError, load_maneuver
 
 TOP_KEYS = (
     "name",
@@ -126,7 +130,7 @@ class RunSpec:
         out.update({f"params.{k}": v for k, v in self.params.items()})
         return out
 
-    def canonical(self) -> dict[str, Any]:
+    def canonical(self) -> dict[str, dict[str, str] | dict[str, float]]:
         """What determines the run's result (its cache key hashes this and the files it names)."""
         return {
             "values": dict(sorted(self.values.items())),
@@ -161,7 +165,7 @@ def _is_axis(key: str) -> bool:
     return key in BASE_AXES or any(key.startswith(p) and len(key) > len(p) for p in AXIS_PREFIXES)
 
 
-def _check_axis_key(key: Any, where: str, source: str) -> str:
+def _check_axis_key(key: object, where: str, source: str) -> str:
     if not isinstance(key, str) or not _is_axis(key):
         raise _fail(
             source,
@@ -171,7 +175,7 @@ def _check_axis_key(key: Any, where: str, source: str) -> str:
     return key
 
 
-def _scalar(value: Any, key: str, where: str, source: str) -> Scalar:
+def _scalar(value: object, key: str, where: str, source: str) -> Scalar:
     if isinstance(value, bool) or not isinstance(value, (str, int, float)):
         raise _fail(source, f"{where}: {key} = {value!r} must be a string or a number")
     if key in BASE_AXES:
@@ -200,25 +204,8 @@ def load_spec(path: str | Path, metric_names: Sequence[str] | None = None) -> Sw
     )
 
 
-def spec_from_mapping(
-    data: Any,
-    *,
-    source: str = "<mapping>",
-    base_directory: Path | None = None,
-    metric_names: Sequence[str] | None = None,
-) -> SweepSpec:
-    """Check a sweep spec and expand it into runs; every name is checked before any run.
-
-    Raises:
-        SweepSpecError: one line naming the first problem (unknown key, unknown preset,
-            maneuver, controller or gain, an empty axis, a bad value).
-    """
-    if not isinstance(data, Mapping):
-        raise _fail(source, f"must be a mapping of {', '.join(TOP_KEYS)}, got {data!r}")
-    for key in data:
-        if key not in TOP_KEYS:
-            raise _fail(source, f"unknown key {key!r} (allowed: {', '.join(TOP_KEYS)})")
-    base = base_directory or Path.cwd()
+def _settings(data: Mapping[str, object], source: str) -> tuple[float, float, bool]:
+    """The spec's ``control_period`` T [s], ``max_share`` and ``keep_series``, checked."""
     period = data.get("control_period", 1e-3)
     if (
         isinstance(period, bool)
@@ -236,50 +223,59 @@ def spec_from_mapping(
     keep_series = data.get("keep_series", False)
     if not isinstance(keep_series, bool):
         raise _fail(source, f"keep_series = {keep_series!r} must be true or false")
+    return float(period), float(max_share), keep_series
+
+
+def _fixed_values(data: Mapping[str, object], source: str) -> dict[str, Scalar]:
+    """The values every run shares (``fixed``)."""
     fixed_raw = data.get("fixed", {}) or {}
     if not isinstance(fixed_raw, Mapping):
         raise _fail(source, f"fixed must be a mapping of axis -> value, got {fixed_raw!r}")
-    fixed = {
+    return {
         _check_axis_key(k, "fixed", source): _scalar(v, k, "fixed", source)
         for k, v in fixed_raw.items()
     }
-    points: list[dict[str, Scalar]] = []
-    grid = data.get("grid")
-    if grid is not None:
-        if not isinstance(grid, Mapping) or not grid:
-            raise _fail(
-                source, f"grid must be a non-empty mapping of axis -> [values], got {grid!r}"
-            )
-        axes: list[tuple[str, list[Scalar]]] = []
-        for key, values in grid.items():
-            _check_axis_key(key, "grid", source)
-            if not isinstance(values, list):
-                raise _fail(source, f"grid axis {key!r} must be a list of values, got {values!r}")
-            if not values:
-                raise _fail(source, f"grid axis {key!r} is empty (give at least one value)")
-            checked = [_scalar(v, key, f"grid axis {key!r}", source) for v in values]
-            if len(set(checked)) != len(checked):
-                raise _fail(source, f"grid axis {key!r} repeats a value: {values!r}")
-            axes.append((key, checked))
-        for combination in itertools.product(*(values for _, values in axes)):
-            points.append({**fixed, **dict(zip((k for k, _ in axes), combination, strict=True))})
-    runs = data.get("runs")
-    if runs is not None:
-        if not isinstance(runs, list) or not runs:
-            raise _fail(source, f"runs must be a non-empty list of mappings, got {runs!r}")
-        for number, run in enumerate(runs, 1):
-            where = f"runs[{number}]"
-            if not isinstance(run, Mapping):
-                raise _fail(source, f"{where} must be a mapping of axis -> value, got {run!r}")
-            point = dict(fixed)
-            for key, value in run.items():
-                point[_check_axis_key(key, where, source)] = _scalar(value, key, where, source)
-            points.append(point)
-    if grid is None and runs is None:
-        raise _fail(source, "names no runs: give a grid, runs, or both")
 
-    checker = _Checker(source, base)
-    expanded = [checker.run(i, point) for i, point in enumerate(points)]
+
+def _grid_points(grid: object, fixed: dict[str, Scalar], source: str) -> list[dict[str, Scalar]]:
+    """Every combination of the ``grid`` axes' values, each over the ``fixed`` values."""
+    if not isinstance(grid, Mapping) or not grid:
+        raise _fail(source, f"grid must be a non-empty mapping of axis -> [values], got {grid!r}")
+    axes: list[tuple[str, list[Scalar]]] = []
+    for key, values in grid.items():
+        _check_axis_key(key, "grid", source)
+        if not isinstance(values, list):
+            raise _fail(source, f"grid axis {key!r} must be a list of values, got {values!r}")
+        if not values:
+            raise _fail(source, f"grid axis {key!r} is empty (give at least one value)")
+        checked = [_scalar(v, key, f"grid axis {key!r}", source) for v in values]
+        if len(set(checked)) != len(checked):
+            raise _fail(source, f"grid axis {key!r} repeats a value: {values!r}")
+        axes.append((key, checked))
+    return [
+        {**fixed, **dict(zip((k for k, _ in axes), combination, strict=True))}
+        for combination in itertools.product(*(values for _, values in axes))
+    ]
+
+
+def _listed_points(runs: object, fixed: dict[str, Scalar], source: str) -> list[dict[str, Scalar]]:
+    """The single ``runs``, each over the ``fixed`` values."""
+    if not isinstance(runs, list) or not runs:
+        raise _fail(source, f"runs must be a non-empty list of mappings, got {runs!r}")
+    points: list[dict[str, Scalar]] = []
+    for number, run in enumerate(runs, 1):
+        where = f"runs[{number}]"
+        if not isinstance(run, Mapping):
+            raise _fail(source, f"{where} must be a mapping of axis -> value, got {run!r}")
+        point = dict(fixed)
+        for key, value in run.items():
+            point[_check_axis_key(key, where, source)] = _scalar(value, key, where, source)
+        points.append(point)
+    return points
+
+
+def _distinct(expanded: Sequence[RunSpec]) -> list[RunSpec]:
+    """The runs with identical ones listed once (the first), numbered in that order."""
     unique: list[RunSpec] = []
     seen: set[str] = set()
     for run in expanded:
@@ -287,12 +283,13 @@ def spec_from_mapping(
         if key not in seen:
             seen.add(key)
             unique.append(RunSpec(len(unique), run.values, run.gains, run.limits, run.params))
-    columns = list(BASE_AXES)
-    for run in unique:
-        for key in run.axis_values():
-            if key not in columns:
-                columns.append(key)
-    swept = tuple(c for c in columns if len({repr(r.axis_values().get(c)) for r in unique}) > 1)
+    return unique
+
+
+def _report_metrics(
+    data: Mapping[str, object], source: str, metric_names: Sequence[str] | None
+) -> tuple[str, ...]:
+    """The metrics the report plots (``metrics``), checked against ``metric_names``."""
     metrics = data.get("metrics", list(DEFAULT_REPORT_METRICS))
     if not isinstance(metrics, list) or not metrics or not all(isinstance(m, str) for m in metrics):
         raise _fail(source, f"metrics must be a non-empty list of metric names, got {metrics!r}")
@@ -302,16 +299,54 @@ def spec_from_mapping(
                 raise _fail(
                     source, f"unknown metric {metric!r} (allowed: {', '.join(metric_names)})"
                 )
-    name = data.get("name", Path(source).stem)
-    description = data.get("description", "")
+    return tuple(metrics)
+
+
+def spec_from_mapping(
+    data: object,
+    *,
+    source: str = "<mapping>",
+    base_directory: Path | None = None,
+    metric_names: Sequence[str] | None = None,
+) -> SweepSpec:
+    """Check a sweep spec and expand it into runs; every name is checked before any run.
+
+    Raises:
+        SweepSpecError: one line naming the first problem (unknown key, unknown preset,
+            maneuver, controller or gain, an empty axis, a bad value).
+    """
+    if not isinstance(data, Mapping):
+        raise _fail(source, f"must be a mapping of {', '.join(TOP_KEYS)}, got {data!r}")
+    for key in data:
+        if key not in TOP_KEYS:
+            raise _fail(source, f"unknown key {key!r} (allowed: {', '.join(TOP_KEYS)})")
+    base = base_directory or Path.cwd()
+    period, max_share, keep_series = _settings(data, source)
+    fixed = _fixed_values(data, source)
+    grid, runs = data.get("grid"), data.get("runs")
+    if grid is None and runs is None:
+        raise _fail(source, "names no runs: give a grid, runs, or both")
+    points = (_grid_points(grid, fixed, source) if grid is not None else []) + (
+        _listed_points(runs, fixed, source) if runs is not None else []
+    )
+    checker = _Checker(source, base)
+    expanded = [checker.run(i, point) for i, point in enumerate(points)]
+    unique = _distinct(expanded)
+    columns = list(BASE_AXES)
+    for run in unique:
+        for key in run.axis_values():
+            if key not in columns:
+                columns.append(key)
+    swept = tuple(c for c in columns if len({repr(r.axis_values().get(c)) for r in unique}) > 1)
+    metrics = _report_metrics(data, source, metric_names)
     return SweepSpec(
         source=source,
-        name=str(name),
-        description=str(description),
-        control_period=float(period),
-        max_share=float(max_share),
+        name=str(data.get("name", Path(source).stem)),
+        description=str(data.get("description", "")),
+        control_period=period,
+        max_share=max_share,
         keep_series=keep_series,
-        metrics=tuple(metrics),
+        metrics=metrics,
         runs=tuple(unique),
         swept=swept,
         columns=tuple(columns),
@@ -326,7 +361,7 @@ class _Checker:
         self.source = source
         self.base = base
         self._maneuvers: dict[tuple[str, str, str], None] = {}
-        self._params: dict[tuple[str, tuple[tuple[str, float], ...]], Any] = {}
+        self._params: dict[tuple[str, tuple[tuple[str, float], ...]], BenchParameters] = {}
         self._gains: dict[tuple[str, tuple[tuple[str, float], ...]], None] = {}
         self.presets = names.friction_presets()
         self.kinds = names.controller_kinds()
@@ -408,10 +443,7 @@ class _Checker:
         self._check_gains(where, values["controller"], gains)
         return RunSpec(index, values, gains, limits, params)
 
-    def _bench(self, where: str, parameter_set: str, params: dict[str, float]) -> Any:
-        from tirebench_bringup.sweep.runs import bench_parameters
-        from tirebench_model.parameters import ParameterError
-
+    def _bench(self, where: str, parameter_set: str, params: dict[str, float]) -> BenchParameters:
         key = (parameter_set, tuple(sorted(params.items())))
         if key not in self._params:
             try:
@@ -420,9 +452,9 @@ class _Checker:
                 raise _fail(self.source, f"{where}: {error.one_line()}") from None
         return self._params[key]
 
-    def _maneuver(self, where: str, maneuver: str, maneuver_set: str, bench: Any) -> None:
-        from tirebench_trajectory.maneuver_presets import ManeuverError, load_maneuver
-
+    def _maneuver(
+        self, where: str, maneuver: str, maneuver_set: str, bench: BenchParameters
+    ) -> None:
         key = (maneuver, maneuver_set, bench.name)
         if key in self._maneuvers:
             return
@@ -433,8 +465,6 @@ class _Checker:
         self._maneuvers[key] = None
 
     def _check_gains(self, where: str, kind: str, gains: dict[str, float]) -> None:
-        from tirebench_control.gains import GainError, gains_from_mapping
-
         key = (kind, tuple(sorted(gains.items())))
         if key in self._gains:
             return

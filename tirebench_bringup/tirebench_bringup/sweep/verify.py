@@ -24,16 +24,21 @@ import math
 import os
 import subprocess
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
 import yaml
+from numpy.typing import NDArray
 
-from tirebench_bringup.sweep.runs import simulate, verdict_of
+from tirebench_bag import Bag, load_bag
+from tirebench_bringup.sweep.runs import RunParts, simulate, verdict_of
 from tirebench_bringup.sweep.spec import RunSpec, SweepSpec
+from tirebench_bringup.verdict import Verdict
+from tirebench_model.parameters import BenchParameters, parameters_to_mapping
+from tirebench_trajectory.maneuver_presets import default_maneuver_set
 
 TOLERANCE = 1e-9
 PLANT_FIELDS = ("tire_speed", "roller_speed", "current")
@@ -70,10 +75,8 @@ def choose(frame: pd.DataFrame, count: int) -> list[int]:
     return sorted((first + rest)[:count])
 
 
-def parameter_file(params: Any, path: Path) -> Path:
+def parameter_file(params: BenchParameters, path: Path) -> Path:
     """The run's bench as a parameter file the nodes read (the one YAML format)."""
-    from tirebench_model.parameters import parameters_to_mapping
-
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(
         yaml.safe_dump({"/**": {"ros__parameters": parameters_to_mapping(params)}}),
@@ -82,12 +85,8 @@ def parameter_file(params: Any, path: Path) -> Path:
     return path
 
 
-def launch_arguments(
-    run: RunSpec, parts: dict[str, Any], directory: Path, spec: SweepSpec
-) -> list[str]:
+def launch_arguments(run: RunSpec, parts: RunParts, directory: Path, spec: SweepSpec) -> list[str]:
     """``tirebench launch`` arguments for a lockstep run of ``run`` (module docstring)."""
-    from tirebench_trajectory.maneuver_presets import default_maneuver_set
-
     params = parts["params"]
     v = run.values
     args = [
@@ -122,7 +121,7 @@ def launch_arguments(
     return args
 
 
-def _by_step(bag: Any, topic: str, field: str, steps: int) -> np.ndarray:
+def _by_step(bag: Bag, topic: str, field: str, steps: int) -> np.ndarray:
     data = bag.topic(topic)
     index = {int(k): i for i, k in enumerate(data["step"])}
     missing = [k for k in range(steps) if k not in index]
@@ -131,7 +130,9 @@ def _by_step(bag: Any, topic: str, field: str, steps: int) -> np.ndarray:
     return np.asarray(data[field], dtype=float)[[index[k] for k in range(steps)]]
 
 
-def compare(series: dict[str, Any], offline: Any, bag: Any) -> tuple[list[str], float, str]:
+def compare(
+    series: Mapping[str, NDArray[np.float64]], offline: Verdict, bag: Bag
+) -> tuple[list[str], float, str]:
     """Differences between a run's offline series and verdict and its recorded bag.
 
     Returns (problems, the largest |difference| of the compared series, the bag's verdict
@@ -178,8 +179,6 @@ def verify_run(
     timeout: float = 300.0,
 ) -> VerifyCheck:
     """Launch ``run`` in lockstep, read its bag, compare with the offline run (module docstring)."""
-    from tirebench_bag import load_bag
-
     parts = simulate(run, spec.control_period)
     result = parts["result"]
     if result is None:
