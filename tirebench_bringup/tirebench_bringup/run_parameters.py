@@ -29,7 +29,7 @@ from tirebench_model.parameters import (
 _BENCH_KEYS = {f.name for f in dataclasses.fields(BenchParameters)} - {"friction"}
 
 
-def bench_values(configured: Mapping[str, object]) -> dict[str, object]:
+def _bench_values(configured: Mapping[str, object]) -> dict[str, object]:
     """The bench keys of a node's effective parameters; a node started with ``parameter_set`` and
     single overrides (no params file) holds only those, so they go over that set's values, as the
     node itself applies them (tirebench_node.node_parameters)."""
@@ -53,7 +53,7 @@ def bench_values(configured: Mapping[str, object]) -> dict[str, object]:
 def _from_effective_parameters(bag: Bag, configured: Mapping[str, object]) -> BenchParameters:
     try:
         return parameters_from_mapping(
-            bench_values(configured), source=f"effective plant parameters stored in {bag.path}"
+            _bench_values(configured), source=f"effective plant parameters stored in {bag.path}"
         )
     except (
         ParameterError,
