@@ -281,7 +281,8 @@ def test_record_command_stops_on_done(node_launcher, graph, tmp_path):
 
 
 def test_parameter_values_rcl_would_refuse_are_passed_as_strings():
-    from tirebench_bringup.recorder_node import _quote_parameters, parse_gains
+    from tirebench_bringup.recording.command_line import quote_parameters
+    from tirebench_bringup.recording.settings import parse_gains
 
     rules = [
         "--params-file",
@@ -299,7 +300,7 @@ def test_parameter_values_rcl_would_refuse_are_passed_as_strings():
         "-p",
         "maneuver:=it's",
     ]
-    assert _quote_parameters(rules) == [
+    assert quote_parameters(rules) == [
         "--params-file",
         "x.yaml",
         "-p",

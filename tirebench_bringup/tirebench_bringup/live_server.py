@@ -27,90 +27,46 @@ the ``step`` numbers, ``missed`` (steps that never reached the live view: the
 feeder lost them, e.g. DDS dropped them for a best-effort reader that fell
 behind).
 
-Address: ``[HOST:]PORT`` (:func:`parse_address`); the host defaults to
-127.0.0.1 (loopback: only this machine's viewers).  Port 0 lets the system pick
-one; :attr:`LiveServer.url` says which.
+Address: ``[HOST:]PORT`` (:func:`tirebench_bringup.live_options.parse_address`); the
+host defaults to 127.0.0.1 (loopback: only this machine's viewers).  Port 0 lets the
+system pick one; :attr:`LiveServer.url` says which.
 """
 
 from __future__ import annotations
 
-import ipaddress
 import logging
-import re
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, cast
 
-from tirebench_bag.run_metadata import TopicCounts, step_reader
+import foxglove
+from foxglove import Channel, Schema
+from foxglove.websocket import ChannelView, Client, ServerListener
 
-if TYPE_CHECKING:
-    from foxglove.websocket import ChannelView, Client, ServerListener
-
-DEFAULT_HOST = "127.0.0.1"
-DEFAULT_BACKLOG = (
-    1024  # messages queued per viewer before its oldest is dropped (the SDK's default)
+from tirebench_bag import TopicCounts, normalize_type_name, step_reader
+from tirebench_bringup.live_options import (
+    DEFAULT_BACKLOG,
+    DEFAULT_HOST,
+    LiveViewError,
+    check_rate,
+    parse_address,
 )
+from tirebench_bringup.recording.stamps import stamp_reader
+
+# The options' names stay importable from here, beside the server they configure.
+__all__ = [
+    "DEFAULT_BACKLOG",
+    "DEFAULT_HOST",
+    "LiveServer",
+    "LiveTopic",
+    "LiveViewError",
+    "TopicServeCounts",
+    "check_rate",
+    "parse_address",
+]
+
 _SDK_LOGGER = "foxglove"
 _OVERFLOW_LOGGER = "foxglove.websocket.connected_client.send_lossy"
-_HOSTNAME = re.compile(
-    r"[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]*[A-Za-z0-9])?)*"
-)
-
-
-class LiveViewError(ValueError):
-    """A bad live-view option (address, rate, backlog)."""
-
-
-def parse_address(text: str) -> tuple[str, int]:
-    """``PORT`` or ``HOST:PORT`` → (host, port); host 127.0.0.1 when left out.
-
-    Raises:
-        LiveViewError: not that form, or the port is not 0–65535.
-    """
-    host, sep, port_text = str(text).strip().rpartition(":")
-    if not sep:
-        host = DEFAULT_HOST
-    host = host.strip("[]") or DEFAULT_HOST
-    try:
-        ipaddress.ip_address(host)
-    except ValueError:
-        if not _HOSTNAME.fullmatch(host):
-            raise LiveViewError(
-                f"live view address {text!r}: {host!r} is neither an IP address nor a host "
-                "name (IPv6 goes in brackets: [::1]:8765)"
-            ) from None
-    try:
-        port = int(port_text)
-    except ValueError:
-        raise LiveViewError(
-            f"live view address {text!r}: expected [HOST:]PORT, e.g. 8765 or "
-            "127.0.0.1:8765 (PORT 0 = any free port)"
-        ) from None
-    if not 0 <= port <= 65535:
-        raise LiveViewError(f"live view port {port} is not in 0..65535")
-    return host, port
-
-
-def check_rate(rate: float) -> float:
-    """The decimation rate [Hz]: 0 (full rate) or a positive number."""
-    try:
-        value = float(rate)
-    except (TypeError, ValueError):
-        raise LiveViewError(
-            f"live view rate {rate!r} must be a number of Hz (0 = full rate)"
-        ) from None
-    if not value >= 0 or value == float("inf"):
-        raise LiveViewError(f"live view rate {rate!r} must be >= 0 Hz (0 = full rate)")
-    return value
-
-
-def _stamp_reader(type_name: str, definition: str) -> Callable[[bytes], int] | None:
-    # The recorder's reader of header stamps (Clock time for /clock): one rule for both.
-    from tirebench_bringup.recorder_node import _stamp_reader as recorder_stamp_reader
-
-    return recorder_stamp_reader(type_name, definition)
 
 
 @dataclass
@@ -141,13 +97,14 @@ class LiveTopic:
     """One served topic: a Foxglove channel (cdr, ros2msg schema) and its counts."""
 
     def __init__(
-        self, name: str, type_name: str, definition: str, channel: Any, rate: float
+        self, name: str, type_name: str, definition: str, channel: Channel, rate: float
     ) -> None:
         self.name = name
         self.type_name = type_name
         self.channel = channel
         self.counts = TopicServeCounts()
-        self._stamp = _stamp_reader(type_name, definition)
+        # The recorder's reader of header stamps (Clock time for /clock): one rule for both.
+        self._stamp = stamp_reader(type_name, definition)
         self._step = step_reader(type_name, definition)
         self._interval_ns = round(1e9 / rate) if rate > 0 else 0
         self._last_bucket: int | None = None
@@ -185,8 +142,12 @@ class _OverflowCounter(logging.Handler):
             self.count += 1
 
 
-class _ViewerListener:
-    """The SDK's ServerListener: which viewers subscribe to what (called from the SDK's thread)."""
+class _ViewerListener(ServerListener):
+    """The SDK's ServerListener: which viewers subscribe to what (called from the SDK's thread).
+
+    Its other callbacks keep the Protocol's no-op defaults: the server advertises no
+    capability that would call them.
+    """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
@@ -234,8 +195,6 @@ class LiveServer:
         backlog: int = DEFAULT_BACKLOG,
         name: str = "tirebench",
     ) -> None:
-        import foxglove
-
         self.rate = check_rate(rate)
         if int(backlog) < 1:
             raise LiveViewError(f"live view backlog must be >= 1 message, got {backlog}")
@@ -254,9 +213,7 @@ class LiveServer:
                 name=name,
                 host=host,
                 port=int(port),
-                # The two callbacks it needs; ServerListener's other methods are no-op
-                # defaults of the Protocol, which mypy's structural check still asks for.
-                server_listener=cast("ServerListener", self.listener),
+                server_listener=self.listener,
                 message_backlog_size=int(backlog),
                 context=self.context,
             )
@@ -274,10 +231,6 @@ class LiveServer:
     def add_topic(self, name: str, type_name: str, definition: str) -> LiveTopic:
         """Advertise ``name`` with its ros2msg schema text (from the installed .msg files or a
         bag)."""
-        from foxglove import Channel, Schema
-
-        from tirebench_bag.message_definitions import normalize_type_name
-
         full_type = normalize_type_name(type_name)
         channel = Channel(
             name,

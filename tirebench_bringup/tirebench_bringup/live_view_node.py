@@ -49,25 +49,15 @@ from __future__ import annotations
 import resource
 import sys
 import time
-from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
-from tirebench_bag.message_definitions import (
-    DefinitionNotFound,
-    full_definition_text,
-    message_class,
-)
-from tirebench_bringup.live_server import (
-    DEFAULT_BACKLOG,
-    DEFAULT_HOST,
-    LiveServer,
-    LiveTopic,
-    LiveViewError,
-    check_rate,
-)
+from tirebench_bag import DefinitionNotFound, full_definition_text, message_class
+from tirebench_bringup.live_options import DEFAULT_BACKLOG, DEFAULT_HOST, LiveViewError, check_rate
+from tirebench_bringup.live_server import LiveServer, LiveTopic
 from tirebench_node import diagnostics, node_runtime, topic_names, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.node_parameters import declare
@@ -125,7 +115,7 @@ class LiveViewNode(Node):
         )
         self.server = LiveServer(host, port, rate=rate, backlog=backlog)
         self.hand_taken = ManualTakeGroup()
-        self.served: list[tuple[Any, LiveTopic]] = []  # (subscription, live topic)
+        self.served: list[tuple[Subscription, LiveTopic]] = []  # (subscription, live topic)
         self.pending = [self._resolve(t) for t in wanted]  # not subscribed yet (type unknown)
         self.known = {
             topics.CLOCK: topic_names.CLOCK_TYPE,
@@ -174,7 +164,7 @@ class LiveViewNode(Node):
             self.served.append((subscription, live))
 
     @property
-    def subscriptions_to_watch(self) -> list[Any]:
+    def subscriptions_to_watch(self) -> list[Subscription]:
         return [subscription for subscription, _ in self.served]
 
     def take_messages(self) -> int:

@@ -22,9 +22,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from tirebench_bag.errors import BagError
-from tirebench_bag.recovery import recover_bag
-from tirebench_bag.writer import COMPRESSIONS
+from tirebench_bag import COMPRESSIONS, BagError, recover_bag
 from tirebench_model.cli_flags import DEPRECATED_OUT, add_out_option
 
 
