@@ -99,7 +99,8 @@ def test_a_lost_lifeline_on_another_host_names_the_link():
 def test_a_silent_node_on_another_host_that_stops_on_its_lifeline_is_the_lost_link(tmp_path):
     import io
 
-    from tirebench_bringup.launcher import Launch, LaunchConfig
+    from tirebench_bringup.launch_config import LaunchConfig
+    from tirebench_bringup.launch_sequence import Launch
     from tirebench_bringup.node_process import NodeProcess
     from tirebench_bringup.verdict import RunEvent
 

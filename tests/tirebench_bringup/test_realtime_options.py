@@ -6,16 +6,19 @@ from pathlib import Path
 
 import pytest
 
-from tirebench_bringup import launcher
+from tirebench_bringup import launcher, node_assignments
+from tirebench_bringup.launch_config import LaunchConfig
 from tirebench_bringup.launcher import LaunchError, build_parser, config_from_args
 
 
-def config(*argv: str) -> launcher.LaunchConfig:
+def config(*argv: str) -> LaunchConfig:
     return config_from_args(build_parser().parse_args(list(argv)))
 
 
-def assignments(c: launcher.LaunchConfig, node: str) -> list[str]:
-    return [a for a in launcher.launcher_assignments(c, node, Path("bench.yaml")) if "rt_" in a]
+def assignments(c: LaunchConfig, node: str) -> list[str]:
+    return [
+        a for a in node_assignments.launcher_assignments(c, node, Path("bench.yaml")) if "rt_" in a
+    ]
 
 
 def test_no_option_asks_nothing():
@@ -41,7 +44,7 @@ def test_every_option_reaches_the_nodes_it_is_for():
     # The recorder one priority below the control path, no memory lock, no gc mode.
     assert assignments(c, "recorder") == ["rt_policy:=fifo", "rt_priority:=9", "rt_cpus:='0+1'"]
     assert assignments(c, "live_view") == []
-    assert launcher.support_priority(c) == 9
+    assert node_assignments.support_priority(c) == 9
 
 
 def test_other_policy_has_no_priority_and_no_support_roles():

@@ -18,7 +18,10 @@ import datetime as _dt
 import sys
 from pathlib import Path
 
-from tirebench_bringup.launcher import CONTROLLERS, EXIT_INVALID, LaunchConfig, run_launch
+from tirebench_bringup.analysis import main as analyze
+from tirebench_bringup.launch_config import CONTROLLERS, LaunchConfig
+from tirebench_bringup.launch_errors import EXIT_INVALID
+from tirebench_bringup.launch_sequence import run_launch
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,8 +47,6 @@ def main(argv: list[str] | None = None) -> int:
     if code not in (0, EXIT_INVALID):
         print(f"[demo] the run failed (exit {code}); logs in {run_dir / 'logs'}", file=sys.stderr)
         return code
-    from tirebench_bringup.analysis import main as analyze
-
     # An invalid run is still a measurement: its report opens with the verdict.
     analysed = analyze([str(bag), "--out", str(run_dir / "report")])
     if analysed == 0:

@@ -10,14 +10,26 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Protocol, TypeVar
 
 import rclpy
+from rclpy.client import Client
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_system_default
 from rclpy.topic_endpoint_info import TopicEndpointInfo
+
+MessageT = TypeVar("MessageT")
+ResponseT = TypeVar("ResponseT")
+ResponseT_co = TypeVar("ResponseT_co", covariant=True)
+
+
+class ServiceType(Protocol[ResponseT_co]):
+    """A rosidl service class (generated, without types): what matters here is its answer."""
+
+    @property
+    def Response(self) -> type[ResponseT_co]: ...  # rosidl's name for its response class
 
 
 class GraphObserver:
@@ -31,7 +43,7 @@ class GraphObserver:
         )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self._clients: dict[tuple[Any, str], Any] = {}
+        self._clients: dict[tuple[object, str], Client] = {}
 
     def close(self) -> None:
         for client in self._clients.values():
@@ -119,20 +131,20 @@ class GraphObserver:
     def collect(
         self,
         topic: str,
-        msg_type: Any,
+        msg_type: type[MessageT],
         count: int,
         timeout: float = 10.0,
         qos: QoSProfile | int = qos_profile_system_default,
-        until: Callable[[Any], bool] | None = None,
-    ) -> list[Any]:
+        until: Callable[[MessageT], bool] | None = None,
+    ) -> list[MessageT]:
         """Receive ``count`` messages (or until ``until(msg)`` is true) on ``topic``.
 
         Returns what arrived before ``timeout``; the caller checks the length.
         """
-        received: list[Any] = []
+        received: list[MessageT] = []
         finished = [False]
 
-        def on_message(message: Any) -> None:
+        def on_message(message: MessageT) -> None:
             if finished[0]:
                 return
             received.append(message)
@@ -149,12 +161,12 @@ class GraphObserver:
     # -- services ----------------------------------------------------------
     def call_service(
         self,
-        service_type: Any,
+        service_type: ServiceType[ResponseT],
         name: str,
-        request: Any,
+        request: object,
         timeout: float = 10.0,
         resend_after: float | None = 3.0,
-    ) -> Any:
+    ) -> ResponseT:
         """Call service ``name`` and return its response.
 
         The client is kept for the observer's lifetime, so discovery between
@@ -193,3 +205,38 @@ class GraphObserver:
         if not answered:
             raise TimeoutError(f"service {name} did not answer within {timeout} s")
         return answered[-1].result()
+
+    def call_once(
+        self,
+        service_type: ServiceType[ResponseT],
+        name: str,
+        request: object,
+        timeout: float = 10.0,
+        while_waiting: Callable[[], object] = lambda: None,
+    ) -> ResponseT:
+        """Call service ``name`` once, on a client of its own (destroyed after), and return its
+        response.
+
+        ``while_waiting`` runs before each look at the service and its answer; it may raise to
+        give up (the launcher checks its nodes' processes there).
+
+        Raises TimeoutError, naming the service, if it is not available or has not answered
+        ``timeout`` seconds after the call began.
+        """
+        client = self.node.create_client(service_type, name)
+        try:
+            deadline = time.monotonic() + timeout
+            while not client.service_is_ready():
+                while_waiting()
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"service {name} not available")
+                self.spin(0.05)
+            future = client.call_async(request)
+            while not future.done():
+                while_waiting()
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"service {name} did not answer in {timeout} s")
+                self.spin(0.02)
+            return future.result()
+        finally:
+            self.node.destroy_client(client)

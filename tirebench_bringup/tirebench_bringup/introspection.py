@@ -17,13 +17,23 @@ import argparse
 import os
 import sys
 import time
-from typing import Any
+from typing import Protocol
+
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from tirebench_bag.message_definitions import message_class
+from tirebench_bringup.graph import GraphObserver
 from tirebench_bringup.ros_environment import check_loopback_only
+from tirebench_node.topics import BENCH_QOS
 
 
-def installed_message_class(type_name: str) -> Any:
+class RosMessage(Protocol):
+    """A rosidl-generated message (its class carries no types): its fields by name."""
+
+    def get_fields_and_field_types(self) -> dict[str, str]: ...
+
+
+def installed_message_class(type_name: str) -> type[RosMessage]:
     """The Python class of a topic's type, or exit naming the type that is not installed."""
     try:
         return message_class(type_name)
@@ -31,7 +41,7 @@ def installed_message_class(type_name: str) -> Any:
         raise SystemExit(f"cannot load message type {type_name!r}: {error}") from error
 
 
-def message_as_yaml(message: Any, indent: str = "") -> str:
+def message_as_yaml(message: RosMessage, indent: str = "") -> str:
     """Render a message like ``ros2 topic echo`` does (field: value lines)."""
     lines = []
     for field in message.get_fields_and_field_types():
@@ -50,7 +60,7 @@ def message_as_yaml(message: Any, indent: str = "") -> str:
     return "\n".join(lines)
 
 
-def _qos_text(info: Any) -> str:
+def _qos_text(info: TopicEndpointInfo) -> str:
     """Reliability and durability (what DDS discovery tells; the history kind is not sent)."""
     qos = info.qos_profile
     parts = [qos.reliability.name.lower(), qos.durability.name.lower()]
@@ -59,7 +69,7 @@ def _qos_text(info: Any) -> str:
     return ", ".join(parts)
 
 
-def _resolve_topic_type(observer: Any, topic: str, wait: float) -> str:
+def _resolve_topic_type(observer: GraphObserver, topic: str, wait: float) -> str:
     if not observer.wait_for(lambda: topic in observer.topic_types(), wait):
         raise SystemExit(
             f"topic {topic} is not in the graph (ROS_DOMAIN_ID="
@@ -69,7 +79,9 @@ def _resolve_topic_type(observer: Any, topic: str, wait: float) -> str:
     return observer.topic_types()[topic][0]
 
 
-def settle(observer: Any, longest: float, quiet: float = 1.0, shortest: float = 2.5) -> None:
+def settle(
+    observer: GraphObserver, longest: float, quiet: float = 1.0, shortest: float = 2.5
+) -> None:
     """Spin until discovery has had time to find the graph and it stopped changing.
 
     Without the ros2 daemon every query starts from nothing: this process must
@@ -113,9 +125,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     check_loopback_only(os.environ)
-    from tirebench_bringup.graph import GraphObserver
-    from tirebench_node.topics import BENCH_QOS
-
     with GraphObserver("tirebench_graph_cli") as observer:
         settle(observer, args.discovery_wait)
         if args.command == "nodes":

@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
 
 class ExecutableNotFound(RuntimeError):
     """The package or its executable is not in the ament index."""
@@ -32,8 +34,6 @@ def find_executable(package: str, executable: str, env: Mapping[str, str] | None
 
     Searches AMENT_PREFIX_PATH like ``ros2 run`` (via ament_index_python).
     """
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-
     saved = os.environ.get("AMENT_PREFIX_PATH")
     if env is not None and "AMENT_PREFIX_PATH" in env:
         os.environ["AMENT_PREFIX_PATH"] = env["AMENT_PREFIX_PATH"]

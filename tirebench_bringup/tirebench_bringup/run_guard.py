@@ -24,10 +24,15 @@ from __future__ import annotations
 import secrets
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import UInt64
+
+from tirebench_bringup.message_protocols import DiagnosticArrayMessage, LifelineMessage
 from tirebench_node.node_runtime import LIFELINE_PERIOD, LIFELINE_TOPIC
 
 BENCH_STATUS_PREFIX = "tirebench: "
@@ -48,10 +53,7 @@ def run_hex(run_id: int) -> str:
 class Heartbeat:
     """Publish ``run_id`` on the lifeline topic from a thread until :meth:`stop`."""
 
-    def __init__(self, node: Any, run_id: int, period: float = LIFELINE_PERIOD) -> None:
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from std_msgs.msg import UInt64
-
+    def __init__(self, node: Node, run_id: int, period: float = LIFELINE_PERIOD) -> None:
         self._publisher = node.create_publisher(
             UInt64, LIFELINE_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         )
@@ -98,11 +100,7 @@ class RunScout:
         own_run: this launch's run id (its own nodes are not "other").
     """
 
-    def __init__(self, node: Any, own_run: int) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from std_msgs.msg import UInt64
-
+    def __init__(self, node: Node, own_run: int) -> None:
         self.node = node
         self.own = run_hex(own_run)
         self.launchers: set[str] = set()
@@ -122,12 +120,12 @@ class RunScout:
             ),
         ]
 
-    def _on_heartbeat(self, message: Any) -> None:
+    def _on_heartbeat(self, message: LifelineMessage) -> None:
         hex_id = run_hex(message.data)
         if hex_id != self.own:
             self.launchers.add(hex_id)
 
-    def _on_diagnostics(self, array: Any) -> None:
+    def _on_diagnostics(self, array: DiagnosticArrayMessage) -> None:
         for status in array.status:
             if not status.name.startswith(BENCH_STATUS_PREFIX) or "lifeline" not in {
                 kv.key for kv in status.values
@@ -153,7 +151,11 @@ class RunScout:
         return sighting
 
     def listen(
-        self, spin: Any, seconds: float, allow_hand_started: bool = False, graph_grace: float = 0.0
+        self,
+        spin: Callable[[float], object],
+        seconds: float,
+        allow_hand_started: bool = False,
+        graph_grace: float = 0.0,
     ) -> Sighting:
         """Spin (``spin(dt)``) up to ``seconds``; return early once another run is heard.
 
@@ -187,7 +189,7 @@ class RunScout:
             for name, namespace in self.node.get_node_names_and_namespaces()
         )
 
-    def close(self, subscriptions: Iterable[Any] | None = None) -> None:
+    def close(self) -> None:
         for subscription in self._subscriptions:
             self.node.destroy_subscription(subscription)
         self._subscriptions = []

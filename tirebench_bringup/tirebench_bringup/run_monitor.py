@@ -21,11 +21,21 @@ the recorder.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from types import SimpleNamespace
-from typing import Any
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TypeVar
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
+from rclpy.node import Node
+
+from tirebench_bag.cdr import FieldReader
+from tirebench_bag.message_definitions import full_definition_text, parse_schema
+from tirebench_bringup.message_protocols import DiagnosticArrayMessage, DiagnosticStatusMessage
 from tirebench_bringup.verdict import PLANT_STATE_FIELDS, EventCollector, RunEvent, Verdict
+from tirebench_msgs.msg import ControllerState, PlantState
+from tirebench_node import topics
+from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 
 #: A bench node silent this long mid-run is taken for dead [s] (the plant's lockstep
 #: command timeout is 0.5 s, so a live plant publishes at least twice in this time).
@@ -45,34 +55,81 @@ PLANT_FIELDS = PLANT_STATE_FIELDS + (
     "slip_velocity",
     "applied_voltage",
 )
+CONTROLLER_FIELDS = ("step", "run_id", "input_fault")
+
+FieldValues = Mapping[str, float | int]  # field path (``header.stamp.sec``) -> its value
 
 
-class _Fields(SimpleNamespace):
-    """The fields read from one message, by name (``header.stamp.sec`` as ``header.stamp.sec``)."""
+@dataclass(frozen=True)
+class Stamp:
+    """``builtin_interfaces/Time``: seconds and nanoseconds."""
+
+    sec: int
+    nanosec: int
 
 
-# Any: what it reads stands in for a generated (untyped) message, read by attribute.
-def _fields_reader(type_name: str, fields: tuple[str, ...]) -> Callable[[bytes], Any]:
-    from tirebench_bag.cdr import FieldReader
-    from tirebench_bag.message_definitions import full_definition_text, parse_schema
+@dataclass(frozen=True)
+class Header:
+    """``std_msgs/Header``, as far as it is read (the stamp)."""
 
+    stamp: Stamp
+
+
+class PlantStateFields:
+    """The fields of one ``PlantState`` read by layout (:data:`PLANT_FIELDS`), by their names.
+
+    Every field read becomes an attribute (the verdict's collector reads its flags and counters
+    by name); those the launcher reads itself are declared here with their types.
+    """
+
+    step: int
+    run_id: int
+    current: float
+    roller_surface_speed: float
+    slip_velocity: float
+    applied_voltage: float
+    command_timeout: bool
+    timed_out_steps: int
+    clipped_commands: int
+    rejected_commands: int
+    foreign_commands: int
+    duplicate_commands: int
+    header: Header
+
+    def __init__(self, named: FieldValues) -> None:
+        self.__dict__.update({k: v for k, v in named.items() if "." not in k})
+        self.header = Header(
+            Stamp(int(named["header.stamp.sec"]), int(named["header.stamp.nanosec"]))
+        )
+
+
+class ControllerStateFields:
+    """The fields of one ``ControllerState`` read by layout (:data:`CONTROLLER_FIELDS`)."""
+
+    step: int
+    run_id: int
+    input_fault: bool
+
+    def __init__(self, named: FieldValues) -> None:
+        self.__dict__.update(named)
+
+
+ViewT = TypeVar("ViewT")
+
+
+def _fields_reader(
+    type_name: str, fields: tuple[str, ...], view: Callable[[FieldValues], ViewT]
+) -> Callable[[bytes], ViewT | None]:
+    """Reads ``fields`` of one serialized ``type_name`` into ``view`` (None: not readable)."""
     reader = FieldReader(
         parse_schema(type_name, full_definition_text(type_name)), type_name, fields
     )
 
-    def read(data: bytes) -> Any:
+    def read(data: bytes) -> ViewT | None:
         values = reader.read(data)
         if values is None:
             return None
-        named = dict(zip(fields, values, strict=True))
-        message = _Fields(**{k: v for k, v in named.items() if "." not in k})
-        if "header.stamp.sec" in named:
-            message.header = SimpleNamespace(
-                stamp=SimpleNamespace(
-                    sec=named["header.stamp.sec"], nanosec=named["header.stamp.nanosec"]
-                )
-            )
-        return message
+        return view(dict(zip(fields, values, strict=True)))
 
     return read
 
@@ -95,13 +152,7 @@ def _optional_int(values: dict[str, str], key: str) -> int | None:
 class RunMonitor:
     """The launcher's view of one run (module docstring)."""
 
-    def __init__(self, node: Any) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-
-        from tirebench_msgs.msg import ControllerState, PlantState
-        from tirebench_node import topics
-        from tirebench_node.node_runtime import ManualTakeGroup
-
+    def __init__(self, node: Node) -> None:
         ns = "/" + topics.NAMESPACE + "/"
         group = ManualTakeGroup()
         self.node = node
@@ -123,9 +174,11 @@ class RunMonitor:
             callback_group=group,
             raw=True,
         )
-        self.read_plant = _fields_reader("tirebench_msgs/msg/PlantState", PLANT_FIELDS)
+        self.read_plant = _fields_reader(
+            "tirebench_msgs/msg/PlantState", PLANT_FIELDS, PlantStateFields
+        )
         self.read_controller = _fields_reader(
-            "tirebench_msgs/msg/ControllerState", ("step", "run_id", "input_fault")
+            "tirebench_msgs/msg/ControllerState", CONTROLLER_FIELDS, ControllerStateFields
         )
         self.diagnostics_subscription = node.create_subscription(
             DiagnosticArray,
@@ -138,7 +191,7 @@ class RunMonitor:
             DiagnosticStatus, ns + topics.RUN_VERDICT, topics.VERDICT_QOS
         )
         self.collector: EventCollector | None = None
-        self.newest: Any = None  # newest PlantState of the run
+        self.newest: PlantStateFields | None = None  # newest PlantState of the run
         self.plant_values: dict[str, str] = {}
         self.link_values: dict[str, str] = {}
         #: Real-time demotions (RLIMIT_RTTIME soft limit) by diagnostic name, of every node.
@@ -164,8 +217,6 @@ class RunMonitor:
     # -- the run -----------------------------------------------------------
     def discard(self) -> None:
         """Drop what arrived before the run (an earlier run of attached nodes, autostart)."""
-        from tirebench_node.node_runtime import MessageWaiter
-
         for subscription in (self.plant_subscription, self.controller_subscription):
             while MessageWaiter.take(subscription) is not None:
                 pass
@@ -180,8 +231,6 @@ class RunMonitor:
 
     def poll(self) -> None:
         """Take everything that has arrived."""
-        from tirebench_node.node_runtime import MessageWaiter
-
         now = time.monotonic()
         while (message := MessageWaiter.take(self.diagnostics_subscription)) is not None:
             self._on_diagnostics(message)
@@ -197,17 +246,17 @@ class RunMonitor:
                 ):
                     self.newest = state
         while (data := MessageWaiter.take(self.controller_subscription)) is not None:
-            state = self.read_controller(data)
+            controller = self.read_controller(data)
             self.last_controller_arrival = now
             self.controller_seen = True
             if (
                 self.collector is not None
-                and state is not None
-                and (self.run_id is None or state.run_id == self.run_id)
+                and controller is not None
+                and (self.run_id is None or controller.run_id == self.run_id)
             ):
-                self.collector.controller_state(state)
+                self.collector.controller_state(controller)
 
-    def _on_diagnostics(self, array: Any) -> None:
+    def _on_diagnostics(self, array: DiagnosticArrayMessage) -> None:
         for status in array.status:
             values = {kv.key: kv.value for kv in status.values}
             if _int(values, "rt_demotions"):
@@ -317,8 +366,6 @@ class RunMonitor:
 
     def publish_verdict(self, verdict: Verdict, timeout: float = 2.0) -> bool:
         """Send the verdict to the recorder; True once every matched subscriber has it."""
-        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-
         status = DiagnosticStatus(
             level=DiagnosticStatus.OK if verdict.valid else DiagnosticStatus.ERROR,
             name=VERDICT_STATUS_NAME,
@@ -328,13 +375,9 @@ class RunMonitor:
         self.verdict_publisher.publish(status)
         if self.verdict_publisher.get_subscription_count() == 0:
             return False
-        return bool(
-            self.verdict_publisher.wait_for_all_acked(
-                __import__("rclpy").duration.Duration(seconds=timeout)
-            )
-        )
+        return bool(self.verdict_publisher.wait_for_all_acked(Duration(seconds=timeout)))
 
 
-def verdict_from_status(status: Any) -> Verdict:
+def verdict_from_status(status: DiagnosticStatusMessage) -> Verdict:
     """The verdict a ``run_verdict`` message carries."""
     return Verdict.from_record({kv.key: kv.value for kv in status.values})
