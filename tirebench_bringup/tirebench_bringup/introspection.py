@@ -101,7 +101,7 @@ def settle(
             return
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tirebench graph", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("nodes", help="list nodes")
@@ -122,8 +122,62 @@ def main(argv: list[str] | None = None) -> int:
         default=10.0,
         help="at most this many seconds to let discovery settle (default 10)",
     )
-    args = parser.parse_args(argv)
+    return parser
 
+
+def list_topics(observer: GraphObserver, verbose: bool) -> int:
+    for topic, types in sorted(observer.topic_types().items()):
+        print(f"{topic} [{', '.join(types)}]")
+        if verbose:
+            for kind, infos in (
+                ("publisher", observer.publishers(topic)),
+                ("subscriber", observer.subscribers(topic)),
+            ):
+                for info in infos:
+                    node = info.node_namespace.rstrip("/") + "/" + info.node_name
+                    print(f"    {kind}: {node} ({_qos_text(info)})")
+    return 0
+
+
+def echo(observer: GraphObserver, topic: str, count: int, timeout: float) -> int:
+    type_name = _resolve_topic_type(observer, topic, timeout)
+    messages = observer.collect(
+        topic, installed_message_class(type_name), count, timeout=timeout, qos=BENCH_QOS
+    )
+    for message in messages:
+        print(message_as_yaml(message))
+        print("---")
+    if len(messages) < count:
+        print(f"only {len(messages)} of {count} messages within {timeout} s", file=sys.stderr)
+        return 1
+    return 0
+
+
+def rate(observer: GraphObserver, topic: str, window: float) -> int:
+    type_name = _resolve_topic_type(observer, topic, 10.0)
+    arrivals: list[float] = []
+    subscription = observer.node.create_subscription(
+        installed_message_class(type_name),
+        topic,
+        lambda _msg: arrivals.append(time.monotonic()),
+        BENCH_QOS,
+        raw=True,
+    )
+    observer.spin(window)
+    observer.node.destroy_subscription(subscription)
+    if len(arrivals) < 2:
+        print(f"{topic}: {len(arrivals)} messages in {window} s")
+        return 1
+    span = arrivals[-1] - arrivals[0]
+    print(
+        f"{topic}: {(len(arrivals) - 1) / span:.1f} msg/s "
+        f"({len(arrivals)} messages over {span:.3f} s)"
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     check_loopback_only(os.environ)
     with GraphObserver("tirebench_graph_cli") as observer:
         settle(observer, args.discovery_wait)
@@ -131,54 +185,11 @@ def main(argv: list[str] | None = None) -> int:
             for name in observer.node_names():
                 print(name)
         elif args.command == "topics":
-            for topic, types in sorted(observer.topic_types().items()):
-                print(f"{topic} [{', '.join(types)}]")
-                if args.verbose:
-                    for kind, infos in (
-                        ("publisher", observer.publishers(topic)),
-                        ("subscriber", observer.subscribers(topic)),
-                    ):
-                        for info in infos:
-                            node = info.node_namespace.rstrip("/") + "/" + info.node_name
-                            print(f"    {kind}: {node} ({_qos_text(info)})")
+            return list_topics(observer, args.verbose)
         elif args.command == "echo":
-            type_name = _resolve_topic_type(observer, args.topic, args.timeout)
-            messages = observer.collect(
-                args.topic,
-                installed_message_class(type_name),
-                args.count,
-                timeout=args.timeout,
-                qos=BENCH_QOS,
-            )
-            for message in messages:
-                print(message_as_yaml(message))
-                print("---")
-            if len(messages) < args.count:
-                print(
-                    f"only {len(messages)} of {args.count} messages within {args.timeout} s",
-                    file=sys.stderr,
-                )
-                return 1
+            return echo(observer, args.topic, args.count, args.timeout)
         elif args.command == "rate":
-            type_name = _resolve_topic_type(observer, args.topic, 10.0)
-            arrivals: list[float] = []
-            subscription = observer.node.create_subscription(
-                installed_message_class(type_name),
-                args.topic,
-                lambda _msg: arrivals.append(time.monotonic()),
-                BENCH_QOS,
-                raw=True,
-            )
-            observer.spin(args.window)
-            observer.node.destroy_subscription(subscription)
-            if len(arrivals) < 2:
-                print(f"{args.topic}: {len(arrivals)} messages in {args.window} s")
-                return 1
-            span = arrivals[-1] - arrivals[0]
-            print(
-                f"{args.topic}: {(len(arrivals) - 1) / span:.1f} msg/s "
-                f"({len(arrivals)} messages over {span:.3f} s)"
-            )
+            return rate(observer, args.topic, args.window)
     return 0
 
 
