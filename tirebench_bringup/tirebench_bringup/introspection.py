@@ -17,13 +17,23 @@ import argparse
 import os
 import sys
 import time
-from typing import Any
+from typing import Protocol
+
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from tirebench_bag.message_definitions import message_class
+from tirebench_bringup.graph import GraphObserver
 from tirebench_bringup.ros_environment import check_loopback_only
+from tirebench_node.topics import BENCH_QOS
 
 
-def installed_message_class(type_name: str) -> Any:
+class RosMessage(Protocol):
+    """A rosidl-generated message (its class carries no types): its fields by name."""
+
+    def get_fields_and_field_types(self) -> dict[str, str]: ...
+
+
+def installed_message_class(type_name: str) -> type[RosMessage]:
     """The Python class of a topic's type, or exit naming the type that is not installed."""
     try:
         return message_class(type_name)
@@ -31,7 +41,7 @@ def installed_message_class(type_name: str) -> Any:
         raise SystemExit(f"cannot load message type {type_name!r}: {error}") from error
 
 
-def message_as_yaml(message: Any, indent: str = "") -> str:
+def message_as_yaml(message: RosMessage, indent: str = "") -> str:
     """Render a message like ``ros2 topic echo`` does (field: value lines)."""
     lines = []
     for field in message.get_fields_and_field_types():
@@ -50,7 +60,7 @@ def message_as_yaml(message: Any, indent: str = "") -> str:
     return "\n".join(lines)
 
 
-def _qos_text(info: Any) -> str:
+def _qos_text(info: TopicEndpointInfo) -> str:
     """Reliability and durability (what DDS discovery tells; the history kind is not sent)."""
     qos = info.qos_profile
     parts = [qos.reliability.name.lower(), qos.durability.name.lower()]
@@ -59,7 +69,7 @@ def _qos_text(info: Any) -> str:
     return ", ".join(parts)
 
 
-def _resolve_topic_type(observer: Any, topic: str, wait: float) -> str:
+def _resolve_topic_type(observer: GraphObserver, topic: str, wait: float) -> str:
     if not observer.wait_for(lambda: topic in observer.topic_types(), wait):
         raise SystemExit(
             f"topic {topic} is not in the graph (ROS_DOMAIN_ID="
@@ -69,7 +79,9 @@ def _resolve_topic_type(observer: Any, topic: str, wait: float) -> str:
     return observer.topic_types()[topic][0]
 
 
-def settle(observer: Any, longest: float, quiet: float = 1.0, shortest: float = 2.5) -> None:
+def settle(
+    observer: GraphObserver, longest: float, quiet: float = 1.0, shortest: float = 2.5
+) -> None:
     """Spin until discovery has had time to find the graph and it stopped changing.
 
     Without the ros2 daemon every query starts from nothing: this process must
@@ -89,7 +101,7 @@ def settle(observer: Any, longest: float, quiet: float = 1.0, shortest: float = 
             return
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tirebench graph", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("nodes", help="list nodes")
@@ -110,66 +122,74 @@ def main(argv: list[str] | None = None) -> int:
         default=10.0,
         help="at most this many seconds to let discovery settle (default 10)",
     )
-    args = parser.parse_args(argv)
+    return parser
 
+
+def list_topics(observer: GraphObserver, verbose: bool) -> int:
+    for topic, types in sorted(observer.topic_types().items()):
+        print(f"{topic} [{', '.join(types)}]")
+        if verbose:
+            for kind, infos in (
+                ("publisher", observer.publishers(topic)),
+                ("subscriber", observer.subscribers(topic)),
+            ):
+                for info in infos:
+                    node = info.node_namespace.rstrip("/") + "/" + info.node_name
+                    print(f"    {kind}: {node} ({_qos_text(info)})")
+    return 0
+
+
+def echo(observer: GraphObserver, topic: str, count: int, timeout: float) -> int:
+    type_name = _resolve_topic_type(observer, topic, timeout)
+    messages = observer.collect(
+        topic, installed_message_class(type_name), count, timeout=timeout, qos=BENCH_QOS
+    )
+    for message in messages:
+        print(message_as_yaml(message))
+        print("---")
+    if len(messages) < count:
+        print(f"only {len(messages)} of {count} messages within {timeout} s", file=sys.stderr)
+        return 1
+    return 0
+
+
+def rate(observer: GraphObserver, topic: str, window: float) -> int:
+    type_name = _resolve_topic_type(observer, topic, 10.0)
+    arrivals: list[float] = []
+    subscription = observer.node.create_subscription(
+        installed_message_class(type_name),
+        topic,
+        lambda _msg: arrivals.append(time.monotonic()),
+        BENCH_QOS,
+        raw=True,
+    )
+    observer.spin(window)
+    observer.node.destroy_subscription(subscription)
+    if len(arrivals) < 2:
+        print(f"{topic}: {len(arrivals)} messages in {window} s")
+        return 1
+    span = arrivals[-1] - arrivals[0]
+    print(
+        f"{topic}: {(len(arrivals) - 1) / span:.1f} msg/s "
+        f"({len(arrivals)} messages over {span:.3f} s)"
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     check_loopback_only(os.environ)
-    from tirebench_bringup.graph import GraphObserver
-    from tirebench_node.topics import BENCH_QOS
-
     with GraphObserver("tirebench_graph_cli") as observer:
         settle(observer, args.discovery_wait)
         if args.command == "nodes":
             for name in observer.node_names():
                 print(name)
         elif args.command == "topics":
-            for topic, types in sorted(observer.topic_types().items()):
-                print(f"{topic} [{', '.join(types)}]")
-                if args.verbose:
-                    for kind, infos in (
-                        ("publisher", observer.publishers(topic)),
-                        ("subscriber", observer.subscribers(topic)),
-                    ):
-                        for info in infos:
-                            node = info.node_namespace.rstrip("/") + "/" + info.node_name
-                            print(f"    {kind}: {node} ({_qos_text(info)})")
+            return list_topics(observer, args.verbose)
         elif args.command == "echo":
-            type_name = _resolve_topic_type(observer, args.topic, args.timeout)
-            messages = observer.collect(
-                args.topic,
-                installed_message_class(type_name),
-                args.count,
-                timeout=args.timeout,
-                qos=BENCH_QOS,
-            )
-            for message in messages:
-                print(message_as_yaml(message))
-                print("---")
-            if len(messages) < args.count:
-                print(
-                    f"only {len(messages)} of {args.count} messages within {args.timeout} s",
-                    file=sys.stderr,
-                )
-                return 1
+            return echo(observer, args.topic, args.count, args.timeout)
         elif args.command == "rate":
-            type_name = _resolve_topic_type(observer, args.topic, 10.0)
-            arrivals: list[float] = []
-            subscription = observer.node.create_subscription(
-                installed_message_class(type_name),
-                args.topic,
-                lambda _msg: arrivals.append(time.monotonic()),
-                BENCH_QOS,
-                raw=True,
-            )
-            observer.spin(args.window)
-            observer.node.destroy_subscription(subscription)
-            if len(arrivals) < 2:
-                print(f"{args.topic}: {len(arrivals)} messages in {args.window} s")
-                return 1
-            span = arrivals[-1] - arrivals[0]
-            print(
-                f"{args.topic}: {(len(arrivals) - 1) / span:.1f} msg/s "
-                f"({len(arrivals)} messages over {span:.3f} s)"
-            )
+            return rate(observer, args.topic, args.window)
     return 0
 
 
