@@ -25,4 +25,3 @@ class DegenerateInversionError(TrajectoryError):
 
 class UnreachableFrictionError(TrajectoryError):
     """A friction demand lies beyond the peak of the steady-state map."""
-

@@ -219,7 +219,6 @@ class FeasibilityReport:
         }
 
 
-
 class InfeasibleManeuverError(TrajectoryError):
     """A maneuver breaks a limit; ``report`` is the full feasibility report."""
 
