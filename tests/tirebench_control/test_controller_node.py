@@ -5,6 +5,12 @@ from __future__ import annotations
 import math
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+
+from tirebench_model.parameters import load_parameter_set
+from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
+from tirebench_node import topics
+from tirebench_trajectory.maneuver_presets import load_maneuver
 
 pytestmark = pytest.mark.ros
 
@@ -13,7 +19,6 @@ NS = "/tirebench/"
 
 @pytest.fixture
 def controller(node_launcher, graph):
-    from tirebench_node import topics
 
     node_launcher.run_node("tirebench_control", "controller_node", "-p", "reference_wait:=0.05")
     assert graph.wait_for_endpoints(NS + topics.MOTOR_COMMAND, publishers=1, timeout=30)
@@ -22,8 +27,6 @@ def controller(node_launcher, graph):
 
 def exchange(graph, states, references=()):
     """Publish references then states; return the commands and controller states received."""
-    from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
-    from tirebench_node import topics
 
     commands, reports = [], []
     subs = [
@@ -53,9 +56,6 @@ def exchange(graph, states, references=()):
 
 def steady_reference(step: int):
     """The `bench` ramp's reference of one step, from the library."""
-    from tirebench_model.parameters import load_parameter_set
-    from tirebench_msgs.msg import Reference
-    from tirebench_trajectory.maneuver_presets import load_maneuver
 
     params = load_parameter_set("bench")
     sample = load_maneuver("ramp", params).trajectory(params).sample_step(step, 1e-3)
@@ -68,7 +68,6 @@ def steady_reference(step: int):
 
 
 def plant_state(step: int, tire_speed: float, roller_speed: float, current: float):
-    from tirebench_msgs.msg import PlantState
 
     state = PlantState(step=step, tire_speed=tire_speed, roller_speed=roller_speed, current=current)
     state.header.stamp.nanosec = step * 1_000_000
@@ -104,7 +103,6 @@ def test_valid_input_gets_a_command_then_bad_inputs_get_zero_volts(controller):
 
 
 def test_diagnostics_report_input_faults(controller):
-    from diagnostic_msgs.msg import DiagnosticArray
 
     exchange(controller, [plant_state(3, math.inf, 1.0, 0.0)])
     arrays = controller.collect(

@@ -19,8 +19,10 @@ from scipy.linalg import expm
 from tirebench_control.backstepping import BacksteppingController
 from tirebench_control.closed_loop import ClosedLoopResult, run_closed_loop
 from tirebench_control.comparison import RunSpec, execute_all, friction_variant, reference_samples
+from tirebench_control.controller_factory import build_controller
 from tirebench_control.friction_observer import FrictionStateObserver, ObserverSettings
 from tirebench_control.gains import BacksteppingGains, GainError
+from tirebench_control.map_fitting import fit_steady_map
 from tirebench_control.signals import Measurement, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
 from tirebench_model.dynamics import BenchDynamics
@@ -260,9 +262,6 @@ def test_distributed_update_is_the_exact_held_input_solution(
 
 
 def test_observer_needs_a_lugre_model_and_the_backstepping_law(bench: BenchParameters) -> None:
-    from tirebench_control.controller_factory import build_controller
-    from tirebench_control.map_fitting import fit_steady_map
-
     static = fit_steady_map(bench, "burckhardt").model
     with pytest.raises(GainError, match="dynamic LuGre"):
         BacksteppingController(bench, static, observer=ObserverSettings("model"))

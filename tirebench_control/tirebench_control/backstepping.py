@@ -46,13 +46,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
+from tirebench_control.controller import Controller, check_start_mode, describe_gains
 from tirebench_control.friction_observer import (
     FrictionStateObserver,
     ObserverEstimate,
     ObserverSettings,
 )
-from tirebench_control.gains import BacksteppingGains
+from tirebench_control.gains import BacksteppingGains, GainError, GainsRecord
 from tirebench_control.map_access import scalar_map_partials
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
@@ -85,12 +87,27 @@ class BacksteppingTerms:
     observer: ObserverEstimate | None = None
 
 
+class _ModelRates(NamedTuple):
+    """The model's rates at the measured state with μ̂ (module docstring), one evaluation."""
+
+    mu_hat: float  # μ̂ [-]
+    mu_hat_rate: float  # dμ̂/dt [1/s]
+    load: float  # ℓ(ω2) = T_load/I2 [rad/s²]
+    load_slope: float  # ℓ'(ω2) [1/s]
+    tire_acceleration: float  # dω1/dt [rad/s²]
+    roller_acceleration: float  # dω2/dt [rad/s²]
+    slip_rate: float  # ds/dt [m/s²]
+    roller_jerk: float  # d²ω2/dt² [rad/s³]
+    estimate: ObserverEstimate | None
+
+
 class BacksteppingController:
     """docs/model.md §5 backstepping controller.
 
     The law is a function of the current measurement and reference only; the
     one thing kept between calls is the warm start of the k_ω root finder
-    (which changes no result beyond its 1e-13 tolerance; :meth:`reset` clears it).
+    (which changes no result beyond its 1e-13 tolerance; :meth:`reset` clears it),
+    and the friction-state observer's ẑ when it has one.
 
     Args:
         params: the bench the controller is designed for.
@@ -104,6 +121,8 @@ class BacksteppingController:
     """
 
     kind = "backstepping"
+    #: A continuous-time law: nothing of it steps with the control period.
+    control_period = None
 
     def __init__(
         self,
@@ -174,8 +193,36 @@ class BacksteppingController:
         self.slip_reference.reset()
         if self.observer is not None:
             self.observer.reset(start_mode)
-        elif start_mode not in ("steady", "cold"):
-            raise ValueError(f"start mode must be steady or cold, got {start_mode!r}")
+        else:
+            check_start_mode(start_mode)
+
+    def take_over(self, running: Controller) -> None:
+        """A change of gains mid-run: only the observer's ẑ, the running estimate, carries over
+        (when both laws have an observer); the root finder's warm start changes no result
+        beyond its tolerance, so the new law starts it fresh."""
+        if (
+            isinstance(running, BacksteppingController)
+            and running.observer is not None
+            and self.observer is not None
+        ):
+            self.observer = running.observer
+
+    def describe(self) -> str:
+        """``backstepping (gains...)``, and the observer's kind, model and gains if it has one."""
+        settings = self.observer_settings
+        if self.observer is None or not settings.enabled:
+            return describe_gains(self.kind, self.gains)
+        return describe_gains(
+            self.kind,
+            self.gains,
+            f"; observer {settings.kind} ({self.observer.model_label}"
+            + (
+                f", L_o={settings.injection_gain:g}, tau={settings.innovation_time_constant:g} s"
+                if settings.kind == "injection"
+                else ""
+            )
+            + ")",
+        )
 
     def compute(self, measurement: Measurement, reference: ReferencePoint) -> ControlOutput:
         """The voltage command for one measurement and one reference sample."""
@@ -199,50 +246,28 @@ class BacksteppingController:
         f = self._f
 
         s = slip_velocity(w1, w2, dyn.tire_radius, dyn.roller_radius)
-        estimate = None
-        if self.observer is not None:
-            estimate = self.observer.update(s, w1, w2, measurement.time, advance=advance)
-            mu_hat = estimate.friction
-        else:
-            mu_hat, mu_s, mu_w, _, _, _ = self._map(s, w2)
-
-        load, d_load, _ = dyn.load_per_inertia(w2)
-        w2_dot = -dyn.roller_friction_gain * mu_hat - load
-        w1_dot = (
-            dyn.torque_constant * i
-            - dyn.tire_viscous_friction * w1
-            + mu_hat * dyn.normal_load * dyn.tire_radius
-        ) / dyn.tire_axis_inertia
-        s_dot = dyn.roller_radius * w2_dot - dyn.tire_radius * w1_dot
-        if estimate is not None:
-            mu_hat_dot = (
-                estimate.rate_constant
-                + estimate.rate_slip * s_dot
-                + estimate.rate_tire_speed * w1_dot
-            )
-        else:
-            mu_hat_dot = mu_s * s_dot + mu_w * w2_dot
-        w2_ddot = -dyn.roller_friction_gain * mu_hat_dot - d_load * w2_dot
-
-        ref = self.slip_reference.evaluate(reference, w2, w2_dot, w2_ddot)
+        rates = self._model_rates(s, measurement, advance)
+        ref = self.slip_reference.evaluate(
+            reference, w2, rates.roller_acceleration, rates.roller_jerk
+        )
         slip_error = s - ref.slip_velocity
 
         c3 = dyn.friction_gain
         c7 = dyn.current_gain
         numerator = (
-            -c3 * mu_hat
-            - dyn.roller_radius * load
+            -c3 * rates.mu_hat
+            - dyn.roller_radius * rates.load
             + dyn.tire_damping_gain * w1
             - ref.slip_velocity_rate
             + f * slip_error
         )
         i_star = numerator / c7
         i_star_dot = (
-            -c3 * mu_hat_dot
-            - dyn.roller_radius * d_load * w2_dot
-            + dyn.tire_damping_gain * w1_dot
+            -c3 * rates.mu_hat_rate
+            - dyn.roller_radius * rates.load_slope * rates.roller_acceleration
+            + dyn.tire_damping_gain * rates.tire_acceleration
             - ref.slip_velocity_acceleration
-            + f * (s_dot - ref.slip_velocity_rate)
+            + f * (rates.slip_rate - ref.slip_velocity_rate)
         ) / c7
         current_error = i - i_star
 
@@ -257,6 +282,7 @@ class BacksteppingController:
             + dyn.back_emf_constant * w1
         )
         applied, saturated = dyn.saturate(voltage, self.voltage_limit)
+        estimate = rates.estimate
         output = ControlOutput(
             voltage=applied,
             voltage_unsaturated=voltage,
@@ -269,20 +295,54 @@ class BacksteppingController:
             current_reference_rate=i_star_dot,
             lyapunov=0.5 * self._gamma2 * slip_error * slip_error
             + 0.5 * current_error * current_error,
-            estimated_friction=mu_hat,
+            estimated_friction=rates.mu_hat,
             friction_state_estimate=math.nan if estimate is None else estimate.state,
             friction_innovation=math.nan if estimate is None else estimate.innovation,
         )
         terms = BacksteppingTerms(
             slip_velocity=s,
-            estimated_friction=mu_hat,
-            model_slip_rate=s_dot,
-            model_roller_acceleration=w2_dot,
+            estimated_friction=rates.mu_hat,
+            model_slip_rate=rates.slip_rate,
+            model_roller_acceleration=rates.roller_acceleration,
             current_reference_rate=i_star_dot,
             slip_reference=ref,
             observer=estimate,
         )
         return output, terms
+
+    def _model_rates(self, s: float, measurement: Measurement, advance: bool) -> _ModelRates:
+        """μ̂ (the observer's, advanced to this measurement unless ``advance`` is False, or the
+        map's) and the model's rates at the measured state with it."""
+        dyn = self.dynamics
+        w1 = measurement.tire_speed
+        w2 = measurement.roller_speed
+        estimate = None
+        if self.observer is not None:
+            estimate = self.observer.update(s, w1, w2, measurement.time, advance=advance)
+            mu_hat = estimate.friction
+        else:
+            mu_hat, mu_s, mu_w, _, _, _ = self._map(s, w2)
+
+        load, d_load, _ = dyn.load_per_inertia(w2)
+        w2_dot = -dyn.roller_friction_gain * mu_hat - load
+        w1_dot = (
+            dyn.torque_constant * measurement.current
+            - dyn.tire_viscous_friction * w1
+            + mu_hat * dyn.normal_load * dyn.tire_radius
+        ) / dyn.tire_axis_inertia
+        s_dot = dyn.roller_radius * w2_dot - dyn.tire_radius * w1_dot
+        if estimate is not None:
+            mu_hat_dot = (
+                estimate.rate_constant
+                + estimate.rate_slip * s_dot
+                + estimate.rate_tire_speed * w1_dot
+            )
+        else:
+            mu_hat_dot = mu_s * s_dot + mu_w * w2_dot
+        w2_ddot = -dyn.roller_friction_gain * mu_hat_dot - d_load * w2_dot
+        return _ModelRates(
+            mu_hat, mu_hat_dot, load, d_load, w1_dot, w2_dot, s_dot, w2_ddot, estimate
+        )
 
     def lyapunov_rate(self, slip_error: float, current_error: float) -> float:
         """The design value of dW/dt = −γ2·f·s̃² − β·z̃² (docs/model.md §5) [A²/s]."""
@@ -290,3 +350,20 @@ class BacksteppingController:
             -self._gamma2 * self._f * slip_error * slip_error
             - self._beta * current_error * current_error
         )
+
+
+def build_backstepping(
+    params: BenchParameters,
+    friction_map: FrictionModel,
+    gains: GainsRecord,
+    observer: ObserverSettings | None,
+    observer_model: FrictionModel | None,
+) -> BacksteppingController:
+    """The registry's builder of the ``backstepping`` and ``thesis_form`` kinds.
+
+    Raises:
+        GainError: ``gains`` is not a :class:`~tirebench_control.gains.BacksteppingGains`.
+    """
+    if not isinstance(gains, BacksteppingGains):
+        raise GainError([f"the backstepping law takes BacksteppingGains, got {gains!r}"])
+    return BacksteppingController(params, friction_map, gains, observer, observer_model)

@@ -17,75 +17,45 @@ DDS, so such a run can equal this one sample for sample.  The last command
 The result holds per-sample series (docs/model.md §6: states, references, μ, λ,
 commanded and applied voltage, i*, z̃, s̃, ω̃2, W) and the per-run metrics
 (:mod:`tirebench_control.metrics`).  Reports made with a parameter set whose
-motor constants differ (K_f ≠ K_m, the `bench` set) say so.
+motor is not energy-conserving carry its statement,
+:meth:`~tirebench_model.parameters.BenchParameters.motor_note`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-from tirebench_control.input_guard import Controller
-from tirebench_control.metrics import RunMetrics, energy_balance, error_metrics, peak_magnitude
-from tirebench_control.signals import REFERENCE_FIELDS, Measurement, ReferencePoint
-from tirebench_model.dynamics import EnergyLedger
+from tirebench_control.closed_loop_result import (
+    SAFETY_SERIES,
+    SERIES_UNITS,
+    ClosedLoopResult,
+    FloatArray,
+    compute_metrics,
+)
+from tirebench_control.controller import Controller
+from tirebench_control.signals import REFERENCE_FIELDS, ControlOutput, Measurement, ReferencePoint
+from tirebench_model.dynamics import BenchState
 from tirebench_model.friction.base import FrictionModel
 from tirebench_model.parameters import BenchParameters
 from tirebench_model.roller_load import roller_load_torque
-from tirebench_model.safety import SafetySupervisor
+from tirebench_model.safety import SafetyStatus, SafetySupervisor
 from tirebench_model.simulation import InitialState
 from tirebench_model.simulator import BenchSimulator, Integrator
 from tirebench_trajectory.initial_state import BenchStart
 
-FloatArray = NDArray[np.float64]
-
-#: Per-sample series of a closed-loop run, with units (reference fields are
-#: stored separately, under their own names, in ``ClosedLoopResult.reference``).
-SERIES_UNITS: dict[str, str] = {
-    "time": "s",
-    "current": "A",
-    "tire_speed": "rad/s",
-    "roller_speed": "rad/s",
-    "roller_surface_speed": "m/s",
-    "slip_velocity": "m/s",
-    "slip_ratio": "-",
-    "friction_coefficient": "-",
-    "load_torque": "N*m",
-    "brake_torque": "N*m",
-    "voltage_command": "V",
-    "voltage_unsaturated": "V",
-    "voltage_applied": "V",
-    "saturated": "-",
-    "roller_speed_error": "rad/s",
-    "slip_velocity_error": "m/s",
-    "slip_reference": "m/s",
-    "current_reference": "A",
-    "current_error": "A",
-    "current_reference_rate": "A/s",
-    "lyapunov": "A^2",
-    "estimated_friction": "-",
-    "friction_state_estimate": "m",
-    "friction_innovation": "-",
-}
-
-#: Extra series of a run with a safety supervisor (``run_closed_loop(supervisor=...)``), as the
-#: plant node's ``PlantState`` k carries them: the trip flags after checking sample k, the flags
-#: of the period that ended at t_k and the cumulative counters (counts).
-SAFETY_SERIES: tuple[str, ...] = (
-    "over_current_tripped",
-    "over_speed_tripped",
-    "voltage_clipped",
-    "command_rejected",
-    "command_timeout",
-    "clipped_commands",
-    "rejected_commands",
-    "timed_out_steps",
-)
-
+__all__ = [
+    "SAFETY_SERIES",
+    "SERIES_UNITS",
+    "ClosedLoopResult",
+    "StateKick",
+    "compute_metrics",
+    "initial_state_with_errors",
+    "run_closed_loop",
+]
 
 
 @dataclass(frozen=True)
@@ -114,104 +84,6 @@ class StateKick:
         return cls(step=step, tire_speed=-slip_change / params.tire_radius)
 
 
-@dataclass
-class ClosedLoopResult:
-    """One closed-loop run.
-
-    Attributes:
-        parameters: the plant's bench parameters.
-        controller_kind: ``"backstepping"`` or ``"pi"`` (``controller.kind``).
-        controller_description: gains and options, one line.
-        plant_friction: the plant's friction model name (+ "(stateless)").
-        controller_friction: the controller's map name ("" if none).
-        control_period: T [s].
-        series: per-sample arrays, see :data:`SERIES_UNITS`.
-        reference: the reference samples on the same grid (ReferenceSamples
-            field names).
-        metrics: docs/model.md §6 figures.
-        voltage_clip_count / non_finite_command_count: the plant's counters.
-        notes: remarks every report must carry (non-conservative motor, ...).
-        plant_energy: the plant integrator's own energy ledger (``track_energy``).
-    """
-
-    parameters: BenchParameters
-    controller_kind: str
-    controller_description: str
-    plant_friction: str
-    controller_friction: str
-    control_period: float
-    series: dict[str, FloatArray]
-    reference: dict[str, FloatArray]
-    metrics: RunMetrics
-    voltage_clip_count: int
-    non_finite_command_count: int
-    notes: list[str] = field(default_factory=list)
-    plant_energy: EnergyLedger | None = None
-
-    def __getattr__(self, name: str) -> FloatArray:
-        series: dict[str, FloatArray] = self.__dict__.get("series", {})
-        if name in series:
-            return series[name]
-        raise AttributeError(name)
-
-    def summary(self) -> str:
-        """The §6 figures in a few lines, with the notes."""
-        m = self.metrics
-        lines = [
-            f"{self.controller_description}; plant {self.plant_friction}, controller map "
-            f"{self.controller_friction or '-'}, T = {self.control_period * 1e3:g} ms, parameter "
-            "set "
-            f"'{self.parameters.name}'",
-            f"roller speed error: RMS {m.roller_speed_error.rms:.4g} rad/s, peak "
-            f"{m.roller_speed_error.peak:.4g} "
-            f"rad/s, settling {m.roller_speed_error.settling_time:.4g} s",
-            f"slip error: RMS {m.slip_velocity_error.rms:.4g} m/s, peak "
-            f"{m.slip_velocity_error.peak:.4g} m/s, "
-            f"settling {m.slip_velocity_error.settling_time:.4g} s",
-            f"current error: RMS {m.current_error.rms:.4g} A, peak {m.current_error.peak:.4g} A",
-            f"peak current {m.peak_current:.4g} A, peak voltage commanded "
-            f"{m.peak_commanded_voltage:.4g} V, "
-            f"applied {m.peak_applied_voltage:.4g} V, time saturated {m.time_saturated:.4g} s",
-            f"electrical energy {m.electrical_energy:.5g} J; motor-model source "
-            f"{m.energy.motor_model_source:.5g} J; "
-            f"contact dissipation {m.energy.contact_dissipation:.5g} J; balance residual "
-            f"{m.energy.residual:.3g} J",
-        ]
-        lines.extend(self.notes)
-        return "\n".join(lines)
-
-
-def reset_controller(controller: Controller, start_mode: str = "steady") -> None:
-    """Reset for a run starting ``steady`` or ``cold``; controllers without a start-dependent state
-    ignore it."""
-    if getattr(controller, "observer", None) is not None or hasattr(controller, "controller"):
-        controller.reset(start_mode)  # type: ignore[call-arg]
-    else:
-        controller.reset()
-
-
-def describe_controller(controller: Controller) -> str:
-    """One line naming the controller type and its gains."""
-    gains = getattr(controller, "gains", None)
-    if gains is None:
-        return controller.kind
-    fields = ", ".join(f"{k}={v}" for k, v in vars(gains).items())
-    settings = getattr(controller, "observer_settings", None)
-    if settings is not None and settings.enabled:
-        observer = getattr(controller, "observer")  # noqa: B009 (only laws with an observer)
-        fields += (
-            f"; observer {settings.kind} ({observer.model.name}"
-            + (f", N={observer.model.cell_count}" if observer.distributed else "")
-            + (
-                f", L_o={settings.injection_gain:g}, tau={settings.innovation_time_constant:g} s"
-                if settings.kind == "injection"
-                else ""
-            )
-            + ")"
-        )
-    return f"{controller.kind} ({fields})"
-
-
 def run_closed_loop(
     params: BenchParameters,
     reference: Mapping[str, Sequence[float]] | object,
@@ -238,8 +110,8 @@ def run_closed_loop(
             ``ReferenceSamples`` (e.g. ``trajectory.sample_steps(T)``) or any
             object/mapping with the reference field names as equal-length
             arrays; sample k is used at step k.
-        controller: an object with ``compute(measurement, reference)`` and
-            ``reset()``; reset at the start.
+        controller: the law (:class:`~tirebench_control.controller.Controller`); reset at the
+            start.
         control_period: T [s]; must equal the reference's sample spacing and,
             for a controller with its own ``control_period`` (PI), that one.
         initial: the plant's start (``tirebench_trajectory.initial_state``).
@@ -269,6 +141,80 @@ def run_closed_loop(
     Raises:
         ValueError: bad period, reference grid or controller period.
     """
+    ref = _reference_grid(reference, control_period)
+    _check_own_period(controller, control_period)
+    count = ref["time"].size
+    periods = count - 1 if steps is None else int(steps)
+    if not 1 <= periods <= count - 1:
+        raise ValueError(f"steps must be in [1, {count - 1}], got {steps!r}")
+    kick_at = _kicks_by_step(kicks, periods)
+    brake = (
+        brake_torque if callable(brake_torque) else (lambda _t, value=float(brake_torque): value)
+    )
+    switch_at = _schedule_by_step(controller_schedule, controller, periods)
+
+    sim = _plant(params, initial, plant_friction, stateless_friction, integrator, track_energy)
+    controller.reset(_start_mode(initial, start_mode))
+
+    loop = _Loop(sim, ref, control_period, periods, brake, supervisor)
+    last = loop.run(controller, kick_at, switch_at)
+    out = loop.out
+    out["load_torque"][:] = roller_load_torque(params, out["roller_speed"])
+    friction_map = last.friction_map
+    return ClosedLoopResult(
+        parameters=params,
+        controller_kind=last.kind,
+        controller_description=last.describe(),
+        plant_friction=sim.friction_model.name + (" (stateless)" if stateless_friction else ""),
+        controller_friction="" if friction_map is None else friction_map.name,
+        control_period=float(control_period),
+        series=out,
+        reference={name: ref[name][: periods + 1].copy() for name in REFERENCE_FIELDS},
+        metrics=compute_metrics(params, out, control_period),
+        voltage_clip_count=sim.voltage_clip_count,
+        non_finite_command_count=sim.non_finite_command_count,
+        notes=_notes(params, kicks, switch_at),
+        plant_energy=sim.energy_ledger() if track_energy else None,
+    )
+
+
+def _plant(
+    params: BenchParameters,
+    initial: InitialState | BenchStart,
+    friction: FrictionModel | None,
+    stateless_friction: bool,
+    integrator: Integrator,
+    track_energy: bool,
+) -> BenchSimulator:
+    """The plant of the loop, at its start."""
+    sim = BenchSimulator(
+        params,
+        friction,
+        stateless_friction=stateless_friction,
+        integrator=integrator,
+        track_energy=track_energy,
+    )
+    sim.reset(
+        current=initial.current,
+        tire_speed=initial.tire_speed,
+        roller_speed=initial.roller_speed,
+        friction_state=initial.friction_state,
+    )
+    return sim
+
+
+def _start_mode(initial: InitialState | BenchStart, start_mode: str | None) -> str:
+    """``start_mode``, else ``cold`` for an all-zero initial friction state, else ``steady``."""
+    if start_mode is not None:
+        return start_mode
+    state0 = initial.friction_state
+    return "cold" if state0 is not None and not np.any(np.asarray(state0)) else "steady"
+
+
+def _reference_grid(
+    reference: Mapping[str, Sequence[float]] | object, control_period: float
+) -> dict[str, FloatArray]:
+    """The reference fields as arrays, checked to lie on the step grid t_k = k·T."""
     if not (math.isfinite(control_period) and control_period > 0.0):
         raise ValueError(f"control_period must be a finite number > 0 s, got {control_period!r}")
     ref = {name: np.asarray(_field(reference, name), dtype=float) for name in REFERENCE_FIELDS}
@@ -288,27 +234,33 @@ def run_closed_loop(
             "got "
             f"t_0 = {ref['time'][0]:g} s, t_1 = {ref['time'][1]:g} s"
         )
-    own_period = getattr(controller, "control_period", None)
+    return ref
+
+
+def _check_own_period(controller: Controller, control_period: float) -> None:
+    own_period = controller.control_period
     if own_period is not None and not math.isclose(own_period, control_period, rel_tol=1e-12):
         raise ValueError(
             f"the {controller.kind} controller integrates with control_period {own_period:g} s but "
             "the loop "
             f"runs at {control_period:g} s; build it with the loop's period"
         )
-    periods = count - 1 if steps is None else int(steps)
-    if not 1 <= periods <= count - 1:
-        raise ValueError(f"steps must be in [1, {count - 1}], got {steps!r}")
-    samples = periods + 1
+
+
+def _kicks_by_step(kicks: Sequence[StateKick], periods: int) -> dict[int, list[StateKick]]:
     kick_at: dict[int, list[StateKick]] = {}
     for kick in kicks:
         if not 0 <= kick.step <= periods:
             raise ValueError(f"kick at step {kick.step} is outside the run's steps 0…{periods}")
         kick_at.setdefault(kick.step, []).append(kick)
-    brake = (
-        brake_torque if callable(brake_torque) else (lambda _t, value=float(brake_torque): value)
-    )
+    return kick_at
+
+
+def _schedule_by_step(
+    schedule: Sequence[tuple[int, Controller]], controller: Controller, periods: int
+) -> dict[int, Controller]:
     switch_at: dict[int, Controller] = {}
-    for step, scheduled in controller_schedule:
+    for step, scheduled in schedule:
         if not 0 <= step <= periods or step in switch_at:
             raise ValueError(
                 f"controller schedule step {step} is outside the run's steps 0…{periods} "
@@ -319,57 +271,71 @@ def run_closed_loop(
                 f"the schedule switches a {controller.kind} controller to a {scheduled.kind} one"
             )
         switch_at[step] = scheduled
+    return switch_at
 
-    sim = BenchSimulator(
-        params,
-        plant_friction,
-        stateless_friction=stateless_friction,
-        integrator=integrator,
-        track_energy=track_energy,
-    )
-    sim.reset(
-        current=initial.current,
-        tire_speed=initial.tire_speed,
-        roller_speed=initial.roller_speed,
-        friction_state=initial.friction_state,
-    )
-    if start_mode is None:
-        state0 = initial.friction_state
-        start_mode = "cold" if state0 is not None and not np.any(np.asarray(state0)) else "steady"
-    reset_controller(controller, start_mode)
 
-    columns = {name: ref[name][:samples].tolist() for name in REFERENCE_FIELDS}
-    out = {name: np.empty(samples) for name in SERIES_UNITS}
-    if supervisor is not None:
-        supervisor.reset()
-        out.update({name: np.zeros(samples) for name in SAFETY_SERIES})
-        last_status = None
-    for k in range(samples):
-        if k in switch_at:
-            from tirebench_control.controller_factory import retune
+class _Loop:
+    """The sampled loop of :func:`run_closed_loop`: the plant, its series, the supervisor."""
 
-            retune(controller, switch_at[k])
-            controller = switch_at[k]
-        for kick in kick_at.get(k, ()):
-            sim.current += kick.current
-            sim.tire_speed += kick.tire_speed
-            sim.roller_speed += kick.roller_speed
-        t = k * control_period
-        state = sim.state
+    def __init__(
+        self,
+        sim: BenchSimulator,
+        ref: Mapping[str, FloatArray],
+        control_period: float,
+        periods: int,
+        brake: Callable[[float], float],
+        supervisor: SafetySupervisor | None,
+    ) -> None:
+        samples = periods + 1
+        self.sim = sim
+        self.control_period = control_period
+        self.periods = periods
+        self.brake = brake
+        self.columns = {name: ref[name][:samples].tolist() for name in REFERENCE_FIELDS}
+        self.out = {name: np.empty(samples) for name in SERIES_UNITS}
+        self.supervisor = supervisor
+        self.last_status: SafetyStatus | None = None
         if supervisor is not None:
-            supervisor.check_measurements(state.current, state.tire_speed, state.roller_speed)
-            out["over_current_tripped"][k] = supervisor.over_current_tripped
-            out["over_speed_tripped"][k] = supervisor.over_speed_tripped
-            if last_status is not None:
-                out["voltage_clipped"][k] = last_status.voltage_clipped
-                out["command_rejected"][k] = last_status.command_rejected
-                out["command_timeout"][k] = last_status.command_timeout
-            out["clipped_commands"][k] = supervisor.counters.clipped_commands
-            out["rejected_commands"][k] = supervisor.counters.rejected_commands
-            out["timed_out_steps"][k] = supervisor.counters.timed_out_steps
-        measurement = Measurement(state.tire_speed, state.roller_speed, state.current, t)
-        point = ReferencePoint(*(columns[name][k] for name in REFERENCE_FIELDS))
-        command = controller.compute(measurement, point)
+            supervisor.reset()
+            self.out.update({name: np.zeros(samples) for name in SAFETY_SERIES})
+
+    def run(
+        self,
+        controller: Controller,
+        kick_at: Mapping[int, Sequence[StateKick]],
+        switch_at: Mapping[int, Controller],
+    ) -> Controller:
+        """Every step k: switch, kick, measure, command, hold for a period; the last law run."""
+        sim, out = self.sim, self.out
+        for k in range(self.periods + 1):
+            if k in switch_at:
+                switch_at[k].take_over(controller)
+                controller = switch_at[k]
+            for kick in kick_at.get(k, ()):
+                sim.current += kick.current
+                sim.tire_speed += kick.tire_speed
+                sim.roller_speed += kick.roller_speed
+            t = k * self.control_period
+            state = sim.state
+            if self.supervisor is not None:
+                self._check(k, state, self.supervisor)
+            measurement = Measurement(state.tire_speed, state.roller_speed, state.current, t)
+            point = ReferencePoint(*(self.columns[name][k] for name in REFERENCE_FIELDS))
+            command = controller.compute(measurement, point)
+            self._record(k, t, state, command)
+            out["brake_torque"][k] = float(self.brake(t))
+            if k < self.periods:
+                sim.brake_torque = out["brake_torque"][k]
+                voltage = command.voltage
+                if self.supervisor is not None:
+                    voltage = self._decide(voltage, t, self.supervisor)
+                out["voltage_applied"][k] = sim.step(voltage, self.control_period)
+            else:
+                out["voltage_applied"][k] = sim.applied_voltage_for(command.voltage)
+        return controller
+
+    def _record(self, k: int, t: float, state: BenchState, command: ControlOutput) -> None:
+        out = self.out
         out["time"][k] = t
         out["current"][k] = state.current
         out["tire_speed"][k] = state.tire_speed
@@ -391,22 +357,34 @@ def run_closed_loop(
         out["estimated_friction"][k] = command.estimated_friction
         out["friction_state_estimate"][k] = command.friction_state_estimate
         out["friction_innovation"][k] = command.friction_innovation
-        out["brake_torque"][k] = float(brake(t))
-        if k < periods:
-            sim.brake_torque = out["brake_torque"][k]
-            voltage = command.voltage
-            if supervisor is not None:
-                supervisor.receive_command(voltage, t)
-                last_status = supervisor.decide(t)
-                if last_status.command_timeout:
-                    supervisor.count_timeout()
-                voltage = last_status.applied_voltage
-            out["voltage_applied"][k] = sim.step(voltage, control_period)
-        else:
-            out["voltage_applied"][k] = sim.applied_voltage_for(command.voltage)
-    out["load_torque"][:] = roller_load_torque(params, out["roller_speed"])
 
-    reference_used = {name: ref[name][:samples].copy() for name in REFERENCE_FIELDS}
+    def _check(self, k: int, state: BenchState, supervisor: SafetySupervisor) -> None:
+        """Sample k checked as the plant node checks it; the flags and counters recorded."""
+        out = self.out
+        supervisor.check_measurements(state.current, state.tire_speed, state.roller_speed)
+        out["over_current_tripped"][k] = supervisor.over_current_tripped
+        out["over_speed_tripped"][k] = supervisor.over_speed_tripped
+        if self.last_status is not None:
+            out["voltage_clipped"][k] = self.last_status.voltage_clipped
+            out["command_rejected"][k] = self.last_status.command_rejected
+            out["command_timeout"][k] = self.last_status.command_timeout
+        out["clipped_commands"][k] = supervisor.counters.clipped_commands
+        out["rejected_commands"][k] = supervisor.counters.rejected_commands
+        out["timed_out_steps"][k] = supervisor.counters.timed_out_steps
+
+    def _decide(self, voltage: float, t: float, supervisor: SafetySupervisor) -> float:
+        """The command received and decided at t_k: the voltage the supervisor applies."""
+        supervisor.receive_command(voltage, t)
+        self.last_status = supervisor.decide(t)
+        if self.last_status.command_timeout:
+            supervisor.count_timeout()
+        return self.last_status.applied_voltage
+
+
+def _notes(
+    params: BenchParameters, kicks: Sequence[StateKick], switch_at: Mapping[int, Controller]
+) -> list[str]:
+    """The remarks the result carries: the motor note, kicks, retuning."""
     motor_note = params.motor_note()
     notes = [] if motor_note is None else [motor_note]
     if kicks:
@@ -422,22 +400,7 @@ def run_closed_loop(
             + ", ".join(str(k) for k in sorted(switch_at))
             + "; the description gives the last gains"
         )
-    friction_map = getattr(controller, "friction_map", None)
-    return ClosedLoopResult(
-        parameters=params,
-        controller_kind=controller.kind,
-        controller_description=describe_controller(controller),
-        plant_friction=sim.friction_model.name + (" (stateless)" if stateless_friction else ""),
-        controller_friction=getattr(friction_map, "name", ""),
-        control_period=float(control_period),
-        series=out,
-        reference=reference_used,
-        metrics=compute_metrics(params, out, control_period),
-        voltage_clip_count=sim.voltage_clip_count,
-        non_finite_command_count=sim.non_finite_command_count,
-        notes=notes,
-        plant_energy=sim.energy_ledger() if track_energy else None,
-    )
+    return notes
 
 
 def initial_state_with_errors(
@@ -485,46 +448,3 @@ def _field(source: Mapping[str, Sequence[float]] | object, name: str) -> Sequenc
         raise ValueError(f"reference is missing field '{name}'")
     value = getattr(source, name)
     return value
-
-
-def compute_metrics(
-    params: BenchParameters, series: Mapping[str, FloatArray], control_period: float
-) -> RunMetrics:
-    """docs/model.md §6 per-run figures from a run's series."""
-    t = series["time"]
-    applied = series["voltage_applied"]
-    return RunMetrics(
-        roller_speed_error=error_metrics(t, series["roller_speed_error"]),
-        slip_velocity_error=error_metrics(t, series["slip_velocity_error"]),
-        current_error=error_metrics(t, series["current_error"]),
-        peak_current=peak_magnitude(series["current"]),
-        peak_commanded_voltage=peak_magnitude(series["voltage_unsaturated"]),
-        peak_applied_voltage=peak_magnitude(applied[:-1]),
-        time_saturated=float(np.sum(series["saturated"][:-1])) * control_period,
-        electrical_energy=float(
-            np.sum(
-                applied[:-1] * 0.5 * (series["current"][:-1] + series["current"][1:]) * np.diff(t)
-            )
-        ),
-        energy=energy_balance(
-            t,
-            series["current"],
-            series["tire_speed"],
-            series["roller_speed"],
-            applied,
-            series["friction_coefficient"],
-            series["load_torque"],
-            brake_torque=series["brake_torque"],
-            armature_resistance=params.armature_resistance,
-            armature_inductance=params.armature_inductance,
-            torque_constant=params.tire_axis_torque_constant,
-            back_emf_constant=params.tire_axis_back_emf_constant,
-            tire_viscous_friction=params.tire_viscous_friction,
-            tire_axis_inertia=params.tire_axis_inertia,
-            roller_inertia=params.roller_inertia,
-            normal_load=params.normal_load,
-            tire_radius=params.tire_radius,
-            roller_radius=params.roller_radius,
-        ),
-        motor_conservative=params.is_motor_conservative,
-    )

@@ -36,10 +36,10 @@ from tirebench_control.closed_loop import (
     initial_state_with_errors,
     run_closed_loop,
 )
+from tirebench_control.controller import Controller
 from tirebench_control.controller_factory import build_controller, friction_model_variant
 from tirebench_control.controller_registry import controller_kind
 from tirebench_control.friction_observer import ObserverSettings
-from tirebench_control.input_guard import Controller
 from tirebench_control.map_fitting import FIT_FAMILIES, fit_steady_map
 from tirebench_control.sensed_measurement import SensedController, SensorSuite
 from tirebench_model.friction import make_friction_model

@@ -10,16 +10,10 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 
-from tirebench_control.backstepping import BacksteppingController
-from tirebench_control.controller_registry import (
-    Controller,
-    controller_kind,
-    controller_kinds,
-    gains_for,
-)
+from tirebench_control.controller import Controller
+from tirebench_control.controller_registry import controller_kind, controller_kinds, gains_for
 from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.gains import GainError
-from tirebench_control.pi_baseline import CascadedPIController
 from tirebench_model.friction import make_friction_model
 from tirebench_model.friction.base import FrictionModel
 from tirebench_model.parameters import (
@@ -29,6 +23,8 @@ from tirebench_model.parameters import (
     friction_parameters_from_mapping,
 )
 
+#: The kinds registered with this package (a plugin's, registered later, is in
+#: :func:`~tirebench_control.controller_registry.controller_kinds` only).
 CONTROLLER_KINDS = controller_kinds()
 
 
@@ -90,25 +86,14 @@ def build_controller(
     return registered.build(params, friction_map, parsed, observer, observer_model)
 
 
-def retune(old: object, new: object) -> None:
+def retune(old: Controller, new: Controller) -> None:
     """Hand the running state of ``old`` to ``new`` (same kind, new gains) for a change mid-run.
 
-    The PI integrators carry over (their values, not their gains: the loop goes
-    on from where it was); the backstepping law keeps only a root finder's warm
-    start, which changes no result beyond its tolerance, so ``new`` starts fresh —
-    but for its friction-state observer (docs/model.md §5.1), whose state ẑ is the
-    running estimate and carries over when both laws have one.
-    The node and :func:`tirebench_control.closed_loop.run_closed_loop` (its
-    controller schedule) both retune through here, so a change mid-run is the
-    same online and offline. Every controller may be given: only these two kinds carry state.
+    What carries over is the law's own rule (its ``take_over``,
+    :class:`~tirebench_control.controller.Controller`): the PI integrators' values (not their
+    gains: the loop goes on from where it was), the backstepping law's friction-state observer
+    ẑ (docs/model.md §5.1) when both laws have one.  The node and
+    :func:`tirebench_control.closed_loop.run_closed_loop` (its controller schedule) both
+    retune through here, so a change mid-run is the same online and offline.
     """
-    if isinstance(old, CascadedPIController) and isinstance(new, CascadedPIController):
-        new.slip_integrator = old.slip_integrator
-        new.current_integrator = old.current_integrator
-    if (
-        isinstance(old, BacksteppingController)
-        and isinstance(new, BacksteppingController)
-        and old.observer is not None
-        and new.observer is not None
-    ):
-        new.observer = old.observer
+    new.take_over(old)

@@ -2,9 +2,10 @@
 
 Subscribes to ``PlantState`` and ``Reference``, publishes ``MotorCommand``
 and ``ControllerState`` for every plant step.  The control law, its input
-checks and its construction from parameters are the library's
-(:mod:`tirebench_control.controller_factory`, :mod:`tirebench_control.input_guard`),
-the same code the offline closed loop runs.
+checks, its construction from parameters and the choice of a state's reference
+are the library's (:mod:`tirebench_control.law_setup`,
+:mod:`tirebench_control.input_guard`, :mod:`tirebench_control.reference_buffer`),
+the same code the offline closed loop runs; this module is their ROS side.
 
 Modes (parameter ``mode``):
 
@@ -18,7 +19,7 @@ Modes (parameter ``mode``):
     bracket the state's stamp; a reference older than ``max_input_age`` is
     stale: 0 V.
 
-Any state or reference that is non-finite, stale or out of order gives a
+A state or reference that is non-finite, stale or out of order gives a
 0 V command with ``input_fault`` set in ``ControllerState``, a warning
 (throttled) and a count on ``/diagnostics`` — never a wild command.
 
@@ -39,10 +40,11 @@ launcher calls it before each run.
 
 Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     mode (str): lockstep | realtime.
-    controller (str): backstepping | thesis_form | pi.
-    gains.<name>: gains of the chosen controller (see
-        :mod:`tirebench_control.gains`), e.g. ``gains.slip_gain`` (f),
-        ``gains.current_gain`` (β), ``gains.roller_speed_gain`` (k_ω).
+    controller (str): a kind of :mod:`tirebench_control.controller_registry`
+        (backstepping | thesis_form | pi, and any registered since).
+    gains.<name>: gains of the chosen controller, e.g. ``gains.slip_gain`` (f),
+        ``gains.current_gain`` (β), ``gains.roller_speed_gain`` (k_ω); symbols, units
+        and ranges are its gains record's (:mod:`tirebench_control.gains`).
     friction_map.preset / friction_map.model: the controller's friction map
         μ̂ (default: the bench set's friction model); any friction key may
         follow ``friction_map.``.
@@ -63,38 +65,34 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import sys
 import time
-from collections import OrderedDict
-from typing import Any
 
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from tirebench_control.backstepping import BacksteppingController
-from tirebench_control.controller_factory import (
-    CONTROLLER_KINDS,
-    build_controller,
-    friction_model_variant,
-    retune,
+from tirebench_control.controller_factory import retune
+from tirebench_control.controller_registry import controller_kinds
+from tirebench_control.friction_observer import (
+    INJECTION_GAIN,
+    INNOVATION_FILTER,
+    OBSERVER_KINDS,
+    ObserverSettings,
 )
-from tirebench_control.controller_registry import controller_kind
-from tirebench_control.friction_observer import OBSERVER_KINDS, ObserverSettings
-from tirebench_control.gains import GainError
-from tirebench_control.input_guard import GuardedController
-from tirebench_control.pi_baseline import CascadedPIController
-from tirebench_control.signals import (
-    Measurement,
-    ReferencePoint,
-    interpolate_reference,
-    reference_point,
+from tirebench_control.gains import GainError, gain_table
+from tirebench_control.input_guard import GuardedController, GuardedOutput
+from tirebench_control.law_setup import (
+    FRICTION_MAP,
+    GAINS,
+    OBSERVER_FRICTION,
+    LawSetup,
+    effective_gains,
+    prefixed,
 )
-from tirebench_model.friction import make_friction_model
-from tirebench_model.parameters import friction_parameters_from_mapping
+from tirebench_control.reference_buffer import ReferenceBuffer
+from tirebench_control.signals import Measurement, ReferencePoint, reference_point
 from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
 from tirebench_msgs.srv import ResetController
 from tirebench_node import diagnostics, node_runtime, realtime, topics
@@ -114,7 +112,7 @@ from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_params.ranges import Range
 from tirebench_plant.bench_parameters import bench_parameters, declare_friction_map
 
-OWN_PREFIXES = ("gains.", "friction_map.", "observer_friction.")
+OWN_PREFIXES = (GAINS, FRICTION_MAP, OBSERVER_FRICTION)
 OWN_PARAMETERS = (
     "mode",
     "controller",
@@ -126,59 +124,49 @@ OWN_PARAMETERS = (
     "observer_innovation_filter",
 ) + node_runtime.RUNTIME_PARAMETERS
 
-#: Symbol, unit and allowed range of each gain (the rules of :mod:`tirebench_control.gains`).
-GAIN_DESCRIPTIONS: dict[str, tuple[str, Range | None]] = {
-    "slip_gain": ("f, slip error decay rate [1/s]", Range("f", "1/s", low=0.0, low_open=True)),
-    "current_gain": (
-        "β, current error decay rate [1/s]",
-        Range("β", "1/s", low=0.0, low_open=True),
+#: The timing parameters a run may change (applied from the next step).
+TIMING_PARAMETERS = (
+    NodeParameter(
+        "reference_wait",
+        0.4,
+        "lockstep: wait this long for a state's reference [s] (wall clock)",
+        Range("t_ref", "s", low=0.0, high=60.0, low_open=True),
+        read_only=False,
     ),
-    "lyapunov_weight": (
-        "γ2, weight of s̃² in W [A²·s²/m²]",
-        Range("γ2", "A²·s²/m²", low=0.0, low_open=True),
+    NodeParameter(
+        "max_input_age",
+        0.005,
+        "realtime: oldest usable state or reference [s]",
+        Range("t_age", "s", low=0.0, high=60.0, low_open=True),
+        read_only=False,
     ),
-    "roller_speed_gain": (
-        "k_ω, roller-speed feedback through the slip reference [1/s] (0 = thesis)",
-        Range("k_ω", "1/s", low=0.0),
+)
+_OBSERVER_DEFAULTS = ObserverSettings()
+#: The observer's parameters; L_o and τ_ν as the observer states them.
+OBSERVER_PARAMETERS = (
+    NodeParameter(
+        "observer",
+        _OBSERVER_DEFAULTS.kind,
+        "friction-state observer of the backstepping law (docs/model.md §5.1)",
+        OBSERVER_KINDS,
     ),
-    "thesis_form": (
-        "drop the cross term γ2·c7·s̃ (thesis (4.53)); set by the controller kind",
-        None,
+    NodeParameter(
+        "observer_injection_gain",
+        _OBSERVER_DEFAULTS.injection_gain,
+        INJECTION_GAIN.description(),
+        INJECTION_GAIN.allowed,
     ),
-    "voltage_limit": (
-        "V_lim, saturation of the commanded voltage [V] (default V_s)",
-        Range("V_lim", "V", low=0.0, low_open=True),
+    NodeParameter(
+        "observer_innovation_filter",
+        _OBSERVER_DEFAULTS.innovation_time_constant,
+        INNOVATION_FILTER.description(),
+        INNOVATION_FILTER.allowed,
     ),
-    "slip_bandwidth": (
-        "ω_s, crossover of the slip loop [rad/s]",
-        Range("ω_s", "rad/s", low=0.0, low_open=True),
-    ),
-    "current_bandwidth": (
-        "ω_i, bandwidth of the current loop [rad/s]",
-        Range("ω_i", "rad/s", low=0.0, low_open=True),
-    ),
-    "slip_integral_ratio": (
-        "ω_I/ω_s, integral corner of the slip PI over its bandwidth [-]",
-        Range("ω_I/ω_s", "", low=0.0, low_open=True),
-    ),
-    "control_period": (
-        "T, the PI integrators' step [s] (the node's control_period)",
-        Range("T", "s", low=0.0, low_open=True),
-    ),
-}
-#: Gains that cannot change during a run: the kind's form and the integrators' step.
-FIXED_GAINS = ("thesis_form", "control_period")
+)
 
 
 def seconds(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
-
-
-def effective_gains(law: BacksteppingController | CascadedPIController) -> dict[str, Any]:
-    """Every gain the law uses, voltage limit included (its V_s default made explicit)."""
-    values = dataclasses.asdict(law.gains)
-    values["voltage_limit"] = float(law.voltage_limit)
-    return values
 
 
 class ControllerNode(Node):
@@ -189,96 +177,65 @@ class ControllerNode(Node):
             automatically_declare_parameters_from_overrides=False,
         )
         self.mode, self.period = declare_mode_and_period(self)
-        kind = declare_parameter(
-            self,
-            NodeParameter(
-                "controller", "backstepping", "control law (docs/model.md §5)", CONTROLLER_KINDS
-            ),
-        )
-        self.specs = {
-            spec.name: spec
-            for spec in (
+        self.kind = str(
+            declare_parameter(
+                self,
                 NodeParameter(
-                    "reference_wait",
-                    0.4,
-                    "lockstep: wait this long for a state's reference [s] (wall clock)",
-                    Range("t_ref", "s", low=0.0, high=60.0, low_open=True),
-                    read_only=False,
-                ),
-                NodeParameter(
-                    "max_input_age",
-                    0.005,
-                    "realtime: oldest usable state or reference [s]",
-                    Range("t_age", "s", low=0.0, high=60.0, low_open=True),
-                    read_only=False,
+                    "controller",
+                    "backstepping",
+                    "control law (docs/model.md §5)",
+                    controller_kinds(),
                 ),
             )
-        }
+        )
+        self.specs = {spec.name: spec for spec in TIMING_PARAMETERS}
         self.reference_wait = float(declare_parameter(self, self.specs["reference_wait"]))
         max_age = float(declare_parameter(self, self.specs["max_input_age"]))
-        observer_kind = str(
-            declare_parameter(
-                self,
-                NodeParameter(
-                    "observer",
-                    "none",
-                    "friction-state observer of the backstepping law (docs/model.md §5.1)",
-                    OBSERVER_KINDS,
-                ),
-            )
-        )
-        injection_gain = float(
-            declare_parameter(
-                self,
-                NodeParameter(
-                    "observer_injection_gain",
-                    10.0,
-                    "L_o, output-injection gain of the observer [1/s] "
-                    "(docs/model.md §5.1; injection only)",
-                    Range("L_o", "1/s", low=0.0),
-                ),
-            )
-        )
-        innovation_filter = float(
-            declare_parameter(
-                self,
-                NodeParameter(
-                    "observer_innovation_filter",
-                    0.0,
-                    "τ_ν, low-pass time constant on the innovation μ_m − μ̂ [s] (0 = none)",
-                    Range("τ_ν", "s", low=0.0),
-                ),
-            )
+        kind, injection_gain, innovation_filter = (
+            declare_parameter(self, spec) for spec in OBSERVER_PARAMETERS
         )
         given = overrides(self)
         own_names = [name for name in given if name.startswith(OWN_PREFIXES)] + list(OWN_PARAMETERS)
         self.params = bench_parameters(self, own_names)
-        gains = {
-            name[len("gains.") :]: value
-            for name, value in given.items()
-            if name.startswith("gains.")
-        }
-        map_keys = {
-            name[len("friction_map.") :]: value
-            for name, value in given.items()
-            if name.startswith("friction_map.")
-        }
-        map_parameters = (
-            friction_parameters_from_mapping(map_keys) if map_keys else self.params.friction
+        self.setup = LawSetup.from_parameters(
+            self.kind,
+            self.params,
+            given,
+            (str(kind), float(injection_gain), float(innovation_filter)),
         )
-        friction_map = make_friction_model(self.params, map_parameters)
-        self.friction_map = friction_map
-        if controller_kind(kind).steps_per_period:
-            gains.setdefault("control_period", self.period)  # its integrators step once a period
-        observer = ObserverSettings(observer_kind, injection_gain, innovation_filter)
-        observer_keys = {
-            name[len("observer_friction.") :]: value
-            for name, value in given.items()
-            if name.startswith("observer_friction.")
-        }
-        for name, value in observer_keys.items():  # shown as given: the observer's model differs
+        self._declare_observer_friction()
+        self.law = self.setup.build(self.setup.start_gains(given, self.period))
+        self.guard = GuardedController(self.law, lockstep=self.mode == "lockstep", max_age=max_age)
+        self.gains = effective_gains(self.law)
+        self._declare_gains()
+        declare_friction_map(self, FRICTION_MAP, self.setup.map_parameters)
+        check_overrides_used(self)
+        self.pending_changes: list[Parameter] = []
+        self.announcer = ChangeAnnouncer(self)
+        install_validator(self, self._check_change, self.pending_changes.extend)
+        self._create_interfaces()
+
+        self.references = ReferenceBuffer()
+        self.foreign_references = 0  # states answered without a reference: it was of another run
+        self.foreign_states = 0  # states of another run than this node's launcher's, not answered
+        # (state, wall time received)
+        self.pending: tuple[TakenState | PlantState, float] | None = None
+        self.last_sample: tuple[int, int, int] | None = (
+            None  # (run_id, step, sample_token) last taken
+        )
+        self.answered = 0
+        self.last_fault = ""
+        self.get_logger().info(
+            f"controller ready: {self.kind}, mode {self.mode}, map {self.setup.friction_map.name}, "
+            f"observer {self.setup.observer.kind}{self.setup.observer_label()}, parameter set "
+            f"{self.params.name!r}"
+        )
+
+    def _declare_observer_friction(self) -> None:
+        """``observer_friction.<key>``, shown as given: the observer's model differs there."""
+        for name, value in self.setup.observer_keys.items():
             self.declare_parameter(
-                f"observer_friction.{name}",
+                f"{OBSERVER_FRICTION}{name}",
                 value,
                 descriptor(
                     f"observer's friction model (docs/model.md §5.1): {name}, overriding the map's",
@@ -287,31 +244,21 @@ class ControllerNode(Node):
                 ),
                 ignore_override=True,
             )
-        self.observer_settings = observer
-        self.observer_model = (
-            friction_model_variant(self.params, map_parameters, observer_keys)
-            if observer.enabled and observer_keys
-            else None
-        )
-        self.kind = kind
-        self.law = self.build_law(gains)
-        self.guard = GuardedController(self.law, lockstep=self.mode == "lockstep", max_age=max_age)
-        self.gains = effective_gains(self.law)
+
+    def _declare_gains(self) -> None:
+        """``gains.<name>`` for every gain the law uses, described by its gains record."""
+        table = gain_table(self.law.gains)
         for name, value in self.gains.items():
-            text, allowed = GAIN_DESCRIPTIONS.get(name, ("", None))
-            read_only = name in FIXED_GAINS
+            spec = table[name]
             self.declare_parameter(
-                f"gains.{name}",
+                f"{GAINS}{name}",
                 value,
-                descriptor(text, allowed, read_only=read_only),
+                descriptor(spec.description(), spec.allowed, read_only=spec.fixed),
                 ignore_override=True,
             )
-        declare_friction_map(self, "friction_map.", map_parameters)
-        check_overrides_used(self)
-        self.pending_changes: list[Parameter] = []
-        self.announcer = ChangeAnnouncer(self)
-        install_validator(self, self._check_change, self.pending_changes.extend)
 
+    def _create_interfaces(self) -> None:
+        """Publishers, the two subscriptions (taken by hand), the timer and the services."""
         self.command_publisher = self.create_publisher(
             MotorCommand, topics.MOTOR_COMMAND, topics.BENCH_QOS
         )
@@ -352,58 +299,24 @@ class ControllerNode(Node):
             ResetController, topics.CONTROLLER_RESET_RUN_SERVICE, self._on_reset_run
         )
 
-        self.references: OrderedDict[int, ReferencePoint] = OrderedDict()
-        self.reference_runs: dict[int, int] = {}  # step -> run_id of its reference
-        self.foreign_references = 0  # states answered without a reference: it was of another run
-        self.foreign_states = 0  # states of another run than this node's launcher's, not answered
-        # (state, wall time received)
-        self.pending: tuple[TakenState | PlantState, float] | None = None
-        self.last_sample: tuple[int, int, int] | None = (
-            None  # (run_id, step, sample_token) last taken
-        )
-        self.answered = 0
-        self.last_fault = ""
-        observer_model_name = getattr(getattr(self.law, "observer", None), "model", None)
-        self.get_logger().info(
-            f"controller ready: {kind}, mode {self.mode}, map {friction_map.name}, observer "
-            f"{observer.kind}"
-            + (f" ({observer_model_name.name})" if observer_model_name is not None else "")
-            + f", parameter set {self.params.name!r}"
-        )
-
-    def build_law(self, gains: dict[str, Any]) -> BacksteppingController | CascadedPIController:
-        """The node's law (kind, map, observer) with ``gains``: at start and for a change
-        mid-run."""
-        return build_controller(
-            self.kind,
-            self.params,
-            self.friction_map,
-            gains,
-            self.observer_settings,
-            self.observer_model,
-        )
-
     # -- runtime parameters -------------------------------------------------
     def _check_change(self, parameter: Parameter) -> str | None:
         """The start-up checks: timing by its range, gains by building the law with them."""
         if parameter.name in self.specs:
             return self.specs[parameter.name].problem(parameter.value)
-        if not parameter.name.startswith("gains."):
+        if not parameter.name.startswith(GAINS):
             return f"'{parameter.name}' is read-only: restart the controller to change it"
-        name = parameter.name[len("gains.") :]
-        if name in FIXED_GAINS:
+        name = parameter.name[len(GAINS) :]
+        spec = gain_table(self.law.gains).get(name)
+        if spec is not None and spec.fixed:
             return f"'{parameter.name}' is fixed by the controller kind and period: read-only"
         staged = {
             **self.gains,
-            **{
-                p.name[len("gains.") :]: p.value
-                for p in self.pending_changes
-                if p.name.startswith("gains.")
-            },
+            **prefixed({p.name: p.value for p in self.pending_changes}, GAINS),
             name: parameter.value,
         }
         try:
-            self.build_law(staged)
+            self.setup.build(staged)
         except GainError as error:
             return "; ".join(error.problems)
         return None
@@ -419,10 +332,10 @@ class ControllerNode(Node):
                 self.reference_wait = float(parameter.value)
             elif name == "max_input_age":
                 self.guard.max_age = float(parameter.value)
-            elif name.startswith("gains."):
-                self.gains[name[len("gains.") :]] = parameter.value
-        if any(p.name.startswith("gains.") for p in changes):
-            law = self.build_law(self.gains)
+            elif name.startswith(GAINS):
+                self.gains[name[len(GAINS) :]] = parameter.value
+        if any(p.name.startswith(GAINS) for p in changes):
+            law = self.setup.build(self.gains)
             retune(self.law, law)
             self.law = self.guard.controller = law
         self.announcer.announce(changes, step, bench_time)
@@ -431,7 +344,6 @@ class ControllerNode(Node):
         self.guard.reset(start_mode)
         self.last_sample = None
         self.references.clear()
-        self.reference_runs.clear()
         self.pending = None
         return f"{self.kind} controller reset ({start_mode} start)"
 
@@ -461,10 +373,11 @@ class ControllerNode(Node):
         self._answer_overdue_state()
 
     def _on_reference(self, message: Reference) -> None:
-        self.references[message.step] = reference_point(message, time=seconds(message.header.stamp))
-        self.reference_runs[message.step] = message.run_id
-        while len(self.references) > 4096:
-            self.reference_runs.pop(self.references.popitem(last=False)[0], None)
+        self.references.add(
+            message.step,
+            reference_point(message, time=seconds(message.header.stamp)),
+            message.run_id,
+        )
         if self.pending is not None and self.pending[0].step == message.step:
             self._answer(self.pending[0])
 
@@ -493,21 +406,8 @@ class ControllerNode(Node):
         self, state: TakenState | PlantState
     ) -> tuple[ReferencePoint | None, int | None]:
         if self.mode == "lockstep":
-            return self.references.get(state.step), (
-                state.step if state.step in self.references else None
-            )
-        # Reference k is stamped k·T: the samples around t are those of steps ⌊t/T⌋ and ⌊t/T⌋ + 1.
-        t = seconds(state.header.stamp)
-        index = math.floor(t / self.period + 1e-9)
-        before, after = self.references.get(index), self.references.get(index + 1)
-        if before is not None and after is not None:
-            return interpolate_reference(
-                before, after, min(max(t, before.time), after.time)
-            ), state.step
-        if before is None and self.references:  # the newest sample before t, if any (stale check)
-            earlier = [step for step in self.references if step <= index]
-            before = self.references[earlier[-1]] if earlier else None
-        return before, state.step
+            return self.references.lockstep(state.step)
+        return self.references.realtime(seconds(state.header.stamp), self.period), state.step
 
     def _answer(self, state: TakenState | PlantState, give_up: bool = False) -> None:
         self.pending = None
@@ -519,7 +419,7 @@ class ControllerNode(Node):
         )
         if (
             reference is not None
-            and self.reference_runs.get(
+            and self.references.run_of(
                 state.step if reference_step is None else reference_step, state.run_id
             )
             != state.run_id
@@ -535,11 +435,17 @@ class ControllerNode(Node):
         guarded = self.guard.compute(
             measurement, state.step, reference, reference_step, now=measurement.time
         )
-        out = guarded.output
         if guarded.fault is not None:
             self.last_fault = guarded.fault
             self.get_logger().warn(f"0 V: {guarded.fault}", throttle_duration_sec=1.0)
-        # The publishers' pre-allocated messages, refilled (rclpy serialises at publish).
+        self._publish(state, guarded)
+        self.answered += 1
+        self.references.forget_before(state.step - 2)
+
+    def _publish(self, state: TakenState | PlantState, guarded: GuardedOutput) -> None:
+        """The command and the controller's state for ``state``, on the pre-allocated messages
+        (rclpy serialises at publish)."""
+        out = guarded.output
         command = self._command_message
         command.step = state.step
         command.run_id = state.run_id
@@ -564,9 +470,6 @@ class ControllerNode(Node):
         report.friction_innovation = out.friction_innovation
         report.header.stamp = state.header.stamp
         self.state_publisher.publish(report)
-        self.answered += 1
-        while self.references and next(iter(self.references)) < state.step - 2:
-            self.reference_runs.pop(self.references.popitem(last=False)[0], None)
 
     def _publish_diagnostics(self) -> None:
         faults = self.guard.faults

@@ -1,56 +1,48 @@
 """The controller registry: every control law the node and the offline loop can run.
 
 A *kind* is what a run names under ``controller`` (the node's parameter, the
-launcher's ``--controller``, :class:`tirebench_control.comparison.RunSpec`):
+launcher's ``--controller``, :class:`tirebench_control.comparison.RunSpec`, a
+sweep's axis).  Everything a caller needs to know about a kind it asks here —
 its gains record (:mod:`tirebench_control.gains`, by its ``type``), the gains
-the kind fixes, its builder, and the label reports print.  The node
-(:mod:`tirebench_control.controller_node`), the factory
-(:mod:`tirebench_control.controller_factory`), the launcher, the recorder's
-run metadata and the thesis comparison read it from here, so a new law is its
-module, its gains record and one :func:`register` call below.
+the kind fixes, whether its integrators step once per control period, whether
+the friction-state observer can run with it, its builder and its label — and
+never compares a kind's name.
 
-Kinds of docs/model.md §5 (and the baseline):
+Kinds of docs/model.md §5 (and the baseline), registered below:
 
 - ``backstepping``: the corrected law (with the cross term γ2·c7·s̃);
 - ``thesis_form``: the same without the cross term (thesis (4.53), signs fixed);
 - ``pi``: the cascaded PI baseline.
+
+A law from elsewhere (a plugin) is a :class:`~tirebench_control.controller.Controller`
+with a gains record registered by :func:`~tirebench_control.gains.gains_record`;
+one :func:`register` call makes it a kind of the node and the offline loop.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, TypeAlias
+from typing import TypeAlias
 
+from tirebench_control.backstepping import build_backstepping
+from tirebench_control.controller import Controller
+from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.gains import (
-    BacksteppingGains,
     GainError,
     GainsRecord,
-    PIGains,
     gains_from_mapping,
+    gains_record_type,
+    gains_types,
 )
+from tirebench_control.pi_baseline import build_pi
+from tirebench_model.friction.base import FrictionModel
+from tirebench_model.parameters import BenchParameters
 
-if TYPE_CHECKING:
-    # The laws are imported by their builders only: the launcher reads the kinds'
-    # names from here and stays free of numpy/scipy at start-up.
-    from tirebench_control.backstepping import BacksteppingController
-    from tirebench_control.friction_observer import ObserverSettings
-    from tirebench_control.pi_baseline import CascadedPIController
-    from tirebench_model.friction.base import FrictionModel
-    from tirebench_model.parameters import BenchParameters
-
-#: A control law as the node and the closed loop drive it.
-Controller: TypeAlias = "BacksteppingController | CascadedPIController"
 #: builder(params, friction map μ̂, gains record, observer, observer's model) → the law.
 Builder: TypeAlias = Callable[
-    [
-        "BenchParameters",
-        "FrictionModel",
-        GainsRecord,
-        "ObserverSettings | None",
-        "FrictionModel | None",
-    ],
-    "Controller",
+    [BenchParameters, FrictionModel, GainsRecord, ObserverSettings | None, FrictionModel | None],
+    Controller,
 ]
 
 
@@ -61,7 +53,7 @@ class ControllerKind:
     Attributes:
         name: the kind, e.g. ``"pi"``.
         label: how reports name it (``"PI baseline"``).
-        gains_type: the ``type`` of its gains record in :mod:`tirebench_control.gains`.
+        gains_type: the ``type`` of its gains record (:func:`~tirebench_control.gains.gains_types`).
         build: makes the law from the bench, μ̂, the gains record and the observer.
         fixed_gains: gains the kind sets itself (``thesis_form = True``); a run may
             repeat them but not change them.
@@ -78,6 +70,11 @@ class ControllerKind:
     takes_observer: bool = True
     steps_per_period: bool = False
 
+    @property
+    def gains_record(self) -> type[GainsRecord]:
+        """The class of its gains record."""
+        return gains_record_type(self.gains_type)
+
 
 _KINDS: dict[str, ControllerKind] = {}
 
@@ -86,12 +83,22 @@ def register(kind: ControllerKind) -> ControllerKind:
     """Add ``kind``.
 
     Raises:
-        ValueError: the name is taken.
+        ValueError: the name is taken, or its gains type is not registered.
     """
     if kind.name in _KINDS:
         raise ValueError(f"controller kind {kind.name!r} is registered twice")
+    if kind.gains_type not in gains_types():
+        raise ValueError(
+            f"controller kind {kind.name!r}: gains type {kind.gains_type!r} is not registered "
+            f"(registered: {', '.join(gains_types())})"
+        )
     _KINDS[kind.name] = kind
     return kind
+
+
+def unregister(name: str) -> None:
+    """Remove the kind ``name`` (a plugin unloaded); unknown names are ignored."""
+    _KINDS.pop(name, None)
 
 
 def controller_kinds() -> tuple[str, ...]:
@@ -133,38 +140,12 @@ def gains_for(name: str, values: Mapping[str, object] | None = None) -> GainsRec
     return gains_from_mapping({"type": kind.gains_type, **given})[1]
 
 
-def _backstepping(
-    params: BenchParameters,
-    friction_map: FrictionModel,
-    gains: GainsRecord,
-    observer: ObserverSettings | None,
-    observer_model: FrictionModel | None,
-) -> Controller:
-    from tirebench_control.backstepping import BacksteppingController
-
-    assert isinstance(gains, BacksteppingGains)
-    return BacksteppingController(params, friction_map, gains, observer, observer_model)
-
-
-def _pi(
-    params: BenchParameters,
-    friction_map: FrictionModel,
-    gains: GainsRecord,
-    observer: ObserverSettings | None,
-    observer_model: FrictionModel | None,
-) -> Controller:
-    from tirebench_control.pi_baseline import CascadedPIController
-
-    assert isinstance(gains, PIGains)
-    return CascadedPIController(params, gains, friction_map)
-
-
-register(ControllerKind("backstepping", "corrected law", "backstepping", _backstepping))
+register(ControllerKind("backstepping", "corrected law", "backstepping", build_backstepping))
 register(
     ControllerKind(
-        "thesis_form", "thesis_form", "backstepping", _backstepping, {"thesis_form": True}
+        "thesis_form", "thesis_form", "backstepping", build_backstepping, {"thesis_form": True}
     )
 )
 register(
-    ControllerKind("pi", "PI baseline", "pi", _pi, takes_observer=False, steps_per_period=True)
+    ControllerKind("pi", "PI baseline", "pi", build_pi, takes_observer=False, steps_per_period=True)
 )

@@ -82,7 +82,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import gammainc
 
-from tirebench_control.gains import GainError, _number_problem
+from tirebench_control.gains import Gain, GainError
 from tirebench_model.friction.base import FrictionModel
 from tirebench_model.friction.lugre import (
     LuGreDistributed,
@@ -93,13 +93,22 @@ from tirebench_model.friction.lugre import (
 from tirebench_model.friction.ops import FLOAT
 from tirebench_model.parameters import BenchParameters
 from tirebench_model.roller_load import RollerLoad
+from tirebench_params.ranges import Range
+from tirebench_trajectory.initial_state import START_MODES
 
 FloatArray = NDArray[np.float64]
 
 #: ``observer`` values: no observer (the map μ̂_ss), model copy, model copy with output injection.
 OBSERVER_KINDS = ("none", "model", "injection")
-#: Start modes of a run (docs/model.md §4) the observer's start state follows.
-START_MODES = ("steady", "cold")
+#: L_o and τ_ν of :class:`ObserverSettings` (the controller node's ``observer_*`` parameters).
+INJECTION_GAIN = Gain(
+    "output-injection gain of the observer",
+    Range("L_o", "1/s", low=0.0),
+    " (docs/model.md §5.1; injection only)",
+)
+INNOVATION_FILTER = Gain(
+    "low-pass time constant on the innovation μ_m − μ̂", Range("τ_ν", "s", low=0.0), " (0 = none)"
+)
 
 
 @dataclass(frozen=True)
@@ -122,10 +131,8 @@ class ObserverSettings:
         if self.kind not in OBSERVER_KINDS:
             problems.append(f"'observer' = {self.kind!r} is not one of {', '.join(OBSERVER_KINDS)}")
         for problem in (
-            _number_problem("injection_gain", "L_o", self.injection_gain, 0.0, False, "1/s"),
-            _number_problem(
-                "innovation_time_constant", "τ_ν", self.innovation_time_constant, 0.0, False, "s"
-            ),
+            INJECTION_GAIN.problem("injection_gain", self.injection_gain),
+            INNOVATION_FILTER.problem("innovation_time_constant", self.innovation_time_constant),
         ):
             if problem is not None:
                 problems.append(problem)
@@ -250,6 +257,11 @@ class FrictionStateObserver:
         if self._z is None:
             return np.empty(0)
         return np.atleast_1d(np.array(self._z, dtype=float))
+
+    @property
+    def model_label(self) -> str:
+        """The observer's model as run descriptions name it: its name, and N when distributed."""
+        return self.model.name + (f", N={self._n}" if self.distributed else "")
 
     def set_state(self, state: FloatArray | float, innovation: float = 0.0) -> None:
         """Put ẑ (and the held innovation ν) to given values (tests of the analysis along the

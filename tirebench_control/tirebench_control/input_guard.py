@@ -20,21 +20,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
 
+from tirebench_control.controller import Controller
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint
-
-
-class Controller(Protocol):
-    """What every controller of this package offers."""
-
-    kind: str
-    voltage_limit: float
-
-    def compute(self, measurement: Measurement, reference: ReferencePoint) -> ControlOutput: ...
-
-    def reset(self) -> None: ...
-
 
 #: The output sent when an input is rejected: 0 V, nothing else known.
 ZERO_VOLT_OUTPUT = ControlOutput(
@@ -99,10 +87,7 @@ class GuardedController:
         self.last_step = None
         self.last_time = None
         self.faults = 0
-        if getattr(self.controller, "observer", None) is not None:
-            self.controller.reset(start_mode)  # type: ignore[call-arg]
-        else:
-            self.controller.reset()
+        self.controller.reset(start_mode)
 
     def compute(
         self,

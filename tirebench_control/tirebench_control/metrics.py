@@ -16,9 +16,9 @@ Energy balance (docs/model.md §2 multiplied by i, ω1, ω2 and summed):
 
 μ·F_n·s is the power dissipated in the contact (μ and s share their sign on
 a passive friction model).  (K_m − K_f)·i·ω1 is the power the motor model
-creates: zero for a physical motor, large on `bench`, whose K_f ≠ K_m keeps
-the thesis's non-conservative motor (docs/model.md §4, §7) — so on `bench` the
-electrical energy is not an efficiency figure.  The balance is integrated
+creates: zero for a physical motor, large on a set that keeps the thesis's
+motor constants (`bench`, docs/model.md §4, §7), whose results carry
+:meth:`~tirebench_model.parameters.BenchParameters.motor_note`.  The balance is integrated
 with the trapezoid rule on the samples; its residual (stored energy change
 minus the integrated power terms) measures the plant integration and the
 sampling, and is reported next to the terms.
@@ -212,8 +212,8 @@ class RunMetrics:
         time_saturated: time the law's command was saturated [s].
         electrical_energy: ∫V·i dt with the applied voltage [J].
         energy: the full balance.
-        motor_conservative: K_f = K_m for the plant's parameters; when False
-            (`bench`), ``electrical_energy`` is not an efficiency figure.
+        motor_conservative: K_f = K_m for the plant's parameters; when False the run's
+            notes carry the set's ``motor_note()``.
     """
 
     roller_speed_error: ErrorMetrics

@@ -22,7 +22,8 @@ lag R/L; the PI zero cancels it:
 
 so i follows i_ref with the closed loop ω_i/(p + ω_i) (ω_i = current
 bandwidth, default β).  The back-EMF at the *measured* tire speed is
-compensated; on `bench` K_f is tiny (K_f ≠ K_m, §7), on
+compensated; on `bench` K_f is tiny (its motor note,
+:meth:`~tirebench_model.parameters.BenchParameters.motor_note`), on
 `bench_physical_motor` it is not.
 
 Anti-windup: conditional integration.  When the voltage saturates, an
@@ -36,7 +37,9 @@ calls the controller once per period, zero-order hold).
 
 from __future__ import annotations
 
-from tirebench_control.gains import PIGains
+from tirebench_control.controller import Controller, check_start_mode, describe_gains
+from tirebench_control.friction_observer import ObserverSettings
+from tirebench_control.gains import GainError, GainsRecord, PIGains
 from tirebench_control.map_access import scalar_map_value
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint, reference_point
 from tirebench_control.slip_dynamics import SlipDynamics
@@ -109,10 +112,22 @@ class CascadedPIController:
         )
         return cls(params, gains, friction_map)
 
-    def reset(self) -> None:
-        """Zero both integrators (start of a run)."""
+    def reset(self, start_mode: str = "steady") -> None:
+        """Zero both integrators (start of a run, steady or cold alike)."""
+        check_start_mode(start_mode)
         self.slip_integrator = 0.0
         self.current_integrator = 0.0
+
+    def take_over(self, running: Controller) -> None:
+        """A change of gains mid-run: the integrators' values carry over (not their gains), so
+        the loop goes on from where it was."""
+        if isinstance(running, CascadedPIController):
+            self.slip_integrator = running.slip_integrator
+            self.current_integrator = running.current_integrator
+
+    def describe(self) -> str:
+        """``pi (gains...)``."""
+        return describe_gains(self.kind, self.gains)
 
     def compute(self, measurement: Measurement, reference: ReferencePoint) -> ControlOutput:
         """The voltage for this period; then advances the integrators by one period."""
@@ -157,3 +172,20 @@ class CascadedPIController:
             + 0.5 * current_error * current_error,
             estimated_friction=mu_hat,
         )
+
+
+def build_pi(
+    params: BenchParameters,
+    friction_map: FrictionModel,
+    gains: GainsRecord,
+    observer: ObserverSettings | None,
+    observer_model: FrictionModel | None,
+) -> CascadedPIController:
+    """The registry's builder of the ``pi`` kind (it takes no observer: the registry says so).
+
+    Raises:
+        GainError: ``gains`` is not a :class:`~tirebench_control.gains.PIGains`.
+    """
+    if not isinstance(gains, PIGains):
+        raise GainError([f"the PI baseline takes PIGains, got {gains!r}"])
+    return CascadedPIController(params, gains, friction_map)

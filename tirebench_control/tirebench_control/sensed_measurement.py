@@ -23,8 +23,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tirebench_control.input_guard import Controller
+from tirebench_control.controller import Controller
+from tirebench_control.gains import GainsRecord
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint
+from tirebench_model.friction.base import FrictionModel
 from tirebench_model.sensor_models import (
     AnalogSensorModel,
     EncoderModel,
@@ -54,26 +56,41 @@ class SensorSuite:
 
 
 class SensedController:
-    """A controller that sees the bench through :class:`SensorSuite` (module docstring)."""
+    """A controller that sees the bench through :class:`SensorSuite` (module docstring).
+
+    It stands in for the wrapped law: its kind, gains, limit and map are the law's.
+    """
+
+    #: The wrapped law checks its own period; the loop's period is the sensors' sampling.
+    control_period = None
 
     def __init__(self, controller: Controller, sensors: SensorSuite, control_period: float) -> None:
         self.controller = controller
         self.sensors = sensors
-        self.control_period = None  # the wrapped controller's own period, if any, is checked by it
         self._period = float(control_period)
         self.kind = controller.kind
         self.voltage_limit = controller.voltage_limit
         self.reset()
 
-    # gains, friction_map, observer … of the wrapped law
-    def __getattr__(self, name: str) -> object:
-        return getattr(self.__dict__["controller"], name)
+    @property
+    def gains(self) -> GainsRecord:
+        return self.controller.gains
+
+    @property
+    def friction_map(self) -> FrictionModel | None:
+        return self.controller.friction_map
+
+    def describe(self) -> str:
+        return self.controller.describe()
+
+    def take_over(self, running: Controller) -> None:
+        """The wrapped law takes over the running one's state (the sensors start afresh only
+        at :meth:`reset`)."""
+        inner = running.controller if isinstance(running, SensedController) else running
+        self.controller.take_over(inner)
 
     def reset(self, start_mode: str = "steady") -> None:
-        if getattr(self.controller, "observer", None) is not None:
-            self.controller.reset(start_mode)  # type: ignore[call-arg]  # laws with an observer
-        else:
-            self.controller.reset()
+        self.controller.reset(start_mode)
         self._rng = np.random.default_rng(self.sensors.seed)
         self._angles: list[float] | None = None
         self._last: Measurement | None = None

@@ -1,8 +1,9 @@
 """The thesis comparison (issue 5 write-up): runs, figures, tables.
 
 ``tirebench`` CLI entry: :func:`main` (``python -m tirebench_control.thesis_comparison``).
-It runs, with parameter set `bench` (whose motor keeps K_f ≠ K_m: every
-electrical figure is printed with that note):
+It runs, with parameter set `bench` (whose motor model is not energy-conserving: every
+electrical figure is printed with the set's statement of it,
+:meth:`~tirebench_model.parameters.BenchParameters.motor_note`):
 
 * each speed maneuver of the set with the ``lugre_distributed`` plant under
   the corrected backstepping law, its ``thesis_form`` and the PI baseline;
@@ -17,7 +18,8 @@ electrical figure is printed with that note):
 
 saves the docs/model.md §6 figures under ``--out`` (PNG, matplotlib's Agg
 backend) and prints the tables (Markdown) that docs/thesis_comparison.md
-quotes.  matplotlib is needed only here.
+quotes.  matplotlib is needed only for the figures: it is not a dependency of
+this package, so ``--no-figures`` runs without it.
 """
 
 from __future__ import annotations
@@ -26,10 +28,12 @@ import argparse
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tirebench_control.closed_loop import ClosedLoopResult
+from tirebench_control.closed_loop_result import FloatArray
 from tirebench_control.comparison import RunSpec, controller_map, execute_all, parameter_set
 from tirebench_control.controller_registry import labels as controller_labels
 from tirebench_control.map_fitting import fit_steady_map
@@ -38,7 +42,15 @@ from tirebench_control.rate_estimates import (
     slip_error_decay_rate_quasi_static,
 )
 from tirebench_model.cli_flags import DEPRECATED_OUT, add_out_option
+from tirebench_model.dynamics import BenchDynamics
+from tirebench_model.friction import make_friction_model
+from tirebench_model.friction.base import FrictionModel
 from tirebench_model.friction.lugre import LuGreParameters
+from tirebench_model.kinematics import slip_velocity
+from tirebench_model.parameters import BenchParameters
+
+if TYPE_CHECKING:  # matplotlib is optional: only the figures' annotations name it
+    from matplotlib.figure import Figure
 
 MANEUVERS = ("constant", "ramp", "sinusoid", "braking_ramp")
 #: (kind, label) of every registered controller (:mod:`tirebench_control.controller_registry`).
@@ -156,10 +168,6 @@ def _identity_error(result: ClosedLoopResult) -> tuple[float, float]:
 
     Returns (max relative error where W ≥ 1e-8 A², max absolute error [A²/s]).
     """
-    from tirebench_model.dynamics import BenchDynamics
-    from tirebench_model.friction import make_friction_model
-    from tirebench_model.kinematics import slip_velocity
-
     params = result.parameters
     s = result.series
     dynamics = BenchDynamics(params, make_friction_model(params), stateless_friction=True)
@@ -214,17 +222,7 @@ def rates_table(results: dict[tuple[str, ...], ClosedLoopResult]) -> str:
     after = kicked.time - KICK_TIME
     window = (after >= 0.03 - 1e-9) & (after <= 0.2 + 1e-9)
     fitted = -np.polyfit(after[window], np.log(np.abs(difference[window])), 1)[0]
-    lugre = params.friction.values
-    assert isinstance(lugre, LuGreParameters), "the bench parameter set's friction is LuGre"
-    estimate = slip_error_decay_rate_quasi_static(
-        params,
-        mu_hat,
-        50.0,
-        float(base.reference["slip_velocity"][0]),
-        float(base.reference["roller_speed"][0]),
-        lugre.bristle_stiffness,
-        lugre.bristle_damping,
-    )
+    estimate = _kick_decay_estimate(params, mu_hat, base)
     lines.append(
         f"| s̃ decay after a +{KICK_SLIP} m/s slip kick at 8 m/s (lugre_distributed, 30–200 ms) "
         f"| {estimate:.3f} (f = 50) | {fitted:.3f} | – |"
@@ -264,124 +262,166 @@ def fits_table() -> str:
     )
 
 
-def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> list[Path]:
-    import matplotlib
+def _kick_decay_estimate(
+    params: BenchParameters, mu_hat: FrictionModel, base: ClosedLoopResult
+) -> float:
+    """The §5 quasi-static decay rate of s̃ after the slip kick (f = 50 1/s) [1/s]."""
+    lugre = params.friction.values
+    assert isinstance(lugre, LuGreParameters), "the bench parameter set's friction is LuGre"
+    return slip_error_decay_rate_quasi_static(
+        params,
+        mu_hat,
+        50.0,
+        float(base.reference["slip_velocity"][0]),
+        float(base.reference["roller_speed"][0]),
+        lugre.bristle_stiffness,
+        lugre.bristle_damping,
+    )
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> list[Path]:
+    # matplotlib is not a dependency of this package: only the figures need it.
+    from matplotlib.figure import Figure  # noqa: PLC0415 — optional, imported when drawing
 
     output.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
+
+    def save(fig: Figure, name: str) -> None:
+        path = output / name
+        fig.savefig(path, dpi=80)
+        written.append(path)
+
+    for m in MANEUVERS:
+        run = results["controller", m, "backstepping"]
+        save(_maneuver_figure(Figure(figsize=(12, 17)), m, run), f"{m}_backstepping.png")
+        save(_controllers_figure(Figure(figsize=(10, 9)), m, results), f"{m}_controllers.png")
+    save(_nominal_figure(Figure(figsize=(9, 5)), results), "nominal_lyapunov.png")
+    save(_decay_figure(Figure(figsize=(11, 4)), results), "decay_rates.png")
+    return written
+
+
+#: A panel of the maneuver figure: title and (values, label) curves against t.
+Panel = tuple[str, list[tuple[FloatArray, str]]]
+
+
+def _maneuver_panels(r: ClosedLoopResult) -> list[Panel | None]:
+    """The maneuver figure's panels, row by row; ``None`` is the μ–λ panel."""
+    s, ref = r.series, r.reference
+    return [
+        (
+            "roller surface speed [m/s]",
+            [(ref["roller_surface_speed"], "v_d"), (s["roller_surface_speed"], "v")],
+        ),
+        ("dv_d/dt [m/s²]", [(ref["roller_surface_acceleration"], "v̇_d")]),
+        ("roller speed [rad/s]", [(ref["roller_speed"], "ω2d"), (s["roller_speed"], "ω2")]),
+        ("ω̃2 = ω2 − ω2d [rad/s]", [(s["roller_speed_error"], "ω̃2")]),
+        ("slip velocity [m/s]", [(ref["slip_velocity"], "s_d"), (s["slip_velocity"], "s")]),
+        ("s̃ = s − s_d [m/s]", [(s["slip_velocity_error"], "s̃")]),
+        (
+            "friction coefficient [-]",
+            [
+                (ref["friction_coefficient"], "μ_d"),
+                (s["friction_coefficient"], "μ (plant)"),
+                (s["estimated_friction"], "μ̂ (map)"),
+            ],
+        ),
+        None,
+        (
+            "current [A]",
+            [(s["current_reference"], "i*"), (s["current"], "i"), (ref["current"], "i_ad")],
+        ),
+        ("z̃ = i − i* [A]", [(s["current_error"], "z̃")]),
+        (
+            "voltage [V]",
+            [
+                (s["voltage_unsaturated"], "V commanded"),
+                (s["voltage_applied"], "V applied"),
+                (ref["voltage"], "V_ed"),
+            ],
+        ),
+        ("W = ½γ2·s̃² + ½z̃² [A²]", [(s["lyapunov"], "W")]),
+    ]
+
+
+def _maneuver_figure(fig: Figure, m: str, r: ClosedLoopResult) -> Figure:
+    """Every §6 signal of the corrected law on maneuver ``m``, and μ against λ."""
     params = parameter_set("bench")
     mu_hat = controller_map("bench", "plant")
-    for m in MANEUVERS:
-        r = results["controller", m, "backstepping"]
-        s, ref, t = r.series, r.reference, r.time
-        fig, ax = plt.subplots(6, 2, figsize=(12, 17), sharex=False)
-        panels = [
-            (
-                "roller surface speed [m/s]",
-                [(ref["roller_surface_speed"], "v_d"), (s["roller_surface_speed"], "v")],
-            ),
-            ("dv_d/dt [m/s²]", [(ref["roller_surface_acceleration"], "v̇_d")]),
-            ("roller speed [rad/s]", [(ref["roller_speed"], "ω2d"), (s["roller_speed"], "ω2")]),
-            ("ω̃2 = ω2 − ω2d [rad/s]", [(s["roller_speed_error"], "ω̃2")]),
-            ("slip velocity [m/s]", [(ref["slip_velocity"], "s_d"), (s["slip_velocity"], "s")]),
-            ("s̃ = s − s_d [m/s]", [(s["slip_velocity_error"], "s̃")]),
-            (
-                "friction coefficient [-]",
-                [
-                    (ref["friction_coefficient"], "μ_d"),
-                    (s["friction_coefficient"], "μ (plant)"),
-                    (s["estimated_friction"], "μ̂ (map)"),
-                ],
-            ),
-            (None, None),
-            (
-                "current [A]",
-                [(s["current_reference"], "i*"), (s["current"], "i"), (ref["current"], "i_ad")],
-            ),
-            ("z̃ = i − i* [A]", [(s["current_error"], "z̃")]),
-            (
-                "voltage [V]",
-                [
-                    (s["voltage_unsaturated"], "V commanded"),
-                    (s["voltage_applied"], "V applied"),
-                    (ref["voltage"], "V_ed"),
-                ],
-            ),
-            ("W = ½γ2·s̃² + ½z̃² [A²]", [(s["lyapunov"], "W")]),
-        ]
-        for axis, (title, curves) in zip(ax.ravel(), panels, strict=True):
-            if title is None:
-                lam = np.linspace(-0.3, 0.3, 400)
-                speed = float(np.median(s["roller_surface_speed"]))
-                slip = np.where(lam > 0.0, lam * speed, lam * speed / (1.0 + lam))
-                axis.plot(
-                    lam,
-                    mu_hat.steady_map(slip, speed / params.roller_radius),
-                    "k-",
-                    lw=0.8,
-                    label=f"μ_ss at {speed:.3g} m/s",
-                )
-                axis.plot(
-                    s["slip_ratio"], s["friction_coefficient"], "C1.", ms=1.5, label="μ vs λ (run)"
-                )
-                axis.set_xlabel("slip ratio λ [-]")
-                axis.set_title("μ vs λ")
-                axis.legend(fontsize=7)
-                axis.grid(alpha=0.3)
-                continue
-            assert curves is not None  # only the μ–λ panel has none
-            for values, label in curves:
-                # W reaches 1e-30 on the exact start; clip for a readable log axis.
-                shown = np.maximum(values, 1e-16) if title.startswith("W") else values
-                axis.plot(t, shown, lw=1.0, label=label)
-            axis.set_title(title, fontsize=9)
-            if title.startswith("W"):
-                axis.set_yscale("log")
-            axis.grid(alpha=0.3)
+    s, t = r.series, r.time
+    ax = fig.subplots(6, 2, sharex=False)
+    for axis, panel in zip(ax.ravel(), _maneuver_panels(r), strict=True):
+        if panel is None:
+            lam = np.linspace(-0.3, 0.3, 400)
+            speed = float(np.median(s["roller_surface_speed"]))
+            slip = np.where(lam > 0.0, lam * speed, lam * speed / (1.0 + lam))
+            axis.plot(
+                lam,
+                mu_hat.steady_map(slip, speed / params.roller_radius),
+                "k-",
+                lw=0.8,
+                label=f"μ_ss at {speed:.3g} m/s",
+            )
+            axis.plot(
+                s["slip_ratio"], s["friction_coefficient"], "C1.", ms=1.5, label="μ vs λ (run)"
+            )
+            axis.set_xlabel("slip ratio λ [-]")
+            axis.set_title("μ vs λ")
             axis.legend(fontsize=7)
-            axis.set_xlabel("t [s]", fontsize=8)
-        fig.suptitle(
-            f"{m}: corrected backstepping, plant lugre_distributed, set 'bench' (K_f ≠ K_m: motor "
-            "not energy-conserving)",
-            fontsize=10,
-        )
-        fig.tight_layout(rect=(0, 0, 1, 0.98))
-        path = output / f"{m}_backstepping.png"
-        fig.savefig(path, dpi=80)
-        plt.close(fig)
-        written.append(path)
-
-        fig, ax = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
-        for key, label in CONTROLLERS + FITTED:
-            group = "mismatch" if key.endswith("_fit") else "controller"
-            rr = results[group, m, key]
-            style = "--" if group == "mismatch" else "-"
-            ax[0].plot(rr.time, rr.roller_speed_error, style, lw=1.0, label=label)
-            ax[1].plot(rr.time, rr.slip_velocity_error, style, lw=1.0, label=label)
-            ax[2].plot(rr.time, rr.voltage_command, style, lw=1.0, label=label)
-        for axis, title in zip(
-            ax,
-            ("ω̃2 [rad/s]", "s̃ [m/s] (relative to each run's own s_d)", "V commanded [V]"),
-            strict=True,
-        ):
-            axis.set_title(title, fontsize=9)
             axis.grid(alpha=0.3)
-            axis.legend(fontsize=7)
-        ax[2].set_xlabel("t [s]")
-        fig.suptitle(
-            f"{m}: controllers and controller maps (plant lugre_distributed, set 'bench')",
-            fontsize=10,
-        )
-        fig.tight_layout(rect=(0, 0, 1, 0.97))
-        path = output / f"{m}_controllers.png"
-        fig.savefig(path, dpi=80)
-        plt.close(fig)
-        written.append(path)
+            continue
+        title, curves = panel
+        for values, label in curves:
+            # W reaches 1e-30 on the exact start; clip for a readable log axis.
+            shown = np.maximum(values, 1e-16) if title.startswith("W") else values
+            axis.plot(t, shown, lw=1.0, label=label)
+        axis.set_title(title, fontsize=9)
+        if title.startswith("W"):
+            axis.set_yscale("log")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=7)
+        axis.set_xlabel("t [s]", fontsize=8)
+    note = params.motor_note()
+    fig.suptitle(
+        f"{m}: corrected backstepping, plant lugre_distributed, set 'bench'"
+        + ("" if note is None else f"\n{note}"),
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.975))
+    return fig
 
-    fig, ax = plt.subplots(1, 1, figsize=(9, 5))
+
+def _controllers_figure(
+    fig: Figure, m: str, results: dict[tuple[str, ...], ClosedLoopResult]
+) -> Figure:
+    """ω̃2, s̃ and V of every controller and every fitted map on maneuver ``m``."""
+    ax = fig.subplots(3, 1, sharex=True)
+    for key, label in CONTROLLERS + FITTED:
+        group = "mismatch" if key.endswith("_fit") else "controller"
+        rr = results[group, m, key]
+        style = "--" if group == "mismatch" else "-"
+        ax[0].plot(rr.time, rr.roller_speed_error, style, lw=1.0, label=label)
+        ax[1].plot(rr.time, rr.slip_velocity_error, style, lw=1.0, label=label)
+        ax[2].plot(rr.time, rr.voltage_command, style, lw=1.0, label=label)
+    for axis, title in zip(
+        ax,
+        ("ω̃2 [rad/s]", "s̃ [m/s] (relative to each run's own s_d)", "V commanded [V]"),
+        strict=True,
+    ):
+        axis.set_title(title, fontsize=9)
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=7)
+    ax[2].set_xlabel("t [s]")
+    fig.suptitle(
+        f"{m}: controllers and controller maps (plant lugre_distributed, set 'bench')",
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    return fig
+
+
+def _nominal_figure(fig: Figure, results: dict[tuple[str, ...], ClosedLoopResult]) -> Figure:
+    """The sampled W of the nominal case at both periods, every maneuver."""
+    ax = fig.subplots(1, 1)
     for i, m in enumerate(MANEUVERS):
         for period, style in ((1e-3, "-"), (5e-4, ":")):
             rr = results["nominal", m, str(period)]
@@ -401,12 +441,14 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    path = output / "nominal_lyapunov.png"
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    written.append(path)
+    return fig
 
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+
+def _decay_figure(fig: Figure, results: dict[tuple[str, ...], ClosedLoopResult]) -> Figure:
+    """ω̃2 with and without k_ω, and |Δs̃| after the slip kick against the §5 rates."""
+    params = parameter_set("bench")
+    mu_hat = controller_map("bench", "plant")
+    ax = fig.subplots(1, 2)
     for gain in (0.0, K_OMEGA):
         rr = results["k_omega", str(gain)]
         ax[0].plot(rr.time, rr.roller_speed_error, label=f"k_ω = {gain:g} 1/s")
@@ -422,17 +464,7 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
         np.abs(kicked.slip_velocity_error - base.slip_velocity_error)[keep],
         label="|Δs̃| (kicked − undisturbed)",
     )
-    lugre = params.friction.values
-    assert isinstance(lugre, LuGreParameters), "the bench parameter set's friction is LuGre"
-    estimate = slip_error_decay_rate_quasi_static(
-        params,
-        mu_hat,
-        50.0,
-        float(base.reference["slip_velocity"][0]),
-        float(base.reference["roller_speed"][0]),
-        lugre.bristle_stiffness,
-        lugre.bristle_damping,
-    )
+    estimate = _kick_decay_estimate(params, mu_hat, base)
     anchor = np.abs(kicked.slip_velocity_error - base.slip_velocity_error)[
         np.argmin(np.abs(after - 0.03))
     ]
@@ -452,11 +484,7 @@ def _figures(results: dict[tuple[str, ...], ClosedLoopResult], output: Path) -> 
     ax[1].legend(fontsize=7)
     ax[1].grid(alpha=0.3)
     fig.tight_layout()
-    path = output / "decay_rates.png"
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    written.append(path)
-    return written
+    return fig
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -488,12 +516,9 @@ def main(argv: list[str] | None = None) -> int:
     results = dict(
         zip(keys, execute_all([specs[k] for k in keys], workers=args.workers), strict=True)
     )
-    params = parameter_set("bench")
-    print(
-        f"Parameter set '{params.name}': K_f = {params.back_emf_constant:g} V·s/rad ≠ K_m = "
-        f"{params.torque_constant:g} N·m/A — the motor model is not energy-conserving; "
-        "∫V·i dt is not an efficiency figure.\n"
-    )
+    note = parameter_set("bench").motor_note()
+    if note is not None:
+        print(f"{note}\n")
     print("## Controllers (plant lugre_distributed, μ̂ = its steady-state map)\n")
     print(
         metrics_table(

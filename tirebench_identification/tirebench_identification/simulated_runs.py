@@ -35,6 +35,7 @@ import numpy as np
 
 from tirebench_control.closed_loop import run_closed_loop
 from tirebench_control.controller_factory import build_controller
+from tirebench_control.controller_registry import controller_kind
 from tirebench_model.friction import make_friction_model
 from tirebench_model.parameters import BenchParameters, FrictionParameters
 from tirebench_model.safety import (
@@ -88,7 +89,9 @@ def simulate_maneuver(
         controller,
         nominal,
         friction_map,
-        {"control_period": control_period} if controller == "pi" else None,
+        {"control_period": control_period}
+        if controller_kind(controller).steps_per_period
+        else None,
     )
     result = run_closed_loop(
         true_bench,

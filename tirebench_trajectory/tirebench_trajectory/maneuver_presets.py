@@ -235,6 +235,37 @@ def _numbers(value: object, where: str) -> list[float]:
 
 
 def _profile(spec: object, where: str, command: str, base_directory: Path | None) -> SmoothProfile:
+    kind, spec = _profile_kind(spec, where)
+    blend = _number(
+        spec.get("blend_time", DEFAULT_BLEND_TIME), f"{where}.blend_time", positive=True
+    )
+    try:
+        if kind == "constant":
+            return ConstantProfile(_number(spec["value"], f"{where}.value"))
+        if kind == "ramp":
+            return _ramp(spec, where, blend)
+        if kind == "polyline":
+            return CornerBlendedProfile(
+                _numbers(spec["times"], f"{where}.times"),
+                _numbers(spec["values"], f"{where}.values"),
+                blend,
+            )
+        if kind == "sinusoid":
+            return SinusoidProfile(
+                _number(spec["mean"], f"{where}.mean"),
+                _number(spec["amplitude"], f"{where}.amplitude", non_negative=True),
+                _number(spec["frequency"], f"{where}.frequency", positive=True),
+                _number(spec.get("phase", 0.0), f"{where}.phase"),
+            )
+        return _csv_profile(spec, where, command, base_directory)
+    except ManeuverError:
+        raise
+    except (SampleFileError, ValueError) as error:
+        raise ManeuverError(f"{where}: {error}") from error
+
+
+def _profile_kind(spec: object, where: str) -> tuple[str, Mapping[str, object]]:
+    """The profile's ``type`` and the spec, its keys checked against that type's."""
     if not isinstance(spec, Mapping):
         raise ManeuverError(f"{where}: must be a mapping with a 'type' key, got {spec!r}")
     kind = spec.get("type")
@@ -254,93 +285,77 @@ def _profile(spec: object, where: str, command: str, base_directory: Path | None
             f"{where}: unknown key(s) {', '.join(unknown)} for a {kind} profile (allowed: "
             f"{allowed})"
         )
-    blend = _number(
-        spec.get("blend_time", DEFAULT_BLEND_TIME), f"{where}.blend_time", positive=True
+    return kind, spec
+
+
+def _ramp(spec: Mapping[str, object], where: str, blend: float) -> SmoothProfile:
+    if ("acceleration" in spec) == ("rate" in spec):
+        raise ManeuverError(
+            f"{where}: a ramp needs exactly one of 'acceleration' or 'rate' (its signed slope)"
+        )
+    rate_key = "acceleration" if "acceleration" in spec else "rate"
+    return ramp_profile(
+        _number(spec["start"], f"{where}.start"),
+        _number(spec["end"], f"{where}.end"),
+        _number(spec[rate_key], f"{where}.{rate_key}"),
+        _number(spec["start_time"], f"{where}.start_time"),
+        blend,
     )
+
+
+def _csv_profile(
+    spec: Mapping[str, object], where: str, command: str, base_directory: Path | None
+) -> SmoothProfile:
+    """A profile through the samples of a CSV file (``fit: points``) or a smoothing spline."""
     minimum = MINIMUM_SPEED if command == "speed" else None
-    try:
-        if kind == "constant":
-            return ConstantProfile(_number(spec["value"], f"{where}.value"))
-        if kind == "ramp":
-            if ("acceleration" in spec) == ("rate" in spec):
-                raise ManeuverError(
-                    f"{where}: a ramp needs exactly one of 'acceleration' or 'rate' (its signed "
-                    "slope)"
-                )
-            rate_key = "acceleration" if "acceleration" in spec else "rate"
-            return ramp_profile(
-                _number(spec["start"], f"{where}.start"),
-                _number(spec["end"], f"{where}.end"),
-                _number(spec[rate_key], f"{where}.{rate_key}"),
-                _number(spec["start_time"], f"{where}.start_time"),
-                blend,
-            )
-        if kind == "polyline":
-            return CornerBlendedProfile(
-                _numbers(spec["times"], f"{where}.times"),
-                _numbers(spec["values"], f"{where}.values"),
-                blend,
-            )
-        if kind == "sinusoid":
-            return SinusoidProfile(
-                _number(spec["mean"], f"{where}.mean"),
-                _number(spec["amplitude"], f"{where}.amplitude", non_negative=True),
-                _number(spec["frequency"], f"{where}.frequency", positive=True),
-                _number(spec.get("phase", 0.0), f"{where}.phase"),
-            )
-        # csv
-        file = spec["file"]
-        if not isinstance(file, str) or not file:
-            raise ManeuverError(f"{where}.file: must be a file path, got {file!r}")
-        path = Path(file)
-        if not path.is_absolute() and base_directory is not None:
-            path = base_directory / path
-        step = spec.get("max_time_step")
-        # A file written for the smoothing spline (smoothing_rms given) keeps it.
-        fit = spec.get("fit", "smoothing_spline" if "smoothing_rms" in spec else "points")
-        if fit not in FITS:
-            raise ManeuverError(f"{where}.fit: {fit!r} is not one of {', '.join(FITS)}")
-        if fit == "points" and ("smoothing_rms" in spec or "point_tolerance" in spec):
-            key = "smoothing_rms" if "smoothing_rms" in spec else "point_tolerance"
-            raise ManeuverError(
-                f"{where}.{key}: only with fit: smoothing_spline (fit: points passes through "
-                "every sample)"
-            )
-        value_name = "speed" if command == "speed" else command
-        tolerance = _number(
-            spec.get("point_tolerance", DEFAULT_POINT_TOLERANCE),
-            f"{where}.point_tolerance",
-            positive=True,
+    file = spec["file"]
+    if not isinstance(file, str) or not file:
+        raise ManeuverError(f"{where}.file: must be a file path, got {file!r}")
+    path = Path(file)
+    if not path.is_absolute() and base_directory is not None:
+        path = base_directory / path
+    step = spec.get("max_time_step")
+    # A file written for the smoothing spline (smoothing_rms given) keeps it.
+    fit = spec.get("fit", "smoothing_spline" if "smoothing_rms" in spec else "points")
+    if fit not in FITS:
+        raise ManeuverError(f"{where}.fit: {fit!r} is not one of {', '.join(FITS)}")
+    if fit == "points" and ("smoothing_rms" in spec or "point_tolerance" in spec):
+        key = "smoothing_rms" if "smoothing_rms" in spec else "point_tolerance"
+        raise ManeuverError(
+            f"{where}.{key}: only with fit: smoothing_spline (fit: points passes through "
+            "every sample)"
         )
-        times, values = read_samples_csv(
-            path,
-            value_name,
-            minimum,
-            None if step is None else _number(step, f"{where}.max_time_step", positive=True),
-            _UNITS[command],
-            minimum_samples=2 if fit == "points" else None,
+    value_name = "speed" if command == "speed" else command
+    tolerance = _number(
+        spec.get("point_tolerance", DEFAULT_POINT_TOLERANCE),
+        f"{where}.point_tolerance",
+        positive=True,
+    )
+    times, values = read_samples_csv(
+        path,
+        value_name,
+        minimum,
+        None if step is None else _number(step, f"{where}.max_time_step", positive=True),
+        _UNITS[command],
+        minimum_samples=2 if fit == "points" else None,
+    )
+    if fit == "points":
+        return SampledHermiteProfile(
+            times, values, minimum_value=minimum, source=str(path), value_unit=_UNITS[command]
         )
-        if fit == "points":
-            return SampledHermiteProfile(
-                times, values, minimum_value=minimum, source=str(path), value_unit=_UNITS[command]
-            )
-        return SmoothingSplineProfile(
-            times,
-            values,
-            smoothing_rms=_number(
-                spec.get("smoothing_rms", DEFAULT_SMOOTHING_RMS),
-                f"{where}.smoothing_rms",
-                non_negative=True,
-            ),
-            minimum_value=minimum,
-            source=str(path),
-            value_unit=_UNITS[command],
-            point_tolerance=tolerance,
-        )
-    except ManeuverError:
-        raise
-    except (SampleFileError, ValueError) as error:
-        raise ManeuverError(f"{where}: {error}") from error
+    return SmoothingSplineProfile(
+        times,
+        values,
+        smoothing_rms=_number(
+            spec.get("smoothing_rms", DEFAULT_SMOOTHING_RMS),
+            f"{where}.smoothing_rms",
+            non_negative=True,
+        ),
+        minimum_value=minimum,
+        source=str(path),
+        value_unit=_UNITS[command],
+        point_tolerance=tolerance,
+    )
 
 
 def maneuver_from_mapping(

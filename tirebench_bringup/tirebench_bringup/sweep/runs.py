@@ -128,6 +128,7 @@ def plant_limits(run: RunSpec, params: Any) -> dict[str, float]:
 def build(run: RunSpec, control_period: float) -> dict[str, Any]:
     """Bench, trajectory, feasibility, start and controller of a run (steps 1–3)."""
     from tirebench_control.controller_factory import build_controller
+    from tirebench_control.controller_registry import controller_kind
     from tirebench_model.friction import make_friction_model
     from tirebench_model.parameters import load_friction_preset
     from tirebench_trajectory.feasibility import check_feasibility
@@ -150,7 +151,7 @@ def build(run: RunSpec, control_period: float) -> dict[str, Any]:
     # than the maneuver's own check): left to `tirebench consistency`.
     report = check_feasibility(trajectory, control_period, include_consistency=False)
     gains: dict[str, Any] = dict(run.gains)
-    if v["controller"] == "pi":
+    if controller_kind(v["controller"]).steps_per_period:
         gains["control_period"] = control_period
     controller = build_controller(v["controller"], params, friction_map, gains)
     return {

@@ -433,12 +433,13 @@ class _Checker:
         self._maneuvers[key] = None
 
     def _check_gains(self, where: str, kind: str, gains: dict[str, float]) -> None:
+        from tirebench_control.controller_registry import controller_kind
         from tirebench_control.gains import GainError, gains_from_mapping
 
         key = (kind, tuple(sorted(gains.items())))
         if key in self._gains:
             return
-        mapping: dict[str, Any] = {"type": "pi" if kind == "pi" else "backstepping", **gains}
+        mapping: dict[str, Any] = {"type": controller_kind(kind).gains_type, **gains}
         try:
             gains_from_mapping(mapping)
         except GainError as error:
