@@ -37,6 +37,7 @@ from tirebench_bringup.sweep.bench import bench_parameters
 from tirebench_bringup.sweep.rows import Row, flatten_metrics, metric_columns
 from tirebench_bringup.sweep.spec import RunSpec
 from tirebench_bringup.verdict import EventCollector, Verdict
+from tirebench_control.controller_registry import controller_kind
 from tirebench_control.closed_loop import (
     SAFETY_SERIES,
     ClosedLoopResult,
@@ -141,7 +142,7 @@ def build(run: RunSpec, control_period: float) -> RunParts:
     # than the maneuver's own check): left to `tirebench consistency`.
     report = check_feasibility(trajectory, control_period, include_consistency=False)
     gains: dict[str, Any] = dict(run.gains)
-    if v["controller"] == "pi":
+    if controller_kind(v["controller"]).steps_per_period:
         gains["control_period"] = control_period
     controller = build_controller(v["controller"], params, friction_map, gains)
     return {

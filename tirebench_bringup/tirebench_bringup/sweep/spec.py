@@ -60,6 +60,7 @@ import yaml
 
 from tirebench_bringup.sweep import names
 from tirebench_bringup.sweep.bench import bench_parameters
+from tirebench_control.controller_registry import controller_kind
 from tirebench_control.gains import GainError, gains_from_mapping
 from tirebench_model.parameters import BenchParameters, ParameterError
 from tirebench_trajectory.maneuver_presets import ManeuverError, load_maneuver
@@ -468,7 +469,7 @@ class _Checker:
         key = (kind, tuple(sorted(gains.items())))
         if key in self._gains:
             return
-        mapping: dict[str, Any] = {"type": "pi" if kind == "pi" else "backstepping", **gains}
+        mapping: dict[str, Any] = {"type": controller_kind(kind).gains_type, **gains}
         try:
             gains_from_mapping(mapping)
         except GainError as error:
