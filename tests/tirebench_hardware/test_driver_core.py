@@ -19,6 +19,7 @@ from tirebench_hardware.driver_core import DeviceMismatch, DriverSettings, Frict
 from tirebench_hardware.fault_injection import FrameCorruption
 from tirebench_hardware.loopback import LoopbackBench
 from tirebench_model.parameters import load_parameter_set
+from tirebench_model.simulator import BenchSimulator
 from tirebench_model.velocity_estimator import (
     make_velocity_estimator,
     quantisation_angle_noise,
@@ -275,8 +276,6 @@ def _cruise(params, device: DeviceConfig, steps: int) -> LoopbackBench:
     """Steady rolling at 8 m/s with the cruise's feedforward voltage held (docs/model.md §4
     start).
     """
-    from tirebench_model.simulator import BenchSimulator
-
     roller_speed = 8.0 / params.roller_radius
     # The cruise state from the plant model itself: settle a simulator at the feedforward voltage.
     sim = BenchSimulator(params)
@@ -426,9 +425,9 @@ def within_two_percent_or_flagged(hil: LoopbackBench, samples) -> list:
 def test_an_encoder_offset_is_rejected_then_re_referenced_and_flagged_not_published_as_motion(
     bench,
 ) -> None:
-    events: list[tuple[str, str]] = []
     hil = started(bench, device=DeviceConfig())
-    hil.core._on_event = lambda kind, message: events.append((kind, message))
+    events = hil.events
+    events.clear()  # the events from here on
     run(hil, 3.0, 200)
     before = len(hil.samples)
     hil.firmware.inject_encoder_offset(tire=10**6)
@@ -440,7 +439,7 @@ def test_an_encoder_offset_is_rejected_then_re_referenced_and_flagged_not_publis
     assert [kind for kind, _ in events] == ["implausible", "implausible"]
     assert "rejected" in events[0][1] and "encoder reference jumped (tire by +" in events[1][1]
     # Re-referenced within the quantisation of the rate it continues (module docstring).
-    assert abs(hil.core._plausibility.offsets[0] - 10**6) <= 2
+    assert abs(hil.core.estimation.plausibility.offsets[0] - 10**6) <= 2
     # The two rejected samples are missing (lost), the rest in order.
     steps = [s.step for s in hil.samples[before - 1 :]]
     assert steps == sorted(steps) and steps[-1] - steps[0] == len(steps) - 1 + 2
@@ -449,11 +448,11 @@ def test_an_encoder_offset_is_rejected_then_re_referenced_and_flagged_not_publis
 def test_a_stall_restarts_the_estimators_and_flags_instead_of_publishing_a_transient(
     bench,
 ) -> None:
-    events: list[tuple[str, str]] = []
     # The device's watchdog outlasts the stall (it would stop the motor: another test's topic).
     settings = DriverSettings(command_timeout=0.5, device_watchdog_timeout=3.0)
     hil = started(bench, device=DeviceConfig(), settings=settings)
-    hil.core._on_event = lambda kind, message: events.append((kind, message))
+    events = hil.events
+    events.clear()  # the events from here on
     run(hil, 3.0, 200)
     before = len(hil.samples)
     hil.firmware.stall_reports(0.9)
@@ -470,9 +469,9 @@ def test_a_stall_restarts_the_estimators_and_flags_instead_of_publishing_a_trans
 
 
 def test_a_device_streaming_ten_times_faster_than_declared_is_flagged_and_counted(bench) -> None:
-    events: list[tuple[str, str]] = []
     hil = started(bench, device=DeviceConfig())
-    hil.core._on_event = lambda kind, message: events.append((kind, message))
+    events = hil.events
+    events.clear()  # the events from here on
     run(hil, 3.0, 1200)
     assert not any(s.sample_rate_implausible for s in hil.samples)
     for _ in range(3500):  # ten samples per declared period of host time

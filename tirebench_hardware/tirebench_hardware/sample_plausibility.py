@@ -1,6 +1,6 @@
 """Which encoder samples the bench could have produced: bounds, jumps, stalls, the sample rate.
 
-The driver (:mod:`.driver_core`) passes every STATE's two encoder counts
+The driver (:mod:`.sample_estimation`) passes every STATE's two encoder counts
 through :class:`SamplePlausibility` before they reach the speed estimators.
 
 Acceleration bound (docs/model.md §2).  From the tire-axis and roller equations
@@ -9,7 +9,7 @@ Acceleration bound (docs/model.md §2).  From the tire-axis and roller equations
     I2·dω2/dt           = −μ·F_n·R2 − R2·C_ax·v·|v| − B2·ω2,   v = R2·ω2
 
 with |V| ≤ V_s, |ω1| ≤ ω1_cap, |ω2| ≤ ω2_cap (the speeds the driver accepts
-at all: :data:`~.driver_core.PLAUSIBLE_SPEED_FACTOR` × the over-speed
+at all: :data:`~.sample_estimation.PLAUSIBLE_SPEED_FACTOR` × the over-speed
 limits) and |μ| ≤ μ_bound:
 
     i_bound = (V_s + n·K_f·ω1_cap)/R
