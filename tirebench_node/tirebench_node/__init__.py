@@ -6,7 +6,12 @@
   (:mod:`tirebench_node.topic_names` holds the names alone, importable
   without rclpy, for the bag tools);
 - :mod:`tirebench_node.node_parameters`: declaration, validation and runtime
-  change of a node's ROS parameters;
+  change of a node's ROS parameters (:mod:`tirebench_node.parameter_spec`: one
+  parameter's default, meaning and allowed values;
+  :mod:`tirebench_node.runtime_parameters`: the lifeline and real-time ones
+  every node has);
+- :mod:`tirebench_node.realtime`: the OS real-time options (scheduling, CPUs,
+  memory lock, garbage collection), without ROS;
 - :mod:`tirebench_node.diagnostics`: a node's ``/diagnostics`` status.
 
 The physics, trajectory and control libraries stay ROS-free; only the nodes

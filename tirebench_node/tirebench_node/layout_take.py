@@ -13,7 +13,7 @@ sample whose layout the reader cannot follow is deserialised in full (same attri
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Generic, TypeVar
+from typing import Generic, TypeVar
 
 from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message
@@ -22,6 +22,8 @@ from tirebench_bag.cdr import FieldReader
 from tirebench_bag.message_definitions import full_definition_text, parse_schema
 
 RecordT = TypeVar("RecordT")
+#: The rosidl message class read (its full deserialisation is the fallback).
+MessageT = TypeVar("MessageT")
 
 
 class _Header:
@@ -75,7 +77,7 @@ class TakenCommand:
         self.voltage = float(voltage)
 
 
-class LayoutReader(Generic[RecordT]):
+class LayoutReader(Generic[RecordT, MessageT]):
     """Raw CDR bytes of ``message_type`` → ``record`` of its ``fields`` (module docstring).
 
     Args:
@@ -86,7 +88,7 @@ class LayoutReader(Generic[RecordT]):
 
     def __init__(
         self,
-        message_type: Any,  # a rosidl-generated class: untyped
+        message_type: type[MessageT],
         type_name: str,
         record: Callable[[tuple[float | int, ...]], RecordT],
         fields: tuple[str, ...],
@@ -97,7 +99,7 @@ class LayoutReader(Generic[RecordT]):
             parse_schema(type_name, full_definition_text(type_name)), type_name, fields
         )
 
-    def read(self, data: bytes) -> RecordT | Any:
+    def read(self, data: bytes) -> RecordT | MessageT:
         """The record, or the whole message where the layout cannot be followed."""
         values = self._reader.read(data)
         if values is None:

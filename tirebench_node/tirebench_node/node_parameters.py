@@ -1,55 +1,65 @@
 """How a tirebench node declares, validates and changes its ROS parameters.
 
-Every node (plant, trajectory, controller, driver) accepts the bench the same
-two ways:
-
-1. ``--ros-args --params-file my_bench.yaml``: a complete parameter set in the
-   ROS 2 parameter-file format (it has a ``name`` key).  The file alone
-   defines the bench; ``-p key:=value`` arguments override single keys.
-2. ``-p parameter_set:=NAME_OR_PATH`` (default ``bench``): a shipped set by
-   name, or a file by path; bench keys given with ``-p`` (e.g.
-   ``-p friction.preset:=cdw2003``) override its values; naming a friction
-   ``preset`` or ``model`` replaces the set's whole friction block.
-
-Either way the one loader, :func:`tirebench_model.parameters.parameters_from_mapping`,
-validates the result, so a bad value fails the node at start with the
-parameter's name, its value and the allowed range.
-
 Declared, with descriptors: nodes are created *without* rclpy's automatic
 declaration of overrides; every parameter a node uses is declared here with
-its effective value (the parameter set's value when the command line did not
-give one), a description with its symbol and unit and the allowed range
-(``floating_point_range`` / ``integer_range`` when one closed bound pair says
-it all, the full rule in the description always).  Bench physics, the friction
-model, mode, period and everything a node cannot change while it runs are
-``read_only``; rclpy refuses a set of those with its reason.  An override that
-names no parameter of the node is an error at start (a misspelt ``-p``).
+its effective value (an override from the command line or a
+``--params-file``, else its default), a description with its symbol and unit
+and the allowed range (:mod:`tirebench_node.parameter_spec`).  Everything a
+node cannot change while it runs is ``read_only``; rclpy refuses a set of
+those with its reason.  A value that is not allowed stops the node at start
+with the parameter's name, its value, the allowed range and the parameter
+files it came from; so does an override that names no parameter of the node
+(a misspelt ``-p``).  How a node reads the bench from its parameters is
+:mod:`tirebench_plant.bench_parameters`.
 
 Changed at run time: the parameters a node can apply (:class:`NodeParameter`
-with ``read_only=False``) are checked by the same :func:`NodeParameter.problem`
+with ``read_only=False``) are checked by the same :meth:`NodeParameter.problem`
 as at start-up, in the node's set-parameters callback (:func:`install_validator`),
 which returns the reason of a refusal to the caller (``ros2 param set`` prints it).
+An accepted change is announced on ``parameter_changes`` with the step it applies
+from (:class:`ChangeAnnouncer`).
 """
 
 from __future__ import annotations
 
 import difflib
-import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any
+from typing import TypeVar
 
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from tirebench_params.parameter_file import ROS_BUILTIN_PARAMETERS
+from tirebench_node import topics
+from tirebench_node.parameter_spec import NodeParameter, ParameterDefault, descriptor
+from tirebench_node.runtime_parameters import RUNTIME_PARAMETERS
+from tirebench_node.stamps import stamp_from_seconds
+from tirebench_params.parameter_file import ROS_BUILTIN_PARAMETERS, ParameterValue
 from tirebench_params.ranges import ParameterError, Range
+
+# The parameter's own definition lives in parameter_spec; the nodes import it from here.
+__all__ = [
+    "CONTROL_PERIOD",
+    "MODE",
+    "MODES",
+    "ChangeAnnouncer",
+    "NodeParameter",
+    "check_overrides_used",
+    "declare",
+    "declare_mode_and_period",
+    "declare_spec",
+    "declare_parameter",
+    "declare_spec",
+    "descriptor",
+    "install_validator",
+    "overrides",
+    "parameter_files",
+    "runtime_check",
+    "source_of",
+]
+
+#: The value type of the parameter being declared.
+DeclaredT = TypeVar("DeclaredT", bound=ParameterDefault)
 
 MODES = ("lockstep", "realtime")
 
@@ -59,110 +69,11 @@ MODES = ("lockstep", "realtime")
 parameter_files: list[str] = []
 
 
-@dataclass(frozen=True)
-class NodeParameter:
-    """One parameter of a node: default, meaning, allowed values, whether it may change.
-
-    Attributes:
-        name: the ROS parameter name.
-        default: its value when nobody gives one (its type is the parameter's type).
-        description: what it is, with its symbol and unit.
-        allowed: a numeric range, a tuple of allowed strings, or None (any value of the type).
-        read_only: refused at run time (the node cannot apply a change while it runs).
-        rule: a further check, returning the problem or None (e.g. a rating).
-    """
-
-    name: str
-    default: Any
-    description: str
-    allowed: Range | tuple[str, ...] | None = None
-    read_only: bool = True
-    rule: Callable[[Any], str | None] | None = None
-
-    def coerce(self, value: Any) -> Any:
-        """An integer where a double is expected is that double (``-p period:=1`` is 1.0)."""
-        if (
-            isinstance(self.default, float)
-            and isinstance(value, int)
-            and not isinstance(value, bool)
-        ):
-            return float(value)
-        return value
-
-    def problem(self, value: Any) -> str | None:
-        """Why ``value`` is not allowed (None if it is): the one check, at start and at run time."""
-        value = self.coerce(value)
-        kind = type(self.default)
-        if (
-            kind is float
-            and not isinstance(value, float)
-            or kind is not float
-            and type(value) is not kind
-        ):
-            return (
-                f"'{self.name}' must be {_type_name(kind)}, got {_type_name(type(value))} {value!r}"
-            )
-        if isinstance(self.allowed, Range):
-            if not self.allowed.contains(float(value)):
-                return (
-                    f"'{self.name}' ({self.allowed.symbol}) = {value!r} is outside its allowed "
-                    f"range: {self.allowed.describe()}"
-                )
-        elif isinstance(self.allowed, tuple) and value not in self.allowed:
-            return f"'{self.name}' = {value!r} is not one of {', '.join(self.allowed)}"
-        if self.rule is not None:
-            return self.rule(value)
-        return None
-
-    def descriptor(self) -> ParameterDescriptor:
-        return descriptor(self.description, self.allowed, self.read_only)
-
-
-def _type_name(kind: type) -> str:
-    return {
-        float: "a double",
-        int: "an integer",
-        bool: "a bool (true/false)",
-        str: "a string",
-        list: "a list",
-    }.get(kind, kind.__name__)
-
-
-def descriptor(
-    description: str, allowed: Range | tuple[str, ...] | None, read_only: bool
-) -> ParameterDescriptor:
-    """A descriptor whose description always carries the full rule, and a range when one
-    closed pair of bounds expresses it (an open bound like "> 0" is in the description only)."""
-    rule = ""
-    result = ParameterDescriptor(read_only=read_only)
-    if isinstance(allowed, Range):
-        rule = allowed.describe()
-        closed_low = not allowed.low_open or allowed.low == -math.inf
-        closed_high = not allowed.high_open or allowed.high == math.inf
-        if closed_low and closed_high:
-            if allowed.integer:
-                low = int(max(allowed.low, -(1 << 63)))
-                high = int(min(allowed.high, (1 << 63) - 1))
-                result.integer_range = [IntegerRange(from_value=low, to_value=high, step=0)]
-            else:
-                result.floating_point_range = [
-                    FloatingPointRange(
-                        from_value=float(allowed.low), to_value=float(allowed.high), step=0.0
-                    )
-                ]
-    elif isinstance(allowed, tuple):
-        rule = "one of " + " | ".join(allowed)
-    result.description = f"{description}; allowed: {rule}" if rule else description
-    if not read_only:
-        result.additional_constraints = "may change at run time: applied from the next step"
-    return result
-
-
 # ---------------------------------------------------------------------------
 # start-up
 
 
-def overrides(node: Node) -> dict[str, Any]:
+def overrides(node: Node) -> dict[str, ParameterValue]:
     """The values the command line and the params files give this node (not yet declared)."""
     return {
         name: parameter.value
@@ -171,35 +82,48 @@ def overrides(node: Node) -> dict[str, Any]:
     }
 
 
-def declare_parameter(node: Node, spec: NodeParameter, value: Any = None) -> Any:
+def declare_parameter(
+    node: Node, spec: NodeParameter[DeclaredT], value: DeclaredT | None = None
+) -> DeclaredT:
     """Declare ``spec`` with the override, else ``value``, else its default; validated first.
+
+    Returns:
+        The declared value: of the default's type (the check refuses any other).
 
     Raises:
         ParameterError: the value is not allowed (the same check as at run time).
     """
     given = overrides(node)
-    chosen = given[spec.name] if spec.name in given else (spec.default if value is None else value)
-    chosen = spec.coerce(chosen)
+    chosen = spec.coerce(
+        given[spec.name] if spec.name in given else (spec.default if value is None else value)
+    )
     problem = spec.problem(chosen)
     if problem is not None:
         raise ParameterError([problem], source_of(node))
-    node.declare_parameter(spec.name, chosen, spec.descriptor(), ignore_override=True)
-    return chosen
+    # rclpy keeps the value it was given: the one just checked.
+    return node.declare_parameter(spec.name, chosen, spec.descriptor(), ignore_override=True).value
 
 
 def declare(
     node: Node,
     name: str,
-    default: Any,
+    default: DeclaredT,
     description: str = "",
     *,
     allowed: Range | tuple[str, ...] | None = None,
     read_only: bool = True,
-) -> Any:
+) -> DeclaredT:
     """Declare a read-only node parameter (or return it if already declared)."""
     if node.has_parameter(name):
         return node.get_parameter(name).value
     return declare_parameter(node, NodeParameter(name, default, description, allowed, read_only))
+
+
+def declare_spec(node: Node, spec: NodeParameter[DeclaredT]) -> DeclaredT:
+    """Declare ``spec`` (or return its value if already declared)."""
+    if node.has_parameter(spec.name):
+        return node.get_parameter(spec.name).value
+    return declare_parameter(node, spec)
 
 
 def source_of(node: Node) -> str:
@@ -210,8 +134,6 @@ def source_of(node: Node) -> str:
 def check_overrides_used(node: Node) -> None:
     """Every override names a declared parameter (a misspelt ``-p`` stops the node)."""
     # The lifeline's and real-time ones are declared by node_runtime.run_node once it is built.
-    from tirebench_node.node_runtime import RUNTIME_PARAMETERS
-
     declared = set(node._parameters) | set(RUNTIME_PARAMETERS)
     unknown = [
         name
@@ -271,7 +193,9 @@ def install_validator(
     node.add_on_set_parameters_callback(on_set)
 
 
-def runtime_check(specs: Mapping[str, NodeParameter]) -> Callable[[Parameter], str | None]:
+def runtime_check(
+    specs: Mapping[str, NodeParameter[ParameterDefault]],
+) -> Callable[[Parameter], str | None]:
     """The start-up check of ``specs`` for a runtime change (unknown names are refused)."""
 
     def check(parameter: Parameter) -> str | None:
@@ -293,20 +217,12 @@ class ChangeAnnouncer:
     """
 
     def __init__(self, node: Node) -> None:
-        from rcl_interfaces.msg import ParameterEvent
-
-        from tirebench_node import topics
-
         self.node = node
         self.publisher = node.create_publisher(
             ParameterEvent, topics.PARAMETER_CHANGES, topics.BENCH_QOS
         )
 
     def announce(self, parameters: Sequence[Parameter], step: int, bench_time: float) -> None:
-        from rcl_interfaces.msg import ParameterEvent
-
-        from tirebench_node.stamps import stamp_from_seconds
-
         event = ParameterEvent(
             node=self.node.get_fully_qualified_name(),
             changed_parameters=[p.to_parameter_msg() for p in parameters],

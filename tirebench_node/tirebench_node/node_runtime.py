@@ -47,11 +47,24 @@ from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
+from std_msgs.msg import UInt64
 
-from tirebench_node import realtime
+from tirebench_node import node_parameters, realtime
+from tirebench_node import runtime_parameters as runtime
+from tirebench_node.node_parameters import declare_spec
+from tirebench_node.runtime_parameters import LIFELINE_PARAMETERS as LIFELINE_PARAMETERS
+from tirebench_node.runtime_parameters import REALTIME_PARAMETERS as REALTIME_PARAMETERS
+from tirebench_node.runtime_parameters import RUNTIME_PARAMETERS as RUNTIME_PARAMETERS
+from tirebench_params.parameter_file import (
+    ParameterFileError,
+    read_parameter_file,
+    ros_args_parameter_files,
+)
+from tirebench_params.ranges import ParameterError
 
 _stop_requested = False
 _stop_signal: str | None = None  # the name of the signal that asked for the stop (SIGINT | SIGTERM)
@@ -60,12 +73,8 @@ _lifeline: Lifeline | None = None
 _lifeline_poll_at = math.inf  # monotonic time of the next look at the heartbeat subscription
 LIFELINE_POLL = 0.05  # s between looks (taken by hand: a busy loop never starves it)
 
-LIFELINE_PARAMETERS = ("lifeline", "lifeline_timeout")
 LIFELINE_TOPIC = "/tirebench/lifeline"
 LIFELINE_PERIOD = 0.1  # s between the launcher's heartbeats
-DEFAULT_LIFELINE_TIMEOUT = (
-    0.75  # s: 7 heartbeats missed; with the stop (≈ 0.5 s measured) within 2 s
-)
 STARTUP_GRACE = (
     10.0  # s for the first heartbeat after the node starts (discovery, a loaded machine)
 )
@@ -94,8 +103,9 @@ def running() -> bool:
     """False once a stop was requested, the launcher's lifeline is lost or the context is shut
     down."""
     now = time.monotonic()
-    if now >= _lifeline_poll_at:
-        _lifeline.poll(now)  # type: ignore[union-attr]
+    # The poll time is finite only once a Lifeline exists (the None test is for the type).
+    if now >= _lifeline_poll_at and _lifeline is not None:
+        _lifeline.poll(now)
     return not _stop_requested and now < _lifeline_deadline and rclpy.ok()
 
 
@@ -121,9 +131,6 @@ def lifeline_values() -> dict[str, str]:
 
 _realtime_applied: realtime.Applied | None = None
 _gc = realtime.GarbageCollection("default")
-REALTIME_PARAMETERS = ("rt_policy", "rt_priority", "rt_cpus", "rt_mlock", "rt_gc", "rt_busy_wait")
-#: What :func:`run_node` declares on every node once it is built (lifeline, real time).
-RUNTIME_PARAMETERS = LIFELINE_PARAMETERS + REALTIME_PARAMETERS
 
 
 def realtime_values() -> dict[str, str]:
@@ -138,19 +145,12 @@ def realtime_values() -> dict[str, str]:
 
 def realtime_options(node: Node) -> realtime.RealtimeOptions:
     """The node's real-time parameters (one per option of :class:`realtime.RealtimeOptions`)."""
-    from tirebench_node.node_parameters import declare
-
-    policy = declare(node, "rt_policy", "", "scheduling: '' (as started) | other | fifo | rr")
-    priority = declare(node, "rt_priority", 0, "priority with fifo/rr: 1-99 (0 for other)")
-    cpus = declare(node, "rt_cpus", "", "cores to run on, e.g. 1, 0+2, 2-3 ('' = as started)")
-    mlock = declare(node, "rt_mlock", False, "lock current and future memory (mlockall)")
-    gc_mode = declare(node, "rt_gc", "default", "garbage collector: default | manual")
-    busy = declare(
-        node,
-        "rt_busy_wait",
-        realtime.DEFAULT_BUSY_WAIT,
-        "tick timer: spin this long before a deadline [s], 0-200e-6",
-    )
+    policy = declare_spec(node, runtime.RT_POLICY)
+    priority = declare_spec(node, runtime.RT_PRIORITY)
+    cpus = declare_spec(node, runtime.RT_CPUS)
+    mlock = declare_spec(node, runtime.RT_MLOCK)
+    gc_mode = declare_spec(node, runtime.RT_GC)
+    busy = declare_spec(node, runtime.RT_BUSY_WAIT)
     return realtime.RealtimeOptions(
         policy=str(policy),
         priority=int(priority),
@@ -206,9 +206,6 @@ class Lifeline:
     """
 
     def __init__(self, node: Node, run_id: int, timeout: float) -> None:
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from std_msgs.msg import UInt64
-
         global _lifeline, _lifeline_deadline, _lifeline_poll_at
         self.run_id = run_id
         self.run_hex = f"{run_id:016x}"
@@ -238,25 +235,9 @@ class Lifeline:
 
     @classmethod
     def from_parameters(cls, node: Node) -> Lifeline | None:
-        from tirebench_node.node_parameters import declare
-
-        text = str(
-            declare(
-                node,
-                "lifeline",
-                "",
-                "run id of the launcher whose heartbeat this node "
-                "watches; '' = none (started by hand)",
-            )
-        )
-        timeout = float(
-            declare(
-                node,
-                "lifeline_timeout",
-                DEFAULT_LIFELINE_TIMEOUT,
-                "stop when the launcher's heartbeat is missing this long [s]",
-            )
-        )
+        """The node's ``lifeline`` and ``lifeline_timeout``; None when it has no lifeline."""
+        text = str(declare_spec(node, runtime.LIFELINE))
+        timeout = float(declare_spec(node, runtime.LIFELINE_TIMEOUT))
         if not text:
             return None
         if not (math.isfinite(timeout) and timeout > 0):
@@ -269,13 +250,13 @@ class Lifeline:
 class ManualTakeGroup(CallbackGroup):
     """A callback group the executor never executes: its messages are taken by hand."""
 
-    def can_execute(self, entity: Any) -> bool:
+    def can_execute(self, entity: object) -> bool:
         return False
 
-    def beginning_execution(self, entity: Any) -> bool:
+    def beginning_execution(self, entity: object) -> bool:
         return False
 
-    def ending_execution(self, entity: Any) -> None:
+    def ending_execution(self, entity: object) -> None:
         pass
 
 
@@ -316,8 +297,9 @@ class MessageWaiter:
             )
 
     @staticmethod
-    def take(subscription: Subscription) -> Any | None:
-        """The next message of ``subscription``, or None if there is none now."""
+    def take(subscription: Subscription) -> Any | None:  # a rosidl message (untyped) or bytes
+        """The next message of ``subscription``, or None if there is none now (the CDR bytes
+        of a ``raw`` subscription)."""
         with subscription.handle:
             taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
         return None if taken is None else taken[0]
@@ -369,13 +351,6 @@ def check_parameter_files(argv: list[str]) -> str | None:
     ``rclpy.init`` (and an empty file with nothing at all); read first, a bad
     file is one line naming the file and the key.  Returns that line, or None.
     """
-    from tirebench_node import node_parameters
-    from tirebench_params.parameter_file import (
-        ParameterFileError,
-        read_parameter_file,
-        ros_args_parameter_files,
-    )
-
     files = ros_args_parameter_files(argv)
     node_parameters.parameter_files[:] = files
     for path in files:
@@ -388,8 +363,6 @@ def check_parameter_files(argv: list[str]) -> str | None:
 
 def one_line(error: ValueError) -> str:
     """A start-up error as one line (the last line of the node's stderr)."""
-    from tirebench_params.ranges import ParameterError
-
     if isinstance(error, ParameterError) and hasattr(error, "one_line"):
         return error.one_line()
     return " ".join(str(error).split())

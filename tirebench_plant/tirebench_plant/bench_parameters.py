@@ -27,7 +27,6 @@ import dataclasses
 import math
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -45,13 +44,18 @@ from tirebench_model.parameters import (
     parameters_to_mapping,
 )
 from tirebench_node.node_parameters import declare, descriptor, overrides, source_of
-from tirebench_params.parameter_file import ROS_BUILTIN_PARAMETERS, bench_block, read_parameter_file
+from tirebench_params.parameter_file import (
+    ROS_BUILTIN_PARAMETERS,
+    ParameterValue,
+    bench_block,
+    read_parameter_file,
+)
 from tirebench_params.ranges import Range
 
 PARAMETER_SET = "parameter_set"
 
 
-def _raw_parameter_set(name_or_path: str) -> tuple[dict[str, Any], Path]:
+def _raw_parameter_set(name_or_path: str) -> tuple[dict[str, ParameterValue], Path]:
     """The flattened ``ros__parameters`` of a shipped set or a file, unvalidated."""
     try:
         path = parameter_set_file(name_or_path)
@@ -76,7 +80,7 @@ def bench_parameters(node: Node, own_parameters: Iterable[str]) -> BenchParamete
         own_parameters: the node's own parameter names (not bench keys).
     """
     own = set(own_parameters) | {PARAMETER_SET}
-    given: dict[str, Any] = {}
+    given: dict[str, ParameterValue] = {}
     for name, value in overrides(node).items():
         if name in own or name.split(".")[0] in ROS_BUILTIN_PARAMETERS:
             continue
@@ -175,7 +179,7 @@ def declare_bench(node: Node, params: BenchParameters, prefix: str = "") -> None
 def declare_friction_map(node: Node, prefix: str, friction: FrictionParameters) -> None:
     """Declare a resolved friction block (a node's map μ̂) under ``prefix`` (read-only)."""
     described = bench_descriptions()
-    values: dict[str, Any] = {"model": friction.model}
+    values: dict[str, object] = {"model": friction.model}
     if friction.preset:
         values["preset"] = friction.preset
     values.update(dataclasses.asdict(friction.values))

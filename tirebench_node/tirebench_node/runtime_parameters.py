@@ -1,0 +1,46 @@
+"""The parameters every tirebench node has from its runtime: the lifeline and the real-time options.
+
+:func:`tirebench_node.node_runtime.run_node` declares them once the node is
+built (:class:`~tirebench_node.node_runtime.Lifeline`,
+:func:`~tirebench_node.node_runtime.realtime_options`); a node's own start-up
+check (:func:`tirebench_node.node_parameters.check_overrides_used`) runs
+before that and counts them as known.  Each is a :class:`NodeParameter`
+whose description carries its unit.
+"""
+
+from __future__ import annotations
+
+from tirebench_node.parameter_spec import NodeParameter
+from tirebench_node.realtime import DEFAULT_BUSY_WAIT
+
+#: Stop when the launcher's heartbeat is missing this long [s]: 7 heartbeats of 0.1 s missed;
+#: with the stop (≈ 0.5 s measured) within 2 s.
+DEFAULT_LIFELINE_TIMEOUT = 0.75
+
+LIFELINE = NodeParameter(
+    "lifeline",
+    "",
+    "run id of the launcher whose heartbeat this node watches; '' = none (started by hand)",
+)
+LIFELINE_TIMEOUT = NodeParameter(
+    "lifeline_timeout",
+    DEFAULT_LIFELINE_TIMEOUT,
+    "stop when the launcher's heartbeat is missing this long [s]",
+)
+RT_POLICY = NodeParameter("rt_policy", "", "scheduling: '' (as started) | other | fifo | rr")
+RT_PRIORITY = NodeParameter("rt_priority", 0, "priority with fifo/rr: 1-99 (0 for other)")
+RT_CPUS = NodeParameter("rt_cpus", "", "cores to run on, e.g. 1, 0+2, 2-3 ('' = as started)")
+RT_MLOCK = NodeParameter("rt_mlock", False, "lock current and future memory (mlockall)")
+RT_GC = NodeParameter("rt_gc", "default", "garbage collector: default | manual")
+RT_BUSY_WAIT = NodeParameter(
+    "rt_busy_wait",
+    DEFAULT_BUSY_WAIT,
+    "tick timer: spin this long before a deadline [s], 0-200e-6",
+)
+
+LIFELINE_PARAMETERS = (LIFELINE.name, LIFELINE_TIMEOUT.name)
+REALTIME_PARAMETERS = tuple(
+    spec.name for spec in (RT_POLICY, RT_PRIORITY, RT_CPUS, RT_MLOCK, RT_GC, RT_BUSY_WAIT)
+)
+#: What :func:`~tirebench_node.node_runtime.run_node` declares on every node once it is built.
+RUNTIME_PARAMETERS = LIFELINE_PARAMETERS + REALTIME_PARAMETERS
