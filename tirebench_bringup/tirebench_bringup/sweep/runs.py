@@ -37,7 +37,6 @@ from tirebench_bringup.sweep.bench import bench_parameters
 from tirebench_bringup.sweep.rows import Row, flatten_metrics, metric_columns
 from tirebench_bringup.sweep.spec import RunSpec
 from tirebench_bringup.verdict import EventCollector, Verdict
-from tirebench_control.controller_registry import controller_kind
 from tirebench_control.closed_loop import (
     SAFETY_SERIES,
     ClosedLoopResult,
@@ -45,6 +44,7 @@ from tirebench_control.closed_loop import (
     run_closed_loop,
 )
 from tirebench_control.controller_factory import build_controller
+from tirebench_control.controller_registry import controller_kind
 from tirebench_control.input_guard import Controller, GuardedController
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint
 from tirebench_model.friction import make_friction_model
