@@ -46,11 +46,12 @@ from tirebench_bringup.run_monitor import RunMonitor
 from tirebench_bringup.run_protocol import RunProtocol
 from tirebench_bringup.verdict import RunEvent, Verdict
 
-SignalHandler = Callable[[int, FrameType | None], object] | int | None  # signal.signal's
+#: A handler as ``signal.signal`` returns it and takes it back.
+SignalHandler = Callable[[int, FrameType | None], object] | int | None
 
 
 class Launch:
-    """One running launch: processes, graph observer, the run protocol."""
+    """One running launch: its node processes, its graph, the run and what it sees of it."""
 
     def __init__(self, config: LaunchConfig, out: TextIO = sys.stdout) -> None:
         self.config = config
