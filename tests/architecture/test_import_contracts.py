@@ -221,9 +221,29 @@ def test_the_node_side_is_declared_once() -> None:
         if name.split(".")[0] in package_names()
     }
     allowed = {
-        line.split("->")[0].strip() for line in contract_modules("ros-free", "allowed_imports")
+        line.split("->")[0].strip().removesuffix(".**")
+        for line in contract_modules("ros-free", "allowed_imports")
     }
     assert internal == allowed, (
         f"forbidden but not allowed to import: {sorted(internal - allowed)}; "
         f"allowed but not forbidden: {sorted(allowed - internal)}"
     )
+
+
+def test_every_package_is_checked() -> None:
+    # A package added to the repository must join the contracts, or they say nothing about it.
+    packages = set(package_names())
+    roots = {
+        line.strip()
+        for line in _contracts()["importlinter"]["root_packages"].splitlines()
+        if line.strip()
+    }
+    layered = {
+        name.strip()
+        for layer in contract_modules("layers", "layers")
+        for name in re.split(r"[|:]", layer)
+    }
+    acyclic = set(contract_modules("acyclic", "ancestors"))
+    assert roots == packages, f"root_packages differ from the packages: {sorted(roots ^ packages)}"
+    assert layered == packages, f"layers differ from the packages: {sorted(layered ^ packages)}"
+    assert acyclic == packages, f"acyclic ancestors differ: {sorted(acyclic ^ packages)}"
