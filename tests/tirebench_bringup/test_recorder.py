@@ -27,8 +27,8 @@ STEPPED = [
 PUBLISHER_SCRIPT = Path(__file__).resolve().parent / "bench_stream_publisher.py"
 BENCH_YAML = (
     Path(__file__).resolve().parents[2]
-    / "tirebench_plant"
-    / "tirebench_plant"
+    / "tirebench_model"
+    / "tirebench_model"
     / "parameter_sets"
     / "bench.yaml"
 )
