@@ -33,6 +33,8 @@ so v_d up to its third derivative needs only the map's second partials.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,6 +60,20 @@ SLIP_QUANTITIES = ("slip_ratio", "slip_velocity")
 #: far below anything a controller or a plot can see.
 INTEGRATION_RTOL = 1e-11
 INTEGRATION_ATOL = 1e-11
+
+
+@dataclass(frozen=True)
+class _SpeedFloor:
+    """The roller integration's terminal event: ω2 down to the floor v_min/R2 [rad/s].
+
+    ``solve_ivp`` reads ``terminal`` (and ``direction``, 0 by default) off the event.
+    """
+
+    floor: float
+    terminal: ClassVar[bool] = True
+
+    def __call__(self, t: float, y: FloatArray) -> float:
+        return float(y[0]) - self.floor
 
 
 def slip_from_ratio(ratio: FloatArray, roller_surface_speed: FloatArray) -> tuple[FloatArray, ...]:
@@ -192,10 +208,7 @@ class SlipCommandedTrajectory(ReferenceTrajectory):
             load = float(roller_load_torque_derivatives(p, omega2).torque)
             return np.array([-(scalar_map(slip, omega2) * scale + load) / inertia])
 
-        def too_slow(t: float, y: FloatArray) -> float:
-            return float(y[0]) - floor
-
-        too_slow.terminal = True  # type: ignore[attr-defined]
+        too_slow = _SpeedFloor(floor)
         solution = solve_ivp(
             rhs,
             (0.0, self.duration),
