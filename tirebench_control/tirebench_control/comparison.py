@@ -61,8 +61,8 @@ class RunSpec:
 
     Attributes:
         maneuver: maneuver name in ``maneuver_set``.
-        controller: ``"backstepping"``, ``"thesis_form"`` or ``"pi"``
-            (:data:`tirebench_control.controller_factory.CONTROLLER_KINDS`).
+        controller: a kind of :mod:`tirebench_control.controller_registry`
+            (``"backstepping"``, ``"thesis_form"``, ``"pi"``, ...).
         gains: gain overrides as (name, value) pairs (see :mod:`~tirebench_control.gains`).
         controller_map: one of :data:`CONTROLLER_MAPS`.
         plant_friction: one of :data:`PLANT_FRICTION`.
