@@ -58,14 +58,14 @@ def test_fast_path_is_guarded_by_the_pinned_mcap_version(monkeypatch):
     """The fast path reads mcap's private Writer state, checked against one release: that release
     is the lock file's pin, the path is on with it (else the test above compares the library with
     itself), and any other release falls back to the library's add_message."""
-    from tirebench_bag import writer as bag_writer
+    from tirebench_bag import mcap_writer
 
     lock = (Path(__file__).resolve().parents[2] / "requirements" / "venv.lock").read_text()
     pinned = re.search(r"^mcap==(\S+)$", lock, re.MULTILINE)
     assert pinned, "mcap is pinned in requirements/venv.lock"
-    assert bag_writer.FAST_PATH_MCAP_VERSION == pinned.group(1)
-    assert bag_writer.mcap_version() == pinned.group(1)
-    assert bag_writer._FastMessageWriter(BytesIO()).fast
-    assert not bag_writer._FastMessageWriter(BytesIO(), fast=False).fast
-    monkeypatch.setattr(bag_writer, "mcap_version", lambda: "1.7.0")
-    assert not bag_writer._FastMessageWriter(BytesIO()).fast
+    assert mcap_writer.FAST_PATH_MCAP_VERSION == pinned.group(1)
+    assert mcap_writer.mcap_version() == pinned.group(1)
+    assert mcap_writer.FastMessageWriter(BytesIO()).fast
+    assert not mcap_writer.FastMessageWriter(BytesIO(), fast=False).fast
+    monkeypatch.setattr(mcap_writer, "mcap_version", lambda: "1.7.0")
+    assert not mcap_writer.FastMessageWriter(BytesIO()).fast

@@ -31,204 +31,37 @@ No rclpy here.
 
 from __future__ import annotations
 
-import importlib.metadata
+import errno as errno_codes
 import os
-import struct
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
-from mcap.records import MessageIndex, Statistics
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 
-if TYPE_CHECKING:  # a private module: imported at run time by mcap's Writer only
-    from mcap._chunk_builder import ChunkBuilder
-
+from .compression import ZSTANDARD_INSTALLED
 from .errors import BagError
+from .mcap_format import RECORD_CRC_KEY, record_checksum
+from .mcap_writer import FastMessageWriter, UnbufferedFile
 from .message_definitions import full_definition_text, normalize_type_name, type_description_hash
 from .metadata import BagInfo, FileInfo, TopicInfo
 from .qos import dump_qos_profiles, qos_to_dict
-from .reader import RECORD_CRC_KEY, record_checksum
 
 COMPRESSIONS = ("lz4", "zstd", "none")
 LIBRARY = "tirebench_bag writer (mcap-python)"
-
-
-class _UnbufferedFile:
-    """A file the ``mcap`` writer writes straight to the OS (no user-space buffer)."""
-
-    def __init__(self, path: Path) -> None:
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        self._position = 0
-
-    def write(self, data: bytes | bytearray | memoryview) -> int:
-        view = memoryview(data)
-        try:
-            while view:
-                written = os.write(self._fd, view)
-                view = view[written:]
-        except OSError:
-            # Each write is whole records: cut the partial one off, so the file ends on a record
-            # boundary (a reader then sees a file cut short, not a damaged record).
-            try:
-                os.ftruncate(self._fd, self._position)
-            except OSError:
-                pass
-            raise
-        self._position += len(data)
-        return len(data)
-
-    def tell(self) -> int:
-        return self._position
-
-    def flush(self) -> None:
-        """Nothing is buffered here; the data is already in the OS."""
-
-    def sync(self) -> None:
-        os.fsync(self._fd)
-
-    def close(self) -> None:
-        if self._fd >= 0:
-            os.close(self._fd)
-            self._fd = -1
 
 
 def _compression(name: str) -> CompressionType:
     if name not in COMPRESSIONS:
         raise BagError(f"compression {name!r} is not one of {', '.join(COMPRESSIONS)}")
     if name == "zstd":
-        try:
-            import zstandard  # noqa: F401  (the mcap writer's zstd backend)
-        except ImportError as error:
+        if not ZSTANDARD_INSTALLED:  # the mcap writer's zstd backend
             raise BagError(
                 "zstd chunk compression needs the 'zstandard' package, which is not "
                 "installed here; use compression lz4 (default) or none"
-            ) from error
+            )
         return CompressionType.ZSTD
     return CompressionType.LZ4 if name == "lz4" else CompressionType.NONE
-
-
-class _FastMessageWriter(Writer):
-    """``mcap``'s Writer, with a faster ``add_message`` that writes the same bytes.
-
-    The library builds a ``Message`` object and writes it field by field
-    (≈ 20 µs per message here), which alone would cap a Python recorder near
-    the bench's own message rate.  This path packs the record header with one
-    ``struct`` call into the library's own chunk buffer and updates the
-    library's own statistics and message index, so chunking, compression,
-    indexes and the summary stay the library's.  It uses the writer's private
-    state, checked against one ``mcap`` release (:data:`FAST_PATH_MCAP_VERSION`, the
-    lock file's pin); with another release, or if that state is not there, it falls back
-    to the library's ``add_message``.  ``test_bag_writer.py`` checks the two give byte-identical
-    files.
-    """
-
-    _PREFIX = struct.Struct(
-        "<BQHIQQ"
-    )  # opcode, record length, channel, sequence, log time, publish time
-
-    # Untyped pass-through: the bag writer hands mcap's Writer its own unbuffered file object,
-    # which is no IO[...] to mcap's annotations.
-    def __init__(self, *args: Any, fast: bool = True, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        # Name-mangled private state of mcap's Writer (see the class docstring for why).
-        chunk = getattr(self, "_Writer__chunk_builder", None)
-        stats = getattr(self, "_Writer__statistics", None)
-        limit = getattr(self, "_Writer__chunk_size", None)
-        finalize = getattr(self, "_Writer__maybe_finalize_chunk", None)
-        self._chunk: ChunkBuilder | None = chunk
-        buffer = getattr(getattr(chunk, "record_writer", None), "_buffer", None)
-        self._fast: _FastState | None = None
-        if (
-            fast
-            and mcap_version() == FAST_PATH_MCAP_VERSION
-            and chunk is not None
-            and isinstance(stats, Statistics)
-            and isinstance(limit, int)
-            and callable(finalize)
-            and isinstance(buffer, BytesIO)
-        ):
-            self._fast = _FastState(chunk, stats, limit, finalize)
-
-    # mcap leaves these two unannotated: typed here, once.
-    def flush(self) -> None:
-        super().flush()  # type: ignore[no-untyped-call]
-
-    def finish(self) -> None:
-        super().finish()  # type: ignore[no-untyped-call]
-
-    @property
-    def fast(self) -> bool:
-        """Whether messages take the fast path (False: the library's ``add_message``)."""
-        return self._fast is not None
-
-    @property
-    def pending_bytes(self) -> int:
-        """Bytes of the chunk being filled (not yet in the file, before compression)."""
-        return int(self._chunk.count) if self._chunk is not None else 0
-
-    def add_message(
-        self,
-        channel_id: int,
-        log_time: int,
-        data: bytes | memoryview,
-        publish_time: int,
-        sequence: int = 0,
-    ) -> None:
-        fast = self._fast
-        if fast is None:
-            super().add_message(channel_id, log_time, bytes(data), publish_time, sequence)
-            return
-        stats, chunk = fast.statistics, fast.chunk
-        if stats.message_count == 0 or log_time < stats.message_start_time:
-            stats.message_start_time = log_time
-        if log_time > stats.message_end_time:
-            stats.message_end_time = log_time
-        stats.channel_message_counts[channel_id] += 1
-        stats.message_count += 1
-        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
-            chunk.message_start_time = log_time
-        if log_time > chunk.message_end_time:
-            chunk.message_end_time = log_time
-        index = chunk.message_indices.get(channel_id)
-        if index is None:
-            index = chunk.message_indices[channel_id] = MessageIndex(
-                channel_id=channel_id, records=[]
-            )
-        buffer = chunk.record_writer._buffer
-        offset = buffer.tell()
-        index.records.append((log_time, offset))
-        chunk.num_messages += 1
-        buffer.write(
-            self._PREFIX.pack(0x05, 22 + len(data), channel_id, sequence, log_time, publish_time)
-        )
-        buffer.write(data)
-        if offset + 31 + len(data) > fast.chunk_size:
-            fast.finalize_chunk()
-
-
-#: The mcap release whose private Writer state the fast message path was checked against
-#: (byte-identical output, ``tests/tirebench_bringup/test_bag_writer.py``): the pin in
-#: requirements/venv.lock. Another release falls back to the library's own add_message until the
-#: fast path is checked against it and this is changed (the test fails on a pin that differs).
-FAST_PATH_MCAP_VERSION = "1.6.0"
-
-
-def mcap_version() -> str:
-    """The installed ``mcap`` library's version."""
-    return importlib.metadata.version("mcap")
-
-
-@dataclass(frozen=True)
-class _FastState:
-    """The private state of mcap's Writer that the fast path updates (``mcap`` 1.6)."""
-
-    chunk: ChunkBuilder
-    statistics: Statistics
-    chunk_size: int
-    finalize_chunk: Callable[[], None]
 
 
 @dataclass
@@ -241,8 +74,8 @@ class _Topic:
 @dataclass
 class _OpenFile:
     path: Path
-    stream: _UnbufferedFile
-    writer: _FastMessageWriter
+    stream: UnbufferedFile
+    writer: FastMessageWriter
     channels: dict[int, int] = field(default_factory=dict)  # topic id -> channel id
     schemas: dict[str, int] = field(default_factory=dict)  # type name -> schema id
     message_count: int = 0
@@ -407,8 +240,6 @@ class BagWriter:
 
     def _failed(self, error: OSError) -> BagWriteError:
         """Note a failed write: the file keeps its complete records, the reserve is given back."""
-        import errno as errno_codes
-
         current = self._current
         name = current.path.name if current is not None else self.path.name
         kept = current.stream.tell() if current is not None else 0
@@ -441,7 +272,7 @@ class BagWriter:
         """An MCAP metadata record written now and at the start of every later file.
 
         tirebench's own records (names ``tirebench*``) get a ``record_crc32`` entry
-        (:func:`.reader.record_checksum`): no chunk CRC covers metadata records, and a file cut
+        (:func:`.mcap_format.record_checksum`): no chunk CRC covers metadata records, and a file cut
         short has no data-section CRC, so this is what lets a reader trust them.
         """
         self._check_open()
@@ -590,9 +421,9 @@ class BagWriter:
     def _open_file(self) -> None:
         index = len(self._files)
         path = self.path / f"{self.path.name}_{index}.mcap"
-        stream = _UnbufferedFile(path)
+        stream = UnbufferedFile(path)
         # Data-section CRC on: it is the only checksum over the records outside chunks.
-        writer = _FastMessageWriter(
+        writer = FastMessageWriter(
             stream,
             chunk_size=self._chunk_size,
             compression=self._compression,
