@@ -86,8 +86,7 @@ def normalize_type_name(name: str, package: str | None = None) -> str:
     return f"{match.group(1)}/{(match.group(2) or 'msg/').rstrip('/')}/{match.group(3)}"
 
 
-# Untyped: rosidl-generated message classes carry no type information (no stubs, no py.typed).
-def message_class(type_name: str) -> Any:
+def message_class(type_name: str) -> Any:  # Any: rosidl's generated classes have no types at all
     """The generated Python class of a message type (``pkg/msg/Type`` or ``pkg/Type``).
 
     Raises:

@@ -12,5 +12,4 @@ from __future__ import annotations
 
 from typing import Any
 
-# Untyped values because yaml.safe_load gives nothing better (types-PyYAML); see above.
-YamlMapping = dict[str, Any]
+YamlMapping = dict[str, Any]  # Any: what yaml.safe_load gives (types-PyYAML); see above
