@@ -7,7 +7,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
 from tirebench_bag.cdr import FieldReader, UnsupportedLayout, decode_messages, probe_layout
-from tirebench_bag.loader import _decode_generic
+from tirebench_bag.decoding import _decode_generic
 from tirebench_bag.message_definitions import full_definition_text, parse_schema
 from tirebench_bag.run_metadata import TopicCounts, step_reader
 

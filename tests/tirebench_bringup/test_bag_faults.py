@@ -264,7 +264,7 @@ def one_flip_in_chunk(bag: Path, target: Path, number: int) -> tuple[int, int, i
 
 
 def test_a_damaged_chunk_is_named_and_analysis_refuses_or_skips_it(fault_bags, tmp_path, capsys):
-    from tirebench_bag.reader import _time
+    from tirebench_bag.damage import _time
 
     bag = tmp_path / "damaged"
     lost, start, end, chunks = one_flip_in_chunk(fault_bags[0], bag, 20)

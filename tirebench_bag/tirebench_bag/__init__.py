@@ -1,28 +1,34 @@
 """tirebench_bag: bags in rosbag2 layout with MCAP storage, without rclpy.
 
 Writing, reading, loading as numpy arrays, recovery and the run records a
-tirebench bag carries.  Nothing here imports rclpy: bags are read and written
-without a ROS graph (the ROS side — recorder, replay, live view — lives in
-tirebench_bringup and uses this package).  The public API is what
-:data:`__all__` lists; the modules behind it:
+tirebench bag carries.  Nothing here imports rclpy or any other tirebench
+package: bags are read and written without a ROS graph (the ROS side —
+recorder, replay, live view — lives in tirebench_bringup and uses this
+package).  The public API is what :data:`__all__` lists; the modules behind it:
 
-- :mod:`.writer` — :class:`BagWriter`, the rosbag2-layout MCAP writer.
-- :mod:`.loader` — :func:`load_bag` (a bag as numpy arrays per topic and field),
-  :func:`read_raw` (every message's bytes, for replay and recovery).
+- :mod:`.writer` — :class:`BagWriter`, the rosbag2-layout MCAP writer, over
+  :mod:`.mcap_writer` (the ``mcap`` library's Writer, unbuffered and fast per message).
+- :mod:`.loader` — :func:`load_bag` (a bag as numpy arrays per topic and field:
+  :mod:`.decoding`), and through :mod:`.raw_messages` :func:`read_raw` (every
+  message's bytes, for replay and recovery); the files of a bag are found by
+  :mod:`.storage` and read together by :mod:`.mcap_files` (SQLite bags:
+  :mod:`.sqlite_storage`).
 - :mod:`.recovery` — :func:`recover_bag`: rewrite a cut-short bag as a complete one.
 - :mod:`.run_metadata` — the run record (:class:`RunMetadata`), the recorder's
   reception counts (:class:`ReceptionCounts`), their ``metadata.yaml`` form.
+- :mod:`.verdict_record` — the run verdict a bag carries (:class:`Verdict`,
+  :class:`RunEvent`, the causes in :data:`POLICY`, the record :data:`VERDICT_RECORD`).
 - :mod:`.message_definitions` — the ``ros2msg`` schema text rosbag2 writes
   (:func:`full_definition_text`), parsed through ``rosbags.typesys``
   (:func:`parse_schema`, :func:`message_typestore`).
 - :mod:`.cdr` — bulk CDR decoding of fixed-layout messages (:func:`probe_layout`,
   :class:`FieldReader`).
 - :mod:`.metadata` — ``metadata.yaml`` (version 9); :mod:`.qos` — QoS profiles
-  as rosbag2 stores them; :mod:`.reader` — record-by-record MCAP reading that
-  survives truncation; :mod:`.errors` — what goes wrong.
-
-The run verdict a bag may carry is decoded by tirebench_bringup's verdict module
-when that package is installed (:attr:`Bag.verdict`; see ``loader._verdict``).
+  as rosbag2 stores them; :mod:`.reader` — record-by-record, streaming MCAP
+  reading that survives truncation and damage (:mod:`.mcap_format`,
+  :mod:`.file_source`, :mod:`.summary`, :mod:`.walk`, :mod:`.record_scanner`,
+  :mod:`.resync`, :mod:`.walk_findings`, :mod:`.compression`, what it holds:
+  :mod:`.file_scan`); :mod:`.damage` and :mod:`.errors` — what goes wrong.
 
 See ``docs/recording.md`` for the layout and how conformance is checked.
 """
@@ -30,6 +36,8 @@ See ``docs/recording.md`` for the layout and how conformance is checked.
 from __future__ import annotations
 
 from .cdr import CdrLayout, FieldReader, UnsupportedLayout, decode_messages, probe_layout
+from .damage import Damage
+from .decoding import TopicData
 from .errors import (
     BagError,
     DamagedBagError,
@@ -38,7 +46,7 @@ from .errors import (
     MixedRunsError,
     TruncatedBagWarning,
 )
-from .loader import Bag, RawBag, RawMessage, TopicData, load_bag, read_raw
+from .loader import Bag, load_bag
 from .message_definitions import (
     DefinitionNotFound,
     MessageDefinition,
@@ -52,7 +60,7 @@ from .message_definitions import (
 )
 from .metadata import BagInfo, FileInfo, TopicInfo
 from .qos import parse_qos_profiles, qos_profile_kwargs
-from .reader import Damage
+from .raw_messages import RawBag, RawMessage, read_raw
 from .recovery import RecoveryResult, recover_bag
 from .run_metadata import (
     RUN_RECORD,
@@ -63,6 +71,15 @@ from .run_metadata import (
     software_version,
     step_reader,
     to_custom_data,
+)
+from .verdict_record import (
+    DEFAULT_MAX_SHARE,
+    POLICY,
+    VERDICT_CUSTOM_PREFIX,
+    VERDICT_RECORD,
+    Rule,
+    RunEvent,
+    Verdict,
 )
 from .writer import COMPRESSIONS, BagWriteError, BagWriter
 
@@ -94,6 +111,14 @@ __all__ = [
     "software_version",
     "step_reader",
     "to_custom_data",
+    # the run verdict
+    "DEFAULT_MAX_SHARE",
+    "POLICY",
+    "Rule",
+    "RunEvent",
+    "VERDICT_CUSTOM_PREFIX",
+    "VERDICT_RECORD",
+    "Verdict",
     # message definitions and CDR
     "CdrLayout",
     "DefinitionNotFound",

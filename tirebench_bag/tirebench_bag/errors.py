@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:  # reader imports this module
-    from .reader import Damage
+from .damage import Damage
 
 
 class BagError(RuntimeError):
@@ -37,7 +34,7 @@ class DamagedBagError(BagError):
     used.
 
     Attributes:
-        damage: the damaged parts (:class:`.reader.Damage`).
+        damage: the damaged parts (:class:`.damage.Damage`).
     """
 
     def __init__(self, message: str, damage: list[Damage]) -> None:

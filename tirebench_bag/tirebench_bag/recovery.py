@@ -27,10 +27,12 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .damage import Damage
 from .errors import BagError
-from .loader import FileReport, read_raw
+from .mcap_files import FileReport
 from .qos import parse_qos_profiles
-from .reader import Damage, scan_mcap
+from .raw_messages import read_raw
+from .reader import scan_mcap
 from .run_metadata import (
     COUNTS_RECORD,
     RECOVERY_RECORD,
