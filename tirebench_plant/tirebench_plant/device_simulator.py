@@ -539,6 +539,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_stop)
     signal.signal(signal.SIGTERM, on_stop)
     signal.signal(signal.SIGUSR1, lambda *_: simulator.toggle_plug())
+    motor_note = params.motor_note()
     print(
         f"device-sim: bench {params.name!r}, {config.pacing} pacing, period "
         f"{config.control_period * 1e3:g} ms, "
@@ -546,11 +547,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{config.tire_encoder.counts_per_revolution}/"
         f"{config.roller_encoder.counts_per_revolution} "
         f"counts/rev; link {simulator.link_path}"
-        + (
-            ""
-            if params.is_motor_conservative
-            else "; K_f != K_m: the motor model is not energy-conserving"
-        ),
+        + ("" if motor_note is None else f"; {motor_note}"),
         flush=True,
     )
     print(

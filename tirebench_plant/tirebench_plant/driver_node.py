@@ -60,57 +60,25 @@ from __future__ import annotations
 import math
 import sys
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from tirebench_hardware.driver_core import DriverCore, DriverSettings, PlantSample
+from tirebench_hardware.driver_core import DriverCore, PlantSample
 from tirebench_hardware.link import DeviceLink
 from tirebench_hardware.link_supervisor import LinkSupervisor
 from tirebench_hardware.protocol import Fault
-from tirebench_model.calibration import LinearCalibration
-from tirebench_model.parameters import ParameterError
-from tirebench_model.safety import DEFAULT_ROLLER_SPEED_LIMIT, DEFAULT_TIRE_SPEED_LIMIT
 from tirebench_model.timing import LatencyRing
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_node import diagnostics, node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
-from tirebench_node.node_parameters import (
-    check_overrides_used,
-    declare,
-)
+from tirebench_node.node_parameters import check_overrides_used
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
-from tirebench_plant.bench_parameters import bench_parameters, hold_at_rating
-from tirebench_plant.device_simulator import default_link_path
+from tirebench_plant.bench_parameters import bench_parameters
+from tirebench_plant.driver_parameters import OWN_PARAMETERS, declare_driver_parameters
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 
-OWN_PARAMETERS = (
-    "device",
-    "baudrate",
-    "command_timeout",
-    "device_watchdog_timeout",
-    "velocity_estimator",
-    "velocity_bandwidth",
-    "difference_window",
-    "acceleration_bandwidth",
-    "tire_counts_per_revolution",
-    "roller_counts_per_revolution",
-    "current_sensor.gain",
-    "current_sensor.offset",
-    "load_cell.gain",
-    "load_cell.offset",
-    "torque_sensor.gain",
-    "torque_sensor.offset",
-    "over_current_limit",
-    "tire_speed_limit",
-    "roller_speed_limit",
-    "reset_speed_tolerance",
-    "encoder_angle_noise",
-    "reconnect_interval",
-    "link_timeout",
-    "autostart",
-    "publish_clock",
-) + node_runtime.RUNTIME_PARAMETERS
 LINK_DIAGNOSTIC_NAME = "tirebench: device link"
 
 
@@ -124,68 +92,8 @@ class DriverNode(Node):
             automatically_declare_parameters_from_overrides=False,
         )
         self.params = bench_parameters(self, OWN_PARAMETERS)
-        for name, default, rating in (
-            ("tire_speed_limit", DEFAULT_TIRE_SPEED_LIMIT, "tire_speed_rating"),
-            ("roller_speed_limit", DEFAULT_ROLLER_SPEED_LIMIT, "roller_speed_rating"),
-            ("over_current_limit", 0.0, "driver_current_rating"),
-        ):
-            hold_at_rating(self, name, default, rating, self.params)
-        d = lambda name, default, text: declare(self, name, default, text)  # noqa: E731
-        device = str(d("device", str(default_link_path()), "serial device or symlink"))
-        baudrate = int(d("baudrate", 921600, "line rate (ignored by USB CDC and ptys)"))
-        try:
-            settings = DriverSettings(
-                command_timeout=float(d("command_timeout", 0.0, "0 = auto [s]")),
-                device_watchdog_timeout=float(d("device_watchdog_timeout", 0.0, "0 = auto [s]")),
-                velocity_estimator=str(d("velocity_estimator", "kalman", "kalman | difference")),
-                velocity_bandwidth=float(
-                    d("velocity_bandwidth", 150.0, "Kalman bandwidth [rad/s]")
-                ),
-                difference_window=int(d("difference_window", 8, "difference window [periods]")),
-                acceleration_bandwidth=float(
-                    d("acceleration_bandwidth", 20.0, "mu filters [rad/s]")
-                ),
-                tire_counts_per_revolution=int(
-                    d("tire_counts_per_revolution", 0, "0 = the device's")
-                ),
-                roller_counts_per_revolution=int(
-                    d("roller_counts_per_revolution", 0, "0 = the device's")
-                ),
-                current_calibration=LinearCalibration(
-                    float(d("current_sensor.gain", 10.0 / 4096.0, "[A/count]")),
-                    float(d("current_sensor.offset", 2048.0, "[counts]")),
-                    "A",
-                ),
-                load_calibration=LinearCalibration(
-                    float(d("load_cell.gain", 1e-3, "[N/count]")),
-                    float(d("load_cell.offset", 0.0, "[counts]")),
-                    "N",
-                ),
-                torque_calibration=LinearCalibration(
-                    float(d("torque_sensor.gain", 1e-5, "[N m/count]")),
-                    float(d("torque_sensor.offset", 0.0, "[counts]")),
-                    "N m",
-                ),
-                over_current_limit=float(
-                    d("over_current_limit", 0.0, "0 = 1.2 x current_limit [A]")
-                ),
-                tire_speed_limit=float(
-                    d("tire_speed_limit", DEFAULT_TIRE_SPEED_LIMIT, "trip [rad/s]")
-                ),
-                roller_speed_limit=float(
-                    d("roller_speed_limit", DEFAULT_ROLLER_SPEED_LIMIT, "trip [rad/s]")
-                ),
-                reset_speed_tolerance=float(d("reset_speed_tolerance", 0.5, "[rad/s]")),
-                encoder_angle_noise=float(
-                    d("encoder_angle_noise", 0.0, "encoder angle noise [rad RMS]")
-                ),
-                autostart=bool(d("autostart", False, "publish without a reset")),
-            )
-        except ValueError as error:
-            raise ParameterError([str(error)]) from error
-        reconnect_interval = float(d("reconnect_interval", 0.2, "[s]"))
-        link_timeout = float(d("link_timeout", 1.0, "[s]"))
-        self.publish_clock = bool(d("publish_clock", True, "publish /clock with the bench time"))
+        own = declare_driver_parameters(self, self.params)
+        self.publish_clock = own.publish_clock
         check_overrides_used(
             self
         )  # every parameter is declared (read-only): a misspelt -p stops here
@@ -204,15 +112,17 @@ class DriverNode(Node):
         self.diagnostics = DiagnosticsPublisher(self)
 
         self.first_fault_step: int | None = None
-        self.link = DeviceLink(device, baudrate=baudrate)
-        self.core = DriverCore(self.params, settings, send=self.link.send, on_event=self._on_event)
+        self.link = DeviceLink(own.device, baudrate=own.baudrate)
+        self.core = DriverCore(
+            self.params, own.settings, send=self.link.send, on_event=self._on_event
+        )
         self.supervisor = LinkSupervisor(
             self.link,
             self.core,
             on_sample=self._publish_sample,
             on_event=self._on_event,
-            reconnect_interval=reconnect_interval,
-            link_timeout=link_timeout,
+            reconnect_interval=own.reconnect_interval,
+            link_timeout=own.link_timeout,
         )
         # Commands are the hot path: the main loop takes them by hand (node_runtime), the
         # executor only serves the services and the diagnostics timer.
@@ -231,14 +141,11 @@ class DriverNode(Node):
         # A real-time overrun (RLIMIT_RTTIME soft limit, realtime.py): the driver could not keep
         # up, so the motor gets 0 V at once (0 V until a fresh command) and the diagnostics say so.
         realtime.on_demoted(self._on_realtime_demoted)
+        motor_note = self.params.motor_note()
         self.get_logger().info(
-            f"driver ready: device {device}, parameter set {self.params.name!r}, estimator "
-            f"{settings.velocity_estimator}"
-            + (
-                ""
-                if self.params.is_motor_conservative
-                else " (K_f != K_m: the motor model is not energy-conserving)"
-            )
+            f"driver ready: device {own.device}, parameter set {self.params.name!r}, estimator "
+            f"{own.settings.velocity_estimator}"
+            + ("" if motor_note is None else f" ({motor_note})")
         )
         self.supervisor.start()
 
@@ -330,86 +237,11 @@ class DriverNode(Node):
 
     # -- diagnostics -------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
-        core, link = self.core, self.link
+        """The plant's status and the link's, both read under the core's lock."""
+        core = self.core
         with core.lock:
-            supervisor = core.supervisor
-            counters = supervisor.counters
-            driver = core.counters
-            info = core.info
-            plant_values = {
-                "run_id": f"{self.run_id:016x}",
-                "foreign_commands": self.foreign_commands,
-                **node_runtime.lifeline_values(),
-                **node_runtime.realtime_values(),
-                "mode": "hardware",
-                "step": core.last_step if core.last_step is not None else 0,
-                "steps_run": driver.samples_published,
-                "clipped_commands": counters.clipped_commands,
-                "rejected_commands": counters.rejected_commands,
-                "timed_out_steps": counters.timed_out_steps,
-                "deadline_misses": driver.lost_samples,
-                "late_commands": driver.late_commands,
-                "parameter_set": self.params.name,
-                "motor_energy_conserving": self.params.is_motor_conservative,
-                **limit_values(supervisor.limits),
-            }
-            plant = plant_diagnostic_status(
-                running=core.running and core.connected,
-                emergency_stop_latched=supervisor.emergency_stop_latched,
-                tripped=supervisor.tripped,
-                trip_reason=supervisor.trip_reason,
-                command_timeout=core.last_status.command_timeout
-                or bool(core.device_faults & Fault.WATCHDOG),
-                awaiting_first_command=core.awaiting_first_command,
-                values=plant_values,
-                hardware_id=f"hardware bench on {link.path}",
-            )
-            decoder = link.decoder.counters
-            link_values = {
-                "state": self.supervisor.state,
-                "device": link.path,
-                "connects": link.counters.connects,
-                "disconnects": link.counters.disconnects,
-                "reconnects_during_run": driver.reconnects,
-                "frames_accepted": decoder.frames_accepted,
-                "frames_rejected": decoder.frames_rejected,
-                **{f"rejected_{reason}": count for reason, count in decoder.rejected.items()},
-                "samples_received": driver.samples_received,
-                "samples_published": driver.samples_published,
-                "lost_samples": driver.lost_samples,
-                "out_of_order_samples": driver.out_of_order_samples,
-                "republished_samples": driver.republished_samples,
-                "implausible_samples": driver.implausible_samples,
-                "encoder_rereferences": driver.encoder_rereferences,
-                "estimator_restarts": driver.estimator_restarts,
-                "reinitialising_samples": driver.reinitialising_samples,
-                "sample_rate_faults": driver.sample_rate_faults,
-                "sample_rate_ratio": (
-                    f"{core.sample_rate_ratio:.3g}"
-                    if math.isfinite(core.sample_rate_ratio)
-                    else "n/a (no 0.5 s window measured yet, or a host-paced device)"
-                ),
-                "commands_forwarded": driver.commands_forwarded,
-                "stale_commands": driver.stale_commands,
-                "unexpected_commands": driver.unexpected_commands,
-                "ignored_commands": driver.ignored_commands,
-                "device_faults": repr(Fault(core.device_faults)),
-                "device_fault_bits": str(int(core.device_faults)),
-                "first_device_fault_step": ""
-                if self.first_fault_step is None
-                else str(self.first_fault_step),
-                "device_rx_errors": core.device_rx_errors,
-                "firmware": f"{info.firmware_version >> 8}.{info.firmware_version & 0xFF}"
-                if info
-                else "",
-                "host_paced": core.host_paced,
-                "control_period": core.period,
-                # Where a sample's time goes on the host (issue 18), µs percentiles.
-                **_timing_values("serial_write", link.write_time),
-                **_timing_values("frame_decode", link.decode_time),
-                **_timing_values("sample_estimate", self.supervisor.estimate_time),
-                **_timing_values("state_publish", self.supervisor.publish_time),
-            }
+            plant = self._plant_status()
+            link_values = self._link_values()
         level = diagnostics.OK
         message = self.supervisor.state_message
         if self.supervisor.state != "connected":
@@ -423,10 +255,97 @@ class DriverNode(Node):
             level=level,
             name=LINK_DIAGNOSTIC_NAME,
             message=message,
-            hardware_id=link.path,
+            hardware_id=self.link.path,
             values=link_values,
         )
         self.diagnostics.publish(plant, link_status)
+
+    def _plant_status(self) -> DiagnosticStatus:
+        """The "tirebench: plant" status every plant publishes (:mod:`.plant_report`)."""
+        core = self.core
+        supervisor = core.supervisor
+        counters = supervisor.counters
+        driver = core.counters
+        plant_values = {
+            "run_id": f"{self.run_id:016x}",
+            "foreign_commands": self.foreign_commands,
+            **node_runtime.lifeline_values(),
+            **node_runtime.realtime_values(),
+            "mode": "hardware",
+            "step": core.last_step if core.last_step is not None else 0,
+            "steps_run": driver.samples_published,
+            "clipped_commands": counters.clipped_commands,
+            "rejected_commands": counters.rejected_commands,
+            "timed_out_steps": counters.timed_out_steps,
+            "deadline_misses": driver.lost_samples,
+            "late_commands": driver.late_commands,
+            "parameter_set": self.params.name,
+            "motor_energy_conserving": self.params.is_motor_conservative,
+            **limit_values(supervisor.limits),
+        }
+        return plant_diagnostic_status(
+            running=core.running and core.connected,
+            emergency_stop_latched=supervisor.emergency_stop_latched,
+            tripped=supervisor.tripped,
+            trip_reason=supervisor.trip_reason,
+            command_timeout=core.last_status.command_timeout
+            or bool(core.device_faults & Fault.WATCHDOG),
+            awaiting_first_command=core.awaiting_first_command,
+            values=plant_values,
+            hardware_id=f"hardware bench on {self.link.path}",
+        )
+
+    def _link_values(self) -> dict[str, object]:
+        """The "tirebench: device link" figures: connection, frames, samples, faults, timing."""
+        core, link = self.core, self.link
+        driver = core.counters
+        info = core.info
+        decoder = link.decoder.counters
+        return {
+            "state": self.supervisor.state,
+            "device": link.path,
+            "connects": link.counters.connects,
+            "disconnects": link.counters.disconnects,
+            "reconnects_during_run": driver.reconnects,
+            "frames_accepted": decoder.frames_accepted,
+            "frames_rejected": decoder.frames_rejected,
+            **{f"rejected_{reason}": count for reason, count in decoder.rejected.items()},
+            "samples_received": driver.samples_received,
+            "samples_published": driver.samples_published,
+            "lost_samples": driver.lost_samples,
+            "out_of_order_samples": driver.out_of_order_samples,
+            "republished_samples": driver.republished_samples,
+            "implausible_samples": driver.implausible_samples,
+            "encoder_rereferences": driver.encoder_rereferences,
+            "estimator_restarts": driver.estimator_restarts,
+            "reinitialising_samples": driver.reinitialising_samples,
+            "sample_rate_faults": driver.sample_rate_faults,
+            "sample_rate_ratio": (
+                f"{core.sample_rate_ratio:.3g}"
+                if math.isfinite(core.sample_rate_ratio)
+                else "n/a (no 0.5 s window measured yet, or a host-paced device)"
+            ),
+            "commands_forwarded": driver.commands_forwarded,
+            "stale_commands": driver.stale_commands,
+            "unexpected_commands": driver.unexpected_commands,
+            "ignored_commands": driver.ignored_commands,
+            "device_faults": repr(Fault(core.device_faults)),
+            "device_fault_bits": str(int(core.device_faults)),
+            "first_device_fault_step": ""
+            if self.first_fault_step is None
+            else str(self.first_fault_step),
+            "device_rx_errors": core.device_rx_errors,
+            "firmware": f"{info.firmware_version >> 8}.{info.firmware_version & 0xFF}"
+            if info
+            else "",
+            "host_paced": core.host_paced,
+            "control_period": core.period,
+            # Where a sample's time goes on the host (issue 18), µs percentiles.
+            **_timing_values("serial_write", link.write_time),
+            **_timing_values("frame_decode", link.decode_time),
+            **_timing_values("sample_estimate", self.supervisor.estimate_time),
+            **_timing_values("state_publish", self.supervisor.publish_time),
+        }
 
 
 def _timing_values(name: str, ring: LatencyRing) -> dict[str, str]:
