@@ -14,8 +14,13 @@ import math
 
 import pytest
 import yaml
+from conftest import NodeLauncher
+from parameter_file_support import write_malformed
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
 
-from tirebench_model.parameters import BenchParameters
+from tirebench_bringup.graph import GraphObserver
+from tirebench_model.parameters import BenchParameters, load_parameter_set, parameter_set_path
 
 pytestmark = pytest.mark.ros
 
@@ -77,8 +82,6 @@ class Client:
     """A node's parameter services through rclpy's AsyncParameterClient."""
 
     def __init__(self, graph, node: str) -> None:
-        from rclpy.parameter_client import AsyncParameterClient
-
         self.graph = graph
         self.client = AsyncParameterClient(graph.node, node)
         assert self.client.wait_for_services(timeout_sec=30.0), f"no parameter services of {node}"
@@ -87,8 +90,6 @@ class Client:
         return list(wait(self.graph, self.client.list_parameters()).result.names)
 
     def get(self, names):
-        from rclpy.parameter import parameter_value_to_python
-
         values = wait(self.graph, self.client.get_parameters(list(names))).values
         return {
             name: parameter_value_to_python(value)
@@ -105,8 +106,6 @@ class Client:
         )
 
     def set(self, name, value):
-        from rclpy.parameter import Parameter
-
         return wait(self.graph, self.client.set_parameters([Parameter(name, value=value)])).results[
             0
         ]
@@ -114,10 +113,6 @@ class Client:
 
 @pytest.fixture(scope="module")
 def running_nodes(tmp_path_factory, ros_env):
-    from conftest import NodeLauncher
-
-    from tirebench_bringup.graph import GraphObserver
-
     launcher = NodeLauncher(ros_env, tmp_path_factory.mktemp("parameter_services"))
     graph = GraphObserver("parameter_services_test")
     try:
@@ -131,8 +126,6 @@ def running_nodes(tmp_path_factory, ros_env):
 
 @pytest.mark.parametrize("node", sorted(NODES))
 def test_list_get_describe_show_every_parameter_with_unit_and_range(running_nodes, node):
-    from tirebench_model.parameters import load_parameter_set
-
     _graph, clients, _launcher = running_nodes
     client = clients[node]
     names = client.names()
@@ -259,8 +252,6 @@ MALFORMED_CASES = ["not_yaml", "list", "empty"]
 
 @pytest.mark.parametrize("case", MALFORMED_CASES)
 def test_malformed_files_stop_the_plant_with_one_line(node_launcher, tmp_path, case):
-    from parameter_file_support import write_malformed
-
     path, key = write_malformed(tmp_path)[case]
     process = node_launcher.run_node(
         "tirebench_plant", "plant_node", "--params-file", str(path), name=case
@@ -284,8 +275,6 @@ def test_malformed_files_stop_the_plant_with_one_line(node_launcher, tmp_path, c
 def test_every_node_reads_parameter_files_the_same_way(
     node_launcher, tmp_path, package, executable
 ):
-    from parameter_file_support import write_malformed
-
     path, key = write_malformed(tmp_path)["list"]
     process = node_launcher.run_node(
         package, executable, "--params-file", str(path), name=executable
@@ -297,8 +286,6 @@ def test_every_node_reads_parameter_files_the_same_way(
 
 
 def test_supply_voltage_1e9_stops_the_node_naming_file_and_key(node_launcher, tmp_path):
-    from tirebench_model.parameters import parameter_set_path
-
     path = tmp_path / "huge.yaml"
     path.write_text(
         parameter_set_path("bench")

@@ -5,16 +5,15 @@ from __future__ import annotations
 import time
 
 import pytest
+from std_msgs.msg import UInt64
+
+from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.topics import BENCH_QOS
 
 pytestmark = pytest.mark.ros
 
 
 def test_watch_makes_the_waiter_wake_for_a_subscription_made_after_it(graph):
-    from std_msgs.msg import UInt64
-
-    from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
-    from tirebench_node.topics import BENCH_QOS
-
     waiter = MessageWaiter(graph.node, [])  # as the recorder starts: nothing to wait on yet
     try:
         publisher = graph.node.create_publisher(UInt64, "/node_runtime_test/late", BENCH_QOS)

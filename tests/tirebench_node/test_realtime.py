@@ -14,6 +14,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 import weakref
 
 import pytest
@@ -27,6 +28,7 @@ from tirebench_node.realtime import (
     parse_cpu_layout,
     parse_cpus,
 )
+from tirebench_plant.device_simulator import main
 
 
 class StepClock:
@@ -94,8 +96,6 @@ def test_tick_timer_between_stops_the_wait():
 
 
 def test_tick_timer_real_clock_is_never_early():
-    import time
-
     timer = TickTimer(busy_wait=100e-6)
     for _ in range(20):
         deadline = time.monotonic() + 1e-3
@@ -312,7 +312,5 @@ def test_manual_gc_freezes_start_up_and_collects_only_when_asked():
     ],
 )
 def test_device_simulator_refuses_bad_real_time_options(capsys, argv, message):
-    from tirebench_plant.device_simulator import main
-
     assert main([*argv, "--duration", "0.1"]) == 2  # before any pty is made
     assert message in capsys.readouterr().err

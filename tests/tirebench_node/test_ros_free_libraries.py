@@ -1,7 +1,8 @@
 """The physics, trajectory and control libraries import with ROS absent (issue 16).
 
-Only the nodes (and the message side of the plant report) may import rclpy or
-a ROS interface package; every other module of tirebench_plant,
+Only the nodes, their ROS parameters and the message side of the plant report
+may import rclpy or a ROS interface package; every other module of
+tirebench_params, tirebench_model, tirebench_hardware, tirebench_plant,
 tirebench_trajectory and tirebench_control is a plain library.  Each is
 imported in a fresh interpreter in which rclpy, rosidl and every
 ``*_msgs`` / ``*_interfaces`` package raise ImportError, so a new module that
@@ -15,15 +16,26 @@ import json
 import subprocess
 import sys
 
-#: The modules that are ROS on purpose: the nodes and the PlantState / diagnostic builder.
+#: The modules that are ROS on purpose: the nodes, their ROS parameters and the PlantState /
+#: diagnostic builder.
 ROS_SIDE = {
     "tirebench_plant.plant_node",
+    "tirebench_plant.plant_parameters",
     "tirebench_plant.driver_node",
+    "tirebench_plant.driver_parameters",
+    "tirebench_plant.bench_parameters",
     "tirebench_plant.plant_report",
     "tirebench_trajectory.trajectory_node",
     "tirebench_control.controller_node",
 }
-LIBRARIES = ("tirebench_plant", "tirebench_trajectory", "tirebench_control")
+LIBRARIES = (
+    "tirebench_params",
+    "tirebench_model",
+    "tirebench_hardware",
+    "tirebench_plant",
+    "tirebench_trajectory",
+    "tirebench_control",
+)
 # The bag tools: analysis and export read bags where no ROS is installed.
 EXTRA_MODULES = (
     "tirebench_node",
@@ -94,6 +106,9 @@ def test_every_library_module_imports_without_ros() -> None:
         "tirebench_model.dynamics",
         "tirebench_model.bench_sample",
         "tirebench_hardware.driver_core",
+        "tirebench_hardware.sample_estimation",
+        "tirebench_plant.simulated_plant",
+        "tirebench_plant.device_simulator",
         "tirebench_model.friction",
         "tirebench_trajectory.reference_trajectory",
         "tirebench_control.backstepping",

@@ -30,6 +30,9 @@ import numpy as np
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from tirebench_bringup.node_process import NodeProcess
+from tirebench_control.closed_loop import run_closed_loop
+from tirebench_control.controller_factory import build_controller
 from tirebench_hardware.device_firmware import DeviceConfig
 from tirebench_model.friction import make_friction_model
 from tirebench_model.parameters import load_parameter_set, parameter_set_path
@@ -38,6 +41,7 @@ from tirebench_msgs.msg import PlantState
 from tirebench_msgs.srv import ResetBench, StartManeuver
 from tirebench_node import topics
 from tirebench_plant.device_simulator import DeviceSimulator
+from tirebench_trajectory.maneuver_presets import initial_bench_state, load_maneuver
 
 NS = "/" + topics.NAMESPACE + "/"
 T = 1e-3
@@ -50,13 +54,110 @@ maneuvers:
 """
 
 
+def _start_nodes(
+    node_launcher, start_driver, graph, link: Path, maneuver_file: Path
+) -> tuple[NodeProcess, NodeProcess, NodeProcess]:
+    """Driver, trajectory and controller nodes, lockstep, their topics matched to this process."""
+    params_file = str(parameter_set_path("bench"))
+    # Long timeouts: on a loaded machine a node may stall for a moment; in lockstep that
+    # must cost time, not a 0 V step (the device itself waits: host pacing).
+    driver = start_driver(link, "command_timeout:=5.0", "device_watchdog_timeout:=10.0")
+    trajectory_node = node_launcher.run_node(
+        "tirebench_trajectory",
+        "trajectory_node",
+        "--params-file",
+        params_file,
+        "-p",
+        "mode:=lockstep",
+        "-p",
+        "maneuver:=short_ramp",
+        "-p",
+        f"maneuver_set:={maneuver_file}",
+    )
+    controller = node_launcher.run_node(
+        "tirebench_control",
+        "controller_node",
+        "--params-file",
+        params_file,
+        "-p",
+        "mode:=lockstep",
+        "-p",
+        "controller:=backstepping",
+        "-p",
+        "reference_wait:=5.0",
+    )
+    processes = (driver, trajectory_node, controller)
+    for topic, publishers, subscribers in (
+        (topics.PLANT_STATE, 1, 1),
+        (topics.REFERENCE, 1, 1),
+        (topics.MOTOR_COMMAND, 1, 1),
+    ):
+        ok = graph.wait_for_endpoints(
+            NS + topic, publishers=publishers, subscribers=subscribers, timeout=60.0
+        )
+        assert ok, "\n".join(p.log_text()[-1500:] for p in processes)
+    return processes
+
+
+def _run_maneuver(
+    graph, start, last_step: int, processes: tuple[NodeProcess, ...]
+) -> list[PlantState]:
+    """Reset the bench to ``start``, start the maneuver, watch it to ``last_step``."""
+    states: list[PlantState] = []
+    # Watching only (as the launcher does): best effort, so the driver never waits for this
+    # process.
+    graph.node.create_subscription(
+        PlantState,
+        NS + topics.PLANT_STATE,
+        states.append,
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT),
+    )
+    # This process seeing every endpoint does not mean the nodes have matched each other yet:
+    # a reference published before the controller matched the trajectory would be lost
+    # (VOLATILE).  The launcher waits 1 s; on a loaded machine that was seen to fall short.
+    graph.spin(3.0)
+    deadline = time.monotonic() + 15.0
+    while True:  # the driver connects to the device within its reconnect interval
+        response = graph.call_service(
+            ResetBench,
+            NS + topics.RESET_SERVICE,
+            ResetBench.Request(
+                tire_speed=start.tire_speed,
+                roller_speed=start.roller_speed,
+                current=start.current,
+                friction_at_steady_state=start.friction_at_steady_state,
+                step=0,
+                time=0.0,
+            ),
+            timeout=30.0,
+        )
+        if response.success or time.monotonic() > deadline:
+            break
+        graph.spin(0.2)
+    assert response.success, response.message
+    started = graph.call_service(
+        StartManeuver,
+        NS + topics.START_SERVICE,
+        StartManeuver.Request(maneuver="", first_step=0),
+        timeout=30.0,
+    )
+    assert started.success, started.message
+    assert started.last_step == last_step
+    finished = graph.wait_for(lambda: bool(states) and states[-1].step >= last_step, 120.0)
+    assert finished, (
+        f"stopped at step {states[-1].step if states else None} of {last_step}\n"
+        + "\n".join(p.log_text()[-1500:] for p in processes)
+    )
+    return states
+
+
+def rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x**2)))
+
+
 def test_ramp_tracks_closed_loop_through_the_pty(
     node_launcher, start_driver, graph, tmp_path: Path
 ) -> None:
-    from tirebench_control.closed_loop import run_closed_loop
-    from tirebench_control.controller_factory import build_controller
-    from tirebench_trajectory.maneuver_presets import initial_bench_state, load_maneuver
-
     params = load_parameter_set("bench")
     maneuver_file = tmp_path / "maneuvers.yaml"
     maneuver_file.write_text(MANEUVER)
@@ -67,94 +168,13 @@ def test_ramp_tracks_closed_loop_through_the_pty(
     start = initial_bench_state(trajectory, params)
 
     link = tmp_path / "device"
-    params_file = str(parameter_set_path("bench"))
     simulator = DeviceSimulator(
         params, DeviceConfig(pacing="host", seed=3), link_path=link, record=True
     )
     with simulator:
-        # Long timeouts: on a loaded machine a node may stall for a moment; in lockstep that
-        # must cost time, not a 0 V step (the device itself waits: host pacing).
-        driver = start_driver(link, "command_timeout:=5.0", "device_watchdog_timeout:=10.0")
-        trajectory_node = node_launcher.run_node(
-            "tirebench_trajectory",
-            "trajectory_node",
-            "--params-file",
-            params_file,
-            "-p",
-            "mode:=lockstep",
-            "-p",
-            "maneuver:=short_ramp",
-            "-p",
-            f"maneuver_set:={maneuver_file}",
-        )
-        controller = node_launcher.run_node(
-            "tirebench_control",
-            "controller_node",
-            "--params-file",
-            params_file,
-            "-p",
-            "mode:=lockstep",
-            "-p",
-            "controller:=backstepping",
-            "-p",
-            "reference_wait:=5.0",
-        )
-        processes = (driver, trajectory_node, controller)
-        for topic, publishers, subscribers in (
-            (topics.PLANT_STATE, 1, 1),
-            (topics.REFERENCE, 1, 1),
-            (topics.MOTOR_COMMAND, 1, 1),
-        ):
-            ok = graph.wait_for_endpoints(
-                NS + topic, publishers=publishers, subscribers=subscribers, timeout=60.0
-            )
-            assert ok, "\n".join(p.log_text()[-1500:] for p in processes)
-
-        states: list[PlantState] = []
-        # Watching only (as the launcher does): best effort, so the driver never waits for this
-        # process.
-        graph.node.create_subscription(
-            PlantState,
-            NS + topics.PLANT_STATE,
-            states.append,
-            QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT),
-        )
-        # This process seeing every endpoint does not mean the nodes have matched each other yet:
-        # a reference published before the controller matched the trajectory would be lost
-        # (VOLATILE).  The launcher waits 1 s; on a loaded machine that was seen to fall short.
-        graph.spin(3.0)
-        deadline = time.monotonic() + 15.0
-        while True:  # the driver connects to the device within its reconnect interval
-            response = graph.call_service(
-                ResetBench,
-                NS + topics.RESET_SERVICE,
-                ResetBench.Request(
-                    tire_speed=start.tire_speed,
-                    roller_speed=start.roller_speed,
-                    current=start.current,
-                    friction_at_steady_state=start.friction_at_steady_state,
-                    step=0,
-                    time=0.0,
-                ),
-                timeout=30.0,
-            )
-            if response.success or time.monotonic() > deadline:
-                break
-            graph.spin(0.2)
-        assert response.success, response.message
-        started = graph.call_service(
-            StartManeuver,
-            NS + topics.START_SERVICE,
-            StartManeuver.Request(maneuver="", first_step=0),
-            timeout=30.0,
-        )
-        assert started.success, started.message
-        assert started.last_step == last_step
-        finished = graph.wait_for(lambda: bool(states) and states[-1].step >= last_step, 120.0)
-        assert finished, (
-            f"stopped at step {states[-1].step if states else None} of {last_step}\n"
-            + "\n".join(p.log_text()[-1500:] for p in processes)
-        )
+        processes = _start_nodes(node_launcher, start_driver, graph, link, maneuver_file)
+        controller = processes[2]
+        states = _run_maneuver(graph, start, last_step, processes)
         records = simulator.call(lambda fw: list(fw.records))
     for process in processes:
         assert process.is_running(), process.log_text()[-2000:]
@@ -188,9 +208,6 @@ def test_ramp_tracks_closed_loop_through_the_pty(
 
     estimator = make_velocity_estimator("kalman", 4096, T, bandwidth=150.0)
     sigma_s = slip_noise(params, estimator, estimator).slip_noise
-
-    def rms(x: np.ndarray) -> float:
-        return float(np.sqrt(np.mean(x**2)))
 
     hil_rms, ideal_rms = rms(slip_error), rms(ideal_slip_error)
     hil_peak, ideal_peak = (

@@ -13,10 +13,10 @@ import pytest
 import serial
 
 from tirebench_bringup.node_process import wait_until
-from tirebench_plant import device_simulator
 from tirebench_hardware import protocol as P
 from tirebench_hardware.device_firmware import DeviceConfig
 from tirebench_model.parameters import load_parameter_set
+from tirebench_plant import device_simulator
 from tirebench_plant.device_simulator import DeviceSimulator
 
 

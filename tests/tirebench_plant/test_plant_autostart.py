@@ -6,25 +6,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tirebench_bag import load_bag
+from tirebench_bringup.node_process import find_executable
+from tirebench_msgs.msg import PlantState
+from tirebench_msgs.srv import SetEmergencyStop, StartManeuver
+from tirebench_node import topics
+
 pytestmark = pytest.mark.ros
 
 NS = "/tirebench/"
 
 
-def test_an_autostarted_plant_runs_with_a_controller_already_running(
-    node_launcher, graph, tmp_path
-):
-    """…and `tirebench record` alone (no launcher) judges the run from what it recorded: an e-stop
-    latched through the service at step 500 or later makes it invalid from the first latched
-    state."""
-    from tirebench_bag import load_bag
-    from tirebench_bringup.node_process import find_executable
-    from tirebench_msgs.msg import PlantState
-    from tirebench_msgs.srv import StartManeuver
-    from tirebench_node import topics
-
-    # Nodes started by hand: the controller, and the trajectory started at step 0 (it follows
-    # the plant's /clock), so the controller has a reference for every state.
+def _start_controller_and_trajectory(node_launcher, graph) -> None:
+    """Nodes started by hand: the controller, and the trajectory started at step 0 (it follows
+    the plant's /clock), so the controller has a reference for every state."""
     # reference_wait 1 ms (its smallest sensible value; 0 is out of range): a state whose
     # reference was lost to discovery (nodes started by hand match in any order) is answered
     # at once with 0 V and an input fault, not after 0.4 s.
@@ -53,6 +48,15 @@ def test_an_autostarted_plant_runs_with_a_controller_already_running(
         timeout=30,
     )
     assert response.success, response.message
+
+
+def test_an_autostarted_plant_runs_with_a_controller_already_running(
+    node_launcher, graph, tmp_path
+):
+    """…and `tirebench record` alone (no launcher) judges the run from what it recorded: an e-stop
+    latched through the service at step 500 or later makes it invalid from the first latched
+    state."""
+    _start_controller_and_trajectory(node_launcher, graph)
     bag = tmp_path / "bag"
     recorder = node_launcher.run_command(
         "record", [str(find_executable("tirebench_bringup", "tirebench")), "record", "-o", str(bag)]
@@ -77,7 +81,6 @@ def test_an_autostarted_plant_runs_with_a_controller_already_running(
         "-p",
         "command_timeout:=2.0",
     )
-    from tirebench_msgs.srv import SetEmergencyStop
 
     # By the newest step seen, not "step 500 seen": the plant starts when the controller is
     # matched, and this process's subscription may match it only after step 500 on a loaded

@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
+from conftest import NodeLauncher
+
+from tirebench_model.parameter_perturbation import perturb
+from tirebench_model.parameters import load_parameter_set
+from tirebench_model.simulator import BenchSimulator
+from tirebench_msgs.msg import MotorCommand, PlantState
+from tirebench_msgs.srv import ResetBench, SetEmergencyStop
+from tirebench_node import topics
 
 pytestmark = pytest.mark.ros
 
@@ -16,9 +25,6 @@ class FakeController:
     """Answers the plant node's PlantState samples with chosen voltages."""
 
     def __init__(self, graph) -> None:
-        from tirebench_msgs.msg import MotorCommand, PlantState
-        from tirebench_node import topics
-
         self.graph = graph
         self.states: list = []
         self.publisher = graph.node.create_publisher(
@@ -59,7 +65,6 @@ def plant_node(ros_env, tmp_path_factory):
     run identity) and gets its own controller (fresh subscription, fresh list of states); the
     e-stop, which a reset keeps, is released before each test (:func:`plant`).
     """
-    from conftest import NodeLauncher
 
     launcher = NodeLauncher(ros_env, tmp_path_factory.mktemp("plant_logs"))
     try:
@@ -75,9 +80,6 @@ def plant_node(ros_env, tmp_path_factory):
 
 @pytest.fixture
 def plant(plant_node, graph):
-    from tirebench_msgs.srv import SetEmergencyStop
-    from tirebench_node import topics
-
     assert plant_node.is_running(), plant_node.log_text()
     assert graph.wait_for_endpoints(NS + topics.PLANT_STATE, publishers=1, timeout=30)
     controller = FakeController(graph)
@@ -93,9 +95,6 @@ def plant(plant_node, graph):
 
 
 def reset(plant, current=0.0, tire_speed=0.0, roller_speed=0.0, step=0):
-    from tirebench_msgs.srv import ResetBench
-    from tirebench_node import topics
-
     response = plant.call(
         ResetBench,
         topics.RESET_SERVICE,
@@ -117,9 +116,6 @@ class TestRulesOnOnePlant:
     the tests below this class start plants of their own, with other parameters)."""
 
     def test_command_rules_over_dds(self, plant):
-        from tirebench_msgs.srv import SetEmergencyStop
-        from tirebench_node import topics
-
         reset(plant)
         state = plant.answer(0, 6.0)
         assert state.applied_voltage == 6.0 and not state.command_timeout
@@ -206,9 +202,6 @@ class TestRulesOnOnePlant:
         assert any(states[k].command_conflict for k in (3, 4))  # the early command's flag
 
     def test_a_new_run_starts_with_its_own_identity(self, plant):
-        from tirebench_msgs.srv import ResetBench
-        from tirebench_node import topics
-
         reset(plant)
         plant.answer(0, 6.0)
         response = plant.call(
@@ -230,8 +223,6 @@ class TestRulesOnOnePlant:
 def test_a_plant_of_a_launcher_accepts_only_that_runs_reset(node_launcher, graph):
     """A plant started with a lifeline serves that launcher's run: another run id's reset is
     refused."""
-    from tirebench_msgs.srv import ResetBench
-    from tirebench_node import topics
 
     # No heartbeat comes from this test: the plant lives through its first-heartbeat grace (10 s).
     node_launcher.run_node("tirebench_plant", "plant_node", "-p", "lifeline:='00000000000000aa'")
@@ -257,7 +248,6 @@ def test_published_sensors_change_what_is_published_not_the_physics(node_launche
     """With sensor keys (tirebench_model.published_sensors) the published current is read
     through the Hall sensor's ADC with bias and seeded noise, the same after every reset;
     the applied voltage and the safety rules are the physics' own."""
-    from tirebench_node import topics
 
     node_launcher.run_node(
         "tirebench_plant",
@@ -297,12 +287,6 @@ def test_published_sensors_change_what_is_published_not_the_physics(node_launche
 def test_a_perturbed_plant_runs_the_perturbed_bench(node_launcher, graph):
     """``parameter_perturbation`` > 0: the published states are those of the offline simulator
     running ``perturb(bench, σ_p, seed)``, not the nominal bench's."""
-    import numpy as np
-
-    from tirebench_model.parameter_perturbation import perturb
-    from tirebench_model.parameters import load_parameter_set
-    from tirebench_model.simulator import BenchSimulator
-    from tirebench_node import topics
 
     node_launcher.run_node(
         "tirebench_plant",
