@@ -85,7 +85,13 @@ class PlantStateFields:
     step: int
     run_id: int
     current: float
+    tire_speed: float
+    roller_speed: float
     roller_surface_speed: float
+    over_current_tripped: bool
+    over_speed_tripped: bool
+    voltage_clipped: bool
+    command_rejected: bool
     slip_velocity: float
     applied_voltage: float
     command_timeout: bool
