@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import functools
 import math
 import struct
 from dataclasses import dataclass, field
@@ -171,9 +170,15 @@ class FrameError(ValueError):
 # packets
 
 
-@functools.cache
+#: Each packet class's field names, in order (looked up per packet sent).
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
 def _field_names(cls: type) -> tuple[str, ...]:
-    return tuple(f.name for f in dataclasses.fields(cls))
+    names = _FIELD_NAMES.get(cls)
+    if names is None:
+        names = _FIELD_NAMES[cls] = tuple(f.name for f in dataclasses.fields(cls))
+    return names
 
 
 @dataclass(frozen=True)
@@ -184,8 +189,7 @@ class Packet:
     LAYOUT: ClassVar[struct.Struct]
 
     def body(self) -> bytes:
-        # A class hashes by identity; mypy sees the (unhashable) dataclass instances' __hash__.
-        values = tuple(getattr(self, name) for name in _field_names(type(self)))  # type: ignore[arg-type]
+        values = tuple(getattr(self, name) for name in _field_names(type(self)))
         try:
             return self.LAYOUT.pack(*values)
         except (struct.error, OverflowError) as error:
