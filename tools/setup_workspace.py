@@ -15,7 +15,7 @@ Steps:
     wheels          pip install requirements/venv.lock (pinned ROS + libraries)
     cmake-paths     point the wheels' exported CMake targets at this machine's
                     Python headers and numpy (they name the wheel builder's
-                    /opt/python/cp311-cp311; see shared notes "ros2-on-pip")
+                    /opt/python/cp311-cp311, which does not exist here)
     messages        cmake configure/build/install tirebench_msgs into the venv
     packages        pip install the ament_python packages (not editable:
                     editable installs drop the data files ``ros2 run`` needs)

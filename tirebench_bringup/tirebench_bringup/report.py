@@ -353,7 +353,7 @@ def write_report(
     """Write ``report.md`` (and figures, CSV) for one or several runs into ``out``; returns the
     report path."""
     # matplotlib loads only when figures are drawn: `tirebench analyze --no-figures` runs without.
-    from tirebench_bringup.figures import PANELS, draw_figure_set  # noqa: PLC0415 — matplotlib
+    from tirebench_bringup.figures import PANELS, draw_figure_set  # noqa: PLC0415 — matplotlib, only when figures are drawn
 
     out.mkdir(parents=True, exist_ok=True)
     single = len(runs) == 1

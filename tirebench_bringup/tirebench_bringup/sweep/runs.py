@@ -27,7 +27,7 @@ import traceback
 from collections.abc import Mapping
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any, TypedDict
+from typing import TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,11 +43,14 @@ from tirebench_control.closed_loop import (
     compute_metrics,
     run_closed_loop,
 )
+from tirebench_control.controller import Controller
 from tirebench_control.controller_factory import build_controller
 from tirebench_control.controller_registry import controller_kind
-from tirebench_control.input_guard import Controller, GuardedController
+from tirebench_control.gains import GainsRecord
+from tirebench_control.input_guard import GuardedController
 from tirebench_control.signals import ControlOutput, Measurement, ReferencePoint
 from tirebench_model.friction import make_friction_model
+from tirebench_model.friction.base import FrictionModel
 from tirebench_model.parameters import BenchParameters, load_friction_preset
 from tirebench_model.safety import SafetyLimits, SafetySupervisor
 from tirebench_trajectory.feasibility import FeasibilityReport, check_feasibility
@@ -99,10 +102,24 @@ class _InputGuard:
         self.step = 0
         self.fault_steps: list[int] = []
 
-    def __getattr__(self, name: str) -> object:
-        # The law's own attributes the closed loop looks up by name (gains, friction_map,
-        # control_period, observer, ...): the guarded run is described as the law is.
-        return getattr(self.__dict__["controller"], name)
+    # The guarded run is described as the law is: its gains, period, map and description.
+    @property
+    def gains(self) -> GainsRecord:
+        return self.controller.gains
+
+    @property
+    def control_period(self) -> float | None:
+        return self.controller.control_period
+
+    @property
+    def friction_map(self) -> FrictionModel | None:
+        return self.controller.friction_map
+
+    def take_over(self, running: Controller) -> None:
+        self.controller.take_over(running)
+
+    def describe(self) -> str:
+        return self.controller.describe()
 
     def reset(self, start_mode: str = "steady") -> None:
         self.guard.reset(start_mode)
@@ -141,7 +158,7 @@ def build(run: RunSpec, control_period: float) -> RunParts:
     # The consistency findings of the parameter set do not change `feasible` (and cost more
     # than the maneuver's own check): left to `tirebench consistency`.
     report = check_feasibility(trajectory, control_period, include_consistency=False)
-    gains: dict[str, Any] = dict(run.gains)
+    gains: dict[str, object] = dict(run.gains)
     if controller_kind(v["controller"]).steps_per_period:
         gains["control_period"] = control_period
     controller = build_controller(v["controller"], params, friction_map, gains)

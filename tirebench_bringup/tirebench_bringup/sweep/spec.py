@@ -54,7 +54,6 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import yaml
 
@@ -469,7 +468,7 @@ class _Checker:
         key = (kind, tuple(sorted(gains.items())))
         if key in self._gains:
             return
-        mapping: dict[str, Any] = {"type": controller_kind(kind).gains_type, **gains}
+        mapping: dict[str, object] = {"type": controller_kind(kind).gains_type, **gains}
         try:
             gains_from_mapping(mapping)
         except GainError as error:
