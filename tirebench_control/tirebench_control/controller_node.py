@@ -191,9 +191,10 @@ class ControllerNode(Node):
         self.specs = {spec.name: spec for spec in TIMING_PARAMETERS}
         self.reference_wait = float(declare_parameter(self, self.specs["reference_wait"]))
         max_age = float(declare_parameter(self, self.specs["max_input_age"]))
-        kind, injection_gain, innovation_filter = (
-            declare_parameter(self, spec) for spec in OBSERVER_PARAMETERS
-        )
+        observer_kind, observer_gain, observer_filter = OBSERVER_PARAMETERS
+        kind = declare_parameter(self, observer_kind)
+        injection_gain = declare_parameter(self, observer_gain)
+        innovation_filter = declare_parameter(self, observer_filter)
         given = overrides(self)
         own_names = [name for name in given if name.startswith(OWN_PREFIXES)] + list(OWN_PARAMETERS)
         self.params = bench_parameters(self, own_names)
