@@ -70,6 +70,46 @@ def test_imports_writes_and_reads_a_bag_without_rclpy_or_bringup(tmp_path):
     assert lines[-1] == "[]"
 
 
+def test_a_bag_is_read_with_its_verdict_without_bringup(tmp_path):
+    """The verdict record is the bag library's own format: decoded with tirebench_bringup absent,
+    from the latest record and, when the bag was closed with one, from metadata.yaml."""
+    script = _WITHOUT_ROS + textwrap.dedent(
+        f"""
+        import sys
+        from tirebench_bag import VERDICT_RECORD, BagWriter, RunEvent, Verdict, load_bag
+
+        recorded = Verdict(
+            valid=False,
+            events=(RunEvent("over_current_trip", 7, 2, value=0.95, limit=0.9),),
+            invalidating=("over_current_trip",),
+            steps=100,
+            max_share=0.01,
+            source="recorder",
+        )
+        final = Verdict(valid=True, events=(), invalidating=(), steps=100, max_share=0.01)
+        for name, custom in (("records", {{}}), ("closed", final.to_custom_data())):
+            path = {str(tmp_path)!r} + "/" + name
+            with BagWriter(path, custom_data=custom) as writer:
+                writer.add_file_metadata(VERDICT_RECORD, final.to_record())
+                writer.add_file_metadata(VERDICT_RECORD, recorded.to_record())
+            bag = load_bag(path)
+            print(name, bag.verdict == (recorded if name == "records" else final))
+        print(load_bag(path).verdict.summary_lines()[0])
+        print(sorted(m for m in sys.modules if m.split(".")[0] in ("rclpy", "tirebench_bringup")))
+        """
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.splitlines()[-4:] == [
+        "records True",
+        "closed True",
+        "run VALID: no fail-safe event",
+        "[]",
+    ]
+
+
 SCHEMA = (
     "# A comment line\n"
     "uint8 MODE_A=1  # a constant: not serialized\n"

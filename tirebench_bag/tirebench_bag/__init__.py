@@ -1,10 +1,11 @@
 """tirebench_bag: bags in rosbag2 layout with MCAP storage, without rclpy.
 
 Writing, reading, loading as numpy arrays, recovery and the run records a
-tirebench bag carries.  Nothing here imports rclpy or any other tirebench
-package: bags are read and written without a ROS graph (the ROS side —
-recorder, replay, live view — lives in tirebench_bringup and uses this
-package).  The public API is what :data:`__all__` lists; the modules behind it:
+tirebench bag carries.  Nothing here imports rclpy or another tirebench
+package (a message class is looked up by name only when asked for:
+:func:`message_class`): bags are read and written without a ROS graph (the
+ROS side — recorder, replay, live view — lives in tirebench_bringup and uses
+this package).  The public API is what :data:`__all__` lists; the modules behind it:
 
 - :mod:`.writer` — :class:`BagWriter`, the rosbag2-layout MCAP writer, over
   :mod:`.mcap_writer` (the ``mcap`` library's Writer, unbuffered and fast per message).
