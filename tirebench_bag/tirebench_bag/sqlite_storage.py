@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from rosbags.rosbag2 import Reader
 
 from .decoding import Gathered
 from .file_scan import ChannelInfo, FileScan, MessageTable
@@ -43,6 +42,8 @@ def load_sqlite(
 ) -> tuple[dict[str, Gathered], list[FileReport]]:
     """Every topic of the SQLite bag with the messages of ``topics`` (None: all), and a report
     per file."""
+    from rosbags.rosbag2 import Reader  # noqa: PLC0415 — +75 ms on every import; only SQLite needs it
+
     by_topic: dict[str, Gathered] = {}
     with Reader(directory) as reader:
         received: dict[int, tuple[list[bytes], list[int]]] = {}
