@@ -21,9 +21,10 @@ from architecture.product_tree import product_python_files, relative, source_tok
 
 #: ``Any`` in the product must stay below this.
 ANY_LIMIT = 20
-#: ``cast(`` calls and ``# type: ignore`` comments in the product on the base of issue 27.
-CAST_CEILING = 16
-TYPE_IGNORE_CEILING = 20
+#: ``cast(`` calls and ``# type: ignore`` comments in the product as they are now: a new one
+#: needs a reason good enough to raise the ceiling in the same change.
+CAST_CEILING = 5
+TYPE_IGNORE_CEILING = 8
 
 _TYPE_IGNORE = re.compile(r"#\s*type:\s*ignore")
 #: Tool directives that are not an explanation.
