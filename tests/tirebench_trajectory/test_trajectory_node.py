@@ -91,7 +91,10 @@ def test_references_follow_the_clock_and_equal_the_library(node_launcher, graph)
             assert getattr(message, name) == getattr(library, name)[j], (j, name)
         assert message.feasible and not message.done
     publish_clock(graph, first + 10_000)
-    assert graph.wait_for(lambda: first + 10_000 in received, 20)
+    # The jump publishes the remaining 9 895 samples in one burst (KEEP_ALL, reliable); this
+    # process takes each through the rclpy executor, which at the suite's load can take more
+    # than 20 s.  The wait ends as soon as the last step is in.
+    assert graph.wait_for(lambda: first + 10_000 in received, 120)
     assert received[first + 10_000].done
     assert np.all([not received[k].done for k in received if k != first + 10_000])
 
