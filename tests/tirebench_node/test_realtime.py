@@ -165,9 +165,28 @@ def test_refused_policy_keeps_the_process_as_it_was_and_says_why():
     assert values["rt_cpus"] == "+".join(map(str, sorted(os.sched_getaffinity(0))))
     assert values["rt_mlock"] == "false"
     assert len(applied.problems) == 3
-    assert "policy fifo priority 20 refused (EPERM: not permitted" in applied.problems[0]
-    assert "CPU affinity 0 refused (EINVAL" in applied.problems[1]
-    assert "memory lock refused (EPERM" in applied.problems[2]
+    assert "memory lock refused (EPERM" in applied.problems[0]
+    assert "policy fifo priority 20 refused (EPERM: not permitted" in applied.problems[1]
+    assert "CPU affinity 0 refused (EINVAL" in applied.problems[2]
+
+
+def test_memory_is_locked_before_the_policy_so_faulting_it_in_is_not_real_time_cpu():
+    """mlockall faults in every mapped page without blocking: done under fifo it would count
+    against RLIMIT_RTTIME and could demote a node at start-up."""
+    order: list[str] = []
+
+    def refuse_rttime(*_args: object) -> None:
+        order.append("rttime")  # refused: no demoter thread or SIGXCPU handler in this process
+        raise OSError(errno.EPERM, os.strerror(errno.EPERM))
+
+    calls = OsCalls(
+        setscheduler=lambda *_args: order.append("policy"),
+        setrlimit=refuse_rttime,
+        setaffinity=lambda *_args: order.append("cpus"),
+        mlockall=lambda _flags: order.append("mlock"),
+    )
+    realtime.apply(RealtimeOptions(policy="fifo", priority=20, cpus=(0,), mlock=True), calls)
+    assert order.index("mlock") < order.index("policy") < order.index("rttime")
 
 
 CHILD = textwrap.dedent(

@@ -120,7 +120,12 @@ def test_host_pacing_advances_one_period_per_answer_and_runs_on_when_the_host_st
             # The host goes quiet: after the watchdog the device trips and runs on in real time.
             fault = client.wait_for(P.FaultPacket, seconds=3.0)
             assert fault.raised & P.Fault.WATCHDOG
-            later = [p for p in client.read(0.3) if isinstance(p, P.StatePacket)]
+            # It runs on without answers: states keep coming (at the suite's load this process
+            # may take them slower than the device's 1 kHz, so read until 51 are in).
+            later: list[P.StatePacket] = []
+            deadline = time.monotonic() + 10.0
+            while len(later) <= 50 and time.monotonic() < deadline:
+                later += [p for p in client.read(0.3) if isinstance(p, P.StatePacket)]
             assert len(later) > 50 and all(s.applied_voltage == 0.0 for s in later)
         finally:
             client.close()

@@ -333,13 +333,23 @@ def _start_demoter(priority: int, policy: int) -> str:
 def apply(options: RealtimeOptions, calls: OsCalls | None = None) -> Applied:
     """Apply ``options`` to this process; what cannot be applied is reported, never raised.
 
-    Policy and CPU affinity go to every thread the process has now (Linux sets
-    them per thread; threads started later inherit them).  The garbage-collector
+    The memory lock comes first, then policy and CPU affinity, which go to every
+    thread the process has now (Linux sets them per thread; threads started later
+    inherit them).  The garbage-collector
     mode is not applied here: the node freezes its start-up
     objects once built (:meth:`GarbageCollection.start`).
     """
     calls = calls or OsCalls()
     applied = Applied(gc_mode=options.gc_mode, busy_wait=options.busy_wait)
+    # The lock first, at the process's own policy: mlockall faults in every mapped page
+    # (≈ 0.15 s of CPU for an rclpy process, more on a loaded machine), which under fifo/rr would
+    # count against RLIMIT_RTTIME as CPU time without blocking and demote the node at start-up.
+    if options.mlock:
+        try:
+            (calls.mlockall or _libc_mlockall)(MCL_CURRENT | MCL_FUTURE)
+            applied.mlock = True
+        except OSError as error:
+            applied.problems.append(f"memory lock refused ({_reason(error)}); pages may fault")
     if options.policy:
         try:
             for tid in calls.threads():
@@ -380,12 +390,6 @@ def apply(options: RealtimeOptions, calls: OsCalls | None = None) -> Applied:
                 " kept all cores the process had"
             )
     applied.cpus = tuple(sorted(calls.getaffinity(0)))
-    if options.mlock:
-        try:
-            (calls.mlockall or _libc_mlockall)(MCL_CURRENT | MCL_FUTURE)
-            applied.mlock = True
-        except OSError as error:
-            applied.problems.append(f"memory lock refused ({_reason(error)}); pages may fault")
     return applied
 
 
