@@ -41,20 +41,10 @@ class KienckeParameters:
         raise_if(check_fields(self, self.RANGES, "friction."))
 
 
-class Kiencke(SlipRatioMap):
+class Kiencke(SlipRatioMap[KienckeParameters]):
     """``kiencke``: μ = sgn(s)·2μ_p·λ_p·|λ|/(λ_p² + λ²)."""
 
     name = MODEL
-
-    def __init__(
-        self,
-        coefficients: KienckeParameters,
-        tire_radius: float,
-        roller_radius: float,
-        slip_ratio_limit: float = 0.95,
-    ) -> None:
-        super().__init__(tire_radius, roller_radius, slip_ratio_limit)
-        self.parameters = coefficients
 
     def curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
         # f = A·l/(c + l²), A = 2μ_p·λ_p, c = λ_p²: f' = A(c − l²)/(c + l²)²,

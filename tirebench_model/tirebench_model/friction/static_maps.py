@@ -17,7 +17,7 @@ maps are C¹ at s = 0 (both pieces have ∂l/∂s = 1/v there) and C² elsewhere
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -26,11 +26,21 @@ from tirebench_params.ranges import Range, check_fields, non_negative, positive,
 
 from ..kinematics import SLIP_RATIO_SPEED_FLOOR
 from . import registry
-from .base import FloatArray, FrictionModel, FrictionPeak, FrictionState, MapPartials
+from .base import (
+    FloatArray,
+    FrictionModel,
+    FrictionPeak,
+    FrictionRecord,
+    FrictionState,
+    MapPartials,
+)
 from .ops import ARRAY, FLOAT, Ops, Value, scalar_pair
 from .peak import find_peak
 
 _EMPTY = np.zeros(0)
+
+#: A map's coefficient record (BurckhardtParameters, MagicFormulaParameters, a plugin's own).
+CoefficientsT = TypeVar("CoefficientsT", bound=FrictionRecord)
 
 
 @dataclass(frozen=True)
@@ -97,17 +107,23 @@ class MagicFormulaParameters:
         raise_if(self.problems())
 
 
-class SlipRatioMap(FrictionModel):
+class SlipRatioMap(FrictionModel, Generic[CoefficientsT]):
     """μ = sgn(s)·f(|λ|)·h(R2|ω2|): the chain rule and plant interface every such map shares.
 
     A map of this form defines :meth:`curve` (f and its derivatives) and, if it
     depends on the roller surface speed, :meth:`speed_factor` (h); the rest —
-    slip ratio, partials in (s, ω2), peak, the (empty) state — is here.
+    its coefficients (``parameters``), slip ratio, partials in (s, ω2), peak,
+    the (empty) state — is here.
     """
 
     def __init__(
-        self, tire_radius: float, roller_radius: float, slip_ratio_limit: float = 0.95
+        self,
+        coefficients: CoefficientsT,
+        tire_radius: float,
+        roller_radius: float,
+        slip_ratio_limit: float = 0.95,
     ) -> None:
+        self.parameters = coefficients
         self.tire_radius = float(tire_radius)
         self.roller_radius = float(roller_radius)
         self.slip_ratio_limit = float(slip_ratio_limit)
@@ -231,20 +247,10 @@ class SlipRatioMap(FrictionModel):
         return find_peak(self, roller_speed, direction)
 
 
-class Burckhardt(SlipRatioMap):
+class Burckhardt(SlipRatioMap[BurckhardtParameters]):
     """``burckhardt``: μ = sgn(s)·(C1(1 − e^{−C2|λ|}) − C3|λ|)·e^{−C4·v} (thesis (1.1))."""
 
     name = "burckhardt"
-
-    def __init__(
-        self,
-        coefficients: BurckhardtParameters,
-        tire_radius: float,
-        roller_radius: float,
-        slip_ratio_limit: float = 0.95,
-    ) -> None:
-        super().__init__(tire_radius, roller_radius, slip_ratio_limit)
-        self.parameters = coefficients
 
     def curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
         c = self.parameters
@@ -261,20 +267,10 @@ class Burckhardt(SlipRatioMap):
         return h, -c4 * h, c4 * c4 * h
 
 
-class MagicFormula(SlipRatioMap):
+class MagicFormula(SlipRatioMap[MagicFormulaParameters]):
     """``magic_formula``: μ = sgn(s)·D·sin(C·atan(B|λ| − E(B|λ| − atan(B|λ|))))."""
 
     name = "magic_formula"
-
-    def __init__(
-        self,
-        coefficients: MagicFormulaParameters,
-        tire_radius: float,
-        roller_radius: float,
-        slip_ratio_limit: float = 0.95,
-    ) -> None:
-        super().__init__(tire_radius, roller_radius, slip_ratio_limit)
-        self.parameters = coefficients
 
     def curve(self, ratio: Value, ops: Ops) -> tuple[Value, Value, Value]:
         p = self.parameters
