@@ -14,8 +14,9 @@ from tirebench_control.controller import Controller
 from tirebench_control.controller_registry import controller_kind, controller_kinds, gains_for
 from tirebench_control.friction_observer import ObserverSettings
 from tirebench_control.gains import GainError
-from tirebench_model.friction import make_friction_model
+from tirebench_model.friction import make_friction_model, registry
 from tirebench_model.friction.base import FrictionModel
+from tirebench_model.friction.lugre.distributed import LuGreDistributed
 from tirebench_model.parameters import (
     BenchParameters,
     FrictionParameters,
@@ -47,7 +48,11 @@ def friction_model_variant(
     mapping: dict[str, object] = {"model": base.model}
     if "preset" in changes:
         mapping["preset"] = changes.pop("preset")
-        if base.model == "lugre_distributed" and isinstance(base.values, LuGreParameters):
+        # A contact patch's cell count N is the model's discretisation, not the preset's
+        # friction: it stays for every model that has a patch (asked of the registry).
+        if base.model in registry.models_with(LuGreDistributed) and isinstance(
+            base.values, LuGreParameters
+        ):
             mapping["cell_count"] = base.values.cell_count
     else:
         mapping.update(
