@@ -23,7 +23,8 @@ import dataclasses
 import sys
 
 from tirebench_model.cli_flags import add_out_option, add_params_option
-from tirebench_model.parameters import FRICTION_MODELS, ParameterError, load_friction_preset
+from tirebench_model.friction import registry
+from tirebench_model.parameters import ParameterError, load_friction_preset
 
 from .cli_common import EXIT_OK, CommandError, bench_for, fail, load_runs
 from .friction_fit import fit_friction
@@ -37,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "bags", nargs="+", help="bag directories (or .mcap files) of identification runs"
     )
-    parser.add_argument("--model", required=True, choices=FRICTION_MODELS)
+    # The registry at parse time: a model registered after import (a plugin) can be fitted.
+    parser.add_argument("--model", required=True, choices=registry.model_names())
     add_out_option(parser, help="fitted parameter file (default fitted_<model>.yaml)")
     add_params_option(
         parser,

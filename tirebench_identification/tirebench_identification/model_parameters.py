@@ -40,7 +40,6 @@ from tirebench_model.friction import registry
 from tirebench_model.friction.lugre import STATIC_EXCESS as STATIC_EXCESS
 from tirebench_model.friction.registry import FitQuantity
 from tirebench_model.parameters import (
-    FRICTION_MODELS,
     FrictionParameters,
     LuGreParameters,
     ParameterError,
@@ -220,8 +219,10 @@ def true_vector(parameterization: Parameterization, friction: FrictionParameters
 
 
 def check_model(model: str) -> None:
-    if model not in FRICTION_MODELS:
-        raise ParameterError([f"friction model {model!r} is not one of {FRICTION_MODELS}"])
+    # Asked of the registry at call time: a model registered after import (a plugin) is known.
+    models = registry.model_names()
+    if model not in models:
+        raise ParameterError([f"friction model {model!r} is not one of {models}"])
 
 
 #: Presets a fit starts from when the bench's own friction is another family (docs/model.md §7).
