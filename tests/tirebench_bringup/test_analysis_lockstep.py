@@ -69,7 +69,7 @@ def test_recorded_lockstep_run_has_the_offline_metrics(
         name="recorder",
     )
     common = ("--params-file", params_file, "-p", "mode:=lockstep")
-    node_launcher.run_node("tirebench_plant", "plant_node", *common, name="plant")
+    plant = node_launcher.run_node("tirebench_plant", "plant_node", *common, name="plant")
     node_launcher.run_node(
         "tirebench_trajectory",
         "trajectory_node",
@@ -80,7 +80,7 @@ def test_recorded_lockstep_run_has_the_offline_metrics(
         f"maneuver_set:={short_maneuver_file}",
         name="trajectory",
     )
-    node_launcher.run_node(
+    controller = node_launcher.run_node(
         "tirebench_control",
         "controller_node",
         *common,
@@ -90,10 +90,22 @@ def test_recorded_lockstep_run_has_the_offline_metrics(
         "reference_wait:=5.0",
         name="controller",
     )
-    # Start only when the recorder's subscriptions have matched every publisher.
+    # Start only when the recorder's subscriptions have matched every publisher, and the
+    # controller's and the plant's theirs (reader side: a reference or command that reaches a
+    # reader before it knows its writer is lost, VOLATILE).
     assert wait_until(
         lambda: all(f"{t}: 1 publisher(s) matched" in recorder.log_text() for t in TOPICS), 60
     ), recorder.log_text()
+    for node, inputs in (
+        (controller, ("/tirebench/plant_state", "/tirebench/reference")),
+        (plant, ("/tirebench/motor_command",)),
+    ):
+        assert wait_until(
+            lambda node=node, inputs=inputs: all(
+                f"{t}: 1 publisher(s) matched" in node.log_text() for t in inputs
+            ),
+            60,
+        ), node.log_text()
     graph.spin(0.3)
 
     for topic, subscribers in (

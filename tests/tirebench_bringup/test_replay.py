@@ -141,6 +141,11 @@ def test_a_replayed_plant_stream_drives_a_controller_node(
         "mode:=lockstep",
         "-p",
         "controller:=backstepping",
+        # No plant waits for these answers: a replay held up by the suite's load may deliver a
+        # state's reference later than the 0.4 s a plant's command timeout leaves (as in
+        # test_analysis_lockstep).
+        "-p",
+        "reference_wait:=5.0",
         "-r",
         "__ns:=/replayed",
         name="controller",
@@ -165,6 +170,8 @@ def test_a_replayed_plant_stream_drives_a_controller_node(
         "1",
         "--wait-timeout",
         "60",
+        "--wait-settle",
+        "2",
     )
     count = len(result.series["time"])
     assert graph.wait_for(lambda: len(answers) >= count, 90), (len(answers), process.log_text())

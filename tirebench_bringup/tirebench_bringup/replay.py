@@ -105,6 +105,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--wait-timeout", type=float, default=30.0)
     parser.add_argument(
+        "--wait-settle",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="with --wait-subscribers: wait S more seconds before the first message, for the "
+        "subscribers' side of discovery (a sample that reaches a reader before it has matched "
+        "the writer is lost)",
+    )
+    parser.add_argument(
         "--live",
         metavar="[HOST:]PORT",
         help="also serve the replay to Foxglove (WebSocket) on PORT, bound to HOST "
@@ -144,6 +153,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.rate > 0 or args.rate != args.rate or args.rate == float("inf"):
         parser.error(f"--rate must be a finite number > 0, got {args.rate}")
+    if not 0 <= args.wait_settle <= 60:  # NaN fails both comparisons
+        parser.error(f"--wait-settle must be between 0 and 60 s, got {args.wait_settle}")
     if args.live is None and (args.live_rate or args.live_wait):
         parser.error("--live-rate and --live-wait need --live [HOST:]PORT")
     stop: list[int] = []
@@ -240,6 +251,7 @@ def _publish(
             loop=args.loop,
             wait_subscribers=args.wait_subscribers,
             wait_timeout=args.wait_timeout,
+            wait_settle=args.wait_settle,
             stop=stop,
             log=lambda text: print(text, flush=True),
             live=live,

@@ -123,6 +123,7 @@ def replay(
     loop: bool = False,
     wait_subscribers: int = 0,
     wait_timeout: float = 30.0,
+    wait_settle: float = 0.0,
     stop: list[int] | None = None,
     log: Callable[[str], object] = print,
     live: Mapping[str, Callable[[bytes], object]] | None = None,
@@ -145,6 +146,13 @@ def replay(
             )
             if status is not None:
                 return status
+            # The subscribers' readers may not have matched these writers yet (DDS discovery is
+            # per participant; a VOLATILE sample reaching a reader before that is lost).
+            settled = time.monotonic() + wait_settle
+            while not stop and time.monotonic() < settled:
+                time.sleep(min(STOP_SLICE, max(0.0, settled - time.monotonic())))
+            if stop:
+                return 128 + int(stop[0])
         started = time.monotonic()
         published = _publish(plan, publishers, rate, loop, stop, live)
         deadline = time.monotonic() + ACK_TIMEOUT

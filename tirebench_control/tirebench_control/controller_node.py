@@ -98,6 +98,7 @@ from tirebench_msgs.srv import ResetController
 from tirebench_node import diagnostics, node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.layout_take import LayoutReader, TakenState
+from tirebench_node.matched_publishers import MatchedPublishersLog
 from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     NodeParameter,
@@ -291,6 +292,7 @@ class ControllerNode(Node):
             topics.BENCH_QOS,
             callback_group=hand_taken,
         )
+        MatchedPublishersLog(self, [self.state_subscription, self.reference_subscription])
         self.create_timer(1.0, self._publish_diagnostics)
         # A demotion (realtime.py) is published at once, not with the next 1 Hz status, so one
         # in a run's last second still reaches its verdict.

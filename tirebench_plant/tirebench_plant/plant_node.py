@@ -83,6 +83,7 @@ from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_node import node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher
 from tirebench_node.layout_take import LayoutReader, TakenCommand
+from tirebench_node.matched_publishers import MatchedPublishersLog
 from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     check_overrides_used,
@@ -148,6 +149,7 @@ class PlantNode(Node):
             callback_group=ManualTakeGroup(),
             raw=True,
         )
+        MatchedPublishersLog(self, [self.command_subscription])
         self.create_service(ResetBench, topics.RESET_SERVICE, self._on_reset)
         self.create_service(
             SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop
