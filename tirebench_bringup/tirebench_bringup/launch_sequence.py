@@ -195,6 +195,10 @@ def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
         raise KeyboardInterrupt
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
+    # Ctrl-C (SIGINT) as KeyboardInterrupt even when this process was started with SIGINT
+    # ignored (a background job of a non-interactive shell inherits SIG_IGN, and Python then
+    # installs no handler): a SIGINT must stop every launch.
+    previous[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:  # whatever happens inside, every node is stopped (finally)
         code, verdict = _run_and_judge(launch, interrupted)
     finally:
