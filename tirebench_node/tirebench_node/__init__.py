@@ -12,7 +12,8 @@
   every node has);
 - :mod:`tirebench_node.realtime`: the OS real-time options (scheduling, CPUs,
   memory lock, garbage collection), without ROS;
-- :mod:`tirebench_node.diagnostics`: a node's ``/diagnostics`` status.
+- :mod:`tirebench_node.diagnostics`: a node's ``/diagnostics`` status;
+- :mod:`tirebench_node.matched_publishers`: the ``N publisher(s) matched`` readiness lines.
 
 The physics, trajectory and control libraries stay ROS-free; only the nodes
 import this package.  The package ``__init__`` imports nothing, so that
