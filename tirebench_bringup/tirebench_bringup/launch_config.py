@@ -12,6 +12,7 @@ from pathlib import Path
 from tirebench_bringup.hosts import Placement
 from tirebench_bringup.verdict import DEFAULT_MAX_SHARE
 from tirebench_control.controller_registry import controller_kinds
+from tirebench_node import topic_names
 
 CONTROLLERS = controller_kinds()  # tirebench_control.controller_registry
 MODES = ("lockstep", "realtime")
@@ -60,17 +61,36 @@ class LaunchConfig:
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One node the launcher can start: its name in the graph and its ``ros2 run`` executable."""
+    """One node the launcher can start: its name in the graph and its ``ros2 run`` executable.
+
+    ``inputs`` are the bench topics (names under the namespace) whose publishers the node's
+    readers must have matched before a run starts: the node logs each count
+    (:mod:`tirebench_node.matched_publishers`) and the launcher waits for those lines.
+    """
 
     name: str
     package: str
     executable: str
+    inputs: tuple[str, ...] = ()
 
 
-PLANT = NodeSpec("plant", "tirebench_plant", "plant_node")
-DRIVER = NodeSpec("plant", "tirebench_plant", "driver_node")  # takes the plant's place
+BENCH_TOPICS = (
+    topic_names.PLANT_STATE,
+    topic_names.REFERENCE,
+    topic_names.MOTOR_COMMAND,
+    topic_names.CONTROLLER_STATE,
+)
+PLANT = NodeSpec("plant", "tirebench_plant", "plant_node", (topic_names.MOTOR_COMMAND,))
+DRIVER = NodeSpec(  # takes the plant's place
+    "plant", "tirebench_plant", "driver_node", (topic_names.MOTOR_COMMAND,)
+)
 TRAJECTORY = NodeSpec("trajectory", "tirebench_trajectory", "trajectory_node")
-CONTROLLER = NodeSpec("controller", "tirebench_control", "controller_node")
-RECORDER = NodeSpec("recorder", "tirebench_bringup", "recorder_node")
+CONTROLLER = NodeSpec(
+    "controller",
+    "tirebench_control",
+    "controller_node",
+    (topic_names.PLANT_STATE, topic_names.REFERENCE),
+)
+RECORDER = NodeSpec("recorder", "tirebench_bringup", "recorder_node", BENCH_TOPICS)
 RECORDER_WRITE_FAILED = 5  # recorder_node.EXIT_WRITE_FAILED: disk full or I/O error
 LIVE_VIEW = NodeSpec("live_view", "tirebench_bringup", "live_view_node")

@@ -102,15 +102,22 @@ class Launch:
 
     def wait_for_graph(self) -> None:
         expected = self.graph.wait_for_endpoints()
+        self.nodes.wait_for_inputs(
+            {topic: publishers for topic, (publishers, _) in expected.items()},
+            self.config.graph_timeout,
+            self.graph.spin,
+        )
         # The launcher's own subscriptions (every state, for the verdict) after the counts
-        # above, which must not include them; they match during the pause below.
+        # above, which must not include them; their reader side is waited for, the
+        # publishers' side of the match during the pause below.
         self.monitor = RunMonitor(self.graph.observed.node)
         self.run = RunProtocol(
             self.config, self.run_id, self.graph, self.nodes, self.monitor, self.say
         )
-        # DDS discovery is per participant: that this process sees a subscriber does not
-        # mean every publisher has matched it yet, and a VOLATILE sample published
-        # before the match is not delivered to it (measured: ~0.3 s of a run lost by a
+        self._wait_for_own_readers(self.monitor)
+        # DDS discovery is per participant: that a reader has matched its publisher does
+        # not mean the publisher has matched the reader yet, and a VOLATILE sample published
+        # before that is not delivered to it (measured: ~0.3 s of a run lost by a
         # monitoring subscriber without this pause, none with it).
         # Another run that came up while this one started (or was heard only now) is refused
         # before this launch resets anything.
@@ -119,6 +126,20 @@ class Launch:
             "graph is up: "
             + ", ".join(f"{t} ({p} pub / {s} sub)" for t, (p, s) in expected.items())
         )
+
+    def _wait_for_own_readers(self, monitor: RunMonitor) -> None:
+        """Until the monitor's readers (the verdict's source) have matched the plant's and the
+        controller's publishers; a node that exits meanwhile ends the launch."""
+        deadline = time.monotonic() + self.config.graph_timeout
+        while unmatched := monitor.unmatched():
+            self.nodes.check_processes()
+            if time.monotonic() > deadline:
+                raise LaunchError(
+                    f"the launcher's readers matched no publisher of {', '.join(unmatched)} "
+                    f"within {self.config.graph_timeout:g} s",
+                    EXIT_NODE_FAILED,
+                )
+            self.graph.spin(0.1)
 
     def announce_live_view(self, timeout: float = 15.0) -> None:
         """Say where the live view serves; with --live-wait, wait for a viewer to subscribe."""

@@ -32,7 +32,10 @@ What it does, in order:
    lifeline; a node there that stops for want of the lifeline mid-run ends
    the run as ``network_link_lost`` naming the host.
 3. Waits until the graph is up: every tirebench topic has its publishers and
-   subscribers, and the reset and start services answer.
+   subscribers, every node it started has logged that its readers matched
+   their publishers (``<topic>: N publisher(s) matched``; discovery is per
+   participant, and a first state sent before its reader matched is lost),
+   and the reset and start services answer.
    With ``--live``, says where the live view serves (``ws://HOST:PORT``, for
    the Foxglove app) and, with ``--live-wait S``, waits up to S seconds for a
    viewer to subscribe before the run starts (a lockstep run is over in seconds).

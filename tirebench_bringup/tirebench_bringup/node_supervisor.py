@@ -10,6 +10,7 @@ anything is published) and stops last (it must see every message).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -31,7 +32,8 @@ from tirebench_bringup.node_assignments import launcher_assignments, support_pri
 from tirebench_bringup.node_process import NodeProcess, node_command
 from tirebench_bringup.run_guard import run_hex
 from tirebench_bringup.verdict import RunEvent
-from tirebench_node import realtime
+from tirebench_node import realtime, topics
+from tirebench_node.matched_publishers import matched_count
 
 
 class NodeSupervisor:
@@ -52,6 +54,7 @@ class NodeSupervisor:
         self.run_dir = run_dir
         self.say = say
         self.processes: dict[str, NodeProcess] = {}
+        self.specs: dict[str, NodeSpec] = {}  # what each started process is
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
         # The live view serves topics: it takes no bench parameter set.
@@ -100,6 +103,7 @@ class NodeSupervisor:
         placement = self.config.placement
         host = placement.host_of(spec.name)
         command = placement.command_on_host(spec.name, command, env)
+        self.specs[spec.name] = spec
         self.processes[spec.name] = NodeProcess.start(
             spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=env
         )
@@ -141,6 +145,41 @@ class NodeSupervisor:
                     EXIT_NODE_FAILED,
                     node=name,
                 )
+
+    def wait_for_inputs(
+        self, publishers: Mapping[str, int], timeout: float, wait: Callable[[float], None]
+    ) -> None:
+        """Wait until every node started here has logged that its readers matched all the
+        publishers of its inputs (``publishers``: full topic name -> the graph's count).
+
+        That this launcher sees a publisher and a subscription does not mean they have matched
+        each other: discovery is per participant, and a VOLATILE sample sent before the
+        reader's match is lost to it (a plant's state 0 lost so stalls the run).  Nodes attached
+        by hand are not started here and are not waited for.
+
+        Raises:
+            LaunchError: a node exited, or an input was not matched within ``timeout`` s.
+        """
+        deadline = time.monotonic() + timeout
+        while missing := self._unmatched_inputs(publishers):
+            self.check_processes()
+            if time.monotonic() > deadline:
+                raise LaunchError(
+                    f"inputs not matched after {timeout:g} s: " + "; ".join(missing),
+                    EXIT_NODE_FAILED,
+                )
+            wait(0.1)
+
+    def _unmatched_inputs(self, publishers: Mapping[str, int]) -> list[str]:
+        missing = []
+        for name, spec in self.specs.items():
+            log_text = self.processes[name].log_text()
+            for topic in spec.inputs:
+                full = f"/{topics.NAMESPACE}/{topic}"
+                matched, wanted = matched_count(log_text, full) or 0, publishers.get(full, 1)
+                if matched < wanted:
+                    missing.append(f"{name} matched {matched} of {wanted} publisher(s) of {full}")
+        return missing
 
     def _recorder_write_failed(self, process: NodeProcess) -> LaunchError:
         # The recorder's own cause (disk full, I/O error) is its last error line.

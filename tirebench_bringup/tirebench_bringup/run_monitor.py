@@ -212,6 +212,14 @@ class RunMonitor:
             None  # the run's identity: states of any other run are not this run's
         )
 
+    def unmatched(self) -> list[str]:
+        """The topics whose publisher this monitor's readers have not matched yet."""
+        return [
+            subscription.topic_name
+            for subscription in (self.plant_subscription, self.controller_subscription)
+            if subscription.get_publisher_count() < 1
+        ]
+
     def close(self) -> None:
         for subscription in (
             self.plant_subscription,

@@ -8,11 +8,13 @@ reader knows its writer is lost — the first references of a maneuver, the
 first states of a replay.  A node's own count is the reader side; it logs
 ``<topic>: N publisher(s) matched`` at every change, the line the recorder
 logs for its topics, so a tool or a test starting the bench by hand waits for
-it instead of a fixed pause.
+it instead of a fixed pause (the launcher waits for its nodes' lines before a
+run starts).
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 
 from rclpy.node import Node
@@ -21,6 +23,17 @@ from rclpy.subscription import Subscription
 #: How often the counts are read [s]: rcl answers from the subscription's own state, no graph
 #: query, so this costs a few microseconds a period.
 POLL_PERIOD = 0.1
+
+
+def matched_line(topic: str, matched: int) -> str:
+    """The readiness line of one reader: ``<topic>: N publisher(s) matched``."""
+    return f"{topic}: {matched} publisher(s) matched"
+
+
+def matched_count(log_text: str, topic: str) -> int | None:
+    """The newest count ``log_text`` gives for ``topic`` (a full name); None before a line."""
+    found = re.findall(rf"(?<![\w/]){re.escape(topic)}: (\d+) publisher\(s\) matched", log_text)
+    return int(found[-1]) if found else None
 
 
 class MatchedPublishersLog:
@@ -38,6 +51,4 @@ class MatchedPublishersLog:
             matched = subscription.get_publisher_count()
             if matched != before:
                 self._matched[subscription] = matched
-                self._node.get_logger().info(
-                    f"{subscription.topic_name}: {matched} publisher(s) matched"
-                )
+                self._node.get_logger().info(matched_line(subscription.topic_name, matched))

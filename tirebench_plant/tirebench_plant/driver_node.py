@@ -73,6 +73,7 @@ from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_node import diagnostics, node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
+from tirebench_node.matched_publishers import MatchedPublishersLog
 from tirebench_node.node_parameters import check_overrides_used
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 from tirebench_plant.bench_parameters import bench_parameters
@@ -138,6 +139,7 @@ class DriverNode(Node):
             SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop
         )
         self.create_timer(1.0, self._publish_diagnostics)
+        MatchedPublishersLog(self, [self.command_subscription])  # the launcher waits for it
         # A real-time overrun (RLIMIT_RTTIME soft limit, realtime.py): the driver could not keep
         # up, so the motor gets 0 V at once (0 V until a fresh command) and the diagnostics say so.
         realtime.on_demoted(self._on_realtime_demoted)

@@ -35,6 +35,7 @@ from tirebench_bringup.recording.session import BagSession
 from tirebench_bringup.recording.settings import RecorderSettings
 from tirebench_bringup.recording.topic import PLANT_STATE_TYPE, RecordedTopic, subscription_qos
 from tirebench_node import topic_names
+from tirebench_node.matched_publishers import matched_line
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 
 NAMESPACE = "/" + topic_names.NAMESPACE
@@ -108,7 +109,7 @@ class Recorder:
             matched = topic.subscription.get_publisher_count()
             if matched != topic.matched:
                 topic.matched = matched
-                self.node.get_logger().info(f"{topic.name}: {matched} publisher(s) matched")
+                self.node.get_logger().info(matched_line(topic.name, matched))
         self._fetch_controller_parameters()
         self._fetch_configuration()
         types = dict(self.node.get_topic_names_and_types())
