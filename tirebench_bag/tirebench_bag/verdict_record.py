@@ -89,7 +89,21 @@ POLICY: dict[str, Rule] = {
     ),
     "late_command": Rule(SHARE, "late commands (answering an older step)"),
     "deadline_miss": Rule(SHARE, "real-time deadline misses"),
+    "parameter_change": Rule(
+        INVALIDATES,
+        "parameters changed during the run (launched without --allow-retune): "
+        "step, node, old -> new",
+    ),
     "out_of_order": Rule(COUNTED, "repeated or late step numbers in the recording"),
+    "retune": Rule(
+        COUNTED,
+        "parameters changed during the run, allowed by --allow-retune: step, node, old -> new",
+    ),
+    "refused_request": Rule(
+        COUNTED,
+        "requests refused while the maneuver ran (a start, reset or loosening change, from "
+        "anyone): notices",
+    ),
 }
 
 #: One event as its record stores it (a YAML mapping in the record's ``events`` list).

@@ -56,6 +56,7 @@ class EffectiveConfiguration(TypedDict):
     parameter_set: str
     nodes: dict[str, dict[str, ParameterValue]]  # node -> its effective parameters, flat
     maneuver: ManeuverDefinition
+    allow_retune: bool  # launched with --allow-retune: parameter changes mid-run keep it valid
 
 
 def parameter_file(parameter_set: str) -> Path:
@@ -143,7 +144,8 @@ def maneuver_definition(config: LaunchConfig, set_name: str) -> ManeuverDefiniti
 
 def effective_configuration(config: LaunchConfig) -> EffectiveConfiguration:
     """What runs, for the bag: mode, period, plant kind and device, every node's effective
-    parameters, the maneuver's definition (its YAML entry and the content of any CSV it reads)."""
+    parameters, the maneuver's definition (its YAML entry and the content of any CSV it reads),
+    whether mid-run parameter changes were allowed (``--allow-retune``)."""
     plant_kind = {"kind": config.plant}
     if config.plant == "driver":
         plant_kind["device"] = config.device or "(the driver's default)"
@@ -163,6 +165,7 @@ def effective_configuration(config: LaunchConfig) -> EffectiveConfiguration:
         "parameter_set": config.parameter_set,
         "nodes": nodes,
         "maneuver": maneuver_definition(config, str(set_name)),
+        "allow_retune": config.allow_retune,
     }
 
 

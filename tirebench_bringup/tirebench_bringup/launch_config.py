@@ -47,6 +47,9 @@ class LaunchConfig:
     live_rate: float = 0.0  # [Hz] decimation of the live view; 0 = full rate
     live_wait: float = 0.0  # [s] wait this long for a viewer before the run starts
     max_share: float = DEFAULT_MAX_SHARE  # late/clipped commands above this share of steps: invalid
+    allow_retune: bool = (
+        False  # parameter changes mid-run keep the run valid (listed): --allow-retune
+    )
     # Real-time options (tirebench_node.realtime): policy and priority, memory lock and gc
     # mode for plant, trajectory and controller; cores per role ("launcher" = this process).
     rt_policy: str = ""  # '' = as started | other | fifo | rr

@@ -20,7 +20,6 @@ from pathlib import Path
 from types import FrameType
 from typing import TextIO
 
-from tirebench_bringup.effective_parameters import checked_parameter_set
 from tirebench_bringup.launch_config import LIVE_VIEW, LaunchConfig, NodeSpec
 from tirebench_bringup.launch_errors import (
     EXIT_INTERRUPTED,
@@ -33,6 +32,7 @@ from tirebench_bringup.launch_errors import (
 )
 from tirebench_bringup.launch_graph import LaunchGraph
 from tirebench_bringup.launch_live_view import announce_live_view, live_view_summary
+from tirebench_bringup.launch_validation import validate_launch
 from tirebench_bringup.launch_verdict import (
     hand_verdict_to_recorder,
     judge_run,
@@ -63,6 +63,7 @@ class Launch:
         self.graph = LaunchGraph(config, self.run_id, self.nodes.check_processes)
         self.monitor: RunMonitor | None = None  # once the graph is up
         self.run: RunProtocol | None = None  # once the graph is up
+        self.started_run = False  # the plant took this run's reset: its steps may be recorded
 
     @property
     def processes(self) -> dict[str, NodeProcess]:
@@ -137,6 +138,7 @@ class Launch:
 
     def start_run(self) -> None:
         self._run_protocol().start()
+        self.started_run = True
 
     def follow_run(self) -> None:
         """Follow the run to its last step (:meth:`RunProtocol.follow`)."""
@@ -184,10 +186,19 @@ class Launch:
 def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
     """Run one launch to the end; the exit status of ``tirebench launch``.
 
-    Once the run has started, whatever ends it, the launcher judges it (:mod:`.verdict`), hands
-    the verdict to the recorder, prints it and exits 4 if it is invalid (a timeout, Ctrl-C
-    and SIGTERM keep their own statuses 3, 130, 143)."""
+    First the whole launch is validated (:func:`validate_launch`): a bad value is one line on
+    stderr and exit 2, before anything starts.  Once the run has started, whatever ends it, the
+    launcher judges it (:mod:`.verdict`), hands the verdict to the recorder, prints it and exits
+    4 if it is invalid (a timeout, Ctrl-C and SIGTERM keep their own statuses 3, 130, 143).  A
+    launch that ends before its first step leaves no bag behind (only what it made)."""
+    try:
+        checks = validate_launch(config)
+    except LaunchError as error:
+        print(f"tirebench launch: {error}", file=sys.stderr, flush=True)
+        return error.exit_code
     launch = Launch(config, out)
+    for warning in checks.warnings:
+        launch.say(f"warning: {warning}")
     interrupted: list[int] = []
 
     def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -198,7 +209,11 @@ def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
     try:  # whatever happens inside, every node is stopped (finally)
         code, verdict = _run_and_judge(launch, interrupted)
     finally:
+        # Before the stop (which closes the monitor): did any step of this run happen?
+        stepped = launch.started_run or launch.newest_step() is not None
         _stop(launch, previous)
+        if checks.record is not None and not stepped and checks.record.remove_unfinished():
+            launch.say(f"no step was run: removed the unfinished bag {checks.record.path}")
     if verdict is not None:
         verdict = launch.reconciled_verdict(verdict)
         launch.report_verdict(verdict)
@@ -210,14 +225,11 @@ def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
 def _run_and_judge(launch: Launch, interrupted: list[int]) -> tuple[int, Verdict | None]:
     """The launch's phases, then (once the run has started) its verdict handed to the recorder;
     the exit status so far and the verdict."""
-    config = launch.config
     code = EXIT_OK
     extra: list[RunEvent] = []
     run_started = False
     verdict = None
     try:
-        if not config.attach:
-            checked_parameter_set(config.parameter_set)
         launch.prepare_environment()
         launch.claim_domain()
         launch.start_nodes()

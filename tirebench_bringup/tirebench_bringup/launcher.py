@@ -62,8 +62,13 @@ nodes' parameters (:mod:`~tirebench_bringup.node_assignments`,
 its verdict (:mod:`~tirebench_bringup.launch_verdict`), the phases in order
 (:mod:`~tirebench_bringup.launch_sequence`); this module is the command line.
 
+Before any of this, the whole effective configuration is checked
+(:mod:`~tirebench_bringup.launch_validation`): every node's parameters with the
+table it declares from, the launch's own values and paths; a bad value stops
+the launch with exit 2 and one line, before anything starts.
+
 Exit status: 0 finished and valid; 1 a node failed before the run started
-(named); 2 bad arguments, an infeasible maneuver, or another run on the
+(named); 2 bad arguments or values, an infeasible maneuver, or another run on the
 domain; 3 timed out; 4 the run is invalid (its verdict names the causes: a
 trip, a timed-out step, a second command source, ...); 129 SIGHUP; 130
 interrupted (SIGINT); 143 SIGTERM.
@@ -76,7 +81,6 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from tirebench_bringup.effective_parameters import checked_parameter_set
 from tirebench_bringup.hosts import Placement, PlacementError, parse_placement
 from tirebench_bringup.launch_config import CONTROLLERS, LIVE_VIEW, MODES, PLANTS, LaunchConfig
 from tirebench_bringup.launch_errors import EXIT_USAGE, LaunchError
@@ -202,8 +206,14 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="NODE.NAME:=VALUE",
-        help="extra node parameter, e.g. plant.command_timeout:=0.2 (repeatable; a name the node "
-        "does not have stops it)",
+        help="extra node parameter, e.g. plant.command_timeout:=0.2 (repeatable; every value is "
+        "checked with the node's own table before anything starts: exit 2)",
+    )
+    parser.add_argument(
+        "--allow-retune",
+        action="store_true",
+        help="parameter changes accepted mid-run (ros2 param set) keep the run valid: listed in "
+        "the verdict; without it the first one invalidates the run",
     )
 
 
@@ -405,6 +415,7 @@ def config_from_args(args: argparse.Namespace) -> LaunchConfig:
         live_rate=live_rate,
         live_wait=args.live_wait,
         max_share=args.max_share,
+        allow_retune=args.allow_retune,
         placement=placement,
         static_peers=args.static_peers,
     )
@@ -414,8 +425,6 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         config = config_from_args(args)
-        if not config.attach:  # bad input: stderr, exit 2, no node started
-            checked_parameter_set(config.parameter_set)
     except LaunchError as error:
         print(f"tirebench launch: {error}", file=sys.stderr)
         return error.exit_code

@@ -50,27 +50,28 @@ import resource
 import sys
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
 from tirebench_bag import DefinitionNotFound, full_definition_text, message_class
-from tirebench_bringup.live_options import DEFAULT_BACKLOG, DEFAULT_HOST, LiveViewError, check_rate
+from tirebench_bringup.live_options import check_rate
 from tirebench_bringup.live_server import LiveServer, LiveTopic
+from tirebench_bringup.support_node_tables import (
+    LIVE_BACKLOG,
+    LIVE_HOST,
+    LIVE_POLL_PERIOD,
+    LIVE_PORT,
+    LIVE_QUEUE_DEPTH,
+    LIVE_RATE,
+    LIVE_TOPICS,
+)
 from tirebench_node import diagnostics, node_runtime, topic_names, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
-from tirebench_node.node_parameters import declare
+from tirebench_node.node_parameters import declare_parameter
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
 
 NODE_NAME = "live_view"
-DEFAULT_TOPICS = [
-    topics.PLANT_STATE,
-    topics.REFERENCE,
-    topics.MOTOR_COMMAND,
-    topics.CONTROLLER_STATE,
-    topics.DIAGNOSTICS,
-]
 DIAGNOSTIC_NAME = "tirebench: live_view"
 SERVING_LINE = "live view serving"  # the launcher reads the URL off this log line
 SUMMARY_LINE = "live view summary:"
@@ -79,34 +80,15 @@ SUMMARY_LINE = "live view summary:"
 class LiveViewNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME, namespace=topics.NAMESPACE)
-        host = str(declare(self, "host", DEFAULT_HOST, "address to listen on (default loopback)"))
-        port = int(declare(self, "port", 8765, "TCP port; 0 = any free port"))
-        # -p rate:=50 arrives as an integer: accept any number.
-        rate = check_rate(
-            self.declare_parameter(
-                "rate",
-                0.0,
-                ParameterDescriptor(
-                    description="decimation [Hz]; 0 = full rate", dynamic_typing=True
-                ),
-            ).value
-        )
-        backlog = int(declare(self, "backlog", DEFAULT_BACKLOG, "messages queued per viewer"))
-        depth = int(declare(self, "queue_depth", 1000, "DDS history per topic (KEEP_LAST)"))
-        self.poll_period = float(
-            self.declare_parameter(
-                "poll_period",
-                0.02,
-                ParameterDescriptor(
-                    description="take queued messages this often [s]", dynamic_typing=True
-                ),
-            ).value
-        )
-        wanted = [t for t in declare(self, "topics", DEFAULT_TOPICS, "topics to serve") if t]
-        if depth < 1:
-            raise LiveViewError(f"queue_depth must be >= 1, got {depth}")
-        if not 0 < self.poll_period <= 1.0:
-            raise LiveViewError(f"poll_period must be in (0, 1] s, got {self.poll_period}")
+        # Declared from the table the launcher checks a launch with (support_node_tables): a
+        # value out of its range stops the node with the key, the value and the range.
+        host = declare_parameter(self, LIVE_HOST)
+        port = declare_parameter(self, LIVE_PORT)
+        rate = check_rate(declare_parameter(self, LIVE_RATE))
+        backlog = declare_parameter(self, LIVE_BACKLOG)
+        depth = declare_parameter(self, LIVE_QUEUE_DEPTH)
+        self.poll_period = declare_parameter(self, LIVE_POLL_PERIOD)
+        wanted = [t for t in declare_parameter(self, LIVE_TOPICS) if t]
         self.qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=depth,

@@ -10,6 +10,11 @@
   deadline misses and late commands with their first step — and the driver's
   device link (state, device faults);
 
+- the nodes' notices in their ``/diagnostics``: the requests they refused while
+  the maneuver ran and the parameter changes they applied
+  (:mod:`tirebench_node.run_notices`), for the verdict's ``refused_request``,
+  ``retune`` and ``parameter_change``;
+
 and notices when the run cannot go on: the plant or the controller silent for
 :data:`SILENCE` seconds (a node that died without the launcher owning its
 process, e.g. with ``--attach``), or the driver's device link lost.  It
@@ -36,6 +41,12 @@ from tirebench_bringup.verdict import PLANT_STATE_FIELDS, EventCollector, RunEve
 from tirebench_msgs.msg import ControllerState, PlantState
 from tirebench_node import topics
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.run_notices import (
+    PARAMETER_CHANGE_LOG,
+    PARAMETER_CHANGES,
+    REFUSED_REQUEST_LOG,
+    REFUSED_REQUESTS,
+)
 
 #: A bench node silent this long mid-run is taken for dead [s] (the plant's lockstep
 #: command timeout is 0.5 s, so a live plant publishes at least twice in this time).
@@ -155,6 +166,31 @@ def _optional_int(values: dict[str, str], key: str) -> int | None:
         return None
 
 
+@dataclass(frozen=True)
+class NodeNotices:
+    """One node's notices of the run, as its /diagnostics carry them."""
+
+    refused_count: int
+    refused: tuple[str, ...]
+    change_count: int
+    changes: tuple[str, ...]
+
+    @classmethod
+    def from_values(cls, values: dict[str, str]) -> NodeNotices:
+        return cls(
+            _int(values, REFUSED_REQUESTS),
+            tuple(values.get(REFUSED_REQUEST_LOG, "").splitlines()),
+            _int(values, PARAMETER_CHANGES),
+            tuple(values.get(PARAMETER_CHANGE_LOG, "").splitlines()),
+        )
+
+
+def _logged_step(line: str) -> int | None:
+    """K of a notice ``step K: ...`` (None: ``step ?``)."""
+    head = line.partition(":")[0].removeprefix("step ")
+    return int(head) if head.isdigit() else None
+
+
 class RunMonitor:
     """The launcher's view of one run (module docstring)."""
 
@@ -202,6 +238,9 @@ class RunMonitor:
         self.link_values: dict[str, str] = {}
         #: Real-time demotions (RLIMIT_RTTIME soft limit) by diagnostic name, of every node.
         self.realtime_demotions: dict[str, int] = {}
+        #: Each node's notices of this run, by diagnostic name (tirebench_node.run_notices).
+        self.notices: dict[str, NodeNotices] = {}
+        self.allow_retune = False
         self.link_level = 0
         self.link_message = ""
         self.last_plant_arrival = 0.0
@@ -227,8 +266,9 @@ class RunMonitor:
             while MessageWaiter.take(subscription) is not None:
                 pass
 
-    def begin(self, last_step: int, run_id: int | None = None) -> None:
+    def begin(self, last_step: int, run_id: int | None = None, allow_retune: bool = False) -> None:
         self.run_id = run_id
+        self.allow_retune = allow_retune
         self.collector = EventCollector(last_step=last_step)
         self._apply_limits()
         now = time.monotonic()
@@ -267,6 +307,11 @@ class RunMonitor:
             values = {kv.key: kv.value for kv in status.values}
             if _int(values, "rt_demotions"):
                 self.realtime_demotions[status.name] = _int(values, "rt_demotions")
+            run = values.get("run_id")
+            if REFUSED_REQUESTS in values and (
+                self.run_id is None or run is None or run == f"{self.run_id:016x}"
+            ):
+                self.notices[status.name] = NodeNotices.from_values(values)
             if status.name == PLANT_DIAGNOSTIC:
                 self.plant_values = values
                 self._apply_limits()
@@ -365,10 +410,35 @@ class RunMonitor:
                 )
         return events
 
+    def notice_events(self) -> list[RunEvent]:
+        """The nodes' notices (:mod:`tirebench_node.run_notices`): every request refused mid-run
+        (counted), every accepted parameter change (``retune`` with --allow-retune, else
+        ``parameter_change``: invalid from the first)."""
+        if self.collector is None:
+            return []
+        refused = [line for n in self.notices.values() for line in n.refused]
+        changes = [line for n in self.notices.values() for line in n.changes]
+        events = []
+        for cause, count, lines in (
+            ("refused_request", sum(n.refused_count for n in self.notices.values()), refused),
+            (
+                "retune" if self.allow_retune else "parameter_change",
+                sum(n.change_count for n in self.notices.values()),
+                changes,
+            ),
+        ):
+            if count:
+                ordered = sorted(lines, key=lambda line: _logged_step(line) or 0)
+                first = _logged_step(ordered[0]) if ordered else None
+                events.append(RunEvent(cause, first, count, detail="; ".join(ordered)))
+        return events
+
     def events(self) -> list[RunEvent]:
         return (
-            self.collector.events() if self.collector is not None else []
-        ) + self.diagnostic_events()
+            (self.collector.events() if self.collector is not None else [])
+            + self.diagnostic_events()
+            + self.notice_events()
+        )
 
     def publish_verdict(self, verdict: Verdict, timeout: float = 2.0) -> bool:
         """Send the verdict to the recorder; True once every matched subscriber has it."""

@@ -133,6 +133,8 @@ class RunProtocol:
                 step=0,
                 time=0.0,
                 run_id=self.run_id,
+                # Until the plant has passed it, a reset from anyone is refused.
+                last_step=started.last_step,
             ),
         )
         if not response.success:
@@ -149,7 +151,8 @@ class RunProtocol:
         last_step = self.last_step
         if last_step is None:
             raise RuntimeError("the run has no last step: start() first")
-        monitor.begin(last_step, self.run_id)  # states of another run are not this run's
+        # States of another run are not this run's; changes mid-run are allowed with --allow-retune.
+        monitor.begin(last_step, self.run_id, self.config.allow_retune)
         started = time.monotonic()
         self.final_state = ended = self.until_last_step(last_step, started)
         monitor.wait_for_final_diagnostics(self.graph.spin)

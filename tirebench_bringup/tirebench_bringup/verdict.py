@@ -40,7 +40,10 @@ run_incomplete       invalidates  the run did not reach its last step (timeout, 
 clipped_command      share        a command beyond ±V_s, clipped
 late_command         share        (real time) a command answered an older step
 deadline_miss        share        (real time) a tick more than one period late
+parameter_change     invalidates  a parameter changed mid-run, launched without --allow-retune
 out_of_order         counted      a repeated or late step number in the recording
+retune               counted      a parameter changed mid-run with --allow-retune (listed)
+refused_request      counted      a start, reset or loosening change refused mid-run (a notice)
 ==================== ============ ===================================================
 
 New causes (e.g. foreign or duplicate commands) are one row of :data:`POLICY`.

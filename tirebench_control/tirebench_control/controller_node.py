@@ -36,7 +36,11 @@ Service ``controller/reset`` (std_srvs/Trigger): forget the previous run
 Service ``controller/reset_run`` (tirebench_msgs/ResetController): the same
 with the run's start, ``friction_at_steady_state`` true (steady) or false
 (cold), which the friction-state observer starts from (docs/model.md §5.1); the
-launcher calls it before each run.
+launcher calls it before each run.  While a maneuver runs (from the first state
+answered with its reference to the state of the reference with ``done``),
+either reset from anyone is refused with the reason and counted as a notice of
+the run (:mod:`tirebench_node.run_notices`), and so is a change of
+``reference_wait`` or ``max_input_age`` that would loosen it.
 
 Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     mode (str): lockstep | realtime.
@@ -74,12 +78,13 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from tirebench_control.controller_factory import retune
-from tirebench_control.controller_registry import controller_kinds
-from tirebench_control.friction_observer import (
-    INJECTION_GAIN,
-    INNOVATION_FILTER,
-    OBSERVER_KINDS,
-    ObserverSettings,
+from tirebench_control.controller_parameter_table import (
+    FAMILIES,
+    OBSERVER_PARAMETERS,
+    OWN_PARAMETERS,
+    TIMING_PARAMETERS,
+    controller_kind_parameter,
+    controller_law,
 )
 from tirebench_control.gains import GainError, gain_table
 from tirebench_control.input_guard import GuardedController, GuardedOutput
@@ -87,7 +92,6 @@ from tirebench_control.law_setup import (
     FRICTION_MAP,
     GAINS,
     OBSERVER_FRICTION,
-    LawSetup,
     effective_gains,
     prefixed,
 )
@@ -100,7 +104,6 @@ from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.layout_take import LayoutReader, TakenState
 from tirebench_node.node_parameters import (
     ChangeAnnouncer,
-    NodeParameter,
     check_overrides_used,
     declare_mode_and_period,
     declare_parameter,
@@ -109,60 +112,8 @@ from tirebench_node.node_parameters import (
     overrides,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
-from tirebench_params.ranges import Range
+from tirebench_node.run_notices import MANEUVER_STALE, RunNotices
 from tirebench_plant.bench_parameters import bench_parameters, declare_friction_map
-
-OWN_PREFIXES = (GAINS, FRICTION_MAP, OBSERVER_FRICTION)
-OWN_PARAMETERS = (
-    "mode",
-    "controller",
-    "reference_wait",
-    "max_input_age",
-    "control_period",
-    "observer",
-    "observer_injection_gain",
-    "observer_innovation_filter",
-) + node_runtime.RUNTIME_PARAMETERS
-
-#: The timing parameters a run may change (applied from the next step).
-TIMING_PARAMETERS = (
-    NodeParameter(
-        "reference_wait",
-        0.4,
-        "lockstep: wait this long for a state's reference [s] (wall clock)",
-        Range("t_ref", "s", low=0.0, high=60.0, low_open=True),
-        read_only=False,
-    ),
-    NodeParameter(
-        "max_input_age",
-        0.005,
-        "realtime: oldest usable state or reference [s]",
-        Range("t_age", "s", low=0.0, high=60.0, low_open=True),
-        read_only=False,
-    ),
-)
-_OBSERVER_DEFAULTS = ObserverSettings()
-#: The observer's parameters; L_o and τ_ν as the observer states them.
-OBSERVER_PARAMETERS = (
-    NodeParameter(
-        "observer",
-        _OBSERVER_DEFAULTS.kind,
-        "friction-state observer of the backstepping law (docs/model.md §5.1)",
-        OBSERVER_KINDS,
-    ),
-    NodeParameter(
-        "observer_injection_gain",
-        _OBSERVER_DEFAULTS.injection_gain,
-        INJECTION_GAIN.description(),
-        INJECTION_GAIN.allowed,
-    ),
-    NodeParameter(
-        "observer_innovation_filter",
-        _OBSERVER_DEFAULTS.innovation_time_constant,
-        INNOVATION_FILTER.description(),
-        INNOVATION_FILTER.allowed,
-    ),
-)
 
 
 def seconds(stamp: Time) -> float:
@@ -177,43 +128,40 @@ class ControllerNode(Node):
             automatically_declare_parameters_from_overrides=False,
         )
         self.mode, self.period = declare_mode_and_period(self)
-        self.kind = str(
-            declare_parameter(
-                self,
-                NodeParameter(
-                    "controller",
-                    "backstepping",
-                    "control law (docs/model.md §5)",
-                    controller_kinds(),
-                ),
-            )
-        )
+        self.kind = str(declare_parameter(self, controller_kind_parameter()))
         self.specs = {spec.name: spec for spec in TIMING_PARAMETERS}
         self.reference_wait = float(declare_parameter(self, self.specs["reference_wait"]))
         max_age = float(declare_parameter(self, self.specs["max_input_age"]))
-        observer_kind, observer_gain, observer_filter = OBSERVER_PARAMETERS
-        kind = declare_parameter(self, observer_kind)
-        injection_gain = declare_parameter(self, observer_gain)
-        innovation_filter = declare_parameter(self, observer_filter)
+        observer = {spec.name: declare_parameter(self, spec) for spec in OBSERVER_PARAMETERS}
         given = overrides(self)
-        own_names = [name for name in given if name.startswith(OWN_PREFIXES)] + list(OWN_PARAMETERS)
-        self.params = bench_parameters(self, own_names)
-        self.setup = LawSetup.from_parameters(
-            self.kind,
+        own_names = [name for name in given if name.startswith(FAMILIES)] + list(OWN_PARAMETERS)
+        self.params = bench_parameters(self, own_names, families=FAMILIES)
+        # The one construction the launcher checks a launch with (controller_parameter_table).
+        self.setup, self.law = controller_law(
+            {**given, **observer, "controller": self.kind, "control_period": self.period},
             self.params,
-            given,
-            (str(kind), float(injection_gain), float(innovation_filter)),
         )
         self._declare_observer_friction()
-        self.law = self.setup.build(self.setup.start_gains(given, self.period))
         self.guard = GuardedController(self.law, lockstep=self.mode == "lockstep", max_age=max_age)
         self.gains = effective_gains(self.law)
         self._declare_gains()
         declare_friction_map(self, FRICTION_MAP, self.setup.map_parameters)
         check_overrides_used(self)
+        # A maneuver runs from the first state answered with a reference after a reset until the
+        # state of the reference that carries done: (step, wall time) of the newest such state
+        # and the done step; resets are refused meanwhile.
+        self.referenced: tuple[int, float] | None = None
+        self.done_step: int | None = None
+        self.notices = RunNotices()
         self.pending_changes: list[Parameter] = []
-        self.announcer = ChangeAnnouncer(self)
-        install_validator(self, self._check_change, self.pending_changes.extend)
+        self.announcer = ChangeAnnouncer(
+            self,
+            self.notices,
+            lambda: self._publish_diagnostics(),
+            self.maneuver_runs,
+            lambda: None if self.referenced is None else self.referenced[0],
+        )
+        install_validator(self, self._check_change, self.pending_changes.extend, self.announcer)
         self._create_interfaces()
 
         self.references = ReferenceBuffer()
@@ -304,7 +252,16 @@ class ControllerNode(Node):
     def _check_change(self, parameter: Parameter) -> str | None:
         """The start-up checks: timing by its range, gains by building the law with them."""
         if parameter.name in self.specs:
-            return self.specs[parameter.name].problem(parameter.value)
+            problem = self.specs[parameter.name].problem(parameter.value)
+            current = {"reference_wait": self.reference_wait, "max_input_age": self.guard.max_age}[
+                parameter.name
+            ]
+            if problem is None and self.maneuver_runs() and float(parameter.value) > current:
+                problem = (
+                    f"'{parameter.name}' = {parameter.value!r} would loosen it ({current:g} s) "
+                    "while a maneuver runs: refused (tightening is allowed; loosen between runs)"
+                )
+            return problem
         if not parameter.name.startswith(GAINS):
             return f"'{parameter.name}' is read-only: restart the controller to change it"
         name = parameter.name[len(GAINS) :]
@@ -341,25 +298,53 @@ class ControllerNode(Node):
             self.law = self.guard.controller = law
         self.announcer.announce(changes, step, bench_time)
 
-    def _reset(self, start_mode: str) -> str:
+    def maneuver_runs(self) -> bool:
+        """A maneuver runs: a state was answered with its reference since the last reset, the
+        state of the done reference not yet, and the bench spoke within MANEUVER_STALE s."""
+        if self.referenced is None:
+            return False
+        step, seen = self.referenced
+        return (
+            self.done_step is None or step < self.done_step
+        ) and time.monotonic() - seen < MANEUVER_STALE
+
+    def _reset(self, start_mode: str, request: str) -> tuple[bool, str]:
+        """(success, message) of a reset: refused while a maneuver runs (a notice of the run)."""
+        if self.maneuver_runs():
+            message = self.notices.refuse(
+                None if self.referenced is None else self.referenced[0],
+                f"{request} on {self.get_fully_qualified_name()}",
+                f"a maneuver runs (answered to step {self.referenced and self.referenced[0]}, "
+                f"done at {self.done_step if self.done_step is not None else '?'}); a reset "
+                "mid-run is refused",
+            )
+            self.get_logger().warn(message)
+            self._publish_diagnostics()
+            return False, message
         self.guard.reset(start_mode)
         self.last_sample = None
         self.references.clear()
         self.pending = None
-        return f"{self.kind} controller reset ({start_mode} start)"
+        self.referenced = self.done_step = None
+        self.notices.clear()
+        return True, f"{self.kind} controller reset ({start_mode} start)"
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """Start of a run from steady rolling: forget steps, references and the law's state."""
-        response.message = self._reset("steady")
-        response.success = True
+        response.success, response.message = self._reset(
+            "steady", f"Trigger /{topics.NAMESPACE}/{topics.CONTROLLER_RESET_SERVICE}"
+        )
         return response
 
     def _on_reset_run(
         self, request: ResetController.Request, response: ResetController.Response
     ) -> ResetController.Response:
         """Start of a run, steady or cold (the observer's start state, docs/model.md §5.1)."""
-        response.message = self._reset("steady" if request.friction_at_steady_state else "cold")
-        response.success = True
+        response.success, response.message = self._reset(
+            "steady" if request.friction_at_steady_state else "cold",
+            f"ResetController(friction_at_steady_state={request.friction_at_steady_state}) "
+            f"/{topics.NAMESPACE}/{topics.CONTROLLER_RESET_RUN_SERVICE}",
+        )
         return response
 
     # -- inputs --------------------------------------------------------------
@@ -374,6 +359,8 @@ class ControllerNode(Node):
         self._answer_overdue_state()
 
     def _on_reference(self, message: Reference) -> None:
+        if message.done:
+            self.done_step = message.step
         self.references.add(
             message.step,
             reference_point(message, time=seconds(message.header.stamp)),
@@ -427,6 +414,8 @@ class ControllerNode(Node):
         ):
             reference, reference_step = None, None  # a reference of another run
             self.foreign_references += 1
+        if reference is not None:
+            self.referenced = (state.step, time.monotonic())
         measurement = Measurement(
             tire_speed=state.tire_speed,
             roller_speed=state.roller_speed,
@@ -490,6 +479,7 @@ class ControllerNode(Node):
                 "foreign_states": self.foreign_states,
                 **node_runtime.lifeline_values(),
                 **node_runtime.realtime_values(),
+                **self.notices.values(),
             },
         )
         self.diagnostics.publish(status)

@@ -82,7 +82,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import gammainc
 
-from tirebench_control.gains import Gain, GainError
+from tirebench_control.gains import MAX_GAIN, Gain, GainError
 from tirebench_model.friction import registry as friction_registry
 from tirebench_model.friction.base import FrictionModel
 from tirebench_model.friction.lugre import LuGreModel, stribeck_curve
@@ -99,11 +99,13 @@ OBSERVER_KINDS = ("none", "model", "injection")
 #: L_o and τ_ν of :class:`ObserverSettings` (the controller node's ``observer_*`` parameters).
 INJECTION_GAIN = Gain(
     "output-injection gain of the observer",
-    Range("L_o", "1/s", low=0.0),
+    Range("L_o", "1/s", low=0.0, high=MAX_GAIN),
     " (docs/model.md §5.1; injection only)",
 )
 INNOVATION_FILTER = Gain(
-    "low-pass time constant on the innovation μ_m − μ̂", Range("τ_ν", "s", low=0.0), " (0 = none)"
+    "low-pass time constant on the innovation μ_m − μ̂",
+    Range("τ_ν", "s", low=0.0, high=1e3),
+    " (0 = none)",
 )
 
 

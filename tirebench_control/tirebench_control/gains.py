@@ -187,8 +187,13 @@ def _unknown_type(type_name: object) -> GainError:
     return GainError([f"'type' = {type_name!r} is not one of {gains_types()}"])
 
 
+#: The largest value any gain takes: far above what a bench needs (rates of 10⁶ 1/s against a
+#: 1 kHz loop), so that a value like 1e308 is refused before anything starts.
+MAX_GAIN = 1e6
+
+
 def _positive(symbol: str, unit: str) -> Range:
-    return Range(symbol, unit, low=0.0, low_open=True)
+    return Range(symbol, unit, low=0.0, low_open=True, high=MAX_GAIN)
 
 
 #: Gains two laws share, stated once.
@@ -222,7 +227,7 @@ class BacksteppingGains(ValidatedGains):
         0.0,
         Gain(
             "roller-speed feedback through the slip reference",
-            Range("k_ω", "1/s", low=0.0),
+            Range("k_ω", "1/s", low=0.0, high=MAX_GAIN),
             " (0 = thesis)",
         ),
     )

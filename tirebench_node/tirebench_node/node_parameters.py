@@ -31,8 +31,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from tirebench_node import topics
-from tirebench_node.parameter_spec import NodeParameter, ParameterDefault, descriptor
-from tirebench_node.runtime_parameters import RUNTIME_PARAMETERS
+from tirebench_node.parameter_spec import (
+    NodeParameter,
+    ParameterDefault,
+    descriptor,
+    spec_descriptor,
+)
+from tirebench_node.run_notices import RunNotices
+from tirebench_node.runtime_parameters import CONTROL_PERIOD, MODE, MODES, RUNTIME_PARAMETERS
 from tirebench_node.stamps import stamp_from_seconds
 from tirebench_params.parameter_file import ROS_BUILTIN_PARAMETERS, ParameterValue
 from tirebench_params.ranges import ParameterError, Range
@@ -60,8 +66,6 @@ __all__ = [
 
 #: The value type of the parameter being declared.
 DeclaredT = TypeVar("DeclaredT", bound=ParameterDefault)
-
-MODES = ("lockstep", "realtime")
 
 #: The ``--params-file`` files of this process (set by
 #: :func:`tirebench_node.node_runtime.run_node`),
@@ -101,7 +105,9 @@ def declare_parameter(
     if problem is not None:
         raise ParameterError([problem], source_of(node))
     # rclpy keeps the value it was given: the one just checked.
-    return node.declare_parameter(spec.name, chosen, spec.descriptor(), ignore_override=True).value
+    return node.declare_parameter(
+        spec.name, chosen, spec_descriptor(spec), ignore_override=True
+    ).value
 
 
 def declare(
@@ -149,17 +155,6 @@ def check_overrides_used(node: Node) -> None:
         raise ParameterError(problems, source_of(node))
 
 
-MODE = NodeParameter(
-    "mode",
-    "lockstep",
-    "lockstep: the plant owns simulated time; realtime: a wall-clock period",
-    MODES,
-)
-CONTROL_PERIOD = NodeParameter(
-    "control_period", 1e-3, "T, control period [s]", Range("T", "s", low=1e-5, high=1.0)
-)
-
-
 def declare_mode_and_period(node: Node) -> tuple[str, float]:
     """The ``mode`` (lockstep | realtime) and ``control_period`` [s] every bench node takes."""
     return declare_parameter(node, MODE), float(declare_parameter(node, CONTROL_PERIOD))
@@ -173,9 +168,12 @@ def install_validator(
     node: Node,
     check: Callable[[Parameter], str | None],
     accept: Callable[[Sequence[Parameter]], None],
+    announcer: ChangeAnnouncer | None = None,
 ) -> None:
     """Refuse a change ``check`` finds a problem with (the reason goes back to the caller);
-    hand an accepted batch to ``accept`` (which stages it for the next step)."""
+    hand an accepted batch to ``accept`` (which stages it for the next step).  With an
+    ``announcer``, the values in force are remembered (the change is listed as old -> new)
+    and a refusal during a run is one of the run's notices."""
 
     def on_set(parameters: list[Parameter]) -> SetParametersResult:
         # rclpy runs this for declarations too (before the parameter exists): a parameter
@@ -185,8 +183,12 @@ def install_validator(
             problem = check(parameter)
             if problem is not None:
                 node.get_logger().warn(f"parameter change refused: {problem}")
+                if announcer is not None:
+                    announcer.refused(parameter, problem)
                 return SetParametersResult(successful=False, reason=problem)
         if changes:
+            if announcer is not None:
+                announcer.remember(changes)
             accept(changes)
         return SetParametersResult(successful=True)
 
@@ -213,14 +215,43 @@ class ChangeAnnouncer:
     Published on ``parameter_changes`` (an ``rcl_interfaces/ParameterEvent``
     whose ``node`` is this node and whose ``stamp`` is the bench time t_k of the
     step k from which the values hold), recorded by the recorder, listed in the
-    run metadata and the report.
+    run metadata and the report.  With the node's :class:`RunNotices`, each change
+    is also one of its run's notices (``step K: NODE NAME OLD -> NEW``) and so is a
+    change refused while ``running()`` says a maneuver runs; ``publish_now`` sends
+    the node's diagnostics at once with them (the launcher's verdict lists them).
     """
 
-    def __init__(self, node: Node) -> None:
+    def __init__(
+        self,
+        node: Node,
+        notices: RunNotices | None = None,
+        publish_now: Callable[[], None] = lambda: None,
+        running: Callable[[], bool] = lambda: False,
+        step: Callable[[], int | None] = lambda: None,
+    ) -> None:
         self.node = node
+        self.notices = notices
+        self.publish_now = publish_now
+        self.running = running
+        self.step = step
+        self.old: dict[str, ParameterValue] = {}  # in force before the staged changes
         self.publisher = node.create_publisher(
             ParameterEvent, topics.PARAMETER_CHANGES, topics.BENCH_QOS
         )
+
+    def remember(self, parameters: Sequence[Parameter]) -> None:
+        """The values in force before ``parameters`` (accepted, staged) apply."""
+        for parameter in parameters:
+            self.old.setdefault(parameter.name, self.node.get_parameter(parameter.name).value)
+
+    def refused(self, parameter: Parameter, problem: str) -> None:
+        """A refused change: one of the run's notices while a maneuver runs."""
+        if self.notices is None or not self.running():
+            return
+        self.notices.refuse(
+            self.step(), f"parameter change {parameter.name} = {parameter.value!r}", problem
+        )
+        self.publish_now()
 
     def announce(self, parameters: Sequence[Parameter], step: int, bench_time: float) -> None:
         event = ParameterEvent(
@@ -229,7 +260,19 @@ class ChangeAnnouncer:
         )
         event.stamp = stamp_from_seconds(bench_time)
         self.publisher.publish(event)
-        text = ", ".join(f"{p.name} = {p.value!r}" for p in parameters)
+        lines = []
+        for parameter in parameters:
+            old = self.old.get(parameter.name, "?")
+            self.old[parameter.name] = parameter.value  # a second change in the batch follows it
+            if self.notices is not None:
+                self.notices.changed(
+                    step, self.node.get_fully_qualified_name(), parameter.name, old, parameter.value
+                )
+            lines.append(f"{parameter.name} {old!r} -> {parameter.value!r}")
+        for parameter in parameters:
+            self.old.pop(parameter.name, None)
         self.node.get_logger().info(
-            f"parameter change applies from step {step} (t = {bench_time:.6g} s): {text}"
+            f"parameter change applies from step {step} (t = {bench_time:.6g} s): "
+            + ", ".join(lines)
         )
+        self.publish_now()

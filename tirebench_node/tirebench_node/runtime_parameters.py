@@ -5,17 +5,37 @@ built (:class:`~tirebench_node.node_runtime.Lifeline`,
 :func:`~tirebench_node.node_runtime.realtime_options`); a node's own start-up
 check (:func:`tirebench_node.node_parameters.check_overrides_used`) runs
 before that and counts them as known.  Each is a :class:`NodeParameter`
-whose description carries its unit.
+whose description carries its unit; with them, the ``mode`` and
+``control_period`` every bench node takes.  ROS-free: the launcher checks a
+launch's values with the same records before anything starts.
+
+``lifeline_timeout`` is at most :data:`MAX_LIFELINE_TIMEOUT` (1.5 s): a node
+whose launcher is gone stops within the timeout plus its stop (≈ 0.5 s
+measured), so "every node gone within 2 s" holds whatever a file says.
 """
 
 from __future__ import annotations
 
-from tirebench_node.parameter_spec import NodeParameter
-from tirebench_node.realtime import DEFAULT_BUSY_WAIT
+from tirebench_node.realtime import DEFAULT_BUSY_WAIT, MAX_BUSY_WAIT
+from tirebench_params.node_parameter import NodeParameter, ParameterDefault
+from tirebench_params.ranges import Range
 
 #: Stop when the launcher's heartbeat is missing this long [s]: 7 heartbeats of 0.1 s missed;
 #: with the stop (≈ 0.5 s measured) within 2 s.
 DEFAULT_LIFELINE_TIMEOUT = 0.75
+#: The longest lifeline timeout a node takes [s] (module docstring).
+MAX_LIFELINE_TIMEOUT = 1.5
+
+MODES = ("lockstep", "realtime")
+MODE = NodeParameter(
+    "mode",
+    "lockstep",
+    "lockstep: the plant owns simulated time; realtime: a wall-clock period",
+    MODES,
+)
+CONTROL_PERIOD = NodeParameter(
+    "control_period", 1e-3, "T, control period [s]", Range("T", "s", low=1e-5, high=1.0)
+)
 
 LIFELINE = NodeParameter(
     "lifeline",
@@ -26,21 +46,42 @@ LIFELINE_TIMEOUT = NodeParameter(
     "lifeline_timeout",
     DEFAULT_LIFELINE_TIMEOUT,
     "stop when the launcher's heartbeat is missing this long [s]",
+    Range("t_life", "s", low=0.0, high=MAX_LIFELINE_TIMEOUT, low_open=True),
 )
-RT_POLICY = NodeParameter("rt_policy", "", "scheduling: '' (as started) | other | fifo | rr")
-RT_PRIORITY = NodeParameter("rt_priority", 0, "priority with fifo/rr: 1-99 (0 for other)")
+RT_POLICY = NodeParameter(
+    "rt_policy", "", "scheduling: '' (as started) | other | fifo | rr", ("", "other", "fifo", "rr")
+)
+RT_PRIORITY = NodeParameter(
+    "rt_priority",
+    0,
+    "priority with fifo/rr: 1-99 (0 for other)",
+    Range("prio", "", low=0, high=99, integer=True),
+)
 RT_CPUS = NodeParameter("rt_cpus", "", "cores to run on, e.g. 1, 0+2, 2-3 ('' = as started)")
 RT_MLOCK = NodeParameter("rt_mlock", False, "lock current and future memory (mlockall)")
-RT_GC = NodeParameter("rt_gc", "default", "garbage collector: default | manual")
+RT_GC = NodeParameter(
+    "rt_gc", "default", "garbage collector: default | manual", ("default", "manual")
+)
 RT_BUSY_WAIT = NodeParameter(
     "rt_busy_wait",
     DEFAULT_BUSY_WAIT,
-    "tick timer: spin this long before a deadline [s], 0-200e-6",
+    f"tick timer: spin this long before a deadline [s], 0-{MAX_BUSY_WAIT:g}",
+    Range("t_spin", "s", low=0.0, high=MAX_BUSY_WAIT),
 )
 
+#: What :func:`~tirebench_node.node_runtime.run_node` declares on every node once it is built.
+RUNTIME_SPECS: tuple[NodeParameter[ParameterDefault], ...] = (
+    LIFELINE,
+    LIFELINE_TIMEOUT,
+    RT_POLICY,
+    RT_PRIORITY,
+    RT_CPUS,
+    RT_MLOCK,
+    RT_GC,
+    RT_BUSY_WAIT,
+)
 LIFELINE_PARAMETERS = (LIFELINE.name, LIFELINE_TIMEOUT.name)
 REALTIME_PARAMETERS = tuple(
     spec.name for spec in (RT_POLICY, RT_PRIORITY, RT_CPUS, RT_MLOCK, RT_GC, RT_BUSY_WAIT)
 )
-#: What :func:`~tirebench_node.node_runtime.run_node` declares on every node once it is built.
 RUNTIME_PARAMETERS = LIFELINE_PARAMETERS + REALTIME_PARAMETERS

@@ -24,7 +24,6 @@ knows no physics.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -43,7 +42,8 @@ from tirebench_model.parameters import (
     parameters_from_mapping,
     parameters_to_mapping,
 )
-from tirebench_node.node_parameters import declare, descriptor, overrides, source_of
+from tirebench_node.node_parameters import declare_spec, descriptor, overrides, source_of
+from tirebench_params.node_parameter import unknown_parameter
 from tirebench_params.parameter_file import (
     ROS_BUILTIN_PARAMETERS,
     ParameterValue,
@@ -51,8 +51,8 @@ from tirebench_params.parameter_file import (
     read_parameter_file,
 )
 from tirebench_params.ranges import Range
-
-PARAMETER_SET = "parameter_set"
+from tirebench_plant.bench_parameter_table import PARAMETER_SET, bench_keys
+from tirebench_plant.plant_parameter_table import held_at_rating
 
 
 def _raw_parameter_set(name_or_path: str) -> tuple[dict[str, ParameterValue], Path]:
@@ -61,12 +61,14 @@ def _raw_parameter_set(name_or_path: str) -> tuple[dict[str, ParameterValue], Pa
         path = parameter_set_file(name_or_path)
     except ParameterError as error:
         raise ParameterError(
-            [f"'{PARAMETER_SET}': {problem}" for problem in error.problems]
+            [f"'{PARAMETER_SET.name}': {problem}" for problem in error.problems]
         ) from None
     return bench_block(read_parameter_file(path)), path.resolve().parent
 
 
-def bench_parameters(node: Node, own_parameters: Iterable[str]) -> BenchParameters:
+def bench_parameters(
+    node: Node, own_parameters: Iterable[str], families: tuple[str, ...] | None = None
+) -> BenchParameters:
     """The bench set this node was started with (see module docstring), declared read-only.
 
     Every key of the effective set — the file's, the shipped set's defaults,
@@ -78,20 +80,31 @@ def bench_parameters(node: Node, own_parameters: Iterable[str]) -> BenchParamete
         node: created without automatic declaration of overrides (with it, the
             overrides are read the same way but keep the descriptors rclpy gave them).
         own_parameters: the node's own parameter names (not bench keys).
+        families: with the node's key families (``gains.``), every override that is neither
+            the node's own, of a family nor a bench key is refused with the closest of the
+            node's parameters (its own first), before the bench set is read
+            (:func:`tirebench_params.node_parameter.unknown_parameter`, as the launcher says it).
+
+    Raises:
+        ParameterError: an unknown parameter, or an invalid bench set.
     """
-    own = set(own_parameters) | {PARAMETER_SET}
+    names = list(own_parameters)
+    own = set(names) | {PARAMETER_SET.name}
     given: dict[str, ParameterValue] = {}
     for name, value in overrides(node).items():
         if name in own or name.split(".")[0] in ROS_BUILTIN_PARAMETERS:
             continue
         given[name] = value
-    set_name = declare(
-        node,
-        PARAMETER_SET,
-        "bench",
-        "bench parameter set: a shipped name or a YAML path; "
-        "ignored when a complete set comes with --params-file",
-    )
+    if families is not None:
+        keys = bench_keys()
+        unknown = [
+            unknown_parameter(node.get_name(), name, names, families, keys)
+            for name in given
+            if not (name in keys or name.startswith(("friction.", *families)))
+        ]
+        if unknown:
+            raise ParameterError(unknown, source_of(node))
+    set_name = declare_spec(node, PARAMETER_SET)
     if "name" in given:
         params = parameters_from_mapping(given, source=source_of(node))
     else:
@@ -207,20 +220,12 @@ def hold_at_rating(
     """A safety trip given (or defaulting) above its rating is warned about and held at the rating.
 
     Rewrites the node's override of ``name`` so that what is then declared —
-    and shown by ``ros2 param get`` — is the trip the node enforces.
+    and shown by ``ros2 param get`` — is the trip the node enforces
+    (:func:`tirebench_plant.plant_parameter_table.held_at_rating`, which the launcher
+    warns with before anything starts).
     """
     given = overrides(node).get(name)
-    value = default if given is None else given
-    rating = float(getattr(params, rating_key))
-    if (
-        isinstance(value, (int, float))
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-        and value > rating
-    ):
-        node.get_logger().warn(
-            f"'{name}' = {value!r} is above '{rating_key}' = {rating:g}: the trip is held at the "
-            f"rating ({rating:g}); raise '{rating_key}' in the parameter set only from the data "
-            "sheet"
-        )
-        node._parameter_overrides[name] = Parameter(name, value=rating)
+    held, warning = held_at_rating(name, default if given is None else given, rating_key, params)
+    if warning is not None:
+        node.get_logger().warn(warning)
+        node._parameter_overrides[name] = Parameter(name, value=held)

@@ -75,6 +75,7 @@ from tirebench_node import diagnostics, node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.node_parameters import check_overrides_used
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.run_notices import RunNotices
 from tirebench_plant.bench_parameters import bench_parameters
 from tirebench_plant.driver_parameters import OWN_PARAMETERS, declare_driver_parameters
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
@@ -91,13 +92,17 @@ class DriverNode(Node):
             namespace=topics.NAMESPACE,
             automatically_declare_parameters_from_overrides=False,
         )
-        self.params = bench_parameters(self, OWN_PARAMETERS)
+        self.params = bench_parameters(self, OWN_PARAMETERS, families=())
         own = declare_driver_parameters(self, self.params)
         self.publish_clock = own.publish_clock
         check_overrides_used(
             self
         )  # every parameter is declared (read-only): a misspelt -p stops here
         self.run_id = 0  # of the last reset (0 = no run)
+        # The run's last step (ResetBench.last_step; None: not given): until the device's samples
+        # have passed it a maneuver runs, and a reset is refused.
+        self.run_end: int | None = None
+        self.notices = RunNotices()
         self.foreign_commands = 0
         self.command_conflict = False
 
@@ -198,9 +203,37 @@ class DriverNode(Node):
             return
         self.core.on_command(int(command.step), float(command.voltage))
 
+    def maneuver_runs(self) -> bool:
+        """A run with a known last step goes on: the device's samples have not passed it."""
+        step = self.core.last_step
+        return (
+            self.core.running
+            and self.run_end is not None
+            and (step is None or step <= self.run_end)
+        )
+
     def _on_reset(
         self, request: ResetBench.Request, response: ResetBench.Response
     ) -> ResetBench.Response:
+        own_run = node_runtime.lifeline_run()
+        refusal = None
+        if own_run is not None and request.run_id != own_run:
+            refusal = (
+                f"reset refused: this driver belongs to run {own_run:016x} (its launcher's "
+                f"lifeline), not {request.run_id:016x}"
+            )
+        elif self.maneuver_runs():
+            refusal = self.notices.refuse(
+                self.core.last_step,
+                f"ResetBench(run_id={request.run_id:016x}, step={request.step}) on "
+                f"{self.get_fully_qualified_name()}/{topics.RESET_SERVICE}",
+                f"run {self.run_id:016x} runs to step {self.run_end}; a reset mid-run is refused",
+            )
+            self._publish_diagnostics()
+        if refusal is not None:
+            response.success, response.message = False, refusal
+            self.get_logger().warn(refusal)
+            return response
         response.success, response.message = self.core.reset(
             tire_speed=request.tire_speed,
             roller_speed=request.roller_speed,
@@ -211,6 +244,8 @@ class DriverNode(Node):
         )
         if response.success:
             self.run_id = int(request.run_id)
+            self.run_end = int(request.last_step) or None
+            self.notices.clear()
             self.foreign_commands = 0
         # rclpy wants one severity per call site: two calls, not one with a chosen method.
         if response.success:
@@ -271,6 +306,7 @@ class DriverNode(Node):
             "foreign_commands": self.foreign_commands,
             **node_runtime.lifeline_values(),
             **node_runtime.realtime_values(),
+            **self.notices.values(),
             "mode": "hardware",
             "step": core.last_step if core.last_step is not None else 0,
             "steps_run": driver.samples_published,

@@ -61,7 +61,11 @@ loosened, never above their ratings (:mod:`tirebench_plant.plant_parameters`).  
 logic itself is ROS-free (:class:`tirebench_plant.simulated_plant.SimulatedPlant`); this
 module is its ROS face.
 
-Services: ``reset`` (ResetBench), ``emergency_stop`` (SetEmergencyStop).
+Services: ``reset`` (ResetBench), ``emergency_stop`` (SetEmergencyStop).  A reset
+that gives its run's ``last_step`` starts a maneuver: until the plant has passed that
+step, every further reset (whoever calls it, whatever run id) is refused with the
+reason and counted as a notice of the run (its ``/diagnostics``,
+:mod:`tirebench_node.run_notices`); an e-stop is always honoured.
 """
 
 from __future__ import annotations
@@ -91,6 +95,7 @@ from tirebench_node.node_parameters import (
     install_validator,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.run_notices import RunNotices
 from tirebench_plant.bench_parameters import bench_parameters
 from tirebench_plant.plant_parameters import (
     OWN_PARAMETERS,
@@ -119,13 +124,23 @@ class PlantNode(Node):
             automatically_declare_parameters_from_overrides=False,
         )
         self.mode, self.period = declare_mode_and_period(self)
-        self.params = bench_parameters(self, OWN_PARAMETERS)
+        self.params = bench_parameters(self, OWN_PARAMETERS, families=())
         self.plant = self._declare_plant()
         check_overrides_used(self)
+        # The run's last step (ResetBench.last_step; None: not given): until the plant has
+        # passed it a maneuver runs, and a reset is refused.
+        self.run_end: int | None = None
+        self.notices = RunNotices()
         # Runtime changes: checked now, applied at the next step boundary (publish_state).
         self.pending_changes: list[Parameter] = []
-        self.announcer = ChangeAnnouncer(self)
-        install_validator(self, self._check_change, self.pending_changes.extend)
+        self.announcer = ChangeAnnouncer(
+            self,
+            self.notices,
+            lambda: self._publish_diagnostics(),
+            self.maneuver_runs,
+            lambda: self.plant.step,
+        )
+        install_validator(self, self._check_change, self.pending_changes.extend, self.announcer)
 
         self.state_publisher = self.create_publisher(
             PlantState, topics.PLANT_STATE, topics.BENCH_QOS
@@ -256,6 +271,10 @@ class PlantNode(Node):
                 f"launcher's lifeline), not {request.run_id:016x}"
             )
             return response
+        if self.maneuver_runs():
+            return self._refuse_reset(request, response)
+        self.run_end = int(request.last_step) or None
+        self.notices.clear()
         self._reset_to(
             request.tire_speed,
             request.roller_speed,
@@ -275,6 +294,27 @@ class PlantNode(Node):
             + ("at steady state" if request.friction_at_steady_state else "zero")
         )
         self.get_logger().info(response.message)
+        return response
+
+    def maneuver_runs(self) -> bool:
+        """A run with a known last step goes on: the plant has not passed that step."""
+        return self.plant.running and self.run_end is not None and self.plant.step <= self.run_end
+
+    def _refuse_reset(
+        self, request: ResetBench.Request, response: ResetBench.Response
+    ) -> ResetBench.Response:
+        """A reset while a maneuver runs (from anyone): refused, one of the run's notices."""
+        plant = self.plant
+        response.success = False
+        response.message = self.notices.refuse(
+            plant.step,
+            f"ResetBench(run_id={request.run_id:016x}, step={request.step}) on "
+            f"{self.get_fully_qualified_name()}/{topics.RESET_SERVICE}",
+            f"run {plant.run_id:016x} runs to step {self.run_end} (now {plant.step}); "
+            "a reset mid-run is refused",
+        )
+        self.get_logger().warn(response.message)
+        self._publish_diagnostics()
         return response
 
     def _reset_to(
@@ -391,6 +431,7 @@ class PlantNode(Node):
             "duplicate_commands": plant.admission.duplicate_commands,
             **node_runtime.lifeline_values(),
             **node_runtime.realtime_values(),
+            **self.notices.values(),
             "first_deadline_miss_step": _step_text(plant.first_deadline_miss_step),
             "first_late_command_step": _step_text(plant.first_late_command_step),
             **limit_values(supervisor.limits),

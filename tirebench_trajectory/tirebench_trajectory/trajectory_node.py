@@ -11,7 +11,11 @@ infeasible maneuver is refused at the ``start`` service with the report.
 The ``start`` service (StartManeuver) names the plant step of the maneuver's
 t = 0 (``first_step``); sample j of the maneuver is published as step
 ``first_step + j``, and the last one carries ``done``; every sample carries
-the request's ``run_id`` (the run identity, README *Run identity*).
+the request's ``run_id`` (the run identity, README *Run identity*).  While a
+maneuver runs (until the bench clock has passed its last step), a start from
+anyone is refused with the reason and counted as a notice of the run
+(:mod:`tirebench_node.run_notices`); a node started by a launcher starts that
+launcher's run only.
 
 Lookahead: the node keeps ``lookahead_steps`` samples ahead of the bench so a
 controller never waits for its reference.  It follows the bench clock,
@@ -35,6 +39,7 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
 from __future__ import annotations
 
 import sys
+import time
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -45,28 +50,27 @@ from tirebench_msgs.srv import StartManeuver
 from tirebench_node import diagnostics, node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
 from tirebench_node.node_parameters import (
-    NodeParameter,
     check_overrides_used,
     declare_mode_and_period,
     declare_parameter,
     overrides,
 )
 from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.run_notices import MANEUVER_STALE, RunNotices
 from tirebench_node.stamps import stamp_from_seconds
-from tirebench_params.ranges import Range
 from tirebench_plant.bench_parameters import bench_parameters, declare_friction_map
 from tirebench_trajectory.feasibility import check_feasibility
 from tirebench_trajectory.maneuver_presets import load_maneuver
 from tirebench_trajectory.reference_samples import ReferenceSamples
+from tirebench_trajectory.trajectory_parameter_table import (
+    DEFAULT_LOOKAHEAD,
+    FRICTION_MAP,
+    LOOKAHEAD_STEPS,
+    MANEUVER,
+    MANEUVER_SET,
+    OWN_PARAMETERS,
+)
 
-OWN_PARAMETERS = (
-    "mode",
-    "maneuver",
-    "maneuver_set",
-    "control_period",
-    "lookahead_steps",
-) + node_runtime.RUNTIME_PARAMETERS
-DEFAULT_LOOKAHEAD = {"lockstep": 20, "realtime": 50}
 REFERENCE_FIELDS = tuple(
     name
     for name in Reference.get_fields_and_field_types()
@@ -82,34 +86,18 @@ class TrajectoryNode(Node):
             automatically_declare_parameters_from_overrides=False,
         )
         self.mode, self.period = declare_mode_and_period(self)
-        lookahead = int(
-            declare_parameter(
-                self,
-                NodeParameter(
-                    "lookahead_steps",
-                    0,
-                    "samples published ahead of the bench clock; 0 = the mode's "
-                    f"default ({DEFAULT_LOOKAHEAD})",
-                    Range("n_ahead", "", low=0, high=100000, integer=True),
-                ),
-            )
-        )
+        lookahead = int(declare_parameter(self, LOOKAHEAD_STEPS))
         self.lookahead = lookahead if lookahead > 0 else DEFAULT_LOOKAHEAD[self.mode]
-        maneuver_name = declare_parameter(
-            self, NodeParameter("maneuver", "ramp", "maneuver preset of the maneuver set")
-        )
-        maneuver_set = declare_parameter(
-            self,
-            NodeParameter(
-                "maneuver_set", "", "maneuver set name or YAML file; '' = the parameter set's own"
-            ),
-        )
+        maneuver_name = declare_parameter(self, MANEUVER)
+        maneuver_set = declare_parameter(self, MANEUVER_SET)
         given = overrides(self)
-        map_names = [name for name in given if name.startswith("friction_map.")]
-        self.params = bench_parameters(self, list(OWN_PARAMETERS) + map_names)
-        map_keys = {name[len("friction_map.") :]: given[name] for name in map_names}
+        map_names = [name for name in given if name.startswith(FRICTION_MAP)]
+        self.params = bench_parameters(
+            self, list(OWN_PARAMETERS) + map_names, families=(FRICTION_MAP,)
+        )
+        map_keys = {name[len(FRICTION_MAP) :]: given[name] for name in map_names}
         friction_map = friction_parameters_from_mapping(map_keys) if map_keys else None
-        declare_friction_map(self, "friction_map.", friction_map or self.params.friction)
+        declare_friction_map(self, FRICTION_MAP, friction_map or self.params.friction)
         check_overrides_used(self)
         # Nothing here can change mid-maneuver: every parameter is read-only.
 
@@ -144,11 +132,45 @@ class TrajectoryNode(Node):
         self.run_id = 0
         self.published = 0  # samples of the maneuver published so far
         self.following = False  # the bench clock has reached this maneuver's steps
+        # The started maneuver's last step, and the newest bench clock (step, wall time): until
+        # the clock has passed that step a maneuver runs, and a start is refused.
+        self.run_end: int | None = None
+        self.clock_seen: tuple[int, float] = (-1, time.monotonic())
+        self.notices = RunNotices()
 
     # -- service ---------------------------------------------------------------
+    def maneuver_runs(self) -> bool:
+        """A started maneuver runs until the bench clock has passed its last step (or the bench
+        has been silent for :data:`MANEUVER_STALE` s: its plant is gone)."""
+        if self.run_end is None:
+            return False
+        step, seen = self.clock_seen
+        return step <= self.run_end and time.monotonic() - seen < MANEUVER_STALE
+
     def _on_start(
         self, request: StartManeuver.Request, response: StartManeuver.Response
     ) -> StartManeuver.Response:
+        own_run = node_runtime.lifeline_run()
+        refusal = None
+        if own_run is not None and request.run_id != own_run:
+            refusal = (
+                f"start refused: this trajectory belongs to run {own_run:016x} (its launcher's "
+                f"lifeline), not {request.run_id:016x}"
+            )
+        if self.maneuver_runs():
+            refusal = self.notices.refuse(
+                self.clock_seen[0],
+                f"StartManeuver(maneuver={request.maneuver!r}, first_step={request.first_step}, "
+                f"run_id={request.run_id:016x}) on "
+                f"{self.get_fully_qualified_name()}/{topics.START_SERVICE}",
+                f"maneuver {self.maneuver.name!r} of run {self.run_id:016x} runs to step "
+                f"{self.run_end}; a start mid-run is refused",
+            )
+            self._publish_diagnostics()
+        if refusal is not None:
+            response.success, response.message = False, refusal
+            self.get_logger().warn(refusal)
+            return response
         if request.maneuver and request.maneuver != self.maneuver.name:
             response.success = False
             response.message = (
@@ -169,6 +191,9 @@ class TrajectoryNode(Node):
         response.success = True
         response.duration = float(self.trajectory.duration)
         response.last_step = self.first_step + self.step_count - 1
+        self.run_end = response.last_step
+        self.clock_seen = (-1, time.monotonic())
+        self.notices.clear()
         response.message = (
             f"maneuver {self.maneuver.name!r}: steps {self.first_step}..{response.last_step}"
         )
@@ -188,9 +213,13 @@ class TrajectoryNode(Node):
 
     def _on_clock(self, message: Clock) -> None:
         if self.samples is None:
+            if self.run_end is not None:  # after the last sample: the run still goes on
+                t = message.clock.sec + message.clock.nanosec * 1e-9
+                self.clock_seen = (round(t / self.period), time.monotonic())
             return
         t = message.clock.sec + message.clock.nanosec * 1e-9
         step = round(t / self.period)
+        self.clock_seen = (step, time.monotonic())
         if not self.following:
             # The bench may still run on from before this maneuver (and be reset to
             # first_step right after start): follow it once it shows the maneuver's steps.
@@ -246,6 +275,7 @@ class TrajectoryNode(Node):
                 "run_id": f"{self.run_id:016x}",
                 **node_runtime.lifeline_values(),
                 **node_runtime.realtime_values(),
+                **self.notices.values(),
             },
         )
         self.diagnostics.publish(status)

@@ -82,14 +82,17 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from tirebench_bag import COMPRESSIONS, RunMetadata, parse_notes, software_version
+
+# The defaults the launcher checks a launch's recorder values with.
+from tirebench_bringup.support_node_tables import (
+    DEFAULT_EXCLUDES,
+    DEFAULT_GAINS_FROM,
+    DEFAULT_TOPICS,
+)
 from tirebench_model.parameters import parameter_set_path
-from tirebench_node import node_runtime, topic_names
+from tirebench_node import node_runtime
 from tirebench_params.parameter_file import bench_block, read_parameter_data
 from tirebench_params.ranges import ParameterError
-
-DEFAULT_TOPICS = list(topic_names.RECORDED_TOPICS)
-DEFAULT_EXCLUDES = ["/rosout", "/parameter_events"]
-DEFAULT_GAINS_FROM = "/tirebench/controller"
 
 
 def default_output() -> str:
