@@ -13,7 +13,8 @@ One recorded `tirebench launch` of a 2.5 s ramp.  While it runs, this process
 Then: every command equals the offline closed loop with the same gain change at
 the same step k_g (to 1e-9) up to the trip, and differs from the unchanged loop
 after k_g; the plant trips at step k_t exactly; the bag and the report list both
-changes with their steps.
+changes with their steps.  Launched without ``--allow-retune``, the run is invalid
+from k_g on (``parameter_change``), each change listed as old -> new.
 """
 
 from __future__ import annotations
@@ -240,3 +241,15 @@ def test_bag_and_report_list_the_changes(changed_run, tmp_path):
     report = (tmp_path / "report" / "report.md").read_text()
     assert f"step {gain_step}: /tirebench/controller gains.slip_gain = 80.0" in report
     assert f"step {trip_step}: /tirebench/plant tire_speed_limit" in report
+
+
+def test_a_change_without_allow_retune_invalidates_the_run_from_its_step(changed_run):
+    run, _changes, _directory, _maneuvers = changed_run
+    gain_step, _ = change_step(run, "/tirebench/controller", "gains.slip_gain")
+    trip_step, _ = change_step(run, "/tirebench/plant", "tire_speed_limit")
+    headline = next(line for line in run.output.splitlines() if "run INVALID: " in line)
+    assert f"parameter_change at step {gain_step}" in headline, headline
+    assert f"step {gain_step}: /tirebench/controller gains.slip_gain 50.0 -> 80.0" in run.output
+    assert f"step {trip_step}: /tirebench/plant tire_speed_limit 200.0 -> " in run.output
+    # The refused loosening and the value above the rating are the run's notices.
+    assert "refused_request" in run.output and "would loosen the limit" in run.output

@@ -23,12 +23,13 @@ from tirebench_model.parameters import BenchParameters
         (
             "slip_gain",
             0.0,
-            r"'slip_gain' \(f\) = 0.0 is outside its allowed range: a finite number in \(0, inf\) "
-            r"1/s",
+            r"'slip_gain' \(f\) = 0.0 is outside its allowed range: a finite number in "
+            r"\(0, 1e\+06\] 1/s",
         ),
+        ("slip_gain", 1e308, r"'slip_gain' \(f\) = 1e\+308 is outside its allowed range"),
         ("current_gain", -5.0, r"'current_gain' \(β\)"),
         ("lyapunov_weight", math.nan, r"'lyapunov_weight' \(γ2\) = nan"),
-        ("roller_speed_gain", -1.0, r"'roller_speed_gain' \(k_ω\) = -1.0 .* \[0, inf\)"),
+        ("roller_speed_gain", -1.0, r"'roller_speed_gain' \(k_ω\) = -1.0 .* \[0, 1e\+06\]"),
         ("slip_gain", "50", r"'slip_gain' \(f\) must be a finite number .* got str '50'"),
         ("voltage_limit", 0.0, r"'voltage_limit'"),
         ("thesis_form", "yes", r"'thesis_form' must be true or false"),

@@ -347,7 +347,8 @@ def _realtime_problems(values: Mapping[str, object]) -> list[str]:
             gc_mode=str(values.get("rt_gc", "default")),
         )
     except ValueError as error:
-        return [f"real-time options: {error}"]
+        given = ", ".join(f"'{k}' = {v!r}" for k, v in values.items() if k.startswith("rt_"))
+        return [f"real-time options ({given or 'as given'}): {error}"]
     return []
 
 

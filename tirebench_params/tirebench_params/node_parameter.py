@@ -80,7 +80,8 @@ class NodeParameter(Generic[ValueT]):
                     f"range: {self.allowed.describe()}"
                 )
         elif isinstance(self.allowed, tuple) and value not in self.allowed:
-            return f"'{self.name}' = {value!r} is not one of {', '.join(self.allowed)}"
+            shown = ", ".join(repr(choice) if not choice else choice for choice in self.allowed)
+            return f"'{self.name}' = {value!r} is not one of the allowed values: {shown}"
         elif isinstance(value, float) and not math.isfinite(value):
             return f"'{self.name}' = {value!r} must be a finite number"
         return None
