@@ -12,7 +12,9 @@
   every node has);
 - :mod:`tirebench_node.realtime`: the OS real-time options (scheduling, CPUs,
   memory lock, garbage collection), without ROS;
-- :mod:`tirebench_node.diagnostics`: a node's ``/diagnostics`` status.
+- :mod:`tirebench_node.diagnostics`: a node's ``/diagnostics`` status;
+  :mod:`tirebench_node.run_notices`: what a node refused or changed during its
+  run (in that status, for the verdict), without ROS.
 
 The physics, trajectory and control libraries stay ROS-free; only the nodes
 import this package.  The package ``__init__`` imports nothing, so that

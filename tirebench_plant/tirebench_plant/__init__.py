@@ -3,9 +3,12 @@
 Modules:
     plant_node         the simulated bench (``ros2 run tirebench_plant plant_node``)
     simulated_plant    its step logic without ROS: safety, admission, physics, step clock
-    plant_parameters   its own ROS parameters and their runtime changes
+    plant_parameter_table   its parameter table (no ROS: the launcher checks with it too)
+    plant_parameters   its own ROS parameters declared, and their runtime changes
     driver_node        the real bench's driver (``ros2 run tirebench_plant driver_node``)
-    driver_parameters  its own ROS parameters
+    driver_parameter_table  its parameter table (no ROS)
+    driver_parameters  its own ROS parameters declared
+    bench_parameter_table   what every bench node's table shares: the bench keys, the runtime's
     device_simulator   the device firmware model behind a pseudo-terminal (``tirebench device-sim``)
     bench_parameters   the bench set as ROS parameters, for every bench node
     plant_report       BenchSample → PlantState, the plant diagnostic

@@ -32,7 +32,12 @@ Differences from the simulated plant, all visible in the messages:
   dropped samples and the device's faults.  It is published at once when
   the connection changes.
 
-Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
+Services as the plant's: a reset of another run than the launcher's (its lifeline) is
+refused, and so is any reset while a maneuver runs (until the samples have passed the
+reset's ``last_step``), counted as a notice of the run (:mod:`tirebench_node.run_notices`).
+
+Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`;
+the table: :mod:`tirebench_plant.driver_parameter_table`):
     device (str): serial device or symlink (default: the device simulator's
         default link; on hardware e.g. /dev/serial/by-id/usb-...).
     baudrate (int): 921600 (ignored by USB CDC and ptys).
