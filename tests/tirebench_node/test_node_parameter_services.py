@@ -314,3 +314,31 @@ def test_speed_limit_above_its_rating_is_warned_and_held_at_the_rating(node_laun
     assert client.get(["tire_speed_limit"])["tire_speed_limit"] == 250.0
     log = node_launcher.processes[-1].log_text()
     assert "'tire_speed_limit' = 1000000000.0 is above 'tire_speed_rating' = 250" in log
+
+
+@pytest.mark.parametrize(
+    "given,expected",
+    [
+        # The range that keeps "gone within 2 s of the launcher" whatever a file says.
+        (
+            "lifeline_timeout:=1e9",
+            "'lifeline_timeout' (t_life) = 1000000000.0 is outside its allowed range: "
+            "a number in (0, 1.5] s",
+        ),
+        # A misspelling is answered with the node's own parameter, not a bench key.
+        (
+            "tyre_speed_limit:=100",
+            "unknown parameter 'tyre_speed_limit' of plant; did you mean 'tire_speed_limit'?",
+        ),
+    ],
+)
+def test_a_node_refuses_at_start_what_the_launcher_refuses_before_it(
+    node_launcher, given, expected
+):
+    """The node declares from the table the launcher checks with (test_launch_validation.py)."""
+    process = node_launcher.run_node(
+        "tirebench_plant", "plant_node", "-p", given, name=given.split(":")[0]
+    )
+    assert process.wait(60) == 2, process.log_text()
+    last = process.log_text().strip().splitlines()[-1]
+    assert expected in last and "Traceback" not in process.log_text(), last

@@ -82,12 +82,9 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from tirebench_bag import COMPRESSIONS, RunMetadata, parse_notes, software_version
-
-# The defaults the launcher checks a launch's recorder values with.
 from tirebench_bringup.support_node_tables import (
-    DEFAULT_EXCLUDES,
     DEFAULT_GAINS_FROM,
-    DEFAULT_TOPICS,
+    RECORDER_SPECS,
 )
 from tirebench_model.parameters import parameter_set_path
 from tirebench_node import node_runtime
@@ -221,12 +218,15 @@ def parameter_descriptions() -> dict[str, str]:
 
 
 class _Declarations:
-    """Declares the recorder's parameters on its node, read-only, each with its description,
-    and gives each value back as the type its default has."""
+    """Declares the recorder's parameters on its node, read-only, each with its description and
+    the default of its table (the one the launcher checks a launch with:
+    :data:`tirebench_bringup.support_node_tables.RECORDER_SPECS`), and gives each value back as
+    the type its default has."""
 
     def __init__(self, node: Node) -> None:
         self.node = node
         self.descriptions = parameter_descriptions()
+        self.defaults = {spec.name: spec.default for spec in RECORDER_SPECS}
 
     def value(self, name: str, default: object, dynamic: bool = False) -> object:
         descriptor = ParameterDescriptor(
@@ -235,29 +235,29 @@ class _Declarations:
         value: object = self.node.declare_parameter(name, default, descriptor).value
         return value
 
-    def text(self, name: str, default: str = "") -> str:
-        value = self.value(name, default)
+    def text(self, name: str) -> str:
+        value = self.value(name, self.defaults[name])
         assert isinstance(value, str)  # rclpy keeps a statically typed parameter's type
         return value
 
-    def flag(self, name: str, default: bool) -> bool:
-        value = self.value(name, default)
+    def flag(self, name: str) -> bool:
+        value = self.value(name, self.defaults[name])
         assert isinstance(value, bool)  # rclpy keeps a statically typed parameter's type
         return value
 
-    def integer(self, name: str, default: int) -> int:
-        value = self.value(name, default)
+    def integer(self, name: str) -> int:
+        value = self.value(name, self.defaults[name])
         assert isinstance(value, int)  # rclpy keeps a statically typed parameter's type
         return value
 
-    def names(self, name: str, default: list[str]) -> list[str]:
-        value = self.value(name, default)
+    def names(self, name: str) -> list[str]:
+        value = self.value(name, self.defaults[name])
         assert isinstance(value, (list, tuple))  # rclpy keeps a statically typed parameter's type
         return [t for t in value if t]
 
-    def seconds(self, name: str, default: float) -> float:
+    def seconds(self, name: str) -> float:
         # -p flush_period:=1 arrives as an integer: accept it for a duration.
-        value = self.value(name, default, dynamic=True)
+        value = self.value(name, self.defaults[name], dynamic=True)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{name} must be a number of seconds, got {value!r}")
         return float(value)
@@ -311,18 +311,18 @@ def declare_settings(node: Node) -> RecorderSettings:
     )
     return RecorderSettings(
         output=declared.text("output") or default_output(),
-        topics=declared.names("topics", DEFAULT_TOPICS),
-        all_topics=declared.flag("all_topics", False),
-        exclude_topics=declared.names("exclude_topics", DEFAULT_EXCLUDES),
-        compression=declared.text("compression", "lz4"),
-        chunk_size=declared.integer("chunk_size", 1 << 20),
-        flush_period=declared.seconds("flush_period", 1.0),
-        max_bag_duration=declared.seconds("max_bag_duration", 0.0),
-        max_bag_size=declared.integer("max_bag_size", 0),
-        history_depth=declared.integer("history_depth", 0),
-        stop_on_done=declared.flag("stop_on_done", False),
-        done_grace=declared.seconds("done_grace", 2.0),
+        topics=declared.names("topics"),
+        all_topics=declared.flag("all_topics"),
+        exclude_topics=declared.names("exclude_topics"),
+        compression=declared.text("compression"),
+        chunk_size=declared.integer("chunk_size"),
+        flush_period=declared.seconds("flush_period"),
+        max_bag_duration=declared.seconds("max_bag_duration"),
+        max_bag_size=declared.integer("max_bag_size"),
+        history_depth=declared.integer("history_depth"),
+        stop_on_done=declared.flag("stop_on_done"),
+        done_grace=declared.seconds("done_grace"),
         run=run,
-        take_batch=declared.integer("take_batch", 1000),
-        gains_from=declared.text("gains_from", DEFAULT_GAINS_FROM),
+        take_batch=declared.integer("take_batch"),
+        gains_from=declared.text("gains_from"),
     )
