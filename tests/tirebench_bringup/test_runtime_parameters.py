@@ -241,6 +241,8 @@ def test_bag_and_report_list_the_changes(changed_run, tmp_path):
     report = (tmp_path / "report" / "report.md").read_text()
     assert f"step {gain_step}: /tirebench/controller gains.slip_gain = 80.0" in report
     assert f"step {trip_step}: /tirebench/plant tire_speed_limit" in report
+    # The verdict the report opens with lists each change with its old value.
+    assert f"step {gain_step}: /tirebench/controller gains.slip_gain 50.0 -> 80.0" in report
 
 
 def test_a_change_without_allow_retune_invalidates_the_run_from_its_step(changed_run):

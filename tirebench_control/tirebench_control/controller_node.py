@@ -157,7 +157,7 @@ class ControllerNode(Node):
         self.announcer = ChangeAnnouncer(
             self,
             self.notices,
-            lambda: self._publish_diagnostics(),
+            self._publish_diagnostics,
             self.maneuver_runs,
             lambda: None if self.referenced is None else self.referenced[0],
         )

@@ -136,7 +136,7 @@ class PlantNode(Node):
         self.announcer = ChangeAnnouncer(
             self,
             self.notices,
-            lambda: self._publish_diagnostics(),
+            self._publish_diagnostics,
             self.maneuver_runs,
             lambda: self.plant.step,
         )
