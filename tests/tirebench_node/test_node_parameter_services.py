@@ -183,6 +183,9 @@ def test_list_get_describe_show_every_parameter_with_unit_and_range(running_node
         ("controller", "controller", "pi"),
         ("controller", "control_period", 2e-3),
         ("trajectory", "maneuver", "ramp"),
+        # Safety-relevant: a longer lifeline would keep a node alive past its launcher.
+        ("plant", "lifeline_timeout", 60.0),
+        ("controller", "lifeline_timeout", 1.0),
     ],
 )
 def test_read_only_parameters_refuse_a_set_with_a_reason(running_nodes, node, name, value):

@@ -36,11 +36,16 @@ LIBRARIES = (
     "tirebench_trajectory",
     "tirebench_control",
 )
-# The bag tools: analysis and export read bags where no ROS is installed.
+# The bag tools: analysis and export read bags where no ROS is installed; the parameter tables
+# and the launcher's validation with them (a launch is judged before anything starts).
 EXTRA_MODULES = (
     "tirebench_node",
     "tirebench_node.topic_names",
+    "tirebench_node.runtime_parameters",
+    "tirebench_node.run_notices",
     "tirebench_bringup.analysis",
+    "tirebench_bringup.support_node_tables",
+    "tirebench_bringup.launch_validation",
     "tirebench_identification.bag_export",
 )
 
@@ -114,4 +119,12 @@ def test_every_library_module_imports_without_ros() -> None:
         "tirebench_control.backstepping",
         "tirebench_node.topic_names",
         "tirebench_bringup.analysis",
+        # One parameter table per node, importable without rclpy.
+        "tirebench_params.node_parameter",
+        "tirebench_plant.plant_parameter_table",
+        "tirebench_plant.driver_parameter_table",
+        "tirebench_trajectory.trajectory_parameter_table",
+        "tirebench_control.controller_parameter_table",
+        "tirebench_bringup.support_node_tables",
+        "tirebench_bringup.launch_validation",
     } <= imported
