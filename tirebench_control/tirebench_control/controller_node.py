@@ -359,8 +359,8 @@ class ControllerNode(Node):
         self._answer_overdue_state()
 
     def _on_reference(self, message: Reference) -> None:
-        if message.done:
-            self.done_step = message.step
+        if message.done and node_runtime.lifeline_run() in (None, message.run_id):
+            self.done_step = message.step  # a foreign trajectory's end is not this run's
         self.references.add(
             message.step,
             reference_point(message, time=seconds(message.header.stamp)),
