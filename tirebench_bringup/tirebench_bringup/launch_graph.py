@@ -5,9 +5,12 @@
   (:mod:`tirebench_bringup.ros_environment`); discovery on loopback only
   unless the bench spans hosts of its own subnet.  This process joins the
   graph too (it observes it).
-- :meth:`LaunchGraph.claim_domain`: the graph observer, the run's heartbeat
-  on the lifeline topic and the scout that refuses another run on the domain
-  (:mod:`tirebench_bringup.run_guard`).
+- :meth:`LaunchGraph.claim_domain`: the run's claim of the namespace — the
+  host lock (:mod:`tirebench_bringup.host_lock`), then the graph observer and
+  the claim on the graph with the scout that refuses when another run holds
+  it (:mod:`tirebench_bringup.run_claim`, :mod:`tirebench_bringup.run_guard`)
+  — and, once this launch has won it, the run's heartbeat on the lifeline
+  topic.
 - :meth:`LaunchGraph.wait_for_endpoints` and :meth:`LaunchGraph.call`: the
   graph's topics and services, with the nodes' processes checked while waiting.
 """
@@ -27,8 +30,13 @@ from tirebench_bringup.ros_environment import (
     claim_domain_id,
     ros_environment,
 )
+from tirebench_bringup.host_lock import HostLock, NamespaceTaken, lock_path
 from tirebench_bringup.run_guard import Heartbeat, RunScout, run_hex
 from tirebench_node import topics
+
+#: [s] before this launch resets anything: how long nodes of a younger run (started before
+#: their launcher heard this one's claim) may take to be stopped by it.
+YIELD_WAIT = 3.0
 
 
 class LaunchGraph:
@@ -45,6 +53,8 @@ class LaunchGraph:
         self.run_id = run_id
         self.check = check
         self.claim: DomainClaim | None = None
+        self.domain_id: int | None = None
+        self.host_lock: HostLock | None = None
         self.env: dict[str, str] = {}  # the nodes' environment
         self.observer: GraphObserver | None = None
         self.heartbeat: Heartbeat | None = None
@@ -84,6 +94,7 @@ class LaunchGraph:
             raise LaunchError(f"--static-peers: {error}", EXIT_USAGE) from None
         if self.config.discovery_range == "localhost":
             check_loopback_only(self.env)
+        self.domain_id = domain_id
         # This process observes the graph, so it joins it too.
         for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS"):
             if key in self.env:
@@ -93,13 +104,31 @@ class LaunchGraph:
         return domain_id
 
     def claim_domain(self) -> None:
-        """Start the heartbeat; refuse (exit 2) if another run is heard on the domain."""
-        self.observer = GraphObserver(f"tirebench_launcher_{run_hex(self.run_id)}")
-        self.heartbeat = Heartbeat(self.observer.node, self.run_id)
-        self.scout = RunScout(self.observer.node, self.run_id)
-        self.refuse_other_runs(self.config.domain_check, graph_grace=3.0)
+        """Claim the namespace; refuse (exit 2) if another run holds it; then the heartbeat.
 
-    def refuse_other_runs(self, listen: float, graph_grace: float = 0.0) -> None:
+        The host lock first (no graph joined: a launch refused there disturbs nothing), then
+        the claim on the graph and ``domain_check`` seconds of listening; the heartbeat only
+        once this launch has won: another launcher that hears it takes this run as running.
+        """
+        where = f"/{topics.NAMESPACE} on ROS_DOMAIN_ID={self.domain_id}"
+        try:
+            self.host_lock = HostLock.take(
+                lock_path(self.domain_id or 0, topics.NAMESPACE), self.run_id, where
+            )
+        except NamespaceTaken as taken:
+            raise LaunchError(
+                f"another tirebench run is on ROS_DOMAIN_ID={self.domain_id}: {taken} "
+                "(this host); stop it or use another ROS_DOMAIN_ID",
+                EXIT_USAGE,
+            ) from None
+        self.observer = GraphObserver(f"tirebench_launcher_{run_hex(self.run_id)}")
+        self.scout = RunScout(self.observer.node, self.host_lock.claim)
+        self.refuse_other_runs(self.config.domain_check, graph_grace=3.0)
+        self.heartbeat = Heartbeat(self.observer.node, self.run_id)
+
+    def refuse_other_runs(
+        self, listen: float, graph_grace: float = 0.0, yield_wait: float = 0.0
+    ) -> None:
         if self.scout is None:
             raise RuntimeError("the launcher has no run scout: claim_domain() first")
         found = self.scout.listen(
@@ -107,11 +136,12 @@ class LaunchGraph:
             listen,
             allow_hand_started=self.config.attach,
             graph_grace=graph_grace,
+            yield_wait=yield_wait,
         )
         if found:
             advice = (
                 "stop it, or use another ROS_DOMAIN_ID"
-                if self.config.attach
+                if self.config.attach or found.holder is not None
                 else "stop it, use another ROS_DOMAIN_ID, or --attach to run on nodes started by "
                 "hand"
             )
@@ -186,5 +216,9 @@ class LaunchGraph:
             self.observer = None
 
     def release_domain(self) -> None:
+        """Give the namespace (the host lock) and the claimed domain id back."""
+        if self.host_lock is not None:
+            self.host_lock.release()
+            self.host_lock = None
         if self.claim is not None:
             self.claim.release()

@@ -27,11 +27,10 @@ from tirebench_bringup.launch_errors import (
     EXIT_INVALID,
     EXIT_NODE_FAILED,
     EXIT_OK,
-    EXIT_TERMINATED,
     LaunchError,
     RunAborted,
 )
-from tirebench_bringup.launch_graph import LaunchGraph
+from tirebench_bringup.launch_graph import YIELD_WAIT, LaunchGraph
 from tirebench_bringup.launch_live_view import announce_live_view, live_view_summary
 from tirebench_bringup.launch_verdict import (
     hand_verdict_to_recorder,
@@ -114,7 +113,9 @@ class Launch:
         # monitoring subscriber without this pause, none with it).
         # Another run that came up while this one started (or was heard only now) is refused
         # before this launch resets anything.
-        self.graph.refuse_other_runs(self.config.discovery_settle)
+        # A younger run's nodes (started before their launcher heard this claim) are given
+        # YIELD_WAIT to be gone: a reset must reach this run's plant only.
+        self.graph.refuse_other_runs(self.config.discovery_settle, yield_wait=YIELD_WAIT)
         self.say(
             "graph is up: "
             + ", ".join(f"{t} ({p} pub / {s} sub)" for t, (p, s) in expected.items())
@@ -165,6 +166,10 @@ class Launch:
         report_verdict(verdict, self.say)
 
     # -- tear-down -----------------------------------------------------------------
+    def stop_bench(self) -> None:
+        """Stop every node but the recorder (on a signal: first, before the verdict)."""
+        self.nodes.stop_bench()
+
     def stop(self) -> dict[str, int]:
         """Stop every process; the recorder last, so it sees every message."""
         if self.monitor is not None:
@@ -192,9 +197,14 @@ def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
 
     def on_signal(signum: int, _frame: FrameType | None) -> None:
         interrupted.append(signum)
-        raise KeyboardInterrupt
+        # The first one stops the launch; one more (a second Ctrl-C, the terminal's SIGHUP
+        # after it) must not cut that stop short.
+        if len(interrupted) == 1:
+            raise KeyboardInterrupt
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
+    previous = {
+        s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    }
     try:  # whatever happens inside, every node is stopped (finally)
         code, verdict = _run_and_judge(launch, interrupted)
     finally:
@@ -239,10 +249,14 @@ def _run_and_judge(launch: Launch, interrupted: list[int]) -> tuple[int, Verdict
             )
     except KeyboardInterrupt:
         code = 128 + interrupted[0] if interrupted else EXIT_INTERRUPTED
-        name = {EXIT_TERMINATED: "SIGTERM", 128 + signal.SIGHUP: "SIGHUP"}.get(code, "interrupted")
+        name = signal.Signals(code - 128).name if code > 128 else "interrupted"
         launch.say(
-            ("terminated" if interrupted else "interrupted") + f" ({name}): stopping every node"
+            ("terminated" if code != EXIT_INTERRUPTED else "interrupted")
+            + f" ({name}): stopping every node"
         )
+        # The bench first, at once: 0 V now, and the verdict then sees its last states; the
+        # recorder after the verdict (README: every node gone within 2 s of the signal).
+        launch.stop_bench()
         if run_started:
             extra.append(RunEvent("run_incomplete", launch.newest_step(), detail=name))
     if run_started:

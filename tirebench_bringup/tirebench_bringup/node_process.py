@@ -7,7 +7,10 @@ PATH, otherwise the same installed executable found in the ament index
 
 Each process gets a new session (process group) so that stopping it reaches
 every child: ``ros2 run`` does not forward SIGTERM to its child, while SIGINT
-to the group works.  Stopping escalates SIGINT → SIGTERM → SIGKILL.
+to the group works.  :meth:`NodeProcess.stop` escalates SIGINT → SIGTERM →
+SIGKILL for one process; :func:`stop_together` stops several at once, with
+one deadline for all (a launch's nodes: every one gone within its bound,
+not each in turn).
 """
 
 from __future__ import annotations
@@ -135,7 +138,11 @@ class NodeProcess:
                 self.process.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
                 continue
-        # Children that outlived the leader (same group) go too.
+        return self.reap()
+
+    def reap(self) -> int:
+        """SIGKILL to the group — a leader still running, children that outlived it (same
+        group) — then its exit status; the log is closed."""
         self.signal_group(signal.SIGKILL)
         code = self.process.wait()
         if self._log is not None:
@@ -151,6 +158,17 @@ class NodeProcess:
 
     def log_text(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+
+def stop_together(processes: Sequence[NodeProcess], deadline: float) -> dict[str, int]:
+    """Stop every process group at once: SIGINT to each, then one wait for all until
+    ``deadline`` (``time.monotonic()``), SIGKILL to whatever is left; exit statuses by name."""
+    for process in processes:
+        if process.is_running():
+            process.signal_group(signal.SIGINT)
+    for process in processes:
+        process.wait(max(deadline - time.monotonic(), 0.0))
+    return {process.name: process.reap() for process in processes}
 
 
 def wait_until(predicate: Callable[[], object], timeout: float, interval: float = 0.02) -> bool:

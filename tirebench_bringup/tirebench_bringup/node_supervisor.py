@@ -6,10 +6,19 @@ heartbeat is gone; a node on another host runs through that host's command
 prefix (:mod:`tirebench_bringup.hosts`) and is still this launcher's process,
 log and lifeline.  The recorder starts first (it must be subscribed before
 anything is published) and stops last (it must see every message).
+
+Stopping is bounded: every node but the recorder gets SIGINT at once and
+:data:`BENCH_STOP` seconds to be gone (SIGKILL then), the recorder after
+them, all within :data:`STOP_BOUND` of the stop's start — the README's
+"every node gone within 2 s" of a signal to the launcher.  Stopped one
+after the other with 5 s each, a launch took 4.6–8.3 s to stop (each node's
+flush of its publishers waited for Fast DDS's periodic heartbeat, up to its
+2 s, and Python's finalization added 0.5–0.8 s per node).
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -28,10 +37,17 @@ from tirebench_bringup.launch_config import (
 )
 from tirebench_bringup.launch_errors import EXIT_NODE_FAILED, LaunchError
 from tirebench_bringup.node_assignments import launcher_assignments, support_priority, yaml_string
-from tirebench_bringup.node_process import NodeProcess, node_command
+from tirebench_bringup.node_process import NodeProcess, node_command, stop_together
 from tirebench_bringup.run_guard import run_hex
 from tirebench_bringup.verdict import RunEvent
 from tirebench_node import realtime
+
+#: [s] from the stop's start until every node but the recorder is gone (SIGKILL then).
+BENCH_STOP = 0.9
+#: [s] from the stop's start until the recorder is gone too: it closes its bag in the rest.
+STOP_BOUND = 1.8
+#: [s] the least the recorder is given to close its bag, however late its turn came.
+RECORDER_CLOSE = 0.6
 
 
 class NodeSupervisor:
@@ -52,6 +68,8 @@ class NodeSupervisor:
         self.run_dir = run_dir
         self.say = say
         self.processes: dict[str, NodeProcess] = {}
+        self.codes: dict[str, int] = {}  # exit statuses of the nodes stopped
+        self._stop_started: float | None = None
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
         # The live view serves topics: it takes no bench parameter set.
@@ -160,14 +178,29 @@ class NodeSupervisor:
             node=RECORDER.name,
         )
 
+    def stop_bench(self) -> float:
+        """Stop every node but the recorder, together (module docstring): the bench at 0 V at
+        once, and the recorder still takes what they published last.  When the stop started
+        (``time.monotonic()``; the first call's)."""
+        if self._stop_started is None:
+            self._stop_started = time.monotonic()
+        running = [
+            process
+            for name, process in self.processes.items()
+            if name != RECORDER.name and name not in self.codes
+        ]
+        self.codes.update(stop_together(running, self._stop_started + BENCH_STOP))
+        return self._stop_started
+
     def stop_all(self) -> dict[str, int]:
-        """Stop every process, the recorder last (so it sees every message); their statuses."""
-        codes = {}
-        for name in [n for n in self.processes if n != RECORDER.name] + [
-            n for n in self.processes if n == RECORDER.name
-        ]:
-            codes[name] = self.processes[name].stop()
-        return codes
+        """Stop every process, the recorder last (so it sees every message); their statuses in
+        the order they were started."""
+        started = self.stop_bench()
+        recorder = self.processes.get(RECORDER.name)
+        if recorder is not None and RECORDER.name not in self.codes:
+            deadline = max(started + STOP_BOUND, time.monotonic() + RECORDER_CLOSE)
+            self.codes.update(stop_together([recorder], deadline))
+        return {name: self.codes[name] for name in self.processes}
 
     # -- why a node ended ----------------------------------------------------
     def node_end_event(self, error: LaunchError, step: int | None) -> RunEvent:

@@ -11,12 +11,17 @@ domain.
   the launcher ends — SIGKILL, SIGHUP, a crash — its nodes are gone within
   2 s.  A thread, so that the beat goes on while the launcher computes (the
   start state) or waits on a service.
-- :class:`RunScout`: what else of tirebench lives on this domain.  Live
-  nodes say so once a second on ``/diagnostics`` (the status names
-  ``tirebench: plant|controller|trajectory``, with the ``lifeline`` they
-  watch and the ``run_id`` they run), launchers by their heartbeat.
-  Listening rather than listing the graph: a process killed with SIGKILL
-  stays in the DDS graph until its lease expires (20 s), but says nothing.
+- :class:`RunScout`: this launch's claim on the graph and what else of
+  tirebench lives on the domain, judged by the claim rule
+  (:mod:`tirebench_bringup.run_claim`).  The claim goes out at once on
+  ``/tirebench/run_claim`` (a ``DiagnosticStatus`` named ``tirebench: run
+  claim`` with the claim's key/values; reliable, transient-local, so a
+  launcher that joins later still gets it); live nodes say once a second on
+  ``/diagnostics`` which run they run and whose lifeline they watch (the
+  status names ``tirebench: plant|controller|trajectory``); launchers that
+  decided to run are heard by their heartbeat.  Listening rather than
+  listing the graph: a process killed with SIGKILL stays in the DDS graph
+  until its lease expires (20 s), but says nothing.
 """
 
 from __future__ import annotations
@@ -25,17 +30,27 @@ import secrets
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import UInt64
 
-from tirebench_bringup.message_protocols import DiagnosticArrayMessage, LifelineMessage
+from tirebench_bringup.message_protocols import (
+    DiagnosticArrayMessage,
+    DiagnosticStatusMessage,
+    LifelineMessage,
+)
+from tirebench_bringup.run_claim import Claim, ClaimLedger, Refusal
 from tirebench_node.node_runtime import LIFELINE_PERIOD, LIFELINE_TOPIC
 
 BENCH_STATUS_PREFIX = "tirebench: "
+RUN_CLAIM_TOPIC = "/tirebench/run_claim"
+RUN_CLAIM_STATUS = "tirebench: run claim"
+#: Latched: a launcher that joins the graph later still gets every live launcher's claim.
+RUN_CLAIM_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 
 
 def new_run_id() -> int:
@@ -76,36 +91,39 @@ class Heartbeat:
         self._thread.join(timeout=1.0)
 
 
-@dataclass
-class Sighting:
-    """Something of another tirebench run seen on the domain."""
-
-    runs: set[str] = field(default_factory=set)  # run ids of launchers heard
-    nodes: dict[str, str] = field(default_factory=dict)  # "plant" -> "lifeline X, run Y"
-
-    def __bool__(self) -> bool:
-        return bool(self.runs or self.nodes)
-
-    def describe(self) -> str:
-        parts = [f"run {run} (its launcher's heartbeat)" for run in sorted(self.runs)]
-        parts += [f"node {name} ({what})" for name, what in sorted(self.nodes.items())]
-        return "; ".join(parts)
-
-
 class RunScout:
-    """Listen to the lifeline topic and /diagnostics for other runs' launchers and nodes.
+    """This launch's claim on the graph, and what it hears of other runs (module docstring).
 
     Args:
         node: the launcher's rclpy node (its executor is spun by the caller).
-        own_run: this launch's run id (its own nodes are not "other").
+        own: this launch's claim (its own nodes are not "other").
     """
 
-    def __init__(self, node: Node, own_run: int) -> None:
+    def __init__(self, node: Node, own: Claim) -> None:
         self.node = node
-        self.own = run_hex(own_run)
-        self.launchers: set[str] = set()
-        self.nodes: dict[str, tuple[str, str]] = {}  # name -> (lifeline, run_id)
+        self.own = own
+        self.ledger = ClaimLedger(own)
+        self._claim_publisher = node.create_publisher(
+            DiagnosticStatus, RUN_CLAIM_TOPIC, RUN_CLAIM_QOS
+        )
+        self._claim_publisher.publish(
+            DiagnosticStatus(
+                name=RUN_CLAIM_STATUS,
+                message=f"run {own.run_hex} claims the namespace",
+                values=[KeyValue(key=k, value=v) for k, v in own.to_values().items()],
+            )
+        )
         self._subscriptions = [
+            node.create_subscription(
+                DiagnosticStatus,
+                RUN_CLAIM_TOPIC,
+                self._on_claim,
+                QoSProfile(
+                    depth=20,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                ),
+            ),
             node.create_subscription(
                 UInt64,
                 LIFELINE_TOPIC,
@@ -120,10 +138,13 @@ class RunScout:
             ),
         ]
 
+    def _on_claim(self, status: DiagnosticStatusMessage) -> None:
+        claim = Claim.from_values({kv.key: kv.value for kv in status.values})
+        if status.name == RUN_CLAIM_STATUS and claim is not None:
+            self.ledger.hear_claim(claim)
+
     def _on_heartbeat(self, message: LifelineMessage) -> None:
-        hex_id = run_hex(message.data)
-        if hex_id != self.own:
-            self.launchers.add(hex_id)
+        self.ledger.hear_heartbeat(run_hex(message.data), time.monotonic())
 
     def _on_diagnostics(self, array: DiagnosticArrayMessage) -> None:
         for status in array.status:
@@ -132,23 +153,12 @@ class RunScout:
             }:
                 continue
             values = {kv.key: kv.value for kv in status.values}
-            name = status.name[len(BENCH_STATUS_PREFIX) :]
-            lifeline = values.get("lifeline", "")
-            if lifeline != self.own:
-                self.nodes[name] = (lifeline, values.get("run_id", ""))
-
-    def others(self, allow_hand_started: bool = False) -> Sighting:
-        """What was heard of other runs; with ``allow_hand_started`` (``--attach``), nodes
-        without a lifeline (started by hand) do not count."""
-        sighting = Sighting(runs=set(self.launchers))
-        for name, (lifeline, run_id) in self.nodes.items():
-            if allow_hand_started and not lifeline:
-                continue
-            who = f"lifeline of run {lifeline}" if lifeline else "started by hand, no lifeline"
-            if run_id and set(run_id) != {"0"}:
-                who += f", running run {run_id}"
-            sighting.nodes[f"/tirebench/{name}"] = who
-        return sighting
+            self.ledger.hear_node(
+                status.name[len(BENCH_STATUS_PREFIX) :],
+                values.get("lifeline", ""),
+                values.get("run_id", ""),
+                time.monotonic(),
+            )
 
     def listen(
         self,
@@ -156,38 +166,53 @@ class RunScout:
         seconds: float,
         allow_hand_started: bool = False,
         graph_grace: float = 0.0,
-    ) -> Sighting:
-        """Spin (``spin(dt)``) up to ``seconds``; return early once another run is heard.
+        yield_wait: float = 0.0,
+    ) -> Refusal:
+        """Spin (``spin(dt)``) at least ``seconds``; what makes this launch refuse (empty:
+        nothing), returned as soon as it is known.
 
-        With ``graph_grace`` > 0 (before this launch has nodes of its own): while the DDS
-        graph lists a tirebench node or launcher, listen until ``graph_grace`` seconds after
-        it first showed — a live one is heard by then (heartbeats 10 a second, diagnostics
-        once a second), one that stays silent is a dead process the graph still lists.
-        On a loaded machine discovery alone can take longer than ``seconds``.
+        The window grows, each time by a bounded grace, while something is not judged yet: a
+        run heard running whose claim has not arrived (:class:`ClaimLedger`); with
+        ``graph_grace`` > 0 (before this launch has nodes of its own), a launcher or a
+        tirebench node the DDS graph lists but that has not been heard yet (a live one is heard
+        within that grace; one that stays silent is a dead process the graph still lists; on a
+        loaded machine discovery alone can take longer than ``seconds``); with ``yield_wait``
+        > 0 (before this launch resets anything), nodes of a younger run, up to ``yield_wait``
+        seconds until their launcher has heard this claim and stopped them.
         """
         start = time.monotonic()
         deadline = start + seconds
         listed_since: float | None = None
-        while time.monotonic() < deadline:
+        while True:
             spin(0.05)
-            found = self.others(allow_hand_started)
+            now = time.monotonic()
+            found = self.ledger.refusal(now, allow_hand_started)
+            if found.holder is not None:
+                return found
             if found:
-                spin(
-                    1.2
-                )  # the rest of that run (nodes report once a second), for a complete message
-                return self.others(allow_hand_started)
-            if graph_grace > 0 and listed_since is None and self.bench_nodes_listed():
-                listed_since = time.monotonic()
+                # The rest of that run (nodes report once a second), for a complete message.
+                spin(1.2)
+                return self.ledger.refusal(time.monotonic(), allow_hand_started)
+            deadline = max(deadline, self.ledger.settled_by())
+            if graph_grace > 0 and listed_since is None and self.unheard_listed():
+                listed_since = now
                 deadline = max(deadline, listed_since + graph_grace)
-        return self.others(allow_hand_started)
+            if yield_wait > 0 and self.ledger.yielding(now):
+                deadline = max(deadline, min(start + yield_wait, now + 0.1))
+            if now >= deadline:
+                return found
 
-    def bench_nodes_listed(self) -> bool:
-        """Whether the graph lists a node of the tirebench namespace or another launcher."""
-        own = f"tirebench_launcher_{self.own}"
-        return any(
-            namespace == "/tirebench" or (name.startswith("tirebench_launcher_") and name != own)
-            for name, namespace in self.node.get_node_names_and_namespaces()
-        )
+    def unheard_listed(self) -> bool:
+        """Whether the graph lists a node of the tirebench namespace, or another launcher whose
+        claim has not been heard."""
+        own = f"tirebench_launcher_{self.own.run_hex}"
+        for name, namespace in self.node.get_node_names_and_namespaces():
+            if namespace == "/tirebench":
+                return True
+            run = name.removeprefix("tirebench_launcher_")
+            if run != name and name != own and not self.ledger.knows(run):
+                return True
+        return False
 
     def close(self) -> None:
         for subscription in self._subscriptions:

@@ -1,10 +1,18 @@
-"""How the tirebench nodes run: their own stop signal, hand-taken messages, a flush on exit.
+"""How the tirebench nodes run: their own stop signal, hand-taken messages, a quick exit.
 
 Stopping: :func:`init` starts rclpy without its signal handlers and turns
 SIGINT and SIGTERM into a stop request (:func:`running` turns false).  rclpy's
-own handler would shut the context down at once, and a node could then no
-longer wait for its reliable subscribers to acknowledge its last samples
-(:func:`flush_publishers`) — a recorder would lose the end of a run.
+own handler would shut the context down at once, in the middle of the loop;
+this way the loop ends where it chooses (the plant at 0 V, the recorder with
+its bag closed), the node leaves the graph and the process ends at once
+(:func:`exit_now`).  It does not wait for its reliable subscribers to
+acknowledge its last samples: rmw_fastrtps publishes synchronously (the
+sample is with the transport when ``publish`` returns) and a KEEP_ALL
+reader's acknowledgement waits for the writer's periodic heartbeat (3 s in
+Fast DDS), so such a wait cost each node its whole bound (2 s) while the
+recorder — stopped after the others — had every sample already (measured:
+the bag's last step of each topic equal to the last one its node published,
+0 missed, with and without the wait).
 
 Waiting: an rclpy executor rebuilds its wait set from every entity of its nodes
 on each ``spin_once`` — a few hundred microseconds of Python per wake-up
@@ -39,18 +47,17 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, TypeVar
+from typing import Any, NoReturn, TypeVar
 
 import rclpy
 from rclpy.callback_groups import CallbackGroup
-from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
 from rclpy.subscription import Subscription
-from rclpy.utilities import timeout_sec_to_nsec
+from rclpy.utilities import get_default_context, timeout_sec_to_nsec
 from std_msgs.msg import UInt64
 
 from tirebench_node import node_parameters, realtime
@@ -326,21 +333,6 @@ class MessageWaiter:
         self._sigint.destroy()
 
 
-def flush_publishers(node: Node, timeout: float = 2.0) -> bool:
-    """Wait until every reliable subscriber has acknowledged what ``node`` published.
-
-    A node stopped right after its last publication would otherwise take the
-    samples a slow reliable subscriber (the recorder) has not received yet with
-    it.  Returns False if some publisher was still waiting after ``timeout``.
-    """
-    deadline = time.monotonic() + timeout
-    acked = True
-    for publisher in list(node.publishers):
-        remaining = max(deadline - time.monotonic(), 0.0)
-        acked = publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) and acked
-    return acked
-
-
 NodeT = TypeVar("NodeT", bound=Node)
 
 
@@ -391,9 +383,10 @@ def run_node(
     ValueError: bad parameter, gain or maneuver) is printed as one line and
     gives its exit status (2) —, runs ``loop`` with a :class:`MessageWaiter`
     on the node's hot subscriptions (its executor serving the rest), and on
-    the way out calls ``on_stop``, flushes the reliable publishers (a slow
-    recorder still gets the last samples) and shuts down.  The exit status is
-    what ``loop`` returned (None: 0), or 1 when the lifeline was lost.
+    the way out calls ``on_stop``, leaves the graph and ends the process at
+    once (:func:`exit_now`).  The exit status is
+    what ``loop`` returned (None: 0), or 1 when the lifeline was lost; only a
+    start-up error returns (its status, for ``main`` to exit with).
     """
     argv = list(argv if argv is not None else sys.argv)
     if (problem := check_parameter_files(argv)) is not None:
@@ -433,14 +426,29 @@ def run_node(
         if on_stop is not None:
             on_stop(node)
         if lost:
-            # Orphaned: be gone at once (the launcher's promise is 2 s; an orderly rclpy
-            # teardown took longer than that on a loaded machine).  Peers drop this
+            # Orphaned: be gone at once (the launcher's promise is 2 s).  Peers drop this
             # participant when its DDS lease expires.
-            sys.stdout.flush()
-            os._exit(1)
-        flush_publishers(node)
+            exit_now(1)
         waiter.destroy()
         executor.shutdown()
         node.destroy_node()
-        rclpy.try_shutdown()
-    return 1 if lost else (code or 0)
+        leave_graph()
+    exit_now(code or 0)  # a crash in ``loop`` is raised above instead, with its traceback
+
+
+def leave_graph() -> None:
+    """Shut rclpy down and destroy its context: the DDS participant says goodbye, so every
+    peer drops this node from its graph at once (not when its lease expires, 20 s later)."""
+    rclpy.try_shutdown()
+    get_default_context().destroy()
+
+
+def exit_now(code: int) -> NoReturn:
+    """End the process once the node is torn down: its files are closed, its participant has
+    left the graph.  Python's own finalization after that (module teardown, the middleware's
+    static destructors) took 0.5–0.8 s more per node at load 4–5 (measured on the controller
+    node: its ``main`` done 45 ms after SIGINT, the process gone 1.0 s after) — the larger part
+    of a launch's 2 s to stop every node."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
