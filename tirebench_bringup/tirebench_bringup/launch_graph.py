@@ -5,12 +5,13 @@
   (:mod:`tirebench_bringup.ros_environment`); discovery on loopback only
   unless the bench spans hosts of its own subnet.  This process joins the
   graph too (it observes it).
-- :meth:`LaunchGraph.claim_domain`: the run's claim of the namespace — the
-  host lock (:mod:`tirebench_bringup.host_lock`), then the graph observer and
-  the claim on the graph with the scout that refuses when another run holds
+- :meth:`LaunchGraph.claim_domain`: the run's claim of the namespace — on
+  this host (:mod:`tirebench_bringup.host_claims`), then with the graph
+  observer on the graph, and the scout that refuses when another run holds
   it (:mod:`tirebench_bringup.run_claim`, :mod:`tirebench_bringup.run_guard`)
-  — and, once this launch has won it, the run's heartbeat on the lifeline
-  topic.
+  — and, once this launch goes on, the run's heartbeat on the lifeline
+  topic; :meth:`LaunchGraph.mark_running` after the last check, before the
+  reset.
 - :meth:`LaunchGraph.wait_for_endpoints` and :meth:`LaunchGraph.call`: the
   graph's topics and services, with the nodes' processes checked while waiting.
 """
@@ -22,6 +23,7 @@ import time
 from collections.abc import Callable
 
 from tirebench_bringup.graph import GraphObserver, ResponseT, ServiceType
+from tirebench_bringup.host_claims import HostClaims, claims_dir
 from tirebench_bringup.launch_config import LaunchConfig
 from tirebench_bringup.launch_errors import EXIT_NODE_FAILED, EXIT_USAGE, LaunchError
 from tirebench_bringup.ros_environment import (
@@ -30,7 +32,7 @@ from tirebench_bringup.ros_environment import (
     claim_domain_id,
     ros_environment,
 )
-from tirebench_bringup.host_lock import HostLock, NamespaceTaken, lock_path
+from tirebench_bringup.run_claim import Claim, ClaimLedger, Refusal
 from tirebench_bringup.run_guard import Heartbeat, RunScout, run_hex
 from tirebench_node import topics
 
@@ -54,7 +56,7 @@ class LaunchGraph:
         self.check = check
         self.claim: DomainClaim | None = None
         self.domain_id: int | None = None
-        self.host_lock: HostLock | None = None
+        self.host_claims: HostClaims | None = None
         self.env: dict[str, str] = {}  # the nodes' environment
         self.observer: GraphObserver | None = None
         self.heartbeat: Heartbeat | None = None
@@ -106,48 +108,64 @@ class LaunchGraph:
     def claim_domain(self) -> None:
         """Claim the namespace; refuse (exit 2) if another run holds it; then the heartbeat.
 
-        The host lock first (no graph joined: a launch refused there disturbs nothing), then
-        the claim on the graph and ``domain_check`` seconds of listening; the heartbeat only
-        once this launch has won: another launcher that hears it takes this run as running.
+        The claim on this host first (a launch refused there has not joined the graph: it
+        disturbs nothing), then on the graph, and ``domain_check`` seconds of listening
+        (:mod:`tirebench_bringup.run_claim`); the heartbeat only once this launch goes on:
+        another launcher that hears it takes this run as started.
         """
-        where = f"/{topics.NAMESPACE} on ROS_DOMAIN_ID={self.domain_id}"
-        try:
-            self.host_lock = HostLock.take(
-                lock_path(self.domain_id or 0, topics.NAMESPACE), self.run_id, where
-            )
-        except NamespaceTaken as taken:
-            raise LaunchError(
-                f"another tirebench run is on ROS_DOMAIN_ID={self.domain_id}: {taken} "
-                "(this host); stop it or use another ROS_DOMAIN_ID",
-                EXIT_USAGE,
-            ) from None
+        ledger = ClaimLedger(Claim.of_this_process(self.run_id))
+        self.host_claims = HostClaims(claims_dir(self.domain_id or 0, topics.NAMESPACE), ledger.own)
+        for claim in self.host_claims.others():
+            ledger.hear_claim(claim)
+        self._refuse(ledger.refusal(time.monotonic(), self.config.attach))
         self.observer = GraphObserver(f"tirebench_launcher_{run_hex(self.run_id)}")
-        self.scout = RunScout(self.observer.node, self.host_lock.claim)
+        self.scout = RunScout(self.observer.node, ledger, self.host_claims.others)
         self.refuse_other_runs(self.config.domain_check, graph_grace=3.0)
         self.heartbeat = Heartbeat(self.observer.node, self.run_id)
 
     def refuse_other_runs(
         self, listen: float, graph_grace: float = 0.0, yield_wait: float = 0.0
     ) -> None:
+        """Listen (:meth:`RunScout.listen`); refuse (exit 2) if another run holds the namespace."""
         if self.scout is None:
             raise RuntimeError("the launcher has no run scout: claim_domain() first")
-        found = self.scout.listen(
-            self.observed.spin,
-            listen,
-            allow_hand_started=self.config.attach,
-            graph_grace=graph_grace,
-            yield_wait=yield_wait,
+        self._refuse(
+            self.scout.listen(
+                self.observed.spin,
+                listen,
+                allow_hand_started=self.config.attach,
+                graph_grace=graph_grace,
+                yield_wait=yield_wait,
+            )
         )
+
+    def mark_running(self) -> None:
+        """Past the last check: from now on this run holds the namespace against every claim
+        (other launches refuse, whenever they started)."""
+        if self.host_claims is not None:
+            self.host_claims.mark_running()
+        if self.scout is not None:
+            self.scout.announce(self.scout.own.as_running())
+            self.scout.close()
+
+    def _refuse(self, found: Refusal) -> None:
+        where = f"/{topics.NAMESPACE} on ROS_DOMAIN_ID={self.domain_id}"
+        if found.holder is not None:
+            raise LaunchError(
+                f"another tirebench run holds {where}: {found.describe()}; stop it or use "
+                "another ROS_DOMAIN_ID",
+                EXIT_USAGE,
+            )
         if found:
             advice = (
                 "stop it, or use another ROS_DOMAIN_ID"
-                if self.config.attach or found.holder is not None
+                if self.config.attach
                 else "stop it, use another ROS_DOMAIN_ID, or --attach to run on nodes started by "
                 "hand"
             )
             raise LaunchError(
-                f"another tirebench run is on ROS_DOMAIN_ID="
-                f"{os.environ.get('ROS_DOMAIN_ID')}: {found.describe()}; {advice}",
+                f"another tirebench run is on ROS_DOMAIN_ID={self.domain_id}: "
+                f"{found.describe()}; {advice}",
                 EXIT_USAGE,
             )
 
@@ -216,9 +234,9 @@ class LaunchGraph:
             self.observer = None
 
     def release_domain(self) -> None:
-        """Give the namespace (the host lock) and the claimed domain id back."""
-        if self.host_lock is not None:
-            self.host_lock.release()
-            self.host_lock = None
+        """Give the namespace (this host's claim) and the claimed domain id back."""
+        if self.host_claims is not None:
+            self.host_claims.release()
+            self.host_claims = None
         if self.claim is not None:
             self.claim.release()

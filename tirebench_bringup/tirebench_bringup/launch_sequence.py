@@ -116,6 +116,7 @@ class Launch:
         # A younger run's nodes (started before their launcher heard this claim) are given
         # YIELD_WAIT to be gone: a reset must reach this run's plant only.
         self.graph.refuse_other_runs(self.config.discovery_settle, yield_wait=YIELD_WAIT)
+        self.graph.mark_running()
         self.say(
             "graph is up: "
             + ", ".join(f"{t} ({p} pub / {s} sub)" for t, (p, s) in expected.items())

@@ -1,37 +1,49 @@
 """One run per namespace: the claim a launch makes before it starts anything, and who wins.
 
 A launch claims the namespace its nodes run in (``/tirebench`` on its ROS
-domain) before it heartbeats or starts a node.  The rule: **the launch that
-claimed first runs; every later one exits 2 naming the run that holds the
-namespace; a running launch ignores every claim younger than its own**, so
-a second launch never disturbs it.  A claim is (``claimed_at``, ``run_id``):
-the wall-clock time the claim was taken, then the run id as the tie-break,
-so two launchers comparing the same two claims always agree on the order.
+domain) before it heartbeats or starts a node.  The rule: **of two launches,
+the one started first runs, unless the other is running already; the other
+exits 2 naming the run that holds the namespace**.  A claim is the launch's
+start time (its process's, from ``/proc``), its run id as the tie-break —
+two launchers comparing the same two claims always agree — and its state:
+``starting`` until its last check before the reset, ``running`` from then
+on.  A running launch listens to no claim any more: a second launch never
+disturbs it.
+
+Why the process's start time and not the moment of claiming: a launch
+claims after its imports (2–3 s of CPU, 10 s on a loaded machine), and of
+two launches started 0.1 s apart the second claimed first in 1 of 8 tries
+at load 6 (measured with the claim taken then); the start time is when the
+user started it, whatever the imports cost.  A launch that started later
+and claimed earlier learns of the earlier one while it listens (below) and
+gives way before it has started anything.
 
 Two ways of hearing a claim, one rule:
 
-- the host lock (:mod:`tirebench_bringup.host_lock`): an exclusive
-  ``fcntl.flock`` per (network namespace, domain, namespace) holding the
-  claim.  The kernel decides at once which of two launches on one host came
-  first — no discovery, no wait, whatever the delay between them.
+- the host's claims (:mod:`tirebench_bringup.host_claims`): a file per live
+  launch under this user's runtime directory, keyed by the network
+  namespace, the domain and the ROS namespace, each held with ``fcntl.flock``
+  by its launch (the kernel frees it however the launch ends, SIGKILL too).
+  Read at once, no discovery: of two launches on one host the later one
+  refuses as soon as it has claimed, without joining the graph.
 - the graph claim (:class:`tirebench_bringup.run_guard.RunScout`): the same
   claim on a latched topic (reliable, transient-local) in the namespace, for
-  launches the lock cannot see: on other hosts of a bench spread over a
-  network (``--discovery-range subnet``), or of another user.  A newcomer
-  listens a bounded discovery window (longer while the graph lists a
-  launcher whose claim it has not heard) before it heartbeats or starts
-  anything, and judges what it heard again before it resets anything
-  (:class:`ClaimLedger`).
+  launches the files cannot see: on other hosts of a bench spread over a
+  network (``--discovery-range subnet``), or of another user.
 
-Why both: the lock is exact and instant but sees one host only; the graph
-claim sees every host but only once DDS discovery delivers it (a second or
-more on a loaded machine).  For two launches on one host — the common
-race — the lock decides, with no wait; the graph claim never contradicts
-it (the lock's holder claimed first, and its claim says so).
+Either way a newcomer listens a bounded window (``domain_check``, 1.5 s;
+longer while the graph lists a launcher whose claim it has not heard) before
+it heartbeats or starts anything, and judges what it heard again before it
+resets anything (:class:`ClaimLedger`).  The window is what lets a launch
+started earlier but slower to claim be heard; it is the one fixed wait, and
+the graph needs it anyway (discovery takes a second or more on a loaded
+machine).  A claim heard late — the launch may have started its nodes while
+it listened — still decides the same way: the loser stops its nodes before
+any reset, and the winner waits for them to go (``yield_wait``).
 
-The claim time is the wall clock: on different hosts a skewed clock can
-misjudge which came first, never make the two disagree (both order the
-same two claims).
+The start time is the wall clock: on different hosts a skewed clock can
+misjudge which came first, never make the two disagree (both order the same
+two claims).
 
 ROS-free: the claims, their order, what was heard of other runs and what it
 means (:class:`ClaimLedger`).
@@ -44,10 +56,24 @@ import os
 import socket
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
-#: The keys of a claim as text (the lock file's line, the claim message's key/values).
-CLAIM_KEYS = ("run_id", "claimed_at_ns", "host", "pid")
+
+def process_start_ns() -> int:
+    """When this process started, wall clock [ns] (``/proc``: boot time + the process's start
+    in clock ticks, 10 ms); the current time where ``/proc`` cannot say."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        ticks = int(fields[19])  # field 22, starttime (fields after the name begin at 3)
+        boot = next(
+            int(line.split()[1])
+            for line in Path("/proc/stat").read_text().splitlines()
+            if line.startswith("btime ")
+        )
+    except (OSError, IndexError, ValueError, StopIteration):
+        return time.time_ns()
+    return boot * 1_000_000_000 + ticks * 1_000_000_000 // os.sysconf("SC_CLK_TCK")
 
 
 @dataclass(frozen=True)
@@ -55,13 +81,17 @@ class Claim:
     """One launch's claim of a namespace."""
 
     run_id: int
-    claimed_at_ns: int  # time.time_ns() when the claim was taken (the host lock acquired)
+    started_ns: int  # when the launch started (its process; wall clock, ns)
     host: str
     pid: int
+    running: bool = False  # past its last check: it resets and runs, nobody displaces it
 
     @classmethod
-    def now(cls, run_id: int) -> Claim:
-        return cls(run_id, time.time_ns(), socket.gethostname(), os.getpid())
+    def of_this_process(cls, run_id: int) -> Claim:
+        return cls(run_id, process_start_ns(), socket.gethostname(), os.getpid())
+
+    def as_running(self) -> Claim:
+        return replace(self, running=True)
 
     @property
     def run_hex(self) -> str:
@@ -69,35 +99,44 @@ class Claim:
 
     @property
     def order(self) -> tuple[int, int]:
-        """Earlier claims first; the run id breaks a tie (both sides compute the same order)."""
-        return (self.claimed_at_ns, self.run_id)
+        """Earlier launches first; the run id breaks a tie (both sides compute one order)."""
+        return (self.started_ns, self.run_id)
 
     def precedes(self, other: Claim) -> bool:
         return self.order < other.order
 
     def describe(self) -> str:
-        when = _dt.datetime.fromtimestamp(self.claimed_at_ns / 1e9).isoformat(
+        when = _dt.datetime.fromtimestamp(self.started_ns / 1e9).isoformat(
             sep=" ", timespec="milliseconds"
         )
-        return f"run {self.run_hex} (launcher pid {self.pid} on host {self.host}, claimed {when})"
+        state = "running" if self.running else "starting"
+        return (
+            f"run {self.run_hex} ({state}; launcher pid {self.pid} on host {self.host}, "
+            f"started {when})"
+        )
 
     def to_values(self) -> dict[str, str]:
         return {
             "run_id": self.run_hex,
-            "claimed_at_ns": str(self.claimed_at_ns),
+            "started_ns": str(self.started_ns),
             "host": self.host,
             "pid": str(self.pid),
+            "state": "running" if self.running else "starting",
         }
 
     @classmethod
     def from_values(cls, values: Mapping[str, str]) -> Claim | None:
         """The claim ``values`` carry; None if they are not a claim (a foreign or damaged one)."""
         try:
+            state = values["state"]
+            if state not in ("starting", "running"):
+                return None
             return cls(
                 int(values["run_id"], 16),
-                int(values["claimed_at_ns"]),
+                int(values["started_ns"]),
                 values["host"],
                 int(values["pid"]),
+                running=state == "running",
             )
         except (KeyError, ValueError):
             return None
@@ -114,13 +153,11 @@ class Claim:
         return cls.from_values(values)
 
 
-
-
 @dataclass
 class Refusal:
     """Why a launch must not run: another run holds its namespace (empty: nothing does)."""
 
-    holder: Claim | None = None  # the oldest claim older than this launch's
+    holder: Claim | None = None  # the run that holds the namespace (a claim that beats this one)
     runs: set[str] = field(default_factory=set)  # runs heard running whose claim was not heard
     nodes: dict[str, str] = field(default_factory=dict)  # "/tirebench/plant" -> "lifeline of ..."
 
@@ -129,7 +166,7 @@ class Refusal:
 
     def describe(self) -> str:
         if self.holder is not None:
-            return f"{self.holder.describe()} holds the namespace"
+            return self.holder.describe()
         parts = [f"run {run} (its launcher's heartbeat or nodes)" for run in sorted(self.runs)]
         parts += [f"node {name} ({what})" for name, what in sorted(self.nodes.items())]
         return "; ".join(parts)
@@ -196,16 +233,21 @@ class ClaimLedger:
         return run_hex in self.claims
 
     def holder(self) -> Claim | None:
-        """The oldest claim older than this launch's, if one was heard."""
+        """The run that holds the namespace against this launch, if one was heard: a running
+        one (whenever it started: a running launch is never displaced), else the oldest
+        launch that started before this one."""
+        running = [c for c in self.claims.values() if c.running]
         older = [c for c in self.claims.values() if c.precedes(self.own)]
-        return min(older, key=lambda c: c.order) if older else None
+        beats = running or older
+        return min(beats, key=lambda c: c.order) if beats else None
 
     def unclaimed(self) -> dict[str, float]:
         """Runs heard running without their claim: run hex -> when first heard."""
         return {run: h.first for run, h in self.running.items() if run not in self.claims}
 
     def yielding(self, now: float) -> set[str]:
-        """Younger claimed runs whose nodes or heartbeat were heard within ``recent`` s."""
+        """Runs this one beats whose nodes or heartbeat were heard within ``recent`` s (their
+        launcher stops them once it hears this claim)."""
         return {
             run
             for run, heard in self.running.items()

@@ -29,7 +29,7 @@ from __future__ import annotations
 import secrets
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -96,23 +96,26 @@ class RunScout:
 
     Args:
         node: the launcher's rclpy node (its executor is spun by the caller).
-        own: this launch's claim (its own nodes are not "other").
+        ledger: what this launch knows of the others (its own claim, ``ledger.own``, is
+            published at once; its own nodes are not "other").
+        host_claims: read while listening: the claims of launches on this host
+            (:meth:`tirebench_bringup.host_claims.HostClaims.others`).
     """
 
-    def __init__(self, node: Node, own: Claim) -> None:
+    def __init__(
+        self,
+        node: Node,
+        ledger: ClaimLedger,
+        host_claims: Callable[[], Iterable[Claim]] = tuple,
+    ) -> None:
         self.node = node
-        self.own = own
-        self.ledger = ClaimLedger(own)
+        self.ledger = ledger
+        self.own = ledger.own
+        self.host_claims = host_claims
         self._claim_publisher = node.create_publisher(
             DiagnosticStatus, RUN_CLAIM_TOPIC, RUN_CLAIM_QOS
         )
-        self._claim_publisher.publish(
-            DiagnosticStatus(
-                name=RUN_CLAIM_STATUS,
-                message=f"run {own.run_hex} claims the namespace",
-                values=[KeyValue(key=k, value=v) for k, v in own.to_values().items()],
-            )
-        )
+        self.announce(self.own)
         self._subscriptions = [
             node.create_subscription(
                 DiagnosticStatus,
@@ -137,6 +140,17 @@ class RunScout:
                 QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT),
             ),
         ]
+
+    def announce(self, claim: Claim) -> None:
+        """Publish this launch's claim (latched: the last one is what a newcomer gets)."""
+        self.own = claim
+        self._claim_publisher.publish(
+            DiagnosticStatus(
+                name=RUN_CLAIM_STATUS,
+                message=f"run {claim.run_hex} claims the namespace",
+                values=[KeyValue(key=k, value=v) for k, v in claim.to_values().items()],
+            )
+        )
 
     def _on_claim(self, status: DiagnosticStatusMessage) -> None:
         claim = Claim.from_values({kv.key: kv.value for kv in status.values})
@@ -185,6 +199,8 @@ class RunScout:
         listed_since: float | None = None
         while True:
             spin(0.05)
+            for claim in self.host_claims():
+                self.ledger.hear_claim(claim)
             now = time.monotonic()
             found = self.ledger.refusal(now, allow_hand_started)
             if found.holder is not None:
