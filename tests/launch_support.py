@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import re
+import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -116,3 +120,58 @@ def launch_and_collect(
         run.exit_code = process.returncode
     print(run.output[-3000:], file=sys.stderr)
     return run
+
+
+def descendants(pid: int) -> set[int]:
+    """``pid`` and every process below it (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(entry.name))
+    found, todo = set(), [pid]
+    while todo:
+        current = todo.pop()
+        found.add(current)
+        todo += children.get(current, [])
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has exited; only its parent's wait is missing
+
+
+def started_pids(log: str) -> dict[str, int]:
+    """The launcher's ``started NODE: ... (pid N)`` lines."""
+    return {name: int(pid) for name, pid in re.findall(r"started (\w+)\b.* \(pid (\d+)\)", log)}
+
+
+def gone_after(trees: dict[str, set[int]], timeout: float) -> dict[str, float]:
+    """Seconds until every process of each tree (a node and its children) is gone, polled from
+    now for up to ``timeout`` s; a tree still alive then is missing from the result."""
+    start = time.monotonic()
+    gone: dict[str, float] = {}
+    while len(gone) < len(trees) and time.monotonic() - start < timeout:
+        for name, tree in trees.items():
+            if name not in gone and not any(alive(pid) for pid in tree):
+                gone[name] = time.monotonic() - start
+        time.sleep(0.01)
+    return gone
+
+
+@contextmanager
+def busy_loop() -> Iterator[subprocess.Popen[bytes]]:
+    """A process that burns one core for as long as the block runs."""
+    process = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        yield process
+    finally:
+        process.kill()
+        process.wait()

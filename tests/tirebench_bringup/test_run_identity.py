@@ -15,7 +15,13 @@ import pytest
 from tirebench_bringup.node_process import find_executable, wait_until
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from launch_support import launch_and_collect  # noqa: E402
+from launch_support import (  # noqa: E402
+    alive,
+    busy_loop,
+    descendants,
+    launch_and_collect,
+    started_pids,
+)
 
 pytestmark = pytest.mark.ros
 
@@ -31,36 +37,6 @@ sys.exit(child.wait())
 '''
 
 
-def descendants(pid: int) -> set[int]:
-    """``pid`` and every process below it (from /proc)."""
-    children: dict[int, list[int]] = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            children.setdefault(ppid, []).append(int(entry.name))
-    found, todo = set(), [pid]
-    while todo:
-        current = todo.pop()
-        found.add(current)
-        todo += children.get(current, [])
-    return found
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"  # a zombie has exited; only its parent's wait is missing
-
-
-def started_pids(log: str) -> dict[str, int]:
-    return {name: int(pid) for name, pid in re.findall(r"started (\w+): .* \(pid (\d+)\)", log)}
-
-
 def launch_process(node_launcher, tmp_path: Path, name: str, *args: str, env=None):
     tirebench = find_executable("tirebench_bringup", "tirebench")
     command = [str(tirebench), "launch", *args, "--run-dir", str(tmp_path / name)]
@@ -68,8 +44,8 @@ def launch_process(node_launcher, tmp_path: Path, name: str, *args: str, env=Non
 
 
 def kill_launcher_and_check_nodes(graph, launch, nodes: set[str], children: bool = False) -> None:
-    """SIGKILL the launcher mid-run; within 2 s every process it started (and their children) is
-    gone."""
+    """SIGKILL the launcher mid-run, a busy loop beside it; within 2 s every process it started
+    (and their children) is gone."""
     from tirebench_msgs.msg import PlantState
     from tirebench_node import topics
 
@@ -88,16 +64,19 @@ def kill_launcher_and_check_nodes(graph, launch, nodes: set[str], children: bool
     assert len(tree) == len(nodes) * (2 if children else 1), (
         tree
     )  # `ros2 run`: the node is its child
-    os.kill(launch.process.pid, signal.SIGKILL)
-    killed = time.monotonic()
-    gone = wait_until(lambda: not any(alive(pid) for pid in tree), timeout=2.0, interval=0.05)
-    took = time.monotonic() - killed
+    with busy_loop():  # a core taken by something else while the nodes stop
+        os.kill(launch.process.pid, signal.SIGKILL)
+        killed = time.monotonic()
+        gone = wait_until(lambda: not any(alive(pid) for pid in tree), timeout=2.0, interval=0.02)
+        took = time.monotonic() - killed
     graph.node.destroy_subscription(subscription)
     assert gone, f"alive 2 s after the launcher's SIGKILL: {[p for p in tree if alive(p)]}"
     print(f"every node gone {took:.2f} s after the launcher's SIGKILL")
 
 
 def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launcher, graph, tmp_path):
+    """A second launch while the first runs exits 2 naming it and disturbs nothing; the first's
+    nodes are gone within 2 s of its launcher's SIGKILL (the recorder with its bag closed)."""
     first = launch_process(
         node_launcher, tmp_path, "first", "--maneuver", "ramp", "--record", str(tmp_path / "bag")
     )
@@ -109,19 +88,13 @@ def test_second_launch_refuses_and_nodes_die_with_a_killed_launcher(node_launche
     second = launch_process(node_launcher, tmp_path, "second", "--maneuver", "constant")
     assert second.wait(timeout=60) == 2, second.log_text()
     refusal = second.log_text()
-    assert f"another tirebench run is on ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}" in refusal
-    assert f"run {run_id}" in refusal, refusal
-    if "started plant" in refusal:
-        # Heard only after it had started its own nodes (the first run's heartbeat can take longer
-        # than the 1.5 s pre-check to reach a new participant on a busy machine): it refused at its
-        # second check, before any reset, and stopped every node it had started.
-        assert "bench reset for run" not in refusal and "' started:" not in refusal, refusal
-        assert re.search(
-            r"stopped: plant \(-?\d+\), trajectory \(-?\d+\), controller \(-?\d+\)", refusal
-        ), refusal
-    # Its nodes are named as they are heard (each reports once a second; a busy plant's
-    # diagnostics can come later than the others'): at least one of them.
-    assert re.search(rf"node /tirebench/\w+ \(lifeline of run {run_id}", refusal), refusal
+    # This host's claims: refused as soon as it claimed, before it joined the graph, naming the
+    # run that holds the namespace (past its last check: running).
+    assert (
+        f"another tirebench run holds /tirebench on ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}: "
+        f"run {run_id} (running; launcher pid {first.process.pid} on host "
+    ) in refusal, refusal
+    assert "started plant" not in refusal, refusal
 
     kill_launcher_and_check_nodes(graph, first, {"plant", "trajectory", "controller", "recorder"})
     logs = (tmp_path / "first" / "logs" / "plant.log").read_text()

@@ -194,13 +194,13 @@ class NodeSupervisor:
 
     def stop_all(self) -> dict[str, int]:
         """Stop every process, the recorder last (so it sees every message); their statuses in
-        the order they were started."""
+        the order they were stopped."""
         started = self.stop_bench()
         recorder = self.processes.get(RECORDER.name)
         if recorder is not None and RECORDER.name not in self.codes:
             deadline = max(started + STOP_BOUND, time.monotonic() + RECORDER_CLOSE)
             self.codes.update(stop_together([recorder], deadline))
-        return {name: self.codes[name] for name in self.processes}
+        return dict(self.codes)
 
     # -- why a node ended ----------------------------------------------------
     def node_end_event(self, error: LaunchError, step: int | None) -> RunEvent:
