@@ -191,16 +191,17 @@ def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
     """Run one launch to the end; the exit status of ``tirebench launch``.
 
     Once the run has started, whatever ends it, the launcher judges it (:mod:`.verdict`), hands
-    the verdict to the recorder, prints it and exits 4 if it is invalid (a timeout, Ctrl-C
-    and SIGTERM keep their own statuses 3, 130, 143)."""
+    the verdict to the recorder, prints it and exits 4 if it is invalid (a timeout, Ctrl-C,
+    SIGTERM and SIGHUP keep their own statuses 3, 130, 143, 129)."""
     launch = Launch(config, out)
     interrupted: list[int] = []
+    stopping = False
 
     def on_signal(signum: int, _frame: FrameType | None) -> None:
         interrupted.append(signum)
         # The first one stops the launch; one more (a second Ctrl-C, the terminal's SIGHUP
-        # after it) must not cut that stop short.
-        if len(interrupted) == 1:
+        # after it), or one while every node is being stopped, must not cut that stop short.
+        if len(interrupted) == 1 and not stopping:
             raise KeyboardInterrupt
 
     previous = {
@@ -209,6 +210,7 @@ def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
     try:  # whatever happens inside, every node is stopped (finally)
         code, verdict = _run_and_judge(launch, interrupted)
     finally:
+        stopping = True
         _stop(launch, previous)
     if verdict is not None:
         verdict = launch.reconciled_verdict(verdict)
@@ -250,7 +252,7 @@ def _run_and_judge(launch: Launch, interrupted: list[int]) -> tuple[int, Verdict
             )
     except KeyboardInterrupt:
         code = 128 + interrupted[0] if interrupted else EXIT_INTERRUPTED
-        name = signal.Signals(code - 128).name if code > 128 else "interrupted"
+        name = signal.Signals(code - 128).name
         launch.say(
             ("terminated" if code != EXIT_INTERRUPTED else "interrupted")
             + f" ({name}): stopping every node"

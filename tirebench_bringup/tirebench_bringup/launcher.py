@@ -11,14 +11,15 @@ What it does, in order:
 1. Joins an isolated, loopback-only ROS graph: the ROS_DOMAIN_ID of the
    environment if set (so other shells can watch), else one it claims for
    itself (printed).  Picks the run's id (random, 64 bits, printed as
-   ``run <16 hex digits>``), starts its heartbeat on ``/tirebench/lifeline``
-   and listens ``domain_check`` seconds (1.5; up to 3 s more while the graph
-   lists tirebench nodes it has not heard yet) for another run on the domain:
-   another launcher's heartbeat or tirebench nodes reporting on
-   ``/diagnostics`` (:mod:`tirebench_bringup.run_guard`).  If there is one it
-   refuses (exit 2) naming that run and its nodes.  With ``--attach``, nodes
-   started by hand (no lifeline) are what it runs on; nodes of another
-   launcher still make it refuse.
+   ``run <16 hex digits>``), claims the namespace — on this host, then on the
+   graph — and listens ``domain_check`` seconds (1.5; up to 3 s more while the
+   graph lists a launcher or tirebench nodes it has not heard yet): of two
+   launches the one started first runs, unless the other runs already; the
+   other refuses (exit 2) naming the run that holds the namespace
+   (:mod:`tirebench_bringup.run_claim`).  Only then it starts its heartbeat on
+   ``/tirebench/lifeline``.  With ``--attach``, nodes started by hand (no
+   lifeline) are what it runs on; nodes of another launcher still make it
+   refuse.
 2. Starts the plant, trajectory and controller nodes (and the recorder with
    ``--record``, the live view with ``--live``), each as its own process group, with
    ``ros2 run <pkg> <exe> --ros-args --params-file <set> -p ...`` when the
@@ -42,9 +43,10 @@ What it does, in order:
    trajectory's ``start``; both requests carry the run id.
 5. Shows progress; the run ends when the plant has answered the reference
    sample that carries ``done``.
-6. Stops every process (SIGINT to each process group, then SIGTERM, SIGKILL)
-   — also on Ctrl-C, when a node dies, or on ``--timeout`` — and exits
-   non-zero naming the culprit.
+6. Stops every process — every node but the recorder together, then the
+   recorder (SIGINT to each process group, SIGKILL at the deadline: every
+   node gone within 2 s) — also on Ctrl-C, SIGTERM, SIGHUP, when a node dies,
+   or on ``--timeout`` — and exits non-zero naming the culprit.
 
 7. Judges the run (:mod:`tirebench_bringup.verdict`): every fail-safe event
    with its cause and first step — from each PlantState and ControllerState

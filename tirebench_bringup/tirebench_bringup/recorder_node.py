@@ -170,7 +170,10 @@ class _RecorderProcess:
                     return None
             if (signal_name := node_runtime.stop_signal()) is not None:
                 recorder.closed_by = recorder.stop_reason(signal_name)
-                _drain(waiter, recorder)
+                # A launcher stops the recorder after every other node: what they sent is
+                # queued already.  Bounded, so that the bag is closed within the launcher's
+                # deadline even if something else still streams.
+                _drain(waiter, recorder, limit=0.5)
             elif node_runtime.lifeline_lost():
                 run = node_runtime.lifeline_run()
                 recorder.closed_by = "lifeline lost"
@@ -193,9 +196,7 @@ class _RecorderProcess:
             self.recorder.close()
 
 
-def _drain(
-    waiter: MessageWaiter, recorder: Recorder, quiet: float = 0.05, limit: float = 2.0
-) -> None:
+def _drain(waiter: MessageWaiter, recorder: Recorder, *, limit: float, quiet: float = 0.05) -> None:
     """Take what is already queued: a stop signal must not cut off samples DDS has delivered.
 
     Stops once ``quiet`` seconds pass without a message, or after ``limit``
