@@ -39,7 +39,7 @@ from tirebench_bringup.launch_verdict import (
     report_verdict,
 )
 from tirebench_bringup.node_process import NodeProcess
-from tirebench_bringup.node_supervisor import NodeSupervisor
+from tirebench_bringup.node_supervisor import SIGNAL_STOP, NodeSupervisor
 from tirebench_bringup.run_guard import new_run_id, run_hex
 from tirebench_bringup.run_monitor import RunMonitor
 from tirebench_bringup.run_protocol import RunProtocol
@@ -168,8 +168,10 @@ class Launch:
 
     # -- tear-down -----------------------------------------------------------------
     def stop_bench(self) -> None:
-        """Stop every node but the recorder (on a signal: first, before the verdict)."""
-        self.nodes.stop_bench()
+        """On a signal, first, before the verdict: every node but the recorder, and the whole
+        stop within :data:`~tirebench_bringup.node_supervisor.SIGNAL_STOP` (README: every node
+        gone within 2 s of the signal)."""
+        self.nodes.stop_bench(SIGNAL_STOP)
 
     def stop(self) -> dict[str, int]:
         """Stop every process; the recorder last, so it sees every message."""

@@ -8,12 +8,15 @@ log and lifeline.  The recorder starts first (it must be subscribed before
 anything is published) and stops last (it must see every message).
 
 Stopping is bounded: every node but the recorder gets SIGINT at once and
-:data:`BENCH_STOP` seconds to be gone (SIGKILL then), the recorder after
-them, all within :data:`STOP_BOUND` of the stop's start — the README's
-"every node gone within 2 s" of a signal to the launcher.  Stopped one
-after the other with 5 s each, a launch took 4.6–8.3 s to stop (each node's
-flush of its publishers waited for Fast DDS's periodic heartbeat, up to its
-2 s, and Python's finalization added 0.5–0.8 s per node).
+half the bound to be gone (SIGKILL then), the recorder after them, all
+within the bound of the stop's start — :data:`SIGNAL_STOP` when a signal
+ends the launch (the README's "every node gone within 2 s" of it),
+:data:`ORDERLY_STOP` otherwise (the run's end, a failed node: more time for
+a loaded machine, SIGKILL costs a recording its summary).  Stopped one after
+the other with 5 s each, a launch took 4.6–8.3 s to stop after a signal
+(each node's flush of its publishers waited for Fast DDS's periodic
+heartbeat, up to its 2 s, and Python's finalization added 0.5–0.8 s per
+node).
 """
 
 from __future__ import annotations
@@ -42,10 +45,11 @@ from tirebench_bringup.run_guard import run_hex
 from tirebench_bringup.verdict import RunEvent
 from tirebench_node import realtime
 
-#: [s] from the stop's start until every node but the recorder is gone (SIGKILL then).
-BENCH_STOP = 0.9
-#: [s] from the stop's start until the recorder is gone too: it closes its bag in the rest.
-STOP_BOUND = 1.8
+#: [s] from the stop's start until the recorder is gone too, when a signal stops the launch;
+#: half of it for the other nodes (SIGKILL then), the rest for the recorder to close its bag.
+SIGNAL_STOP = 1.8
+#: [s] the same when the run ends otherwise (its end, a failed node, the timeout).
+ORDERLY_STOP = 6.0
 #: [s] the least the recorder is given to close its bag, however late its turn came.
 RECORDER_CLOSE = 0.6
 
@@ -70,6 +74,7 @@ class NodeSupervisor:
         self.processes: dict[str, NodeProcess] = {}
         self.codes: dict[str, int] = {}  # exit statuses of the nodes stopped
         self._stop_started: float | None = None
+        self._stop_bound = ORDERLY_STOP
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
         # The live view serves topics: it takes no bench parameter set.
@@ -178,27 +183,28 @@ class NodeSupervisor:
             node=RECORDER.name,
         )
 
-    def stop_bench(self) -> float:
-        """Stop every node but the recorder, together (module docstring): the bench at 0 V at
-        once, and the recorder still takes what they published last.  When the stop started
-        (``time.monotonic()``; the first call's)."""
+    def stop_bench(self, bound: float = ORDERLY_STOP) -> float:
+        """Stop every node but the recorder, together, within half of ``bound`` (module
+        docstring): the bench at 0 V at once, and the recorder still takes what they published
+        last.  When the stop started (``time.monotonic()``) — the first call's, whose bound
+        holds for the whole stop."""
         if self._stop_started is None:
-            self._stop_started = time.monotonic()
+            self._stop_started, self._stop_bound = time.monotonic(), bound
         running = [
             process
             for name, process in self.processes.items()
             if name != RECORDER.name and name not in self.codes
         ]
-        self.codes.update(stop_together(running, self._stop_started + BENCH_STOP))
+        self.codes.update(stop_together(running, self._stop_started + self._stop_bound / 2))
         return self._stop_started
 
-    def stop_all(self) -> dict[str, int]:
-        """Stop every process, the recorder last (so it sees every message); their statuses in
-        the order they were stopped."""
-        started = self.stop_bench()
+    def stop_all(self, bound: float = ORDERLY_STOP) -> dict[str, int]:
+        """Stop every process, the recorder last (so it sees every message), within ``bound``
+        of the stop's start; their statuses in the order they were stopped."""
+        started = self.stop_bench(bound)
         recorder = self.processes.get(RECORDER.name)
         if recorder is not None and RECORDER.name not in self.codes:
-            deadline = max(started + STOP_BOUND, time.monotonic() + RECORDER_CLOSE)
+            deadline = max(started + self._stop_bound, time.monotonic() + RECORDER_CLOSE)
             self.codes.update(stop_together([recorder], deadline))
         return dict(self.codes)
 
