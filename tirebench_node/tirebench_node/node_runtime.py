@@ -416,9 +416,12 @@ def run_node(
     finally:
         lost = lifeline_lost()
         if lost and _lifeline is not None:  # lost implies a lifeline was set up
+            heard = _lifeline.heartbeats
             print(
                 f"{program}: lifeline of launcher run {_lifeline.run_hex} lost (no heartbeat "
-                f"for {_lifeline.timeout:g} s): stopping",
+                f"for {_lifeline.timeout:g} s; {heard} heard before"
+                + (", none since the node started" if not heard else "")
+                + "): stopping",
                 file=sys.stderr,
                 flush=True,
             )
