@@ -262,7 +262,10 @@ class RunProtocol:
     def observe_fail_safe(self, wait: float = 1.0) -> None:
         """After a node died mid-run: report whether the plant went to 0 V (its timeout)."""
         deadline = time.monotonic() + wait
-        while time.monotonic() < deadline:
+        while True:
+            # Looked at once more after the deadline: this process may have been stalled past
+            # it (a publish to a peer killed with SIGKILL blocked ~1 s here, holding the GIL).
+            last_look = time.monotonic() >= deadline
             self.monitor.poll()
             state = self.monitor.newest
             if state is not None and state.command_timeout and state.applied_voltage == 0.0:
@@ -271,5 +274,7 @@ class RunProtocol:
                     f"{state.step} ({state.timed_out_steps} steps timed out so far)"
                 )
                 return
+            if last_look:
+                break
             self.graph.spin(self.POLL_PERIOD)
         self.say(f"plant did not report a command timeout within {wait} s")
