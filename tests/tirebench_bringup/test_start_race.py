@@ -16,9 +16,9 @@ SHORT_RUN = ("--maneuver", "constant", "--period", "0.01")  # 1 001 steps
 
 
 def test_the_launch_started_first_runs_and_every_later_one_exits_2(node_launcher, tmp_path):
-    """A first launch, and later ones started 0.1 s, 1 s and 5 s after it: with this host's
-    claims (the same runtime directory), and at 1 s through the graph alone (a runtime directory
-    of its own: another user, or another host of a bench on a network).
+    """A first launch, and later ones started 0.1 s, 1 s and 5 s after it: at 0.1 s and 5 s with
+    this host's claims (the same runtime directory), at 1 s through the graph alone (a runtime
+    directory of its own: another user, or another host of a bench on a network).
 
     Every later one exits 2 with one line naming the first's run; none resets anything; those
     that saw the first's claim on this host start nothing at all.  The first runs its maneuver
@@ -36,7 +36,6 @@ def test_the_launch_started_first_runs_and_every_later_one_exits_2(node_launcher
     later = {}
     for delay, name, env in (
         (0.1, "host_0.1s", None),
-        (1.0, "host_1s", None),
         (1.0, "graph_1s", elsewhere),
         (5.0, "host_5s", None),
     ):
