@@ -5,9 +5,13 @@
   (:mod:`tirebench_bringup.ros_environment`); discovery on loopback only
   unless the bench spans hosts of its own subnet.  This process joins the
   graph too (it observes it).
-- :meth:`LaunchGraph.claim_domain`: the graph observer, the run's heartbeat
-  on the lifeline topic and the scout that refuses another run on the domain
-  (:mod:`tirebench_bringup.run_guard`).
+- :meth:`LaunchGraph.claim_domain`: the run's claim of the namespace — on
+  this host (:mod:`tirebench_bringup.host_claims`), then with the graph
+  observer on the graph, and the scout that refuses when another run holds
+  it (:mod:`tirebench_bringup.run_claim`, :mod:`tirebench_bringup.run_guard`)
+  — and, once this launch goes on, the run's heartbeat on the lifeline
+  topic; :meth:`LaunchGraph.mark_running` after the last check, before the
+  reset.
 - :meth:`LaunchGraph.wait_for_endpoints` and :meth:`LaunchGraph.call`: the
   graph's topics and services, with the nodes' processes checked while waiting.
 """
@@ -19,6 +23,7 @@ import time
 from collections.abc import Callable
 
 from tirebench_bringup.graph import GraphObserver, ResponseT, ServiceType
+from tirebench_bringup.host_claims import HostClaims, claims_dir
 from tirebench_bringup.launch_config import LaunchConfig
 from tirebench_bringup.launch_errors import EXIT_NODE_FAILED, EXIT_USAGE, LaunchError
 from tirebench_bringup.ros_environment import (
@@ -27,8 +32,13 @@ from tirebench_bringup.ros_environment import (
     claim_domain_id,
     ros_environment,
 )
+from tirebench_bringup.run_claim import Claim, ClaimLedger, Refusal
 from tirebench_bringup.run_guard import Heartbeat, RunScout, run_hex
 from tirebench_node import topics
+
+#: [s] before this launch resets anything: how long nodes of a younger run (started before
+#: their launcher heard this one's claim) may take to be stopped by it.
+YIELD_WAIT = 3.0
 
 
 class LaunchGraph:
@@ -45,6 +55,8 @@ class LaunchGraph:
         self.run_id = run_id
         self.check = check
         self.claim: DomainClaim | None = None
+        self.domain_id: int | None = None
+        self.host_claims: HostClaims | None = None
         self.env: dict[str, str] = {}  # the nodes' environment
         self.observer: GraphObserver | None = None
         self.heartbeat: Heartbeat | None = None
@@ -84,6 +96,7 @@ class LaunchGraph:
             raise LaunchError(f"--static-peers: {error}", EXIT_USAGE) from None
         if self.config.discovery_range == "localhost":
             check_loopback_only(self.env)
+        self.domain_id = domain_id
         # This process observes the graph, so it joins it too.
         for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS"):
             if key in self.env:
@@ -93,21 +106,56 @@ class LaunchGraph:
         return domain_id
 
     def claim_domain(self) -> None:
-        """Start the heartbeat; refuse (exit 2) if another run is heard on the domain."""
-        self.observer = GraphObserver(f"tirebench_launcher_{run_hex(self.run_id)}")
-        self.heartbeat = Heartbeat(self.observer.node, self.run_id)
-        self.scout = RunScout(self.observer.node, self.run_id)
-        self.refuse_other_runs(self.config.domain_check, graph_grace=3.0)
+        """Claim the namespace; refuse (exit 2) if another run holds it; then the heartbeat.
 
-    def refuse_other_runs(self, listen: float, graph_grace: float = 0.0) -> None:
+        The claim on this host first (a launch refused there has not joined the graph: it
+        disturbs nothing), then on the graph, and ``domain_check`` seconds of listening
+        (:mod:`tirebench_bringup.run_claim`); the heartbeat only once this launch goes on:
+        another launcher that hears it takes this run as started.
+        """
+        ledger = ClaimLedger(Claim.of_this_process(self.run_id))
+        self.host_claims = HostClaims(claims_dir(self.domain_id or 0, topics.NAMESPACE), ledger.own)
+        for claim in self.host_claims.others():
+            ledger.hear_claim(claim)
+        self._refuse(ledger.refusal(time.monotonic(), self.config.attach))
+        self.observer = GraphObserver(f"tirebench_launcher_{run_hex(self.run_id)}")
+        self.scout = RunScout(self.observer.node, ledger, self.host_claims.others)
+        self.refuse_other_runs(self.config.domain_check, graph_grace=3.0)
+        self.heartbeat = Heartbeat(self.observer.node, self.run_id)
+
+    def refuse_other_runs(
+        self, listen: float, graph_grace: float = 0.0, yield_wait: float = 0.0
+    ) -> None:
+        """Listen (:meth:`RunScout.listen`); refuse (exit 2) if another run holds the namespace."""
         if self.scout is None:
             raise RuntimeError("the launcher has no run scout: claim_domain() first")
-        found = self.scout.listen(
-            self.observed.spin,
-            listen,
-            allow_hand_started=self.config.attach,
-            graph_grace=graph_grace,
+        self._refuse(
+            self.scout.listen(
+                self.observed.spin,
+                listen,
+                allow_hand_started=self.config.attach,
+                graph_grace=graph_grace,
+                yield_wait=yield_wait,
+            )
         )
+
+    def mark_running(self) -> None:
+        """Past the last check: from now on this run holds the namespace against every claim
+        (other launches refuse, whenever they started)."""
+        if self.host_claims is not None:
+            self.host_claims.mark_running()
+        if self.scout is not None:
+            self.scout.announce(self.scout.own.as_running())
+            self.scout.close()
+
+    def _refuse(self, found: Refusal) -> None:
+        where = f"/{topics.NAMESPACE} on ROS_DOMAIN_ID={self.domain_id}"
+        if found.holder is not None:
+            raise LaunchError(
+                f"another tirebench run holds {where}: {found.describe()}; stop it or use "
+                "another ROS_DOMAIN_ID",
+                EXIT_USAGE,
+            )
         if found:
             advice = (
                 "stop it, or use another ROS_DOMAIN_ID"
@@ -116,8 +164,8 @@ class LaunchGraph:
                 "hand"
             )
             raise LaunchError(
-                f"another tirebench run is on ROS_DOMAIN_ID="
-                f"{os.environ.get('ROS_DOMAIN_ID')}: {found.describe()}; {advice}",
+                f"another tirebench run is on ROS_DOMAIN_ID={self.domain_id}: "
+                f"{found.describe()}; {advice}",
                 EXIT_USAGE,
             )
 
@@ -186,5 +234,9 @@ class LaunchGraph:
             self.observer = None
 
     def release_domain(self) -> None:
+        """Give the namespace (this host's claim) and the claimed domain id back."""
+        if self.host_claims is not None:
+            self.host_claims.release()
+            self.host_claims = None
         if self.claim is not None:
             self.claim.release()

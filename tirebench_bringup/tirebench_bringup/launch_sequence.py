@@ -26,11 +26,10 @@ from tirebench_bringup.launch_errors import (
     EXIT_INVALID,
     EXIT_NODE_FAILED,
     EXIT_OK,
-    EXIT_TERMINATED,
     LaunchError,
     RunAborted,
 )
-from tirebench_bringup.launch_graph import LaunchGraph
+from tirebench_bringup.launch_graph import YIELD_WAIT, LaunchGraph
 from tirebench_bringup.launch_live_view import announce_live_view, live_view_summary
 from tirebench_bringup.launch_validation import validate_launch
 from tirebench_bringup.launch_verdict import (
@@ -40,7 +39,7 @@ from tirebench_bringup.launch_verdict import (
     report_verdict,
 )
 from tirebench_bringup.node_process import NodeProcess
-from tirebench_bringup.node_supervisor import NodeSupervisor
+from tirebench_bringup.node_supervisor import SIGNAL_STOP, NodeSupervisor
 from tirebench_bringup.run_guard import new_run_id, run_hex
 from tirebench_bringup.run_monitor import RunMonitor
 from tirebench_bringup.run_protocol import RunProtocol
@@ -122,7 +121,10 @@ class Launch:
         # monitoring subscriber without this pause, none with it).
         # Another run that came up while this one started (or was heard only now) is refused
         # before this launch resets anything.
-        self.graph.refuse_other_runs(self.config.discovery_settle)
+        # A younger run's nodes (started before their launcher heard this claim) are given
+        # YIELD_WAIT to be gone: a reset must reach this run's plant only.
+        self.graph.refuse_other_runs(self.config.discovery_settle, yield_wait=YIELD_WAIT)
+        self.graph.mark_running()
         self.say(
             "graph is up: "
             + ", ".join(f"{t} ({p} pub / {s} sub)" for t, (p, s) in expected.items())
@@ -188,6 +190,12 @@ class Launch:
         report_verdict(verdict, self.say)
 
     # -- tear-down -----------------------------------------------------------------
+    def stop_bench(self) -> None:
+        """On a signal, first, before the verdict: every node but the recorder, and the whole
+        stop within :data:`~tirebench_bringup.node_supervisor.SIGNAL_STOP` (README: every node
+        gone within 2 s of the signal)."""
+        self.nodes.stop_bench(SIGNAL_STOP)
+
     def stop(self) -> dict[str, int]:
         """Stop every process; the recorder last, so it sees every message."""
         if self.monitor is not None:
@@ -210,8 +218,9 @@ def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
     First the whole launch is validated (:func:`validate_launch`): a bad value is one line on
     stderr and exit 2, before anything starts.  Once the run has started, whatever ends it, the
     launcher judges it (:mod:`.verdict`), hands the verdict to the recorder, prints it and exits
-    4 if it is invalid (a timeout, Ctrl-C and SIGTERM keep their own statuses 3, 130, 143).  A
-    launch that ends before its first step leaves no bag behind (only what it made)."""
+    4 if it is invalid (a timeout, Ctrl-C, SIGTERM and SIGHUP keep their own statuses 3, 130,
+    143, 129).  A launch that ends before its first step leaves no bag behind (only what it
+    made)."""
     try:
         checks = validate_launch(config)
     except LaunchError as error:
@@ -221,19 +230,24 @@ def run_launch(config: LaunchConfig, out: TextIO = sys.stdout) -> int:
     for warning in checks.warnings:
         launch.say(f"warning: {warning}")
     interrupted: list[int] = []
+    stopping = False
 
     def on_signal(signum: int, _frame: FrameType | None) -> None:
         interrupted.append(signum)
-        raise KeyboardInterrupt
+        # The first one stops the launch; one more (a second Ctrl-C, the terminal's SIGHUP
+        # after it), or one while every node is being stopped, must not cut that stop short.
+        if len(interrupted) == 1 and not stopping:
+            raise KeyboardInterrupt
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
-    # Ctrl-C (SIGINT) as KeyboardInterrupt even when this process was started with SIGINT
-    # ignored (a background job of a non-interactive shell inherits SIG_IGN, and Python then
-    # installs no handler): a SIGINT must stop every launch.
-    previous[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
+    # SIGINT too: a process started with SIGINT ignored (a background job of a
+    # non-interactive shell inherits SIG_IGN) must stop on it all the same.
+    previous = {
+        s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    }
     try:  # whatever happens inside, every node is stopped (finally)
         code, verdict = _run_and_judge(launch, interrupted)
     finally:
+        stopping = True
         # Before the stop (which closes the monitor): did any step of this run happen?
         stepped = launch.started_run or launch.newest_step() is not None
         _stop(launch, previous)
@@ -276,10 +290,14 @@ def _run_and_judge(launch: Launch, interrupted: list[int]) -> tuple[int, Verdict
             )
     except KeyboardInterrupt:
         code = 128 + interrupted[0] if interrupted else EXIT_INTERRUPTED
-        name = {EXIT_TERMINATED: "SIGTERM", 128 + signal.SIGHUP: "SIGHUP"}.get(code, "interrupted")
+        name = signal.Signals(code - 128).name
         launch.say(
-            ("terminated" if interrupted else "interrupted") + f" ({name}): stopping every node"
+            ("terminated" if code != EXIT_INTERRUPTED else "interrupted")
+            + f" ({name}): stopping every node"
         )
+        # The bench first, at once: 0 V now, and the verdict then sees its last states; the
+        # recorder after the verdict (README: every node gone within 2 s of the signal).
+        launch.stop_bench()
         if run_started:
             extra.append(RunEvent("run_incomplete", launch.newest_step(), detail=name))
     if run_started:

@@ -6,6 +6,17 @@ heartbeat is gone; a node on another host runs through that host's command
 prefix (:mod:`tirebench_bringup.hosts`) and is still this launcher's process,
 log and lifeline.  The recorder starts first (it must be subscribed before
 anything is published) and stops last (it must see every message).
+
+Stopping is bounded: every node but the recorder gets SIGINT at once and
+half the bound to be gone (SIGKILL then), the recorder after them, all
+within the bound of the stop's start — :data:`SIGNAL_STOP` when a signal
+ends the launch (the README's "every node gone within 2 s" of it),
+:data:`ORDERLY_STOP` otherwise (the run's end, a failed node: more time for
+a loaded machine, SIGKILL costs a recording its summary).  Stopped one after
+the other with 5 s each, a launch took 4.6–8.3 s to stop after a signal
+(each node's flush of its publishers waited for Fast DDS's periodic
+heartbeat, up to its 2 s, and Python's finalization added 0.5–0.8 s per
+node).
 """
 
 from __future__ import annotations
@@ -29,11 +40,19 @@ from tirebench_bringup.launch_config import (
 )
 from tirebench_bringup.launch_errors import EXIT_NODE_FAILED, LaunchError
 from tirebench_bringup.node_assignments import launcher_assignments, support_priority, yaml_string
-from tirebench_bringup.node_process import NodeProcess, node_command
+from tirebench_bringup.node_process import NodeProcess, node_command, stop_together
 from tirebench_bringup.run_guard import run_hex
 from tirebench_bringup.verdict import RunEvent
 from tirebench_node import realtime, topics
 from tirebench_node.matched_publishers import matched_count
+
+#: [s] from the stop's start until the recorder is gone too, when a signal stops the launch;
+#: half of it for the other nodes (SIGKILL then), the rest for the recorder to close its bag.
+SIGNAL_STOP = 1.8
+#: [s] the same when the run ends otherwise (its end, a failed node, the timeout).
+ORDERLY_STOP = 6.0
+#: [s] the least the recorder is given to close its bag, however late its turn came.
+RECORDER_CLOSE = 0.6
 
 
 class NodeSupervisor:
@@ -55,6 +74,9 @@ class NodeSupervisor:
         self.say = say
         self.processes: dict[str, NodeProcess] = {}
         self.specs: dict[str, NodeSpec] = {}  # what each started process is
+        self.codes: dict[str, int] = {}  # exit statuses of the nodes stopped
+        self._stop_started: float | None = None
+        self._stop_bound = ORDERLY_STOP
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
         # The live view serves topics: it takes no bench parameter set.
@@ -199,14 +221,30 @@ class NodeSupervisor:
             node=RECORDER.name,
         )
 
-    def stop_all(self) -> dict[str, int]:
-        """Stop every process, the recorder last (so it sees every message); their statuses."""
-        codes = {}
-        for name in [n for n in self.processes if n != RECORDER.name] + [
-            n for n in self.processes if n == RECORDER.name
-        ]:
-            codes[name] = self.processes[name].stop()
-        return codes
+    def stop_bench(self, bound: float = ORDERLY_STOP) -> float:
+        """Stop every node but the recorder, together, within half of ``bound`` (module
+        docstring): the bench at 0 V at once, and the recorder still takes what they published
+        last.  When the stop started (``time.monotonic()``) — the first call's, whose bound
+        holds for the whole stop."""
+        if self._stop_started is None:
+            self._stop_started, self._stop_bound = time.monotonic(), bound
+        running = [
+            process
+            for name, process in self.processes.items()
+            if name != RECORDER.name and name not in self.codes
+        ]
+        self.codes.update(stop_together(running, self._stop_started + self._stop_bound / 2))
+        return self._stop_started
+
+    def stop_all(self, bound: float = ORDERLY_STOP) -> dict[str, int]:
+        """Stop every process, the recorder last (so it sees every message), within ``bound``
+        of the stop's start; their statuses in the order they were stopped."""
+        started = self.stop_bench(bound)
+        recorder = self.processes.get(RECORDER.name)
+        if recorder is not None and RECORDER.name not in self.codes:
+            deadline = max(started + self._stop_bound, time.monotonic() + RECORDER_CLOSE)
+            self.codes.update(stop_together([recorder], deadline))
+        return dict(self.codes)
 
     # -- why a node ended ----------------------------------------------------
     def node_end_event(self, error: LaunchError, step: int | None) -> RunEvent:
