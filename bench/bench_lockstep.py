@@ -216,7 +216,7 @@ def admission_cpu_per_step(steps: int = 200_000) -> dict:
         for k in range(steps):
             token = admission.published(k)
             admission.take_conflict()
-            admission.admit(0x1234, k, token, k, True)
+            admission.admit(0x1234, k, token, 0.0, 0, k, True)
         figures[f"admission_cpu_us_per_step_{'with' if check else 'without'}_check"] = (
             (time.process_time() - start) / steps * 1e6
         )

@@ -31,6 +31,7 @@ def launch_and_collect(
     timeout: float = 600.0,
     name: str = "launch",
     during=None,
+    commands: bool = True,
 ) -> CollectedRun:
     """Start ``tirebench launch ARGS --run-dir RUN_DIR`` and keep every tirebench message.
 
@@ -39,8 +40,13 @@ def launch_and_collect(
     waits for them before it starts the run (``--extra-subscribers 1``).
     ``during(run)``, if given, is called after each batch of messages (e.g. to
     change a parameter mid-run); the graph's executor is spun meanwhile.
+    ``commands=False`` leaves ``motor_command`` alone (a test flooding it: by step, the flood's
+    commands would overwrite the controller's, and taking them would load this process): its
+    subscription, which the launcher waits for, is best effort, one deep and never read, so it
+    holds up no publisher either.
     """
     from rcl_interfaces.msg import ParameterEvent
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
     from tirebench_node import topics
@@ -50,12 +56,24 @@ def launch_and_collect(
     ns = "/" + topics.NAMESPACE + "/"
     hand_taken = ManualTakeGroup()
     targets = {}
+    ignored = []
     for message_type, topic, into in (
         (PlantState, topics.PLANT_STATE, run.plant_states),
         (ControllerState, topics.CONTROLLER_STATE, run.controller_states),
         (Reference, topics.REFERENCE, run.references),
         (MotorCommand, topics.MOTOR_COMMAND, run.commands),
     ):
+        if message_type is MotorCommand and not commands:
+            ignored.append(
+                graph.node.create_subscription(
+                    message_type,
+                    ns + topic,
+                    lambda _m: None,
+                    QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+                    callback_group=hand_taken,
+                )
+            )
+            continue
         subscription = graph.node.create_subscription(
             message_type, ns + topic, lambda _m: None, topics.BENCH_QOS, callback_group=hand_taken
         )
@@ -106,7 +124,7 @@ def launch_and_collect(
                 quiet_since = time.monotonic()
             waiter.wait(0.05)
     finally:
-        for subscription in [*targets, changes]:
+        for subscription in [*targets, changes, *ignored]:
             graph.node.destroy_subscription(subscription)
         waiter.destroy()
     run.exit_code = process.wait(timeout=1.0)

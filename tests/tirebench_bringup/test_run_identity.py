@@ -3,6 +3,7 @@ their launcher."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -21,6 +22,9 @@ pytestmark = pytest.mark.ros
 
 ROGUE = Path(__file__).resolve().parent / "rogue_commander.py"
 SHORT_RUN = ("--maneuver", "constant", "--period", "0.01")  # 1 000 steps
+FLOOD_RATE = 5000.0  # foreign MotorCommands a second (issue 29) ...
+FLOODERS = 2  # ... from this many processes
+FLOOD_RUN = ("--maneuver", "constant", "--period", "0.02")  # 501 steps
 FAKE_ROS2 = '''#!{python}
 """`ros2 run PKG EXE ARGS` as the ros2 CLI does it: the executable as a child, waited for."""
 import subprocess, sys
@@ -148,36 +152,66 @@ def test_nodes_started_through_ros2_run_die_with_a_killed_launcher(node_launcher
     assert f"started plant: {bin_dir / 'ros2'} run tirebench_plant" in launch.log_text()
 
 
-def test_second_command_sources_change_nothing_and_make_the_run_invalid(
+def rogue_figures(rogue) -> dict:
+    """The last ``rogue: {json}`` line a rogue_commander printed (what it sent, how fast)."""
+    lines = [line for line in rogue.log_text().splitlines() if line.startswith("rogue: ")]
+    assert lines, rogue.log_text()
+    return json.loads(lines[-1][len("rogue: ") :])
+
+
+def test_a_flood_and_a_copycat_change_nothing_and_make_the_run_invalid(
     node_launcher, graph, tmp_path
 ):
-    """Two rogues answer every state with ±1e9 V: one under another run's identity (−1e9 V),
-    one echoing this run's (+1e9 V).  The foreign one never reaches the armature; the echoing
-    one wins some steps but never a second command for one step; the run is invalid (exit 4)."""
-    rogues = [
-        node_launcher.run_command(f"rogue_{mode}", [sys.executable, str(ROGUE), mode])
-        for mode in ("foreign", "echo")
+    """Issue 29.  A flood of 5 000 foreign commands a second (the run's step and token, another
+    run; two flooders of 2 500/s, so that the machine's load starves neither) and a copycat
+    answering every state with +1e9 V, echoing its run and token without the run's key: every
+    step runs at the controller's command (none times out, no node is taken for dead), the
+    copycat's is applied on no step, and the verdict counts both and says whose commands were
+    applied (exit 4)."""
+    floods = [
+        node_launcher.run_command(
+            f"rogue_flood_{n}",
+            [sys.executable, str(ROGUE), "flood", "--rate", str(FLOOD_RATE / FLOODERS)],
+        )
+        for n in range(FLOODERS)
     ]
-    assert graph.wait_for_endpoints("/tirebench/motor_command", publishers=2, timeout=30)
-    run = launch_and_collect(graph, node_launcher, tmp_path / "run", *SHORT_RUN, timeout=300)
-    assert all(rogue.is_running() for rogue in rogues)
-    final = run.plant_states[max(run.plant_states)]
-    assert final.foreign_commands > 500 and final.duplicate_commands > 250, final
+    copycat = node_launcher.run_command("rogue_echo", [sys.executable, str(ROGUE), "echo"])
+    rogues = [*floods, copycat]
+    assert graph.wait_for_endpoints("/tirebench/motor_command", publishers=len(rogues), timeout=30)
+    run = launch_and_collect(
+        graph, node_launcher, tmp_path / "run", *FLOOD_RUN, timeout=300, commands=False
+    )
+    assert all(rogue.is_running() for rogue in rogues), [r.log_text()[-2000:] for r in rogues]
+    for rogue in rogues:
+        rogue.stop()
+    match = re.search(r"run finished: (\d+) steps in ([\d.]+) s", run.output)
+    assert match, run.output
+    steps, seconds = int(match.group(1)), float(match.group(2))
+    last_step = steps - 1
+    assert sorted(run.plant_states)[:steps] == list(range(steps))
+    final = run.plant_states[last_step]
+    # Every step answered in time by the controller, none by anyone else.
+    assert final.timed_out_steps == 0, final
+    assert "node_died" not in run.output and "published no state" not in run.output
+    for k in range(last_step):
+        report, state = run.controller_states[k], run.plant_states[k + 1]
+        assert state.applied_voltage == max(-24.0, min(24.0, report.voltage)), k
+    # The flood came at its rate all through the run, and the plant took every command of it.
+    sent = [rogue_figures(flood) for flood in floods]
+    assert sum(s["rate"] for s in sent) > 0.9 * FLOOD_RATE, sent
+    assert final.foreign_commands > 0.8 * FLOOD_RATE * seconds, (final, seconds)
+    assert final.unauthenticated_commands > steps / 2 and final.duplicate_commands == 0, final
     assert any(s.command_conflict for s in run.plant_states.values())
+    # The verdict: invalid, both sources named, and whose commands were applied.
     assert run.exit_code == 4, run.output
+    assert "unauthenticated_command" in run.output and "foreign_command" in run.output
+    assert "applied: only the run's controller's commands (command key, blake2b-64)" in run.output
     assert "is invalid: a second command source" in run.output
+    assert "every step ran at the run's controller's command" in run.output
     assert "/rogue_commander" in run.output
-    assert len(run.controller_states) >= 1000
-    # One command per step: each step ran at exactly one of this run's answers, the
-    # controller's or the echoing rogue's (+1e9 V clipped to +24 V); never the foreign −24 V.
-    rogue_won = 0
-    for k, report in run.controller_states.items():
-        state = run.plant_states.get(k + 1)
-        if state is None or state.command_timeout:
-            continue
-        assert state.applied_voltage in (report.voltage, 24.0), (k, state.applied_voltage)
-        rogue_won += state.applied_voltage == 24.0 != report.voltage
     print(
-        f"the echoing rogue's answer was applied on {rogue_won} of {len(run.controller_states)} "
-        "steps"
+        f"flood {final.foreign_commands / seconds:.0f}/s over {seconds:.2f} s of run "
+        f"({steps / seconds:.0f} steps/s): {final.foreign_commands} foreign and "
+        f"{final.unauthenticated_commands} copycat commands rejected, "
+        f"{final.timed_out_steps} steps timed out"
     )

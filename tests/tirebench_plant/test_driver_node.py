@@ -65,7 +65,11 @@ class Bench:
             self.command(state.step, voltage)
 
     def command(self, step: int, voltage: float) -> None:
+        """Answer the state of ``step``, echoing its run and token (the plant's admission)."""
+        state = next((s for s in reversed(self.states) if s.step == step), None)
         message = MotorCommand(step=step, voltage=voltage)
+        if state is not None:
+            message.run_id, message.sample_token = state.run_id, state.sample_token
         message.header.stamp = self.states[-1].header.stamp if self.states else message.header.stamp
         self.commands.publish(message)
 

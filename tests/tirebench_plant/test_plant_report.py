@@ -143,6 +143,7 @@ NODE_FIELDS = {
     "command_conflict",
     "foreign_commands",
     "duplicate_commands",
+    "unauthenticated_commands",
 }
 
 

@@ -72,9 +72,14 @@ POLICY: dict[str, Rule] = {
         INVALIDATES,
         "commands of another run or answering no published sample (rejected, never applied)",
     ),
+    "unauthenticated_command": Rule(
+        INVALIDATES,
+        "commands echoing this run's samples without its command key: a second command source "
+        "(rejected, never applied; each step ran at the run's controller's command or timed out)",
+    ),
     "duplicate_command": Rule(
         INVALIDATES,
-        "a second answer for one step: a second command source (rejected, never applied)",
+        "second answers for one step (rejected; the step's first answer was applied)",
     ),
     "recorder_write_error": Rule(
         INVALIDATES,
@@ -90,6 +95,11 @@ POLICY: dict[str, Rule] = {
     "late_command": Rule(SHARE, "late commands (answering an older step)"),
     "deadline_miss": Rule(SHARE, "real-time deadline misses"),
     "out_of_order": Rule(COUNTED, "repeated or late step numbers in the recording"),
+    "unauthenticated_run": Rule(
+        COUNTED,
+        "the plant checked no command key (nodes started without one): a command echoing this "
+        "run's samples would have been applied, whichever node sent it",
+    ),
 }
 
 #: One event as its record stores it (a YAML mapping in the record's ``events`` list).

@@ -31,8 +31,16 @@ from pathlib import PurePath
 
 #: The nodes the launcher starts and that ``--host`` may place.
 PLACEABLE_NODES = ("plant", "trajectory", "controller", "recorder", "live_view")
-#: Environment variables a node on another host needs to join the launcher's graph.
-FORWARDED_PREFIXES = ("ROS_", "RMW_", "FASTRTPS_", "FASTDDS_", "AMENT_PREFIX_PATH")
+#: Environment variables a node on another host needs to join the launcher's graph (and where
+#: its command key comes from: its standard input, which the prefix forwards).
+FORWARDED_PREFIXES = (
+    "ROS_",
+    "RMW_",
+    "FASTRTPS_",
+    "FASTDDS_",
+    "AMENT_PREFIX_PATH",
+    "TIREBENCH_COMMAND_KEY_FILE",
+)
 
 
 class PlacementError(ValueError):

@@ -96,7 +96,10 @@ class NodeProcess:
         log_path: Path,
         env: Mapping[str, str] | None = None,
         cwd: Path | None = None,
+        stdin_data: bytes | None = None,
     ) -> NodeProcess:
+        """Start ``command``; ``stdin_data`` (e.g. the run's command key) is written into its
+        standard input, a pipe closed after it (else the input is /dev/null)."""
         log_path.parent.mkdir(parents=True, exist_ok=True)
         log = log_path.open("ab")
         log.write(f"$ {' '.join(command)}\n".encode())
@@ -105,11 +108,18 @@ class NodeProcess:
             list(command),
             stdout=log,
             stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
+            stdin=subprocess.DEVNULL if stdin_data is None else subprocess.PIPE,
             env=dict(env) if env is not None else None,
             cwd=cwd,
             start_new_session=True,
         )
+        if process.stdin is not None:
+            # A few bytes into an empty pipe: never blocks.  A child gone already reads nothing.
+            try:
+                process.stdin.write(stdin_data or b"")
+                process.stdin.close()
+            except BrokenPipeError:
+                pass
         return cls(name, list(command), log_path, process, log)
 
     @property

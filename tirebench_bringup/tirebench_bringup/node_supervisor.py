@@ -6,6 +6,10 @@ heartbeat is gone; a node on another host runs through that host's command
 prefix (:mod:`tirebench_bringup.hosts`) and is still this launcher's process,
 log and lifeline.  The recorder starts first (it must be subscribed before
 anything is published) and stops last (it must see every message).
+
+The plant (or driver) and the controller get the run's command key
+(:mod:`tirebench_model.command_authentication`) off the graph: in their standard input, a
+pipe, with ``TIREBENCH_COMMAND_KEY_FILE=/dev/stdin`` in their environment.
 """
 
 from __future__ import annotations
@@ -31,7 +35,16 @@ from tirebench_bringup.node_assignments import launcher_assignments, support_pri
 from tirebench_bringup.node_process import NodeProcess, node_command
 from tirebench_bringup.run_guard import run_hex
 from tirebench_bringup.verdict import RunEvent
+from tirebench_model.command_authentication import (
+    KEY_FILE_VARIABLE,
+    STANDARD_INPUT,
+    key_text,
+    new_key,
+)
 from tirebench_node import realtime
+
+#: The nodes that hold the run's command key: the one that applies commands, the one that sends.
+KEYED_NODES = (PLANT, DRIVER, CONTROLLER)
 
 
 class NodeSupervisor:
@@ -52,6 +65,7 @@ class NodeSupervisor:
         self.run_dir = run_dir
         self.say = say
         self.processes: dict[str, NodeProcess] = {}
+        self._command_key = new_key()  # this run's; only the keyed nodes are given it
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
         # The live view serves topics: it takes no bench parameter set.
@@ -88,6 +102,9 @@ class NodeSupervisor:
         self.apply_own_realtime()
 
     def _start(self, spec: NodeSpec, params_file: Path, env: Mapping[str, str]) -> None:
+        key = key_text(self._command_key).encode() if spec in KEYED_NODES else None
+        if key is not None:
+            env = {**env, KEY_FILE_VARIABLE: STANDARD_INPUT}
         command = node_command(
             spec.package,
             spec.executable,
@@ -101,7 +118,7 @@ class NodeSupervisor:
         host = placement.host_of(spec.name)
         command = placement.command_on_host(spec.name, command, env)
         self.processes[spec.name] = NodeProcess.start(
-            spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=env
+            spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=env, stdin_data=key
         )
         shown = command[: len(placement.prefixes[host]) + 1] if host else command[:3]
         self.say(

@@ -99,6 +99,7 @@ class PlantStateFields:
     clipped_commands: int
     rejected_commands: int
     foreign_commands: int
+    unauthenticated_commands: int
     duplicate_commands: int
     header: Header
 
@@ -282,6 +283,8 @@ class RunMonitor:
     def _apply_limits(self) -> None:
         if self.collector is None:
             return
+        # Whose commands a step with several answers ran at (verdict.py): the plant's key.
+        self.collector.set_command_authentication(self.plant_values.get("command_authentication"))
         limits = {}
         for key in ("over_current_limit", "tire_speed_limit", "roller_speed_limit"):
             try:

@@ -234,14 +234,17 @@ class RunProtocol:
             f"({steps / elapsed:,.0f} steps/s); timeouts "
             f"{final.timed_out_steps}, clipped {final.clipped_commands}, "
             f"rejected {final.rejected_commands}, foreign {final.foreign_commands}, "
+            f"unauthenticated {final.unauthenticated_commands}, "
             f"duplicate {final.duplicate_commands}"
         )
         self.report_command_sources(final)
 
     def report_command_sources(self, final: PlantStateFields) -> None:
-        """Name the command publishers when the plant rejected commands of another run or second
-        answers for a step (the verdict's foreign_command / duplicate_command: exit 4)."""
-        if not (final.foreign_commands or final.duplicate_commands):
+        """Name the command publishers when the plant rejected commands of another run, without
+        the run's key, or second answers for a step (the verdict's foreign_command /
+        unauthenticated_command / duplicate_command: exit 4), and whose commands it applied."""
+        unauthenticated = final.unauthenticated_commands
+        if not (final.foreign_commands or final.duplicate_commands or unauthenticated):
             return
         publishers = sorted(
             {
@@ -251,12 +254,20 @@ class RunProtocol:
                 )
             }
         )
+        keyed = self.monitor.plant_values.get("command_authentication", "none") != "none"
+        applied = (
+            "every step ran at the run's controller's command (the only holder of the run's "
+            "command key) or timed out"
+            if keyed
+            else "the plant checked no command key: each step ran at its first answer, "
+            "whichever node sent it"
+        )
         self.say(
             f"run {run_hex(self.run_id)} is invalid: a second command source — the plant rejected "
-            f"{final.duplicate_commands} second answers for a step (a node echoing this run's "
-            f"identity: the first answer of each step was applied, whichever node sent it) and "
-            f"{final.foreign_commands} commands of another run (none applied). Publishers of "
-            f"motor_command: {', '.join(publishers) or 'none seen'}"
+            f"{unauthenticated} commands echoing this run without its key, "
+            f"{final.duplicate_commands} second answers for a step and "
+            f"{final.foreign_commands} commands of another run (none applied); {applied}. "
+            f"Publishers of motor_command: {', '.join(publishers) or 'none seen'}"
         )
 
     def observe_fail_safe(self, wait: float = 1.0) -> None:

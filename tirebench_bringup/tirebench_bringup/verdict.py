@@ -22,28 +22,37 @@ The policy is a table, :data:`POLICY`: each cause has a rule,
 
 Defaults (what a researcher expects of a measurement):
 
-==================== ============ ===================================================
-cause                rule         what
-==================== ============ ===================================================
-over_current_trip    invalidates  |i| above the over-current limit: 0 V, latched
-over_speed_trip      invalidates  |ω1| or |ω2| above its limit: 0 V, latched
-emergency_stop       invalidates  the e-stop latched: 0 V
-command_timeout      invalidates  a step ran at 0 V for want of a fresh command
-rejected_command     invalidates  a non-finite command: 0 V
-input_fault          invalidates  the controller answered with 0 V (bad/stale input)
-device_fault         invalidates  the device raised a fault (watchdog, over-current…)
-link_lost            invalidates  the driver lost the device
-node_died            invalidates  a bench node exited or stopped answering mid-run
-network_link_lost    invalidates  a node on another host lost the launcher's lifeline
-missed_message       invalidates  a gap in the step numbers the recorder received
-run_incomplete       invalidates  the run did not reach its last step (timeout, Ctrl-C)
-clipped_command      share        a command beyond ±V_s, clipped
-late_command         share        (real time) a command answered an older step
-deadline_miss        share        (real time) a tick more than one period late
-out_of_order         counted      a repeated or late step number in the recording
-==================== ============ ===================================================
+======================= ============ =============================================================
+cause                   rule         what
+======================= ============ =============================================================
+over_current_trip       invalidates  |i| above the over-current limit: 0 V, latched
+over_speed_trip         invalidates  |ω1| or |ω2| above its limit: 0 V, latched
+emergency_stop          invalidates  the e-stop latched: 0 V
+command_timeout         invalidates  a step ran at 0 V for want of a fresh command
+rejected_command        invalidates  a non-finite command: 0 V
+input_fault             invalidates  the controller answered with 0 V (bad/stale input)
+device_fault            invalidates  the device raised a fault (watchdog, over-current…)
+link_lost               invalidates  the driver lost the device
+node_died               invalidates  a bench node exited or stopped answering mid-run
+network_link_lost       invalidates  a node on another host lost the launcher's lifeline
+missed_message          invalidates  a gap in the step numbers the recorder received
+run_incomplete          invalidates  the run did not reach its last step (timeout, Ctrl-C)
+foreign_command         invalidates  a command of another run or no published sample (not applied)
+unauthenticated_command invalidates  one echoing a sample without the run's key (not applied)
+duplicate_command       invalidates  a second answer for one step (the first was applied)
+clipped_command         share        a command beyond ±V_s, clipped
+late_command            share        (real time) a command answered an older step
+deadline_miss           share        (real time) a tick more than one period late
+out_of_order            counted      a repeated or late step number in the recording
+unauthenticated_run     counted      the plant checked no command key (started without one)
+======================= ============ =============================================================
 
-New causes (e.g. foreign or duplicate commands) are one row of :data:`POLICY`.
+Which source's command was applied, when a step had more than one answer: with the run's
+command key, always the controller's (the only holder of the key) — the events say so; without
+one (``unauthenticated_run``), the first answer, whichever node sent it
+(:meth:`EventCollector.set_command_authentication`).
+
+New causes are one row of :data:`POLICY`.
 
 The verdict a bag carries — :class:`Verdict`, :class:`RunEvent`, the table :data:`POLICY` they
 name their causes from, the record :data:`VERDICT_RECORD` and its custom_data form — is the bag
@@ -173,6 +182,7 @@ PLANT_STATE_FIELDS = (
     "clipped_commands",
     "rejected_commands",
     "foreign_commands",
+    "unauthenticated_commands",
     "duplicate_commands",
     "speed_estimate_reinitialising",
     "sample_rate_implausible",
@@ -233,6 +243,9 @@ class EventCollector:
     _detail: dict[str, str] = field(default_factory=dict)
     _extra: list[RunEvent] = field(default_factory=list)
     newest_plant_step: int | None = None
+    #: The plant's ``command_authentication`` (its diagnostics): a scheme, ``none``, or None
+    #: (not known: no plant diagnostics, e.g. an offline sweep).
+    command_authentication: str | None = None
 
     def _note(self, cause: str, step: int, count: int | None = None) -> None:
         self._first.setdefault(cause, step)
@@ -243,6 +256,11 @@ class EventCollector:
 
     def set_limits(self, **limits: float) -> None:
         self.limits.update({k: float(v) for k, v in limits.items() if v is not None})
+
+    def set_command_authentication(self, scheme: str | None) -> None:
+        """What the plant checks commands with (``blake2b-64``; ``none``: no key)."""
+        if scheme:
+            self.command_authentication = scheme
 
     def plant_state(self, state: PlantStateReading) -> None:
         step = int(state.step)
@@ -277,6 +295,7 @@ class EventCollector:
             ("voltage_clipped", "clipped_commands", "clipped_command"),
             ("command_rejected", "rejected_commands", "rejected_command"),
             (None, "foreign_commands", "foreign_command"),
+            (None, "unauthenticated_commands", "unauthenticated_command"),
             (None, "duplicate_commands", "duplicate_command"),
         )
         for counter_flag, counter, cause in counted:
@@ -296,8 +315,34 @@ class EventCollector:
         """An event known otherwise (diagnostics, processes, recorder)."""
         self._extra.append(event)
 
+    def _command_source_details(self) -> dict[str, str]:
+        """Whose command was applied on the steps that had more than one answer."""
+        scheme = self.command_authentication
+        if scheme is None:
+            return {}
+        if scheme == "none":
+            return {
+                "duplicate_command": "no command key: each step's first answer was applied, "
+                "whichever node sent it",
+            }
+        keyed = f"applied: only the run's controller's commands (command key, {scheme})"
+        return {
+            "unauthenticated_command": keyed,
+            "duplicate_command": "both answers carried the run's command key: the controller's "
+            "command repeated, applied once",
+        }
+
     def events(self) -> list[RunEvent]:
         out = list(self._extra)
+        if self.command_authentication == "none":
+            out.append(
+                RunEvent("unauthenticated_run", detail="the plant's command_authentication: none")
+            )
+        self._detail.update(
+            (cause, detail)
+            for cause, detail in self._command_source_details().items()
+            if cause in self._first
+        )
         limit_of = {"over_current_trip": self.limits.get("over_current_limit")}
         if "over_speed_trip" in self._detail:
             limit_of["over_speed_trip"] = self.limits.get(

@@ -29,7 +29,10 @@ answers, so the plant can tell this run's answers from any other's; a
 ``Reference`` of another run than the state's is not used (the state is
 answered with 0 V and an input fault, as for a missing reference).  A
 controller started by a launcher (``lifeline``) answers only states of that
-launcher's run: it never answers another bench's plant on the domain.
+launcher's run: it never answers another bench's plant on the domain.  With the run's
+command key (``TIREBENCH_COMMAND_KEY_FILE``, the launcher hands it over off the graph:
+:mod:`tirebench_model.command_authentication`) every command carries its ``mac``, and the
+plant applies no command without it; with no key, ``mac`` is 0 (nodes started by hand).
 
 Service ``controller/reset`` (std_srvs/Trigger): forget the previous run
 (its last step, references, PI integrators, observer state) for a steady start.
@@ -69,6 +72,7 @@ import sys
 import time
 
 from builtin_interfaces.msg import Time
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -93,6 +97,12 @@ from tirebench_control.law_setup import (
 )
 from tirebench_control.reference_buffer import ReferenceBuffer
 from tirebench_control.signals import Measurement, ReferencePoint, reference_point
+from tirebench_model.command_authentication import (
+    SCHEME,
+    UNAUTHENTICATED,
+    CommandAuthenticator,
+    key_from_environment,
+)
 from tirebench_msgs.msg import ControllerState, MotorCommand, PlantState, Reference
 from tirebench_msgs.srv import ResetController
 from tirebench_node import diagnostics, node_runtime, realtime, topics
@@ -214,6 +224,8 @@ class ControllerNode(Node):
         self.pending_changes: list[Parameter] = []
         self.announcer = ChangeAnnouncer(self)
         install_validator(self, self._check_change, self.pending_changes.extend)
+        key = key_from_environment()
+        self.authenticator = None if key is None else CommandAuthenticator(key)
         self._create_interfaces()
 
         self.references = ReferenceBuffer()
@@ -225,6 +237,7 @@ class ControllerNode(Node):
             None  # (run_id, step, sample_token) last taken
         )
         self.answered = 0
+        self.command_publish_failures = 0
         self.last_fault = ""
         self.get_logger().info(
             f"controller ready: {self.kind}, mode {self.mode}, map {self.setup.friction_map.name}, "
@@ -368,7 +381,11 @@ class ControllerNode(Node):
         while (reference := MessageWaiter.take(self.reference_subscription)) is not None:
             self._on_reference(reference)
         while (data := MessageWaiter.take(self.state_subscription)) is not None:
-            self._on_state(self.state_reader.read(data))
+            state = self.state_reader.read(data)
+            if state is None:  # bytes that are no PlantState: nobody's state to answer
+                self.foreign_states += 1
+                continue
+            self._on_state(state)
             while (reference := MessageWaiter.take(self.reference_subscription)) is not None:
                 self._on_reference(reference)
         self._answer_overdue_state()
@@ -452,8 +469,22 @@ class ControllerNode(Node):
         command.run_id = state.run_id
         command.voltage = out.voltage
         command.sample_token = state.sample_token
+        authenticator = self.authenticator
+        if authenticator is not None:  # over the voltage as sent (the message's float64)
+            command.mac = authenticator.mac(
+                state.run_id, state.step, state.sample_token, command.voltage
+            )
         command.header.stamp = state.header.stamp
-        self.command_publisher.publish(command)
+        try:
+            self.command_publisher.publish(command)
+        except _rclpy.RCLError as error:
+            # The writer's history is full: a reliable reader of motor_command stopped
+            # acknowledging (a plant drowned in a flood).  No command for this step: the plant
+            # times out to 0 V and counts it; the controller goes on with the next state.
+            self.command_publish_failures += 1
+            self.get_logger().error(
+                f"command for step {state.step} not sent: {error}", throttle_duration_sec=1.0
+            )
         report = self._state_message
         report.step = state.step
         report.run_id = state.run_id
@@ -488,6 +519,10 @@ class ControllerNode(Node):
                 "input_faults": faults,
                 "foreign_references": self.foreign_references,
                 "foreign_states": self.foreign_states,
+                "command_publish_failures": self.command_publish_failures,
+                "command_authentication": SCHEME
+                if self.authenticator is not None
+                else UNAUTHENTICATED,
                 **node_runtime.lifeline_values(),
                 **node_runtime.realtime_values(),
             },

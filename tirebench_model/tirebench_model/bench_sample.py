@@ -85,7 +85,8 @@ class BenchSample:
         derived from the speeds and the radii R1, R2 [m] (docs/model.md §1).
 
         The run identity and command-admission fields (run_id, sample_token, command_conflict,
-        foreign/duplicate commands) are the node's, not the bench's, and are not here.
+        foreign/unauthenticated/duplicate commands) are the node's, not the bench's, and are
+        not here.
         """
         # Once per plant step: plain attribute reads, the names listed once per record class.
         values: dict[str, MessageValue] = {

@@ -32,7 +32,7 @@ bool voltage_clipped            # the command exceeded +-V_s and was clipped
 bool command_rejected           # the command was not finite: 0 V applied
 bool over_current_tripped       # |i| exceeded the current limit: 0 V latched until reset
 bool over_speed_tripped         # a speed exceeded its limit: 0 V latched until reset
-bool command_conflict           # since the last sample a foreign or duplicate command came (rejected; see the counters)
+bool command_conflict           # since the last sample a foreign, unauthenticated or duplicate command came (rejected; see the counters)
 bool speed_estimate_reinitialising  # hardware: the encoder speed estimators restarted or were re-referenced (encoder jump, sample stall) and are settling: omega1, omega2 (and mu) are not yet measurements; always false simulated
 bool sample_rate_implausible    # hardware: the device streams far faster than its declared period: speeds from its counts are wrong by that factor
 
@@ -41,4 +41,5 @@ uint64 clipped_commands
 uint64 rejected_commands
 uint64 timed_out_steps
 uint64 foreign_commands         # rejected: another run_id, or no sample of this run with that step and token
-uint64 duplicate_commands       # rejected: a second answer for a step already answered (a second command source)
+uint64 duplicate_commands       # rejected: a second answer for a step already answered (the first was applied)
+uint64 unauthenticated_commands # rejected: answers a published sample of this run without the run's command key (wrong or no mac)

@@ -7,11 +7,21 @@ its checked Python setter: ≈ 43 µs for the 30-field ``PlantState`` and ≈ 14
 bytes instead, and :class:`LayoutReader` reads only the named fields by their offsets
 (``tirebench_bag.cdr.FieldReader``, as the launcher reads its states: ≈ 3 µs) into a small
 record with the message's own attribute names, so the node handles it like the message.  A
-sample whose layout the reader cannot follow is deserialised in full (same attributes).
+sample whose layout the reader cannot follow is deserialised in full (same attributes); bytes
+that are no such message at all (anyone may publish raw bytes on a topic) read as None, where a
+full deserialisation would raise.
+
+The plant's take of ``MotorCommand`` is also the one any process on the graph can flood
+(issue 29), so :class:`CommandReader` reads it with one precompiled ``struct`` at an offset
+computed from the header's ``frame_id`` length (≈ 1 µs, against ≈ 8 µs through the generic
+reader, whose layout probe for an unseen message length costs ≈ 0.4 ms and whose cache grows
+with every distinct length a sender makes up); any other encapsulation or length goes the
+generic way.
 """
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
@@ -20,6 +30,7 @@ from rclpy.serialization import deserialize_message
 
 from tirebench_bag.cdr import FieldReader
 from tirebench_bag.message_definitions import full_definition_text, parse_schema
+from tirebench_msgs.msg import MotorCommand
 
 RecordT = TypeVar("RecordT")
 #: The rosidl message class read (its full deserialisation is the fallback).
@@ -66,15 +77,17 @@ class TakenState:
 
 
 class TakenCommand:
-    """What the plant reads of a ``MotorCommand``: the sample it answers and its voltage."""
+    """What the plant reads of a ``MotorCommand``: the sample it answers, its voltage and its
+    authentication code."""
 
-    FIELDS = ("step", "run_id", "sample_token", "voltage")
-    __slots__ = ("step", "run_id", "sample_token", "voltage")
+    FIELDS = ("step", "run_id", "sample_token", "voltage", "mac")
+    __slots__ = ("step", "run_id", "sample_token", "voltage", "mac")
 
     def __init__(self, values: tuple[float | int, ...]) -> None:
-        step, run_id, token, voltage = values
+        step, run_id, token, voltage, mac = values
         self.step, self.run_id, self.sample_token = int(step), int(run_id), int(token)
         self.voltage = float(voltage)
+        self.mac = int(mac)
 
 
 class LayoutReader(Generic[RecordT, MessageT]):
@@ -99,9 +112,51 @@ class LayoutReader(Generic[RecordT, MessageT]):
             parse_schema(type_name, full_definition_text(type_name)), type_name, fields
         )
 
-    def read(self, data: bytes) -> RecordT | MessageT:
-        """The record, or the whole message where the layout cannot be followed."""
+    def read(self, data: bytes) -> RecordT | MessageT | None:
+        """The record, or the whole message where the layout cannot be followed (None: the
+        bytes are not a message of this type)."""
         values = self._reader.read(data)
-        if values is None:
+        if values is not None:
+            return self.record(values)
+        try:
             return deserialize_message(data, self.message_type)
-        return self.record(values)
+        except RuntimeError:  # rclpy's RMWError: "Fast CDR exception deserializing message"
+            return None
+
+
+#: MotorCommand's fields in their order, as :class:`CommandReader` lays them out (checked
+#: against the generated message: any change of it turns the fast path off).
+_COMMAND_FIELDS = {
+    "header": "std_msgs/Header",
+    "step": "uint64",
+    "run_id": "uint64",
+    "voltage": "double",
+    "sample_token": "uint32",
+    "mac": "uint64",
+}
+_CDR_LITTLE_ENDIAN = 0x01  # encapsulation kind (XCDR1), what Fast DDS sends
+_FRAME_ID_LENGTH = struct.Struct("<I")  # at byte 12: after the encapsulation and the stamp
+# From ``step`` on: step, run_id, voltage, sample_token, 4 bytes of alignment, mac.
+_COMMAND_TAIL = struct.Struct("<QQdI4xQ")
+
+
+class CommandReader:
+    """Raw CDR of a ``MotorCommand`` → :class:`TakenCommand` at a fixed cost (module docstring)."""
+
+    def __init__(self) -> None:
+        self.generic: LayoutReader[TakenCommand, MotorCommand] = LayoutReader(
+            MotorCommand, "tirebench_msgs/msg/MotorCommand", TakenCommand, TakenCommand.FIELDS
+        )
+        self.fast = MotorCommand.get_fields_and_field_types() == _COMMAND_FIELDS
+
+    def read(self, data: bytes) -> TakenCommand | MotorCommand | None:
+        """The command's fields (the whole message where they cannot be read by layout; None:
+        the bytes are no MotorCommand)."""
+        if self.fast and len(data) >= 16 and data[1] == _CDR_LITTLE_ENDIAN and data[0] == 0:
+            (characters,) = _FRAME_ID_LENGTH.unpack_from(data, 12)  # frame_id, with its NUL
+            # CDR aligns relative to the payload after the 4-byte encapsulation header.
+            start = 4 + ((12 + characters + 7) & ~7)
+            if 0 <= len(data) - start - _COMMAND_TAIL.size < 4:  # the tail, and at most padding
+                step, run_id, voltage, token, mac = _COMMAND_TAIL.unpack_from(data, start)
+                return TakenCommand((step, run_id, token, voltage, mac))
+        return self.generic.read(data)

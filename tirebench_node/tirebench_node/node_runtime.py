@@ -304,17 +304,27 @@ class MessageWaiter:
             taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
         return None if taken is None else taken[0]
 
+    def serve_if_due(self) -> bool:
+        """Spin the executor once without blocking if it is due (True: it was).  For a loop
+        that may never wait — its messages always ready, e.g. under a flood of them — so that
+        its services, timers and parameter services are still served."""
+        if self.executor is None:
+            return False
+        now = time.monotonic()
+        if now < self._next_service:
+            return False
+        self._next_service = now + self.service_period
+        self.executor.spin_once(timeout_sec=0.0)
+        _gc.collect_if_due()  # off the answer's path: the executor's turn
+        return True
+
     def wait(self, timeout_sec: float) -> None:
         """Block until a message is ready, ``timeout_sec`` passes, a signal comes, or the
         executor is due (then it is spun once without blocking)."""
         if self.executor is not None:
-            now = time.monotonic()
-            if now >= self._next_service:
-                self._next_service = now + self.service_period
-                self.executor.spin_once(timeout_sec=0.0)
-                _gc.collect_if_due()  # off the answer's path: the executor's turn
+            if self.serve_if_due():
                 return
-            timeout_sec = min(timeout_sec, self._next_service - now)
+            timeout_sec = min(timeout_sec, self._next_service - time.monotonic())
         wait_set = self._wait_set
         wait_set.clear_entities()
         for subscription in self.subscriptions:

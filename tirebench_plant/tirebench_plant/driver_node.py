@@ -53,12 +53,19 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     reconnect_interval (float, s): 0.2.   link_timeout (float, s): 1.0.
     autostart (bool): publish from the first connection without a reset.
     publish_clock (bool): true.
+
+Commands are admitted as by the simulated plant, with the same code
+(:mod:`tirebench_plant.command_intake`, :mod:`tirebench_model.command_admission`): this run's
+id, a published sample's step and token, the run's command key (``TIREBENCH_COMMAND_KEY_FILE``)
+and the first answer only; what passes goes to the driver core, whose forwarding decides
+whether it is fresh enough for the device.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
@@ -68,14 +75,17 @@ from tirebench_hardware.driver_core import DriverCore, PlantSample
 from tirebench_hardware.link import DeviceLink
 from tirebench_hardware.link_supervisor import LinkSupervisor
 from tirebench_hardware.protocol import Fault
+from tirebench_model.command_admission import Admission, CommandAdmission
 from tirebench_model.timing import LatencyRing
 from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_node import diagnostics, node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher, diagnostic_status
+from tirebench_node.layout_take import TakenCommand
 from tirebench_node.node_parameters import check_overrides_used
-from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.node_runtime import MessageWaiter
 from tirebench_plant.bench_parameters import bench_parameters
+from tirebench_plant.command_intake import CommandIntake, authenticator_from_environment
 from tirebench_plant.driver_parameters import OWN_PARAMETERS, declare_driver_parameters
 from tirebench_plant.plant_report import limit_values, plant_diagnostic_status, plant_state_message
 
@@ -98,8 +108,8 @@ class DriverNode(Node):
             self
         )  # every parameter is declared (read-only): a misspelt -p stops here
         self.run_id = 0  # of the last reset (0 = no run)
-        self.foreign_commands = 0
-        self.command_conflict = False
+        # The link thread publishes (tokens), the main thread admits: both under the core's lock.
+        self.admission = CommandAdmission(authenticator=authenticator_from_environment())
 
         self.state_publisher = self.create_publisher(
             PlantState, topics.PLANT_STATE, topics.BENCH_QOS
@@ -124,15 +134,10 @@ class DriverNode(Node):
             reconnect_interval=own.reconnect_interval,
             link_timeout=own.link_timeout,
         )
-        # Commands are the hot path: the main loop takes them by hand (node_runtime), the
+        # Commands are the hot path: the main loop takes them by hand (command_intake), the
         # executor only serves the services and the diagnostics timer.
-        self.command_subscription = self.create_subscription(
-            MotorCommand,
-            topics.MOTOR_COMMAND,
-            self._on_command,
-            topics.BENCH_QOS,
-            callback_group=ManualTakeGroup(),
-        )
+        self.commands = CommandIntake(self, self.admission, lock=self.core.lock)
+        self.command_subscription = self.commands.subscription
         self.create_service(ResetBench, topics.RESET_SERVICE, self._on_reset)
         self.create_service(
             SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop
@@ -157,19 +162,22 @@ class DriverNode(Node):
         """Stop the link thread; the device gets 0 V at once rather than after its watchdog."""
         self.supervisor.stop()
 
-    def take_commands(self) -> None:
-        """Handle every MotorCommand that has arrived."""
-        while (command := MessageWaiter.take(self.command_subscription)) is not None:
-            self._on_command(command)
+    def take_commands(self, until: float) -> None:
+        """Handle the MotorCommands that have arrived, until ``until`` (monotonic [s])."""
+        self.commands.take(self._on_command, until)
 
     # -- link thread -----------------------------------------------------------------
     def _publish_sample(self, sample: PlantSample) -> None:
         message = plant_state_message(sample, self.params, self._state_message)
-        # Run identity: the run of the last reset; commands of another run are dropped in
-        # _on_command (the driver checks the run only, not the per-sample token).
-        message.run_id = self.run_id
-        message.foreign_commands = self.foreign_commands
-        message.command_conflict, self.command_conflict = self.command_conflict, False
+        # Run identity: the run of the last reset and a token per sample (command_admission).
+        admission = self.admission
+        with self.core.lock:
+            message.run_id = self.run_id
+            message.sample_token = admission.published(sample.step)
+            message.command_conflict = admission.take_conflict()
+            message.foreign_commands = admission.foreign_commands
+            message.unauthenticated_commands = admission.unauthenticated_commands
+            message.duplicate_commands = admission.duplicate_commands
         self.state_publisher.publish(message)
         # After the state, as the plant does: the controller's answer is on the critical path.
         if self.publish_clock:
@@ -191,12 +199,22 @@ class DriverNode(Node):
             self._publish_diagnostics()
 
     # -- main thread -----------------------------------------------------------------
-    def _on_command(self, command: MotorCommand) -> None:
-        if command.run_id != self.run_id:
-            self.foreign_commands += 1
-            self.command_conflict = True
-            return
-        self.core.on_command(int(command.step), float(command.voltage))
+    def _on_command(self, command: TakenCommand | MotorCommand) -> Admission:
+        """Admit one command (under the core's lock); what passes goes to the core, which
+        forwards it or counts it stale.  A late one goes too: the core counts it."""
+        admission = self.admission
+        verdict = admission.admit(
+            command.run_id,
+            command.step,
+            command.sample_token,
+            command.voltage,
+            command.mac,
+            admission.newest_published,
+            lockstep=False,
+        )
+        if verdict is Admission.ACCEPTED or verdict is Admission.LATE:
+            self.core.on_command(command.step, command.voltage)
+        return verdict
 
     def _on_reset(
         self, request: ResetBench.Request, response: ResetBench.Response
@@ -210,8 +228,9 @@ class DriverNode(Node):
             time_=request.time,
         )
         if response.success:
-            self.run_id = int(request.run_id)
-            self.foreign_commands = 0
+            with self.core.lock:
+                self.run_id = int(request.run_id)
+                self.admission.reset(self.run_id)
         # rclpy wants one severity per call site: two calls, not one with a chosen method.
         if response.success:
             self.first_fault_step = None  # the reset cleared the device's faults: a new run
@@ -238,6 +257,7 @@ class DriverNode(Node):
     # -- diagnostics -------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
         """The plant's status and the link's, both read under the core's lock."""
+        self.commands.log_rejections(self.run_id)
         core = self.core
         with core.lock:
             plant = self._plant_status()
@@ -268,7 +288,10 @@ class DriverNode(Node):
         driver = core.counters
         plant_values = {
             "run_id": f"{self.run_id:016x}",
-            "foreign_commands": self.foreign_commands,
+            "foreign_commands": self.admission.foreign_commands,
+            "unauthenticated_commands": self.admission.unauthenticated_commands,
+            "duplicate_commands": self.admission.duplicate_commands,
+            "command_authentication": self.commands.authentication,
             **node_runtime.lifeline_values(),
             **node_runtime.realtime_values(),
             "mode": "hardware",
@@ -353,9 +376,13 @@ def _timing_values(name: str, ring: LatencyRing) -> dict[str, str]:
     return {f"{name}_p50_us": f"{p50:.1f}", f"{name}_p99_us": f"{p99:.1f}"}
 
 
+#: [s] the longest one take runs: the loop comes back to its lifeline and executor this often.
+TAKE_SLICE = 0.05
+
+
 def run(node: DriverNode, waiter: MessageWaiter) -> None:
     while node_runtime.running():
-        node.take_commands()
+        node.take_commands(time.monotonic() + TAKE_SLICE)
         waiter.wait(0.05)
 
 

@@ -44,16 +44,19 @@ Parameters (besides the bench set, see :mod:`tirebench_node.node_parameters`):
     identity_check (bool): true (default) applies only commands of this run
         that answer a published sample, first answer only
         (:mod:`tirebench_model.command_admission`); false is for the
-        benchmark's A/B of its cost only.
+        benchmark's A/B of its cost only (no key is checked either).
     lifeline, lifeline_timeout: see :class:`tirebench_node.node_runtime.Lifeline`.
 
 Run identity: the reset's ``run_id`` is stamped on every ``PlantState``
 with a fresh random ``sample_token``; a command of another run (or with a
 step/token pair this plant never published) counts in ``foreign_commands``,
-a second answer for one step in ``duplicate_commands``; either sets
-``command_conflict`` on the next sample and is never applied.  A plant
-started by a launcher (``lifeline``) accepts a reset of that launcher's run
-only.
+one without the run's command key (``TIREBENCH_COMMAND_KEY_FILE``,
+:mod:`tirebench_model.command_authentication`) in ``unauthenticated_commands``,
+a second answer for one step in ``duplicate_commands``; each sets
+``command_conflict`` on the next sample and is never applied.  Commands are taken at a
+bounded cost each, never past the step's deadline or tick
+(:mod:`tirebench_plant.command_intake`).  A plant started by a launcher (``lifeline``)
+accepts a reset of that launcher's run only.
 
 The parameters are declared with their effective values, units and ranges; at run
 time ``command_timeout`` and the three trips may change, tightened during a run, never
@@ -82,7 +85,7 @@ from tirebench_msgs.msg import MotorCommand, PlantState
 from tirebench_msgs.srv import ResetBench, SetEmergencyStop
 from tirebench_node import node_runtime, realtime, topics
 from tirebench_node.diagnostics import DiagnosticsPublisher
-from tirebench_node.layout_take import LayoutReader, TakenCommand
+from tirebench_node.layout_take import TakenCommand
 from tirebench_node.node_parameters import (
     ChangeAnnouncer,
     check_overrides_used,
@@ -90,8 +93,9 @@ from tirebench_node.node_parameters import (
     declare_parameter,
     install_validator,
 )
-from tirebench_node.node_runtime import ManualTakeGroup, MessageWaiter
+from tirebench_node.node_runtime import MessageWaiter
 from tirebench_plant.bench_parameters import bench_parameters
+from tirebench_plant.command_intake import CommandIntake, authenticator_from_environment
 from tirebench_plant.plant_parameters import (
     OWN_PARAMETERS,
     SAFETY_LIMITS,
@@ -136,18 +140,10 @@ class PlantNode(Node):
         self._state_message = PlantState()
         self._clock_message = Clock()
         self.diagnostics = DiagnosticsPublisher(self)
-        # Taken raw, its four fields read by layout: the take is on the critical path.
-        self.command_reader = LayoutReader(
-            MotorCommand, "tirebench_msgs/msg/MotorCommand", TakenCommand, TakenCommand.FIELDS
-        )
-        self.command_subscription = self.create_subscription(
-            MotorCommand,
-            topics.MOTOR_COMMAND,
-            lambda _data: None,
-            topics.BENCH_QOS,
-            callback_group=ManualTakeGroup(),
-            raw=True,
-        )
+        # Taken raw, read by layout, at a bounded cost each (command_intake): the critical path.
+        self.commands = CommandIntake(self, self.plant.admission)
+        self.command_reader = self.commands.reader
+        self.command_subscription = self.commands.subscription
         self.create_service(ResetBench, topics.RESET_SERVICE, self._on_reset)
         self.create_service(
             SetEmergencyStop, topics.EMERGENCY_STOP_SERVICE, self._on_emergency_stop
@@ -187,6 +183,7 @@ class PlantNode(Node):
         stateless_friction = bool(declare_parameter(self, specs.stateless_friction))
         self.autostart = bool(declare_parameter(self, specs.autostart))
         check_identity = bool(declare_parameter(self, specs.identity_check))
+        authenticator = authenticator_from_environment()
         return SimulatedPlant(
             self.params,
             physics,
@@ -202,6 +199,7 @@ class PlantNode(Node):
             stateless_friction=stateless_friction,
             check_identity=check_identity,
             friction_source=PlantState.FRICTION_SIMULATED,
+            authenticator=authenticator,
         )
 
     # -- what the loops (and the benchmarks) drive -------------------------------
@@ -221,24 +219,18 @@ class PlantNode(Node):
         self.plant.advance(now)
 
     # -- callbacks -------------------------------------------------------
-    def take_commands(self) -> None:
-        """Handle every command that has arrived (the loops take them, not the executor)."""
-        while (data := MessageWaiter.take(self.command_subscription)) is not None:
-            self._on_command(self.command_reader.read(data))
+    def take_commands(self, until: float, stop_at_accepted: bool = False) -> None:
+        """Handle the commands that have arrived, until ``until`` (monotonic [s]) at the latest
+        (the loops take them, not the executor; :mod:`.command_intake`)."""
+        self.commands.take(self._on_command, until, stop_at_accepted)
 
-    def _on_command(self, command: TakenCommand | MotorCommand) -> None:
+    def _on_command(self, command: TakenCommand | MotorCommand) -> Admission:
         plant = self.plant
         if not plant.running:
-            return
-        admission = plant.receive(
-            command.run_id, command.step, command.sample_token, command.voltage
+            return Admission.LATE  # no run yet: nothing to answer, nothing to count
+        return plant.receive(
+            command.run_id, command.step, command.sample_token, command.voltage, command.mac
         )
-        if admission is not Admission.ACCEPTED and admission is not Admission.LATE:
-            self.get_logger().warn(
-                f"{admission.value} command rejected (step {command.step}, run "
-                f"{command.run_id:016x}; this run {plant.run_id:016x}, step {plant.step})",
-                throttle_duration_sec=1.0,
-            )
 
     def _on_reset(
         self, request: ResetBench.Request, response: ResetBench.Response
@@ -365,6 +357,7 @@ class PlantNode(Node):
         message.command_conflict = admission.take_conflict()
         message.foreign_commands = admission.foreign_commands
         message.duplicate_commands = admission.duplicate_commands
+        message.unauthenticated_commands = admission.unauthenticated_commands
         plant.published_at = (plant.step, time.monotonic())
         self.state_publisher.publish(message)
         # After the state: the controller's answer is on the critical path, the clock is not.
@@ -375,6 +368,7 @@ class PlantNode(Node):
     # -- diagnostics -------------------------------------------------------
     def _publish_diagnostics(self) -> None:
         plant = self.plant
+        self.commands.log_rejections(plant.run_id)
         supervisor = plant.supervisor
         counters = supervisor.counters
         values = {
@@ -388,7 +382,9 @@ class PlantNode(Node):
             "late_commands": plant.late_commands,
             "run_id": f"{plant.run_id:016x}",
             "foreign_commands": plant.admission.foreign_commands,
+            "unauthenticated_commands": plant.admission.unauthenticated_commands,
             "duplicate_commands": plant.admission.duplicate_commands,
+            "command_authentication": self.commands.authentication,
             **node_runtime.lifeline_values(),
             **node_runtime.realtime_values(),
             "first_deadline_miss_step": _step_text(plant.first_deadline_miss_step),
@@ -426,13 +422,25 @@ def timing_values(name: str, ring: LatencyRing) -> dict[str, str]:
     }
 
 
+#: [s] the longest a take runs while nothing is due (no run, the first command awaited): the
+#: loop comes back to its lifeline, reset and republish checks at least this often.
+IDLE_TAKE = 0.1
+#: [s] real time: a take may end this long after the tick (it takes the command that came
+#: during the final spin); so much, and no more, can a flood delay a tick.
+TICK_TAKE_SLICE = 50e-6
+
+
 def run_lockstep(node: PlantNode, waiter: MessageWaiter) -> None:
-    """The lockstep loop: publish step k, wait for its command (or time out), integrate."""
+    """The lockstep loop: publish step k, wait for its command (or time out), integrate.
+
+    The take stops at the awaited answer, and at the step's deadline whatever else keeps
+    arriving: a flood of other commands cannot hold the step past its timeout (0 V).
+    """
     plant = node.plant
     while node_runtime.running():
         if not plant.running:
-            node.take_commands()
-            waiter.wait(0.1)
+            node.take_commands(time.monotonic() + IDLE_TAKE)
+            node.commands.wait(waiter, 0.1)
             continue
         node.wait_for_controller(waiter)
         node.reset_pending = False
@@ -441,20 +449,26 @@ def run_lockstep(node: PlantNode, waiter: MessageWaiter) -> None:
         step = plant.step
         deadline = time.monotonic() + plant.supervisor.limits.command_timeout
         republish = time.monotonic() + 1.0
+        # While the controller computes its answer; a step whose answer is always ready by the
+        # time the plant looks (never a wait) would otherwise never serve the executor.
+        waiter.serve_if_due()
         while node_runtime.running() and not node.reset_pending:
-            node.take_commands()
+            first = plant.awaiting_first_command
+            node.take_commands(
+                time.monotonic() + IDLE_TAKE if first else deadline, stop_at_accepted=True
+            )
             if plant.answered_step == step:
                 break
             if plant.awaiting_first_command:
                 if node.autostart and time.monotonic() > republish:
                     node.publish_state()  # until answered: a match seen here may not be complete
                     republish = time.monotonic() + 1.0
-                waiter.wait(0.1)
+                node.commands.wait(waiter, 0.1)
                 continue
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
-            waiter.wait(remaining)
+            node.commands.wait(waiter, remaining)
         if node.reset_pending:
             continue
         plant.advance(plant.bench_time(step))
@@ -472,13 +486,16 @@ def run_realtime(node: PlantNode, waiter: MessageWaiter) -> None:
     timer = node_runtime.tick_timer()
 
     def between() -> bool:
-        node.take_commands()
+        node.take_commands(next_tick + TICK_TAKE_SLICE)
         return node.reset_pending or not node_runtime.running()
+
+    def block(timeout: float) -> None:
+        node.commands.wait(waiter, timeout)
 
     while node_runtime.running():
         if not plant.running:
-            node.take_commands()
-            waiter.wait(0.1)
+            node.take_commands(time.monotonic() + IDLE_TAKE)
+            node.commands.wait(waiter, 0.1)
             continue
         if node.reset_pending:
             node.wait_for_controller(waiter)
@@ -488,16 +505,16 @@ def run_realtime(node: PlantNode, waiter: MessageWaiter) -> None:
             while (
                 node_runtime.running() and plant.awaiting_first_command and not node.reset_pending
             ):
-                node.take_commands()
+                node.take_commands(time.monotonic() + IDLE_TAKE)
                 if node.autostart and time.monotonic() > republish:
                     node.publish_state()
                     republish = time.monotonic() + 1.0
-                waiter.wait(0.1)
+                node.commands.wait(waiter, 0.1)
             next_tick = time.monotonic() + plant.period
             continue
         # Block until just before the tick, then spin the last ≤ 200 µs (tick_timer):
         # the wake-up latency of a blocking wait no longer delays the tick.
-        timer.wait_until(next_tick, waiter.wait, between)
+        timer.wait_until(next_tick, block, between)
         if node.reset_pending or not node_runtime.running():
             continue
         now = time.monotonic()

@@ -25,6 +25,7 @@ import numpy as np
 
 from tirebench_model.bench_sample import BenchSample
 from tirebench_model.command_admission import Admission, CommandAdmission
+from tirebench_model.command_authentication import CommandAuthenticator
 from tirebench_model.parameters import BenchParameters
 from tirebench_model.published_sensors import PublishedSensors, SensorNoise
 from tirebench_model.safety import SafetyLimits, SafetyStatus, SafetySupervisor
@@ -43,6 +44,7 @@ class SimulatedPlant:
         limits: the safety limits at start.
         stateless_friction: the friction model's steady-state map, no friction state.
         check_identity: apply only this run's first answer to each published sample.
+        authenticator: the run's command key (None: commands are not authenticated).
         friction_source: the ``friction_source`` code the samples carry (simulated).
 
     Attributes:
@@ -70,6 +72,7 @@ class SimulatedPlant:
         stateless_friction: bool,
         check_identity: bool,
         friction_source: int,
+        authenticator: CommandAuthenticator | None = None,
     ) -> None:
         self.params = params
         self.physics = physics
@@ -79,7 +82,9 @@ class SimulatedPlant:
         self.supervisor = SafetySupervisor(limits)
         self.simulator = BenchSimulator(physics, stateless_friction=stateless_friction)
         self.sensors = PublishedSensors(SensorNoise.from_parameters(params), period)
-        self.admission = CommandAdmission(check_identity=check_identity)
+        self.admission = CommandAdmission(
+            check_identity=check_identity, authenticator=authenticator
+        )
         self.run_id = 0
         self.step = 0
         self.start_time = 0.0
@@ -183,10 +188,15 @@ class SimulatedPlant:
         )
         return sample, tripped
 
-    def receive(self, run_id: int, step: int, sample_token: int, voltage: float) -> Admission:
-        """A command answering ``step`` with V = ``voltage`` [V]: admitted, or why not."""
+    def receive(
+        self, run_id: int, step: int, sample_token: int, voltage: float, mac: int
+    ) -> Admission:
+        """A command answering ``step`` with V = ``voltage`` [V] and code ``mac``: admitted, or
+        why not."""
         lockstep = self.lockstep
-        admission = self.admission.admit(run_id, step, sample_token, self.step, lockstep)
+        admission = self.admission.admit(
+            run_id, step, sample_token, voltage, mac, self.step, lockstep
+        )
         if admission is not Admission.ACCEPTED:
             return admission
         if step == self.published_at[0]:
