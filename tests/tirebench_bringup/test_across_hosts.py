@@ -39,8 +39,9 @@ COMPARED_TOPICS = (
     NS + "controller_state",
     "/clock",
 )
-#: Fields that name the run, not the bench: different in every run by design.
-IDENTITY_FIELDS = ("run_id", "sample_token")
+#: Fields that name the run, not the bench: different in every run by design (the command's
+#: authentication code too: each run has its own key).
+IDENTITY_FIELDS = ("run_id", "sample_token", "mac")
 LAUNCH_TIMEOUT = 90.0  # [s] a launch that has not ended by then is killed (the test fails)
 COMMAND_TIMEOUT = 0.5  # [s] the plant's lockstep command timeout (plant_node.py, default)
 

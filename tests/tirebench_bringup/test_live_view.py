@@ -218,8 +218,8 @@ def test_a_viewer_that_stops_reading_does_not_change_the_run(runs):
         assert len(a) == len(b) > 500, topic
         assert set(a.fields) == set(b.fields), topic
         for name in a.fields:
-            if name in ("run_id", "sample_token"):
-                continue  # each launch is a run of its own, each sample has its own token
+            if name in ("run_id", "sample_token", "mac"):
+                continue  # each launch is a run of its own (own key), each sample its own token
             # (NaN where a signal is undefined, e.g. the error after the last reference sample)
             assert np.array_equal(a[name], b[name], equal_nan=a[name].dtype.kind == "f"), (
                 topic,

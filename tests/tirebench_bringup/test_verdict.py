@@ -126,3 +126,37 @@ def test_the_drivers_plausibility_flags_are_counted_re_initialising_as_a_share()
     collector.plant_state(plant(600, sample_rate_implausible=True))
     verdict = collector.verdict(max_share=0.01)
     assert not verdict.valid and verdict.invalidating == ("sample_rate_implausible",)
+
+
+def test_the_verdict_says_whose_commands_were_applied_with_and_without_a_key():
+    """Issue 29: several answers for a step name the source applied.  With the run's key only
+    the controller's commands were applied (the copycat's are unauthenticated, never applied);
+    without one, the first answer of each step was, whoever sent it, and the run carries the
+    unauthenticated_run notice — the summary never says "never applied" of an applied one."""
+    keyed = EventCollector(last_step=99)
+    keyed.set_command_authentication("blake2b-64")
+    keyed.plant_state(plant(10, unauthenticated_commands=1, foreign_commands=3))
+    keyed.plant_state(plant(11, unauthenticated_commands=2, foreign_commands=3))
+    events = {e.cause: e for e in keyed.events()}
+    assert set(events) == {"unauthenticated_command", "foreign_command"}
+    copycat = events["unauthenticated_command"]
+    assert (copycat.first_step, copycat.count) == (10, 2)
+    assert "only the run's controller's commands" in copycat.detail
+    assert "never applied" in POLICY["unauthenticated_command"].description
+    verdict = keyed.verdict()
+    assert not verdict.valid and set(verdict.invalidating) == set(events)
+
+    open_run = EventCollector(last_step=99)
+    open_run.set_command_authentication("none")
+    open_run.set_command_authentication(None)  # no diagnostics since: still known to be none
+    open_run.plant_state(plant(20, duplicate_commands=4))
+    events = {e.cause: e for e in open_run.events()}
+    assert set(events) == {"duplicate_command", "unauthenticated_run"}
+    assert "first answer was applied, whichever node sent it" in events["duplicate_command"].detail
+    assert "never applied" not in POLICY["duplicate_command"].description
+    lines = "\n".join(open_run.verdict().summary_lines())
+    assert "[counted] unauthenticated_run" in lines and "[invalidates] duplicate_command" in lines
+    clean = EventCollector(last_step=99)
+    clean.set_command_authentication("none")
+    clean.plant_state(plant(5))
+    assert clean.verdict().valid  # a run without a key and without a second source stays valid

@@ -25,6 +25,7 @@ ROS_SIDE = {
     "tirebench_plant.driver_parameters",
     "tirebench_plant.bench_parameters",
     "tirebench_plant.plant_report",
+    "tirebench_plant.command_intake",
     "tirebench_trajectory.trajectory_node",
     "tirebench_control.controller_node",
 }

@@ -244,6 +244,90 @@ def test_a_plant_of_a_launcher_accepts_only_that_runs_reset(node_launcher, graph
     assert own.success, own.message
 
 
+def test_a_plant_with_the_runs_key_applies_only_commands_with_its_code(
+    node_launcher, graph, tmp_path
+):
+    """Issue 29, over DDS: a plant started with a command key (TIREBENCH_COMMAND_KEY_FILE, a
+    private file) applies a command only if its mac is the key's code of its run, step, token
+    and voltage; a copy without it, or with the code of another voltage, is counted as
+    unauthenticated and never applied, before or after the right one.  A key file that others
+    may read stops the plant at start: exit 2, one line naming it."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from tirebench_model.command_authentication import (
+        KEY_FILE_VARIABLE,
+        CommandAuthenticator,
+        key_text,
+        new_key,
+    )
+
+    key = new_key()
+    readable_file, key_file = tmp_path / "readable.key", tmp_path / "run.key"
+    readable_file.write_text(key_text(key))
+    readable_file.chmod(0o644)
+    key_file.write_text(key_text(key))
+    key_file.chmod(0o600)
+    readable = node_launcher.run_node(
+        "tirebench_plant",
+        "plant_node",
+        env={**node_launcher.env, KEY_FILE_VARIABLE: str(readable_file)},
+        name="plant_readable_key",
+    )
+    node_launcher.run_node(
+        "tirebench_plant",
+        "plant_node",
+        "-p",
+        f"command_timeout:={COMMAND_TIMEOUT!r}",
+        env={**node_launcher.env, KEY_FILE_VARIABLE: str(key_file)},
+    )
+    status: dict[str, str] = {}
+    diagnostics = graph.node.create_subscription(
+        DiagnosticArray,
+        topics.DIAGNOSTICS,
+        lambda a: [
+            status.update({kv.key: kv.value for kv in s.values})
+            for s in a.status
+            if s.name == "tirebench: plant"
+        ],
+        10,
+    )
+    assert graph.wait_for_endpoints(NS + topics.PLANT_STATE, publishers=1, timeout=30)
+    plant = FakeController(graph)
+    assert graph.wait_for_endpoints(NS + topics.MOTOR_COMMAND, subscribers=1, timeout=10)
+    graph.spin(0.5)
+    controller = CommandAuthenticator(key)
+
+    def signed(step: int, voltage: float, mac_voltage: float | None = None):
+        command = plant.command(step, voltage)
+        command.mac = controller.mac(
+            command.run_id,
+            step,
+            command.sample_token,
+            voltage if mac_voltage is None else mac_voltage,
+        )
+        return command
+
+    reset(plant)
+    plant.publisher.publish(plant.command(0, 20.0))  # a copycat: run and token, no code
+    plant.publisher.publish(signed(0, 20.0, mac_voltage=6.0))  # the code of another voltage
+    plant.publisher.publish(signed(0, 6.0))
+    plant.publisher.publish(plant.command(0, -20.0))  # after the right one: still never applied
+    state = plant.wait_for_state(1)
+    assert state.applied_voltage == 6.0 and not state.command_timeout
+    plant.publisher.publish(signed(1, 7.0))
+    state = plant.wait_for_state(2)
+    assert state.applied_voltage == 7.0
+    assert (state.unauthenticated_commands, state.foreign_commands) == (3, 0)
+    assert state.duplicate_commands == 0
+    assert any(s.command_conflict for s in plant.states if s.step in (1, 2))
+    assert graph.wait_for(lambda: status.get("unauthenticated_commands") == "3", 10), status
+    assert status["command_authentication"] == "blake2b-64"
+    graph.node.destroy_subscription(diagnostics)
+    assert readable.wait(30) == 2, readable.log_text()
+    last = readable.log_text().strip().splitlines()[-1]
+    assert KEY_FILE_VARIABLE in last and "mode 0644" in last and "chmod 600" in last, last
+
+
 def test_published_sensors_change_what_is_published_not_the_physics(node_launcher, graph):
     """With sensor keys (tirebench_model.published_sensors) the published current is read
     through the Hall sensor's ADC with bias and seeded noise, the same after every reset;

@@ -123,7 +123,10 @@ class DriverCore:
         settings: the driver's own parameters.
         send: sends one packet to the device (raises LinkError when it is gone).
         on_event: ``on_event(kind, message)`` for the node's log and diagnostics
-            (kinds ``device_fault``, ``implausible``, ``implausible_cleared``).
+            (kinds ``device_fault``, ``implausible``, ``implausible_cleared``, and
+            ``run_started``: a reset or autostart takes effect — called under the lock just
+            before the run's first sample is returned, so the node switches its run
+            identity at exactly that sample).
         clock: monotonic wall clock [s].
     """
 
@@ -383,6 +386,7 @@ class DriverCore:
         """The reset (or autostart) takes effect at this sample: it maps to the requested step."""
         rebase = self.mapping.apply_rebase()
         self.commands.restart_at(rebase.step)
+        self._on_event("run_started", f"run starts at step {rebase.step}, t = {rebase.time} s")
         if rebase.warm_speeds is not None:
             # The device jumped to the requested speeds (SET_STATE): start the filters there.
             self.estimation.warm_start(counts, rebase.warm_speeds)

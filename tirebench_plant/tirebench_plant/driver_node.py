@@ -108,6 +108,7 @@ class DriverNode(Node):
             self
         )  # every parameter is declared (read-only): a misspelt -p stops here
         self.run_id = 0  # of the last reset (0 = no run)
+        self._pending_run: int | None = None  # a reset's run id, until the reset takes effect
         # The link thread publishes (tokens), the main thread admits: both under the core's lock.
         self.admission = CommandAdmission(authenticator=authenticator_from_environment())
 
@@ -186,6 +187,13 @@ class DriverNode(Node):
             self.clock_publisher.publish(self._clock_message)
 
     def _on_event(self, kind: str, message: str) -> None:
+        if kind == "run_started":
+            # Under the core's lock, just before the run's first sample is published: that
+            # sample and every later one carry the reset's run id and tokens of the new run.
+            if self._pending_run is not None:
+                self.run_id, self._pending_run = self._pending_run, None
+                self.admission.reset(self.run_id)
+            return
         logger = self.get_logger()
         if kind == "disconnected":
             logger.error(message)
@@ -219,6 +227,8 @@ class DriverNode(Node):
     def _on_reset(
         self, request: ResetBench.Request, response: ResetBench.Response
     ) -> ResetBench.Response:
+        with self.core.lock:
+            self._pending_run = int(request.run_id)  # from the sample the reset takes effect at
         response.success, response.message = self.core.reset(
             tire_speed=request.tire_speed,
             roller_speed=request.roller_speed,
@@ -227,10 +237,9 @@ class DriverNode(Node):
             step=int(request.step),
             time_=request.time,
         )
-        if response.success:
+        if not response.success:
             with self.core.lock:
-                self.run_id = int(request.run_id)
-                self.admission.reset(self.run_id)
+                self._pending_run = None
         # rclpy wants one severity per call site: two calls, not one with a chosen method.
         if response.success:
             self.first_fault_step = None  # the reset cleared the device's faults: a new run
