@@ -238,6 +238,7 @@ class ControllerNode(Node):
         )
         self.answered = 0
         self.command_publish_failures = 0
+        self._next_warning: dict[str, float] = {}  # kind -> monotonic time it may log again
         self.last_fault = ""
         self.get_logger().info(
             f"controller ready: {self.kind}, mode {self.mode}, map {self.setup.friction_map.name}, "
@@ -455,7 +456,8 @@ class ControllerNode(Node):
         )
         if guarded.fault is not None:
             self.last_fault = guarded.fault
-            self.get_logger().warn(f"0 V: {guarded.fault}", throttle_duration_sec=1.0)
+            if self._warning_due("fault"):
+                self.get_logger().warn(f"0 V: {guarded.fault}")
         self._publish(state, guarded)
         self.answered += 1
         self.references.forget_before(state.step - 2)
@@ -482,9 +484,8 @@ class ControllerNode(Node):
             # acknowledging (a plant drowned in a flood).  No command for this step: the plant
             # times out to 0 V and counts it; the controller goes on with the next state.
             self.command_publish_failures += 1
-            self.get_logger().error(
-                f"command for step {state.step} not sent: {error}", throttle_duration_sec=1.0
-            )
+            if self._warning_due("publish"):
+                self.get_logger().error(f"command for step {state.step} not sent: {error}")
         report = self._state_message
         report.step = state.step
         report.run_id = state.run_id
@@ -502,6 +503,16 @@ class ControllerNode(Node):
         report.friction_innovation = out.friction_innovation
         report.header.stamp = state.header.stamp
         self.state_publisher.publish(report)
+
+    def _warning_due(self, kind: str) -> bool:
+        """At most one warning of ``kind`` a second.  By hand: rclpy's own throttle inspects the
+        caller's frame and resolves its file's path on every call, logged or not — milliseconds
+        on a loaded machine, which inputs that fault on every step would add to each answer."""
+        now = time.monotonic()
+        if now < self._next_warning.get(kind, 0.0):
+            return False
+        self._next_warning[kind] = now + 1.0
+        return True
 
     def _publish_diagnostics(self) -> None:
         faults = self.guard.faults

@@ -2,23 +2,32 @@
 hardware driver, at a bounded cost per message whatever arrives (issue 29).
 
 Every command on ``motor_command`` — the controller's and anyone else's — lands in the plant's
-one subscription, in arrival order.  The plant's loop takes them by hand
-(:class:`tirebench_node.node_runtime.MessageWaiter`): raw CDR, the five fields read by layout
-(:class:`tirebench_node.layout_take.TakenCommand`), judged by
+one subscription, in arrival order.  The plant's loop takes them by hand (not its executor;
+it waits with :class:`tirebench_node.node_runtime.MessageWaiter`): raw CDR, the five fields
+read at fixed offsets (:class:`tirebench_node.layout_take.CommandReader`), judged by
 :class:`tirebench_model.command_admission.CommandAdmission` (run, sample, key, first answer).
 What keeps a flood of foreign commands from stopping the plant:
 
 - **O(1) per message, nothing per rejection but a count.**  A rejected command costs its take,
-  its layout read and a few comparisons (≈ 10–20 µs here); it is not logged.  What was rejected
-  is logged once a second at most, as counts with the last one's identity
-  (:meth:`CommandIntake.log_rejections`, from the node's 1 Hz diagnostics timer).  A warning per
-  rejection — rclpy's logger inspects the caller's frame on every call, throttled or not — cost
-  more than a millisecond under load, so 1 000 foreign commands a second kept the take loop
-  from ever emptying the queue: the plant published nothing more and never timed out.
+  its read at fixed offsets and a few comparisons; it is not logged.  What was rejected is
+  logged once a second at most, as counts with the last one's identity
+  (:meth:`CommandIntake.log_rejections`, from the node's 1 Hz diagnostics timer).  A throttled
+  rclpy warning per rejection — rclpy inspects the caller's frame and resolves its path on
+  every call, logged or not — cost 5.8 ms a call at load 7.8 here, so 1 000 foreign commands a
+  second kept the take loop from ever emptying the queue: the plant published nothing more
+  and never timed out.  Measured on a bare reader of a 5 000/s flood (load 4.8): ≈ 22 µs of
+  Python a message (rclpy's take) and ≈ 20 µs in Fast DDS's receive thread.
+- **Batches under a flood.**  After a take that rejected commands the loop sleeps
+  :data:`GATHER` instead of waking for every message (:meth:`CommandIntake.wait`): one wake-up
+  per message cost more than the message.
 - **The take ends in time.**  :meth:`CommandIntake.take` stops at ``until`` (the step's command
   deadline in lockstep, the tick in real time) even while commands keep arriving, so the
   timeout, its 0 V and the tick come when they are due, and (lockstep) it stops at the awaited
   answer, leaving what came after it for the next step.
+- **No writer held up.**  The subscription keeps the newest 1 000 commands
+  (:data:`tirebench_node.topics.COMMAND_INTAKE_QOS`): a flood beyond what the plant can take
+  drops its oldest instead of filling a KEEP_ALL history, which stalls every writer of the
+  topic, the controller's too.
 
 The driver's admission runs on its main thread while its link thread publishes samples: it
 passes its core's lock (``lock``), held around each decision.

@@ -392,7 +392,7 @@ TAKE_SLICE = 0.05
 def run(node: DriverNode, waiter: MessageWaiter) -> None:
     while node_runtime.running():
         node.take_commands(time.monotonic() + TAKE_SLICE)
-        waiter.wait(0.05)
+        node.commands.wait(waiter, 0.05)
 
 
 def main(argv: list[str] | None = None) -> int:
