@@ -54,6 +54,44 @@ def test_through_ssh_every_word_is_quoted_for_the_remote_shell():
     assert shell.stdout.splitlines()[3] == "ROS_STATIC_PEERS=198.18.23.1;198.18.23.2"
 
 
+def test_the_command_key_reaches_a_node_on_another_host_through_its_prefix(tmp_path):
+    """The launcher hands a keyed node the run's key in its standard input, naming /dev/stdin in
+    TIREBENCH_COMMAND_KEY_FILE: the variable travels with the prefixed command, the pipe with the
+    prefix's own input (here ``env``, which runs the words as they are, as ``ip netns exec``)."""
+    import os
+    import sys
+
+    from tirebench_bringup.node_process import NodeProcess
+    from tirebench_model.command_authentication import (
+        KEY_FILE_VARIABLE,
+        STANDARD_INPUT,
+        key_text,
+        new_key,
+    )
+
+    placement = parse_placement(["plant=h"], ["h=env"])
+    node = [
+        sys.executable,
+        "-c",
+        "from tirebench_model.command_authentication import key_from_environment as k; "
+        "print('key', k().hex())",
+    ]
+    command = placement.command_on_host("plant", node, {**ENV, KEY_FILE_VARIABLE: STANDARD_INPUT})
+    assert f"{KEY_FILE_VARIABLE}={STANDARD_INPUT}" in command
+    key = new_key()
+    process = NodeProcess.start(
+        "plant",
+        command,
+        tmp_path / "plant.log",
+        env={"PATH": os.environ["PATH"]},  # the key's file is named by the prefix's words only
+        stdin_data=key_text(key).encode(),
+    )
+    assert process.wait(60) == 0, process.log_text()
+    process.stop()  # reaped, its log closed
+    assert f"key {key.hex()}" in process.log_text()
+    assert key.hex() not in " ".join(command)  # never on a command line (ps shows those)
+
+
 @pytest.mark.parametrize(
     ("hosts", "prefixes", "message"),
     [
