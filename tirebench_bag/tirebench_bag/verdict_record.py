@@ -72,9 +72,14 @@ POLICY: dict[str, Rule] = {
         INVALIDATES,
         "commands of another run or answering no published sample (rejected, never applied)",
     ),
+    "unauthenticated_command": Rule(
+        INVALIDATES,
+        "commands echoing this run's samples without its command key: a second command source "
+        "(rejected, never applied; each step ran at the run's controller's command or timed out)",
+    ),
     "duplicate_command": Rule(
         INVALIDATES,
-        "a second answer for one step: a second command source (rejected, never applied)",
+        "second answers for one step (rejected; the step's first answer was applied)",
     ),
     "recorder_write_error": Rule(
         INVALIDATES,
@@ -103,6 +108,11 @@ POLICY: dict[str, Rule] = {
         COUNTED,
         "requests refused while the maneuver ran (a start, reset or loosening change, from "
         "anyone): notices",
+    ),
+    "unauthenticated_run": Rule(
+        COUNTED,
+        "the plant checked no command key (nodes started without one): a command echoing this "
+        "run's samples would have been applied, whichever node sent it",
     ),
 }
 

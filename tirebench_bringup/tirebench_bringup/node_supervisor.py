@@ -17,6 +17,10 @@ the other with 5 s each, a launch took 4.6–8.3 s to stop after a signal
 (each node's flush of its publishers waited for Fast DDS's periodic
 heartbeat, up to its 2 s, and Python's finalization added 0.5–0.8 s per
 node).
+
+The plant (or driver) and the controller get the run's command key
+(:mod:`tirebench_model.command_authentication`) off the graph: in their standard input, a
+pipe, with ``TIREBENCH_COMMAND_KEY_FILE=/dev/stdin`` in their environment.
 """
 
 from __future__ import annotations
@@ -43,6 +47,12 @@ from tirebench_bringup.node_assignments import launcher_assignments, support_pri
 from tirebench_bringup.node_process import NodeProcess, node_command, stop_together
 from tirebench_bringup.run_guard import run_hex
 from tirebench_bringup.verdict import RunEvent
+from tirebench_model.command_authentication import (
+    KEY_FILE_VARIABLE,
+    STANDARD_INPUT,
+    key_text,
+    new_key,
+)
 from tirebench_node import realtime, topics
 from tirebench_node.matched_publishers import matched_count
 
@@ -53,6 +63,9 @@ SIGNAL_STOP = 1.8
 ORDERLY_STOP = 6.0
 #: [s] the least the recorder is given to close its bag, however late its turn came.
 RECORDER_CLOSE = 0.6
+
+#: The nodes that hold the run's command key: the one that applies commands, the one that sends.
+KEYED_NODES = (PLANT, DRIVER, CONTROLLER)
 
 
 class NodeSupervisor:
@@ -77,6 +90,7 @@ class NodeSupervisor:
         self.codes: dict[str, int] = {}  # exit statuses of the nodes stopped
         self._stop_started: float | None = None
         self._stop_bound = ORDERLY_STOP
+        self._command_key = new_key()  # this run's; only the keyed nodes are given it
 
     def node_arguments(self, spec: NodeSpec, params_file: Path) -> list[str]:
         # The live view serves topics: it takes no bench parameter set.
@@ -113,6 +127,9 @@ class NodeSupervisor:
         self.apply_own_realtime()
 
     def _start(self, spec: NodeSpec, params_file: Path, env: Mapping[str, str]) -> None:
+        key = key_text(self._command_key).encode() if spec in KEYED_NODES else None
+        if key is not None:
+            env = {**env, KEY_FILE_VARIABLE: STANDARD_INPUT}
         command = node_command(
             spec.package,
             spec.executable,
@@ -127,7 +144,7 @@ class NodeSupervisor:
         command = placement.command_on_host(spec.name, command, env)
         self.specs[spec.name] = spec
         self.processes[spec.name] = NodeProcess.start(
-            spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=env
+            spec.name, command, self.run_dir / "logs" / f"{spec.name}.log", env=env, stdin_data=key
         )
         shown = command[: len(placement.prefixes[host]) + 1] if host else command[:3]
         self.say(
