@@ -78,6 +78,11 @@ SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
         (),
         "list nodes and topics, echo a topic, measure its rate",
     ),
+    "doctor": (
+        "tirebench_bringup.realtime_doctor",
+        (),
+        "machine check: what this PC holds in real time (doctor realtime [--rate HZ] [--cached])",
+    ),
     "device-sim": (
         "tirebench_plant.device_simulator",
         (),

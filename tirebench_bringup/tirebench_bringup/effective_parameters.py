@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import TypedDict
+from typing import NotRequired, TypedDict
 
 import yaml
 
 from tirebench_bringup.launch_config import CONTROLLER, PLANT, TRAJECTORY, LaunchConfig
 from tirebench_bringup.launch_errors import EXIT_USAGE, LaunchError
 from tirebench_bringup.node_assignments import launcher_assignments
+from tirebench_bringup.realtime_doctor_cache import cached_machine_check, machine_check_record
 from tirebench_model.parameters import (
     BenchParameters,
     ParameterError,
@@ -51,6 +52,8 @@ class EffectiveConfiguration(TypedDict):
     """What runs, for the bag (its ``effective_configuration``)."""
 
     mode: str
+    # Real time: this machine's cached check (tirebench doctor realtime), or its absence.
+    machine_check: NotRequired[dict[str, object]]
     control_period: float  # [s]
     plant: dict[str, str]  # kind, and the driver's device
     parameter_set: str
@@ -167,8 +170,14 @@ def effective_configuration(config: LaunchConfig) -> EffectiveConfiguration:
 
 
 def write_effective_configuration(config: LaunchConfig, run_dir: Path) -> Path:
-    """:func:`effective_configuration` as YAML in the run directory, for the recorder; its path."""
+    """:func:`effective_configuration` as YAML in the run directory, for the recorder; its path.
+
+    A real-time run's also holds this machine's cached check (``machine_check``:
+    :func:`tirebench_bringup.realtime_doctor_cache.machine_check_record`), or its absence."""
     path = run_dir / EFFECTIVE_CONFIGURATION_FILE
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(effective_configuration(config), sort_keys=False))
+    configuration = effective_configuration(config)
+    if config.mode == "realtime":  # the platform's figures beside the run's; read, never measured
+        configuration["machine_check"] = machine_check_record(cached_machine_check())
+    path.write_text(yaml.safe_dump(configuration, sort_keys=False))
     return path
