@@ -111,6 +111,8 @@ def run_pong(node: Node, topics: str, lifetime: float) -> None:
     while rclpy.ok() and time.monotonic() < end:
         while (data := waiter.take(subscription)) is not None:
             state = reader.read(data)
+            if state is None:
+                continue  # not a PlantState: nothing to echo
             command.step, command.run_id = state.step, state.run_id
             command.sample_token = state.sample_token
             publisher.publish(command)
@@ -168,7 +170,7 @@ class Ping:
                 self.waiter.wait(give_up - time.monotonic())
                 while (data := self.waiter.take(self.subscription)) is not None:
                     answer = self.reader.read(data)
-                    answered |= (answer.run_id, answer.step, answer.sample_token) == (
+                    answered |= answer is not None and (answer.run_id, answer.step, answer.sample_token) == (
                         self.run_id, step, token,
                     )  # fmt: skip
             in_a_row = in_a_row + 1 if answered else 0
@@ -196,6 +198,8 @@ class Ping:
             nonlocal late, newest_answer
             while (data := self.waiter.take(self.subscription)) is not None:
                 answer, now = self.reader.read(data), time.monotonic()
+                if answer is None:
+                    continue  # not a MotorCommand
                 step = answer.step
                 if (
                     answer.run_id == self.run_id
