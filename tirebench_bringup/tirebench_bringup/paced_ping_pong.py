@@ -170,7 +170,9 @@ class Ping:
                 self.waiter.wait(give_up - time.monotonic())
                 while (data := self.waiter.take(self.subscription)) is not None:
                     answer = self.reader.read(data)
-                    answered |= answer is not None and (answer.run_id, answer.step, answer.sample_token) == (
+                    if answer is None:
+                        continue  # not a MotorCommand
+                    answered |= (answer.run_id, answer.step, answer.sample_token) == (
                         self.run_id, step, token,
                     )  # fmt: skip
             in_a_row = in_a_row + 1 if answered else 0
