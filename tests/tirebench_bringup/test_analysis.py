@@ -85,8 +85,10 @@ def write_with_rosbags(result, path: Path, bagkit, storage: str = "MCAP") -> Pat
                 "timed_out_steps",
                 "foreign_commands",
                 "duplicate_commands",
+                "unauthenticated_commands",
                 "run_id",
                 "sample_token",
+                "mac",
             ):
                 if counter in fields:
                     fields[counter] = 0
