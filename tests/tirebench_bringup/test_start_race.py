@@ -49,7 +49,9 @@ def test_the_launch_started_first_runs_and_every_later_one_exits_2(node_launcher
     run_id = re.search(r"\[launch\] run ([0-9a-f]{16})", output).group(1)
     assert first.returncode == 0, output
     assert "run VALID: no fail-safe event" in output, output
-    assert re.search(r"run finished: 1001 steps .* foreign 0, duplicate 0", output), output
+    assert re.search(
+        r"run finished: 1001 steps .* foreign 0, unauthenticated 0, duplicate 0", output
+    ), output
 
     domain = node_launcher.env["ROS_DOMAIN_ID"]
     holder = f"another tirebench run holds /tirebench on ROS_DOMAIN_ID={domain}"
