@@ -14,6 +14,13 @@ MALFORMED = {
     "no_ros_parameters": (b"/**:\n  tire_radius: 0.12\n", "/**"),
     "null_value": (b"/**:\n  ros__parameters:\n    supply_voltage:\n", "supply_voltage"),
     "mixed_list": (b"/**:\n  ros__parameters:\n    topics: [a, 1]\n", "topics"),
+    # YAML would keep the second value silently.
+    "duplicate_key": (
+        b"/**:\n  ros__parameters:\n    roller_inertia: 0.389\n    roller_inertia: 0.5\n",
+        "'roller_inertia' is given twice",
+    ),
+    # A recursive alias recursed without end (RecursionError) in whatever walked it.
+    "recursive_alias": (b"/**:\n  ros__parameters:\n    topics: &t [*t]\n", "alias *t"),
 }
 
 

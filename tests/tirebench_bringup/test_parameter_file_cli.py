@@ -52,3 +52,27 @@ def test_launch_refuses_a_set_value_no_node_could_take(capsys):
     assert tirebench(["launch", "--set", "plant.tire_speed_limit:=[1, a]"]) == 2
     last = last_stderr_line(capsys)
     assert "tire_speed_limit" in last and "one type" in last, last
+
+
+@pytest.mark.parametrize(
+    "line,value",
+    [
+        ("roller_inertia: 0.389", "roller_inertia: 1e308"),
+        ("armature_inductance: 0.0201", "armature_inductance: 1e-300"),
+    ],
+)
+def test_a_bench_the_model_cannot_run_is_one_line_not_a_traceback(tmp_path, capsys, line, value):
+    """Each value is inside its range (positive, finite); the bench they make is not one the
+    model can follow (overflow, a runaway state): check says so in one line, exit 2."""
+    from tirebench_model.parameters import parameter_set_path
+
+    path = tmp_path / "absurd.yaml"
+    text = parameter_set_path("bench").read_text()
+    assert line in text
+    path.write_text(text.replace(line, value))
+    assert tirebench(COMMANDS["check"](path)) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "Warning" not in err, err
+    (only,) = err.strip().splitlines()
+    assert only.startswith("tirebench check: the bench model cannot follow 'ramp'"), only
+    assert str(path) in only, only

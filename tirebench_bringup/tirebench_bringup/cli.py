@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+import warnings
 
 # name -> (module whose main(argv) runs it, arguments put before the user's, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, tuple[str, ...], str]] = {
@@ -139,6 +140,10 @@ def main(argv: list[str] | None = None) -> int:
             )
             return 2
         raise
+    # A warning is one line naming the command, not Python's two with a source line.
+    warnings.formatwarning = lambda message, category, *_rest, **_kw: (
+        f"tirebench {name}: warning: {' '.join(str(message).split())}\n"
+    )
     try:
         return int(module.main([*leading, *rest]) or 0)
     except KeyboardInterrupt:  # Ctrl-C before the command installed its own handler: no traceback

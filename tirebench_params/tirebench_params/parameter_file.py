@@ -88,7 +88,10 @@ class ParameterFileError(ParameterError):
         super().__init__([f"{key}: {problem}"], self.path)
 
     def __str__(self) -> str:
-        return f"parameter file {self.path}: {self.key}: {self.problem}"
+        # One line whatever the input held: a key or value with a line break is shown quoted.
+        parts = [self.path, self.key, self.problem]
+        path, key, problem = (repr(p) if any(c in p for c in "\n\r") else p for p in parts)
+        return f"parameter file {path}: {key}: {problem}"
 
     def one_line(self) -> str:
         return str(self)
@@ -149,8 +152,45 @@ class _Scalar(str):
     quoted: bool = False
 
 
+class _RefusedYaml(yaml.YAMLError):
+    """Valid YAML that a parameter file may not hold; read like PyYAML's own errors."""
+
+    def __init__(self, problem: str, mark: object) -> None:
+        super().__init__(problem)
+        self.problem = problem
+        self.problem_mark = mark
+
+
 class _Loader(yaml.SafeLoader):
-    """Safe YAML whose scalars stay text until :func:`parse_value` reads them."""
+    """Safe YAML whose scalars stay text until :func:`parse_value` reads them.
+
+    Stricter than YAML where rcl's parameter parser is: an alias (``*name``) is refused, as
+    rcl refuses it (and a recursive one would otherwise recurse without end), and so is a key
+    given twice in one mapping (YAML would keep the last silently)."""
+
+    def compose_node(self, parent: yaml.Node | None, index: int) -> yaml.Node | None:
+        if self.check_event(yaml.AliasEvent):
+            # peek_event is untyped in types-PyYAML: looked up, it types as the event it returns.
+            event: yaml.AliasEvent = getattr(self, "peek_event")()  # noqa: B009
+            raise _RefusedYaml(
+                f"alias *{event.anchor} is not supported (rcl's parameter parser refuses "
+                "aliases): write the value out",
+                event.start_mark,
+            )
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[object, object]:
+        seen: dict[object, int] = {}
+        for key_node, _value in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise _RefusedYaml(
+                    f"key {str(key)!r} is given twice in one mapping (first on line "
+                    f"{seen[key] + 1}): keep one",
+                    key_node.start_mark,
+                )
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
 
 
 def _construct_scalar(loader: _Loader, node: yaml.ScalarNode) -> _Scalar | None:
@@ -193,7 +233,8 @@ def _load(text: str, path: str | Path, key: str = "(file)") -> object:
     except yaml.YAMLError as error:
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         where = _mark(error) if key == "(file)" else key
-        raise ParameterFileError(path, where, f"not valid YAML: {problem}") from None
+        kind = "" if isinstance(error, _RefusedYaml) else "not valid YAML: "
+        raise ParameterFileError(path, where, f"{kind}{problem}") from None
 
 
 def load_yaml_text(text: str, source: str | Path) -> object:

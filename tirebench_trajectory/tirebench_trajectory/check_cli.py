@@ -21,6 +21,8 @@ import json
 import sys
 import warnings
 
+import numpy as np
+
 from tirebench_model.cli_flags import DEPRECATED_MANEUVER_SET, add_maneuver_set_option
 from tirebench_model.parameters import (
     ParameterError,
@@ -125,10 +127,13 @@ def main(argv: list[str] | None = None) -> int:
             if args.controller_friction is None
             else load_friction_preset(args.controller_friction)
         )
-        trajectory = maneuvers[args.maneuver].trajectory(params, friction)
-        report = check_feasibility(
-            trajectory, args.period, include_consistency=not args.no_consistency
-        )
+        # An overflow is not printed on its own (a numpy warning with its source line): the
+        # model's own checks refuse the non-finite value it leads to, in one line (below).
+        with np.errstate(over="ignore", invalid="ignore"):
+            trajectory = maneuvers[args.maneuver].trajectory(params, friction)
+            report = check_feasibility(
+                trajectory, args.period, include_consistency=not args.no_consistency
+            )
     except (ParameterError, ManeuverError, TrajectoryError) as error:
         print(f"tirebench check: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -143,6 +148,15 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as error:
         print(
             f"tirebench check: {error.filename or args.params}: {error.strerror or error}",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+    except (ValueError, FloatingPointError) as error:
+        # Values each inside their range can still be a bench the model cannot run (an
+        # inertia of 1e308 kg m², an inductance of 1e-300 H): the model says why, in one line.
+        print(
+            f"tirebench check: the bench model cannot follow {args.maneuver!r} with parameter "
+            f"set {args.params!r}: {' '.join(str(error).split())}",
             file=sys.stderr,
         )
         return EXIT_USAGE
