@@ -65,6 +65,8 @@ def test_good_file_with_header_comments_and_blank_lines(tmp_path: Path) -> None:
         ("time,speed\n0,4\n0.1,4\n0.2,4,1\n0.3,4\n0.4,4\n0.5,4\n", 4, "expected 2 columns"),
         ("time,speed\n0,4\n0.1,4\n0.2,4\n2.0,4\n2.1,4\n2.2,4\n", 5, "gap of 1.8 s after line 4"),
         ("speed,time\n0,4\n0.1,4\n0.2,4\n0.3,4\n0.4,4\n0.5,4\n", 1, "header"),
+        # A speed of 1e300 overflowed the spline ("Maximum allowed size exceeded").
+        ("time,speed\n0,4\n0.1,4\n0.2,1e300\n0.3,4\n0.4,4\n0.5,4\n", 4, "within ±1e+06"),
     ],
 )
 def test_bad_rows_are_named(tmp_path: Path, body: str, line: int, message: str) -> None:
@@ -105,3 +107,23 @@ def test_spline_undershoot_below_minimum_is_refused(tmp_path: Path) -> None:
     read_samples_csv(path, minimum_value=V_MIN)
     with pytest.raises(ValueError, match=r"fitted spline dips to .* below the minimum 0.5 m/s"):
         SmoothingSplineProfile.from_csv(path, minimum_value=V_MIN, smoothing_rms=0.0)
+
+
+def test_a_file_of_more_samples_than_a_profile_holds_is_refused_before_parsing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tirebench_trajectory.profiles import sampled
+
+    monkeypatch.setattr(sampled, "MAX_SAMPLES", 50)
+    path = write(tmp_path, "time,speed\n" + "".join(f"{k * 0.01},4\n" for k in range(51)))
+    with pytest.raises(SampleFileError, match="52 lines; a profile holds at most 50 samples"):
+        read_samples_csv(path)
+    path = write(tmp_path, "time,speed\n" + "".join(f"{k * 0.01},4\n" for k in range(50)))
+    assert read_samples_csv(path)[0].size == 50
+
+
+def test_a_binary_file_is_named_not_a_traceback(tmp_path: Path) -> None:
+    path = tmp_path / "profile.csv"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff\xfe")
+    with pytest.raises(SampleFileError, match="not a text \\(UTF-8\\) CSV file"):
+        read_samples_csv(path)

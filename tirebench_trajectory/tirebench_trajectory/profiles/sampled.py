@@ -95,6 +95,14 @@ class SampleFileError(ValueError):
     """A CSV profile file that cannot be used; the message names the line."""
 
 
+#: The most samples a profile file may hold: 1 000 s at 1 kHz.  Larger files are refused before
+#: they are parsed (10⁷ rows took 48 s to read).
+MAX_SAMPLES = 1_000_000
+#: The largest |time| [s] or |value| a sample may have: far beyond any bench, and far enough
+#: below float overflow that the spline through the samples stays finite.
+MAX_MAGNITUDE = 1e6
+
+
 def read_samples_csv(
     path: str | Path,
     value_name: str = "speed",
@@ -115,8 +123,18 @@ def read_samples_csv(
         text = path.read_text(encoding="utf-8")
     except OSError as error:
         raise SampleFileError(f"{path}: cannot read the profile file ({error.strerror})") from error
+    except UnicodeDecodeError as error:
+        raise SampleFileError(
+            f"{path}: not a text (UTF-8) CSV file ({error.reason} at byte {error.start})"
+        ) from None
+    text_lines = text.splitlines()
+    if len(text_lines) > MAX_SAMPLES + 1:  # + its header: refused before parsing them all
+        raise SampleFileError(
+            f"{path}: {len(text_lines)} lines; a profile holds at most {MAX_SAMPLES} samples "
+            "(resample it: the spline needs no more than the control period's grid)"
+        )
     rows: list[tuple[int, list[str]]] = []
-    for line_number, row in enumerate(csv.reader(text.splitlines()), start=1):
+    for line_number, row in enumerate(csv.reader(text_lines), start=1):
         cells = [cell.strip() for cell in row]
         if not any(cells) or cells[0].startswith("#"):
             continue
@@ -144,6 +162,11 @@ def read_samples_csv(
             )
         time = _finite_number(cells[0], f"{where}: time")
         value = _finite_number(cells[1], f"{where}: {value_name}")
+        if abs(time) > MAX_MAGNITUDE or abs(value) > MAX_MAGNITUDE:
+            raise SampleFileError(
+                f"{where}: time {time:g} s, {value_name} {value:g} {value_unit}: each must be "
+                f"within ±{MAX_MAGNITUDE:g} (no bench runs that long or that fast)"
+            )
         if times and not time > times[-1]:
             raise SampleFileError(
                 f"{where}: time {time:g} s is not after the previous sample's {times[-1]:g} s "
