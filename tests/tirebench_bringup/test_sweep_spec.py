@@ -84,6 +84,32 @@ def test_bad_yaml_and_missing_file_are_one_line(spec_dir):
         load_spec(spec_dir / "broken.yaml")
     with pytest.raises(SweepSpecError, match="cannot read"):
         load_spec(spec_dir / "absent.yaml")
+    # A binary spec raised UnicodeDecodeError.
+    (spec_dir / "binary.yaml").write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff")
+    with pytest.raises(SweepSpecError, match=r"not a text \(UTF-8\) YAML file"):
+        load_spec(spec_dir / "binary.yaml")
+
+
+def test_a_spec_of_more_runs_than_the_limit_is_refused_before_it_is_expanded(
+    spec_dir, capsys, monkeypatch
+):
+    # 10 axes of 4 values: 4**10 ≈ 10⁶ runs, counted, not expanded (that took minutes).
+    grid = {f"gains.k{axis}": [1.0, 2.0, 3.0, 4.0] for axis in range(10)}
+    path = write_spec(
+        spec_dir,
+        {"fixed": {"maneuver_set": "maneuvers.yaml", "maneuver": "short_ramp"}, "grid": grid},
+    )
+    with pytest.raises(SweepSpecError, match="names 1048576 runs, more than the limit of 10000"):
+        load_spec(path)
+    monkeypatch.setattr(engine, "execute", lambda *a, **k: pytest.fail("a run started"))
+    assert cli.main([str(path), "--out", str(spec_dir / "out"), "--serial"]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "--max-runs N raises it" in line and str(path) in line
+    # The limit is the flag's: the 8-run grid is refused below 8 and read at 8.
+    small = write_spec(spec_dir, grid_2x2x2(), name="small.yaml")
+    with pytest.raises(SweepSpecError, match="names 8 runs, more than the limit of 7"):
+        load_spec(small, max_runs=7)
+    assert len(load_spec(small, max_runs=8).runs) == 8
 
 
 def test_the_cache_key_follows_the_installed_sources_and_the_files_a_run_names(

@@ -15,7 +15,7 @@ from pathlib import Path
 from tirebench_bringup.sweep.engine import run_sweep
 from tirebench_bringup.sweep.results import figures, report, table, write_table
 from tirebench_bringup.sweep.rows import metric_columns
-from tirebench_bringup.sweep.spec import SweepSpecError, load_spec
+from tirebench_bringup.sweep.spec import MAX_RUNS, SweepSpecError, load_spec
 from tirebench_bringup.sweep.verify import verify_runs
 
 EXIT_OK, EXIT_USAGE, EXIT_FAILED_RUNS, EXIT_VERIFY = 0, 2, 3, 5
@@ -46,6 +46,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="K",
         help="re-run K runs through the nodes in lockstep and check them equal",
     )
+    parser.add_argument(
+        "--max-runs",
+        type=int,
+        default=MAX_RUNS,
+        metavar="N",
+        help=f"refuse a spec of more than N runs (default {MAX_RUNS})",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
@@ -58,8 +65,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.verify < 0:
         print(f"tirebench sweep: --verify must be >= 0, got {args.verify}", file=sys.stderr)
         return EXIT_USAGE
+    if args.max_runs < 1:
+        print(f"tirebench sweep: --max-runs must be >= 1, got {args.max_runs}", file=sys.stderr)
+        return EXIT_USAGE
     try:
-        spec = load_spec(args.spec, metric_names=metric_columns())
+        spec = load_spec(args.spec, metric_names=metric_columns(), max_runs=args.max_runs)
     except SweepSpecError as error:
         print(f"tirebench sweep: {error}", file=sys.stderr)
         return EXIT_USAGE

@@ -64,6 +64,9 @@ from tirebench_control.gains import GainError, gains_from_mapping
 from tirebench_model.parameters import BenchParameters, ParameterError
 from tirebench_trajectory.maneuver_presets import ManeuverError, load_maneuver
 
+#: The most runs a spec may name unless ``tirebench sweep --max-runs`` allows more: a sweep of
+#: 10⁶ combinations would run for days and used to say nothing for minutes while it expanded.
+MAX_RUNS = 10_000
 TOP_KEYS = (
     "name",
     "description",
@@ -187,20 +190,31 @@ def _scalar(value: object, key: str, where: str, source: str) -> Scalar:
     return float(value)
 
 
-def load_spec(path: str | Path, metric_names: Sequence[str] | None = None) -> SweepSpec:
+def load_spec(
+    path: str | Path, metric_names: Sequence[str] | None = None, max_runs: int = MAX_RUNS
+) -> SweepSpec:
     """Read and check a sweep spec file (:func:`spec_from_mapping`)."""
     file = Path(path)
     try:
         text = file.read_text(encoding="utf-8")
     except OSError as error:
         raise SweepSpecError(f"sweep spec {file}: cannot read it ({error.strerror})") from None
+    except UnicodeDecodeError as error:
+        raise SweepSpecError(
+            f"sweep spec {file}: not a text (UTF-8) YAML file ({error.reason} at byte "
+            f"{error.start})"
+        ) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as error:
         first = str(error).splitlines()[0] if str(error) else "invalid YAML"
         raise SweepSpecError(f"sweep spec {file}: not valid YAML ({first})") from None
     return spec_from_mapping(
-        data, source=str(file), base_directory=file.parent.resolve(), metric_names=metric_names
+        data,
+        source=str(file),
+        base_directory=file.parent.resolve(),
+        metric_names=metric_names,
+        max_runs=max_runs,
     )
 
 
@@ -235,6 +249,13 @@ def _fixed_values(data: Mapping[str, object], source: str) -> dict[str, Scalar]:
         _check_axis_key(k, "fixed", source): _scalar(v, k, "fixed", source)
         for k, v in fixed_raw.items()
     }
+
+
+def _grid_size(grid: object) -> int:
+    """How many combinations ``grid`` names (its shape is checked by :func:`_grid_points`)."""
+    if not isinstance(grid, Mapping):
+        return 0
+    return math.prod(len(values) if isinstance(values, list) else 1 for values in grid.values())
 
 
 def _grid_points(grid: object, fixed: dict[str, Scalar], source: str) -> list[dict[str, Scalar]]:
@@ -308,8 +329,12 @@ def spec_from_mapping(
     source: str = "<mapping>",
     base_directory: Path | None = None,
     metric_names: Sequence[str] | None = None,
+    max_runs: int = MAX_RUNS,
 ) -> SweepSpec:
     """Check a sweep spec and expand it into runs; every name is checked before any run.
+
+    A spec of more than ``max_runs`` runs (grid combinations and listed runs, counted before
+    they are expanded) is refused.
 
     Raises:
         SweepSpecError: one line naming the first problem (unknown key, unknown preset,
@@ -326,6 +351,15 @@ def spec_from_mapping(
     grid, runs = data.get("grid"), data.get("runs")
     if grid is None and runs is None:
         raise _fail(source, "names no runs: give a grid, runs, or both")
+    count = (_grid_size(grid) if grid is not None else 0) + (
+        len(runs) if isinstance(runs, list) else 0
+    )
+    if count > max_runs:
+        raise _fail(
+            source,
+            f"names {count} runs, more than the limit of {max_runs} (tirebench sweep "
+            "--max-runs N raises it)",
+        )
     points = (_grid_points(grid, fixed, source) if grid is not None else []) + (
         _listed_points(runs, fixed, source) if runs is not None else []
     )
