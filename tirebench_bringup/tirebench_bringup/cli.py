@@ -140,6 +140,9 @@ def main(argv: list[str] | None = None) -> int:
             )
             return 2
         raise
+    except KeyboardInterrupt:  # Ctrl-C while the command's modules load (numpy, rclpy: seconds)
+        print(f"tirebench {name}: interrupted", file=sys.stderr)
+        return 130
     # A warning is one line naming the command, not Python's two with a source line.
     warnings.formatwarning = lambda message, category, *_rest, **_kw: (
         f"tirebench {name}: warning: {' '.join(str(message).split())}\n"

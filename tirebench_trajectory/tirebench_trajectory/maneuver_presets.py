@@ -439,14 +439,25 @@ def default_maneuver_set(parameter_set: str) -> str:
     return parameter_set if parameter_set in available_maneuver_sets() else DEFAULT_MANEUVER_SET
 
 
+def _yaml_problem(error: yaml.YAMLError) -> str:
+    """PyYAML's error in one line: what is wrong, and where."""
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    mark = getattr(error, "problem_mark", None)
+    return f"{problem} (line {mark.line + 1}, column {mark.column + 1})" if mark else str(problem)
+
+
 def load_maneuver_set(name_or_path: str | Path) -> dict[str, Maneuver]:
     """All maneuvers of a set, validated and built, by name."""
     path = maneuver_set_path(name_or_path)
     source = str(path)
     try:
         document = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as error:
+        raise ManeuverError(
+            f"{source}: not a text (UTF-8) YAML file ({error.reason} at byte {error.start})"
+        ) from None
     except yaml.YAMLError as error:
-        raise ManeuverError(f"{source}: not valid YAML: {error}") from error
+        raise ManeuverError(f"{source}: not valid YAML: {_yaml_problem(error)}") from None
     if not isinstance(document, Mapping) or not isinstance(document.get("maneuvers"), Mapping):
         raise ManeuverError(f"{source}: must hold a mapping 'maneuvers:' of named maneuvers")
     extra = sorted(set(document) - {"maneuvers"})
