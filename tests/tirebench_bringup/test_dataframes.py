@@ -14,6 +14,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 import scipy.io
+from tmpfs_support import small_tmpfs
 
 from tirebench_bag import load_bag
 from tirebench_bringup import dataframes
@@ -109,3 +110,26 @@ def test_matlab_names() -> None:
     assert dataframes.matlab_name("header.stamp.sec") == "header_stamp_sec"
     assert dataframes.matlab_name("2fast") == "x_2fast"
     assert len(dataframes.matlab_name("a" * 100)) == 63
+
+
+@pytest.mark.parametrize("fmt", ["csv", "mat"])
+def test_an_export_onto_a_full_disk_names_the_file_and_leaves_no_truncated_one(
+    bag, tmp_path, capsys, fmt
+) -> None:
+    """A 64 KiB tmpfs fills during the export: the error names the file, and what is left is
+    whole (byte for byte the file an export with room writes) or absent: no truncated CSV, no
+    0-byte .mat, no temporary file."""
+    assert dataframes.main([str(bag), "--format", fmt, "-o", str(tmp_path / "room")]) == 0
+    capsys.readouterr()
+    with small_tmpfs("64k") as disk:
+        out = disk / "export"
+        assert dataframes.main([str(bag), "--format", fmt, "-o", str(out)]) == 2
+        (line,) = capsys.readouterr().err.strip().splitlines()
+        assert line.startswith("tirebench export: ") and "could not be written" in line, line
+        assert f"{out}/" in line and "nothing of it is kept" in line, line
+        left = sorted(out.iterdir()) if out.exists() else []
+        assert not [p for p in left if p.name.endswith(".partial")], left
+        for path in left:
+            assert path.read_bytes() == (tmp_path / "room" / path.name).read_bytes(), path
+        if fmt == "mat":
+            assert left == []  # one file: never left half written

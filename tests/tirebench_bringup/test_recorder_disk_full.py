@@ -8,13 +8,12 @@ completes it.
 
 from __future__ import annotations
 
-import subprocess
 import sys
-import tempfile
 import warnings
 from pathlib import Path
 
 import pytest
+from tmpfs_support import small_tmpfs
 
 from tirebench_bag import load_bag
 
@@ -26,23 +25,8 @@ PUBLISHER_SCRIPT = Path(__file__).resolve().parent / "bench_stream_publisher.py"
 @pytest.fixture
 def small_disk():
     """A 1 MiB tmpfs in a temporary directory (root only), unmounted afterwards."""
-    directory = Path(tempfile.mkdtemp(prefix="tirebench-full-disk-"))
-    mounted = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(directory)],
-        capture_output=True,
-        text=True,
-    )
-    if mounted.returncode != 0:
-        directory.rmdir()
-        pytest.skip(
-            f"cannot mount a 1 MiB tmpfs here ({mounted.stderr.strip() or 'mount failed'}): "
-            "the full-disk test needs root and tmpfs"
-        )
-    try:
+    with small_tmpfs("1m") as directory:
         yield directory
-    finally:
-        subprocess.run(["umount", str(directory)], check=False)
-        directory.rmdir()
 
 
 def test_recording_into_a_full_disk_names_it_and_keeps_what_was_written(

@@ -42,6 +42,7 @@ import pandas as pd
 
 from tirebench_bag import Bag, BagError, TopicData, load_bag
 from tirebench_bringup.message_units import definition_units
+from tirebench_bringup.whole_files import written_whole
 from tirebench_model.cli_flags import add_out_option
 
 FORMATS = ("csv", "parquet", "mat")
@@ -133,7 +134,8 @@ def write_csv(frames: dict[str, pd.DataFrame], out: Path) -> list[Path]:
         units = frame.attrs["units"]
         labelled = frame.rename(columns={c: _labelled(c, units[c]) for c in frame.columns})
         path = out / f"{_file_stem(topic)}.csv"
-        labelled.to_csv(path, index=False, float_format="%.17g")
+        with written_whole(path) as partial:
+            labelled.to_csv(partial, index=False, float_format="%.17g")
         written.append(path)
     return written
 
@@ -152,7 +154,8 @@ def write_parquet(frames: dict[str, pd.DataFrame], out: Path) -> list[Path]:
             metadata={"topic": topic, "type": frame.attrs["type"]},
         )
         path = out / f"{_file_stem(topic)}.parquet"
-        pq.write_table(table.cast(schema), path)
+        with written_whole(path) as partial:
+            pq.write_table(table.cast(schema), partial)
         written.append(path)
     return written
 
@@ -184,7 +187,15 @@ def write_mat(frames: dict[str, pd.DataFrame], out: Path, stem: str) -> list[Pat
     if "units" in variables:
         raise ValueError("a topic named 'units' clashes with the .mat file's units struct")
     path = out / f"{matlab_name(stem)}.mat"
-    savemat(path, {**variables, "units": units}, long_field_names=True, oned_as="column")
+    with written_whole(path) as partial:
+        # appendmat=False: the temporary name ends in .partial, not .mat.
+        savemat(
+            partial,
+            {**variables, "units": units},
+            long_field_names=True,
+            oned_as="column",
+            appendmat=False,
+        )
     return [path]
 
 
