@@ -96,6 +96,8 @@ class Launch:
     def claim_domain(self) -> None:
         """Start the heartbeat; refuse (exit 2) if another run is heard on the domain."""
         self.graph.claim_domain()
+        if self.graph.heartbeat is not None and self.graph.heartbeat.notice:
+            self.say(self.graph.heartbeat.notice)
 
     def start_nodes(self) -> None:
         self.nodes.start_nodes(self.graph.env)

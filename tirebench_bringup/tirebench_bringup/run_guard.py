@@ -7,10 +7,14 @@ domain.
 - :class:`Heartbeat`: a thread that publishes the run id on
   ``/tirebench/lifeline`` every ``LIFELINE_PERIOD`` (0.1 s).  Every node the
   launcher starts watches it (:class:`tirebench_node.node_runtime.Lifeline`)
-  and stops when it has been missing for ``lifeline_timeout`` (0.75 s): however
-  the launcher ends — SIGKILL, SIGHUP, a crash — its nodes are gone within
-  2 s.  A thread, so that the beat goes on while the launcher computes (the
-  start state) or waits on a service.
+  and stops when it has been missing for ``lifeline_timeout`` (0.75 s; 5 s for
+  a node on this host, which watches this process too): however the launcher
+  ends — SIGKILL, SIGHUP, a crash — its nodes are gone within 2 s.  A thread,
+  so that the beat goes on while the launcher computes (the start state) or
+  waits on a service; at SCHED_FIFO ``HEARTBEAT_PRIORITY`` where permitted, so
+  that normal tasks on a busy machine do not delay it (bounded: each beat
+  blocks for the period, and RLIMIT_RTTIME with the demoter of
+  :mod:`tirebench_node.realtime` bounds the rest).
 - :class:`RunScout`: this launch's claim on the graph and what else of
   tirebench lives on the domain, judged by the claim rule
   (:mod:`tirebench_bringup.run_claim`).  The claim goes out at once on
@@ -42,6 +46,7 @@ from tirebench_bringup.message_protocols import (
     LifelineMessage,
 )
 from tirebench_bringup.run_claim import Claim, ClaimLedger, Refusal
+from tirebench_node import realtime
 from tirebench_node.node_runtime import LIFELINE_PERIOD, LIFELINE_TOPIC
 
 BENCH_STATUS_PREFIX = "tirebench: "
@@ -51,6 +56,11 @@ RUN_CLAIM_STATUS = "tirebench: run claim"
 RUN_CLAIM_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
+
+
+#: SCHED_FIFO priority of the heartbeat's thread: above every normal task, below the bench's
+#: control path (``--rt-priority``, 10) and the launcher's own support priority under fifo.
+HEARTBEAT_PRIORITY = 1
 
 
 def new_run_id() -> int:
@@ -66,9 +76,19 @@ def run_hex(run_id: int) -> str:
 
 
 class Heartbeat:
-    """Publish ``run_id`` on the lifeline topic from a thread until :meth:`stop`."""
+    """Publish ``run_id`` on the lifeline topic from a thread until :meth:`stop`.
 
-    def __init__(self, node: Node, run_id: int, period: float = LIFELINE_PERIOD) -> None:
+    ``priority`` > 0: the thread at SCHED_FIFO ``priority`` where permitted; :attr:`notice`
+    says why not ('' when it is, or when not asked).
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        run_id: int,
+        period: float = LIFELINE_PERIOD,
+        priority: int = HEARTBEAT_PRIORITY,
+    ) -> None:
         self._publisher = node.create_publisher(
             UInt64, LIFELINE_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         )
@@ -77,6 +97,11 @@ class Heartbeat:
         self._stopped = threading.Event()
         self._thread = threading.Thread(target=self._beat, name="lifeline", daemon=True)
         self._thread.start()
+        self.notice = ""
+        if priority > 0 and self._thread.native_id is not None:
+            problem = realtime.apply_to_thread(self._thread.native_id, "fifo", priority)
+            if problem:
+                self.notice = f"heartbeat at normal priority: {problem}"
 
     def _beat(self) -> None:
         while not self._stopped.is_set():

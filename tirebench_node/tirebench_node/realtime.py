@@ -393,6 +393,19 @@ def apply(options: RealtimeOptions, calls: OsCalls | None = None) -> Applied:
     return applied
 
 
+def apply_to_thread(native_id: int, policy: str, priority: int) -> str:
+    """Move one thread of this process (``threading.Thread.native_id``) to ``policy`` at
+    ``priority``, bounded as :func:`apply` bounds a process (RLIMIT_RTTIME, the demoter);
+    '' or why it was refused (the thread then stays as it was).  From the main thread only:
+    the SIGXCPU handler that keeps the bound fail-safe can be set nowhere else."""
+    if threading.current_thread() is not threading.main_thread():
+        return f"policy {policy} for one thread refused: not asked from the main thread"
+    applied = apply(
+        RealtimeOptions(policy=policy, priority=priority), OsCalls(threads=lambda: [native_id])
+    )
+    return "; ".join(applied.problems)
+
+
 class GarbageCollection:
     """The collector in ``manual`` mode: frozen start-up heap, young collections off-path."""
 

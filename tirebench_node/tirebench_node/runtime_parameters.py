@@ -12,6 +12,9 @@ launch's values with the same records before anything starts.
 ``lifeline_timeout`` is at most :data:`MAX_LIFELINE_TIMEOUT` (1.5 s): a node
 whose launcher is gone stops within the timeout plus its stop (≈ 0.5 s
 measured), so "every node gone within 2 s" holds whatever a file says.
+``lifeline_pid`` is the launcher's process for a node on its host
+(:mod:`tirebench_node.lifeline_watch`): such a node stops as soon as that process
+ends, and judges the heartbeat's silence with ``WATCHED_TIMEOUT`` instead.
 """
 
 from __future__ import annotations
@@ -48,6 +51,15 @@ LIFELINE_TIMEOUT = NodeParameter(
     "stop when the launcher's heartbeat is missing this long [s]",
     Range("t_life", "s", low=0.0, high=MAX_LIFELINE_TIMEOUT, low_open=True),
 )
+#: Linux's largest pid (PID_MAX_LIMIT, 2^22).
+MAX_PID = 4_194_304
+LIFELINE_PID = NodeParameter(
+    "lifeline_pid",
+    0,
+    "pid of the launcher on this host, an ancestor of this node's process: the node stops when "
+    "it ends; 0 = none (another host, or started by hand)",
+    Range("pid", "", low=0, high=MAX_PID, integer=True),
+)
 RT_POLICY = NodeParameter(
     "rt_policy", "", "scheduling: '' (as started) | other | fifo | rr", ("", "other", "fifo", "rr")
 )
@@ -73,6 +85,7 @@ RT_BUSY_WAIT = NodeParameter(
 RUNTIME_SPECS: tuple[NodeParameter[ParameterDefault], ...] = (
     LIFELINE,
     LIFELINE_TIMEOUT,
+    LIFELINE_PID,
     RT_POLICY,
     RT_PRIORITY,
     RT_CPUS,
@@ -80,7 +93,7 @@ RUNTIME_SPECS: tuple[NodeParameter[ParameterDefault], ...] = (
     RT_GC,
     RT_BUSY_WAIT,
 )
-LIFELINE_PARAMETERS = (LIFELINE.name, LIFELINE_TIMEOUT.name)
+LIFELINE_PARAMETERS = (LIFELINE.name, LIFELINE_TIMEOUT.name, LIFELINE_PID.name)
 REALTIME_PARAMETERS = tuple(
     spec.name for spec in (RT_POLICY, RT_PRIORITY, RT_CPUS, RT_MLOCK, RT_GC, RT_BUSY_WAIT)
 )

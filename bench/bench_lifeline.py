@@ -1,0 +1,212 @@
+"""Lifeline losses of lockstep launches on a busy machine (issue 28), as one JSON document.
+
+``--runs`` lockstep launches of a short maneuver, one after the other, on a domain of the
+benchmark's own (loopback only), while ``--busy`` processes burn a core each at normal
+priority (a plain busy loop, started before the first launch and killed after the last).
+Each run: the launcher's exit status and verdict headline, its wall time, whether any node
+stopped on its lifeline (a ``lifeline of launcher run … lost`` line in a node's log, with
+its reason) and the load average before and after it.
+
+Variants (``--variants``, interleaved run by run so the machine's load drifts over both
+alike):
+
+- ``watched``: the launch as it is — every node on the launcher's host watches the
+  launcher's process (``lifeline_pid``) and judges the heartbeat's silence with 5 s
+  (:mod:`tirebench_node.lifeline_watch`);
+- ``heartbeat``: ``--set NODE.lifeline_pid:=0`` for every node, so the heartbeat alone
+  (``lifeline_timeout`` 0.75 s, counted in the time the node was awake) is the lifeline, as
+  for a node on another host.
+
+The goal (issue 28): 0 lifeline losses, every run valid, for ``watched``.
+
+Usage:  python bench/bench_lifeline.py [--runs 20] [--busy 2] [--variants watched,heartbeat]
+                                       [--maneuver constant] [--period 0.01] [--record]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from tirebench_bringup.node_process import find_executable
+from tirebench_bringup.ros_environment import claim_domain_id, ros_environment
+
+LOST = re.compile(r"^(\w+): lifeline of launcher run [0-9a-f]{16} lost \((.*)\): stopping$", re.M)
+HEADLINE = re.compile(r"\[launch\] (run (?:VALID|INVALID).*)$", re.M)
+VARIANTS = ("watched", "heartbeat")
+NODES = ("plant", "trajectory", "controller")
+
+
+def uptime() -> str:
+    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+
+
+@dataclass(frozen=True)
+class Freeze:
+    """Stop one process of a launch (SIGSTOP) for ``seconds``, then let it go on (SIGCONT):
+    a process that got no CPU for that long, as on a machine far busier than the busy loops
+    make it."""
+
+    target: str  # launcher | plant | trajectory | controller
+    seconds: float
+
+    def apply(self, launcher_pid: int, output: str) -> None:
+        pids = {"launcher": launcher_pid} | {
+            name: int(pid) for name, pid in re.findall(r"started (\w+)\b.* \(pid (\d+)\)", output)
+        }
+        pid = pids[self.target]
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(self.seconds)
+        os.kill(pid, signal.SIGCONT)
+
+
+@dataclass
+class LaunchResult:
+    """One launch: what the launcher said and what its nodes' logs say of the lifeline."""
+
+    exit_status: int
+    verdict: str
+    valid: bool
+    lifeline_losses: list[dict[str, str]]
+    node_died: bool
+    wall_seconds: float
+    load_average_before: list[float]
+    load_average_after: list[float]
+    output_tail: str = ""
+
+
+def launch(
+    env: dict[str, str], run_dir: Path, args: Sequence[str], freeze: Freeze | None
+) -> LaunchResult:
+    """One ``tirebench launch``: exit status, verdict headline, lifeline losses, wall time;
+    with ``freeze``, that process stopped (SIGSTOP) for a while once the graph is up."""
+    tirebench = find_executable("tirebench_bringup", "tirebench", env)
+    load = os.getloadavg()
+    run_dir.mkdir(parents=True)
+    output_path = run_dir / "launch.out"
+    pending = freeze
+    started = time.monotonic()
+    with output_path.open("w") as output:
+        process = subprocess.Popen(
+            [str(tirebench), "launch", *args, "--run-dir", str(run_dir)],
+            env=env,
+            stdout=output,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        while process.poll() is None:
+            if pending is not None and "graph is up" in output_path.read_text():
+                pending.apply(process.pid, output_path.read_text())
+                pending = None
+            time.sleep(0.05)
+    wall = time.monotonic() - started
+    stdout = output_path.read_text()
+    losses = [
+        {"node": node, "reason": reason}
+        for log in sorted((run_dir / "logs").glob("*.log"))
+        for node, reason in LOST.findall(log.read_text(errors="replace"))
+    ]
+    headline = HEADLINE.findall(stdout)
+    verdict = headline[-1] if headline else ""
+    code = process.returncode
+    return LaunchResult(
+        exit_status=code,
+        verdict=verdict,
+        valid=code == 0 and verdict.startswith("run VALID"),
+        lifeline_losses=losses,
+        node_died="node_died" in stdout,
+        wall_seconds=round(wall, 2),
+        load_average_before=[round(x, 2) for x in load],
+        load_average_after=[round(x, 2) for x in os.getloadavg()],
+        output_tail="" if code == 0 else stdout[-1500:],
+    )
+
+
+def variant_arguments(variant: str, record: bool) -> list[str]:
+    if variant == "watched":
+        return []
+    nodes = NODES + (("recorder",) if record else ())
+    return [word for node in nodes for word in ("--set", f"{node}.lifeline_pid:=0")]
+
+
+def summary(runs: list[LaunchResult]) -> dict[str, object]:
+    loads = [run.load_average_before[0] for run in runs]
+    return {
+        "runs": len(runs),
+        "runs_with_lifeline_loss": sum(bool(run.lifeline_losses) for run in runs),
+        "invalid_runs": sum(not run.valid for run in runs),
+        "load_1min_min_max": [min(loads), max(loads)] if loads else [],
+        "wall_seconds_median": sorted(run.wall_seconds for run in runs)[len(runs) // 2]
+        if runs
+        else None,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=int, default=20, help="launches per variant")
+    parser.add_argument("--busy", type=int, default=2, help="busy-loop processes beside them")
+    parser.add_argument("--variants", default="watched", help="comma-separated: watched,heartbeat")
+    parser.add_argument("--maneuver", default="constant")
+    parser.add_argument("--period", type=float, default=0.01, help="control period [s]")
+    parser.add_argument("--record", action="store_true", help="record each run (the recorder)")
+    parser.add_argument(
+        "--freeze",
+        choices=("launcher", "plant", "trajectory", "controller"),
+        help="in each run, stop this process (SIGSTOP) for --freeze-seconds once the graph is up",
+    )
+    parser.add_argument("--freeze-seconds", type=float, default=1.5)
+    args = parser.parse_args(argv)
+    variants = [v for v in args.variants.split(",") if v]
+    if unknown := [v for v in variants if v not in VARIANTS]:
+        print(f"bench_lifeline: --variants {unknown}: allowed are {', '.join(VARIANTS)}")
+        return 2
+    freeze = Freeze(args.freeze, args.freeze_seconds) if args.freeze else None
+    claim = claim_domain_id()
+    env = ros_environment(claim.domain_id)
+    base = ["--maneuver", args.maneuver, "--period", repr(args.period)]
+    results: dict[str, object] = {
+        "benchmark": "lifeline losses of lockstep launches beside busy loops (issue 28)",
+        "maneuver": args.maneuver,
+        "control_period": args.period,
+        "record": args.record,
+        "freeze": None if freeze is None else asdict(freeze),
+        "busy_processes": args.busy,
+        "cpu_count": os.cpu_count(),
+        "uptime_at_start": uptime(),
+    }
+    runs: dict[str, list[LaunchResult]] = {v: [] for v in variants}
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.busy)]
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench_lifeline_") as tmp:
+            for index in range(args.runs):
+                for variant in variants:
+                    run_dir = Path(tmp) / f"{variant}{index}"
+                    record = ["--record", str(run_dir / "bag")] if args.record else []
+                    launch_args = base + record + variant_arguments(variant, args.record)
+                    runs[variant].append(launch(env, run_dir, launch_args, freeze))
+                    print(f"{variant} {index}: {runs[variant][-1].verdict}", file=sys.stderr)
+    finally:
+        for process in busy:
+            process.kill()
+            process.wait()
+        claim.release()
+    results["uptime_at_end"] = uptime()
+    results["summary"] = {v: summary(r) for v, r in runs.items()}
+    results["runs"] = {v: [asdict(run) for run in r] for v, r in runs.items()}
+    print(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

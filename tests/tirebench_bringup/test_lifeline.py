@@ -1,0 +1,125 @@
+"""A lifeline load cannot cut (issue 28): a node on its launcher's host stops when the launcher's
+process ends, even while a heartbeat of its run goes on; a node whose own process was stopped
+for longer than its timeout does not take that silence for a dead launcher, and still stops
+once the heartbeat is really gone.
+
+One plant node each, started by hand with its ``lifeline``; the heartbeat is the launcher's own
+(:class:`tirebench_bringup.run_guard.Heartbeat`), sent from this test process.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tirebench_bringup.node_process import node_command, wait_until
+from tirebench_bringup.run_guard import Heartbeat, run_hex
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from launch_support import alive, busy_loop, descendants  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+RUN_ID = 0x28_28_28_28_28_28_28_28
+
+
+def plant_status(graph, wanted, timeout: float) -> dict[str, str]:
+    """The plant's /diagnostics values, once ``wanted(values)`` holds (or ``timeout`` passes)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    values: dict[str, str] = {}
+
+    def on_array(array) -> None:
+        for status in array.status:
+            if status.name == "tirebench: plant":
+                values.update({kv.key: kv.value for kv in status.values})
+
+    subscription = graph.node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        on_array,
+        QoSProfile(depth=20, reliability=ReliabilityPolicy.BEST_EFFORT),
+    )
+    try:
+        graph.wait_for(lambda: bool(values) and wanted(values), timeout=timeout)
+    finally:
+        graph.node.destroy_subscription(subscription)
+    return values
+
+
+def test_a_local_node_stops_with_its_sigkilled_launcher_while_the_heartbeat_goes_on(
+    node_launcher, graph
+):
+    """The launcher here is a shell that starts the plant with its own pid as ``lifeline_pid``
+    (as ``tirebench launch`` does); the heartbeat of the run goes on from this process, so only
+    the launcher's end can stop the node — within 2 s of its SIGKILL, a busy loop beside it."""
+    heartbeat = Heartbeat(graph.node, RUN_ID)
+    try:
+        plant = node_command(
+            "tirebench_plant",
+            "plant_node",
+            ["-p", f"lifeline:='{run_hex(RUN_ID)}'"],
+            env=node_launcher.env,
+        )
+        launcher = node_launcher.run_command(
+            "launcher", ["sh", "-c", '"$@" -p "lifeline_pid:=$$" & wait', "sh", *plant]
+        )
+        status = plant_status(graph, lambda v: int(v.get("lifeline_heartbeats", 0)) > 0, 60)
+        assert status.get("lifeline_watch") == "process+heartbeat", launcher.log_text()
+        (node,) = descendants(launcher.process.pid) - {launcher.process.pid}
+        with busy_loop():
+            os.kill(launcher.process.pid, signal.SIGKILL)
+            killed = time.monotonic()
+            gone = wait_until(lambda: not alive(node), timeout=2.0, interval=0.01)
+            took = time.monotonic() - killed
+        assert gone, f"the plant is alive 2 s after its launcher's SIGKILL:\n{launcher.log_text()}"
+        print(f"plant gone {took:.2f} s after its launcher's SIGKILL, heartbeat going on")
+        assert (
+            f"lifeline of launcher run {run_hex(RUN_ID)} lost (its process "
+            f"{launcher.process.pid} ended): stopping"
+        ) in launcher.log_text()
+    finally:
+        heartbeat.stop()
+
+
+def test_a_node_stopped_past_its_timeout_lives_on_and_still_stops_without_the_heartbeat(
+    node_launcher, graph
+):
+    """The plant without ``lifeline_pid`` (the heartbeat alone, as on another host), SIGSTOPed
+    for 1.5 s — twice its 0.75 s timeout — while the heartbeat goes on: it hears the heartbeat
+    again and lives on.  Then the heartbeat stops: it stops itself (exit 1), naming the
+    silence."""
+    heartbeat = Heartbeat(graph.node, RUN_ID)
+    try:
+        plant = node_launcher.run_node(
+            "tirebench_plant", "plant_node", "-p", f"lifeline:='{run_hex(RUN_ID)}'"
+        )
+        before = plant_status(graph, lambda v: int(v.get("lifeline_heartbeats", 0)) > 0, 60)
+        assert before.get("lifeline_watch") == "heartbeat", plant.log_text()
+        plant.signal_group(signal.SIGSTOP)
+        time.sleep(1.5)  # the stop itself (what is tested), not a wait for something
+        plant.signal_group(signal.SIGCONT)
+        heard = int(before["lifeline_heartbeats"])
+        after = plant_status(
+            graph,
+            lambda v: int(v["lifeline_late_looks"]) >= 1 and int(v["lifeline_heartbeats"]) > heard,
+            30,
+        )
+        assert int(after["lifeline_late_looks"]) >= 1, (after, plant.log_text())
+        assert int(after["lifeline_heartbeats"]) > heard, (after, plant.log_text())
+        assert plant.is_running() and " lost " not in plant.log_text(), plant.log_text()
+    finally:
+        heartbeat.stop()
+    stopped = time.monotonic()
+    assert plant.wait(timeout=30) == 1, plant.log_text()
+    print(f"plant stopped {time.monotonic() - stopped:.2f} s after the heartbeat's end")
+    assert (
+        f"lifeline of launcher run {run_hex(RUN_ID)} lost (no heartbeat for 0.75 s;"
+        in plant.log_text()
+    )
