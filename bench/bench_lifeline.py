@@ -5,7 +5,10 @@ benchmark's own (loopback only), while ``--busy`` processes burn a core each at 
 priority (a plain busy loop, started before the first launch and killed after the last).
 Each run: the launcher's exit status and verdict headline, its wall time, whether any node
 stopped on its lifeline (a ``lifeline of launcher run … lost`` line in a node's log, with
-its reason) and the load average before and after it.
+its reason), each node's longest heartbeat silence and late looks (the line a node logs when
+it stops with its launcher alive) and the load average before and after it.  ``--freeze``
+stops one process of each launch (SIGSTOP) for ``--freeze-seconds`` once the graph is up: a
+process that got no CPU for that long.
 
 Variants (``--variants``, interleaved run by run so the machine's load drifts over both
 alike):
@@ -21,6 +24,8 @@ The goal (issue 28): 0 lifeline losses, every run valid, for ``watched``.
 
 Usage:  python bench/bench_lifeline.py [--runs 20] [--busy 2] [--variants watched,heartbeat]
                                        [--maneuver constant] [--period 0.01] [--record]
+                                       [--freeze launcher|plant|trajectory|controller]
+                                       [--freeze-seconds 1.5]
 """
 
 from __future__ import annotations
@@ -42,8 +47,14 @@ from tirebench_bringup.node_process import find_executable
 from tirebench_bringup.ros_environment import claim_domain_id, ros_environment
 
 LOST = re.compile(r"^(\w+): lifeline of launcher run [0-9a-f]{16} lost \((.*)\): stopping$", re.M)
+WATCH = re.compile(
+    r"^(\w+): lifeline of launcher run [0-9a-f]{16}: (\d+) heartbeats, the longest silence "
+    r"([\d.]+) s of [\d.]+ s allowed, (\d+) late looks",
+    re.M,
+)
 HEADLINE = re.compile(r"\[launch\] (run (?:VALID|INVALID).*)$", re.M)
 VARIANTS = ("watched", "heartbeat")
+REPOSITORY = Path(__file__).resolve().parents[1]
 NODES = ("plant", "trajectory", "controller")
 
 
@@ -78,6 +89,8 @@ class LaunchResult:
     verdict: str
     valid: bool
     lifeline_losses: list[dict[str, str]]
+    longest_silence: dict[str, float]  # node -> [s], from its log's last lifeline line
+    late_looks: dict[str, int]  # node -> looks that came > 0.25 s after the one before
     node_died: bool
     wall_seconds: float
     load_average_before: list[float]
@@ -111,11 +124,9 @@ def launch(
             time.sleep(0.05)
     wall = time.monotonic() - started
     stdout = output_path.read_text()
-    losses = [
-        {"node": node, "reason": reason}
-        for log in sorted((run_dir / "logs").glob("*.log"))
-        for node, reason in LOST.findall(log.read_text(errors="replace"))
-    ]
+    logs = [log.read_text(errors="replace") for log in sorted((run_dir / "logs").glob("*.log"))]
+    losses = [{"node": node, "reason": why} for text in logs for node, why in LOST.findall(text)]
+    watches = [match for text in logs for match in WATCH.findall(text)]
     headline = HEADLINE.findall(stdout)
     verdict = headline[-1] if headline else ""
     code = process.returncode
@@ -124,12 +135,19 @@ def launch(
         verdict=verdict,
         valid=code == 0 and verdict.startswith("run VALID"),
         lifeline_losses=losses,
+        longest_silence={node: float(silence) for node, _n, silence, _late in watches},
+        late_looks={node: int(late) for node, _n, _silence, late in watches},
         node_died="node_died" in stdout,
         wall_seconds=round(wall, 2),
         load_average_before=[round(x, 2) for x in load],
         load_average_after=[round(x, 2) for x in os.getloadavg()],
-        output_tail="" if code == 0 else stdout[-1500:],
+        output_tail="" if code == 0 else without_local_paths(stdout[-1500:], run_dir.parent),
     )
+
+
+def without_local_paths(text: str, tmp: Path) -> str:
+    """``text`` with this machine's temporary directory and checkout named, not spelled out."""
+    return text.replace(str(tmp), "<tmp>").replace(str(REPOSITORY), "<repository>")
 
 
 def variant_arguments(variant: str, record: bool) -> list[str]:
@@ -145,6 +163,10 @@ def summary(runs: list[LaunchResult]) -> dict[str, object]:
         "runs": len(runs),
         "runs_with_lifeline_loss": sum(bool(run.lifeline_losses) for run in runs),
         "invalid_runs": sum(not run.valid for run in runs),
+        "longest_silence_max": max(
+            (s for run in runs for s in run.longest_silence.values()), default=None
+        ),
+        "late_looks_total": sum(n for run in runs for n in run.late_looks.values()),
         "load_1min_min_max": [min(loads), max(loads)] if loads else [],
         "wall_seconds_median": sorted(run.wall_seconds for run in runs)[len(runs) // 2]
         if runs

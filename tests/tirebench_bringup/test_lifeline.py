@@ -23,8 +23,6 @@ from tirebench_bringup.run_guard import Heartbeat, run_hex
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from launch_support import alive, busy_loop, descendants  # noqa: E402
 
-pytestmark = pytest.mark.ros
-
 RUN_ID = 0x28_28_28_28_28_28_28_28
 
 
@@ -53,6 +51,25 @@ def plant_status(graph, wanted, timeout: float) -> dict[str, str]:
     return values
 
 
+def test_the_launcher_gives_its_pid_to_the_nodes_on_its_host_only(tmp_path):
+    """Local nodes watch the launcher's process; a node on another host (``--host``) cannot, and
+    lives on the heartbeat alone (with its strict ``lifeline_timeout``)."""
+    from tirebench_bringup import launcher
+    from tirebench_bringup.launch_config import CONTROLLER, PLANT
+
+    args = ["--host", "controller=h", "--host-prefix", "h=ip netns exec h"]
+    config = launcher.config_from_args(
+        launcher.build_parser().parse_args([*args, "--discovery-range", "subnet"])
+    )
+    launch = launcher.Launch(config)
+    here = launch.node_arguments(PLANT, tmp_path / "unused.yaml")
+    there = launch.node_arguments(CONTROLLER, tmp_path / "unused.yaml")
+    assert f"lifeline_pid:={os.getpid()}" in here
+    assert f"lifeline:='{run_hex(launch.run_id)}'" in there
+    assert not [word for word in there if word.startswith("lifeline_pid")]
+
+
+@pytest.mark.ros
 def test_a_local_node_stops_with_its_sigkilled_launcher_while_the_heartbeat_goes_on(
     node_launcher, graph
 ):
@@ -88,6 +105,7 @@ def test_a_local_node_stops_with_its_sigkilled_launcher_while_the_heartbeat_goes
         heartbeat.stop()
 
 
+@pytest.mark.ros
 def test_a_node_stopped_past_its_timeout_lives_on_and_still_stops_without_the_heartbeat(
     node_launcher, graph
 ):
@@ -96,6 +114,9 @@ def test_a_node_stopped_past_its_timeout_lives_on_and_still_stops_without_the_he
     again and lives on.  Then the heartbeat stops: it stops itself (exit 1), naming the
     silence."""
     heartbeat = Heartbeat(graph.node, RUN_ID)
+    # The launcher's sender: at SCHED_FIFO where permitted (the kernel's view of its thread).
+    if not heartbeat.notice:
+        assert os.sched_getscheduler(heartbeat.native_id) == os.SCHED_FIFO
     try:
         plant = node_launcher.run_node(
             "tirebench_plant", "plant_node", "-p", f"lifeline:='{run_hex(RUN_ID)}'"

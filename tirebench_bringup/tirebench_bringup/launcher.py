@@ -26,7 +26,9 @@ What it does, in order:
    ros2 CLI is on PATH, otherwise the same installed executables directly.
    Each node's output goes to ``<run-dir>/logs/<node>.log``.  Each gets
    ``-p lifeline:=<run id>``: it stops by itself within 2 s once the
-   launcher's heartbeat is gone, however the launcher ended (SIGKILL too).
+   launcher's heartbeat is gone, however the launcher ended (SIGKILL too); one
+   on this host also gets ``-p lifeline_pid:=<pid>`` and stops as soon as this
+   process ends (:mod:`tirebench_node.lifeline_watch`).
    With ``--host NODE=HOST --host-prefix HOST=COMMAND`` a node runs on
    another host through that command (``ssh HOST``, ``ip netns exec NS``;
    :mod:`tirebench_bringup.hosts`): still this launcher's process, log and

@@ -97,9 +97,10 @@ class Heartbeat:
         self._stopped = threading.Event()
         self._thread = threading.Thread(target=self._beat, name="lifeline", daemon=True)
         self._thread.start()
+        self.native_id = self._thread.native_id or 0  # the thread's id for the kernel
         self.notice = ""
-        if priority > 0 and self._thread.native_id is not None:
-            problem = realtime.apply_to_thread(self._thread.native_id, "fifo", priority)
+        if priority > 0 and self.native_id:
+            problem = realtime.apply_to_thread(self.native_id, "fifo", priority)
             if problem:
                 self.notice = f"heartbeat at normal priority: {problem}"
 
