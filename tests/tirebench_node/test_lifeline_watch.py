@@ -84,6 +84,13 @@ def test_a_node_whose_looks_are_always_late_still_loses_a_silent_launcher():
     assert looks_until_lost(silence, 0.05, 0.3, 100) == 3
 
 
+def test_a_short_timeout_still_takes_three_late_looks():
+    silence = HeartbeatSilence(0.3, now=0.0)
+    silence.look(0.05, heard=1)
+    assert silence.credit == pytest.approx(0.1)
+    assert looks_until_lost(silence, 0.05, 1.0, 100) == 3
+
+
 def test_the_first_heartbeat_has_the_start_up_grace():
     silence = HeartbeatSilence(TIMEOUT, now=0.0)
     assert silence.allowed == STARTUP_GRACE

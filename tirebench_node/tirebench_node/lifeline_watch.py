@@ -7,26 +7,28 @@ gone:
 
 - :class:`HeartbeatSilence`: the launcher's run id on ``/tirebench/lifeline`` every 0.1 s.
   The silence is counted in the time the node was awake to hear it: each look adds the time
-  since the previous look, but at most ``MAX_CREDITED_GAP``.  A look that comes late — the
-  node not scheduled on a busy machine, stopped (SIGSTOP), or blocked in a call that held
-  the GIL — adds no more than a look on time would have seen missing, because during that
-  time the node's own DDS threads did not run either and heartbeats that came are still to
-  be delivered; the silence it saw was its own.  A launcher that is really gone is still
-  declared lost after ``timeout`` of looks on time (≥ 3 looks: the credit is a third of the
-  default timeout).
+  since the previous look, but at most ``credit`` (``MAX_CREDITED_GAP``, 0.25 s, or a third
+  of the timeout when that is less).  A look that comes late — the node not scheduled on a
+  busy machine, stopped (SIGSTOP), or blocked in a call that held the GIL — adds only that
+  much, because meanwhile the node's own DDS threads did not run either and the heartbeats
+  that came are still to be delivered: the silence it saw was its own.  A launcher that is
+  really gone is still declared lost after ``timeout`` of looks on time, and after
+  ``timeout / credit`` looks however late they come (3 at the default 0.75 s).
 - :class:`LauncherProcess`: a node on the launcher's host is given the launcher's pid
   (``lifeline_pid``) and counts it alive while that pid is an ancestor of its own process
   (its parent, or the parent of a ``ros2 run``-style wrapper).  The kernel re-parents a
   process's children as the process exits — however it ends, SIGKILL too — so the answer
   needs no message and no scheduling of the launcher: a busy machine cannot delay it, and
-  one ``getppid()`` (plus a ``/proc/<pid>/stat`` read per wrapper level) costs a few
-  microseconds.  A pid cannot be reused while it is an ancestor of a living process, so a
-  pid found among the ancestors is the launcher's.  With this signal the heartbeat's silence
-  is judged with ``WATCHED_TIMEOUT`` (5 s): the heartbeat is then only for a launcher that is
-  alive but hung, and a loaded machine (or the ≈ 1 s stall of a publish to a SIGKILLed peer
-  in Fast DDS's shared-memory port check, GIL held) never ends a run.
+  a look costs one ``getppid()`` (≈ 2 µs measured here) plus a ``/proc/<pid>/stat`` read
+  per wrapper level (20–60 µs).  A pid cannot be reused while it is an ancestor of a living
+  process, so a pid found among the ancestors is the launcher's.  With this signal the
+  heartbeat's silence is judged with ``WATCHED_TIMEOUT`` (5 s): the heartbeat is then only
+  for a launcher that is alive but hung, and a loaded machine (or the ≈ 1 s stall of a
+  publish to a SIGKILLed peer in Fast DDS's shared-memory port check, GIL held) does not
+  end a run: a launcher stopped for 1.5 s was lived through (``bench/bench_lifeline.py
+  --freeze launcher``).
 
-Why the ancestry rather than the other parent-death signals (evaluated for issue 28):
+Why the ancestry rather than the other parent-death signals:
 ``prctl(PR_SET_PDEATHSIG)`` fires when the parent *thread* ends (a launcher that starts a
 node from a worker thread would kill it when that thread ends), reaches only the direct
 parent (a ``ros2 run`` wrapper, not the launcher) and arrives as a signal indistinguishable
@@ -41,11 +43,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from pathlib import Path
 
 #: [s] between two looks at the lifeline from a node's loop.
 LOOK_PERIOD = 0.05
-#: [s] the most one look adds to the silence, however late it came (module docstring).
+#: [s] the most one look adds to the silence, however late it came (module docstring; a
+#: third of the timeout when that is less).
 MAX_CREDITED_GAP = 0.25
 #: [s] of heartbeat silence a node that watches its launcher's process accepts (module
 #: docstring): for a launcher alive but hung.
@@ -68,9 +70,10 @@ class HeartbeatSilence:
     def __init__(self, timeout: float, now: float, startup_grace: float = STARTUP_GRACE) -> None:
         self.timeout = timeout
         self.startup_grace = max(startup_grace, timeout)
+        self.credit = min(MAX_CREDITED_GAP, timeout / 3)  # [s] the most one look adds
         self.silence = 0.0  # [s] credited since the last heartbeat
         self.heartbeats = 0
-        self.late_looks = 0  # looks that came more than MAX_CREDITED_GAP after the previous
+        self.late_looks = 0  # looks that came more than ``credit`` after the one before
         self.longest_gap = 0.0  # [s] the longest time between two looks
         self.longest_silence = 0.0  # [s] the longest credited silence after the first heartbeat
         self._last_look = now
@@ -80,13 +83,13 @@ class HeartbeatSilence:
         gap = max(now - self._last_look, 0.0)
         self._last_look = now
         self.longest_gap = max(self.longest_gap, gap)
-        if gap > MAX_CREDITED_GAP:
+        if gap > self.credit:
             self.late_looks += 1
         if heard:
             self.heartbeats += heard
             self.silence = 0.0
         else:
-            self.silence += min(gap, MAX_CREDITED_GAP)
+            self.silence += min(gap, self.credit)
             if self.heartbeats:
                 self.longest_silence = max(self.longest_silence, self.silence)
 
@@ -108,13 +111,20 @@ class HeartbeatSilence:
 
 
 def _parent_of(pid: int) -> int:
-    """The parent pid of ``pid`` from ``/proc`` (0: the process is gone)."""
+    """The parent pid of ``pid`` from ``/proc`` (0: the process is gone).  Read with ``os``
+    calls: 20–60 µs here, against 100–200 µs through ``Path.read_text``."""
     try:
-        text = Path(f"/proc/{pid}/stat").read_text()
+        descriptor = os.open(f"/proc/{pid}/stat", os.O_RDONLY)
     except OSError:
         return 0
+    try:
+        data = os.read(descriptor, 4096)
+    except OSError:
+        return 0
+    finally:
+        os.close(descriptor)
     # "pid (comm) state ppid ...": comm may hold spaces and parentheses; the last ")" ends it.
-    return int(text.rsplit(")", 1)[1].split()[1])
+    return int(data.rsplit(b")", 1)[1].split()[1])
 
 
 class LauncherProcess:
