@@ -22,10 +22,17 @@ alike):
 
 The goal (issue 28): 0 lifeline losses, every run valid, for ``watched``.
 
+``--sender-seconds S`` instead measures the launcher's heartbeat alone: ``--runs`` rounds of
+a sender process (:class:`tirebench_bringup.run_guard.Heartbeat`, its main thread computing
+in Python as the launcher's does) at SCHED_FIFO ``HEARTBEAT_PRIORITY`` and one at normal
+priority, interleaved, each heard for S seconds by a listener at normal priority beside the
+busy loops: the longest gap and the 99th percentile between two heartbeats.
+
 Usage:  python bench/bench_lifeline.py [--runs 20] [--busy 2] [--variants watched,heartbeat]
                                        [--maneuver constant] [--period 0.01] [--record]
                                        [--freeze launcher|plant|trajectory|controller]
                                        [--freeze-seconds 1.5]
+        python bench/bench_lifeline.py --sender-seconds 30 --runs 2 --busy 6
 """
 
 from __future__ import annotations
@@ -174,6 +181,78 @@ def summary(runs: list[LaunchResult]) -> dict[str, object]:
     }
 
 
+def heartbeat_sender(priority: int, seconds: float) -> None:
+    """The launcher's heartbeat (:class:`Heartbeat`) at ``priority`` (0: normal) for ``seconds``
+    while the main thread computes in Python, as the launcher's does (the GIL is contended)."""
+    import rclpy  # noqa: PLC0415 — a role of this script, run in a process of its own
+
+    from tirebench_bringup.run_guard import Heartbeat  # noqa: PLC0415 — the same
+
+    rclpy.init()
+    heartbeat = Heartbeat(rclpy.create_node("bench_lifeline_sender"), 0x28, priority=priority)
+    print(json.dumps({"notice": heartbeat.notice}), flush=True)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        pass
+    heartbeat.stop()
+
+
+def heartbeat_listener(seconds: float) -> None:
+    """Hear the lifeline topic for ``seconds`` (normal priority); the gaps between heartbeats."""
+    import rclpy  # noqa: PLC0415 — a role of this script, run in a process of its own
+    from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: PLC0415 — the same
+    from std_msgs.msg import UInt64  # noqa: PLC0415 — the same
+
+    rclpy.init()
+    node = rclpy.create_node("bench_lifeline_listener")
+    heard: list[float] = []
+    qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+    node.create_subscription(
+        UInt64, "/tirebench/lifeline", lambda _m: heard.append(time.monotonic()), qos
+    )
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    gaps = sorted(b - a for a, b in zip(heard[1:-1], heard[2:], strict=False))  # not the first
+    print(
+        json.dumps(
+            {
+                "heartbeats": len(heard),
+                "gap_max": round(gaps[-1], 3) if gaps else None,
+                "gap_p99": round(gaps[int(0.99 * len(gaps))], 3) if gaps else None,
+            }
+        )
+    )
+
+
+def sender_gaps(env: dict[str, str], seconds: float, rounds: int) -> list[dict[str, object]]:
+    """The heartbeat at SCHED_FIFO and at normal priority, interleaved, each heard by a listener
+    (in processes of their own, beside the busy loops); one entry per sender."""
+    from tirebench_bringup.run_guard import HEARTBEAT_PRIORITY  # noqa: PLC0415 — rclpy-heavy
+
+    results: list[dict[str, object]] = []
+    for priority in [HEARTBEAT_PRIORITY, 0] * rounds:
+        role = [sys.executable, __file__, "--role"]
+        listener = subprocess.Popen(
+            [*role, f"listener:{seconds + 2}"], env=env, stdout=subprocess.PIPE, text=True
+        )
+        time.sleep(1.0)  # the listener joins the graph first
+        sender = subprocess.run(
+            [*role, f"sender:{priority}:{seconds}"], env=env, capture_output=True, text=True
+        )
+        heard, _ = listener.communicate(timeout=60)
+        results.append(
+            {
+                "priority": priority,
+                **json.loads(sender.stdout.splitlines()[0]),
+                **json.loads(heard),
+                "load_average": [round(x, 2) for x in os.getloadavg()],
+            }
+        )
+        print(f"sender at priority {priority}: {results[-1]}", file=sys.stderr)
+    return results
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=20, help="launches per variant")
@@ -188,7 +267,21 @@ def main(argv: list[str] | None = None) -> int:
         help="in each run, stop this process (SIGSTOP) for --freeze-seconds once the graph is up",
     )
     parser.add_argument("--freeze-seconds", type=float, default=1.5)
+    parser.add_argument(
+        "--sender-seconds",
+        type=float,
+        help="instead of launches: the heartbeat alone at SCHED_FIFO and at normal priority, "
+        "--runs rounds of this many seconds each, the gaps a listener hears",
+    )
+    parser.add_argument("--role", help=argparse.SUPPRESS)  # sender:PRIORITY:S | listener:S
     args = parser.parse_args(argv)
+    if args.role:
+        kind, *values = args.role.split(":")
+        if kind == "sender":
+            heartbeat_sender(int(values[0]), float(values[1]))
+        else:
+            heartbeat_listener(float(values[0]))
+        return 0
     variants = [v for v in args.variants.split(",") if v]
     if unknown := [v for v in variants if v not in VARIANTS]:
         print(f"bench_lifeline: --variants {unknown}: allowed are {', '.join(VARIANTS)}")
@@ -210,8 +303,12 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[str, list[LaunchResult]] = {v: [] for v in variants}
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.busy)]
     try:
+        if args.sender_seconds:
+            results["senders"] = sender_gaps(env, args.sender_seconds, args.runs)
+            variants = []
+            runs = {}
         with tempfile.TemporaryDirectory(prefix="bench_lifeline_") as tmp:
-            for index in range(args.runs):
+            for index in range(args.runs if variants else 0):
                 for variant in variants:
                     run_dir = Path(tmp) / f"{variant}{index}"
                     record = ["--record", str(run_dir / "bag")] if args.record else []
