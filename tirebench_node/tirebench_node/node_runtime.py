@@ -34,7 +34,7 @@ launcher's heartbeat on ``/tirebench/lifeline`` (:class:`Lifeline`); a node on
 the launcher's host also gets ``lifeline_pid``, the launcher's process, and
 watches that too (:mod:`tirebench_node.lifeline_watch`: the process's end is
 seen at the next look, and the heartbeat's silence is judged leniently, so a
-busy machine never stops a node whose launcher lives).  When the launcher
+busy machine does not stop a node whose launcher lives).  When the launcher
 counts as gone, :func:`running` turns false and the node stops as on SIGTERM
 (the plant first goes to 0 V).  The heartbeat is what reaches nodes started
 through a remote prefix (``ssh HOST``, ``ip netns exec NS``); their silence is
