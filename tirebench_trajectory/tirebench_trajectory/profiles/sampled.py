@@ -119,22 +119,8 @@ def read_samples_csv(
         SampleFileError: naming the file, the line and what is wrong.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise SampleFileError(f"{path}: cannot read the profile file ({error.strerror})") from error
-    except UnicodeDecodeError as error:
-        raise SampleFileError(
-            f"{path}: not a text (UTF-8) CSV file ({error.reason} at byte {error.start})"
-        ) from None
-    text_lines = text.splitlines()
-    if len(text_lines) > MAX_SAMPLES + 1:  # + its header: refused before parsing them all
-        raise SampleFileError(
-            f"{path}: {len(text_lines)} lines; a profile holds at most {MAX_SAMPLES} samples "
-            "(resample it: the spline needs no more than the control period's grid)"
-        )
     rows: list[tuple[int, list[str]]] = []
-    for line_number, row in enumerate(csv.reader(text_lines), start=1):
+    for line_number, row in enumerate(csv.reader(_text_lines(path)), start=1):
         cells = [cell.strip() for cell in row]
         if not any(cells) or cells[0].startswith("#"):
             continue
@@ -206,6 +192,26 @@ def read_samples_csv(
             f"(t = {t[k]:g} s) exceeds the largest allowed step {limit:g} s ({origin})"
         )
     return t, np.asarray(values)
+
+
+def _text_lines(path: Path) -> list[str]:
+    """The file's lines; a file that cannot be read, is not text or holds more lines than a
+    profile may is refused before any is parsed."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise SampleFileError(f"{path}: cannot read the profile file ({error.strerror})") from error
+    except UnicodeDecodeError as error:
+        raise SampleFileError(
+            f"{path}: not a text (UTF-8) CSV file ({error.reason} at byte {error.start})"
+        ) from None
+    lines = text.splitlines()
+    if len(lines) > MAX_SAMPLES + 1:  # + its header
+        raise SampleFileError(
+            f"{path}: {len(lines)} lines; a profile holds at most {MAX_SAMPLES} samples "
+            "(resample it: the spline needs no more than the control period's grid)"
+        )
+    return lines
 
 
 def _is_number(cell: str) -> bool:
