@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tmpfs_support import small_tmpfs
 
 from tirebench_bag import BagWriter
 from tirebench_bag.run_metadata import RUN_RECORD, to_custom_data
@@ -356,3 +357,24 @@ def test_figure_legends_cover_no_trace_and_the_supply_limits_are_labelled(runs, 
             supply = run.params.supply_voltage
             assert f"±V_s = ±{supply:g} V" in labels, labels
     assert checked >= 5
+
+
+def test_a_report_onto_a_full_disk_names_the_file_and_leaves_no_truncated_one(
+    runs, bagkit, tmp_path, capsys
+):
+    """A 64 KiB tmpfs fills while the report is written: exit 2, one line naming the file;
+    every file left is byte for byte the one a report with room holds, none half written."""
+    bag = bagkit.write_closed_loop_bag(runs["backstepping"], tmp_path / "bag", "backstepping")
+    room = tmp_path / "room"
+    assert analysis.main([str(bag), "--out", str(room)]) == 0
+    capsys.readouterr()
+    with small_tmpfs("64k") as disk:
+        out = disk / "report"
+        assert analysis.main([str(bag), "--out", str(out)]) == 2
+        (line,) = capsys.readouterr().err.strip().splitlines()
+        assert line.startswith("tirebench analyze: ") and "could not be written" in line, line
+        assert f"{out}/" in line, line
+        left = [p for p in out.rglob("*") if p.is_file()]
+        assert not [p for p in left if p.name.endswith(".partial")], left
+        for path in left:
+            assert path.read_bytes() == (room / path.relative_to(out)).read_bytes(), path

@@ -166,7 +166,11 @@ def main(argv: list[str] | None = None) -> int:
         for warning in analyses[-1].warnings:
             print(f"tirebench analyze: warning: {warning}", file=sys.stderr)
     out = args.out or args.bags[0].with_name(args.bags[0].name + "_report")
-    report = write_report(analyses, out, figures=not args.no_figures, csv=not args.no_csv)
+    try:
+        report = write_report(analyses, out, figures=not args.no_figures, csv=not args.no_csv)
+    except OSError as error:  # a full disk: the file is named, nothing truncated is left
+        print(f"tirebench analyze: {one_line(error)}", file=sys.stderr)
+        return 2
     print(f"report: {report}")
     return 0
 

@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from tirebench_bringup.run_analysis import RunAnalysis
+from tirebench_bringup.whole_files import written_whole
 
 COLORS = (
     "tab:blue",
@@ -281,9 +282,11 @@ def draw_figure_set(
         x0, x1 = max(int(box.x0), 0), min(int(np.ceil(box.x1)), width)
         y0, y1 = max(int(height - box.y1), 0), min(int(np.ceil(height - box.y0)), height)
         path = directory / f"{panel.name}.png"
-        Image.fromarray(image[y0:y1, x0:x1, :3]).save(path, compress_level=3)
+        with written_whole(path) as partial:  # PNG named: the temporary name is not .png
+            Image.fromarray(image[y0:y1, x0:x1, :3]).save(partial, "PNG", compress_level=3)
         written[panel.name] = path
     path = directory / "overview.png"
-    Image.fromarray(image[:, :, :3]).save(path, compress_level=3)
+    with written_whole(path) as partial:
+        Image.fromarray(image[:, :, :3]).save(partial, "PNG", compress_level=3)
     written["overview"] = path
     return written

@@ -23,6 +23,7 @@ import yaml
 
 from tirebench_bringup.message_units import definition_units
 from tirebench_bringup.run_analysis import RunAnalysis
+from tirebench_bringup.whole_files import written_whole
 from tirebench_control.metrics import RunMetrics
 
 #: This run's value of a thesis statement, from its analysis and its metrics.
@@ -316,15 +317,16 @@ def write_signals_csv(run: RunAnalysis, path: Path) -> Path:
     columns["voltage_applied_over_period [V]"] = run.series["voltage_applied"]
     columns["load_torque [N·m]"] = run.series["load_torque"]
     table = np.column_stack(list(columns.values()))
-    np.savetxt(
-        path,
-        table,
-        delimiter=",",
-        header=",".join(columns),
-        comments="",
-        fmt="%.10g",
-        encoding="utf-8",
-    )
+    with written_whole(path) as partial:
+        np.savetxt(
+            partial,
+            table,
+            delimiter=",",
+            header=",".join(columns),
+            comments="",
+            fmt="%.10g",
+            encoding="utf-8",
+        )
     return path
 
 
@@ -430,5 +432,6 @@ def write_report(
             names.append(f"[{name}]({name})")
         lines += ["", "Signals per step: " + ", ".join(names)]
     path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    with written_whole(path) as partial:
+        partial.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
