@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from sweep_support import grid_2x2x2, write_maneuvers, write_spec
+from tmpfs_support import small_tmpfs
 
 from tirebench_bringup.sweep import cli, engine
 from tirebench_bringup.sweep.spec import SweepSpecError, load_spec
@@ -151,3 +152,23 @@ def test_the_cache_key_follows_the_installed_sources_and_the_files_a_run_names(
         assert cache.run_key(run, 2e-3, 0.01) != cache.run_key(run, 1e-3, 0.01)
     finally:
         cache.source_digest.cache_clear()
+
+
+def test_a_sweep_onto_a_full_disk_is_one_line_naming_the_file(spec_dir, capsys):
+    """A 64 KiB tmpfs as --out fills with the cache, table, figures and report: exit 2, one
+    line naming what could not be written, no traceback and no temporary file left."""
+    spec = write_spec(
+        spec_dir,
+        {
+            "fixed": {"maneuver_set": "maneuvers.yaml", "maneuver": "short_ramp"},
+            "grid": {"controller": ["backstepping", "pi"]},
+        },
+    )
+    with small_tmpfs("64k") as disk:
+        out = disk / "out"
+        assert cli.main([str(spec), "--out", str(out), "--serial", "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err
+        (line,) = err.strip().splitlines()
+        assert line.startswith("tirebench sweep: ") and str(out) in line, line
+        assert not [p for p in out.rglob("*") if p.name.endswith(".partial")]

@@ -12,11 +12,14 @@ import json
 import sys
 from pathlib import Path
 
-from tirebench_bringup.sweep.engine import run_sweep
+import pandas as pd
+
+from tirebench_bringup.sweep.engine import SweepOutcome, run_sweep
 from tirebench_bringup.sweep.results import figures, report, table, write_table
 from tirebench_bringup.sweep.rows import metric_columns
-from tirebench_bringup.sweep.spec import MAX_RUNS, SweepSpecError, load_spec
+from tirebench_bringup.sweep.spec import MAX_RUNS, SweepSpec, SweepSpecError, load_spec
 from tirebench_bringup.sweep.verify import verify_runs
+from tirebench_bringup.whole_files import written_whole
 
 EXIT_OK, EXIT_USAGE, EXIT_FAILED_RUNS, EXIT_VERIFY = 0, 2, 3, 5
 
@@ -80,38 +83,30 @@ def main(argv: list[str] | None = None) -> int:
         + (f" ({spec.duplicates} identical expansions listed once)" if spec.duplicates else "")
         + f"; swept {', '.join(spec.swept) or 'nothing'}"
     )
-    outcome = run_sweep(
-        spec,
-        out,
-        serial=args.serial,
-        scheduler=args.scheduler,
-        workers=args.workers,
-        dashboard=args.dashboard,
-        keep_series=True if args.series else None,
-        progress=open("/dev/null", "w") if args.quiet else None,  # noqa: SIM115
-    )
+    try:
+        outcome = run_sweep(
+            spec,
+            out,
+            serial=args.serial,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            dashboard=args.dashboard,
+            keep_series=True if args.series else None,
+            progress=open("/dev/null", "w") if args.quiet else None,  # noqa: SIM115
+        )
+    except OSError as error:  # the cache on a full disk: what was cached stays whole
+        print(f"tirebench sweep: {' '.join(str(error).split())}", file=sys.stderr)
+        return EXIT_USAGE
     summary = (
         f"This invocation ran {outcome.computed} runs ({outcome.where}), took "
         f"{outcome.cached} from the cache, in {outcome.elapsed:.1f} s."
     )
     frame = table(outcome.rows, spec)
-    parquet, csv = write_table(frame, out)
-    paths = figures(frame, spec, out)
-    md = report(frame, spec, out, paths, summary)
-    (out / "sweep.json").write_text(
-        json.dumps(
-            {
-                "spec": str(spec.source),
-                "runs": len(spec.runs),
-                "computed": outcome.computed,
-                "cached": outcome.cached,
-                "failed": outcome.failed,
-                "where": outcome.where,
-                "elapsed_s": outcome.elapsed,
-            },
-            indent=1,
-        )
-    )
+    try:
+        parquet, csv, md = _write_outputs(frame, spec, outcome, out, summary)
+    except OSError as error:  # a full disk: the file is named, nothing truncated is left
+        print(f"tirebench sweep: {' '.join(str(error).split())}", file=sys.stderr)
+        return EXIT_USAGE
     print(summary)
     counts = frame["status"].value_counts().to_dict()
     print(
@@ -131,3 +126,28 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def _write_outputs(
+    frame: pd.DataFrame, spec: SweepSpec, outcome: SweepOutcome, out: Path, summary: str
+) -> tuple[Path, Path, Path]:
+    """The table, figures, report and ``sweep.json`` of a finished sweep; each file whole."""
+    parquet, csv = write_table(frame, out)
+    paths = figures(frame, spec, out)
+    md = report(frame, spec, out, paths, summary)
+    with written_whole(out / "sweep.json") as partial:
+        partial.write_text(
+            json.dumps(
+                {
+                    "spec": str(spec.source),
+                    "runs": len(spec.runs),
+                    "computed": outcome.computed,
+                    "cached": outcome.cached,
+                    "failed": outcome.failed,
+                    "where": outcome.where,
+                    "elapsed_s": outcome.elapsed,
+                },
+                indent=1,
+            )
+        )
+    return parquet, csv, md

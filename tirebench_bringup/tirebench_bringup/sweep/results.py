@@ -29,6 +29,7 @@ import pandas as pd
 
 from tirebench_bringup.sweep.rows import Row, metric_columns
 from tirebench_bringup.sweep.spec import SweepSpec
+from tirebench_bringup.whole_files import written_whole
 
 TABLE = "results.parquet"
 RESULT_COLUMNS = (
@@ -91,12 +92,10 @@ def write_table(frame: pd.DataFrame, out_dir: Path) -> tuple[Path, Path]:
     """``results.parquet`` (pyarrow) and ``results.csv``, each written whole then renamed."""
     out_dir.mkdir(parents=True, exist_ok=True)
     parquet, csv = out_dir / TABLE, out_dir / "results.csv"
-    partial = out_dir / ".results.parquet.partial"
-    frame.to_parquet(partial, engine="pyarrow", index=False)
-    partial.replace(parquet)
-    partial_csv = out_dir / ".results.csv.partial"
-    frame.to_csv(partial_csv, index=False)
-    partial_csv.replace(csv)
+    with written_whole(parquet) as partial:
+        frame.to_parquet(partial, engine="pyarrow", index=False)
+    with written_whole(csv) as partial:
+        frame.to_csv(partial, index=False)
     return parquet, csv
 
 
@@ -169,7 +168,8 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
                 ax.legend(title=overlay, fontsize=8)
             fig.tight_layout()
             path = directory / f"{metric}_vs_{axis.replace('.', '_')}.png"
-            fig.savefig(path, dpi=110)
+            with written_whole(path) as partial:  # PNG named: the temporary name is not .png
+                fig.savefig(partial, dpi=110, format="png")
             plt.close(fig)
             paths.append(path)
         if len(axes) == 2:
@@ -191,7 +191,8 @@ def figures(frame: pd.DataFrame, spec: SweepSpec, out_dir: Path) -> list[Path]:
                 fig.tight_layout()
                 suffix = f"_{tag}" if tag else ""
                 path = directory / f"{metric}_heatmap{suffix}.png"
-                fig.savefig(path, dpi=110)
+                with written_whole(path) as partial:
+                    fig.savefig(partial, dpi=110, format="png")
                 plt.close(fig)
                 paths.append(path)
     return paths
@@ -249,5 +250,6 @@ def report(
         lines += ["", "## Figures", ""]
         lines += [f"![{p.stem}](figures/{p.name})" for p in figure_paths]
     path = out_dir / "report.md"
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    with written_whole(path) as partial:
+        partial.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
