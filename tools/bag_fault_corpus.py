@@ -15,17 +15,24 @@ with a one-line error:
 - ``metadata``: garbage, binary, empty and wrongly structured ``metadata.yaml``;
 - ``mixed``: the files of two runs in one directory (with and without
   ``metadata.yaml``), a file without a run identity beside one with it;
-- ``empty``: a 0-byte ``.mcap`` file, a directory with one.
+- ``empty``: a 0-byte ``.mcap`` file, a directory with one;
+- ``aimed``: one bit flipped in one kind of record — chunk data and headers, message index,
+  metadata records and their length prefixes, Data End, header, the summary's schemas,
+  channels, statistics, chunk and metadata indexes and offsets, the footer, ``metadata.yaml``;
+  with ``uncompressed`` (a bag with uncompressed chunks) also the schemas and channels inside
+  chunks (:mod:`bag_fault_targets`), ``aimed`` seeds per kind.
 
 The same seed gives the same corpus.  ``python tools/bag_fault_corpus.py
-BAG OUT [--other BAG2] [--quick]`` writes it and prints a JSON listing;
+BAG OUT [--other BAG2]`` writes it and prints a JSON listing;
 ``tests/tirebench_bringup/test_bag_faults.py`` runs a reduced corpus through
-every reader, ``bench/bench_bag_faults.py`` the full one.
+every reader, ``bench/bench_bag_integrity.py`` the full one.  Running the cases through the
+tools is :mod:`bag_fault_run` (its names are this module's too).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import random
 import shutil
@@ -33,8 +40,26 @@ import struct
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from types import ModuleType
 
 MAGIC = b"\x89MCAP0\r\n"
+
+
+def _sibling(name: str) -> ModuleType:
+    """A module of this directory (tools/ is no package), loaded once."""
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module  # its dataclasses look their module up
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+_run = _sibling("bag_fault_run")
+Outcome = _run.Outcome
+compare_with_intact = _run.compare_with_intact
+run_corpus = _run.run_corpus
 
 
 @dataclass
@@ -131,12 +156,30 @@ def generate(
     flip_counts: tuple[int, ...] = (1, 20, 200),
     seeds: int = 10,
     index_flips: int = 5,
+    aimed: int = 0,
+    uncompressed: Path | None = None,
 ) -> list[Case]:
-    """Write the corpus (module docstring) under ``out`` (must not exist); returns its cases."""
+    """Write the corpus (module docstring) under ``out`` (must not exist); returns its cases.
+
+    ``aimed``: cases per record kind of :mod:`bag_fault_targets`; ``uncompressed``: a bag of
+    the same run written with uncompressed chunks, whose in-chunk schemas and channels are
+    aimed at too.
+    """
     rng = random.Random(seed)
     out.mkdir(parents=True)
-    data = _mcap(bag).read_bytes()
     cases: list[Case] = []
+    if aimed:
+        targets = _sibling("bag_fault_targets")
+        cases += targets.aimed_cases(bag, out, aimed, seed, _copy_bag, Case)
+        if uncompressed is not None:
+            cases += [
+                c
+                for c in targets.aimed_cases(
+                    uncompressed, out, aimed, seed, _copy_bag, Case, "_raw"
+                )
+                if "_chunk_schema_" in c.name or "_chunk_channel_" in c.name
+            ]
+    data = _mcap(bag).read_bytes()
     for offset in truncation_offsets(len(data), truncations, rng):
         name = f"truncated_{offset}"
         path = _copy_bag(bag, out / name, data[:offset], metadata=False)
@@ -205,380 +248,15 @@ def generate(
     return cases
 
 
-# -- running the corpus through the tools -------------------------------------------------
-@dataclass
-class Outcome:
-    """What one tool did with one case: ``ok`` (no warning, the intact bag's result), ``warned`` (a
-    warning, numbers equal to the intact bag's over what it covers), ``refused`` (a one-line error),
-    or ``FAIL`` with the problem."""
-
-    case: str
-    tool: str
-    result: str
-    detail: str = ""
-
-
-def _fields_equal(a, b) -> bool:
-    import numpy as np
-
-    a, b = np.asarray(a), np.asarray(b)
-    if a.shape != b.shape:
-        return False
-    if a.dtype.kind == "f" or b.dtype.kind == "f":
-        return bool(np.array_equal(a.astype(float), b.astype(float), equal_nan=True))
-    return bool(np.array_equal(a, b))
-
-
-def _covered_equal(values, reference, warned: bool) -> bool:
-    """Equal where the case has a value; NaN (not in the bag) only allowed with a warning."""
-    import numpy as np
-
-    values, reference = np.asarray(values), np.asarray(reference)
-    if values.dtype.kind != "f":
-        return _fields_equal(values, reference)
-    missing = np.isnan(values) & ~np.isnan(reference.astype(float))
-    if missing.any() and not warned:
-        return False
-    return _fields_equal(values[~missing], reference[~missing])
-
-
-def compare_with_intact(bag, intact) -> str | None:
-    """Every message of ``bag`` equals the intact bag's message with the same topic and log time,
-    on every
-    field; returns the first difference (None: none)."""
-    import numpy as np
-
-    for name, topic in bag.topics.items():
-        if name not in intact.topics:
-            return f"topic {name} is not in the intact bag"
-        reference = intact.topics[name]
-        rows = np.searchsorted(reference.log_time, topic.log_time)
-        rows = np.clip(rows, 0, max(len(reference) - 1, 0))
-        if len(topic) and (
-            len(reference) == 0 or not np.array_equal(reference.log_time[rows], topic.log_time)
-        ):
-            return f"{name}: messages with log times the intact bag does not have"
-        for field_name, values in topic.fields.items():
-            if field_name not in reference.fields:
-                return f"{name}: field {field_name} not in the intact bag"
-            if not _fields_equal(values, reference.fields[field_name][rows]):
-                return f"{name}.{field_name} differs from the intact bag"
-    return None
-
-
-def _capture(function, *args):
-    """(return value, stderr text, exception or None) of ``function(*args)``."""
-    import contextlib
-    import io
-    import warnings
-
-    stream = io.StringIO()
-    with (
-        contextlib.redirect_stderr(stream),
-        contextlib.redirect_stdout(io.StringIO()),
-        warnings.catch_warnings(),
-    ):
-        warnings.simplefilter("ignore")
-        try:
-            return function(*args), stream.getvalue(), None
-        except SystemExit as error:
-            return error.code, stream.getvalue(), None
-        except Exception as error:  # noqa: BLE001 - a traceback is what the corpus looks for
-            import traceback
-
-            return None, stream.getvalue() + traceback.format_exc(), error
-
-
-def _error_lines(stderr: str) -> list[str]:
-    return [line for line in stderr.splitlines() if line.strip() and ": warning: " not in line]
-
-
-def check_loader(case: Case, intact) -> list[Outcome]:
-    import warnings
-
-    from tirebench_bag import BagError, load_bag
-
-    out = []
-    for policy in ("refuse", "skip"):
-        tool = f"load_bag[{policy}]"
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                bag = load_bag(case.path, damaged=policy)
-            except BagError as error:
-                text = str(error)
-                out.append(
-                    Outcome(
-                        case.name,
-                        tool,
-                        "refused" if "\n" not in text else "FAIL",
-                        text if "\n" not in text else f"multi-line error: {text!r}",
-                    )
-                )
-                continue
-            except Exception as error:  # noqa: BLE001
-                out.append(Outcome(case.name, tool, "FAIL", f"{type(error).__name__}: {error}"))
-                continue
-        problem = compare_with_intact(bag, intact)
-        if problem:
-            out.append(Outcome(case.name, tool, "FAIL", problem))
-        elif policy == "refuse" and bag.damage:
-            out.append(
-                Outcome(case.name, tool, "FAIL", "damaged bag read although refuse was asked")
-            )
-        elif not bag.warnings and bag.message_count != intact.message_count:
-            out.append(
-                Outcome(
-                    case.name,
-                    tool,
-                    "FAIL",
-                    f"{bag.message_count} messages without a warning, "
-                    f"the intact bag has {intact.message_count}",
-                )
-            )
-        else:
-            out.append(Outcome(case.name, tool, "warned" if bag.warnings else "ok"))
-    return out
-
-
-def _metrics_equal(a, b) -> bool:
-    import dataclasses
-    import math
-
-    for item in dataclasses.fields(a):
-        x, y = getattr(a, item.name), getattr(b, item.name)
-        if dataclasses.is_dataclass(x):
-            if not _metrics_equal(x, y):
-                return False
-        elif isinstance(x, float) and isinstance(y, float):
-            if not (x == y or (math.isnan(x) and math.isnan(y))):
-                return False
-        elif x != y:
-            return False
-    return True
-
-
-def check_analysis(case: Case, intact_analysis, work: Path) -> list[Outcome]:
-    import numpy as np
-
-    from tirebench_bag import BagError
-    from tirebench_bringup import analysis
-
-    out = []
-    code, stderr, error = _capture(
-        analysis.main,
-        [case.path, "--out", str(work / f"{case.name}_report"), "--no-figures", "--no-csv"],
-    )
-    errors = _error_lines(stderr)
-    if error is not None or code not in (0, 1, 2):
-        out.append(Outcome(case.name, "analyze", "FAIL", f"exit {code}: {stderr[-600:]}"))
-    elif code != 0 and len(errors) != 1:
-        out.append(
-            Outcome(case.name, "analyze", "FAIL", f"exit {code} without one error line: {stderr!r}")
-        )
-    else:
-        out.append(
-            Outcome(
-                case.name,
-                "analyze",
-                "refused" if code else ("warned" if ": warning: " in stderr else "ok"),
-                errors[0] if code else "",
-            )
-        )
-    # The numbers: analysed on the intact chunks, every per-step value is the intact bag's.
-    # (The default, refusing policy is what analyze's main ran above.)
-    for tool, damaged in (("analyze_bag[skip]", "skip"),):
-        result, stderr, error = _capture(lambda: analysis.analyze_bag(case.path, damaged=damaged))  # noqa: B023 (called in this iteration)
-        if error is not None:
-            if isinstance(error, (BagError, analysis.AnalysisError)) and "\n" not in str(error):
-                out.append(Outcome(case.name, tool, "refused", str(error)))
-            else:
-                out.append(Outcome(case.name, tool, "FAIL", stderr[-600:]))
-            continue
-        signals, reference = result.signals, intact_analysis.signals
-        rows = np.searchsorted(reference.step, signals.step)
-        if np.any(rows >= len(reference.step)) or not np.array_equal(
-            reference.step[np.minimum(rows, len(reference.step) - 1)], signals.step
-        ):
-            out.append(
-                Outcome(case.name, tool, "FAIL", "steps the intact bag's analysis does not have")
-            )
-            continue
-        bad = [
-            f"{group}.{name}"
-            for group in ("plant", "reference", "controller", "command")
-            for name, values in getattr(signals, group).items()
-            if not _covered_equal(
-                values, getattr(reference, group)[name][rows], bool(result.warnings)
-            )
-        ]
-        if bad:
-            out.append(
-                Outcome(case.name, tool, "FAIL", f"values differ from the intact bag's: {bad[:4]}")
-            )
-            continue
-        if not result.warnings and not _metrics_equal(result.metrics, intact_analysis.metrics):
-            out.append(
-                Outcome(
-                    case.name,
-                    tool,
-                    "FAIL",
-                    "metrics differ from the intact bag's without a warning",
-                )
-            )
-            continue
-        if not result.warnings and result.params.name != intact_analysis.params.name:
-            out.append(Outcome(case.name, tool, "FAIL", "another parameter set without a warning"))
-            continue
-        out.append(Outcome(case.name, tool, "warned" if result.warnings else "ok"))
-    return out
-
-
-def check_recover(case: Case, intact, work: Path) -> list[Outcome]:
-    import warnings
-
-    from tirebench_bag import load_bag
-    from tirebench_bringup import recover
-
-    target = work / f"{case.name}_recovered"
-    code, stderr, error = _capture(recover.main, [case.path, "-o", str(target)])
-    if error is not None or code not in (0, 2):
-        return [Outcome(case.name, "recover", "FAIL", f"exit {code}: {stderr[-600:]}")]
-    if code:
-        errors = _error_lines(stderr)
-        return [
-            Outcome(case.name, "recover", "refused" if len(errors) == 1 else "FAIL", stderr.strip())
-        ]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            bag = load_bag(target)
-        except Exception as problem:  # noqa: BLE001
-            return [
-                Outcome(case.name, "recover", "FAIL", f"the recovered bag does not load: {problem}")
-            ]
-    difference = compare_with_intact(bag, intact)
-    if difference:
-        return [Outcome(case.name, "recover", "FAIL", f"recovered bag: {difference}")]
-    if not bag.complete or bag.damage:
-        return [
-            Outcome(case.name, "recover", "FAIL", "the recovered bag is not complete and intact")
-        ]
-    return [Outcome(case.name, "recover", "warned" if "warning" in stderr else "ok")]
-
-
-def check_replay(case: Case) -> list[Outcome]:
-    from tirebench_bag import BagError
-    from tirebench_bag.loader import read_raw
-    from tirebench_bringup import replay
-
-    out = []
-    for damaged in ("refuse", "skip"):
-        for clock in ("log", "sim"):
-            tool = f"replay[{clock},{damaged}]"
-            try:
-                import warnings
-
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    raw = read_raw(case.path, damaged=damaged)
-                plan = replay.plan_replay(raw, clock=clock)
-                offsets = [m[0] for m in plan.messages]
-                if offsets and (min(offsets) < 0 or max(offsets) > 3600):
-                    out.append(
-                        Outcome(case.name, tool, "FAIL", f"replay would last {max(offsets):.0f} s")
-                    )
-                    continue
-                out.append(Outcome(case.name, tool, "warned" if raw.warnings else "ok"))
-            except BagError as error:
-                out.append(
-                    Outcome(
-                        case.name, tool, "refused" if "\n" not in str(error) else "FAIL", str(error)
-                    )
-                )
-            except Exception as error:  # noqa: BLE001
-                out.append(Outcome(case.name, tool, "FAIL", f"{type(error).__name__}: {error}"))
-    return out
-
-
-def check_fit(case: Case, intact_run) -> list[Outcome]:
-    import numpy as np
-
-    from tirebench_identification import fit_cli
-    from tirebench_identification.run_data import RunDataError, load_run
-
-    run, stderr, error = _capture(load_run, case.path)
-    if error is not None:
-        if not isinstance(error, RunDataError) or "\n" in str(error):
-            return [Outcome(case.name, "fit", "FAIL", stderr[-600:])]
-        code, stderr, error = _capture(fit_cli.main, [case.path, "--model", "burckhardt"])
-        if error is not None or code != 2 or len(_error_lines(stderr)) != 1:
-            return [
-                Outcome(
-                    case.name, "fit", "FAIL", f"load_run refused, fit exit {code}: {stderr[-600:]}"
-                )
-            ]
-        return [Outcome(case.name, "fit", "refused", _error_lines(stderr)[0])]
-    speeds = intact_run.tire_speed
-    starts = np.flatnonzero(speeds == run.tire_speed[0])
-    for start in starts:
-        end = start + len(run.tire_speed)
-        if end <= len(speeds) and all(
-            _fields_equal(getattr(run, name), getattr(intact_run, name)[start:end])
-            for name in (
-                "tire_speed",
-                "roller_speed",
-                "current",
-                "slip_velocity",
-                "friction_coefficient",
-            )
-        ):
-            return [Outcome(case.name, "fit", "ok" if end - start == len(speeds) else "warned")]
-    return [Outcome(case.name, "fit", "FAIL", "the run's samples are not the intact bag's")]
-
-
-def run_corpus(
-    cases: list[Case],
-    intact_bag: Path,
-    work: Path,
-    tools: tuple[str, ...] = ("loader", "analyze", "recover", "replay", "fit"),
-) -> list[Outcome]:
-    """Every case through every tool (see :class:`Outcome`)."""
-    import warnings
-
-    from tirebench_bag import load_bag
-    from tirebench_bringup import analysis
-    from tirebench_identification.run_data import load_run
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        intact = load_bag(intact_bag)
-        intact_analysis = analysis.analyze_bag(intact_bag)
-        intact_run = load_run(intact_bag)
-    work.mkdir(parents=True, exist_ok=True)
-    outcomes: list[Outcome] = []
-    for case in cases:
-        if "loader" in tools:
-            outcomes += check_loader(case, intact)
-        if "analyze" in tools:
-            outcomes += check_analysis(case, intact_analysis, work)
-        if "recover" in tools:
-            outcomes += check_recover(case, intact, work)
-        if "replay" in tools:
-            outcomes += check_replay(case)
-        if "fit" in tools:
-            outcomes += check_fit(case, intact_run)
-    return outcomes
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", type=Path, help="an intact bag directory with one .mcap file")
     parser.add_argument("out", type=Path, help="output directory (must not exist)")
     parser.add_argument("--other", type=Path, help="a bag of another run (mixed-run cases)")
     parser.add_argument("--seed", type=int, default=20261216)
+    parser.add_argument("--aimed", type=int, default=10, help="aimed cases per record kind")
     args = parser.parse_args(argv)
-    cases = generate(args.bag, args.out, other=args.other, seed=args.seed)
+    cases = generate(args.bag, args.out, other=args.other, seed=args.seed, aimed=args.aimed)
     print(json.dumps([asdict(c) for c in cases], indent=1))
     return 0
 

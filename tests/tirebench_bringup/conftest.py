@@ -282,18 +282,20 @@ def write_closed_loop_bag(
     skip_topics: tuple[str, ...] = (),
     edit: Callable[[str, dict], dict] | None = None,
     run_id: str = "0123456789abcdef",
+    counts: bool = False,
     **writer_options,
 ) -> Path:
     """The run as a bag; ``edit(topic, values)`` may change a message's values first;
-    ``writer_options``
+    ``counts``: end it with the reception counts record, as the recorder does; ``writer_options``
     go to BagWriter (e.g. a small ``chunk_size`` for many chunks)."""
     import importlib
 
     from rclpy.serialization import serialize_message
 
-    from tirebench_bag import BagWriter
-    from tirebench_bag.run_metadata import RUN_RECORD, to_custom_data
+    from tirebench_bag import BagWriter, ReceptionCounts
+    from tirebench_bag.run_metadata import COUNTS_RECORD, RUN_RECORD, to_custom_data
 
+    received = ReceptionCounts()
     run = run_metadata(kind, run_id)
     with BagWriter(path, custom_data=to_custom_data(run.to_record()), **writer_options) as writer:
         writer.add_file_metadata(RUN_RECORD, run.to_record())
@@ -316,6 +318,9 @@ def write_closed_loop_bag(
             writer.write(
                 ids[topic], serialize_message(message), 1_700_000_000_000_000_000 + index * 1000, ns
             )
+            received.topic(topic).add(values.get("step"))
+        if counts:
+            writer.add_file_metadata(COUNTS_RECORD, received.to_record())
     return path
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import shutil
+import struct
 import sys
 import warnings
 from pathlib import Path
@@ -159,20 +160,9 @@ def test_recover_keeps_every_message_of_the_intact_chunks_of_a_20_flip_bag(
     original = mcap_of(fault_bags[0])
     with open(original, "rb") as stream:
         channels = {c.id: c.topic for c in make_reader(stream).get_summary().channels.values()}
-    with open(original, "rb") as stream:
-        first = min(
-            make_reader(stream).get_summary().chunk_indexes, key=lambda i: i.chunk_start_offset
-        )
-    source = original.read_bytes()
-    first_bytes = slice(first.chunk_start_offset, first.chunk_start_offset + first.chunk_length)
-
-    def defines_channels(case) -> bool:
-        # Every channel of these bags is defined in the first chunk (and the summary). A case
-        # whose first chunk is damaged can lose the channel of a later, intact chunk's messages
-        # when its summary is damaged too: known limitation (closing note), not this test's case.
-        return mcap_of(Path(case.path)).read_bytes()[first_bytes] == source[first_bytes]
-
-    cases = [c for c in fault_corpus if c.name.startswith("flip20_") and defines_channels(c)]
+    # Every chunk holds the definitions of its messages: whichever chunks are damaged (the first
+    # one included), the others decode.
+    cases = [c for c in fault_corpus if c.name.startswith("flip20_")]
     chosen = None
     for case in cases:  # the one with the most damaged chunks that still has intact ones
         kept, total = intact_chunks(original, mcap_of(Path(case.path)))
@@ -200,12 +190,12 @@ def test_recover_keeps_every_message_of_the_intact_chunks_of_a_20_flip_bag(
         loaded = load_bag(out, damaged="refuse")
     assert loaded.complete and not loaded.damage  # ... and is intact itself
 
-    # In place: the damaged original is kept beside the result, byte for byte.
+    # In place: the original is kept beside the result, byte for byte.
     copy = tmp_path / bag.name
     shutil.copytree(bag, copy)
     before = {p.name: p.read_bytes() for p in copy.iterdir()}
     result = recover_bag(copy, in_place=True)
-    assert result.kept_original == copy.with_name(copy.name + ".damaged-original")
+    assert result.kept_original == copy.with_name(copy.name + ".original")
     assert {p.name: p.read_bytes() for p in result.kept_original.iterdir()} == before
     assert recovered_messages(copy) == got
 
@@ -414,3 +404,35 @@ def test_a_chunk_with_a_damaged_opcode_is_reported_not_skipped_silently(fault_ba
     )
     assert intact.message_count - skipped.message_count == lost
     assert _corpus_module().compare_with_intact(skipped, intact) is None
+
+
+def test_recovery_keeps_every_intact_chunk_when_the_summary_and_the_first_chunk_are_damaged(
+    fault_bags, tmp_path
+):
+    """The chunk that first defined every schema and channel, and the summary that repeats them,
+    both damaged: every message of every other chunk is recovered (each chunk holds the
+    definitions of its messages), compared chunk by chunk with the mcap library."""
+    original = mcap_of(fault_bags[0])
+    with open(original, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    channels = {c.id: c.topic for c in summary.channels.values()}
+    first = min(summary.chunk_indexes, key=lambda i: i.chunk_start_offset)
+    data = bytearray(original.read_bytes())
+    data[first.chunk_start_offset + first.chunk_length - 40] ^= 0x04  # its compressed records
+    (summary_start,) = struct.unpack_from("<Q", data, len(data) - 8 - 29 + 9)  # from the footer
+    assert data[summary_start] == 0x03  # the summary's first schema record
+    data[data.index(b"tirebench_msgs/msg/", summary_start) + 3] ^= 0x01  # the summary CRC fails
+    bag = tmp_path / "damaged"
+    shutil.copytree(fault_bags[0], bag)
+    mcap_of(bag).write_bytes(bytes(data))
+    kept, total = intact_chunks(original, mcap_of(bag))
+    assert len(kept) == total - 1
+    out = tmp_path / "recovered"
+    assert recover.main([str(bag), "-o", str(out)]) == 0
+    expected = {(channels[c], t, d) for chunk in kept for c, t, d in chunk}
+    assert recovered_messages(out) == expected
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        skipped = load_bag(bag, damaged="skip")
+    assert skipped.message_count == len(expected)
+    assert not [d for d in skipped.damage if d.what == "channels"]  # nothing undecodable

@@ -82,7 +82,7 @@ def test_truncated_bag_keeps_exactly_the_complete_chunks(long_bag, tmp_path):
         assert plant["tire_speed"].tolist() == [e for e in (66.0 + 1e-3 * k for k in steps)]
         assert loaded.run is not None and loaded.run.notes == {"tire": "slick", "operator": "ana"}
         assert loaded.counts is None and not loaded.complete
-        assert f"Recovered {complete} messages" in loaded.warnings[0]
+        assert f"{complete} messages are readable in its complete chunks" in loaded.warnings[0]
 
 
 def test_recover_command_writes_a_complete_bag(long_bag, synthetic_bag, tmp_path, capsys):

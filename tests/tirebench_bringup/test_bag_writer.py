@@ -1,4 +1,5 @@
-"""The writer's fast message path writes the very bytes the mcap library writes."""
+"""The writer's fast message path writes the very bytes the mcap library writes; every chunk
+holds the definitions of its messages."""
 
 from __future__ import annotations
 
@@ -9,6 +10,14 @@ from pathlib import Path
 import pytest
 
 from tirebench_bag import BagWriter, load_bag
+
+TOPIC_TYPES = {
+    "/tirebench/plant_state": "tirebench_msgs/msg/PlantState",
+    "/tirebench/reference": "tirebench_msgs/msg/Reference",
+    "/tirebench/motor_command": "tirebench_msgs/msg/MotorCommand",
+    "/tirebench/controller_state": "tirebench_msgs/msg/ControllerState",
+    "/clock": "rosgraph_msgs/msg/Clock",
+}
 
 
 @pytest.mark.parametrize("compression", ["none", "lz4"])
@@ -24,19 +33,7 @@ def test_fast_message_path_is_byte_identical_to_the_library(tmp_path, stream_mes
             ids = {}
             for index, (topic, _step, stamp, data) in enumerate(messages):
                 if topic not in ids:
-                    ids[topic] = writer.add_topic(
-                        topic,
-                        {"/clock": "rosgraph_msgs/msg/Clock"}.get(
-                            topic,
-                            "tirebench_msgs/msg/"
-                            + {
-                                "/tirebench/plant_state": "PlantState",
-                                "/tirebench/reference": "Reference",
-                                "/tirebench/motor_command": "MotorCommand",
-                                "/tirebench/controller_state": "ControllerState",
-                            }.get(topic, ""),
-                        ),
-                    )
+                    ids[topic] = writer.add_topic(topic, TOPIC_TYPES[topic])
                 # Out-of-order log times and explicit sequence numbers exercise the statistics.
                 writer.write(
                     ids[topic],
@@ -69,3 +66,54 @@ def test_fast_path_is_guarded_by_the_pinned_mcap_version(monkeypatch):
     assert not mcap_writer.FastMessageWriter(BytesIO(), fast=False).fast
     monkeypatch.setattr(mcap_writer, "mcap_version", lambda: "1.7.0")
     assert not mcap_writer.FastMessageWriter(BytesIO()).fast
+
+
+def test_every_chunk_reads_alone(tmp_path, stream_messages):
+    """Each chunk, read alone by the mcap library, holds the Schema and Channel records of its
+    messages — a topic added mid-file (its type's schema defined chunks before), chunks closed
+    by flush and by size, a second file after a split included — equal to the summary's."""
+    from mcap.reader import make_reader
+    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    messages = stream_messages(400)
+    path = tmp_path / "bag"
+    with BagWriter(path, chunk_size=3000, max_file_size=250_000) as writer:
+        writer.add_file_metadata("tirebench_run", {"run_id": "00000000000000aa"})  # one run
+        ids = {}
+        for index, (topic, _step, stamp, data) in enumerate(messages):
+            if topic not in ids:
+                ids[topic] = writer.add_topic(topic, TOPIC_TYPES[topic])
+            if index == 900:  # a second topic of PlantState's type, its schema chunks back
+                ids["/copy"] = writer.add_topic("/copy", TOPIC_TYPES["/tirebench/plant_state"])
+            if index >= 900 and topic == "/tirebench/plant_state":
+                writer.write(ids["/copy"], data, 10_000 + index * 1000, stamp)
+            writer.write(ids[topic], data, 10_000 + index * 1000, stamp)
+            if index % 333 == 0:
+                writer.flush()
+    files = sorted(path.glob("*.mcap"))
+    assert len(files) >= 2
+    chunks = 0
+    for file in files:
+        with open(file, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+        with open(file, "rb") as stream:
+            for record in StreamReader(stream, emit_chunks=True).records:
+                if not isinstance(record, Chunk):
+                    continue
+                chunks += 1
+                inner = list(breakup_chunk(record))
+                schemas = {r.id: r for r in inner if isinstance(r, Schema)}
+                channels = {r.id: r for r in inner if isinstance(r, Channel)}
+                for message in (r for r in inner if isinstance(r, Message)):
+                    channel = channels[message.channel_id]
+                    assert channel == summary.channels[channel.id]
+                    assert schemas[channel.schema_id] == summary.schemas[channel.schema_id]
+                # Each definition once per chunk, before the messages that need it.
+                kinds = [type(r).__name__ for r in inner if not isinstance(r, Message)]
+                assert len(kinds) == len(schemas) + len(channels)
+    assert chunks > 50
+    loaded = load_bag(path)
+    assert len(loaded.topic("/copy")) == sum(
+        1 for i, (t, *_) in enumerate(messages) if i >= 900 and t == "/tirebench/plant_state"
+    )

@@ -168,6 +168,36 @@ def probe_layout(
     return CdrLayout(size, bytes(data[:2]), tuple(numeric), tuple(strings), tuple(counts))
 
 
+def empty_fields(
+    definitions: dict[str, MessageDefinition], type_name: str
+) -> dict[str, np.ndarray]:
+    """The field arrays of no message of ``type_name``: every field a layout would give (sequences
+    left out: their length is per message), each empty, of its type."""
+    out: dict[str, np.ndarray] = {}
+
+    def walk(definition: MessageDefinition, prefix: str) -> None:
+        for field in definition.fields:
+            if field.array == "sequence":
+                continue
+            paths = (
+                [f"{prefix}{field.name}[{i}]" for i in range(field.length)]
+                if field.array == "fixed"
+                else [prefix + field.name]
+            )
+            for path in paths:
+                if field.type_name in _PRIMITIVES:
+                    out[path] = np.zeros(0, dtype=_PRIMITIVES[field.type_name][0])
+                elif field.type_name in ("string", "wstring"):
+                    out[path] = np.zeros(0, dtype="<U1")
+                elif field.type_name in definitions:
+                    walk(definitions[field.type_name], path + ".")
+
+    root = normalize_type_name(type_name)
+    if root in definitions:
+        walk(definitions[root], "")
+    return out
+
+
 def _structured_dtype(layout: CdrLayout) -> np.dtype:
     names = [name for name, _, _ in layout.numeric]
     formats = [fmt for _, _, fmt in layout.numeric]

@@ -21,7 +21,8 @@ class Damage:
 
     Attributes:
         file: the file's name.
-        what: ``chunk``, ``records`` (bytes skipped), ``metadata``, ``data section``, ``summary``.
+        what: ``chunk``, ``records`` (bytes skipped), ``metadata``, ``data section``, ``summary``,
+            ``file`` (a file of a split bag that is missing).
         reason: why it is considered damaged.
         start, end: the damaged byte range.
         chunk: the chunk's number in the file (0-based), when known.
@@ -45,7 +46,9 @@ class Damage:
     content: bool = True
 
     def describe(self) -> str:
-        if self.what == "chunk":
+        if self.what == "file":
+            where = self.file
+        elif self.what == "chunk":
             chunk = self.chunk if self.chunk is not None else "?"
             where = f"{self.file} chunk {chunk} (bytes {self.start}-{self.end}"
             where += f", log time {_time(self.log_start)}-{_time(self.log_end)} UTC)"
@@ -54,7 +57,9 @@ class Damage:
         lost = ""
         if self.content:
             lost = (
-                f"; {self.messages_lost} messages lost"
+                "; no messages lost"
+                if self.messages_lost == 0 and self.what == "metadata"
+                else f"; {self.messages_lost} messages lost"
                 if self.messages_lost is not None
                 else "; messages lost: unknown"
             )

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cdr import UnsupportedLayout, decode_block, merge_pieces
+from .cdr import UnsupportedLayout, decode_block, empty_fields, merge_pieces
 from .errors import BagError
 from .file_scan import ChannelInfo, FileScan, MessageTable
 from .message_definitions import message_typestore, normalize_type_name, parse_schema
@@ -166,7 +166,11 @@ def decode_fields(gathered: Gathered) -> dict[str, np.ndarray]:
     type_name = normalize_type_name(channel.schema_name)
     count = len(gathered)
     if count == 0:
-        return {}
+        # A topic whose messages were all lost (or never sent) still has its fields: empty.
+        try:
+            return empty_fields(parse_schema(type_name, channel.schema_text), type_name)
+        except ValueError:
+            return {}
     if channel.schema_encoding != "ros2msg":
         raise BagError(
             f"type {type_name}: schema encoding {channel.schema_encoding!r} is not supported "

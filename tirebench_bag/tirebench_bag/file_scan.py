@@ -76,6 +76,7 @@ class FileScan:
         size: the file's size.
         error: why reading stopped early (None when complete).
         profile: the MCAP header's profile.
+        library: the MCAP header's library (which writer wrote the file).
         channels: by channel id.
         metadata: MCAP metadata records (name, map), in file order.
         buffers: the payload bytes the kept messages index, as uint8 arrays: decompressed chunks
@@ -88,6 +89,13 @@ class FileScan:
         messages_read: messages of every topic in the intact chunks.
         messages_expected: the summary's message count (None unless its CRC verified).
         chunk_messages: messages (all topics) of each intact chunk, by chunk start offset.
+        channel_messages: messages (all topics) of the intact chunks, by channel id.
+        sealed_records: metadata records whose seal verified (:mod:`.mcap_format`).
+        legacy_records: metadata records checked by an older writer's entry-wise checksum.
+        unsealed: tirebench records without any checksum (index in :attr:`metadata`, name, start,
+            end): damage in a file whose writer seals them, else records of a writer before
+            checksums.
+        notes: what the reader found that is not damage (records of an older writer).
     """
 
     path: Path
@@ -97,6 +105,7 @@ class FileScan:
     size: int = 0
     error: str | None = None
     profile: str = ""
+    library: str = ""
     channels: dict[int, ChannelInfo] = field(default_factory=dict)
     metadata: list[tuple[str, dict[str, str]]] = field(default_factory=list)
     buffers: list[np.ndarray] = field(default_factory=list)
@@ -107,6 +116,11 @@ class FileScan:
     messages_read: int = 0
     messages_expected: int | None = None
     chunk_messages: dict[int, int] = field(default_factory=dict)
+    channel_messages: dict[int, int] = field(default_factory=dict)
+    sealed_records: int = 0
+    legacy_records: int = 0
+    unsealed: list[tuple[int, str, int, int]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
     @property
     def content_damage(self) -> list[Damage]:

@@ -173,6 +173,11 @@ def load_bag(
         for name, g in gathered.items()
         if wanted is None or name in wanted
     }
+    emptied = sorted(name for name, topic in loaded.items() if lost and len(topic) == 0)
+    if emptied:
+        notes.append(
+            f"bag {directory}: no message of {', '.join(emptied)} is left in the intact chunks"
+        )
 
     custom = from_custom_data(info.custom_data) if info is not None else {}
     if "write_error" in custom:

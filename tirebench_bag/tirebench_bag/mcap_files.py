@@ -16,7 +16,7 @@ from .errors import BagError, DamagedBagError, MixedRunsError
 from .file_scan import FileScan
 from .reader import scan_mcap
 from .run_metadata import RUN_RECORD
-from .storage import index_key
+from .storage import index_key, missing_split_files
 
 DAMAGE_POLICIES = ("refuse", "skip")
 
@@ -38,9 +38,15 @@ class FileReport:
     messages_expected: int | None = None
     run_id: str = ""
     messages_intact: int = 0  # messages of every topic in the intact chunks
+    topic_messages: dict[str, int] = field(default_factory=dict)  # of them, by topic
 
     @classmethod
     def of(cls, scan: FileScan, run_id: str = "") -> FileReport:
+        by_topic: dict[str, int] = {}
+        for channel_id, count in scan.channel_messages.items():
+            channel = scan.channels.get(channel_id)
+            if channel is not None:
+                by_topic[channel.topic] = by_topic.get(channel.topic, 0) + count
         return cls(
             scan.path.name,
             scan.complete,
@@ -55,6 +61,7 @@ class FileReport:
             scan.messages_expected,
             run_id,
             scan.messages_read,
+            by_topic,
         )
 
 
@@ -66,23 +73,24 @@ def records_named(scans: list[FileScan], name: str) -> list[dict[str, str]]:
 
 
 def recovery_message(path: Path, reports: list[FileReport], has_metadata: bool) -> str:
-    """The warning for a bag that was not closed: what was recovered and how to repair it."""
-    recovered = sum(r.messages for r in reports)
-    broken = [r for r in reports if not r.complete]
+    """The warning for a bag that was not closed: what its complete chunks hold (every topic,
+    whichever were loaded) and how to repair it."""
+    readable = sum(r.messages_intact for r in reports)
     parts = []
     if not has_metadata:
         parts.append(
-            "has no usable metadata.yaml (the recorder did not close it, or it is unreadable)"
+            "it has no usable metadata.yaml (the recorder did not close it, or it is unreadable)"
         )
-    for report in broken:
-        parts.append(
-            f"file {report.name} ends without a summary: read {report.chunks} complete chunks, "
-            f"{report.bytes_read} of {report.size} bytes; the chunk being written when it stopped "
-            "is lost"
-        )
+    for report in reports:
+        if not report.complete:
+            parts.append(
+                f"its file {report.name} ends without a summary (read {report.chunks} complete "
+                f"chunks, {report.bytes_read} of {report.size} bytes; the chunk being written "
+                "when it stopped is lost)"
+            )
     return (
-        f"bag {path} was cut short: it {'; '.join(parts)}. Recovered {recovered} messages. "
-        f"Rewrite it as a complete bag with: tirebench recover {path}"
+        f"bag {path} was cut short: {'; '.join(parts)}. {readable} messages are readable in its "
+        f"complete chunks. Rewrite it as a complete bag with: tirebench recover {path}"
     )
 
 
@@ -180,7 +188,20 @@ def read_mcap_files(
             f"{', '.join(f'{s.path.name} is empty (0 bytes)' for s in scans)}"
         )
     reports = [FileReport.of(scan, run_id) for scan, run_id in zip(scans, ids, strict=True)]
+    for scan in scans:
+        notes += [f"bag {directory}: {note}" for note in scan.notes]
     lost = [d for scan in scans for d in scan.content_damage]
+    if whole_directory:
+        present = ", ".join(f.name for f in files)
+        lost = [
+            Damage(
+                name,
+                "file",
+                f"missing from the directory, which has {present} (a split bag's files are "
+                "numbered from _0 without gaps): what it held is absent",
+            )
+            for name in missing_split_files(files)
+        ] + lost
     benign = [d for scan in scans for d in scan.damage if not d.content]
     for damage in benign:
         notes.append(f"bag {directory}: {damage.describe()}; the data read is intact")

@@ -6,7 +6,9 @@ message.
   filled), and a failed write leaves the file on a record boundary.
 - :class:`FastMessageWriter`: the library's Writer with an ``add_message`` that writes the same
   bytes ≈ 20× faster, guarded by the ``mcap`` release it was checked against
-  (:data:`FAST_PATH_MCAP_VERSION`).
+  (:data:`FAST_PATH_MCAP_VERSION`), and with self-describing chunks (:mod:`.chunk_definitions`):
+  every chunk holds the Schema and Channel records of the messages in it, so any intact chunk can
+  be read alone.
 """
 
 from __future__ import annotations
@@ -19,9 +21,10 @@ from io import BytesIO
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from mcap.records import MessageIndex, Statistics
+from mcap.records import Channel, MessageIndex, Schema, Statistics
 from mcap.writer import CompressionType, Writer
 
+from .chunk_definitions import ChunkDefinitions
 from .mcap_format import MESSAGE, MESSAGE_PREFIX
 
 if TYPE_CHECKING:  # a private module: imported at run time by mcap's Writer only
@@ -105,6 +108,8 @@ class FastMessageWriter(Writer):
         self._chunk: ChunkBuilder | None = chunk
         buffer = getattr(getattr(chunk, "record_writer", None), "_buffer", None)
         self._fast: _FastState | None = None
+        self._chunk_size = chunk_size
+        self._definitions = ChunkDefinitions(chunk)
         if (
             fast
             and mcap_version() == FAST_PATH_MCAP_VERSION
@@ -122,6 +127,50 @@ class FastMessageWriter(Writer):
 
     def finish(self) -> None:
         super().finish()  # type: ignore[no-untyped-call]
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        before = self._before_library_write()
+        position = before.tell() if before is not None else 0
+        schema_id = int(super().register_schema(name, encoding, data))
+        schema = Schema(id=schema_id, name=name, encoding=encoding, data=data)
+        self._definitions.registered(schema, before, position)
+        return schema_id
+
+    def register_channel(
+        self,
+        topic: str,
+        message_encoding: str,
+        schema_id: int,
+        metadata: dict[str, str] | None = None,
+    ) -> int:
+        self._definitions.need_schema(schema_id)  # the library writes the channel alone
+        before = self._before_library_write()
+        position = before.tell() if before is not None else 0
+        values = dict(metadata or {})
+        channel_id = int(super().register_channel(topic, message_encoding, schema_id, values))
+        channel = Channel(
+            id=channel_id,
+            topic=topic,
+            message_encoding=message_encoding,
+            schema_id=schema_id,
+            metadata=values,
+        )
+        self._definitions.registered(channel, before, position)
+        return channel_id
+
+    @property
+    def self_describing(self) -> bool:
+        """Whether every chunk gets the definitions of its messages (:mod:`.chunk_definitions`)."""
+        return self._definitions.enabled
+
+    def _before_library_write(self) -> BytesIO | None:
+        """Before the library writes into the chunk (and may finish it): its size limit set to
+        the messages' limit plus the definitions the chunk holds.  Returns the chunk buffer."""
+        buffer = self._definitions.current()
+        if buffer is not None:
+            # mcap's Writer compares the whole chunk with its private __chunk_size.
+            setattr(self, "_Writer__chunk_size", self._chunk_size + self._definitions.size)  # noqa: B010
+        return buffer
 
     @property
     def fast(self) -> bool:
@@ -141,11 +190,16 @@ class FastMessageWriter(Writer):
         publish_time: int,
         sequence: int = 0,
     ) -> None:
-        fast = self._fast
+        fast, definitions = self._fast, self._definitions
         if fast is None:
+            definitions.need(channel_id)
+            self._before_library_write()
             super().add_message(channel_id, log_time, bytes(data), publish_time, sequence)
             return
         stats, chunk = fast.statistics, fast.chunk
+        buffer = chunk.record_writer._buffer
+        if channel_id not in definitions.held_channels or not definitions.is_current(buffer):
+            definitions.need(channel_id)
         if stats.message_count == 0 or log_time < stats.message_start_time:
             stats.message_start_time = log_time
         if log_time > stats.message_end_time:
@@ -161,7 +215,6 @@ class FastMessageWriter(Writer):
             index = chunk.message_indices[channel_id] = MessageIndex(
                 channel_id=channel_id, records=[]
             )
-        buffer = chunk.record_writer._buffer
         offset = buffer.tell()
         index.records.append((log_time, offset))
         chunk.num_messages += 1
@@ -171,7 +224,8 @@ class FastMessageWriter(Writer):
             )
         )
         buffer.write(data)
-        if offset + 31 + len(data) > fast.chunk_size:
+        if offset + 31 + len(data) - definitions.size > fast.chunk_size:
+            self._before_library_write()  # the library's own test, on the same limit
             fast.finalize_chunk()
 
 

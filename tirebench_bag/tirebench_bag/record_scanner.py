@@ -33,11 +33,14 @@ from .mcap_format import (
     RECORD_CRC_KEY,
     SCHEMA,
     U32,
-    record_checksum,
+    is_ours,
+    legacy_record_checksum,
+    seal_state,
 )
 
 #: The records :meth:`RecordScanner.record` reads (it passes over others, e.g. attachments).
 RECORD_SCANNER_OPCODES = (SCHEMA, CHANNEL, METADATA, HEADER)
+_ID = struct.Struct("<H")  # a schema's or channel's id, the first field of its record
 #: A chunk is replaced by its kept payloads when they are less than this fraction of it (1/n).
 _COMPACT_BELOW = 8
 
@@ -59,9 +62,17 @@ class RecordScanner:
         self.tables: list[MessageTable] = []
         self.unverified_records = 0  # records outside chunks that only the data-section CRC covers
         self.orphans = 0  # messages of channels whose definition was lost (in a damaged chunk)
+        self.counted: dict[int, int] = {}  # messages by channel of the chunk being read
 
-    def record(self, opcode: int, body: memoryview) -> None:
+    def record(self, opcode: int, body: memoryview, start: int = 0) -> None:
+        """Read a schema, channel, metadata or header record (``body``: its bytes after opcode
+        and length; ``start``: where the record starts in the file)."""
         if opcode in RECORD_SCANNER_OPCODES:
+            if opcode in (SCHEMA, CHANNEL) and len(body) >= 2:
+                # Every chunk repeats the definitions of its messages: one known is not read again.
+                (record_id,) = _ID.unpack_from(body, 0)
+                if record_id in (self.schemas if opcode == SCHEMA else self.scan.channels):
+                    return
             stream = ReadDataStream(BytesIO(body.tobytes()))
             if opcode == SCHEMA:
                 schema = Schema.read(stream)
@@ -69,18 +80,41 @@ class RecordScanner:
             elif opcode == CHANNEL:
                 self.channel(Channel.read(stream))
             elif opcode == METADATA:
-                metadata = Metadata.read(stream)
-                record = dict(metadata.metadata)
-                stored = record.pop(RECORD_CRC_KEY, None)
-                if stored is not None and stored != record_checksum(metadata.name, record):
-                    raise DamagedRecord(
-                        f"metadata record {metadata.name!r} fails its record_crc32: dropped"
-                    )
-                if stored is None and metadata.name.startswith("tirebench"):
-                    self.unverified_records += 1
-                self.scan.metadata.append((metadata.name, record))
+                self.metadata(stream, body, start)
             else:
-                self.scan.profile = Header.read(stream).profile
+                header = Header.read(stream)
+                self.scan.profile, self.scan.library = header.profile, header.library
+
+    def metadata(self, stream: ReadDataStream, body: memoryview, start: int) -> None:
+        """A metadata record: its seal checked (:func:`.mcap_format.seal_state`), else, in files
+        of older writers, its entry-wise checksum; a record of ours with neither is noted in
+        :attr:`.file_scan.FileScan.unsealed` (damage or legacy: decided once the file is read)."""
+        seal = seal_state(body)
+        try:
+            metadata = Metadata.read(stream)
+        except (struct.error, ValueError, EOFError, UnicodeDecodeError, McapError):
+            if seal == "failed":
+                raise DamagedRecord(
+                    f"metadata record {_name_of(body)} fails its record_crc32: dropped"
+                ) from None
+            raise
+        record = dict(metadata.metadata)
+        stored = record.pop(RECORD_CRC_KEY, None)
+        legacy = stored is not None and stored == legacy_record_checksum(metadata.name, record)
+        if seal == "verified":
+            self.scan.sealed_records += 1
+        elif legacy:
+            self.scan.legacy_records += 1
+        elif seal == "failed" or stored is not None:
+            raise DamagedRecord(
+                f"metadata record {metadata.name!r} fails its record_crc32: dropped"
+            )
+        elif is_ours(metadata.name):
+            self.unverified_records += 1
+            self.scan.unsealed.append(
+                (len(self.scan.metadata), metadata.name, start, start + 9 + len(body))
+            )
+        self.scan.metadata.append((metadata.name, record))
 
     def channel(self, channel: Channel) -> None:
         if channel.id in self.scan.channels:
@@ -109,6 +143,9 @@ class RecordScanner:
         start = np.asarray(positions, dtype=np.int64)
         length = _gather(buffer, start + 1, "<u8").astype(np.int64)
         channel = _gather(buffer, start + 9, "<u2")
+        ids, counts = np.unique(channel, return_counts=True)
+        for channel_id, count in zip(ids.tolist(), counts.tolist(), strict=True):
+            self.counted[channel_id] = self.counted.get(channel_id, 0) + count
         self.orphans += int(
             np.count_nonzero(~np.isin(channel, np.fromiter(self.scan.channels, np.uint16)))
         )
@@ -156,6 +193,7 @@ class RecordScanner:
         elif zlib.crc32(payload) != crc:
             raise DamagedRecord("CRC mismatch over its uncompressed records")
         tables, buffers = len(self.tables), len(self.scan.buffers)
+        self.counted = {}
         try:
             count = self._chunk_records(payload)
         except (
@@ -174,7 +212,15 @@ class RecordScanner:
                 f"its records do not parse ({type(error).__name__}: {error})"
             ) from None
         self._keep_kept_payloads(buffers, tables)
+        self._count_channels()
         return count
+
+    def _count_channels(self) -> None:
+        """Add the messages counted by channel (of a chunk that was read) to the scan's."""
+        counts = self.scan.channel_messages
+        for channel_id, count in self.counted.items():
+            counts[channel_id] = counts.get(channel_id, 0) + count
+        self.counted = {}
 
     def _chunk_records(self, payload: bytes) -> int:
         buffer = np.frombuffer(payload, dtype=np.uint8)
@@ -238,9 +284,18 @@ class RecordScanner:
             IndexError, ValueError: a record too short for a message header.
         """
         buffer_index, first_table = len(self.scan.buffers), len(self.tables)
+        self.counted = {}
         self.messages(buffer_index, buffer, positions)
+        self._count_channels()
         if len(self.tables) > first_table:
             self.scan.buffers.append(buffer)
+
+
+def _name_of(body: memoryview) -> str:
+    """The quoted name of the metadata record whose body is ``body``, as far as it reads."""
+    (length,) = U32.unpack_from(body, 0) if len(body) >= 4 else (0,)
+    name = bytes(body[4 : 4 + min(length, 64)]).decode(errors="replace")
+    return repr(name) if 0 < length <= len(body) - 4 else f"{name!r}… (its name length is damaged)"
 
 
 def chunk_fields(body: memoryview, length: int) -> tuple[str, int, int, int, int]:

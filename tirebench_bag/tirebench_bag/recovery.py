@@ -14,15 +14,19 @@ recovered messages' step numbers and marked as such.  What was lost goes
 into a ``tirebench_recovery`` record (and ``tirebench.recovery_*``
 custom_data), which every later load reports as a warning.
 
-In place (``in_place=True``) the original files are replaced only when the
-new bag reads back with every message of the input's intact chunks; when the
-input was damaged they are kept beside it, in ``<bag>.damaged-original/``.
+The new bag is written aside and checked before anything is reported or
+replaced (:mod:`.recovery_check`): read back through the reader every tool
+uses, every checksum verified, it must hold exactly the messages, topics and
+metadata records written.  Then it is moved into place whole
+(:mod:`.staging`): a killed recovery leaves neither a half-written bag nor a
+scratch directory.  In place (``in_place=True``) the new bag must also hold
+every message of the input's intact chunks (counted again from the files);
+the original directory, as it was, is always kept beside the result, at
+``<bag>.original`` (or ``<bag>.original-2``, …: :attr:`RecoveryResult.kept_original`).
 """
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +37,7 @@ from .mcap_files import FileReport
 from .qos import parse_qos_profiles
 from .raw_messages import read_raw
 from .reader import scan_mcap
+from .recovery_check import Written, check_written
 from .run_metadata import (
     COUNTS_RECORD,
     RECOVERY_RECORD,
@@ -41,6 +46,7 @@ from .run_metadata import (
     step_reader,
     to_custom_data,
 )
+from .staging import Staging, free_name
 from .writer import BagWriter
 
 
@@ -86,8 +92,9 @@ class RecoveryResult:
             lines.append(f"  {report.name}: {report.messages} messages, {state}")
         for damage in self.damage:
             lines.append(f"  lost: {damage.describe()}")
+        lines.append(f"  read back: {self.messages} messages, every checksum verified, as written")
         if self.kept_original is not None:
-            lines.append(f"  the damaged original files are kept in {self.kept_original}")
+            lines.append(f"  the original bag, as it was, is kept in {self.kept_original}")
         if self.verified:
             lines.append(
                 "(the bag was already complete and every checksum verified; the copy is identical "
@@ -107,7 +114,10 @@ class RecoveryResult:
         return "\n".join(lines)
 
 
-def _write_recovered(source: Path, output: Path, compression: str) -> RecoveryResult:
+def _write_recovered(
+    source: Path, output: Path, compression: str
+) -> tuple[RecoveryResult, Written]:
+    """Write what ``source`` holds intact into a new bag at ``output``; what was written."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # kept in raw.warnings
         raw = read_raw(source, damaged="skip")
@@ -119,18 +129,13 @@ def _write_recovered(source: Path, output: Path, compression: str) -> RecoveryRe
             f"nothing to recover from {source}: no intact chunk and no channel in {sizes}"
         )
     custom = dict(raw.info.custom_data) if raw.info is not None else {}
-    records: list[tuple[str, dict[str, str]]] = []
-    for (
-        name,
-        record,
-    ) in raw.metadata_records:  # each file repeats the records of the files before it
-        if name != "rosbag2" and (name, record) not in records:
-            records.append((name, record))
+    records = _kept_records(raw.metadata_records)
     runs = [r for name, r in records if name == RUN_RECORD]
     if runs:
         custom.update(
             to_custom_data(runs[-1])
         )  # the CRC-checked record, not the unchecked metadata.yaml
+    written = Written()
     writer = BagWriter(output, compression=compression, custom_data=custom)
     try:
         ids: dict[str, int] = {}
@@ -146,10 +151,16 @@ def _write_recovered(source: Path, output: Path, compression: str) -> RecoveryRe
                 definition=channel.schema_text,
                 serialization_format=channel.message_encoding,
             )
+            written.topics[topic] = channel.schema_name
             steps[topic] = step_reader(channel.schema_name, channel.schema_text)
+
+        def add_record(name: str, record: dict[str, str]) -> None:
+            writer.add_file_metadata(name, record)
+            written.record(name, record)
+
         for name, record in records:
             if name != RECOVERY_RECORD:
-                writer.add_file_metadata(name, record)
+                add_record(name, record)
         had_counts = (
             any(name == COUNTS_RECORD for name, _ in records) or "tirebench.counts" in custom
         )
@@ -162,8 +173,12 @@ def _write_recovered(source: Path, output: Path, compression: str) -> RecoveryRe
                 message.publish_time,
                 message.sequence,
             )
+            data = bytes(message.data)
+            written.message(
+                message.topic, message.log_time, message.publish_time, message.sequence, data
+            )
             read_step = steps[message.topic]
-            counts.topic(message.topic).add(read_step(message.data) if read_step else None)
+            counts.topic(message.topic).add(read_step(data) if read_step else None)
         if not had_counts:
             for key, value in to_custom_data(counts.to_record()).items():
                 writer.set_custom_data(key, value)
@@ -172,27 +187,45 @@ def _write_recovered(source: Path, output: Path, compression: str) -> RecoveryRe
                 "recomputed by tirebench recover from the recovered messages "
                 "(the recorder did not finish)",
             )
-            writer.add_file_metadata(COUNTS_RECORD, counts.to_record())
+            add_record(COUNTS_RECORD, counts.to_record())
         writer.set_custom_data("tirebench.recovered_from", str(source))
         if raw.damage:
-            lost = [d.messages_lost for d in raw.damage]
-            summary = {
-                "recovered_from": str(source),
-                "damage": "; ".join(d.describe() for d in raw.damage),
-                "messages_lost": (
-                    str(sum(n for n in lost if n is not None))
-                    if all(n is not None for n in lost)
-                    else "unknown"
-                ),
-            }
-            writer.add_file_metadata(RECOVERY_RECORD, summary)
+            summary = _recovery_record(source, raw.damage)
+            add_record(RECOVERY_RECORD, summary)
             writer.set_custom_data("tirebench.recovery_damage", summary["damage"])
             writer.set_custom_data("tirebench.recovery_messages_lost", summary["messages_lost"])
     finally:
         writer.close()
-    return RecoveryResult(
+    if writer.failure is not None:
+        raise BagError(f"the recovered bag could not be written: {writer.failure}")
+    result = RecoveryResult(
         source, output, len(raw.messages), raw.files, list(raw.damage), warnings=list(raw.warnings)
     )
+    return result, written
+
+
+def _kept_records(found: list[tuple[str, dict[str, str]]]) -> list[tuple[str, dict[str, str]]]:
+    """The metadata records to copy, in order: each once (each file repeats the records of the
+    files before it), ``rosbag2``'s left out (the new bag's writer writes its own)."""
+    records: list[tuple[str, dict[str, str]]] = []
+    for name, record in found:
+        if name != "rosbag2" and (name, record) not in records:
+            records.append((name, record))
+    return records
+
+
+def _recovery_record(source: Path, damage: list[Damage]) -> dict[str, str]:
+    """The ``tirebench_recovery`` record: where from, what was damaged, how many messages lost."""
+    lost = [d.messages_lost for d in damage]
+    return {
+        "recovered_from": str(source),
+        "damage": "; ".join(d.describe() for d in damage),
+        "messages_lost": (
+            str(sum(n for n in lost if n is not None))
+            if all(n is not None for n in lost)
+            else "unknown"
+        ),
+    }
 
 
 def _intact_messages(source: Path, reports: list[FileReport]) -> int:
@@ -217,17 +250,23 @@ def recover_bag(
     Args:
         source: the bag directory (or one ``.mcap`` file).
         output: the new bag directory; default ``<source>_recovered``.
-        in_place: replace ``source``'s files by the recovered bag instead.
+        in_place: put the new bag at ``source``, the original directory moved beside it.
         compression: chunk compression of the new bag.
 
     Raises:
-        BagError: ``output`` exists, both ``output`` and ``in_place`` given, nothing recoverable, or
-            (in place) the new bag would hold fewer messages than the input's intact chunks.
+        BagError: ``output`` exists, both ``output`` and ``in_place`` given, nothing recoverable,
+            the new bag does not read back as written, or (in place) it would hold fewer
+            messages than the input's intact chunks.  Nothing is replaced or left behind then.
     """
     source = Path(source)
     if in_place and output is not None:
         raise BagError("give either an output directory or in_place, not both")
-    if not in_place:
+    keep: Path | None = None
+    if in_place:
+        if not source.is_dir():
+            raise BagError(f"in-place recovery needs a bag directory, {source} is not one")
+        target, keep = source, free_name(source, ".original")
+    else:
         target = (
             Path(output) if output is not None else source.with_name(source.name + "_recovered")
         )
@@ -235,39 +274,25 @@ def recover_bag(
             raise BagError(
                 f"bag directory {target} already exists and is not empty; choose a new output"
             )
-        return _write_recovered(source, target, compression)
-    if not source.is_dir():
-        raise BagError(f"in-place recovery needs a bag directory, {source} is not one")
-    with tempfile.TemporaryDirectory(prefix=".tirebench-recover-", dir=source.parent) as scratch:
-        staged = Path(scratch) / source.name  # same name: the files get the right names
-        result = _write_recovered(source, staged, compression)
-        written = sum(
-            r.messages_read for r in (scan_mcap(f, ()) for f in sorted(staged.glob("*.mcap")))
-        )
-        intact = _intact_messages(source, result.source_files)
-        if written < intact:
-            raise BagError(
-                f"in-place recovery of {source} refused: the new bag would hold {written} "
-                "messages, "
-                f"fewer than the {intact} of the input's intact chunks; the original is untouched"
-            )
-        if result.damage:
-            keep = source.with_name(source.name + ".damaged-original")
-            if keep.exists():
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise BagError(f"cannot write {target}: {error.strerror or error}") from None
+    with Staging(target, keep) as staging:
+        result, written = _write_recovered(source, staging.staged, compression)
+        try:
+            check_written(staging.staged, written)
+        except BagError as error:
+            raise BagError(f"recovery of {source} refused: {error}; nothing was replaced") from None
+        if in_place:
+            intact = _intact_messages(source, result.source_files)
+            if written.messages < intact:
                 raise BagError(
-                    f"in-place recovery of {source} refused: {keep} (where the damaged original "
-                    "would "
-                    "be kept) already exists"
+                    f"in-place recovery of {source} refused: the new bag would hold "
+                    f"{written.messages} messages, fewer than the {intact} of the input's intact "
+                    "chunks; the original is untouched"
                 )
-            keep.mkdir()
-            result.kept_original = keep
-        for old in [*source.glob("*.mcap"), source / "metadata.yaml"]:
-            if old.exists():
-                if result.kept_original is not None:
-                    shutil.move(str(old), result.kept_original / old.name)
-                else:
-                    old.unlink()
-        for new in staged.iterdir():
-            shutil.move(str(new), source / new.name)
-    result.output = source
+        staging.commit()
+    result.output = target
+    result.kept_original = keep
     return result

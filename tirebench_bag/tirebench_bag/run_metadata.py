@@ -48,7 +48,11 @@ def _dump(value: object) -> str:
 def _load_mapping(text: str, key: str) -> YamlMapping:
     if not text:
         return {}
-    value = yaml.safe_load(text)
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise ValueError(f"run metadata {key!r} is not YAML ({first})") from None
     if value is None:
         return {}
     if not isinstance(value, dict):

@@ -20,6 +20,21 @@ def index_key(path: Path) -> tuple[int, str]:
     return (int(match.group(1)) if match else -1, path.name)
 
 
+def missing_split_files(files: list[Path]) -> list[str]:
+    """The names of the files a split bag lacks: its files are ``<name>_<n>.mcap``, numbered
+    from 0 without gaps (the recorder starts the next one on each split), so a number below
+    the highest one present that is not there is a file that was lost."""
+    numbers: dict[str, set[int]] = {}
+    for path in files:
+        match = _INDEX_SUFFIX.search(path.name)
+        if match and match.group(2) == "mcap":
+            numbers.setdefault(path.name[: match.start()], set()).add(int(match.group(1)))
+    if len(numbers) != 1:
+        return []  # not one series of split files
+    ((prefix, present),) = numbers.items()
+    return [f"{prefix}_{n}.mcap" for n in range(max(present)) if n not in present]
+
+
 def read_bag_info(directory: Path) -> tuple[BagInfo | None, str | None]:
     """``metadata.yaml`` of a bag directory: (info, None), or (None, why it cannot be used)."""
     try:

@@ -169,7 +169,7 @@ class Walk:
                 if self.record(opcode, position, end):
                     return
             except DamagedRecord as error:
-                self.damaged("metadata", str(error), position, end)
+                self.damaged("metadata", str(error), position, end, messages_lost=0)
             except (
                 struct.error,
                 ValueError,
@@ -247,7 +247,7 @@ class Walk:
                 self.flush_loose()
             scanner.unverified_records += 1
         if opcode in RECORD_SCANNER_OPCODES:
-            scanner.record(opcode, source.read(position + 9, length))
+            scanner.record(opcode, source.read(position + 9, length), position)
         return False
 
     def _chunk_body(self, start: int, length: int) -> memoryview:

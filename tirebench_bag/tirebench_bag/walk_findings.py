@@ -1,21 +1,24 @@
 """What a file says as a whole once its data section was walked (:class:`.walk.Walk`).
 
-In this order: message records outside chunks (data of an unchunked file, damaged opcodes in a
-chunked one); chunks the verified summary lists but the walk did not find; a data-section CRC
-that failed, and whether the damage found explains it; the summary's own CRC, its message count,
-and which of its chunks or metadata records a skipped byte range held; messages whose channel
-was defined in a damaged chunk; whether the file is complete; and, when the verified statistics
-allow, how many messages the one damaged part lost.
+In this order: tirebench records without a checksum (damage where the file's writer seals
+them, else a note that the file predates seals); message records outside chunks (data of an
+unchunked file, damaged opcodes in a chunked one); chunks the verified summary lists but the walk
+did not find; a data-section CRC that failed, and whether the damage found explains it; the
+summary's own CRC, its message count, and which of its chunks or metadata records a skipped byte
+range held; messages whose channel was defined in a damaged chunk; whether the file is complete;
+and, when the verified statistics allow, how many messages the one damaged part lost.
 """
 
 from __future__ import annotations
 
 from .damage import Damage
+from .mcap_format import writer_seals
 from .walk import Walk
 
 
 def finish(walk: Walk) -> None:
     """Add what the whole file says to the walk's scan (see module docstring)."""
+    _unsealed_records(walk)
     _loose_messages(walk)
     summary = walk.summary
     if summary is not None and summary.crc == "verified":
@@ -153,3 +156,32 @@ def _lost_per_statistics(walk: Walk) -> None:
         unknown = [d for d in scan.content_damage if d.what in ("chunk", "records")]
         if len(unknown) == 1 and lost >= 0:
             unknown[0].messages_lost = lost  # the verified statistics say it exactly
+
+
+def _unsealed_records(walk: Walk) -> None:
+    scan = walk.scan
+    if writer_seals(scan.library) or scan.sealed_records:
+        # This writer seals every tirebench record: one without its seal lost it to damage.
+        for _, name, start, end in scan.unsealed:
+            walk.damaged(
+                "metadata",
+                f"metadata record {name!r} has no record_crc32, which every tirebench record "
+                "of this file's writer carries (damage removed it): dropped",
+                start,
+                end,
+                messages_lost=0,
+            )
+        dropped = {index for index, *_ in scan.unsealed}
+        scan.metadata = [r for i, r in enumerate(scan.metadata) if i not in dropped]
+        return
+    if scan.legacy_records or scan.unsealed:
+        parts = []
+        if scan.legacy_records:
+            parts.append(f"{scan.legacy_records} checked entry by entry")
+        if scan.unsealed:
+            parts.append(f"{len(scan.unsealed)} without any checksum")
+        writer = f"by {scan.library!r}" if scan.library else "by an older writer"
+        scan.notes.append(
+            f"{walk.name} was written {writer}, before tirebench records were sealed whole: its "
+            f"tirebench records are read as they are ({', '.join(parts)})"
+        )

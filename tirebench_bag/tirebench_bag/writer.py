@@ -41,14 +41,16 @@ from mcap.writer import CompressionType
 
 from .compression import ZSTANDARD_INSTALLED
 from .errors import BagError
-from .mcap_format import RECORD_CRC_KEY, record_checksum
+from .mcap_format import SEALING_LIBRARY, is_ours, sealed_entries
 from .mcap_writer import FastMessageWriter, UnbufferedFile
 from .message_definitions import full_definition_text, normalize_type_name, type_description_hash
 from .metadata import BagInfo, FileInfo, TopicInfo
 from .qos import dump_qos_profiles, qos_to_dict
 
 COMPRESSIONS = ("lz4", "zstd", "none")
-LIBRARY = "tirebench_bag writer (mcap-python)"
+#: The MCAP header's ``library``: it says the file's tirebench records are sealed
+#: (:func:`.mcap_format.writer_seals`).
+LIBRARY = f"{SEALING_LIBRARY} (mcap-python)"
 
 
 def _compression(name: str) -> CompressionType:
@@ -271,15 +273,19 @@ class BagWriter:
     def add_file_metadata(self, name: str, record: Mapping[str, str]) -> None:
         """An MCAP metadata record written now and at the start of every later file.
 
-        tirebench's own records (names ``tirebench*``) get a ``record_crc32`` entry
-        (:func:`.mcap_format.record_checksum`): no chunk CRC covers metadata records, and a file cut
-        short has no data-section CRC, so this is what lets a reader trust them.
+        tirebench's own records (names ``tirebench*``) are sealed: their last entry,
+        ``record_crc32``, is the CRC-32 of the whole record encoding before it
+        (:func:`.mcap_format.sealed_entries`).  No chunk CRC covers metadata records, and a file
+        cut short has no data-section CRC, so this is what lets a reader trust them.
         """
         self._check_open()
         self._check_writable()
-        entry = (name, {str(k): str(v) for k, v in record.items() if k != RECORD_CRC_KEY})
-        if name.startswith("tirebench"):
-            entry[1][RECORD_CRC_KEY] = record_checksum(name, entry[1])
+        entry = (
+            name,
+            sealed_entries(name, record)
+            if is_ours(name)
+            else {str(k): str(v) for k, v in record.items()},
+        )
         self._file_records.append(entry)
         assert self._current is not None
         try:

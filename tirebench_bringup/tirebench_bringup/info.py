@@ -16,7 +16,25 @@ import sys
 import warnings
 from pathlib import Path
 
-from tirebench_bag import BagError, load_bag
+from tirebench_bag import Bag, BagError, load_bag
+
+
+def readable_lines(bag: Bag) -> list[str]:
+    """What a bag that was not closed cleanly holds: the messages of its complete chunks, every
+    topic, counted from the files (its metadata.yaml, if any, counts what was written)."""
+    by_topic: dict[str, int] = {}
+    for report in bag.files:
+        for topic, count in report.topic_messages.items():
+            by_topic[topic] = by_topic.get(topic, 0) + count
+    lines = [
+        f"readable: {sum(r.messages_intact for r in bag.files)} messages in the complete chunks "
+        f"of {', '.join(r.name for r in bag.files)}"
+    ]
+    lines += [
+        f"  {topic} [{bag.available_topics.get(topic, '?')}]: {count}"
+        for topic, count in sorted(by_topic.items())
+    ]
+    return lines
 
 
 def info_lines(path: Path) -> list[str]:
@@ -41,6 +59,8 @@ def info_lines(path: Path) -> list[str]:
         )
         for topic in bag.info.topics:
             lines.append(f"  {topic.name} [{topic.type}]: {topic.message_count}")
+    if not bag.complete:
+        lines += readable_lines(bag)
     run = bag.run
     if run is None:
         lines.append("run metadata: none in the bag")

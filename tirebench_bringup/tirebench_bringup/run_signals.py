@@ -185,6 +185,21 @@ def _late_references_note(
     )
 
 
+def _missing_files_note(bag: Bag, lowest: int) -> str | None:
+    """Which steps the files a split bag lacks held: all before the lowest one present when its
+    first file is gone (the others' steps are named with the steps the maneuver lacks)."""
+    missing = [d.file for d in bag.damage if d.what == "file"]
+    if not missing:
+        return None
+    first_gone = any(name.endswith("_0.mcap") for name in missing)
+    return f"the bag's file(s) {', '.join(missing)} are missing: " + (
+        f"steps before {lowest} are absent (the first file held the run's start; the analysis "
+        f"starts at step {lowest}, where what is left begins)"
+        if first_gone
+        else "the steps they held are among those the maneuver lacks"
+    )
+
+
 def _steps_with_states(
     bag: Bag,
     span: np.ndarray,
@@ -208,9 +223,8 @@ def _steps_with_states(
         )
         if bag.damage:
             lacking += (
-                f" (steps {step_ranges(span[~keep])}: they were in damaged chunks; every series "
-                "and "
-                "metric covers the other steps only)"
+                f" (steps {step_ranges(span[~keep])}: they were in damaged chunks or missing "
+                "files; every series and metric covers the other steps only)"
             )
         notes.append(lacking)
     return steps
@@ -285,6 +299,17 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     plant = _required_topic(bag, PLANT_TYPE, namespace)
     reference = _required_topic(bag, REFERENCE_TYPE, namespace)
     controller = _required_topic(bag, CONTROLLER_TYPE, namespace)
+    empty = [topic.name for topic in (plant, reference, controller) if len(topic) == 0]
+    if empty:
+        cause = (
+            "every chunk that held them is damaged"
+            if bag.damage
+            else "the bag holds none of their messages"
+        )
+        raise AnalysisError(
+            f"bag {bag.path}: no message of {', '.join(empty)} is left ({cause}); "
+            "the run cannot be analysed"
+        )
     command = _find_topic(bag, COMMAND_TYPE, namespace)
     notes: list[str] = []
     first, last = _maneuver_span(bag, reference, notes)
@@ -292,6 +317,9 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     late = _late_references_note(bag, reference, plant_steps, first)
     if late is not None:
         notes.append(late)
+    missing = _missing_files_note(bag, min(first, int(plant_steps.min())))
+    if missing is not None:
+        notes.append(missing)
     span = np.arange(first, last + 1, dtype=np.int64)
     steps = _steps_with_states(bag, span, plant_steps, controller["step"].astype(np.int64), notes)
     steps = _after_leading_faults(bag, controller, steps, notes)
