@@ -120,9 +120,14 @@ def test_recover_command_writes_a_complete_bag(long_bag, synthetic_bag, tmp_path
 def test_recover_in_place_and_refusals(long_bag, tmp_path, capsys):
     ends = chunk_ends(long_bag / "full_0.mcap")
     killed = killed_copy(long_bag, tmp_path / "inplace", ends[3][0])
+    before = (killed / "inplace_0.mcap").read_bytes()
     assert recover.main([str(killed), "--in-place"]) == 0
     assert sorted(p.name for p in killed.iterdir()) == ["inplace_0.mcap", "metadata.yaml"]
     assert load_bag(killed).complete
+    kept = tmp_path / "inplace.original"
+    assert f"kept in {kept}" in capsys.readouterr().out
+    assert [p.name for p in kept.iterdir()] == ["inplace_0.mcap"]
+    assert (kept / "inplace_0.mcap").read_bytes() == before
     assert recover.main([str(tmp_path / "nothing")]) == 2
     assert "no bag at" in capsys.readouterr().err
     shutil.copytree(long_bag, tmp_path / "copy")

@@ -14,6 +14,7 @@ from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from tirebench_bag import TruncatedBagWarning, load_bag
+from tirebench_bringup.info import info_lines
 from tirebench_bringup.node_process import wait_until
 
 pytestmark = pytest.mark.ros
@@ -225,6 +226,7 @@ def test_sigkill_leaves_a_bag_recoverable_up_to_its_last_chunk(node_launcher, gr
         loaded = load_bag(bag)
     assert in_chunks > 0 and loaded.message_count == in_chunks
     assert loaded.run.parameter_set == "bench"  # written before the first chunk
+    assert f"readable: {in_chunks} messages in the complete chunks" in "\n".join(info_lines(bag))
     steps = loaded.topic("/tirebench/plant_state")["step"].tolist()
     assert steps == list(range(steps[0], steps[0] + len(steps)))
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from tirebench_bag import load_bag
+from tirebench_bringup.info import info_lines
 
 pytestmark = pytest.mark.ros
 
@@ -92,6 +93,8 @@ def test_recording_into_a_full_disk_names_it_and_keeps_what_was_written(
     assert "disk full (ENOSPC)" in custom["tirebench.write_error"]
     assert any("could not write the whole bag" in w for w in loaded.warnings)
     assert not loaded.damage  # cut on a record boundary: a file cut short, not a damaged one
+    shown = "\n".join(info_lines(bag))
+    assert f"readable: {loaded.message_count} messages in the complete chunks" in shown
     plant = loaded.topic("/tirebench/plant_state")
     steps = plant["step"].tolist()
     assert len(steps) > 200 and steps == list(range(steps[0], steps[0] + len(steps)))
