@@ -11,9 +11,14 @@ Three parts:
 ``corpus``
     The full fault corpus of ``tools/bag_fault_corpus.py`` (``--truncations``
     offsets, 1/20/200 bit flips with ``--seeds`` seeds each, index flips,
-    metadata, mixed runs, empty files) run through loader, analyze, recover,
-    replay's reader and planner and fit's reader: outcome counts per tool and
-    every case that failed (goal: none).
+    metadata, mixed runs, empty files, and ``--aimed`` one-bit flips aimed at
+    each kind of record: chunk data and headers, message index, metadata
+    records and their length prefixes, Data End, header, summary schemas,
+    channels, statistics, chunk and metadata indexes, summary offsets, footer,
+    in-chunk schemas and channels of an uncompressed copy, metadata.yaml) of a
+    bag with the recorder's run and counts records, run through loader, analyze,
+    info, recover, recover --in-place, replay's reader and planner and fit's
+    reader: outcome counts per tool and every case that failed (goal: none).
 ``replay_stop``
     ``tirebench replay --clock sim`` of a bag with a 1000 s pause, SIGINT at
     ``--stops`` random moments: time from the signal to the process's exit
@@ -95,19 +100,26 @@ def verify_part(directory: Path, repeat: int) -> dict:
     }
 
 
-def corpus_part(directory: Path, truncations: int, seeds: int) -> dict:
+def corpus_part(directory: Path, truncations: int, seeds: int, aimed: int) -> dict:
     corpus = _module("bag_fault_corpus", ROOT / "tools" / "bag_fault_corpus.py")
     conftest = _module("bringup_conftest", ROOT / "tests" / "tirebench_bringup" / "conftest.py")
     directory.mkdir(parents=True)
     maneuvers = directory / "short.yaml"
     maneuvers.write_text(conftest.SHORT_MANEUVERS)
-    first = conftest.write_closed_loop_bag(
-        conftest._offline_run("backstepping", maneuvers),
-        directory / "first",  # noqa: SLF001
-        "backstepping",
-        run_id="0123456789abcdef",
-        chunk_size=8000,
-    )
+    run = conftest._offline_run("backstepping", maneuvers)  # noqa: SLF001
+    bags = {}
+    for name, compression in (("first", "lz4"), ("uncompressed", "none")):
+        # The recorder's records: the run first, the reception counts at the end.
+        bags[name] = conftest.write_closed_loop_bag(
+            run,
+            directory / name,
+            "backstepping",
+            run_id="0123456789abcdef",
+            counts=True,
+            chunk_size=8000,
+            compression=compression,
+        )
+    first = bags["first"]
     second = conftest.write_closed_loop_bag(
         conftest._offline_run("pi", maneuvers),
         directory / "second",
@@ -123,6 +135,8 @@ def corpus_part(directory: Path, truncations: int, seeds: int) -> dict:
         truncations=truncations,
         seeds=seeds,
         index_flips=seeds,
+        aimed=aimed,
+        uncompressed=bags["uncompressed"],
     )
     outcomes = corpus.run_corpus(cases, first, directory / "work")
     elapsed = time.perf_counter() - started
@@ -133,6 +147,7 @@ def corpus_part(directory: Path, truncations: int, seeds: int) -> dict:
     return {
         "cases": len(cases),
         "kinds": dict(Counter(c.kind for c in cases)),
+        "aimed_at": dict(Counter(c.name.split("_seed")[0] for c in cases if c.kind == "aimed")),
         "seconds": round(elapsed, 1),
         "outcomes": table,
         "failures": failures,
@@ -205,6 +220,7 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--truncations", type=int, default=200)
     parser.add_argument("--seeds", type=int, default=30)
+    parser.add_argument("--aimed", type=int, default=12, help="one-flip cases per record kind")
     parser.add_argument("--stops", type=int, default=12)
     parser.add_argument("--seed", type=int, default=15)
     parser.add_argument(
@@ -212,7 +228,7 @@ def main() -> int:
     )
     args = parser.parse_args()
     if args.quick:
-        args.truncations, args.seeds, args.stops = 50, 10, 5
+        args.truncations, args.seeds, args.stops, args.aimed = 50, 10, 5, 3
     result = {
         "benchmark": "bag_integrity",
         "machine": platform.platform(),
@@ -224,7 +240,9 @@ def main() -> int:
         if "verify" in args.parts:
             result["verify"] = verify_part(directory / "verify", args.repeat)
         if "corpus" in args.parts:
-            result["corpus"] = corpus_part(directory / "corpus", args.truncations, args.seeds)
+            result["corpus"] = corpus_part(
+                directory / "corpus", args.truncations, args.seeds, args.aimed
+            )
         if "replay_stop" in args.parts:
             result["replay_stop"] = replay_stop_part(directory / "replay", args.stops, args.seed)
     print(json.dumps(result, indent=1))

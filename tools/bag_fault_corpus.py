@@ -17,10 +17,10 @@ with a one-line error:
   ``metadata.yaml``), a file without a run identity beside one with it;
 - ``empty``: a 0-byte ``.mcap`` file, a directory with one;
 - ``aimed``: one bit flipped in one kind of record — chunk data and headers, message index,
-  metadata records and their length prefixes, Data End, header, the summary's schemas,
-  channels, statistics, chunk and metadata indexes and offsets, the footer, ``metadata.yaml``;
-  with ``uncompressed`` (a bag with uncompressed chunks) also the schemas and channels inside
-  chunks (:mod:`bag_fault_targets`), ``aimed`` seeds per kind.
+  tirebench metadata records and their length prefixes, the rosbag2 record, Data End, header,
+  the summary's schemas, channels, statistics, chunk and metadata indexes and offsets, the
+  footer, ``metadata.yaml``; with ``uncompressed`` (a bag with uncompressed chunks) also the
+  schemas and channels inside chunks (:mod:`bag_fault_targets`), ``aimed`` seeds per kind.
 
 The same seed gives the same corpus.  ``python tools/bag_fault_corpus.py
 BAG OUT [--other BAG2]`` writes it and prints a JSON listing;
@@ -146,6 +146,22 @@ GARBAGE_METADATA = {
 }
 
 
+def generate_aimed(
+    bag: Path, out: Path, seeds: int, *, seed: int = 20261216, uncompressed: Path | None = None
+) -> list[Case]:
+    """Only the ``aimed`` cases (module docstring), ``seeds`` per record kind, under ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    targets = _sibling("bag_fault_targets")
+    cases: list[Case] = targets.aimed_cases(bag, out, seeds, seed, _copy_bag, Case)
+    if uncompressed is not None:
+        cases += [
+            c
+            for c in targets.aimed_cases(uncompressed, out, seeds, seed, _copy_bag, Case, "_raw")
+            if "_chunk_schema_" in c.name or "_chunk_channel_" in c.name
+        ]
+    return cases
+
+
 def generate(
     bag: Path,
     out: Path,
@@ -167,18 +183,9 @@ def generate(
     """
     rng = random.Random(seed)
     out.mkdir(parents=True)
-    cases: list[Case] = []
-    if aimed:
-        targets = _sibling("bag_fault_targets")
-        cases += targets.aimed_cases(bag, out, aimed, seed, _copy_bag, Case)
-        if uncompressed is not None:
-            cases += [
-                c
-                for c in targets.aimed_cases(
-                    uncompressed, out, aimed, seed, _copy_bag, Case, "_raw"
-                )
-                if "_chunk_schema_" in c.name or "_chunk_channel_" in c.name
-            ]
+    cases: list[Case] = (
+        generate_aimed(bag, out, aimed, seed=seed, uncompressed=uncompressed) if aimed else []
+    )
     data = _mcap(bag).read_bytes()
     for offset in truncation_offsets(len(data), truncations, rng):
         name = f"truncated_{offset}"

@@ -84,8 +84,9 @@ def compare_with_intact(bag, intact) -> str | None:
     return None
 
 
-def _capture(function, *args):
-    """(return value, stderr text, exception or None) of ``function(*args)``."""
+def _capture(function, *args, stdout=None):
+    """(return value, stderr text, exception or None) of ``function(*args)``; what it prints
+    goes to ``stdout`` (a text stream; default: discarded)."""
     import contextlib
     import io
     import warnings
@@ -93,7 +94,7 @@ def _capture(function, *args):
     stream = io.StringIO()
     with (
         contextlib.redirect_stderr(stream),
-        contextlib.redirect_stdout(io.StringIO()),
+        contextlib.redirect_stdout(stdout if stdout is not None else io.StringIO()),
         warnings.catch_warnings(),
     ):
         warnings.simplefilter("ignore")
@@ -299,7 +300,6 @@ def check_recover_in_place(case: Case, intact, work: Path) -> list[Outcome]:
     """``tirebench recover --in-place`` on a copy of the case: refused with the copy unchanged,
     or the recovered bag in its place, intact and equal to the intact bag over what it holds,
     and the original, byte for byte, under the name printed; never a scratch directory left."""
-    import contextlib
     import io
     import shutil
     import warnings
@@ -317,8 +317,7 @@ def check_recover_in_place(case: Case, intact, work: Path) -> list[Outcome]:
         shutil.copy(source, copy)
     before = _files(copy)
     printed = io.StringIO()
-    with contextlib.redirect_stdout(printed):
-        code, stderr, error = _capture(recover.main, [str(copy), "--in-place"])
+    code, stderr, error = _capture(recover.main, [str(copy), "--in-place"], stdout=printed)
     left = sorted(p.name for p in place.glob(".tirebench-recover-*"))
     if error is not None or code not in (0, 2) or left:
         return [Outcome(case.name, tool, "FAIL", f"exit {code}, scratch {left}: {stderr[-600:]}")]

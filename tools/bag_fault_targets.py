@@ -5,9 +5,9 @@
 occupies:
 
 - data section: ``header``, ``chunk_header`` (a chunk's opcode, length and fixed fields up to
-  its records), ``chunk_data`` (its compressed records), ``message_index``, ``metadata`` (every
-  metadata record), ``metadata_lengths`` (only the length prefixes inside metadata records: name,
-  map, every key and value), ``data_end``;
+  its records), ``chunk_data`` (its compressed records), ``message_index``, ``metadata``
+  (tirebench's metadata records), ``metadata_lengths`` (only the length prefixes inside them:
+  name, map, every key and value), ``metadata_other`` (the ``rosbag2`` record), ``data_end``;
 - inside uncompressed chunks: ``chunk_schema``, ``chunk_channel``;
 - summary section: ``summary_schema``, ``summary_channel``, ``statistics``, ``chunk_index``,
   ``metadata_index``, ``summary_offset``; then ``footer`` (the footer and the closing magic).
@@ -85,6 +85,12 @@ def record_ranges(data: bytes) -> Ranges:
         if opcode == 0x06:
             _chunk(data, position, end, ranges)
         elif opcode == 0x0C:
+            (name_length,) = _U32.unpack_from(data, position + 9)
+            name = data[position + 13 : position + 13 + name_length]
+            if not name.startswith(b"tirebench"):
+                ranges.setdefault("metadata_other", []).append((position, end))
+                position = end
+                continue
             ranges.setdefault("metadata", []).append((position, end))
             ranges.setdefault("metadata_lengths", []).extend(
                 _metadata_lengths(data, position + 9, end)

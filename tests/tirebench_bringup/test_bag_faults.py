@@ -46,13 +46,16 @@ def corpus() -> ModuleType:
 
 @pytest.fixture(scope="session")
 def fault_bags(tmp_path_factory, short_maneuver_file, offline_run, bagkit):
-    """Two intact bags of two runs (backstepping and PI, different run identities)."""
+    """Two intact bags of two runs (backstepping and PI, different run identities), with the
+    recorder's run and counts records; and the first run again with uncompressed chunks."""
     root = tmp_path_factory.mktemp("fault_bags")
+    backstepping = offline_run("backstepping", short_maneuver_file)
     first = bagkit.write_closed_loop_bag(
-        offline_run("backstepping", short_maneuver_file),
+        backstepping,
         root / "first",
         "backstepping",
         run_id="0123456789abcdef",
+        counts=True,
         chunk_size=CHUNK,
     )
     second = bagkit.write_closed_loop_bag(
@@ -60,14 +63,24 @@ def fault_bags(tmp_path_factory, short_maneuver_file, offline_run, bagkit):
         root / "second",
         "pi",
         run_id="fedcba9876543210",
+        counts=True,
         chunk_size=CHUNK,
     )
-    return first, second
+    uncompressed = bagkit.write_closed_loop_bag(
+        backstepping,
+        root / "uncompressed",
+        "backstepping",
+        run_id="0123456789abcdef",
+        counts=True,
+        chunk_size=CHUNK,
+        compression="none",
+    )
+    return first, second, uncompressed
 
 
 @pytest.fixture(scope="session")
 def fault_corpus(tmp_path_factory, fault_bags, corpus):
-    first, second = fault_bags
+    first, second, _ = fault_bags
     return corpus.generate(first, tmp_path_factory.mktemp("corpus") / "cases", other=second)
 
 
@@ -85,7 +98,9 @@ def test_fault_corpus_every_case_is_correct_warned_or_refused(
         c.kind == "truncated" and int(c.name.split("_")[1]) < 8 for c in fault_corpus
     )  # in the magic
     assert sum(c.kind == "flip" for c in fault_corpus) == 30
-    outcomes = corpus.run_corpus(fault_corpus, fault_bags[0], tmp_path / "work")
+    # recover --in-place runs on the aimed sample below (and on the whole corpus in bench/).
+    tools = ("loader", "analyze", "info", "recover", "replay", "fit")
+    outcomes = corpus.run_corpus(fault_corpus, fault_bags[0], tmp_path / "work", tools)
     failures = [f"{o.case} / {o.tool}: {o.detail}" for o in outcomes if o.result == "FAIL"]
     assert not failures, "\n".join(failures[:20])
     by = {(o.case, o.tool): o for o in outcomes}
@@ -436,3 +451,37 @@ def test_recovery_keeps_every_intact_chunk_when_the_summary_and_the_first_chunk_
         skipped = load_bag(bag, damaged="skip")
     assert skipped.message_count == len(expected)
     assert not [d for d in skipped.damage if d.what == "channels"]  # nothing undecodable
+
+
+AIMED_KINDS = {
+    "chunk_data", "chunk_header", "message_index", "metadata", "metadata_lengths",
+    "metadata_other", "data_end",
+    "header", "summary_schema", "summary_channel", "statistics", "chunk_index",
+    "metadata_index", "summary_offset", "footer", "chunk_schema", "chunk_channel",
+    "metadata_yaml",
+}  # fmt: skip
+
+
+def test_one_flip_aimed_at_each_record_kind_is_correct_warned_or_refused(
+    fault_bags, corpus, tmp_path
+):
+    """A sample of the bench's aimed corpus: one bit flipped in each kind of record (chunk data
+    and headers, message index, tirebench's metadata records and their lengths, the rosbag2
+    record, Data End, header, every
+    kind of summary record, footer, in-chunk schema and channel, metadata.yaml), through the
+    loader, info, recover and recover --in-place (bench/bench_bag_integrity.py runs every tool
+    over a dozen seeds per kind)."""
+    first, _, uncompressed = fault_bags
+    cases = corpus.generate_aimed(first, tmp_path / "aimed", 1, uncompressed=uncompressed)
+    kinds = {c.name.split("_seed")[0].removeprefix("aimed_").removeprefix("raw_") for c in cases}
+    assert kinds == AIMED_KINDS
+    tools = ("loader", "info", "recover", "in_place")
+    outcomes = corpus.run_corpus(cases, first, tmp_path / "work", tools)
+    failures = [f"{o.case} / {o.tool}: {o.detail}" for o in outcomes if o.result == "FAIL"]
+    assert not failures, "\n".join(failures[:20])
+    by = {(o.case, o.tool): o.result for o in outcomes}
+    for case in cases:
+        if "_metadata_seed" in case.name or "_metadata_lengths_" in case.name:
+            # A flip in a tirebench record, or a length in it: caught, never read as good.
+            assert by[(case.name, "load_bag[refuse]")] == "refused", case
+        assert by[(case.name, "recover --in-place")] in ("ok", "warned"), case

@@ -8,13 +8,17 @@ ROS side — recorder, replay, live view — lives in tirebench_bringup and uses
 this package).  The public API is what :data:`__all__` lists; the modules behind it:
 
 - :mod:`.writer` — :class:`BagWriter`, the rosbag2-layout MCAP writer, over
-  :mod:`.mcap_writer` (the ``mcap`` library's Writer, unbuffered and fast per message).
+  :mod:`.mcap_writer` (the ``mcap`` library's Writer, unbuffered and fast per message, its
+  chunks self-describing: :mod:`.chunk_definitions`).
 - :mod:`.loader` — :func:`load_bag` (a bag as numpy arrays per topic and field:
   :mod:`.decoding`), and through :mod:`.raw_messages` :func:`read_raw` (every
   message's bytes, for replay and recovery); the files of a bag are found by
   :mod:`.storage` and read together by :mod:`.mcap_files` (SQLite bags:
   :mod:`.sqlite_storage`).
-- :mod:`.recovery` — :func:`recover_bag`: rewrite a cut-short bag as a complete one.
+- :mod:`.recovery` — :func:`recover_bag`: rewrite a cut-short bag as a complete one, read
+  back and compared before it is reported or put in place (:mod:`.recovery_check`), written
+  aside and moved in whole, nothing left behind by a kill (:mod:`.staging`,
+  :mod:`.staging_guard`).
 - :mod:`.run_metadata` — the run record (:class:`RunMetadata`), the recorder's
   reception counts (:class:`ReceptionCounts`), their ``metadata.yaml`` form.
 - :mod:`.verdict_record` — the run verdict a bag carries (:class:`Verdict`,

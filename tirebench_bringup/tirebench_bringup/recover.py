@@ -7,13 +7,17 @@ complete chunk that passes its CRC — past damaged chunks to every later
 intact one — and writes them into a complete bag (summary, indexes,
 ``rosbag2`` record, ``metadata.yaml``) — by default next to the original as
 ``<BAG>_recovered``, or in place with ``--in-place`` (refused when the result
-would hold fewer messages than the input's intact chunks; a damaged
-original is kept in ``<BAG>.damaged-original/``).  See
+would hold fewer messages than the input's intact chunks; the original
+directory is always kept, at ``<BAG>.original`` or the next free
+``<BAG>.original-N``, which is printed).  The new bag is read back and
+compared with what was written before anything is reported or replaced, and
+a killed recovery leaves no scratch directory.  See
 :mod:`tirebench_bag.recovery`.
 
 Exit status: 0 recovered (what was lost is printed as warnings and stored in
 the new bag); 2 bad input: no bag, nothing recoverable (e.g. a 0-byte file),
-an output that exists, a refused in-place recovery.
+an output that exists, a refused in-place recovery, a new bag that does not
+read back as written.
 """
 
 from __future__ import annotations
