@@ -377,36 +377,52 @@ def check_info(case: Case) -> list[Outcome]:
 
 
 def check_replay(case: Case) -> list[Outcome]:
+    """Replay's reader under each damage policy, and its planner for each clock (the plan is a
+    pure function of what was read, so each policy's bag is read once)."""
+    import warnings
+
     from tirebench_bag import BagError
     from tirebench_bag.loader import read_raw
     from tirebench_bringup import replay
 
     out = []
     for damaged in ("refuse", "skip"):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                raw = read_raw(case.path, damaged=damaged)
+        except BagError as error:
+            result = "refused" if "\n" not in str(error) else "FAIL"
+            out += [
+                Outcome(case.name, f"replay[{clock},{damaged}]", result, str(error))
+                for clock in ("log", "sim")
+            ]
+            continue
+        except Exception as error:  # noqa: BLE001
+            out += [
+                Outcome(
+                    case.name,
+                    f"replay[{clock},{damaged}]",
+                    "FAIL",
+                    f"{type(error).__name__}: {error}",
+                )
+                for clock in ("log", "sim")
+            ]
+            continue
         for clock in ("log", "sim"):
             tool = f"replay[{clock},{damaged}]"
             try:
-                import warnings
-
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    raw = read_raw(case.path, damaged=damaged)
                 plan = replay.plan_replay(raw, clock=clock)
-                offsets = [m[0] for m in plan.messages]
-                if offsets and (min(offsets) < 0 or max(offsets) > 3600):
-                    out.append(
-                        Outcome(case.name, tool, "FAIL", f"replay would last {max(offsets):.0f} s")
-                    )
-                    continue
-                out.append(Outcome(case.name, tool, "warned" if raw.warnings else "ok"))
-            except BagError as error:
-                out.append(
-                    Outcome(
-                        case.name, tool, "refused" if "\n" not in str(error) else "FAIL", str(error)
-                    )
-                )
             except Exception as error:  # noqa: BLE001
                 out.append(Outcome(case.name, tool, "FAIL", f"{type(error).__name__}: {error}"))
+                continue
+            offsets = [m[0] for m in plan.messages]
+            if offsets and (min(offsets) < 0 or max(offsets) > 3600):
+                out.append(
+                    Outcome(case.name, tool, "FAIL", f"replay would last {max(offsets):.0f} s")
+                )
+            else:
+                out.append(Outcome(case.name, tool, "warned" if raw.warnings else "ok"))
     return out
 
 

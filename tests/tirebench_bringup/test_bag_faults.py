@@ -467,15 +467,14 @@ def test_one_flip_aimed_at_each_record_kind_is_correct_warned_or_refused(
 ):
     """A sample of the bench's aimed corpus: one bit flipped in each kind of record (chunk data
     and headers, message index, tirebench's metadata records and their lengths, the rosbag2
-    record, Data End, header, every
-    kind of summary record, footer, in-chunk schema and channel, metadata.yaml), through the
-    loader, info, recover and recover --in-place (bench/bench_bag_integrity.py runs every tool
-    over a dozen seeds per kind)."""
+    record, Data End, header, every kind of summary record, footer, in-chunk schema and
+    channel, metadata.yaml), through the loader, info and recover --in-place
+    (bench/bench_bag_integrity.py runs every tool over a dozen seeds per kind)."""
     first, _, uncompressed = fault_bags
     cases = corpus.generate_aimed(first, tmp_path / "aimed", 1, uncompressed=uncompressed)
     kinds = {c.name.split("_seed")[0].removeprefix("aimed_").removeprefix("raw_") for c in cases}
     assert kinds == AIMED_KINDS
-    tools = ("loader", "info", "recover", "in_place")
+    tools = ("loader", "info", "in_place")  # in place: recovered, read back, the original kept
     outcomes = corpus.run_corpus(cases, first, tmp_path / "work", tools)
     failures = [f"{o.case} / {o.tool}: {o.detail}" for o in outcomes if o.result == "FAIL"]
     assert not failures, "\n".join(failures[:20])

@@ -63,6 +63,7 @@ def test_fast_path_is_guarded_by_the_pinned_mcap_version(monkeypatch):
     assert mcap_writer.FAST_PATH_MCAP_VERSION == pinned.group(1)
     assert mcap_writer.mcap_version() == pinned.group(1)
     assert mcap_writer.FastMessageWriter(BytesIO()).fast
+    assert mcap_writer.FastMessageWriter(BytesIO()).self_describing  # the chunk builder is there
     assert not mcap_writer.FastMessageWriter(BytesIO(), fast=False).fast
     monkeypatch.setattr(mcap_writer, "mcap_version", lambda: "1.7.0")
     assert not mcap_writer.FastMessageWriter(BytesIO()).fast

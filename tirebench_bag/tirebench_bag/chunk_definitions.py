@@ -35,7 +35,7 @@ class ChunkDefinitions:
         self._chunk = chunk
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
-        self._buffer: BytesIO | None = None  # the chunk buffer the sets below describe
+        self.described: BytesIO | None = None  # the chunk buffer the sets below describe
         self._held_schemas: set[int] = set()
         self.held_channels: set[int] = set()
         self.size = 0  # bytes of definitions in the chunk being filled
@@ -52,16 +52,12 @@ class ChunkDefinitions:
     def current(self) -> BytesIO | None:
         """:meth:`buffer`, with what the chunk holds forgotten when it is a new chunk."""
         buffer = self.buffer()
-        if buffer is not self._buffer:
-            self._buffer = buffer
+        if buffer is not self.described:
+            self.described = buffer
             self._held_schemas.clear()
             self.held_channels.clear()
             self.size = 0
         return buffer
-
-    def is_current(self, buffer: BytesIO) -> bool:
-        """Whether ``buffer`` is the one these records describe (the chunk did not change)."""
-        return buffer is self._buffer
 
     def registered(self, record: Schema | Channel, before: BytesIO | None, position: int) -> None:
         """The library registered ``record``, writing it into the chunk buffer ``before`` from

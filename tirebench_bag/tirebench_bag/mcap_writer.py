@@ -198,7 +198,8 @@ class FastMessageWriter(Writer):
             return
         stats, chunk = fast.statistics, fast.chunk
         buffer = chunk.record_writer._buffer
-        if channel_id not in definitions.held_channels or not definitions.is_current(buffer):
+        # A new chunk (the library replaces its buffer), or a channel not defined in this one.
+        if buffer is not definitions.described or channel_id not in definitions.held_channels:
             definitions.need(channel_id)
         if stats.message_count == 0 or log_time < stats.message_start_time:
             stats.message_start_time = log_time

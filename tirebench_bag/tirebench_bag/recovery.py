@@ -173,12 +173,15 @@ def _write_recovered(
                 message.publish_time,
                 message.sequence,
             )
-            data = bytes(message.data)
             written.message(
-                message.topic, message.log_time, message.publish_time, message.sequence, data
+                message.topic,
+                message.log_time,
+                message.publish_time,
+                message.sequence,
+                message.data,
             )
             read_step = steps[message.topic]
-            counts.topic(message.topic).add(read_step(data) if read_step else None)
+            counts.topic(message.topic).add(read_step(message.data) if read_step else None)
         if not had_counts:
             for key, value in to_custom_data(counts.to_record()).items():
                 writer.set_custom_data(key, value)

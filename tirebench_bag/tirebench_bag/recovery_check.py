@@ -1,10 +1,10 @@
 """What a recovery wrote, and the read-back check that the bag on disk holds exactly that.
 
 :class:`Written` is filled while :func:`.recovery.recover_bag` writes: every message (topic,
-times, sequence number, bytes) into a digest that does not depend on order, the count per topic,
-every metadata record and every topic's type.  :func:`check_written` then reads the new bag
-back through the same reader every tool uses (:func:`.raw_messages.read_raw`, every checksum
-verified) and compares; recovery reports success, or replaces anything, only after it passed.
+times, sequence number, bytes) into a digest, the count per topic, every metadata record and
+every topic's type.  :func:`check_written` then reads the new bag back through the same reader
+every tool uses (:func:`.raw_messages.read_raw`, every checksum verified) and compares; recovery
+reports success, or replaces anything, only after it passed.
 """
 
 from __future__ import annotations
@@ -19,36 +19,45 @@ from .errors import BagError
 from .mcap_format import RECORD_CRC_KEY
 from .raw_messages import read_raw
 
-_TIMES = struct.Struct("<qqIQ")
-_DIGEST_MODULUS = 1 << 128
-
-
-def message_digest(topic: str, log_time: int, publish_time: int, sequence: int, data: bytes) -> int:
-    """A 128-bit digest of one message; summed over messages it does not depend on their order."""
-    digest = hashlib.blake2b(topic.encode(), digest_size=16)
-    digest.update(_TIMES.pack(log_time, publish_time, sequence, len(data)))
-    digest.update(data)
-    return int.from_bytes(digest.digest(), "little")
+_HEADER = struct.Struct("<IqqIQ")  # topic length, log time, publish time, sequence, data length
 
 
 @dataclass
 class Written:
-    """What a recovery wrote into a bag (module docstring)."""
+    """What a recovery wrote into a bag (module docstring).
+
+    The messages enter a BLAKE2b digest in the order written, each as its topic, times,
+    sequence number and bytes with their lengths; the new bag is one file written in that
+    order, so reading it back gives them in the same order.
+    """
 
     messages: int = 0
-    digest: int = 0
     by_topic: dict[str, int] = field(default_factory=dict)
     records: list[tuple[str, dict[str, str]]] = field(default_factory=list)
     topics: dict[str, str] = field(default_factory=dict)
+    _digest: hashlib.blake2b = field(default_factory=lambda: hashlib.blake2b(digest_size=16))
+    _names: dict[str, bytes] = field(default_factory=dict)
+
+    @property
+    def digest(self) -> str:
+        return self._digest.hexdigest()
 
     def message(
-        self, topic: str, log_time: int, publish_time: int, sequence: int, data: bytes
+        self,
+        topic: str,
+        log_time: int,
+        publish_time: int,
+        sequence: int,
+        data: bytes | memoryview,
     ) -> None:
         self.messages += 1
         self.by_topic[topic] = self.by_topic.get(topic, 0) + 1
-        self.digest = (
-            self.digest + message_digest(topic, log_time, publish_time, sequence, data)
-        ) % _DIGEST_MODULUS
+        name = self._names.get(topic)
+        if name is None:
+            name = self._names[topic] = topic.encode()
+        self._digest.update(_HEADER.pack(len(name), log_time, publish_time, sequence, len(data)))
+        self._digest.update(name)
+        self._digest.update(data)
 
     def record(self, name: str, record: dict[str, str]) -> None:
         self.records.append(
@@ -79,11 +88,7 @@ def read_back(bag: Path) -> Written:
     found = Written(topics={topic: c.schema_name for topic, c in raw.channels.items()})
     for message in raw.messages:
         found.message(
-            message.topic,
-            message.log_time,
-            message.publish_time,
-            message.sequence,
-            bytes(message.data),
+            message.topic, message.log_time, message.publish_time, message.sequence, message.data
         )
     for name, record in raw.metadata_records:
         if name != "rosbag2":
