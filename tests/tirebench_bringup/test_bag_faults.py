@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import shutil
+import struct
 import sys
 import warnings
 from pathlib import Path
@@ -45,13 +46,16 @@ def corpus() -> ModuleType:
 
 @pytest.fixture(scope="session")
 def fault_bags(tmp_path_factory, short_maneuver_file, offline_run, bagkit):
-    """Two intact bags of two runs (backstepping and PI, different run identities)."""
+    """Two intact bags of two runs (backstepping and PI, different run identities), with the
+    recorder's run and counts records; and the first run again with uncompressed chunks."""
     root = tmp_path_factory.mktemp("fault_bags")
+    backstepping = offline_run("backstepping", short_maneuver_file)
     first = bagkit.write_closed_loop_bag(
-        offline_run("backstepping", short_maneuver_file),
+        backstepping,
         root / "first",
         "backstepping",
         run_id="0123456789abcdef",
+        counts=True,
         chunk_size=CHUNK,
     )
     second = bagkit.write_closed_loop_bag(
@@ -59,14 +63,24 @@ def fault_bags(tmp_path_factory, short_maneuver_file, offline_run, bagkit):
         root / "second",
         "pi",
         run_id="fedcba9876543210",
+        counts=True,
         chunk_size=CHUNK,
     )
-    return first, second
+    uncompressed = bagkit.write_closed_loop_bag(
+        backstepping,
+        root / "uncompressed",
+        "backstepping",
+        run_id="0123456789abcdef",
+        counts=True,
+        chunk_size=CHUNK,
+        compression="none",
+    )
+    return first, second, uncompressed
 
 
 @pytest.fixture(scope="session")
 def fault_corpus(tmp_path_factory, fault_bags, corpus):
-    first, second = fault_bags
+    first, second, _ = fault_bags
     return corpus.generate(first, tmp_path_factory.mktemp("corpus") / "cases", other=second)
 
 
@@ -84,7 +98,9 @@ def test_fault_corpus_every_case_is_correct_warned_or_refused(
         c.kind == "truncated" and int(c.name.split("_")[1]) < 8 for c in fault_corpus
     )  # in the magic
     assert sum(c.kind == "flip" for c in fault_corpus) == 30
-    outcomes = corpus.run_corpus(fault_corpus, fault_bags[0], tmp_path / "work")
+    # recover --in-place runs on the aimed sample below (and on the whole corpus in bench/).
+    tools = ("loader", "analyze", "info", "recover", "replay", "fit")
+    outcomes = corpus.run_corpus(fault_corpus, fault_bags[0], tmp_path / "work", tools)
     failures = [f"{o.case} / {o.tool}: {o.detail}" for o in outcomes if o.result == "FAIL"]
     assert not failures, "\n".join(failures[:20])
     by = {(o.case, o.tool): o for o in outcomes}
@@ -159,20 +175,9 @@ def test_recover_keeps_every_message_of_the_intact_chunks_of_a_20_flip_bag(
     original = mcap_of(fault_bags[0])
     with open(original, "rb") as stream:
         channels = {c.id: c.topic for c in make_reader(stream).get_summary().channels.values()}
-    with open(original, "rb") as stream:
-        first = min(
-            make_reader(stream).get_summary().chunk_indexes, key=lambda i: i.chunk_start_offset
-        )
-    source = original.read_bytes()
-    first_bytes = slice(first.chunk_start_offset, first.chunk_start_offset + first.chunk_length)
-
-    def defines_channels(case) -> bool:
-        # Every channel of these bags is defined in the first chunk (and the summary). A case
-        # whose first chunk is damaged can lose the channel of a later, intact chunk's messages
-        # when its summary is damaged too: known limitation (closing note), not this test's case.
-        return mcap_of(Path(case.path)).read_bytes()[first_bytes] == source[first_bytes]
-
-    cases = [c for c in fault_corpus if c.name.startswith("flip20_") and defines_channels(c)]
+    # Every chunk holds the definitions of its messages: whichever chunks are damaged (the first
+    # one included), the others decode.
+    cases = [c for c in fault_corpus if c.name.startswith("flip20_")]
     chosen = None
     for case in cases:  # the one with the most damaged chunks that still has intact ones
         kept, total = intact_chunks(original, mcap_of(Path(case.path)))
@@ -200,12 +205,12 @@ def test_recover_keeps_every_message_of_the_intact_chunks_of_a_20_flip_bag(
         loaded = load_bag(out, damaged="refuse")
     assert loaded.complete and not loaded.damage  # ... and is intact itself
 
-    # In place: the damaged original is kept beside the result, byte for byte.
+    # In place: the original is kept beside the result, byte for byte.
     copy = tmp_path / bag.name
     shutil.copytree(bag, copy)
     before = {p.name: p.read_bytes() for p in copy.iterdir()}
     result = recover_bag(copy, in_place=True)
-    assert result.kept_original == copy.with_name(copy.name + ".damaged-original")
+    assert result.kept_original == copy.with_name(copy.name + ".original")
     assert {p.name: p.read_bytes() for p in result.kept_original.iterdir()} == before
     assert recovered_messages(copy) == got
 
@@ -414,3 +419,68 @@ def test_a_chunk_with_a_damaged_opcode_is_reported_not_skipped_silently(fault_ba
     )
     assert intact.message_count - skipped.message_count == lost
     assert _corpus_module().compare_with_intact(skipped, intact) is None
+
+
+def test_recovery_keeps_every_intact_chunk_when_the_summary_and_the_first_chunk_are_damaged(
+    fault_bags, tmp_path
+):
+    """The chunk that first defined every schema and channel, and the summary that repeats them,
+    both damaged: every message of every other chunk is recovered (each chunk holds the
+    definitions of its messages), compared chunk by chunk with the mcap library."""
+    original = mcap_of(fault_bags[0])
+    with open(original, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    channels = {c.id: c.topic for c in summary.channels.values()}
+    first = min(summary.chunk_indexes, key=lambda i: i.chunk_start_offset)
+    data = bytearray(original.read_bytes())
+    data[first.chunk_start_offset + first.chunk_length - 40] ^= 0x04  # its compressed records
+    (summary_start,) = struct.unpack_from("<Q", data, len(data) - 8 - 29 + 9)  # from the footer
+    assert data[summary_start] == 0x03  # the summary's first schema record
+    data[data.index(b"tirebench_msgs/msg/", summary_start) + 3] ^= 0x01  # the summary CRC fails
+    bag = tmp_path / "damaged"
+    shutil.copytree(fault_bags[0], bag)
+    mcap_of(bag).write_bytes(bytes(data))
+    kept, total = intact_chunks(original, mcap_of(bag))
+    assert len(kept) == total - 1
+    out = tmp_path / "recovered"
+    assert recover.main([str(bag), "-o", str(out)]) == 0
+    expected = {(channels[c], t, d) for chunk in kept for c, t, d in chunk}
+    assert recovered_messages(out) == expected
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        skipped = load_bag(bag, damaged="skip")
+    assert skipped.message_count == len(expected)
+    assert not [d for d in skipped.damage if d.what == "channels"]  # nothing undecodable
+
+
+AIMED_KINDS = {
+    "chunk_data", "chunk_header", "message_index", "metadata", "metadata_lengths",
+    "metadata_other", "data_end",
+    "header", "summary_schema", "summary_channel", "statistics", "chunk_index",
+    "metadata_index", "summary_offset", "footer", "chunk_schema", "chunk_channel",
+    "metadata_yaml",
+}  # fmt: skip
+
+
+def test_one_flip_aimed_at_each_record_kind_is_correct_warned_or_refused(
+    fault_bags, corpus, tmp_path
+):
+    """A sample of the bench's aimed corpus: one bit flipped in each kind of record (chunk data
+    and headers, message index, tirebench's metadata records and their lengths, the rosbag2
+    record, Data End, header, every kind of summary record, footer, in-chunk schema and
+    channel, metadata.yaml), through the loader, info and recover --in-place
+    (bench/bench_bag_integrity.py runs every tool over a dozen seeds per kind)."""
+    first, _, uncompressed = fault_bags
+    cases = corpus.generate_aimed(first, tmp_path / "aimed", 1, uncompressed=uncompressed)
+    kinds = {c.name.split("_seed")[0].removeprefix("aimed_").removeprefix("raw_") for c in cases}
+    assert kinds == AIMED_KINDS
+    tools = ("loader", "info", "in_place")  # in place: recovered, read back, the original kept
+    outcomes = corpus.run_corpus(cases, first, tmp_path / "work", tools)
+    failures = [f"{o.case} / {o.tool}: {o.detail}" for o in outcomes if o.result == "FAIL"]
+    assert not failures, "\n".join(failures[:20])
+    by = {(o.case, o.tool): o.result for o in outcomes}
+    for case in cases:
+        if "_metadata_seed" in case.name or "_metadata_lengths_" in case.name:
+            # A flip in a tirebench record, or a length in it: caught, never read as good.
+            assert by[(case.name, "load_bag[refuse]")] == "refused", case
+        assert by[(case.name, "recover --in-place")] in ("ok", "warned"), case
