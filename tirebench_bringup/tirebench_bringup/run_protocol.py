@@ -259,8 +259,12 @@ class RunProtocol:
             f"motor_command: {', '.join(publishers) or 'none seen'}"
         )
 
-    def observe_fail_safe(self, wait: float = 1.0) -> None:
-        """After a node died mid-run: report whether the plant went to 0 V (its timeout)."""
+    def observe_fail_safe(self, wait: float = 1.8) -> None:
+        """After a node died mid-run: report whether the plant went to 0 V (its timeout).
+
+        ``wait`` covers the plant's lockstep command timeout (0.5 s) after a stall of the
+        plant's own loop in its publish to the dead peer (1.05 s seen in a plant's log), and
+        keeps the run's end within 2 s of the death; it ends as soon as the plant reports."""
         deadline = time.monotonic() + wait
         while True:
             # Looked at once more after the deadline: this process may have been stalled past
