@@ -87,10 +87,8 @@ def test_the_wait_ends_when_the_last_reader_has_matched(supervisor, tmp_path):
             [(0.0, matched_line(REFERENCE, 1)), (1.5, matched_line(STATE, 1))],  # late
         ),
     )
-    started = time.monotonic()
     supervisor.wait_for_inputs(ONE_EACH, 30.0, time.sleep)
-    waited = time.monotonic() - started
-    assert waited >= 1.4  # not before the controller's state reader matched
+    # Not before the controller's state reader matched (printed 1.5 s after the others).
     assert matched_count(supervisor.processes["controller"].log_text(), STATE) == 1
 
 
@@ -115,13 +113,13 @@ def test_a_node_that_exits_while_waited_for_ends_the_wait_naming_it(supervisor, 
         tmp_path / "controller.log",
     )
     _add(supervisor, CONTROLLER, process)
-    started = time.monotonic()
+    # The exit ends the wait, not the 30 s timeout (whose message names what is unmatched).
     with pytest.raises(LaunchError, match="node 'controller' exited with status 3"):
         supervisor.wait_for_inputs(ONE_EACH, 30.0, time.sleep)
-    assert time.monotonic() - started < 10.0  # the exit, not the 30 s timeout
 
 
 def test_nodes_not_started_by_the_launcher_are_not_waited_for(supervisor):
-    started = time.monotonic()
-    supervisor.wait_for_inputs(ONE_EACH, 5.0, time.sleep)  # --attach: nothing started here
-    assert time.monotonic() - started < 1.0
+    def no_wait(_seconds: float) -> None:
+        pytest.fail("waited although no node was started here")
+
+    supervisor.wait_for_inputs(ONE_EACH, 5.0, no_wait)  # --attach: nothing started here

@@ -130,16 +130,16 @@ class Launch:
     def _wait_for_own_readers(self, monitor: RunMonitor) -> None:
         """Until the monitor's readers (the verdict's source) have matched the plant's and the
         controller's publishers; a node that exits meanwhile ends the launch."""
-        deadline = time.monotonic() + self.config.graph_timeout
-        while unmatched := monitor.unmatched():
-            self.nodes.check_processes()
-            if time.monotonic() > deadline:
-                raise LaunchError(
-                    f"the launcher's readers matched no publisher of {', '.join(unmatched)} "
-                    f"within {self.config.graph_timeout:g} s",
-                    EXIT_NODE_FAILED,
-                )
-            self.graph.spin(0.1)
+        timeout = self.config.graph_timeout
+        self.nodes.wait_until_none(
+            monitor.unmatched,
+            timeout,
+            self.graph.spin,
+            lambda unmatched: (
+                f"the launcher's readers matched no publisher of "
+                f"{', '.join(unmatched)} within {timeout:g} s"
+            ),
+        )
 
     def announce_live_view(self, timeout: float = 15.0) -> None:
         """Say where the live view serves; with --live-wait, wait for a viewer to subscribe."""

@@ -32,7 +32,7 @@ from tirebench_bringup.node_assignments import launcher_assignments, support_pri
 from tirebench_bringup.node_process import NodeProcess, node_command
 from tirebench_bringup.run_guard import run_hex
 from tirebench_bringup.verdict import RunEvent
-from tirebench_node import realtime, topics
+from tirebench_node import realtime, topic_names
 from tirebench_node.matched_publishers import matched_count
 
 
@@ -160,14 +160,31 @@ class NodeSupervisor:
         Raises:
             LaunchError: a node exited, or an input was not matched within ``timeout`` s.
         """
+        self.wait_until_none(
+            lambda: self._unmatched_inputs(publishers),
+            timeout,
+            wait,
+            lambda missing: f"inputs not matched after {timeout:g} s: " + "; ".join(missing),
+        )
+
+    def wait_until_none(
+        self,
+        missing: Callable[[], list[str]],
+        timeout: float,
+        wait: Callable[[float], None],
+        describe: Callable[[list[str]], str],
+    ) -> None:
+        """Wait until ``missing()`` is empty, ``wait``-ing 0.1 s between looks; the nodes'
+        processes are checked meanwhile.
+
+        Raises:
+            LaunchError: a node exited, or after ``timeout`` s, ``describe`` of what is missing.
+        """
         deadline = time.monotonic() + timeout
-        while missing := self._unmatched_inputs(publishers):
+        while still := missing():
             self.check_processes()
             if time.monotonic() > deadline:
-                raise LaunchError(
-                    f"inputs not matched after {timeout:g} s: " + "; ".join(missing),
-                    EXIT_NODE_FAILED,
-                )
+                raise LaunchError(describe(still), EXIT_NODE_FAILED)
             wait(0.1)
 
     def _unmatched_inputs(self, publishers: Mapping[str, int]) -> list[str]:
@@ -175,7 +192,7 @@ class NodeSupervisor:
         for name, spec in self.specs.items():
             log_text = self.processes[name].log_text()
             for topic in spec.inputs:
-                full = f"/{topics.NAMESPACE}/{topic}"
+                full = f"/{topic_names.NAMESPACE}/{topic}"
                 matched, wanted = matched_count(log_text, full) or 0, publishers.get(full, 1)
                 if matched < wanted:
                     missing.append(f"{name} matched {matched} of {wanted} publisher(s) of {full}")

@@ -263,7 +263,7 @@ class RunProtocol:
         """After a node died mid-run: report whether the plant went to 0 V (its timeout).
 
         ``wait`` covers the plant's lockstep command timeout (0.5 s) after a stall of the
-        plant's own loop in its publish to the dead peer (1.05 s seen in a plant's log), and
+        plant's own loop in its publish to the dead peer (1.05 s measured here at load 3–5), and
         keeps the run's end within 2 s of the death; it ends as soon as the plant reports."""
         deadline = time.monotonic() + wait
         while True:
