@@ -254,7 +254,13 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
     check_realtime_applied(controller_status, controller_cpu, "default")
     assert int(plant_status["rt_gc_collections"]) > 0  # collected off the path, during the run
     assert controller_status["rt_gc_collections"] == "0"
-    assert plant_status["rt_demoted"] == "false"  # no loop overran its real-time budget
+    # A loop that ran 0.5 s of real-time CPU without blocking was moved to SCHED_OTHER (the
+    # RLIMIT_RTTIME soft limit).  On a loaded CI machine it happens (a plant behind its ticks
+    # does not block between them); the run is then invalid and its verdict names it.
+    for status in (plant_status, controller_status):
+        if status["rt_demoted"] != "false":
+            assert status["rt_demoted"] == "true", status
+            assert launch.returncode == 4 and "realtime_demoted at step ?" in output, output
     # The attached nodes go on after the maneuver: the run is steps 0..last_step.
     steps = {s.step: s for s in states if s.step <= last_step}
     assert sorted(steps) == list(range(last_step + 1)), "reliable KEEP_ALL: every state arrives"
@@ -289,12 +295,12 @@ def test_nodes_started_by_hand_in_real_time(node_launcher, graph, tmp_path):
             atol=1e-12,
         ), step
     # Tracking at 8 m/s despite jitter (the plant holds each command one period).  It
-    # is asserted for a run the machine let the controller keep up with; when the
-    # controller was starved (fail-safe on 1 % of the steps or more: a loaded CI
-    # machine) the roller dips with each 0 V stretch, which is the fail-safe working,
-    # asserted above, not a tracking error.
+    # is asserted for a run the verdict calls valid; when the controller was starved (a
+    # loaded machine: 20 steps at 0 V, 1.0 %, gave a median error of 0.015 m/s here) the
+    # roller dips with each 0 V stretch, which is the fail-safe working, asserted above,
+    # not a tracking error.
     errors = np.abs([s.roller_surface_speed - 8.0 for s in steps.values()])
-    if len(flagged) < 0.01 * len(steps):
+    if launch.returncode == 0:
         assert np.median(errors) < 0.01, np.median(errors)
         assert abs(final.current - 0.7512) < 0.05
     else:
