@@ -9,6 +9,7 @@ A viewer (``foxglove_viewer``, the Foxglove WebSocket protocol over the
 from __future__ import annotations
 
 import json
+import os
 import re
 import time
 from pathlib import Path
@@ -241,5 +242,6 @@ def test_launch_options_for_the_live_view(capsys, tmp_path):
         "port:=9000",
         "rate:=50.0",
         f"lifeline:='{launcher.run_hex(launch.run_id)}'",
+        f"lifeline_pid:={os.getpid()}",  # on this host: it also watches the launcher's process
         "backlog:=64",
     ]

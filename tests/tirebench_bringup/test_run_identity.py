@@ -15,7 +15,7 @@ import pytest
 from tirebench_bringup.node_process import find_executable, wait_until
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from launch_support import launch_and_collect  # noqa: E402
+from launch_support import alive, descendants, launch_and_collect  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -29,32 +29,6 @@ assert sys.argv[1] == "run", sys.argv
 child = subprocess.Popen([str(find_executable(sys.argv[2], sys.argv[3])), *sys.argv[4:]])
 sys.exit(child.wait())
 '''
-
-
-def descendants(pid: int) -> set[int]:
-    """``pid`` and every process below it (from /proc)."""
-    children: dict[int, list[int]] = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            children.setdefault(ppid, []).append(int(entry.name))
-    found, todo = set(), [pid]
-    while todo:
-        current = todo.pop()
-        found.add(current)
-        todo += children.get(current, [])
-    return found
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"  # a zombie has exited; only its parent's wait is missing
 
 
 def started_pids(log: str) -> dict[str, int]:

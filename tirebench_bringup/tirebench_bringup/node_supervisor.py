@@ -2,14 +2,17 @@
 
 Each node runs as its own process group (:mod:`tirebench_bringup.node_process`),
 with ``-p lifeline:=<run id>`` so that it stops by itself once the launcher's
-heartbeat is gone; a node on another host runs through that host's command
-prefix (:mod:`tirebench_bringup.hosts`) and is still this launcher's process,
-log and lifeline.  The recorder starts first (it must be subscribed before
-anything is published) and stops last (it must see every message).
+heartbeat is gone, and on this host ``-p lifeline_pid:=<this process>`` so
+that it stops as soon as the launcher's process ends; a node on another host
+runs through that host's command prefix (:mod:`tirebench_bringup.hosts`) and is
+still this launcher's process, log and lifeline.  The recorder starts first
+(it must be subscribed before anything is published) and stops last (it must
+see every message).
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -64,6 +67,10 @@ class NodeSupervisor:
         if spec is RECORDER:
             own.append(f"run_id:={yaml_string(run_hex(self.run_id))}")
         own.append(f"lifeline:={yaml_string(run_hex(self.run_id))}")
+        if self.config.placement.host_of(spec.name) is None:
+            # On this host the node also watches this process, which load cannot delay
+            # (tirebench_node.lifeline_watch); on another one the heartbeat is its lifeline.
+            own.append(f"lifeline_pid:={os.getpid()}")
         for assignment in own + self.config.node_parameters.get(spec.name, []):
             args += ["-p", assignment]
         return args

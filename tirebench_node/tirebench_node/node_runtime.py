@@ -22,13 +22,16 @@ messages when it spins.
 
 Dying with the launcher: a node started by ``tirebench launch`` gets the
 parameter ``lifeline`` (the run's id, 16 hex digits) and watches the
-launcher's heartbeat on ``/tirebench/lifeline`` (:class:`Lifeline`); when no
-heartbeat of that id came for ``lifeline_timeout`` seconds, :func:`running`
-turns false and the node stops as on SIGTERM (the plant first goes to 0 V).
-A heartbeat topic rather than a parent-death signal or an inherited pipe:
-it reaches nodes started through ``ros2 run`` (which does not forward every
-signal) and through a remote prefix (``ssh HOST``, ``ip netns exec NS``).
-A node started by hand has no ``lifeline`` and no deadline.
+launcher's heartbeat on ``/tirebench/lifeline`` (:class:`Lifeline`); a node on
+the launcher's host also gets ``lifeline_pid``, the launcher's process, and
+watches that too (:mod:`tirebench_node.lifeline_watch`: the process's end is
+seen at the next look, and the heartbeat's silence is judged leniently, so a
+busy machine does not stop a node whose launcher lives).  When the launcher
+counts as gone, :func:`running` turns false and the node stops as on SIGTERM
+(the plant first goes to 0 V).  The heartbeat is what reaches nodes started
+through a remote prefix (``ssh HOST``, ``ip netns exec NS``); their silence is
+judged with ``lifeline_timeout``, counted in the time the node was awake to
+hear it.  A node started by hand has no ``lifeline`` and no deadline.
 """
 
 from __future__ import annotations
@@ -55,6 +58,12 @@ from std_msgs.msg import UInt64
 
 from tirebench_node import node_parameters, realtime
 from tirebench_node import runtime_parameters as runtime
+from tirebench_node.lifeline_watch import (
+    LOOK_PERIOD,
+    WATCHED_TIMEOUT,
+    HeartbeatSilence,
+    LauncherProcess,
+)
 from tirebench_node.node_parameters import declare_spec
 from tirebench_node.runtime_parameters import LIFELINE_PARAMETERS as LIFELINE_PARAMETERS
 from tirebench_node.runtime_parameters import REALTIME_PARAMETERS as REALTIME_PARAMETERS
@@ -68,16 +77,11 @@ from tirebench_params.ranges import ParameterError
 
 _stop_requested = False
 _stop_signal: str | None = None  # the name of the signal that asked for the stop (SIGINT | SIGTERM)
-_lifeline_deadline = math.inf  # monotonic time after which the launcher counts as gone
 _lifeline: Lifeline | None = None
-_lifeline_poll_at = math.inf  # monotonic time of the next look at the heartbeat subscription
-LIFELINE_POLL = 0.05  # s between looks (taken by hand: a busy loop never starves it)
+_lifeline_poll_at = math.inf  # monotonic time of the next look at the lifeline
 
 LIFELINE_TOPIC = "/tirebench/lifeline"
 LIFELINE_PERIOD = 0.1  # s between the launcher's heartbeats
-STARTUP_GRACE = (
-    10.0  # s for the first heartbeat after the node starts (discovery, a loaded machine)
-)
 
 
 def _request_stop(signum: int, _frame: object) -> None:
@@ -102,20 +106,17 @@ def init(argv: list[str]) -> None:
 def running() -> bool:
     """False once a stop was requested, the launcher's lifeline is lost or the context is shut
     down."""
-    now = time.monotonic()
-    # The poll time is finite only once a Lifeline exists (the None test is for the type).
-    if now >= _lifeline_poll_at and _lifeline is not None:
-        _lifeline.poll(now)
-    return not _stop_requested and now < _lifeline_deadline and rclpy.ok()
+    return not _stop_requested and not lifeline_lost() and rclpy.ok()
 
 
 def lifeline_lost() -> bool:
+    """Whether the launcher this node lives on counts as gone (looked at every 50 ms)."""
     if _lifeline is None:
         return False
     now = time.monotonic()
     if now >= _lifeline_poll_at:
         _lifeline.poll(now)
-    return now >= _lifeline_deadline
+    return _lifeline.gone is not None
 
 
 def lifeline_run() -> int | None:
@@ -125,8 +126,17 @@ def lifeline_run() -> int | None:
 
 
 def lifeline_values() -> dict[str, str]:
-    """For a node's /diagnostics: whose lifeline it watches ('' = started by hand)."""
-    return {"lifeline": _lifeline.run_hex if _lifeline is not None else ""}
+    """For a node's /diagnostics: whose lifeline it watches ('' = started by hand), what it
+    watches (``process+heartbeat`` on the launcher's host, else ``heartbeat``), the heartbeats
+    heard and the looks that came late (the node itself not running for a while)."""
+    if _lifeline is None:
+        return {"lifeline": ""}
+    return {
+        "lifeline": _lifeline.run_hex,
+        "lifeline_watch": "heartbeat" if _lifeline.launcher is None else "process+heartbeat",
+        "lifeline_heartbeats": str(_lifeline.silence.heartbeats),
+        "lifeline_late_looks": str(_lifeline.silence.late_looks),
+    }
 
 
 _realtime_applied: realtime.Applied | None = None
@@ -197,20 +207,26 @@ def parse_run_id(text: str) -> int:
 
 
 class Lifeline:
-    """Watch the launcher's heartbeat (module docstring); created by :func:`run_node`.
+    """Watch the launcher (module docstring, :mod:`.lifeline_watch`); made by :func:`run_node`.
 
     Parameters of the node: ``lifeline`` ('' = none: started by hand, no
-    deadline) and ``lifeline_timeout`` [s].  The first heartbeat may take
-    up to ``STARTUP_GRACE`` s (the node starts before it has discovered the
-    launcher); after that each must follow the last within the timeout.
+    deadline), ``lifeline_timeout`` [s] and ``lifeline_pid`` (0 = none).  The
+    first heartbeat may take up to ``STARTUP_GRACE`` s (the node starts before
+    it has discovered the launcher); after that each must follow the last
+    within the timeout — ``WATCHED_TIMEOUT`` while the launcher's process is
+    watched.
     """
 
-    def __init__(self, node: Node, run_id: int, timeout: float) -> None:
-        global _lifeline, _lifeline_deadline, _lifeline_poll_at
+    def __init__(self, node: Node, run_id: int, timeout: float, launcher_pid: int = 0) -> None:
+        global _lifeline, _lifeline_poll_at
         self.run_id = run_id
         self.run_hex = f"{run_id:016x}"
         self.timeout = timeout
-        self.heartbeats = 0
+        self.launcher = LauncherProcess(launcher_pid) if launcher_pid else None
+        self.silence = HeartbeatSilence(
+            timeout if self.launcher is None else max(timeout, WATCHED_TIMEOUT), time.monotonic()
+        )
+        self.gone: str | None = None  # why the launcher counts as gone (None: it lives)
         # Taken by hand from :func:`running`, not by the executor: a node whose loop never
         # waits (commands always ready) spins its executor rarely.
         self.subscription = node.create_subscription(
@@ -221,30 +237,50 @@ class Lifeline:
             callback_group=ManualTakeGroup(),
         )
         _lifeline = self
-        _lifeline_deadline = time.monotonic() + max(STARTUP_GRACE, timeout)
         _lifeline_poll_at = time.monotonic()
 
+    @property
+    def heartbeats(self) -> int:
+        return self.silence.heartbeats
+
     def poll(self, now: float) -> None:
-        """Take the heartbeats that arrived; each of this run moves the deadline."""
-        global _lifeline_deadline, _lifeline_poll_at
-        _lifeline_poll_at = now + LIFELINE_POLL
+        """Take the heartbeats that arrived and look at the launcher's process."""
+        global _lifeline_poll_at
+        _lifeline_poll_at = now + LOOK_PERIOD
+        heard = 0
         while (message := MessageWaiter.take(self.subscription)) is not None:
-            if message.data == self.run_id:
-                self.heartbeats += 1
-                _lifeline_deadline = now + self.timeout
+            heard += message.data == self.run_id
+        self.silence.look(now, heard)
+        if self.gone is not None:
+            return
+        if self.launcher is not None and not self.launcher.alive():
+            self.gone = f"its process {self.launcher.pid} ended"
+        elif self.silence.lost():
+            silence = self.silence
+            self.gone = (
+                f"no heartbeat for {silence.allowed:g} s; {silence.heartbeats} heard before"
+                + (", none since the node started" if not silence.heartbeats else "")
+                + (
+                    f"; {silence.late_looks} late looks, the longest {silence.longest_gap:.2f} s"
+                    if silence.late_looks
+                    else ""
+                )
+            )
 
     @classmethod
     def from_parameters(cls, node: Node) -> Lifeline | None:
-        """The node's ``lifeline`` and ``lifeline_timeout``; None when it has no lifeline."""
+        """The node's ``lifeline``, ``lifeline_timeout`` and ``lifeline_pid``; None when it has
+        no lifeline."""
         text = str(declare_spec(node, runtime.LIFELINE))
         timeout = float(declare_spec(node, runtime.LIFELINE_TIMEOUT))
+        launcher_pid = int(declare_spec(node, runtime.LIFELINE_PID))
         if not text:
             return None
         if not (math.isfinite(timeout) and timeout > 0):
             raise ValueError(
                 f"'lifeline_timeout' = {timeout!r} s must be a positive number of seconds"
             )
-        return cls(node, parse_run_id(text), timeout)
+        return cls(node, parse_run_id(text), timeout, launcher_pid)
 
 
 class ManualTakeGroup(CallbackGroup):
@@ -424,8 +460,15 @@ def run_node(
         lost = lifeline_lost()
         if lost and _lifeline is not None:  # lost implies a lifeline was set up
             print(
-                f"{program}: lifeline of launcher run {_lifeline.run_hex} lost (no heartbeat "
-                f"for {_lifeline.timeout:g} s): stopping",
+                f"{program}: lifeline of launcher run {_lifeline.run_hex} lost "
+                f"({_lifeline.gone}): stopping",
+                file=sys.stderr,
+                flush=True,
+            )
+        elif _lifeline is not None:
+            print(
+                f"{program}: lifeline of launcher run {_lifeline.run_hex}: "
+                f"{_lifeline.silence.summary()}",
                 file=sys.stderr,
                 flush=True,
             )
