@@ -8,6 +8,7 @@ executor, so it can live next to other nodes in one process.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import Protocol, TypeVar
@@ -213,12 +214,16 @@ class GraphObserver:
         request: object,
         timeout: float = 10.0,
         while_waiting: Callable[[], object] = lambda: None,
+        resend_after: float | None = None,
     ) -> ResponseT:
         """Call service ``name`` once, on a client of its own (destroyed after), and return its
         response.
 
         ``while_waiting`` runs before each look at the service and its answer; it may raise to
-        give up (the launcher checks its nodes' processes there).
+        give up (the launcher checks its nodes' processes there).  ``resend_after``: for an
+        idempotent service, a request still unanswered after that many seconds is sent once
+        more (a new client's first response can be lost, :meth:`call_service`); the first
+        answer to either is returned.
 
         Raises TimeoutError, naming the service, if it is not available or has not answered
         ``timeout`` seconds after the call began.
@@ -231,12 +236,16 @@ class GraphObserver:
                 if time.monotonic() > deadline:
                     raise TimeoutError(f"service {name} not available")
                 self.spin(0.05)
-            future = client.call_async(request)
-            while not future.done():
+            futures = [client.call_async(request)]
+            resend_at = math.inf if resend_after is None else time.monotonic() + resend_after
+            while not (answered := [future for future in futures if future.done()]):
                 while_waiting()
-                if time.monotonic() > deadline:
+                now = time.monotonic()
+                if now > deadline:
                     raise TimeoutError(f"service {name} did not answer in {timeout} s")
+                if now > resend_at and len(futures) == 1:
+                    futures.append(client.call_async(request))
                 self.spin(0.02)
-            return future.result()
+            return answered[0].result()
         finally:
             self.node.destroy_client(client)

@@ -160,8 +160,10 @@ class LaunchGraph:
         name: str,
         request: object,
         timeout: float = 10.0,
+        resend_after: float | None = None,
     ) -> ResponseT:
-        """Call service ``name`` once; the nodes' processes are checked while it waits.
+        """Call service ``name`` once (an idempotent one: ``resend_after``,
+        :meth:`GraphObserver.call_once`); the nodes' processes are checked while it waits.
 
         Raises:
             LaunchError: a node exited, or the service is not available or did not answer
@@ -169,7 +171,7 @@ class LaunchGraph:
         """
         try:
             return self.observed.call_once(
-                service_type, name, request, timeout, while_waiting=self.check
+                service_type, name, request, timeout, self.check, resend_after
             )
         except TimeoutError as error:
             raise LaunchError(str(error), EXIT_NODE_FAILED) from None
