@@ -106,7 +106,7 @@ class RunProtocol:
             ResetController,
             ns + topics.CONTROLLER_RESET_RUN_SERVICE,
             ResetController.Request(friction_at_steady_state=initial.friction_at_steady_state),
-            # The same reset twice is one reset.  Its first response was lost once with 1 %
+            # The same reset twice is one reset.  A call went unanswered for 10 s once with 1 %
             # packet loss on the controller's link (tests/tirebench_bringup/test_across_hosts.py).
             resend_after=3.0,
         )
