@@ -221,7 +221,6 @@ class Lifeline:
         global _lifeline, _lifeline_poll_at
         self.run_id = run_id
         self.run_hex = f"{run_id:016x}"
-        self.timeout = timeout
         self.launcher = LauncherProcess(launcher_pid) if launcher_pid else None
         self.silence = HeartbeatSilence(
             timeout if self.launcher is None else max(timeout, WATCHED_TIMEOUT), time.monotonic()
@@ -238,10 +237,6 @@ class Lifeline:
         )
         _lifeline = self
         _lifeline_poll_at = time.monotonic()
-
-    @property
-    def heartbeats(self) -> int:
-        return self.silence.heartbeats
 
     def poll(self, now: float) -> None:
         """Take the heartbeats that arrived and look at the launcher's process."""
