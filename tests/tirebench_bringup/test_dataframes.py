@@ -7,7 +7,13 @@ that wrote them, and the units are checked against the .msg comments.
 
 from __future__ import annotations
 
+import os
 import re
+import select
+import shutil
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -133,3 +139,66 @@ def test_an_export_onto_a_full_disk_names_the_file_and_leaves_no_truncated_one(
             assert path.read_bytes() == (tmp_path / "room" / path.name).read_bytes(), path
         if fmt == "mat":
             assert left == []  # one file: never left half written
+
+
+#: The tirebench command with SIGINT handled as at a terminal: a suite run as a background job
+#: of a non-interactive shell passes it on ignored, and Python then never raises
+#: KeyboardInterrupt.
+AT_A_TERMINAL = (
+    "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "from tirebench_bringup.cli import main; sys.exit(main())"
+)
+
+
+def test_export_of_a_cut_short_bag_warns_in_one_line_and_sigint_is_exit_130(
+    run_result, bagkit, tmp_path
+) -> None:
+    """``tirebench export`` of a bag cut short (no summary, no metadata.yaml): the warning is one
+    line naming the command (not Python's two with a source line); SIGINT while a CSV is being
+    written ends it with exit 130, one line, and leaves neither the CSV nor its temporary file.
+
+    The export's temporary file is made a FIFO this test reads from: the first bytes arriving
+    say the export is writing (the bag loaded, its warning printed); it then blocks on the full
+    pipe until the signal, and what it flushes while it stops is drained."""
+    bag = bagkit.write_closed_loop_bag(run_result, tmp_path / "bag", "backstepping", chunk_size=8000)
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    data = next(bag.glob("*.mcap")).read_bytes()
+    (killed / "killed_0.mcap").write_bytes(data[: len(data) * 9 // 10])  # its summary lost
+    out = tmp_path / "export"
+    out.mkdir()
+    fifo = out / ".plant_state.csv.partial"  # written_whole's temporary name (a .mat seeks)
+    os.mkfifo(fifo)
+    reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
+    command = [sys.executable, "-c", AT_A_TERMINAL, "export", str(killed)]
+    process = subprocess.Popen(
+        [*command, "--format", "csv", "--topics", PLANT, "-o", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        while process.poll() is None and not select.select([reader], [], [], 0.5)[0]:
+            pass  # the export loads the bag; it exits at once if it refuses it
+        assert process.poll() is None, process.communicate()
+        assert os.read(reader, 4096), "the export opened its CSV but wrote nothing"
+        process.send_signal(signal.SIGINT)
+        while process.poll() is None:  # drain what the export still flushes as it stops
+            if select.select([reader], [], [], 0.5)[0] and not os.read(reader, 1 << 16):
+                process.wait(timeout=60)  # the writer closed: it is exiting
+        _, err = process.communicate(timeout=60)
+    finally:
+        process.kill()
+        os.close(reader)
+    assert process.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 2 and lines[-1] == "tirebench export: interrupted", err
+    assert lines[0].startswith("tirebench export: warning: bag ") and "cut short" in lines[0], err
+    assert "messages are readable in its complete chunks" in lines[0], err
+    assert list(out.iterdir()) == []  # no CSV, no temporary file
+    # Uninterrupted, the same export writes the whole file after the same one warning line.
+    shutil.rmtree(out)
+    done = subprocess.run(
+        [*command, "--format", "csv", "-o", str(out)], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0 and done.stderr.splitlines() == lines[:1], done.stderr

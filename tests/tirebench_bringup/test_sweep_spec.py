@@ -113,6 +113,26 @@ def test_a_spec_of_more_runs_than_the_limit_is_refused_before_it_is_expanded(
     assert len(load_spec(small, max_runs=8).runs) == 8
 
 
+def test_a_sweep_says_how_many_runs_it_names_before_it_checks_them(spec_dir, capsys, monkeypatch):
+    """The count comes before the expansion, which checks every run (10⁴ runs: 5 s; 10⁶ under
+    a raised --max-runs: minutes): here 4**10 runs whose first names a gain no controller has."""
+    grid = {f"gains.k{axis}": [1.0, 2.0, 3.0, 4.0] for axis in range(10)}
+    path = write_spec(
+        spec_dir,
+        {"fixed": {"maneuver_set": "maneuvers.yaml", "maneuver": "short_ramp"}, "grid": grid},
+    )
+    monkeypatch.setattr(engine, "execute", lambda *a, **k: pytest.fail("a run started"))
+    out = spec_dir / "out"
+    assert cli.main([str(path), "--out", str(out), "--serial", "--max-runs", "2000000"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == f"sweep {path}: 1048576 runs named; checking each before any starts\n"
+    (line,) = captured.err.strip().splitlines()
+    assert "run 1 (" in line and "unknown gain 'k0'" in line, line
+    counts: list[int] = []
+    assert len(load_spec(write_spec(spec_dir, grid_2x2x2()), announce=counts.append).runs) == 8
+    assert counts == [8]
+
+
 def test_the_cache_key_follows_the_installed_sources_and_the_files_a_run_names(
     spec_dir, tmp_path, monkeypatch
 ):

@@ -13,8 +13,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from property_settings import property_settings
 
 from tirebench_model.parameters import ParameterError, load_parameter_set, parameter_set_path
 from tirebench_params.parameter_file import (
@@ -24,13 +25,8 @@ from tirebench_params.parameter_file import (
 )
 
 BENCH = parameter_set_path("bench").read_bytes()
-#: The same examples every run (CI); bench/ and tools/ may run more with other seeds.
-FIXED = settings(
-    derandomize=True,
-    max_examples=150,
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
+#: The same examples every run (CI); tools/property_soak.py runs more with random seeds.
+FIXED = property_settings(150)
 
 SCALARS = st.sampled_from(
     [

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from property_settings import property_settings
 
 from tirebench_trajectory.maneuver_presets import (
     ManeuverError,
@@ -21,12 +22,7 @@ from tirebench_trajectory.maneuver_presets import (
 from tirebench_trajectory.profiles import SampleFileError
 
 BENCH = maneuver_set_path("bench").read_bytes()
-FIXED = settings(
-    derandomize=True,
-    max_examples=120,
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
+FIXED = property_settings(120)
 VALUES = st.sampled_from(
     [
         "1e308", "-1e308", "1e-300", ".nan", ".inf", "0", "-1", "10", "ramp", "csv", "[]",

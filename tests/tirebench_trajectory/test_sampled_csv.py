@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -120,6 +121,23 @@ def test_a_file_of_more_samples_than_a_profile_holds_is_refused_before_parsing(
         read_samples_csv(path)
     path = write(tmp_path, "time,speed\n" + "".join(f"{k * 0.01},4\n" for k in range(50)))
     assert read_samples_csv(path)[0].size == 50
+
+
+def test_a_file_of_ten_million_rows_is_refused_by_its_line_count_in_little_memory(
+    tmp_path: Path,
+) -> None:
+    """10⁷ rows (40 MB): refused for its length, not for an interval found after parsing them
+    all (48 s), and counted on the bytes: decoding and splitting them first peaked at ~0.8 GB."""
+    path = tmp_path / "long.csv"
+    path.write_bytes(b"time,speed\n" + b"0,4\n" * 10_000_000)
+    tracemalloc.start()
+    try:
+        with pytest.raises(SampleFileError, match="10000001 lines; a profile holds at most 1000000"):
+            read_samples_csv(path)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 2 * path.stat().st_size, peak  # the bytes once, no line list
 
 
 def test_a_binary_file_is_named_not_a_traceback(tmp_path: Path) -> None:

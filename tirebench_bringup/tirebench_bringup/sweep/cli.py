@@ -72,7 +72,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tirebench sweep: --max-runs must be >= 1, got {args.max_runs}", file=sys.stderr)
         return EXIT_USAGE
     try:
-        spec = load_spec(args.spec, metric_names=metric_columns(), max_runs=args.max_runs)
+        spec = load_spec(
+            args.spec,
+            metric_names=metric_columns(),
+            max_runs=args.max_runs,
+            announce=lambda count: print(
+                f"sweep {args.spec}: {count} runs named; checking each before any starts",
+                flush=True,
+            ),
+        )
     except SweepSpecError as error:
         print(f"tirebench sweep: {error}", file=sys.stderr)
         return EXIT_USAGE

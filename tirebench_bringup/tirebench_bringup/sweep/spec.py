@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -191,7 +191,10 @@ def _scalar(value: object, key: str, where: str, source: str) -> Scalar:
 
 
 def load_spec(
-    path: str | Path, metric_names: Sequence[str] | None = None, max_runs: int = MAX_RUNS
+    path: str | Path,
+    metric_names: Sequence[str] | None = None,
+    max_runs: int = MAX_RUNS,
+    announce: Callable[[int], None] | None = None,
 ) -> SweepSpec:
     """Read and check a sweep spec file (:func:`spec_from_mapping`)."""
     file = Path(path)
@@ -215,6 +218,7 @@ def load_spec(
         base_directory=file.parent.resolve(),
         metric_names=metric_names,
         max_runs=max_runs,
+        announce=announce,
     )
 
 
@@ -258,8 +262,11 @@ def _grid_size(grid: object) -> int:
     return math.prod(len(values) if isinstance(values, list) else 1 for values in grid.values())
 
 
-def _grid_points(grid: object, fixed: dict[str, Scalar], source: str) -> list[dict[str, Scalar]]:
-    """Every combination of the ``grid`` axes' values, each over the ``fixed`` values."""
+def _grid_points(
+    grid: object, fixed: dict[str, Scalar], source: str
+) -> Iterator[dict[str, Scalar]]:
+    """Every combination of the ``grid`` axes' values, each over the ``fixed`` values; the axes
+    are checked at once, the combinations made as they are checked."""
     if not isinstance(grid, Mapping) or not grid:
         raise _fail(source, f"grid must be a non-empty mapping of axis -> [values], got {grid!r}")
     axes: list[tuple[str, list[Scalar]]] = []
@@ -273,10 +280,10 @@ def _grid_points(grid: object, fixed: dict[str, Scalar], source: str) -> list[di
         if len(set(checked)) != len(checked):
             raise _fail(source, f"grid axis {key!r} repeats a value: {values!r}")
         axes.append((key, checked))
-    return [
+    return (
         {**fixed, **dict(zip((k for k, _ in axes), combination, strict=True))}
         for combination in itertools.product(*(values for _, values in axes))
-    ]
+    )
 
 
 def _listed_points(runs: object, fixed: dict[str, Scalar], source: str) -> list[dict[str, Scalar]]:
@@ -330,11 +337,13 @@ def spec_from_mapping(
     base_directory: Path | None = None,
     metric_names: Sequence[str] | None = None,
     max_runs: int = MAX_RUNS,
+    announce: Callable[[int], None] | None = None,
 ) -> SweepSpec:
     """Check a sweep spec and expand it into runs; every name is checked before any run.
 
     A spec of more than ``max_runs`` runs (grid combinations and listed runs, counted before
-    they are expanded) is refused.
+    they are expanded) is refused; ``announce`` is given that count before the expansion, which
+    checks every run (10⁴ runs took 5 s).
 
     Raises:
         SweepSpecError: one line naming the first problem (unknown key, unknown preset,
@@ -360,8 +369,11 @@ def spec_from_mapping(
             f"names {count} runs, more than the limit of {max_runs} (tirebench sweep "
             "--max-runs N raises it)",
         )
-    points = (_grid_points(grid, fixed, source) if grid is not None else []) + (
-        _listed_points(runs, fixed, source) if runs is not None else []
+    if announce is not None:
+        announce(count)
+    points = itertools.chain(
+        _grid_points(grid, fixed, source) if grid is not None else (),
+        _listed_points(runs, fixed, source) if runs is not None else (),
     )
     checker = _Checker(source, base)
     expanded = [checker.run(i, point) for i, point in enumerate(points)]

@@ -52,6 +52,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -196,22 +197,32 @@ def read_samples_csv(
 
 def _text_lines(path: Path) -> list[str]:
     """The file's lines; a file that cannot be read, is not text or holds more lines than a
-    profile may is refused before any is parsed."""
+    profile may is refused before any is parsed (counted on the bytes: decoding and splitting
+    10⁷ lines first took ~0.8 GB)."""
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
     except OSError as error:
         raise SampleFileError(f"{path}: cannot read the profile file ({error.strerror})") from error
+    newlines = data.count(b"\n")
+    if newlines > MAX_SAMPLES + 1:  # + its header
+        _refuse_length(path, newlines + (not data.endswith(b"\n")))
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as error:
         raise SampleFileError(
             f"{path}: not a text (UTF-8) CSV file ({error.reason} at byte {error.start})"
         ) from None
-    lines = text.splitlines()
-    if len(lines) > MAX_SAMPLES + 1:  # + its header
-        raise SampleFileError(
-            f"{path}: {len(lines)} lines; a profile holds at most {MAX_SAMPLES} samples "
-            "(resample it: the spline needs no more than the control period's grid)"
-        )
+    lines = text.splitlines()  # also splits on \r and the other line ends
+    if len(lines) > MAX_SAMPLES + 1:
+        _refuse_length(path, len(lines))
     return lines
+
+
+def _refuse_length(path: Path, lines: int) -> NoReturn:
+    raise SampleFileError(
+        f"{path}: {lines} lines; a profile holds at most {MAX_SAMPLES} samples "
+        "(resample it: the spline needs no more than the control period's grid)"
+    )
 
 
 def _is_number(cell: str) -> bool:
