@@ -7,7 +7,7 @@ first), ``--scale`` times the suite's examples, until ``--minutes`` have passed.
 prints its seed; a failing round prints the command that reproduces it, and the exit status is
 1 if any round failed (2 for bad arguments).
 
-Run (after ``source tools/env.sh``, through ``/work/tools_local/cpu-slot`` where CPU is shared)::
+Run (after ``source tools/env.sh``; each round is a pytest run of every property suite)::
 
     python tools/property_soak.py                      # 3 rounds, 10 x the examples
     python tools/property_soak.py --rounds 20 --scale 50 --minutes 60
@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     for name in ("rounds", "scale"):
         if getattr(args, name) < 1:
-            print(f"property_soak: --{name} must be >= 1, got {getattr(args, name)}", file=sys.stderr)
+            print(
+                f"property_soak: --{name} must be >= 1, got {getattr(args, name)}", file=sys.stderr
+            )
             return 2
     if not args.minutes > 0:
         print(f"property_soak: --minutes must be > 0, got {args.minutes}", file=sys.stderr)

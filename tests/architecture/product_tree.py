@@ -32,6 +32,7 @@ EXCLUDED_DIRECTORIES = frozenset(
         ".mypy_cache",
         ".ruff_cache",
         ".import_linter_cache",
+        ".hypothesis",  # Hypothesis's cache: constants it collected, with their files' paths
     }
 )
 

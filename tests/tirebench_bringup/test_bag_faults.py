@@ -9,15 +9,14 @@ loader, analyze, recover, replay's reader and planner, and fit's reader.
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
 import struct
-import sys
 import warnings
 from pathlib import Path
 from types import ModuleType
 
 import pytest
+from bag_corpus_support import corpus_module
 from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import breakup_chunk
@@ -26,22 +25,12 @@ from tirebench_bag import DamagedBagError, DamagedBagWarning, MixedRunsError, lo
 from tirebench_bag.recovery import recover_bag
 from tirebench_bringup import analysis, recover
 
-CORPUS_SCRIPT = Path(__file__).resolve().parents[2] / "tools" / "bag_fault_corpus.py"
 CHUNK = 8000  # bytes per chunk before compression: ~60 chunks per bag
-
-
-def _corpus_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("bag_fault_corpus", CORPUS_SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="session")
 def corpus() -> ModuleType:
-    return _corpus_module()
+    return corpus_module()
 
 
 @pytest.fixture(scope="session")
@@ -418,7 +407,7 @@ def test_a_chunk_with_a_damaged_opcode_is_reported_not_skipped_silently(fault_ba
         )
     )
     assert intact.message_count - skipped.message_count == lost
-    assert _corpus_module().compare_with_intact(skipped, intact) is None
+    assert corpus_module().compare_with_intact(skipped, intact) is None
 
 
 def test_recovery_keeps_every_intact_chunk_when_the_summary_and_the_first_chunk_are_damaged(

@@ -12,37 +12,23 @@ line — never a traceback, never a silently wrong value — and within a bounde
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
-import sys
 import time
 import warnings
-from pathlib import Path
-from types import ModuleType
 
 import pytest
+from bag_corpus_support import corpus_module
 from hypothesis import given
 from hypothesis import strategies as st
 from property_settings import property_settings
 
 from tirebench_bag import load_bag
 
-CORPUS_SCRIPT = Path(__file__).resolve().parents[2] / "tools" / "bag_fault_corpus.py"
 FIXED = property_settings(30)
 #: Seconds one example may take through the three tools (~1 s here, at load 3): a reader that
 #: loops or waits on a mutated length fails by this, not by the suite's timeout.
 EXAMPLE_BOUND = 60.0
 _numbers = itertools.count()
-
-
-def _corpus_module() -> ModuleType:
-    if "bag_fault_corpus" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("bag_fault_corpus", CORPUS_SCRIPT)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module  # its dataclasses look their module up
-        spec.loader.exec_module(module)
-    return sys.modules["bag_fault_corpus"]
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +86,7 @@ def test_any_mutation_of_a_real_bag_reads_right_or_is_refused_in_one_line(
     real_bag, tmp_path, data, metadata
 ):
     bag, original, intact = real_bag
-    corpus = _corpus_module()
+    corpus = corpus_module()
     kind, edits = data.draw(mutation(len(original)))
     name = f"{kind}_{next(_numbers)}"
     path = corpus._copy_bag(bag, tmp_path / name, mutated(original, kind, edits), metadata)

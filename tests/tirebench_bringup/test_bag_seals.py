@@ -9,6 +9,7 @@ older files are written with the ``mcap`` library directly, as the older writer 
 
 from __future__ import annotations
 
+import random
 import shutil
 import struct
 import warnings
@@ -17,6 +18,7 @@ from io import BytesIO
 from pathlib import Path
 
 import pytest
+from bag_corpus_support import corpus_module
 from mcap.data_stream import ReadDataStream
 from mcap.records import Metadata
 from mcap.writer import CompressionType, Writer
@@ -162,6 +164,45 @@ def test_a_flipped_value_length_cannot_hide_the_seal(
         exported = tmp_path / f"{recovered.name}_export"
         assert dataframes.main([str(recovered), "--format", "csv", "--out", str(exported)]) == 0
     assert copy.with_name("in_place.original").is_dir()
+
+
+@pytest.fixture(scope="module")
+def counted_bag(tmp_path_factory, bagkit, offline_run, short_maneuver_file) -> Path:
+    return bagkit.write_closed_loop_bag(
+        offline_run("pi", short_maneuver_file),
+        tmp_path_factory.mktemp("seals") / "bag",
+        "pi",
+        counts=True,
+    )
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_twenty_random_flips_in_the_metadata_records_are_damage_every_tool_handles(
+    tmp_path, counted_bag, seed
+):
+    """The issue's other case: 20 flips spread over the run and counts records (on the writer
+    before seals, 2 seeds of 60 made the loader with skipped damage raise a YAML error).  The
+    bag is refused, and the loader with skipped damage, info and recover (its bag read back)
+    each give the intact bag's values or one line (the fault corpus's own checks)."""
+    bag = counted_bag
+    data = next(bag.glob("*.mcap")).read_bytes()
+    spans = [record_span(data, name) for name in (RUN_RECORD, COUNTS_RECORD)]
+    corpus = corpus_module()
+    flipped = corpus.flip_bits(data, 20, random.Random(seed), ranges=spans)
+    path = corpus._copy_bag(bag, tmp_path / "flipped", flipped)
+    with pytest.raises(DamagedBagError, match="record_crc32"):
+        load_bag(path)
+    case = corpus.Case("flipped", "metadata flips", str(path), f"seed {seed}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        intact = load_bag(bag)
+    outcomes = [
+        *corpus._run.check_loader(case, intact),
+        *corpus._run.check_info(case),
+        *corpus._run.check_recover(case, intact, tmp_path / "work"),
+    ]
+    assert [o for o in outcomes if o.result == "FAIL"] == []
+    assert {o.tool: o.result for o in outcomes}["recover"] in ("ok", "warned")
 
 
 def write_older_file(path: Path, library: str, checksum: bool) -> None:

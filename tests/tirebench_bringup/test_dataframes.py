@@ -160,7 +160,9 @@ def test_export_of_a_cut_short_bag_warns_in_one_line_and_sigint_is_exit_130(
     The export's temporary file is made a FIFO this test reads from: the first bytes arriving
     say the export is writing (the bag loaded, its warning printed); it then blocks on the full
     pipe until the signal, and what it flushes while it stops is drained."""
-    bag = bagkit.write_closed_loop_bag(run_result, tmp_path / "bag", "backstepping", chunk_size=8000)
+    bag = bagkit.write_closed_loop_bag(
+        run_result, tmp_path / "bag", "backstepping", chunk_size=8000
+    )
     killed = tmp_path / "killed"
     killed.mkdir()
     data = next(bag.glob("*.mcap")).read_bytes()

@@ -132,7 +132,9 @@ def test_a_file_of_ten_million_rows_is_refused_by_its_line_count_in_little_memor
     path.write_bytes(b"time,speed\n" + b"0,4\n" * 10_000_000)
     tracemalloc.start()
     try:
-        with pytest.raises(SampleFileError, match="10000001 lines; a profile holds at most 1000000"):
+        with pytest.raises(
+            SampleFileError, match="10000001 lines; a profile holds at most 1000000"
+        ):
             read_samples_csv(path)
         _, peak = tracemalloc.get_traced_memory()
     finally:
