@@ -343,7 +343,7 @@ def spec_from_mapping(
 
     A spec of more than ``max_runs`` runs (grid combinations and listed runs, counted before
     they are expanded) is refused; ``announce`` is given that count before the expansion, which
-    checks every run (10⁴ runs took 5 s).
+    checks every run (~5 s for 10⁴ runs).
 
     Raises:
         SweepSpecError: one line naming the first problem (unknown key, unknown preset,

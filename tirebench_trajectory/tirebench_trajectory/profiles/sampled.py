@@ -198,7 +198,7 @@ def read_samples_csv(
 def _text_lines(path: Path) -> list[str]:
     """The file's lines; a file that cannot be read, is not text or holds more lines than a
     profile may is refused before any is parsed (counted on the bytes: decoding and splitting
-    10⁷ lines first took ~0.8 GB)."""
+    10⁷ lines would take ~0.8 GB)."""
     try:
         data = path.read_bytes()
     except OSError as error:
