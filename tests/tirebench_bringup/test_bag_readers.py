@@ -4,6 +4,7 @@ holds, the files a split bag lacks and the steps they held."""
 from __future__ import annotations
 
 import errno
+import re
 import os
 import shutil
 import warnings
@@ -115,7 +116,9 @@ def test_info_counts_what_a_bag_written_to_a_full_disk_holds(
     monkeypatch.setattr(writer_module.os, "write", real_write)
     writer.close()
     loaded = quiet_load(bag)
-    assert 0 < loaded.message_count < written
+    # The complete chunks before the failed write; the failed message's own chunk as well when
+    # the chunk fitted and only what follows it (its message index) did not.
+    assert 0 < loaded.message_count <= written + 1 < intact.message_count
     text = "\n".join(info.info_lines(bag))
     assert f"messages: {written} in" in text  # metadata.yaml: what the recorder wrote
     assert f"readable: {loaded.message_count} messages in the complete chunks" in text
@@ -152,7 +155,9 @@ def test_a_split_bag_without_its_first_file_says_which_steps_are_absent(
     first = int(result.signals.step[0])
     assert first > int(whole.signals.step[0])
     note = next(w for w in result.warnings if "split_0.mcap are missing" in w)
-    assert f"steps before {first} are absent" in note
+    lowest = int(re.search(r"steps before (\d+) are absent", note)[1])
+    assert int(whole.signals.step[0]) < lowest <= first  # what is left begins at or before it
+    assert f"the analysis starts at step {first}," in note
     assert analysis.main([str(bag), "--out", str(tmp_path / "r"), "--no-figures"]) == 2
     assert "split_0.mcap: missing" in capsys.readouterr().err
 

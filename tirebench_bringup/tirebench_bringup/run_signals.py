@@ -185,16 +185,17 @@ def _late_references_note(
     )
 
 
-def _missing_files_note(bag: Bag, lowest: int) -> str | None:
-    """Which steps the files a split bag lacks held: all before the lowest one present when its
-    first file is gone (the others' steps are named with the steps the maneuver lacks)."""
+def _missing_files_note(bag: Bag, lowest: int, start: int) -> str | None:
+    """Which steps the files a split bag lacks held: all before ``lowest``, the lowest one
+    present, when its first file is gone (the others' steps are named with the steps the
+    maneuver lacks); ``start`` is the analysis's first step, the first with every state."""
     missing = [d.file for d in bag.damage if d.what == "file"]
     if not missing:
         return None
     first_gone = any(name.endswith("_0.mcap") for name in missing)
     return f"the bag's file(s) {', '.join(missing)} are missing: " + (
-        f"steps before {lowest} are absent (the first file held the run's start; the analysis "
-        f"starts at step {lowest}, where what is left begins)"
+        f"steps before {lowest} are absent (the first file held the run's start); the analysis "
+        f"starts at step {start}, the first step of what is left with every state"
         if first_gone
         else "the steps they held are among those the maneuver lacks"
     )
@@ -317,12 +318,12 @@ def run_signals(bag: Bag, namespace: str = DEFAULT_NAMESPACE) -> RunSignals:
     late = _late_references_note(bag, reference, plant_steps, first)
     if late is not None:
         notes.append(late)
-    missing = _missing_files_note(bag, min(first, int(plant_steps.min())))
-    if missing is not None:
-        notes.append(missing)
     span = np.arange(first, last + 1, dtype=np.int64)
     steps = _steps_with_states(bag, span, plant_steps, controller["step"].astype(np.int64), notes)
     steps = _after_leading_faults(bag, controller, steps, notes)
+    missing = _missing_files_note(bag, min(first, int(plant_steps.min())), int(steps[0]))
+    if missing is not None:
+        notes.append(missing)
     plant_values, _ = _by_step(plant, steps, PLANT_FIELDS + ("step",))
     reference_values, have_reference = _by_step(reference, steps, REFERENCE_FIELDS + ("done",))
     if not have_reference.all():
