@@ -4,8 +4,8 @@ holds, the files a split bag lacks and the steps they held."""
 from __future__ import annotations
 
 import errno
-import re
 import os
+import re
 import shutil
 import warnings
 from pathlib import Path

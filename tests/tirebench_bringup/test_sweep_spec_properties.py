@@ -16,7 +16,7 @@ from pathlib import Path
 import yaml
 from hypothesis import example, given
 from hypothesis import strategies as st
-from property_settings import property_settings
+from property_settings import byte_edits, property_settings
 from sweep_support import grid_2x2x2, write_maneuvers
 
 from tirebench_bringup.sweep.spec import SweepSpecError, load_spec
@@ -49,23 +49,6 @@ VALUES = st.sampled_from(
 
 
 @st.composite
-def mutated_valid(draw: st.DrawFn) -> bytes:
-    """The valid spec with a few bytes replaced, inserted or deleted."""
-    data = bytearray(VALID)
-    for _ in range(draw(st.integers(1, 4))):
-        at = draw(st.integers(0, len(data) - 1))
-        kind = draw(st.sampled_from(["replace", "insert", "delete"]))
-        byte = draw(st.integers(0, 255))
-        if kind == "replace":
-            data[at] = byte
-        elif kind == "insert":
-            data.insert(at, byte)
-        else:
-            del data[at]
-    return bytes(data)
-
-
-@st.composite
 def built_spec(draw: st.DrawFn) -> bytes:
     """Top-level and nested keys with awkward values, two levels deep."""
     lines = []
@@ -77,7 +60,7 @@ def built_spec(draw: st.DrawFn) -> bytes:
 
 
 @FIXED
-@given(st.one_of(mutated_valid(), built_spec(), st.binary(max_size=200)))
+@given(st.one_of(byte_edits(VALID), built_spec(), st.binary(max_size=200)))
 @example(b"\x89PNG\r\n\x1a\n\x00\xff")  # raised UnicodeDecodeError
 @example(MILLION)  # said nothing for minutes while it expanded
 @example(VALID)

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from property_settings import property_settings
+from property_settings import byte_edits, property_settings
 
 from tirebench_model.parameters import ParameterError, load_parameter_set, parameter_set_path
 from tirebench_params.parameter_file import (
@@ -41,23 +41,6 @@ KEYS = st.sampled_from(
 
 
 @st.composite
-def mutated_bench(draw: st.DrawFn) -> bytes:
-    """The bench set with a few bytes replaced, inserted or deleted."""
-    data = bytearray(BENCH)
-    for _ in range(draw(st.integers(1, 4))):
-        at = draw(st.integers(0, len(data) - 1))
-        kind = draw(st.sampled_from(["replace", "insert", "delete"]))
-        byte = draw(st.integers(0, 255))
-        if kind == "replace":
-            data[at] = byte
-        elif kind == "insert":
-            data.insert(at, byte)
-        else:
-            del data[at]
-    return bytes(data)
-
-
-@st.composite
 def built_file(draw: st.DrawFn) -> bytes:
     """A parameter file from keys and awkward values, nested and repeated at random."""
     lines = ["/**:", "  ros__parameters:"]
@@ -74,7 +57,7 @@ def _one_line(error: Exception) -> str:
 
 
 @FIXED
-@given(st.one_of(mutated_bench(), built_file(), st.binary(max_size=200)))
+@given(st.one_of(byte_edits(BENCH), built_file(), st.binary(max_size=200)))
 def test_any_file_is_read_or_refused_in_one_line(data):
     try:
         read_parameter_data(data, "fuzz.yaml")
@@ -83,7 +66,7 @@ def test_any_file_is_read_or_refused_in_one_line(data):
 
 
 @FIXED
-@given(st.one_of(mutated_bench(), built_file()))
+@given(st.one_of(byte_edits(BENCH), built_file()))
 def test_the_bench_loader_gives_a_set_or_one_line(tmp_path: Path, data):
     path = tmp_path / "fuzz.yaml"
     path.write_bytes(data)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from hypothesis import example, given
 from hypothesis import strategies as st
-from property_settings import property_settings
+from property_settings import byte_edits, property_settings
 
 from tirebench_trajectory.maneuver_presets import ManeuverError, load_maneuver_set
 from tirebench_trajectory.profiles import SampleFileError
@@ -37,23 +37,6 @@ SET = """maneuvers:
 
 
 @st.composite
-def mutated_good(draw: st.DrawFn) -> bytes:
-    """The good file with a few bytes replaced, inserted or deleted."""
-    data = bytearray(GOOD)
-    for _ in range(draw(st.integers(1, 4))):
-        at = draw(st.integers(0, len(data) - 1))
-        kind = draw(st.sampled_from(["replace", "insert", "delete"]))
-        byte = draw(st.integers(0, 255))
-        if kind == "replace":
-            data[at] = byte
-        elif kind == "insert":
-            data.insert(at, byte)
-        else:
-            del data[at]
-    return bytes(data)
-
-
-@st.composite
 def built_rows(draw: st.DrawFn) -> bytes:
     """Rows of increasing times (mostly) with awkward cells among them."""
     lines = ["time,speed"] if draw(st.booleans()) else []
@@ -68,7 +51,7 @@ def built_rows(draw: st.DrawFn) -> bytes:
 
 @FIXED
 @given(
-    st.one_of(mutated_good(), built_rows(), st.binary(max_size=200)),
+    st.one_of(byte_edits(GOOD), built_rows(), st.binary(max_size=200)),
     st.sampled_from(["points", "smoothing_spline"]),
 )
 @example(GOOD.replace(b"0.2,4.20", b"0.2,1e300"), "smoothing_spline")  # overflowed the spline

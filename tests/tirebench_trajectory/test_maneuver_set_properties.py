@@ -12,7 +12,7 @@ from pathlib import Path
 
 from hypothesis import given
 from hypothesis import strategies as st
-from property_settings import property_settings
+from property_settings import byte_edits, property_settings
 
 from tirebench_trajectory.maneuver_presets import (
     ManeuverError,
@@ -36,22 +36,6 @@ KEYS = st.sampled_from(
 
 
 @st.composite
-def mutated_bench(draw: st.DrawFn) -> bytes:
-    data = bytearray(BENCH)
-    for _ in range(draw(st.integers(1, 4))):
-        at = draw(st.integers(0, len(data) - 1))
-        kind = draw(st.sampled_from(["replace", "insert", "delete"]))
-        byte = draw(st.integers(0, 255))
-        if kind == "replace":
-            data[at] = byte
-        elif kind == "insert":
-            data.insert(at, byte)
-        else:
-            del data[at]
-    return bytes(data)
-
-
-@st.composite
 def built_set(draw: st.DrawFn) -> bytes:
     lines = ["maneuvers:", "  m:"]
     for _ in range(draw(st.integers(0, 6))):
@@ -60,7 +44,7 @@ def built_set(draw: st.DrawFn) -> bytes:
 
 
 @FIXED
-@given(st.one_of(mutated_bench(), built_set(), st.binary(max_size=100)))
+@given(st.one_of(byte_edits(BENCH), built_set(), st.binary(max_size=100)))
 def test_any_maneuver_set_is_read_or_refused_in_one_line(tmp_path: Path, data):
     path = tmp_path / "maneuvers.yaml"
     path.write_bytes(data)
