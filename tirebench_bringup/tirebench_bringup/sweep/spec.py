@@ -65,7 +65,8 @@ from tirebench_model.parameters import BenchParameters, ParameterError
 from tirebench_trajectory.maneuver_presets import ManeuverError, load_maneuver
 
 #: The most runs a spec may name unless ``tirebench sweep --max-runs`` allows more: a sweep of
-#: 10⁶ combinations would run for days and used to say nothing for minutes while it expanded.
+#: 10⁶ combinations would run for days, and checking them before the first one starts takes
+#: minutes (10⁴ runs in about 5 s here).
 MAX_RUNS = 10_000
 TOP_KEYS = (
     "name",
