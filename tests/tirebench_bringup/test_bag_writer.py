@@ -10,14 +10,18 @@ from pathlib import Path
 import pytest
 
 from tirebench_bag import BagWriter, load_bag
+from tirebench_node import topic_names
 
+# The stream's topics (the stream_messages fixture) with their graph types.
 TOPIC_TYPES = {
-    "/tirebench/plant_state": "tirebench_msgs/msg/PlantState",
-    "/tirebench/reference": "tirebench_msgs/msg/Reference",
-    "/tirebench/motor_command": "tirebench_msgs/msg/MotorCommand",
-    "/tirebench/controller_state": "tirebench_msgs/msg/ControllerState",
-    "/clock": "rosgraph_msgs/msg/Clock",
-}
+    f"/{topic_names.NAMESPACE}/{name}": topic_names.TOPIC_TYPES[name]
+    for name in (
+        topic_names.PLANT_STATE,
+        topic_names.REFERENCE,
+        topic_names.MOTOR_COMMAND,
+        topic_names.CONTROLLER_STATE,
+    )
+} | {topic_names.CLOCK: topic_names.CLOCK_TYPE}
 
 
 @pytest.mark.parametrize("compression", ["none", "lz4"])
